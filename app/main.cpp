@@ -1,0 +1,62 @@
+// rapid: the RAPID dynamometer command line. Dispatches to one subcommand; only main() exits.
+
+#include <QCoreApplication>
+#include <QStringList>
+#include <QTextStream>
+
+#include <cstdio>
+#include <exception>
+
+#include "app/cli.h"
+
+namespace {
+
+void printTopHelp(FILE* out) {
+  std::fprintf(out,
+               "Usage: rapid <command> [options]\n\n"
+               "RAPID brushed-DC-motor dynamometer: acquire, calibrate, identify, store, export,\n"
+               "and simulate the robots that use the motors.\n\nCommands:\n");
+  for (const auto& c : rapid::app::commands()) {
+    std::fprintf(out, "  %-10.*s %.*s\n", static_cast<int>(c.name.size()), c.name.data(),
+                 static_cast<int>(c.summary.size()), c.summary.data());
+  }
+  std::fprintf(out, "\nRun 'rapid <command> --help' for a command's options.\n\n%s",
+               rapid::app::exitCodeHelp());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  QCoreApplication application(argc, argv);
+  QCoreApplication::setApplicationName("rapid");
+  QCoreApplication::setApplicationVersion(RAPID_VERSION);
+  const QStringList args = QCoreApplication::arguments();
+  if (args.size() < 2) {
+    printTopHelp(stderr);
+    return rapid::app::kExitUsage;
+  }
+  const QString name = args.at(1);
+  if (name == "--help" || name == "-h" || name == "help") {
+    printTopHelp(stdout);
+    return rapid::app::kExitOk;
+  }
+  if (name == "--version" || name == "-v") {
+    std::printf("rapid %s\n", RAPID_VERSION);
+    return rapid::app::kExitOk;
+  }
+  for (const auto& c : rapid::app::commands()) {
+    if (name.toStdString() == c.name) {
+      QStringList sub = args.mid(2);
+      sub.prepend(QStringLiteral("rapid ") + name);
+      try {
+        return c.run(sub);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "rapid %s: internal error: %s\n", qPrintable(name), e.what());
+        return rapid::app::kExitInternal;
+      }
+    }
+  }
+  std::fprintf(stderr, "rapid: unknown command '%s'\n\n", qPrintable(name));
+  printTopHelp(stderr);
+  return rapid::app::kExitUsage;
+}

@@ -1,0 +1,91 @@
+#pragma once
+// Motor identification (sections 2.1, 4.2.2, 4.5): voltage balance V̄ = r·i + k·ω (eq. 2.7) and
+// torque balance J_S·dω/dt = k·i − b·ω − c_S·sgn ω (eq. 2.10), stacked as A(n)x = b(n) (eq. 4.3)
+// and solved by least squares for x = [r, k, J_S, b, c_S].
+
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+
+#include "ident/rig.h"
+
+namespace rapid::ident {
+
+enum class FitMethod {
+  kPaper,     ///< the seed's plain method: unweighted stacked least squares, no bias corrections
+  kWeighted,  ///< bias-corrected regressors, each balance weighted by its residual scale
+};
+std::string_view toString(FitMethod m);
+/// "paper" or "weighted"; throws std::invalid_argument otherwise.
+FitMethod fitMethodFromString(std::string_view s);
+
+struct FitOptions {
+  FitMethod method = FitMethod::kWeighted;
+  int smoothing_window_samples = 21;     ///< centred Gaussian window, odd, >= 1 (1 = none)
+  double smoothing_sigma_samples = 3.5;  ///< Gaussian σ in samples
+  /// Samples with |ω| below this many encoder counts per sample period are "not moving".
+  double min_speed_counts_per_sample = 1.0;
+  std::optional<double> known_k_nm_per_a;  ///< fit J_S, b, c_S (and r) with k given
+  bool fit_offset = false;                 ///< add a constant torque offset term
+  /// Throws std::invalid_argument naming the field, its value and the constraint.
+  void validate() const;
+};
+
+/// Columns of a sweep trial, as recorded (row k: sensors at time k, then duty k written).
+struct FitInput {
+  std::span<const double> time_s;
+  std::span<const double> duty;
+  std::span<const double> supply_v;
+  std::span<const double> current_a;
+  std::span<const std::int64_t> encoder_counts;
+  double sample_rate_hz = 100.0;
+  int encoder_cpr = 2500;
+};
+
+struct ParameterEstimate {
+  double value = 0.0;
+  double se = 0.0;  ///< standard error
+  [[nodiscard]] double ci95Low() const { return value - 1.959963984540054 * se; }
+  [[nodiscard]] double ci95High() const { return value + 1.959963984540054 * se; }
+};
+
+struct FitReport {
+  FitMethod method = FitMethod::kWeighted;
+  ParameterEstimate r_ohm, k_nm_per_a, js_kgm2, b_nm_s, cs_nm;
+  std::optional<ParameterEstimate> offset_nm;
+  bool k_was_given = false;
+  double mse_v2 = 0.0, rmse_v = 0.0;    ///< voltage balance residuals (V², V)
+  double mse_nm2 = 0.0, rmse_nm = 0.0;  ///< torque balance residuals (N²·m², N·m)
+  double r2 = 0.0;                      ///< R² of section 4.5 over the stacked system
+  double condition_number = 0.0;        ///< of the column-scaled regressor matrix
+  std::size_t n_total = 0;              ///< rows in the trial
+  std::size_t n_used = 0;               ///< rows in the regression
+  std::size_t n_still = 0;              ///< excluded: not moving
+  std::size_t n_edge = 0;               ///< excluded: stencils do not fit
+};
+
+/// Motor's own inertia and friction recovered with a rig calibration (eqs. 2.9, 2.11).
+struct MotorOwnParameters {
+  ParameterEstimate je_kgm2;  ///< J_E = J_S − (J_B + n_b·J_bolt + n_n·J_nut)
+  ParameterEstimate cm_nm;    ///< c_M = c_S − α − β·(J_S − J_E)
+};
+
+/// Thrown when a trial cannot support the parameters (too few moving samples, insufficient
+/// excitation, reversed polarity). A poor fit is not an error: it is reported in FitReport.
+class IdentificationRefused : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Identifies the motor. Throws std::invalid_argument for inconsistent input sizes or options,
+/// IdentificationRefused when the data cannot support the fit.
+FitReport identifyMotor(const FitInput& input, const FitOptions& options = {});
+
+MotorOwnParameters recoverMotorOwn(const FitReport& fit, const RigCalibration& rig, int bolts,
+                                   int nuts);
+
+}  // namespace rapid::ident

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Installs every Debian package rapid needs to build, test and render the rig.
+# Idempotent; needs root (or sudo). Debian 12 (bookworm) or newer.
+set -euo pipefail
+packages=(
+  build-essential cmake ninja-build pkg-config git
+  libeigen3-dev            # ident/, robots/: linear algebra, AutoDiff, MatrixFunctions
+  nlohmann-json3-dev       # JSON in the Qt-free libraries (motor, rig, channel-map files)
+  libboost-dev             # Boost.Odeint (header-only) adaptive integrator in robots/
+  qt6-base-dev             # app/: QCoreApplication, QCommandLineParser
+  libsqlite3-dev sqlite3   # app/: the store
+  libcomedi-dev            # daq/: the comedi backend
+  libgtest-dev libgmock-dev libbenchmark-dev
+  openscad                 # mechanical/: CAD sources rendered to STL in CI
+  clang-format
+)
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#packages[@]} packages present"
+  exit 0
+fi
+echo "install-deps: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -q
+$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"

@@ -1,0 +1,26 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One GoogleTest executable per folder, mirroring the source tree.
+function(rapid_test_suite name dir)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_test.cpp)
+  if(NOT sources)
+    return()
+  endif()
+  add_executable(${name} ${sources})
+  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main GTest::gmock)
+  target_compile_definitions(${name} PRIVATE RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                             RAPID_BINARY="$<TARGET_FILE:rapid>")
+  rapid_target_defaults(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${dir})
+endfunction()
+
+rapid_test_suite(daq_tests daq rapid_daq)
+rapid_test_suite(ident_tests ident rapid_ident rapid_daq)
+rapid_test_suite(robots_tests robots rapid_robots)
+rapid_test_suite(app_tests app rapid_app)
+if(TARGET app_tests)
+  add_dependencies(app_tests rapid)
+endif()
+
+add_subdirectory(bench)
