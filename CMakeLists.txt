@@ -13,7 +13,7 @@ option(RAPID_WERROR "Treat warnings as errors" ON)
 option(RAPID_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(RAPID_BUILD_TESTS "Build the GoogleTest suites and benchmarks" ON)
 
-include(cmake/RapidWarnings.cmake)
+include(cmake/Rapid.cmake)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)

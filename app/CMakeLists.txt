@@ -2,14 +2,10 @@
 # tests can link the same code the binary runs.
 find_package(Qt6 6.2 REQUIRED COMPONENTS Core)
 find_package(SQLite3 REQUIRED)
-file(GLOB RAPID_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-list(REMOVE_ITEM RAPID_APP_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
-add_library(rapid_app STATIC ${RAPID_APP_SOURCES})
-target_include_directories(rapid_app PUBLIC ${PROJECT_SOURCE_DIR})
+rapid_library(rapid_app ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 target_link_libraries(rapid_app PUBLIC rapid_daq rapid_ident rapid_robots Qt6::Core SQLite::SQLite3)
 target_compile_definitions(rapid_app PUBLIC RAPID_VERSION="${PROJECT_VERSION}"
                                             RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-rapid_target_defaults(rapid_app)
 
 add_executable(rapid main.cpp)
 target_link_libraries(rapid PRIVATE rapid_app)

@@ -15,3 +15,16 @@ function(rapid_target_defaults target)
   target_compile_options(${target} PRIVATE $<$<COMPILE_LANGUAGE:CXX>:${RAPID_WARNING_FLAGS}>)
   target_compile_features(${target} PUBLIC cxx_std_20)
 endfunction()
+
+# rapid_library(name): a static library of every .cpp in the calling folder, rooted includes.
+function(rapid_library name)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+  list(REMOVE_ITEM sources ${ARGN})
+  if(NOT sources)  # a folder whose first source has not landed yet still configures
+    set(sources ${CMAKE_CURRENT_BINARY_DIR}/${name}_empty.cpp)
+    file(WRITE ${sources} "")
+  endif()
+  add_library(${name} STATIC ${sources})
+  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR})
+  rapid_target_defaults(${name})
+endfunction()
