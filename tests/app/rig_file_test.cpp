@@ -1,0 +1,113 @@
+#include "app/rig_file.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+#include <string>
+
+namespace rapid::app {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string errorOf(std::string_view json) {
+  try {
+    parseRigFile(json, "rig.json");
+  } catch (const std::runtime_error& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+constexpr std::string_view kGood =
+    R"({"jb_kgm2": 3.37e-5, "alpha_nm": 1.72e-3, "beta_per_s2": 2.68,
+        "jbolt_kgm2": 5.0e-5, "jnut_kgm2": 3.65e-5, "provenance": {"trials": ["a.csv"]}})";
+
+TEST(RigFile, ParsesTheDocumentedExample) {
+  const RigFile f = parseRigFile(kGood, "rig.json");
+  EXPECT_DOUBLE_EQ(f.rig.jb_kgm2, 3.37e-5);
+  EXPECT_DOUBLE_EQ(f.rig.alpha_nm, 1.72e-3);
+  EXPECT_DOUBLE_EQ(f.rig.beta_per_s2, 2.68);
+  EXPECT_DOUBLE_EQ(f.rig.jbolt_kgm2, 5.0e-5);
+  EXPECT_DOUBLE_EQ(f.rig.jnut_kgm2, 3.65e-5);
+  EXPECT_EQ(f.provenance.at("trials").at(0), "a.csv");
+  EXPECT_DOUBLE_EQ(parseRigCalibration(kGood, "x").jb_kgm2, 3.37e-5);
+}
+
+TEST(RigFile, NegativeValueNamesFileFieldAndValue) {
+  EXPECT_EQ(errorOf(R"({"jb_kgm2": -1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
+                        "jnut_kgm2": 0})"),
+            "rig.json: /jb_kgm2: expected a non-negative number, got -1");
+}
+
+TEST(RigFile, WrongTypeMissingAndUnknownFieldsAreRefused) {
+  EXPECT_THAT(errorOf(R"({"jb_kgm2": "3e-5", "alpha_nm": 0, "beta_per_s2": 0,
+                          "jbolt_kgm2": 0, "jnut_kgm2": 0})"),
+              HasSubstr("rig.json: /jb_kgm2: expected a non-negative number, got \"3e-5\""));
+  EXPECT_THAT(errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0})"),
+              HasSubstr("rig.json: /jnut_kgm2: missing"));
+  EXPECT_THAT(errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
+                          "jnut_kgm2": 0, "jbolts_kgm2": 1})"),
+              HasSubstr("rig.json: /jbolts_kgm2: unknown field"));
+  EXPECT_THAT(errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
+                          "jnut_kgm2": 0, "schema": "rapid-motor-params"})"),
+              HasSubstr("rig.json: /schema: expected \"rapid-rig\""));
+  EXPECT_THAT(errorOf("[1, 2]"), HasSubstr("rig.json: /: expected a JSON object"));
+  EXPECT_THAT(errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
+                          "jnut_kgm2": 0, "provenance": 3})"),
+              HasSubstr("rig.json: /provenance: expected an object"));
+}
+
+TEST(RigFile, SyntaxErrorGivesLineAndColumn) {
+  EXPECT_THAT(errorOf("{\n  \"jb_kgm2\": 1,\n  oops\n}"),
+              HasSubstr("rig.json:3:3: not valid JSON"));
+}
+
+TEST(RigFile, WriteThenReadRoundTripsExactly) {
+  const auto dir = std::filesystem::path(::testing::TempDir()) / "rig_file_test";
+  std::filesystem::create_directories(dir);
+  const auto path = dir / "rig.json";
+  ident::RigCalibration rig{3.3712345678901e-5, 1.72e-3, 2.68, 4.1e-5, 1.23456789e-5};
+  writeRigFile(path, rig, {{"date", "2026-12-12"}});
+  EXPECT_FALSE(std::filesystem::exists(dir / "rig.json.tmp"));
+  const RigFile back = readRigFileWithProvenance(path);
+  EXPECT_EQ(back.rig.jb_kgm2, rig.jb_kgm2);  // shortest round-trip formatting: bit-exact
+  EXPECT_EQ(back.rig.jnut_kgm2, rig.jnut_kgm2);
+  EXPECT_EQ(back.provenance.at("date"), "2026-12-12");
+}
+
+TEST(RigFile, WriterRefusesInvalidValuesAndLeavesNoFile) {
+  const auto dir = std::filesystem::path(::testing::TempDir()) / "rig_file_test_bad";
+  std::filesystem::create_directories(dir);
+  const auto path = dir / "rig.json";
+  std::filesystem::remove(path);
+  ident::RigCalibration rig{-1.0, 0, 0, 0, 0};
+  EXPECT_THROW(writeRigFile(path, rig), std::invalid_argument);
+  EXPECT_FALSE(std::filesystem::exists(path));
+  EXPECT_THROW(writeRigFile(dir / "no" / "such" / "dir.json", {}), std::runtime_error);
+}
+
+TEST(RigFile, MissingFileIsNamed) {
+  try {
+    readRigFile("/nonexistent/rig.json");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("/nonexistent/rig.json: cannot open"));
+  }
+}
+
+TEST(RigFile, FixtureParses) {
+  const RigFile f = readRigFileWithProvenance(std::filesystem::path(RAPID_SOURCE_DIR) /
+                                              "fixtures/rig/rapid-rig.json");
+  EXPECT_NEAR(f.rig.jb_kgm2, 3.37e-5, 1e-12);
+  EXPECT_NEAR(f.rig.alpha_nm, 1.72e-3, 1e-12);
+  EXPECT_NEAR(f.rig.beta_per_s2, 2.68, 1e-12);
+  EXPECT_GT(f.rig.jbolt_kgm2, 0.0);
+  EXPECT_GT(f.rig.jnut_kgm2, 0.0);
+}
+
+}  // namespace
+}  // namespace rapid::app
