@@ -1,0 +1,688 @@
+#include "daq/trial_file.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <system_error>
+#include <utility>
+
+namespace rapid::daq {
+
+namespace {
+
+constexpr std::array<std::string_view, 5> kColumns{"time_s", "duty", "supply_v", "current_a",
+                                                   "encoder_counts"};
+constexpr std::size_t kNumColumns = kColumns.size();
+
+std::string formatLocation(const std::string& file, std::size_t line, std::size_t column,
+                           const std::string& message) {
+  std::string s = file;
+  if (line > 0) {
+    s += ':' + std::to_string(line);
+    if (column > 0) s += ':' + std::to_string(column);
+  }
+  return s + ": " + message;
+}
+
+bool isKeyChar(char c) {
+  return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
+         c == '-' || c == '.';
+}
+
+std::string quote(std::string_view s) {
+  // Built by append: GCC 12 warns falsely (-Wrestrict) on "'" + std::string(s) + "'".
+  constexpr std::size_t kMax = 40;
+  std::string out;
+  out.reserve(kMax + 5);
+  out.push_back('\'');
+  out.append(s.substr(0, kMax));
+  if (s.size() > kMax) out.append("...");
+  out.push_back('\'');
+  return out;
+}
+
+/// Checks the value of a key the format defines, with the same rules as the typed accessors
+/// (daq/trial.cpp). @throws std::invalid_argument naming key and value.
+void validateKnownKey(const std::string& key, const std::string& value) {
+  TrialMetadata m;
+  m.set(key, value);
+  if (key == "trial_kind") (void)m.trialKind();
+  if (key == "sample_rate_hz") (void)m.sampleRateHz();
+  if (key == "encoder_cpr") (void)m.encoderCpr();
+  if (key == "disc_bolts") (void)m.discBolts();
+  if (key == "disc_nuts") (void)m.discNuts();
+  if (key == "supply_nominal_v") (void)m.supplyNominalV();
+}
+
+void validateMetadataForWriting(const TrialMetadata& metadata) {
+  for (const auto& [key, value] : metadata.entries()) {
+    if (key.empty() || !std::all_of(key.begin(), key.end(), isKeyChar)) {
+      throw std::invalid_argument("trial metadata key " + quote(key) +
+                                  ": expected letters, digits, '_', '-' or '.'");
+    }
+    if (key == "rapid-trial") {
+      throw std::invalid_argument(
+          "trial metadata key 'rapid-trial' is the format version; the writer adds it");
+    }
+    if (value.find_first_of("\r\n") != std::string::npos) {
+      throw std::invalid_argument("trial metadata " + key + ": value must fit on one line, got " +
+                                  quote(value));
+    }
+    validateKnownKey(key, value);
+  }
+}
+
+/// The rules the reader enforces on a row, for the writers (so a written file always reads).
+void validateSample(const Sample& s, std::size_t row, bool has_previous, double previous_time_s) {
+  auto fail = [row](const std::string& what) {
+    throw std::invalid_argument("trial row " + std::to_string(row) + ": " + what);
+  };
+  const std::array<std::pair<const char*, double>, 4> values{{{"time_s", s.time_s},
+                                                              {"duty", s.duty},
+                                                              {"supply_v", s.supply_v},
+                                                              {"current_a", s.current_a}}};
+  for (const auto& [name, v] : values) {
+    if (!std::isfinite(v)) fail(std::string(name) + " is not finite");
+  }
+  if (std::abs(s.duty) > 1.0) fail("duty " + std::to_string(s.duty) + " outside [-1, 1]");
+  if (has_previous && !(s.time_s > previous_time_s)) {
+    fail("time_s " + std::to_string(s.time_s) + " does not increase (previous " +
+         std::to_string(previous_time_s) + ")");
+  }
+}
+
+void appendNumber(std::string& out, double v) {
+  std::array<char, 32> buf{};
+  const auto r = std::to_chars(buf.data(), buf.data() + buf.size(), v);  // shortest round trip
+  out.append(buf.data(), r.ptr);
+}
+
+void appendNumber(std::string& out, std::int64_t v) {
+  std::array<char, 24> buf{};
+  const auto r = std::to_chars(buf.data(), buf.data() + buf.size(), v);
+  out.append(buf.data(), r.ptr);
+}
+
+std::string shortest(double v) {
+  std::string s;
+  appendNumber(s, v);
+  return s;
+}
+
+void appendRow(std::string& out, const Sample& s) {
+  appendNumber(out, s.time_s);
+  out += ',';
+  appendNumber(out, s.duty);
+  out += ',';
+  appendNumber(out, s.supply_v);
+  out += ',';
+  appendNumber(out, s.current_a);
+  out += ',';
+  appendNumber(out, s.encoder_counts);
+  out += '\n';
+}
+
+std::string headerText(const TrialMetadata& metadata) {
+  std::string out = "# rapid-trial: " + std::to_string(kTrialFormatVersion) + "\n";
+  for (const auto& [key, value] : metadata.entries()) out += "# " + key + ": " + value + "\n";
+  out += kTrialHeader;
+  out += '\n';
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// POSIX file helpers: we need fsync and rename for atomic replacement, which iostreams lack.
+
+[[noreturn]] void throwIo(const std::string& what, const std::filesystem::path& path, int err) {
+  throw std::runtime_error(what + " " + path.string() + ": " + std::strerror(err));
+}
+
+class Fd {
+ public:
+  Fd(const std::filesystem::path& path, int flags) : path_(path) {
+    fd_ = ::open(path.c_str(), flags | O_CLOEXEC, 0644);
+    if (fd_ < 0) throwIo("cannot open", path, errno);
+  }
+  ~Fd() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  Fd(const Fd&) = delete;
+  Fd& operator=(const Fd&) = delete;
+  [[nodiscard]] int get() const { return fd_; }
+  [[nodiscard]] int release() { return std::exchange(fd_, -1); }
+
+ private:
+  std::filesystem::path path_;
+  int fd_ = -1;
+};
+
+void writeAll(int fd, std::string_view bytes, const std::filesystem::path& path) {
+  while (!bytes.empty()) {
+    const ssize_t n = ::write(fd, bytes.data(), bytes.size());
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      throwIo("cannot write", path, errno);
+    }
+    bytes.remove_prefix(static_cast<std::size_t>(n));
+  }
+}
+
+void syncAndClose(int fd, const std::filesystem::path& path) {
+  if (::fsync(fd) != 0) {
+    const int err = errno;
+    ::close(fd);
+    throwIo("cannot sync", path, err);
+  }
+  if (::close(fd) != 0) throwIo("cannot close", path, errno);
+}
+
+void renameOver(const std::filesystem::path& from, const std::filesystem::path& to) {
+  if (std::rename(from.c_str(), to.c_str()) != 0)
+    throwIo("cannot rename to " + to.string(), from, errno);
+}
+
+std::filesystem::path withSuffix(const std::filesystem::path& p, std::string_view suffix) {
+  std::filesystem::path r = p;
+  r += std::string(suffix);
+  return r;
+}
+
+std::string readWholeFile(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    throw TrialFormatError(path.string(), 0, 0,
+                           std::string("cannot open for reading: ") + std::strerror(errno));
+  }
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) throw TrialFormatError(path.string(), 0, 0, "read error");
+  return std::move(ss).str();
+}
+
+// ---------------------------------------------------------------------------------------------
+// The reader: one pass over the bytes, fields parsed in place with std::from_chars.
+
+class Parser {
+ public:
+  Parser(std::string_view bytes, std::string_view source)
+      : p_(bytes.data()), end_(bytes.data() + bytes.size()), source_(source) {}
+
+  Trial run();
+
+ private:
+  [[noreturn]] void fail(const char* at, const std::string& message) const {
+    throw TrialFormatError(std::string(source_), line_,
+                           static_cast<std::size_t>(at - line_start_) + 1, message);
+  }
+  /// End of the current line's content (before "\r\n" or "\n"), from line_start_.
+  [[nodiscard]] const char* lineContentEnd() const {
+    const char* nl = static_cast<const char*>(
+        std::memchr(line_start_, '\n', static_cast<std::size_t>(end_ - line_start_)));
+    const char* e = nl != nullptr ? nl : end_;
+    if (e > line_start_ && e[-1] == '\r') --e;
+    return e;
+  }
+  /// Moves to the start of the next line; returns false at end of input.
+  bool nextLine() {
+    const char* nl = static_cast<const char*>(
+        std::memchr(line_start_, '\n', static_cast<std::size_t>(end_ - line_start_)));
+    ++line_;
+    if (nl == nullptr) {
+      line_start_ = end_;
+      return false;
+    }
+    line_start_ = nl + 1;
+    return line_start_ < end_;
+  }
+  void parseMetadataLine(std::string_view line, TrialMetadata& metadata);
+  void parseHeader(std::string_view line);
+  void parseRows(Trial& trial);
+  [[noreturn]] void failField(const char* field_start, std::size_t index);
+  void checkTrailingBlankLines();
+  /// The field starting at `start`: up to the next ',' or the end of the line.
+  [[nodiscard]] std::string_view fieldText(const char* start) const {
+    const char* line_end = lineContentEnd();
+    const char* e = start;
+    while (e < line_end && *e != ',') ++e;
+    return {start, static_cast<std::size_t>(e - start)};
+  }
+
+  const char* p_;
+  const char* end_;
+  std::string_view source_;
+  const char* line_start_ = nullptr;
+  std::size_t line_ = 1;
+  std::size_t header_line_ = 0;
+  std::vector<std::pair<std::string, std::size_t>> key_lines_;
+};
+
+Trial Parser::run() {
+  if (end_ - p_ >= 3 && std::memcmp(p_, "\xEF\xBB\xBF", 3) == 0) p_ += 3;  // UTF-8 BOM
+  line_start_ = p_;
+  Trial trial;
+  bool only_blank = true;
+  for (const char* c = p_; c < end_; ++c) {
+    if (*c != '\n' && *c != '\r') {
+      only_blank = false;
+      break;
+    }
+  }
+  if (only_blank) fail(line_start_, "empty file: expected '# rapid-trial: 1' as the first line");
+
+  // Metadata block.
+  bool first = true;
+  for (;;) {
+    const char* e = lineContentEnd();
+    const std::string_view line(line_start_, static_cast<std::size_t>(e - line_start_));
+    if (first) {
+      if (!line.starts_with("# rapid-trial:")) {
+        fail(line_start_, "expected '# rapid-trial: 1' as the first line, got " + quote(line));
+      }
+      std::string_view v = line.substr(std::string_view("# rapid-trial:").size());
+      const char* vstart = line_start_ + (line.size() - v.size());
+      if (v.starts_with(' ')) {
+        v.remove_prefix(1);
+        ++vstart;
+      }
+      if (v != "1") {
+        fail(vstart, "unsupported trial format version " + quote(v) + ", expected 1");
+      }
+      key_lines_.emplace_back("rapid-trial", line_);
+      first = false;
+    } else if (line.starts_with('#')) {
+      parseMetadataLine(line, trial.metadata);
+    } else {
+      break;
+    }
+    if (!nextLine()) {
+      fail(end_, "metadata only: expected the header row '" + std::string(kTrialHeader) + "'");
+    }
+  }
+
+  {
+    const char* e = lineContentEnd();
+    const std::string_view line(line_start_, static_cast<std::size_t>(e - line_start_));
+    if (line.empty()) {
+      fail(line_start_, "expected the header row '" + std::string(kTrialHeader) +
+                            "' after the metadata, got a blank line");
+    }
+    parseHeader(line);
+  }
+
+  const double rate_hz = trial.metadata.sampleRateHz();  // validated where it was read
+  if (nextLine()) parseRows(trial);
+
+  const double gap_limit_s = 1.5 / rate_hz;
+  // Gaps are found after the fact: the row loop stays free of bookkeeping. Lines are recovered
+  // exactly because every data row is one line (rows start at header line + 1).
+  for (std::size_t i = 1; i < trial.time_s.size(); ++i) {
+    const double dt = trial.time_s[i] - trial.time_s[i - 1];
+    if (dt > gap_limit_s) trial.gaps.push_back({i, header_line_ + 1 + i, dt});
+  }
+  return trial;
+}
+
+void Parser::parseMetadataLine(std::string_view line, TrialMetadata& metadata) {
+  const std::string expected = "malformed metadata line: expected '# key: value'";
+  if (!line.starts_with("# ")) fail(line_start_ + 1, expected + ", got " + quote(line));
+  std::size_t i = 2;
+  while (i < line.size() && isKeyChar(line[i])) ++i;
+  if (i == 2) fail(line_start_ + 2, expected + " with a key of letters, digits, '_', '-' or '.'");
+  if (i >= line.size() || line[i] != ':') {
+    fail(line_start_ + i, expected + " (':' after the key), got " + quote(line));
+  }
+  const std::string key(line.substr(2, i - 2));
+  std::size_t vpos = i + 1;
+  if (vpos < line.size() && line[vpos] == ' ') ++vpos;
+  std::string value(line.substr(vpos));
+  for (const auto& [k, l] : key_lines_) {
+    if (k == key) {
+      fail(line_start_ + 2,
+           "duplicated metadata key '" + key + "' (first on line " + std::to_string(l) + ")");
+    }
+  }
+  try {
+    validateKnownKey(key, value);
+  } catch (const std::invalid_argument& e) {
+    fail(line_start_ + vpos, e.what());
+  }
+  key_lines_.emplace_back(key, line_);
+  metadata.set(key, std::move(value));
+}
+
+void Parser::parseHeader(std::string_view line) {
+  const std::string expected = "; expected exactly '" + std::string(kTrialHeader) + "'";
+  if (line.starts_with('#')) {
+    fail(line_start_,
+         "expected the header row '" + std::string(kTrialHeader) + "', got " + quote(line));
+  }
+  std::array<std::size_t, kNumColumns> seen_at{};  // 1-based column of each name, 0 = not seen
+  std::vector<std::pair<std::size_t, std::size_t>> order;  // (column index, char column)
+  std::size_t start = 0;
+  for (;;) {
+    const std::size_t comma = line.find(',', start);
+    const std::string_view name = line.substr(
+        start, comma == std::string_view::npos ? std::string_view::npos : comma - start);
+    const auto it = std::find(kColumns.begin(), kColumns.end(), name);
+    if (it == kColumns.end()) fail(line_start_ + start, "unknown column " + quote(name) + expected);
+    const auto idx = static_cast<std::size_t>(it - kColumns.begin());
+    if (seen_at[idx] != 0) {
+      fail(line_start_ + start, "duplicated column " + quote(name) + " (also at column " +
+                                    std::to_string(seen_at[idx]) + ")" + expected);
+    }
+    seen_at[idx] = start + 1;
+    order.emplace_back(idx, start);
+    if (comma == std::string_view::npos) break;
+    start = comma + 1;
+  }
+  for (std::size_t c = 0; c < kNumColumns; ++c) {
+    if (seen_at[c] == 0) {
+      fail(line_start_ + line.size(),
+           "missing column '" + std::string(kColumns[c]) + "'" + expected);
+    }
+  }
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    if (order[k].first != k) {
+      fail(line_start_ + order[k].second,
+           "column " + quote(kColumns[order[k].first]) + " out of order: field " +
+               std::to_string(k + 1) + " must be '" + std::string(kColumns[k]) + "'" + expected);
+    }
+  }
+  header_line_ = line_;
+}
+
+void Parser::parseRows(Trial& trial) {
+  // Reserve from the first row's length: rows of one trial are of similar width, and a guess that
+  // is short only costs the vectors one regrowth.
+  {
+    const char* e = lineContentEnd();
+    const auto row_bytes = static_cast<std::size_t>(e - line_start_) + 1;
+    const auto remaining = static_cast<std::size_t>(end_ - line_start_);
+    trial.reserve(remaining / std::max<std::size_t>(row_bytes, 10) * 9 / 8 + 16);
+  }
+  double previous_time_s = 0.0;
+  std::size_t previous_line = 0;
+  const char* p = line_start_;
+  for (;;) {
+    line_start_ = p;
+    if (p == end_) return;
+    if (*p == '\n' || *p == '\r') {
+      checkTrailingBlankLines();
+      return;
+    }
+    if (*p == '#') {
+      fail(p, "metadata line after the header row: metadata must come before the header");
+    }
+    std::array<double, 4> v{};
+    std::array<const char*, kNumColumns> field{};
+    for (std::size_t f = 0; f < 4; ++f) {
+      field[f] = p;
+      const auto r = std::from_chars(p, end_, v[f]);
+      if (r.ec != std::errc() || r.ptr == end_ || *r.ptr != ',' || !std::isfinite(v[f])) {
+        failField(p, f);
+      }
+      p = r.ptr + 1;
+    }
+    std::int64_t counts = 0;
+    field[4] = p;
+    const auto r = std::from_chars(p, end_, counts);
+    if (r.ec != std::errc()) failField(field[4], 4);
+    p = r.ptr;
+    if (p != end_) {
+      if (*p == '\n') {
+        ++p;
+      } else if (*p == '\r' && (p + 1 == end_ || p[1] == '\n')) {
+        p += (p + 1 == end_) ? 1 : 2;
+      } else {
+        failField(field[4], 4);
+      }
+    }
+    if (!trial.time_s.empty() && !(v[0] > previous_time_s)) {
+      const std::string where =
+          " (line " + std::to_string(previous_line) + " has " + shortest(previous_time_s) + ")";
+      if (v[0] == previous_time_s) {
+        fail(field[0], "duplicated time_s " + quote(fieldText(field[0])) + where);
+      }
+      fail(field[0], "time_s goes backwards: " + quote(fieldText(field[0])) + where);
+    }
+    if (std::abs(v[1]) > 1.0) {
+      fail(field[1], "duty " + quote(fieldText(field[1])) + " outside [-1, 1]");
+    }
+    previous_time_s = v[0];
+    previous_line = line_;
+    trial.time_s.push_back(v[0]);
+    trial.duty.push_back(v[1]);
+    trial.supply_v.push_back(v[2]);
+    trial.current_a.push_back(v[3]);
+    trial.encoder_counts.push_back(counts);
+    ++line_;
+  }
+}
+
+// Slow path: work out what is wrong with field `index` that starts at `field_start`.
+void Parser::failField(const char* field_start, std::size_t index) {
+  const char* line_end = lineContentEnd();
+  const std::string_view text = fieldText(field_start);
+  const char* fe = field_start + text.size();
+  const std::string name(kColumns[index]);
+  const std::string expected_fields =
+      ", expected " + std::to_string(kNumColumns) + " (" + std::string(kTrialHeader) + ")";
+  if (fe == line_end && index + 1 < kNumColumns) {
+    const std::size_t fields = index + 1;
+    fail(line_end, "row has " + std::to_string(fields) + " field" + (fields == 1 ? "" : "s") +
+                       expected_fields);
+  }
+  std::int64_t n = 0;
+  const auto ri = std::from_chars(text.data(), text.data() + text.size(), n);
+  const bool whole_integer = ri.ec == std::errc() && ri.ptr == text.data() + text.size();
+  if (index + 1 == kNumColumns && fe < line_end && whole_integer) {
+    std::size_t fields = kNumColumns;
+    for (const char* c = fe; c < line_end; ++c) fields += (*c == ',') ? 1 : 0;
+    fail(fe + 1, "row has " + std::to_string(fields) + " fields" + expected_fields);
+  }
+  if (text.empty()) fail(field_start, "empty " + name + " field: expected a number");
+  if (index + 1 == kNumColumns) {
+    if (ri.ec == std::errc::result_out_of_range) {
+      fail(field_start, "encoder_counts " + quote(text) + " is out of the 64-bit integer range");
+    }
+    fail(field_start, "expected an integer for encoder_counts, got " + quote(text));
+  }
+  double d = 0.0;
+  const auto r = std::from_chars(text.data(), text.data() + text.size(), d);
+  const bool whole = r.ptr == text.data() + text.size();
+  if (r.ec == std::errc::result_out_of_range) {
+    fail(field_start, name + " " + quote(text) + " is out of the range of a double");
+  }
+  if (r.ec == std::errc() && whole && !std::isfinite(d)) {
+    fail(field_start, "expected a finite number for " + name + ", got " + quote(text));
+  }
+  fail(field_start, "expected a number for " + name + ", got " + quote(text));
+}
+
+void Parser::checkTrailingBlankLines() {
+  const std::size_t blank_line = line_;
+  for (const char* c = line_start_; c < end_; ++c) {
+    if (*c == '\n') {
+      ++line_;
+    } else if (*c != '\r') {
+      line_start_ = c;
+      fail(c, "data after a blank line (line " + std::to_string(blank_line) +
+                  "): only trailing blank lines are allowed");
+    }
+  }
+}
+
+}  // namespace
+
+TrialFormatError::TrialFormatError(std::string file, std::size_t line, std::size_t column,
+                                   std::string message)
+    : std::runtime_error(formatLocation(file, line, column, message)),
+      file_(std::move(file)),
+      line_(line),
+      column_(column),
+      message_(std::move(message)) {}
+
+Trial parseTrial(std::string_view bytes, std::string_view source_name) {
+  return Parser(bytes, source_name).run();
+}
+
+Trial readTrialFile(const std::filesystem::path& path) {
+  const std::string bytes = readWholeFile(path);
+  return parseTrial(bytes, path.string());
+}
+
+std::string formatTrial(const Trial& trial) {
+  const std::size_t n = trial.time_s.size();
+  if (trial.duty.size() != n || trial.supply_v.size() != n || trial.current_a.size() != n ||
+      trial.encoder_counts.size() != n) {
+    throw std::invalid_argument("trial columns differ in length: time_s " + std::to_string(n) +
+                                ", duty " + std::to_string(trial.duty.size()) + ", supply_v " +
+                                std::to_string(trial.supply_v.size()) + ", current_a " +
+                                std::to_string(trial.current_a.size()) + ", encoder_counts " +
+                                std::to_string(trial.encoder_counts.size()));
+  }
+  validateMetadataForWriting(trial.metadata);
+  std::string out = headerText(trial.metadata);
+  out.reserve(out.size() + n * 48);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Sample s = trial.sample(i);
+    validateSample(s, i, i > 0, i > 0 ? trial.time_s[i - 1] : 0.0);
+    appendRow(out, s);
+  }
+  return out;
+}
+
+void writeTrialFile(const std::filesystem::path& path, const Trial& trial) {
+  const std::string text = formatTrial(trial);
+  const auto tmp = withSuffix(path, ".tmp");
+  {
+    Fd fd(tmp, O_WRONLY | O_CREAT | O_TRUNC);
+    try {
+      writeAll(fd.get(), text, tmp);
+    } catch (...) {
+      ::unlink(tmp.c_str());
+      throw;
+    }
+    syncAndClose(fd.release(), tmp);
+  }
+  renameOver(tmp, path);
+}
+
+Trial recoverPartialTrial(const std::filesystem::path& partial_path, std::string_view reason) {
+  std::string bytes = readWholeFile(partial_path);
+  const std::size_t last_nl = bytes.rfind('\n');
+  bytes.resize(last_nl == std::string::npos ? 0 : last_nl + 1);  // drop a torn last line
+  Trial trial = parseTrial(bytes, partial_path.string());
+  if (!trial.metadata.aborted()) trial.metadata.set("aborted", std::string(reason));
+  return trial;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+TrialStreamWriter::TrialStreamWriter(std::filesystem::path out, TrialMetadata metadata)
+    : out_(std::move(out)), metadata_(std::move(metadata)) {
+  validateMetadataForWriting(metadata_);
+  const auto partial = partialPath();
+  Fd fd(partial, O_WRONLY | O_CREAT | O_TRUNC);
+  writeAll(fd.get(), headerText(metadata_), partial);
+  fd_ = fd.release();
+  buffer_.reserve(64 * 1024);
+}
+
+TrialStreamWriter::~TrialStreamWriter() {
+  if (fd_ >= 0) {
+    // Unfinished: hand over what we have and leave the .partial, as a crash would.
+    (void)::write(fd_, buffer_.data(), buffer_.size());
+    ::close(fd_);
+  }
+}
+
+std::filesystem::path TrialStreamWriter::partialPath() const {
+  return withSuffix(out_, ".partial");
+}
+
+void TrialStreamWriter::append(const Sample& s) {
+  if (finished_) throw std::logic_error("TrialStreamWriter::append after finish");
+  validateSample(s, rows_, rows_ > 0, last_time_s_);
+  appendRow(buffer_, s);
+  last_time_s_ = s.time_s;
+  ++rows_;
+}
+
+void TrialStreamWriter::flush() {
+  if (finished_) return;
+  writeAll(fd_, buffer_, partialPath());
+  buffer_.clear();
+}
+
+void TrialStreamWriter::closePartial(bool sync) {
+  flush();
+  const int fd = std::exchange(fd_, -1);
+  if (sync) {
+    syncAndClose(fd, partialPath());
+  } else if (::close(fd) != 0) {
+    throwIo("cannot close", partialPath(), errno);
+  }
+}
+
+void TrialStreamWriter::finish() {
+  if (finished_) throw std::logic_error("TrialStreamWriter::finish called twice");
+  closePartial(true);
+  renameOver(partialPath(), out_);
+  finished_ = true;
+}
+
+void TrialStreamWriter::finishAborted(std::string_view reason) {
+  if (finished_) throw std::logic_error("TrialStreamWriter::finishAborted after finish");
+  closePartial(false);
+  // A reason is free text (often an exception message): fold it onto one line rather than fail
+  // while saving an aborted run.
+  std::string one_line(reason);
+  std::replace_if(
+      one_line.begin(), one_line.end(), [](char c) { return c == '\n' || c == '\r'; }, ' ');
+  if (one_line.empty()) one_line = "unspecified";
+  const std::string old_header = headerText(metadata_);
+  TrialMetadata aborted_metadata = metadata_;
+  aborted_metadata.set("aborted", one_line);
+  const std::string new_header = headerText(aborted_metadata);
+
+  const auto partial = partialPath();
+  const auto tmp = withSuffix(out_, ".tmp");
+  {
+    Fd src(partial, O_RDONLY);
+    Fd dst(tmp, O_WRONLY | O_CREAT | O_TRUNC);
+    try {
+      writeAll(dst.get(), new_header, tmp);
+      if (::lseek(src.get(), static_cast<off_t>(old_header.size()), SEEK_SET) < 0) {
+        throwIo("cannot seek", partial, errno);
+      }
+      std::array<char, 64 * 1024> chunk{};
+      for (;;) {
+        const ssize_t n = ::read(src.get(), chunk.data(), chunk.size());
+        if (n < 0 && errno == EINTR) continue;
+        if (n < 0) throwIo("cannot read", partial, errno);
+        if (n == 0) break;
+        writeAll(dst.get(), std::string_view(chunk.data(), static_cast<std::size_t>(n)), tmp);
+      }
+    } catch (...) {
+      ::unlink(tmp.c_str());
+      throw;
+    }
+    syncAndClose(dst.release(), tmp);
+  }
+  renameOver(tmp, out_);
+  ::unlink(partial.c_str());
+  finished_ = true;
+}
+
+}  // namespace rapid::daq

@@ -1,0 +1,120 @@
+#pragma once
+// The trial file (format "rapid-trial" version 1): the one reader and writer of the CSV that
+// acquisition writes and identification, replay and import read.
+//
+//   # rapid-trial: 1                 <- always the first line; other versions are refused
+//   # trial_kind: sweep              <- `# key: value` metadata, in order, unknown keys kept
+//   ...
+//   time_s,duty,supply_v,current_a,encoder_counts   <- exactly these five columns, this order
+//   0,0,9.012,0.0021,0                              <- rows; time strictly increasing,
+//   ...                                                |duty| <= 1, integer counts, all finite
+//
+// Accepted leniencies: a UTF-8 byte-order mark, CRLF line endings, no newline at the end, blank
+// lines at the end. A file with a header and no rows is a valid, empty trial (a run aborted
+// before its first tick). Columns in messages are 1-based byte offsets in the line (after the
+// byte-order mark).
+//
+// The writer is canonical: metadata as `# key: value`, numbers in the shortest form that reads
+// back to the same double (std::to_chars), '\n' line endings. So write→read is bit-exact and
+// read→write is a fixed point.
+
+#include <cstddef>
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+
+#include "daq/sample.h"
+#include "daq/trial.h"
+
+namespace rapid::daq {
+
+inline constexpr std::string_view kTrialHeader = "time_s,duty,supply_v,current_a,encoder_counts";
+inline constexpr int kTrialFormatVersion = 1;
+
+/// A malformed trial file. what() is "file:line:column: message".
+class TrialFormatError : public std::runtime_error {
+ public:
+  TrialFormatError(std::string file, std::size_t line, std::size_t column, std::string message);
+  [[nodiscard]] const std::string& file() const { return file_; }
+  [[nodiscard]] std::size_t line() const { return line_; }
+  [[nodiscard]] std::size_t column() const { return column_; }
+  /// The message without the location prefix.
+  [[nodiscard]] const std::string& message() const { return message_; }
+
+ private:
+  std::string file_;
+  std::size_t line_;
+  std::size_t column_;
+  std::string message_;
+};
+
+/// Parses a whole trial file held in memory; `source_name` prefixes error messages.
+/// Fills Trial::gaps with every time step larger than 1.5 sample periods (never filled in).
+/// @throws TrialFormatError for anything malformed (see the file comment).
+Trial parseTrial(std::string_view bytes, std::string_view source_name);
+
+/// Reads and parses a file. @throws TrialFormatError (also for an unreadable file, line 0).
+Trial readTrialFile(const std::filesystem::path& path);
+
+/// Canonical text of a trial. @throws std::invalid_argument if the trial could not be read back
+/// (mismatched column sizes, non-finite values, |duty| > 1, time not increasing, a metadata key
+/// or value that does not fit on a `# key: value` line, a metadata key "rapid-trial").
+std::string formatTrial(const Trial& trial);
+
+/// Atomic: writes `<path>.tmp` beside `path`, syncs it, renames it over `path`.
+/// @throws std::invalid_argument as formatTrial, std::runtime_error on I/O failure.
+void writeTrialFile(const std::filesystem::path& path, const Trial& trial);
+
+/// Reads what a crashed acquisition left in `<out>.partial` (see TrialStreamWriter): drops a torn
+/// last line, marks the trial `aborted: <reason>` unless it already says so.
+/// @throws TrialFormatError if what precedes the torn line is malformed.
+Trial recoverPartialTrial(const std::filesystem::path& partial_path,
+                          std::string_view reason = "recovered after a crash");
+
+/// Incremental writer for acquisition.
+///
+/// Design (metadata must come first, yet "aborted" is only known at the end): rows stream into
+/// `<out>.partial`, which is at every flush a valid trial file (metadata + header + whole rows),
+/// so a crash loses only what was appended since the last flush (the session flushes at least
+/// once a second) and recoverPartialTrial() can read what remains.
+///  - finish(): syncs the .partial and renames it to `<out>`.
+///  - finishAborted(reason): writes `<out>.tmp` = the metadata with `aborted: reason` appended,
+///    then the rows copied from the .partial; syncs it, renames it to `<out>`, removes the
+///    .partial. Either way `<out>` appears complete and valid, or not at all.
+/// Destroying an unfinished writer closes the .partial and leaves it, exactly as a crash would.
+class TrialStreamWriter {
+ public:
+  /// Creates `<out>.partial` (replacing a stale one) and writes metadata and header.
+  /// @throws std::invalid_argument for unwritable metadata, std::runtime_error on I/O failure.
+  TrialStreamWriter(std::filesystem::path out, TrialMetadata metadata);
+  ~TrialStreamWriter();
+  TrialStreamWriter(const TrialStreamWriter&) = delete;
+  TrialStreamWriter& operator=(const TrialStreamWriter&) = delete;
+
+  /// Buffers one row. @throws std::invalid_argument for a row the reader would refuse
+  /// (non-finite, |duty| > 1, time not increasing), std::logic_error after finish.
+  void append(const Sample& s);
+  /// Hands buffered rows to the OS (survives a process crash, not a power cut).
+  /// @throws std::runtime_error on I/O failure.
+  void flush();
+  void finish();
+  void finishAborted(std::string_view reason);
+
+  [[nodiscard]] std::size_t rows() const { return rows_; }
+  [[nodiscard]] const std::filesystem::path& outPath() const { return out_; }
+  [[nodiscard]] std::filesystem::path partialPath() const;
+  [[nodiscard]] bool finished() const { return finished_; }
+
+ private:
+  void closePartial(bool sync);
+  std::filesystem::path out_;
+  TrialMetadata metadata_;
+  int fd_ = -1;
+  std::string buffer_;
+  std::size_t rows_ = 0;
+  double last_time_s_ = 0.0;
+  bool finished_ = false;
+};
+
+}  // namespace rapid::daq
