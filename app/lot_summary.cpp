@@ -1,0 +1,319 @@
+#include "app/lot_summary.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <map>
+#include <stdexcept>
+
+namespace rapid::app {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+double valueOf(const ResultRow& r, LotQuantity q, bool motor_own) {
+  switch (q) {
+    case LotQuantity::kR:
+      return r.r_ohm.value;
+    case LotQuantity::kK:
+      return r.k_nm_per_a.value;
+    case LotQuantity::kJ:
+      return motor_own ? r.je_kgm2->value : r.js_kgm2.value;
+    case LotQuantity::kB:
+      return r.b_nm_s.value;
+    case LotQuantity::kC:
+      return motor_own ? r.cm_nm->value : r.cs_nm.value;
+    case LotQuantity::kMseV:
+      return r.mse_v2;
+    case LotQuantity::kMseNm:
+      return r.mse_nm2;
+    case LotQuantity::kR2:
+      return r.r2;
+    case LotQuantity::kCount:
+      break;
+  }
+  throw std::logic_error("valueOf: bad quantity");
+}
+
+std::optional<double> specOf(const robots::MotorParameters& spec, LotQuantity q, bool motor_own) {
+  switch (q) {
+    case LotQuantity::kR:
+      return spec.r_ohm.value;
+    case LotQuantity::kK:
+      return spec.k_nm_per_a.value;
+    case LotQuantity::kB:
+      return spec.b_nm_s.value;
+    // A specification states the motor's own inertia and friction; J_S and c_S include the disc.
+    case LotQuantity::kJ:
+      return motor_own ? std::optional(spec.je_kgm2.value) : std::nullopt;
+    case LotQuantity::kC:
+      return motor_own ? std::optional(spec.cm_nm.value) : std::nullopt;
+    default:
+      return std::nullopt;
+  }
+}
+
+MeanStd meanStd(const std::vector<double>& x) {
+  MeanStd out;
+  out.n = x.size();
+  double sum = 0.0;
+  for (const double v : x) sum += v;
+  out.mean = sum / static_cast<double>(x.size());
+  if (x.size() < 2) {
+    out.std = kNaN;
+    return out;
+  }
+  double ss = 0.0;
+  for (const double v : x) ss += (v - out.mean) * (v - out.mean);
+  out.std = std::sqrt(ss / static_cast<double>(x.size() - 1));
+  return out;
+}
+
+double median(std::vector<double> x) {
+  std::sort(x.begin(), x.end());
+  const std::size_t n = x.size();
+  return n % 2 == 1 ? x[n / 2] : 0.5 * (x[n / 2 - 1] + x[n / 2]);
+}
+
+std::string fmt(double v) {
+  if (std::isnan(v)) return "n/a";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.4g", v);
+  return buf;
+}
+
+std::string pad(const std::string& s, std::size_t width) {
+  return s.size() >= width ? s + " " : s + std::string(width - s.size(), ' ');
+}
+
+nlohmann::json numOrNull(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nullptr;
+}
+nlohmann::json optOrNull(const std::optional<double>& v) {
+  return v ? numOrNull(*v) : nlohmann::json(nullptr);
+}
+
+}  // namespace
+
+QuantityInfo quantityInfo(LotQuantity q, bool motor_own) {
+  switch (q) {
+    case LotQuantity::kR:
+      return {"r_ohm", "r", "ohm"};
+    case LotQuantity::kK:
+      return {"k_nm_per_a", "k", "N*m/A"};
+    case LotQuantity::kJ:
+      return motor_own ? QuantityInfo{"je_kgm2", "J_E", "kg*m^2"}
+                       : QuantityInfo{"js_kgm2", "J_S", "kg*m^2"};
+    case LotQuantity::kB:
+      return {"b_nm_s", "b", "N*m*s"};
+    case LotQuantity::kC:
+      return motor_own ? QuantityInfo{"cm_nm", "c_M", "N*m"} : QuantityInfo{"cs_nm", "c_S", "N*m"};
+    case LotQuantity::kMseV:
+      return {"mse_v2", "MSE (voltage)", "V^2"};
+    case LotQuantity::kMseNm:
+      return {"mse_nm2", "MSE (torque)", "(N*m)^2"};
+    case LotQuantity::kR2:
+      return {"r2", "R^2", "1"};
+    case LotQuantity::kCount:
+      break;
+  }
+  throw std::logic_error("quantityInfo: bad quantity");
+}
+
+LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& results,
+                        const robots::MotorParameters* spec, std::string_view spec_source) {
+  if (results.empty()) {
+    throw std::invalid_argument("lot '" + std::string(lot) + "' has no identification results");
+  }
+  LotSummary s;
+  s.name = lot;
+  s.trials = results.size();
+  s.motor_own = std::all_of(results.begin(), results.end(),
+                            [](const ResultRow& r) { return r.je_kgm2 && r.cm_nm; });
+  if (spec != nullptr) s.spec_source = std::string(spec_source);
+
+  std::map<std::string, std::vector<const ResultRow*>> by_serial;
+  for (const auto& r : results) by_serial[r.motor_serial].push_back(&r);
+  for (const auto& [serial, rows] : by_serial) {
+    MotorSummary m;
+    m.serial = serial;
+    m.model = rows.front()->motor_model;
+    m.trials = rows.size();
+    for (std::size_t q = 0; q < kLotQuantities; ++q) {
+      std::vector<double> x;
+      x.reserve(rows.size());
+      for (const ResultRow* r : rows) x.push_back(valueOf(*r, LotQuantity(q), s.motor_own));
+      m.stats[q] = meanStd(x);
+      if (spec != nullptr) {
+        if (const auto ref = specOf(*spec, LotQuantity(q), s.motor_own); ref && *ref != 0.0) {
+          m.spec_deviation_pct[q] = 100.0 * (m.stats[q].mean - *ref) / *ref;
+        }
+      }
+    }
+    s.motors.push_back(std::move(m));
+  }
+
+  for (std::size_t q = 0; q < kLotQuantities; ++q) {
+    std::vector<double> means;
+    for (const auto& m : s.motors) means.push_back(m.stats[q].mean);
+    const MeanStd ms = meanStd(means);
+    LotStats& ls = s.across[q];
+    ls.mean = ms.mean;
+    ls.std = ms.std;
+    ls.min = *std::min_element(means.begin(), means.end());
+    ls.max = *std::max_element(means.begin(), means.end());
+    ls.median = median(means);
+    std::vector<double> dev;
+    for (const double v : means) dev.push_back(std::abs(v - ls.median));
+    ls.mad = median(dev);
+    // MAD relative to the median guards against round-off "spreads" among equal values.
+    if (ls.mad <= 1e-12 * std::abs(ls.median) || ls.mad == 0.0) continue;
+    for (auto& m : s.motors) {
+      const double z = 0.6745 * (m.stats[q].mean - ls.median) / ls.mad;
+      m.robust_z[q] = z;
+      if (std::abs(z) > kOutlierThreshold) {
+        s.outliers.push_back({m.serial, LotQuantity(q), m.stats[q].mean, z});
+      }
+    }
+  }
+  return s;
+}
+
+std::string formatLotSummaryText(const LotSummary& s) {
+  std::string out;
+  out += "Lot '" + s.name + "': " + std::to_string(s.motors.size()) + " motor(s), " +
+         std::to_string(s.trials) + " identified trial(s)\n";
+  out += s.motor_own ? "J and c are the motor's own J_E and c_M (rig calibration applied)\n"
+                     : "J and c are the system's J_S and c_S (no rig calibration for every "
+                       "trial; disc included)\n";
+  out += "k, J, b, c refer to the gearbox output shaft (the shaft the encoder measures).\n";
+  out += "Per motor: mean +- std over its trials (n = trials). Lot: over the motor means.\n\n";
+  constexpr std::size_t kName = 15, kUnit = 9, kCell = 22, kLot = 11;
+  out += pad("Parameter", kName) + pad("Unit", kUnit);
+  for (const auto& m : s.motors) {
+    out +=
+        pad(m.serial.empty() ? "(no serial)" : m.serial + " (n=" + std::to_string(m.trials) + ")",
+            kCell);
+  }
+  out += pad("lot mean", kLot) + pad("lot std", kLot) + pad("CV %", 8) + pad("min", kLot) + "max\n";
+  for (std::size_t q = 0; q < kLotQuantities; ++q) {
+    const auto info = quantityInfo(LotQuantity(q), s.motor_own);
+    out += pad(std::string(info.name), kName) + pad(std::string(info.unit), kUnit);
+    for (const auto& m : s.motors) {
+      out += pad(fmt(m.stats[q].mean) + " +- " + fmt(m.stats[q].std), kCell);
+    }
+    const LotStats& ls = s.across[q];
+    char cv[16];
+    std::snprintf(cv, sizeof cv, "%.2f",
+                  ls.mean != 0.0 ? 100.0 * ls.std / std::abs(ls.mean) : kNaN);
+    out += pad(fmt(ls.mean), kLot) + pad(fmt(ls.std), kLot) + pad(cv, 8) + pad(fmt(ls.min), kLot) +
+           fmt(ls.max) + "\n";
+  }
+  out +=
+      "\nMotors that stand out (|z| > 3.5, z = 0.6745*(x - median)/MAD over the motor "
+      "means):\n";
+  if (s.outliers.empty()) out += "  none\n";
+  for (const auto& o : s.outliers) {
+    const auto info = quantityInfo(o.quantity, s.motor_own);
+    char line[160];
+    std::snprintf(line, sizeof line, "  %s: %s = %.4g %s (z = %+.1f)\n", o.serial.c_str(),
+                  std::string(info.name).c_str(), o.value, std::string(info.unit).c_str(), o.z);
+    out += line;
+  }
+  if (s.spec_source) {
+    out += "\nDeviation from the specification " + *s.spec_source + " (percent of spec):\n";
+    out += pad("Parameter", kName);
+    for (const auto& m : s.motors) out += pad(m.serial, 12);
+    out += "\n";
+    for (std::size_t q = 0; q < kLotQuantities; ++q) {
+      bool any = false;
+      for (const auto& m : s.motors) any = any || m.spec_deviation_pct[q].has_value();
+      if (!any) continue;
+      out += pad(std::string(quantityInfo(LotQuantity(q), s.motor_own).name), kName);
+      for (const auto& m : s.motors) {
+        char cell[32];
+        std::snprintf(cell, sizeof cell, "%+.2f", m.spec_deviation_pct[q].value_or(kNaN));
+        out += pad(cell, 12);
+      }
+      out += "\n";
+    }
+    if (!s.motor_own)
+      out += "(J and c not compared: the spec states J_E and c_M, the lot has J_S, c_S)\n";
+  }
+  return out;
+}
+
+nlohmann::json lotSummaryJson(const LotSummary& s) {
+  nlohmann::json j;
+  j["lot"] = s.name;
+  j["trials"] = s.trials;
+  j["motor_own"] = s.motor_own;
+  j["reference_side"] = "output_shaft";
+  j["outlier_rule"] = "|0.6745*(x - median)/MAD| > 3.5 over the motor means";
+  nlohmann::json motors = nlohmann::json::array();
+  for (const auto& m : s.motors) {
+    nlohmann::json jm;
+    jm["serial"] = m.serial;
+    jm["model"] = m.model;
+    jm["trials"] = m.trials;
+    for (std::size_t q = 0; q < kLotQuantities; ++q) {
+      const auto info = quantityInfo(LotQuantity(q), s.motor_own);
+      nlohmann::json jq;
+      jq["unit"] = info.unit;
+      jq["mean"] = numOrNull(m.stats[q].mean);
+      jq["std"] = numOrNull(m.stats[q].std);
+      jq["robust_z"] = optOrNull(m.robust_z[q]);
+      if (s.spec_source) jq["spec_deviation_pct"] = optOrNull(m.spec_deviation_pct[q]);
+      jm[std::string(info.key)] = jq;
+    }
+    motors.push_back(jm);
+  }
+  j["motors"] = motors;
+  nlohmann::json lot;
+  for (std::size_t q = 0; q < kLotQuantities; ++q) {
+    const auto info = quantityInfo(LotQuantity(q), s.motor_own);
+    const LotStats& ls = s.across[q];
+    lot[std::string(info.key)] = {{"unit", info.unit},
+                                  {"mean", numOrNull(ls.mean)},
+                                  {"std", numOrNull(ls.std)},
+                                  {"min", ls.min},
+                                  {"max", ls.max},
+                                  {"median", ls.median},
+                                  {"mad", ls.mad}};
+  }
+  j["lot_stats"] = lot;
+  nlohmann::json outliers = nlohmann::json::array();
+  for (const auto& o : s.outliers) {
+    outliers.push_back({{"serial", o.serial},
+                        {"quantity", quantityInfo(o.quantity, s.motor_own).key},
+                        {"value", o.value},
+                        {"z", o.z}});
+  }
+  j["outliers"] = outliers;
+  if (s.spec_source) j["spec"] = *s.spec_source;
+  return j;
+}
+
+std::string formatLotSummaryCsv(const LotSummary& s) {
+  std::string out = "lot,serial,quantity,unit,n,mean,std,robust_z,spec_dev_pct\n";
+  auto num = [](double v) {
+    if (!std::isfinite(v)) return std::string();
+    char buf[40];
+    std::snprintf(buf, sizeof buf, "%.17g", v);
+    return std::string(buf);
+  };
+  for (const auto& m : s.motors) {
+    for (std::size_t q = 0; q < kLotQuantities; ++q) {
+      const auto info = quantityInfo(LotQuantity(q), s.motor_own);
+      out += s.name + "," + m.serial + "," + std::string(info.key) + "," + std::string(info.unit) +
+             "," + std::to_string(m.stats[q].n) + "," + num(m.stats[q].mean) + "," +
+             num(m.stats[q].std) + "," + num(m.robust_z[q].value_or(kNaN)) + "," +
+             num(m.spec_deviation_pct[q].value_or(kNaN)) + "\n";
+    }
+  }
+  return out;
+}
+
+}  // namespace rapid::app

@@ -1,0 +1,89 @@
+#pragma once
+// The lot summary of section 5.3.3 / Table 5.2: per motor (by motor_serial) the mean ± standard
+// deviation over its trials of r, k, J, b, c, MSE and R²; across the lot the mean, spread and
+// the motors that stand out; optionally each motor's deviation from a specification.
+//
+// J and c are the motor's own J_E and c_M (eqs. 2.9, 2.11) when EVERY result in the lot was
+// identified with a rig calibration, else the system's J_S and c_S for all (never a mix).
+//
+// Standing out: the modified z-score of Iglewicz & Hoaglin over the motor means,
+//   z = 0.6745·(x − median)/MAD,  MAD = median |x − median|,
+// flagged when |z| > 3.5 (their recommended threshold). Median and MAD are not pulled by the
+// outlier itself, unlike mean and standard deviation. With MAD = 0 (fewer than three distinct
+// motor means) no z is defined and nothing is flagged.
+
+#include <array>
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "app/store.h"
+#include "robots/motor_file.h"
+
+namespace rapid::app {
+
+enum class LotQuantity : std::size_t { kR, kK, kJ, kB, kC, kMseV, kMseNm, kR2, kCount };
+inline constexpr std::size_t kLotQuantities = static_cast<std::size_t>(LotQuantity::kCount);
+inline constexpr double kOutlierThreshold = 3.5;
+
+struct QuantityInfo {
+  std::string_view key;   ///< machine name, e.g. "k_nm_per_a"
+  std::string_view name;  ///< as Table 5.2 prints it
+  std::string_view unit;
+};
+/// `motor_own`: J/c are J_E/c_M (else J_S/c_S).
+QuantityInfo quantityInfo(LotQuantity q, bool motor_own);
+
+struct MeanStd {
+  double mean = 0.0;
+  double std = 0.0;  ///< sample standard deviation (n − 1); NaN when n < 2
+  std::size_t n = 0;
+};
+
+struct MotorSummary {
+  std::string serial, model;
+  std::size_t trials = 0;
+  std::array<MeanStd, kLotQuantities> stats{};
+  std::array<std::optional<double>, kLotQuantities> robust_z{};  ///< of the motor mean
+  /// 100·(mean − spec)/spec for r, k, J, b, c, when a spec was given (J, c: motor-own only).
+  std::array<std::optional<double>, kLotQuantities> spec_deviation_pct{};
+};
+
+struct LotStats {
+  double mean = 0.0, std = 0.0, min = 0.0, max = 0.0, median = 0.0, mad = 0.0;
+};
+
+struct Outlier {
+  std::string serial;
+  LotQuantity quantity;
+  double value = 0.0;
+  double z = 0.0;
+};
+
+struct LotSummary {
+  std::string name;
+  bool motor_own = false;  ///< J/c are J_E/c_M
+  std::size_t trials = 0;
+  std::vector<MotorSummary> motors;               ///< sorted by serial
+  std::array<LotStats, kLotQuantities> across{};  ///< over the motor means (one vote per motor)
+  std::vector<Outlier> outliers;
+  std::optional<std::string> spec_source;
+};
+
+/// Summarises identification results (e.g. Store::results({.lot = name})). Throws
+/// std::invalid_argument when `results` is empty.
+LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& results,
+                        const robots::MotorParameters* spec = nullptr,
+                        std::string_view spec_source = {});
+
+/// Table 5.2 layout: quantities as rows, one column per motor, then the lot columns.
+std::string formatLotSummaryText(const LotSummary& s);
+nlohmann::json lotSummaryJson(const LotSummary& s);
+/// One row per motor and quantity: lot,serial,quantity,unit,n,mean,std,robust_z,spec_dev_pct.
+std::string formatLotSummaryCsv(const LotSummary& s);
+
+}  // namespace rapid::app
