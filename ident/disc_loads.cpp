@@ -1,0 +1,195 @@
+#include "ident/disc_loads.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+
+namespace rapid::ident {
+namespace {
+
+void requirePositive(const char* field, double v) {
+  if (!(std::isfinite(v) && v > 0.0)) {
+    throw std::invalid_argument(std::string("BoltNutGeometry.") + field + " = " +
+                                std::to_string(v) + ": expected a positive finite number");
+  }
+}
+
+/// A solid part along the radial axis: mass and inertia about the shaft axis.
+struct Part {
+  double mass_kg = 0.0;
+  double j_kgm2 = 0.0;
+};
+
+/// Cylinder of radius a and length L whose centroid is at radius xc (see header).
+Part cylinder(double density, double a, double length, double xc) {
+  const double m = density * std::numbers::pi * a * a * length;
+  return {m, m * (a * a / 4.0 + length * length / 12.0) + m * xc * xc};
+}
+
+/// Regular hexagonal prism, across flats s, length h, centroid at radius xc.
+Part hexPrism(double density, double s, double h, double xc) {
+  const double area = std::sqrt(3.0) / 2.0 * s * s;
+  const double m = density * area * h;
+  return {m, m * (5.0 * s * s / 72.0 + h * h / 12.0) + m * xc * xc};
+}
+
+Part minus(Part a, Part b) {
+  return {a.mass_kg - b.mass_kg, a.j_kgm2 - b.j_kgm2};
+}
+Part plus(Part a, Part b) {
+  return {a.mass_kg + b.mass_kg, a.j_kgm2 + b.j_kgm2};
+}
+
+}  // namespace
+
+void BoltNutGeometry::validate() const {
+  if (hole_count <= 0 || hole_count % 2 != 0) {
+    throw std::invalid_argument("BoltNutGeometry.hole_count = " + std::to_string(hole_count) +
+                                ": expected a positive even number (bolts go in opposite pairs)");
+  }
+  if (max_nuts_per_bolt < 0) {
+    throw std::invalid_argument("BoltNutGeometry.max_nuts_per_bolt = " +
+                                std::to_string(max_nuts_per_bolt) + ": expected >= 0");
+  }
+  requirePositive("disc_radius_m", disc_radius_m);
+  requirePositive("hole_depth_m", hole_depth_m);
+  requirePositive("bolt_length_m", bolt_length_m);
+  requirePositive("bolt_pitch_diameter_m", bolt_pitch_diameter_m);
+  requirePositive("bolt_head_af_m", bolt_head_af_m);
+  requirePositive("bolt_head_height_m", bolt_head_height_m);
+  requirePositive("nut_af_m", nut_af_m);
+  requirePositive("nut_height_m", nut_height_m);
+  requirePositive("steel_density_kg_m3", steel_density_kg_m3);
+  if (bolt_mass_kg) requirePositive("bolt_mass_kg", *bolt_mass_kg);
+  if (nut_mass_kg) requirePositive("nut_mass_kg", *nut_mass_kg);
+  if (hole_depth_m >= disc_radius_m) {
+    throw std::invalid_argument(
+        "BoltNutGeometry.hole_depth_m = " + std::to_string(hole_depth_m) +
+        ": expected less than disc_radius_m = " + std::to_string(disc_radius_m));
+  }
+  if (max_nuts_per_bolt * nut_height_m > bolt_length_m - hole_depth_m) {
+    throw std::invalid_argument(
+        "BoltNutGeometry: " + std::to_string(max_nuts_per_bolt) + " nuts of height " +
+        std::to_string(nut_height_m) + " m do not fit on the " +
+        std::to_string(bolt_length_m - hole_depth_m) + " m of bolt outside the disc");
+  }
+  if (nut_af_m <= bolt_pitch_diameter_m) {
+    throw std::invalid_argument("BoltNutGeometry.nut_af_m = " + std::to_string(nut_af_m) +
+                                ": expected more than bolt_pitch_diameter_m");
+  }
+}
+
+BoltNutInertia boltNutInertia(const BoltNutGeometry& g) {
+  g.validate();
+  const double rho = g.steel_density_kg_m3;
+  const double d2_half = g.bolt_pitch_diameter_m / 2.0;
+  BoltNutInertia out;
+  out.bolt_tip_radius_m = g.disc_radius_m - g.hole_depth_m;
+  const double r_under = out.bolt_tip_radius_m + g.bolt_length_m;
+  out.bolt_head_outer_radius_m = r_under + g.bolt_head_height_m;
+
+  const Part shank =
+      cylinder(rho, d2_half, g.bolt_length_m, out.bolt_tip_radius_m + g.bolt_length_m / 2.0);
+  const Part head =
+      hexPrism(rho, g.bolt_head_af_m, g.bolt_head_height_m, r_under + g.bolt_head_height_m / 2.0);
+  const Part bolt = plus(shank, head);
+  out.bolt_geometric_mass_kg = bolt.mass_kg;
+  out.bolt_mass_kg = g.bolt_mass_kg.value_or(bolt.mass_kg);
+  out.jbolt_kgm2 = bolt.j_kgm2 * (out.bolt_mass_kg / bolt.mass_kg);
+
+  double sum = 0.0;
+  for (int i = 0; i < g.max_nuts_per_bolt; ++i) {
+    const double xc = r_under - (i + 0.5) * g.nut_height_m;
+    const Part nut = minus(hexPrism(rho, g.nut_af_m, g.nut_height_m, xc),
+                           cylinder(rho, d2_half, g.nut_height_m, xc));
+    out.nut_geometric_mass_kg = nut.mass_kg;
+    out.nut_mass_kg = g.nut_mass_kg.value_or(nut.mass_kg);
+    out.jnut_slot_kgm2.push_back(nut.j_kgm2 * (out.nut_mass_kg / nut.mass_kg));
+    sum += out.jnut_slot_kgm2.back();
+  }
+  out.jnut_kgm2 = g.max_nuts_per_bolt > 0 ? sum / g.max_nuts_per_bolt : 0.0;
+  return out;
+}
+
+std::vector<DiscLoad> enumerateDiscLoads(int hole_count, int max_nuts_per_bolt, double jbolt_kgm2,
+                                         double jnut_kgm2) {
+  if (hole_count < 0 || hole_count % 2 != 0) {
+    throw std::invalid_argument("hole count " + std::to_string(hole_count) +
+                                ": expected a non-negative even number");
+  }
+  if (max_nuts_per_bolt < 0) {
+    throw std::invalid_argument("nuts per bolt " + std::to_string(max_nuts_per_bolt) +
+                                ": expected >= 0");
+  }
+  if (!(jbolt_kgm2 >= 0.0) || !(jnut_kgm2 >= 0.0)) {
+    throw std::invalid_argument("J_bolt = " + std::to_string(jbolt_kgm2) + ", J_nut = " +
+                                std::to_string(jnut_kgm2) + ": expected non-negative inertias");
+  }
+  std::vector<DiscLoad> loads;
+  for (int pairs = 0; pairs <= hole_count / 2; ++pairs) {
+    for (int nut_pairs = 0; nut_pairs <= pairs * max_nuts_per_bolt; ++nut_pairs) {
+      const int bolts = 2 * pairs;
+      const int nuts = 2 * nut_pairs;
+      loads.push_back({bolts, nuts, bolts * jbolt_kgm2 + nuts * jnut_kgm2});
+    }
+  }
+  std::stable_sort(loads.begin(), loads.end(), [](const DiscLoad& a, const DiscLoad& b) {
+    return a.added_kgm2 < b.added_kgm2 || (a.added_kgm2 == b.added_kgm2 && a.bolts < b.bolts);
+  });
+  return loads;
+}
+
+double smallestRelativeGap(const std::vector<DiscLoad>& loads) {
+  double gap = std::numeric_limits<double>::infinity();
+  for (std::size_t k = 1; k + 1 < loads.size(); ++k) {
+    const double next = loads[k + 1].added_kgm2;
+    if (next > 0.0) gap = std::min(gap, (next - loads[k].added_kgm2) / next);
+  }
+  return gap;
+}
+
+LoadRecommendation recommendLoad(const std::vector<DiscLoad>& loads, double jb_kgm2,
+                                 double torque_nm, double target_accel_rad_s2,
+                                 double motor_inertia_kgm2) {
+  if (loads.empty()) throw std::invalid_argument("recommendLoad: no loads to choose from");
+  if (!(std::isfinite(torque_nm) && torque_nm > 0.0)) {
+    throw std::invalid_argument("torque " + std::to_string(torque_nm) +
+                                " N*m: expected a positive number");
+  }
+  if (!(std::isfinite(target_accel_rad_s2) && target_accel_rad_s2 > 0.0)) {
+    throw std::invalid_argument("target acceleration " + std::to_string(target_accel_rad_s2) +
+                                " rad/s^2: expected a positive number");
+  }
+  if (!(jb_kgm2 >= 0.0) || !(motor_inertia_kgm2 >= 0.0)) {
+    throw std::invalid_argument("J_B and J_E must be non-negative");
+  }
+  const double fixed = jb_kgm2 + motor_inertia_kgm2;
+  const double target_total = torque_nm / target_accel_rad_s2;
+  LoadRecommendation rec;
+  rec.target_inertia_kgm2 = target_total - fixed;
+  double best = std::numeric_limits<double>::infinity();
+  for (const DiscLoad& l : loads) {
+    const double total = fixed + l.added_kgm2;
+    // Nearest on a log scale: being 2x too heavy is as bad as being 2x too light.
+    const double distance = total > 0.0 ? std::abs(std::log(total / target_total))
+                                        : std::numeric_limits<double>::infinity();
+    if (distance < best) {
+      best = distance;
+      rec.load = l;
+      rec.total_inertia_kgm2 = total;
+    }
+  }
+  const auto [lo, hi] = std::minmax_element(
+      loads.begin(), loads.end(),
+      [](const DiscLoad& a, const DiscLoad& b) { return a.added_kgm2 < b.added_kgm2; });
+  rec.below_range = target_total < fixed + lo->added_kgm2;
+  rec.above_range = target_total > fixed + hi->added_kgm2;
+  rec.expected_accel_rad_s2 =
+      rec.total_inertia_kgm2 > 0.0 ? torque_nm / rec.total_inertia_kgm2 : 0.0;
+  return rec;
+}
+
+}  // namespace rapid::ident
