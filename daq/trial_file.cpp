@@ -71,8 +71,9 @@ void validateMetadataForWriting(const TrialMetadata& metadata) {
                                   ": expected letters, digits, '_', '-' or '.'");
     }
     if (key == "rapid-trial") {
-      throw std::invalid_argument(
-          "trial metadata key 'rapid-trial' is the format version; the writer adds it");
+      if (value == std::to_string(kTrialFormatVersion)) continue;  // the writer writes it anyway
+      throw std::invalid_argument("trial metadata rapid-trial: " + quote(value) +
+                                  " is not the format version the writer writes (1)");
     }
     if (value.find_first_of("\r\n") != std::string::npos) {
       throw std::invalid_argument("trial metadata " + key + ": value must fit on one line, got " +
@@ -134,7 +135,9 @@ void appendRow(std::string& out, const Sample& s) {
 
 std::string headerText(const TrialMetadata& metadata) {
   std::string out = "# rapid-trial: " + std::to_string(kTrialFormatVersion) + "\n";
-  for (const auto& [key, value] : metadata.entries()) out += "# " + key + ": " + value + "\n";
+  for (const auto& [key, value] : metadata.entries()) {
+    if (key != "rapid-trial") out += "# " + key + ": " + value + "\n";
+  }
   out += kTrialHeader;
   out += '\n';
   return out;

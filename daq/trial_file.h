@@ -59,7 +59,8 @@ Trial readTrialFile(const std::filesystem::path& path);
 
 /// Canonical text of a trial. @throws std::invalid_argument if the trial could not be read back
 /// (mismatched column sizes, non-finite values, |duty| > 1, time not increasing, a metadata key
-/// or value that does not fit on a `# key: value` line, a metadata key "rapid-trial").
+/// or value that does not fit on a `# key: value` line, a bad value of a known key). A metadata
+/// entry "rapid-trial" is skipped if it says 1 (the writer writes that line), refused otherwise.
 std::string formatTrial(const Trial& trial);
 
 /// Atomic: writes `<path>.tmp` beside `path`, syncs it, renames it over `path`.

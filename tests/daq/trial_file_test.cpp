@@ -451,7 +451,11 @@ TEST(TrialFileWriter, RefusesWhatTheReaderWouldRefuse) {
   expectRefused(t, "trial metadata key 'bad key'");
   t = base();
   t.metadata.set("rapid-trial", "2");
-  expectRefused(t, "format version");
+  expectRefused(t, "not the format version the writer writes");
+  t = base();
+  t.metadata.set("rapid-trial", "1");  // tolerated: written once, as the first line
+  t.metadata.set("motor", "M");
+  EXPECT_EQ(formatTrial(t).substr(0, 28), "# rapid-trial: 1\n# motor: M\n");
   t = base();
   t.metadata.set("disc_bolts", "many");
   expectRefused(t, "disc_bolts: expected an integer from 0 to 8, got 'many'");

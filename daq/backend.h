@@ -1,0 +1,71 @@
+#pragma once
+// The one acquisition-device interface. comedi hardware, a replayed recording and the simulated
+// bench are ordinary implementations; the session (daq/session.h) never asks which one it runs.
+//
+// Life cycle:  configure() → start() → { read(); write(duty); } per tick → stop().
+// Row k of a trial is read() at tick k followed by write(duty_k) (zero-order hold, daq/sample.h).
+
+#include <cstddef>
+#include <optional>
+#include <stdexcept>
+#include <string>
+
+#include "daq/sample.h"
+#include "daq/trial.h"
+
+namespace rapid::daq {
+
+/// A hardware or device-level failure (open failed, wrong subdevice, read error, duty mismatch
+/// in a replay). The message names the device and what failed.
+class DeviceError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct DeviceCapabilities {
+  std::string backend;      ///< "sim", "replay", "comedi"
+  std::string device;       ///< what was opened: /dev/comedi0, a motor file, a trial file
+  std::string description;  ///< driver and board, model, or recording
+  /// Real hardware: ticks happen in wall-clock time, so the session must pace the loop.
+  /// Virtual-time backends (sim, replay) may run as fast as possible.
+  bool needs_wall_clock = false;
+  /// The backend's own sample clock is hardware-paced (a comedi command); else software-paced.
+  bool hardware_paced = false;
+  double max_sample_rate_hz = 0.0;  ///< 0 = no limit
+  int encoder_cpr = 2500;           ///< counts per revolution before x4 quadrature
+  /// Replay: the recording's rate and length. The session refuses a different rate or a longer
+  /// duty sequence before the first tick.
+  std::optional<double> fixed_sample_rate_hz;
+  std::optional<std::size_t> max_ticks;
+};
+
+struct AcquisitionConfig {
+  double sample_rate_hz = 100.0;
+};
+
+class Backend {
+ public:
+  virtual ~Backend() = default;
+  Backend() = default;
+  Backend(const Backend&) = delete;
+  Backend& operator=(const Backend&) = delete;
+
+  [[nodiscard]] virtual DeviceCapabilities capabilities() const = 0;
+  /// Checks and configures the device. @throws DeviceError; the motor has not moved.
+  virtual void configure(const AcquisitionConfig& config) = 0;
+  /// Motor off, current offset zeroed, counters armed; the next read() is time 0.
+  /// @throws DeviceError.
+  virtual void start() = 0;
+  /// Samples the sensors now (time_s on the device's clock since start; duty left 0).
+  /// @throws DeviceError.
+  [[nodiscard]] virtual Sample read() = 0;
+  /// Applies `duty` in [-1, 1] until the next read(). @throws DeviceError.
+  virtual void write(double duty) = 0;
+  /// Duty 0 and release. Idempotent, valid in any state (also after a failed start).
+  /// @throws DeviceError if the device could not be told to stop.
+  virtual void stop() = 0;
+  /// Adds what the trial should record about the device (e.g. `device`, `board`).
+  virtual void describe(TrialMetadata& metadata) const { (void)metadata; }
+};
+
+}  // namespace rapid::daq

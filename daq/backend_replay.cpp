@@ -1,0 +1,86 @@
+#include "daq/backend_replay.h"
+
+#include <charconv>
+#include <cmath>
+#include <string>
+#include <utility>
+
+namespace rapid::daq {
+
+namespace {
+std::string shortest(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return {buf, r.ptr};
+}
+}  // namespace
+
+ReplayBackend::ReplayBackend(Trial trial, std::string source, double duty_tolerance)
+    : trial_(std::move(trial)), source_(std::move(source)), duty_tolerance_(duty_tolerance) {}
+
+DeviceCapabilities ReplayBackend::capabilities() const {
+  DeviceCapabilities c;
+  c.backend = "replay";
+  c.device = source_;
+  c.description = "recording of " + std::to_string(trial_.size()) + " rows";
+  c.needs_wall_clock = false;
+  c.encoder_cpr = trial_.metadata.encoderCpr();
+  c.fixed_sample_rate_hz = trial_.metadata.sampleRateHz();
+  c.max_ticks = trial_.size();
+  return c;
+}
+
+void ReplayBackend::configure(const AcquisitionConfig& config) {
+  const double rate = trial_.metadata.sampleRateHz();
+  if (std::abs(config.sample_rate_hz - rate) > 1e-9 * rate) {
+    throw DeviceError(source_ + ": recorded at " + shortest(rate) + " Hz, asked for " +
+                      shortest(config.sample_rate_hz) + " Hz");
+  }
+}
+
+void ReplayBackend::start() {
+  row_ = 0;
+  started_ = true;
+  read_pending_ = false;
+}
+
+Sample ReplayBackend::read() {
+  if (!started_) throw DeviceError(source_ + ": read() before start()");
+  if (row_ >= trial_.size()) {
+    throw DeviceError(source_ + ": end of recording after " + std::to_string(trial_.size()) +
+                      " rows");
+  }
+  Sample s = trial_.sample(row_);
+  s.duty = 0.0;
+  read_pending_ = true;
+  return s;
+}
+
+void ReplayBackend::write(double duty) {
+  if (!read_pending_) {
+    // A write without a read is the session stopping the motor (duty 0); nothing to compare.
+    if (duty == 0.0) return;
+    throw DeviceError(source_ + ": duty " + shortest(duty) + " written without a read");
+  }
+  const double recorded = trial_.duty[row_];
+  if (!(std::abs(duty - recorded) <= duty_tolerance_)) {
+    // Rows start on the line after the header; the recording's line is not known here, so the
+    // row (0-based) is what identifies it.
+    throw DeviceError(source_ + ": row " + std::to_string(row_) + " (time_s " +
+                      shortest(trial_.time_s[row_]) + "): duty written " + shortest(duty) +
+                      ", recorded " + shortest(recorded));
+  }
+  read_pending_ = false;
+  ++row_;
+}
+
+void ReplayBackend::describe(TrialMetadata& metadata) const {
+  // Carry the recording's own metadata through, then say where the replay came from.
+  for (const auto& [key, value] : trial_.metadata.entries()) {
+    if (key != "aborted") metadata.set(key, value);
+  }
+  metadata.set("backend", "replay");
+  metadata.set("replay_source", source_);
+}
+
+}  // namespace rapid::daq

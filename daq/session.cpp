@@ -1,0 +1,313 @@
+#include "daq/session.h"
+
+#include <time.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <csignal>
+#include <numbers>
+#include <optional>
+#include <vector>
+
+#include "daq/trial_file.h"
+
+namespace rapid::daq {
+
+namespace {
+
+std::string shortest(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return {buf, r.ptr};
+}
+
+void require(bool ok, const char* field, double value, const char* constraint) {
+  if (!ok) {
+    throw std::invalid_argument(std::string(field) + " = " + shortest(value) + ": expected " +
+                                constraint);
+  }
+}
+
+std::string signalName(int sig) {
+  if (sig == SIGINT) return "SIGINT";
+  if (sig == SIGTERM) return "SIGTERM";
+  return "signal " + std::to_string(sig);
+}
+
+double monotonicS() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+timespec toTimespec(double t_s) {
+  timespec ts{};
+  ts.tv_sec = static_cast<time_t>(std::floor(t_s));
+  ts.tv_nsec = static_cast<long>((t_s - std::floor(t_s)) * 1e9);
+  if (ts.tv_nsec >= 1'000'000'000L) {
+    ts.tv_sec += 1;
+    ts.tv_nsec -= 1'000'000'000L;
+  }
+  return ts;
+}
+
+bool stopRequested(const std::atomic<int>* flag) {
+  return flag != nullptr && flag->load(std::memory_order_relaxed) != 0;
+}
+
+/// Sleeps until the absolute monotonic time `deadline_s` (TIMER_ABSTIME: an early wake-up or a
+/// slow tick never shifts the grid). Returns early if a stop is requested.
+void sleepUntil(double deadline_s, const std::atomic<int>* stop) {
+  const timespec ts = toTimespec(deadline_s);
+  for (;;) {
+    const int rc = clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
+    if (rc == 0) return;
+    if (rc != EINTR) return;  // EINVAL cannot happen for a normalised timespec
+    if (stopRequested(stop)) return;
+  }
+}
+
+double percentile(std::vector<double>& v, double q) {
+  if (v.empty()) return 0.0;
+  const auto k = static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size()))) - 1;
+  const auto idx = std::min(k, v.size() - 1);
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(idx), v.end());
+  return v[idx];
+}
+
+}  // namespace
+
+std::string_view toString(AbortKind kind) {
+  switch (kind) {
+    case AbortKind::kNone:
+      return "none";
+    case AbortKind::kLimit:
+      return "limit";
+    case AbortKind::kDevice:
+      return "device";
+    case AbortKind::kStall:
+      return "stall";
+    case AbortKind::kSignal:
+      return "signal";
+    case AbortKind::kFile:
+      return "file";
+  }
+  return "unknown";
+}
+
+void SafetyLimits::validate() const {
+  require(max_current_a > 0.0 && std::isfinite(max_current_a), "max_current_a", max_current_a,
+          "a positive finite current (A)");
+  require(max_speed_rad_s > 0.0 && std::isfinite(max_speed_rad_s), "max_speed_rad_s",
+          max_speed_rad_s, "a positive finite speed (rad/s)");
+  require(max_abs_duty > 0.0 && max_abs_duty <= 1.0, "max_abs_duty", max_abs_duty,
+          "a duty in (0, 1]");
+}
+
+void SessionOptions::validate() const {
+  require(sample_rate_hz > 0.0 && sample_rate_hz <= 100'000.0, "sample_rate_hz", sample_rate_hz,
+          "a rate in (0, 100000] Hz");
+  require(stall_timeout_s > 0.0 && std::isfinite(stall_timeout_s), "stall_timeout_s",
+          stall_timeout_s, "a positive finite time (s)");
+  require(flush_interval_s > 0.0 && flush_interval_s <= 1.0, "flush_interval_s", flush_interval_s,
+          "a time in (0, 1] s (a crash may lose at most 1 s)");
+  require(progress_interval_s > 0.0 && std::isfinite(progress_interval_s), "progress_interval_s",
+          progress_interval_s, "a positive finite time (s)");
+  limits.validate();
+}
+
+SessionReport runSession(Backend& backend, std::span<const double> duties, TrialMetadata metadata,
+                         const std::filesystem::path& out, const SessionOptions& options) {
+  try {
+    options.validate();
+  } catch (const std::invalid_argument& e) {
+    throw SessionRefused(std::string("session options: ") + e.what());
+  }
+  for (std::size_t k = 0; k < duties.size(); ++k) {
+    if (!std::isfinite(duties[k]) || std::abs(duties[k]) > options.limits.max_abs_duty) {
+      throw SessionRefused("duty sequence: tick " + std::to_string(k) + " asks for duty " +
+                           shortest(duties[k]) +
+                           ", beyond the limit |duty| <= " + shortest(options.limits.max_abs_duty));
+    }
+  }
+  const DeviceCapabilities caps = backend.capabilities();
+  if (caps.max_ticks && duties.size() > *caps.max_ticks) {
+    throw SessionRefused(caps.device + ": " + std::to_string(duties.size()) +
+                         " ticks asked, the recording has " + std::to_string(*caps.max_ticks));
+  }
+  if (caps.max_sample_rate_hz > 0.0 && options.sample_rate_hz > caps.max_sample_rate_hz) {
+    throw SessionRefused(caps.device + ": " + shortest(options.sample_rate_hz) +
+                         " Hz exceeds the device's " + shortest(caps.max_sample_rate_hz) + " Hz");
+  }
+
+  backend.configure({options.sample_rate_hz});  // DeviceError propagates: nothing has moved
+
+  backend.describe(metadata);
+  metadata.set("sample_rate_hz", shortest(options.sample_rate_hz));
+  metadata.set("encoder_cpr", std::to_string(caps.encoder_cpr));
+
+  SessionReport report;
+  report.out = out;
+  const bool paced = caps.needs_wall_clock || options.realtime;
+  report.timing.paced = paced;
+  const double period_s = 1.0 / options.sample_rate_hz;
+  const double rad_per_count = 2.0 * std::numbers::pi / (4.0 * caps.encoder_cpr);
+  const auto flush_every = std::max<std::size_t>(
+      1, static_cast<std::size_t>(std::floor(options.flush_interval_s * options.sample_rate_hz)));
+  const auto progress_every = std::max<std::size_t>(
+      1,
+      static_cast<std::size_t>(std::floor(options.progress_interval_s * options.sample_rate_hz)));
+
+  TrialStreamWriter writer(out, metadata);  // before start(): an unwritable path never moves it
+
+  AbortKind abort_kind = AbortKind::kNone;
+  std::string reason;
+  auto abortWith = [&](AbortKind kind, std::string why) {
+    if (abort_kind == AbortKind::kNone) {
+      abort_kind = kind;
+      reason = std::move(why);
+    }
+  };
+
+  try {
+    backend.start();
+  } catch (const DeviceError& e) {
+    abortWith(AbortKind::kDevice, std::string("device error at start: ") + e.what());
+  }
+
+  std::vector<double> lateness_s;
+  if (paced) lateness_s.reserve(duties.size());
+  std::optional<Sample> previous;
+  std::optional<Sample> limit_row;  // the row whose reading tripped a limit (duty 0 recorded)
+  const double t0 = monotonicS();
+
+  for (std::size_t k = 0; k < duties.size() && abort_kind == AbortKind::kNone; ++k) {
+    const double deadline = t0 + static_cast<double>(k) * period_s;
+    if (paced) {
+      sleepUntil(deadline, options.stop_request);
+      const double late = monotonicS() - deadline;
+      lateness_s.push_back(late);
+      if (late > 0.5e-3) ++report.timing.late_ticks;
+      if (late >= period_s) ++report.timing.missed_ticks;
+    }
+    if (stopRequested(options.stop_request)) {
+      abortWith(AbortKind::kSignal, "stopped by " + signalName(options.stop_request->load()) +
+                                        " at tick " + std::to_string(k));
+      break;
+    }
+
+    Sample s;
+    const double before_read = monotonicS();
+    try {
+      s = backend.read();
+    } catch (const DeviceError& e) {
+      abortWith(AbortKind::kDevice, std::string("device error: ") + e.what());
+      break;
+    }
+    const double after_read = monotonicS();
+    if (after_read - before_read > options.stall_timeout_s ||
+        (paced && after_read - deadline > options.stall_timeout_s)) {
+      abortWith(AbortKind::kStall, "data stream stalled: tick " + std::to_string(k) + " read " +
+                                       shortest(after_read - deadline) + " s after its deadline");
+      break;
+    }
+    if (!std::isfinite(s.time_s) || !std::isfinite(s.supply_v) || !std::isfinite(s.current_a) ||
+        (previous && !(s.time_s > previous->time_s))) {
+      abortWith(AbortKind::kDevice, "device error: tick " + std::to_string(k) +
+                                        " returned an invalid sample (time_s " +
+                                        shortest(s.time_s) + ")");
+      break;
+    }
+
+    // Safety limits, on what was just read, before the next duty goes out.
+    double speed_rad_s = 0.0;
+    if (previous) {
+      speed_rad_s = static_cast<double>(s.encoder_counts - previous->encoder_counts) *
+                    rad_per_count / (s.time_s - previous->time_s);
+    }
+    if (std::abs(s.current_a) > options.limits.max_current_a) {
+      abortWith(AbortKind::kLimit, "current limit: |" + shortest(s.current_a) + "| A > " +
+                                       shortest(options.limits.max_current_a) +
+                                       " A at t=" + shortest(s.time_s) + " s");
+      limit_row = s;
+      break;
+    }
+    if (std::abs(speed_rad_s) > options.limits.max_speed_rad_s) {
+      abortWith(AbortKind::kLimit, "speed limit: |" + shortest(speed_rad_s) + "| rad/s > " +
+                                       shortest(options.limits.max_speed_rad_s) +
+                                       " rad/s at t=" + shortest(s.time_s) + " s");
+      limit_row = s;
+      break;
+    }
+
+    s.duty = duties[k];
+    try {
+      backend.write(s.duty);
+    } catch (const DeviceError& e) {
+      abortWith(AbortKind::kDevice, std::string("device error: ") + e.what());
+      break;
+    }
+    try {
+      writer.append(s);
+      if ((k + 1) % flush_every == 0) writer.flush();
+    } catch (const std::exception& e) {
+      abortWith(AbortKind::kFile, std::string("trial file error: ") + e.what());
+      break;
+    }
+    previous = s;
+    report.rows = writer.rows();
+    if (options.on_progress && (k % progress_every == 0 || k + 1 == duties.size())) {
+      options.on_progress({k + 1, duties.size(), s.time_s,
+                           static_cast<double>(duties.size() - 1) * period_s, s.current_a,
+                           speed_rad_s});
+    }
+  }
+
+  // Duty 0 first, whatever happened.
+  try {
+    backend.stop();
+  } catch (const DeviceError& e) {
+    if (abort_kind == AbortKind::kNone) {
+      abortWith(AbortKind::kDevice, std::string("device error while stopping: ") + e.what());
+    } else {
+      reason += "; stopping also failed: " + std::string(e.what());
+    }
+  }
+
+  if (limit_row && abort_kind == AbortKind::kLimit) {
+    limit_row->duty = 0.0;  // what the motor got: stop() zeroed it
+    try {
+      writer.append(*limit_row);
+    } catch (const std::exception&) {
+      // The row that tripped the limit is a courtesy; the reason already names its value.
+    }
+  }
+  report.rows = writer.rows();
+
+  if (paced) {
+    report.timing.ticks = lateness_s.size();
+    if (!lateness_s.empty()) {
+      report.timing.max_s = *std::max_element(lateness_s.begin(), lateness_s.end());
+      report.timing.p99_s = percentile(lateness_s, 0.99);
+      report.timing.p50_s = percentile(lateness_s, 0.50);
+    }
+  }
+
+  report.abort_kind = abort_kind;
+  report.abort_reason = reason;
+  if (abort_kind == AbortKind::kNone) {
+    try {
+      writer.finish();
+      return report;
+    } catch (const std::exception& e) {
+      report.abort_kind = AbortKind::kFile;
+      report.abort_reason = std::string("trial file error at finish: ") + e.what();
+    }
+  }
+  writer.finishAborted(report.abort_reason);  // throws only if even this cannot be written
+  return report;
+}
+
+}  // namespace rapid::daq

@@ -1,0 +1,333 @@
+#include "daq/session.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <bit>
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <functional>
+#include <thread>
+#include <vector>
+
+#include "daq/backend_replay.h"
+#include "daq/backend_sim.h"
+#include "daq/sweep.h"
+#include "daq/trial_file.h"
+
+namespace rapid::daq {
+namespace {
+
+using ::testing::HasSubstr;
+
+/// A scripted device: records every duty it is given and what state the output file was in when
+/// it was stopped, and fails on request.
+class FakeBackend final : public Backend {
+ public:
+  std::function<double(std::size_t)> current_a = [](std::size_t) { return 0.1; };
+  std::function<std::int64_t(std::size_t)> counts = [](std::size_t k) {
+    return static_cast<std::int64_t>(k);
+  };
+  std::optional<std::size_t> fail_read_at, fail_write_at, stall_at;
+  bool fail_configure = false, fail_start = false;
+  std::chrono::milliseconds stall_for{80};
+  std::filesystem::path watch_out;  ///< the session's final output path
+
+  std::vector<double> written;
+  double duty_now = 0.0;
+  int stops = 0;
+  bool out_existed_at_first_stop = false;
+  bool configured = false;
+
+  DeviceCapabilities capabilities() const override {
+    DeviceCapabilities c;
+    c.backend = "fake";
+    c.device = "fake0";
+    c.encoder_cpr = 2500;
+    return c;
+  }
+  void configure(const AcquisitionConfig&) override {
+    if (fail_configure) throw DeviceError("fake0: no such device");
+    configured = true;
+  }
+  void start() override {
+    if (fail_start) throw DeviceError("fake0: counter would not arm");
+  }
+  Sample read() override {
+    const std::size_t k = tick_;
+    if (fail_read_at && k == *fail_read_at) throw DeviceError("fake0: read error (EIO)");
+    if (stall_at && k == *stall_at) std::this_thread::sleep_for(stall_for);
+    return {static_cast<double>(k) * 0.01, 0.0, 9.0, current_a(k), counts(k)};
+  }
+  void write(double duty) override {
+    if (fail_write_at && tick_ == *fail_write_at) throw DeviceError("fake0: write error");
+    written.push_back(duty);
+    duty_now = duty;
+    ++tick_;
+  }
+  void stop() override {
+    if (stops++ == 0) out_existed_at_first_stop = std::filesystem::exists(watch_out);
+    duty_now = 0.0;
+  }
+  void describe(TrialMetadata& m) const override { m.set("backend", "fake"); }
+
+ private:
+  std::size_t tick_ = 0;
+};
+
+class SessionTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() /
+           ("rapid_session_test_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+    out_ = dir_ / "trial.csv";
+    fake_.watch_out = out_;
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+
+  static std::vector<double> ramp(std::size_t n) {
+    std::vector<double> d(n);
+    for (std::size_t k = 0; k < n; ++k) d[k] = 0.5 * std::sin(0.05 * static_cast<double>(k));
+    d.back() = 0.0;
+    return d;
+  }
+  static TrialMetadata userMetadata() {
+    TrialMetadata m;
+    m.set("trial_kind", "sweep");
+    m.set("motor", "Maxon A-max 22 64:1");
+    m.set("disc_bolts", "4");
+    return m;
+  }
+  /// The abort contract: motor stopped before the file appeared, duty 0 now, a valid trial
+  /// marked aborted with `reason_part`, no temporary left behind.
+  Trial expectAbortedCleanly(const SessionReport& r, AbortKind kind,
+                             const std::string& reason_part) {
+    EXPECT_EQ(r.abort_kind, kind) << r.abort_reason;
+    EXPECT_THAT(r.abort_reason, HasSubstr(reason_part));
+    EXPECT_GE(fake_.stops, 1);
+    EXPECT_FALSE(fake_.out_existed_at_first_stop) << "duty 0 must come before the file is closed";
+    EXPECT_DOUBLE_EQ(fake_.duty_now, 0.0);
+    EXPECT_FALSE(std::filesystem::exists(dir_ / "trial.csv.partial"));
+    EXPECT_FALSE(std::filesystem::exists(dir_ / "trial.csv.tmp"));
+    const Trial t = readTrialFile(out_);
+    EXPECT_EQ(t.metadata.aborted(), r.abort_reason);
+    EXPECT_EQ(t.size(), r.rows);
+    EXPECT_EQ(t.metadata.motor(), "Maxon A-max 22 64:1");
+    return t;
+  }
+
+  std::filesystem::path dir_, out_;
+  FakeBackend fake_;
+};
+
+TEST_F(SessionTest, CompletedRunWritesEveryTickAndStopsTheMotor) {
+  const auto duties = ramp(250);
+  SessionOptions o;
+  std::size_t progress_calls = 0;
+  o.on_progress = [&](const SessionProgress& p) {
+    ++progress_calls;
+    EXPECT_EQ(p.total_ticks, 250U);
+  };
+  const SessionReport r = runSession(fake_, duties, userMetadata(), out_, o);
+  EXPECT_FALSE(r.aborted());
+  EXPECT_EQ(r.rows, 250U);
+  EXPECT_EQ(fake_.written, duties);
+  EXPECT_EQ(fake_.stops, 1);
+  EXPECT_GT(progress_calls, 5U);
+  EXPECT_FALSE(r.timing.paced) << "virtual-time backends run as fast as possible by default";
+  const Trial t = readTrialFile(out_);
+  ASSERT_EQ(t.size(), 250U);
+  EXPECT_EQ(t.duty, duties);
+  EXPECT_FALSE(t.metadata.aborted().has_value());
+  EXPECT_EQ(t.metadata.get("backend"), "fake");
+  EXPECT_EQ(t.metadata.get("sample_rate_hz"), "100");
+  EXPECT_EQ(t.metadata.get("encoder_cpr"), "2500");
+  EXPECT_EQ(t.metadata.discBolts(), 4);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "trial.csv.partial"));
+}
+
+TEST_F(SessionTest, CurrentLimitStopsFirstAndRecordsTheTrippingRowWithDutyZero) {
+  fake_.current_a = [](std::size_t k) { return k >= 50 ? -3.5 : 0.2; };
+  const SessionReport r = runSession(fake_, ramp(200), userMetadata(), out_, {});
+  const Trial t = expectAbortedCleanly(r, AbortKind::kLimit, "current limit: |-3.5| A > 3 A");
+  ASSERT_EQ(t.size(), 51U);
+  EXPECT_DOUBLE_EQ(t.current_a.back(), -3.5);
+  EXPECT_DOUBLE_EQ(t.duty.back(), 0.0);
+  EXPECT_EQ(fake_.written.size(), 50U) << "the duty after the tripping read was never written";
+}
+
+TEST_F(SessionTest, SpeedLimitFromEncoderCounts) {
+  // 10,000 counts per turn at 100 Hz: 2000 counts per tick = 0.2 turn/0.01 s ≈ 125.7 rad/s.
+  fake_.counts = [](std::size_t k) {
+    return static_cast<std::int64_t>(k < 20 ? 0 : 2000 * (k - 19));
+  };
+  const SessionReport r = runSession(fake_, ramp(100), userMetadata(), out_, {});
+  expectAbortedCleanly(r, AbortKind::kLimit, "speed limit: |125.66");
+  EXPECT_EQ(r.rows, 21U);
+}
+
+TEST_F(SessionTest, DeviceErrorOnReadMidRun) {
+  fake_.fail_read_at = 120;
+  const SessionReport r = runSession(fake_, ramp(300), userMetadata(), out_, {});
+  expectAbortedCleanly(r, AbortKind::kDevice, "device error: fake0: read error (EIO)");
+  EXPECT_EQ(r.rows, 120U);
+}
+
+TEST_F(SessionTest, DeviceErrorOnWrite) {
+  fake_.fail_write_at = 7;
+  const SessionReport r = runSession(fake_, ramp(30), userMetadata(), out_, {});
+  expectAbortedCleanly(r, AbortKind::kDevice, "fake0: write error");
+  EXPECT_EQ(r.rows, 7U);
+}
+
+TEST_F(SessionTest, DeviceErrorAtStartGivesAnEmptyAbortedTrial) {
+  fake_.fail_start = true;
+  const SessionReport r = runSession(fake_, ramp(30), userMetadata(), out_, {});
+  expectAbortedCleanly(r, AbortKind::kDevice,
+                       "device error at start: fake0: counter would not arm");
+  EXPECT_EQ(r.rows, 0U);
+  EXPECT_TRUE(fake_.written.empty());
+}
+
+TEST_F(SessionTest, StalledDataStream) {
+  fake_.stall_at = 40;
+  SessionOptions o;
+  o.stall_timeout_s = 0.03;  // the fake stalls 80 ms
+  const SessionReport r = runSession(fake_, ramp(100), userMetadata(), out_, o);
+  expectAbortedCleanly(r, AbortKind::kStall, "data stream stalled: tick 40");
+  EXPECT_EQ(r.rows, 40U);
+}
+
+TEST_F(SessionTest, StopRequestFromASignalHandlerFlag) {
+  std::atomic<int> stop{0};
+  SessionOptions o;
+  o.stop_request = &stop;
+  o.progress_interval_s = 0.01;  // called every tick
+  o.on_progress = [&](const SessionProgress& p) {
+    if (p.tick == 30) stop.store(SIGINT);  // what the app's handler does
+  };
+  const SessionReport r = runSession(fake_, ramp(100), userMetadata(), out_, o);
+  expectAbortedCleanly(r, AbortKind::kSignal, "stopped by SIGINT at tick 30");
+  EXPECT_EQ(r.rows, 30U);
+}
+
+TEST_F(SessionTest, RefusesBeforeTheMotorMoves) {
+  auto duties = ramp(50);
+  duties[10] = 0.9;
+  SessionOptions o;
+  o.limits.max_abs_duty = 0.8;
+  EXPECT_THAT([&] { (void)runSession(fake_, duties, {}, out_, o); },
+              ::testing::ThrowsMessage<SessionRefused>(HasSubstr("tick 10 asks for duty 0.9")));
+  o = {};
+  o.flush_interval_s = 2.0;
+  EXPECT_THAT([&] { (void)runSession(fake_, ramp(5), {}, out_, o); },
+              ::testing::ThrowsMessage<SessionRefused>(HasSubstr("flush_interval_s = 2")));
+  EXPECT_FALSE(fake_.configured);
+  EXPECT_TRUE(fake_.written.empty());
+  EXPECT_TRUE(std::filesystem::is_empty(dir_));
+}
+
+TEST_F(SessionTest, ConfigureFailureWritesNothing) {
+  fake_.fail_configure = true;
+  EXPECT_THROW((void)runSession(fake_, ramp(10), {}, out_, {}), DeviceError);
+  EXPECT_TRUE(fake_.written.empty());
+  EXPECT_TRUE(std::filesystem::is_empty(dir_));
+}
+
+TEST_F(SessionTest, RealtimePacingRecordsLateness) {
+  SessionOptions o;
+  o.realtime = true;
+  const SessionReport r = runSession(fake_, ramp(20), {}, out_, o);  // 0.2 s
+  EXPECT_FALSE(r.aborted());
+  EXPECT_TRUE(r.timing.paced);
+  EXPECT_EQ(r.timing.ticks, 20U);
+  EXPECT_GE(r.timing.max_s, r.timing.p99_s);
+  EXPECT_GE(r.timing.p99_s, r.timing.p50_s);
+}
+
+// ---- sim and replay backends through the same session --------------------------------------
+
+std::vector<double> shortSweep() {
+  SweepOptions s;
+  s.duration_s = 8.0;
+  return Sweep(s).duties();
+}
+
+TEST_F(SessionTest, SimRunThenReplayGivesTheIdenticalTrial) {
+  SimBackendOptions so;
+  so.seed = 7;
+  so.source = "fixtures/motors/maxon-amax22-64.json";
+  SimBackend sim(so);
+  const auto duties = shortSweep();
+  const SessionReport r = runSession(sim, duties, userMetadata(), out_, {});
+  ASSERT_FALSE(r.aborted()) << r.abort_reason;
+  const Trial recorded = readTrialFile(out_);
+  ASSERT_EQ(recorded.size(), duties.size());
+  EXPECT_EQ(recorded.metadata.get("sim_seed"), "7");
+  // The plant moved: the sweep is identification-grade excitation.
+  EXPECT_GT(std::abs(recorded.encoder_counts[recorded.size() / 2]), 100);
+  EXPECT_NEAR(recorded.time_s.back(), 8.0, 1e-9);
+
+  ReplayBackend replay(recorded, out_.string());
+  const auto out2 = dir_ / "replayed.csv";
+  const SessionReport r2 = runSession(replay, recorded.duty, {}, out2, {});
+  ASSERT_FALSE(r2.aborted()) << r2.abort_reason;
+  const Trial again = readTrialFile(out2);
+  ASSERT_EQ(again.size(), recorded.size());
+  for (std::size_t i = 0; i < again.size(); ++i) {
+    ASSERT_EQ(std::bit_cast<std::uint64_t>(again.time_s[i]),
+              std::bit_cast<std::uint64_t>(recorded.time_s[i]));
+    ASSERT_EQ(std::bit_cast<std::uint64_t>(again.current_a[i]),
+              std::bit_cast<std::uint64_t>(recorded.current_a[i]));
+    ASSERT_EQ(std::bit_cast<std::uint64_t>(again.supply_v[i]),
+              std::bit_cast<std::uint64_t>(recorded.supply_v[i]));
+    ASSERT_EQ(again.encoder_counts[i], recorded.encoder_counts[i]);
+    ASSERT_EQ(again.duty[i], recorded.duty[i]);
+  }
+  EXPECT_EQ(again.metadata.motor(), "Maxon A-max 22 64:1") << "recording's metadata carried";
+  EXPECT_EQ(again.metadata.get("backend"), "replay");
+}
+
+TEST_F(SessionTest, SameSeedSameTrial) {
+  SimBackendOptions so;
+  so.seed = 3;
+  SimBackend a(so), b(so);
+  const auto duties = shortSweep();
+  (void)runSession(a, duties, {}, out_, {});
+  (void)runSession(b, duties, {}, dir_ / "b.csv", {});
+  EXPECT_EQ(formatTrial(readTrialFile(out_)), formatTrial(readTrialFile(dir_ / "b.csv")));
+}
+
+TEST_F(SessionTest, ReplayRefusesADifferentDutyNamingTheRow) {
+  Trial t;
+  t.metadata.set("sample_rate_hz", "100");
+  for (int i = 0; i < 50; ++i) t.append({i * 0.01, 0.01 * i, 9.0, 0.0, i});
+  ReplayBackend replay(t, "rec.csv");
+  std::vector<double> duties = t.duty;
+  duties[17] = 0.5;
+  const SessionReport r = runSession(replay, duties, {}, out_, {});
+  EXPECT_EQ(r.abort_kind, AbortKind::kDevice);
+  EXPECT_THAT(r.abort_reason,
+              HasSubstr("rec.csv: row 17 (time_s 0.17): duty written 0.5, recorded 0.17"));
+  EXPECT_EQ(readTrialFile(out_).size(), 17U);
+}
+
+TEST_F(SessionTest, ReplayRefusesALongerSequenceOrAnotherRate) {
+  Trial t;
+  for (int i = 0; i < 5; ++i) t.append({i * 0.01, 0.0, 9.0, 0.0, 0});
+  ReplayBackend replay(t, "rec.csv");
+  EXPECT_THROW((void)runSession(replay, std::vector<double>(6, 0.0), {}, out_, {}), SessionRefused);
+  SessionOptions o;
+  o.sample_rate_hz = 50;
+  EXPECT_THAT(
+      [&] { (void)runSession(replay, std::vector<double>(5, 0.0), {}, out_, o); },
+      ::testing::ThrowsMessage<DeviceError>(HasSubstr("recorded at 100 Hz, asked for 50 Hz")));
+}
+
+}  // namespace
+}  // namespace rapid::daq
