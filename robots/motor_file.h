@@ -23,16 +23,16 @@ struct Estimate {
 };
 
 struct MotorParameters {
-  std::string model;                 ///< e.g. "Maxon A-max 22 64:1"
-  std::string serial;                ///< empty for a lot average or a catalogue entry
-  std::string lot;                   ///< empty unless exported from a lot
-  std::optional<double> gear_ratio;  ///< γ, output turns per motor turn inverse (64 for 64:1)
-  double supply_v = 0.0;             ///< supply voltage the derived σ is meant for (V)
-  Estimate r_ohm;                    ///< armature + driver resistance (Ω)
-  Estimate k_nm_per_a;               ///< torque/back-EMF constant at the output shaft (N·m/A)
-  Estimate je_kgm2;                  ///< effective motor+gearbox inertia at the output (kg·m²)
-  Estimate b_nm_s;                   ///< viscous friction at the output (N·m·s)
-  Estimate cm_nm;                    ///< Coulomb friction at the output (N·m)
+  std::string model;                   ///< e.g. "Maxon A-max 22 64:1"
+  std::string serial;                  ///< empty for a lot average or a catalogue entry
+  std::string lot;                     ///< empty unless exported from a lot
+  std::optional<double> gear_ratio;    ///< γ, output turns per motor turn inverse (64 for 64:1)
+  double supply_v = 0.0;               ///< supply voltage the derived σ is meant for (V)
+  Estimate r_ohm;                      ///< armature + driver resistance (Ω)
+  Estimate k_nm_per_a;                 ///< torque/back-EMF constant at the output shaft (N·m/A)
+  Estimate je_kgm2;                    ///< effective motor+gearbox inertia at the output (kg·m²)
+  Estimate b_nm_s;                     ///< viscous friction at the output (N·m·s)
+  Estimate cm_nm;                      ///< Coulomb friction at the output (N·m)
   std::optional<double> inductance_h;  ///< optional; used only by simulations
   std::optional<double> stiction_nm;   ///< optional breakaway torque; simulations only
   nlohmann::json provenance = nlohmann::json::object();  ///< trials, lot, rig, version, date

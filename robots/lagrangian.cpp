@@ -1,0 +1,417 @@
+#include "robots/lagrangian.h"
+
+#include <stdexcept>
+#include <string>
+
+namespace rapid::robots {
+
+namespace {
+
+std::string sizeMessage(const char* what, Eigen::Index got, Eigen::Index expected) {
+  return std::string(what) + " has " + std::to_string(got) + " entries, expected " +
+         std::to_string(expected);
+}
+
+Eigen::MatrixXd solveSpd(const Eigen::MatrixXd& m, const Eigen::MatrixXd& rhs, const char* what) {
+  const Eigen::LLT<Eigen::MatrixXd> llt(m);
+  if (llt.info() != Eigen::Success) {
+    throw std::runtime_error(std::string(what) +
+                             " is not positive definite (a body without mass or inertia on a "
+                             "free coordinate?)");
+  }
+  return llt.solve(rhs);
+}
+
+}  // namespace
+
+LagrangianSystem::LagrangianSystem(int dof, std::vector<BodySpec> bodies, double gravity_mps2,
+                                   GeometryD g0, Geometry1 g1, Geometry2 g2)
+    : dof_(dof),
+      bodies_(std::move(bodies)),
+      gravity_mps2_(gravity_mps2),
+      geometry_d_(std::move(g0)),
+      geometry_1_(std::move(g1)),
+      geometry_2_(std::move(g2)) {
+  if (dof_ < 1) {
+    throw std::invalid_argument("LagrangianSystem: dof expected >= 1, got " + std::to_string(dof_));
+  }
+  if (bodies_.empty()) throw std::invalid_argument("LagrangianSystem: no bodies declared");
+  for (const auto& b : bodies_) {
+    if (b.mass_kg < 0.0 || b.inertia_kgm2 < 0.0) {
+      throw std::invalid_argument(
+          "LagrangianSystem: body '" + b.name + "': mass and inertia expected >= 0, got " +
+          std::to_string(b.mass_kg) + " kg, " + std::to_string(b.inertia_kgm2) + " kg*m^2");
+    }
+  }
+  const auto poses0 = geometry_d_(Eigen::VectorXd::Zero(dof_));
+  if (poses0.size() != bodies_.size()) {
+    throw std::invalid_argument("LagrangianSystem: geometry returns " +
+                                std::to_string(poses0.size()) + " poses, expected " +
+                                std::to_string(bodies_.size()) + " (one per body)");
+  }
+}
+
+void LagrangianSystem::checkSize(const Eigen::VectorXd& v, const char* what) const {
+  if (v.size() != dof_) throw std::invalid_argument(sizeMessage(what, v.size(), dof_));
+}
+
+void LagrangianSystem::addMotor(MotorCoupling coupling) {
+  if (coupling.input_column.size() != dof_) {
+    throw std::invalid_argument(
+        sizeMessage("MotorCoupling::input_column", coupling.input_column.size(), dof_));
+  }
+  if (coupling.relative_velocity.size() != dof_) {
+    throw std::invalid_argument(
+        sizeMessage("MotorCoupling::relative_velocity", coupling.relative_velocity.size(), dof_));
+  }
+  motors_.push_back(std::move(coupling));
+}
+
+Eigen::MatrixXd LagrangianSystem::inputMatrix() const {
+  Eigen::MatrixXd b(dof_, inputCount());
+  for (int k = 0; k < inputCount(); ++k)
+    b.col(k) = motors_[static_cast<std::size_t>(k)].input_column;
+  return b;
+}
+
+Eigen::MatrixXd LagrangianSystem::stallTorqueMatrix() const {
+  Eigen::MatrixXd s = Eigen::MatrixXd::Zero(inputCount(), inputCount());
+  for (int k = 0; k < inputCount(); ++k) {
+    s(k, k) = motors_[static_cast<std::size_t>(k)].motor.stall_torque_nm;
+  }
+  return s;
+}
+
+Eigen::MatrixXd LagrangianSystem::motorDampingJacobian() const {
+  Eigen::MatrixXd d(inputCount(), dof_);
+  for (int k = 0; k < inputCount(); ++k) {
+    const auto& m = motors_[static_cast<std::size_t>(k)];
+    d.row(k) = -m.motor.linearDampingNmS() * m.relative_velocity;
+  }
+  return d;
+}
+
+std::vector<PlanarPose<double>> LagrangianSystem::poses(const Eigen::VectorXd& q) const {
+  checkSize(q, "q");
+  return geometry_d_(q);
+}
+
+LagrangianSystem::Kinematics LagrangianSystem::jacobians(const Eigen::VectorXd& q) const {
+  checkSize(q, "q");
+  Kinematics k;
+  k.jacobians.resize(bodies_.size());
+  for (auto& j : k.jacobians) j.setZero(3, dof_);
+  VecX<Dual1> qd(dof_);
+  for (int j = 0; j < dof_; ++j) {
+    for (int i = 0; i < dof_; ++i) {
+      qd(i) = Dual1(q(i), Eigen::Matrix<double, 1, 1>(i == j ? 1.0 : 0.0));
+    }
+    const auto p = geometry_1_(qd);
+    for (std::size_t b = 0; b < bodies_.size(); ++b) {
+      k.jacobians[b](0, j) = p[b].x_m.derivatives()(0);
+      k.jacobians[b](1, j) = p[b].y_m.derivatives()(0);
+      k.jacobians[b](2, j) = p[b].angle_rad.derivatives()(0);
+    }
+  }
+  return k;
+}
+
+std::vector<Eigen::Matrix3d> LagrangianSystem::directional(const Eigen::VectorXd& q,
+                                                           const Eigen::VectorXd& v) const {
+  // q + s·v with s carried by both dual levels: inner derivative = outer derivative = v.
+  VecX<Dual2> qs(dof_);
+  for (int i = 0; i < dof_; ++i) {
+    const Dual1 inner(q(i), Eigen::Matrix<double, 1, 1>(v(i)));
+    const Dual1 outer_d(v(i), Eigen::Matrix<double, 1, 1>(0.0));
+    qs(i) = Dual2(inner, Eigen::Matrix<Dual1, 1, 1>(outer_d));
+  }
+  const auto p = geometry_2_(qs);
+  std::vector<Eigen::Matrix3d> out(bodies_.size());
+  for (std::size_t b = 0; b < bodies_.size(); ++b) {
+    const Dual2* c[3] = {&p[b].x_m, &p[b].y_m, &p[b].angle_rad};
+    for (int r = 0; r < 3; ++r) {
+      out[b](r, 0) = c[r]->value().value();
+      out[b](r, 1) = c[r]->value().derivatives()(0);
+      out[b](r, 2) = c[r]->derivatives()(0).derivatives()(0);
+    }
+  }
+  return out;
+}
+
+Eigen::MatrixXd LagrangianSystem::massMatrix(const Eigen::VectorXd& q) const {
+  const auto k = jacobians(q);
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(dof_, dof_);
+  for (std::size_t b = 0; b < bodies_.size(); ++b) {
+    const auto& j = k.jacobians[b];
+    m.noalias() += bodies_[b].mass_kg * j.topRows<2>().transpose() * j.topRows<2>();
+    m.noalias() += bodies_[b].inertia_kgm2 * j.row(2).transpose() * j.row(2);
+  }
+  return m;
+}
+
+Eigen::VectorXd LagrangianSystem::gravityForces(const Eigen::VectorXd& q) const {
+  const auto k = jacobians(q);
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(dof_);
+  for (std::size_t b = 0; b < bodies_.size(); ++b) {
+    g += bodies_[b].mass_kg * gravity_mps2_ * k.jacobians[b].row(1).transpose();  // ∂(m g y)/∂q
+  }
+  return g;
+}
+
+Eigen::VectorXd LagrangianSystem::biasForces(const Eigen::VectorXd& q,
+                                             const Eigen::VectorXd& qd) const {
+  checkSize(qd, "qd");
+  const auto k = jacobians(q);
+  const auto d = directional(q, qd);
+  Eigen::VectorXd f = Eigen::VectorXd::Zero(dof_);
+  for (std::size_t b = 0; b < bodies_.size(); ++b) {
+    const auto& j = k.jacobians[b];
+    const Eigen::Vector3d jdot_qd = d[b].col(2);  // J̇ q̇ for x, y, angle
+    f += bodies_[b].mass_kg * j.topRows<2>().transpose() * jdot_qd.head<2>();
+    f += bodies_[b].inertia_kgm2 * j.row(2).transpose() * jdot_qd(2);
+    f += bodies_[b].mass_kg * gravity_mps2_ * j.row(1).transpose();
+  }
+  return f;
+}
+
+Eigen::MatrixXd LagrangianSystem::potentialHessian(const Eigen::VectorXd& q) const {
+  checkSize(q, "q");
+  // d²V along v for V = Σ m g y; H_kl = ½[V''(e_k + e_l) − V''(e_k) − V''(e_l)] (polarisation).
+  auto second = [&](const Eigen::VectorXd& v) {
+    const auto d = directional(q, v);
+    double s = 0.0;
+    for (std::size_t b = 0; b < bodies_.size(); ++b) s += bodies_[b].mass_kg * d[b](1, 2);
+    return gravity_mps2_ * s;
+  };
+  Eigen::VectorXd diag(dof_);
+  for (int k = 0; k < dof_; ++k) diag(k) = second(Eigen::VectorXd::Unit(dof_, k));
+  Eigen::MatrixXd h(dof_, dof_);
+  for (int k = 0; k < dof_; ++k) {
+    h(k, k) = diag(k);
+    for (int l = k + 1; l < dof_; ++l) {
+      const Eigen::VectorXd v = Eigen::VectorXd::Unit(dof_, k) + Eigen::VectorXd::Unit(dof_, l);
+      h(k, l) = h(l, k) = 0.5 * (second(v) - diag(k) - diag(l));
+    }
+  }
+  return h;
+}
+
+double LagrangianSystem::kineticEnergy(const Eigen::VectorXd& q, const Eigen::VectorXd& qd) const {
+  checkSize(q, "q");
+  checkSize(qd, "qd");
+  const auto d = directional(q, qd);
+  double t = 0.0;
+  for (std::size_t b = 0; b < bodies_.size(); ++b) {
+    const Eigen::Vector3d vel = d[b].col(1);
+    t += 0.5 * (bodies_[b].mass_kg * vel.head<2>().squaredNorm() +
+                bodies_[b].inertia_kgm2 * vel(2) * vel(2));
+  }
+  return t;
+}
+
+double LagrangianSystem::potentialEnergy(const Eigen::VectorXd& q) const {
+  const auto p = poses(q);
+  double v = 0.0;
+  for (std::size_t b = 0; b < bodies_.size(); ++b)
+    v += bodies_[b].mass_kg * gravity_mps2_ * p[b].y_m;
+  return v;
+}
+
+Eigen::VectorXd LagrangianSystem::motorTorques(const Eigen::VectorXd& qd, const Eigen::VectorXd& u,
+                                               bool with_coulomb) const {
+  checkSize(qd, "qd");
+  if (u.size() != inputCount())
+    throw std::invalid_argument(sizeMessage("u", u.size(), inputCount()));
+  Eigen::VectorXd tau(inputCount());
+  for (int k = 0; k < inputCount(); ++k) {
+    const auto& m = motors_[static_cast<std::size_t>(k)];
+    tau(k) = m.motor.torqueNm(u(k), m.relative_velocity.dot(qd), with_coulomb);
+  }
+  return tau;
+}
+
+Eigen::VectorXd LagrangianSystem::generalizedForces(const Eigen::VectorXd& q,
+                                                    const Eigen::VectorXd& qd,
+                                                    const Eigen::VectorXd& u,
+                                                    bool with_coulomb) const {
+  Eigen::VectorXd f = inputMatrix() * motorTorques(qd, u, with_coulomb);
+  if (dissipation_) {
+    const Eigen::VectorXd d = dissipation_(q, qd);
+    if (d.size() != dof_) throw std::runtime_error(sizeMessage("dissipation", d.size(), dof_));
+    f += d;
+  }
+  return f;
+}
+
+Eigen::VectorXd LagrangianSystem::accelerations(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                                const Eigen::VectorXd& u) const {
+  return solveSpd(massMatrix(q), generalizedForces(q, qd, u) - biasForces(q, qd), "M(q)");
+}
+
+NullSpaceConstraint::NullSpaceConstraint(Eigen::MatrixXd a) : a_(std::move(a)) {
+  if (a_.size() == 0) throw std::invalid_argument("NullSpaceConstraint: empty constraint matrix");
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(a_, Eigen::ComputeFullV);
+  const Eigen::Index rank = svd.rank();
+  if (rank >= a_.cols()) {
+    throw std::invalid_argument("NullSpaceConstraint: A has full column rank " +
+                                std::to_string(rank) + "; no motion is left");
+  }
+  s_ = svd.matrixV().rightCols(a_.cols() - rank);
+}
+
+Eigen::VectorXd NullSpaceConstraint::accelerations(const LagrangianSystem& system,
+                                                   const Eigen::VectorXd& q,
+                                                   const Eigen::VectorXd& qd,
+                                                   const Eigen::VectorXd& u) const {
+  const Eigen::MatrixXd m = system.massMatrix(q);
+  const Eigen::VectorXd rhs =
+      s_.transpose() * (system.generalizedForces(q, qd, u) - system.biasForces(q, qd));
+  return s_ * solveSpd(s_.transpose() * m * s_, rhs, "S^T M S");  // eq. 2.17
+}
+
+Eigen::VectorXd udwadiaKalabaAccelerations(const LagrangianSystem& system,
+                                           const AccelerationConstraint& constraint,
+                                           const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                           const Eigen::VectorXd& u) {
+  Eigen::MatrixXd a;
+  Eigen::VectorXd b;
+  constraint.evaluate(q, qd, a, b);
+  if (a.cols() != system.dof() || a.rows() != b.size()) {
+    throw std::invalid_argument("udwadiaKalabaAccelerations: A is " + std::to_string(a.rows()) +
+                                "x" + std::to_string(a.cols()) + " and b has " +
+                                std::to_string(b.size()) + " entries; expected m x " +
+                                std::to_string(system.dof()) + " and m");
+  }
+  const Eigen::LLT<Eigen::MatrixXd> m(system.massMatrix(q));
+  if (m.info() != Eigen::Success) throw std::runtime_error("M(q) is not positive definite");
+  const Eigen::VectorXd unconstrained =
+      system.generalizedForces(q, qd, u) - system.biasForces(q, qd);
+  const Eigen::MatrixXd minv_at = m.solve(a.transpose());
+  const Eigen::MatrixXd amat = a * minv_at;  // A M⁻¹ Aᵀ
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(amat);
+  if (ldlt.info() != Eigen::Success || ldlt.rcond() < 1e-12) {
+    throw std::runtime_error("A M^-1 A^T is singular: the constraints are redundant (eq. 2.61)");
+  }
+  const Eigen::VectorXd free_qdd = m.solve(unconstrained);
+  return free_qdd + minv_at * ldlt.solve(b - a * free_qdd);  // eq. 2.61
+}
+
+ReducedSystem::ReducedSystem(const LagrangianSystem& system, NullSpaceConstraint constraint,
+                             std::vector<int> reduced_indices, Eigen::VectorXd q0)
+    : system_(&system),
+      constraint_(std::move(constraint)),
+      indices_(std::move(reduced_indices)),
+      q0_(std::move(q0)) {
+  system.checkSize(q0_, "q0");
+  const Eigen::MatrixXd& s = constraint_.basis();
+  if (s.rows() != system.dof()) {
+    throw std::invalid_argument(sizeMessage("constraint columns", s.rows(), system.dof()));
+  }
+  if (static_cast<Eigen::Index>(indices_.size()) != s.cols()) {
+    throw std::invalid_argument(
+        sizeMessage("reduced_indices", static_cast<Eigen::Index>(indices_.size()), s.cols()));
+  }
+  Eigen::MatrixXd sr(s.cols(), s.cols());
+  qr0_.resize(s.cols());
+  for (std::size_t i = 0; i < indices_.size(); ++i) {
+    const int idx = indices_[i];
+    if (idx < 0 || idx >= system.dof()) {
+      throw std::invalid_argument("reduced_indices: index " + std::to_string(idx) +
+                                  " out of range [0, " + std::to_string(system.dof()) + ")");
+    }
+    sr.row(static_cast<Eigen::Index>(i)) = s.row(idx);
+    qr0_(static_cast<Eigen::Index>(i)) = q0_(idx);
+  }
+  const Eigen::FullPivLU<Eigen::MatrixXd> lu(sr);
+  if (!lu.isInvertible()) {
+    throw std::invalid_argument(
+        "reduced_indices: these coordinates do not parametrise the constrained motion (S_r is "
+        "singular)");
+  }
+  t_ = s * lu.inverse();
+}
+
+Eigen::VectorXd ReducedSystem::fullPositions(const Eigen::VectorXd& qr) const {
+  if (qr.size() != reducedDof())
+    throw std::invalid_argument(sizeMessage("q_r", qr.size(), reducedDof()));
+  return q0_ + t_ * (qr - qr0_);
+}
+
+Eigen::VectorXd ReducedSystem::fullVelocities(const Eigen::VectorXd& qrd) const {
+  if (qrd.size() != reducedDof())
+    throw std::invalid_argument(sizeMessage("qd_r", qrd.size(), reducedDof()));
+  return t_ * qrd;
+}
+
+Eigen::MatrixXd ReducedSystem::reducedMassMatrix(const Eigen::VectorXd& qr) const {
+  return t_.transpose() * system_->massMatrix(fullPositions(qr)) * t_;
+}
+
+Eigen::VectorXd ReducedSystem::stateDerivative(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                                               const Eigen::VectorXd* external,
+                                               bool with_coulomb) const {
+  const Eigen::Index nr = reducedDof();
+  if (x.size() != 2 * nr) throw std::invalid_argument(sizeMessage("x", x.size(), 2 * nr));
+  const Eigen::VectorXd q = fullPositions(x.head(nr));
+  const Eigen::VectorXd qd = fullVelocities(x.tail(nr));
+  Eigen::VectorXd rhs =
+      system_->generalizedForces(q, qd, u, with_coulomb) - system_->biasForces(q, qd);
+  if (external != nullptr) {
+    system_->checkSize(*external, "external force");
+    rhs += *external;
+  }
+  // With q̇ = T q̇_r, [TᵀMT]⁻¹Tᵀ equals S_r[SᵀMS]⁻¹Sᵀ of eq. 2.19 (T = S·S_r⁻¹).
+  Eigen::VectorXd xd(2 * nr);
+  xd.head(nr) = x.tail(nr);
+  xd.tail(nr) =
+      solveSpd(t_.transpose() * system_->massMatrix(q) * t_, t_.transpose() * rhs, "T^T M T");
+  return xd;
+}
+
+Equilibrium ReducedSystem::equilibriumInput(const Eigen::VectorXd& qr) const {
+  const Eigen::VectorXd q = fullPositions(qr);
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(system_->dof());
+  Eigen::VectorXd other = -system_->gravityForces(q);
+  const Eigen::VectorXd no_input = Eigen::VectorXd::Zero(system_->inputCount());
+  other += system_->generalizedForces(q, zero, no_input, false);  // dissipation at rest
+  const Eigen::MatrixXd g = t_.transpose() * system_->inputMatrix() * system_->stallTorqueMatrix();
+  const Eigen::VectorXd rhs = -t_.transpose() * other;
+  Equilibrium e;
+  if (system_->inputCount() > 0) {
+    e.u = g.completeOrthogonalDecomposition().solve(rhs);
+  } else {
+    e.u = Eigen::VectorXd(0);
+  }
+  e.residual = (g * e.u - rhs).norm();
+  return e;
+}
+
+Linearization ReducedSystem::linearize(const Eigen::VectorXd& qr, const Eigen::VectorXd& u) const {
+  const Eigen::Index nr = reducedDof();
+  const Eigen::VectorXd q = fullPositions(qr);
+  if (u.size() != system_->inputCount()) {
+    throw std::invalid_argument(sizeMessage("u", u.size(), system_->inputCount()));
+  }
+  const Eigen::MatrixXd bsig = system_->inputMatrix() * system_->stallTorqueMatrix();
+  const Eigen::VectorXd g = system_->gravityForces(q);
+  const double residual = (t_.transpose() * (bsig * u - g)).norm();
+  if (residual > 1e-8 * (1.0 + g.norm())) {
+    throw std::invalid_argument("linearize: not an equilibrium, |T^T(B Sigma u - dV/dq)| = " +
+                                std::to_string(residual) + " N*m");
+  }
+  const Eigen::MatrixXd mr = t_.transpose() * system_->massMatrix(q) * t_;
+  const Eigen::LLT<Eigen::MatrixXd> llt(mr);
+  if (llt.info() != Eigen::Success) throw std::runtime_error("T^T M T is not positive definite");
+  const Eigen::MatrixXd hq = system_->potentialHessian(q);
+  const Eigen::MatrixXd dtau = system_->inputMatrix() * system_->motorDampingJacobian();
+  Linearization lin;
+  lin.a = Eigen::MatrixXd::Zero(2 * nr, 2 * nr);
+  lin.a.topRightCorner(nr, nr).setIdentity();
+  lin.a.bottomLeftCorner(nr, nr) = llt.solve(-t_.transpose() * hq * t_);
+  lin.a.bottomRightCorner(nr, nr) = llt.solve(t_.transpose() * dtau * t_);
+  lin.b = Eigen::MatrixXd::Zero(2 * nr, system_->inputCount());
+  lin.b.bottomRows(nr) = llt.solve(t_.transpose() * bsig);
+  return lin;
+}
+
+}  // namespace rapid::robots
