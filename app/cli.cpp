@@ -17,8 +17,10 @@ const char* exitCodeHelp() {
 }
 
 std::span<const Command> commands() {
-  static const std::array<Command, 1> kCommands{{
+  static const std::array<Command, 3> kCommands{{
       {"identify", "identify motor parameters from a recorded sweep trial", &runIdentify},
+      {"db", "query the store: motors, trials, results, lots; export a stored trial", &runDb},
+      {"export", "export motor parameters as JSON or a C header for firmware", &runExport},
   }};
   return kCommands;
 }

@@ -36,5 +36,7 @@ std::span<const Command> commands();
 
 // Subcommands (one cmd_*.cpp each).
 int runIdentify(const QStringList& args);
+int runDb(const QStringList& args);
+int runExport(const QStringList& args);
 
 }  // namespace rapid::app

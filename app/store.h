@@ -114,10 +114,10 @@ struct RigRow {
 
 /// Filters for the list queries; empty fields match everything.
 struct QueryFilter {
-  std::string motor_serial;
-  std::string model;  ///< substring match
-  std::string lot;
-  std::string status;  ///< "complete" or "aborted"
+  std::string motor_serial{};
+  std::string model{};  ///< substring match
+  std::string lot{};
+  std::string status{};  ///< "complete" or "aborted"
 };
 
 class Store {

@@ -1,0 +1,96 @@
+#pragma once
+// Simulated sweep trials for the store, batch and export tests: the bench model (daq/bench_model.h)
+// driven by the section 4.5 sweep, so identification sees a plant with known parameters.
+
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <unistd.h>
+
+#include "daq/bench_model.h"
+#include "daq/sweep.h"
+#include "daq/trial.h"
+#include "daq/trial_file.h"
+
+namespace rapid::testing {
+
+struct SimTrialSpec {
+  std::string model = "Maxon A-max 22 64:1";
+  std::string serial = "M1";
+  std::uint64_t seed = 1;
+  double duration_s = 20.0;
+  daq::BenchPlantParameters plant = [] {
+    daq::BenchPlantParameters p;
+    p.substep_s = 1.0e-4;  // coarser than the default: tests stay fast, propagation is exact
+    return p;
+  }();
+  int disc_bolts = 4;
+};
+
+inline daq::Trial simulatedTrial(const SimTrialSpec& spec) {
+  daq::SweepOptions sweep_options;
+  sweep_options.duration_s = spec.duration_s;
+  sweep_options.supply_nominal_v = spec.plant.supply_nominal_v;
+  const daq::Sweep sweep(sweep_options);
+  const auto duties = sweep.duties();
+  daq::BenchPlant plant(spec.plant, spec.seed);
+  daq::Trial trial;
+  trial.metadata.set("trial_kind", "sweep");
+  trial.metadata.set("sample_rate_hz", "100");
+  trial.metadata.set("encoder_cpr", std::to_string(spec.plant.encoder_cpr));
+  trial.metadata.set("disc_bolts", std::to_string(spec.disc_bolts));
+  trial.metadata.set("disc_nuts", "0");
+  trial.metadata.set("supply_nominal_v", "9");
+  trial.metadata.set("motor", spec.model);
+  trial.metadata.set("motor_serial", spec.serial);
+  trial.metadata.set("seed", std::to_string(spec.seed));
+  trial.reserve(duties.size());
+  const double period_s = 1.0 / sweep_options.sample_rate_hz;
+  for (const double duty : duties) {
+    daq::Sample s = plant.read();
+    s.duty = duty;
+    trial.append(s);
+    plant.hold(duty, period_s);
+  }
+  return trial;
+}
+
+inline void writeText(const std::filesystem::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+}
+
+inline std::string readText(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+/// A fresh empty directory under the system temp dir, removed by the destructor.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& tag) {
+    path_ = std::filesystem::temp_directory_path() /
+            ("rapid-" + tag + "-" + std::to_string(::getpid()) + "-" + std::to_string(counter()++));
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  [[nodiscard]] const std::filesystem::path& path() const { return path_; }
+  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
+
+ private:
+  static int& counter() {
+    static int n = 0;
+    return n;
+  }
+  std::filesystem::path path_;
+};
+
+}  // namespace rapid::testing

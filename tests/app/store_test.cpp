@@ -1,0 +1,345 @@
+// The store: schema migrations, bit-exact trial round trip, all-or-nothing writes, duplicate
+// detection, queries, and the RAII layer's error messages.
+
+#include "app/store.h"
+
+#include <gtest/gtest.h>
+
+#include <stdexcept>
+#include <string>
+
+#include "daq/trial_file.h"
+#include "tests/app/batch_trials_fixture.h"
+
+namespace rapid::app {
+namespace {
+
+using rapid::testing::TempDir;
+
+// A small hand-made trial file, deliberately NOT canonical (BOM, CRLF, trailing zeros, no final
+// newline): the store must give back these exact bytes, not a re-formatted equivalent.
+const std::string kOddTrialBytes =
+    "\xEF\xBB\xBF# rapid-trial: 1\r\n"
+    "# trial_kind: sweep\r\n"
+    "# motor: Maxon A-max 22 64:1\r\n"
+    "# motor_serial: A7\r\n"
+    "# supply_nominal_v: 9.0\r\n"
+    "time_s,duty,supply_v,current_a,encoder_counts\r\n"
+    "0.00,0.10,9.000,0.0100,0\r\n"
+    "0.01,0.20,8.990,0.0200,3\r\n"
+    "0.02,0.30,8.980,0.0300,9";
+
+ident::FitReport fakeFit(double r_ohm) {
+  ident::FitReport f;
+  f.r_ohm = {r_ohm, 0.01};
+  f.k_nm_per_a = {0.361, 0.001};
+  f.js_kgm2 = {1.9e-3, 1e-5};
+  f.b_nm_s = {9.5e-4, 1e-5};
+  f.cs_nm = {7.4e-3, 1e-4};
+  f.mse_v2 = 0.01;
+  f.rmse_v = 0.1;
+  f.mse_nm2 = 6.25e-8;
+  f.rmse_nm = 2.5e-4;
+  f.r2 = 0.994;
+  f.n_total = 3;
+  f.n_used = 3;
+  return f;
+}
+
+struct Imported {
+  daq::Trial trial;
+  std::string bytes;
+};
+
+Imported oddTrial() {
+  return {daq::parseTrial(kOddTrialBytes, "odd.csv"), kOddTrialBytes};
+}
+
+Imported simTrial(const std::string& serial, std::uint64_t seed) {
+  testing::SimTrialSpec spec;
+  spec.serial = serial;
+  spec.seed = seed;
+  spec.duration_s = 2.0;
+  daq::Trial t = testing::simulatedTrial(spec);
+  std::string bytes = daq::formatTrial(t);
+  return {daq::parseTrial(bytes, "sim.csv"), bytes};
+}
+
+TrialImport importOf(const Imported& t, const std::string& lot = {},
+                     std::optional<double> r_ohm = 3.9) {
+  TrialImport in;
+  in.source_name = "trial.csv";
+  in.source_bytes = t.bytes;
+  in.trial = &t.trial;
+  in.lot = lot;
+  if (r_ohm) in.identification = IdentificationRecord{fakeFit(*r_ohm), std::nullopt, "{}"};
+  return in;
+}
+
+std::int64_t count(Store& s, const std::string& table) {
+  return s.connection().queryInt("SELECT COUNT(*) FROM " + table);
+}
+
+TEST(Store, FreshDatabaseIsAtLatestVersionWithWalAndForeignKeys) {
+  TempDir dir("store");
+  Store store(dir / "sub/dir/rapid.db");  // parent directories are created
+  EXPECT_EQ(store.schemaVersion(), Store::kSchemaVersion);
+  EXPECT_EQ(store.connection().queryInt("PRAGMA foreign_keys"), 1);
+  sqlite::Statement mode = store.connection().prepare("PRAGMA journal_mode");
+  ASSERT_TRUE(mode.step());
+  EXPECT_EQ(mode.getText(0), "wal");
+  for (const char* table :
+       {"motors", "rig_calibrations", "trials", "identifications", "lots", "lot_trials"}) {
+    EXPECT_EQ(store.connection().queryInt(
+                  std::string("SELECT COUNT(*) FROM sqlite_master WHERE type='table' AND name='") +
+                  table + "'"),
+              1)
+        << table;
+  }
+}
+
+TEST(Store, MigratesAVersion1DatabaseKeepingItsRows) {
+  TempDir dir("store");
+  const auto path = dir / "rapid.db";
+  const Imported t = oddTrial();
+  {
+    Store v1(path, Store::Options{.target_version = 1});
+    ASSERT_EQ(v1.schemaVersion(), 1);
+    EXPECT_EQ(v1.connection().queryInt(
+                  "SELECT COUNT(*) FROM sqlite_master WHERE name IN ('lots', 'lot_trials')"),
+              0);
+    v1.importTrial(importOf(t));  // no lot: a v1 database can hold it
+  }
+  Store v2(path);
+  EXPECT_EQ(v2.schemaVersion(), 2);
+  EXPECT_EQ(count(v2, "trials"), 1);
+  EXPECT_EQ(count(v2, "identifications"), 1);
+  EXPECT_EQ(v2.connection().queryInt(
+                "SELECT COUNT(*) FROM sqlite_master WHERE type='index' AND name LIKE '%_by_%'"),
+            3);
+  // The v2 feature works on the migrated data: the old trial can join a lot.
+  v2.importTrial(importOf(t, "lot-A"));
+  EXPECT_EQ(v2.lotTrialIds("lot-A").size(), 1u);
+  EXPECT_EQ(v2.trialSourceBytes(v2.lotTrialIds("lot-A").front()), t.bytes);
+}
+
+TEST(Store, RefusesADatabaseFromANewerRapid) {
+  TempDir dir("store");
+  const auto path = dir / "rapid.db";
+  { Store s(path); }
+  {
+    sqlite::Connection raw(path.string());
+    raw.exec("PRAGMA user_version=99");
+  }
+  try {
+    Store s(path);
+    FAIL() << "expected StoreError";
+  } catch (const StoreError& e) {
+    EXPECT_NE(std::string(e.what()).find("schema version 99"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Store, TrialRoundTripIsBitExact) {
+  TempDir dir("store");
+  Store store(dir / "rapid.db");
+  const Imported odd = oddTrial();
+  const Imported sim = simTrial("S1", 7);
+  const auto a = store.importTrial(importOf(odd));
+  const auto b = store.importTrial(importOf(sim));
+  EXPECT_EQ(store.trialSourceBytes(a.trial_id), kOddTrialBytes);
+  EXPECT_EQ(store.trialSourceBytes(b.trial_id), sim.bytes);
+  const auto row = store.trial(a.trial_id);
+  ASSERT_TRUE(row);
+  EXPECT_EQ(row->motor_serial, "A7");
+  EXPECT_EQ(row->samples, 3);
+  EXPECT_EQ(row->status, "complete");
+  EXPECT_EQ(row->sha256, sha256Hex(kOddTrialBytes));
+}
+
+TEST(Store, DamagedTrialBlobIsDetectedNotReturned) {
+  TempDir dir("store");
+  Store store(dir / "rapid.db");
+  const auto id = store.importTrial(importOf(oddTrial())).trial_id;
+  // Swap in the blob of a different trial: the hash check must catch it.
+  const auto other = store.importTrial(importOf(simTrial("S1", 3))).trial_id;
+  sqlite::Statement st = store.connection().prepare(
+      "UPDATE trials SET source_z = (SELECT source_z FROM trials WHERE id = ?2) WHERE id = ?1");
+  st.bind(1, id).bind(2, other);
+  st.run();
+  EXPECT_THROW((void)store.trialSourceBytes(id), StoreError);
+}
+
+TEST(Store, AFailureBetweenTrialAndIdentificationLeavesNeither) {
+  TempDir dir("store");
+  Store store(dir / "rapid.db");
+  store.before_identification_insert = [] { throw std::runtime_error("injected fault"); };
+  const Imported t = oddTrial();
+  EXPECT_THROW(store.importTrial(importOf(t, "lot-A")), std::runtime_error);
+  EXPECT_EQ(count(store, "trials"), 0);
+  EXPECT_EQ(count(store, "identifications"), 0);
+  EXPECT_EQ(count(store, "motors"), 0);
+  EXPECT_EQ(count(store, "lots"), 0);
+  // The same store works afterwards: the transaction was rolled back, not left open.
+  store.before_identification_insert = nullptr;
+  const auto ok = store.importTrial(importOf(t, "lot-A"));
+  EXPECT_FALSE(ok.duplicate);
+  EXPECT_TRUE(ok.identification_id);
+  EXPECT_EQ(count(store, "trials"), 1);
+  EXPECT_EQ(count(store, "identifications"), 1);
+}
+
+TEST(Store, DuplicateImportIsDetectedByHash) {
+  TempDir dir("store");
+  Store store(dir / "rapid.db");
+  const Imported t = oddTrial();
+  const auto first = store.importTrial(importOf(t, "lot-A"));
+  const auto again = store.importTrial(importOf(t, "lot-B"));
+  EXPECT_FALSE(first.duplicate);
+  EXPECT_TRUE(again.duplicate);
+  EXPECT_EQ(again.trial_id, first.trial_id);
+  EXPECT_FALSE(again.identification_id);
+  EXPECT_EQ(count(store, "trials"), 1);
+  EXPECT_EQ(count(store, "identifications"), 1);
+  // Membership of the second lot is recorded; the trial is not copied.
+  EXPECT_EQ(store.lotTrialIds("lot-A"), store.lotTrialIds("lot-B"));
+  // One changed byte is a different trial.
+  Imported changed = t;
+  changed.bytes.back() = '8';
+  changed.trial = daq::parseTrial(changed.bytes, "changed.csv");
+  EXPECT_FALSE(store.importTrial(importOf(changed)).duplicate);
+  EXPECT_EQ(count(store, "trials"), 2);
+}
+
+TEST(Store, QueriesFilterByMotorLotAndStatus) {
+  TempDir dir("store");
+  Store store(dir / "rapid.db");
+  std::vector<Imported> trials;
+  trials.push_back(simTrial("M1", 1));
+  trials.push_back(simTrial("M1", 2));
+  trials.push_back(simTrial("M2", 3));
+  Imported aborted = simTrial("M2", 4);
+  aborted.trial.metadata.set("aborted", "current limit");
+  aborted.bytes = daq::formatTrial(aborted.trial);
+  trials.push_back(aborted);
+  for (std::size_t i = 0; i < trials.size(); ++i) {
+    store.importTrial(importOf(trials[i], i < 3 ? "lot-A" : "lot-B", 3.8 + 0.1 * double(i)));
+  }
+  EXPECT_EQ(store.motors().size(), 2u);
+  EXPECT_EQ(store.trials().size(), 4u);
+  EXPECT_EQ(store.trials({.motor_serial = "M1"}).size(), 2u);
+  EXPECT_EQ(store.trials({.lot = "lot-B"}).size(), 1u);
+  EXPECT_EQ(store.trials({.status = "aborted"}).size(), 1u);
+  EXPECT_EQ(store.trials({.status = "aborted"}).front().aborted_reason, "current limit");
+  EXPECT_EQ(store.results({.model = "A-max"}).size(), 4u);
+  EXPECT_EQ(store.results({.model = "Faulhaber"}).size(), 0u);
+  const auto m2 = store.results({.motor_serial = "M2", .lot = "lot-A"});
+  ASSERT_EQ(m2.size(), 1u);
+  EXPECT_NEAR(m2.front().r_ohm.value, 4.0, 1e-12);
+  ASSERT_TRUE(m2.front().gear_ratio);
+  EXPECT_NEAR(*m2.front().gear_ratio, 64.0, 1e-12);
+  EXPECT_EQ(m2.front().software_version, RAPID_VERSION);
+  const auto lots = store.lots();
+  ASSERT_EQ(lots.size(), 2u);
+  EXPECT_EQ(lots[0].name, "lot-A");
+  EXPECT_EQ(lots[0].trials, 3);
+  EXPECT_EQ(lots[0].motors, 2);
+  EXPECT_EQ(store.motors({.lot = "lot-B"}).size(), 1u);
+  EXPECT_FALSE(store.result(999));
+  EXPECT_THROW((void)store.trialSourceBytes(999), StoreError);
+}
+
+TEST(Store, RigCalibrationIsStoredOnceAndLinked) {
+  TempDir dir("store");
+  Store store(dir / "rapid.db");
+  RigRecord rig{{2.3e-4, 2.0e-3, 1.0, 1.0e-5, 2.0e-6}, "rig.json", "{\"rig\": 1}", "2026-01-02"};
+  const Imported a = simTrial("M1", 1), b = simTrial("M1", 2);
+  TrialImport ia = importOf(a), ib = importOf(b);
+  ia.rig = rig;
+  ib.rig = rig;
+  ia.identification->own = ident::MotorOwnParameters{{1.7e-3, 2e-5}, {5.1e-3, 1e-4}};
+  const auto ra = store.importTrial(ia);
+  const auto rb = store.importTrial(ib);
+  EXPECT_EQ(count(store, "rig_calibrations"), 1);
+  const auto res_a = store.result(*ra.identification_id);
+  const auto res_b = store.result(*rb.identification_id);
+  ASSERT_TRUE(res_a && res_b && res_a->rig_id);
+  EXPECT_EQ(res_a->rig_id, res_b->rig_id);
+  ASSERT_TRUE(res_a->je_kgm2 && res_a->cm_nm);
+  EXPECT_NEAR(res_a->je_kgm2->value, 1.7e-3, 1e-15);
+  EXPECT_FALSE(res_b->je_kgm2);
+  const auto rig_row = store.rig(*res_a->rig_id);
+  ASSERT_TRUE(rig_row);
+  EXPECT_EQ(rig_row->calibrated_at, "2026-01-02");
+  EXPECT_NEAR(rig_row->calibration.beta_per_s2, 1.0, 1e-15);
+}
+
+TEST(GearRatio, FromMetadataElseModelNameElseUnknown) {
+  daq::TrialMetadata md;
+  md.set("motor", "Maxon A-max 22 64:1");
+  EXPECT_NEAR(gearRatioOf(md).value(), 64.0, 1e-12);
+  md.set("motor", "Pololu 9.7:1 Metal Gearmotor");
+  EXPECT_NEAR(gearRatioOf(md).value(), 9.7, 1e-12);
+  md.set("gear_ratio", "19.2");
+  EXPECT_NEAR(gearRatioOf(md).value(), 19.2, 1e-12);
+  md.set("gear_ratio", "fast");
+  EXPECT_THROW((void)gearRatioOf(md), std::invalid_argument);
+  md.erase("gear_ratio");
+  md.set("motor", "Mabuchi RS-385, built 12:30");  // a time is not a ratio: no ":1"
+  EXPECT_FALSE(gearRatioOf(md));
+  md.set("motor", "direct drive");
+  EXPECT_FALSE(gearRatioOf(md));
+}
+
+TEST(Sqlite, ErrorsCarryTheSqlAndSqliteMessage) {
+  sqlite::Connection db(":memory:");
+  try {
+    (void)db.prepare("SELECT nope FROM nowhere");
+    FAIL() << "expected sqlite::Error";
+  } catch (const sqlite::Error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("no such table: nowhere"), std::string::npos) << what;
+    EXPECT_NE(what.find("SELECT nope FROM nowhere"), std::string::npos) << what;
+  }
+  db.exec("CREATE TABLE t(x INTEGER UNIQUE)");
+  db.exec("INSERT INTO t VALUES(1)");
+  try {
+    db.prepare("INSERT INTO t VALUES(1)").run();
+    FAIL() << "expected sqlite::Error";
+  } catch (const sqlite::Error& e) {
+    EXPECT_TRUE(e.isUniqueViolation()) << e.what();
+  }
+}
+
+TEST(Sqlite, TransactionRollsBackUnlessCommitted) {
+  sqlite::Connection db(":memory:");
+  db.exec("CREATE TABLE t(x)");
+  {
+    sqlite::Transaction tx(db);
+    db.exec("INSERT INTO t VALUES(1)");
+  }
+  EXPECT_EQ(db.queryInt("SELECT COUNT(*) FROM t"), 0);
+  {
+    sqlite::Transaction tx(db);
+    db.exec("INSERT INTO t VALUES(1)");
+    tx.commit();
+  }
+  EXPECT_EQ(db.queryInt("SELECT COUNT(*) FROM t"), 1);
+}
+
+TEST(Store, DefaultPathFollowsXdgDataHome) {
+  const char* old = std::getenv("XDG_DATA_HOME");
+  const std::string saved = old != nullptr ? old : "";
+  ::setenv("XDG_DATA_HOME", "/tmp/xdg-test", 1);
+  EXPECT_EQ(defaultDatabasePath(), std::filesystem::path("/tmp/xdg-test/rapid/rapid.db"));
+  ::setenv("XDG_DATA_HOME", "relative/ignored", 1);
+  EXPECT_EQ(defaultDatabasePath().filename(), "rapid.db");
+  EXPECT_NE(defaultDatabasePath().string().find(".local/share/rapid"), std::string::npos);
+  if (old != nullptr) {
+    ::setenv("XDG_DATA_HOME", saved.c_str(), 1);
+  } else {
+    ::unsetenv("XDG_DATA_HOME");
+  }
+}
+
+}  // namespace
+}  // namespace rapid::app
