@@ -23,8 +23,24 @@ std::string_view toString(FitMethod m);
 /// "paper" or "weighted"; throws std::invalid_argument otherwise.
 FitMethod fitMethodFromString(std::string_view s);
 
+/// The biases of the plain pipeline, each removable on its own (for the before/after study in
+/// docs/identification.md). kPaper turns all of them off, kWeighted all on.
+struct Corrections {
+  bool align_duty = true;            ///< row k's current and speed answer to duty k−1
+  bool point_speed = true;           ///< regressor speeds by the 4th-order stencil, not eq. 4.2
+  bool duty_step_kinks = true;       ///< correct point speeds for the kink at each duty step
+  bool consistent_smoothing = true;  ///< every signal of a balance gets the same smoothing
+  bool current_filter_lag = true;    ///< compensate the RC lag of the current sensor
+  bool interval_current = true;      ///< torque balance on hold intervals, interval-mean current
+  bool reversal_guard = true;        ///< drop rows whose stencils touch a stop or a reversal
+  bool weight_balances = true;       ///< weight each balance by 1 / its residual RMS
+};
+
 struct FitOptions {
   FitMethod method = FitMethod::kWeighted;
+  /// Overrides the method's corrections (studies and tests); unset: the method decides.
+  std::optional<Corrections> corrections;
+  double current_filter_hz = 93.0;       ///< RC cut-off of the current sensor (section 5.3.2)
   int smoothing_window_samples = 21;     ///< centred Gaussian window, odd, >= 1 (1 = none)
   double smoothing_sigma_samples = 3.5;  ///< Gaussian σ in samples
   /// Samples with |ω| below this many encoder counts per sample period are "not moving".
@@ -33,6 +49,8 @@ struct FitOptions {
   bool fit_offset = false;                 ///< add a constant torque offset term
   /// Throws std::invalid_argument naming the field, its value and the constraint.
   void validate() const;
+  /// The corrections in force: `corrections` if set, else those of `method`.
+  [[nodiscard]] Corrections effectiveCorrections() const;
 };
 
 /// Columns of a sweep trial, as recorded (row k: sensors at time k, then duty k written).

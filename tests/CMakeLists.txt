@@ -24,3 +24,8 @@ if(TARGET app_tests)
 endif()
 
 add_subdirectory(bench)
+
+# The identification bias study (docs/identification.md): a program, not a test.
+add_executable(ident_study study/ident_study.cpp)
+target_link_libraries(ident_study PRIVATE rapid_ident rapid_daq)
+rapid_target_defaults(ident_study)

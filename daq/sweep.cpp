@@ -1,0 +1,79 @@
+#include "daq/sweep.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+
+namespace rapid::daq {
+namespace {
+void require(bool ok, const char* field, double value, const char* constraint) {
+  if (!ok) {
+    throw std::invalid_argument(std::string("sweep ") + field + " = " + std::to_string(value) +
+                                ": expected " + constraint);
+  }
+}
+}  // namespace
+
+void SweepOptions::validate() const {
+  require(std::isfinite(duration_s) && duration_s > 0.0, "duration_s", duration_s, "> 0");
+  require(std::isfinite(sample_rate_hz) && sample_rate_hz > 0.0, "sample_rate_hz", sample_rate_hz,
+          "> 0");
+  require(std::isfinite(max_voltage_v) && max_voltage_v >= 0.0, "max_voltage_v", max_voltage_v,
+          ">= 0");
+  require(freq_start_hz > 0.0, "freq_start_hz", freq_start_hz, "> 0");
+  require(freq_peak_hz >= freq_start_hz, "freq_peak_hz", freq_peak_hz, ">= freq_start_hz");
+  // Stay well below Nyquist so the 100 Hz duty staircase does not alias (section 5.3.2).
+  require(freq_peak_hz <= sample_rate_hz / 10.0, "freq_peak_hz", freq_peak_hz,
+          "<= sample_rate_hz / 10");
+  require(supply_nominal_v > 0.0, "supply_nominal_v", supply_nominal_v, "> 0");
+  require(max_duty > 0.0 && max_duty <= 1.0, "max_duty", max_duty, "in (0, 1]");
+}
+
+Sweep::Sweep(const SweepOptions& options) : o_(options) {
+  o_.validate();
+}
+
+double Sweep::rampAt(double t_s) const {
+  const double x = std::clamp(t_s / o_.duration_s, 0.0, 1.0);
+  return 1.0 - std::abs(2.0 * x - 1.0);
+}
+
+double Sweep::amplitudeVAt(double t_s) const {
+  return o_.max_voltage_v * rampAt(t_s);
+}
+
+double Sweep::frequencyHzAt(double t_s) const {
+  return o_.freq_start_hz + (o_.freq_peak_hz - o_.freq_start_hz) * rampAt(t_s);
+}
+
+double Sweep::phaseRadAt(double t_s) const {
+  // ∫₀ᵗ ramp = t²/T on the way up; by symmetry the area of the first half is T/4.
+  const double T = o_.duration_s;
+  const double t = std::clamp(t_s, 0.0, T);
+  const double half = T / 2.0;
+  const double ramp_area =
+      t <= half ? t * t / T : T / 4.0 + 2.0 * (t - half) - (t * t - half * half) / T;
+  const double cycles = o_.freq_start_hz * t + (o_.freq_peak_hz - o_.freq_start_hz) * ramp_area;
+  return 2.0 * std::numbers::pi * cycles;
+}
+
+double Sweep::voltageAt(double t_s) const {
+  return amplitudeVAt(t_s) * std::sin(phaseRadAt(t_s));
+}
+
+std::size_t Sweep::tickCount() const {
+  return static_cast<std::size_t>(std::floor(o_.duration_s * o_.sample_rate_hz + 1e-9)) + 1;
+}
+
+std::vector<double> Sweep::duties() const {
+  std::vector<double> out(tickCount());
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    const double t = static_cast<double>(k) / o_.sample_rate_hz;
+    out[k] = std::clamp(voltageAt(t) / o_.supply_nominal_v, -o_.max_duty, o_.max_duty);
+  }
+  return out;
+}
+
+}  // namespace rapid::daq

@@ -1,0 +1,102 @@
+#include "ident/signal.h"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace rapid::ident {
+namespace {
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+void requireSameSize(std::span<const double> in, std::span<double> out, const char* what) {
+  if (in.size() != out.size()) {
+    throw std::invalid_argument(std::string(what) + ": output has " + std::to_string(out.size()) +
+                                " entries, expected " + std::to_string(in.size()));
+  }
+}
+}  // namespace
+
+void fivePointDerivative(std::span<const double> in, double h_s, std::span<double> out) {
+  requireSameSize(in, out, "fivePointDerivative");
+  if (!(h_s > 0.0)) throw std::invalid_argument("fivePointDerivative: h must be > 0");
+  const std::size_t n = in.size();
+  const double scale = 1.0 / (12.0 * h_s);
+  for (std::size_t k = 0; k < n; ++k) {
+    if (k < 2 || k + 2 >= n) {
+      out[k] = kNaN;
+      continue;
+    }
+    out[k] = (-in[k - 2] - 4.0 * in[k - 1] + 4.0 * in[k + 1] + in[k + 2]) * scale;
+  }
+}
+
+void fourthOrderDerivative(std::span<const double> in, double h_s, std::span<double> out) {
+  requireSameSize(in, out, "fourthOrderDerivative");
+  if (!(h_s > 0.0)) throw std::invalid_argument("fourthOrderDerivative: h must be > 0");
+  const std::size_t n = in.size();
+  const double scale = 1.0 / (12.0 * h_s);
+  for (std::size_t k = 0; k < n; ++k) {
+    if (k < 2 || k + 2 >= n) {
+      out[k] = kNaN;
+      continue;
+    }
+    out[k] = (in[k - 2] - 8.0 * in[k - 1] + 8.0 * in[k + 1] - in[k + 2]) * scale;
+  }
+}
+
+void fivePointCompanion(std::span<const double> in, std::span<double> out) {
+  requireSameSize(in, out, "fivePointCompanion");
+  const std::size_t n = in.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    if (k < 2 || k + 2 >= n) {
+      out[k] = kNaN;
+      continue;
+    }
+    out[k] = (in[k - 2] + 8.0 * in[k - 1] + 18.0 * in[k] + 8.0 * in[k + 1] + in[k + 2]) / 36.0;
+  }
+}
+
+std::vector<double> gaussianKernel(int width, double sigma) {
+  if (width < 1 || width % 2 == 0) {
+    throw std::invalid_argument("gaussianKernel: width = " + std::to_string(width) +
+                                ": expected an odd number >= 1");
+  }
+  if (!(sigma > 0.0) || !std::isfinite(sigma)) {
+    throw std::invalid_argument("gaussianKernel: sigma = " + std::to_string(sigma) +
+                                ": expected a finite number > 0");
+  }
+  const int half = width / 2;
+  std::vector<double> kernel(static_cast<std::size_t>(width));
+  double sum = 0.0;
+  for (int j = -half; j <= half; ++j) {
+    const double w = std::exp(-0.5 * (j * j) / (sigma * sigma));
+    kernel[static_cast<std::size_t>(j + half)] = w;
+    sum += w;
+  }
+  for (double& w : kernel) w /= sum;
+  return kernel;
+}
+
+void smoothCentered(std::span<const double> in, std::span<const double> kernel,
+                    std::span<double> out) {
+  requireSameSize(in, out, "smoothCentered");
+  if (kernel.empty() || kernel.size() % 2 == 0) {
+    throw std::invalid_argument("smoothCentered: kernel size must be odd");
+  }
+  const std::size_t n = in.size();
+  const std::size_t half = kernel.size() / 2;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (k < half || k + half >= n) {
+      out[k] = kNaN;
+      continue;
+    }
+    // NaN inputs propagate through the sum, which is exactly the exclusion we want.
+    const double* x = in.data() + (k - half);
+    double acc = 0.0;
+    for (std::size_t j = 0; j < kernel.size(); ++j) acc += kernel[j] * x[j];
+    out[k] = acc;
+  }
+}
+
+}  // namespace rapid::ident
