@@ -17,8 +17,10 @@ const char* exitCodeHelp() {
 }
 
 std::span<const Command> commands() {
-  static const std::array<Command, 3> kCommands{{
+  static const std::array<Command, 4> kCommands{{
       {"identify", "identify motor parameters from a recorded sweep trial", &runIdentify},
+      {"batch", "identify and store a lot of motors' trials in parallel; print the lot summary",
+       &runBatch},
       {"db", "query the store: motors, trials, results, lots; export a stored trial", &runDb},
       {"export", "export motor parameters as JSON or a C header for firmware", &runExport},
   }};

@@ -37,6 +37,7 @@ std::span<const Command> commands();
 // Subcommands (one cmd_*.cpp each).
 int runIdentify(const QStringList& args);
 int runDb(const QStringList& args);
+int runBatch(const QStringList& args);
 int runExport(const QStringList& args);
 
 }  // namespace rapid::app

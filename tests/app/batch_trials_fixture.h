@@ -13,6 +13,7 @@
 #include "daq/sweep.h"
 #include "daq/trial.h"
 #include "daq/trial_file.h"
+#include "ident/rig.h"
 
 namespace rapid::testing {
 
@@ -28,6 +29,22 @@ struct SimTrialSpec {
   }();
   int disc_bolts = 4;
 };
+
+/// A plant whose motor has its own J_E and c_M (what export reports) on the rig's disc with
+/// `bolts` bolts: J_S = J_E + J_B + n·J_bolt (eq. 2.9), c_S = c_M + α + β·(J_S − J_E) (eq. 2.11).
+inline daq::BenchPlantParameters plantOnRig(double r_ohm, double k_nm_per_a, double je_kgm2,
+                                            double b_nm_s, double cm_nm,
+                                            const ident::RigCalibration& rig, int bolts) {
+  daq::BenchPlantParameters p;
+  p.substep_s = 1.0e-4;
+  p.r_ohm = r_ohm;
+  p.k_nm_per_a = k_nm_per_a;
+  p.b_nm_s = b_nm_s;
+  p.js_kgm2 = je_kgm2 + rig.discInertiaKgm2(bolts, 0);
+  p.cs_nm = cm_nm + rig.discFrictionNm(bolts, 0);
+  p.stiction_nm = 1.3 * p.cs_nm;
+  return p;
+}
 
 inline daq::Trial simulatedTrial(const SimTrialSpec& spec) {
   daq::SweepOptions sweep_options;
