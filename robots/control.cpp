@@ -80,6 +80,20 @@ Eigen::MatrixXd solveLyapunov(const Eigen::MatrixXd& f, const Eigen::MatrixXd& c
   return Eigen::Map<const Eigen::MatrixXd>(x.data(), n, n);
 }
 
+/// Solves X − FᵀXF = C by the Kronecker form (small n only).
+Eigen::MatrixXd solveDiscreteLyapunov(const Eigen::MatrixXd& f, const Eigen::MatrixXd& c) {
+  const Eigen::Index n = f.rows();
+  Eigen::MatrixXd k = Eigen::MatrixXd::Identity(n * n, n * n);
+  const Eigen::MatrixXd ft = f.transpose();
+  // vec(FᵀXF) = (Fᵀ ⊗ Fᵀ) vec(X), column-major.
+  for (Eigen::Index j = 0; j < n; ++j) {
+    for (Eigen::Index i = 0; i < n; ++i) k.block(j * n, i * n, n, n) -= f(i, j) * ft;
+  }
+  const Eigen::VectorXd rhs = Eigen::Map<const Eigen::VectorXd>(c.data(), n * n);
+  const Eigen::VectorXd x = k.partialPivLu().solve(rhs);
+  return Eigen::Map<const Eigen::MatrixXd>(x.data(), n, n);
+}
+
 }  // namespace
 
 DiscreteSystem c2d(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, double h) {
@@ -168,6 +182,23 @@ RiccatiResult solveDare(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
                              std::to_string(out.iterations) +
                              " doubling steps ((A, B) not stabilisable or (A, Q) has unobservable "
                              "modes on the unit circle?)");
+  }
+  // Newton-Hewer refinement: K from X, then X⁺ − (A − BK)ᵀX⁺(A − BK) = Q + KᵀRK − NK − KᵀNᵀ.
+  // Doubling leaves ~1e-8 relative residuals on cheap-control problems; one or two Newton steps
+  // bring them to rounding level.
+  if (nx <= 30) {
+    double res = dareResidual(a, b, q, r, n, hk);
+    for (int step = 0; step < 3 && res > 1e-14 * std::max(1.0, hk.norm()); ++step) {
+      const Eigen::MatrixXd kk =
+          (r + b.transpose() * hk * b).ldlt().solve(b.transpose() * hk * a + n.transpose());
+      const Eigen::MatrixXd c =
+          q + kk.transpose() * r * kk - n * kk - kk.transpose() * n.transpose();
+      const Eigen::MatrixXd cand = symmetrize(solveDiscreteLyapunov(a - b * kk, c));
+      const double res_c = dareResidual(a, b, q, r, n, cand);
+      if (!(res_c < res)) break;
+      hk = cand;
+      res = res_c;
+    }
   }
   out.x = hk;
   // The stabilising solution makes A − BK Schur stable; check rather than assume.
