@@ -1,0 +1,45 @@
+#include "robots/estimation.h"
+
+#include <stdexcept>
+#include <string>
+
+namespace rapid::robots {
+
+namespace {
+void requirePositive(double v, const char* what) {
+  if (!(v > 0.0))
+    throw std::invalid_argument(std::string(what) + ": expected > 0, got " + std::to_string(v));
+}
+}  // namespace
+
+ComplementaryFilter::ComplementaryFilter(double crossover_rad_s, double h_s) : h_s_(h_s) {
+  requirePositive(crossover_rad_s, "ComplementaryFilter crossover_rad_s");
+  requirePositive(h_s, "ComplementaryFilter h_s");
+  const double tau = 1.0 / crossover_rad_s;
+  mu_ghp_ = tau / (tau + h_s);
+  mu_alp_ = h_s / (tau + h_s);
+}
+
+void ComplementaryFilter::reset(double accel_angle_rad) {
+  acc_lp_ = accel_angle_rad;
+  gyro_int_hp_ = 0.0;
+}
+
+double ComplementaryFilter::update(double accel_angle_rad, double gyro_rad_s) {
+  acc_lp_ += mu_alp_ * (accel_angle_rad - acc_lp_);
+  gyro_int_hp_ = mu_ghp_ * (gyro_int_hp_ + h_s_ * gyro_rad_s);
+  return estimate();
+}
+
+LowPass::LowPass(double cutoff_rad_s, double h_s) {
+  requirePositive(cutoff_rad_s, "LowPass cutoff_rad_s");
+  requirePositive(h_s, "LowPass h_s");
+  mu_ = h_s / (1.0 / cutoff_rad_s + h_s);
+}
+
+double LowPass::update(double x) {
+  y_ += mu_ * (x - y_);
+  return y_;
+}
+
+}  // namespace rapid::robots
