@@ -18,8 +18,10 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 /// Fewer moving rows than this cannot support five parameters with useful standard errors.
 constexpr std::size_t kMinRowsPerEquation = 50;
-/// Column-scaled condition number above which the excitation is judged insufficient.
-constexpr double kMaxConditionNumber = 1e6;
+/// Column-scaled condition number above which the excitation is judged insufficient. A section-4.5
+/// sweep gives about 3; a constant-speed run about 3e4 and a slow square wave about 1e4, both with
+/// meaningless J_S, b, c_S (measured with the bench model; see docs/identification.md).
+constexpr double kMaxConditionNumber = 1e3;
 
 using Vec = std::vector<double>;
 
@@ -242,6 +244,18 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
   }
 
   // --- Voltage balance V̄ = r·i + k·ω (eq. 2.7), on the sample grid ----------------------------
+  // A time step far from the nominal period (a missed or late tick the reader reported as a gap)
+  // breaks every stencil across it: treat the samples on both sides as unusable.
+  std::size_t still = 0;
+  for (signed char m : sig.motion) still += m == 0 ? 1 : 0;
+  for (std::size_t k = 1; k < n; ++k) {
+    const double dt = in.time_s[k] - in.time_s[k - 1];
+    if (std::abs(dt - sig.h_s) > 0.5 * sig.h_s) {
+      sig.motion[k - 1] = 0;
+      sig.motion[k] = 0;
+    }
+  }
+
   // Speeds at the sample instants. With point_speed, the fourth-order stencil; each duty step makes
   // the acceleration jump by δ_m = κ·ΔV̄_m (κ = k/(J_S·r), the current follows the step at once), a
   // kink the stencil misreads by e_k = (h/24)·(4δ_k − δ_{k−1} − δ_{k+1}); with κ from a pre-fit the
@@ -450,8 +464,6 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
 
   report.condition_number = fit.condition_number;
   report.n_used = countUsable(volt.usable);
-  std::size_t still = 0;
-  for (signed char m : sig.motion) still += m == 0 ? 1 : 0;
   report.n_still = still;
   report.n_edge = n - still - report.n_used;
 

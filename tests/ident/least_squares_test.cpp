@@ -1,0 +1,81 @@
+// The least-squares solver against exact and statistical truth.
+#include "ident/least_squares.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+namespace rapid::ident {
+namespace {
+
+TEST(SolveLeastSquares, RecoversExactParametersFromNoiseFreeRegressorsOfEq43) {
+  // Rows of eq. 4.3: [i, ω, 0, 0, 0 | V] and [0, −i, dω/dt, ω, sgn ω | 0], built from arbitrary
+  // signals with V and dω/dt chosen so both balances hold exactly; units differ by 1e4.
+  const double r = 3.9, k = 0.36, js = 2.1e-3, b = 9e-4, cs = 7.5e-3;
+  std::mt19937_64 rng(42);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int n = 500;
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(2 * n, 5);
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(2 * n);
+  for (int s = 0; s < n; ++s) {
+    const double i = 1.5 * u(rng), w = 15.0 * u(rng), sgn = w > 0 ? 1.0 : -1.0;
+    const double acc = (k * i - b * w - cs * sgn) / js;
+    a.row(2 * s) << i, w, 0, 0, 0;
+    rhs(2 * s) = r * i + k * w;
+    a.row(2 * s + 1) << 0, -i, acc, w, sgn;
+  }
+  const auto fit = solveLeastSquares(a, rhs);
+  EXPECT_NEAR(fit.x(0) / r, 1.0, 1e-12);
+  EXPECT_NEAR(fit.x(1) / k, 1.0, 1e-12);
+  EXPECT_NEAR(fit.x(2) / js, 1.0, 1e-10);
+  EXPECT_NEAR(fit.x(3) / b, 1.0, 1e-9);
+  EXPECT_NEAR(fit.x(4) / cs, 1.0, 1e-10);
+  EXPECT_LT(fit.rss, 1e-20);
+  EXPECT_LT(fit.condition_number, 100.0);
+}
+
+TEST(SolveLeastSquares, CovarianceMatchesTheAnalyticFormula) {
+  // Straight line y = 2 + 3t + noise: Var of slope = σ²/Σ(t − t̄)².
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> noise(0.0, 0.1);
+  const int n = 2000;
+  Eigen::MatrixXd a(n, 2);
+  Eigen::VectorXd y(n);
+  for (int i = 0; i < n; ++i) {
+    const double t = i * 0.01;
+    a.row(i) << 1.0, t;
+    y(i) = 2.0 + 3.0 * t + noise(rng);
+  }
+  const auto fit = solveLeastSquares(a, y);
+  const double s2 = fit.rss / (n - 2);
+  const Eigen::VectorXd t = a.col(1);
+  const double sxx = (t.array() - t.mean()).square().sum();
+  EXPECT_NEAR(fit.covariance(1, 1), s2 / sxx, 1e-12 * s2 / sxx + 1e-18);
+  EXPECT_NEAR(fit.x(1), 3.0, 5.0 * std::sqrt(fit.covariance(1, 1)));
+  EXPECT_NEAR(std::sqrt(s2), 0.1, 0.005);
+}
+
+TEST(SolveLeastSquares, ConditionNumberIgnoresUnitsButSeesCollinearity) {
+  Eigen::MatrixXd a(4, 2);
+  a << 1, 0, 0, 1e6, -1, 0, 0, -1e6;  // orthogonal columns, wildly different scales
+  EXPECT_NEAR(solveLeastSquares(a, Eigen::VectorXd::Ones(4)).condition_number, 1.0, 1e-12);
+  Eigen::MatrixXd c(3, 2);
+  c << 1, 2, 2, 4.000001, 3, 6;  // nearly collinear
+  EXPECT_GT(solveLeastSquares(c, Eigen::VectorXd::Ones(3)).condition_number, 1e5);
+}
+
+TEST(SolveLeastSquares, RejectsMalformedProblems) {
+  Eigen::MatrixXd a = Eigen::MatrixXd::Ones(3, 2);
+  EXPECT_THROW(solveLeastSquares(a, Eigen::VectorXd::Ones(2)), std::invalid_argument);
+  EXPECT_THROW(solveLeastSquares(Eigen::MatrixXd::Ones(1, 2), Eigen::VectorXd::Ones(1)),
+               std::invalid_argument);
+  a.col(1).setZero();
+  EXPECT_THROW(solveLeastSquares(a, Eigen::VectorXd::Ones(3)), std::invalid_argument);
+  a.setOnes();
+  a(0, 0) = std::nan("");
+  EXPECT_THROW(solveLeastSquares(a, Eigen::VectorXd::Ones(3)), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace rapid::ident
