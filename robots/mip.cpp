@@ -89,6 +89,14 @@ MipParameters myMipParameters() {
   return p;
 }
 
+MipParameters mipPreset(std::string_view name) {
+  if (name == "eyefling") return eyeFlingParameters(false);
+  if (name == "eyefling-literal") return eyeFlingParameters(true);
+  if (name == "mymip") return myMipParameters();
+  throw std::invalid_argument("unknown robot '" + std::string(name) +
+                              "': expected eyefling, eyefling-literal or mymip");
+}
+
 MipParameters withMotor(MipParameters p, const MotorParameters& motor) {
   MotorModelOptions o;
   o.supply_v = p.supply_v;

@@ -6,6 +6,7 @@
 
 #include <memory>
 #include <string>
+#include <string_view>
 
 #include <Eigen/Dense>
 
@@ -43,6 +44,8 @@ MipParameters eyeFlingParameters(bool appendix_b_literal = false);
 /// myMIP: the seed prints no parameters for it; this set is an ASSUMED small educational MIP
 /// (documented in robots/README.md), useful to exercise a second parameter set.
 MipParameters myMipParameters();
+/// "eyefling" | "eyefling-literal" | "mymip". @throws std::invalid_argument listing the names.
+MipParameters mipPreset(std::string_view name);
 /// Replaces the motor (σ, ζ, b, c_M, rotor inertia) with a motor file's values at p.supply_v.
 MipParameters withMotor(MipParameters p, const MotorParameters& motor);
 
