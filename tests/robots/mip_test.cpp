@@ -6,6 +6,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+
+#include "robots/motor_file.h"
 
 namespace rapid::robots {
 namespace {
@@ -197,6 +200,26 @@ TEST(Mip, MotorFileReplacesTheMotor) {
   MipParameters bad = eyeFlingParameters();
   bad.wheel_radius_m = -1.0;
   EXPECT_THROW(MipModel{bad}, std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace rapid::robots
+
+namespace rapid::robots {
+namespace {
+
+TEST(Mip, DynoFixtureReproducesTheAppendixBPreset) {
+  const auto dyno = readMotorFile(std::filesystem::path(RAPID_SOURCE_DIR) /
+                                  "fixtures/motors/pololu-37d-18.75-dyno.json");
+  const MipModel from_file(withMotor(eyeFlingParameters(), dyno));
+  const MipModel preset(eyeFlingParameters());
+  const MipController a = designMipController(from_file);
+  const MipController b = designMipController(preset);
+  EXPECT_LT((a.k - b.k).norm(), 1e-12 * b.k.norm());
+  const auto catalogue = readMotorFile(std::filesystem::path(RAPID_SOURCE_DIR) /
+                                       "fixtures/motors/pololu-37d-18.75-catalogue.json");
+  const MipController c = designMipController(MipModel(withMotor(eyeFlingParameters(), catalogue)));
+  EXPECT_GT((c.k - b.k).norm(), 1e-3 * b.k.norm());  // a different motor gives a different K
 }
 
 }  // namespace
