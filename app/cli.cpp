@@ -17,12 +17,19 @@ const char* exitCodeHelp() {
 }
 
 std::span<const Command> commands() {
-  static const std::array<Command, 4> kCommands{{
+  static const std::array<Command, 11> kCommands{{
+      {"run", "acquire a sweep (sim or comedi), stream the trial, identify it", &runRun},
+      {"replay", "play a recorded trial through the acquisition pipeline", &runReplay},
+      {"devices", "list comedi devices and check them against a channel map", &runDevices},
       {"identify", "identify motor parameters from a recorded sweep trial", &runIdentify},
       {"batch", "identify and store a lot of motors' trials in parallel; print the lot summary",
        &runBatch},
       {"db", "query the store: motors, trials, results, lots; export a stored trial", &runDb},
       {"export", "export motor parameters as JSON or a C header for firmware", &runExport},
+      {"design", "design the LQR balance controller of a mobile inverted pendulum", &runDesign},
+      {"sim", "simulate a robot (mip) in closed loop; trajectory CSV and animation", &runSim},
+      {"spindown", "calibrate the bare rig (J_B, alpha, beta) from spin-down trials", &runSpindown},
+      {"rig", "disc loads: bolt/nut inertia, the 35 loads, a load for a motor", &runRig},
   }};
   return kCommands;
 }

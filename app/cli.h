@@ -39,5 +39,12 @@ int runIdentify(const QStringList& args);
 int runDb(const QStringList& args);
 int runBatch(const QStringList& args);
 int runExport(const QStringList& args);
+int runRun(const QStringList& args);
+int runReplay(const QStringList& args);
+int runDevices(const QStringList& args);
+int runDesign(const QStringList& args);
+int runSim(const QStringList& args);
+int runSpindown(const QStringList& args);
+int runRig(const QStringList& args);
 
 }  // namespace rapid::app

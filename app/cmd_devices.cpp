@@ -1,0 +1,89 @@
+// rapid devices: the comedi boards present (/dev/comedi*), their driver and board names, and
+// whether each fits a channel map.
+
+#include <QCommandLineParser>
+
+#include <cstdio>
+#include <optional>
+#include <string>
+
+#include "app/cli.h"
+#include "daq/backend_comedi.h"
+#include "daq/channel_map.h"
+
+namespace rapid::app {
+
+int runDevices(const QStringList& args) {
+  QCommandLineParser parser;
+  parser.setApplicationDescription(
+      "List the comedi devices (/dev/comedi*) with their driver and board names; with\n"
+      "--channel-map, say whether each fits it (subdevice types, channels, ranges).\n\n"
+      "  rapid devices [--channel-map electrical/channel-maps/ni-pci-6221.json]");
+  parser.addHelpOption();
+  const QCommandLineOption map_opt("channel-map", "channel map to check the boards against",
+                                   "FILE");
+  const QCommandLineOption dev_dir_opt("dev-dir", "directory to scan (default /dev)", "DIR",
+                                       "/dev");
+  parser.addOptions({map_opt, dev_dir_opt});
+  if (!parser.parse(args)) {
+    std::fprintf(stderr, "rapid devices: %s\n\n%s", qPrintable(parser.errorText()),
+                 qPrintable(parser.helpText()));
+    return kExitUsage;
+  }
+  if (parser.isSet("help")) {
+    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
+    return kExitOk;
+  }
+  if (!parser.positionalArguments().isEmpty()) {
+    std::fprintf(stderr, "rapid devices: unexpected argument '%s'\n",
+                 qPrintable(parser.positionalArguments().first()));
+    return kExitUsage;
+  }
+  std::optional<daq::ChannelMap> map;
+  if (parser.isSet(map_opt)) {
+    try {
+      map = daq::readChannelMap(parser.value(map_opt).toStdString());
+    } catch (const daq::ChannelMapError& e) {
+      std::fprintf(stderr, "rapid devices: %s\n", e.what());
+      return kExitInvalidInput;
+    }
+  }
+  const std::string dev_dir = parser.value(dev_dir_opt).toStdString();
+  std::vector<daq::ComediDeviceInfo> devices;
+  try {
+    devices = daq::listComediDevices(daq::realComediApi(), map, dev_dir);
+  } catch (const daq::DeviceError& e) {
+    std::fprintf(stderr, "rapid devices: %s\n", e.what());
+    return kExitDevice;
+  }
+  if (devices.empty()) {
+    std::printf(
+        "no comedi devices found (%s/comedi*): is a board plugged in and its driver\n"
+        "loaded (modprobe <driver>; comedi_config for ISA boards)? The sim backend needs\n"
+        "none: rapid run --backend sim ...\n",
+        dev_dir.c_str());
+    return kExitOk;
+  }
+  bool any_fit = false;
+  for (const auto& d : devices) {
+    if (!d.open_error.empty()) {
+      std::printf("%s: cannot open: %s\n", d.path.c_str(), d.open_error.c_str());
+      continue;
+    }
+    std::printf("%s: driver %s, board %s, %d subdevices", d.path.c_str(), d.driver.c_str(),
+                d.board.c_str(), d.subdevices);
+    if (!map) {
+      std::printf("\n");
+    } else if (d.problems.empty()) {
+      any_fit = true;
+      std::printf(": fits %s\n", map->source.c_str());
+    } else {
+      std::printf(": does NOT fit %s:\n", map->source.c_str());
+      for (const auto& p : d.problems) std::printf("    %s\n", p.c_str());
+    }
+  }
+  if (map && !any_fit) std::printf("no device fits the channel map %s\n", map->source.c_str());
+  return kExitOk;
+}
+
+}  // namespace rapid::app

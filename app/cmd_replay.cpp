@@ -1,0 +1,90 @@
+// rapid replay: a recorded trial through the same acquisition pipeline as `rapid run` (the replay
+// backend checks every duty the session writes against the recording), then identification.
+
+#include <QCommandLineParser>
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include "app/cli.h"
+#include "app/cmd_run_common.h"
+#include "daq/backend_replay.h"
+#include "daq/session.h"
+#include "daq/trial_file.h"
+
+namespace rapid::app {
+
+namespace {
+constexpr const char* kReplayDescription =
+    "Play a recorded trial through the acquisition pipeline of 'rapid run' (as fast as possible,\n"
+    "or at its recorded rate with --realtime), write what the session records, then identify\n"
+    "it. A duty the session writes that differs from the recorded one is a device error naming\n"
+    "the row.\n\n"
+    "  rapid replay trial.csv [--out replayed.csv] [--realtime] [--no-identify]";
+}  // namespace
+
+int runReplay(const QStringList& args) {
+  QCommandLineParser parser;
+  parser.setApplicationDescription(QString::fromUtf8(kReplayDescription));
+  parser.addHelpOption();
+  parser.addPositionalArgument("trial", "recorded trial file", "TRIAL.csv");
+  const QCommandLineOption out_opt("out", "trial file to write (default <name>.replay.csv)",
+                                   "FILE");
+  const QCommandLineOption realtime_opt("realtime", "pace at the recorded sample rate");
+  const QCommandLineOption no_identify_opt("no-identify", "only replay");
+  parser.addOptions({out_opt, realtime_opt, no_identify_opt});
+  if (!parser.parse(args)) {
+    std::fprintf(stderr, "rapid replay: %s\n\n%s", qPrintable(parser.errorText()),
+                 qPrintable(parser.helpText()));
+    return kExitUsage;
+  }
+  if (parser.isSet("help")) {
+    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
+    return kExitOk;
+  }
+  const QStringList pos = parser.positionalArguments();
+  if (pos.size() != 1) {
+    std::fprintf(stderr, "rapid replay: expected exactly one TRIAL.csv (got %d)\n",
+                 static_cast<int>(pos.size()));
+    return kExitUsage;
+  }
+  const std::filesystem::path in = pos.at(0).toStdString();
+  std::filesystem::path out = parser.value(out_opt).toStdString();
+  if (out.empty()) {
+    out = in.filename();
+    out.replace_extension(".replay.csv");
+  }
+  std::error_code ec;
+  if (std::filesystem::equivalent(in, out, ec)) {
+    std::fprintf(stderr, "rapid replay: --out %s is the recording itself\n", out.c_str());
+    return kExitUsage;
+  }
+
+  daq::Trial trial;
+  try {
+    trial = daq::readTrialFile(in);
+  } catch (const daq::TrialFormatError& e) {
+    std::fprintf(stderr, "rapid replay: %s\n", e.what());
+    return kExitInvalidInput;
+  }
+  const std::vector<double> duties = trial.duty;
+  daq::SessionOptions so;
+  so.sample_rate_hz = trial.metadata.sampleRateHz();
+  so.realtime = parser.isSet(realtime_opt);
+  // The recording's own limits were enforced when it was made; replay data cannot hurt a motor.
+  so.limits.max_current_a = 1e9;
+  so.limits.max_speed_rad_s = 1e9;
+  StopSignalGuard stop_guard;
+  so.stop_request = stop_guard.flag();
+  so.on_progress = makeProgressPrinter("rapid replay");
+  daq::ReplayBackend backend(std::move(trial), in.string());
+  try {
+    const daq::SessionReport report = daq::runSession(backend, duties, {}, out, so);
+    return finishRun("rapid replay", report, !parser.isSet(no_identify_opt));
+  } catch (const std::exception& e) {
+    return reportSessionException("rapid replay", e);
+  }
+}
+
+}  // namespace rapid::app

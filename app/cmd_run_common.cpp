@@ -1,0 +1,112 @@
+#include "app/cmd_run_common.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "app/cli.h"
+#include "daq/backend.h"
+#include "daq/trial_file.h"
+
+namespace rapid::app {
+
+namespace {
+
+// Lock-free atomics are async-signal-safe; the handler does nothing else.
+std::atomic<int> g_stop_signal{0};
+static_assert(std::atomic<int>::is_always_lock_free);
+
+extern "C" void onStopSignal(int sig) {
+  g_stop_signal.store(sig);
+}
+
+struct sigaction g_old_int {};
+struct sigaction g_old_term {};
+
+}  // namespace
+
+StopSignalGuard::StopSignalGuard() {
+  g_stop_signal.store(0);
+  struct sigaction sa {};
+  sa.sa_handler = &onStopSignal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = 0;  // no SA_RESTART: the pacing sleep wakes up and polls the flag
+  sigaction(SIGINT, &sa, &g_old_int);
+  sigaction(SIGTERM, &sa, &g_old_term);
+}
+
+StopSignalGuard::~StopSignalGuard() {
+  sigaction(SIGINT, &g_old_int, nullptr);
+  sigaction(SIGTERM, &g_old_term, nullptr);
+}
+
+const std::atomic<int>* StopSignalGuard::flag() const {
+  return &g_stop_signal;
+}
+
+std::function<void(const daq::SessionProgress&)> makeProgressPrinter(const char* command) {
+  const bool tty = ::isatty(STDERR_FILENO) == 1;
+  using Clock = std::chrono::steady_clock;
+  const auto interval = tty ? std::chrono::milliseconds(200) : std::chrono::milliseconds(10'000);
+  auto last = std::make_shared<Clock::time_point>(Clock::now());
+  return [tty, interval, last, command](const daq::SessionProgress& p) {
+    const auto now = Clock::now();
+    const bool done = p.tick == p.total_ticks;
+    if (now - *last < interval && !done) return;
+    *last = now;
+    std::fprintf(stderr, "%s%s: %6.1f / %.1f s  current %+7.3f A  speed %+8.2f rad/s%s",
+                 tty ? "\r" : "", command, p.time_s, p.duration_s, p.current_a, p.speed_rad_s,
+                 tty ? (done ? "\n" : "") : "\n");
+    std::fflush(stderr);
+  };
+}
+
+int finishRun(const char* command, const daq::SessionReport& report, bool identify) {
+  const auto& t = report.timing;
+  if (report.aborted()) {
+    std::fprintf(stderr,
+                 "\n%s: run ABORTED (%s): %s\n%s: motor stopped; %zu rows saved to %s, "
+                 "marked aborted\n",
+                 command, std::string(daq::toString(report.abort_kind)).c_str(),
+                 report.abort_reason.c_str(), command, report.rows, report.out.c_str());
+    return report.abort_kind == daq::AbortKind::kDevice ? kExitDevice : kExitAborted;
+  }
+  std::printf("wrote %s: %zu rows\n", report.out.c_str(), report.rows);
+  if (t.paced) {
+    std::printf(
+        "timing: %zu ticks, lateness p50 %.3f ms, p99 %.3f ms, max %.3f ms; %zu late "
+        "(> 0.5 ms), %zu missed\n",
+        t.ticks, 1e3 * t.p50_s, 1e3 * t.p99_s, 1e3 * t.max_s, t.late_ticks, t.missed_ticks);
+  }
+  if (identify) {
+    // CALL SITE for the lead's identification (app/identify_report.h, not landed yet): run the
+    // same code `rapid identify` runs on report.out and print its report here. Until then:
+    std::printf("identify: run 'rapid identify %s'\n", report.out.c_str());
+  }
+  return kExitOk;
+}
+
+int reportSessionException(const char* command, const std::exception& e) {
+  if (dynamic_cast<const daq::SessionRefused*>(&e) != nullptr) {
+    std::fprintf(stderr, "%s: refused before the motor moved: %s\n", command, e.what());
+    return kExitUsage;
+  }
+  if (dynamic_cast<const daq::DeviceError*>(&e) != nullptr) {
+    std::fprintf(stderr, "%s: device error (the motor did not move): %s\n", command, e.what());
+    return kExitDevice;
+  }
+  if (dynamic_cast<const daq::TrialFormatError*>(&e) != nullptr) {
+    std::fprintf(stderr, "%s: %s\n", command, e.what());
+    return kExitInvalidInput;
+  }
+  // I/O (an unwritable output path) or a failure while saving an aborted run; runSession has
+  // stopped the backend before it lets anything escape from the loop.
+  std::fprintf(stderr, "%s: %s\n", command, e.what());
+  return kExitDevice;
+}
+
+}  // namespace rapid::app

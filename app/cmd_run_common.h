@@ -1,0 +1,35 @@
+#pragma once
+// What `rapid run` and `rapid replay` share: the SIGINT/SIGTERM flag, terminal progress, and the
+// tail of the pipeline (summary, identification, exit code). Owned with cmd_run.cpp.
+
+#include <atomic>
+#include <filesystem>
+#include <functional>
+
+#include "daq/session.h"
+
+namespace rapid::app {
+
+/// Installs SIGINT/SIGTERM handlers that only store the signal number in an atomic (the session
+/// polls it); restores the previous handlers on destruction.
+class StopSignalGuard {
+ public:
+  StopSignalGuard();
+  ~StopSignalGuard();
+  StopSignalGuard(const StopSignalGuard&) = delete;
+  StopSignalGuard& operator=(const StopSignalGuard&) = delete;
+  [[nodiscard]] const std::atomic<int>* flag() const;
+};
+
+/// Progress on stderr: a live line when stderr is a terminal (at most 5 updates per second),
+/// otherwise one line every 10 s of wall time.
+std::function<void(const daq::SessionProgress&)> makeProgressPrinter(const char* command);
+
+/// Prints the run summary (stdout) or the abort (stderr), then identifies a completed trial
+/// unless `identify` is false. Returns the exit code.
+int finishRun(const char* command, const daq::SessionReport& report, bool identify);
+
+/// The exit code for an exception escaping runSession (refused, device, I/O); prints it.
+int reportSessionException(const char* command, const std::exception& e);
+
+}  // namespace rapid::app
