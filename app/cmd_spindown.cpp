@@ -1,0 +1,320 @@
+// rapid spindown: calibrate the bare rig, J_B, α and β, from spin-down trials (section 2.1).
+
+#include <QCommandLineParser>
+#include <QDateTime>
+
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "app/cli.h"
+#include "app/rig_file.h"
+#include "app/rig_params.h"
+#include "daq/trial_file.h"
+#include "ident/disc_loads.h"
+#include "ident/spindown.h"
+
+namespace rapid::app {
+namespace {
+
+constexpr const char* kDescription =
+    "Calibrate the bare rig from spin-down trials (motor removed; section 2.1).\n\n"
+    "Each trial (trial_kind: spindown, disc_bolts, disc_nuts in its metadata) holds rest, a\n"
+    "hand spin, a coast-down to rest, rest. Per trial the coast-down is found automatically\n"
+    "(from where |w| falls below 90 % of its peak until it falls below 5 %) and |w|(t) is\n"
+    "fitted by a straight line, J*dw/dt = -c*sgn(w) (eq. 2.1); R^2 below --r2-warning is\n"
+    "flagged. Slopes are averaged per configuration (both directions alike) and\n"
+    "c = alpha + beta*J (eq. 2.2) is solved across configurations for J_B, alpha and beta by\n"
+    "weighted least squares, linear in (J_B, gamma = alpha + beta*J_B, beta), refined by\n"
+    "Gauss-Newton; with the seed's three loads (0, J_N, 2*J_N) the closed form of eq. 2.3 is\n"
+    "reported too. At least three configurations of different inertia are needed.\n\n"
+    "J_Bolt and J_Nut come from the mechanical parameter file (--params, default the\n"
+    "repository's mechanical/rapid_params.scad) unless --jbolt/--jnut override them.\n"
+    "--out writes the rig description (rapid-rig JSON) with the trials, per-configuration\n"
+    "slopes and R^2 as provenance.";
+
+struct SpindownOptionsCli {
+  std::vector<std::string> trials;
+  std::optional<double> jbolt, jnut;
+  std::string params_path;
+  std::string out_path;
+  bool json = false;
+  ident::SpindownOptions fit;
+};
+
+int usage(QCommandLineParser& parser, const std::string& message) {
+  std::fprintf(stderr, "rapid spindown: %s\n\n%s\n%s", message.c_str(),
+               qPrintable(parser.helpText()), exitCodeHelp());
+  return kExitUsage;
+}
+
+std::string configName(int bolts, int nuts) {
+  std::string s = std::to_string(bolts);
+  s += " bolts, ";
+  s += std::to_string(nuts);
+  s += " nuts";
+  return s;
+}
+
+struct TrialResult {
+  std::string path;
+  int bolts = 0, nuts = 0;
+  ident::CoastDownFit fit;
+};
+
+}  // namespace
+
+int runSpindown(const QStringList& args) {
+  QCommandLineParser parser;
+  parser.setApplicationDescription(kDescription);
+  parser.addHelpOption();
+  parser.addPositionalArgument("trials", "spin-down trial files (rapid-trial CSV)", "TRIALS...");
+  const QCommandLineOption jbolt_opt("jbolt", "inertia one bolt adds (kg*m^2)", "KGM2");
+  const QCommandLineOption jnut_opt("jnut", "inertia one nut adds (kg*m^2)", "KGM2");
+  const QCommandLineOption params_opt("params", "mechanical parameter file", "FILE",
+                                      QString::fromStdString(defaultRigParamsPath().string()));
+  const QCommandLineOption json_opt("json", "print one JSON object instead of a table");
+  const QCommandLineOption out_opt("out", "write the rig description here (JSON)", "RIG.json");
+  const QCommandLineOption r2_opt("r2-warning", "warn below this R^2 (default 0.98)", "R2", "0.98");
+  parser.addOptions({jbolt_opt, jnut_opt, params_opt, json_opt, out_opt, r2_opt});
+  if (args.contains("--help") || args.contains("-h")) {
+    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
+    return kExitOk;
+  }
+  if (!parser.parse(args)) return usage(parser, parser.errorText().toStdString());
+
+  SpindownOptionsCli o;
+  for (const QString& t : parser.positionalArguments()) o.trials.push_back(t.toStdString());
+  if (o.trials.empty()) return usage(parser, "expected spin-down trial files");
+  for (const auto* opt : {&jbolt_opt, &jnut_opt}) {
+    if (!parser.isSet(*opt)) continue;
+    bool ok = false;
+    const double v = parser.value(*opt).toDouble(&ok);
+    if (!ok || !std::isfinite(v) || v < 0.0) {
+      return usage(parser, "--" + opt->names().at(0).toStdString() + " '" +
+                               parser.value(*opt).toStdString() +
+                               "': expected a non-negative number (kg*m^2)");
+    }
+    (opt == &jbolt_opt ? o.jbolt : o.jnut) = v;
+  }
+  {
+    bool ok = false;
+    o.fit.r2_warning = parser.value(r2_opt).toDouble(&ok);
+    if (!ok || !(o.fit.r2_warning >= 0.0 && o.fit.r2_warning <= 1.0)) {
+      return usage(parser, "--r2-warning '" + parser.value(r2_opt).toStdString() +
+                               "': expected a number in [0, 1]");
+    }
+  }
+  o.params_path = parser.value(params_opt).toStdString();
+  o.out_path = parser.value(out_opt).toStdString();
+  o.json = parser.isSet(json_opt);
+
+  // Bolt and nut inertia: the parameter file, unless both are given.
+  double jbolt = 0.0, jnut = 0.0;
+  std::string inertia_source;
+  try {
+    if (!o.jbolt || !o.jnut) {
+      const ident::BoltNutInertia in =
+          ident::boltNutInertia(boltNutGeometry(readRigParams(o.params_path)));
+      jbolt = in.jbolt_kgm2;
+      jnut = in.jnut_kgm2;
+      inertia_source = o.params_path;
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rapid spindown: %s\n", e.what());
+    return kExitInvalidInput;
+  }
+  if (o.jbolt) jbolt = *o.jbolt;
+  if (o.jnut) jnut = *o.jnut;
+  if (o.jbolt || o.jnut) {
+    inertia_source = (o.jbolt && o.jnut) ? "command line" : "command line and " + o.params_path;
+  }
+
+  // Per trial: read, check the kind, fit the coast-down.
+  std::vector<TrialResult> results;
+  std::vector<std::string> warnings;
+  for (const std::string& path : o.trials) {
+    daq::Trial trial;
+    try {
+      trial = daq::readTrialFile(path);
+      if (trial.metadata.trialKind() != daq::TrialKind::kSpindown) {
+        std::fprintf(stderr,
+                     "rapid spindown: %s: expected trial_kind: spindown, got '%s' (a sweep "
+                     "trial is identified with 'rapid identify')\n",
+                     path.c_str(), trial.metadata.get("trial_kind").value_or("sweep").c_str());
+        return kExitInvalidInput;
+      }
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "rapid spindown: %s\n", e.what());
+      return kExitInvalidInput;
+    }
+    TrialResult r;
+    r.path = path;
+    try {
+      r.bolts = trial.metadata.discBolts();
+      r.nuts = trial.metadata.discNuts();
+      r.fit = ident::fitCoastDown({trial.time_s, trial.encoder_counts, trial.metadata.encoderCpr()},
+                                  o.fit);
+    } catch (const ident::SpindownRefused& e) {
+      std::fprintf(stderr, "rapid spindown: %s: refused: %s\n", path.c_str(), e.what());
+      return kExitRefused;
+    } catch (const std::invalid_argument& e) {
+      std::fprintf(stderr, "rapid spindown: %s: %s\n", path.c_str(), e.what());
+      return kExitInvalidInput;
+    }
+    if (r.fit.low_r2) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "%s: R^2 = %.4f is below %.3g (not a clean coast-down?)",
+                    path.c_str(), r.fit.r2, o.fit.r2_warning);
+      warnings.emplace_back(buf);
+    }
+    if (!r.fit.stopped) {
+      warnings.push_back(path + ": the trial ends before the disc stops; fitted what there is");
+    }
+    results.push_back(std::move(r));
+  }
+
+  std::vector<ident::TrialSlope> slopes;
+  for (const auto& r : results) {
+    slopes.push_back({r.bolts, r.nuts, r.fit.slope_rad_s2, r.fit.slope_se_rad_s2});
+  }
+  std::vector<ident::ConfigurationSlope> configs;
+  ident::RigSolution sol;
+  try {
+    configs = ident::groupByConfiguration(slopes, jbolt, jnut);
+    sol = ident::solveRig(configs);
+  } catch (const ident::SpindownRefused& e) {
+    std::fprintf(stderr, "rapid spindown: refused: %s\n", e.what());
+    for (const auto& c : configs) {
+      std::fprintf(stderr, "  (%s): mean slope %.4g rad/s^2 over %zu trial(s):",
+                   configName(c.bolts, c.nuts).c_str(), c.mean_slope_rad_s2, c.trials.size());
+      for (std::size_t i : c.trials) std::fprintf(stderr, " %s", results[i].path.c_str());
+      std::fprintf(stderr, "\n");
+    }
+    return kExitRefused;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "rapid spindown: %s\n", e.what());
+    return kExitInvalidInput;
+  }
+  for (const auto& w : sol.warnings) warnings.push_back(w);
+
+  // Eq. 2.3 as a cross-check when the design is the seed's: loads 0, J_N, 2·J_N.
+  std::optional<ident::RigSolution> closed;
+  if (configs.size() == 3 && configs[0].added_kgm2 == 0.0 &&
+      std::abs(configs[2].added_kgm2 - 2.0 * configs[1].added_kgm2) <=
+          1e-9 * configs[2].added_kgm2) {
+    try {
+      closed = ident::solveRigClosedForm(configs[0].mean_slope_rad_s2, configs[1].mean_slope_rad_s2,
+                                         configs[2].mean_slope_rad_s2, configs[1].added_kgm2);
+    } catch (const ident::SpindownRefused&) {
+      closed.reset();  // least squares already refused or succeeded; the check is optional
+    }
+  }
+
+  ident::RigCalibration rig;
+  rig.jb_kgm2 = sol.jb_kgm2.value;
+  rig.alpha_nm = sol.alpha_nm.value;
+  rig.beta_per_s2 = sol.beta_per_s2.value;
+  rig.jbolt_kgm2 = jbolt;
+  rig.jnut_kgm2 = jnut;
+
+  nlohmann::json prov;
+  prov["software"] = std::string("rapid spindown ") + RAPID_VERSION;
+  prov["date"] = QDateTime::currentDateTimeUtc().toString(Qt::ISODate).toStdString();
+  prov["method"] = "weighted least squares in (J_B, gamma, beta), Gauss-Newton refined";
+  prov["jbolt_jnut_source"] = inertia_source;
+  prov["uncertainty"] = {{"jb_kgm2_se", sol.jb_kgm2.se},
+                         {"alpha_nm_se", sol.alpha_nm.se},
+                         {"beta_per_s2_se", sol.beta_per_s2.se},
+                         {"chi2", sol.chi2},
+                         {"dof", sol.dof}};
+  if (closed) {
+    prov["eq_2_3"] = {{"jb_kgm2", closed->jb_kgm2.value},
+                      {"alpha_nm", closed->alpha_nm.value},
+                      {"beta_per_s2", closed->beta_per_s2.value}};
+  }
+  nlohmann::json trials_json = nlohmann::json::array();
+  for (const auto& r : results) {
+    trials_json.push_back({{"file", r.path},
+                           {"bolts", r.bolts},
+                           {"nuts", r.nuts},
+                           {"direction", r.fit.direction},
+                           {"slope_rad_s2", r.fit.slope_rad_s2},
+                           {"slope_se_rad_s2", r.fit.slope_se_rad_s2},
+                           {"r2", r.fit.r2},
+                           {"n_points", r.fit.n_points},
+                           {"speed_from_rad_s", r.fit.start_speed_rad_s},
+                           {"speed_to_rad_s", r.fit.end_speed_rad_s},
+                           {"time_from_s", r.fit.start_time_s},
+                           {"time_to_s", r.fit.end_time_s}});
+  }
+  prov["trials"] = trials_json;
+  nlohmann::json configs_json = nlohmann::json::array();
+  for (std::size_t i = 0; i < configs.size(); ++i) {
+    const auto& c = configs[i];
+    double min_r2 = 1.0;
+    for (std::size_t t : c.trials) min_r2 = std::min(min_r2, results[t].fit.r2);
+    configs_json.push_back({{"bolts", c.bolts},
+                            {"nuts", c.nuts},
+                            {"added_kgm2", c.added_kgm2},
+                            {"trials", c.trials.size()},
+                            {"mean_slope_rad_s2", c.mean_slope_rad_s2},
+                            {"spread_rad_s2", c.spread_rad_s2},
+                            {"se_rad_s2", c.se_rad_s2},
+                            {"min_r2", min_r2},
+                            {"predicted_slope_rad_s2", sol.predicted_slope_rad_s2[i]}});
+  }
+  prov["configurations"] = configs_json;
+  if (!warnings.empty()) prov["warnings"] = warnings;
+
+  if (!o.out_path.empty()) {
+    try {
+      writeRigFile(o.out_path, rig, prov);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "rapid spindown: %s\n", e.what());
+      return kExitInvalidInput;
+    }
+  }
+
+  for (const auto& w : warnings) std::fprintf(stderr, "rapid spindown: warning: %s\n", w.c_str());
+  if (o.json) {
+    nlohmann::json j = nlohmann::json::parse(formatRigFile(rig, prov));
+    std::printf("%s\n", j.dump(2).c_str());
+    return kExitOk;
+  }
+  std::printf("%-40s %5s %4s %3s %12s %8s %6s %17s\n", "trial", "bolts", "nuts", "dir",
+              "slope rad/s^2", "R^2", "points", "|w| range rad/s");
+  for (const auto& r : results) {
+    std::string name = r.path;
+    if (name.size() > 40) name = "..." + name.substr(name.size() - 37);
+    std::printf("%-40s %5d %4d %3s %12.4f %8.5f %6zu %7.2f -> %6.2f\n", name.c_str(), r.bolts,
+                r.nuts, r.fit.direction > 0 ? "+" : "-", r.fit.slope_rad_s2, r.fit.r2,
+                r.fit.n_points, r.fit.start_speed_rad_s, r.fit.end_speed_rad_s);
+  }
+  std::printf("\n%-20s %12s %6s %14s %10s %10s %14s\n", "configuration", "added kg*m^2", "trials",
+              "mean slope", "spread", "se", "model slope");
+  for (std::size_t i = 0; i < configs.size(); ++i) {
+    const auto& c = configs[i];
+    std::printf("%-20s %12.4e %6zu %14.4f %10.4f %10.4f %14.4f\n",
+                configName(c.bolts, c.nuts).c_str(), c.added_kgm2, c.trials.size(),
+                c.mean_slope_rad_s2, c.spread_rad_s2, c.se_rad_s2, sol.predicted_slope_rad_s2[i]);
+  }
+  std::printf("\nJ_B    = %.4e +- %.2e kg*m^2\n", sol.jb_kgm2.value, sol.jb_kgm2.se);
+  std::printf("alpha  = %.4e +- %.2e N*m\n", sol.alpha_nm.value, sol.alpha_nm.se);
+  std::printf("beta   = %.4f +- %.4f N*m/(kg*m^2)\n", sol.beta_per_s2.value, sol.beta_per_s2.se);
+  std::printf("(J_Bolt = %.4e, J_Nut = %.4e kg*m^2 from %s; chi^2 = %.3g, dof = %d)\n", jbolt, jnut,
+              inertia_source.c_str(), sol.chi2, sol.dof);
+  if (closed) {
+    std::printf("eq. 2.3: J_B = %.4e, alpha = %.4e, beta = %.4f\n", closed->jb_kgm2.value,
+                closed->alpha_nm.value, closed->beta_per_s2.value);
+  }
+  if (!o.out_path.empty()) std::printf("wrote %s\n", o.out_path.c_str());
+  return kExitOk;
+}
+
+}  // namespace rapid::app
