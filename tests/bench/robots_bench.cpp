@@ -1,0 +1,89 @@
+// Robots benchmarks (run by hand; see docs/benchmarks.md "## Robots"): simulated seconds per wall
+// second of the closed-loop MIP at 1 kHz, and the time of one Riccati solve.
+#include <benchmark/benchmark.h>
+
+#include "robots/control.h"
+#include "robots/mip.h"
+#include "robots/mip_sim.h"
+
+namespace {
+
+using rapid::robots::Integrator;
+
+void simulate(benchmark::State& state, Integrator integrator, bool ideal) {
+  const rapid::robots::MipModel model(rapid::robots::eyeFlingParameters());
+  const rapid::robots::MipController c = rapid::robots::designMipController(model);
+  rapid::robots::MipSimOptions o;
+  o.duration_s = 10.0;
+  o.integrator = integrator;
+  o.ideal_sensors = ideal;
+  long steps = 0;
+  for (auto _ : state) {
+    const auto r = rapid::robots::simulateMip(model, c, o);
+    steps += r.integrator_steps;
+    benchmark::DoNotOptimize(r.samples.back().x);
+  }
+  state.counters["sim_s_per_wall_s"] = benchmark::Counter(
+      o.duration_s * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["plant_steps_per_run"] =
+      static_cast<double>(steps) / static_cast<double>(state.iterations());
+}
+
+void BM_MipSimRk4_1kHz(benchmark::State& s) {
+  simulate(s, Integrator::kRk4, false);
+}
+void BM_MipSimDopri5(benchmark::State& s) {
+  simulate(s, Integrator::kDopri5, false);
+}
+BENCHMARK(BM_MipSimRk4_1kHz)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_MipSimDopri5)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+struct Problem {
+  rapid::robots::DiscreteSystem d;
+  rapid::robots::DiscreteCost c;
+  rapid::robots::Linearization lin;
+};
+
+Problem mipProblem() {
+  const rapid::robots::MipModel model(rapid::robots::eyeFlingParameters());
+  Problem p;
+  p.lin = model.linearizeUpright();
+  const Eigen::MatrixXd q = rapid::robots::brysonWeights(Eigen::Vector4d(6.283, 0.125, 18.85, 3.5));
+  const Eigen::MatrixXd r = Eigen::MatrixXd::Constant(1, 1, 4.0);
+  p.d = rapid::robots::c2d(p.lin.a, p.lin.b, 0.01);
+  p.c = rapid::robots::discretizeCost(p.lin.a, p.lin.b, q, r, Eigen::MatrixXd::Zero(4, 1), 0.01);
+  return p;
+}
+
+void BM_DareMip4x4(benchmark::State& state) {
+  const Problem p = mipProblem();
+  for (auto _ : state) {
+    auto res = rapid::robots::solveDare(p.d.phi, p.d.gamma, p.c.q, p.c.r, p.c.n);
+    benchmark::DoNotOptimize(res.x);
+  }
+}
+BENCHMARK(BM_DareMip4x4)->Unit(benchmark::kMicrosecond);
+
+void BM_CareMip4x4(benchmark::State& state) {
+  const Problem p = mipProblem();
+  const Eigen::MatrixXd q = rapid::robots::brysonWeights(Eigen::Vector4d(6.283, 0.125, 18.85, 3.5));
+  const Eigen::MatrixXd r = Eigen::MatrixXd::Constant(1, 1, 4.0);
+  for (auto _ : state) {
+    auto res = rapid::robots::solveCare(p.lin.a, p.lin.b, q, r, Eigen::MatrixXd::Zero(4, 1));
+    benchmark::DoNotOptimize(res.x);
+  }
+}
+BENCHMARK(BM_CareMip4x4)->Unit(benchmark::kMicrosecond);
+
+void BM_DesignMipController(benchmark::State& state) {
+  const rapid::robots::MipModel model(rapid::robots::eyeFlingParameters());
+  for (auto _ : state) {
+    auto c = rapid::robots::designMipController(model);
+    benchmark::DoNotOptimize(c.k);
+  }
+}
+BENCHMARK(BM_DesignMipController)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
