@@ -1,5 +1,8 @@
 #include "app/cmd_run_common.h"
 
+#include "app/identify_report.h"
+#include "daq/trial_file.h"
+
 #include <unistd.h>
 
 #include <chrono>
@@ -65,7 +68,8 @@ std::function<void(const daq::SessionProgress&)> makeProgressPrinter(const char*
   };
 }
 
-int finishRun(const char* command, const daq::SessionReport& report, bool identify) {
+int finishRun(const char* command, const daq::SessionReport& report, bool identify,
+              const ident::RigCalibration* rig) {
   const auto& t = report.timing;
   if (report.aborted()) {
     std::fprintf(stderr,
@@ -83,9 +87,21 @@ int finishRun(const char* command, const daq::SessionReport& report, bool identi
         t.ticks, 1e3 * t.p50_s, 1e3 * t.p99_s, 1e3 * t.max_s, t.late_ticks, t.missed_ticks);
   }
   if (identify) {
-    // CALL SITE for the lead's identification (app/identify_report.h, not landed yet): run the
-    // same code `rapid identify` runs on report.out and print its report here. Until then:
-    std::printf("identify: run 'rapid identify %s'\n", report.out.c_str());
+    // The same identification `rapid identify` runs, on the trial just written.
+    try {
+      const daq::Trial trial = daq::readTrialFile(report.out);
+      const IdentifyResult result =
+          identifyTrial(trial, fitOptionsForTrial(trial, ident::FitOptions{}, false), rig);
+      std::fputs(identifyReportText(result, report.out.string()).c_str(), stdout);
+    } catch (const ident::IdentificationRefused& e) {
+      std::fprintf(stderr, "%s: trial saved to %s, but identification refused: %s\n", command,
+                   report.out.c_str(), e.what());
+      return kExitRefused;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "%s: trial saved to %s, but it could not be identified: %s\n", command,
+                   report.out.c_str(), e.what());
+      return kExitInvalidInput;
+    }
   }
   return kExitOk;
 }

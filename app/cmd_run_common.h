@@ -7,6 +7,7 @@
 #include <functional>
 
 #include "daq/session.h"
+#include "ident/rig.h"
 
 namespace rapid::app {
 
@@ -26,8 +27,9 @@ class StopSignalGuard {
 std::function<void(const daq::SessionProgress&)> makeProgressPrinter(const char* command);
 
 /// Prints the run summary (stdout) or the abort (stderr), then identifies a completed trial
-/// unless `identify` is false. Returns the exit code.
-int finishRun(const char* command, const daq::SessionReport& report, bool identify);
+/// unless `identify` is false (with `rig`, also J_E and c_M). Returns the exit code.
+int finishRun(const char* command, const daq::SessionReport& report, bool identify,
+              const ident::RigCalibration* rig = nullptr);
 
 /// The exit code for an exception escaping runSession (refused, device, I/O); prints it.
 int reportSessionException(const char* command, const std::exception& e);

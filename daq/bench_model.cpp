@@ -166,8 +166,14 @@ Sample BenchPlant::read() {
   s.time_s = time_s_;
   const double supply_v =
       p_.supply_nominal_v - p_.supply_internal_ohm * last_duty_ * state_(kCurrent);
-  s.supply_v = quantize(supply_v + p_.supply_noise_v * unit_normal_(rng_), p_.supply_lsb_v);
-  s.current_a = quantize(state_(kFiltered) + p_.current_offset_a, p_.current_lsb_a);
+  // Quantised readings rounded to a decimal grid far below one ADC step, so trial files hold
+  // short decimals (0.00495, not 0.0049499999999999995) as a logger would write them.
+  s.supply_v =
+      std::round(quantize(supply_v + p_.supply_noise_v * unit_normal_(rng_), p_.supply_lsb_v) *
+                 1e6) /
+      1e6;
+  s.current_a =
+      std::round(quantize(state_(kFiltered) + p_.current_offset_a, p_.current_lsb_a) * 1e7) / 1e7;
   const double counts_per_rad = 4.0 * p_.encoder_cpr / (2.0 * std::numbers::pi);
   s.encoder_counts = static_cast<std::int64_t>(std::floor(state_(kAngle) * counts_per_rad));
   return s;

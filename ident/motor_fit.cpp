@@ -474,6 +474,15 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
         "); run a sweep that reverses and varies speed and acceleration");
   }
 
+  // Smoothing every row with the Gaussian correlates the residuals: for slowly varying regressors
+  // the variance of the estimates grows by Σ_τ ρ(τ) = (Σg)²/Σg² = 1/Σg² (≈ 2√π·σ, 12.4 for
+  // σ = 3.5) over what the i.i.d. formula says. Measured: with this factor the reported standard
+  // errors match the seed-to-seed spread on simulated trials (docs/identification.md).
+  if (fix.consistent_smoothing) {
+    double sum_g2 = 0.0;
+    for (double g : kernel) sum_g2 += g * g;
+    fit.covariance /= sum_g2;
+  }
   const auto estimate = [&](int idx) {
     return ParameterEstimate{fit.x(idx), std::sqrt(std::max(0.0, fit.covariance(idx, idx)))};
   };
