@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <regex>
 #include <utility>
 
@@ -313,10 +314,12 @@ void ComediBackend::start() {
   }
   current_zero_v_ = sum_v / kZeroSamples;
   if (std::abs(current_zero_v_ - map_.sensors.current_zero_v) > map_.sensors.max_zero_offset_v) {
-    throw DeviceError(device_ + ": current sensor reads " + std::to_string(current_zero_v_) +
-                      " V with the motor off, expected " +
-                      std::to_string(map_.sensors.current_zero_v) +
-                      " V: is the ACS712 powered and wired to the channel the map names?");
+    char buf[160];
+    std::snprintf(buf, sizeof buf,
+                  "current sensor reads %.3f V with the motor off, expected %.3f ± %.3f V",
+                  current_zero_v_, map_.sensors.current_zero_v, map_.sensors.max_zero_offset_v);
+    throw DeviceError(device_ + ": " + buf +
+                      ": is the ACS712 powered and wired to the channel the map names?");
   }
   if (map_.encoder.mode == EncoderMode::kNiGpctX4) {
     check(api_->data_write(dev_, map_.encoder.subdevice, 0, 0, 0, 0), "zero encoder counter");
@@ -408,7 +411,9 @@ void ComediBackend::describe(TrialMetadata& metadata) const {
   metadata.set("driver", driver_);
   metadata.set("board", board_);
   metadata.set("channel_map", map_.source);
-  metadata.set("current_zero_v", std::to_string(current_zero_v_));
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6f", current_zero_v_);
+  metadata.set("current_zero_v", buf);
 }
 
 std::vector<ComediDeviceInfo> listComediDevices(const ComediApi& api,

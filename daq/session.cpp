@@ -69,6 +69,14 @@ void sleepUntil(double deadline_s, const std::atomic<int>* stop) {
   }
 }
 
+void stopQuietly(Backend& backend) noexcept {
+  try {
+    backend.stop();
+  } catch (...) {
+    // Already failing before the run: the first error is the one worth reporting.
+  }
+}
+
 double percentile(std::vector<double>& v, double q) {
   if (v.empty()) return 0.0;
   const auto k = static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size()))) - 1;
@@ -142,9 +150,22 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
                          " Hz exceeds the device's " + shortest(caps.max_sample_rate_hz) + " Hz");
   }
 
-  backend.configure({options.sample_rate_hz});  // DeviceError propagates: nothing has moved
+  try {
+    backend.configure({options.sample_rate_hz});
+  } catch (...) {
+    stopQuietly(backend);  // a half-configured device gets its outputs off
+    throw;
+  }
+  // start() only zeroes sensors and arms counters (motor off), so a failure here, or an
+  // unwritable output below, is still "before the motor moved": stop, no file, rethrow.
+  try {
+    backend.start();
+  } catch (...) {
+    stopQuietly(backend);
+    throw;
+  }
 
-  backend.describe(metadata);
+  backend.describe(metadata);  // after start(): measured values such as the current zero
   metadata.set("sample_rate_hz", shortest(options.sample_rate_hz));
   metadata.set("encoder_cpr", std::to_string(caps.encoder_cpr));
 
@@ -160,7 +181,14 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
       1,
       static_cast<std::size_t>(std::floor(options.progress_interval_s * options.sample_rate_hz)));
 
-  TrialStreamWriter writer(out, metadata);  // before start(): an unwritable path never moves it
+  std::optional<TrialStreamWriter> writer_slot;
+  try {
+    writer_slot.emplace(out, metadata);
+  } catch (...) {
+    stopQuietly(backend);
+    throw;
+  }
+  TrialStreamWriter& writer = *writer_slot;
 
   AbortKind abort_kind = AbortKind::kNone;
   std::string reason;
@@ -170,12 +198,6 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
       reason = std::move(why);
     }
   };
-
-  try {
-    backend.start();
-  } catch (const DeviceError& e) {
-    abortWith(AbortKind::kDevice, std::string("device error at start: ") + e.what());
-  }
 
   std::vector<double> lateness_s;
   if (paced) lateness_s.reserve(duties.size());

@@ -88,8 +88,9 @@ class SessionRefused : public std::runtime_error {
 /// Runs `duties` on `backend`, streaming the trial to `out` (via `<out>.partial`).
 /// `metadata` is the caller's (trial_kind, motor, serial, loads...); the session adds the
 /// backend's description, sample_rate_hz and encoder_cpr.
-/// @throws SessionRefused or DeviceError (from configure/start) before the motor moves; an
-/// std::runtime_error only if even the aborted file cannot be written (motor already stopped).
+/// @throws SessionRefused, DeviceError (from configure/start) or std::runtime_error (output not
+/// writable) before the motor moves, with no file written; std::runtime_error also if even the
+/// aborted file cannot be written (the motor is stopped first).
 /// Aborts during the run are not exceptions: they are in the report and in the file.
 SessionReport runSession(Backend& backend, std::span<const double> duties, TrialMetadata metadata,
                          const std::filesystem::path& out, const SessionOptions& options);

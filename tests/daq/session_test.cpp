@@ -185,12 +185,19 @@ TEST_F(SessionTest, DeviceErrorOnWrite) {
   EXPECT_EQ(r.rows, 7U);
 }
 
-TEST_F(SessionTest, DeviceErrorAtStartGivesAnEmptyAbortedTrial) {
+TEST_F(SessionTest, DeviceErrorAtStartWritesNothingAndStops) {
   fake_.fail_start = true;
-  const SessionReport r = runSession(fake_, ramp(30), userMetadata(), out_, {});
-  expectAbortedCleanly(r, AbortKind::kDevice,
-                       "device error at start: fake0: counter would not arm");
-  EXPECT_EQ(r.rows, 0U);
+  EXPECT_THAT([&] { (void)runSession(fake_, ramp(30), userMetadata(), out_, {}); },
+              ::testing::ThrowsMessage<DeviceError>(HasSubstr("fake0: counter would not arm")));
+  EXPECT_GE(fake_.stops, 1);
+  EXPECT_TRUE(fake_.written.empty());
+  EXPECT_TRUE(std::filesystem::is_empty(dir_));
+}
+
+TEST_F(SessionTest, UnwritableOutputStopsAndWritesNothing) {
+  EXPECT_THROW((void)runSession(fake_, ramp(30), {}, dir_ / "no" / "dir" / "t.csv", {}),
+               std::runtime_error);
+  EXPECT_GE(fake_.stops, 1);
   EXPECT_TRUE(fake_.written.empty());
 }
 
