@@ -27,6 +27,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/cli.h"
+#include "app/identify_report.h"
 #include "app/lot_summary.h"
 #include "app/rig_file.h"
 #include "app/store.h"
@@ -61,45 +62,6 @@ struct BatchOptions {
   enum class Output { kText, kJson, kCsv } output = Output::kText;
   ident::FitMethod method = ident::FitMethod::kWeighted;
 };
-
-// TEMPORARY: until app/identify_report.h (the lead) lands; then its function replaces this one.
-struct IdentifyResult {
-  ident::FitReport fit;
-  std::optional<ident::MotorOwnParameters> own;
-};
-
-IdentifyResult identifyTrial(const daq::Trial& t, const ident::FitOptions& options,
-                             const ident::RigCalibration* rig) {
-  ident::FitInput in{t.time_s,
-                     t.duty,
-                     t.supply_v,
-                     t.current_a,
-                     t.encoder_counts,
-                     t.metadata.sampleRateHz(),
-                     t.metadata.encoderCpr()};
-  IdentifyResult r{ident::identifyMotor(in, options), std::nullopt};
-  if (rig != nullptr) {
-    r.own = ident::recoverMotorOwn(r.fit, *rig, t.metadata.discBolts(), t.metadata.discNuts());
-  }
-  return r;
-}
-
-nlohmann::json identifyReportJson(const IdentifyResult& r, const std::string& source) {
-  auto pe = [](const ident::ParameterEstimate& e) { return nlohmann::json{e.value, e.se}; };
-  nlohmann::json j{{"source", source},
-                   {"method", ident::toString(r.fit.method)},
-                   {"r_ohm", pe(r.fit.r_ohm)},
-                   {"k_nm_per_a", pe(r.fit.k_nm_per_a)},
-                   {"js_kgm2", pe(r.fit.js_kgm2)},
-                   {"b_nm_s", pe(r.fit.b_nm_s)},
-                   {"cs_nm", pe(r.fit.cs_nm)},
-                   {"r2", r.fit.r2}};
-  if (r.own) {
-    j["je_kgm2"] = pe(r.own->je_kgm2);
-    j["cm_nm"] = pe(r.own->cm_nm);
-  }
-  return j;
-}
 
 enum class Outcome { kStored, kDuplicate, kMalformed, kNotIdentified };
 
@@ -221,7 +183,8 @@ Item process(std::size_t index, const std::filesystem::path& path, const BatchOp
   try {
     ident::FitOptions fit_options;
     fit_options.method = o.method;
-    IdentifyResult r = identifyTrial(trial, fit_options, rig ? &*rig : nullptr);
+    const IdentifyResult r =
+        identifyTrial(trial, fitOptionsForTrial(trial, fit_options, false), rig ? &*rig : nullptr);
     IdentificationRecord rec;
     rec.fit = r.fit;
     rec.own = r.own;

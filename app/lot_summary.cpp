@@ -88,6 +88,17 @@ std::string pad(const std::string& s, std::size_t width) {
   return s.size() >= width ? s + " " : s + std::string(width - s.size(), ' ');
 }
 
+// RFC 4180: quote a field holding a comma, quote or line break; double its quotes.
+std::string csvField(const std::string& s) {
+  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (const char c : s) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  return out + "\"";
+}
+
 nlohmann::json numOrNull(double v) {
   return std::isfinite(v) ? nlohmann::json(v) : nullptr;
 }
@@ -170,10 +181,13 @@ LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& resu
     ls.mad = median(dev);
     // MAD relative to the median guards against round-off "spreads" among equal values.
     if (ls.mad <= 1e-12 * std::abs(ls.median) || ls.mad == 0.0) continue;
+    // Only the motor parameters flag a motor; MSE and R² describe the fit, and their tiny
+    // MADs would flag noise.
+    const bool parameter = q <= static_cast<std::size_t>(LotQuantity::kC);
     for (auto& m : s.motors) {
       const double z = 0.6745 * (m.stats[q].mean - ls.median) / ls.mad;
       m.robust_z[q] = z;
-      if (std::abs(z) > kOutlierThreshold) {
+      if (parameter && std::abs(z) > kOutlierThreshold) {
         s.outliers.push_back({m.serial, LotQuantity(q), m.stats[q].mean, z});
       }
     }
@@ -307,10 +321,11 @@ std::string formatLotSummaryCsv(const LotSummary& s) {
   for (const auto& m : s.motors) {
     for (std::size_t q = 0; q < kLotQuantities; ++q) {
       const auto info = quantityInfo(LotQuantity(q), s.motor_own);
-      out += s.name + "," + m.serial + "," + std::string(info.key) + "," + std::string(info.unit) +
-             "," + std::to_string(m.stats[q].n) + "," + num(m.stats[q].mean) + "," +
-             num(m.stats[q].std) + "," + num(m.robust_z[q].value_or(kNaN)) + "," +
-             num(m.spec_deviation_pct[q].value_or(kNaN)) + "\n";
+      out += csvField(s.name) + "," + csvField(m.serial) + "," + std::string(info.key) + "," +
+             std::string(info.unit) + "," + std::to_string(m.stats[q].n) + "," +
+             num(m.stats[q].mean) + "," + num(m.stats[q].std) + "," +
+             num(m.robust_z[q].value_or(kNaN)) + "," + num(m.spec_deviation_pct[q].value_or(kNaN)) +
+             "\n";
     }
   }
   return out;

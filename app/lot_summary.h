@@ -8,7 +8,8 @@
 //
 // Standing out: the modified z-score of Iglewicz & Hoaglin over the motor means,
 //   z = 0.6745·(x − median)/MAD,  MAD = median |x − median|,
-// flagged when |z| > 3.5 (their recommended threshold). Median and MAD are not pulled by the
+// flagged when |z| > 3.5 (their recommended threshold) for r, k, J, b or c (MSE and R² get a z
+// but flag nothing: they describe the fit, not the motor). Median and MAD are not pulled by the
 // outlier itself, unlike mean and standard deviation. With MAD = 0 (fewer than three distinct
 // motor means) no z is defined and nothing is flagged.
 

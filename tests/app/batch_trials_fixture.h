@@ -80,8 +80,13 @@ inline void writeText(const std::filesystem::path& path, const std::string& text
 }
 
 inline std::string readText(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  // Size, then one read: istreambuf_iterator trips GCC 12's -Wnull-dereference.
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in) return {};
+  std::string text(static_cast<std::size_t>(in.tellg()), '\0');
+  in.seekg(0);
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  return text;
 }
 
 /// A fresh empty directory under the system temp dir, removed by the destructor.
