@@ -195,8 +195,8 @@ struct Equilibrium {
 /// q_r). State x = (q_r, q̇_r).
 class ReducedSystem {
  public:
-  /// @throws std::invalid_argument if the chosen rows of S are not invertible or q₀ violates the
-  /// constraints.
+  /// q₀ is any configuration on the constraint manifold (A q = A q₀ defines it).
+  /// @throws std::invalid_argument if the chosen rows of S are not invertible.
   ReducedSystem(const LagrangianSystem& system, NullSpaceConstraint constraint,
                 std::vector<int> reduced_indices, Eigen::VectorXd q0);
 
