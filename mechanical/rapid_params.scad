@@ -17,10 +17,8 @@ disc_density_kg_m3 = 2700;       // kg/m^3, aluminium 6061
 hole_count = 8;                  // 1, threaded radial holes, equally spaced, in opposite pairs
 hole_depth_mm = 10;              // mm, blind depth of each radial hole from the rim; bolts bottom out
 hole_tap_drill_mm = 6.8;         // mm, tap drill for M8x1.25 (CAD only; threads are not modelled)
-hub_diameter_mm = 20;            // mm, clamping hub boss on the disc face
-hub_length_mm = 10;              // mm, axial length of the hub boss
-hub_slot_mm = 1.5;               // mm, width of the clamp slot through the hub
-hub_screw_mm = 3.4;              // mm, clearance hole of the M3 clamp screw across the slot
+hub_screw_circle_mm = 22;        // mm, circle of the 3 axial M3 screws holding the hub flange
+hub_screw_mm = 3.4;              // mm, M3 clearance (disc, hub flange, clamp screw)
 
 // ---- Bolt: ISO 4017 hex bolt M8 x 60, fully threaded, steel ---------------------------------
 bolt_thread_d_mm = 8;            // mm, nominal (major) diameter d, CAD only
@@ -45,7 +43,12 @@ shaft_length_mm = 110;           // mm
 bearing_od_mm = 22;              // mm, 608 deep-groove ball bearing outer diameter
 bearing_width_mm = 7;            // mm, 608 bearing width
 bearing_spacing_mm = 60;         // mm, between the two bearing centres
-shaft_height_mm = 40;            // mm, shaft axis above the base plate
+hub_diameter_mm = 16;            // mm, clamping hub collar on the shaft
+hub_length_mm = 10;              // mm, axial length of the collar
+hub_flange_diameter_mm = 30;     // mm, flange screwed to the disc face
+hub_flange_mm = 4;               // mm, flange thickness
+hub_slot_mm = 1.5;               // mm, width of the clamp slot through the collar
+shaft_height_mm = 95;            // mm, shaft axis above the base (clears the bolt heads, r = 81.55)
 
 // ---- Bearing blocks -----------------------------------------------------------------------
 block_width_mm = 40;             // mm, along the base (across the shaft)
@@ -65,7 +68,7 @@ base_thickness_mm = 8;           // mm
 
 // ---- Motor adapter plates (Fig. 5.3 of the seed) ---------------------------------------------
 adapter_width_mm = 60;           // mm, plate width (bolts to the base like a bearing block)
-adapter_height_mm = 70;          // mm, plate height above the base
+adapter_height_mm = 120;         // mm, plate height above the base
 adapter_thickness_mm = 6;        // mm
 motor_face_screw_circle_mm = 16; // mm, face-mount screw circle (e.g. Maxon A-max 22: M2 on 16 mm)
 motor_face_screw_mm = 2.2;       // mm, face-mount screw clearance

@@ -1,0 +1,42 @@
+# mechanical/: every CAD model is rendered to STL with Debian's openscad and checked to be a
+# non-empty, closed, consistently oriented manifold; the bolt/nut and disc meshes are integrated
+# and compared with the inertia rapid computes from the same parameter file.
+find_program(RAPID_OPENSCAD openscad)
+
+add_executable(stl_check stl_check.cpp)
+target_include_directories(stl_check PRIVATE ${PROJECT_SOURCE_DIR})
+rapid_target_defaults(stl_check)
+add_test(NAME mechanical.stl_check_self_test COMMAND stl_check --self-test)
+
+add_executable(cad_inertia_check cad_inertia_check.cpp)
+target_link_libraries(cad_inertia_check PRIVATE rapid_app)
+rapid_target_defaults(cad_inertia_check)
+
+set(mech_dir ${PROJECT_SOURCE_DIR}/mechanical)
+# Parts only: the parameter file, the helper library and the assembly view are not parts.
+file(GLOB scad_models CONFIGURE_DEPENDS ${mech_dir}/*.scad)
+list(REMOVE_ITEM scad_models ${mech_dir}/rapid_params.scad ${mech_dir}/lib.scad
+     ${mech_dir}/assembly.scad)
+
+if(NOT RAPID_OPENSCAD)
+  # Not skipped: CI must have openscad (scripts/install-deps.sh installs it).
+  add_test(NAME mechanical.openscad_present COMMAND ${CMAKE_COMMAND} -E false)
+  message(WARNING "openscad not found: the mechanical tests fail until scripts/install-deps.sh runs")
+  return()
+endif()
+
+foreach(model ${scad_models})
+  get_filename_component(name ${model} NAME_WE)
+  add_test(NAME mechanical.render.${name}
+           COMMAND ${CMAKE_COMMAND} -DOPENSCAD=${RAPID_OPENSCAD} -DSCAD=${model}
+                   -DSTL=${CMAKE_CURRENT_BINARY_DIR}/stl/${name}.stl
+                   -DCHECK=$<TARGET_FILE:stl_check>
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/render_check.cmake)
+  set_tests_properties(mechanical.render.${name} PROPERTIES LABELS mechanical TIMEOUT 300)
+endforeach()
+
+add_test(NAME mechanical.cad_inertia
+         COMMAND cad_inertia_check ${RAPID_OPENSCAD} ${mech_dir}
+                 ${CMAKE_CURRENT_BINARY_DIR}/cad_inertia)
+set_tests_properties(mechanical.cad_inertia mechanical.stl_check_self_test
+                     PROPERTIES LABELS mechanical TIMEOUT 300)
