@@ -1,0 +1,218 @@
+// End-to-end: the real `rapid` binary runs a simulated sweep, replays it, lists devices, and
+// takes the abort paths (safety limit, SIGINT, device error, malformed recording).
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "daq/trial_file.h"
+
+extern char** environ;
+
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+struct Result {
+  int exit_code = -1;
+  std::string out, err;
+};
+
+class Rapid {
+ public:
+  Rapid(std::vector<std::string> args, const std::filesystem::path& dir) {
+    static int n = 0;
+    const std::string tag = std::to_string(n++);  // (appended: GCC 12 -Wrestrict false positive)
+    out_ = dir / ("p" + tag);
+    out_ += ".out";
+    err_ = dir / ("p" + tag);
+    err_ += ".err";
+    args.insert(args.begin(), RAPID_BINARY);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, out_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(&fa, 2, err_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (posix_spawn(&pid_, RAPID_BINARY, &fa, nullptr, argv.data(), environ) != 0) pid_ = -1;
+    posix_spawn_file_actions_destroy(&fa);
+  }
+  ~Rapid() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      (void)wait();
+    }
+  }
+  Rapid(const Rapid&) = delete;
+  Rapid& operator=(const Rapid&) = delete;
+  void signal(int sig) const { ::kill(pid_, sig); }
+  Result wait() {
+    Result r;
+    int status = 0;
+    if (pid_ > 0 && ::waitpid(pid_, &status, 0) == pid_ && WIFEXITED(status)) {
+      r.exit_code = WEXITSTATUS(status);
+    }
+    pid_ = -1;
+    r.out = slurp(out_);
+    r.err = slurp(err_);
+    return r;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  std::filesystem::path out_, err_;
+};
+
+class RunCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() /
+           ("rapid_run_cli_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  Result run(std::vector<std::string> args) { return Rapid(std::move(args), dir_).wait(); }
+  std::vector<std::string> simRun(const std::string& out, const std::string& duration = "20") {
+    return {"run",
+            "--motor",
+            "maxon-amax22-64",
+            "--serial",
+            "A22-003",
+            "--bolts",
+            "4",
+            "--nuts",
+            "0",
+            "--duration",
+            duration,
+            "--out",
+            (dir_ / out).string()};
+  }
+  static std::string afterFirstLine(const std::string& s) { return s.substr(s.find('\n') + 1); }
+  std::filesystem::path dir_;
+};
+
+TEST_F(RunCli, SimRunWritesIdentifiesAndReplayAgrees) {
+  const Result r = run(simRun("t.csv"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_THAT(r.out, HasSubstr("wrote " + (dir_ / "t.csv").string() + ": 2001 rows"));
+  EXPECT_THAT(r.out, HasSubstr("N*m/A"));  // the identification report
+  const rapid::daq::Trial t = rapid::daq::readTrialFile(dir_ / "t.csv");
+  EXPECT_EQ(t.size(), 2001U);
+  EXPECT_EQ(t.metadata.motorSerial(), "A22-003");
+  EXPECT_EQ(t.metadata.discBolts(), 4);
+  EXPECT_FALSE(t.metadata.aborted().has_value());
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "t.csv.partial"));
+
+  const Result rp = run({"replay", (dir_ / "t.csv").string(), "--out", (dir_ / "r.csv").string()});
+  ASSERT_EQ(rp.exit_code, 0) << rp.err;
+  // Replay equivalence: identical rows, identical identification (the report after its first
+  // line, which names the file).
+  const std::string a = slurp(dir_ / "t.csv"), b = slurp(dir_ / "r.csv");
+  EXPECT_EQ(a.substr(a.find("time_s,")), b.substr(b.find("time_s,")));
+  EXPECT_EQ(afterFirstLine(afterFirstLine(r.out)), afterFirstLine(afterFirstLine(rp.out)));
+}
+
+TEST_F(RunCli, CurrentLimitAbortsWithASavedTrial) {
+  auto args = simRun("t.csv");
+  args.insert(args.end(), {"--max-current", "0.05", "--no-identify"});
+  const Result r = run(args);
+  EXPECT_EQ(r.exit_code, 6) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("run ABORTED (limit): current limit"));
+  const rapid::daq::Trial t = rapid::daq::readTrialFile(dir_ / "t.csv");
+  ASSERT_TRUE(t.metadata.aborted().has_value());
+  EXPECT_THAT(*t.metadata.aborted(), HasSubstr("current limit"));
+  EXPECT_DOUBLE_EQ(t.duty.back(), 0.0);
+}
+
+TEST_F(RunCli, SigintStopsARealtimeRunAndSavesIt) {
+  auto args = simRun("t.csv", "30");
+  args.insert(args.end(), {"--realtime", "--no-identify"});
+  Rapid p(args, dir_);
+  // Wait until acquisition is streaming (the .partial exists), then interrupt.
+  for (int i = 0; i < 500 && !std::filesystem::exists(dir_ / "t.csv.partial"); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  p.signal(SIGINT);
+  const Result r = p.wait();
+  EXPECT_EQ(r.exit_code, 6) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("stopped by SIGINT"));
+  const rapid::daq::Trial t = rapid::daq::readTrialFile(dir_ / "t.csv");
+  EXPECT_THAT(t.metadata.aborted().value_or(""), HasSubstr("SIGINT"));
+  EXPECT_GT(t.size(), 0U);
+  EXPECT_LT(t.size(), 3001U);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "t.csv.partial"));
+}
+
+TEST_F(RunCli, UsageErrors) {
+  Result r = run({"run", "--motor", "maxon-amax22-64", "--bolts", "4"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("--serial S is required"));
+  r = run({"run", "--backend", "labview", "--motor", "m", "--serial", "s", "--bolts", "1"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("--backend 'labview': expected sim or comedi"));
+  r = run({"run", "--motor", "no-such-motor", "--serial", "s", "--bolts", "1"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("known: "));
+  EXPECT_THAT(r.err, HasSubstr("maxon-amax22-64"));
+  r = run({"run", "--motor", "maxon-amax22-64", "--serial", "s", "--bolts", "9"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("--bolts '9': expected an integer from 0 to 8"));
+  r = run({"run", "--help"});
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_THAT(r.out, HasSubstr("Exit codes:"));
+}
+
+TEST_F(RunCli, ComediDeviceThatCannotBeOpenedIsADeviceError) {
+  const std::string map =
+      std::string(RAPID_SOURCE_DIR) + "/electrical/channel-maps/ni-pci-6221.json";
+  const Result r = run({"run", "--backend", "comedi", "--device", (dir_ / "comedi7").string(),
+                        "--channel-map", map, "--motor", "maxon-amax22-64", "--serial", "s",
+                        "--bolts", "0", "--out", (dir_ / "t.csv").string()});
+  EXPECT_EQ(r.exit_code, 5) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("comedi7"));
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "t.csv"));
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "t.csv.partial"));
+}
+
+TEST_F(RunCli, DevicesSaysPlainlyWhenThereAreNone) {
+  const Result r = run({"devices", "--dev-dir", dir_.string()});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_THAT(r.out, HasSubstr("no comedi devices found"));
+  const Result bad = run({"devices", "--channel-map", (dir_ / "missing.json").string()});
+  EXPECT_EQ(bad.exit_code, 3);
+}
+
+TEST_F(RunCli, ReplayOfAMalformedRecordingNamesLineAndColumn) {
+  std::ofstream(dir_ / "bad.csv") << "# rapid-trial: 1\n"
+                                  << rapid::daq::kTrialHeader << "\n0,0,9,0,0\n0.01,2,9,0,0\n";
+  const Result r = run({"replay", (dir_ / "bad.csv").string(), "--out", (dir_ / "r.csv").string()});
+  EXPECT_EQ(r.exit_code, 3);
+  EXPECT_THAT(r.err, HasSubstr("bad.csv:4:6: duty '2' outside [-1, 1]"));
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "r.csv"));
+}
+
+}  // namespace
