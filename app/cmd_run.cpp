@@ -53,6 +53,7 @@ struct RunOptions {
   daq::SafetyLimits limits;
   std::optional<double> max_voltage_v;
   std::optional<double> supply_v;
+  int rt_priority = 0;  ///< 0 = normal scheduling
 };
 
 struct UsageError {
@@ -148,6 +149,8 @@ int runRun(const QStringList& args) {
   const QCommandLineOption max_voltage_opt("max-voltage", "sweep peak motor voltage (V, 6)", "V");
   const QCommandLineOption supply_opt("supply-v", "nominal supply (V; default the motor's)", "V");
   const QCommandLineOption no_identify_opt("no-identify", "only acquire");
+  const QCommandLineOption rt_opt(
+      "rt-priority", "run paced ticks at SCHED_FIFO priority P (1-99; needs root)", "P");
   parser.addOptions({backend_opt, device_opt, map_opt, motor_opt, serial_opt, bolts_opt, nuts_opt,
                      duration_opt, out_opt, rig_opt, realtime_opt, seed_opt, max_current_opt,
                      max_speed_opt, max_duty_opt, max_voltage_opt, supply_opt, no_identify_opt});
@@ -210,6 +213,14 @@ int runRun(const QStringList& args) {
       o.max_voltage_v = positive(parser, max_voltage_opt, "a voltage > 0");
     }
     if (parser.isSet(supply_opt)) o.supply_v = positive(parser, supply_opt, "a voltage > 0");
+    if (parser.isSet(rt_opt)) {
+      bool ok = false;
+      o.rt_priority = parser.value(rt_opt).toInt(&ok);
+      if (!ok || o.rt_priority < 1 || o.rt_priority > 99) {
+        throw UsageError{"--rt-priority '" + parser.value(rt_opt).toStdString() +
+                         "': expected 1 to 99"};
+      }
+    }
   } catch (const UsageError& e) {
     std::fprintf(stderr, "rapid run: %s\n\nRun 'rapid run --help' for the options.\n",
                  e.message.c_str());
@@ -276,6 +287,12 @@ int runRun(const QStringList& args) {
   metadata.set("sweep_duration_s", shortest(o.duration_s));
   metadata.set("sweep_max_voltage_v", shortest(sweep_options.max_voltage_v));
 
+  if (o.rt_priority > 0) {
+    const std::string why = enableRealtimePriority(o.rt_priority);
+    if (!why.empty()) {
+      std::fprintf(stderr, "rapid run: warning: no real-time priority (%s)\n", why.c_str());
+    }
+  }
   StopSignalGuard stop_guard;
   daq::SessionOptions so;
   so.realtime = o.realtime;

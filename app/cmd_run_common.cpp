@@ -3,11 +3,15 @@
 #include "app/identify_report.h"
 #include "daq/trial_file.h"
 
+#include <sched.h>
+#include <sys/mman.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <string>
 
@@ -49,6 +53,18 @@ StopSignalGuard::~StopSignalGuard() {
 
 const std::atomic<int>* StopSignalGuard::flag() const {
   return &g_stop_signal;
+}
+
+std::string enableRealtimePriority(int priority) {
+  sched_param sp{};
+  sp.sched_priority = priority;
+  if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0) {
+    return std::string("SCHED_FIFO ") + std::to_string(priority) + ": " + std::strerror(errno);
+  }
+  if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
+    return std::string("mlockall: ") + std::strerror(errno) + " (SCHED_FIFO is on)";
+  }
+  return {};
 }
 
 std::function<void(const daq::SessionProgress&)> makeProgressPrinter(const char* command) {

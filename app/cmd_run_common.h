@@ -5,6 +5,7 @@
 #include <atomic>
 #include <filesystem>
 #include <functional>
+#include <string>
 
 #include "daq/session.h"
 #include "ident/rig.h"
@@ -21,6 +22,11 @@ class StopSignalGuard {
   StopSignalGuard& operator=(const StopSignalGuard&) = delete;
   [[nodiscard]] const std::atomic<int>* flag() const;
 };
+
+/// Real-time scheduling for a paced run: SCHED_FIFO at `priority` and memory locked, so the 100 Hz
+/// wake-ups preempt ordinary work (needs root or CAP_SYS_NICE). Returns an empty string on
+/// success, else why not (the run then continues at normal priority).
+std::string enableRealtimePriority(int priority);
 
 /// Progress on stderr: a live line when stderr is a terminal (at most 5 updates per second),
 /// otherwise one line every 10 s of wall time.
