@@ -295,3 +295,32 @@ TEST(Lagrangian, RejectsBadDeclarationsAndSizes) {
 
 }  // namespace
 }  // namespace rapid::robots
+
+namespace rapid::robots {
+namespace {
+
+TEST(Lagrangian, CoulombDissipationGivesTheLinearSpinDownOfEq21) {
+  // A disc on bearings (eq. 2.1): J ω̇ = −c·sgn(ω), entered as δP/δq̇ (eqs. 2.33-2.34).
+  const double j = 3.37e-5, c = 1.72e-3, omega0 = 40.0;
+  auto geometry = [](const auto& q) {
+    using S = typename std::decay_t<decltype(q)>::Scalar;
+    return std::vector<PlanarPose<S>>{{S(0.0), S(0.0), q(0)}};
+  };
+  LagrangianSystem disc(1, {{"disc", 0.0, j}}, geometry, 9.81);
+  disc.setDissipation([c](const Eigen::VectorXd&, const Eigen::VectorXd& qd) {
+    return Eigen::VectorXd::Constant(1, qd(0) > 0 ? -c : (qd(0) < 0 ? c : 0.0));
+  });
+  Eigen::VectorXd x(2);
+  x << 0.0, omega0;
+  const double h = 1e-4;
+  for (int i = 0; i < 5000; ++i) {  // 0.5 s, well before the stop at ω₀J/c = 0.78 s
+    Eigen::VectorXd k(2);
+    k << x(1), disc.accelerations(x.head(1), x.tail(1), Eigen::VectorXd(0))(0);
+    x += h * k;  // the acceleration is constant while ω > 0, so Euler is exact for ω
+  }
+  EXPECT_NEAR(x(1), omega0 - c / j * 0.5, 1e-9);
+  EXPECT_NEAR(x(0), omega0 * 0.5 - 0.5 * c / j * 0.25, 0.5 * c / j * h * 0.5 + 1e-9);
+}
+
+}  // namespace
+}  // namespace rapid::robots
