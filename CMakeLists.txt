@@ -27,3 +27,29 @@ if(RAPID_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# Install: the `rapid` command line and the find_package(rapid) package, whose
+# rapid_motor_header() turns a motor parameter file into a firmware header at build time.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+set(RAPID_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/rapid)
+set(RAPID_INSTALL_MOTORDIR ${CMAKE_INSTALL_DATADIR}/rapid/motors)
+install(TARGETS rapid RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY fixtures/motors/ DESTINATION ${RAPID_INSTALL_MOTORDIR} FILES_MATCHING
+        PATTERN "*.json")
+configure_package_config_file(cmake/rapidConfig.cmake.in ${PROJECT_BINARY_DIR}/rapidConfig.cmake
+                              INSTALL_DESTINATION ${RAPID_INSTALL_CMAKEDIR}
+                              PATH_VARS CMAKE_INSTALL_BINDIR RAPID_INSTALL_MOTORDIR)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/rapidConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/rapidConfig.cmake ${PROJECT_BINARY_DIR}/rapidConfigVersion.cmake
+              cmake/RapidMotorHeader.cmake DESTINATION ${RAPID_INSTALL_CMAKEDIR})
+if(RAPID_BUILD_TESTS)
+  # Installs into a scratch prefix and builds tests/consumer against it (needs `rapid` built).
+  add_test(NAME consumer_find_package
+           COMMAND ${CMAKE_COMMAND} -DRAPID_BUILD_DIR=${PROJECT_BINARY_DIR}
+                   -DRAPID_SOURCE_DIR=${PROJECT_SOURCE_DIR}
+                   -DWORK_DIR=${PROJECT_BINARY_DIR}/consumer_test
+                   -P ${PROJECT_SOURCE_DIR}/tests/consumer/run_consumer_test.cmake)
+  set_tests_properties(consumer_find_package PROPERTIES LABELS consumer TIMEOUT 300)
+endif()

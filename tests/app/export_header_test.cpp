@@ -107,8 +107,7 @@ TEST(ExportHeader, CompilesAsC99AndCxxAndCarriesTheValues) {
   p.model = "Maxon \"A-max\" 22 64:1 */ \\";  // quotes, comment end and backslash must survive
   const std::string header = formatMotorHeader(p, HeaderOptions{"AMAX22"});
   EXPECT_NE(header.find("#ifndef AMAX22_H"), std::string::npos);
-  EXPECT_NE(header.find("#define AMAX22_K_NM_PER_A 0.36099999999999999"), std::string::npos)
-      << header;
+  EXPECT_NE(header.find("#define AMAX22_K_NM_PER_A 0.361 "), std::string::npos) << header;
   EXPECT_NE(header.find("#define AMAX22_GEAR_RATIO 64.0"), std::string::npos) << header;
   EXPECT_NE(header.find("output shaft"), std::string::npos);
   testing::writeText(dir / "amax22.h", header);
@@ -143,7 +142,7 @@ int main(void) {
                           &sigma, &k_motor, &known),
               8)
         << out;
-    // %.17g literals read back to the same doubles (within 4 ulp here; in fact exact).
+    // Shortest round-trip literals read back to the same doubles (4 ulp here; in fact exact).
     EXPECT_DOUBLE_EQ(k, p.k_nm_per_a.value) << exe;
     EXPECT_DOUBLE_EQ(je, p.je_kgm2.value) << exe;
     EXPECT_NEAR(sigma, 0.361 * 9.0 / 3.85, 1e-12);
