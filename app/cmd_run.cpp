@@ -153,7 +153,8 @@ int runRun(const QStringList& args) {
       "rt-priority", "run paced ticks at SCHED_FIFO priority P (1-99; needs root)", "P");
   parser.addOptions({backend_opt, device_opt, map_opt, motor_opt, serial_opt, bolts_opt, nuts_opt,
                      duration_opt, out_opt, rig_opt, realtime_opt, seed_opt, max_current_opt,
-                     max_speed_opt, max_duty_opt, max_voltage_opt, supply_opt, no_identify_opt});
+                     max_speed_opt, max_duty_opt, max_voltage_opt, supply_opt, no_identify_opt,
+                     rt_opt});
   if (!parser.parse(args)) {
     std::fprintf(stderr, "rapid run: %s\n\n%s", qPrintable(parser.errorText()),
                  qPrintable(parser.helpText()));
