@@ -48,13 +48,6 @@ Vec companion(const Vec& in) {
   return out;
 }
 
-/// A balance's rows on a common grid: rhs = Σ columns·x. Invalid rows hold NaN somewhere.
-struct Balance {
-  Vec rhs;
-  std::vector<Vec> columns;  // one per unknown, in unknown order; empty vector = structural zero
-  std::vector<char> usable;  // row passes the motion / stencil guards
-};
-
 /// Unknown layout: r, k, J_S, b, c_S, [offset]; k is absent when given.
 struct Layout {
   bool k_given = false;
@@ -81,31 +74,14 @@ struct Rows {
   Eigen::VectorXd rhs;
 };
 
-/// Copies the usable rows of a balance into a dense block, optionally scaled by `weight`.
-Rows gather(const Balance& bal, int unknowns, double weight) {
-  std::size_t n = 0;
-  for (char u : bal.usable) n += u ? 1 : 0;
-  Rows out{Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(n), unknowns),
-           Eigen::VectorXd(static_cast<Eigen::Index>(n))};
-  Eigen::Index row = 0;
-  for (std::size_t i = 0; i < bal.usable.size(); ++i) {
-    if (!bal.usable[i]) continue;
-    out.rhs(row) = weight * bal.rhs[i];
-    for (int j = 0; j < unknowns; ++j) {
-      const Vec& col = bal.columns[static_cast<std::size_t>(j)];
-      if (!col.empty()) out.a(row, j) = weight * col[i];
-    }
-    ++row;
-  }
-  return out;
-}
-
 /// Marks rows usable when the row (and, with a guard radius, every raw sample its stencils
 /// touch) is moving in one direction and every regressor is finite.
-std::vector<char> usableRows(const Balance& bal, const std::vector<signed char>& motion,
-                             std::size_t guard_radius) {
-  const std::size_t n = bal.rhs.size();
-  std::vector<char> usable(n, 0);
+std::vector<std::size_t> usableRows(const std::vector<const Vec*>& parts,
+                                    const std::vector<signed char>& motion,
+                                    std::size_t guard_radius) {
+  const std::size_t n = motion.size();
+  std::vector<std::size_t> usable;
+  usable.reserve(n);
   // Prefix count of "bad" raw samples (still, or moving opposite to the previous sample) so each
   // window test is O(1).
   std::vector<std::size_t> bad_prefix(n + 1, 0);
@@ -114,10 +90,10 @@ std::vector<char> usableRows(const Balance& bal, const std::vector<signed char>&
     bad_prefix[i + 1] = bad_prefix[i] + (bad ? 1 : 0);
   }
   for (std::size_t i = 0; i < n; ++i) {
-    if (motion[i] == 0 || !std::isfinite(bal.rhs[i])) continue;
+    if (motion[i] == 0) continue;
     bool finite = true;
-    for (const Vec& col : bal.columns) {
-      if (!col.empty() && !std::isfinite(col[i])) {
+    for (const Vec* part : parts) {
+      if (!std::isfinite((*part)[i])) {
         finite = false;
         break;
       }
@@ -130,13 +106,9 @@ std::vector<char> usableRows(const Balance& bal, const std::vector<signed char>&
       const std::size_t hi = i + guard_radius;
       if (motion[lo] != motion[i] || bad_prefix[hi + 1] - bad_prefix[lo + 1] != 0) continue;
     }
-    usable[i] = 1;
+    usable.push_back(i);
   }
   return usable;
-}
-
-std::size_t countUsable(const std::vector<char>& usable) {
-  return static_cast<std::size_t>(std::count(usable.begin(), usable.end(), 1));
 }
 
 struct Signals {
@@ -243,7 +215,6 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
                         : static_cast<signed char>(0);
   }
 
-  // --- Voltage balance V̄ = r·i + k·ω (eq. 2.7), on the sample grid ----------------------------
   // A time step far from the nominal period (a missed or late tick the reader reported as a gap)
   // breaks every stencil across it: treat the samples on both sides as unusable.
   std::size_t still = 0;
@@ -256,140 +227,83 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
     }
   }
 
-  // Speeds at the sample instants. With point_speed, the fourth-order stencil; each duty step makes
-  // the acceleration jump by δ_m = κ·ΔV̄_m (κ = k/(J_S·r), the current follows the step at once), a
-  // kink the stencil misreads by e_k = (h/24)·(4δ_k − δ_{k−1} − δ_{k+1}); with κ from a pre-fit the
-  // kink error is removed. `read` is the speed the current sample balances: at t_k⁻ − τ, using the
-  // acceleration just before the step (α_k − δ_k/2).
-  struct Speeds {
-    Vec at, read;
-  };
-  const auto speeds = [&](double kappa) {
-    Speeds sp{sig.omega_point, Vec(n)};
-    Vec delta(n, 0.0);
-    if (fix.point_speed && fix.duty_step_kinks && kappa != 0.0) {
-      for (std::size_t m = 1; m + 1 < n; ++m) {
-        const double v_now = in.duty[m] * in.supply_v[m + 1];
-        const double v_before = in.duty[m - 1] * in.supply_v[m];
-        delta[m] = kappa * (v_now - v_before);
-      }
-      for (std::size_t k = 1; k + 1 < n; ++k) {
-        sp.at[k] -= sig.h_s / 24.0 * (4.0 * delta[k] - delta[k - 1] - delta[k + 1]);
-      }
+  // --- Regressor components ------------------------------------------------------------------
+  // The corrections below depend on κ = k/(J_S·r) and ρ = k/r, which come from a pre-fit. They
+  // enter every regressor linearly, and smoothing is linear, so each raw component is smoothed
+  // once and a refinement pass is only a linear combination of the smoothed components.
+  //
+  // Point speeds: with point_speed, the fourth-order stencil. Each duty step makes the
+  // acceleration jump by δ_m = κ·ΔV̄_m (the current follows the step at once), a kink the stencil
+  // misreads by e_k = (h/24)·(4δ_k − δ_{k−1} − δ_{k+1}); so ω(t_k) = ω4_k − κ·E_k with E the same
+  // stencil on ΔV̄. The current sample balances the speed at t_k⁻ − τ (RC lag), using the
+  // acceleration just before the step, α_k − δ_k/2: ω_read = ω4 − τα + κ·(τ·ΔV̄/2 − E).
+  const bool kinks = fix.point_speed && fix.duty_step_kinks;
+  Vec dv(n, 0.0);  // ΔV̄_m = V̄_m − V̄_{m−1}, the step at t_m (V̄_m = duty_m · supply read at t_{m+1})
+  if (kinks) {
+    for (std::size_t m = 1; m + 1 < n; ++m) {
+      dv[m] = in.duty[m] * in.supply_v[m + 1] - in.duty[m - 1] * in.supply_v[m];
     }
-    for (std::size_t k = 0; k < n; ++k) {
-      sp.read[k] = sp.at[k] - sig.tau_s * (sig.alpha[k] - 0.5 * delta[k]);
+  }
+  Vec kink_e(n, 0.0);  // E_k
+  if (kinks) {
+    for (std::size_t k = 1; k + 1 < n; ++k) {
+      kink_e[k] = sig.h_s / 24.0 * (4.0 * dv[k] - dv[k - 1] - dv[k + 1]);
     }
-    return sp;
+  }
+  Vec w_read0(n), w_read1(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    w_read0[k] = sig.omega_point[k] - sig.tau_s * sig.alpha[k];
+    w_read1[k] = kinks ? sig.tau_s * 0.5 * dv[k] - kink_e[k] : 0.0;
+  }
+  // Smoothing of a raw component: none; the Gaussian alone (point speeds carry no implicit
+  // smoothing); or, for eq. 4.2 speeds, `companions` times the stencil's own smoothing first.
+  const auto prep = [&](Vec v, int companions) {
+    if (!fix.consistent_smoothing) return v;
+    if (!fix.point_speed) {
+      for (int c = 0; c < companions; ++c) v = companion(v);
+    }
+    return smoothed(v, kernel);
   };
 
+  // A balance as smoothed components over its usable rows:
+  //   voltage: rhs = V,  col_r = I,  col_k = W0 + κ·W1
+  //   torque:  rhs = 0,  col_k = −(I0 + ρ·I1 + ρκ·I2),  col_J = A0 + κ·A1,  col_b = B,  col_c = S
+  struct Components {
+    std::vector<std::size_t> rows;
+    Eigen::VectorXd v, i, w0, w1;              // voltage balance
+    Eigen::VectorXd i0, i1, i2, a0, a1, b, s;  // torque balance
+  };
+  const auto compact = [](const Vec& src, const std::vector<std::size_t>& rows) {
+    Eigen::VectorXd out(static_cast<Eigen::Index>(rows.size()));
+    for (std::size_t r = 0; r < rows.size(); ++r) out(static_cast<Eigen::Index>(r)) = src[rows[r]];
+    return out;
+  };
   // --- Voltage balance V̄ = r·i + k·ω (eq. 2.7), on the sample grid ----------------------------
-  const auto buildVoltage = [&](const Speeds& sp) {
-    Balance volt;
-    Vec v(n, kNaN), i(n), w(n);
+  Components volt;
+  {
+    Vec v(n, kNaN), i(in.current_a.begin(), in.current_a.end());
     for (std::size_t k = 0; k < n; ++k) {
       // Row k's sensors are read before duty k is written: they answer to duty k−1.
       if (fix.align_duty) {
-        v[k] = k > 0 ? in.duty[k - 1] * in.supply_v[k] : kNaN;
+        if (k > 0) v[k] = in.duty[k - 1] * in.supply_v[k];
       } else {
         v[k] = in.duty[k] * in.supply_v[k];
       }
-      i[k] = in.current_a[k];
-      // The RC filter delays the current by τ: it balances the back-EMF at t − τ.
-      w[k] = sp.read[k];
     }
-    if (fix.consistent_smoothing && fix.point_speed) {
-      // Point speeds carry no stencil smoothing: the same Gaussian on all three is consistent.
-      v = smoothed(v, kernel);
-      i = smoothed(i, kernel);
-      w = smoothed(w, kernel);
-    } else if (fix.consistent_smoothing) {
-      // ω5 carries the five-point stencil's implicit smoothing; give V̄ and i the same, then the
-      // same Gaussian to all three, so the balance still holds term by term.
-      v = smoothed(companion(v), kernel);
-      i = smoothed(companion(i), kernel);
-      w = smoothed(w, kernel);
-    }
-    volt.rhs = std::move(v);
-    volt.columns.assign(static_cast<std::size_t>(lay.count), Vec{});
-    volt.columns[static_cast<std::size_t>(lay.r)] = std::move(i);
-    if (lay.k_given) {
-      for (std::size_t k = 0; k < n; ++k) volt.rhs[k] -= *options.known_k_nm_per_a * w[k];
-    } else {
-      volt.columns[static_cast<std::size_t>(lay.k)] = std::move(w);
-    }
+    // ω5 carries the five-point stencil's implicit smoothing; V̄ and i get the same (companion)
+    // when eq. 4.2 speeds are used, then the same Gaussian goes on all of them.
+    const Vec vs = prep(std::move(v), 1);
+    const Vec is = prep(std::move(i), 1);
+    const Vec w0 = prep(w_read0, 0);
+    const Vec w1 = kinks ? prep(w_read1, 0) : Vec(n, 0.0);
     const std::size_t guard = fix.reversal_guard ? (fix.consistent_smoothing ? g_half + 2 : 2) : 0;
-    volt.usable = usableRows(volt, sig.motion, guard);
-    return volt;
-  };
-  Speeds sp = speeds(0.0);
-  Balance volt = buildVoltage(sp);
-
-  // --- Torque balance J_S·dω/dt = k·i − b·ω − c_S·sgn ω (eq. 2.10) -----------------------------
-  // Written as 0 = −k·i + J_S·dω/dt + b·ω + c_S·sgn ω (− τ_offset), the row of eq. 4.3.
-  const auto buildTorque = [&](double k_over_r, const Speeds& spd) {
-    Balance tq;
-    Vec acc(n, kNaN), i(n, kNaN), w(n, kNaN), s(n, kNaN);
-    std::vector<signed char> motion = sig.motion;
-    if (fix.interval_current) {
-      // Integrate eq. 2.10 over the hold interval [t_j, t_{j+1}]: J_S·(ω_{j+1} − ω_j)/h =
-      // k·ī_j − b·ω̄_j − c_S·sgn, where ω̄_j = (θ_{j+1} − θ_j)/h exactly. The current is read once
-      // per interval, at its end (behind the RC filter): within the interval r·i + k·ω = V̄_j, so
-      // ī_j = i(t_{j+1} − τ) + (k/r)·(ω(t_{j+1} − τ) − ω̄_j).
-      for (std::size_t j = 0; j + 1 < n; ++j) {
-        acc[j] = (spd.at[j + 1] - spd.at[j]) / sig.h_s;
-        w[j] = (sig.theta[j + 1] - sig.theta[j]) / sig.h_s;
-        i[j] = in.current_a[j + 1] + k_over_r * (spd.read[j + 1] - w[j]);
-        s[j] = signOf(w[j]);
-        const bool same = sig.motion[j] != 0 && sig.motion[j] == sig.motion[j + 1];
-        motion[j] = same ? sig.motion[j] : static_cast<signed char>(0);
-      }
-      motion[n - 1] = 0;
-      if (fix.consistent_smoothing && fix.point_speed) {
-        acc = smoothed(acc, kernel);
-        i = smoothed(i, kernel);
-        w = smoothed(w, kernel);
-        s = smoothed(s, kernel);
-      } else if (fix.consistent_smoothing) {
-        // acc carries the stencil smoothing of ω5 at both ends: match it, then smooth all alike.
-        acc = smoothed(acc, kernel);
-        i = smoothed(companion(i), kernel);
-        w = smoothed(companion(w), kernel);
-        s = smoothed(companion(s), kernel);
-      }
-    } else {
-      for (std::size_t k = 0; k < n; ++k) {
-        acc[k] = sig.alpha[k];
-        i[k] = in.current_a[k];
-        w[k] = sig.omega5[k];
-        s[k] = static_cast<double>(sig.motion[k]);
-      }
-      if (fix.consistent_smoothing) {
-        // dω/dt = D5·G·D5·θ: its regressors get G and twice the stencil smoothing.
-        i = smoothed(companion(companion(i)), kernel);
-        w = smoothed(companion(w), kernel);
-        s = smoothed(companion(companion(s)), kernel);
-      }
-    }
-    tq.rhs.assign(n, 0.0);
-    tq.columns.assign(static_cast<std::size_t>(lay.count), Vec{});
-    if (lay.k_given) {
-      tq.rhs = i;
-      for (double& x : tq.rhs) x *= *options.known_k_nm_per_a;
-    } else {
-      for (double& x : i) x = -x;
-      tq.columns[static_cast<std::size_t>(lay.k)] = i;
-    }
-    tq.columns[static_cast<std::size_t>(lay.js)] = std::move(acc);
-    tq.columns[static_cast<std::size_t>(lay.b)] = std::move(w);
-    tq.columns[static_cast<std::size_t>(lay.cs)] = std::move(s);
-    if (lay.offset) tq.columns[static_cast<std::size_t>(lay.off)] = Vec(n, -1.0);
-    const std::size_t guard = fix.reversal_guard ? (fix.consistent_smoothing ? g_half + 3 : 3) : 0;
-    tq.usable = usableRows(tq, motion, guard);
-    return tq;
-  };
-
-  const std::size_t n_volt = countUsable(volt.usable);
+    volt.rows = usableRows({&vs, &is, &w0, &w1}, sig.motion, guard);
+    volt.v = compact(vs, volt.rows);
+    volt.i = compact(is, volt.rows);
+    volt.w0 = compact(w0, volt.rows);
+    volt.w1 = compact(w1, volt.rows);
+  }
+  const std::size_t n_volt = volt.rows.size();
   if (n_volt < kMinRowsPerEquation) {
     throw IdentificationRefused(
         "too few moving samples: " + std::to_string(n_volt) + " of " + std::to_string(n) +
@@ -398,46 +312,119 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
         std::to_string(options.min_speed_counts_per_sample) + " counts/sample)");
   }
 
-  // Preliminary voltage-only fit: k/r for the interval current, k for the torque residual scale,
-  // and the voltage residual scale.
-  double k_pre = lay.k_given ? *options.known_k_nm_per_a : 0.0;
-  double k_over_r = 0.0;
-  double sigma_v = 1.0;
+  // --- Torque balance J_S·dω/dt = k·i − b·ω − c_S·sgn ω (eq. 2.10) -----------------------------
+  // Written as 0 = −k·i + J_S·dω/dt + b·ω + c_S·sgn ω (− τ_offset), the row of eq. 4.3.
+  Components tq;
   {
-    const Rows vr = gather(volt, lay.count, 1.0);
-    std::vector<Eigen::Index> cols{lay.r};
-    if (!lay.k_given) cols.push_back(lay.k);
-    const LeastSquaresResult pre = solveLeastSquares(vr.a(Eigen::all, cols), vr.rhs);
-    const double r_pre = pre.x(0);
-    if (!lay.k_given) k_pre = pre.x(1);
-    if (r_pre > 0.0) k_over_r = k_pre / r_pre;
-    sigma_v = std::sqrt(pre.rss /
-                        static_cast<double>(std::max<Eigen::Index>(1, vr.a.rows() - pre.x.size())));
+    Vec i0(n, kNaN), i1(n, 0.0), i2(n, 0.0), a0(n, kNaN), a1(n, 0.0), b(n, kNaN), s(n, kNaN);
+    std::vector<signed char> motion = sig.motion;
+    if (fix.interval_current) {
+      // Integrate eq. 2.10 over the hold interval [t_j, t_{j+1}]: J_S·(ω_{j+1} − ω_j)/h =
+      // k·ī_j − b·ω̄_j − c_S·sgn, where ω̄_j = (θ_{j+1} − θ_j)/h exactly. The current is read once
+      // per interval, at its end (behind the RC filter): within the interval r·i + k·ω = V̄_j, so
+      // ī_j = i(t_{j+1} − τ) + ρ·(ω_read(t_{j+1}) − ω̄_j).
+      for (std::size_t j = 0; j + 1 < n; ++j) {
+        b[j] = (sig.theta[j + 1] - sig.theta[j]) / sig.h_s;
+        a0[j] = (sig.omega_point[j + 1] - sig.omega_point[j]) / sig.h_s;
+        if (kinks) a1[j] = -(kink_e[j + 1] - kink_e[j]) / sig.h_s;
+        i0[j] = in.current_a[j + 1];
+        i1[j] = w_read0[j + 1] - b[j];
+        i2[j] = w_read1[j + 1];
+        s[j] = signOf(b[j]);
+        const bool same = sig.motion[j] != 0 && sig.motion[j] == sig.motion[j + 1];
+        motion[j] = same ? sig.motion[j] : static_cast<signed char>(0);
+      }
+      motion[n - 1] = 0;
+      // acc carries the stencil smoothing of ω5 at both ends (eq. 4.2 speeds): the others get it.
+      a0 = prep(std::move(a0), 0);
+      if (kinks) a1 = prep(std::move(a1), 0);
+      i0 = prep(std::move(i0), 1);
+      i1 = prep(std::move(i1), 1);
+      if (kinks) i2 = prep(std::move(i2), 1);
+      b = prep(std::move(b), 1);
+      s = prep(std::move(s), 1);
+    } else {
+      for (std::size_t k = 0; k < n; ++k) {
+        a0[k] = sig.alpha[k];
+        i0[k] = in.current_a[k];
+        b[k] = sig.omega5[k];
+        s[k] = static_cast<double>(sig.motion[k]);
+      }
+      // dω/dt = D5·G·D5·θ: with consistent smoothing its regressors get G and twice the stencil
+      // smoothing (once for ω, which already carries one).
+      if (fix.consistent_smoothing) {
+        for (Vec* v : {&i0, &s}) *v = smoothed(companion(companion(*v)), kernel);
+        b = smoothed(companion(b), kernel);
+      }
+    }
+    const std::size_t guard = fix.reversal_guard ? (fix.consistent_smoothing ? g_half + 3 : 3) : 0;
+    tq.rows = usableRows({&i0, &i1, &i2, &a0, &a1, &b, &s}, motion, guard);
+    tq.i0 = compact(i0, tq.rows);
+    tq.i1 = compact(i1, tq.rows);
+    tq.i2 = compact(i2, tq.rows);
+    tq.a0 = compact(a0, tq.rows);
+    tq.a1 = compact(a1, tq.rows);
+    tq.b = compact(b, tq.rows);
+    tq.s = compact(s, tq.rows);
   }
-
-  Balance torque = buildTorque(k_over_r, sp);
-  const std::size_t n_torque = countUsable(torque.usable);
+  const std::size_t n_torque = tq.rows.size();
   if (n_torque < kMinRowsPerEquation) {
     throw IdentificationRefused("too few usable samples for the torque balance: " +
                                 std::to_string(n_torque) + " of " + std::to_string(n));
   }
 
+  // --- Assembly of the stacked system A·x = b (eq. 4.3) for given κ, ρ and weights -------------
+  const double k_known = lay.k_given ? *options.known_k_nm_per_a : 0.0;
+  const auto voltageRows = [&](double kappa, double weight) {
+    const Eigen::Index m = volt.v.size();
+    Rows out{Eigen::MatrixXd::Zero(m, lay.count), Eigen::VectorXd(m)};
+    const Eigen::VectorXd w = volt.w0 + kappa * volt.w1;
+    out.a.col(lay.r) = weight * volt.i;
+    if (lay.k_given) {
+      out.rhs = weight * (volt.v - k_known * w);
+    } else {
+      out.a.col(lay.k) = weight * w;
+      out.rhs = weight * volt.v;
+    }
+    return out;
+  };
+  const auto torqueRows = [&](double kappa, double rho, double weight) {
+    const Eigen::Index m = tq.a0.size();
+    Rows out{Eigen::MatrixXd::Zero(m, lay.count), Eigen::VectorXd::Zero(m)};
+    const Eigen::VectorXd current = tq.i0 + rho * tq.i1 + (rho * kappa) * tq.i2;
+    if (lay.k_given) {
+      out.rhs = weight * k_known * current;
+    } else {
+      out.a.col(lay.k) = -weight * current;
+    }
+    out.a.col(lay.js) = weight * (tq.a0 + kappa * tq.a1);
+    out.a.col(lay.b) = weight * tq.b;
+    out.a.col(lay.cs) = weight * tq.s;
+    if (lay.offset) out.a.col(lay.off).setConstant(-weight);
+    return out;
+  };
+
+  // Pre-fit of the voltage balance alone: k, r (hence ρ) and the voltage residual scale.
+  double k_pre = k_known;
+  double rho = 0.0;
+  double sigma_v = 1.0;
+  {
+    const Rows vr = voltageRows(0.0, 1.0);
+    std::vector<Eigen::Index> cols{lay.r};
+    if (!lay.k_given) cols.push_back(lay.k);
+    const LeastSquaresResult pre = solveLeastSquares(vr.a(Eigen::all, cols), vr.rhs);
+    if (!lay.k_given) k_pre = pre.x(1);
+    if (fix.interval_current && pre.x(0) > 0.0) rho = k_pre / pre.x(0);
+    sigma_v = std::sqrt(pre.rss /
+                        static_cast<double>(std::max<Eigen::Index>(1, vr.a.rows() - pre.x.size())));
+  }
+
   double weight_v = 1.0;
   double weight_t = 1.0;
-  LeastSquaresResult fit;
-  const auto solveStacked = [&]() {
-    const Rows vr = gather(volt, lay.count, weight_v);
-    const Rows tr = gather(torque, lay.count, weight_t);
-    Eigen::MatrixXd a(vr.a.rows() + tr.a.rows(), lay.count);
-    a << vr.a, tr.a;
-    Eigen::VectorXd b(vr.rhs.size() + tr.rhs.size());
-    b << vr.rhs, tr.rhs;
-    fit = solveLeastSquares(a, b);
-  };
   if (fix.weight_balances) {
-    // Torque residual scale from a fit with the preliminary k held: the torque balance alone is
+    // Torque residual scale from a fit with the pre-fit k held: the torque balance alone is
     // homogeneous in [k, J_S, b, c_S] and cannot fix the scale.
-    const Rows tr = gather(torque, lay.count, 1.0);
+    const Rows tr = torqueRows(0.0, rho, 1.0);
     std::vector<Eigen::Index> cols{lay.js, lay.b, lay.cs};
     if (lay.offset) cols.push_back(lay.off);
     const Eigen::VectorXd rhs = lay.k_given ? tr.rhs : Eigen::VectorXd(-k_pre * tr.a.col(lay.k));
@@ -447,23 +434,34 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
     weight_v = sigma_v > 0.0 ? 1.0 / sigma_v : 1.0;
     weight_t = sigma_t > 0.0 ? 1.0 / sigma_t : 1.0;
   }
+
+  LeastSquaresResult fit;
+  double kappa = 0.0;
+  const auto solveStacked = [&]() {
+    const Rows vr = voltageRows(kappa, weight_v);
+    const Rows tr = torqueRows(kappa, rho, weight_t);
+    Eigen::MatrixXd a(vr.a.rows() + tr.a.rows(), lay.count);
+    a << vr.a, tr.a;
+    Eigen::VectorXd b(vr.rhs.size() + tr.rhs.size());
+    b << vr.rhs, tr.rhs;
+    fit = solveLeastSquares(a, b);
+  };
   solveStacked();
-  // Refinements: rebuild with the stacked k/r (interval current) and κ = k/(J_S·r) (duty-step
-  // kinks). The corrections are small, so two passes settle them to well below the noise.
-  const bool refine = !lay.k_given && (fix.interval_current || fix.duty_step_kinks);
+  // Refinements with the stacked k/r (interval current) and κ = k/(J_S·r) (duty-step kinks); the
+  // corrections are small, so two passes settle them far below the noise.
+  const bool refine = fix.interval_current || kinks;
   for (int pass = 0; refine && pass < 2; ++pass) {
     const double r_fit = fit.x(lay.r);
-    const double k_fit = fit.x(lay.k);
+    const double k_fit = lay.k_given ? k_known : fit.x(lay.k);
     const double j_fit = fit.x(lay.js);
     if (!(r_fit > 0.0) || !(j_fit > 0.0)) break;
-    sp = speeds(k_fit / (j_fit * r_fit));
-    volt = buildVoltage(sp);
-    torque = buildTorque(k_fit / r_fit, sp);
+    if (fix.interval_current) rho = k_fit / r_fit;
+    if (kinks) kappa = k_fit / (j_fit * r_fit);
     solveStacked();
   }
 
   report.condition_number = fit.condition_number;
-  report.n_used = countUsable(volt.usable);
+  report.n_used = volt.rows.size();
   report.n_still = still;
   report.n_edge = n - still - report.n_used;
 
@@ -507,8 +505,8 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
 
   // Metrics in physical units on the rows used (section 4.5).
   {
-    const Rows vr = gather(volt, lay.count, 1.0);
-    const Rows tr = gather(torque, lay.count, 1.0);
+    const Rows vr = voltageRows(kappa, 1.0);
+    const Rows tr = torqueRows(kappa, rho, 1.0);
     const Eigen::VectorXd ev = vr.rhs - vr.a * fit.x;
     const Eigen::VectorXd et = tr.rhs - tr.a * fit.x;
     report.mse_v2 = ev.squaredNorm() / static_cast<double>(ev.size());

@@ -1,6 +1,8 @@
 #include "ident/signal.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -86,17 +88,22 @@ void smoothCentered(std::span<const double> in, std::span<const double> kernel,
   }
   const std::size_t n = in.size();
   const std::size_t half = kernel.size() / 2;
-  for (std::size_t k = 0; k < n; ++k) {
-    if (k < half || k + half >= n) {
-      out[k] = kNaN;
-      continue;
-    }
-    // NaN inputs propagate through the sum, which is exactly the exclusion we want.
-    const double* x = in.data() + (k - half);
-    double acc = 0.0;
-    for (std::size_t j = 0; j < kernel.size(); ++j) acc += kernel[j] * x[j];
-    out[k] = acc;
+  if (n <= 2 * half) {
+    std::fill(out.begin(), out.end(), kNaN);
+    return;
   }
+  // Tap-major loop: the inner loop runs over independent outputs, so it vectorises (a per-output
+  // dot product is a serial dependency chain and runs ~10x slower). NaN inputs still propagate.
+  const std::size_t m = n - 2 * half;
+  double* o = out.data() + half;
+  std::fill(o, o + m, 0.0);
+  for (std::size_t j = 0; j < kernel.size(); ++j) {
+    const double w = kernel[j];
+    const double* x = in.data() + j;
+    for (std::size_t k = 0; k < m; ++k) o[k] += w * x[k];
+  }
+  std::fill(out.begin(), out.begin() + static_cast<std::ptrdiff_t>(half), kNaN);
+  std::fill(out.end() - static_cast<std::ptrdiff_t>(half), out.end(), kNaN);
 }
 
 }  // namespace rapid::ident
