@@ -1,5 +1,6 @@
 #include "robots/mip_sim.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <iomanip>
