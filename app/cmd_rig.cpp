@@ -146,6 +146,8 @@ int runParams(const QStringList& args) {
 
 struct LoadsSetup {
   double jbolt = 0.0, jnut = 0.0;
+  double params_jbolt = 0.0;
+  std::vector<double> nut_slots;  ///< per-slot J_Nut from the parameter file
   int holes = 8, max_nuts = 3;
   std::optional<ident::RigCalibration> rig;
   std::string source;
@@ -160,6 +162,8 @@ LoadsSetup loadsSetup(const std::string& rig_path, const std::string& params_pat
   s.max_nuts = in.geometry.max_nuts_per_bolt;
   s.jbolt = in.inertia.jbolt_kgm2;
   s.jnut = in.inertia.jnut_kgm2;
+  s.params_jbolt = in.inertia.jbolt_kgm2;
+  s.nut_slots = in.inertia.jnut_slot_kgm2;
   s.source = params_path;
   if (!rig_path.empty()) {
     s.rig = readRigFile(rig_path);
@@ -212,6 +216,7 @@ int runLoads(const QStringList& args) {
       e["nuts"] = l.nuts;
       e["nuts_per_bolt_pair"] = arrangement(l.bolts, l.nuts);
       e["added_kgm2"] = l.added_kgm2;
+      e["placed_kgm2"] = ident::placedLoadKgm2(l, s.params_jbolt, s.nut_slots);
       if (s.rig) e["total_kgm2"] = s.rig->jb_kgm2 + l.added_kgm2;
       list.push_back(e);
     }
@@ -222,17 +227,22 @@ int runLoads(const QStringList& args) {
   std::printf("J_Bolt = %.5e kg*m^2, J_Nut = %.5e kg*m^2 (from %s)\n", s.jbolt, s.jnut,
               s.source.c_str());
   if (s.rig) std::printf("J_B = %.5e kg*m^2\n", s.rig->jb_kgm2);
-  std::printf("\n  #  bolts  nuts  nuts/bolt per pair  added kg*m^2%s\n",
+  std::printf("\n  #  bolts  nuts  nuts/bolt per pair  added kg*m^2  placed kg*m^2%s\n",
               s.rig ? "   total kg*m^2" : "");
   for (std::size_t i = 0; i < loads.size(); ++i) {
     const auto& l = loads[i];
-    std::printf(" %2zu  %5d  %4d  %-18s  %12.4e", i + 1, l.bolts, l.nuts,
-                arrangement(l.bolts, l.nuts).c_str(), l.added_kgm2);
+    std::printf(" %2zu  %5d  %4d  %-18s  %12.4e  %13.4e", i + 1, l.bolts, l.nuts,
+                arrangement(l.bolts, l.nuts).c_str(), l.added_kgm2,
+                ident::placedLoadKgm2(l, s.params_jbolt, s.nut_slots));
     if (s.rig) std::printf("   %12.4e", s.rig->jb_kgm2 + l.added_kgm2);
     std::printf("\n");
   }
   std::printf("\n%zu loads; consecutive loads differ by at least %.1f %%\n", loads.size(),
               100.0 * ident::smallestRelativeGap(loads));
+  std::printf(
+      "added: eq. 2.9, bolts*J_Bolt + nuts*J_Nut (J_Nut = mean over the nut slots).\n"
+      "placed: with the nuts as listed, against the heads, per-slot inertia from the\n"
+      "parameter file; the two agree when every bolt has all its nuts or none.\n");
   return kExitOk;
 }
 

@@ -142,6 +142,27 @@ std::vector<DiscLoad> enumerateDiscLoads(int hole_count, int max_nuts_per_bolt, 
   return loads;
 }
 
+double placedLoadKgm2(const DiscLoad& load, double jbolt_kgm2,
+                      const std::vector<double>& jnut_slot_kgm2) {
+  const int pairs = load.bolts / 2;
+  const int nut_pairs = load.nuts / 2;
+  double total = load.bolts * jbolt_kgm2;
+  if (pairs == 0) {
+    if (load.nuts != 0) throw std::invalid_argument("nuts without bolts");
+    return total;
+  }
+  for (int p = 0; p < pairs; ++p) {
+    const int here = nut_pairs / pairs + (p < nut_pairs % pairs ? 1 : 0);
+    if (here > static_cast<int>(jnut_slot_kgm2.size())) {
+      throw std::invalid_argument(std::to_string(load.nuts) + " nuts on " +
+                                  std::to_string(load.bolts) + " bolts: more than " +
+                                  std::to_string(jnut_slot_kgm2.size()) + " per bolt");
+    }
+    for (int i = 0; i < here; ++i) total += 2.0 * jnut_slot_kgm2[static_cast<std::size_t>(i)];
+  }
+  return total;
+}
+
 double smallestRelativeGap(const std::vector<DiscLoad>& loads) {
   double gap = std::numeric_limits<double>::infinity();
   for (std::size_t k = 1; k + 1 < loads.size(); ++k) {

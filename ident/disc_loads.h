@@ -74,6 +74,14 @@ struct DiscLoad {
 std::vector<DiscLoad> enumerateDiscLoads(int hole_count, int max_nuts_per_bolt, double jbolt_kgm2,
                                          double jnut_kgm2);
 
+/// The inertia a load really adds with its nuts placed as `rapid rig loads` lists them: the nut
+/// pairs spread as evenly as possible over the populated bolt pairs, each bolt's nuts filling the
+/// slots from the head inward. It differs from DiscLoad::added_kgm2 (eq. 2.9's single J_Nut)
+/// unless every bolt carries all its nuts or none. Throws std::invalid_argument when a bolt
+/// would need more nuts than there are slots.
+double placedLoadKgm2(const DiscLoad& load, double jbolt_kgm2,
+                      const std::vector<double>& jnut_slot_kgm2);
+
 /// Smallest relative gap between consecutive loads of a sorted enumeration,
 /// min (J_{k+1} − J_k)/J_{k+1} over k ≥ 1 (the bare disc excluded). Loads are "distinct" when
 /// this is comfortably above the calibration uncertainty.

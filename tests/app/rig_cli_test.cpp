@@ -189,6 +189,9 @@ TEST(RigCli, LoadsListsThirtyFiveAndRecommendsFourBoltsForTheSeedsMotor) {
   ASSERT_EQ(loads.at("loads").size(), 35U);
   EXPECT_NEAR(loads.at("loads").at(0).at("total_kgm2").get<double>(), 3.37e-5, 1e-12);
   EXPECT_NEAR(loads.at("loads").at(34).at("total_kgm2").get<double>(), 1.31e-3, 0.005 * 1.31e-3);
+  // Full load: every bolt carries all its nuts, so the placed and the eq. 2.9 values agree.
+  EXPECT_NEAR(loads.at("loads").at(34).at("placed_kgm2").get<double>(),
+              loads.at("loads").at(34).at("added_kgm2").get<double>(), 1e-8);
   r = rapid({"rig", "loads"});
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_THAT(r.out, HasSubstr("35 loads"));

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <set>
@@ -173,6 +174,32 @@ TEST(DiscLoads, CountingRuleGivesThirtyFiveForEightHolesThreeNuts) {
   EXPECT_NEAR(loads.back().added_kgm2, 8 * 8.4e-5 + 24 * 2.45e-5, 1e-15);
   EXPECT_EQ(enumerateDiscLoads(4, 1, 1, 1).size(), 1U + 2U + 3U);
   EXPECT_THROW(enumerateDiscLoads(5, 3, 1, 1), std::invalid_argument);
+}
+
+TEST(DiscLoads, PlacedLoadUsesSlotsAndAgreesWithTheModelForFullOrEmptyBolts) {
+  const BoltNutInertia in = boltNutInertia(m8());
+  const auto loads = enumerateDiscLoads(8, 3, in.jbolt_kgm2, in.jnut_kgm2);
+  double worst = 0.0;
+  for (const auto& l : loads) {
+    const double placed = placedLoadKgm2(l, in.jbolt_kgm2, in.jnut_slot_kgm2);
+    if (l.nuts == 3 * l.bolts || l.nuts == 0) {
+      EXPECT_NEAR(placed, l.added_kgm2, 1e-15);
+    }
+    worst = std::max(worst, std::abs(placed - l.added_kgm2) / (3.37e-5 + placed));
+  }
+  // 8 bolts with one nut each (slot 0, the farthest out): 8·(slot0 − mean) heavier.
+  const DiscLoad one_each{8, 8, 0.0};
+  EXPECT_NEAR(placedLoadKgm2(one_each, in.jbolt_kgm2, in.jnut_slot_kgm2),
+              8 * in.jbolt_kgm2 + 8 * in.jnut_slot_kgm2[0], 1e-15);
+  // 4 bolts, 10 nuts: pairs carry 3 and 2 nuts per bolt.
+  EXPECT_NEAR(placedLoadKgm2({4, 10, 0.0}, in.jbolt_kgm2, in.jnut_slot_kgm2),
+              4 * in.jbolt_kgm2 +
+                  2 * (in.jnut_slot_kgm2[0] + in.jnut_slot_kgm2[1] + in.jnut_slot_kgm2[2]) +
+                  2 * (in.jnut_slot_kgm2[0] + in.jnut_slot_kgm2[1]),
+              1e-15);
+  EXPECT_NEAR(worst, 0.0434, 0.001);  // the figure quoted in mechanical/README.md
+  EXPECT_THROW(placedLoadKgm2({2, 8, 0.0}, in.jbolt_kgm2, in.jnut_slot_kgm2),
+               std::invalid_argument);
 }
 
 TEST(DiscLoads, RecommendationReproducesTheSeedsChoiceAndFlagsRange) {
