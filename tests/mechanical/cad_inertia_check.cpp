@@ -32,8 +32,8 @@ int failures = 0;
 
 MeshReport render(const std::string& openscad, const fs::path& scad, const fs::path& stl,
                   const std::string& defines = "") {
-  const std::string cmd =
-      "'" + openscad + "' -q " + defines + " -o '" + stl.string() + "' '" + scad.string() + "'";
+  const std::string cmd = "'" + openscad + "' --hardwarnings " + defines + " -o '" + stl.string() +
+                          "' '" + scad.string() + "' >/dev/null 2>&1";
   const int status = std::system(cmd.c_str());
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
     throw std::runtime_error("openscad failed: " + cmd);
