@@ -5,10 +5,12 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include "app/cli.h"
 #include "app/cmd_run_common.h"
+#include "app/rig_file.h"
 #include "daq/backend_replay.h"
 #include "daq/session.h"
 #include "daq/trial_file.h"
@@ -33,7 +35,8 @@ int runReplay(const QStringList& args) {
                                    "FILE");
   const QCommandLineOption realtime_opt("realtime", "pace at the recorded sample rate");
   const QCommandLineOption no_identify_opt("no-identify", "only replay");
-  parser.addOptions({out_opt, realtime_opt, no_identify_opt});
+  const QCommandLineOption rig_opt("rig", "rig file: also recover J_E and c_M", "FILE");
+  parser.addOptions({out_opt, realtime_opt, no_identify_opt, rig_opt});
   if (!parser.parse(args)) {
     std::fprintf(stderr, "rapid replay: %s\n\n%s", qPrintable(parser.errorText()),
                  qPrintable(parser.helpText()));
@@ -62,9 +65,11 @@ int runReplay(const QStringList& args) {
   }
 
   daq::Trial trial;
+  std::optional<ident::RigCalibration> rig;
   try {
     trial = daq::readTrialFile(in);
-  } catch (const daq::TrialFormatError& e) {
+    if (parser.isSet(rig_opt)) rig = readRigFile(parser.value(rig_opt).toStdString());
+  } catch (const std::exception& e) {
     std::fprintf(stderr, "rapid replay: %s\n", e.what());
     return kExitInvalidInput;
   }
@@ -81,7 +86,7 @@ int runReplay(const QStringList& args) {
   daq::ReplayBackend backend(std::move(trial), in.string());
   try {
     const daq::SessionReport report = daq::runSession(backend, duties, {}, out, so);
-    return finishRun("rapid replay", report, !parser.isSet(no_identify_opt));
+    return finishRun("rapid replay", report, !parser.isSet(no_identify_opt), rig ? &*rig : nullptr);
   } catch (const std::exception& e) {
     return reportSessionException("rapid replay", e);
   }

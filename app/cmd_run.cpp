@@ -166,6 +166,7 @@ int runRun(const QStringList& args) {
   }
 
   RunOptions o;
+  const bool rig_given = parser.isSet(rig_opt);
   try {
     if (!parser.positionalArguments().isEmpty()) {
       throw UsageError{"unexpected argument '" +
@@ -256,9 +257,13 @@ int runRun(const QStringList& args) {
   }
 
   std::unique_ptr<daq::Backend> backend;
+  std::optional<ident::RigCalibration> rig_for_identify;
   try {
+    // The sim's disc comes from the rig file, so identification can recover J_E and c_M with it
+    // (eqs. 2.9, 2.11); on hardware only a rig the user names is trusted for that.
+    if (o.backend == "sim" || rig_given) rig_for_identify = readRigFile(o.rig);
     if (o.backend == "sim") {
-      const ident::RigCalibration rig = readRigFile(o.rig);
+      const ident::RigCalibration& rig = *rig_for_identify;
       daq::SimBackendOptions so;
       so.plant = plantFor(motor, rig, o.bolts, o.nuts, supply_v);
       so.seed = o.seed;
@@ -302,7 +307,8 @@ int runRun(const QStringList& args) {
   so.on_progress = makeProgressPrinter("rapid run");
   try {
     const daq::SessionReport report = daq::runSession(*backend, duties, metadata, o.out, so);
-    return finishRun("rapid run", report, o.identify);
+    return finishRun("rapid run", report, o.identify,
+                     rig_for_identify ? &*rig_for_identify : nullptr);
   } catch (const std::exception& e) {
     return reportSessionException("rapid run", e);
   }

@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -31,6 +32,18 @@ std::string slurp(const std::filesystem::path& p) {
   std::ostringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+/// The value after `name` at the start of a report line ("  J_E      0.0017019  ± ...").
+double reportValue(const std::string& report, const std::string& name) {
+  std::istringstream in(report);
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream words(line);
+    std::string first;
+    double value = 0.0;
+    if (words >> first && first == name && words >> value) return value;
+  }
+  return std::nan("");
 }
 
 struct Result {
@@ -126,7 +139,16 @@ TEST_F(RunCli, SimRunWritesIdentifiesAndReplayAgrees) {
   EXPECT_FALSE(t.metadata.aborted().has_value());
   EXPECT_FALSE(std::filesystem::exists(dir_ / "t.csv.partial"));
 
-  const Result rp = run({"replay", (dir_ / "t.csv").string(), "--out", (dir_ / "r.csv").string()});
+  // The identification recovers the fixture motor the sim was built from (Table 5.2 means:
+  // J_E 1.7e-3 kg m^2, c_M 5.1e-3 N m, k 0.361 N m/A, r 3.85 ohm), through the rig file.
+  EXPECT_NEAR(reportValue(r.out, "J_E"), 1.7e-3, 0.02 * 1.7e-3) << r.out;
+  EXPECT_NEAR(reportValue(r.out, "c_M"), 5.1e-3, 0.05 * 5.1e-3) << r.out;
+  EXPECT_NEAR(reportValue(r.out, "k"), 0.361, 0.01 * 0.361) << r.out;
+  EXPECT_NEAR(reportValue(r.out, "r"), 3.85, 0.02 * 3.85) << r.out;
+
+  const std::string rig = std::string(RAPID_SOURCE_DIR) + "/fixtures/rig/rapid-rig.json";
+  const Result rp =
+      run({"replay", (dir_ / "t.csv").string(), "--out", (dir_ / "r.csv").string(), "--rig", rig});
   ASSERT_EQ(rp.exit_code, 0) << rp.err;
   // Replay equivalence: identical rows, identical identification (the report after its first
   // line, which names the file).
