@@ -23,7 +23,8 @@ constexpr const char* kReplayDescription =
     "or at its recorded rate with --realtime), write what the session records, then identify\n"
     "it. A duty the session writes that differs from the recorded one is a device error naming\n"
     "the row.\n\n"
-    "  rapid replay trial.csv [--out replayed.csv] [--realtime] [--no-identify]";
+    "  rapid replay trial.csv [--out replayed.csv] [--realtime] [--no-identify] [--rig RIG]\n"
+    "  rapid replay --recover run.csv.partial     (after a crash: writes run.csv)";
 }  // namespace
 
 int runReplay(const QStringList& args) {
@@ -36,7 +37,11 @@ int runReplay(const QStringList& args) {
   const QCommandLineOption realtime_opt("realtime", "pace at the recorded sample rate");
   const QCommandLineOption no_identify_opt("no-identify", "only replay");
   const QCommandLineOption rig_opt("rig", "rig file: also recover J_E and c_M", "FILE");
-  parser.addOptions({out_opt, realtime_opt, no_identify_opt, rig_opt});
+  const QCommandLineOption recover_opt(
+      "recover",
+      "TRIAL is a crashed run's <out>.partial: write the recovered trial (torn last "
+      "row dropped, marked aborted) to <out> or --out, and stop");
+  parser.addOptions({out_opt, realtime_opt, no_identify_opt, rig_opt, recover_opt});
   if (!parser.parse(args)) {
     std::fprintf(stderr, "rapid replay: %s\n\n%s", qPrintable(parser.errorText()),
                  qPrintable(parser.helpText()));
@@ -54,6 +59,34 @@ int runReplay(const QStringList& args) {
   }
   const std::filesystem::path in = pos.at(0).toStdString();
   std::filesystem::path out = parser.value(out_opt).toStdString();
+  if (parser.isSet(recover_opt)) {
+    if (out.empty()) {
+      if (in.extension() != ".partial") {
+        std::fprintf(stderr, "rapid replay --recover: %s is not a .partial file; give --out\n",
+                     in.c_str());
+        return kExitUsage;
+      }
+      out = in;
+      out.replace_extension();  // run.csv.partial -> run.csv
+    }
+    if (std::filesystem::exists(out)) {
+      std::fprintf(stderr, "rapid replay --recover: %s exists; not overwriting it\n", out.c_str());
+      return kExitUsage;
+    }
+    try {
+      const daq::Trial recovered = daq::recoverPartialTrial(in);
+      daq::writeTrialFile(out, recovered);
+      std::printf("recovered %zu rows to %s (marked aborted: %s)\n", recovered.size(), out.c_str(),
+                  recovered.metadata.aborted().value_or("").c_str());
+      return kExitOk;
+    } catch (const daq::TrialFormatError& e) {
+      std::fprintf(stderr, "rapid replay --recover: %s\n", e.what());
+      return kExitInvalidInput;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "rapid replay --recover: %s\n", e.what());
+      return kExitInvalidInput;
+    }
+  }
   if (out.empty()) {
     out = in.filename();
     out.replace_extension(".replay.csv");

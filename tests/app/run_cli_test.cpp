@@ -237,4 +237,19 @@ TEST_F(RunCli, ReplayOfAMalformedRecordingNamesLineAndColumn) {
   EXPECT_FALSE(std::filesystem::exists(dir_ / "r.csv"));
 }
 
+TEST_F(RunCli, RecoversACrashedRunsPartialFile) {
+  // What a crash leaves: metadata, header, whole rows, then a torn row.
+  std::ofstream(dir_ / "run.csv.partial")
+      << "# rapid-trial: 1\n# motor: M\n"
+      << rapid::daq::kTrialHeader << "\n0,0,9,0,0\n0.01,0.1,9,0.01,1\n0.02,0.2,9";
+  const Result r = run({"replay", "--recover", (dir_ / "run.csv.partial").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_THAT(r.out, HasSubstr("recovered 2 rows"));
+  const rapid::daq::Trial t = rapid::daq::readTrialFile(dir_ / "run.csv");
+  EXPECT_EQ(t.size(), 2U);
+  EXPECT_EQ(t.metadata.aborted(), "recovered after a crash");
+  EXPECT_EQ(run({"replay", "--recover", (dir_ / "run.csv.partial").string()}).exit_code, 2)
+      << "never overwrites";
+}
+
 }  // namespace

@@ -283,6 +283,7 @@ TEST_F(ComediTest, ReadErrorMidRunStopsTheMotorAndSavesTheTrial) {
   g_board.reads_until_failure = 51 + 3 * 10 + 1;
   std::vector<double> duties(40, 0.3);
   SessionOptions o;
+  o.stall_timeout_s = 5.0;  // a loaded CI machine must not turn the read error into a stall
   const SessionReport r = runSession(b, duties, {}, out, o);
   EXPECT_EQ(r.abort_kind, AbortKind::kDevice);
   EXPECT_THAT(r.abort_reason, HasSubstr("/dev/comedi0: read analog input 0/1: I/O error"));
