@@ -348,6 +348,9 @@ void Parser::parseMetadataLine(std::string_view line, TrialMetadata& metadata) {
   std::size_t vpos = i + 1;
   if (vpos < line.size() && line[vpos] == ' ') ++vpos;
   std::string value(line.substr(vpos));
+  if (const auto cr = value.find('\r'); cr != std::string::npos) {
+    fail(line_start_ + vpos + cr, "stray carriage return inside a metadata value");
+  }
   for (const auto& [k, l] : key_lines_) {
     if (k == key) {
       fail(line_start_ + 2,

@@ -231,6 +231,11 @@ TEST(TrialFileRejects, MalformedMetadataLine) {
   expectError(h + "# : M\n" + std::string(kHeaderLine), 2, 3, "with a key of letters");
 }
 
+TEST(TrialFileRejects, CarriageReturnInsideAMetadataValue) {
+  expectError("# rapid-trial: 1\n# motor: A\rB\n" + std::string(kHeaderLine), 2, 11,
+              "stray carriage return");
+}
+
 TEST(TrialFileRejects, DuplicatedMetadataKey) {
   expectError("# rapid-trial: 1\n# motor: A\n# motor: B\n" + std::string(kHeaderLine), 3, 3,
               "duplicated metadata key 'motor' (first on line 2)");
