@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -464,6 +465,45 @@ TEST(TrialFileWriter, RefusesWhatTheReaderWouldRefuse) {
   t = base();
   t.metadata.set("disc_bolts", "many");
   expectRefused(t, "disc_bolts: expected an integer from 0 to 8, got 'many'");
+}
+
+TEST(TrialFileReader, RandomCorruptionEitherParsesOrIsATrialFormatError) {
+  // Seeded byte-level mutations of a valid file: the reader must never crash or throw anything
+  // else, every error must carry a position inside the file, and whatever it accepts must be a
+  // fixed point of write→read.
+  std::mt19937_64 rng(777);
+  const std::string base = formatTrial(parseTrial(kExample + "0.02,-0.5,9.01,-0.25,-3\n", "b"));
+  const std::string alphabet = "0123456789.,-+eE#: \r\nnaif";
+  std::size_t accepted = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    std::string s = base;
+    const int edits = 1 + static_cast<int>(rng() % 3);
+    for (int e = 0; e < edits; ++e) {
+      const std::size_t pos = rng() % s.size();
+      switch (rng() % 3) {
+        case 0:
+          s[pos] = alphabet[rng() % alphabet.size()];
+          break;
+        case 1:
+          s.erase(pos, 1);
+          break;
+        default:
+          s.insert(pos, 1, alphabet[rng() % alphabet.size()]);
+      }
+    }
+    try {
+      const Trial t = parseTrial(s, "fuzz");
+      const std::string once = formatTrial(t);
+      EXPECT_EQ(formatTrial(parseTrial(once, "again")), once);
+      ++accepted;
+    } catch (const TrialFormatError& e) {
+      const auto lines = static_cast<std::size_t>(std::count(s.begin(), s.end(), '\n')) + 1;
+      EXPECT_GE(e.line(), 1U) << e.what();
+      EXPECT_LE(e.line(), lines + 1) << e.what();
+      EXPECT_GE(e.column(), 1U) << e.what();
+    }
+  }
+  EXPECT_GT(accepted, 100U) << "mutations inside numbers often stay valid";
 }
 
 // ---- files: atomic write and the streaming writer -------------------------------------------
