@@ -94,8 +94,11 @@ int runIdentify(const QStringList& args) {
   const QCommandLineOption k_opt(
       "k-nm-per-a", "known torque constant: fit J_S, b, c_S (and r) with k given", "K");
   const QCommandLineOption offset_opt("offset", "also fit a constant torque offset (N*m)");
+  const QCommandLineOption stride_opt(
+      "row-stride", "regress every n-th smoothed sample (1-8, default 4; same accuracy, faster)",
+      "N", "4");
   parser.addOptions({rig_opt, method_opt, json_opt, window_opt, sigma_opt, speed_opt, filter_opt,
-                     k_opt, offset_opt});
+                     k_opt, offset_opt, stride_opt});
   if (args.contains("--help") || args.contains("-h")) {
     std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
     return kExitOk;
@@ -120,6 +123,7 @@ int runIdentify(const QStringList& args) {
     }
     if (parser.isSet(k_opt)) o.fit.known_k_nm_per_a = std::stod(parser.value(k_opt).toStdString());
     o.fit.fit_offset = parser.isSet(offset_opt);
+    o.fit.row_stride = std::stoi(parser.value(stride_opt).toStdString());
   } catch (const std::invalid_argument& e) {
     return usage(parser, e.what());
   } catch (const std::out_of_range& e) {

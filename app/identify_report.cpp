@@ -84,6 +84,7 @@ nlohmann::json identifyReportJson(const IdentifyResult& r, const std::string& so
   j["mse_nm2"] = r.fit.mse_nm2;
   j["r2"] = r.fit.r2;
   j["n_used"] = r.fit.n_used;
+  j["n_rows"] = r.fit.n_rows;
   j["n_total"] = r.fit.n_total;
   j["n_still"] = r.fit.n_still;
   j["n_edge"] = r.fit.n_edge;

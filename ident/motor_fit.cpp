@@ -74,41 +74,80 @@ struct Rows {
   Eigen::VectorXd rhs;
 };
 
-/// Marks rows usable when the row (and, with a guard radius, every raw sample its stencils
-/// touch) is moving in one direction and every regressor is finite.
-std::vector<std::size_t> usableRows(const std::vector<const Vec*>& parts,
-                                    const std::vector<signed char>& motion,
-                                    std::size_t guard_radius) {
-  const std::size_t n = motion.size();
-  std::vector<std::size_t> usable;
-  usable.reserve(n);
-  // Prefix count of "bad" raw samples (still, or moving opposite to the previous sample) so each
-  // window test is O(1).
-  std::vector<std::size_t> bad_prefix(n + 1, 0);
-  for (std::size_t i = 0; i < n; ++i) {
-    const bool bad = motion[i] == 0 || (i > 0 && motion[i] != motion[i - 1]);
-    bad_prefix[i + 1] = bad_prefix[i] + (bad ? 1 : 0);
+/// The raw components of one balance smoothed by `kernel`, evaluated only at the rows the
+/// regression uses: every `stride`-th sample whose kernel window holds no NaN in any component
+/// and whose guard window (±guard_radius) moves in one direction.
+struct SmoothedRows {
+  std::size_t eligible = 0;  // rows passing every test before the stride is applied
+  std::vector<std::size_t> rows;
+  std::vector<Eigen::VectorXd> cols;  // one per component, compacted to `rows`
+};
+
+template <int C>
+void smoothInterleaved(const std::vector<const Vec*>& raw, std::span<const double> kernel,
+                       const std::vector<std::size_t>& rows, std::vector<Eigen::VectorXd>& cols) {
+  // Components interleaved so each tap updates all C accumulators with one vector operation
+  // (a per-output dot product is a serial dependency chain and runs several times slower).
+  const std::size_t n = raw.front()->size();
+  const std::size_t half = kernel.size() / 2;
+  std::vector<double> x(n * C, 0.0);
+  for (std::size_t c = 0; c < raw.size(); ++c) {
+    const Vec& v = *raw[c];
+    for (std::size_t k = 0; k < n; ++k) x[k * C + c] = v[k];
   }
-  for (std::size_t i = 0; i < n; ++i) {
-    if (motion[i] == 0) continue;
-    bool finite = true;
-    for (const Vec* part : parts) {
-      if (!std::isfinite((*part)[i])) {
-        finite = false;
-        break;
+  for (std::size_t c = 0; c < raw.size(); ++c)
+    cols[c].resize(static_cast<Eigen::Index>(rows.size()));
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    using Lane = Eigen::Matrix<double, C, 1>;
+    Lane acc = Lane::Zero();
+    const double* base = x.data() + (rows[r] - half) * C;
+    for (std::size_t j = 0; j < kernel.size(); ++j) {
+      acc.noalias() += kernel[j] * Eigen::Map<const Lane>(base + j * C);
+    }
+    for (std::size_t c = 0; c < raw.size(); ++c)
+      cols[c](static_cast<Eigen::Index>(r)) = acc(static_cast<Eigen::Index>(c));
+  }
+}
+
+SmoothedRows smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<const double> kernel,
+                                const std::vector<signed char>& motion, std::size_t guard_radius,
+                                std::size_t stride) {
+  const std::size_t n = motion.size();
+  const std::size_t half = kernel.size() / 2;
+  const std::size_t reach = std::max(half, guard_radius);
+  std::vector<std::size_t> nan_prefix(n + 1, 0), bad_prefix(n + 1, 0);
+  for (std::size_t k = 0; k < n; ++k) {
+    double sum = 0.0;  // NaN if any component is NaN
+    for (const Vec* v : raw) sum += (*v)[k];
+    nan_prefix[k + 1] = nan_prefix[k] + (std::isnan(sum) ? 1 : 0);
+    // "bad": still, or moving opposite to the previous sample.
+    const bool bad = motion[k] == 0 || (k > 0 && motion[k] != motion[k - 1]);
+    bad_prefix[k + 1] = bad_prefix[k] + (bad ? 1 : 0);
+  }
+  SmoothedRows out;
+  out.rows.reserve(n / stride + 1);
+  for (std::size_t k = reach; k + reach < n; k += 1) {
+    if (motion[k] == 0) continue;
+    if (nan_prefix[k + half + 1] - nan_prefix[k - half] != 0) continue;
+    if (guard_radius > 0) {
+      const std::size_t lo = k - guard_radius;
+      if (motion[lo] != motion[k] || bad_prefix[k + guard_radius + 1] - bad_prefix[lo + 1] != 0) {
+        continue;
       }
     }
-    if (!finite) continue;
-    if (guard_radius > 0) {
-      // Every raw sample in [i − R, i + R] moving, in the direction of row i.
-      if (i < guard_radius || i + guard_radius >= n) continue;
-      const std::size_t lo = i - guard_radius;
-      const std::size_t hi = i + guard_radius;
-      if (motion[lo] != motion[i] || bad_prefix[hi + 1] - bad_prefix[lo + 1] != 0) continue;
-    }
-    usable.push_back(i);
+    ++out.eligible;
+    if (k % stride == 0) out.rows.push_back(k);
   }
-  return usable;
+  out.cols.resize(raw.size());
+  if (raw.size() <= 4) {
+    std::vector<const Vec*> padded = raw;
+    smoothInterleaved<4>(padded, kernel, out.rows, out.cols);
+  } else if (raw.size() <= 8) {
+    smoothInterleaved<8>(raw, kernel, out.rows, out.cols);
+  } else {
+    throw std::logic_error("smoothAtUsableRows: more than 8 components");
+  }
+  return out;
 }
 
 struct Signals {
@@ -147,6 +186,7 @@ void FitOptions::validate() const {
                 "min_speed_counts_per_sample", min_speed_counts_per_sample, "> 0");
   requireOption(std::isfinite(current_filter_hz) && current_filter_hz > 0.0, "current_filter_hz",
                 current_filter_hz, "> 0");
+  requireOption(row_stride >= 1 && row_stride <= 8, "row_stride", row_stride, "in [1, 8]");
   if (known_k_nm_per_a) {
     requireOption(std::isfinite(*known_k_nm_per_a) && *known_k_nm_per_a > 0.0, "known_k_nm_per_a",
                   *known_k_nm_per_a, "> 0");
@@ -255,28 +295,28 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
     w_read0[k] = sig.omega_point[k] - sig.tau_s * sig.alpha[k];
     w_read1[k] = kinks ? sig.tau_s * 0.5 * dv[k] - kink_e[k] : 0.0;
   }
-  // Smoothing of a raw component: none; the Gaussian alone (point speeds carry no implicit
-  // smoothing); or, for eq. 4.2 speeds, `companions` times the stencil's own smoothing first.
+  // Eq. 4.2 speeds carry the stencil's implicit smoothing; with consistent smoothing the other
+  // signals of a balance get it too (`companions` times) before the common Gaussian.
   const auto prep = [&](Vec v, int companions) {
-    if (!fix.consistent_smoothing) return v;
-    if (!fix.point_speed) {
+    if (fix.consistent_smoothing && !fix.point_speed) {
       for (int c = 0; c < companions; ++c) v = companion(v);
     }
-    return smoothed(v, kernel);
+    return v;
   };
+  const std::vector<double> no_smoothing{1.0};
+  const std::span<const double> smoothing = fix.consistent_smoothing
+                                                ? std::span<const double>(kernel)
+                                                : std::span<const double>(no_smoothing);
+  const std::size_t stride = static_cast<std::size_t>(options.row_stride);
 
   // A balance as smoothed components over its usable rows:
   //   voltage: rhs = V,  col_r = I,  col_k = W0 + κ·W1
   //   torque:  rhs = 0,  col_k = −(I0 + ρ·I1 + ρκ·I2),  col_J = A0 + κ·A1,  col_b = B,  col_c = S
   struct Components {
+    std::size_t eligible = 0;
     std::vector<std::size_t> rows;
     Eigen::VectorXd v, i, w0, w1;              // voltage balance
     Eigen::VectorXd i0, i1, i2, a0, a1, b, s;  // torque balance
-  };
-  const auto compact = [](const Vec& src, const std::vector<std::size_t>& rows) {
-    Eigen::VectorXd out(static_cast<Eigen::Index>(rows.size()));
-    for (std::size_t r = 0; r < rows.size(); ++r) out(static_cast<Eigen::Index>(r)) = src[rows[r]];
-    return out;
   };
   // --- Voltage balance V̄ = r·i + k·ω (eq. 2.7), on the sample grid ----------------------------
   Components volt;
@@ -292,19 +332,20 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
     }
     // ω5 carries the five-point stencil's implicit smoothing; V̄ and i get the same (companion)
     // when eq. 4.2 speeds are used, then the same Gaussian goes on all of them.
-    const Vec vs = prep(std::move(v), 1);
-    const Vec is = prep(std::move(i), 1);
-    const Vec w0 = prep(w_read0, 0);
-    const Vec w1 = kinks ? prep(w_read1, 0) : Vec(n, 0.0);
+    v = prep(std::move(v), 1);
+    i = prep(std::move(i), 1);
     const std::size_t guard = fix.reversal_guard ? (fix.consistent_smoothing ? g_half + 2 : 2) : 0;
-    volt.rows = usableRows({&vs, &is, &w0, &w1}, sig.motion, guard);
-    volt.v = compact(vs, volt.rows);
-    volt.i = compact(is, volt.rows);
-    volt.w0 = compact(w0, volt.rows);
-    volt.w1 = compact(w1, volt.rows);
+    SmoothedRows sm =
+        smoothAtUsableRows({&v, &i, &w_read0, &w_read1}, smoothing, sig.motion, guard, stride);
+    volt.rows = std::move(sm.rows);
+    volt.eligible = sm.eligible;
+    volt.v = std::move(sm.cols[0]);
+    volt.i = std::move(sm.cols[1]);
+    volt.w0 = std::move(sm.cols[2]);
+    volt.w1 = std::move(sm.cols[3]);
   }
-  const std::size_t n_volt = volt.rows.size();
-  if (n_volt < kMinRowsPerEquation) {
+  const std::size_t n_volt = volt.eligible;
+  if (n_volt < kMinRowsPerEquation || volt.rows.size() < kMinRowsPerEquation / 8) {
     throw IdentificationRefused(
         "too few moving samples: " + std::to_string(n_volt) + " of " + std::to_string(n) +
         " usable (need " + std::to_string(kMinRowsPerEquation) +
@@ -336,8 +377,6 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
       }
       motion[n - 1] = 0;
       // acc carries the stencil smoothing of ω5 at both ends (eq. 4.2 speeds): the others get it.
-      a0 = prep(std::move(a0), 0);
-      if (kinks) a1 = prep(std::move(a1), 0);
       i0 = prep(std::move(i0), 1);
       i1 = prep(std::move(i1), 1);
       if (kinks) i2 = prep(std::move(i2), 1);
@@ -345,30 +384,36 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
       s = prep(std::move(s), 1);
     } else {
       for (std::size_t k = 0; k < n; ++k) {
-        a0[k] = sig.alpha[k];
         i0[k] = in.current_a[k];
         b[k] = sig.omega5[k];
         s[k] = static_cast<double>(sig.motion[k]);
       }
-      // dω/dt = D5·G·D5·θ: with consistent smoothing its regressors get G and twice the stencil
-      // smoothing (once for ω, which already carries one).
       if (fix.consistent_smoothing) {
-        for (Vec* v : {&i0, &s}) *v = smoothed(companion(companion(*v)), kernel);
-        b = smoothed(companion(b), kernel);
+        // dω/dt = D5·G·D5·θ = G·(D5·ω5): hand the Gaussian the raw D5·ω5, and give i and sgn ω
+        // the stencil smoothing twice and ω once more (it carries one).
+        fivePointDerivative(sig.omega5, sig.h_s, a0);
+        i0 = companion(companion(i0));
+        s = companion(companion(s));
+        b = companion(b);
+      } else {
+        a0 = sig.alpha;  // the seed's dω/dt: eq. 4.2 on the Gaussian-smoothed ω
       }
     }
     const std::size_t guard = fix.reversal_guard ? (fix.consistent_smoothing ? g_half + 3 : 3) : 0;
-    tq.rows = usableRows({&i0, &i1, &i2, &a0, &a1, &b, &s}, motion, guard);
-    tq.i0 = compact(i0, tq.rows);
-    tq.i1 = compact(i1, tq.rows);
-    tq.i2 = compact(i2, tq.rows);
-    tq.a0 = compact(a0, tq.rows);
-    tq.a1 = compact(a1, tq.rows);
-    tq.b = compact(b, tq.rows);
-    tq.s = compact(s, tq.rows);
+    SmoothedRows sm =
+        smoothAtUsableRows({&i0, &i1, &i2, &a0, &a1, &b, &s}, smoothing, motion, guard, stride);
+    tq.rows = std::move(sm.rows);
+    tq.eligible = sm.eligible;
+    tq.i0 = std::move(sm.cols[0]);
+    tq.i1 = std::move(sm.cols[1]);
+    tq.i2 = std::move(sm.cols[2]);
+    tq.a0 = std::move(sm.cols[3]);
+    tq.a1 = std::move(sm.cols[4]);
+    tq.b = std::move(sm.cols[5]);
+    tq.s = std::move(sm.cols[6]);
   }
-  const std::size_t n_torque = tq.rows.size();
-  if (n_torque < kMinRowsPerEquation) {
+  const std::size_t n_torque = tq.eligible;
+  if (n_torque < kMinRowsPerEquation || tq.rows.size() < kMinRowsPerEquation / 8) {
     throw IdentificationRefused("too few usable samples for the torque balance: " +
                                 std::to_string(n_torque) + " of " + std::to_string(n));
   }
@@ -461,7 +506,8 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
   }
 
   report.condition_number = fit.condition_number;
-  report.n_used = volt.rows.size();
+  report.n_used = volt.eligible;
+  report.n_rows = volt.rows.size() + tq.rows.size();
   report.n_still = still;
   report.n_edge = n - still - report.n_used;
 
@@ -477,9 +523,19 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
   // σ = 3.5) over what the i.i.d. formula says. Measured: with this factor the reported standard
   // errors match the seed-to-seed spread on simulated trials (docs/identification.md).
   if (fix.consistent_smoothing) {
-    double sum_g2 = 0.0;
-    for (double g : kernel) sum_g2 += g * g;
-    fit.covariance /= sum_g2;
+    // With rows `stride` apart the factor is Σ_{l ≡ 0 mod stride} (g⋆g)(l) / Σg².
+    const auto width = static_cast<std::ptrdiff_t>(kernel.size());
+    double sum_g2 = 0.0, inflation = 0.0;
+    for (std::ptrdiff_t lag = -(width - 1); lag < width; ++lag) {
+      double autocorr = 0.0;
+      for (std::ptrdiff_t j = std::max<std::ptrdiff_t>(0, -lag); j < std::min(width, width - lag);
+           ++j) {
+        autocorr += kernel[static_cast<std::size_t>(j)] * kernel[static_cast<std::size_t>(j + lag)];
+      }
+      if (lag == 0) sum_g2 = autocorr;
+      if (lag % static_cast<std::ptrdiff_t>(stride) == 0) inflation += autocorr;
+    }
+    fit.covariance *= inflation / sum_g2;
   }
   const auto estimate = [&](int idx) {
     return ParameterEstimate{fit.x(idx), std::sqrt(std::max(0.0, fit.covariance(idx, idx)))};

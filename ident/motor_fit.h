@@ -45,6 +45,9 @@ struct FitOptions {
   double smoothing_sigma_samples = 3.5;  ///< Gaussian σ in samples
   /// Samples with |ω| below this many encoder counts per sample period are "not moving".
   double min_speed_counts_per_sample = 1.0;
+  /// Evaluate the smoothed balances at every n-th sample only. The Gaussian makes neighbouring
+  /// rows nearly redundant, so this trades little accuracy for speed (docs/identification.md).
+  int row_stride = 4;
   std::optional<double> known_k_nm_per_a;  ///< fit J_S, b, c_S (and r) with k given
   bool fit_offset = false;                 ///< add a constant torque offset term
   /// Throws std::invalid_argument naming the field, its value and the constraint.
@@ -81,7 +84,8 @@ struct FitReport {
   double r2 = 0.0;                      ///< R² of section 4.5 over the stacked system
   double condition_number = 0.0;        ///< of the column-scaled regressor matrix
   std::size_t n_total = 0;              ///< rows in the trial
-  std::size_t n_used = 0;               ///< rows in the regression
+  std::size_t n_used = 0;               ///< samples passing every exclusion (voltage balance)
+  std::size_t n_rows = 0;               ///< rows of the stacked regression (after row_stride)
   std::size_t n_still = 0;              ///< excluded: not moving
   std::size_t n_edge = 0;               ///< excluded: stencils do not fit
 };

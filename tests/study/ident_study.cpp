@@ -3,7 +3,7 @@
 // time, and with each correction removed from the default, and prints a Markdown table of the
 // relative errors (mean ± standard deviation over seeds).
 //
-//   build/tests/ident_study [SEEDS [STICTION_OVER_CS]]   (defaults 10 and the plant's 1.3)
+//   build/tests/ident_study [SEEDS [STICTION_OVER_CS [ROW_STRIDE]]]  (defaults 10, 1.3, the default stride)
 
 #include <cmath>
 #include <cstdio>
@@ -46,6 +46,8 @@ int main(int argc, char** argv) {
   daq::BenchPlantParameters p;
   // Optional: stiction as a multiple of c_S (default plant: 1.3).
   if (argc > 2) p.stiction_nm = std::atof(argv[2]) * p.cs_nm;
+  // Optional: FitOptions::row_stride.
+  const int stride = argc > 3 ? std::atoi(argv[3]) : ident::FitOptions{}.row_stride;
   const daq::SweepOptions sweep;
   const auto duties = daq::Sweep(sweep).duties();
 
@@ -89,11 +91,13 @@ int main(int argc, char** argv) {
   for (int seed = 1; seed <= seeds; ++seed) {
     daq::BenchPlant plant(p, static_cast<std::uint64_t>(seed));
     const daq::Trial t = daq::simulateTrial(plant, duties, sweep.sample_rate_hz);
-    const ident::FitInput in{t.time_s, t.duty, t.supply_v, t.current_a, t.encoder_counts,
-                             sweep.sample_rate_hz, p.encoder_cpr};
+    const ident::FitInput in{t.time_s,     t.duty,           t.supply_v,
+                             t.current_a,  t.encoder_counts, sweep.sample_rate_hz,
+                             p.encoder_cpr};
     for (std::size_t i = 0; i < cases.size(); ++i) {
       ident::FitOptions o;
       o.corrections = cases[i].corrections;
+      o.row_stride = stride;
       try {
         const auto r = ident::identifyMotor(in, o);
         const auto pct = [](double a, double b) { return 100.0 * (a - b) / b; };
@@ -123,8 +127,9 @@ int main(int argc, char** argv) {
     if (refused[i]) std::printf(" (%d refused)", refused[i]);
     std::printf("\n");
   }
-  std::printf("\nReported standard error (mean over seeds, %% of truth) vs. the seed-to-seed "
-              "spread above:\n\n| method | r | k | J_S | b | c_S |\n|---|---|---|---|---|---|\n");
+  std::printf(
+      "\nReported standard error (mean over seeds, %% of truth) vs. the seed-to-seed "
+      "spread above:\n\n| method | r | k | J_S | b | c_S |\n|---|---|---|---|---|---|\n");
   for (std::size_t i = 0; i < cases.size(); ++i) {
     if (cases[i].name.find("default") == std::string::npos &&
         cases[i].name.find("paper") == std::string::npos) {
