@@ -161,6 +161,22 @@ TEST_F(BatchCli, StoresIdentifiesSummarisesQueriesAndExports) {
   EXPECT_NEAR(*m1.gear_ratio, 64.0, 1e-12);  // parsed from "Maxon A-max 22 64:1"
   EXPECT_EQ(m1.provenance["trials"].size(), 3u);
   EXPECT_EQ(m1.provenance["rig_calibrations"].size(), 1u);
+  // A single result by its id keeps that fit's own standard errors.
+  const auto one = nlohmann::json::parse(results.out)[0];
+  const auto one_json = d / "one.json";
+  const auto er = runRapid({"export", std::to_string(one["id"].get<int>()), "--format", "json",
+                            "--out", one_json.string(), "--db", db},
+                           d);
+  ASSERT_EQ(er.exit_code, 0) << er.err;
+  const auto single = robots::readMotorFile(one_json);
+  EXPECT_NEAR(single.k_nm_per_a.value, one["k_nm_per_a"]["value"].get<double>(), 1e-15);
+  ASSERT_TRUE(single.k_nm_per_a.se);
+  EXPECT_NEAR(*single.k_nm_per_a.se, one["k_nm_per_a"]["se"].get<double>(), 1e-18);
+  const auto shown = runRapid(
+      {"db", "show", "--result", std::to_string(one["id"].get<int>()), "--db", db, "--json"}, d);
+  ASSERT_EQ(shown.exit_code, 0) << shown.err;
+  EXPECT_TRUE(nlohmann::json::parse(shown.out)["report"].is_object());
+
   const auto header = d / "lot.h";
   const auto eh = runRapid(
       {"export", "--lot", "L", "--format", "header", "--out", header.string(), "--db", db}, d);
