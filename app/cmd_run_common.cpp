@@ -12,7 +12,6 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
-#include <memory>
 #include <string>
 
 #include "app/cli.h"
@@ -71,12 +70,11 @@ std::function<void(const daq::SessionProgress&)> makeProgressPrinter(const char*
   const bool tty = ::isatty(STDERR_FILENO) == 1;
   using Clock = std::chrono::steady_clock;
   const auto interval = tty ? std::chrono::milliseconds(200) : std::chrono::milliseconds(10'000);
-  auto last = std::make_shared<Clock::time_point>(Clock::now());
-  return [tty, interval, last, command](const daq::SessionProgress& p) {
+  return [tty, interval, last = Clock::now(), command](const daq::SessionProgress& p) mutable {
     const auto now = Clock::now();
     const bool done = p.tick == p.total_ticks;
-    if (now - *last < interval && !done) return;
-    *last = now;
+    if (now - last < interval && !done) return;
+    last = now;
     std::fprintf(stderr, "%s%s: %6.1f / %.1f s  current %+7.3f A  speed %+8.2f rad/s%s",
                  tty ? "\r" : "", command, p.time_s, p.duration_s, p.current_a, p.speed_rad_s,
                  tty ? (done ? "\n" : "") : "\n");
