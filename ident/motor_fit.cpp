@@ -307,7 +307,9 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
   const std::span<const double> smoothing = fix.consistent_smoothing
                                                 ? std::span<const double>(kernel)
                                                 : std::span<const double>(no_smoothing);
-  const std::size_t stride = static_cast<std::size_t>(options.row_stride);
+  // Striding only makes sense on smoothed (oversampled) balances; unsmoothed rows are all kept.
+  const std::size_t stride =
+      fix.consistent_smoothing ? static_cast<std::size_t>(options.row_stride) : 1;
 
   // A balance as smoothed components over its usable rows:
   //   voltage: rhs = V,  col_r = I,  col_k = W0 + κ·W1

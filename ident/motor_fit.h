@@ -46,7 +46,8 @@ struct FitOptions {
   /// Samples with |ω| below this many encoder counts per sample period are "not moving".
   double min_speed_counts_per_sample = 1.0;
   /// Evaluate the smoothed balances at every n-th sample only. The Gaussian makes neighbouring
-  /// rows nearly redundant, so this trades little accuracy for speed (docs/identification.md).
+  /// rows nearly redundant, so this costs no accuracy (docs/identification.md). Ignored (1)
+  /// when the balances are not smoothed (the paper method).
   int row_stride = 4;
   std::optional<double> known_k_nm_per_a;  ///< fit J_S, b, c_S (and r) with k given
   bool fit_offset = false;                 ///< add a constant torque offset term
