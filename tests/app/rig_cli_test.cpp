@@ -97,7 +97,10 @@ struct CliRun {
 };
 
 CliRun rapid(const std::vector<std::string>& args) {
-  const fs::path dir = fs::path(::testing::TempDir()) / "rig_cli_test";
+  // One directory per test: ctest runs the tests of this file in parallel processes.
+  const fs::path dir =
+      fs::path(::testing::TempDir()) /
+      ("rig_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
   fs::create_directories(dir);
   std::string cmd = RAPID_BINARY;
   for (const auto& a : args) cmd += " '" + a + "'";
