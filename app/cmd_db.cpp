@@ -339,7 +339,15 @@ int runDb(const QStringList& args) {
     return kExitUsage;
   }
   try {
-    Store store(o.db_path.empty() ? defaultDatabasePath() : std::filesystem::path(o.db_path));
+    const std::filesystem::path db_path =
+        o.db_path.empty() ? defaultDatabasePath() : std::filesystem::path(o.db_path);
+    // Queries never create a database: a mistyped --db must not leave an empty one behind.
+    if (!std::filesystem::exists(db_path)) {
+      std::fprintf(stderr, "%s: no database at '%s' (rapid batch creates it; or pass --db PATH)\n",
+                   "rapid db", db_path.string().c_str());
+      return kExitStore;
+    }
+    Store store(db_path);
     if (is_list) return list(store, o);
     if (o.action == "show") return show(store, o, id);
     if (!store.trial(id)) {

@@ -188,7 +188,16 @@ int runExport(const QStringList& args) {
       motor = robots::readMotorFile(o.from_json);
       if (o.supply_v) motor.supply_v = *o.supply_v;
     } else {
-      Store store(o.db_path.empty() ? defaultDatabasePath() : std::filesystem::path(o.db_path));
+      const std::filesystem::path db_path =
+          o.db_path.empty() ? defaultDatabasePath() : std::filesystem::path(o.db_path);
+      // Queries never create a database: a mistyped --db must not leave an empty one behind.
+      if (!std::filesystem::exists(db_path)) {
+        std::fprintf(stderr,
+                     "%s: no database at '%s' (rapid batch creates it; or pass --db PATH)\n",
+                     "rapid export", db_path.string().c_str());
+        return kExitStore;
+      }
+      Store store(db_path);
       motor = aggregateMotorParameters(select(store, o), o.supply_v);
       // The exported file must be one the robot library accepts (positive r, k, J; b, c >= 0).
       (void)robots::parseMotorParameters(robots::formatMotorParameters(motor), "exported");

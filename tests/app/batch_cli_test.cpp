@@ -213,6 +213,9 @@ TEST_F(BatchCli, ExportRefusesWithoutRigAndRejectsBadArguments) {
   EXPECT_EQ(runRapid({"batch", good_.front().string(), "--db", db}, d).exit_code, 2);  // no --lot
   EXPECT_EQ(runRapid({"db", "show", "abc", "--db", db}, d).exit_code, 2);
   EXPECT_EQ(runRapid({"db", "show", "999", "--db", db}, d).exit_code, 3);
+  // Queries never create a database (a mistyped --db must not leave an empty one).
+  EXPECT_EQ(runRapid({"db", "motors", "--db", (d / "typo.db").string()}, d).exit_code, 7);
+  EXPECT_FALSE(std::filesystem::exists(d / "typo.db"));
   const auto help = runRapid({"batch", "--help"}, d);
   EXPECT_EQ(help.exit_code, 0);
   EXPECT_NE(help.out.find("Exit codes"), std::string::npos);
