@@ -19,9 +19,12 @@ rapid_test_suite(daq_tests daq rapid_daq)
 rapid_test_suite(ident_tests ident rapid_ident rapid_daq)
 rapid_test_suite(robots_tests robots rapid_robots)
 rapid_test_suite(app_tests app rapid_app)
-if(TARGET app_tests)
-  add_dependencies(app_tests rapid)
-endif()
+# End-to-end tests in several suites run the real binary: build it first.
+foreach(suite daq_tests ident_tests robots_tests app_tests)
+  if(TARGET ${suite})
+    add_dependencies(${suite} rapid)
+  endif()
+endforeach()
 
 add_subdirectory(bench)
 

@@ -1,0 +1,136 @@
+// End-to-end: `rapid identify` on shipped fixture trials, its JSON, its exit codes and errors.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "daq/bench_model.h"
+#include "daq/trial_file.h"
+#include "rapid_process.h"
+
+namespace {
+
+using rapid::testing::runRapid;
+using ::testing::HasSubstr;
+
+const std::filesystem::path kSource = RAPID_SOURCE_DIR;
+const std::string kTrial = (kSource / "fixtures/trials/amax22-sim-01.csv").string();
+const std::string kRig = (kSource / "fixtures/rig/rapid-rig.json").string();
+
+class IdentifyCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() /
+           ("rapid-identify-cli-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::filesystem::path dir_;
+};
+
+TEST_F(IdentifyCli, JsonHasEveryKeyAndRecoversTheSimulatedMotor) {
+  // The fixture was simulated from fixtures/motors/maxon-amax22-64.json on a disc with 4 bolts
+  // and the rig of fixtures/rig/rapid-rig.json: J_E = 1.7e-3, c_M = 5.1e-3, r = 3.85, k = 0.361.
+  const auto r = runRapid({"identify", kTrial, "--rig", kRig, "--json"}, dir_);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  for (const char* key :
+       {"r_ohm",    "k_nm_per_a",       "js_kgm2",  "b_nm_s",        "cs_nm",      "je_kgm2",
+        "cm_nm",    "rmse_v",           "rmse_nm",  "mse_v2",        "mse_nm2",    "r2",
+        "n_used",   "condition_number", "r_ohm_se", "k_nm_per_a_se", "js_kgm2_se", "b_nm_s_se",
+        "cs_nm_se", "je_kgm2_se",       "cm_nm_se"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  EXPECT_FALSE(j.contains("offset_nm"));
+  EXPECT_NEAR(j["r_ohm"].get<double>(), 3.85, 3.85 * 0.005);
+  EXPECT_NEAR(j["k_nm_per_a"].get<double>(), 0.361, 0.361 * 0.005);
+  EXPECT_NEAR(j["je_kgm2"].get<double>(), 1.7e-3, 1.7e-3 * 0.02);
+  EXPECT_NEAR(j["cm_nm"].get<double>(), 5.1e-3, 5.1e-3 * 0.05);
+  EXPECT_NEAR(j["b_nm_s"].get<double>(), 9.5e-4, 9.5e-4 * 0.05);
+  EXPECT_EQ(j["method"], "weighted");
+  EXPECT_GT(j["r2"].get<double>(), 0.99);
+}
+
+TEST_F(IdentifyCli, WithoutARigJeAndCmAreNull) {
+  const auto r = runRapid({"identify", kTrial, "--json"}, dir_);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["je_kgm2"].is_null());
+  EXPECT_TRUE(j["cm_nm"].is_null());
+}
+
+TEST_F(IdentifyCli, TableNamesUnitsAndThePaperMethodDiffers) {
+  const auto table = runRapid({"identify", kTrial}, dir_);
+  ASSERT_EQ(table.exit_code, 0) << table.err;
+  EXPECT_THAT(table.out, HasSubstr("ohm"));
+  EXPECT_THAT(table.out, HasSubstr("N*m/A"));
+  EXPECT_THAT(table.out, HasSubstr("condition number"));
+  const auto paper = runRapid({"identify", kTrial, "--method", "paper", "--json"}, dir_);
+  ASSERT_EQ(paper.exit_code, 0) << paper.err;
+  const auto j = nlohmann::json::parse(paper.out);
+  EXPECT_EQ(j["method"], "paper");
+  EXPECT_GT(std::abs(j["r_ohm"].get<double>() - 3.85), 0.05 * 3.85);  // the biased baseline
+}
+
+TEST_F(IdentifyCli, OptionsForKnownKOffsetAndSmoothingInSeconds) {
+  const auto r = runRapid({"identify", kTrial, "--json", "--k-nm-per-a", "0.361", "--offset",
+                           "--smoothing-window", "0.21s", "--smoothing-sigma", "0.035s"},
+                          dir_);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["k_given"].get<bool>());
+  EXPECT_DOUBLE_EQ(j["k_nm_per_a"].get<double>(), 0.361);
+  ASSERT_TRUE(j.contains("offset_nm"));
+  EXPECT_LT(std::abs(j["offset_nm"].get<double>()), 5e-4);  // the plant has no offset
+}
+
+TEST_F(IdentifyCli, UsageErrorsExitTwo) {
+  EXPECT_EQ(runRapid({"identify"}, dir_).exit_code, 2);
+  const auto bad_method = runRapid({"identify", kTrial, "--method", "magic"}, dir_);
+  EXPECT_EQ(bad_method.exit_code, 2);
+  EXPECT_THAT(bad_method.err, HasSubstr("magic"));
+  EXPECT_EQ(runRapid({"identify", kTrial, "--smoothing-window", "20"}, dir_).exit_code, 2);
+  EXPECT_EQ(runRapid({"identify", kTrial, "--smoothing-window", "abc"}, dir_).exit_code, 2);
+  const auto help = runRapid({"identify", "--help"}, dir_);
+  EXPECT_EQ(help.exit_code, 0);
+  EXPECT_THAT(help.out, HasSubstr("Exit codes"));
+}
+
+TEST_F(IdentifyCli, InvalidInputExitsThreeWithFileLineColumn) {
+  EXPECT_EQ(runRapid({"identify", (dir_ / "missing.csv").string()}, dir_).exit_code, 3);
+  std::ofstream(dir_ / "bad.csv")
+      << "# rapid-trial: 1\ntime_s,duty,supply_v,current_a,encoder_counts\n"
+         "0,0,9,0,0\n0.01,1.5,9,0,0\n";
+  const auto r = runRapid({"identify", (dir_ / "bad.csv").string()}, dir_);
+  EXPECT_EQ(r.exit_code, 3);
+  EXPECT_THAT(r.err, HasSubstr("bad.csv:4:"));
+  const auto bad_rig = runRapid({"identify", kTrial, "--rig", (dir_ / "none.json").string()}, dir_);
+  EXPECT_EQ(bad_rig.exit_code, 3);
+}
+
+TEST_F(IdentifyCli, ATrialThatCannotSupportTheFitIsRefusedWithExitFour) {
+  rapid::daq::BenchPlant plant(rapid::daq::BenchPlantParameters{}, 1);
+  const std::vector<double> zero(2000, 0.0);
+  const auto still = rapid::daq::simulateTrial(plant, zero, 100.0);
+  rapid::daq::writeTrialFile(dir_ / "still.csv", still);
+  const auto r = runRapid({"identify", (dir_ / "still.csv").string()}, dir_);
+  EXPECT_EQ(r.exit_code, 4);
+  EXPECT_THAT(r.err, HasSubstr("refused"));
+}
+
+TEST_F(IdentifyCli, ASpindownTrialIsNotAnIdentificationInput) {
+  rapid::daq::Trial t = rapid::daq::readTrialFile(kTrial);
+  t.metadata.set("trial_kind", "spindown");
+  rapid::daq::writeTrialFile(dir_ / "spin.csv", t);
+  const auto r = runRapid({"identify", (dir_ / "spin.csv").string()}, dir_);
+  EXPECT_EQ(r.exit_code, 3);
+  EXPECT_THAT(r.err, HasSubstr("spindown"));
+}
+
+}  // namespace
