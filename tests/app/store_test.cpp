@@ -156,6 +156,14 @@ TEST(Store, TrialRoundTripIsBitExact) {
   EXPECT_EQ(row->sha256, sha256Hex(kOddTrialBytes));
 }
 
+TEST(Store, InMemoryDatabaseWorksForTests) {
+  Store store(":memory:");
+  EXPECT_EQ(store.schemaVersion(), Store::kSchemaVersion);
+  const auto id = store.importTrial(importOf(oddTrial(), "lot-M")).trial_id;
+  EXPECT_EQ(store.trialSourceBytes(id), kOddTrialBytes);
+  EXPECT_EQ(store.results({.lot = "lot-M"}).size(), 1u);
+}
+
 TEST(Store, DamagedTrialBlobIsDetectedNotReturned) {
   TempDir dir("store");
   Store store(dir / "rapid.db");
