@@ -31,7 +31,7 @@ class FakeBackend final : public Backend {
     return static_cast<std::int64_t>(k);
   };
   std::optional<std::size_t> fail_read_at, fail_write_at, stall_at;
-  bool fail_configure = false, fail_start = false;
+  bool fail_configure = false, fail_start = false, fail_stop = false;
   std::chrono::milliseconds stall_for{80};
   std::filesystem::path watch_out;  ///< the session's final output path
 
@@ -70,6 +70,7 @@ class FakeBackend final : public Backend {
   void stop() override {
     if (stops++ == 0) out_existed_at_first_stop = std::filesystem::exists(watch_out);
     duty_now = 0.0;
+    if (fail_stop) throw DeviceError("fake0: STBY write failed");
   }
   void describe(TrialMetadata& m) const override { m.set("backend", "fake"); }
 
@@ -221,6 +222,31 @@ TEST_F(SessionTest, StopRequestFromASignalHandlerFlag) {
   const SessionReport r = runSession(fake_, ramp(100), userMetadata(), out_, o);
   expectAbortedCleanly(r, AbortKind::kSignal, "stopped by SIGINT at tick 30");
   EXPECT_EQ(r.rows, 30U);
+}
+
+TEST_F(SessionTest, ThePartialFileIsFlushedEverySecondOfTrialTime) {
+  // What a crash at tick 250 would leave on disk: every row up to the last whole second.
+  std::size_t rows_on_disk = 0;
+  SessionOptions o;
+  o.progress_interval_s = 0.01;
+  o.on_progress = [&](const SessionProgress& p) {
+    if (p.tick == 250) rows_on_disk = recoverPartialTrial(dir_ / "trial.csv.partial").size();
+  };
+  (void)runSession(fake_, ramp(300), userMetadata(), out_, o);
+  EXPECT_EQ(rows_on_disk, 200U) << "flushed at 100 and 200 ticks (1 s at 100 Hz)";
+}
+
+TEST_F(SessionTest, AFailedStopIsReportedAndTheTrialStillSaved) {
+  fake_.fail_stop = true;
+  const SessionReport r = runSession(fake_, ramp(20), userMetadata(), out_, {});
+  EXPECT_EQ(r.abort_kind, AbortKind::kDevice);
+  EXPECT_THAT(r.abort_reason, HasSubstr("device error while stopping: fake0: STBY write failed"));
+  EXPECT_EQ(readTrialFile(out_).size(), 20U);
+  FakeBackend second;
+  second.fail_stop = true;
+  second.fail_read_at = 5;
+  const SessionReport r2 = runSession(second, ramp(20), userMetadata(), out_, {});
+  EXPECT_THAT(r2.abort_reason, HasSubstr("read error (EIO); stopping also failed: fake0: STBY"));
 }
 
 TEST_F(SessionTest, RefusesBeforeTheMotorMoves) {
