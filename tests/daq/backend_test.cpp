@@ -46,8 +46,7 @@ TEST(SimBackend, ReadingsFollowThePlantAtNominalTickTimes) {
     EXPECT_DOUBLE_EQ(s.time_s, k * 0.01);
     EXPECT_EQ(s.duty, 0.0);
     // Encoder: floor of the true angle in counts (quantised, never off by more than a count).
-    EXPECT_NEAR(static_cast<double>(s.encoder_counts), plant->angleRad() * counts_per_rad,
-                1.0);
+    EXPECT_NEAR(static_cast<double>(s.encoder_counts), plant->angleRad() * counts_per_rad, 1.0);
     EXPECT_NEAR(s.supply_v, o.plant.supply_nominal_v, 0.5);
     sim.write(0.6);
   }
