@@ -144,8 +144,16 @@ int runIdentify(const QStringList& args) {
     const double rate_hz = trial.metadata.sampleRateHz();
     const double window = samplesFrom(o.window_text, rate_hz, "--smoothing-window");
     o.fit.smoothing_sigma_samples = samplesFrom(o.sigma_text, rate_hz, "--smoothing-sigma");
-    // Nearest odd number of taps.
-    o.fit.smoothing_window_samples = 2 * static_cast<int>(std::lround((window - 1.0) / 2.0)) + 1;
+    if (o.window_text.back() == 's') {
+      // A width in seconds becomes the nearest odd number of taps.
+      o.fit.smoothing_window_samples = 2 * static_cast<int>(std::lround((window - 1.0) / 2.0)) + 1;
+    } else if (window != std::floor(window) || static_cast<long>(window) % 2 == 0) {
+      throw std::invalid_argument("--smoothing-window " + o.window_text +
+                                  ": expected an odd number of samples (e.g. 21) or seconds "
+                                  "(e.g. 0.21s)");
+    } else {
+      o.fit.smoothing_window_samples = static_cast<int>(window);
+    }
     o.fit = fitOptionsForTrial(trial, o.fit, o.filter_hz_given);
     o.fit.validate();
   } catch (const std::invalid_argument& e) {

@@ -1,3 +1,8 @@
 # rapid_daq: samples, trial files, the bench model, the sweep, backends and the acquisition session.
 rapid_library(rapid_daq)
 target_link_libraries(rapid_daq PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json)
+# libcomedi, for the comedi backend (daq/backend_comedi.*, daq/comedi_api.*): only those files
+# include comedilib.h.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(COMEDILIB REQUIRED IMPORTED_TARGET comedilib)
+target_link_libraries(rapid_daq PRIVATE PkgConfig::COMEDILIB)

@@ -1,6 +1,6 @@
 #pragma once
 // The seam between the comedi backend and libcomedi: a table of the libcomedi functions the
-// backend calls, with libcomedi's own signatures. realComediApi() fills it from the installed
+// backend calls, with libcomedi's own signatures. realComediApi() fills it with the linked
 // library; tests fill it with a fake device. Only the comedi backend files include this header
 // (libcomedi stays confined to them).
 
@@ -38,8 +38,7 @@ struct ComediApi {
                           unsigned period_ns);
 };
 
-/// The installed libcomedi (libcomedi.so.0, loaded on first use so that `rapid` runs the sim and
-/// replay backends on machines without it). @throws DeviceError if it cannot be loaded.
+/// The linked libcomedi.
 const ComediApi& realComediApi();
 
 }  // namespace rapid::daq
