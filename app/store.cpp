@@ -99,6 +99,8 @@ CREATE INDEX identifications_by_trial ON identifications(trial_id);
 )sql",
 };
 
+constexpr int kCompressionLevel = 1;
+
 std::string nowUtc() {
   return QDateTime::currentDateTimeUtc().toString(Qt::ISODateWithMs).toStdString();
 }
@@ -350,8 +352,12 @@ ImportResult Store::importTrial(const TrialImport& input) {
     need_identification = need_identification && find.getInt(1) == 0;
   } else {
     const std::int64_t motor_id = upsertMotor(md);
-    const QByteArray packed = qCompress(reinterpret_cast<const uchar*>(input.source_bytes.data()),
-                                        static_cast<qsizetype>(input.source_bytes.size()));
+    // zlib level 1: the single writer must keep up with the identification workers, and on
+    // trial CSVs level 1 costs a fraction of the default's CPU for a slightly larger blob
+    // (docs/benchmarks.md, "Batch").
+    const QByteArray packed =
+        qCompress(reinterpret_cast<const uchar*>(input.source_bytes.data()),
+                  static_cast<qsizetype>(input.source_bytes.size()), kCompressionLevel);
     nlohmann::json meta = nlohmann::json::array();
     for (const auto& [key, value] : md.entries()) meta.push_back({key, value});
     const auto aborted = md.aborted();
