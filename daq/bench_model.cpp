@@ -183,7 +183,6 @@ Trial simulateTrial(BenchPlant& plant, std::span<const double> duties, double sa
   if (!(sample_rate_hz > 0.0))
     throw std::invalid_argument("simulateTrial: sample rate must be > 0");
   Trial trial;
-  trial.metadata.set("rapid-trial", "1");
   trial.metadata.set("trial_kind", "sweep");
   trial.metadata.set("sample_rate_hz", shortest(sample_rate_hz));
   trial.metadata.set("encoder_cpr", std::to_string(plant.parameters().encoder_cpr));

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <numbers>
 #include <string>
 #include <vector>
@@ -90,17 +91,22 @@ void smoothInterleaved(const std::vector<const Vec*>& raw, std::span<const doubl
   // (a per-output dot product is a serial dependency chain and runs several times slower).
   const std::size_t n = raw.front()->size();
   const std::size_t half = kernel.size() / 2;
-  std::vector<double> x(n * C, 0.0);
-  for (std::size_t c = 0; c < raw.size(); ++c) {
-    const Vec& v = *raw[c];
-    for (std::size_t k = 0; k < n; ++k) x[k * C + c] = v[k];
+  // Uninitialised on purpose: every lane is written below (padding lanes with zeros).
+  const std::unique_ptr<double[]> x(new double[n * C]);
+  for (std::size_t c = 0; c < static_cast<std::size_t>(C); ++c) {
+    if (c < raw.size()) {
+      const double* v = raw[c]->data();
+      for (std::size_t k = 0; k < n; ++k) x[k * C + c] = v[k];
+    } else {
+      for (std::size_t k = 0; k < n; ++k) x[k * C + c] = 0.0;
+    }
   }
   for (std::size_t c = 0; c < raw.size(); ++c)
     cols[c].resize(static_cast<Eigen::Index>(rows.size()));
   for (std::size_t r = 0; r < rows.size(); ++r) {
     using Lane = Eigen::Matrix<double, C, 1>;
     Lane acc = Lane::Zero();
-    const double* base = x.data() + (rows[r] - half) * C;
+    const double* base = x.get() + (rows[r] - half) * C;
     for (std::size_t j = 0; j < kernel.size(); ++j) {
       acc.noalias() += kernel[j] * Eigen::Map<const Lane>(base + j * C);
     }
@@ -116,10 +122,13 @@ SmoothedRows smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<co
   const std::size_t half = kernel.size() / 2;
   const std::size_t reach = std::max(half, guard_radius);
   std::vector<std::size_t> nan_prefix(n + 1, 0), bad_prefix(n + 1, 0);
+  Vec sum(n, 0.0);  // NaN where any component is NaN
+  for (const Vec* v : raw) {
+    const double* p = v->data();
+    for (std::size_t k = 0; k < n; ++k) sum[k] += p[k];
+  }
   for (std::size_t k = 0; k < n; ++k) {
-    double sum = 0.0;  // NaN if any component is NaN
-    for (const Vec* v : raw) sum += (*v)[k];
-    nan_prefix[k + 1] = nan_prefix[k] + (std::isnan(sum) ? 1 : 0);
+    nan_prefix[k + 1] = nan_prefix[k] + (std::isnan(sum[k]) ? 1 : 0);
     // "bad": still, or moving opposite to the previous sample.
     const bool bad = motion[k] == 0 || (k > 0 && motion[k] != motion[k - 1]);
     bad_prefix[k + 1] = bad_prefix[k] + (bad ? 1 : 0);
