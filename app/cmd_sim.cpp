@@ -5,14 +5,13 @@
 
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <random>
 #include <string>
 #include <system_error>
 
 #include <nlohmann/json.hpp>
 
 #include "app/cli.h"
+#include "daq/file_io.h"
 #include "robots/mip_sim.h"
 #include "robots/motor_file.h"
 
@@ -41,27 +40,10 @@ struct Failure {
 };
 
 void writeAtomically(const std::filesystem::path& path, const std::string& text) {
-  std::random_device rd;
-  std::filesystem::path tmp = path;
-  tmp += ".tmp-" + std::to_string(rd());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw Failure{kExitInvalidInput, path.string() + ": cannot create the file"};
-    out.write(text.data(), static_cast<std::streamsize>(text.size()));
-    out.flush();
-    if (!out) {
-      out.close();
-      std::error_code ignore;
-      std::filesystem::remove(tmp, ignore);
-      throw Failure{kExitInvalidInput, path.string() + ": write failed"};
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::error_code ignore;
-    std::filesystem::remove(tmp, ignore);
-    throw Failure{kExitInvalidInput, path.string() + ": cannot rename into place: " + ec.message()};
+  try {
+    daq::writeFileAtomically(path, text);
+  } catch (const std::exception& e) {
+    throw Failure{kExitInvalidInput, e.what()};
   }
 }
 

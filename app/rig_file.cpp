@@ -1,5 +1,7 @@
 #include "app/rig_file.h"
 
+#include "daq/file_io.h"
+
 #include <array>
 #include <cmath>
 #include <fstream>
@@ -153,29 +155,7 @@ std::string formatRigFile(const ident::RigCalibration& rig, const nlohmann::json
 
 void writeRigFile(const std::filesystem::path& path, const ident::RigCalibration& rig,
                   const nlohmann::json& provenance) {
-  const std::string text = formatRigFile(rig, provenance);
-  std::filesystem::path tmp = path;
-  tmp += ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(tmp.string() + ": cannot open for writing");
-    out << text;
-    out.flush();
-    if (!out) {
-      out.close();
-      std::error_code ignored;
-      std::filesystem::remove(tmp, ignored);
-      throw std::runtime_error(tmp.string() + ": write error");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::error_code ignored;
-    std::filesystem::remove(tmp, ignored);
-    throw std::runtime_error(path.string() +
-                             ": cannot rename temporary file into place: " + ec.message());
-  }
+  daq::writeFileAtomically(path, formatRigFile(rig, provenance));
 }
 
 }  // namespace rapid::app

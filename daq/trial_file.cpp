@@ -1,5 +1,7 @@
 #include "daq/trial_file.h"
 
+#include "daq/file_io.h"
+
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -568,20 +570,28 @@ std::string formatTrial(const Trial& trial) {
   return out;
 }
 
-void writeTrialFile(const std::filesystem::path& path, const Trial& trial) {
-  const std::string text = formatTrial(trial);
+void writeFileAtomically(const std::filesystem::path& path, std::string_view bytes) {
   const auto tmp = withSuffix(path, ".tmp");
   {
     Fd fd(tmp, O_WRONLY | O_CREAT | O_TRUNC);
     try {
-      writeAll(fd.get(), text, tmp);
+      writeAll(fd.get(), bytes, tmp);
+      syncAndClose(fd.release(), tmp);
     } catch (...) {
       ::unlink(tmp.c_str());
       throw;
     }
-    syncAndClose(fd.release(), tmp);
   }
-  renameOver(tmp, path);
+  try {
+    renameOver(tmp, path);
+  } catch (...) {
+    ::unlink(tmp.c_str());
+    throw;
+  }
+}
+
+void writeTrialFile(const std::filesystem::path& path, const Trial& trial) {
+  writeFileAtomically(path, formatTrial(trial));
 }
 
 Trial recoverPartialTrial(const std::filesystem::path& partial_path, std::string_view reason) {
