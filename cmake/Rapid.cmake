@@ -8,6 +8,9 @@ endif()
 
 if(RAPID_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  # GCC 12 reports false -Wmaybe-uninitialized inside libstdc++ (<regex>, std::function) once the
+  # sanitizers instrument it; the Release build keeps the warning as an error.
+  list(APPEND RAPID_WARNING_FLAGS -Wno-maybe-uninitialized)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
