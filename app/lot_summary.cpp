@@ -184,8 +184,12 @@ LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& resu
     // Only the motor parameters flag a motor; MSE and R² describe the fit, and their tiny
     // MADs would flag noise.
     const bool parameter = q <= static_cast<std::size_t>(LotQuantity::kC);
+    // The MAD is floored at kMinRelativeMad of the median: in a lot of near-identical motors the
+    // MAD shrinks to the identification noise, and the z-score would flag differences of a few
+    // tenths of a percent that no QA decision should rest on.
+    const double scale = std::max(ls.mad, kMinRelativeMad * std::abs(ls.median));
     for (auto& m : s.motors) {
-      const double z = 0.6745 * (m.stats[q].mean - ls.median) / ls.mad;
+      const double z = 0.6745 * (m.stats[q].mean - ls.median) / scale;
       m.robust_z[q] = z;
       if (parameter && std::abs(z) > kOutlierThreshold) {
         s.outliers.push_back({m.serial, LotQuantity(q), m.stats[q].mean, z});
@@ -226,7 +230,8 @@ std::string formatLotSummaryText(const LotSummary& s) {
            fmt(ls.max) + "\n";
   }
   out +=
-      "\nMotors that stand out (|z| > 3.5, z = 0.6745*(x - median)/MAD over the motor "
+      "\nMotors that stand out (|z| > 3.5, z = 0.6745*(x - median)/max(MAD, 0.5% of median) over "
+      "the motor "
       "means):\n";
   if (s.outliers.empty()) out += "  none\n";
   for (const auto& o : s.outliers) {
@@ -265,7 +270,7 @@ nlohmann::json lotSummaryJson(const LotSummary& s) {
   j["trials"] = s.trials;
   j["motor_own"] = s.motor_own;
   j["reference_side"] = "output_shaft";
-  j["outlier_rule"] = "|0.6745*(x - median)/MAD| > 3.5 over the motor means";
+  j["outlier_rule"] = "|0.6745*(x - median)/max(MAD, 0.005*|median|)| > 3.5 over the motor means";
   nlohmann::json motors = nlohmann::json::array();
   for (const auto& m : s.motors) {
     nlohmann::json jm;

@@ -11,7 +11,8 @@
 // flagged when |z| > 3.5 (their recommended threshold) for r, k, J, b or c (MSE and R² get a z
 // but flag nothing: they describe the fit, not the motor). Median and MAD are not pulled by the
 // outlier itself, unlike mean and standard deviation. With MAD = 0 (fewer than three distinct
-// motor means) no z is defined and nothing is flagged.
+// motor means) no z is defined and nothing is flagged. The MAD is floored at 0.5 % of the
+// median (kMinRelativeMad), so a lot whose motors agree to a fraction of a percent flags nothing.
 
 #include <array>
 #include <cstddef>
@@ -30,6 +31,8 @@ namespace rapid::app {
 enum class LotQuantity : std::size_t { kR, kK, kJ, kB, kC, kMseV, kMseNm, kR2, kCount };
 inline constexpr std::size_t kLotQuantities = static_cast<std::size_t>(LotQuantity::kCount);
 inline constexpr double kOutlierThreshold = 3.5;
+/// Floor of the MAD used in the z-score, relative to the median (see above).
+inline constexpr double kMinRelativeMad = 0.005;
 
 struct QuantityInfo {
   std::string_view key;   ///< machine name, e.g. "k_nm_per_a"
