@@ -203,15 +203,30 @@ std::filesystem::path withSuffix(const std::filesystem::path& p, std::string_vie
 }
 
 std::string readWholeFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
+  // One allocation of the file's size and one read: a stream buffer grown geometrically costs
+  // more than parsing the file (docs/benchmarks.md, "Identification").
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) {
     throw TrialFormatError(path.string(), 0, 0,
                            std::string("cannot open for reading: ") + std::strerror(errno));
   }
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw TrialFormatError(path.string(), 0, 0, "read error");
-  return std::move(ss).str();
+  std::string bytes;
+  struct stat st {};
+  if (::fstat(fd, &st) == 0 && st.st_size > 0) bytes.reserve(static_cast<std::size_t>(st.st_size));
+  char chunk[1 << 16];
+  for (;;) {
+    const ssize_t n = ::read(fd, chunk, sizeof chunk);
+    if (n == 0) break;
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const int err = errno;
+      ::close(fd);
+      throw TrialFormatError(path.string(), 0, 0, std::string("read error: ") + std::strerror(err));
+    }
+    bytes.append(chunk, static_cast<std::size_t>(n));
+  }
+  ::close(fd);
+  return bytes;
 }
 
 // ---------------------------------------------------------------------------------------------
