@@ -1,6 +1,8 @@
 #include "app/cli.h"
 
 #include <array>
+#include <cstdio>
+#include <string>
 
 namespace rapid::app {
 
@@ -14,6 +16,21 @@ const char* exitCodeHelp() {
          "  5  device fault (the motor was stopped)\n"
          "  6  run aborted (limit or signal); the trial was saved and marked aborted\n"
          "  7  database error\n";
+}
+
+std::optional<int> parseArguments(QCommandLineParser& parser, const QStringList& args,
+                                  std::string_view command) {
+  // --help first: it must work even next to an argument that does not parse.
+  if (args.contains("--help") || args.contains("-h")) {
+    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
+    return kExitOk;
+  }
+  if (!parser.parse(args)) {
+    std::fprintf(stderr, "rapid %s: %s\n\n%s", std::string(command).c_str(),
+                 qPrintable(parser.errorText()), qPrintable(parser.helpText()));
+    return kExitUsage;
+  }
+  return std::nullopt;
 }
 
 std::span<const Command> commands() {

@@ -2,8 +2,10 @@
 // The `rapid` command table and its exit codes. Each subcommand lives in its own cmd_*.cpp,
 // parses its arguments into an options struct, and returns an exit code; only main() exits.
 
+#include <QCommandLineParser>
 #include <QStringList>
 
+#include <optional>
 #include <span>
 #include <string_view>
 
@@ -12,17 +14,23 @@ namespace rapid::app {
 /// Exit codes, documented in `rapid --help`. Distinct so scripts can tell failures apart.
 enum ExitCode : int {
   kExitOk = 0,
-  kExitInternal = 1,        ///< unexpected failure (a bug): please report it
-  kExitUsage = 2,           ///< bad command line
-  kExitInvalidInput = 3,    ///< an input file is unreadable or malformed
-  kExitRefused = 4,         ///< the data cannot support the requested result (e.g. identification)
-  kExitDevice = 5,          ///< hardware / DAQ fault (the motor was stopped)
-  kExitAborted = 6,         ///< a run was aborted (limit, signal); its trial was saved, marked aborted
-  kExitStore = 7,           ///< database error
+  kExitInternal = 1,      ///< unexpected failure (a bug): please report it
+  kExitUsage = 2,         ///< bad command line
+  kExitInvalidInput = 3,  ///< an input file is unreadable or malformed
+  kExitRefused = 4,       ///< the data cannot support the requested result (e.g. identification)
+  kExitDevice = 5,        ///< hardware / DAQ fault (the motor was stopped)
+  kExitAborted = 6,  ///< a run was aborted (limit, signal); its trial was saved, marked aborted
+  kExitStore = 7,    ///< database error
 };
 
 /// Text for the exit-code section of every --help.
 const char* exitCodeHelp();
+
+/// Parses a subcommand's arguments. Returns the exit code when the command is already done:
+/// kExitOk after printing --help (with the exit codes) on stdout, kExitUsage after printing the
+/// parse error and the help on stderr as "rapid <command>: <error>". nullopt: go on and run.
+std::optional<int> parseArguments(QCommandLineParser& parser, const QStringList& args,
+                                  std::string_view command);
 
 struct Command {
   std::string_view name;

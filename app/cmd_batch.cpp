@@ -284,15 +284,7 @@ int runBatch(const QStringList& args) {
                                     "motor.json");
   const QCommandLineOption method_opt("method", "weighted (default) or paper", "METHOD");
   parser.addOptions({lot_opt, rig_opt, jobs_opt, json_opt, csv_opt, db_opt, spec_opt, method_opt});
-  if (!parser.parse(args)) {
-    std::fprintf(stderr, "rapid batch: %s\n\n%s", qPrintable(parser.errorText()),
-                 qPrintable(parser.helpText()));
-    return kExitUsage;
-  }
-  if (parser.isSet("help")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
-    return kExitOk;
-  }
+  if (const auto done = parseArguments(parser, args, "batch")) return *done;
   BatchOptions o;
   for (const auto& a : parser.positionalArguments()) o.inputs.push_back(a.toStdString());
   o.lot = parser.value(lot_opt).toStdString();

@@ -286,15 +286,7 @@ int runDb(const QStringList& args) {
   const QCommandLineOption out_opt("out", "export-trial: output CSV file", "FILE");
   parser.addOptions(
       {db_opt, serial_opt, model_opt, lot_opt, status_opt, json_opt, result_opt, out_opt});
-  if (!parser.parse(args)) {
-    std::fprintf(stderr, "rapid db: %s\n\n%s", qPrintable(parser.errorText()),
-                 qPrintable(parser.helpText()));
-    return kExitUsage;
-  }
-  if (parser.isSet("help")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
-    return kExitOk;
-  }
+  if (const auto done = parseArguments(parser, args, "db")) return *done;
   const QStringList pos = parser.positionalArguments();
   DbOptions o;
   if (pos.isEmpty()) {

@@ -77,15 +77,7 @@ int runDesign(const QStringList& args) {
                                     "print JSON (keys A, B, K, Ki, eigenvalues, "
                                     "eigenvalues_i)");
   parser.addOptions({motor_opt, robot_opt, h_opt, json_opt});
-  if (!parser.parse(args)) {
-    std::fprintf(stderr, "rapid design: %s\n\n%s", qPrintable(parser.errorText()),
-                 qPrintable(parser.helpText()));
-    return kExitUsage;
-  }
-  if (parser.isSet("help")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
-    return kExitOk;
-  }
+  if (const auto done = parseArguments(parser, args, "design")) return *done;
   const QStringList pos = parser.positionalArguments();
   if (pos.size() != 1 || pos.at(0) != "mip") {
     std::fprintf(stderr, "rapid design: expected the system 'mip'\n\n%s",

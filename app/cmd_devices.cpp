@@ -25,15 +25,7 @@ int runDevices(const QStringList& args) {
   const QCommandLineOption dev_dir_opt("dev-dir", "directory to scan (default /dev)", "DIR",
                                        "/dev");
   parser.addOptions({map_opt, dev_dir_opt});
-  if (!parser.parse(args)) {
-    std::fprintf(stderr, "rapid devices: %s\n\n%s", qPrintable(parser.errorText()),
-                 qPrintable(parser.helpText()));
-    return kExitUsage;
-  }
-  if (parser.isSet("help")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
-    return kExitOk;
-  }
+  if (const auto done = parseArguments(parser, args, "devices")) return *done;
   if (!parser.positionalArguments().isEmpty()) {
     std::fprintf(stderr, "rapid devices: unexpected argument '%s'\n",
                  qPrintable(parser.positionalArguments().first()));

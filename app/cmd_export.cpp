@@ -129,15 +129,7 @@ int runExport(const QStringList& args) {
   const QCommandLineOption db_opt("db", "database file", "PATH");
   parser.addOptions({lot_opt, serial_opt, result_opt, json_in_opt, format_opt, supply_opt,
                      prefix_opt, out_opt, db_opt});
-  if (!parser.parse(args)) {
-    std::fprintf(stderr, "rapid export: %s\n\n%s", qPrintable(parser.errorText()),
-                 qPrintable(parser.helpText()));
-    return kExitUsage;
-  }
-  if (parser.isSet("help")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
-    return kExitOk;
-  }
+  if (const auto done = parseArguments(parser, args, "export")) return *done;
   ExportOptions o;
   const QStringList pos = parser.positionalArguments();
   if (pos.size() > 1) {

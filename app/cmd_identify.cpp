@@ -99,11 +99,7 @@ int runIdentify(const QStringList& args) {
       "N", "4");
   parser.addOptions({rig_opt, method_opt, json_opt, window_opt, sigma_opt, speed_opt, filter_opt,
                      k_opt, offset_opt, stride_opt});
-  if (args.contains("--help") || args.contains("-h")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
-    return kExitOk;
-  }
-  if (!parser.parse(args)) return usage(parser, parser.errorText().toStdString());
+  if (const auto done = parseArguments(parser, args, "identify")) return *done;
   if (parser.positionalArguments().size() != 1) {
     return usage(parser, "expected exactly one trial file");
   }

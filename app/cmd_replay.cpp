@@ -42,15 +42,7 @@ int runReplay(const QStringList& args) {
       "TRIAL is a crashed run's <out>.partial: write the recovered trial (torn last "
       "row dropped, marked aborted) to <out> or --out, and stop");
   parser.addOptions({out_opt, realtime_opt, no_identify_opt, rig_opt, recover_opt});
-  if (!parser.parse(args)) {
-    std::fprintf(stderr, "rapid replay: %s\n\n%s", qPrintable(parser.errorText()),
-                 qPrintable(parser.helpText()));
-    return kExitUsage;
-  }
-  if (parser.isSet("help")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
-    return kExitOk;
-  }
+  if (const auto done = parseArguments(parser, args, "replay")) return *done;
   const QStringList pos = parser.positionalArguments();
   if (pos.size() != 1) {
     std::fprintf(stderr, "rapid replay: expected exactly one TRIAL.csv (got %d)\n",

@@ -90,11 +90,7 @@ int runParams(const QStringList& args) {
                                       QString::fromStdString(defaultRigParamsPath().string()));
   const QCommandLineOption json_opt("json", "print JSON");
   parser.addOptions({params_opt, json_opt});
-  if (args.contains("--help") || args.contains("-h")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
-    return kExitOk;
-  }
-  if (!parser.parse(args)) return usage("rig params", parser, parser.errorText().toStdString());
+  if (const auto done = parseArguments(parser, args, "rig params")) return *done;
   if (!parser.positionalArguments().isEmpty()) {
     return usage("rig params", parser,
                  "unexpected argument '" + parser.positionalArguments().at(0).toStdString() + "'");
@@ -184,11 +180,7 @@ int runLoads(const QStringList& args) {
                                       QString::fromStdString(defaultRigParamsPath().string()));
   const QCommandLineOption json_opt("json", "print JSON");
   parser.addOptions({rig_opt, params_opt, json_opt});
-  if (args.contains("--help") || args.contains("-h")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
-    return kExitOk;
-  }
-  if (!parser.parse(args)) return usage("rig loads", parser, parser.errorText().toStdString());
+  if (const auto done = parseArguments(parser, args, "rig loads")) return *done;
   if (!parser.positionalArguments().isEmpty()) {
     return usage("rig loads", parser,
                  "unexpected argument '" + parser.positionalArguments().at(0).toStdString() + "'");

@@ -155,15 +155,7 @@ int runRun(const QStringList& args) {
                      duration_opt, out_opt, rig_opt, realtime_opt, seed_opt, max_current_opt,
                      max_speed_opt, max_duty_opt, max_voltage_opt, supply_opt, no_identify_opt,
                      rt_opt});
-  if (!parser.parse(args)) {
-    std::fprintf(stderr, "rapid run: %s\n\n%s", qPrintable(parser.errorText()),
-                 qPrintable(parser.helpText()));
-    return kExitUsage;
-  }
-  if (parser.isSet("help")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
-    return kExitOk;
-  }
+  if (const auto done = parseArguments(parser, args, "run")) return *done;
 
   RunOptions o;
   const bool rig_given = parser.isSet(rig_opt);

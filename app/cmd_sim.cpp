@@ -81,15 +81,7 @@ int runSim(const QStringList& args) {
   const QCommandLineOption json_opt("json", "print the summary as JSON");
   parser.addOptions({motor_opt, plant_opt, robot_opt, scenario_opt, out_opt, anim_opt, integ_opt,
                      duration_opt, seed_opt, ideal_opt, noint_opt, json_opt});
-  if (!parser.parse(args)) {
-    std::fprintf(stderr, "rapid sim: %s\n\n%s", qPrintable(parser.errorText()),
-                 qPrintable(parser.helpText()));
-    return kExitUsage;
-  }
-  if (parser.isSet("help")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
-    return kExitOk;
-  }
+  if (const auto done = parseArguments(parser, args, "sim")) return *done;
   try {
     const QStringList pos = parser.positionalArguments();
     if (pos.size() != 1 || pos.at(0) != "mip")

@@ -82,11 +82,7 @@ int runSpindown(const QStringList& args) {
   const QCommandLineOption out_opt("out", "write the rig description here (JSON)", "RIG.json");
   const QCommandLineOption r2_opt("r2-warning", "warn below this R^2 (default 0.98)", "R2", "0.98");
   parser.addOptions({jbolt_opt, jnut_opt, params_opt, json_opt, out_opt, r2_opt});
-  if (args.contains("--help") || args.contains("-h")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
-    return kExitOk;
-  }
-  if (!parser.parse(args)) return usage(parser, parser.errorText().toStdString());
+  if (const auto done = parseArguments(parser, args, "spindown")) return *done;
 
   SpindownOptionsCli o;
   for (const QString& t : parser.positionalArguments()) o.trials.push_back(t.toStdString());
