@@ -1,5 +1,7 @@
 #include "app/cli.h"
 
+#include <QCoreApplication>
+
 #include <array>
 #include <cstdio>
 #include <string>
@@ -18,16 +20,28 @@ const char* exitCodeHelp() {
          "  7  database error\n";
 }
 
+QString helpText(const QCommandLineParser& parser, std::string_view command) {
+  // Qt writes the executable's path on the usage line; name the subcommand instead.
+  QString help = parser.helpText();
+  const QStringList app_args = QCoreApplication::arguments();
+  if (!app_args.isEmpty()) {
+    help.replace(QStringLiteral("Usage: ") + app_args.constFirst(),
+                 QStringLiteral("Usage: rapid ") +
+                     QString::fromUtf8(command.data(), static_cast<int>(command.size())));
+  }
+  return help;
+}
+
 std::optional<int> parseArguments(QCommandLineParser& parser, const QStringList& args,
                                   std::string_view command) {
   // --help first: it must work even next to an argument that does not parse.
   if (args.contains("--help") || args.contains("-h")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
+    std::printf("%s\n%s", qPrintable(helpText(parser, command)), exitCodeHelp());
     return kExitOk;
   }
   if (!parser.parse(args)) {
     std::fprintf(stderr, "rapid %s: %s\n\n%s", std::string(command).c_str(),
-                 qPrintable(parser.errorText()), qPrintable(parser.helpText()));
+                 qPrintable(parser.errorText()), qPrintable(helpText(parser, command)));
     return kExitUsage;
   }
   return std::nullopt;

@@ -26,6 +26,9 @@ enum ExitCode : int {
 /// Text for the exit-code section of every --help.
 const char* exitCodeHelp();
 
+/// The parser's help with the usage line naming `rapid <command>`.
+QString helpText(const QCommandLineParser& parser, std::string_view command);
+
 /// Parses a subcommand's arguments. Returns the exit code when the command is already done:
 /// kExitOk after printing --help (with the exit codes) on stdout, kExitUsage after printing the
 /// parse error and the help on stderr as "rapid <command>: <error>". nullopt: go on and run.

@@ -290,7 +290,7 @@ int runDb(const QStringList& args) {
   const QStringList pos = parser.positionalArguments();
   DbOptions o;
   if (pos.isEmpty()) {
-    std::fprintf(stderr, "rapid db: missing action\n\n%s", qPrintable(parser.helpText()));
+    std::fprintf(stderr, "rapid db: missing action\n\n%s", qPrintable(helpText(parser, "db")));
     return kExitUsage;
   }
   o.action = pos.at(0).toStdString();
@@ -299,7 +299,7 @@ int runDb(const QStringList& args) {
       o.action == "motors" || o.action == "trials" || o.action == "results" || o.action == "lots";
   if (!needs_id && !is_list) {
     std::fprintf(stderr, "rapid db: unknown action '%s'\n\n%s", o.action.c_str(),
-                 qPrintable(parser.helpText()));
+                 qPrintable(helpText(parser, "db")));
     return kExitUsage;
   }
   if (pos.size() != (needs_id ? 2 : 1)) {

@@ -81,7 +81,7 @@ int runDesign(const QStringList& args) {
   const QStringList pos = parser.positionalArguments();
   if (pos.size() != 1 || pos.at(0) != "mip") {
     std::fprintf(stderr, "rapid design: expected the system 'mip'\n\n%s",
-                 qPrintable(parser.helpText()));
+                 qPrintable(helpText(parser, "design")));
     return kExitUsage;
   }
   bool ok = false;

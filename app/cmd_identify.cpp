@@ -65,7 +65,7 @@ double samplesFrom(const std::string& text, double rate_hz, const char* option) 
 
 int usage(QCommandLineParser& parser, const std::string& message) {
   std::fprintf(stderr, "rapid identify: %s\n\n%s\n%s", message.c_str(),
-               qPrintable(parser.helpText()), exitCodeHelp());
+               qPrintable(helpText(parser, "identify")), exitCodeHelp());
   return kExitUsage;
 }
 

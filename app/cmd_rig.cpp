@@ -42,7 +42,7 @@ constexpr double kSeedJbKgm2 = 3.37e-5;
 
 int usage(const char* cmd, QCommandLineParser& parser, const std::string& message) {
   std::fprintf(stderr, "rapid %s: %s\n\n%s\n%s", cmd, message.c_str(),
-               qPrintable(parser.helpText()), exitCodeHelp());
+               qPrintable(helpText(parser, cmd)), exitCodeHelp());
   return kExitUsage;
 }
 
@@ -254,7 +254,7 @@ int runRecommend(const QStringList& args) {
   const QCommandLineOption json_opt("json", "print JSON");
   parser.addOptions({torque_opt, accel_opt, je_opt, rig_opt, params_opt, json_opt});
   if (args.contains("--help") || args.contains("-h")) {
-    std::printf("%s\n%s", qPrintable(parser.helpText()), exitCodeHelp());
+    std::printf("%s\n%s", qPrintable(helpText(parser, "rig recommend")), exitCodeHelp());
     return kExitOk;
   }
   if (!parser.parse(args)) {

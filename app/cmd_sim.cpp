@@ -156,7 +156,7 @@ int runSim(const QStringList& args) {
     }
   } catch (const Failure& f) {
     std::fprintf(stderr, "rapid sim: %s\n", f.message.c_str());
-    if (f.code == kExitUsage) std::fprintf(stderr, "\n%s", qPrintable(parser.helpText()));
+    if (f.code == kExitUsage) std::fprintf(stderr, "\n%s", qPrintable(helpText(parser, "sim")));
     return f.code;
   }
   return kExitOk;

@@ -49,7 +49,7 @@ struct SpindownOptionsCli {
 
 int usage(QCommandLineParser& parser, const std::string& message) {
   std::fprintf(stderr, "rapid spindown: %s\n\n%s\n%s", message.c_str(),
-               qPrintable(parser.helpText()), exitCodeHelp());
+               qPrintable(helpText(parser, "spindown")), exitCodeHelp());
   return kExitUsage;
 }
 
