@@ -19,44 +19,44 @@ void requireSameSize(std::span<const double> in, std::span<double> out, const ch
 }
 }  // namespace
 
-void fivePointDerivative(std::span<const double> in, double h_s, std::span<double> out) {
-  requireSameSize(in, out, "fivePointDerivative");
-  if (!(h_s > 0.0)) throw std::invalid_argument("fivePointDerivative: h must be > 0");
+namespace {
+
+/// out[k] = scale·Σ_j c_j·in[k−2+j] for the five-tap stencil `c`; NaN where it leaves the signal.
+void fiveTap(std::span<const double> in, std::span<double> out, const double (&c)[5], double scale,
+             const char* what) {
+  requireSameSize(in, out, what);
   const std::size_t n = in.size();
-  const double scale = 1.0 / (12.0 * h_s);
   for (std::size_t k = 0; k < n; ++k) {
     if (k < 2 || k + 2 >= n) {
       out[k] = kNaN;
       continue;
     }
-    out[k] = (-in[k - 2] - 4.0 * in[k - 1] + 4.0 * in[k + 1] + in[k + 2]) * scale;
+    out[k] =
+        (c[0] * in[k - 2] + c[1] * in[k - 1] + c[2] * in[k] + c[3] * in[k + 1] + c[4] * in[k + 2]) *
+        scale;
   }
+}
+
+double inverse12h(double h_s, const char* what) {
+  if (!(h_s > 0.0)) throw std::invalid_argument(std::string(what) + ": h must be > 0");
+  return 1.0 / (12.0 * h_s);
+}
+
+}  // namespace
+
+void fivePointDerivative(std::span<const double> in, double h_s, std::span<double> out) {
+  static constexpr double kEq42[5] = {-1.0, -4.0, 0.0, 4.0, 1.0};  // eq. 4.2
+  fiveTap(in, out, kEq42, inverse12h(h_s, "fivePointDerivative"), "fivePointDerivative");
 }
 
 void fourthOrderDerivative(std::span<const double> in, double h_s, std::span<double> out) {
-  requireSameSize(in, out, "fourthOrderDerivative");
-  if (!(h_s > 0.0)) throw std::invalid_argument("fourthOrderDerivative: h must be > 0");
-  const std::size_t n = in.size();
-  const double scale = 1.0 / (12.0 * h_s);
-  for (std::size_t k = 0; k < n; ++k) {
-    if (k < 2 || k + 2 >= n) {
-      out[k] = kNaN;
-      continue;
-    }
-    out[k] = (in[k - 2] - 8.0 * in[k - 1] + 8.0 * in[k + 1] - in[k + 2]) * scale;
-  }
+  static constexpr double kClassical[5] = {1.0, -8.0, 0.0, 8.0, -1.0};
+  fiveTap(in, out, kClassical, inverse12h(h_s, "fourthOrderDerivative"), "fourthOrderDerivative");
 }
 
 void fivePointCompanion(std::span<const double> in, std::span<double> out) {
-  requireSameSize(in, out, "fivePointCompanion");
-  const std::size_t n = in.size();
-  for (std::size_t k = 0; k < n; ++k) {
-    if (k < 2 || k + 2 >= n) {
-      out[k] = kNaN;
-      continue;
-    }
-    out[k] = (in[k - 2] + 8.0 * in[k - 1] + 18.0 * in[k] + 8.0 * in[k + 1] + in[k + 2]) / 36.0;
-  }
+  static constexpr double kTwiceSmoothed[5] = {1.0, 8.0, 18.0, 8.0, 1.0};  // (1/6, 2/3, 1/6)²
+  fiveTap(in, out, kTwiceSmoothed, 1.0 / 36.0, "fivePointCompanion");
 }
 
 std::vector<double> gaussianKernel(int width, double sigma) {
