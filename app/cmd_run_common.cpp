@@ -96,8 +96,9 @@ int finishRun(const char* command, const daq::SessionReport& report, bool identi
   std::printf("wrote %s: %zu rows\n", report.out.c_str(), report.rows);
   if (t.paced) {
     std::printf(
-        "timing: %zu ticks, lateness p50 %.3f ms, p99 %.3f ms, max %.3f ms; %zu late "
+        "timing%s: %zu ticks, lateness p50 %.3f ms, p99 %.3f ms, max %.3f ms; %zu late "
         "(> 0.5 ms), %zu missed\n",
+        t.hardware_clock ? " (against the board's sample clock, above its minimum latency)" : "",
         t.ticks, 1e3 * t.p50_s, 1e3 * t.p99_s, 1e3 * t.max_s, t.late_ticks, t.missed_ticks);
   }
   if (identify) {

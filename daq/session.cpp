@@ -7,6 +7,7 @@
 #include <charconv>
 #include <cmath>
 #include <csignal>
+#include <limits>
 #include <numbers>
 #include <optional>
 #include <vector>
@@ -171,8 +172,11 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
 
   SessionReport report;
   report.out = out;
-  const bool paced = caps.needs_wall_clock || options.realtime;
+  // configure() decided the pacing: a board clock makes read() block, so the loop must not sleep.
+  const bool hardware_clock = backend.capabilities().hardware_paced;
+  const bool paced = caps.needs_wall_clock || options.realtime || hardware_clock;
   report.timing.paced = paced;
+  report.timing.hardware_clock = hardware_clock;
   const double period_s = 1.0 / options.sample_rate_hz;
   const double rad_per_count = 2.0 * std::numbers::pi / (4.0 * caps.encoder_cpr);
   const auto flush_every = std::max<std::size_t>(
@@ -199,15 +203,16 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
     }
   };
 
-  std::vector<double> lateness_s;
+  std::vector<double> lateness_s;  // hardware clock: raw, made relative to the minimum at the end
   if (paced) lateness_s.reserve(duties.size());
+  double min_raw_s = std::numeric_limits<double>::infinity();
   std::optional<Sample> previous;
   std::optional<Sample> limit_row;  // the row whose reading tripped a limit (duty 0 recorded)
   const double t0 = monotonicS();
 
   for (std::size_t k = 0; k < duties.size() && abort_kind == AbortKind::kNone; ++k) {
     const double deadline = t0 + static_cast<double>(k) * period_s;
-    if (paced) {
+    if (paced && !hardware_clock) {
       sleepUntil(deadline, options.stop_request);
       const double late = monotonicS() - deadline;
       lateness_s.push_back(late);
@@ -229,10 +234,24 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
       break;
     }
     const double after_read = monotonicS();
-    if (after_read - before_read > options.stall_timeout_s ||
-        (paced && after_read - deadline > options.stall_timeout_s)) {
-      abortWith(AbortKind::kStall, "data stream stalled: tick " + std::to_string(k) + " read " +
-                                       shortest(after_read - deadline) + " s after its deadline");
+    const bool slow_read = after_read - before_read > options.stall_timeout_s;
+    double behind_s = after_read - deadline;  // software: behind the sleep's deadline
+    if (hardware_clock) {
+      // Behind the board's clock, relative to the best delivery so far.
+      const double raw = (after_read - t0) - s.time_s;
+      behind_s = 0.0;
+      if (std::isfinite(raw)) {
+        min_raw_s = std::min(min_raw_s, raw);
+        lateness_s.push_back(raw);
+        behind_s = raw - min_raw_s;
+      }
+    }
+    if (slow_read || (paced && behind_s > options.stall_timeout_s)) {
+      abortWith(AbortKind::kStall,
+                "data stream stalled: tick " + std::to_string(k) +
+                    (hardware_clock ? " arrived " + shortest(behind_s) +
+                                          " s later than the board's clock allows"
+                                    : " read " + shortest(behind_s) + " s after its deadline"));
       break;
     }
     if (!std::isfinite(s.time_s) || !std::isfinite(s.supply_v) || !std::isfinite(s.current_a) ||
@@ -308,6 +327,13 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
   }
   report.rows = writer.rows();
 
+  if (hardware_clock) {
+    for (double& late : lateness_s) {
+      late -= min_raw_s;
+      if (late > 0.5e-3) ++report.timing.late_ticks;
+      if (late >= period_s) ++report.timing.missed_ticks;
+    }
+  }
   if (paced) {
     report.timing.ticks = lateness_s.size();
     if (!lateness_s.empty()) {

@@ -2,9 +2,21 @@
 // The acquisition session: the 100 Hz loop over a duty sequence on any Backend, streaming the
 // trial file as it goes, with the safety limits (written here once) and the abort path.
 //
-// Per tick k:  wait for deadline k (paced runs only; absolute-time clock_nanosleep, so lateness
-// never accumulates) → check the stop flag → s = read() → check limits on s → write(duty_k) →
-// append row (s, duty_k) → flush every flush_interval_s.
+// Per tick k:  wait for deadline k (software-paced runs only; absolute-time clock_nanosleep, so
+// lateness never accumulates) → check the stop flag → s = read() → check limits on s →
+// write(duty_k) → append row (s, duty_k) → flush every flush_interval_s.
+//
+// Two kinds of paced run, told apart by DeviceCapabilities::hardware_paced after start():
+//  * software-paced (hardware without a sample clock of its own, or --realtime): the loop sleeps
+//    to deadline_k = t0 + k·period; lateness_k = wake-up time − deadline_k.
+//  * hardware-paced (a comedi command): the loop does not sleep, read() blocks until the board's
+//    clock delivers scan k, stamped s.time_s on the board's clock. raw_k = (wall time when read()
+//    returns − t0) − s.time_s, and lateness_k = raw_k − min over the run of raw (the minimum is
+//    the board's fixed delivery latency, which the host cannot see; what is left is how much later
+//    than its best the host got scan k, and so how late duty_k went out).
+// Either way a tick more than 0.5 ms late is "late", one a whole period or more late is "missed",
+// and a read that takes longer than stall_timeout_s or is later than that is a stalled stream
+// (for the hardware clock: later than the minimum so far).
 // On a limit, a device error, a stalled data stream or a stop request (SIGINT/SIGTERM, polled
 // through an atomic the app's handler sets) the backend is stopped FIRST (duty 0), then the file
 // is closed as a valid trial marked `aborted: <reason>` (daq/trial_file.h, TrialStreamWriter).
@@ -63,10 +75,12 @@ enum class AbortKind { kNone, kLimit, kDevice, kStall, kSignal, kFile };
 
 struct TickTiming {
   bool paced = false;
+  /// Lateness against the board's sample clock (relative to its minimum), not a sleep's deadline.
+  bool hardware_clock = false;
   std::size_t ticks = 0;
-  std::size_t late_ticks = 0;                    ///< woke more than 0.5 ms after the deadline
-  std::size_t missed_ticks = 0;                  ///< woke a whole period or more after the deadline
-  double p50_s = 0.0, p99_s = 0.0, max_s = 0.0;  ///< wake-up lateness (paced runs)
+  std::size_t late_ticks = 0;                    ///< more than 0.5 ms late
+  std::size_t missed_ticks = 0;                  ///< a whole period or more late
+  double p50_s = 0.0, p99_s = 0.0, max_s = 0.0;  ///< lateness (paced runs), see the top
 };
 
 struct SessionReport {

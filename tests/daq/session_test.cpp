@@ -9,6 +9,7 @@
 #include <csignal>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <thread>
 #include <vector>
 
@@ -34,6 +35,13 @@ class FakeBackend final : public Backend {
   bool fail_configure = false, fail_start = false, fail_stop = false;
   std::chrono::milliseconds stall_for{80};
   std::filesystem::path watch_out;  ///< the session's final output path
+  /// A board with its own sample clock (a comedi command): read() returns scan k stamped
+  /// k·10 ms; with `board_clock_sleeps` it blocks until that scan is due (plus `delay` at
+  /// tick `delay_at`).
+  bool board_clock = false;
+  bool board_clock_sleeps = false;
+  std::optional<std::size_t> delay_at;
+  std::chrono::milliseconds delay{25};
 
   std::vector<double> written;
   double duty_now = 0.0;
@@ -46,6 +54,8 @@ class FakeBackend final : public Backend {
     c.backend = "fake";
     c.device = "fake0";
     c.encoder_cpr = 2500;
+    c.needs_wall_clock = board_clock;
+    c.hardware_paced = board_clock;
     return c;
   }
   void configure(const AcquisitionConfig&) override {
@@ -59,6 +69,12 @@ class FakeBackend final : public Backend {
     const std::size_t k = tick_;
     if (fail_read_at && k == *fail_read_at) throw DeviceError("fake0: read error (EIO)");
     if (stall_at && k == *stall_at) std::this_thread::sleep_for(stall_for);
+    if (board_clock_sleeps) {
+      if (k == 0) clock_start_ = std::chrono::steady_clock::now();
+      auto due = clock_start_ + std::chrono::milliseconds(10 * k);
+      if (delay_at && k == *delay_at) due += delay;
+      std::this_thread::sleep_until(due);
+    }
     return {static_cast<double>(k) * 0.01, 0.0, 9.0, current_a(k), counts(k)};
   }
   void write(double duty) override {
@@ -76,6 +92,7 @@ class FakeBackend final : public Backend {
 
  private:
   std::size_t tick_ = 0;
+  std::chrono::steady_clock::time_point clock_start_;
 };
 
 class SessionTest : public ::testing::Test {
@@ -281,6 +298,43 @@ TEST_F(SessionTest, RealtimePacingRecordsLateness) {
   EXPECT_EQ(r.timing.ticks, 20U);
   EXPECT_GE(r.timing.max_s, r.timing.p99_s);
   EXPECT_GE(r.timing.p99_s, r.timing.p50_s);
+}
+
+TEST_F(SessionTest, AHardwareClockedBackendIsNotSleptOn) {
+  fake_.board_clock = true;  // read() hands out scans as fast as the loop asks
+  const auto t0 = std::chrono::steady_clock::now();
+  const SessionReport r = runSession(fake_, ramp(200), {}, out_, {});  // 2 s of board time
+  const std::chrono::duration<double> took = std::chrono::steady_clock::now() - t0;
+  EXPECT_FALSE(r.aborted()) << r.abort_reason;
+  EXPECT_LT(took.count(), 1.0) << "the loop slept to software deadlines";
+  EXPECT_TRUE(r.timing.paced);
+  EXPECT_TRUE(r.timing.hardware_clock);
+  EXPECT_EQ(r.timing.ticks, 200U);
+  EXPECT_GE(r.timing.p50_s, 0.0);
+  EXPECT_EQ(readTrialFile(out_).size(), 200U);
+}
+
+TEST_F(SessionTest, AHardwareClockedStreamThatFallsBehindIsAStall) {
+  fake_.board_clock = true;
+  fake_.stall_at = 5;  // read() of tick 5 takes 80 ms
+  SessionOptions o;
+  o.stall_timeout_s = 0.05;
+  expectAbortedCleanly(runSession(fake_, ramp(20), userMetadata(), out_, o), AbortKind::kStall,
+                       "data stream stalled: tick 5 arrived");
+}
+
+TEST_F(SessionTest, HardwareClockLatenessIsMeasuredAgainstTheFastestDelivery) {
+  fake_.board_clock = true;
+  fake_.board_clock_sleeps = true;  // scan k is there at k·10 ms
+  fake_.delay_at = 30;              // ... except scan 30, 25 ms late (and 31, 32 queued behind)
+  const SessionReport r = runSession(fake_, ramp(60), {}, out_, {});
+  EXPECT_FALSE(r.aborted()) << r.abort_reason;
+  EXPECT_TRUE(r.timing.hardware_clock);
+  EXPECT_EQ(r.timing.ticks, 60U);
+  EXPECT_GE(r.timing.max_s, 0.024);
+  EXPECT_GE(r.timing.missed_ticks, 1U) << "25 ms is more than a period";
+  EXPECT_GE(r.timing.late_ticks, 2U);
+  EXPECT_GE(r.timing.p50_s, 0.0);
 }
 
 // ---- sim and replay backends through the same session --------------------------------------
