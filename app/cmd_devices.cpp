@@ -17,7 +17,10 @@ int runDevices(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(
       "List the comedi devices (/dev/comedi*) with their driver and board names; with\n"
-      "--channel-map, say whether each fits it (subdevice types, channels, ranges).\n\n"
+      "--channel-map, say whether each fits it (subdevice types, channels, ranges) and how a\n"
+      "100 Hz run would be paced: 'command' (the board's own sample clock, a comedi command\n"
+      "tested but not started) or 'software' (clock_nanosleep; the reason is given). A map that\n"
+      "asks for \"pacing\": \"command\" does not fit a board that cannot run one.\n\n"
       "  rapid devices [--channel-map electrical/channel-maps/ni-pci-6221.json]");
   parser.addHelpOption();
   const QCommandLineOption map_opt("channel-map", "channel map to check the boards against",
@@ -68,7 +71,7 @@ int runDevices(const QStringList& args) {
       std::printf("\n");
     } else if (d.problems.empty()) {
       any_fit = true;
-      std::printf(": fits %s\n", map->source.c_str());
+      std::printf(": fits %s\n    pacing: %s\n", map->source.c_str(), d.pacing.c_str());
     } else {
       std::printf(": does NOT fit %s:\n", map->source.c_str());
       for (const auto& p : d.problems) std::printf("    %s\n", p.c_str());

@@ -32,7 +32,9 @@ constexpr const char* kRunDescription =
     "ni-pci-6221.json ...\n\n"
     "--motor is a motor parameter file or the name of one in fixtures/motors/. With the sim\n"
     "backend (default) the bench is simulated from it and runs as fast as possible; --realtime\n"
-    "paces it at the sample rate. Hardware is always paced (clock_nanosleep, absolute time).\n"
+    "paces it at the sample rate. Hardware is always paced: by the board's own sample clock (a\n"
+    "comedi command) when the channel map's \"pacing\" allows it and the board can, else by\n"
+    "clock_nanosleep on absolute deadlines; the trial's 'pacing' metadata says which.\n"
     "SIGINT/SIGTERM, a safety limit, a device error or a stalled stream stop the motor (duty 0)\n"
     "first, then save the trial marked 'aborted: reason'.";
 

@@ -29,7 +29,9 @@ struct DeviceCapabilities {
   /// Real hardware: ticks happen in wall-clock time, so the session must pace the loop.
   /// Virtual-time backends (sim, replay) may run as fast as possible.
   bool needs_wall_clock = false;
-  /// The backend's own sample clock is hardware-paced (a comedi command); else software-paced.
+  /// The device's own sample clock paces the reads (a comedi command): read() blocks until the
+  /// next sample and stamps it on that clock, so the session does not sleep. Decided by
+  /// configure(): ask again after it.
   bool hardware_paced = false;
   double max_sample_rate_hz = 0.0;  ///< 0 = no limit
   int encoder_cpr = 2500;           ///< counts per revolution before x4 quadrature

@@ -1,11 +1,16 @@
 #include "daq/backend_comedi.h"
 
+#include <poll.h>
 #include <time.h>
 
 #include <algorithm>
 #include <array>
+#include <cerrno>
+#include <climits>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <regex>
 #include <utility>
 
@@ -84,6 +89,125 @@ void checkChannel(const ComediApi& api, comedi_t* dev, const std::string& role, 
   }
 }
 
+static_assert(COMEDI_MAX_NUM_POLYNOMIAL_COEFFICIENTS == 4,
+              "ComediBackend::Analog holds comedi_polynomial_t's four coefficients");
+
+std::string sub(unsigned subdevice) {
+  return "subdevice " + std::to_string(subdevice);
+}
+
+const char* commandTestMessage(int rc) {
+  switch (rc) {
+    case 1:
+      return "invalid trigger source";
+    case 2:
+      return "trigger source conflict";
+    case 3:
+      return "invalid argument";
+    case 4:
+      return "argument conflict";
+    case 5:
+      return "invalid channel list";
+    default:
+      return "unknown result";
+  }
+}
+
+std::string hz(unsigned period_ns) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g Hz", 1e9 / static_cast<double>(period_ns));
+  return buf;
+}
+
+/// A continuous, timer-paced comedi command that scans current then supply once per sample
+/// period, tested with comedi_command_test but not started; `refusal` says why there is none.
+struct CommandPlan {
+  std::string refusal;
+  comedi_cmd cmd{};
+  unsigned period_ns = 0;
+  std::size_t sample_bytes = 2;
+};
+
+/// `chanlist` (two entries) must outlive the plan's command.
+CommandPlan planCommand(const ComediApi& api, comedi_t* dev, const ChannelMap& map,
+                        double sample_rate_hz, unsigned* chanlist) {
+  CommandPlan p;
+  const unsigned s = map.current.subdevice;
+  if (map.supply.subdevice != s) {
+    p.refusal = "current (" + sub(s) + ") and supply (" + sub(map.supply.subdevice) +
+                ") are on different subdevices, and one command scans one subdevice";
+    return p;
+  }
+  const int flags = api.get_subdevice_flags(dev, s);
+  if (flags < 0) {
+    p.refusal =
+        "cannot read the flags of analog-input " + sub(s) + ": " + api.strerror(api.errno_());
+    return p;
+  }
+  if ((flags & SDF_CMD_READ) == 0) {
+    p.refusal = "analog-input " + sub(s) + " does not support commands (no SDF_CMD_READ)";
+    return p;
+  }
+  p.sample_bytes = (flags & SDF_LSAMPL) != 0 ? sizeof(lsampl_t) : sizeof(sampl_t);
+  const double period = 1e9 / sample_rate_hz;
+  const double rounded = std::round(period);
+  if (!std::isfinite(period) || rounded < 1.0 || rounded > static_cast<double>(UINT_MAX) ||
+      std::abs(period - rounded) > 1e-6) {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "a sample period of 1/%g s is not a whole number of ns",
+                  sample_rate_hz);
+    p.refusal = buf;
+    return p;
+  }
+  p.period_ns = static_cast<unsigned>(rounded);
+  if (api.get_cmd_generic_timed(dev, s, &p.cmd, 2, p.period_ns) < 0) {
+    p.refusal = "comedi_get_cmd_generic_timed found no timed command for " + sub(s) + ": " +
+                api.strerror(api.errno_());
+    return p;
+  }
+  chanlist[0] = CR_PACK(map.current.channel, map.current.range, toAref(map.current.aref));
+  chanlist[1] = CR_PACK(map.supply.channel, map.supply.range, toAref(map.supply.aref));
+  p.cmd.subdev = s;
+  p.cmd.chanlist = chanlist;
+  p.cmd.chanlist_len = 2;
+  p.cmd.scan_end_src = TRIG_COUNT;
+  p.cmd.scan_end_arg = 2;
+  p.cmd.stop_src = TRIG_NONE;  // continuous until comedi_cancel
+  p.cmd.stop_arg = 0;
+  p.cmd.flags |= CMDF_WAKE_EOS;  // data readable at the end of every scan, not per buffer chunk
+  // comedi_command_test adjusts what it cannot do and says so; a sane command passes by the
+  // second or third test (comedilib demo/cmd.c).
+  int rc = 0;
+  for (int pass = 0; pass < 3; ++pass) {
+    rc = api.command_test(dev, &p.cmd);
+    if (rc <= 0) break;
+  }
+  if (rc < 0) {
+    p.refusal = "comedi_command_test failed on " + sub(s) + ": " + api.strerror(api.errno_());
+    return p;
+  }
+  if (rc > 0) {
+    p.refusal = std::string("the board does not accept a continuous timed command on ") + sub(s) +
+                " (comedi_command_test: " + commandTestMessage(rc) + ")";
+    return p;
+  }
+  if (p.cmd.scan_begin_src != TRIG_TIMER) {
+    p.refusal = "the board does not start its scans from a timer on " + sub(s);
+    return p;
+  }
+  if (p.cmd.scan_begin_arg != p.period_ns) {
+    p.refusal = "the board cannot scan every " + std::to_string(p.period_ns) + " ns (" +
+                hz(p.period_ns) + "); the nearest period it offers is " +
+                std::to_string(p.cmd.scan_begin_arg) + " ns (" + hz(p.cmd.scan_begin_arg) + ")";
+    return p;
+  }
+  if (p.cmd.stop_src != TRIG_NONE || p.cmd.chanlist_len != 2 || p.cmd.scan_end_arg != 2) {
+    p.refusal = "the board cannot run a continuous two-channel command on " + sub(s);
+    return p;
+  }
+  return p;
+}
+
 }  // namespace
 
 std::vector<std::string> channelMapProblems(const ComediApi& api, comedi_t* dev,
@@ -140,7 +264,10 @@ std::vector<std::string> channelMapProblems(const ComediApi& api, comedi_t* dev,
 }
 
 ComediBackend::ComediBackend(std::string device, ChannelMap map, const ComediApi& api)
-    : device_(std::move(device)), map_(std::move(map)), api_(&api) {}
+    : device_(std::move(device)),
+      map_(std::move(map)),
+      api_(&api),
+      cmd_(std::make_unique<comedi_cmd>()) {}
 
 ComediBackend::~ComediBackend() {
   if (dev_ != nullptr) {
@@ -166,16 +293,23 @@ DeviceCapabilities ComediBackend::capabilities() const {
   c.backend = "comedi";
   c.device = device_;
   c.description = driver_.empty() ? "comedi device (not opened)" : driver_ + " " + board_;
+  if (use_command_) {
+    c.description += ", hardware-paced (comedi command, " + std::to_string(period_ns_) + " ns)";
+  } else if (!driver_.empty()) {
+    c.description += ", software-paced" + (pacing_note_.empty() ? "" : " (" + pacing_note_ + ")");
+  }
   c.needs_wall_clock = true;
-  c.hardware_paced = false;
-  c.max_sample_rate_hz = 1000.0;  // one instruction per channel per tick, software-paced
+  c.hardware_paced = use_command_;  // decided by configure()
+  c.max_sample_rate_hz = 1000.0;    // the loop does instructions per tick either way
   c.encoder_cpr = map_.sensors.encoder_cpr;
   return c;
 }
 
 void ComediBackend::configure(const AcquisitionConfig& config) {
-  (void)config;
   closeDevice();
+  use_command_ = false;
+  command_running_ = false;
+  pacing_note_.clear();
   dev_ = api_->open(device_.c_str());
   if (dev_ == nullptr) fail("cannot open");
   const char* driver = api_->get_driver_name(dev_);
@@ -190,14 +324,28 @@ void ComediBackend::configure(const AcquisitionConfig& config) {
     closeDevice();
     throw DeviceError(msg);
   }
-  const std::array<std::pair<const AnalogChannel*, Analog*>, 2> analog{
-      {{&map_.current, &current_}, {&map_.supply, &supply_}}};
-  for (auto [ch, a] : analog) {
-    comedi_range* r = api_->get_range(dev_, ch->subdevice, ch->channel, ch->range);
-    if (r == nullptr) fail("no range table for subdevice " + std::to_string(ch->subdevice));
-    a->range = r;
-    a->maxdata = api_->get_maxdata(dev_, ch->subdevice, ch->channel);
-    if (a->maxdata == 0) fail("maxdata 0 on subdevice " + std::to_string(ch->subdevice));
+  // Refusals that need the open device, still before any output is touched.
+  try {
+    loadConverters();
+    if (map_.pacing != Pacing::kSoftware) {
+      const CommandPlan plan =
+          planCommand(*api_, dev_, map_, config.sample_rate_hz, chanlist_.data());
+      if (plan.refusal.empty()) {
+        *cmd_ = plan.cmd;
+        cmd_->chanlist = chanlist_.data();
+        period_ns_ = plan.period_ns;
+        sample_bytes_ = plan.sample_bytes;
+        use_command_ = true;
+      } else if (map_.pacing == Pacing::kCommand) {
+        throw DeviceError(device_ + " (" + driver_ + " " + board_ + "): the channel map " +
+                          map_.source + " asks for \"pacing\": \"command\", but " + plan.refusal);
+      } else {
+        pacing_note_ = "no comedi command: " + plan.refusal;
+      }
+    }
+  } catch (...) {
+    closeDevice();
+    throw;
   }
   counter_maxdata_ = api_->get_maxdata(dev_, map_.encoder.subdevice, map_.encoder.channel);
   pwm_maxdata_ = api_->get_maxdata(dev_, map_.pwm.subdevice, map_.pwm.channel);
@@ -284,15 +432,164 @@ void ComediBackend::writePwm(double magnitude) {
   check(api_->data_write(dev_, s, 2, 0, 0, up), "write PWM high time");
 }
 
+void ComediBackend::loadConverters() {
+  // comedilib's calibration file, parsed once for both channels and released on every path.
+  struct Calibration {
+    explicit Calibration(const ComediApi* a) : api(a) {}
+    Calibration(const Calibration&) = delete;
+    Calibration& operator=(const Calibration&) = delete;
+    const ComediApi* api;
+    comedi_calibration_t* parsed = nullptr;
+    std::string path;
+    ~Calibration() {
+      if (parsed != nullptr) api->cleanup_calibration(parsed);
+    }
+  } cal(api_);
+  const std::array<std::pair<const AnalogChannel*, Analog*>, 2> analog{
+      {{&map_.current, &current_}, {&map_.supply, &supply_}}};
+  for (auto [ch, a] : analog) {
+    const std::string what = "analog input " + std::to_string(ch->subdevice) + "/" +
+                             std::to_string(ch->channel) + " range " + std::to_string(ch->range);
+    a->maxdata = api_->get_maxdata(dev_, ch->subdevice, ch->channel);
+    if (a->maxdata == 0) fail("maxdata 0 on subdevice " + std::to_string(ch->subdevice));
+    const int flags = api_->get_subdevice_flags(dev_, ch->subdevice);
+    if (flags < 0) fail("read the flags of " + sub(ch->subdevice));
+    comedi_polynomial_t poly{};
+    if ((flags & SDF_SOFT_CALIBRATED) != 0) {
+      if (cal.parsed == nullptr) {
+        char* path = api_->get_default_calibration_path(dev_);
+        if (path == nullptr) {
+          throw DeviceError(device_ + ": analog-input " + sub(ch->subdevice) +
+                            " is software-calibrated, but comedilib names no calibration file "
+                            "for it: run `comedi_soft_calibrate -f " +
+                            device_ + "` (as root), then retry");
+        }
+        cal.path = path;
+        std::free(path);  // comedilib allocates it with malloc
+        cal.parsed = api_->parse_calibration_file(cal.path.c_str());
+        if (cal.parsed == nullptr) {
+          throw DeviceError(device_ + ": analog-input " + sub(ch->subdevice) +
+                            " is software-calibrated and there is no readable calibration file " +
+                            cal.path + ": run `comedi_soft_calibrate -f " + device_ +
+                            "` (as root) once for this board, then retry");
+        }
+      }
+      if (api_->get_softcal_converter(ch->subdevice, ch->channel, ch->range, COMEDI_TO_PHYSICAL,
+                                      cal.parsed, &poly) < 0) {
+        throw DeviceError(device_ + ": the calibration file " + cal.path + " has no entry for " +
+                          what + ": rerun `comedi_soft_calibrate -f " + device_ + "` (as root)");
+      }
+    } else if (api_->get_hardcal_converter(dev_, ch->subdevice, ch->channel, ch->range,
+                                           COMEDI_TO_PHYSICAL, &poly) < 0) {
+      fail("no raw-to-volts conversion for " + what);
+    }
+    if (poly.order >= COMEDI_MAX_NUM_POLYNOMIAL_COEFFICIENTS) {
+      throw DeviceError(device_ + ": conversion polynomial of order " + std::to_string(poly.order) +
+                        " for " + what);
+    }
+    std::copy(std::begin(poly.coefficients), std::end(poly.coefficients), a->coefficients.begin());
+    a->expansion_origin = poly.expansion_origin;
+    a->order = poly.order;
+  }
+  calibration_ = cal.parsed != nullptr ? "soft (" + cal.path + ")" : "hard";
+}
+
+double ComediBackend::toVolts(const AnalogChannel& ch, const Analog& a, std::uint32_t raw) const {
+  if (raw == 0 || raw >= a.maxdata) {
+    throw DeviceError(device_ + ": analog input " + std::to_string(ch.subdevice) + "/" +
+                      std::to_string(ch.channel) + " saturated (raw " + std::to_string(raw) + ")");
+  }
+  comedi_polynomial_t poly{};
+  std::copy(a.coefficients.begin(), a.coefficients.end(), std::begin(poly.coefficients));
+  poly.expansion_origin = a.expansion_origin;
+  poly.order = a.order;
+  return api_->to_physical(raw, &poly);
+}
+
 double ComediBackend::readVolts(const AnalogChannel& ch, const Analog& a) {
   lsampl_t raw = 0;
   check(api_->data_read(dev_, ch.subdevice, ch.channel, ch.range, toAref(ch.aref), &raw),
         "read analog input " + std::to_string(ch.subdevice) + "/" + std::to_string(ch.channel));
-  if (raw == 0 || raw == a.maxdata) {
-    throw DeviceError(device_ + ": analog input " + std::to_string(ch.subdevice) + "/" +
-                      std::to_string(ch.channel) + " saturated (raw " + std::to_string(raw) + ")");
+  return toVolts(ch, a, raw);
+}
+
+void ComediBackend::startCommand() {
+  const unsigned s = map_.current.subdevice;
+  // The command's data come through read() on the device file: make the AI subdevice the
+  // device's read subdevice (it usually is already; older kernels cannot change it).
+  if (api_->get_read_subdevice(dev_) != static_cast<int>(s)) {
+    check(api_->set_read_subdevice(dev_, s), "make " + sub(s) + " the read subdevice");
   }
-  return api_->to_phys(raw, static_cast<comedi_range*>(a.range), a.maxdata);
+  if (api_->fileno(dev_) < 0) fail("no file descriptor for the command's data");
+  check(api_->command(dev_, cmd_.get()), "start the comedi command on " + sub(s));
+  command_running_ = true;
+  scan_index_ = 0;
+}
+
+void ComediBackend::readScan(std::uint32_t& current_raw, std::uint32_t& supply_raw) {
+  const int fd = api_->fileno(dev_);
+  std::array<unsigned char, 2 * sizeof(lsampl_t)> buf{};
+  const std::size_t want = 2 * sample_bytes_;
+  std::size_t got = 0;
+  const double give_up = monotonicS() + 1.0;
+  const std::string scan = "scan " + std::to_string(scan_index_);
+  while (got < want) {  // a scan may come in pieces: keep reading until it is whole
+    const double left_s = give_up - monotonicS();
+    pollfd p{fd, POLLIN, 0};
+    const int rc = left_s <= 0.0 ? 0 : api_->poll(&p, 1, static_cast<int>(std::ceil(left_s * 1e3)));
+    if (rc < 0) {
+      if (errno == EINTR) continue;  // a signal: the session polls its stop flag after read()
+      throw DeviceError(device_ + ": poll() on the command's data failed: " + std::strerror(errno));
+    }
+    if (rc == 0) {
+      throw DeviceError(device_ + ": no scan from the board's sample clock within 1 s (" + scan +
+                        ")");
+    }
+    const ssize_t n = api_->read(fd, buf.data() + got, want - got);
+    if (n > 0) {
+      got += static_cast<std::size_t>(n);
+      continue;
+    }
+    if (n == 0) {
+      throw DeviceError(device_ + ": the comedi command ended (end of data at " + scan +
+                        "): the board stopped acquiring");
+    }
+    const int err = errno;
+    if (err == EINTR || err == EAGAIN) continue;
+    if (err == EPIPE) {
+      throw DeviceError(device_ + ": comedi buffer overflow at " + scan +
+                        " (EPIPE): the board's scans were not read in time");
+    }
+    throw DeviceError(device_ + ": reading " + scan +
+                      " of the comedi command failed: " + std::strerror(err));
+  }
+  const auto sample = [&](std::size_t i) -> std::uint32_t {
+    if (sample_bytes_ == sizeof(lsampl_t)) {
+      lsampl_t v = 0;
+      std::memcpy(&v, buf.data() + i * sizeof v, sizeof v);
+      return v;
+    }
+    sampl_t v = 0;
+    std::memcpy(&v, buf.data() + i * sizeof v, sizeof v);
+    return v;
+  };
+  current_raw = sample(0);  // chanlist order: current, supply
+  supply_raw = sample(1);
+}
+
+std::int64_t ComediBackend::readEncoder() {
+  lsampl_t raw = 0;
+  check(api_->data_read(dev_, map_.encoder.subdevice, map_.encoder.channel, 0, 0, &raw),
+        "read encoder counter");
+  // Unwrap the counter modulo its width (maxdata + 1): the step between two ticks is far smaller
+  // than half the range (1 MHz max count rate, section 5.3.2).
+  const std::uint64_t modulus = static_cast<std::uint64_t>(counter_maxdata_) + 1;
+  std::uint64_t step = (static_cast<std::uint64_t>(raw) + modulus - last_raw_counts_) % modulus;
+  auto delta = static_cast<std::int64_t>(step);
+  if (step >= modulus / 2) delta -= static_cast<std::int64_t>(modulus);
+  last_raw_counts_ = raw;
+  counts_ += map_.sensors.encoder_sign * delta;
+  return counts_;
 }
 
 void ComediBackend::start() {
@@ -330,6 +627,8 @@ void ComediBackend::start() {
         "read encoder counter");
   last_raw_counts_ = raw;
   counts_ = 0;
+  // Last: once the command runs, the analog-input subdevice is busy (no more data_read on it).
+  if (use_command_) startCommand();
   t0_s_ = monotonicS();
   started_ = true;
 }
@@ -337,24 +636,28 @@ void ComediBackend::start() {
 Sample ComediBackend::read() {
   if (!started_) throw DeviceError(device_ + ": read() before start()");
   Sample s;
-  s.time_s = monotonicS() - t0_s_;
-  const double current_v = readVolts(map_.current, current_);
-  const double supply_adc_v = readVolts(map_.supply, supply_);
+  double current_v = 0.0;
+  double supply_adc_v = 0.0;
+  if (command_running_) {
+    std::uint32_t current_raw = 0;
+    std::uint32_t supply_raw = 0;
+    readScan(current_raw, supply_raw);
+    // The board's clock: scan k began k periods after the command started (integer ns, then
+    // one correctly rounded division, so time_s is exactly k/rate for a whole-ns period).
+    s.time_s = static_cast<double>(scan_index_ * period_ns_) / 1e9;
+    ++scan_index_;
+    current_v = toVolts(map_.current, current_, current_raw);
+    supply_adc_v = toVolts(map_.supply, supply_, supply_raw);
+  } else {
+    s.time_s = monotonicS() - t0_s_;
+    current_v = readVolts(map_.current, current_);
+    supply_adc_v = readVolts(map_.supply, supply_);
+  }
   s.current_a =
       map_.sensors.current_sign * (current_v - current_zero_v_) / map_.sensors.current_v_per_a;
   s.supply_v = map_.sensors.supply_gain * supply_adc_v;
-  lsampl_t raw = 0;
-  check(api_->data_read(dev_, map_.encoder.subdevice, map_.encoder.channel, 0, 0, &raw),
-        "read encoder counter");
-  // Unwrap the counter modulo its width (maxdata + 1): the step between two ticks is far smaller
-  // than half the range (1 MHz max count rate, section 5.3.2).
-  const std::uint64_t modulus = static_cast<std::uint64_t>(counter_maxdata_) + 1;
-  std::uint64_t step = (static_cast<std::uint64_t>(raw) + modulus - last_raw_counts_) % modulus;
-  auto delta = static_cast<std::int64_t>(step);
-  if (step >= modulus / 2) delta -= static_cast<std::int64_t>(modulus);
-  last_raw_counts_ = raw;
-  counts_ += map_.sensors.encoder_sign * delta;
-  s.encoder_counts = counts_;
+  // Hardware pacing: the counter is read now, after the scan was delivered (see the header).
+  s.encoder_counts = readEncoder();
   return s;
 }
 
@@ -385,6 +688,13 @@ void ComediBackend::stop() {
       errors += std::string(errors.empty() ? "" : "; ") + what + ": " + e.what();
     }
   };
+  if (command_running_) {
+    // The board's clock first: nothing may keep the analog-input subdevice busy after the run.
+    attempt("command", [&] {
+      check(api_->cancel(dev_, map_.current.subdevice), "cancel the comedi command");
+    });
+    command_running_ = false;
+  }
   attempt("PWM", [&] { writePwm(0.0); });
   attempt("IN1/IN2", [&] { setBridge(0, 0); });
   if (map_.direction.standby) {
@@ -414,11 +724,18 @@ void ComediBackend::describe(TrialMetadata& metadata) const {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.6f", current_zero_v_);
   metadata.set("current_zero_v", buf);
+  metadata.set("pacing", use_command_ ? "command" : "software");
+  if (use_command_) {
+    metadata.set("sample_clock", "board timer, " + std::to_string(period_ns_) + " ns");
+  }
+  if (!pacing_note_.empty()) metadata.set("pacing_note", pacing_note_);
+  metadata.set("calibration", calibration_);
 }
 
 std::vector<ComediDeviceInfo> listComediDevices(const ComediApi& api,
                                                 const std::optional<ChannelMap>& map,
-                                                const std::filesystem::path& dev_dir) {
+                                                const std::filesystem::path& dev_dir,
+                                                double sample_rate_hz) {
   std::vector<ComediDeviceInfo> out;
   const std::regex name("comedi[0-9]+");
   std::error_code ec;
@@ -447,6 +764,21 @@ std::vector<ComediDeviceInfo> listComediDevices(const ComediApi& api,
     d.board = board != nullptr ? board : "";
     d.subdevices = api.get_n_subdevices(dev);
     if (map) d.problems = channelMapProblems(api, dev, *map);
+    if (map && d.problems.empty()) {
+      if (map->pacing == Pacing::kSoftware) {
+        d.pacing = "software (the channel map asks for it)";
+      } else {
+        std::array<unsigned, 2> chanlist{};
+        const CommandPlan plan = planCommand(api, dev, *map, sample_rate_hz, chanlist.data());
+        if (plan.refusal.empty()) {
+          d.pacing = "command (the board's timer, every " + std::to_string(plan.period_ns) + " ns)";
+        } else if (map->pacing == Pacing::kCommand) {
+          d.problems.push_back("\"pacing\": \"command\" refused: " + plan.refusal);
+        } else {
+          d.pacing = "software (" + plan.refusal + ")";
+        }
+      }
+    }
     api.close(dev);
   }
   return out;

@@ -143,6 +143,18 @@ std::string_view toString(EncoderMode mode) {
   return mode == EncoderMode::kNiGpctX4 ? "ni_gpct_x4" : "counter";
 }
 
+std::string_view toString(Pacing pacing) {
+  switch (pacing) {
+    case Pacing::kAuto:
+      return "auto";
+    case Pacing::kCommand:
+      return "command";
+    case Pacing::kSoftware:
+      return "software";
+  }
+  return "auto";
+}
+
 ChannelMap parseChannelMap(std::string_view json_text, std::string_view source) {
   const Reader r{std::string(source)};
   json root;
@@ -154,7 +166,7 @@ ChannelMap parseChannelMap(std::string_view json_text, std::string_view source) 
   if (!root.is_object()) r.fail("", "expected a JSON object");
   r.onlyKeys(root, "",
              {"schema", "schema_version", "driver", "board", "current", "supply", "encoder", "pwm",
-              "direction", "sensors"});
+              "direction", "sensors", "pacing"});
   if (r.string(root, "", "schema") != "rapid-channel-map") {
     r.fail("/schema", "expected \"rapid-channel-map\"");
   }
@@ -238,6 +250,18 @@ ChannelMap parseChannelMap(std::string_view json_text, std::string_view source) 
     s.encoder_sign = r.sign(o, "/sensors", "encoder_sign");
     s.current_filter_hz = r.number(o, "/sensors", "current_filter_hz", 1.0, 1e6, 93.0);
     s.max_zero_offset_v = r.number(o, "/sensors", "max_zero_offset_v", 0.0, 5.0, 0.25);
+  }
+  {
+    const std::string pacing = r.string(root, "", "pacing", "auto");
+    if (pacing == "auto") {
+      m.pacing = Pacing::kAuto;
+    } else if (pacing == "command") {
+      m.pacing = Pacing::kCommand;
+    } else if (pacing == "software") {
+      m.pacing = Pacing::kSoftware;
+    } else {
+      r.fail("/pacing", "expected auto, command or software, got \"" + pacing + "\"");
+    }
   }
   return m;
 }

@@ -12,11 +12,17 @@
 //    "direction": {"subdevice": 2, "in1": 0, "in2": 1, "standby": 2},
 //    "sensors":   {"current_v_per_a": 0.185, "current_zero_v": 2.5, "current_sign": 1,
 //                  "supply_gain": 1.5, "encoder_cpr": 2500, "encoder_sign": 1,
-//                  "current_filter_hz": 93}}
+//                  "current_filter_hz": 93},
+//    "pacing": "auto"}
 //
 // Every field is required except "board" (any board of the driver), "standby", "range" (0),
-// "aref" ("ground") and "current_filter_hz" (documentation only). A map that is wrong or
-// incomplete is refused when read, before any device is opened.
+// "aref" ("ground"), "current_filter_hz" (documentation only) and "pacing" ("auto"). A map that
+// is wrong or incomplete is refused when read, before any device is opened.
+//
+// "pacing" chooses the sample clock (daq/backend_comedi.h): "command" = the board's own timer
+// (a comedi command on the analog-input subdevice; refused if the board cannot scan at exactly
+// the sample rate), "software" = one comedi_data_read per channel per tick on the session's
+// clock_nanosleep grid, "auto" = command when the board can, else software.
 
 #include <filesystem>
 #include <optional>
@@ -86,6 +92,12 @@ struct SensorConstants {
   double max_zero_offset_v = 0.25;  ///< refuse a zero reading further than this from nominal
 };
 
+enum class Pacing {
+  kAuto,      ///< a comedi command if the board can run one at the exact rate, else software
+  kCommand,   ///< a comedi command or refuse
+  kSoftware,  ///< comedi_data_read on the session's clock
+};
+
 struct ChannelMap {
   std::string source;  ///< file it was read from
   std::string driver;  ///< comedi driver name, must match comedi_get_driver_name
@@ -96,6 +108,7 @@ struct ChannelMap {
   PwmChannel pwm;
   DirectionLines direction;
   SensorConstants sensors;
+  Pacing pacing = Pacing::kAuto;
 };
 
 /// @throws ChannelMapError naming source, JSON path and what was expected.
@@ -104,5 +117,6 @@ ChannelMap readChannelMap(const std::filesystem::path& path);
 
 std::string_view toString(PwmKind kind);
 std::string_view toString(EncoderMode mode);
+std::string_view toString(Pacing pacing);
 
 }  // namespace rapid::daq

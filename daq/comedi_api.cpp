@@ -1,5 +1,7 @@
 #include "daq/comedi_api.h"
 
+#include <unistd.h>
+
 namespace rapid::daq {
 
 const ComediApi& realComediApi() {
@@ -14,11 +16,10 @@ const ComediApi& realComediApi() {
       .get_board_name = &comedi_get_board_name,
       .get_n_subdevices = &comedi_get_n_subdevices,
       .get_subdevice_type = &comedi_get_subdevice_type,
+      .get_subdevice_flags = &comedi_get_subdevice_flags,
       .get_n_channels = &comedi_get_n_channels,
       .get_n_ranges = &comedi_get_n_ranges,
       .get_maxdata = &comedi_get_maxdata,
-      .get_range = &comedi_get_range,
-      .to_phys = &comedi_to_phys,
       .data_read = &comedi_data_read,
       .data_write = &comedi_data_write,
       .dio_config = &comedi_dio_config,
@@ -29,6 +30,21 @@ const ComediApi& realComediApi() {
       .set_counter_mode = &comedi_set_counter_mode,
       .set_gate_source = &comedi_set_gate_source,
       .set_clock_source = &comedi_set_clock_source,
+      .get_default_calibration_path = &comedi_get_default_calibration_path,
+      .parse_calibration_file = &comedi_parse_calibration_file,
+      .cleanup_calibration = &comedi_cleanup_calibration,
+      .get_softcal_converter = &comedi_get_softcal_converter,
+      .get_hardcal_converter = &comedi_get_hardcal_converter,
+      .to_physical = &comedi_to_physical,
+      .get_cmd_generic_timed = &comedi_get_cmd_generic_timed,
+      .command_test = &comedi_command_test,
+      .command = &comedi_command,
+      .cancel = &comedi_cancel,
+      .get_read_subdevice = &comedi_get_read_subdevice,
+      .set_read_subdevice = &comedi_set_read_subdevice,
+      .fileno = &comedi_fileno,
+      .read = &::read,
+      .poll = &::poll,
   };
   return api;
 }
