@@ -37,16 +37,13 @@ double signOf(double x) {
   return (x > 0.0) - (x < 0.0);
 }
 
-Vec smoothed(const Vec& in, std::span<const double> kernel) {
-  Vec out(in.size());
-  smoothCentered(in, kernel, out);
-  return out;
-}
-
-Vec companion(const Vec& in) {
-  Vec out(in.size());
-  fivePointCompanion(in, out);
-  return out;
+/// `v` through the five-point companion filter `times` times, in place (`scratch` is reused).
+void companionFilter(Vec& v, int times, Vec& scratch) {
+  for (int t = 0; t < times; ++t) {
+    scratch.resize(v.size());
+    fivePointCompanion(v, scratch);
+    v.swap(scratch);
+  }
 }
 
 /// Unknown layout: r, k, J_S, b, c_S, [offset]; k is absent when given.
@@ -77,22 +74,18 @@ struct Rows {
 
 /// The raw components of one balance smoothed by `kernel`, evaluated only at the rows the
 /// regression uses: every `stride`-th sample whose kernel window holds no NaN in any component
-/// and whose guard window (±guard_radius) moves in one direction.
-struct SmoothedRows {
-  std::size_t eligible = 0;  // rows passing every test before the stride is applied
-  std::vector<std::size_t> rows;
-  std::vector<Eigen::VectorXd> cols;  // one per component, compacted to `rows`
-};
-
+/// and whose guard window (±guard_radius) moves in one direction. Fills `rows` and
+/// `components` (column-major, rows.size() × (raw.size() + ones_column), the last column all
+/// ones when `ones_column`); returns the number of rows eligible before the stride.
 template <int C>
 void smoothInterleaved(const std::vector<const Vec*>& raw, std::span<const double> kernel,
-                       const std::vector<std::size_t>& rows, std::vector<Eigen::VectorXd>& cols) {
+                       const std::vector<std::size_t>& rows, Vec& interleaved, double* out) {
   // Components interleaved so each tap updates all C accumulators with one vector operation
   // (a per-output dot product is a serial dependency chain and runs several times slower).
   const std::size_t n = raw.front()->size();
   const std::size_t half = kernel.size() / 2;
-  // Uninitialised on purpose: every lane is written below (padding lanes with zeros).
-  const std::unique_ptr<double[]> x(new double[n * C]);
+  interleaved.resize(n * C);
+  double* x = interleaved.data();
   for (std::size_t c = 0; c < static_cast<std::size_t>(C); ++c) {
     if (c < raw.size()) {
       const double* v = raw[c]->data();
@@ -101,71 +94,105 @@ void smoothInterleaved(const std::vector<const Vec*>& raw, std::span<const doubl
       for (std::size_t k = 0; k < n; ++k) x[k * C + c] = 0.0;
     }
   }
-  for (std::size_t c = 0; c < raw.size(); ++c)
-    cols[c].resize(static_cast<Eigen::Index>(rows.size()));
-  for (std::size_t r = 0; r < rows.size(); ++r) {
+  const std::size_t m = rows.size();
+  for (std::size_t r = 0; r < m; ++r) {
     using Lane = Eigen::Matrix<double, C, 1>;
     Lane acc = Lane::Zero();
-    const double* base = x.get() + (rows[r] - half) * C;
+    const double* base = x + (rows[r] - half) * C;
     for (std::size_t j = 0; j < kernel.size(); ++j) {
       acc.noalias() += kernel[j] * Eigen::Map<const Lane>(base + j * C);
     }
-    for (std::size_t c = 0; c < raw.size(); ++c)
-      cols[c](static_cast<Eigen::Index>(r)) = acc(static_cast<Eigen::Index>(c));
+    for (std::size_t c = 0; c < raw.size(); ++c) out[c * m + r] = acc(static_cast<Eigen::Index>(c));
   }
 }
 
-SmoothedRows smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<const double> kernel,
-                                const std::vector<signed char>& motion, std::size_t guard_radius,
-                                std::size_t stride) {
+std::size_t smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<const double> kernel,
+                               const std::vector<signed char>& motion, std::size_t guard_radius,
+                               std::size_t stride, bool ones_column, FitWorkspace::Buffers& ws,
+                               std::vector<std::size_t>& rows);
+
+}  // namespace
+
+/// Every per-sample buffer of identifyMotor, kept between calls so that identifying a lot of
+/// trials allocates nothing once the largest trial has been seen (docs/benchmarks.md,
+/// "Identification": fresh heap pages per trial cost more than the arithmetic).
+struct FitWorkspace::Buffers {
+  Vec theta, omega5, smoothed_omega5, alpha;
+  Vec omega_point;                  // speed at the sample instants used in the regressors
+  std::vector<signed char> motion;  // sgn ω5 where |ω5| ≥ threshold, else 0
+  Vec dv, kink_e, w_read0, w_read1;
+  Vec v, i;                      // voltage balance components before smoothing
+  Vec i0, i1, i2, a0, a1, b, s;  // torque balance components before smoothing
+  std::vector<signed char> torque_motion;
+  Vec scratch;
+  // smoothAtUsableRows
+  std::vector<std::size_t> nan_prefix, bad_prefix, volt_rows, torque_rows;
+  Vec nan_probe, interleaved, components;
+};
+
+FitWorkspace::FitWorkspace() : buffers_(std::make_unique<Buffers>()) {}
+FitWorkspace::~FitWorkspace() = default;
+FitWorkspace::FitWorkspace(FitWorkspace&&) noexcept = default;
+FitWorkspace& FitWorkspace::operator=(FitWorkspace&&) noexcept = default;
+
+namespace {
+
+std::size_t smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<const double> kernel,
+                               const std::vector<signed char>& motion, std::size_t guard_radius,
+                               std::size_t stride, bool ones_column, FitWorkspace::Buffers& ws,
+                               std::vector<std::size_t>& rows) {
   const std::size_t n = motion.size();
   const std::size_t half = kernel.size() / 2;
   const std::size_t reach = std::max(half, guard_radius);
-  std::vector<std::size_t> nan_prefix(n + 1, 0), bad_prefix(n + 1, 0);
-  Vec sum(n, 0.0);  // NaN where any component is NaN
+  ws.nan_prefix.assign(n + 1, 0);
+  ws.bad_prefix.assign(n + 1, 0);
+  ws.nan_probe.assign(n, 0.0);  // NaN where any component is NaN
   for (const Vec* v : raw) {
     const double* p = v->data();
-    for (std::size_t k = 0; k < n; ++k) sum[k] += p[k];
+    for (std::size_t k = 0; k < n; ++k) ws.nan_probe[k] += p[k];
   }
   for (std::size_t k = 0; k < n; ++k) {
-    nan_prefix[k + 1] = nan_prefix[k] + (std::isnan(sum[k]) ? 1 : 0);
+    ws.nan_prefix[k + 1] = ws.nan_prefix[k] + (std::isnan(ws.nan_probe[k]) ? 1 : 0);
     // "bad": still, or moving opposite to the previous sample.
     const bool bad = motion[k] == 0 || (k > 0 && motion[k] != motion[k - 1]);
-    bad_prefix[k + 1] = bad_prefix[k] + (bad ? 1 : 0);
+    ws.bad_prefix[k + 1] = ws.bad_prefix[k] + (bad ? 1 : 0);
   }
-  SmoothedRows out;
-  out.rows.reserve(n / stride + 1);
+  std::size_t eligible = 0;
+  rows.clear();
   for (std::size_t k = reach; k + reach < n; k += 1) {
     if (motion[k] == 0) continue;
-    if (nan_prefix[k + half + 1] - nan_prefix[k - half] != 0) continue;
+    if (ws.nan_prefix[k + half + 1] - ws.nan_prefix[k - half] != 0) continue;
     if (guard_radius > 0) {
       const std::size_t lo = k - guard_radius;
-      if (motion[lo] != motion[k] || bad_prefix[k + guard_radius + 1] - bad_prefix[lo + 1] != 0) {
+      if (motion[lo] != motion[k] ||
+          ws.bad_prefix[k + guard_radius + 1] - ws.bad_prefix[lo + 1] != 0) {
         continue;
       }
     }
-    ++out.eligible;
-    if (k % stride == 0) out.rows.push_back(k);
+    ++eligible;
+    if (k % stride == 0) rows.push_back(k);
   }
-  out.cols.resize(raw.size());
+  const std::size_t m = rows.size();
+  ws.components.resize(m * (raw.size() + (ones_column ? 1 : 0)));
   if (raw.size() <= 4) {
-    std::vector<const Vec*> padded = raw;
-    smoothInterleaved<4>(padded, kernel, out.rows, out.cols);
+    smoothInterleaved<4>(raw, kernel, rows, ws.interleaved, ws.components.data());
   } else if (raw.size() <= 8) {
-    smoothInterleaved<8>(raw, kernel, out.rows, out.cols);
+    smoothInterleaved<8>(raw, kernel, rows, ws.interleaved, ws.components.data());
   } else {
     throw std::logic_error("smoothAtUsableRows: more than 8 components");
   }
-  return out;
+  if (ones_column)
+    std::fill(ws.components.end() - static_cast<std::ptrdiff_t>(m), ws.components.end(), 1.0);
+  return eligible;
 }
 
-struct Signals {
-  double h_s = 0.0;
-  double tau_s = 0.0;  // current-sensor RC time constant (0 when not compensated)
-  Vec theta, omega5, alpha;
-  Vec omega_point;                  // speed at the sample instants used in the regressors
-  std::vector<signed char> motion;  // sgn ω5 where |ω5| ≥ threshold, else 0
-};
+/// The triangular factor of the components smoothAtUsableRows left in `ws` (destroys them).
+Eigen::MatrixXd reduceComponents(FitWorkspace::Buffers& ws, std::size_t rows) {
+  const auto m = static_cast<Eigen::Index>(rows);
+  const auto c = static_cast<Eigen::Index>(ws.components.size() / std::max<std::size_t>(rows, 1));
+  Eigen::Map<Eigen::MatrixXd> components(ws.components.data(), m, c);
+  return orthogonalReduction(components);
+}
 
 }  // namespace
 
@@ -210,6 +237,14 @@ Corrections FitOptions::effectiveCorrections() const {
 }
 
 FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
+  // Fresh buffers cost more than the identification itself (first-touch page faults of a few MB:
+  // docs/benchmarks.md, "Identification"), so callers without a workspace share one per thread.
+  thread_local FitWorkspace workspace;
+  return identifyMotor(in, options, workspace);
+}
+
+FitReport identifyMotor(const FitInput& in, const FitOptions& options, FitWorkspace& workspace) {
+  FitWorkspace::Buffers& ws = *workspace.buffers_;
   options.validate();
   const std::size_t n = in.time_s.size();
   if (in.duty.size() != n || in.supply_v.size() != n || in.current_a.size() != n ||
@@ -233,46 +268,51 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
   }
 
   // --- Signals common to both balances -------------------------------------------------------
-  Signals sig;
+  struct {
+    double h_s = 0.0;
+    double tau_s = 0.0;  // current-sensor RC time constant (0 when not compensated)
+  } sig;
   sig.h_s = 1.0 / in.sample_rate_hz;
   sig.tau_s =
       fix.current_filter_lag ? 1.0 / (2.0 * std::numbers::pi * options.current_filter_hz) : 0.0;
   const double rad_per_count = 2.0 * std::numbers::pi / (4.0 * in.encoder_cpr);
-  sig.theta.resize(n);
+  ws.theta.resize(n);
   for (std::size_t k = 0; k < n; ++k) {
-    sig.theta[k] = static_cast<double>(in.encoder_counts[k]) * rad_per_count;
+    ws.theta[k] = static_cast<double>(in.encoder_counts[k]) * rad_per_count;
   }
-  sig.omega5.resize(n);
-  fivePointDerivative(sig.theta, sig.h_s, sig.omega5);  // eq. 4.2
+  ws.omega5.resize(n);
+  fivePointDerivative(ws.theta, sig.h_s, ws.omega5);  // eq. 4.2
   const std::vector<double> kernel =
       gaussianKernel(options.smoothing_window_samples, options.smoothing_sigma_samples);
   const std::size_t g_half = kernel.size() / 2;
-  sig.alpha.resize(n);
-  fivePointDerivative(smoothed(sig.omega5, kernel), sig.h_s, sig.alpha);  // dω/dt, section 4.2.2
+  ws.smoothed_omega5.resize(n);
+  smoothCentered(ws.omega5, kernel, ws.smoothed_omega5);
+  ws.alpha.resize(n);
+  fivePointDerivative(ws.smoothed_omega5, sig.h_s, ws.alpha);  // dω/dt, section 4.2.2
   if (fix.point_speed) {
-    sig.omega_point.resize(n);
-    fourthOrderDerivative(sig.theta, sig.h_s, sig.omega_point);
+    ws.omega_point.resize(n);
+    fourthOrderDerivative(ws.theta, sig.h_s, ws.omega_point);
   } else {
-    sig.omega_point = sig.omega5;
+    ws.omega_point = ws.omega5;
   }
   const double min_speed = options.min_speed_counts_per_sample * rad_per_count / sig.h_s;
-  sig.motion.resize(n);
+  ws.motion.resize(n);
   for (std::size_t k = 0; k < n; ++k) {
-    const double w = sig.omega5[k];
-    sig.motion[k] = std::isfinite(w) && std::abs(w) >= min_speed
-                        ? static_cast<signed char>(signOf(w))
-                        : static_cast<signed char>(0);
+    const double w = ws.omega5[k];
+    ws.motion[k] = std::isfinite(w) && std::abs(w) >= min_speed
+                       ? static_cast<signed char>(signOf(w))
+                       : static_cast<signed char>(0);
   }
 
   // A time step far from the nominal period (a missed or late tick the reader reported as a gap)
   // breaks every stencil across it: treat the samples on both sides as unusable.
   std::size_t still = 0;
-  for (signed char m : sig.motion) still += m == 0 ? 1 : 0;
+  for (signed char m : ws.motion) still += m == 0 ? 1 : 0;
   for (std::size_t k = 1; k < n; ++k) {
     const double dt = in.time_s[k] - in.time_s[k - 1];
     if (std::abs(dt - sig.h_s) > 0.5 * sig.h_s) {
-      sig.motion[k - 1] = 0;
-      sig.motion[k] = 0;
+      ws.motion[k - 1] = 0;
+      ws.motion[k] = 0;
     }
   }
 
@@ -287,30 +327,32 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
   // stencil on ΔV̄. The current sample balances the speed at t_k⁻ − τ (RC lag), using the
   // acceleration just before the step, α_k − δ_k/2: ω_read = ω4 − τα + κ·(τ·ΔV̄/2 − E).
   const bool kinks = fix.point_speed && fix.duty_step_kinks;
-  Vec dv(n, 0.0);  // ΔV̄_m = V̄_m − V̄_{m−1}, the step at t_m (V̄_m = duty_m · supply read at t_{m+1})
+  Vec& dv = ws.dv;  // ΔV̄_m = V̄_m − V̄_{m−1}, the step at t_m (V̄_m = duty_m · supply read at t_{m+1})
+  dv.assign(n, 0.0);
   if (kinks) {
     for (std::size_t m = 1; m + 1 < n; ++m) {
       dv[m] = in.duty[m] * in.supply_v[m + 1] - in.duty[m - 1] * in.supply_v[m];
     }
   }
-  Vec kink_e(n, 0.0);  // E_k
+  Vec& kink_e = ws.kink_e;  // E_k
+  kink_e.assign(n, 0.0);
   if (kinks) {
     for (std::size_t k = 1; k + 1 < n; ++k) {
       kink_e[k] = sig.h_s / 24.0 * (4.0 * dv[k] - dv[k - 1] - dv[k + 1]);
     }
   }
-  Vec w_read0(n), w_read1(n);
+  Vec& w_read0 = ws.w_read0;
+  Vec& w_read1 = ws.w_read1;
+  w_read0.resize(n);
+  w_read1.resize(n);
   for (std::size_t k = 0; k < n; ++k) {
-    w_read0[k] = sig.omega_point[k] - sig.tau_s * sig.alpha[k];
+    w_read0[k] = ws.omega_point[k] - sig.tau_s * ws.alpha[k];
     w_read1[k] = kinks ? sig.tau_s * 0.5 * dv[k] - kink_e[k] : 0.0;
   }
   // Eq. 4.2 speeds carry the stencil's implicit smoothing; with consistent smoothing the other
   // signals of a balance get it too (`companions` times) before the common Gaussian.
-  const auto prep = [&](Vec v, int companions) {
-    if (fix.consistent_smoothing && !fix.point_speed) {
-      for (int c = 0; c < companions; ++c) v = companion(v);
-    }
-    return v;
+  const auto prep = [&](Vec& v, int companions) {
+    if (fix.consistent_smoothing && !fix.point_speed) companionFilter(v, companions, ws.scratch);
   };
   const std::vector<double> no_smoothing{1.0};
   const std::span<const double> smoothing = fix.consistent_smoothing
@@ -320,19 +362,25 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
   const std::size_t stride =
       fix.consistent_smoothing ? static_cast<std::size_t>(options.row_stride) : 1;
 
-  // A balance as smoothed components over its usable rows:
-  //   voltage: rhs = V,  col_r = I,  col_k = W0 + κ·W1
-  //   torque:  rhs = 0,  col_k = −(I0 + ρ·I1 + ρκ·I2),  col_J = A0 + κ·A1,  col_b = B,  col_c = S
+  // A balance as smoothed components over its usable rows, reduced to their triangular factor
+  // `r` (orthogonalReduction) as soon as they are complete:
+  //   voltage [V, I, W0, W1]:  rhs = V,  col_r = I,  col_k = W0 + κ·W1
+  //   torque  [I0, I1, I2, A0, A1, B, S, (1)]:  rhs = 0,  col_k = −(I0 + ρ·I1 + ρκ·I2),
+  //           col_J = A0 + κ·A1,  col_b = B,  col_c = S,  col_offset = −1
   struct Components {
     std::size_t eligible = 0;
-    std::vector<std::size_t> rows;
-    Eigen::VectorXd v, i, w0, w1;              // voltage balance
-    Eigen::VectorXd i0, i1, i2, a0, a1, b, s;  // torque balance
+    std::size_t rows = 0;
+    Eigen::MatrixXd r;
   };
+  enum VoltageComponent : Eigen::Index { kV, kI, kW0, kW1 };
+  enum TorqueComponent : Eigen::Index { kI0, kI1, kI2, kA0, kA1, kB, kS, kOne };
   // --- Voltage balance V̄ = r·i + k·ω (eq. 2.7), on the sample grid ----------------------------
   Components volt;
   {
-    Vec v(n, kNaN), i(in.current_a.begin(), in.current_a.end());
+    Vec& v = ws.v;
+    Vec& i = ws.i;
+    v.assign(n, kNaN);
+    i.assign(in.current_a.begin(), in.current_a.end());
     for (std::size_t k = 0; k < n; ++k) {
       // Row k's sensors are read before duty k is written: they answer to duty k−1.
       if (fix.align_duty) {
@@ -343,121 +391,138 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
     }
     // ω5 carries the five-point stencil's implicit smoothing; V̄ and i get the same (companion)
     // when eq. 4.2 speeds are used, then the same Gaussian goes on all of them.
-    v = prep(std::move(v), 1);
-    i = prep(std::move(i), 1);
+    prep(v, 1);
+    prep(i, 1);
     const std::size_t guard = fix.reversal_guard ? (fix.consistent_smoothing ? g_half + 2 : 2) : 0;
-    SmoothedRows sm =
-        smoothAtUsableRows({&v, &i, &w_read0, &w_read1}, smoothing, sig.motion, guard, stride);
-    volt.rows = std::move(sm.rows);
-    volt.eligible = sm.eligible;
-    volt.v = std::move(sm.cols[0]);
-    volt.i = std::move(sm.cols[1]);
-    volt.w0 = std::move(sm.cols[2]);
-    volt.w1 = std::move(sm.cols[3]);
+    volt.eligible = smoothAtUsableRows({&v, &i, &w_read0, &w_read1}, smoothing, ws.motion, guard,
+                                       stride, false, ws, ws.volt_rows);
+    volt.rows = ws.volt_rows.size();
   }
   const std::size_t n_volt = volt.eligible;
-  if (n_volt < kMinRowsPerEquation || volt.rows.size() < kMinRowsPerEquation / 8) {
+  if (n_volt < kMinRowsPerEquation || volt.rows < kMinRowsPerEquation / 8) {
     throw IdentificationRefused(
         "too few moving samples: " + std::to_string(n_volt) + " of " + std::to_string(n) +
         " usable (need " + std::to_string(kMinRowsPerEquation) +
         "); was the motor running? (threshold " +
         std::to_string(options.min_speed_counts_per_sample) + " counts/sample)");
   }
+  volt.r = reduceComponents(ws, volt.rows);
 
   // --- Torque balance J_S·dω/dt = k·i − b·ω − c_S·sgn ω (eq. 2.10) -----------------------------
   // Written as 0 = −k·i + J_S·dω/dt + b·ω + c_S·sgn ω (− τ_offset), the row of eq. 4.3.
   Components tq;
   {
-    Vec i0(n, kNaN), i1(n, 0.0), i2(n, 0.0), a0(n, kNaN), a1(n, 0.0), b(n, kNaN), s(n, kNaN);
-    std::vector<signed char> motion = sig.motion;
+    Vec& i0 = ws.i0;
+    Vec& i1 = ws.i1;
+    Vec& i2 = ws.i2;
+    Vec& a0 = ws.a0;
+    Vec& a1 = ws.a1;
+    Vec& b = ws.b;
+    Vec& s = ws.s;
+    for (Vec* v : {&i0, &a0, &b, &s}) v->assign(n, kNaN);
+    for (Vec* v : {&i1, &i2, &a1}) v->assign(n, 0.0);
+    std::vector<signed char>& motion = ws.torque_motion;
+    motion = ws.motion;
     if (fix.interval_current) {
       // Integrate eq. 2.10 over the hold interval [t_j, t_{j+1}]: J_S·(ω_{j+1} − ω_j)/h =
       // k·ī_j − b·ω̄_j − c_S·sgn, where ω̄_j = (θ_{j+1} − θ_j)/h exactly. The current is read once
       // per interval, at its end (behind the RC filter): within the interval r·i + k·ω = V̄_j, so
       // ī_j = i(t_{j+1} − τ) + ρ·(ω_read(t_{j+1}) − ω̄_j).
       for (std::size_t j = 0; j + 1 < n; ++j) {
-        b[j] = (sig.theta[j + 1] - sig.theta[j]) / sig.h_s;
-        a0[j] = (sig.omega_point[j + 1] - sig.omega_point[j]) / sig.h_s;
+        b[j] = (ws.theta[j + 1] - ws.theta[j]) / sig.h_s;
+        a0[j] = (ws.omega_point[j + 1] - ws.omega_point[j]) / sig.h_s;
         if (kinks) a1[j] = -(kink_e[j + 1] - kink_e[j]) / sig.h_s;
         i0[j] = in.current_a[j + 1];
         i1[j] = w_read0[j + 1] - b[j];
         i2[j] = w_read1[j + 1];
         s[j] = signOf(b[j]);
-        const bool same = sig.motion[j] != 0 && sig.motion[j] == sig.motion[j + 1];
-        motion[j] = same ? sig.motion[j] : static_cast<signed char>(0);
+        const bool same = ws.motion[j] != 0 && ws.motion[j] == ws.motion[j + 1];
+        motion[j] = same ? ws.motion[j] : static_cast<signed char>(0);
       }
       motion[n - 1] = 0;
       // acc carries the stencil smoothing of ω5 at both ends (eq. 4.2 speeds): the others get it.
-      i0 = prep(std::move(i0), 1);
-      i1 = prep(std::move(i1), 1);
-      if (kinks) i2 = prep(std::move(i2), 1);
-      b = prep(std::move(b), 1);
-      s = prep(std::move(s), 1);
+      prep(i0, 1);
+      prep(i1, 1);
+      if (kinks) prep(i2, 1);
+      prep(b, 1);
+      prep(s, 1);
     } else {
       for (std::size_t k = 0; k < n; ++k) {
         i0[k] = in.current_a[k];
-        b[k] = sig.omega5[k];
-        s[k] = static_cast<double>(sig.motion[k]);
+        b[k] = ws.omega5[k];
+        s[k] = static_cast<double>(ws.motion[k]);
       }
       if (fix.consistent_smoothing) {
         // dω/dt = D5·G·D5·θ = G·(D5·ω5): hand the Gaussian the raw D5·ω5, and give i and sgn ω
         // the stencil smoothing twice and ω once more (it carries one).
-        fivePointDerivative(sig.omega5, sig.h_s, a0);
-        i0 = companion(companion(i0));
-        s = companion(companion(s));
-        b = companion(b);
+        fivePointDerivative(ws.omega5, sig.h_s, a0);
+        companionFilter(i0, 2, ws.scratch);
+        companionFilter(s, 2, ws.scratch);
+        companionFilter(b, 1, ws.scratch);
       } else {
-        a0 = sig.alpha;  // the seed's dω/dt: eq. 4.2 on the Gaussian-smoothed ω
+        a0 = ws.alpha;  // the seed's dω/dt: eq. 4.2 on the Gaussian-smoothed ω
       }
     }
     const std::size_t guard = fix.reversal_guard ? (fix.consistent_smoothing ? g_half + 3 : 3) : 0;
-    SmoothedRows sm =
-        smoothAtUsableRows({&i0, &i1, &i2, &a0, &a1, &b, &s}, smoothing, motion, guard, stride);
-    tq.rows = std::move(sm.rows);
-    tq.eligible = sm.eligible;
-    tq.i0 = std::move(sm.cols[0]);
-    tq.i1 = std::move(sm.cols[1]);
-    tq.i2 = std::move(sm.cols[2]);
-    tq.a0 = std::move(sm.cols[3]);
-    tq.a1 = std::move(sm.cols[4]);
-    tq.b = std::move(sm.cols[5]);
-    tq.s = std::move(sm.cols[6]);
+    tq.eligible = smoothAtUsableRows({&i0, &i1, &i2, &a0, &a1, &b, &s}, smoothing, motion, guard,
+                                     stride, lay.offset, ws, ws.torque_rows);
+    tq.rows = ws.torque_rows.size();
   }
   const std::size_t n_torque = tq.eligible;
-  if (n_torque < kMinRowsPerEquation || tq.rows.size() < kMinRowsPerEquation / 8) {
+  if (n_torque < kMinRowsPerEquation || tq.rows < kMinRowsPerEquation / 8) {
     throw IdentificationRefused("too few usable samples for the torque balance: " +
                                 std::to_string(n_torque) + " of " + std::to_string(n));
   }
+  tq.r = reduceComponents(ws, tq.rows);
 
   // --- Assembly of the stacked system A·x = b (eq. 4.3) for given κ, ρ and weights -------------
+  // Every regressor and right-hand side is a linear combination of a balance's components, with
+  // κ, ρ and the weights as coefficients. So each component matrix is reduced once to its
+  // triangular factor (orthogonalReduction: ‖C·y‖ = ‖R̃·y‖), and every solve below (pre-fits,
+  // weighting, refinement passes, metrics) runs on at most 12 rows with exactly the solution,
+  // residual sum of squares, covariance and condition number of the full stacked system.
   const double k_known = lay.k_given ? *options.known_k_nm_per_a : 0.0;
+  const Eigen::MatrixXd& volt_r = volt.r;
+  const Eigen::MatrixXd& tq_r = tq.r;
+  const auto m_volt = static_cast<Eigen::Index>(volt.rows);
+  const auto m_tq = static_cast<Eigen::Index>(tq.rows);
+  // Component coefficients of each column of A (Mix) and of the right-hand side (Coeffs); at most
+  // 8 components and 6 unknowns, so they live on the stack.
+  using Coeffs = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 8, 1>;
+  using Mix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 8, 6>;
   const auto voltageRows = [&](double kappa, double weight) {
-    const Eigen::Index m = volt.v.size();
-    Rows out{Eigen::MatrixXd::Zero(m, lay.count), Eigen::VectorXd(m)};
-    const Eigen::VectorXd w = volt.w0 + kappa * volt.w1;
-    out.a.col(lay.r) = weight * volt.i;
+    Mix mix = Mix::Zero(volt_r.cols(), lay.count);
+    Coeffs rhs = Coeffs::Zero(volt_r.cols());
+    Coeffs w = Coeffs::Zero(volt_r.cols());
+    w(kW0) = 1.0;
+    w(kW1) = kappa;
+    mix(kI, lay.r) = 1.0;
+    rhs(kV) = 1.0;
     if (lay.k_given) {
-      out.rhs = weight * (volt.v - k_known * w);
+      rhs -= k_known * w;
     } else {
-      out.a.col(lay.k) = weight * w;
-      out.rhs = weight * volt.v;
+      mix.col(lay.k) = w;
     }
-    return out;
+    return Rows{weight * volt_r * mix, weight * volt_r * rhs};
   };
   const auto torqueRows = [&](double kappa, double rho, double weight) {
-    const Eigen::Index m = tq.a0.size();
-    Rows out{Eigen::MatrixXd::Zero(m, lay.count), Eigen::VectorXd::Zero(m)};
-    const Eigen::VectorXd current = tq.i0 + rho * tq.i1 + (rho * kappa) * tq.i2;
+    Mix mix = Mix::Zero(tq_r.cols(), lay.count);
+    Coeffs rhs = Coeffs::Zero(tq_r.cols());
+    Coeffs current = Coeffs::Zero(tq_r.cols());
+    current(kI0) = 1.0;
+    current(kI1) = rho;
+    current(kI2) = rho * kappa;
     if (lay.k_given) {
-      out.rhs = weight * k_known * current;
+      rhs = k_known * current;
     } else {
-      out.a.col(lay.k) = -weight * current;
+      mix.col(lay.k) = -current;
     }
-    out.a.col(lay.js) = weight * (tq.a0 + kappa * tq.a1);
-    out.a.col(lay.b) = weight * tq.b;
-    out.a.col(lay.cs) = weight * tq.s;
-    if (lay.offset) out.a.col(lay.off).setConstant(-weight);
-    return out;
+    mix(kA0, lay.js) = 1.0;
+    mix(kA1, lay.js) = kappa;
+    mix(kB, lay.b) = 1.0;
+    mix(kS, lay.cs) = 1.0;
+    if (lay.offset) mix(kOne, lay.off) = -1.0;
+    return Rows{weight * tq_r * mix, weight * tq_r * rhs};
   };
 
   // Pre-fit of the voltage balance alone: k, r (hence ρ) and the voltage residual scale.
@@ -468,11 +533,10 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
     const Rows vr = voltageRows(0.0, 1.0);
     std::vector<Eigen::Index> cols{lay.r};
     if (!lay.k_given) cols.push_back(lay.k);
-    const LeastSquaresResult pre = solveLeastSquares(vr.a(Eigen::all, cols), vr.rhs);
+    const LeastSquaresResult pre = solveLeastSquares(vr.a(Eigen::all, cols), vr.rhs, m_volt);
     if (!lay.k_given) k_pre = pre.x(1);
     if (fix.interval_current && pre.x(0) > 0.0) rho = k_pre / pre.x(0);
-    sigma_v = std::sqrt(pre.rss /
-                        static_cast<double>(std::max<Eigen::Index>(1, vr.a.rows() - pre.x.size())));
+    sigma_v = std::sqrt(pre.rss / static_cast<double>(m_volt - pre.x.size()));
   }
 
   double weight_v = 1.0;
@@ -484,9 +548,8 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
     std::vector<Eigen::Index> cols{lay.js, lay.b, lay.cs};
     if (lay.offset) cols.push_back(lay.off);
     const Eigen::VectorXd rhs = lay.k_given ? tr.rhs : Eigen::VectorXd(-k_pre * tr.a.col(lay.k));
-    const LeastSquaresResult tpre = solveLeastSquares(tr.a(Eigen::all, cols), rhs);
-    const double sigma_t = std::sqrt(
-        tpre.rss / static_cast<double>(std::max<Eigen::Index>(1, tr.a.rows() - tpre.x.size())));
+    const LeastSquaresResult tpre = solveLeastSquares(tr.a(Eigen::all, cols), rhs, m_tq);
+    const double sigma_t = std::sqrt(tpre.rss / static_cast<double>(m_tq - tpre.x.size()));
     weight_v = sigma_v > 0.0 ? 1.0 / sigma_v : 1.0;
     weight_t = sigma_t > 0.0 ? 1.0 / sigma_t : 1.0;
   }
@@ -500,7 +563,7 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
     a << vr.a, tr.a;
     Eigen::VectorXd b(vr.rhs.size() + tr.rhs.size());
     b << vr.rhs, tr.rhs;
-    fit = solveLeastSquares(a, b);
+    fit = solveLeastSquares(a, b, m_volt + m_tq);
   };
   solveStacked();
   // Refinements with the stacked k/r (interval current) and κ = k/(J_S·r) (duty-step kinks); the
@@ -518,7 +581,7 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
 
   report.condition_number = fit.condition_number;
   report.n_used = volt.eligible;
-  report.n_rows = volt.rows.size() + tq.rows.size();
+  report.n_rows = volt.rows + tq.rows;
   report.n_still = still;
   report.n_edge = n - still - report.n_used;
 
@@ -574,11 +637,12 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
   {
     const Rows vr = voltageRows(kappa, 1.0);
     const Rows tr = torqueRows(kappa, rho, 1.0);
+    // Residual norms of the reduced rows are those of the rows used (orthogonalReduction).
     const Eigen::VectorXd ev = vr.rhs - vr.a * fit.x;
     const Eigen::VectorXd et = tr.rhs - tr.a * fit.x;
-    report.mse_v2 = ev.squaredNorm() / static_cast<double>(ev.size());
+    report.mse_v2 = ev.squaredNorm() / static_cast<double>(m_volt);
     report.rmse_v = std::sqrt(report.mse_v2);
-    report.mse_nm2 = et.squaredNorm() / static_cast<double>(et.size());
+    report.mse_nm2 = et.squaredNorm() / static_cast<double>(m_tq);
     report.rmse_nm = std::sqrt(report.mse_nm2);
     const double denom = vr.rhs.squaredNorm() + tr.rhs.squaredNorm();
     report.r2 = denom > 0.0 ? 1.0 - (ev.squaredNorm() + et.squaredNorm()) / denom : 0.0;

@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <span>
 #include <stdexcept>
@@ -104,9 +105,29 @@ class IdentificationRefused : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// The per-sample buffers of identifyMotor, kept for the next call. Identifying many trials with
+/// one workspace allocates nothing once the longest trial has been seen; use one per thread.
+class FitWorkspace {
+ public:
+  FitWorkspace();
+  ~FitWorkspace();
+  FitWorkspace(FitWorkspace&&) noexcept;
+  FitWorkspace& operator=(FitWorkspace&&) noexcept;
+  FitWorkspace(const FitWorkspace&) = delete;
+  FitWorkspace& operator=(const FitWorkspace&) = delete;
+  struct Buffers;  ///< defined in motor_fit.cpp
+
+ private:
+  friend FitReport identifyMotor(const FitInput&, const FitOptions&, FitWorkspace&);
+  std::unique_ptr<Buffers> buffers_;
+};
+
 /// Identifies the motor. Throws std::invalid_argument for inconsistent input sizes or options,
-/// IdentificationRefused when the data cannot support the fit.
+/// IdentificationRefused when the data cannot support the fit. Uses a workspace kept per calling
+/// thread (about 270 bytes per sample of the longest trial that thread identified).
 FitReport identifyMotor(const FitInput& input, const FitOptions& options = {});
+/// The same, with the buffers of `workspace` (the result does not depend on its history).
+FitReport identifyMotor(const FitInput& input, const FitOptions& options, FitWorkspace& workspace);
 
 MotorOwnParameters recoverMotorOwn(const FitReport& fit, const RigCalibration& rig, int bolts,
                                    int nuts);

@@ -25,7 +25,7 @@ daq::Trial simulated(std::uint64_t seed) {
   return daq::simulateTrial(plant, daq::Sweep(sweep).duties(), sweep.sample_rate_hz);
 }
 
-ident::FitReport identify(const daq::Trial& t) {
+ident::FitReport identify(const daq::Trial& t, ident::FitWorkspace& workspace) {
   const ident::FitInput in{t.time_s,
                            t.duty,
                            t.supply_v,
@@ -33,13 +33,14 @@ ident::FitReport identify(const daq::Trial& t) {
                            t.encoder_counts,
                            t.metadata.sampleRateHz(),
                            t.metadata.encoderCpr()};
-  return ident::identifyMotor(in);
+  return ident::identifyMotor(in, {}, workspace);
 }
 
 void BM_Identify(benchmark::State& state) {
   const daq::Trial t = simulated(1);
+  ident::FitWorkspace workspace;  // one per thread, as `rapid batch` holds it
   for (auto _ : state) {
-    ident::FitReport r = identify(t);
+    ident::FitReport r = identify(t, workspace);
     benchmark::DoNotOptimize(r.k_nm_per_a.value);
   }
   state.counters["samples_per_s"] =
@@ -48,12 +49,28 @@ void BM_Identify(benchmark::State& state) {
 }
 BENCHMARK(BM_Identify)->Unit(benchmark::kMicrosecond);
 
+// The same through the convenience overload, which allocates a fresh workspace per call (what a
+// single `rapid identify` does).
+void BM_IdentifyFreshWorkspace(benchmark::State& state) {
+  const daq::Trial t = simulated(1);
+  for (auto _ : state) {
+    ident::FitWorkspace workspace;
+    ident::FitReport r = identify(t, workspace);
+    benchmark::DoNotOptimize(r.k_nm_per_a.value);
+  }
+  state.counters["samples_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * static_cast<double>(t.size()),
+                         benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_IdentifyFreshWorkspace)->Unit(benchmark::kMicrosecond);
+
 void BM_ReadIdentifyOneTrial(benchmark::State& state) {
   const daq::Trial t = simulated(1);
   const std::string bytes = daq::formatTrial(t);
+  ident::FitWorkspace workspace;
   for (auto _ : state) {
     const daq::Trial parsed = daq::parseTrial(bytes, "bench");
-    ident::FitReport r = identify(parsed);
+    ident::FitReport r = identify(parsed, workspace);
     benchmark::DoNotOptimize(r.k_nm_per_a.value);
   }
   state.SetBytesProcessed(state.iterations() * static_cast<std::int64_t>(bytes.size()));
@@ -72,10 +89,11 @@ void BM_ReadIdentify1000TrialFiles(benchmark::State& state) {
     if (!std::filesystem::exists(files.back())) daq::writeTrialFile(files.back(), simulated(seed));
   }
   std::size_t samples = 0;
+  ident::FitWorkspace workspace;
   for (auto _ : state) {
     for (int i = 0; i < 1000; ++i) {
       const daq::Trial t = daq::readTrialFile(files[static_cast<std::size_t>(i) % files.size()]);
-      ident::FitReport r = identify(t);
+      ident::FitReport r = identify(t, workspace);
       benchmark::DoNotOptimize(r.k_nm_per_a.value);
       samples += t.size();
     }

@@ -77,5 +77,44 @@ TEST(SolveLeastSquares, RejectsMalformedProblems) {
   EXPECT_THROW(solveLeastSquares(a, Eigen::VectorXd::Ones(3)), std::invalid_argument);
 }
 
+TEST(OrthogonalReduction, PreservesNormsAndTheSolutionOfAnyCombination) {
+  // Columns of wildly different scale, one all zero: ‖C·y‖ = ‖R̃·y‖ for random y, and a problem
+  // A = C·M, b = C·m solved on R̃ gives the full problem's x, RSS, covariance and condition.
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> g(0.0, 1.0);
+  const int n = 800;
+  Eigen::MatrixXd c(n, 5);
+  for (int i = 0; i < n; ++i) {
+    c.row(i) << g(rng), 1e4 * g(rng), 1e-3 * (g(rng) + 0.5), 0.0, std::sin(0.01 * i) + 0.1 * g(rng);
+  }
+  Eigen::MatrixXd scratch = c;
+  const Eigen::MatrixXd r = orthogonalReduction(scratch);
+  ASSERT_EQ(r.rows(), 5);
+  ASSERT_EQ(r.cols(), 5);
+  EXPECT_TRUE(r.isUpperTriangular());
+  for (int trial = 0; trial < 5; ++trial) {
+    Eigen::VectorXd y(5);
+    for (int j = 0; j < 5; ++j) y(j) = g(rng);
+    EXPECT_NEAR((r * y).norm() / (c * y).norm(), 1.0, 1e-13);
+  }
+  Eigen::MatrixXd mix(5, 3);
+  mix << 1, 0, 0, 0, 2, 0, 0, 0.5, 1, 0, 0, 0, 0, 0, 3;
+  Eigen::VectorXd rhs_mix(5);
+  rhs_mix << 2.0, 1e-4, 300.0, 0.0, 1.0;
+  const auto full = solveLeastSquares(c * mix, c * rhs_mix);
+  const auto reduced = solveLeastSquares(r * mix, r * rhs_mix, n);
+  for (int j = 0; j < 3; ++j) EXPECT_NEAR(reduced.x(j) / full.x(j), 1.0, 1e-11) << j;
+  EXPECT_NEAR(reduced.rss / full.rss, 1.0, 1e-9);
+  EXPECT_NEAR(reduced.condition_number / full.condition_number, 1.0, 1e-11);
+  EXPECT_NEAR(reduced.covariance(2, 2) / full.covariance(2, 2), 1.0, 1e-9);
+  EXPECT_THROW(solveLeastSquares(r * mix, r * rhs_mix, 3), std::invalid_argument);
+  // Fewer rows than columns: a trapezoidal factor with the same norms.
+  Eigen::MatrixXd top = c.topRows(3);
+  const Eigen::MatrixXd short_r = orthogonalReduction(top);
+  EXPECT_EQ(short_r.rows(), 3);
+  Eigen::VectorXd y = Eigen::VectorXd::Ones(5);
+  EXPECT_NEAR((short_r * y).norm() / (c.topRows(3) * y).norm(), 1.0, 1e-13);
+}
+
 }  // namespace
 }  // namespace rapid::ident

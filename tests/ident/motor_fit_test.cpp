@@ -41,6 +41,41 @@ TEST_P(RealisticSweep, DefaultMethodMeetsTheAccuracyTargets) {
 
 INSTANTIATE_TEST_SUITE_P(Seeds, RealisticSweep, ::testing::Values(1u, 2u, 3u));
 
+TEST(FitWorkspace, ResultsDoNotDependOnWhatTheWorkspaceHeldBefore) {
+  // A long trial, a short one with other options, then the long one again: every field equals
+  // the fresh-workspace result bit for bit (buffers are resized, never read before written).
+  const daq::BenchPlantParameters p;
+  const daq::Trial long_trial = simulateSweep(p, 1);
+  daq::BenchPlantParameters other = p;
+  other.r_ohm *= 1.3;
+  daq::SweepOptions short_sweep;
+  short_sweep.duration_s = 40.0;
+  const daq::Trial short_trial = simulateSweep(other, 5, short_sweep);
+  FitOptions with_offset;
+  with_offset.fit_offset = true;
+  FitWorkspace fresh_a, fresh_b, reused;
+  const FitReport a = identifyMotor(inputOf(long_trial), {}, fresh_a);
+  const FitReport b = identifyMotor(inputOf(short_trial), with_offset, fresh_b);
+  const FitReport a_again = identifyMotor(inputOf(long_trial), {}, reused);
+  const FitReport b_again = identifyMotor(inputOf(short_trial), with_offset, reused);
+  const FitReport a_third = identifyMotor(inputOf(long_trial), {}, reused);
+  for (const FitReport* r : {&a_again, &a_third}) {
+    EXPECT_EQ(r->r_ohm.value, a.r_ohm.value);
+    EXPECT_EQ(r->k_nm_per_a.value, a.k_nm_per_a.value);
+    EXPECT_EQ(r->js_kgm2.value, a.js_kgm2.value);
+    EXPECT_EQ(r->b_nm_s.se, a.b_nm_s.se);
+    EXPECT_EQ(r->cs_nm.value, a.cs_nm.value);
+    EXPECT_EQ(r->rmse_v, a.rmse_v);
+    EXPECT_EQ(r->condition_number, a.condition_number);
+    EXPECT_EQ(r->n_rows, a.n_rows);
+  }
+  EXPECT_EQ(b_again.r_ohm.value, b.r_ohm.value);
+  ASSERT_TRUE(b_again.offset_nm.has_value());
+  EXPECT_EQ(b_again.offset_nm->value, b.offset_nm->value);
+  EXPECT_EQ(b_again.rmse_nm, b.rmse_nm);
+  EXPECT_NE(b.r_ohm.value, a.r_ohm.value);
+}
+
 TEST(PaperMethod, IsBiasedOnRealisticData) {
   const daq::BenchPlantParameters p;
   const daq::Trial t = simulateSweep(p, 1);
