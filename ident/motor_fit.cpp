@@ -1,6 +1,7 @@
 #include "ident/motor_fit.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -77,23 +78,15 @@ struct Rows {
 /// and whose guard window (±guard_radius) moves in one direction. Fills `rows` and
 /// `components` (column-major, rows.size() × (raw.size() + ones_column), the last column all
 /// ones when `ones_column`); returns the number of rows eligible before the stride.
+///
+/// smoothInterleaved: the components interleaved (interleave() below) so each tap updates all C
+/// accumulators with one vector operation (a per-output dot product is a serial dependency chain
+/// and runs several times slower).
 template <int C>
 void smoothInterleaved(const std::vector<const Vec*>& raw, std::span<const double> kernel,
-                       const std::vector<std::size_t>& rows, Vec& interleaved, double* out) {
-  // Components interleaved so each tap updates all C accumulators with one vector operation
-  // (a per-output dot product is a serial dependency chain and runs several times slower).
-  const std::size_t n = raw.front()->size();
+                       const std::vector<std::size_t>& rows, const Vec& interleaved, double* out) {
   const std::size_t half = kernel.size() / 2;
-  interleaved.resize(n * C);
-  double* x = interleaved.data();
-  for (std::size_t c = 0; c < static_cast<std::size_t>(C); ++c) {
-    if (c < raw.size()) {
-      const double* v = raw[c]->data();
-      for (std::size_t k = 0; k < n; ++k) x[k * C + c] = v[k];
-    } else {
-      for (std::size_t k = 0; k < n; ++k) x[k * C + c] = 0.0;
-    }
-  }
+  const double* x = interleaved.data();
   const std::size_t m = rows.size();
   for (std::size_t r = 0; r < m; ++r) {
     using Lane = Eigen::Matrix<double, C, 1>;
@@ -103,6 +96,29 @@ void smoothInterleaved(const std::vector<const Vec*>& raw, std::span<const doubl
       acc.noalias() += kernel[j] * Eigen::Map<const Lane>(base + j * C);
     }
     for (std::size_t c = 0; c < raw.size(); ++c) out[c * m + r] = acc(static_cast<Eigen::Index>(c));
+  }
+}
+
+/// Interleaves the components into C lanes per sample (padding lanes zero) and flags, per
+/// sample, whether any component is NaN, in one pass.
+template <int C>
+void interleave(const std::vector<const Vec*>& raw, Vec& interleaved,
+                std::vector<unsigned char>& has_nan) {
+  const std::size_t n = raw.front()->size();
+  interleaved.resize(n * C);
+  has_nan.resize(n);
+  std::array<const double*, C> src{};
+  for (std::size_t c = 0; c < raw.size(); ++c) src[c] = raw[c]->data();
+  double* x = interleaved.data();
+  unsigned char* flag = has_nan.data();
+  for (std::size_t k = 0; k < n; ++k) {
+    double probe = 0.0;
+    for (std::size_t c = 0; c < static_cast<std::size_t>(C); ++c) {
+      const double v = c < raw.size() ? src[c][k] : 0.0;
+      x[k * C + c] = v;
+      probe += v;  // NaN if any lane is NaN
+    }
+    flag[k] = std::isnan(probe) ? 1 : 0;
   }
 }
 
@@ -127,7 +143,8 @@ struct FitWorkspace::Buffers {
   Vec scratch;
   // smoothAtUsableRows
   std::vector<std::size_t> nan_prefix, bad_prefix, volt_rows, torque_rows;
-  Vec nan_probe, interleaved, components;
+  std::vector<unsigned char> has_nan;
+  Vec interleaved, components;
 };
 
 FitWorkspace::FitWorkspace() : buffers_(std::make_unique<Buffers>()) {}
@@ -144,15 +161,19 @@ std::size_t smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<con
   const std::size_t n = motion.size();
   const std::size_t half = kernel.size() / 2;
   const std::size_t reach = std::max(half, guard_radius);
-  ws.nan_prefix.assign(n + 1, 0);
-  ws.bad_prefix.assign(n + 1, 0);
-  ws.nan_probe.assign(n, 0.0);  // NaN where any component is NaN
-  for (const Vec* v : raw) {
-    const double* p = v->data();
-    for (std::size_t k = 0; k < n; ++k) ws.nan_probe[k] += p[k];
+  if (raw.size() <= 4) {
+    interleave<4>(raw, ws.interleaved, ws.has_nan);
+  } else if (raw.size() <= 8) {
+    interleave<8>(raw, ws.interleaved, ws.has_nan);
+  } else {
+    throw std::logic_error("smoothAtUsableRows: more than 8 components");
   }
+  ws.nan_prefix.resize(n + 1);
+  ws.bad_prefix.resize(n + 1);
+  ws.nan_prefix[0] = 0;
+  ws.bad_prefix[0] = 0;
   for (std::size_t k = 0; k < n; ++k) {
-    ws.nan_prefix[k + 1] = ws.nan_prefix[k] + (std::isnan(ws.nan_probe[k]) ? 1 : 0);
+    ws.nan_prefix[k + 1] = ws.nan_prefix[k] + ws.has_nan[k];
     // "bad": still, or moving opposite to the previous sample.
     const bool bad = motion[k] == 0 || (k > 0 && motion[k] != motion[k - 1]);
     ws.bad_prefix[k + 1] = ws.bad_prefix[k] + (bad ? 1 : 0);
@@ -176,10 +197,8 @@ std::size_t smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<con
   ws.components.resize(m * (raw.size() + (ones_column ? 1 : 0)));
   if (raw.size() <= 4) {
     smoothInterleaved<4>(raw, kernel, rows, ws.interleaved, ws.components.data());
-  } else if (raw.size() <= 8) {
-    smoothInterleaved<8>(raw, kernel, rows, ws.interleaved, ws.components.data());
   } else {
-    throw std::logic_error("smoothAtUsableRows: more than 8 components");
+    smoothInterleaved<8>(raw, kernel, rows, ws.interleaved, ws.components.data());
   }
   if (ones_column)
     std::fill(ws.components.end() - static_cast<std::ptrdiff_t>(m), ws.components.end(), 1.0);

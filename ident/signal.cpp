@@ -26,14 +26,16 @@ void fiveTap(std::span<const double> in, std::span<double> out, const double (&c
              const char* what) {
   requireSameSize(in, out, what);
   const std::size_t n = in.size();
-  for (std::size_t k = 0; k < n; ++k) {
-    if (k < 2 || k + 2 >= n) {
-      out[k] = kNaN;
-      continue;
-    }
-    out[k] =
-        (c[0] * in[k - 2] + c[1] * in[k - 1] + c[2] * in[k] + c[3] * in[k + 1] + c[4] * in[k + 2]) *
-        scale;
+  // Edges outside the loop so that it vectorises.
+  for (std::size_t k = 0; k < std::min<std::size_t>(2, n); ++k) {
+    out[k] = kNaN;
+    out[n - 1 - k] = kNaN;
+  }
+  const double* x = in.data();
+  double* y = out.data();
+  for (std::size_t k = 2; k + 2 < n; ++k) {
+    y[k] = (c[0] * x[k - 2] + c[1] * x[k - 1] + c[2] * x[k] + c[3] * x[k + 1] + c[4] * x[k + 2]) *
+           scale;
   }
 }
 
