@@ -2,6 +2,8 @@
 
 #include "daq/file_io.h"
 
+#include <fast_float/fast_float.h>
+
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -202,20 +204,23 @@ std::filesystem::path withSuffix(const std::filesystem::path& p, std::string_vie
   return r;
 }
 
-std::string readWholeFile(const std::filesystem::path& path) {
-  // One allocation of the file's size and one read: a stream buffer grown geometrically costs
-  // more than parsing the file (docs/benchmarks.md, "Identification").
+void readWholeFile(const std::filesystem::path& path, std::string& bytes) {
+  // Read straight into `bytes`, sized from fstat (a stream buffer grown geometrically costs more
+  // than parsing the file, docs/benchmarks.md "Identification"); a buffer reused across files
+  // needs no new memory. A file that grows while it is read is still read to its end.
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) {
     throw TrialFormatError(path.string(), 0, 0,
                            std::string("cannot open for reading: ") + std::strerror(errno));
   }
-  std::string bytes;
   struct stat st {};
-  if (::fstat(fd, &st) == 0 && st.st_size > 0) bytes.reserve(static_cast<std::size_t>(st.st_size));
-  char chunk[1 << 16];
+  const std::size_t expected =
+      ::fstat(fd, &st) == 0 && st.st_size > 0 ? static_cast<std::size_t>(st.st_size) : 0;
+  bytes.resize(expected + 1);  // one spare byte: reaching it means the file grew
+  std::size_t size = 0;
   for (;;) {
-    const ssize_t n = ::read(fd, chunk, sizeof chunk);
+    if (size == bytes.size()) bytes.resize(2 * bytes.size() + 4096);
+    const ssize_t n = ::read(fd, bytes.data() + size, bytes.size() - size);
     if (n == 0) break;
     if (n < 0) {
       if (errno == EINTR) continue;
@@ -223,21 +228,32 @@ std::string readWholeFile(const std::filesystem::path& path) {
       ::close(fd);
       throw TrialFormatError(path.string(), 0, 0, std::string("read error: ") + std::strerror(err));
     }
-    bytes.append(chunk, static_cast<std::size_t>(n));
+    size += static_cast<std::size_t>(n);
   }
   ::close(fd);
+  bytes.resize(size);
+}
+
+std::string readWholeFile(const std::filesystem::path& path) {
+  std::string bytes;
+  readWholeFile(path, bytes);
   return bytes;
 }
 
 // ---------------------------------------------------------------------------------------------
-// The reader: one pass over the bytes, fields parsed in place with std::from_chars.
+// The reader: one pass over the bytes, fields parsed in place: the four real columns with
+// fast_float::from_chars (the algorithm libstdc++'s std::from_chars wraps, but inlined: 19 %
+// faster on the whole reader, docs/benchmarks.md "Trial file reader"), the counts with
+// std::from_chars. One difference from std::from_chars: a decimal below the smallest subnormal
+// (e.g. 1e-400) reads as 0 rather than out of range, as strtod rounds it.
 
 class Parser {
  public:
   Parser(std::string_view bytes, std::string_view source)
       : p_(bytes.data()), end_(bytes.data() + bytes.size()), source_(source) {}
 
-  Trial run();
+  /// Parses into `trial`, replacing its contents (the column vectors keep their capacity).
+  void run(Trial& trial);
 
  private:
   [[noreturn]] void fail(const char* at, const std::string& message) const {
@@ -286,10 +302,15 @@ class Parser {
   std::vector<std::pair<std::string, std::size_t>> key_lines_;
 };
 
-Trial Parser::run() {
+void Parser::run(Trial& trial) {
   if (end_ - p_ >= 3 && std::memcmp(p_, "\xEF\xBB\xBF", 3) == 0) p_ += 3;  // UTF-8 BOM
   line_start_ = p_;
-  Trial trial;
+  trial.metadata = TrialMetadata{};
+  for (auto* column : {&trial.time_s, &trial.duty, &trial.supply_v, &trial.current_a}) {
+    column->clear();
+  }
+  trial.encoder_counts.clear();
+  trial.gaps.clear();
   bool only_blank = true;
   for (const char* c = p_; c < end_; ++c) {
     if (*c != '\n' && *c != '\r') {
@@ -349,7 +370,6 @@ Trial Parser::run() {
     const double dt = trial.time_s[i] - trial.time_s[i - 1];
     if (dt > gap_limit_s) trial.gaps.push_back({i, header_line_ + 1 + i, dt});
   }
-  return trial;
 }
 
 void Parser::parseMetadataLine(std::string_view line, TrialMetadata& metadata) {
@@ -450,7 +470,7 @@ void Parser::parseRows(Trial& trial) {
     std::array<const char*, kNumColumns> field{};
     for (std::size_t f = 0; f < 4; ++f) {
       field[f] = p;
-      const auto r = std::from_chars(p, end_, v[f]);
+      const auto r = fast_float::from_chars(p, end_, v[f]);
       if (r.ec != std::errc() || r.ptr == end_ || *r.ptr != ',' || !std::isfinite(v[f])) {
         failField(p, f);
       }
@@ -556,12 +576,25 @@ TrialFormatError::TrialFormatError(std::string file, std::size_t line, std::size
       message_(std::move(message)) {}
 
 Trial parseTrial(std::string_view bytes, std::string_view source_name) {
-  return Parser(bytes, source_name).run();
+  Trial trial;
+  Parser(bytes, source_name).run(trial);
+  return trial;
 }
 
 Trial readTrialFile(const std::filesystem::path& path) {
   const std::string bytes = readWholeFile(path);
   return parseTrial(bytes, path.string());
+}
+
+const Trial& TrialFileReader::read(const std::filesystem::path& path) {
+  readWholeFile(path, bytes_);
+  try {
+    Parser(bytes_, path.string()).run(trial_);
+  } catch (...) {
+    trial_ = Trial{};  // never leave a half-parsed trial behind
+    throw;
+  }
+  return trial_;
 }
 
 std::string formatTrial(const Trial& trial) {

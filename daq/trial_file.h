@@ -57,6 +57,20 @@ Trial parseTrial(std::string_view bytes, std::string_view source_name);
 /// Reads and parses a file. @throws TrialFormatError (also for an unreadable file, line 0).
 Trial readTrialFile(const std::filesystem::path& path);
 
+/// Reads trial files one after another into the same buffers (the file's bytes and the columns),
+/// so that reading a lot costs no fresh memory per file once the largest has been seen (fresh
+/// pages cost more than parsing: docs/benchmarks.md, "Identification"). One per thread.
+class TrialFileReader {
+ public:
+  /// The trial in `path`, valid until the next read(). Same result and errors as
+  /// readTrialFile; after an error the reader holds an empty trial.
+  const Trial& read(const std::filesystem::path& path);
+
+ private:
+  std::string bytes_;
+  Trial trial_;
+};
+
 /// Canonical text of a trial. @throws std::invalid_argument if the trial could not be read back
 /// (mismatched column sizes, non-finite values, |duty| > 1, time not increasing, a metadata key
 /// or value that does not fit on a `# key: value` line, a bad value of a known key). A metadata

@@ -6,6 +6,7 @@ packages=(
   build-essential cmake ninja-build pkg-config git
   libeigen3-dev            # ident/, robots/: linear algebra, AutoDiff, MatrixFunctions
   nlohmann-json3-dev       # JSON in the Qt-free libraries (motor, rig, channel-map files)
+  libfast-float-dev        # daq/: the trial reader's number parser (header-only)
   libboost-dev             # Boost.Odeint (header-only) adaptive integrator in robots/
   qt6-base-dev             # app/: QCoreApplication, QCommandLineParser
   libsqlite3-dev sqlite3   # app/: the store

@@ -90,9 +90,10 @@ void BM_ReadIdentify1000TrialFiles(benchmark::State& state) {
   }
   std::size_t samples = 0;
   ident::FitWorkspace workspace;
+  daq::TrialFileReader reader;  // a lot's files read into the same buffers
   for (auto _ : state) {
     for (int i = 0; i < 1000; ++i) {
-      const daq::Trial t = daq::readTrialFile(files[static_cast<std::size_t>(i) % files.size()]);
+      const daq::Trial& t = reader.read(files[static_cast<std::size_t>(i) % files.size()]);
       ident::FitReport r = identify(t, workspace);
       benchmark::DoNotOptimize(r.k_nm_per_a.value);
       samples += t.size();

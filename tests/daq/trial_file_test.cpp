@@ -176,6 +176,18 @@ TEST(TrialFile, AcceptsCrlfBomNoFinalNewlineAndTrailingBlankLines) {
   }
 }
 
+TEST(TrialFile, ADecimalBelowTheSmallestSubnormalReadsAsZero) {
+  // As strtod rounds it (the reader's fast_float does; std::from_chars would call it out of
+  // range). Subnormals themselves are kept exactly; overflow is refused.
+  const Trial t =
+      parseTrial(fileWith({"0,1e-400,9,-1e-400,0", "0.01,4.9406564584124654e-324,9,0,0"}), "t.csv");
+  EXPECT_EQ(t.duty[0], 0.0);
+  EXPECT_EQ(t.current_a[0], -0.0);
+  EXPECT_TRUE(std::signbit(t.current_a[0]));
+  EXPECT_EQ(t.duty[1], std::numeric_limits<double>::denorm_min());
+  expectError(fileWith({"0,1e400,9,0,0"}), 3, 3, "duty '1e400' is out of the range of a double");
+}
+
 TEST(TrialFile, HeaderWithoutRowsIsAnEmptyTrial) {
   const Trial t = parseTrial(fileWith({}), "t.csv");
   EXPECT_EQ(t.size(), 0U);
@@ -545,6 +557,39 @@ TEST_F(TrialFileOnDisk, WriteThenReadLeavesNoTemporary) {
   EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir_), {}), 1);
   writeTrialFile(path, sampleTrial(3));  // replaces
   EXPECT_EQ(readTrialFile(path).size(), 3U);
+}
+
+TEST_F(TrialFileOnDisk, AReaderReusedAcrossFilesGivesWhatReadTrialFileGives) {
+  // Long, short, malformed, then long again: each result equals readTrialFile's bit for bit
+  // (metadata, columns, gaps), and an error leaves an empty trial, not the previous one.
+  const auto long_path = dir_ / "long.csv";
+  const auto short_path = dir_ / "short.csv";
+  const auto bad_path = dir_ / "bad.csv";
+  Trial with_gap = sampleTrial(400);
+  for (std::size_t i = 200; i < with_gap.size(); ++i) with_gap.time_s[i] += 0.05;
+  writeTrialFile(long_path, with_gap);
+  Trial other = sampleTrial(7);
+  other.metadata.set("motor", "Pololu 37D");
+  writeTrialFile(short_path, other);
+  {
+    std::ofstream bad(bad_path, std::ios::binary);
+    bad << formatTrial(sampleTrial(5)) << "0.05,2.5,9,0,0\n";
+  }
+  TrialFileReader reader;
+  for (const auto* path : {&long_path, &short_path, &long_path, &short_path}) {
+    const Trial& t = reader.read(*path);
+    const Trial expected = readTrialFile(*path);
+    expectBitExact(expected, t);
+    EXPECT_EQ(t.metadata.get("motor"), expected.metadata.get("motor"));
+    ASSERT_EQ(t.gaps.size(), expected.gaps.size());
+    if (!t.gaps.empty()) {
+      EXPECT_EQ(t.gaps[0].line, expected.gaps[0].line);
+    }
+  }
+  EXPECT_EQ(readTrialFile(long_path).gaps.size(), 1U);
+  EXPECT_THROW((void)reader.read(bad_path), TrialFormatError);
+  EXPECT_THROW((void)reader.read(dir_ / "missing.csv"), TrialFormatError);
+  expectBitExact(readTrialFile(long_path), reader.read(long_path));
 }
 
 TEST_F(TrialFileOnDisk, WriteOfAnInvalidTrialLeavesTheOldFile) {
