@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <numbers>
@@ -13,6 +14,7 @@
 
 #include "ident/least_squares.h"
 #include "ident/signal.h"
+#include "ident/simd_clones.h"
 
 namespace rapid::ident {
 namespace {
@@ -81,22 +83,41 @@ struct Rows {
 ///
 /// smoothInterleaved: the components interleaved (interleave() below) so each tap updates all C
 /// accumulators with one vector operation (a per-output dot product is a serial dependency chain
-/// and runs several times slower).
+/// and runs several times slower). The lanes are GCC vector types of four doubles, so each clone
+/// below uses its own instruction set for them (two SSE2 registers or one AVX2 register).
 template <int C>
-void smoothInterleaved(const std::vector<const Vec*>& raw, std::span<const double> kernel,
-                       const std::vector<std::size_t>& rows, const Vec& interleaved, double* out) {
-  const std::size_t half = kernel.size() / 2;
-  const double* x = interleaved.data();
-  const std::size_t m = rows.size();
+inline void smoothInterleavedRows(const double* x, const double* kernel, std::size_t taps,
+                                  const std::size_t* rows, std::size_t m, std::size_t used,
+                                  double* out) {
+  using Quad = double __attribute__((vector_size(4 * sizeof(double))));
+  constexpr int kQuads = C / 4;
+  const std::size_t half = taps / 2;
   for (std::size_t r = 0; r < m; ++r) {
-    using Lane = Eigen::Matrix<double, C, 1>;
-    Lane acc = Lane::Zero();
+    Quad acc[kQuads] = {};
     const double* base = x + (rows[r] - half) * C;
-    for (std::size_t j = 0; j < kernel.size(); ++j) {
-      acc.noalias() += kernel[j] * Eigen::Map<const Lane>(base + j * C);
+    for (std::size_t j = 0; j < taps; ++j) {
+      const double w = kernel[j];
+      for (int q = 0; q < kQuads; ++q) {
+        Quad lane;
+        std::memcpy(&lane, base + j * C + 4 * static_cast<std::size_t>(q), sizeof lane);
+        acc[q] += w * lane;
+      }
     }
-    for (std::size_t c = 0; c < raw.size(); ++c) out[c * m + r] = acc(static_cast<Eigen::Index>(c));
+    for (std::size_t c = 0; c < used; ++c) out[c * m + r] = acc[c / 4][c % 4];
   }
+}
+
+// The hottest loop of identification: compiled for baseline x86-64 and for AVX2 (ident/
+// simd_clones.h).
+RAPID_SIMD_CLONES void smoothInterleaved4(const double* x, const double* kernel, std::size_t taps,
+                                          const std::size_t* rows, std::size_t m, std::size_t used,
+                                          double* out) {
+  smoothInterleavedRows<4>(x, kernel, taps, rows, m, used, out);
+}
+RAPID_SIMD_CLONES void smoothInterleaved8(const double* x, const double* kernel, std::size_t taps,
+                                          const std::size_t* rows, std::size_t m, std::size_t used,
+                                          double* out) {
+  smoothInterleavedRows<8>(x, kernel, taps, rows, m, used, out);
 }
 
 /// Interleaves the components into C lanes per sample (padding lanes zero) and flags, per
@@ -195,11 +216,9 @@ std::size_t smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<con
   }
   const std::size_t m = rows.size();
   ws.components.resize(m * (raw.size() + (ones_column ? 1 : 0)));
-  if (raw.size() <= 4) {
-    smoothInterleaved<4>(raw, kernel, rows, ws.interleaved, ws.components.data());
-  } else {
-    smoothInterleaved<8>(raw, kernel, rows, ws.interleaved, ws.components.data());
-  }
+  (raw.size() <= 4 ? smoothInterleaved4 : smoothInterleaved8)(ws.interleaved.data(), kernel.data(),
+                                                              kernel.size(), rows.data(), m,
+                                                              raw.size(), ws.components.data());
   if (ones_column)
     std::fill(ws.components.end() - static_cast<std::ptrdiff_t>(m), ws.components.end(), 1.0);
   return eligible;

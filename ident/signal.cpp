@@ -1,5 +1,7 @@
 #include "ident/signal.h"
 
+#include "ident/simd_clones.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -82,8 +84,8 @@ std::vector<double> gaussianKernel(int width, double sigma) {
   return kernel;
 }
 
-void smoothCentered(std::span<const double> in, std::span<const double> kernel,
-                    std::span<double> out) {
+RAPID_SIMD_CLONES void smoothCentered(std::span<const double> in, std::span<const double> kernel,
+                                      std::span<double> out) {
   requireSameSize(in, out, "smoothCentered");
   if (kernel.empty() || kernel.size() % 2 == 0) {
     throw std::invalid_argument("smoothCentered: kernel size must be odd");
