@@ -1,5 +1,7 @@
 #include "ident/signal.h"
 
+#include "ident/simd_clones.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -26,14 +28,16 @@ void fiveTap(std::span<const double> in, std::span<double> out, const double (&c
              const char* what) {
   requireSameSize(in, out, what);
   const std::size_t n = in.size();
-  for (std::size_t k = 0; k < n; ++k) {
-    if (k < 2 || k + 2 >= n) {
-      out[k] = kNaN;
-      continue;
-    }
-    out[k] =
-        (c[0] * in[k - 2] + c[1] * in[k - 1] + c[2] * in[k] + c[3] * in[k + 1] + c[4] * in[k + 2]) *
-        scale;
+  // Edges outside the loop so that it vectorises.
+  for (std::size_t k = 0; k < std::min<std::size_t>(2, n); ++k) {
+    out[k] = kNaN;
+    out[n - 1 - k] = kNaN;
+  }
+  const double* x = in.data();
+  double* y = out.data();
+  for (std::size_t k = 2; k + 2 < n; ++k) {
+    y[k] = (c[0] * x[k - 2] + c[1] * x[k - 1] + c[2] * x[k] + c[3] * x[k + 1] + c[4] * x[k + 2]) *
+           scale;
   }
 }
 
@@ -80,8 +84,8 @@ std::vector<double> gaussianKernel(int width, double sigma) {
   return kernel;
 }
 
-void smoothCentered(std::span<const double> in, std::span<const double> kernel,
-                    std::span<double> out) {
+RAPID_SIMD_CLONES void smoothCentered(std::span<const double> in, std::span<const double> kernel,
+                                      std::span<double> out) {
   requireSameSize(in, out, "smoothCentered");
   if (kernel.empty() || kernel.size() % 2 == 0) {
     throw std::invalid_argument("smoothCentered: kernel size must be odd");
