@@ -35,6 +35,8 @@ constexpr const char* kRunDescription =
     "paces it at the sample rate. Hardware is always paced: by the board's own sample clock (a\n"
     "comedi command) when the channel map's \"pacing\" allows it and the board can, else by\n"
     "clock_nanosleep on absolute deadlines; the trial's 'pacing' metadata says which.\n"
+    "Software-paced runs should use --rt-priority: over 10 minutes on an idle 2-vCPU VM it gave\n"
+    "0 missed ticks, normal scheduling 4 (docs/benchmarks.md, \"Acquisition timing\").\n"
     "SIGINT/SIGTERM, a safety limit, a device error or a stalled stream stop the motor (duty 0)\n"
     "first, then save the trial marked 'aborted: reason'.";
 
