@@ -120,12 +120,6 @@ daq::BenchPlantParameters plantFor(const robots::MotorParameters& m,
   return p;
 }
 
-std::string shortest(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return {buf, r.ptr};
-}
-
 }  // namespace
 
 int runRun(const QStringList& args) {
@@ -284,10 +278,10 @@ int runRun(const QStringList& args) {
   metadata.set("motor_serial", o.serial);
   metadata.set("disc_bolts", std::to_string(o.bolts));
   metadata.set("disc_nuts", std::to_string(o.nuts));
-  metadata.set("supply_nominal_v", shortest(supply_v));
+  metadata.set("supply_nominal_v", daq::shortestDecimal(supply_v));
   metadata.set("motor_file", motor_path.string());
-  metadata.set("sweep_duration_s", shortest(o.duration_s));
-  metadata.set("sweep_max_voltage_v", shortest(sweep_options.max_voltage_v));
+  metadata.set("sweep_duration_s", daq::shortestDecimal(o.duration_s));
+  metadata.set("sweep_max_voltage_v", daq::shortestDecimal(sweep_options.max_voltage_v));
 
   if (o.rt_priority > 0) {
     const std::string why = enableRealtimePriority(o.rt_priority);

@@ -1,5 +1,7 @@
 #include "app/header_export.h"
 
+#include "daq/trial.h"
+
 #include <QDateTime>
 #include <QSaveFile>
 
@@ -30,9 +32,7 @@ robots::Estimate aggregate(const std::vector<double>& values, const std::vector<
 // (std::to_chars), plus ".0" when it would otherwise be an integer literal (64 -> 64.0).
 std::string literal(double v) {
   if (!std::isfinite(v)) throw std::invalid_argument("cannot write a non-finite constant");
-  char buf[40];
-  const auto res = std::to_chars(buf, buf + sizeof buf, v);
-  std::string s(buf, res.ptr);
+  std::string s = daq::shortestDecimal(v);
   if (s.find_first_of(".eE") == std::string::npos) s += ".0";
   return s;
 }

@@ -1,19 +1,10 @@
 #include "daq/backend_replay.h"
 
-#include <charconv>
 #include <cmath>
 #include <string>
 #include <utility>
 
 namespace rapid::daq {
-
-namespace {
-std::string shortest(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return {buf, r.ptr};
-}
-}  // namespace
 
 ReplayBackend::ReplayBackend(Trial trial, std::string source, double duty_tolerance)
     : trial_(std::move(trial)), source_(std::move(source)), duty_tolerance_(duty_tolerance) {}
@@ -33,8 +24,8 @@ DeviceCapabilities ReplayBackend::capabilities() const {
 void ReplayBackend::configure(const AcquisitionConfig& config) {
   const double rate = trial_.metadata.sampleRateHz();
   if (std::abs(config.sample_rate_hz - rate) > 1e-9 * rate) {
-    throw DeviceError(source_ + ": recorded at " + shortest(rate) + " Hz, asked for " +
-                      shortest(config.sample_rate_hz) + " Hz");
+    throw DeviceError(source_ + ": recorded at " + shortestDecimal(rate) + " Hz, asked for " +
+                      shortestDecimal(config.sample_rate_hz) + " Hz");
   }
 }
 
@@ -60,15 +51,15 @@ void ReplayBackend::write(double duty) {
   if (!read_pending_) {
     // A write without a read is the session stopping the motor (duty 0); nothing to compare.
     if (duty == 0.0) return;
-    throw DeviceError(source_ + ": duty " + shortest(duty) + " written without a read");
+    throw DeviceError(source_ + ": duty " + shortestDecimal(duty) + " written without a read");
   }
   const double recorded = trial_.duty[row_];
   if (!(std::abs(duty - recorded) <= duty_tolerance_)) {
     // Rows start on the line after the header; the recording's line is not known here, so the
     // row (0-based) is what identifies it.
     throw DeviceError(source_ + ": row " + std::to_string(row_) + " (time_s " +
-                      shortest(trial_.time_s[row_]) + "): duty written " + shortest(duty) +
-                      ", recorded " + shortest(recorded));
+                      shortestDecimal(trial_.time_s[row_]) + "): duty written " +
+                      shortestDecimal(duty) + ", recorded " + shortestDecimal(recorded));
   }
   read_pending_ = false;
   ++row_;

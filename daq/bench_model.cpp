@@ -1,7 +1,6 @@
 #include "daq/bench_model.h"
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
@@ -21,12 +20,6 @@ void require(bool ok, const char* field, double value, const char* constraint) {
 
 double signOf(double x) {
   return (x > 0.0) - (x < 0.0);
-}
-
-std::string shortest(double x) {
-  char buf[32];
-  const auto res = std::to_chars(buf, buf + sizeof buf, x);
-  return std::string(buf, res.ptr);
 }
 
 double quantize(double value, double lsb) {
@@ -184,9 +177,9 @@ Trial simulateTrial(BenchPlant& plant, std::span<const double> duties, double sa
     throw std::invalid_argument("simulateTrial: sample rate must be > 0");
   Trial trial;
   trial.metadata.set("trial_kind", "sweep");
-  trial.metadata.set("sample_rate_hz", shortest(sample_rate_hz));
+  trial.metadata.set("sample_rate_hz", shortestDecimal(sample_rate_hz));
   trial.metadata.set("encoder_cpr", std::to_string(plant.parameters().encoder_cpr));
-  trial.metadata.set("supply_nominal_v", shortest(plant.parameters().supply_nominal_v));
+  trial.metadata.set("supply_nominal_v", shortestDecimal(plant.parameters().supply_nominal_v));
   trial.reserve(duties.size());
   const double h = 1.0 / sample_rate_hz;
   const double t0 = plant.timeS();

@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cerrno>
-#include <charconv>
 #include <cmath>
 #include <csignal>
 #include <limits>
@@ -18,16 +17,10 @@ namespace rapid::daq {
 
 namespace {
 
-std::string shortest(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return {buf, r.ptr};
-}
-
 void require(bool ok, const char* field, double value, const char* constraint) {
   if (!ok) {
-    throw std::invalid_argument(std::string(field) + " = " + shortest(value) + ": expected " +
-                                constraint);
+    throw std::invalid_argument(std::string(field) + " = " + shortestDecimal(value) +
+                                ": expected " + constraint);
   }
 }
 
@@ -137,8 +130,8 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
   for (std::size_t k = 0; k < duties.size(); ++k) {
     if (!std::isfinite(duties[k]) || std::abs(duties[k]) > options.limits.max_abs_duty) {
       throw SessionRefused("duty sequence: tick " + std::to_string(k) + " asks for duty " +
-                           shortest(duties[k]) +
-                           ", beyond the limit |duty| <= " + shortest(options.limits.max_abs_duty));
+                           shortestDecimal(duties[k]) + ", beyond the limit |duty| <= " +
+                           shortestDecimal(options.limits.max_abs_duty));
     }
   }
   const DeviceCapabilities caps = backend.capabilities();
@@ -147,8 +140,9 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
                          " ticks asked, the recording has " + std::to_string(*caps.max_ticks));
   }
   if (caps.max_sample_rate_hz > 0.0 && options.sample_rate_hz > caps.max_sample_rate_hz) {
-    throw SessionRefused(caps.device + ": " + shortest(options.sample_rate_hz) +
-                         " Hz exceeds the device's " + shortest(caps.max_sample_rate_hz) + " Hz");
+    throw SessionRefused(caps.device + ": " + shortestDecimal(options.sample_rate_hz) +
+                         " Hz exceeds the device's " + shortestDecimal(caps.max_sample_rate_hz) +
+                         " Hz");
   }
 
   try {
@@ -167,7 +161,7 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
   }
 
   backend.describe(metadata);  // after start(): measured values such as the current zero
-  metadata.set("sample_rate_hz", shortest(options.sample_rate_hz));
+  metadata.set("sample_rate_hz", shortestDecimal(options.sample_rate_hz));
   metadata.set("encoder_cpr", std::to_string(caps.encoder_cpr));
 
   SessionReport report;
@@ -247,18 +241,19 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
       }
     }
     if (slow_read || (paced && behind_s > options.stall_timeout_s)) {
-      abortWith(AbortKind::kStall,
-                "data stream stalled: tick " + std::to_string(k) +
-                    (hardware_clock ? " arrived " + shortest(behind_s) +
-                                          " s later than the board's clock allows"
-                                    : " read " + shortest(behind_s) + " s after its deadline"));
+      abortWith(
+          AbortKind::kStall,
+          "data stream stalled: tick " + std::to_string(k) +
+              (hardware_clock ? " arrived " + shortestDecimal(behind_s) +
+                                    " s later than the board's clock allows"
+                              : " read " + shortestDecimal(behind_s) + " s after its deadline"));
       break;
     }
     if (!std::isfinite(s.time_s) || !std::isfinite(s.supply_v) || !std::isfinite(s.current_a) ||
         (previous && !(s.time_s > previous->time_s))) {
       abortWith(AbortKind::kDevice, "device error: tick " + std::to_string(k) +
                                         " returned an invalid sample (time_s " +
-                                        shortest(s.time_s) + ")");
+                                        shortestDecimal(s.time_s) + ")");
       break;
     }
 
@@ -269,16 +264,16 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
                     rad_per_count / (s.time_s - previous->time_s);
     }
     if (std::abs(s.current_a) > options.limits.max_current_a) {
-      abortWith(AbortKind::kLimit, "current limit: |" + shortest(s.current_a) + "| A > " +
-                                       shortest(options.limits.max_current_a) +
-                                       " A at t=" + shortest(s.time_s) + " s");
+      abortWith(AbortKind::kLimit, "current limit: |" + shortestDecimal(s.current_a) + "| A > " +
+                                       shortestDecimal(options.limits.max_current_a) +
+                                       " A at t=" + shortestDecimal(s.time_s) + " s");
       limit_row = s;
       break;
     }
     if (std::abs(speed_rad_s) > options.limits.max_speed_rad_s) {
-      abortWith(AbortKind::kLimit, "speed limit: |" + shortest(speed_rad_s) + "| rad/s > " +
-                                       shortest(options.limits.max_speed_rad_s) +
-                                       " rad/s at t=" + shortest(s.time_s) + " s");
+      abortWith(AbortKind::kLimit, "speed limit: |" + shortestDecimal(speed_rad_s) + "| rad/s > " +
+                                       shortestDecimal(options.limits.max_speed_rad_s) +
+                                       " rad/s at t=" + shortestDecimal(s.time_s) + " s");
       limit_row = s;
       break;
     }

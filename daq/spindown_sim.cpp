@@ -1,6 +1,5 @@
 #include "daq/spindown_sim.h"
 
-#include <charconv>
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
@@ -8,12 +7,6 @@
 
 namespace rapid::daq {
 namespace {
-
-std::string shortest(double v) {
-  char buf[64];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
 
 double loadInertia(const SpindownSimOptions& o) {
   return o.jb_kgm2 + o.bolts * o.jbolt_kgm2 + o.nuts * o.jnut_kgm2;
@@ -48,8 +41,8 @@ double shapeMean(HandImpulse s) {
 
 void SpindownSimOptions::validate() const {
   auto bad = [](const char* field, double v, const char* constraint) {
-    throw std::invalid_argument(std::string("SpindownSimOptions.") + field + " = " + shortest(v) +
-                                ": expected " + constraint);
+    throw std::invalid_argument(std::string("SpindownSimOptions.") + field + " = " +
+                                shortestDecimal(v) + ": expected " + constraint);
   };
   if (!(jb_kgm2 > 0.0)) bad("jb_kgm2", jb_kgm2, "> 0");
   if (!(alpha_nm >= 0.0)) bad("alpha_nm", alpha_nm, ">= 0");
@@ -91,16 +84,16 @@ Trial simulateSpindown(const SpindownSimOptions& o) {
   Trial trial;
   TrialMetadata& md = trial.metadata;
   md.set("trial_kind", "spindown");
-  md.set("sample_rate_hz", shortest(o.sample_rate_hz));
+  md.set("sample_rate_hz", shortestDecimal(o.sample_rate_hz));
   md.set("encoder_cpr", std::to_string(o.encoder_cpr));
   md.set("disc_bolts", std::to_string(o.bolts));
   md.set("disc_nuts", std::to_string(o.nuts));
   md.set("motor", "none (spin-down)");
   md.set("source", "simulated by daq::simulateSpindown");
-  md.set("sim_jb_kgm2", shortest(o.jb_kgm2));
-  md.set("sim_alpha_nm", shortest(o.alpha_nm));
-  md.set("sim_beta_per_s2", shortest(o.beta_per_s2));
-  md.set("sim_slope_rad_s2", shortest(spindownSlopeRadS2(o)));
+  md.set("sim_jb_kgm2", shortestDecimal(o.jb_kgm2));
+  md.set("sim_alpha_nm", shortestDecimal(o.alpha_nm));
+  md.set("sim_beta_per_s2", shortestDecimal(o.beta_per_s2));
+  md.set("sim_slope_rad_s2", shortestDecimal(spindownSlopeRadS2(o)));
 
   const double counts_per_rad = 4.0 * o.encoder_cpr / (2.0 * std::numbers::pi);
   const double period = 1.0 / o.sample_rate_hz;

@@ -8,6 +8,12 @@
 
 namespace rapid::daq {
 
+std::string shortestDecimal(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return {buf, r.ptr};
+}
+
 namespace {
 
 [[noreturn]] void throwBadValue(std::string_view key, std::string_view value,

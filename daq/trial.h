@@ -16,6 +16,10 @@ namespace rapid::daq {
 
 enum class TrialKind { kSweep, kSpindown };
 
+/// The shortest decimal text that reads back to exactly `v` (std::to_chars): how trial files
+/// write numbers, and how messages and metadata quote them.
+std::string shortestDecimal(double v);
+
 /// The `# key: value` lines of a trial file, in file order. Known keys have typed accessors;
 /// unknown keys are kept and written back unchanged.
 class TrialMetadata {
@@ -31,11 +35,11 @@ class TrialMetadata {
 
   // Typed accessors for the keys the format defines. They throw std::invalid_argument naming the
   // key and value when a present value does not parse.
-  [[nodiscard]] TrialKind trialKind() const;                 ///< default sweep
-  [[nodiscard]] double sampleRateHz() const;                 ///< default 100
-  [[nodiscard]] int encoderCpr() const;                      ///< default 2500
-  [[nodiscard]] int discBolts() const;                       ///< default 0
-  [[nodiscard]] int discNuts() const;                        ///< default 0
+  [[nodiscard]] TrialKind trialKind() const;  ///< default sweep
+  [[nodiscard]] double sampleRateHz() const;  ///< default 100
+  [[nodiscard]] int encoderCpr() const;       ///< default 2500
+  [[nodiscard]] int discBolts() const;        ///< default 0
+  [[nodiscard]] int discNuts() const;         ///< default 0
   [[nodiscard]] std::optional<double> supplyNominalV() const;
   [[nodiscard]] std::string motor() const;                   ///< default ""
   [[nodiscard]] std::string motorSerial() const;             ///< default ""
@@ -47,9 +51,9 @@ class TrialMetadata {
 
 /// A time gap larger than 1.5 sample periods, reported by the reader (never filled in).
 struct TimeGap {
-  std::size_t row = 0;       ///< index of the row after the gap
-  std::size_t line = 0;      ///< its 1-based line in the file
-  double gap_s = 0.0;        ///< time_s[row] - time_s[row - 1]
+  std::size_t row = 0;   ///< index of the row after the gap
+  std::size_t line = 0;  ///< its 1-based line in the file
+  double gap_s = 0.0;    ///< time_s[row] - time_s[row - 1]
 };
 
 struct Trial {

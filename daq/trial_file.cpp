@@ -118,12 +118,6 @@ void appendNumber(std::string& out, std::int64_t v) {
   out.append(buf.data(), r.ptr);
 }
 
-std::string shortest(double v) {
-  std::string s;
-  appendNumber(s, v);
-  return s;
-}
-
 void appendRow(std::string& out, const Sample& s) {
   appendNumber(out, s.time_s);
   out += ',';
@@ -491,8 +485,8 @@ void Parser::parseRows(Trial& trial) {
       }
     }
     if (!trial.time_s.empty() && !(v[0] > previous_time_s)) {
-      const std::string where =
-          " (line " + std::to_string(previous_line) + " has " + shortest(previous_time_s) + ")";
+      const std::string where = " (line " + std::to_string(previous_line) + " has " +
+                                shortestDecimal(previous_time_s) + ")";
       if (v[0] == previous_time_s) {
         fail(field[0], "duplicated time_s " + quote(fieldText(field[0])) + where);
       }
