@@ -75,14 +75,9 @@ struct Rows {
   Eigen::VectorXd rhs;
 };
 
-/// The raw components of one balance smoothed by `kernel`, evaluated only at the rows the
-/// regression uses: every `stride`-th sample whose kernel window holds no NaN in any component
-/// and whose guard window (±guard_radius) moves in one direction. Fills `rows` and
-/// `components` (column-major, rows.size() × (raw.size() + ones_column), the last column all
-/// ones when `ones_column`); returns the number of rows eligible before the stride.
-///
-/// smoothInterleaved: the components interleaved (interleave() below) so each tap updates all C
-/// accumulators with one vector operation (a per-output dot product is a serial dependency chain
+/// The interleaved components (interleave() below) smoothed by `kernel` at `rows`, into `out`
+/// (column-major, m × used). Interleaved so each tap updates all C accumulators with one vector
+/// operation (a per-output dot product is a serial dependency chain
 /// and runs several times slower). The lanes are GCC vector types of four doubles, so each clone
 /// below uses its own instruction set for them (two SSE2 registers or one AVX2 register).
 template <int C>
@@ -143,11 +138,6 @@ void interleave(const std::vector<const Vec*>& raw, Vec& interleaved,
   }
 }
 
-std::size_t smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<const double> kernel,
-                               const std::vector<signed char>& motion, std::size_t guard_radius,
-                               std::size_t stride, bool ones_column, FitWorkspace::Buffers& ws,
-                               std::vector<std::size_t>& rows);
-
 }  // namespace
 
 /// Every per-sample buffer of identifyMotor, kept between calls so that identifying a lot of
@@ -175,6 +165,11 @@ FitWorkspace& FitWorkspace::operator=(FitWorkspace&&) noexcept = default;
 
 namespace {
 
+/// The raw components of one balance smoothed by `kernel`, evaluated only at the rows the
+/// regression uses: every `stride`-th sample whose kernel window holds no NaN in any component
+/// and whose guard window (±guard_radius) moves in one direction. Fills `rows` and
+/// `ws.components` (column-major, rows.size() × (raw.size() + ones_column), the last column all
+/// ones when `ones_column`); returns the number of rows eligible before the stride.
 std::size_t smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<const double> kernel,
                                const std::vector<signed char>& motion, std::size_t guard_radius,
                                std::size_t stride, bool ones_column, FitWorkspace::Buffers& ws,
