@@ -236,7 +236,7 @@ std::string readWholeFile(const std::filesystem::path& path) {
 
 // ---------------------------------------------------------------------------------------------
 // The reader: one pass over the bytes, fields parsed in place: the four real columns with
-// fast_float::from_chars (the algorithm libstdc++'s std::from_chars wraps, but inlined: 19 %
+// fast_float::from_chars (the algorithm libstdc++'s std::from_chars wraps, but inlined: 17 %
 // faster on the whole reader, docs/benchmarks.md "Trial file reader"), the counts with
 // std::from_chars. One difference from std::from_chars: a decimal below the smallest subnormal
 // (e.g. 1e-400) reads as 0 rather than out of range, as strtod rounds it.
