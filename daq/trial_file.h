@@ -65,6 +65,8 @@ class TrialFileReader {
   /// The trial in `path`, valid until the next read(). Same result and errors as
   /// readTrialFile; after an error the reader holds an empty trial.
   const Trial& read(const std::filesystem::path& path);
+  /// The bytes read() last read from its file (those it parsed), valid until the next read().
+  [[nodiscard]] const std::string& bytes() const { return bytes_; }
 
  private:
   std::string bytes_;
