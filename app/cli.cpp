@@ -3,8 +3,11 @@
 #include <QCoreApplication>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <string>
+
+#include "daq/trial.h"
 
 namespace rapid::app {
 
@@ -13,7 +16,7 @@ const char* exitCodeHelp() {
          "  0  success\n"
          "  1  internal error (a bug; please report it)\n"
          "  2  usage error (bad command line)\n"
-         "  3  invalid input (unreadable or malformed file)\n"
+         "  3  invalid input (unreadable or malformed file, unwritable output)\n"
          "  4  refused: the data cannot support the result (e.g. too little excitation)\n"
          "  5  device fault (the motor was stopped)\n"
          "  6  run aborted (limit or signal); the trial was saved and marked aborted\n"
@@ -21,7 +24,7 @@ const char* exitCodeHelp() {
 }
 
 QString helpText(const QCommandLineParser& parser, std::string_view command) {
-  // Qt writes the executable's path on the usage line; name the subcommand instead.
+  // Qt writes the executable's path on the usage line; name the command instead.
   QString help = parser.helpText();
   const QStringList app_args = QCoreApplication::arguments();
   if (!app_args.isEmpty()) {
@@ -32,19 +35,104 @@ QString helpText(const QCommandLineParser& parser, std::string_view command) {
   return help;
 }
 
-std::optional<int> parseArguments(QCommandLineParser& parser, const QStringList& args,
-                                  std::string_view command) {
+bool parseOrHelp(QCommandLineParser& parser, const QStringList& args, std::string_view command) {
   // --help first: it must work even next to an argument that does not parse.
-  if (args.contains("--help") || args.contains("-h")) {
+  if (args.contains("--help") || args.contains("-h") || args.contains("--help-all")) {
     std::printf("%s\n%s", qPrintable(helpText(parser, command)), exitCodeHelp());
-    return kExitOk;
+    return false;
   }
-  if (!parser.parse(args)) {
-    std::fprintf(stderr, "rapid %s: %s\n\n%s", std::string(command).c_str(),
-                 qPrintable(parser.errorText()), qPrintable(helpText(parser, command)));
-    return kExitUsage;
+  if (!parser.parse(args)) throw UsageError(parser.errorText().toStdString());
+  return true;
+}
+
+std::string optionName(const QCommandLineOption& option) {
+  return "--" + option.names().constFirst().toStdString();
+}
+
+namespace {
+
+[[noreturn]] void badValue(const QCommandLineParser& parser, const QCommandLineOption& option,
+                           std::string_view expected) {
+  throw UsageError(optionName(option) + " '" + parser.value(option).toStdString() + "': expected " +
+                   std::string(expected));
+}
+
+/// The whole value as a finite double, else a UsageError expecting `what`.
+double finiteValue(const QCommandLineParser& parser, const QCommandLineOption& option,
+                   std::string_view what) {
+  bool ok = false;
+  const double v = parser.value(option).toDouble(&ok);
+  if (!ok || !std::isfinite(v)) badValue(parser, option, what);
+  return v;
+}
+
+}  // namespace
+
+std::string textValue(const QCommandLineParser& parser, const QCommandLineOption& option) {
+  return parser.value(option).toStdString();
+}
+
+double positiveValue(const QCommandLineParser& parser, const QCommandLineOption& option,
+                     std::string_view what) {
+  const double v = finiteValue(parser, option, what);
+  if (!(v > 0.0)) badValue(parser, option, what);
+  return v;
+}
+
+double nonNegativeValue(const QCommandLineParser& parser, const QCommandLineOption& option,
+                        std::string_view what) {
+  const double v = finiteValue(parser, option, what);
+  if (!(v >= 0.0)) badValue(parser, option, what);
+  return v;
+}
+
+double valueIn(const QCommandLineParser& parser, const QCommandLineOption& option, double lo,
+               double hi, std::string_view unit) {
+  std::string what =
+      "a number in [" + daq::shortestDecimal(lo) + ", " + daq::shortestDecimal(hi) + "]";
+  if (!unit.empty()) {
+    what += ' ';
+    what += unit;
   }
-  return std::nullopt;
+  const double v = finiteValue(parser, option, what);
+  if (!(v >= lo && v <= hi)) badValue(parser, option, what);
+  return v;
+}
+
+long long integerIn(const QCommandLineParser& parser, const QCommandLineOption& option,
+                    long long lo, long long hi) {
+  bool ok = false;
+  const long long v = parser.value(option).toLongLong(&ok);
+  if (!ok || v < lo || v > hi) {
+    badValue(parser, option, "an integer from " + std::to_string(lo) + " to " + std::to_string(hi));
+  }
+  return v;
+}
+
+std::string choiceValue(const QCommandLineParser& parser, const QCommandLineOption& option,
+                        std::span<const std::string_view> choices) {
+  const std::string v = textValue(parser, option);
+  std::string listed;
+  for (std::size_t i = 0; i < choices.size(); ++i) {
+    if (choices[i] == v) return v;
+    if (i > 0) listed += i + 1 == choices.size() ? " or " : ", ";
+    listed += choices[i];
+  }
+  badValue(parser, option, listed);
+}
+
+void requireNoPositional(const QCommandLineParser& parser) {
+  if (!parser.positionalArguments().isEmpty()) {
+    throw UsageError("unexpected argument '" +
+                     parser.positionalArguments().constFirst().toStdString() + "'");
+  }
+}
+
+void requireExclusive(const QCommandLineParser& parser, const QCommandLineOption& a,
+                      const QCommandLineOption& b) {
+  if (parser.isSet(a) && parser.isSet(b)) {
+    throw UsageError(optionName(a) + " and " + optionName(b) + " exclude each other");
+  }
 }
 
 std::span<const Command> commands() {

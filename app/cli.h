@@ -1,12 +1,27 @@
 #pragma once
-// The `rapid` command table and its exit codes. Each subcommand lives in its own cmd_*.cpp,
-// parses its arguments into an options struct, and returns an exit code; only main() exits.
+// The `rapid` command table, its exit codes, the failures a command reports, and what every
+// command's parser shares.
+//
+// A command is two steps, as in Qt's dnslookup example: parse the arguments into an options
+// struct (validated; a bad command line is a UsageError naming the option, the value and what was
+// expected), then run on that struct. A command never chooses an exit code and never exits: it
+// returns on success and throws one of the CommandError kinds below otherwise; main() alone maps
+// each kind (and the few library errors that mean the same everywhere) to its exit code and
+// prints "rapid <command>: <message>". Anything else that escapes is a bug: exit 1.
+//
+// A new command: a cmd_<name>.cpp defining `void run<Name>(const QStringList&)` (declared below)
+// and a line in commands() (cli.cpp); its README row and --help text say what it does.
 
+#include <QCommandLineOption>
 #include <QCommandLineParser>
 #include <QStringList>
 
+#include <cstdint>
+#include <filesystem>
 #include <optional>
 #include <span>
+#include <stdexcept>
+#include <string>
 #include <string_view>
 
 namespace rapid::app {
@@ -16,12 +31,68 @@ enum ExitCode : int {
   kExitOk = 0,
   kExitInternal = 1,      ///< unexpected failure (a bug): please report it
   kExitUsage = 2,         ///< bad command line
-  kExitInvalidInput = 3,  ///< an input file is unreadable or malformed
+  kExitInvalidInput = 3,  ///< an input file is unreadable or malformed (or an output unwritable)
   kExitRefused = 4,       ///< the data cannot support the requested result (e.g. identification)
   kExitDevice = 5,        ///< hardware / DAQ fault (the motor was stopped)
   kExitAborted = 6,  ///< a run was aborted (limit, signal); its trial was saved, marked aborted
   kExitStore = 7,    ///< database error
 };
+
+/// A failure of a known kind. what() is the whole message after "rapid <command>: ", with its
+/// context (file, option, value); main() picks the exit code from the dynamic type.
+class CommandError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+/// Bad command line (exit 2); main() adds "Run 'rapid <command> --help' for the options."
+class UsageError final : public CommandError {
+ public:
+  using CommandError::CommandError;
+};
+/// An input file is missing, unreadable or malformed, or an output cannot be written (exit 3).
+class InvalidInput final : public CommandError {
+ public:
+  using CommandError::CommandError;
+};
+/// The data cannot support the result asked for (exit 4).
+class Refused final : public CommandError {
+ public:
+  using CommandError::CommandError;
+};
+/// The hardware failed; the motor was stopped (exit 5).
+class DeviceFault final : public CommandError {
+ public:
+  using CommandError::CommandError;
+};
+/// A run was stopped (limit, signal, stall); its trial was saved marked aborted (exit 6).
+class RunAborted final : public CommandError {
+ public:
+  using CommandError::CommandError;
+};
+/// The database failed or refused (exit 7).
+class StoreFailure final : public CommandError {
+ public:
+  using CommandError::CommandError;
+};
+
+/// Runs `read`, which reads or parses something the user named (a motor, rig or parameter
+/// file, a trial's metadata); a std::runtime_error or std::invalid_argument from it becomes
+/// InvalidInput, prefixed with "`context`: " when a context is given. CommandErrors pass through.
+template <class F>
+auto readingInput(F&& read, std::string_view context = {}) -> decltype(read()) {
+  const auto fail = [&](const char* what) {
+    return InvalidInput(context.empty() ? std::string(what) : std::string(context) + ": " + what);
+  };
+  try {
+    return read();
+  } catch (const CommandError&) {
+    throw;
+  } catch (const std::runtime_error& e) {
+    throw fail(e.what());
+  } catch (const std::invalid_argument& e) {
+    throw fail(e.what());
+  }
+}
 
 /// Text for the exit-code section of every --help.
 const char* exitCodeHelp();
@@ -29,33 +100,61 @@ const char* exitCodeHelp();
 /// The parser's help with the usage line naming `rapid <command>`.
 QString helpText(const QCommandLineParser& parser, std::string_view command);
 
-/// Parses a subcommand's arguments. Returns the exit code when the command is already done:
-/// kExitOk after printing --help (with the exit codes) on stdout, kExitUsage after printing the
-/// parse error and the help on stderr as "rapid <command>: <error>". nullopt: go on and run.
-std::optional<int> parseArguments(QCommandLineParser& parser, const QStringList& args,
-                                  std::string_view command);
+/// Parses a command's arguments. False after printing --help (with the exit codes) on stdout:
+/// the command is done. @throws UsageError with the parser's message.
+bool parseOrHelp(QCommandLineParser& parser, const QStringList& args, std::string_view command);
+
+/// The option `--name` as written in messages.
+std::string optionName(const QCommandLineOption& option);
+
+// Option values. Each reads the option's (last) value and checks it; a failure is a UsageError
+// "--name 'text': expected <what>" so the message names the option, the value and the rule.
+
+/// The value as UTF-8 (empty when the option is not set and has no default).
+std::string textValue(const QCommandLineParser& parser, const QCommandLineOption& option);
+/// A finite number > 0; `what` describes it in the message ("a voltage > 0 (V)").
+double positiveValue(const QCommandLineParser& parser, const QCommandLineOption& option,
+                     std::string_view what);
+/// A finite number >= 0.
+double nonNegativeValue(const QCommandLineParser& parser, const QCommandLineOption& option,
+                        std::string_view what);
+/// A finite number in [lo, hi]; `unit` is appended to the range in the message.
+double valueIn(const QCommandLineParser& parser, const QCommandLineOption& option, double lo,
+               double hi, std::string_view unit = {});
+/// An integer in [lo, hi].
+long long integerIn(const QCommandLineParser& parser, const QCommandLineOption& option,
+                    long long lo, long long hi);
+/// `value` if it is one of `choices`, else a UsageError listing them.
+std::string choiceValue(const QCommandLineParser& parser, const QCommandLineOption& option,
+                        std::span<const std::string_view> choices);
+/// @throws UsageError "unexpected argument 'X'" if there is any positional argument.
+void requireNoPositional(const QCommandLineParser& parser);
+/// @throws UsageError naming the two options if both are set.
+void requireExclusive(const QCommandLineParser& parser, const QCommandLineOption& a,
+                      const QCommandLineOption& b);
 
 struct Command {
   std::string_view name;
   std::string_view summary;
   /// `args` starts with "rapid <name>" so QCommandLineParser prints the right usage line.
-  int (*run)(const QStringList& args);
+  /// Returns on success; throws a CommandError (or lets a library error through) otherwise.
+  void (*run)(const QStringList& args);
 };
 
-/// Every subcommand, in the order `rapid --help` lists them.
+/// Every command, in the order `rapid --help` lists them.
 std::span<const Command> commands();
 
-// Subcommands (one cmd_*.cpp each).
-int runIdentify(const QStringList& args);
-int runDb(const QStringList& args);
-int runBatch(const QStringList& args);
-int runExport(const QStringList& args);
-int runRun(const QStringList& args);
-int runReplay(const QStringList& args);
-int runDevices(const QStringList& args);
-int runDesign(const QStringList& args);
-int runSim(const QStringList& args);
-int runSpindown(const QStringList& args);
-int runRig(const QStringList& args);
+// Commands (one cmd_*.cpp each).
+void runIdentify(const QStringList& args);
+void runDb(const QStringList& args);
+void runBatch(const QStringList& args);
+void runExport(const QStringList& args);
+void runRun(const QStringList& args);
+void runReplay(const QStringList& args);
+void runDevices(const QStringList& args);
+void runDesign(const QStringList& args);
+void runSim(const QStringList& args);
+void runSpindown(const QStringList& args);
+void runRig(const QStringList& args);
 
 }  // namespace rapid::app

@@ -5,7 +5,9 @@
 // database); ONE writer, this thread with the only connection, imports each finished trial and
 // its identification in one transaction. SQLite serialises writers anyway; a single writer keeps
 // every lock short and lets several `rapid batch` processes share one database through WAL and
-// the busy timeout. A bounded queue between them caps the memory in flight.
+// the busy timeout. A bounded queue between them caps the memory in flight; each file travels
+// in its own daq::TrialFileReader taken from a pool, so once every reader has seen the largest
+// file a lot costs no fresh memory per file.
 
 #include <QCommandLineParser>
 
@@ -18,15 +20,17 @@
 #include <cstdio>
 #include <deque>
 #include <fstream>
+#include <iterator>
+#include <memory>
 #include <mutex>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "app/cli.h"
+#include "app/cli_json.h"
 #include "app/identify_report.h"
 #include "app/lot_summary.h"
 #include "app/rig_file.h"
@@ -54,24 +58,127 @@ constexpr const char* kBatchDescription =
     "  exit 3  some file was unreadable or malformed (not stored)\n"
     "  exit 4  no malformed file, but some trial could not be identified (refused, aborted or\n"
     "          spin-down trial): such trials are stored without an identification\n"
-    "  exit 7  database error: the batch stopped; what was committed is whole trials only";
+    "  exit 7  database error: the batch stopped; what was committed is whole trials only\n"
+    "--json prints the outcome per file and the summary (schema rapid-batch, docs/cli-json.md).";
 
 struct BatchOptions {
-  std::vector<std::string> inputs;
-  std::string lot, rig_path, spec_path, db_path;
-  unsigned jobs = 0;
+  std::vector<std::string> inputs;  ///< files and directories
+  std::string lot;
+  std::string rig_path, spec_path, db_path;  ///< empty: none / the default database
+  unsigned jobs = 1;
   enum class Output { kText, kJson, kCsv } output = Output::kText;
   ident::FitMethod method = ident::FitMethod::kWeighted;
 };
 
+/// nullopt after --help. @throws UsageError.
+std::optional<BatchOptions> parseBatch(const QStringList& args) {
+  QCommandLineParser parser;
+  parser.setApplicationDescription(QString::fromUtf8(kBatchDescription));
+  parser.addHelpOption();
+  parser.addPositionalArgument("inputs", "trial CSV files or directories", "FILES...|DIR");
+  const QCommandLineOption lot_opt("lot", "lot name (required)", "NAME");
+  const QCommandLineOption rig_opt("rig", "rig calibration (rapid spindown) for J_E, c_M",
+                                   "RIG.json");
+  const QCommandLineOption jobs_opt("jobs", "identification threads (default: all cores)", "N");
+  const QCommandLineOption json_opt("json", "outcomes and summary as JSON");
+  const QCommandLineOption csv_opt("csv", "summary as CSV");
+  const QCommandLineOption db_opt("db", "database file", "PATH");
+  const QCommandLineOption spec_opt("spec", "motor parameter file to compare against",
+                                    "motor.json");
+  const QCommandLineOption method_opt("method", "weighted (default) or paper", "METHOD");
+  parser.addOptions({lot_opt, rig_opt, jobs_opt, json_opt, csv_opt, db_opt, spec_opt, method_opt});
+  if (!parseOrHelp(parser, args, "batch")) return std::nullopt;
+  BatchOptions o;
+  for (const auto& a : parser.positionalArguments()) o.inputs.push_back(a.toStdString());
+  if (o.inputs.empty()) throw UsageError("no input files or directories");
+  o.lot = textValue(parser, lot_opt);
+  if (o.lot.empty()) throw UsageError("--lot NAME is required");
+  o.rig_path = textValue(parser, rig_opt);
+  o.spec_path = textValue(parser, spec_opt);
+  o.db_path = textValue(parser, db_opt);
+  requireExclusive(parser, json_opt, csv_opt);
+  if (parser.isSet(json_opt)) o.output = BatchOptions::Output::kJson;
+  if (parser.isSet(csv_opt)) o.output = BatchOptions::Output::kCsv;
+  o.jobs = parser.isSet(jobs_opt) ? static_cast<unsigned>(integerIn(parser, jobs_opt, 1, 256))
+                                  : std::max(1u, std::thread::hardware_concurrency());
+  if (parser.isSet(method_opt)) {
+    static constexpr std::string_view kMethods[] = {"weighted", "paper"};
+    o.method = ident::fitMethodFromString(choiceValue(parser, method_opt, kMethods));
+  }
+  return o;
+}
+
+/// What the whole batch shares, each read once: the rig calibration (with the exact bytes the
+/// store keeps) and the specification.
+struct BatchInputs {
+  std::optional<ident::RigCalibration> rig;
+  std::optional<RigRecord> rig_record;
+  std::optional<robots::MotorParameters> spec;
+};
+
+std::string readWholeFile(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path.string() + ": cannot open file");
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  if (in.bad()) throw std::runtime_error(path.string() + ": read error");
+  return bytes.str();
+}
+
+BatchInputs readBatchInputs(const BatchOptions& o) {
+  BatchInputs in;
+  if (!o.rig_path.empty()) {
+    readingInput(
+        [&] {
+          const std::string bytes = readWholeFile(o.rig_path);
+          const RigFile rf = parseRigFile(bytes, o.rig_path);
+          std::string date;
+          if (const auto it = rf.provenance.find("date");
+              it != rf.provenance.end() && it->is_string()) {
+            date = it->get<std::string>();
+          }
+          in.rig = rf.rig;
+          in.rig_record =
+              RigRecord{rf.rig, std::filesystem::path(o.rig_path).filename().string(), bytes, date};
+        },
+        "--rig");
+  }
+  if (!o.spec_path.empty()) {
+    in.spec = readingInput([&] { return robots::readMotorFile(o.spec_path); }, "--spec");
+  }
+  return in;
+}
+
 enum class Outcome { kStored, kDuplicate, kMalformed, kNotIdentified };
+
+/// Trial readers shared by the workers and the writer: a worker takes one per file, the writer
+/// gives it back once the file is stored. At most queue capacity + workers exist at a time.
+class ReaderPool {
+ public:
+  std::unique_ptr<daq::TrialFileReader> take() {
+    std::lock_guard lock(mutex_);
+    if (free_.empty()) return std::make_unique<daq::TrialFileReader>();
+    auto reader = std::move(free_.back());
+    free_.pop_back();
+    return reader;
+  }
+  void giveBack(std::unique_ptr<daq::TrialFileReader> reader) {
+    if (!reader) return;
+    std::lock_guard lock(mutex_);
+    free_.push_back(std::move(reader));
+  }
+
+ private:
+  std::mutex mutex_;
+  std::vector<std::unique_ptr<daq::TrialFileReader>> free_;
+};
 
 /// What a worker hands the writer.
 struct Item {
   std::size_t index = 0;
   std::filesystem::path path;
-  std::string bytes;
-  std::optional<daq::Trial> trial;  ///< empty: malformed
+  std::unique_ptr<daq::TrialFileReader> reader;  ///< holds the file's bytes and its trial
+  const daq::Trial* trial = nullptr;             ///< null: malformed
   std::optional<IdentificationRecord> identification;
   std::string problem;  ///< why the file is malformed or not identified
 };
@@ -118,47 +225,18 @@ class ItemQueue {
   bool closed_ = false;
 };
 
-std::optional<std::string> readBytes(const std::filesystem::path& path, std::string& error) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    error = "cannot open file";
-    return std::nullopt;
-  }
-  // Size, then one read: istreambuf_iterator trips GCC 12's -Wnull-dereference.
-  in.seekg(0, std::ios::end);
-  const std::streamoff size = in.tellg();
-  in.seekg(0, std::ios::beg);
-  if (size < 0) {
-    error = "cannot determine the file size";
-    return std::nullopt;
-  }
-  std::string bytes(static_cast<std::size_t>(size), '\0');
-  if (!in.read(bytes.data(), size)) {
-    error = "read error";
-    return std::nullopt;
-  }
-  return bytes;
-}
-
-/// Read, parse and identify one file (worker side; never touches the database).
-Item process(std::size_t index, const std::filesystem::path& path, const BatchOptions& o,
-             const std::optional<ident::RigCalibration>& rig) {
-  Item item;
-  item.index = index;
-  item.path = path;
-  std::string error;
-  auto bytes = readBytes(path, error);
-  if (!bytes) {
-    item.problem = error;
-    return item;
-  }
-  item.bytes = std::move(*bytes);
+/// Read, parse and identify one file into `item` (worker side; never touches the database).
+void identifyFile(Item& item, const BatchOptions& o,
+                  const std::optional<ident::RigCalibration>& rig) {
   try {
-    item.trial = daq::parseTrial(item.bytes, path.string());
+    item.trial = &item.reader->read(item.path);
   } catch (const daq::TrialFormatError& e) {
-    item.problem = e.message() + " (line " + std::to_string(e.line()) + ", column " +
-                   std::to_string(e.column()) + ")";
-    return item;
+    item.problem = e.message();
+    if (e.line() > 0) {
+      item.problem +=
+          " (line " + std::to_string(e.line()) + ", column " + std::to_string(e.column()) + ")";
+    }
+    return;
   }
   const daq::Trial& trial = *item.trial;
   try {
@@ -170,16 +248,16 @@ Item process(std::size_t index, const std::filesystem::path& path, const BatchOp
     (void)gearRatioOf(trial.metadata);
     if (trial.metadata.trialKind() != daq::TrialKind::kSweep) {
       item.problem = "a spin-down trial (use rapid spindown); stored, not identified";
-      return item;
+      return;
     }
   } catch (const std::invalid_argument& e) {
-    item.trial.reset();
+    item.trial = nullptr;
     item.problem = std::string("metadata: ") + e.what();
-    return item;
+    return;
   }
   if (const auto reason = trial.metadata.aborted()) {
     item.problem = "the run was aborted (" + *reason + "); stored, not identified";
-    return item;
+    return;
   }
   try {
     ident::FitOptions fit_options;
@@ -189,14 +267,13 @@ Item process(std::size_t index, const std::filesystem::path& path, const BatchOp
     IdentificationRecord rec;
     rec.fit = r.fit;
     rec.own = r.own;
-    rec.report_json = identifyReportJson(r, path.filename().string()).dump();
+    rec.report_json = identifyReportJson(r, item.path.filename().string()).dump();
     item.identification = std::move(rec);
   } catch (const ident::IdentificationRefused& e) {
     item.problem = std::string("identification refused: ") + e.what() + "; stored, not identified";
   } catch (const std::invalid_argument& e) {
     item.problem = std::string("cannot identify: ") + e.what() + "; stored, not identified";
   }
-  return item;
 }
 
 std::vector<std::filesystem::path> expandInputs(const std::vector<std::string>& inputs,
@@ -266,245 +343,193 @@ const char* outcomeName(Outcome o) {
   return "?";
 }
 
-}  // namespace
+/// What the batch did, file by file.
+struct BatchResult {
+  std::vector<FileOutcome> outcomes;  ///< missing inputs first, then the files in input order
+  std::size_t files = 0;    ///< trial files found (inputs that were not found are outcomes too)
+  std::size_t samples = 0;  ///< rows of every stored trial
+  unsigned workers = 0;
+  double elapsed_s = 0.0;
+  [[nodiscard]] std::size_t count(Outcome o) const {
+    return static_cast<std::size_t>(std::count_if(
+        outcomes.begin(), outcomes.end(), [o](const FileOutcome& f) { return f.outcome == o; }));
+  }
+};
 
-int runBatch(const QStringList& args) {
-  QCommandLineParser parser;
-  parser.setApplicationDescription(QString::fromUtf8(kBatchDescription));
-  parser.addHelpOption();
-  parser.addPositionalArgument("inputs", "trial CSV files or directories", "FILES...|DIR");
-  const QCommandLineOption lot_opt("lot", "lot name (required)", "NAME");
-  const QCommandLineOption rig_opt("rig", "rig calibration (rapid spindown) for J_E, c_M",
-                                   "RIG.json");
-  const QCommandLineOption jobs_opt("jobs", "identification threads (default: all cores)", "N");
-  const QCommandLineOption json_opt("json", "summary as JSON");
-  const QCommandLineOption csv_opt("csv", "summary as CSV");
-  const QCommandLineOption db_opt("db", "database file", "PATH");
-  const QCommandLineOption spec_opt("spec", "motor parameter file to compare against",
-                                    "motor.json");
-  const QCommandLineOption method_opt("method", "weighted (default) or paper", "METHOD");
-  parser.addOptions({lot_opt, rig_opt, jobs_opt, json_opt, csv_opt, db_opt, spec_opt, method_opt});
-  if (const auto done = parseArguments(parser, args, "batch")) return *done;
-  BatchOptions o;
-  for (const auto& a : parser.positionalArguments()) o.inputs.push_back(a.toStdString());
-  o.lot = parser.value(lot_opt).toStdString();
-  o.rig_path = parser.value(rig_opt).toStdString();
-  o.spec_path = parser.value(spec_opt).toStdString();
-  o.db_path = parser.value(db_opt).toStdString();
-  if (o.inputs.empty()) {
-    std::fprintf(stderr, "rapid batch: no input files or directories\n");
-    return kExitUsage;
-  }
-  if (o.lot.empty()) {
-    std::fprintf(stderr, "rapid batch: --lot NAME is required\n");
-    return kExitUsage;
-  }
-  if (parser.isSet(json_opt) && parser.isSet(csv_opt)) {
-    std::fprintf(stderr, "rapid batch: --json and --csv exclude each other\n");
-    return kExitUsage;
-  }
-  if (parser.isSet(json_opt)) o.output = BatchOptions::Output::kJson;
-  if (parser.isSet(csv_opt)) o.output = BatchOptions::Output::kCsv;
-  if (parser.isSet(jobs_opt)) {
-    bool ok = false;
-    const int n = parser.value(jobs_opt).toInt(&ok);
-    if (!ok || n < 1 || n > 256) {
-      std::fprintf(stderr, "rapid batch: --jobs '%s': expected an integer from 1 to 256\n",
-                   qPrintable(parser.value(jobs_opt)));
-      return kExitUsage;
-    }
-    o.jobs = static_cast<unsigned>(n);
-  } else {
-    o.jobs = std::max(1u, std::thread::hardware_concurrency());
-  }
-  if (parser.isSet(method_opt)) {
-    try {
-      o.method = ident::fitMethodFromString(parser.value(method_opt).toStdString());
-    } catch (const std::invalid_argument&) {
-      std::fprintf(stderr, "rapid batch: --method '%s': expected weighted or paper\n",
-                   qPrintable(parser.value(method_opt)));
-      return kExitUsage;
-    }
-  }
-
-  std::optional<ident::RigCalibration> rig;
-  std::optional<RigRecord> rig_record;
-  if (!o.rig_path.empty()) {
-    try {
-      const RigFile rf = readRigFileWithProvenance(o.rig_path);
-      std::string error;
-      const auto bytes = readBytes(o.rig_path, error);
-      if (!bytes) throw std::runtime_error(o.rig_path + ": " + error);
-      rig = rf.rig;
-      std::string date;
-      if (const auto it = rf.provenance.find("date");
-          it != rf.provenance.end() && it->is_string()) {
-        date = it->get<std::string>();
-      }
-      rig_record =
-          RigRecord{rf.rig, std::filesystem::path(o.rig_path).filename().string(), *bytes, date};
-    } catch (const std::runtime_error& e) {
-      std::fprintf(stderr, "rapid batch: --rig: %s\n", e.what());
-      return kExitInvalidInput;
-    }
-  }
-  std::optional<robots::MotorParameters> spec;
-  if (!o.spec_path.empty()) {
-    try {
-      spec = robots::readMotorFile(o.spec_path);
-    } catch (const std::runtime_error& e) {
-      std::fprintf(stderr, "rapid batch: --spec: %s\n", e.what());
-      return kExitInvalidInput;
-    }
-  }
-
-  std::vector<FileOutcome> outcomes;
-  const auto files = expandInputs(o.inputs, outcomes);
-  for (const auto& m : outcomes)
-    std::fprintf(stderr, "rapid batch: %s: %s\n", m.file.c_str(), m.reason.c_str());
-
-  const auto start = std::chrono::steady_clock::now();
-  std::size_t samples = 0;
-  try {
-    Store store(o.db_path.empty() ? defaultDatabasePath() : std::filesystem::path(o.db_path));
-    // Test hook (documented in tests/app/batch_process_test.cpp, not in --help): hold each
-    // import's transaction open this long, so a test can kill -9 the process mid-transaction.
-    if (const char* delay = std::getenv("RAPID_TEST_IMPORT_DELAY_MS")) {
-      const int ms = std::atoi(delay);
-      store.before_identification_insert = [ms] {
-        std::this_thread::sleep_for(std::chrono::milliseconds(ms));
-      };
-    }
-    store.ensureLot(o.lot);  // an empty or all-bad batch still leaves its lot
-
-    ItemQueue queue(2 * std::size_t{o.jobs});
-    std::atomic<std::size_t> next{0};
-    std::vector<std::thread> workers;
-    const unsigned n_workers = static_cast<unsigned>(
-        std::min<std::size_t>(o.jobs, std::max<std::size_t>(files.size(), 1)));
-    for (unsigned w = 0; w < n_workers; ++w) {
-      workers.emplace_back([&] {
-        for (;;) {
-          const std::size_t i = next.fetch_add(1);
-          if (i >= files.size()) return;
-          Item item;
-          try {
-            item = process(i, files[i], o, rig);
-          } catch (const std::exception& e) {
-            item = Item{};
-            item.index = i;
-            item.path = files[i];
-            item.problem = std::string("internal error: ") + e.what();
-          }
-          if (!queue.push(std::move(item))) return;
+/// Identifies `files` on the workers and stores each on this thread, one transaction per file.
+/// Bad files become outcomes; a database failure stops the batch (whole trials stay stored).
+void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
+                 const BatchOptions& o, const BatchInputs& inputs, BatchResult& result) {
+  ReaderPool readers;
+  ItemQueue queue(2 * std::size_t{o.jobs});
+  std::atomic<std::size_t> next{0};
+  std::vector<std::thread> workers;
+  result.workers =
+      static_cast<unsigned>(std::min<std::size_t>(o.jobs, std::max<std::size_t>(files.size(), 1)));
+  for (unsigned w = 0; w < result.workers; ++w) {
+    workers.emplace_back([&] {
+      for (;;) {
+        const std::size_t i = next.fetch_add(1);
+        if (i >= files.size()) return;
+        Item item;
+        item.index = i;
+        item.path = files[i];
+        item.reader = readers.take();
+        try {
+          identifyFile(item, o, inputs.rig);
+        } catch (const std::exception& e) {
+          item.trial = nullptr;
+          item.identification.reset();
+          item.problem = std::string("internal error: ") + e.what();
         }
-      });
-    }
-    // Joins the workers on every exit path, including a database error below.
-    struct Joiner {
-      ItemQueue& q;
-      std::vector<std::thread>& threads;
-      ~Joiner() {
-        q.close();
-        for (auto& t : threads) t.join();
+        if (!queue.push(std::move(item))) return;
       }
-    } joiner{queue, workers};
+    });
+  }
+  // Joins the workers on every exit path, including a database error below.
+  struct Joiner {
+    ItemQueue& q;
+    std::vector<std::thread>& threads;
+    ~Joiner() {
+      q.close();
+      for (auto& t : threads) t.join();
+    }
+  } joiner{queue, workers};
 
-    Progress progress(files.size());
-    std::size_t failed = 0;
-    for (std::size_t done = 0; done < files.size(); ++done) {
-      Item item = queue.pop();
-      FileOutcome out;
-      out.file = item.path.string();
-      if (!item.trial) {
-        out.outcome = Outcome::kMalformed;
+  Progress progress(files.size());
+  std::size_t failed = 0;
+  TrialImport in;  // reused: its byte buffer grows to the largest file once
+  in.lot = o.lot;
+  std::vector<FileOutcome> in_order(files.size());  // outcomes in input order, not completion
+  for (std::size_t done = 0; done < files.size(); ++done) {
+    Item item = queue.pop();
+    FileOutcome out;
+    out.file = item.path.string();
+    if (item.trial == nullptr) {
+      out.outcome = Outcome::kMalformed;
+      out.reason = item.problem;
+    } else {
+      in.source_name = item.path.filename().string();
+      in.source_bytes.assign(item.reader->bytes());
+      in.trial = item.trial;
+      in.identification = std::move(item.identification);
+      in.rig.reset();
+      if (in.identification && inputs.rig_record && in.identification->own) {
+        in.rig = inputs.rig_record;
+      }
+      ImportResult r;
+      try {
+        r = store.importTrial(in);
+      } catch (...) {
+        progress.breakLine();
+        throw;
+      }
+      out.trial_id = r.trial_id;
+      out.result_id = r.identification_id;
+      result.samples += item.trial->size();
+      if (!item.problem.empty()) {
+        out.outcome = Outcome::kNotIdentified;
         out.reason = item.problem;
       } else {
-        TrialImport in;
-        in.source_name = item.path.filename().string();
-        in.source_bytes = std::move(item.bytes);
-        in.trial = &*item.trial;
-        in.lot = o.lot;
-        in.identification = std::move(item.identification);
-        if (in.identification && rig_record && in.identification->own) in.rig = rig_record;
-        const ImportResult r = store.importTrial(in);
-        out.trial_id = r.trial_id;
-        out.result_id = r.identification_id;
-        samples += item.trial->size();
-        if (!item.problem.empty()) {
-          out.outcome = Outcome::kNotIdentified;
-          out.reason = item.problem;
-        } else {
-          out.outcome = r.duplicate ? Outcome::kDuplicate : Outcome::kStored;
-        }
+        out.outcome = r.duplicate ? Outcome::kDuplicate : Outcome::kStored;
       }
-      if (out.outcome == Outcome::kMalformed || out.outcome == Outcome::kNotIdentified) {
-        ++failed;
-        progress.breakLine();
-        std::fprintf(stderr, "rapid batch: %s: %s\n", out.file.c_str(), out.reason.c_str());
-      }
-      outcomes.push_back(std::move(out));
-      progress.update(done + 1, failed, done + 1 == files.size());
     }
-    progress.breakLine();
-
-    const double elapsed_s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    std::size_t n_stored = 0, n_dup = 0, n_bad = 0, n_unident = 0;
-    for (const auto& f : outcomes) {
-      n_stored += f.outcome == Outcome::kStored;
-      n_dup += f.outcome == Outcome::kDuplicate;
-      n_bad += f.outcome == Outcome::kMalformed;
-      n_unident += f.outcome == Outcome::kNotIdentified;
+    readers.giveBack(std::move(item.reader));
+    if (out.outcome == Outcome::kMalformed || out.outcome == Outcome::kNotIdentified) {
+      ++failed;
+      progress.breakLine();
+      std::fprintf(stderr, "rapid batch: %s: %s\n", out.file.c_str(), out.reason.c_str());
     }
-    std::fprintf(stderr,
-                 "rapid batch: %zu file(s) in %.2f s (%.1f trials/s, %.3g samples/s, %u jobs): "
-                 "%zu stored, %zu already stored, %zu not identified, %zu malformed\n",
-                 files.size(), elapsed_s, static_cast<double>(files.size()) / elapsed_s,
-                 static_cast<double>(samples) / elapsed_s, n_workers, n_stored, n_dup, n_unident,
-                 n_bad);
-
-    const auto results = store.results({.lot = o.lot});
-    std::optional<LotSummary> summary;
-    if (!results.empty()) {
-      summary = summarizeLot(o.lot, results, spec ? &*spec : nullptr, o.spec_path);
-    }
-    if (o.output == BatchOptions::Output::kJson) {
-      nlohmann::json j;
-      nlohmann::json jf = nlohmann::json::array();
-      for (const auto& f : outcomes) {
-        nlohmann::json e{{"file", f.file}, {"outcome", outcomeName(f.outcome)}};
-        if (!f.reason.empty()) e["reason"] = f.reason;
-        if (f.trial_id) e["trial_id"] = *f.trial_id;
-        if (f.result_id) e["result_id"] = *f.result_id;
-        jf.push_back(e);
-      }
-      j["files"] = jf;
-      j["elapsed_s"] = elapsed_s;
-      j["samples"] = samples;
-      j["summary"] = summary ? lotSummaryJson(*summary) : nlohmann::json(nullptr);
-      std::printf("%s\n", j.dump(2).c_str());
-    } else if (summary) {
-      std::printf("%s", o.output == BatchOptions::Output::kCsv
-                            ? formatLotSummaryCsv(*summary).c_str()
-                            : formatLotSummaryText(*summary).c_str());
-    } else {
-      std::fprintf(stderr, "rapid batch: lot '%s' has no identified trial; no summary\n",
-                   o.lot.c_str());
-    }
-    if (n_bad > 0) return kExitInvalidInput;
-    if (n_unident > 0) return kExitRefused;
-    return kExitOk;
-  } catch (const sqlite::Error& e) {
-    std::fprintf(stderr, "\nrapid batch: database error (batch stopped): %s\n", e.what());
-    return kExitStore;
-  } catch (const StoreError& e) {
-    std::fprintf(stderr, "\nrapid batch: %s\n", e.what());
-    return kExitStore;
-  } catch (const std::filesystem::filesystem_error& e) {
-    std::fprintf(stderr, "\nrapid batch: %s\n", e.what());
-    return kExitStore;
+    in_order[item.index] = std::move(out);
+    progress.update(done + 1, failed, done + 1 == files.size());
   }
+  progress.breakLine();
+  result.outcomes.insert(result.outcomes.end(), std::make_move_iterator(in_order.begin()),
+                         std::make_move_iterator(in_order.end()));
+}
+
+void printBatchResult(const BatchOptions& o, const BatchResult& r,
+                      const std::optional<LotSummary>& summary) {
+  if (o.output == BatchOptions::Output::kJson) {
+    Json doc = jsonDocument("batch");
+    doc["lot"] = o.lot;
+    Json files = Json::array();
+    for (const auto& f : r.outcomes) {
+      files.push_back({{"file", f.file},
+                       {"outcome", outcomeName(f.outcome)},
+                       {"reason", f.reason.empty() ? Json(nullptr) : Json(f.reason)},
+                       {"trial_id", f.trial_id ? Json(*f.trial_id) : Json(nullptr)},
+                       {"result_id", f.result_id ? Json(*f.result_id) : Json(nullptr)}});
+    }
+    doc["files"] = files;
+    doc["counts"] = {{"stored", r.count(Outcome::kStored)},
+                     {"duplicate", r.count(Outcome::kDuplicate)},
+                     {"not_identified", r.count(Outcome::kNotIdentified)},
+                     {"malformed", r.count(Outcome::kMalformed)}};
+    doc["elapsed_s"] = r.elapsed_s;
+    doc["samples"] = r.samples;
+    doc["jobs"] = r.workers;
+    doc["summary"] = summary ? lotSummaryJson(*summary) : Json(nullptr);
+    printJson(doc);
+  } else if (summary) {
+    std::printf("%s", o.output == BatchOptions::Output::kCsv
+                          ? formatLotSummaryCsv(*summary).c_str()
+                          : formatLotSummaryText(*summary).c_str());
+  } else {
+    std::fprintf(stderr, "rapid batch: lot '%s' has no identified trial; no summary\n",
+                 o.lot.c_str());
+  }
+}
+
+void batch(const BatchOptions& o) {
+  const BatchInputs inputs = readBatchInputs(o);
+  BatchResult result;
+  const auto files = expandInputs(o.inputs, result.outcomes);
+  result.files = files.size();
+  for (const auto& m : result.outcomes) {
+    std::fprintf(stderr, "rapid batch: %s: %s\n", m.file.c_str(), m.reason.c_str());
+  }
+
+  const auto start = std::chrono::steady_clock::now();
+  std::optional<LotSummary> summary;
+  try {
+    Store store(o.db_path.empty() ? defaultDatabasePath() : std::filesystem::path(o.db_path));
+    store.ensureLot(o.lot);  // an empty or all-bad batch still leaves its lot
+    importFiles(store, files, o, inputs, result);
+    result.elapsed_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const auto results = store.results({.lot = o.lot});
+    if (!results.empty()) {
+      summary = summarizeLot(o.lot, results, inputs.spec ? &*inputs.spec : nullptr, o.spec_path);
+    }
+  } catch (const sqlite::Error& e) {
+    throw StoreFailure(std::string("database error (batch stopped): ") + e.what());
+  } catch (const StoreError& e) {
+    throw StoreFailure(e.what());
+  } catch (const std::filesystem::filesystem_error& e) {
+    throw StoreFailure(e.what());
+  }
+  std::fprintf(stderr,
+               "rapid batch: %zu file(s) in %.2f s (%.1f trials/s, %.3g samples/s, %u jobs): "
+               "%zu stored, %zu already stored, %zu not identified, %zu malformed\n",
+               result.files, result.elapsed_s, static_cast<double>(result.files) / result.elapsed_s,
+               static_cast<double>(result.samples) / result.elapsed_s, result.workers,
+               result.count(Outcome::kStored), result.count(Outcome::kDuplicate),
+               result.count(Outcome::kNotIdentified), result.count(Outcome::kMalformed));
+  printBatchResult(o, result, summary);
+  if (const std::size_t bad = result.count(Outcome::kMalformed)) {
+    throw InvalidInput(std::to_string(bad) + " input(s) malformed or missing, not stored");
+  }
+  if (const std::size_t unidentified = result.count(Outcome::kNotIdentified)) {
+    throw Refused(std::to_string(unidentified) +
+                  " trial(s) stored without an identification (refused, aborted or spin-down)");
+  }
+}
+
+}  // namespace
+
+void runBatch(const QStringList& args) {
+  if (const auto options = parseBatch(args)) batch(*options);
 }
 
 }  // namespace rapid::app

@@ -5,11 +5,11 @@
 
 #include <complex>
 #include <cstdio>
+#include <optional>
 #include <string>
 
-#include <nlohmann/json.hpp>
-
 #include "app/cli.h"
+#include "app/cli_json.h"
 #include "robots/mip.h"
 #include "robots/motor_file.h"
 
@@ -27,20 +27,21 @@ constexpr const char* kDesignDescription =
     "(eq. 3.11). Without --motor the motor is Appendix B's (two dynamometer-identified Pololu\n"
     "37D 18.75:1, 11.1 V). eyefling-literal uses Appendix B's single J_m on gamma - theta;\n"
     "eyefling uses both motors' 2 J_m (see robots/README.md). Eigenvalues are those of the\n"
-    "discrete closed loop Phi + Gamma K (|z| < 1 is stable).";
+    "discrete closed loop Phi + Gamma K (|z| < 1 is stable).\n"
+    "--json prints one object (schema rapid-design, docs/cli-json.md).";
 
-nlohmann::json matrixJson(const Eigen::MatrixXd& m) {
-  nlohmann::json rows = nlohmann::json::array();
+Json matrixJson(const Eigen::MatrixXd& m) {
+  Json rows = Json::array();
   for (Eigen::Index i = 0; i < m.rows(); ++i) {
-    nlohmann::json row = nlohmann::json::array();
+    Json row = Json::array();
     for (Eigen::Index j = 0; j < m.cols(); ++j) row.push_back(m(i, j));
     rows.push_back(row);
   }
   return rows;
 }
 
-nlohmann::json eigJson(const Eigen::VectorXcd& e) {
-  nlohmann::json out = nlohmann::json::array();
+Json eigJson(const Eigen::VectorXcd& e) {
+  Json out = Json::array();
   for (Eigen::Index i = 0; i < e.size(); ++i) out.push_back({e(i).real(), e(i).imag()});
   return out;
 }
@@ -61,9 +62,15 @@ void printEig(const char* name, const Eigen::VectorXcd& e) {
   }
 }
 
-}  // namespace
+struct DesignOptions {
+  std::string robot = "eyefling";  ///< a robots::mipPreset name
+  std::string motor;               ///< empty: the preset's motor
+  bool json = false;
+  robots::MipDesignOptions design;
+};
 
-int runDesign(const QStringList& args) {
+/// nullopt after --help. @throws UsageError.
+std::optional<DesignOptions> parseDesign(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromUtf8(kDesignDescription));
   parser.addHelpOption();
@@ -77,55 +84,49 @@ int runDesign(const QStringList& args) {
                                     "print JSON (keys A, B, K, Ki, eigenvalues, "
                                     "eigenvalues_i)");
   parser.addOptions({motor_opt, robot_opt, h_opt, json_opt});
-  if (const auto done = parseArguments(parser, args, "design")) return *done;
+  if (!parseOrHelp(parser, args, "design")) return std::nullopt;
   const QStringList pos = parser.positionalArguments();
-  if (pos.size() != 1 || pos.at(0) != "mip") {
-    std::fprintf(stderr, "rapid design: expected the system 'mip'\n\n%s",
-                 qPrintable(helpText(parser, "design")));
-    return kExitUsage;
+  if (pos.size() != 1 || pos.constFirst() != "mip") throw UsageError("expected the system 'mip'");
+  DesignOptions o;
+  o.design.sample_time_s = positiveValue(parser, h_opt, "a number in (0, 1] s");
+  if (o.design.sample_time_s > 1.0) {
+    throw UsageError("--sample-time '" + textValue(parser, h_opt) +
+                     "': expected a number in (0, 1] s");
   }
-  bool ok = false;
-  const double h = parser.value(h_opt).toDouble(&ok);
-  if (!ok || !(h > 0.0) || h > 1.0) {
-    std::fprintf(stderr, "rapid design: --sample-time '%s': expected a number in (0, 1] s\n",
-                 qPrintable(parser.value(h_opt)));
-    return kExitUsage;
-  }
-  robots::MipParameters params;
+  o.robot = textValue(parser, robot_opt);
   try {
-    params = robots::mipPreset(parser.value(robot_opt).toStdString());
+    (void)robots::mipPreset(o.robot);
   } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "rapid design: --robot: %s\n", e.what());
-    return kExitUsage;
+    throw UsageError(std::string("--robot: ") + e.what());
   }
+  o.motor = textValue(parser, motor_opt);
+  o.json = parser.isSet(json_opt);
+  return o;
+}
+
+void design(const DesignOptions& o) {
+  robots::MipParameters params = robots::mipPreset(o.robot);
   std::string motor_source = "Appendix B (eyeFlingEOM.m lines 145-150)";
-  if (parser.isSet(motor_opt)) {
-    const std::string path = parser.value(motor_opt).toStdString();
-    try {
-      params = robots::withMotor(params, robots::readMotorFile(path));
-      motor_source = path;
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "rapid design: %s\n", e.what());
-      return kExitInvalidInput;
-    }
-  } else if (parser.value(robot_opt) == "mymip") {
+  if (!o.motor.empty()) {
+    params =
+        readingInput([&] { return robots::withMotor(params, robots::readMotorFile(o.motor)); });
+    motor_source = o.motor;
+  } else if (o.robot == "mymip") {
     motor_source = "assumed myMIP motor (robots/README.md)";
   }
-  robots::MipDesignOptions opts;
-  opts.sample_time_s = h;
   robots::MipController c;
   try {
     const robots::MipModel model(params);
-    c = robots::designMipController(model, opts);
+    c = robots::designMipController(model, o.design);
   } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "rapid design: %s\n", e.what());
-    return kExitInvalidInput;
+    throw InvalidInput(e.what());
   } catch (const std::runtime_error& e) {
-    std::fprintf(stderr, "rapid design: no controller: %s\n", e.what());
-    return kExitRefused;
+    throw Refused(std::string("no controller: ") + e.what());
   }
-  if (parser.isSet(json_opt)) {
-    nlohmann::ordered_json j;
+  const double h = o.design.sample_time_s;
+  if (o.json) {
+    Json j = jsonDocument("design");
+    j["system"] = "mip";
     j["robot"] = params.name;
     j["motor_source"] = motor_source;
     j["state"] = {"phi_rad", "theta_rad", "phid_rad_s", "thetad_rad_s"};
@@ -141,8 +142,8 @@ int runDesign(const QStringList& args) {
     j["eigenvalues_i"] = eigJson(c.eigenvalues_i);
     j["riccati_relative_residual"] = c.riccati_residual;
     j["riccati_relative_residual_i"] = c.riccati_residual_i;
-    std::printf("%s\n", j.dump(2).c_str());
-    return kExitOk;
+    printJson(j);
+    return;
   }
   std::printf("robot: %s\nmotor: %s (sigma = %.6g N*m, zeta = %.6g N*m*s per motor)\n",
               params.name.c_str(), motor_source.c_str(), params.motor.stall_torque_nm,
@@ -155,7 +156,12 @@ int runDesign(const QStringList& args) {
   printEig("eigenvalues", c.eigenvalues);
   printEig("eigenvalues_i", c.eigenvalues_i);
   std::printf("Riccati relative residuals: %.2e, %.2e\n", c.riccati_residual, c.riccati_residual_i);
-  return kExitOk;
+}
+
+}  // namespace
+
+void runDesign(const QStringList& args) {
+  if (const auto options = parseDesign(args)) design(*options);
 }
 
 }  // namespace rapid::app

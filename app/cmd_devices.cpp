@@ -6,58 +6,89 @@
 #include <cstdio>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "app/cli.h"
+#include "app/cli_json.h"
 #include "daq/backend_comedi.h"
 #include "daq/channel_map.h"
 
 namespace rapid::app {
 
-int runDevices(const QStringList& args) {
+namespace {
+
+constexpr const char* kDevicesDescription =
+    "List the comedi devices (/dev/comedi*) with their driver and board names; with\n"
+    "--channel-map, say whether each fits it (subdevice types, channels, ranges) and how a\n"
+    "100 Hz run would be paced: 'command' (the board's own sample clock, a comedi command\n"
+    "tested but not started) or 'software' (clock_nanosleep; the reason is given). A map that\n"
+    "asks for \"pacing\": \"command\" does not fit a board that cannot run one.\n\n"
+    "  rapid devices [--channel-map electrical/channel-maps/ni-pci-6221.json]\n\n"
+    "--json prints one object (schema rapid-devices, docs/cli-json.md).";
+
+struct DevicesOptions {
+  std::string channel_map;  ///< empty: list only
+  std::string dev_dir = "/dev";
+  bool json = false;
+};
+
+/// nullopt after --help. @throws UsageError.
+std::optional<DevicesOptions> parseDevices(const QStringList& args) {
   QCommandLineParser parser;
-  parser.setApplicationDescription(
-      "List the comedi devices (/dev/comedi*) with their driver and board names; with\n"
-      "--channel-map, say whether each fits it (subdevice types, channels, ranges) and how a\n"
-      "100 Hz run would be paced: 'command' (the board's own sample clock, a comedi command\n"
-      "tested but not started) or 'software' (clock_nanosleep; the reason is given). A map that\n"
-      "asks for \"pacing\": \"command\" does not fit a board that cannot run one.\n\n"
-      "  rapid devices [--channel-map electrical/channel-maps/ni-pci-6221.json]");
+  parser.setApplicationDescription(kDevicesDescription);
   parser.addHelpOption();
   const QCommandLineOption map_opt("channel-map", "channel map to check the boards against",
                                    "FILE");
   const QCommandLineOption dev_dir_opt("dev-dir", "directory to scan (default /dev)", "DIR",
                                        "/dev");
-  parser.addOptions({map_opt, dev_dir_opt});
-  if (const auto done = parseArguments(parser, args, "devices")) return *done;
-  if (!parser.positionalArguments().isEmpty()) {
-    std::fprintf(stderr, "rapid devices: unexpected argument '%s'\n",
-                 qPrintable(parser.positionalArguments().first()));
-    return kExitUsage;
+  const QCommandLineOption json_opt("json", "print JSON");
+  parser.addOptions({map_opt, dev_dir_opt, json_opt});
+  if (!parseOrHelp(parser, args, "devices")) return std::nullopt;
+  requireNoPositional(parser);
+  return DevicesOptions{textValue(parser, map_opt), textValue(parser, dev_dir_opt),
+                        parser.isSet(json_opt)};
+}
+
+Json devicesJson(const DevicesOptions& o, const std::optional<daq::ChannelMap>& map,
+                 const std::vector<daq::ComediDeviceInfo>& devices) {
+  Json doc = jsonDocument("devices");
+  doc["dev_dir"] = o.dev_dir;
+  doc["channel_map"] = map ? Json(map->source) : Json(nullptr);
+  Json list = Json::array();
+  for (const auto& d : devices) {
+    const bool opened = d.open_error.empty();
+    Json e;
+    e["path"] = d.path.string();
+    e["open_error"] = opened ? Json(nullptr) : Json(d.open_error);
+    e["driver"] = opened ? Json(d.driver) : Json(nullptr);
+    e["board"] = opened ? Json(d.board) : Json(nullptr);
+    e["subdevices"] = opened ? Json(d.subdevices) : Json(nullptr);
+    e["fits"] = map && opened ? Json(d.problems.empty()) : Json(nullptr);
+    e["problems"] = d.problems;
+    e["pacing"] = map && opened && d.problems.empty() ? Json(d.pacing) : Json(nullptr);
+    list.push_back(e);
   }
+  doc["devices"] = list;
+  return doc;
+}
+
+void listDevices(const DevicesOptions& o) {
   std::optional<daq::ChannelMap> map;
-  if (parser.isSet(map_opt)) {
-    try {
-      map = daq::readChannelMap(parser.value(map_opt).toStdString());
-    } catch (const daq::ChannelMapError& e) {
-      std::fprintf(stderr, "rapid devices: %s\n", e.what());
-      return kExitInvalidInput;
-    }
-  }
-  const std::string dev_dir = parser.value(dev_dir_opt).toStdString();
+  if (!o.channel_map.empty()) map = daq::readChannelMap(o.channel_map);
   std::vector<daq::ComediDeviceInfo> devices;
   try {
-    devices = daq::listComediDevices(daq::realComediApi(), map, dev_dir);
+    devices = daq::listComediDevices(daq::realComediApi(), map, o.dev_dir);
   } catch (const daq::DeviceError& e) {
-    std::fprintf(stderr, "rapid devices: %s\n", e.what());
-    return kExitDevice;
+    throw DeviceFault(e.what());
   }
+  if (o.json) return printJson(devicesJson(o, map, devices));
   if (devices.empty()) {
     std::printf(
         "no comedi devices found (%s/comedi*): is a board plugged in and its driver\n"
         "loaded (modprobe <driver>; comedi_config for ISA boards)? The sim backend needs\n"
         "none: rapid run --backend sim ...\n",
-        dev_dir.c_str());
-    return kExitOk;
+        o.dev_dir.c_str());
+    return;
   }
   bool any_fit = false;
   for (const auto& d : devices) {
@@ -78,7 +109,12 @@ int runDevices(const QStringList& args) {
     }
   }
   if (map && !any_fit) std::printf("no device fits the channel map %s\n", map->source.c_str());
-  return kExitOk;
+}
+
+}  // namespace
+
+void runDevices(const QStringList& args) {
+  if (const auto options = parseDevices(args)) listDevices(*options);
 }
 
 }  // namespace rapid::app

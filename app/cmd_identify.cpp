@@ -4,11 +4,11 @@
 
 #include <cmath>
 #include <cstdio>
-#include <exception>
 #include <optional>
 #include <string>
 
 #include "app/cli.h"
+#include "app/cli_json.h"
 #include "app/identify_report.h"
 #include "app/rig_file.h"
 #include "daq/trial_file.h"
@@ -32,46 +32,49 @@ constexpr const char* kDescription =
     "Smoothing: a centred Gaussian (no phase delay) of --smoothing-window taps (default 21)\n"
     "and standard deviation --smoothing-sigma (default 3.5 samples); either may be given in\n"
     "samples ('21') or seconds ('0.21s'). Rows whose stencils leave the trial or touch a stop\n"
-    "or a reversal are excluded and counted.\n";
+    "or a reversal are excluded and counted.\n"
+    "--json prints one object (schema rapid-identify, docs/cli-json.md).\n";
+
+/// A smoothing length as given: samples ("21") or seconds ("0.21s"), converted once the trial's
+/// sample rate is known.
+struct SmoothingLength {
+  double value = 0.0;
+  bool seconds = false;
+  [[nodiscard]] double samples(double rate_hz) const { return seconds ? value * rate_hz : value; }
+};
 
 struct IdentifyOptions {
   std::string trial_path;
-  std::string rig_path;
+  std::string rig_path;  ///< empty: no J_E, c_M
   bool json = false;
+  /// Everything but the smoothing, which needs the trial's rate; the current-filter cut-off is
+  /// the trial's `current_filter_hz` unless filter_hz_given.
   ident::FitOptions fit;
   bool filter_hz_given = false;
-  std::string window_text, sigma_text;
+  SmoothingLength window{21.0, false};
+  SmoothingLength sigma{3.5, false};
 };
 
-/// "21" → samples; "0.21s" → seconds at `rate_hz`. Throws std::invalid_argument.
-double samplesFrom(const std::string& text, double rate_hz, const char* option) {
-  if (text.empty()) throw std::invalid_argument(std::string(option) + ": empty value");
-  const bool seconds = text.back() == 's';
-  const std::string number = seconds ? text.substr(0, text.size() - 1) : text;
-  std::size_t used = 0;
-  double value = 0.0;
-  try {
-    value = std::stod(number, &used);
-  } catch (const std::exception&) {
-    used = 0;
+/// "21" → samples; "0.21s" → seconds. @throws UsageError.
+SmoothingLength smoothingLength(const QCommandLineParser& parser,
+                                const QCommandLineOption& option) {
+  const std::string text = textValue(parser, option);
+  SmoothingLength out;
+  out.seconds = !text.empty() && text.back() == 's';
+  const QString number =
+      QString::fromStdString(out.seconds ? text.substr(0, text.size() - 1) : text);
+  bool ok = false;
+  out.value = number.toDouble(&ok);
+  if (!ok || !std::isfinite(out.value) || out.value <= 0.0) {
+    throw UsageError(optionName(option) + " '" + text +
+                     "': expected a positive number of samples, or seconds with an 's' suffix "
+                     "(e.g. 21 or 0.21s)");
   }
-  if (used != number.size() || !std::isfinite(value) || value <= 0.0) {
-    throw std::invalid_argument(std::string(option) + " '" + text +
-                                "': expected a positive number of samples, or seconds with "
-                                "an 's' suffix (e.g. 21 or 0.21s)");
-  }
-  return seconds ? value * rate_hz : value;
+  return out;
 }
 
-int usage(QCommandLineParser& parser, const std::string& message) {
-  std::fprintf(stderr, "rapid identify: %s\n\n%s\n%s", message.c_str(),
-               qPrintable(helpText(parser, "identify")), exitCodeHelp());
-  return kExitUsage;
-}
-
-}  // namespace
-
-int runIdentify(const QStringList& args) {
+/// nullopt after --help. @throws UsageError.
+std::optional<IdentifyOptions> parseIdentify(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(kDescription);
   parser.addHelpOption();
@@ -99,78 +102,89 @@ int runIdentify(const QStringList& args) {
       "N", "4");
   parser.addOptions({rig_opt, method_opt, json_opt, window_opt, sigma_opt, speed_opt, filter_opt,
                      k_opt, offset_opt, stride_opt});
-  if (const auto done = parseArguments(parser, args, "identify")) return *done;
+  if (!parseOrHelp(parser, args, "identify")) return std::nullopt;
   if (parser.positionalArguments().size() != 1) {
-    return usage(parser, "expected exactly one trial file");
+    throw UsageError("expected exactly one trial file");
   }
 
   IdentifyOptions o;
-  o.trial_path = parser.positionalArguments().at(0).toStdString();
-  o.rig_path = parser.value(rig_opt).toStdString();
+  o.trial_path = parser.positionalArguments().constFirst().toStdString();
+  o.rig_path = textValue(parser, rig_opt);
   o.json = parser.isSet(json_opt);
-  o.window_text = parser.value(window_opt).toStdString();
-  o.sigma_text = parser.value(sigma_opt).toStdString();
   try {
-    o.fit.method = ident::fitMethodFromString(parser.value(method_opt).toStdString());
-    o.fit.min_speed_counts_per_sample = std::stod(parser.value(speed_opt).toStdString());
-    if (parser.isSet(filter_opt)) {
-      o.fit.current_filter_hz = std::stod(parser.value(filter_opt).toStdString());
-      o.filter_hz_given = true;
-    }
-    if (parser.isSet(k_opt)) o.fit.known_k_nm_per_a = std::stod(parser.value(k_opt).toStdString());
-    o.fit.fit_offset = parser.isSet(offset_opt);
-    o.fit.row_stride = std::stoi(parser.value(stride_opt).toStdString());
-  } catch (const std::invalid_argument& e) {
-    return usage(parser, e.what());
-  } catch (const std::out_of_range& e) {
-    return usage(parser, std::string("number out of range: ") + e.what());
+    o.fit.method = ident::fitMethodFromString(textValue(parser, method_opt));
+  } catch (const std::invalid_argument&) {
+    throw UsageError("--method '" + textValue(parser, method_opt) +
+                     "': expected weighted or paper");
   }
+  o.fit.min_speed_counts_per_sample =
+      nonNegativeValue(parser, speed_opt, "a number of counts per sample >= 0");
+  if (parser.isSet(filter_opt)) {
+    o.fit.current_filter_hz = positiveValue(parser, filter_opt, "a frequency > 0 (Hz)");
+    o.filter_hz_given = true;
+  }
+  if (parser.isSet(k_opt)) {
+    o.fit.known_k_nm_per_a = positiveValue(parser, k_opt, "a torque constant > 0 (N*m/A)");
+  }
+  o.fit.fit_offset = parser.isSet(offset_opt);
+  o.fit.row_stride = static_cast<int>(integerIn(parser, stride_opt, 1, 8));
+  o.window = smoothingLength(parser, window_opt);
+  if (!o.window.seconds &&
+      (o.window.value != std::floor(o.window.value) || std::fmod(o.window.value, 2.0) == 0.0)) {
+    throw UsageError("--smoothing-window " + textValue(parser, window_opt) +
+                     ": expected an odd number of samples (e.g. 21) or seconds (e.g. 0.21s)");
+  }
+  o.sigma = smoothingLength(parser, sigma_opt);
+  return o;
+}
 
+/// The options' fit settings for this trial: smoothing in samples at its rate (a width in
+/// seconds becomes the nearest odd number of taps), its current-filter cut-off.
+/// @throws InvalidInput for unusable metadata, UsageError when the settings are out of range.
+ident::FitOptions fitOptionsFor(const IdentifyOptions& o, const daq::Trial& trial) {
+  ident::FitOptions fit = o.fit;
+  const double rate_hz = readingInput([&] { return trial.metadata.sampleRateHz(); }, o.trial_path);
+  const double window = o.window.samples(rate_hz);
+  fit.smoothing_window_samples = o.window.seconds
+                                     ? 2 * static_cast<int>(std::lround((window - 1.0) / 2.0)) + 1
+                                     : static_cast<int>(window);
+  fit.smoothing_sigma_samples = o.sigma.samples(rate_hz);
+  fit =
+      readingInput([&] { return fitOptionsForTrial(trial, fit, o.filter_hz_given); }, o.trial_path);
+  try {
+    fit.validate();
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  return fit;
+}
+
+void identify(const IdentifyOptions& o) {
   std::optional<ident::RigCalibration> rig;
-  daq::Trial trial;
+  if (!o.rig_path.empty()) rig = readingInput([&] { return readRigFile(o.rig_path); });
+  const daq::Trial trial = daq::readTrialFile(o.trial_path);
+  const ident::FitOptions fit = fitOptionsFor(o, trial);
+  IdentifyResult result;
   try {
-    if (!o.rig_path.empty()) rig = readRigFile(o.rig_path);
-    trial = daq::readTrialFile(o.trial_path);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "rapid identify: %s\n", e.what());
-    return kExitInvalidInput;
-  }
-
-  try {
-    const double rate_hz = trial.metadata.sampleRateHz();
-    const double window = samplesFrom(o.window_text, rate_hz, "--smoothing-window");
-    o.fit.smoothing_sigma_samples = samplesFrom(o.sigma_text, rate_hz, "--smoothing-sigma");
-    if (o.window_text.back() == 's') {
-      // A width in seconds becomes the nearest odd number of taps.
-      o.fit.smoothing_window_samples = 2 * static_cast<int>(std::lround((window - 1.0) / 2.0)) + 1;
-    } else if (window != std::floor(window) || static_cast<long>(window) % 2 == 0) {
-      throw std::invalid_argument("--smoothing-window " + o.window_text +
-                                  ": expected an odd number of samples (e.g. 21) or seconds "
-                                  "(e.g. 0.21s)");
-    } else {
-      o.fit.smoothing_window_samples = static_cast<int>(window);
-    }
-    o.fit = fitOptionsForTrial(trial, o.fit, o.filter_hz_given);
-    o.fit.validate();
-  } catch (const std::invalid_argument& e) {
-    return usage(parser, e.what());
-  }
-
-  try {
-    const IdentifyResult result = identifyTrial(trial, o.fit, rig ? &*rig : nullptr);
-    if (o.json) {
-      std::printf("%s\n", identifyReportJson(result, o.trial_path).dump(2).c_str());
-    } else {
-      std::fputs(identifyReportText(result, o.trial_path).c_str(), stdout);
-    }
-    return kExitOk;
+    result = identifyTrial(trial, fit, rig ? &*rig : nullptr);
   } catch (const ident::IdentificationRefused& e) {
-    std::fprintf(stderr, "rapid identify: %s: refused: %s\n", o.trial_path.c_str(), e.what());
-    return kExitRefused;
+    throw Refused(o.trial_path + ": refused: " + e.what());
   } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "rapid identify: %s: %s\n", o.trial_path.c_str(), e.what());
-    return kExitInvalidInput;
+    throw InvalidInput(o.trial_path + ": " + e.what());
   }
+  if (o.json) {
+    Json doc = jsonDocument("identify");
+    doc.update(identifyReportJson(result, o.trial_path));
+    printJson(doc);
+  } else {
+    std::fputs(identifyReportText(result, o.trial_path).c_str(), stdout);
+  }
+}
+
+}  // namespace
+
+void runIdentify(const QStringList& args) {
+  if (const auto options = parseIdentify(args)) identify(*options);
 }
 
 }  // namespace rapid::app

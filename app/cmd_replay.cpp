@@ -9,6 +9,7 @@
 #include <string>
 
 #include "app/cli.h"
+#include "app/cli_json.h"
 #include "app/cmd_run_common.h"
 #include "app/rig_file.h"
 #include "daq/backend_replay.h"
@@ -24,10 +25,22 @@ constexpr const char* kReplayDescription =
     "it. A duty the session writes that differs from the recorded one is a device error naming\n"
     "the row.\n\n"
     "  rapid replay trial.csv [--out replayed.csv] [--realtime] [--no-identify] [--rig RIG]\n"
-    "  rapid replay --recover run.csv.partial     (after a crash: writes run.csv)";
-}  // namespace
+    "  rapid replay --recover run.csv.partial     (after a crash: writes run.csv)\n\n"
+    "--json prints the summary as one object (schema rapid-replay, or rapid-replay-recover;\n"
+    "docs/cli-json.md).";
 
-int runReplay(const QStringList& args) {
+struct ReplayOptions {
+  std::filesystem::path input;
+  std::filesystem::path out;  ///< default <name>.replay.csv; with --recover, <input> less .partial
+  bool realtime = false;
+  bool identify = true;
+  std::string rig_path;  ///< empty: no J_E, c_M
+  bool recover = false;
+  bool json = false;
+};
+
+/// nullopt after --help. @throws UsageError.
+std::optional<ReplayOptions> parseReplay(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromUtf8(kReplayDescription));
   parser.addHelpOption();
@@ -41,79 +54,99 @@ int runReplay(const QStringList& args) {
       "recover",
       "TRIAL is a crashed run's <out>.partial: write the recovered trial (torn last "
       "row dropped, marked aborted) to <out> or --out, and stop");
-  parser.addOptions({out_opt, realtime_opt, no_identify_opt, rig_opt, recover_opt});
-  if (const auto done = parseArguments(parser, args, "replay")) return *done;
+  const QCommandLineOption json_opt("json", "print the summary as JSON");
+  parser.addOptions({out_opt, realtime_opt, no_identify_opt, rig_opt, recover_opt, json_opt});
+  if (!parseOrHelp(parser, args, "replay")) return std::nullopt;
   const QStringList pos = parser.positionalArguments();
   if (pos.size() != 1) {
-    std::fprintf(stderr, "rapid replay: expected exactly one TRIAL.csv (got %d)\n",
-                 static_cast<int>(pos.size()));
-    return kExitUsage;
+    throw UsageError("expected exactly one TRIAL.csv (got " + std::to_string(pos.size()) + ")");
   }
-  const std::filesystem::path in = pos.at(0).toStdString();
-  std::filesystem::path out = parser.value(out_opt).toStdString();
-  if (parser.isSet(recover_opt)) {
-    if (out.empty()) {
-      if (in.extension() != ".partial") {
-        std::fprintf(stderr, "rapid replay --recover: %s is not a .partial file; give --out\n",
-                     in.c_str());
-        return kExitUsage;
+  ReplayOptions o;
+  o.input = pos.constFirst().toStdString();
+  o.out = textValue(parser, out_opt);
+  o.realtime = parser.isSet(realtime_opt);
+  o.identify = !parser.isSet(no_identify_opt);
+  o.rig_path = textValue(parser, rig_opt);
+  o.recover = parser.isSet(recover_opt);
+  o.json = parser.isSet(json_opt);
+  if (o.recover) {
+    if (o.out.empty()) {
+      if (o.input.extension() != ".partial") {
+        throw UsageError("--recover: " + o.input.string() + " is not a .partial file; give --out");
       }
-      out = in;
-      out.replace_extension();  // run.csv.partial -> run.csv
+      o.out = o.input;
+      o.out.replace_extension();  // run.csv.partial -> run.csv
     }
-    if (std::filesystem::exists(out)) {
-      std::fprintf(stderr, "rapid replay --recover: %s exists; not overwriting it\n", out.c_str());
-      return kExitUsage;
-    }
-    try {
-      const daq::Trial recovered = daq::recoverPartialTrial(in);
-      daq::writeTrialFile(out, recovered);
-      std::printf("recovered %zu rows to %s (marked aborted: %s)\n", recovered.size(), out.c_str(),
-                  recovered.metadata.aborted().value_or("").c_str());
-      return kExitOk;
-    } catch (const daq::TrialFormatError& e) {
-      std::fprintf(stderr, "rapid replay --recover: %s\n", e.what());
-      return kExitInvalidInput;
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "rapid replay --recover: %s\n", e.what());
-      return kExitInvalidInput;
-    }
+    return o;
   }
-  if (out.empty()) {
-    out = in.filename();
-    out.replace_extension(".replay.csv");
+  if (o.out.empty()) {
+    o.out = o.input.filename();
+    o.out.replace_extension(".replay.csv");
   }
   std::error_code ec;
-  if (std::filesystem::equivalent(in, out, ec)) {
-    std::fprintf(stderr, "rapid replay: --out %s is the recording itself\n", out.c_str());
-    return kExitUsage;
+  if (std::filesystem::equivalent(o.input, o.out, ec)) {
+    throw UsageError("--out " + o.out.string() + " is the recording itself");
   }
+  return o;
+}
 
-  daq::Trial trial;
-  std::optional<ident::RigCalibration> rig;
-  try {
-    trial = daq::readTrialFile(in);
-    if (parser.isSet(rig_opt)) rig = readRigFile(parser.value(rig_opt).toStdString());
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "rapid replay: %s\n", e.what());
-    return kExitInvalidInput;
+/// After a crash: the .partial's whole rows as a valid trial marked aborted.
+void recover(const ReplayOptions& o) {
+  if (std::filesystem::exists(o.out)) {
+    throw UsageError("--recover: " + o.out.string() + " exists; not overwriting it");
   }
+  const daq::Trial recovered = daq::recoverPartialTrial(o.input);
+  readingInput([&] { daq::writeTrialFile(o.out, recovered); });
+  const std::string reason = recovered.metadata.aborted().value_or("");
+  if (o.json) {
+    Json doc = jsonDocument("replay-recover");
+    doc["source"] = o.input.string();
+    doc["trial_file"] = o.out.string();
+    doc["rows"] = recovered.size();
+    doc["aborted_reason"] = reason;
+    printJson(doc);
+    return;
+  }
+  std::printf("recovered %zu rows to %s (marked aborted: %s)\n", recovered.size(), o.out.c_str(),
+              reason.c_str());
+}
+
+void replay(const ReplayOptions& o) {
+  daq::Trial trial = daq::readTrialFile(o.input);
+  std::optional<ident::RigCalibration> rig;
+  if (!o.rig_path.empty()) rig = readingInput([&] { return readRigFile(o.rig_path); });
+  requireWritableTrialOutput(o.out);
   const std::vector<double> duties = trial.duty;
   daq::SessionOptions so;
-  so.sample_rate_hz = trial.metadata.sampleRateHz();
-  so.realtime = parser.isSet(realtime_opt);
+  so.sample_rate_hz = readingInput([&] { return trial.metadata.sampleRateHz(); }, o.input.string());
+  so.realtime = o.realtime;
   // The recording's own limits were enforced when it was made; replay data cannot hurt a motor.
   so.limits.max_current_a = 1e9;
   so.limits.max_speed_rad_s = 1e9;
   StopSignalGuard stop_guard;
   so.stop_request = stop_guard.flag();
-  so.on_progress = makeProgressPrinter("rapid replay");
-  daq::ReplayBackend backend(std::move(trial), in.string());
-  try {
-    const daq::SessionReport report = daq::runSession(backend, duties, {}, out, so);
-    return finishRun("rapid replay", report, !parser.isSet(no_identify_opt), rig ? &*rig : nullptr);
-  } catch (const std::exception& e) {
-    return reportSessionException("rapid replay", e);
+  ProgressLine progress("rapid replay");
+  daq::ReplayBackend backend(std::move(trial), o.input.string());
+  const daq::SessionReport report = runTrialSession(backend, duties, {}, o.out, so, progress);
+
+  RunFinish finish;
+  finish.identify = o.identify;
+  finish.rig = rig ? &*rig : nullptr;
+  finish.json = o.json;
+  finish.document = jsonDocument("replay");
+  finish.document["source"] = o.input.string();
+  finishRun(report, std::move(finish));
+}
+
+}  // namespace
+
+void runReplay(const QStringList& args) {
+  const auto options = parseReplay(args);
+  if (!options) return;
+  if (options->recover) {
+    recover(*options);
+  } else {
+    replay(*options);
   }
 }
 

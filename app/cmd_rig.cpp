@@ -3,15 +3,12 @@
 
 #include <QCommandLineParser>
 
-#include <cmath>
 #include <cstdio>
-#include <exception>
 #include <optional>
 #include <string>
 
-#include <nlohmann/json.hpp>
-
 #include "app/cli.h"
+#include "app/cli_json.h"
 #include "app/rig_file.h"
 #include "app/rig_params.h"
 #include "ident/disc_loads.h"
@@ -36,21 +33,10 @@ constexpr const char* kRigDescription =
     "      A = 27 rad/s^2 reproduces the seed's choice of four bolts for a ~1e-2 N*m motor\n"
     "      (section 5.3.3); lower A for smoother, slower sweeps. Without --rig, J_B = 3.37e-5\n"
     "      kg*m^2 (the seed's calibration).\n\n"
-    "The parameter file defaults to the repository's mechanical/rapid_params.scad.";
+    "The parameter file defaults to the repository's mechanical/rapid_params.scad.\n"
+    "--json prints one object (schema rapid-rig-<subcommand>, docs/cli-json.md).";
 
 constexpr double kSeedJbKgm2 = 3.37e-5;
-
-int usage(const char* cmd, QCommandLineParser& parser, const std::string& message) {
-  std::fprintf(stderr, "rapid %s: %s\n\n%s\n%s", cmd, message.c_str(),
-               qPrintable(helpText(parser, cmd)), exitCodeHelp());
-  return kExitUsage;
-}
-
-bool positiveNumber(const QString& text, double& out) {
-  bool ok = false;
-  out = text.toDouble(&ok);
-  return ok && std::isfinite(out) && out > 0.0;
-}
 
 /// How the nuts sit for a load: per bolt pair, the nuts on each of its two bolts, as evenly as
 /// possible (e.g. 4 bolts, 10 nuts -> "3+2": one pair with 3 nuts per bolt, one with 2).
@@ -67,6 +53,19 @@ std::string arrangement(int bolts, int nuts) {
   return out;
 }
 
+/// The parser every rig subcommand starts from: the description, --help, --params and --json.
+struct RigParser {
+  QCommandLineParser parser;
+  QCommandLineOption params{"params", "mechanical parameter file", "FILE",
+                            QString::fromStdString(defaultRigParamsPath().string())};
+  QCommandLineOption json{"json", "print JSON"};
+  RigParser() {
+    parser.setApplicationDescription(kRigDescription);
+    parser.addHelpOption();
+    parser.addOptions({params, json});
+  }
+};
+
 struct Inertias {
   ident::BoltNutGeometry geometry;
   ident::BoltNutInertia inertia;
@@ -74,38 +73,36 @@ struct Inertias {
 };
 
 Inertias loadParams(const std::string& path) {
-  const RigParams p = readRigParams(path);
-  Inertias out;
-  out.params_path = path;
-  out.geometry = boltNutGeometry(p);
-  out.inertia = ident::boltNutInertia(out.geometry);
-  return out;
+  return readingInput([&] {
+    const RigParams p = readRigParams(path);
+    Inertias out;
+    out.params_path = path;
+    out.geometry = boltNutGeometry(p);
+    out.inertia = ident::boltNutInertia(out.geometry);
+    return out;
+  });
 }
 
-int runParams(const QStringList& args) {
-  QCommandLineParser parser;
-  parser.setApplicationDescription(kRigDescription);
-  parser.addHelpOption();
-  const QCommandLineOption params_opt("params", "mechanical parameter file", "FILE",
-                                      QString::fromStdString(defaultRigParamsPath().string()));
-  const QCommandLineOption json_opt("json", "print JSON");
-  parser.addOptions({params_opt, json_opt});
-  if (const auto done = parseArguments(parser, args, "rig params")) return *done;
-  if (!parser.positionalArguments().isEmpty()) {
-    return usage("rig params", parser,
-                 "unexpected argument '" + parser.positionalArguments().at(0).toStdString() + "'");
-  }
-  Inertias in;
-  try {
-    in = loadParams(parser.value(params_opt).toStdString());
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "rapid rig params: %s\n", e.what());
-    return kExitInvalidInput;
-  }
+struct ParamsOptions {
+  std::string params_path;
+  bool json = false;
+};
+
+std::optional<ParamsOptions> parseParams(const QStringList& args) {
+  RigParser p;
+  if (!parseOrHelp(p.parser, args, "rig params")) return std::nullopt;
+  requireNoPositional(p.parser);
+  return ParamsOptions{textValue(p.parser, p.params), p.parser.isSet(p.json)};
+}
+
+void showParams(const ParamsOptions& o) {
+  const Inertias in = loadParams(o.params_path);
   const auto& g = in.geometry;
   const auto& r = in.inertia;
-  if (parser.isSet(json_opt)) {
-    nlohmann::ordered_json j;
+  const double full_load_kgm2 =
+      g.hole_count * r.jbolt_kgm2 + g.hole_count * g.max_nuts_per_bolt * r.jnut_kgm2;
+  if (o.json) {
+    Json j = jsonDocument("rig-params");
     j["params_file"] = in.params_path;
     j["hole_count"] = g.hole_count;
     j["nuts_per_bolt_max"] = g.max_nuts_per_bolt;
@@ -118,10 +115,9 @@ int runParams(const QStringList& args) {
     j["jbolt_kgm2"] = r.jbolt_kgm2;
     j["jnut_kgm2"] = r.jnut_kgm2;
     j["jnut_slot_kgm2"] = r.jnut_slot_kgm2;
-    j["max_added_kgm2"] =
-        g.hole_count * r.jbolt_kgm2 + g.hole_count * g.max_nuts_per_bolt * r.jnut_kgm2;
-    std::printf("%s\n", j.dump(2).c_str());
-    return kExitOk;
+    j["max_added_kgm2"] = full_load_kgm2;
+    printJson(j);
+    return;
   }
   std::printf("parameter file     %s\n", in.params_path.c_str());
   std::printf("holes              %d, up to %d nuts per bolt\n", g.hole_count, g.max_nuts_per_bolt);
@@ -135,10 +131,8 @@ int runParams(const QStringList& args) {
   std::printf("J_Nut              %.5e kg*m^2 (mean of the slots:", r.jnut_kgm2);
   for (double s : r.jnut_slot_kgm2) std::printf(" %.4e", s);
   std::printf(")\n");
-  std::printf("full load          %.5e kg*m^2 (%d bolts, %d nuts)\n",
-              g.hole_count * r.jbolt_kgm2 + g.hole_count * g.max_nuts_per_bolt * r.jnut_kgm2,
-              g.hole_count, g.hole_count * g.max_nuts_per_bolt);
-  return kExitOk;
+  std::printf("full load          %.5e kg*m^2 (%d bolts, %d nuts)\n", full_load_kgm2, g.hole_count,
+              g.hole_count * g.max_nuts_per_bolt);
 }
 
 struct LoadsSetup {
@@ -148,10 +142,11 @@ struct LoadsSetup {
   int holes = 8, max_nuts = 3;
   std::optional<ident::RigCalibration> rig;
   std::string source;
+  std::vector<ident::DiscLoad> loads;  ///< every symmetric load
 };
 
 /// J_Bolt/J_Nut from --rig if given, else the parameter file; hole and nut counts always from
-/// the parameter file. Throws std::runtime_error.
+/// the parameter file. @throws InvalidInput.
 LoadsSetup loadsSetup(const std::string& rig_path, const std::string& params_path) {
   LoadsSetup s;
   const Inertias in = loadParams(params_path);
@@ -163,59 +158,56 @@ LoadsSetup loadsSetup(const std::string& rig_path, const std::string& params_pat
   s.nut_slots = in.inertia.jnut_slot_kgm2;
   s.source = params_path;
   if (!rig_path.empty()) {
-    s.rig = readRigFile(rig_path);
+    s.rig = readingInput([&] { return readRigFile(rig_path); });
     s.jbolt = s.rig->jbolt_kgm2;
     s.jnut = s.rig->jnut_kgm2;
     s.source = rig_path;
   }
+  s.loads =
+      readingInput([&] { return ident::enumerateDiscLoads(s.holes, s.max_nuts, s.jbolt, s.jnut); });
   return s;
 }
 
-int runLoads(const QStringList& args) {
-  QCommandLineParser parser;
-  parser.setApplicationDescription(kRigDescription);
-  parser.addHelpOption();
+struct LoadsOptions {
+  std::string rig_path, params_path;
+  bool json = false;
+};
+
+std::optional<LoadsOptions> parseLoads(const QStringList& args) {
+  RigParser p;
   const QCommandLineOption rig_opt("rig", "rig calibration (J_B, J_Bolt, J_Nut)", "RIG.json");
-  const QCommandLineOption params_opt("params", "mechanical parameter file", "FILE",
-                                      QString::fromStdString(defaultRigParamsPath().string()));
-  const QCommandLineOption json_opt("json", "print JSON");
-  parser.addOptions({rig_opt, params_opt, json_opt});
-  if (const auto done = parseArguments(parser, args, "rig loads")) return *done;
-  if (!parser.positionalArguments().isEmpty()) {
-    return usage("rig loads", parser,
-                 "unexpected argument '" + parser.positionalArguments().at(0).toStdString() + "'");
-  }
-  LoadsSetup s;
-  std::vector<ident::DiscLoad> loads;
-  try {
-    s = loadsSetup(parser.value(rig_opt).toStdString(), parser.value(params_opt).toStdString());
-    loads = ident::enumerateDiscLoads(s.holes, s.max_nuts, s.jbolt, s.jnut);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "rapid rig loads: %s\n", e.what());
-    return kExitInvalidInput;
-  }
-  if (parser.isSet(json_opt)) {
-    nlohmann::ordered_json j;
+  p.parser.addOption(rig_opt);
+  if (!parseOrHelp(p.parser, args, "rig loads")) return std::nullopt;
+  requireNoPositional(p.parser);
+  return LoadsOptions{textValue(p.parser, rig_opt), textValue(p.parser, p.params),
+                      p.parser.isSet(p.json)};
+}
+
+void showLoads(const LoadsOptions& o) {
+  const LoadsSetup s = loadsSetup(o.rig_path, o.params_path);
+  const auto& loads = s.loads;
+  if (o.json) {
+    Json j = jsonDocument("rig-loads");
     j["source"] = s.source;
     j["jbolt_kgm2"] = s.jbolt;
     j["jnut_kgm2"] = s.jnut;
-    if (s.rig) j["jb_kgm2"] = s.rig->jb_kgm2;
+    j["jb_kgm2"] = s.rig ? Json(s.rig->jb_kgm2) : Json(nullptr);
     j["count"] = loads.size();
     j["smallest_relative_gap"] = ident::smallestRelativeGap(loads);
-    nlohmann::ordered_json list = nlohmann::ordered_json::array();
+    Json list = Json::array();
     for (const auto& l : loads) {
-      nlohmann::ordered_json e;
+      Json e;
       e["bolts"] = l.bolts;
       e["nuts"] = l.nuts;
       e["nuts_per_bolt_pair"] = arrangement(l.bolts, l.nuts);
       e["added_kgm2"] = l.added_kgm2;
       e["placed_kgm2"] = ident::placedLoadKgm2(l, s.params_jbolt, s.nut_slots);
-      if (s.rig) e["total_kgm2"] = s.rig->jb_kgm2 + l.added_kgm2;
+      e["total_kgm2"] = s.rig ? Json(s.rig->jb_kgm2 + l.added_kgm2) : Json(nullptr);
       list.push_back(e);
     }
     j["loads"] = list;
-    std::printf("%s\n", j.dump(2).c_str());
-    return kExitOk;
+    printJson(j);
+    return;
   }
   std::printf("J_Bolt = %.5e kg*m^2, J_Nut = %.5e kg*m^2 (from %s)\n", s.jbolt, s.jnut,
               s.source.c_str());
@@ -236,64 +228,43 @@ int runLoads(const QStringList& args) {
       "added: eq. 2.9, bolts*J_Bolt + nuts*J_Nut (J_Nut = mean over the nut slots).\n"
       "placed: with the nuts as listed, against the heads, per-slot inertia from the\n"
       "parameter file; the two agree when every bolt has all its nuts or none.\n");
-  return kExitOk;
 }
 
-int runRecommend(const QStringList& args) {
-  QCommandLineParser parser;
-  parser.setApplicationDescription(kRigDescription);
-  parser.addHelpOption();
+struct RecommendOptions {
+  double torque_nm = 0.0;
+  double accel_rad_s2 = 27.0;
+  double motor_inertia_kgm2 = 0.0;
+  std::string rig_path, params_path;
+  bool json = false;
+};
+
+std::optional<RecommendOptions> parseRecommend(const QStringList& args) {
+  RigParser p;
   const QCommandLineOption torque_opt("torque-nm", "expected motor torque (N*m)", "T");
   const QCommandLineOption accel_opt("accel-rad-s2", "target acceleration (rad/s^2), default 27",
                                      "A", "27");
   const QCommandLineOption je_opt("motor-inertia-kgm2", "motor+gearbox inertia J_E, default 0",
                                   "J_E", "0");
   const QCommandLineOption rig_opt("rig", "rig calibration (J_B, J_Bolt, J_Nut)", "RIG.json");
-  const QCommandLineOption params_opt("params", "mechanical parameter file", "FILE",
-                                      QString::fromStdString(defaultRigParamsPath().string()));
-  const QCommandLineOption json_opt("json", "print JSON");
-  parser.addOptions({torque_opt, accel_opt, je_opt, rig_opt, params_opt, json_opt});
-  if (args.contains("--help") || args.contains("-h")) {
-    std::printf("%s\n%s", qPrintable(helpText(parser, "rig recommend")), exitCodeHelp());
-    return kExitOk;
-  }
-  if (!parser.parse(args)) {
-    return usage("rig recommend", parser, parser.errorText().toStdString());
-  }
-  if (!parser.positionalArguments().isEmpty()) {
-    return usage("rig recommend", parser,
-                 "unexpected argument '" + parser.positionalArguments().at(0).toStdString() + "'");
-  }
-  double torque = 0.0, accel = 0.0, je = 0.0;
-  if (!parser.isSet(torque_opt)) return usage("rig recommend", parser, "--torque-nm is required");
-  if (!positiveNumber(parser.value(torque_opt), torque)) {
-    return usage("rig recommend", parser,
-                 "--torque-nm '" + parser.value(torque_opt).toStdString() +
-                     "': expected a positive number (N*m)");
-  }
-  if (!positiveNumber(parser.value(accel_opt), accel)) {
-    return usage("rig recommend", parser,
-                 "--accel-rad-s2 '" + parser.value(accel_opt).toStdString() +
-                     "': expected a positive number (rad/s^2)");
-  }
-  bool ok = false;
-  je = parser.value(je_opt).toDouble(&ok);
-  if (!ok || !std::isfinite(je) || je < 0.0) {
-    return usage("rig recommend", parser,
-                 "--motor-inertia-kgm2 '" + parser.value(je_opt).toStdString() +
-                     "': expected a non-negative number (kg*m^2)");
-  }
-  LoadsSetup s;
-  std::vector<ident::DiscLoad> loads;
-  try {
-    s = loadsSetup(parser.value(rig_opt).toStdString(), parser.value(params_opt).toStdString());
-    loads = ident::enumerateDiscLoads(s.holes, s.max_nuts, s.jbolt, s.jnut);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "rapid rig recommend: %s\n", e.what());
-    return kExitInvalidInput;
-  }
+  p.parser.addOptions({torque_opt, accel_opt, je_opt, rig_opt});
+  if (!parseOrHelp(p.parser, args, "rig recommend")) return std::nullopt;
+  requireNoPositional(p.parser);
+  if (!p.parser.isSet(torque_opt)) throw UsageError("--torque-nm is required");
+  RecommendOptions o;
+  o.torque_nm = positiveValue(p.parser, torque_opt, "a positive number (N*m)");
+  o.accel_rad_s2 = positiveValue(p.parser, accel_opt, "a positive number (rad/s^2)");
+  o.motor_inertia_kgm2 = nonNegativeValue(p.parser, je_opt, "a non-negative number (kg*m^2)");
+  o.rig_path = textValue(p.parser, rig_opt);
+  o.params_path = textValue(p.parser, p.params);
+  o.json = p.parser.isSet(p.json);
+  return o;
+}
+
+void showRecommendation(const RecommendOptions& o) {
+  const LoadsSetup s = loadsSetup(o.rig_path, o.params_path);
   const double jb = s.rig ? s.rig->jb_kgm2 : kSeedJbKgm2;
-  const ident::LoadRecommendation rec = ident::recommendLoad(loads, jb, torque, accel, je);
+  const ident::LoadRecommendation rec =
+      ident::recommendLoad(s.loads, jb, o.torque_nm, o.accel_rad_s2, o.motor_inertia_kgm2);
   std::string note;
   if (rec.below_range) {
     note = "the motor is too weak for the target even on the bare disc: expect a slower sweep";
@@ -303,12 +274,12 @@ int runRecommend(const QStringList& args) {
         "the motor is too strong for the target even fully loaded: expect faster "
         "accelerations";
   }
-  if (parser.isSet(json_opt)) {
-    nlohmann::ordered_json j;
-    j["torque_nm"] = torque;
-    j["target_accel_rad_s2"] = accel;
+  if (o.json) {
+    Json j = jsonDocument("rig-recommend");
+    j["torque_nm"] = o.torque_nm;
+    j["target_accel_rad_s2"] = o.accel_rad_s2;
     j["jb_kgm2"] = jb;
-    j["motor_inertia_kgm2"] = je;
+    j["motor_inertia_kgm2"] = o.motor_inertia_kgm2;
     j["bolts"] = rec.load.bolts;
     j["nuts"] = rec.load.nuts;
     j["nuts_per_bolt_pair"] = arrangement(rec.load.bolts, rec.load.nuts);
@@ -317,38 +288,46 @@ int runRecommend(const QStringList& args) {
     j["expected_accel_rad_s2"] = rec.expected_accel_rad_s2;
     j["below_range"] = rec.below_range;
     j["above_range"] = rec.above_range;
-    if (!note.empty()) j["note"] = note;
-    std::printf("%s\n", j.dump(2).c_str());
-    return kExitOk;
+    j["note"] = note.empty() ? Json(nullptr) : Json(note);
+    printJson(j);
+    return;
   }
-  std::printf("target J_S = T/A = %.4g / %.4g = %.4e kg*m^2\n", torque, accel, torque / accel);
+  std::printf("target J_S = T/A = %.4g / %.4g = %.4e kg*m^2\n", o.torque_nm, o.accel_rad_s2,
+              o.torque_nm / o.accel_rad_s2);
   std::printf("recommended: %d bolts, %d nuts (nuts per bolt, per pair: %s)\n", rec.load.bolts,
               rec.load.nuts, arrangement(rec.load.bolts, rec.load.nuts).c_str());
   std::printf("  J_S = J_B %.4e + load %.4e + J_E %.4e = %.4e kg*m^2 -> about %.3g rad/s^2\n", jb,
-              rec.load.added_kgm2, je, rec.total_inertia_kgm2, rec.expected_accel_rad_s2);
+              rec.load.added_kgm2, o.motor_inertia_kgm2, rec.total_inertia_kgm2,
+              rec.expected_accel_rad_s2);
   if (!note.empty()) std::printf("note: %s\n", note.c_str());
-  return kExitOk;
 }
 
 }  // namespace
 
-int runRig(const QStringList& args) {
+void runRig(const QStringList& args) {
   const QString sub = args.size() > 1 ? args.at(1) : QString();
   QStringList rest = args.mid(2);
   rest.prepend(QStringLiteral("rapid rig ") + sub);
-  if (sub == "params") return runParams(rest);
-  if (sub == "loads") return runLoads(rest);
-  if (sub == "recommend") return runRecommend(rest);
+  if (sub == "params") {
+    if (const auto o = parseParams(rest)) showParams(*o);
+    return;
+  }
+  if (sub == "loads") {
+    if (const auto o = parseLoads(rest)) showLoads(*o);
+    return;
+  }
+  if (sub == "recommend") {
+    if (const auto o = parseRecommend(rest)) showRecommendation(*o);
+    return;
+  }
   if (sub == "--help" || sub == "-h" || sub == "help") {
     std::printf("Usage: rapid rig params|loads|recommend [options]\n\n%s\n\n%s", kRigDescription,
                 exitCodeHelp());
-    return kExitOk;
+    return;
   }
-  std::fprintf(
-      stderr, "rapid rig: %s\n\nUsage: rapid rig params|loads|recommend [options]\n\n%s\n\n%s",
-      sub.isEmpty() ? "expected a subcommand" : qPrintable("unknown subcommand '" + sub + "'"),
-      kRigDescription, exitCodeHelp());
-  return kExitUsage;
+  throw UsageError(sub.isEmpty() ? std::string("expected a subcommand: params, loads or recommend")
+                                 : "unknown subcommand '" + sub.toStdString() +
+                                       "' (expected params, loads or recommend)");
 }
 
 }  // namespace rapid::app

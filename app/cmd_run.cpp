@@ -3,15 +3,15 @@
 
 #include <QCommandLineParser>
 
-#include <charconv>
-#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "app/cli.h"
+#include "app/cli_json.h"
 #include "app/cmd_run_common.h"
 #include "app/rig_file.h"
 #include "daq/backend_comedi.h"
@@ -38,91 +38,36 @@ constexpr const char* kRunDescription =
     "Software-paced runs should use --rt-priority: over 10 minutes on an idle 2-vCPU VM it gave\n"
     "0 missed ticks, normal scheduling 4 (docs/benchmarks.md, \"Acquisition timing\").\n"
     "SIGINT/SIGTERM, a safety limit, a device error or a stalled stream stop the motor (duty 0)\n"
-    "first, then save the trial marked 'aborted: reason'.";
+    "first, then save the trial marked 'aborted: reason'.\n"
+    "--json prints the summary and the identification as one object (schema rapid-run,\n"
+    "docs/cli-json.md).";
+
+const std::filesystem::path kSourceDir = RAPID_SOURCE_DIR;
 
 struct RunOptions {
-  std::string backend = "sim";
+  std::string backend = "sim";  ///< "sim" | "comedi"
   std::string device = "/dev/comedi0";
-  std::string channel_map;
-  std::string motor;
+  std::string channel_map;  ///< required with comedi
+  std::string motor;        ///< file, or a name in fixtures/motors
   std::string serial;
   int bolts = 0;
   int nuts = 0;
   double duration_s = 60.0;
-  std::string out = "trial.csv";
-  std::string rig;
+  std::filesystem::path out = "trial.csv";
+  std::filesystem::path rig = kSourceDir / "fixtures/rig/rapid-rig.json";
+  bool rig_given = false;  ///< on hardware only a rig the user names is used for J_E, c_M
   bool realtime = false;
   bool identify = true;
+  bool json = false;
   std::uint64_t seed = 1;
   daq::SafetyLimits limits;
   std::optional<double> max_voltage_v;
-  std::optional<double> supply_v;
-  int rt_priority = 0;  ///< 0 = normal scheduling
+  std::optional<double> supply_v;  ///< default: the motor file's, else 9 V
+  int rt_priority = 0;             ///< 0 = normal scheduling
 };
 
-struct UsageError {
-  std::string message;
-};
-
-double positive(const QCommandLineParser& p, const QCommandLineOption& o, const char* what) {
-  bool ok = false;
-  const double v = p.value(o).toDouble(&ok);
-  if (!ok || !std::isfinite(v) || v <= 0.0) {
-    throw UsageError{"--" + o.names().first().toStdString() + " '" + p.value(o).toStdString() +
-                     "': expected " + what};
-  }
-  return v;
-}
-
-int nonNegativeInt(const QCommandLineParser& p, const QCommandLineOption& o, int max) {
-  bool ok = false;
-  const int v = p.value(o).toInt(&ok);
-  if (!ok || v < 0 || v > max) {
-    throw UsageError{"--" + o.names().first().toStdString() + " '" + p.value(o).toStdString() +
-                     "': expected an integer from 0 to " + std::to_string(max)};
-  }
-  return v;
-}
-
-std::filesystem::path resolveMotor(const std::string& name) {
-  if (std::filesystem::exists(name)) return name;
-  const std::filesystem::path dir = std::filesystem::path(RAPID_SOURCE_DIR) / "fixtures" / "motors";
-  const auto candidate = dir / (name + ".json");
-  if (std::filesystem::exists(candidate)) return candidate;
-  std::string known;
-  std::error_code ec;
-  for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
-    if (e.path().extension() == ".json") {
-      known += ' ';  // appended piecewise: GCC 12 -Wrestrict false positive on " " + string
-      known += e.path().stem().string();
-    }
-  }
-  throw UsageError{"--motor '" + name + "': no such file, and not a name in " + dir.string() +
-                   " (known:" + (known.empty() ? " none" : known) + ")"};
-}
-
-/// The simulated bench from the motor file and the rig: J_S = J_E + J_disc(bolts, nuts)
-/// (eq. 2.9), c_S = c_M + α + β·J_disc (eq. 2.11); stiction defaults to 1.3·c_M on the motor side.
-daq::BenchPlantParameters plantFor(const robots::MotorParameters& m,
-                                   const ident::RigCalibration& rig, int bolts, int nuts,
-                                   double supply_v) {
-  daq::BenchPlantParameters p;
-  p.r_ohm = m.r_ohm.value;
-  p.k_nm_per_a = m.k_nm_per_a.value;
-  if (m.inductance_h) p.inductance_h = *m.inductance_h;
-  const double disc_friction_nm = rig.discFrictionNm(bolts, nuts);
-  p.js_kgm2 = m.je_kgm2.value + rig.discInertiaKgm2(bolts, nuts);
-  p.b_nm_s = m.b_nm_s.value;
-  p.cs_nm = m.cm_nm.value + disc_friction_nm;
-  p.stiction_nm = m.stiction_nm.value_or(1.3 * m.cm_nm.value) + disc_friction_nm;
-  if (p.stiction_nm < p.cs_nm) p.stiction_nm = p.cs_nm;
-  p.supply_nominal_v = supply_v;
-  return p;
-}
-
-}  // namespace
-
-int runRun(const QStringList& args) {
+/// nullopt after --help. @throws UsageError.
+std::optional<RunOptions> parseRun(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromUtf8(kRunDescription));
   parser.addHelpOption();
@@ -147,141 +92,176 @@ int runRun(const QStringList& args) {
   const QCommandLineOption max_voltage_opt("max-voltage", "sweep peak motor voltage (V, 6)", "V");
   const QCommandLineOption supply_opt("supply-v", "nominal supply (V; default the motor's)", "V");
   const QCommandLineOption no_identify_opt("no-identify", "only acquire");
+  const QCommandLineOption json_opt("json", "print the summary as JSON");
   const QCommandLineOption rt_opt(
       "rt-priority", "run paced ticks at SCHED_FIFO priority P (1-99; needs root)", "P");
-  parser.addOptions({backend_opt, device_opt, map_opt, motor_opt, serial_opt, bolts_opt, nuts_opt,
-                     duration_opt, out_opt, rig_opt, realtime_opt, seed_opt, max_current_opt,
-                     max_speed_opt, max_duty_opt, max_voltage_opt, supply_opt, no_identify_opt,
-                     rt_opt});
-  if (const auto done = parseArguments(parser, args, "run")) return *done;
+  parser.addOptions({backend_opt,     device_opt, map_opt,         motor_opt,     serial_opt,
+                     bolts_opt,       nuts_opt,   duration_opt,    out_opt,       rig_opt,
+                     realtime_opt,    seed_opt,   max_current_opt, max_speed_opt, max_duty_opt,
+                     max_voltage_opt, supply_opt, no_identify_opt, json_opt,      rt_opt});
+  if (!parseOrHelp(parser, args, "run")) return std::nullopt;
+  requireNoPositional(parser);
 
   RunOptions o;
-  const bool rig_given = parser.isSet(rig_opt);
-  try {
-    if (!parser.positionalArguments().isEmpty()) {
-      throw UsageError{"unexpected argument '" +
-                       parser.positionalArguments().first().toStdString() + "'"};
-    }
-    o.backend = parser.value(backend_opt).toStdString();
-    if (o.backend != "sim" && o.backend != "comedi") {
-      throw UsageError{"--backend '" + o.backend + "': expected sim or comedi"};
-    }
-    if (parser.isSet(device_opt)) o.device = parser.value(device_opt).toStdString();
-    o.channel_map = parser.value(map_opt).toStdString();
-    if (o.backend == "comedi" && o.channel_map.empty()) {
-      throw UsageError{"--backend comedi needs --channel-map FILE (see electrical/channel-maps/)"};
-    }
-    o.motor = parser.value(motor_opt).toStdString();
-    if (o.motor.empty()) throw UsageError{"--motor NAME|FILE is required"};
-    o.serial = parser.value(serial_opt).toStdString();
-    if (o.serial.empty()) throw UsageError{"--serial S is required"};
-    if (!parser.isSet(bolts_opt)) throw UsageError{"--bolts N is required"};
-    o.bolts = nonNegativeInt(parser, bolts_opt, 8);
-    if (parser.isSet(nuts_opt)) o.nuts = nonNegativeInt(parser, nuts_opt, 1000);
-    if (parser.isSet(duration_opt)) o.duration_s = positive(parser, duration_opt, "seconds > 0");
-    if (parser.isSet(out_opt)) o.out = parser.value(out_opt).toStdString();
-    o.rig =
-        parser.isSet(rig_opt)
-            ? parser.value(rig_opt).toStdString()
-            : (std::filesystem::path(RAPID_SOURCE_DIR) / "fixtures/rig/rapid-rig.json").string();
-    o.realtime = parser.isSet(realtime_opt);
-    o.identify = !parser.isSet(no_identify_opt);
-    if (parser.isSet(seed_opt)) {
-      bool ok = false;
-      o.seed = parser.value(seed_opt).toULongLong(&ok);
-      if (!ok) throw UsageError{"--seed: expected a non-negative integer"};
-    }
-    if (parser.isSet(max_current_opt)) {
-      o.limits.max_current_a = positive(parser, max_current_opt, "a current > 0 (A)");
-    }
-    if (parser.isSet(max_speed_opt)) {
-      o.limits.max_speed_rad_s = positive(parser, max_speed_opt, "a speed > 0 (rad/s)");
-    }
-    if (parser.isSet(max_duty_opt)) {
-      o.limits.max_abs_duty = positive(parser, max_duty_opt, "a duty in (0, 1]");
-      if (o.limits.max_abs_duty > 1.0) throw UsageError{"--max-duty: expected a duty in (0, 1]"};
-    }
-    if (parser.isSet(max_voltage_opt)) {
-      o.max_voltage_v = positive(parser, max_voltage_opt, "a voltage > 0");
-    }
-    if (parser.isSet(supply_opt)) o.supply_v = positive(parser, supply_opt, "a voltage > 0");
-    if (parser.isSet(rt_opt)) {
-      bool ok = false;
-      o.rt_priority = parser.value(rt_opt).toInt(&ok);
-      if (!ok || o.rt_priority < 1 || o.rt_priority > 99) {
-        throw UsageError{"--rt-priority '" + parser.value(rt_opt).toStdString() +
-                         "': expected 1 to 99"};
-      }
-    }
-  } catch (const UsageError& e) {
-    std::fprintf(stderr, "rapid run: %s\n\nRun 'rapid run --help' for the options.\n",
-                 e.message.c_str());
-    return kExitUsage;
+  static constexpr std::string_view kBackends[] = {"sim", "comedi"};
+  o.backend = choiceValue(parser, backend_opt, kBackends);
+  if (parser.isSet(device_opt)) o.device = textValue(parser, device_opt);
+  o.channel_map = textValue(parser, map_opt);
+  if (o.backend == "comedi" && o.channel_map.empty()) {
+    throw UsageError("--backend comedi needs --channel-map FILE (see electrical/channel-maps/)");
   }
+  o.motor = textValue(parser, motor_opt);
+  if (o.motor.empty()) throw UsageError("--motor NAME|FILE is required");
+  o.serial = textValue(parser, serial_opt);
+  if (o.serial.empty()) throw UsageError("--serial S is required");
+  if (!parser.isSet(bolts_opt)) throw UsageError("--bolts N is required");
+  o.bolts = static_cast<int>(integerIn(parser, bolts_opt, 0, 8));
+  if (parser.isSet(nuts_opt)) o.nuts = static_cast<int>(integerIn(parser, nuts_opt, 0, 1000));
+  if (parser.isSet(duration_opt)) o.duration_s = positiveValue(parser, duration_opt, "seconds > 0");
+  if (parser.isSet(out_opt)) o.out = textValue(parser, out_opt);
+  o.rig_given = parser.isSet(rig_opt);
+  if (o.rig_given) o.rig = textValue(parser, rig_opt);
+  o.realtime = parser.isSet(realtime_opt);
+  o.identify = !parser.isSet(no_identify_opt);
+  o.json = parser.isSet(json_opt);
+  if (parser.isSet(seed_opt)) {
+    bool ok = false;
+    o.seed = parser.value(seed_opt).toULongLong(&ok);
+    if (!ok)
+      throw UsageError("--seed '" + textValue(parser, seed_opt) +
+                       "': expected a non-negative integer");
+  }
+  if (parser.isSet(max_current_opt)) {
+    o.limits.max_current_a = positiveValue(parser, max_current_opt, "a current > 0 (A)");
+  }
+  if (parser.isSet(max_speed_opt)) {
+    o.limits.max_speed_rad_s = positiveValue(parser, max_speed_opt, "a speed > 0 (rad/s)");
+  }
+  if (parser.isSet(max_duty_opt)) {
+    o.limits.max_abs_duty = positiveValue(parser, max_duty_opt, "a duty in (0, 1]");
+    if (o.limits.max_abs_duty > 1.0) {
+      throw UsageError("--max-duty '" + textValue(parser, max_duty_opt) +
+                       "': expected a duty in (0, 1]");
+    }
+  }
+  if (parser.isSet(max_voltage_opt)) {
+    o.max_voltage_v = positiveValue(parser, max_voltage_opt, "a voltage > 0 (V)");
+  }
+  if (parser.isSet(supply_opt)) o.supply_v = positiveValue(parser, supply_opt, "a voltage > 0 (V)");
+  if (parser.isSet(rt_opt)) o.rt_priority = static_cast<int>(integerIn(parser, rt_opt, 1, 99));
+  return o;
+}
 
-  robots::MotorParameters motor;
+/// `name` as a file, else fixtures/motors/<name>.json. @throws UsageError listing the names.
+std::filesystem::path resolveMotor(const std::string& name) {
+  if (std::filesystem::exists(name)) return name;
+  const std::filesystem::path dir = kSourceDir / "fixtures" / "motors";
+  const auto candidate = dir / (name + ".json");
+  if (std::filesystem::exists(candidate)) return candidate;
+  std::string known;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
+    if (e.path().extension() == ".json") {
+      known += ' ';  // appended piecewise: GCC 12 -Wrestrict false positive on " " + string
+      known += e.path().stem().string();
+    }
+  }
+  throw UsageError("--motor '" + name + "': no such file, and not a name in " + dir.string() +
+                   " (known:" + (known.empty() ? " none" : known) + ")");
+}
+
+/// The simulated bench from the motor file and the rig: J_S = J_E + J_disc(bolts, nuts)
+/// (eq. 2.9), c_S = c_M + α + β·J_disc (eq. 2.11); stiction defaults to 1.3·c_M on the motor side.
+daq::BenchPlantParameters plantFor(const robots::MotorParameters& m,
+                                   const ident::RigCalibration& rig, int bolts, int nuts,
+                                   double supply_v) {
+  daq::BenchPlantParameters p;
+  p.r_ohm = m.r_ohm.value;
+  p.k_nm_per_a = m.k_nm_per_a.value;
+  if (m.inductance_h) p.inductance_h = *m.inductance_h;
+  const double disc_friction_nm = rig.discFrictionNm(bolts, nuts);
+  p.js_kgm2 = m.je_kgm2.value + rig.discInertiaKgm2(bolts, nuts);
+  p.b_nm_s = m.b_nm_s.value;
+  p.cs_nm = m.cm_nm.value + disc_friction_nm;
+  p.stiction_nm = m.stiction_nm.value_or(1.3 * m.cm_nm.value) + disc_friction_nm;
+  if (p.stiction_nm < p.cs_nm) p.stiction_nm = p.cs_nm;
+  p.supply_nominal_v = supply_v;
+  return p;
+}
+
+/// What a run is set up from, read once: the motor file, the rig (sim, or named on hardware).
+struct RunInputs {
   std::filesystem::path motor_path;
-  try {
-    motor_path = resolveMotor(o.motor);
-    motor = robots::readMotorFile(motor_path);
-  } catch (const UsageError& e) {
-    std::fprintf(stderr, "rapid run: %s\n", e.message.c_str());
-    return kExitUsage;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "rapid run: %s\n", e.what());
-    return kExitInvalidInput;
-  }
-  const double supply_v = o.supply_v.value_or(motor.supply_v > 0.0 ? motor.supply_v : 9.0);
+  robots::MotorParameters motor;
+  std::optional<ident::RigCalibration> rig;
+  double supply_v = 9.0;
+};
 
-  daq::SweepOptions sweep_options;
-  sweep_options.duration_s = o.duration_s;
-  sweep_options.supply_nominal_v = supply_v;
-  sweep_options.max_duty = o.limits.max_abs_duty;
-  if (o.max_voltage_v) sweep_options.max_voltage_v = *o.max_voltage_v;
+RunInputs readRunInputs(const RunOptions& o) {
+  RunInputs in;
+  in.motor_path = resolveMotor(o.motor);
+  in.motor = readingInput([&] { return robots::readMotorFile(in.motor_path); });
+  in.supply_v = o.supply_v.value_or(in.motor.supply_v > 0.0 ? in.motor.supply_v : 9.0);
+  // The sim's disc comes from the rig file, so identification can recover J_E and c_M with it
+  // (eqs. 2.9, 2.11); on hardware only a rig the user names is trusted for that.
+  if (o.backend == "sim" || o.rig_given) {
+    in.rig = readingInput([&] { return readRigFile(o.rig); });
+  }
+  return in;
+}
+
+daq::SweepOptions sweepOptions(const RunOptions& o, double supply_v) {
+  daq::SweepOptions s;
+  s.duration_s = o.duration_s;
+  s.supply_nominal_v = supply_v;
+  s.max_duty = o.limits.max_abs_duty;
+  if (o.max_voltage_v) s.max_voltage_v = *o.max_voltage_v;
+  return s;
+}
+
+std::unique_ptr<daq::Backend> makeBackend(const RunOptions& o, const RunInputs& in) {
+  if (o.backend == "sim") {
+    daq::SimBackendOptions so;
+    so.plant = plantFor(in.motor, *in.rig, o.bolts, o.nuts, in.supply_v);
+    so.seed = o.seed;
+    so.source = in.motor_path.string();
+    so.description = "simulated " + in.motor.model;
+    return std::make_unique<daq::SimBackend>(so);
+  }
+  const daq::ChannelMap map = daq::readChannelMap(o.channel_map);
+  try {
+    return std::make_unique<daq::ComediBackend>(o.device, map, daq::realComediApi());
+  } catch (const daq::DeviceError& e) {
+    throw DeviceFault(e.what());
+  }
+}
+
+daq::TrialMetadata runMetadata(const RunOptions& o, const RunInputs& in,
+                               const daq::SweepOptions& sweep) {
+  daq::TrialMetadata m;
+  m.set("trial_kind", "sweep");
+  m.set("motor", in.motor.model);
+  m.set("motor_serial", o.serial);
+  m.set("disc_bolts", std::to_string(o.bolts));
+  m.set("disc_nuts", std::to_string(o.nuts));
+  m.set("supply_nominal_v", daq::shortestDecimal(in.supply_v));
+  m.set("motor_file", in.motor_path.string());
+  m.set("sweep_duration_s", daq::shortestDecimal(o.duration_s));
+  m.set("sweep_max_voltage_v", daq::shortestDecimal(sweep.max_voltage_v));
+  return m;
+}
+
+void run(const RunOptions& o) {
+  const RunInputs in = readRunInputs(o);
+  const daq::SweepOptions sweep = sweepOptions(o, in.supply_v);
   std::vector<double> duties;
   try {
-    duties = daq::Sweep(sweep_options).duties();
+    duties = daq::Sweep(sweep).duties();
   } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "rapid run: sweep: %s\n", e.what());
-    return kExitUsage;
+    throw UsageError(std::string("sweep: ") + e.what());
   }
-
-  std::unique_ptr<daq::Backend> backend;
-  std::optional<ident::RigCalibration> rig_for_identify;
-  try {
-    // The sim's disc comes from the rig file, so identification can recover J_E and c_M with it
-    // (eqs. 2.9, 2.11); on hardware only a rig the user names is trusted for that.
-    if (o.backend == "sim" || rig_given) rig_for_identify = readRigFile(o.rig);
-    if (o.backend == "sim") {
-      const ident::RigCalibration& rig = *rig_for_identify;
-      daq::SimBackendOptions so;
-      so.plant = plantFor(motor, rig, o.bolts, o.nuts, supply_v);
-      so.seed = o.seed;
-      so.source = motor_path.string();
-      so.description = "simulated " + motor.model;
-      backend = std::make_unique<daq::SimBackend>(so);
-    } else {
-      backend = std::make_unique<daq::ComediBackend>(o.device, daq::readChannelMap(o.channel_map),
-                                                     daq::realComediApi());
-    }
-  } catch (const daq::DeviceError& e) {
-    std::fprintf(stderr, "rapid run: %s\n", e.what());
-    return kExitDevice;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "rapid run: %s\n", e.what());
-    return kExitInvalidInput;
-  }
-
-  daq::TrialMetadata metadata;
-  metadata.set("trial_kind", "sweep");
-  metadata.set("motor", motor.model);
-  metadata.set("motor_serial", o.serial);
-  metadata.set("disc_bolts", std::to_string(o.bolts));
-  metadata.set("disc_nuts", std::to_string(o.nuts));
-  metadata.set("supply_nominal_v", daq::shortestDecimal(supply_v));
-  metadata.set("motor_file", motor_path.string());
-  metadata.set("sweep_duration_s", daq::shortestDecimal(o.duration_s));
-  metadata.set("sweep_max_voltage_v", daq::shortestDecimal(sweep_options.max_voltage_v));
+  requireWritableTrialOutput(o.out);
+  const std::unique_ptr<daq::Backend> backend = makeBackend(o, in);
 
   if (o.rt_priority > 0) {
     const std::string why = enableRealtimePriority(o.rt_priority);
@@ -294,14 +274,28 @@ int runRun(const QStringList& args) {
   so.realtime = o.realtime;
   so.limits = o.limits;
   so.stop_request = stop_guard.flag();
-  so.on_progress = makeProgressPrinter("rapid run");
-  try {
-    const daq::SessionReport report = daq::runSession(*backend, duties, metadata, o.out, so);
-    return finishRun("rapid run", report, o.identify,
-                     rig_for_identify ? &*rig_for_identify : nullptr);
-  } catch (const std::exception& e) {
-    return reportSessionException("rapid run", e);
-  }
+  ProgressLine progress("rapid run");
+  const daq::SessionReport report =
+      runTrialSession(*backend, duties, runMetadata(o, in, sweep), o.out, so, progress);
+
+  RunFinish finish;
+  finish.identify = o.identify;
+  finish.rig = in.rig ? &*in.rig : nullptr;
+  finish.json = o.json;
+  finish.document = jsonDocument("run");
+  finish.document["backend"] = o.backend;
+  finish.document["motor"] = in.motor.model;
+  finish.document["motor_file"] = in.motor_path.string();
+  finish.document["motor_serial"] = o.serial;
+  finish.document["disc_bolts"] = o.bolts;
+  finish.document["disc_nuts"] = o.nuts;
+  finishRun(report, std::move(finish));
+}
+
+}  // namespace
+
+void runRun(const QStringList& args) {
+  if (const auto options = parseRun(args)) run(*options);
 }
 
 }  // namespace rapid::app

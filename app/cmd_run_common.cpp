@@ -1,20 +1,20 @@
 #include "app/cmd_run_common.h"
 
-#include "app/identify_report.h"
-#include "daq/trial_file.h"
-
 #include <sched.h>
 #include <sys/mman.h>
 #include <unistd.h>
 
 #include <cerrno>
-#include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <exception>
+#include <optional>
 #include <string>
+#include <system_error>
 
 #include "app/cli.h"
+#include "app/identify_report.h"
 #include "daq/backend.h"
 #include "daq/trial_file.h"
 
@@ -66,78 +66,137 @@ std::string enableRealtimePriority(int priority) {
   return {};
 }
 
-std::function<void(const daq::SessionProgress&)> makeProgressPrinter(const char* command) {
-  const bool tty = ::isatty(STDERR_FILENO) == 1;
-  using Clock = std::chrono::steady_clock;
-  const auto interval = tty ? std::chrono::milliseconds(200) : std::chrono::milliseconds(10'000);
-  return [tty, interval, last = Clock::now(), command](const daq::SessionProgress& p) mutable {
-    const auto now = Clock::now();
-    const bool done = p.tick == p.total_ticks;
-    if (now - last < interval && !done) return;
-    last = now;
-    std::fprintf(stderr, "%s%s: %6.1f / %.1f s  current %+7.3f A  speed %+8.2f rad/s%s",
-                 tty ? "\r" : "", command, p.time_s, p.duration_s, p.current_a, p.speed_rad_s,
-                 tty ? (done ? "\n" : "") : "\n");
-    std::fflush(stderr);
-  };
+ProgressLine::ProgressLine(std::string label)
+    : label_(std::move(label)),
+      tty_(::isatty(STDERR_FILENO) == 1),
+      interval_(tty_ ? std::chrono::milliseconds(200) : std::chrono::milliseconds(10'000)),
+      last_(std::chrono::steady_clock::now()) {}
+
+void ProgressLine::update(const daq::SessionProgress& p) {
+  const auto now = std::chrono::steady_clock::now();
+  const bool done = p.tick == p.total_ticks;
+  if (now - last_ < interval_ && !done) return;
+  last_ = now;
+  std::fprintf(stderr, "%s%s: %6.1f / %.1f s  current %+7.3f A  speed %+8.2f rad/s%s",
+               tty_ ? "\r" : "", label_.c_str(), p.time_s, p.duration_s, p.current_a, p.speed_rad_s,
+               tty_ ? (done ? "\n" : "") : "\n");
+  open_ = tty_ && !done;
+  std::fflush(stderr);
 }
 
-int finishRun(const char* command, const daq::SessionReport& report, bool identify,
-              const ident::RigCalibration* rig) {
+void ProgressLine::end() {
+  if (open_) std::fputc('\n', stderr);
+  open_ = false;
+}
+
+void requireWritableTrialOutput(const std::filesystem::path& out) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(out, ec)) {
+    throw InvalidInput("--out " + out.string() + ": is a directory; expected a trial file name");
+  }
+  const std::filesystem::path dir = out.has_parent_path() ? out.parent_path() : ".";
+  if (!std::filesystem::is_directory(dir, ec)) {
+    throw InvalidInput("--out " + out.string() + ": directory " + dir.string() + " does not exist");
+  }
+  if (::access(dir.c_str(), W_OK) != 0) {
+    throw InvalidInput("--out " + out.string() + ": directory " + dir.string() +
+                       " is not writable: " + std::strerror(errno));
+  }
+}
+
+daq::SessionReport runTrialSession(daq::Backend& backend, std::span<const double> duties,
+                                   daq::TrialMetadata metadata, const std::filesystem::path& out,
+                                   daq::SessionOptions options, ProgressLine& progress) {
+  options.on_progress = [&progress](const daq::SessionProgress& p) { progress.update(p); };
+  try {
+    daq::SessionReport report = daq::runSession(backend, duties, std::move(metadata), out, options);
+    progress.end();
+    return report;
+  } catch (const daq::SessionRefused& e) {
+    progress.end();
+    throw UsageError(std::string("refused before the motor moved: ") + e.what());
+  } catch (const daq::DeviceError& e) {
+    progress.end();
+    throw DeviceFault(std::string("device error (the motor did not move): ") + e.what());
+  } catch (const daq::TrialFormatError&) {
+    progress.end();
+    throw;
+  } catch (const std::runtime_error& e) {
+    // The output could not be created, or an aborted run could not be saved; runSession has
+    // stopped the backend before it lets anything escape from the loop.
+    progress.end();
+    throw InvalidInput(std::string("trial file: ") + e.what());
+  }
+}
+
+void finishRun(const daq::SessionReport& report, RunFinish finish) {
+  Json& doc = finish.document;
   const auto& t = report.timing;
+  doc["trial_file"] = report.out.string();
+  doc["rows"] = report.rows;
   if (report.aborted()) {
-    std::fprintf(stderr,
-                 "\n%s: run ABORTED (%s): %s\n%s: motor stopped; %zu rows saved to %s, "
-                 "marked aborted\n",
-                 command, std::string(daq::toString(report.abort_kind)).c_str(),
-                 report.abort_reason.c_str(), command, report.rows, report.out.c_str());
-    return report.abort_kind == daq::AbortKind::kDevice ? kExitDevice : kExitAborted;
+    doc["aborted"] = {{"kind", std::string(daq::toString(report.abort_kind))},
+                      {"reason", report.abort_reason}};
+  } else {
+    doc["aborted"] = nullptr;
   }
-  std::printf("wrote %s: %zu rows\n", report.out.c_str(), report.rows);
   if (t.paced) {
-    std::printf(
-        "timing%s: %zu ticks, lateness p50 %.3f ms, p99 %.3f ms, max %.3f ms; %zu late "
-        "(> 0.5 ms), %zu missed\n",
-        t.hardware_clock ? " (against the board's sample clock, above its minimum latency)" : "",
-        t.ticks, 1e3 * t.p50_s, 1e3 * t.p99_s, 1e3 * t.max_s, t.late_ticks, t.missed_ticks);
+    doc["timing"] = {{"hardware_clock", t.hardware_clock}, {"ticks", t.ticks},
+                     {"lateness_p50_s", t.p50_s},          {"lateness_p99_s", t.p99_s},
+                     {"lateness_max_s", t.max_s},          {"late_ticks", t.late_ticks},
+                     {"missed_ticks", t.missed_ticks}};
+  } else {
+    doc["timing"] = nullptr;
   }
-  if (identify) {
-    // The same identification `rapid identify` runs, on the trial just written.
-    try {
-      const daq::Trial trial = daq::readTrialFile(report.out);
-      const IdentifyResult result =
-          identifyTrial(trial, fitOptionsForTrial(trial, ident::FitOptions{}, false), rig);
-      std::fputs(identifyReportText(result, report.out.string()).c_str(), stdout);
-    } catch (const ident::IdentificationRefused& e) {
-      std::fprintf(stderr, "%s: trial saved to %s, but identification refused: %s\n", command,
-                   report.out.c_str(), e.what());
-      return kExitRefused;
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "%s: trial saved to %s, but it could not be identified: %s\n", command,
-                   report.out.c_str(), e.what());
-      return kExitInvalidInput;
+  doc["identification"] = nullptr;
+
+  if (report.aborted()) {
+    if (finish.json) printJson(doc);
+    const std::string message = "run ABORTED (" + std::string(daq::toString(report.abort_kind)) +
+                                "): " + report.abort_reason + "; motor stopped, " +
+                                std::to_string(report.rows) + " rows saved to " +
+                                report.out.string() + ", marked aborted";
+    if (report.abort_kind == daq::AbortKind::kDevice) throw DeviceFault(message);
+    throw RunAborted(message);
+  }
+  if (!finish.json) {
+    std::printf("wrote %s: %zu rows\n", report.out.c_str(), report.rows);
+    if (t.paced) {
+      std::printf(
+          "timing%s: %zu ticks, lateness p50 %.3f ms, p99 %.3f ms, max %.3f ms; %zu late "
+          "(> 0.5 ms), %zu missed\n",
+          t.hardware_clock ? " (against the board's sample clock, above its minimum latency)" : "",
+          t.ticks, 1e3 * t.p50_s, 1e3 * t.p99_s, 1e3 * t.max_s, t.late_ticks, t.missed_ticks);
     }
   }
-  return kExitOk;
-}
-
-int reportSessionException(const char* command, const std::exception& e) {
-  if (dynamic_cast<const daq::SessionRefused*>(&e) != nullptr) {
-    std::fprintf(stderr, "%s: refused before the motor moved: %s\n", command, e.what());
-    return kExitUsage;
+  if (!finish.identify) {
+    if (finish.json) printJson(doc);
+    return;
   }
-  if (dynamic_cast<const daq::DeviceError*>(&e) != nullptr) {
-    std::fprintf(stderr, "%s: device error (the motor did not move): %s\n", command, e.what());
-    return kExitDevice;
+  // The same identification `rapid identify` runs, on the trial just written.
+  std::optional<IdentifyResult> result;
+  std::exception_ptr failure;  // thrown after the output, which the JSON document needs whole
+  const std::string saved = "trial saved to " + report.out.string();
+  try {
+    const daq::Trial trial = daq::readTrialFile(report.out);
+    result =
+        identifyTrial(trial, fitOptionsForTrial(trial, ident::FitOptions{}, false), finish.rig);
+  } catch (const ident::IdentificationRefused& e) {
+    failure = std::make_exception_ptr(Refused(saved + ", but identification refused: " + e.what()));
+  } catch (const daq::TrialFormatError& e) {
+    failure = std::make_exception_ptr(
+        InvalidInput(saved + ", but it could not be read back: " + e.what()));
+  } catch (const std::invalid_argument& e) {
+    failure = std::make_exception_ptr(
+        InvalidInput(saved + ", but it could not be identified: " + e.what()));
   }
-  if (dynamic_cast<const daq::TrialFormatError*>(&e) != nullptr) {
-    std::fprintf(stderr, "%s: %s\n", command, e.what());
-    return kExitInvalidInput;
+  if (finish.json) {
+    if (result) doc["identification"] = identifyReportJson(*result, report.out.string());
+    printJson(doc);
+  } else if (result) {
+    std::fputs(identifyReportText(*result, report.out.string()).c_str(), stdout);
   }
-  // I/O (an unwritable output path) or a failure while saving an aborted run; runSession has
-  // stopped the backend before it lets anything escape from the loop.
-  std::fprintf(stderr, "%s: %s\n", command, e.what());
-  return kExitDevice;
+  if (failure) std::rethrow_exception(failure);
 }
 
 }  // namespace rapid::app

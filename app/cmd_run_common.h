@@ -1,12 +1,15 @@
 #pragma once
-// What `rapid run` and `rapid replay` share: the SIGINT/SIGTERM flag, terminal progress, and the
-// tail of the pipeline (summary, identification, exit code). Owned with cmd_run.cpp.
+// What `rapid run` and `rapid replay` share: the SIGINT/SIGTERM flag, terminal progress, the
+// session call with its failures translated into the CLI's kinds, and the tail of the pipeline
+// (summary, identification). Owned with cmd_run.cpp.
 
 #include <atomic>
+#include <chrono>
 #include <filesystem>
-#include <functional>
+#include <span>
 #include <string>
 
+#include "app/cli_json.h"
 #include "daq/session.h"
 #include "ident/rig.h"
 
@@ -30,14 +33,46 @@ std::string enableRealtimePriority(int priority);
 
 /// Progress on stderr: a live line when stderr is a terminal (at most 5 updates per second),
 /// otherwise one line every 10 s of wall time.
-std::function<void(const daq::SessionProgress&)> makeProgressPrinter(const char* command);
+class ProgressLine {
+ public:
+  explicit ProgressLine(std::string label);
+  void update(const daq::SessionProgress& p);
+  /// Ends a live line left open (a run stopped before its last tick), so what follows starts on
+  /// a line of its own.
+  void end();
 
-/// Prints the run summary (stdout) or the abort (stderr), then identifies a completed trial
-/// unless `identify` is false (with `rig`, also J_E and c_M). Returns the exit code.
-int finishRun(const char* command, const daq::SessionReport& report, bool identify,
-              const ident::RigCalibration* rig = nullptr);
+ private:
+  std::string label_;
+  bool tty_;
+  bool open_ = false;
+  std::chrono::steady_clock::duration interval_;
+  std::chrono::steady_clock::time_point last_;
+};
 
-/// The exit code for an exception escaping runSession (refused, device, I/O); prints it.
-int reportSessionException(const char* command, const std::exception& e);
+/// @throws InvalidInput before anything moves if `out` cannot be a new trial file here: it is a
+/// directory, or its directory does not exist or is not writable.
+void requireWritableTrialOutput(const std::filesystem::path& out);
+
+/// daq::runSession with its failures before the motor moves as CLI errors: a refused sequence
+/// is a UsageError, a device that cannot start a DeviceFault, an output that cannot be written
+/// (or an aborted run that could not be saved) InvalidInput. Progress goes to `progress`, which
+/// is ended either way.
+daq::SessionReport runTrialSession(daq::Backend& backend, std::span<const double> duties,
+                                   daq::TrialMetadata metadata, const std::filesystem::path& out,
+                                   daq::SessionOptions options, ProgressLine& progress);
+
+/// How a run or replay ends.
+struct RunFinish {
+  bool identify = true;
+  const ident::RigCalibration* rig = nullptr;  ///< with one, also J_E and c_M
+  /// Print `document` (see docs/cli-json.md) instead of the text summary.
+  bool json = false;
+  Json document;  ///< jsonDocument("run") plus the command's own keys
+};
+
+/// Prints the run summary (stdout) and identifies a completed trial.
+/// @throws RunAborted / DeviceFault for an aborted run (after its JSON, with --json), Refused or
+///         InvalidInput when the saved trial cannot be identified (the message says where it is).
+void finishRun(const daq::SessionReport& report, RunFinish finish);
 
 }  // namespace rapid::app

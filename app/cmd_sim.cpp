@@ -1,16 +1,17 @@
 // rapid sim mip: closed-loop simulation of a mobile inverted pendulum (robots/mip_sim.h): the
-// controller designed with one motor file, the plant simulated with the same or another.
+// controller designed with one motor file, the plant simulated with the same or another; the
+// trajectory presented by app/mip_sim_output.h.
 
 #include <QCommandLineParser>
 
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <string>
-#include <system_error>
-
-#include <nlohmann/json.hpp>
 
 #include "app/cli.h"
+#include "app/cli_json.h"
+#include "app/mip_sim_output.h"
 #include "daq/file_io.h"
 #include "robots/mip_sim.h"
 #include "robots/motor_file.h"
@@ -32,35 +33,21 @@ constexpr const char* kSimDescription =
     "--plant-motor: the motor the simulated robot really has (default: the same). Giving two\n"
     "different files shows what parameter error costs. Scenarios: tilt = recover from a 10 deg\n"
     "initial tilt; push = 3 N on the chassis for 0.1 s at t = 1 s; drive = go to x = 0.5 m.\n"
-    "Output files are written atomically. Prints a summary (or JSON with --json).";
+    "Output files are written atomically. Prints a summary (or, with --json, one object of\n"
+    "schema rapid-sim, docs/cli-json.md).";
 
-struct Failure {
-  int code;
-  std::string message;
+struct SimOptions {
+  std::string robot = "eyefling";  ///< a robots::mipPreset name
+  std::string design_motor;        ///< empty: the preset's motor
+  std::string plant_motor;         ///< empty: the design motor
+  std::string out;                 ///< trajectory CSV
+  std::string animate;             ///< empty: no animation
+  bool json = false;
+  robots::MipSimOptions sim;
 };
 
-void writeAtomically(const std::filesystem::path& path, const std::string& text) {
-  try {
-    daq::writeFileAtomically(path, text);
-  } catch (const std::exception& e) {
-    throw Failure{kExitInvalidInput, e.what()};
-  }
-}
-
-double number(const QCommandLineParser& p, const QCommandLineOption& o, double lo, double hi) {
-  bool ok = false;
-  const double v = p.value(o).toDouble(&ok);
-  if (!ok || !(v >= lo) || !(v <= hi)) {
-    throw Failure{kExitUsage, "--" + o.names().front().toStdString() + " '" +
-                                  p.value(o).toStdString() + "': expected a number in [" +
-                                  std::to_string(lo) + ", " + std::to_string(hi) + "]"};
-  }
-  return v;
-}
-
-}  // namespace
-
-int runSim(const QStringList& args) {
+/// nullopt after --help. @throws UsageError.
+std::optional<SimOptions> parseSim(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromUtf8(kSimDescription));
   parser.addHelpOption();
@@ -81,85 +68,88 @@ int runSim(const QStringList& args) {
   const QCommandLineOption json_opt("json", "print the summary as JSON");
   parser.addOptions({motor_opt, plant_opt, robot_opt, scenario_opt, out_opt, anim_opt, integ_opt,
                      duration_opt, seed_opt, ideal_opt, noint_opt, json_opt});
-  if (const auto done = parseArguments(parser, args, "sim")) return *done;
+  if (!parseOrHelp(parser, args, "sim")) return std::nullopt;
+  const QStringList pos = parser.positionalArguments();
+  if (pos.size() != 1 || pos.constFirst() != "mip") throw UsageError("expected the system 'mip'");
+  if (!parser.isSet(out_opt)) throw UsageError("--out FILE is required");
+  SimOptions o;
+  o.robot = textValue(parser, robot_opt);
+  o.design_motor = textValue(parser, motor_opt);
+  o.plant_motor = textValue(parser, plant_opt);
+  o.out = textValue(parser, out_opt);
+  o.animate = textValue(parser, anim_opt);
+  o.json = parser.isSet(json_opt);
   try {
-    const QStringList pos = parser.positionalArguments();
-    if (pos.size() != 1 || pos.at(0) != "mip")
-      throw Failure{kExitUsage, "expected the system 'mip'"};
-    if (!parser.isSet(out_opt)) throw Failure{kExitUsage, "--out FILE is required"};
-    robots::MipSimOptions o;
-    robots::MipParameters base;
-    try {
-      base = robots::mipPreset(parser.value(robot_opt).toStdString());
-      o.scenario = robots::parseMipScenario(parser.value(scenario_opt).toStdString());
-      o.integrator = robots::parseIntegrator(parser.value(integ_opt).toStdString());
-    } catch (const std::invalid_argument& e) {
-      throw Failure{kExitUsage, e.what()};
-    }
-    o.duration_s = number(parser, duration_opt, 0.01, 600.0);
-    o.seed = static_cast<std::uint32_t>(number(parser, seed_opt, 0.0, 4294967295.0));
-    o.ideal_sensors = parser.isSet(ideal_opt);
-    o.integral_action = !parser.isSet(noint_opt);
-
-    robots::MipParameters design = base;
-    std::string design_src = "preset", plant_src = "preset";
-    try {
-      if (parser.isSet(motor_opt)) {
-        design_src = parser.value(motor_opt).toStdString();
-        design = robots::withMotor(base, robots::readMotorFile(design_src));
-      }
-      robots::MipParameters plant_p = design;
-      plant_src = design_src;
-      if (parser.isSet(plant_opt)) {
-        plant_src = parser.value(plant_opt).toStdString();
-        plant_p = robots::withMotor(base, robots::readMotorFile(plant_src));
-      }
-      const robots::MipModel design_model(design);
-      const robots::MipModel plant(plant_p);
-      const robots::MipController c = robots::designMipController(design_model);
-      const robots::MipSimResult r = robots::simulateMip(plant, c, o);
-      writeAtomically(parser.value(out_opt).toStdString(), robots::mipTrajectoryCsv(r));
-      if (parser.isSet(anim_opt)) {
-        writeAtomically(parser.value(anim_opt).toStdString(),
-                        robots::mipAnimationHtml(r, plant.parameters()));
-      }
-      nlohmann::ordered_json j;
-      j["scenario"] = robots::scenarioName(o.scenario);
-      j["design_motor"] = design_src;
-      j["plant_motor"] = plant_src;
-      j["fell"] = r.fell;
-      j["max_tilt_deg"] = r.max_tilt_rad * 180.0 / 3.14159265358979323846;
-      j["settling_time_s"] = r.settling_time_s;
-      j["final_position_m"] = r.final_position_m;
-      j["position_error_m"] = r.position_error_m;
-      j["rms_duty"] = r.rms_duty;
-      j["max_abs_duty"] = r.max_abs_duty;
-      j["integrator_steps"] = r.integrator_steps;
-      j["samples"] = r.samples.size();
-      if (parser.isSet(json_opt)) {
-        std::printf("%s\n", j.dump(2).c_str());
-      } else {
-        std::printf(
-            "scenario %s: %s; max tilt %.3f deg, settled (|theta| < 1 deg) after %.2f s,\n"
-            "final x %.4f m (error %.4f m), rms duty %.4f, max |u| %.3f, %ld integrator "
-            "steps\n",
-            robots::scenarioName(o.scenario), r.fell ? "FELL" : "balanced",
-            j["max_tilt_deg"].get<double>(), r.settling_time_s, r.final_position_m,
-            r.position_error_m, r.rms_duty, r.max_abs_duty, r.integrator_steps);
-      }
-    } catch (const Failure&) {
-      throw;
-    } catch (const std::invalid_argument& e) {
-      throw Failure{kExitInvalidInput, e.what()};
-    } catch (const std::runtime_error& e) {
-      throw Failure{kExitInvalidInput, e.what()};
-    }
-  } catch (const Failure& f) {
-    std::fprintf(stderr, "rapid sim: %s\n", f.message.c_str());
-    if (f.code == kExitUsage) std::fprintf(stderr, "\n%s", qPrintable(helpText(parser, "sim")));
-    return f.code;
+    (void)robots::mipPreset(o.robot);
+    o.sim.scenario = robots::parseMipScenario(textValue(parser, scenario_opt));
+    o.sim.integrator = robots::parseIntegrator(textValue(parser, integ_opt));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
   }
-  return kExitOk;
+  o.sim.duration_s = valueIn(parser, duration_opt, 0.01, 600.0, "s");
+  o.sim.seed = static_cast<std::uint32_t>(integerIn(parser, seed_opt, 0, 4294967295LL));
+  o.sim.ideal_sensors = parser.isSet(ideal_opt);
+  o.sim.integral_action = !parser.isSet(noint_opt);
+  return o;
+}
+
+/// The preset with a motor file's motor (`path` empty: the preset's own).
+robots::MipParameters withMotorFile(const robots::MipParameters& preset, const std::string& path) {
+  if (path.empty()) return preset;
+  return readingInput([&] { return robots::withMotor(preset, robots::readMotorFile(path)); });
+}
+
+void writeOutput(const std::string& path, const std::string& text) {
+  readingInput([&] { daq::writeFileAtomically(path, text); });
+}
+
+void simulate(const SimOptions& o) {
+  const robots::MipParameters preset = robots::mipPreset(o.robot);
+  const robots::MipParameters design = withMotorFile(preset, o.design_motor);
+  const std::string design_src = o.design_motor.empty() ? "preset" : o.design_motor;
+  const std::string plant_src = o.plant_motor.empty() ? design_src : o.plant_motor;
+  const robots::MipParameters plant_p =
+      o.plant_motor.empty() ? design : withMotorFile(preset, o.plant_motor);
+  const robots::MipSimResult r = readingInput([&] {
+    const robots::MipModel design_model(design);
+    const robots::MipModel plant(plant_p);
+    return robots::simulateMip(plant, robots::designMipController(design_model), o.sim);
+  });
+  writeOutput(o.out, mipTrajectoryCsv(r));
+  if (!o.animate.empty()) writeOutput(o.animate, mipAnimationHtml(r, plant_p));
+  if (o.json) {
+    Json j = jsonDocument("sim");
+    j["system"] = "mip";
+    j["robot"] = plant_p.name;
+    j["scenario"] = robots::scenarioName(o.sim.scenario);
+    j["design_motor"] = design_src;
+    j["plant_motor"] = plant_src;
+    j["trajectory_file"] = o.out;
+    j["animation_file"] = o.animate.empty() ? Json(nullptr) : Json(o.animate);
+    j["fell"] = r.fell;
+    j["max_tilt_rad"] = r.max_tilt_rad;
+    j["settling_time_s"] = r.settling_time_s;
+    j["final_position_m"] = r.final_position_m;
+    j["position_error_m"] = r.position_error_m;
+    j["rms_duty"] = r.rms_duty;
+    j["max_abs_duty"] = r.max_abs_duty;
+    j["integrator_steps"] = r.integrator_steps;
+    j["samples"] = r.samples.size();
+    printJson(j);
+    return;
+  }
+  std::printf(
+      "scenario %s: %s; max tilt %.3f deg, settled (|theta| < 1 deg) after %.2f s,\n"
+      "final x %.4f m (error %.4f m), rms duty %.4f, max |u| %.3f, %ld integrator steps\n",
+      robots::scenarioName(o.sim.scenario), r.fell ? "FELL" : "balanced",
+      r.max_tilt_rad * 180.0 / 3.14159265358979323846, r.settling_time_s, r.final_position_m,
+      r.position_error_m, r.rms_duty, r.max_abs_duty, r.integrator_steps);
+}
+
+}  // namespace
+
+void runSim(const QStringList& args) {
+  if (const auto options = parseSim(args)) simulate(*options);
 }
 
 }  // namespace rapid::app

@@ -5,7 +5,6 @@
 
 #include <cmath>
 #include <cstdio>
-#include <exception>
 #include <optional>
 #include <string>
 #include <vector>
@@ -36,21 +35,47 @@ constexpr const char* kDescription =
     "J_Bolt and J_Nut come from the mechanical parameter file (--params, default the\n"
     "repository's mechanical/rapid_params.scad) unless --jbolt/--jnut override them.\n"
     "--out writes the rig description (rapid-rig JSON) with the trials, per-configuration\n"
-    "slopes and R^2 as provenance.";
+    "slopes and R^2 as provenance; --json prints that rig description (schema rapid-rig).";
 
-struct SpindownOptionsCli {
+struct SpindownOptions {
   std::vector<std::string> trials;
-  std::optional<double> jbolt, jnut;
+  std::optional<double> jbolt_kgm2, jnut_kgm2;  ///< override the parameter file
   std::string params_path;
-  std::string out_path;
+  std::string out_path;  ///< empty: no rig file written
   bool json = false;
   ident::SpindownOptions fit;
 };
 
-int usage(QCommandLineParser& parser, const std::string& message) {
-  std::fprintf(stderr, "rapid spindown: %s\n\n%s\n%s", message.c_str(),
-               qPrintable(helpText(parser, "spindown")), exitCodeHelp());
-  return kExitUsage;
+/// nullopt after --help. @throws UsageError.
+std::optional<SpindownOptions> parseSpindown(const QStringList& args) {
+  QCommandLineParser parser;
+  parser.setApplicationDescription(kDescription);
+  parser.addHelpOption();
+  parser.addPositionalArgument("trials", "spin-down trial files (rapid-trial CSV)", "TRIALS...");
+  const QCommandLineOption jbolt_opt("jbolt", "inertia one bolt adds (kg*m^2)", "KGM2");
+  const QCommandLineOption jnut_opt("jnut", "inertia one nut adds (kg*m^2)", "KGM2");
+  const QCommandLineOption params_opt("params", "mechanical parameter file", "FILE",
+                                      QString::fromStdString(defaultRigParamsPath().string()));
+  const QCommandLineOption json_opt("json", "print the rig description (JSON) instead of a table");
+  const QCommandLineOption out_opt("out", "write the rig description here (JSON)", "RIG.json");
+  const QCommandLineOption r2_opt("r2-warning", "warn below this R^2 (default 0.98)", "R2", "0.98");
+  parser.addOptions({jbolt_opt, jnut_opt, params_opt, json_opt, out_opt, r2_opt});
+  if (!parseOrHelp(parser, args, "spindown")) return std::nullopt;
+
+  SpindownOptions o;
+  for (const QString& t : parser.positionalArguments()) o.trials.push_back(t.toStdString());
+  if (o.trials.empty()) throw UsageError("expected spin-down trial files");
+  if (parser.isSet(jbolt_opt)) {
+    o.jbolt_kgm2 = nonNegativeValue(parser, jbolt_opt, "a non-negative number (kg*m^2)");
+  }
+  if (parser.isSet(jnut_opt)) {
+    o.jnut_kgm2 = nonNegativeValue(parser, jnut_opt, "a non-negative number (kg*m^2)");
+  }
+  o.fit.r2_warning = valueIn(parser, r2_opt, 0.0, 1.0);
+  o.params_path = textValue(parser, params_opt);
+  o.out_path = textValue(parser, out_opt);
+  o.json = parser.isSet(json_opt);
+  return o;
 }
 
 std::string configName(int bolts, int nuts) {
@@ -61,178 +86,131 @@ std::string configName(int bolts, int nuts) {
   return s;
 }
 
+/// J_Bolt and J_Nut: the parameter file's, unless the command line gives them.
+struct BoltNutInertias {
+  double jbolt_kgm2 = 0.0, jnut_kgm2 = 0.0;
+  std::string source;
+};
+
+BoltNutInertias boltNutInertias(const SpindownOptions& o) {
+  BoltNutInertias out;
+  if (!o.jbolt_kgm2 || !o.jnut_kgm2) {
+    const ident::BoltNutInertia in = readingInput(
+        [&] { return ident::boltNutInertia(boltNutGeometry(readRigParams(o.params_path))); });
+    out.jbolt_kgm2 = in.jbolt_kgm2;
+    out.jnut_kgm2 = in.jnut_kgm2;
+    out.source = o.params_path;
+  }
+  if (o.jbolt_kgm2) out.jbolt_kgm2 = *o.jbolt_kgm2;
+  if (o.jnut_kgm2) out.jnut_kgm2 = *o.jnut_kgm2;
+  if (o.jbolt_kgm2 || o.jnut_kgm2) {
+    out.source =
+        (o.jbolt_kgm2 && o.jnut_kgm2) ? "command line" : "command line and " + o.params_path;
+  }
+  return out;
+}
+
 struct TrialResult {
   std::string path;
   int bolts = 0, nuts = 0;
   ident::CoastDownFit fit;
 };
 
-}  // namespace
-
-int runSpindown(const QStringList& args) {
-  QCommandLineParser parser;
-  parser.setApplicationDescription(kDescription);
-  parser.addHelpOption();
-  parser.addPositionalArgument("trials", "spin-down trial files (rapid-trial CSV)", "TRIALS...");
-  const QCommandLineOption jbolt_opt("jbolt", "inertia one bolt adds (kg*m^2)", "KGM2");
-  const QCommandLineOption jnut_opt("jnut", "inertia one nut adds (kg*m^2)", "KGM2");
-  const QCommandLineOption params_opt("params", "mechanical parameter file", "FILE",
-                                      QString::fromStdString(defaultRigParamsPath().string()));
-  const QCommandLineOption json_opt("json", "print one JSON object instead of a table");
-  const QCommandLineOption out_opt("out", "write the rig description here (JSON)", "RIG.json");
-  const QCommandLineOption r2_opt("r2-warning", "warn below this R^2 (default 0.98)", "R2", "0.98");
-  parser.addOptions({jbolt_opt, jnut_opt, params_opt, json_opt, out_opt, r2_opt});
-  if (const auto done = parseArguments(parser, args, "spindown")) return *done;
-
-  SpindownOptionsCli o;
-  for (const QString& t : parser.positionalArguments()) o.trials.push_back(t.toStdString());
-  if (o.trials.empty()) return usage(parser, "expected spin-down trial files");
-  for (const auto* opt : {&jbolt_opt, &jnut_opt}) {
-    if (!parser.isSet(*opt)) continue;
-    bool ok = false;
-    const double v = parser.value(*opt).toDouble(&ok);
-    if (!ok || !std::isfinite(v) || v < 0.0) {
-      return usage(parser, "--" + opt->names().at(0).toStdString() + " '" +
-                               parser.value(*opt).toStdString() +
-                               "': expected a non-negative number (kg*m^2)");
-    }
-    (opt == &jbolt_opt ? o.jbolt : o.jnut) = v;
+/// One trial: read, check its kind, fit the coast-down (eq. 2.1). Quality warnings are added.
+TrialResult fitTrial(const std::string& path, const ident::SpindownOptions& options,
+                     std::vector<std::string>& warnings) {
+  const daq::Trial trial = daq::readTrialFile(path);
+  if (readingInput([&] { return trial.metadata.trialKind(); }, path) != daq::TrialKind::kSpindown) {
+    throw InvalidInput(path + ": expected trial_kind: spindown, got '" +
+                       trial.metadata.get("trial_kind").value_or("sweep") +
+                       "' (a sweep trial is identified with 'rapid identify')");
   }
-  {
-    bool ok = false;
-    o.fit.r2_warning = parser.value(r2_opt).toDouble(&ok);
-    if (!ok || !(o.fit.r2_warning >= 0.0 && o.fit.r2_warning <= 1.0)) {
-      return usage(parser, "--r2-warning '" + parser.value(r2_opt).toStdString() +
-                               "': expected a number in [0, 1]");
-    }
-  }
-  o.params_path = parser.value(params_opt).toStdString();
-  o.out_path = parser.value(out_opt).toStdString();
-  o.json = parser.isSet(json_opt);
-
-  // Bolt and nut inertia: the parameter file, unless both are given.
-  double jbolt = 0.0, jnut = 0.0;
-  std::string inertia_source;
+  TrialResult r;
+  r.path = path;
   try {
-    if (!o.jbolt || !o.jnut) {
-      const ident::BoltNutInertia in =
-          ident::boltNutInertia(boltNutGeometry(readRigParams(o.params_path)));
-      jbolt = in.jbolt_kgm2;
-      jnut = in.jnut_kgm2;
-      inertia_source = o.params_path;
-    }
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "rapid spindown: %s\n", e.what());
-    return kExitInvalidInput;
+    r.bolts = trial.metadata.discBolts();
+    r.nuts = trial.metadata.discNuts();
+    r.fit = ident::fitCoastDown({trial.time_s, trial.encoder_counts, trial.metadata.encoderCpr()},
+                                options);
+  } catch (const ident::SpindownRefused& e) {
+    throw Refused(path + ": refused: " + e.what());
+  } catch (const std::invalid_argument& e) {
+    throw InvalidInput(path + ": " + e.what());
   }
-  if (o.jbolt) jbolt = *o.jbolt;
-  if (o.jnut) jnut = *o.jnut;
-  if (o.jbolt || o.jnut) {
-    inertia_source = (o.jbolt && o.jnut) ? "command line" : "command line and " + o.params_path;
+  if (r.fit.low_r2) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "%s: R^2 = %.4f is below %.3g (not a clean coast-down?)",
+                  path.c_str(), r.fit.r2, options.r2_warning);
+    warnings.emplace_back(buf);
   }
+  if (!r.fit.stopped) {
+    warnings.push_back(path + ": the trial ends before the disc stops; fitted what there is");
+  }
+  return r;
+}
 
-  // Per trial: read, check the kind, fit the coast-down.
-  std::vector<TrialResult> results;
-  std::vector<std::string> warnings;
-  for (const std::string& path : o.trials) {
-    daq::Trial trial;
-    try {
-      trial = daq::readTrialFile(path);
-      if (trial.metadata.trialKind() != daq::TrialKind::kSpindown) {
-        std::fprintf(stderr,
-                     "rapid spindown: %s: expected trial_kind: spindown, got '%s' (a sweep "
-                     "trial is identified with 'rapid identify')\n",
-                     path.c_str(), trial.metadata.get("trial_kind").value_or("sweep").c_str());
-        return kExitInvalidInput;
-      }
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "rapid spindown: %s\n", e.what());
-      return kExitInvalidInput;
-    }
-    TrialResult r;
-    r.path = path;
-    try {
-      r.bolts = trial.metadata.discBolts();
-      r.nuts = trial.metadata.discNuts();
-      r.fit = ident::fitCoastDown({trial.time_s, trial.encoder_counts, trial.metadata.encoderCpr()},
-                                  o.fit);
-    } catch (const ident::SpindownRefused& e) {
-      std::fprintf(stderr, "rapid spindown: %s: refused: %s\n", path.c_str(), e.what());
-      return kExitRefused;
-    } catch (const std::invalid_argument& e) {
-      std::fprintf(stderr, "rapid spindown: %s: %s\n", path.c_str(), e.what());
-      return kExitInvalidInput;
-    }
-    if (r.fit.low_r2) {
-      char buf[200];
-      std::snprintf(buf, sizeof buf, "%s: R^2 = %.4f is below %.3g (not a clean coast-down?)",
-                    path.c_str(), r.fit.r2, o.fit.r2_warning);
-      warnings.emplace_back(buf);
-    }
-    if (!r.fit.stopped) {
-      warnings.push_back(path + ": the trial ends before the disc stops; fitted what there is");
-    }
-    results.push_back(std::move(r));
-  }
+/// The rig from the trials' slopes: c = alpha + beta*J (eq. 2.2) across configurations, and
+/// eq. 2.3 as a cross-check when the design is the seed's (loads 0, J_N, 2*J_N).
+struct RigFit {
+  std::vector<ident::ConfigurationSlope> configs;
+  ident::RigSolution solution;
+  std::optional<ident::RigSolution> closed_form;
+};
 
+RigFit solveRig(const std::vector<TrialResult>& results, const BoltNutInertias& inertias) {
   std::vector<ident::TrialSlope> slopes;
   for (const auto& r : results) {
     slopes.push_back({r.bolts, r.nuts, r.fit.slope_rad_s2, r.fit.slope_se_rad_s2});
   }
-  std::vector<ident::ConfigurationSlope> configs;
-  ident::RigSolution sol;
+  RigFit out;
   try {
-    configs = ident::groupByConfiguration(slopes, jbolt, jnut);
-    sol = ident::solveRig(configs);
+    out.configs = ident::groupByConfiguration(slopes, inertias.jbolt_kgm2, inertias.jnut_kgm2);
+    out.solution = ident::solveRig(out.configs);
   } catch (const ident::SpindownRefused& e) {
-    std::fprintf(stderr, "rapid spindown: refused: %s\n", e.what());
-    for (const auto& c : configs) {
-      std::fprintf(stderr, "  (%s): mean slope %.4g rad/s^2 over %zu trial(s):",
-                   configName(c.bolts, c.nuts).c_str(), c.mean_slope_rad_s2, c.trials.size());
-      for (std::size_t i : c.trials) std::fprintf(stderr, " %s", results[i].path.c_str());
-      std::fprintf(stderr, "\n");
+    std::string message = std::string("refused: ") + e.what();
+    for (const auto& c : out.configs) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "\n  (%s): mean slope %.4g rad/s^2 over %zu trial(s):",
+                    configName(c.bolts, c.nuts).c_str(), c.mean_slope_rad_s2, c.trials.size());
+      message += buf;
+      for (std::size_t i : c.trials) message += " " + results[i].path;
     }
-    return kExitRefused;
+    throw Refused(message);
   } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "rapid spindown: %s\n", e.what());
-    return kExitInvalidInput;
+    throw InvalidInput(e.what());
   }
-  for (const auto& w : sol.warnings) warnings.push_back(w);
-
-  // Eq. 2.3 as a cross-check when the design is the seed's: loads 0, J_N, 2·J_N.
-  std::optional<ident::RigSolution> closed;
-  if (configs.size() == 3 && configs[0].added_kgm2 == 0.0 &&
-      std::abs(configs[2].added_kgm2 - 2.0 * configs[1].added_kgm2) <=
-          1e-9 * configs[2].added_kgm2) {
+  const auto& c = out.configs;
+  if (c.size() == 3 && c[0].added_kgm2 == 0.0 &&
+      std::abs(c[2].added_kgm2 - 2.0 * c[1].added_kgm2) <= 1e-9 * c[2].added_kgm2) {
     try {
-      closed = ident::solveRigClosedForm(configs[0].mean_slope_rad_s2, configs[1].mean_slope_rad_s2,
-                                         configs[2].mean_slope_rad_s2, configs[1].added_kgm2);
+      out.closed_form = ident::solveRigClosedForm(c[0].mean_slope_rad_s2, c[1].mean_slope_rad_s2,
+                                                  c[2].mean_slope_rad_s2, c[1].added_kgm2);
     } catch (const ident::SpindownRefused&) {
-      closed.reset();  // least squares already refused or succeeded; the check is optional
+      out.closed_form.reset();  // least squares already succeeded; the check is optional
     }
   }
+  return out;
+}
 
-  ident::RigCalibration rig;
-  rig.jb_kgm2 = sol.jb_kgm2.value;
-  rig.alpha_nm = sol.alpha_nm.value;
-  rig.beta_per_s2 = sol.beta_per_s2.value;
-  rig.jbolt_kgm2 = jbolt;
-  rig.jnut_kgm2 = jnut;
-
+/// What the rig file records about how it was made: trials, configurations, uncertainties.
+nlohmann::json provenance(const std::vector<TrialResult>& results, const RigFit& fit,
+                          const BoltNutInertias& inertias,
+                          const std::vector<std::string>& warnings) {
+  const ident::RigSolution& sol = fit.solution;
   nlohmann::json prov;
   prov["software"] = std::string("rapid spindown ") + RAPID_VERSION;
   prov["date"] = QDateTime::currentDateTimeUtc().toString(Qt::ISODate).toStdString();
   prov["method"] = "weighted least squares in (J_B, gamma, beta), Gauss-Newton refined";
-  prov["jbolt_jnut_source"] = inertia_source;
+  prov["jbolt_jnut_source"] = inertias.source;
   prov["uncertainty"] = {{"jb_kgm2_se", sol.jb_kgm2.se},
                          {"alpha_nm_se", sol.alpha_nm.se},
                          {"beta_per_s2_se", sol.beta_per_s2.se},
                          {"chi2", sol.chi2},
                          {"dof", sol.dof}};
-  if (closed) {
-    prov["eq_2_3"] = {{"jb_kgm2", closed->jb_kgm2.value},
-                      {"alpha_nm", closed->alpha_nm.value},
-                      {"beta_per_s2", closed->beta_per_s2.value}};
+  if (fit.closed_form) {
+    prov["eq_2_3"] = {{"jb_kgm2", fit.closed_form->jb_kgm2.value},
+                      {"alpha_nm", fit.closed_form->alpha_nm.value},
+                      {"beta_per_s2", fit.closed_form->beta_per_s2.value}};
   }
   nlohmann::json trials_json = nlohmann::json::array();
   for (const auto& r : results) {
@@ -251,8 +229,8 @@ int runSpindown(const QStringList& args) {
   }
   prov["trials"] = trials_json;
   nlohmann::json configs_json = nlohmann::json::array();
-  for (std::size_t i = 0; i < configs.size(); ++i) {
-    const auto& c = configs[i];
+  for (std::size_t i = 0; i < fit.configs.size(); ++i) {
+    const auto& c = fit.configs[i];
     double min_r2 = 1.0;
     for (std::size_t t : c.trials) min_r2 = std::min(min_r2, results[t].fit.r2);
     configs_json.push_back({{"bolts", c.bolts},
@@ -267,22 +245,12 @@ int runSpindown(const QStringList& args) {
   }
   prov["configurations"] = configs_json;
   if (!warnings.empty()) prov["warnings"] = warnings;
+  return prov;
+}
 
-  if (!o.out_path.empty()) {
-    try {
-      writeRigFile(o.out_path, rig, prov);
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "rapid spindown: %s\n", e.what());
-      return kExitInvalidInput;
-    }
-  }
-
-  for (const auto& w : warnings) std::fprintf(stderr, "rapid spindown: warning: %s\n", w.c_str());
-  if (o.json) {
-    nlohmann::json j = nlohmann::json::parse(formatRigFile(rig, prov));
-    std::printf("%s\n", j.dump(2).c_str());
-    return kExitOk;
-  }
+void printTables(const std::vector<TrialResult>& results, const RigFit& fit,
+                 const BoltNutInertias& inertias) {
+  const ident::RigSolution& sol = fit.solution;
   std::printf("%-40s %5s %4s %3s %12s %8s %6s %17s\n", "trial", "bolts", "nuts", "dir",
               "slope rad/s^2", "R^2", "points", "|w| range rad/s");
   for (const auto& r : results) {
@@ -294,8 +262,8 @@ int runSpindown(const QStringList& args) {
   }
   std::printf("\n%-20s %12s %6s %14s %10s %10s %14s\n", "configuration", "added kg*m^2", "trials",
               "mean slope", "spread", "se", "model slope");
-  for (std::size_t i = 0; i < configs.size(); ++i) {
-    const auto& c = configs[i];
+  for (std::size_t i = 0; i < fit.configs.size(); ++i) {
+    const auto& c = fit.configs[i];
     std::printf("%-20s %12.4e %6zu %14.4f %10.4f %10.4f %14.4f\n",
                 configName(c.bolts, c.nuts).c_str(), c.added_kgm2, c.trials.size(),
                 c.mean_slope_rad_s2, c.spread_rad_s2, c.se_rad_s2, sol.predicted_slope_rad_s2[i]);
@@ -303,14 +271,45 @@ int runSpindown(const QStringList& args) {
   std::printf("\nJ_B    = %.4e +- %.2e kg*m^2\n", sol.jb_kgm2.value, sol.jb_kgm2.se);
   std::printf("alpha  = %.4e +- %.2e N*m\n", sol.alpha_nm.value, sol.alpha_nm.se);
   std::printf("beta   = %.4f +- %.4f N*m/(kg*m^2)\n", sol.beta_per_s2.value, sol.beta_per_s2.se);
-  std::printf("(J_Bolt = %.4e, J_Nut = %.4e kg*m^2 from %s; chi^2 = %.3g, dof = %d)\n", jbolt, jnut,
-              inertia_source.c_str(), sol.chi2, sol.dof);
-  if (closed) {
-    std::printf("eq. 2.3: J_B = %.4e, alpha = %.4e, beta = %.4f\n", closed->jb_kgm2.value,
-                closed->alpha_nm.value, closed->beta_per_s2.value);
+  std::printf("(J_Bolt = %.4e, J_Nut = %.4e kg*m^2 from %s; chi^2 = %.3g, dof = %d)\n",
+              inertias.jbolt_kgm2, inertias.jnut_kgm2, inertias.source.c_str(), sol.chi2, sol.dof);
+  if (fit.closed_form) {
+    std::printf("eq. 2.3: J_B = %.4e, alpha = %.4e, beta = %.4f\n", fit.closed_form->jb_kgm2.value,
+                fit.closed_form->alpha_nm.value, fit.closed_form->beta_per_s2.value);
   }
+}
+
+void spindown(const SpindownOptions& o) {
+  const BoltNutInertias inertias = boltNutInertias(o);
+  std::vector<TrialResult> results;
+  std::vector<std::string> warnings;
+  for (const std::string& path : o.trials) results.push_back(fitTrial(path, o.fit, warnings));
+  const RigFit fit = solveRig(results, inertias);
+  for (const auto& w : fit.solution.warnings) warnings.push_back(w);
+
+  ident::RigCalibration rig;
+  rig.jb_kgm2 = fit.solution.jb_kgm2.value;
+  rig.alpha_nm = fit.solution.alpha_nm.value;
+  rig.beta_per_s2 = fit.solution.beta_per_s2.value;
+  rig.jbolt_kgm2 = inertias.jbolt_kgm2;
+  rig.jnut_kgm2 = inertias.jnut_kgm2;
+  const nlohmann::json prov = provenance(results, fit, inertias, warnings);
+  if (!o.out_path.empty()) readingInput([&] { writeRigFile(o.out_path, rig, prov); });
+
+  for (const auto& w : warnings) std::fprintf(stderr, "rapid spindown: warning: %s\n", w.c_str());
+  if (o.json) {
+    // The rig description itself: `rapid spindown ... --json > rig.json` is a valid rig file.
+    std::printf("%s\n", nlohmann::json::parse(formatRigFile(rig, prov)).dump(2).c_str());
+    return;
+  }
+  printTables(results, fit, inertias);
   if (!o.out_path.empty()) std::printf("wrote %s\n", o.out_path.c_str());
-  return kExitOk;
+}
+
+}  // namespace
+
+void runSpindown(const QStringList& args) {
+  if (const auto options = parseSpindown(args)) spindown(*options);
 }
 
 }  // namespace rapid::app

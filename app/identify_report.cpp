@@ -46,22 +46,8 @@ IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& o
   return result;
 }
 
-namespace {
-
-void putEstimate(nlohmann::json& j, const char* key, const ident::ParameterEstimate& e) {
-  j[key] = e.value;
-  j[std::string(key) + "_se"] = e.se;
-}
-
-void putNull(nlohmann::json& j, const char* key) {
-  j[key] = nullptr;
-  j[std::string(key) + "_se"] = nullptr;
-}
-
-}  // namespace
-
-nlohmann::json identifyReportJson(const IdentifyResult& r, const std::string& source) {
-  nlohmann::json j = nlohmann::json::object();
+Json identifyReportJson(const IdentifyResult& r, const std::string& source) {
+  Json j = Json::object();
   j["source"] = source;
   j["method"] = std::string(ident::toString(r.fit.method));
   putEstimate(j, "r_ohm", r.fit.r_ohm);
@@ -70,13 +56,8 @@ nlohmann::json identifyReportJson(const IdentifyResult& r, const std::string& so
   putEstimate(j, "js_kgm2", r.fit.js_kgm2);
   putEstimate(j, "b_nm_s", r.fit.b_nm_s);
   putEstimate(j, "cs_nm", r.fit.cs_nm);
-  if (r.own) {
-    putEstimate(j, "je_kgm2", r.own->je_kgm2);
-    putEstimate(j, "cm_nm", r.own->cm_nm);
-  } else {
-    putNull(j, "je_kgm2");
-    putNull(j, "cm_nm");
-  }
+  putEstimate(j, "je_kgm2", r.own ? std::optional(r.own->je_kgm2) : std::nullopt);
+  putEstimate(j, "cm_nm", r.own ? std::optional(r.own->cm_nm) : std::nullopt);
   if (r.fit.offset_nm) putEstimate(j, "offset_nm", *r.fit.offset_nm);
   j["rmse_v"] = r.fit.rmse_v;
   j["rmse_nm"] = r.fit.rmse_nm;

@@ -5,8 +5,7 @@
 #include <optional>
 #include <string>
 
-#include <nlohmann/json.hpp>
-
+#include "app/cli_json.h"
 #include "daq/trial.h"
 #include "ident/motor_fit.h"
 #include "ident/rig.h"
@@ -32,10 +31,12 @@ ident::FitOptions fitOptionsForTrial(const daq::Trial& trial, ident::FitOptions 
 IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& options,
                              const ident::RigCalibration* rig);
 
-/// One JSON object: r_ohm, k_nm_per_a, js_kgm2, b_nm_s, cs_nm, je_kgm2, cm_nm (null without a
-/// rig), offset_nm (when fitted), each with a `*_se`, rmse_v, rmse_nm, mse_v2, mse_nm2, r2,
-/// n_used, n_total, condition_number, method, and `source`.
-nlohmann::json identifyReportJson(const IdentifyResult& result, const std::string& source);
+/// The report's keys (docs/cli-json.md, "rapid identify"): `source`, `method`, r_ohm, k_nm_per_a,
+/// js_kgm2, b_nm_s, cs_nm, je_kgm2, cm_nm (null without a rig), offset_nm (when fitted), each
+/// with a `*_se`; rmse_v, rmse_nm, mse_v2, mse_nm2, r2, sample counts, condition_number, loads.
+/// No schema keys: `rapid identify` adds them, `run`/`replay` nest this under "identification",
+/// and the store keeps it with the result.
+Json identifyReportJson(const IdentifyResult& result, const std::string& source);
 
 /// A readable table with units, standard errors and 95 % intervals.
 std::string identifyReportText(const IdentifyResult& result, const std::string& source);

@@ -99,13 +99,6 @@ std::string csvField(const std::string& s) {
   return out + "\"";
 }
 
-nlohmann::json numOrNull(double v) {
-  return std::isfinite(v) ? nlohmann::json(v) : nullptr;
-}
-nlohmann::json optOrNull(const std::optional<double>& v) {
-  return v ? numOrNull(*v) : nlohmann::json(nullptr);
-}
-
 }  // namespace
 
 QuantityInfo quantityInfo(LotQuantity q, bool motor_own) {
@@ -264,46 +257,46 @@ std::string formatLotSummaryText(const LotSummary& s) {
   return out;
 }
 
-nlohmann::json lotSummaryJson(const LotSummary& s) {
-  nlohmann::json j;
+Json lotSummaryJson(const LotSummary& s) {
+  Json j;
   j["lot"] = s.name;
   j["trials"] = s.trials;
   j["motor_own"] = s.motor_own;
   j["reference_side"] = "output_shaft";
   j["outlier_rule"] = "|0.6745*(x - median)/max(MAD, 0.005*|median|)| > 3.5 over the motor means";
-  nlohmann::json motors = nlohmann::json::array();
+  Json motors = Json::array();
   for (const auto& m : s.motors) {
-    nlohmann::json jm;
+    Json jm;
     jm["serial"] = m.serial;
     jm["model"] = m.model;
     jm["trials"] = m.trials;
     for (std::size_t q = 0; q < kLotQuantities; ++q) {
       const auto info = quantityInfo(LotQuantity(q), s.motor_own);
-      nlohmann::json jq;
+      Json jq;
       jq["unit"] = info.unit;
-      jq["mean"] = numOrNull(m.stats[q].mean);
-      jq["std"] = numOrNull(m.stats[q].std);
-      jq["robust_z"] = optOrNull(m.robust_z[q]);
-      if (s.spec_source) jq["spec_deviation_pct"] = optOrNull(m.spec_deviation_pct[q]);
+      jq["mean"] = numberOrNull(m.stats[q].mean);
+      jq["std"] = numberOrNull(m.stats[q].std);
+      jq["robust_z"] = numberOrNull(m.robust_z[q]);
+      if (s.spec_source) jq["spec_deviation_pct"] = numberOrNull(m.spec_deviation_pct[q]);
       jm[std::string(info.key)] = jq;
     }
     motors.push_back(jm);
   }
   j["motors"] = motors;
-  nlohmann::json lot;
+  Json lot;
   for (std::size_t q = 0; q < kLotQuantities; ++q) {
     const auto info = quantityInfo(LotQuantity(q), s.motor_own);
     const LotStats& ls = s.across[q];
     lot[std::string(info.key)] = {{"unit", info.unit},
-                                  {"mean", numOrNull(ls.mean)},
-                                  {"std", numOrNull(ls.std)},
+                                  {"mean", numberOrNull(ls.mean)},
+                                  {"std", numberOrNull(ls.std)},
                                   {"min", ls.min},
                                   {"max", ls.max},
                                   {"median", ls.median},
                                   {"mad", ls.mad}};
   }
   j["lot_stats"] = lot;
-  nlohmann::json outliers = nlohmann::json::array();
+  Json outliers = Json::array();
   for (const auto& o : s.outliers) {
     outliers.push_back({{"serial", o.serial},
                         {"quantity", quantityInfo(o.quantity, s.motor_own).key},

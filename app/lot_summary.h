@@ -21,8 +21,7 @@
 #include <string_view>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
+#include "app/cli_json.h"
 #include "app/store.h"
 #include "robots/motor_file.h"
 
@@ -86,7 +85,7 @@ LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& resu
 
 /// Table 5.2 layout: quantities as rows, one column per motor, then the lot columns.
 std::string formatLotSummaryText(const LotSummary& s);
-nlohmann::json lotSummaryJson(const LotSummary& s);
+Json lotSummaryJson(const LotSummary& s);
 /// One row per motor and quantity: lot,serial,quantity,unit,n,mean,std,robust_z,spec_dev_pct.
 std::string formatLotSummaryCsv(const LotSummary& s);
 

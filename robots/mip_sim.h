@@ -82,14 +82,9 @@ struct MipSimResult {
 };
 
 /// Runs the scenario: `plant` is integrated, `controller` (designed on any model) closes the
-/// loop. @throws std::invalid_argument for bad options.
+/// loop. The result is the trajectory and its figures; presenting it (CSV, animation) is the
+/// application's (app/mip_sim_output.h). @throws std::invalid_argument for bad options.
 MipSimResult simulateMip(const MipModel& plant, const MipController& controller,
                          const MipSimOptions& options);
-
-/// CSV with a header; units in the column names.
-std::string mipTrajectoryCsv(const MipSimResult& result);
-/// Self-contained HTML with an SVG-free canvas animation (wheel, chassis, centres of mass,
-/// control effort), in the spirit of Appendix C.
-std::string mipAnimationHtml(const MipSimResult& result, const MipParameters& parameters);
 
 }  // namespace rapid::robots

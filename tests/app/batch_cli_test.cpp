@@ -119,12 +119,15 @@ TEST_F(BatchCli, StoresIdentifiesSummarisesQueriesAndExports) {
   // Queries.
   const auto trials = runRapid({"db", "trials", "--db", db, "--json"}, d);
   ASSERT_EQ(trials.exit_code, 0) << trials.err;
-  const auto jt = nlohmann::json::parse(trials.out);
+  // `db --json` prints one object (docs/cli-json.md) whose list is under the action's name.
+  const auto trials_doc = nlohmann::json::parse(trials.out);
+  EXPECT_EQ(trials_doc["schema"], "rapid-db-trials");
+  const auto& jt = trials_doc["trials"];
   EXPECT_EQ(jt.size(), 7u);  // 6 identified + the aborted one, stored without identification
   const auto aborted = runRapid({"db", "trials", "--db", db, "--status", "aborted", "--json"}, d);
-  EXPECT_EQ(nlohmann::json::parse(aborted.out).size(), 1u);
+  EXPECT_EQ(nlohmann::json::parse(aborted.out)["trials"].size(), 1u);
   const auto results = runRapid({"db", "results", "--db", db, "--serial", "M1", "--json"}, d);
-  EXPECT_EQ(nlohmann::json::parse(results.out).size(), 3u);
+  EXPECT_EQ(nlohmann::json::parse(results.out)["results"].size(), 3u);
   const auto lots = runRapid({"db", "lots", "--db", db}, d);
   EXPECT_NE(lots.out.find("L "), std::string::npos) << lots.out;
   const auto show = runRapid({"db", "show", std::to_string(jt[0]["id"].get<int>()), "--db", db}, d);
@@ -162,16 +165,16 @@ TEST_F(BatchCli, StoresIdentifiesSummarisesQueriesAndExports) {
   EXPECT_EQ(m1.provenance["trials"].size(), 3u);
   EXPECT_EQ(m1.provenance["rig_calibrations"].size(), 1u);
   // A single result by its id keeps that fit's own standard errors.
-  const auto one = nlohmann::json::parse(results.out)[0];
+  const auto one = nlohmann::json::parse(results.out)["results"][0];
   const auto one_json = d / "one.json";
   const auto er = runRapid({"export", std::to_string(one["id"].get<int>()), "--format", "json",
                             "--out", one_json.string(), "--db", db},
                            d);
   ASSERT_EQ(er.exit_code, 0) << er.err;
   const auto single = robots::readMotorFile(one_json);
-  EXPECT_NEAR(single.k_nm_per_a.value, one["k_nm_per_a"]["value"].get<double>(), 1e-15);
+  EXPECT_NEAR(single.k_nm_per_a.value, one["k_nm_per_a"].get<double>(), 1e-15);
   ASSERT_TRUE(single.k_nm_per_a.se);
-  EXPECT_NEAR(*single.k_nm_per_a.se, one["k_nm_per_a"]["se"].get<double>(), 1e-18);
+  EXPECT_NEAR(*single.k_nm_per_a.se, one["k_nm_per_a_se"].get<double>(), 1e-18);
   const auto shown = runRapid(
       {"db", "show", "--result", std::to_string(one["id"].get<int>()), "--db", db, "--json"}, d);
   ASSERT_EQ(shown.exit_code, 0) << shown.err;

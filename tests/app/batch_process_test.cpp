@@ -2,8 +2,10 @@
 // present; a `rapid batch` killed with SIGKILL mid-transaction leaves a database that passes
 // PRAGMA integrity_check and holds only whole trials (each with its identification).
 //
-// Test hook: RAPID_TEST_IMPORT_DELAY_MS=N makes `rapid batch` hold each import transaction open
-// N ms between the trial row and its identification, so the kill lands inside a transaction.
+// No test hook in rapid: the tests drive the timing through SQLite's own write lock. The
+// concurrency test holds the lock while both processes start, so both queue on it; the kill
+// test watches for the batch holding the lock (a probe transaction that may not wait fails
+// with SQLITE_BUSY exactly then) and kills it at that moment, inside an import transaction.
 
 #include <gtest/gtest.h>
 
@@ -13,6 +15,7 @@
 #include <vector>
 
 #include "app/sqlite_db.h"
+#include "app/store.h"
 #include "daq/trial_file.h"
 #include "tests/app/batch_process_helpers.h"
 #include "tests/app/batch_trials_fixture.h"
@@ -45,20 +48,42 @@ std::int64_t query(const std::filesystem::path& db, const std::string& sql) {
   return c.queryInt(sql);
 }
 
+/// True while another connection holds the database's write lock, i.e. is inside a write
+/// transaction: a BEGIN IMMEDIATE that may not wait fails with SQLITE_BUSY then.
+bool writerInsideTransaction(app::sqlite::Connection& probe) {
+  try {
+    probe.exec("BEGIN IMMEDIATE");
+  } catch (const app::sqlite::Error& e) {
+    if (e.isBusy()) return true;
+    throw;
+  }
+  probe.exec("ROLLBACK");
+  return false;
+}
+
 TEST(BatchProcess, TwoConcurrentBatchesIntoOneDatabaseBothFinish) {
   TempDir dir("batch-conc");
   const auto files = writeSmallTrials(dir / "trials", 10);
   const auto db = dir / "shared.db";
+  { app::Store created(db); }  // the schema exists before either process starts
   // A: files 0-5, B: files 4-9 (4 and 5 in both): the union is 10 trials.
   std::vector<std::string> a{"batch", "--lot", "C", "--db", db.string(), "--jobs", "1"};
   std::vector<std::string> b = a;
   a.insert(a.end(), files.begin(), files.begin() + 6);
   b.insert(b.end(), files.begin() + 4, files.end());
-  // Each import holds its transaction 20 ms, so the two writers really contend for the lock.
-  RapidProcess pa(a, dir.path(), "a", {"RAPID_TEST_IMPORT_DELAY_MS=20"});
-  RapidProcess pb(b, dir.path(), "b", {"RAPID_TEST_IMPORT_DELAY_MS=20"});
-  const RunResult ra = pa.wait();
-  const RunResult rb = pb.wait();
+  RunResult ra, rb;
+  {
+    // Both writers start while the test holds the write lock, so both wait on it (busy timeout)
+    // and then contend for it trial by trial.
+    app::sqlite::Connection holder(db.string());
+    holder.exec("BEGIN IMMEDIATE");
+    RapidProcess pa(a, dir.path(), "a");
+    RapidProcess pb(b, dir.path(), "b");
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    holder.exec("ROLLBACK");
+    ra = pa.wait();
+    rb = pb.wait();
+  }
   EXPECT_EQ(ra.exit_code, 0) << ra.err;
   EXPECT_EQ(rb.exit_code, 0) << rb.err;
   EXPECT_EQ(query(db, "SELECT COUNT(*) FROM trials"), 10);
@@ -75,12 +100,12 @@ TEST(BatchProcess, KillMinus9MidBatchLeavesOnlyWholeTrials) {
   std::vector<std::string> args{"batch", "--lot", "K", "--db", db.string(), "--jobs", "1"};
   args.insert(args.end(), files.begin(), files.end());
   std::int64_t committed = 0;
+  bool killed_inside = false;
   {
-    // 300 ms inside each transaction: the process spends most of its time mid-transaction.
-    RapidProcess p(args, dir.path(), "k", {"RAPID_TEST_IMPORT_DELAY_MS=300"});
-    // Wait for two committed trials, then kill while the third is inside its transaction.
+    RapidProcess p(args, dir.path(), "k");
+    // Wait for two committed trials, then kill while the next one is inside its transaction.
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-    while (std::chrono::steady_clock::now() < deadline) {
+    while (std::chrono::steady_clock::now() < deadline && committed < 2) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
       if (!std::filesystem::exists(db)) continue;
       try {
@@ -88,11 +113,22 @@ TEST(BatchProcess, KillMinus9MidBatchLeavesOnlyWholeTrials) {
       } catch (const app::sqlite::Error&) {
         continue;  // schema not created yet
       }
-      if (committed >= 2) break;
     }
     ASSERT_GE(committed, 2) << "the batch never committed two trials";
-    std::this_thread::sleep_for(std::chrono::milliseconds(150));
-    p.kill9();
+    app::sqlite::Connection probe(db.string());
+    probe.setBusyTimeout(0);
+    while (std::chrono::steady_clock::now() < deadline) {
+      if (writerInsideTransaction(probe)) {
+        p.kill9();
+        killed_inside = true;
+        break;
+      }
+      // No pause: an import transaction lasts only a millisecond or so. A probe that gets the
+      // lock holds it for microseconds; a batch that meets it waits in its busy handler and
+      // retries.
+      std::this_thread::yield();
+    }
+    ASSERT_TRUE(killed_inside) << "never saw the batch inside a transaction";
     EXPECT_EQ(p.wait().exit_code, -1);
   }
   app::sqlite::Connection c(db.string());

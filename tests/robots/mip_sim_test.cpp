@@ -117,21 +117,6 @@ TEST(MipSim, SeededNoiseIsReproducible) {
   EXPECT_NE(a.samples.back().x_est, c.samples.back().x_est);
 }
 
-TEST(MipSim, WritesCsvAndAnimation) {
-  const Fixture fx;
-  MipSimOptions o;
-  o.duration_s = 0.5;
-  const MipSimResult r = simulateMip(fx.model, fx.controller, o);
-  const std::string csv = mipTrajectoryCsv(r);
-  EXPECT_EQ(csv.rfind("t_s,phi_rad,theta_rad,", 0), 0u);
-  EXPECT_EQ(static_cast<std::size_t>(std::count(csv.begin(), csv.end(), '\n')),
-            r.samples.size() + 1);
-  const std::string html = mipAnimationHtml(r, fx.model.parameters());
-  EXPECT_NE(html.find("<canvas"), std::string::npos);
-  EXPECT_NE(html.find("\"frames\""), std::string::npos);
-  EXPECT_EQ(html.find("http"), std::string::npos);  // self-contained
-}
-
 TEST(MipSim, RejectsBadOptions) {
   const Fixture fx;
   MipSimOptions o;
