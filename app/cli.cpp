@@ -5,11 +5,83 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <string>
 
+#include "app/header_export.h"
+#include "app/sqlite_db.h"
+#include "app/store.h"
+#include "daq/backend.h"
+#include "daq/channel_map.h"
 #include "daq/trial.h"
+#include "daq/trial_file.h"
+#include "ident/motor_fit.h"
+#include "ident/spindown.h"
 
 namespace rapid::app {
+
+int reportFailure(std::string_view command_name, std::FILE* err) {
+  const std::string command(command_name);
+  const auto print = [&](const char* kind, const std::exception& e) {
+    std::fprintf(err, "rapid %s: %s%s\n", command.c_str(), kind, e.what());
+  };
+  try {
+    throw;
+  } catch (const UsageError& e) {
+    print("", e);
+    std::fprintf(err, "Run 'rapid %s --help' for the options.\n", command.c_str());
+    return kExitUsage;
+  } catch (const InvalidInput& e) {
+    print("", e);
+    return kExitInvalidInput;
+  } catch (const Refused& e) {
+    print("", e);
+    return kExitRefused;
+  } catch (const DeviceFault& e) {
+    print("", e);
+    return kExitDevice;
+  } catch (const RunAborted& e) {
+    print("", e);
+    return kExitAborted;
+  } catch (const StoreFailure& e) {
+    print("", e);
+    return kExitStore;
+  }
+  // Library errors that mean the same in every command; their messages carry their context.
+  catch (const daq::TrialFormatError& e) {
+    print("", e);
+    return kExitInvalidInput;
+  } catch (const daq::ChannelMapError& e) {
+    print("", e);
+    return kExitInvalidInput;
+  } catch (const ident::IdentificationRefused& e) {
+    print("refused: ", e);
+    return kExitRefused;
+  } catch (const ident::SpindownRefused& e) {
+    print("refused: ", e);
+    return kExitRefused;
+  } catch (const ExportRefused& e) {
+    print("refused: ", e);
+    return kExitRefused;
+  } catch (const daq::DeviceError& e) {
+    print("device error: ", e);
+    return kExitDevice;
+  } catch (const sqlite::Error& e) {
+    print("database error: ", e);
+    return kExitStore;
+  } catch (const StoreError& e) {
+    print("database error: ", e);
+    return kExitStore;
+  }
+  // Anything else is a bug in rapid, whatever it says.
+  catch (const std::exception& e) {
+    print("internal error: ", e);
+    return kExitInternal;
+  } catch (...) {
+    std::fprintf(err, "rapid %s: internal error: an exception of unknown type\n", command.c_str());
+    return kExitInternal;
+  }
+}
 
 const char* exitCodeHelp() {
   return "Exit codes:\n"

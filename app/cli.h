@@ -5,9 +5,10 @@
 // A command is two steps, as in Qt's dnslookup example: parse the arguments into an options
 // struct (validated; a bad command line is a UsageError naming the option, the value and what was
 // expected), then run on that struct. A command never chooses an exit code and never exits: it
-// returns on success and throws one of the CommandError kinds below otherwise; main() alone maps
-// each kind (and the few library errors that mean the same everywhere) to its exit code and
-// prints "rapid <command>: <message>". Anything else that escapes is a bug: exit 1.
+// returns on success and throws one of the CommandError kinds below otherwise; main() alone,
+// through reportFailure(), maps each kind (and the few library errors that mean the same
+// everywhere) to its exit code and prints "rapid <command>: <message>". Anything else that
+// escapes is a bug: exit 1 "internal error".
 //
 // A new command: a cmd_<name>.cpp defining `void run<Name>(const QStringList&)` (declared below)
 // and a line in commands() (cli.cpp); its README row and --help text say what it does.
@@ -17,6 +18,7 @@
 #include <QStringList>
 
 #include <cstdint>
+#include <cstdio>
 #include <filesystem>
 #include <optional>
 #include <span>
@@ -93,6 +95,12 @@ auto readingInput(F&& read, std::string_view context = {}) -> decltype(read()) {
     throw fail(e.what());
   }
 }
+
+/// The one mapping from failures to exit codes, for main() only: call it inside a catch block.
+/// Prints "rapid <command>: <message>" on `err` (a UsageError adds the pointer to --help, library
+/// errors a word for their kind) and returns the code of the exception being handled; one that
+/// is neither a CommandError nor a known library error is a bug, kExitInternal.
+int reportFailure(std::string_view command, std::FILE* err = stderr);
 
 /// Text for the exit-code section of every --help.
 const char* exitCodeHelp();
