@@ -129,8 +129,10 @@ daq::SessionReport runTrialSession(daq::Backend& backend, std::span<const double
   }
 }
 
-void finishRun(const daq::SessionReport& report, RunFinish finish) {
-  Json& doc = finish.document;
+namespace {
+
+/// The run summary keys of docs/cli-json.md, identification null until there is one.
+void putRunSummary(Json& doc, const daq::SessionReport& report) {
   const auto& t = report.timing;
   doc["trial_file"] = report.out.string();
   doc["rows"] = report.rows;
@@ -149,38 +151,39 @@ void finishRun(const daq::SessionReport& report, RunFinish finish) {
     doc["timing"] = nullptr;
   }
   doc["identification"] = nullptr;
+}
 
-  if (report.aborted()) {
-    if (finish.json) printJson(doc);
-    const std::string message = "run ABORTED (" + std::string(daq::toString(report.abort_kind)) +
-                                "): " + report.abort_reason + "; motor stopped, " +
-                                std::to_string(report.rows) + " rows saved to " +
-                                report.out.string() + ", marked aborted";
-    if (report.abort_kind == daq::AbortKind::kDevice) throw DeviceFault(message);
-    throw RunAborted(message);
+void printRunSummary(const daq::SessionReport& report) {
+  const auto& t = report.timing;
+  std::printf("wrote %s: %zu rows\n", report.out.c_str(), report.rows);
+  if (t.paced) {
+    std::printf(
+        "timing%s: %zu ticks, lateness p50 %.3f ms, p99 %.3f ms, max %.3f ms; %zu late "
+        "(> 0.5 ms), %zu missed\n",
+        t.hardware_clock ? " (against the board's sample clock, above its minimum latency)" : "",
+        t.ticks, 1e3 * t.p50_s, 1e3 * t.p99_s, 1e3 * t.max_s, t.late_ticks, t.missed_ticks);
   }
-  if (!finish.json) {
-    std::printf("wrote %s: %zu rows\n", report.out.c_str(), report.rows);
-    if (t.paced) {
-      std::printf(
-          "timing%s: %zu ticks, lateness p50 %.3f ms, p99 %.3f ms, max %.3f ms; %zu late "
-          "(> 0.5 ms), %zu missed\n",
-          t.hardware_clock ? " (against the board's sample clock, above its minimum latency)" : "",
-          t.ticks, 1e3 * t.p50_s, 1e3 * t.p99_s, 1e3 * t.max_s, t.late_ticks, t.missed_ticks);
-    }
-  }
-  if (!finish.identify) {
-    if (finish.json) printJson(doc);
-    return;
-  }
-  // The same identification `rapid identify` runs, on the trial just written.
-  std::optional<IdentifyResult> result;
-  std::exception_ptr failure;  // thrown after the output, which the JSON document needs whole
-  const std::string saved = "trial saved to " + report.out.string();
+}
+
+/// The failure an aborted run is: a device fault, or an abort (limit, signal, stall, file).
+[[noreturn]] void throwAborted(const daq::SessionReport& report) {
+  const std::string message = "run ABORTED (" + std::string(daq::toString(report.abort_kind)) +
+                              "): " + report.abort_reason + "; motor stopped, " +
+                              std::to_string(report.rows) + " rows saved to " +
+                              report.out.string() + ", marked aborted";
+  if (report.abort_kind == daq::AbortKind::kDevice) throw DeviceFault(message);
+  throw RunAborted(message);
+}
+
+/// The same identification `rapid identify` runs, on the trial just written. A failure comes
+/// back as the exception to throw once the output is printed (the JSON document needs it whole).
+std::optional<IdentifyResult> identifySavedTrial(const std::filesystem::path& out,
+                                                 const ident::RigCalibration* rig,
+                                                 std::exception_ptr& failure) {
+  const std::string saved = "trial saved to " + out.string();
   try {
-    const daq::Trial trial = daq::readTrialFile(report.out);
-    result =
-        identifyTrial(trial, fitOptionsForTrial(trial, ident::FitOptions{}, false), finish.rig);
+    const daq::Trial trial = daq::readTrialFile(out);
+    return identifyTrial(trial, fitOptionsForTrial(trial, ident::FitOptions{}, false), rig);
   } catch (const ident::IdentificationRefused& e) {
     failure = std::make_exception_ptr(Refused(saved + ", but identification refused: " + e.what()));
   } catch (const daq::TrialFormatError& e) {
@@ -190,6 +193,22 @@ void finishRun(const daq::SessionReport& report, RunFinish finish) {
     failure = std::make_exception_ptr(
         InvalidInput(saved + ", but it could not be identified: " + e.what()));
   }
+  return std::nullopt;
+}
+
+}  // namespace
+
+void finishRun(const daq::SessionReport& report, RunFinish finish) {
+  Json& doc = finish.document;
+  putRunSummary(doc, report);
+  if (report.aborted()) {
+    if (finish.json) printJson(doc);
+    throwAborted(report);
+  }
+  if (!finish.json) printRunSummary(report);
+  std::exception_ptr failure;
+  std::optional<IdentifyResult> result;
+  if (finish.identify) result = identifySavedTrial(report.out, finish.rig, failure);
   if (finish.json) {
     if (result) doc["identification"] = identifyReportJson(*result, report.out.string());
     printJson(doc);
