@@ -207,6 +207,16 @@ void requireExclusive(const QCommandLineParser& parser, const QCommandLineOption
   }
 }
 
+std::filesystem::path existingDatabase(const std::string& db_path) {
+  const std::filesystem::path path =
+      db_path.empty() ? defaultDatabasePath() : std::filesystem::path(db_path);
+  if (!std::filesystem::exists(path)) {
+    throw StoreFailure("no database at '" + path.string() +
+                       "' (rapid batch creates it; or pass --db PATH)");
+  }
+  return path;
+}
+
 std::span<const Command> commands() {
   static const std::array<Command, 11> kCommands{{
       {"run", "acquire a sweep (sim or comedi), stream the trial, identify it", &runRun},

@@ -141,6 +141,10 @@ void requireNoPositional(const QCommandLineParser& parser);
 void requireExclusive(const QCommandLineParser& parser, const QCommandLineOption& a,
                       const QCommandLineOption& b);
 
+/// The database a query names: `db_path`, else the default (app/store.h). A query never creates
+/// one, so a mistyped --db leaves nothing behind. @throws StoreFailure when there is none.
+std::filesystem::path existingDatabase(const std::string& db_path);
+
 struct Command {
   std::string_view name;
   std::string_view summary;

@@ -334,13 +334,7 @@ void exportTrial(Store& store, const DbOptions& o) {
 }
 
 void db(const DbOptions& o) {
-  const std::filesystem::path db_path =
-      o.db_path.empty() ? defaultDatabasePath() : std::filesystem::path(o.db_path);
-  // Queries never create a database: a mistyped --db must not leave an empty one behind.
-  if (!std::filesystem::exists(db_path)) {
-    throw StoreFailure("no database at '" + db_path.string() +
-                       "' (rapid batch creates it; or pass --db PATH)");
-  }
+  const std::filesystem::path db_path = existingDatabase(o.db_path);
   try {
     Store store(db_path);
     switch (o.action) {

@@ -160,13 +160,7 @@ struct ExportSource {
 };
 
 ExportSource fromStore(const ExportOptions& o) {
-  const std::filesystem::path db_path =
-      o.db_path.empty() ? defaultDatabasePath() : std::filesystem::path(o.db_path);
-  // Queries never create a database: a mistyped --db must not leave an empty one behind.
-  if (!std::filesystem::exists(db_path)) {
-    throw StoreFailure("no database at '" + db_path.string() +
-                       "' (rapid batch creates it; or pass --db PATH)");
-  }
+  const std::filesystem::path db_path = existingDatabase(o.db_path);
   ExportSource out;
   try {
     Store store(db_path);

@@ -5,14 +5,13 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include <unistd.h>
-
 #include <filesystem>
 #include <fstream>
 #include <string>
 #include <vector>
 
 #include "rapid_process.h"
+#include "tests/app/batch_trials_fixture.h"
 
 namespace {
 
@@ -27,14 +26,6 @@ const std::filesystem::path kSource = RAPID_SOURCE_DIR;
 
 class ExitCodes : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("rapid-exit-codes-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
   ProcessResult run(const std::vector<std::string>& args) { return runRapid(args, dir_); }
   std::vector<std::string> simRun(const std::string& out) const {
     return {"run",        "--motor", "maxon-amax22-64", "--serial", "s", "--bolts", "4",
@@ -47,7 +38,8 @@ class ExitCodes : public ::testing::Test {
       EXPECT_TRUE(ext == ".stdout" || ext == ".stderr" || e.is_directory()) << e.path();
     }
   }
-  std::filesystem::path dir_;
+  rapid::testing::TempDir tmp_{"exit-codes"};
+  const std::filesystem::path& dir_ = tmp_.path();
 };
 
 TEST_F(ExitCodes, AUsageErrorIsOneLineAndAPointerToHelp) {

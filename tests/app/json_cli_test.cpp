@@ -5,8 +5,6 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -19,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include "rapid_process.h"
+#include "tests/app/batch_trials_fixture.h"
 
 namespace {
 
@@ -74,17 +73,10 @@ Json parseDocument(const ProcessResult& r, const std::string& schema) {
 
 class JsonCli : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("rapid-json-cli-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
   ProcessResult run(const std::vector<std::string>& args) { return runRapid(args, dir_); }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
-  std::filesystem::path dir_;
+  rapid::testing::TempDir tmp_{"json-cli"};
+  const std::filesystem::path& dir_ = tmp_.path();
 };
 
 TEST_F(JsonCli, IdentifyAgreesWithItsTable) {
