@@ -13,11 +13,13 @@ option(RAPID_WERROR "Treat warnings as errors" ON)
 option(RAPID_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(RAPID_BUILD_TESTS "Build the GoogleTest suites and benchmarks" ON)
 
+include(GNUInstallDirs)
 include(cmake/Rapid.cmake)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 
+add_subdirectory(base)
 add_subdirectory(daq)
 add_subdirectory(ident)
 add_subdirectory(robots)
@@ -30,7 +32,6 @@ endif()
 
 # Install: the `rapid` command line and the find_package(rapid) package, whose
 # rapid_motor_header() turns a motor parameter file into a firmware header at build time.
-include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 set(RAPID_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/rapid)
 set(RAPID_INSTALL_MOTORDIR ${CMAKE_INSTALL_DATADIR}/rapid/motors)

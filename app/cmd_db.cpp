@@ -13,6 +13,7 @@
 #include "app/cli.h"
 #include "app/header_export.h"
 #include "app/store.h"
+#include "base/file.h"
 
 namespace rapid::app {
 
@@ -348,7 +349,7 @@ int runDb(const QStringList& args) {
     }
     const std::string bytes = store.trialSourceBytes(id);
     try {
-      writeFileAtomic(o.out, bytes);
+      base::writeFileAtomically(o.out, bytes);
     } catch (const std::runtime_error& e) {
       std::fprintf(stderr, "rapid db export-trial: %s\n", e.what());
       return kExitInvalidInput;

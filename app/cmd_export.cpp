@@ -12,6 +12,7 @@
 #include "app/cli.h"
 #include "app/header_export.h"
 #include "app/store.h"
+#include "base/file.h"
 #include "robots/motor_file.h"
 
 namespace rapid::app {
@@ -222,7 +223,7 @@ int runExport(const QStringList& args) {
     if (o.format == "json") {
       robots::writeMotorFile(o.out, motor);
     } else {
-      writeFileAtomic(o.out, formatMotorHeader(motor, HeaderOptions{o.prefix}));
+      base::writeFileAtomically(o.out, formatMotorHeader(motor, HeaderOptions{o.prefix}));
     }
   } catch (const std::invalid_argument& e) {
     std::fprintf(stderr, "rapid export: %s\n", e.what());

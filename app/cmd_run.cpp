@@ -14,6 +14,7 @@
 #include "app/cli.h"
 #include "app/cmd_run_common.h"
 #include "app/rig_file.h"
+#include "base/format.h"
 #include "daq/backend_comedi.h"
 #include "daq/backend_sim.h"
 #include "daq/session.h"
@@ -278,10 +279,10 @@ int runRun(const QStringList& args) {
   metadata.set("motor_serial", o.serial);
   metadata.set("disc_bolts", std::to_string(o.bolts));
   metadata.set("disc_nuts", std::to_string(o.nuts));
-  metadata.set("supply_nominal_v", daq::shortestDecimal(supply_v));
+  metadata.set("supply_nominal_v", base::shortestDecimal(supply_v));
   metadata.set("motor_file", motor_path.string());
-  metadata.set("sweep_duration_s", daq::shortestDecimal(o.duration_s));
-  metadata.set("sweep_max_voltage_v", daq::shortestDecimal(sweep_options.max_voltage_v));
+  metadata.set("sweep_duration_s", base::shortestDecimal(o.duration_s));
+  metadata.set("sweep_max_voltage_v", base::shortestDecimal(sweep_options.max_voltage_v));
 
   if (o.rt_priority > 0) {
     const std::string why = enableRealtimePriority(o.rt_priority);

@@ -11,7 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/cli.h"
-#include "daq/file_io.h"
+#include "base/file.h"
 #include "robots/mip_sim.h"
 #include "robots/motor_file.h"
 
@@ -41,7 +41,7 @@ struct Failure {
 
 void writeAtomically(const std::filesystem::path& path, const std::string& text) {
   try {
-    daq::writeFileAtomically(path, text);
+    base::writeFileAtomically(path, text);
   } catch (const std::exception& e) {
     throw Failure{kExitInvalidInput, e.what()};
   }

@@ -1,9 +1,6 @@
 #include "app/header_export.h"
 
-#include "daq/trial.h"
-
 #include <QDateTime>
-#include <QSaveFile>
 
 #include <cctype>
 #include <charconv>
@@ -11,6 +8,8 @@
 #include <cstdio>
 #include <map>
 #include <set>
+
+#include "base/format.h"
 
 namespace rapid::app {
 
@@ -32,7 +31,7 @@ robots::Estimate aggregate(const std::vector<double>& values, const std::vector<
 // (std::to_chars), plus ".0" when it would otherwise be an integer literal (64 -> 64.0).
 std::string literal(double v) {
   if (!std::isfinite(v)) throw std::invalid_argument("cannot write a non-finite constant");
-  std::string s = daq::shortestDecimal(v);
+  std::string s = base::shortestDecimal(v);
   if (s.find_first_of(".eE") == std::string::npos) s += ".0";
   return s;
 }
@@ -250,23 +249,6 @@ std::string formatMotorHeader(const robots::MotorParameters& m, const HeaderOpti
   }
   out += "\n#endif /* " + guard + " */\n";
   return out;
-}
-
-void writeFileAtomic(const std::string& path, std::string_view bytes) {
-  QSaveFile file(QString::fromStdString(path));
-  if (!file.open(QIODevice::WriteOnly)) {
-    throw std::runtime_error(path +
-                             ": cannot open for writing: " + file.errorString().toStdString());
-  }
-  if (file.write(bytes.data(), static_cast<qint64>(bytes.size())) !=
-      static_cast<qint64>(bytes.size())) {
-    const std::string why = file.errorString().toStdString();
-    file.cancelWriting();
-    throw std::runtime_error(path + ": write failed: " + why);
-  }
-  if (!file.commit()) {
-    throw std::runtime_error(path + ": cannot commit: " + file.errorString().toStdString());
-  }
 }
 
 }  // namespace rapid::app

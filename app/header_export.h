@@ -51,8 +51,4 @@ struct HeaderOptions {
 /// identifier.
 std::string formatMotorHeader(const robots::MotorParameters& motor, const HeaderOptions& options);
 
-/// Atomic write (temporary file beside `path`, then rename). Throws std::runtime_error naming the
-/// path on failure.
-void writeFileAtomic(const std::string& path, std::string_view bytes);
-
 }  // namespace rapid::app

@@ -25,21 +25,22 @@ struct RigFile {
   nlohmann::json provenance = nlohmann::json::object();
 };
 
-/// Parses a rig file. Throws std::runtime_error naming `source`, the JSON path of the offending
-/// field and what was expected ("rig.json: /jb_kgm2: expected a non-negative number, got -1").
+/// Parses a rig file. @throws base::InputError naming `source`, line:column, the JSON pointer of
+/// the offending field and what was expected ("rig.json:3:14: /jb_kgm2: expected a finite
+/// number >= 0, got -1").
 RigFile parseRigFile(std::string_view json_text, std::string_view source);
 /// parseRigFile(...).rig.
 ident::RigCalibration parseRigCalibration(std::string_view json_text, std::string_view source);
 
-/// Reads and parses `path` (errors name the path). Throws std::runtime_error.
+/// Reads and parses `path` (errors name the path). @throws base::FileError, base::InputError.
 RigFile readRigFileWithProvenance(const std::filesystem::path& path);
 ident::RigCalibration readRigFile(const std::filesystem::path& path);
 
-/// The file text (pretty-printed, units stated, trailing newline). Throws std::invalid_argument
+/// The file text (pretty-printed, units stated, trailing newline). @throws base::InvalidValue
 /// if a value is negative or not finite, or `provenance` is not an object.
 std::string formatRigFile(const ident::RigCalibration& rig,
                           const nlohmann::json& provenance = nlohmann::json::object());
-/// Atomic: writes a temporary file beside `path`, then renames it. Throws std::runtime_error.
+/// base::writeFileAtomically. @throws base::FileError.
 void writeRigFile(const std::filesystem::path& path, const ident::RigCalibration& rig,
                   const nlohmann::json& provenance = nlohmann::json::object());
 

@@ -2,10 +2,11 @@
 
 #include <charconv>
 #include <cmath>
-#include <fstream>
-#include <sstream>
-#include <stdexcept>
 #include <system_error>
+
+#include "base/error.h"
+#include "base/file.h"
+#include "base/format.h"
 
 namespace rapid::app {
 namespace {
@@ -30,16 +31,12 @@ class LineScanner {
   [[nodiscard]] std::string_view rest() const { return line_.substr(pos_); }
 
   [[noreturn]] void fail(const std::string& expected) const {
-    std::string found = "end of line";
-    if (!atEnd()) {
-      // Built with append: GCC 12 warns falsely (-Wrestrict) on `"'" + std::string(...)`.
-      found = "'";
-      found.append(rest().substr(0, 20));
-      found.append("'");
-    }
-    throw std::runtime_error(std::string(source_) + ":" + std::to_string(line_no_) + ":" +
-                             std::to_string(pos_ + 1) + ": expected " + expected + ", found " +
-                             found);
+    failAt(pos_,
+           "expected " + expected + ", got " + (atEnd() ? "end of line" : base::quote(rest())));
+  }
+  [[noreturn]] void failAt(std::size_t pos, const std::string& message) const {
+    throw base::InputError(std::string(source_), line_no_, base::textPosition(line_, pos).column,
+                           message);
   }
 
  private:
@@ -101,7 +98,7 @@ const RigParam* RigParams::find(std::string_view name) const {
 double RigParams::get(std::string_view name) const {
   const RigParam* p = find(name);
   if (p == nullptr) {
-    throw std::runtime_error(source_ + ": missing parameter '" + std::string(name) + "'");
+    throw base::InputError(source_, 0, 0, "missing parameter '" + std::string(name) + "'");
   }
   return p->value;
 }
@@ -110,8 +107,9 @@ int RigParams::getInt(std::string_view name) const {
   const double v = get(name);
   if (v != std::floor(v) || std::abs(v) > 1e6) {
     const RigParam* p = find(name);
-    throw std::runtime_error(source_ + ":" + std::to_string(p->line) + ": " + std::string(name) +
-                             " = " + std::to_string(v) + ": expected a whole number");
+    throw base::InputError(source_, p->line, 0,
+                           std::string(name) + " = " + base::shortestDecimal(v) +
+                               ": expected a whole number of at most 1e6");
   }
   return static_cast<int>(v);
 }
@@ -164,9 +162,8 @@ RigParams parseRigParams(std::string_view text, std::string_view source) {
     if (comment.empty()) sc.fail("a unit in the trailing comment");
     for (const RigParam& p : params) {
       if (p.name == name) {
-        throw std::runtime_error(std::string(source) + ":" + std::to_string(line_no) + ":" +
-                                 std::to_string(name_start + 1) + ": '" + name +
-                                 "' repeats the parameter of line " + std::to_string(p.line));
+        sc.failAt(name_start,
+                  "'" + name + "' repeats the parameter of line " + std::to_string(p.line));
       }
     }
     params.push_back({std::move(name), value, std::move(comment), line_no});
@@ -176,11 +173,7 @@ RigParams parseRigParams(std::string_view text, std::string_view source) {
 }
 
 RigParams readRigParams(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path.string() + ": cannot open for reading");
-  std::ostringstream text;
-  text << in.rdbuf();
-  return parseRigParams(text.str(), path.string());
+  return parseRigParams(base::readFile(path), path.string());
 }
 
 std::filesystem::path defaultRigParamsPath() {
@@ -206,7 +199,7 @@ ident::BoltNutGeometry boltNutGeometry(const RigParams& p) {
   try {
     g.validate();
   } catch (const std::invalid_argument& e) {
-    throw std::runtime_error(p.source() + ": " + e.what());
+    throw base::InputError(p.source(), 0, 0, e.what());
   }
   return g;
 }

@@ -31,7 +31,7 @@ class RigParams {
   RigParams(std::string source, std::vector<RigParam> params)
       : source_(std::move(source)), params_(std::move(params)) {}
 
-  /// Value of `name`; throws std::runtime_error "<source>: missing parameter 'name'".
+  /// Value of `name`; throws base::InputError "<source>: missing parameter 'name'".
   [[nodiscard]] double get(std::string_view name) const;
   /// A whole number (e.g. hole_count); throws if absent or not an integer.
   [[nodiscard]] int getInt(std::string_view name) const;
@@ -44,14 +44,14 @@ class RigParams {
   std::vector<RigParam> params_;
 };
 
-/// Parses the text. Throws std::runtime_error with source:line:column.
+/// Parses the text. @throws base::InputError with source:line:column.
 RigParams parseRigParams(std::string_view text, std::string_view source);
 RigParams readRigParams(const std::filesystem::path& path);
 
 /// The repository's parameter file (RAPID_SOURCE_DIR/mechanical/rapid_params.scad).
 std::filesystem::path defaultRigParamsPath();
 
-/// The bolt/nut geometry in SI units (the file is in mm). Throws std::runtime_error naming the
+/// The bolt/nut geometry in SI units (the file is in mm). @throws base::InputError naming the
 /// source and parameter when one is missing or out of range.
 ident::BoltNutGeometry boltNutGeometry(const RigParams& params);
 

@@ -1,6 +1,6 @@
 # rapid_daq: samples, trial files, the bench model, the sweep, backends and the acquisition session.
 rapid_library(rapid_daq)
-target_link_libraries(rapid_daq PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_link_libraries(rapid_daq PUBLIC rapid_base Eigen3::Eigen nlohmann_json::nlohmann_json)
 # fast_float (header-only, libfast-float-dev): the trial reader's decimal parser, only in
 # daq/trial_file.cpp.
 find_path(FAST_FLOAT_INCLUDE_DIR fast_float/fast_float.h

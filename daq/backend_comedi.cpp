@@ -14,6 +14,7 @@
 #include <regex>
 #include <utility>
 
+#include "base/numeric.h"
 #include "daq/comedi_api.h"
 
 namespace rapid::daq {
@@ -57,12 +58,6 @@ std::string subdeviceTypeName(int type) {
     default:
       return "type " + std::to_string(type);
   }
-}
-
-double monotonicS() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
 /// Checks one (subdevice, channel) against the allowed types; appends problems.
@@ -531,10 +526,10 @@ void ComediBackend::readScan(std::uint32_t& current_raw, std::uint32_t& supply_r
   std::array<unsigned char, 2 * sizeof(lsampl_t)> buf{};
   const std::size_t want = 2 * sample_bytes_;
   std::size_t got = 0;
-  const double give_up = monotonicS() + 1.0;
+  const double give_up = base::monotonicS() + 1.0;
   const std::string scan = "scan " + std::to_string(scan_index_);
   while (got < want) {  // a scan may come in pieces: keep reading until it is whole
-    const double left_s = give_up - monotonicS();
+    const double left_s = give_up - base::monotonicS();
     pollfd p{fd, POLLIN, 0};
     const int rc = left_s <= 0.0 ? 0 : api_->poll(&p, 1, static_cast<int>(std::ceil(left_s * 1e3)));
     if (rc < 0) {
@@ -629,7 +624,7 @@ void ComediBackend::start() {
   counts_ = 0;
   // Last: once the command runs, the analog-input subdevice is busy (no more data_read on it).
   if (use_command_) startCommand();
-  t0_s_ = monotonicS();
+  t0_s_ = base::monotonicS();
   started_ = true;
 }
 
@@ -649,7 +644,7 @@ Sample ComediBackend::read() {
     current_v = toVolts(map_.current, current_, current_raw);
     supply_adc_v = toVolts(map_.supply, supply_, supply_raw);
   } else {
-    s.time_s = monotonicS() - t0_s_;
+    s.time_s = base::monotonicS() - t0_s_;
     current_v = readVolts(map_.current, current_);
     supply_adc_v = readVolts(map_.supply, supply_);
   }

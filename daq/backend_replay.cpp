@@ -4,6 +4,8 @@
 #include <string>
 #include <utility>
 
+#include "base/format.h"
+
 namespace rapid::daq {
 
 ReplayBackend::ReplayBackend(Trial trial, std::string source, double duty_tolerance)
@@ -24,8 +26,8 @@ DeviceCapabilities ReplayBackend::capabilities() const {
 void ReplayBackend::configure(const AcquisitionConfig& config) {
   const double rate = trial_.metadata.sampleRateHz();
   if (std::abs(config.sample_rate_hz - rate) > 1e-9 * rate) {
-    throw DeviceError(source_ + ": recorded at " + shortestDecimal(rate) + " Hz, asked for " +
-                      shortestDecimal(config.sample_rate_hz) + " Hz");
+    throw DeviceError(source_ + ": recorded at " + base::shortestDecimal(rate) + " Hz, asked for " +
+                      base::shortestDecimal(config.sample_rate_hz) + " Hz");
   }
 }
 
@@ -51,15 +53,17 @@ void ReplayBackend::write(double duty) {
   if (!read_pending_) {
     // A write without a read is the session stopping the motor (duty 0); nothing to compare.
     if (duty == 0.0) return;
-    throw DeviceError(source_ + ": duty " + shortestDecimal(duty) + " written without a read");
+    throw DeviceError(source_ + ": duty " + base::shortestDecimal(duty) +
+                      " written without a read");
   }
   const double recorded = trial_.duty[row_];
   if (!(std::abs(duty - recorded) <= duty_tolerance_)) {
     // Rows start on the line after the header; the recording's line is not known here, so the
     // row (0-based) is what identifies it.
     throw DeviceError(source_ + ": row " + std::to_string(row_) + " (time_s " +
-                      shortestDecimal(trial_.time_s[row_]) + "): duty written " +
-                      shortestDecimal(duty) + ", recorded " + shortestDecimal(recorded));
+                      base::shortestDecimal(trial_.time_s[row_]) + "): duty written " +
+                      base::shortestDecimal(duty) + ", recorded " +
+                      base::shortestDecimal(recorded));
   }
   read_pending_ = false;
   ++row_;

@@ -8,19 +8,12 @@
 
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "base/check.h"
+#include "base/format.h"
+#include "base/numeric.h"
+
 namespace rapid::daq {
 namespace {
-
-void require(bool ok, const char* field, double value, const char* constraint) {
-  if (!ok) {
-    throw std::invalid_argument(std::string("BenchPlantParameters.") + field + " = " +
-                                std::to_string(value) + ": expected " + constraint);
-  }
-}
-
-double signOf(double x) {
-  return (x > 0.0) - (x < 0.0);
-}
 
 double quantize(double value, double lsb) {
   return lsb > 0.0 ? std::round(value / lsb) * lsb : value;
@@ -29,22 +22,26 @@ double quantize(double value, double lsb) {
 }  // namespace
 
 void BenchPlantParameters::validate() const {
-  require(r_ohm > 0.0, "r_ohm", r_ohm, "> 0");
-  require(k_nm_per_a > 0.0, "k_nm_per_a", k_nm_per_a, "> 0");
-  require(inductance_h > 0.0, "inductance_h", inductance_h, "> 0");
-  require(js_kgm2 > 0.0, "js_kgm2", js_kgm2, "> 0");
-  require(b_nm_s >= 0.0, "b_nm_s", b_nm_s, ">= 0");
-  require(cs_nm >= 0.0, "cs_nm", cs_nm, ">= 0");
-  require(stiction_nm >= cs_nm, "stiction_nm", stiction_nm, ">= cs_nm");
-  require(supply_nominal_v > 0.0, "supply_nominal_v", supply_nominal_v, "> 0");
-  require(supply_internal_ohm >= 0.0, "supply_internal_ohm", supply_internal_ohm, ">= 0");
-  require(encoder_cpr > 0, "encoder_cpr", encoder_cpr, "> 0");
-  require(current_filter_hz > 0.0, "current_filter_hz", current_filter_hz, "> 0");
-  require(current_noise_a >= 0.0, "current_noise_a", current_noise_a, ">= 0");
-  require(current_lsb_a >= 0.0, "current_lsb_a", current_lsb_a, ">= 0");
-  require(supply_noise_v >= 0.0, "supply_noise_v", supply_noise_v, ">= 0");
-  require(supply_lsb_v >= 0.0, "supply_lsb_v", supply_lsb_v, ">= 0");
-  require(substep_s > 0.0 && substep_s <= 1e-3, "substep_s", substep_s, "in (0, 1e-3]");
+  using base::Range;
+  auto check = [](const char* field, double v, const Range& range) {
+    base::require(std::string("BenchPlantParameters.") + field, v, range);
+  };
+  check("r_ohm", r_ohm, Range::positive());
+  check("k_nm_per_a", k_nm_per_a, Range::positive());
+  check("inductance_h", inductance_h, Range::positive());
+  check("js_kgm2", js_kgm2, Range::positive());
+  check("b_nm_s", b_nm_s, Range::nonNegative());
+  check("cs_nm", cs_nm, Range::nonNegative());
+  check("stiction_nm", stiction_nm, Range::atLeast(cs_nm));
+  check("supply_nominal_v", supply_nominal_v, Range::positive());
+  check("supply_internal_ohm", supply_internal_ohm, Range::nonNegative());
+  base::require("BenchPlantParameters.encoder_cpr", encoder_cpr, Range::positive());
+  check("current_filter_hz", current_filter_hz, Range::positive());
+  check("current_noise_a", current_noise_a, Range::nonNegative());
+  check("current_lsb_a", current_lsb_a, Range::nonNegative());
+  check("supply_noise_v", supply_noise_v, Range::nonNegative());
+  check("supply_lsb_v", supply_lsb_v, Range::nonNegative());
+  check("substep_s", substep_s, Range::leftOpen(0.0, 1e-3));
 }
 
 BenchPlant::BenchPlant(const BenchPlantParameters& parameters, std::uint64_t seed)
@@ -97,13 +94,13 @@ void BenchPlant::substep(double duty, double dt, const Propagator& moving, const
     const double drive = driveTorqueNm();
     if (std::abs(drive) > p_.stiction_nm) {  // breakaway
       stuck_ = false;
-      motion_sign_ = signOf(drive);
+      motion_sign_ = base::signOf(drive);
     }
     return;
   }
   const State before = state_;
   state_ = moving.phi * state_ + moving.gamma * inputs(duty, motion_sign_, noise);
-  if (signOf(state_(kSpeed)) == motion_sign_) return;
+  if (base::signOf(state_(kSpeed)) == motion_sign_) return;
   // ω reached zero inside the sub-step: redo the part up to the reversal exactly, then decide
   // between sticking and reversing (Karnopp-style stick/slip).
   const double fraction = std::clamp(before(kSpeed) / (before(kSpeed) - state_(kSpeed)), 0.0, 1.0);
@@ -125,7 +122,7 @@ void BenchPlant::substep(double duty, double dt, const Propagator& moving, const
       state_(kSpeed) = 0.0;
     }
   } else {
-    motion_sign_ = signOf(drive);
+    motion_sign_ = base::signOf(drive);
     if (rest > 0.0) {
       const Propagator part = propagator(duty, rest, false);
       state_ = part.phi * state_ + part.gamma * inputs(duty, motion_sign_, noise);
@@ -177,9 +174,10 @@ Trial simulateTrial(BenchPlant& plant, std::span<const double> duties, double sa
     throw std::invalid_argument("simulateTrial: sample rate must be > 0");
   Trial trial;
   trial.metadata.set("trial_kind", "sweep");
-  trial.metadata.set("sample_rate_hz", shortestDecimal(sample_rate_hz));
+  trial.metadata.set("sample_rate_hz", base::shortestDecimal(sample_rate_hz));
   trial.metadata.set("encoder_cpr", std::to_string(plant.parameters().encoder_cpr));
-  trial.metadata.set("supply_nominal_v", shortestDecimal(plant.parameters().supply_nominal_v));
+  trial.metadata.set("supply_nominal_v",
+                     base::shortestDecimal(plant.parameters().supply_nominal_v));
   trial.reserve(duties.size());
   const double h = 1.0 / sample_rate_hz;
   const double t0 = plant.timeS();

@@ -1,137 +1,140 @@
 #include "daq/channel_map.h"
 
-#include <cmath>
-#include <fstream>
-#include <initializer_list>
-#include <limits>
-#include <sstream>
+#include <climits>
 
-#include <nlohmann/json.hpp>
+#include "base/file.h"
+#include "base/json.h"
 
 namespace rapid::daq {
 
 namespace {
 
-using nlohmann::json;
+using base::JsonValue;
+using base::Range;
 
-class Reader {
- public:
-  explicit Reader(std::string source) : source_(std::move(source)) {}
+constexpr auto kComments = base::UnderscoreKeys::kComments;  // and "notes", by the key lists
 
-  [[noreturn]] void fail(const std::string& path, const std::string& what) const {
-    throw ChannelMapError(source_ + ": " + path + ": " + what);
+unsigned uint(const JsonValue& obj, std::string_view key, std::optional<unsigned> fallback = {}) {
+  const auto v = obj.find(key);
+  if (!v && fallback) return *fallback;
+  return static_cast<unsigned>(
+      obj.at(key, "a non-negative integer").integer(Range::closed(0, UINT_MAX)));
+}
+
+double number(const JsonValue& obj, std::string_view key, double lo, double hi,
+              std::optional<double> fallback = {}) {
+  const auto v = obj.find(key);
+  if (!v && fallback) return *fallback;
+  return obj.at(key, Range::closed(lo, hi).describe()).number(Range::closed(lo, hi));
+}
+
+int sign(const JsonValue& obj, std::string_view key) {
+  const auto v = obj.find(key);
+  if (!v) return 1;
+  if (!v->json().is_number_integer() || (v->json() != 1 && v->json() != -1)) v->fail("1 or -1");
+  return v->json().get<int>();
+}
+
+std::string string(const JsonValue& obj, std::string_view key,
+                   std::optional<std::string> fallback = {}) {
+  const auto v = obj.find(key);
+  if (!v && fallback) return *fallback;
+  return obj.at(key, "a string").string();
+}
+
+AnalogChannel analog(const JsonValue& root, std::string_view key) {
+  const JsonValue o = root.at(key, "an object").object();
+  o.onlyKeys({"subdevice", "channel", "range", "aref", "notes"}, kComments);
+  AnalogChannel a;
+  a.subdevice = uint(o, "subdevice");
+  a.channel = uint(o, "channel");
+  a.range = uint(o, "range", 0U);
+  if (const auto aref = o.find("aref")) {
+    constexpr AnalogRef kRefs[] = {AnalogRef::kGround, AnalogRef::kCommon, AnalogRef::kDiff,
+                                   AnalogRef::kOther};
+    a.aref = kRefs[aref->oneOf({"ground", "common", "diff", "other"})];
+  }
+  return a;
+}
+
+ChannelMap parse(const base::JsonDocument& doc) {
+  const JsonValue root = doc.root().object();
+  root.onlyKeys({"schema", "schema_version", "driver", "board", "current", "supply", "encoder",
+                 "pwm", "direction", "sensors", "pacing", "notes"},
+                kComments);
+  root.at("schema", "\"rapid-channel-map\"").expectString("rapid-channel-map");
+  if (const JsonValue v = root.at("schema_version", "1"); v.integer(Range::finite()) != 1) {
+    v.fail("1");
   }
 
-  static std::string got(const json& v) {
-    std::string s = v.dump();
-    if (s.size() > 40) s = s.substr(0, 40) + "...";
-    return s;
+  ChannelMap m;
+  m.source = doc.source();
+  m.driver = string(root, "driver");
+  if (m.driver.empty()) root.at("driver").fail("the comedi driver name");
+  m.board = string(root, "board", "");
+  m.current = analog(root, "current");
+  m.supply = analog(root, "supply");
+  if (m.current.subdevice == m.supply.subdevice && m.current.channel == m.supply.channel) {
+    root.at("supply").at("channel").fail("an analog input other than /current's");
   }
 
-  /// Refuses keys outside `known` (a typo must not silently fall back to a default); keys that
-  /// start with '_' and "notes" are comments.
-  void onlyKeys(const json& obj, const std::string& path,
-                std::initializer_list<const char*> known) const {
-    for (const auto& [key, value] : obj.items()) {
-      (void)value;
-      if (key == "notes" || key.starts_with('_')) continue;
-      bool ok = false;
-      for (const char* k : known) ok = ok || key == k;
-      if (!ok) {
-        std::string list;
-        for (const char* k : known) list += std::string(list.empty() ? "" : ", ") + k;
-        fail(path + "/" + key, "unknown key; expected one of " + list);
-      }
+  {
+    const JsonValue o = root.at("encoder", "an object").object();
+    o.onlyKeys({"subdevice", "channel", "mode", "notes"}, kComments);
+    m.encoder.subdevice = uint(o, "subdevice");
+    m.encoder.channel = uint(o, "channel", 0U);
+    constexpr EncoderMode kModes[] = {EncoderMode::kNiGpctX4, EncoderMode::kCounter};
+    m.encoder.mode = kModes[o.at("mode", "a string").oneOf({"ni_gpct_x4", "counter"})];
+  }
+  {
+    const JsonValue o = root.at("pwm", "an object").object();
+    o.onlyKeys({"subdevice", "channel", "kind", "period_ns", "notes"}, kComments);
+    m.pwm.subdevice = uint(o, "subdevice");
+    m.pwm.channel = uint(o, "channel", 0U);
+    constexpr PwmKind kKinds[] = {PwmKind::kPwmSubdevice, PwmKind::kNiGpctPulse};
+    m.pwm.kind = kKinds[o.at("kind", "a string").oneOf({"pwm_subdevice", "ni_gpct_pulse"})];
+    // TB6612FNG: PWM input up to 100 kHz; below ~1 kHz the current ripple reaches the ADC.
+    m.pwm.period_ns = static_cast<unsigned>(
+        o.at("period_ns", "a period in ns").integer(Range::closed(10'000, 1'000'000)));
+    if (m.pwm.subdevice == m.encoder.subdevice && m.pwm.channel == m.encoder.channel) {
+      o.at("subdevice").fail("a counter other than /encoder's");
     }
   }
-
-  const json& object(const json& parent, const std::string& path, const char* key) const {
-    if (!parent.contains(key)) fail(path + "/" + key, "missing (expected an object)");
-    const json& v = parent.at(key);
-    if (!v.is_object()) fail(path + "/" + key, "expected an object, got " + got(v));
-    return v;
+  {
+    const JsonValue o = root.at("direction", "an object").object();
+    o.onlyKeys({"subdevice", "in1", "in2", "standby", "notes"}, kComments);
+    m.direction.subdevice = uint(o, "subdevice");
+    m.direction.in1 = uint(o, "in1");
+    m.direction.in2 = uint(o, "in2");
+    if (o.find("standby")) m.direction.standby = uint(o, "standby");
+    if (m.direction.in1 == m.direction.in2 ||
+        (m.direction.standby &&
+         (*m.direction.standby == m.direction.in1 || *m.direction.standby == m.direction.in2))) {
+      o.fail("in1, in2 and standby on different lines");
+    }
   }
-
-  unsigned uint(const json& obj, const std::string& path, const char* key,
-                std::optional<unsigned> fallback = std::nullopt) const {
-    if (!obj.contains(key)) {
-      if (fallback) return *fallback;
-      fail(path + "/" + key, "missing (expected a non-negative integer)");
-    }
-    const json& v = obj.at(key);
-    if (!v.is_number_unsigned() && !(v.is_number_integer() && v.get<std::int64_t>() >= 0)) {
-      fail(path + "/" + key, "expected a non-negative integer, got " + got(v));
-    }
-    const auto n = v.get<std::uint64_t>();
-    if (n > std::numeric_limits<unsigned>::max()) {
-      fail(path + "/" + key, "expected a non-negative integer, got " + got(v));
-    }
-    return static_cast<unsigned>(n);
+  {
+    const JsonValue o = root.at("sensors", "an object").object();
+    o.onlyKeys({"current_v_per_a", "current_zero_v", "current_sign", "supply_gain", "encoder_cpr",
+                "encoder_sign", "current_filter_hz", "max_zero_offset_v", "notes"},
+               kComments);
+    auto& s = m.sensors;
+    s.current_v_per_a = number(o, "current_v_per_a", 1e-3, 10.0);
+    s.current_zero_v = number(o, "current_zero_v", -10.0, 10.0);
+    s.current_sign = sign(o, "current_sign");
+    s.supply_gain = number(o, "supply_gain", 1.0, 100.0);
+    s.encoder_cpr = static_cast<int>(
+        o.at("encoder_cpr", "counts per revolution").integer(Range::closed(1, 1e7)));
+    s.encoder_sign = sign(o, "encoder_sign");
+    s.current_filter_hz = number(o, "current_filter_hz", 1.0, 1e6, 93.0);
+    s.max_zero_offset_v = number(o, "max_zero_offset_v", 0.0, 5.0, 0.25);
   }
-
-  double number(const json& obj, const std::string& path, const char* key, double lo, double hi,
-                std::optional<double> fallback = std::nullopt) const {
-    if (!obj.contains(key)) {
-      if (fallback) return *fallback;
-      fail(path + "/" + key, "missing (expected a number)");
-    }
-    const json& v = obj.at(key);
-    if (!v.is_number()) fail(path + "/" + key, "expected a number, got " + got(v));
-    const double d = v.get<double>();
-    if (!std::isfinite(d) || d < lo || d > hi) {
-      std::ostringstream s;
-      s << "expected a number in [" << lo << ", " << hi << "], got " << got(v);
-      fail(path + "/" + key, s.str());
-    }
-    return d;
+  if (const auto pacing = root.find("pacing")) {
+    constexpr Pacing kPacings[] = {Pacing::kAuto, Pacing::kCommand, Pacing::kSoftware};
+    m.pacing = kPacings[pacing->oneOf({"auto", "command", "software"})];
   }
-
-  int sign(const json& obj, const std::string& path, const char* key) const {
-    if (!obj.contains(key)) return 1;
-    const json& v = obj.at(key);
-    if (!v.is_number_integer() || (v.get<int>() != 1 && v.get<int>() != -1)) {
-      fail(path + "/" + key, "expected 1 or -1, got " + got(v));
-    }
-    return v.get<int>();
-  }
-
-  std::string string(const json& obj, const std::string& path, const char* key,
-                     std::optional<std::string> fallback = std::nullopt) const {
-    if (!obj.contains(key)) {
-      if (fallback) return *fallback;
-      fail(path + "/" + key, "missing (expected a string)");
-    }
-    const json& v = obj.at(key);
-    if (!v.is_string()) fail(path + "/" + key, "expected a string, got " + got(v));
-    return v.get<std::string>();
-  }
-
-  AnalogChannel analog(const json& root, const char* key) const {
-    const std::string path = std::string("/") + key;
-    const json& o = object(root, "", key);
-    onlyKeys(o, path, {"subdevice", "channel", "range", "aref"});
-    AnalogChannel a;
-    a.subdevice = uint(o, path, "subdevice");
-    a.channel = uint(o, path, "channel");
-    a.range = uint(o, path, "range", 0U);
-    const std::string aref = string(o, path, "aref", "ground");
-    if (aref == "ground") {
-      a.aref = AnalogRef::kGround;
-    } else if (aref == "common") {
-      a.aref = AnalogRef::kCommon;
-    } else if (aref == "diff") {
-      a.aref = AnalogRef::kDiff;
-    } else if (aref == "other") {
-      a.aref = AnalogRef::kOther;
-    } else {
-      fail(path + "/aref", "expected ground, common, diff or other, got \"" + aref + "\"");
-    }
-    return a;
-  }
-
- private:
-  std::string source_;
-};
+  return m;
+}
 
 }  // namespace
 
@@ -156,122 +159,22 @@ std::string_view toString(Pacing pacing) {
 }
 
 ChannelMap parseChannelMap(std::string_view json_text, std::string_view source) {
-  const Reader r{std::string(source)};
-  json root;
   try {
-    root = json::parse(json_text);
-  } catch (const json::parse_error& e) {
-    throw ChannelMapError(std::string(source) + ": not valid JSON: " + e.what());
+    const base::JsonDocument doc(json_text, std::string(source));
+    return parse(doc);
+  } catch (const base::InputError& e) {
+    throw ChannelMapError(e);
   }
-  if (!root.is_object()) r.fail("", "expected a JSON object");
-  r.onlyKeys(root, "",
-             {"schema", "schema_version", "driver", "board", "current", "supply", "encoder", "pwm",
-              "direction", "sensors", "pacing"});
-  if (r.string(root, "", "schema") != "rapid-channel-map") {
-    r.fail("/schema", "expected \"rapid-channel-map\"");
-  }
-  if (r.uint(root, "", "schema_version") != 1) r.fail("/schema_version", "expected 1");
-
-  ChannelMap m;
-  m.source = std::string(source);
-  m.driver = r.string(root, "", "driver");
-  if (m.driver.empty()) r.fail("/driver", "expected the comedi driver name, got \"\"");
-  m.board = r.string(root, "", "board", "");
-  m.current = r.analog(root, "current");
-  m.supply = r.analog(root, "supply");
-  if (m.current.subdevice == m.supply.subdevice && m.current.channel == m.supply.channel) {
-    r.fail("/supply/channel", "same analog input as /current");
-  }
-
-  {
-    const json& o = r.object(root, "", "encoder");
-    r.onlyKeys(o, "/encoder", {"subdevice", "channel", "mode"});
-    m.encoder.subdevice = r.uint(o, "/encoder", "subdevice");
-    m.encoder.channel = r.uint(o, "/encoder", "channel", 0U);
-    const std::string mode = r.string(o, "/encoder", "mode");
-    if (mode == "ni_gpct_x4") {
-      m.encoder.mode = EncoderMode::kNiGpctX4;
-    } else if (mode == "counter") {
-      m.encoder.mode = EncoderMode::kCounter;
-    } else {
-      r.fail("/encoder/mode", "expected ni_gpct_x4 or counter, got \"" + mode + "\"");
-    }
-  }
-  {
-    const json& o = r.object(root, "", "pwm");
-    r.onlyKeys(o, "/pwm", {"subdevice", "channel", "kind", "period_ns"});
-    m.pwm.subdevice = r.uint(o, "/pwm", "subdevice");
-    m.pwm.channel = r.uint(o, "/pwm", "channel", 0U);
-    const std::string kind = r.string(o, "/pwm", "kind");
-    if (kind == "pwm_subdevice") {
-      m.pwm.kind = PwmKind::kPwmSubdevice;
-    } else if (kind == "ni_gpct_pulse") {
-      m.pwm.kind = PwmKind::kNiGpctPulse;
-    } else {
-      r.fail("/pwm/kind", "expected pwm_subdevice or ni_gpct_pulse, got \"" + kind + "\"");
-    }
-    m.pwm.period_ns = r.uint(o, "/pwm", "period_ns");
-    // TB6612FNG: PWM input up to 100 kHz; below ~1 kHz the current ripple reaches the ADC.
-    if (m.pwm.period_ns < 10'000 || m.pwm.period_ns > 1'000'000) {
-      r.fail("/pwm/period_ns", "expected 10000..1000000 ns (1-100 kHz, TB6612FNG), got " +
-                                   std::to_string(m.pwm.period_ns));
-    }
-    if (m.pwm.subdevice == m.encoder.subdevice && m.pwm.channel == m.encoder.channel) {
-      r.fail("/pwm/subdevice", "same counter as /encoder");
-    }
-  }
-  {
-    const json& o = r.object(root, "", "direction");
-    r.onlyKeys(o, "/direction", {"subdevice", "in1", "in2", "standby"});
-    m.direction.subdevice = r.uint(o, "/direction", "subdevice");
-    m.direction.in1 = r.uint(o, "/direction", "in1");
-    m.direction.in2 = r.uint(o, "/direction", "in2");
-    if (o.contains("standby")) m.direction.standby = r.uint(o, "/direction", "standby");
-    if (m.direction.in1 == m.direction.in2 ||
-        (m.direction.standby &&
-         (*m.direction.standby == m.direction.in1 || *m.direction.standby == m.direction.in2))) {
-      r.fail("/direction", "in1, in2 and standby must be different lines");
-    }
-  }
-  {
-    const json& o = r.object(root, "", "sensors");
-    r.onlyKeys(o, "/sensors",
-               {"current_v_per_a", "current_zero_v", "current_sign", "supply_gain", "encoder_cpr",
-                "encoder_sign", "current_filter_hz", "max_zero_offset_v"});
-    auto& s = m.sensors;
-    s.current_v_per_a = r.number(o, "/sensors", "current_v_per_a", 1e-3, 10.0);
-    s.current_zero_v = r.number(o, "/sensors", "current_zero_v", -10.0, 10.0);
-    s.current_sign = r.sign(o, "/sensors", "current_sign");
-    s.supply_gain = r.number(o, "/sensors", "supply_gain", 1.0, 100.0);
-    s.encoder_cpr = static_cast<int>(r.number(o, "/sensors", "encoder_cpr", 1.0, 1e7));
-    if (static_cast<double>(s.encoder_cpr) != o.at("encoder_cpr").get<double>()) {
-      r.fail("/sensors/encoder_cpr", "expected an integer");
-    }
-    s.encoder_sign = r.sign(o, "/sensors", "encoder_sign");
-    s.current_filter_hz = r.number(o, "/sensors", "current_filter_hz", 1.0, 1e6, 93.0);
-    s.max_zero_offset_v = r.number(o, "/sensors", "max_zero_offset_v", 0.0, 5.0, 0.25);
-  }
-  {
-    const std::string pacing = r.string(root, "", "pacing", "auto");
-    if (pacing == "auto") {
-      m.pacing = Pacing::kAuto;
-    } else if (pacing == "command") {
-      m.pacing = Pacing::kCommand;
-    } else if (pacing == "software") {
-      m.pacing = Pacing::kSoftware;
-    } else {
-      r.fail("/pacing", "expected auto, command or software, got \"" + pacing + "\"");
-    }
-  }
-  return m;
 }
 
 ChannelMap readChannelMap(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ChannelMapError(path.string() + ": cannot open channel map");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parseChannelMap(ss.str(), path.string());
+  std::string text;
+  try {
+    text = base::readFile(path);
+  } catch (const base::FileError& e) {
+    throw ChannelMapError(path.string(), 0, 0, e.reason());
+  }
+  return parseChannelMap(text, path.string());
 }
 
 }  // namespace rapid::daq

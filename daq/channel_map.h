@@ -26,16 +26,19 @@
 
 #include <filesystem>
 #include <optional>
-#include <stdexcept>
 #include <string>
 #include <string_view>
 
+#include "base/error.h"
+
 namespace rapid::daq {
 
-/// A malformed channel map: "<source>: <json path>: expected ..., got ...".
-class ChannelMapError : public std::runtime_error {
+/// A malformed or unreadable channel map: "<source>:line:column: <json pointer>: expected …,
+/// got …" (base/json.h).
+class ChannelMapError : public base::InputError {
  public:
-  using std::runtime_error::runtime_error;
+  using base::InputError::InputError;
+  explicit ChannelMapError(const base::InputError& e) : base::InputError(e) {}
 };
 
 enum class AnalogRef { kGround, kCommon, kDiff, kOther };
@@ -111,7 +114,7 @@ struct ChannelMap {
   Pacing pacing = Pacing::kAuto;
 };
 
-/// @throws ChannelMapError naming source, JSON path and what was expected.
+/// @throws ChannelMapError naming source, line:column, JSON pointer and what was expected.
 ChannelMap parseChannelMap(std::string_view json_text, std::string_view source);
 ChannelMap readChannelMap(const std::filesystem::path& path);
 

@@ -11,29 +11,19 @@
 #include <optional>
 #include <vector>
 
+#include "base/check.h"
+#include "base/format.h"
+#include "base/numeric.h"
 #include "daq/trial_file.h"
 
 namespace rapid::daq {
 
 namespace {
 
-void require(bool ok, const char* field, double value, const char* constraint) {
-  if (!ok) {
-    throw std::invalid_argument(std::string(field) + " = " + shortestDecimal(value) +
-                                ": expected " + constraint);
-  }
-}
-
 std::string signalName(int sig) {
   if (sig == SIGINT) return "SIGINT";
   if (sig == SIGTERM) return "SIGTERM";
   return "signal " + std::to_string(sig);
-}
-
-double monotonicS() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
 timespec toTimespec(double t_s) {
@@ -100,23 +90,19 @@ std::string_view toString(AbortKind kind) {
 }
 
 void SafetyLimits::validate() const {
-  require(max_current_a > 0.0 && std::isfinite(max_current_a), "max_current_a", max_current_a,
-          "a positive finite current (A)");
-  require(max_speed_rad_s > 0.0 && std::isfinite(max_speed_rad_s), "max_speed_rad_s",
-          max_speed_rad_s, "a positive finite speed (rad/s)");
-  require(max_abs_duty > 0.0 && max_abs_duty <= 1.0, "max_abs_duty", max_abs_duty,
-          "a duty in (0, 1]");
+  using base::Range;
+  base::require("SafetyLimits.max_current_a", max_current_a, Range::positive());
+  base::require("SafetyLimits.max_speed_rad_s", max_speed_rad_s, Range::positive());
+  base::require("SafetyLimits.max_abs_duty", max_abs_duty, Range::leftOpen(0.0, 1.0));
 }
 
 void SessionOptions::validate() const {
-  require(sample_rate_hz > 0.0 && sample_rate_hz <= 100'000.0, "sample_rate_hz", sample_rate_hz,
-          "a rate in (0, 100000] Hz");
-  require(stall_timeout_s > 0.0 && std::isfinite(stall_timeout_s), "stall_timeout_s",
-          stall_timeout_s, "a positive finite time (s)");
-  require(flush_interval_s > 0.0 && flush_interval_s <= 1.0, "flush_interval_s", flush_interval_s,
-          "a time in (0, 1] s (a crash may lose at most 1 s)");
-  require(progress_interval_s > 0.0 && std::isfinite(progress_interval_s), "progress_interval_s",
-          progress_interval_s, "a positive finite time (s)");
+  using base::Range;
+  base::require("SessionOptions.sample_rate_hz", sample_rate_hz, Range::leftOpen(0.0, 100'000.0));
+  base::require("SessionOptions.stall_timeout_s", stall_timeout_s, Range::positive());
+  // At most 1 s: a crash may lose at most the rows of one flush interval.
+  base::require("SessionOptions.flush_interval_s", flush_interval_s, Range::leftOpen(0.0, 1.0));
+  base::require("SessionOptions.progress_interval_s", progress_interval_s, Range::positive());
   limits.validate();
 }
 
@@ -130,8 +116,8 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
   for (std::size_t k = 0; k < duties.size(); ++k) {
     if (!std::isfinite(duties[k]) || std::abs(duties[k]) > options.limits.max_abs_duty) {
       throw SessionRefused("duty sequence: tick " + std::to_string(k) + " asks for duty " +
-                           shortestDecimal(duties[k]) + ", beyond the limit |duty| <= " +
-                           shortestDecimal(options.limits.max_abs_duty));
+                           base::shortestDecimal(duties[k]) + ", beyond the limit |duty| <= " +
+                           base::shortestDecimal(options.limits.max_abs_duty));
     }
   }
   const DeviceCapabilities caps = backend.capabilities();
@@ -140,9 +126,9 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
                          " ticks asked, the recording has " + std::to_string(*caps.max_ticks));
   }
   if (caps.max_sample_rate_hz > 0.0 && options.sample_rate_hz > caps.max_sample_rate_hz) {
-    throw SessionRefused(caps.device + ": " + shortestDecimal(options.sample_rate_hz) +
-                         " Hz exceeds the device's " + shortestDecimal(caps.max_sample_rate_hz) +
-                         " Hz");
+    throw SessionRefused(caps.device + ": " + base::shortestDecimal(options.sample_rate_hz) +
+                         " Hz exceeds the device's " +
+                         base::shortestDecimal(caps.max_sample_rate_hz) + " Hz");
   }
 
   try {
@@ -161,7 +147,7 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
   }
 
   backend.describe(metadata);  // after start(): measured values such as the current zero
-  metadata.set("sample_rate_hz", shortestDecimal(options.sample_rate_hz));
+  metadata.set("sample_rate_hz", base::shortestDecimal(options.sample_rate_hz));
   metadata.set("encoder_cpr", std::to_string(caps.encoder_cpr));
 
   SessionReport report;
@@ -202,13 +188,13 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
   double min_raw_s = std::numeric_limits<double>::infinity();
   std::optional<Sample> previous;
   std::optional<Sample> limit_row;  // the row whose reading tripped a limit (duty 0 recorded)
-  const double t0 = monotonicS();
+  const double t0 = base::monotonicS();
 
   for (std::size_t k = 0; k < duties.size() && abort_kind == AbortKind::kNone; ++k) {
     const double deadline = t0 + static_cast<double>(k) * period_s;
     if (paced && !hardware_clock) {
       sleepUntil(deadline, options.stop_request);
-      const double late = monotonicS() - deadline;
+      const double late = base::monotonicS() - deadline;
       lateness_s.push_back(late);
       if (late > 0.5e-3) ++report.timing.late_ticks;
       if (late >= period_s) ++report.timing.missed_ticks;
@@ -220,14 +206,14 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
     }
 
     Sample s;
-    const double before_read = monotonicS();
+    const double before_read = base::monotonicS();
     try {
       s = backend.read();
     } catch (const DeviceError& e) {
       abortWith(AbortKind::kDevice, std::string("device error: ") + e.what());
       break;
     }
-    const double after_read = monotonicS();
+    const double after_read = base::monotonicS();
     const bool slow_read = after_read - before_read > options.stall_timeout_s;
     double behind_s = after_read - deadline;  // software: behind the sleep's deadline
     if (hardware_clock) {
@@ -241,19 +227,19 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
       }
     }
     if (slow_read || (paced && behind_s > options.stall_timeout_s)) {
-      abortWith(
-          AbortKind::kStall,
-          "data stream stalled: tick " + std::to_string(k) +
-              (hardware_clock ? " arrived " + shortestDecimal(behind_s) +
-                                    " s later than the board's clock allows"
-                              : " read " + shortestDecimal(behind_s) + " s after its deadline"));
+      abortWith(AbortKind::kStall,
+                "data stream stalled: tick " + std::to_string(k) +
+                    (hardware_clock
+                         ? " arrived " + base::shortestDecimal(behind_s) +
+                               " s later than the board's clock allows"
+                         : " read " + base::shortestDecimal(behind_s) + " s after its deadline"));
       break;
     }
     if (!std::isfinite(s.time_s) || !std::isfinite(s.supply_v) || !std::isfinite(s.current_a) ||
         (previous && !(s.time_s > previous->time_s))) {
       abortWith(AbortKind::kDevice, "device error: tick " + std::to_string(k) +
                                         " returned an invalid sample (time_s " +
-                                        shortestDecimal(s.time_s) + ")");
+                                        base::shortestDecimal(s.time_s) + ")");
       break;
     }
 
@@ -264,16 +250,18 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
                     rad_per_count / (s.time_s - previous->time_s);
     }
     if (std::abs(s.current_a) > options.limits.max_current_a) {
-      abortWith(AbortKind::kLimit, "current limit: |" + shortestDecimal(s.current_a) + "| A > " +
-                                       shortestDecimal(options.limits.max_current_a) +
-                                       " A at t=" + shortestDecimal(s.time_s) + " s");
+      abortWith(AbortKind::kLimit, "current limit: |" + base::shortestDecimal(s.current_a) +
+                                       "| A > " +
+                                       base::shortestDecimal(options.limits.max_current_a) +
+                                       " A at t=" + base::shortestDecimal(s.time_s) + " s");
       limit_row = s;
       break;
     }
     if (std::abs(speed_rad_s) > options.limits.max_speed_rad_s) {
-      abortWith(AbortKind::kLimit, "speed limit: |" + shortestDecimal(speed_rad_s) + "| rad/s > " +
-                                       shortestDecimal(options.limits.max_speed_rad_s) +
-                                       " rad/s at t=" + shortestDecimal(s.time_s) + " s");
+      abortWith(AbortKind::kLimit, "speed limit: |" + base::shortestDecimal(speed_rad_s) +
+                                       "| rad/s > " +
+                                       base::shortestDecimal(options.limits.max_speed_rad_s) +
+                                       " rad/s at t=" + base::shortestDecimal(s.time_s) + " s");
       limit_row = s;
       break;
     }

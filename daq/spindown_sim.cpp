@@ -5,6 +5,9 @@
 #include <stdexcept>
 #include <string>
 
+#include "base/check.h"
+#include "base/format.h"
+
 namespace rapid::daq {
 namespace {
 
@@ -40,30 +43,30 @@ double shapeMean(HandImpulse s) {
 }  // namespace
 
 void SpindownSimOptions::validate() const {
-  auto bad = [](const char* field, double v, const char* constraint) {
-    throw std::invalid_argument(std::string("SpindownSimOptions.") + field + " = " +
-                                shortestDecimal(v) + ": expected " + constraint);
+  using base::Range;
+  auto check = [](const char* field, auto v, const Range& range) {
+    base::require(std::string("SpindownSimOptions.") + field, v, range);
   };
-  if (!(jb_kgm2 > 0.0)) bad("jb_kgm2", jb_kgm2, "> 0");
-  if (!(alpha_nm >= 0.0)) bad("alpha_nm", alpha_nm, ">= 0");
-  if (!(beta_per_s2 >= 0.0)) bad("beta_per_s2", beta_per_s2, ">= 0");
-  if (!(jbolt_kgm2 >= 0.0)) bad("jbolt_kgm2", jbolt_kgm2, ">= 0");
-  if (!(jnut_kgm2 >= 0.0)) bad("jnut_kgm2", jnut_kgm2, ">= 0");
-  if (!(viscous_nm_s >= 0.0)) bad("viscous_nm_s", viscous_nm_s, ">= 0");
-  if (!(friction_scale > 0.0)) bad("friction_scale", friction_scale, "> 0");
-  if (bolts < 0 || bolts > 8) bad("bolts", bolts, "0..8");
-  if (nuts < 0) bad("nuts", nuts, ">= 0");
-  if (direction != 1 && direction != -1) bad("direction", direction, "+1 or -1");
-  if (!(peak_speed_rad_s > 0.0)) bad("peak_speed_rad_s", peak_speed_rad_s, "> 0");
-  if (!(impulse_duration_s > 0.0)) bad("impulse_duration_s", impulse_duration_s, "> 0");
-  if (!(rest_before_s >= 0.0)) bad("rest_before_s", rest_before_s, ">= 0");
-  if (!(rest_after_s >= 0.0)) bad("rest_after_s", rest_after_s, ">= 0");
-  if (!(sample_rate_hz > 0.0)) bad("sample_rate_hz", sample_rate_hz, "> 0");
-  if (encoder_cpr <= 0) bad("encoder_cpr", encoder_cpr, "> 0");
-  if (!(encoder_phase >= 0.0 && encoder_phase < 1.0)) bad("encoder_phase", encoder_phase, "[0, 1)");
-  if (!(integration_step_s > 0.0 && integration_step_s <= 0.1 / sample_rate_hz)) {
-    bad("integration_step_s", integration_step_s, "> 0 and at most a tenth of the sample period");
-  }
+  check("jb_kgm2", jb_kgm2, Range::positive());
+  check("alpha_nm", alpha_nm, Range::nonNegative());
+  check("beta_per_s2", beta_per_s2, Range::nonNegative());
+  check("jbolt_kgm2", jbolt_kgm2, Range::nonNegative());
+  check("jnut_kgm2", jnut_kgm2, Range::nonNegative());
+  check("viscous_nm_s", viscous_nm_s, Range::nonNegative());
+  check("friction_scale", friction_scale, Range::positive());
+  check("bolts", bolts, Range::closed(0, 8));
+  check("nuts", nuts, Range::nonNegative());
+  base::requireThat(direction == 1 || direction == -1, "SpindownSimOptions.direction", direction,
+                    "+1 or -1");
+  check("peak_speed_rad_s", peak_speed_rad_s, Range::positive());
+  check("impulse_duration_s", impulse_duration_s, Range::positive());
+  check("rest_before_s", rest_before_s, Range::nonNegative());
+  check("rest_after_s", rest_after_s, Range::nonNegative());
+  check("sample_rate_hz", sample_rate_hz, Range::positive());
+  check("encoder_cpr", encoder_cpr, Range::positive());
+  check("encoder_phase", encoder_phase, Range::rightOpen(0.0, 1.0));
+  // A tenth of the sample period at most, so the step never aliases against the samples.
+  check("integration_step_s", integration_step_s, Range::leftOpen(0.0, 0.1 / sample_rate_hz));
 }
 
 double spindownSlopeRadS2(const SpindownSimOptions& o) {
@@ -84,16 +87,16 @@ Trial simulateSpindown(const SpindownSimOptions& o) {
   Trial trial;
   TrialMetadata& md = trial.metadata;
   md.set("trial_kind", "spindown");
-  md.set("sample_rate_hz", shortestDecimal(o.sample_rate_hz));
+  md.set("sample_rate_hz", base::shortestDecimal(o.sample_rate_hz));
   md.set("encoder_cpr", std::to_string(o.encoder_cpr));
   md.set("disc_bolts", std::to_string(o.bolts));
   md.set("disc_nuts", std::to_string(o.nuts));
   md.set("motor", "none (spin-down)");
   md.set("source", "simulated by daq::simulateSpindown");
-  md.set("sim_jb_kgm2", shortestDecimal(o.jb_kgm2));
-  md.set("sim_alpha_nm", shortestDecimal(o.alpha_nm));
-  md.set("sim_beta_per_s2", shortestDecimal(o.beta_per_s2));
-  md.set("sim_slope_rad_s2", shortestDecimal(spindownSlopeRadS2(o)));
+  md.set("sim_jb_kgm2", base::shortestDecimal(o.jb_kgm2));
+  md.set("sim_alpha_nm", base::shortestDecimal(o.alpha_nm));
+  md.set("sim_beta_per_s2", base::shortestDecimal(o.beta_per_s2));
+  md.set("sim_slope_rad_s2", base::shortestDecimal(spindownSlopeRadS2(o)));
 
   const double counts_per_rad = 4.0 * o.encoder_cpr / (2.0 * std::numbers::pi);
   const double period = 1.0 / o.sample_rate_hz;

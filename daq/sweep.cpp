@@ -6,29 +6,22 @@
 #include <stdexcept>
 #include <string>
 
+#include "base/check.h"
+
 namespace rapid::daq {
-namespace {
-void require(bool ok, const char* field, double value, const char* constraint) {
-  if (!ok) {
-    throw std::invalid_argument(std::string("sweep ") + field + " = " + std::to_string(value) +
-                                ": expected " + constraint);
-  }
-}
-}  // namespace
 
 void SweepOptions::validate() const {
-  require(std::isfinite(duration_s) && duration_s > 0.0, "duration_s", duration_s, "> 0");
-  require(std::isfinite(sample_rate_hz) && sample_rate_hz > 0.0, "sample_rate_hz", sample_rate_hz,
-          "> 0");
-  require(std::isfinite(max_voltage_v) && max_voltage_v >= 0.0, "max_voltage_v", max_voltage_v,
-          ">= 0");
-  require(freq_start_hz > 0.0, "freq_start_hz", freq_start_hz, "> 0");
-  require(freq_peak_hz >= freq_start_hz, "freq_peak_hz", freq_peak_hz, ">= freq_start_hz");
+  using base::Range;
+  base::require("SweepOptions.duration_s", duration_s, Range::positive());
+  base::require("SweepOptions.sample_rate_hz", sample_rate_hz, Range::positive());
+  base::require("SweepOptions.max_voltage_v", max_voltage_v, Range::nonNegative());
+  base::require("SweepOptions.freq_start_hz", freq_start_hz, Range::positive());
+  base::require("SweepOptions.freq_peak_hz", freq_peak_hz, Range::atLeast(freq_start_hz));
   // Stay well below Nyquist so the 100 Hz duty staircase does not alias (section 5.3.2).
-  require(freq_peak_hz <= sample_rate_hz / 10.0, "freq_peak_hz", freq_peak_hz,
-          "<= sample_rate_hz / 10");
-  require(supply_nominal_v > 0.0, "supply_nominal_v", supply_nominal_v, "> 0");
-  require(max_duty > 0.0 && max_duty <= 1.0, "max_duty", max_duty, "in (0, 1]");
+  base::requireThat(freq_peak_hz <= sample_rate_hz / 10.0, "SweepOptions.freq_peak_hz",
+                    freq_peak_hz, "<= sample_rate_hz / 10");
+  base::require("SweepOptions.supply_nominal_v", supply_nominal_v, Range::positive());
+  base::require("SweepOptions.max_duty", max_duty, Range::leftOpen(0.0, 1.0));
 }
 
 Sweep::Sweep(const SweepOptions& options) : o_(options) {

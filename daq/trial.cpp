@@ -1,5 +1,7 @@
 #include "daq/trial.h"
 
+#include "base/format.h"
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -8,18 +10,12 @@
 
 namespace rapid::daq {
 
-std::string shortestDecimal(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return {buf, r.ptr};
-}
-
 namespace {
 
 [[noreturn]] void throwBadValue(std::string_view key, std::string_view value,
                                 std::string_view expected) {
-  throw std::invalid_argument(std::string(key) + ": expected " + std::string(expected) + ", got '" +
-                              std::string(value) + "'");
+  throw std::invalid_argument(std::string(key) + ": expected " + std::string(expected) + ", got " +
+                              base::quote(value));
 }
 
 // The whole value must be the number: "100 Hz" or "1e2x" is refused, not read as 100.

@@ -16,10 +16,6 @@ namespace rapid::daq {
 
 enum class TrialKind { kSweep, kSpindown };
 
-/// The shortest decimal text that reads back to exactly `v` (std::to_chars): how trial files
-/// write numbers, and how messages and metadata quote them.
-std::string shortestDecimal(double v);
-
 /// The `# key: value` lines of a trial file, in file order. Known keys have typed accessors;
 /// unknown keys are kept and written back unchanged.
 class TrialMetadata {

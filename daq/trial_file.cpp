@@ -1,24 +1,18 @@
 #include "daq/trial_file.h"
 
-#include "daq/file_io.h"
-
 #include <fast_float/fast_float.h>
-
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <array>
-#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstring>
-#include <fstream>
-#include <iterator>
-#include <sstream>
 #include <system_error>
 #include <utility>
+
+#include "base/check.h"
+#include "base/file.h"
+#include "base/format.h"
 
 namespace rapid::daq {
 
@@ -28,31 +22,11 @@ constexpr std::array<std::string_view, 5> kColumns{"time_s", "duty", "supply_v",
                                                    "encoder_counts"};
 constexpr std::size_t kNumColumns = kColumns.size();
 
-std::string formatLocation(const std::string& file, std::size_t line, std::size_t column,
-                           const std::string& message) {
-  std::string s = file;
-  if (line > 0) {
-    s += ':' + std::to_string(line);
-    if (column > 0) s += ':' + std::to_string(column);
-  }
-  return s + ": " + message;
-}
+using base::quote;
 
 bool isKeyChar(char c) {
   return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
          c == '-' || c == '.';
-}
-
-std::string quote(std::string_view s) {
-  // Built by append: GCC 12 warns falsely (-Wrestrict) on "'" + std::string(s) + "'".
-  constexpr std::size_t kMax = 40;
-  std::string out;
-  out.reserve(kMax + 5);
-  out.push_back('\'');
-  out.append(s.substr(0, kMax));
-  if (s.size() > kMax) out.append("...");
-  out.push_back('\'');
-  return out;
 }
 
 /// Checks the value of a key the format defines, with the same rules as the typed accessors
@@ -87,6 +61,11 @@ void validateMetadataForWriting(const TrialMetadata& metadata) {
   }
 }
 
+TrialMetadata checkedForWriting(TrialMetadata metadata) {
+  validateMetadataForWriting(metadata);
+  return metadata;
+}
+
 /// The rules the reader enforces on a row, for the writers (so a written file always reads).
 void validateSample(const Sample& s, std::size_t row, bool has_previous, double previous_time_s) {
   auto fail = [row](const std::string& what) {
@@ -99,10 +78,10 @@ void validateSample(const Sample& s, std::size_t row, bool has_previous, double 
   for (const auto& [name, v] : values) {
     if (!std::isfinite(v)) fail(std::string(name) + " is not finite");
   }
-  if (std::abs(s.duty) > 1.0) fail("duty " + std::to_string(s.duty) + " outside [-1, 1]");
+  if (std::abs(s.duty) > 1.0) fail("duty " + base::shortestDecimal(s.duty) + " outside [-1, 1]");
   if (has_previous && !(s.time_s > previous_time_s)) {
-    fail("time_s " + std::to_string(s.time_s) + " does not increase (previous " +
-         std::to_string(previous_time_s) + ")");
+    fail("time_s " + base::shortestDecimal(s.time_s) + " does not increase (previous " +
+         base::shortestDecimal(previous_time_s) + ")");
   }
 }
 
@@ -141,97 +120,19 @@ std::string headerText(const TrialMetadata& metadata) {
   return out;
 }
 
-// ---------------------------------------------------------------------------------------------
-// POSIX file helpers: we need fsync and rename for atomic replacement, which iostreams lack.
-
-[[noreturn]] void throwIo(const std::string& what, const std::filesystem::path& path, int err) {
-  throw std::runtime_error(what + " " + path.string() + ": " + std::strerror(err));
-}
-
-class Fd {
- public:
-  Fd(const std::filesystem::path& path, int flags) : path_(path) {
-    fd_ = ::open(path.c_str(), flags | O_CLOEXEC, 0644);
-    if (fd_ < 0) throwIo("cannot open", path, errno);
-  }
-  ~Fd() {
-    if (fd_ >= 0) ::close(fd_);
-  }
-  Fd(const Fd&) = delete;
-  Fd& operator=(const Fd&) = delete;
-  [[nodiscard]] int get() const { return fd_; }
-  [[nodiscard]] int release() { return std::exchange(fd_, -1); }
-
- private:
-  std::filesystem::path path_;
-  int fd_ = -1;
-};
-
-void writeAll(int fd, std::string_view bytes, const std::filesystem::path& path) {
-  while (!bytes.empty()) {
-    const ssize_t n = ::write(fd, bytes.data(), bytes.size());
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      throwIo("cannot write", path, errno);
-    }
-    bytes.remove_prefix(static_cast<std::size_t>(n));
-  }
-}
-
-void syncAndClose(int fd, const std::filesystem::path& path) {
-  if (::fsync(fd) != 0) {
-    const int err = errno;
-    ::close(fd);
-    throwIo("cannot sync", path, err);
-  }
-  if (::close(fd) != 0) throwIo("cannot close", path, errno);
-}
-
-void renameOver(const std::filesystem::path& from, const std::filesystem::path& to) {
-  if (std::rename(from.c_str(), to.c_str()) != 0)
-    throwIo("cannot rename to " + to.string(), from, errno);
-}
-
 std::filesystem::path withSuffix(const std::filesystem::path& p, std::string_view suffix) {
   std::filesystem::path r = p;
   r += std::string(suffix);
   return r;
 }
 
-void readWholeFile(const std::filesystem::path& path, std::string& bytes) {
-  // Read straight into `bytes`, sized from fstat (a stream buffer grown geometrically costs more
-  // than parsing the file, docs/benchmarks.md "Identification"); a buffer reused across files
-  // needs no new memory. A file that grows while it is read is still read to its end.
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) {
-    throw TrialFormatError(path.string(), 0, 0,
-                           std::string("cannot open for reading: ") + std::strerror(errno));
+/// base::readFile, its failure reported as the format's error (line 0: no position).
+void readTrialBytes(const std::filesystem::path& path, std::string& bytes) {
+  try {
+    base::readFile(path, bytes);
+  } catch (const base::FileError& e) {
+    throw TrialFormatError(path.string(), 0, 0, e.reason());
   }
-  struct stat st {};
-  const std::size_t expected =
-      ::fstat(fd, &st) == 0 && st.st_size > 0 ? static_cast<std::size_t>(st.st_size) : 0;
-  bytes.resize(expected + 1);  // one spare byte: reaching it means the file grew
-  std::size_t size = 0;
-  for (;;) {
-    if (size == bytes.size()) bytes.resize(2 * bytes.size() + 4096);
-    const ssize_t n = ::read(fd, bytes.data() + size, bytes.size() - size);
-    if (n == 0) break;
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      const int err = errno;
-      ::close(fd);
-      throw TrialFormatError(path.string(), 0, 0, std::string("read error: ") + std::strerror(err));
-    }
-    size += static_cast<std::size_t>(n);
-  }
-  ::close(fd);
-  bytes.resize(size);
-}
-
-std::string readWholeFile(const std::filesystem::path& path) {
-  std::string bytes;
-  readWholeFile(path, bytes);
-  return bytes;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -251,8 +152,9 @@ class Parser {
 
  private:
   [[noreturn]] void fail(const char* at, const std::string& message) const {
+    const std::string_view before(line_start_, static_cast<std::size_t>(at - line_start_));
     throw TrialFormatError(std::string(source_), line_,
-                           static_cast<std::size_t>(at - line_start_) + 1, message);
+                           base::textPosition(before, before.size()).column, message);
   }
   /// End of the current line's content (before "\r\n" or "\n"), from line_start_.
   [[nodiscard]] const char* lineContentEnd() const {
@@ -385,7 +287,7 @@ void Parser::parseMetadataLine(std::string_view line, TrialMetadata& metadata) {
   for (const auto& [k, l] : key_lines_) {
     if (k == key) {
       fail(line_start_ + 2,
-           "duplicated metadata key '" + key + "' (first on line " + std::to_string(l) + ")");
+           "duplicated metadata key " + quote(key) + " (first on line " + std::to_string(l) + ")");
     }
   }
   try {
@@ -486,7 +388,7 @@ void Parser::parseRows(Trial& trial) {
     }
     if (!trial.time_s.empty() && !(v[0] > previous_time_s)) {
       const std::string where = " (line " + std::to_string(previous_line) + " has " +
-                                shortestDecimal(previous_time_s) + ")";
+                                base::shortestDecimal(previous_time_s) + ")";
       if (v[0] == previous_time_s) {
         fail(field[0], "duplicated time_s " + quote(fieldText(field[0])) + where);
       }
@@ -561,14 +463,6 @@ void Parser::checkTrailingBlankLines() {
 
 }  // namespace
 
-TrialFormatError::TrialFormatError(std::string file, std::size_t line, std::size_t column,
-                                   std::string message)
-    : std::runtime_error(formatLocation(file, line, column, message)),
-      file_(std::move(file)),
-      line_(line),
-      column_(column),
-      message_(std::move(message)) {}
-
 Trial parseTrial(std::string_view bytes, std::string_view source_name) {
   Trial trial;
   Parser(bytes, source_name).run(trial);
@@ -576,12 +470,13 @@ Trial parseTrial(std::string_view bytes, std::string_view source_name) {
 }
 
 Trial readTrialFile(const std::filesystem::path& path) {
-  const std::string bytes = readWholeFile(path);
+  std::string bytes;
+  readTrialBytes(path, bytes);
   return parseTrial(bytes, path.string());
 }
 
 const Trial& TrialFileReader::read(const std::filesystem::path& path) {
-  readWholeFile(path, bytes_);
+  readTrialBytes(path, bytes_);
   try {
     Parser(bytes_, path.string()).run(trial_);
   } catch (...) {
@@ -612,32 +507,13 @@ std::string formatTrial(const Trial& trial) {
   return out;
 }
 
-void writeFileAtomically(const std::filesystem::path& path, std::string_view bytes) {
-  const auto tmp = withSuffix(path, ".tmp");
-  {
-    Fd fd(tmp, O_WRONLY | O_CREAT | O_TRUNC);
-    try {
-      writeAll(fd.get(), bytes, tmp);
-      syncAndClose(fd.release(), tmp);
-    } catch (...) {
-      ::unlink(tmp.c_str());
-      throw;
-    }
-  }
-  try {
-    renameOver(tmp, path);
-  } catch (...) {
-    ::unlink(tmp.c_str());
-    throw;
-  }
-}
-
 void writeTrialFile(const std::filesystem::path& path, const Trial& trial) {
-  writeFileAtomically(path, formatTrial(trial));
+  base::writeFileAtomically(path, formatTrial(trial));
 }
 
 Trial recoverPartialTrial(const std::filesystem::path& partial_path, std::string_view reason) {
-  std::string bytes = readWholeFile(partial_path);
+  std::string bytes;
+  readTrialBytes(partial_path, bytes);
   const std::size_t last_nl = bytes.rfind('\n');
   bytes.resize(last_nl == std::string::npos ? 0 : last_nl + 1);  // drop a torn last line
   Trial trial = parseTrial(bytes, partial_path.string());
@@ -648,20 +524,20 @@ Trial recoverPartialTrial(const std::filesystem::path& partial_path, std::string
 // ---------------------------------------------------------------------------------------------
 
 TrialStreamWriter::TrialStreamWriter(std::filesystem::path out, TrialMetadata metadata)
-    : out_(std::move(out)), metadata_(std::move(metadata)) {
-  validateMetadataForWriting(metadata_);
-  const auto partial = partialPath();
-  Fd fd(partial, O_WRONLY | O_CREAT | O_TRUNC);
-  writeAll(fd.get(), headerText(metadata_), partial);
-  fd_ = fd.release();
+    : out_(std::move(out)),
+      metadata_(checkedForWriting(std::move(metadata))),
+      file_(withSuffix(out_, ".partial")) {
+  file_.write(headerText(metadata_));
   buffer_.reserve(64 * 1024);
 }
 
 TrialStreamWriter::~TrialStreamWriter() {
-  if (fd_ >= 0) {
+  if (file_.isOpen()) {
     // Unfinished: hand over what we have and leave the .partial, as a crash would.
-    (void)::write(fd_, buffer_.data(), buffer_.size());
-    ::close(fd_);
+    try {
+      file_.write(buffer_);
+    } catch (const base::FileError&) {  // a destructor cannot report it; the rows are lost
+    }
   }
 }
 
@@ -679,30 +555,23 @@ void TrialStreamWriter::append(const Sample& s) {
 
 void TrialStreamWriter::flush() {
   if (finished_) return;
-  writeAll(fd_, buffer_, partialPath());
+  file_.write(buffer_);
   buffer_.clear();
-}
-
-void TrialStreamWriter::closePartial(bool sync) {
-  flush();
-  const int fd = std::exchange(fd_, -1);
-  if (sync) {
-    syncAndClose(fd, partialPath());
-  } else if (::close(fd) != 0) {
-    throwIo("cannot close", partialPath(), errno);
-  }
 }
 
 void TrialStreamWriter::finish() {
   if (finished_) throw std::logic_error("TrialStreamWriter::finish called twice");
-  closePartial(true);
-  renameOver(partialPath(), out_);
+  flush();
+  file_.sync();
+  file_.close();
+  base::renameDurably(partialPath(), out_);
   finished_ = true;
 }
 
 void TrialStreamWriter::finishAborted(std::string_view reason) {
   if (finished_) throw std::logic_error("TrialStreamWriter::finishAborted after finish");
-  closePartial(false);
+  flush();
+  file_.close();
   // A reason is free text (often an exception message): fold it onto one line rather than fail
   // while saving an aborted run.
   std::string one_line(reason);
@@ -712,34 +581,12 @@ void TrialStreamWriter::finishAborted(std::string_view reason) {
   const std::string old_header = headerText(metadata_);
   TrialMetadata aborted_metadata = metadata_;
   aborted_metadata.set("aborted", one_line);
-  const std::string new_header = headerText(aborted_metadata);
-
-  const auto partial = partialPath();
-  const auto tmp = withSuffix(out_, ".tmp");
-  {
-    Fd src(partial, O_RDONLY);
-    Fd dst(tmp, O_WRONLY | O_CREAT | O_TRUNC);
-    try {
-      writeAll(dst.get(), new_header, tmp);
-      if (::lseek(src.get(), static_cast<off_t>(old_header.size()), SEEK_SET) < 0) {
-        throwIo("cannot seek", partial, errno);
-      }
-      std::array<char, 64 * 1024> chunk{};
-      for (;;) {
-        const ssize_t n = ::read(src.get(), chunk.data(), chunk.size());
-        if (n < 0 && errno == EINTR) continue;
-        if (n < 0) throwIo("cannot read", partial, errno);
-        if (n == 0) break;
-        writeAll(dst.get(), std::string_view(chunk.data(), static_cast<std::size_t>(n)), tmp);
-      }
-    } catch (...) {
-      ::unlink(tmp.c_str());
-      throw;
-    }
-    syncAndClose(dst.release(), tmp);
-  }
-  renameOver(tmp, out_);
-  ::unlink(partial.c_str());
+  // The rows as written, under the new header; replaced in one atomic write.
+  std::string bytes = base::readFile(partialPath());
+  bytes.replace(0, old_header.size(), headerText(aborted_metadata));
+  base::writeFileAtomically(out_, bytes);
+  std::error_code ignored;  // the trial is saved; a stale .partial beside it is harmless
+  std::filesystem::remove(partialPath(), ignored);
   finished_ = true;
 }
 

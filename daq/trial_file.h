@@ -11,8 +11,8 @@
 //
 // Accepted leniencies: a UTF-8 byte-order mark, CRLF line endings, no newline at the end, blank
 // lines at the end. A file with a header and no rows is a valid, empty trial (a run aborted
-// before its first tick). Columns in messages are 1-based byte offsets in the line (after the
-// byte-order mark).
+// before its first tick). Columns in messages are 1-based characters in the line (after the
+// byte-order mark), as base::textPosition counts them.
 //
 // The writer is canonical: metadata as `# key: value`, numbers in the shortest form that reads
 // back to the same double (std::to_chars), '\n' line endings. So write→read is bit-exact and
@@ -24,6 +24,8 @@
 #include <string>
 #include <string_view>
 
+#include "base/error.h"
+#include "base/file.h"
 #include "daq/sample.h"
 #include "daq/trial.h"
 
@@ -32,21 +34,10 @@ namespace rapid::daq {
 inline constexpr std::string_view kTrialHeader = "time_s,duty,supply_v,current_a,encoder_counts";
 inline constexpr int kTrialFormatVersion = 1;
 
-/// A malformed trial file. what() is "file:line:column: message".
-class TrialFormatError : public std::runtime_error {
+/// A malformed (or unreadable, line 0) trial file. what() is "file:line:column: message".
+class TrialFormatError : public base::InputError {
  public:
-  TrialFormatError(std::string file, std::size_t line, std::size_t column, std::string message);
-  [[nodiscard]] const std::string& file() const { return file_; }
-  [[nodiscard]] std::size_t line() const { return line_; }
-  [[nodiscard]] std::size_t column() const { return column_; }
-  /// The message without the location prefix.
-  [[nodiscard]] const std::string& message() const { return message_; }
-
- private:
-  std::string file_;
-  std::size_t line_;
-  std::size_t column_;
-  std::string message_;
+  using base::InputError::InputError;
 };
 
 /// Parses a whole trial file held in memory; `source_name` prefixes error messages.
@@ -94,14 +85,14 @@ Trial recoverPartialTrial(const std::filesystem::path& partial_path,
 /// so a crash loses only what was appended since the last flush (the session flushes at least
 /// once a second) and recoverPartialTrial() can read what remains.
 ///  - finish(): syncs the .partial and renames it to `<out>`.
-///  - finishAborted(reason): writes `<out>.tmp` = the metadata with `aborted: reason` appended,
-///    then the rows copied from the .partial; syncs it, renames it to `<out>`, removes the
+///  - finishAborted(reason): writes `<out>` atomically (base::writeFileAtomically) = the
+///    metadata with `aborted: reason` appended, then the rows of the .partial; removes the
 ///    .partial. Either way `<out>` appears complete and valid, or not at all.
 /// Destroying an unfinished writer closes the .partial and leaves it, exactly as a crash would.
 class TrialStreamWriter {
  public:
   /// Creates `<out>.partial` (replacing a stale one) and writes metadata and header.
-  /// @throws std::invalid_argument for unwritable metadata, std::runtime_error on I/O failure.
+  /// @throws std::invalid_argument for unwritable metadata, base::FileError on I/O failure.
   TrialStreamWriter(std::filesystem::path out, TrialMetadata metadata);
   ~TrialStreamWriter();
   TrialStreamWriter(const TrialStreamWriter&) = delete;
@@ -111,9 +102,11 @@ class TrialStreamWriter {
   /// (non-finite, |duty| > 1, time not increasing), std::logic_error after finish.
   void append(const Sample& s);
   /// Hands buffered rows to the OS (survives a process crash, not a power cut).
-  /// @throws std::runtime_error on I/O failure.
+  /// @throws base::FileError on I/O failure.
   void flush();
+  /// @throws base::FileError.
   void finish();
+  /// @throws base::FileError.
   void finishAborted(std::string_view reason);
 
   [[nodiscard]] std::size_t rows() const { return rows_; }
@@ -122,10 +115,9 @@ class TrialStreamWriter {
   [[nodiscard]] bool finished() const { return finished_; }
 
  private:
-  void closePartial(bool sync);
   std::filesystem::path out_;
   TrialMetadata metadata_;
-  int fd_ = -1;
+  base::OutputFile file_;  // the .partial
   std::string buffer_;
   std::size_t rows_ = 0;
   double last_time_s_ = 0.0;

@@ -7,15 +7,11 @@
 #include <stdexcept>
 #include <string>
 
+#include "base/check.h"
+#include "base/format.h"
+
 namespace rapid::ident {
 namespace {
-
-void requirePositive(const char* field, double v) {
-  if (!(std::isfinite(v) && v > 0.0)) {
-    throw std::invalid_argument(std::string("BoltNutGeometry.") + field + " = " +
-                                std::to_string(v) + ": expected a positive finite number");
-  }
-}
 
 /// A solid part along the radial axis: mass and inertia about the shaft axis.
 struct Part {
@@ -46,14 +42,14 @@ Part plus(Part a, Part b) {
 }  // namespace
 
 void BoltNutGeometry::validate() const {
-  if (hole_count <= 0 || hole_count % 2 != 0) {
-    throw std::invalid_argument("BoltNutGeometry.hole_count = " + std::to_string(hole_count) +
-                                ": expected a positive even number (bolts go in opposite pairs)");
-  }
-  if (max_nuts_per_bolt < 0) {
-    throw std::invalid_argument("BoltNutGeometry.max_nuts_per_bolt = " +
-                                std::to_string(max_nuts_per_bolt) + ": expected >= 0");
-  }
+  using base::Range;
+  // Bolts go in opposite pairs.
+  base::requireThat(hole_count > 0 && hole_count % 2 == 0, "BoltNutGeometry.hole_count", hole_count,
+                    "a positive even number");
+  base::require("BoltNutGeometry.max_nuts_per_bolt", max_nuts_per_bolt, Range::nonNegative());
+  auto requirePositive = [](const char* field, double v) {
+    base::require(std::string("BoltNutGeometry.") + field, v, Range::positive());
+  };
   requirePositive("disc_radius_m", disc_radius_m);
   requirePositive("hole_depth_m", hole_depth_m);
   requirePositive("bolt_length_m", bolt_length_m);
@@ -65,21 +61,14 @@ void BoltNutGeometry::validate() const {
   requirePositive("steel_density_kg_m3", steel_density_kg_m3);
   if (bolt_mass_kg) requirePositive("bolt_mass_kg", *bolt_mass_kg);
   if (nut_mass_kg) requirePositive("nut_mass_kg", *nut_mass_kg);
-  if (hole_depth_m >= disc_radius_m) {
-    throw std::invalid_argument(
-        "BoltNutGeometry.hole_depth_m = " + std::to_string(hole_depth_m) +
-        ": expected less than disc_radius_m = " + std::to_string(disc_radius_m));
-  }
+  base::require("BoltNutGeometry.hole_depth_m", hole_depth_m, Range::below(disc_radius_m));
   if (max_nuts_per_bolt * nut_height_m > bolt_length_m - hole_depth_m) {
     throw std::invalid_argument(
         "BoltNutGeometry: " + std::to_string(max_nuts_per_bolt) + " nuts of height " +
-        std::to_string(nut_height_m) + " m do not fit on the " +
-        std::to_string(bolt_length_m - hole_depth_m) + " m of bolt outside the disc");
+        base::shortestDecimal(nut_height_m) + " m do not fit on the " +
+        base::shortestDecimal(bolt_length_m - hole_depth_m) + " m of bolt outside the disc");
   }
-  if (nut_af_m <= bolt_pitch_diameter_m) {
-    throw std::invalid_argument("BoltNutGeometry.nut_af_m = " + std::to_string(nut_af_m) +
-                                ": expected more than bolt_pitch_diameter_m");
-  }
+  base::require("BoltNutGeometry.nut_af_m", nut_af_m, Range::above(bolt_pitch_diameter_m));
 }
 
 BoltNutInertia boltNutInertia(const BoltNutGeometry& g) {
@@ -116,18 +105,12 @@ BoltNutInertia boltNutInertia(const BoltNutGeometry& g) {
 
 std::vector<DiscLoad> enumerateDiscLoads(int hole_count, int max_nuts_per_bolt, double jbolt_kgm2,
                                          double jnut_kgm2) {
-  if (hole_count < 0 || hole_count % 2 != 0) {
-    throw std::invalid_argument("hole count " + std::to_string(hole_count) +
-                                ": expected a non-negative even number");
-  }
-  if (max_nuts_per_bolt < 0) {
-    throw std::invalid_argument("nuts per bolt " + std::to_string(max_nuts_per_bolt) +
-                                ": expected >= 0");
-  }
-  if (!(jbolt_kgm2 >= 0.0) || !(jnut_kgm2 >= 0.0)) {
-    throw std::invalid_argument("J_bolt = " + std::to_string(jbolt_kgm2) + ", J_nut = " +
-                                std::to_string(jnut_kgm2) + ": expected non-negative inertias");
-  }
+  using base::Range;
+  base::requireThat(hole_count >= 0 && hole_count % 2 == 0, "hole_count", hole_count,
+                    "a non-negative even number");
+  base::require("max_nuts_per_bolt", max_nuts_per_bolt, Range::nonNegative());
+  base::require("jbolt_kgm2", jbolt_kgm2, Range::nonNegative());
+  base::require("jnut_kgm2", jnut_kgm2, Range::nonNegative());
   std::vector<DiscLoad> loads;
   for (int pairs = 0; pairs <= hole_count / 2; ++pairs) {
     for (int nut_pairs = 0; nut_pairs <= pairs * max_nuts_per_bolt; ++nut_pairs) {
@@ -176,17 +159,11 @@ LoadRecommendation recommendLoad(const std::vector<DiscLoad>& loads, double jb_k
                                  double torque_nm, double target_accel_rad_s2,
                                  double motor_inertia_kgm2) {
   if (loads.empty()) throw std::invalid_argument("recommendLoad: no loads to choose from");
-  if (!(std::isfinite(torque_nm) && torque_nm > 0.0)) {
-    throw std::invalid_argument("torque " + std::to_string(torque_nm) +
-                                " N*m: expected a positive number");
-  }
-  if (!(std::isfinite(target_accel_rad_s2) && target_accel_rad_s2 > 0.0)) {
-    throw std::invalid_argument("target acceleration " + std::to_string(target_accel_rad_s2) +
-                                " rad/s^2: expected a positive number");
-  }
-  if (!(jb_kgm2 >= 0.0) || !(motor_inertia_kgm2 >= 0.0)) {
-    throw std::invalid_argument("J_B and J_E must be non-negative");
-  }
+  using base::Range;
+  base::require("torque_nm", torque_nm, Range::positive());
+  base::require("target_accel_rad_s2", target_accel_rad_s2, Range::positive());
+  base::require("jb_kgm2", jb_kgm2, Range::nonNegative());
+  base::require("motor_inertia_kgm2", motor_inertia_kgm2, Range::nonNegative());
   const double fixed = jb_kgm2 + motor_inertia_kgm2;
   const double target_total = torque_nm / target_accel_rad_s2;
   LoadRecommendation rec;

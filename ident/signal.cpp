@@ -1,5 +1,6 @@
 #include "ident/signal.h"
 
+#include "base/check.h"
 #include "ident/simd_clones.h"
 
 #include <algorithm>
@@ -64,14 +65,9 @@ void fivePointCompanion(std::span<const double> in, std::span<double> out) {
 }
 
 std::vector<double> gaussianKernel(int width, double sigma) {
-  if (width < 1 || width % 2 == 0) {
-    throw std::invalid_argument("gaussianKernel: width = " + std::to_string(width) +
-                                ": expected an odd number >= 1");
-  }
-  if (!(sigma > 0.0) || !std::isfinite(sigma)) {
-    throw std::invalid_argument("gaussianKernel: sigma = " + std::to_string(sigma) +
-                                ": expected a finite number > 0");
-  }
+  base::requireThat(width >= 1 && width % 2 == 1, "gaussianKernel width", width,
+                    "an odd number >= 1");
+  base::require("gaussianKernel sigma", sigma, base::Range::positive());
   const int half = width / 2;
   std::vector<double> kernel(static_cast<std::size_t>(width));
   double sum = 0.0;

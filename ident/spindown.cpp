@@ -9,6 +9,8 @@
 #include <sstream>
 #include <utility>
 
+#include "base/check.h"
+
 namespace rapid::ident {
 namespace {
 
@@ -22,6 +24,7 @@ std::string configName(int bolts, int nuts) {
   return out;
 }
 
+/// Four significant digits: refusals describe the data, they do not quote an input to correct.
 std::string num(double v) {
   std::ostringstream s;
   s.precision(4);
@@ -62,20 +65,17 @@ LineFit fitLine(const std::vector<double>& x, const std::vector<double>& y, std:
 }  // namespace
 
 void SpindownOptions::validate() const {
-  auto bad = [](const std::string& field, double v, const char* constraint) {
-    throw std::invalid_argument("SpindownOptions." + field + " = " + num(v) + ": expected " +
-                                constraint);
-  };
-  if (!(lower_fraction > 0.0 && lower_fraction < upper_fraction)) {
-    bad("lower_fraction", lower_fraction, "0 < lower_fraction < upper_fraction");
-  }
-  if (!(upper_fraction <= 1.0)) bad("upper_fraction", upper_fraction, "<= 1");
-  if (!(min_peak_speed_rad_s > 0.0)) bad("min_peak_speed_rad_s", min_peak_speed_rad_s, "> 0");
-  if (min_points < 3) bad("min_points", static_cast<double>(min_points), ">= 3");
-  if (!(r2_warning >= 0.0 && r2_warning <= 1.0)) bad("r2_warning", r2_warning, "in [0, 1]");
-  if (peak_smoothing_samples < 1 || peak_smoothing_samples % 2 == 0) {
-    bad("peak_smoothing_samples", peak_smoothing_samples, "an odd number >= 1");
-  }
+  using base::Range;
+  base::requireThat(lower_fraction > 0.0 && lower_fraction < upper_fraction,
+                    "SpindownOptions.lower_fraction", lower_fraction,
+                    "0 < lower_fraction < upper_fraction");
+  base::require("SpindownOptions.upper_fraction", upper_fraction, Range::atMost(1.0));
+  base::require("SpindownOptions.min_peak_speed_rad_s", min_peak_speed_rad_s, Range::positive());
+  base::require("SpindownOptions.min_points", min_points, Range::atLeast(3));
+  base::require("SpindownOptions.r2_warning", r2_warning, Range::closed(0.0, 1.0));
+  base::requireThat(peak_smoothing_samples >= 1 && peak_smoothing_samples % 2 == 1,
+                    "SpindownOptions.peak_smoothing_samples", peak_smoothing_samples,
+                    "an odd number >= 1");
 }
 
 CoastDownFit fitCoastDown(const SpindownInput& in, const SpindownOptions& options) {
@@ -174,10 +174,8 @@ CoastDownFit fitCoastDown(const SpindownInput& in, const SpindownOptions& option
 
 std::vector<ConfigurationSlope> groupByConfiguration(std::span<const TrialSlope> trials,
                                                      double jbolt_kgm2, double jnut_kgm2) {
-  if (!(jbolt_kgm2 >= 0.0) || !(jnut_kgm2 >= 0.0)) {
-    throw std::invalid_argument("J_bolt = " + num(jbolt_kgm2) + ", J_nut = " + num(jnut_kgm2) +
-                                ": expected non-negative inertias");
-  }
+  base::require("jbolt_kgm2", jbolt_kgm2, base::Range::nonNegative());
+  base::require("jnut_kgm2", jnut_kgm2, base::Range::nonNegative());
   std::map<std::pair<int, int>, ConfigurationSlope> groups;
   for (std::size_t i = 0; i < trials.size(); ++i) {
     const TrialSlope& t = trials[i];

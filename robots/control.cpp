@@ -8,6 +8,8 @@
 
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "base/check.h"
+
 namespace rapid::robots {
 
 namespace {
@@ -98,7 +100,7 @@ Eigen::MatrixXd solveDiscreteLyapunov(const Eigen::MatrixXd& f, const Eigen::Mat
 }  // namespace
 
 DiscreteSystem c2d(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, double h) {
-  if (!(h > 0.0)) throw std::invalid_argument("c2d: h expected > 0, got " + std::to_string(h));
+  base::require("c2d h", h, base::Range::positive());
   const Eigen::Index nx = a.rows();
   expectSize(a, nx, nx, "A");
   if (b.rows() != nx)
@@ -115,8 +117,7 @@ DiscreteCost discretizeCost(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
                             const Eigen::MatrixXd& q, const Eigen::MatrixXd& r,
                             const Eigen::MatrixXd& n, double h) {
   (void)checkLqrInputs(a, b, q, r, n);
-  if (!(h > 0.0))
-    throw std::invalid_argument("discretizeCost: h expected > 0, got " + std::to_string(h));
+  base::require("discretizeCost h", h, base::Range::positive());
   const Eigen::Index nx = a.rows();
   const Eigen::Index nu = b.cols();
   const Eigen::Index nz = nx + nu;
@@ -363,10 +364,8 @@ Eigen::MatrixXd GainSchedule::gainAt(double parameter) const {
 }
 
 double frictionCompensation(double u_tilde, double amplitude, double band) {
-  if (amplitude < 0.0 || !(band > 0.0)) {
-    throw std::invalid_argument("frictionCompensation: expected amplitude >= 0 and band > 0, got " +
-                                std::to_string(amplitude) + ", " + std::to_string(band));
-  }
+  base::require("frictionCompensation amplitude", amplitude, base::Range::nonNegative());
+  base::require("frictionCompensation band", band, base::Range::positive());
   return std::clamp(u_tilde * amplitude / band, -amplitude, amplitude);  // eq. 3.10
 }
 

@@ -3,12 +3,13 @@
 #include <stdexcept>
 #include <string>
 
+#include "base/check.h"
+
 namespace rapid::robots {
 
 namespace {
 void requirePositive(double v, const char* what) {
-  if (!(v > 0.0))
-    throw std::invalid_argument(std::string(what) + ": expected > 0, got " + std::to_string(v));
+  base::require(what, v, base::Range::positive());
 }
 }  // namespace
 

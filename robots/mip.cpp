@@ -4,21 +4,17 @@
 #include <stdexcept>
 #include <vector>
 
+#include "base/check.h"
+
 namespace rapid::robots {
 
 namespace {
 
 void requirePositive(double v, const char* field) {
-  if (!(v > 0.0) || !std::isfinite(v)) {
-    throw std::invalid_argument(std::string("MipParameters::") + field + ": expected > 0, got " +
-                                std::to_string(v));
-  }
+  base::require(std::string("MipParameters.") + field, v, base::Range::positive());
 }
 void requireNonNegative(double v, const char* field) {
-  if (!(v >= 0.0) || !std::isfinite(v)) {
-    throw std::invalid_argument(std::string("MipParameters::") + field + ": expected >= 0, got " +
-                                std::to_string(v));
-  }
+  base::require(std::string("MipParameters.") + field, v, base::Range::nonNegative());
 }
 
 }  // namespace

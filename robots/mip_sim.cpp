@@ -11,6 +11,7 @@
 #include <boost/numeric/odeint.hpp>
 #include <nlohmann/json.hpp>
 
+#include "base/check.h"
 #include "robots/estimation.h"
 
 namespace rapid::robots {
@@ -20,10 +21,7 @@ namespace {
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
 void requirePositive(double v, const char* field) {
-  if (!(v > 0.0) || !std::isfinite(v)) {
-    throw std::invalid_argument(std::string("MipSimOptions::") + field + ": expected > 0, got " +
-                                std::to_string(v));
-  }
+  base::require(std::string("MipSimOptions.") + field, v, base::Range::positive());
 }
 
 using OdeState = std::array<double, 4>;

@@ -1,11 +1,11 @@
 #include "robots/motor_file.h"
 
 #include <cmath>
-#include <fstream>
-#include <random>
-#include <sstream>
-#include <stdexcept>
-#include <system_error>
+#include <optional>
+
+#include "base/file.h"
+#include "base/format.h"
+#include "base/json.h"
 
 namespace rapid::robots {
 
@@ -20,104 +20,50 @@ constexpr std::string_view kReferenceNote =
 // primary values by more than this relative amount was edited by hand and is rejected.
 constexpr double kDerivedRelTol = 1e-9;
 
-using Json = nlohmann::json;
 using OrderedJson = nlohmann::ordered_json;
 
-/// Carries the source name so every message reads "source: /pointer: expected …, got …".
-class Reader {
- public:
-  explicit Reader(std::string_view source) : source_(source) {}
+using base::JsonValue;
+using base::Range;
 
-  [[noreturn]] void fail(const std::string& pointer, const std::string& expected,
-                         const std::string& got) const {
-    throw std::runtime_error(source_ + ": " + pointer + ": expected " + expected + ", got " + got);
+/// An optional number member; JSON null reads as absent.
+std::optional<double> optionalNumber(const JsonValue& root, std::string_view key,
+                                     const Range& range) {
+  const auto v = root.find(key);
+  if (!v || v->isNull()) return std::nullopt;
+  return v->number(range);
+}
+
+Estimate estimate(const JsonValue& root, std::string_view key, std::string_view unit,
+                  bool strictly_positive) {
+  constexpr std::string_view kShape = "an object {\"value\", \"se\", \"unit\"}";
+  const JsonValue j = root.at(key, kShape);
+  if (!j.json().is_object()) j.fail(kShape);
+  const Range range = strictly_positive ? Range::positive() : Range::nonNegative();
+  Estimate e;
+  e.value = j.at("value", range.describe()).number(range);
+  e.se = optionalNumber(j, "se", Range::nonNegative());
+  if (const auto u = j.find("unit")) u->expectString(unit);
+  return e;
+}
+
+/// The derived blocks are recomputed on read; a stored value that disagrees with the one
+/// recomputed from the primary values means the file was edited by hand.
+void checkDerived(const JsonValue& root, std::string_view block, std::string_view key,
+                  double expected) {
+  const auto b = root.find(block);
+  if (!b) return;
+  const auto f = b->object().find(key);
+  if (!f) return;
+  if (!f->json().is_object() || !f->json().contains("value")) {
+    f->fail("an object {\"value\", \"unit\"}");
   }
-
-  /// Quotes a string; built with append because GCC 12 gives a false -Wrestrict on "\"" + s.
-  static std::string quoted(std::string_view s) {
-    std::string out;
-    out.reserve(s.size() + 2);
-    out.push_back('"');
-    out.append(s);
-    out.push_back('"');
-    return out;
+  const JsonValue value = f->at("value");
+  const double stored = value.number();
+  if (std::abs(stored - expected) > kDerivedRelTol * std::abs(expected)) {
+    value.fail(base::shortestDecimal(expected) +
+               " (recomputed from the primary values; the file is inconsistent)");
   }
-
-  static std::string describe(const Json& j) {
-    if (j.is_string()) return quoted(j.get<std::string>());
-    std::string text = j.dump();
-    if (text.size() > 60) text = text.substr(0, 57) + "...";
-    return std::string(j.type_name()) + " " + text;
-  }
-
-  const Json& require(const Json& obj, const std::string& key, const std::string& expected) const {
-    const auto it = obj.find(key);
-    if (it == obj.end()) fail("/" + key, expected, "nothing (field missing)");
-    return *it;
-  }
-
-  double number(const Json& j, const std::string& pointer, const std::string& expected) const {
-    if (!j.is_number()) fail(pointer, expected, describe(j));
-    return j.get<double>();
-  }
-
-  double positive(const Json& j, const std::string& pointer) const {
-    const double v = number(j, pointer, "a positive number");
-    if (!(v > 0.0)) fail(pointer, "a positive number", Json(v).dump());
-    return v;
-  }
-
-  double nonNegative(const Json& j, const std::string& pointer) const {
-    const double v = number(j, pointer, "a non-negative number");
-    if (!(v >= 0.0)) fail(pointer, "a non-negative number", Json(v).dump());
-    return v;
-  }
-
-  std::string string(const Json& j, const std::string& pointer) const {
-    if (!j.is_string()) fail(pointer, "a string", describe(j));
-    return j.get<std::string>();
-  }
-
-  Estimate estimate(const Json& root, const std::string& key, std::string_view unit,
-                    bool strictly_positive) const {
-    const std::string ptr = "/" + key;
-    const Json& j = require(root, key, "an object {\"value\", \"se\", \"unit\"}");
-    if (!j.is_object()) fail(ptr, "an object {\"value\", \"se\", \"unit\"}", describe(j));
-    Estimate e;
-    const Json& v = require(j, "value", "a number");
-    e.value = strictly_positive ? positive(v, ptr + "/value") : nonNegative(v, ptr + "/value");
-    if (const auto se = j.find("se"); se != j.end() && !se->is_null()) {
-      e.se = nonNegative(*se, ptr + "/se");
-    }
-    if (const auto u = j.find("unit"); u != j.end()) {
-      const std::string got = string(*u, ptr + "/unit");
-      if (got != unit) fail(ptr + "/unit", quoted(unit), quoted(got));
-    }
-    return e;
-  }
-
-  void checkDerived(const Json& root, const std::string& block, const std::string& key,
-                    double expected) const {
-    const auto b = root.find(block);
-    if (b == root.end()) return;
-    const std::string ptr = "/" + block + "/" + key;
-    if (!b->is_object()) fail("/" + block, "an object", describe(*b));
-    const auto f = b->find(key);
-    if (f == b->end()) return;
-    if (!f->is_object() || !f->contains("value"))
-      fail(ptr, "an object {\"value\", \"unit\"}", describe(*f));
-    const double stored = number((*f)["value"], ptr + "/value", "a number");
-    if (std::abs(stored - expected) > kDerivedRelTol * std::abs(expected)) {
-      fail(
-          ptr + "/value",
-          Json(expected).dump() + " (recomputed from the primary values; the file is inconsistent)",
-          Json(stored).dump());
-    }
-  }
-
- private:
-  std::string source_;
-};
+}
 
 OrderedJson valueUnit(double value, std::string_view unit) {
   OrderedJson j;
@@ -145,86 +91,46 @@ double MotorParameters::backEmfDampingNmS() const {
 }
 
 MotorParameters parseMotorParameters(std::string_view json_text, std::string_view source) {
-  const Reader rd(source);
-  Json root;
-  try {
-    root = Json::parse(json_text);
-  } catch (const Json::parse_error& e) {
-    // Translate the byte offset into line:column so an editor can jump to it.
-    std::size_t line = 1;
-    std::size_t column = 1;
-    const std::size_t end = std::min<std::size_t>(e.byte == 0 ? 0 : e.byte - 1, json_text.size());
-    for (std::size_t i = 0; i < end; ++i) {
-      if (json_text[i] == '\n') {
-        ++line;
-        column = 1;
-      } else {
-        ++column;
-      }
-    }
-    throw std::runtime_error(std::string(source) + ":" + std::to_string(line) + ":" +
-                             std::to_string(column) + ": not valid JSON (" + e.what() + ")");
-  }
-  if (!root.is_object()) rd.fail("", "a JSON object", Reader::describe(root));
+  const base::JsonDocument doc(json_text, std::string(source));
+  const JsonValue root = doc.root();
+  if (!root.json().is_object()) root.fail("a JSON object");
 
-  const std::string schema =
-      rd.string(rd.require(root, "schema", "\"rapid-motor-params\""), "/schema");
-  if (schema != kSchema) rd.fail("/schema", "\"rapid-motor-params\"", Reader::quoted(schema));
-  const Json& version = rd.require(root, "schema_version", "1");
-  if (!version.is_number_integer() || version.get<long long>() != kSchemaVersion) {
-    rd.fail("/schema_version", "1", Reader::describe(version));
+  root.at("schema", base::quote(kSchema)).expectString(kSchema);
+  if (const JsonValue v = root.at("schema_version", "1");
+      !v.json().is_number_integer() || v.json() != kSchemaVersion) {
+    v.fail("1");
   }
-  if (const auto side = root.find("reference_side"); side != root.end()) {
-    const std::string s = rd.string(*side, "/reference_side");
-    if (s != "output_shaft") rd.fail("/reference_side", "\"output_shaft\"", Reader::quoted(s));
-  }
+  if (const auto side = root.find("reference_side")) side->expectString("output_shaft");
 
   MotorParameters m;
-  m.model = rd.string(rd.require(root, "model", "a string"), "/model");
-  if (const auto it = root.find("serial"); it != root.end()) m.serial = rd.string(*it, "/serial");
-  if (const auto it = root.find("lot"); it != root.end()) m.lot = rd.string(*it, "/lot");
-  if (const auto it = root.find("gear_ratio"); it != root.end() && !it->is_null()) {
-    m.gear_ratio = rd.positive(*it, "/gear_ratio");
-  }
-  m.supply_v = rd.positive(rd.require(root, "supply_v", "a positive number"), "/supply_v");
-  m.r_ohm = rd.estimate(root, "r_ohm", "ohm", true);
-  m.k_nm_per_a = rd.estimate(root, "k_nm_per_a", "N*m/A", true);
-  m.je_kgm2 = rd.estimate(root, "je_kgm2", "kg*m^2", false);
-  m.b_nm_s = rd.estimate(root, "b_nm_s", "N*m*s", false);
-  m.cm_nm = rd.estimate(root, "cm_nm", "N*m", false);
-  if (const auto it = root.find("inductance_h"); it != root.end() && !it->is_null()) {
-    m.inductance_h = rd.nonNegative(*it, "/inductance_h");
-  }
-  if (const auto it = root.find("stiction_nm"); it != root.end() && !it->is_null()) {
-    m.stiction_nm = rd.nonNegative(*it, "/stiction_nm");
-  }
-  if (const auto it = root.find("provenance"); it != root.end()) {
-    if (!it->is_object()) rd.fail("/provenance", "an object", Reader::describe(*it));
-    m.provenance = *it;
-  }
+  m.model = root.at("model", "a string").string();
+  if (const auto v = root.find("serial")) m.serial = v->string();
+  if (const auto v = root.find("lot")) m.lot = v->string();
+  m.gear_ratio = optionalNumber(root, "gear_ratio", Range::positive());
+  m.supply_v = root.at("supply_v", Range::positive().describe()).number(Range::positive());
+  m.r_ohm = estimate(root, "r_ohm", "ohm", true);
+  m.k_nm_per_a = estimate(root, "k_nm_per_a", "N*m/A", true);
+  m.je_kgm2 = estimate(root, "je_kgm2", "kg*m^2", false);
+  m.b_nm_s = estimate(root, "b_nm_s", "N*m*s", false);
+  m.cm_nm = estimate(root, "cm_nm", "N*m", false);
+  m.inductance_h = optionalNumber(root, "inductance_h", Range::nonNegative());
+  m.stiction_nm = optionalNumber(root, "stiction_nm", Range::nonNegative());
+  if (const auto v = root.find("provenance")) m.provenance = v->object().json();
 
-  rd.checkDerived(root, "derived", "stall_torque_nm", m.stallTorqueNm());
-  rd.checkDerived(root, "derived", "backemf_damping_nm_s", m.backEmfDampingNmS());
+  checkDerived(root, "derived", "stall_torque_nm", m.stallTorqueNm());
+  checkDerived(root, "derived", "backemf_damping_nm_s", m.backEmfDampingNmS());
   if (m.gear_ratio) {
     const double g = *m.gear_ratio;
-    rd.checkDerived(root, "motor_side", "k_nm_per_a", m.k_nm_per_a.value / g);
-    rd.checkDerived(root, "motor_side", "je_kgm2", m.je_kgm2.value / (g * g));
-    rd.checkDerived(root, "motor_side", "b_nm_s", m.b_nm_s.value / (g * g));
-    rd.checkDerived(root, "motor_side", "cm_nm", m.cm_nm.value / g);
+    checkDerived(root, "motor_side", "k_nm_per_a", m.k_nm_per_a.value / g);
+    checkDerived(root, "motor_side", "je_kgm2", m.je_kgm2.value / (g * g));
+    checkDerived(root, "motor_side", "b_nm_s", m.b_nm_s.value / (g * g));
+    checkDerived(root, "motor_side", "cm_nm", m.cm_nm.value / g);
   }
   return m;
 }
 
 MotorParameters readMotorFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path.string() + ": cannot open the motor parameter file");
-  // rdbuf() into a stringstream rather than istreambuf_iterator: GCC 12 flags the latter with a
-  // false -Wnull-dereference.
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  const std::string text = buffer.str();
-  if (in.bad()) throw std::runtime_error(path.string() + ": read error");
-  return parseMotorParameters(text, path.string());
+  return parseMotorParameters(base::readFile(path), path.string());
 }
 
 std::string formatMotorParameters(const MotorParameters& motor) {
@@ -263,30 +169,7 @@ std::string formatMotorParameters(const MotorParameters& motor) {
 }
 
 void writeMotorFile(const std::filesystem::path& path, const MotorParameters& motor) {
-  const std::string text = formatMotorParameters(motor);
-  std::random_device rd;
-  std::filesystem::path tmp = path;
-  tmp += ".tmp-" + std::to_string(rd());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(tmp.string() + ": cannot create a temporary file");
-    out.write(text.data(), static_cast<std::streamsize>(text.size()));
-    out.flush();
-    if (!out) {
-      out.close();
-      std::error_code ignore;
-      std::filesystem::remove(tmp, ignore);
-      throw std::runtime_error(tmp.string() + ": write failed");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::error_code ignore;
-    std::filesystem::remove(tmp, ignore);
-    throw std::runtime_error(path.string() + ": cannot rename the temporary file into place (" +
-                             ec.message() + ")");
-  }
+  base::writeFileAtomically(path, formatMotorParameters(motor));
 }
 
 }  // namespace rapid::robots

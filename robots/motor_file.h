@@ -43,16 +43,17 @@ struct MotorParameters {
   [[nodiscard]] double backEmfDampingNmS() const;
 };
 
-/// Parses a motor parameter file. Throws std::runtime_error naming `source`, the JSON path of the
-/// offending field and what was expected (e.g. "motor.json: /k_nm_per_a: expected a positive
-/// number, got -0.3").
+/// Parses a motor parameter file. @throws base::InputError naming `source`, the line:column and
+/// JSON pointer of the offending field and what was expected (e.g. "motor.json:7:16:
+/// /k_nm_per_a/value: expected a finite number > 0, got -0.3").
 MotorParameters parseMotorParameters(std::string_view json_text, std::string_view source);
+/// @throws base::FileError (unreadable), base::InputError (malformed).
 MotorParameters readMotorFile(const std::filesystem::path& path);
 
 /// Writes the file with units and reference side stated, derived σ and ζ, and the motor-side
 /// equivalents when a gear ratio is known.
 std::string formatMotorParameters(const MotorParameters& motor);
-/// Atomic: writes a temporary file beside `path`, then renames it.
+/// base::writeFileAtomically. @throws base::FileError.
 void writeMotorFile(const std::filesystem::path& path, const MotorParameters& motor);
 
 }  // namespace rapid::robots

@@ -15,6 +15,7 @@ function(rapid_test_suite name dir)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${dir})
 endfunction()
 
+rapid_test_suite(base_tests base rapid_base)
 rapid_test_suite(daq_tests daq rapid_daq)
 rapid_test_suite(ident_tests ident rapid_ident rapid_daq)
 rapid_test_suite(robots_tests robots rapid_robots)

@@ -40,30 +40,32 @@ TEST(RigFile, ParsesTheDocumentedExample) {
 TEST(RigFile, NegativeValueNamesFileFieldAndValue) {
   EXPECT_EQ(errorOf(R"({"jb_kgm2": -1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
                         "jnut_kgm2": 0})"),
-            "rig.json: /jb_kgm2: expected a non-negative number, got -1");
+            "rig.json:1:13: /jb_kgm2: expected a finite number >= 0, got -1");
 }
 
 TEST(RigFile, WrongTypeMissingAndUnknownFieldsAreRefused) {
   EXPECT_THAT(errorOf(R"({"jb_kgm2": "3e-5", "alpha_nm": 0, "beta_per_s2": 0,
                           "jbolt_kgm2": 0, "jnut_kgm2": 0})"),
-              HasSubstr("rig.json: /jb_kgm2: expected a non-negative number, got \"3e-5\""));
-  EXPECT_THAT(errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0})"),
-              HasSubstr("rig.json: /jnut_kgm2: missing"));
+              HasSubstr("rig.json:1:13: /jb_kgm2: expected a finite number >= 0, got \"3e-5\""));
+  EXPECT_THAT(
+      errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0})"),
+      HasSubstr("rig.json:1:1: /jnut_kgm2: expected a finite number >= 0, got nothing (missing)"));
   EXPECT_THAT(errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
                           "jnut_kgm2": 0, "jbolts_kgm2": 1})"),
-              HasSubstr("rig.json: /jbolts_kgm2: unknown field"));
-  EXPECT_THAT(errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
+              HasSubstr("rig.json:2:58: /jbolts_kgm2: expected a key among \"jb_kgm2\""));
+  EXPECT_THAT(
+      errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
                           "jnut_kgm2": 0, "schema": "rapid-motor-params"})"),
-              HasSubstr("rig.json: /schema: expected \"rapid-rig\""));
-  EXPECT_THAT(errorOf("[1, 2]"), HasSubstr("rig.json: /: expected a JSON object"));
+      HasSubstr("rig.json:2:53: /schema: expected \"rapid-rig\", got \"rapid-motor-params\""));
+  EXPECT_THAT(errorOf("[1, 2]"), HasSubstr("rig.json:1:1: /: expected a JSON object, got [1,2]"));
   EXPECT_THAT(errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
                           "jnut_kgm2": 0, "provenance": 3})"),
-              HasSubstr("rig.json: /provenance: expected an object"));
+              HasSubstr("rig.json:2:57: /provenance: expected an object, got 3"));
 }
 
 TEST(RigFile, SyntaxErrorGivesLineAndColumn) {
   EXPECT_THAT(errorOf("{\n  \"jb_kgm2\": 1,\n  oops\n}"),
-              HasSubstr("rig.json:3:3: not valid JSON"));
+              HasSubstr("rig.json:3:3: /: expected a key string, got \"oops\" (invalid literal)"));
 }
 
 TEST(RigFile, WriteThenReadRoundTripsExactly) {
@@ -72,7 +74,7 @@ TEST(RigFile, WriteThenReadRoundTripsExactly) {
   const auto path = dir / "rig.json";
   ident::RigCalibration rig{3.3712345678901e-5, 1.72e-3, 2.68, 4.1e-5, 1.23456789e-5};
   writeRigFile(path, rig, {{"date", "2026-12-12"}});
-  EXPECT_FALSE(std::filesystem::exists(dir / "rig.json.tmp"));
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir), {}), 1);  // no temporary
   const RigFile back = readRigFileWithProvenance(path);
   EXPECT_EQ(back.rig.jb_kgm2, rig.jb_kgm2);  // shortest round-trip formatting: bit-exact
   EXPECT_EQ(back.rig.jnut_kgm2, rig.jnut_kgm2);
@@ -95,7 +97,8 @@ TEST(RigFile, MissingFileIsNamed) {
     readRigFile("/nonexistent/rig.json");
     FAIL();
   } catch (const std::runtime_error& e) {
-    EXPECT_THAT(e.what(), HasSubstr("/nonexistent/rig.json: cannot open"));
+    EXPECT_THAT(e.what(),
+                HasSubstr("/nonexistent/rig.json: cannot open for reading: No such file"));
   }
 }
 

@@ -38,7 +38,7 @@ TEST(RigParams, AcceptsValidLinesWithValuesCommentsAndLines) {
 
 TEST(RigParams, AnythingOutsideTheSubsetIsRefusedWithLineAndColumn) {
   EXPECT_EQ(errorOf("a = 1; // mm\nb = 2 * a; // mm\n"),
-            "p.scad:2:7: expected ';' after the number, found '* a; // mm'");
+            "p.scad:2:7: expected ';' after the number, got \"* a; // mm\"");
   EXPECT_THAT(errorOf("a = 1;\n"), HasSubstr("p.scad:1:7: expected a trailing '// unit"));
   EXPECT_THAT(errorOf("a = 1; //   \n"), HasSubstr("p.scad:1:10: expected a unit"));
   EXPECT_THAT(errorOf("include <x.scad>\n"), HasSubstr("p.scad:1:9: expected '=' after 'include'"));

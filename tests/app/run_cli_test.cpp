@@ -233,7 +233,7 @@ TEST_F(RunCli, ReplayOfAMalformedRecordingNamesLineAndColumn) {
                                   << rapid::daq::kTrialHeader << "\n0,0,9,0,0\n0.01,2,9,0,0\n";
   const Result r = run({"replay", (dir_ / "bad.csv").string(), "--out", (dir_ / "r.csv").string()});
   EXPECT_EQ(r.exit_code, 3);
-  EXPECT_THAT(r.err, HasSubstr("bad.csv:4:6: duty '2' outside [-1, 1]"));
+  EXPECT_THAT(r.err, HasSubstr("bad.csv:4:6: duty \"2\" outside [-1, 1]"));
   EXPECT_FALSE(std::filesystem::exists(dir_ / "r.csv"));
 }
 

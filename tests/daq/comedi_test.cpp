@@ -882,23 +882,29 @@ TEST(ChannelMap, RefusesWrongOrIncompleteMaps) {
   const std::string good = readMapText();
   expectMapRefused(
       replaced(good, R"("encoder": {"subdevice": 11, "channel": 0, "mode": "ni_gpct_x4"},)", ""),
-      "map.json: /encoder: missing");
+      "map.json:1:1: /encoder: expected an object, got nothing (missing)");
   expectMapRefused(replaced(good, R"("subdevice": 11,)", R"("subdevise": 11,)"),
-                   "map.json: /encoder/subdevise: unknown key");
-  expectMapRefused(replaced(good, R"("subdevice": 12,)", R"("subdevice": -1,)"),
-                   "/pwm/subdevice: expected a non-negative integer, got -1");
-  expectMapRefused(replaced(good, R"("period_ns": 31250)", R"("period_ns": 5000)"),
-                   "/pwm/period_ns: expected 10000..1000000 ns");
-  expectMapRefused(replaced(good, R"("channel": 1, "range": 0)", R"("channel": 0, "range": 0)"),
-                   "/supply/channel: same analog input as /current");
-  expectMapRefused(replaced(good, R"("in2": 1)", R"("in2": 0)"), "/direction: in1, in2");
+                   "map.json:10:28: /encoder/subdevise: expected a key among \"subdevice\", "
+                   "\"channel\", \"mode\", \"notes\", got unknown key \"subdevise\"");
+  expectMapRefused(
+      replaced(good, R"("subdevice": 12,)", R"("subdevice": -1,)"),
+      "map.json:11:24: /pwm/subdevice: expected an integer in [0, 4294967295], got -1");
+  expectMapRefused(
+      replaced(good, R"("period_ns": 31250)", R"("period_ns": 5000)"),
+      "map.json:11:80: /pwm/period_ns: expected an integer in [10000, 1e+06], got 5000");
+  expectMapRefused(
+      replaced(good, R"("channel": 1, "range": 0)", R"("channel": 0, "range": 0)"),
+      "map.json:9:41: /supply/channel: expected an analog input other than /current's, got 0");
+  expectMapRefused(replaced(good, R"("in2": 1)", R"("in2": 0)"),
+                   "map.json:12:16: /direction: expected in1, in2 and standby on different lines");
   expectMapRefused(replaced(good, R"("current_sign": 1)", R"("current_sign": 2)"),
-                   "/sensors/current_sign: expected 1 or -1, got 2");
-  expectMapRefused(replaced(good, R"("supply_gain": 1.5)", R"("supply_gain": "1.5")"),
-                   "/sensors/supply_gain: expected a number, got \"1.5\"");
+                   "map.json:16:21: /sensors/current_sign: expected 1 or -1, got 2");
+  expectMapRefused(
+      replaced(good, R"("supply_gain": 1.5)", R"("supply_gain": "1.5")"),
+      "map.json:17:20: /sensors/supply_gain: expected a number in [1, 100], got \"1.5\"");
   expectMapRefused(replaced(good, R"("schema_version": 1)", R"("schema_version": 2)"),
-                   "/schema_version: expected 1");
-  expectMapRefused("{", "map.json: not valid JSON");
+                   "map.json:3:21: /schema_version: expected 1, got 2");
+  expectMapRefused("{", "map.json:1:2: /: expected a key string or '}', got end of input");
   EXPECT_THROW((void)readChannelMap("/nonexistent/map.json"), ChannelMapError);
 }
 
@@ -915,10 +921,13 @@ TEST(ChannelMap, PacingIsAutoUnlessTheMapSaysCommandOrSoftware) {
       Pacing::kSoftware);
   EXPECT_EQ(parseChannelMap(replaced(good, R"("pacing": "auto",)", ""), "map.json").pacing,
             Pacing::kAuto);
-  expectMapRefused(replaced(good, R"("pacing": "auto")", R"("pacing": "hardware")"),
-                   "map.json: /pacing: expected auto, command or software, got \"hardware\"");
-  expectMapRefused(replaced(good, R"("pacing": "auto")", R"("pacing": true)"),
-                   "map.json: /pacing: expected a string, got true");
+  expectMapRefused(
+      replaced(good, R"("pacing": "auto")", R"("pacing": "hardware")"),
+      "map.json:7:13: /pacing: expected one of \"auto\", \"command\", \"software\", got "
+      "\"hardware\"");
+  expectMapRefused(
+      replaced(good, R"("pacing": "auto")", R"("pacing": true)"),
+      "map.json:7:13: /pacing: expected one of \"auto\", \"command\", \"software\", got true");
 }
 
 /// The subdevice layouts of the drivers a channel map may name, as the comedi drivers create
@@ -984,8 +993,9 @@ TEST(ChannelMap, NoUsbduxSigmaSubdeviceCanCountTheEncoder) {
 
 TEST(ChannelMap, TheUsbduxPwmCannotMakeTheCarrier) {
   // usbdux.c: MIN_PWM_PERIOD = 1e9/300 ns; the TB6612FNG carrier must be 1-100 kHz.
-  expectMapRefused(replaced(readMapText(), R"("period_ns": 31250)", R"("period_ns": 3333334)"),
-                   "/pwm/period_ns: expected 10000..1000000 ns");
+  expectMapRefused(
+      replaced(readMapText(), R"("period_ns": 31250)", R"("period_ns": 3333334)"),
+      "map.json:11:80: /pwm/period_ns: expected an integer in [10000, 1e+06], got 3333334");
 }
 
 }  // namespace

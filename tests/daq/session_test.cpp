@@ -276,7 +276,8 @@ TEST_F(SessionTest, RefusesBeforeTheMotorMoves) {
   o = {};
   o.flush_interval_s = 2.0;
   EXPECT_THAT([&] { (void)runSession(fake_, ramp(5), {}, out_, o); },
-              ::testing::ThrowsMessage<SessionRefused>(HasSubstr("flush_interval_s = 2")));
+              ::testing::ThrowsMessage<SessionRefused>(HasSubstr(
+                  "SessionOptions.flush_interval_s: expected a number in (0, 1], got 2")));
   EXPECT_FALSE(fake_.configured);
   EXPECT_TRUE(fake_.written.empty());
   EXPECT_TRUE(std::filesystem::is_empty(dir_));

@@ -54,7 +54,7 @@ void expectError(const std::string& bytes, std::size_t line, std::size_t column,
     (void)parseTrial(bytes, "t.csv");
     ADD_FAILURE() << "no error; expected " << line << ":" << column << ": " << text;
   } catch (const TrialFormatError& e) {
-    EXPECT_EQ(e.file(), "t.csv");
+    EXPECT_EQ(e.source(), "t.csv");
     EXPECT_EQ(e.line(), line) << e.what();
     EXPECT_EQ(e.column(), column) << e.what();
     EXPECT_THAT(e.message(), HasSubstr(text));
@@ -107,7 +107,7 @@ TEST(TrialMetadata, BadValuesThrowNamingKeyAndValue) {
       ADD_FAILURE() << key << "=" << value << " accepted";
     } catch (const std::invalid_argument& e) {
       EXPECT_THAT(e.what(), HasSubstr(key));
-      EXPECT_THAT(e.what(), HasSubstr(std::string("'") + value + "'"));
+      EXPECT_THAT(e.what(), HasSubstr(std::string("\"") + value + "\""));
     }
   };
   expectBad("trial_kind", "ramp", [](const TrialMetadata& m) { (void)m.trialKind(); });
@@ -185,7 +185,7 @@ TEST(TrialFile, ADecimalBelowTheSmallestSubnormalReadsAsZero) {
   EXPECT_EQ(t.current_a[0], -0.0);
   EXPECT_TRUE(std::signbit(t.current_a[0]));
   EXPECT_EQ(t.duty[1], std::numeric_limits<double>::denorm_min());
-  expectError(fileWith({"0,1e400,9,0,0"}), 3, 3, "duty '1e400' is out of the range of a double");
+  expectError(fileWith({"0,1e400,9,0,0"}), 3, 3, "duty \"1e400\" is out of the range of a double");
 }
 
 TEST(TrialFile, HeaderWithoutRowsIsAnEmptyTrial) {
@@ -234,7 +234,7 @@ TEST(TrialFileRejects, MissingVersionLine) {
 
 TEST(TrialFileRejects, UnknownVersion) {
   expectError("# rapid-trial: 2\n" + std::string(kHeaderLine), 1, 16,
-              "unsupported trial format version '2', expected 1");
+              "unsupported trial format version \"2\", expected 1");
 }
 
 TEST(TrialFileRejects, MalformedMetadataLine) {
@@ -251,16 +251,16 @@ TEST(TrialFileRejects, CarriageReturnInsideAMetadataValue) {
 
 TEST(TrialFileRejects, DuplicatedMetadataKey) {
   expectError("# rapid-trial: 1\n# motor: A\n# motor: B\n" + std::string(kHeaderLine), 3, 3,
-              "duplicated metadata key 'motor' (first on line 2)");
+              "duplicated metadata key \"motor\" (first on line 2)");
   expectError("# rapid-trial: 1\n# rapid-trial: 1\n" + std::string(kHeaderLine), 2, 3,
-              "duplicated metadata key 'rapid-trial'");
+              "duplicated metadata key \"rapid-trial\"");
 }
 
 TEST(TrialFileRejects, BadValueOfAKnownKey) {
   expectError("# rapid-trial: 1\n# sample_rate_hz: fast\n" + std::string(kHeaderLine), 2, 19,
-              "sample_rate_hz: expected a positive finite number, got 'fast'");
+              "sample_rate_hz: expected a positive finite number, got \"fast\"");
   expectError("# rapid-trial: 1\n# trial_kind: ramp\n" + std::string(kHeaderLine), 2, 15,
-              "trial_kind: expected 'sweep' or 'spindown', got 'ramp'");
+              "trial_kind: expected 'sweep' or 'spindown', got \"ramp\"");
 }
 
 TEST(TrialFileRejects, MissingColumn) {
@@ -270,17 +270,17 @@ TEST(TrialFileRejects, MissingColumn) {
 
 TEST(TrialFileRejects, ExtraColumn) {
   expectError("# rapid-trial: 1\ntime_s,duty,supply_v,current_a,encoder_counts,temp_c\n", 2, 47,
-              "unknown column 'temp_c'");
+              "unknown column \"temp_c\"");
 }
 
 TEST(TrialFileRejects, DuplicatedColumn) {
   expectError("# rapid-trial: 1\ntime_s,duty,duty,supply_v,current_a,encoder_counts\n", 2, 13,
-              "duplicated column 'duty' (also at column 8)");
+              "duplicated column \"duty\" (also at column 8)");
 }
 
 TEST(TrialFileRejects, ColumnsOutOfOrder) {
   expectError("# rapid-trial: 1\nduty,time_s,supply_v,current_a,encoder_counts\n", 2, 1,
-              "column 'duty' out of order: field 1 must be 'time_s'");
+              "column \"duty\" out of order: field 1 must be 'time_s'");
 }
 
 TEST(TrialFileRejects, BlankLineInsteadOfHeader) {
@@ -297,9 +297,9 @@ TEST(TrialFileRejects, TooManyFields) {
 }
 
 TEST(TrialFileRejects, NonNumber) {
-  expectError(fileWith({"0,abc,9,0.1,0"}), 3, 3, "expected a number for duty, got 'abc'");
-  expectError(fileWith({"0,0,9 ,0.1,0"}), 3, 5, "expected a number for supply_v, got '9 '");
-  expectError(fileWith({"0,+0.5,9,0.1,0"}), 3, 3, "expected a number for duty, got '+0.5'");
+  expectError(fileWith({"0,abc,9,0.1,0"}), 3, 3, "expected a number for duty, got \"abc\"");
+  expectError(fileWith({"0,0,9 ,0.1,0"}), 3, 5, "expected a number for supply_v, got \"9 \"");
+  expectError(fileWith({"0,+0.5,9,0.1,0"}), 3, 3, "expected a number for duty, got \"+0.5\"");
 }
 
 TEST(TrialFileRejects, EmptyField) {
@@ -308,31 +308,31 @@ TEST(TrialFileRejects, EmptyField) {
 
 TEST(TrialFileRejects, NanAndInfinity) {
   expectError(fileWith({"0,0,nan,0.1,0"}), 3, 5,
-              "expected a finite number for supply_v, got 'nan'");
+              "expected a finite number for supply_v, got \"nan\"");
   expectError(fileWith({"0,0,9,-inf,0"}), 3, 7, "expected a finite number for current_a");
-  expectError(fileWith({"0,0,9,1e400,0"}), 3, 7, "current_a '1e400' is out of the range");
+  expectError(fileWith({"0,0,9,1e400,0"}), 3, 7, "current_a \"1e400\" is out of the range");
 }
 
 TEST(TrialFileRejects, TimeGoingBackwards) {
   expectError(fileWith({"0.02,0,9,0,0", "0.01,0,9,0,0"}), 4, 1,
-              "time_s goes backwards: '0.01' (line 3 has 0.02)");
+              "time_s goes backwards: \"0.01\" (line 3 has 0.02)");
 }
 
 TEST(TrialFileRejects, DuplicatedTime) {
   expectError(fileWith({"0,0,9,0,0", "0.01,0,9,0,0", "0.010,0,9,0,0"}), 5, 1,
-              "duplicated time_s '0.010' (line 4 has 0.01)");
+              "duplicated time_s \"0.010\" (line 4 has 0.01)");
 }
 
 TEST(TrialFileRejects, DutyOutOfRange) {
-  expectError(fileWith({"0,1.5,9,0,0"}), 3, 3, "duty '1.5' outside [-1, 1]");
+  expectError(fileWith({"0,1.5,9,0,0"}), 3, 3, "duty \"1.5\" outside [-1, 1]");
   expectError(fileWith({"0,-1.0000001,9,0,0"}), 3, 3, "outside [-1, 1]");
 }
 
 TEST(TrialFileRejects, NonIntegerCounts) {
   expectError(fileWith({"0,0,9,0.1,12.5"}), 3, 11,
-              "expected an integer for encoder_counts, got '12.5'");
-  expectError(fileWith({"0,0,9,0.1,1e3"}), 3, 11, "got '1e3'");
-  expectError(fileWith({"0,0,9,0.1,x"}), 3, 11, "got 'x'");
+              "expected an integer for encoder_counts, got \"12.5\"");
+  expectError(fileWith({"0,0,9,0.1,1e3"}), 3, 11, "got \"1e3\"");
+  expectError(fileWith({"0,0,9,0.1,x"}), 3, 11, "got \"x\"");
   expectError(fileWith({"0,0,9,0.1,99999999999999999999"}), 3, 11, "64-bit integer range");
 }
 
@@ -466,7 +466,7 @@ TEST(TrialFileWriter, RefusesWhatTheReaderWouldRefuse) {
   expectRefused(t, "must fit on one line");
   t = base();
   t.metadata.set("bad key", "x");
-  expectRefused(t, "trial metadata key 'bad key'");
+  expectRefused(t, "trial metadata key \"bad key\"");
   t = base();
   t.metadata.set("rapid-trial", "2");
   expectRefused(t, "not the format version the writer writes");
@@ -476,7 +476,7 @@ TEST(TrialFileWriter, RefusesWhatTheReaderWouldRefuse) {
   EXPECT_EQ(formatTrial(t).substr(0, 28), "# rapid-trial: 1\n# motor: M\n");
   t = base();
   t.metadata.set("disc_bolts", "many");
-  expectRefused(t, "disc_bolts: expected an integer from 0 to 8, got 'many'");
+  expectRefused(t, "disc_bolts: expected an integer from 0 to 8, got \"many\"");
 }
 
 TEST(TrialFileReader, RandomCorruptionEitherParsesOrIsATrialFormatError) {

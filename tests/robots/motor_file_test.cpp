@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -107,14 +108,14 @@ TEST(MotorFile, RejectsWrongSchemaAndVersion) {
 TEST(MotorFile, RejectsMissingOrNonPositiveRAndK) {
   expectRejected(mutate([](auto& j) { j.erase("r_ohm"); }), {"/r_ohm", "missing"});
   expectRejected(mutate([](auto& j) { j["k_nm_per_a"]["value"] = -0.3; }),
-                 {"m.json: /k_nm_per_a/value: expected a positive number, got -0.3"});
+                 {"m.json:1:", "/k_nm_per_a/value: expected a finite number > 0, got -0.3"});
   expectRejected(mutate([](auto& j) { j["r_ohm"]["value"] = 0; }),
-                 {"/r_ohm/value", "positive", "got 0"});
+                 {"/r_ohm/value", "> 0", "got 0"});
 }
 
 TEST(MotorFile, RejectsNegativeFrictionAndInertia) {
   expectRejected(mutate([](auto& j) { j["je_kgm2"]["value"] = -1e-3; }),
-                 {"/je_kgm2/value", "non-negative"});
+                 {"/je_kgm2/value", ">= 0"});
   expectRejected(mutate([](auto& j) { j["b_nm_s"]["value"] = -1e-3; }), {"/b_nm_s/value"});
   expectRejected(mutate([](auto& j) { j["cm_nm"]["value"] = -1e-3; }), {"/cm_nm/value"});
   // Zero friction is legal (an ideal motor).
@@ -124,7 +125,7 @@ TEST(MotorFile, RejectsNegativeFrictionAndInertia) {
 
 TEST(MotorFile, RejectsWrongTypes) {
   expectRejected(mutate([](auto& j) { j["k_nm_per_a"] = 0.361; }),
-                 {"/k_nm_per_a", "expected an object", "got number"});
+                 {"/k_nm_per_a", "expected an object", "got 0.361"});
   expectRejected(mutate([](auto& j) { j["r_ohm"]["value"] = "3.85"; }),
                  {"/r_ohm/value", "got \"3.85\""});
   expectRejected(mutate([](auto& j) { j["model"] = 7; }), {"/model", "expected a string"});
@@ -135,7 +136,25 @@ TEST(MotorFile, RejectsWrongTypes) {
 }
 
 TEST(MotorFile, ReportsLineAndColumnOfSyntaxErrors) {
-  expectRejected("{\n  \"schema\": \"rapid-motor-params\",\n  \"x\": ?\n}", {"m.json:3:", "JSON"});
+  expectRejected("{\n  \"schema\": \"rapid-motor-params\",\n  \"x\": ?\n}",
+                 {"m.json:3:8: /x: expected a JSON value, got \"?\""});
+}
+
+// A range error found after the parse still names the line and column of the value, counted
+// here by hand from the fixture's text.
+TEST(MotorFile, ReportsLineAndColumnOfOutOfRangeValues) {
+  std::string text = fixtureText();
+  const std::string key = "\"r_ohm\": {\"value\": ";
+  const std::size_t at = text.find(key);
+  ASSERT_NE(at, std::string::npos);
+  const std::size_t value_at = at + key.size();
+  text.insert(value_at, "-");
+  const std::size_t line =
+      1 + static_cast<std::size_t>(
+              std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(value_at), '\n'));
+  const std::size_t column = value_at - text.rfind('\n', value_at - 1);
+  expectRejected(text, {"m.json:" + std::to_string(line) + ":" + std::to_string(column) +
+                        ": /r_ohm/value: expected a finite number > 0, got -3.85"});
 }
 
 TEST(MotorFile, RejectsInconsistentDerivedValues) {
