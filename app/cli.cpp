@@ -11,9 +11,9 @@
 #include "app/header_export.h"
 #include "app/sqlite_db.h"
 #include "app/store.h"
+#include "base/format.h"
 #include "daq/backend.h"
 #include "daq/channel_map.h"
-#include "daq/trial.h"
 #include "daq/trial_file.h"
 #include "ident/motor_fit.h"
 #include "ident/spindown.h"
@@ -161,7 +161,7 @@ double nonNegativeValue(const QCommandLineParser& parser, const QCommandLineOpti
 double valueIn(const QCommandLineParser& parser, const QCommandLineOption& option, double lo,
                double hi, std::string_view unit) {
   std::string what =
-      "a number in [" + daq::shortestDecimal(lo) + ", " + daq::shortestDecimal(hi) + "]";
+      "a number in [" + base::shortestDecimal(lo) + ", " + base::shortestDecimal(hi) + "]";
   if (!unit.empty()) {
     what += ' ';
     what += unit;

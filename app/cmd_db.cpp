@@ -13,6 +13,7 @@
 #include "app/cli_json.h"
 #include "app/header_export.h"
 #include "app/store.h"
+#include "base/file.h"
 
 namespace rapid::app {
 
@@ -320,7 +321,7 @@ void exportTrial(Store& store, const DbOptions& o) {
   if (!store.trial(o.id))
     throw InvalidInput("export-trial: no trial with id " + std::to_string(o.id));
   const std::string bytes = store.trialSourceBytes(o.id);
-  readingInput([&] { writeFileAtomic(o.out, bytes); }, "export-trial");
+  readingInput([&] { base::writeFileAtomically(o.out, bytes); }, "export-trial");
   if (o.json) {
     Json doc = jsonDocument("db-export-trial");
     doc["trial_id"] = o.id;

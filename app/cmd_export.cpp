@@ -12,6 +12,7 @@
 #include "app/cli_json.h"
 #include "app/header_export.h"
 #include "app/store.h"
+#include "base/file.h"
 #include "robots/motor_file.h"
 
 namespace rapid::app {
@@ -192,7 +193,7 @@ void writeExport(const ExportOptions& o, const robots::MotorParameters& motor) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
-  readingInput([&] { writeFileAtomic(o.out, header); });
+  readingInput([&] { base::writeFileAtomically(o.out, header); });
 }
 
 void exportMotor(const ExportOptions& o) {

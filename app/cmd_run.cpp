@@ -14,6 +14,7 @@
 #include "app/cli_json.h"
 #include "app/cmd_run_common.h"
 #include "app/rig_file.h"
+#include "base/format.h"
 #include "daq/backend_comedi.h"
 #include "daq/backend_sim.h"
 #include "daq/session.h"
@@ -244,10 +245,10 @@ daq::TrialMetadata runMetadata(const RunOptions& o, const RunInputs& in,
   m.set("motor_serial", o.serial);
   m.set("disc_bolts", std::to_string(o.bolts));
   m.set("disc_nuts", std::to_string(o.nuts));
-  m.set("supply_nominal_v", daq::shortestDecimal(in.supply_v));
+  m.set("supply_nominal_v", base::shortestDecimal(in.supply_v));
   m.set("motor_file", in.motor_path.string());
-  m.set("sweep_duration_s", daq::shortestDecimal(o.duration_s));
-  m.set("sweep_max_voltage_v", daq::shortestDecimal(sweep.max_voltage_v));
+  m.set("sweep_duration_s", base::shortestDecimal(o.duration_s));
+  m.set("sweep_max_voltage_v", base::shortestDecimal(sweep.max_voltage_v));
   return m;
 }
 

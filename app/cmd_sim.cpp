@@ -12,7 +12,7 @@
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/mip_sim_output.h"
-#include "daq/file_io.h"
+#include "base/file.h"
 #include "robots/mip_sim.h"
 #include "robots/motor_file.h"
 
@@ -100,7 +100,7 @@ robots::MipParameters withMotorFile(const robots::MipParameters& preset, const s
 }
 
 void writeOutput(const std::string& path, const std::string& text) {
-  readingInput([&] { daq::writeFileAtomically(path, text); });
+  readingInput([&] { base::writeFileAtomically(path, text); });
 }
 
 void simulate(const SimOptions& o) {
