@@ -3,6 +3,7 @@
 #include <QCoreApplication>
 
 #include <array>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <exception>
@@ -11,10 +12,10 @@
 #include "app/header_export.h"
 #include "app/sqlite_db.h"
 #include "app/store.h"
+#include "base/error.h"
+#include "base/file.h"
 #include "base/format.h"
 #include "daq/backend.h"
-#include "daq/channel_map.h"
-#include "daq/trial_file.h"
 #include "ident/motor_fit.h"
 #include "ident/spindown.h"
 
@@ -48,10 +49,13 @@ int reportFailure(std::string_view command_name, std::FILE* err) {
     return kExitStore;
   }
   // Library errors that mean the same in every command; their messages carry their context.
-  catch (const daq::TrialFormatError& e) {
+  catch (const base::InputError& e) {  // also daq::TrialFormatError, daq::ChannelMapError
     print("", e);
     return kExitInvalidInput;
-  } catch (const daq::ChannelMapError& e) {
+  } catch (const base::FileError& e) {
+    print("", e);
+    return kExitInvalidInput;
+  } catch (const base::InvalidValue& e) {
     print("", e);
     return kExitInvalidInput;
   } catch (const ident::IdentificationRefused& e) {
@@ -123,19 +127,12 @@ std::string optionName(const QCommandLineOption& option) {
 
 namespace {
 
+/// A UsageError in base::InvalidValue's words: "--name: expected <constraint>, got "<text>"".
 [[noreturn]] void badValue(const QCommandLineParser& parser, const QCommandLineOption& option,
-                           std::string_view expected) {
-  throw UsageError(optionName(option) + " '" + parser.value(option).toStdString() + "': expected " +
-                   std::string(expected));
-}
-
-/// The whole value as a finite double, else a UsageError expecting `what`.
-double finiteValue(const QCommandLineParser& parser, const QCommandLineOption& option,
-                   std::string_view what) {
-  bool ok = false;
-  const double v = parser.value(option).toDouble(&ok);
-  if (!ok || !std::isfinite(v)) badValue(parser, option, what);
-  return v;
+                           const std::string& constraint) {
+  throw UsageError(
+      base::InvalidValue(optionName(option), constraint, base::quote(textValue(parser, option)))
+          .what());
 }
 
 }  // namespace
@@ -144,41 +141,43 @@ std::string textValue(const QCommandLineParser& parser, const QCommandLineOption
   return parser.value(option).toStdString();
 }
 
-double positiveValue(const QCommandLineParser& parser, const QCommandLineOption& option,
-                     std::string_view what) {
-  const double v = finiteValue(parser, option, what);
-  if (!(v > 0.0)) badValue(parser, option, what);
-  return v;
-}
-
-double nonNegativeValue(const QCommandLineParser& parser, const QCommandLineOption& option,
-                        std::string_view what) {
-  const double v = finiteValue(parser, option, what);
-  if (!(v >= 0.0)) badValue(parser, option, what);
-  return v;
-}
-
-double valueIn(const QCommandLineParser& parser, const QCommandLineOption& option, double lo,
-               double hi, std::string_view unit) {
-  std::string what =
-      "a number in [" + base::shortestDecimal(lo) + ", " + base::shortestDecimal(hi) + "]";
-  if (!unit.empty()) {
-    what += ' ';
-    what += unit;
-  }
-  const double v = finiteValue(parser, option, what);
-  if (!(v >= lo && v <= hi)) badValue(parser, option, what);
-  return v;
-}
-
-long long integerIn(const QCommandLineParser& parser, const QCommandLineOption& option,
-                    long long lo, long long hi) {
+double numberValue(const QCommandLineParser& parser, const QCommandLineOption& option,
+                   const base::Range& range) {
   bool ok = false;
-  const long long v = parser.value(option).toLongLong(&ok);
-  if (!ok || v < lo || v > hi) {
-    badValue(parser, option, "an integer from " + std::to_string(lo) + " to " + std::to_string(hi));
+  const double v = parser.value(option).toDouble(&ok);
+  if (!ok) badValue(parser, option, range.describe());
+  try {
+    return base::require(optionName(option), v, range);
+  } catch (const base::InvalidValue& e) {
+    throw UsageError(e.what());
   }
+}
+
+long long integerValue(const QCommandLineParser& parser, const QCommandLineOption& option,
+                       const base::Range& range) {
+  return static_cast<long long>(numberValue(parser, option, range));
+}
+
+std::uint64_t unsignedValue(const QCommandLineParser& parser, const QCommandLineOption& option) {
+  bool ok = false;
+  const std::uint64_t v = parser.value(option).toULongLong(&ok);
+  if (!ok) badValue(parser, option, "an integer in [0, 2^64)");
   return v;
+}
+
+std::optional<std::int64_t> parseId(std::string_view text) {
+  std::int64_t id = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), id);
+  if (ec != std::errc{} || end != text.data() + text.size() || id <= 0) return std::nullopt;
+  return id;
+}
+
+std::int64_t idValue(std::string_view field, std::string_view text) {
+  if (const auto id = parseId(text)) return *id;
+  throw UsageError(base::InvalidValue(std::string(field),
+                                      base::Range::above(0.0).integer().describe(),
+                                      base::quote(text))
+                       .what());
 }
 
 std::string choiceValue(const QCommandLineParser& parser, const QCommandLineOption& option,

@@ -26,6 +26,8 @@
 #include <string>
 #include <string_view>
 
+#include "base/check.h"
+
 namespace rapid::app {
 
 /// Exit codes, documented in `rapid --help`. Distinct so scripts can tell failures apart.
@@ -98,8 +100,10 @@ auto readingInput(F&& read, std::string_view context = {}) -> decltype(read()) {
 
 /// The one mapping from failures to exit codes, for main() only: call it inside a catch block.
 /// Prints "rapid <command>: <message>" on `err` (a UsageError adds the pointer to --help, library
-/// errors a word for their kind) and returns the code of the exception being handled; one that
-/// is neither a CommandError nor a known library error is a bug, kExitInternal.
+/// errors a word for their kind) and returns the code of the exception being handled. Known
+/// library errors: base::InputError (TrialFormatError, ChannelMapError), base::FileError and
+/// base::InvalidValue are 3, IdentificationRefused/SpindownRefused/ExportRefused 4,
+/// daq::DeviceError 5, sqlite::Error/StoreError 7. Anything else is a bug, kExitInternal.
 int reportFailure(std::string_view command, std::FILE* err = stderr);
 
 /// Text for the exit-code section of every --help.
@@ -115,24 +119,26 @@ bool parseOrHelp(QCommandLineParser& parser, const QStringList& args, std::strin
 /// The option `--name` as written in messages.
 std::string optionName(const QCommandLineOption& option);
 
-// Option values. Each reads the option's (last) value and checks it; a failure is a UsageError
-// "--name 'text': expected <what>" so the message names the option, the value and the rule.
+// Option values. Each reads the option's (last) value and checks it with base/check.h, so a bad
+// value reads like every other bad value in rapid, "--bolts: expected an integer in [0, 8], got
+// 9", as a UsageError.
 
 /// The value as UTF-8 (empty when the option is not set and has no default).
 std::string textValue(const QCommandLineParser& parser, const QCommandLineOption& option);
-/// A finite number > 0; `what` describes it in the message ("a voltage > 0 (V)").
-double positiveValue(const QCommandLineParser& parser, const QCommandLineOption& option,
-                     std::string_view what);
-/// A finite number >= 0.
-double nonNegativeValue(const QCommandLineParser& parser, const QCommandLineOption& option,
-                        std::string_view what);
-/// A finite number in [lo, hi]; `unit` is appended to the range in the message.
-double valueIn(const QCommandLineParser& parser, const QCommandLineOption& option, double lo,
-               double hi, std::string_view unit = {});
-/// An integer in [lo, hi].
-long long integerIn(const QCommandLineParser& parser, const QCommandLineOption& option,
-                    long long lo, long long hi);
-/// `value` if it is one of `choices`, else a UsageError listing them.
+/// The value as a number `range` allows (e.g. base::Range::positive()).
+double numberValue(const QCommandLineParser& parser, const QCommandLineOption& option,
+                   const base::Range& range);
+/// The same for a whole number: `range` is an .integer() range within ±2^53.
+long long integerValue(const QCommandLineParser& parser, const QCommandLineOption& option,
+                       const base::Range& range);
+/// Any unsigned 64-bit integer (a seed).
+std::uint64_t unsignedValue(const QCommandLineParser& parser, const QCommandLineOption& option);
+/// A database id (a whole number > 0) written as `text`, or nullopt.
+std::optional<std::int64_t> parseId(std::string_view text);
+/// The same, else a UsageError "`field`: expected an integer > 0, got "text"".
+std::int64_t idValue(std::string_view field, std::string_view text);
+
+/// The value if it is one of `choices`, else a UsageError listing them.
 std::string choiceValue(const QCommandLineParser& parser, const QCommandLineOption& option,
                         std::span<const std::string_view> choices);
 /// @throws UsageError "unexpected argument 'X'" if there is any positional argument.

@@ -19,12 +19,10 @@
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
-#include <fstream>
 #include <iterator>
 #include <memory>
 #include <mutex>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -35,6 +33,7 @@
 #include "app/lot_summary.h"
 #include "app/rig_file.h"
 #include "app/store.h"
+#include "base/file.h"
 #include "daq/trial_file.h"
 #include "robots/motor_file.h"
 
@@ -99,7 +98,8 @@ std::optional<BatchOptions> parseBatch(const QStringList& args) {
   requireExclusive(parser, json_opt, csv_opt);
   if (parser.isSet(json_opt)) o.output = BatchOptions::Output::kJson;
   if (parser.isSet(csv_opt)) o.output = BatchOptions::Output::kCsv;
-  o.jobs = parser.isSet(jobs_opt) ? static_cast<unsigned>(integerIn(parser, jobs_opt, 1, 256))
+  o.jobs = parser.isSet(jobs_opt) ? static_cast<unsigned>(integerValue(
+                                        parser, jobs_opt, base::Range::closed(1, 256).integer()))
                                   : std::max(1u, std::thread::hardware_concurrency());
   if (parser.isSet(method_opt)) {
     static constexpr std::string_view kMethods[] = {"weighted", "paper"};
@@ -116,35 +116,21 @@ struct BatchInputs {
   std::optional<robots::MotorParameters> spec;
 };
 
-std::string readWholeFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path.string() + ": cannot open file");
-  std::ostringstream bytes;
-  bytes << in.rdbuf();
-  if (in.bad()) throw std::runtime_error(path.string() + ": read error");
-  return bytes.str();
-}
-
 BatchInputs readBatchInputs(const BatchOptions& o) {
   BatchInputs in;
   if (!o.rig_path.empty()) {
-    readingInput(
-        [&] {
-          const std::string bytes = readWholeFile(o.rig_path);
-          const RigFile rf = parseRigFile(bytes, o.rig_path);
-          std::string date;
-          if (const auto it = rf.provenance.find("date");
-              it != rf.provenance.end() && it->is_string()) {
-            date = it->get<std::string>();
-          }
-          in.rig = rf.rig;
-          in.rig_record =
-              RigRecord{rf.rig, std::filesystem::path(o.rig_path).filename().string(), bytes, date};
-        },
-        "--rig");
+    const std::string bytes = base::readFile(o.rig_path);
+    const RigFile rf = parseRigFile(bytes, o.rig_path);
+    std::string date;
+    if (const auto it = rf.provenance.find("date"); it != rf.provenance.end() && it->is_string()) {
+      date = it->get<std::string>();
+    }
+    in.rig = rf.rig;
+    in.rig_record =
+        RigRecord{rf.rig, std::filesystem::path(o.rig_path).filename().string(), bytes, date};
   }
   if (!o.spec_path.empty()) {
-    in.spec = readingInput([&] { return robots::readMotorFile(o.spec_path); }, "--spec");
+    in.spec = robots::readMotorFile(o.spec_path);
   }
   return in;
 }

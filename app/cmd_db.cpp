@@ -81,14 +81,7 @@ std::optional<DbOptions> parseDb(const QStringList& args) {
     throw UsageError(o.action_name + ": expected " +
                      (needs_id ? "one ID" : "no positional arguments"));
   }
-  if (needs_id) {
-    bool ok = false;
-    o.id = pos.at(1).toLongLong(&ok);
-    if (!ok || o.id <= 0) {
-      throw UsageError(o.action_name + ": ID '" + pos.at(1).toStdString() +
-                       "': expected a positive integer");
-    }
-  }
+  if (needs_id) o.id = idValue(o.action_name + " ID", pos.at(1).toStdString());
   o.db_path = textValue(parser, db_opt);
   o.filter.motor_serial = textValue(parser, serial_opt);
   o.filter.model = textValue(parser, model_opt);
@@ -321,7 +314,7 @@ void exportTrial(Store& store, const DbOptions& o) {
   if (!store.trial(o.id))
     throw InvalidInput("export-trial: no trial with id " + std::to_string(o.id));
   const std::string bytes = store.trialSourceBytes(o.id);
-  readingInput([&] { base::writeFileAtomically(o.out, bytes); }, "export-trial");
+  base::writeFileAtomically(o.out, bytes);
   if (o.json) {
     Json doc = jsonDocument("db-export-trial");
     doc["trial_id"] = o.id;

@@ -88,11 +88,7 @@ std::optional<DesignOptions> parseDesign(const QStringList& args) {
   const QStringList pos = parser.positionalArguments();
   if (pos.size() != 1 || pos.constFirst() != "mip") throw UsageError("expected the system 'mip'");
   DesignOptions o;
-  o.design.sample_time_s = positiveValue(parser, h_opt, "a number in (0, 1] s");
-  if (o.design.sample_time_s > 1.0) {
-    throw UsageError("--sample-time '" + textValue(parser, h_opt) +
-                     "': expected a number in (0, 1] s");
-  }
+  o.design.sample_time_s = numberValue(parser, h_opt, base::Range::leftOpen(0.0, 1.0));
   o.robot = textValue(parser, robot_opt);
   try {
     (void)robots::mipPreset(o.robot);

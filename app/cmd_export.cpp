@@ -39,7 +39,8 @@ constexpr const char* kExportDescription =
 struct ExportOptions {
   /// Exactly one of these names what to export.
   std::string target, lot, serial, result, from_json;
-  std::string format;  ///< "json" | "header"
+  std::int64_t result_id = 0;  ///< --result, checked
+  std::string format;          ///< "json" | "header"
   std::string out;
   std::string db_path;  ///< empty: the default database
   std::string prefix = "RAPID_MOTOR";
@@ -75,6 +76,7 @@ std::optional<ExportOptions> parseExport(const QStringList& args) {
   o.serial = textValue(parser, serial_opt);
   o.result = textValue(parser, result_opt);
   o.from_json = textValue(parser, json_in_opt);
+  if (!o.result.empty()) o.result_id = idValue("--result", o.result);
   o.out = textValue(parser, out_opt);
   o.db_path = textValue(parser, db_opt);
   o.json = parser.isSet(json_opt);
@@ -90,32 +92,19 @@ std::optional<ExportOptions> parseExport(const QStringList& args) {
   o.format = choiceValue(parser, format_opt, kFormats);
   if (o.out.empty()) throw UsageError("--out FILE is required");
   if (parser.isSet(supply_opt))
-    o.supply_v = positiveValue(parser, supply_opt, "a positive voltage");
+    o.supply_v = numberValue(parser, supply_opt, base::Range::positive());
   return o;
-}
-
-bool parseId(const std::string& text, std::int64_t& id) {
-  if (text.empty() || text.find_first_not_of("0123456789") != std::string::npos) return false;
-  try {
-    id = std::stoll(text);
-    return id > 0;
-  } catch (const std::exception&) {
-    return false;
-  }
 }
 
 /// The stored identifications the options name, with the rig calibrations they used.
 ExportSelection select(Store& store, const ExportOptions& o) {
   ExportSelection sel;
   std::string serial = o.serial;
-  std::int64_t result_id = 0;
-  if (!o.result.empty() && !parseId(o.result, result_id)) {
-    throw UsageError("--result '" + o.result + "': expected a positive integer");
-  }
+  std::int64_t result_id = o.result_id;
   if (!o.target.empty()) {
     const bool is_motor = !store.motors({.motor_serial = o.target}).empty();
-    std::int64_t id = 0;
-    const bool is_result = parseId(o.target, id) && store.result(id).has_value();
+    const std::optional<std::int64_t> id = parseId(o.target);
+    const bool is_result = id && store.result(*id).has_value();
     if (is_motor && is_result) {
       throw UsageError("'" + o.target +
                        "' is both a motor serial and a result id; use --serial or --result");
@@ -124,7 +113,7 @@ ExportSelection select(Store& store, const ExportOptions& o) {
       throw InvalidInput("'" + o.target + "' is neither a stored motor serial nor a result id");
     }
     if (is_motor) serial = o.target;
-    if (is_result) result_id = id;
+    if (is_result) result_id = *id;
   }
   if (!o.lot.empty()) {
     if (store.lots({.lot = o.lot}).empty()) throw InvalidInput("no lot named '" + o.lot + "'");
@@ -184,7 +173,7 @@ ExportSource fromStore(const ExportOptions& o) {
 
 void writeExport(const ExportOptions& o, const robots::MotorParameters& motor) {
   if (o.format == "json") {
-    readingInput([&] { robots::writeMotorFile(o.out, motor); });
+    robots::writeMotorFile(o.out, motor);
     return;
   }
   std::string header;
@@ -193,13 +182,13 @@ void writeExport(const ExportOptions& o, const robots::MotorParameters& motor) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
-  readingInput([&] { base::writeFileAtomically(o.out, header); });
+  base::writeFileAtomically(o.out, header);
 }
 
 void exportMotor(const ExportOptions& o) {
   ExportSource source;
   if (!o.from_json.empty()) {
-    source.motor = readingInput([&] { return robots::readMotorFile(o.from_json); });
+    source.motor = robots::readMotorFile(o.from_json);
     if (o.supply_v) source.motor.supply_v = *o.supply_v;
     source.what = o.from_json;
   } else {

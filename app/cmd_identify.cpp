@@ -11,6 +11,9 @@
 #include "app/cli_json.h"
 #include "app/identify_report.h"
 #include "app/rig_file.h"
+#include "base/check.h"
+#include "base/error.h"
+#include "base/format.h"
 #include "daq/trial_file.h"
 #include "ident/motor_fit.h"
 
@@ -65,10 +68,12 @@ SmoothingLength smoothingLength(const QCommandLineParser& parser,
       QString::fromStdString(out.seconds ? text.substr(0, text.size() - 1) : text);
   bool ok = false;
   out.value = number.toDouble(&ok);
-  if (!ok || !std::isfinite(out.value) || out.value <= 0.0) {
-    throw UsageError(optionName(option) + " '" + text +
-                     "': expected a positive number of samples, or seconds with an 's' suffix "
-                     "(e.g. 21 or 0.21s)");
+  if (!ok || !base::Range::positive().contains(out.value)) {
+    throw UsageError(base::InvalidValue(optionName(option),
+                                        "a number of samples > 0, or of seconds with an 's' "
+                                        "suffix (e.g. 21 or 0.21s)",
+                                        base::quote(text))
+                         .what());
   }
   return out;
 }
@@ -111,28 +116,27 @@ std::optional<IdentifyOptions> parseIdentify(const QStringList& args) {
   o.trial_path = parser.positionalArguments().constFirst().toStdString();
   o.rig_path = textValue(parser, rig_opt);
   o.json = parser.isSet(json_opt);
-  try {
-    o.fit.method = ident::fitMethodFromString(textValue(parser, method_opt));
-  } catch (const std::invalid_argument&) {
-    throw UsageError("--method '" + textValue(parser, method_opt) +
-                     "': expected weighted or paper");
-  }
-  o.fit.min_speed_counts_per_sample =
-      nonNegativeValue(parser, speed_opt, "a number of counts per sample >= 0");
+  static constexpr std::string_view kMethods[] = {"weighted", "paper"};
+  o.fit.method = ident::fitMethodFromString(choiceValue(parser, method_opt, kMethods));
+  o.fit.min_speed_counts_per_sample = numberValue(parser, speed_opt, base::Range::nonNegative());
   if (parser.isSet(filter_opt)) {
-    o.fit.current_filter_hz = positiveValue(parser, filter_opt, "a frequency > 0 (Hz)");
+    o.fit.current_filter_hz = numberValue(parser, filter_opt, base::Range::positive());
     o.filter_hz_given = true;
   }
   if (parser.isSet(k_opt)) {
-    o.fit.known_k_nm_per_a = positiveValue(parser, k_opt, "a torque constant > 0 (N*m/A)");
+    o.fit.known_k_nm_per_a = numberValue(parser, k_opt, base::Range::positive());
   }
   o.fit.fit_offset = parser.isSet(offset_opt);
-  o.fit.row_stride = static_cast<int>(integerIn(parser, stride_opt, 1, 8));
+  o.fit.row_stride =
+      static_cast<int>(integerValue(parser, stride_opt, base::Range::closed(1, 8).integer()));
   o.window = smoothingLength(parser, window_opt);
   if (!o.window.seconds &&
       (o.window.value != std::floor(o.window.value) || std::fmod(o.window.value, 2.0) == 0.0)) {
-    throw UsageError("--smoothing-window " + textValue(parser, window_opt) +
-                     ": expected an odd number of samples (e.g. 21) or seconds (e.g. 0.21s)");
+    throw UsageError(
+        base::InvalidValue(optionName(window_opt),
+                           "an odd number of samples (e.g. 21) or seconds (e.g. 0.21s)",
+                           base::quote(textValue(parser, window_opt)))
+            .what());
   }
   o.sigma = smoothingLength(parser, sigma_opt);
   return o;
@@ -161,7 +165,7 @@ ident::FitOptions fitOptionsFor(const IdentifyOptions& o, const daq::Trial& tria
 
 void identify(const IdentifyOptions& o) {
   std::optional<ident::RigCalibration> rig;
-  if (!o.rig_path.empty()) rig = readingInput([&] { return readRigFile(o.rig_path); });
+  if (!o.rig_path.empty()) rig = readRigFile(o.rig_path);
   const daq::Trial trial = daq::readTrialFile(o.trial_path);
   const ident::FitOptions fit = fitOptionsFor(o, trial);
   IdentifyResult result;

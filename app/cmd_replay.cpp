@@ -114,7 +114,7 @@ void recover(const ReplayOptions& o) {
 void replay(const ReplayOptions& o) {
   daq::Trial trial = daq::readTrialFile(o.input);
   std::optional<ident::RigCalibration> rig;
-  if (!o.rig_path.empty()) rig = readingInput([&] { return readRigFile(o.rig_path); });
+  if (!o.rig_path.empty()) rig = readRigFile(o.rig_path);
   requireWritableTrialOutput(o.out);
   const std::vector<double> duties = trial.duty;
   daq::SessionOptions so;

@@ -158,7 +158,7 @@ LoadsSetup loadsSetup(const std::string& rig_path, const std::string& params_pat
   s.nut_slots = in.inertia.jnut_slot_kgm2;
   s.source = params_path;
   if (!rig_path.empty()) {
-    s.rig = readingInput([&] { return readRigFile(rig_path); });
+    s.rig = readRigFile(rig_path);
     s.jbolt = s.rig->jbolt_kgm2;
     s.jnut = s.rig->jnut_kgm2;
     s.source = rig_path;
@@ -251,9 +251,9 @@ std::optional<RecommendOptions> parseRecommend(const QStringList& args) {
   requireNoPositional(p.parser);
   if (!p.parser.isSet(torque_opt)) throw UsageError("--torque-nm is required");
   RecommendOptions o;
-  o.torque_nm = positiveValue(p.parser, torque_opt, "a positive number (N*m)");
-  o.accel_rad_s2 = positiveValue(p.parser, accel_opt, "a positive number (rad/s^2)");
-  o.motor_inertia_kgm2 = nonNegativeValue(p.parser, je_opt, "a non-negative number (kg*m^2)");
+  o.torque_nm = numberValue(p.parser, torque_opt, base::Range::positive());
+  o.accel_rad_s2 = numberValue(p.parser, accel_opt, base::Range::positive());
+  o.motor_inertia_kgm2 = numberValue(p.parser, je_opt, base::Range::nonNegative());
   o.rig_path = textValue(p.parser, rig_opt);
   o.params_path = textValue(p.parser, p.params);
   o.json = p.parser.isSet(p.json);

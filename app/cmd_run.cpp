@@ -116,40 +116,36 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
   o.serial = textValue(parser, serial_opt);
   if (o.serial.empty()) throw UsageError("--serial S is required");
   if (!parser.isSet(bolts_opt)) throw UsageError("--bolts N is required");
-  o.bolts = static_cast<int>(integerIn(parser, bolts_opt, 0, 8));
-  if (parser.isSet(nuts_opt)) o.nuts = static_cast<int>(integerIn(parser, nuts_opt, 0, 1000));
-  if (parser.isSet(duration_opt)) o.duration_s = positiveValue(parser, duration_opt, "seconds > 0");
+  o.bolts = static_cast<int>(integerValue(parser, bolts_opt, base::Range::closed(0, 8).integer()));
+  if (parser.isSet(nuts_opt))
+    o.nuts =
+        static_cast<int>(integerValue(parser, nuts_opt, base::Range::closed(0, 1000).integer()));
+  if (parser.isSet(duration_opt))
+    o.duration_s = numberValue(parser, duration_opt, base::Range::positive());
   if (parser.isSet(out_opt)) o.out = textValue(parser, out_opt);
   o.rig_given = parser.isSet(rig_opt);
   if (o.rig_given) o.rig = textValue(parser, rig_opt);
   o.realtime = parser.isSet(realtime_opt);
   o.identify = !parser.isSet(no_identify_opt);
   o.json = parser.isSet(json_opt);
-  if (parser.isSet(seed_opt)) {
-    bool ok = false;
-    o.seed = parser.value(seed_opt).toULongLong(&ok);
-    if (!ok)
-      throw UsageError("--seed '" + textValue(parser, seed_opt) +
-                       "': expected a non-negative integer");
-  }
+  if (parser.isSet(seed_opt)) o.seed = unsignedValue(parser, seed_opt);
   if (parser.isSet(max_current_opt)) {
-    o.limits.max_current_a = positiveValue(parser, max_current_opt, "a current > 0 (A)");
+    o.limits.max_current_a = numberValue(parser, max_current_opt, base::Range::positive());
   }
   if (parser.isSet(max_speed_opt)) {
-    o.limits.max_speed_rad_s = positiveValue(parser, max_speed_opt, "a speed > 0 (rad/s)");
+    o.limits.max_speed_rad_s = numberValue(parser, max_speed_opt, base::Range::positive());
   }
   if (parser.isSet(max_duty_opt)) {
-    o.limits.max_abs_duty = positiveValue(parser, max_duty_opt, "a duty in (0, 1]");
-    if (o.limits.max_abs_duty > 1.0) {
-      throw UsageError("--max-duty '" + textValue(parser, max_duty_opt) +
-                       "': expected a duty in (0, 1]");
-    }
+    o.limits.max_abs_duty = numberValue(parser, max_duty_opt, base::Range::leftOpen(0.0, 1.0));
   }
   if (parser.isSet(max_voltage_opt)) {
-    o.max_voltage_v = positiveValue(parser, max_voltage_opt, "a voltage > 0 (V)");
+    o.max_voltage_v = numberValue(parser, max_voltage_opt, base::Range::positive());
   }
-  if (parser.isSet(supply_opt)) o.supply_v = positiveValue(parser, supply_opt, "a voltage > 0 (V)");
-  if (parser.isSet(rt_opt)) o.rt_priority = static_cast<int>(integerIn(parser, rt_opt, 1, 99));
+  if (parser.isSet(supply_opt))
+    o.supply_v = numberValue(parser, supply_opt, base::Range::positive());
+  if (parser.isSet(rt_opt))
+    o.rt_priority =
+        static_cast<int>(integerValue(parser, rt_opt, base::Range::closed(1, 99).integer()));
   return o;
 }
 
@@ -201,12 +197,12 @@ struct RunInputs {
 RunInputs readRunInputs(const RunOptions& o) {
   RunInputs in;
   in.motor_path = resolveMotor(o.motor);
-  in.motor = readingInput([&] { return robots::readMotorFile(in.motor_path); });
+  in.motor = robots::readMotorFile(in.motor_path);
   in.supply_v = o.supply_v.value_or(in.motor.supply_v > 0.0 ? in.motor.supply_v : 9.0);
   // The sim's disc comes from the rig file, so identification can recover J_E and c_M with it
   // (eqs. 2.9, 2.11); on hardware only a rig the user names is trusted for that.
   if (o.backend == "sim" || o.rig_given) {
-    in.rig = readingInput([&] { return readRigFile(o.rig); });
+    in.rig = readRigFile(o.rig);
   }
   return in;
 }

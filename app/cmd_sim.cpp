@@ -86,8 +86,9 @@ std::optional<SimOptions> parseSim(const QStringList& args) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
-  o.sim.duration_s = valueIn(parser, duration_opt, 0.01, 600.0, "s");
-  o.sim.seed = static_cast<std::uint32_t>(integerIn(parser, seed_opt, 0, 4294967295LL));
+  o.sim.duration_s = numberValue(parser, duration_opt, base::Range::closed(0.01, 600.0));
+  o.sim.seed = static_cast<std::uint32_t>(
+      integerValue(parser, seed_opt, base::Range::closed(0, 4294967295LL).integer()));
   o.sim.ideal_sensors = parser.isSet(ideal_opt);
   o.sim.integral_action = !parser.isSet(noint_opt);
   return o;
@@ -97,10 +98,6 @@ std::optional<SimOptions> parseSim(const QStringList& args) {
 robots::MipParameters withMotorFile(const robots::MipParameters& preset, const std::string& path) {
   if (path.empty()) return preset;
   return readingInput([&] { return robots::withMotor(preset, robots::readMotorFile(path)); });
-}
-
-void writeOutput(const std::string& path, const std::string& text) {
-  readingInput([&] { base::writeFileAtomically(path, text); });
 }
 
 void simulate(const SimOptions& o) {
@@ -115,8 +112,8 @@ void simulate(const SimOptions& o) {
     const robots::MipModel plant(plant_p);
     return robots::simulateMip(plant, robots::designMipController(design_model), o.sim);
   });
-  writeOutput(o.out, mipTrajectoryCsv(r));
-  if (!o.animate.empty()) writeOutput(o.animate, mipAnimationHtml(r, plant_p));
+  base::writeFileAtomically(o.out, mipTrajectoryCsv(r));
+  if (!o.animate.empty()) base::writeFileAtomically(o.animate, mipAnimationHtml(r, plant_p));
   if (o.json) {
     Json j = jsonDocument("sim");
     j["system"] = "mip";

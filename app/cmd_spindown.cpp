@@ -66,12 +66,12 @@ std::optional<SpindownOptions> parseSpindown(const QStringList& args) {
   for (const QString& t : parser.positionalArguments()) o.trials.push_back(t.toStdString());
   if (o.trials.empty()) throw UsageError("expected spin-down trial files");
   if (parser.isSet(jbolt_opt)) {
-    o.jbolt_kgm2 = nonNegativeValue(parser, jbolt_opt, "a non-negative number (kg*m^2)");
+    o.jbolt_kgm2 = numberValue(parser, jbolt_opt, base::Range::nonNegative());
   }
   if (parser.isSet(jnut_opt)) {
-    o.jnut_kgm2 = nonNegativeValue(parser, jnut_opt, "a non-negative number (kg*m^2)");
+    o.jnut_kgm2 = numberValue(parser, jnut_opt, base::Range::nonNegative());
   }
-  o.fit.r2_warning = valueIn(parser, r2_opt, 0.0, 1.0);
+  o.fit.r2_warning = numberValue(parser, r2_opt, base::Range::closed(0.0, 1.0));
   o.params_path = textValue(parser, params_opt);
   o.out_path = textValue(parser, out_opt);
   o.json = parser.isSet(json_opt);
@@ -294,7 +294,7 @@ void spindown(const SpindownOptions& o) {
   rig.jbolt_kgm2 = inertias.jbolt_kgm2;
   rig.jnut_kgm2 = inertias.jnut_kgm2;
   const nlohmann::json prov = provenance(results, fit, inertias, warnings);
-  if (!o.out_path.empty()) readingInput([&] { writeRigFile(o.out_path, rig, prov); });
+  if (!o.out_path.empty()) writeRigFile(o.out_path, rig, prov);
 
   for (const auto& w : warnings) std::fprintf(stderr, "rapid spindown: warning: %s\n", w.c_str());
   if (o.json) {

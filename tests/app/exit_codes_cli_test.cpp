@@ -52,11 +52,11 @@ TEST_F(ExitCodes, AUsageErrorIsOneLineAndAPointerToHelp) {
   const auto bad = run({"run", "--motor", "maxon-amax22-64", "--serial", "s", "--bolts", "2",
                         "--max-current", "-1"});
   EXPECT_EQ(bad.exit_code, 2);
-  EXPECT_THAT(bad.err, HasSubstr("--max-current '-1': expected a current > 0 (A)"));
+  EXPECT_THAT(bad.err, HasSubstr("--max-current: expected a finite number > 0, got -1"));
   const auto range = run({"sim", "mip", "--out", "x.csv", "--duration", "1e-9"});
   EXPECT_EQ(range.exit_code, 2);
   // Shortest round-trip numbers in the rule, not std::to_string's "0.010000".
-  EXPECT_THAT(range.err, HasSubstr("--duration '1e-9': expected a number in [0.01, 600] s"));
+  EXPECT_THAT(range.err, HasSubstr("--duration: expected a number in [0.01, 600], got 1e-09"));
 }
 
 TEST_F(ExitCodes, HelpAllIsHelp) {

@@ -9,6 +9,8 @@
 #include "app/cli.h"
 #include "app/sqlite_db.h"
 #include "app/store.h"
+#include "base/error.h"
+#include "base/file.h"
 #include "daq/backend.h"
 #include "daq/trial_file.h"
 #include "ident/motor_fit.h"
@@ -57,6 +59,13 @@ TEST(ReportFailure, LibraryErrorsKeepTheirMeaning) {
   const Reported refused = report(ident::IdentificationRefused("too few samples"));
   EXPECT_EQ(refused.code, kExitRefused);
   EXPECT_EQ(refused.text, "rapid cmd: refused: too few samples\n");
+  // base/error.h and base/file.h: bad input and OS errors on a named file are exit 3.
+  EXPECT_EQ(report(base::InputError("rig.json", 3, 14, "/jb_kgm2: expected x, got y")).text,
+            "rapid cmd: rig.json:3:14: /jb_kgm2: expected x, got y\n");
+  EXPECT_EQ(report(base::InputError("rig.json", 3, 14, "m")).code, kExitInvalidInput);
+  EXPECT_EQ(report(base::InvalidValue("SweepOptions.duration_s", "a finite number > 0", "-1")).code,
+            kExitInvalidInput);
+  EXPECT_EQ(report(base::FileError("out/t.csv", "write", 28)).code, kExitInvalidInput);
   EXPECT_EQ(report(daq::DeviceError("read failed")).code, kExitDevice);
   EXPECT_EQ(report(sqlite::Error(5, "database is locked")).code, kExitStore);
   EXPECT_EQ(report(StoreError("newer schema")).code, kExitStore);

@@ -195,14 +195,14 @@ TEST_F(RunCli, UsageErrors) {
   EXPECT_THAT(r.err, HasSubstr("--serial S is required"));
   r = run({"run", "--backend", "labview", "--motor", "m", "--serial", "s", "--bolts", "1"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("--backend 'labview': expected sim or comedi"));
+  EXPECT_THAT(r.err, HasSubstr("--backend: expected sim or comedi, got \"labview\""));
   r = run({"run", "--motor", "no-such-motor", "--serial", "s", "--bolts", "1"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr("known: "));
   EXPECT_THAT(r.err, HasSubstr("maxon-amax22-64"));
   r = run({"run", "--motor", "maxon-amax22-64", "--serial", "s", "--bolts", "9"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("--bolts '9': expected an integer from 0 to 8"));
+  EXPECT_THAT(r.err, HasSubstr("--bolts: expected an integer in [0, 8], got 9"));
   r = run({"run", "--help"});
   EXPECT_EQ(r.exit_code, 0);
   EXPECT_THAT(r.out, HasSubstr("Exit codes:"));
