@@ -18,11 +18,13 @@ include(cmake/Rapid.cmake)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
+find_package(SQLiteCpp 3.2 REQUIRED)  # the store (store/); Debian libsqlitecpp-dev, finds SQLite3
 
 add_subdirectory(base)
 add_subdirectory(daq)
 add_subdirectory(ident)
 add_subdirectory(robots)
+add_subdirectory(store)
 add_subdirectory(app)
 
 if(RAPID_BUILD_TESTS)

@@ -30,11 +30,19 @@
 #include "app/identify_report.h"
 #include "app/lot_summary.h"
 #include "app/rig_file.h"
-#include "app/store.h"
 #include "daq/trial_file.h"
 #include "robots/motor_file.h"
+#include "store/store.h"
 
 namespace rapid::app {
+
+using store::DatabaseError;
+using store::IdentificationRecord;
+using store::ImportResult;
+using store::RigRecord;
+using store::Store;
+using store::StoreError;
+using store::TrialImport;
 
 namespace {
 
@@ -366,15 +374,9 @@ int runBatch(const QStringList& args) {
   const auto start = std::chrono::steady_clock::now();
   std::size_t samples = 0;
   try {
-    Store store(o.db_path.empty() ? defaultDatabasePath() : std::filesystem::path(o.db_path));
-    // Test hook (documented in tests/app/batch_process_test.cpp, not in --help): hold each
-    // import's transaction open this long, so a test can kill -9 the process mid-transaction.
-    if (const char* delay = std::getenv("RAPID_TEST_IMPORT_DELAY_MS")) {
-      const int ms = std::atoi(delay);
-      store.before_identification_insert = [ms] {
-        std::this_thread::sleep_for(std::chrono::milliseconds(ms));
-      };
-    }
+    const std::unique_ptr<Store> opened = store::openStore(
+        o.db_path.empty() ? store::defaultDatabasePath() : std::filesystem::path(o.db_path));
+    Store& store = *opened;
     store.ensureLot(o.lot);  // an empty or all-bad batch still leaves its lot
 
     ItemQueue queue(2 * std::size_t{o.jobs});
@@ -495,7 +497,7 @@ int runBatch(const QStringList& args) {
     if (n_bad > 0) return kExitInvalidInput;
     if (n_unident > 0) return kExitRefused;
     return kExitOk;
-  } catch (const sqlite::Error& e) {
+  } catch (const DatabaseError& e) {
     std::fprintf(stderr, "\nrapid batch: database error (batch stopped): %s\n", e.what());
     return kExitStore;
   } catch (const StoreError& e) {

@@ -12,10 +12,17 @@
 
 #include "app/cli.h"
 #include "app/header_export.h"
-#include "app/store.h"
 #include "base/file.h"
+#include "store/store.h"
 
 namespace rapid::app {
+
+using store::DatabaseError;
+using store::QueryFilter;
+using store::ResultRow;
+using store::Store;
+using store::StoreError;
+using store::TrialRow;
 
 namespace {
 
@@ -333,14 +340,15 @@ int runDb(const QStringList& args) {
   }
   try {
     const std::filesystem::path db_path =
-        o.db_path.empty() ? defaultDatabasePath() : std::filesystem::path(o.db_path);
+        o.db_path.empty() ? store::defaultDatabasePath() : std::filesystem::path(o.db_path);
     // Queries never create a database: a mistyped --db must not leave an empty one behind.
     if (!std::filesystem::exists(db_path)) {
       std::fprintf(stderr, "%s: no database at '%s' (rapid batch creates it; or pass --db PATH)\n",
                    "rapid db", db_path.string().c_str());
       return kExitStore;
     }
-    Store store(db_path);
+    const std::unique_ptr<Store> opened = store::openStore(db_path);
+    Store& store = *opened;
     if (is_list) return list(store, o);
     if (o.action == "show") return show(store, o, id);
     if (!store.trial(id)) {
@@ -357,7 +365,7 @@ int runDb(const QStringList& args) {
     std::fprintf(stderr, "rapid db export-trial: trial %" PRId64 " -> %s (%zu bytes)\n", id,
                  o.out.c_str(), bytes.size());
     return kExitOk;
-  } catch (const sqlite::Error& e) {
+  } catch (const DatabaseError& e) {
     std::fprintf(stderr, "rapid db: database error: %s\n", e.what());
     return kExitStore;
   } catch (const StoreError& e) {

@@ -11,11 +11,15 @@
 
 #include "app/cli.h"
 #include "app/header_export.h"
-#include "app/store.h"
 #include "base/file.h"
 #include "robots/motor_file.h"
+#include "store/store.h"
 
 namespace rapid::app {
+
+using store::DatabaseError;
+using store::Store;
+using store::StoreError;
 
 namespace {
 
@@ -182,7 +186,7 @@ int runExport(const QStringList& args) {
       if (o.supply_v) motor.supply_v = *o.supply_v;
     } else {
       const std::filesystem::path db_path =
-          o.db_path.empty() ? defaultDatabasePath() : std::filesystem::path(o.db_path);
+          o.db_path.empty() ? store::defaultDatabasePath() : std::filesystem::path(o.db_path);
       // Queries never create a database: a mistyped --db must not leave an empty one behind.
       if (!std::filesystem::exists(db_path)) {
         std::fprintf(stderr,
@@ -190,7 +194,8 @@ int runExport(const QStringList& args) {
                      "rapid export", db_path.string().c_str());
         return kExitStore;
       }
-      Store store(db_path);
+      const std::unique_ptr<Store> opened = store::openStore(db_path);
+      Store& store = *opened;
       motor = aggregateMotorParameters(select(store, o), o.supply_v);
       // The exported file must be one the robot library accepts (positive r, k, J; b, c >= 0).
       (void)robots::parseMotorParameters(robots::formatMotorParameters(motor), "exported");
@@ -201,7 +206,7 @@ int runExport(const QStringList& args) {
   } catch (const ExportRefused& e) {
     std::fprintf(stderr, "rapid export: refused: %s\n", e.what());
     return kExitRefused;
-  } catch (const sqlite::Error& e) {
+  } catch (const DatabaseError& e) {
     std::fprintf(stderr, "rapid export: database error: %s\n", e.what());
     return kExitStore;
   } catch (const StoreError& e) {

@@ -13,6 +13,8 @@
 
 namespace rapid::app {
 
+using store::ResultRow;
+
 namespace {
 
 robots::Estimate aggregate(const std::vector<double>& values, const std::vector<double>& ses) {

@@ -13,8 +13,8 @@
 #include <string_view>
 #include <vector>
 
-#include "app/store.h"
 #include "robots/motor_file.h"
+#include "store/store.h"
 
 namespace rapid::app {
 
@@ -27,8 +27,8 @@ class ExportRefused : public std::runtime_error {
 struct ExportSelection {
   std::string what;  ///< "motor M1", "lot L", "result 12": for messages and provenance
   std::string lot;   ///< set for a lot export
-  std::vector<ResultRow> results;
-  std::vector<RigRow> rigs;  ///< the calibrations the results used
+  std::vector<store::ResultRow> results;
+  std::vector<store::RigRow> rigs;  ///< the calibrations the results used
 };
 
 /// One parameter set from the selected identifications.

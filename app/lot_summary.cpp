@@ -9,6 +9,8 @@
 
 namespace rapid::app {
 
+using store::ResultRow;
+
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();

@@ -23,8 +23,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "app/store.h"
 #include "robots/motor_file.h"
+#include "store/store.h"
 
 namespace rapid::app {
 
@@ -78,9 +78,9 @@ struct LotSummary {
   std::optional<std::string> spec_source;
 };
 
-/// Summarises identification results (e.g. Store::results({.lot = name})). Throws
+/// Summarises identification results (e.g. store::Store::results({.lot = name})). Throws
 /// std::invalid_argument when `results` is empty.
-LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& results,
+LotSummary summarizeLot(std::string_view lot, const std::vector<store::ResultRow>& results,
                         const robots::MotorParameters* spec = nullptr,
                         std::string_view spec_source = {});
 

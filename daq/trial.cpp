@@ -1,12 +1,13 @@
 #include "daq/trial.h"
 
-#include "base/format.h"
-
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <regex>
 #include <stdexcept>
 #include <system_error>
+
+#include "base/format.h"
 
 namespace rapid::daq {
 
@@ -97,6 +98,19 @@ std::optional<double> TrialMetadata::supplyNominalV() const {
   const auto v = get("supply_nominal_v");
   if (!v) return std::nullopt;
   return positiveFinite("supply_nominal_v", *v);
+}
+
+std::optional<double> gearRatioOf(const TrialMetadata& metadata) {
+  if (const auto text = metadata.get("gear_ratio")) return positiveFinite("gear_ratio", *text);
+  // "N:1" standing alone ("12:30", a time, is not a ratio: no ":1").
+  static const std::regex kRatio(R"((^|[^0-9.])([0-9]+(\.[0-9]+)?)\s*:\s*1([^0-9]|$))");
+  const std::string model = metadata.motor();
+  std::smatch m;
+  if (std::regex_search(model, m, kRatio)) {
+    double value = 0.0;
+    if (parseWhole(std::string_view(m[2].first, m[2].second), value) && value > 0.0) return value;
+  }
+  return std::nullopt;
 }
 
 std::string TrialMetadata::motor() const {

@@ -45,6 +45,11 @@ class TrialMetadata {
   std::vector<std::pair<std::string, std::string>> entries_;
 };
 
+/// Gear ratio γ of the trial's motor: metadata `gear_ratio` if present, else "N:1" parsed from the
+/// model name (e.g. "Maxon A-max 22 64:1" -> 64), else unknown. @throws std::invalid_argument
+/// when `gear_ratio` is present but not a positive finite number.
+[[nodiscard]] std::optional<double> gearRatioOf(const TrialMetadata& metadata);
+
 /// A time gap larger than 1.5 sample periods, reported by the reader (never filled in).
 struct TimeGap {
   std::size_t row = 0;   ///< index of the row after the gap

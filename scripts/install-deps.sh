@@ -9,7 +9,10 @@ packages=(
   libfast-float-dev        # daq/: the trial reader's number parser (header-only)
   libboost-dev             # Boost.Odeint (header-only) adaptive integrator in robots/
   qt6-base-dev             # app/: QCoreApplication, QCommandLineParser
-  libsqlite3-dev sqlite3   # app/: the store
+  libsqlite3-dev sqlite3   # store/: the embedded database
+  libsqlitecpp-dev         # store/: RAII Database/Statement/Transaction over SQLite (SQLiteCpp)
+  zlib1g-dev               # store/: trial blobs compressed (zlib, the layout qCompress wrote)
+  libmd-dev                # store/: SHA-256 of stored bytes (libmd; dpkg itself needs libmd0)
   libcomedi-dev            # daq/: the comedi backend
   libgtest-dev libgmock-dev libbenchmark-dev
   openscad                 # mechanical/: CAD sources rendered to STL in CI

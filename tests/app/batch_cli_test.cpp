@@ -3,6 +3,7 @@
 // every stored trial, duplicate detection, `rapid export` to JSON and a C header; and the two
 // process tests of issue #6: two concurrent batches into one database, and kill -9 mid-batch.
 
+#include <SQLiteCpp/SQLiteCpp.h>
 #include <gtest/gtest.h>
 
 #include <chrono>
@@ -15,7 +16,6 @@
 
 #include <nlohmann/json.hpp>
 
-#include "app/sqlite_db.h"
 #include "daq/trial_file.h"
 #include "robots/motor_file.h"
 #include "tests/app/batch_process_helpers.h"
@@ -55,9 +55,9 @@ std::vector<std::filesystem::path> writeTrials(const std::filesystem::path& dir,
 }
 
 std::int64_t countRows(const std::filesystem::path& db, const std::string& sql) {
-  app::sqlite::Connection c(db.string());
+  SQLite::Database c(db.string(), SQLite::OPEN_READWRITE);
   c.setBusyTimeout(10000);
-  return c.queryInt(sql);
+  return c.execAndGet(sql).getInt64();
 }
 
 class BatchCli : public ::testing::Test {

@@ -12,6 +12,8 @@
 namespace rapid::app {
 namespace {
 
+using store::ResultRow;
+
 ResultRow row(const std::string& serial, double r, double k, double je, double b, double cm,
               bool with_rig = true) {
   ResultRow x;

@@ -17,6 +17,8 @@
 namespace rapid::app {
 namespace {
 
+using store::ResultRow;
+
 using rapid::testing::TempDir;
 
 ResultRow result(std::int64_t id, double k, bool with_rig = true) {

@@ -18,8 +18,8 @@
 #include <vector>
 
 #include "app/rig_file.h"
-#include "app/store.h"
 #include "daq/trial_file.h"
+#include "store/sqlite_store.h"
 #include "tests/app/batch_trials_fixture.h"
 
 namespace {
@@ -69,7 +69,7 @@ int generate(const std::string& dir, int n, std::uint64_t seed) {
 // Store import alone (no identification): the writer's share of a batch.
 void BM_StoreImport(benchmark::State& state) {
   rapid::testing::TempDir dir("bench-store");
-  rapid::app::Store store(dir / "bench.db");
+  rapid::store::SqliteStore store(dir / "bench.db");
   rapid::testing::SimTrialSpec spec;
   spec.duration_s = 60.0;
   const rapid::daq::Trial base = rapid::testing::simulatedTrial(spec);
@@ -79,7 +79,7 @@ void BM_StoreImport(benchmark::State& state) {
     // A distinct trailing metadata-free change per iteration so no import is a duplicate.
     std::string b = bytes + std::to_string(i++);
     rapid::daq::Trial t = base;
-    rapid::app::TrialImport in;
+    rapid::store::TrialImport in;
     in.source_name = "bench.csv";
     in.source_bytes = std::move(b);
     in.trial = &t;

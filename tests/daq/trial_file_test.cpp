@@ -691,5 +691,24 @@ TEST_F(TrialFileOnDisk, StreamWriterRefusesRowsTheReaderWouldRefuse) {
   EXPECT_EQ(readTrialFile(dir_ / "run.csv").size(), 2U);
 }
 
+TEST(GearRatio, FromMetadataElseModelNameElseUnknown) {
+  TrialMetadata md;
+  md.set("motor", "Maxon A-max 22 64:1");
+  EXPECT_NEAR(gearRatioOf(md).value(), 64.0, 1e-12);
+  md.set("motor", "Pololu 9.7:1 Metal Gearmotor");
+  EXPECT_NEAR(gearRatioOf(md).value(), 9.7, 1e-12);
+  md.set("gear_ratio", "19.2");
+  EXPECT_NEAR(gearRatioOf(md).value(), 19.2, 1e-12);
+  md.set("gear_ratio", "fast");
+  EXPECT_THROW((void)gearRatioOf(md), std::invalid_argument);
+  md.set("gear_ratio", "-64");
+  EXPECT_THROW((void)gearRatioOf(md), std::invalid_argument);
+  md.erase("gear_ratio");
+  md.set("motor", "Mabuchi RS-385, built 12:30");  // a time is not a ratio: no ":1"
+  EXPECT_FALSE(gearRatioOf(md));
+  md.set("motor", "direct drive");
+  EXPECT_FALSE(gearRatioOf(md));
+}
+
 }  // namespace
 }  // namespace rapid::daq

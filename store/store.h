@@ -1,45 +1,56 @@
 #pragma once
-// The rapid store: one SQLite database holding motors, rig calibrations, trials (their exact
-// source bytes, so a trial exports back to its CSV bit-exactly), identifications and lots.
+// The rapid store: motors, rig calibrations, trials (their exact source bytes, so a trial exports
+// back to its CSV bit-exactly), identifications and lots.
 //
-// Schema versions (PRAGMA user_version), applied in order by migrate():
-//   1  motors, rig_calibrations, trials, identifications
-//   2  lots, lot_trials, and the query indices
-// The connection runs in WAL mode with foreign keys on and a busy timeout, so several `rapid`
-// processes can write one database; each trial and its identification commit in one transaction.
+// `Store` is the interface the commands use; `openStore(location)` picks the backend. Today there
+// is one, the embedded SQLite file (store/sqlite_store.h). A multi-bench lab outgrows one SQLite
+// file; the path there is a server database behind this same interface, not a shared file.
+//
+// Every backend guarantees: a trial, its motor, rig, identification and lot membership are
+// stored together or not at all; the same source bytes stored again are detected by their
+// SHA-256 and not duplicated; trialSourceBytes() returns exactly the bytes imported (checked
+// against their hash). Failures are StoreError; a failure of the database itself is its
+// subclass DatabaseError.
 
-#include <cstddef>
 #include <cstdint>
 #include <filesystem>
-#include <functional>
+#include <memory>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
 
-#include "app/sqlite_db.h"
 #include "daq/trial.h"
 #include "ident/motor_fit.h"
 #include "ident/rig.h"
 
-namespace rapid::app {
+namespace rapid::store {
 
-/// Thrown for store-level failures that are not SQLite errors (e.g. a database from a newer
-/// rapid, an unknown id). SQLite failures surface as sqlite::Error.
+/// A store failure that is not the database's (a database from a newer rapid, an unknown id, a
+/// damaged blob).
 class StoreError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
 
-/// `$XDG_DATA_HOME/rapid/rapid.db`, else `~/.local/share/rapid/rapid.db`.
+/// The database itself failed (SQLite: an error code other than OK). what() names the database
+/// and the operation.
+class DatabaseError : public StoreError {
+ public:
+  DatabaseError(const std::string& what, bool busy) : StoreError(what), busy_(busy) {}
+  /// Another writer held the lock past the busy timeout.
+  [[nodiscard]] bool busy() const { return busy_; }
+
+ private:
+  bool busy_;
+};
+
+/// `$XDG_DATA_HOME/rapid/rapid.db` (an absolute XDG_DATA_HOME only, as the XDG spec says), else
+/// `~/.local/share/rapid/rapid.db`. @throws StoreError when neither is set.
 std::filesystem::path defaultDatabasePath();
 
-/// Gear ratio γ of a motor: metadata key `gear_ratio` if present, else "N:1" parsed from the
-/// model name (e.g. "Maxon A-max 22 64:1" -> 64), else unknown. Throws std::invalid_argument
-/// when `gear_ratio` is present but not a positive number.
-std::optional<double> gearRatioOf(const daq::TrialMetadata& metadata);
-
-/// SHA-256 of `bytes`, lower-case hex.
+/// SHA-256 of `bytes`, lower-case hex: how the store recognises bytes it already holds.
 std::string sha256Hex(std::string_view bytes);
 
 struct RigRecord {
@@ -120,54 +131,36 @@ struct QueryFilter {
   std::string status{};  ///< "complete" or "aborted"
 };
 
+/// What every store backend provides. Methods throw StoreError (DatabaseError for the
+/// database's own failures).
 class Store {
  public:
-  static constexpr int kSchemaVersion = 2;
-
-  struct Options {
-    /// Migrate up to this version only (tests build older databases with it).
-    int target_version = kSchemaVersion;
-    int busy_timeout_ms = 30000;
-  };
-
-  /// Opens or creates the database (creating parent directories), sets WAL, foreign keys and
-  /// the busy timeout, and migrates it. Throws StoreError for a database newer than this rapid.
-  explicit Store(const std::filesystem::path& path);
-  Store(const std::filesystem::path& path, const Options& options);
-
-  [[nodiscard]] int schemaVersion();
-  /// Applies the migrations above the current version up to `target_version`, each in its own
-  /// transaction.
-  void migrate(int target_version);
+  virtual ~Store() = default;
 
   /// Stores a trial, its motor, rig, identification and lot membership in ONE transaction. The
   /// same source bytes imported again are detected by their SHA-256: nothing is duplicated, the
-  /// existing trial id is returned (and added to the lot).
-  ImportResult importTrial(const TrialImport& input);
-  std::int64_t ensureLot(std::string_view name);
+  /// existing trial id is returned (and added to the lot, and identified if it was not).
+  /// @throws std::invalid_argument when input.trial is null.
+  virtual ImportResult importTrial(const TrialImport& input) = 0;
+  /// The id of lot `name`, created if missing.
+  virtual std::int64_t ensureLot(std::string_view name) = 0;
 
-  [[nodiscard]] std::vector<MotorRow> motors(const QueryFilter& filter = {});
-  [[nodiscard]] std::vector<TrialRow> trials(const QueryFilter& filter = {});
-  [[nodiscard]] std::vector<ResultRow> results(const QueryFilter& filter = {});
-  [[nodiscard]] std::vector<LotRow> lots(const QueryFilter& filter = {});
-  [[nodiscard]] std::optional<TrialRow> trial(std::int64_t id);
-  [[nodiscard]] std::optional<ResultRow> result(std::int64_t id);
-  [[nodiscard]] std::optional<RigRow> rig(std::int64_t id);
+  [[nodiscard]] virtual std::vector<MotorRow> motors(const QueryFilter& filter) = 0;
+  [[nodiscard]] virtual std::vector<TrialRow> trials(const QueryFilter& filter) = 0;
+  [[nodiscard]] virtual std::vector<ResultRow> results(const QueryFilter& filter) = 0;
+  [[nodiscard]] virtual std::vector<LotRow> lots(const QueryFilter& filter) = 0;
+  [[nodiscard]] virtual std::optional<TrialRow> trial(std::int64_t id) = 0;
+  [[nodiscard]] virtual std::optional<ResultRow> result(std::int64_t id) = 0;
+  [[nodiscard]] virtual std::optional<RigRow> rig(std::int64_t id) = 0;
   /// Trial ids of a lot (empty when there is no such lot).
-  [[nodiscard]] std::vector<std::int64_t> lotTrialIds(std::string_view lot);
-  /// The exact bytes the trial was imported from. Throws StoreError for an unknown id.
-  [[nodiscard]] std::string trialSourceBytes(std::int64_t id);
-
-  /// Test hook: called inside importTrial's transaction after the trial row and before the
-  /// identification row; a throwing hook must leave neither behind.
-  std::function<void()> before_identification_insert;
-
-  [[nodiscard]] sqlite::Connection& connection() { return db_; }
-
- private:
-  std::int64_t upsertMotor(const daq::TrialMetadata& metadata);
-  std::int64_t upsertRig(const RigRecord& rig);
-  sqlite::Connection db_;
+  [[nodiscard]] virtual std::vector<std::int64_t> lotTrialIds(std::string_view lot) = 0;
+  /// The exact bytes the trial was imported from. @throws StoreError for an unknown id or bytes
+  /// that no longer match their hash.
+  [[nodiscard]] virtual std::string trialSourceBytes(std::int64_t id) = 0;
 };
 
-}  // namespace rapid::app
+/// Opens (creating if missing) the store at `location`. A file path, or ":memory:" for a
+/// throw-away database: the SQLite backend.
+std::unique_ptr<Store> openStore(const std::filesystem::path& location);
+
+}  // namespace rapid::store

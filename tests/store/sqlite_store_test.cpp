@@ -1,8 +1,10 @@
-// The store: schema migrations, bit-exact trial round trip, all-or-nothing writes, duplicate
-// detection, queries, and the RAII layer's error messages.
+// The SQLite store: schema migrations, bit-exact trial round trip (also of blobs written before
+// the store left app/), all-or-nothing writes, duplicate detection, queries, and SQLite failures
+// reported as DatabaseError.
 
-#include "app/store.h"
+#include "store/sqlite_store.h"
 
+#include <SQLiteCpp/SQLiteCpp.h>
 #include <gtest/gtest.h>
 
 #include <stdexcept>
@@ -11,7 +13,7 @@
 #include "daq/trial_file.h"
 #include "tests/app/batch_trials_fixture.h"
 
-namespace rapid::app {
+namespace rapid::store {
 namespace {
 
 using rapid::testing::TempDir;
@@ -76,24 +78,27 @@ TrialImport importOf(const Imported& t, const std::string& lot = {},
   return in;
 }
 
-std::int64_t count(Store& s, const std::string& table) {
-  return s.connection().queryInt("SELECT COUNT(*) FROM " + table);
+std::int64_t queryInt(SqliteStore& s, const std::string& sql) {
+  return s.database().execAndGet(sql).getInt64();
+}
+
+std::int64_t count(SqliteStore& s, const std::string& table) {
+  return queryInt(s, "SELECT COUNT(*) FROM " + table);
 }
 
 TEST(Store, FreshDatabaseIsAtLatestVersionWithWalAndForeignKeys) {
   TempDir dir("store");
-  Store store(dir / "sub/dir/rapid.db");  // parent directories are created
-  EXPECT_EQ(store.schemaVersion(), Store::kSchemaVersion);
-  EXPECT_EQ(store.connection().queryInt("PRAGMA foreign_keys"), 1);
-  sqlite::Statement mode = store.connection().prepare("PRAGMA journal_mode");
-  ASSERT_TRUE(mode.step());
-  EXPECT_EQ(mode.getText(0), "wal");
+  SqliteStore store(dir / "sub/dir/rapid.db");  // parent directories are created
+  EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
+  EXPECT_EQ(queryInt(store, "PRAGMA foreign_keys"), 1);
+  EXPECT_EQ(store.database().execAndGet("PRAGMA journal_mode").getString(), "wal");
   for (const char* table :
        {"motors", "rig_calibrations", "trials", "identifications", "lots", "lot_trials"}) {
-    EXPECT_EQ(store.connection().queryInt(
-                  std::string("SELECT COUNT(*) FROM sqlite_master WHERE type='table' AND name='") +
-                  table + "'"),
-              1)
+    EXPECT_EQ(
+        queryInt(store,
+                 std::string("SELECT COUNT(*) FROM sqlite_master WHERE type='table' AND name='") +
+                     table + "'"),
+        1)
         << table;
   }
 }
@@ -103,20 +108,19 @@ TEST(Store, MigratesAVersion1DatabaseKeepingItsRows) {
   const auto path = dir / "rapid.db";
   const Imported t = oddTrial();
   {
-    Store v1(path, Store::Options{.target_version = 1});
+    SqliteStore v1(path, SqliteStore::Options{.target_version = 1});
     ASSERT_EQ(v1.schemaVersion(), 1);
-    EXPECT_EQ(v1.connection().queryInt(
-                  "SELECT COUNT(*) FROM sqlite_master WHERE name IN ('lots', 'lot_trials')"),
-              0);
+    EXPECT_EQ(
+        queryInt(v1, "SELECT COUNT(*) FROM sqlite_master WHERE name IN ('lots', 'lot_trials')"), 0);
     v1.importTrial(importOf(t));  // no lot: a v1 database can hold it
   }
-  Store v2(path);
+  SqliteStore v2(path);
   EXPECT_EQ(v2.schemaVersion(), 2);
   EXPECT_EQ(count(v2, "trials"), 1);
   EXPECT_EQ(count(v2, "identifications"), 1);
-  EXPECT_EQ(v2.connection().queryInt(
-                "SELECT COUNT(*) FROM sqlite_master WHERE type='index' AND name LIKE '%_by_%'"),
-            3);
+  EXPECT_EQ(
+      queryInt(v2, "SELECT COUNT(*) FROM sqlite_master WHERE type='index' AND name LIKE '%_by_%'"),
+      3);
   // The v2 feature works on the migrated data: the old trial can join a lot.
   v2.importTrial(importOf(t, "lot-A"));
   EXPECT_EQ(v2.lotTrialIds("lot-A").size(), 1u);
@@ -126,13 +130,13 @@ TEST(Store, MigratesAVersion1DatabaseKeepingItsRows) {
 TEST(Store, RefusesADatabaseFromANewerRapid) {
   TempDir dir("store");
   const auto path = dir / "rapid.db";
-  { Store s(path); }
+  { SqliteStore s(path); }
   {
-    sqlite::Connection raw(path.string());
+    SQLite::Database raw(path.string(), SQLite::OPEN_READWRITE);
     raw.exec("PRAGMA user_version=99");
   }
   try {
-    Store s(path);
+    SqliteStore s(path);
     FAIL() << "expected StoreError";
   } catch (const StoreError& e) {
     EXPECT_NE(std::string(e.what()).find("schema version 99"), std::string::npos) << e.what();
@@ -141,7 +145,7 @@ TEST(Store, RefusesADatabaseFromANewerRapid) {
 
 TEST(Store, TrialRoundTripIsBitExact) {
   TempDir dir("store");
-  Store store(dir / "rapid.db");
+  SqliteStore store(dir / "rapid.db");
   const Imported odd = oddTrial();
   const Imported sim = simTrial("S1", 7);
   const auto a = store.importTrial(importOf(odd));
@@ -157,8 +161,8 @@ TEST(Store, TrialRoundTripIsBitExact) {
 }
 
 TEST(Store, InMemoryDatabaseWorksForTests) {
-  Store store(":memory:");
-  EXPECT_EQ(store.schemaVersion(), Store::kSchemaVersion);
+  SqliteStore store(":memory:");
+  EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
   const auto id = store.importTrial(importOf(oddTrial(), "lot-M")).trial_id;
   EXPECT_EQ(store.trialSourceBytes(id), kOddTrialBytes);
   EXPECT_EQ(store.results({.lot = "lot-M"}).size(), 1u);
@@ -166,29 +170,34 @@ TEST(Store, InMemoryDatabaseWorksForTests) {
 
 TEST(Store, DamagedTrialBlobIsDetectedNotReturned) {
   TempDir dir("store");
-  Store store(dir / "rapid.db");
+  SqliteStore store(dir / "rapid.db");
   const auto id = store.importTrial(importOf(oddTrial())).trial_id;
   // Swap in the blob of a different trial: the hash check must catch it.
   const auto other = store.importTrial(importOf(simTrial("S1", 3))).trial_id;
-  sqlite::Statement st = store.connection().prepare(
+  SQLite::Statement st(
+      store.database(),
       "UPDATE trials SET source_z = (SELECT source_z FROM trials WHERE id = ?2) WHERE id = ?1");
-  st.bind(1, id).bind(2, other);
-  st.run();
+  st.bind(1, id);
+  st.bind(2, other);
+  st.exec();
   EXPECT_THROW((void)store.trialSourceBytes(id), StoreError);
 }
 
 TEST(Store, AFailureBetweenTrialAndIdentificationLeavesNeither) {
   TempDir dir("store");
-  Store store(dir / "rapid.db");
-  store.before_identification_insert = [] { throw std::runtime_error("injected fault"); };
+  SqliteStore store(dir / "rapid.db");
+  // A fault injected by SQLite itself between the trial row and its identification.
+  store.database().exec(
+      "CREATE TEMP TRIGGER fault BEFORE INSERT ON identifications "
+      "BEGIN SELECT RAISE(ABORT, 'injected fault'); END");
   const Imported t = oddTrial();
-  EXPECT_THROW(store.importTrial(importOf(t, "lot-A")), std::runtime_error);
+  EXPECT_THROW(store.importTrial(importOf(t, "lot-A")), DatabaseError);
   EXPECT_EQ(count(store, "trials"), 0);
   EXPECT_EQ(count(store, "identifications"), 0);
   EXPECT_EQ(count(store, "motors"), 0);
   EXPECT_EQ(count(store, "lots"), 0);
   // The same store works afterwards: the transaction was rolled back, not left open.
-  store.before_identification_insert = nullptr;
+  store.database().exec("DROP TRIGGER fault");
   const auto ok = store.importTrial(importOf(t, "lot-A"));
   EXPECT_FALSE(ok.duplicate);
   EXPECT_TRUE(ok.identification_id);
@@ -198,7 +207,7 @@ TEST(Store, AFailureBetweenTrialAndIdentificationLeavesNeither) {
 
 TEST(Store, DuplicateImportIsDetectedByHash) {
   TempDir dir("store");
-  Store store(dir / "rapid.db");
+  SqliteStore store(dir / "rapid.db");
   const Imported t = oddTrial();
   const auto first = store.importTrial(importOf(t, "lot-A"));
   const auto again = store.importTrial(importOf(t, "lot-B"));
@@ -220,7 +229,7 @@ TEST(Store, DuplicateImportIsDetectedByHash) {
 
 TEST(Store, QueriesFilterByMotorLotAndStatus) {
   TempDir dir("store");
-  Store store(dir / "rapid.db");
+  SqliteStore store(dir / "rapid.db");
   std::vector<Imported> trials;
   trials.push_back(simTrial("M1", 1));
   trials.push_back(simTrial("M1", 2));
@@ -232,8 +241,8 @@ TEST(Store, QueriesFilterByMotorLotAndStatus) {
   for (std::size_t i = 0; i < trials.size(); ++i) {
     store.importTrial(importOf(trials[i], i < 3 ? "lot-A" : "lot-B", 3.8 + 0.1 * double(i)));
   }
-  EXPECT_EQ(store.motors().size(), 2u);
-  EXPECT_EQ(store.trials().size(), 4u);
+  EXPECT_EQ(store.motors({}).size(), 2u);
+  EXPECT_EQ(store.trials({}).size(), 4u);
   EXPECT_EQ(store.trials({.motor_serial = "M1"}).size(), 2u);
   EXPECT_EQ(store.trials({.lot = "lot-B"}).size(), 1u);
   EXPECT_EQ(store.trials({.status = "aborted"}).size(), 1u);
@@ -246,7 +255,7 @@ TEST(Store, QueriesFilterByMotorLotAndStatus) {
   ASSERT_TRUE(m2.front().gear_ratio);
   EXPECT_NEAR(*m2.front().gear_ratio, 64.0, 1e-12);
   EXPECT_EQ(m2.front().software_version, RAPID_VERSION);
-  const auto lots = store.lots();
+  const auto lots = store.lots({});
   ASSERT_EQ(lots.size(), 2u);
   EXPECT_EQ(lots[0].name, "lot-A");
   EXPECT_EQ(lots[0].trials, 3);
@@ -258,7 +267,7 @@ TEST(Store, QueriesFilterByMotorLotAndStatus) {
 
 TEST(Store, RigCalibrationIsStoredOnceAndLinked) {
   TempDir dir("store");
-  Store store(dir / "rapid.db");
+  SqliteStore store(dir / "rapid.db");
   RigRecord rig{{2.3e-4, 2.0e-3, 1.0, 1.0e-5, 2.0e-6}, "rig.json", "{\"rig\": 1}", "2026-01-02"};
   const Imported a = simTrial("M1", 1), b = simTrial("M1", 2);
   TrialImport ia = importOf(a), ib = importOf(b);
@@ -281,57 +290,86 @@ TEST(Store, RigCalibrationIsStoredOnceAndLinked) {
   EXPECT_NEAR(rig_row->calibration.beta_per_s2, 1.0, 1e-15);
 }
 
-TEST(GearRatio, FromMetadataElseModelNameElseUnknown) {
-  daq::TrialMetadata md;
-  md.set("motor", "Maxon A-max 22 64:1");
-  EXPECT_NEAR(gearRatioOf(md).value(), 64.0, 1e-12);
-  md.set("motor", "Pololu 9.7:1 Metal Gearmotor");
-  EXPECT_NEAR(gearRatioOf(md).value(), 9.7, 1e-12);
-  md.set("gear_ratio", "19.2");
-  EXPECT_NEAR(gearRatioOf(md).value(), 19.2, 1e-12);
-  md.set("gear_ratio", "fast");
-  EXPECT_THROW((void)gearRatioOf(md), std::invalid_argument);
-  md.erase("gear_ratio");
-  md.set("motor", "Mabuchi RS-385, built 12:30");  // a time is not a ratio: no ":1"
-  EXPECT_FALSE(gearRatioOf(md));
-  md.set("motor", "direct drive");
-  EXPECT_FALSE(gearRatioOf(md));
-}
-
-TEST(Sqlite, ErrorsCarryTheSqlAndSqliteMessage) {
-  sqlite::Connection db(":memory:");
+TEST(Store, SqliteFailuresAreDatabaseErrorsNamingFileOperationAndSql) {
+  TempDir dir("store");
+  SqliteStore store(dir / "rapid.db");
+  store.database().exec("DROP TABLE lot_trials; DROP TABLE lots");
   try {
-    (void)db.prepare("SELECT nope FROM nowhere");
-    FAIL() << "expected sqlite::Error";
-  } catch (const sqlite::Error& e) {
+    (void)store.lots({});
+    FAIL() << "expected DatabaseError";
+  } catch (const DatabaseError& e) {
     const std::string what = e.what();
-    EXPECT_NE(what.find("no such table: nowhere"), std::string::npos) << what;
-    EXPECT_NE(what.find("SELECT nope FROM nowhere"), std::string::npos) << what;
-  }
-  db.exec("CREATE TABLE t(x INTEGER UNIQUE)");
-  db.exec("INSERT INTO t VALUES(1)");
-  try {
-    db.prepare("INSERT INTO t VALUES(1)").run();
-    FAIL() << "expected sqlite::Error";
-  } catch (const sqlite::Error& e) {
-    EXPECT_TRUE(e.isUniqueViolation()) << e.what();
+    EXPECT_NE(what.find((dir / "rapid.db").string() + ": list lots: no such table: lots"),
+              std::string::npos)
+        << what;
+    EXPECT_NE(what.find("in SQL: \nSELECT l.id, l.name"), std::string::npos) << what;
+    EXPECT_FALSE(e.busy());
   }
 }
 
-TEST(Sqlite, TransactionRollsBackUnlessCommitted) {
-  sqlite::Connection db(":memory:");
-  db.exec("CREATE TABLE t(x)");
+// Another writer holds the write lock (BEGIN IMMEDIATE) past the busy timeout: the import fails
+// as busy, and nothing of it is stored.
+TEST(Store, ALockHeldPastTheBusyTimeoutIsABusyDatabaseError) {
+  TempDir dir("store");
+  const auto path = dir / "rapid.db";
+  SqliteStore store(path, SqliteStore::Options{.busy_timeout_ms = 50});
   {
-    sqlite::Transaction tx(db);
-    db.exec("INSERT INTO t VALUES(1)");
-  }
-  EXPECT_EQ(db.queryInt("SELECT COUNT(*) FROM t"), 0);
-  {
-    sqlite::Transaction tx(db);
-    db.exec("INSERT INTO t VALUES(1)");
-    tx.commit();
-  }
-  EXPECT_EQ(db.queryInt("SELECT COUNT(*) FROM t"), 1);
+    SQLite::Database other(path.string(), SQLite::OPEN_READWRITE);
+    const SQLite::Transaction holding(other, SQLite::TransactionBehavior::IMMEDIATE);
+    try {
+      (void)store.importTrial(importOf(oddTrial()));
+      FAIL() << "expected DatabaseError";
+    } catch (const DatabaseError& e) {
+      EXPECT_TRUE(e.busy()) << e.what();
+      EXPECT_NE(std::string(e.what()).find("import trial.csv"), std::string::npos) << e.what();
+    }
+  }  // the holder rolls back
+  EXPECT_EQ(count(store, "trials"), 0);
+  EXPECT_NO_THROW((void)store.importTrial(importOf(oddTrial())));
+}
+
+// Databases written before the store left app/ hold blobs made by Qt's qCompress (a 4-byte
+// big-endian length, then zlib). This one was made by Qt 6.4 (Debian 12):
+//   qCompress(text, 1).toHex() for the text below.
+TEST(Store, ReadsTrialBlobsWrittenByQCompress) {
+  const std::string text =
+      "# rapid-trial: 1\ntime_s,duty,supply_v,current_a,encoder_counts\n0,0.1,9,0.01,0\n";
+  const std::string qt_hex =
+      "0000004e78010dc43b0ac0200c00d0dd53085dd312c7f632413483e08f9814bc7dfb86777889b3e453a5c4faf8e"
+      "0b434a605d974c3b239eba617928970578ac03d8dcc426958d7e510f00a70ff6300741f43a619f4";
+  SqliteStore store(":memory:");
+  const Imported t{daq::parseTrial(text, "q.csv"), text};
+  const auto id = store.importTrial(importOf(t)).trial_id;
+  SQLite::Statement st(store.database(),
+                       "UPDATE trials SET source_z = X'" + qt_hex + "' WHERE id = ?1");
+  st.bind(1, id);
+  ASSERT_EQ(st.exec(), 1);
+  EXPECT_EQ(store.trialSourceBytes(id), text);
+  // And what this store writes is the same layout: the length prefix, then zlib.
+  SqliteStore fresh(":memory:");
+  const auto id2 = fresh.importTrial(importOf(t)).trial_id;
+  EXPECT_EQ(fresh.database()
+                .execAndGet("SELECT hex(substr(source_z, 1, 4)) FROM trials WHERE id = " +
+                            std::to_string(id2))
+                .getString(),
+            "0000004E");
+}
+
+TEST(Store, OpenStoreGivesTheSqliteBackendForAPath) {
+  TempDir dir("store");
+  const std::unique_ptr<Store> store = openStore(dir / "opened.db");
+  const auto id = store->importTrial(importOf(oddTrial(), "lot-O")).trial_id;
+  EXPECT_EQ(store->trialSourceBytes(id), kOddTrialBytes);
+  EXPECT_EQ(store->lotTrialIds("lot-O"), std::vector<std::int64_t>{id});
+  EXPECT_NE(dynamic_cast<SqliteStore*>(store.get()), nullptr);
+}
+
+// FIPS 180-2 examples (an independent truth for the hash the store deduplicates by).
+TEST(Sha256Hex, MatchesThePublishedTestVectors) {
+  EXPECT_EQ(sha256Hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  EXPECT_EQ(sha256Hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
+            "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
 }
 
 TEST(Store, DefaultPathFollowsXdgDataHome) {
@@ -350,4 +388,4 @@ TEST(Store, DefaultPathFollowsXdgDataHome) {
 }
 
 }  // namespace
-}  // namespace rapid::app
+}  // namespace rapid::store

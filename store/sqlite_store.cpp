@@ -1,0 +1,668 @@
+#include "store/sqlite_store.h"
+
+#include <SQLiteCpp/SQLiteCpp.h>
+#include <sqlite3.h>
+#include <zlib.h>
+
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include <nlohmann/json.hpp>
+
+namespace rapid::store {
+
+namespace {
+
+// Migration i (1-based) takes a database from user_version i-1 to i. Never edit a released
+// migration: add a new one and bump SqliteStore::kSchemaVersion.
+constexpr std::array<std::string_view, SqliteStore::kSchemaVersion> kMigrations{
+    // v1: the core tables.
+    R"sql(
+CREATE TABLE motors(
+  id INTEGER PRIMARY KEY,
+  model TEXT NOT NULL,
+  serial TEXT NOT NULL,
+  gear_ratio REAL,                 -- γ: from trial metadata gear_ratio, else "N:1" in the model
+  nominal_v REAL,                  -- supply_nominal_v of its first trial that states one
+  created_at TEXT NOT NULL,
+  UNIQUE(model, serial));
+CREATE TABLE rig_calibrations(
+  id INTEGER PRIMARY KEY,
+  sha256 TEXT NOT NULL UNIQUE,     -- of source_bytes: the same rig file is stored once
+  source_name TEXT NOT NULL,
+  source_bytes BLOB NOT NULL,
+  calibrated_at TEXT NOT NULL,
+  jb_kgm2 REAL NOT NULL,
+  alpha_nm REAL NOT NULL,
+  beta_per_s2 REAL NOT NULL,
+  jbolt_kgm2 REAL NOT NULL,
+  jnut_kgm2 REAL NOT NULL,
+  imported_at TEXT NOT NULL);
+CREATE TABLE trials(
+  id INTEGER PRIMARY KEY,
+  motor_id INTEGER NOT NULL REFERENCES motors(id),
+  sha256 TEXT NOT NULL UNIQUE,     -- of the exact source bytes: duplicate imports are refused
+  source_name TEXT NOT NULL,
+  source_size INTEGER NOT NULL,
+  source_z BLOB NOT NULL,          -- qCompress(source bytes): exported back verbatim
+  kind TEXT NOT NULL CHECK(kind IN ('sweep', 'spindown')),
+  status TEXT NOT NULL CHECK(status IN ('complete', 'aborted')),
+  aborted_reason TEXT,
+  samples INTEGER NOT NULL,
+  sample_rate_hz REAL NOT NULL,
+  encoder_cpr INTEGER NOT NULL,
+  disc_bolts INTEGER NOT NULL,
+  disc_nuts INTEGER NOT NULL,
+  supply_nominal_v REAL,
+  metadata_json TEXT NOT NULL,     -- every "# key: value" line as [[key, value], ...]
+  imported_at TEXT NOT NULL);
+CREATE TABLE identifications(
+  id INTEGER PRIMARY KEY,
+  trial_id INTEGER NOT NULL REFERENCES trials(id) ON DELETE CASCADE,
+  rig_id INTEGER REFERENCES rig_calibrations(id),
+  method TEXT NOT NULL,
+  r_ohm REAL NOT NULL, r_ohm_se REAL NOT NULL,
+  k_nm_per_a REAL NOT NULL, k_nm_per_a_se REAL NOT NULL,
+  js_kgm2 REAL NOT NULL, js_kgm2_se REAL NOT NULL,
+  b_nm_s REAL NOT NULL, b_nm_s_se REAL NOT NULL,
+  cs_nm REAL NOT NULL, cs_nm_se REAL NOT NULL,
+  je_kgm2 REAL, je_kgm2_se REAL,   -- with a rig calibration only (eq. 2.9)
+  cm_nm REAL, cm_nm_se REAL,       -- with a rig calibration only (eq. 2.11)
+  k_was_given INTEGER NOT NULL,
+  mse_v2 REAL NOT NULL, rmse_v REAL NOT NULL,
+  mse_nm2 REAL NOT NULL, rmse_nm REAL NOT NULL,
+  r2 REAL NOT NULL,
+  condition_number REAL NOT NULL,
+  n_total INTEGER NOT NULL,
+  n_used INTEGER NOT NULL,
+  software_version TEXT NOT NULL,
+  created_at TEXT NOT NULL,
+  report_json TEXT NOT NULL);
+)sql",
+    // v2: lots of motors and the indices the queries need.
+    R"sql(
+CREATE TABLE lots(
+  id INTEGER PRIMARY KEY,
+  name TEXT NOT NULL UNIQUE,
+  created_at TEXT NOT NULL);
+CREATE TABLE lot_trials(
+  lot_id INTEGER NOT NULL REFERENCES lots(id) ON DELETE CASCADE,
+  trial_id INTEGER NOT NULL REFERENCES trials(id) ON DELETE CASCADE,
+  PRIMARY KEY(lot_id, trial_id)) WITHOUT ROWID;
+CREATE INDEX lot_trials_by_trial ON lot_trials(trial_id);
+CREATE INDEX trials_by_motor ON trials(motor_id);
+CREATE INDEX identifications_by_trial ON identifications(trial_id);
+)sql",
+};
+
+// zlib level 1: the single writer must keep up with the identification workers, and on trial
+// CSVs level 1 costs a fraction of the default's CPU for a slightly larger blob
+// (docs/benchmarks.md, "Batch").
+constexpr int kCompressionLevel = 1;
+
+/// Runs `f`, turning SQLiteCpp's exceptions into DatabaseError naming the database and the
+/// operation, so that no caller of the store depends on SQLite.
+template <typename F>
+auto guarded(const std::filesystem::path& db, std::string_view operation, F&& f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const SQLite::Exception& e) {
+    const int primary = e.getErrorCode() & 0xff;
+    throw DatabaseError(db.string() + ": " + std::string(operation) + ": " + e.what() +
+                            " (sqlite code " + std::to_string(e.getErrorCode()) + ")",
+                        primary == SQLITE_BUSY || primary == SQLITE_LOCKED);
+  }
+}
+
+/// A prepared statement; a failure names the SQL (a schema that does not match the code).
+SQLite::Statement prepare(SQLite::Database& db, const std::string& sql) {
+  try {
+    return SQLite::Statement(db, sql);
+  } catch (const SQLite::Exception& e) {
+    throw SQLite::Exception(std::string(e.what()) + " in SQL: " + sql, e.getErrorCode());
+  }
+}
+
+std::string nowUtc() {
+  // ISO 8601 with milliseconds, as the store always wrote it: 2026-01-02T03:04:05.678Z.
+  const auto now = std::chrono::system_clock::now();
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch());
+  const std::time_t seconds = std::chrono::system_clock::to_time_t(now);
+  std::tm utc{};
+  gmtime_r(&seconds, &utc);
+  std::array<char, 80> buf{};  // room for any int the format could print
+  std::snprintf(buf.data(), buf.size(), "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", utc.tm_year + 1900,
+                utc.tm_mon + 1, utc.tm_mday, utc.tm_hour, utc.tm_min, utc.tm_sec,
+                static_cast<int>(ms.count() % 1000));
+  return buf.data();
+}
+
+std::string kindName(daq::TrialKind kind) {
+  return kind == daq::TrialKind::kSpindown ? "spindown" : "sweep";
+}
+
+// The source_z blob: a 4-byte big-endian length, then the zlib stream. It is the layout of Qt's
+// qCompress, which wrote every database before the store left app/, so those stay readable.
+std::string packTrialBytes(std::string_view bytes) {
+  const auto n = static_cast<uLong>(bytes.size());
+  std::string out(4, '\0');
+  for (int i = 0; i < 4; ++i)
+    out[static_cast<std::size_t>(i)] = static_cast<char>((n >> (24 - 8 * i)) & 0xFFU);
+  if (bytes.empty()) return out;
+  uLongf packed = compressBound(n);
+  out.resize(4 + packed);
+  const int rc = compress2(reinterpret_cast<Bytef*>(out.data() + 4), &packed,
+                           reinterpret_cast<const Bytef*>(bytes.data()), n, kCompressionLevel);
+  if (rc != Z_OK)
+    throw StoreError("cannot compress the trial bytes (zlib error " + std::to_string(rc) + ")");
+  out.resize(4 + packed);
+  return out;
+}
+
+/// nullopt when the blob is not a valid packed trial.
+std::optional<std::string> unpackTrialBytes(const void* data, std::size_t size) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  if (size < 4) return std::nullopt;
+  const uLong n = (uLong{p[0]} << 24U) | (uLong{p[1]} << 16U) | (uLong{p[2]} << 8U) | uLong{p[3]};
+  std::string out(n, '\0');
+  if (n == 0) return out;
+  uLongf got = n;
+  const int rc =
+      uncompress(reinterpret_cast<Bytef*>(out.data()), &got, p + 4, static_cast<uLong>(size - 4));
+  if (rc != Z_OK || got != n) return std::nullopt;
+  return out;
+}
+
+void bindText(SQLite::Statement& st, int index, std::string_view text) {
+  st.bind(index, std::string(text));
+}
+
+void bindOptional(SQLite::Statement& st, int index, const std::optional<double>& v) {
+  if (v) {
+    st.bind(index, *v);
+  } else {
+    st.bind(index);
+  }
+}
+
+void bindOptional(SQLite::Statement& st, int index, const std::optional<std::int64_t>& v) {
+  if (v) {
+    st.bind(index, *v);
+  } else {
+    st.bind(index);
+  }
+}
+
+void bindOptional(SQLite::Statement& st, int index, const std::optional<std::string>& v) {
+  if (v) {
+    st.bind(index, *v);
+  } else {
+    st.bind(index);
+  }
+}
+
+std::int64_t getInt(SQLite::Statement& st, int column) {
+  return st.getColumn(column).getInt64();
+}
+double getDouble(SQLite::Statement& st, int column) {
+  return st.getColumn(column).getDouble();
+}
+std::string getText(SQLite::Statement& st, int column) {
+  return st.getColumn(column).getString();
+}
+std::optional<double> getOptDouble(SQLite::Statement& st, int column) {
+  const SQLite::Column c = st.getColumn(column);
+  if (c.isNull()) return std::nullopt;
+  return c.getDouble();
+}
+std::optional<std::int64_t> getOptInt(SQLite::Statement& st, int column) {
+  const SQLite::Column c = st.getColumn(column);
+  if (c.isNull()) return std::nullopt;
+  return c.getInt64();
+}
+std::optional<std::string> getOptText(SQLite::Statement& st, int column) {
+  const SQLite::Column c = st.getColumn(column);
+  if (c.isNull()) return std::nullopt;
+  return c.getString();
+}
+
+// The column list shared by results() and result(); resultFromRow reads it in this order.
+constexpr std::string_view kResultSelect = R"sql(
+SELECT i.id, i.trial_id, i.rig_id, m.model, m.serial, i.method, i.software_version, i.created_at,
+       t.source_name, m.gear_ratio, t.supply_nominal_v,
+       i.r_ohm, i.r_ohm_se, i.k_nm_per_a, i.k_nm_per_a_se, i.js_kgm2, i.js_kgm2_se,
+       i.b_nm_s, i.b_nm_s_se, i.cs_nm, i.cs_nm_se, i.je_kgm2, i.je_kgm2_se, i.cm_nm, i.cm_nm_se,
+       i.mse_v2, i.rmse_v, i.mse_nm2, i.rmse_nm, i.r2, i.condition_number, i.n_used, i.report_json
+FROM identifications i JOIN trials t ON t.id = i.trial_id JOIN motors m ON m.id = t.motor_id
+)sql";
+
+ResultRow resultFromRow(SQLite::Statement& st) {
+  ResultRow r;
+  r.id = getInt(st, 0);
+  r.trial_id = getInt(st, 1);
+  r.rig_id = getOptInt(st, 2);
+  r.motor_model = getText(st, 3);
+  r.motor_serial = getText(st, 4);
+  r.method = getText(st, 5);
+  r.software_version = getText(st, 6);
+  r.created_at = getText(st, 7);
+  r.trial_name = getText(st, 8);
+  r.gear_ratio = getOptDouble(st, 9);
+  r.supply_nominal_v = getOptDouble(st, 10);
+  r.r_ohm = {getDouble(st, 11), getDouble(st, 12)};
+  r.k_nm_per_a = {getDouble(st, 13), getDouble(st, 14)};
+  r.js_kgm2 = {getDouble(st, 15), getDouble(st, 16)};
+  r.b_nm_s = {getDouble(st, 17), getDouble(st, 18)};
+  r.cs_nm = {getDouble(st, 19), getDouble(st, 20)};
+  if (!st.getColumn(21).isNull())
+    r.je_kgm2 = ident::ParameterEstimate{getDouble(st, 21), getDouble(st, 22)};
+  if (!st.getColumn(23).isNull())
+    r.cm_nm = ident::ParameterEstimate{getDouble(st, 23), getDouble(st, 24)};
+  r.mse_v2 = getDouble(st, 25);
+  r.rmse_v = getDouble(st, 26);
+  r.mse_nm2 = getDouble(st, 27);
+  r.rmse_nm = getDouble(st, 28);
+  r.r2 = getDouble(st, 29);
+  r.condition_number = getDouble(st, 30);
+  r.n_used = getInt(st, 31);
+  r.report_json = getText(st, 32);
+  return r;
+}
+
+// Shared WHERE clause: ?1 serial, ?2 model substring, ?3 lot name, ?4 status (empty = any).
+constexpr std::string_view kTrialFilter = R"sql(
+ (?1 = '' OR m.serial = ?1) AND (?2 = '' OR instr(m.model, ?2) > 0)
+ AND (?3 = '' OR t.id IN (SELECT lt.trial_id FROM lot_trials lt JOIN lots l ON l.id = lt.lot_id
+                          WHERE l.name = ?3))
+ AND (?4 = '' OR t.status = ?4)
+)sql";
+
+void bindFilter(SQLite::Statement& st, const QueryFilter& f) {
+  st.bind(1, f.motor_serial);
+  st.bind(2, f.model);
+  st.bind(3, f.lot);
+  st.bind(4, f.status);
+}
+
+constexpr std::string_view kTrialSelect = R"sql(
+SELECT t.id, t.source_name, t.sha256, m.model, m.serial, t.kind, t.status, t.imported_at,
+       t.aborted_reason, t.samples, t.sample_rate_hz, t.disc_bolts, t.disc_nuts, t.metadata_json
+FROM trials t JOIN motors m ON m.id = t.motor_id
+)sql";
+
+TrialRow trialFromRow(SQLite::Statement& st) {
+  TrialRow t;
+  t.id = getInt(st, 0);
+  t.source_name = getText(st, 1);
+  t.sha256 = getText(st, 2);
+  t.motor_model = getText(st, 3);
+  t.motor_serial = getText(st, 4);
+  t.kind = getText(st, 5);
+  t.status = getText(st, 6);
+  t.imported_at = getText(st, 7);
+  t.aborted_reason = getOptText(st, 8);
+  t.samples = getInt(st, 9);
+  t.sample_rate_hz = getDouble(st, 10);
+  t.disc_bolts = getInt(st, 11);
+  t.disc_nuts = getInt(st, 12);
+  t.metadata_json = getText(st, 13);
+  return t;
+}
+
+}  // namespace
+
+SqliteStore::SqliteStore(const std::filesystem::path& path) : SqliteStore(path, Options{}) {}
+
+SqliteStore::SqliteStore(const std::filesystem::path& path, const Options& options) : path_(path) {
+  guarded(path_, "open", [&] {
+    if (path != ":memory:" && path.has_parent_path()) {
+      std::filesystem::create_directories(path.parent_path());
+    }
+    db_ = std::make_unique<SQLite::Database>(
+        path.string(), SQLite::OPEN_READWRITE | SQLite::OPEN_CREATE, options.busy_timeout_ms);
+    if (path != ":memory:") {
+      // WAL: readers never block the writer and a crash (kill -9) mid-transaction rolls back on
+      // the next open. journal_mode answers with the mode actually in effect.
+      if (db_->execAndGet("PRAGMA journal_mode=WAL").getString() != "wal") {
+        throw StoreError("cannot switch '" + path.string() + "' to WAL journal mode");
+      }
+    }
+    db_->exec("PRAGMA foreign_keys=ON; PRAGMA synchronous=NORMAL;");
+  });
+  migrate(options.target_version);
+}
+
+SqliteStore::~SqliteStore() = default;
+
+int SqliteStore::schemaVersion() {
+  return guarded(path_, "schema version",
+                 [&] { return db_->execAndGet("PRAGMA user_version").getInt(); });
+}
+
+void SqliteStore::migrate(int target_version) {
+  if (target_version < 0 || target_version > kSchemaVersion) {
+    throw StoreError("schema version " + std::to_string(target_version) +
+                     " requested; this rapid knows versions 0.." + std::to_string(kSchemaVersion));
+  }
+  guarded(path_, "migrate", [&] {
+    for (;;) {
+      // Re-read inside the write lock: another process may have migrated meanwhile.
+      SQLite::Transaction tx(*db_, SQLite::TransactionBehavior::IMMEDIATE);
+      const int current = db_->execAndGet("PRAGMA user_version").getInt();
+      if (current > kSchemaVersion) {
+        throw StoreError("database '" + path_.string() + "' has schema version " +
+                         std::to_string(current) + ", newer than this rapid (" +
+                         std::to_string(kSchemaVersion) + "); upgrade rapid");
+      }
+      if (current >= target_version) return;  // tx rolls back an empty transaction
+      db_->exec(std::string(kMigrations[static_cast<std::size_t>(current)]));
+      db_->exec("PRAGMA user_version=" + std::to_string(current + 1));
+      tx.commit();
+    }
+  });
+}
+
+std::int64_t SqliteStore::upsertMotor(const daq::TrialMetadata& metadata) {
+  SQLite::Statement st = prepare(*db_, R"sql(
+INSERT INTO motors(model, serial, gear_ratio, nominal_v, created_at) VALUES(?1, ?2, ?3, ?4, ?5)
+ON CONFLICT(model, serial) DO UPDATE
+  SET gear_ratio = COALESCE(motors.gear_ratio, excluded.gear_ratio),
+      nominal_v = COALESCE(motors.nominal_v, excluded.nominal_v)
+RETURNING id)sql");
+  bindText(st, 1, metadata.motor());
+  bindText(st, 2, metadata.motorSerial());
+  bindOptional(st, 3, daq::gearRatioOf(metadata));
+  bindOptional(st, 4, metadata.supplyNominalV());
+  st.bind(5, nowUtc());
+  if (!st.executeStep()) throw StoreError("motor upsert returned no id");
+  return getInt(st, 0);
+}
+
+std::int64_t SqliteStore::upsertRig(const RigRecord& rig) {
+  const std::string hash = sha256Hex(rig.source_bytes);
+  SQLite::Statement find = prepare(*db_, "SELECT id FROM rig_calibrations WHERE sha256 = ?1");
+  find.bind(1, hash);
+  if (find.executeStep()) return getInt(find, 0);
+  const std::string now = nowUtc();
+  SQLite::Statement st = prepare(*db_, R"sql(
+INSERT INTO rig_calibrations(sha256, source_name, source_bytes, calibrated_at, jb_kgm2, alpha_nm,
+                             beta_per_s2, jbolt_kgm2, jnut_kgm2, imported_at)
+VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10))sql");
+  const auto& c = rig.calibration;
+  st.bind(1, hash);
+  st.bind(2, rig.source_name);
+  st.bind(3, rig.source_bytes.data(), static_cast<int>(rig.source_bytes.size()));
+  st.bind(4, rig.calibrated_at.empty() ? now : rig.calibrated_at);
+  st.bind(5, c.jb_kgm2);
+  st.bind(6, c.alpha_nm);
+  st.bind(7, c.beta_per_s2);
+  st.bind(8, c.jbolt_kgm2);
+  st.bind(9, c.jnut_kgm2);
+  st.bind(10, now);
+  st.exec();
+  return db_->getLastInsertRowid();
+}
+
+std::int64_t SqliteStore::ensureLotInTransaction(std::string_view name) {
+  SQLite::Statement ins = prepare(
+      *db_, "INSERT INTO lots(name, created_at) VALUES(?1, ?2) ON CONFLICT(name) DO NOTHING");
+  bindText(ins, 1, name);
+  ins.bind(2, nowUtc());
+  ins.exec();
+  SQLite::Statement find = prepare(*db_, "SELECT id FROM lots WHERE name = ?1");
+  bindText(find, 1, name);
+  if (!find.executeStep())
+    throw StoreError("lot '" + std::string(name) + "' vanished after insert");
+  return getInt(find, 0);
+}
+
+std::int64_t SqliteStore::ensureLot(std::string_view name) {
+  return guarded(path_, "ensure lot", [&] { return ensureLotInTransaction(name); });
+}
+
+ImportResult SqliteStore::importTrial(const TrialImport& input) {
+  if (input.trial == nullptr) throw std::invalid_argument("importTrial: trial is null");
+  return guarded(path_, "import " + input.source_name, [&] {
+    const daq::Trial& trial = *input.trial;
+    const daq::TrialMetadata& md = trial.metadata;
+    const std::string hash = sha256Hex(input.source_bytes);
+
+    SQLite::Transaction tx(*db_, SQLite::TransactionBehavior::IMMEDIATE);
+    ImportResult out;
+    SQLite::Statement find =
+        prepare(*db_,
+                "SELECT id, (SELECT COUNT(*) FROM identifications WHERE trial_id = trials.id) "
+                "FROM trials WHERE sha256 = ?1");
+    find.bind(1, hash);
+    bool need_identification = input.identification.has_value();
+    if (find.executeStep()) {
+      out.trial_id = getInt(find, 0);
+      out.duplicate = true;
+      need_identification = need_identification && getInt(find, 1) == 0;
+    } else {
+      const std::int64_t motor_id = upsertMotor(md);
+      const std::string packed = packTrialBytes(input.source_bytes);
+      nlohmann::json meta = nlohmann::json::array();
+      for (const auto& [key, value] : md.entries()) meta.push_back({key, value});
+      const auto aborted = md.aborted();
+      SQLite::Statement st = prepare(*db_, R"sql(
+INSERT INTO trials(motor_id, sha256, source_name, source_size, source_z, kind, status,
+                   aborted_reason, samples, sample_rate_hz, encoder_cpr, disc_bolts, disc_nuts,
+                   supply_nominal_v, metadata_json, imported_at)
+VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16))sql");
+      st.bind(1, motor_id);
+      st.bind(2, hash);
+      st.bind(3, input.source_name);
+      st.bind(4, static_cast<std::int64_t>(input.source_bytes.size()));
+      st.bind(5, packed.data(), static_cast<int>(packed.size()));
+      st.bind(6, kindName(md.trialKind()));
+      st.bind(7, aborted ? "aborted" : "complete");
+      bindOptional(st, 8, aborted);
+      st.bind(9, static_cast<std::int64_t>(trial.size()));
+      st.bind(10, md.sampleRateHz());
+      st.bind(11, md.encoderCpr());
+      st.bind(12, md.discBolts());
+      st.bind(13, md.discNuts());
+      bindOptional(st, 14, md.supplyNominalV());
+      st.bind(15, meta.dump());
+      st.bind(16, nowUtc());
+      st.exec();
+      out.trial_id = db_->getLastInsertRowid();
+    }
+
+    if (need_identification) {
+      const IdentificationRecord& rec = *input.identification;
+      std::optional<std::int64_t> rig_id;
+      if (input.rig) rig_id = upsertRig(*input.rig);
+      const ident::FitReport& f = rec.fit;
+      SQLite::Statement st = prepare(*db_, R"sql(
+INSERT INTO identifications(trial_id, rig_id, method, r_ohm, r_ohm_se, k_nm_per_a, k_nm_per_a_se,
+  js_kgm2, js_kgm2_se, b_nm_s, b_nm_s_se, cs_nm, cs_nm_se, je_kgm2, je_kgm2_se, cm_nm, cm_nm_se,
+  k_was_given, mse_v2, rmse_v, mse_nm2, rmse_nm, r2, condition_number, n_total, n_used,
+  software_version, created_at, report_json)
+VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20,
+       ?21, ?22, ?23, ?24, ?25, ?26, ?27, ?28, ?29))sql");
+      st.bind(1, out.trial_id);
+      bindOptional(st, 2, rig_id);
+      st.bind(3, std::string(ident::toString(f.method)));
+      st.bind(4, f.r_ohm.value);
+      st.bind(5, f.r_ohm.se);
+      st.bind(6, f.k_nm_per_a.value);
+      st.bind(7, f.k_nm_per_a.se);
+      st.bind(8, f.js_kgm2.value);
+      st.bind(9, f.js_kgm2.se);
+      st.bind(10, f.b_nm_s.value);
+      st.bind(11, f.b_nm_s.se);
+      st.bind(12, f.cs_nm.value);
+      st.bind(13, f.cs_nm.se);
+      if (rec.own) {
+        st.bind(14, rec.own->je_kgm2.value);
+        st.bind(15, rec.own->je_kgm2.se);
+        st.bind(16, rec.own->cm_nm.value);
+        st.bind(17, rec.own->cm_nm.se);
+      } else {
+        for (int i = 14; i <= 17; ++i) st.bind(i);
+      }
+      st.bind(18, f.k_was_given ? 1 : 0);
+      st.bind(19, f.mse_v2);
+      st.bind(20, f.rmse_v);
+      st.bind(21, f.mse_nm2);
+      st.bind(22, f.rmse_nm);
+      st.bind(23, f.r2);
+      st.bind(24, f.condition_number);
+      st.bind(25, static_cast<std::int64_t>(f.n_total));
+      st.bind(26, static_cast<std::int64_t>(f.n_used));
+      st.bind(27, RAPID_VERSION);
+      st.bind(28, nowUtc());
+      st.bind(29, rec.report_json.empty() ? std::string("{}") : rec.report_json);
+      st.exec();
+      out.identification_id = db_->getLastInsertRowid();
+    }
+
+    if (!input.lot.empty()) {
+      const std::int64_t lot_id = ensureLotInTransaction(input.lot);
+      SQLite::Statement st =
+          prepare(*db_, "INSERT OR IGNORE INTO lot_trials(lot_id, trial_id) VALUES(?1, ?2)");
+      st.bind(1, lot_id);
+      st.bind(2, out.trial_id);
+      st.exec();
+    }
+    tx.commit();
+    return out;
+  });
+}
+
+std::vector<MotorRow> SqliteStore::motors(const QueryFilter& filter) {
+  return guarded(path_, "list motors", [&] {
+    SQLite::Statement st = prepare(*db_, std::string(R"sql(
+SELECT m.id, m.model, m.serial, m.gear_ratio, m.nominal_v,
+       (SELECT COUNT(*) FROM trials t WHERE t.motor_id = m.id AND )sql") +
+                                             std::string(kTrialFilter) + R"sql() AS n
+FROM motors m
+WHERE (?1 = '' OR m.serial = ?1) AND (?2 = '' OR instr(m.model, ?2) > 0)
+ORDER BY m.model, m.serial)sql");
+    bindFilter(st, filter);
+    std::vector<MotorRow> out;
+    while (st.executeStep()) {
+      MotorRow r{getInt(st, 0),       getText(st, 1),      getText(st, 2),
+                 getOptDouble(st, 3), getOptDouble(st, 4), getInt(st, 5)};
+      // A lot or status filter lists only the motors with matching trials.
+      if ((!filter.lot.empty() || !filter.status.empty()) && r.trials == 0) continue;
+      out.push_back(std::move(r));
+    }
+    return out;
+  });
+}
+
+std::vector<TrialRow> SqliteStore::trials(const QueryFilter& filter) {
+  return guarded(path_, "list trials", [&] {
+    SQLite::Statement st = prepare(
+        *db_, std::string(kTrialSelect) + " WHERE " + std::string(kTrialFilter) + " ORDER BY t.id");
+    bindFilter(st, filter);
+    std::vector<TrialRow> out;
+    while (st.executeStep()) out.push_back(trialFromRow(st));
+    return out;
+  });
+}
+
+std::optional<TrialRow> SqliteStore::trial(std::int64_t id) {
+  return guarded(path_, "read trial " + std::to_string(id), [&]() -> std::optional<TrialRow> {
+    SQLite::Statement st = prepare(*db_, std::string(kTrialSelect) + " WHERE t.id = ?1");
+    st.bind(1, id);
+    if (!st.executeStep()) return std::nullopt;
+    return trialFromRow(st);
+  });
+}
+
+std::vector<ResultRow> SqliteStore::results(const QueryFilter& filter) {
+  return guarded(path_, "list results", [&] {
+    SQLite::Statement st = prepare(*db_, std::string(kResultSelect) + " WHERE " +
+                                             std::string(kTrialFilter) + " ORDER BY i.id");
+    bindFilter(st, filter);
+    std::vector<ResultRow> out;
+    while (st.executeStep()) out.push_back(resultFromRow(st));
+    return out;
+  });
+}
+
+std::optional<ResultRow> SqliteStore::result(std::int64_t id) {
+  return guarded(path_, "read result " + std::to_string(id), [&]() -> std::optional<ResultRow> {
+    SQLite::Statement st = prepare(*db_, std::string(kResultSelect) + " WHERE i.id = ?1");
+    st.bind(1, id);
+    if (!st.executeStep()) return std::nullopt;
+    return resultFromRow(st);
+  });
+}
+
+std::optional<RigRow> SqliteStore::rig(std::int64_t id) {
+  return guarded(path_, "read rig " + std::to_string(id), [&]() -> std::optional<RigRow> {
+    SQLite::Statement st =
+        prepare(*db_,
+                "SELECT id, source_name, calibrated_at, sha256, jb_kgm2, alpha_nm, beta_per_s2, "
+                "jbolt_kgm2, jnut_kgm2 FROM rig_calibrations WHERE id = ?1");
+    st.bind(1, id);
+    if (!st.executeStep()) return std::nullopt;
+    RigRow r;
+    r.id = getInt(st, 0);
+    r.source_name = getText(st, 1);
+    r.calibrated_at = getText(st, 2);
+    r.sha256 = getText(st, 3);
+    r.calibration = {getDouble(st, 4), getDouble(st, 5), getDouble(st, 6), getDouble(st, 7),
+                     getDouble(st, 8)};
+    return r;
+  });
+}
+
+std::vector<LotRow> SqliteStore::lots(const QueryFilter& filter) {
+  return guarded(path_, "list lots", [&] {
+    SQLite::Statement st = prepare(*db_, R"sql(
+SELECT l.id, l.name, l.created_at, COUNT(lt.trial_id), COUNT(DISTINCT t.motor_id)
+FROM lots l LEFT JOIN lot_trials lt ON lt.lot_id = l.id LEFT JOIN trials t ON t.id = lt.trial_id
+WHERE (?1 = '' OR l.name = ?1)
+GROUP BY l.id ORDER BY l.name)sql");
+    st.bind(1, filter.lot);
+    std::vector<LotRow> out;
+    while (st.executeStep()) {
+      out.push_back({getInt(st, 0), getText(st, 1), getText(st, 2), getInt(st, 3), getInt(st, 4)});
+    }
+    return out;
+  });
+}
+
+std::vector<std::int64_t> SqliteStore::lotTrialIds(std::string_view lot) {
+  return guarded(path_, "list the trials of a lot", [&] {
+    SQLite::Statement st = prepare(
+        *db_,
+        "SELECT lt.trial_id FROM lot_trials lt JOIN lots l ON l.id = lt.lot_id WHERE l.name = ?1 "
+        "ORDER BY lt.trial_id");
+    bindText(st, 1, lot);
+    std::vector<std::int64_t> out;
+    while (st.executeStep()) out.push_back(getInt(st, 0));
+    return out;
+  });
+}
+
+std::string SqliteStore::trialSourceBytes(std::int64_t id) {
+  return guarded(path_, "read trial " + std::to_string(id), [&] {
+    SQLite::Statement st =
+        prepare(*db_, "SELECT source_z, source_size, sha256 FROM trials WHERE id = ?1");
+    st.bind(1, id);
+    if (!st.executeStep()) throw StoreError("no trial with id " + std::to_string(id));
+    const SQLite::Column blob = st.getColumn(0);
+    const auto bytes = unpackTrialBytes(blob.getBlob(), static_cast<std::size_t>(blob.getBytes()));
+    // Verify against the stored hash: a damaged blob must not pass for the original file.
+    if (!bytes || static_cast<std::int64_t>(bytes->size()) != getInt(st, 1) ||
+        sha256Hex(*bytes) != getText(st, 2)) {
+      throw StoreError("trial " + std::to_string(id) +
+                       ": stored bytes do not match their SHA-256; the database is damaged");
+    }
+    return *bytes;
+  });
+}
+
+}  // namespace rapid::store

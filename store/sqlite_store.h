@@ -1,0 +1,74 @@
+#pragma once
+// The embedded store: one SQLite file (the default backend of store/store.h).
+//
+// Schema versions (PRAGMA user_version), applied in order by migrate():
+//   1  motors, rig_calibrations, trials, identifications
+//   2  lots, lot_trials, and the query indices
+// The connection runs in WAL mode with foreign keys on and a busy timeout, so several `rapid`
+// processes can write one database; each trial and its identification commit in one
+// BEGIN IMMEDIATE transaction (the write lock is taken up front, so two writers queue on the
+// busy timeout instead of deadlocking on a read-to-write upgrade).
+//
+// SQLite is used through SQLiteCpp (Debian libsqlitecpp-dev): RAII Database, Statement and
+// Transaction. Its exceptions become DatabaseError at this class's boundary, so no caller
+// depends on SQLite.
+
+#include <filesystem>
+#include <memory>
+
+#include "store/store.h"
+
+namespace SQLite {
+class Database;
+}
+
+namespace rapid::store {
+
+class SqliteStore final : public Store {
+ public:
+  static constexpr int kSchemaVersion = 2;
+
+  struct Options {
+    /// Migrate up to this version only (tests build older databases with it).
+    int target_version = kSchemaVersion;
+    int busy_timeout_ms = 30000;
+  };
+
+  /// Opens or creates the database (creating parent directories), sets WAL, foreign keys and
+  /// the busy timeout, and migrates it. @throws StoreError for a database newer than this
+  /// rapid, DatabaseError when SQLite fails.
+  explicit SqliteStore(const std::filesystem::path& path);
+  SqliteStore(const std::filesystem::path& path, const Options& options);
+  ~SqliteStore() override;
+  SqliteStore(const SqliteStore&) = delete;
+  SqliteStore& operator=(const SqliteStore&) = delete;
+
+  [[nodiscard]] int schemaVersion();
+  /// Applies the migrations above the current version up to `target_version`, each in its own
+  /// transaction.
+  void migrate(int target_version);
+
+  ImportResult importTrial(const TrialImport& input) override;
+  std::int64_t ensureLot(std::string_view name) override;
+  [[nodiscard]] std::vector<MotorRow> motors(const QueryFilter& filter) override;
+  [[nodiscard]] std::vector<TrialRow> trials(const QueryFilter& filter) override;
+  [[nodiscard]] std::vector<ResultRow> results(const QueryFilter& filter) override;
+  [[nodiscard]] std::vector<LotRow> lots(const QueryFilter& filter) override;
+  [[nodiscard]] std::optional<TrialRow> trial(std::int64_t id) override;
+  [[nodiscard]] std::optional<ResultRow> result(std::int64_t id) override;
+  [[nodiscard]] std::optional<RigRow> rig(std::int64_t id) override;
+  [[nodiscard]] std::vector<std::int64_t> lotTrialIds(std::string_view lot) override;
+  [[nodiscard]] std::string trialSourceBytes(std::int64_t id) override;
+
+  /// The connection itself, for tests that inspect or damage the file on purpose.
+  [[nodiscard]] SQLite::Database& database() { return *db_; }
+
+ private:
+  std::int64_t upsertMotor(const daq::TrialMetadata& metadata);
+  std::int64_t upsertRig(const RigRecord& rig);
+  std::int64_t ensureLotInTransaction(std::string_view name);
+  std::filesystem::path path_;
+  std::unique_ptr<SQLite::Database> db_;
+};
+
+}  // namespace rapid::store
