@@ -174,6 +174,24 @@ Eigen::VectorXd LagrangianSystem::biasForces(const Eigen::VectorXd& q,
   return f;
 }
 
+void LagrangianSystem::massAndBias(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                   Eigen::MatrixXd& m, Eigen::VectorXd& f) const {
+  checkSize(qd, "qd");
+  const auto k = jacobians(q);
+  const auto d = directional(q, qd);
+  m.setZero(dof_, dof_);
+  f.setZero(dof_);
+  for (std::size_t b = 0; b < bodies_.size(); ++b) {
+    const auto& j = k.jacobians[b];
+    const double mass = bodies_[b].mass_kg, inertia = bodies_[b].inertia_kgm2;
+    m.noalias() += mass * j.topRows<2>().transpose() * j.topRows<2>();
+    m.noalias() += inertia * j.row(2).transpose() * j.row(2);
+    f.noalias() += mass * j.topRows<2>().transpose() * d[b].col(2).head<2>();
+    f.noalias() += inertia * d[b](2, 2) * j.row(2).transpose();
+    f.noalias() += mass * gravity_mps2_ * j.row(1).transpose();
+  }
+}
+
 Eigen::MatrixXd LagrangianSystem::potentialHessian(const Eigen::VectorXd& q) const {
   checkSize(q, "q");
   // d²V along v for V = Σ m g y; H_kl = ½[V''(e_k + e_l) − V''(e_k) − V''(e_l)] (polarisation).

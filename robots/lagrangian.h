@@ -98,6 +98,10 @@ class LagrangianSystem {
   /// F(q, q̇): velocity-product terms plus ∂V/∂q, so M q̈ + F = Q.
   [[nodiscard]] Eigen::VectorXd biasForces(const Eigen::VectorXd& q,
                                            const Eigen::VectorXd& qd) const;
+  /// M(q) and F(q, q̇) from ONE pass over the geometry's derivatives (the Jacobians are shared),
+  /// for simulation right-hand sides that need both. Resizes `m` and `f` only if needed.
+  void massAndBias(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, Eigen::MatrixXd& m,
+                   Eigen::VectorXd& f) const;
   /// ∂V/∂q.
   [[nodiscard]] Eigen::VectorXd gravityForces(const Eigen::VectorXd& q) const;
   /// ∂²V/∂q², exact (nested duals, polarisation of directional second derivatives).
