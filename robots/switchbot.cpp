@@ -140,7 +140,11 @@ double Switchbot4Model::gammaStar(double alpha, double theta) const {
   return std::asin(s);
 }
 
-Switchbot7Model::Switchbot7Model(SwitchbotParameters p) : p_(std::move(p)) {
+Switchbot7Model::Switchbot7Model(SwitchbotParameters p, double stabilisation_rad_s)
+    : p_(std::move(p)) {
+  if (!(stabilisation_rad_s >= 0.0)) {
+    throw std::invalid_argument("Switchbot7Model: stabilisation expected >= 0 rad/s");
+  }
   p_.validate();
   const double r = p_.r, ll = p_.L_L, lk = p_.L_K, lu = p_.L_U, lh = p_.L_H, lb = p_.L_B;
   // T_PR … T_B of section 2.4.4, seven degrees of freedom.
@@ -182,8 +186,9 @@ Switchbot7Model::Switchbot7Model(SwitchbotParameters p) : p_(std::move(p)) {
     const Eigen::VectorXd col = k < 2 ? unit(pairs[k][0]) : rel;  // pulleys: reaction out of plane
     system_->addMotor({motor(sigma, zeta), col, rel.transpose()});
   }
-  constraint_.evaluate = [lk, lh, r](const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
-                                     Eigen::MatrixXd& a, Eigen::VectorXd& b) {
+  const double w = stabilisation_rad_s;
+  constraint_.evaluate = [lk, lh, r, w](const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                        Eigen::MatrixXd& a, Eigen::VectorXd& b) {
     const double sar = std::sin(q(2)), sal = std::sin(q(3)), sgr = std::sin(q(4)),
                  sgl = std::sin(q(5));
     const double car = std::cos(q(2)), cal = std::cos(q(3)), cgr = std::cos(q(4)),
@@ -197,6 +202,12 @@ Switchbot7Model::Switchbot7Model(SwitchbotParameters p) : p_(std::move(p)) {
     // Eq. 2.58 (b_x's "L + K" is L_K).
     a.row(1) << -r, r, -lk * car, lk * cal, -lh * cgr, lh * cgl, 0;
     b(1) = -lk * ar2 * sar - lh * gr2 * sgr + lh * gl2 * sgl + lk * al2 * sal;
+    if (w > 0.0) {
+      // c(q) whose gradients are A_y and A_x (eqs. 2.56-2.57 before differentiation).
+      const Eigen::Vector2d c(lk * (car - cal) + lh * (cgr - cgl),
+                              -r * q(0) + r * q(1) - lk * sar + lk * sal - lh * sgr + lh * sgl);
+      b -= 2.0 * w * (a * qd) + w * w * c;
+    }
   };
   plant_ = std::make_unique<SwitchedSystem>(*system_, Eigen::MatrixXd(0, 7),
                                             std::vector<SwitchedConstraint>{}, constraint_);

@@ -74,7 +74,10 @@ class Switchbot4Model {
 /// The 7-DOF model with the left pulley constrained by Udwadia-Kalaba.
 class Switchbot7Model {
  public:
-  explicit Switchbot7Model(SwitchbotParameters p);
+  /// `stabilisation_rad_s` ω > 0 adds Baumgarte terms −2ω A q̇ − ω² c(q) to b (not in the seed:
+  /// the twice-differentiated constraints of eqs. 2.56-2.58 otherwise let integration error
+  /// accumulate as drift of the left pulley); 0 is the printed form.
+  explicit Switchbot7Model(SwitchbotParameters p, double stabilisation_rad_s = 10.0);
   Switchbot7Model(const Switchbot7Model&) = delete;
   Switchbot7Model& operator=(const Switchbot7Model&) = delete;
 

@@ -9,6 +9,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -85,6 +86,19 @@ struct EndConditionReport {
 
 EndConditionReport evaluateEndCondition(const EndCondition& condition,
                                         const ClosedLoopResult& result);
+
+/// A named scenario's run with its end condition, verdict and headline numbers, in the form the
+/// CLI reports for every platform.
+struct ScenarioResult {
+  std::string platform;
+  std::string scenario;
+  std::vector<std::string> q_names;  ///< coordinates of the samples' q (seed order and symbols)
+  std::vector<std::string> u_names;
+  ClosedLoopResult run;
+  EndCondition end;
+  EndConditionReport verdict;
+  std::vector<std::pair<std::string, double>> metrics;  ///< in report order, units in the names
+};
 
 /// RMS of f over the samples with t >= from_s.
 double rmsOver(const ClosedLoopResult& result, double from_s,

@@ -1,0 +1,338 @@
+#include "robots/switchblade_sim.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+namespace rapid::robots {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+
+/// Smooth 0 → 1 over [t0, t0 + T] (cosine ramp: zero velocity at both ends).
+double ramp(double t, double t0, double duration) {
+  const double s = std::clamp((t - t0) / duration, 0.0, 1.0);
+  return 0.5 * (1.0 - std::cos(kPi * s));
+}
+
+/// Balancing laws: u = K(x − x*) + u* on x = (q_r, q̇_r) with q_r = (φ, α, θ).
+Eigen::VectorXd balanceLaw(const Eigen::MatrixXd& k, const Eigen::VectorXd& u_star,
+                           const Eigen::Vector3d& qr_star, const Measurement& m) {
+  Eigen::VectorXd x(6);
+  x << m.q.tail<3>() - qr_star, m.qd.tail<3>();
+  return k * x + u_star;
+}
+
+ScenarioResult upright(const SwitchbladeParameters& p, const SwitchbladeSimOptions& o) {
+  auto model = std::make_shared<SwitchbladeBalanceModel>(p, BalanceMode::kV);
+  const ScheduledController c = designVBalance(*model);
+  const GainPoint& g = c.points.front();
+  const Eigen::Vector4d q0 = model->fullPositions(Eigen::Vector3d(0.0, kPi / 2, -15.0 * kDeg));
+  const SwitchedState s0 = model->plant().restState(q0, true);  // the tread lies on the ground
+  ControlLaw law = [g](double, const Measurement& m, Eigen::VectorXd& ref) {
+    ref = Eigen::Vector4d::Zero();
+    return balanceLaw(g.k, g.u, Eigen::Vector3d(g.qr), m);
+  };
+  StopRule fall = [](double, const SwitchedState& s) -> std::optional<std::string> {
+    if (std::abs(s.q(3)) > 85.0 * kDeg) return std::string("fell: the chassis reached the ground");
+    return std::nullopt;
+  };
+  ClosedLoopOptions lo;
+  lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
+  ScenarioResult r;
+  r.run = runClosedLoop(model->plant(), s0, law, lo, {}, fall);
+  r.end.description = "V-balanced: |alpha|, |theta| < 2 deg and |alphad|, |thetad| < 0.05 rad/s";
+  r.end.hold_s = 1.0;
+  r.end.holds = [](const ClosedLoopSample& s) {
+    return std::abs(s.q(2)) < 2 * kDeg && std::abs(s.q(3)) < 2 * kDeg && std::abs(s.qd(2)) < 0.05 &&
+           std::abs(s.qd(3)) < 0.05;
+  };
+  r.metrics.emplace_back("max_abs_u_S", maxAbsOver(r.run, 0, [](const auto& s) { return s.u(0); }));
+  r.metrics.emplace_back("max_abs_u_T", maxAbsOver(r.run, 0, [](const auto& s) { return s.u(1); }));
+  double lift_off = -1.0;
+  for (const auto& s : r.run.samples) {
+    if (!(s.modes & 1u)) {
+      lift_off = s.t_s;
+      break;
+    }
+  }
+  r.metrics.emplace_back("tread_lift_off_s", lift_off);
+  r.metrics.emplace_back("final_x_m", r.run.samples.back().q(0));
+  return r;
+}
+
+ScenarioResult cRotate(const SwitchbladeParameters& p, const SwitchbladeSimOptions& o) {
+  auto model = std::make_shared<SwitchbladeBalanceModel>(p, BalanceMode::kC);
+  const ScheduledController c = designCBalance(*model);
+  const double target = o.c_target_rad, t0 = 1.0, dur = o.c_rotation_s;
+  const SwitchedState s0 = model->plant().restState(Eigen::Vector4d::Zero(), false);
+  ControlLaw law = [c, model, target, t0, dur](double t, const Measurement& m,
+                                               Eigen::VectorXd& ref) {
+    const double theta_star = target * ramp(t, t0, dur);
+    Eigen::VectorXd qr, u;
+    Eigen::MatrixXd k;
+    c.at(std::abs(theta_star), qr, u, k);  // section 3.2.2: interpolated by |θ*|
+    if (theta_star < 0) u = -u;            // mirror image of the tabulated posture
+    const Eigen::Vector3d qr_star(0.0, model->cAlphaStar(theta_star), theta_star);
+    ref = model->fullPositions(qr_star);
+    return balanceLaw(k, u, qr_star, m);
+  };
+  StopRule fall = [](double, const SwitchedState& s) -> std::optional<std::string> {
+    if (std::abs(s.q(2)) > 60.0 * kDeg) return std::string("fell: the treads tipped over");
+    return std::nullopt;
+  };
+  ClosedLoopOptions lo;
+  lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
+  ScenarioResult r;
+  r.run = runClosedLoop(model->plant(), s0, law, lo, {}, fall);
+  const double alpha_end = model->cAlphaStar(target);
+  r.end.description =
+      "chassis at the target: |theta - target|, |alpha - alpha*| < 2 deg, rates "
+      "< 0.05 rad/s";
+  r.end.hold_s = 1.0;
+  r.end.holds = [target, alpha_end](const ClosedLoopSample& s) {
+    return std::abs(s.q(3) - target) < 2 * kDeg && std::abs(s.q(2) - alpha_end) < 2 * kDeg &&
+           s.qd.tail<3>().cwiseAbs().maxCoeff() < 0.05;
+  };
+  r.metrics.emplace_back("target_theta_rad", target);
+  r.metrics.emplace_back("alpha_star_at_target_rad", alpha_end);
+  r.metrics.emplace_back("max_tracking_error_theta_rad", maxAbsOver(r.run, 0, [](const auto& s) {
+                           return s.q(3) - s.reference(3);
+                         }));
+  r.metrics.emplace_back("max_abs_u_T", maxAbsOver(r.run, 0, [](const auto& s) { return s.u(1); }));
+  return r;
+}
+
+/// Section 5.5.3's sensing for perching: φ − α from the 5000 CPR tread encoder (quantised,
+/// velocity by backward difference), α − θ from the tread-rotation motor encoder (behind a
+/// 192:1 reduction: taken as exact), θ and θ̇ from the IMU with white noise.
+Sensing perchSensing(const SwitchbladePerchModel& model, const SwitchbladeSimOptions& o) {
+  if (!o.sensor_noise) return {};
+  struct State {
+    std::mt19937 rng;
+    std::normal_distribution<double> n{0.0, 1.0};
+    double prev_enc = 0.0;
+    bool first = true;
+  };
+  auto st = std::make_shared<State>();
+  st->rng.seed(o.seed);
+  const double quantum = 2 * kPi / 5000.0, h = 0.01;
+  const double rho = model.parameters().rho, r = model.parameters().r;
+  return [st, quantum, h, rho, r](double, const SwitchedState& s, Measurement& m) {
+    const double enc = std::floor((s.q(1) - s.q(2)) / quantum) * quantum;
+    const double enc_rate = st->first ? 0.0 : (enc - st->prev_enc) / h;
+    st->prev_enc = enc;
+    st->first = false;
+    const double theta = s.q(3) + 0.002 * st->n(st->rng);
+    const double thetad = s.qd(3) + 0.005 * st->n(st->rng);
+    const double alpha = theta + (s.q(2) - s.q(3));
+    const double alphad = thetad + (s.qd(2) - s.qd(3));
+    m.q.resize(4);
+    m.qd.resize(4);
+    m.q << -r * enc - rho * (kPi / 2 - alpha), alpha + enc, alpha, theta;
+    m.qd << -r * enc_rate + rho * alphad, alphad + enc_rate, alphad, thetad;
+  };
+}
+
+ScenarioResult perch(const SwitchbladeParameters& p, const SwitchbladeSimOptions& o) {
+  auto model = std::make_shared<SwitchbladePerchModel>(p);
+  const bool hold = o.scenario == SwitchbladeScenario::kPerchHold;
+  const double alpha_star = hold ? kPi / 2 : o.climb_alpha_rad;
+  std::vector<double> phis;
+  double w_end = 0.0;
+  if (hold) {
+    // Centre of mass over the edge horizontally: m w* = m_C L_C + m_T L_T (eq. 3.7, θ* = π/2).
+    w_end = (p.m_C * p.L_C + p.m_T * p.L_T) / p.totalMass();
+    phis.push_back(model->phiForContact(w_end, alpha_star));
+  } else {
+    w_end = o.climb_w_end_m;
+    const double phi_s = model->phiForContact(o.climb_w_start_m, alpha_star);
+    const double phi_f = model->phiForContact(o.climb_w_end_m, alpha_star);
+    for (int i = 0; i < 5; ++i) phis.push_back(phi_s + (phi_f - phi_s) * i / 4.0);
+  }
+  const ScheduledController c = designPerch(*model, alpha_star, phis);
+  const double phi_start = phis.front(), phi_end = phis.back();
+  const double t0 = 1.0, climb = o.climb_s, h = c.sample_time_s;
+  Eigen::Vector3d qr0(phi_start, alpha_star, model->thetaStar(phi_start, alpha_star));
+  if (hold) qr0(0) -= 0.01 / p.r;  // start 1 cm off the balance point, stuck (TC)
+  const SwitchedState s0 = model->plant().restState(model->fullPositions(qr0), true);
+  auto xi = std::make_shared<Eigen::Vector2d>(Eigen::Vector2d::Zero());
+  const SwitchbladeSimOptions opt = o;
+  ControlLaw law = [c, model, hold, alpha_star, phi_start, phi_end, t0, climb, h, xi, opt](
+                       double t, const Measurement& m, Eigen::VectorXd& ref) {
+    const double phi_star =
+        hold ? phi_start : phi_start + (phi_end - phi_start) * ramp(t, t0, climb);
+    Eigen::VectorXd qr, u_star;
+    Eigen::MatrixXd k;
+    c.at(phi_star, qr, u_star, k);
+    if (hold) k.col(3) *= opt.phid_gain_scale;  // section 5.5.3: φ̇ gain decreased 40 %
+    const Eigen::Vector3d qr_star(phi_star, alpha_star, model->thetaStar(phi_star, alpha_star));
+    ref = model->fullPositions(qr_star);
+    Eigen::VectorXd xbar(8);
+    xbar << m.q.tail<3>() - qr_star, m.qd.tail<3>(), *xi;
+    const Eigen::VectorXd u_tilde = k * xbar;
+    // Eq. 3.10: saturated steep line in ũ, the tread part divided by sin α.
+    const double uf1 =
+        frictionCompensation(u_tilde(0), opt.a_s, opt.b_s) / std::max(std::sin(m.q(2)), 0.05);
+    const double uf2 = frictionCompensation(u_tilde(1), opt.a_t, opt.b_t);
+    // ξ̇ of eq. 3.11: (φ − α) − (φ* − α*), (α − θ) − (α* − θ*).
+    (*xi)(0) += h * ((m.q(1) - m.q(2)) - (qr_star(0) - qr_star(1)));
+    (*xi)(1) += h * ((m.q(2) - m.q(3)) - (qr_star(1) - qr_star(2)));
+    return (u_tilde + u_star + Eigen::Vector2d(uf1, uf2)).eval();
+  };
+  const double tread = o.tread_length_m;
+  StopRule fall = [alpha_star, tread](double,
+                                      const SwitchedState& s) -> std::optional<std::string> {
+    if (s.q(0) < 0.0 || s.q(0) > tread) return std::string("the edge left the tread");
+    if (std::abs(s.q(2) - alpha_star) > 0.7) return std::string("fell off the edge");
+    return std::nullopt;
+  };
+  ClosedLoopOptions lo;
+  lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
+  ScenarioResult r;
+  r.run = runClosedLoop(model->plant(), s0, law, lo, perchSensing(*model, o), fall);
+  const double theta_end = model->thetaStar(phi_end, alpha_star);
+  auto tread_error = [](const ClosedLoopSample& s) {
+    return (s.q(1) - s.q(2)) - (s.reference(1) - s.reference(2));
+  };
+  if (hold) {
+    r.end.description =
+        "stayed perched: |(phi - alpha) - (phi* - alpha*)| < 0.25 rad and "
+        "|theta - theta*| < 10 deg from t = 1 s to the end";
+    r.end.hold_s = lo.duration_s - 1.0;
+    r.end.holds = [tread_error, theta_end](const ClosedLoopSample& s) {
+      return std::abs(tread_error(s)) < 0.25 && std::abs(s.q(3) - theta_end) < 10 * kDeg;
+    };
+    const double from = 2.0;  // Table 5.3 statistics after the start-up transient
+    r.metrics.emplace_back("a_S", o.a_s);
+    r.metrics.emplace_back("rms_tread_error_rad", rmsOver(r.run, from, tread_error));
+    r.metrics.emplace_back("rms_tread_speed_rad_s",
+                           rmsOver(r.run, from, [](const auto& s) { return s.qd(1) - s.qd(2); }));
+    r.metrics.emplace_back("rms_u1", rmsOver(r.run, from, [](const auto& s) { return s.u(0); }));
+    r.metrics.emplace_back("max_abs_tread_speed_rad_s", maxAbsOver(r.run, from, [](const auto& s) {
+                             return s.qd(1) - s.qd(2);
+                           }));
+  } else {
+    // Stick-slip hunting goes on at the top (as in Fig. 5.13), so no bound on the rates.
+    r.end.description = "at the top of the climb: |w - w_end| < 1 cm and |theta - theta*| < 5 deg";
+    r.end.hold_s = 2.0;
+    r.end.holds = [w_end, theta_end](const ClosedLoopSample& s) {
+      return std::abs(s.q(0) - w_end) < 0.01 && std::abs(s.q(3) - theta_end) < 5 * kDeg;
+    };
+    r.metrics.emplace_back("w_end_m", w_end);
+    r.metrics.emplace_back("rms_tread_error_rad", rmsOver(r.run, 0.0, tread_error));
+    r.metrics.emplace_back("max_abs_u1",
+                           maxAbsOver(r.run, 0, [](const auto& s) { return s.u(0); }));
+  }
+  long stuck = 0;
+  for (const auto& s : r.run.samples) stuck += (s.modes & 1u) ? 1 : 0;
+  r.metrics.emplace_back("tread_stiction_fraction",
+                         static_cast<double>(stuck) / static_cast<double>(r.run.samples.size()));
+  r.metrics.emplace_back("mode_changes", static_cast<double>(r.run.mode_changes));
+  return r;
+}
+
+}  // namespace
+
+SwitchbladeScenario parseSwitchbladeScenario(std::string_view name) {
+  if (name == "upright") return SwitchbladeScenario::kUpright;
+  if (name == "c-rotate") return SwitchbladeScenario::kCRotate;
+  if (name == "perch-hold") return SwitchbladeScenario::kPerchHold;
+  if (name == "perch-climb") return SwitchbladeScenario::kPerchClimb;
+  throw std::invalid_argument("unknown scenario '" + std::string(name) +
+                              "': expected upright, c-rotate, perch-hold or perch-climb");
+}
+
+const char* scenarioName(SwitchbladeScenario s) {
+  switch (s) {
+    case SwitchbladeScenario::kUpright:
+      return "upright";
+    case SwitchbladeScenario::kCRotate:
+      return "c-rotate";
+    case SwitchbladeScenario::kPerchHold:
+      return "perch-hold";
+    case SwitchbladeScenario::kPerchClimb:
+      return "perch-climb";
+  }
+  return "?";
+}
+
+std::string switchbladeScenarioHelp() {
+  return "  upright      lying (alpha = 90 deg, theta = -15 deg) to V-balanced (Fig. 3.1); ends\n"
+         "               when |alpha|, |theta| < 2 deg and their rates < 0.05 rad/s for 1 s\n"
+         "  c-rotate     C-balancing, chassis rotated 0 -> --c-target (default 180 deg); ends\n"
+         "               within 2 deg of the target, rates < 0.05 rad/s, for 1 s\n"
+         "  perch-hold   horizontal on a narrow beam with stiction (Table 5.3); ends perched\n"
+         "               (tread error < 0.25 rad, |theta - theta*| < 10 deg) from 1 s to the end\n"
+         "  perch-climb  climb a step edge, w 0.02 -> 0.12 m at alpha* = 120 deg in 10 s; ends\n"
+         "               within 1 cm of w_end and 5 deg of theta* for 2 s\n";
+}
+
+double SwitchbladeSimOptions::defaultDuration() const {
+  switch (scenario) {
+    case SwitchbladeScenario::kUpright:
+      return 8.0;
+    case SwitchbladeScenario::kCRotate:
+      return 1.0 + c_rotation_s + 4.0;
+    case SwitchbladeScenario::kPerchHold:
+      return 20.0;
+    case SwitchbladeScenario::kPerchClimb:
+      return 1.0 + climb_s + 5.0;
+  }
+  return 10.0;
+}
+
+void SwitchbladeSimOptions::validate() const {
+  auto check = [](bool ok, const char* field, double v) {
+    if (!ok) {
+      throw std::invalid_argument(std::string("SwitchbladeSimOptions::") + field +
+                                  ": out of range, got " + std::to_string(v));
+    }
+  };
+  check(duration_s >= 0.0 && duration_s <= 600.0, "duration_s", duration_s);
+  check(std::abs(c_target_rad) <= kPi, "c_target_rad", c_target_rad);
+  check(c_rotation_s > 0.0, "c_rotation_s", c_rotation_s);
+  check(a_s >= 0.0 && a_s <= 1.0, "a_s", a_s);
+  check(a_t >= 0.0 && a_t <= 1.0, "a_t", a_t);
+  check(b_s > 0.0, "b_s", b_s);
+  check(b_t > 0.0, "b_t", b_t);
+  check(phid_gain_scale >= 0.0 && phid_gain_scale <= 2.0, "phid_gain_scale", phid_gain_scale);
+  check(climb_s > 0.0, "climb_s", climb_s);
+  check(climb_w_start_m > 0.0 && climb_w_end_m > climb_w_start_m && climb_w_end_m < tread_length_m,
+        "climb_w_end_m", climb_w_end_m);
+}
+
+ScenarioResult simulateSwitchblade(const SwitchbladeParameters& v, const SwitchbladeParameters& c,
+                                   const SwitchbladeParameters& perch_p,
+                                   const SwitchbladeSimOptions& o) {
+  o.validate();
+  ScenarioResult r;
+  switch (o.scenario) {
+    case SwitchbladeScenario::kUpright:
+      r = upright(v, o);
+      break;
+    case SwitchbladeScenario::kCRotate:
+      r = cRotate(c, o);
+      break;
+    case SwitchbladeScenario::kPerchHold:
+    case SwitchbladeScenario::kPerchClimb:
+      r = perch(perch_p, o);
+      break;
+  }
+  r.platform = "switchblade";
+  r.scenario = scenarioName(o.scenario);
+  const bool perching = o.scenario == SwitchbladeScenario::kPerchHold ||
+                        o.scenario == SwitchbladeScenario::kPerchClimb;
+  r.q_names = perching ? std::vector<std::string>{"w", "phi", "alpha", "theta"}
+                       : std::vector<std::string>{"x", "phi", "alpha", "theta"};
+  r.u_names = {"u_S", "u_T"};
+  r.verdict = evaluateEndCondition(r.end, r.run);
+  return r;
+}
+
+}  // namespace rapid::robots
