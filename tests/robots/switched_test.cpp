@@ -1,0 +1,199 @@
+// Switched constraints (robots/lagrangian_switched.h) on hand-made cases: the momentum-conserving
+// engagement of section 2.6, the coupling and uncoupling rules, stiction breakaway and re-entry,
+// and states sitting exactly on a switching surface (no Zeno loop).
+#include "robots/lagrangian_switched.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "robots/backlash.h"
+#include "robots/mip.h"
+
+namespace rapid::robots {
+namespace {
+
+/// Two rotors (motor J1 on q0, load J2 on q1) with a motor torque σu on q0.
+LagrangianSystem twoRotors(double j1, double j2) {
+  auto geometry = [](const auto& q) {
+    using S = typename std::decay_t<decltype(q)>::Scalar;
+    return std::vector<PlanarPose<S>>{{S(0.0), S(0.0), q(0)}, {S(0.0), S(0.0), q(1)}};
+  };
+  LagrangianSystem sys(2, {{"motor", 0.0, j1}, {"load", 0.0, j2}}, geometry, 9.81);
+  sys.addMotor({{1.0, 0.0, 0, 0, 0}, Eigen::Vector2d(1, 0), Eigen::RowVector2d(1, 0)});
+  return sys;
+}
+
+Eigen::VectorXd duty(double u) {
+  return Eigen::VectorXd::Constant(1, u);
+}
+
+TEST(Switched, EngagementConservesMomentumAsSection26) {
+  const double j1 = 0.002, j2 = 0.03;
+  const LagrangianSystem sys = twoRotors(j1, j2);
+  const SwitchedSystem plant(sys, {}, {backlashJoint(2, 0, 1, 0.01)});
+  SwitchedState s = plant.restState(Eigen::Vector2d(0.0125, 0.0), false);  // past the gap
+  s.qd = Eigen::Vector2d(5.0, -1.0);  // closing: relative velocity has the sign of the gap
+  const double t0 = 0.5 * (j1 * 25.0 + j2 * 1.0);
+  const SwitchReport rep = plant.resolve(s, duty(0.0), Eigen::VectorXd(0));
+  ASSERT_TRUE(s.modes[0].engaged);
+  EXPECT_EQ(rep.impacts, 1);
+  const double v = (j1 * 5.0 + j2 * -1.0) / (j1 + j2);  // resetVel of section 2.6
+  EXPECT_NEAR(s.qd(0), v, 1e-12);
+  EXPECT_NEAR(s.qd(1), v, 1e-12);
+  EXPECT_NEAR(s.q(0) - s.q(1), 0.01, 1e-15);  // reset onto the gap
+  EXPECT_NEAR(rep.energy_lost_j, t0 - 0.5 * (j1 + j2) * v * v, 1e-12);
+  EXPECT_GT(rep.energy_lost_j, 0.0);
+}
+
+TEST(Switched, BacklashCouplesAndUncouplesByTheSeedsRules) {
+  const LagrangianSystem sys = twoRotors(0.002, 0.03);
+  const SwitchedSystem plant(sys, {}, {backlashJoint(2, 0, 1, 0.01)});
+  // Inside the gap: nothing happens whatever the velocity.
+  SwitchedState inside = plant.restState(Eigen::Vector2d(0.005, 0.0), false);
+  inside.qd = Eigen::Vector2d(3.0, 0.0);
+  EXPECT_EQ(plant.resolve(inside, duty(0.5), Eigen::VectorXd(0)).mode_changes, 0);
+  EXPECT_FALSE(inside.modes[0].engaged);
+  // At the gap but separating (velocity against the gap's sign): no engagement.
+  SwitchedState leaving = plant.restState(Eigen::Vector2d(0.01, 0.0), false);
+  leaving.qd = Eigen::Vector2d(-1.0, 0.0);
+  (void)plant.resolve(leaving, duty(0.0), Eigen::VectorXd(0));
+  EXPECT_FALSE(leaving.modes[0].engaged);
+  // Coupled on the + side: a motor torque pushing into the gap keeps it coupled ...
+  SwitchedState pushing = plant.restState(Eigen::Vector2d(0.01, 0.0), true);
+  ASSERT_TRUE(pushing.modes[0].engaged);
+  (void)plant.resolve(pushing, duty(0.5), Eigen::VectorXd(0));
+  EXPECT_TRUE(pushing.modes[0].engaged);
+  // ... and one pulling away (relative acceleration opposite to the gap) uncouples it.
+  SwitchedState pulling = plant.restState(Eigen::Vector2d(0.01, 0.0), true);
+  (void)plant.resolve(pulling, duty(-0.5), Eigen::VectorXd(0));
+  EXPECT_FALSE(pulling.modes[0].engaged);
+  // Negative side mirrors it.
+  SwitchedState neg = plant.restState(Eigen::Vector2d(-0.0101, 0.0), false);
+  neg.qd = Eigen::Vector2d(-2.0, 0.0);
+  (void)plant.resolve(neg, duty(-0.2), Eigen::VectorXd(0));
+  EXPECT_TRUE(neg.modes[0].engaged);
+  EXPECT_EQ(neg.modes[0].sign, -1);
+}
+
+TEST(Switched, StateOnTheSwitchingSurfaceGetsOneModeWithoutALoop) {
+  const LagrangianSystem sys = twoRotors(0.002, 0.03);
+  const SwitchedSystem plant(sys, {}, {backlashJoint(2, 0, 1, 0.01)});
+  for (const bool coupled : {false, true}) {
+    // Exactly at the gap, at rest, no torque: relative velocity and acceleration both zero.
+    SwitchedState s = plant.restState(Eigen::Vector2d(0.01, 0.0), coupled);
+    for (int i = 0; i < 3; ++i) {
+      const SwitchReport rep = plant.resolve(s, duty(0.0), Eigen::VectorXd(0));
+      EXPECT_EQ(rep.mode_changes, 0) << "coupled " << coupled << " pass " << i;
+      EXPECT_EQ(s.modes[0].engaged, coupled);
+    }
+  }
+  // Stepping a chattering case (a torque reversing every step at the gap) changes the mode at
+  // most twice per step and never loops.
+  SwitchedState s = plant.restState(Eigen::Vector2d(0.01, 0.0), true);
+  for (int k = 0; k < 200; ++k) {
+    const SwitchReport rep = plant.step(s, duty(k % 2 == 0 ? 0.3 : -0.3), Eigen::VectorXd(0), 1e-3);
+    EXPECT_LE(rep.mode_changes, 2);
+    EXPECT_LE(rep.passes, 3);
+    EXPECT_LE(std::abs(s.q(0) - s.q(1)), 0.01 + 1e-9);
+  }
+}
+
+/// One rotor with stiction to the frame (Coulomb level 1 N·m) and a motor of σ = 2 N·m.
+struct Stuck {
+  LagrangianSystem sys = [] {
+    auto geometry = [](const auto& q) {
+      using S = typename std::decay_t<decltype(q)>::Scalar;
+      return std::vector<PlanarPose<S>>{{S(0.0), S(0.0), q(0)}};
+    };
+    LagrangianSystem s(1, {{"rotor", 0.0, 0.01}}, geometry, 9.81);
+    s.addMotor({{2.0, 0.0, 0, 0, 0}, Eigen::VectorXd::Ones(1), Eigen::RowVectorXd::Ones(1)});
+    return s;
+  }();
+  SwitchedConstraint stiction() const {
+    SwitchedConstraint c;
+    c.name = "rotor on frame";
+    c.kind = SwitchKind::kStiction;
+    c.row = Eigen::RowVectorXd::Ones(1);
+    c.friction_level = [](const Eigen::VectorXd&) { return 1.0; };
+    return c;
+  }
+  SwitchedSystem plant{sys, {}, {stiction()}};
+};
+
+TEST(Switched, StictionBreaksAwayAboveTheCoulombLevelAndReSticksAtZeroSpeed) {
+  const Stuck st;
+  SwitchedState s = st.plant.restState(Eigen::VectorXd::Zero(1), true);
+  (void)st.plant.resolve(s, duty(0.4), Eigen::VectorXd(0));  // 0.8 N·m < 1 N·m
+  EXPECT_TRUE(s.modes[0].engaged);
+  (void)st.plant.resolve(s, duty(-0.6), Eigen::VectorXd(0));  // 1.2 N·m > 1 N·m
+  ASSERT_FALSE(s.modes[0].engaged);
+  EXPECT_EQ(s.modes[0].sign, -1);  // slides where the torque pushes
+  // Sliding: q̈ = (σu + N)/J with friction against the motion.
+  EXPECT_NEAR(st.plant.accelerations(s, s.q, s.qd, duty(-0.6), Eigen::VectorXd(0))(0),
+              (-1.2 + 1.0) / 0.01, 1e-9);
+  for (int k = 0; k < 50; ++k) (void)st.plant.step(s, duty(-0.6), Eigen::VectorXd(0), 1e-3);
+  EXPECT_LT(s.qd(0), 0.0);
+  // Torque removed: friction decelerates it to zero, where it sticks (inelastic: q̇ = 0).
+  int steps = 0;
+  while (!s.modes[0].engaged && steps < 1000) {
+    (void)st.plant.step(s, duty(0.0), Eigen::VectorXd(0), 1e-3);
+    ++steps;
+  }
+  EXPECT_TRUE(s.modes[0].engaged);
+  EXPECT_NEAR(s.qd(0), 0.0, 1e-15);
+  EXPECT_LT(steps, 100);  // v₀ = 0.05 · 20 rad/s² = 1 rad/s, friction 100 rad/s²: about 10 ms
+}
+
+TEST(Switched, StictionExactlyAtTheLevelAndSlidingFromZeroSpeedDoNotChatter) {
+  const Stuck st;
+  // |λ| equal to the level: stays stuck, repeatedly.
+  SwitchedState s = st.plant.restState(Eigen::VectorXd::Zero(1), true);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(st.plant.resolve(s, duty(0.5), Eigen::VectorXd(0)).mode_changes, 0);
+    EXPECT_TRUE(s.modes[0].engaged);
+  }
+  // Sliding direction set but speed exactly zero with a net force beyond the level: one
+  // resolve sticks it and releases it again in the same direction, then it accelerates away.
+  SwitchedState z = st.plant.restState(Eigen::VectorXd::Zero(1), false);
+  z.modes[0].sign = 1;
+  const SwitchReport rep = st.plant.resolve(z, duty(0.8), Eigen::VectorXd(0));
+  EXPECT_FALSE(z.modes[0].engaged);
+  EXPECT_EQ(z.modes[0].sign, 1);
+  EXPECT_LE(rep.passes, 3);
+  for (int k = 0; k < 20; ++k) {
+    EXPECT_LE(st.plant.step(z, duty(0.8), Eigen::VectorXd(0), 1e-3).mode_changes, 0);
+  }
+  EXPECT_GT(z.qd(0), 0.0);
+}
+
+TEST(Switched, ConstrainedMotionMatchesNullSpaceProjectionAndBalancesForces) {
+  const MipModel mip(eyeFlingParameters());
+  const LagrangianSystem& sys = mip.system();
+  Eigen::MatrixXd a(2, 4);
+  const double r = mip.parameters().wheel_radius_m;
+  a << 0, 1, r, 0, 1, 0, -1, 0;
+  const NullSpaceConstraint ns(a);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> d(-1.0, 1.0);
+  for (int i = 0; i < 10; ++i) {
+    const Eigen::Vector4d q(d(rng), d(rng), d(rng), d(rng));
+    const Eigen::VectorXd qd = ns.basis() * Eigen::Vector2d(d(rng), d(rng));
+    const Eigen::VectorXd u = duty(d(rng));
+    Eigen::MatrixXd m;
+    Eigen::VectorXd f;
+    sys.massAndBias(q, qd, m, f);
+    EXPECT_LT((m - sys.massMatrix(q)).norm(), 1e-14);
+    EXPECT_LT((f - sys.biasForces(q, qd)).norm(), 1e-12);
+    const Eigen::VectorXd rhs = sys.generalizedForces(q, qd, u) - f;
+    const ConstrainedMotion cm =
+        constrainedMotion(Eigen::LLT<Eigen::MatrixXd>(m), rhs, a, Eigen::Vector2d::Zero());
+    EXPECT_LT((cm.qdd - ns.accelerations(sys, q, qd, u)).norm(), 1e-10);
+    EXPECT_LT((m * cm.qdd - rhs - a.transpose() * cm.lambda).norm(), 1e-10);  // eq. 2.15
+    EXPECT_LT((a * cm.qdd).norm(), 1e-12);
+  }
+}
+
+}  // namespace
+}  // namespace rapid::robots
