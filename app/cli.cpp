@@ -48,7 +48,7 @@ std::optional<int> parseArguments(QCommandLineParser& parser, const QStringList&
 }
 
 std::span<const Command> commands() {
-  static const std::array<Command, 11> kCommands{{
+  static const std::array<Command, 12> kCommands{{
       {"run", "acquire a sweep (sim or comedi), stream the trial, identify it", &runRun},
       {"replay", "play a recorded trial through the acquisition pipeline", &runReplay},
       {"devices", "list comedi devices and check them against a channel map", &runDevices},
@@ -57,8 +57,9 @@ std::span<const Command> commands() {
        &runBatch},
       {"db", "query the store: motors, trials, results, lots; export a stored trial", &runDb},
       {"export", "export motor parameters as JSON or a C header for firmware", &runExport},
-      {"design", "design the LQR balance controller of a mobile inverted pendulum", &runDesign},
-      {"sim", "simulate a robot (mip) in closed loop; trajectory CSV and animation", &runSim},
+      {"design", "design the LQR controllers of a robot (mip, switchblade, switchbot)", &runDesign},
+      {"sim", "simulate a robot (mip, switchblade, switchbot) in closed loop", &runSim},
+      {"robot", "evaluate a robot model at one state (M, F, constrained q'')", &runRobot},
       {"spindown", "calibrate the bare rig (J_B, alpha, beta) from spin-down trials", &runSpindown},
       {"rig", "disc loads: bolt/nut inertia, the 35 loads, a load for a motor", &runRig},
   }};

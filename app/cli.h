@@ -57,5 +57,6 @@ int runDesign(const QStringList& args);
 int runSim(const QStringList& args);
 int runSpindown(const QStringList& args);
 int runRig(const QStringList& args);
+int runRobot(const QStringList& args);
 
 }  // namespace rapid::app

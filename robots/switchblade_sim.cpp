@@ -237,6 +237,37 @@ ScenarioResult perch(const SwitchbladeParameters& p, const SwitchbladeSimOptions
   return r;
 }
 
+Eigen::Vector2d along(const Eigen::Vector2d& from, double length, double angle) {
+  return from + length * Eigen::Vector2d(-std::sin(angle), std::cos(angle));
+}
+
+SkeletonFunction skeletonOf(SwitchbladeScenario s, const SwitchbladeParameters& p,
+                            double tread_length) {
+  using Lines = std::vector<std::vector<Eigen::Vector2d>>;
+  if (s == SwitchbladeScenario::kUpright) {
+    return [p](const Eigen::VectorXd& q) {
+      const Eigen::Vector2d axle(q(0), p.r);
+      return Lines{{along(axle, 2 * p.L_T, q(2)), axle, along(axle, 2 * p.L_C, q(3))}};
+    };
+  }
+  if (s == SwitchbladeScenario::kCRotate) {
+    return [p](const Eigen::VectorXd& q) {
+      const Eigen::Vector2d foot(q(0), p.r), axle = along(foot, p.L_0, q(2));
+      return Lines{{foot, axle, along(axle, 2 * p.L_C, q(3))}};
+    };
+  }
+  return [p, tread_length](const Eigen::VectorXd& q) {
+    const double w = q(0), a = q(2), rr = p.r + p.rho;
+    const Eigen::Vector2d axle(w * std::sin(a) + rr * std::cos(a),
+                               rr * std::sin(a) - w * std::cos(a));
+    const Eigen::Vector2d step_top(0.0, p.rho);
+    return Lines{{Eigen::Vector2d(-p.rho, -0.3), Eigen::Vector2d(-p.rho, 0.0), step_top,
+                  Eigen::Vector2d(0.4, p.rho)},
+                 {axle, along(axle, tread_length, a)},
+                 {axle, along(axle, 2 * p.L_C, q(3))}};
+  };
+}
+
 }  // namespace
 
 SwitchbladeScenario parseSwitchbladeScenario(std::string_view name) {
@@ -332,6 +363,9 @@ ScenarioResult simulateSwitchblade(const SwitchbladeParameters& v, const Switchb
                        : std::vector<std::string>{"x", "phi", "alpha", "theta"};
   r.u_names = {"u_S", "u_T"};
   r.verdict = evaluateEndCondition(r.end, r.run);
+  const SwitchbladeParameters& drawn =
+      perching ? perch_p : (o.scenario == SwitchbladeScenario::kCRotate ? c : v);
+  r.skeleton = skeletonOf(o.scenario, drawn, o.tread_length_m);
   return r;
 }
 

@@ -145,6 +145,27 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
   return r;
 }
 
+Eigen::Vector2d along(const Eigen::Vector2d& from, double length, double angle) {
+  return from + length * Eigen::Vector2d(-std::sin(angle), std::cos(angle));
+}
+
+SkeletonFunction skeletonOf(SwitchbotScenario s, const SwitchbotParameters& p) {
+  using Lines = std::vector<std::vector<Eigen::Vector2d>>;
+  if (s == SwitchbotScenario::kStand) {
+    return [p](const Eigen::VectorXd& q) {
+      const Eigen::Vector2d pulley(q(0), p.r), knee = along(pulley, p.L_K, q(2)),
+                                               hip = along(knee, p.L_H, q(3));
+      return Lines{{pulley, knee, hip, along(hip, 2 * p.L_B, q(4))}};
+    };
+  }
+  return [p](const Eigen::VectorXd& q) {
+    const Eigen::Vector2d pr(-p.r * q(0), p.r), kr = along(pr, p.L_K, q(2)),
+                                                hip = along(kr, p.L_H, q(4));
+    const Eigen::Vector2d kl = along(hip, -p.L_H, q(5)), pl = along(kl, -p.L_K, q(3));
+    return Lines{{pr, kr, hip}, {hip, kl, pl}, {hip, along(hip, 2 * p.L_B, q(6))}};
+  };
+}
+
 }  // namespace
 
 SwitchbotScenario parseSwitchbotScenario(std::string_view name) {
@@ -198,6 +219,7 @@ ScenarioResult simulateSwitchbot(const SwitchbotParameters& p, const SwitchbotSi
     r.u_names = {"u_P_R", "u_P_L", "u_K_R", "u_K_L", "u_H_R", "u_H_L"};
   }
   r.verdict = evaluateEndCondition(r.end, r.run);
+  r.skeleton = skeletonOf(o.scenario, p);
   return r;
 }
 

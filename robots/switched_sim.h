@@ -87,6 +87,10 @@ struct EndConditionReport {
 EndConditionReport evaluateEndCondition(const EndCondition& condition,
                                         const ClosedLoopResult& result);
 
+/// Polylines (m, y up) that draw the robot at q, for animations.
+using SkeletonFunction =
+    std::function<std::vector<std::vector<Eigen::Vector2d>>(const Eigen::VectorXd& q)>;
+
 /// A named scenario's run with its end condition, verdict and headline numbers, in the form the
 /// CLI reports for every platform.
 struct ScenarioResult {
@@ -98,6 +102,7 @@ struct ScenarioResult {
   EndCondition end;
   EndConditionReport verdict;
   std::vector<std::pair<std::string, double>> metrics;  ///< in report order, units in the names
+  SkeletonFunction skeleton;                            ///< the robot (and terrain) at q
 };
 
 /// RMS of f over the samples with t >= from_s.

@@ -1,0 +1,24 @@
+#pragma once
+// What `rapid sim switchblade|switchbot` writes: the trajectory CSV, a self-contained HTML
+// animation (stick figure of the bodies, in the spirit of Appendix C) and the JSON summary of a
+// robots::ScenarioResult. Also where the committed parameter files live.
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "robots/switched_sim.h"
+
+namespace rapid::app {
+
+/// robots/params of the source tree the binary was built from.
+std::string defaultParamsDir();
+
+/// t_s, q (names from the result, rad or m), q̇, u, reference q*, modes; 100 Hz rows.
+std::string scenarioCsv(const robots::ScenarioResult& r);
+/// Canvas animation of the result's skeleton polylines (25 frames per second).
+std::string scenarioAnimationHtml(const robots::ScenarioResult& r);
+/// Summary: platform, scenario, end condition, reached, reason, metrics, counts.
+nlohmann::ordered_json scenarioSummary(const robots::ScenarioResult& r);
+
+}  // namespace rapid::app
