@@ -6,12 +6,17 @@
 #include <complex>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "app/cli.h"
+#include "app/robot_output.h"
 #include "robots/mip.h"
 #include "robots/motor_file.h"
+#include "robots/robot_eval.h"
+#include "robots/switchblade.h"
+#include "robots/switchbot.h"
 
 namespace rapid::app {
 
@@ -21,13 +26,22 @@ constexpr const char* kDesignDescription =
     "Design the discrete LQR balance controller of a mobile inverted pendulum (section 3.1,\n"
     "Appendix B): derive the equations of motion from geometry, linearise about upright,\n"
     "discretise with zero-order hold (MATLAB lqrd semantics), solve the Riccati equation.\n\n"
-    "  rapid design mip [--motor motor.json] [--robot eyefling|eyefling-literal|mymip] [--json]\n\n"
+    "  rapid design mip [--motor motor.json] [--robot eyefling|eyefling-literal|mymip] [--json]\n"
+    "  rapid design switchblade [--mode v|c|perch] [--params-dir DIR] [--json]\n"
+    "  rapid design switchbot [--maneuver stand|moonwalk] [--params-dir DIR] [--json]\n\n"
+    "switchblade: v = the LQR of section 3.2.1 at alpha* = theta* = 0 (state phi, alpha, theta\n"
+    "and rates); c = the 7-point schedule over theta* in [0, pi] (section 3.2.2); perch = the\n"
+    "5-point schedule along the step-edge climb at alpha* = 120 deg with integral action (state\n"
+    "+ xi_1, xi_2; section 3.2.3). switchbot: stand = 6 points kneel to stand (4-DOF), moonwalk =\n"
+    "5 points on the half model (section 3.2.4). Gains use the seed's sign u = K (x - x*) + u*.\n\n"
     "State x = [phi, theta, phid, thetad] (wheel and chassis angles from vertical, rad and\n"
     "rad/s); u = K x is the signed PWM duty (Appendix B's sign). K_i adds the integral of phi\n"
     "(eq. 3.11). Without --motor the motor is Appendix B's (two dynamometer-identified Pololu\n"
     "37D 18.75:1, 11.1 V). eyefling-literal uses Appendix B's single J_m on gamma - theta;\n"
     "eyefling uses both motors' 2 J_m (see robots/README.md). Eigenvalues are those of the\n"
-    "discrete closed loop Phi + Gamma K (|z| < 1 is stable).";
+    "discrete closed loop Phi + Gamma K (|z| < 1 is stable). sigma = k V / r uses the robot's\n"
+    "battery voltage (eyefling 11.1 V, mymip 7.4 V), not a motor file's own supply_v; the\n"
+    "output says which.";
 
 nlohmann::json matrixJson(const Eigen::MatrixXd& m) {
   nlohmann::json rows = nlohmann::json::array();
@@ -61,6 +75,100 @@ void printEig(const char* name, const Eigen::VectorXcd& e) {
   }
 }
 
+void printSchedule(const std::string& title, const rapid::robots::ScheduledController& c,
+                   const char* parameter, bool json) {
+  if (json) {
+    nlohmann::ordered_json j;
+    j["design"] = title;
+    j["convention"] = "u = K (x - x*) + u*, duty in [-1, 1]";
+    j["sample_time_s"] = c.sample_time_s;
+    j["schedule_parameter"] = parameter;
+    auto& pts = j["points"] = nlohmann::ordered_json::array();
+    for (const auto& g : c.points) {
+      nlohmann::ordered_json p;
+      p["parameter"] = g.parameter;
+      p["qr_star"] = matrixJson(g.qr.transpose());
+      p["u_star"] = matrixJson(g.u.transpose());
+      p["K"] = matrixJson(g.k);
+      p["max_abs_eigenvalue"] = g.max_closed_loop_eigenvalue;
+      pts.push_back(p);
+    }
+    std::printf("%s\n", j.dump(2).c_str());
+    return;
+  }
+  std::printf("%s: %zu point(s) over %s; u = K (x - x*) + u*, h = %g s\n\n", title.c_str(),
+              c.points.size(), parameter, c.sample_time_s);
+  for (const auto& g : c.points) {
+    std::printf("%s = %.6g, max |z| = %.6f\n", parameter, g.parameter,
+                g.max_closed_loop_eigenvalue);
+    printMatrix("q_r*", g.qr.transpose());
+    printMatrix("u*", g.u.transpose());
+    printMatrix("K", g.k);
+    std::printf("\n");
+  }
+}
+
+int designPlatform(const std::string& system, const QCommandLineParser& parser,
+                   const QCommandLineOption& mode_opt, const QCommandLineOption& dir_opt,
+                   bool json) {
+  const std::string dir =
+      parser.isSet(dir_opt) ? parser.value(dir_opt).toStdString() : defaultParamsDir();
+  const std::string mode = parser.value(mode_opt).toStdString();
+  try {
+    if (system == "switchblade") {
+      constexpr double kPi = 3.14159265358979323846;
+      if (mode.empty() || mode == "v") {
+        const robots::SwitchbladeBalanceModel m(
+            robots::switchbladeVParametersFrom(
+                robots::readRobotParameterFile(dir + "/switchblade-v.json")),
+            robots::BalanceMode::kV);
+        printSchedule("switchblade V-balancing (section 3.2.1)", robots::designVBalance(m),
+                      "alpha*", json);
+      } else if (mode == "c") {
+        const robots::SwitchbladeBalanceModel m(
+            robots::switchbladeCParametersFrom(
+                robots::readRobotParameterFile(dir + "/switchblade-c.json")),
+            robots::BalanceMode::kC);
+        printSchedule("switchblade C-balancing (section 3.2.2)", robots::designCBalance(m),
+                      "|theta*|", json);
+      } else if (mode == "perch") {
+        const robots::SwitchbladePerchModel m(robots::switchbladePerchParametersFrom(
+            robots::readRobotParameterFile(dir + "/switchblade-perch.json")));
+        const double alpha = 120.0 * kPi / 180.0;
+        std::vector<double> phis;
+        for (int i = 0; i < 5; ++i) phis.push_back(m.phiForContact(0.02 + 0.025 * i, alpha));
+        printSchedule("switchblade perching climb (section 3.2.3)",
+                      robots::designPerch(m, alpha, phis), "phi*", json);
+      } else {
+        std::fprintf(stderr, "rapid design: --mode '%s': expected v, c or perch\n", mode.c_str());
+        return kExitUsage;
+      }
+      return kExitOk;
+    }
+    const robots::SwitchbotParameters p =
+        robots::switchbotParametersFrom(robots::readRobotParameterFile(dir + "/switchbot.json"));
+    if (mode.empty() || mode == "stand") {
+      const robots::Switchbot4Model m(p);
+      printSchedule("switchbot kneel to stand (section 3.2.4)", robots::designStand(m), "s", json);
+    } else if (mode == "moonwalk") {
+      const robots::Switchbot4Model half(p, true);
+      printSchedule("switchbot moonwalk, half model (section 3.2.4)", robots::designMoonwalk(half),
+                    "alpha*", json);
+    } else {
+      std::fprintf(stderr, "rapid design: --maneuver '%s': expected stand or moonwalk\n",
+                   mode.c_str());
+      return kExitUsage;
+    }
+    return kExitOk;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "rapid design: %s\n", e.what());
+    return kExitInvalidInput;
+  } catch (const std::runtime_error& e) {
+    std::fprintf(stderr, "rapid design: %s\n", e.what());
+    return kExitInvalidInput;
+  }
+}
+
 }  // namespace
 
 int runDesign(const QStringList& args) {
@@ -76,13 +184,24 @@ int runDesign(const QStringList& args) {
   const QCommandLineOption json_opt("json",
                                     "print JSON (keys A, B, K, Ki, eigenvalues, "
                                     "eigenvalues_i)");
-  parser.addOptions({motor_opt, robot_opt, h_opt, json_opt});
+  const QCommandLineOption mode_opt(QStringList{"mode", "maneuver"},
+                                    "switchblade: v, c or perch; switchbot: stand or moonwalk",
+                                    "NAME");
+  const QCommandLineOption dir_opt("params-dir", "switchblade, switchbot: parameter files' folder",
+                                   "DIR");
+  parser.addOptions({motor_opt, robot_opt, h_opt, json_opt, mode_opt, dir_opt});
   if (const auto done = parseArguments(parser, args, "design")) return *done;
   const QStringList pos = parser.positionalArguments();
-  if (pos.size() != 1 || pos.at(0) != "mip") {
-    std::fprintf(stderr, "rapid design: expected the system 'mip'\n\n%s",
+  if (pos.size() != 1 ||
+      (pos.at(0) != "mip" && pos.at(0) != "switchblade" && pos.at(0) != "switchbot")) {
+    std::fprintf(stderr,
+                 "rapid design: expected the system 'mip', 'switchblade' or 'switchbot'\n\n%s",
                  qPrintable(helpText(parser, "design")));
     return kExitUsage;
+  }
+  if (pos.at(0) != "mip") {
+    return designPlatform(pos.at(0).toStdString(), parser, mode_opt, dir_opt,
+                          parser.isSet(json_opt));
   }
   bool ok = false;
   const double h = parser.value(h_opt).toDouble(&ok);
@@ -99,11 +218,17 @@ int runDesign(const QStringList& args) {
     return kExitUsage;
   }
   std::string motor_source = "Appendix B (eyeFlingEOM.m lines 145-150)";
+  std::string supply_note = "the robot's battery (" + params.name + ")";
   if (parser.isSet(motor_opt)) {
     const std::string path = parser.value(motor_opt).toStdString();
     try {
-      params = robots::withMotor(params, robots::readMotorFile(path));
+      const robots::MotorParameters motor = robots::readMotorFile(path);
+      params = robots::withMotor(params, motor);
       motor_source = path;
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "the robot's battery, not the motor file's supply_v = %g V",
+                    motor.supply_v);
+      supply_note = buf;
     } catch (const std::exception& e) {
       std::fprintf(stderr, "rapid design: %s\n", e.what());
       return kExitInvalidInput;
@@ -131,6 +256,8 @@ int runDesign(const QStringList& args) {
     j["state"] = {"phi_rad", "theta_rad", "phid_rad_s", "thetad_rad_s"};
     j["convention"] = "u = K x (duty in [-1, 1]); Ki acts on [x, integral of phi]";
     j["sample_time_s"] = h;
+    j["sigma_supply_v"] = params.supply_v;
+    j["sigma_supply_source"] = supply_note;
     j["stall_torque_nm"] = params.motor.stall_torque_nm;
     j["backemf_damping_nm_s"] = params.motor.backemf_damping_nm_s;
     j["A"] = matrixJson(c.a);
@@ -147,6 +274,7 @@ int runDesign(const QStringList& args) {
   std::printf("robot: %s\nmotor: %s (sigma = %.6g N*m, zeta = %.6g N*m*s per motor)\n",
               params.name.c_str(), motor_source.c_str(), params.motor.stall_torque_nm,
               params.motor.backemf_damping_nm_s);
+  std::printf("sigma = k V / r at V = %g V: %s\n", params.supply_v, supply_note.c_str());
   std::printf("state x = [phi, theta, phid, thetad]; u = K x; h = %g s\n\n", h);
   printMatrix("A", c.a);
   printMatrix("B", c.b);
