@@ -3,12 +3,14 @@
 
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -76,9 +78,12 @@ TEST(Cli, SimMipWritesTrajectoryAndAnimation) {
   const CliRun r =
       run("sim mip --scenario push --duration 3 --json --out " + csv.string() + " --animate " +
           html.string() + " --plant-motor " + fixture("pololu-37d-18.75-catalogue.json"));
-  ASSERT_EQ(r.exit_code, 0) << r.out;
+  // 3 s is too short for the push's end condition against the Coulomb-friction plant: exit 4
+  // with the reason, the trajectory and animation still written.
+  EXPECT_EQ(r.exit_code, 4) << r.out;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_FALSE(j["fell"].get<bool>());
+  EXPECT_FALSE(j["reached"].get<bool>());
   EXPECT_EQ(j["samples"].get<int>(), 301);
   std::ifstream in(csv);
   std::string header;
@@ -86,13 +91,94 @@ TEST(Cli, SimMipWritesTrajectoryAndAnimation) {
   EXPECT_EQ(header.rfind("t_s,phi_rad,theta_rad", 0), 0u);
   EXPECT_TRUE(std::filesystem::exists(html));
   EXPECT_EQ(run("sim mip --scenario fly --out " + csv.string()).exit_code, 2);
-  EXPECT_EQ(run("sim mip").exit_code, 2);  // --out is required
+  EXPECT_EQ(run("sim mip --animate " + (dir / "only.html").string()).exit_code, 0);  // no --out
+  std::filesystem::remove(dir / "only.html");
   EXPECT_EQ(run("sim mip --motor /nonexistent.json --out " + csv.string()).exit_code, 3);
   EXPECT_EQ(run("sim mip --out " + (dir / "no-dir" / "t.csv").string()).exit_code, 3);
   std::size_t files = 0;
   for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir)) ++files;
   EXPECT_EQ(files, 2u);  // no temporaries left behind
   std::filesystem::remove_all(dir);
+}
+
+std::string params(const char* name) {
+  return std::string(RAPID_SOURCE_DIR) + "/robots/params/" + name;
+}
+
+TEST(Cli, RobotEvalPrintsTheIssuesJsonForm) {
+  const CliRun r = run("robot eval switchblade-v --params " + params("switchblade-v.json") +
+                       " --q 0,0,0.3,-0.2 --qd 0,0,1,0 --u 0.1,-0.2 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  std::vector<std::string> keys;
+  for (const auto& [k, v] : j.items()) keys.push_back(k);
+  std::sort(keys.begin(), keys.end());
+  EXPECT_EQ(keys, (std::vector<std::string>{"F", "M", "model", "q_names", "qdd"}));
+  EXPECT_EQ(j["q_names"], (nlohmann::json{"x", "phi", "alpha", "theta"}));
+  ASSERT_EQ(j["M"].size(), 4u);
+  EXPECT_NEAR(j["M"][0][2].get<double>(), -0.8 * 0.13 * std::cos(0.3), 1e-12);  // −m_T L_T cos α
+  const double qdd_x = j["qdd"][0].get<double>(), qdd_phi = j["qdd"][1].get<double>();
+  EXPECT_NEAR(qdd_x + 0.045 * qdd_phi, 0.0, 1e-12);  // constrained: no slip
+  for (const char* contact : {"NS", "T", "C", "TC"}) {
+    EXPECT_EQ(
+        run(std::string("robot eval switchblade-perch --params ") +
+            params("switchblade-perch.json") +
+            " --q 0.07068583470577035,0,1.5707963267948966,1 --qd 0,0,0,0 --u 0,0 --contact " + contact)
+            .exit_code,
+        0)
+        << contact;
+  }
+}
+
+TEST(Cli, RobotEvalRefusesWrongCountsNamesAndStates) {
+  const std::string v = " --params " + params("switchblade-v.json");
+  EXPECT_EQ(run("robot eval switchblade-v" + v + " --q 0,0,0 --qd 0,0,0,0 --u 0,0").exit_code, 2);
+  EXPECT_EQ(run("robot eval switchblade-v" + v + " --q 0,0,0,0 --qd 0,0,0,0 --u 0").exit_code, 2);
+  EXPECT_EQ(run("robot eval switchblade-v" + v + " --q 0,0,0,x --qd 0,0,0,0 --u 0,0").exit_code, 2);
+  EXPECT_EQ(run("robot eval skysweeper-x" + v + " --q 0 --qd 0 --u 0").exit_code, 2);
+  EXPECT_EQ(run("robot eval switchblade-v" + v + " --q 0.1,0,0,0 --qd 0,0,0,0 --u 0,0").exit_code,
+            3);  // off x + r phi = 0
+  EXPECT_EQ(run("robot eval switchblade-v --params " + params("switchbot.json") +
+                " --q 0,0,0,0 --qd 0,0,0,0 --u 0,0")
+                .exit_code,
+            3);  // unknown and missing symbols
+  EXPECT_EQ(run("robot eval switchblade-v" + v + " --q 0,0,0,0 --qd 0,0,0,0 --u 0,0 --contact T")
+                .exit_code,
+            2);
+}
+
+TEST(Cli, PlatformScenariosEndOnTheirConditionAndAreListedInHelp) {
+  const CliRun help = run("sim --help");
+  for (const char* s : {"upright", "c-rotate", "perch-hold", "perch-climb", "stand", "moonwalk"}) {
+    EXPECT_NE(help.out.find(s), std::string::npos) << s;
+  }
+  const auto dir = std::filesystem::temp_directory_path() / "rapid_robots_cli_platforms";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const CliRun ok =
+      run("sim switchbot --scenario stand --json --animate " + (dir / "s.html").string());
+  ASSERT_EQ(ok.exit_code, 0) << ok.out;
+  const auto j = nlohmann::json::parse(ok.out);
+  EXPECT_TRUE(j["reached"].get<bool>());
+  EXPECT_FALSE(j["end_condition"].get<std::string>().empty());
+  EXPECT_TRUE(std::filesystem::exists(dir / "s.html"));
+  const CliRun cut = run("sim switchblade --scenario upright --duration 1 --json");
+  EXPECT_EQ(cut.exit_code, 4);  // too short for its end condition: refused with the reason
+  EXPECT_FALSE(nlohmann::json::parse(cut.out)["reason"].get<std::string>().empty());
+  EXPECT_EQ(run("sim switchblade --scenario fly").exit_code, 2);
+  EXPECT_EQ(run("sim switchblade").exit_code, 2);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Cli, MipDriveDefaultDurationReachesItsEndCondition) {
+  const CliRun r = run("sim mip --scenario drive --json");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["reached"].get<bool>());
+  EXPECT_NEAR(j["final_position_m"].get<double>(), 0.5, 0.02);
+  EXPECT_EQ(run("sim mip --scenario drive --duration 4.99").exit_code, 4);
+  const CliRun design = run("design mip --json");
+  EXPECT_NEAR(nlohmann::json::parse(design.out)["sigma_supply_v"].get<double>(), 11.1, 1e-12);
 }
 
 }  // namespace
