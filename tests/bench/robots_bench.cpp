@@ -2,9 +2,15 @@
 // second of the closed-loop MIP at 1 kHz, and the time of one Riccati solve.
 #include <benchmark/benchmark.h>
 
+#include <string>
+
+#include "robots/backlash.h"
 #include "robots/control.h"
 #include "robots/mip.h"
 #include "robots/mip_sim.h"
+#include "robots/robot_eval.h"
+#include "robots/switchblade_sim.h"
+#include "robots/switchbot_sim.h"
 
 namespace {
 
@@ -37,6 +43,81 @@ void BM_MipSimDopri5(benchmark::State& s) {
 }
 BENCHMARK(BM_MipSimRk4_1kHz)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_MipSimDopri5)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The switched-constraint platforms at 1 kHz RK4, 100 Hz control, default scenario durations:
+// simulated seconds per wall second beside the MIP's.
+std::string params(const char* name) {
+  return std::string(RAPID_SOURCE_DIR) + "/robots/params/" + name;
+}
+
+void switchblade(benchmark::State& state, rapid::robots::SwitchbladeScenario scenario) {
+  using namespace rapid::robots;
+  const auto v = switchbladeVParametersFrom(readRobotParameterFile(params("switchblade-v.json")));
+  const auto c = switchbladeCParametersFrom(readRobotParameterFile(params("switchblade-c.json")));
+  const auto p =
+      switchbladePerchParametersFrom(readRobotParameterFile(params("switchblade-perch.json")));
+  SwitchbladeSimOptions o;
+  o.scenario = scenario;
+  double simulated = 0.0;
+  for (auto _ : state) {
+    const ScenarioResult r = simulateSwitchblade(v, c, p, o);
+    simulated += r.run.samples.back().t_s;
+    benchmark::DoNotOptimize(r.run.samples.back().q);
+  }
+  state.counters["sim_s_per_wall_s"] = benchmark::Counter(simulated, benchmark::Counter::kIsRate);
+}
+
+void switchbot(benchmark::State& state, rapid::robots::SwitchbotScenario scenario) {
+  using namespace rapid::robots;
+  const auto p = switchbotParametersFrom(readRobotParameterFile(params("switchbot.json")));
+  SwitchbotSimOptions o;
+  o.scenario = scenario;
+  double simulated = 0.0;
+  for (auto _ : state) {
+    const ScenarioResult r = simulateSwitchbot(p, o);
+    simulated += r.run.samples.back().t_s;
+    benchmark::DoNotOptimize(r.run.samples.back().q);
+  }
+  state.counters["sim_s_per_wall_s"] = benchmark::Counter(simulated, benchmark::Counter::kIsRate);
+}
+
+void BM_SwitchbladeUpright(benchmark::State& s) {
+  switchblade(s, rapid::robots::SwitchbladeScenario::kUpright);
+}
+void BM_SwitchbladeCRotate(benchmark::State& s) {
+  switchblade(s, rapid::robots::SwitchbladeScenario::kCRotate);
+}
+void BM_SwitchbladePerchHold(benchmark::State& s) {
+  switchblade(s, rapid::robots::SwitchbladeScenario::kPerchHold);
+}
+void BM_SwitchbladePerchClimb(benchmark::State& s) {
+  switchblade(s, rapid::robots::SwitchbladeScenario::kPerchClimb);
+}
+void BM_SwitchbotStand(benchmark::State& s) {
+  switchbot(s, rapid::robots::SwitchbotScenario::kStand);
+}
+void BM_SwitchbotMoonwalk(benchmark::State& s) {
+  switchbot(s, rapid::robots::SwitchbotScenario::kMoonwalk);
+}
+void BM_MipBacklash1deg(benchmark::State& state) {
+  const rapid::robots::MipModel model(rapid::robots::eyeFlingParameters());
+  const rapid::robots::MipController c = rapid::robots::designMipController(model);
+  rapid::robots::MipBacklashOptions o;
+  o.half_gap_rad = 3.14159265358979323846 / 180.0;
+  for (auto _ : state) {
+    const auto r = rapid::robots::simulateMipBacklash(model, c, o);
+    benchmark::DoNotOptimize(r.theta_rms_rad);
+  }
+  state.counters["sim_s_per_wall_s"] = benchmark::Counter(
+      o.duration_s * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_SwitchbladeUpright)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SwitchbladeCRotate)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SwitchbladePerchHold)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SwitchbladePerchClimb)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SwitchbotStand)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SwitchbotMoonwalk)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_MipBacklash1deg)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 struct Problem {
   rapid::robots::DiscreteSystem d;
