@@ -7,6 +7,7 @@
 
 #include "robots/control.h"
 #include "robots/lagrangian.h"
+#include "robots/switchblade.h"
 
 namespace rapid::robots {
 namespace {
@@ -19,47 +20,19 @@ struct Perch {
   double sigma_s = 0.8, sigma_t = 1.5, zeta_s = 0.01, zeta_t = 0.02;
 };
 
-LagrangianSystem perchSystem(const Perch& p) {
-  auto geometry = [p](const auto& q) {
-    using std::cos;
-    using std::sin;
-    using S = typename std::decay_t<decltype(q)>::Scalar;
-    const S &w = q(0), &phi = q(1), &alpha = q(2), &theta = q(3);
-    const S px = w * sin(alpha) + (p.r + p.rho) * cos(alpha);
-    const S py = (p.r + p.rho) * sin(alpha) - w * cos(alpha);
-    return std::vector<PlanarPose<S>>{{px, py, phi},
-                                      {px - p.lt * sin(alpha), py + p.lt * cos(alpha), alpha},
-                                      {px - p.lc * sin(theta), py + p.lc * cos(theta), theta},
-                                      {S(0.0), S(0.0), phi - theta},
-                                      {S(0.0), S(0.0), alpha - theta}};
-  };
-  LagrangianSystem sys(4,
-                       {{"sprockets", p.ms, p.js},
-                        {"treads", p.mt, p.jt},
-                        {"chassis", p.mc, p.jc},
-                        {"sprocket motors", 0, p.jsm},
-                        {"tread motors", 0, p.jtm}},
-                       geometry, p.g);
-  // B of eq. 2.32: τ₁ between chassis and sprockets, τ₂ between chassis and tread assemblies;
-  // Z of eq. 2.36 acts on θ̇ − φ̇ and θ̇ − α̇.
-  MotorCoupling sprocket{{p.sigma_s, p.zeta_s, 0, 0, 0},
-                         Eigen::Vector4d(0, -1, 0, 1),
-                         Eigen::RowVector4d(0, -1, 0, 1)};
-  MotorCoupling tread{{p.sigma_t, p.zeta_t, 0, 0, 0},
-                      Eigen::Vector4d(0, 0, -1, 1),
-                      Eigen::RowVector4d(0, 0, -1, 1)};
-  sys.addMotor(sprocket);
-  sys.addMotor(tread);
-  return sys;
+SwitchbladeParameters perchParameters(const Perch& p) {
+  SwitchbladeParameters s;
+  s.m_S = p.ms, s.m_T = p.mt, s.m_C = p.mc, s.J_S = p.js, s.J_T = p.jt, s.J_C = p.jc;
+  s.J_SM = p.jsm, s.J_TM = p.jtm, s.r = p.r, s.rho = p.rho, s.L_T = p.lt, s.L_C = p.lc, s.g = p.g;
+  s.sigma_S = p.sigma_s, s.sigma_T = p.sigma_t, s.zeta_S = p.zeta_s, s.zeta_T = p.zeta_t;
+  return s;
 }
 
 TEST(Equilibrium, PerchingMatchesEqs35To37) {
   const Perch p;
-  const LagrangianSystem sys = perchSystem(p);
-  Eigen::MatrixXd a(1, 4);
-  a << 1, p.r, -(p.r + p.rho), 0;                              // d/dt of the no-slip constraint
-  const Eigen::Vector4d q0(p.r * kPi / 2, 0.0, kPi / 2, 0.0);  // φ = 0, α = π/2 ⇒ w = rπ/2
-  const ReducedSystem red(sys, NullSpaceConstraint(a), {1, 2, 3}, q0);
+  // The production model (robots/switchblade.h): no slip A_1, reduced (φ, α, θ).
+  const SwitchbladePerchModel model(perchParameters(p));
+  const ReducedSystem& red = model.reduced();
   const double m = p.ms + p.mt + p.mc;
   int checked = 0;
   for (const double alpha : {1.0, 1.3, 1.6, 2.0}) {
@@ -95,11 +68,8 @@ TEST(Equilibrium, PerchingMatchesEqs35To37) {
 TEST(Equilibrium, PerchingGainScheduleOverPhiStar) {
   // Section 3.2.3: n_G = 5 gains along φ* at constant α*, interpolated linearly by φ*.
   const Perch p;
-  const LagrangianSystem sys = perchSystem(p);
-  Eigen::MatrixXd a(1, 4);
-  a << 1, p.r, -(p.r + p.rho), 0;
-  const ReducedSystem red(sys, NullSpaceConstraint(a), {1, 2, 3},
-                          Eigen::Vector4d(p.r * kPi / 2, 0.0, kPi / 2, 0.0));
+  const SwitchbladePerchModel model(perchParameters(p));
+  const ReducedSystem& red = model.reduced();
   const double alpha = 1.3, m = p.ms + p.mt + p.mc;
   std::vector<double> phis;
   std::vector<Eigen::MatrixXd> gains;

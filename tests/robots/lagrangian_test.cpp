@@ -9,6 +9,7 @@
 #include <random>
 
 #include "robots/mip.h"
+#include "robots/switchblade.h"
 
 namespace rapid::robots {
 namespace {
@@ -82,33 +83,19 @@ struct Perching {
   double ms = 0.21, mt = 0.35, mc = 0.9, js = 3e-4, jt = 4e-3, jc = 6e-3, jsm = 2e-4, jtm = 5e-4;
   double r = 0.03, rho = 0.01, lt = 0.08, lc = 0.05, g = 9.81;
 
-  [[nodiscard]] LagrangianSystem system() const {
-    auto geometry = [r = r, rho = rho, lt = lt, lc = lc](const auto& q) {
-      using std::cos;
-      using std::sin;
-      using S = typename std::decay_t<decltype(q)>::Scalar;
-      const S &w = q(0), &phi = q(1), &alpha = q(2), &theta = q(3);
-      const S px = w * sin(alpha) + (r + rho) * cos(alpha);
-      const S py = (r + rho) * sin(alpha) - w * cos(alpha);
-      return std::vector<PlanarPose<S>>{{px, py, phi},
-                                        {px - lt * sin(alpha), py + lt * cos(alpha), alpha},
-                                        {px - lc * sin(theta), py + lc * cos(theta), theta},
-                                        {S(0.0), S(0.0), phi - theta},
-                                        {S(0.0), S(0.0), alpha - theta}};
-    };
-    return LagrangianSystem(4,
-                            {{"sprockets", ms, js},
-                             {"treads", mt, jt},
-                             {"chassis", mc, jc},
-                             {"sprocket motors", 0, jsm},
-                             {"tread motors", 0, jtm}},
-                            geometry, g);
+  [[nodiscard]] SwitchbladeParameters parameters() const {
+    SwitchbladeParameters p;
+    p.m_S = ms, p.m_T = mt, p.m_C = mc, p.J_S = js, p.J_T = jt, p.J_C = jc, p.J_SM = jsm;
+    p.J_TM = jtm, p.r = r, p.rho = rho, p.L_T = lt, p.L_C = lc, p.g = g;
+    p.sigma_S = p.sigma_T = 1.0;  // inputs play no part in M and F
+    return p;
   }
 };
 
 TEST(Lagrangian, ReproducesPrintedPerchingMassMatrixAndForces) {
   const Perching p;
-  const LagrangianSystem sys = p.system();
+  const SwitchbladePerchModel model(p.parameters());  // the production geometry of 2.4.3
+  const LagrangianSystem& sys = model.system();
   const double m = p.ms + p.mt + p.mc, rr = p.r + p.rho;
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> d(-1.5, 1.5);
