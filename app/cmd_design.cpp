@@ -43,16 +43,6 @@ constexpr const char* kDesignDescription =
     "battery voltage (eyefling 11.1 V, mymip 7.4 V), not a motor file's own supply_v; the\n"
     "output says which.";
 
-nlohmann::json matrixJson(const Eigen::MatrixXd& m) {
-  nlohmann::json rows = nlohmann::json::array();
-  for (Eigen::Index i = 0; i < m.rows(); ++i) {
-    nlohmann::json row = nlohmann::json::array();
-    for (Eigen::Index j = 0; j < m.cols(); ++j) row.push_back(m(i, j));
-    rows.push_back(row);
-  }
-  return rows;
-}
-
 nlohmann::json eigJson(const Eigen::VectorXcd& e) {
   nlohmann::json out = nlohmann::json::array();
   for (Eigen::Index i = 0; i < e.size(); ++i) out.push_back({e(i).real(), e(i).imag()});

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/cli.h"
+#include "app/robot_output.h"
 #include "robots/robot_eval.h"
 
 namespace rapid::app {
@@ -46,22 +47,6 @@ Eigen::VectorXd parseList(const QString& text, const char* option) {
     }
   }
   return v;
-}
-
-nlohmann::json matrix(const Eigen::MatrixXd& m) {
-  nlohmann::json rows = nlohmann::json::array();
-  for (Eigen::Index i = 0; i < m.rows(); ++i) {
-    nlohmann::json row = nlohmann::json::array();
-    for (Eigen::Index j = 0; j < m.cols(); ++j) row.push_back(m(i, j));
-    rows.push_back(row);
-  }
-  return rows;
-}
-
-nlohmann::json vec(const Eigen::VectorXd& v) {
-  nlohmann::json a = nlohmann::json::array();
-  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(v(i));
-  return a;
 }
 
 }  // namespace
@@ -145,9 +130,9 @@ int runRobot(const QStringList& args) {
       nlohmann::ordered_json j;
       j["model"] = std::string(model->name);
       j["q_names"] = model->q_names;
-      j["M"] = matrix(out.m);
-      j["F"] = vec(out.f);
-      j["qdd"] = vec(out.qdd);
+      j["M"] = matrixJson(out.m);
+      j["F"] = vectorJson(out.f);
+      j["qdd"] = vectorJson(out.qdd);
       std::printf("%s\n", j.dump(2).c_str());
     } else {
       std::printf("model %s, q = (", std::string(model->name).c_str());

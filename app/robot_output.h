@@ -11,6 +11,10 @@
 
 namespace rapid::app {
 
+/// Rows of a matrix as nested JSON arrays; a vector as one array.
+nlohmann::json matrixJson(const Eigen::MatrixXd& m);
+nlohmann::json vectorJson(const Eigen::VectorXd& v);
+
 /// robots/params of the source tree the binary was built from.
 std::string defaultParamsDir();
 
