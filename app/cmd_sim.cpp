@@ -27,8 +27,8 @@ namespace rapid::app {
 namespace {
 
 const std::string kSimDescription =
-    "Simulate the balancing mobile inverted pendulum in closed loop: the nonlinear plant\n"
-    "(Lagrangian model of section 2.3) integrated with RK4 at 1 kHz or adaptive Dormand-Prince,\n"
+    "Simulate a robot in closed loop. mip: the balancing mobile inverted pendulum, the nonlinear\n"
+    "plant (Lagrangian model of section 2.3) integrated with RK4 at 1 kHz or Dormand-Prince,\n"
     "the discrete LQR controller of Appendix B at 100 Hz with zero-order hold, an encoder,\n"
     "a gyro and an accelerometer with noise and bias, and the complementary filter of\n"
     "section 4.1.\n\n"

@@ -296,7 +296,7 @@ const char* scenarioName(SwitchbladeScenario s) {
 std::string switchbladeScenarioHelp() {
   return "  upright      lying (alpha = 90 deg, theta = -15 deg) to V-balanced (Fig. 3.1); ends\n"
          "               when |alpha|, |theta| < 2 deg and their rates < 0.05 rad/s for 1 s\n"
-         "  c-rotate     C-balancing, chassis rotated 0 -> --c-target (default 180 deg); ends\n"
+         "  c-rotate     C-balancing, chassis rotated 0 -> --c-target-deg (default 180); ends\n"
          "               within 2 deg of the target, rates < 0.05 rad/s, for 1 s\n"
          "  perch-hold   horizontal on a narrow beam with stiction (Table 5.3); ends perched\n"
          "               (tread error < 0.25 rad, |theta - theta*| < 10 deg) from 1 s to the end\n"
