@@ -14,7 +14,7 @@
 
 #include "app/cli.h"
 #include "app/robot_output.h"
-#include "daq/file_io.h"
+#include "base/file.h"
 #include "robots/backlash.h"
 #include "robots/mip_sim.h"
 #include "robots/motor_file.h"
@@ -58,7 +58,7 @@ struct Failure {
 
 void writeAtomically(const std::filesystem::path& path, const std::string& text) {
   try {
-    daq::writeFileAtomically(path, text);
+    base::writeFileAtomically(path, text);
   } catch (const std::exception& e) {
     throw Failure{kExitInvalidInput, e.what()};
   }

@@ -1,13 +1,10 @@
 #include "robots/robot_eval.h"
 
 #include <cmath>
-#include <fstream>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 
-#include <nlohmann/json.hpp>
-
+#include "base/json.h"
 #include "robots/lagrangian_switched.h"
 
 namespace rapid::robots {
@@ -23,76 +20,49 @@ std::string joined(const std::vector<std::string>& names) {
   return s;
 }
 
-[[noreturn]] void fail(std::string_view source, const std::string& pointer,
-                       const std::string& expected, const nlohmann::json* got) {
-  throw std::runtime_error(std::string(source) + ": " + pointer + ": expected " + expected +
-                           ", got " + (got ? got->dump() : std::string("nothing (missing)")));
+}  // namespace
+
+namespace {
+
+RobotParameterFile fromDocument(const base::JsonDocument& doc) {
+  const base::JsonValue root = doc.root().object();
+  root.onlyKeys({"schema", "schema_version", "model", "name", "note", "parameters"});
+  if (const auto schema = root.find("schema")) {
+    if (schema->string() != "rapid-robot-params") schema->fail("\"rapid-robot-params\"");
+  }
+  if (const auto version = root.find("schema_version")) {
+    (void)version->integer(base::Range::closed(1, 1));
+  }
+  RobotParameterFile f;
+  f.source = doc.source();
+  if (const auto model = root.find("model")) f.model = model->string();
+  if (const auto name = root.find("name")) f.name = name->string();
+  if (const auto note = root.find("note")) (void)note->string();
+  const base::JsonValue params = root.at("parameters", "an object of symbols").object();
+  for (const auto& [symbol, entry] : params.members()) {
+    if (entry.json().is_object()) {
+      // {"value": number, "unit": "...", "source": "..."}
+      entry.onlyKeys({"value", "unit", "source"});
+      f.values[symbol] = entry.at("value", "a finite number").number();
+      if (const auto unit = entry.find("unit")) (void)unit->string();
+      if (const auto src = entry.find("source")) f.sources[symbol] = src->string();
+    } else {
+      f.values[symbol] = entry.number();
+    }
+  }
+  return f;
 }
 
 }  // namespace
 
 RobotParameterFile parseRobotParameters(std::string_view text, std::string_view source) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw std::runtime_error(std::string(source) + ": not JSON: " + e.what());
-  }
-  if (!j.is_object()) fail(source, "/", "an object", &j);
-  for (const auto& [key, value] : j.items()) {
-    if (key != "schema" && key != "schema_version" && key != "model" && key != "name" &&
-        key != "note" && key != "parameters") {
-      fail(source, "/" + key, "no such key (schema, schema_version, model, name, note, parameters)",
-           &value);
-    }
-  }
-  if (j.contains("schema") && j["schema"] != "rapid-robot-params") {
-    fail(source, "/schema", "\"rapid-robot-params\"", &j["schema"]);
-  }
-  if (j.contains("schema_version") && j["schema_version"] != 1) {
-    fail(source, "/schema_version", "1", &j["schema_version"]);
-  }
-  RobotParameterFile f;
-  f.source = source;
-  for (const char* key : {"model", "name"}) {
-    if (!j.contains(key)) continue;
-    if (!j[key].is_string()) fail(source, std::string("/") + key, "a string", &j[key]);
-    (std::string(key) == "model" ? f.model : f.name) = j[key].get<std::string>();
-  }
-  if (!j.contains("parameters")) fail(source, "/parameters", "an object of symbols", nullptr);
-  const nlohmann::json& p = j["parameters"];
-  if (!p.is_object()) fail(source, "/parameters", "an object of symbols", &p);
-  for (const auto& [symbol, entry] : p.items()) {
-    const std::string ptr = "/parameters/" + symbol;
-    const nlohmann::json* number = &entry;
-    if (entry.is_object()) {
-      for (const auto& [k, v] : entry.items()) {
-        if (k != "value" && k != "unit" && k != "source") {
-          fail(source, ptr + "/" + k, "no such key (value, unit, source)", &v);
-        }
-      }
-      if (!entry.contains("value")) fail(source, ptr + "/value", "a finite number", nullptr);
-      number = &entry["value"];
-      if (entry.contains("source")) {
-        if (!entry["source"].is_string())
-          fail(source, ptr + "/source", "a string", &entry["source"]);
-        f.sources[symbol] = entry["source"].get<std::string>();
-      }
-    }
-    if (!number->is_number() || !std::isfinite(number->get<double>())) {
-      fail(source, entry.is_object() ? ptr + "/value" : ptr, "a finite number", number);
-    }
-    f.values[symbol] = number->get<double>();
-  }
-  return f;
+  const base::JsonDocument doc(text, std::string(source));
+  return fromDocument(doc);
 }
 
 RobotParameterFile readRobotParameterFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path.string() + ": cannot open");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return parseRobotParameters(s.str(), path.string());
+  const auto doc = base::readJsonFile(path);
+  return fromDocument(doc);
 }
 
 std::map<std::string, double> exactParameters(const RobotParameterFile& file,

@@ -33,7 +33,8 @@ struct RobotParameterFile {
   std::map<std::string, std::string> sources;  ///< where each number comes from (may be empty)
 };
 
-/// @throws std::runtime_error "source: /parameters/m_C: expected a finite number, got \"x\"".
+/// @throws base::InputError "source:line:column: /parameters/m_C: expected a finite number, got
+/// \"x\"" (base/json.h), base::FileError for an unreadable file.
 RobotParameterFile parseRobotParameters(std::string_view json_text, std::string_view source);
 RobotParameterFile readRobotParameterFile(const std::filesystem::path& path);
 

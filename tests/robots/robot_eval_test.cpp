@@ -53,13 +53,13 @@ TEST(RobotParams, TheMipFileIsAppendixBsEyeFling) {
 TEST(RobotParams, ErrorsNameTheFileThePointerAndTheSymbol) {
   EXPECT_NE(errorOf([] {
               (void)parseRobotParameters("{\"parameters\": {\"m_C\": \"x\"}}", "p.json");
-            }).find("p.json: /parameters/m_C: expected a finite number, got \"x\""),
+            }).find("p.json:1:27: /parameters/m_C: expected a finite number, got \"x\""),
             std::string::npos);
   EXPECT_NE(errorOf([] {
               (void)parseRobotParameters("{\"parametres\": {}}", "p.json");
             }).find("/parametres"),
             std::string::npos);
-  EXPECT_NE(errorOf([] { (void)parseRobotParameters("{", "p.json"); }).find("p.json: not JSON"),
+  EXPECT_NE(errorOf([] { (void)parseRobotParameters("{", "p.json"); }).find("p.json:1:"),
             std::string::npos);
   RobotParameterFile v = readRobotParameterFile(paramsFile("switchblade-v.json"));
   v.values["J_SM"] = 1e-3;
