@@ -53,7 +53,7 @@ TEST(RobotParams, TheMipFileIsAppendixBsEyeFling) {
 TEST(RobotParams, ErrorsNameTheFileThePointerAndTheSymbol) {
   EXPECT_NE(errorOf([] {
               (void)parseRobotParameters("{\"parameters\": {\"m_C\": \"x\"}}", "p.json");
-            }).find("p.json:1:27: /parameters/m_C: expected a finite number, got \"x\""),
+            }).find("p.json:1:24: /parameters/m_C: expected a finite number, got \"x\""),
             std::string::npos);
   EXPECT_NE(errorOf([] {
               (void)parseRobotParameters("{\"parametres\": {}}", "p.json");
