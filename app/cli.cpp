@@ -10,14 +10,13 @@
 #include <string>
 
 #include "app/header_export.h"
-#include "app/sqlite_db.h"
-#include "app/store.h"
 #include "base/error.h"
 #include "base/file.h"
 #include "base/format.h"
 #include "daq/backend.h"
 #include "ident/motor_fit.h"
 #include "ident/spindown.h"
+#include "store/store.h"
 
 namespace rapid::app {
 
@@ -70,10 +69,7 @@ int reportFailure(std::string_view command_name, std::FILE* err) {
   } catch (const daq::DeviceError& e) {
     print("device error: ", e);
     return kExitDevice;
-  } catch (const sqlite::Error& e) {
-    print("database error: ", e);
-    return kExitStore;
-  } catch (const StoreError& e) {
+  } catch (const store::StoreError& e) {  // also store::DatabaseError
     print("database error: ", e);
     return kExitStore;
   }
@@ -208,7 +204,7 @@ void requireExclusive(const QCommandLineParser& parser, const QCommandLineOption
 
 std::filesystem::path existingDatabase(const std::string& db_path) {
   const std::filesystem::path path =
-      db_path.empty() ? defaultDatabasePath() : std::filesystem::path(db_path);
+      db_path.empty() ? store::defaultDatabasePath() : std::filesystem::path(db_path);
   if (!std::filesystem::exists(path)) {
     throw StoreFailure("no database at '" + path.string() +
                        "' (rapid batch creates it; or pass --db PATH)");
@@ -217,7 +213,7 @@ std::filesystem::path existingDatabase(const std::string& db_path) {
 }
 
 std::span<const Command> commands() {
-  static const std::array<Command, 11> kCommands{{
+  static const std::array<Command, 12> kCommands{{
       {"run", "acquire a sweep (sim or comedi), stream the trial, identify it", &runRun},
       {"replay", "play a recorded trial through the acquisition pipeline", &runReplay},
       {"devices", "list comedi devices and check them against a channel map", &runDevices},
@@ -226,8 +222,9 @@ std::span<const Command> commands() {
        &runBatch},
       {"db", "query the store: motors, trials, results, lots; export a stored trial", &runDb},
       {"export", "export motor parameters as JSON or a C header for firmware", &runExport},
-      {"design", "design the LQR balance controller of a mobile inverted pendulum", &runDesign},
-      {"sim", "simulate a robot (mip) in closed loop; trajectory CSV and animation", &runSim},
+      {"design", "design the LQR controllers of a robot (mip, switchblade, switchbot)", &runDesign},
+      {"sim", "simulate a robot (mip, switchblade, switchbot) in closed loop", &runSim},
+      {"robot", "evaluate a robot model at one state (M, F, constrained q'')", &runRobot},
       {"spindown", "calibrate the bare rig (J_B, alpha, beta) from spin-down trials", &runSpindown},
       {"rig", "disc loads: bolt/nut inertia, the 35 loads, a load for a motor", &runRig},
   }};

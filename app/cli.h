@@ -103,7 +103,7 @@ auto readingInput(F&& read, std::string_view context = {}) -> decltype(read()) {
 /// errors a word for their kind) and returns the code of the exception being handled. Known
 /// library errors: base::InputError (TrialFormatError, ChannelMapError), base::FileError and
 /// base::InvalidValue are 3, IdentificationRefused/SpindownRefused/ExportRefused 4,
-/// daq::DeviceError 5, sqlite::Error/StoreError 7. Anything else is a bug, kExitInternal.
+/// daq::DeviceError 5, store::StoreError (DatabaseError) 7. Anything else is a bug, kExitInternal.
 int reportFailure(std::string_view command, std::FILE* err = stderr);
 
 /// Text for the exit-code section of every --help.
@@ -147,7 +147,7 @@ void requireNoPositional(const QCommandLineParser& parser);
 void requireExclusive(const QCommandLineParser& parser, const QCommandLineOption& a,
                       const QCommandLineOption& b);
 
-/// The database a query names: `db_path`, else the default (app/store.h). A query never creates
+/// The database a query names: `db_path`, else the default (store/store.h). A query never creates
 /// one, so a mistyped --db leaves nothing behind. @throws StoreFailure when there is none.
 std::filesystem::path existingDatabase(const std::string& db_path);
 
@@ -174,5 +174,6 @@ void runDesign(const QStringList& args);
 void runSim(const QStringList& args);
 void runSpindown(const QStringList& args);
 void runRig(const QStringList& args);
+void runRobot(const QStringList& args);
 
 }  // namespace rapid::app

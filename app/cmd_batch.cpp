@@ -32,12 +32,20 @@
 #include "app/identify_report.h"
 #include "app/lot_summary.h"
 #include "app/rig_file.h"
-#include "app/store.h"
 #include "base/file.h"
 #include "daq/trial_file.h"
 #include "robots/motor_file.h"
+#include "store/store.h"
 
 namespace rapid::app {
+
+using store::DatabaseError;
+using store::IdentificationRecord;
+using store::ImportResult;
+using store::RigRecord;
+using store::Store;
+using store::StoreError;
+using store::TrialImport;
 
 namespace {
 
@@ -231,7 +239,7 @@ void identifyFile(Item& item, const BatchOptions& o,
     (void)trial.metadata.discBolts();
     (void)trial.metadata.discNuts();
     (void)trial.metadata.supplyNominalV();
-    (void)gearRatioOf(trial.metadata);
+    (void)daq::gearRatioOf(trial.metadata);
     if (trial.metadata.trialKind() != daq::TrialKind::kSweep) {
       item.problem = "a spin-down trial (use rapid spindown); stored, not identified";
       return;
@@ -479,7 +487,9 @@ void batch(const BatchOptions& o) {
   const auto start = std::chrono::steady_clock::now();
   std::optional<LotSummary> summary;
   try {
-    Store store(o.db_path.empty() ? defaultDatabasePath() : std::filesystem::path(o.db_path));
+    const std::unique_ptr<Store> opened = store::openStore(
+        o.db_path.empty() ? store::defaultDatabasePath() : std::filesystem::path(o.db_path));
+    Store& store = *opened;
     store.ensureLot(o.lot);  // an empty or all-bad batch still leaves its lot
     importFiles(store, files, o, inputs, result);
     result.elapsed_s =
@@ -488,7 +498,7 @@ void batch(const BatchOptions& o) {
     if (!results.empty()) {
       summary = summarizeLot(o.lot, results, inputs.spec ? &*inputs.spec : nullptr, o.spec_path);
     }
-  } catch (const sqlite::Error& e) {
+  } catch (const DatabaseError& e) {
     throw StoreFailure(std::string("database error (batch stopped): ") + e.what());
   } catch (const StoreError& e) {
     throw StoreFailure(e.what());

@@ -6,16 +6,24 @@
 #include <algorithm>
 #include <cinttypes>
 #include <cstdio>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/header_export.h"
-#include "app/store.h"
 #include "base/file.h"
+#include "store/store.h"
 
 namespace rapid::app {
+
+using store::LotRow;
+using store::MotorRow;
+using store::QueryFilter;
+using store::ResultRow;
+using store::Store;
+using store::TrialRow;
 
 namespace {
 
@@ -330,7 +338,8 @@ void exportTrial(Store& store, const DbOptions& o) {
 void db(const DbOptions& o) {
   const std::filesystem::path db_path = existingDatabase(o.db_path);
   try {
-    Store store(db_path);
+    const std::unique_ptr<Store> opened = store::openStore(db_path);
+    Store& store = *opened;
     switch (o.action) {
       case DbAction::kMotors:
         return listMotors(store, o);

@@ -5,17 +5,20 @@
 
 #include <cinttypes>
 #include <cstdio>
+#include <memory>
 #include <set>
 #include <string>
 
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/header_export.h"
-#include "app/store.h"
 #include "base/file.h"
 #include "robots/motor_file.h"
+#include "store/store.h"
 
 namespace rapid::app {
+
+using store::Store;
 
 namespace {
 
@@ -153,7 +156,8 @@ ExportSource fromStore(const ExportOptions& o) {
   const std::filesystem::path db_path = existingDatabase(o.db_path);
   ExportSource out;
   try {
-    Store store(db_path);
+    const std::unique_ptr<Store> opened = store::openStore(db_path);
+    Store& store = *opened;
     const ExportSelection sel = select(store, o);
     out.what = sel.what;
     out.motor = aggregateMotorParameters(sel, o.supply_v);

@@ -14,9 +14,11 @@
 #include <thread>
 #include <vector>
 
-#include "app/sqlite_db.h"
-#include "app/store.h"
+#include <SQLiteCpp/SQLiteCpp.h>
+#include <sqlite3.h>
+
 #include "daq/trial_file.h"
+#include "store/sqlite_store.h"
 #include "tests/app/batch_process_helpers.h"
 #include "tests/app/batch_trials_fixture.h"
 
@@ -42,19 +44,28 @@ std::vector<std::string> writeSmallTrials(const std::filesystem::path& dir, int 
   return files;
 }
 
-std::int64_t query(const std::filesystem::path& db, const std::string& sql) {
-  app::sqlite::Connection c(db.string());
+SQLite::Database openDb(const std::filesystem::path& db) {
+  SQLite::Database c(db.string(), SQLite::OPEN_READWRITE);
   c.setBusyTimeout(10000);
-  return c.queryInt(sql);
+  return c;
+}
+
+std::int64_t queryInt(SQLite::Database& c, const std::string& sql) {
+  return c.execAndGet(sql).getInt64();
+}
+
+std::int64_t query(const std::filesystem::path& db, const std::string& sql) {
+  SQLite::Database c = openDb(db);
+  return queryInt(c, sql);
 }
 
 /// True while another connection holds the database's write lock, i.e. is inside a write
 /// transaction: a BEGIN IMMEDIATE that may not wait fails with SQLITE_BUSY then.
-bool writerInsideTransaction(app::sqlite::Connection& probe) {
+bool writerInsideTransaction(SQLite::Database& probe) {
   try {
     probe.exec("BEGIN IMMEDIATE");
-  } catch (const app::sqlite::Error& e) {
-    if (e.isBusy()) return true;
+  } catch (const SQLite::Exception& e) {
+    if (e.getErrorCode() == SQLITE_BUSY) return true;
     throw;
   }
   probe.exec("ROLLBACK");
@@ -65,7 +76,7 @@ TEST(BatchProcess, TwoConcurrentBatchesIntoOneDatabaseBothFinish) {
   TempDir dir("batch-conc");
   const auto files = writeSmallTrials(dir / "trials", 10);
   const auto db = dir / "shared.db";
-  { app::Store created(db); }  // the schema exists before either process starts
+  { store::SqliteStore created(db); }  // the schema exists before either process starts
   // A: files 0-5, B: files 4-9 (4 and 5 in both): the union is 10 trials.
   std::vector<std::string> a{"batch", "--lot", "C", "--db", db.string(), "--jobs", "1"};
   std::vector<std::string> b = a;
@@ -75,7 +86,7 @@ TEST(BatchProcess, TwoConcurrentBatchesIntoOneDatabaseBothFinish) {
   {
     // Both writers start while the test holds the write lock, so both wait on it (busy timeout)
     // and then contend for it trial by trial.
-    app::sqlite::Connection holder(db.string());
+    SQLite::Database holder(db.string(), SQLite::OPEN_READWRITE);
     holder.exec("BEGIN IMMEDIATE");
     RapidProcess pa(a, dir.path(), "a");
     RapidProcess pb(b, dir.path(), "b");
@@ -110,12 +121,12 @@ TEST(BatchProcess, KillMinus9MidBatchLeavesOnlyWholeTrials) {
       if (!std::filesystem::exists(db)) continue;
       try {
         committed = query(db, "SELECT COUNT(*) FROM identifications");
-      } catch (const app::sqlite::Error&) {
+      } catch (const SQLite::Exception&) {
         continue;  // schema not created yet
       }
     }
     ASSERT_GE(committed, 2) << "the batch never committed two trials";
-    app::sqlite::Connection probe(db.string());
+    SQLite::Database probe(db.string(), SQLite::OPEN_READWRITE);
     probe.setBusyTimeout(0);
     while (std::chrono::steady_clock::now() < deadline) {
       if (writerInsideTransaction(probe)) {
@@ -131,27 +142,28 @@ TEST(BatchProcess, KillMinus9MidBatchLeavesOnlyWholeTrials) {
     ASSERT_TRUE(killed_inside) << "never saw the batch inside a transaction";
     EXPECT_EQ(p.wait().exit_code, -1);
   }
-  app::sqlite::Connection c(db.string());
+  SQLite::Database c = openDb(db);
   {
     // Scoped: a stepped statement holds a read snapshot until it is finalized.
-    app::sqlite::Statement check = c.prepare("PRAGMA integrity_check");
-    ASSERT_TRUE(check.step());
-    EXPECT_EQ(check.getText(0), "ok");
+    SQLite::Statement check(c, "PRAGMA integrity_check");
+    ASSERT_TRUE(check.executeStep());
+    EXPECT_EQ(check.getColumn(0).getString(), "ok");
   }
-  const std::int64_t trials = c.queryInt("SELECT COUNT(*) FROM trials");
+  const std::int64_t trials = queryInt(c, "SELECT COUNT(*) FROM trials");
   EXPECT_GE(trials, 2);
   EXPECT_LT(trials, 8);  // killed mid-batch, not after it
   // Whole trials only: every trial has its identification and its lot membership.
-  EXPECT_EQ(c.queryInt("SELECT COUNT(*) FROM identifications"), trials);
-  EXPECT_EQ(c.queryInt("SELECT COUNT(*) FROM trials t WHERE NOT EXISTS "
-                       "(SELECT 1 FROM identifications i WHERE i.trial_id = t.id)"),
+  EXPECT_EQ(queryInt(c, "SELECT COUNT(*) FROM identifications"), trials);
+  EXPECT_EQ(queryInt(c,
+                     "SELECT COUNT(*) FROM trials t WHERE NOT EXISTS "
+                     "(SELECT 1 FROM identifications i WHERE i.trial_id = t.id)"),
             0);
-  EXPECT_EQ(c.queryInt("SELECT COUNT(*) FROM lot_trials"), trials);
+  EXPECT_EQ(queryInt(c, "SELECT COUNT(*) FROM lot_trials"), trials);
   // And the database is usable: the batch resumes, skipping what it already has.
   const auto resumed = runRapid(args, dir.path());
   EXPECT_EQ(resumed.exit_code, 0) << resumed.err;
-  EXPECT_EQ(c.queryInt("SELECT COUNT(*) FROM trials"), 8);
-  EXPECT_EQ(c.queryInt("SELECT COUNT(*) FROM identifications"), 8);
+  EXPECT_EQ(queryInt(c, "SELECT COUNT(*) FROM trials"), 8);
+  EXPECT_EQ(queryInt(c, "SELECT COUNT(*) FROM identifications"), 8);
 }
 
 }  // namespace

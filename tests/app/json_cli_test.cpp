@@ -218,13 +218,15 @@ TEST_F(JsonCli, DesignAndSimAgreeWithTheirText) {
   expectClose(d["K"][0][0], numberAfter(design.out, "K =\n"), 1e-7, "K[0]");
   expectClose(d["stall_torque_nm"], numberAfter(design.out, "sigma = "), 1e-5, "sigma");
 
-  const auto sim = run({"sim", "mip", "--duration", "2", "--out", path("a.csv")});
-  const auto sim_json = run({"sim", "mip", "--duration", "2", "--out", path("b.csv"), "--json"});
+  // The scenario's own duration (5 s): a shorter run ends before the end condition held 1 s.
+  const auto sim = run({"sim", "mip", "--out", path("a.csv")});
+  const auto sim_json = run({"sim", "mip", "--out", path("b.csv"), "--json"});
   ASSERT_EQ(sim_json.exit_code, 0) << sim_json.err;
   const Json s = parseDocument(sim_json, "rapid-sim");
   EXPECT_EQ(s["trajectory_file"], path("b.csv"));
   EXPECT_TRUE(s["animation_file"].is_null());
-  EXPECT_EQ(s["samples"], 201);
+  EXPECT_EQ(s["samples"], 501);
+  EXPECT_EQ(s["reached"], true);
   expectClose(s["max_tilt_rad"].get<double>() * 180.0 / 3.14159265358979323846,
               numberAfter(sim.out, "max tilt "), 1e-3, "max tilt");
   expectClose(s["rms_duty"], numberAfter(sim.out, "rms duty "), 1e-3, "rms duty");

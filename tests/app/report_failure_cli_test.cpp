@@ -7,13 +7,12 @@
 #include <string>
 
 #include "app/cli.h"
-#include "app/sqlite_db.h"
-#include "app/store.h"
 #include "base/error.h"
 #include "base/file.h"
 #include "daq/backend.h"
 #include "daq/trial_file.h"
 #include "ident/motor_fit.h"
+#include "store/store.h"
 
 namespace rapid::app {
 namespace {
@@ -67,8 +66,8 @@ TEST(ReportFailure, LibraryErrorsKeepTheirMeaning) {
             kExitInvalidInput);
   EXPECT_EQ(report(base::FileError("out/t.csv", "write", 28)).code, kExitInvalidInput);
   EXPECT_EQ(report(daq::DeviceError("read failed")).code, kExitDevice);
-  EXPECT_EQ(report(sqlite::Error(5, "database is locked")).code, kExitStore);
-  EXPECT_EQ(report(StoreError("newer schema")).code, kExitStore);
+  EXPECT_EQ(report(store::DatabaseError("rapid.db: database is locked", true)).code, kExitStore);
+  EXPECT_EQ(report(store::StoreError("newer schema")).code, kExitStore);
 }
 
 TEST(ReportFailure, AnythingElseIsAnInternalErrorWithItsMessage) {
