@@ -20,6 +20,7 @@
 #include "app/robot_output.h"
 #include "base/check.h"
 #include "base/file.h"
+#include "base/format.h"
 #include "robots/backlash.h"
 #include "robots/mip_sim.h"
 #include "robots/motor_file.h"
@@ -203,21 +204,27 @@ void requireReached(const std::string& what, const robots::EndConditionReport& v
   }
 }
 
+/// "reached at 2.5 s" or "NOT reached: " and the reason, as the text summaries say it.
+std::string verdictText(const robots::EndConditionReport& verdict) {
+  return verdict.reached ? "reached at " + base::shortestDecimal(verdict.reached_at_s) + " s"
+                         : "NOT reached: " + verdict.reason;
+}
+
 /// Prints a switched-platform (or MIP backlash) scenario and refuses one not reached.
 void reportScenario(const SimOptions& o, const robots::ScenarioResult& r) {
   writeOutputs(o, scenarioCsv(r), [&] { return scenarioAnimationHtml(r); });
   if (o.json) {
     Json doc = jsonDocument("sim");
-    doc["system"] = r.platform;
+    const Json summary = scenarioSummary(r);
+    doc["system"] = summary["system"];  // the order of docs/cli-json.md: files after the scenario
+    doc["scenario"] = summary["scenario"];
     putOutputFiles(doc, o);
-    doc.update(scenarioSummary(r));
+    doc.update(summary);
     printJson(doc);
   } else {
     std::printf("%s %s: end condition '%s' (held %.1f s): %s\n", r.platform.c_str(),
                 r.scenario.c_str(), r.end.description.c_str(), r.end.hold_s,
-                r.verdict.reached
-                    ? ("reached at " + std::to_string(r.verdict.reached_at_s) + " s").c_str()
-                    : ("NOT reached: " + r.verdict.reason).c_str());
+                verdictText(r.verdict).c_str());
     for (const auto& [k, v] : r.metrics) std::printf("  %s = %.6g\n", k.c_str(), v);
     std::printf("  %ld integrator steps, %ld mode changes, %ld impacts\n", r.run.integrator_steps,
                 r.run.mode_changes, r.run.impacts);
@@ -364,10 +371,8 @@ void simulateMip(const SimOptions& o) {
         "max tilt %.3f deg, final x %.4f m (error %.4f m), rms duty %.4f, max |u| %.3f, %ld "
         "integrator steps\n",
         scenario, o.mip.duration_s, r.fell ? "FELL" : "balanced", kMipEndCondition,
-        verdict.reached ? ("reached at " + std::to_string(verdict.reached_at_s) + " s").c_str()
-                        : ("NOT reached: " + verdict.reason).c_str(),
-        r.max_tilt_rad * kDegPerRad, r.final_position_m, r.position_error_m, r.rms_duty,
-        r.max_abs_duty, r.integrator_steps);
+        verdictText(verdict).c_str(), r.max_tilt_rad * kDegPerRad, r.final_position_m,
+        r.position_error_m, r.rms_duty, r.max_abs_duty, r.integrator_steps);
   }
   requireReached(std::string("mip ") + scenario, verdict, kMipEndCondition);
 }

@@ -7,6 +7,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "app/robot_output.h"
+
 namespace rapid::app {
 
 using robots::MipParameters;
@@ -33,7 +35,6 @@ std::string mipAnimationHtml(const MipSimResult& result, const MipParameters& pa
   data["lc"] = parameters.chassis_com_m;
   data["mc"] = parameters.chassis_mass_kg;
   data["mw"] = parameters.wheel_mass_kg;
-  data["name"] = parameters.name;
   auto& frames = data["frames"] = nlohmann::json::array();
   // 25 frames per second from 100 Hz data, as Appendix C (fpl = 4).
   const std::size_t stride = std::max<std::size_t>(
@@ -44,29 +45,18 @@ std::string mipAnimationHtml(const MipSimResult& result, const MipParameters& pa
     const MipSample& s = result.samples[i];
     frames.push_back({s.t_s, s.x(0), s.x(1), s.u, s.push_n});
   }
-  std::string html = R"HTML(<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>rapid sim mip</title>
-<style>body{font-family:sans-serif;margin:1em}canvas{border:1px solid #ccc}</style></head>
-<body><h3 id="title"></h3><canvas id="c" width="720" height="480"></canvas><br>
-<button id="play">pause</button> <input id="seek" type="range" min="0" value="0" style="width:600px">
-<p>Green: chassis (axle to centre of mass and beyond), green dot: chassis centre of mass, black
-dot: total centre of mass, blue: wheel with a red marker, orange ring: control effort |u|
-(radius grows with |u|, as Appendix C), red arrow: push.</p>
-<script>
-const D = )HTML";
-  html += data.dump();
-  html += R"HTML(;
-const c = document.getElementById('c'), g = c.getContext('2d');
-const seek = document.getElementById('seek'), play = document.getElementById('play');
-document.getElementById('title').textContent = D.name;
-seek.max = D.frames.length - 1;
+  return animationPage(
+      parameters.name,
+      "Green: chassis (axle to centre of mass and beyond), green dot: chassis centre of mass, "
+      "black dot: total centre of mass, blue: wheel with a red marker, orange ring: control effort "
+      "|u| (radius grows with |u|, as Appendix C), red arrow: push.",
+      data, R"JS(
 const xs = D.frames.map(f => -D.r * f[1]);
 const xmin = Math.min(...xs) - 2 * D.lc - D.r, xmax = Math.max(...xs) + 2 * D.lc + D.r;
 const span = Math.max(xmax - xmin, 4 * (D.r + D.lc));
 const scale = Math.min(c.width / span, c.height / (2.5 * (2 * D.r + 2 * D.lc)));
 const X = x => (x - xmin) * scale + (c.width - (xmax - xmin) * scale) / 2;
 const Y = y => c.height - 40 - y * scale;
-let i = 0, running = true;
 function draw() {
   const [t, phi, th, u, push] = D.frames[i];
   const x = -D.r * phi, yw = D.r;
@@ -93,13 +83,7 @@ function draw() {
              ' deg   x: ' + x.toFixed(3) + ' m   u: ' + u.toFixed(2), 10, 20);
   seek.value = i;
 }
-play.onclick = () => { running = !running; play.textContent = running ? 'pause' : 'play'; };
-seek.oninput = () => { i = +seek.value; draw(); };
-setInterval(() => { if (running) { draw(); i = (i + 1) % D.frames.length; } }, 40);
-draw();
-</script></body></html>
-)HTML";
-  return html;
+)JS");
 }
 
 }  // namespace rapid::app

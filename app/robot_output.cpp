@@ -52,7 +52,7 @@ std::string scenarioCsv(const robots::ScenarioResult& r) {
 
 nlohmann::ordered_json scenarioSummary(const robots::ScenarioResult& r) {
   nlohmann::ordered_json j;
-  j["platform"] = r.platform;
+  j["system"] = r.platform;
   j["scenario"] = r.scenario;
   j["end_condition"] = r.end.description;
   j["end_condition_hold_s"] = r.end.hold_s;
@@ -74,7 +74,6 @@ nlohmann::ordered_json scenarioSummary(const robots::ScenarioResult& r) {
 
 std::string scenarioAnimationHtml(const robots::ScenarioResult& r) {
   nlohmann::json data;
-  data["title"] = r.platform + " " + r.scenario;
   auto& frames = data["frames"] = nlohmann::json::array();
   const std::size_t stride = 4;  // 100 Hz samples -> 25 frames per second (Appendix C: fpl = 4)
   for (std::size_t i = 0; i < r.run.samples.size(); i += stride) {
@@ -92,22 +91,11 @@ std::string scenarioAnimationHtml(const robots::ScenarioResult& r) {
     for (Eigen::Index k = 0; k < s.u.size(); ++k) u.push_back(std::round(s.u(k) * 1e3) / 1e3);
     frames.push_back({{"t", s.t_s}, {"l", lines}, {"u", u}, {"m", s.modes}});
   }
-  std::string html = R"HTML(<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>rapid sim</title>
-<style>body{font-family:sans-serif;margin:1em}canvas{border:1px solid #ccc}</style></head>
-<body><h3 id="title"></h3><canvas id="c" width="720" height="480"></canvas><br>
-<button id="play">pause</button> <input id="seek" type="range" min="0" value="0" style="width:600px">
-<p>Black line: ground (y = 0). Coloured polylines: the bodies (first: treads or legs, last:
-chassis or body). Text: time, duties u and the engaged-constraint bits (contact, stiction,
-backlash).</p>
-<script>
-const D = )HTML";
-  html += data.dump();
-  html += R"HTML(;
-const c = document.getElementById('c'), g = c.getContext('2d');
-const seek = document.getElementById('seek'), play = document.getElementById('play');
-document.getElementById('title').textContent = D.title;
-seek.max = D.frames.length - 1;
+  return animationPage(r.platform + " " + r.scenario,
+                       "Black line: ground (y = 0). Coloured polylines: the bodies (first: treads "
+                       "or legs, last: chassis or body). Text: time, duties u and the "
+                       "engaged-constraint bits (contact, stiction, backlash).",
+                       data, R"JS(
 let xmin = 1e9, xmax = -1e9, ymin = 0, ymax = -1e9;
 for (const f of D.frames) for (const l of f.l) for (const p of l) {
   xmin = Math.min(xmin, p[0]); xmax = Math.max(xmax, p[0]);
@@ -118,7 +106,6 @@ const scale = Math.min(c.width, c.height) / span;
 const X = x => (x - (xmin + xmax) / 2) * scale + c.width / 2;
 const Y = y => c.height - 30 - (y - ymin) * scale;
 const colours = ['#00f', '#080', '#c60', '#a0a'];
-let i = 0, running = true;
 function draw() {
   const f = D.frames[i];
   g.clearRect(0, 0, c.width, c.height);
@@ -132,7 +119,46 @@ function draw() {
   g.fillText('t: ' + f.t.toFixed(2) + ' s   u: ' + f.u.join(', ') + '   modes: ' + f.m, 10, 20);
   seek.value = i;
 }
-play.onclick = () => { running = !running; play.textContent = running ? 'pause' : 'play'; };
+)JS");
+}
+
+namespace {
+
+/// JSON text safe inside a <script> element: "</" (as in "</script>") becomes "<\/", which
+/// JavaScript reads as the same string.
+std::string scriptSafe(std::string json_text) {
+  for (std::size_t at = json_text.find("</"); at != std::string::npos;
+       at = json_text.find("</", at + 3)) {
+    json_text.replace(at, 2, "<\\/");
+  }
+  return json_text;
+}
+
+}  // namespace
+
+std::string animationPage(std::string_view title, std::string_view legend,
+                          const nlohmann::json& data, std::string_view draw_script) {
+  std::string html = R"HTML(<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>rapid sim</title>
+<style>body{font-family:sans-serif;margin:1em}canvas{border:1px solid #ccc}</style></head>
+<body><h3 id="title"></h3><canvas id="c" width="720" height="480"></canvas><br>
+<button id="play">pause</button> <input id="seek" type="range" min="0" value="0" style="width:600px">
+<p>)HTML";
+  html += legend;
+  html += "</p>\n<script>\nconst D = ";
+  html += scriptSafe(data.dump());
+  html += ";\nconst T = ";
+  html += scriptSafe(nlohmann::json(std::string(title)).dump());
+  html += R"HTML(;
+const c = document.getElementById('c'), g = c.getContext('2d');
+const seek = document.getElementById('seek'), play = document.getElementById('play');
+document.getElementById('title').textContent = T;
+document.title = 'rapid sim: ' + T;
+seek.max = D.frames.length - 1;
+let i = 0, running = true;)HTML";
+  html += draw_script;
+  html +=
+      R"HTML(play.onclick = () => { running = !running; play.textContent = running ? 'pause' : 'play'; };
 seek.oninput = () => { i = +seek.value; draw(); };
 setInterval(() => { if (running) { draw(); i = (i + 1) % D.frames.length; } }, 40);
 draw();

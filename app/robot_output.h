@@ -4,6 +4,7 @@
 // robots::ScenarioResult. Also where the committed parameter files live.
 
 #include <string>
+#include <string_view>
 
 #include <nlohmann/json.hpp>
 
@@ -22,7 +23,14 @@ std::string defaultParamsDir();
 std::string scenarioCsv(const robots::ScenarioResult& r);
 /// Canvas animation of the result's skeleton polylines (25 frames per second).
 std::string scenarioAnimationHtml(const robots::ScenarioResult& r);
-/// Summary: platform, scenario, end condition, reached, reason, metrics, counts.
+/// A self-contained HTML page (no network) that plays `data["frames"]` on a 720x480 canvas at
+/// 25 frames per second, with play/pause and a seek bar; the one page every `rapid sim
+/// --animate` writes. `draw_script` defines `function draw()`, which draws D.frames[i] on the
+/// context g of canvas c; `legend` is the HTML paragraph below the canvas. The data is embedded
+/// so that no string in it can end the script ("</" is written "<\/").
+std::string animationPage(std::string_view title, std::string_view legend,
+                          const nlohmann::json& data, std::string_view draw_script);
+/// Summary: system, scenario, end condition, reached, reason, metrics, counts.
 nlohmann::ordered_json scenarioSummary(const robots::ScenarioResult& r);
 
 }  // namespace rapid::app

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -230,6 +231,45 @@ TEST_F(JsonCli, DesignAndSimAgreeWithTheirText) {
   expectClose(s["max_tilt_rad"].get<double>() * 180.0 / 3.14159265358979323846,
               numberAfter(sim.out, "max tilt "), 1e-3, "max tilt");
   expectClose(s["rms_duty"], numberAfter(sim.out, "rms duty "), 1e-3, "rms duty");
+}
+
+TEST_F(JsonCli, PlatformDesignAndSimAgreeWithTheirText) {
+  const auto design = run({"design", "switchblade"});
+  const auto design_json = run({"design", "switchblade", "--json"});
+  ASSERT_EQ(design_json.exit_code, 0) << design_json.err;
+  const Json d = parseDocument(design_json, "rapid-design");
+  EXPECT_EQ(d["system"], "switchblade");
+  ASSERT_FALSE(d["points"].empty());
+  expectClose(d["points"][0]["K"][0][0], numberAfter(design.out, "K =\n"), 1e-7, "K[0][0]");
+  expectClose(d["points"][0]["max_abs_eigenvalue"], numberAfter(design.out, "max |z| = "), 1e-6,
+              "max |z|");
+
+  const auto sim = run({"sim", "switchbot", "--scenario", "stand"});
+  const auto sim_json =
+      run({"sim", "switchbot", "--scenario", "stand", "--json", "--out", path("s.csv")});
+  ASSERT_EQ(sim.exit_code, 0) << sim.err;
+  ASSERT_EQ(sim_json.exit_code, 0) << sim_json.err;
+  const Json s = parseDocument(sim_json, "rapid-sim");
+  // The key order of docs/cli-json.md, the platform said once (as `system`, like sim mip).
+  std::size_t previous = 0;
+  for (const char* key : {"\"schema_version\"", "\"system\"", "\"scenario\"", "\"trajectory_file\"",
+                          "\"animation_file\"", "\"end_condition\""}) {
+    const std::size_t at = sim_json.out.find(key);
+    ASSERT_NE(at, std::string::npos) << key;
+    EXPECT_GT(at, previous) << key;
+    previous = at;
+  }
+  EXPECT_EQ(sim_json.out.find("\"platform\""), std::string::npos);
+  EXPECT_EQ(s["system"], "switchbot");
+  EXPECT_EQ(s["trajectory_file"], path("s.csv"));
+  EXPECT_TRUE(s["reason"].is_null());
+  // The text names the time in shortest form ("reached at 4.95 s", not "4.950000").
+  EXPECT_THAT(sim.out, HasSubstr("reached at " + s["reached_at_s"].dump() + " s"));
+  ASSERT_FALSE(s["metrics"].empty());
+  for (const auto& [name, value] : s["metrics"].get<std::map<std::string, double>>()) {
+    expectClose(value, numberAfter(sim.out, "  " + name + " = "), 1e-5, name.c_str());
+  }
+  EXPECT_THAT(sim.out, HasSubstr(s["integrator_steps"].dump() + " integrator steps"));
 }
 
 TEST_F(JsonCli, BatchDbAndExportAgreeWithTheirText) {

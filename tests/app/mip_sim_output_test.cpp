@@ -1,6 +1,7 @@
 // The presentation of a MIP simulation (app/mip_sim_output.h): the trajectory CSV and the
-// self-contained animation.
+// self-contained animation; the animation page all of `rapid sim --animate` shares.
 #include "app/mip_sim_output.h"
+#include "app/robot_output.h"
 
 #include <gtest/gtest.h>
 
@@ -35,6 +36,30 @@ TEST(MipSimOutput, WritesCsvAndAnimation) {
   EXPECT_NE(html.find("<canvas"), std::string::npos);
   EXPECT_NE(html.find("\"frames\""), std::string::npos);
   EXPECT_EQ(html.find("http"), std::string::npos);  // self-contained
+}
+
+TEST(AnimationPage, EmbedsItsDataSoNoStringEndsTheScript) {
+  nlohmann::json data;
+  data["frames"] = nlohmann::json::array({1, 2});
+  data["label"] = "a</script><b>x";
+  const std::string html = animationPage("robot </script> name", "legend text", data,
+                                         "\nfunction draw() { seek.value = i; }\n");
+  // The page's own closing tag is the only one; the strings read back as they were.
+  EXPECT_EQ(html.find("</script>"), html.rfind("</script>"));
+  EXPECT_NE(html.find(R"("a<\/script><b>x")"), std::string::npos);
+  EXPECT_NE(html.find(R"(const T = "robot <\/script> name";)"), std::string::npos);
+  EXPECT_NE(html.find("<p>legend text</p>"), std::string::npos);
+  EXPECT_NE(html.find("function draw() { seek.value = i; }"), std::string::npos);
+  EXPECT_NE(html.find("setInterval("), std::string::npos);  // the player
+  EXPECT_EQ(html.find("http"), std::string::npos);          // self-contained
+  // The embedded data is the JSON given, once the escape is undone.
+  const std::size_t from = html.find("const D = ") + 10;
+  std::string embedded = html.substr(from, html.find(";\nconst T") - from);
+  for (std::size_t at = embedded.find("<\\/"); at != std::string::npos;
+       at = embedded.find("<\\/")) {
+    embedded.replace(at, 3, "</");
+  }
+  EXPECT_EQ(nlohmann::json::parse(embedded), data);
 }
 
 }  // namespace
