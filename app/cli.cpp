@@ -2,6 +2,7 @@
 
 #include <QCoreApplication>
 
+#include <algorithm>
 #include <array>
 #include <charconv>
 #include <cmath>
@@ -135,6 +136,16 @@ namespace {
 
 std::string textValue(const QCommandLineParser& parser, const QCommandLineOption& option) {
   return parser.value(option).toStdString();
+}
+
+std::string nameValue(const QCommandLineParser& parser, const QCommandLineOption& option) {
+  std::string v = textValue(parser, option);
+  // A control character would break the one-line "# key: value" header of a trial file.
+  if (std::any_of(v.begin(), v.end(),
+                  [](char c) { return static_cast<unsigned char>(c) < 0x20; })) {
+    badValue(parser, option, "a name on one line, without control characters");
+  }
+  return v;
 }
 
 double numberValue(const QCommandLineParser& parser, const QCommandLineOption& option,

@@ -125,6 +125,9 @@ std::string optionName(const QCommandLineOption& option);
 
 /// The value as UTF-8 (empty when the option is not set and has no default).
 std::string textValue(const QCommandLineParser& parser, const QCommandLineOption& option);
+/// The same for a name that ends up in a trial header or a report line (a serial, a lot):
+/// one line, no control characters.
+std::string nameValue(const QCommandLineParser& parser, const QCommandLineOption& option);
 /// The value as a number `range` allows (e.g. base::Range::positive()).
 double numberValue(const QCommandLineParser& parser, const QCommandLineOption& option,
                    const base::Range& range);

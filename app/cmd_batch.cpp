@@ -98,7 +98,7 @@ std::optional<BatchOptions> parseBatch(const QStringList& args) {
   BatchOptions o;
   for (const auto& a : parser.positionalArguments()) o.inputs.push_back(a.toStdString());
   if (o.inputs.empty()) throw UsageError("no input files or directories");
-  o.lot = textValue(parser, lot_opt);
+  o.lot = nameValue(parser, lot_opt);
   if (o.lot.empty()) throw UsageError("--lot NAME is required");
   o.rig_path = textValue(parser, rig_opt);
   o.spec_path = textValue(parser, spec_opt);

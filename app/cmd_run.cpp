@@ -113,7 +113,7 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
   }
   o.motor = textValue(parser, motor_opt);
   if (o.motor.empty()) throw UsageError("--motor NAME|FILE is required");
-  o.serial = textValue(parser, serial_opt);
+  o.serial = nameValue(parser, serial_opt);
   if (o.serial.empty()) throw UsageError("--serial S is required");
   if (!parser.isSet(bolts_opt)) throw UsageError("--bolts N is required");
   o.bolts = static_cast<int>(integerValue(parser, bolts_opt, base::Range::closed(0, 8).integer()));

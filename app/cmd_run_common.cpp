@@ -121,6 +121,11 @@ daq::SessionReport runTrialSession(daq::Backend& backend, std::span<const double
   } catch (const daq::TrialFormatError&) {
     progress.end();
     throw;
+  } catch (const std::invalid_argument& e) {
+    // The trial writer refused the header before the motor moved: a value from an input file
+    // (a motor model on two lines) it cannot write.
+    progress.end();
+    throw InvalidInput(std::string("trial header: ") + e.what());
   } catch (const std::runtime_error& e) {
     // The output could not be created, or an aborted run could not be saved; runSession has
     // stopped the backend before it lets anything escape from the loop.

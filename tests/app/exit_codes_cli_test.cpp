@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "base/file.h"
 #include "rapid_process.h"
 #include "tests/app/batch_trials_fixture.h"
 
@@ -79,6 +80,35 @@ TEST_F(ExitCodes, AnUnwritableOutputIsInvalidInputBeforeTheMotorMoves) {
   const std::string trial = (kSource / "fixtures/trials/amax22-sim-01.csv").string();
   r = run({"replay", trial, "--out", (dir_ / "no-such-dir" / "r.csv").string()});
   EXPECT_EQ(r.exit_code, 3) << r.err;
+  expectNoTrialFiles();
+}
+
+TEST_F(ExitCodes, ANameTheTrialHeaderCannotHoldIsRefusedBeforeTheMotorMoves) {
+  // Was exit 1 "internal error": the trial writer's refusal escaped as std::invalid_argument.
+  auto args = simRun((dir_ / "t.csv").string());
+  args[4] = "A22\n009";  // --serial
+  auto r = run(args);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("--serial: expected a name on one line, without control "
+                               "characters, got \"A22\\n009\""));
+  r = run({"batch", (kSource / "fixtures/trials").string(), "--lot", "L\t1", "--db",
+           (dir_ / "r.db").string()});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("--lot: expected a name on one line"));
+  // A motor file whose model spans two lines: invalid input, named.
+  std::string motor = rapid::base::readFile(kSource / "fixtures/motors/maxon-amax22-64.json");
+  const std::string model_key = "\"model\": \"";
+  const auto at = motor.find(model_key);
+  ASSERT_NE(at, std::string::npos);
+  motor.insert(at + model_key.size(), "two\\nlines ");
+  const auto motor_file = dir_ / "two-lines.json";
+  std::ofstream(motor_file) << motor;
+  args = simRun((dir_ / "t.csv").string());
+  args[2] = motor_file.string();  // --motor
+  r = run(args);
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("trial metadata motor: value must fit on one line"));
+  std::filesystem::remove(motor_file);
   expectNoTrialFiles();
 }
 
