@@ -23,6 +23,7 @@
 namespace {
 
 using rapid::testing::ProcessResult;
+using rapid::testing::reportValue;
 using rapid::testing::runRapid;
 using ::testing::HasSubstr;
 using Json = nlohmann::json;
@@ -40,18 +41,6 @@ double numberAfter(const std::string& text, const std::string& label) {
   double v = std::nan("");
   in >> v;
   return v;
-}
-
-/// The value after `name` at the start of a report line ("  J_E      0.0017019  ± ...").
-double reportValue(const std::string& report, const std::string& name) {
-  std::istringstream in(report);
-  for (std::string line; std::getline(in, line);) {
-    std::istringstream words(line);
-    std::string first;
-    double value = 0.0;
-    if (words >> first && first == name && words >> value) return value;
-  }
-  return std::nan("");
 }
 
 /// |a - b| <= rel * |b|: the plain output prints 4 to 6 significant digits.

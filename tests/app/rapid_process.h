@@ -9,6 +9,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -27,6 +28,19 @@ inline std::string readWhole(const std::filesystem::path& p) {
   std::ostringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+/// The value after `name` at the start of a report line ("  J_E      0.0017019  ± ..."); NaN
+/// when no line starts with `name` and a number.
+inline double reportValue(const std::string& report, const std::string& name) {
+  std::istringstream in(report);
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream words(line);
+    std::string first;
+    double value = 0.0;
+    if (words >> first && first == name && words >> value) return value;
+  }
+  return std::numeric_limits<double>::quiet_NaN();
 }
 
 /// Runs `rapid args...` in `dir` and waits for it.

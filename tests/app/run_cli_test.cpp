@@ -20,31 +20,15 @@
 #include <vector>
 
 #include "daq/trial_file.h"
+#include "rapid_process.h"
 
 extern char** environ;
 
 namespace {
 
+using rapid::testing::readWhole;
+using rapid::testing::reportValue;
 using ::testing::HasSubstr;
-
-std::string slurp(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-/// The value after `name` at the start of a report line ("  J_E      0.0017019  ± ...").
-double reportValue(const std::string& report, const std::string& name) {
-  std::istringstream in(report);
-  for (std::string line; std::getline(in, line);) {
-    std::istringstream words(line);
-    std::string first;
-    double value = 0.0;
-    if (words >> first && first == name && words >> value) return value;
-  }
-  return std::nan("");
-}
 
 struct Result {
   int exit_code = -1;
@@ -87,8 +71,8 @@ class Rapid {
       r.exit_code = WEXITSTATUS(status);
     }
     pid_ = -1;
-    r.out = slurp(out_);
-    r.err = slurp(err_);
+    r.out = readWhole(out_);
+    r.err = readWhole(err_);
     return r;
   }
 
@@ -152,7 +136,7 @@ TEST_F(RunCli, SimRunWritesIdentifiesAndReplayAgrees) {
   ASSERT_EQ(rp.exit_code, 0) << rp.err;
   // Replay equivalence: identical rows, identical identification (the report after its first
   // line, which names the file).
-  const std::string a = slurp(dir_ / "t.csv"), b = slurp(dir_ / "r.csv");
+  const std::string a = readWhole(dir_ / "t.csv"), b = readWhole(dir_ / "r.csv");
   EXPECT_EQ(a.substr(a.find("time_s,")), b.substr(b.find("time_s,")));
   EXPECT_EQ(afterFirstLine(afterFirstLine(r.out)), afterFirstLine(afterFirstLine(rp.out)));
 }
