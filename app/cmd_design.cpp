@@ -151,8 +151,8 @@ void printSchedule(const DesignOptions& o, const std::string& title,
     for (const auto& g : c.points) {
       Json p;
       p["parameter"] = g.parameter;
-      p["qr_star"] = matrixJson(g.qr.transpose());
-      p["u_star"] = matrixJson(g.u.transpose());
+      p["qr_star"] = vectorJson(g.qr);  // vectors as arrays, matrices as rows (docs/cli-json.md)
+      p["u_star"] = vectorJson(g.u);
       p["K"] = matrixJson(g.k);
       p["max_abs_eigenvalue"] = g.max_closed_loop_eigenvalue;
       points.push_back(p);

@@ -230,6 +230,11 @@ TEST_F(JsonCli, PlatformDesignAndSimAgreeWithTheirText) {
   EXPECT_EQ(d["system"], "switchblade");
   ASSERT_FALSE(d["points"].empty());
   expectClose(d["points"][0]["K"][0][0], numberAfter(design.out, "K =\n"), 1e-7, "K[0][0]");
+  // Vectors are arrays of numbers: one u* per row of K (the inputs).
+  ASSERT_TRUE(d["points"][0]["u_star"].is_array());
+  EXPECT_EQ(d["points"][0]["u_star"].size(), d["points"][0]["K"].size());
+  EXPECT_TRUE(d["points"][0]["u_star"][0].is_number());
+  EXPECT_TRUE(d["points"][0]["qr_star"][0].is_number());
   expectClose(d["points"][0]["max_abs_eigenvalue"], numberAfter(design.out, "max |z| = "), 1e-6,
               "max |z|");
 
