@@ -36,3 +36,15 @@ add_executable(ident_study study/ident_study.cpp)
 target_link_libraries(ident_study PRIVATE rapid_ident rapid_daq)
 rapid_target_defaults(ident_study)
 add_subdirectory(mechanical)
+
+# The SIGKILL batch test preloads this into `rapid` to freeze it inside an import transaction
+# (tests/app/shim/sqlite_stall.cpp). Not sanitized: it is preloaded ahead of the ASan runtime.
+add_library(sqlite_stall_shim MODULE app/shim/sqlite_stall.cpp)
+target_link_libraries(sqlite_stall_shim PRIVATE SQLite::SQLite3 ${CMAKE_DL_LIBS})
+target_compile_options(sqlite_stall_shim PRIVATE -fno-sanitize=all)
+rapid_target_defaults(sqlite_stall_shim)
+if(TARGET app_tests)
+  add_dependencies(app_tests sqlite_stall_shim)
+  target_compile_definitions(app_tests PRIVATE
+                             RAPID_SQLITE_STALL_SHIM="$<TARGET_FILE:sqlite_stall_shim>")
+endif()

@@ -24,7 +24,8 @@ struct RunResult {
   std::string out, err;
 };
 
-/// A spawned `rapid` with stdout/stderr redirected to files in `dir`.
+/// A spawned `rapid` with stdout/stderr redirected to files in `dir`; `extra_env` adds to (and
+/// overrides) the inherited environment.
 class RapidProcess {
  public:
   RapidProcess(const std::vector<std::string>& args, const std::filesystem::path& dir,
@@ -35,9 +36,15 @@ class RapidProcess {
     std::vector<char*> argv;
     for (auto& a : argv_s) argv.push_back(a.data());
     argv.push_back(nullptr);
-    std::vector<std::string> env_s;
-    for (char** e = environ; *e != nullptr; ++e) env_s.emplace_back(*e);
-    env_s.insert(env_s.end(), extra_env.begin(), extra_env.end());
+    // extra_env entries ("NAME=value") replace inherited ones of the same name.
+    std::vector<std::string> env_s(extra_env.begin(), extra_env.end());
+    for (char** e = environ; *e != nullptr; ++e) {
+      const std::string entry(*e);
+      const std::string name = entry.substr(0, entry.find('=') + 1);
+      bool overridden = false;
+      for (const auto& x : extra_env) overridden = overridden || x.rfind(name, 0) == 0;
+      if (!overridden) env_s.push_back(entry);
+    }
     std::vector<char*> envp;
     for (auto& e : env_s) envp.push_back(e.data());
     envp.push_back(nullptr);

@@ -2,14 +2,18 @@
 // present; a `rapid batch` killed with SIGKILL mid-transaction leaves a database that passes
 // PRAGMA integrity_check and holds only whole trials (each with its identification).
 //
-// No test hook in rapid: the tests drive the timing through SQLite's own write lock. The
-// concurrency test holds the lock while both processes start, so both queue on it; the kill
-// test watches for the batch holding the lock (a probe transaction that may not wait fails
-// with SQLITE_BUSY exactly then) and kills it at that moment, inside an import transaction.
+// No test hook in rapid. The concurrency test drives the timing through SQLite's own write
+// lock: it holds the lock while both processes start, so both queue on it. The kill test
+// preloads tests/app/shim/sqlite_stall.cpp, which freezes the batch right after the last
+// INSERT of its third import transaction (before COMMIT) and drops a marker file; the test
+// confirms the batch holds the write lock and kills it there. Deterministic on any machine
+// speed (an earlier version polled for the lock and missed millisecond-long transactions on a
+// loaded CI machine).
 
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <string>
 #include <thread>
 #include <vector>
@@ -108,38 +112,32 @@ TEST(BatchProcess, KillMinus9MidBatchLeavesOnlyWholeTrials) {
   TempDir dir("batch-kill");
   const auto files = writeSmallTrials(dir / "trials", 8);
   const auto db = dir / "killed.db";
+  const auto marker = dir / "inside-transaction";
   std::vector<std::string> args{"batch", "--lot", "K", "--db", db.string(), "--jobs", "1"};
   args.insert(args.end(), files.begin(), files.end());
-  std::int64_t committed = 0;
-  bool killed_inside = false;
+  const char* asan = std::getenv("ASAN_OPTIONS");
+  // The shim is preloaded ahead of the ASan runtime of a sanitized rapid.
+  const std::string asan_options = std::string("ASAN_OPTIONS=") +
+                                   (asan != nullptr ? std::string(asan) + ":" : "") +
+                                   "verify_asan_link_order=0";
+  const std::vector<std::string> stall_env{
+      std::string("LD_PRELOAD=") + RAPID_SQLITE_STALL_SHIM, asan_options,
+      "RAPID_STALL_SQL_PREFIX=INSERT OR IGNORE INTO lot_trials",  // the last write before COMMIT
+      "RAPID_STALL_AT=3", "RAPID_STALL_MARKER=" + marker.string()};
   {
-    RapidProcess p(args, dir.path(), "k");
-    // Wait for two committed trials, then kill while the next one is inside its transaction.
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-    while (std::chrono::steady_clock::now() < deadline && committed < 2) {
+    RapidProcess p(args, dir.path(), "k", stall_env);
+    // A guard against a batch that never gets there (it would fail below), not a timing bound.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+    while (!std::filesystem::exists(marker) && std::chrono::steady_clock::now() < deadline) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
-      if (!std::filesystem::exists(db)) continue;
-      try {
-        committed = query(db, "SELECT COUNT(*) FROM identifications");
-      } catch (const SQLite::Exception&) {
-        continue;  // schema not created yet
-      }
     }
-    ASSERT_GE(committed, 2) << "the batch never committed two trials";
+    ASSERT_TRUE(std::filesystem::exists(marker))
+        << "the batch never reached its third import transaction: " << readText(dir / "k.err");
     SQLite::Database probe(db.string(), SQLite::OPEN_READWRITE);
     probe.setBusyTimeout(0);
-    while (std::chrono::steady_clock::now() < deadline) {
-      if (writerInsideTransaction(probe)) {
-        p.kill9();
-        killed_inside = true;
-        break;
-      }
-      // No pause: an import transaction lasts only a millisecond or so. A probe that gets the
-      // lock holds it for microseconds; a batch that meets it waits in its busy handler and
-      // retries.
-      std::this_thread::yield();
-    }
-    ASSERT_TRUE(killed_inside) << "never saw the batch inside a transaction";
+    ASSERT_TRUE(writerInsideTransaction(probe)) << "the frozen batch does not hold the write lock";
+    EXPECT_EQ(query(db, "SELECT COUNT(*) FROM identifications"), 2);  // its own rows unseen
+    p.kill9();
     EXPECT_EQ(p.wait().exit_code, -1);
   }
   SQLite::Database c = openDb(db);
@@ -150,8 +148,7 @@ TEST(BatchProcess, KillMinus9MidBatchLeavesOnlyWholeTrials) {
     EXPECT_EQ(check.getColumn(0).getString(), "ok");
   }
   const std::int64_t trials = queryInt(c, "SELECT COUNT(*) FROM trials");
-  EXPECT_GE(trials, 2);
-  EXPECT_LT(trials, 8);  // killed mid-batch, not after it
+  EXPECT_EQ(trials, 2);  // the third import, killed before its COMMIT, left nothing
   // Whole trials only: every trial has its identification and its lot membership.
   EXPECT_EQ(queryInt(c, "SELECT COUNT(*) FROM identifications"), trials);
   EXPECT_EQ(queryInt(c,
