@@ -17,6 +17,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   openscad                 # mechanical/: CAD sources rendered to STL in CI
   clang-format
+  clang libclang-rt-14-dev  # tests/fuzz/: libFuzzer targets (scripts/fuzz.sh), clang's fuzzer runtime
 )
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi

@@ -1,0 +1,1 @@
+disc_radius_mm = nan; // mm

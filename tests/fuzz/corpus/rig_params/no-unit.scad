@@ -1,0 +1,1 @@
+disc_radius_mm = 26.25;
