@@ -129,6 +129,10 @@ void SwitchedSystem::stackExtra(const Eigen::VectorXd& q, const Eigen::VectorXd&
   if (ne > 0 && (ae.cols() != system_->dof() || be.size() != ne)) {
     throw std::invalid_argument("SwitchedSystem: the extra constraint has the wrong size");
   }
+  if (ne == 0) {  // nothing to insert (a 0x0 block in the comma initializer fails Eigen's assert)
+    b = Eigen::VectorXd::Zero(a.rows());
+    return;
+  }
   Eigen::MatrixXd out(a.rows() + ne, system_->dof());
   out << a.topRows(np), ae.topRows(ne), a.bottomRows(a.rows() - np);
   b = Eigen::VectorXd::Zero(out.rows());
