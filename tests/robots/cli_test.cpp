@@ -1,5 +1,6 @@
 // End-to-end: the real `rapid design mip` and `rapid sim mip` binaries.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <sys/wait.h>
 
@@ -70,7 +71,8 @@ TEST(Cli, DesignRejectsBadInput) {
 }
 
 TEST(Cli, SimMipWritesTrajectoryAndAnimation) {
-  const auto dir = std::filesystem::temp_directory_path() / "rapid_robots_cli_test";
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("rapid_robots_cli_test_" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   const auto csv = dir / "traj.csv";
@@ -123,7 +125,8 @@ TEST(Cli, RobotEvalPrintsTheIssuesJsonForm) {
     EXPECT_EQ(
         run(std::string("robot eval switchblade-perch --params ") +
             params("switchblade-perch.json") +
-            " --q 0.07068583470577035,0,1.5707963267948966,1 --qd 0,0,0,0 --u 0,0 --contact " + contact)
+            " --q 0.07068583470577035,0,1.5707963267948966,1 --qd 0,0,0,0 --u 0,0 --contact " +
+            contact)
             .exit_code,
         0)
         << contact;
@@ -152,7 +155,8 @@ TEST(Cli, PlatformScenariosEndOnTheirConditionAndAreListedInHelp) {
   for (const char* s : {"upright", "c-rotate", "perch-hold", "perch-climb", "stand", "moonwalk"}) {
     EXPECT_NE(help.out.find(s), std::string::npos) << s;
   }
-  const auto dir = std::filesystem::temp_directory_path() / "rapid_robots_cli_platforms";
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("rapid_robots_cli_platforms_" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   const CliRun ok =
