@@ -1,7 +1,29 @@
 # rapid_app: everything the CLI does (Qt6 Core); `rapid` is main.cpp on top of it so the tests
 # can link the same code the binary runs.
 find_package(Qt6 6.2 REQUIRED COMPONENTS Core)
-rapid_library(rapid_app ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
+rapid_library(rapid_app
+  SOURCES
+    cli.cpp
+    cmd_batch.cpp
+    cmd_db.cpp
+    cmd_design.cpp
+    cmd_devices.cpp
+    cmd_export.cpp
+    cmd_identify.cpp
+    cmd_replay.cpp
+    cmd_rig.cpp
+    cmd_run.cpp
+    cmd_run_common.cpp
+    cmd_sim.cpp
+    cmd_spindown.cpp
+    header_export.cpp
+    identify_report.cpp
+    lot_summary.cpp
+    rig_file.cpp
+    rig_params.cpp
+  NOT_BUILT
+    main.cpp  # the `rapid` executable below
+)
 target_link_libraries(rapid_app PUBLIC rapid_daq rapid_ident rapid_robots rapid_store Qt6::Core)
 target_compile_definitions(rapid_app PUBLIC RAPID_VERSION="${PROJECT_VERSION}"
                                             RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

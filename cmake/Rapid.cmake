@@ -19,15 +19,37 @@ function(rapid_target_defaults target)
   target_compile_features(${target} PUBLIC cxx_std_20)
 endfunction()
 
-# rapid_library(name): a static library of every .cpp in the calling folder, rooted includes.
+# rapid_check_listed(<what> <dir> <glob> <listed>...): fails the configuration when a file of
+# <dir> matching <glob> is in no list, so a new file is never silently left out of the build or
+# a test never silently not run. The lists stay explicit; this only checks them.
+function(rapid_check_listed what dir glob)
+  file(GLOB present RELATIVE ${dir} ${dir}/${glob})
+  foreach(file ${present})
+    if(NOT file IN_LIST ARGN)
+      message(FATAL_ERROR "${dir}/${file} is in no list of ${what}: add it "
+                          "(one file per line, sorted)")
+    endif()
+  endforeach()
+endfunction()
+
+# rapid_library(<name> SOURCES <file.cpp>... [HEADERS <file.h>...] [NOT_BUILT <file.cpp>...])
+# A static library from an explicit list of sources (one file per line, sorted, so that parallel
+# additions merge cleanly). Its public headers form the target's HEADERS file set rooted at the
+# repository, so `#include "ident/motor_fit.h"` works in the tree and once installed. NOT_BUILT
+# names the folder's sources deliberately left out (a main(), a backend switched off).
 function(rapid_library name)
-  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-  list(REMOVE_ITEM sources ${ARGN})
-  if(NOT sources)  # a folder whose first source has not landed yet still configures
-    set(sources ${CMAKE_CURRENT_BINARY_DIR}/${name}_empty.cpp)
-    file(WRITE ${sources} "")
+  cmake_parse_arguments(PARSE_ARGV 1 ARG "" "" "SOURCES;HEADERS;NOT_BUILT")
+  if(ARG_UNPARSED_ARGUMENTS OR NOT ARG_SOURCES)
+    message(FATAL_ERROR "rapid_library(${name} SOURCES ... [HEADERS ...]): got ${ARGN}")
   endif()
-  add_library(${name} STATIC ${sources})
-  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR})
+  rapid_check_listed("${name} sources" ${CMAKE_CURRENT_SOURCE_DIR} "*.cpp" ${ARG_SOURCES}
+                     ${ARG_NOT_BUILT})
+  add_library(${name} STATIC ${ARG_SOURCES})
+  if(ARG_HEADERS)
+    target_sources(${name} PUBLIC FILE_SET HEADERS BASE_DIRS ${PROJECT_SOURCE_DIR}
+                                  FILES ${ARG_HEADERS})
+  else()
+    target_include_directories(${name} PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
+  endif()
   rapid_target_defaults(${name})
 endfunction()

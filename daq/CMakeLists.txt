@@ -1,5 +1,18 @@
 # rapid_daq: samples, trial files, the bench model, the sweep, backends and the acquisition session.
-rapid_library(rapid_daq)
+rapid_library(rapid_daq
+  SOURCES
+    backend_comedi.cpp
+    backend_replay.cpp
+    backend_sim.cpp
+    bench_model.cpp
+    channel_map.cpp
+    comedi_api.cpp
+    session.cpp
+    spindown_sim.cpp
+    sweep.cpp
+    trial.cpp
+    trial_file.cpp
+)
 target_link_libraries(rapid_daq PUBLIC rapid_base Eigen3::Eigen nlohmann_json::nlohmann_json)
 # fast_float (header-only, libfast-float-dev): the trial reader's decimal parser, only in
 # daq/trial_file.cpp.

@@ -4,12 +4,11 @@ find_package(ZLIB REQUIRED)           # the trial blobs (qCompress layout, see s
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBMD REQUIRED IMPORTED_TARGET libmd)  # SHA-256 of trial and rig bytes
 
-add_library(rapid_store STATIC
-  sqlite_store.cpp
-  store.cpp
+rapid_library(rapid_store
+  SOURCES
+    sqlite_store.cpp
+    store.cpp
 )
-target_include_directories(rapid_store PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(rapid_store PUBLIC rapid_daq rapid_ident
                                   PRIVATE SQLiteCpp SQLite::SQLite3 ZLIB::ZLIB PkgConfig::LIBMD)
 target_compile_definitions(rapid_store PRIVATE RAPID_VERSION="${PROJECT_VERSION}")
-rapid_target_defaults(rapid_store)

@@ -1,32 +1,87 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# One GoogleTest executable per folder, mirroring the source tree.
-function(rapid_test_suite name dir)
-  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_test.cpp)
-  if(NOT sources)
-    return()
+# rapid_test_suite(<name> LIBS <target>... SOURCES <dir>/<x>_test.cpp... [NOT_BUILT ...]): one
+# GoogleTest executable per source folder, from an explicit list (one file per line, sorted).
+# Every <dir>/*_test.cpp must be listed, in SOURCES or (switched off in this configuration) in
+# NOT_BUILT.
+function(rapid_test_suite name)
+  cmake_parse_arguments(PARSE_ARGV 1 ARG "" "" "LIBS;SOURCES;NOT_BUILT")
+  if(ARG_UNPARSED_ARGUMENTS OR NOT ARG_SOURCES)
+    message(FATAL_ERROR "rapid_test_suite(${name} LIBS ... SOURCES ...): got ${ARGN}")
   endif()
-  add_executable(${name} ${sources})
-  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main GTest::gmock)
+  list(GET ARG_SOURCES 0 first)
+  get_filename_component(label ${first} DIRECTORY)
+  rapid_check_listed("${name} sources" ${CMAKE_CURRENT_SOURCE_DIR} "${label}/*_test.cpp"
+                     ${ARG_SOURCES} ${ARG_NOT_BUILT})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main GTest::gmock)
   target_compile_definitions(${name} PRIVATE RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                              RAPID_BINARY="$<TARGET_FILE:rapid>")
   rapid_target_defaults(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${dir})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label})
 endfunction()
 
-rapid_test_suite(base_tests base rapid_base)
-rapid_test_suite(daq_tests daq rapid_daq)
-rapid_test_suite(ident_tests ident rapid_ident rapid_daq)
-rapid_test_suite(robots_tests robots rapid_robots)
-rapid_test_suite(store_tests store rapid_store SQLiteCpp)
+rapid_test_suite(base_tests
+  LIBS rapid_base
+  SOURCES
+    base/check_test.cpp
+    base/file_test.cpp
+    base/format_test.cpp
+    base/json_test.cpp
+    base/numeric_test.cpp
+)
+rapid_test_suite(daq_tests
+  LIBS rapid_daq
+  SOURCES
+    daq/backend_test.cpp
+    daq/comedi_test.cpp
+    daq/session_test.cpp
+    daq/trial_file_test.cpp
+)
+rapid_test_suite(ident_tests
+  LIBS rapid_ident rapid_daq
+  SOURCES
+    ident/disc_loads_test.cpp
+    ident/least_squares_test.cpp
+    ident/motor_fit_test.cpp
+    ident/signal_test.cpp
+    ident/spindown_test.cpp
+)
+rapid_test_suite(robots_tests
+  LIBS rapid_robots
+  SOURCES
+    robots/cli_test.cpp
+    robots/control_test.cpp
+    robots/equilibrium_test.cpp
+    robots/lagrangian_test.cpp
+    robots/mip_sim_test.cpp
+    robots/mip_test.cpp
+    robots/motor_file_test.cpp
+    robots/motor_model_test.cpp
+)
+rapid_test_suite(store_tests
+  LIBS rapid_store SQLiteCpp
+  SOURCES
+    store/sqlite_store_test.cpp
+)
 target_compile_definitions(store_tests PRIVATE RAPID_VERSION="${PROJECT_VERSION}")
-rapid_test_suite(app_tests app rapid_app SQLiteCpp)
+rapid_test_suite(app_tests
+  LIBS rapid_app SQLiteCpp
+  SOURCES
+    app/batch_cli_test.cpp
+    app/batch_process_test.cpp
+    app/batch_summary_test.cpp
+    app/export_header_test.cpp
+    app/identify_cli_test.cpp
+    app/rig_cli_test.cpp
+    app/rig_file_test.cpp
+    app/rig_params_test.cpp
+    app/run_cli_test.cpp
+)
 # End-to-end tests in several suites run the real binary: build it first.
 foreach(suite daq_tests ident_tests robots_tests store_tests app_tests)
-  if(TARGET ${suite})
-    add_dependencies(${suite} rapid)
-  endif()
+  add_dependencies(${suite} rapid)
 endforeach()
 
 add_subdirectory(bench)

@@ -13,10 +13,22 @@ target_link_libraries(cad_inertia_check PRIVATE rapid_app)
 rapid_target_defaults(cad_inertia_check)
 
 set(mech_dir ${PROJECT_SOURCE_DIR}/mechanical)
-# Parts only: the parameter file, the helper library and the assembly view are not parts.
-file(GLOB scad_models CONFIGURE_DEPENDS ${mech_dir}/*.scad)
-list(REMOVE_ITEM scad_models ${mech_dir}/rapid_params.scad ${mech_dir}/lib.scad
-     ${mech_dir}/assembly.scad)
+# The parts, listed (one per line, sorted); rapid_params.scad (the parameter file), lib.scad (the
+# helper library) and assembly.scad (the assembly view) are not parts.
+set(scad_models
+  ${mech_dir}/adapter_clamp.scad
+  ${mech_dir}/adapter_clamp_shaft.scad
+  ${mech_dir}/adapter_face.scad
+  ${mech_dir}/base.scad
+  ${mech_dir}/bearing_block.scad
+  ${mech_dir}/bolt_with_nuts.scad
+  ${mech_dir}/chuck.scad
+  ${mech_dir}/disc.scad
+  ${mech_dir}/shaft_hub.scad
+)
+list(TRANSFORM scad_models REPLACE "^.*/" "" OUTPUT_VARIABLE scad_names)
+rapid_check_listed("CAD parts" ${mech_dir} "*.scad" ${scad_names} rapid_params.scad lib.scad
+                   assembly.scad)
 
 if(NOT RAPID_OPENSCAD)
   # Not skipped: CI must have openscad (scripts/install-deps.sh installs it).
