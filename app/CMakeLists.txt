@@ -16,6 +16,7 @@ rapid_library(rapid_app
     cmd_run_common.cpp
     cmd_sim.cpp
     cmd_spindown.cpp
+    data_dir.cpp
     header_export.cpp
     identify_report.cpp
     lot_summary.cpp
@@ -25,8 +26,32 @@ rapid_library(rapid_app
     main.cpp  # the `rapid` executable below
 )
 target_link_libraries(rapid_app PUBLIC rapid_daq rapid_ident rapid_robots rapid_store Qt6::Core)
-target_compile_definitions(rapid_app PUBLIC RAPID_VERSION="${PROJECT_VERSION}"
-                                            RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_definitions(rapid_app PUBLIC RAPID_VERSION="${PROJECT_VERSION}")
+
+# The data directory, relative to the executable (app/data_dir.h): bindir -> datadir/rapid of the
+# install layout. It is installed from the sources below, and the build tree stages the same
+# layout beside its rapid as links into the sources, so the built and the installed rapid find
+# their data the same way.
+file(RELATIVE_PATH RAPID_DATA_FROM_BIN ${CMAKE_INSTALL_FULL_BINDIR}
+     ${CMAKE_INSTALL_FULL_DATADIR}/rapid)
+set_source_files_properties(data_dir.cpp PROPERTIES COMPILE_DEFINITIONS
+                            RAPID_DATA_FROM_BIN="${RAPID_DATA_FROM_BIN}")
+cmake_path(ABSOLUTE_PATH RAPID_DATA_FROM_BIN BASE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} NORMALIZE
+           OUTPUT_VARIABLE staged_data)
+file(MAKE_DIRECTORY ${staged_data})
+foreach(pair "motors;fixtures/motors" "rig;fixtures/rig" "channel-maps;electrical/channel-maps"
+        "rapid_params.scad;mechanical/rapid_params.scad")
+  list(GET pair 0 name)
+  list(GET pair 1 source)
+  file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${source} ${staged_data}/${name} SYMBOLIC)
+  if(IS_DIRECTORY ${PROJECT_SOURCE_DIR}/${source})
+    install(DIRECTORY ${PROJECT_SOURCE_DIR}/${source}/ DESTINATION ${CMAKE_INSTALL_DATADIR}/rapid/${name}
+            COMPONENT runtime FILES_MATCHING PATTERN "*.json")
+  else()
+    install(FILES ${PROJECT_SOURCE_DIR}/${source} DESTINATION ${CMAKE_INSTALL_DATADIR}/rapid
+            COMPONENT runtime)
+  endif()
+endforeach()
 
 add_executable(rapid main.cpp)
 target_link_libraries(rapid PRIVATE rapid_app)

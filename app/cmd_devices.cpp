@@ -8,8 +8,8 @@
 #include <string>
 
 #include "app/cli.h"
-#include "daq/backend_comedi.h"
 #include "daq/channel_map.h"
+#include "daq/comedi.h"
 
 namespace rapid::app {
 
@@ -46,7 +46,7 @@ int runDevices(const QStringList& args) {
   const std::string dev_dir = parser.value(dev_dir_opt).toStdString();
   std::vector<daq::ComediDeviceInfo> devices;
   try {
-    devices = daq::listComediDevices(daq::realComediApi(), map, dev_dir);
+    devices = daq::findComediDevices(map, dev_dir);
   } catch (const daq::DeviceError& e) {
     std::fprintf(stderr, "rapid devices: %s\n", e.what());
     return kExitDevice;

@@ -13,10 +13,11 @@
 
 #include "app/cli.h"
 #include "app/cmd_run_common.h"
+#include "app/data_dir.h"
 #include "app/rig_file.h"
 #include "base/format.h"
-#include "daq/backend_comedi.h"
 #include "daq/backend_sim.h"
+#include "daq/comedi.h"
 #include "daq/session.h"
 #include "daq/sweep.h"
 #include "robots/motor_file.h"
@@ -29,9 +30,10 @@ constexpr const char* kRunDescription =
     "Acquire one identification sweep (section 4.5) at 100 Hz, stream it to a trial file, then\n"
     "identify it.\n\n"
     "  rapid run --motor maxon-amax22-64 --serial A22-003 --bolts 4 --nuts 0 --out t.csv\n"
-    "  rapid run --backend comedi --device /dev/comedi0 --channel-map electrical/channel-maps/"
+    "  rapid run --backend comedi --device /dev/comedi0 --channel-map <data>/channel-maps/"
     "ni-pci-6221.json ...\n\n"
-    "--motor is a motor parameter file or the name of one in fixtures/motors/. With the sim\n"
+    "--motor is a motor parameter file or the name of one in <data>/motors/, where <data> is\n"
+    "$RAPID_DATA_DIR, else <prefix>/share/rapid beside <prefix>/bin/rapid. With the sim\n"
     "backend (default) the bench is simulated from it and runs as fast as possible; --realtime\n"
     "paces it at the sample rate. Hardware is always paced: by the board's own sample clock (a\n"
     "comedi command) when the channel map's \"pacing\" allows it and the board can, else by\n"
@@ -87,7 +89,7 @@ int nonNegativeInt(const QCommandLineParser& p, const QCommandLineOption& o, int
 
 std::filesystem::path resolveMotor(const std::string& name) {
   if (std::filesystem::exists(name)) return name;
-  const std::filesystem::path dir = std::filesystem::path(RAPID_SOURCE_DIR) / "fixtures" / "motors";
+  const std::filesystem::path dir = dataDir() / "motors";
   const auto candidate = dir / (name + ".json");
   if (std::filesystem::exists(candidate)) return candidate;
   std::string known;
@@ -131,15 +133,14 @@ int runRun(const QStringList& args) {
   const QCommandLineOption device_opt("device", "comedi device (default /dev/comedi0)", "DEV");
   const QCommandLineOption map_opt("channel-map", "comedi channel map (electrical/channel-maps/)",
                                    "FILE");
-  const QCommandLineOption motor_opt("motor", "motor parameter file or fixtures/motors name",
+  const QCommandLineOption motor_opt("motor", "motor parameter file or <data>/motors name",
                                      "NAME|FILE");
   const QCommandLineOption serial_opt("serial", "serial number of the motor under test", "S");
   const QCommandLineOption bolts_opt("bolts", "bolts on the disc (0-8)", "N");
   const QCommandLineOption nuts_opt("nuts", "nuts on the bolts", "M");
   const QCommandLineOption duration_opt("duration", "sweep duration in s (default 60)", "S");
   const QCommandLineOption out_opt("out", "trial file to write (default trial.csv)", "FILE");
-  const QCommandLineOption rig_opt("rig", "rig file for the sim disc (default fixtures/rig)",
-                                   "FILE");
+  const QCommandLineOption rig_opt("rig", "rig file for the sim disc (default <data>/rig)", "FILE");
   const QCommandLineOption realtime_opt("realtime", "pace the sim backend at 100 Hz");
   const QCommandLineOption seed_opt("seed", "sim noise seed (default 1)", "N");
   const QCommandLineOption max_current_opt("max-current", "abort above this |current| (A, 3)", "A");
@@ -181,10 +182,8 @@ int runRun(const QStringList& args) {
     if (parser.isSet(nuts_opt)) o.nuts = nonNegativeInt(parser, nuts_opt, 1000);
     if (parser.isSet(duration_opt)) o.duration_s = positive(parser, duration_opt, "seconds > 0");
     if (parser.isSet(out_opt)) o.out = parser.value(out_opt).toStdString();
-    o.rig =
-        parser.isSet(rig_opt)
-            ? parser.value(rig_opt).toStdString()
-            : (std::filesystem::path(RAPID_SOURCE_DIR) / "fixtures/rig/rapid-rig.json").string();
+    o.rig = parser.isSet(rig_opt) ? parser.value(rig_opt).toStdString()
+                                  : (dataDir() / "rig" / "rapid-rig.json").string();
     o.realtime = parser.isSet(realtime_opt);
     o.identify = !parser.isSet(no_identify_opt);
     if (parser.isSet(seed_opt)) {
@@ -262,8 +261,7 @@ int runRun(const QStringList& args) {
       so.description = "simulated " + motor.model;
       backend = std::make_unique<daq::SimBackend>(so);
     } else {
-      backend = std::make_unique<daq::ComediBackend>(o.device, daq::readChannelMap(o.channel_map),
-                                                     daq::realComediApi());
+      backend = daq::makeComediBackend(o.device, daq::readChannelMap(o.channel_map));
     }
   } catch (const daq::DeviceError& e) {
     std::fprintf(stderr, "rapid run: %s\n", e.what());

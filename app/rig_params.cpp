@@ -4,6 +4,7 @@
 #include <cmath>
 #include <system_error>
 
+#include "app/data_dir.h"
 #include "base/error.h"
 #include "base/file.h"
 #include "base/format.h"
@@ -177,7 +178,7 @@ RigParams readRigParams(const std::filesystem::path& path) {
 }
 
 std::filesystem::path defaultRigParamsPath() {
-  return std::filesystem::path(RAPID_SOURCE_DIR) / "mechanical" / "rapid_params.scad";
+  return dataDir() / "rapid_params.scad";
 }
 
 ident::BoltNutGeometry boltNutGeometry(const RigParams& p) {

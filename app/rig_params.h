@@ -48,7 +48,8 @@ class RigParams {
 RigParams parseRigParams(std::string_view text, std::string_view source);
 RigParams readRigParams(const std::filesystem::path& path);
 
-/// The repository's parameter file (RAPID_SOURCE_DIR/mechanical/rapid_params.scad).
+/// The shipped parameter file: <data>/rapid_params.scad (app/data_dir.h), the installed copy of
+/// mechanical/rapid_params.scad.
 std::filesystem::path defaultRigParamsPath();
 
 /// The bolt/nut geometry in SI units (the file is in mm). @throws base::InputError naming the

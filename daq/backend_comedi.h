@@ -40,6 +40,7 @@
 
 #include "daq/backend.h"
 #include "daq/channel_map.h"
+#include "daq/comedi.h"
 
 struct comedi_t_struct;
 struct comedi_cmd_struct;
@@ -126,18 +127,6 @@ class ComediBackend final : public Backend {
 /// mismatch, missing subdevice, wrong subdevice type, channel or range out of bounds.
 std::vector<std::string> channelMapProblems(const ComediApi& api, comedi_t_struct* dev,
                                             const ChannelMap& map);
-
-struct ComediDeviceInfo {
-  std::filesystem::path path;
-  std::string driver, board;
-  int subdevices = 0;
-  std::string open_error;             ///< non-empty if it could not be opened
-  std::vector<std::string> problems;  ///< channel-map misfit (when a map was given)
-  /// When the map fits: "command (...)" or "software (...)", what a run at the sample rate with
-  /// the map's "pacing" would use (the command is only tested, never started).
-  std::string pacing;
-  std::string pacing_error;  ///< the map's "pacing": "command" that the board refuses
-};
 
 /// Every /dev/comediN under `dev_dir`, opened for its names, checked against `map` (and, when it
 /// fits, the pacing a run at `sample_rate_hz` would get).

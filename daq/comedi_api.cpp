@@ -2,6 +2,8 @@
 
 #include <unistd.h>
 
+#include "daq/backend_comedi.h"
+
 namespace rapid::daq {
 
 const ComediApi& realComediApi() {
@@ -47,6 +49,20 @@ const ComediApi& realComediApi() {
       .poll = &::poll,
   };
   return api;
+}
+
+bool comediBuilt() {
+  return true;
+}
+
+std::unique_ptr<Backend> makeComediBackend(std::string device, ChannelMap map) {
+  return std::make_unique<ComediBackend>(std::move(device), std::move(map), realComediApi());
+}
+
+std::vector<ComediDeviceInfo> findComediDevices(const std::optional<ChannelMap>& map,
+                                                const std::filesystem::path& dev_dir,
+                                                double sample_rate_hz) {
+  return listComediDevices(realComediApi(), map, dev_dir, sample_rate_hz);
 }
 
 }  // namespace rapid::daq

@@ -1,16 +1,27 @@
 #!/usr/bin/env bash
-# Configures and builds rapid. Usage: scripts/build.sh [--sanitize]
-#   default     Release build in build/
-#   --sanitize  ASan+UBSan build in build-asan/ (-O1 -g1: line tables for stack traces; the
-#               usual sanitizer setting, and it keeps the heavy Eigen units quick to compile)
+# Configures and builds rapid. Usage: scripts/build.sh [--sanitize | --no-comedi]
+#   default      Release build in build/ (comedi backend, benchmarks)
+#   --sanitize   ASan+UBSan build in build-asan/ (-O1 -g1: line tables for stack traces; the
+#                usual sanitizer setting, and it keeps the heavy Eigen units quick to compile)
+#   --no-comedi  build/ reconfigured with -DRAPID_WITH_COMEDI=OFF (what a machine without
+#                libcomedi builds), no benchmarks. It reuses build/'s objects: only the daq
+#                backend list, one test file and the links change. The default mode switches
+#                build/ back.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build_dir=build
-cmake_args=(-DCMAKE_BUILD_TYPE=Release)
-if [ "${1:-}" = "--sanitize" ]; then
-  build_dir=build-asan
-  cmake_args=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1"
-              "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -g1" -DRAPID_SANITIZE=ON)
-fi
+cmake_args=(-DCMAKE_BUILD_TYPE=Release -DRAPID_WITH_COMEDI=ON -DRAPID_BUILD_BENCHMARKS=ON)
+case "${1:-}" in
+  "") ;;
+  --sanitize)
+    build_dir=build-asan
+    cmake_args=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1"
+                "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -g1" -DRAPID_SANITIZE=ON)
+    ;;
+  --no-comedi)
+    cmake_args=(-DCMAKE_BUILD_TYPE=Release -DRAPID_WITH_COMEDI=OFF -DRAPID_BUILD_BENCHMARKS=OFF)
+    ;;
+  *) echo "usage: scripts/build.sh [--sanitize | --no-comedi]" >&2; exit 2 ;;
+esac
 cmake -S . -B "$build_dir" -G Ninja "${cmake_args[@]}" >/dev/null
 cmake --build "$build_dir" -j"$(nproc)"

@@ -1,11 +1,35 @@
 #!/usr/bin/env bash
 # Sets up a fresh Debian machine, builds rapid and runs every test suite.
-# Usage: scripts/test.sh [--sanitize]   (--sanitize: the ASan+UBSan pass, in build-asan/)
+# Usage: scripts/test.sh [--sanitize | --no-comedi]   (see scripts/build.sh)
+#   --sanitize   the ASan+UBSan pass, in build-asan/
+#   --no-comedi  build/ without the comedi backend: checks that nothing built includes
+#                comedilib.h or links libcomedi, then runs the suites except the two that do not
+#                depend on the configuration (the OpenSCAD renders of the CAD parts and the
+#                install-and-consume test of the Qt-free libraries, both run by the default pass)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
 scripts/build.sh "$@"
 build_dir=build
 [ "${1:-}" = "--sanitize" ] && build_dir=build-asan
+ctest_args=()
+if [ "${1:-}" = "--no-comedi" ]; then
+  # The targets of this configuration whose recorded dependencies include comedilib.h (the
+  # deps log still remembers objects of the comedi configuration, so only current targets count).
+  current=$(ninja -C "$build_dir" -t targets all | sed 's/: .*//')
+  offenders=$(ninja -C "$build_dir" -t deps | awk '
+    /^[^ ].*: #deps/ { target = $1; sub(/:$/, "", target); next }
+    /comedilib\.h/ { print target }' | sort -u | grep -Fxf <(printf '%s\n' "$current") || true)
+  if [ -n "$offenders" ]; then
+    echo "test.sh --no-comedi: built with comedilib.h: $offenders" >&2
+    exit 1
+  fi
+  if ldd "$build_dir/app/rapid" | grep -q comedi; then
+    echo "test.sh --no-comedi: rapid links libcomedi" >&2
+    exit 1
+  fi
+  echo "test.sh --no-comedi: no target includes comedilib.h or links libcomedi"
+  ctest_args=(-LE consumer -E '^mechanical\.render\.')
+fi
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)"
+ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "${ctest_args[@]}"

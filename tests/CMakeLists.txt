@@ -31,13 +31,23 @@ rapid_test_suite(base_tests
     base/json_test.cpp
     base/numeric_test.cpp
 )
+# The comedi backend's tests (a fake device) go with the backend.
+if(RAPID_WITH_COMEDI)
+  set(daq_comedi_tests daq/comedi_test.cpp)
+  set(daq_tests_not_built "")
+else()
+  set(daq_comedi_tests "")
+  set(daq_tests_not_built daq/comedi_test.cpp)
+endif()
 rapid_test_suite(daq_tests
   LIBS rapid_daq
   SOURCES
     daq/backend_test.cpp
-    daq/comedi_test.cpp
     daq/session_test.cpp
     daq/trial_file_test.cpp
+    ${daq_comedi_tests}
+  NOT_BUILT
+    ${daq_tests_not_built}
 )
 rapid_test_suite(ident_tests
   LIBS rapid_ident rapid_daq
@@ -79,15 +89,20 @@ rapid_test_suite(app_tests
     app/rig_params_test.cpp
     app/run_cli_test.cpp
 )
+# Only this file differs between the builds with and without comedi (the other test objects stay
+# identical, so a compiler cache shares them).
+set_source_files_properties(app/run_cli_test.cpp PROPERTIES COMPILE_DEFINITIONS
+                            RAPID_WITH_COMEDI=$<BOOL:${RAPID_WITH_COMEDI}>)
 # End-to-end tests in several suites run the real binary: build it first.
 foreach(suite daq_tests ident_tests robots_tests store_tests app_tests)
   add_dependencies(${suite} rapid)
 endforeach()
 
-add_subdirectory(bench)
-
-# The identification bias study (docs/identification.md): a program, not a test.
-add_executable(ident_study study/ident_study.cpp)
-target_link_libraries(ident_study PRIVATE rapid_ident rapid_daq)
-rapid_target_defaults(ident_study)
+if(RAPID_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+  # The identification bias study (docs/identification.md): a program, not a test.
+  add_executable(ident_study study/ident_study.cpp)
+  target_link_libraries(ident_study PRIVATE rapid_ident rapid_daq)
+  rapid_target_defaults(ident_study)
+endif()
 add_subdirectory(mechanical)

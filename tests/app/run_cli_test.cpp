@@ -208,6 +208,7 @@ TEST_F(RunCli, UsageErrors) {
   EXPECT_THAT(r.out, HasSubstr("Exit codes:"));
 }
 
+#if RAPID_WITH_COMEDI
 TEST_F(RunCli, ComediDeviceThatCannotBeOpenedIsADeviceError) {
   const std::string map =
       std::string(RAPID_SOURCE_DIR) + "/electrical/channel-maps/ni-pci-6221.json";
@@ -227,6 +228,26 @@ TEST_F(RunCli, DevicesSaysPlainlyWhenThereAreNone) {
   const Result bad = run({"devices", "--channel-map", (dir_ / "missing.json").string()});
   EXPECT_EQ(bad.exit_code, 3);
 }
+#else
+// Built with -DRAPID_WITH_COMEDI=OFF: the comedi commands refuse, naming the build option, before
+// anything is written; a malformed channel map is still invalid input.
+TEST_F(RunCli, WithoutComediTheComediBackendRefusesNamingTheBuildOption) {
+  const std::string map =
+      std::string(RAPID_SOURCE_DIR) + "/electrical/channel-maps/ni-pci-6221.json";
+  const Result r = run({"run", "--backend", "comedi", "--device", (dir_ / "comedi7").string(),
+                        "--channel-map", map, "--motor", "maxon-amax22-64", "--serial", "s",
+                        "--bolts", "0", "--out", (dir_ / "t.csv").string()});
+  EXPECT_EQ(r.exit_code, 5) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("built without libcomedi (-DRAPID_WITH_COMEDI=OFF)"));
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "t.csv"));
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "t.csv.partial"));
+  const Result devices = run({"devices", "--dev-dir", dir_.string()});
+  EXPECT_EQ(devices.exit_code, 5);
+  EXPECT_THAT(devices.err, HasSubstr("built without libcomedi"));
+  const Result bad = run({"devices", "--channel-map", (dir_ / "missing.json").string()});
+  EXPECT_EQ(bad.exit_code, 3);
+}
+#endif
 
 TEST_F(RunCli, ReplayOfAMalformedRecordingNamesLineAndColumn) {
   std::ofstream(dir_ / "bad.csv") << "# rapid-trial: 1\n"

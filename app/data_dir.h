@@ -1,0 +1,20 @@
+#pragma once
+// Where rapid finds the data it ships: motor parameter files (motors/), the simulated bench's rig
+// file (rig/rapid-rig.json), the mechanical parameter file (rapid_params.scad) and the channel
+// maps (channel-maps/).
+//
+//   1. $RAPID_DATA_DIR, when set and not empty;
+//   2. else <directory of the rapid executable>/<bin-to-data>, i.e. <prefix>/share/rapid next to
+//      <prefix>/bin/rapid wherever the package was installed or unpacked. A build tree stages
+//      the same layout (<build>/share/rapid, links into the sources) for its own rapid.
+// Nothing is looked up in the source tree, so an installed rapid runs with the checkout gone.
+
+#include <filesystem>
+
+namespace rapid::app {
+
+/// The data directory (not checked to exist: a missing file is reported with its full path).
+/// @throws std::runtime_error when neither RAPID_DATA_DIR is set nor /proc/self/exe readable.
+std::filesystem::path dataDir();
+
+}  // namespace rapid::app

@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# Makes the Debian packages from a Release build (cpack -G DEB), checks that the runtime package
+# depends on the package of every library rapid links, unpacks both into a scratch root
+# (dpkg-deb -x) and runs the installed files with the source tree out of reach: `rapid --help`,
+# the main job of scripts/demo.sh, and a controller build against the installed rapid-dev.
+# Usage: scripts/package-test.sh [BUILD_DIR]     (default build/, made by scripts/build.sh)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+src=$(pwd)
+build=$(cd "${1:-build}" && pwd)
+scratch=$(mktemp -d /tmp/rapid-package.XXXXXX)
+trap 'rm -rf "$scratch"' EXIT
+fail() { echo "package-test: $*" >&2; exit 1; }
+
+(cd "$build" && cpack -G DEB -B "$scratch/debs" >"$scratch/cpack.log" 2>&1) ||
+  { cat "$scratch/cpack.log" >&2; fail "cpack failed"; }
+runtime=$(ls "$scratch"/debs/rapid_*.deb)
+dev=$(ls "$scratch"/debs/rapid-dev_*.deb)
+root="$scratch/root"
+dpkg-deb -x "$runtime" "$root"
+dpkg-deb -x "$dev" "$root"
+rapid="$root/usr/bin/rapid"
+echo "package-test: $(basename "$runtime"): Depends: $(dpkg-deb -f "$runtime" Depends)"
+echo "package-test: $(basename "$dev"): Depends: $(dpkg-deb -f "$dev" Depends)"
+
+# Every library the binary itself needs (DT_NEEDED) is in a package the runtime package depends on.
+depends=" $(dpkg-deb -f "$runtime" Depends | sed 's/([^)]*)//g; s/,/ /g') "
+for needed in $(objdump -p "$rapid" | awk '/NEEDED/ {print $2}'); do
+  # "libx.so.1 => /lib/.../libx.so.1 (0x...)", or for the loader "/lib64/ld-linux...so.2 (0x...)"
+  path=$(ldd "$rapid" | awk -v n="$needed" '$1 == n {print $3} $1 ~ ("/" n "$") {print $1}')
+  [ -n "$path" ] || fail "$needed: not found by ldd"
+  owner=""
+  for candidate in "$path" "$(readlink -f "$path")" "/usr$path" "/usr$(readlink -f "$path")"; do
+    owner=$(dpkg -S "$candidate" 2>/dev/null | head -1 | cut -d: -f1) && [ -n "$owner" ] && break
+  done
+  [ -n "$owner" ] || fail "$needed ($path): no package owns it"
+  case "$depends" in
+    *" $owner "*) ;;
+    *) fail "rapid needs $needed from $owner, which its Depends does not name" ;;
+  esac
+done
+echo "package-test: every library rapid links comes from a package it depends on"
+
+# The installed binary has no way to the source tree: no path into it is compiled in, and it
+# runs from a scratch directory with a clean environment.
+if grep -qaF "$src" "$rapid"; then fail "the installed rapid contains the source path $src"; fi
+run() { (cd "$scratch" && env -i PATH=/usr/bin:/bin HOME="$scratch/home" LANG=C.UTF-8 "$@"); }
+run "$rapid" --help >"$scratch/help.txt" || fail "rapid --help failed"
+grep -q "^  run " "$scratch/help.txt" || fail "rapid --help does not list the commands"
+
+start=$(date +%s%N)
+run "$rapid" run --backend sim --motor maxon-amax22-64 --serial DEMO-001 --bolts 4 --nuts 0 \
+  --out "$scratch/demo-trial.csv" >"$scratch/run.txt" 2>&1 || { cat "$scratch/run.txt" >&2; fail "the main job failed"; }
+end=$(date +%s%N)
+grep -q "J_E" "$scratch/run.txt" || { cat "$scratch/run.txt" >&2; fail "the main job printed no J_E"; }
+[ -s "$scratch/demo-trial.csv" ] || fail "the main job wrote no trial"
+echo "package-test: main job from the installed files in $(( (end - start) / 1000000 )) ms"
+
+# rapid-dev: the controller project builds against the unpacked /usr and runs.
+cmake -S "$src/tests/consumer" -B "$scratch/consumer" -G Ninja -DCMAKE_PREFIX_PATH="$root/usr" \
+  >"$scratch/consumer.log" 2>&1 || { cat "$scratch/consumer.log" >&2; fail "consumer configure failed"; }
+cmake --build "$scratch/consumer" >>"$scratch/consumer.log" 2>&1 ||
+  { cat "$scratch/consumer.log" >&2; fail "consumer build failed"; }
+run "$scratch/consumer/controller" && run "$scratch/consumer/model" || fail "consumer programs failed"
+echo "package-test: ok"
