@@ -182,27 +182,12 @@ void bindText(SQLite::Statement& st, int index, std::string_view text) {
   st.bind(index, std::string(text));
 }
 
-void bindOptional(SQLite::Statement& st, int index, const std::optional<double>& v) {
+template <typename T>
+void bindOptional(SQLite::Statement& st, int index, const std::optional<T>& v) {
   if (v) {
     st.bind(index, *v);
   } else {
-    st.bind(index);
-  }
-}
-
-void bindOptional(SQLite::Statement& st, int index, const std::optional<std::int64_t>& v) {
-  if (v) {
-    st.bind(index, *v);
-  } else {
-    st.bind(index);
-  }
-}
-
-void bindOptional(SQLite::Statement& st, int index, const std::optional<std::string>& v) {
-  if (v) {
-    st.bind(index, *v);
-  } else {
-    st.bind(index);
+    st.bind(index);  // NULL
   }
 }
 

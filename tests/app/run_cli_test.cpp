@@ -208,7 +208,8 @@ TEST_F(RunCli, UsageErrors) {
   EXPECT_THAT(r.out, HasSubstr("Exit codes:"));
 }
 
-#if RAPID_WITH_COMEDI
+// With comedi the device that cannot be opened is named; built with -DRAPID_WITH_COMEDI=OFF the
+// build option is. Either way: a device error before anything is written.
 TEST_F(RunCli, ComediDeviceThatCannotBeOpenedIsADeviceError) {
   const std::string map =
       std::string(RAPID_SOURCE_DIR) + "/electrical/channel-maps/ni-pci-6221.json";
@@ -216,38 +217,25 @@ TEST_F(RunCli, ComediDeviceThatCannotBeOpenedIsADeviceError) {
                         "--channel-map", map, "--motor", "maxon-amax22-64", "--serial", "s",
                         "--bolts", "0", "--out", (dir_ / "t.csv").string()});
   EXPECT_EQ(r.exit_code, 5) << r.err;
-  EXPECT_THAT(r.err, HasSubstr("comedi7"));
+  EXPECT_THAT(r.err,
+              HasSubstr(RAPID_WITH_COMEDI ? "comedi7"
+                                          : "built without libcomedi (-DRAPID_WITH_COMEDI=OFF)"));
   EXPECT_FALSE(std::filesystem::exists(dir_ / "t.csv"));
   EXPECT_FALSE(std::filesystem::exists(dir_ / "t.csv.partial"));
 }
 
 TEST_F(RunCli, DevicesSaysPlainlyWhenThereAreNone) {
   const Result r = run({"devices", "--dev-dir", dir_.string()});
+#if RAPID_WITH_COMEDI
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_THAT(r.out, HasSubstr("no comedi devices found"));
-  const Result bad = run({"devices", "--channel-map", (dir_ / "missing.json").string()});
-  EXPECT_EQ(bad.exit_code, 3);
-}
 #else
-// Built with -DRAPID_WITH_COMEDI=OFF: the comedi commands refuse, naming the build option, before
-// anything is written; a malformed channel map is still invalid input.
-TEST_F(RunCli, WithoutComediTheComediBackendRefusesNamingTheBuildOption) {
-  const std::string map =
-      std::string(RAPID_SOURCE_DIR) + "/electrical/channel-maps/ni-pci-6221.json";
-  const Result r = run({"run", "--backend", "comedi", "--device", (dir_ / "comedi7").string(),
-                        "--channel-map", map, "--motor", "maxon-amax22-64", "--serial", "s",
-                        "--bolts", "0", "--out", (dir_ / "t.csv").string()});
   EXPECT_EQ(r.exit_code, 5) << r.err;
   EXPECT_THAT(r.err, HasSubstr("built without libcomedi (-DRAPID_WITH_COMEDI=OFF)"));
-  EXPECT_FALSE(std::filesystem::exists(dir_ / "t.csv"));
-  EXPECT_FALSE(std::filesystem::exists(dir_ / "t.csv.partial"));
-  const Result devices = run({"devices", "--dev-dir", dir_.string()});
-  EXPECT_EQ(devices.exit_code, 5);
-  EXPECT_THAT(devices.err, HasSubstr("built without libcomedi"));
+#endif
   const Result bad = run({"devices", "--channel-map", (dir_ / "missing.json").string()});
   EXPECT_EQ(bad.exit_code, 3);
 }
-#endif
 
 TEST_F(RunCli, ReplayOfAMalformedRecordingNamesLineAndColumn) {
   std::ofstream(dir_ / "bad.csv") << "# rapid-trial: 1\n"
