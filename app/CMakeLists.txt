@@ -12,6 +12,7 @@ rapid_library(rapid_app
     cmd_identify.cpp
     cmd_replay.cpp
     cmd_rig.cpp
+    cmd_robot.cpp
     cmd_run.cpp
     cmd_run_common.cpp
     cmd_sim.cpp
@@ -22,6 +23,7 @@ rapid_library(rapid_app
     lot_summary.cpp
     rig_file.cpp
     rig_params.cpp
+    robot_output.cpp
   NOT_BUILT
     main.cpp  # the `rapid` executable below
 )
@@ -40,7 +42,7 @@ cmake_path(ABSOLUTE_PATH RAPID_DATA_FROM_BIN BASE_DIRECTORY ${CMAKE_CURRENT_BINA
            OUTPUT_VARIABLE staged_data)
 file(MAKE_DIRECTORY ${staged_data})
 foreach(pair "motors;fixtures/motors" "rig;fixtures/rig" "channel-maps;electrical/channel-maps"
-        "rapid_params.scad;mechanical/rapid_params.scad")
+        "rapid_params.scad;mechanical/rapid_params.scad" "robots;robots/params")
   list(GET pair 0 name)
   list(GET pair 1 source)
   file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${source} ${staged_data}/${name} SYMBOLIC)

@@ -1,7 +1,7 @@
 #pragma once
 // Where rapid finds the data it ships: motor parameter files (motors/), the simulated bench's rig
-// file (rig/rapid-rig.json), the mechanical parameter file (rapid_params.scad) and the channel
-// maps (channel-maps/).
+// file (rig/rapid-rig.json), the mechanical parameter file (rapid_params.scad), the channel maps
+// (channel-maps/) and the robot parameter files (robots/).
 //
 //   1. $RAPID_DATA_DIR, when set and not empty;
 //   2. else <directory of the rapid executable>/<bin-to-data>, i.e. <prefix>/share/rapid next to

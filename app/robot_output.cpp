@@ -5,6 +5,8 @@
 #include <iomanip>
 #include <sstream>
 
+#include "app/data_dir.h"
+
 namespace rapid::app {
 
 nlohmann::json matrixJson(const Eigen::MatrixXd& m) {
@@ -24,7 +26,7 @@ nlohmann::json vectorJson(const Eigen::VectorXd& v) {
 }
 
 std::string defaultParamsDir() {
-  return std::string(RAPID_SOURCE_DIR) + "/robots/params";
+  return (dataDir() / "robots").string();
 }
 
 std::string scenarioCsv(const robots::ScenarioResult& r) {

@@ -15,7 +15,8 @@ namespace rapid::app {
 nlohmann::json matrixJson(const Eigen::MatrixXd& m);
 nlohmann::json vectorJson(const Eigen::VectorXd& v);
 
-/// robots/params of the source tree the binary was built from.
+/// The shipped robot parameter files: <data>/robots (app/data_dir.h), the installed copy of
+/// robots/params.
 std::string defaultParamsDir();
 
 /// t_s, q (names from the result, rad or m), q̇, u, reference q*, modes; 100 Hz rows.

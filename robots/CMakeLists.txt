@@ -3,20 +3,36 @@
 # platforms.
 rapid_library(rapid_robots
   SOURCES
+    backlash.cpp
     control.cpp
     estimation.cpp
     lagrangian.cpp
+    lagrangian_switched.cpp
     mip.cpp
     mip_sim.cpp
     motor_file.cpp
     motor_model.cpp
+    robot_eval.cpp
+    switchblade.cpp
+    switchblade_sim.cpp
+    switchbot.cpp
+    switchbot_sim.cpp
+    switched_sim.cpp
   HEADERS
+    backlash.h
     control.h
     estimation.h
     lagrangian.h
+    lagrangian_switched.h
     mip.h
     mip_sim.h
     motor_file.h
     motor_model.h
+    robot_eval.h
+    switchblade.h
+    switchblade_sim.h
+    switchbot.h
+    switchbot_sim.h
+    switched_sim.h
 )
 target_link_libraries(rapid_robots PUBLIC rapid_base Eigen3::Eigen nlohmann_json::nlohmann_json)

@@ -2,7 +2,8 @@
 # Makes the Debian packages from a Release build (cpack -G DEB), checks that the runtime package
 # depends on the package of every library rapid links, unpacks both into a scratch root
 # (dpkg-deb -x) and runs the installed files with the source tree out of reach: `rapid --help`,
-# the main job of scripts/demo.sh, and a controller build against the installed rapid-dev.
+# the main job of scripts/demo.sh, a robot design from the installed parameter files, and a
+# controller build against the installed rapid-dev.
 # Usage: scripts/package-test.sh [BUILD_DIR]     (default build/, made by scripts/build.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -55,6 +56,9 @@ end=$(date +%s%N)
 grep -q "J_E" "$scratch/run.txt" || { cat "$scratch/run.txt" >&2; fail "the main job printed no J_E"; }
 [ -s "$scratch/demo-trial.csv" ] || fail "the main job wrote no trial"
 echo "package-test: main job from the installed files in $(( (end - start) / 1000000 )) ms"
+# The robot models read their parameter files from the installed data too.
+run "$rapid" design switchblade >"$scratch/design.txt" 2>&1 ||
+  { cat "$scratch/design.txt" >&2; fail "rapid design switchblade (installed robot parameters) failed"; }
 
 # rapid-dev: the controller project builds against the unpacked /usr and runs.
 cmake -S "$src/tests/consumer" -B "$scratch/consumer" -G Ninja -DCMAKE_PREFIX_PATH="$root/usr" \

@@ -61,6 +61,7 @@ rapid_test_suite(ident_tests
 rapid_test_suite(robots_tests
   LIBS rapid_robots
   SOURCES
+    robots/backlash_test.cpp
     robots/cli_test.cpp
     robots/control_test.cpp
     robots/equilibrium_test.cpp
@@ -69,6 +70,10 @@ rapid_test_suite(robots_tests
     robots/mip_test.cpp
     robots/motor_file_test.cpp
     robots/motor_model_test.cpp
+    robots/robot_eval_test.cpp
+    robots/switchblade_test.cpp
+    robots/switchbot_test.cpp
+    robots/switched_test.cpp
 )
 rapid_test_suite(store_tests
   LIBS rapid_store SQLiteCpp
