@@ -24,6 +24,16 @@ rapid_library(rapid_app
     rig_file.cpp
     rig_params.cpp
     robot_output.cpp
+  HEADERS
+    cli.h
+    cmd_run_common.h
+    data_dir.h
+    header_export.h
+    identify_report.h
+    lot_summary.h
+    rig_file.h
+    rig_params.h
+    robot_output.h
   NOT_BUILT
     main.cpp  # the `rapid` executable below
 )

@@ -33,10 +33,11 @@ function(rapid_check_listed what dir glob)
 endfunction()
 
 # rapid_library(<name> SOURCES <file.cpp>... [HEADERS <file.h>...] [NOT_BUILT <file.cpp>...])
-# A static library from an explicit list of sources (one file per line, sorted, so that parallel
-# additions merge cleanly). Its public headers form the target's HEADERS file set rooted at the
-# repository, so `#include "ident/motor_fit.h"` works in the tree and once installed. NOT_BUILT
-# names the folder's sources deliberately left out (a main(), a backend switched off).
+# A static library from an explicit list of sources and headers (one file per line, sorted, so
+# that parallel additions merge cleanly). Its headers form the target's HEADERS file set rooted at
+# the repository, so `#include "ident/motor_fit.h"` works in the tree and once installed (for the
+# exported libraries). NOT_BUILT names the folder's sources deliberately left out (a main(), a
+# backend switched off). Every .cpp and .h of the folder must be in one of the lists.
 function(rapid_library name)
   cmake_parse_arguments(PARSE_ARGV 1 ARG "" "" "SOURCES;HEADERS;NOT_BUILT")
   if(ARG_UNPARSED_ARGUMENTS OR NOT ARG_SOURCES)
@@ -44,6 +45,7 @@ function(rapid_library name)
   endif()
   rapid_check_listed("${name} sources" ${CMAKE_CURRENT_SOURCE_DIR} "*.cpp" ${ARG_SOURCES}
                      ${ARG_NOT_BUILT})
+  rapid_check_listed("${name} headers" ${CMAKE_CURRENT_SOURCE_DIR} "*.h" ${ARG_HEADERS})
   add_library(${name} STATIC ${ARG_SOURCES})
   if(ARG_HEADERS)
     target_sources(${name} PUBLIC FILE_SET HEADERS BASE_DIRS ${PROJECT_SOURCE_DIR}

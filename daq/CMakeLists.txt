@@ -24,6 +24,21 @@ rapid_library(rapid_daq
     trial.cpp
     trial_file.cpp
     ${daq_built_comedi}
+  HEADERS
+    backend.h
+    backend_comedi.h
+    backend_replay.h
+    backend_sim.h
+    bench_model.h
+    channel_map.h
+    comedi.h
+    comedi_api.h
+    sample.h
+    session.h
+    spindown_sim.h
+    sweep.h
+    trial.h
+    trial_file.h
   NOT_BUILT
     ${daq_not_built}
 )

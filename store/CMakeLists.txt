@@ -8,6 +8,9 @@ rapid_library(rapid_store
   SOURCES
     sqlite_store.cpp
     store.cpp
+  HEADERS
+    sqlite_store.h
+    store.h
 )
 target_link_libraries(rapid_store PUBLIC rapid_daq rapid_ident
                                   PRIVATE SQLiteCpp SQLite::SQLite3 ZLIB::ZLIB PkgConfig::LIBMD)
