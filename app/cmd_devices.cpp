@@ -8,6 +8,7 @@
 #include <string>
 
 #include "app/cli.h"
+#include "app/data_dir.h"
 #include "daq/channel_map.h"
 #include "daq/comedi.h"
 
@@ -21,10 +22,12 @@ int runDevices(const QStringList& args) {
       "100 Hz run would be paced: 'command' (the board's own sample clock, a comedi command\n"
       "tested but not started) or 'software' (clock_nanosleep; the reason is given). A map that\n"
       "asks for \"pacing\": \"command\" does not fit a board that cannot run one.\n\n"
-      "  rapid devices [--channel-map electrical/channel-maps/ni-pci-6221.json]");
+      "  rapid devices [--channel-map ni-pci-6221]\n\n"
+      "--channel-map is a channel map file or the name of one in <data>/channel-maps/ (<data>:\n"
+      "$RAPID_DATA_DIR, else <prefix>/share/rapid beside <prefix>/bin/rapid).");
   parser.addHelpOption();
   const QCommandLineOption map_opt("channel-map", "channel map to check the boards against",
-                                   "FILE");
+                                   "FILE|NAME");
   const QCommandLineOption dev_dir_opt("dev-dir", "directory to scan (default /dev)", "DIR",
                                        "/dev");
   parser.addOptions({map_opt, dev_dir_opt});
@@ -37,7 +40,8 @@ int runDevices(const QStringList& args) {
   std::optional<daq::ChannelMap> map;
   if (parser.isSet(map_opt)) {
     try {
-      map = daq::readChannelMap(parser.value(map_opt).toStdString());
+      const std::string name = parser.value(map_opt).toStdString();
+      map = daq::readChannelMap(findDataFile(name, "channel-maps").value_or(name));
     } catch (const daq::ChannelMapError& e) {
       std::fprintf(stderr, "rapid devices: %s\n", e.what());
       return kExitInvalidInput;

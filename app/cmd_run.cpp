@@ -30,12 +30,12 @@ constexpr const char* kRunDescription =
     "Acquire one identification sweep (section 4.5) at 100 Hz, stream it to a trial file, then\n"
     "identify it.\n\n"
     "  rapid run --motor maxon-amax22-64 --serial A22-003 --bolts 4 --nuts 0 --out t.csv\n"
-    "  rapid run --backend comedi --device /dev/comedi0 --channel-map <data>/channel-maps/"
-    "ni-pci-6221.json ...\n\n"
-    "--motor is a motor parameter file or the name of one in <data>/motors/, where <data> is\n"
-    "$RAPID_DATA_DIR, else <prefix>/share/rapid beside <prefix>/bin/rapid. With the sim\n"
-    "backend (default) the bench is simulated from it and runs as fast as possible; --realtime\n"
-    "paces it at the sample rate. Hardware is always paced: by the board's own sample clock (a\n"
+    "  rapid run --backend comedi --device /dev/comedi0 --channel-map ni-pci-6221 ...\n\n"
+    "--motor is a motor parameter file or the name of one in <data>/motors/, --channel-map a\n"
+    "channel map or the name of one in <data>/channel-maps/, where <data> is $RAPID_DATA_DIR,\n"
+    "else <prefix>/share/rapid beside <prefix>/bin/rapid. With the sim backend (default) the\n"
+    "bench is simulated from the motor file and runs as fast as possible; --realtime paces it\n"
+    "at the sample rate. Hardware is always paced: by the board's own sample clock (a\n"
     "comedi command) when the channel map's \"pacing\" allows it and the board can, else by\n"
     "clock_nanosleep on absolute deadlines; the trial's 'pacing' metadata says which.\n"
     "Software-paced runs should use --rt-priority: over 10 minutes on an idle 2-vCPU VM it gave\n"
@@ -88,20 +88,9 @@ int nonNegativeInt(const QCommandLineParser& p, const QCommandLineOption& o, int
 }
 
 std::filesystem::path resolveMotor(const std::string& name) {
-  if (std::filesystem::exists(name)) return name;
-  const std::filesystem::path dir = dataDir() / "motors";
-  const auto candidate = dir / (name + ".json");
-  if (std::filesystem::exists(candidate)) return candidate;
-  std::string known;
-  std::error_code ec;
-  for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
-    if (e.path().extension() == ".json") {
-      known += ' ';  // appended piecewise: GCC 12 -Wrestrict false positive on " " + string
-      known += e.path().stem().string();
-    }
-  }
-  throw UsageError{"--motor '" + name + "': no such file, and not a name in " + dir.string() +
-                   " (known:" + (known.empty() ? " none" : known) + ")"};
+  if (auto found = findDataFile(name, "motors")) return *found;
+  throw UsageError{"--motor '" + name + "': no such file, and not a name in " +
+                   (dataDir() / "motors").string() + " (known:" + knownDataNames("motors") + ")"};
 }
 
 /// The simulated bench from the motor file and the rig: J_S = J_E + J_disc(bolts, nuts)
@@ -131,8 +120,8 @@ int runRun(const QStringList& args) {
   parser.addHelpOption();
   const QCommandLineOption backend_opt("backend", "sim (default) or comedi", "NAME", "sim");
   const QCommandLineOption device_opt("device", "comedi device (default /dev/comedi0)", "DEV");
-  const QCommandLineOption map_opt("channel-map", "comedi channel map (electrical/channel-maps/)",
-                                   "FILE");
+  const QCommandLineOption map_opt(
+      "channel-map", "comedi channel map (a file, or a name in <data>/channel-maps/)", "FILE|NAME");
   const QCommandLineOption motor_opt("motor", "motor parameter file or <data>/motors name",
                                      "NAME|FILE");
   const QCommandLineOption serial_opt("serial", "serial number of the motor under test", "S");
@@ -169,9 +158,11 @@ int runRun(const QStringList& args) {
       throw UsageError{"--backend '" + o.backend + "': expected sim or comedi"};
     }
     if (parser.isSet(device_opt)) o.device = parser.value(device_opt).toStdString();
-    o.channel_map = parser.value(map_opt).toStdString();
+    const std::string map = parser.value(map_opt).toStdString();
+    o.channel_map = findDataFile(map, "channel-maps").value_or(map).string();
     if (o.backend == "comedi" && o.channel_map.empty()) {
-      throw UsageError{"--backend comedi needs --channel-map FILE (see electrical/channel-maps/)"};
+      throw UsageError{"--backend comedi needs --channel-map FILE|NAME (known:" +
+                       knownDataNames("channel-maps") + ")"};
     }
     o.motor = parser.value(motor_opt).toStdString();
     if (o.motor.empty()) throw UsageError{"--motor NAME|FILE is required"};

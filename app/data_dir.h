@@ -10,11 +10,22 @@
 // Nothing is looked up in the source tree, so an installed rapid runs with the checkout gone.
 
 #include <filesystem>
+#include <optional>
+#include <string>
 
 namespace rapid::app {
 
 /// The data directory (not checked to exist: a missing file is reported with its full path).
 /// @throws std::runtime_error when neither RAPID_DATA_DIR is set nor /proc/self/exe readable.
 std::filesystem::path dataDir();
+
+/// A data file named on the command line (--motor, --channel-map): `name_or_file` itself when
+/// that file exists, else <data>/<subdir>/<name_or_file>.json when that exists, else nullopt.
+std::optional<std::filesystem::path> findDataFile(const std::string& name_or_file,
+                                                  const std::string& subdir);
+
+/// The names findDataFile knows in <data>/<subdir> (the .json stems, sorted), each preceded by a
+/// space, or " none": for "not a name in <dir> (known: ...)" messages.
+std::string knownDataNames(const std::string& subdir);
 
 }  // namespace rapid::app

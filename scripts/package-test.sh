@@ -56,9 +56,17 @@ end=$(date +%s%N)
 grep -q "J_E" "$scratch/run.txt" || { cat "$scratch/run.txt" >&2; fail "the main job printed no J_E"; }
 [ -s "$scratch/demo-trial.csv" ] || fail "the main job wrote no trial"
 echo "package-test: main job from the installed files in $(( (end - start) / 1000000 )) ms"
-# The robot models read their parameter files from the installed data too.
+# The robot models and the channel maps come from the installed data too.
 run "$rapid" design switchblade >"$scratch/design.txt" 2>&1 ||
   { cat "$scratch/design.txt" >&2; fail "rapid design switchblade (installed robot parameters) failed"; }
+run "$rapid" devices --dev-dir "$scratch" --channel-map ni-pci-6221 >"$scratch/devices.txt" 2>&1 ||
+  { cat "$scratch/devices.txt" >&2; fail "rapid devices --channel-map ni-pci-6221 (installed map) failed"; }
+# $RAPID_DATA_DIR overrides the installed data: an empty one has no motors.
+status=0
+run env RAPID_DATA_DIR="$scratch/no-data" "$rapid" run --motor maxon-amax22-64 --serial S \
+  --bolts 0 >"$scratch/override.txt" 2>&1 || status=$?
+[ "$status" = 2 ] && grep -qF "not a name in $scratch/no-data/motors" "$scratch/override.txt" ||
+  { cat "$scratch/override.txt" >&2; fail "RAPID_DATA_DIR did not override the installed data (exit $status)"; }
 
 # rapid-dev: the controller project builds against the unpacked /usr and runs.
 cmake -S "$src/tests/consumer" -B "$scratch/consumer" -G Ninja -DCMAKE_PREFIX_PATH="$root/usr" \

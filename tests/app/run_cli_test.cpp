@@ -211,11 +211,10 @@ TEST_F(RunCli, UsageErrors) {
 // With comedi the device that cannot be opened is named; built with -DRAPID_WITH_COMEDI=OFF the
 // build option is. Either way: a device error before anything is written.
 TEST_F(RunCli, ComediDeviceThatCannotBeOpenedIsADeviceError) {
-  const std::string map =
-      std::string(RAPID_SOURCE_DIR) + "/electrical/channel-maps/ni-pci-6221.json";
+  // The channel map by its name in <data>/channel-maps/ (the build tree stages the shipped ones).
   const Result r = run({"run", "--backend", "comedi", "--device", (dir_ / "comedi7").string(),
-                        "--channel-map", map, "--motor", "maxon-amax22-64", "--serial", "s",
-                        "--bolts", "0", "--out", (dir_ / "t.csv").string()});
+                        "--channel-map", "ni-pci-6221", "--motor", "maxon-amax22-64", "--serial",
+                        "s", "--bolts", "0", "--out", (dir_ / "t.csv").string()});
   EXPECT_EQ(r.exit_code, 5) << r.err;
   EXPECT_THAT(r.err,
               HasSubstr(RAPID_WITH_COMEDI ? "comedi7"
@@ -235,6 +234,35 @@ TEST_F(RunCli, DevicesSaysPlainlyWhenThereAreNone) {
 #endif
   const Result bad = run({"devices", "--channel-map", (dir_ / "missing.json").string()});
   EXPECT_EQ(bad.exit_code, 3);
+  EXPECT_THAT(bad.err, HasSubstr("missing.json"));
+  // A shipped channel map by name: read and checked against (here no) boards.
+  const Result named = run({"devices", "--dev-dir", dir_.string(), "--channel-map", "ni-pci-6221"});
+  EXPECT_EQ(named.exit_code, RAPID_WITH_COMEDI ? 0 : 5) << named.err;
+}
+
+// $RAPID_DATA_DIR replaces the data beside the binary: a motor named only there is found, and
+// a shipped one (absent there) is not, with the directory that was searched in the message.
+TEST_F(RunCli, DataDirectoryFromTheEnvironment) {
+  const std::filesystem::path data = dir_ / "data";
+  std::filesystem::create_directories(data / "motors");
+  std::filesystem::create_directories(data / "rig");
+  const std::filesystem::path source = RAPID_SOURCE_DIR;
+  std::filesystem::copy_file(source / "fixtures/motors/maxon-amax22-64.json",
+                             data / "motors/lot-7.json");
+  std::filesystem::copy_file(source / "fixtures/rig/rapid-rig.json", data / "rig/rapid-rig.json");
+  ASSERT_EQ(::setenv("RAPID_DATA_DIR", data.c_str(), 1), 0);
+  auto args = simRun("t.csv", "2");
+  args[2] = "lot-7";
+  args.push_back("--no-identify");
+  const Result found = run(args);
+  args[2] = "maxon-amax22-64";
+  const Result shipped = run(args);
+  ::unsetenv("RAPID_DATA_DIR");
+  EXPECT_EQ(found.exit_code, 0) << found.err;
+  EXPECT_TRUE(std::filesystem::exists(dir_ / "t.csv"));
+  EXPECT_EQ(shipped.exit_code, 2) << shipped.err;
+  EXPECT_THAT(shipped.err,
+              HasSubstr("not a name in " + (data / "motors").string() + " (known: lot-7)"));
 }
 
 TEST_F(RunCli, ReplayOfAMalformedRecordingNamesLineAndColumn) {
