@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Makes the Debian packages from a Release build (cpack -G DEB), checks that the runtime package
 # depends on the package of every library rapid links, unpacks both into a scratch root
-# (dpkg-deb -x) and runs the installed files with the source tree out of reach: `rapid --help`,
+# (dpkg-deb -x) and runs the installed files with the source tree out of reach (hidden under an
+# empty mount where the kernel lets an unprivileged user do that): `rapid --help`,
 # the main job of scripts/demo.sh, a robot design from the installed parameter files, and a
 # controller build against the installed rapid-dev.
 # Usage: scripts/package-test.sh [BUILD_DIR]     (default build/, made by scripts/build.sh)
@@ -45,7 +46,18 @@ echo "package-test: every library rapid links comes from a package it depends on
 # The installed binary has no way to the source tree: no path into it is compiled in, and it
 # runs from a scratch directory with a clean environment.
 if grep -qaF "$src" "$rapid"; then fail "the installed rapid contains the source path $src"; fi
-run() { (cd "$scratch" && env -i PATH=/usr/bin:/bin HOME="$scratch/home" LANG=C.UTF-8 "$@"); }
+# Where unprivileged user namespaces are allowed (util-linux unshare), an empty tmpfs is mounted
+# over the source and build trees for each command, as if the checkout had been moved away.
+hide=()
+if unshare -rm true 2>/dev/null; then
+  # sh -c SCRIPT BUILD SRC CMD...: $0 is the build tree (first: it may lie inside the source tree).
+  hide=(unshare -rm sh -c 'mount -t tmpfs none "$0" && mount -t tmpfs none "$1" && shift && exec "$@"'
+        "$build" "$src")
+  echo "package-test: the source and build trees are hidden (empty tmpfs) from the installed files"
+else
+  echo "package-test: no user namespaces: the installed files run beside the source tree (cwd and environment clean)"
+fi
+run() { (cd "$scratch" && env -i PATH=/usr/bin:/bin HOME="$scratch/home" LANG=C.UTF-8 "${hide[@]}" "$@"); }
 run "$rapid" --help >"$scratch/help.txt" || fail "rapid --help failed"
 grep -q "^  run " "$scratch/help.txt" || fail "rapid --help does not list the commands"
 
