@@ -22,6 +22,18 @@ std::filesystem::path dataDir() {
   return (exe.parent_path() / RAPID_DATA_FROM_BIN).lexically_normal();
 }
 
+std::string dataDirHelp() {
+  std::string used;
+  try {
+    used = dataDir().string();
+  } catch (const std::runtime_error& e) {
+    used = e.what();
+  }
+  return "Data (motor files, the sim's rig file, channel maps, robot parameter files):\n"
+         "  $RAPID_DATA_DIR, else <prefix>/share/rapid beside <prefix>/bin/rapid; here:\n  " +
+         used + "\n";
+}
+
 std::optional<std::filesystem::path> findDataFile(const std::string& name_or_file,
                                                   const std::string& subdir) {
   if (std::filesystem::exists(name_or_file)) return name_or_file;

@@ -24,6 +24,9 @@ std::filesystem::path dataDir();
 std::optional<std::filesystem::path> findDataFile(const std::string& name_or_file,
                                                   const std::string& subdir);
 
+/// For `rapid --help`: where the data is looked for, and the directory this rapid uses.
+std::string dataDirHelp();
+
 /// The names findDataFile knows in <data>/<subdir> (the .json stems, sorted), each preceded by a
 /// space, or " none": for "not a name in <dir> (known: ...)" messages.
 std::string knownDataNames(const std::string& subdir);

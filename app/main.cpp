@@ -8,6 +8,7 @@
 #include <exception>
 
 #include "app/cli.h"
+#include "app/data_dir.h"
 
 namespace {
 
@@ -20,8 +21,8 @@ void printTopHelp(FILE* out) {
     std::fprintf(out, "  %-10.*s %.*s\n", static_cast<int>(c.name.size()), c.name.data(),
                  static_cast<int>(c.summary.size()), c.summary.data());
   }
-  std::fprintf(out, "\nRun 'rapid <command> --help' for a command's options.\n\n%s",
-               rapid::app::exitCodeHelp());
+  std::fprintf(out, "\nRun 'rapid <command> --help' for a command's options.\n\n%s\n%s",
+               rapid::app::exitCodeHelp(), rapid::app::dataDirHelp().c_str());
 }
 
 }  // namespace

@@ -60,6 +60,8 @@ fi
 run() { (cd "$scratch" && env -i PATH=/usr/bin:/bin HOME="$scratch/home" LANG=C.UTF-8 "${hide[@]}" "$@"); }
 run "$rapid" --help >"$scratch/help.txt" || fail "rapid --help failed"
 grep -q "^  run " "$scratch/help.txt" || fail "rapid --help does not list the commands"
+grep -qxF "  $root/usr/share/rapid" "$scratch/help.txt" ||
+  { cat "$scratch/help.txt" >&2; fail "rapid --help does not name $root/usr/share/rapid as its data"; }
 
 start=$(date +%s%N)
 run "$rapid" run --backend sim --motor maxon-amax22-64 --serial DEMO-001 --bolts 4 --nuts 0 \

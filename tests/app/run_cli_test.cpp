@@ -257,7 +257,9 @@ TEST_F(RunCli, DataDirectoryFromTheEnvironment) {
   const Result found = run(args);
   args[2] = "maxon-amax22-64";
   const Result shipped = run(args);
+  const Result help = run({"--help"});
   ::unsetenv("RAPID_DATA_DIR");
+  EXPECT_THAT(help.out, HasSubstr("here:\n  " + data.string() + "\n"));
   EXPECT_EQ(found.exit_code, 0) << found.err;
   EXPECT_TRUE(std::filesystem::exists(dir_ / "t.csv"));
   EXPECT_EQ(shipped.exit_code, 2) << shipped.err;
