@@ -129,8 +129,12 @@ void SwitchedSystem::stackExtra(const Eigen::VectorXd& q, const Eigen::VectorXd&
   if (ne > 0 && (ae.cols() != system_->dof() || be.size() != ne)) {
     throw std::invalid_argument("SwitchedSystem: the extra constraint has the wrong size");
   }
+  // Block assignments, not a comma initializer: Eigen's operator<< asserts on the empty blocks
+  // (no extra rows, or no permanent ones) that are the usual case here.
   Eigen::MatrixXd out(a.rows() + ne, system_->dof());
-  out << a.topRows(np), ae.topRows(ne), a.bottomRows(a.rows() - np);
+  out.topRows(np) = a.topRows(np);
+  if (ne > 0) out.middleRows(np, ne) = ae;
+  out.bottomRows(a.rows() - np) = a.bottomRows(a.rows() - np);
   b = Eigen::VectorXd::Zero(out.rows());
   if (ne > 0) b.segment(np, ne) = be;
   a = std::move(out);
