@@ -115,7 +115,7 @@ class FitWorkspace {
   FitWorkspace& operator=(FitWorkspace&&) noexcept;
   FitWorkspace(const FitWorkspace&) = delete;
   FitWorkspace& operator=(const FitWorkspace&) = delete;
-  struct Buffers;  ///< defined in motor_fit.cpp
+  struct Buffers;  ///< defined in ident/motor_fit_stages.h
 
  private:
   friend FitReport identifyMotor(const FitInput&, const FitOptions&, FitWorkspace&);
