@@ -58,6 +58,7 @@ void SimBackend::describe(TrialMetadata& metadata) const {
   metadata.set("backend", "sim");
   if (!options_.source.empty()) metadata.set("sim_source", options_.source);
   metadata.set("sim_seed", std::to_string(options_.seed));
+  describePlant(options_.plant, metadata);  // what a bench's own documentation would state
 }
 
 }  // namespace rapid::daq

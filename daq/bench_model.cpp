@@ -45,6 +45,9 @@ void BenchPlantParameters::validate() const {
   require(supply_noise_v >= 0.0, "supply_noise_v", supply_noise_v, ">= 0");
   require(supply_lsb_v >= 0.0, "supply_lsb_v", supply_lsb_v, ">= 0");
   require(substep_s > 0.0 && substep_s <= 1e-3, "substep_s", substep_s, "in (0, 1e-3]");
+  require(current_loop_tau_s > 0.0, "current_loop_tau_s", current_loop_tau_s, "> 0");
+  require(max_current_a > 0.0, "max_current_a", max_current_a, "> 0");
+  require(scale_per_count >= 0.0, "scale_per_count", scale_per_count, ">= 0 (0: rotary encoder)");
 }
 
 BenchPlant::BenchPlant(const BenchPlantParameters& parameters, std::uint64_t seed)
@@ -62,7 +65,9 @@ double BenchPlant::driveTorqueNm() const {
 
 BenchPlant::Input BenchPlant::inputs(double duty, double friction_sign, double noise) const {
   Input u;
-  u << duty * p_.supply_nominal_v, -p_.cs_nm * friction_sign + p_.offset_nm, noise;
+  // With a current drive the "duty" is the current set-point.
+  u << (p_.current_drive ? duty : duty * p_.supply_nominal_v),
+      -p_.cs_nm * friction_sign + p_.offset_nm, noise;
   return u;
 }
 
@@ -72,11 +77,17 @@ BenchPlant::Propagator BenchPlant::propagator(double duty, double dt, bool stuck
   Eigen::Matrix<double, n, n> m = Eigen::Matrix<double, n, n>::Zero();
   const double tau_filter_s = 1.0 / (2.0 * std::numbers::pi * p_.current_filter_hz);
   const double l = p_.inductance_h;
-  // Supply sag folds into an effective series resistance d²·R_int while the duty is held.
-  m(kCurrent, kCurrent) = -(p_.r_ohm + duty * duty * p_.supply_internal_ohm) / l;
-  m(kCurrent, kDrive + kStates) = 1.0 / l;
+  if (p_.current_drive) {
+    // The drive's current loop: τ_c·di/dt = i* − i, whatever the back-EMF.
+    m(kCurrent, kCurrent) = -1.0 / p_.current_loop_tau_s;
+    m(kCurrent, kDrive + kStates) = 1.0 / p_.current_loop_tau_s;
+  } else {
+    // Supply sag folds into an effective series resistance d²·R_int while the duty is held.
+    m(kCurrent, kCurrent) = -(p_.r_ohm + duty * duty * p_.supply_internal_ohm) / l;
+    m(kCurrent, kDrive + kStates) = 1.0 / l;
+  }
   if (!stuck) {
-    m(kCurrent, kSpeed) = -p_.k_nm_per_a / l;
+    if (!p_.current_drive) m(kCurrent, kSpeed) = -p_.k_nm_per_a / l;
     m(kSpeed, kCurrent) = p_.k_nm_per_a / p_.js_kgm2;
     m(kSpeed, kSpeed) = -p_.b_nm_s / p_.js_kgm2;
     m(kSpeed, kTorque + kStates) = 1.0 / p_.js_kgm2;
@@ -139,7 +150,8 @@ void BenchPlant::hold(double duty, double duration_s) {
                                 ": expected a finite value >= 0");
   }
   if (!std::isfinite(duty)) throw std::invalid_argument("BenchPlant::hold: duty is not finite");
-  duty = std::clamp(duty, -1.0, 1.0);
+  duty = p_.current_drive ? std::clamp(duty, -p_.max_current_a, p_.max_current_a)
+                          : std::clamp(duty, -1.0, 1.0);
   last_duty_ = duty;
   const auto steps = static_cast<long>(std::floor(duration_s / p_.substep_s));
   const double remainder = duration_s - static_cast<double>(steps) * p_.substep_s;
@@ -157,8 +169,11 @@ void BenchPlant::hold(double duty, double duration_s) {
 Sample BenchPlant::read() {
   Sample s;
   s.time_s = time_s_;
+  // A current drive's log holds no duty: its supply is taken as nominal (no sag modelled).
   const double supply_v =
-      p_.supply_nominal_v - p_.supply_internal_ohm * last_duty_ * state_(kCurrent);
+      p_.current_drive
+          ? p_.supply_nominal_v
+          : p_.supply_nominal_v - p_.supply_internal_ohm * last_duty_ * state_(kCurrent);
   // Quantised readings rounded to a decimal grid far below one ADC step, so trial files hold
   // short decimals (0.00495, not 0.0049499999999999995) as a logger would write them.
   s.supply_v =
@@ -167,28 +182,62 @@ Sample BenchPlant::read() {
       1e6;
   s.current_a =
       std::round(quantize(state_(kFiltered) + p_.current_offset_a, p_.current_lsb_a) * 1e7) / 1e7;
-  const double counts_per_rad = 4.0 * p_.encoder_cpr / (2.0 * std::numbers::pi);
-  s.encoder_counts = static_cast<std::int64_t>(std::floor(state_(kAngle) * counts_per_rad));
+  const double counts_per_unit = p_.scale_per_count > 0.0
+                                     ? 1.0 / p_.scale_per_count
+                                     : 4.0 * p_.encoder_cpr / (2.0 * std::numbers::pi);
+  s.encoder_counts = static_cast<std::int64_t>(std::floor(state_(kAngle) * counts_per_unit));
   return s;
 }
 
-Trial simulateTrial(BenchPlant& plant, std::span<const double> duties, double sample_rate_hz) {
-  if (!(sample_rate_hz > 0.0))
+void describePlant(const BenchPlantParameters& p, TrialMetadata& metadata) {
+  metadata.set("current_filter_hz", shortestDecimal(p.current_filter_hz));
+  if (p.current_drive) {
+    metadata.set("drive", "current");
+  } else {
+    metadata.set("motor_inductance_h", shortestDecimal(p.inductance_h));
+  }
+  if (p.scale_per_count > 0.0) {
+    metadata.set("axis", "linear");
+    metadata.set("scale_m_per_count", shortestDecimal(p.scale_per_count));
+  }
+}
+
+namespace {
+
+Trial emptyTrial(const BenchPlant& plant, double sample_rate_hz) {
+  if (!(sample_rate_hz > 0.0)) {
     throw std::invalid_argument("simulateTrial: sample rate must be > 0");
+  }
   Trial trial;
   trial.metadata.set("trial_kind", "sweep");
   trial.metadata.set("sample_rate_hz", shortestDecimal(sample_rate_hz));
   trial.metadata.set("encoder_cpr", std::to_string(plant.parameters().encoder_cpr));
   trial.metadata.set("supply_nominal_v", shortestDecimal(plant.parameters().supply_nominal_v));
-  trial.reserve(duties.size());
+  describePlant(plant.parameters(), trial.metadata);
+  return trial;
+}
+
+}  // namespace
+
+Trial simulateTrial(BenchPlant& plant, std::span<const double> duties, double sample_rate_hz) {
+  return simulateClosedLoop(plant, duties.size(), sample_rate_hz,
+                            [&](const Sample&, std::size_t k) { return duties[k]; });
+}
+
+Trial simulateClosedLoop(BenchPlant& plant, std::size_t samples, double sample_rate_hz,
+                         const std::function<double(const Sample&, std::size_t)>& command) {
+  Trial trial = emptyTrial(plant, sample_rate_hz);
+  trial.reserve(samples);
   const double h = 1.0 / sample_rate_hz;
   const double t0 = plant.timeS();
-  for (std::size_t k = 0; k < duties.size(); ++k) {
+  const bool current = plant.parameters().current_drive;
+  for (std::size_t k = 0; k < samples; ++k) {
     Sample s = plant.read();
     s.time_s = t0 + static_cast<double>(k) * h;  // the loop's nominal tick time
-    s.duty = std::clamp(duties[k], -1.0, 1.0);
+    const double written = command(s, k);
+    s.duty = current ? 0.0 : std::clamp(written, -1.0, 1.0);
     trial.append(s);
-    plant.hold(s.duty, h);
+    plant.hold(written, h);
   }
   return trial;
 }

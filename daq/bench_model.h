@@ -14,8 +14,16 @@
 // Sensors, as on the bench (section 5.3.2): the Hall current sensor's wide-band noise passes the
 // 93 Hz RC filter and is then sampled by the ADC (quantised); the supply is sampled through the
 // divider with noise; the encoder counts 4·CPR per turn (quantised angle).
+//
+// Two variants for other benches. A current-controlled drive (servo amplifier, ODrive- or moteus-
+// class controller): the command is a current set-point that the drive's current loop follows
+// as τ_c·di/dt = i* − i (enough voltage headroom assumed), no PWM duty, no supply sag. A linear
+// axis: the same equations with position (m), speed (m/s), mass (kg), viscous (N·s/m) and
+// Coulomb (N) friction and a force command (k = 1 N per unit); the scale counts position with
+// `scale_per_count` (m) instead of 4·CPR per turn.
 
 #include <cstdint>
+#include <functional>
 #include <random>
 
 #include <Eigen/Dense>
@@ -49,6 +57,11 @@ struct BenchPlantParameters {
   double supply_noise_v = 0.01;     ///< RMS noise of the supply reading
   double supply_lsb_v = 0.00046;    ///< ADC step through the 2:3 divider
   double substep_s = 2.0e-5;        ///< exact-propagation sub-step
+  // Drive and axis variants (see the file comment).
+  bool current_drive = false;          ///< the command is a current set-point (A), not a duty
+  double current_loop_tau_s = 1.6e-4;  ///< the drive's current-loop time constant (1 kHz band)
+  double max_current_a = 20.0;         ///< the drive's current limit (set-points are clamped)
+  double scale_per_count = 0.0;        ///< > 0: a linear scale of this resolution (m per count)
 
   /// Throws std::invalid_argument naming the field, its value and the constraint.
   void validate() const;
@@ -62,7 +75,8 @@ class BenchPlant {
 
   /// Samples the sensors now (time, supply, current, counts; duty left 0).
   [[nodiscard]] Sample read();
-  /// Applies `duty` (clamped to [-1, 1]) for `duration_s`, integrating the plant.
+  /// Applies `duty` (clamped to [-1, 1]; with a current drive, the current set-point clamped to
+  /// ±max_current_a) for `duration_s`, integrating the plant.
   void hold(double duty, double duration_s);
 
   // Truth, for tests.
@@ -103,7 +117,18 @@ class BenchPlant {
 
 /// Runs `duties` through the plant the way the 100 Hz loop does (read row k, write duty k, hold
 /// it one period) and returns the trial; metadata carries the sample rate, encoder CPR and nominal
-/// supply. The acquisition session does the same through the sim backend, plus pacing and safety.
+/// supply, and what the bench knows of itself (describePlant). The acquisition session does the
+/// same through the sim backend, plus pacing and safety.
 Trial simulateTrial(BenchPlant& plant, std::span<const double> duties, double sample_rate_hz);
+
+/// The same in closed loop: `command(sample, k)` gives the command written after row k is read
+/// (a duty, or a current set-point with a current drive). With a current drive the trial's duty
+/// column is 0 (the log holds no voltage) and its metadata says `drive: current`.
+Trial simulateClosedLoop(BenchPlant& plant, std::size_t samples, double sample_rate_hz,
+                         const std::function<double(const Sample&, std::size_t)>& command);
+
+/// The trial metadata the simulated bench knows of itself: current_filter_hz,
+/// motor_inductance_h, and for the variants drive: current, axis: linear with scale_m_per_count.
+void describePlant(const BenchPlantParameters& p, TrialMetadata& metadata);
 
 }  // namespace rapid::daq

@@ -1,7 +1,9 @@
 #include "ident/motor_fit.h"
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "ident/motor_fit_stages.h"
@@ -41,26 +43,63 @@ FitMethod fitMethodFromString(std::string_view s) {
 }
 
 void FitOptions::validate() const {
-  requireOption(smoothing_window_samples >= 1 && smoothing_window_samples % 2 == 1,
-                "smoothing_window_samples", smoothing_window_samples, "an odd number >= 1");
-  requireOption(std::isfinite(smoothing_sigma_samples) && smoothing_sigma_samples > 0.0,
-                "smoothing_sigma_samples", smoothing_sigma_samples, "a finite number > 0");
+  requireOption(std::isfinite(smoothing_window_s) && smoothing_window_s >= 0.0,
+                "smoothing_window_s", smoothing_window_s, "a finite number >= 0");
+  requireOption(std::isfinite(smoothing_sigma_s) && smoothing_sigma_s > 0.0, "smoothing_sigma_s",
+                smoothing_sigma_s, "a finite number > 0");
+  if (smoothing_window_samples) {
+    requireOption(*smoothing_window_samples >= 1 && *smoothing_window_samples % 2 == 1,
+                  "smoothing_window_samples", *smoothing_window_samples, "an odd number >= 1");
+  }
+  if (smoothing_sigma_samples) {
+    requireOption(std::isfinite(*smoothing_sigma_samples) && *smoothing_sigma_samples > 0.0,
+                  "smoothing_sigma_samples", *smoothing_sigma_samples, "a finite number > 0");
+  }
   requireOption(std::isfinite(min_speed_counts_per_sample) && min_speed_counts_per_sample > 0.0,
                 "min_speed_counts_per_sample", min_speed_counts_per_sample, "> 0");
   requireOption(std::isfinite(current_filter_hz) && current_filter_hz > 0.0, "current_filter_hz",
                 current_filter_hz, "> 0");
-  requireOption(row_stride >= 1 && row_stride <= 8, "row_stride", row_stride, "in [1, 8]");
+  if (inductance_h) {
+    requireOption(std::isfinite(*inductance_h) && *inductance_h >= 0.0, "inductance_h",
+                  *inductance_h, "a finite number >= 0 (H)");
+  }
+  requireOption(std::isfinite(row_spacing_s) && row_spacing_s >= 0.0, "row_spacing_s",
+                row_spacing_s, "a finite number >= 0");
+  if (row_stride) {
+    requireOption(*row_stride >= 1 && *row_stride <= 1000, "row_stride", *row_stride,
+                  "in [1, 1000]");
+  }
   if (known_k_nm_per_a) {
     requireOption(std::isfinite(*known_k_nm_per_a) && *known_k_nm_per_a > 0.0, "known_k_nm_per_a",
                   *known_k_nm_per_a, "> 0");
+  }
+  if (torque_only && !known_k_nm_per_a) {
+    throw std::invalid_argument(
+        "FitOptions.torque_only: needs known_k_nm_per_a (the torque balance alone cannot fix the "
+        "scale of k, J_S, b, c_S)");
   }
 }
 
 Corrections FitOptions::effectiveCorrections() const {
   if (corrections) return *corrections;
-  if (method == FitMethod::kPaper)
-    return Corrections{false, false, false, false, false, false, false, false};
+  if (method == FitMethod::kPaper) return Corrections::none();
   return Corrections{};
+}
+
+FitOptions::Sampled FitOptions::sampledAt(double sample_rate_hz) const {
+  Sampled s;
+  // The nearest odd number of taps to the window in seconds.
+  s.window =
+      smoothing_window_samples
+          ? *smoothing_window_samples
+          : 2 * static_cast<int>(std::lround((smoothing_window_s * sample_rate_hz - 1.0) / 2.0)) +
+                1;
+  s.window = std::max(s.window, 1);
+  s.sigma = smoothing_sigma_samples ? *smoothing_sigma_samples : smoothing_sigma_s * sample_rate_hz;
+  s.stride = row_stride
+                 ? *row_stride
+                 : std::max(1, static_cast<int>(std::lround(row_spacing_s * sample_rate_hz)));
+  return s;
 }
 
 FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
@@ -82,20 +121,48 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options, FitWorksp
     throw std::invalid_argument("identifyMotor: sample_rate_hz must be > 0");
   }
   if (in.encoder_cpr <= 0) throw std::invalid_argument("identifyMotor: encoder_cpr must be > 0");
+  if (!(in.units_per_count >= 0.0) || !std::isfinite(in.units_per_count)) {
+    throw std::invalid_argument("identifyMotor: units_per_count must be >= 0");
+  }
   if (n < 2 * stages::kMinRowsPerEquation) {
     throw IdentificationRefused("the trial has " + std::to_string(n) + " samples; at least " +
                                 std::to_string(2 * stages::kMinRowsPerEquation) + " are needed");
   }
   const Corrections fix = options.effectiveCorrections();
-  const stages::Signals sig = stages::computeSignals(in, options, fix, ws);
-  stages::computeRegressorCorrections(in, sig, fix, ws);
-  const stages::BalanceComponents volt = stages::voltageBalance(in, sig, options, fix, ws);
-  const stages::BalanceComponents tq = stages::torqueBalance(in, sig, options, fix, ws);
-  const stages::StackedSystem system(
-      volt, tq, stages::Layout::make(options.known_k_nm_per_a.has_value(), options.fit_offset),
-      options.known_k_nm_per_a.value_or(0.0));
-  return stages::makeReport(system, stages::solveAndRefine(system, fix), sig, n, options, fix, volt,
-                            tq);
+  if (!options.torque_only &&
+      std::all_of(in.duty.begin(), in.duty.end(), [](double d) { return d == 0.0; })) {
+    throw IdentificationRefused(
+        "the duty column is all zero: the trial carries no voltage excitation (a log of a "
+        "current-controlled drive?); identify the torque balance alone with --torque-only and "
+        "--k-nm-per-a K (FitOptions::torque_only)");
+  }
+  const stages::Layout layout = stages::Layout::make(options.known_k_nm_per_a.has_value(),
+                                                     options.fit_offset, options.torque_only);
+  std::optional<double> r_for_tau_e;
+  for (int pass = 0;; ++pass) {
+    const stages::Signals sig = stages::computeSignals(in, options, fix, ws, r_for_tau_e);
+    stages::computeRegressorSignals(in, sig, fix, ws);
+    const stages::BalanceComponents volt = options.torque_only
+                                               ? stages::BalanceComponents{}
+                                               : stages::voltageBalance(in, sig, options, fix, ws);
+    const stages::BalanceComponents tq = stages::torqueBalance(in, sig, options, fix, ws);
+    const stages::StackedSystem system(volt, tq, layout, options.known_k_nm_per_a.value_or(0.0));
+    FitReport report = stages::makeReport(system, stages::solveAndRefine(system, fix), sig, n,
+                                          options, fix, volt, tq);
+    // The first pass took τ_e = L/r from a quick estimate of r. An error δ in τ_e moves r by
+    // about δ·k²/J_S (the lag trades against the resistance), so pass again with the fitted r
+    // when that shift would exceed 1e-5 of r.
+    if (pass == 0 && sig.tau_e_s > 0.0) {
+      const double tau_fit = *options.inductance_h / report.r_ohm.value;
+      const double shift = std::abs(tau_fit - sig.tau_e_s) * report.k_nm_per_a.value *
+                           report.k_nm_per_a.value / (report.js_kgm2.value * report.r_ohm.value);
+      if (shift > 1e-5) {
+        r_for_tau_e = report.r_ohm.value;
+        continue;
+      }
+    }
+    return report;
+  }
 }
 
 MotorOwnParameters recoverMotorOwn(const FitReport& fit, const RigCalibration& rig, int bolts,

@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "ident/rig.h"
 
@@ -31,31 +32,64 @@ struct Corrections {
   bool point_speed = true;           ///< regressor speeds by the 4th-order stencil, not eq. 4.2
   bool duty_step_kinks = true;       ///< correct point speeds for the kink at each duty step
   bool consistent_smoothing = true;  ///< every signal of a balance gets the same smoothing
-  bool current_filter_lag = true;    ///< compensate the RC lag of the current sensor
+  bool current_filter_lag = true;    ///< model the lags between voltage and current sample
   bool interval_current = true;      ///< torque balance on hold intervals, interval-mean current
   bool reversal_guard = true;        ///< drop rows whose stencils touch a stop or a reversal
   bool weight_balances = true;       ///< weight each balance by 1 / its residual RMS
+  /// The voltage balance regresses the measured (noisy) current on the voltage and the speed,
+  /// i = V/r − (k/r)·ω, instead of V on the current: current noise then does not bias r.
+  bool current_as_output = true;
+  /// Model the supply's sag under load (V_S = V_0 − R_S·duty·i, R_S from the supply column):
+  /// within a held duty the armature sees the extra series resistance duty²·R_S.
+  bool supply_sag = true;
+  /// Every correction off: the seed's plain pipeline.
+  static Corrections none() {
+    return Corrections{false, false, false, false, false, false, false, false, false, false};
+  }
 };
 
 struct FitOptions {
   FitMethod method = FitMethod::kWeighted;
   /// Overrides the method's corrections (studies and tests); unset: the method decides.
   std::optional<Corrections> corrections;
-  double current_filter_hz = 93.0;       ///< RC cut-off of the current sensor (section 5.3.2)
-  int smoothing_window_samples = 21;     ///< centred Gaussian window, odd, >= 1 (1 = none)
-  double smoothing_sigma_samples = 3.5;  ///< Gaussian σ in samples
-  /// Samples with |ω| below this many encoder counts per sample period are "not moving".
+  double current_filter_hz = 93.0;  ///< RC cut-off of the current sensor (section 5.3.2)
+  /// Armature inductance (motor data sheet, or the trial's motor_inductance_h). With it the
+  /// electrical time constant L/r is modelled exactly; unset, it is taken as 0 and the report
+  /// says how much an unmodelled L/r would bias r.
+  std::optional<double> inductance_h;
+  /// Centred Gaussian smoothing of every balance, in seconds so that it means the same at any
+  /// sample rate: the window is the nearest odd number of samples, σ = smoothing_sigma_s·rate.
+  double smoothing_window_s = 0.21;
+  double smoothing_sigma_s = 0.035;
+  /// The window (odd, >= 1; 1 = none) and σ in samples instead, when set.
+  std::optional<int> smoothing_window_samples;
+  std::optional<double> smoothing_sigma_samples;
+  /// Samples with |ω| below this many encoder counts per sample period are "not moving". Counts
+  /// per sample on purpose: that is the resolution of the encoder speed at any rate.
   double min_speed_counts_per_sample = 1.0;
-  /// Evaluate the smoothed balances at every n-th sample only. The Gaussian makes neighbouring
-  /// rows nearly redundant, so this costs no accuracy (docs/identification.md). Ignored (1)
-  /// when the balances are not smoothed (the paper method).
-  int row_stride = 4;
+  /// Evaluate the smoothed balances at rows about this far apart only (row stride
+  /// max(1, round(row_spacing_s·rate))). The Gaussian makes neighbouring rows nearly redundant,
+  /// so this costs no accuracy (docs/identification.md). Ignored (stride 1) when the balances are
+  /// not smoothed (the paper method).
+  double row_spacing_s = 0.04;
+  std::optional<int> row_stride;           ///< the stride in samples instead, when set
   std::optional<double> known_k_nm_per_a;  ///< fit J_S, b, c_S (and r) with k given
   bool fit_offset = false;                 ///< add a constant torque offset term
+  /// The torque balance alone, for current-controlled drives whose logs hold no meaningful
+  /// voltage: J_S, b, c_S (and the offset) with k given (known_k_nm_per_a required); r is not
+  /// identified. The duty and supply columns are ignored.
+  bool torque_only = false;
   /// Throws std::invalid_argument naming the field, its value and the constraint.
   void validate() const;
   /// The corrections in force: `corrections` if set, else those of `method`.
   [[nodiscard]] Corrections effectiveCorrections() const;
+  /// The smoothing window (odd taps), σ (samples) and row stride in force at `sample_rate_hz`.
+  struct Sampled {
+    int window = 21;
+    double sigma = 3.5;
+    int stride = 4;
+  };
+  [[nodiscard]] Sampled sampledAt(double sample_rate_hz) const;
 };
 
 /// Columns of a sweep trial, as recorded (row k: sensors at time k, then duty k written).
@@ -67,6 +101,11 @@ struct FitInput {
   std::span<const std::int64_t> encoder_counts;
   double sample_rate_hz = 100.0;
   int encoder_cpr = 2500;
+  /// > 0: the position per count in SI units instead of 2π/(4·encoder_cpr) rad, e.g. a linear
+  /// scale's metres per count. A linear axis is the same model in translation: position (m),
+  /// speed (m/s), J_S a mass (kg), b in N·s/m, c_S and the offset in N, and k the force per unit of
+  /// the current column (1 when that column holds the force in N).
+  double units_per_count = 0.0;
 };
 
 struct ParameterEstimate {
@@ -80,7 +119,13 @@ struct FitReport {
   FitMethod method = FitMethod::kWeighted;
   ParameterEstimate r_ohm, k_nm_per_a, js_kgm2, b_nm_s, cs_nm;
   std::optional<ParameterEstimate> offset_nm;
+  /// Torque-only: how far the sampled current of the drive lags its interval mean, λ·h
+  /// (≈ the current loop's time constant), estimated with J_S, b, c_S.
+  std::optional<ParameterEstimate> current_lag_s;
   bool k_was_given = false;
+  bool torque_only = false;  ///< the torque balance alone (r_ohm is NaN)
+  /// Parameters the fit could not identify (JSON names, e.g. "r_ohm" for torque_only).
+  std::vector<std::string> not_identified;
   double mse_v2 = 0.0, rmse_v = 0.0;    ///< voltage balance residuals (V², V)
   double mse_nm2 = 0.0, rmse_nm = 0.0;  ///< torque balance residuals (N²·m², N·m)
   double r2 = 0.0;                      ///< R² of section 4.5 over the stacked system
@@ -90,6 +135,11 @@ struct FitReport {
   std::size_t n_rows = 0;               ///< rows of the stacked regression (after row_stride)
   std::size_t n_still = 0;              ///< excluded: not moving
   std::size_t n_edge = 0;               ///< excluded: stencils do not fit
+  double electrical_tau_s = 0.0;        ///< L/r modelled (0 without an inductance)
+  double current_filter_tau_s = 0.0;    ///< the current sensor's RC time constant modelled
+  double supply_r_ohm = 0.0;            ///< supply internal resistance R_S modelled (sag)
+  /// What the trial cannot support well, each with its reason (the numbers are still reported).
+  std::vector<std::string> warnings;
 };
 
 /// Motor's own inertia and friction recovered with a rig calibration (eqs. 2.9, 2.11).

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <numbers>
@@ -10,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "ident/lag_model.h"
 #include "ident/signal.h"
 #include "ident/simd_clones.h"
 
@@ -160,42 +162,103 @@ Eigen::MatrixXd reduceComponents(FitWorkspace::Buffers& ws, std::size_t rows) {
 
 }  // namespace
 
-Layout Layout::make(bool k_given, bool offset) {
+Layout Layout::make(bool k_given, bool offset, bool torque_only) {
   Layout l;
-  l.k_given = k_given;
+  l.k_given = k_given || torque_only;
   l.offset = offset;
+  l.torque_only = torque_only;
   int next = 0;
-  l.r = next++;
-  if (!k_given) l.k = next++;
+  l.r = torque_only ? -1 : next++;
+  if (!l.k_given) l.k = next++;
   l.js = next++;
   l.b = next++;
   l.cs = next++;
   if (offset) l.off = next++;
+  if (torque_only) l.lag = next++;
   l.count = next;
   return l;
 }
 
 // --- 1. Signals ---------------------------------------------------------------------------------
 
+namespace {
+
+/// r from the voltage balance on unsmoothed samples (every 4th moving one), written with the
+/// current as the output, i = V/r − (k/r)·(ω − τ_f·α): good to a fraction of a per cent, enough
+/// for τ_e = L/r before the real fit.
+double quickResistance(const FitInput& in, const Signals& sig, const FitWorkspace::Buffers& ws) {
+  double vv = 0.0, vw = 0.0, ww = 0.0, vy = 0.0, wy = 0.0;
+  for (std::size_t k = 1; k < ws.motion.size(); k += 4) {
+    if (ws.motion[k] == 0) continue;
+    const double v = in.duty[k - 1] * in.supply_v[k];
+    if (k < 2 || k + 2 >= ws.motion.size()) continue;
+    const double* t = ws.theta.data() + k;
+    const double accel =
+        (-t[-2] + 16.0 * t[-1] - 30.0 * t[0] + 16.0 * t[1] - t[2]) / (12.0 * sig.h_s * sig.h_s);
+    const double w = ws.omega_point[k] - sig.tau_s * accel;
+    const double y = in.current_a[k];
+    if (!std::isfinite(v) || !std::isfinite(w) || !std::isfinite(y)) continue;
+    vv += v * v;
+    vw += v * w;
+    ww += w * w;
+    vy += v * y;
+    wy += w * y;
+  }
+  const double det = vv * ww - vw * vw;
+  if (!(det > 0.0)) return kNaN;
+  const double inv_r = (vy * ww - wy * vw) / det;
+  return inv_r > 0.0 ? 1.0 / inv_r : kNaN;
+}
+
+/// R_S from the supply readings, V_S,k = V_0 − R_S·duty_{k−1}·i_k (least squares with an
+/// intercept; 0 when the duty·current does not vary, e.g. a supply column held constant).
+double supplyResistance(const FitInput& in) {
+  double n = 0.0, sx = 0.0, sy = 0.0, sxx = 0.0, sxy = 0.0;
+  for (std::size_t k = 1; k < in.supply_v.size(); ++k) {
+    const double x = in.duty[k - 1] * in.current_a[k];
+    const double y = in.supply_v[k];
+    if (!std::isfinite(x) || !std::isfinite(y)) continue;
+    n += 1.0;
+    sx += x;
+    sy += y;
+    sxx += x * x;
+    sxy += x * y;
+  }
+  const double var = sxx - sx * sx / std::max(n, 1.0);
+  if (!(var > 1e-12 * std::max(sxx, 1e-300))) return 0.0;
+  return -(sxy - sx * sy / n) / var;
+}
+
+}  // namespace
+
 Signals computeSignals(const FitInput& in, const FitOptions& options, const Corrections& fix,
-                       FitWorkspace::Buffers& ws) {
+                       FitWorkspace::Buffers& ws, std::optional<double> r_for_tau_e_ohm) {
   const std::size_t n = in.time_s.size();
   Signals sig;
   sig.h_s = 1.0 / in.sample_rate_hz;
   sig.tau_s =
       fix.current_filter_lag ? 1.0 / (2.0 * std::numbers::pi * options.current_filter_hz) : 0.0;
-  sig.rad_per_count = 2.0 * std::numbers::pi / (4.0 * in.encoder_cpr);
+  sig.rad_per_count = in.units_per_count > 0.0 ? in.units_per_count
+                                               : 2.0 * std::numbers::pi / (4.0 * in.encoder_cpr);
+  sig.torque_only = options.torque_only;
+  sig.sampled = options.sampledAt(in.sample_rate_hz);
   ws.theta.resize(n);
   for (std::size_t k = 0; k < n; ++k) {
     ws.theta[k] = static_cast<double>(in.encoder_counts[k]) * sig.rad_per_count;
   }
   ws.omega5.resize(n);
   fivePointDerivative(ws.theta, sig.h_s, ws.omega5);  // eq. 4.2
-  sig.kernel = gaussianKernel(options.smoothing_window_samples, options.smoothing_sigma_samples);
-  ws.smoothed_omega5.resize(n);
-  smoothCentered(ws.omega5, sig.kernel, ws.smoothed_omega5);
-  ws.alpha.resize(n);
-  fivePointDerivative(ws.smoothed_omega5, sig.h_s, ws.alpha);  // dω/dt, section 4.2.2
+  sig.kernel = gaussianKernel(sig.sampled.window, sig.sampled.sigma);
+  // The seed's dω/dt (eq. 4.2 on the Gaussian-smoothed ω, section 4.2.2), which only the
+  // approximations without point speeds or without the interval balance use.
+  if (!fix.point_speed || (!fix.interval_current && !fix.consistent_smoothing)) {
+    ws.smoothed_omega5.resize(n);
+    smoothCentered(ws.omega5, sig.kernel, ws.smoothed_omega5);
+    ws.alpha.resize(n);
+    fivePointDerivative(ws.smoothed_omega5, sig.h_s, ws.alpha);
+  } else {
+    ws.alpha.clear();
+  }
   if (fix.point_speed) {
     ws.omega_point.resize(n);
     fourthOrderDerivative(ws.theta, sig.h_s, ws.omega_point);
@@ -221,49 +284,269 @@ Signals computeSignals(const FitInput& in, const FitOptions& options, const Corr
       ws.motion[k] = 0;
     }
   }
+  // The lags and the sag are modelled with the exact (point-speed) regressors only, and matter
+  // only with a voltage balance.
+  if (!(fix.point_speed && fix.align_duty) || options.torque_only) return sig;
+  sig.r_quick_ohm = quickResistance(in, sig, ws);
+  if (fix.current_filter_lag && options.inductance_h && *options.inductance_h > 0.0) {
+    const double r = r_for_tau_e_ohm ? *r_for_tau_e_ohm : sig.r_quick_ohm;
+    if (std::isfinite(r) && r > 0.0) sig.tau_e_s = *options.inductance_h / r;
+  }
+  if (fix.supply_sag) sig.supply_r_ohm = supplyResistance(in);
   return sig;
 }
 
-// --- 2. Regressor corrections -------------------------------------------------------------------
+// --- 2. Regressor signals -----------------------------------------------------------------------
 
 bool correctsKinks(const Corrections& fix) {
   return fix.point_speed && fix.duty_step_kinks;
 }
 
-void computeRegressorCorrections(const FitInput& in, const Signals& sig, const Corrections& fix,
-                                 FitWorkspace::Buffers& ws) {
-  // The corrections below depend on κ = k/(J_S·r) and ρ = k/r, which come from a pre-fit. They
-  // enter every regressor linearly, and smoothing is linear, so each raw component is smoothed
-  // once and a refinement pass is only a linear combination of the smoothed components.
-  //
-  // Point speeds: with point_speed, the fourth-order stencil. Each duty step makes the
-  // acceleration jump by δ_m = κ·ΔV̄_m (the current follows the step at once), a kink the stencil
-  // misreads by e_k = (h/24)·(4δ_k − δ_{k−1} − δ_{k+1}); so ω(t_k) = ω4_k − κ·E_k with E the same
-  // stencil on ΔV̄. The current sample balances the speed at t_k⁻ − τ (RC lag), using the
-  // acceleration just before the step, α_k − δ_k/2: ω_read = ω4 − τα + κ·(τ·ΔV̄/2 − E).
+namespace {
+
+// Five-point stencils on θ at k − 2 … k + 2: the 4th-order first derivative (ω), and the second,
+// third and fourth derivatives (ω', ω'', ω''').
+constexpr std::array<double, 5> kS4{1.0, -8.0, 0.0, 8.0, -1.0};      // / 12h
+constexpr std::array<double, 5> kD2{-1.0, 16.0, -30.0, 16.0, -1.0};  // / 12h²
+constexpr std::array<double, 5> kD3{-1.0, 2.0, 0.0, -2.0, 1.0};      // / 2h³
+constexpr std::array<double, 5> kD4{1.0, -4.0, 6.0, -4.0, 1.0};      // / h⁴
+
+/// The stencil of (H·ω)(t_k) ≈ ω − T1·ω' + T2·ω'' − T3·ω''' on θ, for the lag chain `lags`.
+std::array<double, 5> laggedSpeedStencil(const LagChain& lags, double h) {
+  const double t1 = lags.moment(1), t2 = lags.moment(2), t3 = lags.moment(3);
+  std::array<double, 5> c{};
+  for (std::size_t i = 0; i < 5; ++i) {
+    c[i] = kS4[i] / (12.0 * h) - t1 * kD2[i] / (12.0 * h * h) + t2 * kD3[i] / (2.0 * h * h * h) -
+           t3 * kD4[i] / (h * h * h * h);
+  }
+  return c;
+}
+
+/// ∫h_H(s)·(s mod h) ds = T1 − h·Σ_{m≥1} (1 − S(m·h)), S the lags' step response.
+double sawtoothWeight(const LagChain& lags, double h) {
+  double slowest = 0.0;
+  for (double tau : lags.taus()) slowest = std::max(slowest, tau);
+  const int count = 2 + static_cast<int>(std::ceil(40.0 * slowest / h));
+  const std::vector<double> step = lags.polynomialResponse(0, h, count);
+  double tail = 0.0;
+  for (int m = 1; m < count; ++m) tail += 1.0 - step[static_cast<std::size_t>(m)];
+  return lags.moment(1) - h * tail;
+}
+
+/// out[k] = Σ_i c[i]·x[k + i − 2] for k in [0, n) (x and out pointing at the first centre).
+RAPID_SIMD_CLONES void fiveTapStencil(const std::array<double, 5>& c, const double* x,
+                                      std::size_t n, double* out) {
+  for (std::size_t k = 0; k < n; ++k) {
+    out[k] = c[0] * x[k - 2] + c[1] * x[k - 1] + c[2] * x[k] + c[3] * x[k + 1] + c[4] * x[k + 2];
+  }
+}
+
+/// out[k] += w·x[k − shift] for k in [0, n): one tap of a convolution, over all samples at once
+/// so that it vectorises (each output still sums its taps in the same order).
+RAPID_SIMD_CLONES void addTap(double w, const double* x, std::ptrdiff_t shift, std::size_t n,
+                              double* out) {
+  const double* src = x - shift;
+  for (std::size_t k = 0; k < n; ++k) out[k] += w * src[k];
+}
+
+/// out[k] = Σ_t kernel[t]·dv[k − lo − t], dv taken as 0 outside [0, size); entries at either
+/// end below `negligible` are skipped (most kernels are a few taps wide once the lags decayed).
+/// `padded` is scratch.
+void convolveSteps(const std::vector<double>& kernel, int lo, double negligible, const Vec& dv,
+                   Vec& out, Vec& padded) {
+  std::ptrdiff_t first = 0, last = static_cast<std::ptrdiff_t>(kernel.size());
+  while (first < last && std::abs(kernel[static_cast<std::size_t>(first)]) <= negligible) ++first;
+  while (last > first && std::abs(kernel[static_cast<std::size_t>(last - 1)]) <= negligible) --last;
+  const std::size_t n = dv.size();
+  out.assign(n, 0.0);
+  if (first == last) return;
+  // dv with zeros on both sides, so that every tap reads in bounds.
+  const std::ptrdiff_t reach = std::max(std::abs(lo + first), std::abs(lo + last - 1)) + 1;
+  padded.assign(n + 2 * static_cast<std::size_t>(reach), 0.0);
+  std::copy(dv.begin(), dv.end(), padded.begin() + reach);
+  const double* x = padded.data() + reach;
+  for (std::ptrdiff_t t = first; t < last; ++t) {
+    addTap(kernel[static_cast<std::size_t>(t)], x, lo + t, n, out.data());
+  }
+}
+
+}  // namespace
+
+KinkKernels kinkKernels(double h_s, double tau_e_s, double tau_f_s) {
+  const LagChain electrical({tau_e_s});
+  const LagChain full({tau_e_s, tau_f_s});
+  // A step ΔV̄ at t_m makes the current rise as (ΔV̄/r)·(1 − e^{−t/τ_e}), so the speed responds
+  // with κ·ΔV̄·G, G the unit ramp through the electrical lag, and the angle with κ·ΔV̄·Γ, Γ = ∫G.
+  // Through the lags, (H·ω) sees κ·ΔV̄·(H_e²H_f ramp), (H_e·ω) κ·ΔV̄·(H_e² ramp).
+  const double slowest = std::max(tau_e_s, tau_f_s);
+  const int hi = 2 + static_cast<int>(std::ceil(40.0 * slowest / h_s));  // e^{−40}: negligible
+  const int count = hi + 3;
+  const std::vector<double> g = electrical.polynomialResponse(1, h_s, count);
+  const std::vector<double> gamma = electrical.polynomialResponse(2, h_s, count);
+  const std::vector<double> hg =
+      LagChain({tau_e_s, tau_f_s, tau_e_s}).polynomialResponse(1, h_s, count);
+  const std::vector<double> heg = LagChain({tau_e_s, tau_e_s}).polynomialResponse(1, h_s, count);
+  std::array<double, 5> s4{};
+  for (std::size_t i = 0; i < 5; ++i) s4[i] = kS4[i] / (12.0 * h_s);
+  const std::array<double, 5> op_full = laggedSpeedStencil(full, h_s);
+  const std::array<double, 5> op_electrical = laggedSpeedStencil(electrical, h_s);
+  // Γ at offsets n − 2 … n + 2 from the step (zero before it).
+  const auto onGamma = [&](const std::array<double, 5>& c, int n) {
+    double sum = 0.0;
+    for (int i = -2; i <= 2; ++i) {
+      const int idx = n + i;
+      if (idx > 0) sum += c[static_cast<std::size_t>(i + 2)] * gamma[static_cast<std::size_t>(idx)];
+    }
+    return sum;
+  };
+  KinkKernels kk;
+  kk.lo = -1;
+  double largest = 0.0;
+  for (int n = kk.lo; n <= hi; ++n) {
+    const auto at = [&](const std::vector<double>& f) {
+      return n > 0 ? f[static_cast<std::size_t>(n)] : 0.0;
+    };
+    kk.e.push_back(onGamma(s4, n) - at(g));
+    kk.cw.push_back(at(hg) - onGamma(op_full, n));
+    kk.ce.push_back(at(heg) - onGamma(op_electrical, n));
+    largest =
+        std::max({largest, std::abs(kk.e.back()), std::abs(kk.cw.back()), std::abs(kk.ce.back())});
+  }
+  // Drop the tail below 1e-15 of the largest entry (the lags have decayed).
+  while (kk.e.size() > 4 && std::max({std::abs(kk.e.back()), std::abs(kk.cw.back()),
+                                      std::abs(kk.ce.back())}) < 1e-15 * largest) {
+    kk.e.pop_back();
+    kk.cw.pop_back();
+    kk.ce.pop_back();
+  }
+  return kk;
+}
+
+void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corrections& fix,
+                             FitWorkspace::Buffers& ws) {
+  // The corrections below depend on κ = k/(J_S·r), ρ = k/r and 1/r, which come from a pre-fit.
+  // They enter every regressor linearly, and smoothing is linear, so each raw component is
+  // smoothed once and a refinement pass is only a linear combination of the smoothed components.
   const std::size_t n = in.time_s.size();
+  const double h = sig.h_s;
   const bool kinks = correctsKinks(fix);
-  Vec& dv = ws.dv;  // ΔV̄_m = V̄_m − V̄_{m−1}, the step at t_m (V̄_m = duty_m · supply read at t_{m+1})
+  Vec& vbar = ws.vbar;
+  vbar.assign(n, kNaN);
+  for (std::size_t j = 0; j + 1 < n; ++j) vbar[j] = in.duty[j] * in.supply_v[j + 1];
+  Vec& dv = ws.dv;  // ΔV̄_m = V̄_m − V̄_{m−1}, the step at t_m
   dv.assign(n, 0.0);
-  if (kinks) {
-    for (std::size_t m = 1; m + 1 < n; ++m) {
-      dv[m] = in.duty[m] * in.supply_v[m + 1] - in.duty[m - 1] * in.supply_v[m];
+  if (sig.torque_only) {
+    // A current drive: the current held over interval m is read at t_{m+1}; its steps put the
+    // kinks in ω (acceleration step (k/J_S)·Δi). No voltage signals.
+    if (kinks) {
+      for (std::size_t m = 1; m + 1 < n; ++m) dv[m] = in.current_a[m + 1] - in.current_a[m];
     }
-  }
-  Vec& kink_e = ws.kink_e;  // E_k
-  kink_e.assign(n, 0.0);
-  if (kinks) {
-    for (std::size_t k = 1; k + 1 < n; ++k) {
-      kink_e[k] = sig.h_s / 24.0 * (4.0 * dv[k] - dv[k - 1] - dv[k + 1]);
+    for (Vec* v : {&ws.v_read, &ws.ve_read, &ws.q_mean, &ws.w_read1, &ws.he1}) v->assign(n, 0.0);
+    ws.w_read0 = ws.omega_point;
+    ws.he0 = ws.omega_point;
+    ws.kink_e.assign(n, 0.0);
+    if (kinks) {
+      const KinkKernels kk = kinkKernels(h, 0.0, 0.0);
+      convolveSteps(kk.e, kk.lo, 0.0, dv, ws.kink_e, ws.scratch);
     }
+    return;
   }
+  if (kinks) {
+    for (std::size_t m = 1; m + 1 < n; ++m) dv[m] = vbar[m] - vbar[m - 1];
+  }
+
+  // What the current sample answers to: the held voltage through the lags.
+  Vec& p = ws.v_read;
+  Vec& pe = ws.ve_read;
+  Vec& q = ws.q_mean;
+  p.assign(n, kNaN);
+  if (!fix.align_duty) {
+    // The plain pipeline pairs row k's sensors with the duty of the same row.
+    for (std::size_t k = 0; k < n; ++k) p[k] = in.duty[k] * in.supply_v[k];
+    pe = p;
+    q = vbar;
+  } else if (fix.point_speed) {
+    LagChain({sig.tau_e_s, sig.tau_s}).staircase(vbar, h, p);
+    p[0] = kNaN;  // no interval before the first sample
+    pe.resize(n);
+    q.resize(n);
+    LagChain({sig.tau_e_s}).staircase(vbar, h, pe, q);
+    pe[0] = kNaN;
+    if (!(sig.tau_e_s > 0.0)) q = vbar;
+  } else {
+    for (std::size_t k = 1; k < n; ++k) p[k] = vbar[k - 1];
+    pe = p;
+    q = vbar;
+  }
+
+  // The speeds the current sample and the interval-mean current answer to.
   Vec& w_read0 = ws.w_read0;
   Vec& w_read1 = ws.w_read1;
-  w_read0.resize(n);
-  w_read1.resize(n);
-  for (std::size_t k = 0; k < n; ++k) {
-    w_read0[k] = ws.omega_point[k] - sig.tau_s * ws.alpha[k];
-    w_read1[k] = kinks ? sig.tau_s * 0.5 * dv[k] - kink_e[k] : 0.0;
+  Vec& he0 = ws.he0;
+  Vec& he1 = ws.he1;
+  Vec& kink_e = ws.kink_e;
+  if (!fix.point_speed) {
+    // Eq. 4.2 speeds: the first-order lag ω − τ·α with the smoothed acceleration, no kinks.
+    w_read0.resize(n);
+    for (std::size_t k = 0; k < n; ++k) w_read0[k] = ws.omega_point[k] - sig.tau_s * ws.alpha[k];
+    w_read1.assign(n, 0.0);
+    he0 = ws.omega_point;
+    he1.assign(n, 0.0);
+    kink_e.assign(n, 0.0);
+    return;
+  }
+  const LagChain full({sig.tau_e_s, sig.tau_s});
+  const LagChain electrical({sig.tau_e_s});
+  const std::array<double, 5> op_full = laggedSpeedStencil(full, h);
+  const std::array<double, 5> op_electrical = laggedSpeedStencil(electrical, h);
+  w_read0.assign(n, kNaN);
+  he0.assign(n, kNaN);
+  // Supply sag: within each held interval the armature sees V̄ + duty²·R_S·(i_end − i(t)), with
+  // i_end − i(t) ≈ i'·(time to the interval's end) and i' = −(k/r)·ω' while the duty is held. So
+  // the sample answers to the speed W + duty²·(R_S/r)·c·ω', c = ∫h_H(s)·(s mod h) ds the lags'
+  // weight of that saw-tooth (T1 for lags much shorter than h, h/2 for much longer ones).
+  const bool sag =
+      sig.supply_r_ohm != 0.0 && std::isfinite(sig.r_quick_ohm) && sig.r_quick_ohm > 0.0;
+  const double sag_lag = sag ? sig.supply_r_ohm / sig.r_quick_ohm * sawtoothWeight(full, h) : 0.0;
+  std::array<double, 5> d2{};
+  for (std::size_t i = 0; i < 5; ++i) d2[i] = kD2[i] / (12.0 * h * h);
+  const bool electrical_lag = sig.tau_e_s > 0.0;
+  if (n >= 5) {
+    const std::size_t inner = n - 4;
+    fiveTapStencil(op_full, ws.theta.data() + 2, inner, w_read0.data() + 2);
+    if (electrical_lag) {  // else H_e·ω = ω, the point speed
+      fiveTapStencil(op_electrical, ws.theta.data() + 2, inner, he0.data() + 2);
+    } else {
+      std::copy(ws.omega_point.begin() + 2, ws.omega_point.end() - 2, he0.begin() + 2);
+    }
+    if (sag) {
+      ws.scratch.resize(n);
+      fiveTapStencil(d2, ws.theta.data() + 2, inner, ws.scratch.data() + 2);
+      for (std::size_t k = 2; k + 2 < n; ++k) {
+        w_read0[k] += in.duty[k - 1] * in.duty[k - 1] * sag_lag * ws.scratch[k];
+      }
+    }
+  }
+  if (kinks) {
+    const KinkKernels kk = kinkKernels(h, sig.tau_e_s, sig.tau_s);
+    double largest = 0.0;
+    for (const std::vector<double>* k : {&kk.e, &kk.cw, &kk.ce}) {
+      for (double v : *k) largest = std::max(largest, std::abs(v));
+    }
+    const double negligible = 1e-10 * largest;  // far below any noise
+    convolveSteps(kk.e, kk.lo, negligible, dv, kink_e, ws.scratch);
+    convolveSteps(kk.cw, kk.lo, negligible, dv, w_read1, ws.scratch);
+    if (sig.tau_e_s > 0.0) {
+      convolveSteps(kk.ce, kk.lo, negligible, dv, he1, ws.scratch);
+    } else {
+      // Without an electrical lag, H_e·ω = ω: its kink part is the stencil's misreading undone.
+      he1.resize(n);
+      for (std::size_t k = 0; k < n; ++k) he1[k] = -kink_e[k];
+    }
+  } else {
+    kink_e.assign(n, 0.0);
+    w_read1.assign(n, 0.0);
+    he1.assign(n, 0.0);
   }
 }
 
@@ -286,9 +569,9 @@ std::span<const double> balanceKernel(const Signals& sig, const Corrections& fix
 
 }  // namespace
 
-std::size_t balanceRowStride(const FitOptions& options, const Corrections& fix) {
+std::size_t balanceRowStride(const Signals& sig, const Corrections& fix) {
   // Striding only makes sense on smoothed (oversampled) balances; unsmoothed rows are all kept.
-  return fix.consistent_smoothing ? static_cast<std::size_t>(options.row_stride) : 1;
+  return fix.consistent_smoothing ? static_cast<std::size_t>(sig.sampled.stride) : 1;
 }
 
 BalanceComponents voltageBalance(const FitInput& in, const Signals& sig, const FitOptions& options,
@@ -297,16 +580,8 @@ BalanceComponents voltageBalance(const FitInput& in, const Signals& sig, const F
   BalanceComponents volt;
   Vec& v = ws.v;
   Vec& i = ws.i;
-  v.assign(n, kNaN);
+  v = ws.v_read;
   i.assign(in.current_a.begin(), in.current_a.end());
-  for (std::size_t k = 0; k < n; ++k) {
-    // Row k's sensors are read before duty k is written: they answer to duty k−1.
-    if (fix.align_duty) {
-      if (k > 0) v[k] = in.duty[k - 1] * in.supply_v[k];
-    } else {
-      v[k] = in.duty[k] * in.supply_v[k];
-    }
-  }
   // ω5 carries the five-point stencil's implicit smoothing; V̄ and i get the same (companion)
   // when eq. 4.2 speeds are used, then the same Gaussian goes on all of them.
   companionPrep(fix, v, 1, ws.scratch);
@@ -315,7 +590,7 @@ BalanceComponents voltageBalance(const FitInput& in, const Signals& sig, const F
   const std::size_t guard = fix.reversal_guard ? (fix.consistent_smoothing ? g_half + 2 : 2) : 0;
   volt.eligible =
       smoothAtUsableRows({&v, &i, &ws.w_read0, &ws.w_read1}, balanceKernel(sig, fix), ws.motion,
-                         guard, balanceRowStride(options, fix), false, ws, ws.volt_rows);
+                         guard, balanceRowStride(sig, fix), false, ws, ws.volt_rows);
   volt.rows = ws.volt_rows.size();
   if (volt.eligible < kMinRowsPerEquation || volt.rows < kMinRowsPerEquation / 8) {
     throw IdentificationRefused(
@@ -331,6 +606,7 @@ BalanceComponents voltageBalance(const FitInput& in, const Signals& sig, const F
 BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const FitOptions& options,
                                 const Corrections& fix, FitWorkspace::Buffers& ws) {
   const std::size_t n = in.time_s.size();
+  const double h = sig.h_s;
   const bool kinks = correctsKinks(fix);
   BalanceComponents tq;
   Vec& i0 = ws.i0;
@@ -340,22 +616,46 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
   Vec& a1 = ws.a1;
   Vec& b = ws.b;
   Vec& s = ws.s;
-  for (Vec* v : {&i0, &a0, &b, &s}) v->assign(n, kNaN);
-  for (Vec* v : {&i1, &i2, &a1}) v->assign(n, 0.0);
+  Vec& qp = ws.qp;
   std::vector<signed char>& motion = ws.torque_motion;
   motion = ws.motion;
   if (fix.interval_current) {
+    // Every entry but the last is written below.
+    for (Vec* v : {&i0, &i1, &i2, &a0, &a1, &b, &s, &qp}) v->resize(n);
+    for (Vec* v : {&i0, &a0, &b, &s}) v->back() = kNaN;
+    for (Vec* v : {&i1, &i2, &a1, &qp}) v->back() = 0.0;
+    if (!kinks) a1.assign(n, 0.0);
     // Integrate eq. 2.10 over the hold interval [t_j, t_{j+1}]: J_S·(ω_{j+1} − ω_j)/h =
     // k·ī_j − b·ω̄_j − c_S·sgn, where ω̄_j = (θ_{j+1} − θ_j)/h exactly. The current is read once
-    // per interval, at its end (behind the RC filter): within the interval r·i + k·ω = V̄_j, so
-    // ī_j = i(t_{j+1} − τ) + ρ·(ω_read(t_{j+1}) − ω̄_j).
+    // per interval, at its end, through the lags: ī_j = y_{j+1} + (Q_j − P_{j+1})/r +
+    // ρ·(W_{j+1} − M_j), M_j = ω̄_j − (τ_e/h)·((H_e·ω)_{j+1} − (H_e·ω)_j) the interval mean of the
+    // speed through the electrical lag (exact, from τ_e·z' + z = ω).
+    const double lag = sig.tau_e_s / h;
+    const bool sag =
+        sig.supply_r_ohm != 0.0 && std::isfinite(sig.r_quick_ohm) && sig.r_quick_ohm > 0.0;
+    const double sag_ratio = sag ? sig.supply_r_ohm / sig.r_quick_ohm : 0.0;
     for (std::size_t j = 0; j + 1 < n; ++j) {
-      b[j] = (ws.theta[j + 1] - ws.theta[j]) / sig.h_s;
-      a0[j] = (ws.omega_point[j + 1] - ws.omega_point[j]) / sig.h_s;
-      if (kinks) a1[j] = -(ws.kink_e[j + 1] - ws.kink_e[j]) / sig.h_s;
+      b[j] = (ws.theta[j + 1] - ws.theta[j]) / h;
+      a0[j] = (ws.omega_point[j + 1] - ws.omega_point[j]) / h;
+      if (kinks) a1[j] = -(ws.kink_e[j + 1] - ws.kink_e[j]) / h;
       i0[j] = in.current_a[j + 1];
-      i1[j] = ws.w_read0[j + 1] - b[j];
-      i2[j] = ws.w_read1[j + 1];
+      double m0 = b[j], m1 = 0.0;
+      if (lag > 0.0) {
+        m0 -= lag * (ws.he0[j + 1] - ws.he0[j]);
+        m1 = -lag * (ws.he1[j + 1] - ws.he1[j]);
+      }
+      // With supply sag the interval's circuit resistance is r + duty²·R_S: the current's
+      // deviation within the interval from its end value, ī_e − i_e(t_{j+1}) = (Q_j − P^e_{j+1})/r
+      // + ρ·((H_e·ω)_{j+1} − M_j), shrinks by f = r/(r + duty²·R_S); the sensor's lag behind
+      // i_e(t_{j+1}) does not.
+      const double shrink = sag ? 1.0 - 1.0 / (1.0 + in.duty[j] * in.duty[j] * sag_ratio) : 0.0;
+      const double he0_end = ws.he0[j + 1], he1_end = ws.he1[j + 1];
+      i1[j] = ws.w_read0[j + 1] - m0 - (shrink != 0.0 ? shrink * (he0_end - m0) : 0.0);
+      i2[j] = ws.w_read1[j + 1] - m1 - (shrink != 0.0 ? shrink * (he1_end - m1) : 0.0);
+      qp[j] = sig.torque_only
+                  ? in.current_a[j + 1] - in.current_a[j]
+                  : ws.q_mean[j] - ws.v_read[j + 1] -
+                        (shrink != 0.0 ? shrink * (ws.q_mean[j] - ws.ve_read[j + 1]) : 0.0);
       s[j] = signOf(b[j]);
       const bool same = ws.motion[j] != 0 && ws.motion[j] == ws.motion[j + 1];
       motion[j] = same ? ws.motion[j] : static_cast<signed char>(0);
@@ -367,7 +667,10 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
     if (kinks) companionPrep(fix, i2, 1, ws.scratch);
     companionPrep(fix, b, 1, ws.scratch);
     companionPrep(fix, s, 1, ws.scratch);
+    companionPrep(fix, qp, 1, ws.scratch);
   } else {
+    for (Vec* v : {&i0, &a0, &b, &s}) v->assign(n, kNaN);
+    for (Vec* v : {&i1, &i2, &a1, &qp}) v->assign(n, 0.0);
     for (std::size_t k = 0; k < n; ++k) {
       i0[k] = in.current_a[k];
       b[k] = ws.omega5[k];
@@ -376,7 +679,7 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
     if (fix.consistent_smoothing) {
       // dω/dt = D5·G·D5·θ = G·(D5·ω5): hand the Gaussian the raw D5·ω5, and give i and sgn ω
       // the stencil smoothing twice and ω once more (it carries one).
-      fivePointDerivative(ws.omega5, sig.h_s, a0);
+      fivePointDerivative(ws.omega5, h, a0);
       companionFilter(i0, 2, ws.scratch);
       companionFilter(s, 2, ws.scratch);
       companionFilter(b, 1, ws.scratch);
@@ -387,8 +690,8 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
   const std::size_t g_half = sig.kernel.size() / 2;
   const std::size_t guard = fix.reversal_guard ? (fix.consistent_smoothing ? g_half + 3 : 3) : 0;
   tq.eligible =
-      smoothAtUsableRows({&i0, &i1, &i2, &a0, &a1, &b, &s}, balanceKernel(sig, fix), motion, guard,
-                         balanceRowStride(options, fix), options.fit_offset, ws, ws.torque_rows);
+      smoothAtUsableRows({&i0, &i1, &i2, &a0, &a1, &b, &s, &qp}, balanceKernel(sig, fix), motion,
+                         guard, balanceRowStride(sig, fix), options.fit_offset, ws, ws.torque_rows);
   tq.rows = ws.torque_rows.size();
   if (tq.eligible < kMinRowsPerEquation || tq.rows < kMinRowsPerEquation / 8) {
     throw IdentificationRefused("too few usable samples for the torque balance: " +
@@ -402,9 +705,27 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
 
 namespace {
 // Component coefficients of each column of A (Mix) and of the right-hand side (Coeffs); at most
-// 8 components and 6 unknowns, so they live on the stack.
-using Coeffs = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 8, 1>;
-using Mix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 8, 6>;
+// 9 components and 6 unknowns, so they live on the stack.
+using Coeffs = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 9, 1>;
+using Mix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 9, 6>;
+
+/// The interval-mean current ī = I0 + ρ·I1 + ρκ·I2 + QP/r as torque-component coefficients.
+Coeffs intervalCurrent(Eigen::Index components, const Refinement& c) {
+  Coeffs current = Coeffs::Zero(components);
+  current(kI0) = 1.0;
+  current(kI1) = c.rho;
+  current(kI2) = c.rho * c.kappa;
+  current(kQP) = c.inv_r - c.current_lag;
+  return current;
+}
+
+/// The speed through the lags W0 + κ·W1 as voltage-component coefficients.
+Coeffs laggedSpeed(Eigen::Index components, const Refinement& c) {
+  Coeffs w = Coeffs::Zero(components);
+  w(kW0) = 1.0;
+  w(kW1) = c.kappa;
+  return w;
+}
 }  // namespace
 
 StackedSystem::StackedSystem(const BalanceComponents& voltage, const BalanceComponents& torque,
@@ -416,14 +737,13 @@ StackedSystem::StackedSystem(const BalanceComponents& voltage, const BalanceComp
       m_volt_(static_cast<Eigen::Index>(voltage.rows)),
       m_tq_(static_cast<Eigen::Index>(torque.rows)) {}
 
-Rows StackedSystem::voltageRows(double kappa, double weight) const {
-  Mix mix = Mix::Zero(volt_r_.cols(), lay_.count);
-  Coeffs rhs = Coeffs::Zero(volt_r_.cols());
-  Coeffs w = Coeffs::Zero(volt_r_.cols());
-  w(kW0) = 1.0;
-  w(kW1) = kappa;
-  mix(kI, lay_.r) = 1.0;
-  rhs(kV) = 1.0;
+Rows StackedSystem::voltageRows(const Refinement& c, double weight) const {
+  const Eigen::Index nc = volt_r_.cols();
+  Mix mix = Mix::Zero(nc, lay_.count);
+  Coeffs rhs = Coeffs::Zero(nc);
+  const Coeffs w = laggedSpeed(nc, c);
+  mix(kY, lay_.r) = 1.0;
+  rhs(kP) = 1.0;
   if (lay_.k_given) {
     rhs -= k_known_ * w;
   } else {
@@ -432,51 +752,139 @@ Rows StackedSystem::voltageRows(double kappa, double weight) const {
   return Rows{weight * volt_r_ * mix, weight * volt_r_ * rhs};
 }
 
-Rows StackedSystem::torqueRows(double kappa, double rho, double weight) const {
-  Mix mix = Mix::Zero(tq_r_.cols(), lay_.count);
-  Coeffs rhs = Coeffs::Zero(tq_r_.cols());
-  Coeffs current = Coeffs::Zero(tq_r_.cols());
-  current(kI0) = 1.0;
-  current(kI1) = rho;
-  current(kI2) = rho * kappa;
+Rows StackedSystem::voltageCurrentRows(const Refinement& c) const {
+  const Eigen::Index nc = volt_r_.cols();
+  const Coeffs w = laggedSpeed(nc, c);
+  Mix mix = Mix::Zero(nc, lay_.k_given ? 1 : 2);
+  Coeffs rhs = Coeffs::Zero(nc);
+  rhs(kY) = 1.0;
+  mix(kP, 0) = 1.0;
+  if (lay_.k_given) {
+    mix.col(0) -= k_known_ * w;  // Y = (1/r)·(P − k·W)
+  } else {
+    mix.col(1) = -w;
+  }
+  return Rows{volt_r_ * mix, volt_r_ * rhs};
+}
+
+Rows StackedSystem::torqueRows(const Refinement& c, double weight) const {
+  const Eigen::Index nc = tq_r_.cols();
+  Mix mix = Mix::Zero(nc, lay_.count);
+  Coeffs rhs = Coeffs::Zero(nc);
+  const Coeffs current = intervalCurrent(nc, c);
   if (lay_.k_given) {
     rhs = k_known_ * current;
   } else {
     mix.col(lay_.k) = -current;
   }
   mix(kA0, lay_.js) = 1.0;
-  mix(kA1, lay_.js) = kappa;
+  mix(kA1, lay_.js) = c.kappa;
   mix(kB, lay_.b) = 1.0;
   mix(kS, lay_.cs) = 1.0;
   if (lay_.offset) mix(kOne, lay_.off) = -1.0;
   return Rows{weight * tq_r_ * mix, weight * tq_r_ * rhs};
 }
 
-StackedSolution solveAndRefine(const StackedSystem& system, const Corrections& fix) {
+Rows StackedSystem::torqueCurrentRows(const Refinement& c) const {
+  const Eigen::Index nc = tq_r_.cols();
+  const Eigen::Index columns = (lay_.offset ? 4 : 3) + (lay_.torque_only ? 1 : 0);
+  Mix mix = Mix::Zero(nc, columns);
+  mix(kA0, 0) = 1.0;
+  mix(kA1, 0) = c.kappa;
+  mix(kB, 1) = 1.0;
+  mix(kS, 2) = 1.0;
+  if (lay_.offset) mix(kOne, 3) = -1.0;
+  Refinement fixed = c;
+  if (lay_.torque_only) {
+    mix(kQP, columns - 1) = 1.0;  // λ is estimated here, not carried over
+    fixed.current_lag = 0.0;
+  }
+  return Rows{tq_r_ * mix, tq_r_ * intervalCurrent(nc, fixed)};
+}
+
+PhysicalEstimate physicalEstimate(const StackedSolution& solution, const StackedSystem& system) {
+  if (solution.estimator == Estimator::kStacked) {
+    return PhysicalEstimate{solution.fit.x, solution.fit.covariance};
+  }
+  // θ = [1/r, (k/r), J_S/k, b/k, c_S/k, (τ_0/k)] → [r, (k), J_S, b, c_S, (τ_0)]:
+  // r = 1/a, k = β/a (or given), each torque parameter = k·u (delta method for the covariance;
+  // the two stages' estimates are taken as independent).
+  const Layout& lay = system.layout();
+  const LeastSquaresResult& v = solution.voltage_fit;
+  const LeastSquaresResult& t = solution.torque_fit;
+  if (lay.torque_only) {
+    // Each torque parameter = k·u with k given; λ (the last) as it is.
+    const double k = system.kKnown();
+    Eigen::VectorXd scale = Eigen::VectorXd::Constant(t.x.size(), k);
+    scale(lay.lag) = 1.0;
+    return PhysicalEstimate{scale.asDiagonal() * t.x,
+                            scale.asDiagonal() * t.covariance * scale.asDiagonal()};
+  }
+  const Eigen::Index nv = v.x.size();
+  const Eigen::Index nt = t.x.size();
+  Eigen::MatrixXd cov_theta = Eigen::MatrixXd::Zero(nv + nt, nv + nt);
+  cov_theta.topLeftCorner(nv, nv) = v.covariance;
+  cov_theta.bottomRightCorner(nt, nt) = t.covariance;
+  const double a = v.x(0);
+  const double beta = lay.k_given ? system.kKnown() * a : v.x(1);
+  const double k = beta / a;
+  PhysicalEstimate e;
+  e.x = Eigen::VectorXd::Zero(lay.count);
+  Eigen::MatrixXd jac = Eigen::MatrixXd::Zero(lay.count, nv + nt);
+  e.x(lay.r) = 1.0 / a;
+  jac(lay.r, 0) = -1.0 / (a * a);
+  if (!lay.k_given) {
+    e.x(lay.k) = k;
+    jac(lay.k, 0) = -beta / (a * a);
+    jac(lay.k, 1) = 1.0 / a;
+  }
+  std::vector<int> torque_positions{lay.js, lay.b, lay.cs};
+  if (lay.offset) torque_positions.push_back(lay.off);
+  for (Eigen::Index i = 0; i < nt; ++i) {
+    const int pos = torque_positions[static_cast<std::size_t>(i)];
+    const double u = t.x(i);
+    e.x(pos) = k * u;
+    jac(pos, nv + i) = k;
+    if (!lay.k_given) {
+      jac(pos, 0) = -beta * u / (a * a);
+      jac(pos, 1) = u / a;
+    }
+  }
+  e.covariance = jac * cov_theta * jac.transpose();
+  return e;
+}
+
+namespace {
+
+StackedSolution solveStackedAndRefine(const StackedSystem& system, const Corrections& fix) {
   const Layout& lay = system.layout();
   const double k_known = system.kKnown();
   const Eigen::Index m_volt = system.voltageObservations();
   const Eigen::Index m_tq = system.torqueObservations();
   const bool kinks = correctsKinks(fix);
   StackedSolution sol;
+  sol.estimator = Estimator::kStacked;
 
-  // Pre-fit of the voltage balance alone: k, r (hence ρ) and the voltage residual scale.
+  // Pre-fit of the voltage balance alone: k, r (hence ρ and 1/r) and the voltage residual scale.
   double k_pre = k_known;
   double sigma_v = 1.0;
   {
-    const Rows vr = system.voltageRows(0.0, 1.0);
+    const Rows vr = system.voltageRows(sol.refinement, 1.0);
     std::vector<Eigen::Index> cols{lay.r};
     if (!lay.k_given) cols.push_back(lay.k);
     const LeastSquaresResult pre = solveLeastSquares(vr.a(Eigen::all, cols), vr.rhs, m_volt);
     if (!lay.k_given) k_pre = pre.x(1);
-    if (fix.interval_current && pre.x(0) > 0.0) sol.rho = k_pre / pre.x(0);
+    if (fix.interval_current && pre.x(0) > 0.0) {
+      sol.refinement.rho = k_pre / pre.x(0);
+      sol.refinement.inv_r = 1.0 / pre.x(0);
+    }
     sigma_v = std::sqrt(pre.rss / static_cast<double>(m_volt - pre.x.size()));
   }
 
   if (fix.weight_balances) {
     // Torque residual scale from a fit with the pre-fit k held: the torque balance alone is
     // homogeneous in [k, J_S, b, c_S] and cannot fix the scale.
-    const Rows tr = system.torqueRows(0.0, sol.rho, 1.0);
+    const Rows tr = system.torqueRows(sol.refinement, 1.0);
     std::vector<Eigen::Index> cols{lay.js, lay.b, lay.cs};
     if (lay.offset) cols.push_back(lay.off);
     const Eigen::VectorXd rhs = lay.k_given ? tr.rhs : Eigen::VectorXd(-k_pre * tr.a.col(lay.k));
@@ -487,8 +895,8 @@ StackedSolution solveAndRefine(const StackedSystem& system, const Corrections& f
   }
 
   const auto solveStacked = [&]() {
-    const Rows vr = system.voltageRows(sol.kappa, sol.weight_v);
-    const Rows tr = system.torqueRows(sol.kappa, sol.rho, sol.weight_t);
+    const Rows vr = system.voltageRows(sol.refinement, sol.weight_v);
+    const Rows tr = system.torqueRows(sol.refinement, sol.weight_t);
     Eigen::MatrixXd a(vr.a.rows() + tr.a.rows(), lay.count);
     a << vr.a, tr.a;
     Eigen::VectorXd b(vr.rhs.size() + tr.rhs.size());
@@ -496,19 +904,77 @@ StackedSolution solveAndRefine(const StackedSystem& system, const Corrections& f
     sol.fit = solveLeastSquares(a, b, m_volt + m_tq);
   };
   solveStacked();
-  // Refinements with the stacked k/r (interval current) and κ = k/(J_S·r) (duty-step kinks); the
-  // corrections are small, so two passes settle them far below the noise.
+  // Refinements with the stacked k/r, 1/r (interval current) and κ = k/(J_S·r) (duty-step
+  // kinks); the corrections are small, so two passes settle them far below the noise.
   const bool refine = fix.interval_current || kinks;
   for (int pass = 0; refine && pass < 2; ++pass) {
     const double r_fit = sol.fit.x(lay.r);
     const double k_fit = lay.k_given ? k_known : sol.fit.x(lay.k);
     const double j_fit = sol.fit.x(lay.js);
     if (!(r_fit > 0.0) || !(j_fit > 0.0)) break;
-    if (fix.interval_current) sol.rho = k_fit / r_fit;
-    if (kinks) sol.kappa = k_fit / (j_fit * r_fit);
+    if (fix.interval_current) {
+      sol.refinement.rho = k_fit / r_fit;
+      sol.refinement.inv_r = 1.0 / r_fit;
+    }
+    if (kinks) sol.refinement.kappa = k_fit / (j_fit * r_fit);
     solveStacked();
   }
+  sol.condition_number = sol.fit.condition_number;
   return sol;
+}
+
+StackedSolution solveCurrentOutputAndRefine(const StackedSystem& system, const Corrections& fix) {
+  const Layout& lay = system.layout();
+  const bool kinks = correctsKinks(fix);
+  StackedSolution sol;
+  sol.estimator = Estimator::kCurrentOutput;
+  if (lay.torque_only) {
+    // The torque stage alone; the kinks come from the current steps, κ = k/J_S = 1/(J_S/k).
+    for (int pass = 0; pass < 3; ++pass) {
+      if (pass > 0 && kinks) {
+        const double js_over_k = sol.torque_fit.x(0);
+        if (!(js_over_k > 0.0)) break;
+        sol.refinement.kappa = 1.0 / js_over_k;
+      }
+      const Rows tr = system.torqueCurrentRows(sol.refinement);
+      sol.torque_fit = solveLeastSquares(tr.a, tr.rhs, system.torqueObservations());
+      sol.refinement.current_lag = sol.torque_fit.x(lay.lag);
+    }
+    sol.condition_number = sol.torque_fit.condition_number;
+    return sol;
+  }
+  // Three passes, as the stacked estimator's pre-fit and two refinements: κ from the pass
+  // before, ρ and 1/r from this pass's voltage stage.
+  for (int pass = 0; pass < 3; ++pass) {
+    if (pass > 0 && kinks) {
+      const double a = sol.voltage_fit.x(0);
+      const double k = lay.k_given ? system.kKnown() : sol.voltage_fit.x(1) / a;
+      const double js = k * sol.torque_fit.x(0);
+      if (!(a > 0.0) || !(js > 0.0)) break;
+      sol.refinement.kappa = k * a / js;
+    }
+    const Rows vr = system.voltageCurrentRows(sol.refinement);
+    sol.voltage_fit = solveLeastSquares(vr.a, vr.rhs, system.voltageObservations());
+    const double a = sol.voltage_fit.x(0);
+    if (fix.interval_current && a > 0.0) {
+      const double k = lay.k_given ? system.kKnown() : sol.voltage_fit.x(1) / a;
+      sol.refinement.rho = k * a;
+      sol.refinement.inv_r = a;
+    }
+    const Rows tr = system.torqueCurrentRows(sol.refinement);
+    sol.torque_fit = solveLeastSquares(tr.a, tr.rhs, system.torqueObservations());
+  }
+  sol.condition_number =
+      std::max(sol.voltage_fit.condition_number, sol.torque_fit.condition_number);
+  return sol;
+}
+
+}  // namespace
+
+StackedSolution solveAndRefine(const StackedSystem& system, const Corrections& fix) {
+  return fix.current_as_output || system.layout().torque_only
+             ? solveCurrentOutputAndRefine(system, fix)
+             : solveStackedAndRefine(system, fix);
 }
 
 // --- 5. Report ----------------------------------------------------------------------------------
@@ -532,43 +998,107 @@ double smoothingVarianceInflation(std::span<const double> kernel, std::size_t st
   return inflation / sum_g2;
 }
 
-FitReport makeReport(const StackedSystem& system, StackedSolution solution, const Signals& sig,
-                     std::size_t n_total, const FitOptions& options, const Corrections& fix,
-                     const BalanceComponents& voltage, const BalanceComponents& torque) {
+namespace {
+
+/// What the trial cannot support well, each with its reason (docs/identification.md, "Any
+/// bench"): the numbers are still reported.
+void addWarnings(FitReport& report, const FitOptions& options, const Corrections& fix) {
+  char buf[256];
+  if (!report.torque_only && fix.current_filter_lag && fix.point_speed && !options.inductance_h) {
+    // An unmodelled lag τ between voltage and current trades against the resistance:
+    // δr ≈ −k²·τ/J_S (docs/identification.md, "The electrical time constant").
+    const double k = report.k_nm_per_a.value;
+    const double per_100us = 100.0 * k * k * 1e-4 / (report.js_kgm2.value * report.r_ohm.value);
+    std::snprintf(buf, sizeof buf,
+                  "armature inductance not given: L/r is taken as 0; each 0.1 ms of L/r would "
+                  "lower r by about %.2g %% (give the motor's inductance)",
+                  per_100us);
+    report.warnings.emplace_back(buf);
+  }
+  struct Checked {
+    const char* name;
+    const ParameterEstimate* e;
+    double target;
+  };
+  const Checked checked[] = {{"r", &report.r_ohm, 0.005},
+                             {"k", &report.k_nm_per_a, 0.005},
+                             {"J_S", &report.js_kgm2, 0.01},
+                             {"b", &report.b_nm_s, 0.05},
+                             {"c_S", &report.cs_nm, 0.05}};
+  for (const Checked& c : checked) {
+    if (!std::isfinite(c.e->value) || c.e->se == 0.0) continue;  // not identified, or given
+    const double half_width = 1.959963984540054 * c.e->se / std::abs(c.e->value);
+    if (half_width > c.target) {
+      std::snprintf(buf, sizeof buf,
+                    "%s: the 95 %% interval (±%.2g %%) is wider than the %.2g %% accuracy "
+                    "target; a longer sweep, or one with more current and speed, narrows it",
+                    c.name, 100.0 * half_width, 100.0 * c.target);
+      report.warnings.emplace_back(buf);
+    }
+  }
+  if (report.n_used * 4 < report.n_total) {
+    std::snprintf(buf, sizeof buf,
+                  "only %zu of %zu samples are usable (%zu not moving): the motor stood still "
+                  "or crept below one encoder count per sample for most of the trial",
+                  report.n_used, report.n_total, report.n_still);
+    report.warnings.emplace_back(buf);
+  }
+}
+
+}  // namespace
+
+FitReport makeReport(const StackedSystem& system, const StackedSolution& solution,
+                     const Signals& sig, std::size_t n_total, const FitOptions& options,
+                     const Corrections& fix, const BalanceComponents& voltage,
+                     const BalanceComponents& torque) {
   const Layout& lay = system.layout();
   const std::size_t n = n_total;
-  LeastSquaresResult& fit = solution.fit;
   FitReport report;
   report.method = options.method;
   report.n_total = n;
   report.k_was_given = lay.k_given;
-  report.condition_number = fit.condition_number;
-  report.n_used = voltage.eligible;
+  report.torque_only = lay.torque_only;
+  report.condition_number = solution.condition_number;
+  report.n_used = lay.torque_only ? torque.eligible : voltage.eligible;
   report.n_rows = voltage.rows + torque.rows;
   report.n_still = sig.still;
   report.n_edge = n - sig.still - report.n_used;
+  report.electrical_tau_s = sig.tau_e_s;
+  report.current_filter_tau_s = sig.tau_s;
+  report.supply_r_ohm = sig.supply_r_ohm;
 
-  if (!(fit.condition_number < kMaxConditionNumber)) {
+  if (!(solution.condition_number < kMaxConditionNumber)) {
     throw IdentificationRefused(
         "insufficient excitation: the regression is ill-conditioned (condition number " +
-        std::to_string(fit.condition_number) + " > " + std::to_string(kMaxConditionNumber) +
+        std::to_string(solution.condition_number) + " > " + std::to_string(kMaxConditionNumber) +
         "); run a sweep that reverses and varies speed and acceleration");
   }
 
+  PhysicalEstimate phys = physicalEstimate(solution, system);
   // Measured: with this factor the reported standard errors match the seed-to-seed spread on
   // simulated trials (docs/identification.md).
   if (fix.consistent_smoothing) {
-    fit.covariance *= smoothingVarianceInflation(sig.kernel, balanceRowStride(options, fix));
+    phys.covariance *= smoothingVarianceInflation(sig.kernel, balanceRowStride(sig, fix));
   }
   const auto estimate = [&](int idx) {
-    return ParameterEstimate{fit.x(idx), std::sqrt(std::max(0.0, fit.covariance(idx, idx)))};
+    return ParameterEstimate{phys.x(idx), std::sqrt(std::max(0.0, phys.covariance(idx, idx)))};
   };
-  report.r_ohm = estimate(lay.r);
+  constexpr double kNotIdentified = std::numeric_limits<double>::quiet_NaN();
+  if (lay.torque_only) {
+    report.r_ohm = {kNotIdentified, kNotIdentified};
+    report.not_identified.push_back("r_ohm");
+  } else {
+    report.r_ohm = estimate(lay.r);
+  }
   report.k_nm_per_a = lay.k_given ? ParameterEstimate{system.kKnown(), 0.0} : estimate(lay.k);
   report.js_kgm2 = estimate(lay.js);
   report.b_nm_s = estimate(lay.b);
   report.cs_nm = estimate(lay.cs);
   if (lay.offset) report.offset_nm = estimate(lay.off);
+  if (lay.torque_only) {
+    const ParameterEstimate lag = estimate(lay.lag);
+    report.current_lag_s = ParameterEstimate{lag.value * sig.h_s, lag.se * sig.h_s};
+  }
 
   if (report.k_nm_per_a.value < 0.0) {
     throw IdentificationRefused(
@@ -576,23 +1106,37 @@ FitReport makeReport(const StackedSystem& system, StackedSolution solution, cons
         " N*m/A is negative: the encoder or the current sensor polarity is reversed (positive "
         "current must turn the disc in the direction of increasing counts)");
   }
-  if (report.r_ohm.value <= 0.0) {
+  if (!lay.torque_only && report.r_ohm.value <= 0.0) {
     throw IdentificationRefused("identified r = " + std::to_string(report.r_ohm.value) +
                                 " ohm is not positive: check the current sensor and duty sign");
   }
+  if (lay.torque_only && report.js_kgm2.value <= 0.0) {
+    throw IdentificationRefused(
+        "identified J_S = " + std::to_string(report.js_kgm2.value) +
+        " is not positive: the encoder or the current polarity is reversed, or k has the wrong "
+        "sign (positive current must move the axis in the direction of increasing counts)");
+  }
 
-  // Metrics in physical units on the rows used (section 4.5).
-  const Rows vr = system.voltageRows(solution.kappa, 1.0);
-  const Rows tr = system.torqueRows(solution.kappa, solution.rho, 1.0);
-  // Residual norms of the reduced rows are those of the rows used (orthogonalReduction).
-  const Eigen::VectorXd ev = vr.rhs - vr.a * fit.x;
-  const Eigen::VectorXd et = tr.rhs - tr.a * fit.x;
-  const auto m_volt = static_cast<double>(system.voltageObservations());
+  addWarnings(report, options, fix);
+
+  // Metrics in physical units on the rows used (section 4.5). Residual norms of the reduced rows
+  // are those of the rows used (orthogonalReduction).
+  const Rows tr = system.torqueRows(solution.refinement, 1.0);
+  const Eigen::VectorXd et = tr.rhs - tr.a * phys.x;
   const auto m_tq = static_cast<double>(system.torqueObservations());
-  report.mse_v2 = ev.squaredNorm() / m_volt;
-  report.rmse_v = std::sqrt(report.mse_v2);
   report.mse_nm2 = et.squaredNorm() / m_tq;
   report.rmse_nm = std::sqrt(report.mse_nm2);
+  if (lay.torque_only) {
+    report.mse_v2 = report.rmse_v = kNotIdentified;
+    const double denom = tr.rhs.squaredNorm();
+    report.r2 = denom > 0.0 ? 1.0 - et.squaredNorm() / denom : 0.0;
+    return report;
+  }
+  const Rows vr = system.voltageRows(solution.refinement, 1.0);
+  const Eigen::VectorXd ev = vr.rhs - vr.a * phys.x;
+  const auto m_volt = static_cast<double>(system.voltageObservations());
+  report.mse_v2 = ev.squaredNorm() / m_volt;
+  report.rmse_v = std::sqrt(report.mse_v2);
   const double denom = vr.rhs.squaredNorm() + tr.rhs.squaredNorm();
   report.r2 = denom > 0.0 ? 1.0 - (ev.squaredNorm() + et.squaredNorm()) / denom : 0.0;
   return report;

@@ -1,9 +1,14 @@
-// The identification bias study behind docs/identification.md: identifies simulated sweeps of a
-// plant with known parameters with the paper's plain method, with the corrections added one at a
-// time, and with each correction removed from the default, and prints a Markdown table of the
-// relative errors (mean ± standard deviation over seeds).
+// The identification studies behind docs/identification.md, on simulated sweeps of plants with
+// known parameters. Each prints Markdown tables.
 //
-//   build/tests/ident_study [SEEDS [STICTION_OVER_CS [ROW_STRIDE]]]  (defaults 10, 1.3, the default stride)
+//   build/tests/ident_study [SEEDS [STICTION_OVER_CS [ROW_STRIDE]]]
+//       (defaults 10, 1.3, the default stride) The bias study: the paper's plain method, the
+//       corrections added one at a time, and each correction removed from the default; relative
+//       errors (mean ± standard deviation over seeds) and the reported standard errors.
+//   build/tests/ident_study axes [SEEDS [AXIS]]
+//       (default 10 seeds, every axis) The benches of tests/study/bench_axes.h: bias, spread,
+//       reported standard error and 95 % interval coverage of every parameter, per bench, and a
+//       coverage table per parameter.
 
 #include <cmath>
 #include <cstdio>
@@ -11,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_axes.h"
 #include "daq/bench_model.h"
 #include "daq/sweep.h"
 #include "ident/motor_fit.h"
@@ -40,18 +46,18 @@ struct Stats {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int correctionsStudy(int argc, char** argv) {
   using namespace rapid;
   const int seeds = argc > 1 ? std::atoi(argv[1]) : 10;
   daq::BenchPlantParameters p;
   // Optional: stiction as a multiple of c_S (default plant: 1.3).
   if (argc > 2) p.stiction_nm = std::atof(argv[2]) * p.cs_nm;
-  // Optional: FitOptions::row_stride.
-  const int stride = argc > 3 ? std::atoi(argv[3]) : ident::FitOptions{}.row_stride;
+  // Optional: FitOptions::row_stride (default: FitOptions::row_spacing_s).
+  const int stride = argc > 3 ? std::atoi(argv[3]) : 0;
   const daq::SweepOptions sweep;
   const auto duties = daq::Sweep(sweep).duties();
 
-  const Corrections none{false, false, false, false, false, false, false, false};
+  const Corrections none = Corrections::none();
   std::vector<Case> cases{{"paper (plain pipeline)", none}};
   Corrections c = none;
   c.align_duty = true;
@@ -69,7 +75,9 @@ int main(int argc, char** argv) {
   c.reversal_guard = true;
   cases.push_back({"+ reversal guard", c});
   c.weight_balances = true;
-  cases.push_back({"+ weighting = **default**", c});
+  cases.push_back({"+ weighting", c});
+  c.current_as_output = true;
+  cases.push_back({"+ current as output = **default**", c});
   const Corrections all = c;
   const auto without = [&](const char* name, bool Corrections::*flag) {
     Corrections d = all;
@@ -84,6 +92,7 @@ int main(int argc, char** argv) {
   without("kinks", &Corrections::duty_step_kinks);
   without("reversal guard", &Corrections::reversal_guard);
   without("weighting", &Corrections::weight_balances);
+  without("current as output", &Corrections::current_as_output);
 
   std::vector<std::vector<Stats>> err(cases.size(), std::vector<Stats>(6));
   std::vector<std::vector<Stats>> se(cases.size(), std::vector<Stats>(5));
@@ -97,7 +106,8 @@ int main(int argc, char** argv) {
     for (std::size_t i = 0; i < cases.size(); ++i) {
       ident::FitOptions o;
       o.corrections = cases[i].corrections;
-      o.row_stride = stride;
+      if (stride > 0) o.row_stride = stride;
+      o.inductance_h = p.inductance_h;  // the motor file's, as `rapid run` records it
       try {
         const auto r = ident::identifyMotor(in, o);
         const auto pct = [](double a, double b) { return 100.0 * (a - b) / b; };
@@ -142,4 +152,109 @@ int main(int argc, char** argv) {
   std::printf("\n%d seeds; relative error (estimate − truth)/truth, mean ± std over seeds.\n",
               seeds);
   return 0;
+}
+
+namespace {
+
+using rapid::study::BenchCase;
+
+constexpr int kParams = 5;
+constexpr const char* kParamNames[kParams] = {"r", "k", "J_S", "b", "c_S"};
+
+struct CaseResult {
+  std::vector<Stats> err = std::vector<Stats>(kParams);  // % of truth
+  std::vector<Stats> se = std::vector<Stats>(kParams);   // % of truth
+  std::vector<int> covered = std::vector<int>(kParams, 0);
+  int trials = 0;
+  int refused = 0;
+  std::string refusal;
+};
+
+CaseResult runCase(const BenchCase& c, int seeds) {
+  using namespace rapid;
+  CaseResult res;
+  const auto duties = daq::Sweep(c.sweep).duties();
+  const double truth[kParams] = {c.plant.r_ohm, c.plant.k_nm_per_a, c.plant.js_kgm2, c.plant.b_nm_s,
+                                 c.plant.cs_nm};
+  for (int seed = 1; seed <= seeds; ++seed) {
+    daq::BenchPlant plant(c.plant, static_cast<std::uint64_t>(seed));
+    const daq::Trial t = daq::simulateTrial(plant, duties, c.sweep.sample_rate_hz);
+    const ident::FitInput in{t.time_s,           t.duty,           t.supply_v,
+                             t.current_a,        t.encoder_counts, c.sweep.sample_rate_hz,
+                             c.plant.encoder_cpr};
+    ident::FitOptions o;  // what `rapid identify` uses: the defaults and the trial's metadata
+    o.current_filter_hz = c.plant.current_filter_hz;
+    o.inductance_h = c.plant.inductance_h;
+    try {
+      const ident::FitReport r = ident::identifyMotor(in, o);
+      const ident::ParameterEstimate* e[kParams] = {&r.r_ohm, &r.k_nm_per_a, &r.js_kgm2, &r.b_nm_s,
+                                                    &r.cs_nm};
+      for (int j = 0; j < kParams; ++j) {
+        res.err[j].add(100.0 * (e[j]->value - truth[j]) / truth[j]);
+        res.se[j].add(100.0 * e[j]->se / truth[j]);
+        if (e[j]->ci95Low() <= truth[j] && truth[j] <= e[j]->ci95High()) ++res.covered[j];
+      }
+      ++res.trials;
+    } catch (const std::exception& ex) {
+      ++res.refused;
+      res.refusal = ex.what();
+    }
+  }
+  return res;
+}
+
+int axesStudy(int argc, char** argv) {
+  const int seeds = argc > 2 ? std::atoi(argv[2]) : 10;
+  const std::string only = argc > 3 ? argv[3] : "";
+  std::vector<BenchCase> cases;
+  for (const BenchCase& c : rapid::study::benchAxes()) {
+    if (only.empty() || c.axis == only || c.axis == "default") cases.push_back(c);
+  }
+  std::vector<CaseResult> results;
+  std::printf(
+      "| axis | bench | r | k | J_S | b | c_S | trials |\n|---|---|---|---|---|---|---|---|\n");
+  for (const BenchCase& c : cases) {
+    results.push_back(runCase(c, seeds));
+    const CaseResult& r = results.back();
+    std::printf("| %s | %s |", c.axis.c_str(), c.value.c_str());
+    for (int j = 0; j < kParams; ++j) {
+      std::printf(" %+.2f ± %.2f %% (SE %.2f %%) |", r.err[j].mean(), r.err[j].sd(),
+                  r.se[j].mean());
+    }
+    std::printf(" %d", r.trials);
+    if (r.refused) std::printf(", %d refused: %s", r.refused, r.refusal.c_str());
+    std::printf(" |\n");
+    std::fflush(stdout);
+  }
+  std::printf("\n95 %% interval coverage of the truth (trials whose interval holds it):\n\n");
+  std::printf("| axis | bench |");
+  for (const char* name : kParamNames) std::printf(" %s |", name);
+  std::printf("\n|---|---|---|---|---|---|---|\n");
+  std::vector<int> covered(kParams, 0);
+  int trials = 0;
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    std::printf("| %s | %s |", cases[i].axis.c_str(), cases[i].value.c_str());
+    for (int j = 0; j < kParams; ++j) {
+      std::printf(" %d/%d |", results[i].covered[j], results[i].trials);
+      covered[j] += results[i].covered[j];
+    }
+    trials += results[i].trials;
+    std::printf("\n");
+  }
+  std::printf("| **all** | |");
+  for (int j = 0; j < kParams; ++j) {
+    std::printf(" **%.1f %%** |", trials ? 100.0 * covered[j] / trials : 0.0);
+  }
+  std::printf(
+      "\n\n%d seeds per bench; relative error (estimate − truth)/truth, mean ± std over "
+      "seeds, and the mean reported standard error.\n",
+      seeds);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc > 1 && std::string(argv[1]) == "axes") return axesStudy(argc, argv);
+  return correctionsStudy(argc, argv);
 }

@@ -1,0 +1,170 @@
+#include "ident/lag_model.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include <unsupported/Eigen/MatrixFunctions>
+
+namespace rapid::ident {
+namespace {
+constexpr int kMaxLags = 4;
+}  // namespace
+
+LagChain::LagChain(std::vector<double> taus_s) {
+  for (double tau : taus_s) {
+    if (!std::isfinite(tau) || tau < 0.0) {
+      throw std::invalid_argument("LagChain: time constant " + std::to_string(tau) +
+                                  " s: expected a finite value >= 0");
+    }
+    if (tau > 0.0) taus_.push_back(tau);
+  }
+}
+
+double LagChain::moment(int n) const {
+  if (n < 0 || n > 3) throw std::invalid_argument("LagChain::moment: n must be in [0, 3]");
+  // Complete homogeneous symmetric polynomials, one variable at a time: h'_m = Σ_j τʲ·h_{m−j}.
+  double h[4] = {1.0, 0.0, 0.0, 0.0};
+  for (double tau : taus_) {
+    for (int m = 3; m >= 1; --m) {
+      double sum = 0.0, power = 1.0;
+      for (int j = 0; j <= m; ++j) {
+        sum += power * h[m - j];
+        power *= tau;
+      }
+      h[m] = sum;
+    }
+  }
+  return h[n];
+}
+
+namespace {
+
+/// The chain's state matrix: x_1' = (u − x_1)/τ_1, x_i' = (x_{i−1} − x_i)/τ_i, input column
+/// separate.
+void chainMatrices(const std::vector<double>& taus, Eigen::MatrixXd& a, Eigen::VectorXd& b) {
+  const auto n = static_cast<Eigen::Index>(taus.size());
+  a = Eigen::MatrixXd::Zero(n, n);
+  b = Eigen::VectorXd::Zero(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const double rate = 1.0 / taus[static_cast<std::size_t>(i)];
+    a(i, i) = -rate;
+    if (i == 0) {
+      b(0) = rate;
+    } else {
+      a(i, i - 1) = rate;
+    }
+  }
+}
+
+}  // namespace
+
+void LagChain::staircase(std::span<const double> u, double h_s, std::span<double> out,
+                         std::span<double> first_mean) const {
+  const std::size_t count = u.size();
+  if (out.size() != count || (!first_mean.empty() && first_mean.size() != count)) {
+    throw std::invalid_argument("LagChain::staircase: spans differ in size");
+  }
+  if (!(h_s > 0.0)) throw std::invalid_argument("LagChain::staircase: h must be > 0");
+  if (taus_.size() > static_cast<std::size_t>(kMaxLags)) {
+    throw std::invalid_argument("LagChain::staircase: more than " + std::to_string(kMaxLags) +
+                                " lags");
+  }
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  if (count == 0) return;
+  if (taus_.empty()) {
+    out[0] = u[0];
+    for (std::size_t k = 1; k < count; ++k) out[k] = u[k - 1];
+    if (!first_mean.empty()) {
+      std::copy(u.begin(), u.end(), first_mean.begin());
+      first_mean[count - 1] = kNaN;
+    }
+    return;
+  }
+  // Exact zero-order hold over one interval: expm([[A, B], [0, 0]]·h).
+  Eigen::MatrixXd a;
+  Eigen::VectorXd b;
+  chainMatrices(taus_, a, b);
+  const Eigen::Index n = a.rows();
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(n + 1, n + 1);
+  m.topLeftCorner(n, n) = a * h_s;
+  m.topRightCorner(n, 1) = b * h_s;
+  const Eigen::MatrixXd e = m.exp();
+  // At most a few lags: fixed-capacity storage, so the per-sample recursion allocates nothing.
+  using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxLags, kMaxLags>;
+  using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxLags, 1>;
+  const Small phi = e.topLeftCorner(n, n);
+  const SmallVec gamma = e.topRightCorner(n, 1);
+  // Mean of the first lag over an interval from x_1(t_j): u + (x_1 − u)·(τ/h)·(1 − e^{−h/τ}).
+  const double x = h_s / taus_.front();
+  const double mean_factor = -std::expm1(-x) / x;
+
+  // One or two lags (the armature and the sensor) in scalar code; more through the matrices.
+  const double p00 = phi(0, 0), g0 = gamma(0);
+  const double p10 = n > 1 ? phi(1, 0) : 0.0, p11 = n > 1 ? phi(1, 1) : 0.0;
+  const double g1 = n > 1 ? gamma(1) : 0.0;
+  SmallVec state = SmallVec::Constant(n, u[0]);
+  SmallVec next(n);
+  bool running = std::isfinite(u[0]);
+  out[0] = running ? u[0] : kNaN;
+  for (std::size_t j = 0; j + 1 < count; ++j) {
+    const double input = u[j];
+    if (!std::isfinite(input)) {
+      running = false;
+      out[j + 1] = kNaN;
+      if (!first_mean.empty()) first_mean[j] = kNaN;
+      continue;
+    }
+    if (!running) {
+      state.setConstant(input);  // restart in the steady state of the first finite input
+      running = true;
+    }
+    if (!first_mean.empty()) first_mean[j] = input + (state(0) - input) * mean_factor;
+    if (n == 1) {
+      state(0) = p00 * state(0) + g0 * input;
+    } else if (n == 2) {
+      const double x0 = state(0);
+      state(0) = p00 * x0 + g0 * input;
+      state(1) = p10 * x0 + p11 * state(1) + g1 * input;
+    } else {
+      next.noalias() = phi * state;
+      state = next + gamma * input;
+    }
+    out[j + 1] = state(n - 1);
+  }
+  if (!first_mean.empty()) first_mean[count - 1] = kNaN;
+}
+
+std::vector<double> LagChain::polynomialResponse(int power, double h_s, int count) const {
+  if (power < 0 || power > 3) {
+    throw std::invalid_argument("LagChain::polynomialResponse: power must be in [0, 3]");
+  }
+  if (!(h_s > 0.0) || count < 0) {
+    throw std::invalid_argument("LagChain::polynomialResponse: expected h > 0 and count >= 0");
+  }
+  // Generator states g_0 = 1, g_i' = g_{i−1} (so g_p = tᵖ/p!), driving the chain.
+  Eigen::MatrixXd a;
+  Eigen::VectorXd b;
+  chainMatrices(taus_, a, b);
+  const Eigen::Index lags = a.rows();
+  const Eigen::Index gens = power + 1;
+  const Eigen::Index dim = gens + lags;
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(dim, dim);
+  for (Eigen::Index i = 1; i < gens; ++i) m(i, i - 1) = 1.0;
+  if (lags > 0) {
+    m.bottomRightCorner(lags, lags) = a;
+    m.block(gens, gens - 1, lags, 1) = b;
+  }
+  const Eigen::MatrixXd phi = (m * h_s).exp();
+  Eigen::VectorXd z = Eigen::VectorXd::Unit(dim, 0);
+  std::vector<double> response(static_cast<std::size_t>(count));
+  for (int i = 0; i < count; ++i) {
+    response[static_cast<std::size_t>(i)] = z(dim - 1);
+    z = phi * z;
+  }
+  return response;
+}
+
+}  // namespace rapid::ident
