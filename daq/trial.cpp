@@ -3,23 +3,20 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <regex>
 #include <stdexcept>
 #include <system_error>
 
-namespace rapid::daq {
+#include "base/format.h"
 
-std::string shortestDecimal(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return {buf, r.ptr};
-}
+namespace rapid::daq {
 
 namespace {
 
 [[noreturn]] void throwBadValue(std::string_view key, std::string_view value,
                                 std::string_view expected) {
-  throw std::invalid_argument(std::string(key) + ": expected " + std::string(expected) + ", got '" +
-                              std::string(value) + "'");
+  throw std::invalid_argument(std::string(key) + ": expected " + std::string(expected) + ", got " +
+                              base::quote(value));
 }
 
 // The whole value must be the number: "100 Hz" or "1e2x" is refused, not read as 100.
@@ -101,6 +98,19 @@ std::optional<double> TrialMetadata::supplyNominalV() const {
   const auto v = get("supply_nominal_v");
   if (!v) return std::nullopt;
   return positiveFinite("supply_nominal_v", *v);
+}
+
+std::optional<double> gearRatioOf(const TrialMetadata& metadata) {
+  if (const auto text = metadata.get("gear_ratio")) return positiveFinite("gear_ratio", *text);
+  // "N:1" standing alone ("12:30", a time, is not a ratio: no ":1").
+  static const std::regex kRatio(R"((^|[^0-9.])([0-9]+(\.[0-9]+)?)\s*:\s*1([^0-9]|$))");
+  const std::string model = metadata.motor();
+  std::smatch m;
+  if (std::regex_search(model, m, kRatio)) {
+    double value = 0.0;
+    if (parseWhole(std::string_view(m[2].first, m[2].second), value) && value > 0.0) return value;
+  }
+  return std::nullopt;
 }
 
 std::string TrialMetadata::motor() const {

@@ -16,10 +16,6 @@ namespace rapid::daq {
 
 enum class TrialKind { kSweep, kSpindown };
 
-/// The shortest decimal text that reads back to exactly `v` (std::to_chars): how trial files
-/// write numbers, and how messages and metadata quote them.
-std::string shortestDecimal(double v);
-
 /// The `# key: value` lines of a trial file, in file order. Known keys have typed accessors;
 /// unknown keys are kept and written back unchanged.
 class TrialMetadata {
@@ -48,6 +44,11 @@ class TrialMetadata {
  private:
   std::vector<std::pair<std::string, std::string>> entries_;
 };
+
+/// Gear ratio γ of the trial's motor: metadata `gear_ratio` if present, else "N:1" parsed from the
+/// model name (e.g. "Maxon A-max 22 64:1" -> 64), else unknown. @throws std::invalid_argument
+/// when `gear_ratio` is present but not a positive finite number.
+[[nodiscard]] std::optional<double> gearRatioOf(const TrialMetadata& metadata);
 
 /// A time gap larger than 1.5 sample periods, reported by the reader (never filled in).
 struct TimeGap {

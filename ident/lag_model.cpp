@@ -8,6 +8,8 @@
 
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "base/check.h"
+
 namespace rapid::ident {
 namespace {
 constexpr int kMaxLags = 4;
@@ -15,10 +17,7 @@ constexpr int kMaxLags = 4;
 
 LagChain::LagChain(std::vector<double> taus_s) {
   for (double tau : taus_s) {
-    if (!std::isfinite(tau) || tau < 0.0) {
-      throw std::invalid_argument("LagChain: time constant " + std::to_string(tau) +
-                                  " s: expected a finite value >= 0");
-    }
+    base::require("LagChain time constant (s)", tau, base::Range::nonNegative());
     if (tau > 0.0) taus_.push_back(tau);
   }
 }

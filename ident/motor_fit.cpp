@@ -6,19 +6,11 @@
 #include <optional>
 #include <string>
 
+#include "base/check.h"
+#include "base/error.h"
 #include "ident/motor_fit_stages.h"
 
 namespace rapid::ident {
-namespace {
-
-void requireOption(bool ok, const char* field, double value, const char* constraint) {
-  if (!ok) {
-    throw std::invalid_argument(std::string("FitOptions.") + field + " = " + std::to_string(value) +
-                                ": expected " + constraint);
-  }
-}
-
-}  // namespace
 
 FitWorkspace::FitWorkspace() : buffers_(std::make_unique<Buffers>()) {}
 FitWorkspace::~FitWorkspace() = default;
@@ -43,40 +35,34 @@ FitMethod fitMethodFromString(std::string_view s) {
 }
 
 void FitOptions::validate() const {
-  requireOption(std::isfinite(smoothing_window_s) && smoothing_window_s >= 0.0,
-                "smoothing_window_s", smoothing_window_s, "a finite number >= 0");
-  requireOption(std::isfinite(smoothing_sigma_s) && smoothing_sigma_s > 0.0, "smoothing_sigma_s",
-                smoothing_sigma_s, "a finite number > 0");
+  using base::Range;
+  base::require("FitOptions.smoothing_window_s", smoothing_window_s, Range::nonNegative());
+  base::require("FitOptions.smoothing_sigma_s", smoothing_sigma_s, Range::positive());
   if (smoothing_window_samples) {
-    requireOption(*smoothing_window_samples >= 1 && *smoothing_window_samples % 2 == 1,
-                  "smoothing_window_samples", *smoothing_window_samples, "an odd number >= 1");
+    base::requireThat(*smoothing_window_samples >= 1 && *smoothing_window_samples % 2 == 1,
+                      "FitOptions.smoothing_window_samples", *smoothing_window_samples,
+                      "an odd number >= 1");
   }
   if (smoothing_sigma_samples) {
-    requireOption(std::isfinite(*smoothing_sigma_samples) && *smoothing_sigma_samples > 0.0,
-                  "smoothing_sigma_samples", *smoothing_sigma_samples, "a finite number > 0");
+    base::require("FitOptions.smoothing_sigma_samples", *smoothing_sigma_samples,
+                  Range::positive());
   }
-  requireOption(std::isfinite(min_speed_counts_per_sample) && min_speed_counts_per_sample > 0.0,
-                "min_speed_counts_per_sample", min_speed_counts_per_sample, "> 0");
-  requireOption(std::isfinite(current_filter_hz) && current_filter_hz > 0.0, "current_filter_hz",
-                current_filter_hz, "> 0");
-  if (inductance_h) {
-    requireOption(std::isfinite(*inductance_h) && *inductance_h >= 0.0, "inductance_h",
-                  *inductance_h, "a finite number >= 0 (H)");
-  }
-  requireOption(std::isfinite(row_spacing_s) && row_spacing_s >= 0.0, "row_spacing_s",
-                row_spacing_s, "a finite number >= 0");
+  base::require("FitOptions.min_speed_counts_per_sample", min_speed_counts_per_sample,
+                Range::positive());
+  base::require("FitOptions.current_filter_hz", current_filter_hz, Range::positive());
+  if (inductance_h) base::require("FitOptions.inductance_h", *inductance_h, Range::nonNegative());
+  base::require("FitOptions.row_spacing_s", row_spacing_s, Range::nonNegative());
   if (row_stride) {
-    requireOption(*row_stride >= 1 && *row_stride <= 1000, "row_stride", *row_stride,
-                  "in [1, 1000]");
+    base::require("FitOptions.row_stride", *row_stride, Range::closed(1, 1000).integer());
   }
   if (known_k_nm_per_a) {
-    requireOption(std::isfinite(*known_k_nm_per_a) && *known_k_nm_per_a > 0.0, "known_k_nm_per_a",
-                  *known_k_nm_per_a, "> 0");
+    base::require("FitOptions.known_k_nm_per_a", *known_k_nm_per_a, Range::positive());
   }
   if (torque_only && !known_k_nm_per_a) {
-    throw std::invalid_argument(
-        "FitOptions.torque_only: needs known_k_nm_per_a (the torque balance alone cannot fix the "
-        "scale of k, J_S, b, c_S)");
+    throw base::InvalidValue("FitOptions.torque_only",
+                             "known_k_nm_per_a as well (the torque balance alone cannot fix the "
+                             "scale of k, J_S, b, c_S)",
+                             "true without it");
   }
 }
 

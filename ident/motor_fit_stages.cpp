@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "base/format.h"
+#include "base/numeric.h"
 #include "ident/lag_model.h"
 #include "ident/signal.h"
 #include "ident/simd_clones.h"
@@ -21,10 +23,6 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 using Vec = std::vector<double>;
-
-double signOf(double x) {
-  return (x > 0.0) - (x < 0.0);
-}
 
 /// `v` through the five-point companion filter `times` times, in place (`scratch` is reused).
 void companionFilter(Vec& v, int times, Vec& scratch) {
@@ -270,7 +268,7 @@ Signals computeSignals(const FitInput& in, const FitOptions& options, const Corr
   for (std::size_t k = 0; k < n; ++k) {
     const double w = ws.omega5[k];
     ws.motion[k] = std::isfinite(w) && std::abs(w) >= min_speed
-                       ? static_cast<signed char>(signOf(w))
+                       ? static_cast<signed char>(base::signOf(w))
                        : static_cast<signed char>(0);
   }
 
@@ -597,7 +595,7 @@ BalanceComponents voltageBalance(const FitInput& in, const Signals& sig, const F
         "too few moving samples: " + std::to_string(volt.eligible) + " of " + std::to_string(n) +
         " usable (need " + std::to_string(kMinRowsPerEquation) +
         "); was the motor running? (threshold " +
-        std::to_string(options.min_speed_counts_per_sample) + " counts/sample)");
+        base::shortestDecimal(options.min_speed_counts_per_sample) + " counts/sample)");
   }
   volt.r = reduceComponents(ws, volt.rows);
   return volt;
@@ -656,7 +654,7 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
                   ? in.current_a[j + 1] - in.current_a[j]
                   : ws.q_mean[j] - ws.v_read[j + 1] -
                         (shrink != 0.0 ? shrink * (ws.q_mean[j] - ws.ve_read[j + 1]) : 0.0);
-      s[j] = signOf(b[j]);
+      s[j] = base::signOf(b[j]);
       const bool same = ws.motion[j] != 0 && ws.motion[j] == ws.motion[j + 1];
       motion[j] = same ? ws.motion[j] : static_cast<signed char>(0);
     }
@@ -1070,7 +1068,8 @@ FitReport makeReport(const StackedSystem& system, const StackedSolution& solutio
   if (!(solution.condition_number < kMaxConditionNumber)) {
     throw IdentificationRefused(
         "insufficient excitation: the regression is ill-conditioned (condition number " +
-        std::to_string(solution.condition_number) + " > " + std::to_string(kMaxConditionNumber) +
+        base::shortestDecimal(solution.condition_number) + " > " +
+        base::shortestDecimal(kMaxConditionNumber) +
         "); run a sweep that reverses and varies speed and acceleration");
   }
 
@@ -1102,17 +1101,17 @@ FitReport makeReport(const StackedSystem& system, const StackedSolution& solutio
 
   if (report.k_nm_per_a.value < 0.0) {
     throw IdentificationRefused(
-        "identified k = " + std::to_string(report.k_nm_per_a.value) +
+        "identified k = " + base::shortestDecimal(report.k_nm_per_a.value) +
         " N*m/A is negative: the encoder or the current sensor polarity is reversed (positive "
         "current must turn the disc in the direction of increasing counts)");
   }
   if (!lay.torque_only && report.r_ohm.value <= 0.0) {
-    throw IdentificationRefused("identified r = " + std::to_string(report.r_ohm.value) +
+    throw IdentificationRefused("identified r = " + base::shortestDecimal(report.r_ohm.value) +
                                 " ohm is not positive: check the current sensor and duty sign");
   }
   if (lay.torque_only && report.js_kgm2.value <= 0.0) {
     throw IdentificationRefused(
-        "identified J_S = " + std::to_string(report.js_kgm2.value) +
+        "identified J_S = " + base::shortestDecimal(report.js_kgm2.value) +
         " is not positive: the encoder or the current polarity is reversed, or k has the wrong "
         "sign (positive current must move the axis in the direction of increasing counts)");
   }

@@ -9,6 +9,7 @@
 
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "base/numeric.h"
 #include "ident/motor_fit_stages.h"
 #include "ident/signal.h"
 
@@ -17,10 +18,6 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr int kSubsteps = 16;
-
-double signOf(double x) {
-  return (x > 0.0) - (x < 0.0);
-}
 
 double radPerCount(const FitInput& in) {
   return in.units_per_count > 0.0 ? in.units_per_count
@@ -133,7 +130,7 @@ SimulatedResponse simulateMotor(const MotorModel& model, const FitInput& in) {
   // At rest when the measured speed is below one count per sample.
   bool is_stuck = std::abs(speed[k0]) < radPerCount(in) / h;
   if (is_stuck) x(w_idx) = 0.0;
-  double sign = signOf(x(w_idx));
+  double sign = base::signOf(x(w_idx));
   const auto current = [&](const Eigen::VectorXd& state, double drive) {
     if (model.torque_only) return drive;
     return inductive ? state(i_idx) : (drive - k * state(w_idx)) / r;
@@ -158,20 +155,20 @@ SimulatedResponse simulateMotor(const MotorModel& model, const FitInput& in) {
         const double torque = k * current(x, drive) + model.offset_nm;
         if (std::abs(torque) > model.cs_nm) {  // breakaway
           is_stuck = false;
-          sign = signOf(torque);
+          sign = base::signOf(torque);
         }
         continue;
       }
       u << drive, sign, 1.0;
       x = moving.phi * x + moving.gamma * u;
-      if (signOf(x(w_idx)) != sign) {  // ω reached zero in this sub-step: stick or reverse
+      if (base::signOf(x(w_idx)) != sign) {  // ω reached zero in this sub-step: stick or reverse
         x(w_idx) = 0.0;
         const double torque = k * current(x, drive) + model.offset_nm;
         if (std::abs(torque) <= model.cs_nm) {
           is_stuck = true;
           sign = 0.0;
         } else {
-          sign = signOf(torque);
+          sign = base::signOf(torque);
         }
       }
     }
