@@ -2,39 +2,102 @@
 
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <stdexcept>
 
+#include "base/format.h"
+
 namespace rapid::app {
+
+namespace {
+
+/// The metadata value `key` as a number, if present. @throws std::invalid_argument otherwise.
+std::optional<double> metadataNumber(const daq::Trial& trial, const char* key, const char* unit) {
+  const auto text = trial.metadata.get(key);
+  if (!text) return std::nullopt;
+  std::size_t used = 0;
+  double value = 0.0;
+  try {
+    value = std::stod(*text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || used != text->size() || !std::isfinite(value)) {
+    throw std::invalid_argument("metadata " + std::string(key) + " = " + base::quote(*text) +
+                                ": expected a number (" + unit + ")");
+  }
+  return value;
+}
+
+}  // namespace
 
 ident::FitOptions fitOptionsForTrial(const daq::Trial& trial, ident::FitOptions base,
                                      bool filter_hz_given) {
   if (!filter_hz_given) {
-    if (const auto hz = trial.metadata.get("current_filter_hz")) {
-      try {
-        base.current_filter_hz = std::stod(*hz);
-      } catch (const std::exception&) {
-        throw std::invalid_argument("metadata current_filter_hz = '" + *hz +
-                                    "': expected a number (Hz)");
-      }
+    if (const auto hz = metadataNumber(trial, "current_filter_hz", "Hz")) {
+      base.current_filter_hz = *hz;
+    }
+  }
+  if (!base.inductance_h) base.inductance_h = metadataNumber(trial, "motor_inductance_h", "H");
+  if (const auto drive = trial.metadata.get("drive")) {
+    if (*drive == "current") {
+      base.torque_only = true;
+    } else if (*drive != "voltage") {
+      throw std::invalid_argument("metadata drive = " + base::quote(*drive) +
+                                  ": expected voltage (PWM duty into the armature) or current "
+                                  "(a current-controlled drive)");
     }
   }
   return base;
 }
 
-IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& options,
-                             const ident::RigCalibration* rig) {
+ident::FitInput fitInputOf(const daq::Trial& trial) {
+  ident::FitInput input{trial.time_s,
+                        trial.duty,
+                        trial.supply_v,
+                        trial.current_a,
+                        trial.encoder_counts,
+                        trial.metadata.sampleRateHz(),
+                        trial.metadata.encoderCpr()};
+  if (const auto axis = trial.metadata.get("axis")) {
+    if (*axis == "linear") {
+      const auto scale = metadataNumber(trial, "scale_m_per_count", "m");
+      if (!scale || !(*scale > 0.0)) {
+        throw std::invalid_argument(
+            "metadata axis = linear: expected scale_m_per_count as well (the linear scale's "
+            "metres per count, > 0)");
+      }
+      input.units_per_count = *scale;
+    } else if (*axis != "rotary") {
+      throw std::invalid_argument("metadata axis = " + base::quote(*axis) +
+                                  ": expected rotary or linear");
+    }
+  }
+  return input;
+}
+
+namespace {
+
+void requireSweep(const daq::Trial& trial) {
   if (trial.metadata.trialKind() != daq::TrialKind::kSweep) {
     throw std::invalid_argument(
         "this is a spin-down trial (trial_kind: spindown); identify needs a sweep trial with the "
         "motor installed (calibrate the rig with 'rapid spindown')");
   }
-  const ident::FitInput input{trial.time_s,
-                              trial.duty,
-                              trial.supply_v,
-                              trial.current_a,
-                              trial.encoder_counts,
-                              trial.metadata.sampleRateHz(),
-                              trial.metadata.encoderCpr()};
+}
+
+}  // namespace
+
+IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& options,
+                             const ident::RigCalibration* rig) {
+  requireSweep(trial);
+  if (options.torque_only && !options.known_k_nm_per_a) {
+    throw ident::IdentificationRefused(
+        "a torque-only identification (the trial says drive: current, or --torque-only was "
+        "given) needs the torque constant: give --k-nm-per-a (the torque balance alone cannot "
+        "fix the scale of k, J_S, b and c_S)");
+  }
+  const ident::FitInput input = fitInputOf(trial);
   IdentifyResult result;
   result.disc_bolts = trial.metadata.discBolts();
   result.disc_nuts = trial.metadata.discNuts();
@@ -46,11 +109,26 @@ IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& o
   return result;
 }
 
+void validateOnTrial(IdentifyResult& result, const ident::FitOptions& options,
+                     const daq::Trial& estimation, const daq::Trial& validation,
+                     const std::string& validation_source) {
+  requireSweep(validation);
+  result.validation =
+      ident::validateMotor(result.fit, options, fitInputOf(estimation), fitInputOf(validation));
+  result.validation_source = validation_source;
+}
+
 namespace {
 
+/// A number, or null when it is not one (NaN: not identified, not applicable).
+nlohmann::json numberOrNull(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+}
+
 void putEstimate(nlohmann::json& j, const char* key, const ident::ParameterEstimate& e) {
-  j[key] = e.value;
-  j[std::string(key) + "_se"] = e.se;
+  j[key] = numberOrNull(e.value);
+  // An estimate that is not a number has no standard error either.
+  j[std::string(key) + "_se"] = std::isfinite(e.value) ? numberOrNull(e.se) : nullptr;
 }
 
 void putNull(nlohmann::json& j, const char* key) {
@@ -78,9 +156,12 @@ nlohmann::json identifyReportJson(const IdentifyResult& r, const std::string& so
     putNull(j, "cm_nm");
   }
   if (r.fit.offset_nm) putEstimate(j, "offset_nm", *r.fit.offset_nm);
-  j["rmse_v"] = r.fit.rmse_v;
+  if (r.fit.current_lag_s) putEstimate(j, "current_lag_s", *r.fit.current_lag_s);
+  j["torque_only"] = r.fit.torque_only;
+  j["not_identified"] = r.fit.not_identified;
+  j["rmse_v"] = numberOrNull(r.fit.rmse_v);
   j["rmse_nm"] = r.fit.rmse_nm;
-  j["mse_v2"] = r.fit.mse_v2;
+  j["mse_v2"] = numberOrNull(r.fit.mse_v2);
   j["mse_nm2"] = r.fit.mse_nm2;
   j["r2"] = r.fit.r2;
   j["n_used"] = r.fit.n_used;
@@ -92,6 +173,26 @@ nlohmann::json identifyReportJson(const IdentifyResult& r, const std::string& so
   j["disc_bolts"] = r.disc_bolts;
   j["disc_nuts"] = r.disc_nuts;
   j["time_gaps"] = r.time_gaps;
+  j["electrical_tau_s"] = r.fit.electrical_tau_s;
+  j["current_filter_tau_s"] = r.fit.current_filter_tau_s;
+  j["supply_r_ohm"] = r.fit.supply_r_ohm;
+  j["warnings"] = r.fit.warnings;
+  if (r.validation) j["validation"] = validationJson(*r.validation, r.validation_source);
+  return j;
+}
+
+nlohmann::json validationJson(const ident::ValidationReport& v, const std::string& source) {
+  nlohmann::json j = nlohmann::json::object();
+  j["source"] = source;
+  j["n_samples"] = v.n_samples;
+  j["speed_fit_pct"] = numberOrNull(v.speed_fit_pct);
+  j["current_fit_pct"] = numberOrNull(v.current_fit_pct);
+  j["estimation_speed_fit_pct"] = numberOrNull(v.estimation_speed_fit_pct);
+  j["estimation_current_fit_pct"] = numberOrNull(v.estimation_current_fit_pct);
+  j["voltage_rmse_v"] = numberOrNull(v.voltage_rmse_v);
+  j["torque_rmse_nm"] = numberOrNull(v.torque_rmse_nm);
+  j["poor"] = v.poor;
+  j["reason"] = v.reason;
   return j;
 }
 
@@ -113,7 +214,11 @@ std::string identifyReportText(const IdentifyResult& r, const std::string& sourc
                 std::string(ident::toString(r.fit.method)).c_str(), r.fit.n_used, r.fit.n_total);
   out += buf;
   out += "  param        value  ± std.err    95 % interval                   unit\n";
-  out += row("r", "ohm", r.fit.r_ohm);
+  if (r.fit.torque_only) {
+    out += "  r       not identified (torque balance alone: the log holds no voltage)\n";
+  } else {
+    out += row("r", "ohm", r.fit.r_ohm);
+  }
   if (r.fit.k_was_given) {
     std::snprintf(buf, sizeof buf, "  %-5s %12.5g  (given)                                   %s\n",
                   "k", r.fit.k_nm_per_a.value, "N*m/A");
@@ -125,18 +230,23 @@ std::string identifyReportText(const IdentifyResult& r, const std::string& sourc
   out += row("b", "N*m*s", r.fit.b_nm_s);
   out += row("c_S", "N*m", r.fit.cs_nm);
   if (r.fit.offset_nm) out += row("tau0", "N*m (offset)", *r.fit.offset_nm);
+  if (r.fit.current_lag_s) out += row("lag", "s (drive current lag)", *r.fit.current_lag_s);
   if (r.own) {
     out += row("J_E", "kg*m^2 (motor+gearbox, eq. 2.9)", r.own->je_kgm2);
     out += row("c_M", "N*m (motor, eq. 2.11)", r.own->cm_nm);
   } else {
     out += "  J_E, c_M: give --rig RIG.json (from 'rapid spindown') to recover them\n";
   }
+  if (!r.fit.torque_only) {
+    std::snprintf(buf, sizeof buf, "  voltage balance: MSE %.4g V^2, RMSE %.4g V\n", r.fit.mse_v2,
+                  r.fit.rmse_v);
+    out += buf;
+  }
   std::snprintf(buf, sizeof buf,
-                "  voltage balance: MSE %.4g V^2, RMSE %.4g V\n"
                 "  torque balance:  MSE %.4g (N*m)^2, RMSE %.4g N*m\n"
                 "  R^2 %.6f   condition number %.3g   disc: %d bolts, %d nuts\n",
-                r.fit.mse_v2, r.fit.rmse_v, r.fit.mse_nm2, r.fit.rmse_nm, r.fit.r2,
-                r.fit.condition_number, r.disc_bolts, r.disc_nuts);
+                r.fit.mse_nm2, r.fit.rmse_nm, r.fit.r2, r.fit.condition_number, r.disc_bolts,
+                r.disc_nuts);
   out += buf;
   std::snprintf(buf, sizeof buf, "  excluded: %zu not moving, %zu at stencil edges/reversals\n",
                 r.fit.n_still, r.fit.n_edge);
@@ -147,6 +257,30 @@ std::string identifyReportText(const IdentifyResult& r, const std::string& sourc
                   "are excluded)\n",
                   r.time_gaps);
     out += buf;
+  }
+  for (const std::string& w : r.fit.warnings) out += "  warning: " + w + "\n";
+  if (r.validation) {
+    const ident::ValidationReport& v = *r.validation;
+    std::snprintf(buf, sizeof buf,
+                  "  validation on %s (%zu samples, free-run simulation):\n"
+                  "    speed fit   %7.2f %%  (estimation trial %.2f %%)\n",
+                  r.validation_source.c_str(), v.n_samples, v.speed_fit_pct,
+                  v.estimation_speed_fit_pct);
+    out += buf;
+    if (std::isfinite(v.current_fit_pct)) {
+      std::snprintf(buf, sizeof buf, "    current fit %7.2f %%  (estimation trial %.2f %%)\n",
+                    v.current_fit_pct, v.estimation_current_fit_pct);
+      out += buf;
+    }
+    if (std::isfinite(v.voltage_rmse_v)) {
+      std::snprintf(buf, sizeof buf, "    one-step voltage balance RMSE %.4g V\n",
+                    v.voltage_rmse_v);
+      out += buf;
+    }
+    std::snprintf(buf, sizeof buf, "    one-step torque balance RMSE  %.4g N*m\n",
+                  v.torque_rmse_nm);
+    out += buf;
+    if (v.poor) out += "    POOR VALIDATION: " + v.reason + "\n";
   }
   return out;
 }

@@ -10,6 +10,7 @@
 #include "daq/trial.h"
 #include "ident/motor_fit.h"
 #include "ident/rig.h"
+#include "ident/validation.h"
 
 namespace rapid::app {
 
@@ -19,12 +20,23 @@ struct IdentifyResult {
   int disc_bolts = 0;
   int disc_nuts = 0;
   std::size_t time_gaps = 0;  ///< gaps > 1.5 sample periods the reader reported
+  /// The model checked on a second trial (`--validate`), when one was given.
+  std::optional<ident::ValidationReport> validation;
+  std::string validation_source;  ///< that trial's file name
 };
 
-/// FitOptions for a trial: `base` with the current-filter cut-off taken from the trial's
-/// `current_filter_hz` metadata when present and `base` did not override it.
+/// FitOptions for a trial: `base` completed from what the trial says of itself, each only where
+/// `base` did not set it: the current sensor's cut-off (`current_filter_hz`, unless
+/// `filter_hz_given`), the armature inductance (`motor_inductance_h`), and `drive: current` (a
+/// current-controlled drive, whose log holds no voltage) turns on torque_only.
+/// @throws std::invalid_argument for a metadata value that is not a number, or an unknown drive.
 ident::FitOptions fitOptionsForTrial(const daq::Trial& trial, ident::FitOptions base,
                                      bool filter_hz_given);
+
+/// The columns of a sweep trial as the identification reads them; `axis: linear` with
+/// `scale_m_per_count` makes the position SI metres (docs/identification.md, "Linear axes").
+/// The trial must outlive the result (it holds spans of its columns).
+ident::FitInput fitInputOf(const daq::Trial& trial);
 
 /// Identifies a sweep trial (and recovers J_E, c_M with a rig, eqs. 2.9 and 2.11).
 /// @throws ident::IdentificationRefused when the data cannot support the fit;
@@ -32,9 +44,24 @@ ident::FitOptions fitOptionsForTrial(const daq::Trial& trial, ident::FitOptions 
 IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& options,
                              const ident::RigCalibration* rig);
 
+/// Checks `result` (identified from `estimation` with `options`) on a second trial of the same
+/// motor and stores the report in `result.validation` (ident::validateMotor).
+/// @throws ident::IdentificationRefused when `validation` cannot be evaluated;
+///         std::invalid_argument for a spin-down trial.
+void validateOnTrial(IdentifyResult& result, const ident::FitOptions& options,
+                     const daq::Trial& estimation, const daq::Trial& validation,
+                     const std::string& validation_source);
+
+/// The validation as JSON: source, speed_fit_pct, current_fit_pct, voltage_rmse_v,
+/// torque_rmse_nm, estimation_speed_fit_pct, estimation_current_fit_pct, n_samples, poor,
+/// reason (NaN figures, e.g. the current of a torque-only model, are null).
+nlohmann::json validationJson(const ident::ValidationReport& v, const std::string& source);
+
 /// One JSON object: r_ohm, k_nm_per_a, js_kgm2, b_nm_s, cs_nm, je_kgm2, cm_nm (null without a
 /// rig), offset_nm (when fitted), each with a `*_se`, rmse_v, rmse_nm, mse_v2, mse_nm2, r2,
-/// n_used, n_total, condition_number, method, and `source`.
+/// n_used, n_total, condition_number, method, torque_only, not_identified (names of the
+/// parameters that are null because the fit could not identify them, e.g. r_ohm for a
+/// torque-only fit), warnings, and `source`; `validation` (validationJson) with --validate.
 nlohmann::json identifyReportJson(const IdentifyResult& result, const std::string& source);
 
 /// A readable table with units, standard errors and 95 % intervals.

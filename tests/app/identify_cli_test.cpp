@@ -9,6 +9,7 @@
 #include <fstream>
 #include <string>
 
+#include "../ident/simulated_trial.h"
 #include "daq/bench_model.h"
 #include "daq/trial_file.h"
 #include "rapid_process.h"
@@ -131,6 +132,139 @@ TEST_F(IdentifyCli, ASpindownTrialIsNotAnIdentificationInput) {
   const auto r = runRapid({"identify", (dir_ / "spin.csv").string()}, dir_);
   EXPECT_EQ(r.exit_code, 3);
   EXPECT_THAT(r.err, HasSubstr("spindown"));
+}
+
+/// The default disc on a current drive (1 kHz current loop, current behind a 2 kHz filter),
+/// under position control at 1 kHz: the log holds current and position, its duty column is 0.
+rapid::daq::BenchPlantParameters currentDrive() {
+  rapid::daq::BenchPlantParameters p;
+  p.current_drive = true;
+  p.current_filter_hz = 2000.0;
+  p.current_noise_a = 0.002;
+  return p;
+}
+
+TEST_F(IdentifyCli, ACurrentDriveTrialSaysItselfThatItIsTorqueOnly) {
+  const rapid::daq::BenchPlantParameters p = currentDrive();
+  const auto t = rapid::ident::testing::simulatePositionControl(p, 3, 30.0, 1000.0, 8.0, 0.15, 3.0);
+  ASSERT_EQ(t.metadata.get("drive"), std::optional<std::string>("current"));
+  const std::string file = (dir_ / "servo.csv").string();
+  rapid::daq::writeTrialFile(file, t);
+
+  // Without k the torque balance cannot be scaled: refused, naming the option.
+  const auto no_k = runRapid({"identify", file}, dir_);
+  EXPECT_EQ(no_k.exit_code, 4) << no_k.err;
+  EXPECT_THAT(no_k.err, HasSubstr("--k-nm-per-a"));
+
+  const auto r = runRapid({"identify", file, "--k-nm-per-a", "0.361", "--json"}, dir_);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["r_ohm"].is_null());
+  EXPECT_TRUE(j["r_ohm_se"].is_null());
+  EXPECT_TRUE(j["rmse_v"].is_null());
+  EXPECT_EQ(j["not_identified"], nlohmann::json::array({"r_ohm"}));
+  EXPECT_TRUE(j["torque_only"].get<bool>());
+  EXPECT_NEAR(j["js_kgm2"].get<double>(), p.js_kgm2, 0.01 * p.js_kgm2);
+  EXPECT_NEAR(j["b_nm_s"].get<double>(), p.b_nm_s, 0.05 * p.b_nm_s);
+  EXPECT_NEAR(j["cs_nm"].get<double>(), p.cs_nm, 0.05 * p.cs_nm);
+  EXPECT_GT(j["js_kgm2_se"].get<double>(), 0.0);
+
+  const auto table = runRapid({"identify", file, "--k-nm-per-a", "0.361"}, dir_);
+  ASSERT_EQ(table.exit_code, 0) << table.err;
+  EXPECT_THAT(table.out, HasSubstr("not identified"));
+}
+
+TEST_F(IdentifyCli, AnAllZeroDutyColumnWithoutTheOptionIsRefusedNamingIt) {
+  auto t = rapid::ident::testing::simulatePositionControl(currentDrive(), 3, 10.0, 1000.0, 8.0,
+                                                          0.15, 3.0);
+  t.metadata.erase("drive");  // an old log that does not say what drove it
+  const std::string file = (dir_ / "servo.csv").string();
+  rapid::daq::writeTrialFile(file, t);
+  const auto r = runRapid({"identify", file}, dir_);
+  EXPECT_EQ(r.exit_code, 4);
+  EXPECT_THAT(r.err, HasSubstr("no voltage excitation"));
+  EXPECT_THAT(r.err, HasSubstr("--torque-only"));
+  EXPECT_EQ(runRapid({"identify", file, "--torque-only"}, dir_).exit_code, 2);  // needs k
+  const auto ok = runRapid({"identify", file, "--torque-only", "--k-nm-per-a", "0.361"}, dir_);
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+}
+
+TEST_F(IdentifyCli, ALinearAxisIsIdentifiedInSIUnits) {
+  // A 2 kg carriage on a 1 um scale, force-commanded (k = 1 N per unit of the current column).
+  rapid::daq::BenchPlantParameters p = currentDrive();
+  p.scale_per_count = 1e-6;
+  p.k_nm_per_a = 1.0;
+  p.js_kgm2 = 2.0;
+  p.b_nm_s = 5.0;
+  p.cs_nm = 3.0;
+  p.stiction_nm = 4.0;
+  p.max_current_a = 200.0;
+  p.current_noise_a = 0.05;
+  p.current_lsb_a = 0.01;
+  const auto t =
+      rapid::ident::testing::simulatePositionControl(p, 5, 30.0, 1000.0, 4000.0, 60.0, 0.05);
+  ASSERT_EQ(t.metadata.get("axis"), std::optional<std::string>("linear"));
+  const std::string file = (dir_ / "carriage.csv").string();
+  rapid::daq::writeTrialFile(file, t);
+  const auto r = runRapid({"identify", file, "--k-nm-per-a", "1", "--json"}, dir_);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_NEAR(j["js_kgm2"].get<double>(), 2.0, 0.02);  // kg
+  EXPECT_NEAR(j["b_nm_s"].get<double>(), 5.0, 0.25);   // N*s/m
+  EXPECT_NEAR(j["cs_nm"].get<double>(), 3.0, 0.15);    // N
+
+  auto no_scale = t;
+  no_scale.metadata.erase("scale_m_per_count");
+  rapid::daq::writeTrialFile(dir_ / "noscale.csv", no_scale);
+  const auto bad =
+      runRapid({"identify", (dir_ / "noscale.csv").string(), "--k-nm-per-a", "1"}, dir_);
+  EXPECT_EQ(bad.exit_code, 3);
+  EXPECT_THAT(bad.err, HasSubstr("scale_m_per_count"));
+}
+
+TEST_F(IdentifyCli, ValidationOnASecondTrialOfTheSameMotorAndOfAnother) {
+  const std::string other = (kSource / "fixtures/trials/amax22-sim-02.csv").string();
+  const auto r = runRapid({"identify", kTrial, "--validate", other, "--json"}, dir_);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto v = nlohmann::json::parse(r.out)["validation"];
+  ASSERT_TRUE(v.is_object()) << r.out;
+  EXPECT_EQ(v["source"], other);
+  EXPECT_GT(v["speed_fit_pct"].get<double>(), 90.0);
+  EXPECT_GT(v["current_fit_pct"].get<double>(), 50.0);
+  EXPECT_GT(v["voltage_rmse_v"].get<double>(), 0.0);
+  EXPECT_GT(v["torque_rmse_nm"].get<double>(), 0.0);
+  EXPECT_FALSE(v["poor"].get<bool>()) << v["reason"];
+
+  // A trial of a motor with twice the inertia and friction: the model does not explain it.
+  rapid::daq::BenchPlantParameters p;
+  p.js_kgm2 *= 2.0;
+  p.cs_nm *= 3.0;
+  p.stiction_nm = 1.3 * p.cs_nm;
+  p.b_nm_s *= 3.0;
+  rapid::daq::writeTrialFile(dir_ / "heavy.csv", rapid::ident::testing::simulateSweep(p, 7));
+  const auto poor =
+      runRapid({"identify", kTrial, "--validate", (dir_ / "heavy.csv").string()}, dir_);
+  ASSERT_EQ(poor.exit_code, 0) << poor.err;
+  EXPECT_THAT(poor.out, HasSubstr("POOR VALIDATION"));
+  EXPECT_EQ(
+      runRapid({"identify", kTrial, "--validate", (dir_ / "none.csv").string()}, dir_).exit_code,
+      3);
+}
+
+TEST_F(IdentifyCli, DefaultSmoothingIsInSecondsAtAnyRate) {
+  rapid::daq::SweepOptions sweep;
+  sweep.sample_rate_hz = 1000.0;
+  sweep.duration_s = 20.0;
+  rapid::daq::writeTrialFile(dir_ / "fast.csv", rapid::ident::testing::simulateSweep({}, 2, sweep));
+  const std::string file = (dir_ / "fast.csv").string();
+  const auto by_default = runRapid({"identify", file, "--json"}, dir_);
+  const auto in_seconds = runRapid({"identify", file, "--json", "--smoothing-window", "0.21s",
+                                    "--smoothing-sigma", "0.035s", "--row-stride", "40"},
+                                   dir_);
+  ASSERT_EQ(by_default.exit_code, 0) << by_default.err;
+  EXPECT_EQ(by_default.out, in_seconds.out);
+  const auto j = nlohmann::json::parse(by_default.out);
+  EXPECT_NEAR(j["r_ohm"].get<double>(), 3.85, 3.85 * 0.005);
 }
 
 }  // namespace
