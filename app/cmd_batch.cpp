@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <deque>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -57,6 +58,11 @@ constexpr const char* kBatchDescription =
     "|0.6745*(x - median)/max(MAD, 0.5% of median)| > 3.5; with --spec, each motor's deviation "
     "from the spec (%).\n"
     "J and c are J_E and c_M when every result used a rig calibration (--rig), else J_S, c_S.\n\n"
+    "--validate: each identification is also checked on every other trial of the same motor in\n"
+    "the batch (free-run simulation from that trial's voltage, MATLAB-compare fit of speed and\n"
+    "current, one-step balance RMS; see rapid identify --validate). Every check is stored beside\n"
+    "its identification; a speed fit below 90 %, or far below the identification's own, is\n"
+    "flagged POOR in the summary (the exit code does not change).\n\n"
     "A bad file is reported on stderr (file and reason) and skipped; the rest go on.\n"
     "  exit 0  every file stored and identified (duplicates count as success)\n"
     "  exit 3  some file was unreadable or malformed (not stored)\n"
@@ -70,7 +76,15 @@ struct BatchOptions {
   unsigned jobs = 0;
   enum class Output { kText, kJson, kCsv } output = Output::kText;
   ident::FitMethod method = ident::FitMethod::kWeighted;
+  bool validate = false;  ///< check each identification on the motor's other trials
 };
+
+/// The options every trial of the batch is identified with (completed by its metadata).
+ident::FitOptions batchFitOptions(const BatchOptions& o, const daq::Trial& trial) {
+  ident::FitOptions fit_options;
+  fit_options.method = o.method;
+  return fitOptionsForTrial(trial, fit_options, false);
+}
 
 enum class Outcome { kStored, kDuplicate, kMalformed, kNotIdentified };
 
@@ -89,6 +103,8 @@ struct FileOutcome {
   Outcome outcome = Outcome::kStored;
   std::string reason;
   std::optional<std::int64_t> trial_id{}, result_id{};
+  std::string motor_serial{};             ///< of a stored trial
+  std::optional<ident::FitReport> fit{};  ///< the identification this batch stored
 };
 
 /// Bounded multi-producer, single-consumer queue.
@@ -190,10 +206,7 @@ Item process(std::size_t index, const std::filesystem::path& path, const BatchOp
     return item;
   }
   try {
-    ident::FitOptions fit_options;
-    fit_options.method = o.method;
-    const IdentifyResult r =
-        identifyTrial(trial, fitOptionsForTrial(trial, fit_options, false), rig ? &*rig : nullptr);
+    const IdentifyResult r = identifyTrial(trial, batchFitOptions(o, trial), rig ? &*rig : nullptr);
     IdentificationRecord rec;
     rec.fit = r.fit;
     rec.own = r.own;
@@ -276,6 +289,71 @@ const char* outcomeName(Outcome o) {
 
 }  // namespace
 
+namespace {
+
+struct ValidationCounts {
+  std::size_t run = 0, poor = 0, failed = 0;
+};
+
+/// rapid batch --validate: every identification this batch stored is checked on every other
+/// trial of the same motor (motor_serial) in the batch, and each check is stored beside it.
+/// The trials are read again one motor at a time, so a lot never sits in memory whole.
+ValidationCounts validateLot(Store& store, const std::vector<FileOutcome>& outcomes,
+                             const BatchOptions& o) {
+  std::map<std::string, std::vector<std::size_t>> by_serial;
+  for (std::size_t i = 0; i < outcomes.size(); ++i) {
+    if (outcomes[i].trial_id && outcomes[i].outcome != Outcome::kMalformed) {
+      by_serial[outcomes[i].motor_serial].push_back(i);
+    }
+  }
+  ValidationCounts counts;
+  for (const auto& [serial, members] : by_serial) {
+    const bool any_fit = std::any_of(members.begin(), members.end(),
+                                     [&](std::size_t i) { return outcomes[i].fit.has_value(); });
+    if (members.size() < 2 || !any_fit) continue;
+    std::vector<std::optional<daq::Trial>> trials(members.size());
+    for (std::size_t a = 0; a < members.size(); ++a) {
+      try {
+        trials[a] = daq::readTrialFile(outcomes[members[a]].file);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "rapid batch: %s: cannot read it again to validate: %s\n",
+                     outcomes[members[a]].file.c_str(), e.what());
+      }
+    }
+    for (std::size_t a = 0; a < members.size(); ++a) {
+      const FileOutcome& est = outcomes[members[a]];
+      if (!est.fit || !est.result_id || !trials[a]) continue;
+      const ident::FitOptions options = batchFitOptions(o, *trials[a]);
+      for (std::size_t b = 0; b < members.size(); ++b) {
+        const FileOutcome& val = outcomes[members[b]];
+        if (b == a || !trials[b] || trials[b]->metadata.trialKind() != daq::TrialKind::kSweep ||
+            trials[b]->metadata.aborted()) {
+          continue;
+        }
+        store::ValidationRecord rec;
+        rec.identification_id = *est.result_id;
+        rec.trial_id = val.trial_id;
+        rec.source_name = std::filesystem::path(val.file).filename().string();
+        try {
+          rec.report = ident::validateMotor(*est.fit, options, fitInputOf(*trials[a]),
+                                            fitInputOf(*trials[b]));
+        } catch (const std::exception& e) {
+          ++counts.failed;
+          std::fprintf(stderr, "rapid batch: validation of %s on %s not possible: %s\n",
+                       est.file.c_str(), val.file.c_str(), e.what());
+          continue;
+        }
+        store.addValidation(rec);
+        ++counts.run;
+        counts.poor += rec.report.poor;
+      }
+    }
+  }
+  return counts;
+}
+
+}  // namespace
+
 int runBatch(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromUtf8(kBatchDescription));
@@ -291,7 +369,12 @@ int runBatch(const QStringList& args) {
   const QCommandLineOption spec_opt("spec", "motor parameter file to compare against",
                                     "motor.json");
   const QCommandLineOption method_opt("method", "weighted (default) or paper", "METHOD");
-  parser.addOptions({lot_opt, rig_opt, jobs_opt, json_opt, csv_opt, db_opt, spec_opt, method_opt});
+  const QCommandLineOption validate_opt(
+      "validate",
+      "check each identification on every other trial of the same motor in the batch (stored; "
+      "poor ones flagged in the summary)");
+  parser.addOptions(
+      {lot_opt, rig_opt, jobs_opt, json_opt, csv_opt, db_opt, spec_opt, method_opt, validate_opt});
   if (const auto done = parseArguments(parser, args, "batch")) return *done;
   BatchOptions o;
   for (const auto& a : parser.positionalArguments()) o.inputs.push_back(a.toStdString());
@@ -299,6 +382,7 @@ int runBatch(const QStringList& args) {
   o.rig_path = parser.value(rig_opt).toStdString();
   o.spec_path = parser.value(spec_opt).toStdString();
   o.db_path = parser.value(db_opt).toStdString();
+  o.validate = parser.isSet(validate_opt);
   if (o.inputs.empty()) {
     std::fprintf(stderr, "rapid batch: no input files or directories\n");
     return kExitUsage;
@@ -427,6 +511,8 @@ int runBatch(const QStringList& args) {
         in.source_bytes = std::move(item.bytes);
         in.trial = &*item.trial;
         in.lot = o.lot;
+        out.motor_serial = item.trial->metadata.motorSerial();
+        if (item.identification) out.fit = item.identification->fit;
         in.identification = std::move(item.identification);
         if (in.identification && rig_record && in.identification->own) in.rig = rig_record;
         const ImportResult r = store.importTrial(in);
@@ -465,6 +551,14 @@ int runBatch(const QStringList& args) {
                  files.size(), elapsed_s, static_cast<double>(files.size()) / elapsed_s,
                  static_cast<double>(samples) / elapsed_s, n_workers, n_stored, n_dup, n_unident,
                  n_bad);
+
+    if (o.validate) {
+      const ValidationCounts v = validateLot(store, outcomes, o);
+      std::fprintf(stderr,
+                   "rapid batch: %zu validation(s) on other trials of the same motor: %zu poor, "
+                   "%zu not possible\n",
+                   v.run, v.poor, v.failed);
+    }
 
     const auto results = store.results({.lot = o.lot});
     std::optional<LotSummary> summary;

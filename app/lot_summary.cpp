@@ -147,6 +147,16 @@ LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& resu
                             [](const ResultRow& r) { return r.je_kgm2 && r.cm_nm; });
   if (spec != nullptr) s.spec_source = std::string(spec_source);
 
+  for (const auto& r : results) {
+    if (r.validations == 0) continue;
+    ++s.validated;
+    if (!r.poor_validation_reason.empty()) {
+      s.poor_validations.push_back({r.motor_serial, r.trial_name,
+                                    r.worst_validation_speed_fit_pct.value_or(kNaN),
+                                    r.poor_validation_reason});
+    }
+  }
+
   std::map<std::string, std::vector<const ResultRow*>> by_serial;
   for (const auto& r : results) by_serial[r.motor_serial].push_back(&r);
   for (const auto& [serial, rows] : by_serial) {
@@ -243,6 +253,21 @@ std::string formatLotSummaryText(const LotSummary& s) {
                   std::string(info.name).c_str(), o.value, std::string(info.unit).c_str(), o.z);
     out += line;
   }
+  if (s.validated > 0) {
+    char line[320];
+    std::snprintf(line, sizeof line,
+                  "\nValidation on the other trials of each motor: %zu of %zu identifications "
+                  "validated, %zu poor:\n",
+                  s.validated, s.trials, s.poor_validations.size());
+    out += line;
+    if (s.poor_validations.empty()) out += "  none poor\n";
+    for (const auto& p : s.poor_validations) {
+      std::snprintf(line, sizeof line, "  POOR %s (%s): worst speed fit %.1f %%: %s\n",
+                    p.serial.c_str(), p.trial_name.c_str(), p.worst_speed_fit_pct,
+                    p.reason.c_str());
+      out += line;
+    }
+  }
   if (s.spec_source) {
     out += "\nDeviation from the specification " + *s.spec_source + " (percent of spec):\n";
     out += pad("Parameter", kName);
@@ -313,6 +338,15 @@ nlohmann::json lotSummaryJson(const LotSummary& s) {
                         {"z", o.z}});
   }
   j["outliers"] = outliers;
+  j["validated"] = s.validated;
+  nlohmann::json poor = nlohmann::json::array();
+  for (const auto& p : s.poor_validations) {
+    poor.push_back({{"serial", p.serial},
+                    {"trial", p.trial_name},
+                    {"worst_speed_fit_pct", numOrNull(p.worst_speed_fit_pct)},
+                    {"reason", p.reason}});
+  }
+  j["poor_validations"] = poor;
   if (s.spec_source) j["spec"] = *s.spec_source;
   return j;
 }

@@ -68,6 +68,14 @@ struct Outlier {
   double z = 0.0;
 };
 
+/// An identification whose model explains another trial of its motor poorly (rapid batch
+/// --validate): below ident::kPoorSpeedFitPercent, or far below its own estimation fit.
+struct PoorValidation {
+  std::string serial, trial_name;
+  double worst_speed_fit_pct = 0.0;
+  std::string reason;
+};
+
 struct LotSummary {
   std::string name;
   bool motor_own = false;  ///< J/c are J_E/c_M
@@ -76,6 +84,8 @@ struct LotSummary {
   std::array<LotStats, kLotQuantities> across{};  ///< over the motor means (one vote per motor)
   std::vector<Outlier> outliers;
   std::optional<std::string> spec_source;
+  std::size_t validated = 0;  ///< identifications with at least one validation
+  std::vector<PoorValidation> poor_validations;
 };
 
 /// Summarises identification results (e.g. store::Store::results({.lot = name})). Throws

@@ -6,6 +6,7 @@
 
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <stdexcept>
@@ -97,6 +98,26 @@ CREATE TABLE lot_trials(
 CREATE INDEX lot_trials_by_trial ON lot_trials(trial_id);
 CREATE INDEX trials_by_motor ON trials(motor_id);
 CREATE INDEX identifications_by_trial ON identifications(trial_id);
+)sql",
+    // v3: validations of an identification on other trials of the same motor (issue 14).
+    // NULL figures: not applicable (the current and voltage of a torque-only model).
+    R"sql(
+CREATE TABLE validations(
+  id INTEGER PRIMARY KEY,
+  identification_id INTEGER NOT NULL REFERENCES identifications(id) ON DELETE CASCADE,
+  trial_id INTEGER REFERENCES trials(id) ON DELETE CASCADE,  -- the validation trial, if stored
+  source_name TEXT NOT NULL,
+  n_samples INTEGER NOT NULL,
+  speed_fit_pct REAL,              -- MATLAB compare fit of the free-run speed, %
+  current_fit_pct REAL,
+  estimation_speed_fit_pct REAL,   -- the same on the identification's own trial
+  estimation_current_fit_pct REAL,
+  voltage_rmse_v REAL,             -- one-step-ahead balance residuals on the validation trial
+  torque_rmse_nm REAL,
+  poor INTEGER NOT NULL CHECK(poor IN (0, 1)),
+  reason TEXT NOT NULL,
+  created_at TEXT NOT NULL);
+CREATE INDEX validations_by_identification ON validations(identification_id);
 )sql",
 };
 
@@ -237,7 +258,11 @@ SELECT i.id, i.trial_id, i.rig_id, m.model, m.serial, i.method, i.software_versi
        t.source_name, m.gear_ratio, t.supply_nominal_v,
        i.r_ohm, i.r_ohm_se, i.k_nm_per_a, i.k_nm_per_a_se, i.js_kgm2, i.js_kgm2_se,
        i.b_nm_s, i.b_nm_s_se, i.cs_nm, i.cs_nm_se, i.je_kgm2, i.je_kgm2_se, i.cm_nm, i.cm_nm_se,
-       i.mse_v2, i.rmse_v, i.mse_nm2, i.rmse_nm, i.r2, i.condition_number, i.n_used, i.report_json
+       i.mse_v2, i.rmse_v, i.mse_nm2, i.rmse_nm, i.r2, i.condition_number, i.n_used, i.report_json,
+       (SELECT COUNT(*) FROM validations v WHERE v.identification_id = i.id),
+       (SELECT MIN(v.speed_fit_pct) FROM validations v WHERE v.identification_id = i.id),
+       (SELECT v.reason FROM validations v WHERE v.identification_id = i.id AND v.poor = 1
+        ORDER BY v.id LIMIT 1)
 FROM identifications i JOIN trials t ON t.id = i.trial_id JOIN motors m ON m.id = t.motor_id
 )sql";
 
@@ -271,6 +296,9 @@ ResultRow resultFromRow(SQLite::Statement& st) {
   r.condition_number = getDouble(st, 30);
   r.n_used = getInt(st, 31);
   r.report_json = getText(st, 32);
+  r.validations = getInt(st, 33);
+  r.worst_validation_speed_fit_pct = getOptDouble(st, 34);
+  r.poor_validation_reason = getOptText(st, 35).value_or("");
   return r;
 }
 
@@ -423,6 +451,53 @@ std::int64_t SqliteStore::ensureLotInTransaction(std::string_view name) {
 
 std::int64_t SqliteStore::ensureLot(std::string_view name) {
   return guarded(path_, "ensure lot", [&] { return ensureLotInTransaction(name); });
+}
+
+namespace {
+
+void bindFinite(SQLite::Statement& st, int index, double v) {
+  if (std::isfinite(v)) {
+    st.bind(index, v);
+  } else {
+    st.bind(index);  // NULL
+  }
+}
+
+}  // namespace
+
+std::int64_t SqliteStore::addValidation(const ValidationRecord& validation) {
+  return guarded(path_, "store validation of " + validation.source_name, [&] {
+    SQLite::Transaction tx(*db_, SQLite::TransactionBehavior::IMMEDIATE);
+    SQLite::Statement find = prepare(*db_, "SELECT 1 FROM identifications WHERE id = ?1");
+    find.bind(1, validation.identification_id);
+    if (!find.executeStep()) {
+      throw StoreError("no identification " + std::to_string(validation.identification_id) +
+                       " to validate");
+    }
+    const ident::ValidationReport& v = validation.report;
+    SQLite::Statement st = prepare(*db_, R"sql(
+INSERT INTO validations(identification_id, trial_id, source_name, n_samples, speed_fit_pct,
+  current_fit_pct, estimation_speed_fit_pct, estimation_current_fit_pct, voltage_rmse_v,
+  torque_rmse_nm, poor, reason, created_at)
+VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13))sql");
+    st.bind(1, validation.identification_id);
+    bindOptional(st, 2, validation.trial_id);
+    st.bind(3, validation.source_name);
+    st.bind(4, static_cast<std::int64_t>(v.n_samples));
+    bindFinite(st, 5, v.speed_fit_pct);
+    bindFinite(st, 6, v.current_fit_pct);
+    bindFinite(st, 7, v.estimation_speed_fit_pct);
+    bindFinite(st, 8, v.estimation_current_fit_pct);
+    bindFinite(st, 9, v.voltage_rmse_v);
+    bindFinite(st, 10, v.torque_rmse_nm);
+    st.bind(11, v.poor ? 1 : 0);
+    st.bind(12, v.reason);
+    st.bind(13, nowUtc());
+    st.exec();
+    const std::int64_t id = db_->getLastInsertRowid();
+    tx.commit();
+    return id;
+  });
 }
 
 ImportResult SqliteStore::importTrial(const TrialImport& input) {

@@ -26,7 +26,7 @@ namespace rapid::store {
 
 class SqliteStore final : public Store {
  public:
-  static constexpr int kSchemaVersion = 2;
+  static constexpr int kSchemaVersion = 3;
 
   struct Options {
     /// Migrate up to this version only (tests build older databases with it).
@@ -50,6 +50,7 @@ class SqliteStore final : public Store {
 
   ImportResult importTrial(const TrialImport& input) override;
   std::int64_t ensureLot(std::string_view name) override;
+  std::int64_t addValidation(const ValidationRecord& validation) override;
   [[nodiscard]] std::vector<MotorRow> motors(const QueryFilter& filter) override;
   [[nodiscard]] std::vector<TrialRow> trials(const QueryFilter& filter) override;
   [[nodiscard]] std::vector<ResultRow> results(const QueryFilter& filter) override;

@@ -24,6 +24,7 @@
 #include "daq/trial.h"
 #include "ident/motor_fit.h"
 #include "ident/rig.h"
+#include "ident/validation.h"
 
 namespace rapid::store {
 
@@ -76,6 +77,14 @@ struct TrialImport {
   std::string lot;               ///< lot to add the trial to (empty: none)
 };
 
+/// The check of one identification on another trial of the same motor (`rapid batch --validate`).
+struct ValidationRecord {
+  std::int64_t identification_id = 0;
+  std::optional<std::int64_t> trial_id;  ///< the validation trial, when it is stored
+  std::string source_name;               ///< its file name
+  ident::ValidationReport report;
+};
+
 struct ImportResult {
   std::int64_t trial_id = 0;
   std::optional<std::int64_t> identification_id;
@@ -109,6 +118,11 @@ struct ResultRow {
   double mse_v2 = 0, rmse_v = 0, mse_nm2 = 0, rmse_nm = 0, r2 = 0, condition_number = 0;
   std::int64_t n_used = 0;
   std::string report_json;
+  /// Its validations on other trials (addValidation): how many, the worst speed fit, and the
+  /// reason of the first poor one (empty when none is poor).
+  std::int64_t validations = 0;
+  std::optional<double> worst_validation_speed_fit_pct;
+  std::string poor_validation_reason;
 };
 
 struct LotRow {
@@ -144,6 +158,9 @@ class Store {
   virtual ImportResult importTrial(const TrialImport& input) = 0;
   /// The id of lot `name`, created if missing.
   virtual std::int64_t ensureLot(std::string_view name) = 0;
+  /// Stores a validation beside its identification; returns its id.
+  /// @throws StoreError for an unknown identification id.
+  virtual std::int64_t addValidation(const ValidationRecord& validation) = 0;
 
   [[nodiscard]] virtual std::vector<MotorRow> motors(const QueryFilter& filter) = 0;
   [[nodiscard]] virtual std::vector<TrialRow> trials(const QueryFilter& filter) = 0;

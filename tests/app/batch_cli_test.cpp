@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <map>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -191,6 +192,45 @@ TEST_F(BatchCli, StoresIdentifiesSummarisesQueriesAndExports) {
       0);
   // The lot header says where it came from.
   EXPECT_NE(readText(header).find("lot L"), std::string::npos);
+}
+
+TEST_F(BatchCli, ValidateChecksEachIdentificationOnTheMotorsOtherTrials) {
+  const TempDir dir("batch-validate");
+  const auto& d = dir.path();
+  writeTrials(d / "trials", 2, 40);  // M1 and M2, two trials each
+  // A third "M1" trial that is really motor M2: M1's models should not explain it.
+  SimTrialSpec spec;
+  spec.serial = "M1";
+  spec.seed = 77;
+  const ident::RigCalibration rig{3.37e-05, 0.00172, 2.68, 8.4671e-05, 2.4914e-05};
+  const Truth& m2 = kTruth[1];
+  spec.plant = plantOnRig(m2.r_ohm, 0.8 * m2.k_nm_per_a, 2.0 * m2.je_kgm2, 3.0 * m2.b_nm_s,
+                          2.0 * m2.cm_nm, rig, 4);
+  daq::writeTrialFile(d / "trials" / "M1-impostor.csv", simulatedTrial(spec));
+  const std::string db = (d / "rapid.db").string();
+  const auto batch = runRapid(
+      {"batch", (d / "trials").string(), "--lot", "V", "--db", db, "--validate", "--json"}, d);
+  ASSERT_EQ(batch.exit_code, 0) << batch.err;
+  // M1: 3 trials, 3 x 2 validations; M2: 2 trials, 2 x 1.
+  EXPECT_EQ(countRows(d / "rapid.db", "SELECT COUNT(*) FROM validations"), 8);
+  const auto summary = nlohmann::json::parse(batch.out)["summary"];
+  EXPECT_EQ(summary["validated"], 5);
+  std::set<std::string> poor_trials;
+  for (const auto& p : summary["poor_validations"]) {
+    EXPECT_EQ(p["serial"], "M1");
+    EXPECT_LT(p["worst_speed_fit_pct"].get<double>(), 90.0);
+    poor_trials.insert(p["trial"].get<std::string>());
+  }
+  // Both genuine M1 identifications fail on the impostor, and the impostor's on them; M2's pass.
+  EXPECT_EQ(poor_trials.size(), 3u) << summary.dump(2);
+  EXPECT_EQ(countRows(d / "rapid.db",
+                      "SELECT COUNT(*) FROM validations v JOIN identifications i ON "
+                      "i.id = v.identification_id JOIN trials t ON t.id = i.trial_id JOIN motors "
+                      "m ON m.id = t.motor_id WHERE m.serial = 'M2' AND v.poor = 0"),
+            2);
+  const auto text =
+      runRapid({"batch", (d / "trials").string(), "--lot", "V2", "--db", db, "--validate"}, d);
+  EXPECT_NE(text.out.find("POOR M1"), std::string::npos) << text.out;
 }
 
 TEST_F(BatchCli, ExportRefusesWithoutRigAndRejectsBadArguments) {

@@ -7,6 +7,7 @@
 #include <SQLiteCpp/SQLiteCpp.h>
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -115,16 +116,63 @@ TEST(Store, MigratesAVersion1DatabaseKeepingItsRows) {
     v1.importTrial(importOf(t));  // no lot: a v1 database can hold it
   }
   SqliteStore v2(path);
-  EXPECT_EQ(v2.schemaVersion(), 2);
+  EXPECT_EQ(v2.schemaVersion(), SqliteStore::kSchemaVersion);
   EXPECT_EQ(count(v2, "trials"), 1);
   EXPECT_EQ(count(v2, "identifications"), 1);
   EXPECT_EQ(
       queryInt(v2, "SELECT COUNT(*) FROM sqlite_master WHERE type='index' AND name LIKE '%_by_%'"),
-      3);
+      4);
   // The v2 feature works on the migrated data: the old trial can join a lot.
   v2.importTrial(importOf(t, "lot-A"));
   EXPECT_EQ(v2.lotTrialIds("lot-A").size(), 1u);
   EXPECT_EQ(v2.trialSourceBytes(v2.lotTrialIds("lot-A").front()), t.bytes);
+}
+
+ident::ValidationReport fakeValidation(double speed_fit_pct, bool poor) {
+  ident::ValidationReport v;
+  v.n_samples = 3;
+  v.speed_fit_pct = speed_fit_pct;
+  v.current_fit_pct = std::numeric_limits<double>::quiet_NaN();  // e.g. a torque-only model
+  v.estimation_speed_fit_pct = 99.5;
+  v.voltage_rmse_v = std::numeric_limits<double>::quiet_NaN();
+  v.torque_rmse_nm = 3e-4;
+  v.poor = poor;
+  if (poor) v.reason = "speed fit below 90 %";
+  return v;
+}
+
+TEST(Store, MigratesAVersion2DatabaseAndKeepsValidationsBesideTheirIdentification) {
+  TempDir dir("store");
+  const auto path = dir / "rapid.db";
+  const Imported t = oddTrial();
+  std::int64_t id = 0;
+  {
+    SqliteStore v2(path, SqliteStore::Options{.target_version = 2});
+    id = *v2.importTrial(importOf(t, "lot-A")).identification_id;
+    EXPECT_EQ(queryInt(v2, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'validations'"), 0);
+  }
+  SqliteStore v3(path);
+  EXPECT_EQ(v3.schemaVersion(), 3);
+  const auto before = v3.result(id);
+  ASSERT_TRUE(before);
+  EXPECT_EQ(before->validations, 0);
+  EXPECT_FALSE(before->worst_validation_speed_fit_pct);
+
+  v3.addValidation({id, std::nullopt, "b.csv", fakeValidation(97.0, false)});
+  v3.addValidation({id, std::nullopt, "c.csv", fakeValidation(71.5, true)});
+  const auto after = v3.result(id);
+  ASSERT_TRUE(after);
+  EXPECT_EQ(after->validations, 2);
+  EXPECT_EQ(after->worst_validation_speed_fit_pct, 71.5);
+  EXPECT_EQ(after->poor_validation_reason, "speed fit below 90 %");
+  // Figures that do not apply are NULL, not a made-up number.
+  EXPECT_EQ(queryInt(v3,
+                     "SELECT COUNT(*) FROM validations WHERE current_fit_pct IS NULL AND "
+                     "voltage_rmse_v IS NULL AND torque_rmse_nm IS NOT NULL"),
+            2);
+  EXPECT_THROW(v3.addValidation({id + 100, std::nullopt, "d.csv", fakeValidation(99.0, false)}),
+               StoreError);
+  EXPECT_EQ(count(v3, "validations"), 2);
 }
 
 TEST(Store, RefusesADatabaseFromANewerRapid) {
