@@ -9,6 +9,10 @@
 //       (default 10 seeds, every axis) The benches of tests/study/bench_axes.h: bias, spread,
 //       reported standard error and 95 % interval coverage of every parameter, per bench, and a
 //       coverage table per parameter.
+//   build/tests/ident_study torque [SEEDS]
+//       (default 10 seeds) Torque-only identification (FitOptions::torque_only) of current-
+//       controlled axes under position control at 1 kHz, a rotary disc and a linear carriage:
+//       bias, spread, standard error and coverage of J_S, b, c_S.
 
 #include <cmath>
 #include <cstdio>
@@ -16,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "../ident/simulated_trial.h"
 #include "bench_axes.h"
 #include "daq/bench_model.h"
 #include "daq/sweep.h"
@@ -254,7 +259,89 @@ int axesStudy(int argc, char** argv) {
 
 }  // namespace
 
+namespace {
+
+/// The drives of tests/ident/torque_only_test.cpp: the default disc on a current drive (1 kHz
+/// current loop, current behind a 2 kHz filter, 2 mA noise), and a 2 kg carriage on a 1 µm scale,
+/// force-commanded (k = 1 N per unit), viscous 5 N·s/m, Coulomb 3 N.
+struct TorqueCase {
+  const char* name;
+  rapid::daq::BenchPlantParameters plant;
+  double kp, kd, amplitude;
+};
+
+std::vector<TorqueCase> torqueCases() {
+  rapid::daq::BenchPlantParameters disc;
+  disc.current_drive = true;
+  disc.current_filter_hz = 2000.0;
+  disc.current_noise_a = 0.002;
+  rapid::daq::BenchPlantParameters carriage = disc;
+  carriage.scale_per_count = 1e-6;
+  carriage.k_nm_per_a = 1.0;
+  carriage.js_kgm2 = 2.0;
+  carriage.b_nm_s = 5.0;
+  carriage.cs_nm = 3.0;
+  carriage.stiction_nm = 4.0;
+  carriage.max_current_a = 200.0;
+  carriage.current_noise_a = 0.05;
+  carriage.current_lsb_a = 0.01;
+  return {{"rotary disc, current drive", disc, 8.0, 0.15, 3.0},
+          {"linear carriage, force drive (SI: kg, N*s/m, N)", carriage, 4000.0, 60.0, 0.05}};
+}
+
+int torqueStudy(int argc, char** argv) {
+  using namespace rapid;
+  const int seeds = argc > 2 ? std::atoi(argv[2]) : 10;
+  std::printf(
+      "| axis | J_S | b | c_S | coverage J_S, b, c_S | trials |\n|---|---|---|---|---|---|\n");
+  for (const TorqueCase& c : torqueCases()) {
+    const double truth[3] = {c.plant.js_kgm2, c.plant.b_nm_s, c.plant.cs_nm};
+    std::vector<Stats> err(3), se(3);
+    int covered[3] = {0, 0, 0};
+    int trials = 0, refused = 0;
+    for (int seed = 1; seed <= seeds; ++seed) {
+      const daq::Trial t = ident::testing::simulatePositionControl(
+          c.plant, static_cast<std::uint64_t>(seed), 30.0, 1000.0, c.kp, c.kd, c.amplitude);
+      ident::FitInput in{t.time_s,         t.duty, t.supply_v,         t.current_a,
+                         t.encoder_counts, 1000.0, c.plant.encoder_cpr};
+      in.units_per_count = c.plant.scale_per_count;
+      ident::FitOptions o;
+      o.torque_only = true;
+      o.known_k_nm_per_a = c.plant.k_nm_per_a;
+      o.current_filter_hz = c.plant.current_filter_hz;
+      try {
+        const ident::FitReport r = ident::identifyMotor(in, o);
+        const ident::ParameterEstimate* e[3] = {&r.js_kgm2, &r.b_nm_s, &r.cs_nm};
+        for (int j = 0; j < 3; ++j) {
+          err[j].add(100.0 * (e[j]->value - truth[j]) / truth[j]);
+          se[j].add(100.0 * e[j]->se / truth[j]);
+          covered[j] += e[j]->ci95Low() <= truth[j] && truth[j] <= e[j]->ci95High();
+        }
+        ++trials;
+      } catch (const std::exception&) {
+        ++refused;
+      }
+    }
+    std::printf("| %s |", c.name);
+    for (int j = 0; j < 3; ++j) {
+      std::printf(" %+.2f ± %.2f %% (SE %.2f %%) |", err[j].mean(), err[j].sd(), se[j].mean());
+    }
+    std::printf(" %d/%d, %d/%d, %d/%d | %d", covered[0], trials, covered[1], trials, covered[2],
+                trials, trials);
+    if (refused) std::printf(", %d refused", refused);
+    std::printf(" |\n");
+  }
+  std::printf(
+      "\n%d seeds, 30 s of position control at 1 kHz each; relative error, mean ± std over "
+      "seeds, and the mean reported standard error.\n",
+      seeds);
+  return 0;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   if (argc > 1 && std::string(argv[1]) == "axes") return axesStudy(argc, argv);
+  if (argc > 1 && std::string(argv[1]) == "torque") return torqueStudy(argc, argv);
   return correctionsStudy(argc, argv);
 }
