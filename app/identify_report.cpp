@@ -94,8 +94,9 @@ IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& o
   if (options.torque_only && !options.known_k_nm_per_a) {
     throw ident::IdentificationRefused(
         "a torque-only identification (the trial says drive: current, or --torque-only was "
-        "given) needs the torque constant: give --k-nm-per-a (the torque balance alone cannot "
-        "fix the scale of k, J_S, b and c_S)");
+        "given) needs the torque constant: identify it with 'rapid identify --k-nm-per-a K' (the "
+        "torque balance alone cannot fix the scale of k, J_S, b and c_S; rapid batch, run and "
+        "replay identify voltage-driven trials only)");
   }
   const ident::FitInput input = fitInputOf(trial);
   IdentifyResult result;
