@@ -107,6 +107,13 @@ nlohmann::json resultJson(const ResultRow& r) {
   j["n_used"] = r.n_used;
   j["software_version"] = r.software_version;
   j["created_at"] = r.created_at;
+  // Its checks on other trials of the motor (rapid batch --validate).
+  j["validations"] = r.validations;
+  j["worst_validation_speed_fit_pct"] = r.worst_validation_speed_fit_pct
+                                            ? nlohmann::json(*r.worst_validation_speed_fit_pct)
+                                            : nlohmann::json(nullptr);
+  j["validation_poor"] = !r.poor_validation_reason.empty();
+  if (!r.poor_validation_reason.empty()) j["poor_validation_reason"] = r.poor_validation_reason;
   return j;
 }
 
@@ -177,12 +184,18 @@ int list(Store& store, const DbOptions& o) {
     }
     std::vector<std::vector<std::string>> t{{"id", "trial", "serial", "method", "r_ohm",
                                              "k_nm_per_a", "js_kgm2", "b_nm_s", "cs_nm", "je_kgm2",
-                                             "cm_nm", "mse_v2", "R2"}};
+                                             "cm_nm", "mse_v2", "R2", "validation"}};
     for (const auto& r : rows) {
+      // The worst speed fit on the motor's other trials, POOR when flagged.
+      std::string validation = "-";
+      if (r.worst_validation_speed_fit_pct) {
+        validation = num(*r.worst_validation_speed_fit_pct) + " %";
+        if (!r.poor_validation_reason.empty()) validation += " POOR";
+      }
       t.push_back({std::to_string(r.id), std::to_string(r.trial_id), r.motor_serial, r.method,
                    num(r.r_ohm.value), num(r.k_nm_per_a.value), num(r.js_kgm2.value),
                    num(r.b_nm_s.value), num(r.cs_nm.value), r.je_kgm2 ? num(r.je_kgm2->value) : "-",
-                   r.cm_nm ? num(r.cm_nm->value) : "-", num(r.mse_v2), num(r.r2)});
+                   r.cm_nm ? num(r.cm_nm->value) : "-", num(r.mse_v2), num(r.r2), validation});
     }
     printTable(t);
   } else {  // lots

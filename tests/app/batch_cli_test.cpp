@@ -231,6 +231,15 @@ TEST_F(BatchCli, ValidateChecksEachIdentificationOnTheMotorsOtherTrials) {
   const auto text =
       runRapid({"batch", (d / "trials").string(), "--lot", "V2", "--db", db, "--validate"}, d);
   EXPECT_NE(text.out.find("POOR M1"), std::string::npos) << text.out;
+  const auto results = runRapid({"db", "results", "--db", db, "--serial", "M2", "--json"}, d);
+  ASSERT_EQ(results.exit_code, 0) << results.err;
+  for (const auto& r : nlohmann::json::parse(results.out)) {
+    EXPECT_EQ(r["validations"], 1);
+    EXPECT_GT(r["worst_validation_speed_fit_pct"].get<double>(), 90.0);
+    EXPECT_FALSE(r["validation_poor"].get<bool>());
+  }
+  const auto table = runRapid({"db", "results", "--db", db, "--serial", "M1"}, d);
+  EXPECT_NE(table.out.find("POOR"), std::string::npos) << table.out;
 }
 
 TEST_F(BatchCli, ExportRefusesWithoutRigAndRejectsBadArguments) {
