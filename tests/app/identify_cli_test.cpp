@@ -134,18 +134,10 @@ TEST_F(IdentifyCli, ASpindownTrialIsNotAnIdentificationInput) {
   EXPECT_THAT(r.err, HasSubstr("spindown"));
 }
 
-/// The default disc on a current drive (1 kHz current loop, current behind a 2 kHz filter),
-/// under position control at 1 kHz: the log holds current and position, its duty column is 0.
-rapid::daq::BenchPlantParameters currentDrive() {
-  rapid::daq::BenchPlantParameters p;
-  p.current_drive = true;
-  p.current_filter_hz = 2000.0;
-  p.current_noise_a = 0.002;
-  return p;
-}
+using rapid::ident::testing::currentDriveDisc;
 
 TEST_F(IdentifyCli, ACurrentDriveTrialSaysItselfThatItIsTorqueOnly) {
-  const rapid::daq::BenchPlantParameters p = currentDrive();
+  const rapid::daq::BenchPlantParameters p = currentDriveDisc();
   const auto t = rapid::ident::testing::simulatePositionControl(p, 3, 30.0, 1000.0, 8.0, 0.15, 3.0);
   ASSERT_EQ(t.metadata.get("drive"), std::optional<std::string>("current"));
   const std::string file = (dir_ / "servo.csv").string();
@@ -175,7 +167,7 @@ TEST_F(IdentifyCli, ACurrentDriveTrialSaysItselfThatItIsTorqueOnly) {
 }
 
 TEST_F(IdentifyCli, AnAllZeroDutyColumnWithoutTheOptionIsRefusedNamingIt) {
-  auto t = rapid::ident::testing::simulatePositionControl(currentDrive(), 3, 10.0, 1000.0, 8.0,
+  auto t = rapid::ident::testing::simulatePositionControl(currentDriveDisc(), 3, 10.0, 1000.0, 8.0,
                                                           0.15, 3.0);
   t.metadata.erase("drive");  // an old log that does not say what drove it
   const std::string file = (dir_ / "servo.csv").string();
@@ -190,17 +182,7 @@ TEST_F(IdentifyCli, AnAllZeroDutyColumnWithoutTheOptionIsRefusedNamingIt) {
 }
 
 TEST_F(IdentifyCli, ALinearAxisIsIdentifiedInSIUnits) {
-  // A 2 kg carriage on a 1 um scale, force-commanded (k = 1 N per unit of the current column).
-  rapid::daq::BenchPlantParameters p = currentDrive();
-  p.scale_per_count = 1e-6;
-  p.k_nm_per_a = 1.0;
-  p.js_kgm2 = 2.0;
-  p.b_nm_s = 5.0;
-  p.cs_nm = 3.0;
-  p.stiction_nm = 4.0;
-  p.max_current_a = 200.0;
-  p.current_noise_a = 0.05;
-  p.current_lsb_a = 0.01;
+  const rapid::daq::BenchPlantParameters p = rapid::ident::testing::linearCarriage();
   const auto t =
       rapid::ident::testing::simulatePositionControl(p, 5, 30.0, 1000.0, 4000.0, 60.0, 0.05);
   ASSERT_EQ(t.metadata.get("axis"), std::optional<std::string>("linear"));

@@ -48,6 +48,35 @@ inline daq::Trial simulatePositionControl(const daq::BenchPlantParameters& p, st
                                  control);
 }
 
+/// The default disc on a current drive: 1 kHz current loop (τ = 0.16 ms), current measured
+/// behind a 2 kHz filter with 2 mA noise. Position control: simulatePositionControl(p, seed,
+/// seconds, 1000, 8, 0.15, 3) (gains in A/rad and A·s/rad, amplitude in rad).
+inline daq::BenchPlantParameters currentDriveDisc() {
+  daq::BenchPlantParameters p;
+  p.current_drive = true;
+  p.current_loop_tau_s = 1.6e-4;
+  p.current_filter_hz = 2000.0;
+  p.current_noise_a = 0.002;
+  return p;
+}
+
+/// A 2 kg carriage on a 1 µm linear scale, driven by a force command (k = 1 N per unit of the
+/// current column), viscous 5 N·s/m, Coulomb 3 N, static 4 N. Position control:
+/// simulatePositionControl(p, seed, seconds, 1000, 4000, 60, 0.05) (N/m, N·s/m, m).
+inline daq::BenchPlantParameters linearCarriage() {
+  daq::BenchPlantParameters p = currentDriveDisc();
+  p.scale_per_count = 1e-6;
+  p.k_nm_per_a = 1.0;
+  p.js_kgm2 = 2.0;
+  p.b_nm_s = 5.0;
+  p.cs_nm = 3.0;
+  p.stiction_nm = 4.0;
+  p.max_current_a = 200.0;
+  p.current_noise_a = 0.05;
+  p.current_lsb_a = 0.01;
+  return p;
+}
+
 inline double relErr(double estimate, double truth) {
   return (estimate - truth) / truth;
 }

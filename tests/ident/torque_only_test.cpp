@@ -12,19 +12,9 @@
 namespace rapid::ident {
 namespace {
 
+using testing::currentDriveDisc;
 using testing::relErr;
 using testing::simulatePositionControl;
-
-/// The default disc on a current drive: 1 kHz current loop, current measured behind a 2 kHz
-/// filter with 2 mA noise.
-daq::BenchPlantParameters currentDrive() {
-  daq::BenchPlantParameters p;
-  p.current_drive = true;
-  p.current_loop_tau_s = 1.6e-4;
-  p.current_filter_hz = 2000.0;
-  p.current_noise_a = 0.002;
-  return p;
-}
 
 FitInput inputAt(const daq::Trial& t, double rate_hz, const daq::BenchPlantParameters& p) {
   FitInput in{t.time_s, t.duty, t.supply_v, t.current_a, t.encoder_counts, rate_hz, p.encoder_cpr};
@@ -33,7 +23,7 @@ FitInput inputAt(const daq::Trial& t, double rate_hz, const daq::BenchPlantParam
 }
 
 TEST(TorqueOnly, CurrentControlledAxisUnderPositionControlMeetsTheTargets) {
-  const daq::BenchPlantParameters p = currentDrive();
+  const daq::BenchPlantParameters p = currentDriveDisc();
   const daq::Trial t = simulatePositionControl(p, 3, 30.0, 1000.0, 8.0, 0.15, 3.0);
   for (double d : t.duty) ASSERT_EQ(d, 0.0);  // the log holds no voltage
   EXPECT_EQ(t.metadata.get("drive"), std::optional<std::string>("current"));
@@ -68,18 +58,7 @@ TEST(TorqueOnly, CurrentControlledAxisUnderPositionControlMeetsTheTargets) {
 }
 
 TEST(TorqueOnly, LinearAxisInSIUnits) {
-  // A 2 kg carriage on a 1 µm scale, driven by a force command (k = 1 N per unit of the current
-  // column), viscous 5 N·s/m, Coulomb 3 N.
-  daq::BenchPlantParameters p = currentDrive();
-  p.scale_per_count = 1e-6;
-  p.k_nm_per_a = 1.0;
-  p.js_kgm2 = 2.0;
-  p.b_nm_s = 5.0;
-  p.cs_nm = 3.0;
-  p.stiction_nm = 4.0;
-  p.max_current_a = 200.0;
-  p.current_noise_a = 0.05;
-  p.current_lsb_a = 0.01;
+  const daq::BenchPlantParameters p = testing::linearCarriage();
   const daq::Trial t = simulatePositionControl(p, 5, 30.0, 1000.0, 4000.0, 60.0, 0.05);
   EXPECT_EQ(t.metadata.get("axis"), std::optional<std::string>("linear"));
   FitOptions o;
@@ -93,7 +72,7 @@ TEST(TorqueOnly, LinearAxisInSIUnits) {
 }
 
 TEST(TorqueOnly, AnAllZeroDutyColumnIsRefusedNamingTheOption) {
-  const daq::BenchPlantParameters p = currentDrive();
+  const daq::BenchPlantParameters p = currentDriveDisc();
   const daq::Trial t = simulatePositionControl(p, 3, 5.0, 1000.0, 8.0, 0.15, 3.0);
   try {
     identifyMotor(inputAt(t, 1000.0, p));

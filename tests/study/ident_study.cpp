@@ -261,9 +261,8 @@ int axesStudy(int argc, char** argv) {
 
 namespace {
 
-/// The drives of tests/ident/torque_only_test.cpp: the default disc on a current drive (1 kHz
-/// current loop, current behind a 2 kHz filter, 2 mA noise), and a 2 kg carriage on a 1 µm scale,
-/// force-commanded (k = 1 N per unit), viscous 5 N·s/m, Coulomb 3 N.
+/// The drives of tests/ident/torque_only_test.cpp (tests/ident/simulated_trial.h) with their
+/// position-control gains and amplitude.
 struct TorqueCase {
   const char* name;
   rapid::daq::BenchPlantParameters plant;
@@ -271,22 +270,11 @@ struct TorqueCase {
 };
 
 std::vector<TorqueCase> torqueCases() {
-  rapid::daq::BenchPlantParameters disc;
-  disc.current_drive = true;
-  disc.current_filter_hz = 2000.0;
-  disc.current_noise_a = 0.002;
-  rapid::daq::BenchPlantParameters carriage = disc;
-  carriage.scale_per_count = 1e-6;
-  carriage.k_nm_per_a = 1.0;
-  carriage.js_kgm2 = 2.0;
-  carriage.b_nm_s = 5.0;
-  carriage.cs_nm = 3.0;
-  carriage.stiction_nm = 4.0;
-  carriage.max_current_a = 200.0;
-  carriage.current_noise_a = 0.05;
-  carriage.current_lsb_a = 0.01;
-  return {{"rotary disc, current drive", disc, 8.0, 0.15, 3.0},
-          {"linear carriage, force drive (SI: kg, N*s/m, N)", carriage, 4000.0, 60.0, 0.05}};
+  using rapid::ident::testing::currentDriveDisc;
+  using rapid::ident::testing::linearCarriage;
+  return {
+      {"rotary disc, current drive", currentDriveDisc(), 8.0, 0.15, 3.0},
+      {"linear carriage, force drive (SI: kg, N*s/m, N)", linearCarriage(), 4000.0, 60.0, 0.05}};
 }
 
 int torqueStudy(int argc, char** argv) {
