@@ -164,6 +164,20 @@ TEST_F(IdentifyCli, ACurrentDriveTrialSaysItselfThatItIsTorqueOnly) {
   const auto table = runRapid({"identify", file, "--k-nm-per-a", "0.361"}, dir_);
   ASSERT_EQ(table.exit_code, 0) << table.err;
   EXPECT_THAT(table.out, HasSubstr("not identified"));
+
+  // Validated on another run of the same axis, driven by that run's logged current.
+  const std::string other = (dir_ / "servo2.csv").string();
+  rapid::daq::writeTrialFile(
+      other, rapid::ident::testing::simulatePositionControl(p, 4, 30.0, 1000.0, 8.0, 0.15, 3.0));
+  const auto v =
+      runRapid({"identify", file, "--k-nm-per-a", "0.361", "--validate", other, "--json"}, dir_);
+  ASSERT_EQ(v.exit_code, 0) << v.err;
+  const auto jv = nlohmann::json::parse(v.out)["validation"];
+  EXPECT_GT(jv["speed_fit_pct"].get<double>(), 90.0);
+  EXPECT_TRUE(jv["current_fit_pct"].is_null());
+  EXPECT_TRUE(jv["voltage_rmse_v"].is_null());
+  EXPECT_GT(jv["torque_rmse_nm"].get<double>(), 0.0);
+  EXPECT_FALSE(jv["poor"].get<bool>());
 }
 
 TEST_F(IdentifyCli, AnAllZeroDutyColumnWithoutTheOptionIsRefusedNamingIt) {
