@@ -52,11 +52,16 @@ rapid_test_suite(daq_tests
 rapid_test_suite(ident_tests
   LIBS rapid_ident rapid_daq
   SOURCES
+    ident/bench_axes_test.cpp
     ident/disc_loads_test.cpp
+    ident/lag_model_test.cpp
     ident/least_squares_test.cpp
+    ident/motor_fit_stages_test.cpp
     ident/motor_fit_test.cpp
     ident/signal_test.cpp
     ident/spindown_test.cpp
+    ident/torque_only_test.cpp
+    ident/validation_test.cpp
 )
 rapid_test_suite(robots_tests
   LIBS rapid_robots
@@ -109,6 +114,12 @@ if(RAPID_BUILD_BENCHMARKS)
   add_executable(ident_study study/ident_study.cpp)
   target_link_libraries(ident_study PRIVATE rapid_ident rapid_daq)
   rapid_target_defaults(ident_study)
+  # Every FitReport double in hex, to prove a refactoring leaves identification bit for bit
+  # unchanged.
+  add_executable(fit_digest study/fit_digest.cpp)
+  target_link_libraries(fit_digest PRIVATE rapid_ident rapid_daq)
+  target_compile_definitions(fit_digest PRIVATE RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  rapid_target_defaults(fit_digest)
 endif()
 add_subdirectory(mechanical)
 
