@@ -22,6 +22,7 @@ add_subdirectory(daq)
 add_subdirectory(ident)
 add_subdirectory(robots)
 add_subdirectory(app)
+add_subdirectory(electrical/firmware)
 
 if(RAPID_BUILD_TESTS)
   enable_testing()

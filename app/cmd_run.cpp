@@ -101,25 +101,6 @@ std::filesystem::path resolveMotor(const std::string& name) {
                    " (known:" + (known.empty() ? " none" : known) + ")"};
 }
 
-/// The simulated bench from the motor file and the rig: J_S = J_E + J_disc(bolts, nuts)
-/// (eq. 2.9), c_S = c_M + α + β·J_disc (eq. 2.11); stiction defaults to 1.3·c_M on the motor side.
-daq::BenchPlantParameters plantFor(const robots::MotorParameters& m,
-                                   const ident::RigCalibration& rig, int bolts, int nuts,
-                                   double supply_v) {
-  daq::BenchPlantParameters p;
-  p.r_ohm = m.r_ohm.value;
-  p.k_nm_per_a = m.k_nm_per_a.value;
-  if (m.inductance_h) p.inductance_h = *m.inductance_h;
-  const double disc_friction_nm = rig.discFrictionNm(bolts, nuts);
-  p.js_kgm2 = m.je_kgm2.value + rig.discInertiaKgm2(bolts, nuts);
-  p.b_nm_s = m.b_nm_s.value;
-  p.cs_nm = m.cm_nm.value + disc_friction_nm;
-  p.stiction_nm = m.stiction_nm.value_or(1.3 * m.cm_nm.value) + disc_friction_nm;
-  if (p.stiction_nm < p.cs_nm) p.stiction_nm = p.cs_nm;
-  p.supply_nominal_v = supply_v;
-  return p;
-}
-
 }  // namespace
 
 int runRun(const QStringList& args) {
@@ -255,7 +236,7 @@ int runRun(const QStringList& args) {
     if (o.backend == "sim") {
       const ident::RigCalibration& rig = *rig_for_identify;
       daq::SimBackendOptions so;
-      so.plant = plantFor(motor, rig, o.bolts, o.nuts, supply_v);
+      so.plant = simulatedBenchPlant(motor, rig, o.bolts, o.nuts, supply_v);
       so.seed = o.seed;
       so.source = motor_path.string();
       so.description = "simulated " + motor.model;

@@ -35,6 +35,23 @@ struct sigaction g_old_term {};
 
 }  // namespace
 
+daq::BenchPlantParameters simulatedBenchPlant(const robots::MotorParameters& m,
+                                              const ident::RigCalibration& rig, int bolts, int nuts,
+                                              double supply_v) {
+  daq::BenchPlantParameters p;
+  p.r_ohm = m.r_ohm.value;
+  p.k_nm_per_a = m.k_nm_per_a.value;
+  if (m.inductance_h) p.inductance_h = *m.inductance_h;
+  const double disc_friction_nm = rig.discFrictionNm(bolts, nuts);
+  p.js_kgm2 = m.je_kgm2.value + rig.discInertiaKgm2(bolts, nuts);
+  p.b_nm_s = m.b_nm_s.value;
+  p.cs_nm = m.cm_nm.value + disc_friction_nm;
+  p.stiction_nm = m.stiction_nm.value_or(1.3 * m.cm_nm.value) + disc_friction_nm;
+  if (p.stiction_nm < p.cs_nm) p.stiction_nm = p.cs_nm;
+  p.supply_nominal_v = supply_v;
+  return p;
+}
+
 StopSignalGuard::StopSignalGuard() {
   g_stop_signal.store(0);
   struct sigaction sa {};

@@ -7,10 +7,19 @@
 #include <functional>
 #include <string>
 
+#include "daq/bench_model.h"
 #include "daq/session.h"
 #include "ident/rig.h"
+#include "robots/motor_file.h"
 
 namespace rapid::app {
+
+/// The simulated bench from the motor file and the rig: J_S = J_E + J_disc(bolts, nuts)
+/// (eq. 2.9), c_S = c_M + α + β·J_disc (eq. 2.11); stiction defaults to 1.3·c_M on the motor side.
+/// The sim backend's plant, and the plant of the USB bench's simulator (tests/hil/).
+daq::BenchPlantParameters simulatedBenchPlant(const robots::MotorParameters& m,
+                                              const ident::RigCalibration& rig, int bolts, int nuts,
+                                              double supply_v);
 
 /// Installs SIGINT/SIGTERM handlers that only store the signal number in an atomic (the session
 /// polls it); restores the previous handlers on destruction.

@@ -2,11 +2,14 @@
 // The one acquisition-device interface. comedi hardware, a replayed recording and the simulated
 // bench are ordinary implementations; the session (daq/session.h) never asks which one it runs.
 //
-// Life cycle:  configure() → start() → { read(); write(duty); } per tick → stop().
-// Row k of a trial is read() at tick k followed by write(duty_k) (zero-order hold, daq/sample.h).
+// Life cycle:  configure() → [planDuties(all)] → start() → { read(); write(duty); } per tick →
+// stop(). Row k of a trial is read() at tick k followed by write(duty_k) (zero-order hold,
+// daq/sample.h). A device that keeps its own clock and applies duties itself at its ticks (the
+// USB bench, daq/backend_usb.h) is fed ahead of time from planDuties(); others ignore it.
 
 #include <cstddef>
 #include <optional>
+#include <span>
 #include <stdexcept>
 #include <string>
 
@@ -18,6 +21,15 @@ namespace rapid::daq {
 /// A hardware or device-level failure (open failed, wrong subdevice, read error, duty mismatch
 /// in a replay). The message names the device and what failed.
 class DeviceError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// read() for a tick whose reading was lost on the way (a frame with a bad CRC) while the
+/// device carried on: the tick happened and the device applies its duty regardless. The caller
+/// records no row for it (the trial shows a gap, daq/trial_file.h) and still writes the tick's
+/// duty. The message names the device and the tick.
+class SampleLost : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
@@ -55,11 +67,17 @@ class Backend {
   [[nodiscard]] virtual DeviceCapabilities capabilities() const = 0;
   /// Checks and configures the device. @throws DeviceError; the motor has not moved.
   virtual void configure(const AcquisitionConfig& config) = 0;
+  /// The whole duty sequence, when it is known before the run (a sweep): called after
+  /// configure() and before start(). write() is then called once per tick with exactly these
+  /// values, in order. A closed-loop caller, whose duties depend on what it reads, does not call
+  /// it: write() alone carries the duties then. The backend keeps its own copy.
+  /// @throws DeviceError (e.g. a sequence the device cannot take).
+  virtual void planDuties(std::span<const double> duties) { (void)duties; }
   /// Motor off, current offset zeroed, counters armed; the next read() is time 0.
   /// @throws DeviceError.
   virtual void start() = 0;
   /// Samples the sensors now (time_s on the device's clock since start; duty left 0).
-  /// @throws DeviceError.
+  /// @throws DeviceError; SampleLost for a tick whose reading did not arrive.
   [[nodiscard]] virtual Sample read() = 0;
   /// Applies `duty` in [-1, 1] until the next read(). @throws DeviceError.
   virtual void write(double duty) = 0;

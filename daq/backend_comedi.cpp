@@ -15,6 +15,7 @@
 #include <utility>
 
 #include "daq/comedi_api.h"
+#include "daq/monotonic_clock.h"
 
 namespace rapid::daq {
 
@@ -57,12 +58,6 @@ std::string subdeviceTypeName(int type) {
     default:
       return "type " + std::to_string(type);
   }
-}
-
-double monotonicS() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
 /// Checks one (subdevice, channel) against the allowed types; appends problems.

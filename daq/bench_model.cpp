@@ -133,6 +133,16 @@ void BenchPlant::substep(double duty, double dt, const Propagator& moving, const
   }
 }
 
+const BenchPlant::SubstepPropagators& BenchPlant::substepPropagators(double duty) {
+  if (!substep_cache_.valid || substep_cache_.duty != duty) {
+    substep_cache_.moving = propagator(duty, p_.substep_s, false);
+    substep_cache_.held = propagator(duty, p_.substep_s, true);
+    substep_cache_.duty = duty;
+    substep_cache_.valid = true;
+  }
+  return substep_cache_;
+}
+
 void BenchPlant::hold(double duty, double duration_s) {
   if (!(duration_s >= 0.0) || !std::isfinite(duration_s)) {
     throw std::invalid_argument("BenchPlant::hold: duration_s = " + std::to_string(duration_s) +
@@ -144,9 +154,8 @@ void BenchPlant::hold(double duty, double duration_s) {
   const auto steps = static_cast<long>(std::floor(duration_s / p_.substep_s));
   const double remainder = duration_s - static_cast<double>(steps) * p_.substep_s;
   if (steps > 0) {
-    const Propagator moving = propagator(duty, p_.substep_s, false);
-    const Propagator held = propagator(duty, p_.substep_s, true);
-    for (long s = 0; s < steps; ++s) substep(duty, p_.substep_s, moving, held);
+    const SubstepPropagators& cached = substepPropagators(duty);
+    for (long s = 0; s < steps; ++s) substep(duty, p_.substep_s, cached.moving, cached.held);
   }
   if (remainder > 1e-12) {
     substep(duty, remainder, propagator(duty, remainder, false), propagator(duty, remainder, true));

@@ -86,6 +86,15 @@ class BenchPlant {
   };
 
   [[nodiscard]] Propagator propagator(double duty, double dt, bool stuck) const;
+  /// The two sub-step propagators for `duty`, reused while the duty stays the same: a caller
+  /// that holds a duty in many short pieces (the AVR harness, tests/hil/) pays for the matrix
+  /// exponentials once per duty, not once per piece.
+  struct SubstepPropagators {
+    double duty = 0.0;
+    bool valid = false;
+    Propagator moving, held;
+  };
+  [[nodiscard]] const SubstepPropagators& substepPropagators(double duty);
   void substep(double duty, double dt, const Propagator& moving, const Propagator& held);
   [[nodiscard]] Input inputs(double duty, double friction_sign, double noise) const;
   [[nodiscard]] double driveTorqueNm() const;
@@ -99,6 +108,7 @@ class BenchPlant {
   double motion_sign_ = 0.0;   ///< sign of ω while moving
   double hall_noise_a_ = 0.0;  ///< per-sub-step std of the wide-band Hall noise
   double last_duty_ = 0.0;
+  SubstepPropagators substep_cache_;
 };
 
 /// Runs `duties` through the plant the way the 100 Hz loop does (read row k, write duty k, hold

@@ -106,6 +106,26 @@ class Reader {
     return v.get<std::string>();
   }
 
+  SensorConstants sensors(const json& root) const {
+    const json& o = object(root, "", "sensors");
+    onlyKeys(o, "/sensors",
+             {"current_v_per_a", "current_zero_v", "current_sign", "supply_gain", "encoder_cpr",
+              "encoder_sign", "current_filter_hz", "max_zero_offset_v"});
+    SensorConstants s;
+    s.current_v_per_a = number(o, "/sensors", "current_v_per_a", 1e-3, 10.0);
+    s.current_zero_v = number(o, "/sensors", "current_zero_v", -10.0, 10.0);
+    s.current_sign = sign(o, "/sensors", "current_sign");
+    s.supply_gain = number(o, "/sensors", "supply_gain", 1.0, 100.0);
+    s.encoder_cpr = static_cast<int>(number(o, "/sensors", "encoder_cpr", 1.0, 1e7));
+    if (static_cast<double>(s.encoder_cpr) != o.at("encoder_cpr").get<double>()) {
+      fail("/sensors/encoder_cpr", "expected an integer");
+    }
+    s.encoder_sign = sign(o, "/sensors", "encoder_sign");
+    s.current_filter_hz = number(o, "/sensors", "current_filter_hz", 1.0, 1e6, 93.0);
+    s.max_zero_offset_v = number(o, "/sensors", "max_zero_offset_v", 0.0, 5.0, 0.25);
+    return s;
+  }
+
   AnalogChannel analog(const json& root, const char* key) const {
     const std::string path = std::string("/") + key;
     const json& o = object(root, "", key);
@@ -233,24 +253,7 @@ ChannelMap parseChannelMap(std::string_view json_text, std::string_view source) 
       r.fail("/direction", "in1, in2 and standby must be different lines");
     }
   }
-  {
-    const json& o = r.object(root, "", "sensors");
-    r.onlyKeys(o, "/sensors",
-               {"current_v_per_a", "current_zero_v", "current_sign", "supply_gain", "encoder_cpr",
-                "encoder_sign", "current_filter_hz", "max_zero_offset_v"});
-    auto& s = m.sensors;
-    s.current_v_per_a = r.number(o, "/sensors", "current_v_per_a", 1e-3, 10.0);
-    s.current_zero_v = r.number(o, "/sensors", "current_zero_v", -10.0, 10.0);
-    s.current_sign = r.sign(o, "/sensors", "current_sign");
-    s.supply_gain = r.number(o, "/sensors", "supply_gain", 1.0, 100.0);
-    s.encoder_cpr = static_cast<int>(r.number(o, "/sensors", "encoder_cpr", 1.0, 1e7));
-    if (static_cast<double>(s.encoder_cpr) != o.at("encoder_cpr").get<double>()) {
-      r.fail("/sensors/encoder_cpr", "expected an integer");
-    }
-    s.encoder_sign = r.sign(o, "/sensors", "encoder_sign");
-    s.current_filter_hz = r.number(o, "/sensors", "current_filter_hz", 1.0, 1e6, 93.0);
-    s.max_zero_offset_v = r.number(o, "/sensors", "max_zero_offset_v", 0.0, 5.0, 0.25);
-  }
+  m.sensors = r.sensors(root);
   {
     const std::string pacing = r.string(root, "", "pacing", "auto");
     if (pacing == "auto") {
@@ -266,12 +269,46 @@ ChannelMap parseChannelMap(std::string_view json_text, std::string_view source) 
   return m;
 }
 
-ChannelMap readChannelMap(const std::filesystem::path& path) {
+namespace {
+
+std::string readWhole(const std::filesystem::path& path, const char* what) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw ChannelMapError(path.string() + ": cannot open channel map");
+  if (!in) throw ChannelMapError(path.string() + ": cannot open " + what);
   std::ostringstream ss;
   ss << in.rdbuf();
-  return parseChannelMap(ss.str(), path.string());
+  return ss.str();
+}
+
+}  // namespace
+
+ChannelMap readChannelMap(const std::filesystem::path& path) {
+  return parseChannelMap(readWhole(path, "channel map"), path.string());
+}
+
+UsbBenchFile parseUsbBenchFile(std::string_view json_text, std::string_view source) {
+  const Reader r{std::string(source)};
+  json root;
+  try {
+    root = json::parse(json_text);
+  } catch (const json::parse_error& e) {
+    throw ChannelMapError(std::string(source) + ": not valid JSON: " + e.what());
+  }
+  if (!root.is_object()) r.fail("", "expected a JSON object");
+  r.onlyKeys(root, "", {"schema", "schema_version", "adc_reference_v", "sensors"});
+  if (r.string(root, "", "schema") != "rapid-usb-bench") {
+    r.fail("/schema", "expected \"rapid-usb-bench\"");
+  }
+  if (r.uint(root, "", "schema_version") != 1) r.fail("/schema_version", "expected 1");
+  UsbBenchFile f;
+  f.source = std::string(source);
+  // USB powered: the 5 V rail is 4.75-5.25 V by the USB specification, give or take the cable.
+  f.adc_reference_v = r.number(root, "", "adc_reference_v", 4.0, 5.5, 5.0);
+  f.sensors = r.sensors(root);
+  return f;
+}
+
+UsbBenchFile readUsbBenchFile(const std::filesystem::path& path) {
+  return parseUsbBenchFile(readWhole(path, "USB bench file"), path.string());
 }
 
 }  // namespace rapid::daq

@@ -115,6 +115,25 @@ struct ChannelMap {
 ChannelMap parseChannelMap(std::string_view json_text, std::string_view source);
 ChannelMap readChannelMap(const std::filesystem::path& path);
 
+/// The USB bench file (JSON, schema "rapid-usb-bench" version 1, electrical/usb-bench/): the
+/// sensor constants of a microcontroller bench (daq/backend_usb.h; the pins are the firmware's,
+/// electrical/firmware/board.h) and the measured ADC reference.
+///
+///   {"schema": "rapid-usb-bench", "schema_version": 1, "adc_reference_v": 5.0,
+///    "sensors": {... as in a channel map ...}}
+///
+/// "adc_reference_v" (the board's 5 V rail as a multimeter reads it; default 5.0) scales the
+/// supply reading; the current reading is ratiometric (the ACS712 runs from the same 5 V).
+struct UsbBenchFile {
+  std::string source;
+  double adc_reference_v = 5.0;
+  SensorConstants sensors;
+};
+
+/// @throws ChannelMapError naming source, JSON path and what was expected.
+UsbBenchFile parseUsbBenchFile(std::string_view json_text, std::string_view source);
+UsbBenchFile readUsbBenchFile(const std::filesystem::path& path);
+
 std::string_view toString(PwmKind kind);
 std::string_view toString(EncoderMode mode);
 std::string_view toString(Pacing pacing);

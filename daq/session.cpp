@@ -11,6 +11,7 @@
 #include <optional>
 #include <vector>
 
+#include "daq/monotonic_clock.h"
 #include "daq/trial_file.h"
 
 namespace rapid::daq {
@@ -28,12 +29,6 @@ std::string signalName(int sig) {
   if (sig == SIGINT) return "SIGINT";
   if (sig == SIGTERM) return "SIGTERM";
   return "signal " + std::to_string(sig);
-}
-
-double monotonicS() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
 timespec toTimespec(double t_s) {
@@ -147,6 +142,7 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
 
   try {
     backend.configure({options.sample_rate_hz});
+    backend.planDuties(duties);  // the sequence is known: a self-clocked device is fed ahead
   } catch (...) {
     stopQuietly(backend);  // a half-configured device gets its outputs off
     throw;
@@ -223,6 +219,16 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
     const double before_read = monotonicS();
     try {
       s = backend.read();
+    } catch (const SampleLost&) {
+      // The device ticked and applies duty k regardless; no row, so the trial shows the gap.
+      ++report.lost_ticks;
+      try {
+        backend.write(duties[k]);
+      } catch (const DeviceError& e) {
+        abortWith(AbortKind::kDevice, std::string("device error: ") + e.what());
+        break;
+      }
+      continue;
     } catch (const DeviceError& e) {
       abortWith(AbortKind::kDevice, std::string("device error: ") + e.what());
       break;

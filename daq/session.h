@@ -2,9 +2,12 @@
 // The acquisition session: the 100 Hz loop over a duty sequence on any Backend, streaming the
 // trial file as it goes, with the safety limits (written here once) and the abort path.
 //
-// Per tick k:  wait for deadline k (software-paced runs only; absolute-time clock_nanosleep, so
-// lateness never accumulates) → check the stop flag → s = read() → check limits on s →
-// write(duty_k) → append row (s, duty_k) → flush every flush_interval_s.
+// Before the first tick the backend gets the whole sequence (Backend::planDuties: a device with
+// its own clock is fed ahead). Per tick k:  wait for deadline k (software-paced runs only;
+// absolute-time clock_nanosleep, so lateness never accumulates) → check the stop flag →
+// s = read() → check limits on s → write(duty_k) → append row (s, duty_k) → flush every
+// flush_interval_s. A reading lost on the way (Backend's SampleLost) is counted, its duty still
+// written, and no row appended: the trial shows the gap.
 //
 // Two kinds of paced run, told apart by DeviceCapabilities::hardware_paced after start():
 //  * software-paced (hardware without a sample clock of its own, or --realtime): the loop sleeps
@@ -86,6 +89,7 @@ struct TickTiming {
 struct SessionReport {
   std::filesystem::path out;
   std::size_t rows = 0;
+  std::size_t lost_ticks = 0;  ///< readings lost on the way (gaps in the trial)
   AbortKind abort_kind = AbortKind::kNone;
   std::string abort_reason;  ///< as recorded in the file's `aborted:` line
   TickTiming timing;

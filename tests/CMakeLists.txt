@@ -27,6 +27,7 @@ foreach(suite daq_tests ident_tests robots_tests app_tests)
 endforeach()
 
 add_subdirectory(bench)
+add_subdirectory(hil)
 
 # The identification bias study (docs/identification.md): a program, not a test.
 add_executable(ident_study study/ident_study.cpp)

@@ -1,0 +1,79 @@
+#pragma once
+// The USB bench simulator in a thread of the test: the firmware ELF the build made
+// (RAPID_FIRMWARE_ELF), the bench plant of a fixture motor with 4 bolts on the disc, its pty
+// behind DIR/ttyACM0 for whatever the test runs against it (the backend, or `rapid run`).
+
+#include <unistd.h>
+#include <atomic>
+#include <exception>
+#include <filesystem>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "tests/hil/hil_bench.h"
+#include "tests/hil/hil_plant.h"
+
+namespace rapid::hil::testing {
+
+inline std::filesystem::path sourcePath(const std::string& relative) {
+  return std::filesystem::path(RAPID_SOURCE_DIR) / relative;
+}
+
+inline std::filesystem::path freshDir(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("rapid-hil-" + name + "-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+/// The plant `rapid run --motor maxon-amax22-64 --bolts 4` simulates.
+inline daq::BenchPlantParameters fixturePlant() {
+  return plantFromFiles(sourcePath("fixtures/motors/maxon-amax22-64.json"),
+                        sourcePath("fixtures/rig/rapid-rig.json"), 4, 0, 0.0);
+}
+
+inline HilOptions hilOptions(const std::filesystem::path& dir, std::vector<Fault> faults = {}) {
+  HilOptions o;
+  o.elf = RAPID_FIRMWARE_ELF;
+  o.link = dir / "ttyACM0";
+  o.plant = fixturePlant();
+  o.faults = std::move(faults);
+  return o;
+}
+
+class HilThread {
+ public:
+  explicit HilThread(HilOptions options) : bench_(std::move(options)) {
+    thread_ = std::thread([this] {
+      try {
+        bench_.run(quit_);
+      } catch (...) {
+        error_ = std::current_exception();
+      }
+    });
+  }
+  ~HilThread() {
+    quit_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+  HilThread(const HilThread&) = delete;
+  HilThread& operator=(const HilThread&) = delete;
+
+  /// Stops the simulation and returns what it measured; rethrows a simulator failure.
+  HilReport finish() {
+    quit_ = true;
+    if (thread_.joinable()) thread_.join();
+    if (error_) std::rethrow_exception(error_);
+    return bench_.report();
+  }
+
+ private:
+  HilBench bench_;
+  std::atomic<bool> quit_{false};
+  std::thread thread_;
+  std::exception_ptr error_;
+};
+
+}  // namespace rapid::hil::testing
