@@ -43,7 +43,9 @@ class SerialPort;
 
 struct UsbBackendOptions {
   UsbBenchFile bench;                ///< sensor constants and ADC reference
-  std::size_t lookahead_ticks = 32;  ///< duties kept queued on the device (planned runs)
+  /// Duties kept queued on the device (planned runs): how late the host may be (0.48 s at
+  /// 100 Hz) before the device runs out and stops. Deeper costs nothing: a stop discards them.
+  std::size_t lookahead_ticks = 48;
   double watchdog_s = 0.25;          ///< the firmware stops after this long without a host packet
   double trip_current_a = 3.2;       ///< firmware over-current trip (TB6612FNG peak); ≤ 4.5 A
   double frame_timeout_s = 0.25;     ///< no TICK for this long in a run = stalled stream

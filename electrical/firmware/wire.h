@@ -226,7 +226,8 @@ static inline size_t rw_cobs_encode(const uint8_t* in, size_t n, uint8_t* out) {
       out[o++] = in[i];
       ++code;
     }
-    if (in[i] == 0 || code == 0xFF) {
+    /* A full block (254 data bytes) that ends the input needs no new block after it. */
+    if (in[i] == 0 || (code == 0xFF && i + 1 < n)) {
       out[code_at] = code;
       code = 1;
       code_at = o++;

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <bit>
 #include <chrono>
 #include <csignal>
@@ -43,6 +44,11 @@ class FakeBackend final : public Backend {
   std::optional<std::size_t> delay_at;
   std::chrono::milliseconds delay{25};
 
+  std::vector<std::size_t> lose_at;  ///< ticks whose reading is lost on the way
+  std::vector<double> planned;
+  bool planned_configured_not_started = false;
+  bool started = false;
+
   std::vector<double> written;
   double duty_now = 0.0;
   int stops = 0;
@@ -62,12 +68,20 @@ class FakeBackend final : public Backend {
     if (fail_configure) throw DeviceError("fake0: no such device");
     configured = true;
   }
+  void planDuties(std::span<const double> duties) override {
+    planned.assign(duties.begin(), duties.end());
+    planned_configured_not_started = configured && !started;
+  }
   void start() override {
     if (fail_start) throw DeviceError("fake0: counter would not arm");
+    started = true;
   }
   Sample read() override {
     const std::size_t k = tick_;
     if (fail_read_at && k == *fail_read_at) throw DeviceError("fake0: read error (EIO)");
+    if (std::find(lose_at.begin(), lose_at.end(), k) != lose_at.end()) {
+      throw SampleLost("fake0: the frame of tick " + std::to_string(k) + " was lost");
+    }
     if (stall_at && k == *stall_at) std::this_thread::sleep_for(stall_for);
     if (board_clock_sleeps) {
       if (k == 0) clock_start_ = std::chrono::steady_clock::now();
@@ -167,6 +181,34 @@ TEST_F(SessionTest, CompletedRunWritesEveryTickAndStopsTheMotor) {
   EXPECT_EQ(t.metadata.get("encoder_cpr"), "2500");
   EXPECT_EQ(t.metadata.discBolts(), 4);
   EXPECT_FALSE(std::filesystem::exists(dir_ / "trial.csv.partial"));
+}
+
+TEST_F(SessionTest, TheWholeSequenceIsPlannedBeforeTheMotorStarts) {
+  const auto duties = ramp(50);
+  const SessionReport r = runSession(fake_, duties, userMetadata(), out_, SessionOptions{});
+  EXPECT_FALSE(r.aborted());
+  EXPECT_EQ(fake_.planned, duties);
+  EXPECT_TRUE(fake_.planned_configured_not_started);
+  EXPECT_EQ(fake_.written, duties);  // and still written tick by tick
+}
+
+TEST_F(SessionTest, ALostReadingIsAGapAndItsDutyIsStillWritten) {
+  const auto duties = ramp(50);
+  fake_.lose_at = {10, 11, 30};
+  const SessionReport r = runSession(fake_, duties, userMetadata(), out_, SessionOptions{});
+  EXPECT_FALSE(r.aborted()) << r.abort_reason;
+  EXPECT_EQ(r.lost_ticks, 3U);
+  EXPECT_EQ(r.rows, 47U);
+  EXPECT_EQ(fake_.written, duties);  // the device applies tick 10's duty whether we heard it
+  const Trial t = readTrialFile(out_);
+  ASSERT_EQ(t.size(), 47U);
+  ASSERT_EQ(t.gaps.size(), 2U);
+  EXPECT_NEAR(t.gaps[0].gap_s, 0.03, 1e-12);  // rows 9 then 12
+  EXPECT_NEAR(t.gaps[1].gap_s, 0.02, 1e-12);
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const auto k = static_cast<std::size_t>(std::lround(t.time_s[i] / 0.01));
+    EXPECT_EQ(t.duty[i], duties[k]) << "row " << i << " must carry the duty of its own tick";
+  }
 }
 
 TEST_F(SessionTest, CurrentLimitStopsFirstAndRecordsTheTrippingRowWithDutyZero) {

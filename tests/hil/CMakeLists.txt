@@ -18,7 +18,7 @@ add_dependencies(rapid-hil firmware)
 find_package(GTest REQUIRED)
 include(GoogleTest)
 add_executable(hil_tests hil_test.cpp)
-target_link_libraries(hil_tests PRIVATE rapid_hil GTest::gtest GTest::gtest_main)
+target_link_libraries(hil_tests PRIVATE rapid_hil GTest::gtest GTest::gtest_main GTest::gmock)
 target_compile_definitions(hil_tests PRIVATE RAPID_FIRMWARE_ELF="${RAPID_FIRMWARE_ELF}"
                                              RAPID_BINARY="$<TARGET_FILE:rapid>")
 rapid_target_defaults(hil_tests)

@@ -2,6 +2,8 @@
 
 #include <fcntl.h>
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <stdlib.h>
 #include <termios.h>
 #include <time.h>
@@ -58,6 +60,30 @@ void quietLogger(avr_t* avr, const int level, const char* format, va_list ap) {
   if (avr != nullptr && level > LOG_ERROR) return;
   std::vfprintf(stderr, format, ap);
 }
+
+/// Sends stdout to /dev/null for its lifetime.
+class StdoutSilenced {
+ public:
+  StdoutSilenced() {
+    std::fflush(stdout);
+    saved_ = ::dup(STDOUT_FILENO);
+    const int null = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+    if (saved_ >= 0 && null >= 0) ::dup2(null, STDOUT_FILENO);
+    if (null >= 0) ::close(null);
+  }
+  ~StdoutSilenced() {
+    std::fflush(stdout);
+    if (saved_ >= 0) {
+      ::dup2(saved_, STDOUT_FILENO);
+      ::close(saved_);
+    }
+  }
+  StdoutSilenced(const StdoutSilenced&) = delete;
+  StdoutSilenced& operator=(const StdoutSilenced&) = delete;
+
+ private:
+  int saved_ = -1;
+};
 
 }  // namespace
 
@@ -233,6 +259,7 @@ struct HilBench::Impl {
   }
 
   void load() {
+    const StdoutSilenced quiet;  // simavr's loader prints on stdout, where rapid-hil talks
     if (elf_read_firmware(o.elf.c_str(), &fw) != 0) {
       throw std::runtime_error("rapid-hil: cannot read the firmware ELF " + o.elf.string());
     }
@@ -676,6 +703,11 @@ struct HilBench::Impl {
   }
 
   void run(const std::atomic<bool>& quit, double until_s) {
+    if (o.rt_priority > 0) {
+      sched_param sp{};
+      sp.sched_priority = o.rt_priority;
+      r.realtime = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+    }
     constexpr std::uint64_t kChunk = kFcpu / 2000;  // 0.5 ms of simulated time between I/O
     wall_start = daq::monotonicS();
     double pace_wall = wall_start;

@@ -69,6 +69,10 @@ struct HilOptions {
   std::uint64_t seed = 1;
   double speed = 1.0;  ///< simulated seconds per wall second; 0 = as fast as simavr goes
   double plant_step_s = 20e-6;
+  /// SCHED_FIFO priority for the simulation (0 = normal scheduling). Best effort: without the
+  /// privilege it runs at normal priority (HilReport::realtime says which). A simulated device
+  /// that the scheduler pauses looks to the host like a device that stalls.
+  int rt_priority = 0;
   std::vector<Fault> faults;
 };
 
@@ -76,6 +80,7 @@ struct HilOptions {
 struct HilReport {
   double simulated_s = 0.0;
   double wall_s = 0.0;
+  bool realtime = false;  ///< ran at SCHED_FIFO
   std::uint64_t cycles = 0;
   // Tick interrupt: entry latency after the compare match, and the spacing of entries.
   std::uint64_t ticks = 0;

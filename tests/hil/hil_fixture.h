@@ -39,6 +39,7 @@ inline HilOptions hilOptions(const std::filesystem::path& dir, std::vector<Fault
   o.elf = RAPID_FIRMWARE_ELF;
   o.link = dir / "ttyACM0";
   o.plant = fixturePlant();
+  o.rt_priority = 10;  // when the tests may: a loaded machine then cannot pause the device
   o.faults = std::move(faults);
   return o;
 }

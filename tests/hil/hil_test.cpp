@@ -1,6 +1,7 @@
 // The USB bench end to end without hardware: the real firmware in simavr (tests/hil/), the host
 // backend (daq/backend_usb.h) and the session over a pty.
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -74,6 +75,103 @@ TEST(UsbHil, ShortSweepThroughTheSession) {
   // The host kept the queue topped up: the margin never fell below half the lookahead.
   EXPECT_GE(backend.linkStats().min_level, 16);
   EXPECT_EQ(backend.linkStats().bad_frames, 0U);
+}
+
+struct FaultRun {
+  daq::SessionReport report;
+  daq::Trial trial;
+  HilReport hil;
+  daq::UsbLinkStats link;
+};
+
+/// A `duration_s` sweep through the session with `fault` applied by the simulator.
+FaultRun runWithFault(const std::string& name, const std::string& fault, double duration_s = 3.0,
+                      daq::UsbBackendOptions usb = usbOptions()) {
+  const auto dir = freshDir(name);
+  HilThread sim(hilOptions(dir, {parseFault(fault)}));
+  daq::UsbBackend backend((dir / "ttyACM0").string(), usb);
+  FaultRun r;
+  r.report = daq::runSession(backend, sweepDuties(duration_s), sweepMetadata(), dir / "t.csv",
+                             daq::SessionOptions{});
+  r.link = backend.linkStats();
+  r.hil = sim.finish();
+  r.trial = daq::readTrialFile(dir / "t.csv");
+  return r;
+}
+
+using ::testing::HasSubstr;
+
+TEST(UsbHilFault, CorruptFramesBecomeGapsAndTheRunCompletes) {
+  const FaultRun r = runWithFault("corrupt", "corrupt@1.0:3");
+  EXPECT_FALSE(r.report.aborted()) << r.report.abort_reason;
+  EXPECT_EQ(r.report.lost_ticks, 3U);
+  EXPECT_EQ(r.link.bad_frames, 3U);
+  EXPECT_EQ(r.trial.size(), 301U - 3U);
+  ASSERT_EQ(r.trial.gaps.size(), 1U);  // three frames in a row: one gap of four periods
+  EXPECT_NEAR(r.trial.gaps[0].gap_s, 0.04, 1e-9);
+  EXPECT_FALSE(r.trial.metadata.aborted().has_value());
+}
+
+TEST(UsbHilFault, CorruptHostBytesAreRejectedAndTheQueueHeals) {
+  const FaultRun r = runWithFault("corrupt-rx", "corrupt-rx@1.0:3");
+  EXPECT_FALSE(r.report.aborted()) << r.report.abort_reason;
+  EXPECT_EQ(r.report.lost_ticks, 0U);
+  EXPECT_GE(r.link.device_rx_errors, 1U);  // the firmware refused what arrived damaged
+  EXPECT_EQ(r.trial.size(), 301U);
+  EXPECT_TRUE(r.trial.gaps.empty());
+}
+
+TEST(UsbHilFault, StalledStreamStopsTheRun) {
+  const FaultRun r = runWithFault("stall", "stall@1.0");
+  ASSERT_TRUE(r.report.aborted());
+  EXPECT_EQ(r.report.abort_kind, daq::AbortKind::kDevice);
+  EXPECT_THAT(r.report.abort_reason, HasSubstr("stream stalled"));
+  EXPECT_THAT(r.trial.metadata.aborted().value_or(""), HasSubstr("stream stalled"));
+  EXPECT_GT(r.trial.size(), 30U);
+}
+
+TEST(UsbHilFault, DeviceResetStopsTheRun) {
+  const FaultRun r = runWithFault("reset", "reset@1.0");
+  ASSERT_TRUE(r.report.aborted());
+  EXPECT_EQ(r.report.abort_kind, daq::AbortKind::kDevice);
+  EXPECT_THAT(r.report.abort_reason, HasSubstr("reset"));
+  EXPECT_EQ(r.hil.boot_frames, 2U);  // power-up, then the reset
+}
+
+TEST(UsbHilFault, UnpluggedDeviceStopsTheRun) {
+  const FaultRun r = runWithFault("unplug", "unplug@1.0");
+  ASSERT_TRUE(r.report.aborted());
+  EXPECT_EQ(r.report.abort_kind, daq::AbortKind::kDevice);
+  EXPECT_THAT(r.report.abort_reason, HasSubstr("gone away"));
+  EXPECT_GT(r.trial.size(), 30U);
+}
+
+TEST(UsbHilFault, SilentHostMakesTheFirmwareStop) {
+  const FaultRun r = runWithFault("deaf", "deaf@1.0");
+  ASSERT_TRUE(r.report.aborted());
+  EXPECT_THAT(r.report.abort_reason, HasSubstr("host silent: no valid packet for 250 ms"));
+  ASSERT_EQ(r.hil.stop_reasons.size(), 1U);
+  EXPECT_EQ(r.hil.stop_reasons[0], 3);  // RW_STOP_HOST_SILENT, sent by the device itself
+}
+
+TEST(UsbHilFault, LateDutiesMakeTheFirmwareStop) {
+  // A 160 ms queue and host bytes 220 ms late: the device runs out of duties before its 250 ms
+  // host-silence watchdog could fire.
+  daq::UsbBackendOptions usb = usbOptions();
+  usb.lookahead_ticks = 16;
+  const FaultRun r = runWithFault("delay", "delay@1.0:0.22", 3.0, usb);
+  ASSERT_TRUE(r.report.aborted());
+  EXPECT_THAT(r.report.abort_reason, HasSubstr("duties ran out"));
+  EXPECT_EQ(r.hil.faults_applied.size(), 1U);  // and not before the bytes were delayed
+}
+
+TEST(UsbHilFault, OverCurrentTripsInTheFirmware) {
+  const FaultRun r = runWithFault("overcurrent", "overcurrent@1.0:4");
+  ASSERT_TRUE(r.report.aborted());
+  EXPECT_EQ(r.report.abort_kind, daq::AbortKind::kDevice);
+  EXPECT_THAT(r.report.abort_reason, HasSubstr("over-current trip in the firmware"));
+  // The host's own 3 A limit never saw it: the firmware tripped between two ticks.
+  EXPECT_LT(std::abs(r.trial.current_a.back()), 3.0);
 }
 
 }  // namespace

@@ -34,14 +34,15 @@ extern "C" void onSignal(int) {
 }
 
 [[noreturn]] void usage(const std::string& why) {
-  std::fprintf(stderr,
-               "rapid-hil: %s\n\n"
-               "usage: rapid-hil --elf FILE [--link PATH] [--speed X] [--seed N] [--fault "
-               "KIND@T[:V]]...\n"
-               "                 [--duration S] [--report FILE] [--adc-noise-lsb X]\n"
-               "                 [--motor FILE --rig FILE --bolts N [--nuts M] [--supply-v V]]\n"
-               "fault kinds: corrupt, corrupt-rx, stall, reset, unplug, deaf, delay, overcurrent\n",
-               why.c_str());
+  std::fprintf(
+      stderr,
+      "rapid-hil: %s\n\n"
+      "usage: rapid-hil --elf FILE [--link PATH] [--speed X] [--seed N] [--fault "
+      "KIND@T[:V]]...\n"
+      "                 [--duration S] [--report FILE] [--adc-noise-lsb X] [--rt-priority P]\n"
+      "                 [--motor FILE --rig FILE --bolts N [--nuts M] [--supply-v V]]\n"
+      "fault kinds: corrupt, corrupt-rx, stall, reset, unplug, deaf, delay, overcurrent\n",
+      why.c_str());
   std::exit(2);
 }
 
@@ -59,6 +60,7 @@ nlohmann::json toJson(const rapid::hil::HilReport& r) {
   nlohmann::json j;
   j["simulated_s"] = r.simulated_s;
   j["wall_s"] = r.wall_s;
+  j["realtime"] = r.realtime;
   j["speed"] = r.wall_s > 0 ? r.simulated_s / r.wall_s : 0.0;
   j["cycles"] = r.cycles;
   j["ticks"] = r.ticks;
@@ -123,6 +125,8 @@ int main(int argc, char** argv) {
       duration_s = number("--duration", value());
     } else if (a == "--report") {
       report_path = value();
+    } else if (a == "--rt-priority") {
+      o.rt_priority = static_cast<int>(number("--rt-priority", value()));
     } else if (a == "--adc-noise-lsb") {
       o.sensors.adc_noise_lsb = number("--adc-noise-lsb", value());
     } else if (a == "--motor") {
