@@ -4,6 +4,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <numbers>
@@ -75,6 +76,35 @@ TEST(UsbHil, ShortSweepThroughTheSession) {
   // The host kept the queue topped up: the margin never fell below half the lookahead.
   EXPECT_GE(backend.linkStats().min_level, 16);
   EXPECT_EQ(backend.linkStats().bad_frames, 0U);
+}
+
+TEST(UsbHil, AClosedLoopCallerDrivesTheDeviceTickByTick) {
+  // No plan: the device runs in immediate mode and applies each duty when it arrives. A speed
+  // loop (feedforward V = k·ω plus a proportional term) holds the disc at 10 rad/s.
+  const auto dir = freshDir("closed-loop");
+  HilThread sim(hilOptions(dir));
+  daq::UsbBackend backend((dir / "ttyACM0").string(), usbOptions());
+  backend.configure({100.0});
+  backend.start();
+  constexpr double kTargetRadS = 10.0;
+  const double rad_per_count = 2.0 * std::numbers::pi / 10000.0;
+  std::int64_t previous = 0;
+  double speed = 0.0;
+  constexpr int kTicks = 150;
+  for (int k = 0; k < kTicks; ++k) {
+    const daq::Sample s = backend.read();
+    if (k > 0) speed = static_cast<double>(s.encoder_counts - previous) * rad_per_count / 0.01;
+    previous = s.encoder_counts;
+    const double duty =
+        std::clamp(kTargetRadS * 0.361 / 9.0 + 0.02 * (kTargetRadS - speed), -0.8, 0.8);
+    backend.write(duty);
+  }
+  backend.stop();
+  sim.finish();
+  EXPECT_NEAR(speed, kTargetRadS, 1.5);
+  // Every duty went out after its tick's reading, so the device held the previous one each time.
+  EXPECT_EQ(backend.linkStats().held_ticks, static_cast<std::size_t>(kTicks));
+  EXPECT_EQ(backend.linkStats().lost_ticks, 0U);
 }
 
 struct FaultRun {
