@@ -47,6 +47,10 @@ struct DeviceCapabilities {
   bool hardware_paced = false;
   double max_sample_rate_hz = 0.0;  ///< 0 = no limit
   int encoder_cpr = 2500;           ///< counts per revolution before x4 quadrature
+  /// The device applies duty as round(duty·steps)/steps (its PWM resolution); 0 = continuous.
+  /// The session rounds the sequence to it before the run, so the trial records the duty the
+  /// motor got. Decided by configure(): ask again after it.
+  int duty_steps = 0;
   /// Replay: the recording's rate and length. The session refuses a different rate or a longer
   /// duty sequence before the first tick.
   std::optional<double> fixed_sample_rate_hz;

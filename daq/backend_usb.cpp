@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 #include <regex>
 #include <utility>
 
@@ -127,6 +128,7 @@ DeviceCapabilities UsbBackend::capabilities() const {
                              ? static_cast<double>(info_->tick_clock_hz) / info_->min_period
                              : 1000.0;
   c.encoder_cpr = o_.bench.sensors.encoder_cpr;
+  if (info_) c.duty_steps = info_->pwm_top + 1;
   return c;
 }
 
@@ -453,11 +455,7 @@ void UsbBackend::describe(TrialMetadata& metadata) const {
     metadata.set("board", board);
     metadata.set("sample_clock", "device timer, " + std::to_string(period_) + " counts of " +
                                      std::to_string(info_->tick_clock_hz) + " Hz");
-    // The analog reading of a tick: the mean of the last `oversample` conversions of each
-    // channel, alternating, 13 ADC clocks each, before the tick.
-    const double window_s =
-        2.0 * info_->oversample * 13.0 / static_cast<double>(info_->adc_clock_hz);
-    metadata.set("analog_window_s", shortestDecimal(window_s));
+    metadata.set("analog_window_s", shortestDecimal(analogWindowS()));
     metadata.set("duty_steps", std::to_string(info_->pwm_top + 1));
   }
   metadata.set("pacing", "device");
@@ -468,7 +466,22 @@ void UsbBackend::describe(TrialMetadata& metadata) const {
   char zero[32];
   std::snprintf(zero, sizeof zero, "%.6f", current_zero_v_);
   metadata.set("current_zero_v", zero);
-  metadata.set("current_filter_hz", shortestDecimal(o_.bench.sensors.current_filter_hz));
+  // The identification corrects the current for a first-order lag (fitOptionsForTrial reads
+  // this key): the RC filter's τ plus the averaging window's delay, half its length.
+  const double rc_hz = o_.bench.sensors.current_filter_hz;
+  metadata.set("current_rc_filter_hz", shortestDecimal(rc_hz));
+  const double tau_s = 1.0 / (2.0 * std::numbers::pi * rc_hz) + 0.5 * analogWindowS();
+  char hz[32];
+  std::snprintf(hz, sizeof hz, "%.4g", 1.0 / (2.0 * std::numbers::pi * tau_s));
+  metadata.set("current_filter_hz", hz);
+}
+
+double UsbBackend::analogWindowS() const {
+  if (!info_ || info_->adc_clock_hz == 0) return 0.0;
+  // The mean of the last `oversample` conversions of each channel, alternating, before the
+  // tick. A conversion takes 13 ADC clocks after it starts on the next ADC clock edge (half a
+  // clock on average): 13.5 clocks, 108 us at 125 kHz (simavr: 107.7 us measured).
+  return 2.0 * info_->oversample * 13.5 / static_cast<double>(info_->adc_clock_hz);
 }
 
 std::vector<UsbDeviceInfo> listUsbDevices(const std::filesystem::path& dev_dir, double timeout_s,

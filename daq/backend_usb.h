@@ -42,7 +42,7 @@ namespace rapid::daq {
 class SerialPort;
 
 struct UsbBackendOptions {
-  UsbBenchFile bench;                ///< sensor constants and ADC reference
+  UsbBenchFile bench;  ///< sensor constants and ADC reference
   /// Duties kept queued on the device (planned runs): how late the host may be (0.48 s at
   /// 100 Hz) before the device runs out and stops. Deeper costs nothing: a stop discards them.
   std::size_t lookahead_ticks = 48;
@@ -107,6 +107,8 @@ class UsbBackend final : public Backend {
   void topUp(std::uint32_t device_end);
   [[noreturn]] void deviceStopped(const usb::Stopped& s) const;
   [[nodiscard]] Sample toSample(const usb::Tick& t);
+  /// How long before the tick the analog reading was taken (its averaging window).
+  [[nodiscard]] double analogWindowS() const;
 
   std::string device_;
   UsbBackendOptions o_;

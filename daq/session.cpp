@@ -140,8 +140,17 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
                          " Hz");
   }
 
+  std::vector<double> quantized;
   try {
     backend.configure({options.sample_rate_hz});
+    // What the device's PWM can apply, so that the trial records what the motor got.
+    if (const int steps = backend.capabilities().duty_steps; steps > 0) {
+      quantized.reserve(duties.size());
+      for (const double d : duties) {
+        quantized.push_back(std::round(d * steps) / steps);
+      }
+      duties = quantized;
+    }
     backend.planDuties(duties);  // the sequence is known: a self-clocked device is fed ahead
   } catch (...) {
     stopQuietly(backend);  // a half-configured device gets its outputs off

@@ -2,8 +2,9 @@
 // The acquisition session: the 100 Hz loop over a duty sequence on any Backend, streaming the
 // trial file as it goes, with the safety limits (written here once) and the abort path.
 //
-// Before the first tick the backend gets the whole sequence (Backend::planDuties: a device with
-// its own clock is fed ahead). Per tick k:  wait for deadline k (software-paced runs only;
+// Before the first tick the sequence is rounded to the device's duty resolution, if it has one
+// (DeviceCapabilities::duty_steps), and the backend gets all of it (Backend::planDuties: a device
+// with its own clock is fed ahead). Per tick k:  wait for deadline k (software-paced runs only;
 // absolute-time clock_nanosleep, so lateness never accumulates) → check the stop flag →
 // s = read() → check limits on s → write(duty_k) → append row (s, duty_k) → flush every
 // flush_interval_s. A reading lost on the way (Backend's SampleLost) is counted, its duty still

@@ -7,8 +7,12 @@
 
 #include <stdint.h>
 
-#define DUTY_RING 64u  /* duties queued ahead (power of two) */
-#define OVERSAMPLE 16u /* conversions per channel in one tick's reading */
+#define DUTY_RING 64u /* duties queued ahead (power of two) */
+/* Conversions per channel in one tick's reading: the last 8 of each, alternating, 1.73 ms before
+ * the tick. Eight, not more: the window delays the current reading by half its length, which
+ * the host records as part of the current filter (daq/backend_usb.cpp); a longer window
+ * departs further from the first-order lag the identification corrects for. */
+#define OVERSAMPLE 8u
 #define ZERO_SAMPLES 64u
 #define TICK_RECORDS 4u      /* ticks the main loop may fall behind before the run stops */
 #define MAX_TRIP_COUNTS 170u /* 4.5 A at 185 mV/A, 5 V / 1024: the ACS712-05B's range */

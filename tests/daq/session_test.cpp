@@ -45,6 +45,7 @@ class FakeBackend final : public Backend {
   std::chrono::milliseconds delay{25};
 
   std::vector<std::size_t> lose_at;  ///< ticks whose reading is lost on the way
+  int duty_steps = 0;
   std::vector<double> planned;
   bool planned_configured_not_started = false;
   bool started = false;
@@ -62,6 +63,7 @@ class FakeBackend final : public Backend {
     c.encoder_cpr = 2500;
     c.needs_wall_clock = board_clock;
     c.hardware_paced = board_clock;
+    c.duty_steps = duty_steps;
     return c;
   }
   void configure(const AcquisitionConfig&) override {
@@ -190,6 +192,21 @@ TEST_F(SessionTest, TheWholeSequenceIsPlannedBeforeTheMotorStarts) {
   EXPECT_EQ(fake_.planned, duties);
   EXPECT_TRUE(fake_.planned_configured_not_started);
   EXPECT_EQ(fake_.written, duties);  // and still written tick by tick
+}
+
+TEST_F(SessionTest, DutiesAreRoundedToTheDevicesResolutionAndRecordedAsApplied) {
+  const auto duties = ramp(50);
+  fake_.duty_steps = 500;
+  const SessionReport r = runSession(fake_, duties, userMetadata(), out_, SessionOptions{});
+  EXPECT_FALSE(r.aborted());
+  ASSERT_EQ(fake_.written.size(), duties.size());
+  const Trial t = readTrialFile(out_);
+  for (std::size_t k = 0; k < duties.size(); ++k) {
+    EXPECT_EQ(fake_.written[k], std::round(duties[k] * 500.0) / 500.0);
+    EXPECT_LE(std::abs(fake_.written[k] - duties[k]), 0.5 / 500.0 + 1e-15);
+    EXPECT_EQ(t.duty[k], fake_.written[k]);
+  }
+  EXPECT_EQ(fake_.planned, fake_.written);
 }
 
 TEST_F(SessionTest, ALostReadingIsAGapAndItsDutyIsStillWritten) {

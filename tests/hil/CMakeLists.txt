@@ -25,3 +25,10 @@ rapid_target_defaults(hil_tests)
 add_dependencies(hil_tests firmware rapid)
 # Real time: each test runs the simulated bench at the wall clock's pace.
 gtest_discover_tests(hil_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS hil TIMEOUT 120)
+
+# The USB bench's figures (docs/acquisition.md): a program run by hand, not a test.
+add_executable(usb_bench_study usb_bench_study.cpp)
+target_link_libraries(usb_bench_study PRIVATE rapid_hil)
+target_compile_definitions(usb_bench_study PRIVATE RAPID_FIRMWARE_ELF="${RAPID_FIRMWARE_ELF}")
+rapid_target_defaults(usb_bench_study)
+add_dependencies(usb_bench_study firmware)

@@ -432,10 +432,13 @@ struct HilBench::Impl {
     const SensorModel& m = o.sensors;
     double v = src == 0 ? m.current_zero_v + m.current_v_per_a * (s.current_a + extra_current_a)
                         : s.supply_v / m.supply_gain;
-    v += m.adc_noise_lsb * (m.avcc_v / 1024.0) * unit_normal(rng);
-    v = std::clamp(v, 0.0, m.avcc_v);
-    // simavr converts millivolts m to floor(m * 1023 / AVCC_mV); the AVR converts volts to
-    // floor(V * 1024 / AVCC). Scale so that simavr's code is the AVR's.
+    const double lsb_v = m.avcc_v / 1024.0;
+    v += m.adc_noise_lsb * lsb_v * unit_normal(rng);
+    // The AVR's ideal converter has its first transition at 0.5 LSB (the data sheet's ADC
+    // accuracy definitions: it rounds, code = V·1024/AVCC to the nearest); simavr truncates
+    // millivolts m to floor(m·1023/AVCC_mV). Shift by half a step and rescale so that simavr's
+    // code is the AVR's.
+    v = std::clamp(v + 0.5 * lsb_v, 0.0, m.avcc_v);
     const auto mv = static_cast<std::uint32_t>(std::lround(v * 1000.0 * 1024.0 / 1023.0));
     avr_raise_irq(adc_in[src], mv);
   }
@@ -554,9 +557,14 @@ struct HilBench::Impl {
   // --- interrupt timing
   // ---------------------------------------------------------------------------
 
+  // The compare match raises the vector's flag whether or not its interrupt is enabled (it is
+  // not between runs); the firmware clears the flag when it enables the interrupt, so a stale
+  // raise is dropped then.
   static void onTickPending(avr_irq_t*, std::uint32_t value, void* param) {
     auto* self = static_cast<Impl*>(param);
-    if (value != 0 && !self->tick_pending) {
+    if (value == 0) {
+      self->tick_pending = false;
+    } else if (!self->tick_pending) {
       self->tick_pending = true;
       self->tick_pending_at = self->now();
     }
