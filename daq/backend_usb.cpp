@@ -7,20 +7,15 @@
 #include <regex>
 #include <utility>
 
-#include "daq/monotonic_clock.h"
+#include "base/check.h"
+#include "base/format.h"
+#include "base/numeric.h"
 #include "daq/serial_port.h"
 #include "electrical/firmware/wire.h"
 
 namespace rapid::daq {
 
 namespace {
-
-void require(bool ok, const char* field, double value, const char* constraint) {
-  if (!ok) {
-    throw std::invalid_argument(std::string("UsbBackendOptions.") + field + " = " +
-                                shortestDecimal(value) + ": expected " + constraint);
-  }
-}
 
 constexpr double kAdcCodes = 1024.0;  // the AVR's ADC: code = V_in · 1024 / V_ref
 
@@ -30,7 +25,7 @@ std::optional<usb::DeviceMessage> nextMessage(SerialPort& port, usb::FrameReader
                                               std::vector<usb::FrameReader::Frame>& frames,
                                               std::size_t& next, std::size_t& bad,
                                               double timeout_s) {
-  const double give_up = monotonicS() + timeout_s;
+  const double give_up = base::monotonicS() + timeout_s;
   for (;;) {
     while (next < frames.size()) {
       const auto& f = frames[next++];
@@ -47,7 +42,7 @@ std::optional<usb::DeviceMessage> nextMessage(SerialPort& port, usb::FrameReader
     }
     frames.clear();
     next = 0;
-    const double left = give_up - monotonicS();
+    const double left = give_up - base::monotonicS();
     if (left <= 0.0) return std::nullopt;
     std::uint8_t buf[512];
     const std::size_t n = port.read(buf, left);
@@ -62,10 +57,10 @@ std::optional<usb::Info> askHello(SerialPort& port, usb::FrameReader& reader,
                                   std::vector<usb::FrameReader::Frame>& frames, std::size_t& next,
                                   std::uint8_t& seq, double timeout_s) {
   std::size_t bad = 0;
-  const double give_up = monotonicS() + timeout_s;
-  double next_hello = monotonicS() + 0.3;
+  const double give_up = base::monotonicS() + timeout_s;
+  double next_hello = base::monotonicS() + 0.3;
   for (;;) {
-    const double now = monotonicS();
+    const double now = base::monotonicS();
     if (now >= give_up) return std::nullopt;
     if (now >= next_hello) {
       seq = static_cast<std::uint8_t>(seq == 255 ? 1 : seq + 1);
@@ -73,10 +68,10 @@ std::optional<usb::Info> askHello(SerialPort& port, usb::FrameReader& reader,
       next_hello = now + 0.25;
     }
     const auto m =
-        nextMessage(port, reader, frames, next, bad, std::min(next_hello, give_up) - monotonicS());
+        nextMessage(port, reader, frames, next, bad, std::min(next_hello, give_up) - base::monotonicS());
     if (!m) continue;
     if (const auto* info = std::get_if<usb::Info>(&*m)) return *info;
-    if (std::holds_alternative<usb::Boot>(*m)) next_hello = monotonicS();
+    if (std::holds_alternative<usb::Boot>(*m)) next_hello = base::monotonicS();
   }
 }
 
@@ -88,18 +83,14 @@ std::uint8_t nextSeq(std::uint8_t& seq) {
 }  // namespace
 
 void UsbBackendOptions::validate() const {
-  require(lookahead_ticks >= 1 && lookahead_ticks <= 63, "lookahead_ticks",
-          static_cast<double>(lookahead_ticks), "1 to 63 (the device queues 64)");
-  require(watchdog_s >= 0.02 && watchdog_s <= 5.0, "watchdog_s", watchdog_s,
-          "0.02 to 5 s (the firmware's range)");
-  require(trip_current_a > 0.0 && trip_current_a <= 4.5, "trip_current_a", trip_current_a,
-          "a current in (0, 4.5] A (the ACS712-05B reads up to 5 A)");
-  require(frame_timeout_s > 0.0 && std::isfinite(frame_timeout_s), "frame_timeout_s",
-          frame_timeout_s, "a positive time (s)");
-  require(handshake_timeout_s > 0.0 && std::isfinite(handshake_timeout_s), "handshake_timeout_s",
-          handshake_timeout_s, "a positive time (s)");
-  require(max_lost_in_a_row >= 1, "max_lost_in_a_row", static_cast<double>(max_lost_in_a_row),
-          ">= 1");
+  using base::Range;
+  base::require("UsbBackendOptions.lookahead_ticks", lookahead_ticks, Range::closed(1, 63));
+  base::require("UsbBackendOptions.watchdog_s", watchdog_s, Range::closed(0.02, 5.0));
+  // The ACS712-05B reads up to 5 A; 4.5 A is the firmware's own ceiling.
+  base::require("UsbBackendOptions.trip_current_a", trip_current_a, Range::leftOpen(0.0, 4.5));
+  base::require("UsbBackendOptions.frame_timeout_s", frame_timeout_s, Range::positive());
+  base::require("UsbBackendOptions.handshake_timeout_s", handshake_timeout_s, Range::positive());
+  base::require("UsbBackendOptions.max_lost_in_a_row", max_lost_in_a_row, Range::atLeast(1));
 }
 
 UsbBackend::UsbBackend(std::string device, UsbBackendOptions options)
@@ -146,12 +137,12 @@ usb::Ack UsbBackend::command(std::vector<std::uint8_t> packet, const char* what,
   const std::uint8_t seq = packet.at(1);
   const std::uint8_t type = packet.at(0);
   send(packet);
-  const double give_up = monotonicS() + timeout_s;
+  const double give_up = base::monotonicS() + timeout_s;
   for (;;) {
-    const auto m = receive(give_up - monotonicS());
+    const auto m = receive(give_up - base::monotonicS());
     if (!m) {
       throw DeviceError(device_ + ": no answer to " + what + " within " +
-                        shortestDecimal(timeout_s) + " s");
+                        base::shortestDecimal(timeout_s) + " s");
     }
     if (const auto* a = std::get_if<usb::Ack>(&*m); a && a->seq == seq && a->type == type) {
       return *a;
@@ -171,7 +162,7 @@ void UsbBackend::handshake() {
   info_ = askHello(*port_, reader_, frames_, next_frame_, seq_, o_.handshake_timeout_s);
   if (!info_) {
     throw DeviceError(device_ + ": no answer to HELLO within " +
-                      shortestDecimal(o_.handshake_timeout_s) +
+                      base::shortestDecimal(o_.handshake_timeout_s) +
                       " s: is the rapid USB bench firmware flashed (electrical/firmware: make "
                       "flash) and nothing else using the port?");
   }
@@ -216,7 +207,7 @@ void UsbBackend::configure(const AcquisitionConfig& config) {
                         std::to_string(info_->tick_clock_hz) + " Hz, periods of " +
                         std::to_string(info_->min_period) + " to " +
                         std::to_string(info_->max_period) + " counts) cannot tick at exactly " +
-                        shortestDecimal(config.sample_rate_hz) + " Hz");
+                        base::shortestDecimal(config.sample_rate_hz) + " Hz");
     }
     period_ = static_cast<std::uint16_t>(rounded);
     sample_rate_hz_ = config.sample_rate_hz;
@@ -246,7 +237,7 @@ void UsbBackend::start() {
   const auto trip =
       static_cast<long>(std::ceil(o_.trip_current_a * o_.bench.sensors.current_v_per_a / lsb_v));
   if (trip > info_->max_trip) {
-    throw DeviceError(device_ + ": a trip at " + shortestDecimal(o_.trip_current_a) + " A is " +
+    throw DeviceError(device_ + ": a trip at " + base::shortestDecimal(o_.trip_current_a) + " A is " +
                       std::to_string(trip) + " ADC counts, beyond the firmware's " +
                       std::to_string(info_->max_trip));
   }
@@ -254,7 +245,7 @@ void UsbBackend::start() {
   command(usb::configPacket(nextSeq(seq_), period_, !planned_, watchdog_ms,
                             static_cast<std::uint16_t>(trip)),
           "CONFIG");
-  run_id_ = static_cast<std::uint16_t>(run_id_ + 1 + (static_cast<unsigned>(monotonicS()) & 0xFF));
+  run_id_ = static_cast<std::uint16_t>(run_id_ + 1 + (static_cast<unsigned>(base::monotonicS()) & 0xFF));
   const usb::Ack zero = command(usb::startPacket(nextSeq(seq_), run_id_), "START", 1.0);
   if (zero.zero_n == 0) throw DeviceError(device_ + ": START answered without a zero reading");
   current_zero_v_ = static_cast<double>(zero.zero_sum) / zero.zero_n * lsb_v;
@@ -326,7 +317,7 @@ Sample UsbBackend::read() {
       const auto m = receive(o_.frame_timeout_s);
       if (!m) {
         throw DeviceError(device_ + ": no frame from the device for " +
-                          shortestDecimal(o_.frame_timeout_s) + " s after tick " +
+                          base::shortestDecimal(o_.frame_timeout_s) + " s after tick " +
                           (next_tick_ == 0 ? std::string("RUN") : std::to_string(next_tick_ - 1)) +
                           ": the stream stalled");
       }
@@ -408,9 +399,9 @@ void UsbBackend::write(double duty) {
   const std::uint32_t k = next_tick_ - 1;
   if (planned_) {
     if (k >= plan_duties_.size() || plan_duties_[k] != duty) {
-      throw DeviceError(device_ + ": write(" + shortestDecimal(duty) + ") at tick " +
+      throw DeviceError(device_ + ": write(" + base::shortestDecimal(duty) + ") at tick " +
                         std::to_string(k) + " is not the planned duty " +
-                        (k < plan_duties_.size() ? shortestDecimal(plan_duties_[k])
+                        (k < plan_duties_.size() ? base::shortestDecimal(plan_duties_[k])
                                                  : std::string("(past the plan's end)")) +
                         ": the device applies the plan on its own");
     }
@@ -439,7 +430,7 @@ void UsbBackend::stop() {
   if (!error.empty() && was_running) {
     throw DeviceError(device_ + ": could not stop the device: " + error +
                       " (its firmware turns the bridge off after " +
-                      shortestDecimal(o_.watchdog_s) + " s without a packet)");
+                      base::shortestDecimal(o_.watchdog_s) + " s without a packet)");
   }
 }
 
@@ -455,21 +446,21 @@ void UsbBackend::describe(TrialMetadata& metadata) const {
     metadata.set("board", board);
     metadata.set("sample_clock", "device timer, " + std::to_string(period_) + " counts of " +
                                      std::to_string(info_->tick_clock_hz) + " Hz");
-    metadata.set("analog_window_s", shortestDecimal(analogWindowS()));
+    metadata.set("analog_window_s", base::shortestDecimal(analogWindowS()));
     metadata.set("duty_steps", std::to_string(info_->pwm_top + 1));
   }
   metadata.set("pacing", "device");
   metadata.set("duty_feed", planned_ ? "lookahead " + std::to_string(o_.lookahead_ticks) + " ticks"
                                      : "immediate (applied on arrival)");
   metadata.set("usb_bench", o_.bench.source.empty() ? "defaults" : o_.bench.source);
-  metadata.set("adc_reference_v", shortestDecimal(o_.bench.adc_reference_v));
+  metadata.set("adc_reference_v", base::shortestDecimal(o_.bench.adc_reference_v));
   char zero[32];
   std::snprintf(zero, sizeof zero, "%.6f", current_zero_v_);
   metadata.set("current_zero_v", zero);
   // The identification corrects the current for a first-order lag (fitOptionsForTrial reads
   // this key): the RC filter's τ plus the averaging window's delay, half its length.
   const double rc_hz = o_.bench.sensors.current_filter_hz;
-  metadata.set("current_rc_filter_hz", shortestDecimal(rc_hz));
+  metadata.set("current_rc_filter_hz", base::shortestDecimal(rc_hz));
   const double tau_s = 1.0 / (2.0 * std::numbers::pi * rc_hz) + 0.5 * analogWindowS();
   char hz[32];
   std::snprintf(hz, sizeof hz, "%.4g", 1.0 / (2.0 * std::numbers::pi * tau_s));
@@ -508,7 +499,7 @@ std::vector<UsbDeviceInfo> listUsbDevices(const std::filesystem::path& dev_dir, 
       std::uint8_t seq = 0;
       d.info = askHello(port, reader, frames, next, seq, timeout_s);
       if (!d.info) {
-        d.error = "no answer to HELLO within " + shortestDecimal(timeout_s) +
+        d.error = "no answer to HELLO within " + base::shortestDecimal(timeout_s) +
                   " s (not a rapid USB bench, or its firmware is not flashed)";
       } else {
         d.compatible = d.info->protocol == RW_PROTOCOL_VERSION;

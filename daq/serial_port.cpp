@@ -12,7 +12,7 @@
 #include <cmath>
 #include <cstring>
 
-#include "daq/monotonic_clock.h"
+#include "base/numeric.h"
 
 namespace rapid::daq {
 
@@ -97,7 +97,7 @@ SerialPort::~SerialPort() {
 }
 
 void SerialPort::write(std::span<const std::uint8_t> bytes, double timeout_s) {
-  const double give_up = monotonicS() + timeout_s;
+  const double give_up = base::monotonicS() + timeout_s;
   std::size_t done = 0;
   while (done < bytes.size()) {
     const ssize_t n = ::write(fd_, bytes.data() + done, bytes.size() - done);
@@ -110,7 +110,7 @@ void SerialPort::write(std::span<const std::uint8_t> bytes, double timeout_s) {
       if (gone(err)) fail("the device has gone away (write)", err);
       fail("write", err);
     }
-    const double left = give_up - monotonicS();
+    const double left = give_up - base::monotonicS();
     if (left <= 0.0) {
       throw DeviceError(path_ + ": the port took no data for " + std::to_string(timeout_s) +
                         " s (write)");
@@ -123,10 +123,10 @@ void SerialPort::write(std::span<const std::uint8_t> bytes, double timeout_s) {
 }
 
 std::size_t SerialPort::read(std::span<std::uint8_t> buffer, double timeout_s) {
-  const double give_up = monotonicS() + timeout_s;
+  const double give_up = base::monotonicS() + timeout_s;
   for (;;) {
     pollfd p{fd_, POLLIN, 0};
-    const int rc = ::poll(&p, 1, pollMs(give_up - monotonicS()));
+    const int rc = ::poll(&p, 1, pollMs(give_up - base::monotonicS()));
     if (rc < 0) {
       if (errno == EINTR) return 0;  // a signal: the caller polls its stop flag
       fail("poll", errno);

@@ -207,7 +207,8 @@ TEST(UsbBackend, OptionsAreChecked) {
   UsbBackendOptions o;
   o.trip_current_a = 6.0;
   EXPECT_THAT([&] { UsbBackend("x", o); },
-              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("trip_current_a = 6")));
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr(
+                  "UsbBackendOptions.trip_current_a: expected a number in (0, 4.5], got 6")));
   o = UsbBackendOptions{};
   o.lookahead_ticks = 64;
   EXPECT_THROW(UsbBackend("x", o), std::invalid_argument);
@@ -225,13 +226,15 @@ TEST(UsbBenchFile, ShippedFileAndItsErrors) {
                               "adc_reference_v": 3.3, "sensors": {}})",
                           "b.json");
       },
-      ::testing::ThrowsMessage<ChannelMapError>(HasSubstr("b.json: /adc_reference_v")));
+      ::testing::ThrowsMessage<ChannelMapError>(
+          HasSubstr("b.json:2:50: /adc_reference_v: expected a number in [4, 5.5], got 3.3")));
   EXPECT_THAT(
       [] {
         parseUsbBenchFile(R"({"schema": "rapid-usb-bench", "schema_version": 1, "sensor": {}})",
                           "b.json");
       },
-      ::testing::ThrowsMessage<ChannelMapError>(HasSubstr("b.json: /sensor: unknown key")));
+      ::testing::ThrowsMessage<ChannelMapError>(
+          HasSubstr("b.json:1:62: /sensor: expected a key among")));
 }
 
 }  // namespace

@@ -29,7 +29,7 @@
 #include <sim_elf.h>
 #include <sim_interrupts.h>
 
-#include "daq/monotonic_clock.h"
+#include "base/numeric.h"
 #include "daq/usb_protocol.h"
 #include "electrical/firmware/wire.h"
 
@@ -717,7 +717,7 @@ struct HilBench::Impl {
       r.realtime = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
     }
     constexpr std::uint64_t kChunk = kFcpu / 2000;  // 0.5 ms of simulated time between I/O
-    wall_start = daq::monotonicS();
+    wall_start = base::monotonicS();
     double pace_wall = wall_start;
     double pace_sim = simS();
     while (!quit.load() && simS() < until_s) {
@@ -725,7 +725,7 @@ struct HilBench::Impl {
       if (stalled) {
         pumpPty();
         pollFor(0.01);
-        pace_wall = daq::monotonicS();
+        pace_wall = base::monotonicS();
         pace_sim = simS();
         continue;
       }
@@ -741,12 +741,12 @@ struct HilBench::Impl {
       }
       pumpPty();
       if (o.speed > 0.0) {
-        const double ahead = pace_wall + (simS() - pace_sim) / o.speed - daq::monotonicS();
+        const double ahead = pace_wall + (simS() - pace_sim) / o.speed - base::monotonicS();
         if (ahead > 0.0) pollFor(ahead);
       }
     }
     r.simulated_s = simS();
-    r.wall_s = daq::monotonicS() - wall_start;
+    r.wall_s = base::monotonicS() - wall_start;
     r.cycles = now();
   }
 

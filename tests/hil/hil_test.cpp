@@ -80,20 +80,25 @@ TEST(UsbHil, ShortSweepThroughTheSession) {
 
 TEST(UsbHil, AClosedLoopCallerDrivesTheDeviceTickByTick) {
   // No plan: the device runs in immediate mode and applies each duty when it arrives. A speed
-  // loop (feedforward V = k·ω plus a proportional term) holds the disc at 10 rad/s.
+  // loop (feedforward V = k·ω plus a proportional term) holds the disc at 10 rad/s. The host
+  // has one tick to answer each reading: 25 ms at 40 Hz, so that a loaded test machine does
+  // not make it miss one.
   const auto dir = freshDir("closed-loop");
   HilThread sim(hilOptions(dir));
   daq::UsbBackend backend((dir / "ttyACM0").string(), usbOptions());
-  backend.configure({100.0});
+  constexpr double kRateHz = 40.0;
+  backend.configure({kRateHz});
   backend.start();
   constexpr double kTargetRadS = 10.0;
   const double rad_per_count = 2.0 * std::numbers::pi / 10000.0;
   std::int64_t previous = 0;
   double speed = 0.0;
-  constexpr int kTicks = 150;
+  constexpr int kTicks = 60;
   for (int k = 0; k < kTicks; ++k) {
     const daq::Sample s = backend.read();
-    if (k > 0) speed = static_cast<double>(s.encoder_counts - previous) * rad_per_count / 0.01;
+    if (k > 0) {
+      speed = static_cast<double>(s.encoder_counts - previous) * rad_per_count * kRateHz;
+    }
     previous = s.encoder_counts;
     const double duty =
         std::clamp(kTargetRadS * 0.361 / 9.0 + 0.02 * (kTargetRadS - speed), -0.8, 0.8);
