@@ -67,8 +67,8 @@ std::optional<usb::Info> askHello(SerialPort& port, usb::FrameReader& reader,
       port.write(usb::encodeFrame(usb::helloPacket(seq)));
       next_hello = now + 0.25;
     }
-    const auto m =
-        nextMessage(port, reader, frames, next, bad, std::min(next_hello, give_up) - base::monotonicS());
+    const auto m = nextMessage(port, reader, frames, next, bad,
+                               std::min(next_hello, give_up) - base::monotonicS());
     if (!m) continue;
     if (const auto* info = std::get_if<usb::Info>(&*m)) return *info;
     if (std::holds_alternative<usb::Boot>(*m)) next_hello = base::monotonicS();
@@ -91,6 +91,8 @@ void UsbBackendOptions::validate() const {
   base::require("UsbBackendOptions.frame_timeout_s", frame_timeout_s, Range::positive());
   base::require("UsbBackendOptions.handshake_timeout_s", handshake_timeout_s, Range::positive());
   base::require("UsbBackendOptions.max_lost_in_a_row", max_lost_in_a_row, Range::atLeast(1));
+  base::require("UsbBackendOptions.immediate_late_ticks", immediate_late_ticks,
+                Range::closed(1, 255));
 }
 
 UsbBackend::UsbBackend(std::string device, UsbBackendOptions options)
@@ -237,15 +239,17 @@ void UsbBackend::start() {
   const auto trip =
       static_cast<long>(std::ceil(o_.trip_current_a * o_.bench.sensors.current_v_per_a / lsb_v));
   if (trip > info_->max_trip) {
-    throw DeviceError(device_ + ": a trip at " + base::shortestDecimal(o_.trip_current_a) + " A is " +
-                      std::to_string(trip) + " ADC counts, beyond the firmware's " +
+    throw DeviceError(device_ + ": a trip at " + base::shortestDecimal(o_.trip_current_a) +
+                      " A is " + std::to_string(trip) + " ADC counts, beyond the firmware's " +
                       std::to_string(info_->max_trip));
   }
   const auto watchdog_ms = static_cast<std::uint16_t>(std::lround(o_.watchdog_s * 1e3));
-  command(usb::configPacket(nextSeq(seq_), period_, !planned_, watchdog_ms,
+  command(usb::configPacket(nextSeq(seq_), period_, !planned_,
+                            static_cast<std::uint8_t>(o_.immediate_late_ticks), watchdog_ms,
                             static_cast<std::uint16_t>(trip)),
           "CONFIG");
-  run_id_ = static_cast<std::uint16_t>(run_id_ + 1 + (static_cast<unsigned>(base::monotonicS()) & 0xFF));
+  run_id_ =
+      static_cast<std::uint16_t>(run_id_ + 1 + (static_cast<unsigned>(base::monotonicS()) & 0xFF));
   const usb::Ack zero = command(usb::startPacket(nextSeq(seq_), run_id_), "START", 1.0);
   if (zero.zero_n == 0) throw DeviceError(device_ + ": START answered without a zero reading");
   current_zero_v_ = static_cast<double>(zero.zero_sum) / zero.zero_n * lsb_v;

@@ -13,7 +13,7 @@
 //    itself); write() checks the duty against the plan.
 //  * Closed loop (no planDuties()): immediate mode; write(duty_k) sends duty k after reading
 //    tick k and the device applies it on arrival (the previous duty holds until then; the TICK
-//    flags say so). A duty that has not arrived by the next tick stops the device.
+//    flags say so). A duty more than `immediate_late_ticks` ticks late stops the device.
 //
 // Faults: a frame with a bad CRC → that tick's read() throws SampleLost (the session records a
 // gap) unless more than `max_lost_in_a_row` are lost in a row; the device gone (EIO, hang-up),
@@ -51,6 +51,10 @@ struct UsbBackendOptions {
   double frame_timeout_s = 0.25;     ///< no TICK for this long in a run = stalled stream
   double handshake_timeout_s = 3.0;  ///< opening resets an Arduino: its bootloader takes 1-2 s
   std::size_t max_lost_in_a_row = 10;
+  /// Closed loop (no plan): how many ticks the duty of tick k may come after tick k before the
+  /// device stops (the previous duty holds meanwhile; 1 = before the next tick). 3 = 30 ms at
+  /// 100 Hz: a control loop that is later than that is broken, not slow.
+  int immediate_late_ticks = 3;
   int baud = 500'000;
   /// @throws std::invalid_argument naming the field, its value and the constraint.
   void validate() const;

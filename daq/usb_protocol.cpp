@@ -175,13 +175,15 @@ std::vector<std::uint8_t> helloPacket(std::uint8_t seq) {
 }
 
 std::vector<std::uint8_t> configPacket(std::uint8_t seq, std::uint16_t period, bool immediate,
-                                       std::uint16_t watchdog_ms, std::uint16_t trip_counts) {
+                                       std::uint8_t late_ticks, std::uint16_t watchdog_ms,
+                                       std::uint16_t trip_counts) {
   auto p = packet(RW_CONFIG, RW_CONFIG_LEN);
   p[1 + RW_CONFIG_SEQ] = seq;
   rw_put_u16(&p[1 + RW_CONFIG_PERIOD], period);
   p[1 + RW_CONFIG_MODE] = immediate ? RW_MODE_IMMEDIATE : RW_MODE_LOOKAHEAD;
   rw_put_u16(&p[1 + RW_CONFIG_WATCHDOG_MS], watchdog_ms);
   rw_put_u16(&p[1 + RW_CONFIG_TRIP], trip_counts);
+  p[1 + RW_CONFIG_LATE] = late_ticks;
   return p;
 }
 

@@ -111,8 +111,11 @@ DeviceMessage parseDevicePacket(std::span<const std::uint8_t> packet);
 
 // Host → device packets (type + payload, ready for encodeFrame).
 std::vector<std::uint8_t> helloPacket(std::uint8_t seq);
+/// `late_ticks`: immediate mode, how many ticks a duty may come after its own (1 = before the
+/// next tick).
 std::vector<std::uint8_t> configPacket(std::uint8_t seq, std::uint16_t period, bool immediate,
-                                       std::uint16_t watchdog_ms, std::uint16_t trip_counts);
+                                       std::uint8_t late_ticks, std::uint16_t watchdog_ms,
+                                       std::uint16_t trip_counts);
 std::vector<std::uint8_t> startPacket(std::uint8_t seq, std::uint16_t run_id);
 std::vector<std::uint8_t> runPacket(std::uint8_t seq, std::uint16_t run_id);
 /// duty[i] for tick first_tick + i; at most 16. @throws std::invalid_argument beyond that.

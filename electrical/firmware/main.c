@@ -140,10 +140,12 @@ static void on_config(const uint8_t* q, uint8_t len) {
     return reject(seq, RW_ERR_VALUE, RW_CONFIG_WATCHDOG_MS);
   }
   if (trip > MAX_TRIP_COUNTS) return reject(seq, RW_ERR_VALUE, RW_CONFIG_TRIP);
+  const uint8_t late = q[RW_CONFIG_LATE];
+  if (late == 0) return reject(seq, RW_ERR_VALUE, RW_CONFIG_LATE);
   if (trip == 0) trip = MAX_TRIP_COUNTS;
   /* Whole ticks, rounded up, at least one. */
   const uint32_t ticks = ((uint32_t)watchdog_ms * (TICK_CLOCK_HZ / 1000u) + period - 1u) / period;
-  rt_configure(period, mode, ticks < 1 ? 1 : (uint16_t)ticks, watchdog_ms, trip);
+  rt_configure(period, mode, late, ticks < 1 ? 1 : (uint16_t)ticks, watchdog_ms, trip);
   state = RW_STATE_CONFIGURED;
   send_ack(seq, RW_CONFIG);
 }

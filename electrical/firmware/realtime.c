@@ -29,12 +29,13 @@ static volatile uint16_t trip_zero, trip_counts;
 static volatile uint8_t trip_armed, trip_strikes;
 
 /* Duty queue: ring[head .. head + count) holds the duties for ticks head_tick, head_tick + 1, ...
- * The tick ISR pops at the head, rt_queue_duties (main loop, interrupts off) pushes at the end. */
+ * head_tick is the first tick whose duty has not been applied. The tick ISR pops at the head,
+ * rt_queue_duties (main loop, interrupts off) pushes at the end. In immediate mode head_tick may
+ * fall behind tick_now: those ticks' duties are late, and each is applied when it arrives. */
 static int16_t ring[DUTY_RING];
 static volatile uint8_t ring_head, ring_count;
 static volatile uint32_t head_tick;
-static volatile uint8_t pending; /* immediate mode: duty[pending_tick] not arrived yet */
-static volatile uint32_t pending_tick;
+static uint8_t late_ticks; /* immediate mode: how many ticks a duty may come after its own */
 
 static volatile uint32_t tick_now;
 static volatile uint8_t running;
@@ -82,7 +83,6 @@ static void stop_now(uint8_t reason, uint16_t detail) {
   bridge_off();
   TIMSK1 &= (uint8_t) ~(1 << OCIE1A);
   trip_armed = 0;
-  pending = 0;
   if (running && !stop_flag) {
     stop_flag = 1;
     stop_reason = reason;
@@ -154,10 +154,6 @@ ISR(TIMER1_COMPA_vect) {
   r.samples = adc_filled;
   r.flags = 0;
   const uint32_t k = tick_now;
-  if (pending) {
-    stop_now(RW_STOP_UNDERRUN, (uint16_t)pending_tick);
-    return;
-  }
   if (++silent_ticks > watchdog_ticks) {
     stop_now(RW_STOP_HOST_SILENT, watchdog_detail);
     return;
@@ -167,12 +163,10 @@ ISR(TIMER1_COMPA_vect) {
     ring_head = (ring_head + 1) & (DUTY_RING - 1);
     --ring_count;
     head_tick = k + 1;
-  } else if (mode == RW_MODE_IMMEDIATE) {
-    pending = 1;
-    pending_tick = k;
-    r.flags |= RW_TICKF_HELD;
+  } else if (mode == RW_MODE_IMMEDIATE && k - head_tick < late_ticks) {
+    r.flags |= RW_TICKF_HELD; /* the last duty applied holds until head_tick's comes */
   } else {
-    stop_now(RW_STOP_UNDERRUN, (uint16_t)k);
+    stop_now(RW_STOP_UNDERRUN, (uint16_t)head_tick);
     return;
   }
   if (rec_count >= TICK_RECORDS) {
@@ -221,12 +215,13 @@ void rt_init(void) {
   ADCSRA = (1 << ADEN) | (1 << ADIE) | (1 << ADSC) | ADC_PRESCALE_BITS;
 }
 
-void rt_configure(uint16_t period, uint8_t run_mode, uint16_t watchdog, uint16_t watchdog_ms,
-                  uint16_t trip) {
+void rt_configure(uint16_t period, uint8_t run_mode, uint8_t late, uint16_t watchdog,
+                  uint16_t watchdog_ms, uint16_t trip) {
   const uint8_t sreg = SREG;
   cli();
   OCR1A = period - 1;
   mode = run_mode;
+  late_ticks = late;
   watchdog_ticks = watchdog;
   watchdog_detail = watchdog_ms;
   trip_counts = trip;
@@ -253,7 +248,6 @@ void rt_prepare(void) {
   ring_head = 0;
   ring_count = 0;
   head_tick = 0;
-  pending = 0;
   sei();
 }
 
@@ -314,15 +308,13 @@ uint8_t rt_queue_duties(uint32_t first, const int16_t* steps, uint8_t n) {
       sei();
       return 0; /* full: the host sends the rest when the TICK level says there is room */
     }
-    ring[(ring_head + ring_count) & (DUTY_RING - 1)] = steps[i];
-    ++ring_count;
-    if (pending && pending_tick == t) {
-      /* Immediate mode: the duty of the current tick, applied on arrival. */
-      apply_steps(ring[ring_head]);
-      ring_head = (ring_head + 1) & (DUTY_RING - 1);
-      --ring_count;
+    if (t < tick_now) {
+      /* Immediate mode, its tick has passed (so the queue is empty): applied on arrival. */
+      apply_steps(steps[i]);
       head_tick = t + 1;
-      pending = 0;
+    } else {
+      ring[(ring_head + ring_count) & (DUTY_RING - 1)] = steps[i];
+      ++ring_count;
     }
     sei();
   }

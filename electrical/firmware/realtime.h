@@ -33,10 +33,11 @@ typedef struct {
 /* Pins and peripherals: bridge off first, then the timers and the ADC. */
 void rt_init(void);
 
-/* Tick period (Timer1 counts), mode (RW_MODE_*), the host-silence watchdog in ticks (and in ms,
+/* Tick period (Timer1 counts), mode (RW_MODE_*), in immediate mode how many ticks a duty may
+ * come after its own (1 = before the next tick), the host-silence watchdog in ticks (and in ms,
  * for the stop report), the over-current trip in ADC counts from the zero. */
-void rt_configure(uint16_t period, uint8_t mode, uint16_t watchdog_ticks, uint16_t watchdog_ms,
-                  uint16_t trip_counts);
+void rt_configure(uint16_t period, uint8_t mode, uint8_t late_ticks, uint16_t watchdog_ticks,
+                  uint16_t watchdog_ms, uint16_t trip_counts);
 /* Measures the current sensor with the bridge off: the sum of ZERO_SAMPLES conversions. */
 uint16_t rt_measure_zero(void);
 /* Clears the duty queue for a new run whose first tick is 0. */

@@ -48,13 +48,16 @@ enum {
   RW_HELLO_LEN = 2,
   /* CONFIG: period in ticks of the tick clock (INFO tick_clock_hz); mode RW_MODE_*;
    * watchdog_ms: stop after this long without a valid packet while running; trip: over-current
-   * threshold in ADC counts from the zero for one conversion (0 = the firmware's maximum). */
+   * threshold in ADC counts from the zero for one conversion (0 = the firmware's maximum);
+   * late: immediate mode, how many ticks a duty may arrive after its own tick (1 = before the
+   * next tick; lookahead mode ignores it). */
   RW_CONFIG_SEQ = 0,
   RW_CONFIG_PERIOD = 1,
   RW_CONFIG_MODE = 3,
   RW_CONFIG_WATCHDOG_MS = 4,
   RW_CONFIG_TRIP = 6,
-  RW_CONFIG_LEN = 8,
+  RW_CONFIG_LATE = 8,
+  RW_CONFIG_LEN = 9,
   /* START, RUN */
   RW_START_SEQ = 0,
   RW_START_RUN_ID = 1,

@@ -183,8 +183,8 @@ TEST(UsbProtocol, WrongLengthsAndTypesAreProtocolErrors) {
 
 TEST(UsbProtocol, HostPacketsHaveTheDocumentedLayout) {
   EXPECT_EQ(helloPacket(5), (Bytes{RW_HELLO, 5, RW_PROTOCOL_VERSION}));
-  EXPECT_EQ(configPacket(1, 20000, false, 250, 122),
-            (Bytes{RW_CONFIG, 1, 0x20, 0x4E, RW_MODE_LOOKAHEAD, 0xFA, 0x00, 122, 0}));
+  EXPECT_EQ(configPacket(1, 20000, false, 3, 250, 122),
+            (Bytes{RW_CONFIG, 1, 0x20, 0x4E, RW_MODE_LOOKAHEAD, 0xFA, 0x00, 122, 0, 3}));
   const std::int16_t duties[2] = {32767, -1};
   EXPECT_EQ(dutiesPacket(2, 0x0102, 0x01020304, duties),
             (Bytes{RW_DUTIES, 2, 0x02, 0x01, 0x04, 0x03, 0x02, 0x01, 2, 0xFF, 0x7F, 0xFF, 0xFF}));

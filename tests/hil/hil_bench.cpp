@@ -740,9 +740,15 @@ struct HilBench::Impl {
         }
       }
       pumpPty();
-      if (o.speed > 0.0) {
-        const double ahead = pace_wall + (simS() - pace_sim) / o.speed - base::monotonicS();
-        if (ahead > 0.0) pollFor(ahead);
+      const double ahead =
+          o.speed > 0.0 ? pace_wall + (simS() - pace_sim) / o.speed - base::monotonicS() : 0.0;
+      if (ahead > 0.0) {
+        pollFor(ahead);
+      } else {
+        // Behind (or unpaced): sleep a moment anyway. The pty hands bytes on in a kernel worker
+        // of this CPU, which a SCHED_FIFO thread that never sleeps would keep from running.
+        const timespec nap{0, 1000};
+        nanosleep(&nap, nullptr);
       }
     }
     r.simulated_s = simS();

@@ -80,12 +80,14 @@ TEST(UsbHil, ShortSweepThroughTheSession) {
 
 TEST(UsbHil, AClosedLoopCallerDrivesTheDeviceTickByTick) {
   // No plan: the device runs in immediate mode and applies each duty when it arrives. A speed
-  // loop (feedforward V = k·ω plus a proportional term) holds the disc at 10 rad/s. The host
-  // has one tick to answer each reading: 25 ms at 40 Hz, so that a loaded test machine does
-  // not make it miss one.
+  // loop (feedforward V = k·ω plus a proportional term) holds the disc at 10 rad/s. A loaded
+  // test machine may delay the pty by tens of milliseconds, so the duties may be up to 20 ticks
+  // (0.5 s at 40 Hz) late here; the default allows 3.
   const auto dir = freshDir("closed-loop");
   HilThread sim(hilOptions(dir));
-  daq::UsbBackend backend((dir / "ttyACM0").string(), usbOptions());
+  daq::UsbBackendOptions usb = usbOptions();
+  usb.immediate_late_ticks = 20;
+  daq::UsbBackend backend((dir / "ttyACM0").string(), usb);
   constexpr double kRateHz = 40.0;
   backend.configure({kRateHz});
   backend.start();
