@@ -1,5 +1,6 @@
 // rapid devices: the comedi boards present (/dev/comedi*), their driver and board names, and
-// whether each fits a channel map.
+// whether each fits a channel map; then the USB serial devices and what each answers to the USB
+// bench's HELLO.
 
 #include <QCommandLineParser>
 
@@ -9,9 +10,42 @@
 
 #include "app/cli.h"
 #include "daq/backend_comedi.h"
+#include "daq/backend_usb.h"
 #include "daq/channel_map.h"
 
 namespace rapid::app {
+
+namespace {
+
+void printUsbDevices(const std::vector<daq::UsbDeviceInfo>& found, const std::string& dev_dir) {
+  if (found.empty()) {
+    std::printf("no USB serial devices found (%s/ttyACM*, %s/ttyUSB*)\n", dev_dir.c_str(),
+                dev_dir.c_str());
+    return;
+  }
+  for (const auto& d : found) {
+    if (!d.info) {
+      std::printf("%s: %s\n", d.path.c_str(), d.error.c_str());
+      continue;
+    }
+    const daq::usb::Info& i = *d.info;
+    const std::string board = i.board_id == 0xFFFF ? std::string("board id unset")
+                                                   : "board id " + std::to_string(i.board_id);
+    std::printf("%s: rapid USB bench, firmware %s (protocol %d), %s, %s", d.path.c_str(),
+                i.firmwareVersion().c_str(), i.protocol, i.mcuName().c_str(), board.c_str());
+    if (d.compatible) {
+      std::printf(", tick clock %u Hz, %u duty steps: ready\n",
+                  static_cast<unsigned>(i.tick_clock_hz), static_cast<unsigned>(i.pwm_top + 1U));
+    } else {
+      std::printf(
+          ": NOT usable, this rapid speaks protocol %d: flash the firmware that comes "
+          "with it (electrical/firmware: make flash)\n",
+          daq::usb::protocolVersion());
+    }
+  }
+}
+
+}  // namespace
 
 int runDevices(const QStringList& args) {
   QCommandLineParser parser;
@@ -20,14 +54,19 @@ int runDevices(const QStringList& args) {
       "--channel-map, say whether each fits it (subdevice types, channels, ranges) and how a\n"
       "100 Hz run would be paced: 'command' (the board's own sample clock, a comedi command\n"
       "tested but not started) or 'software' (clock_nanosleep; the reason is given). A map that\n"
-      "asks for \"pacing\": \"command\" does not fit a board that cannot run one.\n\n"
+      "asks for \"pacing\": \"command\" does not fit a board that cannot run one.\n"
+      "Then the USB serial devices (/dev/ttyACM*, /dev/ttyUSB*): each is opened (which resets an\n"
+      "Arduino) and asked HELLO; a USB bench answers with its firmware, protocol version and\n"
+      "board, and is 'ready' if this rapid speaks its protocol.\n\n"
       "  rapid devices [--channel-map electrical/channel-maps/ni-pci-6221.json]");
   parser.addHelpOption();
   const QCommandLineOption map_opt("channel-map", "channel map to check the boards against",
                                    "FILE");
   const QCommandLineOption dev_dir_opt("dev-dir", "directory to scan (default /dev)", "DIR",
                                        "/dev");
-  parser.addOptions({map_opt, dev_dir_opt});
+  const QCommandLineOption usb_timeout_opt(
+      "usb-timeout", "seconds to wait for each USB device's answer (default 3)", "S", "3");
+  parser.addOptions({map_opt, dev_dir_opt, usb_timeout_opt});
   if (const auto done = parseArguments(parser, args, "devices")) return *done;
   if (!parser.positionalArguments().isEmpty()) {
     std::fprintf(stderr, "rapid devices: unexpected argument '%s'\n",
@@ -44,6 +83,13 @@ int runDevices(const QStringList& args) {
     }
   }
   const std::string dev_dir = parser.value(dev_dir_opt).toStdString();
+  bool timeout_ok = false;
+  const double usb_timeout_s = parser.value(usb_timeout_opt).toDouble(&timeout_ok);
+  if (!timeout_ok || !(usb_timeout_s > 0.0) || usb_timeout_s > 60.0) {
+    std::fprintf(stderr, "rapid devices: --usb-timeout '%s': expected seconds in (0, 60]\n",
+                 qPrintable(parser.value(usb_timeout_opt)));
+    return kExitUsage;
+  }
   std::vector<daq::ComediDeviceInfo> devices;
   try {
     devices = daq::listComediDevices(daq::realComediApi(), map, dev_dir);
@@ -57,7 +103,6 @@ int runDevices(const QStringList& args) {
         "loaded (modprobe <driver>; comedi_config for ISA boards)? The sim backend needs\n"
         "none: rapid run --backend sim ...\n",
         dev_dir.c_str());
-    return kExitOk;
   }
   bool any_fit = false;
   for (const auto& d : devices) {
@@ -77,7 +122,10 @@ int runDevices(const QStringList& args) {
       for (const auto& p : d.problems) std::printf("    %s\n", p.c_str());
     }
   }
-  if (map && !any_fit) std::printf("no device fits the channel map %s\n", map->source.c_str());
+  if (map && !devices.empty() && !any_fit) {
+    std::printf("no device fits the channel map %s\n", map->source.c_str());
+  }
+  printUsbDevices(daq::listUsbDevices(dev_dir, usb_timeout_s), dev_dir);
   return kExitOk;
 }
 

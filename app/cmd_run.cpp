@@ -17,6 +17,7 @@
 #include "base/format.h"
 #include "daq/backend_comedi.h"
 #include "daq/backend_sim.h"
+#include "daq/backend_usb.h"
 #include "daq/session.h"
 #include "daq/sweep.h"
 #include "robots/motor_file.h"
@@ -30,7 +31,8 @@ constexpr const char* kRunDescription =
     "identify it.\n\n"
     "  rapid run --motor maxon-amax22-64 --serial A22-003 --bolts 4 --nuts 0 --out t.csv\n"
     "  rapid run --backend comedi --device /dev/comedi0 --channel-map electrical/channel-maps/"
-    "ni-pci-6221.json ...\n\n"
+    "ni-pci-6221.json ...\n"
+    "  rapid run --backend usb --device /dev/ttyACM0 ...   (the Arduino Mega USB bench)\n\n"
     "--motor is a motor parameter file or the name of one in fixtures/motors/. With the sim\n"
     "backend (default) the bench is simulated from it and runs as fast as possible; --realtime\n"
     "paces it at the sample rate. Hardware is always paced: by the board's own sample clock (a\n"
@@ -43,7 +45,7 @@ constexpr const char* kRunDescription =
 
 struct RunOptions {
   std::string backend = "sim";
-  std::string device = "/dev/comedi0";
+  std::string device;  ///< empty: /dev/comedi0 (comedi), /dev/ttyACM0 (usb)
   std::string channel_map;
   std::string motor;
   std::string serial;
@@ -108,10 +110,15 @@ int runRun(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromUtf8(kRunDescription));
   parser.addHelpOption();
-  const QCommandLineOption backend_opt("backend", "sim (default) or comedi", "NAME", "sim");
-  const QCommandLineOption device_opt("device", "comedi device (default /dev/comedi0)", "DEV");
-  const QCommandLineOption map_opt("channel-map", "comedi channel map (electrical/channel-maps/)",
-                                   "FILE");
+  const QCommandLineOption backend_opt("backend", "sim (default), comedi or usb", "NAME", "sim");
+  const QCommandLineOption device_opt(
+      "device", "comedi device (default /dev/comedi0) or USB serial port (default /dev/ttyACM0)",
+      "DEV");
+  const QCommandLineOption map_opt(
+      "channel-map",
+      "comedi channel map (electrical/channel-maps/); for usb the USB "
+      "bench file (default electrical/usb-bench/arduino-mega2560.json)",
+      "FILE");
   const QCommandLineOption motor_opt("motor", "motor parameter file or fixtures/motors name",
                                      "NAME|FILE");
   const QCommandLineOption serial_opt("serial", "serial number of the motor under test", "S");
@@ -145,8 +152,8 @@ int runRun(const QStringList& args) {
                        parser.positionalArguments().first().toStdString() + "'"};
     }
     o.backend = parser.value(backend_opt).toStdString();
-    if (o.backend != "sim" && o.backend != "comedi") {
-      throw UsageError{"--backend '" + o.backend + "': expected sim or comedi"};
+    if (o.backend != "sim" && o.backend != "comedi" && o.backend != "usb") {
+      throw UsageError{"--backend '" + o.backend + "': expected sim, comedi or usb"};
     }
     if (parser.isSet(device_opt)) o.device = parser.value(device_opt).toStdString();
     o.channel_map = parser.value(map_opt).toStdString();
@@ -229,6 +236,7 @@ int runRun(const QStringList& args) {
   }
 
   std::unique_ptr<daq::Backend> backend;
+  const daq::UsbBackend* usb = nullptr;  // the backend, when it is the USB bench (link report)
   std::optional<ident::RigCalibration> rig_for_identify;
   try {
     // The sim's disc comes from the rig file, so identification can recover J_E and c_M with it
@@ -242,8 +250,18 @@ int runRun(const QStringList& args) {
       so.source = motor_path.string();
       so.description = "simulated " + motor.model;
       backend = std::make_unique<daq::SimBackend>(so);
+    } else if (o.backend == "usb") {
+      daq::UsbBackendOptions uo;
+      uo.bench = daq::readUsbBenchFile(o.channel_map.empty()
+                                           ? std::filesystem::path(RAPID_SOURCE_DIR) /
+                                                 "electrical/usb-bench/arduino-mega2560.json"
+                                           : std::filesystem::path(o.channel_map));
+      auto u = std::make_unique<daq::UsbBackend>(o.device.empty() ? "/dev/ttyACM0" : o.device, uo);
+      usb = u.get();
+      backend = std::move(u);
     } else {
-      backend = std::make_unique<daq::ComediBackend>(o.device, daq::readChannelMap(o.channel_map),
+      backend = std::make_unique<daq::ComediBackend>(o.device.empty() ? "/dev/comedi0" : o.device,
+                                                     daq::readChannelMap(o.channel_map),
                                                      daq::realComediApi());
     }
   } catch (const daq::DeviceError& e) {
@@ -279,6 +297,7 @@ int runRun(const QStringList& args) {
   so.on_progress = makeProgressPrinter("rapid run");
   try {
     const daq::SessionReport report = daq::runSession(*backend, duties, metadata, o.out, so);
+    if (usb != nullptr) printUsbLink("rapid run", usb->linkStats(), report.aborted());
     return finishRun("rapid run", report, o.identify,
                      rig_for_identify ? &*rig_for_identify : nullptr);
   } catch (const std::exception& e) {

@@ -111,6 +111,11 @@ int finishRun(const char* command, const daq::SessionReport& report, bool identi
     return report.abort_kind == daq::AbortKind::kDevice ? kExitDevice : kExitAborted;
   }
   std::printf("wrote %s: %zu rows\n", report.out.c_str(), report.rows);
+  if (report.lost_ticks > 0) {
+    std::printf(
+        "%zu readings lost on the way: the trial has gaps there (the motor got every duty)\n",
+        report.lost_ticks);
+  }
   if (t.paced) {
     std::printf(
         "timing%s: %zu ticks, lateness p50 %.3f ms, p99 %.3f ms, max %.3f ms; %zu late "
@@ -136,6 +141,22 @@ int finishRun(const char* command, const daq::SessionReport& report, bool identi
     }
   }
   return kExitOk;
+}
+
+void printUsbLink(const char* command, const daq::UsbLinkStats& link, bool aborted) {
+  std::FILE* out = aborted ? stderr : stdout;
+  std::fprintf(out,
+               "%s: link: %zu frames, %zu lost (the trial's gaps), %zu host packets refused by "
+               "the device; device tick latency up to %d us",
+               command, link.frames, link.lost_ticks, link.device_rx_errors,
+               link.max_tick_latency_us);
+  if (link.min_level >= 0) {
+    std::fprintf(out, "; duty queue at least %d ticks ahead", link.min_level);
+  }
+  if (link.encoder_errors > 0) {
+    std::fprintf(out, "; %zu skipped encoder states (2 counts lost each)", link.encoder_errors);
+  }
+  std::fprintf(out, "\n");
 }
 
 int reportSessionException(const char* command, const std::exception& e) {

@@ -7,6 +7,7 @@
 #include <functional>
 #include <string>
 
+#include "daq/backend_usb.h"
 #include "daq/bench_model.h"
 #include "daq/session.h"
 #include "ident/rig.h"
@@ -45,6 +46,10 @@ std::function<void(const daq::SessionProgress&)> makeProgressPrinter(const char*
 /// unless `identify` is false (with `rig`, also J_E and c_M). Returns the exit code.
 int finishRun(const char* command, const daq::SessionReport& report, bool identify,
               const ident::RigCalibration* rig = nullptr);
+
+/// The USB bench's link over the run (frames, losses, the queue's margin), on stdout after a
+/// completed run, on stderr after an abort.
+void printUsbLink(const char* command, const daq::UsbLinkStats& link, bool aborted);
 
 /// The exit code for an exception escaping runSession (refused, device, I/O); prints it.
 int reportSessionException(const char* command, const std::exception& e);

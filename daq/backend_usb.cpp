@@ -88,7 +88,6 @@ void UsbBackendOptions::validate() const {
   base::require("UsbBackendOptions.watchdog_s", watchdog_s, Range::closed(0.02, 5.0));
   // The ACS712-05B reads up to 5 A; 4.5 A is the firmware's own ceiling.
   base::require("UsbBackendOptions.trip_current_a", trip_current_a, Range::leftOpen(0.0, 4.5));
-  base::require("UsbBackendOptions.frame_timeout_s", frame_timeout_s, Range::positive());
   base::require("UsbBackendOptions.handshake_timeout_s", handshake_timeout_s, Range::positive());
   base::require("UsbBackendOptions.max_lost_in_a_row", max_lost_in_a_row, Range::atLeast(1));
   base::require("UsbBackendOptions.immediate_late_ticks", immediate_late_ticks,
@@ -117,6 +116,9 @@ DeviceCapabilities UsbBackend::capabilities() const {
                         : "rapid USB bench (not opened)";
   c.needs_wall_clock = true;
   c.hardware_paced = true;  // the device's timer, always
+  // Its queue (planned runs) or its late-duty limit (closed loop) stops the motor when the host
+  // falls behind; the session need not judge the host's lateness.
+  c.device_guards_lateness = true;
   c.max_sample_rate_hz = info_ && info_->min_period > 0
                              ? static_cast<double>(info_->tick_clock_hz) / info_->min_period
                              : 1000.0;
@@ -318,10 +320,10 @@ Sample UsbBackend::read() {
       tick = stashed_;
       stashed_.reset();
     } else {
-      const auto m = receive(o_.frame_timeout_s);
+      const auto m = receive(o_.bench.frame_timeout_s);
       if (!m) {
         throw DeviceError(device_ + ": no frame from the device for " +
-                          base::shortestDecimal(o_.frame_timeout_s) + " s after tick " +
+                          base::shortestDecimal(o_.bench.frame_timeout_s) + " s after tick " +
                           (next_tick_ == 0 ? std::string("RUN") : std::to_string(next_tick_ - 1)) +
                           ": the stream stalled");
       }

@@ -18,9 +18,9 @@
 // Faults: a frame with a bad CRC → that tick's read() throws SampleLost (the session records a
 // gap) unless more than `max_lost_in_a_row` are lost in a row; the device gone (EIO, hang-up),
 // a device reset (a BOOT frame, or the tick sequence restarting), no frame for
-// `frame_timeout_s` (a stalled stream), a firmware stop (underrun, host silent, over-current
-// trip, a transmit overflow) → DeviceError naming it. A firmware that speaks another protocol
-// version is refused in configure(), before the motor can move.
+// the bench file's `frame_timeout_s` (a stalled stream), a firmware stop (underrun, host silent,
+// over-current trip, a transmit overflow) → DeviceError naming it. A firmware that speaks another
+// protocol version is refused in configure(), before the motor can move.
 //
 // Conversion (the bench file, daq/channel_map.h UsbBenchFile): V = sum/samples · V_ref/1024;
 // I = sign · (V − V_zero)/0.185 V/A with V_zero measured by the firmware with the bridge off at
@@ -48,7 +48,6 @@ struct UsbBackendOptions {
   std::size_t lookahead_ticks = 48;
   double watchdog_s = 0.25;          ///< the firmware stops after this long without a host packet
   double trip_current_a = 3.2;       ///< firmware over-current trip (TB6612FNG peak); ≤ 4.5 A
-  double frame_timeout_s = 0.25;     ///< no TICK for this long in a run = stalled stream
   double handshake_timeout_s = 3.0;  ///< opening resets an Arduino: its bootloader takes 1-2 s
   std::size_t max_lost_in_a_row = 10;
   /// Closed loop (no plan): how many ticks the duty of tick k may come after tick k before the

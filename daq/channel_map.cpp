@@ -68,8 +68,8 @@ SensorConstants sensors(const JsonValue& root) {
   s.current_zero_v = number(o, "current_zero_v", -10.0, 10.0);
   s.current_sign = sign(o, "current_sign");
   s.supply_gain = number(o, "supply_gain", 1.0, 100.0);
-  s.encoder_cpr = static_cast<int>(
-      o.at("encoder_cpr", "counts per revolution").integer(Range::closed(1, 1e7)));
+  s.encoder_cpr =
+      static_cast<int>(o.at("encoder_cpr", "counts per revolution").integer(Range::closed(1, 1e7)));
   s.encoder_sign = sign(o, "encoder_sign");
   s.current_filter_hz = number(o, "current_filter_hz", 1.0, 1e6, 93.0);
   s.max_zero_offset_v = number(o, "max_zero_offset_v", 0.0, 5.0, 0.25);
@@ -183,7 +183,9 @@ std::string readText(const std::filesystem::path& path) {
 
 UsbBenchFile parseBench(const base::JsonDocument& doc) {
   const JsonValue root = doc.root().object();
-  root.onlyKeys({"schema", "schema_version", "adc_reference_v", "sensors", "notes"}, kComments);
+  root.onlyKeys(
+      {"schema", "schema_version", "adc_reference_v", "frame_timeout_s", "sensors", "notes"},
+      kComments);
   root.at("schema", "\"rapid-usb-bench\"").expectString("rapid-usb-bench");
   if (const JsonValue v = root.at("schema_version", "1"); v.integer(Range::finite()) != 1) {
     v.fail("1");
@@ -192,6 +194,8 @@ UsbBenchFile parseBench(const base::JsonDocument& doc) {
   f.source = doc.source();
   // USB powered: 4.75-5.25 V by the USB specification, give or take the cable.
   f.adc_reference_v = number(root, "adc_reference_v", 4.0, 5.5, 5.0);
+  // At least two 30 Hz ticks (the slowest rate); at most what a stopped stream may go unnoticed.
+  f.frame_timeout_s = number(root, "frame_timeout_s", 0.07, 10.0, 0.25);
   f.sensors = sensors(root);
   return f;
 }

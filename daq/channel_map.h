@@ -123,13 +123,16 @@ ChannelMap readChannelMap(const std::filesystem::path& path);
 /// electrical/firmware/board.h) and the measured ADC reference.
 ///
 ///   {"schema": "rapid-usb-bench", "schema_version": 1, "adc_reference_v": 5.0,
-///    "sensors": {... as in a channel map ...}}
+///    "frame_timeout_s": 0.25, "sensors": {... as in a channel map ...}}
 ///
 /// "adc_reference_v" (the board's 5 V rail as a multimeter reads it; default 5.0) scales the
 /// supply reading; the current reading is ratiometric (the ACS712 runs from the same 5 V).
+/// "frame_timeout_s" (0.07-10, default 0.25): no TICK frame for this long in a run is a stalled
+/// stream (the run stops as a device fault); longer for a host that USB or its load delays.
 struct UsbBenchFile {
   std::string source;
   double adc_reference_v = 5.0;
+  double frame_timeout_s = 0.25;
   SensorConstants sensors;
 };
 

@@ -10,9 +10,9 @@ namespace rapid::daq {
 /// speed of row k answer to the duty of row k-1.
 struct Sample {
   double time_s = 0.0;
-  double duty = 0.0;        ///< signed PWM duty in [-1, 1] written at time_s
-  double supply_v = 0.0;    ///< measured supply voltage (V)
-  double current_a = 0.0;   ///< motor current (A), positive for positive rotation
+  double duty = 0.0;                ///< signed PWM duty in [-1, 1] written at time_s
+  double supply_v = 0.0;            ///< measured supply voltage (V)
+  double current_a = 0.0;           ///< motor current (A), positive for positive rotation
   std::int64_t encoder_counts = 0;  ///< quadrature count of the disc shaft, 4*CPR per turn
 };
 

@@ -164,6 +164,7 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
   report.out = out;
   // configure() decided the pacing: a board clock makes read() block, so the loop must not sleep.
   const bool hardware_clock = backend.capabilities().hardware_paced;
+  const bool lateness_aborts = !backend.capabilities().device_guards_lateness;
   const bool paced = caps.needs_wall_clock || options.realtime || hardware_clock;
   report.timing.paced = paced;
   report.timing.hardware_clock = hardware_clock;
@@ -246,7 +247,7 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
         behind_s = raw - min_raw_s;
       }
     }
-    if (slow_read || (paced && behind_s > options.stall_timeout_s)) {
+    if (slow_read || (paced && lateness_aborts && behind_s > options.stall_timeout_s)) {
       abortWith(AbortKind::kStall,
                 "data stream stalled: tick " + std::to_string(k) +
                     (hardware_clock

@@ -31,6 +31,10 @@ std::vector<std::uint8_t> packet(std::uint8_t type, std::size_t payload_len) {
 
 }  // namespace
 
+int protocolVersion() {
+  return RW_PROTOCOL_VERSION;
+}
+
 std::uint16_t crc16(std::span<const std::uint8_t> data) {
   return rw_crc16(data.data(), data.size());
 }

@@ -24,6 +24,9 @@ class ProtocolError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// The protocol version this host speaks (wire.h's RW_PROTOCOL_VERSION).
+int protocolVersion();
+
 /// CRC-16/CCITT-FALSE over `data` (the wire's packet check).
 std::uint16_t crc16(std::span<const std::uint8_t> data);
 

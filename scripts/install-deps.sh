@@ -14,6 +14,9 @@ packages=(
   zlib1g-dev               # store/: trial blobs compressed (zlib, the layout qCompress wrote)
   libmd-dev                # store/: SHA-256 of stored bytes (libmd; dpkg itself needs libmd0)
   libcomedi-dev            # daq/: the comedi backend
+  gcc-avr binutils-avr avr-libc  # electrical/firmware/: the USB bench firmware (ATmega2560)
+  avrdude                  # electrical/firmware/: flashing it (make flash)
+  libsimavr-dev libelf-dev # tests/hil/: the firmware in simavr (libelf: simavr's pkg-config)
   libgtest-dev libgmock-dev libbenchmark-dev
   openscad                 # mechanical/: CAD sources rendered to STL in CI
   clang-format

@@ -38,9 +38,11 @@ class FakeBackend final : public Backend {
   std::filesystem::path watch_out;  ///< the session's final output path
   /// A board with its own sample clock (a comedi command): read() returns scan k stamped
   /// k·10 ms; with `board_clock_sleeps` it blocks until that scan is due (plus `delay` at
-  /// tick `delay_at`).
+  /// tick `delay_at`), scan k at k·`board_period` of wall time (a clock slower than its stamps).
   bool board_clock = false;
   bool board_clock_sleeps = false;
+  std::chrono::milliseconds board_period{10};
+  bool guards_lateness = false;  ///< DeviceCapabilities::device_guards_lateness
   std::optional<std::size_t> delay_at;
   std::chrono::milliseconds delay{25};
 
@@ -63,6 +65,7 @@ class FakeBackend final : public Backend {
     c.encoder_cpr = 2500;
     c.needs_wall_clock = board_clock;
     c.hardware_paced = board_clock;
+    c.device_guards_lateness = guards_lateness;
     c.duty_steps = duty_steps;
     return c;
   }
@@ -87,7 +90,7 @@ class FakeBackend final : public Backend {
     if (stall_at && k == *stall_at) std::this_thread::sleep_for(stall_for);
     if (board_clock_sleeps) {
       if (k == 0) clock_start_ = std::chrono::steady_clock::now();
-      auto due = clock_start_ + std::chrono::milliseconds(10 * k);
+      auto due = clock_start_ + board_period * static_cast<long>(k);
       if (delay_at && k == *delay_at) due += delay;
       std::this_thread::sleep_until(due);
     }
@@ -381,6 +384,29 @@ TEST_F(SessionTest, AHardwareClockedStreamThatFallsBehindIsAStall) {
   o.stall_timeout_s = 0.05;
   expectAbortedCleanly(runSession(fake_, ramp(20), userMetadata(), out_, o), AbortKind::kStall,
                        "data stream stalled: tick 5 arrived");
+}
+
+TEST_F(SessionTest, AHardwareClockThatDriftsBehindIsAStallUnlessTheDeviceGuardsIt) {
+  // Scans stamped 10 ms apart that arrive 14 ms apart: no single read is slow, but the host
+  // falls 4 ms further behind every tick, 0.1 s after 25 ticks.
+  fake_.board_clock = true;
+  fake_.board_clock_sleeps = true;
+  fake_.board_period = std::chrono::milliseconds(14);
+  SessionOptions o;
+  o.stall_timeout_s = 0.1;
+  expectAbortedCleanly(runSession(fake_, ramp(40), userMetadata(), out_, o), AbortKind::kStall,
+                       "s later than the board's clock allows");
+  // A device that stops the motor itself when the host is late (the USB bench's queue): the
+  // same drift is measured and reported, and the run completes.
+  FakeBackend guarded;
+  guarded.board_clock = true;
+  guarded.board_clock_sleeps = true;
+  guarded.board_period = std::chrono::milliseconds(14);
+  guarded.guards_lateness = true;
+  const SessionReport r = runSession(guarded, ramp(40), userMetadata(), out_, o);
+  EXPECT_FALSE(r.aborted()) << r.abort_reason;
+  EXPECT_EQ(r.rows, 40U);
+  EXPECT_GE(r.timing.max_s, 0.1);
 }
 
 TEST_F(SessionTest, HardwareClockLatenessIsMeasuredAgainstTheFastestDelivery) {

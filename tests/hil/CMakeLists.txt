@@ -17,7 +17,7 @@ add_dependencies(rapid-hil firmware)
 
 find_package(GTest REQUIRED)
 include(GoogleTest)
-add_executable(hil_tests hil_test.cpp)
+add_executable(hil_tests hil_test.cpp hil_cli_test.cpp)
 target_link_libraries(hil_tests PRIVATE rapid_hil GTest::gtest GTest::gtest_main GTest::gmock)
 target_compile_definitions(hil_tests PRIVATE RAPID_FIRMWARE_ELF="${RAPID_FIRMWARE_ELF}"
                                              RAPID_BINARY="$<TARGET_FILE:rapid>")

@@ -163,6 +163,17 @@ struct HilBench::Impl {
   bool uart_full = false;
   std::vector<std::uint8_t> to_host;
   std::size_t host_frame_pos = 0;
+  bool frame_corrupted = false;  // the frame leaving now had a byte flipped
+  // Lockstep: intact TICK frames sent that the host has not answered yet (one packet each);
+  // at kLockstepAhead the simulation waits. Two, so that the reply to a tick may still be on
+  // its way when the next tick leaves, and a closed loop's duty (due 3 ticks late at most,
+  // UsbBackendOptions::immediate_late_ticks) is never late for it.
+  static constexpr int kLockstepAhead = 2;
+  int unanswered = 0;
+  daq::usb::FrameReader host_watch;
+  std::vector<daq::usb::FrameReader::Frame> host_watched;
+  bool run_started = false;  // a tick 0 left: the faults' clock runs
+  double run_start_s = 0.0;
   daq::usb::FrameReader watch;
   std::vector<daq::usb::FrameReader::Frame> watched;
 
@@ -219,7 +230,9 @@ struct HilBench::Impl {
   [[nodiscard]] avr_cycle_count_t toAvr(std::uint64_t c) const { return c - cycle_base; }
 
   void openPty() {
-    master = posix_openpt(O_RDWR | O_NOCTTY);
+    // Close-on-exec: a `rapid` the test starts must not inherit the master, or closing it here
+    // (unplug) would not hang the port up for that process.
+    master = posix_openpt(O_RDWR | O_NOCTTY | O_CLOEXEC);
     if (master < 0) failErrno("posix_openpt");
     if (grantpt(master) != 0) failErrno("grantpt");
     if (unlockpt(master) != 0) failErrno("unlockpt");
@@ -235,7 +248,7 @@ struct HilBench::Impl {
                                  ": " + ec.message());
       }
     }
-    slave_hold = ::open(slave_path.c_str(), O_RDWR | O_NOCTTY);
+    slave_hold = ::open(slave_path.c_str(), O_RDWR | O_NOCTTY | O_CLOEXEC);
     if (slave_hold < 0) failErrno("open " + slave_path);
     termios t{};
     if (tcgetattr(slave_hold, &t) != 0) failErrno("tcgetattr " + slave_path);
@@ -254,6 +267,7 @@ struct HilBench::Impl {
     if (slave_hold >= 0) ::close(slave_hold);
     master = slave_hold = -1;
     unplugged = true;
+    unanswered = 0;
     to_device.clear();
     to_host.clear();
   }
@@ -455,12 +469,14 @@ struct HilBench::Impl {
     if (b == 0) {
       if (host_frame_pos > 0 && corrupt_host_frames > 0) --corrupt_host_frames;
       host_frame_pos = 0;
+      frame_corrupted = false;
     } else {
       ++host_frame_pos;
       // One byte inside the payload of the frame: the host's CRC check must catch it.
       if (corrupt_host_frames > 0 && host_frame_pos == 6) {
         sent = static_cast<std::uint8_t>(b ^ 0x10U);
         if (sent == 0) sent = static_cast<std::uint8_t>(b ^ 0x20U);
+        frame_corrupted = true;
       }
     }
     if (!unplugged) to_host.push_back(sent);
@@ -521,6 +537,12 @@ struct HilBench::Impl {
       }
       if (const auto* t = std::get_if<daq::usb::Tick>(&m)) {
         ++r.tick_frames;
+        if (t->tick == 0 && !run_started) {
+          run_started = true;
+          run_start_s = simS();
+        }
+        // A frame the host cannot read gets no answer: waiting for one would never end.
+        if (o.lockstep && !unplugged && !frame_corrupted) ++unanswered;
         if (true_at_tick.empty()) continue;
         const std::int64_t truth = true_at_tick.front();
         true_at_tick.pop_front();
@@ -537,11 +559,13 @@ struct HilBench::Impl {
         prev_fw = t->encoder;
         have_prev_pair = true;
       } else if (const auto* s = std::get_if<daq::usb::Stopped>(&m)) {
+        unanswered = 0;
         ++r.stopped_frames;
         r.stop_reasons.push_back(s->reason);
         true_at_tick.clear();
         have_prev_pair = false;
       } else if (std::holds_alternative<daq::usb::Boot>(m)) {
+        unanswered = 0;
         ++r.boot_frames;
         true_at_tick.clear();
         have_prev_pair = false;
@@ -629,7 +653,7 @@ struct HilBench::Impl {
   // --- faults ------------------------------------------------------------------------------------
 
   void applyDueFaults() {
-    while (!faults.empty() && faults.front().at_s <= simS()) {
+    while (run_started && !faults.empty() && faults.front().at_s <= simS() - run_start_s) {
       const Fault f = faults.front();
       faults.erase(faults.begin());
       std::string what;
@@ -669,7 +693,7 @@ struct HilBench::Impl {
           break;
       }
       char at[32];
-      std::snprintf(at, sizeof at, "%.3f s: ", simS());
+      std::snprintf(at, sizeof at, "%.3f s: ", simS() - run_start_s);
       r.faults_applied.push_back(at + what);
     }
   }
@@ -706,7 +730,18 @@ struct HilBench::Impl {
     for (;;) {
       const ssize_t n = ::read(master, buf, sizeof buf);
       if (n <= 0) break;  // EAGAIN, or EIO while no host has the port open
+      countHostPackets(buf, static_cast<std::size_t>(n));
       if (!stalled) hostBytes(buf, static_cast<std::size_t>(n));
+    }
+  }
+
+  // Lockstep: each packet from the host answers a tick (as they left the host: a byte the
+  // harness corrupts or delays on its way still counts, the host did answer).
+  void countHostPackets(const std::uint8_t* data, std::size_t n) {
+    host_watched.clear();
+    host_watch.feed(std::span<const std::uint8_t>(data, n), host_watched);
+    for (const auto& f : host_watched) {
+      if (f.status == daq::usb::FrameReader::Status::kPacket && unanswered > 0) --unanswered;
     }
   }
 
@@ -729,7 +764,20 @@ struct HilBench::Impl {
         pace_sim = simS();
         continue;
       }
+      if (unanswered >= kLockstepAhead) {
+        ++r.host_waits;
+        const double wait_start = base::monotonicS();
+        while (unanswered >= kLockstepAhead && !quit.load()) {
+          pollFor(0.01);
+          pumpPty();
+        }
+        r.host_wait_max_s = std::max(r.host_wait_max_s, base::monotonicS() - wait_start);
+        pace_wall = base::monotonicS();  // a paced device resumes from here, not in a rush
+        pace_sim = simS();
+        continue;
+      }
       const std::uint64_t end = now() + kChunk;
+      const double chunk_start = base::monotonicS();
       while (now() < end) {
         const int state = avr_run(avr);
         if (state == cpu_Done || state == cpu_Crashed) {
@@ -739,6 +787,7 @@ struct HilBench::Impl {
               std::to_string(simS()) + " s");
         }
       }
+      r.chunk_wall_max_s = std::max(r.chunk_wall_max_s, base::monotonicS() - chunk_start);
       pumpPty();
       const double ahead =
           o.speed > 0.0 ? pace_wall + (simS() - pace_sim) / o.speed - base::monotonicS() : 0.0;

@@ -12,11 +12,13 @@
 // The UART runs at the firmware's baud rate in both directions (simavr paces the AVR's
 // transmitter; the harness feeds the receiver one byte per byte time). The simulation is paced
 // to the wall clock (`speed` simulated seconds per second) so that the host sees a device
-// running in real time; it measures itself (HilReport) from simavr's cycle counter.
+// running in real time, or runs in lockstep with the host (the tests: nothing then depends on
+// how fast the machine is); it measures itself (HilReport) from simavr's cycle counter.
 //
-// Faults, at a simulated time: corrupt a byte of the next N frames to the host or of the next N
-// bytes to the device, stop answering (the simulation freezes), reset the MCU, unplug (the
-// pty closes), drop every byte from the host, delay the host's bytes, add an over-current.
+// Faults, at a simulated time into the first run (from its tick 0): corrupt a byte of the next N
+// frames to the host or of the next N bytes to the device, stop answering (the simulation freezes),
+// reset the MCU, unplug (the pty closes), drop every byte from the host, delay the host's bytes,
+// add an over-current.
 
 #include <atomic>
 #include <cstdint>
@@ -44,7 +46,7 @@ enum class FaultKind {
 
 struct Fault {
   FaultKind kind = FaultKind::kStall;
-  double at_s = 0.0;  ///< simulated time since power-up
+  double at_s = 0.0;  ///< simulated time since tick 0 of the first run (never before a run)
   double value = 1.0;
 };
 
@@ -73,6 +75,14 @@ struct HilOptions {
   /// privilege it runs at normal priority (HilReport::realtime says which). A simulated device
   /// that the scheduler pauses looks to the host like a device that stalls.
   int rt_priority = 0;
+  /// Lockstep: the host answers every TICK with a packet (a top-up of the queue, or that tick's
+  /// duty in a closed loop); with two intact TICK frames unanswered the simulation waits for
+  /// the host. The device then never runs ahead of a host that a loaded machine delays, so
+  /// what a test sees does not depend on the machine's speed; with `speed` 0 it runs as fast
+  /// as host and simulator go. Off, a real-time device (`speed` 1) shows the host's
+  /// true latency margin (usb_bench_study). Injected faults still make the host late (delay) or
+  /// unheard (deaf): the bytes count as arrived when the harness reads them.
+  bool lockstep = false;
   std::vector<Fault> faults;
 };
 
@@ -104,6 +114,9 @@ struct HilReport {
   std::vector<int> stop_reasons;
   std::uint64_t adc_conversions = 0;
   std::vector<std::string> faults_applied;
+  std::uint64_t host_waits = 0;   ///< lockstep: TICK frames after which the device waited
+  double host_wait_max_s = 0.0;   ///< lockstep: the longest of those waits, wall clock
+  double chunk_wall_max_s = 0.0;  ///< the longest wall time one 0.5 ms chunk of simulation took
 };
 
 class HilBench {

@@ -7,6 +7,8 @@
 #include <atomic>
 #include <exception>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -28,6 +30,25 @@ inline std::filesystem::path freshDir(const std::string& name) {
   return dir;
 }
 
+/// The tests' stall timeout (the bench file's frame_timeout_s, 0.25 s shipped). In lockstep a
+/// frame waits for the host's previous answer, and on a loaded machine the pty's round trip
+/// alone has taken 0.19 s; a real stall is still caught, 2 s after it.
+constexpr double kTestFrameTimeoutS = 2.0;
+
+/// The shipped bench file with the tests' stall timeout, written as DIR/bench.json.
+inline std::filesystem::path testBenchFile(const std::filesystem::path& dir) {
+  std::ifstream in(sourcePath("electrical/usb-bench/arduino-mega2560.json"));
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string json = text.str();
+  const std::string anchor = "\"schema_version\": 1,";
+  json.insert(json.find(anchor) + anchor.size(),
+              " \"frame_timeout_s\": " + std::to_string(kTestFrameTimeoutS) + ",");
+  const auto path = dir / "bench.json";
+  std::ofstream(path) << json;
+  return path;
+}
+
 /// The plant `rapid run --motor maxon-amax22-64 --bolts 4` simulates.
 inline daq::BenchPlantParameters fixturePlant() {
   return plantFromFiles(sourcePath("fixtures/motors/maxon-amax22-64.json"),
@@ -39,7 +60,11 @@ inline HilOptions hilOptions(const std::filesystem::path& dir, std::vector<Fault
   o.elf = RAPID_FIRMWARE_ELF;
   o.link = dir / "ttyACM0";
   o.plant = fixturePlant();
-  o.rt_priority = 10;  // when the tests may: a loaded machine then cannot pause the device
+  // The device waits for the host after each tick and otherwise runs as fast as it can: no
+  // outcome depends on the machine's speed or load (the faults' times are simulated, from the
+  // run's tick 0).
+  o.lockstep = true;
+  o.speed = 0.0;
   o.faults = std::move(faults);
   return o;
 }

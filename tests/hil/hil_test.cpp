@@ -21,6 +21,7 @@ namespace {
 daq::UsbBackendOptions usbOptions() {
   daq::UsbBackendOptions o;
   o.bench = daq::readUsbBenchFile(sourcePath("electrical/usb-bench/arduino-mega2560.json"));
+  o.bench.frame_timeout_s = kTestFrameTimeoutS;
   return o;
 }
 
@@ -80,14 +81,12 @@ TEST(UsbHil, ShortSweepThroughTheSession) {
 
 TEST(UsbHil, AClosedLoopCallerDrivesTheDeviceTickByTick) {
   // No plan: the device runs in immediate mode and applies each duty when it arrives. A speed
-  // loop (feedforward V = k·ω plus a proportional term) holds the disc at 10 rad/s. A loaded
-  // test machine may delay the pty by tens of milliseconds, so the duties may be up to 20 ticks
-  // (0.5 s at 40 Hz) late here; the default allows 3.
+  // loop (feedforward V = k·ω plus a proportional term) holds the disc at 10 rad/s, within the
+  // default 3 ticks of lateness (the simulated device waits for the host after each tick, so a
+  // loaded machine does not make the duties late).
   const auto dir = freshDir("closed-loop");
   HilThread sim(hilOptions(dir));
-  daq::UsbBackendOptions usb = usbOptions();
-  usb.immediate_late_ticks = 20;
-  daq::UsbBackend backend((dir / "ttyACM0").string(), usb);
+  daq::UsbBackend backend((dir / "ttyACM0").string(), usbOptions());
   constexpr double kRateHz = 40.0;
   backend.configure({kRateHz});
   backend.start();

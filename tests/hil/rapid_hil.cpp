@@ -3,7 +3,8 @@
 // the device can be opened, and runs until SIGTERM/SIGINT or --duration; then writes --report.
 //
 //   rapid-hil --elf build/electrical/firmware/rapid-bench.elf --link /tmp/bench/ttyACM0
-//             [--speed 1] [--seed 1] [--fault corrupt@3:2 ...] [--duration S] [--report R.json]
+//             [--speed 1] [--lockstep] [--seed 1] [--fault corrupt@3:2 ...] [--duration S]
+//             [--report R.json]
 //             [--motor M.json --rig RIG.json --bolts N --nuts M --supply-v V]
 
 #include <signal.h>
@@ -37,11 +38,13 @@ extern "C" void onSignal(int) {
   std::fprintf(
       stderr,
       "rapid-hil: %s\n\n"
-      "usage: rapid-hil --elf FILE [--link PATH] [--speed X] [--seed N] [--fault "
-      "KIND@T[:V]]...\n"
-      "                 [--duration S] [--report FILE] [--adc-noise-lsb X] [--rt-priority P]\n"
+      "usage: rapid-hil --elf FILE [--link PATH] [--speed X] [--lockstep] [--seed N]\n"
+      "                 [--fault KIND@T[:V]]... [--duration S] [--report FILE]\n"
+      "                 [--adc-noise-lsb X] [--rt-priority P]\n"
       "                 [--motor FILE --rig FILE --bolts N [--nuts M] [--supply-v V]]\n"
-      "fault kinds: corrupt, corrupt-rx, stall, reset, unplug, deaf, delay, overcurrent\n",
+      "fault kinds: corrupt, corrupt-rx, stall, reset, unplug, deaf, delay, overcurrent; T is\n"
+      "simulated seconds from tick 0 of the first run. --lockstep: after each tick the device\n"
+      "waits for the host's answer (as the tests run it, with --speed 0).\n",
       why.c_str());
   std::exit(2);
 }
@@ -90,6 +93,9 @@ nlohmann::json toJson(const rapid::hil::HilReport& r) {
   j["stop_reasons"] = r.stop_reasons;
   j["adc_conversions"] = r.adc_conversions;
   j["faults_applied"] = r.faults_applied;
+  j["host_waits"] = r.host_waits;
+  j["host_wait_max_s"] = r.host_wait_max_s;
+  j["chunk_wall_max_s"] = r.chunk_wall_max_s;
   return j;
 }
 
@@ -113,6 +119,8 @@ int main(int argc, char** argv) {
       o.link = value();
     } else if (a == "--speed") {
       o.speed = number("--speed", value());
+    } else if (a == "--lockstep") {
+      o.lockstep = true;
     } else if (a == "--seed") {
       o.seed = static_cast<std::uint64_t>(number("--seed", value()));
     } else if (a == "--fault") {

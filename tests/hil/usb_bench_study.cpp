@@ -44,6 +44,11 @@ struct Run {
 Run run(const std::string& name, hil::HilOptions options, const std::vector<double>& duties) {
   const auto dir = freshDir(name);
   options.link = dir / "ttyACM0";
+  // A device in real time, as the hardware is (the tests run in lockstep instead): the host's
+  // latency margin is what the queue really had to spare.
+  options.lockstep = false;
+  options.speed = 1.0;
+  options.rt_priority = 10;
   HilThread sim(options);
   daq::UsbBackendOptions usb;
   usb.bench = daq::readUsbBenchFile(sourcePath("electrical/usb-bench/arduino-mega2560.json"));
@@ -113,9 +118,14 @@ int sweep(double duration_s, std::uint64_t seed) {
   so.duration_s = duration_s;
   so.supply_nominal_v = o.plant.supply_nominal_v;
   auto duties = daq::Sweep(so).duties();
-  if (std::getenv("STUDY_QUANTIZE")) for (auto& d : duties) d = std::round(d * 500.0) / 500.0;
-  if (std::getenv("STUDY_NO_PLANT_NOISE")) { o.plant.current_noise_a = 0; o.plant.supply_noise_v = 0; }
-  if (std::getenv("STUDY_ADC_NOISE")) o.sensors.adc_noise_lsb = std::atof(std::getenv("STUDY_ADC_NOISE"));
+  if (std::getenv("STUDY_QUANTIZE"))
+    for (auto& d : duties) d = std::round(d * 500.0) / 500.0;
+  if (std::getenv("STUDY_NO_PLANT_NOISE")) {
+    o.plant.current_noise_a = 0;
+    o.plant.supply_noise_v = 0;
+  }
+  if (std::getenv("STUDY_ADC_NOISE"))
+    o.sensors.adc_noise_lsb = std::atof(std::getenv("STUDY_ADC_NOISE"));
   const Run r = run("study-sweep", o, duties);
   std::printf("USB bench in simavr: %.0f s sweep, seed %llu, maxon-amax22-64 with 4 bolts\n",
               duration_s, static_cast<unsigned long long>(seed));
@@ -123,9 +133,9 @@ int sweep(double duration_s, std::uint64_t seed) {
     ident::FitOptions fit;
     const bool filter_given = std::getenv("STUDY_FILTER_HZ") != nullptr;
     if (filter_given) fit.current_filter_hz = std::atof(std::getenv("STUDY_FILTER_HZ"));
-    const app::IdentifyResult id = app::identifyTrial(
-        r.trial, app::fitOptionsForTrial(r.trial, fit, filter_given), nullptr);
-    std::printf("identification (10-bit ADC, 16 conversions per channel per tick):\n");
+    const app::IdentifyResult id =
+        app::identifyTrial(r.trial, app::fitOptionsForTrial(r.trial, fit, filter_given), nullptr);
+    std::printf("identification (10-bit ADC, 8 conversions per channel per tick):\n");
     line("r", o.plant.r_ohm, id.fit.r_ohm, "ohm");
     line("k", o.plant.k_nm_per_a, id.fit.k_nm_per_a, "N*m/A");
     line("J_S", o.plant.js_kgm2, id.fit.js_kgm2, "kg*m^2");
@@ -188,7 +198,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usb_bench_study: %s\n", e.what());
     return 1;
   }
-  std::fprintf(stderr,
-               "usage: usb_bench_study sweep [s] [seed] | noise [s] [lsb] | top-speed [duty] [k]\n");
+  std::fprintf(
+      stderr, "usage: usb_bench_study sweep [s] [seed] | noise [s] [lsb] | top-speed [duty] [k]\n");
   return 2;
 }
