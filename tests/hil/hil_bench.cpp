@@ -164,11 +164,14 @@ struct HilBench::Impl {
   std::vector<std::uint8_t> to_host;
   std::size_t host_frame_pos = 0;
   bool frame_corrupted = false;  // the frame leaving now had a byte flipped
-  // Lockstep: intact TICK frames sent that the host has not answered yet (one packet each);
-  // at kLockstepAhead the simulation waits. Two, so that the reply to a tick may still be on
-  // its way when the next tick leaves, and a closed loop's duty (due 3 ticks late at most,
-  // UsbBackendOptions::immediate_late_ticks) is never late for it.
-  static constexpr int kLockstepAhead = 2;
+  // Lockstep (HilOptions::lockstep): the simulation runs only while the device has work the
+  // host waits for, so every host packet lands at a simulated time that does not depend on
+  // the machine: until the power-up BOOT left; while a command (HELLO, CONFIG, START, RUN,
+  // STOP) has no INFO, ACK or ERROR yet; in a run, while the last intact TICK has its answer
+  // (the host sends one packet per TICK: a top-up, or the tick's duty in a closed loop).
+  bool boot_pending = true;
+  int commands_pending = 0;
+  bool ticking = false;
   int unanswered = 0;
   daq::usb::FrameReader host_watch;
   std::vector<daq::usb::FrameReader::Frame> host_watched;
@@ -542,7 +545,7 @@ struct HilBench::Impl {
           run_start_s = simS();
         }
         // A frame the host cannot read gets no answer: waiting for one would never end.
-        if (o.lockstep && !unplugged && !frame_corrupted) ++unanswered;
+        if (!unplugged && !frame_corrupted) ++unanswered;
         if (true_at_tick.empty()) continue;
         const std::int64_t truth = true_at_tick.front();
         true_at_tick.pop_front();
@@ -558,13 +561,24 @@ struct HilBench::Impl {
         prev_true = truth;
         prev_fw = t->encoder;
         have_prev_pair = true;
+      } else if (const auto* a = std::get_if<daq::usb::Ack>(&m)) {
+        if (commands_pending > 0) --commands_pending;
+        if (a->type == RW_RUN) ticking = true;
+        if (a->type == RW_STOP) ticking = false;
+      } else if (std::holds_alternative<daq::usb::Info>(m) ||
+                 std::holds_alternative<daq::usb::ErrorReply>(m)) {
+        if (commands_pending > 0) --commands_pending;
       } else if (const auto* s = std::get_if<daq::usb::Stopped>(&m)) {
+        ticking = false;
         unanswered = 0;
         ++r.stopped_frames;
         r.stop_reasons.push_back(s->reason);
         true_at_tick.clear();
         have_prev_pair = false;
       } else if (std::holds_alternative<daq::usb::Boot>(m)) {
+        boot_pending = false;
+        ticking = false;
+        commands_pending = 0;
         unanswered = 0;
         ++r.boot_frames;
         true_at_tick.clear();
@@ -699,6 +713,7 @@ struct HilBench::Impl {
   }
 
   void resetMcu() {
+    boot_pending = true;
     const std::uint64_t before = now();
     avr_reset(avr);
     if (avr->reset_flags.extrf.reg != 0) avr_regbit_set(avr, avr->reset_flags.extrf);
@@ -726,6 +741,9 @@ struct HilBench::Impl {
       if (n <= 0) break;  // EAGAIN: the host is not reading; keep the bytes
       to_host.erase(to_host.begin(), to_host.begin() + n);
     }
+    // Lockstep: a host that opened the port early waits for the boot (a real board's
+    // bootloader would make it wait too), so its HELLO lands after the BOOT frame.
+    if (o.lockstep && boot_pending) return;
     std::uint8_t buf[512];
     for (;;) {
       const ssize_t n = ::read(master, buf, sizeof buf);
@@ -735,14 +753,21 @@ struct HilBench::Impl {
     }
   }
 
-  // Lockstep: each packet from the host answers a tick (as they left the host: a byte the
-  // harness corrupts or delays on its way still counts, the host did answer).
+  // Lockstep: each packet from the host answers a tick, and a command waits for its reply (as
+  // the packets left the host: a byte the harness corrupts or delays on its way still counts).
   void countHostPackets(const std::uint8_t* data, std::size_t n) {
     host_watched.clear();
     host_watch.feed(std::span<const std::uint8_t>(data, n), host_watched);
     for (const auto& f : host_watched) {
-      if (f.status == daq::usb::FrameReader::Status::kPacket && unanswered > 0) --unanswered;
+      if (f.status != daq::usb::FrameReader::Status::kPacket || f.packet.empty()) continue;
+      if (unanswered > 0) --unanswered;
+      if (f.packet[0] != RW_DUTIES) ++commands_pending;
     }
+  }
+
+  [[nodiscard]] bool deviceMayRun() const {
+    return !o.lockstep || unplugged || boot_pending || commands_pending > 0 ||
+           (ticking && unanswered == 0);
   }
 
   void run(const std::atomic<bool>& quit, double until_s) {
@@ -764,14 +789,17 @@ struct HilBench::Impl {
         pace_sim = simS();
         continue;
       }
-      if (unanswered >= kLockstepAhead) {
-        ++r.host_waits;
+      if (!deviceMayRun()) {
+        const bool in_run = ticking;  // else idle: the host has nothing to ask yet
         const double wait_start = base::monotonicS();
-        while (unanswered >= kLockstepAhead && !quit.load()) {
+        while (!deviceMayRun() && !quit.load()) {
           pollFor(0.01);
           pumpPty();
         }
-        r.host_wait_max_s = std::max(r.host_wait_max_s, base::monotonicS() - wait_start);
+        if (in_run) {
+          ++r.host_waits;
+          r.host_wait_max_s = std::max(r.host_wait_max_s, base::monotonicS() - wait_start);
+        }
         pace_wall = base::monotonicS();  // a paced device resumes from here, not in a rush
         pace_sim = simS();
         continue;

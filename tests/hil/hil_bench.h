@@ -75,13 +75,14 @@ struct HilOptions {
   /// privilege it runs at normal priority (HilReport::realtime says which). A simulated device
   /// that the scheduler pauses looks to the host like a device that stalls.
   int rt_priority = 0;
-  /// Lockstep: the host answers every TICK with a packet (a top-up of the queue, or that tick's
-  /// duty in a closed loop); with two intact TICK frames unanswered the simulation waits for
-  /// the host. The device then never runs ahead of a host that a loaded machine delays, so
-  /// what a test sees does not depend on the machine's speed; with `speed` 0 it runs as fast
-  /// as host and simulator go. Off, a real-time device (`speed` 1) shows the host's
-  /// true latency margin (usb_bench_study). Injected faults still make the host late (delay) or
-  /// unheard (deaf): the bytes count as arrived when the harness reads them.
+  /// Lockstep: the simulation runs only while the host waits for the device: to boot, to answer
+  /// a command, and in a run until the next TICK (the host answers every TICK with a packet,
+  /// a top-up of the queue or that tick's duty in a closed loop). Every host packet then lands
+  /// at the same simulated time whatever the machine's speed or load, so a test's trial is the
+  /// same on every machine; with `speed` 0 it runs as fast as host and simulator go. Off, a
+  /// real-time device (`speed` 1) shows the host's true latency margin (usb_bench_study). Injected
+  /// faults still make the host late (delay) or unheard (deaf): the bytes count as arrived when the
+  /// harness reads them.
   bool lockstep = false;
   std::vector<Fault> faults;
 };

@@ -6,8 +6,11 @@
 //   usb_bench_study noise [seconds=5] [adc_lsb=0.5]   effective resolution of the analog inputs
 //                                                     (duty 0, plant noise off, ADC noise RMS)
 //   usb_bench_study top-speed [duty=1] [k=0.361]      a constant duty; a smaller k spins faster
+//   usb_bench_study accuracy [duration_s=10] [seeds=10]  identification over seeds 1..N
 //
-// Runs in real time (the device must look real to the host); SCHED_FIFO when permitted.
+// Runs in real time (the device must look real to the host); SCHED_FIFO when permitted. The
+// accuracy study runs in lockstep with the host (as the tests do), as fast as it goes: the
+// numbers do not depend on timing, and a loaded machine cannot make the device run out.
 
 #include <algorithm>
 #include <cmath>
@@ -41,17 +44,21 @@ struct Run {
   daq::UsbLinkStats link;
 };
 
-Run run(const std::string& name, hil::HilOptions options, const std::vector<double>& duties) {
+Run run(const std::string& name, hil::HilOptions options, const std::vector<double>& duties,
+        bool realtime = true) {
   const auto dir = freshDir(name);
   options.link = dir / "ttyACM0";
-  // A device in real time, as the hardware is (the tests run in lockstep instead): the host's
-  // latency margin is what the queue really had to spare.
-  options.lockstep = false;
-  options.speed = 1.0;
-  options.rt_priority = 10;
+  if (realtime) {
+    // A device in real time, as the hardware is (the tests run in lockstep instead): the
+    // host's latency margin is what the queue really had to spare.
+    options.lockstep = false;
+    options.speed = 1.0;
+    options.rt_priority = 10;
+  }
   HilThread sim(options);
   daq::UsbBackendOptions usb;
   usb.bench = daq::readUsbBenchFile(sourcePath("electrical/usb-bench/arduino-mega2560.json"));
+  if (!realtime) usb.bench.frame_timeout_s = hil::testing::kTestFrameTimeoutS;
   daq::UsbBackend backend(options.link.string(), usb);
   daq::TrialMetadata m;
   m.set("trial_kind", "sweep");
@@ -176,6 +183,40 @@ int noise(double seconds, double adc_noise_lsb) {
   return r.session.aborted() ? 6 : 0;
 }
 
+int accuracy(double duration_s, int seeds) {
+  daq::SweepOptions so;
+  so.duration_s = duration_s;
+  std::printf(
+      "USB bench in simavr, lockstep: %.0f s sweeps, maxon-amax22-64 with 4 bolts; error %% of "
+      "r, k, J_S, b, c_S\n",
+      duration_s);
+  std::vector<double> worst(5, 0.0);
+  for (int seed = 1; seed <= seeds; ++seed) {
+    hil::HilOptions o = hilOptions(freshDir("study-options"));
+    o.seed = static_cast<std::uint64_t>(seed);
+    so.supply_nominal_v = o.plant.supply_nominal_v;
+    const Run r = run("study-accuracy", o, daq::Sweep(so).duties(), false);
+    if (r.session.aborted()) return 6;
+    const app::IdentifyResult id = app::identifyTrial(
+        r.trial, app::fitOptionsForTrial(r.trial, ident::FitOptions{}, false), nullptr);
+    const double truth[5] = {o.plant.r_ohm, o.plant.k_nm_per_a, o.plant.js_kgm2, o.plant.b_nm_s,
+                             o.plant.cs_nm};
+    const double got[5] = {id.fit.r_ohm.value, id.fit.k_nm_per_a.value, id.fit.js_kgm2.value,
+                           id.fit.b_nm_s.value, id.fit.cs_nm.value};
+    std::printf("  seed %2d:", seed);
+    for (std::size_t i = 0; i < 5; ++i) {
+      const double e = 100.0 * (got[i] - truth[i]) / truth[i];
+      worst[i] = std::max(worst[i], std::abs(e));
+      std::printf(" %+7.3f", e);
+    }
+    std::printf("\n");
+  }
+  std::printf("  worst:  ");
+  for (const double w : worst) std::printf(" %7.3f", w);
+  std::printf("\n");
+  return 0;
+}
+
 int topSpeed(double duty, double k) {
   hil::HilOptions o = hilOptions(freshDir("study-options"));
   o.plant.k_nm_per_a = k;
@@ -194,11 +235,13 @@ int main(int argc, char** argv) {
     if (mode == "sweep") return sweep(arg(2, 60.0), static_cast<std::uint64_t>(arg(3, 1.0)));
     if (mode == "noise") return noise(arg(2, 5.0), arg(3, 0.5));
     if (mode == "top-speed") return topSpeed(arg(2, 1.0), arg(3, 0.361));
+    if (mode == "accuracy") return accuracy(arg(2, 10.0), static_cast<int>(arg(3, 10.0)));
   } catch (const std::exception& e) {
     std::fprintf(stderr, "usb_bench_study: %s\n", e.what());
     return 1;
   }
-  std::fprintf(
-      stderr, "usage: usb_bench_study sweep [s] [seed] | noise [s] [lsb] | top-speed [duty] [k]\n");
+  std::fprintf(stderr,
+               "usage: usb_bench_study sweep [s] [seed] | noise [s] [lsb] | top-speed [duty] [k] | "
+               "accuracy [s] [seeds]\n");
   return 2;
 }
