@@ -46,9 +46,10 @@ struct DeviceCapabilities {
   /// configure(): ask again after it.
   bool hardware_paced = false;
   /// The device applies each duty on its own clock from a queue it holds and stops the motor
-  /// itself when the host falls behind (the USB bench: duties run out, a duty too late). How
-  /// late the host reads is then reported, not a reason to abort: the device's stop is the
-  /// guard, and its clock need not be the host's (a simulated device runs at its own pace).
+  /// itself when the host falls behind (the USB bench: duties run out, a duty too late), and
+  /// read() throws DeviceError when the stream stalls (its own timeout). How late the host
+  /// reads is then reported, not a reason to abort: the device's stop is the guard, and its
+  /// clock need not be the host's (a simulated device runs at its own pace).
   bool device_guards_lateness = false;
   double max_sample_rate_hz = 0.0;  ///< 0 = no limit
   int encoder_cpr = 2500;           ///< counts per revolution before x4 quadrature

@@ -235,7 +235,7 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
       break;
     }
     const double after_read = base::monotonicS();
-    const bool slow_read = after_read - before_read > options.stall_timeout_s;
+    const bool slow_read = lateness_aborts && after_read - before_read > options.stall_timeout_s;
     double behind_s = after_read - deadline;  // software: behind the sleep's deadline
     if (hardware_clock) {
       // Behind the board's clock, relative to the best delivery so far.

@@ -20,8 +20,8 @@
 //    than its best the host got scan k, and so how late duty_k went out).
 // Either way a tick more than 0.5 ms late is "late", one a whole period or more late is "missed",
 // and a read that takes longer than stall_timeout_s or is later than that is a stalled stream
-// (for the hardware clock: later than the minimum so far; not for a device that guards its own
-// lateness, DeviceCapabilities::device_guards_lateness).
+// (for the hardware clock: later than the minimum so far). A device that guards its own
+// lateness and stalls (DeviceCapabilities::device_guards_lateness) is not judged so.
 // On a limit, a device error, a stalled data stream or a stop request (SIGINT/SIGTERM, polled
 // through an atomic the app's handler sets) the backend is stopped FIRST (duty 0), then the file
 // is closed as a valid trial marked `aborted: <reason>` (daq/trial_file.h, TrialStreamWriter).

@@ -403,6 +403,8 @@ TEST_F(SessionTest, AHardwareClockThatDriftsBehindIsAStallUnlessTheDeviceGuardsI
   guarded.board_clock_sleeps = true;
   guarded.board_period = std::chrono::milliseconds(14);
   guarded.guards_lateness = true;
+  guarded.stall_at = 20;  // and one read that takes 150 ms: the device's own timeout judges it
+  guarded.stall_for = std::chrono::milliseconds(150);
   const SessionReport r = runSession(guarded, ramp(40), userMetadata(), out_, o);
   EXPECT_FALSE(r.aborted()) << r.abort_reason;
   EXPECT_EQ(r.rows, 40U);
