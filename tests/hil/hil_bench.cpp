@@ -165,10 +165,10 @@ struct HilBench::Impl {
   std::size_t host_frame_pos = 0;
   bool frame_corrupted = false;  // the frame leaving now had a byte flipped
   // Lockstep (HilOptions::lockstep): the simulation runs only while the device has work the
-  // host waits for, so every host packet lands at a simulated time that does not depend on
-  // the machine: until the power-up BOOT left; while a command (HELLO, CONFIG, START, RUN,
-  // STOP) has no INFO, ACK or ERROR yet; in a run, while the last intact TICK has its answer
-  // (the host sends one packet per TICK: a top-up, or the tick's duty in a closed loop).
+  // host waits for, so no host packet comes late however slow the machine: until the power-up BOOT
+  // left; while a command (HELLO, CONFIG, START, RUN, STOP) has no INFO, ACK or ERROR yet; in a
+  // run, while the last intact TICK has its answer (the host sends one packet per TICK: a top-up,
+  // or the tick's duty in a closed loop).
   bool boot_pending = true;
   int commands_pending = 0;
   bool ticking = false;

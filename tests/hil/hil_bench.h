@@ -78,8 +78,9 @@ struct HilOptions {
   /// Lockstep: the simulation runs only while the host waits for the device: to boot, to answer
   /// a command, and in a run until the next TICK (the host answers every TICK with a packet,
   /// a top-up of the queue or that tick's duty in a closed loop). Every host packet then lands
-  /// at the same simulated time whatever the machine's speed or load, so a test's trial is the
-  /// same on every machine; with `speed` 0 it runs as fast as host and simulator go. Off, a
+  /// where the device waited for it, whatever the machine's speed or load: the device never
+  /// runs out of duties or times out because the host was slow (runs still differ by a few
+  /// cycles, docs/acquisition.md); with `speed` 0 it runs as fast as host and simulator go. Off, a
   /// real-time device (`speed` 1) shows the host's true latency margin (usb_bench_study). Injected
   /// faults still make the host late (delay) or unheard (deaf): the bytes count as arrived when the
   /// harness reads them.
