@@ -24,7 +24,11 @@ target_compile_definitions(hil_tests PRIVATE RAPID_FIRMWARE_ELF="${RAPID_FIRMWAR
 rapid_target_defaults(hil_tests)
 add_dependencies(hil_tests firmware rapid)
 # Real time: each test runs the simulated bench at the wall clock's pace.
-gtest_discover_tests(hil_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS hil TIMEOUT 120)
+# LSAN_OPTIONS: simavr's own teardown leaks (lsan-simavr.supp), for the sanitizer build.
+gtest_discover_tests(
+  hil_tests DISCOVERY_TIMEOUT 60
+  PROPERTIES LABELS hil TIMEOUT 120
+             ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan-simavr.supp")
 
 # The USB bench's figures (docs/acquisition.md): a program run by hand, not a test.
 add_executable(usb_bench_study usb_bench_study.cpp)

@@ -15,6 +15,7 @@
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <deque>
 #include <numbers>
@@ -856,6 +857,15 @@ HilBench::HilBench(HilOptions options) : impl_(std::make_unique<Impl>(std::move(
 HilBench::~HilBench() {
   if (impl_->avr != nullptr) avr_terminate(impl_->avr);
   impl_->unplug();
+  // elf_read_firmware mallocs the sections and the symbol table, and simavr 1.6 has no call
+  // that frees them (avr_load_firmware copied what it needs).
+  elf_firmware_t& fw = impl_->fw;
+  for (std::uint32_t i = 0; i < fw.symbolcount; ++i) std::free(fw.symbol[i]);
+  std::free(fw.symbol);
+  std::free(fw.flash);
+  std::free(fw.eeprom);
+  std::free(fw.fuse);
+  std::free(fw.lockbits);
 }
 
 const std::string& HilBench::devicePath() const {
