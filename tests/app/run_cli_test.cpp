@@ -195,7 +195,7 @@ TEST_F(RunCli, UsageErrors) {
   EXPECT_THAT(r.err, HasSubstr("--serial S is required"));
   r = run({"run", "--backend", "labview", "--motor", "m", "--serial", "s", "--bolts", "1"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("--backend 'labview': expected sim or comedi"));
+  EXPECT_THAT(r.err, HasSubstr("--backend 'labview': expected sim, comedi or usb"));
   r = run({"run", "--motor", "no-such-motor", "--serial", "s", "--bolts", "1"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr("known: "));
