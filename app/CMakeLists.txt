@@ -52,7 +52,8 @@ cmake_path(ABSOLUTE_PATH RAPID_DATA_FROM_BIN BASE_DIRECTORY ${CMAKE_CURRENT_BINA
            OUTPUT_VARIABLE staged_data)
 file(MAKE_DIRECTORY ${staged_data})
 foreach(pair "motors;fixtures/motors" "rig;fixtures/rig" "channel-maps;electrical/channel-maps"
-        "rapid_params.scad;mechanical/rapid_params.scad" "robots;robots/params")
+        "usb-bench;electrical/usb-bench" "rapid_params.scad;mechanical/rapid_params.scad"
+        "robots;robots/params")
   list(GET pair 0 name)
   list(GET pair 1 source)
   file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${source} ${staged_data}/${name} SYMBOLIC)

@@ -17,6 +17,7 @@
 #include "app/rig_file.h"
 #include "base/format.h"
 #include "daq/backend_sim.h"
+#include "daq/backend_usb.h"
 #include "daq/comedi.h"
 #include "daq/session.h"
 #include "daq/sweep.h"
@@ -30,9 +31,11 @@ constexpr const char* kRunDescription =
     "Acquire one identification sweep (section 4.5) at 100 Hz, stream it to a trial file, then\n"
     "identify it.\n\n"
     "  rapid run --motor maxon-amax22-64 --serial A22-003 --bolts 4 --nuts 0 --out t.csv\n"
-    "  rapid run --backend comedi --device /dev/comedi0 --channel-map ni-pci-6221 ...\n\n"
+    "  rapid run --backend comedi --device /dev/comedi0 --channel-map ni-pci-6221 ...\n"
+    "  rapid run --backend usb --device /dev/ttyACM0 ...   (the Arduino Mega USB bench)\n\n"
     "--motor is a motor parameter file or the name of one in <data>/motors/, --channel-map a\n"
-    "channel map or the name of one in <data>/channel-maps/, where <data> is $RAPID_DATA_DIR,\n"
+    "channel map or the name of one in <data>/channel-maps/ (for usb: a USB bench file or the name\n"
+    "of one in <data>/usb-bench/, default arduino-mega2560), where <data> is $RAPID_DATA_DIR,\n"
     "else <prefix>/share/rapid beside <prefix>/bin/rapid. With the sim backend (default) the\n"
     "bench is simulated from the motor file and runs as fast as possible; --realtime paces it\n"
     "at the sample rate. Hardware is always paced: by the board's own sample clock (a\n"
@@ -45,7 +48,7 @@ constexpr const char* kRunDescription =
 
 struct RunOptions {
   std::string backend = "sim";
-  std::string device = "/dev/comedi0";
+  std::string device;  ///< empty: /dev/comedi0 (comedi), /dev/ttyACM0 (usb)
   std::string channel_map;
   std::string motor;
   std::string serial;
@@ -93,35 +96,21 @@ std::filesystem::path resolveMotor(const std::string& name) {
                    (dataDir() / "motors").string() + " (known:" + knownDataNames("motors") + ")"};
 }
 
-/// The simulated bench from the motor file and the rig: J_S = J_E + J_disc(bolts, nuts)
-/// (eq. 2.9), c_S = c_M + α + β·J_disc (eq. 2.11); stiction defaults to 1.3·c_M on the motor side.
-daq::BenchPlantParameters plantFor(const robots::MotorParameters& m,
-                                   const ident::RigCalibration& rig, int bolts, int nuts,
-                                   double supply_v) {
-  daq::BenchPlantParameters p;
-  p.r_ohm = m.r_ohm.value;
-  p.k_nm_per_a = m.k_nm_per_a.value;
-  if (m.inductance_h) p.inductance_h = *m.inductance_h;
-  const double disc_friction_nm = rig.discFrictionNm(bolts, nuts);
-  p.js_kgm2 = m.je_kgm2.value + rig.discInertiaKgm2(bolts, nuts);
-  p.b_nm_s = m.b_nm_s.value;
-  p.cs_nm = m.cm_nm.value + disc_friction_nm;
-  p.stiction_nm = m.stiction_nm.value_or(1.3 * m.cm_nm.value) + disc_friction_nm;
-  if (p.stiction_nm < p.cs_nm) p.stiction_nm = p.cs_nm;
-  p.supply_nominal_v = supply_v;
-  return p;
-}
-
 }  // namespace
 
 int runRun(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromUtf8(kRunDescription));
   parser.addHelpOption();
-  const QCommandLineOption backend_opt("backend", "sim (default) or comedi", "NAME", "sim");
-  const QCommandLineOption device_opt("device", "comedi device (default /dev/comedi0)", "DEV");
+  const QCommandLineOption backend_opt("backend", "sim (default), comedi or usb", "NAME", "sim");
+  const QCommandLineOption device_opt(
+      "device", "comedi device (default /dev/comedi0) or USB serial port (default /dev/ttyACM0)",
+      "DEV");
   const QCommandLineOption map_opt(
-      "channel-map", "comedi channel map (a file, or a name in <data>/channel-maps/)", "FILE|NAME");
+      "channel-map",
+      "comedi channel map (a file, or a name in <data>/channel-maps/); for usb the USB bench file "
+      "(a file, or a name in <data>/usb-bench/; default arduino-mega2560)",
+      "FILE|NAME");
   const QCommandLineOption motor_opt("motor", "motor parameter file or <data>/motors name",
                                      "NAME|FILE");
   const QCommandLineOption serial_opt("serial", "serial number of the motor under test", "S");
@@ -154,12 +143,23 @@ int runRun(const QStringList& args) {
                        parser.positionalArguments().first().toStdString() + "'"};
     }
     o.backend = parser.value(backend_opt).toStdString();
-    if (o.backend != "sim" && o.backend != "comedi") {
-      throw UsageError{"--backend '" + o.backend + "': expected sim or comedi"};
+    if (o.backend != "sim" && o.backend != "comedi" && o.backend != "usb") {
+      throw UsageError{"--backend '" + o.backend + "': expected sim, comedi or usb"};
     }
     if (parser.isSet(device_opt)) o.device = parser.value(device_opt).toStdString();
     const std::string map = parser.value(map_opt).toStdString();
-    o.channel_map = findDataFile(map, "channel-maps").value_or(map).string();
+    if (o.backend == "usb") {
+      const std::string bench = map.empty() ? std::string("arduino-mega2560") : map;
+      const auto found = findDataFile(bench, "usb-bench");
+      if (!found) {
+        throw UsageError{"--channel-map '" + bench + "': no such USB bench file, and not a name in " +
+                         (dataDir() / "usb-bench").string() + " (known:" +
+                         knownDataNames("usb-bench") + ")"};
+      }
+      o.channel_map = found->string();
+    } else {
+      o.channel_map = findDataFile(map, "channel-maps").value_or(map).string();
+    }
     if (o.backend == "comedi" && o.channel_map.empty()) {
       throw UsageError{"--backend comedi needs --channel-map FILE|NAME (known:" +
                        knownDataNames("channel-maps") + ")"};
@@ -238,6 +238,7 @@ int runRun(const QStringList& args) {
   }
 
   std::unique_ptr<daq::Backend> backend;
+  const daq::UsbBackend* usb = nullptr;  // the backend, when it is the USB bench (link report)
   std::optional<ident::RigCalibration> rig_for_identify;
   try {
     // The sim's disc comes from the rig file, so identification can recover J_E and c_M with it
@@ -246,11 +247,17 @@ int runRun(const QStringList& args) {
     if (o.backend == "sim") {
       const ident::RigCalibration& rig = *rig_for_identify;
       daq::SimBackendOptions so;
-      so.plant = plantFor(motor, rig, o.bolts, o.nuts, supply_v);
+      so.plant = simulatedBenchPlant(motor, rig, o.bolts, o.nuts, supply_v);
       so.seed = o.seed;
       so.source = motor_path.string();
       so.description = "simulated " + motor.model;
       backend = std::make_unique<daq::SimBackend>(so);
+    } else if (o.backend == "usb") {
+      daq::UsbBackendOptions uo;
+      uo.bench = daq::readUsbBenchFile(o.channel_map);
+      auto u = std::make_unique<daq::UsbBackend>(o.device.empty() ? "/dev/ttyACM0" : o.device, uo);
+      usb = u.get();
+      backend = std::move(u);
     } else {
       backend = daq::makeComediBackend(o.device, daq::readChannelMap(o.channel_map));
     }
@@ -287,6 +294,7 @@ int runRun(const QStringList& args) {
   so.on_progress = makeProgressPrinter("rapid run");
   try {
     const daq::SessionReport report = daq::runSession(*backend, duties, metadata, o.out, so);
+    if (usb != nullptr) printUsbLink("rapid run", usb->linkStats(), report.aborted());
     return finishRun("rapid run", report, o.identify,
                      rig_for_identify ? &*rig_for_identify : nullptr);
   } catch (const std::exception& e) {

@@ -35,6 +35,23 @@ struct sigaction g_old_term {};
 
 }  // namespace
 
+daq::BenchPlantParameters simulatedBenchPlant(const robots::MotorParameters& m,
+                                              const ident::RigCalibration& rig, int bolts, int nuts,
+                                              double supply_v) {
+  daq::BenchPlantParameters p;
+  p.r_ohm = m.r_ohm.value;
+  p.k_nm_per_a = m.k_nm_per_a.value;
+  if (m.inductance_h) p.inductance_h = *m.inductance_h;
+  const double disc_friction_nm = rig.discFrictionNm(bolts, nuts);
+  p.js_kgm2 = m.je_kgm2.value + rig.discInertiaKgm2(bolts, nuts);
+  p.b_nm_s = m.b_nm_s.value;
+  p.cs_nm = m.cm_nm.value + disc_friction_nm;
+  p.stiction_nm = m.stiction_nm.value_or(1.3 * m.cm_nm.value) + disc_friction_nm;
+  if (p.stiction_nm < p.cs_nm) p.stiction_nm = p.cs_nm;
+  p.supply_nominal_v = supply_v;
+  return p;
+}
+
 StopSignalGuard::StopSignalGuard() {
   g_stop_signal.store(0);
   struct sigaction sa {};
@@ -94,6 +111,11 @@ int finishRun(const char* command, const daq::SessionReport& report, bool identi
     return report.abort_kind == daq::AbortKind::kDevice ? kExitDevice : kExitAborted;
   }
   std::printf("wrote %s: %zu rows\n", report.out.c_str(), report.rows);
+  if (report.lost_ticks > 0) {
+    std::printf(
+        "%zu readings lost on the way: the trial has gaps there (the motor got every duty)\n",
+        report.lost_ticks);
+  }
   if (t.paced) {
     std::printf(
         "timing%s: %zu ticks, lateness p50 %.3f ms, p99 %.3f ms, max %.3f ms; %zu late "
@@ -119,6 +141,22 @@ int finishRun(const char* command, const daq::SessionReport& report, bool identi
     }
   }
   return kExitOk;
+}
+
+void printUsbLink(const char* command, const daq::UsbLinkStats& link, bool aborted) {
+  std::FILE* out = aborted ? stderr : stdout;
+  std::fprintf(out,
+               "%s: link: %zu frames, %zu lost (the trial's gaps), %zu host packets refused by "
+               "the device; device tick latency up to %d us",
+               command, link.frames, link.lost_ticks, link.device_rx_errors,
+               link.max_tick_latency_us);
+  if (link.min_level >= 0) {
+    std::fprintf(out, "; duty queue at least %d ticks ahead", link.min_level);
+  }
+  if (link.encoder_errors > 0) {
+    std::fprintf(out, "; %zu skipped encoder states (2 counts lost each)", link.encoder_errors);
+  }
+  std::fprintf(out, "\n");
 }
 
 int reportSessionException(const char* command, const std::exception& e) {

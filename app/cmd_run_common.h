@@ -7,10 +7,20 @@
 #include <functional>
 #include <string>
 
+#include "daq/backend_usb.h"
+#include "daq/bench_model.h"
 #include "daq/session.h"
 #include "ident/rig.h"
+#include "robots/motor_file.h"
 
 namespace rapid::app {
+
+/// The simulated bench from the motor file and the rig: J_S = J_E + J_disc(bolts, nuts)
+/// (eq. 2.9), c_S = c_M + α + β·J_disc (eq. 2.11); stiction defaults to 1.3·c_M on the motor side.
+/// The sim backend's plant, and the plant of the USB bench's simulator (tests/hil/).
+daq::BenchPlantParameters simulatedBenchPlant(const robots::MotorParameters& m,
+                                              const ident::RigCalibration& rig, int bolts, int nuts,
+                                              double supply_v);
 
 /// Installs SIGINT/SIGTERM handlers that only store the signal number in an atomic (the session
 /// polls it); restores the previous handlers on destruction.
@@ -36,6 +46,10 @@ std::function<void(const daq::SessionProgress&)> makeProgressPrinter(const char*
 /// unless `identify` is false (with `rig`, also J_E and c_M). Returns the exit code.
 int finishRun(const char* command, const daq::SessionReport& report, bool identify,
               const ident::RigCalibration* rig = nullptr);
+
+/// The USB bench's link over the run (frames, losses, the queue's margin), on stdout after a
+/// completed run, on stderr after an abort.
+void printUsbLink(const char* command, const daq::UsbLinkStats& link, bool aborted);
 
 /// The exit code for an exception escaping runSession (refused, device, I/O); prints it.
 int reportSessionException(const char* command, const std::exception& e);

@@ -16,29 +16,35 @@ rapid_library(rapid_daq
   SOURCES
     backend_replay.cpp
     backend_sim.cpp
+    backend_usb.cpp
     bench_model.cpp
     channel_map.cpp
+    serial_port.cpp
     session.cpp
     spindown_sim.cpp
     sweep.cpp
     trial.cpp
     trial_file.cpp
+    usb_protocol.cpp
     ${daq_built_comedi}
   HEADERS
     backend.h
     backend_comedi.h
     backend_replay.h
     backend_sim.h
+    backend_usb.h
     bench_model.h
     channel_map.h
     comedi.h
     comedi_api.h
     sample.h
+    serial_port.h
     session.h
     spindown_sim.h
     sweep.h
     trial.h
     trial_file.h
+    usb_protocol.h
   NOT_BUILT
     ${daq_not_built}
 )

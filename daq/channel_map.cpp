@@ -57,6 +57,25 @@ AnalogChannel analog(const JsonValue& root, std::string_view key) {
   return a;
 }
 
+/// The "sensors" object of a channel map or a USB bench file.
+SensorConstants sensors(const JsonValue& root) {
+  const JsonValue o = root.at("sensors", "an object").object();
+  o.onlyKeys({"current_v_per_a", "current_zero_v", "current_sign", "supply_gain", "encoder_cpr",
+              "encoder_sign", "current_filter_hz", "max_zero_offset_v", "notes"},
+             kComments);
+  SensorConstants s;
+  s.current_v_per_a = number(o, "current_v_per_a", 1e-3, 10.0);
+  s.current_zero_v = number(o, "current_zero_v", -10.0, 10.0);
+  s.current_sign = sign(o, "current_sign");
+  s.supply_gain = number(o, "supply_gain", 1.0, 100.0);
+  s.encoder_cpr =
+      static_cast<int>(o.at("encoder_cpr", "counts per revolution").integer(Range::closed(1, 1e7)));
+  s.encoder_sign = sign(o, "encoder_sign");
+  s.current_filter_hz = number(o, "current_filter_hz", 1.0, 1e6, 93.0);
+  s.max_zero_offset_v = number(o, "max_zero_offset_v", 0.0, 5.0, 0.25);
+  return s;
+}
+
 ChannelMap parse(const base::JsonDocument& doc) {
   const JsonValue root = doc.root().object();
   root.onlyKeys({"schema", "schema_version", "driver", "board", "current", "supply", "encoder",
@@ -113,22 +132,7 @@ ChannelMap parse(const base::JsonDocument& doc) {
       o.fail("in1, in2 and standby on different lines");
     }
   }
-  {
-    const JsonValue o = root.at("sensors", "an object").object();
-    o.onlyKeys({"current_v_per_a", "current_zero_v", "current_sign", "supply_gain", "encoder_cpr",
-                "encoder_sign", "current_filter_hz", "max_zero_offset_v", "notes"},
-               kComments);
-    auto& s = m.sensors;
-    s.current_v_per_a = number(o, "current_v_per_a", 1e-3, 10.0);
-    s.current_zero_v = number(o, "current_zero_v", -10.0, 10.0);
-    s.current_sign = sign(o, "current_sign");
-    s.supply_gain = number(o, "supply_gain", 1.0, 100.0);
-    s.encoder_cpr = static_cast<int>(
-        o.at("encoder_cpr", "counts per revolution").integer(Range::closed(1, 1e7)));
-    s.encoder_sign = sign(o, "encoder_sign");
-    s.current_filter_hz = number(o, "current_filter_hz", 1.0, 1e6, 93.0);
-    s.max_zero_offset_v = number(o, "max_zero_offset_v", 0.0, 5.0, 0.25);
-  }
+  m.sensors = sensors(root);
   if (const auto pacing = root.find("pacing")) {
     constexpr Pacing kPacings[] = {Pacing::kAuto, Pacing::kCommand, Pacing::kSoftware};
     m.pacing = kPacings[pacing->oneOf({"auto", "command", "software"})];
@@ -167,14 +171,52 @@ ChannelMap parseChannelMap(std::string_view json_text, std::string_view source) 
   }
 }
 
-ChannelMap readChannelMap(const std::filesystem::path& path) {
-  std::string text;
+namespace {
+
+std::string readText(const std::filesystem::path& path) {
   try {
-    text = base::readFile(path);
+    return base::readFile(path);
   } catch (const base::FileError& e) {
     throw ChannelMapError(path.string(), 0, 0, e.reason());
   }
-  return parseChannelMap(text, path.string());
+}
+
+UsbBenchFile parseBench(const base::JsonDocument& doc) {
+  const JsonValue root = doc.root().object();
+  root.onlyKeys(
+      {"schema", "schema_version", "adc_reference_v", "frame_timeout_s", "sensors", "notes"},
+      kComments);
+  root.at("schema", "\"rapid-usb-bench\"").expectString("rapid-usb-bench");
+  if (const JsonValue v = root.at("schema_version", "1"); v.integer(Range::finite()) != 1) {
+    v.fail("1");
+  }
+  UsbBenchFile f;
+  f.source = doc.source();
+  // USB powered: 4.75-5.25 V by the USB specification, give or take the cable.
+  f.adc_reference_v = number(root, "adc_reference_v", 4.0, 5.5, 5.0);
+  // At least two 30 Hz ticks (the slowest rate); at most what a stopped stream may go unnoticed.
+  f.frame_timeout_s = number(root, "frame_timeout_s", 0.07, 10.0, 0.25);
+  f.sensors = sensors(root);
+  return f;
+}
+
+}  // namespace
+
+ChannelMap readChannelMap(const std::filesystem::path& path) {
+  return parseChannelMap(readText(path), path.string());
+}
+
+UsbBenchFile parseUsbBenchFile(std::string_view json_text, std::string_view source) {
+  try {
+    const base::JsonDocument doc(json_text, std::string(source));
+    return parseBench(doc);
+  } catch (const base::InputError& e) {
+    throw ChannelMapError(e);
+  }
+}
+
+UsbBenchFile readUsbBenchFile(const std::filesystem::path& path) {
+  return parseUsbBenchFile(readText(path), path.string());
 }
 
 }  // namespace rapid::daq

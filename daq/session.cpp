@@ -131,8 +131,18 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
                          base::shortestDecimal(caps.max_sample_rate_hz) + " Hz");
   }
 
+  std::vector<double> quantized;
   try {
     backend.configure({options.sample_rate_hz});
+    // What the device's PWM can apply, so that the trial records what the motor got.
+    if (const int steps = backend.capabilities().duty_steps; steps > 0) {
+      quantized.reserve(duties.size());
+      for (const double d : duties) {
+        quantized.push_back(std::round(d * steps) / steps);
+      }
+      duties = quantized;
+    }
+    backend.planDuties(duties);  // the sequence is known: a self-clocked device is fed ahead
   } catch (...) {
     stopQuietly(backend);  // a half-configured device gets its outputs off
     throw;
@@ -154,6 +164,7 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
   report.out = out;
   // configure() decided the pacing: a board clock makes read() block, so the loop must not sleep.
   const bool hardware_clock = backend.capabilities().hardware_paced;
+  const bool lateness_aborts = !backend.capabilities().device_guards_lateness;
   const bool paced = caps.needs_wall_clock || options.realtime || hardware_clock;
   report.timing.paced = paced;
   report.timing.hardware_clock = hardware_clock;
@@ -209,12 +220,22 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
     const double before_read = base::monotonicS();
     try {
       s = backend.read();
+    } catch (const SampleLost&) {
+      // The device ticked and applies duty k regardless; no row, so the trial shows the gap.
+      ++report.lost_ticks;
+      try {
+        backend.write(duties[k]);
+      } catch (const DeviceError& e) {
+        abortWith(AbortKind::kDevice, std::string("device error: ") + e.what());
+        break;
+      }
+      continue;
     } catch (const DeviceError& e) {
       abortWith(AbortKind::kDevice, std::string("device error: ") + e.what());
       break;
     }
     const double after_read = base::monotonicS();
-    const bool slow_read = after_read - before_read > options.stall_timeout_s;
+    const bool slow_read = lateness_aborts && after_read - before_read > options.stall_timeout_s;
     double behind_s = after_read - deadline;  // software: behind the sleep's deadline
     if (hardware_clock) {
       // Behind the board's clock, relative to the best delivery so far.
@@ -226,7 +247,7 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
         behind_s = raw - min_raw_s;
       }
     }
-    if (slow_read || (paced && behind_s > options.stall_timeout_s)) {
+    if (slow_read || (paced && lateness_aborts && behind_s > options.stall_timeout_s)) {
       abortWith(AbortKind::kStall,
                 "data stream stalled: tick " + std::to_string(k) +
                     (hardware_clock

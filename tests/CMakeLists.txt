@@ -45,6 +45,8 @@ rapid_test_suite(daq_tests
     daq/backend_test.cpp
     daq/session_test.cpp
     daq/trial_file_test.cpp
+    daq/usb_backend_test.cpp
+    daq/usb_protocol_test.cpp
     ${daq_comedi_tests}
   NOT_BUILT
     ${daq_tests_not_built}
@@ -108,6 +110,8 @@ foreach(suite daq_tests ident_tests robots_tests store_tests app_tests)
   add_dependencies(${suite} rapid)
 endforeach()
 
+# The USB bench firmware in simavr with the simulated bench in the loop (label hil).
+add_subdirectory(hil)
 if(RAPID_BUILD_BENCHMARKS)
   add_subdirectory(bench)
   # The identification bias study (docs/identification.md): a program, not a test.
