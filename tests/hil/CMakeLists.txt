@@ -20,7 +20,8 @@ include(GoogleTest)
 add_executable(hil_tests hil_test.cpp hil_cli_test.cpp)
 target_link_libraries(hil_tests PRIVATE rapid_hil GTest::gtest GTest::gtest_main GTest::gmock)
 target_compile_definitions(hil_tests PRIVATE RAPID_FIRMWARE_ELF="${RAPID_FIRMWARE_ELF}"
-                                             RAPID_BINARY="$<TARGET_FILE:rapid>")
+                                             RAPID_BINARY="$<TARGET_FILE:rapid>"
+                                             RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 rapid_target_defaults(hil_tests)
 add_dependencies(hil_tests firmware rapid)
 # Real time: each test runs the simulated bench at the wall clock's pace.
@@ -33,6 +34,7 @@ gtest_discover_tests(
 # The USB bench's figures (docs/acquisition.md): a program run by hand, not a test.
 add_executable(usb_bench_study usb_bench_study.cpp)
 target_link_libraries(usb_bench_study PRIVATE rapid_hil)
-target_compile_definitions(usb_bench_study PRIVATE RAPID_FIRMWARE_ELF="${RAPID_FIRMWARE_ELF}")
+target_compile_definitions(usb_bench_study PRIVATE RAPID_FIRMWARE_ELF="${RAPID_FIRMWARE_ELF}"
+                                                   RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 rapid_target_defaults(usb_bench_study)
 add_dependencies(usb_bench_study firmware)
