@@ -16,7 +16,8 @@ Json jsonDocument(std::string_view name) {
 void putEstimate(Json& j, std::string_view key, const ident::ParameterEstimate& e) {
   const std::string k(key);
   j[k] = numberOrNull(e.value);
-  j[k + "_se"] = numberOrNull(e.se);
+  // An estimate that is not a number (not identified) has no standard error either.
+  j[k + "_se"] = std::isfinite(e.value) ? numberOrNull(e.se) : Json(nullptr);
 }
 
 void putEstimate(Json& j, std::string_view key, const std::optional<ident::ParameterEstimate>& e) {

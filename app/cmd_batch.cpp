@@ -20,6 +20,7 @@
 #include <cstdio>
 #include <deque>
 #include <iterator>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -60,6 +61,11 @@ constexpr const char* kBatchDescription =
     "|0.6745*(x - median)/max(MAD, 0.5% of median)| > 3.5; with --spec, each motor's deviation "
     "from the spec (%).\n"
     "J and c are J_E and c_M when every result used a rig calibration (--rig), else J_S, c_S.\n\n"
+    "--validate: each identification is also checked on every other trial of the same motor in\n"
+    "the batch (free-run simulation from that trial's voltage, MATLAB-compare fit of speed and\n"
+    "current, one-step balance RMS; see rapid identify --validate). Every check is stored beside\n"
+    "its identification; a speed fit below 90 %, or far below the identification's own, is\n"
+    "flagged POOR in the summary (the exit code does not change).\n\n"
     "A bad file is reported on stderr (file and reason) and skipped; the rest go on.\n"
     "  exit 0  every file stored and identified (duplicates count as success)\n"
     "  exit 3  some file was unreadable or malformed (not stored)\n"
@@ -75,6 +81,7 @@ struct BatchOptions {
   unsigned jobs = 1;
   enum class Output { kText, kJson, kCsv } output = Output::kText;
   ident::FitMethod method = ident::FitMethod::kWeighted;
+  bool validate = false;  ///< check each identification on the motor's other trials
 };
 
 /// nullopt after --help. @throws UsageError.
@@ -93,7 +100,12 @@ std::optional<BatchOptions> parseBatch(const QStringList& args) {
   const QCommandLineOption spec_opt("spec", "motor parameter file to compare against",
                                     "motor.json");
   const QCommandLineOption method_opt("method", "weighted (default) or paper", "METHOD");
-  parser.addOptions({lot_opt, rig_opt, jobs_opt, json_opt, csv_opt, db_opt, spec_opt, method_opt});
+  const QCommandLineOption validate_opt(
+      "validate",
+      "check each identification on every other trial of the same motor in the batch (stored; "
+      "poor ones flagged in the summary)");
+  parser.addOptions(
+      {lot_opt, rig_opt, jobs_opt, json_opt, csv_opt, db_opt, spec_opt, method_opt, validate_opt});
   if (!parseOrHelp(parser, args, "batch")) return std::nullopt;
   BatchOptions o;
   for (const auto& a : parser.positionalArguments()) o.inputs.push_back(a.toStdString());
@@ -103,6 +115,7 @@ std::optional<BatchOptions> parseBatch(const QStringList& args) {
   o.rig_path = textValue(parser, rig_opt);
   o.spec_path = textValue(parser, spec_opt);
   o.db_path = textValue(parser, db_opt);
+  o.validate = parser.isSet(validate_opt);
   requireExclusive(parser, json_opt, csv_opt);
   if (parser.isSet(json_opt)) o.output = BatchOptions::Output::kJson;
   if (parser.isSet(csv_opt)) o.output = BatchOptions::Output::kCsv;
@@ -114,6 +127,13 @@ std::optional<BatchOptions> parseBatch(const QStringList& args) {
     o.method = ident::fitMethodFromString(choiceValue(parser, method_opt, kMethods));
   }
   return o;
+}
+
+/// The options every trial of the batch is identified with (completed by its metadata).
+ident::FitOptions batchFitOptions(const BatchOptions& o, const daq::Trial& trial) {
+  ident::FitOptions fit_options;
+  fit_options.method = o.method;
+  return fitOptionsForTrial(trial, fit_options, false);
 }
 
 /// What the whole batch shares, each read once: the rig calibration (with the exact bytes the
@@ -182,6 +202,8 @@ struct FileOutcome {
   Outcome outcome = Outcome::kStored;
   std::string reason;
   std::optional<std::int64_t> trial_id{}, result_id{};
+  std::string motor_serial{};             ///< of a stored trial
+  std::optional<ident::FitReport> fit{};  ///< the identification this batch stored
 };
 
 /// Bounded multi-producer, single-consumer queue.
@@ -254,10 +276,7 @@ void identifyFile(Item& item, const BatchOptions& o,
     return;
   }
   try {
-    ident::FitOptions fit_options;
-    fit_options.method = o.method;
-    const IdentifyResult r =
-        identifyTrial(trial, fitOptionsForTrial(trial, fit_options, false), rig ? &*rig : nullptr);
+    const IdentifyResult r = identifyTrial(trial, batchFitOptions(o, trial), rig ? &*rig : nullptr);
     IdentificationRecord rec;
     rec.fit = r.fit;
     rec.own = r.own;
@@ -337,6 +356,10 @@ const char* outcomeName(Outcome o) {
   return "?";
 }
 
+struct ValidationCounts {
+  std::size_t run = 0, poor = 0, failed = 0;
+};
+
 /// What the batch did, file by file.
 struct BatchResult {
   std::vector<FileOutcome> outcomes;  ///< missing inputs first, then the files in input order
@@ -344,6 +367,7 @@ struct BatchResult {
   std::size_t samples = 0;  ///< rows of every stored trial
   unsigned workers = 0;
   double elapsed_s = 0.0;
+  std::optional<ValidationCounts> validations;  ///< with --validate
   [[nodiscard]] std::size_t count(Outcome o) const {
     return static_cast<std::size_t>(std::count_if(
         outcomes.begin(), outcomes.end(), [o](const FileOutcome& f) { return f.outcome == o; }));
@@ -406,6 +430,8 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
       in.source_name = item.path.filename().string();
       in.source_bytes.assign(item.reader->bytes());
       in.trial = item.trial;
+      out.motor_serial = item.trial->metadata.motorSerial();
+      if (item.identification) out.fit = item.identification->fit;
       in.identification = std::move(item.identification);
       in.rig.reset();
       if (in.identification && inputs.rig_record && in.identification->own) {
@@ -442,6 +468,63 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
                          std::make_move_iterator(in_order.end()));
 }
 
+/// rapid batch --validate: every identification this batch stored is checked on every other
+/// trial of the same motor (motor_serial) in the batch, and each check is stored beside it.
+/// The trials are read again one motor at a time, so a lot never sits in memory whole.
+ValidationCounts validateLot(Store& store, const std::vector<FileOutcome>& outcomes,
+                             const BatchOptions& o) {
+  std::map<std::string, std::vector<std::size_t>> by_serial;
+  for (std::size_t i = 0; i < outcomes.size(); ++i) {
+    if (outcomes[i].trial_id && outcomes[i].outcome != Outcome::kMalformed) {
+      by_serial[outcomes[i].motor_serial].push_back(i);
+    }
+  }
+  ValidationCounts counts;
+  for (const auto& [serial, members] : by_serial) {
+    const bool any_fit = std::any_of(members.begin(), members.end(),
+                                     [&](std::size_t i) { return outcomes[i].fit.has_value(); });
+    if (members.size() < 2 || !any_fit) continue;
+    std::vector<std::optional<daq::Trial>> trials(members.size());
+    for (std::size_t a = 0; a < members.size(); ++a) {
+      try {
+        trials[a] = daq::readTrialFile(outcomes[members[a]].file);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "rapid batch: %s: cannot read it again to validate: %s\n",
+                     outcomes[members[a]].file.c_str(), e.what());
+      }
+    }
+    for (std::size_t a = 0; a < members.size(); ++a) {
+      const FileOutcome& est = outcomes[members[a]];
+      if (!est.fit || !est.result_id || !trials[a]) continue;
+      const ident::FitOptions options = batchFitOptions(o, *trials[a]);
+      for (std::size_t b = 0; b < members.size(); ++b) {
+        const FileOutcome& val = outcomes[members[b]];
+        if (b == a || !trials[b] || trials[b]->metadata.trialKind() != daq::TrialKind::kSweep ||
+            trials[b]->metadata.aborted()) {
+          continue;
+        }
+        store::ValidationRecord rec;
+        rec.identification_id = *est.result_id;
+        rec.trial_id = val.trial_id;
+        rec.source_name = std::filesystem::path(val.file).filename().string();
+        try {
+          rec.report = ident::validateMotor(*est.fit, options, fitInputOf(*trials[a]),
+                                            fitInputOf(*trials[b]));
+        } catch (const std::exception& e) {
+          ++counts.failed;
+          std::fprintf(stderr, "rapid batch: validation of %s on %s not possible: %s\n",
+                       est.file.c_str(), val.file.c_str(), e.what());
+          continue;
+        }
+        store.addValidation(rec);
+        ++counts.run;
+        counts.poor += rec.report.poor;
+      }
+    }
+  }
+  return counts;
+}
+
 void printBatchResult(const BatchOptions& o, const BatchResult& r,
                       const std::optional<LotSummary>& summary) {
   if (o.output == BatchOptions::Output::kJson) {
@@ -463,6 +546,10 @@ void printBatchResult(const BatchOptions& o, const BatchResult& r,
     doc["elapsed_s"] = r.elapsed_s;
     doc["samples"] = r.samples;
     doc["jobs"] = r.workers;
+    doc["validations"] = r.validations ? Json{{"run", r.validations->run},
+                                              {"poor", r.validations->poor},
+                                              {"not_possible", r.validations->failed}}
+                                       : Json(nullptr);
     doc["summary"] = summary ? lotSummaryJson(*summary) : Json(nullptr);
     printJson(doc);
   } else if (summary) {
@@ -494,6 +581,7 @@ void batch(const BatchOptions& o) {
     importFiles(store, files, o, inputs, result);
     result.elapsed_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (o.validate) result.validations = validateLot(store, result.outcomes, o);
     const auto results = store.results({.lot = o.lot});
     if (!results.empty()) {
       summary = summarizeLot(o.lot, results, inputs.spec ? &*inputs.spec : nullptr, o.spec_path);
@@ -512,6 +600,12 @@ void batch(const BatchOptions& o) {
                static_cast<double>(result.samples) / result.elapsed_s, result.workers,
                result.count(Outcome::kStored), result.count(Outcome::kDuplicate),
                result.count(Outcome::kNotIdentified), result.count(Outcome::kMalformed));
+  if (const auto& v = result.validations) {
+    std::fprintf(stderr,
+                 "rapid batch: %zu validation(s) on other trials of the same motor: %zu poor, "
+                 "%zu not possible\n",
+                 v->run, v->poor, v->failed);
+  }
   printBatchResult(o, result, summary);
   if (const std::size_t bad = result.count(Outcome::kMalformed)) {
     throw InvalidInput(std::to_string(bad) + " input(s) malformed or missing, not stored");

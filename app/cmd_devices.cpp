@@ -10,8 +10,10 @@
 
 #include "app/cli.h"
 #include "app/cli_json.h"
-#include "daq/backend_comedi.h"
+#include "app/data_dir.h"
+#include "daq/backend_usb.h"
 #include "daq/channel_map.h"
+#include "daq/comedi.h"
 
 namespace rapid::app {
 
@@ -22,13 +24,19 @@ constexpr const char* kDevicesDescription =
     "--channel-map, say whether each fits it (subdevice types, channels, ranges) and how a\n"
     "100 Hz run would be paced: 'command' (the board's own sample clock, a comedi command\n"
     "tested but not started) or 'software' (clock_nanosleep; the reason is given). A map that\n"
-    "asks for \"pacing\": \"command\" does not fit a board that cannot run one.\n\n"
-    "  rapid devices [--channel-map electrical/channel-maps/ni-pci-6221.json]\n\n"
+    "asks for \"pacing\": \"command\" does not fit a board that cannot run one.\n"
+    "Then the USB serial devices (/dev/ttyACM*, /dev/ttyUSB*): each is opened (which resets an\n"
+    "Arduino) and asked HELLO; a USB bench answers with its firmware, protocol version and\n"
+    "board, and is 'ready' if this rapid speaks its protocol.\n\n"
+    "  rapid devices [--channel-map ni-pci-6221]\n\n"
+    "--channel-map is a channel map file or the name of one in <data>/channel-maps/ (<data>:\n"
+    "$RAPID_DATA_DIR, else <prefix>/share/rapid beside <prefix>/bin/rapid).\n"
     "--json prints one object (schema rapid-devices, docs/cli-json.md).";
 
 struct DevicesOptions {
   std::string channel_map;  ///< empty: list only
   std::string dev_dir = "/dev";
+  double usb_timeout_s = 3.0;  ///< how long each USB device has to answer HELLO
   bool json = false;
 };
 
@@ -38,19 +46,49 @@ std::optional<DevicesOptions> parseDevices(const QStringList& args) {
   parser.setApplicationDescription(kDevicesDescription);
   parser.addHelpOption();
   const QCommandLineOption map_opt("channel-map", "channel map to check the boards against",
-                                   "FILE");
+                                   "FILE|NAME");
   const QCommandLineOption dev_dir_opt("dev-dir", "directory to scan (default /dev)", "DIR",
                                        "/dev");
+  const QCommandLineOption usb_timeout_opt(
+      "usb-timeout", "seconds to wait for each USB device's answer (default 3)", "S");
   const QCommandLineOption json_opt("json", "print JSON");
-  parser.addOptions({map_opt, dev_dir_opt, json_opt});
+  parser.addOptions({map_opt, dev_dir_opt, usb_timeout_opt, json_opt});
   if (!parseOrHelp(parser, args, "devices")) return std::nullopt;
   requireNoPositional(parser);
-  return DevicesOptions{textValue(parser, map_opt), textValue(parser, dev_dir_opt),
-                        parser.isSet(json_opt)};
+  DevicesOptions o;
+  o.channel_map = textValue(parser, map_opt);
+  o.dev_dir = textValue(parser, dev_dir_opt);
+  if (parser.isSet(usb_timeout_opt)) {
+    o.usb_timeout_s = numberValue(parser, usb_timeout_opt, base::Range::leftOpen(0.0, 60.0));
+  }
+  o.json = parser.isSet(json_opt);
+  return o;
+}
+
+Json usbDevicesJson(const std::vector<daq::UsbDeviceInfo>& found) {
+  Json list = Json::array();
+  for (const auto& d : found) {
+    Json e;
+    e["path"] = d.path.string();
+    e["error"] = d.info ? Json(nullptr) : Json(d.error);
+    if (d.info) {
+      const daq::usb::Info& i = *d.info;
+      e["firmware"] = i.firmwareVersion();
+      e["protocol"] = i.protocol;
+      e["mcu"] = i.mcuName();
+      e["board_id"] = i.board_id == 0xFFFF ? Json(nullptr) : Json(i.board_id);
+      e["tick_clock_hz"] = i.tick_clock_hz;
+      e["duty_steps"] = static_cast<unsigned>(i.pwm_top) + 1U;
+    }
+    e["compatible"] = d.info && d.compatible;
+    list.push_back(e);
+  }
+  return list;
 }
 
 Json devicesJson(const DevicesOptions& o, const std::optional<daq::ChannelMap>& map,
-                 const std::vector<daq::ComediDeviceInfo>& devices) {
+                 const std::vector<daq::ComediDeviceInfo>& devices,
+                 const std::vector<daq::UsbDeviceInfo>& usb_devices) {
   Json doc = jsonDocument("devices");
   doc["dev_dir"] = o.dev_dir;
   doc["channel_map"] = map ? Json(map->source) : Json(nullptr);
@@ -69,19 +107,12 @@ Json devicesJson(const DevicesOptions& o, const std::optional<daq::ChannelMap>& 
     list.push_back(e);
   }
   doc["devices"] = list;
+  doc["usb_devices"] = usbDevicesJson(usb_devices);
   return doc;
 }
 
-void listDevices(const DevicesOptions& o) {
-  std::optional<daq::ChannelMap> map;
-  if (!o.channel_map.empty()) map = daq::readChannelMap(o.channel_map);
-  std::vector<daq::ComediDeviceInfo> devices;
-  try {
-    devices = daq::listComediDevices(daq::realComediApi(), map, o.dev_dir);
-  } catch (const daq::DeviceError& e) {
-    throw DeviceFault(e.what());
-  }
-  if (o.json) return printJson(devicesJson(o, map, devices));
+void printComediDevices(const DevicesOptions& o, const std::optional<daq::ChannelMap>& map,
+                        const std::vector<daq::ComediDeviceInfo>& devices) {
   if (devices.empty()) {
     std::printf(
         "no comedi devices found (%s/comedi*): is a board plugged in and its driver\n"
@@ -109,6 +140,52 @@ void listDevices(const DevicesOptions& o) {
     }
   }
   if (map && !any_fit) std::printf("no device fits the channel map %s\n", map->source.c_str());
+}
+
+void printUsbDevices(const std::vector<daq::UsbDeviceInfo>& found, const std::string& dev_dir) {
+  if (found.empty()) {
+    std::printf("no USB serial devices found (%s/ttyACM*, %s/ttyUSB*)\n", dev_dir.c_str(),
+                dev_dir.c_str());
+    return;
+  }
+  for (const auto& d : found) {
+    if (!d.info) {
+      std::printf("%s: %s\n", d.path.c_str(), d.error.c_str());
+      continue;
+    }
+    const daq::usb::Info& i = *d.info;
+    const std::string board = i.board_id == 0xFFFF ? std::string("board id unset")
+                                                   : "board id " + std::to_string(i.board_id);
+    std::printf("%s: rapid USB bench, firmware %s (protocol %d), %s, %s", d.path.c_str(),
+                i.firmwareVersion().c_str(), i.protocol, i.mcuName().c_str(), board.c_str());
+    if (d.compatible) {
+      std::printf(", tick clock %u Hz, %u duty steps: ready\n",
+                  static_cast<unsigned>(i.tick_clock_hz), static_cast<unsigned>(i.pwm_top + 1U));
+    } else {
+      std::printf(
+          ": NOT usable, this rapid speaks protocol %d: flash the firmware that comes "
+          "with it (electrical/firmware: make flash)\n",
+          daq::usb::protocolVersion());
+    }
+  }
+}
+
+void listDevices(const DevicesOptions& o) {
+  std::optional<daq::ChannelMap> map;
+  if (!o.channel_map.empty()) {
+    map = daq::readChannelMap(findDataFile(o.channel_map, "channel-maps").value_or(o.channel_map));
+  }
+  std::vector<daq::ComediDeviceInfo> devices;
+  try {
+    devices = daq::findComediDevices(map, o.dev_dir);
+  } catch (const daq::DeviceError& e) {
+    throw DeviceFault(e.what());
+  }
+  const std::vector<daq::UsbDeviceInfo> usb_devices =
+      daq::listUsbDevices(o.dev_dir, o.usb_timeout_s);
+  if (o.json) return printJson(devicesJson(o, map, devices, usb_devices));
+  printComediDevices(o, map, devices);
+  printUsbDevices(usb_devices, o.dev_dir);
 }
 
 }  // namespace

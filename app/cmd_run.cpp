@@ -1,4 +1,5 @@
-// rapid run: acquire one identification sweep on the simulated bench or a comedi board, stream
+// rapid run: acquire one identification sweep on the simulated bench, a comedi board or the USB
+// bench, stream
 // the trial file, then identify it.
 
 #include <QCommandLineParser>
@@ -13,10 +14,12 @@
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/cmd_run_common.h"
+#include "app/data_dir.h"
 #include "app/rig_file.h"
 #include "base/format.h"
-#include "daq/backend_comedi.h"
 #include "daq/backend_sim.h"
+#include "daq/backend_usb.h"
+#include "daq/comedi.h"
 #include "daq/session.h"
 #include "daq/sweep.h"
 #include "robots/motor_file.h"
@@ -29,11 +32,15 @@ constexpr const char* kRunDescription =
     "Acquire one identification sweep (section 4.5) at 100 Hz, stream it to a trial file, then\n"
     "identify it.\n\n"
     "  rapid run --motor maxon-amax22-64 --serial A22-003 --bolts 4 --nuts 0 --out t.csv\n"
-    "  rapid run --backend comedi --device /dev/comedi0 --channel-map electrical/channel-maps/"
-    "ni-pci-6221.json ...\n\n"
-    "--motor is a motor parameter file or the name of one in fixtures/motors/. With the sim\n"
-    "backend (default) the bench is simulated from it and runs as fast as possible; --realtime\n"
-    "paces it at the sample rate. Hardware is always paced: by the board's own sample clock (a\n"
+    "  rapid run --backend comedi --device /dev/comedi0 --channel-map ni-pci-6221 ...\n"
+    "  rapid run --backend usb --device /dev/ttyACM0 ...   (the Arduino Mega USB bench)\n\n"
+    "--motor is a motor parameter file or the name of one in <data>/motors/, --channel-map a\n"
+    "channel map or the name of one in <data>/channel-maps/ (for usb: a USB bench file or the "
+    "name\n"
+    "of one in <data>/usb-bench/, default arduino-mega2560), where <data> is $RAPID_DATA_DIR,\n"
+    "else <prefix>/share/rapid beside <prefix>/bin/rapid. With the sim backend (default) the\n"
+    "bench is simulated from the motor file and runs as fast as possible; --realtime paces it\n"
+    "at the sample rate. Hardware is always paced: by the board's own sample clock (a\n"
     "comedi command) when the channel map's \"pacing\" allows it and the board can, else by\n"
     "clock_nanosleep on absolute deadlines; the trial's 'pacing' metadata says which.\n"
     "Software-paced runs should use --rt-priority: over 10 minutes on an idle 2-vCPU VM it gave\n"
@@ -43,20 +50,19 @@ constexpr const char* kRunDescription =
     "--json prints the summary and the identification as one object (schema rapid-run,\n"
     "docs/cli-json.md).";
 
-const std::filesystem::path kSourceDir = RAPID_SOURCE_DIR;
-
 struct RunOptions {
-  std::string backend = "sim";  ///< "sim" | "comedi"
-  std::string device = "/dev/comedi0";
-  std::string channel_map;  ///< required with comedi
-  std::string motor;        ///< file, or a name in fixtures/motors
+  std::string backend = "sim";  ///< "sim" | "comedi" | "usb"
+  std::string device;           ///< empty: /dev/comedi0 (comedi), /dev/ttyACM0 (usb)
+  /// The comedi channel map (required with comedi) or the USB bench file, resolved to a path.
+  std::string channel_map;
+  std::string motor;  ///< file, or a name in <data>/motors
   std::string serial;
   int bolts = 0;
   int nuts = 0;
   double duration_s = 60.0;
   std::filesystem::path out = "trial.csv";
-  std::filesystem::path rig = kSourceDir / "fixtures/rig/rapid-rig.json";
-  bool rig_given = false;  ///< on hardware only a rig the user names is used for J_E, c_M
+  std::filesystem::path rig;  ///< default <data>/rig/rapid-rig.json
+  bool rig_given = false;     ///< on hardware only a rig the user names is used for J_E, c_M
   bool realtime = false;
   bool identify = true;
   bool json = false;
@@ -72,19 +78,23 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromUtf8(kRunDescription));
   parser.addHelpOption();
-  const QCommandLineOption backend_opt("backend", "sim (default) or comedi", "NAME", "sim");
-  const QCommandLineOption device_opt("device", "comedi device (default /dev/comedi0)", "DEV");
-  const QCommandLineOption map_opt("channel-map", "comedi channel map (electrical/channel-maps/)",
-                                   "FILE");
-  const QCommandLineOption motor_opt("motor", "motor parameter file or fixtures/motors name",
+  const QCommandLineOption backend_opt("backend", "sim (default), comedi or usb", "NAME", "sim");
+  const QCommandLineOption device_opt(
+      "device", "comedi device (default /dev/comedi0) or USB serial port (default /dev/ttyACM0)",
+      "DEV");
+  const QCommandLineOption map_opt(
+      "channel-map",
+      "comedi channel map (a file, or a name in <data>/channel-maps/); for usb the USB bench file "
+      "(a file, or a name in <data>/usb-bench/; default arduino-mega2560)",
+      "FILE|NAME");
+  const QCommandLineOption motor_opt("motor", "motor parameter file or <data>/motors name",
                                      "NAME|FILE");
   const QCommandLineOption serial_opt("serial", "serial number of the motor under test", "S");
   const QCommandLineOption bolts_opt("bolts", "bolts on the disc (0-8)", "N");
   const QCommandLineOption nuts_opt("nuts", "nuts on the bolts", "M");
   const QCommandLineOption duration_opt("duration", "sweep duration in s (default 60)", "S");
   const QCommandLineOption out_opt("out", "trial file to write (default trial.csv)", "FILE");
-  const QCommandLineOption rig_opt("rig", "rig file for the sim disc (default fixtures/rig)",
-                                   "FILE");
+  const QCommandLineOption rig_opt("rig", "rig file for the sim disc (default <data>/rig)", "FILE");
   const QCommandLineOption realtime_opt("realtime", "pace the sim backend at 100 Hz");
   const QCommandLineOption seed_opt("seed", "sim noise seed (default 1)", "N");
   const QCommandLineOption max_current_opt("max-current", "abort above this |current| (A, 3)", "A");
@@ -104,12 +114,25 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
   requireNoPositional(parser);
 
   RunOptions o;
-  static constexpr std::string_view kBackends[] = {"sim", "comedi"};
+  static constexpr std::string_view kBackends[] = {"sim", "comedi", "usb"};
   o.backend = choiceValue(parser, backend_opt, kBackends);
   if (parser.isSet(device_opt)) o.device = textValue(parser, device_opt);
-  o.channel_map = textValue(parser, map_opt);
+  const std::string map = textValue(parser, map_opt);
+  if (o.backend == "usb") {
+    const std::string bench = map.empty() ? std::string("arduino-mega2560") : map;
+    const auto found = findDataFile(bench, "usb-bench");
+    if (!found) {
+      throw UsageError("--channel-map '" + bench + "': no such USB bench file, and not a name in " +
+                       (dataDir() / "usb-bench").string() +
+                       " (known:" + knownDataNames("usb-bench") + ")");
+    }
+    o.channel_map = found->string();
+  } else {
+    o.channel_map = findDataFile(map, "channel-maps").value_or(map).string();
+  }
   if (o.backend == "comedi" && o.channel_map.empty()) {
-    throw UsageError("--backend comedi needs --channel-map FILE (see electrical/channel-maps/)");
+    throw UsageError("--backend comedi needs --channel-map FILE|NAME (known:" +
+                     knownDataNames("channel-maps") + ")");
   }
   o.motor = textValue(parser, motor_opt);
   if (o.motor.empty()) throw UsageError("--motor NAME|FILE is required");
@@ -124,7 +147,8 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
     o.duration_s = numberValue(parser, duration_opt, base::Range::positive());
   if (parser.isSet(out_opt)) o.out = textValue(parser, out_opt);
   o.rig_given = parser.isSet(rig_opt);
-  if (o.rig_given) o.rig = textValue(parser, rig_opt);
+  o.rig = o.rig_given ? std::filesystem::path(textValue(parser, rig_opt))
+                      : dataDir() / "rig" / "rapid-rig.json";
   o.realtime = parser.isSet(realtime_opt);
   o.identify = !parser.isSet(no_identify_opt);
   o.json = parser.isSet(json_opt);
@@ -149,41 +173,11 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
   return o;
 }
 
-/// `name` as a file, else fixtures/motors/<name>.json. @throws UsageError listing the names.
+/// `name` as a file, else <data>/motors/<name>.json. @throws UsageError listing the names.
 std::filesystem::path resolveMotor(const std::string& name) {
-  if (std::filesystem::exists(name)) return name;
-  const std::filesystem::path dir = kSourceDir / "fixtures" / "motors";
-  const auto candidate = dir / (name + ".json");
-  if (std::filesystem::exists(candidate)) return candidate;
-  std::string known;
-  std::error_code ec;
-  for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
-    if (e.path().extension() == ".json") {
-      known += ' ';  // appended piecewise: GCC 12 -Wrestrict false positive on " " + string
-      known += e.path().stem().string();
-    }
-  }
-  throw UsageError("--motor '" + name + "': no such file, and not a name in " + dir.string() +
-                   " (known:" + (known.empty() ? " none" : known) + ")");
-}
-
-/// The simulated bench from the motor file and the rig: J_S = J_E + J_disc(bolts, nuts)
-/// (eq. 2.9), c_S = c_M + α + β·J_disc (eq. 2.11); stiction defaults to 1.3·c_M on the motor side.
-daq::BenchPlantParameters plantFor(const robots::MotorParameters& m,
-                                   const ident::RigCalibration& rig, int bolts, int nuts,
-                                   double supply_v) {
-  daq::BenchPlantParameters p;
-  p.r_ohm = m.r_ohm.value;
-  p.k_nm_per_a = m.k_nm_per_a.value;
-  if (m.inductance_h) p.inductance_h = *m.inductance_h;
-  const double disc_friction_nm = rig.discFrictionNm(bolts, nuts);
-  p.js_kgm2 = m.je_kgm2.value + rig.discInertiaKgm2(bolts, nuts);
-  p.b_nm_s = m.b_nm_s.value;
-  p.cs_nm = m.cm_nm.value + disc_friction_nm;
-  p.stiction_nm = m.stiction_nm.value_or(1.3 * m.cm_nm.value) + disc_friction_nm;
-  if (p.stiction_nm < p.cs_nm) p.stiction_nm = p.cs_nm;
-  p.supply_nominal_v = supply_v;
-  return p;
+  if (auto found = findDataFile(name, "motors")) return *found;
+  throw UsageError("--motor '" + name + "': no such file, and not a name in " +
+                   (dataDir() / "motors").string() + " (known:" + knownDataNames("motors") + ")");
 }
 
 /// What a run is set up from, read once: the motor file, the rig (sim, or named on hardware).
@@ -219,15 +213,24 @@ daq::SweepOptions sweepOptions(const RunOptions& o, double supply_v) {
 std::unique_ptr<daq::Backend> makeBackend(const RunOptions& o, const RunInputs& in) {
   if (o.backend == "sim") {
     daq::SimBackendOptions so;
-    so.plant = plantFor(in.motor, *in.rig, o.bolts, o.nuts, in.supply_v);
+    so.plant = simulatedBenchPlant(in.motor, *in.rig, o.bolts, o.nuts, in.supply_v);
     so.seed = o.seed;
     so.source = in.motor_path.string();
     so.description = "simulated " + in.motor.model;
     return std::make_unique<daq::SimBackend>(so);
   }
+  if (o.backend == "usb") {
+    daq::UsbBackendOptions uo;
+    uo.bench = daq::readUsbBenchFile(o.channel_map);
+    try {
+      return std::make_unique<daq::UsbBackend>(o.device.empty() ? "/dev/ttyACM0" : o.device, uo);
+    } catch (const std::invalid_argument& e) {
+      throw InvalidInput("--channel-map " + o.channel_map + ": " + e.what());
+    }
+  }
   const daq::ChannelMap map = daq::readChannelMap(o.channel_map);
   try {
-    return std::make_unique<daq::ComediBackend>(o.device, map, daq::realComediApi());
+    return daq::makeComediBackend(o.device.empty() ? "/dev/comedi0" : o.device, map);
   } catch (const daq::DeviceError& e) {
     throw DeviceFault(e.what());
   }
@@ -276,10 +279,18 @@ void run(const RunOptions& o) {
       runTrialSession(*backend, duties, runMetadata(o, in, sweep), o.out, so, progress);
 
   RunFinish finish;
+  finish.document = jsonDocument("run");
+  // The USB bench's link: its own line (stderr after an abort), or `usb_link` with --json.
+  if (const auto* usb = dynamic_cast<const daq::UsbBackend*>(backend.get())) {
+    if (o.json) {
+      finish.document["usb_link"] = usbLinkJson(usb->linkStats());
+    } else {
+      printUsbLink("rapid run", usb->linkStats(), report.aborted());
+    }
+  }
   finish.identify = o.identify;
   finish.rig = in.rig ? &*in.rig : nullptr;
   finish.json = o.json;
-  finish.document = jsonDocument("run");
   finish.document["backend"] = o.backend;
   finish.document["motor"] = in.motor.model;
   finish.document["motor_file"] = in.motor_path.string();

@@ -35,6 +35,23 @@ struct sigaction g_old_term {};
 
 }  // namespace
 
+daq::BenchPlantParameters simulatedBenchPlant(const robots::MotorParameters& m,
+                                              const ident::RigCalibration& rig, int bolts, int nuts,
+                                              double supply_v) {
+  daq::BenchPlantParameters p;
+  p.r_ohm = m.r_ohm.value;
+  p.k_nm_per_a = m.k_nm_per_a.value;
+  if (m.inductance_h) p.inductance_h = *m.inductance_h;
+  const double disc_friction_nm = rig.discFrictionNm(bolts, nuts);
+  p.js_kgm2 = m.je_kgm2.value + rig.discInertiaKgm2(bolts, nuts);
+  p.b_nm_s = m.b_nm_s.value;
+  p.cs_nm = m.cm_nm.value + disc_friction_nm;
+  p.stiction_nm = m.stiction_nm.value_or(1.3 * m.cm_nm.value) + disc_friction_nm;
+  if (p.stiction_nm < p.cs_nm) p.stiction_nm = p.cs_nm;
+  p.supply_nominal_v = supply_v;
+  return p;
+}
+
 StopSignalGuard::StopSignalGuard() {
   g_stop_signal.store(0);
   struct sigaction sa {};
@@ -134,6 +151,32 @@ daq::SessionReport runTrialSession(daq::Backend& backend, std::span<const double
   }
 }
 
+void printUsbLink(const char* command, const daq::UsbLinkStats& link, bool aborted) {
+  std::FILE* out = aborted ? stderr : stdout;
+  std::fprintf(out,
+               "%s: link: %zu frames, %zu lost (the trial's gaps), %zu host packets refused by "
+               "the device; device tick latency up to %d us",
+               command, link.frames, link.lost_ticks, link.device_rx_errors,
+               link.max_tick_latency_us);
+  if (link.min_level >= 0) {
+    std::fprintf(out, "; duty queue at least %d ticks ahead", link.min_level);
+  }
+  if (link.encoder_errors > 0) {
+    std::fprintf(out, "; %zu skipped encoder states (2 counts lost each)", link.encoder_errors);
+  }
+  std::fprintf(out, "\n");
+}
+
+Json usbLinkJson(const daq::UsbLinkStats& link) {
+  return {{"frames", link.frames},
+          {"bad_frames", link.bad_frames},
+          {"lost_ticks", link.lost_ticks},
+          {"device_rx_errors", link.device_rx_errors},
+          {"encoder_errors", link.encoder_errors},
+          {"min_queue_ticks", link.min_level >= 0 ? Json(link.min_level) : Json(nullptr)},
+          {"max_tick_latency_us", link.max_tick_latency_us}};
+}
+
 namespace {
 
 /// The run summary keys of docs/cli-json.md, identification null until there is one.
@@ -141,6 +184,7 @@ void putRunSummary(Json& doc, const daq::SessionReport& report) {
   const auto& t = report.timing;
   doc["trial_file"] = report.out.string();
   doc["rows"] = report.rows;
+  doc["lost_ticks"] = report.lost_ticks;
   if (report.aborted()) {
     doc["aborted"] = {{"kind", std::string(daq::toString(report.abort_kind))},
                       {"reason", report.abort_reason}};
@@ -161,6 +205,11 @@ void putRunSummary(Json& doc, const daq::SessionReport& report) {
 void printRunSummary(const daq::SessionReport& report) {
   const auto& t = report.timing;
   std::printf("wrote %s: %zu rows\n", report.out.c_str(), report.rows);
+  if (report.lost_ticks > 0) {
+    std::printf(
+        "%zu readings lost on the way: the trial has gaps there (the motor got every duty)\n",
+        report.lost_ticks);
+  }
   if (t.paced) {
     std::printf(
         "timing%s: %zu ticks, lateness p50 %.3f ms, p99 %.3f ms, max %.3f ms; %zu late "

@@ -10,10 +10,20 @@
 #include <string>
 
 #include "app/cli_json.h"
+#include "daq/backend_usb.h"
+#include "daq/bench_model.h"
 #include "daq/session.h"
 #include "ident/rig.h"
+#include "robots/motor_file.h"
 
 namespace rapid::app {
+
+/// The simulated bench from the motor file and the rig: J_S = J_E + J_disc(bolts, nuts)
+/// (eq. 2.9), c_S = c_M + α + β·J_disc (eq. 2.11); stiction defaults to 1.3·c_M on the motor side.
+/// The sim backend's plant, and the plant of the USB bench's simulator (tests/hil/).
+daq::BenchPlantParameters simulatedBenchPlant(const robots::MotorParameters& m,
+                                              const ident::RigCalibration& rig, int bolts, int nuts,
+                                              double supply_v);
 
 /// Installs SIGINT/SIGTERM handlers that only store the signal number in an atomic (the session
 /// polls it); restores the previous handlers on destruction.
@@ -74,5 +84,12 @@ struct RunFinish {
 /// @throws RunAborted / DeviceFault for an aborted run (after its JSON, with --json), Refused or
 ///         InvalidInput when the saved trial cannot be identified (the message says where it is).
 void finishRun(const daq::SessionReport& report, RunFinish finish);
+
+/// The USB bench's link over the run (frames, losses, the queue's margin), on stdout after a
+/// completed run, on stderr after an abort.
+void printUsbLink(const char* command, const daq::UsbLinkStats& link, bool aborted);
+
+/// The same link as the `usb_link` object of `rapid run --json` (docs/cli-json.md).
+Json usbLinkJson(const daq::UsbLinkStats& link);
 
 }  // namespace rapid::app

@@ -2,11 +2,14 @@
 // The one acquisition-device interface. comedi hardware, a replayed recording and the simulated
 // bench are ordinary implementations; the session (daq/session.h) never asks which one it runs.
 //
-// Life cycle:  configure() → start() → { read(); write(duty); } per tick → stop().
-// Row k of a trial is read() at tick k followed by write(duty_k) (zero-order hold, daq/sample.h).
+// Life cycle:  configure() → [planDuties(all)] → start() → { read(); write(duty); } per tick →
+// stop(). Row k of a trial is read() at tick k followed by write(duty_k) (zero-order hold,
+// daq/sample.h). A device that keeps its own clock and applies duties itself at its ticks (the
+// USB bench, daq/backend_usb.h) is fed ahead of time from planDuties(); others ignore it.
 
 #include <cstddef>
 #include <optional>
+#include <span>
 #include <stdexcept>
 #include <string>
 
@@ -22,6 +25,15 @@ class DeviceError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// read() for a tick whose reading was lost on the way (a frame with a bad CRC) while the
+/// device carried on: the tick happened and the device applies its duty regardless. The caller
+/// records no row for it (the trial shows a gap, daq/trial_file.h) and still writes the tick's
+/// duty. The message names the device and the tick.
+class SampleLost : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 struct DeviceCapabilities {
   std::string backend;      ///< "sim", "replay", "comedi"
   std::string device;       ///< what was opened: /dev/comedi0, a motor file, a trial file
@@ -33,8 +45,18 @@ struct DeviceCapabilities {
   /// next sample and stamps it on that clock, so the session does not sleep. Decided by
   /// configure(): ask again after it.
   bool hardware_paced = false;
+  /// The device applies each duty on its own clock from a queue it holds and stops the motor
+  /// itself when the host falls behind (the USB bench: duties run out, a duty too late), and
+  /// read() throws DeviceError when the stream stalls (its own timeout). How late the host
+  /// reads is then reported, not a reason to abort: the device's stop is the guard, and its
+  /// clock need not be the host's (a simulated device runs at its own pace).
+  bool device_guards_lateness = false;
   double max_sample_rate_hz = 0.0;  ///< 0 = no limit
   int encoder_cpr = 2500;           ///< counts per revolution before x4 quadrature
+  /// The device applies duty as round(duty·steps)/steps (its PWM resolution); 0 = continuous.
+  /// The session rounds the sequence to it before the run, so the trial records the duty the
+  /// motor got. Decided by configure(): ask again after it.
+  int duty_steps = 0;
   /// Replay: the recording's rate and length. The session refuses a different rate or a longer
   /// duty sequence before the first tick.
   std::optional<double> fixed_sample_rate_hz;
@@ -55,11 +77,17 @@ class Backend {
   [[nodiscard]] virtual DeviceCapabilities capabilities() const = 0;
   /// Checks and configures the device. @throws DeviceError; the motor has not moved.
   virtual void configure(const AcquisitionConfig& config) = 0;
+  /// The whole duty sequence, when it is known before the run (a sweep): called after
+  /// configure() and before start(). write() is then called once per tick with exactly these
+  /// values, in order. A closed-loop caller, whose duties depend on what it reads, does not call
+  /// it: write() alone carries the duties then. The backend keeps its own copy.
+  /// @throws DeviceError (e.g. a sequence the device cannot take).
+  virtual void planDuties(std::span<const double> duties) { (void)duties; }
   /// Motor off, current offset zeroed, counters armed; the next read() is time 0.
   /// @throws DeviceError.
   virtual void start() = 0;
   /// Samples the sensors now (time_s on the device's clock since start; duty left 0).
-  /// @throws DeviceError.
+  /// @throws DeviceError; SampleLost for a tick whose reading did not arrive.
   [[nodiscard]] virtual Sample read() = 0;
   /// Applies `duty` in [-1, 1] until the next read(). @throws DeviceError.
   virtual void write(double duty) = 0;

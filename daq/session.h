@@ -2,9 +2,13 @@
 // The acquisition session: the 100 Hz loop over a duty sequence on any Backend, streaming the
 // trial file as it goes, with the safety limits (written here once) and the abort path.
 //
-// Per tick k:  wait for deadline k (software-paced runs only; absolute-time clock_nanosleep, so
-// lateness never accumulates) → check the stop flag → s = read() → check limits on s →
-// write(duty_k) → append row (s, duty_k) → flush every flush_interval_s.
+// Before the first tick the sequence is rounded to the device's duty resolution, if it has one
+// (DeviceCapabilities::duty_steps), and the backend gets all of it (Backend::planDuties: a device
+// with its own clock is fed ahead). Per tick k:  wait for deadline k (software-paced runs only;
+// absolute-time clock_nanosleep, so lateness never accumulates) → check the stop flag →
+// s = read() → check limits on s → write(duty_k) → append row (s, duty_k) → flush every
+// flush_interval_s. A reading lost on the way (Backend's SampleLost) is counted, its duty still
+// written, and no row appended: the trial shows the gap.
 //
 // Two kinds of paced run, told apart by DeviceCapabilities::hardware_paced after start():
 //  * software-paced (hardware without a sample clock of its own, or --realtime): the loop sleeps
@@ -16,7 +20,8 @@
 //    than its best the host got scan k, and so how late duty_k went out).
 // Either way a tick more than 0.5 ms late is "late", one a whole period or more late is "missed",
 // and a read that takes longer than stall_timeout_s or is later than that is a stalled stream
-// (for the hardware clock: later than the minimum so far).
+// (for the hardware clock: later than the minimum so far). A device that guards its own
+// lateness and stalls (DeviceCapabilities::device_guards_lateness) is not judged so.
 // On a limit, a device error, a stalled data stream or a stop request (SIGINT/SIGTERM, polled
 // through an atomic the app's handler sets) the backend is stopped FIRST (duty 0), then the file
 // is closed as a valid trial marked `aborted: <reason>` (daq/trial_file.h, TrialStreamWriter).
@@ -86,6 +91,7 @@ struct TickTiming {
 struct SessionReport {
   std::filesystem::path out;
   std::size_t rows = 0;
+  std::size_t lost_ticks = 0;  ///< readings lost on the way (gaps in the trial)
   AbortKind abort_kind = AbortKind::kNone;
   std::string abort_reason;  ///< as recorded in the file's `aborted:` line
   TickTiming timing;

@@ -351,6 +351,8 @@ TEST_F(JsonCli, DevicesListsWhatItFinds) {
   const Json n = parseDocument(none, "rapid-devices");
   EXPECT_TRUE(n["devices"].empty());
   EXPECT_TRUE(n["channel_map"].is_null());
+  ASSERT_TRUE(n["usb_devices"].is_array());
+  EXPECT_TRUE(n["usb_devices"].empty());
   // A file that is not a comedi device: listed, with why it could not be opened.
   std::ofstream(dir_ / "comedi0") << "not a device";
   const auto plain = run({"devices", "--dev-dir", dir_.string()});

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <bit>
 #include <chrono>
 #include <csignal>
@@ -37,11 +38,19 @@ class FakeBackend final : public Backend {
   std::filesystem::path watch_out;  ///< the session's final output path
   /// A board with its own sample clock (a comedi command): read() returns scan k stamped
   /// k·10 ms; with `board_clock_sleeps` it blocks until that scan is due (plus `delay` at
-  /// tick `delay_at`).
+  /// tick `delay_at`), scan k at k·`board_period` of wall time (a clock slower than its stamps).
   bool board_clock = false;
   bool board_clock_sleeps = false;
+  std::chrono::milliseconds board_period{10};
+  bool guards_lateness = false;  ///< DeviceCapabilities::device_guards_lateness
   std::optional<std::size_t> delay_at;
   std::chrono::milliseconds delay{25};
+
+  std::vector<std::size_t> lose_at;  ///< ticks whose reading is lost on the way
+  int duty_steps = 0;
+  std::vector<double> planned;
+  bool planned_configured_not_started = false;
+  bool started = false;
 
   std::vector<double> written;
   double duty_now = 0.0;
@@ -56,22 +65,32 @@ class FakeBackend final : public Backend {
     c.encoder_cpr = 2500;
     c.needs_wall_clock = board_clock;
     c.hardware_paced = board_clock;
+    c.device_guards_lateness = guards_lateness;
+    c.duty_steps = duty_steps;
     return c;
   }
   void configure(const AcquisitionConfig&) override {
     if (fail_configure) throw DeviceError("fake0: no such device");
     configured = true;
   }
+  void planDuties(std::span<const double> duties) override {
+    planned.assign(duties.begin(), duties.end());
+    planned_configured_not_started = configured && !started;
+  }
   void start() override {
     if (fail_start) throw DeviceError("fake0: counter would not arm");
+    started = true;
   }
   Sample read() override {
     const std::size_t k = tick_;
     if (fail_read_at && k == *fail_read_at) throw DeviceError("fake0: read error (EIO)");
+    if (std::find(lose_at.begin(), lose_at.end(), k) != lose_at.end()) {
+      throw SampleLost("fake0: the frame of tick " + std::to_string(k) + " was lost");
+    }
     if (stall_at && k == *stall_at) std::this_thread::sleep_for(stall_for);
     if (board_clock_sleeps) {
       if (k == 0) clock_start_ = std::chrono::steady_clock::now();
-      auto due = clock_start_ + std::chrono::milliseconds(10 * k);
+      auto due = clock_start_ + board_period * static_cast<long>(k);
       if (delay_at && k == *delay_at) due += delay;
       std::this_thread::sleep_until(due);
     }
@@ -167,6 +186,49 @@ TEST_F(SessionTest, CompletedRunWritesEveryTickAndStopsTheMotor) {
   EXPECT_EQ(t.metadata.get("encoder_cpr"), "2500");
   EXPECT_EQ(t.metadata.discBolts(), 4);
   EXPECT_FALSE(std::filesystem::exists(dir_ / "trial.csv.partial"));
+}
+
+TEST_F(SessionTest, TheWholeSequenceIsPlannedBeforeTheMotorStarts) {
+  const auto duties = ramp(50);
+  const SessionReport r = runSession(fake_, duties, userMetadata(), out_, SessionOptions{});
+  EXPECT_FALSE(r.aborted());
+  EXPECT_EQ(fake_.planned, duties);
+  EXPECT_TRUE(fake_.planned_configured_not_started);
+  EXPECT_EQ(fake_.written, duties);  // and still written tick by tick
+}
+
+TEST_F(SessionTest, DutiesAreRoundedToTheDevicesResolutionAndRecordedAsApplied) {
+  const auto duties = ramp(50);
+  fake_.duty_steps = 500;
+  const SessionReport r = runSession(fake_, duties, userMetadata(), out_, SessionOptions{});
+  EXPECT_FALSE(r.aborted());
+  ASSERT_EQ(fake_.written.size(), duties.size());
+  const Trial t = readTrialFile(out_);
+  for (std::size_t k = 0; k < duties.size(); ++k) {
+    EXPECT_EQ(fake_.written[k], std::round(duties[k] * 500.0) / 500.0);
+    EXPECT_LE(std::abs(fake_.written[k] - duties[k]), 0.5 / 500.0 + 1e-15);
+    EXPECT_EQ(t.duty[k], fake_.written[k]);
+  }
+  EXPECT_EQ(fake_.planned, fake_.written);
+}
+
+TEST_F(SessionTest, ALostReadingIsAGapAndItsDutyIsStillWritten) {
+  const auto duties = ramp(50);
+  fake_.lose_at = {10, 11, 30};
+  const SessionReport r = runSession(fake_, duties, userMetadata(), out_, SessionOptions{});
+  EXPECT_FALSE(r.aborted()) << r.abort_reason;
+  EXPECT_EQ(r.lost_ticks, 3U);
+  EXPECT_EQ(r.rows, 47U);
+  EXPECT_EQ(fake_.written, duties);  // the device applies tick 10's duty whether we heard it
+  const Trial t = readTrialFile(out_);
+  ASSERT_EQ(t.size(), 47U);
+  ASSERT_EQ(t.gaps.size(), 2U);
+  EXPECT_NEAR(t.gaps[0].gap_s, 0.03, 1e-12);  // rows 9 then 12
+  EXPECT_NEAR(t.gaps[1].gap_s, 0.02, 1e-12);
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const auto k = static_cast<std::size_t>(std::lround(t.time_s[i] / 0.01));
+    EXPECT_EQ(t.duty[i], duties[k]) << "row " << i << " must carry the duty of its own tick";
+  }
 }
 
 TEST_F(SessionTest, CurrentLimitStopsFirstAndRecordsTheTrippingRowWithDutyZero) {
@@ -322,6 +384,31 @@ TEST_F(SessionTest, AHardwareClockedStreamThatFallsBehindIsAStall) {
   o.stall_timeout_s = 0.05;
   expectAbortedCleanly(runSession(fake_, ramp(20), userMetadata(), out_, o), AbortKind::kStall,
                        "data stream stalled: tick 5 arrived");
+}
+
+TEST_F(SessionTest, AHardwareClockThatDriftsBehindIsAStallUnlessTheDeviceGuardsIt) {
+  // Scans stamped 10 ms apart that arrive 14 ms apart: no single read is slow, but the host
+  // falls 4 ms further behind every tick, 0.1 s after 25 ticks.
+  fake_.board_clock = true;
+  fake_.board_clock_sleeps = true;
+  fake_.board_period = std::chrono::milliseconds(14);
+  SessionOptions o;
+  o.stall_timeout_s = 0.1;
+  expectAbortedCleanly(runSession(fake_, ramp(40), userMetadata(), out_, o), AbortKind::kStall,
+                       "s later than the board's clock allows");
+  // A device that stops the motor itself when the host is late (the USB bench's queue): the
+  // same drift is measured and reported, and the run completes.
+  FakeBackend guarded;
+  guarded.board_clock = true;
+  guarded.board_clock_sleeps = true;
+  guarded.board_period = std::chrono::milliseconds(14);
+  guarded.guards_lateness = true;
+  guarded.stall_at = 20;  // and one read that takes 150 ms: the device's own timeout judges it
+  guarded.stall_for = std::chrono::milliseconds(150);
+  const SessionReport r = runSession(guarded, ramp(40), userMetadata(), out_, o);
+  EXPECT_FALSE(r.aborted()) << r.abort_reason;
+  EXPECT_EQ(r.rows, 40U);
+  EXPECT_GE(r.timing.max_s, 0.1);
 }
 
 TEST_F(SessionTest, HardwareClockLatenessIsMeasuredAgainstTheFastestDelivery) {
