@@ -18,9 +18,10 @@ declare -A valid=(
   [rig_file]="fixtures/rig"
   [rig_params]="mechanical"
   [channel_map]="electrical/channel-maps"
+  [usb_protocol]=""
 )
 failed=()
-for target in trial_file motor_file rig_file rig_params channel_map; do
+for target in trial_file motor_file rig_file rig_params channel_map usb_protocol; do
   scratch="build-fuzz/corpus/$target"  # new inputs land here; the committed corpus stays as is
   mkdir -p "$scratch"
   seeds=("tests/fuzz/corpus/$target")

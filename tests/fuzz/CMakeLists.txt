@@ -49,3 +49,4 @@ rapid_fuzz_target(rig_params app/rig_params.cpp app/data_dir.cpp ident/disc_load
 set_source_files_properties(${RAPID_ROOT}/app/data_dir.cpp PROPERTIES COMPILE_DEFINITIONS
                             RAPID_DATA_FROM_BIN="../share/rapid")
 rapid_fuzz_target(channel_map daq/channel_map.cpp)
+rapid_fuzz_target(usb_protocol daq/usb_protocol.cpp)

@@ -116,11 +116,70 @@ channel_maps = {
     "binary-garbage.json": b"{\x00\xff\xfe\"schema\": \x80}",
 }
 
+
+# The USB bench's device-to-host byte stream (daq/usb_protocol.h, electrical/firmware/PROTOCOL.md):
+# COBS frames of type | payload | CRC-16/CCITT-FALSE (little-endian), 0x00-delimited. The first
+# byte of each corpus file is the fuzz target's read-size selector, not part of the stream.
+
+
+def crc16(data):
+    crc = 0xFFFF
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
+            crc &= 0xFFFF
+    return crc
+
+
+def cobs(data):
+    out, block = bytearray(), bytearray()
+    for byte in data:
+        if byte == 0:
+            out += bytes([len(block) + 1]) + block
+            block = bytearray()
+        else:
+            block.append(byte)
+            if len(block) == 254:
+                out += bytes([255]) + block
+                block = bytearray()
+    out += bytes([len(block) + 1]) + block
+    return bytes(out)
+
+
+def frame(packet, corrupt_crc=False):
+    crc = crc16(packet) ^ (0x0101 if corrupt_crc else 0)
+    return cobs(packet + bytes([crc & 0xFF, crc >> 8])) + b"\x00"
+
+
+def tick(n):
+    return bytes([0x84]) + (7).to_bytes(2, "little") + n.to_bytes(4, "little") + \
+        (n * 37).to_bytes(4, "little", signed=True) + bytes(9)
+
+
+info = bytes([0x81, 1, 1, 0, 1, 0, 1, 0]) + bytes(26)
+usb_streams = {
+    "ticks.bin": b"\x03" + b"".join(frame(tick(n)) for n in range(8)),
+    "info-boot-stopped.bin": b"\x01" + frame(info) + frame(bytes([0x86, 1, 2])) +
+    frame(bytes([0x85, 7, 0, 5, 0, 0, 0, 2, 0x10, 0x27])),
+    "bad-crc.bin": b"\x05" + frame(tick(1), corrupt_crc=True) + frame(tick(2)),
+    "truncated-frame.bin": b"\x02" + frame(tick(1))[:9],
+    "overlong-no-delimiter.bin": b"\x10" + bytes(range(1, 256)) * 2 + b"\x00" + frame(tick(3)),
+    "wrong-length-valid-crc.bin": b"\x04" + frame(tick(1)[:-3]) + frame(bytes([0x83, 1, 2])),
+    "unknown-type-valid-crc.bin": b"\x01" + frame(bytes([0x7f, 1, 2, 3])) + frame(bytes([0x01])),
+    "only-delimiters.bin": b"\x00" + b"\x00" * 300,
+    "garbage.bin": bytes((i * 131 + 7) % 256 for i in range(4096)),
+    "error-replies.bin": b"\x06" + b"".join(frame(bytes([0x83, s, c, 0xff, 0xff]))
+                                            for s, c in [(1, 0), (2, 200), (3, 255)]),
+}
+
 for folder, files in [("trial_file", trial), ("motor_file", motor_files), ("rig_file", rig_files),
-                      ("rig_params", params), ("channel_map", channel_maps)]:
+                      ("rig_params", params), ("channel_map", channel_maps),
+                      ("usb_protocol", usb_streams)]:
     d = OUT / folder
     d.mkdir(parents=True, exist_ok=True)
     for name, content in files.items():
         data = content if isinstance(content, bytes) else content.encode()
         (d / name).write_bytes(data)
-print(sum(len(f) for f in [trial, motor_files, rig_files, params, channel_maps]), "files")
+print(sum(len(f) for f in [trial, motor_files, rig_files, params, channel_maps, usb_streams]),
+      "files")
