@@ -98,15 +98,10 @@ MipSimResult simulateMip(const MipModel& plant, const MipController& controller,
   const auto steps = static_cast<long>(std::llround(o.duration_s / h));
   const int substeps = std::max(1, static_cast<int>(std::lround(h / o.rk4_step_s)));
 
-  std::mt19937 rng(o.seed);
-  std::normal_distribution<double> gauss(0.0, 1.0);
+  NoiseSource noise(o.seed);
   ComplementaryFilter comp(o.crossover_rad_s, h);
   LowPass gyro_lp(o.gyro_lowpass_rad_s, h);
-  const double two_pi = 2.0 * 3.14159265358979323846;
-  const double cpr = p.encoder_counts_per_rev;
-  auto encoder = [&](double rel_rad) {
-    return cpr > 0.0 ? std::floor(rel_rad * cpr / two_pi) * two_pi / cpr : rel_rad;
-  };
+  const QuantizedEncoder encoder{p.encoder_counts_per_rev};
 
   Eigen::Vector4d x = Eigen::Vector4d::Zero();
   if (o.scenario == MipScenario::kTilt) x(1) = o.initial_tilt_rad;
@@ -136,13 +131,11 @@ MipSimResult simulateMip(const MipModel& plant, const MipController& controller,
       const double ax = xdd - d * (thdd * std::cos(th) - thd * thd * std::sin(th));
       const double ay = -d * (thdd * std::sin(th) + thd * thd * std::cos(th));
       const double fx = ax, fy = ay + p.gravity_mps2;  // specific force = a − g_vec
-      const double acc_fwd = fx * std::cos(th) + fy * std::sin(th) + o.sensors.accel_bias_mps2 +
-                             o.sensors.accel_noise_mps2 * gauss(rng);
-      const double acc_up =
-          -fx * std::sin(th) + fy * std::cos(th) + o.sensors.accel_noise_mps2 * gauss(rng);
-      const double gyro = thd + o.sensors.gyro_bias_rad_s + o.sensors.gyro_noise_rad_s * gauss(rng);
-      const double acc_angle = std::atan2(acc_fwd, acc_up);
-      const double enc = encoder(x(0) - x(1));
+      const Eigen::Vector2d acc = o.sensors.accel.read(
+          {fx * std::cos(th) + fy * std::sin(th), -fx * std::sin(th) + fy * std::cos(th)}, noise);
+      const double gyro = o.sensors.gyro.read(thd, noise);
+      const double acc_angle = std::atan2(acc(0), acc(1));
+      const double enc = encoder.angleRad(x(0) - x(1));
       if (k == 0) {
         comp.reset(acc_angle);
         gyro_lp.reset(gyro);

@@ -13,6 +13,7 @@
 #include <Eigen/Dense>
 
 #include "robots/mip.h"
+#include "robots/sensors.h"
 
 namespace rapid::robots {
 
@@ -24,12 +25,14 @@ MipScenario parseMipScenario(std::string_view name);
 Integrator parseIntegrator(std::string_view name);
 const char* scenarioName(MipScenario s);
 
+/// The MIP's sensors (section 4.4 models of robots/sensors.h); the wheel encoder's resolution is
+/// MipParameters::encoder_counts_per_rev.
 struct MipSensorModel {
-  double gyro_noise_rad_s = 0.005;  ///< white noise, standard deviation per sample
-  double gyro_bias_rad_s = 0.002;   ///< residual bias after start-up calibration
-  double accel_noise_mps2 = 0.05;   ///< per axis, standard deviation per sample
-  double accel_bias_mps2 = 0.02;    ///< on the chassis forward axis
-  double accel_height_m = 0.05;     ///< sensor position along the chassis from the axle
+  /// White noise 0.005 rad/s per sample; 0.002 rad/s residual bias after start-up calibration.
+  GyroModel gyro{0.005, 0.002};
+  /// 0.05 m/s² per axis per sample; 0.02 m/s² bias on the chassis forward axis (axis 0).
+  AccelerometerModel accel{0.05, Eigen::Vector2d(0.02, 0.0)};
+  double accel_height_m = 0.05;  ///< sensor position along the chassis from the axle
 };
 
 struct MipSimOptions {
