@@ -177,9 +177,20 @@ void EncoderVelocityEstimator::edge(const QuadratureEdge& e) {
     // A reversal: no period spans it, and the average speed since the last edge is zero.
     reversed_ = true;
     like_valid_.fill(false);
+    follow_valid_.fill(false);
+    next_gap_cycles_ = 0.0;
     period_sum_s_ = 0.0;
+    midpoint_sum_s_ = 0.0;
     period_count_ = 0;
   } else if (have_edge_) {
+    follow_t_[last_kind_] = e.t_s;
+    follow_valid_[last_kind_] = true;
+    // The gap after this kind of edge, as a fraction of the cycle, from the previous cycle.
+    next_gap_cycles_ = 0.0;
+    if (like_valid_[like] && follow_valid_[like] && follow_t_[like] > last_like_t_[like] &&
+        follow_t_[like] < e.t_s) {
+      next_gap_cycles_ = (follow_t_[like] - last_like_t_[like]) / (e.t_s - last_like_t_[like]);
+    }
     double period = 0.0;
     bool valid = false;
     if (o_.method == EncoderVelocityMethod::kAnyEdge) {
@@ -191,18 +202,22 @@ void EncoderVelocityEstimator::edge(const QuadratureEdge& e) {
     }
     if (valid && period > 0.0) {
       period_sum_s_ += period;
+      midpoint_sum_s_ += e.t_s - 0.5 * period;
       ++period_count_;
       last_period_s_ = period;
     }
   }
   last_like_t_[like] = e.t_s;
   like_valid_[like] = true;
+  follow_valid_[like] = false;
+  last_kind_ = like;
   last_edge_t_ = e.t_s;
   last_direction_ = direction;
   have_edge_ = true;
 }
 
 double EncoderVelocityEstimator::sample(double t_s) {
+  estimate_t_s_ = t_s;
   if (o_.method == EncoderVelocityMethod::kTickCount) {
     estimate_ = static_cast<double>(count_ - count_at_sample_) * tick_rad_ / o_.sample_time_s;
   } else {
@@ -211,16 +226,22 @@ double EncoderVelocityEstimator::sample(double t_s) {
       const double period =
           o_.average_within_sample ? period_sum_s_ / period_count_ : last_period_s_;
       estimate_ = last_direction_ * span / period;
+      estimate_t_s_ = o_.average_within_sample ? midpoint_sum_s_ / period_count_
+                                               : last_edge_t_ - 0.5 * last_period_s_;
     } else if (reversed_) {
       estimate_ = 0.0;
     } else if (o_.decaying_bound && have_edge_ && t_s > last_edge_t_) {
       // No edge: |ω| < the speed that would have produced the next one (𝓜 < 1).
-      const double bound = tick_rad_ / (t_s - last_edge_t_);
+      const bool known_gap =
+          o_.method == EncoderVelocityMethod::kLikeEdge && next_gap_cycles_ > 0.0;
+      const double gap_rad = known_gap ? next_gap_cycles_ * cycle_rad_ : tick_rad_;
+      const double bound = gap_rad / (t_s - last_edge_t_);
       estimate_ = std::copysign(std::min(std::abs(estimate_), bound), estimate_);
     }
   }
   count_at_sample_ = count_;
   period_sum_s_ = 0.0;
+  midpoint_sum_s_ = 0.0;
   period_count_ = 0;
   reversed_ = false;
   return estimate_;

@@ -10,7 +10,9 @@
 // direction without that error. Reversals give a speed of zero (two opposite edges of one
 // channel: the net displacement since the last edge is zero); when 𝓜 ≥ 2 the periods ending in
 // one sample are averaged; when no edge has come, the estimate is bounded by the speed that
-// would have produced one, which decays as 1/t.
+// would have produced one, which decays as 1/t. Like-edge timing bounds with the gap to the next
+// edge as measured on the previous cycle (so the bound holds on an imperfect encoder too);
+// any-edge timing, which knows no geometry, with the nominal quarter cycle.
 
 #include <array>
 #include <cstdint>
@@ -102,6 +104,11 @@ class EncoderVelocityEstimator {
   double sample(double t_s);
   /// Quadrature ticks counted (4 per cycle), signed.
   [[nodiscard]] long long count() const { return count_; }
+  /// The time the last sample's estimate stands for: the mean midpoint of the periods it
+  /// averaged (a timed speed is the mean over its period, so a causal estimate lags by half of
+  /// it); the sample time itself when no period ended in the sample. For post-processing, which
+  /// can centre the estimates on these times.
+  [[nodiscard]] double estimateTimeS() const { return estimate_t_s_; }
 
  private:
   EncoderVelocityOptions o_;
@@ -116,12 +123,20 @@ class EncoderVelocityEstimator {
   bool have_edge_ = false;
   std::array<double, 4> last_like_t_{};  ///< per edge kind (A rise, A fall, B rise, B fall)
   std::array<bool, 4> like_valid_{};
+  std::array<double, 4> follow_t_{};  ///< time of the edge that followed each kind's last one
+  std::array<bool, 4> follow_valid_{};
+  std::size_t last_kind_ = 0;
+  /// Fraction of a cycle from the latest edge to the next one, measured on the previous cycle
+  /// (0: unknown, the nominal quarter is used).
+  double next_gap_cycles_ = 0.0;
   // Periods that ended in the current sample.
   double period_sum_s_ = 0.0;
+  double midpoint_sum_s_ = 0.0;
   int period_count_ = 0;
   double last_period_s_ = 0.0;
   bool reversed_ = false;
   double estimate_ = 0.0;
+  double estimate_t_s_ = 0.0;
 };
 
 /// The comparison of section 4.2.1 on simulated signals: for each 𝓜, the three methods'

@@ -33,3 +33,9 @@ add_executable(ident_study study/ident_study.cpp)
 target_link_libraries(ident_study PRIVATE rapid_ident rapid_daq)
 rapid_target_defaults(ident_study)
 add_subdirectory(mechanical)
+
+# The encoder-velocity study (docs/estimation.md) and the bench's speed signal
+# (docs/identification.md): a program, not a test.
+add_executable(encoder_study study/encoder_study.cpp)
+target_link_libraries(encoder_study PRIVATE rapid_robots rapid_ident rapid_daq)
+rapid_target_defaults(encoder_study)

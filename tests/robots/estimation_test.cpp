@@ -183,6 +183,28 @@ TEST(EncoderVelocity, ReversalGivesZero) {
   }
 }
 
+TEST(EncoderVelocity, LikeEdgeBoundUsesTheMeasuredGapBelowOneTickPerSample) {
+  // 𝓜 = 0.3 at constant speed on an imperfect encoder: between edges the like-edge estimate is
+  // bounded by the gap measured on the previous cycle, which the true speed respects, so it
+  // holds the measured speed; the nominal quarter-cycle bound of any-edge timing cuts below.
+  const int cpr = 64;
+  const double h = 0.01, w = 0.3 * kPi / (2.0 * h * cpr);
+  auto angle = [&](double t) { return 0.3 + w * t; };
+  auto speed = [&](double) { return w; };
+  const DriveResult like =
+      drive(imperfect(cpr), {EncoderVelocityMethod::kLikeEdge, cpr, h}, 4.0, angle, speed, 1);
+  for (std::size_t i = 100; i < like.estimate.size(); ++i) {
+    EXPECT_NEAR(like.estimate[i], w, 1e-4 * w) << i;
+  }
+  const DriveResult any =
+      drive(imperfect(cpr), {EncoderVelocityMethod::kAnyEdge, cpr, h}, 4.0, angle, speed, 1);
+  double worst = 0.0;
+  for (std::size_t i = 100; i < any.estimate.size(); ++i) {
+    worst = std::max(worst, std::abs(any.estimate[i] / w - 1.0));
+  }
+  EXPECT_GT(worst, 0.1);
+}
+
 TEST(EncoderVelocity, AveragingWithinASampleSmoothsDiscImperfections) {
   // 𝓜 = 12 with random edge positions on the disc: averaging the like-edge periods of a sample
   // cuts the error against using the last period only.
@@ -213,12 +235,13 @@ TEST(EncoderVelocity, DecayingBoundAfterTheShaftStops) {
   auto speed = [&](double t) { return t < 0.2 ? w : 0.0; };
   const DriveResult r =
       drive(imperfect(cpr), {EncoderVelocityMethod::kLikeEdge, cpr, h}, 2.0, angle, speed, 10);
-  const double tick = 2.0 * kPi / (4.0 * cpr);
-  // The last edge came at most one tick period before the stop.
+  // The bound is the measured gap to the next edge (at most 0.35 cycle on this encoder) over
+  // the time since the last edge, which came before the stop.
+  const double largest_gap = 0.35 * 2.0 * kPi / cpr;
   for (std::size_t i = 30; i + 1 < r.estimate.size(); ++i) {
     const double t = static_cast<double>(i + 1) * h;
     EXPECT_LE(r.estimate[i + 1], r.estimate[i] + 1e-12);
-    EXPECT_LE(r.estimate[i], tick / (t - 0.2 - tick / w) + 1e-9);
+    EXPECT_LE(r.estimate[i], largest_gap / (t - 0.2) + 1e-9);
     EXPECT_GT(r.estimate[i], 0.0);
   }
   EXPECT_LT(r.estimate.back(), 0.05 * w);
