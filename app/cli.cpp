@@ -58,7 +58,8 @@ std::span<const Command> commands() {
       {"db", "query the store: motors, trials, results, lots; export a stored trial", &runDb},
       {"export", "export motor parameters as JSON or a C header for firmware", &runExport},
       {"design", "design the LQR balance controller of a mobile inverted pendulum", &runDesign},
-      {"sim", "simulate a robot (mip) in closed loop; trajectory CSV and animation", &runSim},
+      {"sim", "simulate a robot (mip, skysweeper) in closed loop; trajectory CSV, animation",
+       &runSim},
       {"spindown", "calibrate the bare rig (J_B, alpha, beta) from spin-down trials", &runSpindown},
       {"rig", "disc loads: bolt/nut inertia, the 35 loads, a load for a motor", &runRig},
   }};

@@ -55,6 +55,8 @@ int runReplay(const QStringList& args);
 int runDevices(const QStringList& args);
 int runDesign(const QStringList& args);
 int runSim(const QStringList& args);
+/// `rapid sim skysweeper` (cmd_sim_skysweeper.cpp); runSim hands it the arguments.
+int runSimSkySweeper(const QStringList& args);
 int runSpindown(const QStringList& args);
 int runRig(const QStringList& args);
 

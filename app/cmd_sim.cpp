@@ -61,10 +61,18 @@ double number(const QCommandLineParser& p, const QCommandLineOption& o, double l
 }  // namespace
 
 int runSim(const QStringList& args) {
+  if (args.size() > 1 && args.at(1) == QStringLiteral("skysweeper")) {
+    QStringList rest = args;
+    rest.removeAt(1);
+    return runSimSkySweeper(rest);
+  }
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromUtf8(kSimDescription));
   parser.addHelpOption();
-  parser.addPositionalArgument("system", "the system to simulate: mip", "mip");
+  parser.addPositionalArgument("system",
+                               "the system to simulate: mip (this help) or skysweeper (see "
+                               "'rapid sim skysweeper --help')",
+                               "mip");
   const QCommandLineOption motor_opt("motor", "motor file the controller is designed with", "FILE");
   const QCommandLineOption plant_opt("plant-motor", "motor file of the simulated plant", "FILE");
   const QCommandLineOption robot_opt("robot", "eyefling (default), eyefling-literal or mymip",

@@ -2,9 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <iomanip>
 #include <limits>
-#include <sstream>
 #include <stdexcept>
 
 #include "robots/projected_dynamics.h"
@@ -415,32 +413,6 @@ SkySimResult simulateSkySweeper(const SkySweeperModel& model, const SkySimOption
   options.validate();
   Simulation sim(model, options);
   return sim.run();
-}
-
-std::string skyTrajectoryCsv(const SkySimResult& r) {
-  std::ostringstream out;
-  out << std::setprecision(9);
-  out << "t_s,x_m,y_m,theta_rad,gamma_rad,alpha_rad,xd_mps,yd_mps,thetad_rad_s,gammad_rad_s,"
-         "alphad_rad_s,config,commanded,state,duty,coast,motor_torque_nm,lambda1_n,lambda2_n,"
-         "lambda3_n,lambda4_n,clamp1_force_n,clamp2_force_n,eq268_reaction_n,link_force_n,"
-         "energy_j,electrical_energy_j,sensed_separation_rad,sensed_deflection_rad,grasp1,"
-         "grasp2\n";
-  for (const SkySample& s : r.samples) {
-    out << s.t_s;
-    for (int i = 0; i < 5; ++i) out << ',' << s.q(i);
-    for (int i = 0; i < 5; ++i) out << ',' << s.qd(i);
-    out << ',' << clampConfigName(s.config) << ',' << clampConfigName(s.commanded) << ','
-        << r.state_names[static_cast<std::size_t>(s.state)] << ',' << s.motor.duty << ','
-        << (s.motor.coast ? 1 : 0) << ',' << s.motor_torque_nm;
-    for (const double l : s.lambda_n) out << ',' << (std::isnan(l) ? 0.0 : l);
-    out << ',' << s.clamp_force_n[0] << ',' << s.clamp_force_n[1] << ','
-        << (std::isnan(s.printed_reaction_n) ? 0.0 : s.printed_reaction_n) << ','
-        << (std::isnan(s.link_force_n) ? 0.0 : s.link_force_n) << ',' << s.energy_j << ','
-        << s.electrical_energy_j << ',' << s.sensed.separation_rad << ',' << s.sensed.deflection_rad
-        << ',' << (s.sensed.cable_in_grasp[0] ? 1 : 0) << ','
-        << (s.sensed.cable_in_grasp[1] ? 1 : 0) << '\n';
-  }
-  return out.str();
 }
 
 }  // namespace rapid::robots

@@ -90,7 +90,4 @@ struct SkySimResult {
 /// separation; swing-up hanging from clamp 1). @throws std::invalid_argument for bad options.
 SkySimResult simulateSkySweeper(const SkySweeperModel& model, const SkySimOptions& options);
 
-/// CSV with a header, one row per control period; units in the column names.
-std::string skyTrajectoryCsv(const SkySimResult& result);
-
 }  // namespace rapid::robots

@@ -1,10 +1,12 @@
 // Robots benchmarks (run by hand; see docs/benchmarks.md "## Robots"): simulated seconds per wall
-// second of the closed-loop MIP at 1 kHz, and the time of one Riccati solve.
+// second of the closed-loop MIP at 1 kHz and of SkySweeper's maneuvers, the time of one Riccati
+// solve, and one evaluation of SkySweeper's constrained dynamics.
 #include <benchmark/benchmark.h>
 
 #include "robots/control.h"
 #include "robots/mip.h"
 #include "robots/mip_sim.h"
+#include "robots/skysweeper_sim.h"
 
 namespace {
 
@@ -83,6 +85,49 @@ void BM_DesignMipController(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_DesignMipController)->Unit(benchmark::kMicrosecond);
+
+/// One maneuver in closed loop: RK4 at 1 kHz, 100 Hz state machine, potentiometer models.
+void skySweeper(benchmark::State& state, rapid::robots::SkyManeuver maneuver, int cycles) {
+  const rapid::robots::SkySweeperModel model(rapid::robots::skySweeperPrototype());
+  rapid::robots::SkySimOptions o;
+  o.maneuver = maneuver;
+  o.cycles = cycles;
+  double simulated = 0.0;
+  for (auto _ : state) {
+    const auto r = rapid::robots::simulateSkySweeper(model, o);
+    if (!r.reached) state.SkipWithError(r.reason.c_str());
+    simulated += r.duration_s;
+    benchmark::DoNotOptimize(r.samples.back().q);
+  }
+  state.counters["sim_s_per_wall_s"] = benchmark::Counter(simulated, benchmark::Counter::kIsRate);
+}
+void BM_SkySweeperInchworm3(benchmark::State& s) {
+  skySweeper(s, rapid::robots::SkyManeuver::kInchworm, 3);
+}
+void BM_SkySweeperSwingRoll1(benchmark::State& s) {
+  skySweeper(s, rapid::robots::SkyManeuver::kSwingAndRoll, 1);
+}
+void BM_SkySweeperBackflip4(benchmark::State& s) {
+  skySweeper(s, rapid::robots::SkyManeuver::kBackflip, 4);
+}
+BENCHMARK(BM_SkySweeperInchworm3)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SkySweeperSwingRoll1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SkySweeperBackflip4)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+/// M, F, S(q), Ṡν, q̈ and λ once: the right-hand side RK4 calls four times per step.
+void BM_SkySweeperDynamicsRP(benchmark::State& state) {
+  const rapid::robots::SkySweeperModel model(rapid::robots::skySweeperPrototype());
+  const rapid::robots::ClampConfig rp = rapid::robots::parseClampConfig("RP");
+  rapid::robots::SkyVec q, qd;
+  q << 0.0, 0.0, 0.9, 0.1, 3.14159265358979323846 - 0.9;
+  const rapid::robots::SkyBasis s = model.nullSpaceBasis(rp, q);
+  qd = s * Eigen::Vector2d(0.3, 1.2);
+  for (auto _ : state) {
+    auto d = model.dynamics(rp, q, qd, {0.4, false});
+    benchmark::DoNotOptimize(d.qdd);
+  }
+}
+BENCHMARK(BM_SkySweeperDynamicsRP)->Unit(benchmark::kNanosecond);
 
 }  // namespace
 

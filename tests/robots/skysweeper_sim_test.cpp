@@ -6,7 +6,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <sstream>
 #include <string>
 
 namespace rapid::robots {
@@ -99,18 +98,13 @@ TEST(SkySweeperSim, SwingAndRollUsesNoBatteryEnergy) {
   EXPECT_GT(r.travel_m, 0.5);
 }
 
-TEST(SkySweeperSim, TrajectoryCsvHasOneRowPerPeriod) {
-  const SkySimResult r = run(SkyManeuver::kSwingUp, 1);
-  const std::string csv = skyTrajectoryCsv(r);
-  std::istringstream in(csv);
-  std::string header, line;
-  std::getline(in, header);
-  EXPECT_EQ(header.rfind("t_s,x_m,y_m,theta_rad", 0), 0u);
-  std::size_t rows = 0;
-  while (std::getline(in, line)) ++rows;
-  EXPECT_EQ(rows, r.samples.size());
+TEST(SkySweeperSim, OptionsAreValidated) {
   SkySimOptions bad;
   bad.cycles = 0;
+  EXPECT_THROW(simulateSkySweeper(SkySweeperModel(skySweeperPrototype()), bad),
+               std::invalid_argument);
+  bad = SkySimOptions{};
+  bad.potentiometer.adc_bits = 40;
   EXPECT_THROW(simulateSkySweeper(SkySweeperModel(skySweeperPrototype()), bad),
                std::invalid_argument);
 }
