@@ -8,7 +8,7 @@
 
 #include "app/cli.h"
 #include "app/skysweeper_output.h"
-#include "daq/file_io.h"
+#include "base/file.h"
 #include "robots/skysweeper_sim.h"
 
 namespace rapid::app {
@@ -70,7 +70,7 @@ int integer(const QCommandLineParser& p, const QCommandLineOption& o, int lo, in
 
 void writeAtomically(const std::string& path, const std::string& text) {
   try {
-    daq::writeFileAtomically(path, text);
+    base::writeFileAtomically(path, text);
   } catch (const std::exception& e) {
     throw Failure{kExitInvalidInput, e.what()};
   }
