@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "base/check.h"
+
 namespace rapid::robots {
 
 namespace {
@@ -13,11 +15,8 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kTwoPi = 2.0 * kPi;
 
-[[noreturn]] void invalid(const char* owner, const char* field, double value,
-                          const char* expected) {
-  throw std::invalid_argument(std::string(owner) + "::" + field + ": expected " + expected +
-                              ", got " + std::to_string(value));
-}
+using base::Range;
+using base::require;
 
 /// Edge kinds in their order within a cycle (the simulator's indexing).
 constexpr int kARise = 0, kBRise = 1, kAFall = 2, kBFall = 3;
@@ -25,23 +24,22 @@ constexpr int kARise = 0, kBRise = 1, kAFall = 2, kBFall = 3;
 }  // namespace
 
 void QuadratureSignalModel::validate() const {
-  const char* o = "QuadratureSignalModel";
-  if (slots_per_rev < 1) invalid(o, "slots_per_rev", slots_per_rev, ">= 1");
-  if (!(phase_b > 0.0 && phase_b < duty_a)) {
-    invalid(o, "phase_b", phase_b, "in (0, duty_a): A rise, B rise, A fall, B fall in order");
-  }
-  if (!(duty_a < 1.0)) invalid(o, "duty_a", duty_a, "< 1");
-  if (!(duty_b > 0.0 && phase_b + duty_b > duty_a && phase_b + duty_b < 1.0)) {
-    invalid(o, "duty_b", duty_b, "with duty_a < phase_b + duty_b < 1");
-  }
+  const char* o = "QuadratureSignalModel.";
+  require(std::string(o) + "slots_per_rev", slots_per_rev, Range::atLeast(1).integer());
+  // A rise, B rise, A fall, B fall in that order within a cycle.
+  require(std::string(o) + "duty_a", duty_a, Range::leftOpen(0.0, 1.0));
+  require(std::string(o) + "phase_b", phase_b, Range::above(0.0));
+  base::requireThat(phase_b < duty_a, std::string(o) + "phase_b", phase_b,
+                    "< duty_a (B rises before A falls)");
+  require(std::string(o) + "duty_b", duty_b, Range::above(0.0));
+  base::requireThat(phase_b + duty_b > duty_a && phase_b + duty_b < 1.0, std::string(o) + "duty_b",
+                    duty_b, "duty_a < phase_b + duty_b < 1 (B falls after A, within the cycle)");
   const double gaps[] = {phase_b, duty_a - phase_b, phase_b + duty_b - duty_a,
                          1.0 - phase_b - duty_b};
   const double min_gap = *std::min_element(std::begin(gaps), std::end(gaps));
   // Jitter is clipped at ±3σ; edges must not pass each other.
-  if (!(edge_jitter >= 0.0 && 6.0 * edge_jitter < min_gap)) {
-    invalid(o, "edge_jitter", edge_jitter, "in [0, smallest gap between edges / 6)");
-  }
-  if (!(clock_hz >= 0.0) || !std::isfinite(clock_hz)) invalid(o, "clock_hz", clock_hz, ">= 0");
+  require(std::string(o) + "edge_jitter", edge_jitter, Range::rightOpen(0.0, min_gap / 6.0));
+  require(std::string(o) + "clock_hz", clock_hz, Range::nonNegative());
 }
 
 QuadratureSimulator::QuadratureSimulator(const QuadratureSignalModel& model, std::uint32_t seed,
@@ -150,10 +148,8 @@ const char* methodName(EncoderVelocityMethod m) {
 }
 
 void EncoderVelocityOptions::validate() const {
-  if (slots_per_rev < 1) invalid("EncoderVelocityOptions", "slots_per_rev", slots_per_rev, ">= 1");
-  if (!(sample_time_s > 0.0) || !std::isfinite(sample_time_s)) {
-    invalid("EncoderVelocityOptions", "sample_time_s", sample_time_s, "> 0");
-  }
+  require("EncoderVelocityOptions.slots_per_rev", slots_per_rev, Range::atLeast(1).integer());
+  require("EncoderVelocityOptions.sample_time_s", sample_time_s, Range::positive());
 }
 
 EncoderVelocityEstimator::EncoderVelocityEstimator(const EncoderVelocityOptions& options,
@@ -249,18 +245,16 @@ double EncoderVelocityEstimator::sample(double t_s) {
 
 std::vector<EncoderStudyRow> encoderVelocityStudy(const EncoderStudyOptions& o) {
   o.signal.validate();
-  if (!(o.sample_time_s > 0.0))
-    invalid("EncoderStudyOptions", "sample_time_s", o.sample_time_s, "> 0");
-  if (!(o.duration_s > o.settle_s)) {
-    invalid("EncoderStudyOptions", "duration_s", o.duration_s, "> settle_s");
-  }
-  if (!(o.ripple >= 0.0 && o.ripple < 1.0))
-    invalid("EncoderStudyOptions", "ripple", o.ripple, "in [0, 1)");
+  require("EncoderStudyOptions.sample_time_s", o.sample_time_s, Range::positive());
+  require("EncoderStudyOptions.settle_s", o.settle_s, Range::nonNegative());
+  require("EncoderStudyOptions.duration_s", o.duration_s, Range::above(o.settle_s));
+  require("EncoderStudyOptions.ripple", o.ripple, Range::rightOpen(0.0, 1.0));
+  require("EncoderStudyOptions.ripple_hz", o.ripple_hz, Range::nonNegative());
   const int cpr = o.signal.slots_per_rev;
   const double h = o.sample_time_s;
   std::vector<EncoderStudyRow> rows;
   for (const double m : o.ticks_per_sample) {
-    if (!(m > 0.0)) invalid("EncoderStudyOptions", "ticks_per_sample", m, "> 0");
+    require("EncoderStudyOptions.ticks_per_sample", m, Range::positive());
     const double w0 = m * kPi / (2.0 * h * cpr);  // eq. 4.1 solved for ω
     const double wf = kTwoPi * o.ripple_hz;
     const double angle0 = 0.123 * kTwoPi / cpr;  // not on an edge

@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <stdexcept>
-#include <string>
+
+#include "base/check.h"
 
 namespace rapid::robots {
 
@@ -17,18 +17,11 @@ double QuantizedEncoder::angleRad(double true_rad) const {
 }
 
 void PotentiometerModel::validate() const {
-  if (!(travel_rad > 0.0) || !std::isfinite(travel_rad)) {
-    throw std::invalid_argument("PotentiometerModel::travel_rad: expected > 0, got " +
-                                std::to_string(travel_rad));
-  }
-  if (adc_bits < 1 || adc_bits > 24) {
-    throw std::invalid_argument("PotentiometerModel::adc_bits: expected 1..24, got " +
-                                std::to_string(adc_bits));
-  }
-  if (!(noise_lsb >= 0.0) || !std::isfinite(noise_lsb)) {
-    throw std::invalid_argument("PotentiometerModel::noise_lsb: expected >= 0, got " +
-                                std::to_string(noise_lsb));
-  }
+  using base::Range;
+  base::require("PotentiometerModel.travel_rad", travel_rad, Range::positive());
+  base::require("PotentiometerModel.adc_bits", adc_bits, Range::closed(1, 24).integer());
+  base::require("PotentiometerModel.noise_lsb", noise_lsb, Range::nonNegative());
+  base::require("PotentiometerModel.offset_rad", offset_rad, Range::finite());
 }
 
 double PotentiometerModel::lsbRad() const {

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "base/check.h"
 #include "robots/projected_dynamics.h"
 
 namespace rapid::robots {
@@ -18,19 +19,6 @@ template <class S>
 using Vec5T = Eigen::Matrix<S, 5, 1>;
 template <class S>
 using BasisT = Eigen::Matrix<S, 5, Eigen::Dynamic, 0, 5, 5>;
-
-void requirePositive(double v, const char* field) {
-  if (!(v > 0.0) || !std::isfinite(v)) {
-    throw std::invalid_argument(std::string("SkySweeperParameters::") + field +
-                                ": expected > 0, got " + std::to_string(v));
-  }
-}
-void requireNonNegative(double v, const char* field) {
-  if (!(v >= 0.0) || !std::isfinite(v)) {
-    throw std::invalid_argument(std::string("SkySweeperParameters::") + field +
-                                ": expected >= 0, got " + std::to_string(v));
-  }
-}
 
 /// The link swap φ: the coordinates the seed's equations take when clamp 2 is read as clamp 1,
 /// φ(q) = (x_c2, y_c2, α + π, γ + π, θ + π). An involution modulo 2π.
@@ -212,23 +200,24 @@ ConstraintLayout constraintLayout(ClampConfig c) {
 }
 
 void SkySweeperParameters::validate() const {
-  requirePositive(link_mass_kg, "link_mass_kg");
-  requirePositive(half_length_m, "half_length_m");
-  requireNonNegative(link_inertia_kgm2, "link_inertia_kgm2");
-  requirePositive(shaft_inertia_kgm2, "shaft_inertia_kgm2");
-  requirePositive(spring_nm_per_rad, "spring_nm_per_rad");
-  requirePositive(gravity_mps2, "gravity_mps2");
-  requirePositive(stall_torque_nm, "stall_torque_nm");
-  requirePositive(backemf_damping_nm_s, "backemf_damping_nm_s");
-  requireNonNegative(clamp_delay_s, "clamp_delay_s");
-  requirePositive(momentum_kept, "momentum_kept");
-  if (momentum_kept > 1.0) {
-    throw std::invalid_argument("SkySweeperParameters::momentum_kept: expected <= 1, got " +
-                                std::to_string(momentum_kept));
-  }
-  requireNonNegative(rolling_resistance, "rolling_resistance");
-  requirePositive(rolling_speed_scale_mps, "rolling_speed_scale_mps");
-  requirePositive(grasp_window_m, "grasp_window_m");
+  using base::Range;
+  using base::require;
+  require("SkySweeperParameters.link_mass_kg", link_mass_kg, Range::positive());
+  require("SkySweeperParameters.half_length_m", half_length_m, Range::positive());
+  require("SkySweeperParameters.link_inertia_kgm2", link_inertia_kgm2, Range::nonNegative());
+  // J_J > 0: the shaft's coordinate γ has no other inertia.
+  require("SkySweeperParameters.shaft_inertia_kgm2", shaft_inertia_kgm2, Range::positive());
+  require("SkySweeperParameters.spring_nm_per_rad", spring_nm_per_rad, Range::positive());
+  require("SkySweeperParameters.gravity_mps2", gravity_mps2, Range::positive());
+  require("SkySweeperParameters.stall_torque_nm", stall_torque_nm, Range::positive());
+  // ζ > 0: the battery power (σ²/ζ)u² − σuω divides by it.
+  require("SkySweeperParameters.backemf_damping_nm_s", backemf_damping_nm_s, Range::positive());
+  require("SkySweeperParameters.clamp_delay_s", clamp_delay_s, Range::nonNegative());
+  require("SkySweeperParameters.momentum_kept", momentum_kept, Range::leftOpen(0.0, 1.0));
+  require("SkySweeperParameters.rolling_resistance", rolling_resistance, Range::nonNegative());
+  require("SkySweeperParameters.rolling_speed_scale_mps", rolling_speed_scale_mps,
+          Range::positive());
+  require("SkySweeperParameters.grasp_window_m", grasp_window_m, Range::positive());
 }
 
 SkySweeperParameters skySweeperPrototype() {

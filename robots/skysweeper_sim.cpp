@@ -5,6 +5,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "base/check.h"
 #include "robots/projected_dynamics.h"
 
 namespace rapid::robots {
@@ -13,13 +14,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-void requirePositive(double v, const char* field) {
-  if (!(v > 0.0) || !std::isfinite(v)) {
-    throw std::invalid_argument(std::string("SkySimOptions::") + field + ": expected > 0, got " +
-                                std::to_string(v));
-  }
-}
 
 /// A V with both clamps on the cable at separation s: θ = s/2, α = π − θ (section 2.5's
 /// constraint cos θ + cos α = 0 on the branch where the clamps are apart).
@@ -392,20 +386,15 @@ SkySimResult Simulation::run() {
 }  // namespace
 
 void SkySimOptions::validate() const {
-  if (cycles < 1 || cycles > 1000) {
-    throw std::invalid_argument("SkySimOptions::cycles: expected 1..1000, got " +
-                                std::to_string(cycles));
-  }
-  requirePositive(control_period_s, "control_period_s");
-  requirePositive(rk4_step_s, "rk4_step_s");
-  requirePositive(max_duration_s, "max_duration_s");
-  if (!(end_hold_s >= 0.0)) throw std::invalid_argument("SkySimOptions::end_hold_s: expected >= 0");
-  requirePositive(rest_kinetic_energy_j, "rest_kinetic_energy_j");
-  requirePositive(rest_clamp_speed_mps, "rest_clamp_speed_mps");
-  if (max_duration_s > 3600.0) {
-    throw std::invalid_argument("SkySimOptions::max_duration_s: expected <= 3600, got " +
-                                std::to_string(max_duration_s));
-  }
+  using base::Range;
+  using base::require;
+  require("SkySimOptions.cycles", cycles, Range::closed(1, 1000).integer());
+  require("SkySimOptions.control_period_s", control_period_s, Range::positive());
+  require("SkySimOptions.rk4_step_s", rk4_step_s, Range::leftOpen(0.0, control_period_s));
+  require("SkySimOptions.max_duration_s", max_duration_s, Range::leftOpen(0.0, 3600.0));
+  require("SkySimOptions.end_hold_s", end_hold_s, Range::nonNegative());
+  require("SkySimOptions.rest_kinetic_energy_j", rest_kinetic_energy_j, Range::positive());
+  require("SkySimOptions.rest_clamp_speed_mps", rest_clamp_speed_mps, Range::positive());
   potentiometer.validate();
 }
 
