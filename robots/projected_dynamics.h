@@ -8,8 +8,11 @@
 // M q̈ + F = Q + Aᵀλ (eq. 2.63) by Sᵀ gives
 //     SᵀMS ν̇ = Sᵀ(Q − F − M Ṡ ν).                                         (eq. 2.65 completed)
 // The seed's (2.65) and (2.67) carry no SᵀMṠν term: they are exact only where S is constant
-// (eq. 2.17's case). Without it A q̈ ≠ −Ȧ q̇ and the velocity constraint drifts (measured in
-// robots/README.md, test `ProjectedDynamics.OmittingSdotNuViolatesTheConstraint`).
+// along the admissible motions (eq. 2.17's case; also the seed's own S_PR and S_RR, which are
+// constant on their constraint manifolds). Where S varies, q̈ recovered as Sν̇ + Ṡν still keeps
+// the constraints, but ν̇ is wrong and energy is not conserved (docs/skysweeper.md, measured by
+// build/tests/skysweeper_study; tests `ProjectedDynamics.QDependentBasisWithSdotNuEquals…`,
+// `SkySweeper.WithoutTheSdotNuTermTheMirroredSwingDriftsInEnergy`).
 //
 // The core formulas are templates over Eigen expressions so that the same code serves the
 // dynamic-size engine (QDependentNullSpaceConstraint below) and fixed-size platform models (no

@@ -42,3 +42,8 @@ add_subdirectory(mechanical)
 add_executable(encoder_study study/encoder_study.cpp)
 target_link_libraries(encoder_study PRIVATE rapid_robots rapid_ident rapid_daq)
 rapid_target_defaults(encoder_study)
+
+# What the Sdot-nu term is worth (docs/skysweeper.md): a program, not a test.
+add_executable(skysweeper_study study/skysweeper_study.cpp)
+target_link_libraries(skysweeper_study PRIVATE rapid_robots)
+rapid_target_defaults(skysweeper_study)

@@ -1,0 +1,59 @@
+// What the Ṡν term of eq. 2.65 is worth (docs/skysweeper.md): each configuration whose basis
+// depends on q, swung for 1 s with the motor coasting and no rolling resistance, once with the
+// completed equation and once as the seed prints (2.67); energy should stay constant. A program,
+// not a test (tests/robots/skysweeper_test.cpp checks the same at fixed thresholds).
+//
+//   build/tests/skysweeper_study
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "robots/skysweeper.h"
+
+int main() {
+  using namespace rapid::robots;
+  constexpr double kPi = 3.14159265358979323846;
+  const SkySweeperModel m(skySweeperPrototype());
+  const double l = m.parameters().half_length_m;
+  std::printf("| configuration | energy drift over 1 s, eq. 2.65 with SᵀMṠν | as printed (2.67) | "
+              "relative change of q̈ at the start |\n|---|---|---|---|\n");
+  for (const char* name : {"OR", "OP", "RP", "PR", "RR"}) {
+    const ClampConfig c = parseClampConfig(name);
+    SkyVec q;
+    q << 0.0, 0.0, 0.9, 0.0, kPi - 0.5;
+    if (c.clamp1 != ClampState::kOpen) {
+      q(4) = kPi - 0.9;  // both clamps on the cable: the V
+    } else {
+      q(1) = 2.0 * l * (std::cos(q(2)) + std::cos(q(4)));  // hanging from clamp 2
+    }
+    const SkyBasis s = m.nullSpaceBasis(c, q);
+    const SkyVec qd0 = s * Eigen::VectorXd::LinSpaced(s.cols(), 0.5, 2.0);
+    double drift[2] = {0.0, 0.0};
+    for (const bool full : {true, false}) {
+      SkyVec x = q, v = qd0;
+      const double e0 = m.kineticEnergy(x, v) + m.potentialEnergy(x);
+      auto f = [&](const SkyVec& a, const SkyVec& b) {
+        return m.dynamics(c, a, b, {0.0, true}, false, full).qdd;
+      };
+      const double h = 1e-3;  // RK4
+      for (int k = 0; k < 1000; ++k) {
+        const SkyVec a1 = f(x, v);
+        const SkyVec x2 = x + 0.5 * h * v, v2 = v + 0.5 * h * a1;
+        const SkyVec a2 = f(x2, v2);
+        const SkyVec x3 = x + 0.5 * h * v2, v3 = v + 0.5 * h * a2;
+        const SkyVec a3 = f(x3, v3);
+        const SkyVec x4 = x + h * v3, v4 = v + h * a3;
+        const SkyVec a4 = f(x4, v4);
+        x += h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4);
+        v += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+        drift[full ? 0 : 1] = std::max(
+            drift[full ? 0 : 1], std::abs(m.kineticEnergy(x, v) + m.potentialEnergy(x) - e0));
+      }
+    }
+    const SkyVec a = m.dynamics(c, q, qd0, {0.0, true}, false, true).qdd;
+    const SkyVec b = m.dynamics(c, q, qd0, {0.0, true}, false, false).qdd;
+    std::printf("| %s | %.2g J | %.2g J | %.2g |\n", name, drift[0], drift[1],
+                (a - b).norm() / a.norm());
+  }
+  return 0;
+}
