@@ -1,22 +1,28 @@
-// What the Ṡν term of eq. 2.65 is worth (docs/skysweeper.md): each configuration whose basis
-// depends on q, swung for 1 s with the motor coasting and no rolling resistance, once with the
-// completed equation and once as the seed prints (2.67); energy should stay constant. A program,
-// not a test (tests/robots/skysweeper_test.cpp checks the same at fixed thresholds).
+// Two studies of docs/skysweeper.md, a program, not a test:
+// 1. What the Ṡν term of eq. 2.65 is worth: each configuration whose basis depends on q, swung
+//    for 1 s with the motor coasting and no rolling resistance, once with the completed equation
+//    and once as the seed prints (2.67); energy should stay constant
+//    (tests/robots/skysweeper_test.cpp checks the same at fixed thresholds).
+// 2. How much margin the backflip's open-loop swing duties have: the outcome of two flips for a
+//    grid of flip A and flip B duties around the tuned 0.2 and 0.22.
 //
 //   build/tests/skysweeper_study
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 #include <string>
 
 #include "robots/skysweeper.h"
+#include "robots/skysweeper_sim.h"
 
 int main() {
   using namespace rapid::robots;
   constexpr double kPi = 3.14159265358979323846;
   const SkySweeperModel m(skySweeperPrototype());
   const double l = m.parameters().half_length_m;
-  std::printf("| configuration | energy drift over 1 s, eq. 2.65 with SᵀMṠν | as printed (2.67) | "
-              "relative change of q̈ at the start |\n|---|---|---|---|\n");
+  std::printf(
+      "| configuration | energy drift over 1 s, eq. 2.65 with SᵀMṠν | as printed (2.67) | "
+      "relative change of q̈ at the start |\n|---|---|---|---|\n");
   for (const char* name : {"OR", "OP", "RP", "PR", "RR"}) {
     const ClampConfig c = parseClampConfig(name);
     SkyVec q;
@@ -46,14 +52,41 @@ int main() {
         const SkyVec a4 = f(x4, v4);
         x += h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4);
         v += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
-        drift[full ? 0 : 1] = std::max(
-            drift[full ? 0 : 1], std::abs(m.kineticEnergy(x, v) + m.potentialEnergy(x) - e0));
+        drift[full ? 0 : 1] = std::max(drift[full ? 0 : 1],
+                                       std::abs(m.kineticEnergy(x, v) + m.potentialEnergy(x) - e0));
       }
     }
     const SkyVec a = m.dynamics(c, q, qd0, {0.0, true}, false, true).qdd;
     const SkyVec b = m.dynamics(c, q, qd0, {0.0, true}, false, false).qdd;
     std::printf("| %s | %.2g J | %.2g J | %.2g |\n", name, drift[0], drift[1],
                 (a - b).norm() / a.norm());
+  }
+
+  std::printf(
+      "\nBackflip, 2 flips, default sensors: outcome by swing duty (flip A down, flip B "
+      "across)\n\n| A \\ B |");
+  const double duties[] = {0.1, 0.15, 0.2, 0.22, 0.25, 0.3};
+  for (const double b : duties) std::printf(" %.2f |", b);
+  std::printf("\n|---|");
+  for (std::size_t i = 0; i < std::size(duties); ++i) std::printf("---|");
+  std::printf("\n");
+  for (const double a : duties) {
+    std::printf("| %.2f |", a);
+    for (const double b : duties) {
+      SkySimOptions o;
+      o.maneuver = SkyManeuver::kBackflip;
+      o.cycles = 2;
+      o.tuning.flip_swing_duty = a;
+      o.tuning.flip_swing_duty_b = b;
+      const SkySimResult r = simulateSkySweeper(m, o);
+      const char* outcome = r.reached                                             ? "ok"
+                            : r.reason.find("struck") != std::string::npos        ? "struck"
+                            : r.reason.find("folded") != std::string::npos        ? "folded"
+                            : r.reason.find("did not reach") != std::string::npos ? "short"
+                                                                                  : "missed";
+      std::printf(" %s |", outcome);
+    }
+    std::printf("\n");
   }
   return 0;
 }
