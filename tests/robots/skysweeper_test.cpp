@@ -8,8 +8,10 @@
 #include <cmath>
 #include <random>
 
+#include "base/json.h"
 #include "robots/lagrangian.h"
 #include "robots/projected_dynamics.h"
+#include "robots/skysweeper_sim.h"
 
 namespace rapid::robots {
 namespace {
@@ -380,6 +382,46 @@ TEST(SkySweeper, WithoutTheSdotNuTermTheMirroredSwingDriftsInEnergy) {
     worst = std::max(worst, std::abs(model.kineticEnergy(q, qd) + model.potentialEnergy(q) - e0));
   }
   EXPECT_GT(worst, 1e-3) << "J";
+}
+
+double fileValue(const base::JsonValue& parameters, const char* symbol) {
+  return parameters.at(symbol).object().at("value").number();
+}
+
+TEST(SkySweeper, ParametersMatchTheirFile) {
+  // The built-in preset is robots/params/skysweeper*.json, where each number has its source.
+  const SkySweeperParameters p = skySweeperPrototype();
+  const std::string dir = std::string(RAPID_SOURCE_DIR) + "/robots/params/";
+  const auto model = base::readJsonFile(dir + "skysweeper.json");
+  const base::JsonValue mp = model.root().object().at("parameters").object();
+  EXPECT_EQ(fileValue(mp, "m_L"), p.link_mass_kg);
+  EXPECT_EQ(fileValue(mp, "L"), p.half_length_m);
+  EXPECT_EQ(fileValue(mp, "J_L"), p.link_inertia_kgm2);
+  EXPECT_EQ(fileValue(mp, "J_J"), p.shaft_inertia_kgm2);
+  EXPECT_EQ(fileValue(mp, "k"), p.spring_nm_per_rad);
+  EXPECT_EQ(fileValue(mp, "g"), p.gravity_mps2);
+  EXPECT_EQ(fileValue(mp, "sigma"), p.stall_torque_nm);
+  EXPECT_EQ(fileValue(mp, "zeta"), p.backemf_damping_nm_s);
+  EXPECT_EQ(mp.members().size(), 8u);
+  for (const auto& [symbol, entry] : mp.members()) {
+    EXPECT_FALSE(entry.object().at("source").string().empty()) << symbol;
+  }
+  const auto cable = base::readJsonFile(dir + "skysweeper-cable.json");
+  const base::JsonValue cp = cable.root().object().at("parameters").object();
+  EXPECT_EQ(fileValue(cp, "clamp_delay_s"), p.clamp_delay_s);
+  EXPECT_EQ(fileValue(cp, "momentum_kept"), p.momentum_kept);
+  EXPECT_EQ(fileValue(cp, "rolling_resistance"), p.rolling_resistance);
+  EXPECT_EQ(fileValue(cp, "rolling_speed_scale_mps"), p.rolling_speed_scale_mps);
+  EXPECT_EQ(fileValue(cp, "grasp_window_m"), p.grasp_window_m);
+  const SkySimOptions sim;
+  EXPECT_EQ(fileValue(cp, "control_period_s"), sim.control_period_s);
+  EXPECT_NEAR(fileValue(cp, "potentiometer_travel_deg") * kPi / 180.0, sim.potentiometer.travel_rad,
+              1e-15);
+  EXPECT_EQ(fileValue(cp, "adc_bits"), sim.potentiometer.adc_bits);
+  EXPECT_EQ(fileValue(cp, "adc_noise_lsb"), sim.potentiometer.noise_lsb);
+  for (const auto& [symbol, entry] : cp.members()) {
+    EXPECT_FALSE(entry.object().at("source").string().empty()) << symbol;
+  }
 }
 
 TEST(SkySweeper, ParametersAreValidated) {

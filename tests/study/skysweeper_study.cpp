@@ -5,6 +5,7 @@
 //    (tests/robots/skysweeper_test.cpp checks the same at fixed thresholds).
 // 2. How much margin the backflip's open-loop swing duties have: the outcome of two flips for a
 //    grid of flip A and flip B duties around the tuned 0.2 and 0.22.
+// 3. Swing & roll: how far one roll goes for each time clamp 1 pivots before it rolls.
 //
 //   build/tests/skysweeper_study
 #include <cmath>
@@ -87,6 +88,17 @@ int main() {
       std::printf(" %s |", outcome);
     }
     std::printf("\n");
+  }
+
+  std::printf(
+      "\nSwing & roll, one roll: travel by pivot time before clamp 1 rolls\n\n"
+      "| pivot time (s) | travel (m) | reached |\n|---|---|---|\n");
+  for (const double release : {0.3, 0.35, 0.4, 0.45, 0.5, 0.6}) {
+    SkySimOptions o;
+    o.maneuver = SkyManeuver::kSwingAndRoll;
+    o.tuning.roll_release_s = release;
+    const SkySimResult r = simulateSkySweeper(m, o);
+    std::printf("| %.2f | %.3f | %s |\n", release, r.travel_m, r.reached ? "yes" : "no");
   }
   return 0;
 }
