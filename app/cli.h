@@ -59,5 +59,6 @@ int runSim(const QStringList& args);
 int runSimSkySweeper(const QStringList& args);
 int runSpindown(const QStringList& args);
 int runRig(const QStringList& args);
+int runRobot(const QStringList& args);
 
 }  // namespace rapid::app
