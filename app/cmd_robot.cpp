@@ -25,7 +25,9 @@ std::string modelList() {
     for (const auto& n : m.parameter_names) p += (p.empty() ? "" : " ") + n;
     s += "  " + std::string(m.name) + ": " + std::string(m.summary) + "\n    q = (" + q + "), " +
          std::to_string(m.inputs) + " input(s)" +
-         (m.has_contact_cases ? ", --contact NS|T|C|TC" : "") + "\n    parameters: " + p + "\n";
+         (m.has_contact_cases ? ", --contact NS|T|C|TC" : "") +
+         (m.has_configs ? ", --config XY (lambda in the JSON)" : "") + "\n    parameters: " + p +
+         "\n";
   }
   return s;
 }
@@ -59,8 +61,10 @@ int runRobot(const QStringList& args) {
       "signs and units (rad, m, s; u in [-1, 1]). For checking against an independent\n"
       "derivation.\n\n"
       "  rapid robot eval MODEL --params P.json --q v1,v2,... --qd v1,... --u v1,...\n"
-      "                   [--contact NS|T|C|TC] [--json]\n\n"
-      "--json prints {\"model\", \"q_names\", \"M\", \"F\", \"qdd\"}. The parameter file gives\n"
+      "                   [--contact NS|T|C|TC] [--config XY] [--json]\n\n"
+      "--json prints {\"model\", \"q_names\", \"M\", \"F\", \"qdd\"}, and for models with clamp\n"
+      "configurations \"lambda\", the constraint multipliers (N) in the seed's row order (the\n"
+      "forces of the cable on the clamps, docs/skysweeper.md). The parameter file gives\n"
       "exactly the model's symbols (robots/params/*.json are examples, with sources). A state\n"
       "off a holonomic constraint by more than 1e-9 is refused (exit 3).\n\nModels:\n" +
       modelList();
@@ -74,8 +78,10 @@ int runRobot(const QStringList& args) {
   const QCommandLineOption u_opt("u", "duties in [-1, 1], comma-separated", "LIST");
   const QCommandLineOption contact_opt(
       "contact", "stiction case (switchblade-perch): NS (default), T, C or TC", "CASE");
+  const QCommandLineOption config_opt(
+      "config", "clamp configuration (skysweeper): clamp 1 then clamp 2, each O, R or P", "XY");
   const QCommandLineOption json_opt("json", "print JSON");
-  parser.addOptions({params_opt, q_opt, qd_opt, u_opt, contact_opt, json_opt});
+  parser.addOptions({params_opt, q_opt, qd_opt, u_opt, contact_opt, config_opt, json_opt});
   if (const auto done = parseArguments(parser, args, "robot")) return *done;
   try {
     const QStringList pos = parser.positionalArguments();
@@ -102,6 +108,21 @@ int runRobot(const QStringList& args) {
     if (!in.contact.empty() && in.contact != "NS" && in.contact != "T" && in.contact != "C" &&
         in.contact != "TC") {
       throw Failure{kExitUsage, "--contact '" + in.contact + "': expected NS, T, C or TC"};
+    }
+    in.config = parser.value(config_opt).toStdString();
+    if (model->has_configs) {
+      if (in.config.empty()) {
+        throw Failure{kExitUsage,
+                      "--config XY is required for model '" + std::string(model->name) + "'"};
+      }
+      try {
+        (void)robots::parseClampConfig(in.config);
+      } catch (const std::invalid_argument& e) {
+        throw Failure{kExitUsage, std::string("--config: ") + e.what()};
+      }
+    } else if (!in.config.empty()) {
+      throw Failure{kExitUsage, "--config: model '" + std::string(model->name) +
+                                    "' has no clamp configurations"};
     }
     robots::RobotParameterFile params;
     try {
@@ -133,6 +154,7 @@ int runRobot(const QStringList& args) {
       j["M"] = matrixJson(out.m);
       j["F"] = vectorJson(out.f);
       j["qdd"] = vectorJson(out.qdd);
+      if (model->has_configs) j["lambda"] = vectorJson(out.lambda);
       std::printf("%s\n", j.dump(2).c_str());
     } else {
       std::printf("model %s, q = (", std::string(model->name).c_str());
@@ -148,6 +170,10 @@ int runRobot(const QStringList& args) {
       for (Eigen::Index i = 0; i < out.f.size(); ++i) std::printf(" %.10g", out.f(i));
       std::printf("\nqdd =");
       for (Eigen::Index i = 0; i < out.qdd.size(); ++i) std::printf(" %.10g", out.qdd(i));
+      if (model->has_configs) {
+        std::printf("\nlambda =");
+        for (Eigen::Index i = 0; i < out.lambda.size(); ++i) std::printf(" %.10g", out.lambda(i));
+      }
       std::printf("\n");
     }
   } catch (const Failure& f) {

@@ -9,6 +9,7 @@
 #include "app/cli.h"
 #include "app/skysweeper_output.h"
 #include "base/file.h"
+#include "robots/robot_eval.h"
 #include "robots/skysweeper_sim.h"
 
 namespace rapid::app {
@@ -25,7 +26,7 @@ constexpr const char* kDescription =
     "85 % of the momentum.\n\n"
     "  rapid sim skysweeper --maneuver NAME [--cycles N] [--out traj.csv]\n"
     "                       [--animate FILE.html] [--json] [--ideal-sensors] [--seed N]\n"
-    "                       [--max-duration S]\n"
+    "                       [--max-duration S] [--params P.json]\n"
     "  rapid sim skysweeper --maneuver NAME --diagram\n\n"
     "Maneuvers and their end conditions:\n"
     "  inchworm    open the V with clamp 1 pivoting and clamp 2 rolling, swap the clamps,\n"
@@ -41,6 +42,8 @@ constexpr const char* kDescription =
     "The summary reports distance per cycle, time, battery energy, and the peak clamp force\n"
     "while swinging from the multipliers beside eq. 2.68 and the seed's 6.75 N; every sample\n"
     "of the CSV has both. --diagram prints the maneuver's state machine (Mermaid) and exits.\n"
+    "--params: the model's symbols m_L L J_L J_J k g sigma zeta (default: the built-in\n"
+    "prototype, the same as robots/params/skysweeper.json).\n"
     "Exit 4 with the reason when the end condition is not reached; the trajectory and the\n"
     "animation are still written (atomically) for inspection.";
 
@@ -94,8 +97,10 @@ int runSimSkySweeper(const QStringList& args) {
   const QCommandLineOption limit_opt(
       "max-duration", "simulated seconds before the maneuver counts as failed (default 120)", "S",
       "120");
+  const QCommandLineOption params_opt("params", "the model's parameter file (rapid-robot-params)",
+                                      "FILE");
   parser.addOptions({maneuver_opt, cycles_opt, out_opt, anim_opt, json_opt, ideal_opt, seed_opt,
-                     diagram_opt, limit_opt});
+                     diagram_opt, limit_opt, params_opt});
   if (const auto done = parseArguments(parser, args, "sim skysweeper")) return *done;
   try {
     if (!parser.positionalArguments().isEmpty()) {
@@ -131,7 +136,16 @@ int runSimSkySweeper(const QStringList& args) {
       std::printf("%s", m.mermaid().c_str());
       return kExitOk;
     }
-    const robots::SkySweeperModel model(robots::skySweeperPrototype());
+    robots::SkySweeperParameters parameters = robots::skySweeperPrototype();
+    if (parser.isSet(params_opt)) {
+      try {
+        parameters = robots::skySweeperParametersFrom(
+            robots::readRobotParameterFile(parser.value(params_opt).toStdString()));
+      } catch (const std::exception& e) {
+        throw Failure{kExitInvalidInput, e.what()};
+      }
+    }
+    const robots::SkySweeperModel model(parameters);
     const robots::SkySimResult r = robots::simulateSkySweeper(model, cmd.sim);
     if (!cmd.out_csv.empty()) writeAtomically(cmd.out_csv, skyTrajectoryCsv(r));
     if (!cmd.animate_html.empty()) {

@@ -104,6 +104,8 @@ const std::vector<std::string> kPerchNames{
 const std::vector<std::string> kSwitchbotNames{
     "m_P", "m_L", "m_U", "m_B", "J_P",     "J_L",    "J_U",     "J_B",    "L_L",     "L_K",   "L_U",
     "L_H", "L_B", "r",   "g",   "sigma_P", "zeta_P", "sigma_K", "zeta_K", "sigma_H", "zeta_H"};
+const std::vector<std::string> kSkySweeperNames{"m_L", "L", "J_L",   "J_J",
+                                                "k",   "g", "sigma", "zeta"};
 
 SwitchbladeParameters switchbladeFrom(const RobotParameterFile& file,
                                       const std::vector<std::string>& names) {
@@ -211,6 +213,26 @@ SwitchbotParameters switchbotParametersFrom(const RobotParameterFile& file) {
   return p;
 }
 
+SkySweeperParameters skySweeperParametersFrom(const RobotParameterFile& file) {
+  const auto v = exactParameters(file, kSkySweeperNames);
+  SkySweeperParameters p = skySweeperPrototype();
+  p.name = file.name.empty() ? file.source : file.name;
+  p.link_mass_kg = v.at("m_L");
+  p.half_length_m = v.at("L");
+  p.link_inertia_kgm2 = v.at("J_L");
+  p.shaft_inertia_kgm2 = v.at("J_J");
+  p.spring_nm_per_rad = v.at("k");
+  p.gravity_mps2 = v.at("g");
+  p.stall_torque_nm = v.at("sigma");
+  p.backemf_damping_nm_s = v.at("zeta");
+  try {
+    p.validate();
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(file.source + ": " + e.what());
+  }
+  return p;
+}
+
 namespace {
 
 void requireSmall(double residual, const std::string& what) {
@@ -301,6 +323,41 @@ EvalOutput evalSwitchbot7(const RobotParameterFile& params, const EvalInput& in)
   return constrainedEval(model.plant(), in, {});
 }
 
+/// SkySweeper in one clamp configuration (section 2.5): the full M, F of eq. 2.62 and the
+/// constrained q̈ of eq. 2.65 completed with Ṡν, without the cable's rolling resistance (not part
+/// of the seed's model), and the multipliers in the seed's row order.
+EvalOutput evalSkySweeper(const RobotParameterFile& params, const EvalInput& in) {
+  const SkySweeperModel model(skySweeperParametersFrom(params));
+  const ClampConfig c = parseClampConfig(in.config);
+  const SkyVec q = in.q, qd = in.qd;
+  const ConstraintLayout layout = constraintLayout(c);
+  const SkyRows a = model.constraintMatrix(c, q);
+  for (int i = 0; i < layout.count; ++i) {
+    const ConstraintRow& row = layout.rows[static_cast<std::size_t>(i)];
+    const std::string clamp = "clamp " + std::to_string(row.clamp + 1);
+    // A pivot's x is wherever it closed: only its rate is a condition on the state.
+    if (!row.horizontal) {
+      requireSmall(model.clampPosition(row.clamp, q).y(),
+                   clamp + " on the cable (height 0, section 2.5)");
+    }
+    requireSmall(a.row(i).dot(qd), clamp + (row.horizontal ? "'s horizontal" : "'s vertical") +
+                                       " speed 0 (A qd = 0)");
+  }
+  EvalOutput out;
+  out.m = model.massMatrix(q);
+  out.f = model.biasForces(q, qd);
+  SkySweeperDynamics d;
+  try {
+    d = model.dynamics(c, q, qd, {in.u(0), false}, false);
+  } catch (const std::runtime_error& e) {
+    throw std::invalid_argument(std::string("the state is singular for ") + clampConfigName(c) +
+                                ": " + e.what());
+  }
+  out.qdd = d.qdd;
+  out.lambda = d.lambda;
+  return out;
+}
+
 const std::vector<EvalModel>& table() {
   static const std::vector<EvalModel> models{
       {"mip",
@@ -338,6 +395,15 @@ const std::vector<EvalModel>& table() {
        6,
        false,
        &evalSwitchbot7},
+      {"skysweeper",
+       "SkySweeper on a cable (section 2.5), clamp configuration by --config (clamp 1, clamp 2: "
+       "O open, R rolling, P pivoting)",
+       {"x", "y", "theta", "gamma", "alpha"},
+       kSkySweeperNames,
+       1,
+       false,
+       &evalSkySweeper,
+       true},
   };
   return models;
 }
@@ -373,6 +439,17 @@ EvalOutput evaluateModel(const EvalModel& model, const RobotParameterFile& param
   if (!in.contact.empty() && !model.has_contact_cases) {
     throw std::invalid_argument("--contact: model '" + std::string(model.name) +
                                 "' has no stiction cases");
+  }
+  if (!in.config.empty() && !model.has_configs) {
+    throw std::invalid_argument("--config: model '" + std::string(model.name) +
+                                "' has no clamp configurations");
+  }
+  if (model.has_configs) {
+    if (in.config.empty()) {
+      throw std::invalid_argument("--config XY is required for model '" + std::string(model.name) +
+                                  "' (clamp 1 then clamp 2, each O, R or P)");
+    }
+    (void)parseClampConfig(in.config);  // names the bad letters
   }
   return model.evaluate(params, in);
 }

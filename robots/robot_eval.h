@@ -8,7 +8,8 @@
 // unknown one or a missing one is an error naming it.
 //
 // A model plugs into `rapid robot eval` by one entry of `evalModels()` (name, coordinate names,
-// parameter names, input count, whether it has stiction cases, and the evaluation function).
+// parameter names, input count, whether it has stiction cases, the evaluation function, and
+// whether it has clamp configurations, whose constraint multipliers it also returns).
 
 #include <filesystem>
 #include <map>
@@ -20,6 +21,7 @@
 #include <Eigen/Dense>
 
 #include "robots/mip.h"
+#include "robots/skysweeper.h"
 #include "robots/switchblade.h"
 #include "robots/switchbot.h"
 
@@ -49,12 +51,16 @@ SwitchbladeParameters switchbladeVParametersFrom(const RobotParameterFile& file)
 SwitchbladeParameters switchbladeCParametersFrom(const RobotParameterFile& file);
 SwitchbladeParameters switchbladePerchParametersFrom(const RobotParameterFile& file);
 SwitchbotParameters switchbotParametersFrom(const RobotParameterFile& file);
+/// SkySweeper's model symbols (m_L L J_L J_J k g sigma zeta); the cable and clamp quantities the
+/// eval does not use keep skySweeperPrototype()'s values.
+SkySweeperParameters skySweeperParametersFrom(const RobotParameterFile& file);
 
 struct EvalInput {
   Eigen::VectorXd q;
   Eigen::VectorXd qd;
   Eigen::VectorXd u;
   std::string contact;  ///< stiction case for models that have them ("" = default NS)
+  std::string config;   ///< clamp configuration for models that have them (SkySweeper: "PR")
 };
 
 /// M(q) q̈ + F(q, q̇) = Q with q̈ the constrained acceleration under u (duty, saturated).
@@ -62,6 +68,8 @@ struct EvalOutput {
   Eigen::MatrixXd m;
   Eigen::VectorXd f;
   Eigen::VectorXd qdd;
+  /// Constraint multipliers (N) in the seed's row order, for models with configurations.
+  Eigen::VectorXd lambda;
 };
 
 struct EvalModel {
@@ -73,6 +81,7 @@ struct EvalModel {
   bool has_contact_cases = false;
   /// @throws std::invalid_argument for a state violating a constraint beyond 1e-9 (naming it).
   EvalOutput (*evaluate)(const RobotParameterFile& params, const EvalInput& in) = nullptr;
+  bool has_configs = false;  ///< takes --config and returns lambda
 };
 
 /// Every model, in the order `rapid robot eval --help` lists them.

@@ -77,13 +77,17 @@ TEST(RobotEval, EveryModelIsListedWithItsCoordinates) {
   EXPECT_EQ(findEvalModel("switchblade-v")->q_names,
             (std::vector<std::string>{"x", "phi", "alpha", "theta"}));
   EXPECT_EQ(findEvalModel("switchbot4")->parameter_names.size(), 21u);
-  EXPECT_EQ(evalModels().size(), 5u);
+  EXPECT_EQ(findEvalModel("skysweeper")->q_names,
+            (std::vector<std::string>{"x", "y", "theta", "gamma", "alpha"}));
+  EXPECT_TRUE(findEvalModel("skysweeper")->has_configs);
+  EXPECT_FALSE(findEvalModel("switchbot7")->has_configs);
+  EXPECT_EQ(evalModels().size(), 6u);
 }
 
 TEST(RobotEval, MipMatchesTheModelsReducedDynamics) {
   const RobotParameterFile f = readRobotParameterFile(paramsFile("mip-eyefling.json"));
   EvalInput in{Eigen::Vector2d(0.3, 0.1), Eigen::Vector2d(-1.0, 0.5),
-               Eigen::VectorXd::Constant(1, 0.2), ""};
+               Eigen::VectorXd::Constant(1, 0.2), "", ""};
   const EvalOutput out = evaluateModel(*findEvalModel("mip"), f, in);
   const MipModel model(mipParametersFrom(f));
   const Eigen::Vector4d xd = model.derivative(Eigen::Vector4d(0.3, 0.1, -1.0, 0.5), 0.2);
@@ -137,7 +141,8 @@ TEST(RobotEval, PerchingStictionCasesAndConstraintViolations) {
 TEST(RobotEval, SevenDofRefusesAStateOffTheGround) {
   const RobotParameterFile f = readRobotParameterFile(paramsFile("switchbot.json"));
   const EvalModel& m = *findEvalModel("switchbot7");
-  EvalInput in{Eigen::VectorXd::Zero(7), Eigen::VectorXd::Zero(7), Eigen::VectorXd::Zero(6), ""};
+  EvalInput in{Eigen::VectorXd::Zero(7), Eigen::VectorXd::Zero(7), Eigen::VectorXd::Zero(6), "",
+               ""};
   const EvalOutput ok = evaluateModel(m, f, in);
   EXPECT_EQ(ok.m.rows(), 7);
   in.q(2) = 0.1;  // right knee bent alone: the left pulley leaves the ground

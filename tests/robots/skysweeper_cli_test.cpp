@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 #include <string>
 
@@ -84,6 +85,21 @@ TEST_F(SkySweeperCli, AnUnreachedEndConditionExitsFourWithTheReasonAndKeepsTheTr
   EXPECT_NE(r.err.find("no end condition within 1"), std::string::npos) << r.err;
   EXPECT_FALSE(nlohmann::json::parse(r.out)["reached"].get<bool>());
   EXPECT_TRUE(fs::exists(dir_ / "short.csv"));
+}
+
+TEST_F(SkySweeperCli, ParamsFileGivesTheSameRunAsTheBuiltInPrototype) {
+  const std::string file = std::string(RAPID_SOURCE_DIR) + "/robots/params/skysweeper.json";
+  const auto a = runRapid({"sim", "skysweeper", "--maneuver", "swing-up", "--json"}, dir_);
+  const auto b =
+      runRapid({"sim", "skysweeper", "--maneuver", "swing-up", "--json", "--params", file}, dir_);
+  ASSERT_EQ(a.exit_code, 0);
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  EXPECT_EQ(a.out, b.out);
+  std::ofstream(dir_ / "bad.json") << R"({"parameters": {"m_L": 0.2}})";
+  const auto bad =
+      runRapid({"sim", "skysweeper", "--maneuver", "swing-up", "--params", "bad.json"}, dir_);
+  EXPECT_EQ(bad.exit_code, 3);
+  EXPECT_NE(bad.err.find("missing parameter 'L'"), std::string::npos) << bad.err;
 }
 
 TEST_F(SkySweeperCli, AnUnwritableOutputIsAnInputError) {
