@@ -36,7 +36,8 @@ const std::string kSimDescription =
     "tilt|push|drive]\n"
     "                [--backlash-deg D] [--out traj.csv] [--animate mip.html] [--json]\n"
     "  rapid sim switchblade|switchbot --scenario NAME [--duration S] [--out traj.csv]\n"
-    "                [--animate FILE.html] [--json] [--params-dir DIR]\n"
+    "                [--animate FILE.html] [--json] [--params-dir DIR] [--ideal-sensors] [--seed "
+    "N]\n"
     "  rapid sim skysweeper --maneuver inchworm|swing-roll|swing-up|backflip ...\n"
     "                (its own options: 'rapid sim skysweeper --help')\n\n"
     "--motor: the motor the controller is designed for (default: Appendix B's values);\n"
@@ -50,6 +51,11 @@ const std::string kSimDescription =
     "Switchblade scenarios (parameters from --params-dir: switchblade-v.json, -c, -perch):\n" +
     std::string(rapid::robots::switchbladeScenarioHelp()) +
     "Switchbot scenarios (switchbot.json):\n" + rapid::robots::switchbotScenarioHelp() +
+    "\nSensors (section 4.4, robots/sensors.h): Switchblade reads its 5000 CPR tread encoder,\n"
+    "its rotation encoder and the IMU (tilt and gyro with white noise), by default while\n"
+    "perching (--ideal-sensors: the true state), with --sensors also while balancing;\n"
+    "Switchbot, with --sensors, an encoder on each pulley, knee and hip and the IMU. --seed N\n"
+    "seeds the noise.\n"
     "\nEvery scenario states its end condition; exit 0 only when it is reached, 4 with the\n"
     "reason otherwise. Output files are written atomically. Prints a summary (or JSON).";
 
@@ -155,10 +161,12 @@ int runSim(const QStringList& args) {
                                   "switchblade perch-*: a_S of eq. 3.10 (default 0.06)", "A");
   const QCommandLineOption ctarget_opt(
       "c-target-deg", "switchblade c-rotate: target chassis angle (default 180)", "DEG");
+  const QCommandLineOption sensors_opt(
+      "sensors", "switchblade upright/c-rotate, switchbot: feed back the sensor models' readings");
   const QCommandLineOption json_opt("json", "print the summary as JSON");
   parser.addOptions({motor_opt, plant_opt, robot_opt, scenario_opt, out_opt, anim_opt, integ_opt,
                      duration_opt, seed_opt, ideal_opt, noint_opt, backlash_opt, params_opt, as_opt,
-                     ctarget_opt, json_opt});
+                     ctarget_opt, sensors_opt, json_opt});
   if (const auto done = parseArguments(parser, args, "sim")) return *done;
   try {
     const QStringList pos = parser.positionalArguments();
@@ -182,6 +190,10 @@ int runSim(const QStringList& args) {
         throw Failure{kExitInvalidInput, e.what()};
       }
     };
+    if (parser.isSet(sensors_opt) && (parser.isSet(ideal_opt) || system == "mip")) {
+      throw Failure{kExitUsage,
+                    "--sensors: only for switchblade and switchbot, and not with --ideal-sensors"};
+    }
     if (system != "mip") {
       if (!parser.isSet(scenario_opt)) throw Failure{kExitUsage, "--scenario NAME is required"};
       robots::ScenarioResult r;
@@ -195,6 +207,7 @@ int runSim(const QStringList& args) {
           }
           o.duration_s = duration;
           o.sensor_noise = !parser.isSet(ideal_opt);
+          o.balance_sensors = parser.isSet(sensors_opt);
           o.seed = static_cast<std::uint32_t>(number(parser, seed_opt, 0.0, 4294967295.0));
           if (parser.isSet(as_opt)) o.a_s = number(parser, as_opt, 0.0, 1.0);
           if (parser.isSet(ctarget_opt)) {
@@ -215,6 +228,8 @@ int runSim(const QStringList& args) {
             throw Failure{kExitUsage, e.what()};
           }
           o.duration_s = duration;
+          o.sensors = parser.isSet(sensors_opt);
+          o.seed = static_cast<std::uint32_t>(number(parser, seed_opt, 0.0, 4294967295.0));
           r = robots::simulateSwitchbot(
               robots::switchbotParametersFrom(read_params("switchbot.json")), o);
         }

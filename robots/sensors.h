@@ -4,7 +4,9 @@
 // accelerometer, we calculate what the sensor output would be given the current position,
 // velocity and accelerations, add white noise". Plus the potentiometer of section 4.3 read
 // through an ADC (SkySweeper's joint sensors, section 5.6.2). Every platform's simulation reads
-// its sensors through these; each also has an ideal-sensors option that feeds back the truth.
+// its sensors through these (MIP, SkySweeper and Switchblade perching by default; Switchblade
+// balancing and Switchbot with `--sensors`, robots/switched_sim.h's jointChainSensing), and
+// each has the option to feed back the truth.
 //
 // Noise is drawn from one seeded source per simulation, in a fixed order, so a run is
 // reproducible from its seed.
@@ -43,6 +45,16 @@ struct GyroModel {
 
   double read(double rate_rad_s, NoiseSource& noise) const {
     return rate_rad_s + bias_rad_s + noise_rad_s * noise.unitNormal();
+  }
+};
+
+/// The IMU's tilt as the controller sees it (the complementary filter's output, section 4.1),
+/// for platforms whose simulation does not run the filter: angle + constant bias + white noise.
+struct TiltEstimateModel {
+  double noise_rad = 0.0;
+  double bias_rad = 0.0;
+  double read(double angle_rad, NoiseSource& noise) const {
+    return angle_rad + bias_rad + noise_rad * noise.unitNormal();
   }
 };
 

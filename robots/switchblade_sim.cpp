@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <memory>
-#include <random>
 #include <stdexcept>
 #include <string>
 
@@ -28,6 +28,40 @@ Eigen::VectorXd balanceLaw(const Eigen::MatrixXd& k, const Eigen::VectorXd& u_st
   return k * x + u_star;
 }
 
+/// Section 5.5.3's sensing (section 4.4's models): θ and θ̇ from the IMU with white noise, α − θ
+/// from the tread-rotation motor encoder (behind a 192:1 reduction: taken as exact), φ − α from
+/// the 5000 CPR tread encoder (quantised, velocity by backward difference). The first coordinate
+/// follows from the constraints: x = −rφ balancing (2.25), w = −r(φ − α) − ρ(π/2 − α) perching.
+Sensing switchbladeSensing(const SwitchbladeSimOptions& o,
+                           std::function<void(Measurement&)> derive) {
+  if (!o.sensor_noise) return {};
+  JointChainSensing chain;
+  chain.tilt_index = 3;
+  chain.tilt.noise_rad = 0.002;
+  chain.gyro.noise_rad_s = 0.005;
+  chain.joints = {{2, 3, QuantizedEncoder{0.0}}, {1, 2, QuantizedEncoder{5000.0}}};
+  chain.derive = std::move(derive);
+  return jointChainSensing(4, chain, o.seed);
+}
+
+Sensing balanceSensing(const SwitchbladeParameters& p, const SwitchbladeSimOptions& o) {
+  if (!o.balance_sensors) return {};
+  const double r = p.r;
+  return switchbladeSensing(o, [r](Measurement& m) {
+    m.q(0) = -r * m.q(1);
+    m.qd(0) = -r * m.qd(1);
+  });
+}
+
+Sensing perchSensing(const SwitchbladePerchModel& model, const SwitchbladeSimOptions& o) {
+  const double rho = model.parameters().rho, r = model.parameters().r;
+  return switchbladeSensing(o, [rho, r](Measurement& m) {
+    const double tread = m.q(1) - m.q(2), tread_rate = m.qd(1) - m.qd(2);
+    m.q(0) = -r * tread - rho * (kPi / 2 - m.q(2));
+    m.qd(0) = -r * tread_rate + rho * m.qd(2);
+  });
+}
+
 ScenarioResult upright(const SwitchbladeParameters& p, const SwitchbladeSimOptions& o) {
   auto model = std::make_shared<SwitchbladeBalanceModel>(p, BalanceMode::kV);
   const ScheduledController c = designVBalance(*model);
@@ -45,7 +79,7 @@ ScenarioResult upright(const SwitchbladeParameters& p, const SwitchbladeSimOptio
   ClosedLoopOptions lo;
   lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
   ScenarioResult r;
-  r.run = runClosedLoop(model->plant(), s0, law, lo, {}, fall);
+  r.run = runClosedLoop(model->plant(), s0, law, lo, balanceSensing(p, o), fall);
   r.end.description = "V-balanced: |alpha|, |theta| < 2 deg and |alphad|, |thetad| < 0.05 rad/s";
   r.end.hold_s = 1.0;
   r.end.holds = [](const ClosedLoopSample& s) {
@@ -89,7 +123,7 @@ ScenarioResult cRotate(const SwitchbladeParameters& p, const SwitchbladeSimOptio
   ClosedLoopOptions lo;
   lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
   ScenarioResult r;
-  r.run = runClosedLoop(model->plant(), s0, law, lo, {}, fall);
+  r.run = runClosedLoop(model->plant(), s0, law, lo, balanceSensing(p, o), fall);
   const double alpha_end = model->cAlphaStar(target);
   r.end.description =
       "chassis at the target: |theta - target|, |alpha - alpha*| < 2 deg, rates "
@@ -106,37 +140,6 @@ ScenarioResult cRotate(const SwitchbladeParameters& p, const SwitchbladeSimOptio
                          }));
   r.metrics.emplace_back("max_abs_u_T", maxAbsOver(r.run, 0, [](const auto& s) { return s.u(1); }));
   return r;
-}
-
-/// Section 5.5.3's sensing for perching: φ − α from the 5000 CPR tread encoder (quantised,
-/// velocity by backward difference), α − θ from the tread-rotation motor encoder (behind a
-/// 192:1 reduction: taken as exact), θ and θ̇ from the IMU with white noise.
-Sensing perchSensing(const SwitchbladePerchModel& model, const SwitchbladeSimOptions& o) {
-  if (!o.sensor_noise) return {};
-  struct State {
-    std::mt19937 rng;
-    std::normal_distribution<double> n{0.0, 1.0};
-    double prev_enc = 0.0;
-    bool first = true;
-  };
-  auto st = std::make_shared<State>();
-  st->rng.seed(o.seed);
-  const double quantum = 2 * kPi / 5000.0, h = 0.01;
-  const double rho = model.parameters().rho, r = model.parameters().r;
-  return [st, quantum, h, rho, r](double, const SwitchedState& s, Measurement& m) {
-    const double enc = std::floor((s.q(1) - s.q(2)) / quantum) * quantum;
-    const double enc_rate = st->first ? 0.0 : (enc - st->prev_enc) / h;
-    st->prev_enc = enc;
-    st->first = false;
-    const double theta = s.q(3) + 0.002 * st->n(st->rng);
-    const double thetad = s.qd(3) + 0.005 * st->n(st->rng);
-    const double alpha = theta + (s.q(2) - s.q(3));
-    const double alphad = thetad + (s.qd(2) - s.qd(3));
-    m.q.resize(4);
-    m.qd.resize(4);
-    m.q << -r * enc - rho * (kPi / 2 - alpha), alpha + enc, alpha, theta;
-    m.qd << -r * enc_rate + rho * alphad, alphad + enc_rate, alphad, thetad;
-  };
 }
 
 ScenarioResult perch(const SwitchbladeParameters& p, const SwitchbladeSimOptions& o) {

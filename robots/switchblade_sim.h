@@ -44,8 +44,13 @@ struct SwitchbladeSimOptions {
   double climb_w_start_m = 0.02, climb_w_end_m = 0.12;  ///< a 10 cm traverse, as Fig. 5.13
   double climb_s = 10.0;         ///< duration of the climb reference (Fig. 5.13: 10 s)
   double tread_length_m = 0.30;  ///< L_0: the contact must stay on the tread
-  /// perch-*: encoder (5000 CPR on φ − α, section 5.5.3) and gyro/tilt noise; else ideal.
+  /// Sensors of section 5.5.3 through robots/sensors.h: the 5000 CPR tread encoder on φ − α,
+  /// the rotation encoder on α − θ taken as exact, gyro and tilt with white noise; false feeds
+  /// back the true state (`--ideal-sensors`).
   bool sensor_noise = true;
+  /// upright, c-rotate: read through the same sensors too (`--sensors`). Off by default: the
+  /// LQR designs do not reach their end conditions through them (docs/estimation.md).
+  bool balance_sensors = false;
   std::uint32_t seed = 1;
 
   [[nodiscard]] double defaultDuration() const;

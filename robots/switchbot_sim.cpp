@@ -1,10 +1,13 @@
 #include "robots/switchbot_sim.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <functional>
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace rapid::robots {
 
@@ -16,6 +19,26 @@ constexpr double kDeg = kPi / 180.0;
 double ramp(double t, double t0, double duration) {
   const double s = std::clamp((t - t0) / duration, 0.0, 1.0);
   return 0.5 * (1.0 - std::cos(kPi * s));
+}
+
+/// The Switchbot's sensing (SwitchbotSimOptions::sensors): the IMU on the body θ, then
+/// hip, knee and pulley encoders down each leg. `legs` lists each leg's (φ, α, γ) indices.
+Sensing switchbotSensing(int n, int theta, const std::vector<std::array<int, 3>>& legs,
+                         const SwitchbotSimOptions& o, std::function<void(Measurement&)> derive) {
+  if (!o.sensors) return {};
+  const QuantizedEncoder joint{2400.0};
+  JointChainSensing chain;
+  chain.tilt_index = theta;
+  chain.tilt.noise_rad = 0.002;
+  chain.gyro.noise_rad_s = 0.005;
+  for (const auto& leg : legs) {
+    const int phi = leg[0], alpha = leg[1], gamma = leg[2];
+    chain.joints.push_back({gamma, theta, joint});
+    chain.joints.push_back({alpha, gamma, joint});
+    chain.joints.push_back({phi, alpha, joint});
+  }
+  chain.derive = std::move(derive);
+  return jointChainSensing(n, chain, o.seed);
 }
 
 ScenarioResult stand(const SwitchbotParameters& p, const SwitchbotSimOptions& o) {
@@ -49,7 +72,12 @@ ScenarioResult stand(const SwitchbotParameters& p, const SwitchbotSimOptions& o)
   ClosedLoopOptions lo;
   lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
   ScenarioResult r;
-  r.run = runClosedLoop(model->plant(), s0, law, lo, {}, fall);
+  const double radius = p.r;
+  const Sensing sensing = switchbotSensing(5, 4, {{1, 2, 3}}, o, [radius](Measurement& m) {
+    m.q(0) = -radius * m.q(1);  // no slip x + rφ = 0
+    m.qd(0) = -radius * m.qd(1);
+  });
+  r.run = runClosedLoop(model->plant(), s0, law, lo, sensing, fall);
   const Eigen::Vector4d end = pose(1.0);
   r.end.description =
       "standing: alpha, gamma, theta within 2 deg of the standing pose, rates "
@@ -119,7 +147,8 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
   ClosedLoopOptions lo;
   lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
   ScenarioResult r;
-  r.run = runClosedLoop(model->plant(), s0, law, lo, {}, fall);
+  r.run = runClosedLoop(model->plant(), s0, law, lo,
+                        switchbotSensing(7, 6, {{0, 2, 4}, {1, 3, 5}}, o, {}), fall);
   r.end.description =
       "moonwalk done: every cycle run, then alpha_R, alpha_L, theta within 2 deg "
       "of 0 and rates < 0.05 rad/s, constraint drift < 1e-6 m";

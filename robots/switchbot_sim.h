@@ -7,6 +7,7 @@
 //             = 0.25 sin(2πt/P), φ_L* of eq. 3.13, decentralized: one 5-point schedule on the
 //             half model drives both halves
 
+#include <cstdint>
 #include <string>
 #include <string_view>
 
@@ -29,6 +30,13 @@ struct SwitchbotSimOptions {
   double moonwalk_amplitude_rad = 0.25;
   double moonwalk_period_s = 4.0;
   int moonwalk_cycles = 2;
+  /// Sensors through robots/sensors.h: an encoder on each pulley (φ − α), knee (α − γ) and hip
+  /// (γ − θ), 2400 counts per joint revolution (ASSUMED: 64 CPR on the motor shaft behind the
+  /// pulley's 18.75:1 and 2:1 reductions, section 5.5.5, and the same assumed for knee and hip),
+  /// the IMU's tilt and gyro with Switchblade's white noise. Off by default: the LQR designs
+  /// do not reach their end conditions through them (docs/estimation.md); `--sensors`.
+  bool sensors = false;
+  std::uint32_t seed = 1;
 
   [[nodiscard]] double defaultDuration() const;
   void validate() const;

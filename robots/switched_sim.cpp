@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -144,6 +145,56 @@ double maxAbsOver(const ClosedLoopResult& result, double from_s,
     if (s.t_s + 1e-12 >= from_s) m = std::max(m, std::abs(f(s)));
   }
   return m;
+}
+
+Sensing jointChainSensing(int n, const JointChainSensing& model, std::uint32_t seed) {
+  auto in_range = [n](int i) { return i >= 0 && i < n; };
+  if (!in_range(model.tilt_index)) {
+    throw std::invalid_argument("sensing: tilt index " + std::to_string(model.tilt_index) +
+                                " outside [0, " + std::to_string(n) + ")");
+  }
+  if (!(model.sample_s > 0.0)) {
+    throw std::invalid_argument("sensing: sample period must be > 0, got " +
+                                std::to_string(model.sample_s));
+  }
+  std::vector<bool> read(static_cast<std::size_t>(n), false);
+  read[static_cast<std::size_t>(model.tilt_index)] = true;
+  for (const JointSensor& j : model.joints) {
+    if (!in_range(j.index) || !in_range(j.parent) || !read[static_cast<std::size_t>(j.parent)]) {
+      throw std::invalid_argument("sensing: joint " + std::to_string(j.index) + " on parent " +
+                                  std::to_string(j.parent) +
+                                  ": indices in [0, n), parent read before its child");
+    }
+    read[static_cast<std::size_t>(j.index)] = true;
+  }
+  struct State {
+    explicit State(std::uint32_t s) : noise(s) {}
+    NoiseSource noise;
+    std::vector<double> previous;  // last quantised reading of each joint (backward differences)
+    bool first = true;
+  };
+  auto state = std::make_shared<State>(seed);
+  state->previous.assign(model.joints.size(), 0.0);
+  return [state, model](double, const SwitchedState& truth, Measurement& m) {
+    m.q = truth.q;
+    m.qd = truth.qd;
+    const int tilt = model.tilt_index;
+    m.q(tilt) = model.tilt.read(truth.q(tilt), state->noise);
+    m.qd(tilt) = model.gyro.read(truth.qd(tilt), state->noise);
+    for (std::size_t i = 0; i < model.joints.size(); ++i) {
+      const JointSensor& j = model.joints[i];
+      const double reading = j.encoder.angleRad(truth.q(j.index) - truth.q(j.parent));
+      double rate = truth.qd(j.index) - truth.qd(j.parent);
+      if (j.encoder.counts_per_rev > 0.0) {
+        rate = state->first ? 0.0 : (reading - state->previous[i]) / model.sample_s;
+      }
+      state->previous[i] = reading;
+      m.q(j.index) = m.q(j.parent) + reading;
+      m.qd(j.index) = m.qd(j.parent) + rate;
+    }
+    state->first = false;
+    if (model.derive) model.derive(m);
+  };
 }
 
 }  // namespace rapid::robots

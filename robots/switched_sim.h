@@ -6,6 +6,7 @@
 // default). Scenarios state an end condition; `evaluateEndCondition` says whether a run reached
 // it: the condition must hold from some time on to the end of the run, for at least `hold_s`.
 
+#include <cstdint>
 #include <functional>
 #include <optional>
 #include <string>
@@ -15,6 +16,7 @@
 #include <Eigen/Dense>
 
 #include "robots/lagrangian_switched.h"
+#include "robots/sensors.h"
 
 namespace rapid::robots {
 
@@ -26,6 +28,33 @@ struct Measurement {
 
 /// Maps the true state at a sample to the measurement. The default (empty) is ideal sensing.
 using Sensing = std::function<void(double t_s, const SwitchedState& truth, Measurement& out)>;
+
+/// One joint sensor of a chain: coordinate `index` read relative to coordinate `parent` (the
+/// body the sensor's stator sits on) through `encoder` (counts_per_rev 0: exact, e.g. behind a
+/// large reduction). A quantised reading's rate is its backward difference over the sample, as
+/// the platforms' controllers compute it; an exact one's rate is exact.
+struct JointSensor {
+  int index = 0;
+  int parent = 0;
+  QuantizedEncoder encoder;
+};
+
+/// Section 4.4's sensing for the tracked and legged platforms: the IMU on coordinate
+/// `tilt_index` (tilt estimate, then gyro, drawn in that order each sample), then each joint of
+/// `joints` in order (its parent already read). Coordinates no sensor reads are copied from the
+/// truth and may be overwritten by `derive` (e.g. x = −rφ from the no-slip constraint).
+struct JointChainSensing {
+  int tilt_index = 0;
+  TiltEstimateModel tilt;
+  GyroModel gyro;
+  std::vector<JointSensor> joints;
+  double sample_s = 0.01;  ///< the control period (backward differences)
+  std::function<void(Measurement&)> derive;
+};
+
+/// The Sensing of `model`, seeded (one NoiseSource per run). @throws std::invalid_argument for
+/// an index out of [0, n) or a parent not read before its child.
+Sensing jointChainSensing(int n, const JointChainSensing& model, std::uint32_t seed);
 
 /// The discrete control law: duty u (n_u) from the measurement at sample time t; may keep state
 /// (integrators) between calls. `reference` receives the reference q* for the record (may be

@@ -11,6 +11,7 @@
 #include "robots/encoder_velocity.h"
 #include "robots/estimation.h"
 #include "robots/sensors.h"
+#include "robots/switched_sim.h"
 
 namespace rapid::robots {
 namespace {
@@ -318,6 +319,46 @@ TEST(Sensors, NoiseBiasAndQuantisationHaveTheirStatistics) {
   EXPECT_NEAR(std::sqrt(s2 / n) / pot.lsbRad(), std::sqrt(1.0 + 1.0 / 12.0), 0.03);
   pot.adc_bits = 0;
   EXPECT_THROW(pot.validate(), std::invalid_argument);
+}
+
+TEST(Sensors, JointChainReadsEachJointRelativeToItsParentAfterTheImu) {
+  // q = (x, φ, α, θ): IMU on θ, α − θ exact, φ − α on a 100-count encoder, x = −0.02 φ derived.
+  JointChainSensing chain;
+  chain.tilt_index = 3;
+  chain.tilt = {0.002, 0.01};
+  chain.gyro = {0.0, 0.0};
+  chain.joints = {{2, 3, QuantizedEncoder{0.0}}, {1, 2, QuantizedEncoder{100.0}}};
+  chain.derive = [](Measurement& m) { m.q(0) = -0.02 * m.q(1); };
+  const Sensing sense = jointChainSensing(4, chain, 7);
+  NoiseSource same(7);  // the chain draws the tilt first, then the gyro, each sample
+  const double count = 2.0 * kPi / 100.0;
+  SwitchedState truth;
+  truth.q = Eigen::Vector4d(5.0, 0.0, 0.3, 0.1);
+  truth.qd = Eigen::Vector4d(0.0, 2.0, 0.5, -0.2);
+  Measurement m;
+  double previous_reading = 0.0;
+  for (int k = 0; k < 8; ++k) {
+    truth.q(1) = 0.3 + 0.025 * k;  // φ − α grows by 0.025 rad per sample: 0.4 counts
+    sense(0.01 * k, truth, m);
+    const double theta_hat = 0.1 + 0.01 + 0.002 * same.unitNormal();
+    const double gyro_hat = -0.2 + 0.0 * same.unitNormal();
+    EXPECT_DOUBLE_EQ(m.q(3), theta_hat);
+    EXPECT_DOUBLE_EQ(m.qd(3), gyro_hat);
+    EXPECT_NEAR(m.q(2), theta_hat + 0.2, 1e-15);  // α − θ exact
+    EXPECT_NEAR(m.qd(2), gyro_hat + 0.7, 1e-15);  // its rate exact
+    const double reading = std::floor(0.025 * k / count) * count;
+    EXPECT_NEAR(m.q(1) - m.q(2), reading, 1e-12);  // φ − α quantised
+    // The rate by backward difference of the readings (0 on the first sample), not the truth.
+    EXPECT_NEAR(m.qd(1) - m.qd(2), k == 0 ? 0.0 : (reading - previous_reading) / 0.01, 1e-9);
+    EXPECT_NEAR(m.q(0), -0.02 * m.q(1), 1e-15);  // derived
+    previous_reading = reading;
+  }
+  JointChainSensing bad = chain;
+  bad.joints = {{1, 2, QuantizedEncoder{100.0}}, {2, 3, QuantizedEncoder{0.0}}};  // child first
+  EXPECT_THROW((void)jointChainSensing(4, bad, 1), std::invalid_argument);
+  bad = chain;
+  bad.tilt_index = 4;
+  EXPECT_THROW((void)jointChainSensing(4, bad, 1), std::invalid_argument);
 }
 
 }  // namespace

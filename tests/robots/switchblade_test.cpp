@@ -250,5 +250,26 @@ TEST(Switchblade, ClimbsAStepEdgeAlongTheScheduledTrajectory) {
   }
 }
 
+TEST(Switchblade, BalancingReadsTheSensorsOnlyWhenAsked) {
+  const Files f;
+  SwitchbladeSimOptions o;
+  o.scenario = SwitchbladeScenario::kUpright;
+  o.duration_s = 0.5;
+  const ScenarioResult ideal = simulateSwitchblade(f.v, f.c, f.perch, o);
+  o.balance_sensors = true;
+  const ScenarioResult sensed = simulateSwitchblade(f.v, f.c, f.perch, o);
+  o.sensor_noise = false;  // --ideal-sensors wins
+  const ScenarioResult off = simulateSwitchblade(f.v, f.c, f.perch, o);
+  ASSERT_EQ(sensed.run.samples.size(), ideal.run.samples.size());
+  double from_ideal = 0.0, off_from_ideal = 0.0;
+  for (std::size_t i = 0; i < ideal.run.samples.size(); ++i) {
+    from_ideal = std::max(from_ideal, (sensed.run.samples[i].u - ideal.run.samples[i].u).norm());
+    off_from_ideal =
+        std::max(off_from_ideal, (off.run.samples[i].u - ideal.run.samples[i].u).norm());
+  }
+  EXPECT_GT(from_ideal, 1e-3);
+  EXPECT_EQ(off_from_ideal, 0.0);
+}
+
 }  // namespace
 }  // namespace rapid::robots
