@@ -3,6 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include "base/json.h"
 #include "robots/lagrangian_switched.h"
@@ -107,6 +108,17 @@ const std::vector<std::string> kSwitchbotNames{
 const std::vector<std::string> kSkySweeperNames{"m_L", "L", "J_L",   "J_J",
                                                 "k",   "g", "sigma", "zeta"};
 
+/// p.validate(), its message prefixed with the file it came from.
+template <class Parameters>
+Parameters validatedFrom(const RobotParameterFile& file, Parameters p) {
+  try {
+    p.validate();
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(file.source + ": " + e.what());
+  }
+  return p;
+}
+
 SwitchbladeParameters switchbladeFrom(const RobotParameterFile& file,
                                       const std::vector<std::string>& names) {
   const auto v = exactParameters(file, names);
@@ -136,12 +148,7 @@ SwitchbladeParameters switchbladeFrom(const RobotParameterFile& file,
   p.zeta_T = get("zeta_T");
   p.mu_k = get("mu_k");
   p.c_T = get("c_T");
-  try {
-    p.validate();
-  } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(file.source + ": " + e.what());
-  }
-  return p;
+  return validatedFrom(file, std::move(p));
 }
 
 }  // namespace
@@ -162,12 +169,7 @@ MipParameters mipParametersFrom(const RobotParameterFile& file) {
   p.gravity_mps2 = v.at("g");
   p.motor_count = 2;
   p.supply_v = 11.1;  // informative only: σ is given directly
-  try {
-    p.validate();
-  } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(file.source + ": " + e.what());
-  }
-  return p;
+  return validatedFrom(file, std::move(p));
 }
 
 SwitchbladeParameters switchbladeVParametersFrom(const RobotParameterFile& file) {
@@ -205,12 +207,7 @@ SwitchbotParameters switchbotParametersFrom(const RobotParameterFile& file) {
   p.zeta_K = v.at("zeta_K");
   p.sigma_H = v.at("sigma_H");
   p.zeta_H = v.at("zeta_H");
-  try {
-    p.validate();
-  } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(file.source + ": " + e.what());
-  }
-  return p;
+  return validatedFrom(file, std::move(p));
 }
 
 SkySweeperParameters skySweeperParametersFrom(const RobotParameterFile& file) {
@@ -225,12 +222,7 @@ SkySweeperParameters skySweeperParametersFrom(const RobotParameterFile& file) {
   p.gravity_mps2 = v.at("g");
   p.stall_torque_nm = v.at("sigma");
   p.backemf_damping_nm_s = v.at("zeta");
-  try {
-    p.validate();
-  } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(file.source + ": " + e.what());
-  }
-  return p;
+  return validatedFrom(file, std::move(p));
 }
 
 namespace {
