@@ -36,8 +36,6 @@ function(rapid_fuzz_target name)
   target_include_directories(fuzz_${name} PRIVATE ${RAPID_ROOT})
   target_include_directories(fuzz_${name} SYSTEM PRIVATE ${FAST_FLOAT_INCLUDE_DIR})
   target_link_libraries(fuzz_${name} PRIVATE fuzz_rapid_base Eigen3::Eigen)
-  # The readers that find their default files in the source tree still compile here.
-  target_compile_definitions(fuzz_${name} PRIVATE RAPID_SOURCE_DIR="${RAPID_ROOT}")
   target_compile_options(fuzz_${name} PRIVATE ${fuzz_flags})
   target_link_options(fuzz_${name} PRIVATE ${sanitizers})
 endfunction()
@@ -45,5 +43,9 @@ endfunction()
 rapid_fuzz_target(trial_file daq/trial.cpp daq/trial_file.cpp)
 rapid_fuzz_target(motor_file robots/motor_file.cpp)
 rapid_fuzz_target(rig_file app/rig_file.cpp)
-rapid_fuzz_target(rig_params app/rig_params.cpp ident/disc_loads.cpp)
+# rig_params.cpp names its default file in the data directory (app/data_dir.h); only the
+# installed layout's relative path is needed to compile it.
+rapid_fuzz_target(rig_params app/rig_params.cpp app/data_dir.cpp ident/disc_loads.cpp)
+set_source_files_properties(${RAPID_ROOT}/app/data_dir.cpp PROPERTIES COMPILE_DEFINITIONS
+                            RAPID_DATA_FROM_BIN="../share/rapid")
 rapid_fuzz_target(channel_map daq/channel_map.cpp)
