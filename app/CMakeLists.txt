@@ -16,6 +16,7 @@ rapid_library(rapid_app
     cmd_run.cpp
     cmd_run_common.cpp
     cmd_sim.cpp
+    cmd_sim_skysweeper.cpp
     cmd_spindown.cpp
     data_dir.cpp
     header_export.cpp
@@ -24,6 +25,7 @@ rapid_library(rapid_app
     rig_file.cpp
     rig_params.cpp
     robot_output.cpp
+    skysweeper_output.cpp
   HEADERS
     cli.h
     cmd_run_common.h
@@ -34,6 +36,7 @@ rapid_library(rapid_app
     rig_file.h
     rig_params.h
     robot_output.h
+    skysweeper_output.h
   NOT_BUILT
     main.cpp  # the `rapid` executable below
 )

@@ -5,6 +5,7 @@ rapid_library(rapid_robots
   SOURCES
     backlash.cpp
     control.cpp
+    encoder_velocity.cpp
     estimation.cpp
     lagrangian.cpp
     lagrangian_switched.cpp
@@ -12,7 +13,12 @@ rapid_library(rapid_robots
     mip_sim.cpp
     motor_file.cpp
     motor_model.cpp
+    projected_dynamics.cpp
     robot_eval.cpp
+    sensors.cpp
+    skysweeper.cpp
+    skysweeper_fsm.cpp
+    skysweeper_sim.cpp
     switchblade.cpp
     switchblade_sim.cpp
     switchbot.cpp
@@ -21,6 +27,7 @@ rapid_library(rapid_robots
   HEADERS
     backlash.h
     control.h
+    encoder_velocity.h
     estimation.h
     lagrangian.h
     lagrangian_switched.h
@@ -28,7 +35,12 @@ rapid_library(rapid_robots
     mip_sim.h
     motor_file.h
     motor_model.h
+    projected_dynamics.h
     robot_eval.h
+    sensors.h
+    skysweeper.h
+    skysweeper_fsm.h
+    skysweeper_sim.h
     switchblade.h
     switchblade_sim.h
     switchbot.h

@@ -65,12 +65,19 @@ rapid_test_suite(robots_tests
     robots/cli_test.cpp
     robots/control_test.cpp
     robots/equilibrium_test.cpp
+    robots/estimation_test.cpp
     robots/lagrangian_test.cpp
     robots/mip_sim_test.cpp
     robots/mip_test.cpp
     robots/motor_file_test.cpp
     robots/motor_model_test.cpp
+    robots/projected_dynamics_test.cpp
     robots/robot_eval_test.cpp
+    robots/skysweeper_cli_test.cpp
+    robots/skysweeper_eval_test.cpp
+    robots/skysweeper_fsm_test.cpp
+    robots/skysweeper_sim_test.cpp
+    robots/skysweeper_test.cpp
     robots/switchblade_test.cpp
     robots/switchbot_test.cpp
     robots/switched_test.cpp
@@ -109,19 +116,18 @@ if(RAPID_BUILD_BENCHMARKS)
   add_executable(ident_study study/ident_study.cpp)
   target_link_libraries(ident_study PRIVATE rapid_ident rapid_daq)
   rapid_target_defaults(ident_study)
+  # The encoder-velocity study (docs/estimation.md) and the bench's speed signal
+  # (docs/identification.md): a program, not a test.
+  add_executable(encoder_study study/encoder_study.cpp)
+  target_link_libraries(encoder_study PRIVATE rapid_robots rapid_ident rapid_daq)
+  rapid_target_defaults(encoder_study)
+
+  # What the Sdot-nu term is worth (docs/skysweeper.md): a program, not a test.
+  add_executable(skysweeper_study study/skysweeper_study.cpp)
+  target_link_libraries(skysweeper_study PRIVATE rapid_robots)
+  rapid_target_defaults(skysweeper_study)
 endif()
 add_subdirectory(mechanical)
-
-# The encoder-velocity study (docs/estimation.md) and the bench's speed signal
-# (docs/identification.md): a program, not a test.
-add_executable(encoder_study study/encoder_study.cpp)
-target_link_libraries(encoder_study PRIVATE rapid_robots rapid_ident rapid_daq)
-rapid_target_defaults(encoder_study)
-
-# What the Sdot-nu term is worth (docs/skysweeper.md): a program, not a test.
-add_executable(skysweeper_study study/skysweeper_study.cpp)
-target_link_libraries(skysweeper_study PRIVATE rapid_robots)
-rapid_target_defaults(skysweeper_study)
 
 # The SIGKILL batch test preloads this into `rapid` to freeze it inside an import transaction
 # (tests/app/shim/sqlite_stall.cpp). Not sanitized: it is preloaded ahead of the ASan runtime.
