@@ -58,7 +58,7 @@ std::span<const Command> commands() {
       {"db", "query the store: motors, trials, results, lots; export a stored trial", &runDb},
       {"export", "export motor parameters as JSON or a C header for firmware", &runExport},
       {"design", "design the LQR controllers of a robot (mip, switchblade, switchbot)", &runDesign},
-      {"sim", "simulate a robot (mip, switchblade, switchbot) in closed loop", &runSim},
+      {"sim", "simulate a robot (mip, switchblade, switchbot, skysweeper) in closed loop", &runSim},
       {"robot", "evaluate a robot model at one state (M, F, constrained q'')", &runRobot},
       {"spindown", "calibrate the bare rig (J_B, alpha, beta) from spin-down trials", &runSpindown},
       {"rig", "disc loads: bolt/nut inertia, the 35 loads, a load for a motor", &runRig},
