@@ -94,40 +94,47 @@ int runDevices(const QStringList& args) {
                  qPrintable(parser.value(usb_timeout_opt)));
     return kExitUsage;
   }
-  std::vector<daq::ComediDeviceInfo> devices;
-  try {
-    devices = daq::findComediDevices(map, dev_dir);
-  } catch (const daq::DeviceError& e) {
-    std::fprintf(stderr, "rapid devices: %s\n", e.what());
-    return kExitDevice;
-  }
-  if (devices.empty()) {
+  if (!daq::comediBuilt()) {
+    // The USB benches need no libcomedi: a build without it still lists them.
     std::printf(
-        "no comedi devices found (%s/comedi*): is a board plugged in and its driver\n"
-        "loaded (modprobe <driver>; comedi_config for ISA boards)? The sim backend needs\n"
-        "none: rapid run --backend sim ...\n",
-        dev_dir.c_str());
-  }
-  bool any_fit = false;
-  for (const auto& d : devices) {
-    if (!d.open_error.empty()) {
-      std::printf("%s: cannot open: %s\n", d.path.c_str(), d.open_error.c_str());
-      continue;
+        "comedi boards: not checked, this rapid was built without libcomedi "
+        "(-DRAPID_WITH_COMEDI=OFF)\n");
+  } else {
+    std::vector<daq::ComediDeviceInfo> devices;
+    try {
+      devices = daq::findComediDevices(map, dev_dir);
+    } catch (const daq::DeviceError& e) {
+      std::fprintf(stderr, "rapid devices: %s\n", e.what());
+      return kExitDevice;
     }
-    std::printf("%s: driver %s, board %s, %d subdevices", d.path.c_str(), d.driver.c_str(),
-                d.board.c_str(), d.subdevices);
-    if (!map) {
-      std::printf("\n");
-    } else if (d.problems.empty()) {
-      any_fit = true;
-      std::printf(": fits %s\n    pacing: %s\n", map->source.c_str(), d.pacing.c_str());
-    } else {
-      std::printf(": does NOT fit %s:\n", map->source.c_str());
-      for (const auto& p : d.problems) std::printf("    %s\n", p.c_str());
+    if (devices.empty()) {
+      std::printf(
+          "no comedi devices found (%s/comedi*): is a board plugged in and its driver\n"
+          "loaded (modprobe <driver>; comedi_config for ISA boards)? The sim backend needs\n"
+          "none: rapid run --backend sim ...\n",
+          dev_dir.c_str());
     }
-  }
-  if (map && !devices.empty() && !any_fit) {
-    std::printf("no device fits the channel map %s\n", map->source.c_str());
+    bool any_fit = false;
+    for (const auto& d : devices) {
+      if (!d.open_error.empty()) {
+        std::printf("%s: cannot open: %s\n", d.path.c_str(), d.open_error.c_str());
+        continue;
+      }
+      std::printf("%s: driver %s, board %s, %d subdevices", d.path.c_str(), d.driver.c_str(),
+                  d.board.c_str(), d.subdevices);
+      if (!map) {
+        std::printf("\n");
+      } else if (d.problems.empty()) {
+        any_fit = true;
+        std::printf(": fits %s\n    pacing: %s\n", map->source.c_str(), d.pacing.c_str());
+      } else {
+        std::printf(": does NOT fit %s:\n", map->source.c_str());
+        for (const auto& p : d.problems) std::printf("    %s\n", p.c_str());
+      }
+    }
+    if (map && !devices.empty() && !any_fit) {
+      std::printf("no device fits the channel map %s\n", map->source.c_str());
+    }
   }
   printUsbDevices(daq::listUsbDevices(dev_dir, usb_timeout_s), dev_dir);
   return kExitOk;

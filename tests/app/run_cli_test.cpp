@@ -229,15 +229,17 @@ TEST_F(RunCli, DevicesSaysPlainlyWhenThereAreNone) {
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_THAT(r.out, HasSubstr("no comedi devices found"));
 #else
-  EXPECT_EQ(r.exit_code, 5) << r.err;
-  EXPECT_THAT(r.err, HasSubstr("built without libcomedi (-DRAPID_WITH_COMEDI=OFF)"));
+  // Without comedi the boards are not checked (said so) and the USB benches are still listed.
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_THAT(r.out, HasSubstr("built without libcomedi (-DRAPID_WITH_COMEDI=OFF)"));
 #endif
+  EXPECT_THAT(r.out, HasSubstr("USB"));
   const Result bad = run({"devices", "--channel-map", (dir_ / "missing.json").string()});
   EXPECT_EQ(bad.exit_code, 3);
   EXPECT_THAT(bad.err, HasSubstr("missing.json"));
   // A shipped channel map by name: read and checked against (here no) boards.
   const Result named = run({"devices", "--dev-dir", dir_.string(), "--channel-map", "ni-pci-6221"});
-  EXPECT_EQ(named.exit_code, RAPID_WITH_COMEDI ? 0 : 5) << named.err;
+  EXPECT_EQ(named.exit_code, 0) << named.err;
 }
 
 // $RAPID_DATA_DIR replaces the data beside the binary: a motor named only there is found, and
