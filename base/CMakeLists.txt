@@ -17,3 +17,9 @@ rapid_library(rapid_base
     numeric.h
 )
 target_link_libraries(rapid_base PUBLIC nlohmann_json::nlohmann_json)
+if(RAPID_SANITIZE)
+  # An instrumented library needs the sanitizer runtimes wherever it is linked: the exported
+  # targets carry the flag, so a consumer of the sanitizer build's install (the consumer test)
+  # links (ident and robots get it through their PUBLIC link to rapid_base).
+  target_link_options(rapid_base INTERFACE -fsanitize=address,undefined)
+endif()
