@@ -140,11 +140,17 @@ using ::testing::HasSubstr;
 TEST(UsbHilFault, CorruptFramesBecomeGapsAndTheRunCompletes) {
   const FaultRun r = runWithFault("corrupt", "corrupt@1.0:3");
   EXPECT_FALSE(r.report.aborted()) << r.report.abort_reason;
-  EXPECT_EQ(r.report.lost_ticks, 3U);
-  EXPECT_EQ(r.link.bad_frames, 3U);
-  EXPECT_EQ(r.trial.size(), 301U - 3U);
-  ASSERT_EQ(r.trial.gaps.size(), 1U);  // three frames in a row: one gap of four periods
-  EXPECT_NEAR(r.trial.gaps[0].gap_s, 0.04, 1e-9);
+  // Three frames in a row get a flipped byte. Where the fault arms relative to a frame boundary
+  // is not the same in every run (host and simulator are not bit-identical, and a frame already
+  // on its way when the fault arms is left whole), so the run loses 1 to 3 ticks; seen: 3, and 2
+  // once under ASan. Whatever the count, each bad frame is one lost tick and one row less, and
+  // the lost ticks form one gap.
+  EXPECT_GE(r.link.bad_frames, 1U);
+  EXPECT_LE(r.link.bad_frames, 3U);
+  EXPECT_EQ(r.report.lost_ticks, r.link.bad_frames);
+  EXPECT_EQ(r.trial.size(), 301U - r.report.lost_ticks);
+  ASSERT_EQ(r.trial.gaps.size(), 1U);
+  EXPECT_NEAR(r.trial.gaps[0].gap_s, 0.01 * static_cast<double>(r.report.lost_ticks + 1), 1e-9);
   EXPECT_FALSE(r.trial.metadata.aborted().has_value());
 }
 
