@@ -133,9 +133,14 @@ TEST(UsbCli, FirmwareStopsAreDeviceFaults) {
 TEST(UsbCli, CorruptFramesLeaveGapsAndTheRunCompletes) {
   const Faulted f = runFaulted("corrupt", "corrupt@1.0:2");
   EXPECT_EQ(f.rapid.exit_code, kExitOk) << f.rapid.err;
-  EXPECT_THAT(f.rapid.out, HasSubstr("2 readings lost on the way"));
   EXPECT_FALSE(f.trial.metadata.aborted().has_value());
-  EXPECT_EQ(f.trial.size(), 301U - 2U);
+  // Two frames get a flipped byte; a frame already on its way when the fault arms stays whole,
+  // so 1 or 2 readings are lost (see UsbHilFault.CorruptFramesBecomeGapsAndTheRunCompletes).
+  // The count printed is the rows missing from the trial, in one gap.
+  const std::size_t lost = 301U - f.trial.size();
+  EXPECT_GE(lost, 1U);
+  EXPECT_LE(lost, 2U);
+  EXPECT_THAT(f.rapid.out, HasSubstr(std::to_string(lost) + " readings lost on the way"));
   EXPECT_EQ(f.trial.gaps.size(), 1U);
 }
 
