@@ -8,24 +8,17 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <cstdio>
-#include <cstdlib>
 #include <span>
 #include <variant>
 #include <vector>
 
 #include "daq/usb_protocol.h"
+#include "tests/fuzz/fuzz_oracle.h"
 
 namespace {
 
 using rapid::daq::usb::FrameReader;
-
-void check(bool ok, const char* what) {
-  if (!ok) {
-    std::fprintf(stderr, "fuzz oracle violated: %s\n", what);
-    std::abort();
-  }
-}
+using rapid::fuzz::check;
 
 bool sameFrames(const std::vector<FrameReader::Frame>& a,
                 const std::vector<FrameReader::Frame>& b) {
