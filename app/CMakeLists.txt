@@ -17,6 +17,7 @@ rapid_library(rapid_app
     cmd_run.cpp
     cmd_run_common.cpp
     cmd_sim.cpp
+    cmd_sim_skysweeper.cpp
     cmd_spindown.cpp
     data_dir.cpp
     header_export.cpp
@@ -26,6 +27,7 @@ rapid_library(rapid_app
     rig_file.cpp
     rig_params.cpp
     robot_output.cpp
+    skysweeper_output.cpp
   HEADERS
     cli.h
     cli_json.h
@@ -38,6 +40,7 @@ rapid_library(rapid_app
     rig_file.h
     rig_params.h
     robot_output.h
+    skysweeper_output.h
   NOT_BUILT
     main.cpp  # the `rapid` executable below
 )

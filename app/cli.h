@@ -175,6 +175,8 @@ void runReplay(const QStringList& args);
 void runDevices(const QStringList& args);
 void runDesign(const QStringList& args);
 void runSim(const QStringList& args);
+/// `rapid sim skysweeper` (cmd_sim_skysweeper.cpp); runSim hands it the arguments.
+void runSimSkySweeper(const QStringList& args);
 void runSpindown(const QStringList& args);
 void runRig(const QStringList& args);
 void runRobot(const QStringList& args);

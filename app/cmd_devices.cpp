@@ -87,11 +87,13 @@ Json usbDevicesJson(const std::vector<daq::UsbDeviceInfo>& found) {
 }
 
 Json devicesJson(const DevicesOptions& o, const std::optional<daq::ChannelMap>& map,
-                 const std::vector<daq::ComediDeviceInfo>& devices,
+                 bool comedi_checked, const std::vector<daq::ComediDeviceInfo>& devices,
                  const std::vector<daq::UsbDeviceInfo>& usb_devices) {
   Json doc = jsonDocument("devices");
   doc["dev_dir"] = o.dev_dir;
   doc["channel_map"] = map ? Json(map->source) : Json(nullptr);
+  // false in a build without libcomedi: "devices" is then empty because nothing was looked at.
+  doc["comedi_checked"] = comedi_checked;
   Json list = Json::array();
   for (const auto& d : devices) {
     const bool opened = d.open_error.empty();
@@ -176,15 +178,25 @@ void listDevices(const DevicesOptions& o) {
     map = daq::readChannelMap(findDataFile(o.channel_map, "channel-maps").value_or(o.channel_map));
   }
   std::vector<daq::ComediDeviceInfo> devices;
-  try {
-    devices = daq::findComediDevices(map, o.dev_dir);
-  } catch (const daq::DeviceError& e) {
-    throw DeviceFault(e.what());
+  // The USB benches need no libcomedi: a build without it still lists them.
+  const bool comedi_checked = daq::comediBuilt();
+  if (comedi_checked) {
+    try {
+      devices = daq::findComediDevices(map, o.dev_dir);
+    } catch (const daq::DeviceError& e) {
+      throw DeviceFault(e.what());
+    }
   }
   const std::vector<daq::UsbDeviceInfo> usb_devices =
       daq::listUsbDevices(o.dev_dir, o.usb_timeout_s);
-  if (o.json) return printJson(devicesJson(o, map, devices, usb_devices));
-  printComediDevices(o, map, devices);
+  if (o.json) return printJson(devicesJson(o, map, comedi_checked, devices, usb_devices));
+  if (comedi_checked) {
+    printComediDevices(o, map, devices);
+  } else {
+    std::printf(
+        "comedi boards: not checked, this rapid was built without libcomedi "
+        "(-DRAPID_WITH_COMEDI=OFF)\n");
+  }
   printUsbDevices(usb_devices, o.dev_dir);
 }
 

@@ -30,6 +30,7 @@ std::string modelList() {
     s += "  " + std::string(m.name) + ": " + std::string(m.summary) + "\n    q = (" +
          joined(m.q_names, ", ") + "), " + std::to_string(m.inputs) + " input(s)" +
          (m.has_contact_cases ? ", --contact NS|T|C|TC" : "") +
+         (m.has_configs ? ", --config XY (lambda in the JSON)" : "") +
          "\n    parameters: " + joined(m.parameter_names, " ") + "\n";
   }
   return s;
@@ -72,9 +73,11 @@ std::optional<RobotEvalOptions> parseRobot(const QStringList& args) {
       "signs and units (rad, m, s; u in [-1, 1]). For checking against an independent\n"
       "derivation.\n\n"
       "  rapid robot eval MODEL --params P.json --q v1,v2,... --qd v1,... --u v1,...\n"
-      "                   [--contact NS|T|C|TC] [--json]\n\n"
-      "--json prints {\"model\", \"q_names\", \"M\", \"F\", \"qdd\"} (the form issue 11 fixed; no\n"
-      "schema keys, docs/cli-json.md). The parameter file gives exactly the model's symbols\n"
+      "                   [--contact NS|T|C|TC] [--config XY] [--json]\n\n"
+      "--json prints {\"model\", \"q_names\", \"M\", \"F\", \"qdd\"}, and for models with clamp\n"
+      "configurations \"lambda\", the constraint multipliers (N) in the seed's row order (the\n"
+      "forces of the cable on the clamps, docs/skysweeper.md); the form issue 11 fixed, no\n"
+      "schema keys (docs/cli-json.md). The parameter file gives exactly the model's symbols\n"
       "(robots/params/*.json are examples, with sources). A state off a holonomic constraint by\n"
       "more than 1e-9 is refused (exit 3).\n\nModels:\n" +
       modelList();
@@ -88,8 +91,10 @@ std::optional<RobotEvalOptions> parseRobot(const QStringList& args) {
   const QCommandLineOption u_opt("u", "duties in [-1, 1], comma-separated", "LIST");
   const QCommandLineOption contact_opt(
       "contact", "stiction case (switchblade-perch): NS (default), T, C or TC", "CASE");
+  const QCommandLineOption config_opt(
+      "config", "clamp configuration (skysweeper): clamp 1 then clamp 2, each O, R or P", "XY");
   const QCommandLineOption json_opt("json", "print JSON");
-  parser.addOptions({params_opt, q_opt, qd_opt, u_opt, contact_opt, json_opt});
+  parser.addOptions({params_opt, q_opt, qd_opt, u_opt, contact_opt, config_opt, json_opt});
   if (!parseOrHelp(parser, args, "robot")) return std::nullopt;
   const QStringList pos = parser.positionalArguments();
   if (pos.size() != 2 || pos.constFirst() != "eval") throw UsageError("expected 'eval MODEL'");
@@ -117,6 +122,20 @@ std::optional<RobotEvalOptions> parseRobot(const QStringList& args) {
     static constexpr std::string_view kCases[] = {"NS", "T", "C", "TC"};
     o.input.contact = choiceValue(parser, contact_opt, kCases);
   }
+  if (o.model->has_configs) {
+    if (!parser.isSet(config_opt)) {
+      throw UsageError("--config XY is required for model '" + std::string(o.model->name) + "'");
+    }
+    o.input.config = textValue(parser, config_opt);
+    try {
+      (void)robots::parseClampConfig(o.input.config);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--config: ") + e.what());
+    }
+  } else if (parser.isSet(config_opt)) {
+    throw UsageError("--config: model '" + std::string(o.model->name) +
+                     "' has no clamp configurations");
+  }
   o.json = parser.isSet(json_opt);
   return o;
 }
@@ -133,6 +152,7 @@ void evaluate(const RobotEvalOptions& o) {
     j["M"] = matrixJson(out.m);
     j["F"] = vectorJson(out.f);
     j["qdd"] = vectorJson(out.qdd);
+    if (o.model->has_configs) j["lambda"] = vectorJson(out.lambda);
     printJson(j);
     return;
   }
@@ -146,6 +166,10 @@ void evaluate(const RobotEvalOptions& o) {
   for (Eigen::Index i = 0; i < out.f.size(); ++i) std::printf(" %.10g", out.f(i));
   std::printf("\nqdd =");
   for (Eigen::Index i = 0; i < out.qdd.size(); ++i) std::printf(" %.10g", out.qdd(i));
+  if (o.model->has_configs) {
+    std::printf("\nlambda =");
+    for (Eigen::Index i = 0; i < out.lambda.size(); ++i) std::printf(" %.10g", out.lambda(i));
+  }
   std::printf("\n");
 }
 

@@ -45,7 +45,10 @@ const std::string kSimDescription =
     "tilt|push|drive]\n"
     "                [--backlash-deg D] [--out traj.csv] [--animate mip.html] [--json]\n"
     "  rapid sim switchblade|switchbot --scenario NAME [--duration S] [--out traj.csv]\n"
-    "                [--animate FILE.html] [--json] [--params-dir DIR]\n\n"
+    "                [--animate FILE.html] [--json] [--params-dir DIR]\n"
+    "                [--sensors|--ideal-sensors] [--seed N]\n"
+    "  rapid sim skysweeper --maneuver inchworm|swing-roll|swing-up|backflip ...\n"
+    "                (its own options: 'rapid sim skysweeper --help')\n\n"
     "--motor: the motor the controller is designed for (default: Appendix B's values);\n"
     "--plant-motor: the motor the simulated robot really has (default: the same). Giving two\n"
     "different files shows what parameter error costs. Scenarios: tilt = recover from a 10 deg\n"
@@ -57,6 +60,11 @@ const std::string kSimDescription =
     "Switchblade scenarios (parameters from --params-dir: switchblade-v.json, -c, -perch):\n" +
     robots::switchbladeScenarioHelp() + "Switchbot scenarios (switchbot.json):\n" +
     robots::switchbotScenarioHelp() +
+    "\nSensors (section 4.4, robots/sensors.h): Switchblade reads its 5000 CPR tread encoder,\n"
+    "its rotation encoder and the IMU (tilt and gyro with white noise), by default while\n"
+    "perching (--ideal-sensors: the true state), with --sensors also while balancing;\n"
+    "Switchbot, with --sensors, an encoder on each pulley, knee and hip and the IMU. --seed N\n"
+    "seeds the noise.\n"
     "\nEvery scenario states its end condition; exit 0 only when it is reached, 4 with the\n"
     "reason otherwise. Output files are written atomically. Prints a summary (or, with --json,\n"
     "one object of schema rapid-sim, docs/cli-json.md).";
@@ -72,6 +80,7 @@ struct SimOptions {
   bool json = false;
   std::uint32_t seed = 1;
   bool ideal_sensors = false;
+  bool sensors = false;  ///< switchblade balancing and switchbot read through the sensor models
   // mip
   std::string robot = "eyefling";  ///< a robots::mipPreset name
   std::string design_motor;        ///< empty: the preset's motor
@@ -89,8 +98,11 @@ std::optional<SimOptions> parseSim(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromStdString(kSimDescription));
   parser.addHelpOption();
-  parser.addPositionalArgument("system", "the system to simulate: mip, switchblade or switchbot",
-                               "mip|switchblade|switchbot");
+  parser.addPositionalArgument(
+      "system",
+      "the system to simulate: mip, switchblade or switchbot (skysweeper: see 'rapid sim "
+      "skysweeper --help')",
+      "mip|switchblade|switchbot|skysweeper");
   const QCommandLineOption motor_opt("motor", "mip: motor file the controller is designed with",
                                      "FILE");
   const QCommandLineOption plant_opt("plant-motor", "mip: motor file of the simulated plant",
@@ -116,10 +128,12 @@ std::optional<SimOptions> parseSim(const QStringList& args) {
                                   "switchblade perch-*: a_S of eq. 3.10 (default 0.06)", "A");
   const QCommandLineOption ctarget_opt(
       "c-target-deg", "switchblade c-rotate: target chassis angle (default 180)", "DEG");
+  const QCommandLineOption sensors_opt(
+      "sensors", "switchblade upright/c-rotate, switchbot: feed back the sensor models' readings");
   const QCommandLineOption json_opt("json", "print the summary as JSON");
   parser.addOptions({motor_opt, plant_opt, robot_opt, scenario_opt, out_opt, anim_opt, integ_opt,
                      duration_opt, seed_opt, ideal_opt, noint_opt, backlash_opt, params_opt, as_opt,
-                     ctarget_opt, json_opt});
+                     ctarget_opt, sensors_opt, json_opt});
   if (!parseOrHelp(parser, args, "sim")) return std::nullopt;
   const QStringList pos = parser.positionalArguments();
   if (pos.size() != 1) {
@@ -147,6 +161,10 @@ std::optional<SimOptions> parseSim(const QStringList& args) {
   o.seed = static_cast<std::uint32_t>(
       integerValue(parser, seed_opt, base::Range::closed(0, 4294967295.0).integer()));
   o.ideal_sensors = parser.isSet(ideal_opt);
+  o.sensors = parser.isSet(sensors_opt);
+  if (o.sensors && (o.ideal_sensors || o.system == SimSystem::kMip)) {
+    throw UsageError("--sensors: only for switchblade and switchbot, and not with --ideal-sensors");
+  }
   o.robot = textValue(parser, robot_opt);
   o.design_motor = textValue(parser, motor_opt);
   o.plant_motor = textValue(parser, plant_opt);
@@ -242,6 +260,7 @@ void simulatePlatform(const SimOptions& o) {
       so.scenario = robots::parseSwitchbladeScenario(o.scenario);
       if (o.duration_s) so.duration_s = *o.duration_s;
       so.sensor_noise = !o.ideal_sensors;
+      so.balance_sensors = o.sensors;
       so.seed = o.seed;
       if (o.friction_comp) so.a_s = *o.friction_comp;
       if (o.c_target_deg) so.c_target_rad = *o.c_target_deg / kDegPerRad;
@@ -254,6 +273,8 @@ void simulatePlatform(const SimOptions& o) {
     robots::SwitchbotSimOptions so;
     so.scenario = robots::parseSwitchbotScenario(o.scenario);
     if (o.duration_s) so.duration_s = *o.duration_s;
+    so.sensors = o.sensors;
+    so.seed = o.seed;
     return robots::simulateSwitchbot(robots::switchbotParametersFrom(params("switchbot.json")), so);
   });
   reportScenario(o, r);
@@ -380,6 +401,11 @@ void simulateMip(const SimOptions& o) {
 }  // namespace
 
 void runSim(const QStringList& args) {
+  if (args.size() > 1 && args.at(1) == QStringLiteral("skysweeper")) {
+    QStringList rest = args;
+    rest.removeAt(1);
+    return runSimSkySweeper(rest);
+  }
   const auto options = parseSim(args);
   if (!options) return;
   if (options->system == SimSystem::kMip) {

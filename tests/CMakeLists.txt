@@ -72,12 +72,19 @@ rapid_test_suite(robots_tests
     robots/cli_test.cpp
     robots/control_test.cpp
     robots/equilibrium_test.cpp
+    robots/estimation_test.cpp
     robots/lagrangian_test.cpp
     robots/mip_sim_test.cpp
     robots/mip_test.cpp
     robots/motor_file_test.cpp
     robots/motor_model_test.cpp
+    robots/projected_dynamics_test.cpp
     robots/robot_eval_test.cpp
+    robots/skysweeper_cli_test.cpp
+    robots/skysweeper_eval_test.cpp
+    robots/skysweeper_fsm_test.cpp
+    robots/skysweeper_sim_test.cpp
+    robots/skysweeper_test.cpp
     robots/switchblade_test.cpp
     robots/switchbot_test.cpp
     robots/switched_test.cpp
@@ -128,6 +135,17 @@ if(RAPID_BUILD_BENCHMARKS)
   target_link_libraries(fit_digest PRIVATE rapid_ident rapid_daq)
   target_compile_definitions(fit_digest PRIVATE RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   rapid_target_defaults(fit_digest)
+
+  # The encoder-velocity study (docs/estimation.md) and the bench's speed signal
+  # (docs/identification.md): a program, not a test.
+  add_executable(encoder_study study/encoder_study.cpp)
+  target_link_libraries(encoder_study PRIVATE rapid_robots rapid_ident rapid_daq)
+  rapid_target_defaults(encoder_study)
+
+  # What the Sdot-nu term is worth (docs/skysweeper.md): a program, not a test.
+  add_executable(skysweeper_study study/skysweeper_study.cpp)
+  target_link_libraries(skysweeper_study PRIVATE rapid_robots)
+  rapid_target_defaults(skysweeper_study)
 endif()
 add_subdirectory(mechanical)
 
