@@ -46,7 +46,7 @@ const std::string kSimDescription =
     "                [--backlash-deg D] [--out traj.csv] [--animate mip.html] [--json]\n"
     "  rapid sim switchblade|switchbot --scenario NAME [--duration S] [--out traj.csv]\n"
     "                [--animate FILE.html] [--json] [--params-dir DIR]\n"
-    "                [--sensors|--ideal-sensors] [--seed N]\n"
+    "                [--ideal-sensors | --sensors] [--seed N]\n"
     "  rapid sim skysweeper --maneuver inchworm|swing-roll|swing-up|backflip ...\n"
     "                (its own options: 'rapid sim skysweeper --help')\n\n"
     "--motor: the motor the controller is designed for (default: Appendix B's values);\n"
@@ -61,10 +61,12 @@ const std::string kSimDescription =
     robots::switchbladeScenarioHelp() + "Switchbot scenarios (switchbot.json):\n" +
     robots::switchbotScenarioHelp() +
     "\nSensors (section 4.4, robots/sensors.h): Switchblade reads its 5000 CPR tread encoder,\n"
-    "its rotation encoder and the IMU (tilt and gyro with white noise), by default while\n"
-    "perching (--ideal-sensors: the true state), with --sensors also while balancing;\n"
-    "Switchbot, with --sensors, an encoder on each pulley, knee and hip and the IMU. --seed N\n"
-    "seeds the noise.\n"
+    "its rotation encoder and the IMU in every scenario (balancing: accelerometer and gyro\n"
+    "through the complementary filter, the tread encoder like-edge timed; perching: tilt and\n"
+    "gyro with white noise); --ideal-sensors feeds back the true state. Switchbot feeds back\n"
+    "the true state unless --sensors: its pulley encoders, knee and hip potentiometers and\n"
+    "the IMU (its designs do not reach their end conditions through them, docs/estimation.md).\n"
+    "--seed N seeds the noise.\n"
     "\nEvery scenario states its end condition; exit 0 only when it is reached, 4 with the\n"
     "reason otherwise. Output files are written atomically. Prints a summary (or, with --json,\n"
     "one object of schema rapid-sim, docs/cli-json.md).";
@@ -80,7 +82,7 @@ struct SimOptions {
   bool json = false;
   std::uint32_t seed = 1;
   bool ideal_sensors = false;
-  bool sensors = false;  ///< switchblade balancing and switchbot read through the sensor models
+  bool sensors = false;  ///< switchbot: read through the sensor models
   // mip
   std::string robot = "eyefling";  ///< a robots::mipPreset name
   std::string design_motor;        ///< empty: the preset's motor
@@ -128,8 +130,8 @@ std::optional<SimOptions> parseSim(const QStringList& args) {
                                   "switchblade perch-*: a_S of eq. 3.10 (default 0.06)", "A");
   const QCommandLineOption ctarget_opt(
       "c-target-deg", "switchblade c-rotate: target chassis angle (default 180)", "DEG");
-  const QCommandLineOption sensors_opt(
-      "sensors", "switchblade upright/c-rotate, switchbot: feed back the sensor models' readings");
+  const QCommandLineOption sensors_opt("sensors",
+                                       "switchbot: feed back the sensor models' readings");
   const QCommandLineOption json_opt("json", "print the summary as JSON");
   parser.addOptions({motor_opt, plant_opt, robot_opt, scenario_opt, out_opt, anim_opt, integ_opt,
                      duration_opt, seed_opt, ideal_opt, noint_opt, backlash_opt, params_opt, as_opt,
@@ -162,8 +164,10 @@ std::optional<SimOptions> parseSim(const QStringList& args) {
       integerValue(parser, seed_opt, base::Range::closed(0, 4294967295.0).integer()));
   o.ideal_sensors = parser.isSet(ideal_opt);
   o.sensors = parser.isSet(sensors_opt);
-  if (o.sensors && (o.ideal_sensors || o.system == SimSystem::kMip)) {
-    throw UsageError("--sensors: only for switchblade and switchbot, and not with --ideal-sensors");
+  if (o.sensors && (o.ideal_sensors || o.system != SimSystem::kSwitchbot)) {
+    throw UsageError(
+        "--sensors: only for switchbot (mip and switchblade read their sensors by default), "
+        "and not with --ideal-sensors");
   }
   o.robot = textValue(parser, robot_opt);
   o.design_motor = textValue(parser, motor_opt);
@@ -259,8 +263,7 @@ void simulatePlatform(const SimOptions& o) {
       robots::SwitchbladeSimOptions so;
       so.scenario = robots::parseSwitchbladeScenario(o.scenario);
       if (o.duration_s) so.duration_s = *o.duration_s;
-      so.sensor_noise = !o.ideal_sensors;
-      so.balance_sensors = o.sensors;
+      so.ideal_sensors = o.ideal_sensors;
       so.seed = o.seed;
       if (o.friction_comp) so.a_s = *o.friction_comp;
       if (o.c_target_deg) so.c_target_rad = *o.c_target_deg / kDegPerRad;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -20,6 +21,22 @@ double ramp(double t, double t0, double duration) {
   return 0.5 * (1.0 - std::cos(kPi * s));
 }
 
+/// The balancing IMU (ASSUMED, the seed gives no figures for Switchblade's): the MIP's
+/// accelerometer and gyro (robots/mip_sim.h: 0.05 m/s² and 0.005 rad/s white noise per sample,
+/// 0.02 m/s² bias on the forward axis, 0.002 rad/s gyro bias) 5 cm up the chassis from the
+/// axle, fused by the complementary filter at ω_c = 0.5 rad/s and the 60 rad/s gyro low-pass.
+constexpr double kBalanceGyroBiasRadS = 0.002;
+ImuFusion balanceImu(const SwitchbladeBalanceModel& model) {
+  ImuFusion f;
+  f.accel.noise_mps2 = 0.05;
+  f.accel.bias_mps2 = Eigen::Vector2d(0.02, 0.0);
+  f.gravity_mps2 = model.parameters().g;
+  f.mount.base_x = {{0, 1.0}};  // the rolling sprocket at x
+  if (model.mode() == BalanceMode::kC) f.mount.links.emplace_back(2, model.parameters().L_0);
+  f.mount.links.emplace_back(3, 0.05);  // up the chassis from the main axle
+  return f;
+}
+
 /// Balancing laws: u = K(x − x*) + u* on x = (q_r, q̇_r) with q_r = (φ, α, θ).
 Eigen::VectorXd balanceLaw(const Eigen::MatrixXd& k, const Eigen::VectorXd& u_star,
                            const Eigen::Vector3d& qr_star, const Measurement& m) {
@@ -28,26 +45,30 @@ Eigen::VectorXd balanceLaw(const Eigen::MatrixXd& k, const Eigen::VectorXd& u_st
   return k * x + u_star;
 }
 
-/// Section 5.5.3's sensing (section 4.4's models): θ and θ̇ from the IMU with white noise, α − θ
-/// from the tread-rotation motor encoder (behind a 192:1 reduction: taken as exact), φ − α from
-/// the 5000 CPR tread encoder (quantised, velocity by backward difference). The first coordinate
+/// Section 5.5.3's sensing (section 4.4's models): θ and θ̇ from the IMU, α − θ from the
+/// tread-rotation motor encoder (behind a 192:1 reduction: taken as exact), φ − α from the
+/// 5000 CPR tread encoder (quantised, velocity by backward difference). The first coordinate
 /// follows from the constraints: x = −rφ balancing (2.25), w = −r(φ − α) − ρ(π/2 − α) perching.
-Sensing switchbladeSensing(const SwitchbladeSimOptions& o,
+/// Perching's IMU is the white-noise tilt and gyro its Table 5.3 figures were measured with.
+Sensing switchbladeSensing(const SwitchbladeSimOptions& o, std::optional<ImuFusion> imu,
                            std::function<void(Measurement&)> derive) {
-  if (!o.sensor_noise) return {};
+  if (o.ideal_sensors) return {};
   JointChainSensing chain;
   chain.tilt_index = 3;
   chain.tilt.noise_rad = 0.002;
   chain.gyro.noise_rad_s = 0.005;
-  chain.joints = {{2, 3, QuantizedEncoder{0.0}}, {1, 2, QuantizedEncoder{5000.0}}};
+  if (imu) chain.gyro.bias_rad_s = kBalanceGyroBiasRadS;
+  const bool timed = imu.has_value();
+  chain.fusion = std::move(imu);
+  chain.joints = {{2, 3, QuantizedEncoder{0.0}, {}, 0.0},
+                  {1, 2, QuantizedEncoder{5000.0}, {}, 0.0, timed}};
   chain.derive = std::move(derive);
   return jointChainSensing(4, chain, o.seed);
 }
 
-Sensing balanceSensing(const SwitchbladeParameters& p, const SwitchbladeSimOptions& o) {
-  if (!o.balance_sensors) return {};
-  const double r = p.r;
-  return switchbladeSensing(o, [r](Measurement& m) {
+Sensing balanceSensing(const SwitchbladeBalanceModel& model, const SwitchbladeSimOptions& o) {
+  const double r = model.parameters().r;
+  return switchbladeSensing(o, balanceImu(model), [r](Measurement& m) {
     m.q(0) = -r * m.q(1);
     m.qd(0) = -r * m.qd(1);
   });
@@ -55,7 +76,7 @@ Sensing balanceSensing(const SwitchbladeParameters& p, const SwitchbladeSimOptio
 
 Sensing perchSensing(const SwitchbladePerchModel& model, const SwitchbladeSimOptions& o) {
   const double rho = model.parameters().rho, r = model.parameters().r;
-  return switchbladeSensing(o, [rho, r](Measurement& m) {
+  return switchbladeSensing(o, std::nullopt, [rho, r](Measurement& m) {
     const double tread = m.q(1) - m.q(2), tread_rate = m.qd(1) - m.qd(2);
     m.q(0) = -r * tread - rho * (kPi / 2 - m.q(2));
     m.qd(0) = -r * tread_rate + rho * m.qd(2);
@@ -79,7 +100,7 @@ ScenarioResult upright(const SwitchbladeParameters& p, const SwitchbladeSimOptio
   ClosedLoopOptions lo;
   lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
   ScenarioResult r;
-  r.run = runClosedLoop(model->plant(), s0, law, lo, balanceSensing(p, o), fall);
+  r.run = runClosedLoop(model->plant(), s0, law, lo, balanceSensing(*model, o), fall);
   r.end.description = "V-balanced: |alpha|, |theta| < 2 deg and |alphad|, |thetad| < 0.05 rad/s";
   r.end.hold_s = 1.0;
   r.end.holds = [](const ClosedLoopSample& s) {
@@ -123,15 +144,18 @@ ScenarioResult cRotate(const SwitchbladeParameters& p, const SwitchbladeSimOptio
   ClosedLoopOptions lo;
   lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
   ScenarioResult r;
-  r.run = runClosedLoop(model->plant(), s0, law, lo, balanceSensing(p, o), fall);
+  r.run = runClosedLoop(model->plant(), s0, law, lo, balanceSensing(*model, o), fall);
   const double alpha_end = model->cAlphaStar(target);
+  // The balanced posture, as upright's: the sprocket rate is left out, because balancing on
+  // sensors moves the base (φ̇ 0.06 rad/s RMS, 2.6 mm/s, at rest on the fused IMU: the estimate's
+  // noise is corrected by rolling; robots/README.md, Maneuvers). Its RMS is reported.
   r.end.description =
-      "chassis at the target: |theta - target|, |alpha - alpha*| < 2 deg, rates "
+      "chassis at the target: |theta - target|, |alpha - alpha*| < 2 deg, |alphad|, |thetad| "
       "< 0.05 rad/s";
   r.end.hold_s = 1.0;
   r.end.holds = [target, alpha_end](const ClosedLoopSample& s) {
     return std::abs(s.q(3) - target) < 2 * kDeg && std::abs(s.q(2) - alpha_end) < 2 * kDeg &&
-           s.qd.tail<3>().cwiseAbs().maxCoeff() < 0.05;
+           std::abs(s.qd(2)) < 0.05 && std::abs(s.qd(3)) < 0.05;
   };
   r.metrics.emplace_back("target_theta_rad", target);
   r.metrics.emplace_back("alpha_star_at_target_rad", alpha_end);
@@ -139,6 +163,9 @@ ScenarioResult cRotate(const SwitchbladeParameters& p, const SwitchbladeSimOptio
                            return s.q(3) - s.reference(3);
                          }));
   r.metrics.emplace_back("max_abs_u_T", maxAbsOver(r.run, 0, [](const auto& s) { return s.u(1); }));
+  r.metrics.emplace_back(
+      "rms_sprocket_rate_last_1s_rad_s",
+      rmsOver(r.run, lo.duration_s - 1.0, [](const auto& s) { return s.qd(1); }));
   return r;
 }
 
@@ -300,7 +327,7 @@ std::string switchbladeScenarioHelp() {
   return "  upright      lying (alpha = 90 deg, theta = -15 deg) to V-balanced (Fig. 3.1); ends\n"
          "               when |alpha|, |theta| < 2 deg and their rates < 0.05 rad/s for 1 s\n"
          "  c-rotate     C-balancing, chassis rotated 0 -> --c-target-deg (default 180); ends\n"
-         "               within 2 deg of the target, rates < 0.05 rad/s, for 1 s\n"
+         "               within 2 deg of the target, alpha and theta rates < 0.05 rad/s, for 1 s\n"
          "  perch-hold   horizontal on a narrow beam with stiction (Table 5.3); ends perched\n"
          "               (tread error < 0.25 rad, |theta - theta*| < 10 deg) from 1 s to the end\n"
          "  perch-climb  climb a step edge, w 0.02 -> 0.12 m at alpha* = 120 deg in 10 s; ends\n"

@@ -44,13 +44,14 @@ struct SwitchbladeSimOptions {
   double climb_w_start_m = 0.02, climb_w_end_m = 0.12;  ///< a 10 cm traverse, as Fig. 5.13
   double climb_s = 10.0;         ///< duration of the climb reference (Fig. 5.13: 10 s)
   double tread_length_m = 0.30;  ///< L_0: the contact must stay on the tread
-  /// Sensors of section 5.5.3 through robots/sensors.h: the 5000 CPR tread encoder on φ − α,
-  /// the rotation encoder on α − θ taken as exact, gyro and tilt with white noise; false feeds
-  /// back the true state (`--ideal-sensors`).
-  bool sensor_noise = true;
-  /// upright, c-rotate: read through the same sensors too (`--sensors`). Off by default: the
-  /// LQR designs do not reach their end conditions through them (docs/estimation.md).
-  bool balance_sensors = false;
+  /// Sensors of section 5.5 through robots/sensors.h, in every scenario: the 5000 CPR tread
+  /// encoder on φ − α (quantised, rate by backward difference), the rotation encoder on α − θ
+  /// taken as exact (behind 192:1), the IMU on the chassis. Balancing (upright, c-rotate) fuses
+  /// the IMU as the prototype does: accelerometer and gyro with white noise and bias through the
+  /// complementary filter and the gyro low-pass of section 4.1 (`balanceImu`); perching keeps
+  /// the white-noise tilt and gyro of Table 5.3's runs. true feeds back the true state
+  /// (`--ideal-sensors`).
+  bool ideal_sensors = false;
   std::uint32_t seed = 1;
 
   [[nodiscard]] double defaultDuration() const;

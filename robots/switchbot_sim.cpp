@@ -7,6 +7,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace rapid::robots {
@@ -21,21 +22,38 @@ double ramp(double t, double t0, double duration) {
   return 0.5 * (1.0 - std::cos(kPi * s));
 }
 
-/// The Switchbot's sensing (SwitchbotSimOptions::sensors): the IMU on the body θ, then
-/// hip, knee and pulley encoders down each leg. `legs` lists each leg's (φ, α, γ) indices.
-Sensing switchbotSensing(int n, int theta, const std::vector<std::array<int, 3>>& legs,
-                         const SwitchbotSimOptions& o, std::function<void(Measurement&)> derive) {
+/// The Switchbot's sensing (SwitchbotSimOptions::sensors): the IMU on the body θ, then hip and
+/// knee potentiometers and the like-edge timed pulley encoder down each leg. `legs` lists each
+/// leg's (φ, α, γ) indices; the IMU sits `kImuHeightM` up the body from the hip of the first leg,
+/// whose pulley is at x = `base_x` (coordinate, coefficient). `knee_centre_rad` is the relative
+/// knee angle α − γ at the middle of its travel, where the pot's mid-travel is mounted.
+constexpr double kImuHeightM = 0.05;  // ASSUMED, as the MIP's
+Sensing switchbotSensing(const SwitchbotParameters& p, int n, int theta,
+                         const std::vector<std::array<int, 3>>& legs, std::pair<int, double> base_x,
+                         double knee_centre_rad, const SwitchbotSimOptions& o,
+                         std::function<void(Measurement&)> derive) {
   if (!o.sensors) return {};
-  const QuantizedEncoder joint{2400.0};
+  const QuantizedEncoder pulley{2400.0};
+  PotentiometerModel pot;
+  pot.travel_rad = 300.0 * kDeg;
+  pot.adc_bits = 12;
+  pot.noise_lsb = 1.0;
   JointChainSensing chain;
   chain.tilt_index = theta;
-  chain.tilt.noise_rad = 0.002;
   chain.gyro.noise_rad_s = 0.005;
+  chain.gyro.bias_rad_s = 0.002;
+  ImuFusion imu;
+  imu.accel.noise_mps2 = 0.05;
+  imu.accel.bias_mps2 = Eigen::Vector2d(0.02, 0.0);
+  imu.gravity_mps2 = p.g;
+  imu.mount.base_x = {base_x};
+  imu.mount.links = {{legs.front()[1], p.L_K}, {legs.front()[2], p.L_H}, {theta, kImuHeightM}};
+  chain.fusion = imu;
   for (const auto& leg : legs) {
     const int phi = leg[0], alpha = leg[1], gamma = leg[2];
-    chain.joints.push_back({gamma, theta, joint});
-    chain.joints.push_back({alpha, gamma, joint});
-    chain.joints.push_back({phi, alpha, joint});
+    chain.joints.push_back({gamma, theta, {}, pot, 0.0});
+    chain.joints.push_back({alpha, gamma, {}, pot, knee_centre_rad});
+    chain.joints.push_back({phi, alpha, pulley, {}, 0.0, true});
   }
   chain.derive = std::move(derive);
   return jointChainSensing(n, chain, o.seed);
@@ -73,10 +91,14 @@ ScenarioResult stand(const SwitchbotParameters& p, const SwitchbotSimOptions& o)
   lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
   ScenarioResult r;
   const double radius = p.r;
-  const Sensing sensing = switchbotSensing(5, 4, {{1, 2, 3}}, o, [radius](Measurement& m) {
-    m.q(0) = -radius * m.q(1);  // no slip x + rφ = 0
-    m.qd(0) = -radius * m.qd(1);
-  });
+  // The knee's pot centred between kneeling and standing.
+  const Eigen::Vector4d kneel = pose(0.0), standing = pose(1.0);
+  const double knee_centre = 0.5 * ((kneel(1) - kneel(2)) + (standing(1) - standing(2)));
+  const Sensing sensing =
+      switchbotSensing(p, 5, 4, {{1, 2, 3}}, {0, 1.0}, knee_centre, o, [radius](Measurement& m) {
+        m.q(0) = -radius * m.q(1);  // no slip x + rφ = 0
+        m.qd(0) = -radius * m.qd(1);
+      });
   r.run = runClosedLoop(model->plant(), s0, law, lo, sensing, fall);
   const Eigen::Vector4d end = pose(1.0);
   r.end.description =
@@ -147,8 +169,9 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
   ClosedLoopOptions lo;
   lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
   ScenarioResult r;
-  r.run = runClosedLoop(model->plant(), s0, law, lo,
-                        switchbotSensing(7, 6, {{0, 2, 4}, {1, 3, 5}}, o, {}), fall);
+  r.run =
+      runClosedLoop(model->plant(), s0, law, lo,
+                    switchbotSensing(p, 7, 6, {{0, 2, 4}, {1, 3, 5}}, {0, -p.r}, 0.0, o, {}), fall);
   r.end.description =
       "moonwalk done: every cycle run, then alpha_R, alpha_L, theta within 2 deg "
       "of 0 and rates < 0.05 rad/s, constraint drift < 1e-6 m";

@@ -30,11 +30,15 @@ struct SwitchbotSimOptions {
   double moonwalk_amplitude_rad = 0.25;
   double moonwalk_period_s = 4.0;
   int moonwalk_cycles = 2;
-  /// Sensors through robots/sensors.h: an encoder on each pulley (φ − α), knee (α − γ) and hip
-  /// (γ − θ), 2400 counts per joint revolution (ASSUMED: 64 CPR on the motor shaft behind the
-  /// pulley's 18.75:1 and 2:1 reductions, section 5.5.5, and the same assumed for knee and hip),
-  /// the IMU's tilt and gyro with Switchblade's white noise. Off by default: the LQR designs
-  /// do not reach their end conditions through them (docs/estimation.md); `--sensors`.
+  /// Sensors of section 5.5.5 through robots/sensors.h: the quadrature encoder of each pulley
+  /// motor on φ − α (2400 counts per pulley revolution, ASSUMED: 64 counts per motor revolution
+  /// behind the 18.75:1 gearbox and the 2:1 bevel gear; like-edge timed, section 4.2.1), a
+  /// potentiometer on each knee (α − γ) and hip (γ − θ) read by a 12-bit ADC over 300° with
+  /// 1 LSB noise (ASSUMED: the myRIO's 12-bit inputs, SkySweeper's 300° pots; rate by backward
+  /// difference), and the IMU on the body (the MIP's accelerometer and gyro figures, ASSUMED)
+  /// through the complementary filter and the gyro low-pass of section 4.1. Off by default
+  /// (`--sensors`): the designs do not reach their end conditions through the potentiometers'
+  /// differenced rates (docs/estimation.md).
   bool sensors = false;
   std::uint32_t seed = 1;
 

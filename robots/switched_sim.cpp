@@ -4,9 +4,12 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <numbers>
 #include <stdexcept>
 #include <string>
 
+#include "robots/encoder_velocity.h"
+#include "robots/estimation.h"
 #include "robots/motor_model.h"
 
 namespace rapid::robots {
@@ -56,10 +59,18 @@ ClosedLoopResult runClosedLoop(const SwitchedSystem& plant, SwitchedState s,
   Measurement meas;
   Eigen::VectorXd reference;
   const Eigen::VectorXd none(0);
+  Eigen::VectorXd held = Eigen::VectorXd::Zero(plant.system().inputCount());
   for (long k = 0; k <= periods; ++k) {
     const double t = static_cast<double>(k) * h;
     if (sensing) {
-      sensing(t, s, meas);
+      // The accelerations at the sample, under the duty held over the period that ends here;
+      // zero at the first sample, where the robot has been at rest until the loop starts.
+      if (k == 0) {
+        sensing.read(t, s, Eigen::VectorXd::Zero(s.q.size()), meas);
+      } else {
+        const Eigen::VectorXd ext = o.disturbance ? o.disturbance(t, s) : none;
+        sensing.read(t, s, plant.accelerations(s, s.q, s.qd, held, ext), meas);
+      }
     } else {
       meas.q = s.q;
       meas.qd = s.qd;
@@ -67,6 +78,7 @@ ClosedLoopResult runClosedLoop(const SwitchedSystem& plant, SwitchedState s,
     reference.resize(0);
     Eigen::VectorXd u = control(t, meas, reference);
     for (Eigen::Index i = 0; i < u.size(); ++i) u(i) = saturateDuty(u(i));
+    held = u;
     ClosedLoopSample sample;
     sample.t_s = t;
     sample.q = s.q;
@@ -87,6 +99,7 @@ ClosedLoopResult runClosedLoop(const SwitchedSystem& plant, SwitchedState s,
       const double ti = t + i * dt;
       const Eigen::VectorXd ext = o.disturbance ? o.disturbance(ti, s) : none;
       const SwitchReport rep = plant.step(s, u, ext, dt);
+      if (sensing.track) sensing.track(ti + dt, s);
       res.mode_changes += rep.mode_changes;
       res.impacts += rep.impacts;
       res.energy_lost_j += rep.energy_lost_j;
@@ -147,6 +160,22 @@ double maxAbsOver(const ClosedLoopResult& result, double from_s,
   return m;
 }
 
+Eigen::Vector2d imuSpecificForce(const ImuMount& mount, double theta, double g,
+                                 const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                 const Eigen::VectorXd& qdd) {
+  Eigen::Vector2d a = Eigen::Vector2d::Zero();
+  for (const auto& [i, c] : mount.base_x) a(0) += c * qdd(i);
+  for (const auto& [i, length] : mount.links) {
+    // d²/dt² of L(−sin β, cos β).
+    const double sb = std::sin(q(i)), cb = std::cos(q(i)), w2 = qd(i) * qd(i);
+    a(0) += length * (-cb * qdd(i) + sb * w2);
+    a(1) += length * (-sb * qdd(i) - cb * w2);
+  }
+  const double fx = a(0), fy = a(1) + g;  // specific force = a − g_vec, g_vec = (0, −g)
+  const double c = std::cos(theta), s = std::sin(theta);
+  return {fx * c + fy * s, -fx * s + fy * c};
+}
+
 Sensing jointChainSensing(int n, const JointChainSensing& model, std::uint32_t seed) {
   auto in_range = [n](int i) { return i >= 0 && i < n; };
   if (!in_range(model.tilt_index)) {
@@ -157,6 +186,14 @@ Sensing jointChainSensing(int n, const JointChainSensing& model, std::uint32_t s
     throw std::invalid_argument("sensing: sample period must be > 0, got " +
                                 std::to_string(model.sample_s));
   }
+  if (model.fusion) {
+    for (const auto& [i, c] : model.fusion->mount.base_x) {
+      if (!in_range(i)) throw std::invalid_argument("sensing: IMU base coordinate out of range");
+    }
+    for (const auto& [i, length] : model.fusion->mount.links) {
+      if (!in_range(i)) throw std::invalid_argument("sensing: IMU link coordinate out of range");
+    }
+  }
   std::vector<bool> read(static_cast<std::size_t>(n), false);
   read[static_cast<std::size_t>(model.tilt_index)] = true;
   for (const JointSensor& j : model.joints) {
@@ -165,28 +202,105 @@ Sensing jointChainSensing(int n, const JointChainSensing& model, std::uint32_t s
                                   std::to_string(j.parent) +
                                   ": indices in [0, n), parent read before its child");
     }
+    if (j.pot) j.pot->validate();
+    if (j.like_edge_timing && (j.pot || j.encoder.counts_per_rev < 4.0)) {
+      throw std::invalid_argument("sensing: joint " + std::to_string(j.index) +
+                                  ": like-edge timing needs an encoder of >= 4 counts per rev");
+    }
     read[static_cast<std::size_t>(j.index)] = true;
   }
   struct State {
-    explicit State(std::uint32_t s) : noise(s) {}
+    State(std::uint32_t s, const JointChainSensing& m)
+        : noise(s),
+          filter(m.fusion ? m.fusion->crossover_rad_s : 1.0, m.sample_s),
+          gyro_lp(m.fusion ? m.fusion->gyro_lowpass_rad_s : 1.0, m.sample_s) {}
     NoiseSource noise;
+    ComplementaryFilter filter;    // section 4.1, when the IMU is fused
+    LowPass gyro_lp;               // section 4.1's θ̇ low-pass
     std::vector<double> previous;  // last quantised reading of each joint (backward differences)
+    // Like-edge timed joints: the disc's signals and the estimator (made at the first sample).
+    std::vector<std::optional<QuadratureSimulator>> signals;
+    std::vector<std::optional<EncoderVelocityEstimator>> timers;
+    std::vector<QuadratureEdge> edges;
+    std::vector<LowPass> rate_lp;  // each joint rate through the gyro's low-pass (fused IMU)
     bool first = true;
   };
-  auto state = std::make_shared<State>(seed);
+  auto state = std::make_shared<State>(seed, model);
   state->previous.assign(model.joints.size(), 0.0);
-  return [state, model](double, const SwitchedState& truth, Measurement& m) {
+  state->signals.resize(model.joints.size());
+  state->timers.resize(model.joints.size());
+  if (model.fusion) {
+    state->rate_lp.assign(model.joints.size(),
+                          LowPass(model.fusion->gyro_lowpass_rad_s, model.sample_s));
+  }
+  Sensing sensing;
+  sensing.track = [state, model](double t, const SwitchedState& truth) {
+    for (std::size_t i = 0; i < model.joints.size(); ++i) {
+      if (!state->signals[i]) continue;
+      const JointSensor& j = model.joints[i];
+      state->edges.clear();
+      state->signals[i]->advance(t, truth.q(j.index) - truth.q(j.parent), state->edges);
+      for (const QuadratureEdge& e : state->edges) state->timers[i]->edge(e);
+    }
+  };
+  sensing.read = [state, model](double t, const SwitchedState& truth, const Eigen::VectorXd& qdd,
+                                Measurement& m) {
     m.q = truth.q;
     m.qd = truth.qd;
     const int tilt = model.tilt_index;
-    m.q(tilt) = model.tilt.read(truth.q(tilt), state->noise);
-    m.qd(tilt) = model.gyro.read(truth.qd(tilt), state->noise);
+    if (model.fusion) {
+      const ImuFusion& f = *model.fusion;
+      const Eigen::Vector2d acc = f.accel.read(
+          imuSpecificForce(f.mount, truth.q(tilt), f.gravity_mps2, truth.q, truth.qd, qdd),
+          state->noise);
+      const double gyro = model.gyro.read(truth.qd(tilt), state->noise);
+      // atan2 wraps at ±π; the filter needs the angle continuous (C-balancing turns the
+      // chassis through π), so take the branch nearest the current estimate.
+      double acc_angle = std::atan2(acc(0), acc(1));
+      if (!state->first) {
+        const double e = state->filter.estimate();
+        acc_angle = e + std::remainder(acc_angle - e, 2.0 * std::numbers::pi);
+      }
+      if (state->first) {
+        state->filter.reset(acc_angle);
+        state->gyro_lp.reset(gyro);
+      }
+      m.q(tilt) = state->filter.update(acc_angle, gyro);
+      m.qd(tilt) = state->gyro_lp.update(gyro);
+    } else {
+      m.q(tilt) = model.tilt.read(truth.q(tilt), state->noise);
+      m.qd(tilt) = model.gyro.read(truth.qd(tilt), state->noise);
+    }
     for (std::size_t i = 0; i < model.joints.size(); ++i) {
       const JointSensor& j = model.joints[i];
-      const double reading = j.encoder.angleRad(truth.q(j.index) - truth.q(j.parent));
+      const double relative = truth.q(j.index) - truth.q(j.parent);
+      const bool exact = !j.pot && j.encoder.counts_per_rev <= 0.0;
+      const double reading =
+          j.pot ? j.pot_centre_rad + j.pot->read(relative - j.pot_centre_rad, state->noise)
+                : j.encoder.angleRad(relative);
       double rate = truth.qd(j.index) - truth.qd(j.parent);
-      if (j.encoder.counts_per_rev > 0.0) {
+      if (j.like_edge_timing) {
+        if (state->first) {
+          QuadratureSignalModel disc;
+          disc.slots_per_rev = static_cast<int>(j.encoder.counts_per_rev / 4.0);
+          disc.clock_hz = j.clock_hz;
+          state->signals[i].emplace(disc, 0u, t, relative);
+          EncoderVelocityOptions timing;
+          timing.slots_per_rev = disc.slots_per_rev;
+          timing.sample_time_s = model.sample_s;
+          state->timers[i].emplace(timing, state->signals[i]->levelA(),
+                                   state->signals[i]->levelB());
+        }
+        rate = state->timers[i]->sample(t);
+      } else if (!exact) {
         rate = state->first ? 0.0 : (reading - state->previous[i]) / model.sample_s;
+      }
+      if (model.fusion) {
+        // The same lag as the gyro's: an absolute rate is the gyro's plus the joint rates below
+        // it, and mixing a lagged gyro with unlagged joint rates (or the reverse) destabilises
+        // the Switchbot designs (docs/estimation.md, the sensed closed loop).
+        if (state->first) state->rate_lp[i].reset(rate);
+        rate = state->rate_lp[i].update(rate);
       }
       state->previous[i] = reading;
       m.q(j.index) = m.q(j.parent) + reading;
@@ -195,6 +309,7 @@ Sensing jointChainSensing(int n, const JointChainSensing& model, std::uint32_t s
     state->first = false;
     if (model.derive) model.derive(m);
   };
+  return sensing;
 }
 
 }  // namespace rapid::robots

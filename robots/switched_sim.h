@@ -26,34 +26,82 @@ struct Measurement {
   Eigen::VectorXd qd;
 };
 
-/// Maps the true state at a sample to the measurement. The default (empty) is ideal sensing.
-using Sensing = std::function<void(double t_s, const SwitchedState& truth, Measurement& out)>;
+/// What the controller sees of the plant, read at each sample. `read` maps the true state at a
+/// sample to the measurement (`qdd`: the true q̈ there, the accelerometer's input, under the
+/// duty held over the previous period); `track`, if set, sees the true state after every
+/// integrator step (e.g. to generate an encoder's edges between samples). Empty: ideal sensing.
+struct Sensing {
+  std::function<void(double t_s, const SwitchedState& truth, const Eigen::VectorXd& qdd,
+                     Measurement& out)>
+      read;
+  std::function<void(double t_s, const SwitchedState& truth)> track;
+  explicit operator bool() const { return static_cast<bool>(read); }
+};
 
 /// One joint sensor of a chain: coordinate `index` read relative to coordinate `parent` (the
 /// body the sensor's stator sits on) through `encoder` (counts_per_rev 0: exact, e.g. behind a
-/// large reduction). A quantised reading's rate is its backward difference over the sample, as
-/// the platforms' controllers compute it; an exact one's rate is exact.
+/// large reduction) or, if `pot` is set, a potentiometer through an ADC whose mid-travel sits at
+/// the relative angle `pot_centre_rad` (mounted to centre the joint's range). A potentiometer's
+/// rate is the backward difference of its readings over the sample; a quantised encoder's too,
+/// unless `like_edge_timing`: then its edges are generated along the true motion (every
+/// integrator step) and timed by robots/encoder_velocity.h's like-edge estimator (section
+/// 4.2.1, counts_per_rev / 4 slots, ideal signals on a `clock_hz` capture clock), as an FPGA
+/// does. An exact reading's rate is exact.
 struct JointSensor {
   int index = 0;
   int parent = 0;
   QuantizedEncoder encoder;
+  std::optional<PotentiometerModel> pot;
+  double pot_centre_rad = 0.0;
+  bool like_edge_timing = false;
+  double clock_hz = 40e6;
 };
 
+/// Where the IMU sits: on a rolling base at x = Σ c·q_i (y constant), then along a chain of
+/// links, each adding L(−sin β, cos β) for its angle coordinate β (the convention of every
+/// switched platform, robots/switchblade.h, robots/switchbot.h); the last link is the tilt body.
+struct ImuMount {
+  std::vector<std::pair<int, double>> base_x;  ///< (coordinate, coefficient) of the base's x
+  std::vector<std::pair<int, double>> links;   ///< (angle coordinate, length in m) to the IMU
+};
+
+/// The IMU read as the seed's prototypes do (sections 4.1, 4.4): the accelerometer's specific
+/// force at the mount point in the body frame and the gyro, fused by the complementary filter
+/// (crossover ω_c) for the tilt; the rate is the gyro through the 60 rad/s low-pass of
+/// section 4.1.
+struct ImuFusion {
+  AccelerometerModel accel;
+  ImuMount mount;
+  double crossover_rad_s = 0.5;
+  double gyro_lowpass_rad_s = 60.0;
+  double gravity_mps2 = 9.81;
+};
+
+/// Specific force (acceleration minus gravity) of the mount point in the frame of the body at
+/// tilt `theta` (axis 0 forward, axis 1 along the body), from the true q, q̇, q̈: what a
+/// two-axis accelerometer there measures without noise. At rest it is g(sin θ, cos θ).
+Eigen::Vector2d imuSpecificForce(const ImuMount& mount, double theta_rad, double gravity_mps2,
+                                 const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                 const Eigen::VectorXd& qdd);
+
 /// Section 4.4's sensing for the tracked and legged platforms: the IMU on coordinate
-/// `tilt_index` (tilt estimate, then gyro, drawn in that order each sample), then each joint of
-/// `joints` in order (its parent already read). Coordinates no sensor reads are copied from the
-/// truth and may be overwritten by `derive` (e.g. x = −rφ from the no-slip constraint).
+/// `tilt_index`, then each joint of `joints` in order (its parent already read). The IMU is
+/// either `fusion` (accelerometer axes 0, 1, then gyro drawn each sample; complementary filter
+/// and gyro low-pass) or, without it, the shortcut `tilt` (tilt estimate, then gyro drawn).
+/// Coordinates no sensor reads are copied from the truth and may be overwritten by `derive`
+/// (e.g. x = −rφ from the no-slip constraint).
 struct JointChainSensing {
   int tilt_index = 0;
   TiltEstimateModel tilt;
   GyroModel gyro;
+  std::optional<ImuFusion> fusion;
   std::vector<JointSensor> joints;
   double sample_s = 0.01;  ///< the control period (backward differences)
   std::function<void(Measurement&)> derive;
 };
 
 /// The Sensing of `model`, seeded (one NoiseSource per run). @throws std::invalid_argument for
-/// an index out of [0, n) or a parent not read before its child.
+/// an index out of [0, n), a parent not read before its child or an invalid potentiometer.
 Sensing jointChainSensing(int n, const JointChainSensing& model, std::uint32_t seed);
 
 /// The discrete control law: duty u (n_u) from the measurement at sample time t; may keep state

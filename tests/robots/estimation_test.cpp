@@ -339,7 +339,7 @@ TEST(Sensors, JointChainReadsEachJointRelativeToItsParentAfterTheImu) {
   double previous_reading = 0.0;
   for (int k = 0; k < 8; ++k) {
     truth.q(1) = 0.3 + 0.025 * k;  // φ − α grows by 0.025 rad per sample: 0.4 counts
-    sense(0.01 * k, truth, m);
+    sense.read(0.01 * k, truth, Eigen::Vector4d::Zero(), m);
     const double theta_hat = 0.1 + 0.01 + 0.002 * same.unitNormal();
     const double gyro_hat = -0.2 + 0.0 * same.unitNormal();
     EXPECT_DOUBLE_EQ(m.q(3), theta_hat);
