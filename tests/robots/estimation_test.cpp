@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <complex>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -327,7 +328,7 @@ TEST(Sensors, JointChainReadsEachJointRelativeToItsParentAfterTheImu) {
   chain.tilt_index = 3;
   chain.tilt = {0.002, 0.01};
   chain.gyro = {0.0, 0.0};
-  chain.joints = {{2, 3, QuantizedEncoder{0.0}}, {1, 2, QuantizedEncoder{100.0}}};
+  chain.joints = {{2, 3, QuantizedEncoder{0.0}, {}, 0.0}, {1, 2, QuantizedEncoder{100.0}, {}, 0.0}};
   chain.derive = [](Measurement& m) { m.q(0) = -0.02 * m.q(1); };
   const Sensing sense = jointChainSensing(4, chain, 7);
   NoiseSource same(7);  // the chain draws the tilt first, then the gyro, each sample
@@ -354,11 +355,131 @@ TEST(Sensors, JointChainReadsEachJointRelativeToItsParentAfterTheImu) {
     previous_reading = reading;
   }
   JointChainSensing bad = chain;
-  bad.joints = {{1, 2, QuantizedEncoder{100.0}}, {2, 3, QuantizedEncoder{0.0}}};  // child first
+  bad.joints = {{1, 2, QuantizedEncoder{100.0}, {}, 0.0},
+                {2, 3, QuantizedEncoder{0.0}, {}, 0.0}};  // child first
   EXPECT_THROW((void)jointChainSensing(4, bad, 1), std::invalid_argument);
   bad = chain;
   bad.tilt_index = 4;
   EXPECT_THROW((void)jointChainSensing(4, bad, 1), std::invalid_argument);
+}
+
+TEST(Sensors, ImuSpecificForceIsTheMountPointsAccelerationMinusGravityInTheBodyFrame) {
+  // q = (φ, α, θ): a base rolling at x = −0.02 φ, a 0.3 m link on α, the IMU 0.05 m up θ.
+  ImuMount mount;
+  mount.base_x = {{0, -0.02}};
+  mount.links = {{1, 0.3}, {2, 0.05}};
+  auto position = [&](const Eigen::Vector3d& q) {
+    Eigen::Vector2d p(-0.02 * q(0), 0.0);
+    p += 0.3 * Eigen::Vector2d(-std::sin(q(1)), std::cos(q(1)));
+    p += 0.05 * Eigen::Vector2d(-std::sin(q(2)), std::cos(q(2)));
+    return p;
+  };
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-2.0, 2.0);
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::Vector3d q(u(rng), u(rng), u(rng)), qd(u(rng), u(rng), u(rng)),
+        qdd(u(rng), u(rng), u(rng));
+    // The independent truth: the second central difference of the position along
+    // q(t) = q + q̇t + ½q̈t².
+    const double dt = 1e-4;
+    auto at = [&](double t) { return position(q + qd * t + 0.5 * qdd * t * t); };
+    const Eigen::Vector2d a = (at(dt) - 2.0 * at(0.0) + at(-dt)) / (dt * dt);
+    const Eigen::Vector2d f(a(0), a(1) + 9.81);
+    const double th = q(2);
+    const Eigen::Vector2d body(f(0) * std::cos(th) + f(1) * std::sin(th),
+                               -f(0) * std::sin(th) + f(1) * std::cos(th));
+    const Eigen::Vector2d got = imuSpecificForce(mount, th, 9.81, q, qd, qdd);
+    EXPECT_NEAR(got(0), body(0), 1e-5);
+    EXPECT_NEAR(got(1), body(1), 1e-5);
+  }
+  // At rest it is gravity's reaction, so atan2 of the axes is the tilt.
+  const Eigen::Vector3d rest(0.4, -0.3, 0.7);
+  const Eigen::Vector2d g =
+      imuSpecificForce(mount, 0.7, 9.81, rest, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero());
+  EXPECT_NEAR(std::atan2(g(0), g(1)), 0.7, 1e-15);
+  EXPECT_NEAR(g.norm(), 9.81, 1e-12);
+}
+
+TEST(Sensors, FusedImuFollowsTheChassisThroughHalfATurn) {
+  // q = (θ): the body turning at 0.8 rad/s from −0.2 rad through π, the IMU on its axis (no
+  // acceleration), noise-free. The complementary filter is exact at constant rate but for the
+  // start: reset at the first accelerometer angle, its first update adds μ_GHP·h·ω, which then
+  // decays by μ_GHP per sample (section 4.1). Across π, where atan2 wraps, nothing jumps.
+  JointChainSensing chain;
+  chain.tilt_index = 0;
+  ImuFusion imu;
+  imu.mount.links = {{0, 0.0}};
+  chain.fusion = imu;
+  const Sensing sense = jointChainSensing(1, chain, 1);
+  const ComplementaryFilter same(imu.crossover_rad_s, 0.01);
+  const double mu = same.gyroHighPassConstant(), w = 0.8, h = 0.01;
+  SwitchedState truth;
+  truth.q = Eigen::VectorXd::Constant(1, -0.2);
+  truth.qd = Eigen::VectorXd::Constant(1, w);
+  Measurement m;
+  for (int k = 0; k <= 500; ++k) {
+    truth.q(0) = -0.2 + w * h * k;  // to 3.8 rad
+    sense.read(h * k, truth, Eigen::VectorXd::Zero(1), m);
+    EXPECT_NEAR(m.q(0) - truth.q(0), mu * h * w * std::pow(mu, k), 1e-9) << k;
+    EXPECT_NEAR(m.qd(0), w, 1e-12);  // the low-passed gyro of a constant rate
+  }
+  EXPECT_GT(truth.q(0), kPi + 0.5);
+}
+
+TEST(Sensors, LikeEdgeTimedJointReadsTheSpeedThatCountDifferencesCannot) {
+  // q = (φ, θ): the IMU on θ (at rest), a 5000-count encoder on φ − θ turning at 0.3 rad/s
+  // (2.39 counts per 10 ms sample): a count difference reads 2 or 3 counts per sample (0.251 or
+  // 0.377 rad/s), like-edge timing the speed.
+  for (const bool timed : {false, true}) {
+    JointChainSensing chain;
+    chain.tilt_index = 1;
+    chain.joints = {{0, 1, QuantizedEncoder{5000.0}, {}, 0.0, timed, 40e6}};
+    const Sensing sense = jointChainSensing(2, chain, 1);
+    SwitchedState truth;
+    truth.q = Eigen::Vector2d(0.1, 0.0);
+    truth.qd = Eigen::Vector2d(0.3, 0.0);
+    Measurement m;
+    double worst = 0.0;
+    for (int k = 0; k <= 100; ++k) {
+      for (int i = 1; k > 0 && i <= 10; ++i) {  // the integrator's steps, 1 kHz
+        const double t = 0.01 * (k - 1) + 0.001 * i;
+        truth.q(0) = 0.1 + 0.3 * t;
+        sense.track(t, truth);
+      }
+      sense.read(0.01 * k, truth, Eigen::Vector2d::Zero(), m);
+      if (k >= 10) worst = std::max(worst, std::abs(m.qd(0) - 0.3));
+    }
+    if (timed) {
+      EXPECT_LT(worst, 1e-4);
+    } else {
+      EXPECT_GT(worst, 0.045);
+    }
+  }
+  JointChainSensing bad;
+  bad.tilt_index = 1;
+  bad.joints = {{0, 1, QuantizedEncoder{0.0}, {}, 0.0, true, 40e6}};  // nothing to time
+  EXPECT_THROW((void)jointChainSensing(2, bad, 1), std::invalid_argument);
+}
+
+TEST(Sensors, PotentiometerJointReadsAroundItsMountedCentre) {
+  // A knee pot centred at 1.6 rad of relative angle: 2.55 rad (beyond the ±150° travel about 0)
+  // reads within half an LSB; the fused chain low-passes its rate with the gyro's cutoff.
+  PotentiometerModel pot;
+  pot.travel_rad = 300.0 * kPi / 180.0;
+  pot.adc_bits = 12;
+  JointChainSensing chain;
+  chain.tilt_index = 1;
+  chain.joints = {{0, 1, {}, pot, 1.6, false, 40e6}};
+  const Sensing sense = jointChainSensing(2, chain, 1);
+  SwitchedState truth;
+  truth.q = Eigen::Vector2d(2.55, 0.0);
+  truth.qd = Eigen::Vector2d::Zero();
+  Measurement m;
+  sense.read(0.0, truth, Eigen::Vector2d::Zero(), m);
+  EXPECT_NEAR(m.q(0), 2.55, 0.5 * pot.lsbRad() + 1e-12);
+  JointChainSensing bad = chain;
+  bad.joints.front().pot->adc_bits = 0;
+  EXPECT_THROW((void)jointChainSensing(2, bad, 1), std::invalid_argument);
 }
 
 }  // namespace

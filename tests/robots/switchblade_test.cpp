@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <random>
 
 #include "robots/robot_eval.h"
@@ -176,27 +177,56 @@ void expectMassMatrixSpd(const LagrangianSystem& sys, const ClosedLoopResult& ru
   EXPECT_GT(worst, 0.0);
 }
 
-TEST(Switchblade, UprightingOfFig31ReachesVBalance) {
+// Upright and c-rotate run through the sensors by default (fused IMU, like-edge timed tread
+// encoder, seeded noise); each scenario is checked with three seeds and with the true state.
+TEST(Switchblade, UprightingOfFig31ReachesVBalanceThroughItsSensorsAndIdeally) {
   const Files f;
   SwitchbladeSimOptions o;
   o.scenario = SwitchbladeScenario::kUpright;
-  const ScenarioResult r = simulateSwitchblade(f.v, f.c, f.perch, o);
-  EXPECT_TRUE(r.verdict.reached) << r.verdict.reason;
-  EXPECT_EQ(r.run.samples.front().modes, 1u);  // starts lying on the tread
-  EXPECT_EQ(r.run.samples.back().modes, 0u);   // ends on the sprockets only
-  EXPECT_NEAR(r.run.samples.front().q(2), kPi / 2, 1e-12);
-  expectMassMatrixSpd(SwitchbladeBalanceModel(f.v, BalanceMode::kV).system(), r.run);
+  for (const bool ideal : {false, true}) {
+    for (const std::uint32_t seed : {1u, 2u, 3u}) {
+      if (ideal && seed > 1) continue;  // the truth has no noise to seed
+      o.ideal_sensors = ideal;
+      o.seed = seed;
+      const ScenarioResult r = simulateSwitchblade(f.v, f.c, f.perch, o);
+      EXPECT_TRUE(r.verdict.reached)
+          << "ideal " << ideal << " seed " << seed << ": " << r.verdict.reason;
+      EXPECT_EQ(r.run.samples.front().modes, 1u);  // starts lying on the tread
+      EXPECT_EQ(r.run.samples.back().modes, 0u);   // ends on the sprockets only
+      EXPECT_NEAR(r.run.samples.front().q(2), kPi / 2, 1e-12);
+      if (seed == 1) {
+        expectMassMatrixSpd(SwitchbladeBalanceModel(f.v, BalanceMode::kV).system(), r.run);
+      }
+    }
+  }
 }
 
-TEST(Switchblade, CBalancingRotatesTheChassisHalfATurn) {
+TEST(Switchblade, CBalancingRotatesTheChassisHalfATurnThroughItsSensorsAndIdeally) {
   const Files f;
   SwitchbladeSimOptions o;
   o.scenario = SwitchbladeScenario::kCRotate;
-  const ScenarioResult r = simulateSwitchblade(f.v, f.c, f.perch, o);
-  EXPECT_TRUE(r.verdict.reached) << r.verdict.reason;
-  EXPECT_NEAR(r.run.samples.back().q(3), kPi, 2 * kPi / 180);
-  expectMassMatrixSpd(SwitchbladeBalanceModel(f.c, BalanceMode::kC).system(), r.run);
+  for (const bool ideal : {false, true}) {
+    for (const std::uint32_t seed : {1u, 2u, 3u}) {
+      if (ideal && seed > 1) continue;
+      o.ideal_sensors = ideal;
+      o.seed = seed;
+      const ScenarioResult r = simulateSwitchblade(f.v, f.c, f.perch, o);
+      EXPECT_TRUE(r.verdict.reached)
+          << "ideal " << ideal << " seed " << seed << ": " << r.verdict.reason;
+      EXPECT_NEAR(r.run.samples.back().q(3), kPi, 2 * kPi / 180);
+      // Balancing on sensors rolls the base a little; it stays small (a few mm/s).
+      double base = 0.0;
+      for (const auto& m : r.metrics) {
+        if (m.first == "rms_sprocket_rate_last_1s_rad_s") base = m.second;
+      }
+      EXPECT_LT(base * f.c.r, 0.005);
+      if (!ideal && seed == 1) {
+        expectMassMatrixSpd(SwitchbladeBalanceModel(f.c, BalanceMode::kC).system(), r.run);
+      }
+    }
+  }
   // An unreachable end (the run cut short) is reported, not passed.
+  o.ideal_sensors = false;
   o.duration_s = 4.0;
   const ScenarioResult cut = simulateSwitchblade(f.v, f.c, f.perch, o);
   EXPECT_FALSE(cut.verdict.reached);
@@ -250,25 +280,29 @@ TEST(Switchblade, ClimbsAStepEdgeAlongTheScheduledTrajectory) {
   }
 }
 
-TEST(Switchblade, BalancingReadsTheSensorsOnlyWhenAsked) {
+TEST(Switchblade, BalancingReadsItsSensorsReproduciblyUnlessIdeal) {
   const Files f;
   SwitchbladeSimOptions o;
   o.scenario = SwitchbladeScenario::kUpright;
   o.duration_s = 0.5;
+  o.ideal_sensors = true;
   const ScenarioResult ideal = simulateSwitchblade(f.v, f.c, f.perch, o);
-  o.balance_sensors = true;
-  const ScenarioResult sensed = simulateSwitchblade(f.v, f.c, f.perch, o);
-  o.sensor_noise = false;  // --ideal-sensors wins
-  const ScenarioResult off = simulateSwitchblade(f.v, f.c, f.perch, o);
-  ASSERT_EQ(sensed.run.samples.size(), ideal.run.samples.size());
-  double from_ideal = 0.0, off_from_ideal = 0.0;
-  for (std::size_t i = 0; i < ideal.run.samples.size(); ++i) {
-    from_ideal = std::max(from_ideal, (sensed.run.samples[i].u - ideal.run.samples[i].u).norm());
-    off_from_ideal =
-        std::max(off_from_ideal, (off.run.samples[i].u - ideal.run.samples[i].u).norm());
+  o.ideal_sensors = false;
+  const ScenarioResult a = simulateSwitchblade(f.v, f.c, f.perch, o);
+  const ScenarioResult b = simulateSwitchblade(f.v, f.c, f.perch, o);
+  o.seed = 2;
+  const ScenarioResult other = simulateSwitchblade(f.v, f.c, f.perch, o);
+  ASSERT_EQ(a.run.samples.size(), ideal.run.samples.size());
+  ASSERT_EQ(a.run.samples.size(), other.run.samples.size());
+  double from_ideal = 0.0, from_seed = 0.0, same_seed = 0.0;
+  for (std::size_t i = 0; i < a.run.samples.size(); ++i) {
+    from_ideal = std::max(from_ideal, (a.run.samples[i].u - ideal.run.samples[i].u).norm());
+    from_seed = std::max(from_seed, (a.run.samples[i].u - other.run.samples[i].u).norm());
+    same_seed = std::max(same_seed, (a.run.samples[i].u - b.run.samples[i].u).norm());
   }
-  EXPECT_GT(from_ideal, 1e-3);
-  EXPECT_EQ(off_from_ideal, 0.0);
+  EXPECT_GT(from_ideal, 1e-3);  // the controller saw the sensors, not the truth
+  EXPECT_GT(from_seed, 1e-3);   // and their noise
+  EXPECT_EQ(same_seed, 0.0);    // reproducible from its seed
 }
 
 }  // namespace
