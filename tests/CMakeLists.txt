@@ -142,6 +142,12 @@ if(RAPID_BUILD_BENCHMARKS)
   target_link_libraries(encoder_study PRIVATE rapid_robots rapid_ident rapid_daq)
   rapid_target_defaults(encoder_study)
 
+  # The balancing loops with the sensing's lags in them (docs/estimation.md): a program.
+  add_executable(sensed_loop_study study/sensed_loop_study.cpp)
+  target_link_libraries(sensed_loop_study PRIVATE rapid_robots)
+  target_compile_definitions(sensed_loop_study PRIVATE RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  rapid_target_defaults(sensed_loop_study)
+
   # What the Sdot-nu term is worth (docs/skysweeper.md): a program, not a test.
   add_executable(skysweeper_study study/skysweeper_study.cpp)
   target_link_libraries(skysweeper_study PRIVATE rapid_robots)
