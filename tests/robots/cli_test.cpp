@@ -171,6 +171,17 @@ TEST(Cli, PlatformScenariosEndOnTheirConditionAndAreListedInHelp) {
   EXPECT_FALSE(nlohmann::json::parse(cut.out)["reason"].get<std::string>().empty());
   EXPECT_EQ(run("sim switchblade --scenario fly").exit_code, 2);
   EXPECT_EQ(run("sim switchblade").exit_code, 2);
+  // Switchblade reads its sensors by default (--ideal-sensors: the truth), so --sensors is
+  // Switchbot's alone, and never with --ideal-sensors.
+  const CliRun sensed = run("sim switchblade --scenario upright --json");
+  const CliRun ideal = run("sim switchblade --scenario upright --ideal-sensors --json");
+  ASSERT_EQ(sensed.exit_code, 0) << sensed.out;
+  ASSERT_EQ(ideal.exit_code, 0) << ideal.out;
+  EXPECT_NE(nlohmann::json::parse(sensed.out)["reached_at_s"].get<double>(),
+            nlohmann::json::parse(ideal.out)["reached_at_s"].get<double>());
+  EXPECT_EQ(run("sim switchblade --scenario upright --sensors").exit_code, 2);
+  EXPECT_EQ(run("sim mip --sensors").exit_code, 2);
+  EXPECT_EQ(run("sim switchbot --scenario stand --sensors --ideal-sensors").exit_code, 2);
   std::filesystem::remove_all(dir);
 }
 
