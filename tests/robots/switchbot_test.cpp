@@ -9,6 +9,7 @@
 
 #include "robots/robot_eval.h"
 #include "robots/switchbot_sim.h"
+#include "tests/robots/sensing_checks.h"
 
 namespace rapid::robots {
 namespace {
@@ -226,17 +227,7 @@ TEST(Switchbot, SensorsOptionFeedsBackTheSensorModelsReproducibly) {
   const ScenarioResult b = simulateSwitchbot(params(), o);
   o.seed = 2;
   const ScenarioResult other = simulateSwitchbot(params(), o);
-  ASSERT_EQ(a.run.samples.size(), ideal.run.samples.size());
-  ASSERT_EQ(a.run.samples.size(), other.run.samples.size());
-  double from_ideal = 0.0, from_seed = 0.0, same_seed = 0.0;
-  for (std::size_t i = 0; i < a.run.samples.size(); ++i) {
-    from_ideal = std::max(from_ideal, (a.run.samples[i].u - ideal.run.samples[i].u).norm());
-    from_seed = std::max(from_seed, (a.run.samples[i].u - other.run.samples[i].u).norm());
-    same_seed = std::max(same_seed, (a.run.samples[i].u - b.run.samples[i].u).norm());
-  }
-  EXPECT_GT(from_ideal, 1e-3);  // the controller saw the sensors, not the truth
-  EXPECT_GT(from_seed, 1e-3);   // and their noise
-  EXPECT_EQ(same_seed, 0.0);    // reproducible from its seed
+  expectSensedAndReproducible(ideal, a, b, other);
 }
 
 }  // namespace
