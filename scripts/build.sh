@@ -2,7 +2,9 @@
 # Configures and builds rapid. Usage: scripts/build.sh [--sanitize | --no-comedi]
 #   default      Release build in build/ (comedi backend, benchmarks)
 #   --sanitize   ASan+UBSan build in build-asan/ (-O1 -g1: line tables for stack traces; the
-#                usual sanitizer setting, and it keeps the heavy Eigen units quick to compile)
+#                usual sanitizer setting, and it keeps the heavy Eigen units quick to compile),
+#                the test suites only: the benchmarks and study programs are run by hand from
+#                the Release build, and building them again instrumented only costs CI time
 #   --no-comedi  build/ reconfigured with -DRAPID_WITH_COMEDI=OFF (what a machine without
 #                libcomedi builds), no benchmarks. It reuses build/'s objects: only the daq
 #                backend list, one test file and the links change. The default mode switches
@@ -16,7 +18,8 @@ case "${1:-}" in
   --sanitize)
     build_dir=build-asan
     cmake_args=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1"
-                "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -g1" -DRAPID_SANITIZE=ON)
+                "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -g1" -DRAPID_SANITIZE=ON
+                -DRAPID_BUILD_BENCHMARKS=OFF)
     ;;
   --no-comedi)
     cmake_args=(-DCMAKE_BUILD_TYPE=Release -DRAPID_WITH_COMEDI=OFF -DRAPID_BUILD_BENCHMARKS=OFF)

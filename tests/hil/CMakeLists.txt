@@ -31,10 +31,13 @@ gtest_discover_tests(
   PROPERTIES LABELS hil TIMEOUT 120
              ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan-simavr.supp")
 
-# The USB bench's figures (docs/acquisition.md): a program run by hand, not a test.
-add_executable(usb_bench_study usb_bench_study.cpp)
-target_link_libraries(usb_bench_study PRIVATE rapid_hil)
-target_compile_definitions(usb_bench_study PRIVATE RAPID_FIRMWARE_ELF="${RAPID_FIRMWARE_ELF}"
-                                                   RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-rapid_target_defaults(usb_bench_study)
-add_dependencies(usb_bench_study firmware)
+# The USB bench's figures (docs/acquisition.md): a program run by hand, not a test, so built
+# with the benchmarks and studies (not in the sanitizer pass).
+if(RAPID_BUILD_BENCHMARKS)
+  add_executable(usb_bench_study usb_bench_study.cpp)
+  target_link_libraries(usb_bench_study PRIVATE rapid_hil)
+  target_compile_definitions(usb_bench_study PRIVATE RAPID_FIRMWARE_ELF="${RAPID_FIRMWARE_ELF}"
+                                                     RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  rapid_target_defaults(usb_bench_study)
+  add_dependencies(usb_bench_study firmware)
+endif()
