@@ -175,7 +175,8 @@ void printUsbDevices(const std::vector<daq::UsbDeviceInfo>& found, const std::st
 void listDevices(const DevicesOptions& o) {
   std::optional<daq::ChannelMap> map;
   if (!o.channel_map.empty()) {
-    map = daq::readChannelMap(findDataFile(o.channel_map, "channel-maps").value_or(o.channel_map));
+    map = daq::readChannelMap(
+        requireDataFile(o.channel_map, "channel-maps", "--channel-map", "channel map"));
   }
   std::vector<daq::ComediDeviceInfo> devices;
   // The USB benches need no libcomedi: a build without it still lists them.

@@ -120,15 +120,9 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
   const std::string map = textValue(parser, map_opt);
   if (o.backend == "usb") {
     const std::string bench = map.empty() ? std::string("arduino-mega2560") : map;
-    const auto found = findDataFile(bench, "usb-bench");
-    if (!found) {
-      throw UsageError("--channel-map '" + bench + "': no such USB bench file, and not a name in " +
-                       (dataDir() / "usb-bench").string() +
-                       " (known:" + knownDataNames("usb-bench") + ")");
-    }
-    o.channel_map = found->string();
-  } else {
-    o.channel_map = findDataFile(map, "channel-maps").value_or(map).string();
+    o.channel_map = requireDataFile(bench, "usb-bench", "--channel-map", "USB bench").string();
+  } else if (!map.empty()) {
+    o.channel_map = requireDataFile(map, "channel-maps", "--channel-map", "channel map").string();
   }
   if (o.backend == "comedi" && o.channel_map.empty()) {
     throw UsageError("--backend comedi needs --channel-map FILE|NAME (known:" +
@@ -175,9 +169,7 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
 
 /// `name` as a file, else <data>/motors/<name>.json. @throws UsageError listing the names.
 std::filesystem::path resolveMotor(const std::string& name) {
-  if (auto found = findDataFile(name, "motors")) return *found;
-  throw UsageError("--motor '" + name + "': no such file, and not a name in " +
-                   (dataDir() / "motors").string() + " (known:" + knownDataNames("motors") + ")");
+  return requireDataFile(name, "motors", "--motor", "motor");
 }
 
 /// What a run is set up from, read once: the motor file, the rig (sim, or named on hardware).

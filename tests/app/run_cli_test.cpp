@@ -219,8 +219,11 @@ TEST_F(RunCli, DevicesSaysPlainlyWhenThereAreNone) {
 #endif
   EXPECT_THAT(r.out, HasSubstr("USB"));
   const Result bad = run({"devices", "--channel-map", (dir_ / "missing.json").string()});
-  EXPECT_EQ(bad.exit_code, 3);
+  // Neither a file nor a shipped name: a usage error that lists the names it knows.
+  EXPECT_EQ(bad.exit_code, 2);
   EXPECT_THAT(bad.err, HasSubstr("missing.json"));
+  EXPECT_THAT(bad.err, HasSubstr("(known: "));
+  EXPECT_THAT(bad.err, HasSubstr("ni-pci-6221"));
   // A shipped channel map by name: read and checked against (here no) boards.
   const Result named = run({"devices", "--dev-dir", dir_.string(), "--channel-map", "ni-pci-6221"});
   EXPECT_EQ(named.exit_code, 0) << named.err;
