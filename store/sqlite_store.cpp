@@ -485,6 +485,54 @@ VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13))sql");
   });
 }
 
+std::int64_t SqliteStore::insertIdentification(std::int64_t trial_id,
+                                               const IdentificationRecord& rec,
+                                               std::optional<std::int64_t> rig_id) {
+  const ident::FitReport& f = rec.fit;
+  SQLite::Statement st = prepare(*db_, R"sql(
+INSERT INTO identifications(trial_id, rig_id, method, r_ohm, r_ohm_se, k_nm_per_a, k_nm_per_a_se,
+  js_kgm2, js_kgm2_se, b_nm_s, b_nm_s_se, cs_nm, cs_nm_se, je_kgm2, je_kgm2_se, cm_nm, cm_nm_se,
+  k_was_given, mse_v2, rmse_v, mse_nm2, rmse_nm, r2, condition_number, n_total, n_used,
+  software_version, created_at, report_json)
+VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20,
+       ?21, ?22, ?23, ?24, ?25, ?26, ?27, ?28, ?29))sql");
+  st.bind(1, trial_id);
+  bindOptional(st, 2, rig_id);
+  st.bind(3, std::string(ident::toString(f.method)));
+  st.bind(4, f.r_ohm.value);
+  st.bind(5, f.r_ohm.se);
+  st.bind(6, f.k_nm_per_a.value);
+  st.bind(7, f.k_nm_per_a.se);
+  st.bind(8, f.js_kgm2.value);
+  st.bind(9, f.js_kgm2.se);
+  st.bind(10, f.b_nm_s.value);
+  st.bind(11, f.b_nm_s.se);
+  st.bind(12, f.cs_nm.value);
+  st.bind(13, f.cs_nm.se);
+  if (rec.own) {
+    st.bind(14, rec.own->je_kgm2.value);
+    st.bind(15, rec.own->je_kgm2.se);
+    st.bind(16, rec.own->cm_nm.value);
+    st.bind(17, rec.own->cm_nm.se);
+  } else {
+    for (int i = 14; i <= 17; ++i) st.bind(i);
+  }
+  st.bind(18, f.k_was_given ? 1 : 0);
+  st.bind(19, f.mse_v2);
+  st.bind(20, f.rmse_v);
+  st.bind(21, f.mse_nm2);
+  st.bind(22, f.rmse_nm);
+  st.bind(23, f.r2);
+  st.bind(24, f.condition_number);
+  st.bind(25, static_cast<std::int64_t>(f.n_total));
+  st.bind(26, static_cast<std::int64_t>(f.n_used));
+  st.bind(27, RAPID_VERSION);
+  st.bind(28, nowUtc());
+  st.bind(29, rec.report_json.empty() ? std::string("{}") : rec.report_json);
+  st.exec();
+  return db_->getLastInsertRowid();
+}
+
 ImportResult SqliteStore::importTrial(const TrialImport& input) {
   if (input.trial == nullptr) throw std::invalid_argument("importTrial: trial is null");
   return guarded(path_, "import " + input.source_name, [&] {
@@ -536,52 +584,9 @@ VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16))sq
     }
 
     if (need_identification) {
-      const IdentificationRecord& rec = *input.identification;
       std::optional<std::int64_t> rig_id;
       if (input.rig) rig_id = upsertRig(*input.rig);
-      const ident::FitReport& f = rec.fit;
-      SQLite::Statement st = prepare(*db_, R"sql(
-INSERT INTO identifications(trial_id, rig_id, method, r_ohm, r_ohm_se, k_nm_per_a, k_nm_per_a_se,
-  js_kgm2, js_kgm2_se, b_nm_s, b_nm_s_se, cs_nm, cs_nm_se, je_kgm2, je_kgm2_se, cm_nm, cm_nm_se,
-  k_was_given, mse_v2, rmse_v, mse_nm2, rmse_nm, r2, condition_number, n_total, n_used,
-  software_version, created_at, report_json)
-VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20,
-       ?21, ?22, ?23, ?24, ?25, ?26, ?27, ?28, ?29))sql");
-      st.bind(1, out.trial_id);
-      bindOptional(st, 2, rig_id);
-      st.bind(3, std::string(ident::toString(f.method)));
-      st.bind(4, f.r_ohm.value);
-      st.bind(5, f.r_ohm.se);
-      st.bind(6, f.k_nm_per_a.value);
-      st.bind(7, f.k_nm_per_a.se);
-      st.bind(8, f.js_kgm2.value);
-      st.bind(9, f.js_kgm2.se);
-      st.bind(10, f.b_nm_s.value);
-      st.bind(11, f.b_nm_s.se);
-      st.bind(12, f.cs_nm.value);
-      st.bind(13, f.cs_nm.se);
-      if (rec.own) {
-        st.bind(14, rec.own->je_kgm2.value);
-        st.bind(15, rec.own->je_kgm2.se);
-        st.bind(16, rec.own->cm_nm.value);
-        st.bind(17, rec.own->cm_nm.se);
-      } else {
-        for (int i = 14; i <= 17; ++i) st.bind(i);
-      }
-      st.bind(18, f.k_was_given ? 1 : 0);
-      st.bind(19, f.mse_v2);
-      st.bind(20, f.rmse_v);
-      st.bind(21, f.mse_nm2);
-      st.bind(22, f.rmse_nm);
-      st.bind(23, f.r2);
-      st.bind(24, f.condition_number);
-      st.bind(25, static_cast<std::int64_t>(f.n_total));
-      st.bind(26, static_cast<std::int64_t>(f.n_used));
-      st.bind(27, RAPID_VERSION);
-      st.bind(28, nowUtc());
-      st.bind(29, rec.report_json.empty() ? std::string("{}") : rec.report_json);
-      st.exec();
-      out.identification_id = db_->getLastInsertRowid();
+      out.identification_id = insertIdentification(out.trial_id, *input.identification, rig_id);
     }
 
     if (!input.lot.empty()) {
@@ -722,6 +727,67 @@ std::string SqliteStore::trialSourceBytes(std::int64_t id) {
                        ": stored bytes do not match their SHA-256; the database is damaged");
     }
     return *bytes;
+  });
+}
+
+std::int64_t SqliteStore::addIdentification(const IdentificationAdd& input) {
+  return guarded(path_, "add an identification to trial " + std::to_string(input.trial_id), [&] {
+    SQLite::Transaction tx(*db_, SQLite::TransactionBehavior::IMMEDIATE);
+    SQLite::Statement find = prepare(*db_, "SELECT 1 FROM trials WHERE id = ?1");
+    find.bind(1, input.trial_id);
+    if (!find.executeStep()) throw StoreError("no trial with id " + std::to_string(input.trial_id));
+    std::optional<std::int64_t> rig_id = input.rig_id;
+    if (rig_id) {
+      SQLite::Statement rig = prepare(*db_, "SELECT 1 FROM rig_calibrations WHERE id = ?1");
+      rig.bind(1, *rig_id);
+      if (!rig.executeStep()) {
+        throw StoreError("no rig calibration with id " + std::to_string(*rig_id));
+      }
+    } else if (input.rig) {
+      rig_id = upsertRig(*input.rig);
+    }
+    const std::int64_t id = insertIdentification(input.trial_id, input.identification, rig_id);
+    tx.commit();
+    return id;
+  });
+}
+
+std::int64_t SqliteStore::importRigCalibration(const RigRecord& rig) {
+  return guarded(path_, "store rig calibration " + rig.source_name, [&] {
+    SQLite::Transaction tx(*db_, SQLite::TransactionBehavior::IMMEDIATE);
+    const std::int64_t id = upsertRig(rig);
+    tx.commit();
+    return id;
+  });
+}
+
+std::string SqliteStore::rigSourceBytes(std::int64_t id) {
+  return guarded(path_, "read rig calibration " + std::to_string(id), [&] {
+    SQLite::Statement st = prepare(*db_, "SELECT source_bytes FROM rig_calibrations WHERE id = ?1");
+    st.bind(1, id);
+    if (!st.executeStep()) throw StoreError("no rig calibration with id " + std::to_string(id));
+    const SQLite::Column blob = st.getColumn(0);
+    return std::string(static_cast<const char*>(blob.getBlob()),
+                       static_cast<std::size_t>(blob.getBytes()));
+  });
+}
+
+std::optional<std::int64_t> SqliteStore::trialIdBySha256(std::string_view sha256) {
+  return guarded(path_, "find a trial by hash", [&]() -> std::optional<std::int64_t> {
+    SQLite::Statement st = prepare(*db_, "SELECT id FROM trials WHERE sha256 = ?1");
+    bindText(st, 1, sha256);
+    if (!st.executeStep()) return std::nullopt;
+    return getInt(st, 0);
+  });
+}
+
+void SqliteStore::checkWritable() {
+  guarded(path_, "check that it can be written", [&] {
+    // BEGIN IMMEDIATE takes the write lock; rewriting user_version with its own value dirties a
+    // page, which a read-only file or directory refuses. The rollback leaves nothing behind.
+    SQLite::Transaction tx(*db_, SQLite::TransactionBehavior::IMMEDIATE);
+    const int version = db_->execAndGet("PRAGMA user_version").getInt();
+    db_->exec("PRAGMA user_version=" + std::to_string(version));
   });
 }
 

@@ -60,6 +60,11 @@ class SqliteStore final : public Store {
   [[nodiscard]] std::optional<RigRow> rig(std::int64_t id) override;
   [[nodiscard]] std::vector<std::int64_t> lotTrialIds(std::string_view lot) override;
   [[nodiscard]] std::string trialSourceBytes(std::int64_t id) override;
+  std::int64_t addIdentification(const IdentificationAdd& input) override;
+  std::int64_t importRigCalibration(const RigRecord& rig) override;
+  [[nodiscard]] std::string rigSourceBytes(std::int64_t id) override;
+  [[nodiscard]] std::optional<std::int64_t> trialIdBySha256(std::string_view sha256) override;
+  void checkWritable() override;
 
   /// The connection itself, for tests that inspect or damage the file on purpose.
   [[nodiscard]] SQLite::Database& database() { return *db_; }
@@ -68,6 +73,8 @@ class SqliteStore final : public Store {
   std::int64_t upsertMotor(const daq::TrialMetadata& metadata);
   std::int64_t upsertRig(const RigRecord& rig);
   std::int64_t ensureLotInTransaction(std::string_view name);
+  std::int64_t insertIdentification(std::int64_t trial_id, const IdentificationRecord& rec,
+                                    std::optional<std::int64_t> rig_id);
   std::filesystem::path path_;
   std::unique_ptr<SQLite::Database> db_;
 };

@@ -85,6 +85,14 @@ struct ValidationRecord {
   ident::ValidationReport report;
 };
 
+/// A further identification of a trial already stored (`rapid identify --trial ID`).
+struct IdentificationAdd {
+  std::int64_t trial_id = 0;
+  IdentificationRecord identification;
+  std::optional<RigRecord> rig;        ///< calibration used, from a file (stored once)
+  std::optional<std::int64_t> rig_id;  ///< or one already stored (`--rig-calibration ID`)
+};
+
 struct ImportResult {
   std::int64_t trial_id = 0;
   std::optional<std::int64_t> identification_id;
@@ -171,6 +179,19 @@ class Store {
   [[nodiscard]] virtual std::optional<RigRow> rig(std::int64_t id) = 0;
   /// Trial ids of a lot (empty when there is no such lot).
   [[nodiscard]] virtual std::vector<std::int64_t> lotTrialIds(std::string_view lot) = 0;
+  /// Adds an identification to a stored trial (with the calibration it used) in one
+  /// transaction; returns its id. @throws StoreError for an unknown trial or rig id.
+  virtual std::int64_t addIdentification(const IdentificationAdd& input) = 0;
+  /// Stores a rig calibration (once per distinct file: its SHA-256); returns its id.
+  virtual std::int64_t importRigCalibration(const RigRecord& rig) = 0;
+  /// The exact bytes the rig calibration was stored from. @throws StoreError for an unknown id.
+  [[nodiscard]] virtual std::string rigSourceBytes(std::int64_t id) = 0;
+  /// The id of the trial stored from bytes with this SHA-256, if any.
+  [[nodiscard]] virtual std::optional<std::int64_t> trialIdBySha256(std::string_view sha256) = 0;
+  /// Fails unless the database can be written now: takes the write lock and writes inside a
+  /// transaction it rolls back. Commands that run a motor call it before the motor moves.
+  /// @throws DatabaseError (read-only file or directory, a lock held past the busy timeout).
+  virtual void checkWritable() = 0;
   /// The exact bytes the trial was imported from. @throws StoreError for an unknown id or bytes
   /// that no longer match their hash.
   [[nodiscard]] virtual std::string trialSourceBytes(std::int64_t id) = 0;

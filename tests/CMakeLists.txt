@@ -92,6 +92,7 @@ rapid_test_suite(robots_tests
 rapid_test_suite(store_tests
   LIBS rapid_store SQLiteCpp
   SOURCES
+    store/bench_record_test.cpp
     store/sqlite_store_test.cpp
 )
 target_compile_definitions(store_tests PRIVATE RAPID_VERSION="${PROJECT_VERSION}")
