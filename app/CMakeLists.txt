@@ -3,6 +3,7 @@
 find_package(Qt6 6.2 REQUIRED COMPONENTS Core)
 rapid_library(rapid_app
   SOURCES
+    bench_store.cpp
     cli.cpp
     cli_json.cpp
     cmd_batch.cpp
@@ -29,6 +30,7 @@ rapid_library(rapid_app
     robot_output.cpp
     skysweeper_output.cpp
   HEADERS
+    bench_store.h
     cli.h
     cli_json.h
     cmd_run_common.h

@@ -7,12 +7,14 @@
 #include <optional>
 #include <string>
 
+#include "app/bench_store.h"
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/identify_report.h"
 #include "app/rig_file.h"
 #include "base/check.h"
 #include "base/error.h"
+#include "base/file.h"
 #include "base/format.h"
 #include "daq/trial_file.h"
 #include "ident/motor_fit.h"
@@ -51,6 +53,11 @@ constexpr const char* kDescription =
     "and compared with the measured speed and current (fit % = 100*(1 - |y - y^|/|y - mean y|),\n"
     "as MATLAB's compare), plus the one-step-ahead RMS of each balance. A speed fit below 90 %,\n"
     "or far below the estimation trial's own, is flagged POOR (exit code stays 0).\n"
+    "Stored: the trial and its identification go to the rapid store (--db PATH, else\n"
+    "$XDG_DATA_HOME/rapid/rapid.db) unless --no-store; a trial stored before (the same bytes)\n"
+    "gains one more identification. --trial ID re-identifies a stored trial (with other\n"
+    "options, or a rig calibration given later: --rig FILE or --rig-calibration ID, a\n"
+    "calibration stored by 'rapid spindown'); 'rapid db show ID' lists all its identifications.\n"
     "--json prints one object (schema rapid-identify, docs/cli-json.md).\n";
 
 /// A smoothing length as given: samples ("21") or seconds ("0.21s").
@@ -60,7 +67,10 @@ struct SmoothingLength {
 };
 
 struct IdentifyOptions {
-  std::string trial_path;
+  std::string trial_path;                       ///< or, with stored_trial, a label for it
+  std::optional<std::int64_t> stored_trial;     ///< --trial ID
+  std::optional<std::int64_t> rig_calibration;  ///< --rig-calibration ID
+  StoreSelection store;
   std::string rig_path;       ///< empty: no J_E, c_M
   std::string validate_path;  ///< empty: no validation
   bool json = false;
@@ -95,7 +105,11 @@ std::optional<IdentifyOptions> parseIdentify(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(kDescription);
   parser.addHelpOption();
-  parser.addPositionalArgument("trial", "sweep trial file (rapid-trial CSV)", "TRIAL.csv");
+  parser.addPositionalArgument("trial", "sweep trial file (rapid-trial CSV), or --trial ID",
+                               "TRIAL.csv");
+  const QCommandLineOption trial_opt("trial", "re-identify trial ID of the store", "ID");
+  const QCommandLineOption rig_cal_opt(
+      "rig-calibration", "use rig calibration ID of the store (from 'rapid spindown')", "ID");
   const QCommandLineOption rig_opt("rig", "rig calibration from 'rapid spindown' (JSON)",
                                    "RIG.json");
   const QCommandLineOption method_opt("method", "weighted (default) or paper", "METHOD",
@@ -128,14 +142,31 @@ std::optional<IdentifyOptions> parseIdentify(const QStringList& args) {
       "row-stride", "regress every n-th smoothed sample (1-1000; default: one row per 0.04 s)",
       "N");
   parser.addOptions({rig_opt, method_opt, json_opt, window_opt, sigma_opt, speed_opt, filter_opt,
-                     inductance_opt, k_opt, offset_opt, torque_only_opt, validate_opt, stride_opt});
+                     inductance_opt, k_opt, offset_opt, torque_only_opt, validate_opt, stride_opt,
+                     trial_opt, rig_cal_opt});
+  const StoreOptionSet store_opts;
+  store_opts.addTo(parser);
   if (!parseOrHelp(parser, args, "identify")) return std::nullopt;
-  if (parser.positionalArguments().size() != 1) {
-    throw UsageError("expected exactly one trial file");
-  }
-
   IdentifyOptions o;
-  o.trial_path = parser.positionalArguments().constFirst().toStdString();
+  if (parser.isSet(trial_opt)) {
+    if (!parser.positionalArguments().isEmpty()) {
+      throw UsageError("--trial ID and a trial file exclude each other");
+    }
+    o.stored_trial = idValue("--trial", textValue(parser, trial_opt));
+    o.trial_path = "trial " + std::to_string(*o.stored_trial);
+  } else if (parser.positionalArguments().size() != 1) {
+    throw UsageError("expected exactly one trial file (or --trial ID)");
+  } else {
+    o.trial_path = parser.positionalArguments().constFirst().toStdString();
+  }
+  requireExclusive(parser, rig_opt, rig_cal_opt);
+  if (parser.isSet(rig_cal_opt)) {
+    o.rig_calibration = idValue("--rig-calibration", textValue(parser, rig_cal_opt));
+  }
+  o.store = storeSelection(parser, store_opts);
+  if (!o.store.enabled && (o.stored_trial || o.rig_calibration)) {
+    throw UsageError("--no-store: --trial and --rig-calibration read the store");
+  }
   o.rig_path = textValue(parser, rig_opt);
   o.validate_path = textValue(parser, validate_opt);
   o.json = parser.isSet(json_opt);
@@ -200,10 +231,48 @@ ident::FitOptions fitOptionsFor(const IdentifyOptions& o, const daq::Trial& tria
                       o.trial_path);
 }
 
+/// The store for --trial/--rig-calibration must exist already; otherwise it is created.
+std::optional<BenchStore> identifyStore(const IdentifyOptions& o) {
+  StoreSelection selection = o.store;
+  if (o.stored_trial || o.rig_calibration) selection.db_path = existingDatabase(o.store.db_path);
+  return openBenchStore(selection);
+}
+
 void identify(const IdentifyOptions& o) {
+  std::optional<BenchStore> bench = identifyStore(o);
   std::optional<ident::RigCalibration> rig;
-  if (!o.rig_path.empty()) rig = readRigFile(o.rig_path);
-  const daq::Trial trial = daq::readTrialFile(o.trial_path);
+  RigUse rig_use;
+  if (!o.rig_path.empty()) {
+    rig = readRigFile(o.rig_path);
+    if (bench) rig_use.record = readingInput([&] { return readRigRecord(o.rig_path); });
+  }
+  if (o.rig_calibration) {
+    const auto row = storing(*bench, "read rig calibration",
+                             [&] { return bench->store->rig(*o.rig_calibration); });
+    if (!row) {
+      throw InvalidInput("--rig-calibration " + std::to_string(*o.rig_calibration) +
+                         ": no such rig calibration in " + bench->path.string() +
+                         " ('rapid spindown' stores them)");
+    }
+    rig = row->calibration;
+    rig_use.stored_id = row->id;
+  }
+  std::string source_name = std::filesystem::path(o.trial_path).filename().string();
+  std::string source_bytes;
+  if (o.stored_trial) {
+    const auto row =
+        storing(*bench, "read trial", [&] { return bench->store->trial(*o.stored_trial); });
+    if (!row) {
+      throw InvalidInput("--trial " + std::to_string(*o.stored_trial) + ": no such trial in " +
+                         bench->path.string());
+    }
+    source_name = row->source_name;
+    source_bytes =
+        storing(*bench, "read trial", [&] { return bench->store->trialSourceBytes(row->id); });
+  } else {
+    source_bytes = base::readFile(o.trial_path);
+  }
+  const daq::Trial trial = daq::parseTrial(source_bytes, o.trial_path);
   std::optional<daq::Trial> validation;
   if (!o.validate_path.empty()) validation = daq::readTrialFile(o.validate_path);
   const ident::FitOptions fit = fitOptionsFor(o, trial);
@@ -216,16 +285,27 @@ void identify(const IdentifyOptions& o) {
       validateOnTrial(result, fit, trial, *validation, o.validate_path);
     }
   } catch (const ident::IdentificationRefused& e) {
-    throw Refused(stage + ": refused: " + e.what());
+    // The bench's record keeps the trial even when the data cannot support a fit.
+    std::string stored;
+    if (bench && !o.stored_trial) {
+      stored = "; " + storedLine(*bench, storeTrial(*bench, source_name, source_bytes, trial,
+                                                    nullptr, rig_use));
+      stored.pop_back();  // the line's newline
+    }
+    throw Refused(stage + ": refused: " + e.what() + stored);
   } catch (const std::invalid_argument& e) {
     throw InvalidInput(stage + ": " + e.what());
   }
+  std::optional<StoredTrial> stored;
+  if (bench) stored = storeTrial(*bench, source_name, source_bytes, trial, &result, rig_use);
   if (o.json) {
     Json doc = jsonDocument("identify");
     doc.update(identifyReportJson(result, o.trial_path));
+    doc["stored"] = stored ? storedJson(*bench, *stored) : Json(nullptr);
     printJson(doc);
   } else {
     std::fputs(identifyReportText(result, o.trial_path).c_str(), stdout);
+    if (stored) std::fputs(storedLine(*bench, *stored).c_str(), stdout);
   }
 }
 

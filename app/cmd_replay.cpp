@@ -8,6 +8,7 @@
 #include <optional>
 #include <string>
 
+#include "app/bench_store.h"
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/cmd_run_common.h"
@@ -26,6 +27,8 @@ constexpr const char* kReplayDescription =
     "the row.\n\n"
     "  rapid replay trial.csv [--out replayed.csv] [--realtime] [--no-identify] [--rig RIG]\n"
     "  rapid replay --recover run.csv.partial     (after a crash: writes run.csv)\n\n"
+    "The replayed trial and its identification are stored in the rapid store (--db PATH,\n"
+    "else $XDG_DATA_HOME/rapid/rapid.db) unless --no-store; not with --recover.\n"
     "--json prints the summary as one object (schema rapid-replay, or rapid-replay-recover;\n"
     "docs/cli-json.md).";
 
@@ -37,6 +40,7 @@ struct ReplayOptions {
   std::string rig_path;  ///< empty: no J_E, c_M
   bool recover = false;
   bool json = false;
+  StoreSelection store;
 };
 
 /// nullopt after --help. @throws UsageError.
@@ -56,6 +60,8 @@ std::optional<ReplayOptions> parseReplay(const QStringList& args) {
       "row dropped, marked aborted) to <out> or --out, and stop");
   const QCommandLineOption json_opt("json", "print the summary as JSON");
   parser.addOptions({out_opt, realtime_opt, no_identify_opt, rig_opt, recover_opt, json_opt});
+  const StoreOptionSet store_opts;
+  store_opts.addTo(parser);
   if (!parseOrHelp(parser, args, "replay")) return std::nullopt;
   const QStringList pos = parser.positionalArguments();
   if (pos.size() != 1) {
@@ -69,6 +75,7 @@ std::optional<ReplayOptions> parseReplay(const QStringList& args) {
   o.rig_path = textValue(parser, rig_opt);
   o.recover = parser.isSet(recover_opt);
   o.json = parser.isSet(json_opt);
+  o.store = storeSelection(parser, store_opts);
   if (o.recover) {
     if (o.out.empty()) {
       if (o.input.extension() != ".partial") {
@@ -116,6 +123,9 @@ void replay(const ReplayOptions& o) {
   std::optional<ident::RigCalibration> rig;
   if (!o.rig_path.empty()) rig = readRigFile(o.rig_path);
   requireWritableTrialOutput(o.out);
+  std::optional<BenchStore> bench = openBenchStore(o.store);
+  RigUse rig_use;
+  if (bench && rig) rig_use.record = readingInput([&] { return readRigRecord(o.rig_path); });
   const std::vector<double> duties = trial.duty;
   daq::SessionOptions so;
   so.sample_rate_hz = readingInput([&] { return trial.metadata.sampleRateHz(); }, o.input.string());
@@ -132,6 +142,8 @@ void replay(const ReplayOptions& o) {
   RunFinish finish;
   finish.identify = o.identify;
   finish.rig = rig ? &*rig : nullptr;
+  finish.store = bench ? &*bench : nullptr;
+  finish.rig_use = std::move(rig_use);
   finish.json = o.json;
   finish.document = jsonDocument("replay");
   finish.document["source"] = o.input.string();

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "app/bench_store.h"
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/cmd_run_common.h"
@@ -47,6 +48,9 @@ constexpr const char* kRunDescription =
     "0 missed ticks, normal scheduling 4 (docs/benchmarks.md, \"Acquisition timing\").\n"
     "SIGINT/SIGTERM, a safety limit, a device error or a stalled stream stop the motor (duty 0)\n"
     "first, then save the trial marked 'aborted: reason'.\n"
+    "The trial, its identification and the rig calibration used are stored in the rapid store\n"
+    "(--db PATH, else $XDG_DATA_HOME/rapid/rapid.db; an aborted run as aborted, with its\n"
+    "reason) unless --no-store; the store is checked writable before the motor moves.\n"
     "--json prints the summary and the identification as one object (schema rapid-run,\n"
     "docs/cli-json.md).";
 
@@ -71,6 +75,7 @@ struct RunOptions {
   std::optional<double> max_voltage_v;
   std::optional<double> supply_v;  ///< default: the motor file's, else 9 V
   int rt_priority = 0;             ///< 0 = normal scheduling
+  StoreSelection store;            ///< where the trial and its identification are kept
 };
 
 /// nullopt after --help. @throws UsageError.
@@ -110,6 +115,8 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
                      bolts_opt,       nuts_opt,   duration_opt,    out_opt,       rig_opt,
                      realtime_opt,    seed_opt,   max_current_opt, max_speed_opt, max_duty_opt,
                      max_voltage_opt, supply_opt, no_identify_opt, json_opt,      rt_opt});
+  const StoreOptionSet store_opts;
+  store_opts.addTo(parser);
   if (!parseOrHelp(parser, args, "run")) return std::nullopt;
   requireNoPositional(parser);
 
@@ -138,6 +145,7 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
   if (o.motor.empty()) throw UsageError("--motor NAME|FILE is required");
   o.serial = nameValue(parser, serial_opt);
   if (o.serial.empty()) throw UsageError("--serial S is required");
+  o.store = storeSelection(parser, store_opts);
   if (!parser.isSet(bolts_opt)) throw UsageError("--bolts N is required");
   o.bolts = static_cast<int>(integerValue(parser, bolts_opt, base::Range::closed(0, 8).integer()));
   if (parser.isSet(nuts_opt))
@@ -261,6 +269,10 @@ void run(const RunOptions& o) {
     throw UsageError(std::string("sweep: ") + e.what());
   }
   requireWritableTrialOutput(o.out);
+  // Before the motor moves: a store that cannot take the result stops the run here (exit 7).
+  std::optional<BenchStore> bench = openBenchStore(o.store);
+  RigUse rig_use;
+  if (bench && in.rig) rig_use.record = readingInput([&] { return readRigRecord(o.rig); });
   const std::unique_ptr<daq::Backend> backend = makeBackend(o, in);
 
   if (o.rt_priority > 0) {
@@ -290,6 +302,8 @@ void run(const RunOptions& o) {
   }
   finish.identify = o.identify;
   finish.rig = in.rig ? &*in.rig : nullptr;
+  finish.store = bench ? &*bench : nullptr;
+  finish.rig_use = std::move(rig_use);
   finish.json = o.json;
   finish.document["backend"] = o.backend;
   finish.document["motor"] = in.motor.model;

@@ -15,6 +15,7 @@
 
 #include "app/cli.h"
 #include "app/identify_report.h"
+#include "base/file.h"
 #include "daq/backend.h"
 #include "daq/trial_file.h"
 
@@ -200,6 +201,7 @@ void putRunSummary(Json& doc, const daq::SessionReport& report) {
     doc["timing"] = nullptr;
   }
   doc["identification"] = nullptr;
+  doc["stored"] = nullptr;
 }
 
 void printRunSummary(const daq::SessionReport& report) {
@@ -229,14 +231,23 @@ void printRunSummary(const daq::SessionReport& report) {
   throw RunAborted(message);
 }
 
+/// The trial just written, as bytes (what the store keeps) and parsed.
+struct SavedTrial {
+  std::string bytes;
+  daq::Trial trial;
+};
+
 /// The same identification `rapid identify` runs, on the trial just written. A failure comes
 /// back as the exception to throw once the output is printed (the JSON document needs it whole).
 std::optional<IdentifyResult> identifySavedTrial(const std::filesystem::path& out,
+                                                 const std::optional<SavedTrial>& saved_trial,
                                                  const ident::RigCalibration* rig,
                                                  std::exception_ptr& failure) {
   const std::string saved = "trial saved to " + out.string();
   try {
-    const daq::Trial trial = daq::readTrialFile(out);
+    std::optional<daq::Trial> reread;
+    const daq::Trial& trial =
+        saved_trial ? saved_trial->trial : reread.emplace(daq::readTrialFile(out));
     return identifyTrial(trial, fitOptionsForTrial(trial, ident::FitOptions{}, false), rig);
   } catch (const ident::IdentificationRefused& e) {
     failure = std::make_exception_ptr(Refused(saved + ", but identification refused: " + e.what()));
@@ -250,24 +261,57 @@ std::optional<IdentifyResult> identifySavedTrial(const std::filesystem::path& ou
   return std::nullopt;
 }
 
+/// Reads back the saved trial for the store; nullopt (and a warning) when it cannot be read,
+/// which the identification then reports in its own words.
+std::optional<SavedTrial> readSavedTrial(const std::filesystem::path& out) {
+  try {
+    SavedTrial s;
+    s.bytes = base::readFile(out);
+    s.trial = daq::parseTrial(s.bytes, out.string());
+    return s;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rapid: warning: %s not stored: %s\n", out.c_str(), e.what());
+    return std::nullopt;
+  }
+}
+
+/// Stores the saved trial (and `result`); the stored line goes to `text_out` unless JSON.
+void storeSaved(const RunFinish& finish, Json& doc, const std::filesystem::path& out,
+                const std::optional<SavedTrial>& saved, const IdentifyResult* result,
+                std::FILE* text_out) {
+  if (finish.store == nullptr || !saved) return;
+  const StoredTrial stored = storeTrial(*finish.store, out.filename().string(), saved->bytes,
+                                        saved->trial, result, finish.rig_use);
+  doc["stored"] = storedJson(*finish.store, stored);
+  if (!finish.json) std::fputs(storedLine(*finish.store, stored).c_str(), text_out);
+}
+
 }  // namespace
 
 void finishRun(const daq::SessionReport& report, RunFinish finish) {
   Json& doc = finish.document;
   putRunSummary(doc, report);
+  std::optional<SavedTrial> saved;
+  if (finish.store != nullptr || (finish.identify && !report.aborted())) {
+    saved = readSavedTrial(report.out);
+  }
   if (report.aborted()) {
+    // Kept as aborted, with its reason (the trial file says it), before the failure is thrown.
+    storeSaved(finish, doc, report.out, saved, nullptr, stderr);
     if (finish.json) printJson(doc);
     throwAborted(report);
   }
   if (!finish.json) printRunSummary(report);
   std::exception_ptr failure;
   std::optional<IdentifyResult> result;
-  if (finish.identify) result = identifySavedTrial(report.out, finish.rig, failure);
+  if (finish.identify) result = identifySavedTrial(report.out, saved, finish.rig, failure);
+  if (!finish.json && result) {
+    std::fputs(identifyReportText(*result, report.out.string()).c_str(), stdout);
+  }
+  storeSaved(finish, doc, report.out, saved, result ? &*result : nullptr, stdout);
   if (finish.json) {
     if (result) doc["identification"] = identifyReportJson(*result, report.out.string());
     printJson(doc);
-  } else if (result) {
-    std::fputs(identifyReportText(*result, report.out.string()).c_str(), stdout);
   }
   if (failure) std::rethrow_exception(failure);
 }

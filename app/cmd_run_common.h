@@ -9,6 +9,7 @@
 #include <span>
 #include <string>
 
+#include "app/bench_store.h"
 #include "app/cli_json.h"
 #include "daq/backend_usb.h"
 #include "daq/bench_model.h"
@@ -75,12 +76,17 @@ daq::SessionReport runTrialSession(daq::Backend& backend, std::span<const double
 struct RunFinish {
   bool identify = true;
   const ident::RigCalibration* rig = nullptr;  ///< with one, also J_E and c_M
+  /// Where the trial and its identification are kept (nullptr: --no-store), and the record of
+  /// the calibration `rig` came from.
+  BenchStore* store = nullptr;
+  RigUse rig_use;
   /// Print `document` (see docs/cli-json.md) instead of the text summary.
   bool json = false;
   Json document;  ///< jsonDocument("run") plus the command's own keys
 };
 
-/// Prints the run summary (stdout) and identifies a completed trial.
+/// Prints the run summary (stdout), identifies a completed trial and stores it with its
+/// identification (an aborted run or a refused fit without one; "stored" in the JSON).
 /// @throws RunAborted / DeviceFault for an aborted run (after its JSON, with --json), Refused or
 ///         InvalidInput when the saved trial cannot be identified (the message says where it is).
 void finishRun(const daq::SessionReport& report, RunFinish finish);
