@@ -1,5 +1,6 @@
 #include "app/bench_store.h"
 
+#include <map>
 #include <string>
 #include <utility>
 
@@ -75,6 +76,18 @@ StoredTrial storeTrial(BenchStore& bench, const std::string& source_name,
     }
     return out;
   });
+}
+
+std::vector<store::ResultRow> lotResults(store::Store& store, std::string_view lot) {
+  std::vector<store::ResultRow> all = store.results({.lot = std::string(lot)});
+  // results() is in id order: the last of each trial is its newest.
+  std::map<std::int64_t, std::size_t> newest;
+  for (std::size_t i = 0; i < all.size(); ++i) newest[all[i].trial_id] = i;
+  std::vector<store::ResultRow> out;
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    if (newest[all[i].trial_id] == i) out.push_back(std::move(all[i]));
+  }
+  return out;
 }
 
 Json storedJson(const BenchStore& bench, const StoredTrial& stored) {

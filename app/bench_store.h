@@ -13,6 +13,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "app/cli.h"
 #include "app/cli_json.h"
@@ -80,6 +81,10 @@ StoredTrial storeTrial(BenchStore& bench, const std::string& source_name,
 Json storedJson(const BenchStore& bench, const StoredTrial& stored);
 /// "stored in DB: trial 3, identification 7 (rig calibration 1)".
 std::string storedLine(const BenchStore& bench, const StoredTrial& stored);
+
+/// The identifications of a lot's trials, the newest of each trial (a trial re-identified with
+/// `identify --trial` counts once, with its latest result), as store::Store::results orders them.
+std::vector<store::ResultRow> lotResults(store::Store& store, std::string_view lot);
 
 /// Runs `f` on the store; a store failure becomes StoreFailure naming `what`.
 template <class F>

@@ -10,9 +10,11 @@
 #include <string>
 #include <vector>
 
+#include "app/bench_store.h"
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/header_export.h"
+#include "app/lot_summary.h"
 #include "base/file.h"
 #include "store/store.h"
 
@@ -34,14 +36,16 @@ constexpr const char* kDbDescription =
     "  rapid db results [--serial S] [--model M] [--lot L] [--status ...]   identifications\n"
     "  rapid db lots    [--lot L]\n"
     "  rapid db show ID [--result]     trial ID with its identifications (or result ID)\n"
-    "  rapid db export-trial ID --out FILE   the trial's exact original CSV bytes\n\n"
+    "  rapid db export-trial ID --out FILE   the trial's exact original CSV bytes\n"
+    "  rapid db lot NAME [--json]      the lot summary again (as 'rapid batch' printed it),\n"
+    "                                  from the store alone, newest identification per trial\n\n"
     "k, J, b, c are at the gearbox output shaft (the shaft the encoder measures). J_E and c_M\n"
     "exist only for identifications made with a rig calibration.\n"
     "The database is --db PATH, else $XDG_DATA_HOME/rapid/rapid.db, else\n"
     "~/.local/share/rapid/rapid.db.\n"
     "--json prints one object (schema rapid-db-<action>, docs/cli-json.md).";
 
-enum class DbAction { kMotors, kTrials, kResults, kLots, kShow, kExportTrial };
+enum class DbAction { kMotors, kTrials, kResults, kLots, kShow, kExportTrial, kLot };
 
 struct DbOptions {
   DbAction action = DbAction::kMotors;
@@ -52,6 +56,7 @@ struct DbOptions {
   bool json = false;
   bool result = false;  ///< show: ID is a result id
   std::string out;      ///< export-trial
+  std::string lot;      ///< lot
 };
 
 /// nullopt after --help. @throws UsageError.
@@ -59,8 +64,9 @@ std::optional<DbOptions> parseDb(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromUtf8(kDbDescription));
   parser.addHelpOption();
-  parser.addPositionalArgument("action", "motors | trials | results | lots | show | export-trial");
-  parser.addPositionalArgument("id", "trial id (show, export-trial)", "[ID]");
+  parser.addPositionalArgument("action",
+                               "motors | trials | results | lots | show | export-trial | lot");
+  parser.addPositionalArgument("id", "trial id (show, export-trial), lot name (lot)", "[ID|NAME]");
   const QCommandLineOption db_opt("db", "database file", "PATH");
   const QCommandLineOption serial_opt("serial", "only this motor serial", "S");
   const QCommandLineOption model_opt("model", "only models containing M", "M");
@@ -79,17 +85,22 @@ std::optional<DbOptions> parseDb(const QStringList& args) {
   static const std::pair<std::string_view, DbAction> kActions[] = {
       {"motors", DbAction::kMotors},   {"trials", DbAction::kTrials},
       {"results", DbAction::kResults}, {"lots", DbAction::kLots},
-      {"show", DbAction::kShow},       {"export-trial", DbAction::kExportTrial}};
+      {"show", DbAction::kShow},       {"export-trial", DbAction::kExportTrial},
+      {"lot", DbAction::kLot}};
   const auto found = std::find_if(std::begin(kActions), std::end(kActions),
                                   [&](const auto& a) { return a.first == o.action_name; });
   if (found == std::end(kActions)) throw UsageError("unknown action '" + o.action_name + "'");
   o.action = found->second;
   const bool needs_id = o.action == DbAction::kShow || o.action == DbAction::kExportTrial;
-  if (pos.size() != (needs_id ? 2 : 1)) {
+  const bool needs_arg = needs_id || o.action == DbAction::kLot;
+  if (pos.size() != (needs_arg ? 2 : 1)) {
     throw UsageError(o.action_name + ": expected " +
-                     (needs_id ? "one ID" : "no positional arguments"));
+                     (needs_id    ? "one ID"
+                      : needs_arg ? "one lot NAME"
+                                  : "no positional arguments"));
   }
   if (needs_id) o.id = idValue(o.action_name + " ID", pos.at(1).toStdString());
+  if (o.action == DbAction::kLot) o.lot = pos.at(1).toStdString();
   o.db_path = textValue(parser, db_opt);
   o.filter.motor_serial = textValue(parser, serial_opt);
   o.filter.model = textValue(parser, model_opt);
@@ -346,6 +357,22 @@ void exportTrial(Store& store, const DbOptions& o) {
                o.out.c_str(), bytes.size());
 }
 
+void printLot(Store& store, const DbOptions& o) {
+  const auto results = lotResults(store, o.lot);
+  if (results.empty()) {
+    throw InvalidInput("lot: no identified trial in lot '" + o.lot +
+                       "' (rapid db lots lists them)");
+  }
+  const LotSummary summary = summarizeLot(o.lot, results);
+  if (o.json) {
+    Json doc = jsonDocument("db-lot");
+    doc["summary"] = lotSummaryJson(summary);
+    printJson(doc);
+    return;
+  }
+  std::fputs(formatLotSummaryText(summary).c_str(), stdout);
+}
+
 void db(const DbOptions& o) {
   const std::filesystem::path db_path = existingDatabase(o.db_path);
   try {
@@ -364,6 +391,8 @@ void db(const DbOptions& o) {
         return o.result ? showResult(store, o) : showTrial(store, o);
       case DbAction::kExportTrial:
         return exportTrial(store, o);
+      case DbAction::kLot:
+        return printLot(store, o);
     }
   } catch (const std::filesystem::filesystem_error& e) {
     throw StoreFailure(e.what());

@@ -11,12 +11,15 @@
 
 #include <nlohmann/json.hpp>
 
+#include "app/bench_store.h"
 #include "app/cli.h"
 #include "app/rig_file.h"
 #include "app/rig_params.h"
+#include "base/file.h"
 #include "daq/trial_file.h"
 #include "ident/disc_loads.h"
 #include "ident/spindown.h"
+#include "store/store.h"
 
 namespace rapid::app {
 namespace {
@@ -35,7 +38,10 @@ constexpr const char* kDescription =
     "J_Bolt and J_Nut come from the mechanical parameter file (--params, default the\n"
     "repository's mechanical/rapid_params.scad) unless --jbolt/--jnut override them.\n"
     "--out writes the rig description (rapid-rig JSON) with the trials, per-configuration\n"
-    "slopes and R^2 as provenance; --json prints that rig description (schema rapid-rig).";
+    "slopes and R^2 as provenance; --json prints that rig description (schema rapid-rig).\n"
+    "The spin-down trials and the calibration are stored in the rapid store (--db PATH, else\n"
+    "$XDG_DATA_HOME/rapid/rapid.db) unless --no-store: the provenance names each trial's store\n"
+    "id and SHA-256, and 'rapid identify --rig-calibration ID' uses the stored calibration.";
 
 struct SpindownOptions {
   std::vector<std::string> trials;
@@ -44,6 +50,7 @@ struct SpindownOptions {
   std::string out_path;  ///< empty: no rig file written
   bool json = false;
   ident::SpindownOptions fit;
+  StoreSelection store;
 };
 
 /// nullopt after --help. @throws UsageError.
@@ -60,6 +67,8 @@ std::optional<SpindownOptions> parseSpindown(const QStringList& args) {
   const QCommandLineOption out_opt("out", "write the rig description here (JSON)", "RIG.json");
   const QCommandLineOption r2_opt("r2-warning", "warn below this R^2 (default 0.98)", "R2", "0.98");
   parser.addOptions({jbolt_opt, jnut_opt, params_opt, json_opt, out_opt, r2_opt});
+  const StoreOptionSet store_opts;
+  store_opts.addTo(parser);
   if (!parseOrHelp(parser, args, "spindown")) return std::nullopt;
 
   SpindownOptions o;
@@ -75,6 +84,7 @@ std::optional<SpindownOptions> parseSpindown(const QStringList& args) {
   o.params_path = textValue(parser, params_opt);
   o.out_path = textValue(parser, out_opt);
   o.json = parser.isSet(json_opt);
+  o.store = storeSelection(parser, store_opts);
   return o;
 }
 
@@ -112,6 +122,8 @@ BoltNutInertias boltNutInertias(const SpindownOptions& o) {
 
 struct TrialResult {
   std::string path;
+  std::string bytes;  ///< the file's exact bytes (what the store keeps)
+  daq::Trial trial;
   int bolts = 0, nuts = 0;
   ident::CoastDownFit fit;
 };
@@ -119,13 +131,15 @@ struct TrialResult {
 /// One trial: read, check its kind, fit the coast-down (eq. 2.1). Quality warnings are added.
 TrialResult fitTrial(const std::string& path, const ident::SpindownOptions& options,
                      std::vector<std::string>& warnings) {
-  const daq::Trial trial = daq::readTrialFile(path);
+  TrialResult r;
+  r.bytes = base::readFile(path);
+  r.trial = daq::parseTrial(r.bytes, path);
+  const daq::Trial& trial = r.trial;
   if (readingInput([&] { return trial.metadata.trialKind(); }, path) != daq::TrialKind::kSpindown) {
     throw InvalidInput(path + ": expected trial_kind: spindown, got '" +
                        trial.metadata.get("trial_kind").value_or("sweep") +
                        "' (a sweep trial is identified with 'rapid identify')");
   }
-  TrialResult r;
   r.path = path;
   try {
     r.bolts = trial.metadata.discBolts();
@@ -215,6 +229,7 @@ nlohmann::json provenance(const std::vector<TrialResult>& results, const RigFit&
   nlohmann::json trials_json = nlohmann::json::array();
   for (const auto& r : results) {
     trials_json.push_back({{"file", r.path},
+                           {"sha256", store::sha256Hex(r.bytes)},
                            {"bolts", r.bolts},
                            {"nuts", r.nuts},
                            {"direction", r.fit.direction},
@@ -293,17 +308,47 @@ void spindown(const SpindownOptions& o) {
   rig.beta_per_s2 = fit.solution.beta_per_s2.value;
   rig.jbolt_kgm2 = inertias.jbolt_kgm2;
   rig.jnut_kgm2 = inertias.jnut_kgm2;
-  const nlohmann::json prov = provenance(results, fit, inertias, warnings);
+  nlohmann::json prov = provenance(results, fit, inertias, warnings);
+  std::optional<BenchStore> bench = openBenchStore(o.store);
+  std::string stored;
+  if (bench) {
+    // The trials first (each whole), their ids into the provenance, then the calibration from
+    // the very bytes of the rig file, so `identify --rig` with that file finds the same row.
+    std::vector<std::int64_t> ids;
+    for (std::size_t i = 0; i < results.size(); ++i) {
+      const auto& r = results[i];
+      ids.push_back(storeTrial(*bench, std::filesystem::path(r.path).filename().string(), r.bytes,
+                               r.trial, nullptr, {})
+                        .trial_id);
+      prov["trials"][i]["trial_id"] = ids.back();
+    }
+    prov["store"] = bench->path.string();
+    const std::string bytes = formatRigFile(rig, prov);
+    const std::string name = o.out_path.empty()
+                                 ? std::string("rapid spindown")
+                                 : std::filesystem::path(o.out_path).filename().string();
+    const std::int64_t rig_id = storing(*bench, "store the rig calibration", [&] {
+      return bench->store->importRigCalibration(
+          {rig, name, bytes, prov["date"].get<std::string>()});
+    });
+    stored.append("stored in ").append(bench->path.string());
+    stored.append(": rig calibration ").append(std::to_string(rig_id));
+    stored.append(", spin-down trials");
+    for (const auto id : ids) stored.append(" ").append(std::to_string(id));
+    stored.append("\n");
+  }
   if (!o.out_path.empty()) writeRigFile(o.out_path, rig, prov);
 
   for (const auto& w : warnings) std::fprintf(stderr, "rapid spindown: warning: %s\n", w.c_str());
   if (o.json) {
     // The rig description itself: `rapid spindown ... --json > rig.json` is a valid rig file.
     std::printf("%s\n", nlohmann::json::parse(formatRigFile(rig, prov)).dump(2).c_str());
+    std::fputs(stored.c_str(), stderr);
     return;
   }
   printTables(results, fit, inertias);
   if (!o.out_path.empty()) std::printf("wrote %s\n", o.out_path.c_str());
+  std::fputs(stored.c_str(), stdout);
 }
 
 }  // namespace

@@ -1,6 +1,10 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# Commands that store by default (run, replay, identify, spindown) must never write into the
+# user's own store from a test: every test sees this XDG_DATA_HOME, in the build tree.
+set(RAPID_TEST_XDG_DATA_HOME ${CMAKE_BINARY_DIR}/test-xdg-data)
+
 # rapid_test_suite(<name> LIBS <target>... SOURCES <dir>/<x>_test.cpp... [NOT_BUILT ...]): one
 # GoogleTest executable per source folder, from an explicit list (one file per line, sorted).
 # Every <dir>/*_test.cpp must be listed, in SOURCES or (switched off in this configuration) in
@@ -19,7 +23,8 @@ function(rapid_test_suite name)
   target_compile_definitions(${name} PRIVATE RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                              RAPID_BINARY="$<TARGET_FILE:rapid>")
   rapid_target_defaults(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label}
+                       ENVIRONMENT_MODIFICATION "XDG_DATA_HOME=set:${RAPID_TEST_XDG_DATA_HOME}")
 endfunction()
 
 rapid_test_suite(base_tests

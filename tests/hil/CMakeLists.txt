@@ -29,7 +29,8 @@ add_dependencies(hil_tests firmware rapid)
 gtest_discover_tests(
   hil_tests DISCOVERY_TIMEOUT 60
   PROPERTIES LABELS hil TIMEOUT 120
-             ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan-simavr.supp")
+             ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan-simavr.supp"
+             ENVIRONMENT_MODIFICATION "XDG_DATA_HOME=set:${RAPID_TEST_XDG_DATA_HOME}")
 
 # The USB bench's figures (docs/acquisition.md): a program run by hand, not a test.
 add_executable(usb_bench_study usb_bench_study.cpp)
