@@ -28,6 +28,7 @@ add_subdirectory(daq)
 add_subdirectory(ident)
 add_subdirectory(robots)
 add_subdirectory(store)
+add_subdirectory(plot)
 add_subdirectory(app)
 add_subdirectory(electrical/firmware)
 

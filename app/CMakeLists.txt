@@ -46,7 +46,8 @@ rapid_library(rapid_app
   NOT_BUILT
     main.cpp  # the `rapid` executable below
 )
-target_link_libraries(rapid_app PUBLIC rapid_daq rapid_ident rapid_robots rapid_store Qt6::Core)
+target_link_libraries(rapid_app PUBLIC rapid_daq rapid_ident rapid_robots rapid_store rapid_plot
+                                        Qt6::Core)
 target_compile_definitions(rapid_app PUBLIC RAPID_VERSION="${PROJECT_VERSION}")
 
 # The data directory, relative to the executable (app/data_dir.h): bindir -> datadir/rapid of the

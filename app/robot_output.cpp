@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "app/data_dir.h"
+#include "plot/html.h"
 
 namespace rapid::app {
 
@@ -124,49 +125,30 @@ function draw() {
 )JS");
 }
 
-namespace {
-
-/// JSON text safe inside a <script> element: "</" (as in "</script>") becomes "<\/", which
-/// JavaScript reads as the same string.
-std::string scriptSafe(std::string json_text) {
-  for (std::size_t at = json_text.find("</"); at != std::string::npos;
-       at = json_text.find("</", at + 3)) {
-    json_text.replace(at, 2, "<\\/");
-  }
-  return json_text;
-}
-
-}  // namespace
-
 std::string animationPage(std::string_view title, std::string_view legend,
                           const nlohmann::json& data, std::string_view draw_script) {
-  std::string html = R"HTML(<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>rapid sim</title>
-<style>body{font-family:sans-serif;margin:1em}canvas{border:1px solid #ccc}</style></head>
-<body><h3 id="title"></h3><canvas id="c" width="720" height="480"></canvas><br>
+  // The shell, the escaping of the title and the script-safe data are rapid_plot's, shared with
+  // every `rapid report` page.
+  std::string body = R"HTML(<canvas id="c" width="720" height="480"></canvas><br>
 <button id="play">pause</button> <input id="seek" type="range" min="0" value="0" style="width:600px">
 <p>)HTML";
-  html += legend;
-  html += "</p>\n<script>\nconst D = ";
-  html += scriptSafe(data.dump());
-  html += ";\nconst T = ";
-  html += scriptSafe(nlohmann::json(std::string(title)).dump());
-  html += R"HTML(;
+  body += legend;
+  body += "</p>\n<script>\nconst D = ";
+  body += plot::scriptSafe(data.dump());
+  body += R"HTML(;
 const c = document.getElementById('c'), g = c.getContext('2d');
 const seek = document.getElementById('seek'), play = document.getElementById('play');
-document.getElementById('title').textContent = T;
-document.title = 'rapid sim: ' + T;
 seek.max = D.frames.length - 1;
 let i = 0, running = true;)HTML";
-  html += draw_script;
-  html +=
+  body += draw_script;
+  body +=
       R"HTML(play.onclick = () => { running = !running; play.textContent = running ? 'pause' : 'play'; };
 seek.oninput = () => { i = +seek.value; draw(); };
 setInterval(() => { if (running) { draw(); i = (i + 1) % D.frames.length; } }, 40);
 draw();
-</script></body></html>
-)HTML";
-  return html;
+</script>)HTML";
+  return plot::htmlPage("rapid sim: " + std::string(title), body,
+                        "canvas{border:1px solid #ccc}h1{font-size:1.2em}");
 }
 
 }  // namespace rapid::app

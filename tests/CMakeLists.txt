@@ -94,6 +94,11 @@ rapid_test_suite(robots_tests
     robots/switchbot_test.cpp
     robots/switched_test.cpp
 )
+rapid_test_suite(plot_tests
+  LIBS rapid_plot
+  SOURCES
+    plot/svg_test.cpp
+)
 rapid_test_suite(store_tests
   LIBS rapid_store SQLiteCpp
   SOURCES

@@ -42,19 +42,24 @@ TEST(AnimationPage, EmbedsItsDataSoNoStringEndsTheScript) {
   nlohmann::json data;
   data["frames"] = nlohmann::json::array({1, 2});
   data["label"] = "a</script><b>x";
-  const std::string html = animationPage("robot </script> name", "legend text", data,
+  const std::string html = animationPage("robot </script><b>x name", "legend text", data,
                                          "\nfunction draw() { seek.value = i; }\n");
   // The page's own closing tag is the only one; the strings read back as they were.
   EXPECT_EQ(html.find("</script>"), html.rfind("</script>"));
   EXPECT_NE(html.find(R"("a<\/script><b>x")"), std::string::npos);
-  EXPECT_NE(html.find(R"(const T = "robot <\/script> name";)"), std::string::npos);
+  // The title is text in <title> and <h1> (rapid_plot's escaping), never markup.
+  EXPECT_NE(html.find("<title>rapid sim: robot &lt;/script&gt;&lt;b&gt;x name</title>"),
+            std::string::npos);
+  EXPECT_NE(html.find("<h1>rapid sim: robot &lt;/script&gt;&lt;b&gt;x name</h1>"),
+            std::string::npos);
+  EXPECT_EQ(html.find("<b>x name"), std::string::npos);
   EXPECT_NE(html.find("<p>legend text</p>"), std::string::npos);
   EXPECT_NE(html.find("function draw() { seek.value = i; }"), std::string::npos);
   EXPECT_NE(html.find("setInterval("), std::string::npos);  // the player
   EXPECT_EQ(html.find("http"), std::string::npos);          // self-contained
   // The embedded data is the JSON given, once the escape is undone.
   const std::size_t from = html.find("const D = ") + 10;
-  std::string embedded = html.substr(from, html.find(";\nconst T") - from);
+  std::string embedded = html.substr(from, html.find(";\nconst c =") - from);
   for (std::size_t at = embedded.find("<\\/"); at != std::string::npos;
        at = embedded.find("<\\/")) {
     embedded.replace(at, 3, "</");
