@@ -13,6 +13,7 @@ rapid_library(rapid_app
     cmd_export.cpp
     cmd_identify.cpp
     cmd_replay.cpp
+    cmd_report.cpp
     cmd_rig.cpp
     cmd_robot.cpp
     cmd_run.cpp

@@ -224,7 +224,7 @@ std::filesystem::path existingDatabase(const std::string& db_path) {
 }
 
 std::span<const Command> commands() {
-  static const std::array<Command, 12> kCommands{{
+  static const std::array<Command, 13> kCommands{{
       {"run", "acquire a sweep (sim or comedi), stream the trial, identify it", &runRun},
       {"replay", "play a recorded trial through the acquisition pipeline", &runReplay},
       {"devices", "list comedi devices and check them against a channel map", &runDevices},
@@ -232,6 +232,8 @@ std::span<const Command> commands() {
       {"batch", "identify and store a lot of motors' trials in parallel; print the lot summary",
        &runBatch},
       {"db", "query the store: motors, trials, results, lots; export a stored trial", &runDb},
+      {"report", "HTML report (inline SVG) or text summary of a trial, calibration or lot",
+       &runReport},
       {"export", "export motor parameters as JSON or a C header for firmware", &runExport},
       {"design", "design the LQR controllers of a robot (mip, switchblade, switchbot)", &runDesign},
       {"sim", "simulate a robot (mip, switchblade, switchbot, skysweeper) in closed loop", &runSim},

@@ -170,6 +170,7 @@ void runIdentify(const QStringList& args);
 void runDb(const QStringList& args);
 void runBatch(const QStringList& args);
 void runExport(const QStringList& args);
+void runReport(const QStringList& args);
 void runRun(const QStringList& args);
 void runReplay(const QStringList& args);
 void runDevices(const QStringList& args);

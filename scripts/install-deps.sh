@@ -21,6 +21,8 @@ packages=(
   openscad                 # mechanical/: CAD sources rendered to STL in CI
   clang-format
   clang libclang-rt-14-dev  # tests/fuzz/: libFuzzer targets (scripts/fuzz.sh), clang's fuzzer runtime
+  chromium python3-pil      # tests/report/: rapid report pages opened in headless Chromium, screenshots checked
+  fonts-dejavu-core         # tests/report/: a font for the headless browser to draw the reports' text with
 )
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
