@@ -443,9 +443,9 @@ std::string trialHtml(const TrialReportInput& in) {
                     std::to_string(md.discNuts()) + " nuts" +
                     (in.trial_id ? "; stored trial " + std::to_string(*in.trial_id) : ""));
   if (!in.fit) {
-    std::string box = "<div class=\"refused\" id=\"refused\"><p><b>";
+    std::string box = "<div class=\"refused\" id=\"refused\"><p><strong>";
     box += in.aborted ? "Trial aborted" : "Identification refused";
-    box += "</b>: <span id=\"reason\">" +
+    box += "</strong>: <span id=\"reason\">" +
            escapeHtml(in.aborted ? *in.aborted + (in.refused.empty() ? "" : "; " + in.refused)
                                  : in.refused) +
            "</span></p><p>What to change:</p><ul>";

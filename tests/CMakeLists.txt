@@ -132,6 +132,15 @@ foreach(suite daq_tests ident_tests robots_tests store_tests app_tests)
   add_dependencies(${suite} rapid)
 endforeach()
 
+# rapid report's pages (trial, refused trial, spin-down, lot) in headless Debian Chromium: the DOM
+# and a screenshot of each, and the size of a 600,000-row trial's report (label report).
+# Debian's own python3, the one python3-pil is installed for (not a python3 earlier on PATH).
+add_test(NAME report.browser
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/report/browser_test.py
+                 $<TARGET_FILE:rapid> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/report-browser)
+set_tests_properties(report.browser PROPERTIES LABELS report TIMEOUT 600
+                     ENVIRONMENT_MODIFICATION "XDG_DATA_HOME=set:${RAPID_TEST_XDG_DATA_HOME}")
+
 # The USB bench firmware in simavr with the simulated bench in the loop (label hil).
 add_subdirectory(hil)
 if(RAPID_BUILD_BENCHMARKS)
