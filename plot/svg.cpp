@@ -45,6 +45,17 @@ std::string px(double v) {
   return number(std::round(v * 10.0) / 10.0, 8);
 }
 
+/// Significant digits that tell neighbouring ticks apart (0.36101, 0.36102, ... not 0.361 five
+/// times).
+int tickDigits(const std::vector<double>& ticks) {
+  if (ticks.size() < 2) return 4;
+  const double step = ticks[1] - ticks[0];
+  double biggest = 0.0;
+  for (const double t : ticks) biggest = std::max(biggest, std::abs(t));
+  if (!(step > 0.0) || !(biggest > 0.0)) return 4;
+  return std::clamp(static_cast<int>(std::ceil(std::log10(biggest / step))) + 1, 4, 12);
+}
+
 }  // namespace
 
 int plotColumns(int width_px) {
@@ -179,11 +190,12 @@ std::string svgChart(const Chart& c) {
   }
   // Axes, grid and ticks.
   s += "<g class=\"axes\" font-size=\"11\" stroke-width=\"1\">\n";
-  for (const double t : niceTicks(yr.lo, yr.hi, 5)) {
+  const std::vector<double> yticks = niceTicks(yr.lo, yr.hi, 5);
+  for (const double t : yticks) {
     s += "<line x1=\"" + px(kLeft) + "\" x2=\"" + px(kLeft + pw) + "\" y1=\"" + px(Y(t)) +
          "\" y2=\"" + px(Y(t)) + "\" stroke=\"#e4e4e4\"/>";
     s += "<text x=\"" + px(kLeft - 5) + "\" y=\"" + px(Y(t) + 4) + "\" text-anchor=\"end\">" +
-         escapeHtml(number(t, 4)) + "</text>\n";
+         escapeHtml(number(t, tickDigits(yticks))) + "</text>\n";
   }
   if (categorical) {
     const std::size_t n = c.x.categories.size();
@@ -196,7 +208,8 @@ std::string svgChart(const Chart& c) {
     }
     s += "\n";
   } else {
-    for (const double t : niceTicks(xr.lo, xr.hi, 8)) {
+    const std::vector<double> xticks = niceTicks(xr.lo, xr.hi, 8);
+    for (const double t : xticks) {
       s += "<line x1=\"" + px(X(t)) + "\" x2=\"" + px(X(t)) + "\" y1=\"" + px(kTop + ph) +
            "\" y2=\"" + px(kTop + ph + 4) + "\" stroke=\"#000\"/>";
       s += "<text x=\"" + px(X(t)) + "\" y=\"" + px(kTop + ph + 16) + "\" text-anchor=\"middle\">" +

@@ -7,6 +7,7 @@
 #include <numbers>
 #include <random>
 #include <regex>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -127,6 +128,25 @@ TEST(Svg, ChartDrawsSeriesAxesLegendAndEscapedLabels) {
   EXPECT_NE(svg.find("class=\"ref\""), std::string::npos);
   EXPECT_NE(svg.find("class=\"legend\""), std::string::npos);
   EXPECT_EQ(svg.find("NaN"), std::string::npos);  // non-finite points skipped, not drawn
+}
+
+TEST(Svg, TickLabelsTellNeighbouringTicksApart) {
+  Chart c;
+  c.id = "k";
+  Series s;
+  s.x = {0, 1};
+  s.y = {0.36100, 0.36104};
+  c.series = {s};
+  const std::string svg = svgChart(c);
+  // Ticks 0.36100 ... 0.36104 step 1e-5: five digits are not enough, each label differs.
+  std::set<std::string> labels;
+  const std::regex label(R"re(text-anchor="end">([^<]*)<)re");
+  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), label); it != std::sregex_iterator();
+       ++it) {
+    labels.insert((*it)[1]);
+  }
+  EXPECT_GE(labels.size(), 3u);
+  EXPECT_TRUE(labels.count("0.36102")) << svg;
 }
 
 TEST(Svg, HistogramCountsEveryFiniteValueOnce) {
