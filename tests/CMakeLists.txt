@@ -112,6 +112,7 @@ rapid_test_suite(app_tests
     app/batch_cli_test.cpp
     app/batch_process_test.cpp
     app/batch_summary_test.cpp
+    app/bench_record_cli_test.cpp
     app/exit_codes_cli_test.cpp
     app/export_header_test.cpp
     app/identify_cli_test.cpp

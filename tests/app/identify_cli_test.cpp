@@ -253,9 +253,10 @@ TEST_F(IdentifyCli, DefaultSmoothingIsInSecondsAtAnyRate) {
   sweep.duration_s = 20.0;
   rapid::daq::writeTrialFile(dir_ / "fast.csv", rapid::ident::testing::simulateSweep({}, 2, sweep));
   const std::string file = (dir_ / "fast.csv").string();
-  const auto by_default = runRapid({"identify", file, "--json"}, dir_);
-  const auto in_seconds = runRapid({"identify", file, "--json", "--smoothing-window", "0.21s",
-                                    "--smoothing-sigma", "0.035s", "--row-stride", "40"},
+  // --no-store: the stored ids would differ between the two otherwise identical outputs.
+  const auto by_default = runRapid({"identify", file, "--json", "--no-store"}, dir_);
+  const auto in_seconds = runRapid({"identify", file, "--json", "--no-store", "--smoothing-window",
+                                    "0.21s", "--smoothing-sigma", "0.035s", "--row-stride", "40"},
                                    dir_);
   ASSERT_EQ(by_default.exit_code, 0) << by_default.err;
   EXPECT_EQ(by_default.out, in_seconds.out);

@@ -135,10 +135,15 @@ TEST_F(RunCli, SimRunWritesIdentifiesAndReplayAgrees) {
       run({"replay", (dir_ / "t.csv").string(), "--out", (dir_ / "r.csv").string(), "--rig", rig});
   ASSERT_EQ(rp.exit_code, 0) << rp.err;
   // Replay equivalence: identical rows, identical identification (the report after its first
-  // line, which names the file).
+  // line, which names the file, up to the line naming the stored ids, which differ).
   const std::string a = readWhole(dir_ / "t.csv"), b = readWhole(dir_ / "r.csv");
   EXPECT_EQ(a.substr(a.find("time_s,")), b.substr(b.find("time_s,")));
-  EXPECT_EQ(afterFirstLine(afterFirstLine(r.out)), afterFirstLine(afterFirstLine(rp.out)));
+  const auto identification = [](const std::string& out) {
+    const std::string s = afterFirstLine(afterFirstLine(out));
+    return s.substr(0, s.find("stored in "));
+  };
+  EXPECT_EQ(identification(r.out), identification(rp.out));
+  EXPECT_NE(r.out.find("stored in "), std::string::npos);
 }
 
 TEST_F(RunCli, CurrentLimitAbortsWithASavedTrial) {

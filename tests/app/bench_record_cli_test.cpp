@@ -1,0 +1,177 @@
+// End-to-end: the bench's record (issue 16). `rapid run`, `replay`, `identify` and `spindown`
+// store what they measured; the store is checked before the motor moves; a stored trial is
+// re-identified with a calibration given later; a stored lot prints again; `rapid report`
+// answers refused and aborted trials with exit 4 and the report written.
+
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <regex>
+#include <string>
+#include <vector>
+
+#include "batch_trials_fixture.h"
+#include "rapid_process.h"
+
+namespace {
+
+using rapid::testing::runRapid;
+using rapid::testing::TempDir;
+
+const std::filesystem::path kSource = RAPID_SOURCE_DIR;
+const std::string kTrial = (kSource / "fixtures/trials/amax22-sim-01.csv").string();
+
+std::vector<std::string> runArgs(const std::string& out, const std::string& db) {
+  return {"run",        "--motor", "maxon-amax22-64", "--serial", "REC-1", "--bolts", "4",
+          "--duration", "12",      "--out",           out,        "--db",  db,        "--json"};
+}
+
+TEST(BenchRecordCli, RunStoresTheTrialAndItsIdentificationAndNamesTheIds) {
+  TempDir dir("record");
+  const std::string db = (dir / "r.db").string();
+  const auto run = runRapid(runArgs("t.csv", db), dir.path());
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const auto doc = nlohmann::json::parse(run.out);
+  ASSERT_TRUE(doc["stored"].is_object()) << run.out;
+  const auto trial_id = doc["stored"]["trial_id"].get<std::int64_t>();
+  EXPECT_TRUE(doc["stored"]["identification_id"].is_number_integer());
+  EXPECT_TRUE(doc["stored"]["rig_calibration_id"].is_number_integer());  // the sim's rig
+  const auto show =
+      runRapid({"db", "show", std::to_string(trial_id), "--db", db, "--json"}, dir.path());
+  ASSERT_EQ(show.exit_code, 0) << show.err;
+  const auto shown = nlohmann::json::parse(show.out);
+  EXPECT_EQ(shown["identifications"].size(), 1u);
+  EXPECT_NEAR(shown["identifications"][0]["r_ohm"].get<double>(),
+              doc["identification"]["r_ohm"].get<double>(), 1e-12);
+  // The stored bytes are the file's.
+  const auto exported =
+      runRapid({"db", "export-trial", std::to_string(trial_id), "--db", db, "--out", "back.csv"},
+               dir.path());
+  ASSERT_EQ(exported.exit_code, 0) << exported.err;
+  EXPECT_EQ(rapid::testing::readWhole(dir / "back.csv"), rapid::testing::readWhole(dir / "t.csv"));
+}
+
+TEST(BenchRecordCli, AnUnwritableStoreStopsTheRunBeforeItStarts) {
+  TempDir dir("record");
+  // A directory where the database file should be: it cannot be opened as a database.
+  std::filesystem::create_directories(dir / "db-is-a-dir");
+  const auto run = runRapid(runArgs("t.csv", (dir / "db-is-a-dir").string()), dir.path());
+  EXPECT_EQ(run.exit_code, 7) << run.err;
+  EXPECT_NE(run.err.find("nothing was started"), std::string::npos) << run.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "t.csv"));  // the motor never ran
+  EXPECT_FALSE(std::filesystem::exists(dir / "t.csv.partial"));
+}
+
+TEST(BenchRecordCli, NoStoreStoresNothingAndAnAbortedRunIsStoredAsAborted) {
+  TempDir dir("record");
+  const std::string db = (dir / "r.db").string();
+  auto args = runArgs("t.csv", db);
+  args.erase(args.end() - 3, args.end() - 1);  // drop --db PATH
+  args.push_back("--no-store");
+  const auto quiet = runRapid(args, dir.path());
+  ASSERT_EQ(quiet.exit_code, 0) << quiet.err;
+  EXPECT_TRUE(nlohmann::json::parse(quiet.out)["stored"].is_null());
+  EXPECT_FALSE(std::filesystem::exists(db));
+
+  auto abort_args = runArgs("ab.csv", db);
+  abort_args.insert(abort_args.end() - 1, {"--max-current", "0.05"});
+  const auto aborted = runRapid(abort_args, dir.path());
+  ASSERT_EQ(aborted.exit_code, 6) << aborted.err;
+  const auto doc = nlohmann::json::parse(aborted.out);
+  ASSERT_TRUE(doc["stored"].is_object());
+  EXPECT_TRUE(doc["stored"]["identification_id"].is_null());
+  const auto trials = runRapid({"db", "trials", "--db", db, "--json"}, dir.path());
+  const auto rows = nlohmann::json::parse(trials.out)["trials"];
+  ASSERT_EQ(rows.size(), 1u);
+  EXPECT_EQ(rows[0]["status"], "aborted");
+  EXPECT_NE(rows[0]["aborted_reason"].get<std::string>().find("current limit"), std::string::npos);
+  // Its report: exit 4, the report written, with the reason.
+  const auto report = runRapid({"report", "--trial", std::to_string(rows[0]["id"].get<int>()),
+                                "--db", db, "--out", "ab.html"},
+                               dir.path());
+  EXPECT_EQ(report.exit_code, 4) << report.err;
+  const std::string html = rapid::testing::readWhole(dir / "ab.html");
+  EXPECT_NE(html.find("current limit"), std::string::npos);
+  EXPECT_NE(html.find("What to change"), std::string::npos);
+}
+
+TEST(BenchRecordCli, AStoredTrialGainsJeAndCmFromACalibrationGivenLater) {
+  TempDir dir("record");
+  const std::string db = (dir / "r.db").string();
+  // Identified without a rig: no J_E, c_M, and export refuses.
+  const auto first = runRapid({"identify", kTrial, "--db", db, "--json"}, dir.path());
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  const auto stored = nlohmann::json::parse(first.out)["stored"];
+  const auto trial_id = stored["trial_id"].get<std::int64_t>();
+  EXPECT_TRUE(stored["rig_calibration_id"].is_null());
+  const auto refused =
+      runRapid({"export", "--result", std::to_string(stored["identification_id"].get<int>()),
+                "--db", db, "--format", "json", "--out", "m.json"},
+               dir.path());
+  EXPECT_EQ(refused.exit_code, 4) << refused.err;
+
+  // The rig calibrated later by `rapid spindown`, stored; then the trial re-identified with it.
+  std::vector<std::string> spin{"spindown"};
+  for (const auto& f : std::filesystem::directory_iterator(kSource / "fixtures/spindown")) {
+    if (f.path().extension() == ".csv") spin.push_back(f.path().string());
+  }
+  spin.insert(spin.end(), {"--db", db, "--out", "rig.json"});
+  const auto calibrated = runRapid(spin, dir.path());
+  ASSERT_EQ(calibrated.exit_code, 0) << calibrated.err;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(calibrated.out, m, std::regex("rig calibration (\\d+)")))
+      << calibrated.out;
+  const std::string rig_id = m[1];
+  const auto again = runRapid({"identify", "--trial", std::to_string(trial_id), "--rig-calibration",
+                               rig_id, "--db", db, "--json"},
+                              dir.path());
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  const auto doc = nlohmann::json::parse(again.out);
+  EXPECT_EQ(doc["stored"]["trial_id"], trial_id);
+  EXPECT_EQ(std::to_string(doc["stored"]["rig_calibration_id"].get<int>()), rig_id);
+  // Fixture truth (simulated from maxon-amax22-64 on fixtures/rig): J_E = 1.7e-3 kg*m^2.
+  EXPECT_NEAR(doc["je_kgm2"].get<double>(), 1.7e-3, 0.05e-3);
+  // Both identifications are listed, and the new one exports.
+  const auto show =
+      runRapid({"db", "show", std::to_string(trial_id), "--db", db, "--json"}, dir.path());
+  EXPECT_EQ(nlohmann::json::parse(show.out)["identifications"].size(), 2u);
+  const auto exported =
+      runRapid({"export", "--result", std::to_string(doc["stored"]["identification_id"].get<int>()),
+                "--db", db, "--format", "json", "--out", "m.json"},
+               dir.path());
+  EXPECT_EQ(exported.exit_code, 0) << exported.err;
+  // The same with the rig file itself refers to the same stored calibration.
+  const auto by_file = runRapid(
+      {"identify", "--trial", std::to_string(trial_id), "--rig", "rig.json", "--db", db, "--json"},
+      dir.path());
+  ASSERT_EQ(by_file.exit_code, 0) << by_file.err;
+  EXPECT_EQ(
+      std::to_string(nlohmann::json::parse(by_file.out)["stored"]["rig_calibration_id"].get<int>()),
+      rig_id);
+}
+
+TEST(BenchRecordCli, AStoredLotPrintsItsSummaryAgainWithoutTheFiles) {
+  TempDir dir("record");
+  const std::string db = (dir / "r.db").string();
+  std::vector<std::string> batch{"batch", "--lot", "L7", "--db", db};
+  for (const char* f : {"amax22-sim-01.csv", "amax22-sim-02.csv", "amax22-sim-03.csv"}) {
+    std::filesystem::copy_file(kSource / "fixtures/trials" / f, dir / f);
+    batch.push_back((dir / f).string());
+  }
+  const auto printed = runRapid(batch, dir.path());
+  ASSERT_EQ(printed.exit_code, 0) << printed.err;
+  for (const char* f : {"amax22-sim-01.csv", "amax22-sim-02.csv", "amax22-sim-03.csv"}) {
+    std::filesystem::remove(dir / f);
+  }
+  const auto again = runRapid({"db", "lot", "L7", "--db", db}, dir.path());
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(again.out, printed.out);
+  const auto text = runRapid({"report", "--lot", "L7", "--db", db, "--format", "text"}, dir.path());
+  EXPECT_EQ(text.exit_code, 0) << text.err;
+  EXPECT_EQ(text.out, printed.out);
+  EXPECT_EQ(runRapid({"db", "lot", "nope", "--db", db}, dir.path()).exit_code, 3);
+}
+
+}  // namespace
