@@ -376,6 +376,25 @@ std::string rawSignalsHtml(const TrialSignals& s, const std::vector<plot::Shade>
   return body;
 }
 
+/// A balance's residual over time (zero line) and its histogram over the samples used.
+std::string residualHtml(const std::string& key, const std::string& balance,
+                         const std::string& unit, const std::string& name,
+                         const std::vector<double>& t, const std::vector<double>& residual,
+                         const std::vector<double>& used) {
+  TimeChart over_time("residual-" + key, balance + " residual", "residual [" + unit + "]");
+  over_time.add(name, t, residual, 2);
+  over_time.chart.ref_lines.push_back({0.0, "", "#000"});
+  over_time.chart.height_px = 200;
+  plot::Chart hist;
+  hist.id = "histogram-" + key;
+  hist.title = balance + " residual histogram";
+  hist.x.label = "residual [" + unit + "]";
+  hist.y.label = "samples [-]";
+  hist.series.push_back(plot::histogram(used, 40, "samples used"));
+  hist.height_px = 200;
+  return over_time.html() + plot::svgChart(hist);
+}
+
 std::string estimateCell(const ident::ParameterEstimate& e) {
   return number(e.value, 8);
 }
@@ -534,33 +553,11 @@ std::string trialHtml(const TrialReportInput& in) {
   body += fig56.html();
   body += section("Residuals");
   if (!f.torque_only) {
-    TimeChart vr("residual-voltage", "Voltage balance residual", "residual [V]");
-    vr.add("V - (r*i + k*w)", s.t, v_res, 2);
-    vr.chart.ref_lines.push_back({0.0, "", "#000"});
-    vr.chart.height_px = 200;
-    body += vr.html();
-    plot::Chart hv;
-    hv.id = "histogram-voltage";
-    hv.title = "Voltage residual histogram";
-    hv.x.label = "residual [V]";
-    hv.y.label = "samples [-]";
-    hv.series.push_back(plot::histogram(v_res_used, 40, "samples used"));
-    hv.height_px = 200;
-    body += plot::svgChart(hv);
+    body +=
+        residualHtml("voltage", "Voltage balance", "V", "V - (r*i + k*w)", s.t, v_res, v_res_used);
   }
-  TimeChart tr("residual-torque", "Torque balance residual", "residual [N*m]");
-  tr.add("k*i - (J_S*dw/dt + b*w + c_S*sgn(w))", s.t, tq_res, 2);
-  tr.chart.ref_lines.push_back({0.0, "", "#000"});
-  tr.chart.height_px = 200;
-  body += tr.html();
-  plot::Chart ht;
-  ht.id = "histogram-torque";
-  ht.title = "Torque residual histogram";
-  ht.x.label = "residual [N*m]";
-  ht.y.label = "samples [-]";
-  ht.series.push_back(plot::histogram(tq_res_used, 40, "samples used"));
-  ht.height_px = 200;
-  body += plot::svgChart(ht);
+  body += residualHtml("torque", "Torque balance", "N*m", "k*i - (J_S*dw/dt + b*w + c_S*sgn(w))",
+                       s.t, tq_res, tq_res_used);
   body += rawSignalsHtml(s, shades);
   return body;
 }
