@@ -4,8 +4,9 @@
 #   --sanitize   the ASan+UBSan pass, in build-asan/
 #   --no-comedi  build/ without the comedi backend: checks that nothing built includes
 #                comedilib.h or links libcomedi, then runs the suites except the two that do not
-#                depend on the configuration (the OpenSCAD renders of the CAD parts and the
-#                install-and-consume test of the Qt-free libraries, both run by the default pass)
+#                depend on the configuration (the OpenSCAD renders of the CAD parts, the
+#                install-and-consume test of the Qt-free libraries and the reports opened in
+#                Chromium, all run by the default pass)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
@@ -29,7 +30,7 @@ if [ "${1:-}" = "--no-comedi" ]; then
     exit 1
   fi
   echo "test.sh --no-comedi: no target includes comedilib.h or links libcomedi"
-  ctest_args=(-LE consumer -E '^mechanical\.render\.')
+  ctest_args=(-LE consumer -E '^(mechanical\.render\.|report\.browser$)')
 fi
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "${ctest_args[@]}"
