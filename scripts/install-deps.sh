@@ -11,8 +11,10 @@ packages=(
   qt6-base-dev             # app/: QCoreApplication, QCommandLineParser
   libsqlite3-dev sqlite3   # store/: the embedded database
   libsqlitecpp-dev         # store/: RAII Database/Statement/Transaction over SQLite (SQLiteCpp)
-  zlib1g-dev               # store/: trial blobs compressed (zlib, the layout qCompress wrote)
-  libmd-dev                # store/: SHA-256 of stored bytes (libmd; dpkg itself needs libmd0)
+  libzstd-dev              # store/: trial blobs compressed with zstd (schema v4 on)
+  zlib1g-dev               # store/: reading the blobs older rapids wrote (zlib, qCompress layout)
+  libssl-dev               # store/: SHA-256 of stored bytes (OpenSSL libcrypto, SHA-NI)
+  python3-numpy python3-pandas  # tests/bench/peer/: the Python peer of rapid batch (benchmark)
   libcomedi-dev            # daq/: the comedi backend
   gcc-avr binutils-avr avr-libc  # electrical/firmware/: the USB bench firmware (ATmega2560)
   avrdude                  # electrical/firmware/: flashing it (make flash)

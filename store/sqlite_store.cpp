@@ -2,7 +2,6 @@
 
 #include <SQLiteCpp/SQLiteCpp.h>
 #include <sqlite3.h>
-#include <zlib.h>
 
 #include <array>
 #include <chrono>
@@ -11,9 +10,12 @@
 #include <ctime>
 #include <stdexcept>
 #include <string>
+#include <unordered_map>
 #include <utility>
 
 #include <nlohmann/json.hpp>
+
+#include "store/trial_codec.h"
 
 namespace rapid::store {
 
@@ -119,12 +121,17 @@ CREATE TABLE validations(
   created_at TEXT NOT NULL);
 CREATE INDEX validations_by_identification ON validations(identification_id);
 )sql",
+    // v4 (issue 15, issue 17): the codec of each trial blob (trial_codec.h; every older blob is
+    // qcompress), and the key duplicates are found by, trialContentHash (store.h): the same
+    // samples and metadata whatever the line endings or a byte-order mark. sha256 stays the
+    // hash of the exact bytes, which exports are checked against. migrate() fills
+    // content_sha256 for the rows already there (fillContentHashes).
+    R"sql(
+ALTER TABLE trials ADD COLUMN source_codec TEXT NOT NULL DEFAULT 'qcompress';
+ALTER TABLE trials ADD COLUMN content_sha256 TEXT;
+CREATE INDEX trials_by_content ON trials(content_sha256);
+)sql",
 };
-
-// zlib level 1: the single writer must keep up with the identification workers, and on trial
-// CSVs level 1 costs a fraction of the default's CPU for a slightly larger blob
-// (docs/benchmarks.md, "Batch").
-constexpr int kCompressionLevel = 1;
 
 /// Runs `f`, turning SQLiteCpp's exceptions into DatabaseError naming the database and the
 /// operation, so that no caller of the store depends on SQLite.
@@ -165,38 +172,6 @@ std::string nowUtc() {
 
 std::string kindName(daq::TrialKind kind) {
   return kind == daq::TrialKind::kSpindown ? "spindown" : "sweep";
-}
-
-// The source_z blob: a 4-byte big-endian length, then the zlib stream. It is the layout of Qt's
-// qCompress, which wrote every database before the store left app/, so those stay readable.
-std::string packTrialBytes(std::string_view bytes) {
-  const auto n = static_cast<uLong>(bytes.size());
-  std::string out(4, '\0');
-  for (int i = 0; i < 4; ++i)
-    out[static_cast<std::size_t>(i)] = static_cast<char>((n >> (24 - 8 * i)) & 0xFFU);
-  if (bytes.empty()) return out;
-  uLongf packed = compressBound(n);
-  out.resize(4 + packed);
-  const int rc = compress2(reinterpret_cast<Bytef*>(out.data() + 4), &packed,
-                           reinterpret_cast<const Bytef*>(bytes.data()), n, kCompressionLevel);
-  if (rc != Z_OK)
-    throw StoreError("cannot compress the trial bytes (zlib error " + std::to_string(rc) + ")");
-  out.resize(4 + packed);
-  return out;
-}
-
-/// nullopt when the blob is not a valid packed trial.
-std::optional<std::string> unpackTrialBytes(const void* data, std::size_t size) {
-  const auto* p = static_cast<const unsigned char*>(data);
-  if (size < 4) return std::nullopt;
-  const uLong n = (uLong{p[0]} << 24U) | (uLong{p[1]} << 16U) | (uLong{p[2]} << 8U) | uLong{p[3]};
-  std::string out(n, '\0');
-  if (n == 0) return out;
-  uLongf got = n;
-  const int rc =
-      uncompress(reinterpret_cast<Bytef*>(out.data()), &got, p + 4, static_cast<uLong>(size - 4));
-  if (rc != Z_OK || got != n) return std::nullopt;
-  return out;
 }
 
 void bindText(SQLite::Statement& st, int index, std::string_view text) {
@@ -327,11 +302,59 @@ TrialRow trialFromRow(SQLite::Statement& st) {
   return t;
 }
 
+/// Schema v4's data step: the content key of every trial stored before it. Each blob is read
+/// once; one whose bytes no longer decompress keeps its byte hash as key (trialSourceBytes
+/// reports the damage when it is exported).
+void fillContentHashes(SQLite::Database& db) {
+  SQLite::Statement rows(db,
+                         "SELECT id, source_codec, source_z, sha256 FROM trials "
+                         "WHERE content_sha256 IS NULL");
+  SQLite::Statement set(db, "UPDATE trials SET content_sha256 = ?2 WHERE id = ?1");
+  while (rows.executeStep()) {
+    const SQLite::Column blob = rows.getColumn(2);
+    const auto bytes = decompressTrialBytes(getText(rows, 1), blob.getBlob(),
+                                            static_cast<std::size_t>(blob.getBytes()));
+    set.bind(1, getInt(rows, 0));
+    set.bind(2, bytes ? trialContentHash(*bytes) : getText(rows, 3));
+    set.exec();
+    set.reset();
+  }
+}
+
+/// Resets a reused statement when the scope ends, so that no cached statement holds a read
+/// snapshot (or bindings) past its use.
+class ResetOnExit {
+ public:
+  explicit ResetOnExit(SQLite::Statement& st) : st_(st) {}
+  ~ResetOnExit() {
+    (void)st_.tryReset();
+    st_.clearBindings();
+  }
+  ResetOnExit(const ResetOnExit&) = delete;
+  ResetOnExit& operator=(const ResetOnExit&) = delete;
+
+ private:
+  SQLite::Statement& st_;
+};
+
 }  // namespace
+
+/// The import path's statements, prepared once per connection and reused (SQLite re-prepares
+/// them by itself should the schema change).
+struct SqliteStore::StatementCache {
+  std::unordered_map<std::string, std::unique_ptr<SQLite::Statement>> by_sql;
+};
+
+SQLite::Statement& SqliteStore::reused(std::string_view sql) {
+  auto& slot = statements_->by_sql[std::string(sql)];
+  if (!slot) slot = std::make_unique<SQLite::Statement>(prepare(*db_, std::string(sql)));
+  return *slot;
+}
 
 SqliteStore::SqliteStore(const std::filesystem::path& path) : SqliteStore(path, Options{}) {}
 
-SqliteStore::SqliteStore(const std::filesystem::path& path, const Options& options) : path_(path) {
+SqliteStore::SqliteStore(const std::filesystem::path& path, const Options& options)
+    : path_(path), statements_(std::make_unique<StatementCache>()) {
   guarded(path_, "open", [&] {
     if (path != ":memory:" && path.has_parent_path()) {
       std::filesystem::create_directories(path.parent_path());
@@ -350,7 +373,9 @@ SqliteStore::SqliteStore(const std::filesystem::path& path, const Options& optio
   migrate(options.target_version);
 }
 
-SqliteStore::~SqliteStore() = default;
+SqliteStore::~SqliteStore() {
+  statements_.reset();  // every statement is finalised before its connection closes
+}
 
 int SqliteStore::schemaVersion() {
   return guarded(path_, "schema version",
@@ -374,6 +399,7 @@ void SqliteStore::migrate(int target_version) {
       }
       if (current >= target_version) return;  // tx rolls back an empty transaction
       db_->exec(std::string(kMigrations[static_cast<std::size_t>(current)]));
+      if (current + 1 == 4) fillContentHashes(*db_);
       db_->exec("PRAGMA user_version=" + std::to_string(current + 1));
       tx.commit();
     }
@@ -381,12 +407,13 @@ void SqliteStore::migrate(int target_version) {
 }
 
 std::int64_t SqliteStore::upsertMotor(const daq::TrialMetadata& metadata) {
-  SQLite::Statement st = prepare(*db_, R"sql(
+  SQLite::Statement& st = reused(R"sql(
 INSERT INTO motors(model, serial, gear_ratio, nominal_v, created_at) VALUES(?1, ?2, ?3, ?4, ?5)
 ON CONFLICT(model, serial) DO UPDATE
   SET gear_ratio = COALESCE(motors.gear_ratio, excluded.gear_ratio),
       nominal_v = COALESCE(motors.nominal_v, excluded.nominal_v)
 RETURNING id)sql");
+  const ResetOnExit reset(st);
   bindText(st, 1, metadata.motor());
   bindText(st, 2, metadata.motorSerial());
   bindOptional(st, 3, daq::gearRatioOf(metadata));
@@ -398,7 +425,8 @@ RETURNING id)sql");
 
 std::int64_t SqliteStore::upsertRig(const RigRecord& rig) {
   const std::string hash = sha256Hex(rig.source_bytes);
-  SQLite::Statement find = prepare(*db_, "SELECT id FROM rig_calibrations WHERE sha256 = ?1");
+  SQLite::Statement& find = reused("SELECT id FROM rig_calibrations WHERE sha256 = ?1");
+  const ResetOnExit reset(find);
   find.bind(1, hash);
   if (find.executeStep()) return getInt(find, 0);
   const std::string now = nowUtc();
@@ -422,13 +450,17 @@ VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10))sql");
 }
 
 std::int64_t SqliteStore::ensureLotInTransaction(std::string_view name) {
-  SQLite::Statement ins = prepare(
-      *db_, "INSERT INTO lots(name, created_at) VALUES(?1, ?2) ON CONFLICT(name) DO NOTHING");
+  SQLite::Statement& find = reused("SELECT id FROM lots WHERE name = ?1");
+  const ResetOnExit reset_find(find);
+  bindText(find, 1, name);
+  if (find.executeStep()) return getInt(find, 0);
+  find.reset();
+  SQLite::Statement& ins =
+      reused("INSERT INTO lots(name, created_at) VALUES(?1, ?2) ON CONFLICT(name) DO NOTHING");
+  const ResetOnExit reset_ins(ins);
   bindText(ins, 1, name);
   ins.bind(2, nowUtc());
   ins.exec();
-  SQLite::Statement find = prepare(*db_, "SELECT id FROM lots WHERE name = ?1");
-  bindText(find, 1, name);
   if (!find.executeStep())
     throw StoreError("lot '" + std::string(name) + "' vanished after insert");
   return getInt(find, 0);
@@ -490,36 +522,41 @@ ImportResult SqliteStore::importTrial(const TrialImport& input) {
   return guarded(path_, "import " + input.source_name, [&] {
     const daq::Trial& trial = *input.trial;
     const daq::TrialMetadata& md = trial.metadata;
-    const std::string hash = sha256Hex(input.source_bytes);
+    // Hashes and blob before the write lock, which is then held for the inserts only.
+    std::optional<PreparedTrialBytes> own;
+    if (!input.prepared) own = prepareTrialBytes(input.source_bytes);
+    const PreparedTrialBytes& bytes = input.prepared ? *input.prepared : *own;
 
     SQLite::Transaction tx(*db_, SQLite::TransactionBehavior::IMMEDIATE);
     ImportResult out;
-    SQLite::Statement find =
-        prepare(*db_,
-                "SELECT id, (SELECT COUNT(*) FROM identifications WHERE trial_id = trials.id) "
-                "FROM trials WHERE sha256 = ?1");
-    find.bind(1, hash);
+    SQLite::Statement& find = reused(
+        "SELECT id, source_name, "
+        "(SELECT COUNT(*) FROM identifications WHERE trial_id = trials.id) "
+        "FROM trials WHERE content_sha256 = ?1 ORDER BY id LIMIT 1");
+    const ResetOnExit reset_find(find);
+    find.bind(1, bytes.content_sha256);
     bool need_identification = input.identification.has_value();
     if (find.executeStep()) {
       out.trial_id = getInt(find, 0);
       out.duplicate = true;
-      need_identification = need_identification && getInt(find, 1) == 0;
+      out.duplicate_of = getText(find, 1);
+      need_identification = need_identification && getInt(find, 2) == 0;
     } else {
       const std::int64_t motor_id = upsertMotor(md);
-      const std::string packed = packTrialBytes(input.source_bytes);
       nlohmann::json meta = nlohmann::json::array();
       for (const auto& [key, value] : md.entries()) meta.push_back({key, value});
       const auto aborted = md.aborted();
-      SQLite::Statement st = prepare(*db_, R"sql(
+      SQLite::Statement& st = reused(R"sql(
 INSERT INTO trials(motor_id, sha256, source_name, source_size, source_z, kind, status,
                    aborted_reason, samples, sample_rate_hz, encoder_cpr, disc_bolts, disc_nuts,
-                   supply_nominal_v, metadata_json, imported_at)
-VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16))sql");
+                   supply_nominal_v, metadata_json, imported_at, source_codec, content_sha256)
+VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18))sql");
+      const ResetOnExit reset(st);
       st.bind(1, motor_id);
-      st.bind(2, hash);
+      st.bind(2, bytes.sha256);
       st.bind(3, input.source_name);
-      st.bind(4, static_cast<std::int64_t>(input.source_bytes.size()));
-      st.bind(5, packed.data(), static_cast<int>(packed.size()));
+      st.bind(4, bytes.size);
+      st.bindNoCopy(5, bytes.blob.data(), static_cast<int>(bytes.blob.size()));
       st.bind(6, kindName(md.trialKind()));
       st.bind(7, aborted ? "aborted" : "complete");
       bindOptional(st, 8, aborted);
@@ -531,6 +568,8 @@ VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16))sq
       bindOptional(st, 14, md.supplyNominalV());
       st.bind(15, meta.dump());
       st.bind(16, nowUtc());
+      st.bind(17, bytes.codec);
+      st.bind(18, bytes.content_sha256);
       st.exec();
       out.trial_id = db_->getLastInsertRowid();
     }
@@ -540,13 +579,14 @@ VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16))sq
       std::optional<std::int64_t> rig_id;
       if (input.rig) rig_id = upsertRig(*input.rig);
       const ident::FitReport& f = rec.fit;
-      SQLite::Statement st = prepare(*db_, R"sql(
+      SQLite::Statement& st = reused(R"sql(
 INSERT INTO identifications(trial_id, rig_id, method, r_ohm, r_ohm_se, k_nm_per_a, k_nm_per_a_se,
   js_kgm2, js_kgm2_se, b_nm_s, b_nm_s_se, cs_nm, cs_nm_se, je_kgm2, je_kgm2_se, cm_nm, cm_nm_se,
   k_was_given, mse_v2, rmse_v, mse_nm2, rmse_nm, r2, condition_number, n_total, n_used,
   software_version, created_at, report_json)
 VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20,
        ?21, ?22, ?23, ?24, ?25, ?26, ?27, ?28, ?29))sql");
+      const ResetOnExit reset(st);
       st.bind(1, out.trial_id);
       bindOptional(st, 2, rig_id);
       st.bind(3, std::string(ident::toString(f.method)));
@@ -586,8 +626,9 @@ VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?1
 
     if (!input.lot.empty()) {
       const std::int64_t lot_id = ensureLotInTransaction(input.lot);
-      SQLite::Statement st =
-          prepare(*db_, "INSERT OR IGNORE INTO lot_trials(lot_id, trial_id) VALUES(?1, ?2)");
+      SQLite::Statement& st =
+          reused("INSERT OR IGNORE INTO lot_trials(lot_id, trial_id) VALUES(?1, ?2)");
+      const ResetOnExit reset(st);
       st.bind(1, lot_id);
       st.bind(2, out.trial_id);
       st.exec();
@@ -709,12 +750,13 @@ std::vector<std::int64_t> SqliteStore::lotTrialIds(std::string_view lot) {
 
 std::string SqliteStore::trialSourceBytes(std::int64_t id) {
   return guarded(path_, "read trial " + std::to_string(id), [&] {
-    SQLite::Statement st =
-        prepare(*db_, "SELECT source_z, source_size, sha256 FROM trials WHERE id = ?1");
+    SQLite::Statement st = prepare(
+        *db_, "SELECT source_z, source_size, sha256, source_codec FROM trials WHERE id = ?1");
     st.bind(1, id);
     if (!st.executeStep()) throw StoreError("no trial with id " + std::to_string(id));
     const SQLite::Column blob = st.getColumn(0);
-    const auto bytes = unpackTrialBytes(blob.getBlob(), static_cast<std::size_t>(blob.getBytes()));
+    const auto bytes = decompressTrialBytes(getText(st, 3), blob.getBlob(),
+                                            static_cast<std::size_t>(blob.getBytes()));
     // Verify against the stored hash: a damaged blob must not pass for the original file.
     if (!bytes || static_cast<std::int64_t>(bytes->size()) != getInt(st, 1) ||
         sha256Hex(*bytes) != getText(st, 2)) {

@@ -4,6 +4,9 @@
 // Schema versions (PRAGMA user_version), applied in order by migrate():
 //   1  motors, rig_calibrations, trials, identifications
 //   2  lots, lot_trials, and the query indices
+//   3  validations
+//   4  trials.source_codec (zstd for new blobs) and trials.content_sha256, the duplicate key
+//      (trialContentHash), filled for the rows already there
 // The connection runs in WAL mode with foreign keys on and a busy timeout, so several `rapid`
 // processes can write one database; each trial and its identification commit in one
 // BEGIN IMMEDIATE transaction (the write lock is taken up front, so two writers queue on the
@@ -20,13 +23,14 @@
 
 namespace SQLite {
 class Database;
-}
+class Statement;
+}  // namespace SQLite
 
 namespace rapid::store {
 
 class SqliteStore final : public Store {
  public:
-  static constexpr int kSchemaVersion = 3;
+  static constexpr int kSchemaVersion = 4;
 
   struct Options {
     /// Migrate up to this version only (tests build older databases with it).
@@ -68,8 +72,12 @@ class SqliteStore final : public Store {
   std::int64_t upsertMotor(const daq::TrialMetadata& metadata);
   std::int64_t upsertRig(const RigRecord& rig);
   std::int64_t ensureLotInTransaction(std::string_view name);
+  /// A prepared statement of this connection, kept for the next call (reset it after use).
+  SQLite::Statement& reused(std::string_view sql);
+  struct StatementCache;
   std::filesystem::path path_;
   std::unique_ptr<SQLite::Database> db_;
+  std::unique_ptr<StatementCache> statements_;
 };
 
 }  // namespace rapid::store

@@ -7,9 +7,10 @@
 // file; the path there is a server database behind this same interface, not a shared file.
 //
 // Every backend guarantees: a trial, its motor, rig, identification and lot membership are
-// stored together or not at all; the same source bytes stored again are detected by their
-// SHA-256 and not duplicated; trialSourceBytes() returns exactly the bytes imported (checked
-// against their hash). Failures are StoreError; a failure of the database itself is its
+// stored together or not at all; the same trial stored again (the same bytes, or the same
+// samples and metadata with other line endings or a byte-order mark: trialContentHash) is
+// detected and not duplicated; trialSourceBytes() returns exactly the bytes imported (checked
+// against their SHA-256). Failures are StoreError; a failure of the database itself is its
 // subclass DatabaseError.
 
 #include <cstdint>
@@ -51,8 +52,28 @@ class DatabaseError : public StoreError {
 /// `~/.local/share/rapid/rapid.db`. @throws StoreError when neither is set.
 std::filesystem::path defaultDatabasePath();
 
-/// SHA-256 of `bytes`, lower-case hex: how the store recognises bytes it already holds.
+/// SHA-256 of `bytes`, lower-case hex (OpenSSL's libcrypto: the CPU's SHA instructions where
+/// it has them). The store keeps it to check exported bytes against.
 std::string sha256Hex(std::string_view bytes);
+
+/// How the store recognises a trial it already holds: the SHA-256 (lower-case hex) of the bytes
+/// with a leading UTF-8 byte-order mark dropped, every CRLF line end read as LF and a missing
+/// final line end added. These are exactly the differences the trial reader ignores, so a CRLF
+/// or BOM copy of a file (what an editor or a Windows share makes of it) has the key of the
+/// original. For a file with none of them the key is sha256Hex(bytes).
+std::string trialContentHash(std::string_view bytes);
+
+/// A trial file's bytes made ready for the store: both hashes and the compressed blob. Costly
+/// (hashing and compression are most of an import's CPU), so `rapid batch` prepares them on its
+/// worker threads and the one database writer only inserts.
+struct PreparedTrialBytes {
+  std::int64_t size = 0;       ///< of the exact bytes
+  std::string sha256;          ///< sha256Hex of the exact bytes
+  std::string content_sha256;  ///< trialContentHash
+  std::string codec;           ///< how `blob` is compressed ("zstd")
+  std::string blob;            ///< the exact bytes, compressed
+};
+PreparedTrialBytes prepareTrialBytes(std::string_view bytes);
 
 struct RigRecord {
   ident::RigCalibration calibration;
@@ -75,6 +96,9 @@ struct TrialImport {
   std::optional<IdentificationRecord> identification;
   std::optional<RigRecord> rig;  ///< calibration the identification used
   std::string lot;               ///< lot to add the trial to (empty: none)
+  /// prepareTrialBytes(source_bytes), when the caller computed it already (then source_bytes
+  /// may be left empty: the store uses only this).
+  std::optional<PreparedTrialBytes> prepared;
 };
 
 /// The check of one identification on another trial of the same motor (`rapid batch --validate`).
@@ -88,7 +112,10 @@ struct ValidationRecord {
 struct ImportResult {
   std::int64_t trial_id = 0;
   std::optional<std::int64_t> identification_id;
-  bool duplicate = false;  ///< the same bytes were already stored; nothing new but lot membership
+  /// The trial was already stored (trialContentHash); nothing new but lot membership (and an
+  /// identification if it had none).
+  bool duplicate = false;
+  std::string duplicate_of;  ///< with duplicate: the source name the stored trial came with
 };
 
 struct MotorRow {
@@ -152,7 +179,7 @@ class Store {
   virtual ~Store() = default;
 
   /// Stores a trial, its motor, rig, identification and lot membership in ONE transaction. The
-  /// same source bytes imported again are detected by their SHA-256: nothing is duplicated, the
+  /// same trial imported again is detected by its trialContentHash: nothing is duplicated, the
   /// existing trial id is returned (and added to the lot, and identified if it was not).
   /// @throws std::invalid_argument when input.trial is null.
   virtual ImportResult importTrial(const TrialImport& input) = 0;

@@ -1,5 +1,6 @@
-// The SQLite store: schema migrations, bit-exact trial round trip (also of blobs written before
-// the store left app/), all-or-nothing writes, duplicate detection, queries, and SQLite failures
+// The SQLite store: schema migrations (also of a database an older rapid wrote), bit-exact trial
+// round trip (also of blobs written before the store left app/ and before zstd), all-or-nothing
+// writes, duplicate detection by content, queries, and SQLite failures
 // reported as DatabaseError.
 
 #include "store/sqlite_store.h"
@@ -7,11 +8,13 @@
 #include <SQLiteCpp/SQLiteCpp.h>
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <limits>
 #include <stdexcept>
 #include <string>
 
 #include "daq/trial_file.h"
+#include "store/trial_codec.h"
 #include "tests/app/batch_trials_fixture.h"
 
 namespace rapid::store {
@@ -83,6 +86,42 @@ std::int64_t queryInt(SqliteStore& s, const std::string& sql) {
   return s.database().execAndGet(sql).getInt64();
 }
 
+/// What an older rapid wrote for one identified trial (schema v1 columns only; a qcompress blob,
+/// no codec, no content key), with SQL, so a test can migrate it. Returns the identification id.
+std::int64_t importAsBeforeV4(SqliteStore& s, const Imported& t, const std::string& lot = {}) {
+  SQLite::Database& db = s.database();
+  db.exec(
+      "INSERT INTO motors(model, serial, created_at) VALUES('Maxon A-max 22 64:1', 'A7', 'then') "
+      "ON CONFLICT DO NOTHING");
+  SQLite::Statement trial(db, R"sql(
+INSERT INTO trials(motor_id, sha256, source_name, source_size, source_z, kind, status, samples,
+                   sample_rate_hz, encoder_cpr, disc_bolts, disc_nuts, metadata_json, imported_at)
+VALUES((SELECT id FROM motors WHERE serial = 'A7'), ?1, 'trial.csv', ?2, ?3, 'sweep', 'complete',
+       ?4, 100, 2500, 0, 0, '[]', 'then'))sql");
+  const std::string blob = qcompressTrialBytes(t.bytes, 6);
+  trial.bind(1, sha256Hex(t.bytes));
+  trial.bind(2, static_cast<std::int64_t>(t.bytes.size()));
+  trial.bind(3, blob.data(), static_cast<int>(blob.size()));
+  trial.bind(4, static_cast<std::int64_t>(t.trial.size()));
+  trial.exec();
+  const std::int64_t trial_id = db.getLastInsertRowid();
+  db.exec(
+      "INSERT INTO identifications(trial_id, method, r_ohm, r_ohm_se, k_nm_per_a, "
+      "k_nm_per_a_se, js_kgm2, js_kgm2_se, b_nm_s, b_nm_s_se, cs_nm, cs_nm_se, k_was_given, "
+      "mse_v2, rmse_v, mse_nm2, rmse_nm, r2, condition_number, n_total, n_used, "
+      "software_version, created_at, report_json) VALUES(" +
+      std::to_string(trial_id) +
+      ", 'weighted', 3.9, 0.01, 0.361, 0.001, 1.9e-3, 1e-5, 9.5e-4, 1e-5, 7.4e-3, 1e-4, 0, "
+      "0.01, 0.1, 6.25e-8, 2.5e-4, 0.994, 10, 3, 3, 'old', 'then', '{}')");
+  const std::int64_t id = db.getLastInsertRowid();
+  if (!lot.empty()) {
+    db.exec("INSERT OR IGNORE INTO lots(name, created_at) VALUES('" + lot + "', 'then')");
+    db.exec("INSERT INTO lot_trials(lot_id, trial_id) SELECT id, " + std::to_string(trial_id) +
+            " FROM lots WHERE name = '" + lot + "'");
+  }
+  return id;
+}
+
 std::int64_t count(SqliteStore& s, const std::string& table) {
   return queryInt(s, "SELECT COUNT(*) FROM " + table);
 }
@@ -113,7 +152,7 @@ TEST(Store, MigratesAVersion1DatabaseKeepingItsRows) {
     ASSERT_EQ(v1.schemaVersion(), 1);
     EXPECT_EQ(
         queryInt(v1, "SELECT COUNT(*) FROM sqlite_master WHERE name IN ('lots', 'lot_trials')"), 0);
-    v1.importTrial(importOf(t));  // no lot: a v1 database can hold it
+    importAsBeforeV4(v1, t);  // no lot: a v1 database can hold it
   }
   SqliteStore v2(path);
   EXPECT_EQ(v2.schemaVersion(), SqliteStore::kSchemaVersion);
@@ -121,7 +160,7 @@ TEST(Store, MigratesAVersion1DatabaseKeepingItsRows) {
   EXPECT_EQ(count(v2, "identifications"), 1);
   EXPECT_EQ(
       queryInt(v2, "SELECT COUNT(*) FROM sqlite_master WHERE type='index' AND name LIKE '%_by_%'"),
-      4);
+      5);
   // The v2 feature works on the migrated data: the old trial can join a lot.
   v2.importTrial(importOf(t, "lot-A"));
   EXPECT_EQ(v2.lotTrialIds("lot-A").size(), 1u);
@@ -148,11 +187,11 @@ TEST(Store, MigratesAVersion2DatabaseAndKeepsValidationsBesideTheirIdentificatio
   std::int64_t id = 0;
   {
     SqliteStore v2(path, SqliteStore::Options{.target_version = 2});
-    id = *v2.importTrial(importOf(t, "lot-A")).identification_id;
+    id = importAsBeforeV4(v2, t, "lot-A");
     EXPECT_EQ(queryInt(v2, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'validations'"), 0);
   }
   SqliteStore v3(path);
-  EXPECT_EQ(v3.schemaVersion(), 3);
+  EXPECT_EQ(v3.schemaVersion(), SqliteStore::kSchemaVersion);
   const auto before = v3.result(id);
   ASSERT_TRUE(before);
   EXPECT_EQ(before->validations, 0);
@@ -388,19 +427,118 @@ TEST(Store, ReadsTrialBlobsWrittenByQCompress) {
   SqliteStore store(":memory:");
   const Imported t{daq::parseTrial(text, "q.csv"), text};
   const auto id = store.importTrial(importOf(t)).trial_id;
-  SQLite::Statement st(store.database(),
-                       "UPDATE trials SET source_z = X'" + qt_hex + "' WHERE id = ?1");
+  SQLite::Statement st(store.database(), "UPDATE trials SET source_z = X'" + qt_hex +
+                                             "', source_codec = 'qcompress' WHERE id = ?1");
   st.bind(1, id);
   ASSERT_EQ(st.exec(), 1);
   EXPECT_EQ(store.trialSourceBytes(id), text);
-  // And what this store writes is the same layout: the length prefix, then zlib.
-  SqliteStore fresh(":memory:");
-  const auto id2 = fresh.importTrial(importOf(t)).trial_id;
-  EXPECT_EQ(fresh.database()
-                .execAndGet("SELECT hex(substr(source_z, 1, 4)) FROM trials WHERE id = " +
-                            std::to_string(id2))
+  EXPECT_EQ(store.database()
+                .execAndGet("SELECT hex(substr(source_z, 1, 4)) || source_codec FROM trials")
                 .getString(),
-            "0000004E");
+            "0000004Eqcompress");
+  // What this store writes since schema v4 is one zstd frame (its magic number first), the
+  // codec recorded beside it.
+  SqliteStore fresh(":memory:");
+  fresh.importTrial(importOf(t));
+  EXPECT_EQ(fresh.database()
+                .execAndGet("SELECT hex(substr(source_z, 1, 4)) || source_codec FROM trials")
+                .getString(),
+            "28B52FFDzstd");
+}
+
+TEST(Store, ZstdBlobsAreSmallerThanTheZlibLevel1TheyReplace) {
+  // The database must not grow with the codec change (issue 15): on a simulated trial the zstd
+  // blob is smaller than the zlib level 1 blob every rapid before schema v4 wrote.
+  const Imported t = simTrial("Z1", 11);
+  const PreparedTrialBytes p = prepareTrialBytes(t.bytes);
+  const std::string zlib1 = qcompressTrialBytes(t.bytes, 1);
+  EXPECT_LT(p.blob.size(), zlib1.size());
+  EXPECT_EQ(decompressTrialBytes("zstd", p.blob.data(), p.blob.size()), t.bytes);
+  EXPECT_EQ(decompressTrialBytes("qcompress", zlib1.data(), zlib1.size()), t.bytes);
+  EXPECT_FALSE(decompressTrialBytes("lz4", p.blob.data(), p.blob.size()));
+  EXPECT_FALSE(decompressTrialBytes("zstd", zlib1.data(), zlib1.size()));
+}
+
+TEST(Store, APreparedImportStoresTheSameAsAPlainOne) {
+  const Imported t = oddTrial();
+  SqliteStore store(":memory:");
+  TrialImport in = importOf(t);
+  in.prepared = prepareTrialBytes(t.bytes);
+  in.source_bytes.clear();  // a prepared import needs only the prepared form
+  const auto r = store.importTrial(in);
+  EXPECT_FALSE(r.duplicate);
+  EXPECT_EQ(store.trialSourceBytes(r.trial_id), t.bytes);
+  EXPECT_TRUE(store.importTrial(importOf(t)).duplicate);
+}
+
+TEST(TrialContentHash, IgnoresExactlyWhatTheTrialReaderIgnores) {
+  const std::string lf = "# rapid-trial: 1\ntime_s,duty\n0,0.5\n0.01,0.25\n";
+  EXPECT_EQ(trialContentHash(lf), sha256Hex(lf));  // a normal file: its plain SHA-256
+  EXPECT_EQ(trialContentHash("# rapid-trial: 1\r\ntime_s,duty\r\n0,0.5\r\n0.01,0.25\r\n"),
+            sha256Hex(lf));
+  EXPECT_EQ(trialContentHash("\xEF\xBB\xBF" + lf), sha256Hex(lf));
+  EXPECT_EQ(trialContentHash("# rapid-trial: 1\ntime_s,duty\n0,0.5\n0.01,0.25"), sha256Hex(lf));
+  EXPECT_EQ(trialContentHash("# rapid-trial: 1\ntime_s,duty\n0,0.5\n0.01,0.25\r"), sha256Hex(lf));
+  EXPECT_EQ(trialContentHash("\xEF\xBB\xBF# rapid-trial: 1\r\ntime_s,duty\n0,0.5\r\n0.01,0.25"),
+            sha256Hex(lf));
+  // A changed sample, a CR inside a line, a BOM not at the start: different trials.
+  EXPECT_NE(trialContentHash("# rapid-trial: 1\ntime_s,duty\n0,0.5\n0.01,0.26\n"), sha256Hex(lf));
+  EXPECT_NE(trialContentHash("# rapid-trial: 1\ntime_s,duty\n0,0.5\r0.01,0.25\n"), sha256Hex(lf));
+  EXPECT_NE(trialContentHash("# rapid-trial: 1\n\xEF\xBB\xBFtime_s,duty\n0,0.5\n0.01,0.25\n"),
+            sha256Hex(lf));
+}
+
+TEST(Store, CrlfAndBomCopiesOfATrialAreOneTrialAndExportTheirOwnFirstBytes) {
+  const Imported lf = simTrial("C1", 5);
+  std::string crlf;
+  for (const char c : lf.bytes) crlf += c == '\n' ? std::string("\r\n") : std::string(1, c);
+  const std::string bom = "\xEF\xBB\xBF" + lf.bytes;
+  SqliteStore store(":memory:");
+  const Imported crlf_t{daq::parseTrial(crlf, "crlf.csv"), crlf};
+  const Imported bom_t{daq::parseTrial(bom, "bom.csv"), bom};
+  const auto first = store.importTrial(importOf(crlf_t, "L"));
+  const auto second = store.importTrial(importOf(lf, "L"));
+  const auto third = store.importTrial(importOf(bom_t, "L"));
+  EXPECT_FALSE(first.duplicate);
+  EXPECT_TRUE(second.duplicate);
+  EXPECT_TRUE(third.duplicate);
+  EXPECT_EQ(second.duplicate_of, "trial.csv");
+  EXPECT_EQ(second.trial_id, first.trial_id);
+  EXPECT_EQ(third.trial_id, first.trial_id);
+  EXPECT_EQ(count(store, "trials"), 1);
+  EXPECT_EQ(count(store, "identifications"), 1);
+  EXPECT_EQ(store.trialSourceBytes(first.trial_id), crlf);  // the bytes first stored, exactly
+}
+
+TEST(Store, OpensADatabaseWrittenBeforeSchemaV4AndFindsItsCopiesByContent) {
+  // tests/store/fixtures/rapid-v3.db: written by rapid at 59243dc (schema v3, qcompress blobs),
+  // `rapid batch` of a 400-row trial as LF, CRLF and BOM copies (then three trials) and one
+  // other trial (README there).
+  TempDir dir("store");
+  const auto path = dir / "old.db";
+  std::filesystem::copy_file(RAPID_SOURCE_DIR "/tests/store/fixtures/rapid-v3.db", path);
+  SqliteStore store(path);
+  EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
+  EXPECT_EQ(count(store, "trials"), 4);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'qcompress'"), 4);
+  // The three copies now share one content key (they stay three rows: nothing is deleted), and
+  // every old blob still exports bit-exactly (trialSourceBytes checks the SHA-256).
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(DISTINCT content_sha256) FROM trials"), 2);
+  const std::string lf = store.trialSourceBytes(3);
+  EXPECT_EQ(sha256Hex(lf), "87469b0eaba033d4bc3dbb1365f277bfb872ccba09ead557d0b0acfd70407088");
+  EXPECT_EQ(store.trialSourceBytes(1), "\xEF\xBB\xBF" + lf);
+  EXPECT_EQ(sha256Hex(store.trialSourceBytes(2)),
+            "c066b3bc596c2bf03e41ea8420bdd815e9a392fe99a7299df3880ee4236b2595");
+  EXPECT_EQ(store.results({.lot = "old-lot"}).size(), 4u);
+  // A fourth copy (LF, no final newline) is found as the first stored of them.
+  std::string copy = lf.substr(0, lf.size() - 1);
+  const Imported t{daq::parseTrial(copy, "copy.csv"), copy};
+  const auto r = store.importTrial(importOf(t, "old-lot"));
+  EXPECT_TRUE(r.duplicate);
+  EXPECT_EQ(r.trial_id, 1);
+  EXPECT_EQ(r.duplicate_of, "amax2-bom.csv");
+  EXPECT_EQ(count(store, "trials"), 4);
+  EXPECT_EQ(store.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
 }
 
 TEST(Store, OpenStoreGivesTheSqliteBackendForAPath) {

@@ -1,0 +1,87 @@
+#include "store/trial_codec.h"
+
+#include <zlib.h>
+#include <zstd.h>
+
+#include <memory>
+
+#include "store/store.h"
+
+namespace rapid::store {
+
+namespace {
+
+// zstd level 1: on trial CSVs it compresses to about 36 % of the bytes where zlib level 1 gave
+// 40 %, at several times zlib's speed; higher levels gain under 2 % for half the speed
+// (docs/benchmarks.md, "Batch").
+constexpr int kZstdLevel = 1;
+
+struct CctxFree {
+  void operator()(ZSTD_CCtx* c) const { ZSTD_freeCCtx(c); }
+};
+struct DctxFree {
+  void operator()(ZSTD_DCtx* d) const { ZSTD_freeDCtx(d); }
+};
+
+}  // namespace
+
+std::string compressTrialBytes(std::string_view bytes) {
+  // One context per thread, kept: the batch workers compress one trial after another, and a
+  // fresh context allocates (and page-faults in) its tables each time.
+  thread_local std::unique_ptr<ZSTD_CCtx, CctxFree> cctx(ZSTD_createCCtx());
+  if (!cctx) throw StoreError("cannot compress the trial bytes: zstd context allocation failed");
+  std::string out(ZSTD_compressBound(bytes.size()), '\0');
+  const std::size_t n =
+      ZSTD_compressCCtx(cctx.get(), out.data(), out.size(), bytes.data(), bytes.size(), kZstdLevel);
+  if (ZSTD_isError(n) != 0) {
+    throw StoreError(std::string("cannot compress the trial bytes (zstd: ") + ZSTD_getErrorName(n) +
+                     ")");
+  }
+  out.resize(n);
+  return out;
+}
+
+std::string qcompressTrialBytes(std::string_view bytes, int zlib_level) {
+  const auto n = static_cast<uLong>(bytes.size());
+  std::string out(4, '\0');
+  for (int i = 0; i < 4; ++i)
+    out[static_cast<std::size_t>(i)] = static_cast<char>((n >> (24 - 8 * i)) & 0xFFU);
+  if (bytes.empty()) return out;
+  uLongf packed = compressBound(n);
+  out.resize(4 + packed);
+  const int rc = compress2(reinterpret_cast<Bytef*>(out.data() + 4), &packed,
+                           reinterpret_cast<const Bytef*>(bytes.data()), n, zlib_level);
+  if (rc != Z_OK)
+    throw StoreError("cannot compress the trial bytes (zlib error " + std::to_string(rc) + ")");
+  out.resize(4 + packed);
+  return out;
+}
+
+std::optional<std::string> decompressTrialBytes(std::string_view codec, const void* data,
+                                                std::size_t size) {
+  if (codec == "zstd") {
+    const unsigned long long n = ZSTD_getFrameContentSize(data, size);
+    if (n == ZSTD_CONTENTSIZE_ERROR || n == ZSTD_CONTENTSIZE_UNKNOWN) return std::nullopt;
+    thread_local std::unique_ptr<ZSTD_DCtx, DctxFree> dctx(ZSTD_createDCtx());
+    if (!dctx) return std::nullopt;
+    std::string out(static_cast<std::size_t>(n), '\0');
+    const std::size_t got = ZSTD_decompressDCtx(dctx.get(), out.data(), out.size(), data, size);
+    if (ZSTD_isError(got) != 0 || got != n) return std::nullopt;
+    return out;
+  }
+  if (codec == "qcompress") {
+    const auto* p = static_cast<const unsigned char*>(data);
+    if (size < 4) return std::nullopt;
+    const uLong n = (uLong{p[0]} << 24U) | (uLong{p[1]} << 16U) | (uLong{p[2]} << 8U) | uLong{p[3]};
+    std::string out(n, '\0');
+    if (n == 0) return out;
+    uLongf got = n;
+    const int rc =
+        uncompress(reinterpret_cast<Bytef*>(out.data()), &got, p + 4, static_cast<uLong>(size - 4));
+    if (rc != Z_OK || got != n) return std::nullopt;
+    return out;
+  }
+  return std::nullopt;
+}
+
+}  // namespace rapid::store

@@ -1,0 +1,31 @@
+#pragma once
+// How the store compresses a trial's exact bytes, one codec recorded per blob (trials.source_codec,
+// schema v4), so a database keeps reading whatever an older rapid wrote:
+//   "qcompress"  a 4-byte big-endian length, then a zlib stream: Qt's qCompress layout, which
+//                every rapid before schema v4 wrote (zlib level 6, later 1)
+//   "zstd"       one zstd frame (level 1), its content size in the frame header; written since
+//                schema v4: a smaller blob than zlib level 1 at several times its speed
+//                (docs/benchmarks.md, "Batch")
+
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <string_view>
+
+namespace rapid::store {
+
+/// The codec new blobs are written with.
+inline constexpr std::string_view kTrialCodec = "zstd";
+
+/// `bytes` compressed with kTrialCodec. @throws StoreError when the codec fails.
+std::string compressTrialBytes(std::string_view bytes);
+
+/// The bytes of a blob written with `codec`; nullopt when the blob is damaged or the codec
+/// unknown.
+std::optional<std::string> decompressTrialBytes(std::string_view codec, const void* data,
+                                                std::size_t size);
+
+/// The qcompress layout (tests write old-format blobs with it).
+std::string qcompressTrialBytes(std::string_view bytes, int zlib_level);
+
+}  // namespace rapid::store
