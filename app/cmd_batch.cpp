@@ -1,13 +1,14 @@
 // rapid batch: identify a lot of motors' trials in parallel, store everything, print the lot
 // summary (section 5.3.3, Table 5.2).
 //
-// Design: N worker threads each take the next file, read, parse and identify it (pure CPU, no
-// database); ONE writer, this thread with the only connection, imports each finished trial and
-// its identification in one transaction. SQLite serialises writers anyway; a single writer keeps
+// Design: N worker threads each take the next file, read, parse and identify it, and hash and
+// compress its bytes for the store (store::prepareTrialBytes; pure CPU, no database); ONE
+// writer, this thread with the only connection, imports each finished trial and its
+// identification in one transaction. SQLite serialises writers anyway; a single writer keeps
 // every lock short and lets several `rapid batch` processes share one database through WAL and
 // the busy timeout. A bounded queue between them caps the memory in flight; each file travels
-// in its own daq::TrialFileReader taken from a pool, so once every reader has seen the largest
-// file a lot costs no fresh memory per file.
+// in its own FileBuffers (a daq::TrialFileReader and the store's prepared bytes) taken from a
+// pool, so once every buffer has seen the largest file a lot costs no fresh memory per file.
 
 #include <QCommandLineParser>
 
@@ -165,34 +166,41 @@ BatchInputs readBatchInputs(const BatchOptions& o) {
 
 enum class Outcome { kStored, kDuplicate, kMalformed, kNotIdentified };
 
-/// Trial readers shared by the workers and the writer: a worker takes one per file, the writer
+/// One file's memory on its way through the batch: its bytes and trial, and their hashes and
+/// compressed blob for the store.
+struct FileBuffers {
+  daq::TrialFileReader reader;
+  store::PreparedTrialBytes prepared;
+};
+
+/// File buffers shared by the workers and the writer: a worker takes one per file, the writer
 /// gives it back once the file is stored. At most queue capacity + workers exist at a time.
-class ReaderPool {
+class BufferPool {
  public:
-  std::unique_ptr<daq::TrialFileReader> take() {
+  std::unique_ptr<FileBuffers> take() {
     std::lock_guard lock(mutex_);
-    if (free_.empty()) return std::make_unique<daq::TrialFileReader>();
-    auto reader = std::move(free_.back());
+    if (free_.empty()) return std::make_unique<FileBuffers>();
+    auto buffers = std::move(free_.back());
     free_.pop_back();
-    return reader;
+    return buffers;
   }
-  void giveBack(std::unique_ptr<daq::TrialFileReader> reader) {
-    if (!reader) return;
+  void giveBack(std::unique_ptr<FileBuffers> buffers) {
+    if (!buffers) return;
     std::lock_guard lock(mutex_);
-    free_.push_back(std::move(reader));
+    free_.push_back(std::move(buffers));
   }
 
  private:
   std::mutex mutex_;
-  std::vector<std::unique_ptr<daq::TrialFileReader>> free_;
+  std::vector<std::unique_ptr<FileBuffers>> free_;
 };
 
 /// What a worker hands the writer.
 struct Item {
   std::size_t index = 0;
   std::filesystem::path path;
-  std::unique_ptr<daq::TrialFileReader> reader;  ///< holds the file's bytes and its trial
-  const daq::Trial* trial = nullptr;             ///< null: malformed
+  std::unique_ptr<FileBuffers> buffers;  ///< the file's bytes, its trial, the prepared blob
+  const daq::Trial* trial = nullptr;     ///< null: malformed
   std::optional<IdentificationRecord> identification;
   std::string problem;  ///< why the file is malformed or not identified
 };
@@ -245,7 +253,7 @@ class ItemQueue {
 void identifyFile(Item& item, const BatchOptions& o,
                   const std::optional<ident::RigCalibration>& rig) {
   try {
-    item.trial = &item.reader->read(item.path);
+    item.trial = &item.buffers->reader.read(item.path);
   } catch (const daq::TrialFormatError& e) {
     item.problem = e.message();
     if (e.line() > 0) {
@@ -378,7 +386,7 @@ struct BatchResult {
 /// Bad files become outcomes; a database failure stops the batch (whole trials stay stored).
 void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
                  const BatchOptions& o, const BatchInputs& inputs, BatchResult& result) {
-  ReaderPool readers;
+  BufferPool buffers;
   ItemQueue queue(2 * std::size_t{o.jobs});
   std::atomic<std::size_t> next{0};
   std::vector<std::thread> workers;
@@ -392,9 +400,12 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
         Item item;
         item.index = i;
         item.path = files[i];
-        item.reader = readers.take();
+        item.buffers = buffers.take();
         try {
           identifyFile(item, o, inputs.rig);
+          if (item.trial != nullptr) {
+            store::prepareTrialBytes(item.buffers->reader.bytes(), item.buffers->prepared);
+          }
         } catch (const std::exception& e) {
           item.trial = nullptr;
           item.identification.reset();
@@ -416,7 +427,7 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
 
   Progress progress(files.size());
   std::size_t failed = 0;
-  TrialImport in;  // reused: its byte buffer grows to the largest file once
+  TrialImport in;  // the lot and rig are the same for every file
   in.lot = o.lot;
   std::vector<FileOutcome> in_order(files.size());  // outcomes in input order, not completion
   for (std::size_t done = 0; done < files.size(); ++done) {
@@ -428,7 +439,7 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
       out.reason = item.problem;
     } else {
       in.source_name = item.path.filename().string();
-      in.source_bytes.assign(item.reader->bytes());
+      in.prepared = std::move(item.buffers->prepared);  // moved back after the import
       in.trial = item.trial;
       out.motor_serial = item.trial->metadata.motorSerial();
       if (item.identification) out.fit = item.identification->fit;
@@ -444,6 +455,7 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
         progress.breakLine();
         throw;
       }
+      item.buffers->prepared = std::move(*in.prepared);
       out.trial_id = r.trial_id;
       out.result_id = r.identification_id;
       result.samples += item.trial->size();
@@ -453,8 +465,16 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
       } else {
         out.outcome = r.duplicate ? Outcome::kDuplicate : Outcome::kStored;
       }
+      if (r.duplicate && r.duplicate_of != in.source_name) {
+        // A copy under another name (or with other line endings): say which trial it is.
+        progress.breakLine();
+        std::fprintf(stderr,
+                     "rapid batch: %s: the same trial (samples and metadata) as stored trial "
+                     "%lld, '%s'; not stored again\n",
+                     out.file.c_str(), static_cast<long long>(r.trial_id), r.duplicate_of.c_str());
+      }
     }
-    readers.giveBack(std::move(item.reader));
+    buffers.giveBack(std::move(item.buffers));
     if (out.outcome == Outcome::kMalformed || out.outcome == Outcome::kNotIdentified) {
       ++failed;
       progress.breakLine();

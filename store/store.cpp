@@ -101,13 +101,17 @@ std::string trialContentHash(std::string_view bytes) {
   return h.hex();
 }
 
+void prepareTrialBytes(std::string_view bytes, PreparedTrialBytes& out) {
+  out.size = static_cast<std::int64_t>(bytes.size());
+  out.sha256 = sha256Hex(bytes);
+  out.content_sha256 = isNormalForm(bytes) ? out.sha256 : trialContentHash(bytes);
+  out.codec = std::string(kTrialCodec);
+  compressTrialBytes(bytes, out.blob);
+}
+
 PreparedTrialBytes prepareTrialBytes(std::string_view bytes) {
   PreparedTrialBytes p;
-  p.size = static_cast<std::int64_t>(bytes.size());
-  p.sha256 = sha256Hex(bytes);
-  p.content_sha256 = isNormalForm(bytes) ? p.sha256 : trialContentHash(bytes);
-  p.codec = std::string(kTrialCodec);
-  p.blob = compressTrialBytes(bytes);
+  prepareTrialBytes(bytes, p);
   return p;
 }
 

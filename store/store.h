@@ -74,6 +74,9 @@ struct PreparedTrialBytes {
   std::string blob;            ///< the exact bytes, compressed
 };
 PreparedTrialBytes prepareTrialBytes(std::string_view bytes);
+/// The same into `out`, reusing its buffers: a caller that prepares one trial after another
+/// allocates (and page-faults in) the blob's memory once.
+void prepareTrialBytes(std::string_view bytes, PreparedTrialBytes& out);
 
 struct RigRecord {
   ident::RigCalibration calibration;

@@ -25,12 +25,12 @@ struct DctxFree {
 
 }  // namespace
 
-std::string compressTrialBytes(std::string_view bytes) {
+void compressTrialBytes(std::string_view bytes, std::string& out) {
   // One context per thread, kept: the batch workers compress one trial after another, and a
   // fresh context allocates (and page-faults in) its tables each time.
   thread_local std::unique_ptr<ZSTD_CCtx, CctxFree> cctx(ZSTD_createCCtx());
   if (!cctx) throw StoreError("cannot compress the trial bytes: zstd context allocation failed");
-  std::string out(ZSTD_compressBound(bytes.size()), '\0');
+  out.resize(ZSTD_compressBound(bytes.size()));
   const std::size_t n =
       ZSTD_compressCCtx(cctx.get(), out.data(), out.size(), bytes.data(), bytes.size(), kZstdLevel);
   if (ZSTD_isError(n) != 0) {
@@ -38,7 +38,6 @@ std::string compressTrialBytes(std::string_view bytes) {
                      ")");
   }
   out.resize(n);
-  return out;
 }
 
 std::string qcompressTrialBytes(std::string_view bytes, int zlib_level) {

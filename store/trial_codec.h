@@ -17,8 +17,9 @@ namespace rapid::store {
 /// The codec new blobs are written with.
 inline constexpr std::string_view kTrialCodec = "zstd";
 
-/// `bytes` compressed with kTrialCodec. @throws StoreError when the codec fails.
-std::string compressTrialBytes(std::string_view bytes);
+/// `bytes` compressed with kTrialCodec into `out` (its capacity reused). @throws StoreError when
+/// the codec fails.
+void compressTrialBytes(std::string_view bytes, std::string& out);
 
 /// The bytes of a blob written with `codec`; nullopt when the blob is damaged or the codec
 /// unknown.
