@@ -36,7 +36,9 @@ Json numberOrNull(std::optional<double> v) {
 }
 
 void printJson(const Json& j) {
-  std::printf("%s\n", j.dump(2).c_str());
+  // Text from the input (a file name, the quoted bad line of a malformed file) need not be
+  // UTF-8; such bytes print as U+FFFD instead of making dump() throw (an internal error).
+  std::printf("%s\n", j.dump(2, ' ', false, Json::error_handler_t::replace).c_str());
 }
 
 }  // namespace rapid::app

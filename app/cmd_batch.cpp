@@ -55,12 +55,16 @@ constexpr const char* kBatchDescription =
     "Identify every trial of a lot of motors in parallel, store trials and results, and print\n"
     "the lot summary (Table 5.2 of the RAPID dissertation).\n\n"
     "Inputs are trial CSV files or directories (every *.csv directly inside). Each trial is\n"
-    "stored with its identification in one transaction; a file already stored (same SHA-256)\n"
-    "is not stored twice, only added to the lot. Motors are grouped by their motor_serial.\n\n"
-    "Summary: per motor, mean +- std over its trials of r, k, J, b, c, MSE and R^2; across the\n"
-    "lot, mean, std, min, max over the motor means; motors standing out by the modified z-score\n"
-    "|0.6745*(x - median)/max(MAD, 0.5% of median)| > 3.5; with --spec, each motor's deviation "
-    "from the spec (%).\n"
+    "stored with its identification in one transaction; a trial already stored (the same\n"
+    "samples and metadata, whatever the line endings or a byte-order mark) is not stored twice,\n"
+    "only added to the lot (a copy under another name is named on stderr). Motors are grouped\n"
+    "by their motor_serial.\n\n"
+    "Summary: one motor per row, the mean over its trials of r, k, J, b, c, the two MSEs and\n"
+    "R^2 (--json and --csv also give each motor's std); below, the lot's mean, std, min and max\n"
+    "over the motor means and the largest within-motor std (% of its mean); then every motor\n"
+    "standing out on any of those quantities by the modified z-score\n"
+    "|0.6745*(x - median)/max(MAD, 0.5% of median)| > 3.5; with --spec, each motor's\n"
+    "deviation from the spec (%).\n"
     "J and c are J_E and c_M when every result used a rig calibration (--rig), else J_S, c_S.\n\n"
     "--validate: each identification is also checked on every other trial of the same motor in\n"
     "the batch (free-run simulation from that trial's voltage, MATLAB-compare fit of speed and\n"
@@ -324,12 +328,24 @@ std::vector<std::filesystem::path> expandInputs(const std::vector<std::string>& 
   return files;
 }
 
+/// Progress on stderr: a bar redrawn in place on a terminal; otherwise (a log, a pipe) one line
+/// every kLogEvery files, for batches that long only.
 class Progress {
  public:
-  explicit Progress(std::size_t total) : total_(total), tty_(::isatty(STDERR_FILENO) == 1) {}
+  static constexpr std::size_t kLogEvery = 1000;
+  explicit Progress(std::size_t total)
+      : total_(total),
+        tty_(::isatty(STDERR_FILENO) == 1),
+        start_(std::chrono::steady_clock::now()) {}
   void update(std::size_t done, std::size_t failed, bool force = false) {
-    if (!tty_) return;
     const auto now = std::chrono::steady_clock::now();
+    if (!tty_) {
+      if (total_ >= kLogEvery && done % kLogEvery == 0 && done < total_) {
+        std::fprintf(stderr, "rapid batch: %zu/%zu files, %zu failed, %.1f s\n", done, total_,
+                     failed, std::chrono::duration<double>(now - start_).count());
+      }
+      return;
+    }
     if (!force && now - last_ < std::chrono::milliseconds(100)) return;
     last_ = now;
     constexpr int kWidth = 30;
@@ -347,7 +363,7 @@ class Progress {
  private:
   std::size_t total_;
   bool tty_;
-  std::chrono::steady_clock::time_point last_{};
+  std::chrono::steady_clock::time_point start_, last_{};
 };
 
 const char* outcomeName(Outcome o) {

@@ -6,6 +6,8 @@
 #include <limits>
 #include <map>
 #include <stdexcept>
+#include <string_view>
+#include <utility>
 
 namespace rapid::app {
 
@@ -77,13 +79,6 @@ double median(std::vector<double> x) {
   std::sort(x.begin(), x.end());
   const std::size_t n = x.size();
   return n % 2 == 1 ? x[n / 2] : 0.5 * (x[n / 2 - 1] + x[n / 2]);
-}
-
-std::string fmt(double v) {
-  if (std::isnan(v)) return "n/a";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.4g", v);
-  return buf;
 }
 
 std::string pad(const std::string& s, std::size_t width) {
@@ -186,9 +181,6 @@ LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& resu
     ls.mad = median(dev);
     // MAD relative to the median guards against round-off "spreads" among equal values.
     if (ls.mad <= 1e-12 * std::abs(ls.median) || ls.mad == 0.0) continue;
-    // Only the motor parameters flag a motor; MSE and R² describe the fit, and their tiny
-    // MADs would flag noise.
-    const bool parameter = q <= static_cast<std::size_t>(LotQuantity::kC);
     // The MAD is floored at kMinRelativeMad of the median: in a lot of near-identical motors the
     // MAD shrinks to the identification noise, and the z-score would flag differences of a few
     // tenths of a percent that no QA decision should rest on.
@@ -196,13 +188,62 @@ LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& resu
     for (auto& m : s.motors) {
       const double z = 0.6745 * (m.stats[q].mean - ls.median) / scale;
       m.robust_z[q] = z;
-      if (parameter && std::abs(z) > kOutlierThreshold) {
+      if (std::abs(z) > kOutlierThreshold) {
         s.outliers.push_back({m.serial, LotQuantity(q), m.stats[q].mean, z});
       }
     }
   }
   return s;
 }
+
+namespace {
+
+// The text table: one motor per row, one quantity per column, within 100 columns for serials up
+// to kMaxSerialWidth characters (a longer serial widens its rows only).
+constexpr std::size_t kMaxSerialWidth = 14, kCountWidth = 6, kCell = 10, kR2Cell = 9;
+
+/// `v` in at most `width` characters, 4 significant digits where they fit; "-" when undefined.
+std::string cellValue(double v, std::size_t width) {
+  if (!std::isfinite(v)) return "-";
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.4g", v);
+  for (int digits = 3; digits >= 1 && std::string_view(buf).size() > width; --digits) {
+    std::snprintf(buf, sizeof buf, "%.*e", digits, v);
+  }
+  return buf;
+}
+
+/// R² with enough decimals to show how far it is from 1 (two digits of 1 − R², 4 to 7
+/// decimals): 0.99998 prints as 0.999980, not as 1.
+std::string r2Value(double r2) {
+  if (!std::isfinite(r2)) return "-";
+  int decimals = 4;
+  if (r2 < 1.0 && r2 > 0.0) {
+    decimals = std::clamp(static_cast<int>(std::ceil(-std::log10(1.0 - r2))) + 1, 4, 7);
+  }
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, r2);
+  return buf;
+}
+
+std::string quantityCell(LotQuantity q, double v) {
+  return q == LotQuantity::kR2 ? pad(r2Value(v), kR2Cell) : pad(cellValue(v, kCell - 1), kCell);
+}
+
+/// The largest within-motor spread of quantity q: 100·std/|mean| over the motors with >= 2
+/// trials; NaN when no motor has two.
+double largestTrialSpreadPct(const LotSummary& s, std::size_t q) {
+  double worst = kNaN;
+  for (const auto& m : s.motors) {
+    const MeanStd& st = m.stats[q];
+    if (st.n < 2 || !std::isfinite(st.std) || st.mean == 0.0) continue;
+    const double pct = 100.0 * st.std / std::abs(st.mean);
+    if (!(pct <= worst)) worst = pct;  // also replaces the initial NaN
+  }
+  return worst;
+}
+
+}  // namespace
 
 std::string formatLotSummaryText(const LotSummary& s) {
   std::string out;
@@ -212,38 +253,70 @@ std::string formatLotSummaryText(const LotSummary& s) {
                      : "J and c are the system's J_S and c_S (no rig calibration for every "
                        "trial; disc included)\n";
   out += "k, J, b, c refer to the gearbox output shaft (the shaft the encoder measures).\n";
-  out += "Per motor: mean +- std over its trials (n = trials). Lot: over the motor means.\n\n";
-  constexpr std::size_t kName = 15, kUnit = 9, kCell = 22, kLot = 11;
-  out += pad("Parameter", kName) + pad("Unit", kUnit);
-  for (const auto& m : s.motors) {
-    out +=
-        pad(m.serial.empty() ? "(no serial)" : m.serial + " (n=" + std::to_string(m.trials) + ")",
-            kCell);
-  }
-  out += pad("lot mean", kLot) + pad("lot std", kLot) + pad("CV %", 8) + pad("min", kLot) + "max\n";
-  for (std::size_t q = 0; q < kLotQuantities; ++q) {
-    const auto info = quantityInfo(LotQuantity(q), s.motor_own);
-    out += pad(std::string(info.name), kName) + pad(std::string(info.unit), kUnit);
-    for (const auto& m : s.motors) {
-      out += pad(fmt(m.stats[q].mean) + " +- " + fmt(m.stats[q].std), kCell);
+  out += "Per motor: the mean over its n trials. Lot statistics (over the motor means) below.\n\n";
+  std::size_t serial_width = 6;
+  for (const auto& m : s.motors) serial_width = std::max(serial_width, m.serial.size() + 1);
+  serial_width = std::min(serial_width, kMaxSerialWidth + 1);
+  const std::size_t label_width = serial_width + kCountWidth;
+  auto finish = [](std::string row) {
+    while (!row.empty() && row.back() == ' ') row.pop_back();
+    return row + "\n";
+  };
+  auto headerRow = [&](bool units) {
+    std::string row =
+        units ? pad("", label_width) : pad("motor", serial_width) + pad("n", kCountWidth);
+    for (std::size_t q = 0; q < kLotQuantities; ++q) {
+      const auto info = quantityInfo(LotQuantity(q), s.motor_own);
+      // The fit columns' names, shortened to fit a cell.
+      const std::string_view name = LotQuantity(q) == LotQuantity::kMseV    ? "MSE V"
+                                    : LotQuantity(q) == LotQuantity::kMseNm ? "MSE T"
+                                                                            : info.name;
+      row += pad(std::string(units ? info.unit : name),
+                 LotQuantity(q) == LotQuantity::kR2 ? kR2Cell : kCell);
     }
-    const LotStats& ls = s.across[q];
-    char cv[16];
-    std::snprintf(cv, sizeof cv, "%.2f",
-                  ls.mean != 0.0 ? 100.0 * ls.std / std::abs(ls.mean) : kNaN);
-    out += pad(fmt(ls.mean), kLot) + pad(fmt(ls.std), kLot) + pad(cv, 8) + pad(fmt(ls.min), kLot) +
-           fmt(ls.max) + "\n";
+    return finish(row);
+  };
+  out += headerRow(false) + headerRow(true);
+  for (const auto& m : s.motors) {
+    std::string row = pad(m.serial.empty() ? "(none)" : m.serial, serial_width) +
+                      pad(std::to_string(m.trials), kCountWidth);
+    for (std::size_t q = 0; q < kLotQuantities; ++q) {
+      row += quantityCell(LotQuantity(q), m.stats[q].mean);
+    }
+    out += finish(row);
   }
+  out += std::string(label_width + (kLotQuantities - 1) * kCell + kR2Cell - 1, '-') + "\n";
+  // `spread`: a standard deviation or a percentage, not a value of the quantity (so R² too gets
+  // the plain format).
+  auto statRow = [&](const char* label, bool spread, auto value_of) {
+    std::string row = pad(label, label_width);
+    for (std::size_t q = 0; q < kLotQuantities; ++q) {
+      const bool r2 = LotQuantity(q) == LotQuantity::kR2;
+      row += spread ? pad(cellValue(value_of(q), kCell - 1), r2 ? kR2Cell : kCell)
+                    : quantityCell(LotQuantity(q), value_of(q));
+    }
+    out += finish(row);
+  };
+  statRow("lot mean", false, [&](std::size_t q) { return s.across[q].mean; });
+  statRow("lot std", true, [&](std::size_t q) { return s.across[q].std; });
+  statRow("lot min", false, [&](std::size_t q) { return s.across[q].min; });
+  statRow("lot max", false, [&](std::size_t q) { return s.across[q].max; });
+  statRow("trial std %", true, [&](std::size_t q) { return largestTrialSpreadPct(s, q); });
   out +=
-      "\nMotors that stand out (|z| > 3.5, z = 0.6745*(x - median)/max(MAD, 0.5% of median) over "
-      "the motor "
-      "means):\n";
+      "(lot std: over the motor means, '-' with one motor; trial std %: the largest std over\n"
+      " one motor's trials, in % of its mean, '-' when no motor has two trials)\n";
+  out +=
+      "\nMotors that stand out (|z| > 3.5, z = 0.6745*(x - median)/max(MAD, 0.5% of median) "
+      "over\nthe motor means, on every quantity above; MSE and R^2 describe the fit):\n";
   if (s.outliers.empty()) out += "  none\n";
   for (const auto& o : s.outliers) {
     const auto info = quantityInfo(o.quantity, s.motor_own);
-    char line[160];
-    std::snprintf(line, sizeof line, "  %s: %s = %.4g %s (z = %+.1f)\n", o.serial.c_str(),
-                  std::string(info.name).c_str(), o.value, std::string(info.unit).c_str(), o.z);
+    char line[200];
+    std::snprintf(
+        line, sizeof line, "  %s: %s = %s %s (z = %+.1f)\n", o.serial.c_str(),
+        std::string(info.name).c_str(),
+        o.quantity == LotQuantity::kR2 ? r2Value(o.value).c_str() : cellValue(o.value, 12).c_str(),
+        std::string(info.unit).c_str(), o.z);
     out += line;
   }
   if (s.validated > 0) {
@@ -263,20 +336,32 @@ std::string formatLotSummaryText(const LotSummary& s) {
   }
   if (s.spec_source) {
     out += "\nDeviation from the specification " + *s.spec_source + " (percent of spec):\n";
-    out += pad("Parameter", kName);
-    for (const auto& m : s.motors) out += pad(m.serial, 12);
-    out += "\n";
+    std::vector<std::size_t> compared;
     for (std::size_t q = 0; q < kLotQuantities; ++q) {
-      bool any = false;
-      for (const auto& m : s.motors) any = any || m.spec_deviation_pct[q].has_value();
-      if (!any) continue;
-      out += pad(std::string(quantityInfo(LotQuantity(q), s.motor_own).name), kName);
       for (const auto& m : s.motors) {
-        char cell[32];
-        std::snprintf(cell, sizeof cell, "%+.2f", m.spec_deviation_pct[q].value_or(kNaN));
-        out += pad(cell, 12);
+        if (m.spec_deviation_pct[q]) {
+          compared.push_back(q);
+          break;
+        }
       }
-      out += "\n";
+    }
+    std::string row = pad("motor", label_width);
+    for (const std::size_t q : compared) {
+      row += pad(std::string(quantityInfo(LotQuantity(q), s.motor_own).name), kCell);
+    }
+    out += finish(row);
+    for (const auto& m : s.motors) {
+      row = pad(m.serial, label_width);
+      for (const std::size_t q : compared) {
+        char cell[32];
+        if (m.spec_deviation_pct[q]) {
+          std::snprintf(cell, sizeof cell, "%+.2f", *m.spec_deviation_pct[q]);
+        } else {
+          std::snprintf(cell, sizeof cell, "-");
+        }
+        row += pad(cell, kCell);
+      }
+      out += finish(row);
     }
     if (!s.motor_own)
       out += "(J and c not compared: the spec states J_E and c_M, the lot has J_S, c_S)\n";

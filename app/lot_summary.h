@@ -8,8 +8,9 @@
 //
 // Standing out: the modified z-score of Iglewicz & Hoaglin over the motor means,
 //   z = 0.6745·(x − median)/MAD,  MAD = median |x − median|,
-// flagged when |z| > 3.5 (their recommended threshold) for r, k, J, b or c (MSE and R² get a z
-// but flag nothing: they describe the fit, not the motor). Median and MAD are not pulled by the
+// flagged when |z| > 3.5 (their recommended threshold) on any quantity the summary prints: r, k,
+// J, b, c, and the fit's MSEs and R² (a motor whose trials fit the model worse than its lot's
+// is worth a look too). Median and MAD are not pulled by the
 // outlier itself, unlike mean and standard deviation. With MAD = 0 (fewer than three distinct
 // motor means) no z is defined and nothing is flagged. The MAD is floored at 0.5 % of the
 // median (kMinRelativeMad), so a lot whose motors agree to a fraction of a percent flags nothing.
@@ -93,7 +94,8 @@ LotSummary summarizeLot(std::string_view lot, const std::vector<store::ResultRow
                         const robots::MotorParameters* spec = nullptr,
                         std::string_view spec_source = {});
 
-/// Table 5.2 layout: quantities as rows, one column per motor, then the lot columns.
+/// One motor per row, one quantity per column (Table 5.2 transposed, so that a lot of any size
+/// grows downwards and fits 100 columns), the lot statistics below, then the outliers.
 std::string formatLotSummaryText(const LotSummary& s);
 Json lotSummaryJson(const LotSummary& s);
 /// One row per motor and quantity: lot,serial,quantity,unit,n,mean,std,robust_z,spec_dev_pct.

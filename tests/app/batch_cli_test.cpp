@@ -6,9 +6,11 @@
 #include <SQLiteCpp/SQLiteCpp.h>
 #include <gtest/gtest.h>
 
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <map>
 #include <set>
 #include <string>
@@ -195,6 +197,77 @@ TEST_F(BatchCli, StoresIdentifiesSummarisesQueriesAndExports) {
       0);
   // The lot header says where it came from.
   EXPECT_NE(readText(header).find("lot L"), std::string::npos);
+}
+
+TEST_F(BatchCli, CrlfAndBomCopiesOfATrialAreStoredOnceAndReportedAsDuplicates) {
+  const auto& d = dir_->path();
+  const auto dir = d / "copies";
+  std::filesystem::create_directories(dir);
+  const std::string lf = readText(good_.front());
+  std::string crlf;
+  for (const char c : lf) crlf += c == '\n' ? std::string("\r\n") : std::string(1, c);
+  writeText(dir / "a-lf.csv", lf);
+  writeText(dir / "b-crlf.csv", crlf);
+  std::string bom = "\xEF\xBB\xBF";
+  bom.append(lf);
+  writeText(dir / "c-bom.csv", bom);
+  const std::string db = (d / "copies.db").string();
+  const auto batch =
+      runRapid({"batch", dir.string(), "--lot", "C", "--db", db, "--jobs", "1", "--json"}, d);
+  ASSERT_EQ(batch.exit_code, 0) << batch.err;
+  const auto j = nlohmann::json::parse(batch.out);
+  std::map<std::string, std::string> outcome;
+  for (const auto& f : j["files"]) {
+    outcome[std::filesystem::path(f["file"].get<std::string>()).filename().string()] =
+        f["outcome"].get<std::string>();
+  }
+  EXPECT_EQ(outcome["a-lf.csv"], "stored");
+  EXPECT_EQ(outcome["b-crlf.csv"], "duplicate");
+  EXPECT_EQ(outcome["c-bom.csv"], "duplicate");
+  EXPECT_EQ(countRows(db, "SELECT COUNT(*) FROM trials"), 1);
+  EXPECT_EQ(countRows(db, "SELECT COUNT(*) FROM identifications"), 1);
+  EXPECT_EQ(j["summary"]["motors"][0]["trials"], 1);
+  for (const char* copy : {"b-crlf.csv", "c-bom.csv"}) {
+    std::string expected(copy);
+    expected.append(": the same trial (samples and metadata) as stored trial 1, 'a-lf.csv'");
+    EXPECT_NE(batch.err.find(expected), std::string::npos) << batch.err;
+  }
+}
+
+TEST_F(BatchCli, AFolderOfManyFilesGoesOnPastTheOnesThatAreNotTrials) {
+  // The 10,000-file case is a benchmark run (docs/benchmarks.md, "Big folders"); here 40 short
+  // trials, a binary file and a text file named .csv among them.
+  const auto& d = dir_->path();
+  const auto dir = d / "many";
+  std::filesystem::create_directories(dir);
+  for (int i = 0; i < 40; ++i) {
+    SimTrialSpec spec;
+    spec.serial = std::array{"F0", "F1", "F2", "F3"}[static_cast<std::size_t>(i % 4)];
+    spec.seed = static_cast<std::uint64_t>(1000 + i);
+    spec.duration_s = 10.0;
+    std::string name = std::to_string(100 + i);
+    name.append(".csv");
+    daq::writeTrialFile(dir / name, simulatedTrial(spec));
+  }
+  writeText(dir / "120-photo.csv", std::string("\x89PNG\r\n\x1a\n\0\0\0\rIHDR", 16));
+  writeText(dir / "130-notes.csv", "motor looked fine\nnothing else to say\n");
+  const std::string db = (d / "many.db").string();
+  const auto batch =
+      runRapid({"batch", dir.string(), "--lot", "F", "--db", db, "--jobs", "2", "--json"}, d);
+  EXPECT_EQ(batch.exit_code, 3) << batch.err;  // some input malformed
+  const auto j = nlohmann::json::parse(batch.out);
+  EXPECT_EQ(j["files"].size(), 42u);
+  EXPECT_EQ(j["counts"]["malformed"], 2);
+  EXPECT_EQ(j["counts"]["stored"].get<int>() + j["counts"]["not_identified"].get<int>(), 40);
+  EXPECT_EQ(countRows(db, "SELECT COUNT(*) FROM trials"), 40);
+  // One clear line per bad file: its path and what is wrong, with the line where it applies.
+  for (const char* bad : {"120-photo.csv: ", "130-notes.csv: "}) {
+    const auto at = batch.err.find(bad);
+    ASSERT_NE(at, std::string::npos) << batch.err;
+    const std::size_t end = batch.err.find('\n', at);
+    ASSERT_NE(end, std::string::npos);
+    EXPECT_GT(end - at, std::strlen(bad) + 10) << batch.err.substr(at, end - at);
+  }
 }
 
 TEST_F(BatchCli, ValidateChecksEachIdentificationOnTheMotorsOtherTrials) {

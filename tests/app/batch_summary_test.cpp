@@ -5,8 +5,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace rapid::app {
@@ -148,6 +151,130 @@ TEST(LotSummary, CsvHasOneRowPerMotorAndQuantity) {
   for (const char c : csv) lines += c == '\n';
   EXPECT_EQ(lines, 1 + 5 * kLotQuantities);
   EXPECT_NE(csv.find("L,3,k_nm_per_a,N*m/A,1,0.35699999999999998,"), std::string::npos) << csv;
+}
+
+std::vector<std::string> linesOf(const std::string& text) {
+  std::vector<std::string> lines;
+  std::size_t start = 0;
+  for (std::size_t end; (end = text.find('\n', start)) != std::string::npos; start = end + 1) {
+    lines.push_back(text.substr(start, end - start));
+  }
+  return lines;
+}
+
+/// The text table's row of `serial` (the line that starts with it), empty if none.
+std::string rowOf(const std::string& text, const std::string& serial) {
+  for (const auto& line : linesOf(text)) {
+    if (line.rfind(serial + " ", 0) == 0) return line;
+  }
+  return {};
+}
+
+TEST(LotSummaryText, ALotOf200MotorsIsOneRowPerMotorWithin100Columns) {
+  std::vector<ResultRow> rows;
+  for (int m = 0; m < 200; ++m) {
+    const std::string serial = "AMAX-22-" + std::to_string(10000 + m);  // 14 characters
+    for (int t = 0; t < 2; ++t) {
+      rows.push_back(row(serial, 3.8 + 0.001 * m + 0.0001 * t, 0.36, 1.7e-3, 9.5e-4, 5e-3));
+    }
+  }
+  const std::string text = formatLotSummaryText(summarizeLot("big", rows));
+  const auto lines = linesOf(text);
+  std::size_t motor_rows = 0;
+  for (const auto& line : lines) {
+    EXPECT_LE(line.size(), 100u) << line;
+    motor_rows += line.rfind("AMAX-22-", 0) == 0;
+  }
+  EXPECT_EQ(motor_rows, 200u);
+  EXPECT_LT(lines.size(), 200u + 30u);  // the motors, plus a fixed head and foot
+  // One parameter per column: motor 10042's row holds its n and its r.
+  const std::string r = rowOf(text, "AMAX-22-10042");
+  EXPECT_NE(r.find(" 2 "), std::string::npos) << r;
+  EXPECT_NE(r.find("3.842"), std::string::npos) << r;
+  // The lot statistics are at the bottom, below every motor.
+  std::size_t last_motor = 0, stats = 0;
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    if (lines[i].rfind("AMAX-22-", 0) == 0) last_motor = i;
+    if (lines[i].rfind("lot mean", 0) == 0) stats = i;
+  }
+  EXPECT_GT(stats, last_motor);
+  for (const char* label : {"lot std", "lot min", "lot max", "trial std %"}) {
+    EXPECT_NE(text.find(std::string("\n") + label), std::string::npos) << label;
+  }
+}
+
+TEST(LotSummaryText, AMotorWithOneTrialShowsItsValueAlone) {
+  auto rows = table52();                                           // one trial per motor
+  rows.push_back(row("1", 4.056, 0.363, 1.7e-3, 8.7e-4, 3.7e-3));  // motor 1: two trials
+  const std::string text = formatLotSummaryText(summarizeLot("L", rows));
+  EXPECT_EQ(text.find("n/a"), std::string::npos) << text;
+  EXPECT_EQ(text.find("+-"), std::string::npos) << text;
+  EXPECT_NE(rowOf(text, "3").find("3.745"), std::string::npos) << text;
+  EXPECT_NE(rowOf(text, "1").find("4.055"), std::string::npos) << text;  // the mean of two
+}
+
+TEST(LotSummaryText, RSquaredShowsEnoughDigitsToTellItFromOne) {
+  auto rows = table52();
+  rows[0].r2 = 0.99998;
+  rows[1].r2 = 1.0;
+  rows[2].r2 = 0.9935;
+  const std::string text = formatLotSummaryText(summarizeLot("L", rows));
+  EXPECT_NE(rowOf(text, "1").find("0.999980"), std::string::npos) << text;
+  EXPECT_NE(rowOf(text, "2").find("1.0000"), std::string::npos) << text;
+  EXPECT_EQ(rowOf(text, "2").find("0.9999"), std::string::npos) << text;
+  EXPECT_NE(rowOf(text, "3").find("0.9935"), std::string::npos) << text;
+}
+
+TEST(LotSummaryText, AOneMotorLotPrintsNoNan) {
+  for (const std::size_t trials : {1u, 3u}) {
+    std::vector<ResultRow> rows;
+    for (std::size_t t = 0; t < trials; ++t) {
+      rows.push_back(row("only", 3.8 + 0.01 * static_cast<double>(t), 0.36, 1.7e-3, 9.5e-4, 5e-3));
+    }
+    const std::string text = formatLotSummaryText(summarizeLot("L", rows));
+    std::string lower = text;
+    for (auto& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    EXPECT_EQ(lower.find("nan"), std::string::npos) << text;
+    EXPECT_EQ(lower.find("inf"), std::string::npos) << text;
+    EXPECT_EQ(text.find("n/a"), std::string::npos) << text;
+    EXPECT_NE(rowOf(text, "lot std").find(" -"), std::string::npos) << text;
+  }
+}
+
+TEST(LotSummaryText, EveryMotorOverTheThresholdOnAnyPrintedQuantityIsListed) {
+  // Eight motors alike but for: 6 (k low), 7 (voltage MSE ten times the others'), 8 (R² low).
+  std::vector<ResultRow> rows;
+  for (int m = 1; m <= 8; ++m) {
+    ResultRow x =
+        row(std::to_string(m), 3.8 + 0.01 * m, 0.36 + 0.001 * m, 1.7e-3, 9.5e-4, 5e-3 + 1e-5 * m);
+    x.mse_v2 = 0.01 + 1e-4 * m;
+    x.mse_nm2 = 6e-8 + 1e-10 * m;
+    x.r2 = 0.9995 - 1e-6 * m;
+    rows.push_back(x);
+  }
+  rows[5].k_nm_per_a.value = 0.33;
+  rows[6].mse_v2 = 0.1;
+  rows[7].r2 = 0.95;
+  const LotSummary s = summarizeLot("L", rows);
+  std::vector<std::pair<std::string, LotQuantity>> flagged;
+  for (const auto& o : s.outliers) flagged.emplace_back(o.serial, o.quantity);
+  EXPECT_EQ(flagged,
+            (std::vector<std::pair<std::string, LotQuantity>>{
+                {"6", LotQuantity::kK}, {"7", LotQuantity::kMseV}, {"8", LotQuantity::kR2}}));
+  // The same list, with a z of each above the threshold, is printed and in the JSON.
+  for (const auto& m : s.motors) {
+    for (std::size_t k = 0; k < kLotQuantities; ++k) {
+      const bool listed = std::find(flagged.begin(), flagged.end(),
+                                    std::pair{m.serial, LotQuantity(k)}) != flagged.end();
+      EXPECT_EQ(m.robust_z[k] && std::abs(*m.robust_z[k]) > kOutlierThreshold, listed)
+          << m.serial << " " << k;
+    }
+  }
+  const std::string text = formatLotSummaryText(s);
+  EXPECT_NE(text.find("  6: k = 0.33 N*m/A"), std::string::npos) << text;
+  EXPECT_NE(text.find("  7: MSE (voltage) = 0.1 V^2"), std::string::npos) << text;
+  EXPECT_NE(text.find("  8: R^2 = 0.9500 1"), std::string::npos) << text;
+  EXPECT_EQ(lotSummaryJson(s)["outliers"].size(), 3u);
 }
 
 TEST(LotSummary, EmptyLotIsAnError) {
