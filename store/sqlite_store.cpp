@@ -328,7 +328,10 @@ class ResetOnExit {
   explicit ResetOnExit(SQLite::Statement& st) : st_(st) {}
   ~ResetOnExit() {
     (void)st_.tryReset();
-    st_.clearBindings();
+    try {
+      st_.clearBindings();  // fails only on a misuse SQLite reports; a destructor must not throw
+    } catch (const SQLite::Exception&) {
+    }
   }
   ResetOnExit(const ResetOnExit&) = delete;
   ResetOnExit& operator=(const ResetOnExit&) = delete;
