@@ -1,13 +1,14 @@
 // rapid batch: identify a lot of motors' trials in parallel, store everything, print the lot
 // summary (section 5.3.3, Table 5.2).
 //
-// Design: N worker threads each take the next file, read, parse and identify it (pure CPU, no
-// database); ONE writer, this thread with the only connection, imports each finished trial and
-// its identification in one transaction. SQLite serialises writers anyway; a single writer keeps
+// Design: N worker threads each take the next file, read, parse and identify it, and hash and
+// compress its bytes for the store (store::prepareTrialBytes; pure CPU, no database); ONE
+// writer, this thread with the only connection, imports each finished trial and its
+// identification in one transaction. SQLite serialises writers anyway; a single writer keeps
 // every lock short and lets several `rapid batch` processes share one database through WAL and
 // the busy timeout. A bounded queue between them caps the memory in flight; each file travels
-// in its own daq::TrialFileReader taken from a pool, so once every reader has seen the largest
-// file a lot costs no fresh memory per file.
+// in its own FileBuffers (a daq::TrialFileReader and the store's prepared bytes) taken from a
+// pool, so once every buffer has seen the largest file a lot costs no fresh memory per file.
 
 #include <QCommandLineParser>
 
@@ -54,12 +55,16 @@ constexpr const char* kBatchDescription =
     "Identify every trial of a lot of motors in parallel, store trials and results, and print\n"
     "the lot summary (Table 5.2 of the RAPID dissertation).\n\n"
     "Inputs are trial CSV files or directories (every *.csv directly inside). Each trial is\n"
-    "stored with its identification in one transaction; a file already stored (same SHA-256)\n"
-    "is not stored twice, only added to the lot. Motors are grouped by their motor_serial.\n\n"
-    "Summary: per motor, mean +- std over its trials of r, k, J, b, c, MSE and R^2; across the\n"
-    "lot, mean, std, min, max over the motor means; motors standing out by the modified z-score\n"
-    "|0.6745*(x - median)/max(MAD, 0.5% of median)| > 3.5; with --spec, each motor's deviation "
-    "from the spec (%).\n"
+    "stored with its identification in one transaction; a trial already stored (the same\n"
+    "samples and metadata, whatever the line endings or a byte-order mark) is not stored twice,\n"
+    "only added to the lot (a copy under another name is named on stderr). Motors are grouped\n"
+    "by their motor_serial.\n\n"
+    "Summary: one motor per row, the mean over its trials of r, k, J, b, c, the two MSEs and\n"
+    "R^2 (--json and --csv also give each motor's std); below, the lot's mean, std, min and max\n"
+    "over the motor means and the largest within-motor std (% of its mean); then every motor\n"
+    "standing out on any of those quantities by the modified z-score\n"
+    "|0.6745*(x - median)/max(MAD, 0.5% of median)| > 3.5; with --spec, each motor's\n"
+    "deviation from the spec (%).\n"
     "J and c are J_E and c_M when every result used a rig calibration (--rig), else J_S, c_S.\n\n"
     "--validate: each identification is also checked on every other trial of the same motor in\n"
     "the batch (free-run simulation from that trial's voltage, MATLAB-compare fit of speed and\n"
@@ -165,34 +170,41 @@ BatchInputs readBatchInputs(const BatchOptions& o) {
 
 enum class Outcome { kStored, kDuplicate, kMalformed, kNotIdentified };
 
-/// Trial readers shared by the workers and the writer: a worker takes one per file, the writer
+/// One file's memory on its way through the batch: its bytes and trial, and their hashes and
+/// compressed blob for the store.
+struct FileBuffers {
+  daq::TrialFileReader reader;
+  store::PreparedTrialBytes prepared;
+};
+
+/// File buffers shared by the workers and the writer: a worker takes one per file, the writer
 /// gives it back once the file is stored. At most queue capacity + workers exist at a time.
-class ReaderPool {
+class BufferPool {
  public:
-  std::unique_ptr<daq::TrialFileReader> take() {
+  std::unique_ptr<FileBuffers> take() {
     std::lock_guard lock(mutex_);
-    if (free_.empty()) return std::make_unique<daq::TrialFileReader>();
-    auto reader = std::move(free_.back());
+    if (free_.empty()) return std::make_unique<FileBuffers>();
+    auto buffers = std::move(free_.back());
     free_.pop_back();
-    return reader;
+    return buffers;
   }
-  void giveBack(std::unique_ptr<daq::TrialFileReader> reader) {
-    if (!reader) return;
+  void giveBack(std::unique_ptr<FileBuffers> buffers) {
+    if (!buffers) return;
     std::lock_guard lock(mutex_);
-    free_.push_back(std::move(reader));
+    free_.push_back(std::move(buffers));
   }
 
  private:
   std::mutex mutex_;
-  std::vector<std::unique_ptr<daq::TrialFileReader>> free_;
+  std::vector<std::unique_ptr<FileBuffers>> free_;
 };
 
 /// What a worker hands the writer.
 struct Item {
   std::size_t index = 0;
   std::filesystem::path path;
-  std::unique_ptr<daq::TrialFileReader> reader;  ///< holds the file's bytes and its trial
-  const daq::Trial* trial = nullptr;             ///< null: malformed
+  std::unique_ptr<FileBuffers> buffers;  ///< the file's bytes, its trial, the prepared blob
+  const daq::Trial* trial = nullptr;     ///< null: malformed
   std::optional<IdentificationRecord> identification;
   std::string problem;  ///< why the file is malformed or not identified
 };
@@ -245,7 +257,7 @@ class ItemQueue {
 void identifyFile(Item& item, const BatchOptions& o,
                   const std::optional<ident::RigCalibration>& rig) {
   try {
-    item.trial = &item.reader->read(item.path);
+    item.trial = &item.buffers->reader.read(item.path);
   } catch (const daq::TrialFormatError& e) {
     item.problem = e.message();
     if (e.line() > 0) {
@@ -316,12 +328,24 @@ std::vector<std::filesystem::path> expandInputs(const std::vector<std::string>& 
   return files;
 }
 
+/// Progress on stderr: a bar redrawn in place on a terminal; otherwise (a log, a pipe) one line
+/// every kLogEvery files, for batches that long only.
 class Progress {
  public:
-  explicit Progress(std::size_t total) : total_(total), tty_(::isatty(STDERR_FILENO) == 1) {}
+  static constexpr std::size_t kLogEvery = 1000;
+  explicit Progress(std::size_t total)
+      : total_(total),
+        tty_(::isatty(STDERR_FILENO) == 1),
+        start_(std::chrono::steady_clock::now()) {}
   void update(std::size_t done, std::size_t failed, bool force = false) {
-    if (!tty_) return;
     const auto now = std::chrono::steady_clock::now();
+    if (!tty_) {
+      if (total_ >= kLogEvery && done % kLogEvery == 0 && done < total_) {
+        std::fprintf(stderr, "rapid batch: %zu/%zu files, %zu failed, %.1f s\n", done, total_,
+                     failed, std::chrono::duration<double>(now - start_).count());
+      }
+      return;
+    }
     if (!force && now - last_ < std::chrono::milliseconds(100)) return;
     last_ = now;
     constexpr int kWidth = 30;
@@ -339,7 +363,7 @@ class Progress {
  private:
   std::size_t total_;
   bool tty_;
-  std::chrono::steady_clock::time_point last_{};
+  std::chrono::steady_clock::time_point start_, last_{};
 };
 
 const char* outcomeName(Outcome o) {
@@ -378,7 +402,7 @@ struct BatchResult {
 /// Bad files become outcomes; a database failure stops the batch (whole trials stay stored).
 void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
                  const BatchOptions& o, const BatchInputs& inputs, BatchResult& result) {
-  ReaderPool readers;
+  BufferPool buffers;
   ItemQueue queue(2 * std::size_t{o.jobs});
   std::atomic<std::size_t> next{0};
   std::vector<std::thread> workers;
@@ -392,9 +416,12 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
         Item item;
         item.index = i;
         item.path = files[i];
-        item.reader = readers.take();
+        item.buffers = buffers.take();
         try {
           identifyFile(item, o, inputs.rig);
+          if (item.trial != nullptr) {
+            store::prepareTrialBytes(item.buffers->reader.bytes(), item.buffers->prepared);
+          }
         } catch (const std::exception& e) {
           item.trial = nullptr;
           item.identification.reset();
@@ -416,7 +443,7 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
 
   Progress progress(files.size());
   std::size_t failed = 0;
-  TrialImport in;  // reused: its byte buffer grows to the largest file once
+  TrialImport in;  // the lot and rig are the same for every file
   in.lot = o.lot;
   std::vector<FileOutcome> in_order(files.size());  // outcomes in input order, not completion
   for (std::size_t done = 0; done < files.size(); ++done) {
@@ -428,7 +455,7 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
       out.reason = item.problem;
     } else {
       in.source_name = item.path.filename().string();
-      in.source_bytes.assign(item.reader->bytes());
+      in.prepared = std::move(item.buffers->prepared);  // moved back after the import
       in.trial = item.trial;
       out.motor_serial = item.trial->metadata.motorSerial();
       if (item.identification) out.fit = item.identification->fit;
@@ -444,6 +471,7 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
         progress.breakLine();
         throw;
       }
+      item.buffers->prepared = std::move(*in.prepared);
       out.trial_id = r.trial_id;
       out.result_id = r.identification_id;
       result.samples += item.trial->size();
@@ -453,8 +481,16 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
       } else {
         out.outcome = r.duplicate ? Outcome::kDuplicate : Outcome::kStored;
       }
+      if (r.duplicate && r.duplicate_of != in.source_name) {
+        // A copy under another name (or with other line endings): say which trial it is.
+        progress.breakLine();
+        std::fprintf(stderr,
+                     "rapid batch: %s: the same trial (samples and metadata) as stored trial "
+                     "%lld, '%s'; not stored again\n",
+                     out.file.c_str(), static_cast<long long>(r.trial_id), r.duplicate_of.c_str());
+      }
     }
-    readers.giveBack(std::move(item.reader));
+    buffers.giveBack(std::move(item.buffers));
     if (out.outcome == Outcome::kMalformed || out.outcome == Outcome::kNotIdentified) {
       ++failed;
       progress.breakLine();
