@@ -1,6 +1,7 @@
 #include "app/cli.h"
 
 #include <QCoreApplication>
+#include <QRegularExpression>
 
 #include <algorithm>
 #include <array>
@@ -9,12 +10,14 @@
 #include <cstdio>
 #include <exception>
 #include <string>
+#include <vector>
 
 #include "app/header_export.h"
 #include "base/error.h"
 #include "base/file.h"
 #include "base/format.h"
 #include "daq/backend.h"
+#include "ident/disc_loads.h"
 #include "ident/motor_fit.h"
 #include "ident/spindown.h"
 #include "store/store.h"
@@ -108,13 +111,71 @@ QString helpText(const QCommandLineParser& parser, std::string_view command) {
   return help;
 }
 
+namespace {
+
+/// Levenshtein distance (insert, delete, substitute), for "did you mean". Hand-rolled: a dozen
+/// lines over two short option names; no Debian library offers it smaller.
+std::size_t editDistance(std::string_view a, std::string_view b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t above = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = above;
+    }
+  }
+  return row[b.size()];
+}
+
+/// The options `parser` knows, read from its help text (QCommandLineParser does not list them).
+std::vector<std::string> knownOptionNames(const QCommandLineParser& parser) {
+  std::vector<std::string> names;
+  const QRegularExpression option(QStringLiteral("(?:^|[ ,])--([a-z0-9][a-z0-9-]*)"));
+  for (const QString& line : parser.helpText().split('\n')) {
+    if (!line.startsWith(QStringLiteral("  -"))) continue;  // option lines only
+    auto it = option.globalMatch(line.section(QStringLiteral("  "), 1, 1));
+    while (it.hasNext()) names.push_back(it.next().captured(1).toStdString());
+  }
+  return names;
+}
+
+}  // namespace
+
+std::string didYouMean(std::string_view unknown, const std::vector<std::string>& known) {
+  std::string best;
+  std::size_t best_distance = std::max<std::size_t>(2, unknown.size() / 3) + 1;
+  for (const std::string& name : known) {
+    const std::size_t d = editDistance(unknown, name);
+    const bool prefix =
+        name.size() > unknown.size() && name.compare(0, unknown.size(), unknown) == 0;
+    if (d < best_distance || (prefix && best.empty())) {
+      best = name;
+      best_distance = d;
+    }
+  }
+  return best;
+}
+
 bool parseOrHelp(QCommandLineParser& parser, const QStringList& args, std::string_view command) {
-  // --help first: it must work even next to an argument that does not parse.
+  // --help first: it must work even next to an argument that does not parse. --help-all (which
+  // Qt lists) prints the same: a command has no Qt-specific options to add.
   if (args.contains("--help") || args.contains("-h") || args.contains("--help-all")) {
     std::printf("%s\n%s", qPrintable(helpText(parser, command)), exitCodeHelp());
     return false;
   }
-  if (!parser.parse(args)) throw UsageError(parser.errorText().toStdString());
+  if (!parser.parse(args)) {
+    std::string message = parser.errorText().toStdString();
+    const QStringList unknown = parser.unknownOptionNames();
+    if (unknown.size() == 1) {
+      const std::string hint =
+          didYouMean(unknown.constFirst().toStdString(), knownOptionNames(parser));
+      if (!hint.empty()) message += " Did you mean --" + hint + "?";
+    }
+    throw UsageError(message);
+  }
   return true;
 }
 
@@ -197,6 +258,14 @@ std::string choiceValue(const QCommandLineParser& parser, const QCommandLineOpti
     listed += choices[i];
   }
   badValue(parser, option, listed);
+}
+
+void requireDiscLoadOptions(int bolts, int nuts) {
+  try {
+    ident::requireDiscLoad(bolts, nuts);
+  } catch (const base::InvalidValue& e) {
+    throw UsageError(base::InvalidValue("--" + e.field(), e.constraint(), e.value()).what());
+  }
 }
 
 void requireNoPositional(const QCommandLineParser& parser) {

@@ -25,6 +25,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "base/check.h"
 
@@ -116,6 +117,10 @@ QString helpText(const QCommandLineParser& parser, std::string_view command);
 /// the command is done. @throws UsageError with the parser's message.
 bool parseOrHelp(QCommandLineParser& parser, const QStringList& args, std::string_view command);
 
+/// The name in `known` nearest to the unknown option `unknown` (edit distance at most about a third
+/// of its length, or one it is a prefix of), for "Did you mean --bolts?"; empty when none is near.
+std::string didYouMean(std::string_view unknown, const std::vector<std::string>& known);
+
 /// The option `--name` as written in messages.
 std::string optionName(const QCommandLineOption& option);
 
@@ -144,6 +149,9 @@ std::int64_t idValue(std::string_view field, std::string_view text);
 /// The value if it is one of `choices`, else a UsageError listing them.
 std::string choiceValue(const QCommandLineParser& parser, const QCommandLineOption& option,
                         std::span<const std::string_view> choices);
+/// --bolts and --nuts checked against the disc's rule (ident::requireDiscLoad: opposite pairs,
+/// at most 3 nuts per bolt). @throws UsageError naming the option and the limit.
+void requireDiscLoadOptions(int bolts, int nuts);
 /// @throws UsageError "unexpected argument 'X'" if there is any positional argument.
 void requireNoPositional(const QCommandLineParser& parser);
 /// @throws UsageError naming the two options if both are set.

@@ -3,6 +3,7 @@
 
 #include <QCommandLineParser>
 
+#include <algorithm>
 #include <cinttypes>
 #include <cstdio>
 #include <memory>
@@ -24,8 +25,8 @@ namespace {
 
 constexpr const char* kExportDescription =
     "Export identified motor parameters for controller builds and the robot library.\n\n"
-    "  rapid export MOTOR_SERIAL|RESULT_ID --format json|header --out FILE\n"
-    "  rapid export --lot NAME             --format json|header --out FILE\n"
+    "  rapid export MOTOR_SERIAL|RESULT_ID [--format json|header] --out FILE|-\n"
+    "  rapid export --lot NAME             [--format json|header] --out FILE|-\n"
     "  rapid export --from-json motor.json --format header --out FILE   (no database)\n\n"
     "A bare argument is a motor serial if such a motor is stored, else a result id; use\n"
     "--serial or --result when both would match.\n"
@@ -37,6 +38,8 @@ constexpr const char* kExportDescription =
     "when known, motor-side equivalents (k/g, J/g^2, b/g^2, c/g) are written too.\n"
     "Supply voltage for sigma = k*V/r, zeta = k^2/r: --supply-v, else the trials' "
     "supply_nominal_v.\n"
+    "--format defaults to json; --out - writes the file to stdout. The file's lot is the lot\n"
+    "exported, or the one lot all the selected trials belong to.\n"
     "--json prints what was written as one object (schema rapid-export, docs/cli-json.md).";
 
 struct ExportOptions {
@@ -61,11 +64,12 @@ std::optional<ExportOptions> parseExport(const QStringList& args) {
   const QCommandLineOption serial_opt("serial", "export this motor serial", "S");
   const QCommandLineOption result_opt("result", "export this result (identification) id", "ID");
   const QCommandLineOption json_in_opt("from-json", "convert a motor parameter file", "FILE");
-  const QCommandLineOption format_opt("format", "json or header", "FORMAT");
+  const QCommandLineOption format_opt("format", "json (default) or header", "FORMAT", "json");
   const QCommandLineOption supply_opt("supply-v", "supply voltage for sigma (V)", "V");
   const QCommandLineOption prefix_opt("prefix", "header macro prefix (default RAPID_MOTOR)",
                                       "NAME");
-  const QCommandLineOption out_opt("out", "output file (written atomically)", "FILE");
+  const QCommandLineOption out_opt("out", "output file (written atomically), or - for stdout",
+                                   "FILE|-");
   const QCommandLineOption db_opt("db", "database file", "PATH");
   const QCommandLineOption json_opt("json", "print what was written as JSON");
   parser.addOptions({lot_opt, serial_opt, result_opt, json_in_opt, format_opt, supply_opt,
@@ -93,10 +97,30 @@ std::optional<ExportOptions> parseExport(const QStringList& args) {
   }
   static constexpr std::string_view kFormats[] = {"json", "header"};
   o.format = choiceValue(parser, format_opt, kFormats);
-  if (o.out.empty()) throw UsageError("--out FILE is required");
+  if (o.out.empty()) throw UsageError("--out FILE is required (- writes to stdout)");
+  if (o.out == "-" && o.json) {
+    throw UsageError("--out - and --json exclude each other (both write to stdout)");
+  }
   if (parser.isSet(supply_opt))
     o.supply_v = numberValue(parser, supply_opt, base::Range::positive());
   return o;
+}
+
+/// The one lot every result's trial belongs to, else empty (no lot, or several).
+std::string lotOfResults(Store& store, const std::vector<store::ResultRow>& results) {
+  std::set<std::int64_t> trial_ids;
+  for (const auto& r : results) trial_ids.insert(r.trial_id);
+  std::string found;
+  for (const store::LotRow& lot : store.lots({})) {
+    std::set<std::int64_t> members;
+    for (const std::int64_t id : store.lotTrialIds(lot.name)) members.insert(id);
+    if (!std::includes(members.begin(), members.end(), trial_ids.begin(), trial_ids.end())) {
+      continue;
+    }
+    if (!found.empty()) return {};  // in two lots: which one it came from is not known
+    found = lot.name;
+  }
+  return found;
 }
 
 /// The stored identifications the options name, with the rig calibrations they used.
@@ -136,6 +160,7 @@ ExportSelection select(Store& store, const ExportOptions& o) {
     sel.results.push_back(std::move(*r));
   }
   if (sel.results.empty()) throw Refused(sel.what + " has no identification results");
+  if (sel.lot.empty()) sel.lot = lotOfResults(store, sel.results);
   std::set<std::int64_t> rig_ids;
   for (const auto& r : sel.results) {
     if (r.rig_id && (r.je_kgm2 && r.cm_nm)) rig_ids.insert(*r.rig_id);
@@ -176,17 +201,22 @@ ExportSource fromStore(const ExportOptions& o) {
 }
 
 void writeExport(const ExportOptions& o, const robots::MotorParameters& motor) {
+  std::string text;
   if (o.format == "json") {
-    robots::writeMotorFile(o.out, motor);
+    text = robots::formatMotorParameters(motor);
+  } else {
+    try {
+      text = formatMotorHeader(motor, HeaderOptions{o.prefix});
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+  }
+  if (o.out == "-") {
+    std::fwrite(text.data(), 1, text.size(), stdout);
+    std::fflush(stdout);
     return;
   }
-  std::string header;
-  try {
-    header = formatMotorHeader(motor, HeaderOptions{o.prefix});
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
-  }
-  base::writeFileAtomically(o.out, header);
+  base::writeFileAtomically(o.out, text);
 }
 
 void exportMotor(const ExportOptions& o) {

@@ -12,9 +12,11 @@
 #include "app/cli_json.h"
 #include "app/cmd_run_common.h"
 #include "app/rig_file.h"
+#include "base/file.h"
 #include "daq/backend_replay.h"
 #include "daq/session.h"
 #include "daq/trial_file.h"
+#include "store/store.h"
 
 namespace rapid::app {
 
@@ -37,6 +39,7 @@ struct ReplayOptions {
   std::string rig_path;  ///< empty: no J_E, c_M
   bool recover = false;
   bool json = false;
+  bool force = false;  ///< overwrite an existing --out
 };
 
 /// nullopt after --help. @throws UsageError.
@@ -55,7 +58,9 @@ std::optional<ReplayOptions> parseReplay(const QStringList& args) {
       "TRIAL is a crashed run's <out>.partial: write the recovered trial (torn last "
       "row dropped, marked aborted) to <out> or --out, and stop");
   const QCommandLineOption json_opt("json", "print the summary as JSON");
-  parser.addOptions({out_opt, realtime_opt, no_identify_opt, rig_opt, recover_opt, json_opt});
+  const QCommandLineOption force_opt("force", "overwrite the output trial if it exists");
+  parser.addOptions(
+      {out_opt, realtime_opt, no_identify_opt, rig_opt, recover_opt, json_opt, force_opt});
   if (!parseOrHelp(parser, args, "replay")) return std::nullopt;
   const QStringList pos = parser.positionalArguments();
   if (pos.size() != 1) {
@@ -69,6 +74,7 @@ std::optional<ReplayOptions> parseReplay(const QStringList& args) {
   o.rig_path = textValue(parser, rig_opt);
   o.recover = parser.isSet(recover_opt);
   o.json = parser.isSet(json_opt);
+  o.force = parser.isSet(force_opt);
   if (o.recover) {
     if (o.out.empty()) {
       if (o.input.extension() != ".partial") {
@@ -113,9 +119,14 @@ void recover(const ReplayOptions& o) {
 
 void replay(const ReplayOptions& o) {
   daq::Trial trial = daq::readTrialFile(o.input);
+  // The recording's own bytes, so the replayed trial names exactly what it came from.
+  daq::TrialMetadata metadata;
+  std::string source_bytes;
+  base::readFile(o.input, source_bytes);
+  metadata.set("replay_source_sha256", store::sha256Hex(source_bytes));
   std::optional<ident::RigCalibration> rig;
   if (!o.rig_path.empty()) rig = readRigFile(o.rig_path);
-  requireWritableTrialOutput(o.out);
+  requireWritableTrialOutput(o.out, o.force);
   const std::vector<double> duties = trial.duty;
   daq::SessionOptions so;
   so.sample_rate_hz = readingInput([&] { return trial.metadata.sampleRateHz(); }, o.input.string());
@@ -127,7 +138,8 @@ void replay(const ReplayOptions& o) {
   so.stop_request = stop_guard.flag();
   ProgressLine progress("rapid replay");
   daq::ReplayBackend backend(std::move(trial), o.input.string());
-  const daq::SessionReport report = runTrialSession(backend, duties, {}, o.out, so, progress);
+  const daq::SessionReport report =
+      runTrialSession(backend, duties, std::move(metadata), o.out, so, progress);
 
   RunFinish finish;
   finish.identify = o.identify;

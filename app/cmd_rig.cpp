@@ -320,7 +320,7 @@ void runRig(const QStringList& args) {
     if (const auto o = parseRecommend(rest)) showRecommendation(*o);
     return;
   }
-  if (sub == "--help" || sub == "-h" || sub == "help") {
+  if (sub == "--help" || sub == "--help-all" || sub == "-h" || sub == "help") {
     std::printf("Usage: rapid rig params|loads|recommend [options]\n\n%s\n\n%s", kRigDescription,
                 exitCodeHelp());
     return;

@@ -4,10 +4,12 @@
 
 #include <QCommandLineParser>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -71,6 +73,8 @@ struct RunOptions {
   std::optional<double> max_voltage_v;
   std::optional<double> supply_v;  ///< default: the motor file's, else 9 V
   int rt_priority = 0;             ///< 0 = normal scheduling
+  bool allow_clipping = false;     ///< a sweep beyond --max-duty is clipped, not refused
+  bool force = false;              ///< overwrite an existing --out
 };
 
 /// nullopt after --help. @throws UsageError.
@@ -90,10 +94,20 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
   const QCommandLineOption motor_opt("motor", "motor parameter file or <data>/motors name",
                                      "NAME|FILE");
   const QCommandLineOption serial_opt("serial", "serial number of the motor under test", "S");
-  const QCommandLineOption bolts_opt("bolts", "bolts on the disc (0-8)", "N");
-  const QCommandLineOption nuts_opt("nuts", "nuts on the bolts", "M");
-  const QCommandLineOption duration_opt("duration", "sweep duration in s (default 60)", "S");
+  const QCommandLineOption bolts_opt("bolts", "bolts on the disc, in opposite pairs (0-8, even)",
+                                     "N");
+  const QCommandLineOption nuts_opt(
+      "nuts", "nuts on the bolts (even, at most 3 per bolt; 'rapid rig loads')", "M");
+  const QCommandLineOption duration_opt(
+      "duration",
+      "sweep duration in s (default 60, at most " + QString::number(daq::kMaxSweepDurationS) + ")",
+      "S");
   const QCommandLineOption out_opt("out", "trial file to write (default trial.csv)", "FILE");
+  const QCommandLineOption force_opt("force", "overwrite --out if it exists");
+  const QCommandLineOption clip_opt(
+      "allow-clipping",
+      "run a sweep whose peak (--max-voltage) exceeds --max-duty x supply, clipped at the duty "
+      "limit (recorded in the trial as sweep_clipped_fraction); refused otherwise");
   const QCommandLineOption rig_opt("rig", "rig file for the sim disc (default <data>/rig)", "FILE");
   const QCommandLineOption realtime_opt("realtime", "pace the sim backend at 100 Hz");
   const QCommandLineOption seed_opt("seed", "sim noise seed (default 1)", "N");
@@ -109,7 +123,8 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
   parser.addOptions({backend_opt,     device_opt, map_opt,         motor_opt,     serial_opt,
                      bolts_opt,       nuts_opt,   duration_opt,    out_opt,       rig_opt,
                      realtime_opt,    seed_opt,   max_current_opt, max_speed_opt, max_duty_opt,
-                     max_voltage_opt, supply_opt, no_identify_opt, json_opt,      rt_opt});
+                     max_voltage_opt, supply_opt, no_identify_opt, json_opt,      rt_opt,
+                     force_opt,       clip_opt});
   if (!parseOrHelp(parser, args, "run")) return std::nullopt;
   requireNoPositional(parser);
 
@@ -143,8 +158,13 @@ std::optional<RunOptions> parseRun(const QStringList& args) {
   if (parser.isSet(nuts_opt))
     o.nuts =
         static_cast<int>(integerValue(parser, nuts_opt, base::Range::closed(0, 1000).integer()));
-  if (parser.isSet(duration_opt))
-    o.duration_s = numberValue(parser, duration_opt, base::Range::positive());
+  requireDiscLoadOptions(o.bolts, o.nuts);
+  if (parser.isSet(duration_opt)) {
+    o.duration_s =
+        numberValue(parser, duration_opt, base::Range::leftOpen(0.0, daq::kMaxSweepDurationS));
+  }
+  o.force = parser.isSet(force_opt);
+  o.allow_clipping = parser.isSet(clip_opt);
   if (parser.isSet(out_opt)) o.out = textValue(parser, out_opt);
   o.rig_given = parser.isSet(rig_opt);
   o.rig = o.rig_given ? std::filesystem::path(textValue(parser, rig_opt))
@@ -201,13 +221,31 @@ RunInputs readRunInputs(const RunOptions& o) {
   return in;
 }
 
+/// @throws UsageError for a sweep whose peak the driver cannot deliver (it would clip at
+/// --max-duty and put flat tops in the excitation), unless --allow-clipping.
 daq::SweepOptions sweepOptions(const RunOptions& o, double supply_v) {
   daq::SweepOptions s;
   s.duration_s = o.duration_s;
   s.supply_nominal_v = supply_v;
   s.max_duty = o.limits.max_abs_duty;
   if (o.max_voltage_v) s.max_voltage_v = *o.max_voltage_v;
+  const double deliverable_v = s.max_duty * s.supply_nominal_v;
+  if (s.max_voltage_v > deliverable_v && !o.allow_clipping) {
+    throw UsageError("--max-voltage " + base::shortestDecimal(s.max_voltage_v) +
+                     ": expected at most " + base::shortestDecimal(deliverable_v) +
+                     " V (--max-duty " + base::shortestDecimal(s.max_duty) + " x supply " +
+                     base::shortestDecimal(s.supply_nominal_v) +
+                     " V, --supply-v or the motor file); beyond it the sweep clips at the duty "
+                     "limit. Lower it, or pass --allow-clipping to run it clipped");
+  }
   return s;
+}
+
+/// The share of the sweep's ticks at the duty limit (0 unless --allow-clipping let it clip).
+double clippedFraction(std::span<const double> duties, double max_duty) {
+  std::size_t clipped = 0;
+  for (const double d : duties) clipped += std::abs(d) >= max_duty ? 1U : 0U;
+  return duties.empty() ? 0.0 : static_cast<double>(clipped) / static_cast<double>(duties.size());
 }
 
 std::unique_ptr<daq::Backend> makeBackend(const RunOptions& o, const RunInputs& in) {
@@ -237,7 +275,7 @@ std::unique_ptr<daq::Backend> makeBackend(const RunOptions& o, const RunInputs& 
 }
 
 daq::TrialMetadata runMetadata(const RunOptions& o, const RunInputs& in,
-                               const daq::SweepOptions& sweep) {
+                               const daq::SweepOptions& sweep, std::span<const double> duties) {
   daq::TrialMetadata m;
   m.set("trial_kind", "sweep");
   m.set("motor", in.motor.model);
@@ -248,6 +286,9 @@ daq::TrialMetadata runMetadata(const RunOptions& o, const RunInputs& in,
   m.set("motor_file", in.motor_path.string());
   m.set("sweep_duration_s", base::shortestDecimal(o.duration_s));
   m.set("sweep_max_voltage_v", base::shortestDecimal(sweep.max_voltage_v));
+  if (o.allow_clipping) {
+    m.set("sweep_clipped_fraction", base::shortestDecimal(clippedFraction(duties, sweep.max_duty)));
+  }
   return m;
 }
 
@@ -260,7 +301,7 @@ void run(const RunOptions& o) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("sweep: ") + e.what());
   }
-  requireWritableTrialOutput(o.out);
+  requireWritableTrialOutput(o.out, o.force);
   const std::unique_ptr<daq::Backend> backend = makeBackend(o, in);
 
   if (o.rt_priority > 0) {
@@ -276,7 +317,7 @@ void run(const RunOptions& o) {
   so.stop_request = stop_guard.flag();
   ProgressLine progress("rapid run");
   const daq::SessionReport report =
-      runTrialSession(*backend, duties, runMetadata(o, in, sweep), o.out, so, progress);
+      runTrialSession(*backend, duties, runMetadata(o, in, sweep, duties), o.out, so, progress);
 
   RunFinish finish;
   finish.document = jsonDocument("run");

@@ -106,10 +106,14 @@ void ProgressLine::end() {
   open_ = false;
 }
 
-void requireWritableTrialOutput(const std::filesystem::path& out) {
+void requireWritableTrialOutput(const std::filesystem::path& out, bool force) {
   std::error_code ec;
   if (std::filesystem::is_directory(out, ec)) {
     throw InvalidInput("--out " + out.string() + ": is a directory; expected a trial file name");
+  }
+  if (!force && std::filesystem::exists(out, ec)) {
+    throw InvalidInput("--out " + out.string() +
+                       ": exists; not overwriting a trial (pass --force, or another --out)");
   }
   const std::filesystem::path dir = out.has_parent_path() ? out.parent_path() : ".";
   if (!std::filesystem::is_directory(dir, ec)) {

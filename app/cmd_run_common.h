@@ -60,8 +60,9 @@ class ProgressLine {
 };
 
 /// @throws InvalidInput before anything moves if `out` cannot be a new trial file here: it is a
-/// directory, or its directory does not exist or is not writable.
-void requireWritableTrialOutput(const std::filesystem::path& out);
+/// directory, its directory does not exist or is not writable, or it exists and `force` is not
+/// set (a trial is never overwritten by accident).
+void requireWritableTrialOutput(const std::filesystem::path& out, bool force);
 
 /// daq::runSession with its failures before the motor moves as CLI errors: a refused sequence
 /// is a UsageError, a device that cannot start a DeviceFault, an output that cannot be written

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/cli.h"
+#include "app/identify_report.h"
 #include "app/rig_file.h"
 #include "app/rig_params.h"
 #include "daq/trial_file.h"
@@ -130,6 +131,7 @@ TrialResult fitTrial(const std::string& path, const ident::SpindownOptions& opti
   try {
     r.bolts = trial.metadata.discBolts();
     r.nuts = trial.metadata.discNuts();
+    requireTrialDiscLoad(r.bolts, r.nuts);
     r.fit = ident::fitCoastDown({trial.time_s, trial.encoder_counts, trial.metadata.encoderCpr()},
                                 options);
   } catch (const ident::SpindownRefused& e) {

@@ -5,7 +5,9 @@
 #include <optional>
 #include <stdexcept>
 
+#include "base/error.h"
 #include "base/format.h"
+#include "ident/disc_loads.h"
 
 namespace rapid::app {
 
@@ -88,9 +90,28 @@ void requireSweep(const daq::Trial& trial) {
 
 }  // namespace
 
+void requireTrialDiscLoad(int bolts, int nuts) {
+  try {
+    ident::requireDiscLoad(bolts, nuts);
+  } catch (const base::InvalidValue& e) {
+    throw std::invalid_argument("metadata disc_" + e.field() + ": expected " + e.constraint() +
+                                ", got " + e.value());
+  }
+}
+
+void requireCompleteTrial(const daq::Trial& trial) {
+  if (const auto reason = trial.metadata.aborted()) {
+    throw ident::IdentificationRefused(
+        "the run was aborted (" + *reason +
+        "): an aborted trial is not identified (its sweep is cut short; its numbers would pass "
+        "for a motor's); re-run the sweep");
+  }
+}
+
 IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& options,
                              const ident::RigCalibration* rig) {
   requireSweep(trial);
+  requireCompleteTrial(trial);
   if (options.torque_only && !options.known_k_nm_per_a) {
     throw ident::IdentificationRefused(
         "a torque-only identification (the trial says drive: current, or --torque-only was "
@@ -102,6 +123,7 @@ IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& o
   IdentifyResult result;
   result.disc_bolts = trial.metadata.discBolts();
   result.disc_nuts = trial.metadata.discNuts();
+  requireTrialDiscLoad(result.disc_bolts, result.disc_nuts);
   result.time_gaps = trial.gaps.size();
   result.fit = ident::identifyMotor(input, options);
   if (rig != nullptr) {

@@ -37,7 +37,18 @@ ident::FitOptions fitOptionsForTrial(const daq::Trial& trial, ident::FitOptions 
 /// The trial must outlive the result (it holds spans of its columns).
 ident::FitInput fitInputOf(const daq::Trial& trial);
 
-/// Identifies a sweep trial (and recovers J_E, c_M with a rig, eqs. 2.9 and 2.11).
+/// A trial's disc_bolts/disc_nuts checked against the disc's rule (ident::requireDiscLoad).
+/// @throws std::invalid_argument "metadata disc_nuts: expected ..., got 13".
+void requireTrialDiscLoad(int bolts, int nuts);
+
+/// The one policy for aborted trials (issue 17), in `identify`, `run`, `replay` and `batch` alike:
+/// a trial whose metadata says `aborted: <reason>` (a run cut short, its replay, a recovered
+/// .partial) is refused, never identified with a warning: a cut-short sweep's numbers look like
+/// a motor's. @throws ident::IdentificationRefused naming the reason.
+void requireCompleteTrial(const daq::Trial& trial);
+
+/// Identifies a sweep trial (and recovers J_E, c_M with a rig, eqs. 2.9 and 2.11): refuses an
+/// aborted trial first (requireCompleteTrial).
 /// @throws ident::IdentificationRefused when the data cannot support the fit;
 ///         std::invalid_argument for a spin-down trial or inconsistent metadata.
 IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& options,

@@ -70,9 +70,16 @@ void ReplayBackend::write(double duty) {
 }
 
 void ReplayBackend::describe(TrialMetadata& metadata) const {
-  // Carry the recording's own metadata through, then say where the replay came from.
+  // Carry the recording's own metadata through, its status too: a replay of an aborted run is
+  // the same cut-short data, and must not pass for a complete trial (issue 17). The keys the
+  // replay sets itself (here, and the caller's replay_source_sha256) keep the recording's value
+  // as source_<key>.
   for (const auto& [key, value] : trial_.metadata.entries()) {
-    if (key != "aborted") metadata.set(key, value);
+    if (key == "backend" || key == "replay_source" || key == "replay_source_sha256") {
+      metadata.set("source_" + key, value);
+    } else {
+      metadata.set(key, value);
+    }
   }
   metadata.set("backend", "replay");
   metadata.set("replay_source", source_);

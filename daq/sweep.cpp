@@ -12,7 +12,7 @@ namespace rapid::daq {
 
 void SweepOptions::validate() const {
   using base::Range;
-  base::require("SweepOptions.duration_s", duration_s, Range::positive());
+  base::require("SweepOptions.duration_s", duration_s, Range::leftOpen(0.0, kMaxSweepDurationS));
   base::require("SweepOptions.sample_rate_hz", sample_rate_hz, Range::positive());
   base::require("SweepOptions.max_voltage_v", max_voltage_v, Range::nonNegative());
   base::require("SweepOptions.freq_start_hz", freq_start_hz, Range::positive());

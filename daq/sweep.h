@@ -8,6 +8,10 @@
 
 namespace rapid::daq {
 
+/// The longest sweep a run accepts: an hour (360 001 ticks at 100 Hz, 2.9 MB of duties). The
+/// section 4.5 sweep takes 60 s; a longer one adds nothing the identification needs.
+inline constexpr double kMaxSweepDurationS = 3600.0;
+
 struct SweepOptions {
   double duration_s = 60.0;
   double sample_rate_hz = 100.0;

@@ -180,6 +180,7 @@ class Parser {
   void parseHeader(std::string_view line);
   void parseRows(Trial& trial);
   [[noreturn]] void failField(const char* field_start, std::size_t index);
+  void failIfSpreadsheet(const char* line_start, std::string_view line) const;
   void checkTrailingBlankLines();
   /// The field starting at `start`: up to the next ',' or the end of the line.
   [[nodiscard]] std::string_view fieldText(const char* start) const {
@@ -301,6 +302,7 @@ void Parser::parseMetadataLine(std::string_view line, TrialMetadata& metadata) {
 
 void Parser::parseHeader(std::string_view line) {
   const std::string expected = "; expected exactly '" + std::string(kTrialHeader) + "'";
+  failIfSpreadsheet(line_start_, line);
   if (line.starts_with('#')) {
     fail(line_start_,
          "expected the header row '" + std::string(kTrialHeader) + "', got " + quote(line));
@@ -408,12 +410,28 @@ void Parser::parseRows(Trial& trial) {
   }
 }
 
+// What spreadsheets write (issue 17): quoted fields, or in a decimal-comma locale ';' between the
+// fields and ',' as the decimal point. Said so, rather than "expected a number".
+void Parser::failIfSpreadsheet(const char* line_start, std::string_view line) const {
+  if (const std::size_t quote_at = line.find('"'); quote_at != std::string_view::npos) {
+    fail(line_start + quote_at,
+         "quoted field (a spreadsheet's CSV export?): a trial file holds plain, unquoted values; "
+         "save the sheet as CSV without quotes, or export the trial with rapid");
+  }
+  if (const std::size_t semicolon = line.find(';'); semicolon != std::string_view::npos) {
+    fail(line_start + semicolon,
+         "';' between the fields (a spreadsheet in a decimal-comma locale?): a trial file "
+         "separates fields with ',' and writes the decimal point as '.'");
+  }
+}
+
 // Slow path: work out what is wrong with field `index` that starts at `field_start`.
 void Parser::failField(const char* field_start, std::size_t index) {
   const char* line_end = lineContentEnd();
   const std::string_view text = fieldText(field_start);
   const char* fe = field_start + text.size();
   const std::string name(kColumns[index]);
+  failIfSpreadsheet(line_start_, std::string_view(line_start_, line_end - line_start_));
   const std::string expected_fields =
       ", expected " + std::to_string(kNumColumns) + " (" + std::string(kTrialHeader) + ")";
   if (fe == line_end && index + 1 < kNumColumns) {
@@ -427,7 +445,9 @@ void Parser::failField(const char* field_start, std::size_t index) {
   if (index + 1 == kNumColumns && fe < line_end && whole_integer) {
     std::size_t fields = kNumColumns;
     for (const char* c = fe; c < line_end; ++c) fields += (*c == ',') ? 1 : 0;
-    fail(fe + 1, "row has " + std::to_string(fields) + " fields" + expected_fields);
+    fail(fe + 1, "row has " + std::to_string(fields) + " fields" + expected_fields +
+                     "; decimal commas (a spreadsheet in a decimal-comma locale)? the decimal "
+                     "point must be '.'");
   }
   if (text.empty()) fail(field_start, "empty " + name + " field: expected a number");
   if (index + 1 == kNumColumns) {

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "base/check.h"
+#include "base/error.h"
 #include "base/format.h"
 
 namespace rapid::ident {
@@ -123,6 +124,24 @@ std::vector<DiscLoad> enumerateDiscLoads(int hole_count, int max_nuts_per_bolt, 
     return a.added_kgm2 < b.added_kgm2 || (a.added_kgm2 == b.added_kgm2 && a.bolts < b.bolts);
   });
   return loads;
+}
+
+void requireDiscLoad(int bolts, int nuts, int hole_count, int max_nuts_per_bolt) {
+  const std::string rule = "; bolts go in opposite pairs, up to " + std::to_string(hole_count) +
+                           ", each pair's two bolts carrying equal nuts, up to " +
+                           std::to_string(max_nuts_per_bolt) + " per bolt ('rapid rig loads')";
+  if (bolts < 0 || bolts > hole_count || bolts % 2 != 0) {
+    throw base::InvalidValue("bolts",
+                             "an even number in [0, " + std::to_string(hole_count) + "]" + rule,
+                             std::to_string(bolts));
+  }
+  const int most_nuts = bolts * max_nuts_per_bolt;
+  if (nuts < 0 || nuts > most_nuts || nuts % 2 != 0) {
+    throw base::InvalidValue("nuts",
+                             "an even number in [0, " + std::to_string(most_nuts) + "] with " +
+                                 std::to_string(bolts) + " bolts" + rule,
+                             std::to_string(nuts));
+  }
 }
 
 double placedLoadKgm2(const DiscLoad& load, double jbolt_kgm2,

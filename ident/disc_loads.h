@@ -74,6 +74,13 @@ struct DiscLoad {
 std::vector<DiscLoad> enumerateDiscLoads(int hole_count, int max_nuts_per_bolt, double jbolt_kgm2,
                                          double jnut_kgm2);
 
+/// Checks a load against the rule the enumeration follows (the one place it is checked: run,
+/// spindown, the loads of a trial's metadata): `bolts` even in [0, hole_count], `nuts` even in
+/// [0, bolts·max_nuts_per_bolt]. The defaults are the RAPID disc's (BoltNutGeometry).
+/// @throws base::InvalidValue naming "bolts" or "nuts", the limit and the rule.
+void requireDiscLoad(int bolts, int nuts, int hole_count = BoltNutGeometry{}.hole_count,
+                     int max_nuts_per_bolt = BoltNutGeometry{}.max_nuts_per_bolt);
+
 /// The inertia a load really adds with its nuts placed as `rapid rig loads` lists them: the nut
 /// pairs spread as evenly as possible over the populated bolt pairs, each bolt's nuts filling the
 /// slots from the head inward. It differs from DiscLoad::added_kgm2 (eq. 2.9's single J_Nut)

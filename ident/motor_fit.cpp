@@ -8,6 +8,7 @@
 
 #include "base/check.h"
 #include "base/error.h"
+#include "base/format.h"
 #include "ident/motor_fit_stages.h"
 
 namespace rapid::ident {
@@ -162,6 +163,18 @@ MotorOwnParameters recoverMotorOwn(const FitReport& fit, const RigCalibration& r
   own.je_kgm2 = {fit.js_kgm2.value - disc, fit.js_kgm2.se};
   // eq. 2.11: c_S = α + β·(J_S − J_E) + c_M, and J_S − J_E is the disc-side inertia.
   own.cm_nm = {fit.cs_nm.value - rig.alpha_nm - rig.beta_per_s2 * disc, fit.cs_nm.se};
+  // The motor's own inertia is what the data must support: the disc's is subtracted exactly, so
+  // a J_E at or below zero (or within its error of it) means the loads or the rig are wrong.
+  if (!(own.je_kgm2.value > own.je_kgm2.se)) {
+    throw IdentificationRefused(
+        "recovered J_E = " + base::shortestDecimal(own.je_kgm2.value) + " ± " +
+        base::shortestDecimal(own.je_kgm2.se) + " (J_S " +
+        base::shortestDecimal(fit.js_kgm2.value) + " minus the disc's " +
+        base::shortestDecimal(disc) + " with " + std::to_string(bolts) + " bolts, " +
+        std::to_string(nuts) +
+        " nuts) is not supported above zero: check the trial's disc_bolts/disc_nuts and the rig "
+        "file");
+  }
   return own;
 }
 

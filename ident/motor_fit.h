@@ -179,6 +179,9 @@ FitReport identifyMotor(const FitInput& input, const FitOptions& options = {});
 /// The same, with the buffers of `workspace` (the result does not depend on its history).
 FitReport identifyMotor(const FitInput& input, const FitOptions& options, FitWorkspace& workspace);
 
+/// J_E and c_M from a sweep fit and the rig (eqs. 2.9, 2.11). Throws std::invalid_argument for a
+/// negative load, IdentificationRefused when J_E is not supported above zero (the loads or the
+/// rig do not belong to the trial).
 MotorOwnParameters recoverMotorOwn(const FitReport& fit, const RigCalibration& rig, int bolts,
                                    int nuts);
 

@@ -1000,6 +1000,62 @@ namespace {
 
 /// What the trial cannot support well, each with its reason (docs/identification.md, "Any
 /// bench"): the numbers are still reported.
+/// "J_S = -0.00049 ± 0.0013": an estimate as the refusals quote it.
+std::string quoted(const char* name, const ParameterEstimate& e) {
+  return std::string(name) + " = " + base::shortestDecimal(e.value) + " ± " +
+         base::shortestDecimal(e.se);
+}
+
+/// Refuses what the data cannot support (issue 17): a model with a non-positive inertia or
+/// viscous friction, a Coulomb friction negative beyond its 95 % interval, a parameter whose
+/// standard error exceeds its magnitude (the data does not even fix its sign), or fewer regression
+/// rows than kMinRowsPerParameter per fitted parameter. A Coulomb friction within its
+/// uncertainty of zero is physical (a nearly frictionless axis) and is not refused.
+void requireSupported(const FitReport& report, const Layout& lay) {
+  const auto parameters = static_cast<std::size_t>(lay.count);
+  if (report.n_rows < kMinRowsPerParameter * parameters) {
+    throw IdentificationRefused(
+        "too few moving samples for " + std::to_string(parameters) +
+        " parameters: " + std::to_string(report.n_used) + " of " + std::to_string(report.n_total) +
+        " samples usable, " + std::to_string(report.n_rows) + " regression rows (need " +
+        std::to_string(kMinRowsPerParameter * parameters) +
+        "); record a longer sweep (a trial cut short by an abort rarely holds enough)");
+  }
+  if (!(report.js_kgm2.value > 0.0)) {
+    throw IdentificationRefused(quoted("identified J_S", report.js_kgm2) +
+                                " is not positive: an inertia cannot be; the trial does not "
+                                "excite the acceleration enough (too short, or the motor barely "
+                                "moved)");
+  }
+  if (!(report.b_nm_s.value > 0.0)) {
+    throw IdentificationRefused(quoted("identified b", report.b_nm_s) +
+                                " is not positive: viscous friction cannot be; the trial does "
+                                "not span enough speeds to separate b from c_S");
+  }
+  if (report.cs_nm.ci95High() < 0.0) {
+    throw IdentificationRefused(quoted("identified c_S", report.cs_nm) +
+                                " is negative beyond its 95 % interval: Coulomb friction cannot "
+                                "be; check the current sensor's offset");
+  }
+  struct Named {
+    const char* name;
+    const ParameterEstimate* e;
+  };
+  const Named sign_fixed[] = {{"r", &report.r_ohm},
+                              {"k", &report.k_nm_per_a},
+                              {"J_S", &report.js_kgm2},
+                              {"b", &report.b_nm_s}};
+  for (const Named& p : sign_fixed) {
+    if (!std::isfinite(p.e->value)) continue;  // not identified (r of a torque-only fit)
+    if (p.e->se > std::abs(p.e->value)) {
+      throw IdentificationRefused(
+          quoted(p.name, *p.e) +
+          ": the standard error exceeds the estimate, so the data does not even fix its sign; "
+          "record a longer sweep, or one with more current and speed");
+    }
+  }
+}
+
 void addWarnings(FitReport& report, const FitOptions& options, const Corrections& fix) {
   char buf[256];
   if (!report.torque_only && fix.current_filter_lag && fix.point_speed && !options.inductance_h) {
@@ -1116,6 +1172,7 @@ FitReport makeReport(const StackedSystem& system, const StackedSolution& solutio
         "sign (positive current must move the axis in the direction of increasing counts)");
   }
 
+  requireSupported(report, lay);
   addWarnings(report, options, fix);
 
   // Metrics in physical units on the rows used (section 4.5). Residual norms of the reduced rows

@@ -65,6 +65,10 @@ namespace stages {
 
 /// Fewer moving rows than this cannot support five parameters with useful standard errors.
 inline constexpr std::size_t kMinRowsPerEquation = 50;
+/// Regression rows (after the row stride) needed per fitted parameter: fewer, and the standard
+/// errors are no longer a fair measure of the spread (issue 17's 2-second aborted trial had 42
+/// rows for 5 parameters).
+inline constexpr std::size_t kMinRowsPerParameter = 10;
 /// Column-scaled condition number above which the excitation is judged insufficient. A section-4.5
 /// sweep gives about 3; a constant-speed run about 3e4 and a slow square wave about 1e4, both with
 /// meaningless J_S, b, c_S (measured with the bench model; see docs/identification.md).

@@ -101,8 +101,10 @@ rapid_test_suite(app_tests
     app/batch_cli_test.cpp
     app/batch_process_test.cpp
     app/batch_summary_test.cpp
+    app/crash_cli_test.cpp
     app/exit_codes_cli_test.cpp
     app/export_header_test.cpp
+    app/hardening_cli_test.cpp
     app/identify_cli_test.cpp
     app/json_cli_test.cpp
     app/mip_sim_output_test.cpp

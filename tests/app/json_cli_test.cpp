@@ -339,7 +339,7 @@ TEST_F(JsonCli, BatchDbAndExportAgreeWithTheirText) {
   EXPECT_EQ(x["selection"], "motor '" + serial + "'");
   EXPECT_EQ(x["out_file"], path("m1.h"));
   EXPECT_EQ(x["serial"], serial);
-  EXPECT_TRUE(x["lot"].is_null());
+  EXPECT_EQ(x["lot"], "J") << "the one lot the motor's trials are in (issue 17)";
   EXPECT_EQ(x["motor"]["schema"], "rapid-motor-params");
   expectClose(x["k_nm_per_a"], numberAfter(plain_export.err, "(k = "), 1e-3, "k");
   EXPECT_TRUE(std::filesystem::exists(path("m1.h")));

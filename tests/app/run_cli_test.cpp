@@ -180,7 +180,7 @@ TEST_F(RunCli, UsageErrors) {
   r = run({"run", "--backend", "labview", "--motor", "m", "--serial", "s", "--bolts", "1"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr("--backend: expected sim, comedi or usb, got \"labview\""));
-  r = run({"run", "--motor", "no-such-motor", "--serial", "s", "--bolts", "1"});
+  r = run({"run", "--motor", "no-such-motor", "--serial", "s", "--bolts", "2"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr("known: "));
   EXPECT_THAT(r.err, HasSubstr("maxon-amax22-64"));

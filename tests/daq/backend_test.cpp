@@ -82,8 +82,10 @@ TEST(ReplayBackend, ReturnsRecordedRowsAndStopsAtTheEnd) {
   TrialMetadata m;
   r.describe(m);
   EXPECT_EQ(m.get("motor"), "M");
-  EXPECT_FALSE(m.get("aborted").has_value()) << "a replay's own outcome decides that";
+  EXPECT_EQ(m.get("aborted"), "old reason") << "a replay of an aborted run is still cut short";
   EXPECT_EQ(m.get("replay_source"), "rec.csv");
+  EXPECT_EQ(m.get("backend"), "replay");
+  EXPECT_FALSE(m.get("source_backend").has_value()) << "the recording named no backend";
 }
 
 }  // namespace

@@ -751,6 +751,16 @@ TEST_F(ComediTest, AReadErrorOrABufferOverflowMidRunAbortsWithTheMotorOff) {
                 std::string(std::strerror(EIO)));
 }
 
+TEST_F(ComediTest, ABoardThatDisappearsMidRunAbortsWithTheMotorOff) {
+  // A USB board unplugged (or a PCI driver unbound) mid-trial: read() fails with ENODEV.
+  realisticPci6221();
+  g_board.read_error_at_scan = 10;
+  g_board.read_errno = ENODEV;
+  expectAbortedWithCommandCancelledFirst(
+      map_, "/dev/comedi0: reading scan 10 of the comedi command failed: " +
+                std::string(std::strerror(ENODEV)));
+}
+
 TEST_F(ComediTest, ShortReadsAreReassembledIntoWholeScans) {
   realisticPci6221();
   g_board.read_chunk = 1;  // one byte per read()

@@ -8,6 +8,7 @@
 #include <bit>
 #include <chrono>
 #include <csignal>
+#include <cstdio>
 #include <filesystem>
 #include <functional>
 #include <optional>
@@ -33,6 +34,7 @@ class FakeBackend final : public Backend {
     return static_cast<std::int64_t>(k);
   };
   std::optional<std::size_t> fail_read_at, fail_write_at, stall_at;
+  std::optional<std::size_t> gone_from;  ///< the device vanished: every read from then on fails
   bool fail_configure = false, fail_start = false, fail_stop = false;
   std::chrono::milliseconds stall_for{80};
   std::filesystem::path watch_out;  ///< the session's final output path
@@ -84,6 +86,7 @@ class FakeBackend final : public Backend {
   Sample read() override {
     const std::size_t k = tick_;
     if (fail_read_at && k == *fail_read_at) throw DeviceError("fake0: read error (EIO)");
+    if (gone_from && k >= *gone_from) throw DeviceError("fake0: No such device (ENODEV)");
     if (std::find(lose_at.begin(), lose_at.end(), k) != lose_at.end()) {
       throw SampleLost("fake0: the frame of tick " + std::to_string(k) + " was lost");
     }
@@ -144,11 +147,15 @@ class SessionTest : public ::testing::Test {
   /// marked aborted with `reason_part`, no temporary left behind.
   Trial expectAbortedCleanly(const SessionReport& r, AbortKind kind,
                              const std::string& reason_part) {
+    return expectAbortedCleanly(fake_, r, kind, reason_part);
+  }
+  Trial expectAbortedCleanly(const FakeBackend& fake, const SessionReport& r, AbortKind kind,
+                             const std::string& reason_part) {
     EXPECT_EQ(r.abort_kind, kind) << r.abort_reason;
     EXPECT_THAT(r.abort_reason, HasSubstr(reason_part));
-    EXPECT_GE(fake_.stops, 1);
-    EXPECT_FALSE(fake_.out_existed_at_first_stop) << "duty 0 must come before the file is closed";
-    EXPECT_DOUBLE_EQ(fake_.duty_now, 0.0);
+    EXPECT_GE(fake.stops, 1);
+    EXPECT_FALSE(fake.out_existed_at_first_stop) << "duty 0 must come before the file is closed";
+    EXPECT_DOUBLE_EQ(fake.duty_now, 0.0);
     EXPECT_FALSE(std::filesystem::exists(dir_ / "trial.csv.partial"));
     EXPECT_FALSE(std::filesystem::exists(dir_ / "trial.csv.tmp"));
     const Trial t = readTrialFile(out_);
@@ -256,6 +263,82 @@ TEST_F(SessionTest, DeviceErrorOnReadMidRun) {
   const SessionReport r = runSession(fake_, ramp(300), userMetadata(), out_, {});
   expectAbortedCleanly(r, AbortKind::kDevice, "device error: fake0: read error (EIO)");
   EXPECT_EQ(r.rows, 120U);
+}
+
+// Every device fault of issue 17 through one contract (expectAbortedCleanly: motor stopped before
+// the file appears, duty 0 now, a valid trial marked aborted with the reason) plus: no duty is
+// written after the faulty tick (duty 0 within one tick) and the rows end at the fault. A new
+// fault is one more row of the table. Prints the tally the README's fault table quotes.
+struct DeviceFaultCase {
+  const char* name;
+  std::function<void(FakeBackend&, SessionOptions&)> inject;
+  AbortKind kind;
+  const char* reason;
+  std::size_t fault_tick;
+};
+
+TEST_F(SessionTest, EveryDeviceFaultStopsTheMotorWithinOneTickAndSavesAnAbortedTrial) {
+  const std::vector<DeviceFaultCase> faults{
+      {"read error", [](FakeBackend& f, SessionOptions&) { f.fail_read_at = 60; },
+       AbortKind::kDevice, "fake0: read error (EIO)", 60},
+      {"device gone",
+       [](FakeBackend& f, SessionOptions&) {
+         f.gone_from = 45;  // unplugged: every read from tick 45 on fails
+       },
+       AbortKind::kDevice, "fake0: No such device (ENODEV)", 45},
+      {"write error", [](FakeBackend& f, SessionOptions&) { f.fail_write_at = 33; },
+       AbortKind::kDevice, "fake0: write error", 33},
+      {"stalled stream",
+       [](FakeBackend& f, SessionOptions& o) {
+         f.stall_at = 70;
+         o.stall_timeout_s = 0.03;
+       },
+       AbortKind::kStall, "data stream stalled: tick 70", 70},
+      {"over-current",
+       [](FakeBackend& f, SessionOptions&) {
+         f.current_a = [](std::size_t k) { return k >= 80 ? 3.2 : 0.2; };
+       },
+       AbortKind::kLimit, "current limit: |3.2| A > 3 A", 80},
+      {"over-speed",
+       [](FakeBackend& f, SessionOptions&) {
+         f.counts = [](std::size_t k) {
+           return static_cast<std::int64_t>(k < 50 ? k : 49 + 2000 * (k - 49));
+         };
+       },
+       AbortKind::kLimit, "speed limit", 50},
+      {"counter near the 64-bit edge",
+       [](FakeBackend& f, SessionOptions&) {
+         // A counter far from zero (what an unwrapped board counter becomes) is no speed.
+         f.counts = [](std::size_t k) {
+           return (std::int64_t{1} << 62) + static_cast<std::int64_t>(k);
+         };
+         f.fail_read_at = 90;
+       },
+       AbortKind::kDevice, "fake0: read error (EIO)", 90},
+  };
+  int tried = 0, survived = 0;
+  for (const DeviceFaultCase& c : faults) {
+    SCOPED_TRACE(c.name);
+    FakeBackend fake;
+    fake.watch_out = out_;
+    std::filesystem::remove(out_);
+    SessionOptions o;
+    c.inject(fake, o);
+    ++tried;
+    const SessionReport r = runSession(fake, ramp(200), userMetadata(), out_, o);
+    const bool limit = c.kind == AbortKind::kLimit;
+    const Trial t = expectAbortedCleanly(fake, r, c.kind, c.reason);
+    // A limit keeps its tripping row (recorded with duty 0); a failed read has no row.
+    EXPECT_EQ(t.size(), c.fault_tick + (limit ? 1U : 0U));
+    EXPECT_LE(fake.written.size(), c.fault_tick) << "no duty after the faulty tick";
+    if (limit) {
+      EXPECT_DOUBLE_EQ(t.duty.back(), 0.0);
+    }
+    survived += ::testing::Test::HasFailure() ? 0 : 1;  // (a failure also fails every later case)
+  }
+  std::printf("fault table: device faults: tried %d, survived %d, lost %d\n", tried, survived,
+              tried - survived);
+  EXPECT_EQ(survived, tried);
 }
 
 TEST_F(SessionTest, DeviceErrorOnWrite) {

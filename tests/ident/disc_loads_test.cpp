@@ -9,6 +9,8 @@
 #include <stdexcept>
 #include <utility>
 
+#include "base/error.h"
+
 namespace rapid::ident {
 namespace {
 
@@ -142,6 +144,31 @@ TEST(DiscLoads, InvalidGeometryIsRefusedWithField) {
     FAIL();
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("bolt_length_m"), std::string::npos) << e.what();
+  }
+}
+
+TEST(DiscLoads, RequireDiscLoadAcceptsExactlyTheEnumeratedLoads) {
+  // The validation and the enumeration are the same rule, checked both ways over a grid wider
+  // than the disc (independent truth: the list `rapid rig loads` prints).
+  std::set<std::pair<int, int>> listed;
+  for (const DiscLoad& l : enumerateDiscLoads(8, 3, 1.0, 0.1)) listed.insert({l.bolts, l.nuts});
+  for (int bolts = -1; bolts <= 10; ++bolts) {
+    for (int nuts = -1; nuts <= 30; ++nuts) {
+      bool ok = true;
+      try {
+        requireDiscLoad(bolts, nuts);
+      } catch (const std::invalid_argument&) {
+        ok = false;
+      }
+      EXPECT_EQ(ok, listed.count({bolts, nuts}) == 1) << bolts << " bolts, " << nuts << " nuts";
+    }
+  }
+  try {
+    requireDiscLoad(4, 13);
+    FAIL();
+  } catch (const base::InvalidValue& e) {
+    EXPECT_EQ(e.field(), "nuts");
+    EXPECT_NE(std::string(e.what()).find("[0, 12]"), std::string::npos) << e.what();
   }
 }
 

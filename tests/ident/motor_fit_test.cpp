@@ -202,6 +202,50 @@ TEST(Refusal, TooShortTrials) {
   EXPECT_THROW(identifyMotor(inputOf(shortened)), IdentificationRefused);
 }
 
+TEST(Refusal, ACutShortSweepIsRefusedOrRightNeverImpossible) {
+  // Issue 17: the first 2 s of a sweep (an aborted run) gave J_S < 0 with exit 0. Every prefix of
+  // a simulated sweep is either refused or identified with J_S and b positive and the truth within
+  // 4 standard errors; the shortest are refused for their row count.
+  const daq::BenchPlantParameters p;
+  const daq::Trial t = simulateSweep(p, 1);
+  int refused_rows = 0, accepted = 0;
+  for (std::size_t rows = 150; rows <= 1200; rows += 50) {
+    daq::Trial prefix;
+    for (std::size_t k = 0; k < rows; ++k) prefix.append(t.sample(k));
+    try {
+      const FitReport r = identifyMotor(inputOf(prefix));
+      ++accepted;
+      EXPECT_GT(r.js_kgm2.value, 0.0) << rows;
+      EXPECT_GT(r.b_nm_s.value, 0.0) << rows;
+      EXPECT_LT(std::abs(r.js_kgm2.value - p.js_kgm2), 4.0 * r.js_kgm2.se) << rows;
+      EXPECT_LT(r.js_kgm2.se, r.js_kgm2.value) << rows;
+    } catch (const IdentificationRefused& e) {
+      const std::string what = e.what();
+      if (what.find("too few moving samples for") != std::string::npos) ++refused_rows;
+    }
+  }
+  EXPECT_GT(refused_rows, 0);
+  EXPECT_GT(accepted, 0) << "a long enough prefix is identified";
+}
+
+TEST(Refusal, ANegativeRecoveredMotorInertiaIsRefused) {
+  // A rig whose disc is heavier than the whole J_S (wrong loads in the metadata): J_E < 0.
+  const daq::BenchPlantParameters p;
+  const FitReport fit = identifyMotor(inputOf(simulateSweep(p, 2)));
+  RigCalibration rig;
+  rig.jb_kgm2 = 2.0 * p.js_kgm2;
+  rig.jbolt_kgm2 = 1e-6;
+  rig.jnut_kgm2 = 1e-7;
+  try {
+    (void)recoverMotorOwn(fit, rig, 2, 0);
+    FAIL() << "expected a refusal";
+  } catch (const IdentificationRefused& e) {
+    EXPECT_NE(std::string(e.what()).find("recovered J_E"), std::string::npos) << e.what();
+  }
+  rig.jb_kgm2 = 0.1 * p.js_kgm2;
+  EXPECT_GT(recoverMotorOwn(fit, rig, 2, 0).je_kgm2.value, 0.0);
+}
+
 TEST(FitOptions, ValidateNamesFieldValueAndConstraint) {
   FitOptions o;
   o.smoothing_window_samples = 20;
