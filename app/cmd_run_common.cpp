@@ -149,9 +149,17 @@ daq::SessionReport runTrialSession(daq::Backend& backend, std::span<const double
     throw InvalidInput(std::string("trial header: ") + e.what());
   } catch (const std::runtime_error& e) {
     // The output could not be created, or an aborted run could not be saved; runSession has
-    // stopped the backend before it lets anything escape from the loop.
+    // stopped the backend before it lets anything escape from the loop. Say where the rows are.
     progress.end();
-    throw InvalidInput(std::string("trial file: ") + e.what());
+    std::filesystem::path partial = out;
+    partial += ".partial";
+    std::error_code ec;
+    const std::string where =
+        std::filesystem::exists(partial, ec) && std::filesystem::file_size(partial, ec) > 0
+            ? "; the motor is stopped and the rows recorded so far are in " + partial.string() +
+                  " (rapid replay --recover " + partial.string() + " --out FILE)"
+            : "";
+    throw InvalidInput(std::string("trial file: ") + e.what() + where);
   }
 }
 

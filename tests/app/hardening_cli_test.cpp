@@ -6,6 +6,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include <sys/resource.h>
+
+#include <csignal>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -126,6 +129,29 @@ TEST(Hardening, AnExistingTrialIsOverwrittenOnlyWithForce) {
   EXPECT_EQ(readText(out), before);
   EXPECT_EQ(runRapid(simRun(out, {"--seed", "2", "--force"}), dir.path()).exit_code, 0);
   EXPECT_NE(readText(out), before);
+}
+
+TEST(Hardening, AWriteThatFailsMidRunSaysWhereTheRowsAre) {
+  // A file-size limit (inherited by the child; SIGXFSZ ignored, so write() fails with EFBIG)
+  // stands for a disk that fills up mid-run.
+  TempDir dir("hard-full");
+  const auto out = dir / "t.csv";
+  rlimit old_limit{};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old_limit), 0);
+  rlimit small = old_limit;
+  small.rlim_cur = 40000;
+  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  const RunResult r = runRapid(simRun(out, {"--duration", "60"}), dir.path());
+  ::setrlimit(RLIMIT_FSIZE, &old_limit);
+  std::signal(SIGXFSZ, old_handler);
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  const auto partial = dir / "t.csv.partial";
+  EXPECT_THAT(r.err, HasSubstr("the rows recorded so far are in " + partial.string()));
+  const RunResult rec = runRapid(
+      {"replay", "--recover", partial.string(), "--out", (dir / "r.csv").string()}, dir.path());
+  ASSERT_EQ(rec.exit_code, 0) << rec.err;
+  EXPECT_GT(daq::readTrialFile(dir / "r.csv").size(), 100U);
 }
 
 TEST(Hardening, AClippedSweepRunsOnlyWhenAskedAndSaysSoInTheTrial) {
