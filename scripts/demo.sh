@@ -8,4 +8,4 @@ scripts/install-deps.sh
 scripts/build.sh
 mkdir -p out
 exec build/app/rapid run --backend sim --motor maxon-amax22-64 --serial DEMO-001 \
-  --bolts 4 --nuts 0 --out out/demo-trial.csv
+  --bolts 4 --nuts 0 --out out/demo-trial.csv --force
