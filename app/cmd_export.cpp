@@ -247,7 +247,7 @@ void exportMotor(const ExportOptions& o) {
   }
   std::fprintf(stderr, "rapid export: %s %s -> %s (k = %.4g N*m/A at the output shaft%s)\n",
                motor.model.c_str(), motor.serial.empty() ? motor.lot.c_str() : motor.serial.c_str(),
-               o.out.c_str(), motor.k_nm_per_a.value,
+               o.out == "-" ? "stdout" : o.out.c_str(), motor.k_nm_per_a.value,
                motor.gear_ratio ? ", gear ratio known" : ", gear ratio unknown");
 }
 
