@@ -3,6 +3,7 @@
 find_package(Qt6 6.2 REQUIRED COMPONENTS Core)
 rapid_library(rapid_app
   SOURCES
+    bench_store.cpp
     cli.cpp
     cli_json.cpp
     cmd_batch.cpp
@@ -12,6 +13,7 @@ rapid_library(rapid_app
     cmd_export.cpp
     cmd_identify.cpp
     cmd_replay.cpp
+    cmd_report.cpp
     cmd_rig.cpp
     cmd_robot.cpp
     cmd_run.cpp
@@ -29,6 +31,7 @@ rapid_library(rapid_app
     robot_output.cpp
     skysweeper_output.cpp
   HEADERS
+    bench_store.h
     cli.h
     cli_json.h
     cmd_run_common.h
@@ -44,7 +47,8 @@ rapid_library(rapid_app
   NOT_BUILT
     main.cpp  # the `rapid` executable below
 )
-target_link_libraries(rapid_app PUBLIC rapid_daq rapid_ident rapid_robots rapid_store Qt6::Core)
+target_link_libraries(rapid_app PUBLIC rapid_daq rapid_ident rapid_robots rapid_store rapid_plot
+                                        Qt6::Core)
 target_compile_definitions(rapid_app PUBLIC RAPID_VERSION="${PROJECT_VERSION}")
 
 # The data directory, relative to the executable (app/data_dir.h): bindir -> datadir/rapid of the

@@ -8,13 +8,16 @@
 #include <optional>
 #include <string>
 
+#include "app/bench_store.h"
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/cmd_run_common.h"
 #include "app/rig_file.h"
+#include "base/file.h"
 #include "daq/backend_replay.h"
 #include "daq/session.h"
 #include "daq/trial_file.h"
+#include "store/store.h"
 
 namespace rapid::app {
 
@@ -26,6 +29,8 @@ constexpr const char* kReplayDescription =
     "the row.\n\n"
     "  rapid replay trial.csv [--out replayed.csv] [--realtime] [--no-identify] [--rig RIG]\n"
     "  rapid replay --recover run.csv.partial     (after a crash: writes run.csv)\n\n"
+    "The replayed trial and its identification are stored in the rapid store (--db PATH,\n"
+    "else $XDG_DATA_HOME/rapid/rapid.db) unless --no-store; not with --recover.\n"
     "--json prints the summary as one object (schema rapid-replay, or rapid-replay-recover;\n"
     "docs/cli-json.md).";
 
@@ -37,6 +42,8 @@ struct ReplayOptions {
   std::string rig_path;  ///< empty: no J_E, c_M
   bool recover = false;
   bool json = false;
+  StoreSelection store;
+  bool force = false;  ///< overwrite an existing --out
 };
 
 /// nullopt after --help. @throws UsageError.
@@ -55,7 +62,11 @@ std::optional<ReplayOptions> parseReplay(const QStringList& args) {
       "TRIAL is a crashed run's <out>.partial: write the recovered trial (torn last "
       "row dropped, marked aborted) to <out> or --out, and stop");
   const QCommandLineOption json_opt("json", "print the summary as JSON");
-  parser.addOptions({out_opt, realtime_opt, no_identify_opt, rig_opt, recover_opt, json_opt});
+  const QCommandLineOption force_opt("force", "overwrite the output trial if it exists");
+  parser.addOptions(
+      {out_opt, realtime_opt, no_identify_opt, rig_opt, recover_opt, json_opt, force_opt});
+  const StoreOptionSet store_opts;
+  store_opts.addTo(parser);
   if (!parseOrHelp(parser, args, "replay")) return std::nullopt;
   const QStringList pos = parser.positionalArguments();
   if (pos.size() != 1) {
@@ -69,6 +80,8 @@ std::optional<ReplayOptions> parseReplay(const QStringList& args) {
   o.rig_path = textValue(parser, rig_opt);
   o.recover = parser.isSet(recover_opt);
   o.json = parser.isSet(json_opt);
+  o.store = storeSelection(parser, store_opts);
+  o.force = parser.isSet(force_opt);
   if (o.recover) {
     if (o.out.empty()) {
       if (o.input.extension() != ".partial") {
@@ -113,9 +126,17 @@ void recover(const ReplayOptions& o) {
 
 void replay(const ReplayOptions& o) {
   daq::Trial trial = daq::readTrialFile(o.input);
+  // The recording's own bytes, so the replayed trial names exactly what it came from.
+  daq::TrialMetadata metadata;
+  std::string source_bytes;
+  base::readFile(o.input, source_bytes);
+  metadata.set("replay_source_sha256", store::sha256Hex(source_bytes));
   std::optional<ident::RigCalibration> rig;
   if (!o.rig_path.empty()) rig = readRigFile(o.rig_path);
-  requireWritableTrialOutput(o.out);
+  requireWritableTrialOutput(o.out, o.force);
+  std::optional<BenchStore> bench = openBenchStore(o.store);
+  RigUse rig_use;
+  if (bench && rig) rig_use.record = readingInput([&] { return readRigRecord(o.rig_path); });
   const std::vector<double> duties = trial.duty;
   daq::SessionOptions so;
   so.sample_rate_hz = readingInput([&] { return trial.metadata.sampleRateHz(); }, o.input.string());
@@ -127,11 +148,14 @@ void replay(const ReplayOptions& o) {
   so.stop_request = stop_guard.flag();
   ProgressLine progress("rapid replay");
   daq::ReplayBackend backend(std::move(trial), o.input.string());
-  const daq::SessionReport report = runTrialSession(backend, duties, {}, o.out, so, progress);
+  const daq::SessionReport report =
+      runTrialSession(backend, duties, std::move(metadata), o.out, so, progress);
 
   RunFinish finish;
   finish.identify = o.identify;
   finish.rig = rig ? &*rig : nullptr;
+  finish.store = bench ? &*bench : nullptr;
+  finish.rig_use = std::move(rig_use);
   finish.json = o.json;
   finish.document = jsonDocument("replay");
   finish.document["source"] = o.input.string();

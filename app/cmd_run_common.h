@@ -9,6 +9,7 @@
 #include <span>
 #include <string>
 
+#include "app/bench_store.h"
 #include "app/cli_json.h"
 #include "daq/backend_usb.h"
 #include "daq/bench_model.h"
@@ -60,8 +61,9 @@ class ProgressLine {
 };
 
 /// @throws InvalidInput before anything moves if `out` cannot be a new trial file here: it is a
-/// directory, or its directory does not exist or is not writable.
-void requireWritableTrialOutput(const std::filesystem::path& out);
+/// directory, its directory does not exist or is not writable, or it exists and `force` is not
+/// set (a trial is never overwritten by accident).
+void requireWritableTrialOutput(const std::filesystem::path& out, bool force);
 
 /// daq::runSession with its failures before the motor moves as CLI errors: a refused sequence
 /// is a UsageError, a device that cannot start a DeviceFault, an output that cannot be written
@@ -75,12 +77,17 @@ daq::SessionReport runTrialSession(daq::Backend& backend, std::span<const double
 struct RunFinish {
   bool identify = true;
   const ident::RigCalibration* rig = nullptr;  ///< with one, also J_E and c_M
+  /// Where the trial and its identification are kept (nullptr: --no-store), and the record of
+  /// the calibration `rig` came from.
+  BenchStore* store = nullptr;
+  RigUse rig_use;
   /// Print `document` (see docs/cli-json.md) instead of the text summary.
   bool json = false;
   Json document;  ///< jsonDocument("run") plus the command's own keys
 };
 
-/// Prints the run summary (stdout) and identifies a completed trial.
+/// Prints the run summary (stdout), identifies a completed trial and stores it with its
+/// identification (an aborted run or a refused fit without one; "stored" in the JSON).
 /// @throws RunAborted / DeviceFault for an aborted run (after its JSON, with --json), Refused or
 ///         InvalidInput when the saved trial cannot be identified (the message says where it is).
 void finishRun(const daq::SessionReport& report, RunFinish finish);

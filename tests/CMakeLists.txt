@@ -1,6 +1,10 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# Commands that store by default (run, replay, identify, spindown) must never write into the
+# user's own store from a test: every test sees this XDG_DATA_HOME, in the build tree.
+set(RAPID_TEST_XDG_DATA_HOME ${CMAKE_BINARY_DIR}/test-xdg-data)
+
 # rapid_test_suite(<name> LIBS <target>... SOURCES <dir>/<x>_test.cpp... [NOT_BUILT ...]): one
 # GoogleTest executable per source folder, from an explicit list (one file per line, sorted).
 # Every <dir>/*_test.cpp must be listed, in SOURCES or (switched off in this configuration) in
@@ -19,7 +23,8 @@ function(rapid_test_suite name)
   target_compile_definitions(${name} PRIVATE RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                              RAPID_BINARY="$<TARGET_FILE:rapid>")
   rapid_target_defaults(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label}
+                       ENVIRONMENT_MODIFICATION "XDG_DATA_HOME=set:${RAPID_TEST_XDG_DATA_HOME}")
 endfunction()
 
 rapid_test_suite(base_tests
@@ -89,9 +94,15 @@ rapid_test_suite(robots_tests
     robots/switchbot_test.cpp
     robots/switched_test.cpp
 )
+rapid_test_suite(plot_tests
+  LIBS rapid_plot
+  SOURCES
+    plot/svg_test.cpp
+)
 rapid_test_suite(store_tests
   LIBS rapid_store SQLiteCpp
   SOURCES
+    store/bench_record_test.cpp
     store/sqlite_store_test.cpp
 )
 target_compile_definitions(store_tests PRIVATE RAPID_VERSION="${PROJECT_VERSION}")
@@ -101,8 +112,11 @@ rapid_test_suite(app_tests
     app/batch_cli_test.cpp
     app/batch_process_test.cpp
     app/batch_summary_test.cpp
+    app/bench_record_cli_test.cpp
+    app/crash_cli_test.cpp
     app/exit_codes_cli_test.cpp
     app/export_header_test.cpp
+    app/hardening_cli_test.cpp
     app/identify_cli_test.cpp
     app/json_cli_test.cpp
     app/mip_sim_output_test.cpp
@@ -120,6 +134,15 @@ set_source_files_properties(app/run_cli_test.cpp PROPERTIES COMPILE_DEFINITIONS
 foreach(suite daq_tests ident_tests robots_tests store_tests app_tests)
   add_dependencies(${suite} rapid)
 endforeach()
+
+# rapid report's pages (trial, refused trial, spin-down, lot) in headless Debian Chromium: the DOM
+# and a screenshot of each, and the size of a 600,000-row trial's report (label report).
+# Debian's own python3, the one python3-pil is installed for (not a python3 earlier on PATH).
+add_test(NAME report.browser
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/report/browser_test.py
+                 $<TARGET_FILE:rapid> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/report-browser)
+set_tests_properties(report.browser PROPERTIES LABELS report TIMEOUT 600
+                     ENVIRONMENT_MODIFICATION "XDG_DATA_HOME=set:${RAPID_TEST_XDG_DATA_HOME}")
 
 # The USB bench firmware in simavr with the simulated bench in the loop (label hil).
 add_subdirectory(hil)

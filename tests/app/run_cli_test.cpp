@@ -135,10 +135,15 @@ TEST_F(RunCli, SimRunWritesIdentifiesAndReplayAgrees) {
       run({"replay", (dir_ / "t.csv").string(), "--out", (dir_ / "r.csv").string(), "--rig", rig});
   ASSERT_EQ(rp.exit_code, 0) << rp.err;
   // Replay equivalence: identical rows, identical identification (the report after its first
-  // line, which names the file).
+  // line, which names the file, up to the line naming the stored ids, which differ).
   const std::string a = readWhole(dir_ / "t.csv"), b = readWhole(dir_ / "r.csv");
   EXPECT_EQ(a.substr(a.find("time_s,")), b.substr(b.find("time_s,")));
-  EXPECT_EQ(afterFirstLine(afterFirstLine(r.out)), afterFirstLine(afterFirstLine(rp.out)));
+  const auto identification = [](const std::string& out) {
+    const std::string s = afterFirstLine(afterFirstLine(out));
+    return s.substr(0, s.find("stored in "));
+  };
+  EXPECT_EQ(identification(r.out), identification(rp.out));
+  EXPECT_NE(r.out.find("stored in "), std::string::npos);
 }
 
 TEST_F(RunCli, CurrentLimitAbortsWithASavedTrial) {
@@ -180,7 +185,7 @@ TEST_F(RunCli, UsageErrors) {
   r = run({"run", "--backend", "labview", "--motor", "m", "--serial", "s", "--bolts", "1"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr("--backend: expected sim, comedi or usb, got \"labview\""));
-  r = run({"run", "--motor", "no-such-motor", "--serial", "s", "--bolts", "1"});
+  r = run({"run", "--motor", "no-such-motor", "--serial", "s", "--bolts", "2"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr("known: "));
   EXPECT_THAT(r.err, HasSubstr("maxon-amax22-64"));
@@ -219,8 +224,11 @@ TEST_F(RunCli, DevicesSaysPlainlyWhenThereAreNone) {
 #endif
   EXPECT_THAT(r.out, HasSubstr("USB"));
   const Result bad = run({"devices", "--channel-map", (dir_ / "missing.json").string()});
-  EXPECT_EQ(bad.exit_code, 3);
+  // Neither a file nor a shipped name: a usage error that lists the names it knows.
+  EXPECT_EQ(bad.exit_code, 2);
   EXPECT_THAT(bad.err, HasSubstr("missing.json"));
+  EXPECT_THAT(bad.err, HasSubstr("(known: "));
+  EXPECT_THAT(bad.err, HasSubstr("ni-pci-6221"));
   // A shipped channel map by name: read and checked against (here no) boards.
   const Result named = run({"devices", "--dev-dir", dir_.string(), "--channel-map", "ni-pci-6221"});
   EXPECT_EQ(named.exit_code, 0) << named.err;
