@@ -25,17 +25,24 @@ Eigen::MatrixXd solveSpd(const Eigen::MatrixXd& m, const Eigen::MatrixXd& rhs, c
 }  // namespace
 
 LagrangianSystem::LagrangianSystem(int dof, std::vector<BodySpec> bodies, double gravity_mps2,
-                                   GeometryD g0, Geometry1 g1, Geometry2 g2)
+                                   PoseFunction<double> g0, PoseFunction<DualJ> gj,
+                                   PoseFunction<Dual2> g2)
     : dof_(dof),
       bodies_(std::move(bodies)),
       gravity_mps2_(gravity_mps2),
       geometry_d_(std::move(g0)),
-      geometry_1_(std::move(g1)),
+      geometry_j_(std::move(gj)),
       geometry_2_(std::move(g2)) {
-  if (dof_ < 1) {
-    throw std::invalid_argument("LagrangianSystem: dof expected >= 1, got " + std::to_string(dof_));
+  if (dof_ < 1 || dof_ > kMaxDof) {
+    throw std::invalid_argument("LagrangianSystem: dof expected in [1, " + std::to_string(kMaxDof) +
+                                "], got " + std::to_string(dof_));
   }
   if (bodies_.empty()) throw std::invalid_argument("LagrangianSystem: no bodies declared");
+  if (bodies_.size() > kMaxBodies) {
+    throw std::invalid_argument("LagrangianSystem: " + std::to_string(bodies_.size()) +
+                                " bodies declared, at most " + std::to_string(kMaxBodies) +
+                                " are supported");
+  }
   for (const auto& b : bodies_) {
     if (b.mass_kg < 0.0 || b.inertia_kgm2 < 0.0) {
       throw std::invalid_argument(
@@ -43,15 +50,16 @@ LagrangianSystem::LagrangianSystem(int dof, std::vector<BodySpec> bodies, double
           std::to_string(b.mass_kg) + " kg, " + std::to_string(b.inertia_kgm2) + " kg*m^2");
     }
   }
-  const auto poses0 = geometry_d_(Eigen::VectorXd::Zero(dof_));
-  if (poses0.size() != bodies_.size()) {
+  PoseList<double> poses0;
+  geometry_d_(DofVector::Zero(dof_), poses0);
+  if (poses0.count != bodies_.size()) {
     throw std::invalid_argument("LagrangianSystem: geometry returns " +
-                                std::to_string(poses0.size()) + " poses, expected " +
+                                std::to_string(poses0.count) + " poses, expected " +
                                 std::to_string(bodies_.size()) + " (one per body)");
   }
 }
 
-void LagrangianSystem::checkSize(const Eigen::VectorXd& v, const char* what) const {
+void LagrangianSystem::checkSize(const VectorView& v, const char* what) const {
   if (v.size() != dof_) throw std::invalid_argument(sizeMessage(what, v.size(), dof_));
 }
 
@@ -93,27 +101,9 @@ Eigen::MatrixXd LagrangianSystem::motorDampingJacobian() const {
 
 std::vector<PlanarPose<double>> LagrangianSystem::poses(const Eigen::VectorXd& q) const {
   checkSize(q, "q");
-  return geometry_d_(q);
-}
-
-LagrangianSystem::Kinematics LagrangianSystem::jacobians(const Eigen::VectorXd& q) const {
-  checkSize(q, "q");
-  Kinematics k;
-  k.jacobians.resize(bodies_.size());
-  for (auto& j : k.jacobians) j.setZero(3, dof_);
-  VecX<Dual1> qd(dof_);
-  for (int j = 0; j < dof_; ++j) {
-    for (int i = 0; i < dof_; ++i) {
-      qd(i) = Dual1(q(i), Eigen::Matrix<double, 1, 1>(i == j ? 1.0 : 0.0));
-    }
-    const auto p = geometry_1_(qd);
-    for (std::size_t b = 0; b < bodies_.size(); ++b) {
-      k.jacobians[b](0, j) = p[b].x_m.derivatives()(0);
-      k.jacobians[b](1, j) = p[b].y_m.derivatives()(0);
-      k.jacobians[b](2, j) = p[b].angle_rad.derivatives()(0);
-    }
-  }
-  return k;
+  PoseList<double> p;
+  geometry_d_(q, p);
+  return {p.pose.begin(), p.pose.begin() + static_cast<std::ptrdiff_t>(p.count)};
 }
 
 std::vector<Eigen::Matrix3d> LagrangianSystem::directional(const Eigen::VectorXd& q,
@@ -125,71 +115,64 @@ std::vector<Eigen::Matrix3d> LagrangianSystem::directional(const Eigen::VectorXd
     const Dual1 outer_d(v(i), Eigen::Matrix<double, 1, 1>(0.0));
     qs(i) = Dual2(inner, Eigen::Matrix<Dual1, 1, 1>(outer_d));
   }
-  const auto p = geometry_2_(qs);
+  PoseList<Dual2> p;
+  geometry_2_(qs, p);
   std::vector<Eigen::Matrix3d> out(bodies_.size());
   for (std::size_t b = 0; b < bodies_.size(); ++b) {
-    const Dual2* c[3] = {&p[b].x_m, &p[b].y_m, &p[b].angle_rad};
+    const Dual2* c[3] = {&p.pose[b].x_m, &p.pose[b].y_m, &p.pose[b].angle_rad};
     for (int r = 0; r < 3; ++r) {
       out[b](r, 0) = c[r]->value().value();
       out[b](r, 1) = c[r]->value().derivatives()(0);
-      out[b](r, 2) = c[r]->derivatives()(0).derivatives()(0);
+      out[b](r, 2) = c[r]->derivatives().size() > 0 ? c[r]->derivatives()(0).derivatives()(0) : 0.0;
     }
   }
   return out;
 }
 
-Eigen::MatrixXd LagrangianSystem::massMatrix(const Eigen::VectorXd& q) const {
-  const auto k = jacobians(q);
-  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(dof_, dof_);
-  for (std::size_t b = 0; b < bodies_.size(); ++b) {
-    const auto& j = k.jacobians[b];
-    m.noalias() += bodies_[b].mass_kg * j.topRows<2>().transpose() * j.topRows<2>();
-    m.noalias() += bodies_[b].inertia_kgm2 * j.row(2).transpose() * j.row(2);
+void LagrangianSystem::massAndBias(const VectorView& q, const VectorView& qd, DofMatrix& m,
+                                   DofVector& f) const {
+  checkSize(q, "q");
+  checkSize(qd, "qd");
+  if (compiled_) {
+    compiled_(q, qd, m, f);
+    return;
   }
+  VecX<DualJ> qj(dof_);
+  seedDuals<DualJ>(q, qd, qj);
+  PoseList<DualJ> p;
+  geometry_j_(qj, p);
+  accumulateMassAndBias(p.pose.data(), bodies_, gravity_mps2_, qd, m, f);
+}
+
+void LagrangianSystem::massAndBias(const VectorView& q, const VectorView& qd, Eigen::MatrixXd& m,
+                                   Eigen::VectorXd& f) const {
+  DofMatrix mf;
+  DofVector ff;
+  massAndBias(q, qd, mf, ff);
+  m = mf;
+  f = ff;
+}
+
+Eigen::MatrixXd LagrangianSystem::massMatrix(const Eigen::VectorXd& q) const {
+  DofMatrix m;
+  DofVector f;
+  massAndBias(q, DofVector::Zero(dof_), m, f);
   return m;
 }
 
 Eigen::VectorXd LagrangianSystem::gravityForces(const Eigen::VectorXd& q) const {
-  const auto k = jacobians(q);
-  Eigen::VectorXd g = Eigen::VectorXd::Zero(dof_);
-  for (std::size_t b = 0; b < bodies_.size(); ++b) {
-    g += bodies_[b].mass_kg * gravity_mps2_ * k.jacobians[b].row(1).transpose();  // ∂(m g y)/∂q
-  }
-  return g;
+  DofMatrix m;
+  DofVector f;
+  massAndBias(q, DofVector::Zero(dof_), m, f);  // at rest F is ∂V/∂q alone
+  return f;
 }
 
 Eigen::VectorXd LagrangianSystem::biasForces(const Eigen::VectorXd& q,
                                              const Eigen::VectorXd& qd) const {
-  checkSize(qd, "qd");
-  const auto k = jacobians(q);
-  const auto d = directional(q, qd);
-  Eigen::VectorXd f = Eigen::VectorXd::Zero(dof_);
-  for (std::size_t b = 0; b < bodies_.size(); ++b) {
-    const auto& j = k.jacobians[b];
-    const Eigen::Vector3d jdot_qd = d[b].col(2);  // J̇ q̇ for x, y, angle
-    f += bodies_[b].mass_kg * j.topRows<2>().transpose() * jdot_qd.head<2>();
-    f += bodies_[b].inertia_kgm2 * j.row(2).transpose() * jdot_qd(2);
-    f += bodies_[b].mass_kg * gravity_mps2_ * j.row(1).transpose();
-  }
+  DofMatrix m;
+  DofVector f;
+  massAndBias(q, qd, m, f);
   return f;
-}
-
-void LagrangianSystem::massAndBias(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
-                                   Eigen::MatrixXd& m, Eigen::VectorXd& f) const {
-  checkSize(qd, "qd");
-  const auto k = jacobians(q);
-  const auto d = directional(q, qd);
-  m.setZero(dof_, dof_);
-  f.setZero(dof_);
-  for (std::size_t b = 0; b < bodies_.size(); ++b) {
-    const auto& j = k.jacobians[b];
-    const double mass = bodies_[b].mass_kg, inertia = bodies_[b].inertia_kgm2;
-    m.noalias() += mass * j.topRows<2>().transpose() * j.topRows<2>();
-    m.noalias() += inertia * j.row(2).transpose() * j.row(2);
-    f.noalias() += mass * j.topRows<2>().transpose() * d[b].col(2).head<2>();
-    f.noalias() += inertia * d[b](2, 2) * j.row(2).transpose();
-    f.noalias() += mass * gravity_mps2_ * j.row(1).transpose();
-  }
 }
 
 Eigen::MatrixXd LagrangianSystem::potentialHessian(const Eigen::VectorXd& q) const {
@@ -252,13 +235,27 @@ Eigen::VectorXd LagrangianSystem::generalizedForces(const Eigen::VectorXd& q,
                                                     const Eigen::VectorXd& qd,
                                                     const Eigen::VectorXd& u,
                                                     bool with_coulomb) const {
-  Eigen::VectorXd f = inputMatrix() * motorTorques(qd, u, with_coulomb);
+  DofVector f;
+  generalizedForces(q, qd, u, with_coulomb, f);
+  return f;
+}
+
+void LagrangianSystem::generalizedForces(const VectorView& q, const VectorView& qd,
+                                         const VectorView& u, bool with_coulomb,
+                                         DofVector& out) const {
+  checkSize(qd, "qd");
+  if (u.size() != inputCount())
+    throw std::invalid_argument(sizeMessage("u", u.size(), inputCount()));
+  out.setZero(dof_);
+  for (int k = 0; k < inputCount(); ++k) {  // B τ, eq. 2.18
+    const auto& m = motors_[static_cast<std::size_t>(k)];
+    out += m.motor.torqueNm(u(k), m.relative_velocity.dot(qd), with_coulomb) * m.input_column;
+  }
   if (dissipation_) {
     const Eigen::VectorXd d = dissipation_(q, qd);
     if (d.size() != dof_) throw std::runtime_error(sizeMessage("dissipation", d.size(), dof_));
-    f += d;
+    out += d;
   }
-  return f;
 }
 
 Eigen::VectorXd LagrangianSystem::accelerations(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
@@ -316,11 +313,9 @@ Eigen::VectorXd udwadiaKalabaAccelerations(const LagrangianSystem& system,
 
 ReducedSystem::ReducedSystem(const LagrangianSystem& system, NullSpaceConstraint constraint,
                              std::vector<int> reduced_indices, Eigen::VectorXd q0)
-    : system_(&system),
-      constraint_(std::move(constraint)),
-      indices_(std::move(reduced_indices)),
-      q0_(std::move(q0)) {
-  system.checkSize(q0_, "q0");
+    : system_(&system), constraint_(std::move(constraint)), indices_(std::move(reduced_indices)) {
+  system.checkSize(q0, "q0");
+  q0_ = q0;
   const Eigen::MatrixXd& s = constraint_.basis();
   if (s.rows() != system.dof()) {
     throw std::invalid_argument(sizeMessage("constraint columns", s.rows(), system.dof()));
@@ -368,22 +363,62 @@ Eigen::MatrixXd ReducedSystem::reducedMassMatrix(const Eigen::VectorXd& qr) cons
 Eigen::VectorXd ReducedSystem::stateDerivative(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
                                                const Eigen::VectorXd* external,
                                                bool with_coulomb) const {
+  Eigen::VectorXd xd(x.size());
+  stateDerivative(x, u, external != nullptr ? VectorView(*external) : VectorView(DofVector()),
+                  with_coulomb, xd);
+  return xd;
+}
+
+void ReducedSystem::stateDerivative(const VectorView& x, const VectorView& u,
+                                    const VectorView& external, bool with_coulomb,
+                                    Eigen::Ref<Eigen::VectorXd> xd) const {
   const Eigen::Index nr = reducedDof();
   if (x.size() != 2 * nr) throw std::invalid_argument(sizeMessage("x", x.size(), 2 * nr));
-  const Eigen::VectorXd q = fullPositions(x.head(nr));
-  const Eigen::VectorXd qd = fullVelocities(x.tail(nr));
-  Eigen::VectorXd rhs =
-      system_->generalizedForces(q, qd, u, with_coulomb) - system_->biasForces(q, qd);
-  if (external != nullptr) {
-    system_->checkSize(*external, "external force");
-    rhs += *external;
+  if (xd.size() != 2 * nr) throw std::invalid_argument(sizeMessage("xd", xd.size(), 2 * nr));
+  if (external.size() > 0) system_->checkSize(external, "external force");
+  // The MIP's sizes (section 3.1: q = (γ, x, φ, θ), q_r = (φ, θ)) get fixed-size algebra.
+  if (system_->dof() == 4 && nr == 2) {
+    stateDerivativeSized<4, 2>(x, u, external, with_coulomb, xd);
+  } else {
+    stateDerivativeSized<Eigen::Dynamic, Eigen::Dynamic>(x, u, external, with_coulomb, xd);
   }
+}
+
+template <int N, int NR>
+void ReducedSystem::stateDerivativeSized(const VectorView& x, const VectorView& u,
+                                         const VectorView& external, bool with_coulomb,
+                                         Eigen::Ref<Eigen::VectorXd> xd) const {
+  constexpr int kMaxN = N == Eigen::Dynamic ? kMaxDof : N;
+  constexpr int kMaxNr = NR == Eigen::Dynamic ? kMaxDof : NR;
+  using VecN = Eigen::Matrix<double, N, 1, 0, kMaxN, 1>;
+  using VecNr = Eigen::Matrix<double, NR, 1, 0, kMaxNr, 1>;
+  using MatN = Eigen::Matrix<double, N, N, 0, kMaxN, kMaxN>;
+  using MatNr = Eigen::Matrix<double, NR, NR, 0, kMaxNr, kMaxNr>;
+  using MatT = Eigen::Matrix<double, N, NR, 0, kMaxN, kMaxNr>;
+  const Eigen::Index nr = reducedDof();
+  const MatT t = t_;
+  const VecNr dqr = x.head(nr) - qr0_;
+  const VecNr qrd = x.tail(nr);
+  const VecN q = q0_ + t * dqr;
+  const VecN qd = t * qrd;
+  DofMatrix m_full;
+  DofVector bias, forces;
+  system_->massAndBias(q, qd, m_full, bias);
+  system_->generalizedForces(q, qd, u, with_coulomb, forces);
+  VecN rhs = forces - bias;
+  if (external.size() > 0) rhs += external;
   // With q̇ = T q̇_r, [TᵀMT]⁻¹Tᵀ equals S_r[SᵀMS]⁻¹Sᵀ of eq. 2.19 (T = S·S_r⁻¹).
-  Eigen::VectorXd xd(2 * nr);
-  xd.head(nr) = x.tail(nr);
-  xd.tail(nr) =
-      solveSpd(t_.transpose() * system_->massMatrix(q) * t_, t_.transpose() * rhs, "T^T M T");
-  return xd;
+  const MatN m = m_full;
+  const MatNr mr = t.transpose() * m * t;
+  const Eigen::LLT<MatNr> llt(mr);
+  if (llt.info() != Eigen::Success) {
+    throw std::runtime_error(
+        "T^T M T is not positive definite (a body without mass or inertia on a free "
+        "coordinate?)");
+  }
+  const VecNr rhs_r = t.transpose() * rhs;
+  xd.head(nr) = qrd;
+  xd.tail(nr) = llt.solve(rhs_r);
 }
 
 Equilibrium ReducedSystem::equilibriumInput(const Eigen::VectorXd& qr) const {

@@ -1,5 +1,6 @@
 #include "robots/mip.h"
 
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <vector>
@@ -115,16 +116,17 @@ MipModel::MipModel(MipParameters parameters) : p_(std::move(parameters)) {
     const S& x = q(1);
     const S& phi = q(2);
     const S& theta = q(3);
-    std::vector<PlanarPose<S>> poses(3);
-    poses[0] = {x, S(r), phi};                                     // wheels
-    poses[1] = {x - lc * sin(theta), r + lc * cos(theta), theta};  // chassis
-    poses[2] = {x, S(r), gamma - theta};                           // rotors, relative angle
-    return poses;
+    return std::array<PlanarPose<S>, 3>{{
+        {x, S(r), phi},                                     // wheels
+        {x - lc * sin(theta), r + lc * cos(theta), theta},  // chassis
+        {x, S(r), gamma - theta},                           // rotors, relative angle
+    }};
   };
   std::vector<BodySpec> bodies{{"wheels", p_.wheel_mass_kg, p_.wheel_inertia_kgm2},
                                {"chassis", p_.chassis_mass_kg, p_.chassis_inertia_kgm2},
                                {"rotors", 0.0, p_.rotor_inertia_kgm2}};
-  system_ = std::make_unique<LagrangianSystem>(4, std::move(bodies), geometry, p_.gravity_mps2);
+  system_ =
+      std::make_unique<LagrangianSystem>(Dof<4>{}, std::move(bodies), geometry, p_.gravity_mps2);
   MotorCoupling m;
   m.motor = p_.motor;
   const double n = p_.motor_count;
@@ -140,14 +142,18 @@ MipModel::MipModel(MipParameters parameters) : p_(std::move(parameters)) {
 
 Eigen::Vector4d MipModel::derivative(const Eigen::Vector4d& x, double u,
                                      double push_force_n) const {
-  Eigen::VectorXd uu(1);
-  uu(0) = u;
-  if (push_force_n == 0.0) return reduced_->stateDerivative(x, uu);
+  const Eigen::Matrix<double, 1, 1> duty(u);
+  Eigen::Vector4d xd;
+  if (push_force_n == 0.0) {
+    reduced_->stateDerivative(x, duty, DofVector(), true, xd);  // empty: no external force
+    return xd;
+  }
   // Generalised force of a horizontal force on the chassis centre of mass: Jᵀ F with
   // J = ∂(x − L_C sin θ)/∂q = (0, 1, 0, −L_C cos θ).
-  const Eigen::VectorXd ext =
-      Eigen::Vector4d(0.0, push_force_n, 0.0, -push_force_n * p_.chassis_com_m * std::cos(x(1)));
-  return reduced_->stateDerivative(x, uu, &ext);
+  const Eigen::Vector4d ext(0.0, push_force_n, 0.0,
+                            -push_force_n * p_.chassis_com_m * std::cos(x(1)));
+  reduced_->stateDerivative(x, duty, ext, true, xd);
+  return xd;
 }
 
 double MipModel::energy(const Eigen::Vector4d& x) const {

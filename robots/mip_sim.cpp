@@ -148,9 +148,7 @@ MipSimResult simulateMip(const MipModel& plant, const MipController& controller,
     Eigen::Vector4d err = xe;
     err(0) -= ref;
     if (o.integral_action) {
-      Eigen::VectorXd z(5);
-      z << err, xi;
-      u = saturateDuty(controller.ki.dot(z));
+      u = saturateDuty(controller.ki.head<4>().dot(err) + controller.ki(4) * xi);
       xi += h * err(0);  // ξ̇ = φ − φ_ref, eq. 3.11 with C = [1 0 0 0]
     } else {
       u = saturateDuty(controller.k.dot(err));

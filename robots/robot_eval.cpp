@@ -251,7 +251,7 @@ EvalOutput evalMip(const RobotParameterFile& params, const EvalInput& in) {
   const MipModel model(mipParametersFrom(params));
   const ReducedSystem& red = model.reduced();
   const Eigen::VectorXd q = red.fullPositions(in.q), qd = red.fullVelocities(in.qd);
-  const Eigen::MatrixXd& t = red.velocityMap();
+  const auto& t = red.velocityMap();
   EvalOutput out;
   Eigen::MatrixXd m;
   Eigen::VectorXd f;

@@ -1,6 +1,7 @@
 #include "robots/switchblade.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -91,7 +92,7 @@ SwitchbladeBalanceModel::SwitchbladeBalanceModel(SwitchbladeParameters p, Balanc
     using std::sin;
     using S = typename std::decay_t<decltype(q)>::Scalar;
     const S &x = q(0), &phi = q(1), &alpha = q(2), &theta = q(3);
-    std::vector<PlanarPose<S>> poses(3);
+    std::array<PlanarPose<S>, 3> poses;
     if (!c_mode) {  // T_S, T_C, T_T of section 2.4.1
       poses[0] = {x, S(r), phi};
       poses[1] = {x - lc * sin(theta), r + lc * cos(theta), theta};
@@ -105,7 +106,7 @@ SwitchbladeBalanceModel::SwitchbladeBalanceModel(SwitchbladeParameters p, Balanc
     return poses;
   };
   system_ = std::make_unique<LagrangianSystem>(
-      4,
+      Dof<4>{},
       std::vector<BodySpec>{
           {"sprockets", p_.m_S, p_.J_S}, {"chassis", p_.m_C, p_.J_C}, {"treads", p_.m_T, p_.J_T}},
       geometry, p_.g);
@@ -228,14 +229,14 @@ SwitchbladePerchModel::SwitchbladePerchModel(SwitchbladeParameters p) : p_(std::
     const S &w = q(0), &phi = q(1), &alpha = q(2), &theta = q(3);
     const S px = w * sin(alpha) + (r + rho) * cos(alpha);
     const S py = (r + rho) * sin(alpha) - w * cos(alpha);
-    return std::vector<PlanarPose<S>>{{px, py, phi},
-                                      {px - lt * sin(alpha), py + lt * cos(alpha), alpha},
-                                      {px - lc * sin(theta), py + lc * cos(theta), theta},
-                                      {S(0.0), S(0.0), phi - theta},
-                                      {S(0.0), S(0.0), alpha - theta}};
+    return std::array<PlanarPose<S>, 5>{{{px, py, phi},
+                                         {px - lt * sin(alpha), py + lt * cos(alpha), alpha},
+                                         {px - lc * sin(theta), py + lc * cos(theta), theta},
+                                         {S(0.0), S(0.0), phi - theta},
+                                         {S(0.0), S(0.0), alpha - theta}}};
   };
   system_ =
-      std::make_unique<LagrangianSystem>(4,
+      std::make_unique<LagrangianSystem>(Dof<4>{},
                                          std::vector<BodySpec>{{"sprockets", p_.m_S, p_.J_S},
                                                                {"treads", p_.m_T, p_.J_T},
                                                                {"chassis", p_.m_C, p_.J_C},

@@ -1,5 +1,6 @@
 #include "robots/switchbot.h"
 
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -84,14 +85,14 @@ Switchbot4Model::Switchbot4Model(SwitchbotParameters p, bool half)
     const S &x = q(0), &phi = q(1), &alpha = q(2), &gamma = q(3), &theta = q(4);
     const S kx = x - lk * sin(alpha), ky = r + lk * cos(alpha);    // knee
     const S hx = kx - lh * sin(gamma), hy = ky + lh * cos(gamma);  // hip
-    return std::vector<PlanarPose<S>>{{x, S(r), phi},
-                                      {x - ll * sin(alpha), r + ll * cos(alpha), alpha},
-                                      {kx - lu * sin(gamma), ky + lu * cos(gamma), gamma},
-                                      {hx - lb * sin(theta), hy + lb * cos(theta), theta}};
+    return std::array<PlanarPose<S>, 4>{{{x, S(r), phi},
+                                         {x - ll * sin(alpha), r + ll * cos(alpha), alpha},
+                                         {kx - lu * sin(gamma), ky + lu * cos(gamma), gamma},
+                                         {hx - lb * sin(theta), hy + lb * cos(theta), theta}}};
   };
   const double n = side_;
   system_ = std::make_unique<LagrangianSystem>(
-      5,
+      Dof<5>{},
       std::vector<BodySpec>{{"pulleys", n * p_.m_P, n * p_.J_P},
                             {"lower legs", n * p_.m_L, n * p_.J_L},
                             {"upper legs", n * p_.m_U, n * p_.J_U},
@@ -158,16 +159,16 @@ Switchbot7Model::Switchbot7Model(SwitchbotParameters p, double stabilisation_rad
     const S hx = krx - lh * sin(gr), hy = kry + lh * cos(gr);
     const S klx = hx + lh * sin(gl), kly = hy - lh * cos(gl);  // left knee below the hip
     const S plx = klx + lk * sin(al), ply = kly - lk * cos(al);
-    return std::vector<PlanarPose<S>>{{prx, pry, phr},
-                                      {plx, ply, phl},
-                                      {prx - ll * sin(ar), pry + ll * cos(ar), ar},
-                                      {plx - ll * sin(al), ply + ll * cos(al), al},
-                                      {krx - lu * sin(gr), kry + lu * cos(gr), gr},
-                                      {hx + (lh - lu) * sin(gl), hy - (lh - lu) * cos(gl), gl},
-                                      {hx - lb * sin(th), hy + lb * cos(th), th}};
+    return std::array<PlanarPose<S>, 7>{{{prx, pry, phr},
+                                         {plx, ply, phl},
+                                         {prx - ll * sin(ar), pry + ll * cos(ar), ar},
+                                         {plx - ll * sin(al), ply + ll * cos(al), al},
+                                         {krx - lu * sin(gr), kry + lu * cos(gr), gr},
+                                         {hx + (lh - lu) * sin(gl), hy - (lh - lu) * cos(gl), gl},
+                                         {hx - lb * sin(th), hy + lb * cos(th), th}}};
   };
   system_ =
-      std::make_unique<LagrangianSystem>(7,
+      std::make_unique<LagrangianSystem>(Dof<7>{},
                                          std::vector<BodySpec>{{"right pulley", p_.m_P, p_.J_P},
                                                                {"left pulley", p_.m_P, p_.J_P},
                                                                {"right lower leg", p_.m_L, p_.J_L},

@@ -89,6 +89,15 @@ rapid_test_suite(robots_tests
     robots/switchbot_test.cpp
     robots/switched_test.cpp
 )
+# Heap allocations counted (operator new replaced, malloc/calloc/realloc wrapped by the linker):
+# its own executable so the wrapping touches no other suite.
+rapid_test_suite(robots_alloc_tests
+  LIBS rapid_robots
+  SOURCES
+    robots_alloc/no_heap_test.cpp
+)
+target_link_options(robots_alloc_tests PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc
+                                               -Wl,--wrap=realloc)
 rapid_test_suite(store_tests
   LIBS rapid_store SQLiteCpp
   SOURCES

@@ -5,15 +5,26 @@ find_package(benchmark REQUIRED)
 set(bench_programs
   batch_bench
   identify_bench
+  mip_sim_run
   robots_bench
   session_timing_bench
   trial_read_bench
 )
 list(TRANSFORM bench_programs APPEND .cpp OUTPUT_VARIABLE bench_sources)
-rapid_check_listed("benchmark programs" ${CMAKE_CURRENT_SOURCE_DIR} "*_bench.cpp" ${bench_sources})
+rapid_check_listed("benchmark programs" ${CMAKE_CURRENT_SOURCE_DIR} "*.cpp" ${bench_sources})
 foreach(name ${bench_programs})
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE rapid_app benchmark::benchmark)
   target_compile_definitions(${name} PRIVATE RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   rapid_target_defaults(${name})
 endforeach()
+
+# The MIP against its scipy peer (sim_vs_peer.py, docs/benchmarks.md): the timing is run by hand;
+# ctest checks only that the two trajectories still agree (ideal sensors, 2 s, 1e-6 rad), so the
+# peer and the comparison cannot rot. Debian's python3 with numpy, scipy and sympy
+# (scripts/install-deps.sh), not whichever python3 comes first on PATH.
+find_program(RAPID_DEBIAN_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+add_test(NAME robots_sim_vs_peer_agreement
+         COMMAND ${RAPID_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_peer.py --check-only
+                 --duration 2 --runner $<TARGET_FILE:mip_sim_run>)
+set_tests_properties(robots_sim_vs_peer_agreement PROPERTIES LABELS "robots;bench" TIMEOUT 120)

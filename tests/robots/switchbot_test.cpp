@@ -175,11 +175,15 @@ TEST(Switchbot, EnergyIsConservedWithoutInputsAndDissipation) {
   EXPECT_LT(d4, 1e-3);
   EXPECT_GT(d4 / d4h, 10.0);
   const auto [d7, drift] = run(seven.system(), seven.plant(), s7, 1e-3, &seven);
-  const auto [d7h, drift_h] = run(seven.system(), seven.plant(), s7, 5e-4, &seven);
+  const auto [d7h, unused7h] = run(seven.system(), seven.plant(), s7, 5e-4, &seven);
   EXPECT_LT(d7, 1e-3);
   EXPECT_GT(d7 / d7h, 10.0);
   EXPECT_LT(drift, 1e-6);
-  EXPECT_LT(drift_h, drift);
+  // The drift falls with h while RK4's truncation sets it (measured: 1.6e-5 at 8 ms, 2.1e-7 at
+  // 4 ms, 2.6e-9 at 2 ms, 1.9e-10 at 1 ms); from 1 ms down it sits on the rounding floor (about
+  // 2e-10 at 0.5 ms too), where the order of two runs is a coin toss.
+  const auto [unused7d, drift_2ms] = run(seven.system(), seven.plant(), s7, 2e-3, &seven);
+  EXPECT_LT(drift, drift_2ms / 4.0);
 }
 
 TEST(Switchbot, KneelsToStandAlongTheScheduledTrajectory) {
