@@ -4,6 +4,7 @@ find_package(Qt6 6.2 REQUIRED COMPONENTS Core)
 rapid_library(rapid_app
   SOURCES
     cli.cpp
+    cli_json.cpp
     cmd_batch.cpp
     cmd_db.cpp
     cmd_design.cpp
@@ -22,17 +23,20 @@ rapid_library(rapid_app
     header_export.cpp
     identify_report.cpp
     lot_summary.cpp
+    mip_sim_output.cpp
     rig_file.cpp
     rig_params.cpp
     robot_output.cpp
     skysweeper_output.cpp
   HEADERS
     cli.h
+    cli_json.h
     cmd_run_common.h
     data_dir.h
     header_export.h
     identify_report.h
     lot_summary.h
+    mip_sim_output.h
     rig_file.h
     rig_params.h
     robot_output.h

@@ -1,17 +1,20 @@
-// rapid design mip: the Appendix B LQR design of a mobile inverted pendulum from the Lagrangian
-// model (robots/mip.h), with the motor from a motor parameter file or the Appendix B values.
+// rapid design mip|switchblade|switchbot: the Appendix B LQR design of a mobile inverted pendulum
+// from the Lagrangian model (robots/mip.h), with the motor from a motor parameter file or the
+// Appendix B values; the gain schedules of the switched platforms (robots/switchblade.h,
+// robots/switchbot.h) from their parameter files.
 
 #include <QCommandLineParser>
 
 #include <complex>
 #include <cstdio>
+#include <optional>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "app/cli.h"
+#include "app/cli_json.h"
 #include "app/robot_output.h"
+#include "base/check.h"
 #include "robots/mip.h"
 #include "robots/motor_file.h"
 #include "robots/robot_eval.h"
@@ -41,10 +44,79 @@ constexpr const char* kDesignDescription =
     "eyefling uses both motors' 2 J_m (see robots/README.md). Eigenvalues are those of the\n"
     "discrete closed loop Phi + Gamma K (|z| < 1 is stable). sigma = k V / r uses the robot's\n"
     "battery voltage (eyefling 11.1 V, mymip 7.4 V), not a motor file's own supply_v; the\n"
-    "output says which.";
+    "output says which.\n"
+    "--json prints one object (schema rapid-design, docs/cli-json.md).";
 
-nlohmann::json eigJson(const Eigen::VectorXcd& e) {
-  nlohmann::json out = nlohmann::json::array();
+enum class DesignSystem { kMip, kSwitchblade, kSwitchbot };
+
+struct DesignOptions {
+  DesignSystem system = DesignSystem::kMip;
+  bool json = false;
+  // mip
+  std::string robot = "eyefling";  ///< a robots::mipPreset name
+  std::string motor;               ///< empty: the preset's motor
+  robots::MipDesignOptions design;
+  // switchblade: v, c, perch; switchbot: stand, moonwalk
+  std::string mode;
+  std::string params_dir = defaultParamsDir();
+};
+
+/// nullopt after --help. @throws UsageError.
+std::optional<DesignOptions> parseDesign(const QStringList& args) {
+  QCommandLineParser parser;
+  parser.setApplicationDescription(QString::fromUtf8(kDesignDescription));
+  parser.addHelpOption();
+  parser.addPositionalArgument("system", "the system to design for: mip, switchblade, switchbot",
+                               "mip|switchblade|switchbot");
+  const QCommandLineOption motor_opt("motor", "motor parameter file (robots/motor_file.h)", "FILE");
+  const QCommandLineOption robot_opt("robot", "eyefling (default), eyefling-literal or mymip",
+                                     "NAME", "eyefling");
+  const QCommandLineOption h_opt("sample-time", "controller period in s (default 0.01)", "S",
+                                 "0.01");
+  const QCommandLineOption json_opt("json",
+                                    "print JSON (keys A, B, K, Ki, eigenvalues, "
+                                    "eigenvalues_i)");
+  const QCommandLineOption mode_opt(QStringList{"mode", "maneuver"},
+                                    "switchblade: v, c or perch; switchbot: stand or moonwalk",
+                                    "NAME");
+  const QCommandLineOption dir_opt("params-dir", "switchblade, switchbot: parameter files' folder",
+                                   "DIR");
+  parser.addOptions({motor_opt, robot_opt, h_opt, json_opt, mode_opt, dir_opt});
+  if (!parseOrHelp(parser, args, "design")) return std::nullopt;
+  const QStringList pos = parser.positionalArguments();
+  DesignOptions o;
+  const QString system = pos.size() == 1 ? pos.constFirst() : QString();
+  if (system == "mip") {
+    o.system = DesignSystem::kMip;
+  } else if (system == "switchblade") {
+    o.system = DesignSystem::kSwitchblade;
+  } else if (system == "switchbot") {
+    o.system = DesignSystem::kSwitchbot;
+  } else {
+    throw UsageError("expected the system 'mip', 'switchblade' or 'switchbot'");
+  }
+  o.json = parser.isSet(json_opt);
+  if (parser.isSet(dir_opt)) o.params_dir = textValue(parser, dir_opt);
+  if (o.system == DesignSystem::kSwitchblade) {
+    static constexpr std::string_view kModes[] = {"v", "c", "perch"};
+    o.mode = parser.isSet(mode_opt) ? choiceValue(parser, mode_opt, kModes) : "v";
+  } else if (o.system == DesignSystem::kSwitchbot) {
+    static constexpr std::string_view kManeuvers[] = {"stand", "moonwalk"};
+    o.mode = parser.isSet(mode_opt) ? choiceValue(parser, mode_opt, kManeuvers) : "stand";
+  }
+  o.design.sample_time_s = numberValue(parser, h_opt, base::Range::leftOpen(0.0, 1.0));
+  o.robot = textValue(parser, robot_opt);
+  try {
+    (void)robots::mipPreset(o.robot);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--robot: ") + e.what());
+  }
+  o.motor = textValue(parser, motor_opt);
+  return o;
+}
+
+Json eigJson(const Eigen::VectorXcd& e) {
+  Json out = Json::array();
   for (Eigen::Index i = 0; i < e.size(); ++i) out.push_back({e(i).real(), e(i).imag()});
   return out;
 }
@@ -65,25 +137,28 @@ void printEig(const char* name, const Eigen::VectorXcd& e) {
   }
 }
 
-void printSchedule(const std::string& title, const rapid::robots::ScheduledController& c,
-                   const char* parameter, bool json) {
-  if (json) {
-    nlohmann::ordered_json j;
+void printSchedule(const DesignOptions& o, const std::string& title,
+                   const robots::ScheduledController& c, const char* parameter) {
+  if (o.json) {
+    Json j = jsonDocument("design");
+    j["system"] = o.system == DesignSystem::kSwitchblade ? "switchblade" : "switchbot";
+    j["mode"] = o.mode;
     j["design"] = title;
     j["convention"] = "u = K (x - x*) + u*, duty in [-1, 1]";
     j["sample_time_s"] = c.sample_time_s;
     j["schedule_parameter"] = parameter;
-    auto& pts = j["points"] = nlohmann::ordered_json::array();
+    Json points = Json::array();
     for (const auto& g : c.points) {
-      nlohmann::ordered_json p;
+      Json p;
       p["parameter"] = g.parameter;
-      p["qr_star"] = matrixJson(g.qr.transpose());
-      p["u_star"] = matrixJson(g.u.transpose());
+      p["qr_star"] = vectorJson(g.qr);  // vectors as arrays, matrices as rows (docs/cli-json.md)
+      p["u_star"] = vectorJson(g.u);
       p["K"] = matrixJson(g.k);
       p["max_abs_eigenvalue"] = g.max_closed_loop_eigenvalue;
-      pts.push_back(p);
+      points.push_back(p);
     }
-    std::printf("%s\n", j.dump(2).c_str());
+    j["points"] = points;
+    printJson(j);
     return;
   }
   std::printf("%s: %zu point(s) over %s; u = K (x - x*) + u*, h = %g s\n\n", title.c_str(),
@@ -98,149 +173,76 @@ void printSchedule(const std::string& title, const rapid::robots::ScheduledContr
   }
 }
 
-int designPlatform(const std::string& system, const QCommandLineParser& parser,
-                   const QCommandLineOption& mode_opt, const QCommandLineOption& dir_opt,
-                   bool json) {
-  const std::string dir =
-      parser.isSet(dir_opt) ? parser.value(dir_opt).toStdString() : defaultParamsDir();
-  const std::string mode = parser.value(mode_opt).toStdString();
-  try {
-    if (system == "switchblade") {
+void designPlatform(const DesignOptions& o) {
+  const auto params = [&](const char* name) {
+    return robots::readRobotParameterFile(o.params_dir + "/" + name);
+  };
+  readingInput([&] {
+    if (o.system == DesignSystem::kSwitchblade) {
       constexpr double kPi = 3.14159265358979323846;
-      if (mode.empty() || mode == "v") {
+      if (o.mode == "v") {
         const robots::SwitchbladeBalanceModel m(
-            robots::switchbladeVParametersFrom(
-                robots::readRobotParameterFile(dir + "/switchblade-v.json")),
+            robots::switchbladeVParametersFrom(params("switchblade-v.json")),
             robots::BalanceMode::kV);
-        printSchedule("switchblade V-balancing (section 3.2.1)", robots::designVBalance(m),
-                      "alpha*", json);
-      } else if (mode == "c") {
+        printSchedule(o, "switchblade V-balancing (section 3.2.1)", robots::designVBalance(m),
+                      "alpha*");
+      } else if (o.mode == "c") {
         const robots::SwitchbladeBalanceModel m(
-            robots::switchbladeCParametersFrom(
-                robots::readRobotParameterFile(dir + "/switchblade-c.json")),
+            robots::switchbladeCParametersFrom(params("switchblade-c.json")),
             robots::BalanceMode::kC);
-        printSchedule("switchblade C-balancing (section 3.2.2)", robots::designCBalance(m),
-                      "|theta*|", json);
-      } else if (mode == "perch") {
-        const robots::SwitchbladePerchModel m(robots::switchbladePerchParametersFrom(
-            robots::readRobotParameterFile(dir + "/switchblade-perch.json")));
+        printSchedule(o, "switchblade C-balancing (section 3.2.2)", robots::designCBalance(m),
+                      "|theta*|");
+      } else {
+        const robots::SwitchbladePerchModel m(
+            robots::switchbladePerchParametersFrom(params("switchblade-perch.json")));
         const double alpha = 120.0 * kPi / 180.0;
         std::vector<double> phis;
         for (int i = 0; i < 5; ++i) phis.push_back(m.phiForContact(0.02 + 0.025 * i, alpha));
-        printSchedule("switchblade perching climb (section 3.2.3)",
-                      robots::designPerch(m, alpha, phis), "phi*", json);
-      } else {
-        std::fprintf(stderr, "rapid design: --mode '%s': expected v, c or perch\n", mode.c_str());
-        return kExitUsage;
+        printSchedule(o, "switchblade perching climb (section 3.2.3)",
+                      robots::designPerch(m, alpha, phis), "phi*");
       }
-      return kExitOk;
+      return;
     }
-    const robots::SwitchbotParameters p =
-        robots::switchbotParametersFrom(robots::readRobotParameterFile(dir + "/switchbot.json"));
-    if (mode.empty() || mode == "stand") {
+    const robots::SwitchbotParameters p = robots::switchbotParametersFrom(params("switchbot.json"));
+    if (o.mode == "stand") {
       const robots::Switchbot4Model m(p);
-      printSchedule("switchbot kneel to stand (section 3.2.4)", robots::designStand(m), "s", json);
-    } else if (mode == "moonwalk") {
-      const robots::Switchbot4Model half(p, true);
-      printSchedule("switchbot moonwalk, half model (section 3.2.4)", robots::designMoonwalk(half),
-                    "alpha*", json);
+      printSchedule(o, "switchbot kneel to stand (section 3.2.4)", robots::designStand(m), "s");
     } else {
-      std::fprintf(stderr, "rapid design: --maneuver '%s': expected stand or moonwalk\n",
-                   mode.c_str());
-      return kExitUsage;
+      const robots::Switchbot4Model half(p, true);
+      printSchedule(o, "switchbot moonwalk, half model (section 3.2.4)",
+                    robots::designMoonwalk(half), "alpha*");
     }
-    return kExitOk;
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "rapid design: %s\n", e.what());
-    return kExitInvalidInput;
-  } catch (const std::runtime_error& e) {
-    std::fprintf(stderr, "rapid design: %s\n", e.what());
-    return kExitInvalidInput;
-  }
+  });
 }
 
-}  // namespace
-
-int runDesign(const QStringList& args) {
-  QCommandLineParser parser;
-  parser.setApplicationDescription(QString::fromUtf8(kDesignDescription));
-  parser.addHelpOption();
-  parser.addPositionalArgument("system", "the system to design for: mip", "mip");
-  const QCommandLineOption motor_opt("motor", "motor parameter file (robots/motor_file.h)", "FILE");
-  const QCommandLineOption robot_opt("robot", "eyefling (default), eyefling-literal or mymip",
-                                     "NAME", "eyefling");
-  const QCommandLineOption h_opt("sample-time", "controller period in s (default 0.01)", "S",
-                                 "0.01");
-  const QCommandLineOption json_opt("json",
-                                    "print JSON (keys A, B, K, Ki, eigenvalues, "
-                                    "eigenvalues_i)");
-  const QCommandLineOption mode_opt(QStringList{"mode", "maneuver"},
-                                    "switchblade: v, c or perch; switchbot: stand or moonwalk",
-                                    "NAME");
-  const QCommandLineOption dir_opt("params-dir", "switchblade, switchbot: parameter files' folder",
-                                   "DIR");
-  parser.addOptions({motor_opt, robot_opt, h_opt, json_opt, mode_opt, dir_opt});
-  if (const auto done = parseArguments(parser, args, "design")) return *done;
-  const QStringList pos = parser.positionalArguments();
-  if (pos.size() != 1 ||
-      (pos.at(0) != "mip" && pos.at(0) != "switchblade" && pos.at(0) != "switchbot")) {
-    std::fprintf(stderr,
-                 "rapid design: expected the system 'mip', 'switchblade' or 'switchbot'\n\n%s",
-                 qPrintable(helpText(parser, "design")));
-    return kExitUsage;
-  }
-  if (pos.at(0) != "mip") {
-    return designPlatform(pos.at(0).toStdString(), parser, mode_opt, dir_opt,
-                          parser.isSet(json_opt));
-  }
-  bool ok = false;
-  const double h = parser.value(h_opt).toDouble(&ok);
-  if (!ok || !(h > 0.0) || h > 1.0) {
-    std::fprintf(stderr, "rapid design: --sample-time '%s': expected a number in (0, 1] s\n",
-                 qPrintable(parser.value(h_opt)));
-    return kExitUsage;
-  }
-  robots::MipParameters params;
-  try {
-    params = robots::mipPreset(parser.value(robot_opt).toStdString());
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "rapid design: --robot: %s\n", e.what());
-    return kExitUsage;
-  }
+void designMip(const DesignOptions& o) {
+  robots::MipParameters params = robots::mipPreset(o.robot);
   std::string motor_source = "Appendix B (eyeFlingEOM.m lines 145-150)";
   std::string supply_note = "the robot's battery (" + params.name + ")";
-  if (parser.isSet(motor_opt)) {
-    const std::string path = parser.value(motor_opt).toStdString();
-    try {
-      const robots::MotorParameters motor = robots::readMotorFile(path);
-      params = robots::withMotor(params, motor);
-      motor_source = path;
-      char buf[160];
-      std::snprintf(buf, sizeof buf, "the robot's battery, not the motor file's supply_v = %g V",
-                    motor.supply_v);
-      supply_note = buf;
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "rapid design: %s\n", e.what());
-      return kExitInvalidInput;
-    }
-  } else if (parser.value(robot_opt) == "mymip") {
+  if (!o.motor.empty()) {
+    const robots::MotorParameters motor = robots::readMotorFile(o.motor);
+    params = readingInput([&] { return robots::withMotor(params, motor); }, o.motor);
+    motor_source = o.motor;
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "the robot's battery, not the motor file's supply_v = %g V",
+                  motor.supply_v);
+    supply_note = buf;
+  } else if (o.robot == "mymip") {
     motor_source = "assumed myMIP motor (robots/README.md)";
   }
-  robots::MipDesignOptions opts;
-  opts.sample_time_s = h;
   robots::MipController c;
   try {
     const robots::MipModel model(params);
-    c = robots::designMipController(model, opts);
+    c = robots::designMipController(model, o.design);
   } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "rapid design: %s\n", e.what());
-    return kExitInvalidInput;
+    throw InvalidInput(e.what());
   } catch (const std::runtime_error& e) {
-    std::fprintf(stderr, "rapid design: no controller: %s\n", e.what());
-    return kExitRefused;
+    throw Refused(std::string("no controller: ") + e.what());
   }
-  if (parser.isSet(json_opt)) {
-    nlohmann::ordered_json j;
+  const double h = o.design.sample_time_s;
+  if (o.json) {
+    Json j = jsonDocument("design");
+    j["system"] = "mip";
     j["robot"] = params.name;
     j["motor_source"] = motor_source;
     j["state"] = {"phi_rad", "theta_rad", "phid_rad_s", "thetad_rad_s"};
@@ -258,8 +260,8 @@ int runDesign(const QStringList& args) {
     j["eigenvalues_i"] = eigJson(c.eigenvalues_i);
     j["riccati_relative_residual"] = c.riccati_residual;
     j["riccati_relative_residual_i"] = c.riccati_residual_i;
-    std::printf("%s\n", j.dump(2).c_str());
-    return kExitOk;
+    printJson(j);
+    return;
   }
   std::printf("robot: %s\nmotor: %s (sigma = %.6g N*m, zeta = %.6g N*m*s per motor)\n",
               params.name.c_str(), motor_source.c_str(), params.motor.stall_torque_nm,
@@ -273,7 +275,18 @@ int runDesign(const QStringList& args) {
   printEig("eigenvalues", c.eigenvalues);
   printEig("eigenvalues_i", c.eigenvalues_i);
   std::printf("Riccati relative residuals: %.2e, %.2e\n", c.riccati_residual, c.riccati_residual_i);
-  return kExitOk;
+}
+
+}  // namespace
+
+void runDesign(const QStringList& args) {
+  const auto options = parseDesign(args);
+  if (!options) return;
+  if (options->system == DesignSystem::kMip) {
+    designMip(*options);
+  } else {
+    designPlatform(*options);
+  }
 }
 
 }  // namespace rapid::app

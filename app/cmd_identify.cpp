@@ -4,13 +4,16 @@
 
 #include <cmath>
 #include <cstdio>
-#include <exception>
 #include <optional>
 #include <string>
 
 #include "app/cli.h"
+#include "app/cli_json.h"
 #include "app/identify_report.h"
 #include "app/rig_file.h"
+#include "base/check.h"
+#include "base/error.h"
+#include "base/format.h"
 #include "daq/trial_file.h"
 #include "ident/motor_fit.h"
 
@@ -47,50 +50,48 @@ constexpr const char* kDescription =
     "trial of the same motor (from its average voltage, or its current for torque-only fits)\n"
     "and compared with the measured speed and current (fit % = 100*(1 - |y - y^|/|y - mean y|),\n"
     "as MATLAB's compare), plus the one-step-ahead RMS of each balance. A speed fit below 90 %,\n"
-    "or far below the estimation trial's own, is flagged POOR (exit code stays 0).\n";
+    "or far below the estimation trial's own, is flagged POOR (exit code stays 0).\n"
+    "--json prints one object (schema rapid-identify, docs/cli-json.md).\n";
+
+/// A smoothing length as given: samples ("21") or seconds ("0.21s").
+struct SmoothingLength {
+  double value = 0.0;
+  bool seconds = false;
+};
 
 struct IdentifyOptions {
   std::string trial_path;
-  std::string rig_path;
-  std::string validate_path;
+  std::string rig_path;       ///< empty: no J_E, c_M
+  std::string validate_path;  ///< empty: no validation
   bool json = false;
+  /// As given; the trial's metadata completes it (fitOptionsForTrial): the current-filter
+  /// cut-off is the trial's `current_filter_hz` unless filter_hz_given.
   ident::FitOptions fit;
   bool filter_hz_given = false;
 };
 
-/// A smoothing length: "21" → samples; "0.21s" → seconds. Throws std::invalid_argument.
-struct Length {
-  double value = 0.0;
-  bool seconds = false;
-};
-Length lengthFrom(const std::string& text, const char* option) {
-  if (text.empty()) throw std::invalid_argument(std::string(option) + ": empty value");
-  const bool seconds = text.back() == 's';
-  const std::string number = seconds ? text.substr(0, text.size() - 1) : text;
-  std::size_t used = 0;
-  double value = 0.0;
-  try {
-    value = std::stod(number, &used);
-  } catch (const std::exception&) {
-    used = 0;
+/// "21" → samples; "0.21s" → seconds. @throws UsageError.
+SmoothingLength smoothingLength(const QCommandLineParser& parser,
+                                const QCommandLineOption& option) {
+  const std::string text = textValue(parser, option);
+  SmoothingLength out;
+  out.seconds = !text.empty() && text.back() == 's';
+  const QString number =
+      QString::fromStdString(out.seconds ? text.substr(0, text.size() - 1) : text);
+  bool ok = false;
+  out.value = number.toDouble(&ok);
+  if (!ok || !base::Range::positive().contains(out.value)) {
+    throw UsageError(base::InvalidValue(optionName(option),
+                                        "a number of samples > 0, or of seconds with an 's' "
+                                        "suffix (e.g. 21 or 0.21s)",
+                                        base::quote(text))
+                         .what());
   }
-  if (used == 0 || used != number.size() || !std::isfinite(value) || value <= 0.0) {
-    throw std::invalid_argument(std::string(option) + " '" + text +
-                                "': expected a positive number of samples, or seconds with "
-                                "an 's' suffix (e.g. 21 or 0.21s)");
-  }
-  return {value, seconds};
+  return out;
 }
 
-int usage(QCommandLineParser& parser, const std::string& message) {
-  std::fprintf(stderr, "rapid identify: %s\n\n%s\n%s", message.c_str(),
-               qPrintable(helpText(parser, "identify")), exitCodeHelp());
-  return kExitUsage;
-}
-
-}  // namespace
-
-int runIdentify(const QStringList& args) {
+/// nullopt after --help. @throws UsageError.
+std::optional<IdentifyOptions> parseIdentify(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(kDescription);
   parser.addHelpOption();
@@ -128,98 +129,110 @@ int runIdentify(const QStringList& args) {
       "N");
   parser.addOptions({rig_opt, method_opt, json_opt, window_opt, sigma_opt, speed_opt, filter_opt,
                      inductance_opt, k_opt, offset_opt, torque_only_opt, validate_opt, stride_opt});
-  if (const auto done = parseArguments(parser, args, "identify")) return *done;
+  if (!parseOrHelp(parser, args, "identify")) return std::nullopt;
   if (parser.positionalArguments().size() != 1) {
-    return usage(parser, "expected exactly one trial file");
+    throw UsageError("expected exactly one trial file");
   }
 
   IdentifyOptions o;
-  o.trial_path = parser.positionalArguments().at(0).toStdString();
-  o.rig_path = parser.value(rig_opt).toStdString();
-  o.validate_path = parser.value(validate_opt).toStdString();
+  o.trial_path = parser.positionalArguments().constFirst().toStdString();
+  o.rig_path = textValue(parser, rig_opt);
+  o.validate_path = textValue(parser, validate_opt);
   o.json = parser.isSet(json_opt);
+  static constexpr std::string_view kMethods[] = {"weighted", "paper"};
+  o.fit.method = ident::fitMethodFromString(choiceValue(parser, method_opt, kMethods));
+  o.fit.min_speed_counts_per_sample = numberValue(parser, speed_opt, base::Range::nonNegative());
+  if (parser.isSet(filter_opt)) {
+    o.fit.current_filter_hz = numberValue(parser, filter_opt, base::Range::positive());
+    o.filter_hz_given = true;
+  }
+  if (parser.isSet(inductance_opt)) {
+    o.fit.inductance_h = numberValue(parser, inductance_opt, base::Range::nonNegative());
+  }
+  if (parser.isSet(k_opt)) {
+    o.fit.known_k_nm_per_a = numberValue(parser, k_opt, base::Range::positive());
+  }
+  o.fit.fit_offset = parser.isSet(offset_opt);
+  o.fit.torque_only = parser.isSet(torque_only_opt);
+  if (o.fit.torque_only && !o.fit.known_k_nm_per_a) {
+    throw UsageError(
+        "--torque-only needs --k-nm-per-a (the torque balance alone cannot fix the scale of k, "
+        "J_S, b and c_S)");
+  }
+  if (parser.isSet(stride_opt)) {
+    o.fit.row_stride =
+        static_cast<int>(integerValue(parser, stride_opt, base::Range::closed(1, 1000).integer()));
+  }
+  if (parser.isSet(window_opt)) {
+    const SmoothingLength w = smoothingLength(parser, window_opt);
+    if (w.seconds) {
+      o.fit.smoothing_window_s = w.value;
+    } else if (w.value != std::floor(w.value) || std::fmod(w.value, 2.0) != 1.0) {
+      throw UsageError(
+          base::InvalidValue(optionName(window_opt),
+                             "an odd number of samples (e.g. 21) or seconds (e.g. 0.21s)",
+                             base::quote(textValue(parser, window_opt)))
+              .what());
+    } else {
+      o.fit.smoothing_window_samples = static_cast<int>(w.value);
+    }
+  }
+  if (parser.isSet(sigma_opt)) {
+    const SmoothingLength sg = smoothingLength(parser, sigma_opt);
+    if (sg.seconds) {
+      o.fit.smoothing_sigma_s = sg.value;
+    } else {
+      o.fit.smoothing_sigma_samples = sg.value;
+    }
+  }
   try {
-    o.fit.method = ident::fitMethodFromString(parser.value(method_opt).toStdString());
-    o.fit.min_speed_counts_per_sample = std::stod(parser.value(speed_opt).toStdString());
-    if (parser.isSet(filter_opt)) {
-      o.fit.current_filter_hz = std::stod(parser.value(filter_opt).toStdString());
-      o.filter_hz_given = true;
-    }
-    if (parser.isSet(inductance_opt)) {
-      o.fit.inductance_h = std::stod(parser.value(inductance_opt).toStdString());
-    }
-    if (parser.isSet(k_opt)) o.fit.known_k_nm_per_a = std::stod(parser.value(k_opt).toStdString());
-    o.fit.fit_offset = parser.isSet(offset_opt);
-    o.fit.torque_only = parser.isSet(torque_only_opt);
-    if (o.fit.torque_only && !o.fit.known_k_nm_per_a) {
-      throw std::invalid_argument(
-          "--torque-only needs --k-nm-per-a (the torque balance alone cannot fix the scale of k, "
-          "J_S, b and c_S)");
-    }
-    if (parser.isSet(stride_opt)) {
-      o.fit.row_stride = std::stoi(parser.value(stride_opt).toStdString());
-    }
-    if (parser.isSet(window_opt)) {
-      const Length w = lengthFrom(parser.value(window_opt).toStdString(), "--smoothing-window");
-      if (w.seconds) {
-        o.fit.smoothing_window_s = w.value;
-      } else if (w.value != std::floor(w.value) || std::fmod(w.value, 2.0) != 1.0) {
-        throw std::invalid_argument("--smoothing-window " + parser.value(window_opt).toStdString() +
-                                    ": expected an odd number of samples (e.g. 21) or seconds "
-                                    "(e.g. 0.21s)");
-      } else {
-        o.fit.smoothing_window_samples = static_cast<int>(w.value);
-      }
-    }
-    if (parser.isSet(sigma_opt)) {
-      const Length s = lengthFrom(parser.value(sigma_opt).toStdString(), "--smoothing-sigma");
-      if (s.seconds) {
-        o.fit.smoothing_sigma_s = s.value;
-      } else {
-        o.fit.smoothing_sigma_samples = s.value;
-      }
-    }
     o.fit.validate();
   } catch (const std::invalid_argument& e) {
-    return usage(parser, e.what());
-  } catch (const std::out_of_range& e) {
-    return usage(parser, std::string("number out of range: ") + e.what());
+    throw UsageError(e.what());
   }
+  return o;
+}
 
+/// The options completed from the trial's metadata (fitOptionsForTrial).
+/// @throws InvalidInput for unusable metadata (identifyMotor checks the values it adds).
+ident::FitOptions fitOptionsFor(const IdentifyOptions& o, const daq::Trial& trial) {
+  return readingInput([&] { return fitOptionsForTrial(trial, o.fit, o.filter_hz_given); },
+                      o.trial_path);
+}
+
+void identify(const IdentifyOptions& o) {
   std::optional<ident::RigCalibration> rig;
-  daq::Trial trial;
-  daq::Trial validation;
-  try {
-    if (!o.rig_path.empty()) rig = readRigFile(o.rig_path);
-    trial = daq::readTrialFile(o.trial_path);
-    if (!o.validate_path.empty()) validation = daq::readTrialFile(o.validate_path);
-    // What the metadata adds is checked by identifyMotor (exit 3, naming the field).
-    o.fit = fitOptionsForTrial(trial, o.fit, o.filter_hz_given);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "rapid identify: %s\n", e.what());
-    return kExitInvalidInput;
-  }
-
+  if (!o.rig_path.empty()) rig = readRigFile(o.rig_path);
+  const daq::Trial trial = daq::readTrialFile(o.trial_path);
+  std::optional<daq::Trial> validation;
+  if (!o.validate_path.empty()) validation = daq::readTrialFile(o.validate_path);
+  const ident::FitOptions fit = fitOptionsFor(o, trial);
+  IdentifyResult result;
   std::string stage = o.trial_path;
   try {
-    IdentifyResult result = identifyTrial(trial, o.fit, rig ? &*rig : nullptr);
-    if (!o.validate_path.empty()) {
+    result = identifyTrial(trial, fit, rig ? &*rig : nullptr);
+    if (validation) {
       stage = o.validate_path + " (validation)";
-      validateOnTrial(result, o.fit, trial, validation, o.validate_path);
+      validateOnTrial(result, fit, trial, *validation, o.validate_path);
     }
-    if (o.json) {
-      std::printf("%s\n", identifyReportJson(result, o.trial_path).dump(2).c_str());
-    } else {
-      std::fputs(identifyReportText(result, o.trial_path).c_str(), stdout);
-    }
-    return kExitOk;
   } catch (const ident::IdentificationRefused& e) {
-    std::fprintf(stderr, "rapid identify: %s: refused: %s\n", stage.c_str(), e.what());
-    return kExitRefused;
+    throw Refused(stage + ": refused: " + e.what());
   } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "rapid identify: %s: %s\n", stage.c_str(), e.what());
-    return kExitInvalidInput;
+    throw InvalidInput(stage + ": " + e.what());
   }
+  if (o.json) {
+    Json doc = jsonDocument("identify");
+    doc.update(identifyReportJson(result, o.trial_path));
+    printJson(doc);
+  } else {
+    std::fputs(identifyReportText(result, o.trial_path).c_str(), stdout);
+  }
+}
+
+}  // namespace
+
+void runIdentify(const QStringList& args) {
+  if (const auto options = parseIdentify(args)) identify(*options);
 }
 
 }  // namespace rapid::app

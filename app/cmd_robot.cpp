@@ -4,56 +4,68 @@
 #include <QCommandLineParser>
 
 #include <cstdio>
-#include <stdexcept>
+#include <optional>
 #include <string>
 
-#include <nlohmann/json.hpp>
-
 #include "app/cli.h"
+#include "app/cli_json.h"
 #include "app/robot_output.h"
+#include "base/error.h"
+#include "base/format.h"
 #include "robots/robot_eval.h"
 
 namespace rapid::app {
 
 namespace {
 
+std::string joined(const std::vector<std::string>& names, const char* separator) {
+  std::string s;
+  for (const auto& n : names) s += (s.empty() ? "" : separator) + n;
+  return s;
+}
+
 std::string modelList() {
   std::string s;
   for (const auto& m : robots::evalModels()) {
-    std::string q, p;
-    for (const auto& n : m.q_names) q += (q.empty() ? "" : ", ") + n;
-    for (const auto& n : m.parameter_names) p += (p.empty() ? "" : " ") + n;
-    s += "  " + std::string(m.name) + ": " + std::string(m.summary) + "\n    q = (" + q + "), " +
-         std::to_string(m.inputs) + " input(s)" +
+    s += "  " + std::string(m.name) + ": " + std::string(m.summary) + "\n    q = (" +
+         joined(m.q_names, ", ") + "), " + std::to_string(m.inputs) + " input(s)" +
          (m.has_contact_cases ? ", --contact NS|T|C|TC" : "") +
-         (m.has_configs ? ", --config XY (lambda in the JSON)" : "") + "\n    parameters: " + p +
-         "\n";
+         (m.has_configs ? ", --config XY (lambda in the JSON)" : "") +
+         "\n    parameters: " + joined(m.parameter_names, " ") + "\n";
   }
   return s;
 }
 
-struct Failure {
-  int code;
-  std::string message;
+struct RobotEvalOptions {
+  const robots::EvalModel* model = nullptr;
+  std::string params_path;
+  robots::EvalInput input;
+  bool json = false;
 };
 
-Eigen::VectorXd parseList(const QString& text, const char* option) {
-  const QStringList parts = text.split(',', Qt::KeepEmptyParts);
+/// The option's comma-separated numbers, exactly `count` of them. @throws UsageError.
+Eigen::VectorXd numberList(const QCommandLineParser& parser, const QCommandLineOption& option,
+                           std::size_t count, const std::string& names) {
+  const QStringList parts = parser.value(option).split(',', Qt::KeepEmptyParts);
+  if (static_cast<std::size_t>(parts.size()) != count) {
+    throw UsageError(optionName(option) + " has " + std::to_string(parts.size()) +
+                     " values, expected " + std::to_string(count) + " (" + names + ")");
+  }
   Eigen::VectorXd v(parts.size());
   for (int i = 0; i < parts.size(); ++i) {
     bool ok = false;
     v(i) = parts.at(i).trimmed().toDouble(&ok);
     if (!ok || !std::isfinite(v(i))) {
-      throw Failure{kExitUsage, std::string(option) + ": value " + std::to_string(i + 1) + " '" +
-                                    parts.at(i).toStdString() + "' is not a number"};
+      throw UsageError(base::InvalidValue(optionName(option) + " value " + std::to_string(i + 1),
+                                          "a finite number", base::quote(parts.at(i).toStdString()))
+                           .what());
     }
   }
   return v;
 }
 
-}  // namespace
-
-int runRobot(const QStringList& args) {
+/// nullopt after --help. @throws UsageError.
+std::optional<RobotEvalOptions> parseRobot(const QStringList& args) {
   QCommandLineParser parser;
   const std::string description =
       "Evaluate one robot model at one state: M(q) q'' + F(q, q') = generalised forces, and\n"
@@ -64,9 +76,10 @@ int runRobot(const QStringList& args) {
       "                   [--contact NS|T|C|TC] [--config XY] [--json]\n\n"
       "--json prints {\"model\", \"q_names\", \"M\", \"F\", \"qdd\"}, and for models with clamp\n"
       "configurations \"lambda\", the constraint multipliers (N) in the seed's row order (the\n"
-      "forces of the cable on the clamps, docs/skysweeper.md). The parameter file gives\n"
-      "exactly the model's symbols (robots/params/*.json are examples, with sources). A state\n"
-      "off a holonomic constraint by more than 1e-9 is refused (exit 3).\n\nModels:\n" +
+      "forces of the cable on the clamps, docs/skysweeper.md); the form issue 11 fixed, no\n"
+      "schema keys (docs/cli-json.md). The parameter file gives exactly the model's symbols\n"
+      "(robots/params/*.json are examples, with sources). A state off a holonomic constraint by\n"
+      "more than 1e-9 is refused (exit 3).\n\nModels:\n" +
       modelList();
   parser.setApplicationDescription(QString::fromStdString(description));
   parser.addHelpOption();
@@ -82,106 +95,88 @@ int runRobot(const QStringList& args) {
       "config", "clamp configuration (skysweeper): clamp 1 then clamp 2, each O, R or P", "XY");
   const QCommandLineOption json_opt("json", "print JSON");
   parser.addOptions({params_opt, q_opt, qd_opt, u_opt, contact_opt, config_opt, json_opt});
-  if (const auto done = parseArguments(parser, args, "robot")) return *done;
-  try {
-    const QStringList pos = parser.positionalArguments();
-    if (pos.size() != 2 || pos.at(0) != "eval") {
-      throw Failure{kExitUsage, "expected 'eval MODEL'"};
+  if (!parseOrHelp(parser, args, "robot")) return std::nullopt;
+  const QStringList pos = parser.positionalArguments();
+  if (pos.size() != 2 || pos.constFirst() != "eval") throw UsageError("expected 'eval MODEL'");
+  RobotEvalOptions o;
+  o.model = robots::findEvalModel(pos.at(1).toStdString());
+  if (o.model == nullptr) {
+    std::string names;
+    for (const auto& m : robots::evalModels()) {
+      names += (names.empty() ? "" : ", ") + std::string(m.name);
     }
-    const robots::EvalModel* model = robots::findEvalModel(pos.at(1).toStdString());
-    if (model == nullptr) {
-      std::string names;
-      for (const auto& m : robots::evalModels())
-        names += (names.empty() ? "" : ", ") + std::string(m.name);
-      throw Failure{kExitUsage,
-                    "unknown model '" + pos.at(1).toStdString() + "': expected " + names};
-    }
-    for (const auto* o : {&params_opt, &q_opt, &qd_opt, &u_opt}) {
-      if (!parser.isSet(*o))
-        throw Failure{kExitUsage, "--" + o->names().front().toStdString() + " is required"};
-    }
-    robots::EvalInput in;
-    in.q = parseList(parser.value(q_opt), "--q");
-    in.qd = parseList(parser.value(qd_opt), "--qd");
-    in.u = parseList(parser.value(u_opt), "--u");
-    in.contact = parser.value(contact_opt).toStdString();
-    if (!in.contact.empty() && in.contact != "NS" && in.contact != "T" && in.contact != "C" &&
-        in.contact != "TC") {
-      throw Failure{kExitUsage, "--contact '" + in.contact + "': expected NS, T, C or TC"};
-    }
-    in.config = parser.value(config_opt).toStdString();
-    if (model->has_configs) {
-      if (in.config.empty()) {
-        throw Failure{kExitUsage,
-                      "--config XY is required for model '" + std::string(model->name) + "'"};
-      }
-      try {
-        (void)robots::parseClampConfig(in.config);
-      } catch (const std::invalid_argument& e) {
-        throw Failure{kExitUsage, std::string("--config: ") + e.what()};
-      }
-    } else if (!in.config.empty()) {
-      throw Failure{kExitUsage, "--config: model '" + std::string(model->name) +
-                                    "' has no clamp configurations"};
-    }
-    robots::RobotParameterFile params;
-    try {
-      params = robots::readRobotParameterFile(parser.value(params_opt).toStdString());
-    } catch (const std::exception& e) {
-      throw Failure{kExitInvalidInput, e.what()};
-    }
-    robots::EvalOutput out;
-    try {
-      // Counts and --contact first (usage), then parameters and the state (input).
-      robots::EvalInput shape = in;
-      if (static_cast<std::size_t>(in.q.size()) != model->q_names.size() ||
-          static_cast<std::size_t>(in.qd.size()) != model->q_names.size() ||
-          in.u.size() != model->inputs || (!in.contact.empty() && !model->has_contact_cases)) {
-        try {
-          (void)robots::evaluateModel(*model, params, shape);
-        } catch (const std::invalid_argument& e) {
-          throw Failure{kExitUsage, e.what()};
-        }
-      }
-      out = robots::evaluateModel(*model, params, in);
-    } catch (const std::invalid_argument& e) {
-      throw Failure{kExitInvalidInput, e.what()};
-    }
-    if (parser.isSet(json_opt)) {
-      nlohmann::ordered_json j;
-      j["model"] = std::string(model->name);
-      j["q_names"] = model->q_names;
-      j["M"] = matrixJson(out.m);
-      j["F"] = vectorJson(out.f);
-      j["qdd"] = vectorJson(out.qdd);
-      if (model->has_configs) j["lambda"] = vectorJson(out.lambda);
-      std::printf("%s\n", j.dump(2).c_str());
-    } else {
-      std::printf("model %s, q = (", std::string(model->name).c_str());
-      for (std::size_t i = 0; i < model->q_names.size(); ++i) {
-        std::printf("%s%s", i ? ", " : "", model->q_names[i].c_str());
-      }
-      std::printf(")\nM =\n");
-      for (Eigen::Index i = 0; i < out.m.rows(); ++i) {
-        for (Eigen::Index k = 0; k < out.m.cols(); ++k) std::printf(" %16.10g", out.m(i, k));
-        std::printf("\n");
-      }
-      std::printf("F =");
-      for (Eigen::Index i = 0; i < out.f.size(); ++i) std::printf(" %.10g", out.f(i));
-      std::printf("\nqdd =");
-      for (Eigen::Index i = 0; i < out.qdd.size(); ++i) std::printf(" %.10g", out.qdd(i));
-      if (model->has_configs) {
-        std::printf("\nlambda =");
-        for (Eigen::Index i = 0; i < out.lambda.size(); ++i) std::printf(" %.10g", out.lambda(i));
-      }
-      std::printf("\n");
-    }
-  } catch (const Failure& f) {
-    std::fprintf(stderr, "rapid robot: %s\n", f.message.c_str());
-    if (f.code == kExitUsage) std::fprintf(stderr, "\n%s", qPrintable(helpText(parser, "robot")));
-    return f.code;
+    throw UsageError("unknown model '" + pos.at(1).toStdString() + "': expected " + names);
   }
-  return kExitOk;
+  for (const auto* option : {&params_opt, &q_opt, &qd_opt, &u_opt}) {
+    if (!parser.isSet(*option)) throw UsageError(optionName(*option) + " is required");
+  }
+  const std::string q_names = joined(o.model->q_names, ", ");
+  o.params_path = textValue(parser, params_opt);
+  o.input.q = numberList(parser, q_opt, o.model->q_names.size(), q_names);
+  o.input.qd = numberList(parser, qd_opt, o.model->q_names.size(), q_names);
+  o.input.u = numberList(parser, u_opt, static_cast<std::size_t>(o.model->inputs), "duties");
+  if (parser.isSet(contact_opt)) {
+    if (!o.model->has_contact_cases) {
+      throw UsageError("--contact: " + std::string(o.model->name) + " has no contact cases");
+    }
+    static constexpr std::string_view kCases[] = {"NS", "T", "C", "TC"};
+    o.input.contact = choiceValue(parser, contact_opt, kCases);
+  }
+  if (o.model->has_configs) {
+    if (!parser.isSet(config_opt)) {
+      throw UsageError("--config XY is required for model '" + std::string(o.model->name) + "'");
+    }
+    o.input.config = textValue(parser, config_opt);
+    try {
+      (void)robots::parseClampConfig(o.input.config);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--config: ") + e.what());
+    }
+  } else if (parser.isSet(config_opt)) {
+    throw UsageError("--config: model '" + std::string(o.model->name) +
+                     "' has no clamp configurations");
+  }
+  o.json = parser.isSet(json_opt);
+  return o;
+}
+
+void evaluate(const RobotEvalOptions& o) {
+  const robots::RobotParameterFile params = robots::readRobotParameterFile(o.params_path);
+  // Unknown or missing symbols, a state off a constraint: the input, not the command line.
+  const robots::EvalOutput out =
+      readingInput([&] { return robots::evaluateModel(*o.model, params, o.input); });
+  if (o.json) {
+    Json j;  // the form issue 11 fixed: exactly these keys
+    j["model"] = std::string(o.model->name);
+    j["q_names"] = o.model->q_names;
+    j["M"] = matrixJson(out.m);
+    j["F"] = vectorJson(out.f);
+    j["qdd"] = vectorJson(out.qdd);
+    if (o.model->has_configs) j["lambda"] = vectorJson(out.lambda);
+    printJson(j);
+    return;
+  }
+  std::printf("model %s, q = (%s)\nM =\n", std::string(o.model->name).c_str(),
+              joined(o.model->q_names, ", ").c_str());
+  for (Eigen::Index i = 0; i < out.m.rows(); ++i) {
+    for (Eigen::Index k = 0; k < out.m.cols(); ++k) std::printf(" %16.10g", out.m(i, k));
+    std::printf("\n");
+  }
+  std::printf("F =");
+  for (Eigen::Index i = 0; i < out.f.size(); ++i) std::printf(" %.10g", out.f(i));
+  std::printf("\nqdd =");
+  for (Eigen::Index i = 0; i < out.qdd.size(); ++i) std::printf(" %.10g", out.qdd(i));
+  if (o.model->has_configs) {
+    std::printf("\nlambda =");
+    for (Eigen::Index i = 0; i < out.lambda.size(); ++i) std::printf(" %.10g", out.lambda(i));
+  }
+  std::printf("\n");
+}
+
+}  // namespace
+
+void runRobot(const QStringList& args) {
+  if (const auto options = parseRobot(args)) evaluate(*options);
 }
 
 }  // namespace rapid::app

@@ -1,20 +1,26 @@
-// rapid sim mip: closed-loop simulation of a mobile inverted pendulum (robots/mip_sim.h): the
-// controller designed with one motor file, the plant simulated with the same or another.
+// rapid sim mip|switchblade|switchbot: closed-loop simulation of a robot. The MIP
+// (robots/mip_sim.h) with its controller designed for one motor file and the plant simulated with
+// the same or another, optionally with gearbox backlash (robots/backlash.h); the switched platforms
+// (robots/switchblade_sim.h, robots/switchbot_sim.h) from their parameter files. Every scenario
+// has an end condition; the trajectory is presented by app/mip_sim_output.h and
+// app/robot_output.h.
 
 #include <QCommandLineParser>
 
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
-#include <system_error>
-
-#include <nlohmann/json.hpp>
+#include <vector>
 
 #include "app/cli.h"
+#include "app/cli_json.h"
+#include "app/mip_sim_output.h"
 #include "app/robot_output.h"
+#include "base/check.h"
 #include "base/file.h"
+#include "base/format.h"
 #include "robots/backlash.h"
 #include "robots/mip_sim.h"
 #include "robots/motor_file.h"
@@ -25,6 +31,9 @@
 namespace rapid::app {
 
 namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDegPerRad = 180.0 / kPi;
 
 const std::string kSimDescription =
     "Simulate a robot in closed loop. mip: the balancing mobile inverted pendulum, the nonlinear\n"
@@ -49,85 +58,43 @@ const std::string kSimDescription =
     "gap of +-D deg between motor and wheel (section 2.6; ideal sensors, wheel seen through\n"
     "the motor encoder).\n\n"
     "Switchblade scenarios (parameters from --params-dir: switchblade-v.json, -c, -perch):\n" +
-    std::string(rapid::robots::switchbladeScenarioHelp()) +
-    "Switchbot scenarios (switchbot.json):\n" + rapid::robots::switchbotScenarioHelp() +
+    robots::switchbladeScenarioHelp() + "Switchbot scenarios (switchbot.json):\n" +
+    robots::switchbotScenarioHelp() +
     "\nSensors (section 4.4, robots/sensors.h): Switchblade reads its 5000 CPR tread encoder,\n"
     "its rotation encoder and the IMU (tilt and gyro with white noise), by default while\n"
     "perching (--ideal-sensors: the true state), with --sensors also while balancing;\n"
     "Switchbot, with --sensors, an encoder on each pulley, knee and hip and the IMU. --seed N\n"
     "seeds the noise.\n"
     "\nEvery scenario states its end condition; exit 0 only when it is reached, 4 with the\n"
-    "reason otherwise. Output files are written atomically. Prints a summary (or JSON).";
+    "reason otherwise. Output files are written atomically. Prints a summary (or, with --json,\n"
+    "one object of schema rapid-sim, docs/cli-json.md).";
 
-struct Failure {
-  int code;
-  std::string message;
+enum class SimSystem { kMip, kSwitchblade, kSwitchbot };
+
+struct SimOptions {
+  SimSystem system = SimSystem::kMip;
+  std::string scenario;              ///< as given; checked against the system's scenarios
+  std::optional<double> duration_s;  ///< default: the scenario's
+  std::string out;                   ///< trajectory CSV; empty: none
+  std::string animate;               ///< HTML animation; empty: none
+  bool json = false;
+  std::uint32_t seed = 1;
+  bool ideal_sensors = false;
+  bool sensors = false;  ///< switchblade balancing and switchbot read through the sensor models
+  // mip
+  std::string robot = "eyefling";  ///< a robots::mipPreset name
+  std::string design_motor;        ///< empty: the preset's motor
+  std::string plant_motor;         ///< empty: the design motor
+  robots::MipSimOptions mip;
+  std::optional<double> backlash_deg;
+  // switchblade, switchbot
+  std::string params_dir = defaultParamsDir();
+  std::optional<double> friction_comp;
+  std::optional<double> c_target_deg;
 };
 
-void writeAtomically(const std::filesystem::path& path, const std::string& text) {
-  try {
-    base::writeFileAtomically(path, text);
-  } catch (const std::exception& e) {
-    throw Failure{kExitInvalidInput, e.what()};
-  }
-}
-
-double number(const QCommandLineParser& p, const QCommandLineOption& o, double lo, double hi) {
-  bool ok = false;
-  const double v = p.value(o).toDouble(&ok);
-  if (!ok || !(v >= lo) || !(v <= hi)) {
-    throw Failure{kExitUsage, "--" + o.names().front().toStdString() + " '" +
-                                  p.value(o).toStdString() + "': expected a number in [" +
-                                  std::to_string(lo) + ", " + std::to_string(hi) + "]"};
-  }
-  return v;
-}
-
-/// The MIP's end condition on its samples: |θ| < 1° and |x − target| < 2 cm for the last second.
-robots::EndConditionReport mipVerdict(const robots::MipSimResult& r, double target_m) {
-  robots::ClosedLoopResult run;
-  for (const auto& s : r.samples) {
-    robots::ClosedLoopSample c;
-    c.t_s = s.t_s;
-    c.q = Eigen::Vector2d(s.x(0), s.x(1));
-    run.samples.push_back(c);
-  }
-  if (r.fell) run.stopped = "fell (|theta| > fall angle)";
-  robots::EndCondition end;
-  end.description = "|theta| < 1 deg and |x - target| < 2 cm";
-  end.hold_s = 1.0;
-  const double radius = r.wheel_radius_m;
-  end.holds = [radius, target_m](const robots::ClosedLoopSample& s) {
-    return std::abs(s.q(1)) < 3.14159265358979323846 / 180.0 &&
-           std::abs(-radius * s.q(0) - target_m) < 0.02;
-  };
-  return robots::evaluateEndCondition(end, run);
-}
-
-void printScenario(const robots::ScenarioResult& r, bool json) {
-  const nlohmann::ordered_json j = scenarioSummary(r);
-  if (json) {
-    std::printf("%s\n", j.dump(2).c_str());
-    return;
-  }
-  std::printf("%s %s: end condition '%s' (held %.1f s): %s\n", r.platform.c_str(),
-              r.scenario.c_str(), r.end.description.c_str(), r.end.hold_s,
-              r.verdict.reached
-                  ? ("reached at " + std::to_string(r.verdict.reached_at_s) + " s").c_str()
-                  : ("NOT reached: " + r.verdict.reason).c_str());
-  for (const auto& [k, v] : r.metrics) std::printf("  %s = %.6g\n", k.c_str(), v);
-  std::printf("  %ld integrator steps, %ld mode changes, %ld impacts\n", r.run.integrator_steps,
-              r.run.mode_changes, r.run.impacts);
-}
-
-}  // namespace
-
-int runSim(const QStringList& args) {
-  if (args.size() > 1 && args.at(1) == QStringLiteral("skysweeper")) {
-    QStringList rest = args;
-    rest.removeAt(1);
-    return runSimSkySweeper(rest);
-  }
+/// nullopt after --help. @throws UsageError.
+std::optional<SimOptions> parseSim(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromStdString(kSimDescription));
   parser.addHelpOption();
@@ -167,207 +134,284 @@ int runSim(const QStringList& args) {
   parser.addOptions({motor_opt, plant_opt, robot_opt, scenario_opt, out_opt, anim_opt, integ_opt,
                      duration_opt, seed_opt, ideal_opt, noint_opt, backlash_opt, params_opt, as_opt,
                      ctarget_opt, sensors_opt, json_opt});
-  if (const auto done = parseArguments(parser, args, "sim")) return *done;
+  if (!parseOrHelp(parser, args, "sim")) return std::nullopt;
+  const QStringList pos = parser.positionalArguments();
+  if (pos.size() != 1) {
+    throw UsageError("expected the system 'mip', 'switchblade' or 'switchbot'");
+  }
+  SimOptions o;
+  const QString system = pos.constFirst();
+  if (system == "mip") {
+    o.system = SimSystem::kMip;
+  } else if (system == "switchblade") {
+    o.system = SimSystem::kSwitchblade;
+  } else if (system == "switchbot") {
+    o.system = SimSystem::kSwitchbot;
+  } else {
+    throw UsageError("expected the system 'mip', 'switchblade' or 'switchbot', got '" +
+                     system.toStdString() + "'");
+  }
+  o.scenario = textValue(parser, scenario_opt);
+  if (parser.isSet(duration_opt)) {
+    o.duration_s = numberValue(parser, duration_opt, base::Range::closed(0.01, 600.0));
+  }
+  o.out = textValue(parser, out_opt);
+  o.animate = textValue(parser, anim_opt);
+  o.json = parser.isSet(json_opt);
+  o.seed = static_cast<std::uint32_t>(
+      integerValue(parser, seed_opt, base::Range::closed(0, 4294967295.0).integer()));
+  o.ideal_sensors = parser.isSet(ideal_opt);
+  o.sensors = parser.isSet(sensors_opt);
+  if (o.sensors && (o.ideal_sensors || o.system == SimSystem::kMip)) {
+    throw UsageError("--sensors: only for switchblade and switchbot, and not with --ideal-sensors");
+  }
+  o.robot = textValue(parser, robot_opt);
+  o.design_motor = textValue(parser, motor_opt);
+  o.plant_motor = textValue(parser, plant_opt);
+  if (parser.isSet(params_opt)) o.params_dir = textValue(parser, params_opt);
+  if (parser.isSet(backlash_opt)) {
+    o.backlash_deg = numberValue(parser, backlash_opt, base::Range::closed(0.0, 10.0));
+  }
+  if (parser.isSet(as_opt))
+    o.friction_comp = numberValue(parser, as_opt, base::Range::closed(0, 1));
+  if (parser.isSet(ctarget_opt)) {
+    o.c_target_deg = numberValue(parser, ctarget_opt, base::Range::closed(-180.0, 180.0));
+  }
   try {
-    const QStringList pos = parser.positionalArguments();
-    if (pos.size() != 1 ||
-        (pos.at(0) != "mip" && pos.at(0) != "switchblade" && pos.at(0) != "switchbot")) {
-      throw Failure{kExitUsage, "expected the system 'mip', 'switchblade' or 'switchbot'"};
+    if (o.system == SimSystem::kMip) {
+      (void)robots::mipPreset(o.robot);
+      o.mip.scenario = robots::parseMipScenario(o.scenario.empty() ? "tilt" : o.scenario);
+      o.mip.integrator = robots::parseIntegrator(textValue(parser, integ_opt));
+      o.mip.seed = o.seed;
+      o.mip.ideal_sensors = o.ideal_sensors;
+      o.mip.integral_action = !parser.isSet(noint_opt);
+      // Defaults long enough for each scenario's end condition (drive: the ramp ends at 2.5 s).
+      o.mip.duration_s =
+          o.duration_s.value_or(o.mip.scenario == robots::MipScenario::kDrive
+                                    ? 10.0
+                                    : (o.mip.scenario == robots::MipScenario::kPush ? 6.0 : 5.0));
+    } else if (o.scenario.empty()) {
+      throw UsageError("--scenario NAME is required");
+    } else if (o.system == SimSystem::kSwitchblade) {
+      (void)robots::parseSwitchbladeScenario(o.scenario);
+    } else {
+      (void)robots::parseSwitchbotScenario(o.scenario);
     }
-    const std::string system = pos.at(0).toStdString();
-    const double duration =
-        parser.isSet(duration_opt) ? number(parser, duration_opt, 0.01, 600.0) : 0.0;
-    const std::string params_dir =
-        parser.isSet(params_opt) ? parser.value(params_opt).toStdString() : defaultParamsDir();
-    auto write_outputs = [&](const std::string& csv, const std::function<std::string()>& html) {
-      if (parser.isSet(out_opt)) writeAtomically(parser.value(out_opt).toStdString(), csv);
-      if (parser.isSet(anim_opt)) writeAtomically(parser.value(anim_opt).toStdString(), html());
-    };
-    auto read_params = [&](const char* name) {
-      try {
-        return robots::readRobotParameterFile(params_dir + "/" + name);
-      } catch (const std::exception& e) {
-        throw Failure{kExitInvalidInput, e.what()};
-      }
-    };
-    if (parser.isSet(sensors_opt) && (parser.isSet(ideal_opt) || system == "mip")) {
-      throw Failure{kExitUsage,
-                    "--sensors: only for switchblade and switchbot, and not with --ideal-sensors"};
-    }
-    if (system != "mip") {
-      if (!parser.isSet(scenario_opt)) throw Failure{kExitUsage, "--scenario NAME is required"};
-      robots::ScenarioResult r;
-      try {
-        if (system == "switchblade") {
-          robots::SwitchbladeSimOptions o;
-          try {
-            o.scenario = robots::parseSwitchbladeScenario(parser.value(scenario_opt).toStdString());
-          } catch (const std::invalid_argument& e) {
-            throw Failure{kExitUsage, e.what()};
-          }
-          o.duration_s = duration;
-          o.sensor_noise = !parser.isSet(ideal_opt);
-          o.balance_sensors = parser.isSet(sensors_opt);
-          o.seed = static_cast<std::uint32_t>(number(parser, seed_opt, 0.0, 4294967295.0));
-          if (parser.isSet(as_opt)) o.a_s = number(parser, as_opt, 0.0, 1.0);
-          if (parser.isSet(ctarget_opt)) {
-            o.c_target_rad =
-                number(parser, ctarget_opt, -180.0, 180.0) * 3.14159265358979323846 / 180.0;
-          }
-          const auto v = robots::switchbladeVParametersFrom(read_params("switchblade-v.json"));
-          const auto c = robots::switchbladeCParametersFrom(read_params("switchblade-c.json"));
-          const auto pe =
-              robots::switchbladePerchParametersFrom(read_params("switchblade-perch.json"));
-          o.tread_length_m = c.L_0;
-          r = robots::simulateSwitchblade(v, c, pe, o);
-        } else {
-          robots::SwitchbotSimOptions o;
-          try {
-            o.scenario = robots::parseSwitchbotScenario(parser.value(scenario_opt).toStdString());
-          } catch (const std::invalid_argument& e) {
-            throw Failure{kExitUsage, e.what()};
-          }
-          o.duration_s = duration;
-          o.sensors = parser.isSet(sensors_opt);
-          o.seed = static_cast<std::uint32_t>(number(parser, seed_opt, 0.0, 4294967295.0));
-          r = robots::simulateSwitchbot(
-              robots::switchbotParametersFrom(read_params("switchbot.json")), o);
-        }
-      } catch (const Failure&) {
-        throw;
-      } catch (const std::invalid_argument& e) {
-        throw Failure{kExitInvalidInput, e.what()};
-      }
-      write_outputs(scenarioCsv(r), [&] { return scenarioAnimationHtml(r); });
-      printScenario(r, parser.isSet(json_opt));
-      return r.verdict.reached ? kExitOk : kExitRefused;
-    }
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  return o;
+}
 
-    robots::MipSimOptions o;
-    robots::MipParameters base;
-    try {
-      base = robots::mipPreset(parser.value(robot_opt).toStdString());
-      o.scenario = robots::parseMipScenario(
-          parser.isSet(scenario_opt) ? parser.value(scenario_opt).toStdString() : "tilt");
-      o.integrator = robots::parseIntegrator(parser.value(integ_opt).toStdString());
-    } catch (const std::invalid_argument& e) {
-      throw Failure{kExitUsage, e.what()};
-    }
-    // Defaults long enough for each scenario's end condition (drive: the ramp ends at 2.5 s).
-    o.duration_s = duration > 0 ? duration
-                                : (o.scenario == robots::MipScenario::kDrive
-                                       ? 10.0
-                                       : (o.scenario == robots::MipScenario::kPush ? 6.0 : 5.0));
-    o.seed = static_cast<std::uint32_t>(number(parser, seed_opt, 0.0, 4294967295.0));
-    o.ideal_sensors = parser.isSet(ideal_opt);
-    o.integral_action = !parser.isSet(noint_opt);
+void writeOutputs(const SimOptions& o, const std::string& csv,
+                  const std::function<std::string()>& html) {
+  if (!o.out.empty()) base::writeFileAtomically(o.out, csv);
+  if (!o.animate.empty()) base::writeFileAtomically(o.animate, html());
+}
 
-    robots::MipParameters design = base;
-    std::string design_src = "preset", plant_src = "preset";
-    try {
-      if (parser.isSet(motor_opt)) {
-        design_src = parser.value(motor_opt).toStdString();
-        design = robots::withMotor(base, robots::readMotorFile(design_src));
-      }
-      robots::MipParameters plant_p = design;
-      plant_src = design_src;
-      if (parser.isSet(plant_opt)) {
-        plant_src = parser.value(plant_opt).toStdString();
-        plant_p = robots::withMotor(base, robots::readMotorFile(plant_src));
-      }
-      const robots::MipModel design_model(design);
-      const robots::MipModel plant(plant_p);
-      const robots::MipController c = robots::designMipController(design_model);
-      if (parser.isSet(backlash_opt)) {
-        robots::MipBacklashOptions bo;
-        bo.half_gap_rad = number(parser, backlash_opt, 0.0, 10.0) * 3.14159265358979323846 / 180.0;
-        bo.duration_s = duration > 0 ? duration : 20.0;
-        bo.window_s = bo.duration_s / 2;
-        bo.integral_action = o.integral_action;
-        const robots::MipBacklashResult b = robots::simulateMipBacklash(plant, c, bo);
-        robots::ScenarioResult r;
-        r.platform = "mip";
-        r.scenario = "tilt-backlash";
-        r.q_names = {"gamma", "x", "phi", "theta"};
-        r.u_names = {"u"};
-        r.run = b.run;
-        r.end.description = "|theta| < 1 deg for the last second (no limit cycle)";
-        r.end.hold_s = 1.0;
-        r.end.holds = [](const robots::ClosedLoopSample& s) {
-          return std::abs(s.q(3)) < 3.14159265358979323846 / 180.0;
-        };
-        r.verdict = robots::evaluateEndCondition(r.end, r.run);
-        r.metrics = {
-            {"backlash_half_gap_deg", bo.half_gap_rad * 180 / 3.14159265358979323846},
-            {"theta_rms_deg", b.theta_rms_rad * 180 / 3.14159265358979323846},
-            {"theta_peak_to_peak_deg", b.theta_peak_to_peak_rad * 180 / 3.14159265358979323846},
-            {"phi_peak_to_peak_deg", b.phi_peak_to_peak_rad * 180 / 3.14159265358979323846},
-            {"limit_cycle_hz", b.frequency_hz},
-            {"impacts_per_s", b.impacts_per_s}};
-        const double radius = plant.parameters().wheel_radius_m,
-                     lc = plant.parameters().chassis_com_m;
-        r.skeleton = [radius, lc](const Eigen::VectorXd& q) {
-          const Eigen::Vector2d axle(q(1), radius);
-          return std::vector<std::vector<Eigen::Vector2d>>{
-              {axle, axle + radius * Eigen::Vector2d(-std::sin(q(2)), std::cos(q(2)))},
-              {axle, axle + 2 * lc * Eigen::Vector2d(-std::sin(q(3)), std::cos(q(3)))}};
-        };
-        write_outputs(scenarioCsv(r), [&] { return scenarioAnimationHtml(r); });
-        printScenario(r, parser.isSet(json_opt));
-        return r.verdict.reached ? kExitOk : kExitRefused;
-      }
-      const robots::MipSimResult r = robots::simulateMip(plant, c, o);
-      const double target = o.scenario == robots::MipScenario::kDrive ? o.drive_distance_m : 0.0;
-      const robots::EndConditionReport verdict = mipVerdict(r, target);
-      write_outputs(robots::mipTrajectoryCsv(r),
-                    [&] { return robots::mipAnimationHtml(r, plant.parameters()); });
-      nlohmann::ordered_json j;
-      j["scenario"] = robots::scenarioName(o.scenario);
-      j["design_motor"] = design_src;
-      j["plant_motor"] = plant_src;
-      j["end_condition"] = "|theta| < 1 deg and |x - target| < 2 cm";
-      j["end_condition_hold_s"] = 1.0;
-      j["reached"] = verdict.reached;
-      if (verdict.reached) {
-        j["reached_at_s"] = verdict.reached_at_s;
-      } else {
-        j["reason"] = verdict.reason;
-      }
-      j["duration_s"] = o.duration_s;
-      j["fell"] = r.fell;
-      j["max_tilt_deg"] = r.max_tilt_rad * 180.0 / 3.14159265358979323846;
-      j["last_tilt_over_1deg_s"] = r.settling_time_s;
-      j["final_position_m"] = r.final_position_m;
-      j["position_error_m"] = r.position_error_m;
-      j["rms_duty"] = r.rms_duty;
-      j["max_abs_duty"] = r.max_abs_duty;
-      j["integrator_steps"] = r.integrator_steps;
-      j["samples"] = r.samples.size();
-      if (parser.isSet(json_opt)) {
-        std::printf("%s\n", j.dump(2).c_str());
-      } else {
-        std::printf(
-            "scenario %s (%.2f s): %s; end condition '|theta| < 1 deg and |x - target| < 2 cm' "
-            "held for 1 s: %s\nmax tilt %.3f deg, final x %.4f m (error %.4f m), rms duty %.4f, "
-            "max |u| %.3f, %ld integrator steps\n",
-            robots::scenarioName(o.scenario), o.duration_s, r.fell ? "FELL" : "balanced",
-            verdict.reached ? ("reached at " + std::to_string(verdict.reached_at_s) + " s").c_str()
-                            : ("NOT reached: " + verdict.reason).c_str(),
-            j["max_tilt_deg"].get<double>(), r.final_position_m, r.position_error_m, r.rms_duty,
-            r.max_abs_duty, r.integrator_steps);
-      }
-      return verdict.reached ? kExitOk : kExitRefused;
-    } catch (const Failure&) {
-      throw;
-    } catch (const std::invalid_argument& e) {
-      throw Failure{kExitInvalidInput, e.what()};
-    } catch (const std::runtime_error& e) {
-      throw Failure{kExitInvalidInput, e.what()};
+void putOutputFiles(Json& doc, const SimOptions& o) {
+  doc["trajectory_file"] = o.out.empty() ? Json(nullptr) : Json(o.out);
+  doc["animation_file"] = o.animate.empty() ? Json(nullptr) : Json(o.animate);
+}
+
+/// The verdict as the exit code says it: nothing when reached, else Refused with the reason.
+void requireReached(const std::string& what, const robots::EndConditionReport& verdict,
+                    const std::string& end_condition) {
+  if (!verdict.reached) {
+    throw Refused(what + ": end condition '" + end_condition + "' not reached: " + verdict.reason);
+  }
+}
+
+/// "reached at 2.5 s" or "NOT reached: " and the reason, as the text summaries say it.
+std::string verdictText(const robots::EndConditionReport& verdict) {
+  return verdict.reached ? "reached at " + base::shortestDecimal(verdict.reached_at_s) + " s"
+                         : "NOT reached: " + verdict.reason;
+}
+
+/// Prints a switched-platform (or MIP backlash) scenario and refuses one not reached.
+void reportScenario(const SimOptions& o, const robots::ScenarioResult& r) {
+  writeOutputs(o, scenarioCsv(r), [&] { return scenarioAnimationHtml(r); });
+  if (o.json) {
+    Json doc = jsonDocument("sim");
+    const Json summary = scenarioSummary(r);
+    doc["system"] = summary["system"];  // the order of docs/cli-json.md: files after the scenario
+    doc["scenario"] = summary["scenario"];
+    putOutputFiles(doc, o);
+    doc.update(summary);
+    printJson(doc);
+  } else {
+    std::printf("%s %s: end condition '%s' (held %.1f s): %s\n", r.platform.c_str(),
+                r.scenario.c_str(), r.end.description.c_str(), r.end.hold_s,
+                verdictText(r.verdict).c_str());
+    for (const auto& [k, v] : r.metrics) std::printf("  %s = %.6g\n", k.c_str(), v);
+    std::printf("  %ld integrator steps, %ld mode changes, %ld impacts\n", r.run.integrator_steps,
+                r.run.mode_changes, r.run.impacts);
+  }
+  requireReached(r.platform + " " + r.scenario, r.verdict, r.end.description);
+}
+
+void simulatePlatform(const SimOptions& o) {
+  const auto params = [&](const char* name) {
+    return robots::readRobotParameterFile(o.params_dir + "/" + name);
+  };
+  const robots::ScenarioResult r = readingInput([&] {
+    if (o.system == SimSystem::kSwitchblade) {
+      robots::SwitchbladeSimOptions so;
+      so.scenario = robots::parseSwitchbladeScenario(o.scenario);
+      if (o.duration_s) so.duration_s = *o.duration_s;
+      so.sensor_noise = !o.ideal_sensors;
+      so.balance_sensors = o.sensors;
+      so.seed = o.seed;
+      if (o.friction_comp) so.a_s = *o.friction_comp;
+      if (o.c_target_deg) so.c_target_rad = *o.c_target_deg / kDegPerRad;
+      const auto v = robots::switchbladeVParametersFrom(params("switchblade-v.json"));
+      const auto c = robots::switchbladeCParametersFrom(params("switchblade-c.json"));
+      const auto pe = robots::switchbladePerchParametersFrom(params("switchblade-perch.json"));
+      so.tread_length_m = c.L_0;
+      return robots::simulateSwitchblade(v, c, pe, so);
     }
-  } catch (const Failure& f) {
-    std::fprintf(stderr, "rapid sim: %s\n", f.message.c_str());
-    if (f.code == kExitUsage) std::fprintf(stderr, "\n%s", qPrintable(helpText(parser, "sim")));
-    return f.code;
+    robots::SwitchbotSimOptions so;
+    so.scenario = robots::parseSwitchbotScenario(o.scenario);
+    if (o.duration_s) so.duration_s = *o.duration_s;
+    so.sensors = o.sensors;
+    so.seed = o.seed;
+    return robots::simulateSwitchbot(robots::switchbotParametersFrom(params("switchbot.json")), so);
+  });
+  reportScenario(o, r);
+}
+
+/// The MIP's end condition on its samples: |θ| < 1° and |x − target| < 2 cm for the last second.
+constexpr const char* kMipEndCondition = "|theta| < 1 deg and |x - target| < 2 cm";
+
+robots::EndConditionReport mipVerdict(const robots::MipSimResult& r, double target_m) {
+  robots::ClosedLoopResult run;
+  for (const auto& s : r.samples) {
+    robots::ClosedLoopSample c;
+    c.t_s = s.t_s;
+    c.q = Eigen::Vector2d(s.x(0), s.x(1));
+    run.samples.push_back(c);
+  }
+  if (r.fell) run.stopped = "fell (|theta| > fall angle)";
+  robots::EndCondition end;
+  end.description = kMipEndCondition;
+  end.hold_s = 1.0;
+  const double radius = r.wheel_radius_m;
+  end.holds = [radius, target_m](const robots::ClosedLoopSample& s) {
+    return std::abs(s.q(1)) < 1.0 / kDegPerRad && std::abs(-radius * s.q(0) - target_m) < 0.02;
+  };
+  return robots::evaluateEndCondition(end, run);
+}
+
+/// The tilt recovery with a gearbox gap (section 2.6) as a scenario: the limit cycle's figures.
+robots::ScenarioResult mipBacklashScenario(const SimOptions& o, const robots::MipModel& plant,
+                                           const robots::MipController& c) {
+  robots::MipBacklashOptions bo;
+  bo.half_gap_rad = *o.backlash_deg / kDegPerRad;
+  bo.duration_s = o.duration_s.value_or(20.0);
+  bo.window_s = bo.duration_s / 2;
+  bo.integral_action = o.mip.integral_action;
+  const robots::MipBacklashResult b = robots::simulateMipBacklash(plant, c, bo);
+  robots::ScenarioResult r;
+  r.platform = "mip";
+  r.scenario = "tilt-backlash";
+  r.q_names = {"gamma", "x", "phi", "theta"};
+  r.u_names = {"u"};
+  r.run = b.run;
+  r.end.description = "|theta| < 1 deg for the last second (no limit cycle)";
+  r.end.hold_s = 1.0;
+  r.end.holds = [](const robots::ClosedLoopSample& s) {
+    return std::abs(s.q(3)) < 1.0 / kDegPerRad;
+  };
+  r.verdict = robots::evaluateEndCondition(r.end, r.run);
+  r.metrics = {{"backlash_half_gap_deg", bo.half_gap_rad * kDegPerRad},
+               {"theta_rms_deg", b.theta_rms_rad * kDegPerRad},
+               {"theta_peak_to_peak_deg", b.theta_peak_to_peak_rad * kDegPerRad},
+               {"phi_peak_to_peak_deg", b.phi_peak_to_peak_rad * kDegPerRad},
+               {"limit_cycle_hz", b.frequency_hz},
+               {"impacts_per_s", b.impacts_per_s}};
+  const double radius = plant.parameters().wheel_radius_m, lc = plant.parameters().chassis_com_m;
+  r.skeleton = [radius, lc](const Eigen::VectorXd& q) {
+    const Eigen::Vector2d axle(q(1), radius);
+    return std::vector<std::vector<Eigen::Vector2d>>{
+        {axle, axle + radius * Eigen::Vector2d(-std::sin(q(2)), std::cos(q(2)))},
+        {axle, axle + 2 * lc * Eigen::Vector2d(-std::sin(q(3)), std::cos(q(3)))}};
+  };
+  return r;
+}
+
+/// The preset with a motor file's motor (`path` empty: the preset's own).
+robots::MipParameters withMotorFile(const robots::MipParameters& preset, const std::string& path) {
+  if (path.empty()) return preset;
+  return readingInput([&] { return robots::withMotor(preset, robots::readMotorFile(path)); });
+}
+
+void simulateMip(const SimOptions& o) {
+  const robots::MipParameters preset = robots::mipPreset(o.robot);
+  const robots::MipParameters design = withMotorFile(preset, o.design_motor);
+  const std::string design_src = o.design_motor.empty() ? "preset" : o.design_motor;
+  const std::string plant_src = o.plant_motor.empty() ? design_src : o.plant_motor;
+  const robots::MipParameters plant_p =
+      o.plant_motor.empty() ? design : withMotorFile(preset, o.plant_motor);
+  const robots::MipModel plant = readingInput([&] { return robots::MipModel(plant_p); });
+  const robots::MipController c =
+      readingInput([&] { return robots::designMipController(robots::MipModel(design)); });
+  if (o.backlash_deg) return reportScenario(o, mipBacklashScenario(o, plant, c));
+
+  const robots::MipSimResult r = readingInput([&] { return robots::simulateMip(plant, c, o.mip); });
+  const double target = o.mip.scenario == robots::MipScenario::kDrive ? o.mip.drive_distance_m : 0;
+  const robots::EndConditionReport verdict = mipVerdict(r, target);
+  writeOutputs(o, mipTrajectoryCsv(r), [&] { return mipAnimationHtml(r, plant.parameters()); });
+  const char* scenario = robots::scenarioName(o.mip.scenario);
+  if (o.json) {
+    Json j = jsonDocument("sim");
+    j["system"] = "mip";
+    j["robot"] = plant_p.name;
+    j["scenario"] = scenario;
+    j["design_motor"] = design_src;
+    j["plant_motor"] = plant_src;
+    putOutputFiles(j, o);
+    j["end_condition"] = kMipEndCondition;
+    j["end_condition_hold_s"] = 1.0;
+    j["reached"] = verdict.reached;
+    j["reached_at_s"] = verdict.reached ? Json(verdict.reached_at_s) : Json(nullptr);
+    j["reason"] = verdict.reached ? Json(nullptr) : Json(verdict.reason);
+    j["duration_s"] = o.mip.duration_s;
+    j["fell"] = r.fell;
+    j["max_tilt_rad"] = r.max_tilt_rad;
+    j["last_tilt_over_1deg_s"] = r.settling_time_s;
+    j["final_position_m"] = r.final_position_m;
+    j["position_error_m"] = r.position_error_m;
+    j["rms_duty"] = r.rms_duty;
+    j["max_abs_duty"] = r.max_abs_duty;
+    j["integrator_steps"] = r.integrator_steps;
+    j["samples"] = r.samples.size();
+    printJson(j);
+  } else {
+    std::printf(
+        "scenario %s (%.2f s): %s; end condition '%s' held for 1 s: %s\n"
+        "max tilt %.3f deg, final x %.4f m (error %.4f m), rms duty %.4f, max |u| %.3f, %ld "
+        "integrator steps\n",
+        scenario, o.mip.duration_s, r.fell ? "FELL" : "balanced", kMipEndCondition,
+        verdictText(verdict).c_str(), r.max_tilt_rad * kDegPerRad, r.final_position_m,
+        r.position_error_m, r.rms_duty, r.max_abs_duty, r.integrator_steps);
+  }
+  requireReached(std::string("mip ") + scenario, verdict, kMipEndCondition);
+}
+
+}  // namespace
+
+void runSim(const QStringList& args) {
+  if (args.size() > 1 && args.at(1) == QStringLiteral("skysweeper")) {
+    QStringList rest = args;
+    rest.removeAt(1);
+    return runSimSkySweeper(rest);
+  }
+  const auto options = parseSim(args);
+  if (!options) return;
+  if (options->system == SimSystem::kMip) {
+    simulateMip(*options);
+  } else {
+    simulatePlatform(*options);
   }
 }
 

@@ -4,9 +4,11 @@
 #include <QCommandLineParser>
 
 #include <cstdio>
+#include <optional>
 #include <string>
 
 #include "app/cli.h"
+#include "app/cli_json.h"
 #include "app/skysweeper_output.h"
 #include "base/file.h"
 #include "robots/robot_eval.h"
@@ -47,41 +49,17 @@ constexpr const char* kDescription =
     "Exit 4 with the reason when the end condition is not reached; the trajectory and the\n"
     "animation are still written (atomically) for inspection.";
 
-struct Failure {
-  int code;
-  std::string message;
-};
-
 struct SkySimCommand {
   robots::SkySimOptions sim;
+  std::string params_path;  ///< empty: the built-in prototype
   std::string out_csv;
   std::string animate_html;
   bool json = false;
   bool diagram = false;
 };
 
-int integer(const QCommandLineParser& p, const QCommandLineOption& o, int lo, int hi) {
-  bool ok = false;
-  const int v = p.value(o).toInt(&ok);
-  if (!ok || v < lo || v > hi) {
-    throw Failure{kExitUsage, "--" + o.names().front().toStdString() + " '" +
-                                  p.value(o).toStdString() + "': expected an integer in [" +
-                                  std::to_string(lo) + ", " + std::to_string(hi) + "]"};
-  }
-  return v;
-}
-
-void writeAtomically(const std::string& path, const std::string& text) {
-  try {
-    base::writeFileAtomically(path, text);
-  } catch (const std::exception& e) {
-    throw Failure{kExitInvalidInput, e.what()};
-  }
-}
-
-}  // namespace
-
-int runSimSkySweeper(const QStringList& args) {
+/// nullopt after --help. @throws UsageError.
+std::optional<SkySimCommand> parseSimSkySweeper(const QStringList& args) {
   QCommandLineParser parser;
   parser.setApplicationDescription(QString::fromUtf8(kDescription));
   parser.addHelpOption();
@@ -101,74 +79,66 @@ int runSimSkySweeper(const QStringList& args) {
                                       "FILE");
   parser.addOptions({maneuver_opt, cycles_opt, out_opt, anim_opt, json_opt, ideal_opt, seed_opt,
                      diagram_opt, limit_opt, params_opt});
-  if (const auto done = parseArguments(parser, args, "sim skysweeper")) return *done;
+  if (!parseOrHelp(parser, args, "sim skysweeper")) return std::nullopt;
+  requireNoPositional(parser);
+  if (!parser.isSet(maneuver_opt)) throw UsageError("--maneuver NAME is required");
+  SkySimCommand cmd;
   try {
-    if (!parser.positionalArguments().isEmpty()) {
-      throw Failure{kExitUsage, "unexpected argument '" +
-                                    parser.positionalArguments().front().toStdString() + "'"};
-    }
-    if (!parser.isSet(maneuver_opt)) throw Failure{kExitUsage, "--maneuver NAME is required"};
-    SkySimCommand cmd;
-    try {
-      cmd.sim.maneuver = robots::parseSkyManeuver(parser.value(maneuver_opt).toStdString());
-    } catch (const std::invalid_argument& e) {
-      throw Failure{kExitUsage, e.what()};
-    }
-    cmd.sim.cycles = integer(parser, cycles_opt, 1, 1000);
-    cmd.sim.seed = static_cast<std::uint32_t>(integer(parser, seed_opt, 0, 2147483647));
-    cmd.sim.ideal_sensors = parser.isSet(ideal_opt);
-    {
-      bool ok = false;
-      cmd.sim.max_duration_s = parser.value(limit_opt).toDouble(&ok);
-      if (!ok || !(cmd.sim.max_duration_s > 0.0) || cmd.sim.max_duration_s > 3600.0) {
-        throw Failure{kExitUsage, "--max-duration '" + parser.value(limit_opt).toStdString() +
-                                      "': expected seconds in (0, 3600]"};
-      }
-    }
-    cmd.out_csv = parser.value(out_opt).toStdString();
-    cmd.animate_html = parser.value(anim_opt).toStdString();
-    cmd.json = parser.isSet(json_opt);
-    cmd.diagram = parser.isSet(diagram_opt);
-
-    if (cmd.diagram) {
-      const robots::SkyStateMachine m =
-          robots::makeManeuverMachine(cmd.sim.maneuver, cmd.sim.cycles, cmd.sim.tuning);
-      std::printf("%s", m.mermaid().c_str());
-      return kExitOk;
-    }
-    robots::SkySweeperParameters parameters = robots::skySweeperPrototype();
-    if (parser.isSet(params_opt)) {
-      try {
-        parameters = robots::skySweeperParametersFrom(
-            robots::readRobotParameterFile(parser.value(params_opt).toStdString()));
-      } catch (const std::exception& e) {
-        throw Failure{kExitInvalidInput, e.what()};
-      }
-    }
-    const robots::SkySweeperModel model(parameters);
-    const robots::SkySimResult r = robots::simulateSkySweeper(model, cmd.sim);
-    if (!cmd.out_csv.empty()) writeAtomically(cmd.out_csv, skyTrajectoryCsv(r));
-    if (!cmd.animate_html.empty()) {
-      writeAtomically(cmd.animate_html, skyAnimationHtml(r, model.parameters()));
-    }
-    if (cmd.json) {
-      std::printf("%s\n", skySummaryJson(r, cmd.sim).dump(2).c_str());
-    } else {
-      std::printf("%s", skySummaryText(r, cmd.sim).c_str());
-    }
-    if (!r.reached) {
-      std::fprintf(stderr, "rapid sim skysweeper: %s: %s\n", robots::maneuverName(cmd.sim.maneuver),
-                   r.reason.c_str());
-      return kExitRefused;
-    }
-  } catch (const Failure& f) {
-    std::fprintf(stderr, "rapid sim skysweeper: %s\n", f.message.c_str());
-    if (f.code == kExitUsage) {
-      std::fprintf(stderr, "\n%s", qPrintable(helpText(parser, "sim skysweeper")));
-    }
-    return f.code;
+    cmd.sim.maneuver = robots::parseSkyManeuver(textValue(parser, maneuver_opt));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--maneuver: ") + e.what());
   }
-  return kExitOk;
+  cmd.sim.cycles =
+      static_cast<int>(integerValue(parser, cycles_opt, base::Range::closed(1, 1000).integer()));
+  cmd.sim.seed = static_cast<std::uint32_t>(
+      integerValue(parser, seed_opt, base::Range::closed(0, 4294967295.0).integer()));
+  cmd.sim.ideal_sensors = parser.isSet(ideal_opt);
+  cmd.sim.max_duration_s = numberValue(parser, limit_opt, base::Range::leftOpen(0.0, 3600.0));
+  cmd.params_path = textValue(parser, params_opt);
+  cmd.out_csv = textValue(parser, out_opt);
+  cmd.animate_html = textValue(parser, anim_opt);
+  cmd.json = parser.isSet(json_opt);
+  cmd.diagram = parser.isSet(diagram_opt);
+  return cmd;
+}
+
+void simulate(const SkySimCommand& cmd) {
+  if (cmd.diagram) {
+    const robots::SkyStateMachine m =
+        robots::makeManeuverMachine(cmd.sim.maneuver, cmd.sim.cycles, cmd.sim.tuning);
+    std::printf("%s", m.mermaid().c_str());
+    return;
+  }
+  const robots::SkySweeperParameters parameters =
+      cmd.params_path.empty() ? robots::skySweeperPrototype() : readingInput([&] {
+        return robots::skySweeperParametersFrom(robots::readRobotParameterFile(cmd.params_path));
+      });
+  const robots::SkySweeperModel model(parameters);
+  const robots::SkySimResult r = robots::simulateSkySweeper(model, cmd.sim);
+  // Written even when the end condition is missed: the run is there to inspect.
+  if (!cmd.out_csv.empty()) base::writeFileAtomically(cmd.out_csv, skyTrajectoryCsv(r));
+  if (!cmd.animate_html.empty()) {
+    base::writeFileAtomically(cmd.animate_html, skyAnimationHtml(r, model.parameters()));
+  }
+  if (cmd.json) {
+    Json doc = jsonDocument("sim");
+    doc["system"] = "skysweeper";
+    doc["trajectory_file"] = cmd.out_csv.empty() ? Json(nullptr) : Json(cmd.out_csv);
+    doc["animation_file"] = cmd.animate_html.empty() ? Json(nullptr) : Json(cmd.animate_html);
+    doc.update(skySummaryJson(r, cmd.sim));
+    printJson(doc);
+  } else {
+    std::printf("%s", skySummaryText(r, cmd.sim).c_str());
+  }
+  if (!r.reached) {
+    throw Refused(std::string(robots::maneuverName(cmd.sim.maneuver)) + ": " + r.reason);
+  }
+}
+
+}  // namespace
+
+void runSimSkySweeper(const QStringList& args) {
+  if (const auto cmd = parseSimSkySweeper(args)) simulate(*cmd);
 }
 
 }  // namespace rapid::app

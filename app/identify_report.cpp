@@ -119,28 +119,8 @@ void validateOnTrial(IdentifyResult& result, const ident::FitOptions& options,
   result.validation_source = validation_source;
 }
 
-namespace {
-
-/// A number, or null when it is not one (NaN: not identified, not applicable).
-nlohmann::json numberOrNull(double v) {
-  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
-}
-
-void putEstimate(nlohmann::json& j, const char* key, const ident::ParameterEstimate& e) {
-  j[key] = numberOrNull(e.value);
-  // An estimate that is not a number has no standard error either.
-  j[std::string(key) + "_se"] = std::isfinite(e.value) ? numberOrNull(e.se) : nullptr;
-}
-
-void putNull(nlohmann::json& j, const char* key) {
-  j[key] = nullptr;
-  j[std::string(key) + "_se"] = nullptr;
-}
-
-}  // namespace
-
-nlohmann::json identifyReportJson(const IdentifyResult& r, const std::string& source) {
-  nlohmann::json j = nlohmann::json::object();
+Json identifyReportJson(const IdentifyResult& r, const std::string& source) {
+  Json j = Json::object();
   j["source"] = source;
   j["method"] = std::string(ident::toString(r.fit.method));
   putEstimate(j, "r_ohm", r.fit.r_ohm);
@@ -149,13 +129,8 @@ nlohmann::json identifyReportJson(const IdentifyResult& r, const std::string& so
   putEstimate(j, "js_kgm2", r.fit.js_kgm2);
   putEstimate(j, "b_nm_s", r.fit.b_nm_s);
   putEstimate(j, "cs_nm", r.fit.cs_nm);
-  if (r.own) {
-    putEstimate(j, "je_kgm2", r.own->je_kgm2);
-    putEstimate(j, "cm_nm", r.own->cm_nm);
-  } else {
-    putNull(j, "je_kgm2");
-    putNull(j, "cm_nm");
-  }
+  putEstimate(j, "je_kgm2", r.own ? std::optional(r.own->je_kgm2) : std::nullopt);
+  putEstimate(j, "cm_nm", r.own ? std::optional(r.own->cm_nm) : std::nullopt);
   if (r.fit.offset_nm) putEstimate(j, "offset_nm", *r.fit.offset_nm);
   if (r.fit.current_lag_s) putEstimate(j, "current_lag_s", *r.fit.current_lag_s);
   j["torque_only"] = r.fit.torque_only;
@@ -182,8 +157,8 @@ nlohmann::json identifyReportJson(const IdentifyResult& r, const std::string& so
   return j;
 }
 
-nlohmann::json validationJson(const ident::ValidationReport& v, const std::string& source) {
-  nlohmann::json j = nlohmann::json::object();
+Json validationJson(const ident::ValidationReport& v, const std::string& source) {
+  Json j = Json::object();
   j["source"] = source;
   j["n_samples"] = v.n_samples;
   j["speed_fit_pct"] = numberOrNull(v.speed_fit_pct);

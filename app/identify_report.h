@@ -5,8 +5,7 @@
 #include <optional>
 #include <string>
 
-#include <nlohmann/json.hpp>
-
+#include "app/cli_json.h"
 #include "daq/trial.h"
 #include "ident/motor_fit.h"
 #include "ident/rig.h"
@@ -55,14 +54,15 @@ void validateOnTrial(IdentifyResult& result, const ident::FitOptions& options,
 /// The validation as JSON: source, speed_fit_pct, current_fit_pct, voltage_rmse_v,
 /// torque_rmse_nm, estimation_speed_fit_pct, estimation_current_fit_pct, n_samples, poor,
 /// reason (NaN figures, e.g. the current of a torque-only model, are null).
-nlohmann::json validationJson(const ident::ValidationReport& v, const std::string& source);
+Json validationJson(const ident::ValidationReport& v, const std::string& source);
 
-/// One JSON object: r_ohm, k_nm_per_a, js_kgm2, b_nm_s, cs_nm, je_kgm2, cm_nm (null without a
-/// rig), offset_nm (when fitted), each with a `*_se`, rmse_v, rmse_nm, mse_v2, mse_nm2, r2,
-/// n_used, n_total, condition_number, method, torque_only, not_identified (names of the
-/// parameters that are null because the fit could not identify them, e.g. r_ohm for a
-/// torque-only fit), warnings, and `source`; `validation` (validationJson) with --validate.
-nlohmann::json identifyReportJson(const IdentifyResult& result, const std::string& source);
+/// The report's keys (docs/cli-json.md, "rapid identify"): `source`, `method`, r_ohm, k_nm_per_a,
+/// js_kgm2, b_nm_s, cs_nm, je_kgm2, cm_nm (null without a rig), offset_nm (when fitted), each
+/// with a `*_se`; rmse_v, rmse_nm, mse_v2, mse_nm2, r2, sample counts, condition_number, loads;
+/// `validation` (validationJson) with --validate.
+/// No schema keys: `rapid identify` adds them, `run`/`replay` nest this under "identification",
+/// and the store keeps it with the result.
+Json identifyReportJson(const IdentifyResult& result, const std::string& source);
 
 /// A readable table with units, standard errors and 95 % intervals.
 std::string identifyReportText(const IdentifyResult& result, const std::string& source);

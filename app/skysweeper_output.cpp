@@ -6,6 +6,8 @@
 #include <iomanip>
 #include <sstream>
 
+#include "app/robot_output.h"
+
 namespace rapid::app {
 
 namespace {
@@ -52,7 +54,7 @@ nlohmann::ordered_json skySummaryJson(const robots::SkySimResult& r,
   j["maneuver"] = robots::maneuverName(o.maneuver);
   j["cycles_requested"] = o.cycles;
   j["reached"] = r.reached;
-  j["reason"] = r.reason;
+  j["reason"] = r.reached ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(r.reason);
   j["cycles_completed"] = r.cycles_completed;
   j["duration_s"] = r.duration_s;
   j["direction"] = r.direction;
@@ -115,7 +117,6 @@ std::string skyAnimationHtml(const robots::SkySimResult& r, const robots::SkySwe
   data["L"] = p.half_length_m;
   data["name"] = p.name + ": " + r.machine;
   data["states"] = r.state_names;
-  data["reason"] = r.reached ? "end condition reached" : r.reason;
   auto& frames = data["frames"] = nlohmann::json::array();
   // 25 frames per second from the 100 Hz samples, as Appendix C.
   const std::size_t stride =
@@ -129,24 +130,13 @@ std::string skyAnimationHtml(const robots::SkySimResult& r, const robots::SkySwe
                       robots::clampConfigName(s.config), s.state, s.clamp_force_n[0],
                       s.clamp_force_n[1], s.motor.coast ? 0.0 : s.motor.duty});
   }
-  std::string html = R"HTML(<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>rapid sim skysweeper</title>
-<style>body{font-family:sans-serif;margin:1em}canvas{border:1px solid #ccc}</style></head>
-<body><h3 id="title"></h3><canvas id="c" width="900" height="420"></canvas><br>
-<button id="play">pause</button> <input id="seek" type="range" min="0" value="0" style="width:700px">
-<p>Black line: the cable. Green: link 1 (clamp 1 to the elbow), blue: link 2. Clamps: hollow =
-open, blue = rolling, red = pivoting; the grey bar above each is its force on the cable (1 cm per
-newton). The arc at the elbow is the spring deflection; the orange ring is the motor duty.</p>
-<p id="outcome"></p>
-<script>
-const D = )HTML";
-  html += data.dump();
-  html += R"HTML(;
-const c = document.getElementById('c'), g = c.getContext('2d');
-const seek = document.getElementById('seek'), play = document.getElementById('play');
-document.getElementById('title').textContent = D.name;
-document.getElementById('outcome').textContent = 'Outcome: ' + D.reason;
-seek.max = D.frames.length - 1;
+  return animationPage(
+      p.name + ": " + r.machine + " (" + (r.reached ? "end condition reached" : r.reason) + ")",
+      "Black line: the cable. Green: link 1 (clamp 1 to the elbow), blue: link 2. Clamps: hollow "
+      "= open, blue = rolling, red = pivoting; the grey bar above each is its force on the cable "
+      "(1 cm per newton). The arc at the elbow is the spring deflection; the orange ring is the "
+      "motor duty.",
+      data, R"JS(
 const L = D.L;
 function points(f) {
   const [t, x, y, th, al] = f;
@@ -159,7 +149,6 @@ for (const f of D.frames) for (const p of points(f)) { xmin = Math.min(xmin, p[0
 xmin -= L; xmax += L;
 const scale = Math.min(c.width / (xmax - xmin), c.height / (5 * L));
 const X = x => (x - xmin) * scale, Y = y => 60 - y * scale;
-let i = 0, running = true;
 function clamp(p, state, force) {
   g.lineWidth = 2;
   g.strokeStyle = '#000';
@@ -182,18 +171,12 @@ function draw() {
   g.arc(X(e[0]), Y(e[1]), 4 + 20 * Math.abs(u), 0, 2 * Math.PI); g.stroke();
   clamp(c1, config[0], f1);
   clamp(c2, config[1], f2);
-  g.fillStyle = '#000'; g.font = '16px sans-serif';
+  g.fillStyle = '#000'; g.font = '14px sans-serif';
   g.fillText('t: ' + t.toFixed(2) + ' s   state: ' + D.states[state] + '   clamps: ' + config +
              '   forces: ' + f1.toFixed(2) + ' / ' + f2.toFixed(2) + ' N   u: ' + u.toFixed(2), 10, c.height - 12);
   seek.value = i;
 }
-play.onclick = () => { running = !running; play.textContent = running ? 'pause' : 'play'; };
-seek.oninput = () => { i = +seek.value; draw(); };
-setInterval(() => { if (running) { draw(); i = (i + 1) % D.frames.length; } }, 40);
-draw();
-</script></body></html>
-)HTML";
-  return html;
+)JS");
 }
 
 }  // namespace rapid::app

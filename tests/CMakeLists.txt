@@ -110,8 +110,12 @@ rapid_test_suite(app_tests
     app/batch_cli_test.cpp
     app/batch_process_test.cpp
     app/batch_summary_test.cpp
+    app/exit_codes_cli_test.cpp
     app/export_header_test.cpp
     app/identify_cli_test.cpp
+    app/json_cli_test.cpp
+    app/mip_sim_output_test.cpp
+    app/report_failure_cli_test.cpp
     app/rig_cli_test.cpp
     app/rig_file_test.cpp
     app/rig_params_test.cpp

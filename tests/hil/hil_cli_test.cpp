@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "app/identify_report.h"
 #include "daq/trial_file.h"
 #include "tests/app/rapid_process.h"
@@ -56,6 +58,42 @@ TEST(UsbCli, DevicesListsTheBenchWithItsFirmware) {
   EXPECT_THAT(r.out, HasSubstr((dir / "ttyACM0").string() +
                                ": rapid USB bench, firmware 1.0.0 (protocol 1), ATmega2560, "
                                "board id unset, tick clock 2000000 Hz, 500 duty steps: ready"));
+}
+
+TEST(UsbCli, DevicesJsonListsTheBenchWithItsFirmware) {
+  const auto dir = freshDir("cli-devices-json");
+  HilThread sim(hilOptions(dir));
+  const ProcessResult r = runRapid({"devices", "--dev-dir", dir.string(), "--json"}, dir);
+  sim.finish();
+  ASSERT_EQ(r.exit_code, kExitOk) << r.err;
+  const auto doc = nlohmann::json::parse(r.out);
+  ASSERT_EQ(doc["usb_devices"].size(), 1u) << r.out;
+  const auto& d = doc["usb_devices"][0];
+  EXPECT_EQ(d["path"], (dir / "ttyACM0").string());
+  EXPECT_TRUE(d["error"].is_null());
+  EXPECT_EQ(d["firmware"], "1.0.0");
+  EXPECT_EQ(d["protocol"], 1);
+  EXPECT_EQ(d["mcu"], "ATmega2560");
+  EXPECT_TRUE(d["board_id"].is_null());
+  EXPECT_EQ(d["tick_clock_hz"], 2000000);
+  EXPECT_EQ(d["duty_steps"], 500);
+  EXPECT_TRUE(d["compatible"].get<bool>());
+}
+
+TEST(UsbCli, RunJsonCarriesTheLink) {
+  const auto dir = freshDir("cli-sweep-json");
+  HilThread sim(hilOptions(dir));
+  const ProcessResult r = rapidRun(dir, "2", {"--json", "--no-identify"});
+  sim.finish();
+  ASSERT_EQ(r.exit_code, kExitOk) << r.err;
+  const auto doc = nlohmann::json::parse(r.out);  // the link line does not break the JSON
+  EXPECT_EQ(doc["backend"], "usb");
+  EXPECT_EQ(doc["rows"], 201);
+  EXPECT_EQ(doc["lost_ticks"], 0);
+  ASSERT_TRUE(doc["usb_link"].is_object()) << r.out;
+  EXPECT_GE(doc["usb_link"]["frames"].get<int>(), 201);
+  EXPECT_EQ(doc["usb_link"]["lost_ticks"], 0);
+  EXPECT_EQ(doc["usb_link"]["bad_frames"], 0);
 }
 
 TEST(UsbCli, ASweepThroughTheFirmwareIdentifiesTheSimulatedMotor) {

@@ -33,8 +33,12 @@ TEST_F(SkySweeperCli, ManeuverReachesItsEndConditionAndWritesEverything) {
                           dir_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["schema"], "rapid-sim");
+  EXPECT_EQ(j["system"], "skysweeper");
+  EXPECT_EQ(j["trajectory_file"], "bf.csv");
   EXPECT_EQ(j["maneuver"], "backflip");
   EXPECT_TRUE(j["reached"].get<bool>());
+  EXPECT_TRUE(j["reason"].is_null());
   EXPECT_EQ(j["cycles_completed"], 2);
   EXPECT_GT(j["travel_per_cycle_m"].get<double>(), 0.3);
   EXPECT_GT(j["peak_swing_clamp_force_n"].get<double>(), 0.0);
