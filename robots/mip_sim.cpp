@@ -168,8 +168,14 @@ MipSimResult simulateMip(const MipModel& plant, const MipController& controller,
     }
     if (k == steps) break;
     // --- plant over [t, t + h) with u held ---
-    auto rhs = [&](const Eigen::Vector4d& state, double tt) {
-      return plant.derivative(state, u, pushAt(o, tt));
+    // The push is held over the period like the duty, at its value at the period's midpoint:
+    // exact for a push on the controller's grid (the scenario's 1 s and 0.1 s). Evaluated at the
+    // stage times, RK4's last stage of the step before the push (at t + h, where the push has
+    // begun) and of its last step (where it has ended) would count it on the wrong side of the
+    // edge, a 1e-3 rad error the scipy peer found (docs/benchmarks.md).
+    const double push = pushAt(o, t + 0.5 * h);
+    auto rhs = [&](const Eigen::Vector4d& state, double /*tt*/) {
+      return plant.derivative(state, u, push);
     };
     if (o.integrator == Integrator::kRk4) {
       const double dt = h / substeps;

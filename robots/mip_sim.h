@@ -40,6 +40,8 @@ struct MipSimOptions {
   double duration_s = 5.0;
   double initial_tilt_rad = 10.0 * 3.14159265358979323846 / 180.0;  ///< tilt scenario
   double push_force_n = 3.0;  ///< horizontal force on the chassis centre of mass
+  /// The push acts over the control periods whose midpoint lies in [start, start + duration)
+  /// (held like the duty: exact when both are multiples of the control period, as by default).
   double push_start_s = 1.0;
   double push_duration_s = 0.1;
   double drive_distance_m = 0.5;  ///< drive scenario: target axle position

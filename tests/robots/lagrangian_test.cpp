@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <random>
 
@@ -260,6 +261,50 @@ TEST(Lagrangian, UdwadiaKalabaPendulumKeepsItsConstraint) {
   }
   EXPECT_LT(max_drift, 1e-9);  // stated bound: 1 nm on a 0.5 m pendulum over 2 s
   EXPECT_NEAR(std::atan2(x(0), -x(1)), y(0), 1e-8);
+}
+
+// The kernel compiled for a Dof<N> declaration and the runtime-sized pass are the same
+// algorithm on different scalar types: M and F agree to rounding, for std::array and std::vector
+// geometries alike, and a geometry with a constant coordinate (the wheel's y = r).
+TEST(Lagrangian, CompiledKernelEqualsTheRuntimeSizedPass) {
+  const double r = 0.07, lc = 0.09;
+  auto mip = [r, lc](const auto& q) {
+    using std::cos;
+    using std::sin;
+    using S = typename std::decay_t<decltype(q)>::Scalar;
+    return std::array<PlanarPose<S>, 3>{{{q(1), S(r), q(2)},
+                                         {q(1) - lc * sin(q(3)), r + lc * cos(q(3)), q(3)},
+                                         {q(1), S(r), q(0) - q(3)}}};
+  };
+  auto as_vector = [mip](const auto& q) {
+    const auto a = mip(q);
+    return std::vector<std::decay_t<decltype(a[0])>>(a.begin(), a.end());
+  };
+  const std::vector<BodySpec> bodies{
+      {"wheel", 0.13, 3e-4}, {"chassis", 1.15, 6e-3}, {"rotor", 0, 9e-4}};
+  const LagrangianSystem compiled(Dof<4>{}, bodies, mip), runtime(4, bodies, mip),
+      compiled_vector(Dof<4>{}, bodies, as_vector);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> d(-2.0, 2.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    Eigen::Vector4d q, qd;
+    for (int i = 0; i < 4; ++i) {
+      q(i) = d(rng);
+      qd(i) = 3.0 * d(rng);
+    }
+    DofMatrix m1, m2, m3;
+    DofVector f1, f2, f3;
+    compiled.massAndBias(q, qd, m1, f1);
+    runtime.massAndBias(q, qd, m2, f2);
+    compiled_vector.massAndBias(q, qd, m3, f3);
+    EXPECT_LT((m1 - m2).norm(), 1e-14 * m2.norm());
+    EXPECT_LT((f1 - f2).norm(), 1e-14 * (1.0 + f2.norm()));
+    EXPECT_EQ(m1, m3);
+    EXPECT_EQ(f1, f3);
+    // The chassis term of F by hand: m_C L_C θ̇² (sin θ, −cos θ)·J plus gravity.
+    const double th = q(3), thd = qd(3);
+    EXPECT_NEAR(f1(1), 1.15 * lc * std::sin(th) * thd * thd, 1e-12);
+  }
 }
 
 TEST(Lagrangian, RejectsBadDeclarationsAndSizes) {

@@ -8,7 +8,8 @@ for M and F, B = (n, 0, 0, -n), the constraints no-slip (xd + r phid = 0) and no
 (gammad - phid = 0) by an orthonormal null-space basis S, reduced coordinates (phi, theta) and
 qr_dd = S_B [S^T M S]^-1 S^T (B tau - F + Q_push) with tau = sigma sat(u) - (zeta + b) w - c_M sgn(w),
 w = gammad - thetad. The accelerations are lambdified to numpy once; each controller tick
-restarts scipy.integrate.solve_ivp (RK45, rtol 1e-8) over [t, t + h) with the duty held (ZOH).
+restarts scipy.integrate.solve_ivp (RK45, rtol 1e-8, atol 1e-10) over [t, t + h) with the duty
+(ZOH) and the push (its value at the tick's midpoint) held.
 
 The discrete controller (u = K_i (x - x_ref, xi), xi += h (phi - phi_ref), eq. 3.11), the sensors
 (quantised encoder, gyro and accelerometer with bias and white noise, section 4.4) and the
@@ -108,8 +109,8 @@ def simulate(setup, accel):
         s = min(1.0, max(0.0, (t - 0.5) / o["drive_ramp_s"]))
         return -(o["drive_distance_m"] * s) / r
 
-    def deriv(t, xs, u):
-        a0, a1 = accel(xs[0], xs[1], xs[2], xs[3], torque(u, xs[2] - xs[3]), push_at(t))
+    def deriv(t, xs, u, push):
+        a0, a1 = accel(xs[0], xs[1], xs[2], xs[3], torque(u, xs[2] - xs[3]), push)
         return [xs[2], xs[3], a0, a1]
 
     def encoder(angle):
@@ -132,7 +133,7 @@ def simulate(setup, accel):
         if o["sensor_mode"] == "ideal":
             xe = x.copy()
         else:
-            xd = deriv(t, x, u)
+            xd = deriv(t, x, u, push_at(t))
             th, thd, thdd = x[1], x[3], xd[3]
             xdd = -r * xd[2]
             d = sens["accel_height_m"]
@@ -168,7 +169,9 @@ def simulate(setup, accel):
         rows.append((t, x[0], x[1], x[2], x[3], u))
         if abs(x[1]) > o["fall_angle_rad"] or kk == steps:
             break
-        sol = solve_ivp(deriv, (t, t + h), x, method="RK45", rtol=1e-8, atol=1e-10, args=(u,))
+        # The push held over the tick like the duty (its value at the midpoint), as in C++.
+        sol = solve_ivp(deriv, (t, t + h), x, method="RK45", rtol=1e-8, atol=1e-10,
+                        args=(u, push_at(t + 0.5 * h)))
         if not sol.success:
             raise RuntimeError(f"solve_ivp failed at t = {t}: {sol.message}")
         x = sol.y[:, -1]
