@@ -41,6 +41,10 @@ void* __wrap_realloc(void* p, std::size_t size) {
 }
 }
 
+// This is the replacement allocator: its delete frees what its new took from malloc (GCC's
+// -Wmismatched-new-delete cannot see that at -O1, the sanitizer build).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 void* operator new(std::size_t size) {
   g_allocations.fetch_add(1, std::memory_order_relaxed);
   if (void* p = __real_malloc(size == 0 ? 1 : size)) return p;
@@ -61,6 +65,7 @@ void operator delete(void* p, std::size_t) noexcept {
 void operator delete[](void* p, std::size_t) noexcept {
   std::free(p);
 }
+#pragma GCC diagnostic pop
 
 namespace rapid::robots {
 namespace {
