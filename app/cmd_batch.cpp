@@ -29,6 +29,7 @@
 #include <thread>
 #include <vector>
 
+#include "app/bench_store.h"
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/identify_report.h"
@@ -152,15 +153,8 @@ struct BatchInputs {
 BatchInputs readBatchInputs(const BatchOptions& o) {
   BatchInputs in;
   if (!o.rig_path.empty()) {
-    const std::string bytes = base::readFile(o.rig_path);
-    const RigFile rf = parseRigFile(bytes, o.rig_path);
-    std::string date;
-    if (const auto it = rf.provenance.find("date"); it != rf.provenance.end() && it->is_string()) {
-      date = it->get<std::string>();
-    }
-    in.rig = rf.rig;
-    in.rig_record =
-        RigRecord{rf.rig, std::filesystem::path(o.rig_path).filename().string(), bytes, date};
+    in.rig_record = readRigRecord(o.rig_path);
+    in.rig = in.rig_record->calibration;
   }
   if (!o.spec_path.empty()) {
     in.spec = robots::readMotorFile(o.spec_path);

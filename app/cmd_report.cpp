@@ -777,27 +777,6 @@ void rigReport(const ReportOptions& o, store::Store& st) {
 
 // ---------------------------------------------------------------- lots
 
-double quantityValue(const store::ResultRow& r, LotQuantity q, bool motor_own) {
-  switch (q) {
-    case LotQuantity::kR:
-      return r.r_ohm.value;
-    case LotQuantity::kK:
-      return r.k_nm_per_a.value;
-    case LotQuantity::kJ:
-      return motor_own && r.je_kgm2 ? r.je_kgm2->value : r.js_kgm2.value;
-    case LotQuantity::kB:
-      return r.b_nm_s.value;
-    case LotQuantity::kC:
-      return motor_own && r.cm_nm ? r.cm_nm->value : r.cs_nm.value;
-    case LotQuantity::kMseV:
-      return r.mse_v2;
-    case LotQuantity::kMseNm:
-      return r.mse_nm2;
-    default:
-      return r.r2;
-  }
-}
-
 void lotReport(const ReportOptions& o, store::Store& st) {
   const auto results = lotResults(st, o.lot);
   if (results.empty()) {
@@ -841,7 +820,7 @@ void lotReport(const ReportOptions& o, store::Store& st) {
     trials.colour = "#7f7f7f";
     for (const auto& r : results) {
       trials.x.push_back(static_cast<double>(index[r.motor_serial]));
-      trials.y.push_back(quantityValue(r, q, s.motor_own));
+      trials.y.push_back(lotQuantityValue(r, q, s.motor_own));
     }
     means.name = "motor mean";
     means.style = plot::SeriesStyle::kPoints;

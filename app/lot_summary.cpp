@@ -13,22 +13,18 @@ namespace rapid::app {
 
 using store::ResultRow;
 
-namespace {
-
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-double valueOf(const ResultRow& r, LotQuantity q, bool motor_own) {
+double lotQuantityValue(const store::ResultRow& r, LotQuantity q, bool motor_own) {
   switch (q) {
     case LotQuantity::kR:
       return r.r_ohm.value;
     case LotQuantity::kK:
       return r.k_nm_per_a.value;
     case LotQuantity::kJ:
-      return motor_own ? r.je_kgm2->value : r.js_kgm2.value;
+      return motor_own && r.je_kgm2 ? r.je_kgm2->value : r.js_kgm2.value;
     case LotQuantity::kB:
       return r.b_nm_s.value;
     case LotQuantity::kC:
-      return motor_own ? r.cm_nm->value : r.cs_nm.value;
+      return motor_own && r.cm_nm ? r.cm_nm->value : r.cs_nm.value;
     case LotQuantity::kMseV:
       return r.mse_v2;
     case LotQuantity::kMseNm:
@@ -38,8 +34,12 @@ double valueOf(const ResultRow& r, LotQuantity q, bool motor_own) {
     case LotQuantity::kCount:
       break;
   }
-  throw std::logic_error("valueOf: bad quantity");
+  throw std::logic_error("lotQuantityValue: bad quantity");
 }
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 std::optional<double> specOf(const robots::MotorParameters& spec, LotQuantity q, bool motor_own) {
   switch (q) {
@@ -155,7 +155,8 @@ LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& resu
     for (std::size_t q = 0; q < kLotQuantities; ++q) {
       std::vector<double> x;
       x.reserve(rows.size());
-      for (const ResultRow* r : rows) x.push_back(valueOf(*r, LotQuantity(q), s.motor_own));
+      for (const ResultRow* r : rows)
+        x.push_back(lotQuantityValue(*r, LotQuantity(q), s.motor_own));
       m.stats[q] = meanStd(x);
       if (spec != nullptr) {
         if (const auto ref = specOf(*spec, LotQuantity(q), s.motor_own); ref && *ref != 0.0) {

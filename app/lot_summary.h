@@ -30,6 +30,9 @@ namespace rapid::app {
 
 enum class LotQuantity : std::size_t { kR, kK, kJ, kB, kC, kMseV, kMseNm, kR2, kCount };
 inline constexpr std::size_t kLotQuantities = static_cast<std::size_t>(LotQuantity::kCount);
+/// The quantity of one identification; J and c are the motor's own (J_E, c_M) when `motor_own`
+/// and the row has them, else the system's (J_S, c_S).
+double lotQuantityValue(const store::ResultRow& r, LotQuantity q, bool motor_own);
 inline constexpr double kOutlierThreshold = 3.5;
 /// Floor of the MAD used in the z-score, relative to the median (see above).
 inline constexpr double kMinRelativeMad = 0.005;
