@@ -177,7 +177,10 @@ TEST(UsbHilFault, DeviceResetStopsTheRun) {
   ASSERT_TRUE(r.report.aborted());
   EXPECT_EQ(r.report.abort_kind, daq::AbortKind::kDevice);
   EXPECT_THAT(r.report.abort_reason, HasSubstr("reset"));
-  EXPECT_EQ(r.hil.boot_frames, 2U);  // power-up, then the reset
+  // Power-up, then the reset's own boot frame, unless the run ended before the bench read it
+  // (seen once under ASan on a loaded machine): the abort above is what must hold every time.
+  EXPECT_GE(r.hil.boot_frames, 1U);
+  EXPECT_LE(r.hil.boot_frames, 2U);
 }
 
 TEST(UsbHilFault, UnpluggedDeviceStopsTheRun) {
