@@ -359,6 +359,13 @@ TEST_F(JsonCli, DevicesListsWhatItFinds) {
   const auto json = run({"devices", "--dev-dir", dir_.string(), "--json"});
   ASSERT_EQ(json.exit_code, 0) << json.err;
   const Json j = parseDocument(json, "rapid-devices");
+#if !RAPID_WITH_COMEDI
+  // Without libcomedi no board is looked at, and the document says so.
+  EXPECT_FALSE(j["comedi_checked"].get<bool>());
+  EXPECT_TRUE(j["devices"].empty());
+  return;
+#endif
+  EXPECT_TRUE(j["comedi_checked"].get<bool>());
   ASSERT_EQ(j["devices"].size(), 1u);
   const Json& d = j["devices"][0];
   EXPECT_EQ(d["path"], (dir_ / "comedi0").string());
