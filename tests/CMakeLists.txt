@@ -135,10 +135,10 @@ rapid_test_suite(app_tests
     app/rig_params_test.cpp
     app/run_cli_test.cpp
 )
-# Only this file differs between the builds with and without comedi (the other test objects stay
-# identical, so a compiler cache shares them).
-set_source_files_properties(app/run_cli_test.cpp PROPERTIES COMPILE_DEFINITIONS
-                            RAPID_WITH_COMEDI=$<BOOL:${RAPID_WITH_COMEDI}>)
+# Only these files differ between the builds with and without comedi (the other test objects
+# stay identical, so a compiler cache shares them).
+set_source_files_properties(app/json_cli_test.cpp app/run_cli_test.cpp PROPERTIES
+                            COMPILE_DEFINITIONS RAPID_WITH_COMEDI=$<BOOL:${RAPID_WITH_COMEDI}>)
 # End-to-end tests in several suites run the real binary: build it first.
 foreach(suite daq_tests ident_tests robots_tests store_tests app_tests)
   add_dependencies(${suite} rapid)
