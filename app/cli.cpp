@@ -1,4 +1,5 @@
 #include "app/cli.h"
+#include "app/data_dir.h"
 
 #include <QCoreApplication>
 #include <QRegularExpression>
@@ -311,6 +312,14 @@ std::span<const Command> commands() {
       {"rig", "disc loads: bolt/nut inertia, the 35 loads, a load for a motor", &runRig},
   }};
   return kCommands;
+}
+
+std::filesystem::path requireDataFile(const std::string& name_or_file, const std::string& subdir,
+                                      std::string_view option, std::string_view what) {
+  if (auto found = findDataFile(name_or_file, subdir)) return *found;
+  throw UsageError(std::string(option) + " '" + name_or_file + "': no such " + std::string(what) +
+                   " file, and not a name in " + (dataDir() / subdir).string() +
+                   " (known:" + knownDataNames(subdir) + ")");
 }
 
 }  // namespace rapid::app

@@ -158,6 +158,11 @@ void requireNoPositional(const QCommandLineParser& parser);
 void requireExclusive(const QCommandLineParser& parser, const QCommandLineOption& a,
                       const QCommandLineOption& b);
 
+/// findDataFile (app/data_dir.h) for `option` (e.g. "--channel-map"), or a UsageError that names
+/// the option, the value, the directory searched and the names known there.
+std::filesystem::path requireDataFile(const std::string& name_or_file, const std::string& subdir,
+                                      std::string_view option, std::string_view what);
+
 /// The database a query names: `db_path`, else the default (store/store.h). A query never creates
 /// one, so a mistyped --db leaves nothing behind. @throws StoreFailure when there is none.
 std::filesystem::path existingDatabase(const std::string& db_path);

@@ -6,8 +6,6 @@
 #include <system_error>
 #include <vector>
 
-#include "app/cli.h"
-
 namespace rapid::app {
 
 std::filesystem::path dataDir() {
@@ -43,14 +41,6 @@ std::optional<std::filesystem::path> findDataFile(const std::string& name_or_fil
   candidate += ".json";
   if (std::filesystem::is_regular_file(candidate)) return candidate;
   return std::nullopt;
-}
-
-std::filesystem::path requireDataFile(const std::string& name_or_file, const std::string& subdir,
-                                      std::string_view option, std::string_view what) {
-  if (auto found = findDataFile(name_or_file, subdir)) return *found;
-  throw UsageError(std::string(option) + " '" + name_or_file + "': no such " + std::string(what) +
-                   " file, and not a name in " + (dataDir() / subdir).string() +
-                   " (known:" + knownDataNames(subdir) + ")");
 }
 
 std::string knownDataNames(const std::string& subdir) {

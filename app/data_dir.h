@@ -32,9 +32,4 @@ std::string dataDirHelp();
 /// space, or " none": for "not a name in <dir> (known: ...)" messages.
 std::string knownDataNames(const std::string& subdir);
 
-/// findDataFile for `option` (e.g. "--channel-map"), or a UsageError that names the option, the
-/// value, the directory searched and the names known there.
-std::filesystem::path requireDataFile(const std::string& name_or_file, const std::string& subdir,
-                                      std::string_view option, std::string_view what);
-
 }  // namespace rapid::app
