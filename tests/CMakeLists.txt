@@ -123,6 +123,7 @@ rapid_test_suite(app_tests
     app/batch_summary_test.cpp
     app/bench_record_cli_test.cpp
     app/crash_cli_test.cpp
+    app/device_fault_test.cpp
     app/exit_codes_cli_test.cpp
     app/export_header_test.cpp
     app/hardening_cli_test.cpp

@@ -54,6 +54,7 @@ struct FakeBoard {
   double current_v = 2.5;     ///< what the current channel sees
   double supply_adc_v = 6.0;  ///< what the supply channel sees
   lsampl_t counter = 0;
+  lsampl_t counter_step = 0;     ///< added to `counter` (modulo its width) after every read of it
   int reads_until_failure = -1;  ///< data_read calls that succeed before EIO (-1 = never)
   int last_errno = 0;
   bool is_open = false;
@@ -186,6 +187,9 @@ const ComediApi& fakeApi() {
         *d = toRaw(c == 0 ? g_board.current_v : g_board.supply_adc_v);
       } else {
         *d = g_board.counter;
+        const std::uint64_t width = std::uint64_t{g_board.counter_maxdata} + 1;
+        g_board.counter =
+            static_cast<lsampl_t>((std::uint64_t{g_board.counter} + g_board.counter_step) % width);
       }
       return 1;
     };
@@ -442,6 +446,42 @@ TEST_F(ComediTest, UnwrapsTheCounterAcrossItsWidthAndAppliesTheSign) {
   EXPECT_EQ(b.read().encoder_counts, -32);
   g_board.counter = 0xFFFFFFFFU;  // −17
   EXPECT_EQ(b.read().encoder_counts, -15);
+}
+
+// A counter that wraps during a real session run (issue 17): the board's counter, 32 or 24 bits
+// wide, starts just below its top and counts 13 per tick, so it wraps at tick 19 of 60, under
+// software pacing and under a comedi command. The trial's counts must run on through the wrap
+// (every step 13, no jump of 2^width), so the speed the session checks stays 13 counts per tick
+// and the run completes without a speed-limit abort.
+TEST_F(ComediTest, ACounterThatWrapsMidRunGivesContinuousCountsAndSpeed) {
+  for (const lsampl_t maxdata : {lsampl_t{0xFFFFFFFFU}, lsampl_t{0xFFFFFFU}}) {
+    for (const bool command : {false, true}) {
+      SCOPED_TRACE(std::to_string(maxdata) + (command ? " command" : " software"));
+      g_board = FakeBoard{};
+      if (command) realisticPci6221();
+      g_board.counter_maxdata = maxdata;
+      g_board.counter = maxdata - 250;
+      g_board.counter_step = 13;
+      const TempDir dir;
+      const auto out = dir.path() / "trial.csv";
+      ComediBackend b("/dev/comedi0", map_, fakeApi());
+      SessionOptions o;
+      o.stall_timeout_s = 5.0;          // a loaded CI machine must not turn the run into a stall
+      o.limits.max_speed_rad_s = 20.0;  // a wrap misread as 2^24 counts in 10 ms would trip it
+      const SessionReport r = runSession(b, std::vector<double>(60, 0.2), {}, out, o);
+      EXPECT_FALSE(r.aborted()) << r.abort_reason;
+      EXPECT_TRUE(motorOff());
+      const Trial t = readTrialFile(out);
+      ASSERT_EQ(t.size(), 60U);
+      // Every tick's step is 13 counts: ω = 13 · 2π/(4·cpr) per period, far below the limit
+      // (the speed the session checks each tick; a wrap misread would be 2^width counts).
+      const std::int64_t step = 13 * map_.sensors.encoder_sign;
+      for (std::size_t i = 1; i < t.size(); ++i) {
+        ASSERT_EQ(t.encoder_counts[i] - t.encoder_counts[i - 1], step) << "row " << i;
+      }
+      EXPECT_EQ(t.encoder_counts.back() - t.encoder_counts.front(), 59 * step);
+    }
+  }
 }
 
 TEST_F(ComediTest, DutyDrivesDirectionLinesAndPulseWidths) {

@@ -19,103 +19,13 @@
 #include "daq/backend_sim.h"
 #include "daq/sweep.h"
 #include "daq/trial_file.h"
+#include "fake_backend.h"
 
 namespace rapid::daq {
 namespace {
 
+using fakes::FakeBackend;
 using ::testing::HasSubstr;
-
-/// A scripted device: records every duty it is given and what state the output file was in when
-/// it was stopped, and fails on request.
-class FakeBackend final : public Backend {
- public:
-  std::function<double(std::size_t)> current_a = [](std::size_t) { return 0.1; };
-  std::function<std::int64_t(std::size_t)> counts = [](std::size_t k) {
-    return static_cast<std::int64_t>(k);
-  };
-  std::optional<std::size_t> fail_read_at, fail_write_at, stall_at;
-  std::optional<std::size_t> gone_from;  ///< the device vanished: every read from then on fails
-  bool fail_configure = false, fail_start = false, fail_stop = false;
-  std::chrono::milliseconds stall_for{80};
-  std::filesystem::path watch_out;  ///< the session's final output path
-  /// A board with its own sample clock (a comedi command): read() returns scan k stamped
-  /// k·10 ms; with `board_clock_sleeps` it blocks until that scan is due (plus `delay` at
-  /// tick `delay_at`), scan k at k·`board_period` of wall time (a clock slower than its stamps).
-  bool board_clock = false;
-  bool board_clock_sleeps = false;
-  std::chrono::milliseconds board_period{10};
-  bool guards_lateness = false;  ///< DeviceCapabilities::device_guards_lateness
-  std::optional<std::size_t> delay_at;
-  std::chrono::milliseconds delay{25};
-
-  std::vector<std::size_t> lose_at;  ///< ticks whose reading is lost on the way
-  int duty_steps = 0;
-  std::vector<double> planned;
-  bool planned_configured_not_started = false;
-  bool started = false;
-
-  std::vector<double> written;
-  double duty_now = 0.0;
-  int stops = 0;
-  bool out_existed_at_first_stop = false;
-  bool configured = false;
-
-  DeviceCapabilities capabilities() const override {
-    DeviceCapabilities c;
-    c.backend = "fake";
-    c.device = "fake0";
-    c.encoder_cpr = 2500;
-    c.needs_wall_clock = board_clock;
-    c.hardware_paced = board_clock;
-    c.device_guards_lateness = guards_lateness;
-    c.duty_steps = duty_steps;
-    return c;
-  }
-  void configure(const AcquisitionConfig&) override {
-    if (fail_configure) throw DeviceError("fake0: no such device");
-    configured = true;
-  }
-  void planDuties(std::span<const double> duties) override {
-    planned.assign(duties.begin(), duties.end());
-    planned_configured_not_started = configured && !started;
-  }
-  void start() override {
-    if (fail_start) throw DeviceError("fake0: counter would not arm");
-    started = true;
-  }
-  Sample read() override {
-    const std::size_t k = tick_;
-    if (fail_read_at && k == *fail_read_at) throw DeviceError("fake0: read error (EIO)");
-    if (gone_from && k >= *gone_from) throw DeviceError("fake0: No such device (ENODEV)");
-    if (std::find(lose_at.begin(), lose_at.end(), k) != lose_at.end()) {
-      throw SampleLost("fake0: the frame of tick " + std::to_string(k) + " was lost");
-    }
-    if (stall_at && k == *stall_at) std::this_thread::sleep_for(stall_for);
-    if (board_clock_sleeps) {
-      if (k == 0) clock_start_ = std::chrono::steady_clock::now();
-      auto due = clock_start_ + board_period * static_cast<long>(k);
-      if (delay_at && k == *delay_at) due += delay;
-      std::this_thread::sleep_until(due);
-    }
-    return {static_cast<double>(k) * 0.01, 0.0, 9.0, current_a(k), counts(k)};
-  }
-  void write(double duty) override {
-    if (fail_write_at && tick_ == *fail_write_at) throw DeviceError("fake0: write error");
-    written.push_back(duty);
-    duty_now = duty;
-    ++tick_;
-  }
-  void stop() override {
-    if (stops++ == 0) out_existed_at_first_stop = std::filesystem::exists(watch_out);
-    duty_now = 0.0;
-    if (fail_stop) throw DeviceError("fake0: STBY write failed");
-  }
-  void describe(TrialMetadata& m) const override { m.set("backend", "fake"); }
-
- private:
-  std::size_t tick_ = 0;
-  std::chrono::steady_clock::time_point clock_start_;
-};
 
 class SessionTest : public ::testing::Test {
  protected:
@@ -265,81 +175,8 @@ TEST_F(SessionTest, DeviceErrorOnReadMidRun) {
   EXPECT_EQ(r.rows, 120U);
 }
 
-// Every device fault of issue 17 through one contract (expectAbortedCleanly: motor stopped before
-// the file appears, duty 0 now, a valid trial marked aborted with the reason) plus: no duty is
-// written after the faulty tick (duty 0 within one tick) and the rows end at the fault. A new
-// fault is one more row of the table. Prints the tally the README's fault table quotes.
-struct DeviceFaultCase {
-  const char* name;
-  std::function<void(FakeBackend&, SessionOptions&)> inject;
-  AbortKind kind;
-  const char* reason;
-  std::size_t fault_tick;
-};
-
-TEST_F(SessionTest, EveryDeviceFaultStopsTheMotorWithinOneTickAndSavesAnAbortedTrial) {
-  const std::vector<DeviceFaultCase> faults{
-      {"read error", [](FakeBackend& f, SessionOptions&) { f.fail_read_at = 60; },
-       AbortKind::kDevice, "fake0: read error (EIO)", 60},
-      {"device gone",
-       [](FakeBackend& f, SessionOptions&) {
-         f.gone_from = 45;  // unplugged: every read from tick 45 on fails
-       },
-       AbortKind::kDevice, "fake0: No such device (ENODEV)", 45},
-      {"write error", [](FakeBackend& f, SessionOptions&) { f.fail_write_at = 33; },
-       AbortKind::kDevice, "fake0: write error", 33},
-      {"stalled stream",
-       [](FakeBackend& f, SessionOptions& o) {
-         f.stall_at = 70;
-         o.stall_timeout_s = 0.03;
-       },
-       AbortKind::kStall, "data stream stalled: tick 70", 70},
-      {"over-current",
-       [](FakeBackend& f, SessionOptions&) {
-         f.current_a = [](std::size_t k) { return k >= 80 ? 3.2 : 0.2; };
-       },
-       AbortKind::kLimit, "current limit: |3.2| A > 3 A", 80},
-      {"over-speed",
-       [](FakeBackend& f, SessionOptions&) {
-         f.counts = [](std::size_t k) {
-           return static_cast<std::int64_t>(k < 50 ? k : 49 + 2000 * (k - 49));
-         };
-       },
-       AbortKind::kLimit, "speed limit", 50},
-      {"counter near the 64-bit edge",
-       [](FakeBackend& f, SessionOptions&) {
-         // A counter far from zero (what an unwrapped board counter becomes) is no speed.
-         f.counts = [](std::size_t k) {
-           return (std::int64_t{1} << 62) + static_cast<std::int64_t>(k);
-         };
-         f.fail_read_at = 90;
-       },
-       AbortKind::kDevice, "fake0: read error (EIO)", 90},
-  };
-  int tried = 0, survived = 0;
-  for (const DeviceFaultCase& c : faults) {
-    SCOPED_TRACE(c.name);
-    FakeBackend fake;
-    fake.watch_out = out_;
-    std::filesystem::remove(out_);
-    SessionOptions o;
-    c.inject(fake, o);
-    ++tried;
-    const SessionReport r = runSession(fake, ramp(200), userMetadata(), out_, o);
-    const bool limit = c.kind == AbortKind::kLimit;
-    const Trial t = expectAbortedCleanly(fake, r, c.kind, c.reason);
-    // A limit keeps its tripping row (recorded with duty 0); a failed read has no row.
-    EXPECT_EQ(t.size(), c.fault_tick + (limit ? 1U : 0U));
-    EXPECT_LE(fake.written.size(), c.fault_tick) << "no duty after the faulty tick";
-    if (limit) {
-      EXPECT_DOUBLE_EQ(t.duty.back(), 0.0);
-    }
-    survived += ::testing::Test::HasFailure() ? 0 : 1;  // (a failure also fails every later case)
-  }
-  std::printf("fault table: device faults: tried %d, survived %d, lost %d\n", tried, survived,
-              tried - survived);
-  EXPECT_EQ(survived, tried);
-}
+// The table of every device fault of issue 17 (each with its exit code and what the store holds)
+// is tests/app/device_fault_test.cpp: it runs FakeBackend through `rapid run`'s own tail.
 
 TEST_F(SessionTest, DeviceErrorOnWrite) {
   fake_.fail_write_at = 7;
