@@ -52,12 +52,6 @@ store::IdentificationRecord identificationRecord(const IdentifyResult& result,
 StoredTrial storeTrial(BenchStore& bench, const std::string& source_name,
                        const std::string& source_bytes, const daq::Trial& trial,
                        const IdentifyResult* result, const RigUse& rig) {
-  if (result != nullptr && result->fit.torque_only) {
-    // The identifications table holds r (NOT NULL since schema 1); a torque-only fit has none.
-    std::fprintf(stderr,
-                 "rapid: note: a torque-only identification (no r) is not stored; the trial is\n");
-    result = nullptr;
-  }
   return storing(bench, "store " + source_name, [&] {
     store::TrialImport in;
     in.source_name = source_name;

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cinttypes>
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -118,7 +119,9 @@ std::optional<DbOptions> parseDb(const QStringList& args) {
   return o;
 }
 
+/// "-" for a figure that does not apply (NaN: the r and voltage MSE of a torque-only fit).
 std::string num(double v) {
+  if (std::isnan(v)) return "-";
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.4g", v);
   return buf;
@@ -177,8 +180,9 @@ Json resultJson(const ResultRow& r) {
   putEstimate(j, "je_kgm2", r.je_kgm2);
   putEstimate(j, "cm_nm", r.cm_nm);
   j["rig_id"] = optionalJson(r.rig_id);
-  j["mse_v2"] = r.mse_v2;
-  j["rmse_v"] = r.rmse_v;
+  j["torque_only"] = std::isnan(r.r_ohm.value);  // no voltage balance: r and its MSE are null
+  j["mse_v2"] = numberOrNull(r.mse_v2);
+  j["rmse_v"] = numberOrNull(r.rmse_v);
   j["mse_nm2"] = r.mse_nm2;
   j["rmse_nm"] = r.rmse_nm;
   j["r2"] = r.r2;
@@ -328,15 +332,25 @@ void showTrial(Store& store, const DbOptions& o) {
     auto line = [](const char* name, const ident::ParameterEstimate& e, const char* unit) {
       std::printf("    %-4s = %.6g +- %.2g %s\n", name, e.value, e.se, unit);
     };
-    line("r", r.r_ohm, "ohm");
-    line("k", r.k_nm_per_a, "N*m/A");
+    const bool torque_only = std::isnan(r.r_ohm.value);
+    if (torque_only) {
+      std::printf("    r    not identified (a torque-only fit: no voltage balance)\n");
+    } else {
+      line("r", r.r_ohm, "ohm");
+    }
+    line("k", r.k_nm_per_a, torque_only ? "N*m/A (given)" : "N*m/A");
     line("J_S", r.js_kgm2, "kg*m^2");
     line("b", r.b_nm_s, "N*m*s");
     line("c_S", r.cs_nm, "N*m");
     if (r.je_kgm2) line("J_E", *r.je_kgm2, "kg*m^2");
     if (r.cm_nm) line("c_M", *r.cm_nm, "N*m");
-    std::printf("    MSE %.4g V^2, %.4g (N*m)^2; R^2 %.4f; %" PRId64 " samples used\n", r.mse_v2,
-                r.mse_nm2, r.r2, r.n_used);
+    if (torque_only) {
+      std::printf("    MSE %.4g (N*m)^2; R^2 %.4f; %" PRId64 " samples used\n", r.mse_nm2, r.r2,
+                  r.n_used);
+    } else {
+      std::printf("    MSE %.4g V^2, %.4g (N*m)^2; R^2 %.4f; %" PRId64 " samples used\n", r.mse_v2,
+                  r.mse_nm2, r.r2, r.n_used);
+    }
   }
 }
 

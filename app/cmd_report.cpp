@@ -399,6 +399,11 @@ std::string estimateCell(const ident::ParameterEstimate& e) {
   return number(e.value, 8);
 }
 
+/// A voltage-balance figure, or why there is none (a torque-only fit).
+std::string notApplicableOr(bool torque_only, double value) {
+  return torque_only ? std::string("- (torque-only fit)") : number(value);
+}
+
 std::vector<std::string> parameterRow(const std::string& name, const ident::ParameterEstimate& e,
                                       const std::string& unit) {
   return {name, estimateCell(e), number(e.se, 3), number(e.ci95Low(), 6), number(e.ci95High(), 6),
@@ -499,8 +504,8 @@ std::string trialHtml(const TrialReportInput& in) {
   body +=
       plot::htmlTable("metrics", {"metric", "value"},
                       {{"method", f.method},
-                       {"voltage balance MSE [V^2]", number(f.mse_v2)},
-                       {"voltage balance RMSE [V]", number(f.rmse_v)},
+                       {"voltage balance MSE [V^2]", notApplicableOr(f.torque_only, f.mse_v2)},
+                       {"voltage balance RMSE [V]", notApplicableOr(f.torque_only, f.rmse_v)},
                        {"torque balance MSE [(N*m)^2]", number(f.mse_nm2)},
                        {"torque balance RMSE [N*m]", number(f.rmse_nm)},
                        {"R^2 [-]", number(f.r2, 8)},
@@ -586,8 +591,9 @@ std::string trialText(const TrialReportInput& in, const IdentifyResult* fresh) {
   line("c_S", f.cs, "N*m");
   if (f.je) line("J_E", *f.je, "kg*m^2");
   if (f.cm) line("c_M", *f.cm, "N*m");
-  out += "  RMSE " + number(f.rmse_v, 4) + " V, " + number(f.rmse_nm, 4) + " N*m; R^2 " +
-         number(f.r2, 6) + "\n";
+  out += "  RMSE " + (f.torque_only ? std::string() : number(f.rmse_v, 4) + " V, ") +
+         number(f.rmse_nm, 4) + " N*m; R^2 " + number(f.r2, 6) + "\n";
+  if (f.torque_only) out += "  r not identified (a torque-only fit: no voltage balance)\n";
   return out;
 }
 

@@ -87,12 +87,28 @@ robots::MotorParameters aggregateMotorParameters(const ExportSelection& selectio
                                                  std::optional<double> supply_v) {
   std::vector<const ResultRow*> used;
   nlohmann::json excluded = nlohmann::json::array();
+  // A torque-only fit (no voltage balance) has no r, and the motor file needs it: σ = k·V/r and
+  // ζ = k²/r (robots/motor_file.h) are what the robot library computes from it. Its k was
+  // given, not identified, so it does not join a mean either.
+  nlohmann::json torque_only = nlohmann::json::array();
   for (const auto& r : selection.results) {
-    if (r.je_kgm2 && r.cm_nm) {
+    if (std::isnan(r.r_ohm.value)) {
+      torque_only.push_back(r.id);
+    } else if (r.je_kgm2 && r.cm_nm) {
       used.push_back(&r);
     } else {
       excluded.push_back(r.id);
     }
+  }
+  if (used.empty() && !torque_only.empty()) {
+    throw ExportRefused(
+        selection.what + ": " + std::to_string(torque_only.size()) + " of its " +
+        std::to_string(selection.results.size()) +
+        " identification(s) are torque-only fits, which have no r (no voltage balance), and " +
+        (excluded.empty() ? std::string("no other is there")
+                          : "the others used no rig calibration (no J_E, c_M)") +
+        "; a motor parameter file needs r (sigma = k*V/r, zeta = k^2/r), so none is written: "
+        "identify a voltage-driven trial of the motor with --rig RIG.json");
   }
   if (used.empty()) {
     throw ExportRefused(selection.what + ": none of its " +
@@ -180,6 +196,7 @@ robots::MotorParameters aggregateMotorParameters(const ExportSelection& selectio
   prov["identified_with"] = versions;
   prov["method"] = methods;
   if (!excluded.empty()) prov["excluded_results_without_rig"] = excluded;
+  if (!torque_only.empty()) prov["excluded_torque_only_results"] = torque_only;
   nlohmann::json rigs = nlohmann::json::array();
   for (const auto& rig : selection.rigs) {
     rigs.push_back({{"rig_id", rig.id},

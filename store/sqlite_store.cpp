@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <ctime>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <unordered_map>
@@ -131,6 +132,39 @@ ALTER TABLE trials ADD COLUMN source_codec TEXT NOT NULL DEFAULT 'qcompress';
 ALTER TABLE trials ADD COLUMN content_sha256 TEXT;
 CREATE INDEX trials_by_content ON trials(content_sha256);
 )sql",
+    // v5 (issue 16): a torque-only identification (a current-controlled drive, --torque-only)
+    // has no voltage balance, so r, its standard error and the voltage residuals are NULL.
+    // SQLite cannot drop a NOT NULL in place: the table is rebuilt by its documented procedure
+    // (new table, copy, drop, rename), which migrate() runs with foreign keys off, so that
+    // dropping the old table does not cascade into validations, and checks them before commit.
+    R"sql(
+CREATE TABLE identifications_v5(
+  id INTEGER PRIMARY KEY,
+  trial_id INTEGER NOT NULL REFERENCES trials(id) ON DELETE CASCADE,
+  rig_id INTEGER REFERENCES rig_calibrations(id),
+  method TEXT NOT NULL,
+  r_ohm REAL, r_ohm_se REAL,       -- NULL for a torque-only fit (no voltage balance)
+  k_nm_per_a REAL NOT NULL, k_nm_per_a_se REAL NOT NULL,
+  js_kgm2 REAL NOT NULL, js_kgm2_se REAL NOT NULL,
+  b_nm_s REAL NOT NULL, b_nm_s_se REAL NOT NULL,
+  cs_nm REAL NOT NULL, cs_nm_se REAL NOT NULL,
+  je_kgm2 REAL, je_kgm2_se REAL,   -- with a rig calibration only (eq. 2.9)
+  cm_nm REAL, cm_nm_se REAL,       -- with a rig calibration only (eq. 2.11)
+  k_was_given INTEGER NOT NULL,
+  mse_v2 REAL, rmse_v REAL,        -- NULL for a torque-only fit
+  mse_nm2 REAL NOT NULL, rmse_nm REAL NOT NULL,
+  r2 REAL NOT NULL,
+  condition_number REAL NOT NULL,
+  n_total INTEGER NOT NULL,
+  n_used INTEGER NOT NULL,
+  software_version TEXT NOT NULL,
+  created_at TEXT NOT NULL,
+  report_json TEXT NOT NULL);
+INSERT INTO identifications_v5 SELECT * FROM identifications;
+DROP TABLE identifications;
+ALTER TABLE identifications_v5 RENAME TO identifications;
+CREATE INDEX identifications_by_trial ON identifications(trial_id);
+)sql",
 };
 
 /// Runs `f`, turning SQLiteCpp's exceptions into DatabaseError naming the database and the
@@ -196,6 +230,19 @@ double getDouble(SQLite::Statement& st, int column) {
 std::string getText(SQLite::Statement& st, int column) {
   return st.getColumn(column).getString();
 }
+/// A figure that is NULL where it does not apply (a torque-only fit's r): NaN, as in FitReport.
+double getDoubleOrNan(SQLite::Statement& st, int column) {
+  const SQLite::Column c = st.getColumn(column);
+  return c.isNull() ? std::numeric_limits<double>::quiet_NaN() : c.getDouble();
+}
+/// Binds NULL for a figure that does not apply (NaN).
+void bindDoubleOrNull(SQLite::Statement& st, int index, double v) {
+  if (std::isnan(v)) {
+    st.bind(index);
+  } else {
+    st.bind(index, v);
+  }
+}
 std::optional<double> getOptDouble(SQLite::Statement& st, int column) {
   const SQLite::Column c = st.getColumn(column);
   if (c.isNull()) return std::nullopt;
@@ -239,7 +286,7 @@ ResultRow resultFromRow(SQLite::Statement& st) {
   r.trial_name = getText(st, 8);
   r.gear_ratio = getOptDouble(st, 9);
   r.supply_nominal_v = getOptDouble(st, 10);
-  r.r_ohm = {getDouble(st, 11), getDouble(st, 12)};
+  r.r_ohm = {getDoubleOrNan(st, 11), getDoubleOrNan(st, 12)};
   r.k_nm_per_a = {getDouble(st, 13), getDouble(st, 14)};
   r.js_kgm2 = {getDouble(st, 15), getDouble(st, 16)};
   r.b_nm_s = {getDouble(st, 17), getDouble(st, 18)};
@@ -248,8 +295,8 @@ ResultRow resultFromRow(SQLite::Statement& st) {
     r.je_kgm2 = ident::ParameterEstimate{getDouble(st, 21), getDouble(st, 22)};
   if (!st.getColumn(23).isNull())
     r.cm_nm = ident::ParameterEstimate{getDouble(st, 23), getDouble(st, 24)};
-  r.mse_v2 = getDouble(st, 25);
-  r.rmse_v = getDouble(st, 26);
+  r.mse_v2 = getDoubleOrNan(st, 25);
+  r.rmse_v = getDoubleOrNan(st, 26);
   r.mse_nm2 = getDouble(st, 27);
   r.rmse_nm = getDouble(st, 28);
   r.r2 = getDouble(st, 29);
@@ -391,6 +438,21 @@ void SqliteStore::migrate(int target_version) {
                      " requested; this rapid knows versions 0.." + std::to_string(kSchemaVersion));
   }
   guarded(path_, "migrate", [&] {
+    // A migration may rebuild a table (v5): with foreign keys on, dropping the old one would
+    // delete the rows that refer to it. The pragma is a no-op inside a transaction, so it is
+    // switched here, each migration's references are checked before its commit, and it is
+    // switched back whatever happens.
+    db_->exec("PRAGMA foreign_keys=OFF");
+    struct ForeignKeysBackOn {
+      SQLite::Database& db;
+      ~ForeignKeysBackOn() {
+        try {
+          db.exec("PRAGMA foreign_keys=ON");
+        } catch (...) {
+          // Only after a failed migration whose own error is the one to report.
+        }
+      }
+    } const back_on{*db_};
     for (;;) {
       // Re-read inside the write lock: another process may have migrated meanwhile.
       SQLite::Transaction tx(*db_, SQLite::TransactionBehavior::IMMEDIATE);
@@ -403,6 +465,11 @@ void SqliteStore::migrate(int target_version) {
       if (current >= target_version) return;  // tx rolls back an empty transaction
       db_->exec(std::string(kMigrations[static_cast<std::size_t>(current)]));
       if (current + 1 == 4) fillContentHashes(*db_);
+      if (SQLite::Statement check(*db_, "PRAGMA foreign_key_check"); check.executeStep()) {
+        throw StoreError("migration to schema " + std::to_string(current + 1) + " of '" +
+                         path_.string() + "' left a dangling reference in table " +
+                         check.getColumn(0).getString() + "; nothing was changed");
+      }
       db_->exec("PRAGMA user_version=" + std::to_string(current + 1));
       tx.commit();
     }
@@ -535,8 +602,8 @@ VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?1
   st.bind(1, trial_id);
   bindOptional(st, 2, rig_id);
   st.bind(3, std::string(ident::toString(f.method)));
-  st.bind(4, f.r_ohm.value);
-  st.bind(5, f.r_ohm.se);
+  bindDoubleOrNull(st, 4, f.r_ohm.value);  // NULL for a torque-only fit (schema v5)
+  bindDoubleOrNull(st, 5, f.r_ohm.se);
   st.bind(6, f.k_nm_per_a.value);
   st.bind(7, f.k_nm_per_a.se);
   st.bind(8, f.js_kgm2.value);
@@ -554,8 +621,8 @@ VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?1
     for (int i = 14; i <= 17; ++i) st.bind(i);
   }
   st.bind(18, f.k_was_given ? 1 : 0);
-  st.bind(19, f.mse_v2);
-  st.bind(20, f.rmse_v);
+  bindDoubleOrNull(st, 19, f.mse_v2);
+  bindDoubleOrNull(st, 20, f.rmse_v);
   st.bind(21, f.mse_nm2);
   st.bind(22, f.rmse_nm);
   st.bind(23, f.r2);

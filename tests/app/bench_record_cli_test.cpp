@@ -175,3 +175,49 @@ TEST(BenchRecordCli, AStoredLotPrintsItsSummaryAgainWithoutTheFiles) {
 }
 
 }  // namespace
+
+namespace {
+
+// Schema v5 (issue 16): a torque-only fit is stored with r and the voltage residuals NULL, shown
+// as not identified, and export refuses it with the reason (the motor file needs r).
+TEST(BenchRecordCli, ATorqueOnlyIdentificationIsStoredShownAndRefusedByExportWithItsReason) {
+  TempDir dir("record");
+  const std::string db = (dir / "t.db").string();
+  const std::string rig = (kSource / "fixtures/rig/rapid-rig.json").string();
+  const auto id = runRapid({"identify", kTrial, "--torque-only", "--k-nm-per-a", "0.361", "--rig",
+                            rig, "--db", db, "--json"},
+                           dir.path());
+  ASSERT_EQ(id.exit_code, 0) << id.err;
+  const auto doc = nlohmann::json::parse(id.out);
+  ASSERT_TRUE(doc["stored"]["identification_id"].is_number_integer()) << id.out;
+  const auto result_id = doc["stored"]["identification_id"].get<std::int64_t>();
+
+  const auto show = runRapid(
+      {"db", "show", std::to_string(doc["stored"]["trial_id"].get<int>()), "--db", db, "--json"},
+      dir.path());
+  ASSERT_EQ(show.exit_code, 0) << show.err;
+  const auto shown = nlohmann::json::parse(show.out)["identifications"].at(0);
+  EXPECT_TRUE(shown["r_ohm"].is_null());
+  EXPECT_TRUE(shown["mse_v2"].is_null());
+  EXPECT_TRUE(shown["torque_only"].get<bool>());
+  EXPECT_NEAR(shown["js_kgm2"].get<double>(), doc["js_kgm2"].get<double>(), 1e-15);
+  const auto text = runRapid({"db", "show", "1", "--db", db}, dir.path());
+  EXPECT_NE(text.out.find("r    not identified (a torque-only fit"), std::string::npos) << text.out;
+
+  const auto report =
+      runRapid({"report", "--result", std::to_string(result_id), "--db", db, "--format", "text"},
+               dir.path());
+  ASSERT_EQ(report.exit_code, 0) << report.err;
+  EXPECT_NE(report.out.find("r not identified"), std::string::npos) << report.out;
+  EXPECT_EQ(report.out.find("nan"), std::string::npos) << report.out;
+  EXPECT_EQ(report.out.find("NaN"), std::string::npos) << report.out;
+
+  const auto exported = runRapid(
+      {"export", "--result", std::to_string(result_id), "--db", db, "--out", "m.json"}, dir.path());
+  EXPECT_EQ(exported.exit_code, 4) << exported.err;
+  EXPECT_NE(exported.err.find("torque-only fits, which have no r"), std::string::npos)
+      << exported.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "m.json"));
+}
+
+}  // namespace

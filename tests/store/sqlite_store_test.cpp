@@ -8,6 +8,7 @@
 #include <SQLiteCpp/SQLiteCpp.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <limits>
 #include <stdexcept>
@@ -539,6 +540,95 @@ TEST(Store, OpensADatabaseWrittenBeforeSchemaV4AndFindsItsCopiesByContent) {
   EXPECT_EQ(r.duplicate_of, "amax2-bom.csv");
   EXPECT_EQ(count(store, "trials"), 4);
   EXPECT_EQ(store.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
+}
+
+/// A torque-only fit as ident reports it: k given, no voltage balance (r and its residuals NaN).
+ident::FitReport torqueOnlyFit() {
+  ident::FitReport f = fakeFit(3.9);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  f.torque_only = true;
+  f.k_was_given = true;
+  f.r_ohm = {nan, nan};
+  f.mse_v2 = nan;
+  f.rmse_v = nan;
+  return f;
+}
+
+TEST(Store, OpensADatabaseWrittenAtSchemaV4AndStoresTorqueOnlyFitsBesideItsRows) {
+  // tests/store/fixtures/rapid-v4.db: written by rapid at d424bd3 (schema v4, r NOT NULL),
+  // `rapid batch --validate` of two trials of one motor: two identifications, each validated on
+  // the other trial (README there). v5 rebuilds the identifications table: every row, the
+  // validations that refer to it and the lot must come through.
+  TempDir dir("store");
+  const auto path = dir / "old.db";
+  std::filesystem::copy_file(RAPID_SOURCE_DIR "/tests/store/fixtures/rapid-v4.db", path);
+  {
+    SQLite::Database raw(path.string());
+    ASSERT_EQ(raw.execAndGet("PRAGMA user_version").getInt(), 4);
+    ASSERT_EQ(raw.execAndGet("SELECT \"notnull\" FROM pragma_table_info('identifications') "
+                             "WHERE name = 'r_ohm'")
+                  .getInt(),
+              1);
+  }
+  SqliteStore store(path);
+  EXPECT_EQ(store.schemaVersion(), 5);
+  EXPECT_EQ(count(store, "identifications"), 2);
+  EXPECT_EQ(count(store, "validations"), 2);
+  const auto first = store.result(1);
+  ASSERT_TRUE(first);
+  EXPECT_EQ(first->r_ohm.value, 3.8527996621781746);  // the stored double
+  EXPECT_EQ(first->k_nm_per_a.value, 0.36102002306319575);
+  EXPECT_EQ(first->validations, 1);
+  EXPECT_TRUE(first->je_kgm2.has_value()) << "the batch had a rig";
+  EXPECT_EQ(store.results({.lot = "v4-lot"}).size(), 2u);
+  EXPECT_EQ(queryInt(store,
+                     "SELECT \"notnull\" FROM pragma_table_info('identifications') WHERE name = "
+                     "'r_ohm'"),
+            0);
+  EXPECT_EQ(queryInt(store,
+                     "SELECT COUNT(*) FROM sqlite_master WHERE type = 'index' AND name = "
+                     "'identifications_by_trial'"),
+            1);
+  EXPECT_EQ(queryInt(store, "PRAGMA foreign_keys"), 1) << "back on after the rebuild";
+  EXPECT_EQ(store.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM pragma_foreign_key_check"), 0);
+
+  // A torque-only identification now stores, and reads back with r and the voltage residuals
+  // not applicable (NaN), the rest as given.
+  const auto added = store.addIdentification(
+      {.trial_id = 2,
+       .identification = IdentificationRecord{torqueOnlyFit(), std::nullopt, "{}"},
+       .rig = std::nullopt,
+       .rig_id = std::nullopt});
+  const auto torque_only = store.result(added);
+  ASSERT_TRUE(torque_only);
+  EXPECT_TRUE(std::isnan(torque_only->r_ohm.value));
+  EXPECT_TRUE(std::isnan(torque_only->r_ohm.se));
+  EXPECT_TRUE(std::isnan(torque_only->mse_v2));
+  EXPECT_TRUE(std::isnan(torque_only->rmse_v));
+  EXPECT_DOUBLE_EQ(torque_only->k_nm_per_a.value, 0.361);
+  EXPECT_DOUBLE_EQ(torque_only->rmse_nm, 2.5e-4);
+  EXPECT_EQ(queryInt(store,
+                     "SELECT COUNT(*) FROM identifications WHERE r_ohm IS NULL AND "
+                     "mse_v2 IS NULL AND rmse_v IS NULL"),
+            1);
+  // Deleting a trial still cascades to its identifications and their validations.
+  store.database().exec("DELETE FROM trials WHERE id = 1");
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM validations WHERE identification_id = 1"), 0);
+}
+
+TEST(Store, ATorqueOnlyIdentificationIsStoredWithTheTrial) {
+  TempDir dir("store");
+  SqliteStore store(dir / "t.db");
+  const Imported t = oddTrial();
+  TrialImport in = importOf(t, "lot-T", std::nullopt);
+  in.identification = IdentificationRecord{torqueOnlyFit(), std::nullopt, "{}"};
+  const auto r = store.importTrial(in);
+  ASSERT_TRUE(r.identification_id);
+  const auto row = store.result(*r.identification_id);
+  ASSERT_TRUE(row);
+  EXPECT_TRUE(std::isnan(row->r_ohm.value));
+  EXPECT_DOUBLE_EQ(row->js_kgm2.value, 1.9e-3);
 }
 
 TEST(Store, OpenStoreGivesTheSqliteBackendForAPath) {
