@@ -242,10 +242,12 @@ daq::SweepOptions sweepOptions(const RunOptions& o, double supply_v) {
 }
 
 /// The share of the sweep's ticks at the duty limit (0 unless --allow-clipping let it clip).
-double clippedFraction(std::span<const double> duties, double max_duty) {
+double clippedFraction(const daq::DutySequence& duties, double max_duty) {
   std::size_t clipped = 0;
-  for (const double d : duties) clipped += std::abs(d) >= max_duty ? 1U : 0U;
-  return duties.empty() ? 0.0 : static_cast<double>(clipped) / static_cast<double>(duties.size());
+  for (std::size_t k = 0; k < duties.size(); ++k)
+    clipped += std::abs(duties[k]) >= max_duty ? 1U : 0U;
+  return duties.size() == 0 ? 0.0
+                            : static_cast<double>(clipped) / static_cast<double>(duties.size());
 }
 
 std::unique_ptr<daq::Backend> makeBackend(const RunOptions& o, const RunInputs& in) {
@@ -275,7 +277,7 @@ std::unique_ptr<daq::Backend> makeBackend(const RunOptions& o, const RunInputs& 
 }
 
 daq::TrialMetadata runMetadata(const RunOptions& o, const RunInputs& in,
-                               const daq::SweepOptions& sweep, std::span<const double> duties) {
+                               const daq::SweepOptions& sweep, const daq::DutySequence& duties) {
   daq::TrialMetadata m;
   m.set("trial_kind", "sweep");
   m.set("motor", in.motor.model);
@@ -295,9 +297,11 @@ daq::TrialMetadata runMetadata(const RunOptions& o, const RunInputs& in,
 void run(const RunOptions& o) {
   const RunInputs in = readRunInputs(o);
   const daq::SweepOptions sweep = sweepOptions(o, in.supply_v);
-  std::vector<double> duties;
+  // Generated tick by tick (the session asks for each duty as it goes): a run's memory does not
+  // grow with --duration.
+  std::optional<daq::DutySequence> duties;
   try {
-    duties = daq::Sweep(sweep).duties();
+    duties = daq::Sweep(sweep).sequence();
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("sweep: ") + e.what());
   }
@@ -321,7 +325,7 @@ void run(const RunOptions& o) {
   so.stop_request = stop_guard.flag();
   ProgressLine progress("rapid run");
   const daq::SessionReport report =
-      runTrialSession(*backend, duties, runMetadata(o, in, sweep, duties), o.out, so, progress);
+      runTrialSession(*backend, *duties, runMetadata(o, in, sweep, *duties), o.out, so, progress);
 
   RunFinish finish;
   finish.document = jsonDocument("run");

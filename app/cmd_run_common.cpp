@@ -126,7 +126,7 @@ void requireWritableTrialOutput(const std::filesystem::path& out, bool force) {
   }
 }
 
-daq::SessionReport runTrialSession(daq::Backend& backend, std::span<const double> duties,
+daq::SessionReport runTrialSession(daq::Backend& backend, const daq::DutySequence& duties,
                                    daq::TrialMetadata metadata, const std::filesystem::path& out,
                                    daq::SessionOptions options, ProgressLine& progress) {
   options.on_progress = [&progress](const daq::SessionProgress& p) { progress.update(p); };

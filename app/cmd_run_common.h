@@ -69,7 +69,7 @@ void requireWritableTrialOutput(const std::filesystem::path& out, bool force);
 /// is a UsageError, a device that cannot start a DeviceFault, an output that cannot be written
 /// (or an aborted run that could not be saved) InvalidInput. Progress goes to `progress`, which
 /// is ended either way.
-daq::SessionReport runTrialSession(daq::Backend& backend, std::span<const double> duties,
+daq::SessionReport runTrialSession(daq::Backend& backend, const daq::DutySequence& duties,
                                    daq::TrialMetadata metadata, const std::filesystem::path& out,
                                    daq::SessionOptions options, ProgressLine& progress);
 

@@ -57,6 +57,10 @@ struct DeviceCapabilities {
   /// The session rounds the sequence to it before the run, so the trial records the duty the
   /// motor got. Decided by configure(): ask again after it.
   int duty_steps = 0;
+  /// The device is fed the duty sequence ahead of time (planDuties: the USB bench's queue), so
+  /// the session hands it the whole sequence; every other backend gets one duty per tick and
+  /// the sequence is never held whole.
+  bool feeds_ahead = false;
   /// Replay: the recording's rate and length. The session refuses a different rate or a longer
   /// duty sequence before the first tick.
   std::optional<double> fixed_sample_rate_hz;
@@ -77,8 +81,9 @@ class Backend {
   [[nodiscard]] virtual DeviceCapabilities capabilities() const = 0;
   /// Checks and configures the device. @throws DeviceError; the motor has not moved.
   virtual void configure(const AcquisitionConfig& config) = 0;
-  /// The whole duty sequence, when it is known before the run (a sweep): called after
-  /// configure() and before start(). write() is then called once per tick with exactly these
+  /// The whole duty sequence, when it is known before the run (a sweep) and the device is fed
+  /// ahead (DeviceCapabilities::feeds_ahead; the session never holds it whole otherwise): called
+  /// after configure() and before start(). write() is then called once per tick with exactly these
   /// values, in order. A closed-loop caller, whose duties depend on what it reads, does not call
   /// it: write() alone carries the duties then. The backend keeps its own copy.
   /// @throws DeviceError (e.g. a sequence the device cannot take).

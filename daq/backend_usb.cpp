@@ -119,6 +119,7 @@ DeviceCapabilities UsbBackend::capabilities() const {
   // Its queue (planned runs) or its late-duty limit (closed loop) stops the motor when the host
   // falls behind; the session need not judge the host's lateness.
   c.device_guards_lateness = true;
+  c.feeds_ahead = true;  // a planned run's queue is topped up ahead of the ticks
   c.max_sample_rate_hz = info_ && info_->min_period > 0
                              ? static_cast<double>(info_->tick_clock_hz) / info_->min_period
                              : 1000.0;

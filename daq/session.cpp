@@ -106,23 +106,26 @@ void SessionOptions::validate() const {
   limits.validate();
 }
 
-SessionReport runSession(Backend& backend, std::span<const double> duties, TrialMetadata metadata,
+SessionReport runSession(Backend& backend, const DutySequence& requested, TrialMetadata metadata,
                          const std::filesystem::path& out, const SessionOptions& options) {
   try {
     options.validate();
   } catch (const std::invalid_argument& e) {
     throw SessionRefused(std::string("session options: ") + e.what());
   }
-  for (std::size_t k = 0; k < duties.size(); ++k) {
-    if (!std::isfinite(duties[k]) || std::abs(duties[k]) > options.limits.max_abs_duty) {
+  // Every duty is checked before the motor moves: one pass over the sequence, nothing kept.
+  for (std::size_t k = 0; k < requested.size(); ++k) {
+    const double d = requested[k];
+    if (!std::isfinite(d) || std::abs(d) > options.limits.max_abs_duty) {
       throw SessionRefused("duty sequence: tick " + std::to_string(k) + " asks for duty " +
-                           base::shortestDecimal(duties[k]) + ", beyond the limit |duty| <= " +
+                           base::shortestDecimal(d) + ", beyond the limit |duty| <= " +
                            base::shortestDecimal(options.limits.max_abs_duty));
     }
   }
+  const std::size_t ticks = requested.size();
   const DeviceCapabilities caps = backend.capabilities();
-  if (caps.max_ticks && duties.size() > *caps.max_ticks) {
-    throw SessionRefused(caps.device + ": " + std::to_string(duties.size()) +
+  if (caps.max_ticks && ticks > *caps.max_ticks) {
+    throw SessionRefused(caps.device + ": " + std::to_string(ticks) +
                          " ticks asked, the recording has " + std::to_string(*caps.max_ticks));
   }
   if (caps.max_sample_rate_hz > 0.0 && options.sample_rate_hz > caps.max_sample_rate_hz) {
@@ -131,18 +134,26 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
                          base::shortestDecimal(caps.max_sample_rate_hz) + " Hz");
   }
 
-  std::vector<double> quantized;
+  int steps = 0;
   try {
     backend.configure({options.sample_rate_hz});
     // What the device's PWM can apply, so that the trial records what the motor got.
-    if (const int steps = backend.capabilities().duty_steps; steps > 0) {
-      quantized.reserve(duties.size());
-      for (const double d : duties) {
-        quantized.push_back(std::round(d * steps) / steps);
-      }
-      duties = quantized;
+    steps = backend.capabilities().duty_steps;
+  } catch (...) {
+    stopQuietly(backend);  // a half-configured device gets its outputs off
+    throw;
+  }
+  const auto dutyAt = [&requested, steps](std::size_t k) {
+    const double d = requested[k];
+    return steps > 0 ? std::round(d * steps) / steps : d;
+  };
+  try {
+    if (backend.capabilities().feeds_ahead) {
+      // The sequence is known: a self-clocked device is fed ahead, so it gets all of it.
+      std::vector<double> plan(ticks);
+      for (std::size_t k = 0; k < ticks; ++k) plan[k] = dutyAt(k);
+      backend.planDuties(plan);
     }
-    backend.planDuties(duties);  // the sequence is known: a self-clocked device is fed ahead
   } catch (...) {
     stopQuietly(backend);  // a half-configured device gets its outputs off
     throw;
@@ -195,13 +206,14 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
   };
 
   std::vector<double> lateness_s;  // hardware clock: raw, made relative to the minimum at the end
-  if (paced) lateness_s.reserve(duties.size());
+  if (paced) lateness_s.reserve(ticks);
   double min_raw_s = std::numeric_limits<double>::infinity();
   std::optional<Sample> previous;
   std::optional<Sample> limit_row;  // the row whose reading tripped a limit (duty 0 recorded)
   const double t0 = base::monotonicS();
 
-  for (std::size_t k = 0; k < duties.size() && abort_kind == AbortKind::kNone; ++k) {
+  for (std::size_t k = 0; k < ticks && abort_kind == AbortKind::kNone; ++k) {
+    const double duty_k = dutyAt(k);
     const double deadline = t0 + static_cast<double>(k) * period_s;
     if (paced && !hardware_clock) {
       sleepUntil(deadline, options.stop_request);
@@ -224,7 +236,7 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
       // The device ticked and applies duty k regardless; no row, so the trial shows the gap.
       ++report.lost_ticks;
       try {
-        backend.write(duties[k]);
+        backend.write(duty_k);
       } catch (const DeviceError& e) {
         abortWith(AbortKind::kDevice, std::string("device error: ") + e.what());
         break;
@@ -287,7 +299,7 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
       break;
     }
 
-    s.duty = duties[k];
+    s.duty = duty_k;
     try {
       backend.write(s.duty);
     } catch (const DeviceError& e) {
@@ -303,10 +315,9 @@ SessionReport runSession(Backend& backend, std::span<const double> duties, Trial
     }
     previous = s;
     report.rows = writer.rows();
-    if (options.on_progress && (k % progress_every == 0 || k + 1 == duties.size())) {
-      options.on_progress({k + 1, duties.size(), s.time_s,
-                           static_cast<double>(duties.size() - 1) * period_s, s.current_a,
-                           speed_rad_s});
+    if (options.on_progress && (k % progress_every == 0 || k + 1 == ticks)) {
+      options.on_progress({k + 1, ticks, s.time_s, static_cast<double>(ticks - 1) * period_s,
+                           s.current_a, speed_rad_s});
     }
   }
 

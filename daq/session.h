@@ -2,13 +2,16 @@
 // The acquisition session: the 100 Hz loop over a duty sequence on any Backend, streaming the
 // trial file as it goes, with the safety limits (written here once) and the abort path.
 //
-// Before the first tick the sequence is rounded to the device's duty resolution, if it has one
-// (DeviceCapabilities::duty_steps), and the backend gets all of it (Backend::planDuties: a device
-// with its own clock is fed ahead). Per tick k:  wait for deadline k (software-paced runs only;
-// absolute-time clock_nanosleep, so lateness never accumulates) → check the stop flag →
-// s = read() → check limits on s → write(duty_k) → append row (s, duty_k) → flush every
-// flush_interval_s. A reading lost on the way (Backend's SampleLost) is counted, its duty still
-// written, and no row appended: the trial shows the gap.
+// The duties come from a DutySequence (daq/sweep.h), one per tick as the loop reaches it: a sweep
+// is generated tick by tick and the rows go to the file as they come, so a run's memory does not
+// grow with its length (the paced runs' tick-timing record, 8 bytes a tick, aside). Each duty is
+// rounded to the device's duty resolution, if it has one (DeviceCapabilities::duty_steps); only a
+// device fed ahead of time (DeviceCapabilities::feeds_ahead, the USB bench's queue) gets the
+// whole rounded sequence first (Backend::planDuties). Per tick k:  wait for deadline k
+// (software-paced runs only; absolute-time clock_nanosleep, so lateness never accumulates) → check
+// the stop flag → s = read() → check limits on s → write(duty_k) → append row (s, duty_k) → flush
+// every flush_interval_s. A reading lost on the way (Backend's SampleLost) is counted, its duty
+// still written, and no row appended: the trial shows the gap.
 //
 // Two kinds of paced run, told apart by DeviceCapabilities::hardware_paced after start():
 //  * software-paced (hardware without a sample clock of its own, or --realtime): the loop sleeps
@@ -36,6 +39,7 @@
 #include <string_view>
 
 #include "daq/backend.h"
+#include "daq/sweep.h"
 #include "daq/trial.h"
 
 namespace rapid::daq {
@@ -112,7 +116,7 @@ class SessionRefused : public std::runtime_error {
 /// writable) before the motor moves, with no file written; std::runtime_error also if even the
 /// aborted file cannot be written (the motor is stopped first).
 /// Aborts during the run are not exceptions: they are in the report and in the file.
-SessionReport runSession(Backend& backend, std::span<const double> duties, TrialMetadata metadata,
+SessionReport runSession(Backend& backend, const DutySequence& duties, TrialMetadata metadata,
                          const std::filesystem::path& out, const SessionOptions& options);
 
 std::string_view toString(AbortKind kind);

@@ -60,13 +60,19 @@ std::size_t Sweep::tickCount() const {
   return static_cast<std::size_t>(std::floor(o_.duration_s * o_.sample_rate_hz + 1e-9)) + 1;
 }
 
+double Sweep::dutyAt(std::size_t k) const {
+  const double t = static_cast<double>(k) / o_.sample_rate_hz;
+  return std::clamp(voltageAt(t) / o_.supply_nominal_v, -o_.max_duty, o_.max_duty);
+}
+
 std::vector<double> Sweep::duties() const {
   std::vector<double> out(tickCount());
-  for (std::size_t k = 0; k < out.size(); ++k) {
-    const double t = static_cast<double>(k) / o_.sample_rate_hz;
-    out[k] = std::clamp(voltageAt(t) / o_.supply_nominal_v, -o_.max_duty, o_.max_duty);
-  }
+  for (std::size_t k = 0; k < out.size(); ++k) out[k] = dutyAt(k);
   return out;
+}
+
+DutySequence Sweep::sequence() const {
+  return DutySequence(tickCount(), [sweep = *this](std::size_t k) { return sweep.dutyAt(k); });
 }
 
 }  // namespace rapid::daq

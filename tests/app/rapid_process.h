@@ -4,6 +4,7 @@
 
 #include <fcntl.h>
 #include <spawn.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -21,6 +22,7 @@ namespace rapid::testing {
 struct ProcessResult {
   int exit_code = -1;
   std::string out, err;
+  long peak_rss_kb = 0;  ///< the child's own peak resident set (wait4's ru_maxrss)
 };
 
 inline std::string readWhole(const std::filesystem::path& p) {
@@ -64,7 +66,9 @@ inline ProcessResult runRapid(const std::vector<std::string>& args,
   ProcessResult r;
   if (posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ) == 0) {
     int status = 0;
-    waitpid(pid, &status, 0);
+    rusage usage{};
+    wait4(pid, &status, 0, &usage);
+    r.peak_rss_kb = usage.ru_maxrss;
     r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   }
   posix_spawn_file_actions_destroy(&actions);

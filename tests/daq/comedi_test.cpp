@@ -466,8 +466,10 @@ TEST_F(ComediTest, ACounterThatWrapsMidRunGivesContinuousCountsAndSpeed) {
       const auto out = dir.path() / "trial.csv";
       ComediBackend b("/dev/comedi0", map_, fakeApi());
       SessionOptions o;
-      o.stall_timeout_s = 5.0;          // a loaded CI machine must not turn the run into a stall
-      o.limits.max_speed_rad_s = 20.0;  // a wrap misread as 2^24 counts in 10 ms would trip it
+      o.stall_timeout_s = 5.0;  // a loaded CI machine must not turn the run into a stall
+      // A wrap misread as a jump of 2^24 counts (10,541 rad) trips this at any tick under 2 s;
+      // 13 counts (8 mrad) never do, even over the short ticks software pacing gives under load.
+      o.limits.max_speed_rad_s = 5000.0;
       const SessionReport r = runSession(b, std::vector<double>(60, 0.2), {}, out, o);
       EXPECT_FALSE(r.aborted()) << r.abort_reason;
       EXPECT_TRUE(motorOff());

@@ -39,6 +39,7 @@ class FakeBackend final : public Backend {
   bool board_clock_sleeps = false;
   std::chrono::milliseconds board_period{10};
   bool guards_lateness = false;  ///< DeviceCapabilities::device_guards_lateness
+  bool feeds_ahead = true;       ///< DeviceCapabilities::feeds_ahead (planDuties is called)
   std::optional<std::size_t> delay_at;
   std::chrono::milliseconds delay{25};
 
@@ -63,6 +64,7 @@ class FakeBackend final : public Backend {
     c.hardware_paced = board_clock;
     c.device_guards_lateness = guards_lateness;
     c.duty_steps = duty_steps;
+    c.feeds_ahead = feeds_ahead;
     return c;
   }
   void configure(const AcquisitionConfig&) override {

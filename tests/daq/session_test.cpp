@@ -114,6 +114,38 @@ TEST_F(SessionTest, TheWholeSequenceIsPlannedBeforeTheMotorStarts) {
   EXPECT_EQ(fake_.written, duties);  // and still written tick by tick
 }
 
+TEST_F(SessionTest, ASequenceIsGeneratedTickByTickAndNeverHeldWhole) {
+  // A backend not fed ahead gets one duty per tick; the sequence is asked for each tick twice
+  // (the check before the motor moves, then the tick), and never materialised.
+  fake_.feeds_ahead = false;
+  fake_.duty_steps = 1000;
+  std::size_t calls = 0;
+  const auto duty = [](std::size_t k) { return 0.3 * std::sin(0.01 * static_cast<double>(k)); };
+  const DutySequence sequence(5000, [&](std::size_t k) {
+    ++calls;
+    return duty(k);
+  });
+  const SessionReport r = runSession(fake_, sequence, userMetadata(), out_, SessionOptions{});
+  EXPECT_FALSE(r.aborted()) << r.abort_reason;
+  EXPECT_TRUE(fake_.planned.empty());
+  ASSERT_EQ(fake_.written.size(), 5000U);
+  for (std::size_t k = 0; k < 5000; ++k) {
+    ASSERT_EQ(fake_.written[k], std::round(duty(k) * 1000.0) / 1000.0) << k;
+  }
+  EXPECT_EQ(calls, 2U * 5000U);
+  EXPECT_EQ(readTrialFile(out_).duty, fake_.written);
+}
+
+TEST(Sweep, TheStreamedSequenceIsTheSweepsDuties) {
+  SweepOptions o;
+  o.duration_s = 20.0;
+  const Sweep sweep(o);
+  const std::vector<double> held = sweep.duties();
+  const DutySequence streamed = sweep.sequence();
+  ASSERT_EQ(streamed.size(), held.size());
+  for (std::size_t k = 0; k < held.size(); ++k) ASSERT_EQ(streamed[k], held[k]) << k;
+}
+
 TEST_F(SessionTest, DutiesAreRoundedToTheDevicesResolutionAndRecordedAsApplied) {
   const auto duties = ramp(50);
   fake_.duty_steps = 500;

@@ -1,0 +1,41 @@
+// Issue 17: "a long run must not need memory proportional to its length". `rapid run` streams
+// its sweep (daq::DutySequence: one duty generated per tick) and its rows (the trial writer
+// flushes at least once a second of trial time), so its peak resident set must not grow with
+// --duration. Measured on the sim backend (virtual time, no pacing: no tick-timing record) at
+// 60 s and 1200 s of sweep, without identification or store (they read the whole trial back, which
+// is the trial's size by nature). The duty list alone of the longer run was 0.96 MB before.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "batch_trials_fixture.h"
+#include "rapid_process.h"
+
+namespace {
+
+using rapid::testing::runRapid;
+using rapid::testing::TempDir;
+
+TEST(RunMemory, ASweepsPeakMemoryDoesNotGrowWithItsDuration) {
+  TempDir dir("run-memory");
+  const auto peak_kb = [&](const std::string& duration) {
+    const auto r = runRapid(
+        {"run", "--motor", "maxon-amax22-64", "--serial", "MEM-1", "--bolts", "4", "--duration",
+         duration, "--out", "t" + duration + ".csv", "--no-identify", "--no-store"},
+        dir.path());
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_GT(std::filesystem::file_size(dir / ("t" + duration + ".csv")), 0u);
+    return r.peak_rss_kb;
+  };
+  const long short_kb = peak_kb("60");
+  const long long_kb = peak_kb("1200");
+  std::printf("rapid run peak RSS: 60 s sweep %ld kB, 1200 s sweep %ld kB\n", short_kb, long_kb);
+  ASSERT_GT(short_kb, 0);
+  // 20 times the ticks; allow 256 kB of allocator noise, a quarter of the old duty list.
+  EXPECT_LT(long_kb - short_kb, 256)
+      << "peak RSS grew from " << short_kb << " to " << long_kb << " kB";
+}
+
+}  // namespace
