@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <limits>
 #include <map>
+#include <numeric>
 #include <optional>
 #include <string>
 #include <vector>
@@ -377,6 +378,52 @@ std::string rawSignalsHtml(const TrialSignals& s, const std::vector<plot::Shade>
 }
 
 /// A balance's residual over time (zero line) and its histogram over the samples used.
+/// One balance of a FitSeries as chart lines: a point per fitted row (torque rows at their hold
+/// interval's middle), a break (NaN) and a shade wherever the fit skipped more than its row
+/// stride, and at both ends of the trial.
+struct BalanceLines {
+  std::vector<double> t, measured, estimated, residual, residual_used;
+  std::vector<plot::Shade> excluded;
+};
+
+BalanceLines balanceLines(const std::vector<double>& time_s, const ident::FitSeries::Balance& b,
+                          bool interval, int columns) {
+  BalanceLines out;
+  const std::size_t m = b.sample.size();
+  if (m == 0 || time_s.empty()) return out;
+  std::size_t stride = std::numeric_limits<std::size_t>::max();
+  for (std::size_t i = 1; i < m; ++i) stride = std::min(stride, b.sample[i] - b.sample[i - 1]);
+  if (m == 1) stride = 1;
+  const double px = (time_s.back() - time_s.front()) / columns;
+  const auto shade = [&](double x0, double x1) {
+    if (!(x1 > x0)) return;
+    if (!out.excluded.empty() && x0 - out.excluded.back().x1 < px) {
+      out.excluded.back().x1 = x1;
+    } else {
+      out.excluded.push_back({x0, x1});
+    }
+  };
+  const auto at = [&](std::size_t k) {
+    return interval && k + 1 < time_s.size() ? 0.5 * (time_s[k] + time_s[k + 1]) : time_s[k];
+  };
+  shade(time_s.front(), at(b.sample.front()));
+  for (std::size_t i = 0; i < m; ++i) {
+    if (i > 0 && b.sample[i] - b.sample[i - 1] > stride) {
+      shade(at(b.sample[i - 1]), at(b.sample[i]));
+      for (auto* v : {&out.t, &out.measured, &out.estimated, &out.residual}) v->push_back(NAN);
+      out.t.back() = 0.5 * (at(b.sample[i - 1]) + at(b.sample[i]));
+    }
+    const double e = b.measured[i] - b.estimated[i];
+    out.t.push_back(at(b.sample[i]));
+    out.measured.push_back(b.measured[i]);
+    out.estimated.push_back(b.estimated[i]);
+    out.residual.push_back(e);
+    out.residual_used.push_back(e);
+  }
+  shade(at(b.sample.back()), time_s.back());
+  return out;
+}
+
 std::string residualHtml(const std::string& key, const std::string& balance,
                          const std::string& unit, const std::string& name,
                          const std::vector<double>& t, const std::vector<double>& residual,
@@ -449,6 +496,10 @@ struct TrialReportInput {
   const daq::Trial* trial = nullptr;
   ident::FitOptions options;
   std::optional<FitView> fit;
+  /// The balances as the fit used them (ident::FitSeries); without them (a stored result this
+  /// rapid's fit does not reproduce) `series_note` says why the balance figures are missing.
+  std::optional<ident::FitSeries> series;
+  std::string series_note;
   std::string refused;  ///< why there is no fit (empty when there is one)
   std::optional<std::string> aborted;
   std::optional<std::int64_t> trial_id;
@@ -518,51 +569,47 @@ std::string trialHtml(const TrialReportInput& in) {
                        {"shaded below: stencil edges, reversals [-]", std::to_string(s.n_edge)}});
   for (const auto& w : f.warnings) body += paragraph("warning: " + w, "note");
 
-  // Balances on the smoothed signals with the identified parameters.
-  const std::size_t n = trial.size();
-  std::vector<double> v_est(n, NAN), tq_el(n, NAN), tq_mech(n, NAN), v_res(n, NAN), tq_res(n, NAN);
-  std::vector<double> v_res_used, tq_res_used;
-  for (std::size_t i = 0; i < n; ++i) {
-    const double w = s.omega_s[i];
-    if (!f.torque_only) v_est[i] = f.r.value * s.current_s[i] + f.k.value * w;
-    tq_el[i] = f.k.value * s.current_s[i];
-    const double sgn = w > 0 ? 1.0 : (w < 0 ? -1.0 : 0.0);
-    tq_mech[i] = f.js.value * s.alpha[i] + f.b.value * w + f.cs.value * sgn;
-    if (!s.still[i] && !s.edge[i]) {
-      v_res[i] = s.vbar_s[i] - v_est[i];
-      tq_res[i] = tq_el[i] - tq_mech[i];
-      if (std::isfinite(v_res[i])) v_res_used.push_back(v_res[i]);
-      if (std::isfinite(tq_res[i])) tq_res_used.push_back(tq_res[i]);
+  // The balances exactly as fitted: the fit's own rows (ident::FitSeries), not a re-derivation.
+  body += section("Balances as fitted");
+  if (!in.series) {
+    body += paragraph(in.series_note, "note");
+  } else {
+    const ident::FitSeries& fs = *in.series;
+    body += paragraph(
+        "Drawn from the identification's own regression rows: each balance's smoothed "
+        "components at the samples the fit used, with the identified parameters and the "
+        "corrections of its last pass (sensor and electrical lags, duty-step kinks, the "
+        "interval-mean current), so the mean square of each residual below is the MSE in the "
+        "table. Breaks and shading: samples the fit did not use (not moving, stencil edges, "
+        "reversals, time gaps). Weights in the stacked solve: voltage " +
+            number(fs.weight_v, 4) + ", torque " + number(fs.weight_t, 4) + ".",
+        "note");
+    if (!f.torque_only) {
+      const BalanceLines v = balanceLines(trial.time_s, fs.voltage, false, columns);
+      TimeChart fig55("fig-5-5", "Measured vs estimated voltage (Fig. 5.5), as fitted",
+                      "voltage [V]");
+      fig55.add("measured V (held, through the lags)", v.t, v.measured, 0);
+      fig55.add("estimated r*i + k*w", v.t, v.estimated, 1);
+      fig55.chart.shades = v.excluded;
+      fig55.chart.shade_label = "not fitted";
+      body += fig55.html();
     }
+    const BalanceLines tq = balanceLines(trial.time_s, fs.torque, fs.interval_torque, columns);
+    TimeChart fig56("fig-5-6", "Torque balance, both sides (Fig. 5.6), as fitted", "torque [N*m]");
+    fig56.add(fs.interval_torque ? "k*i (interval mean)" : "k*i", tq.t, tq.measured, 0);
+    fig56.add("J_S*dw/dt + b*w + c_S*sgn(w)", tq.t, tq.estimated, 1);
+    fig56.chart.shades = tq.excluded;
+    fig56.chart.shade_label = "not fitted";
+    body += fig56.html();
+    body += section("Residuals");
+    if (!f.torque_only) {
+      const BalanceLines v = balanceLines(trial.time_s, fs.voltage, false, columns);
+      body += residualHtml("voltage", "Voltage balance", "V", "V - (r*i + k*w)", v.t, v.residual,
+                           v.residual_used);
+    }
+    body += residualHtml("torque", "Torque balance", "N*m", "k*i - (J_S*dw/dt + b*w + c_S*sgn(w))",
+                         tq.t, tq.residual, tq.residual_used);
   }
-  body += section("Balances with the identified parameters");
-  body += paragraph(
-      "Drawn on the Gaussian-smoothed signals (window and sigma of the fit) with the plain "
-      "balances, eqs. 2.7 and 2.10; the weighted fit also models the sensor and electrical lags, "
-      "so its RMSE in the table is smaller than these residuals. Shaded: samples excluded "
-      "(not moving, stencil edges, reversals).",
-      "note");
-  if (!f.torque_only) {
-    TimeChart fig55("fig-5-5", "Measured vs estimated voltage (Fig. 5.5)", "voltage [V]");
-    fig55.add("measured V", s.t, s.vbar_s, 0);
-    fig55.add("estimated r*i + k*w", s.t, v_est, 1);
-    fig55.chart.shades = shades;
-    fig55.chart.shade_label = "excluded";
-    body += fig55.html();
-  }
-  TimeChart fig56("fig-5-6", "Torque balance, both sides (Fig. 5.6)", "torque [N*m]");
-  fig56.add("k*i", s.t, tq_el, 0);
-  fig56.add("J_S*dw/dt + b*w + c_S*sgn(w)", s.t, tq_mech, 1);
-  fig56.chart.shades = shades;
-  fig56.chart.shade_label = "excluded";
-  body += fig56.html();
-  body += section("Residuals");
-  if (!f.torque_only) {
-    body +=
-        residualHtml("voltage", "Voltage balance", "V", "V - (r*i + k*w)", s.t, v_res, v_res_used);
-  }
-  body += residualHtml("torque", "Torque balance", "N*m", "k*i - (J_S*dw/dt + b*w + c_S*sgn(w))",
-                       s.t, tq_res, tq_res_used);
   body += rawSignalsHtml(s, shades);
   return body;
 }
@@ -601,9 +648,13 @@ std::string trialText(const TrialReportInput& in, const IdentifyResult* fresh) {
 std::optional<IdentifyResult> identifyForReport(const daq::Trial& trial,
                                                 const ident::FitOptions& options,
                                                 const ident::RigCalibration* rig,
-                                                std::string& refused) {
+                                                std::string& refused,
+                                                std::optional<ident::FitSeries>& series) {
   try {
-    return identifyTrial(trial, options, rig);
+    ident::FitSeries fitted;
+    IdentifyResult r = identifyTrial(trial, options, rig, &fitted);
+    series = std::move(fitted);
+    return r;
   } catch (const ident::IdentificationRefused& e) {
     refused = e.what();
   } catch (const std::invalid_argument& e) {
@@ -628,6 +679,39 @@ void reportTrial(const ReportOptions& o, TrialReportInput in,
   }
 }
 
+/// The balances of a stored result: its fit run again on its trial with the stored method (and,
+/// torque-only, its given k). Drawn only when that fit reproduces the stored parameters (1e-9
+/// relative), else the note says why not: what is drawn must be what was fitted.
+void storedSeries(const daq::Trial& trial, const store::ResultRow& stored, TrialReportInput& in) {
+  ident::FitOptions options = in.options;
+  options.method = ident::fitMethodFromString(stored.method);
+  if (!std::isfinite(stored.r_ohm.value)) {
+    options.torque_only = true;
+    options.known_k_nm_per_a = stored.k_nm_per_a.value;
+  }
+  std::string refused;
+  std::optional<ident::FitSeries> series;
+  const std::optional<IdentifyResult> again =
+      identifyForReport(trial, options, nullptr, refused, series);
+  const auto same = [](const ident::ParameterEstimate& a, const ident::ParameterEstimate& b) {
+    return (std::isnan(a.value) && std::isnan(b.value)) ||
+           std::abs(a.value - b.value) <= 1e-9 * std::abs(b.value);
+  };
+  if (again && same(again->fit.r_ohm, stored.r_ohm) &&
+      same(again->fit.k_nm_per_a, stored.k_nm_per_a) && same(again->fit.js_kgm2, stored.js_kgm2) &&
+      same(again->fit.b_nm_s, stored.b_nm_s) && same(again->fit.cs_nm, stored.cs_nm)) {
+    in.series = std::move(series);
+    return;
+  }
+  in.series_note =
+      "The balance figures are not drawn: fitting this trial again with the stored method (" +
+      stored.method + ") does not reproduce stored result " + std::to_string(stored.id) +
+      (again ? " (it was made with other options, or by another rapid version)"
+             : " (" + refused + ")") +
+      ", and a figure must show what was fitted. 'rapid identify --trial " +
+      std::to_string(stored.trial_id) + "' adds an identification this report can draw.";
+}
+
 /// A trial (file or stored) with a fresh identification or a stored one.
 void sweepReport(const ReportOptions& o, const std::string& label, const daq::Trial& trial,
                  std::optional<store::ResultRow> stored, std::optional<std::int64_t> trial_id,
@@ -643,8 +727,9 @@ void sweepReport(const ReportOptions& o, const std::string& label, const daq::Tr
     in.refused = "an aborted trial is not identified";
   } else if (stored) {
     in.fit = viewOf(*stored);
+    storedSeries(trial, *stored, in);
   } else {
-    fresh = identifyForReport(trial, in.options, rig, in.refused);
+    fresh = identifyForReport(trial, in.options, rig, in.refused, in.series);
     if (fresh) in.fit = viewOf(*fresh);
   }
   reportTrial(o, std::move(in), fresh);
@@ -783,6 +868,54 @@ void rigReport(const ReportOptions& o, store::Store& st) {
 
 // ---------------------------------------------------------------- lots
 
+/// The most motors a lot chart shows one column each (a label every few columns still reads).
+constexpr std::size_t kStripPlotMotors = 60;
+/// The most outliers named on one distribution chart (the most extreme; the table has all).
+constexpr std::size_t kNamedOutliers = 8;
+
+/// A quantity's motor means sorted by value, x = rank, the quartiles as lines (added to `lines`),
+/// outliers circled and the kNamedOutliers most extreme named.
+plot::Series distributionOf(const LotSummary& s, std::size_t qi, LotQuantity q,
+                            std::vector<plot::RefLine>& lines) {
+  std::vector<std::size_t> order(s.motors.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  const auto mean = [&](std::size_t m) { return s.motors[m].stats[qi].mean; };
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return mean(a) < mean(b); });
+  plot::Series means;
+  means.name = "motor means, sorted";
+  means.style = plot::SeriesStyle::kPoints;
+  means.radius_px = 1.8;
+  std::map<std::string, std::size_t> rank;
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    means.x.push_back(static_cast<double>(i));
+    means.y.push_back(mean(order[i]));
+    rank.emplace(s.motors[order[i]].serial, i);
+  }
+  const auto quantile = [&](double p) {
+    const double at = p * static_cast<double>(means.y.size() - 1);
+    const auto lo = static_cast<std::size_t>(std::floor(at));
+    const std::size_t hi = std::min(lo + 1, means.y.size() - 1);
+    return means.y[lo] + (at - static_cast<double>(lo)) * (means.y[hi] - means.y[lo]);
+  };
+  // Unlabelled (the title names them): a legend entry each would crowd the top outliers' names.
+  lines.push_back({quantile(0.25), "", "#7f7f7f"});
+  lines.push_back({quantile(0.5), "", "#2ca02c"});
+  lines.push_back({quantile(0.75), "", "#7f7f7f"});
+  std::vector<const Outlier*> outliers;
+  for (const auto& out : s.outliers) {
+    if (out.quantity == q) outliers.push_back(&out);
+  }
+  std::stable_sort(outliers.begin(), outliers.end(), [](const Outlier* a, const Outlier* b) {
+    return std::abs(a->z) > std::abs(b->z);
+  });
+  for (std::size_t i = 0; i < outliers.size(); ++i) {
+    means.marked.push_back(rank[outliers[i]->serial]);
+    means.marked_labels.push_back(i < kNamedOutliers ? outliers[i]->serial : "");
+  }
+  return means;
+}
+
 void lotReport(const ReportOptions& o, store::Store& st) {
   const auto results = lotResults(st, o.lot);
   if (results.empty()) {
@@ -795,20 +928,36 @@ void lotReport(const ReportOptions& o, store::Store& st) {
     std::fputs(formatLotSummaryText(s).c_str(), stdout);
     return;
   }
+  // Up to kStripPlotMotors motors: a strip plot by motor, every trial and each motor's mean.
+  // More, and per-motor columns (and their labels) no longer fit: each quantity becomes a
+  // distribution view, the motor means sorted by value (an empirical quantile plot) with the
+  // quartiles and the spec as lines, and only the most extreme outliers named on the chart
+  // (all of them in the outlier table).
+  const bool distribution = s.motors.size() > kStripPlotMotors;
   std::map<std::string, std::size_t> index;  // serial -> x
   plot::Axis motors;
   for (const auto& m : s.motors) {
     index.emplace(m.serial, index.size());
-    motors.categories.push_back(m.serial);
+    if (!distribution) motors.categories.push_back(m.serial);
   }
-  motors.label = "motor (by serial; " + std::to_string(s.motors.size()) + " motors)";
+  motors.label = distribution ? "motors sorted by their mean (rank; " +
+                                    std::to_string(s.motors.size()) + " motors)"
+                              : "motor (by serial; " + std::to_string(s.motors.size()) + " motors)";
   std::string body;
   body += paragraph("Lot " + s.name + ": " + std::to_string(s.motors.size()) + " motors, " +
                     std::to_string(s.trials) +
                     " identified trials (the newest identification of "
                     "each). J and c are " +
                     (s.motor_own ? "the motors' own J_E and c_M" : "the system's J_S and c_S") +
-                    ". Outliers: modified z-score above 3.5, circled and named.");
+                    ". Outliers: modified z-score above 3.5, circled and named" +
+                    (distribution ? " (the " + std::to_string(kNamedOutliers) +
+                                        " most extreme per chart; all in the table below). With "
+                                        "more than " +
+                                        std::to_string(kStripPlotMotors) +
+                                        " motors each chart shows the distribution of the motor "
+                                        "means: sorted by value, with the quartiles Q1, median, "
+                                        "Q3 as lines."
+                                  : "."));
   std::vector<std::vector<std::string>> summary_rows;
   for (std::size_t qi = 0; qi < static_cast<std::size_t>(LotQuantity::kMseV); ++qi) {
     const auto q = static_cast<LotQuantity>(qi);
@@ -843,6 +992,11 @@ void lotReport(const ReportOptions& o, store::Store& st) {
       ++outliers;
     }
     c.series = {trials, means};
+    if (distribution) {
+      c.title = std::string(info.name) + " of the motors: their means sorted (dashed: Q1, " +
+                "median, Q3)";
+      c.series = {distributionOf(s, qi, q, c.ref_lines)};
+    }
     // The spec value, from any motor's deviation from it (100*(mean - spec)/spec).
     for (const auto& m : s.motors) {
       if (const auto dev = m.spec_deviation_pct[qi]) {

@@ -109,7 +109,7 @@ void requireCompleteTrial(const daq::Trial& trial) {
 }
 
 IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& options,
-                             const ident::RigCalibration* rig) {
+                             const ident::RigCalibration* rig, ident::FitSeries* series) {
   requireSweep(trial);
   requireCompleteTrial(trial);
   if (options.torque_only && !options.known_k_nm_per_a) {
@@ -125,7 +125,12 @@ IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& o
   result.disc_nuts = trial.metadata.discNuts();
   requireTrialDiscLoad(result.disc_bolts, result.disc_nuts);
   result.time_gaps = trial.gaps.size();
-  result.fit = ident::identifyMotor(input, options);
+  if (series != nullptr) {
+    ident::FitWorkspace workspace;  // a report's one fit: the per-thread one stays as it was
+    result.fit = ident::identifyMotor(input, options, workspace, series);
+  } else {
+    result.fit = ident::identifyMotor(input, options);
+  }
   if (rig != nullptr) {
     result.own = ident::recoverMotorOwn(result.fit, *rig, result.disc_bolts, result.disc_nuts);
   }

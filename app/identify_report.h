@@ -48,11 +48,12 @@ void requireTrialDiscLoad(int bolts, int nuts);
 void requireCompleteTrial(const daq::Trial& trial);
 
 /// Identifies a sweep trial (and recovers J_E, c_M with a rig, eqs. 2.9 and 2.11): refuses an
-/// aborted trial first (requireCompleteTrial).
+/// aborted trial first (requireCompleteTrial). With `series`, also the balances as fitted
+/// (ident::FitSeries, what `rapid report` draws).
 /// @throws ident::IdentificationRefused when the data cannot support the fit;
 ///         std::invalid_argument for a spin-down trial or inconsistent metadata.
 IdentifyResult identifyTrial(const daq::Trial& trial, const ident::FitOptions& options,
-                             const ident::RigCalibration* rig);
+                             const ident::RigCalibration* rig, ident::FitSeries* series = nullptr);
 
 /// Checks `result` (identified from `estimation` with `options`) on a second trial of the same
 /// motor and stores the report in `result.validation` (ident::validateMotor).

@@ -5,6 +5,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "base/check.h"
 #include "base/error.h"
@@ -97,7 +98,18 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options) {
 }
 
 FitReport identifyMotor(const FitInput& in, const FitOptions& options, FitWorkspace& workspace) {
+  return identifyMotor(in, options, workspace, nullptr);
+}
+
+FitReport identifyMotor(const FitInput& in, const FitOptions& options, FitWorkspace& workspace,
+                        FitSeries* series) {
   FitWorkspace::Buffers& ws = *workspace.buffers_;
+  // Only this call keeps rows, however it ends (a refusal throws from any stage).
+  struct KeepRows {
+    FitWorkspace::Buffers& ws;
+    ~KeepRows() { ws.keep_rows = false; }
+  } const keep{ws};
+  ws.keep_rows = series != nullptr;
   options.validate();
   const std::size_t n = in.time_s.size();
   if (in.duty.size() != n || in.supply_v.size() != n || in.current_a.size() != n ||
@@ -134,8 +146,8 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options, FitWorksp
                                                : stages::voltageBalance(in, sig, options, fix, ws);
     const stages::BalanceComponents tq = stages::torqueBalance(in, sig, options, fix, ws);
     const stages::StackedSystem system(volt, tq, layout, options.known_k_nm_per_a.value_or(0.0));
-    FitReport report = stages::makeReport(system, stages::solveAndRefine(system, fix), sig, n,
-                                          options, fix, volt, tq);
+    const stages::StackedSolution solution = stages::solveAndRefine(system, fix);
+    FitReport report = stages::makeReport(system, solution, sig, n, options, fix, volt, tq);
     // The first pass took τ_e = L/r from a quick estimate of r. An error δ in τ_e moves r by
     // about δ·k²/J_S (the lag trades against the resistance), so pass again with the fitted r
     // when that shift would exceed 1e-5 of r.
@@ -147,6 +159,28 @@ FitReport identifyMotor(const FitInput& in, const FitOptions& options, FitWorksp
         r_for_tau_e = report.r_ohm.value;
         continue;
       }
+    }
+    if (series != nullptr) {
+      // The same rows, unreduced: a system over the kept components evaluates each of them.
+      stages::BalanceComponents full_volt, full_tq;
+      if (!options.torque_only) full_volt.r = std::move(ws.kept_voltage);
+      full_volt.rows = volt.rows;
+      full_tq.r = std::move(ws.kept_torque);
+      full_tq.rows = tq.rows;
+      const stages::StackedSystem full(full_volt, full_tq, layout,
+                                       options.known_k_nm_per_a.value_or(0.0));
+      const Eigen::VectorXd x = stages::physicalEstimate(solution, system).x;
+      *series = FitSeries{};
+      series->weight_v = solution.weight_v;
+      series->weight_t = solution.weight_t;
+      series->interval_torque = fix.interval_current;
+      if (!options.torque_only) {
+        full.voltageSides(solution.refinement, x, series->voltage.measured,
+                          series->voltage.estimated);
+        series->voltage.sample = ws.volt_rows;
+      }
+      full.torqueSides(solution.refinement, x, series->torque.measured, series->torque.estimated);
+      series->torque.sample = ws.torque_rows;
     }
     return report;
   }

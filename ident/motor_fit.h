@@ -142,6 +142,28 @@ struct FitReport {
   std::vector<std::string> warnings;
 };
 
+/// The two balances exactly as the fit used them (issue 16: a report draws what was fitted, not
+/// a re-derivation): one entry per regression row, in physical units, with the identified
+/// parameters and the lag, kink and interval-current corrections of the final pass. For every
+/// row, measured − estimated is the residual whose mean square is FitReport::mse_v2 (voltage)
+/// or mse_nm2 (torque); samples without a row were excluded (not moving, stencil edges,
+/// reversals, gaps, the row stride).
+struct FitSeries {
+  struct Balance {
+    /// The sample each row stands at: voltage rows at sample k, torque rows (with the interval
+    /// current, the default) for the hold interval [t_k, t_{k+1}).
+    std::vector<std::size_t> sample;
+    std::vector<double> measured;  ///< voltage: P_k, the held voltage through the lags (V);
+                                   ///< torque: k·ī, the electrical torque (N·m)
+    std::vector<double> estimated;  ///< voltage: r·y + k·W (V); torque: J_S·α + b·ω̄ + c_S·sgn ω
+                                    ///< (− τ_0) (N·m)
+  };
+  Balance voltage;  ///< empty for a torque-only fit
+  Balance torque;
+  double weight_v = 1.0, weight_t = 1.0;  ///< the balances' weights in the stacked solve
+  bool interval_torque = false;           ///< torque rows are hold intervals (see `sample`)
+};
+
 /// Motor's own inertia and friction recovered with a rig calibration (eqs. 2.9, 2.11).
 struct MotorOwnParameters {
   ParameterEstimate je_kgm2;  ///< J_E = J_S − (J_B + n_b·J_bolt + n_n·J_nut)
@@ -168,7 +190,7 @@ class FitWorkspace {
   struct Buffers;  ///< defined in ident/motor_fit_stages.h
 
  private:
-  friend FitReport identifyMotor(const FitInput&, const FitOptions&, FitWorkspace&);
+  friend FitReport identifyMotor(const FitInput&, const FitOptions&, FitWorkspace&, FitSeries*);
   std::unique_ptr<Buffers> buffers_;
 };
 
@@ -178,6 +200,10 @@ class FitWorkspace {
 FitReport identifyMotor(const FitInput& input, const FitOptions& options = {});
 /// The same, with the buffers of `workspace` (the result does not depend on its history).
 FitReport identifyMotor(const FitInput& input, const FitOptions& options, FitWorkspace& workspace);
+/// The same, also returning the balances as fitted in `series` (a copy of the rows: costs about
+/// 100 bytes per used sample; identifyMotor without it copies nothing). The report is the same.
+FitReport identifyMotor(const FitInput& input, const FitOptions& options, FitWorkspace& workspace,
+                        FitSeries* series);
 
 /// J_E and c_M from a sweep fit and the rig (eqs. 2.9, 2.11). Throws std::invalid_argument for a
 /// negative load, IdentificationRefused when J_E is not supported above zero (the loads or the

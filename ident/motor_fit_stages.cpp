@@ -150,6 +150,14 @@ std::size_t smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<con
   return eligible;
 }
 
+/// With ws.keep_rows, a copy of the components smoothAtUsableRows left in `ws` for `rows`.
+void keepComponents(FitWorkspace::Buffers& ws, std::size_t rows, Eigen::MatrixXd& kept) {
+  if (!ws.keep_rows) return;
+  const auto m = static_cast<Eigen::Index>(rows);
+  const auto c = static_cast<Eigen::Index>(ws.components.size() / std::max<std::size_t>(rows, 1));
+  kept = Eigen::Map<const Eigen::MatrixXd>(ws.components.data(), m, c);
+}
+
 /// The triangular factor of the components smoothAtUsableRows left in `ws` (destroys them).
 Eigen::MatrixXd reduceComponents(FitWorkspace::Buffers& ws, std::size_t rows) {
   const auto m = static_cast<Eigen::Index>(rows);
@@ -597,6 +605,7 @@ BalanceComponents voltageBalance(const FitInput& in, const Signals& sig, const F
         "); was the motor running? (threshold " +
         base::shortestDecimal(options.min_speed_counts_per_sample) + " counts/sample)");
   }
+  keepComponents(ws, volt.rows, ws.kept_voltage);
   volt.r = reduceComponents(ws, volt.rows);
   return volt;
 }
@@ -695,6 +704,7 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
     throw IdentificationRefused("too few usable samples for the torque balance: " +
                                 std::to_string(tq.eligible) + " of " + std::to_string(n));
   }
+  keepComponents(ws, tq.rows, ws.kept_torque);
   tq.r = reduceComponents(ws, tq.rows);
   return tq;
 }
@@ -781,6 +791,31 @@ Rows StackedSystem::torqueRows(const Refinement& c, double weight) const {
   mix(kS, lay_.cs) = 1.0;
   if (lay_.offset) mix(kOne, lay_.off) = -1.0;
   return Rows{weight * tq_r_ * mix, weight * tq_r_ * rhs};
+}
+
+void StackedSystem::voltageSides(const Refinement& c, const Eigen::VectorXd& x,
+                                 std::vector<double>& measured,
+                                 std::vector<double>& estimated) const {
+  // The residual of the rows the fit solved, split into its two sides: e = P − model.
+  const Rows rows = voltageRows(c, 1.0);
+  const Eigen::VectorXd e = rows.rhs - rows.a * x;
+  const Eigen::VectorXd p = volt_r_.col(kP);
+  measured.assign(p.data(), p.data() + p.size());
+  estimated.resize(measured.size());
+  for (Eigen::Index i = 0; i < p.size(); ++i) estimated[i] = p(i) - e(i);
+}
+
+void StackedSystem::torqueSides(const Refinement& c, const Eigen::VectorXd& x,
+                                std::vector<double>& measured,
+                                std::vector<double>& estimated) const {
+  // e = k·ī − (J_S·α + b·ω̄ + c_S·s − τ_0) whether k is fitted (rhs 0) or given (rhs k·ī).
+  const Rows rows = torqueRows(c, 1.0);
+  const Eigen::VectorXd e = rows.rhs - rows.a * x;
+  const double k = lay_.k_given ? k_known_ : x(lay_.k);
+  const Eigen::VectorXd electrical = k * (tq_r_ * intervalCurrent(tq_r_.cols(), c));
+  measured.assign(electrical.data(), electrical.data() + electrical.size());
+  estimated.resize(measured.size());
+  for (Eigen::Index i = 0; i < electrical.size(); ++i) estimated[i] = electrical(i) - e(i);
 }
 
 Rows StackedSystem::torqueCurrentRows(const Refinement& c) const {

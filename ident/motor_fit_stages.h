@@ -59,6 +59,10 @@ struct FitWorkspace::Buffers {
   std::vector<std::size_t> nan_prefix, bad_prefix, volt_rows, torque_rows;
   std::vector<unsigned char> has_nan;
   Vec interleaved, components;
+  /// Keep each balance's smoothed components before their reduction (rows × components, the
+  /// rows' samples in volt_rows / torque_rows), for FitSeries.
+  bool keep_rows = false;
+  Eigen::MatrixXd kept_voltage, kept_torque;
 };
 
 namespace stages {
@@ -217,6 +221,15 @@ class StackedSystem {
   /// interval mean: ī_j = i_{j+1} − λ·(i_{j+1} − i_j) (λ ≈ the current loop's time constant over
   /// h), so a last column QP = i_{j+1} − i_j estimates λ with them.
   [[nodiscard]] Rows torqueCurrentRows(const Refinement& c) const;
+  /// Both sides of each voltage row at the physical estimate `x` (layout order): the measured
+  /// P and the model r·Y + k·W (weight 1). On a system over kept components (not reduced), one
+  /// entry per row used.
+  void voltageSides(const Refinement& c, const Eigen::VectorXd& x, std::vector<double>& measured,
+                    std::vector<double>& estimated) const;
+  /// The same for the torque rows: the electrical side k·ī and the mechanical side
+  /// J_S·α + b·ω̄ + c_S·s (− τ_0).
+  void torqueSides(const Refinement& c, const Eigen::VectorXd& x, std::vector<double>& measured,
+                   std::vector<double>& estimated) const;
   [[nodiscard]] const Layout& layout() const { return lay_; }
   [[nodiscard]] double kKnown() const { return k_known_; }
   [[nodiscard]] Eigen::Index voltageObservations() const { return m_volt_; }

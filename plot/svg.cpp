@@ -272,9 +272,15 @@ std::string svgChart(const Chart& c) {
         const std::size_t i = se.marked[m];
         if (i >= n || !std::isfinite(se.y[i])) continue;
         s += "<circle cx=\"" + px(X(se.x[i])) + "\" cy=\"" + px(Y(se.y[i])) + "\" r=\"5\"/>";
-        if (m < se.marked_labels.size()) {
-          s += "<text x=\"" + px(X(se.x[i]) + 7) + "\" y=\"" + px(Y(se.y[i]) - 5) +
-               "\" fill=\"#d62728\" stroke=\"none\">" + escapeHtml(se.marked_labels[m]) + "</text>";
+        if (m < se.marked_labels.size() && !se.marked_labels[m].empty()) {
+          // Right of the point, or left of it in the plot's right quarter (not clipped there).
+          // Below it near the top (not clipped there either).
+          const bool left = X(se.x[i]) > kLeft + 0.75 * pw;
+          const bool below = Y(se.y[i]) < kTop + 14;
+          s += "<text x=\"" + px(X(se.x[i]) + (left ? -7 : 7)) + "\" y=\"" +
+               px(Y(se.y[i]) + (below ? 15 : -5)) + "\" fill=\"#d62728\" stroke=\"none\"" +
+               (left ? " text-anchor=\"end\"" : "") + ">" + escapeHtml(se.marked_labels[m]) +
+               "</text>";
         }
       }
       s += "</g>\n";

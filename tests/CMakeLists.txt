@@ -61,6 +61,7 @@ rapid_test_suite(ident_tests
   SOURCES
     ident/bench_axes_test.cpp
     ident/disc_loads_test.cpp
+    ident/fit_series_test.cpp
     ident/lag_model_test.cpp
     ident/least_squares_test.cpp
     ident/motor_fit_stages_test.cpp
@@ -135,6 +136,7 @@ rapid_test_suite(app_tests
     app/rig_file_test.cpp
     app/rig_params_test.cpp
     app/run_cli_test.cpp
+    app/run_memory_cli_test.cpp
 )
 # Only these files differ between the builds with and without comedi (the other test objects
 # stay identical, so a compiler cache shares them).
@@ -148,11 +150,16 @@ endforeach()
 # rapid report's pages (trial, refused trial, spin-down, lot) in headless Debian Chromium: the DOM
 # and a screenshot of each, and the size of a 600,000-row trial's report (label report).
 # Debian's own python3, the one python3-pil is installed for (not a python3 earlier on PATH).
+# Its 500-motor lot is written through the store API by report_synthetic_lot (no fits: seconds).
+add_executable(report_synthetic_lot report/synthetic_lot.cpp)
+target_link_libraries(report_synthetic_lot PRIVATE rapid_store)
+rapid_target_defaults(report_synthetic_lot)
 add_test(NAME report.browser
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/report/browser_test.py
                  $<TARGET_FILE:rapid> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/report-browser)
 set_tests_properties(report.browser PROPERTIES LABELS report TIMEOUT 600
-                     ENVIRONMENT_MODIFICATION "XDG_DATA_HOME=set:${RAPID_TEST_XDG_DATA_HOME}")
+                     ENVIRONMENT_MODIFICATION
+                     "XDG_DATA_HOME=set:${RAPID_TEST_XDG_DATA_HOME};RAPID_SYNTHETIC_LOT=set:$<TARGET_FILE:report_synthetic_lot>")
 
 # The USB bench firmware in simavr with the simulated bench in the loop (label hil).
 add_subdirectory(hil)

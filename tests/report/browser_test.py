@@ -221,6 +221,43 @@ check(any(t == "line" and a.get("class") == "ref" and s == "lot-r_ohm"
 check(EVIL in dom.all_text() and "L<b>1" in dom.all_text(), "lot: names not shown as text")
 check("lot-summary" in dom.table_rows, "lot: no summary table")
 
+# 4b. A lot of 500 motors, written through the store API (report_synthetic_lot, no fits): the
+# report must stay readable: a distribution view per quantity (not 500 labelled columns), only
+# a few outliers named and their labels apart, bounded tables, under 5 MB.
+maker = os.environ.get("RAPID_SYNTHETIC_LOT")
+check(maker is not None, "RAPID_SYNTHETIC_LOT is not set (ctest sets it)")
+if maker:
+    lot_db = os.path.join(WORK, "lot500.db")
+    subprocess.run([maker, lot_db, "L500", "500", "7"], check=True, capture_output=True)
+    rapid("report", "--lot", "L500", "--db", lot_db, "--out", "lot500.html")
+    size = os.path.getsize(os.path.join(WORK, "lot500.html"))
+    check(size < 5e6, f"lot500: report is {size} bytes")
+    dom = open_page(os.path.join(WORK, "lot500.html"), "lot500")
+    for key in ("r_ohm", "k_nm_per_a", "je_kgm2", "b_nm_s", "cm_nm"):
+        svg = f"lot-{key}"
+        check(svg in dom.svgs(), f"lot500: no chart for {key}")
+        texts = [a for t, a, s, _ in dom.elements if s == svg and t == "text"]
+        named = [a for a in texts if a.get("fill") == "#d62728"]
+        check(len(texts) <= 40, f"lot500: {svg} has {len(texts)} text labels (per-motor labels?)")
+        check(len(named) <= 8, f"lot500: {svg} names {len(named)} outliers")
+        for i, a in enumerate(named):
+            for b in named[i + 1:]:
+                dx = abs(float(a["x"]) - float(b["x"]))
+                dy = abs(float(a["y"]) - float(b["y"]))
+                check(dx >= 60 or dy >= 11, f"lot500: {svg} outlier labels overlap: {a} {b}")
+        points = [int(a["data-points"]) for t, a, s, _ in dom.elements
+                  if s == svg and a.get("class") == "series"]
+        check(points == [500], f"lot500: {svg} series {points}, expected the 500 motor means")
+    # The injected outliers (report_synthetic_lot): r of SYN-017, b of SYN-233, c_M of SYN-401.
+    outliers = dom.table_rows.get("outliers", [])
+    for serial, quantity in (("SYN-017", "r"), ("SYN-233", "b"), ("SYN-401", "c_M")):
+        check(any(row and row[0] == serial and row[1].startswith(quantity + " ") for row in outliers),
+              f"lot500: {serial} not in the outlier table for {quantity}")
+    rows = sum(len(r) for r in dom.table_rows.values())
+    check(rows <= 60, f"lot500: {rows} table rows on the page (not one per motor)")
+    check("sorted by their mean" in dom.all_text(), "lot500: the distribution view is not said")
+    print(f"lot500: {size} bytes, {rows} table rows")
+
 # 5. 600,000 rows at 1 kHz (ten minutes): the report stays under 5 MB and says it decimated.
 big = os.path.join(WORK, "big.csv")
 with open(big, "w") as f:
