@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # Sets up a fresh Debian machine, builds rapid and runs every test suite.
 # Usage: scripts/test.sh [--sanitize | --no-comedi]   (see scripts/build.sh)
-#   --sanitize   the ASan+UBSan pass, in build-asan/
+#   --sanitize   the ASan+UBSan pass, in build-asan/: every suite of our C++ code, without the
+#                tests whose subject is not that code (the OpenSCAD renders, the
+#                install-and-consume test, the reports opened in Chromium and the scipy peer's
+#                agreement, all run by the default pass)
 #   --no-comedi  build/ without the comedi backend: checks that nothing built includes
 #                comedilib.h or links libcomedi, then runs the suites except the two that do not
 #                depend on the configuration (the OpenSCAD renders of the CAD parts, the
@@ -31,6 +34,9 @@ if [ "${1:-}" = "--no-comedi" ]; then
   fi
   echo "test.sh --no-comedi: no target includes comedilib.h or links libcomedi"
   ctest_args=(-LE consumer -E '^(mechanical\.render\.|report\.browser$)')
+fi
+if [ "${1:-}" = "--sanitize" ]; then
+  ctest_args=(-LE '^(consumer|report|bench)$' -E '^mechanical\.render\.')
 fi
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "${ctest_args[@]}"

@@ -1,7 +1,9 @@
 // Crashes (issue 17): `rapid run` and `rapid batch` killed with SIGKILL at seeded random moments,
-// 120 times in all. After each kill: the trial file is absent or valid, a `.partial` left behind
-// is valid up to its last flush and `replay --recover` turns it into a trial marked aborted; the
-// database passes PRAGMA integrity_check and holds only whole trials (each with its
+// 120 times in all (a third of that in the ASan+UBSan build, where each process start costs
+// seconds: there the checks look for memory errors on the recovery paths, and the Release pass
+// makes the full count). After each kill: the trial file is absent or valid, a `.partial` left
+// behind is valid up to its last flush and `replay --recover` turns it into a trial marked aborted;
+// the database passes PRAGMA integrity_check and holds only whole trials (each with its
 // identification and its lot membership); and a rerun completes. The counts are printed (the
 // README's crash table quotes them) and must show nothing lost.
 
@@ -24,6 +26,14 @@ namespace rapid::testing {
 namespace {
 
 constexpr std::uint32_t kSeed = 17;
+#if defined(__SANITIZE_ADDRESS__)
+constexpr int kRunKills = 20;
+constexpr int kBatchRounds = 2;
+#else
+constexpr int kRunKills = 60;
+constexpr int kBatchRounds = 6;
+#endif
+constexpr int kBatchKillsPerRound = 10;
 
 /// What one campaign of kills found.
 struct Tally {
@@ -80,7 +90,7 @@ TEST(Crash, RunKilledAtRandomLeavesAValidOrRecoverableTrialAndRerunsCleanly) {
   std::mt19937 rng(kSeed);
   std::uniform_int_distribution<long> moment(0, full.count() * 6 / 5);
   Tally tally;
-  for (int i = 0; i < 60; ++i) {
+  for (int i = 0; i < kRunKills; ++i) {
     std::filesystem::remove(out);
     std::filesystem::remove(dir / "t.csv.partial");
     ++tally.tried;
@@ -125,7 +135,7 @@ TEST(Crash, RunKilledAtRandomLeavesAValidOrRecoverableTrialAndRerunsCleanly) {
   }
   tally.report("rapid run");
   EXPECT_EQ(tally.lost, 0);
-  EXPECT_GT(tally.killed_mid_run, 20) << "the kills must land inside runs";
+  EXPECT_GT(tally.killed_mid_run, kRunKills / 3) << "the kills must land inside runs";
 }
 
 std::vector<std::string> writeCrashTrials(const std::filesystem::path& dir, int n) {
@@ -162,13 +172,13 @@ TEST(Crash, BatchKilledAtRandomLeavesOnlyWholeTrialsAndResumes) {
   };
   const auto full = timeOf(argsFor(dir / "timing.db"), dir.path());
   std::uniform_int_distribution<long> moment(0, full.count() * 6 / 5);
-  for (int round = 0; round < 6; ++round) {
+  for (int round = 0; round < kBatchRounds; ++round) {
     // Each round kills batches over one database again and again (each resumes what the last
     // left), then lets one finish.
     std::string db_name = std::to_string(round);
     db_name += ".db";
     const auto db = dir / db_name;
-    for (int k = 0; k < 10; ++k) {
+    for (int k = 0; k < kBatchKillsPerRound; ++k) {
       ++tally.tried;
       {
         RapidProcess p(argsFor(db), dir.path(), "kill");
@@ -205,7 +215,8 @@ TEST(Crash, BatchKilledAtRandomLeavesOnlyWholeTrialsAndResumes) {
   }
   tally.report("rapid batch");
   EXPECT_EQ(tally.lost, 0);
-  EXPECT_GT(tally.killed_mid_run, 15) << "the kills must land inside batches";
+  EXPECT_GT(tally.killed_mid_run, kBatchRounds * kBatchKillsPerRound / 4)
+      << "the kills must land inside batches";
 }
 
 }  // namespace
