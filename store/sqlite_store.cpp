@@ -365,6 +365,13 @@ SqliteStore::SqliteStore(const std::filesystem::path& path, const Options& optio
     db_ = std::make_unique<SQLite::Database>(
         path.string(), SQLite::OPEN_READWRITE | SQLite::OPEN_CREATE, options.busy_timeout_ms);
     if (path != ":memory:") {
+      // 16 KiB pages for a new database (a no-op on an existing one, which keeps its size):
+      // nearly all of it is trial blobs of 100-300 KB, and SQLite writes each page of a blob
+      // with two system calls into the WAL and two more at the checkpoint, which on this
+      // paravirtualised VM cost more than the copying. 4 KiB pages made 26,000 such calls per
+      // 100 trials, 16 KiB 8,100, for 1.8 % more file than 4 KiB (the half-filled last page of
+      // each blob; docs/benchmarks.md, "Batch"). Set before WAL: a WAL database cannot change it.
+      db_->exec("PRAGMA page_size=16384");
       // WAL: readers never block the writer and a crash (kill -9) mid-transaction rolls back on
       // the next open. journal_mode answers with the mode actually in effect.
       if (db_->execAndGet("PRAGMA journal_mode=WAL").getString() != "wal") {

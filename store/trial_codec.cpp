@@ -1,6 +1,7 @@
 #include "store/trial_codec.h"
 
 #include <zlib.h>
+#define ZSTD_STATIC_LINKING_ONLY  // ZSTD_c_literalCompressionMode
 #include <zstd.h>
 
 #include <memory>
@@ -11,10 +12,13 @@ namespace rapid::store {
 
 namespace {
 
-// zstd level 1: on trial CSVs it compresses to about 36 % of the bytes where zlib level 1 gave
-// 40 %, at several times zlib's speed; higher levels gain under 2 % for half the speed
-// (docs/benchmarks.md, "Batch").
-constexpr int kZstdLevel = 1;
+// zstd level -1 with its literals Huffman-coded, hash table 2^11: on trial CSVs about 35.0 % of
+// the bytes where level 1 gave 35.8 %, at about 1.4 times level 1's speed (docs/benchmarks.md,
+// "Batch", issue 15). A negative level alone leaves the literals raw (56 % of the bytes), and the
+// literals of a CSV of decimals are most of it; the small hash table misses few matches on rows
+// that repeat little beyond a few digits, and stays in the L1 cache.
+constexpr int kZstdLevel = -1;
+constexpr int kZstdHashLog = 11;
 
 struct CctxFree {
   void operator()(ZSTD_CCtx* c) const { ZSTD_freeCCtx(c); }
@@ -26,18 +30,35 @@ struct DctxFree {
 }  // namespace
 
 void compressTrialBytes(std::string_view bytes, std::string& out) {
-  // One context per thread, kept: the batch workers compress one trial after another, and a
-  // fresh context allocates (and page-faults in) its tables each time.
-  thread_local std::unique_ptr<ZSTD_CCtx, CctxFree> cctx(ZSTD_createCCtx());
-  if (!cctx) throw StoreError("cannot compress the trial bytes: zstd context allocation failed");
-  out.resize(ZSTD_compressBound(bytes.size()));
+  // One context per thread, kept with its parameters: the batch workers compress one trial
+  // after another, and a fresh context allocates (and page-faults in) its tables each time.
+  thread_local const std::unique_ptr<ZSTD_CCtx, CctxFree> cctx = [] {
+    std::unique_ptr<ZSTD_CCtx, CctxFree> c(ZSTD_createCCtx());
+    if (c) {
+      const bool ok =
+          ZSTD_isError(ZSTD_CCtx_setParameter(c.get(), ZSTD_c_compressionLevel, kZstdLevel)) == 0 &&
+          ZSTD_isError(ZSTD_CCtx_setParameter(c.get(), ZSTD_c_hashLog, kZstdHashLog)) == 0 &&
+          // Experimental in zstd 1.5 (ZSTD_c_experimentalParam5), accepted by the shared library
+          // of the same version; frames stay plain zstd frames that any decoder reads.
+          ZSTD_isError(
+              ZSTD_CCtx_setParameter(c.get(), ZSTD_c_literalCompressionMode, ZSTD_ps_enable)) == 0;
+      if (!ok) c.reset();
+    }
+    return c;
+  }();
+  if (!cctx) throw StoreError("cannot compress the trial bytes: zstd context setup failed");
+  // Compressed into a per-thread scratch buffer that only ever grows, then copied: resizing
+  // `out` to the bound would zero-fill about twice what the blob needs, every trial.
+  thread_local std::string scratch;
+  const std::size_t bound = ZSTD_compressBound(bytes.size());
+  if (scratch.size() < bound) scratch.resize(bound);
   const std::size_t n =
-      ZSTD_compressCCtx(cctx.get(), out.data(), out.size(), bytes.data(), bytes.size(), kZstdLevel);
+      ZSTD_compress2(cctx.get(), scratch.data(), scratch.size(), bytes.data(), bytes.size());
   if (ZSTD_isError(n) != 0) {
     throw StoreError(std::string("cannot compress the trial bytes (zstd: ") + ZSTD_getErrorName(n) +
                      ")");
   }
-  out.resize(n);
+  out.assign(scratch.data(), n);
 }
 
 std::string qcompressTrialBytes(std::string_view bytes, int zlib_level) {

@@ -3,7 +3,8 @@
 // schema v4), so a database keeps reading whatever an older rapid wrote:
 //   "qcompress"  a 4-byte big-endian length, then a zlib stream: Qt's qCompress layout, which
 //                every rapid before schema v4 wrote (zlib level 6, later 1)
-//   "zstd"       one zstd frame (level 1), its content size in the frame header; written since
+//   "zstd"       one zstd frame (level -1 with Huffman-coded literals since issue 15, level 1
+//                before), its content size in the frame header; written since
 //                schema v4: a smaller blob than zlib level 1 at several times its speed
 //                (docs/benchmarks.md, "Batch")
 
