@@ -3,7 +3,8 @@
 find_package(ZLIB REQUIRED)           # reading blobs written before schema v4 (trial_codec.h)
 find_package(OpenSSL REQUIRED)        # SHA-256 of trial and rig bytes (libcrypto, SHA-NI)
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)  # the trial blobs (trial_codec.h)
+# the trial blobs (trial_codec.h); GLOBAL: store_tests compares the blobs with zstd level 1
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET GLOBAL libzstd)
 
 rapid_library(rapid_store
   SOURCES

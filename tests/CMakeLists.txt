@@ -109,7 +109,7 @@ rapid_test_suite(robots_alloc_tests
 target_link_options(robots_alloc_tests PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc
                                                -Wl,--wrap=realloc)
 rapid_test_suite(store_tests
-  LIBS rapid_store SQLiteCpp
+  LIBS rapid_store SQLiteCpp PkgConfig::ZSTD
   SOURCES
     store/bench_record_test.cpp
     store/sqlite_store_test.cpp

@@ -7,6 +7,7 @@
 
 #include <SQLiteCpp/SQLiteCpp.h>
 #include <gtest/gtest.h>
+#include <zstd.h>
 
 #include <filesystem>
 #include <limits>
@@ -141,6 +142,29 @@ TEST(Store, FreshDatabaseIsAtLatestVersionWithWalAndForeignKeys) {
         1)
         << table;
   }
+}
+
+TEST(Store, ANewDatabaseHas16KiBPagesAndAnOldOneKeepsItsOwn) {
+  // 16 KiB pages make a third of the WAL and checkpoint system calls of 4 KiB for the trial
+  // blobs (docs/benchmarks.md, "Batch"); a database that exists keeps the page size it has.
+  TempDir dir("store");
+  {
+    SqliteStore store(dir / "new.db");
+    EXPECT_EQ(queryInt(store, "PRAGMA page_size"), 16384);
+    const Imported t = simTrial("P1", 12);
+    const auto r = store.importTrial(importOf(t));
+    EXPECT_EQ(store.trialSourceBytes(r.trial_id), t.bytes);
+  }
+  SqliteStore reopened(dir / "new.db");
+  EXPECT_EQ(queryInt(reopened, "PRAGMA page_size"), 16384);
+  const auto old_path = dir / "old.db";
+  std::filesystem::copy_file(RAPID_SOURCE_DIR "/tests/store/fixtures/rapid-v3.db", old_path);
+  SqliteStore old(old_path);
+  EXPECT_EQ(queryInt(old, "PRAGMA page_size"), 4096);
+  const Imported t = simTrial("P2", 13);
+  const auto r = old.importTrial(importOf(t));
+  EXPECT_EQ(old.trialSourceBytes(r.trial_id), t.bytes);
+  EXPECT_EQ(old.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
 }
 
 TEST(Store, MigratesAVersion1DatabaseKeepingItsRows) {
@@ -457,6 +481,31 @@ TEST(Store, ZstdBlobsAreSmallerThanTheZlibLevel1TheyReplace) {
   EXPECT_EQ(decompressTrialBytes("qcompress", zlib1.data(), zlib1.size()), t.bytes);
   EXPECT_FALSE(decompressTrialBytes("lz4", p.blob.data(), p.blob.size()));
   EXPECT_FALSE(decompressTrialBytes("zstd", zlib1.data(), zlib1.size()));
+}
+
+TEST(Store, TrialBlobsAreNoLargerThanZstdLevel1) {
+  // Issue 15: the store's faster zstd parameters (level -1, Huffman-coded literals, a small hash
+  // table) must not make the database larger than the level 1 blobs of schema v4's first
+  // release. Ten simulated trials of different motors and lengths, compared in total and each.
+  std::size_t ours = 0, level1 = 0;
+  for (int i = 0; i < 10; ++i) {
+    testing::SimTrialSpec spec;
+    spec.serial = std::string(1, static_cast<char>('A' + i));
+    spec.seed = 20 + static_cast<std::uint64_t>(i);
+    spec.duration_s = 10.0 + 5.0 * i;  // 1,000 to 5,500 rows
+    const std::string bytes = daq::formatTrial(testing::simulatedTrial(spec));
+    const PreparedTrialBytes p = prepareTrialBytes(bytes);
+    std::string one(ZSTD_compressBound(bytes.size()), '\0');
+    const std::size_t n = ZSTD_compress(one.data(), one.size(), bytes.data(), bytes.size(), 1);
+    ASSERT_FALSE(ZSTD_isError(n));
+    one.resize(n);
+    // Each within 0.5 % (a short trial may land either side), the lot smaller.
+    EXPECT_LE(p.blob.size(), one.size() * 1005 / 1000) << "trial " << i;
+    EXPECT_EQ(decompressTrialBytes("zstd", p.blob.data(), p.blob.size()), bytes);
+    ours += p.blob.size();
+    level1 += one.size();
+  }
+  EXPECT_LT(ours, level1);
 }
 
 TEST(Store, APreparedImportStoresTheSameAsAPlainOne) {
