@@ -46,7 +46,7 @@ const std::string kSimDescription =
     "                [--backlash-deg D] [--out traj.csv] [--animate mip.html] [--json]\n"
     "  rapid sim switchblade|switchbot --scenario NAME [--duration S] [--out traj.csv]\n"
     "                [--animate FILE.html] [--json] [--params-dir DIR]\n"
-    "                [--ideal-sensors | --sensors] [--seed N]\n"
+    "                [--ideal-sensors] [--seed N]\n"
     "  rapid sim skysweeper --maneuver inchworm|swing-roll|swing-up|backflip ...\n"
     "                (its own options: 'rapid sim skysweeper --help')\n\n"
     "--motor: the motor the controller is designed for (default: Appendix B's values);\n"
@@ -63,10 +63,10 @@ const std::string kSimDescription =
     "\nSensors (section 4.4, robots/sensors.h): Switchblade reads its 5000 CPR tread encoder,\n"
     "its rotation encoder and the IMU in every scenario (balancing: accelerometer and gyro\n"
     "through the complementary filter, the tread encoder like-edge timed; perching: tilt and\n"
-    "gyro with white noise); --ideal-sensors feeds back the true state. Switchbot feeds back\n"
-    "the true state unless --sensors: its pulley encoders, knee and hip potentiometers and\n"
-    "the IMU (its designs do not reach their end conditions through them, docs/estimation.md).\n"
-    "--seed N seeds the noise.\n"
+    "gyro with white noise). Switchbot reads its like-edge timed pulley encoders, knee and\n"
+    "hip potentiometers and the IMU, and its controller estimates the rates with a Kalman\n"
+    "filter on each schedule point's model (docs/estimation.md). --ideal-sensors feeds back\n"
+    "the true state instead. --seed N seeds the noise.\n"
     "\nEvery scenario states its end condition; exit 0 only when it is reached, 4 with the\n"
     "reason otherwise. Output files are written atomically. Prints a summary (or, with --json,\n"
     "one object of schema rapid-sim, docs/cli-json.md).";
@@ -82,7 +82,6 @@ struct SimOptions {
   bool json = false;
   std::uint32_t seed = 1;
   bool ideal_sensors = false;
-  bool sensors = false;  ///< switchbot: read through the sensor models
   // mip
   std::string robot = "eyefling";  ///< a robots::mipPreset name
   std::string design_motor;        ///< empty: the preset's motor
@@ -130,12 +129,10 @@ std::optional<SimOptions> parseSim(const QStringList& args) {
                                   "switchblade perch-*: a_S of eq. 3.10 (default 0.06)", "A");
   const QCommandLineOption ctarget_opt(
       "c-target-deg", "switchblade c-rotate: target chassis angle (default 180)", "DEG");
-  const QCommandLineOption sensors_opt("sensors",
-                                       "switchbot: feed back the sensor models' readings");
   const QCommandLineOption json_opt("json", "print the summary as JSON");
   parser.addOptions({motor_opt, plant_opt, robot_opt, scenario_opt, out_opt, anim_opt, integ_opt,
                      duration_opt, seed_opt, ideal_opt, noint_opt, backlash_opt, params_opt, as_opt,
-                     ctarget_opt, sensors_opt, json_opt});
+                     ctarget_opt, json_opt});
   if (!parseOrHelp(parser, args, "sim")) return std::nullopt;
   const QStringList pos = parser.positionalArguments();
   if (pos.size() != 1) {
@@ -163,12 +160,6 @@ std::optional<SimOptions> parseSim(const QStringList& args) {
   o.seed = static_cast<std::uint32_t>(
       integerValue(parser, seed_opt, base::Range::closed(0, 4294967295.0).integer()));
   o.ideal_sensors = parser.isSet(ideal_opt);
-  o.sensors = parser.isSet(sensors_opt);
-  if (o.sensors && (o.ideal_sensors || o.system != SimSystem::kSwitchbot)) {
-    throw UsageError(
-        "--sensors: only for switchbot (mip and switchblade read their sensors by default), "
-        "and not with --ideal-sensors");
-  }
   o.robot = textValue(parser, robot_opt);
   o.design_motor = textValue(parser, motor_opt);
   o.plant_motor = textValue(parser, plant_opt);
@@ -276,7 +267,7 @@ void simulatePlatform(const SimOptions& o) {
     robots::SwitchbotSimOptions so;
     so.scenario = robots::parseSwitchbotScenario(o.scenario);
     if (o.duration_s) so.duration_s = *o.duration_s;
-    so.sensors = o.sensors;
+    so.ideal_sensors = o.ideal_sensors;
     so.seed = o.seed;
     return robots::simulateSwitchbot(robots::switchbotParametersFrom(params("switchbot.json")), so);
   });
@@ -317,6 +308,8 @@ robots::ScenarioResult mipBacklashScenario(const SimOptions& o, const robots::Mi
   robots::ScenarioResult r;
   r.platform = "mip";
   r.scenario = "tilt-backlash";
+  r.ideal_sensors = true;  // the backlash study feeds back the truth (wheel via the motor encoder)
+  r.seed = o.seed;
   r.q_names = {"gamma", "x", "phi", "theta"};
   r.u_names = {"u"};
   r.run = b.run;
@@ -387,6 +380,8 @@ void simulateMip(const SimOptions& o) {
     j["rms_duty"] = r.rms_duty;
     j["max_abs_duty"] = r.max_abs_duty;
     j["integrator_steps"] = r.integrator_steps;
+    j["ideal_sensors"] = o.mip.ideal_sensors;
+    j["seed"] = o.mip.seed;
     j["samples"] = r.samples.size();
     printJson(j);
   } else {

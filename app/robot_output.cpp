@@ -71,6 +71,8 @@ nlohmann::ordered_json scenarioSummary(const robots::ScenarioResult& r) {
   j["integrator_steps"] = r.run.integrator_steps;
   j["mode_changes"] = r.run.mode_changes;
   j["impacts"] = r.run.impacts;
+  j["ideal_sensors"] = r.ideal_sensors;
+  j["seed"] = r.seed;
   j["samples"] = r.run.samples.size();
   return j;
 }

@@ -305,6 +305,20 @@ LqrResult lqrd(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const Eigen::
   return dlqr(d.phi, d.gamma, c.q, c.r, c.n);
 }
 
+KalmanResult dlqe(const Eigen::MatrixXd& phi, const Eigen::MatrixXd& c, const Eigen::MatrixXd& w,
+                  const Eigen::MatrixXd& v) {
+  // Duality: the filter Riccati equation is the control one for (Φᵀ, Cᵀ, W, V).
+  const RiccatiResult ric =
+      solveDare(phi.transpose(), c.transpose(), w, v, Eigen::MatrixXd::Zero(phi.rows(), c.rows()));
+  KalmanResult out;
+  out.p = ric.x;
+  const Eigen::MatrixXd innovation = c * ric.x * c.transpose() + v;
+  out.m = innovation.ldlt().solve(c * ric.x).transpose();  // PCᵀ(CPCᵀ + V)⁻¹, innovation symmetric
+  out.p_updated = (Eigen::MatrixXd::Identity(phi.rows(), phi.rows()) - out.m * c) * ric.x;
+  out.relative_residual = ric.relative_residual;
+  return out;
+}
+
 AugmentedSystem augmentIntegral(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
                                 const Eigen::MatrixXd& c) {
   const Eigen::Index nx = a.rows();

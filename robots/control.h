@@ -83,6 +83,21 @@ LqrResult lqr(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const Eigen::M
 LqrResult lqrd(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const Eigen::MatrixXd& q,
                const Eigen::MatrixXd& r, const Eigen::MatrixXd& n, double h);
 
+/// Steady-state discrete Kalman filter (MATLAB dlqe semantics) for x_{k+1} = Φ x_k + Γ u_k + w_k,
+/// y_k = C x_k + v_k with E[w wᵀ] = W, E[v vᵀ] = V: P, the a-priori error covariance, solves the
+/// filter Riccati equation P = ΦPΦᵀ − ΦPCᵀ(CPCᵀ + V)⁻¹CPΦᵀ + W, the dual of the LQR's (solveDare
+/// on (Φᵀ, Cᵀ)); the measurement update x̂ = x̄ + M(y − C x̄) uses M = PCᵀ(CPCᵀ + V)⁻¹, and its
+/// a-posteriori error evolves as e_{k+1} = (I − MC)Φ e_k + … (stable for a stabilising P).
+struct KalmanResult {
+  Eigen::MatrixXd m;          ///< n_x × n_y measurement-update gain
+  Eigen::MatrixXd p;          ///< a-priori error covariance
+  Eigen::MatrixXd p_updated;  ///< a-posteriori covariance (I − MC)P
+  double relative_residual = 0.0;
+};
+/// @throws as solveDare: sizes, V not positive definite, (C, Φ) not detectable.
+KalmanResult dlqe(const Eigen::MatrixXd& phi, const Eigen::MatrixXd& c, const Eigen::MatrixXd& w,
+                  const Eigen::MatrixXd& v);
+
 /// Integral augmentation (eq. 3.11): ξ̇ = C x; returns [[A, 0], [C, 0]] and [[B], [0]].
 struct AugmentedSystem {
   Eigen::MatrixXd a;

@@ -43,4 +43,37 @@ double LowPass::update(double x) {
   return y_;
 }
 
+void KalmanObserver::reset(const Eigen::VectorXd& x0) {
+  x_ = x0;
+  u_.resize(0);
+  started_ = true;
+}
+
+const Eigen::VectorXd& KalmanObserver::update(const Eigen::MatrixXd& phi,
+                                              const Eigen::MatrixXd& gamma,
+                                              const Eigen::MatrixXd& m, const Eigen::MatrixXd& c,
+                                              const Eigen::VectorXd& x_star,
+                                              const Eigen::VectorXd& u_star,
+                                              const Eigen::VectorXd& y) {
+  if (!started_) throw std::logic_error("KalmanObserver: update before reset");
+  const Eigen::Index n = x_.size();
+  if (phi.rows() != n || phi.cols() != n || gamma.rows() != n || x_star.size() != n ||
+      c.cols() != n || m.rows() != n || m.cols() != c.rows() || y.size() != c.rows() ||
+      u_star.size() != gamma.cols() || (u_.size() != 0 && u_.size() != gamma.cols())) {
+    throw std::invalid_argument("KalmanObserver::update: sizes do not match a state of " +
+                                std::to_string(n) + " entries and " + std::to_string(gamma.cols()) +
+                                " inputs");
+  }
+  if (u_.size() != 0) {
+    const Eigen::VectorXd dx = x_ - x_star, du = u_ - u_star;
+    x_ = x_star;
+    x_.noalias() += phi * dx;
+    x_.noalias() += gamma * du;
+  }
+  Eigen::VectorXd innovation = y;
+  innovation.noalias() -= c * x_;
+  x_.noalias() += m * innovation;
+  return x_;
+}
+
 }  // namespace rapid::robots

@@ -1,6 +1,10 @@
 #pragma once
 // Estimators of chapter 4: the complementary filter of section 4.1 (accelerometer tilt low-passed
-// plus integrated gyro high-passed, constants summing to one) and a first-order low-pass.
+// plus integrated gyro high-passed, constants summing to one), a first-order low-pass, and the
+// model-based estimator section 4.4.1 discusses (a Kalman filter on the design model), for the
+// joints whose only sensor is a potentiometer (Switchbot's knees and hips, section 4.3).
+
+#include <Eigen/Dense>
 
 namespace rapid::robots {
 
@@ -38,6 +42,32 @@ class LowPass {
  private:
   double mu_;
   double y_ = 0.0;
+};
+
+/// A discrete Kalman filter in the current-estimator form (the estimate at k uses y_k), about an
+/// equilibrium (x*, u*) that may move between samples, as a gain schedule's does: predict
+/// x̄_k = x*_k + Φ(x̂_{k−1} − x*_k) + Γ(u_{k−1} − u*_k) with the duty applied after the last
+/// estimate, then correct x̂_k = x̄_k + M(y_k − C x̄_k). Φ, Γ, M come from the design point
+/// (robots/control.h dlqe; ScheduledController::observerAt along a schedule). The error
+/// e = x̂ − x of the linear model then follows e_k = (I − MC)Φ e_{k−1} + noise terms.
+class KalmanObserver {
+ public:
+  /// Starts the estimate at x0 (e.g. the first readings with the rates of a robot at rest).
+  void reset(const Eigen::VectorXd& x0);
+  [[nodiscard]] bool started() const { return started_; }
+  /// One sample. @throws std::logic_error before reset, std::invalid_argument on sizes.
+  const Eigen::VectorXd& update(const Eigen::MatrixXd& phi, const Eigen::MatrixXd& gamma,
+                                const Eigen::MatrixXd& m, const Eigen::MatrixXd& c,
+                                const Eigen::VectorXd& x_star, const Eigen::VectorXd& u_star,
+                                const Eigen::VectorXd& y);
+  /// The duty the plant got after this estimate (saturated), for the next prediction.
+  void applied(const Eigen::VectorXd& u) { u_ = u; }
+  [[nodiscard]] const Eigen::VectorXd& estimate() const { return x_; }
+
+ private:
+  Eigen::VectorXd x_;
+  Eigen::VectorXd u_;  // empty until the first duty: the first update only corrects
+  bool started_ = false;
 };
 
 }  // namespace rapid::robots

@@ -142,28 +142,74 @@ double SwitchbladeBalanceModel::cAlphaStar(double theta_star) const {
   return clampedAsin(-p_.m_C * p_.L_C * std::sin(theta_star) / arm, "C-balance");
 }
 
-void ScheduledController::at(double p, Eigen::VectorXd& qr, Eigen::VectorXd& u,
-                             Eigen::MatrixXd& k) const {
+namespace {
+
+/// The two points around p and the weight of the second (the ends clamp: both the same point).
+struct Bracket {
+  const GainPoint* a;
+  const GainPoint* b;
+  double w;
+};
+
+Bracket bracketOf(const std::vector<GainPoint>& points, double p) {
   if (points.empty()) throw std::logic_error("ScheduledController: no points");
   if (points.size() == 1 || p <= points.front().parameter) {
-    qr = points.front().qr;
-    u = points.front().u;
-    k = points.front().k;
-    return;
+    return {&points.front(), &points.front(), 0.0};
   }
-  if (p >= points.back().parameter) {
-    qr = points.back().qr;
-    u = points.back().u;
-    k = points.back().k;
-    return;
-  }
+  if (p >= points.back().parameter) return {&points.back(), &points.back(), 0.0};
   std::size_t hi = 1;
   while (points[hi].parameter < p) ++hi;
   const GainPoint &a = points[hi - 1], &b = points[hi];
-  const double w = (p - a.parameter) / (b.parameter - a.parameter);
-  qr = (1.0 - w) * a.qr + w * b.qr;
-  u = (1.0 - w) * a.u + w * b.u;
-  k = (1.0 - w) * a.k + w * b.k;
+  return {&a, &b, (p - a.parameter) / (b.parameter - a.parameter)};
+}
+
+}  // namespace
+
+void ScheduledController::at(double p, Eigen::VectorXd& qr, Eigen::VectorXd& u,
+                             Eigen::MatrixXd& k) const {
+  const auto [a, b, w] = bracketOf(points, p);
+  qr = (1.0 - w) * a->qr + w * b->qr;
+  u = (1.0 - w) * a->u + w * b->u;
+  k = (1.0 - w) * a->k + w * b->k;
+}
+
+void ScheduledController::observerAt(double p, Eigen::MatrixXd& phi, Eigen::MatrixXd& gamma,
+                                     Eigen::MatrixXd& m) const {
+  if (observer_output.size() == 0) throw std::logic_error("ScheduledController: no observer");
+  const auto [a, b, w] = bracketOf(points, p);
+  phi = (1.0 - w) * a->phi + w * b->phi;
+  gamma = (1.0 - w) * a->gamma + w * b->gamma;
+  m = (1.0 - w) * a->observer_gain + w * b->observer_gain;
+}
+
+void ScheduledController::addKalmanObserver(const ObserverDesign& d) {
+  for (const GainPoint& g : points) {
+    if (g.phi.size() == 0 || g.gamma.size() == 0) {
+      throw std::invalid_argument("addKalmanObserver: the point at parameter " +
+                                  std::to_string(g.parameter) + " has no discrete model");
+    }
+    const Eigen::Index ny = d.output.rows();
+    if (d.output.cols() != g.phi.rows() || d.input_noise.rows() != g.gamma.cols() ||
+        d.input_noise.cols() != g.gamma.cols() || d.measurement_noise.rows() != ny ||
+        d.measurement_noise.cols() != ny) {
+      throw std::invalid_argument(
+          "addKalmanObserver: expected C n_y x " + std::to_string(g.phi.rows()) + ", W_u " +
+          std::to_string(g.gamma.cols()) + " square, V n_y square; got C " + std::to_string(ny) +
+          "x" + std::to_string(d.output.cols()) + ", W_u " + std::to_string(d.input_noise.rows()) +
+          "x" + std::to_string(d.input_noise.cols()) + ", V " +
+          std::to_string(d.measurement_noise.rows()) + "x" +
+          std::to_string(d.measurement_noise.cols()));
+    }
+  }
+  for (GainPoint& g : points) {
+    const Eigen::MatrixXd w = g.gamma * d.input_noise * g.gamma.transpose();
+    const KalmanResult kf = dlqe(g.phi, d.output, 0.5 * (w + w.transpose()), d.measurement_noise);
+    g.observer_gain = kf.m;
+    const Eigen::Index n = g.phi.rows();
+    const Eigen::MatrixXd error = (Eigen::MatrixXd::Identity(n, n) - kf.m * d.output) * g.phi;
+    g.max_observer_eigenvalue = eigenvalues(error).cwiseAbs().maxCoeff();
+  }
+  observer_output = d.output;
 }
 
 namespace {

@@ -93,14 +93,38 @@ struct GainPoint {
   Eigen::VectorXd u;                        ///< u*
   Eigen::MatrixXd k;                        ///< n_u × n_x (n_x includes integrators where used)
   double max_closed_loop_eigenvalue = 0.0;  ///< max |z| of the discrete closed loop
+  /// The discrete model at this point (ZOH at h), x_{k+1} − x* = Φ(x_k − x*) + Γ(u_k − u*);
+  /// empty where the design does not keep it.
+  Eigen::MatrixXd phi;
+  Eigen::MatrixXd gamma;
+  /// Steady-state Kalman gain M of the scheduled observer (empty: no observer designed) and the
+  /// largest |z| of its error dynamics (I − MC)Φ.
+  Eigen::MatrixXd observer_gain;
+  double max_observer_eigenvalue = 0.0;
+};
+
+/// What a scheduled observer is designed for (ScheduledController::addKalmanObserver): the
+/// measurement y = C x, white duty noise on the inputs (process noise ΓWΓᵀ, standing for the
+/// model's errors) and white measurement noise, as covariances.
+struct ObserverDesign {
+  Eigen::MatrixXd output;             ///< C, n_y × n_x
+  Eigen::MatrixXd input_noise;        ///< W_u, n_u × n_u
+  Eigen::MatrixXd measurement_noise;  ///< V, n_y × n_y
 };
 
 /// A gain schedule with its equilibria, interpolated linearly in the parameter (section 3.2.2).
 struct ScheduledController {
   double sample_time_s = 0.01;
   std::vector<GainPoint> points;
+  Eigen::MatrixXd observer_output;  ///< C of the observer (empty: none designed)
   /// Interpolated q_r*, u*, K at parameter p (clamped at the ends).
   void at(double p, Eigen::VectorXd& qr, Eigen::VectorXd& u, Eigen::MatrixXd& k) const;
+  /// Interpolated Φ, Γ and Kalman gain M at p, as `at` interpolates. @throws std::logic_error
+  /// without an observer.
+  void observerAt(double p, Eigen::MatrixXd& phi, Eigen::MatrixXd& gamma, Eigen::MatrixXd& m) const;
+  /// Designs a steady-state Kalman filter (dlqe) on every point's Φ, Γ. @throws
+  /// std::invalid_argument on sizes or a point without its discrete model.
+  void addKalmanObserver(const ObserverDesign& design);
 };
 
 /// Section 3.2.1: Bryson weights Q_c = diag(1/(3π)², 1/(1/8)², 1/(1/8)², 1/(8π)², 1/(7/2)²,

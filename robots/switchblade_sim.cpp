@@ -386,6 +386,8 @@ ScenarioResult simulateSwitchblade(const SwitchbladeParameters& v, const Switchb
       break;
   }
   r.platform = "switchblade";
+  r.ideal_sensors = o.ideal_sensors;
+  r.seed = o.seed;
   r.scenario = scenarioName(o.scenario);
   const bool perching = o.scenario == SwitchbladeScenario::kPerchHold ||
                         o.scenario == SwitchbladeScenario::kPerchClimb;

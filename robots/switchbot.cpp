@@ -44,6 +44,8 @@ GainPoint lqrPoint(const ReducedSystem& red, const Eigen::Vector4d& qr, double p
   g.k = -l.k;  // seed sign: u = K x̃ + u*
   const DiscreteSystem d = c2d(lin.a, lin.b, o.h);
   g.max_closed_loop_eigenvalue = eigenvalues(d.phi + d.gamma * g.k).cwiseAbs().maxCoeff();
+  g.phi = d.phi;  // the model the sensed loop's observer predicts with (robots/switchbot_sim.h)
+  g.gamma = d.gamma;
   return g;
 }
 

@@ -10,6 +10,9 @@
 #include <utility>
 #include <vector>
 
+#include "robots/estimation.h"
+#include "robots/motor_model.h"
+
 namespace rapid::robots {
 
 namespace {
@@ -22,47 +25,154 @@ double ramp(double t, double t0, double duration) {
   return 0.5 * (1.0 - std::cos(kPi * s));
 }
 
-/// The Switchbot's sensing (SwitchbotSimOptions::sensors): the IMU on the body θ, then hip and
-/// knee potentiometers and the like-edge timed pulley encoder down each leg. `legs` lists each
-/// leg's (φ, α, γ) indices; the IMU sits `kImuHeightM` up the body from the hip of the first leg,
-/// whose pulley is at x = `base_x` (coordinate, coefficient). `knee_centre_rad` is the relative
-/// knee angle α − γ at the middle of its travel, where the pot's mid-travel is mounted.
+/// The Switchbot's sensors (SwitchbotSimOptions, section 5.5.5): the like-edge timed pulley
+/// encoder, the knee and hip potentiometers and the IMU's figures, shared by the sensing and the
+/// observer's measurement noise.
+struct SwitchbotSensors {
+  QuantizedEncoder pulley{2400.0};
+  PotentiometerModel pot;
+  GyroModel gyro{0.005, 0.002};
+  AccelerometerModel accel{0.05, Eigen::Vector2d(0.02, 0.0)};
+  SwitchbotSensors() {
+    pot.travel_rad = 300.0 * kDeg;
+    pot.adc_bits = 12;
+    pot.noise_lsb = 1.0;
+  }
+};
+
+/// The Switchbot's sensing: the IMU on the body θ, then hip and knee potentiometers and the
+/// like-edge timed pulley encoder down each leg. `legs` lists each leg's (φ, α, γ) indices; the
+/// IMU sits `kImuHeightM` up the body from the hip of the first leg, whose pulley is at
+/// x = `base_x` (coordinate, coefficient). `knee_centre_rad` is the relative knee angle α − γ at
+/// the middle of its travel, where the pot's mid-travel is mounted. Empty with ideal sensors.
 constexpr double kImuHeightM = 0.05;  // ASSUMED, as the MIP's
 Sensing switchbotSensing(const SwitchbotParameters& p, int n, int theta,
                          const std::vector<std::array<int, 3>>& legs, std::pair<int, double> base_x,
                          double knee_centre_rad, const SwitchbotSimOptions& o,
                          std::function<void(Measurement&)> derive) {
-  if (!o.sensors) return {};
-  const QuantizedEncoder pulley{2400.0};
-  PotentiometerModel pot;
-  pot.travel_rad = 300.0 * kDeg;
-  pot.adc_bits = 12;
-  pot.noise_lsb = 1.0;
+  if (o.ideal_sensors) return {};
+  const SwitchbotSensors sensors;
   JointChainSensing chain;
   chain.tilt_index = theta;
-  chain.gyro.noise_rad_s = 0.005;
-  chain.gyro.bias_rad_s = 0.002;
+  chain.gyro = sensors.gyro;
   ImuFusion imu;
-  imu.accel.noise_mps2 = 0.05;
-  imu.accel.bias_mps2 = Eigen::Vector2d(0.02, 0.0);
+  imu.accel = sensors.accel;
   imu.gravity_mps2 = p.g;
   imu.mount.base_x = {base_x};
   imu.mount.links = {{legs.front()[1], p.L_K}, {legs.front()[2], p.L_H}, {theta, kImuHeightM}};
   chain.fusion = imu;
   for (const auto& leg : legs) {
     const int phi = leg[0], alpha = leg[1], gamma = leg[2];
-    chain.joints.push_back({gamma, theta, {}, pot, 0.0});
-    chain.joints.push_back({alpha, gamma, {}, pot, knee_centre_rad});
-    chain.joints.push_back({phi, alpha, pulley, {}, 0.0, true});
+    chain.joints.push_back({gamma, theta, {}, sensors.pot, 0.0});
+    chain.joints.push_back({alpha, gamma, {}, sensors.pot, knee_centre_rad});
+    chain.joints.push_back({phi, alpha, sensors.pulley, {}, 0.0, true});
   }
   chain.derive = std::move(derive);
   return jointChainSensing(n, chain, o.seed);
 }
 
+/// The observer's measurement of a (half) model's state (φ, α, γ, θ, rates): what the sensors
+/// read, each relative to the body its stator sits on — θ (the IMU's complementary filter), the
+/// hip γ − θ and knee α − γ potentiometers, the pulley encoder φ − α. The rates are left to the
+/// model: the potentiometers' differences are what the loop cannot use (docs/estimation.md).
+Eigen::MatrixXd observerOutput() {
+  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(4, 8);
+  c(0, 3) = 1.0;
+  c(1, 2) = 1.0;
+  c(1, 3) = -1.0;
+  c(2, 1) = 1.0;
+  c(2, 2) = -1.0;
+  c(3, 0) = 1.0;
+  c(3, 1) = -1.0;
+  return c;
+}
+
+/// Adds the steady-state Kalman filter to a Switchbot schedule: measurement noise from the
+/// sensor models (a rounded N(0, 1 LSB) potentiometer reading has variance (1 + 1/12) LSB², a
+/// floored count 1/12 count²; the fused tilt's error `tilt_sd_rad`), process noise as white duty
+/// noise of `duty_sd` on every motor (standing for what the linear design model leaves out:
+/// Coulomb friction, the moving reference, the other half's coupling).
+void addObserver(ScheduledController& c, const SwitchbotSimOptions& o) {
+  const SwitchbotSensors sensors;
+  const double pot_var = (sensors.pot.noise_lsb * sensors.pot.noise_lsb + 1.0 / 12.0) *
+                         sensors.pot.lsbRad() * sensors.pot.lsbRad();
+  const double count_rad = 2.0 * kPi / sensors.pulley.counts_per_rev;
+  ObserverDesign d;
+  d.output = observerOutput();
+  d.input_noise = Eigen::Matrix3d::Identity() * (o.observer_duty_sd * o.observer_duty_sd);
+  const double tilt_var = o.observer_tilt_sd_rad * o.observer_tilt_sd_rad;
+  d.measurement_noise =
+      Eigen::Vector4d(tilt_var, pot_var, pot_var, count_rad * count_rad / 12.0).asDiagonal();
+  c.addKalmanObserver(d);
+}
+
+/// The largest |z| of the observer's error dynamics over the schedule's points.
+double maxObserverEigenvalue(const ScheduledController& c) {
+  double z = 0.0;
+  for (const GainPoint& g : c.points) z = std::max(z, g.max_observer_eigenvalue);
+  return z;
+}
+
+/// The controller-side estimate of one (half) model's state along a schedule, and its log for
+/// the estimation-error metrics: x̂ at every sample.
+struct ScheduledEstimate {
+  KalmanObserver observer;
+  std::vector<Eigen::VectorXd> log;
+
+  /// x̂ at schedule parameter p from the readings of the four coordinates (φ, α, γ, θ), about
+  /// the reference x* = (q_r*, 0) with u*.
+  Eigen::VectorXd update(const ScheduledController& c, double p, const Eigen::Vector4d& q,
+                         const Eigen::Vector4d& qr_star, const Eigen::VectorXd& u_star) {
+    Eigen::VectorXd x_star = Eigen::VectorXd::Zero(8);
+    x_star.head<4>() = qr_star;
+    if (!observer.started()) {
+      Eigen::VectorXd x0 = Eigen::VectorXd::Zero(8);  // at rest when the loop starts
+      x0.head<4>() = q;
+      observer.reset(x0);
+    }
+    Eigen::MatrixXd phi, gamma, m;
+    c.observerAt(p, phi, gamma, m);
+    const Eigen::VectorXd y = c.observer_output.leftCols(4) * q;  // the angles (rates: 0 in C)
+    const Eigen::VectorXd& x = observer.update(phi, gamma, m, c.observer_output, x_star, u_star, y);
+    log.push_back(x);
+    return x;
+  }
+  void applied(const Eigen::Vector3d& u) {
+    observer.applied(Eigen::Vector3d(saturateDuty(u(0)), saturateDuty(u(1)), saturateDuty(u(2))));
+  }
+};
+
+/// Estimation-error metrics of one (half) model's log against the true coordinates `idx`
+/// (φ, α, γ, θ) of the samples, from t >= from_s: the largest angle error and the RMS rate error.
+void estimateMetrics(const ClosedLoopResult& run, const std::vector<Eigen::VectorXd>& log,
+                     const std::array<int, 4>& idx, double from_s, const std::string& suffix,
+                     std::vector<std::pair<std::string, double>>& metrics) {
+  double max_angle = 0.0, rate_sq = 0.0;
+  long n = 0;
+  for (std::size_t i = 0; i < run.samples.size() && i < log.size(); ++i) {
+    const ClosedLoopSample& s = run.samples[i];
+    if (s.t_s + 1e-12 < from_s) continue;
+    for (int j = 0; j < 4; ++j) {
+      max_angle = std::max(max_angle, std::abs(log[i](j) - s.q(idx[static_cast<std::size_t>(j)])));
+      const double e = log[i](4 + j) - s.qd(idx[static_cast<std::size_t>(j)]);
+      rate_sq += e * e;
+    }
+    ++n;
+  }
+  metrics.emplace_back("max_angle_estimate_error" + suffix + "_rad", max_angle);
+  metrics.emplace_back("rms_rate_estimate_error" + suffix + "_rad_s",
+                       n > 0 ? std::sqrt(rate_sq / (4.0 * static_cast<double>(n))) : 0.0);
+}
+
 ScenarioResult stand(const SwitchbotParameters& p, const SwitchbotSimOptions& o) {
   auto model = std::make_shared<Switchbot4Model>(p);
   const StandDesignOptions d;
-  const ScheduledController c = designStand(*model, d);
+  ScheduledController c = designStand(*model, d);
+  std::shared_ptr<ScheduledEstimate> est;
+  if (!o.ideal_sensors) {
+    addObserver(c, o);
+    est = std::make_shared<ScheduledEstimate>();
+  }
   auto pose = [model, d](double s) {
     const double alpha = kPi / 2 + s * (d.alpha_end_rad - kPi / 2);
     const double theta = -kPi / 2 * (1.0 - s);
@@ -70,7 +180,8 @@ ScenarioResult stand(const SwitchbotParameters& p, const SwitchbotSimOptions& o)
   };
   const SwitchedState s0 = model->plant().restState(model->fullPositions(pose(0.0)), true);
   const double t0 = 1.0, dur = o.stand_s;
-  ControlLaw law = [c, model, pose, t0, dur](double t, const Measurement& m, Eigen::VectorXd& ref) {
+  ControlLaw law = [c, model, pose, t0, dur, est](double t, const Measurement& m,
+                                                  Eigen::VectorXd& ref) {
     const double s = ramp(t, t0, dur);
     Eigen::VectorXd qr, u;
     Eigen::MatrixXd k;
@@ -78,8 +189,15 @@ ScenarioResult stand(const SwitchbotParameters& p, const SwitchbotSimOptions& o)
     const Eigen::Vector4d qr_star = pose(s);
     ref = model->fullPositions(qr_star);
     Eigen::VectorXd x(8);
-    x << m.q.tail<4>() - qr_star, m.qd.tail<4>();
-    return (k * x + u).eval();  // u = K_LUT(x − x*) + u* (section 3.2.4)
+    if (est) {
+      x = est->update(c, s, m.q.tail<4>(), qr_star, u);
+      x.head<4>() -= qr_star;
+    } else {
+      x << m.q.tail<4>() - qr_star, m.qd.tail<4>();
+    }
+    const Eigen::Vector3d duty = k * x + u;  // u = K_LUT(x − x*) + u* (section 3.2.4)
+    if (est) est->applied(duty);
+    return Eigen::VectorXd(duty);
   };
   StopRule fall = [](double, const SwitchedState& s) -> std::optional<std::string> {
     if (std::abs(s.q(4)) > 100 * kDeg || std::abs(s.q(2)) > 100 * kDeg) {
@@ -127,21 +245,34 @@ ScenarioResult stand(const SwitchbotParameters& p, const SwitchbotSimOptions& o)
                                .cwiseAbs()
                                .maxCoeff();
                          }));
+  r.metrics.emplace_back("rms_rates_after_stand_rad_s",
+                         rmsOver(r.run, t0 + dur + 1.0, [](const auto& s) {
+                           return s.qd.template segment<3>(2).norm() / std::sqrt(3.0);
+                         }));
+  if (est) {
+    estimateMetrics(r.run, est->log, {1, 2, 3, 4}, 0.0, "", r.metrics);
+    r.metrics.emplace_back("max_observer_error_eigenvalue", maxObserverEigenvalue(c));
+  }
   return r;
 }
 
 ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions& o) {
   auto model = std::make_shared<Switchbot7Model>(p);
   auto half = std::make_shared<Switchbot4Model>(p, true);
-  const ScheduledController c = designMoonwalk(*half);
+  ScheduledController c = designMoonwalk(*half);
+  std::shared_ptr<std::array<ScheduledEstimate, 2>> est;  // one per side, decentralized
+  if (!o.ideal_sensors) {
+    addObserver(c, o);
+    est = std::make_shared<std::array<ScheduledEstimate, 2>>();
+  }
   const double amp = o.moonwalk_amplitude_rad, period = o.moonwalk_period_s, t0 = 1.0;
   const double t_end = t0 + period * o.moonwalk_cycles;
   auto alpha_r_star = [amp, period, t0, t_end](double t) {
     return (t < t0 || t > t_end) ? 0.0 : amp * std::sin(2 * kPi * (t - t0) / period);
   };
   const SwitchedState s0 = model->plant().restState(Eigen::VectorXd::Zero(7), false);
-  ControlLaw law = [c, model, half, alpha_r_star](double t, const Measurement& m,
-                                                  Eigen::VectorXd& ref) {
+  ControlLaw law = [c, model, half, alpha_r_star, est](double t, const Measurement& m,
+                                                       Eigen::VectorXd& ref) {
     const double ar = alpha_r_star(t), gr = half->gammaStar(ar, 0.0);
     ref.resize(7);
     ref << 0.0, model->phiLeftStar(0.0, ar, gr), ar, -ar, gr, -gr, 0.0;
@@ -152,10 +283,19 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
       Eigen::VectorXd qr, us;
       Eigen::MatrixXd k;
       c.at(ref(alpha), qr, us, k);
+      const Eigen::Vector4d q_star(ref(phi), ref(alpha), ref(gamma), 0.0);
       Eigen::VectorXd x(8);
-      x << m.q(phi) - ref(phi), m.q(alpha) - ref(alpha), m.q(gamma) - ref(gamma), m.q(6), m.qd(phi),
-          m.qd(alpha), m.qd(gamma), m.qd(6);
-      const Eigen::VectorXd uh = k * x + us;
+      if (est) {
+        auto& side_est = (*est)[static_cast<std::size_t>(side)];
+        x = side_est.update(c, ref(alpha),
+                            Eigen::Vector4d(m.q(phi), m.q(alpha), m.q(gamma), m.q(6)), q_star, us);
+        x.head<4>() -= q_star;
+      } else {
+        x << m.q(phi) - ref(phi), m.q(alpha) - ref(alpha), m.q(gamma) - ref(gamma), m.q(6),
+            m.qd(phi), m.qd(alpha), m.qd(gamma), m.qd(6);
+      }
+      const Eigen::Vector3d uh = k * x + us;
+      if (est) (*est)[static_cast<std::size_t>(side)].applied(uh);
       u(side) = uh(0);      // pulley
       u(2 + side) = uh(1);  // knee
       u(4 + side) = uh(2);  // hip
@@ -194,6 +334,15 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
   r.metrics.emplace_back("max_constraint_drift_m", drift);
   r.metrics.emplace_back("final_phi_L_minus_phi_R_rad",
                          r.run.samples.back().q(1) - r.run.samples.back().q(0));
+  r.metrics.emplace_back("rms_rates_after_cycles_rad_s",
+                         rmsOver(r.run, t_end + 1.0, [](const auto& s) {
+                           return s.qd.template tail<5>().norm() / std::sqrt(5.0);
+                         }));
+  if (est) {
+    estimateMetrics(r.run, (*est)[0].log, {0, 2, 4, 6}, 0.0, "_R", r.metrics);
+    estimateMetrics(r.run, (*est)[1].log, {1, 3, 5, 6}, 0.0, "_L", r.metrics);
+    r.metrics.emplace_back("max_observer_error_eigenvalue", maxObserverEigenvalue(c));
+  }
   return r;
 }
 
@@ -256,12 +405,19 @@ void SwitchbotSimOptions::validate() const {
         "SwitchbotSimOptions: expected stand_s > 0, period > 0, cycles >= 1, |amplitude| <= "
         "0.25 rad (the schedule's range)");
   }
+  if (!(observer_duty_sd > 0.0) || !(observer_tilt_sd_rad > 0.0)) {
+    throw std::invalid_argument(
+        "SwitchbotSimOptions: expected observer_duty_sd > 0 and observer_tilt_sd_rad > 0, got " +
+        std::to_string(observer_duty_sd) + ", " + std::to_string(observer_tilt_sd_rad));
+  }
 }
 
 ScenarioResult simulateSwitchbot(const SwitchbotParameters& p, const SwitchbotSimOptions& o) {
   o.validate();
   ScenarioResult r = o.scenario == SwitchbotScenario::kStand ? stand(p, o) : moonwalk(p, o);
   r.platform = "switchbot";
+  r.ideal_sensors = o.ideal_sensors;
+  r.seed = o.seed;
   r.scenario = scenarioName(o.scenario);
   if (o.scenario == SwitchbotScenario::kStand) {
     r.q_names = {"x", "phi", "alpha", "gamma", "theta"};

@@ -34,12 +34,18 @@ struct SwitchbotSimOptions {
   /// motor on φ − α (2400 counts per pulley revolution, ASSUMED: 64 counts per motor revolution
   /// behind the 18.75:1 gearbox and the 2:1 bevel gear; like-edge timed, section 4.2.1), a
   /// potentiometer on each knee (α − γ) and hip (γ − θ) read by a 12-bit ADC over 300° with
-  /// 1 LSB noise (ASSUMED: the myRIO's 12-bit inputs, SkySweeper's 300° pots; rate by backward
-  /// difference), and the IMU on the body (the MIP's accelerometer and gyro figures, ASSUMED)
-  /// through the complementary filter and the gyro low-pass of section 4.1. Off by default
-  /// (`--sensors`): the designs do not reach their end conditions through the potentiometers'
-  /// differenced rates (docs/estimation.md).
-  bool sensors = false;
+  /// 1 LSB noise (ASSUMED: the myRIO's 12-bit inputs, SkySweeper's 300° pots), and the IMU on
+  /// the body (the MIP's accelerometer and gyro figures, ASSUMED) through the complementary
+  /// filter of section 4.1. The controller estimates the state from the angles with a
+  /// steady-state Kalman filter on each schedule point's discrete model (robots/estimation.h
+  /// KalmanObserver): the potentiometers' differenced rates are too noisy to feed back
+  /// (docs/estimation.md). `ideal_sensors`: the controller sees the true state instead.
+  bool ideal_sensors = false;
+  /// The observer's design noise (ASSUMED, docs/estimation.md): white duty noise per motor for
+  /// the process, and the fused tilt's error; the potentiometers' and the encoder's come from
+  /// their models.
+  double observer_duty_sd = 5e-4;
+  double observer_tilt_sd_rad = 5e-4;
   std::uint32_t seed = 1;
 
   [[nodiscard]] double defaultDuration() const;

@@ -180,6 +180,8 @@ struct ScenarioResult {
   EndConditionReport verdict;
   std::vector<std::pair<std::string, double>> metrics;  ///< in report order, units in the names
   SkeletonFunction skeleton;                            ///< the robot (and terrain) at q
+  bool ideal_sensors = true;  ///< the controller saw the true state (no sensor models)
+  std::uint32_t seed = 0;     ///< the sensor noise's seed, as requested (unused when ideal)
 };
 
 /// RMS of f over the samples with t >= from_s.

@@ -171,17 +171,28 @@ TEST(Cli, PlatformScenariosEndOnTheirConditionAndAreListedInHelp) {
   EXPECT_FALSE(nlohmann::json::parse(cut.out)["reason"].get<std::string>().empty());
   EXPECT_EQ(run("sim switchblade --scenario fly").exit_code, 2);
   EXPECT_EQ(run("sim switchblade").exit_code, 2);
-  // Switchblade reads its sensors by default (--ideal-sensors: the truth), so --sensors is
-  // Switchbot's alone, and never with --ideal-sensors.
-  const CliRun sensed = run("sim switchblade --scenario upright --json");
-  const CliRun ideal = run("sim switchblade --scenario upright --ideal-sensors --json");
-  ASSERT_EQ(sensed.exit_code, 0) << sensed.out;
-  ASSERT_EQ(ideal.exit_code, 0) << ideal.out;
-  EXPECT_NE(nlohmann::json::parse(sensed.out)["reached_at_s"].get<double>(),
-            nlohmann::json::parse(ideal.out)["reached_at_s"].get<double>());
-  EXPECT_EQ(run("sim switchblade --scenario upright --sensors").exit_code, 2);
+  // Every platform reads its sensors by default (--ideal-sensors: the truth), and says so with
+  // its noise seed in the JSON; the opt-in --sensors is gone.
+  EXPECT_TRUE(j["ideal_sensors"].is_boolean());
+  EXPECT_FALSE(j["ideal_sensors"].get<bool>());
+  EXPECT_EQ(j["seed"].get<int>(), 1);
+  for (const std::string scenario : {"switchblade --scenario upright", "switchbot --scenario stand",
+                                     "switchbot --scenario moonwalk"}) {
+    const CliRun sensed = run("sim " + scenario + " --seed 2 --json");
+    const CliRun ideal = run("sim " + scenario + " --ideal-sensors --json");
+    ASSERT_EQ(sensed.exit_code, 0) << scenario << ": " << sensed.out;
+    ASSERT_EQ(ideal.exit_code, 0) << scenario << ": " << ideal.out;
+    const auto js = nlohmann::json::parse(sensed.out), ji = nlohmann::json::parse(ideal.out);
+    EXPECT_NE(js["reached_at_s"].get<double>(), ji["reached_at_s"].get<double>()) << scenario;
+    EXPECT_FALSE(js["ideal_sensors"].get<bool>()) << scenario;
+    EXPECT_EQ(js["seed"].get<int>(), 2) << scenario;
+    EXPECT_TRUE(ji["ideal_sensors"].get<bool>()) << scenario;
+  }
+  const auto mip = nlohmann::json::parse(run("sim mip --ideal-sensors --seed 4 --json").out);
+  EXPECT_TRUE(mip["ideal_sensors"].get<bool>());
+  EXPECT_EQ(mip["seed"].get<int>(), 4);
+  EXPECT_EQ(run("sim switchbot --scenario stand --sensors").exit_code, 2);
   EXPECT_EQ(run("sim mip --sensors").exit_code, 2);
-  EXPECT_EQ(run("sim switchbot --scenario stand --sensors --ideal-sensors").exit_code, 2);
   std::filesystem::remove_all(dir);
 }
 

@@ -119,6 +119,36 @@ TEST(Control, DareMatchesRiccatiIterationWithCrossTerm) {
   }
 }
 
+TEST(Control, SteadyStateKalmanMatchesTheCovarianceRecursion) {
+  // A second method: run the filter's own recursion (predict P⁻ = ΦP⁺Φᵀ + W, update
+  // P⁺ = P⁻ − P⁻Cᵀ(CP⁻Cᵀ + V)⁻¹CP⁻) to convergence from P = I.
+  std::mt19937 rng(11);
+  for (int trial = 0; trial < 6; ++trial) {
+    const int nx = 2 + trial % 3, ny = 1 + trial % 2;
+    const Eigen::MatrixXd phi = randomMatrix(rng, nx, nx, 0.7);
+    const Eigen::MatrixXd c = randomMatrix(rng, ny, nx);
+    const Eigen::MatrixXd w = randomSpd(rng, nx, 0.5);
+    const Eigen::MatrixXd v = randomSpd(rng, ny, 0.5);
+    const KalmanResult kf = dlqe(phi, c, w, v);
+    Eigen::MatrixXd prior = Eigen::MatrixXd::Identity(nx, nx), gain, post;
+    for (int k = 0; k < 5000; ++k) {
+      gain = prior * c.transpose() * (c * prior * c.transpose() + v).inverse();
+      post = prior - gain * c * prior;
+      prior = phi * post * phi.transpose() + w;
+    }
+    EXPECT_LT((kf.p - prior).norm(), 1e-9 * prior.norm()) << "trial " << trial;
+    EXPECT_LT((kf.m - gain).norm(), 1e-9 * gain.norm()) << "trial " << trial;
+    EXPECT_LT((kf.p_updated - post).norm(), 1e-9 * post.norm()) << "trial " << trial;
+    const Eigen::MatrixXd error = (Eigen::MatrixXd::Identity(nx, nx) - kf.m * c) * phi;
+    EXPECT_LT(eigenvalues(error).cwiseAbs().maxCoeff(), 1.0);
+  }
+  // An unstable mode the output cannot see has no stabilising filter.
+  const Eigen::Matrix2d phi{{1.2, 0.0}, {0.0, 0.5}};
+  const Eigen::RowVector2d c(0.0, 1.0);
+  EXPECT_THROW(dlqe(phi, c, Eigen::Matrix2d::Identity(), Eigen::MatrixXd::Identity(1, 1)),
+               std::runtime_error);
+}
+
 TEST(Control, DareScalarClosedForm) {
   // x = a²x − (abx)²/(r + b²x) + q  ⇔  b²x² + (r − a²r − qb²)x − qr = 0.
   const double a = 1.2, b = 0.5, q = 2.0, r = 0.3;

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "robots/control.h"
 #include "robots/encoder_velocity.h"
 #include "robots/estimation.h"
 #include "robots/sensors.h"
@@ -116,6 +117,52 @@ DriveResult drive(const QuadratureSignalModel& model, EncoderVelocityOptions o, 
   }
   r.count = est.count();
   return r;
+}
+
+TEST(KalmanObserver, ErrorCovarianceOnASimulatedPlantIsTheFiltersOwn) {
+  // Truth: a sampled double integrator driven by white duty noise through Γ (plus a known
+  // input), its position read with white noise; seeded. The observer's error statistics must be
+  // those dlqe predicts: zero mean, covariance (I − MC)P, the a-posteriori one.
+  const double h = 0.01, noise_u = 2.0, noise_y = 0.01;
+  const Eigen::Matrix2d a{{0.0, 1.0}, {0.0, -0.5}};
+  const DiscreteSystem d = c2d(a, Eigen::Vector2d(0.0, 1.0), h);
+  const Eigen::RowVector2d c(1.0, 0.0);
+  const Eigen::Matrix2d w = d.gamma * d.gamma.transpose() * (noise_u * noise_u);
+  const KalmanResult kf = dlqe(d.phi, c, w, Eigen::MatrixXd::Constant(1, 1, noise_y * noise_y));
+  std::mt19937 rng(5);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  const Eigen::Vector2d x_star(0.3, 0.0);  // an equilibrium away from 0: the form about x*
+  const Eigen::VectorXd u_star = Eigen::VectorXd::Constant(1, 0.0);
+  Eigen::Vector2d x = x_star;
+  KalmanObserver obs;
+  obs.reset(x_star);
+  Eigen::Matrix2d sum_sq = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+  const int steps = 200000, settle = 1000;
+  for (int k = 0; k < steps; ++k) {
+    const Eigen::VectorXd y = Eigen::VectorXd::Constant(1, c * x + noise_y * unit(rng));
+    const Eigen::Vector2d e = obs.update(d.phi, d.gamma, kf.m, c, x_star, u_star, y) - x;
+    if (k >= settle) {
+      sum += e;
+      sum_sq += e * e.transpose();
+    }
+    const double u = 0.5 * std::sin(0.01 * k);  // known to the observer
+    obs.applied(Eigen::VectorXd::Constant(1, u));
+    x = x_star + d.phi * (x - x_star) + d.gamma * (u + noise_u * unit(rng));
+  }
+  const double n = steps - settle;
+  const Eigen::Matrix2d cov = sum_sq / n;
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_NEAR(sum(i) / n, 0.0, 0.05 * std::sqrt(kf.p_updated(i, i))) << i;
+    EXPECT_NEAR(cov(i, i), kf.p_updated(i, i), 0.05 * kf.p_updated(i, i)) << i;
+  }
+  const Eigen::Matrix2d error = (Eigen::Matrix2d::Identity() - kf.m * c) * d.phi;
+  EXPECT_LT(eigenvalues(error).cwiseAbs().maxCoeff(), 1.0);
+  EXPECT_THROW(
+      KalmanObserver().update(d.phi, d.gamma, kf.m, c, x_star, u_star, Eigen::VectorXd::Zero(1)),
+      std::logic_error);
+  EXPECT_THROW(obs.update(d.phi, d.gamma, kf.m, c, x_star, u_star, Eigen::VectorXd::Zero(2)),
+               std::invalid_argument);
 }
 
 TEST(QuadratureSimulator, FourTicksPerCycleBothWays) {

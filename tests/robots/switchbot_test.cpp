@@ -6,6 +6,8 @@
 
 #include <cmath>
 #include <random>
+#include <string>
+#include <vector>
 
 #include "robots/robot_eval.h"
 #include "robots/switchbot_sim.h"
@@ -221,12 +223,77 @@ TEST(Switchbot, MoonwalksWithTheDecentralizedController) {
   EXPECT_GT(max_alpha, 0.2);
 }
 
-TEST(Switchbot, SensorsOptionFeedsBackTheSensorModelsReproducibly) {
+/// The run's metric `name`; fails the test when absent.
+double metric(const ScenarioResult& r, const std::string& name) {
+  for (const auto& [k, v] : r.metrics) {
+    if (k == name) return v;
+  }
+  ADD_FAILURE() << "no metric " << name;
+  return 0.0;
+}
+
+TEST(Switchbot, ScheduledObserversErrorDynamicsAreStableAlongEachSchedule) {
+  const Switchbot4Model model(params()), half(params(), true);
+  for (ScheduledController c : {designStand(model), designMoonwalk(half)}) {
+    ObserverDesign d;
+    d.output = Eigen::MatrixXd::Zero(4, 8);
+    d.output.leftCols(4) = Eigen::Matrix4d::Identity();
+    d.input_noise = Eigen::Matrix3d::Identity() * 1e-6;
+    d.measurement_noise = Eigen::Matrix4d::Identity() * 1e-6;
+    c.addKalmanObserver(d);
+    for (const GainPoint& g : c.points) {
+      EXPECT_LT(g.max_observer_eigenvalue, 1.0) << "point " << g.parameter;
+      EXPECT_EQ(g.observer_gain.rows(), 8);
+    }
+    // Between the points too, with the interpolated Φ and M the controller runs.
+    const double lo = c.points.front().parameter, hi = c.points.back().parameter;
+    for (int i = 0; i <= 20; ++i) {
+      Eigen::MatrixXd phi, gamma, m;
+      c.observerAt(lo + (hi - lo) * i / 20.0, phi, gamma, m);
+      const Eigen::MatrixXd error = (Eigen::MatrixXd::Identity(8, 8) - m * d.output) * phi;
+      EXPECT_LT(eigenvalues(error).cwiseAbs().maxCoeff(), 1.0) << "step " << i;
+    }
+    d.output = Eigen::MatrixXd::Zero(3, 8);
+    EXPECT_THROW(c.addKalmanObserver(d), std::invalid_argument);
+  }
+}
+
+TEST(Switchbot, StandsAndMoonwalksThroughItsSensorsAndIdeally) {
+  // Through the sensors the controller feeds back the Kalman filter's estimate; checked against
+  // the simulated plant's true state (the metrics compare the estimate's log with it).
+  for (const SwitchbotScenario scenario :
+       {SwitchbotScenario::kStand, SwitchbotScenario::kMoonwalk}) {
+    SwitchbotSimOptions o;
+    o.scenario = scenario;
+    for (const bool ideal : {false, true}) {
+      for (const std::uint32_t seed : {1u, 2u, 3u}) {
+        if (ideal && seed > 1) continue;
+        o.ideal_sensors = ideal;
+        o.seed = seed;
+        const ScenarioResult r = simulateSwitchbot(params(), o);
+        const std::string what = std::string(scenarioName(scenario)) + " ideal " +
+                                 std::to_string(ideal) + " seed " + std::to_string(seed);
+        EXPECT_TRUE(r.verdict.reached) << what << ": " << r.verdict.reason;
+        if (ideal) continue;
+        EXPECT_LT(metric(r, "max_observer_error_eigenvalue"), 1.0) << what;
+        for (const std::string& side : scenario == SwitchbotScenario::kStand
+                                           ? std::vector<std::string>{""}
+                                           : std::vector<std::string>{"_R", "_L"}) {
+          EXPECT_LT(metric(r, "max_angle_estimate_error" + side + "_rad"), 0.03) << what;
+          EXPECT_LT(metric(r, "rms_rate_estimate_error" + side + "_rad_s"), 0.1) << what;
+        }
+      }
+    }
+  }
+}
+
+TEST(Switchbot, ReadsItsSensorsReproduciblyUnlessIdeal) {
   SwitchbotSimOptions o;
   o.scenario = SwitchbotScenario::kStand;
   o.duration_s = 0.5;
+  o.ideal_sensors = true;
   const ScenarioResult ideal = simulateSwitchbot(params(), o);
-  o.sensors = true;
+  o.ideal_sensors = false;
   const ScenarioResult a = simulateSwitchbot(params(), o);
   const ScenarioResult b = simulateSwitchbot(params(), o);
   o.seed = 2;
