@@ -10,6 +10,7 @@
 
 #include "base/check.h"
 #include "robots/estimation.h"
+#include "robots/switched_sim.h"
 
 namespace rapid::robots {
 
@@ -110,6 +111,9 @@ MipSimResult simulateMip(const MipModel& plant, const MipController& controller,
   double enc_prev = 0.0;
   double sum_u2 = 0.0;
 
+  ImuMount imu_mount;  // built before the loop: the mount's vectors are its only allocations
+  imu_mount.base_x = {{0, -r}};
+  imu_mount.links = {{1, o.sensors.accel_height_m}};
   for (long k = 0; k <= steps; ++k) {
     const double t = static_cast<double>(k) * h;
     const double ref = referencePhi(o, t, r);
@@ -120,15 +124,11 @@ MipSimResult simulateMip(const MipModel& plant, const MipController& controller,
     } else {
       const double push = pushAt(o, t);
       const Eigen::Vector4d xd = plant.derivative(x, u, push);  // accelerations at the sample
-      const double th = x(1), thd = x(3), thdd = xd(3);
-      const double xdd = -r * xd(2);
-      const double d = o.sensors.accel_height_m;
-      const double ax = xdd - d * (thdd * std::cos(th) - thd * thd * std::sin(th));
-      const double ay = -d * (thdd * std::sin(th) + thd * thd * std::cos(th));
-      const double fx = ax, fy = ay + p.gravity_mps2;  // specific force = a − g_vec
+      // The accelerometer accel_height_m up the chassis from the axle at x = −rφ.
       const Eigen::Vector2d acc = o.sensors.accel.read(
-          {fx * std::cos(th) + fy * std::sin(th), -fx * std::sin(th) + fy * std::cos(th)}, noise);
-      const double gyro = o.sensors.gyro.read(thd, noise);
+          imuSpecificForce(imu_mount, x(1), p.gravity_mps2, x.head<2>(), x.tail<2>(), xd.tail<2>()),
+          noise);
+      const double gyro = o.sensors.gyro.read(x(3), noise);
       const double acc_angle = std::atan2(acc(0), acc(1));
       const double enc = encoder.angleRad(x(0) - x(1));
       if (k == 0) {

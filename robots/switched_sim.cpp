@@ -161,8 +161,9 @@ double maxAbsOver(const ClosedLoopResult& result, double from_s,
 }
 
 Eigen::Vector2d imuSpecificForce(const ImuMount& mount, double theta, double g,
-                                 const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
-                                 const Eigen::VectorXd& qdd) {
+                                 const Eigen::Ref<const Eigen::VectorXd>& q,
+                                 const Eigen::Ref<const Eigen::VectorXd>& qd,
+                                 const Eigen::Ref<const Eigen::VectorXd>& qdd) {
   Eigen::Vector2d a = Eigen::Vector2d::Zero();
   for (const auto& [i, c] : mount.base_x) a(0) += c * qdd(i);
   for (const auto& [i, length] : mount.links) {

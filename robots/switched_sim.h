@@ -80,9 +80,11 @@ struct ImuFusion {
 /// Specific force (acceleration minus gravity) of the mount point in the frame of the body at
 /// tilt `theta` (axis 0 forward, axis 1 along the body), from the true q, q̇, q̈: what a
 /// two-axis accelerometer there measures without noise. At rest it is g(sin θ, cos θ).
+/// (Eigen::Ref: fixed-size segments pass without a copy, so the MIP's loop stays heap-free.)
 Eigen::Vector2d imuSpecificForce(const ImuMount& mount, double theta_rad, double gravity_mps2,
-                                 const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
-                                 const Eigen::VectorXd& qdd);
+                                 const Eigen::Ref<const Eigen::VectorXd>& q,
+                                 const Eigen::Ref<const Eigen::VectorXd>& qd,
+                                 const Eigen::Ref<const Eigen::VectorXd>& qdd);
 
 /// Section 4.4's sensing for the tracked and legged platforms: the IMU on coordinate
 /// `tilt_index`, then each joint of `joints` in order (its parent already read). The IMU is
