@@ -4,9 +4,9 @@
 // accelerometer, we calculate what the sensor output would be given the current position,
 // velocity and accelerations, add white noise". Plus the potentiometer of section 4.3 read
 // through an ADC (SkySweeper's joint sensors, section 5.6.2). Every platform's simulation reads
-// its sensors through these (MIP, SkySweeper and Switchblade by default; Switchbot with
-// `--sensors`, robots/switched_sim.h's jointChainSensing), and each has the option to feed back
-// the truth.
+// its sensors through these by default (MIP, SkySweeper, Switchblade and Switchbot, the last two
+// through robots/switched_sim.h's jointChainSensing), and each has the option to feed back the
+// truth.
 //
 // Noise is drawn from one seeded source per simulation, in a fixed order, so a run is
 // reproducible from its seed.
