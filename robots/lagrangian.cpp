@@ -288,8 +288,8 @@ Eigen::VectorXd udwadiaKalabaAccelerations(const LagrangianSystem& system,
                                            const AccelerationConstraint& constraint,
                                            const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
                                            const Eigen::VectorXd& u) {
-  Eigen::MatrixXd a;
-  Eigen::VectorXd b;
+  DofMatrix a;
+  DofVector b;
   constraint.evaluate(q, qd, a, b);
   if (a.cols() != system.dof() || a.rows() != b.size()) {
     throw std::invalid_argument("udwadiaKalabaAccelerations: A is " + std::to_string(a.rows()) +

@@ -119,6 +119,15 @@ class LagrangianSystem {
   }
 
   [[nodiscard]] int dof() const { return dof_; }
+  /// True if declared with Dof<N>: M and F come from the kernel compiled for the geometry.
+  [[nodiscard]] bool compiled() const { return static_cast<bool>(compiled_); }
+  /// A copy evaluated by the generic runtime-size pass (same geometry, bodies, motors and
+  /// dissipation), for cross-checks of the compiled kernel and the fixed-size paths built on it.
+  [[nodiscard]] LagrangianSystem genericEvaluation() const {
+    LagrangianSystem copy = *this;
+    copy.compiled_ = {};
+    return copy;
+  }
   [[nodiscard]] int inputCount() const { return static_cast<int>(motors_.size()); }
   [[nodiscard]] const std::vector<BodySpec>& bodies() const { return bodies_; }
   [[nodiscard]] double gravity() const { return gravity_mps2_; }
@@ -299,9 +308,10 @@ class NullSpaceConstraint {
 /// Constraints in acceleration form A(q, q̇) q̈ = b(q, q̇), applied with the Udwadia-Kalaba
 /// equation (eq. 2.61): q̈ = M⁻¹{Q − F + Aᵀ(AM⁻¹Aᵀ)⁻¹[b − AM⁻¹(Q − F)]}. Handles q-dependent and
 /// nonholonomic constraints; holonomic ones must be differentiated twice by the caller.
+/// `evaluate` fills A (m × n) and b (m entries) at (q, q̇); both are stored inline (m <= kMaxDof
+/// rows), so a simulation right-hand side that evaluates the constraint does not touch the heap.
 struct AccelerationConstraint {
-  std::function<void(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, Eigen::MatrixXd& a,
-                     Eigen::VectorXd& b)>
+  std::function<void(const VectorView& q, const VectorView& qd, DofMatrix& a, DofVector& b)>
       evaluate;
 };
 

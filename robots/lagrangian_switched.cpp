@@ -1,5 +1,6 @@
 #include "robots/lagrangian_switched.h"
 
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -13,11 +14,46 @@ int signOf(double v) {
   return (v > 0.0) - (v < 0.0);
 }
 
-Eigen::LLT<Eigen::MatrixXd> factor(const Eigen::MatrixXd& m) {
-  Eigen::LLT<Eigen::MatrixXd> llt(m);
-  if (llt.info() != Eigen::Success) throw std::runtime_error("M(q) is not positive definite");
-  return llt;
+/// λ = (AM⁻¹Aᵀ)⁻¹(b − AM⁻¹r), q̈ = M⁻¹(r + Aᵀλ) (eqs. 2.60-2.61) for any matrix types: the one
+/// formula behind `constrainedMotion` and every SwitchedKernel. Returns false if AM⁻¹Aᵀ is
+/// singular.
+template <class Llt, class R, class A, class B, class Qdd, class Lambda>
+bool solveConstrained(const Llt& mass, const R& rhs, const A& a, const B& b, Qdd& qdd,
+                      Lambda& lambda) {
+  qdd = mass.solve(rhs);
+  if (a.rows() == 0) {
+    lambda.resize(0);
+    return true;
+  }
+  using MinvAt = Eigen::Matrix<double, A::ColsAtCompileTime, Eigen::Dynamic, 0,
+                               A::MaxColsAtCompileTime, A::MaxRowsAtCompileTime>;
+  using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, A::MaxRowsAtCompileTime,
+                              A::MaxRowsAtCompileTime>;
+  const MinvAt minv_at = mass.solve(a.transpose());
+  const Small s = a * minv_at;  // A M⁻¹ Aᵀ
+  const Eigen::LDLT<Small> ldlt(s);
+  if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-13)) return false;
+  lambda = ldlt.solve(b - a * qdd);
+  qdd += minv_at * lambda;  // eq. 2.61
+  return true;
 }
+
+/// q̇⁺ = q̇⁻ − M⁻¹Aᵀ(AM⁻¹Aᵀ)⁻¹A q̇⁻ (the file comment of the header); false if the rows are redundant.
+template <class Llt, class A, class V>
+bool impact(const Llt& mass, const A& a, V& qd) {
+  if (a.rows() == 0) return true;
+  using MinvAt = Eigen::Matrix<double, A::ColsAtCompileTime, Eigen::Dynamic, 0,
+                               A::MaxColsAtCompileTime, A::MaxRowsAtCompileTime>;
+  using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, A::MaxRowsAtCompileTime,
+                              A::MaxRowsAtCompileTime>;
+  const MinvAt minv_at = mass.solve(a.transpose());
+  const Eigen::LDLT<Small> ldlt(Small(a * minv_at));
+  if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-13)) return false;
+  qd -= minv_at * ldlt.solve(a * qd);
+  return true;
+}
+
+const char* const kRedundant = "A M^-1 A^T is singular: the active constraints are redundant";
 
 }  // namespace
 
@@ -25,47 +61,291 @@ ConstrainedMotion constrainedMotion(const Eigen::LLT<Eigen::MatrixXd>& mass,
                                     const Eigen::VectorXd& rhs, const Eigen::MatrixXd& a,
                                     const Eigen::VectorXd& b) {
   ConstrainedMotion out;
-  const Eigen::VectorXd free_qdd = mass.solve(rhs);
-  if (a.rows() == 0) {
-    out.qdd = free_qdd;
-    out.lambda.resize(0);
-    return out;
-  }
-  const Eigen::MatrixXd minv_at = mass.solve(a.transpose());
-  const Eigen::MatrixXd s = a * minv_at;  // A M⁻¹ Aᵀ
-  const Eigen::LDLT<Eigen::MatrixXd> ldlt(s);
-  if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-13)) {
-    throw std::runtime_error("A M^-1 A^T is singular: the active constraints are redundant");
-  }
-  out.lambda = ldlt.solve(b - a * free_qdd);
-  out.qdd = free_qdd + minv_at * out.lambda;  // eq. 2.61
+  if (!solveConstrained(mass, rhs, a, b, out.qdd, out.lambda)) throw std::runtime_error(kRedundant);
   return out;
 }
 
 Eigen::VectorXd inelasticImpact(const Eigen::LLT<Eigen::MatrixXd>& mass, const Eigen::MatrixXd& a,
                                 const Eigen::VectorXd& qd) {
-  if (a.rows() == 0) return qd;
-  const Eigen::MatrixXd minv_at = mass.solve(a.transpose());
-  const Eigen::LDLT<Eigen::MatrixXd> ldlt(a * minv_at);
-  if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-13)) {
+  Eigen::VectorXd out = qd;
+  if (!impact(mass, a, out)) {
     throw std::runtime_error("inelasticImpact: the constraints are redundant");
   }
-  return qd - minv_at * ldlt.solve(a * qd);
+  return out;
+}
+
+/// The switched system's algorithm in the algebra of its size: N coordinates at compile time
+/// (Eigen::Dynamic: any size, with kMaxDof capacity). Every vector and matrix lives on the stack.
+template <int N>
+class SwitchedKernel {
+ public:
+  static constexpr int kCap = N == Eigen::Dynamic ? kMaxDof : N;
+  using Vec = Eigen::Matrix<double, N, 1, 0, kCap, 1>;
+  using Mat = Eigen::Matrix<double, N, N, 0, kCap, kCap>;
+  /// Active rows: at most n (more are redundant).
+  using Rows = Eigen::Matrix<double, Eigen::Dynamic, N, 0, kCap, kCap>;
+  using RowsVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kCap, 1>;
+  using Llt = Eigen::LLT<Mat>;
+
+  explicit SwitchedKernel(const SwitchedSystem& plant)
+      : p_(plant), n_(plant.system_->dof()), k_(plant.switched_.size()) {}
+
+  void massAndBias(const Vec& q, const Vec& qd, Mat& m, Vec& f) const {
+    DofMatrix mm;
+    DofVector ff;
+    p_.system_->massAndBias(q, qd, mm, ff);
+    m = mm;
+    f = ff;
+  }
+
+  static void factor(const Mat& m, Llt& llt) {
+    llt.compute(m);
+    if (llt.info() != Eigen::Success) throw std::runtime_error("M(q) is not positive definite");
+  }
+
+  /// [permanent; extra(q, q̇); engaged except `skip`] and b (zero but for the extra rows); returns
+  /// the index of the first engaged row.
+  Eigen::Index rows(const SwitchMode* modes, int skip, const Vec& q, const Vec& qd, Rows& a,
+                    RowsVec& b) const {
+    const Eigen::Index np = p_.permanent_.rows();
+    DofMatrix ae;
+    DofVector be;
+    Eigen::Index ne = 0;
+    if (p_.extra_.evaluate) {
+      p_.extra_.evaluate(q, qd, ae, be);
+      ne = ae.rows();
+      if (ne > 0 && (ae.cols() != n_ || be.size() != ne)) {
+        throw std::invalid_argument("SwitchedSystem: the extra constraint has the wrong size");
+      }
+    }
+    Eigen::Index count = np + ne;
+    for (std::size_t i = 0; i < k_; ++i) {
+      if (modes[i].engaged && static_cast<int>(i) != skip) ++count;
+    }
+    if (count > n_) throw std::runtime_error(kRedundant);
+    a.resize(count, n_);
+    b.setZero(count);
+    a.topRows(np) = p_.permanent_;
+    if (ne > 0) {
+      a.middleRows(np, ne) = ae;
+      b.segment(np, ne) = be;
+    }
+    Eigen::Index r = np + ne;
+    for (std::size_t i = 0; i < k_; ++i) {
+      if (modes[i].engaged && static_cast<int>(i) != skip) a.row(r++) = p_.switched_[i].row;
+    }
+    return np + ne;
+  }
+
+  /// Q − F + external, minus the Coulomb force of every sliding stiction pair (eq. 2.34).
+  void forces(const SwitchMode* modes, const Vec& q, const Vec& qd, const VectorView& u,
+              const VectorView& external, const Vec& bias, Vec& rhs) const {
+    DofVector q_forces;
+    p_.system_->generalizedForces(q, qd, u, true, q_forces);
+    rhs = q_forces - bias;
+    if (external.size() > 0) rhs += external;
+    for (std::size_t i = 0; i < k_; ++i) {
+      const auto& c = p_.switched_[i];
+      if (c.kind == SwitchKind::kStiction && !modes[i].engaged) {
+        rhs -= c.friction_level(q) * modes[i].sign * c.row.transpose();
+      }
+    }
+  }
+
+  static void motion(const Llt& llt, const Vec& rhs, const Rows& a, const RowsVec& b, Vec& qdd,
+                     RowsVec& lambda) {
+    if (!solveConstrained(llt, rhs, a, b, qdd, lambda)) throw std::runtime_error(kRedundant);
+  }
+
+  /// q̈ and λ in the modes `modes`; M and F evaluated once.
+  void motion(const SwitchMode* modes, const Vec& q, const Vec& qd, const VectorView& u,
+              const VectorView& external, Vec& qdd, RowsVec& lambda) const {
+    Mat m;
+    Vec f, rhs;
+    massAndBias(q, qd, m, f);
+    Llt llt;
+    factor(m, llt);
+    Rows a;
+    RowsVec b;
+    rows(modes, -1, q, qd, a, b);
+    forces(modes, q, qd, u, external, f, rhs);
+    motion(llt, rhs, a, b, qdd, lambda);
+  }
+
+  SwitchReport resolve(SwitchedState& s, const VectorView& u, const VectorView& external) const {
+    SwitchReport rep;
+    if (k_ == 0) return rep;
+    std::array<bool, kMaxSwitched> released{};
+    std::array<SwitchMode, kMaxSwitched> next{};
+    const int max_passes = 2 * static_cast<int>(k_) + 1;
+    SwitchMode* modes = s.modes.data();
+    Vec q = s.q, qd = s.qd;
+    Mat m;
+    Vec f;
+    Llt llt;
+    Rows a;
+    RowsVec b;
+    for (int pass = 0; pass < max_passes; ++pass) {
+      ++rep.passes;
+      bool changed = false;
+      // Engagement: gaps closing, contacts reached, sliding pairs passing through zero.
+      for (std::size_t i = 0; i < k_; ++i) {
+        auto& mode = modes[i];
+        if (mode.engaged || released[i]) continue;
+        const auto& c = p_.switched_[i];
+        const double g = c.row.dot(q), v = c.row.dot(qd);
+        double target = 0.0;
+        bool engage = false;
+        bool reset_position = false;
+        if (c.kind == SwitchKind::kBacklash) {
+          engage = std::abs(g) >= c.limit && signOf(v) == signOf(g) && v != 0.0;
+          target = signOf(g) * c.limit;
+          reset_position = engage;
+          if (engage) mode.sign = signOf(g);
+        } else if (c.kind == SwitchKind::kContact) {
+          engage = g >= c.limit && v > 0.0;
+          target = c.limit;
+          reset_position = engage;
+        } else {
+          engage = v * mode.sign <= 0.0;  // changed sign (or stopped): re-enters stiction
+        }
+        if (!engage) continue;
+        if (reset_position) {
+          // Put the gap exactly on its limit, moving only along the permanent constraints.
+          const Vec d = p_.permanent_complement_ * c.row.transpose();
+          const double along = c.row.dot(d);
+          if (along > 0.0) q += d * ((target - g) / along);
+        }
+        mode.engaged = true;
+        massAndBias(q, qd, m, f);
+        factor(m, llt);
+        rows(modes, -1, q, qd, a, b);
+        const double t_before = 0.5 * qd.dot(m * qd);
+        if (!impact(llt, a, qd)) {
+          throw std::runtime_error("inelasticImpact: the constraints are redundant");
+        }
+        rep.energy_lost_j += t_before - 0.5 * qd.dot(m * qd);
+        ++rep.impacts;
+        ++rep.mode_changes;
+        changed = true;
+      }
+      // Release: uncoupling by the relative acceleration of the uncoupled dynamics (2.6),
+      // breakaway by the stiction force exceeding the Coulomb level (3.2.3).
+      bool any_engaged = false;
+      for (std::size_t i = 0; i < k_; ++i) any_engaged = any_engaged || modes[i].engaged;
+      if (any_engaged) {
+        massAndBias(q, qd, m, f);
+        factor(m, llt);
+        Vec rhs, qdd, qdd_free;
+        forces(modes, q, qd, u, external, f, rhs);
+        RowsVec lambda, lambda_free;
+        Eigen::Index lambda_index = rows(modes, -1, q, qd, a, b);
+        motion(llt, rhs, a, b, qdd, lambda);
+        for (std::size_t i = 0; i < k_; ++i) next[i] = modes[i];
+        for (std::size_t i = 0; i < k_; ++i) {
+          if (!modes[i].engaged) continue;
+          const Eigen::Index my_lambda = lambda_index++;
+          const auto& c = p_.switched_[i];
+          bool release = false;
+          if (c.kind == SwitchKind::kStiction) {
+            const double l = lambda(my_lambda);
+            if (std::abs(l) > c.friction_level(q)) {
+              release = true;
+              next[i].sign = -signOf(l);  // slides where the holding force was pushing it
+            }
+          } else {
+            Rows au;
+            RowsVec bu;
+            rows(modes, static_cast<int>(i), q, qd, au, bu);
+            motion(llt, rhs, au, bu, qdd_free, lambda_free);
+            const double rel_acc = c.row.dot(qdd_free);
+            release =
+                c.kind == SwitchKind::kContact ? rel_acc < 0.0 : signOf(rel_acc) == -modes[i].sign;
+          }
+          if (release) {
+            next[i].engaged = false;
+            released[i] = true;
+            ++rep.mode_changes;
+            changed = true;
+          }
+        }
+        for (std::size_t i = 0; i < k_; ++i) modes[i] = next[i];
+      }
+      if (!changed) break;
+    }
+    s.q = q;
+    s.qd = qd;
+    return rep;
+  }
+
+  SwitchReport step(SwitchedState& s, const VectorView& u, const VectorView& external,
+                    double h) const {
+    const SwitchMode* modes = s.modes.data();
+    RowsVec lambda;
+    const Vec q0 = s.q, v0 = s.qd;
+    Vec a1, a2, a3, a4;
+    motion(modes, q0, v0, u, external, a1, lambda);
+    const Vec q2 = q0 + 0.5 * h * v0, v2 = v0 + 0.5 * h * a1;
+    motion(modes, q2, v2, u, external, a2, lambda);
+    const Vec q3 = q0 + 0.5 * h * v2, v3 = v0 + 0.5 * h * a2;
+    motion(modes, q3, v3, u, external, a3, lambda);
+    const Vec q4 = q0 + h * v3, v4 = v0 + h * a3;
+    motion(modes, q4, v4, u, external, a4, lambda);
+    s.q = q0 + h / 6.0 * (v0 + 2.0 * v2 + 2.0 * v3 + v4);
+    s.qd = v0 + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+    if (!s.q.allFinite() || !s.qd.allFinite()) {
+      throw std::runtime_error("SwitchedSystem::step: the state diverged");
+    }
+    return resolve(s, u, external);
+  }
+
+ private:
+  const SwitchedSystem& p_;
+  Eigen::Index n_;
+  std::size_t k_;
+};
+
+template <class F>
+decltype(auto) SwitchedSystem::dispatch(F&& f) const {
+  if (evaluation_ == Evaluation::kFixedSize) {
+    switch (system_->dof()) {  // the seed's platforms: Switchblade, MIP (4), Switchbot (5, 7)
+      case 4:
+        return f(SwitchedKernel<4>(*this));
+      case 5:
+        return f(SwitchedKernel<5>(*this));
+      case 7:
+        return f(SwitchedKernel<7>(*this));
+      default:
+        break;
+    }
+  }
+  return f(SwitchedKernel<Eigen::Dynamic>(*this));
 }
 
 SwitchedSystem::SwitchedSystem(const LagrangianSystem& system, Eigen::MatrixXd permanent,
                                std::vector<SwitchedConstraint> switched,
-                               AccelerationConstraint extra)
+                               AccelerationConstraint extra, Evaluation evaluation)
     : system_(&system),
       permanent_(std::move(permanent)),
       switched_(std::move(switched)),
-      extra_(std::move(extra)) {
+      extra_(std::move(extra)),
+      evaluation_(evaluation) {
   const int n = system.dof();
   if (permanent_.size() == 0) permanent_.resize(0, n);
   if (permanent_.cols() != n) {
     throw std::invalid_argument("SwitchedSystem: permanent constraints have " +
                                 std::to_string(permanent_.cols()) + " columns, expected " +
                                 std::to_string(n));
+  }
+  if (permanent_.rows() > n) {
+    throw std::invalid_argument("SwitchedSystem: " + std::to_string(permanent_.rows()) +
+                                " permanent constraints on " + std::to_string(n) +
+                                " coordinates are redundant");
+  }
+  if (switched_.size() > kMaxSwitched) {
+    throw std::invalid_argument("SwitchedSystem: " + std::to_string(switched_.size()) +
+                                " switched constraints, at most " + std::to_string(kMaxSwitched) +
+                                " are supported");
   }
   for (const auto& c : switched_) {
     if (c.row.size() != n) {
@@ -81,6 +361,20 @@ SwitchedSystem::SwitchedSystem(const LagrangianSystem& system, Eigen::MatrixXd p
       throw std::invalid_argument("SwitchedSystem: backlash '" + c.name +
                                   "': delta expected >= 0, got " + std::to_string(c.limit));
     }
+  }
+  permanent_complement_ = DofMatrix::Identity(n, n);
+  if (permanent_.rows() > 0) {
+    const Eigen::MatrixXd& p = permanent_;
+    permanent_complement_ -= p.transpose() * (p * p.transpose()).ldlt().solve(p);
+  }
+}
+
+void SwitchedSystem::checkState(const SwitchedState& s) const {
+  system_->checkSize(s.q, "q");
+  system_->checkSize(s.qd, "qd");
+  if (s.modes.size() != switched_.size()) {
+    throw std::invalid_argument("SwitchedSystem: the state has " + std::to_string(s.modes.size()) +
+                                " modes, expected " + std::to_string(switched_.size()));
   }
 }
 
@@ -105,200 +399,73 @@ SwitchedState SwitchedSystem::restState(const Eigen::VectorXd& q, bool engage_al
   return s;
 }
 
-Eigen::MatrixXd SwitchedSystem::activeRows(const std::vector<SwitchMode>& modes, int skip) const {
-  Eigen::Index count = permanent_.rows();
-  for (std::size_t i = 0; i < modes.size(); ++i) {
-    if (modes[i].engaged && static_cast<int>(i) != skip) ++count;
-  }
-  Eigen::MatrixXd a(count, system_->dof());
-  a.topRows(permanent_.rows()) = permanent_;
-  Eigen::Index r = permanent_.rows();
-  for (std::size_t i = 0; i < modes.size(); ++i) {
-    if (modes[i].engaged && static_cast<int>(i) != skip) a.row(r++) = switched_[i].row;
-  }
-  return a;
+ConstrainedMotion SwitchedSystem::motion(const SwitchedState& s, const VectorView& q,
+                                         const VectorView& qd, const VectorView& u,
+                                         const VectorView& external) const {
+  checkState(s);
+  system_->checkSize(q, "q");
+  system_->checkSize(qd, "qd");
+  if (external.size() > 0) system_->checkSize(external, "external force");
+  return dispatch([&](const auto& kernel) {
+    using K = std::decay_t<decltype(kernel)>;
+    typename K::Vec qdd;
+    typename K::RowsVec lambda;
+    kernel.motion(s.modes.data(), q, qd, u, external, qdd, lambda);
+    return ConstrainedMotion{qdd, lambda};
+  });
 }
 
-void SwitchedSystem::stackExtra(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
-                                Eigen::MatrixXd& a, Eigen::VectorXd& b) const {
-  // [permanent; extra; engaged]: the extra rows go right after the permanent ones.
-  Eigen::MatrixXd ae;
-  Eigen::VectorXd be;
-  if (extra_.evaluate) extra_.evaluate(q, qd, ae, be);
-  const Eigen::Index np = permanent_.rows(), ne = extra_.evaluate ? ae.rows() : 0;
-  if (ne > 0 && (ae.cols() != system_->dof() || be.size() != ne)) {
-    throw std::invalid_argument("SwitchedSystem: the extra constraint has the wrong size");
-  }
-  // Block assignments, not a comma initializer: Eigen's operator<< asserts on the empty blocks
-  // (no extra rows, or no permanent ones) that are the usual case here.
-  Eigen::MatrixXd out(a.rows() + ne, system_->dof());
-  out.topRows(np) = a.topRows(np);
-  if (ne > 0) out.middleRows(np, ne) = ae;
-  out.bottomRows(a.rows() - np) = a.bottomRows(a.rows() - np);
-  b = Eigen::VectorXd::Zero(out.rows());
-  if (ne > 0) b.segment(np, ne) = be;
-  a = std::move(out);
+void SwitchedSystem::accelerations(const SwitchedState& s, const VectorView& q,
+                                   const VectorView& qd, const VectorView& u,
+                                   const VectorView& external, DofVector& qdd) const {
+  checkState(s);
+  system_->checkSize(q, "q");
+  system_->checkSize(qd, "qd");
+  if (external.size() > 0) system_->checkSize(external, "external force");
+  dispatch([&](const auto& kernel) {
+    using K = std::decay_t<decltype(kernel)>;
+    typename K::Vec out;
+    typename K::RowsVec lambda;
+    kernel.motion(s.modes.data(), q, qd, u, external, out, lambda);
+    qdd = out;
+  });
 }
 
-Eigen::VectorXd SwitchedSystem::forces(const SwitchedState& s, const Eigen::VectorXd& q,
-                                       const Eigen::VectorXd& qd, const Eigen::VectorXd& u,
-                                       const Eigen::VectorXd& external,
-                                       const Eigen::VectorXd& bias) const {
-  Eigen::VectorXd rhs = system_->generalizedForces(q, qd, u) - bias;
-  if (external.size() > 0) {
-    system_->checkSize(external, "external force");
-    rhs += external;
-  }
-  for (std::size_t i = 0; i < switched_.size(); ++i) {
-    const auto& c = switched_[i];
-    if (c.kind == SwitchKind::kStiction && !s.modes[i].engaged) {
-      // Sliding: Coulomb friction against the sliding direction (eq. 2.34's sgn terms).
-      rhs -= c.friction_level(q) * s.modes[i].sign * c.row.transpose();
-    }
-  }
-  return rhs;
+Eigen::VectorXd SwitchedSystem::accelerations(const SwitchedState& s, const VectorView& q,
+                                              const VectorView& qd, const VectorView& u,
+                                              const VectorView& external) const {
+  DofVector qdd;
+  accelerations(s, q, qd, u, external, qdd);
+  return qdd;
 }
 
-ConstrainedMotion SwitchedSystem::motion(const SwitchedState& s, const Eigen::VectorXd& q,
-                                         const Eigen::VectorXd& qd, const Eigen::VectorXd& u,
-                                         const Eigen::VectorXd& external) const {
-  Eigen::MatrixXd m;
-  Eigen::VectorXd f;
-  system_->massAndBias(q, qd, m, f);
-  Eigen::MatrixXd a = activeRows(s.modes);
-  Eigen::VectorXd b;
-  stackExtra(q, qd, a, b);
-  return constrainedMotion(factor(m), forces(s, q, qd, u, external, f), a, b);
+SwitchReport SwitchedSystem::resolve(SwitchedState& s, const VectorView& u,
+                                     const VectorView& external) const {
+  checkState(s);
+  if (external.size() > 0) system_->checkSize(external, "external force");
+  return dispatch([&](const auto& kernel) { return kernel.resolve(s, u, external); });
 }
 
-Eigen::VectorXd SwitchedSystem::accelerations(const SwitchedState& s, const Eigen::VectorXd& q,
-                                              const Eigen::VectorXd& qd, const Eigen::VectorXd& u,
-                                              const Eigen::VectorXd& external) const {
-  return motion(s, q, qd, u, external).qdd;
-}
-
-SwitchReport SwitchedSystem::resolve(SwitchedState& s, const Eigen::VectorXd& u,
-                                     const Eigen::VectorXd& external) const {
-  SwitchReport rep;
-  const std::size_t k = switched_.size();
-  if (k == 0) return rep;
-  std::vector<char> released(k, 0);
-  const int max_passes = 2 * static_cast<int>(k) + 1;
-  for (int pass = 0; pass < max_passes; ++pass) {
-    ++rep.passes;
-    bool changed = false;
-    Eigen::MatrixXd m;
-    Eigen::VectorXd f;
-    // Engagement: gaps closing, contacts reached, sliding pairs passing through zero.
-    for (std::size_t i = 0; i < k; ++i) {
-      auto& mode = s.modes[i];
-      if (mode.engaged || released[i]) continue;
-      const auto& c = switched_[i];
-      const double g = c.row.dot(s.q), v = c.row.dot(s.qd);
-      double target = 0.0;
-      bool engage = false;
-      bool reset_position = false;
-      if (c.kind == SwitchKind::kBacklash) {
-        engage = std::abs(g) >= c.limit && signOf(v) == signOf(g) && v != 0.0;
-        target = signOf(g) * c.limit;
-        reset_position = engage;
-        if (engage) mode.sign = signOf(g);
-      } else if (c.kind == SwitchKind::kContact) {
-        engage = g >= c.limit && v > 0.0;
-        target = c.limit;
-        reset_position = engage;
-      } else {
-        engage = v * mode.sign <= 0.0;  // changed sign (or stopped): re-enters stiction
-      }
-      if (!engage) continue;
-      if (reset_position) {
-        // Put the gap exactly on its limit, moving only along the permanent constraints.
-        Eigen::VectorXd d = c.row.transpose();
-        if (permanent_.rows() > 0) {
-          const Eigen::MatrixXd p = permanent_;
-          d -= p.transpose() * (p * p.transpose()).ldlt().solve(p * d);
-        }
-        const double along = c.row.dot(d);
-        if (along > 0.0) s.q += d * ((target - g) / along);
-      }
-      mode.engaged = true;
-      system_->massAndBias(s.q, s.qd, m, f);
-      const auto llt = factor(m);
-      Eigen::MatrixXd a = activeRows(s.modes);
-      Eigen::VectorXd b;
-      stackExtra(s.q, s.qd, a, b);
-      const double t_before = 0.5 * s.qd.dot(m * s.qd);
-      s.qd = inelasticImpact(llt, a, s.qd);
-      rep.energy_lost_j += t_before - 0.5 * s.qd.dot(m * s.qd);
-      ++rep.impacts;
-      ++rep.mode_changes;
-      changed = true;
-    }
-    // Release: uncoupling by the relative acceleration of the uncoupled dynamics (2.6),
-    // breakaway by the stiction force exceeding the Coulomb level (3.2.3).
-    system_->massAndBias(s.q, s.qd, m, f);
-    const auto llt = factor(m);
-    const Eigen::VectorXd rhs = forces(s, s.q, s.qd, u, external, f);
-    Eigen::MatrixXd a = activeRows(s.modes);
-    Eigen::VectorXd b;
-    stackExtra(s.q, s.qd, a, b);
-    const ConstrainedMotion full = constrainedMotion(llt, rhs, a, b);
-    const Eigen::Index first_switched = a.rows() - (activeRows(s.modes).rows() - permanent_.rows());
-    Eigen::Index lambda_index = first_switched;
-    std::vector<SwitchMode> next = s.modes;
-    for (std::size_t i = 0; i < k; ++i) {
-      if (!s.modes[i].engaged) continue;
-      const Eigen::Index my_lambda = lambda_index++;
-      const auto& c = switched_[i];
-      bool release = false;
-      if (c.kind == SwitchKind::kStiction) {
-        const double lambda = full.lambda(my_lambda);
-        if (std::abs(lambda) > c.friction_level(s.q)) {
-          release = true;
-          next[i].sign = -signOf(lambda);  // slides where the holding force was pushing it
-        }
-      } else {
-        Eigen::MatrixXd au = activeRows(s.modes, static_cast<int>(i));
-        Eigen::VectorXd bu;
-        stackExtra(s.q, s.qd, au, bu);
-        const double rel_acc = c.row.dot(constrainedMotion(llt, rhs, au, bu).qdd);
-        release =
-            c.kind == SwitchKind::kContact ? rel_acc < 0.0 : signOf(rel_acc) == -s.modes[i].sign;
-      }
-      if (release) {
-        next[i].engaged = false;
-        released[i] = 1;
-        ++rep.mode_changes;
-        changed = true;
-      }
-    }
-    s.modes = std::move(next);
-    if (!changed) break;
-  }
-  return rep;
-}
-
-SwitchReport SwitchedSystem::step(SwitchedState& s, const Eigen::VectorXd& u,
-                                  const Eigen::VectorXd& external, double h) const {
-  const Eigen::VectorXd q0 = s.q, v0 = s.qd;
-  const Eigen::VectorXd a1 = accelerations(s, q0, v0, u, external);
-  const Eigen::VectorXd q2 = q0 + 0.5 * h * v0, v2 = v0 + 0.5 * h * a1;
-  const Eigen::VectorXd a2 = accelerations(s, q2, v2, u, external);
-  const Eigen::VectorXd q3 = q0 + 0.5 * h * v2, v3 = v0 + 0.5 * h * a2;
-  const Eigen::VectorXd a3 = accelerations(s, q3, v3, u, external);
-  const Eigen::VectorXd q4 = q0 + h * v3, v4 = v0 + h * a3;
-  const Eigen::VectorXd a4 = accelerations(s, q4, v4, u, external);
-  s.q = q0 + h / 6.0 * (v0 + 2.0 * v2 + 2.0 * v3 + v4);
-  s.qd = v0 + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
-  if (!s.q.allFinite() || !s.qd.allFinite()) {
-    throw std::runtime_error("SwitchedSystem::step: the state diverged");
-  }
-  return resolve(s, u, external);
+SwitchReport SwitchedSystem::step(SwitchedState& s, const VectorView& u, const VectorView& external,
+                                  double h) const {
+  checkState(s);
+  if (external.size() > 0) system_->checkSize(external, "external force");
+  return dispatch([&](const auto& kernel) { return kernel.step(s, u, external, h); });
 }
 
 double SwitchedSystem::velocityResidual(const SwitchedState& s) const {
-  const Eigen::MatrixXd a = activeRows(s.modes);
-  return a.rows() == 0 ? 0.0 : (a * s.qd).norm();
+  checkState(s);
+  double sum = 0.0;
+  for (Eigen::Index r = 0; r < permanent_.rows(); ++r) {
+    const double v = permanent_.row(r).dot(s.qd);
+    sum += v * v;
+  }
+  for (std::size_t i = 0; i < switched_.size(); ++i) {
+    if (!s.modes[i].engaged) continue;
+    const double v = switched_[i].row.dot(s.qd);
+    sum += v * v;
+  }
+  return std::sqrt(sum);
 }
 
 }  // namespace rapid::robots

@@ -19,7 +19,14 @@
 // right-hand side is smooth while integrating. No Zeno loop: within one `resolve` a constraint
 // released there is not re-engaged, so it ends after at most 2·K + 1 passes; a state sitting
 // exactly on a switching surface gets one deterministic mode (ties stay as they are).
+//
+// Speed (issue 15): `step`, `resolve` and the allocation-free `accelerations` work in
+// fixed-capacity types (M, the active rows, the factorisations and multipliers on the stack), in
+// fixed-size algebra for the platforms' sizes (4, 5 and 7 coordinates) and evaluate M and F once
+// per right-hand side; none touches the heap (tests/robots_alloc). `Evaluation::kGeneric` runs the
+// same algorithm in runtime-size types, the cross-check of the fixed-size path.
 
+#include <cstddef>
 #include <functional>
 #include <string>
 #include <vector>
@@ -29,6 +36,12 @@
 #include "robots/lagrangian.h"
 
 namespace rapid::robots {
+
+/// At most this many switched constraints per system (a mode word of `runClosedLoop` has 32 bits).
+inline constexpr std::size_t kMaxSwitched = 32;
+
+template <int N>
+class SwitchedKernel;
 
 /// Accelerations and multipliers of M q̈ + F = Q + Aᵀλ with A q̈ = b.
 struct ConstrainedMotion {
@@ -54,8 +67,9 @@ struct SwitchedConstraint {
   SwitchKind kind = SwitchKind::kBacklash;
   Eigen::RowVectorXd row;  ///< a (n entries): gap or relative position a·q, velocity a·q̇
   double limit = 0.0;      ///< backlash: δ (half the total gap 2δ); contact: a·q <= limit
-  /// Stiction: Coulomb level N(q) > 0 (the breakaway level too: no Stribeck effect).
-  std::function<double(const Eigen::VectorXd& q)> friction_level;
+  /// Stiction: Coulomb level N(q) > 0 (the breakaway level too: no Stribeck effect). Takes a view,
+  /// so a lambda declared with `const VectorView&` is called without a copy.
+  std::function<double(const VectorView& q)> friction_level;
 };
 
 /// Mode of one switched constraint.
@@ -80,56 +94,68 @@ struct SwitchReport {
 
 class SwitchedSystem {
  public:
+  /// kFixedSize: fixed-size algebra where the system has 4, 5 or 7 coordinates, fixed-capacity
+  /// runtime-size algebra otherwise. kGeneric: runtime-size algebra always (cross-checks).
+  enum class Evaluation { kFixedSize, kGeneric };
+
   /// `permanent` rows hold always (constant A q̇ = 0, e.g. no-slip); `extra`, if set, adds
   /// q-dependent acceleration constraints A(q, q̇) q̈ = b (Udwadia-Kalaba, eq. 2.61) whose A is also
   /// their velocity Jacobian. The system must outlive this object.
-  /// @throws std::invalid_argument on sizes or a stiction entry without a friction level.
+  /// @throws std::invalid_argument on sizes, more than kMaxSwitched switched constraints or a
+  /// stiction entry without a friction level.
   SwitchedSystem(const LagrangianSystem& system, Eigen::MatrixXd permanent,
-                 std::vector<SwitchedConstraint> switched, AccelerationConstraint extra = {});
+                 std::vector<SwitchedConstraint> switched, AccelerationConstraint extra = {},
+                 Evaluation evaluation = Evaluation::kFixedSize);
 
   [[nodiscard]] const LagrangianSystem& system() const { return *system_; }
   [[nodiscard]] const std::vector<SwitchedConstraint>& switched() const { return switched_; }
   [[nodiscard]] const Eigen::MatrixXd& permanent() const { return permanent_; }
+  [[nodiscard]] const AccelerationConstraint& extra() const { return extra_; }
+  [[nodiscard]] Evaluation evaluation() const { return evaluation_; }
 
   /// A state at rest in q with every contact/stiction engaged when `engage_all`.
   [[nodiscard]] SwitchedState restState(const Eigen::VectorXd& q, bool engage_all) const;
 
   /// q̈ in the state's current mode for duty u (saturated) and extra generalised forces
   /// `external` (n entries or empty). M and F are evaluated once.
-  [[nodiscard]] Eigen::VectorXd accelerations(const SwitchedState& s, const Eigen::VectorXd& q,
-                                              const Eigen::VectorXd& qd, const Eigen::VectorXd& u,
-                                              const Eigen::VectorXd& external) const;
+  [[nodiscard]] Eigen::VectorXd accelerations(const SwitchedState& s, const VectorView& q,
+                                              const VectorView& qd, const VectorView& u,
+                                              const VectorView& external) const;
+  /// The same into `qdd`, without a heap allocation.
+  void accelerations(const SwitchedState& s, const VectorView& q, const VectorView& qd,
+                     const VectorView& u, const VectorView& external, DofVector& qdd) const;
   /// Full motion (q̈ and the multipliers of the permanent, extra and engaged rows, in that order).
-  [[nodiscard]] ConstrainedMotion motion(const SwitchedState& s, const Eigen::VectorXd& q,
-                                         const Eigen::VectorXd& qd, const Eigen::VectorXd& u,
-                                         const Eigen::VectorXd& external) const;
+  [[nodiscard]] ConstrainedMotion motion(const SwitchedState& s, const VectorView& q,
+                                         const VectorView& qd, const VectorView& u,
+                                         const VectorView& external) const;
 
   /// Applies the switching rules at a step boundary (impacts and position resets included).
-  SwitchReport resolve(SwitchedState& s, const Eigen::VectorXd& u,
-                       const Eigen::VectorXd& external) const;
+  /// No heap allocation.
+  SwitchReport resolve(SwitchedState& s, const VectorView& u, const VectorView& external) const;
 
-  /// One classical RK4 step of length h with the mode frozen, then `resolve`.
-  SwitchReport step(SwitchedState& s, const Eigen::VectorXd& u, const Eigen::VectorXd& external,
+  /// One classical RK4 step of length h with the mode frozen, then `resolve`. No heap allocation.
+  SwitchReport step(SwitchedState& s, const VectorView& u, const VectorView& external,
                     double h) const;
 
   /// Residual of the permanent and engaged constant rows at velocity level, |A q̇|.
   [[nodiscard]] double velocityResidual(const SwitchedState& s) const;
 
  private:
-  /// Rows of the constant constraints active in `modes` (permanent first, then engaged).
-  [[nodiscard]] Eigen::MatrixXd activeRows(const std::vector<SwitchMode>& modes,
-                                           int skip = -1) const;
-  void stackExtra(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, Eigen::MatrixXd& a,
-                  Eigen::VectorXd& b) const;
-  [[nodiscard]] Eigen::VectorXd forces(const SwitchedState& s, const Eigen::VectorXd& q,
-                                       const Eigen::VectorXd& qd, const Eigen::VectorXd& u,
-                                       const Eigen::VectorXd& external,
-                                       const Eigen::VectorXd& bias) const;
+  template <int N>
+  friend class SwitchedKernel;
+  /// Calls f(kernel) with the kernel of this system's size (fixed for 4, 5, 7 coordinates).
+  template <class F>
+  decltype(auto) dispatch(F&& f) const;
+  void checkState(const SwitchedState& s) const;
 
   const LagrangianSystem* system_;
   Eigen::MatrixXd permanent_;
   std::vector<SwitchedConstraint> switched_;
   AccelerationConstraint extra_;
+  Evaluation evaluation_;
+  /// Projector onto the complement of the permanent rows' span, I − Pᵀ(PPᵀ)⁻¹P (identity without
+  /// permanent rows): a gap reset moves along the permanent constraints only.
+  DofMatrix permanent_complement_;
 };
 
 }  // namespace rapid::robots

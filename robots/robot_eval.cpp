@@ -306,8 +306,8 @@ EvalOutput evalSwitchbot7(const RobotParameterFile& params, const EvalInput& in)
   const Eigen::Vector2d res = model.constraintResidual(in.q);
   requireSmall(res(0), "the left-pulley ground contact (eq. 2.56 before differentiation)");
   requireSmall(res(1), "the left-pulley no-slip constraint (eq. 2.57)");
-  Eigen::MatrixXd a;
-  Eigen::VectorXd b;
+  DofMatrix a;
+  DofVector b;
   model.constraint().evaluate(in.q, in.qd, a, b);
   const Eigen::VectorXd rate = a * in.qd;
   requireSmall(rate(0), "the left-pulley ground contact's rate (A_y qd = 0)");

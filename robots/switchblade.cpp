@@ -254,7 +254,7 @@ SwitchbladePerchModel::SwitchbladePerchModel(SwitchbladeParameters p) : p_(std::
   treads.kind = SwitchKind::kStiction;
   treads.row = Eigen::RowVector4d(0, 1, -1, 0);  // A_2: φ̇ = α̇
   const double level = p_.mu_k * p_.totalMass() * p_.g * p_.r;
-  treads.friction_level = [level](const Eigen::VectorXd& q) {
+  treads.friction_level = [level](const VectorView& q) {
     return level / std::max(std::sin(q(2)), 0.05);  // eq. 2.33
   };
   SwitchedConstraint chassis;
@@ -262,7 +262,7 @@ SwitchbladePerchModel::SwitchbladePerchModel(SwitchbladeParameters p) : p_(std::
   chassis.kind = SwitchKind::kStiction;
   chassis.row = Eigen::RowVector4d(0, 0, 1, -1);  // A_3: α̇ = θ̇
   const double ct = p_.c_T;
-  chassis.friction_level = [ct](const Eigen::VectorXd&) { return ct; };
+  chassis.friction_level = [ct](const VectorView&) { return ct; };
   plant_ = std::make_unique<SwitchedSystem>(
       *system_, a1, std::vector<SwitchedConstraint>{std::move(treads), std::move(chassis)});
 }

@@ -188,8 +188,8 @@ Switchbot7Model::Switchbot7Model(SwitchbotParameters p, double stabilisation_rad
     system_->addMotor({motor(sigma, zeta), col, rel.transpose()});
   }
   const double w = stabilisation_rad_s;
-  constraint_.evaluate = [lk, lh, r, w](const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
-                                        Eigen::MatrixXd& a, Eigen::VectorXd& b) {
+  constraint_.evaluate = [lk, lh, r, w](const VectorView& q, const VectorView& qd, DofMatrix& a,
+                                        DofVector& b) {
     const double sar = std::sin(q(2)), sal = std::sin(q(3)), sgr = std::sin(q(4)),
                  sgl = std::sin(q(5));
     const double car = std::cos(q(2)), cal = std::cos(q(3)), cgr = std::cos(q(4)),

@@ -201,11 +201,10 @@ TEST(Lagrangian, UdwadiaKalabaMatchesNullSpaceProjectionForTheMip) {
   const MipModel model(eyeFlingParameters());
   const auto& red = model.reduced();
   const Eigen::MatrixXd a = red.constraint().constraintMatrix();
-  AccelerationConstraint uk{
-      [a](const Eigen::VectorXd&, const Eigen::VectorXd&, Eigen::MatrixXd& am, Eigen::VectorXd& b) {
-        am = a;
-        b = Eigen::VectorXd::Zero(a.rows());  // d/dt(A q̇) = A q̈ for constant A
-      }};
+  AccelerationConstraint uk{[a](const VectorView&, const VectorView&, DofMatrix& am, DofVector& b) {
+    am = a;
+    b = Eigen::VectorXd::Zero(a.rows());  // d/dt(A q̇) = A q̈ for constant A
+  }};
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> d(-1.0, 1.0);
   for (int i = 0; i < 10; ++i) {
@@ -232,11 +231,11 @@ TEST(Lagrangian, UdwadiaKalabaPendulumKeepsItsConstraint) {
     return std::vector<PlanarPose<S>>{{q(0), q(1), S(0.0)}};
   };
   const LagrangianSystem free_mass(2, {{"bob", 1.0, 0.0}}, geometry, 9.81);
-  const AccelerationConstraint circle{[](const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
-                                         Eigen::MatrixXd& a, Eigen::VectorXd& b) {
-    a = q.transpose();
-    b = Eigen::VectorXd::Constant(1, -qd.squaredNorm());
-  }};
+  const AccelerationConstraint circle{
+      [](const VectorView& q, const VectorView& qd, DofMatrix& a, DofVector& b) {
+        a = q.transpose();
+        b = Eigen::VectorXd::Constant(1, -qd.squaredNorm());
+      }};
   const LagrangianSystem pend = pendulum(1.0, l, 0.0);
   const double th0 = 1.0;
   Eigen::VectorXd x(4), y(2);

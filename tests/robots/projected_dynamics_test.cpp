@@ -49,8 +49,7 @@ TEST(ProjectedDynamics, QDependentBasisWithSdotNuEqualsUdwadiaKalaba) {
   const LagrangianSystem sys = cartDoublePendulum();
   const QDependentNullSpaceConstraint c = tipOnALine();
   AccelerationConstraint uk;
-  uk.evaluate = [](const Eigen::VectorXd& q, const Eigen::VectorXd& qd, Eigen::MatrixXd& a,
-                   Eigen::VectorXd& b) {
+  uk.evaluate = [](const VectorView& q, const VectorView& qd, DofMatrix& a, DofVector& b) {
     a.setZero(1, 3);
     a(0, 1) = kL1 * std::sin(q(1));
     a(0, 2) = kL2 * std::sin(q(2));
@@ -77,8 +76,8 @@ TEST(ProjectedDynamics, QDependentBasisWithSdotNuEqualsUdwadiaKalaba) {
         projectedAccelerations(m, rhs, s, Eigen::VectorXd::Zero(3)) + sdot_nu;
     literal_error = std::max(literal_error, (literal - truth).norm() / truth.norm());
     // The multipliers reproduce Aᵀλ = M q̈ − (Q − F).
-    Eigen::MatrixXd a;
-    Eigen::VectorXd b;
+    DofMatrix a;
+    DofVector b;
     uk.evaluate(q, qd, a, b);
     const Eigen::VectorXd lambda = constraintMultipliers(a, m, truth, rhs);
     EXPECT_LT((a.transpose() * lambda - (m * truth - rhs)).norm(), 1e-10);

@@ -49,8 +49,7 @@ TEST(SkySweeperEval, MatchesTheModelAndUdwadiaKalaba) {
   const LagrangianSystem engine = model.engineSystem();
   const ClampConfig c = parseClampConfig("PR");
   AccelerationConstraint uk;
-  uk.evaluate = [&](const Eigen::VectorXd& q, const Eigen::VectorXd& qd, Eigen::MatrixXd& a,
-                    Eigen::VectorXd& b) {
+  uk.evaluate = [&](const VectorView& q, const VectorView& qd, DofMatrix& a, DofVector& b) {
     a = model.constraintMatrix(c, q);
     b = -model.constraintRateTimesQd(c, q, qd);
   };

@@ -171,8 +171,7 @@ TEST(SkySweeper, ProjectionWithSdotNuEqualsUdwadiaKalaba) {
       const MotorCommand u{0.6, false};
       const SkySweeperDynamics dyn = model.dynamics(c, st.q, st.qd, u, false);
       AccelerationConstraint uk;
-      uk.evaluate = [&](const Eigen::VectorXd& q, const Eigen::VectorXd& qd, Eigen::MatrixXd& a,
-                        Eigen::VectorXd& b) {
+      uk.evaluate = [&](const VectorView& q, const VectorView& qd, DofMatrix& a, DofVector& b) {
         a = model.constraintMatrix(c, q);
         b = -model.constraintRateTimesQd(c, q, qd);
       };

@@ -73,8 +73,8 @@ TEST(Switchbot, SevenDofConstraintsAreTheLeftPulleysHeightAndSlipDifferentiated)
       q(j) = d(rng);
       qd(j) = d(rng);
     }
-    Eigen::MatrixXd a;
-    Eigen::VectorXd b;
+    DofMatrix a;
+    DofVector b;
     model.constraint().evaluate(q, qd, a, b);
     // c(q) = (left pulley height − r, −slip): its rate is A q̇ and its second derivative along
     // the motion is A q̈ − b; check both by central differences of c(q + s q̇).

@@ -5,11 +5,17 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
+#include <string>
 
 #include "robots/backlash.h"
 #include "robots/mip.h"
+#include "robots/robot_eval.h"
+#include "robots/switchblade.h"
+#include "robots/switchbot.h"
+#include "robots/switched_sim.h"
 
 namespace rapid::robots {
 namespace {
@@ -116,7 +122,7 @@ struct Stuck {
     c.name = "rotor on frame";
     c.kind = SwitchKind::kStiction;
     c.row = Eigen::RowVectorXd::Ones(1);
-    c.friction_level = [](const Eigen::VectorXd&) { return 1.0; };
+    c.friction_level = [](const VectorView&) { return 1.0; };
     return c;
   }
   SwitchedSystem plant{sys, {}, {stiction()}};
@@ -193,6 +199,89 @@ TEST(Switched, ConstrainedMotionMatchesNullSpaceProjectionAndBalancesForces) {
     EXPECT_LT((m * cm.qdd - rhs - a.transpose() * cm.lambda).norm(), 1e-10);  // eq. 2.15
     EXPECT_LT((a * cm.qdd).norm(), 1e-12);
   }
+}
+
+// The fixed-size path (compiled M and F of Dof<N>, fixed-size switched algebra) against the
+// generic one (runtime-size M and F pass, runtime-size algebra) on the same closed loop: the same
+// algorithm, so the runs agree to rounding and switch modes at the same steps (issue 15).
+std::string robotParams(const char* name) {
+  return std::string(RAPID_SOURCE_DIR) + "/robots/params/" + name;
+}
+
+void expectGenericAgrees(const SwitchedSystem& plant, const SwitchedState& s0,
+                         const ControlLaw& law, double duration_s, const char* what,
+                         bool expect_switching) {
+  ASSERT_TRUE(plant.system().compiled()) << what;
+  const LagrangianSystem generic_system = plant.system().genericEvaluation();
+  ASSERT_FALSE(generic_system.compiled());
+  const SwitchedSystem generic(generic_system, plant.permanent(), plant.switched(), plant.extra(),
+                               SwitchedSystem::Evaluation::kGeneric);
+  ClosedLoopOptions o;
+  o.duration_s = duration_s;
+  const ClosedLoopResult fast = runClosedLoop(plant, s0, law, o);
+  const ClosedLoopResult slow = runClosedLoop(generic, s0, law, o);
+  ASSERT_EQ(fast.samples.size(), slow.samples.size()) << what;
+  EXPECT_EQ(fast.mode_changes, slow.mode_changes) << what;
+  if (expect_switching) {
+    EXPECT_GT(fast.mode_changes, 0) << what;
+  }
+  double dq = 0.0, dqd = 0.0;
+  for (std::size_t k = 0; k < fast.samples.size(); ++k) {
+    EXPECT_EQ(fast.samples[k].modes, slow.samples[k].modes) << what << " at " << k;
+    dq = std::max(dq, (fast.samples[k].q - slow.samples[k].q).cwiseAbs().maxCoeff());
+    dqd = std::max(dqd, (fast.samples[k].qd - slow.samples[k].qd).cwiseAbs().maxCoeff());
+  }
+  EXPECT_LT(dq, 1e-9) << what;
+  EXPECT_LT(dqd, 1e-8) << what;
+  EXPECT_TRUE(fast.samples.back().q.allFinite()) << what;
+}
+
+/// A duty varying on every motor (open loop), reversing so that gaps and stiction switch.
+ControlLaw wavingDuty(int inputs, double amplitude) {
+  return [inputs, amplitude](double t, const Measurement&, Eigen::VectorXd&) {
+    Eigen::VectorXd u(inputs);
+    for (int k = 0; k < inputs; ++k) u(k) = amplitude * std::sin(3.0 * t + k);
+    return u;
+  };
+}
+
+TEST(Switched, FixedSizePathAgreesWithTheGenericOne) {
+  constexpr double kPi = 3.14159265358979323846;
+  // Switchblade uprighting (Fig. 3.1): the V-balance LQR lifts the tread off the ground.
+  const SwitchbladeBalanceModel v(
+      switchbladeVParametersFrom(readRobotParameterFile(robotParams("switchblade-v.json"))),
+      BalanceMode::kV);
+  const GainPoint g = designVBalance(v).points.front();
+  const ControlLaw balance = [g](double, const Measurement& m, Eigen::VectorXd&) {
+    Eigen::VectorXd x(6);
+    x << m.q.tail<3>() - g.qr, m.qd.tail<3>();
+    return Eigen::VectorXd(g.k * x + g.u);
+  };
+  expectGenericAgrees(v.plant(),
+                      v.plant().restState(v.fullPositions({0.0, kPi / 2, -15.0 * kPi / 180}), true),
+                      balance, 3.0, "Switchblade upright", true);
+  // Perching: the two stiction pairs stick and slip under a reversing duty.
+  const SwitchbladePerchModel perch(switchbladePerchParametersFrom(
+      readRobotParameterFile(robotParams("switchblade-perch.json"))));
+  expectGenericAgrees(perch.plant(),
+                      perch.plant().restState(perch.fullPositions({0.3, 2.6, 1.4}), true),
+                      wavingDuty(2, 0.5), 0.5, "Switchblade perching", true);
+  // Switchbot kneeling (knee contact) and with both legs (Udwadia-Kalaba loop constraint).
+  const SwitchbotParameters bot =
+      switchbotParametersFrom(readRobotParameterFile(robotParams("switchbot.json")));
+  const Switchbot4Model four(bot);
+  expectGenericAgrees(four.plant(),
+                      four.plant().restState(
+                          four.fullPositions(Eigen::Vector4d(0.0, kPi / 2, -1.0, -kPi / 2)), true),
+                      wavingDuty(3, 0.6), 1.0, "Switchbot 4-DOF", true);
+  const Switchbot7Model seven(bot);
+  expectGenericAgrees(seven.plant(), seven.plant().restState(Eigen::VectorXd::Zero(7), false),
+                      wavingDuty(6, 0.3), 0.5, "Switchbot 7-DOF", false);
+  // The MIP with a 1 degree backlash (section 2.6): the gap closes and opens.
+  const MipModel mip(eyeFlingParameters());
+  const SwitchedSystem backlash = mipBacklashPlant(mip, kPi / 180.0);
+  expectGenericAgrees(backlash, backlash.restState(Eigen::Vector4d(0.0, 0.0, 0.0, 0.02), true),
+                      wavingDuty(1, 0.5), 0.5, "MIP backlash", true);
 }
 
 }  // namespace
