@@ -244,36 +244,60 @@ SkySweeperModel::SkySweeperModel(SkySweeperParameters parameters) : p_(std::move
   p_.validate();
 }
 
-SkyMat SkySweeperModel::massMatrix(const SkyVec& q) const {
-  const double m = p_.link_mass_kg, l = p_.half_length_m, j = p_.link_inertia_kgm2;
-  const double st = std::sin(q(2)), ct = std::cos(q(2)), sa = std::sin(q(4)), ca = std::cos(q(4));
+namespace {
+
+/// sin and cos of θ and α, shared by M and F.
+struct LinkTrig {
+  double st, ct, sa, ca;
+  explicit LinkTrig(const SkyVec& q)
+      : st(std::sin(q(2))), ct(std::cos(q(2))), sa(std::sin(q(4))), ca(std::cos(q(4))) {}
+};
+
+SkyMat massFrom(const SkySweeperParameters& p, const SkyVec& q, const LinkTrig& t) {
+  const double m = p.link_mass_kg, l = p.half_length_m, j = p.link_inertia_kgm2;
   SkyMat mm = SkyMat::Zero();  // eq. 2.62
   mm(0, 0) = mm(1, 1) = 2.0 * m;
-  mm(0, 2) = mm(2, 0) = 3.0 * m * l * ct;
-  mm(0, 4) = mm(4, 0) = m * l * ca;
-  mm(1, 2) = mm(2, 1) = 3.0 * m * l * st;
-  mm(1, 4) = mm(4, 1) = m * l * sa;
+  mm(0, 2) = mm(2, 0) = 3.0 * m * l * t.ct;
+  mm(0, 4) = mm(4, 0) = m * l * t.ca;
+  mm(1, 2) = mm(2, 1) = 3.0 * m * l * t.st;
+  mm(1, 4) = mm(4, 1) = m * l * t.sa;
   mm(2, 2) = 5.0 * m * l * l + j;
   mm(2, 4) = mm(4, 2) = 2.0 * m * l * l * std::cos(q(4) - q(2));
-  mm(3, 3) = p_.shaft_inertia_kgm2;
+  mm(3, 3) = p.shaft_inertia_kgm2;
   mm(4, 4) = m * l * l + j;
   return mm;
 }
 
-SkyVec SkySweeperModel::biasForces(const SkyVec& q, const SkyVec& qd) const {
-  const double m = p_.link_mass_kg, l = p_.half_length_m, g = p_.gravity_mps2;
-  const double k = p_.spring_nm_per_rad;
-  const double st = std::sin(q(2)), ct = std::cos(q(2)), sa = std::sin(q(4)), ca = std::cos(q(4));
+SkyVec biasFrom(const SkySweeperParameters& p, const SkyVec& q, const SkyVec& qd,
+                const LinkTrig& t) {
+  const double m = p.link_mass_kg, l = p.half_length_m, g = p.gravity_mps2;
+  const double k = p.spring_nm_per_rad;
   const double s_at = std::sin(q(4) - q(2));
   const double td2 = qd(2) * qd(2), ad2 = qd(4) * qd(4);
   const double spring = k * (q(4) - q(3));
   SkyVec f;  // eq. 2.62
-  f(0) = -m * l * (3.0 * td2 * st + ad2 * sa);
-  f(1) = m * (l * (3.0 * td2 * ct + ad2 * ca) + 2.0 * g);
-  f(2) = m * l * (3.0 * g * st - 2.0 * l * ad2 * s_at);
+  f(0) = -m * l * (3.0 * td2 * t.st + ad2 * t.sa);
+  f(1) = m * (l * (3.0 * td2 * t.ct + ad2 * t.ca) + 2.0 * g);
+  f(2) = m * l * (3.0 * g * t.st - 2.0 * l * ad2 * s_at);
   f(3) = -spring;
-  f(4) = m * l * (2.0 * l * td2 * s_at + g * sa) + spring;
+  f(4) = m * l * (2.0 * l * td2 * s_at + g * t.sa) + spring;
   return f;
+}
+
+}  // namespace
+
+SkyMat SkySweeperModel::massMatrix(const SkyVec& q) const {
+  return massFrom(p_, q, LinkTrig(q));
+}
+
+SkyVec SkySweeperModel::biasForces(const SkyVec& q, const SkyVec& qd) const {
+  return biasFrom(p_, q, qd, LinkTrig(q));
+}
+
+void SkySweeperModel::massAndBias(const SkyVec& q, const SkyVec& qd, SkyMat& m, SkyVec& f) const {
+  const LinkTrig t(q);
+  m = massFrom(p_, q, t);
+  f = biasFrom(p_, q, qd, t);
 }
 
 SkyVec SkySweeperModel::inputMatrix() {
@@ -409,10 +433,23 @@ SkySweeperDynamics SkySweeperModel::dynamics(ClampConfig c, const SkyVec& q, con
                                              const MotorCommand& command,
                                              bool with_rolling_resistance,
                                              bool with_sdot_nu) const {
+  return solve(c, q, qd, command, with_rolling_resistance, with_sdot_nu, true);
+}
+
+SkyVec SkySweeperModel::accelerations(ClampConfig c, const SkyVec& q, const SkyVec& qd,
+                                      const MotorCommand& command) const {
+  return solve(c, q, qd, command, true, true, false).qdd;
+}
+
+SkySweeperDynamics SkySweeperModel::solve(ClampConfig c, const SkyVec& q, const SkyVec& qd,
+                                          const MotorCommand& command, bool with_rolling_resistance,
+                                          bool with_sdot_nu, bool multipliers) const {
   SkySweeperDynamics d;
-  const SkyMat m = massMatrix(q);  // M and F once per call
+  SkyMat m;
+  SkyVec bias;
+  massAndBias(q, qd, m, bias);  // M and F once per call
   d.motor_torque_nm = motorTorque(command, qd);
-  SkyVec rhs = inputMatrix() * d.motor_torque_nm - biasForces(q, qd);
+  SkyVec rhs = inputMatrix() * d.motor_torque_nm - bias;
   SkyBasis s, sdot;
   nullSpaceBasisAndRate(c, q, qd, s, sdot);
   const SkyVec sdot_nu = sdot * (s.transpose() * qd);
@@ -420,13 +457,16 @@ SkySweeperDynamics SkySweeperModel::dynamics(ClampConfig c, const SkyVec& q, con
   const SkyVec in_nudot = with_sdot_nu ? sdot_nu : SkyVec::Zero();
   d.qdd = projectedAccelerations(m, rhs, s, in_nudot);
   if (!with_sdot_nu) d.qdd += sdot_nu;
+  const ConstraintLayout layout = constraintLayout(c);
+  const bool rolling = with_rolling_resistance && p_.rolling_resistance > 0.0 &&
+                       (c.clamp1 == ClampState::kRolling || c.clamp2 == ClampState::kRolling);
+  if (!multipliers && !rolling) return d;
   const SkyRows a = constraintMatrix(c, q);
   d.lambda = constraintMultipliers(a, m, d.qdd, rhs);
 
-  if (with_rolling_resistance && p_.rolling_resistance > 0.0) {
+  if (rolling) {
     // A rolling clamp resists with c_rr·|N|·sgn(v), N its normal (vertical) constraint force.
     // N is taken from the frictionless solution: the error is O(c_rr²) relative.
-    const ConstraintLayout layout = constraintLayout(c);
     SkyVec extra = SkyVec::Zero();
     for (int i = 0; i < layout.count; ++i) {
       const ConstraintRow& row = layout.rows[static_cast<std::size_t>(i)];
@@ -442,7 +482,7 @@ SkySweeperDynamics SkySweeperModel::dynamics(ClampConfig c, const SkyVec& q, con
       rhs += extra;
       d.qdd = projectedAccelerations(m, rhs, s, in_nudot);
       if (!with_sdot_nu) d.qdd += sdot_nu;
-      d.lambda = constraintMultipliers(a, m, d.qdd, rhs);
+      if (multipliers) d.lambda = constraintMultipliers(a, m, d.qdd, rhs);
     }
   }
   return d;

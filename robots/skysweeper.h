@@ -119,6 +119,8 @@ class SkySweeperModel {
   [[nodiscard]] SkyMat massMatrix(const SkyVec& q) const;
   /// F(q, q̇) of eq. 2.62 (velocity products, gravity and the spring).
   [[nodiscard]] SkyVec biasForces(const SkyVec& q, const SkyVec& qd) const;
+  /// M and F together, the sines and cosines of θ and α evaluated once (the same values).
+  void massAndBias(const SkyVec& q, const SkyVec& qd, SkyMat& m, SkyVec& f) const;
   /// B of eq. 2.62.
   [[nodiscard]] static SkyVec inputMatrix();
   /// τ of eq. 2.66 at relative speed ω = γ̇ − θ̇ (0 when coasting).
@@ -167,6 +169,11 @@ class SkySweeperModel {
                                             const MotorCommand& command,
                                             bool with_rolling_resistance = true,
                                             bool with_sdot_nu = true) const;
+  /// q̈ of `dynamics` (rolling resistance and Ṡν included), the same numbers, without the final
+  /// multipliers: λ is solved for only where a rolling clamp needs its normal force. The
+  /// simulation's right-hand side.
+  [[nodiscard]] SkyVec accelerations(ClampConfig c, const SkyVec& q, const SkyVec& qd,
+                                     const MotorCommand& command) const;
 
   /// Eq. 2.68: the reaction force along the holding link when one clamp holds and the other is
   /// open (mirrored for clamp 2 holding), as printed. Returns 0 for other configurations.
@@ -177,6 +184,11 @@ class SkySweeperModel {
   [[nodiscard]] LagrangianSystem engineSystem() const;
 
  private:
+  /// `dynamics`; with `multipliers` false, λ only as far as the rolling resistance needs it.
+  [[nodiscard]] SkySweeperDynamics solve(ClampConfig c, const SkyVec& q, const SkyVec& qd,
+                                         const MotorCommand& command, bool with_rolling_resistance,
+                                         bool with_sdot_nu, bool multipliers) const;
+
   SkySweeperParameters p_;
 };
 

@@ -258,7 +258,7 @@ void Simulation::integrate(const MotorCommand& motor) {
   const ClampConfig c = config();
   const int n = std::max(1, static_cast<int>(std::lround(o_.control_period_s / o_.rk4_step_s)));
   const double dt = o_.control_period_s / n;
-  auto f = [&](const SkyVec& q, const SkyVec& qd) { return model_.dynamics(c, q, qd, motor).qdd; };
+  auto f = [&](const SkyVec& q, const SkyVec& qd) { return model_.accelerations(c, q, qd, motor); };
   auto power = [&](const SkyVec& qd) { return model_.electricalPower(motor, qd); };
   auto work_rate = [&](const SkyVec& qd) {
     return model_.motorTorque(motor, qd) * (qd(3) - qd(2));
