@@ -7,14 +7,22 @@ set(bench_programs
   identify_bench
   mip_sim_run
   robots_bench
+  robots_traj_dump
   session_timing_bench
   trial_read_bench
 )
 list(TRANSFORM bench_programs APPEND .cpp OUTPUT_VARIABLE bench_sources)
 rapid_check_listed("benchmark programs" ${CMAKE_CURRENT_SOURCE_DIR} "*.cpp" ${bench_sources})
+# The robots programs need the robots library only (no Qt: quick to build for a before/after
+# comparison of an engine change, docs/benchmarks.md).
+set(robots_only_programs robots_bench robots_traj_dump)
 foreach(name ${bench_programs})
   add_executable(${name} ${name}.cpp)
-  target_link_libraries(${name} PRIVATE rapid_app benchmark::benchmark)
+  if(name IN_LIST robots_only_programs)
+    target_link_libraries(${name} PRIVATE rapid_robots benchmark::benchmark)
+  else()
+    target_link_libraries(${name} PRIVATE rapid_app benchmark::benchmark)
+  endif()
   target_compile_definitions(${name} PRIVATE RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   rapid_target_defaults(${name})
 endforeach()

@@ -10,14 +10,21 @@
 #include <cstdlib>
 #include <new>
 #include <string>
+#include <vector>
 
 #include <Eigen/Dense>
 
+#include "robots/backlash.h"
 #include "robots/lagrangian.h"
+#include "robots/lagrangian_switched.h"
 #include "robots/mip.h"
 #include "robots/mip_sim.h"
+#include "robots/projected_dynamics.h"
 #include "robots/robot_eval.h"
+#include "robots/skysweeper.h"
+#include "robots/switchblade.h"
 #include "robots/switchbot.h"
+#include "robots/switched_sim.h"
 
 namespace {
 std::atomic<long> g_allocations{0};
@@ -153,6 +160,123 @@ TEST(NoHeap, EngineMassAndBiasCompiledAndRuntimeSized) {
     EXPECT_EQ(count, 0) << n << " coordinates";
     EXPECT_TRUE(std::isfinite(trace));
   }
+}
+
+std::string params(const char* name) {
+  return std::string(RAPID_SOURCE_DIR) + "/robots/params/" + name;
+}
+
+/// Steps `plant` from `s` for 300 steps of 1 ms under a duty varying on every motor, then checks
+/// that neither the steps (RK4 and resolve) nor the allocation-free accelerations touched the heap.
+void expectStepsWithoutHeap(const SwitchedSystem& plant, SwitchedState s, const char* what,
+                            bool expect_switching) {
+  const int nu = plant.system().inputCount();
+  Eigen::VectorXd u = Eigen::VectorXd::Zero(nu);
+  const Eigen::VectorXd none(0);
+  DofVector qdd;
+  long mode_changes = 0;
+  double sum = 0.0;
+  const long count = allocationsOf([&] {
+    for (int i = 0; i < 300; ++i) {
+      for (int k = 0; k < nu; ++k) u(k) = 0.6 * std::sin(0.05 * i + k);
+      mode_changes += plant.step(s, u, none, 0.001).mode_changes;
+      plant.accelerations(s, s.q, s.qd, u, none, qdd);
+      sum += qdd.sum() + plant.velocityResidual(s);
+    }
+  });
+  EXPECT_EQ(count, 0) << what;
+  EXPECT_TRUE(std::isfinite(sum)) << what;
+  if (expect_switching) {
+    EXPECT_GT(mode_changes, 0) << what;
+  }
+}
+
+TEST(NoHeap, SwitchedPlatformsStepAllocatesNothing) {
+  // Every switched platform's plant, each kind of switching exercised: Switchblade V (tread
+  // contact), C (no-slip only), perching (two stiction pairs), Switchbot 4-DOF (knee contact) and
+  // 7-DOF (Udwadia-Kalaba loop constraint), the MIP with backlash.
+  constexpr double kPi = 3.14159265358979323846;
+  const SwitchbladeBalanceModel v(
+      switchbladeVParametersFrom(readRobotParameterFile(params("switchblade-v.json"))),
+      BalanceMode::kV);
+  expectStepsWithoutHeap(v.plant(),
+                         v.plant().restState(v.fullPositions({0.0, kPi / 2, -0.26}), true),
+                         "Switchblade V", true);
+  const SwitchbladeBalanceModel c(
+      switchbladeCParametersFrom(readRobotParameterFile(params("switchblade-c.json"))),
+      BalanceMode::kC);
+  expectStepsWithoutHeap(c.plant(), c.plant().restState(c.fullPositions({0.0, 0.1, 0.2}), false),
+                         "Switchblade C", false);
+  const SwitchbladePerchModel perch(
+      switchbladePerchParametersFrom(readRobotParameterFile(params("switchblade-perch.json"))));
+  expectStepsWithoutHeap(perch.plant(),
+                         perch.plant().restState(perch.fullPositions({0.3, 2.6, 1.4}), true),
+                         "Switchblade perching", true);
+  const SwitchbotParameters bot =
+      switchbotParametersFrom(readRobotParameterFile(params("switchbot.json")));
+  const Switchbot4Model four(bot);
+  expectStepsWithoutHeap(
+      four.plant(),
+      four.plant().restState(four.fullPositions(Eigen::Vector4d(0.0, kPi / 2, -1.0, -kPi / 2)),
+                             true),
+      "Switchbot 4-DOF", true);
+  const Switchbot7Model seven(bot);
+  expectStepsWithoutHeap(seven.plant(), seven.plant().restState(Eigen::VectorXd::Zero(7), false),
+                         "Switchbot 7-DOF", false);
+  const MipModel mip(eyeFlingParameters());
+  const SwitchedSystem backlash = mipBacklashPlant(mip, kPi / 180.0);
+  expectStepsWithoutHeap(backlash, backlash.restState(Eigen::Vector4d(0.0, 0.0, 0.0, 0.05), true),
+                         "MIP with backlash", true);
+}
+
+TEST(NoHeap, SwitchedClosedLoopAllocatesNothingPerIntegratorStep) {
+  // The loop allocates per control period (the law's duty, the recorded sample), never per RK4
+  // step: four times the steps per period, the same count.
+  const SwitchbladeBalanceModel v(
+      switchbladeVParametersFrom(readRobotParameterFile(params("switchblade-v.json"))),
+      BalanceMode::kV);
+  const ScheduledController design = designVBalance(v);
+  const GainPoint g = design.points.front();
+  const ControlLaw law = [&g](double, const Measurement& m, Eigen::VectorXd&) {
+    Eigen::VectorXd x(6);
+    x << m.q.tail<3>() - g.qr, m.qd.tail<3>();
+    return Eigen::VectorXd(g.k * x + g.u);
+  };
+  const SwitchedState s0 =
+      v.plant().restState(v.fullPositions({0.0, 3.14159265358979323846 / 2, -0.26}), true);
+  auto allocations = [&](int substeps) {
+    ClosedLoopOptions o;
+    o.duration_s = 1.0;
+    o.substeps = substeps;
+    return allocationsOf([&] { EXPECT_GT(runClosedLoop(v.plant(), s0, law, o).mode_changes, 0); });
+  };
+  (void)allocations(10);  // first-use allocations (e.g. the duty's static storage) out of the way
+  EXPECT_EQ(allocations(40), allocations(10));
+}
+
+TEST(NoHeap, SkySweeperRightHandSideAndProjections) {
+  // Every clamp configuration: the dynamics with multipliers, the simulation's accelerations, the
+  // basis and the drift projection of each control period.
+  const SkySweeperModel model(skySweeperPrototype());
+  SkyVec q;
+  q << 0.0, 0.0, 0.9, 2.1, 3.14159265358979323846 - 0.9;
+  double sum = 0.0;
+  for (const ClampConfig c : allClampConfigs()) {
+    const long count = allocationsOf([&] {
+      for (int i = 0; i < 50; ++i) {
+        q(3) = 2.1 + 0.01 * i;
+        const SkyBasis s = model.nullSpaceBasis(c, q);
+        const SkyVec qd =
+            s * Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 5, 1>::LinSpaced(s.cols(), 0.2, 1.0);
+        const SkySweeperDynamics d = model.dynamics(c, q, qd, {0.4, false});
+        const SkyVec a = model.accelerations(c, q, qd, {0.4, false});
+        const SkyVec v = inelasticSwitchVelocity(model.massMatrix(q), s, qd, 0.85);
+        sum += d.qdd.sum() + d.lambda.sum() + a.sum() + v.sum();
+      }
+    });
+    EXPECT_EQ(count, 0) << clampConfigName(c);
+  }
+  EXPECT_TRUE(std::isfinite(sum));
 }
 
 }  // namespace

@@ -1,0 +1,120 @@
+// Writes the trajectory of every switched-platform scenario and SkySweeper maneuver at full
+// precision (%.17g), one CSV per run, so two builds (before and after an engine change) can be
+// compared sample by sample: tests/bench/compare_trajectories.py (docs/benchmarks.md, issue 15).
+// Usage: robots_traj_dump OUTDIR
+#include <cstdio>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "robots/backlash.h"
+#include "robots/mip.h"
+#include "robots/robot_eval.h"
+#include "robots/skysweeper_sim.h"
+#include "robots/switchblade_sim.h"
+#include "robots/switchbot_sim.h"
+
+namespace {
+
+using namespace rapid::robots;
+
+std::string params(const char* name) {
+  return std::string(RAPID_SOURCE_DIR) + "/robots/params/" + name;
+}
+
+/// One row per sample: t, then q and q̇.
+bool write(const std::string& path, const std::vector<double>& t,
+           const std::vector<Eigen::VectorXd>& q, const std::vector<Eigen::VectorXd>& qd) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (f == nullptr) {
+    std::fprintf(stderr, "robots_traj_dump: cannot write %s\n", path.c_str());
+    return false;
+  }
+  for (std::size_t k = 0; k < t.size(); ++k) {
+    std::fprintf(f, "%.17g", t[k]);
+    for (Eigen::Index i = 0; i < q[k].size(); ++i) std::fprintf(f, ",%.17g", q[k](i));
+    for (Eigen::Index i = 0; i < qd[k].size(); ++i) std::fprintf(f, ",%.17g", qd[k](i));
+    std::fprintf(f, "\n");
+  }
+  return std::fclose(f) == 0;
+}
+
+bool writeRun(const std::string& path, const ClosedLoopResult& run) {
+  std::vector<double> t;
+  std::vector<Eigen::VectorXd> q, qd;
+  for (const auto& s : run.samples) {
+    t.push_back(s.t_s);
+    q.push_back(s.q);
+    qd.push_back(s.qd);
+  }
+  return write(path, t, q, qd);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    std::fprintf(stderr, "usage: robots_traj_dump OUTDIR\n");
+    return 2;
+  }
+  const std::string out = argv[1];
+  bool ok = true;
+  const auto v = switchbladeVParametersFrom(readRobotParameterFile(params("switchblade-v.json")));
+  const auto c = switchbladeCParametersFrom(readRobotParameterFile(params("switchblade-c.json")));
+  const auto p =
+      switchbladePerchParametersFrom(readRobotParameterFile(params("switchblade-perch.json")));
+  for (const auto scenario : {SwitchbladeScenario::kUpright, SwitchbladeScenario::kCRotate,
+                              SwitchbladeScenario::kPerchHold, SwitchbladeScenario::kPerchClimb}) {
+    for (const bool ideal : {true, false}) {
+      SwitchbladeSimOptions o;
+      o.scenario = scenario;
+      o.ideal_sensors = ideal;
+      ok = writeRun(out + "/switchblade-" + scenarioName(scenario) +
+                        (ideal ? "-ideal" : "-sensors") + ".csv",
+                    simulateSwitchblade(v, c, p, o).run) &&
+           ok;
+    }
+  }
+  const auto bot = switchbotParametersFrom(readRobotParameterFile(params("switchbot.json")));
+  for (const auto scenario : {SwitchbotScenario::kStand, SwitchbotScenario::kMoonwalk}) {
+    for (const bool sensors : {false, true}) {
+      SwitchbotSimOptions o;
+      o.scenario = scenario;
+      o.sensors = sensors;
+      ok = writeRun(out + "/switchbot-" + scenarioName(scenario) +
+                        (sensors ? "-sensors" : "-ideal") + ".csv",
+                    simulateSwitchbot(bot, o).run) &&
+           ok;
+    }
+  }
+  {
+    const MipModel model(eyeFlingParameters());
+    const MipController ctl = designMipController(model);
+    MipBacklashOptions o;
+    o.half_gap_rad = 3.14159265358979323846 / 180.0;
+    ok = writeRun(out + "/mip-backlash-1deg.csv", simulateMipBacklash(model, ctl, o).run) && ok;
+  }
+  const SkySweeperModel sky(skySweeperPrototype());
+  const std::pair<SkyManeuver, const char*> maneuvers[] = {
+      {SkyManeuver::kInchworm, "inchworm"},
+      {SkyManeuver::kSwingAndRoll, "swing-roll"},
+      {SkyManeuver::kSwingUp, "swing-up"},
+      {SkyManeuver::kBackflip, "backflip"}};
+  for (const auto& [maneuver, name] : maneuvers) {
+    SkySimOptions o;
+    o.maneuver = maneuver;
+    o.cycles = maneuver == SkyManeuver::kInchworm ? 3 : 1;
+    const SkySimResult r = simulateSkySweeper(sky, o);
+    std::vector<double> t;
+    std::vector<Eigen::VectorXd> q, qd;
+    for (const auto& s : r.samples) {
+      t.push_back(s.t_s);
+      q.push_back(s.q);
+      qd.push_back(s.qd);
+    }
+    ok = write(out + "/skysweeper-" + name + ".csv", t, q, qd) && ok;
+  }
+  return ok ? 0 : 1;
+}
