@@ -3,9 +3,8 @@
 // compared sample by sample: tests/bench/compare_trajectories.py (docs/benchmarks.md, issue 15).
 // Usage: robots_traj_dump OUTDIR
 #include <cstdio>
-#include <functional>
 #include <string>
-#include <vector>
+#include <utility>
 
 #include <Eigen/Dense>
 
@@ -24,32 +23,22 @@ std::string params(const char* name) {
   return std::string(RAPID_SOURCE_DIR) + "/robots/params/" + name;
 }
 
-/// One row per sample: t, then q and q̇.
-bool write(const std::string& path, const std::vector<double>& t,
-           const std::vector<Eigen::VectorXd>& q, const std::vector<Eigen::VectorXd>& qd) {
+/// One row per sample: t, then q and q̇ (any sample type with t_s, q, qd: the switched loop's and
+/// SkySweeper's).
+template <class Samples>
+bool write(const std::string& path, const Samples& samples) {
   std::FILE* f = std::fopen(path.c_str(), "w");
   if (f == nullptr) {
     std::fprintf(stderr, "robots_traj_dump: cannot write %s\n", path.c_str());
     return false;
   }
-  for (std::size_t k = 0; k < t.size(); ++k) {
-    std::fprintf(f, "%.17g", t[k]);
-    for (Eigen::Index i = 0; i < q[k].size(); ++i) std::fprintf(f, ",%.17g", q[k](i));
-    for (Eigen::Index i = 0; i < qd[k].size(); ++i) std::fprintf(f, ",%.17g", qd[k](i));
+  for (const auto& s : samples) {
+    std::fprintf(f, "%.17g", s.t_s);
+    for (Eigen::Index i = 0; i < s.q.size(); ++i) std::fprintf(f, ",%.17g", s.q(i));
+    for (Eigen::Index i = 0; i < s.qd.size(); ++i) std::fprintf(f, ",%.17g", s.qd(i));
     std::fprintf(f, "\n");
   }
   return std::fclose(f) == 0;
-}
-
-bool writeRun(const std::string& path, const ClosedLoopResult& run) {
-  std::vector<double> t;
-  std::vector<Eigen::VectorXd> q, qd;
-  for (const auto& s : run.samples) {
-    t.push_back(s.t_s);
-    q.push_back(s.q);
-    qd.push_back(s.qd);
-  }
-  return write(path, t, q, qd);
 }
 
 }  // namespace
@@ -71,9 +60,9 @@ int main(int argc, char** argv) {
       SwitchbladeSimOptions o;
       o.scenario = scenario;
       o.ideal_sensors = ideal;
-      ok = writeRun(out + "/switchblade-" + scenarioName(scenario) +
-                        (ideal ? "-ideal" : "-sensors") + ".csv",
-                    simulateSwitchblade(v, c, p, o).run) &&
+      ok = write(out + "/switchblade-" + scenarioName(scenario) + (ideal ? "-ideal" : "-sensors") +
+                     ".csv",
+                 simulateSwitchblade(v, c, p, o).run.samples) &&
            ok;
     }
   }
@@ -83,9 +72,9 @@ int main(int argc, char** argv) {
       SwitchbotSimOptions o;
       o.scenario = scenario;
       o.sensors = sensors;
-      ok = writeRun(out + "/switchbot-" + scenarioName(scenario) +
-                        (sensors ? "-sensors" : "-ideal") + ".csv",
-                    simulateSwitchbot(bot, o).run) &&
+      ok = write(out + "/switchbot-" + scenarioName(scenario) + (sensors ? "-sensors" : "-ideal") +
+                     ".csv",
+                 simulateSwitchbot(bot, o).run.samples) &&
            ok;
     }
   }
@@ -94,7 +83,8 @@ int main(int argc, char** argv) {
     const MipController ctl = designMipController(model);
     MipBacklashOptions o;
     o.half_gap_rad = 3.14159265358979323846 / 180.0;
-    ok = writeRun(out + "/mip-backlash-1deg.csv", simulateMipBacklash(model, ctl, o).run) && ok;
+    ok =
+        write(out + "/mip-backlash-1deg.csv", simulateMipBacklash(model, ctl, o).run.samples) && ok;
   }
   const SkySweeperModel sky(skySweeperPrototype());
   const std::pair<SkyManeuver, const char*> maneuvers[] = {
@@ -106,15 +96,7 @@ int main(int argc, char** argv) {
     SkySimOptions o;
     o.maneuver = maneuver;
     o.cycles = maneuver == SkyManeuver::kInchworm ? 3 : 1;
-    const SkySimResult r = simulateSkySweeper(sky, o);
-    std::vector<double> t;
-    std::vector<Eigen::VectorXd> q, qd;
-    for (const auto& s : r.samples) {
-      t.push_back(s.t_s);
-      q.push_back(s.q);
-      qd.push_back(s.qd);
-    }
-    ok = write(out + "/skysweeper-" + name + ".csv", t, q, qd) && ok;
+    ok = write(out + "/skysweeper-" + name + ".csv", simulateSkySweeper(sky, o).samples) && ok;
   }
   return ok ? 0 : 1;
 }
