@@ -180,11 +180,14 @@ TEST(Switchbot, EnergyIsConservedWithoutInputsAndDissipation) {
   EXPECT_LT(d7, 1e-3);
   EXPECT_GT(d7 / d7h, 10.0);
   EXPECT_LT(drift, 1e-6);
-  // The drift falls with h while RK4's truncation sets it (measured: 1.6e-5 at 8 ms, 2.1e-7 at
-  // 4 ms, 2.6e-9 at 2 ms, 1.9e-10 at 1 ms); from 1 ms down it sits on the rounding floor (about
-  // 2e-10 at 0.5 ms too), where the order of two runs is a coin toss.
+  // The drift falls with h while RK4's truncation sets it (measured: 2.1e-7 to 6.1e-7 at 4 ms,
+  // 6e-10 to 2.6e-9 at 2 ms); from 1 ms down it sits on the rounding floor (about 2e-10, also at
+  // 0.5 ms), where the order of two runs is a coin toss. The motion amplifies rounding about
+  // 100-fold per 0.1 s after 0.3 s, so the figures move with any change of summation order:
+  // compare the two truncation-dominated step sizes.
   const auto [unused7d, drift_2ms] = run(seven.system(), seven.plant(), s7, 2e-3, &seven);
-  EXPECT_LT(drift, drift_2ms / 4.0);
+  const auto [unused7e, drift_4ms] = run(seven.system(), seven.plant(), s7, 4e-3, &seven);
+  EXPECT_LT(drift_2ms, drift_4ms / 16.0);
 }
 
 TEST(Switchbot, KneelsToStandAlongTheScheduledTrajectory) {
