@@ -68,11 +68,11 @@ int main(int argc, char** argv) {
   }
   const auto bot = switchbotParametersFrom(readRobotParameterFile(params("switchbot.json")));
   for (const auto scenario : {SwitchbotScenario::kStand, SwitchbotScenario::kMoonwalk}) {
-    for (const bool sensors : {false, true}) {
+    for (const bool ideal : {true, false}) {
       SwitchbotSimOptions o;
       o.scenario = scenario;
-      o.sensors = sensors;
-      ok = write(out + "/switchbot-" + scenarioName(scenario) + (sensors ? "-sensors" : "-ideal") +
+      o.ideal_sensors = ideal;
+      ok = write(out + "/switchbot-" + scenarioName(scenario) + (ideal ? "-ideal" : "-sensors") +
                      ".csv",
                  simulateSwitchbot(bot, o).run.samples) &&
            ok;
