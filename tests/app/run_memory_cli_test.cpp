@@ -34,9 +34,8 @@ TEST(RunMemory, ASweepsPeakMemoryDoesNotGrowWithItsDuration) {
   std::printf("rapid run peak RSS: 60 s sweep %ld kB, 1200 s sweep %ld kB\n", short_kb, long_kb);
   ASSERT_GT(short_kb, 0);
   // 20 times the ticks. The old duty list alone grew by 8 bytes per tick: 912 kB more for the
-  // longer run. Allow half of that for the allocator's granularity: Release grows by 0 kB, the
-  // ASan+UBSan build by one 256 kB step of its own allocator (measured; the same with its
-  // quarantine off).
+  // longer run. Allow half of that for the allocators' granularity (measured: 0 and 176 kB in two
+  // Release runs, 256 kB, one step of its allocator, in the ASan+UBSan build).
   constexpr long kOldDutyListGrowthKb = 8L * 100 * (1200 - 60) / 1000;
   EXPECT_LT(long_kb - short_kb, kOldDutyListGrowthKb / 2)
       << "peak RSS grew from " << short_kb << " to " << long_kb << " kB";
