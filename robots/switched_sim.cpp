@@ -95,14 +95,20 @@ ClosedLoopResult runClosedLoop(const SwitchedSystem& plant, SwitchedState s,
       }
     }
     if (k == periods) break;
-    for (int i = 0; i < o.substeps; ++i) {
-      const double ti = t + i * dt;
-      const Eigen::VectorXd ext = o.disturbance ? o.disturbance(ti, s) : none;
-      const SwitchReport rep = plant.step(s, u, ext, dt);
-      if (sensing.track) sensing.track(ti + dt, s);
+    // The duty jumps here: a contact it pulls away, a stiction pair it breaks loose, a gear pair
+    // it uncouples lets go now, not one integrator step later (the last `resolve` saw the old
+    // duty). The sample above keeps the modes the controller saw.
+    auto count = [&res](const SwitchReport& rep) {
       res.mode_changes += rep.mode_changes;
       res.impacts += rep.impacts;
       res.energy_lost_j += rep.energy_lost_j;
+    };
+    count(plant.resolve(s, u, o.disturbance ? o.disturbance(t, s) : none));
+    for (int i = 0; i < o.substeps; ++i) {
+      const double ti = t + i * dt;
+      const Eigen::VectorXd ext = o.disturbance ? o.disturbance(ti, s) : none;
+      count(plant.step(s, u, ext, dt));
+      if (sensing.track) sensing.track(ti + dt, s);
     }
     res.integrator_steps += o.substeps;
   }

@@ -1,10 +1,12 @@
 #pragma once
 // The closed loop shared by the switched-constraint platforms (Switchblade, Switchbot, the MIP
 // with backlash): the nonlinear plant in full coordinates (robots/lagrangian_switched.h)
-// integrated with fixed-step RK4, modes resolved after every step, a discrete controller at
-// 1/h with zero-order hold, and the sensing in ONE replaceable function (`Sensing`; ideal by
-// default). Scenarios state an end condition; `evaluateEndCondition` says whether a run reached
-// it: the condition must hold from some time on to the end of the run, for at least `hold_s`.
+// integrated with fixed-step RK4, modes resolved after every step and again at every control
+// sample under the new duty (a release the duty's jump causes happens at the sample, not one
+// step later), a discrete controller at 1/h with zero-order hold, and the sensing in ONE
+// replaceable function (`Sensing`; ideal by default). Scenarios state an end condition;
+// `evaluateEndCondition` says whether a run reached it: the condition must hold from some time on
+// to the end of the run, for at least `hold_s`.
 
 #include <cstdint>
 #include <functional>

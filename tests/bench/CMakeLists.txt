@@ -9,6 +9,7 @@ set(bench_programs
   robots_bench
   robots_traj_dump
   session_timing_bench
+  switched_sim_run
   trial_read_bench
 )
 list(TRANSFORM bench_programs APPEND .cpp OUTPUT_VARIABLE bench_sources)
@@ -36,3 +37,11 @@ add_test(NAME robots_sim_vs_peer_agreement
          COMMAND ${RAPID_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_peer.py --check-only
                  --duration 2 --runner $<TARGET_FILE:mip_sim_run>)
 set_tests_properties(robots_sim_vs_peer_agreement PROPERTIES LABELS "robots;bench" TIMEOUT 120)
+# Switchblade's V-balancing uprighting against its peer (switchblade_peer.py): the same check over
+# 2 s (the tread's lift-off at the first sample and the swing up to balance), 1e-6 rad on φ, α,
+# θ and the contact mode equal at every sample.
+add_test(NAME robots_switchblade_vs_peer_agreement
+         COMMAND ${RAPID_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_peer.py --check-only
+                 --platform switchblade --duration 2 --runner $<TARGET_FILE:switched_sim_run>)
+set_tests_properties(robots_switchblade_vs_peer_agreement
+                     PROPERTIES LABELS "robots;bench" TIMEOUT 120)

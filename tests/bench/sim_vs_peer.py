@@ -1,20 +1,23 @@
 #!/usr/bin/python3
-"""`rapid sim mip` against a scipy peer, side by side in one run (issue 15; docs/benchmarks.md,
-"Robot simulation against a scipy peer").
+"""A robot simulation against its scipy peer, side by side in one run (issue 15; docs/benchmarks.md,
+"Robot simulation against a scipy peer" and "Switchblade against a scipy peer").
 
 1. Agreement: both sides simulate the scenario with ideal sensors (the true state fed back) from
-   the same setup (parameters, gains, options written by mip_sim_run); the trajectories of phi and
-   theta must agree to --tolerance rad at every 100 Hz sample, else exit 1. With the deterministic
-   sensor sequence (quantised encoder, biases, complementary filter, no white noise) the
-   difference is printed too (not checked: a quantisation step flips when the two trajectories
-   straddle a count boundary; not with --check-only).
-2. Speed (skipped with --check-only): the closed loop with `rapid sim mip`'s default noisy sensors
-   and filter on both sides (each side its own noise stream), the C++ best of --repeat runs, the
-   peer one run; prints simulated seconds per wall second and per CPU second of each and the
-   ratios (on a shared machine the CPU figures are the steadier ones).
+   the same setup (parameters, gains, options written by the C++ runner); the platform's angles
+   (MIP: phi, theta; Switchblade: phi, alpha, theta) must agree to --tolerance rad at every
+   100 Hz sample, and a switched platform's contact modes at every sample, else exit 1. For the
+   MIP, with the deterministic sensor sequence (quantised encoder, biases, complementary filter,
+   no white noise) the difference is printed too (not checked: a quantisation step flips when the
+   two trajectories straddle a count boundary; not with --check-only).
+2. Speed (skipped with --check-only): the C++ best of --repeat runs, the peer one run; prints
+   simulated seconds per wall second and per CPU second of each and the ratios (on a shared
+   machine the CPU figures are the steadier ones). The MIP is timed again with `rapid sim mip`'s
+   default noisy sensors and filter on both sides (each side its own noise stream).
 
 Usage: sim_vs_peer.py --runner build/tests/bench/mip_sim_run [--scenario tilt|push|drive]
                       [--duration S] [--tolerance RAD] [--repeat N] [--check-only]
+       sim_vs_peer.py --platform switchblade --runner build/tests/bench/switched_sim_run
+                      [--scenario upright] [--duration S] ...
 """
 
 import argparse
@@ -25,7 +28,15 @@ import subprocess
 import sys
 import tempfile
 
-PEER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "peer", "mip_peer.py")
+PEER_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "peer")
+# Per platform: its peer, the angles compared (rad), whether the CSVs carry contact modes, the
+# scenarios both sides know, the sensor modes beyond ideal the runner takes (None: ideal only).
+PLATFORMS = {
+    "mip": {"peer": "mip_peer.py", "angles": ["phi_rad", "theta_rad"], "modes": False,
+            "scenarios": ["tilt", "push", "drive"], "sensors": ["deterministic", "noisy"]},
+    "switchblade": {"peer": "switchblade_peer.py", "angles": ["phi", "alpha", "theta"],
+                    "modes": True, "scenarios": ["upright"], "sensors": None},
+}
 
 
 def run(cmd):
@@ -41,28 +52,43 @@ def read(path):
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
-def max_difference(a, b):
-    """Largest |difference| of phi and theta over the common samples; sample counts must match."""
+def max_difference(a, b, angles, modes):
+    """Largest |difference| of each angle over the samples (sample counts and times must match)
+    and the first sample time whose contact modes differ (None: none)."""
     if len(a) != len(b):
         sys.stderr.write(f"sim_vs_peer: {len(a)} samples from C++, {len(b)} from the peer\n")
         sys.exit(1)
-    worst = {"phi_rad": 0.0, "theta_rad": 0.0}
+    worst = {key: 0.0 for key in angles}
+    first_mode_difference = None
     for ra, rb in zip(a, b):
         if abs(ra["t_s"] - rb["t_s"]) > 1e-9:
             sys.stderr.write(f"sim_vs_peer: sample times differ: {ra['t_s']} vs {rb['t_s']}\n")
             sys.exit(1)
         for key in worst:
             worst[key] = max(worst[key], abs(ra[key] - rb[key]))
-    return worst
+        if modes and first_mode_difference is None and ra["modes"] != rb["modes"]:
+            first_mode_difference = ra["t_s"]
+    return worst, first_mode_difference
 
 
 def side_by_side(args, tmp, sensors, repeat_cpp, repeat_peer):
+    platform = PLATFORMS[args.platform]
     setup = os.path.join(tmp, f"setup-{sensors}.json")
     cpp_csv, peer_csv = os.path.join(tmp, f"cpp-{sensors}.csv"), os.path.join(tmp, f"peer-{sensors}.csv")
-    common = ["--scenario", args.scenario, "--duration", str(args.duration), "--sensors", sensors]
+    common = ["--scenario", args.scenario, "--duration", str(args.duration)]
+    if platform["sensors"] is not None:
+        common += ["--sensors", sensors]
     cpp = run([args.runner, *common, "--repeat", str(repeat_cpp), "--setup", setup, "--out", cpp_csv])
-    peer = run([sys.executable, PEER, setup, "--out", peer_csv, "--repeat", str(repeat_peer)])
-    return cpp, peer, max_difference(read(cpp_csv), read(peer_csv))
+    peer = run([sys.executable, os.path.join(PEER_DIR, platform["peer"]), setup, "--out", peer_csv,
+                "--repeat", str(repeat_peer)])
+    diff, mode_difference = max_difference(read(cpp_csv), read(peer_csv), platform["angles"],
+                                           platform["modes"])
+    return cpp, peer, diff, mode_difference
+
+
+def describe(diff):
+    return ", ".join(f"max |{key.removesuffix('_rad')} diff| {value:.3g} rad"
+                     for key, value in diff.items())
 
 
 def report(what, cpp, peer):
@@ -74,27 +100,38 @@ def report(what, cpp, peer):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--runner", required=True, help="the mip_sim_run program")
-    ap.add_argument("--scenario", default="tilt", choices=["tilt", "push", "drive"])
+    ap.add_argument("--platform", default="mip", choices=sorted(PLATFORMS))
+    ap.add_argument("--runner", required=True,
+                    help="the C++ runner: mip_sim_run (mip), switched_sim_run (switchblade)")
+    ap.add_argument("--scenario", help="mip: tilt (default), push, drive; switchblade: upright")
     ap.add_argument("--duration", type=float, default=100.0, help="simulated seconds")
-    ap.add_argument("--tolerance", type=float, default=1e-6, help="rad, on phi and theta")
+    ap.add_argument("--tolerance", type=float, default=1e-6, help="rad, on every compared angle")
     ap.add_argument("--repeat", type=int, default=5, help="C++ runs to time (best reported)")
     ap.add_argument("--check-only", action="store_true", help="the agreement check alone")
     args = ap.parse_args()
-    print(f"scenario {args.scenario}, {args.duration:g} s simulated, RK4 1 kHz (C++) vs "
+    platform = PLATFORMS[args.platform]
+    args.scenario = args.scenario or platform["scenarios"][0]
+    if args.scenario not in platform["scenarios"]:
+        ap.error(f"--scenario: {args.platform} has {', '.join(platform['scenarios'])}, "
+                 f"got '{args.scenario}'")
+    print(f"{args.platform} {args.scenario}, {args.duration:g} s simulated, RK4 1 kHz (C++) vs "
           f"solve_ivp RK45 rtol 1e-8 per 10 ms tick (peer), controller 100 Hz")
     with tempfile.TemporaryDirectory(prefix="sim_vs_peer.") as tmp:
-        cpp, peer, diff = side_by_side(args, tmp, "ideal", 1 if args.check_only else args.repeat, 1)
-        ok = max(diff.values()) <= args.tolerance
-        print(f"ideal sensors: max |phi diff| {diff['phi_rad']:.3g} rad, max |theta diff| "
-              f"{diff['theta_rad']:.3g} rad (tolerance {args.tolerance:g}): {'ok' if ok else 'FAILED'}")
+        cpp, peer, diff, mode_difference = side_by_side(
+            args, tmp, "ideal", 1 if args.check_only else args.repeat, 1)
+        ok = max(diff.values()) <= args.tolerance and mode_difference is None
+        modes = ""
+        if platform["modes"]:
+            modes = (", contact modes equal at every sample" if mode_difference is None else
+                     f", contact modes first differ at {mode_difference:g} s")
+        print(f"ideal sensors: {describe(diff)} (tolerance {args.tolerance:g}){modes}: "
+              f"{'ok' if ok else 'FAILED'}")
         if not args.check_only:
             report("ideal sensors", cpp, peer)
-        if not args.check_only:
-            _, _, det = side_by_side(args, tmp, "deterministic", 1, 1)
-            print(f"deterministic sensors: max |phi diff| {det['phi_rad']:.3g} rad, max |theta diff| "
-                  f"{det['theta_rad']:.3g} rad (not checked)")
-            cpp, peer, _ = side_by_side(args, tmp, "noisy", args.repeat, 1)
+        if not args.check_only and platform["sensors"] is not None:
+            _, _, det, _ = side_by_side(args, tmp, "deterministic", 1, 1)
+            print(f"deterministic sensors: {describe(det)} (not checked)")
+            cpp, peer, _, _ = side_by_side(args, tmp, "noisy", args.repeat, 1)
             report("noisy sensors + filter (rapid sim mip's default)", cpp, peer)
     return 0 if ok else 1
 

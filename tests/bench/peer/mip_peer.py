@@ -24,15 +24,14 @@ and the simulated seconds per wall and per CPU second.
 Needs python3-numpy, python3-scipy, python3-sympy (Debian).
 """
 
-import argparse
-import json
 import math
 import sys
-import time
 
 import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
+
+from sim_peer_common import euler_lagrange, timed_main
 
 
 def derive_plant(p):
@@ -56,10 +55,7 @@ def derive_plant(p):
              + sp.Rational(1, 2) * (mc * (vel(xc) ** 2 + vel(yc) ** 2) + jc * thetad ** 2)
              + sp.Rational(1, 2) * jm * (gammad - thetad) ** 2)
     lag = t_kin - (mw * g * yw + mc * g * yc)
-    # Euler-Lagrange: d/dt dL/dqd - dL/dq = M qdd + F (lines 56-67).
-    dl_dqd = sp.Matrix([lag]).jacobian(qd).T
-    m_mat = dl_dqd.jacobian(qd)
-    f_vec = dl_dqd.jacobian(q) * qd - sp.Matrix([lag]).jacobian(q).T
+    m_mat, f_vec = euler_lagrange(lag, q, qd)  # lines 56-67
     b_col = sp.Matrix([n, 0, 0, -n])  # line 70
     q_push = sp.Matrix([xc]).jacobian(q).T * push  # a horizontal force on the chassis: J^T F
     # Constraints A qd = 0: no backlash, no slip; S an orthonormal basis of null(A) (lines 80-97).
@@ -179,33 +175,8 @@ def simulate(setup, accel):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("setup", help="JSON written by mip_sim_run --setup")
-    ap.add_argument("--out", help="trajectory CSV (t_s, phi_rad, theta_rad, phid_rad_s, thetad_rad_s, u)")
-    ap.add_argument("--repeat", type=int, default=1, help="runs to time (the best is reported)")
-    args = ap.parse_args()
-    with open(args.setup, encoding="utf-8") as f:
-        setup = json.load(f)
-    t0 = time.perf_counter()
-    accel = derive_plant(setup["parameters"])
-    derive_s = time.perf_counter() - t0
-    best = best_cpu = math.inf
-    rows = []
-    for _ in range(max(1, args.repeat)):
-        t0, c0 = time.perf_counter(), time.process_time()
-        rows = simulate(setup, accel)
-        best = min(best, time.perf_counter() - t0)
-        best_cpu = min(best_cpu, time.process_time() - c0)
-    if args.out:
-        with open(args.out, "w", encoding="utf-8") as f:
-            f.write("t_s,phi_rad,theta_rad,phid_rad_s,thetad_rad_s,u\n")
-            for row in rows:
-                f.write(",".join(repr(float(v)) for v in row) + "\n")
-    simulated = rows[-1][0]
-    print(json.dumps({"simulated_s": simulated, "wall_s": best, "derive_s": derive_s,
-                      "sim_s_per_wall_s": simulated / best, "cpu_s": best_cpu,
-                      "sim_s_per_cpu_s": simulated / best_cpu}))
-    return 0
+    return timed_main(__doc__.split("\n\n")[0], lambda setup: derive_plant(setup["parameters"]),
+                      simulate, "t_s,phi_rad,theta_rad,phid_rad_s,thetad_rad_s,u")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,53 @@
+"""What the robot-simulation peers (mip_peer.py, switchblade_peer.py; issue 15) share: the
+Euler-Lagrange step of the derivation and the command line that times a run and writes its
+trajectory, so every peer is driven and reports the same way (tests/bench/sim_vs_peer.py)."""
+
+import argparse
+import json
+import math
+import time
+
+import sympy as sp
+
+
+def euler_lagrange(lagrangian, q, qd):
+    """M and F of d/dt dL/dqd - dL/dq = M qdd + F for L(q, qd) (q, qd sympy column matrices)."""
+    dl_dqd = sp.Matrix([lagrangian]).jacobian(qd).T
+    m_mat = dl_dqd.jacobian(qd)
+    f_vec = dl_dqd.jacobian(q) * qd - sp.Matrix([lagrangian]).jacobian(q).T
+    return m_mat, f_vec
+
+
+def timed_main(description, derive, simulate, header):
+    """The peers' command line: SETUP.json [--out CSV] [--repeat N]. `derive(setup)` builds the
+    model once (not timed: a user derives once and simulates many times), `simulate(setup, model)`
+    returns the trajectory rows (time first), `header` names the CSV's columns. Prints one JSON
+    line: simulated s, the best wall and CPU time of the repeats, the derivation's wall time and
+    the simulated seconds per wall and per CPU second."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("setup", help="JSON written by the C++ runner's --setup")
+    ap.add_argument("--out", help="trajectory CSV (" + header + ")")
+    ap.add_argument("--repeat", type=int, default=1, help="runs to time (the best is reported)")
+    args = ap.parse_args()
+    with open(args.setup, encoding="utf-8") as f:
+        setup = json.load(f)
+    t0 = time.perf_counter()
+    model = derive(setup)
+    derive_s = time.perf_counter() - t0
+    best = best_cpu = math.inf
+    rows = []
+    for _ in range(max(1, args.repeat)):
+        t0, c0 = time.perf_counter(), time.process_time()
+        rows = simulate(setup, model)
+        best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    if args.out:
+        with open(args.out, "w", encoding="utf-8") as f:
+            f.write(header + "\n")
+            for row in rows:
+                f.write(",".join(repr(float(v)) for v in row) + "\n")
+    simulated = rows[-1][0]
+    print(json.dumps({"simulated_s": simulated, "wall_s": best, "derive_s": derive_s,
+                      "sim_s_per_wall_s": simulated / best, "cpu_s": best_cpu,
+                      "sim_s_per_cpu_s": simulated / best_cpu}))
+    return 0
