@@ -86,6 +86,8 @@ class SwitchedKernel {
   using Rows = Eigen::Matrix<double, Eigen::Dynamic, N, 0, kCap, kCap>;
   using RowsVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kCap, 1>;
   using Llt = Eigen::LLT<Mat>;
+  /// Null-space bases of the active rows (n × (n − m)).
+  using Basis = Eigen::Matrix<double, N, Eigen::Dynamic, 0, kCap, kCap>;
 
   explicit SwitchedKernel(const SwitchedSystem& plant)
       : p_(plant), n_(plant.system_->dof()), k_(plant.switched_.size()) {}
@@ -278,21 +280,109 @@ class SwitchedKernel {
     return rep;
   }
 
+  /// A basis S of the null space of the active rows when they are all constant (permanent and
+  /// engaged switched rows, no `extra`): q̇ = S ν. False when there are extra rows or the active
+  /// rows are redundant (the multipliers' path then reports it).
+  bool nullBasis(const SwitchMode* modes, Basis& basis) const {
+    if (p_.extra_.evaluate) return false;
+    Rows a;
+    RowsVec b;
+    rows(modes, -1, Vec::Zero(n_), Vec::Zero(n_), a, b);
+    const Eigen::Index m = a.rows();
+    if (m == 0) {
+      basis.setIdentity(n_, n_);
+      return true;
+    }
+    const Eigen::ColPivHouseholderQR<Basis> qr(a.transpose());
+    if (qr.rank() < m) return false;
+    Mat q_full = qr.householderQ();
+    basis = q_full.rightCols(n_ - m);  // orthonormal, A S = 0
+    return true;
+  }
+
+  /// q̈ = S (SᵀMS)⁻¹ Sᵀ r (eq. 2.17 with the basis of the active rows): the q̈ of `motion`
+  /// (eqs. 2.60-2.61, b = 0 for constant rows) with one (n − m)-square factorisation in place of
+  /// the n-square one, the n × m solve and the m-square LDLT. M and F evaluated once. `S` is
+  /// n × D, D = n − m fixed where the kernel's size is (Eigen::Dynamic otherwise).
+  template <class BasisD>
+  void projectedMotion(const SwitchMode* modes, const BasisD& basis, const Vec& q, const Vec& qd,
+                       const VectorView& u, const VectorView& external, Vec& qdd) const {
+    constexpr int kD = BasisD::ColsAtCompileTime;
+    using MatD = Eigen::Matrix<double, kD, kD, 0, BasisD::MaxColsAtCompileTime,
+                               BasisD::MaxColsAtCompileTime>;
+    using VecD = Eigen::Matrix<double, kD, 1, 0, BasisD::MaxColsAtCompileTime, 1>;
+    Mat m;
+    Vec f, rhs;
+    massAndBias(q, qd, m, f);
+    forces(modes, q, qd, u, external, f, rhs);
+    const MatD mr = basis.transpose() * m * basis;
+    const Eigen::LLT<MatD> llt(mr);
+    if (llt.info() != Eigen::Success) throw std::runtime_error("S^T M S is not positive definite");
+    const VecD rhs_r = basis.transpose() * rhs;
+    qdd = basis * llt.solve(rhs_r);
+  }
+
+  /// Calls f with the basis in an n × D matrix, D = its column count fixed (1 … N) where N is.
+  template <int D, class F>
+  static void withFixedBasis(const Basis& basis, F&& f) {
+    if constexpr (N == Eigen::Dynamic || D == 0) {
+      f(basis);
+    } else {
+      if (basis.cols() == D) {
+        f(Eigen::Matrix<double, N, D>(basis));
+        return;
+      }
+      withFixedBasis<D - 1>(basis, std::forward<F>(f));
+    }
+  }
+
+  /// Classical RK4 of length h on s with the accelerations `accel(q, q̇, q̈)`.
+  template <class Accel>
+  static void rk4(SwitchedState& s, double h, const Accel& accel) {
+    const Vec q0 = s.q, v0 = s.qd;
+    Vec a1, a2, a3, a4;
+    accel(q0, v0, a1);
+    const Vec q2 = q0 + 0.5 * h * v0, v2 = v0 + 0.5 * h * a1;
+    accel(q2, v2, a2);
+    const Vec q3 = q0 + 0.5 * h * v2, v3 = v0 + 0.5 * h * a2;
+    accel(q3, v3, a3);
+    const Vec q4 = q0 + h * v3, v4 = v0 + h * a3;
+    accel(q4, v4, a4);
+    s.q = q0 + h / 6.0 * (v0 + 2.0 * v2 + 2.0 * v3 + v4);
+    s.qd = v0 + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+  }
+
   SwitchReport step(SwitchedState& s, const VectorView& u, const VectorView& external,
                     double h) const {
     const SwitchMode* modes = s.modes.data();
-    RowsVec lambda;
-    const Vec q0 = s.q, v0 = s.qd;
-    Vec a1, a2, a3, a4;
-    motion(modes, q0, v0, u, external, a1, lambda);
-    const Vec q2 = q0 + 0.5 * h * v0, v2 = v0 + 0.5 * h * a1;
-    motion(modes, q2, v2, u, external, a2, lambda);
-    const Vec q3 = q0 + 0.5 * h * v2, v3 = v0 + 0.5 * h * a2;
-    motion(modes, q3, v3, u, external, a3, lambda);
-    const Vec q4 = q0 + h * v3, v4 = v0 + h * a3;
-    motion(modes, q4, v4, u, external, a4, lambda);
-    s.q = q0 + h / 6.0 * (v0 + 2.0 * v2 + 2.0 * v3 + v4);
-    s.qd = v0 + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+    // The mode is frozen over the step: one basis for its four stages (the pattern's, computed
+    // once). The generic evaluation keeps the multipliers' solve, the cross-check of the
+    // projected one.
+    Basis basis;
+    bool projected = false;
+    if (p_.evaluation_ == SwitchedSystem::Evaluation::kFixedSize) {
+      std::size_t pattern = 0;
+      for (std::size_t i = 0; i < k_; ++i) pattern |= modes[i].engaged ? std::size_t{1} << i : 0;
+      if (pattern < p_.mode_bases_.size()) {
+        const DofMatrix& cached = p_.mode_bases_[pattern];
+        projected = cached.rows() > 0;
+        if (projected) basis = cached;
+      } else {
+        projected = nullBasis(modes, basis);
+      }
+    }
+    if (projected) {
+      withFixedBasis<kCap>(basis, [&](const auto& fixed_basis) {
+        rk4(s, h, [&](const Vec& q, const Vec& qd, Vec& qdd) {
+          projectedMotion(modes, fixed_basis, q, qd, u, external, qdd);
+        });
+      });
+    } else {
+      RowsVec lambda;
+      rk4(s, h, [&](const Vec& q, const Vec& qd, Vec& qdd) {
+        motion(modes, q, qd, u, external, qdd, lambda);
+      });
+    }
     if (!s.q.allFinite() || !s.qd.allFinite()) {
       throw std::runtime_error("SwitchedSystem::step: the state diverged");
     }
@@ -366,6 +456,17 @@ SwitchedSystem::SwitchedSystem(const LagrangianSystem& system, Eigen::MatrixXd p
   if (permanent_.rows() > 0) {
     const Eigen::MatrixXd& p = permanent_;
     permanent_complement_ -= p.transpose() * (p * p.transpose()).ldlt().solve(p);
+  }
+  if (!extra_.evaluate && switched_.size() <= kMaxCachedSwitched) {
+    std::vector<SwitchMode> modes(switched_.size());
+    mode_bases_.resize(std::size_t{1} << switched_.size());
+    for (std::size_t pattern = 0; pattern < mode_bases_.size(); ++pattern) {
+      for (std::size_t i = 0; i < modes.size(); ++i) modes[i].engaged = (pattern >> i) & 1u;
+      dispatch([&](const auto& kernel) {
+        typename std::decay_t<decltype(kernel)>::Basis basis;
+        if (kernel.nullBasis(modes.data(), basis)) mode_bases_[pattern] = basis;
+      });
+    }
   }
 }
 

@@ -23,8 +23,11 @@
 // Speed (issue 15): `step`, `resolve` and the allocation-free `accelerations` work in
 // fixed-capacity types (M, the active rows, the factorisations and multipliers on the stack), in
 // fixed-size algebra for the platforms' sizes (4, 5 and 7 coordinates) and evaluate M and F once
-// per right-hand side; none touches the heap (tests/robots_alloc). `Evaluation::kGeneric` runs the
-// same algorithm in runtime-size types, the cross-check of the fixed-size path.
+// per right-hand side; none touches the heap (tests/robots_alloc). When the active rows are all
+// constant, `step`'s RK4 stages solve the projected system S (SᵀMS)⁻¹ Sᵀ r (eq. 2.17) with a basis
+// S of those rows computed once per engagement pattern: the same q̈ as the multipliers' (eqs.
+// 2.60-2.61) with one (n − m)-square factorisation. `Evaluation::kGeneric` runs the multipliers'
+// algorithm in runtime-size types, the cross-check of the fixed-size, projected path.
 
 #include <cstddef>
 #include <functional>
@@ -156,6 +159,12 @@ class SwitchedSystem {
   /// Projector onto the complement of the permanent rows' span, I − Pᵀ(PPᵀ)⁻¹P (identity without
   /// permanent rows): a gap reset moves along the permanent constraints only.
   DofMatrix permanent_complement_;
+  /// For the projected RK4 stages of `step`: a null-space basis of the active constant rows per
+  /// engagement pattern (index bit i: switched constraint i engaged), computed once; 0 × 0 where
+  /// the rows are redundant. Empty with `extra` rows or more than kMaxCachedSwitched switched
+  /// constraints (`step` then computes the basis per step).
+  static constexpr std::size_t kMaxCachedSwitched = 4;
+  std::vector<DofMatrix> mode_bases_;
 };
 
 }  // namespace rapid::robots
