@@ -202,8 +202,10 @@ TEST(Switched, ConstrainedMotionMatchesNullSpaceProjectionAndBalancesForces) {
 }
 
 // The fixed-size path (compiled M and F of Dof<N>, fixed-size switched algebra) against the
-// generic one (runtime-size M and F pass, runtime-size algebra) on the same closed loop: the same
-// algorithm, so the runs agree to rounding and switch modes at the same steps (issue 15).
+// generic one (runtime-size M and F pass, runtime-size algebra) on the same closed loop. The
+// fixed-size step integrates the projected system S (SᵀMS)⁻¹ Sᵀ r, the generic one the
+// multipliers' (eqs. 2.60-2.61): the same q̈ by two algebras, so the runs agree to rounding and
+// switch modes at the same steps (issue 15).
 std::string robotParams(const char* name) {
   return std::string(RAPID_SOURCE_DIR) + "/robots/params/" + name;
 }
