@@ -11,13 +11,9 @@
 // the same); noisy is `rapid sim mip`'s default. Prints one JSON line (simulated s, best wall and
 // CPU time of the repeats, simulated s per wall and per CPU second). Exit 2 on a bad argument,
 // 3 on a simulation error.
-#include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <cstdlib>
-#include <ctime>
 #include <iostream>
-#include <limits>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -27,6 +23,7 @@
 #include "base/file.h"
 #include "robots/mip.h"
 #include "robots/mip_sim.h"
+#include "tests/bench/sim_timing.h"
 
 namespace {
 
@@ -99,37 +96,24 @@ std::string csv(const MipSimResult& r) {
 
 int main(int argc, char** argv) {
   MipSimOptions o;
-  std::string sensor_mode = "ideal", out_path, setup_path;
-  int repeat = 1;
-  bool duration_given = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string_view a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) usage(std::string(a) + " needs a value");
-      return argv[++i];
-    };
-    try {
-      if (a == "--scenario") {
-        o.scenario = parseMipScenario(value());
-      } else if (a == "--duration") {
-        o.duration_s = std::stod(value());
-        duration_given = true;
-      } else if (a == "--sensors") {
-        sensor_mode = value();
-      } else if (a == "--repeat") {
-        repeat = std::stoi(value());
-      } else if (a == "--out") {
-        out_path = value();
-      } else if (a == "--setup") {
-        setup_path = value();
-      } else {
-        usage("unknown argument '" + std::string(a) + "'");
-      }
-    } catch (const std::exception& e) {
-      usage(std::string(a) + ": " + e.what());
-    }
+  std::string sensor_mode = "ideal";
+  const rapid::bench::RunnerOptions args = rapid::bench::parseRunnerOptions(
+      argc, argv,
+      [&](std::string_view name, const std::string& value) {
+        if (name != "--sensors") return false;
+        sensor_mode = value;
+        return true;
+      },
+      usage);
+  try {
+    if (args.scenario) o.scenario = parseMipScenario(*args.scenario);
+  } catch (const std::exception& e) {
+    usage(std::string("--scenario: ") + e.what());
   }
-  if (repeat < 1) usage("--repeat: expected >= 1");
+  if (args.duration_s) o.duration_s = *args.duration_s;
+  const bool duration_given = args.duration_s.has_value();
+  const int repeat = args.repeat;
+  const std::string &out_path = args.out_path, &setup_path = args.setup_path;
   if (sensor_mode == "ideal") {
     o.ideal_sensors = true;
   } else if (sensor_mode == "deterministic") {
@@ -147,28 +131,14 @@ int main(int argc, char** argv) {
       rapid::base::writeFileAtomically(setup_path,
                                        setupJson(model.parameters(), c, o, sensor_mode).dump(2));
     }
-    // Wall and CPU time, the best of the repeats each: on a shared machine the CPU time is the
-    // steadier figure.
-    double best_s = std::numeric_limits<double>::infinity(), best_cpu_s = best_s;
-    MipSimResult r;
-    for (int k = 0; k < repeat; ++k) {
-      const std::clock_t c0 = std::clock();
-      const auto t0 = std::chrono::steady_clock::now();
-      r = simulateMip(model, c, o);
-      const std::chrono::duration<double> wall = std::chrono::steady_clock::now() - t0;
-      best_s = std::min(best_s, wall.count());
-      best_cpu_s = std::min(best_cpu_s, static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC);
-    }
+    rapid::bench::BestTimes times;
+    const MipSimResult r =
+        rapid::bench::bestOf(repeat, times, [&] { return simulateMip(model, c, o); });
     if (!out_path.empty()) rapid::base::writeFileAtomically(out_path, csv(r));
     const double simulated = r.samples.back().t_s;
-    std::cout << nlohmann::json{{"simulated_s", simulated},
-                                {"wall_s", best_s},
-                                {"sim_s_per_wall_s", simulated / best_s},
-                                {"cpu_s", best_cpu_s},
-                                {"sim_s_per_cpu_s", simulated / best_cpu_s},
-                                {"fell", r.fell}}
-                     .dump()
-              << '\n';
+    nlohmann::json line = rapid::bench::rates(simulated, times);
+    line["fell"] = r.fell;
+    std::cout << line.dump() << '\n';
   } catch (const std::exception& e) {
     std::cerr << "mip_sim_run: " << e.what() << '\n';
     return 3;

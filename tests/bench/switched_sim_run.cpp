@@ -12,13 +12,9 @@
 // designVBalance. Prints one JSON line (simulated s, best wall and CPU time of the repeats,
 // simulated s per wall and per CPU second, mode changes). Exit 2 on a bad argument, 3 on a
 // simulation error.
-#include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <cstdlib>
-#include <ctime>
 #include <iostream>
-#include <limits>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -29,6 +25,7 @@
 #include "robots/robot_eval.h"
 #include "robots/switchblade.h"
 #include "robots/switchblade_sim.h"
+#include "tests/bench/sim_timing.h"
 
 namespace {
 
@@ -112,36 +109,19 @@ std::string csv(const ScenarioResult& r) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string platform = "switchblade", scenario = "upright", out_path, setup_path;
-  double duration_s = 0.0;
-  int repeat = 1;
-  for (int i = 1; i < argc; ++i) {
-    const std::string_view a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) usage(std::string(a) + " needs a value");
-      return argv[++i];
-    };
-    try {
-      if (a == "--platform") {
-        platform = value();
-      } else if (a == "--scenario") {
-        scenario = value();
-      } else if (a == "--duration") {
-        duration_s = std::stod(value());
-      } else if (a == "--repeat") {
-        repeat = std::stoi(value());
-      } else if (a == "--out") {
-        out_path = value();
-      } else if (a == "--setup") {
-        setup_path = value();
-      } else {
-        usage("unknown argument '" + std::string(a) + "'");
-      }
-    } catch (const std::exception& e) {
-      usage(std::string(a) + ": " + e.what());
-    }
-  }
-  if (repeat < 1) usage("--repeat: expected >= 1");
+  std::string platform = "switchblade";
+  const rapid::bench::RunnerOptions args = rapid::bench::parseRunnerOptions(
+      argc, argv,
+      [&](std::string_view name, const std::string& value) {
+        if (name != "--platform") return false;
+        platform = value;
+        return true;
+      },
+      usage);
+  const std::string scenario = args.scenario.value_or("upright");
+  const double duration_s = args.duration_s.value_or(0.0);
+  const int repeat = args.repeat;
+  const std::string &out_path = args.out_path, &setup_path = args.setup_path;
   if (platform != "switchblade") usage("--platform: expected switchblade, got '" + platform + "'");
   if (scenario != "upright") usage("--scenario: expected upright, got '" + scenario + "'");
   try {
@@ -159,29 +139,15 @@ int main(int argc, char** argv) {
       const double d = duration_s > 0 ? duration_s : o.defaultDuration();
       rapid::base::writeFileAtomically(setup_path, switchbladeUprightSetup(v, d).dump(2));
     }
-    // Wall and CPU time, the best of the repeats each: on a shared machine the CPU time is the
-    // steadier figure.
-    double best_s = std::numeric_limits<double>::infinity(), best_cpu_s = best_s;
-    ScenarioResult r;
-    for (int k = 0; k < repeat; ++k) {
-      const std::clock_t c0 = std::clock();
-      const auto t0 = std::chrono::steady_clock::now();
-      r = simulateSwitchblade(v, c, p, o);
-      const std::chrono::duration<double> wall = std::chrono::steady_clock::now() - t0;
-      best_s = std::min(best_s, wall.count());
-      best_cpu_s = std::min(best_cpu_s, static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC);
-    }
+    rapid::bench::BestTimes times;
+    const ScenarioResult r =
+        rapid::bench::bestOf(repeat, times, [&] { return simulateSwitchblade(v, c, p, o); });
     if (!out_path.empty()) rapid::base::writeFileAtomically(out_path, csv(r));
     const double simulated = r.run.samples.back().t_s;
-    std::cout << nlohmann::json{{"simulated_s", simulated},
-                                {"wall_s", best_s},
-                                {"sim_s_per_wall_s", simulated / best_s},
-                                {"cpu_s", best_cpu_s},
-                                {"sim_s_per_cpu_s", simulated / best_cpu_s},
-                                {"mode_changes", r.run.mode_changes},
-                                {"stopped", r.run.stopped.value_or("")}}
-                     .dump()
-              << '\n';
+    nlohmann::json line = rapid::bench::rates(simulated, times);
+    line["mode_changes"] = r.run.mode_changes;
+    line["stopped"] = r.run.stopped.value_or("");
+    std::cout << line.dump() << '\n';
   } catch (const std::exception& e) {
     std::cerr << "switched_sim_run: " << e.what() << '\n';
     return 3;
