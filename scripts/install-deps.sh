@@ -20,7 +20,7 @@ packages=(
   avrdude                  # electrical/firmware/: flashing it (make flash)
   libsimavr-dev libelf-dev # tests/hil/: the firmware in simavr (libelf: simavr's pkg-config)
   libgtest-dev libgmock-dev libbenchmark-dev
-  python3-numpy python3-scipy python3-sympy  # tests/bench/peer/: the scipy peer of `rapid sim mip` (sim_vs_peer.py and its ctest)
+  python3-numpy python3-scipy python3-sympy  # tests/bench/peer/: the scipy peers of `rapid sim mip` and Switchblade upright (sim_vs_peer.py and its ctests)
   openscad                 # mechanical/: CAD sources rendered to STL in CI
   clang-format
   clang libclang-rt-14-dev  # tests/fuzz/: libFuzzer targets (scripts/fuzz.sh), clang's fuzzer runtime
