@@ -414,7 +414,8 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
         try {
           identifyFile(item, o, inputs.rig);
           if (item.trial != nullptr) {
-            store::prepareTrialBytes(item.buffers->reader.bytes(), item.buffers->prepared);
+            store::prepareTrialBytes(item.buffers->reader.bytes(), item.buffers->reader.tokens(),
+                                     item.buffers->prepared);
           }
         } catch (const std::exception& e) {
           item.trial = nullptr;

@@ -25,6 +25,7 @@ rapid_library(rapid_daq
     sweep.cpp
     trial.cpp
     trial_file.cpp
+    trial_tokens.cpp
     usb_protocol.cpp
     ${daq_built_comedi}
   HEADERS
@@ -44,6 +45,7 @@ rapid_library(rapid_daq
     sweep.h
     trial.h
     trial_file.h
+    trial_tokens.h
     usb_protocol.h
   NOT_BUILT
     ${daq_not_built}

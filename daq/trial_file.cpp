@@ -142,10 +142,121 @@ void readTrialBytes(const std::filesystem::path& path, std::string& bytes) {
 // std::from_chars. One difference from std::from_chars: a decimal below the smallest subnormal
 // (e.g. 1e-400) reads as 0 rather than out of range, as strtod rounds it.
 
+bool isDigit(char c) {
+  return c >= '0' && c <= '9';
+}
+
+/// Powers of ten a double holds exactly (10^22 is the largest: 5^22 < 2^53).
+constexpr std::array<double, 23> kExactPowersOf10 = [] {
+  std::array<double, 23> p{};
+  p[0] = 1.0;
+  for (std::size_t i = 1; i < p.size(); ++i) p[i] = p[i - 1] * 10.0;
+  return p;
+}();
+
+/// Scans the field at `p` in the grammar of daq/trial_tokens.h: fills `token` and `value` and
+/// returns the end of the field (the first byte after it), or nullptr when the text is outside
+/// that grammar (the caller then reads the field the general way, which decides whether it is
+/// valid). `value` is the double fast_float reads from the same text, by fast_float's own two
+/// steps on the mantissa and exponent scanned here: a mantissa up to 2^53 times or divided by an
+/// exact power of ten up to 10^22 is one correctly rounded IEEE operation in the default
+/// rounding mode, which rapid never changes (Clinger's fast path); otherwise Eisel-Lemire
+/// (fast_float::compute_float).
+/// Appends the decimal digits at `p` to `mantissa` (eight at a time, with fast_float's SWAR
+/// helpers); returns how many there were. `mantissa` wraps beyond 19 digits (the caller refuses
+/// those fields).
+[[gnu::always_inline]] inline int scanDigits(const char*& p, const char* end,
+                                             std::uint64_t& mantissa) {
+  const char* const first = p;
+  while (end - p >= 8 && fast_float::is_made_of_eight_digits_fast(p)) {
+    mantissa = mantissa * 100000000 + fast_float::parse_eight_digits_unrolled(p);
+    p += 8;
+  }
+  for (; p != end && isDigit(*p); ++p) mantissa = mantissa * 10 + static_cast<unsigned>(*p - '0');
+  return static_cast<int>(p - first);
+}
+
+[[gnu::always_inline]] inline const char* scanField(const char* p, const char* end,
+                                                    FieldToken& token, double& value) {
+  const char* const start = p;
+  const bool negative = p != end && *p == '-';
+  if (negative) ++p;
+  if (p == end || !isDigit(*p)) return nullptr;
+  std::uint64_t mantissa = 0;
+  int significant = 0;  // digits from the first non-zero one: at most 18 fit the token
+  if (*p == '0') {
+    ++p;
+    if (p != end && isDigit(*p)) return nullptr;  // a leading zero
+  } else {
+    significant = scanDigits(p, end, mantissa);
+  }
+  int fraction = 0;
+  if (p != end && *p == '.') {
+    const char* const first = ++p;
+    if (mantissa == 0) {
+      while (p != end && *p == '0') ++p;  // zeros after "0." are decimals, not digits of note
+    }
+    significant += scanDigits(p, end, mantissa);
+    fraction = static_cast<int>(p - first);
+    if (fraction == 0 || fraction > 60) return nullptr;
+  }
+  if (significant > 18) return nullptr;
+  int exponent = 0;
+  std::uint8_t form = negative && mantissa == 0 ? FieldToken::kFormNegativeZero : 0;
+  if (p != end && (*p == 'e' || *p == 'E')) {
+    form |= FieldToken::kFormExponent | (*p == 'E' ? FieldToken::kFormUpperE : 0);
+    ++p;
+    const bool exponent_negative = p != end && *p == '-';
+    if (p != end && (*p == '+' || *p == '-')) {
+      form |= exponent_negative ? FieldToken::kFormExponentMinus : FieldToken::kFormExponentPlus;
+      ++p;
+    }
+    const char* const first = p;
+    for (; p != end && isDigit(*p); ++p) {
+      if (p - first == 4) return nullptr;
+      exponent = exponent * 10 + (*p - '0');
+    }
+    const auto width = static_cast<unsigned>(p - first);
+    if (width == 0) return nullptr;
+    form |= static_cast<std::uint8_t>(width << FieldToken::kFormWidthShift);
+    if (exponent_negative) exponent = -exponent;
+  }
+  const int power = exponent - fraction;
+  if (mantissa <= (std::uint64_t{1} << 53U) && power >= -22 && power <= 22) {
+    const auto m = static_cast<double>(mantissa);
+    const double magnitude = power < 0 ? m / kExactPowersOf10[static_cast<std::size_t>(-power)]
+                                       : m * kExactPowersOf10[static_cast<std::size_t>(power)];
+    value = negative ? -magnitude : magnitude;
+  } else {
+    // fast_float's next step on the same decimal (its from_chars takes it for any at most
+    // 19-digit mantissa outside the fast path): Eisel-Lemire, correctly rounded, or a refusal
+    // (power2 < 0) after which from_chars does the slow exact comparison.
+    const fast_float::adjusted_mantissa am =
+        fast_float::compute_float<fast_float::binary_format<double>>(power, mantissa);
+    if (am.power2 >= 0) {
+      fast_float::to_float(negative, am, value);
+    } else {
+      const auto r = fast_float::from_chars(start, p, value);
+      if (r.ec != std::errc() || r.ptr != p) return nullptr;
+    }
+  }
+  const auto signed_mantissa = static_cast<std::int64_t>(mantissa);
+  token.mantissa = negative ? -signed_mantissa : signed_mantissa;
+  token.exponent = static_cast<std::int16_t>(exponent);
+  token.fraction_digits = static_cast<std::uint8_t>(fraction);
+  token.form = form;
+  return p;
+}
+
 class Parser {
  public:
-  Parser(std::string_view bytes, std::string_view source)
-      : p_(bytes.data()), end_(bytes.data() + bytes.size()), source_(source) {}
+  /// `tokens`, when given, receives the file's tokens (daq/trial_tokens.h).
+  Parser(std::string_view bytes, std::string_view source, TrialTokens* tokens = nullptr)
+      : begin_(bytes.data()),
+        p_(bytes.data()),
+        end_(bytes.data() + bytes.size()),
+        source_(source),
+        tokens_(tokens) {}
 
   /// Parses into `trial`, replacing its contents (the column vectors keep their capacity).
   void run(Trial& trial);
@@ -190,9 +301,15 @@ class Parser {
     return {start, static_cast<std::size_t>(e - start)};
   }
 
+  enum class LineEnd { kNone, kLf, kCrlf };  // of the data rows so far
+
+  const char* begin_;
   const char* p_;
   const char* end_;
   std::string_view source_;
+  TrialTokens* tokens_;
+  bool in_grammar_ = true;  // every row so far is in the tokens' grammar
+  LineEnd line_end_ = LineEnd::kNone;
   const char* line_start_ = nullptr;
   std::size_t line_ = 1;
   std::size_t header_line_ = 0;
@@ -200,6 +317,7 @@ class Parser {
 };
 
 void Parser::run(Trial& trial) {
+  if (tokens_ != nullptr) tokens_->clear();
   if (end_ - p_ >= 3 && std::memcmp(p_, "\xEF\xBB\xBF", 3) == 0) p_ += 3;  // UTF-8 BOM
   line_start_ = p_;
   trial.metadata = TrialMetadata{};
@@ -258,7 +376,16 @@ void Parser::run(Trial& trial) {
   }
 
   const double rate_hz = trial.metadata.sampleRateHz();  // validated where it was read
-  if (nextLine()) parseRows(trial);
+  if (nextLine()) {
+    parseRows(trial);
+  } else if (tokens_ != nullptr) {
+    tokens_->head.assign(begin_, end_);  // no rows: the whole file is its head
+  }
+  if (tokens_ != nullptr) {
+    tokens_->crlf = line_end_ == LineEnd::kCrlf;
+    tokens_->valid = in_grammar_;
+    if (!in_grammar_) tokens_->clear();
+  }
 
   const double gap_limit_s = 1.5 / rate_hz;
   // Gaps are found after the fact: the row loop stays free of bookkeeping. Lines are recovered
@@ -349,7 +476,12 @@ void Parser::parseRows(Trial& trial) {
     const char* e = lineContentEnd();
     const auto row_bytes = static_cast<std::size_t>(e - line_start_) + 1;
     const auto remaining = static_cast<std::size_t>(end_ - line_start_);
-    trial.reserve(remaining / std::max<std::size_t>(row_bytes, 10) * 9 / 8 + 16);
+    const std::size_t rows = remaining / std::max<std::size_t>(row_bytes, 10) * 9 / 8 + 16;
+    trial.reserve(rows);
+    if (tokens_ != nullptr) {
+      tokens_->head.assign(begin_, line_start_);
+      tokens_->rows.reserve(rows);
+    }
   }
   double previous_time_s = 0.0;
   std::size_t previous_line = 0;
@@ -358,6 +490,7 @@ void Parser::parseRows(Trial& trial) {
     line_start_ = p;
     if (p == end_) return;
     if (*p == '\n' || *p == '\r') {
+      in_grammar_ = false;  // blank lines at the end: kept by the general codec
       checkTrailingBlankLines();
       return;
     }
@@ -366,8 +499,17 @@ void Parser::parseRows(Trial& trial) {
     }
     std::array<double, 4> v{};
     std::array<const char*, kNumColumns> field{};
+    TokenRow token;
     for (std::size_t f = 0; f < 4; ++f) {
       field[f] = p;
+      if (in_grammar_) {
+        const char* q = scanField(p, end_, token[f], v[f]);
+        if (q != nullptr && q != end_ && *q == ',' && std::isfinite(v[f])) {
+          p = q + 1;
+          continue;
+        }
+        in_grammar_ = false;  // the general reader decides whether the field is valid
+      }
       const auto r = fast_float::from_chars(p, end_, v[f]);
       if (r.ec != std::errc() || r.ptr == end_ || *r.ptr != ',' || !std::isfinite(v[f])) {
         failField(p, f);
@@ -376,17 +518,32 @@ void Parser::parseRows(Trial& trial) {
     }
     std::int64_t counts = 0;
     field[4] = p;
-    const auto r = std::from_chars(p, end_, counts);
-    if (r.ec != std::errc()) failField(field[4], 4);
-    p = r.ptr;
+    double counts_as_double = 0.0;  // scanField reads it; the counts are the integer mantissa
+    const char* q = in_grammar_ ? scanField(p, end_, token[4], counts_as_double) : nullptr;
+    if (q != nullptr && token[4].fraction_digits == 0 &&
+        (token[4].form & FieldToken::kFormExponent) == 0) {
+      counts = token[4].mantissa;
+      p = q;
+    } else {
+      in_grammar_ = false;
+      const auto r = std::from_chars(p, end_, counts);
+      if (r.ec != std::errc()) failField(field[4], 4);
+      p = r.ptr;
+    }
     if (p != end_) {
       if (*p == '\n') {
         ++p;
+        in_grammar_ = in_grammar_ && line_end_ != LineEnd::kCrlf;
+        line_end_ = LineEnd::kLf;
       } else if (*p == '\r' && (p + 1 == end_ || p[1] == '\n')) {
+        in_grammar_ = in_grammar_ && p + 1 != end_ && line_end_ != LineEnd::kLf;
+        line_end_ = LineEnd::kCrlf;
         p += (p + 1 == end_) ? 1 : 2;
       } else {
         failField(field[4], 4);
       }
+    } else if (tokens_ != nullptr) {
+      tokens_->final_line_end = false;
     }
     if (!trial.time_s.empty() && !(v[0] > previous_time_s)) {
       const std::string where = " (line " + std::to_string(previous_line) + " has " +
@@ -406,6 +563,9 @@ void Parser::parseRows(Trial& trial) {
     trial.supply_v.push_back(v[2]);
     trial.current_a.push_back(v[3]);
     trial.encoder_counts.push_back(counts);
+    if (tokens_ != nullptr && in_grammar_) {
+      tokens_->rows.push_back(token);
+    }
     ++line_;
   }
 }
@@ -489,6 +649,17 @@ Trial parseTrial(std::string_view bytes, std::string_view source_name) {
   return trial;
 }
 
+Trial parseTrial(std::string_view bytes, std::string_view source_name, TrialTokens& tokens) {
+  Trial trial;
+  try {
+    Parser(bytes, source_name, &tokens).run(trial);
+  } catch (...) {
+    tokens.clear();
+    throw;
+  }
+  return trial;
+}
+
 Trial readTrialFile(const std::filesystem::path& path) {
   std::string bytes;
   readTrialBytes(path, bytes);
@@ -498,9 +669,10 @@ Trial readTrialFile(const std::filesystem::path& path) {
 const Trial& TrialFileReader::read(const std::filesystem::path& path) {
   readTrialBytes(path, bytes_);
   try {
-    Parser(bytes_, path.string()).run(trial_);
+    Parser(bytes_, path.string(), &tokens_).run(trial_);
   } catch (...) {
     trial_ = Trial{};  // never leave a half-parsed trial behind
+    tokens_.clear();
     throw;
   }
   return trial_;

@@ -28,6 +28,7 @@
 #include "base/file.h"
 #include "daq/sample.h"
 #include "daq/trial.h"
+#include "daq/trial_tokens.h"
 
 namespace rapid::daq {
 
@@ -44,6 +45,9 @@ class TrialFormatError : public base::InputError {
 /// Fills Trial::gaps with every time step larger than 1.5 sample periods (never filled in).
 /// @throws TrialFormatError for anything malformed (see the file comment).
 Trial parseTrial(std::string_view bytes, std::string_view source_name);
+/// The same, and the file's tokens into `tokens` (daq/trial_tokens.h; not `valid` for a file
+/// outside their grammar, cleared when the file is refused).
+Trial parseTrial(std::string_view bytes, std::string_view source_name, TrialTokens& tokens);
 
 /// Reads and parses a file. @throws TrialFormatError (also for an unreadable file, line 0).
 Trial readTrialFile(const std::filesystem::path& path);
@@ -58,10 +62,13 @@ class TrialFileReader {
   const Trial& read(const std::filesystem::path& path);
   /// The bytes read() last read from its file (those it parsed), valid until the next read().
   [[nodiscard]] const std::string& bytes() const { return bytes_; }
+  /// Those bytes as tokens (daq/trial_tokens.h), valid until the next read().
+  [[nodiscard]] const TrialTokens& tokens() const { return tokens_; }
 
  private:
   std::string bytes_;
   Trial trial_;
+  TrialTokens tokens_;
 };
 
 /// Canonical text of a trial. @throws std::invalid_argument if the trial could not be read back

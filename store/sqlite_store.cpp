@@ -165,6 +165,13 @@ DROP TABLE identifications;
 ALTER TABLE identifications_v5 RENAME TO identifications;
 CREATE INDEX identifications_by_trial ON identifications(trial_id);
 )sql",
+    // v6 (issue 15, third pass): trial blobs may now be "columns1" (the samples as numbers,
+    // trial_codec.h). No table changes; the version is bumped so that an older rapid, which
+    // cannot decode those blobs, refuses the database as newer than itself instead of calling
+    // its trials damaged.
+    R"sql(
+-- trials.source_codec gains the value 'columns1'
+)sql",
 };
 
 /// Runs `f`, turning SQLiteCpp's exceptions into DatabaseError naming the database and the

@@ -30,7 +30,7 @@ namespace rapid::store {
 
 class SqliteStore final : public Store {
  public:
-  static constexpr int kSchemaVersion = 5;
+  static constexpr int kSchemaVersion = 6;
 
   struct Options {
     /// Migrate up to this version only (tests build older databases with it).

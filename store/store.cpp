@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <memory>
 
+#include "daq/trial_file.h"
 #include "store/sqlite_store.h"
 #include "store/trial_codec.h"
 
@@ -101,12 +102,29 @@ std::string trialContentHash(std::string_view bytes) {
   return h.hex();
 }
 
-void prepareTrialBytes(std::string_view bytes, PreparedTrialBytes& out) {
+void prepareTrialBytes(std::string_view bytes, const daq::TrialTokens& tokens,
+                       PreparedTrialBytes& out) {
   out.size = static_cast<std::int64_t>(bytes.size());
   out.sha256 = sha256Hex(bytes);
   out.content_sha256 = isNormalForm(bytes) ? out.sha256 : trialContentHash(bytes);
-  out.codec = std::string(kTrialCodec);
-  compressTrialBytes(bytes, out.blob);
+  if (tokens.valid) {
+    out.codec = std::string(kTrialColumnsCodec);
+    compressTrialTokens(tokens, out.blob);
+  } else {
+    out.codec = std::string(kTrialCodec);
+    compressTrialBytes(bytes, out.blob);
+  }
+}
+
+void prepareTrialBytes(std::string_view bytes, PreparedTrialBytes& out) {
+  // Tokenised by the one trial reader; bytes it refuses are still stored, as text.
+  daq::TrialTokens tokens;
+  try {
+    (void)daq::parseTrial(bytes, "", tokens);
+  } catch (const daq::TrialFormatError&) {
+    tokens.clear();
+  }
+  prepareTrialBytes(bytes, tokens, out);
 }
 
 PreparedTrialBytes prepareTrialBytes(std::string_view bytes) {

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "daq/trial.h"
+#include "daq/trial_tokens.h"
 #include "ident/motor_fit.h"
 #include "ident/rig.h"
 #include "ident/validation.h"
@@ -70,13 +71,19 @@ struct PreparedTrialBytes {
   std::int64_t size = 0;       ///< of the exact bytes
   std::string sha256;          ///< sha256Hex of the exact bytes
   std::string content_sha256;  ///< trialContentHash
-  std::string codec;           ///< how `blob` is compressed ("zstd")
+  std::string codec;           ///< how `blob` is compressed (store/trial_codec.h)
   std::string blob;            ///< the exact bytes, compressed
 };
+/// Tokenises `bytes` with the trial reader (daq::parseTrial) and stores the tokens when they are
+/// valid ("columns1"), else the bytes ("zstd"); bytes the reader refuses are stored as text.
 PreparedTrialBytes prepareTrialBytes(std::string_view bytes);
 /// The same into `out`, reusing its buffers: a caller that prepares one trial after another
 /// allocates (and page-faults in) the blob's memory once.
 void prepareTrialBytes(std::string_view bytes, PreparedTrialBytes& out);
+/// The same with the tokens the caller's reader made of exactly these bytes
+/// (daq::TrialFileReader::tokens()), so they are not parsed twice.
+void prepareTrialBytes(std::string_view bytes, const daq::TrialTokens& tokens,
+                       PreparedTrialBytes& out);
 
 struct RigRecord {
   ident::RigCalibration calibration;

@@ -6,6 +6,7 @@
 
 #include <memory>
 
+#include "daq/trial_tokens.h"
 #include "store/store.h"
 
 namespace rapid::store {
@@ -29,7 +30,10 @@ struct DctxFree {
 
 }  // namespace
 
-void compressTrialBytes(std::string_view bytes, std::string& out) {
+namespace {
+
+/// One zstd frame of `bytes` into `out` (its capacity reused), with the parameters above.
+void zstdFrame(std::string_view bytes, std::string& out) {
   // One context per thread, kept with its parameters: the batch workers compress one trial
   // after another, and a fresh context allocates (and page-faults in) its tables each time.
   thread_local const std::unique_ptr<ZSTD_CCtx, CctxFree> cctx = [] {
@@ -61,6 +65,31 @@ void compressTrialBytes(std::string_view bytes, std::string& out) {
   out.assign(scratch.data(), n);
 }
 
+std::optional<std::string> zstdContent(const void* data, std::size_t size) {
+  const unsigned long long n = ZSTD_getFrameContentSize(data, size);
+  if (n == ZSTD_CONTENTSIZE_ERROR || n == ZSTD_CONTENTSIZE_UNKNOWN) return std::nullopt;
+  thread_local std::unique_ptr<ZSTD_DCtx, DctxFree> dctx(ZSTD_createDCtx());
+  if (!dctx) return std::nullopt;
+  std::string out(static_cast<std::size_t>(n), '\0');
+  const std::size_t got = ZSTD_decompressDCtx(dctx.get(), out.data(), out.size(), data, size);
+  if (ZSTD_isError(got) != 0 || got != n) return std::nullopt;
+  return out;
+}
+
+}  // namespace
+
+void compressTrialBytes(std::string_view bytes, std::string& out) {
+  zstdFrame(bytes, out);
+}
+
+void compressTrialTokens(const daq::TrialTokens& tokens, std::string& out) {
+  // The numeric layout is about a third of the text; built in a per-thread buffer that only
+  // grows, then framed.
+  thread_local std::string layout;
+  const std::size_t n = daq::encodeTrialTokens(tokens, layout);
+  zstdFrame(std::string_view(layout).substr(0, n), out);
+}
+
 std::string qcompressTrialBytes(std::string_view bytes, int zlib_level) {
   const auto n = static_cast<uLong>(bytes.size());
   std::string out(4, '\0');
@@ -79,16 +108,14 @@ std::string qcompressTrialBytes(std::string_view bytes, int zlib_level) {
 
 std::optional<std::string> decompressTrialBytes(std::string_view codec, const void* data,
                                                 std::size_t size) {
-  if (codec == "zstd") {
-    const unsigned long long n = ZSTD_getFrameContentSize(data, size);
-    if (n == ZSTD_CONTENTSIZE_ERROR || n == ZSTD_CONTENTSIZE_UNKNOWN) return std::nullopt;
-    thread_local std::unique_ptr<ZSTD_DCtx, DctxFree> dctx(ZSTD_createDCtx());
-    if (!dctx) return std::nullopt;
-    std::string out(static_cast<std::size_t>(n), '\0');
-    const std::size_t got = ZSTD_decompressDCtx(dctx.get(), out.data(), out.size(), data, size);
-    if (ZSTD_isError(got) != 0 || got != n) return std::nullopt;
-    return out;
+  if (codec == kTrialColumnsCodec) {
+    const auto layout = zstdContent(data, size);
+    if (!layout) return std::nullopt;
+    const auto tokens = daq::decodeTrialTokens(*layout);
+    if (!tokens) return std::nullopt;
+    return daq::formatTrialTokens(*tokens);
   }
+  if (codec == "zstd") return zstdContent(data, size);
   if (codec == "qcompress") {
     const auto* p = static_cast<const unsigned char*>(data);
     if (size < 4) return std::nullopt;

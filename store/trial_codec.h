@@ -6,21 +6,34 @@
 //   "zstd"       one zstd frame (level -1 with Huffman-coded literals since issue 15, level 1
 //                before), its content size in the frame header; written since
 //                schema v4: a smaller blob than zlib level 1 at several times its speed
-//                (docs/benchmarks.md, "Batch")
+//                (docs/benchmarks.md, "Batch"); since issue 15's third pass only for a file
+//                outside the grammar of daq/trial_tokens.h
+//   "columns1"   one zstd frame (the same parameters) of daq::encodeTrialTokens' layout: the
+//                file's head verbatim, the samples as integer mantissas, delta-coded per
+//                column, and how each field was printed; decoded by daq::formatTrialTokens to
+//                the exact bytes. Written since schema v6 for every file inside that grammar
+//                (every file rapid writes): about half the bytes of "zstd", and no compression
+//                of the text (docs/benchmarks.md, "Issue 15, third pass")
 
 #include <cstddef>
 #include <optional>
 #include <string>
 #include <string_view>
 
+#include "daq/trial_tokens.h"
+
 namespace rapid::store {
 
-/// The codec new blobs are written with.
+/// The codec new blobs are written with: the tokens' when the file has them, else the bytes'.
+inline constexpr std::string_view kTrialColumnsCodec = "columns1";
 inline constexpr std::string_view kTrialCodec = "zstd";
 
 /// `bytes` compressed with kTrialCodec into `out` (its capacity reused). @throws StoreError when
 /// the codec fails.
 void compressTrialBytes(std::string_view bytes, std::string& out);
+
+/// `tokens` (valid) stored with kTrialColumnsCodec into `out`. @throws StoreError when zstd fails.
+void compressTrialTokens(const daq::TrialTokens& tokens, std::string& out);
 
 /// The bytes of a blob written with `codec`; nullopt when the blob is damaged or the codec
 /// unknown.

@@ -53,6 +53,7 @@ rapid_test_suite(daq_tests
     daq/backend_test.cpp
     daq/session_test.cpp
     daq/trial_file_test.cpp
+    daq/trial_tokens_test.cpp
     daq/usb_backend_test.cpp
     daq/usb_protocol_test.cpp
     ${daq_comedi_tests}

@@ -461,52 +461,76 @@ TEST(Store, ReadsTrialBlobsWrittenByQCompress) {
                 .execAndGet("SELECT hex(substr(source_z, 1, 4)) || source_codec FROM trials")
                 .getString(),
             "0000004Eqcompress");
-  // What this store writes since schema v4 is one zstd frame (its magic number first), the
-  // codec recorded beside it.
+  // What this store writes since schema v6 is one zstd frame (its magic number first) of the
+  // trial's tokens, the codec recorded beside it; a file outside the tokens' grammar (here a
+  // leading zero) is one zstd frame of its text, as since schema v4.
   SqliteStore fresh(":memory:");
   fresh.importTrial(importOf(t));
-  EXPECT_EQ(fresh.database()
-                .execAndGet("SELECT hex(substr(source_z, 1, 4)) || source_codec FROM trials")
-                .getString(),
-            "28B52FFDzstd");
+  const std::string odd = text + "0.01,0.1,09,0.01,0\n";
+  fresh.importTrial(importOf(Imported{daq::parseTrial(odd, "odd.csv"), odd}));
+  SQLite::Statement codecs(fresh.database(),
+                           "SELECT hex(substr(source_z, 1, 4)) || source_codec FROM trials "
+                           "ORDER BY id");
+  ASSERT_TRUE(codecs.executeStep());
+  EXPECT_EQ(codecs.getColumn(0).getString(), "28B52FFDcolumns1");
+  ASSERT_TRUE(codecs.executeStep());
+  EXPECT_EQ(codecs.getColumn(0).getString(), "28B52FFDzstd");
+  EXPECT_EQ(fresh.trialSourceBytes(1), text);
+  EXPECT_EQ(fresh.trialSourceBytes(2), odd);
 }
 
 TEST(Store, ZstdBlobsAreSmallerThanTheZlibLevel1TheyReplace) {
   // The database must not grow with the codec change (issue 15): on a simulated trial the zstd
   // blob is smaller than the zlib level 1 blob every rapid before schema v4 wrote.
   const Imported t = simTrial("Z1", 11);
-  const PreparedTrialBytes p = prepareTrialBytes(t.bytes);
+  std::string zstd;
+  compressTrialBytes(t.bytes, zstd);
   const std::string zlib1 = qcompressTrialBytes(t.bytes, 1);
-  EXPECT_LT(p.blob.size(), zlib1.size());
-  EXPECT_EQ(decompressTrialBytes("zstd", p.blob.data(), p.blob.size()), t.bytes);
+  EXPECT_LT(zstd.size(), zlib1.size());
+  EXPECT_EQ(decompressTrialBytes("zstd", zstd.data(), zstd.size()), t.bytes);
   EXPECT_EQ(decompressTrialBytes("qcompress", zlib1.data(), zlib1.size()), t.bytes);
-  EXPECT_FALSE(decompressTrialBytes("lz4", p.blob.data(), p.blob.size()));
+  EXPECT_FALSE(decompressTrialBytes("lz4", zstd.data(), zstd.size()));
   EXPECT_FALSE(decompressTrialBytes("zstd", zlib1.data(), zlib1.size()));
+  // A blob of one codec read as another is refused, never returned as the trial.
+  const PreparedTrialBytes p = prepareTrialBytes(t.bytes);
+  ASSERT_EQ(p.codec, "columns1");
+  EXPECT_EQ(decompressTrialBytes("columns1", p.blob.data(), p.blob.size()), t.bytes);
+  EXPECT_FALSE(decompressTrialBytes("columns1", zstd.data(), zstd.size()));
+  EXPECT_NE(decompressTrialBytes("zstd", p.blob.data(), p.blob.size()), t.bytes);
 }
 
 TEST(Store, TrialBlobsAreNoLargerThanZstdLevel1) {
   // Issue 15: the store's faster zstd parameters (level -1, Huffman-coded literals, a small hash
   // table) must not make the database larger than the level 1 blobs of schema v4's first
-  // release. Ten simulated trials of different motors and lengths, compared in total and each.
-  std::size_t ours = 0, level1 = 0;
+  // release; and the tokens (columns1, third pass) make it smaller still. Ten simulated trials
+  // of different motors and lengths, compared in total and each.
+  std::size_t ours = 0, level1 = 0, columns = 0;
   for (int i = 0; i < 10; ++i) {
     testing::SimTrialSpec spec;
     spec.serial = std::string(1, static_cast<char>('A' + i));
     spec.seed = 20 + static_cast<std::uint64_t>(i);
     spec.duration_s = 10.0 + 5.0 * i;  // 1,000 to 5,500 rows
     const std::string bytes = daq::formatTrial(testing::simulatedTrial(spec));
-    const PreparedTrialBytes p = prepareTrialBytes(bytes);
+    std::string zstd;
+    compressTrialBytes(bytes, zstd);
     std::string one(ZSTD_compressBound(bytes.size()), '\0');
     const std::size_t n = ZSTD_compress(one.data(), one.size(), bytes.data(), bytes.size(), 1);
     ASSERT_FALSE(ZSTD_isError(n));
     one.resize(n);
     // Each within 0.5 % (a short trial may land either side), the lot smaller.
-    EXPECT_LE(p.blob.size(), one.size() * 1005 / 1000) << "trial " << i;
-    EXPECT_EQ(decompressTrialBytes("zstd", p.blob.data(), p.blob.size()), bytes);
-    ours += p.blob.size();
+    EXPECT_LE(zstd.size(), one.size() * 1005 / 1000) << "trial " << i;
+    EXPECT_EQ(decompressTrialBytes("zstd", zstd.data(), zstd.size()), bytes);
+    const PreparedTrialBytes p = prepareTrialBytes(bytes);
+    EXPECT_EQ(p.codec, "columns1");
+    EXPECT_EQ(decompressTrialBytes(p.codec, p.blob.data(), p.blob.size()), bytes);
+    ours += zstd.size();
     level1 += one.size();
+    columns += p.blob.size();
   }
   EXPECT_LT(ours, level1);
+  std::printf("columns1 / zstd level 1: %.3f\n",
+              static_cast<double>(columns) / static_cast<double>(level1));
+  EXPECT_LT(columns, level1 * 3 / 4);
 }
 
 TEST(Store, APreparedImportStoresTheSameAsAPlainOne) {
@@ -620,7 +644,7 @@ TEST(Store, OpensADatabaseWrittenAtSchemaV4AndStoresTorqueOnlyFitsBesideItsRows)
               1);
   }
   SqliteStore store(path);
-  EXPECT_EQ(store.schemaVersion(), 5);
+  EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
   EXPECT_EQ(count(store, "identifications"), 2);
   EXPECT_EQ(count(store, "validations"), 2);
   const auto first = store.result(1);

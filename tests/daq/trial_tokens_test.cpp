@@ -1,0 +1,265 @@
+// The trial reader's tokens (daq/trial_tokens.h): a file inside their grammar comes back byte
+// for byte from its tokens and from their encoded layout; a file outside it is still read as
+// before and only says so (not `valid`); every value the tokenising reader returns is the double
+// strtod reads from the same field.
+
+#include "daq/trial_tokens.h"
+
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "daq/trial_file.h"
+
+namespace rapid::daq {
+namespace {
+
+const std::string kHead =
+    "# rapid-trial: 1\n"
+    "# sample_rate_hz: 100\n"
+    "time_s,duty,supply_v,current_a,encoder_counts\n";
+
+std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+/// The tokens of `bytes`, checked: when valid, the tokens and their encoded layout both give
+/// back exactly `bytes`. Returns whether they were valid.
+bool tokensRoundTrip(const std::string& bytes) {
+  TrialTokens tokens;
+  const Trial trial = parseTrial(bytes, "t.csv", tokens);
+  if (!tokens.valid) return false;
+  EXPECT_EQ(tokens.rows.size(), trial.size());
+  EXPECT_EQ(formatTrialTokens(tokens), bytes);
+  std::string layout;
+  layout.resize(encodeTrialTokens(tokens, layout));
+  const auto back = decodeTrialTokens(layout);
+  EXPECT_TRUE(back.has_value());
+  if (back) {
+    EXPECT_EQ(formatTrialTokens(*back), bytes);
+  }
+  return true;
+}
+
+/// Each value of the trial against strtod of its field (the reader's contract, whichever way
+/// it read the field).
+void expectValuesAsStrtod(const std::string& bytes, const Trial& trial) {
+  std::istringstream in(bytes);
+  std::string line;
+  std::size_t row = 0;
+  bool in_rows = false;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (!in_rows) {
+      in_rows = line.starts_with("time_s,");
+      continue;
+    }
+    if (line.empty()) break;
+    std::vector<std::string> field;
+    std::stringstream fs(line);
+    for (std::string f; std::getline(fs, f, ',');) field.push_back(f);
+    ASSERT_EQ(field.size(), 5U) << line;
+    ASSERT_LT(row, trial.size());
+    const std::vector<double>* columns[] = {&trial.time_s, &trial.duty, &trial.supply_v,
+                                            &trial.current_a};
+    for (std::size_t c = 0; c < 4; ++c) {
+      const double expected = std::strtod(field[c].c_str(), nullptr);
+      EXPECT_EQ(std::bit_cast<std::uint64_t>((*columns[c])[row]),
+                std::bit_cast<std::uint64_t>(expected))
+          << "field " << field[c];
+    }
+    EXPECT_EQ(trial.encoder_counts[row], std::strtoll(field[4].c_str(), nullptr, 10));
+    ++row;
+  }
+  EXPECT_EQ(row, trial.size());
+}
+
+TEST(TrialTokens, EveryFixtureTrialIsInTheGrammarAndComesBackExactly) {
+  std::size_t files = 0;
+  for (const char* dir : {"fixtures/trials", "fixtures/spindown"}) {
+    for (const auto& e :
+         std::filesystem::directory_iterator(std::string(RAPID_SOURCE_DIR) + "/" + dir)) {
+      if (e.path().extension() != ".csv") continue;
+      EXPECT_TRUE(tokensRoundTrip(slurp(e.path()))) << e.path();
+      ++files;
+    }
+  }
+  EXPECT_GE(files, 9U);
+}
+
+TEST(TrialTokens, TheFormsRapidAndEditorsWriteAreInTheGrammar) {
+  const std::string rows =
+      "0,0,9,0,0\n0.01,1.747347463187947e-06,9.00036,-0.00165,-12\n"
+      "0.1,-0,-0.0,1E+05,7\n0.11,0.50,1.50,2.5e-0,0\n0.12,5e-1,5e3,0,0\n";
+  for (const std::string& bytes :
+       {kHead + rows,                             // LF
+        "\xEF\xBB\xBF" + kHead + rows,            // a byte-order mark (in the head)
+        kHead + rows.substr(0, rows.size() - 1),  // no final line end
+        kHead,                                    // no rows
+        kHead.substr(0, kHead.size() - 1),        // header only, no line end
+        std::string("# rapid-trial: 1\r\n# sample_rate_hz: 100\r\n"
+                    "time_s,duty,supply_v,current_a,encoder_counts\r\n"
+                    "0,0.5,9,0,1\r\n0.01,0.25,9,0,2\r\n"),  // CRLF
+        kHead + "0,-1e-0005,9,0.000000000000000000000000001,-0\n",
+        kHead + "0,0.123456789012345678,999999999999999999,-0.5E-22,999999999999999999\n"}) {
+    EXPECT_TRUE(tokensRoundTrip(bytes)) << bytes;
+    TrialTokens tokens;
+    expectValuesAsStrtod(bytes, parseTrial(bytes, "t.csv", tokens));
+  }
+}
+
+TEST(TrialTokens, AFileOutsideTheGrammarIsReadAsBeforeAndOnlyNotTokenised) {
+  for (const std::string_view row :
+       {"0,00.5,9,0,0\n",                      // a leading zero
+        "0,0.5,09,0,0\n", "0,0.5,9,0,007\n",   // leading zeros, counts too
+        "0,.5,9,0,0\n",                        // no integer digit
+        "0,0.5,5.,0,0\n",                      // a point without decimals
+        "0,0.5,9,1.0000000000000000001,0\n",   // 19 significant digits
+        "0,0.5,9,1e00001,0\n",                 // a 5-digit exponent
+        "0,0.5,9,0,0\n\n",                     // a blank line at the end
+        "0,0.5,9,0,0\r",                       // a CR ending the file
+        "0,0.5,9,0,0\r\n0.01,0.5,9,0,0\n"}) {  // mixed line ends
+    const std::string bytes = kHead + std::string(row);
+    TrialTokens tokens;
+    const Trial t = parseTrial(bytes, "t.csv", tokens);
+    EXPECT_FALSE(tokens.valid) << row;
+    EXPECT_GE(t.size(), 1U) << row;
+    expectValuesAsStrtod(bytes, t);
+  }
+}
+
+TEST(TrialTokens, ARefusedFileLeavesNoTokens) {
+  TrialTokens tokens;
+  EXPECT_THROW((void)parseTrial(kHead + "0,0.5,+9,0,0\n", "t.csv", tokens), TrialFormatError)
+      << "a leading '+' is refused by the reader itself";
+  EXPECT_FALSE(tokens.valid);
+  EXPECT_THROW((void)parseTrial(kHead + "0,0.5,9,0,0\n0,0.5,9,0,0\n", "t.csv", tokens),
+               TrialFormatError);
+  EXPECT_FALSE(tokens.valid);
+  EXPECT_TRUE(tokens.rows.empty());
+}
+
+/// A random field in the grammar: sign, digits, decimals and exponent forms of every kind.
+std::string randomField(std::mt19937_64& rng, bool integer) {
+  std::string f;
+  if (rng() % 3 == 0) f += '-';
+  const int int_digits = static_cast<int>(rng() % 8);
+  if (int_digits == 0) {
+    f += '0';
+  } else {
+    f += static_cast<char>('1' + rng() % 9);
+    for (int i = 1; i < int_digits; ++i) f += static_cast<char>('0' + rng() % 10);
+  }
+  if (integer) return f;
+  if (rng() % 2 == 0) {
+    f += '.';
+    const int decimals = 1 + static_cast<int>(rng() % (int_digits == 0 ? 20 : 18 - int_digits));
+    for (int i = 0; i < decimals; ++i) f += static_cast<char>('0' + rng() % 10);
+  }
+  if (rng() % 3 == 0) {
+    f += rng() % 4 == 0 ? 'E' : 'e';
+    if (const auto s = rng() % 3; s != 0) f += s == 1 ? '+' : '-';
+    const int width = 1 + static_cast<int>(rng() % 3);
+    for (int i = 0; i < width; ++i) f += static_cast<char>('0' + rng() % (i == 0 ? 3 : 10));
+  }
+  return f;
+}
+
+TEST(TrialTokens, RandomFieldsInTheGrammarComeBackExactlyAndReadAsStrtod) {
+  std::mt19937_64 rng(1515);
+  std::size_t tokenised = 0;
+  for (int file = 0; file < 300; ++file) {
+    std::string bytes = kHead;
+    for (int r = 0; r < 20; ++r) {
+      // time_s increasing and |duty| <= 1 keep the file valid; the rest are free.
+      bytes += std::to_string(r) + "." + std::to_string(rng() % 10) + ",";
+      bytes += rng() % 2 == 0 ? "-0." + std::to_string(rng() % 1000) : "0";
+      for (int c = 0; c < 2; ++c) bytes += "," + randomField(rng, false);
+      bytes += "," + randomField(rng, true) + "\n";
+    }
+    TrialTokens tokens;
+    Trial t;
+    try {
+      t = parseTrial(bytes, "t.csv", tokens);
+    } catch (const TrialFormatError&) {
+      continue;  // an exponent too large for a double: refused, as before
+    }
+    expectValuesAsStrtod(bytes, t);
+    tokenised += tokensRoundTrip(bytes) ? 1 : 0;
+  }
+  EXPECT_GT(tokenised, 200U);  // more than 18 significant digits after "0." are outside
+}
+
+TEST(TrialTokens, RandomMutationsEitherComeBackExactlyOrAreNotTokenised) {
+  // Byte-level mutations of a valid file (as the reader's own corruption test): whatever the
+  // reader accepts either round-trips exactly through the tokens or is marked outside the
+  // grammar, and its values are strtod's.
+  std::mt19937_64 rng(1516);
+  const std::string base = kHead +
+                           "0,0,9.012,0.0021,0\n0.01,-0.0013,9.011,0.0034,-3\n"
+                           "0.02,1.5e-05,9.01,-0.25,12\n";
+  const std::string alphabet = "0123456789.,-+eE \r\n";
+  std::size_t exact = 0;
+  for (int m = 0; m < 3000; ++m) {
+    std::string s = base;
+    for (int e = 0, edits = 1 + static_cast<int>(rng() % 3); e < edits; ++e) {
+      const std::size_t pos = kHead.size() + rng() % (s.size() - kHead.size());
+      switch (rng() % 3) {
+        case 0:
+          s[pos] = alphabet[rng() % alphabet.size()];
+          break;
+        case 1:
+          s.erase(pos, 1);
+          break;
+        default:
+          s.insert(pos, 1, alphabet[rng() % alphabet.size()]);
+      }
+    }
+    TrialTokens tokens;
+    Trial t;
+    try {
+      t = parseTrial(s, "t.csv", tokens);
+    } catch (const TrialFormatError&) {
+      EXPECT_FALSE(tokens.valid);
+      continue;
+    }
+    expectValuesAsStrtod(s, t);
+    exact += tokensRoundTrip(s) ? 1 : 0;
+  }
+  EXPECT_GT(exact, 300U);
+}
+
+TEST(TrialTokens, ADamagedLayoutIsRefusedNeverReadPast) {
+  const std::string bytes =
+      slurp(std::string(RAPID_SOURCE_DIR) + "/fixtures/trials/amax22-sim-01.csv");
+  TrialTokens tokens;
+  (void)parseTrial(bytes, "t.csv", tokens);
+  ASSERT_TRUE(tokens.valid);
+  std::string layout;
+  layout.resize(encodeTrialTokens(tokens, layout));
+  // Every truncation is refused (ASan would see a read past the end).
+  for (std::size_t n = 0; n < layout.size(); n += 1 + n / 64) {
+    EXPECT_FALSE(decodeTrialTokens(std::string_view(layout).substr(0, n)).has_value()) << n;
+  }
+  // Flipped bytes: refused, or decoded to some text that is not the file (the store then
+  // finds the SHA-256 wrong); never a crash.
+  std::mt19937_64 rng(1517);
+  for (int i = 0; i < 200; ++i) {
+    std::string damaged = layout;
+    damaged[rng() % damaged.size()] ^= static_cast<char>(1U << (rng() % 8));
+    if (const auto back = decodeTrialTokens(damaged)) (void)formatTrialTokens(*back);
+  }
+}
+
+}  // namespace
+}  // namespace rapid::daq
