@@ -1,15 +1,28 @@
-// Fuzz target: the trial file reader (daq/trial_file.h). Beyond the oracle in fuzz_oracle.h:
-// a trial that parses writes back canonically, and that text reads back to the same text
-// (read→write is a fixed point, as the reader's header promises).
+// Fuzz target: the trial file reader (daq/trial_file.h) and its tokens (daq/trial_tokens.h).
+// Beyond the oracle in fuzz_oracle.h: a trial that parses writes back canonically, and that text
+// reads back to the same text (read→write is a fixed point, as the reader's header promises);
+// a file whose tokens are valid comes back byte for byte from them and from their encoded
+// layout (the store's "columns1" blobs); and the layout decoder, fed the input itself as a
+// damaged blob, refuses it or decodes it without reading past it.
 
 #include "daq/trial_file.h"
+#include "daq/trial_tokens.h"
 #include "tests/fuzz/fuzz_oracle.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace rapid;
+  const std::string_view text = fuzz::asText(data, size);
+  if (const auto decoded = daq::decodeTrialTokens(text)) (void)daq::formatTrialTokens(*decoded);
   daq::Trial trial;
-  if (!fuzz::parsesOrRefuses([&] { trial = daq::parseTrial(fuzz::asText(data, size), "fuzz"); })) {
-    return 0;
+  daq::TrialTokens tokens;
+  if (!fuzz::parsesOrRefuses([&] { trial = daq::parseTrial(text, "fuzz", tokens); })) return 0;
+  if (tokens.valid) {
+    fuzz::check(daq::formatTrialTokens(tokens) == text, "the tokens do not give back the file");
+    std::string layout;
+    layout.resize(daq::encodeTrialTokens(tokens, layout));
+    const auto back = daq::decodeTrialTokens(layout);
+    fuzz::check(back.has_value() && daq::formatTrialTokens(*back) == text,
+                "the encoded tokens do not give back the file");
   }
   const std::string once = daq::formatTrial(trial);
   daq::Trial again;

@@ -9,12 +9,15 @@
 #include <gtest/gtest.h>
 #include <zstd.h>
 
+#include <array>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <limits>
 #include <stdexcept>
 #include <string>
 
+#include "base/file.h"
 #include "daq/trial_file.h"
 #include "store/trial_codec.h"
 #include "tests/app/batch_trials_fixture.h"
@@ -688,6 +691,47 @@ TEST(Store, OpensADatabaseWrittenAtSchemaV4AndStoresTorqueOnlyFitsBesideItsRows)
   // Deleting a trial still cascades to its identifications and their validations.
   store.database().exec("DELETE FROM trials WHERE id = 1");
   EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM validations WHERE identification_id = 1"), 0);
+}
+
+TEST(Store, OpensADatabaseWrittenAtSchemaV5AndExportsItsZstdBlobsBitExact) {
+  // tests/store/fixtures/rapid-v5.db: written by rapid at 8f93b99 (schema v5, every blob one
+  // zstd frame of the text), `rapid batch` of four 400-row trials: LF, CRLF, no final line
+  // end, and one with a leading zero (README there). Schema v6 changes no table: the old blobs
+  // stay as they are and export bit-exactly; new imports are stored as tokens (columns1).
+  TempDir dir("store");
+  const auto path = dir / "old.db";
+  std::filesystem::copy_file(RAPID_SOURCE_DIR "/tests/store/fixtures/rapid-v5.db", path);
+  {
+    SQLite::Database raw(path.string());
+    ASSERT_EQ(raw.execAndGet("PRAGMA user_version").getInt(), 5);
+  }
+  SqliteStore store(path);
+  EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'zstd'"), 4);
+  const std::string full = base::readFile(RAPID_SOURCE_DIR "/fixtures/trials/amax22-sim-01.csv");
+  std::size_t end = 0;
+  for (int line = 0; line < 416; ++line) end = full.find('\n', end) + 1;
+  EXPECT_EQ(store.trialSourceBytes(1), full.substr(0, end)) << "the first 416 lines of the fixture";
+  const std::array<const char*, 4> sha256{
+      "bc4c6c7940cc318b9a7c1d882cf733bb357a5fed23b6e79512fba4e951f9a690",
+      "32a7f0f091af4496146b642dd00e380bb69b8ed428dd671df346e913b2ad61ea",
+      "caa0d5eca52df5fdb573d3b6dde4828d72e4fcb673f8336cd1b0c1c55032799e",
+      "a197578225555407659be1f2cb60b6b890a5ebe7da88844528068b92d9ccc473"};
+  for (std::int64_t id = 1; id <= 4; ++id) {
+    EXPECT_EQ(sha256Hex(store.trialSourceBytes(id)), sha256[static_cast<std::size_t>(id - 1)])
+        << "trial " << id;
+  }
+  // The same files imported now: found as the trials already there (the content key is the
+  // hash of the bytes, unchanged), nothing rewritten.
+  const std::string lf = store.trialSourceBytes(1);
+  EXPECT_TRUE(store.importTrial(importOf(Imported{daq::parseTrial(lf, "a.csv"), lf})).duplicate);
+  // A new trial goes in as tokens beside the old text blobs, and both export exactly.
+  const auto r = store.importTrial(importOf(Imported{daq::parseTrial(full, "full.csv"), full}));
+  EXPECT_FALSE(r.duplicate);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'columns1'"), 1);
+  EXPECT_EQ(store.trialSourceBytes(r.trial_id), full);
+  EXPECT_EQ(store.trialSourceBytes(1), lf);
+  EXPECT_EQ(store.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
 }
 
 TEST(Store, ATorqueOnlyIdentificationIsStoredWithTheTrial) {
