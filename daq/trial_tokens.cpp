@@ -79,24 +79,6 @@ int trailingZeros(std::int64_t n, int scale) {
   return z;
 }
 
-/// The column's common scale when every field of it is plain fixed-point whose mantissa still
-/// fits an int64 at that scale; nullopt otherwise (raw mode).
-std::optional<int> commonScale(const TrialTokens& t, std::size_t column) {
-  int scale = 0;
-  for (const TokenRow& row : t.rows) {
-    const FieldToken& f = row[column];
-    if ((f.form & ~FieldToken::kFormNegativeZero) != 0) return std::nullopt;
-    scale = std::max<int>(scale, f.fraction_digits);
-  }
-  if (scale > kMaxScale) return std::nullopt;
-  for (const TokenRow& row : t.rows) {
-    const FieldToken& f = row[column];
-    const std::int64_t limit = kScaleLimit[static_cast<std::size_t>(scale - f.fraction_digits)];
-    if (f.mantissa > limit || f.mantissa < -limit) return std::nullopt;
-  }
-  return scale;
-}
-
 /// Reads what putVarint and the byte streams wrote; every read is bounds-checked.
 class Reader {
  public:
@@ -320,36 +302,63 @@ std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& out) {
   p += tokens.head.size();
   *p++ = static_cast<char>((tokens.crlf ? 1U : 0U) | (tokens.final_line_end ? 2U : 0U));
   p = putVarint(p, rows);
+  // One column at a time, gathered from the rows once into compact arrays (a row of tokens is
+  // 80 bytes; the passes below would otherwise stride through them again and again).
   thread_local std::vector<std::int64_t> value;  // the column's integers the residuals are of
   thread_local std::vector<int> power;           // their decimal exponents
+  thread_local std::vector<std::uint8_t> fraction, form;
+  thread_local std::vector<std::int16_t> exponent;
   value.resize(rows);
   power.resize(rows);
+  fraction.resize(rows);
+  form.resize(rows);
+  exponent.resize(rows);
   for (std::size_t c = 0; c < kTokenColumns; ++c) {
-    const std::optional<int> scale = commonScale(tokens, c);
+    int max_fraction = 0;
+    unsigned forms = 0;  // every form bit but the sign of a zero, of any field
     for (std::size_t r = 0; r < rows; ++r) {
       const FieldToken& f = tokens.rows[r][c];
-      value[r] = scale ? f.mantissa * kPow10[static_cast<std::size_t>(*scale - f.fraction_digits)]
-                       : f.mantissa;
-      power[r] = scale ? -*scale : f.exponent - f.fraction_digits;
+      value[r] = f.mantissa;
+      fraction[r] = f.fraction_digits;
+      form[r] = f.form;
+      exponent[r] = f.exponent;
+      max_fraction = std::max<int>(max_fraction, f.fraction_digits);
+      forms |= f.form & ~unsigned{FieldToken::kFormNegativeZero};
+    }
+    // A common scale when every field is plain fixed-point that still fits an int64 scaled.
+    bool scaled = forms == 0 && max_fraction <= kMaxScale;
+    for (std::size_t r = 0; scaled && r < rows; ++r) {
+      const std::int64_t limit = kScaleLimit[static_cast<std::size_t>(max_fraction - fraction[r])];
+      scaled = value[r] <= limit && value[r] >= -limit;
+    }
+    if (scaled) {
+      for (std::size_t r = 0; r < rows; ++r) {
+        value[r] *= kPow10[static_cast<std::size_t>(max_fraction - fraction[r])];
+        power[r] = -max_fraction;
+      }
+    } else {
+      for (std::size_t r = 0; r < rows; ++r) power[r] = exponent[r] - fraction[r];
     }
     thread_local Residuals residuals;
     residuals.choose(value, power);
-    *p++ = static_cast<char>((scale ? kModeScaled : kModeRaw) | (residuals.order << 4U));
-    if (scale) {
-      *p++ = static_cast<char>(*scale);
+    *p++ = static_cast<char>((scaled ? kModeScaled : kModeRaw) | (residuals.order << 4U));
+    if (scaled) {
+      *p++ = static_cast<char>(max_fraction);
       for (std::size_t r = 0; r < rows; ++r) {
-        const FieldToken& f = tokens.rows[r][c];
         // Decimals beyond the shortest form (a writer's trailing zeros), and the sign of a zero.
-        const int shortest = *scale - trailingZeros(value[r], *scale);
-        *p++ = static_cast<char>(((f.fraction_digits - shortest) << 1U) |
-                                 (f.form & FieldToken::kFormNegativeZero));
+        const int shortest = max_fraction - trailingZeros(value[r], max_fraction);
+        *p++ = static_cast<char>(((fraction[r] - shortest) << 1U) |
+                                 (form[r] & FieldToken::kFormNegativeZero));
       }
     } else {
-      for (const TokenRow& row : tokens.rows) *p++ = static_cast<char>(row[c].fraction_digits);
-      for (const TokenRow& row : tokens.rows) *p++ = static_cast<char>(row[c].form);
-      for (const TokenRow& row : tokens.rows) {
-        const FieldToken& f = row[c];
-        if ((f.form & FieldToken::kFormExponent) != 0) p = putVarint(p, zigzag(f.exponent));
+      std::memcpy(p, fraction.data(), rows);
+      p += rows;
+      std::memcpy(p, form.data(), rows);
+      p += rows;
+      if (forms != 0) {
+        for (std::size_t r = 0; r < rows; ++r) {
+          if ((form[r] & FieldToken::kFormExponent) != 0) p = putVarint(p, zigzag(exponent[r]));
+        }
       }
     }
     p = residuals.put(p, value);
