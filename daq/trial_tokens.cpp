@@ -346,9 +346,13 @@ std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& out) {
       *p++ = static_cast<char>(max_fraction);
       for (std::size_t r = 0; r < rows; ++r) {
         // Decimals beyond the shortest form (a writer's trailing zeros), and the sign of a zero.
-        const int shortest = max_fraction - trailingZeros(value[r], max_fraction);
-        *p++ = static_cast<char>(((fraction[r] - shortest) << 1U) |
-                                 (form[r] & FieldToken::kFormNegativeZero));
+        // That is the decimals minus (scale − trailing zeros of the scaled value), i.e. the
+        // printed mantissa's own trailing zeros, at most its decimals: the decoder's
+        // trailingZeros(value, scale) gives the same, and for a shortest-form writer the first
+        // test below already answers.
+        const std::int64_t m = tokens.rows[r][c].mantissa;
+        const int extra = m % 10 != 0 ? 0 : trailingZeros(m, fraction[r]);
+        *p++ = static_cast<char>((extra << 1U) | (form[r] & FieldToken::kFormNegativeZero));
       }
     } else {
       std::memcpy(p, fraction.data(), rows);

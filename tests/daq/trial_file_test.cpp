@@ -15,6 +15,8 @@
 #include <sstream>
 #include <string>
 
+#include "tests/daq/random_edits.h"
+
 namespace rapid::daq {
 namespace {
 
@@ -489,20 +491,7 @@ TEST(TrialFileReader, RandomCorruptionEitherParsesOrIsATrialFormatError) {
   std::size_t accepted = 0;
   for (int trial = 0; trial < 3000; ++trial) {
     std::string s = base;
-    const int edits = 1 + static_cast<int>(rng() % 3);
-    for (int e = 0; e < edits; ++e) {
-      const std::size_t pos = rng() % s.size();
-      switch (rng() % 3) {
-        case 0:
-          s[pos] = alphabet[rng() % alphabet.size()];
-          break;
-        case 1:
-          s.erase(pos, 1);
-          break;
-        default:
-          s.insert(pos, 1, alphabet[rng() % alphabet.size()]);
-      }
-    }
+    testing::randomEdits(s, rng, alphabet);
     try {
       const Trial t = parseTrial(s, "fuzz");
       const std::string once = formatTrial(t);

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "daq/trial_file.h"
+#include "tests/daq/random_edits.h"
 
 namespace rapid::daq {
 namespace {
@@ -212,19 +213,7 @@ TEST(TrialTokens, RandomMutationsEitherComeBackExactlyOrAreNotTokenised) {
   std::size_t exact = 0;
   for (int m = 0; m < 3000; ++m) {
     std::string s = base;
-    for (int e = 0, edits = 1 + static_cast<int>(rng() % 3); e < edits; ++e) {
-      const std::size_t pos = kHead.size() + rng() % (s.size() - kHead.size());
-      switch (rng() % 3) {
-        case 0:
-          s[pos] = alphabet[rng() % alphabet.size()];
-          break;
-        case 1:
-          s.erase(pos, 1);
-          break;
-        default:
-          s.insert(pos, 1, alphabet[rng() % alphabet.size()]);
-      }
-    }
+    testing::randomEdits(s, rng, alphabet, kHead.size());
     TrialTokens tokens;
     Trial t;
     try {
