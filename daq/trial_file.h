@@ -14,6 +14,10 @@
 // before its first tick). Columns in messages are 1-based characters in the line (after the
 // byte-order mark), as base::textPosition counts them.
 //
+// While it parses, the reader can also keep the file as tokens (daq/trial_tokens.h: each field's
+// digits, decimals and exponent form, the head verbatim), from which the store re-creates the
+// exact bytes without compressing the text.
+//
 // The writer is canonical: metadata as `# key: value`, numbers in the shortest form that reads
 // back to the same double (std::to_chars), '\n' line endings. So write→read is bit-exact and
 // read→write is a fixed point.

@@ -191,6 +191,11 @@ std::int64_t aligned(std::int64_t m, int from, int to) {
   return d > kMaxScale ? 0 : m / kPow10[static_cast<std::size_t>(d)];
 }
 
+/// The second-order prediction from the previous two values (already aligned): 2·previous − before.
+std::int64_t extrapolated(std::int64_t previous, std::int64_t before) {
+  return wrappingDifference(wrappingSum(previous, previous), before);
+}
+
 /// The prediction of value[r] from the values before it: none (order 0), the previous one
 /// (order 1: a column that wanders) or its linear extrapolation (order 2: time, whose
 /// differences are all but constant).
@@ -199,13 +204,13 @@ std::int64_t predicted(const std::vector<std::int64_t>& value, const std::vector
   if (order == 0 || r == 0) return 0;
   const std::int64_t previous = aligned(value[r - 1], power[r - 1], power[r]);
   if (order == 1 || r == 1) return previous;
-  const std::int64_t before = aligned(value[r - 2], power[r - 2], power[r]);
-  return wrappingDifference(wrappingSum(previous, previous), before);
+  return extrapolated(previous, aligned(value[r - 2], power[r - 2], power[r]));
 }
 
-/// A column's residuals under each prediction, and the order whose residuals take the fewest
-/// bytes: varints for orders 1 and 2, 8 plain bytes for order 0 (the ~17 random digits of a
-/// double's shortest form, whose differences would need 9 varint bytes).
+/// A column's residuals under each prediction (those of `predicted`, for all rows at once), and
+/// the order whose residuals take the fewest bytes: varints for orders 1 and 2, 8 plain bytes
+/// for order 0 (the ~17 random digits of a double's shortest form, whose differences would
+/// need 9 varint bytes).
 struct Residuals {
   std::vector<std::uint64_t> order1, order2;  // zigzagged
   unsigned order = 1;
@@ -217,8 +222,7 @@ struct Residuals {
     std::size_t bytes1 = 0, bytes2 = 0;
     const auto residual = [&](std::size_t r, std::int64_t previous, std::int64_t before) {
       order1[r] = zigzag(wrappingDifference(value[r], previous));
-      order2[r] = zigzag(wrappingDifference(
-          value[r], wrappingDifference(wrappingSum(previous, previous), before)));
+      order2[r] = zigzag(wrappingDifference(value[r], extrapolated(previous, before)));
       bytes1 += varintLength(order1[r]);
       bytes2 += varintLength(order2[r]);
     };

@@ -11,7 +11,7 @@ packages=(
   qt6-base-dev             # app/: QCoreApplication, QCommandLineParser
   libsqlite3-dev sqlite3   # store/: the embedded database
   libsqlitecpp-dev         # store/: RAII Database/Statement/Transaction over SQLite (SQLiteCpp)
-  libzstd-dev              # store/: trial blobs compressed with zstd (schema v4 on)
+  libzstd-dev              # store/: trial blobs compressed with zstd (schema v4 on; the token layout, v6)
   zlib1g-dev               # store/: reading the blobs older rapids wrote (zlib, qCompress layout)
   libssl-dev               # store/: SHA-256 of stored bytes (OpenSSL libcrypto, SHA-NI)
   python3-numpy python3-pandas  # tests/bench/peer/: the Python peer of rapid batch (benchmark)
