@@ -9,12 +9,15 @@
 #include <gtest/gtest.h>
 #include <zstd.h>
 
+#include <array>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <limits>
 #include <stdexcept>
 #include <string>
 
+#include "base/file.h"
 #include "daq/trial_file.h"
 #include "store/trial_codec.h"
 #include "tests/app/batch_trials_fixture.h"
@@ -461,52 +464,76 @@ TEST(Store, ReadsTrialBlobsWrittenByQCompress) {
                 .execAndGet("SELECT hex(substr(source_z, 1, 4)) || source_codec FROM trials")
                 .getString(),
             "0000004Eqcompress");
-  // What this store writes since schema v4 is one zstd frame (its magic number first), the
-  // codec recorded beside it.
+  // What this store writes since schema v6 is one zstd frame (its magic number first) of the
+  // trial's tokens, the codec recorded beside it; a file outside the tokens' grammar (here a
+  // leading zero) is one zstd frame of its text, as since schema v4.
   SqliteStore fresh(":memory:");
   fresh.importTrial(importOf(t));
-  EXPECT_EQ(fresh.database()
-                .execAndGet("SELECT hex(substr(source_z, 1, 4)) || source_codec FROM trials")
-                .getString(),
-            "28B52FFDzstd");
+  const std::string odd = text + "0.01,0.1,09,0.01,0\n";
+  fresh.importTrial(importOf(Imported{daq::parseTrial(odd, "odd.csv"), odd}));
+  SQLite::Statement codecs(fresh.database(),
+                           "SELECT hex(substr(source_z, 1, 4)) || source_codec FROM trials "
+                           "ORDER BY id");
+  ASSERT_TRUE(codecs.executeStep());
+  EXPECT_EQ(codecs.getColumn(0).getString(), "28B52FFDcolumns1");
+  ASSERT_TRUE(codecs.executeStep());
+  EXPECT_EQ(codecs.getColumn(0).getString(), "28B52FFDzstd");
+  EXPECT_EQ(fresh.trialSourceBytes(1), text);
+  EXPECT_EQ(fresh.trialSourceBytes(2), odd);
 }
 
 TEST(Store, ZstdBlobsAreSmallerThanTheZlibLevel1TheyReplace) {
   // The database must not grow with the codec change (issue 15): on a simulated trial the zstd
   // blob is smaller than the zlib level 1 blob every rapid before schema v4 wrote.
   const Imported t = simTrial("Z1", 11);
-  const PreparedTrialBytes p = prepareTrialBytes(t.bytes);
+  std::string zstd;
+  compressTrialBytes(t.bytes, zstd);
   const std::string zlib1 = qcompressTrialBytes(t.bytes, 1);
-  EXPECT_LT(p.blob.size(), zlib1.size());
-  EXPECT_EQ(decompressTrialBytes("zstd", p.blob.data(), p.blob.size()), t.bytes);
+  EXPECT_LT(zstd.size(), zlib1.size());
+  EXPECT_EQ(decompressTrialBytes("zstd", zstd.data(), zstd.size()), t.bytes);
   EXPECT_EQ(decompressTrialBytes("qcompress", zlib1.data(), zlib1.size()), t.bytes);
-  EXPECT_FALSE(decompressTrialBytes("lz4", p.blob.data(), p.blob.size()));
+  EXPECT_FALSE(decompressTrialBytes("lz4", zstd.data(), zstd.size()));
   EXPECT_FALSE(decompressTrialBytes("zstd", zlib1.data(), zlib1.size()));
+  // A blob of one codec read as another is refused, never returned as the trial.
+  const PreparedTrialBytes p = prepareTrialBytes(t.bytes);
+  ASSERT_EQ(p.codec, "columns1");
+  EXPECT_EQ(decompressTrialBytes("columns1", p.blob.data(), p.blob.size()), t.bytes);
+  EXPECT_FALSE(decompressTrialBytes("columns1", zstd.data(), zstd.size()));
+  EXPECT_NE(decompressTrialBytes("zstd", p.blob.data(), p.blob.size()), t.bytes);
 }
 
 TEST(Store, TrialBlobsAreNoLargerThanZstdLevel1) {
   // Issue 15: the store's faster zstd parameters (level -1, Huffman-coded literals, a small hash
   // table) must not make the database larger than the level 1 blobs of schema v4's first
-  // release. Ten simulated trials of different motors and lengths, compared in total and each.
-  std::size_t ours = 0, level1 = 0;
+  // release; and the tokens (columns1, third pass) make it smaller still. Ten simulated trials
+  // of different motors and lengths, compared in total and each.
+  std::size_t ours = 0, level1 = 0, columns = 0;
   for (int i = 0; i < 10; ++i) {
     testing::SimTrialSpec spec;
     spec.serial = std::string(1, static_cast<char>('A' + i));
     spec.seed = 20 + static_cast<std::uint64_t>(i);
     spec.duration_s = 10.0 + 5.0 * i;  // 1,000 to 5,500 rows
     const std::string bytes = daq::formatTrial(testing::simulatedTrial(spec));
-    const PreparedTrialBytes p = prepareTrialBytes(bytes);
+    std::string zstd;
+    compressTrialBytes(bytes, zstd);
     std::string one(ZSTD_compressBound(bytes.size()), '\0');
     const std::size_t n = ZSTD_compress(one.data(), one.size(), bytes.data(), bytes.size(), 1);
     ASSERT_FALSE(ZSTD_isError(n));
     one.resize(n);
     // Each within 0.5 % (a short trial may land either side), the lot smaller.
-    EXPECT_LE(p.blob.size(), one.size() * 1005 / 1000) << "trial " << i;
-    EXPECT_EQ(decompressTrialBytes("zstd", p.blob.data(), p.blob.size()), bytes);
-    ours += p.blob.size();
+    EXPECT_LE(zstd.size(), one.size() * 1005 / 1000) << "trial " << i;
+    EXPECT_EQ(decompressTrialBytes("zstd", zstd.data(), zstd.size()), bytes);
+    const PreparedTrialBytes p = prepareTrialBytes(bytes);
+    EXPECT_EQ(p.codec, "columns1");
+    EXPECT_EQ(decompressTrialBytes(p.codec, p.blob.data(), p.blob.size()), bytes);
+    ours += zstd.size();
     level1 += one.size();
+    columns += p.blob.size();
   }
   EXPECT_LT(ours, level1);
+  std::printf("columns1 / zstd level 1: %.3f\n",
+              static_cast<double>(columns) / static_cast<double>(level1));
+  EXPECT_LT(columns, level1 * 3 / 4);
 }
 
 TEST(Store, APreparedImportStoresTheSameAsAPlainOne) {
@@ -620,7 +647,7 @@ TEST(Store, OpensADatabaseWrittenAtSchemaV4AndStoresTorqueOnlyFitsBesideItsRows)
               1);
   }
   SqliteStore store(path);
-  EXPECT_EQ(store.schemaVersion(), 5);
+  EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
   EXPECT_EQ(count(store, "identifications"), 2);
   EXPECT_EQ(count(store, "validations"), 2);
   const auto first = store.result(1);
@@ -664,6 +691,47 @@ TEST(Store, OpensADatabaseWrittenAtSchemaV4AndStoresTorqueOnlyFitsBesideItsRows)
   // Deleting a trial still cascades to its identifications and their validations.
   store.database().exec("DELETE FROM trials WHERE id = 1");
   EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM validations WHERE identification_id = 1"), 0);
+}
+
+TEST(Store, OpensADatabaseWrittenAtSchemaV5AndExportsItsZstdBlobsBitExact) {
+  // tests/store/fixtures/rapid-v5.db: written by rapid at 8f93b99 (schema v5, every blob one
+  // zstd frame of the text), `rapid batch` of four 400-row trials: LF, CRLF, no final line
+  // end, and one with a leading zero (README there). Schema v6 changes no table: the old blobs
+  // stay as they are and export bit-exactly; new imports are stored as tokens (columns1).
+  TempDir dir("store");
+  const auto path = dir / "old.db";
+  std::filesystem::copy_file(RAPID_SOURCE_DIR "/tests/store/fixtures/rapid-v5.db", path);
+  {
+    SQLite::Database raw(path.string());
+    ASSERT_EQ(raw.execAndGet("PRAGMA user_version").getInt(), 5);
+  }
+  SqliteStore store(path);
+  EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'zstd'"), 4);
+  const std::string full = base::readFile(RAPID_SOURCE_DIR "/fixtures/trials/amax22-sim-01.csv");
+  std::size_t end = 0;
+  for (int line = 0; line < 416; ++line) end = full.find('\n', end) + 1;
+  EXPECT_EQ(store.trialSourceBytes(1), full.substr(0, end)) << "the first 416 lines of the fixture";
+  const std::array<const char*, 4> sha256{
+      "bc4c6c7940cc318b9a7c1d882cf733bb357a5fed23b6e79512fba4e951f9a690",
+      "32a7f0f091af4496146b642dd00e380bb69b8ed428dd671df346e913b2ad61ea",
+      "caa0d5eca52df5fdb573d3b6dde4828d72e4fcb673f8336cd1b0c1c55032799e",
+      "a197578225555407659be1f2cb60b6b890a5ebe7da88844528068b92d9ccc473"};
+  for (std::int64_t id = 1; id <= 4; ++id) {
+    EXPECT_EQ(sha256Hex(store.trialSourceBytes(id)), sha256[static_cast<std::size_t>(id - 1)])
+        << "trial " << id;
+  }
+  // The same files imported now: found as the trials already there (the content key is the
+  // hash of the bytes, unchanged), nothing rewritten.
+  const std::string lf = store.trialSourceBytes(1);
+  EXPECT_TRUE(store.importTrial(importOf(Imported{daq::parseTrial(lf, "a.csv"), lf})).duplicate);
+  // A new trial goes in as tokens beside the old text blobs, and both export exactly.
+  const auto r = store.importTrial(importOf(Imported{daq::parseTrial(full, "full.csv"), full}));
+  EXPECT_FALSE(r.duplicate);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'columns1'"), 1);
+  EXPECT_EQ(store.trialSourceBytes(r.trial_id), full);
+  EXPECT_EQ(store.trialSourceBytes(1), lf);
+  EXPECT_EQ(store.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
 }
 
 TEST(Store, ATorqueOnlyIdentificationIsStoredWithTheTrial) {
