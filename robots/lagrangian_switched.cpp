@@ -293,9 +293,11 @@ class SwitchedKernel {
       basis.setIdentity(n_, n_);
       return true;
     }
-    const Eigen::ColPivHouseholderQR<Basis> qr(a.transpose());
+    // Runtime-size QR (once per engagement pattern, cached by the constructor): one
+    // instantiation for every kernel size, not one per size.
+    const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(Eigen::MatrixXd(a.transpose()));
     if (qr.rank() < m) return false;
-    Mat q_full = qr.householderQ();
+    const Eigen::MatrixXd q_full = qr.householderQ();
     basis = q_full.rightCols(n_ - m);  // orthonormal, A S = 0
     return true;
   }
