@@ -289,11 +289,11 @@ TrialSignals signalsOf(const daq::Trial& trial, const ident::FitOptions& options
     s.vbar[i] = trial.duty[i] * trial.supply_v[i];
     theta[i] = static_cast<double>(trial.encoder_counts[i]) * per_count;
   }
-  s.omega.assign(n, NAN);
-  s.omega_s.assign(n, NAN);
-  s.alpha.assign(n, NAN);
-  s.vbar_s.assign(n, NAN);
-  s.current_s.assign(n, NAN);
+  s.omega.assign(n, kNoValue);
+  s.omega_s.assign(n, kNoValue);
+  s.alpha.assign(n, kNoValue);
+  s.vbar_s.assign(n, kNoValue);
+  s.current_s.assign(n, kNoValue);
   if (n >= 5) ident::fivePointDerivative(theta, h, s.omega);
   const ident::FitOptions::Sampled sampled = options.sampledAt(in.sample_rate_hz);
   const std::vector<double> kernel = ident::gaussianKernel(sampled.window, sampled.sigma);
@@ -410,7 +410,7 @@ BalanceLines balanceLines(const std::vector<double>& time_s, const ident::FitSer
   for (std::size_t i = 0; i < m; ++i) {
     if (i > 0 && b.sample[i] - b.sample[i - 1] > stride) {
       shade(at(b.sample[i - 1]), at(b.sample[i]));
-      for (auto* v : {&out.t, &out.measured, &out.estimated, &out.residual}) v->push_back(NAN);
+      for (auto* v : {&out.t, &out.measured, &out.estimated, &out.residual}) v->push_back(kNoValue);
       out.t.back() = 0.5 * (at(b.sample[i - 1]) + at(b.sample[i]));
     }
     const double e = b.measured[i] - b.estimated[i];
@@ -747,7 +747,7 @@ void rigReport(const ReportOptions& o, store::Store& st) {
   const std::string label = "rig calibration " + std::to_string(o.id) + " (" + row->source_name +
                             ", " + row->calibrated_at + ")";
   const auto unc = prov.value("uncertainty", Json::object());
-  const auto se = [&](const char* key) { return unc.value(key, NAN); };
+  const auto se = [&](const char* key) { return unc.value(key, kNoValue); };
   const ident::RigCalibration& c = row->calibration;
   if (o.text) {
     std::printf(
@@ -759,7 +759,7 @@ void rigReport(const ReportOptions& o, store::Store& st) {
     for (const auto& cfg : prov.value("configurations", Json::array())) {
       std::printf("  %d bolts, %d nuts: %d trial(s), mean slope %s rad/s^2\n",
                   cfg.value("bolts", 0), cfg.value("nuts", 0), cfg.value("trials", 0),
-                  number(cfg.value("mean_slope_rad_s2", NAN), 5).c_str());
+                  number(cfg.value("mean_slope_rad_s2", kNoValue), 5).c_str());
     }
     return;
   }
@@ -798,7 +798,7 @@ void rigReport(const ReportOptions& o, store::Store& st) {
     }
     const daq::Trial trial = daq::parseTrial(st.trialSourceBytes(*id), name);
     const std::size_t n = trial.size();
-    std::vector<double> theta(n), omega(n, NAN);
+    std::vector<double> theta(n), omega(n, kNoValue);
     const double per_count = 2.0 * M_PI / (4.0 * trial.metadata.encoderCpr());
     for (std::size_t i = 0; i < n; ++i) {
       theta[i] = static_cast<double>(trial.encoder_counts[i]) * per_count;
@@ -807,8 +807,8 @@ void rigReport(const ReportOptions& o, store::Store& st) {
     for (double& w : omega) w = std::abs(w);
     coast.add(name, trial.time_s, omega, colour);
     plot::Series fit;
-    fit.x = {t.value("time_from_s", NAN), t.value("time_to_s", NAN)};
-    fit.y = {t.value("speed_from_rad_s", NAN), t.value("speed_to_rad_s", NAN)};
+    fit.x = {t.value("time_from_s", kNoValue), t.value("time_to_s", kNoValue)};
+    fit.y = {t.value("speed_from_rad_s", kNoValue), t.value("speed_to_rad_s", kNoValue)};
     fit.colour = "#000";
     coast.chart.series.push_back(std::move(fit));
     ++drawn;
@@ -837,17 +837,18 @@ void rigReport(const ReportOptions& o, store::Store& st) {
   double jmin = c.jb_kgm2, jmax = c.jb_kgm2;
   for (const auto& cfg : prov.value("configurations", Json::array())) {
     const double j = c.jb_kgm2 + cfg.value("added_kgm2", 0.0);
-    const double slope = cfg.value("mean_slope_rad_s2", NAN);
+    const double slope = cfg.value("mean_slope_rad_s2", kNoValue);
     pts.x.push_back(j);
     pts.y.push_back(-j * slope);
     jmin = std::min(jmin, j);
     jmax = std::max(jmax, j);
-    cfg_rows.push_back(
-        {std::to_string(cfg.value("bolts", 0)) + " bolts, " + std::to_string(cfg.value("nuts", 0)) +
-             " nuts",
-         number(cfg.value("added_kgm2", NAN)), std::to_string(cfg.value("trials", 0)),
-         number(slope, 5), number(cfg.value("se_rad_s2", NAN), 3),
-         number(cfg.value("predicted_slope_rad_s2", NAN), 5), number(cfg.value("min_r2", NAN), 5)});
+    cfg_rows.push_back({std::to_string(cfg.value("bolts", 0)) + " bolts, " +
+                            std::to_string(cfg.value("nuts", 0)) + " nuts",
+                        number(cfg.value("added_kgm2", kNoValue)),
+                        std::to_string(cfg.value("trials", 0)), number(slope, 5),
+                        number(cfg.value("se_rad_s2", kNoValue), 3),
+                        number(cfg.value("predicted_slope_rad_s2", kNoValue), 5),
+                        number(cfg.value("min_r2", kNoValue), 5)});
   }
   plot::Series line;
   line.name = "c = alpha + beta*J";

@@ -10,7 +10,9 @@ if(RAPID_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
   # GCC 12 reports false -Wmaybe-uninitialized inside libstdc++ (<regex>, std::function) once the
   # sanitizers instrument it; the Release build keeps the warning as an error.
-  list(APPEND RAPID_WARNING_FLAGS -Wno-maybe-uninitialized)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    list(APPEND RAPID_WARNING_FLAGS -Wno-maybe-uninitialized)
+  endif()
   add_link_options(-fsanitize=address,undefined)
 endif()
 

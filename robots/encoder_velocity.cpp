@@ -19,7 +19,7 @@ using base::Range;
 using base::require;
 
 /// Edge kinds in their order within a cycle (the simulator's indexing).
-constexpr int kARise = 0, kBRise = 1, kAFall = 2, kBFall = 3;
+enum EdgeKind : int { kARise = 0, kBRise = 1, kAFall = 2, kBFall = 3 };
 
 }  // namespace
 

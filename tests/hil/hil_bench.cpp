@@ -57,7 +57,8 @@ constexpr int kLevelB[4] = {1, 1, 0, 0};
 }
 
 // simavr logs through printf by default; keep errors, drop its chatter (UART configured, ...).
-void quietLogger(avr_t* avr, const int level, const char* format, va_list ap) {
+__attribute__((format(printf, 3, 0))) void quietLogger(avr_t* avr, const int level,
+                                                       const char* format, va_list ap) {
   if (avr != nullptr && level > LOG_ERROR) return;
   std::vfprintf(stderr, format, ap);
 }

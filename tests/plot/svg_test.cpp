@@ -4,6 +4,7 @@
 
 #include <clocale>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <regex>
@@ -16,6 +17,8 @@
 
 namespace rapid::plot {
 namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 TEST(Html, EscapesEveryMarkupCharacter) {
   EXPECT_EQ(escapeHtml(R"(</script><b a="1" c='2'>&)"),
@@ -86,7 +89,7 @@ TEST(Svg, MinMaxDecimationKeepsEveryColumnsExtremes) {
   EXPECT_EQ(lo, dlo);
   EXPECT_EQ(hi, dhi);
   // Short series come back whole, non-finite values dropped.
-  const std::vector<double> sx{0, 1, 2}, sy{1, NAN, 3};
+  const std::vector<double> sx{0, 1, 2}, sy{1, kNaN, 3};
   EXPECT_EQ(decimateMinMax(sx, sy, 100).y, (std::vector<double>{1, 3}));
 }
 
@@ -102,7 +105,7 @@ TEST(Svg, ChartDrawsSeriesAxesLegendAndEscapedLabels) {
   measured.y = {0, 1, 4, 9};
   estimated.name = "estimated </script>";
   estimated.x = {0, 1, 2};
-  estimated.y = {0, 1.1, NAN};
+  estimated.y = {0, 1.1, kNaN};
   estimated.colour = "#ff7f0e";
   c.series = {measured, estimated};
   c.shades.push_back({1.5, 2.5});
@@ -150,7 +153,7 @@ TEST(Svg, TickLabelsTellNeighbouringTicksApart) {
 }
 
 TEST(Svg, HistogramCountsEveryFiniteValueOnce) {
-  const std::vector<double> v{0.0, 0.1, 0.2, 0.9, 1.0, NAN};
+  const std::vector<double> v{0.0, 0.1, 0.2, 0.9, 1.0, kNaN};
   const Series h = histogram(v, 5, "residual");
   ASSERT_EQ(h.y.size(), 5u);
   double total = 0;
