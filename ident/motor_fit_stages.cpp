@@ -342,8 +342,12 @@ double sawtoothWeight(const LagChain& lags, double h) {
 /// out[k] = Σ_i c[i]·x[k + i − 2] for k in [0, n) (x and out pointing at the first centre).
 RAPID_SIMD_CLONES void fiveTapStencil(const std::array<double, 5>& c, const double* x,
                                       std::size_t n, double* out) {
+  // Indexed from x − 2 (valid: two samples precede the first centre) so that no index is
+  // k − 2 in unsigned arithmetic, which would wrap for k < 2 (pointer overflow, UB).
+  const double* window = x - 2;
   for (std::size_t k = 0; k < n; ++k) {
-    out[k] = c[0] * x[k - 2] + c[1] * x[k - 1] + c[2] * x[k] + c[3] * x[k + 1] + c[4] * x[k + 2];
+    out[k] = c[0] * window[k] + c[1] * window[k + 1] + c[2] * window[k + 2] + c[3] * window[k + 3] +
+             c[4] * window[k + 4];
   }
 }
 

@@ -191,8 +191,13 @@ TEST(Crash, BatchKilledAtRandomLeavesOnlyWholeTrialsAndResumes) {
         const std::string integrity = c.execAndGet("PRAGMA integrity_check").getString();
         EXPECT_EQ(integrity, "ok") << "round " << round << " kill " << k;
         ok = integrity == "ok";
-        // The schema may not exist yet if the kill came while creating it.
-        if (ok && count(c, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'trials'") == 1) {
+        // A kill while the schema is being created leaves no schema yet, or one part-way
+        // through its migrations (each commits on its own; the next open carries on): the
+        // whole-trial check needs the tables it reads.
+        const char* tables_present =
+            "SELECT COUNT(*) FROM sqlite_master WHERE type = 'table' AND name IN ('trials', "
+            "'identifications', 'lot_trials')";
+        if (ok && count(c, tables_present) == 3) {
           const std::int64_t trials = count(c, "SELECT COUNT(*) FROM trials");
           const std::int64_t partial =
               count(c,
