@@ -1,10 +1,14 @@
 #!/usr/bin/env bash
 # Configures and builds rapid. Usage: scripts/build.sh [--sanitize | --no-comedi]
 #   default      Release build in build/ (comedi backend, benchmarks)
-#   --sanitize   ASan+UBSan build in build-asan/ (-O1 -g1: line tables for stack traces; the
-#                usual sanitizer setting, and it keeps the heavy Eigen units quick to compile),
-#                the test suites only: the benchmarks and study programs are run by hand from
-#                the Release build, and building them again instrumented only costs CI time
+#   --sanitize   ASan+UBSan build in build-asan/, compiled with clang (-O1 -g1: line tables
+#                for stack traces; the test code itself at -O0, see tests/CMakeLists.txt), the
+#                test suites only: the benchmarks and study programs are run by hand from the
+#                Release build, and building them again instrumented only costs CI time. clang
+#                because it compiles the instrumented code faster than GCC (robots/
+#                lagrangian_switched.cpp 117.6 -> 77.3 CPU-s, a test file 45.9 -> 18.6 at -O0) and
+#                its UBSan checks more (pointer overflow) and its warnings differ: a second
+#                compiler's view of the code in every CI run
 #   --no-comedi  build/ reconfigured with -DRAPID_WITH_COMEDI=OFF (what a machine without
 #                libcomedi builds), no benchmarks. It reuses build/'s objects: only the daq
 #                backend list, one test file and the links change. The default mode switches
@@ -17,7 +21,8 @@ case "${1:-}" in
   "") ;;
   --sanitize)
     build_dir=build-asan
-    cmake_args=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1"
+    cmake_args=(-DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++
+                -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1"
                 "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -g1" -DRAPID_SANITIZE=ON
                 -DRAPID_BUILD_BENCHMARKS=OFF)
     ;;

@@ -23,9 +23,12 @@ function(rapid_test_suite name)
   target_compile_definitions(${name} PRIVATE RAPID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                              RAPID_BINARY="$<TARGET_FILE:rapid>")
   rapid_target_defaults(${name})
-  # A Release build compiles the test code itself at -O1 (after -O3, so it wins): the tests spend
-  # their time in the libraries, built at -O3, and -O1 compiles a test file 25-40 % faster.
-  target_compile_options(${name} PRIVATE $<$<CONFIG:Release>:-O1>)
+  # The tests spend their time in the libraries, so the test code itself is compiled for a quick
+  # build: at -O1 in a Release build (after -O3, so it wins; 25-40 % faster per file), at -O0 in
+  # the sanitizer build (clang instruments -O0 code in about half the time of -O1 code:
+  # tests/robots/control_test.cpp 34.1 -> 18.6 CPU-s; docs/benchmarks.md, "CI passes").
+  target_compile_options(${name} PRIVATE $<$<CONFIG:Release>:-O1>
+                                         $<$<BOOL:${RAPID_SANITIZE}>:-O0>)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label}
                        ENVIRONMENT_MODIFICATION "XDG_DATA_HOME=set:${RAPID_TEST_XDG_DATA_HOME}")
 endfunction()
