@@ -19,7 +19,8 @@ work=$(mktemp -d "${TMPDIR:-/tmp}/rapid-batch-bench.XXXXXX")
 trap 'rm -rf "$work"' EXIT
 trials=${TRIALS:-$work/trials}
 
-have=$(find "$trials" -maxdepth 1 -name '*.csv' 2>/dev/null | wc -l)
+have=0
+[ -d "$trials" ] && have=$(find "$trials" -maxdepth 1 -name '*.csv' | wc -l)
 if [ "$have" -ne "$n" ]; then
   rm -rf "$trials"
   gen_start=$(date +%s.%N)
