@@ -2,8 +2,13 @@
 // Small numerics shared by the libraries.
 
 #include <ctime>
+#include <numbers>
 
 namespace rapid::base {
+
+/// π, and the radians in one degree (the seed states many angles in degrees).
+inline constexpr double kPi = std::numbers::pi;
+inline constexpr double kRadPerDeg = kPi / 180.0;
 
 /// -1, 0 or +1 as the sign of `x` (0 for ±0 and NaN).
 [[nodiscard]] constexpr double signOf(double x) {

@@ -2,15 +2,12 @@
 # Configures and builds rapid. Usage: scripts/build.sh [--sanitize | --no-comedi]
 #   default      Release build in build/ (comedi backend, benchmarks)
 #   --sanitize   ASan+UBSan build in build-asan/, compiled with clang (-O1 -g1: line tables
-#                for stack traces; the test code itself at -O0, see tests/CMakeLists.txt), the
-#                test suites only: the benchmarks and study programs are run by hand from the
-#                Release build, and building them again instrumented only costs CI time. clang
-#                because it compiles the instrumented code faster than GCC (robots/
-#                lagrangian_switched.cpp 117.6 -> 77.3 CPU-s, a test file 45.9 -> 18.6 at -O0) and
-#                its UBSan checks more (pointer overflow) and its warnings differ: a second
-#                compiler's view of the code in every CI run. The cost: clang's -O1 runs the
-#                robot simulations several times slower than GCC's, so the pass as a whole is
-#                not faster yet (docs/benchmarks.md, "CI passes")
+#                for stack traces), the test suites only: the benchmarks and study programs are
+#                run by hand from the Release build, and building them again instrumented only
+#                costs CI time. clang because it compiles the instrumented code faster than GCC
+#                (robots/lagrangian_switched.cpp 117.6 -> 77.3 CPU-s) and its UBSan checks more
+#                (pointer overflow) and its warnings differ: a second compiler's view of the code
+#                in every CI run (docs/benchmarks.md, "CI passes")
 #   --no-comedi  build/ reconfigured with -DRAPID_WITH_COMEDI=OFF (what a machine without
 #                libcomedi builds), no benchmarks. It reuses build/'s objects: only the daq
 #                backend list, one test file and the links change. The default mode switches

@@ -5,12 +5,13 @@ include(GoogleTest)
 # user's own store from a test: every test sees this XDG_DATA_HOME, in the build tree.
 set(RAPID_TEST_XDG_DATA_HOME ${CMAKE_BINARY_DIR}/test-xdg-data)
 
-# rapid_test_suite(<name> LIBS <target>... SOURCES <dir>/<x>_test.cpp... [NOT_BUILT ...]): one
-# GoogleTest executable per source folder, from an explicit list (one file per line, sorted).
+# rapid_test_suite(<name> LIBS <target>... SOURCES <dir>/<x>_test.cpp... [NOT_BUILT ...]
+#                  [NO_UNITY]): one GoogleTest executable per source folder, from an explicit list
+# (one file per line, sorted), built as a unity build unless NO_UNITY.
 # Every <dir>/*_test.cpp must be listed, in SOURCES or (switched off in this configuration) in
 # NOT_BUILT.
 function(rapid_test_suite name)
-  cmake_parse_arguments(PARSE_ARGV 1 ARG "" "" "LIBS;SOURCES;NOT_BUILT")
+  cmake_parse_arguments(PARSE_ARGV 1 ARG "NO_UNITY" "" "LIBS;SOURCES;NOT_BUILT")
   if(ARG_UNPARSED_ARGUMENTS OR NOT ARG_SOURCES)
     message(FATAL_ERROR "rapid_test_suite(${name} LIBS ... SOURCES ...): got ${ARGN}")
   endif()
@@ -24,11 +25,21 @@ function(rapid_test_suite name)
                                              RAPID_BINARY="$<TARGET_FILE:rapid>")
   rapid_target_defaults(${name})
   # The tests spend their time in the libraries, so the test code itself is compiled for a quick
-  # build: at -O1 in a Release build (after -O3, so it wins; 25-40 % faster per file), at -O0 in
-  # the sanitizer build (clang instruments -O0 code in about half the time of -O1 code:
-  # tests/robots/control_test.cpp 34.1 -> 18.6 CPU-s; docs/benchmarks.md, "CI passes").
-  target_compile_options(${name} PRIVATE $<$<CONFIG:Release>:-O1>
-                                         $<$<BOOL:${RAPID_SANITIZE}>:-O0>)
+  # build: at -O1 in a Release build (after -O3, so it wins; 25-40 % faster per file). Never
+  # lower than -O1: an inline function (an Eigen or AutoDiff operator) that a library calls out of
+  # line is linked from whichever object defines it first, and the test objects come first, so
+  # -O0 test code made the sanitizer build's robot simulations run their inner loops at -O0
+  # (Switchbot.StandsAndMoonwalks... 20.6 s with its own test file alone, 205.7 s in the suite;
+  # docs/benchmarks.md, "CI passes").
+  target_compile_options(${name} PRIVATE $<$<CONFIG:Release>:-O1>)
+  # Unity build: a suite's files compiled a dozen at a time as one translation unit, so the
+  # headers (GoogleTest, Eigen, nlohmann) are parsed and their common templates instantiated
+  # once per batch rather than once per file: robots_tests' 20 files took 222 CPU-s one by one
+  # and 81 CPU-s as one unit (clang ASan+UBSan at -O0; docs/benchmarks.md, "CI passes"). A file's
+  # file-local names must therefore be unique within its suite.
+  if(NOT ARG_NO_UNITY)
+    set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 12)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label}
                        ENVIRONMENT_MODIFICATION "XDG_DATA_HOME=set:${RAPID_TEST_XDG_DATA_HOME}")
 endfunction()
@@ -116,7 +127,9 @@ rapid_test_suite(robots_alloc_tests
 )
 target_link_options(robots_alloc_tests PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc
                                                -Wl,--wrap=realloc)
-rapid_test_suite(store_tests
+# Two files: a unity build would share little, and they define the same helpers (Imported,
+# simTrial) differently.
+rapid_test_suite(store_tests NO_UNITY
   LIBS rapid_store SQLiteCpp PkgConfig::ZSTD
   SOURCES
     store/bench_record_test.cpp
@@ -145,6 +158,11 @@ rapid_test_suite(app_tests
     app/run_cli_test.cpp
     app/run_memory_cli_test.cpp
 )
+# These run rapid through tests/app/batch_process_helpers.h, whose runRapid has the same
+# signature as tests/app/rapid_process.h's: outside the unity build until the two are one.
+set_source_files_properties(app/batch_cli_test.cpp app/batch_process_test.cpp
+                            app/crash_cli_test.cpp app/hardening_cli_test.cpp PROPERTIES
+                            SKIP_UNITY_BUILD_INCLUSION ON)
 # Only these files differ between the builds with and without comedi (the other test objects
 # stay identical, so a compiler cache shares them).
 set_source_files_properties(app/json_cli_test.cpp app/run_cli_test.cpp PROPERTIES

@@ -20,8 +20,8 @@ namespace {
 using rapid::testing::runRapid;
 using rapid::testing::TempDir;
 
-const std::filesystem::path kSource = RAPID_SOURCE_DIR;
-const std::string kTrial = (kSource / "fixtures/trials/amax22-sim-01.csv").string();
+using rapid::testing::kFixtureTrial;
+using rapid::testing::kSourceDir;
 
 std::vector<std::string> runArgs(const std::string& out, const std::string& db) {
   return {"run",        "--motor", "maxon-amax22-64", "--serial", "REC-1", "--bolts", "4",
@@ -101,7 +101,7 @@ TEST(BenchRecordCli, AStoredTrialGainsJeAndCmFromACalibrationGivenLater) {
   TempDir dir("record");
   const std::string db = (dir / "r.db").string();
   // Identified without a rig: no J_E, c_M, and export refuses.
-  const auto first = runRapid({"identify", kTrial, "--db", db, "--json"}, dir.path());
+  const auto first = runRapid({"identify", kFixtureTrial, "--db", db, "--json"}, dir.path());
   ASSERT_EQ(first.exit_code, 0) << first.err;
   const auto stored = nlohmann::json::parse(first.out)["stored"];
   const auto trial_id = stored["trial_id"].get<std::int64_t>();
@@ -114,7 +114,7 @@ TEST(BenchRecordCli, AStoredTrialGainsJeAndCmFromACalibrationGivenLater) {
 
   // The rig calibrated later by `rapid spindown`, stored; then the trial re-identified with it.
   std::vector<std::string> spin{"spindown"};
-  for (const auto& f : std::filesystem::directory_iterator(kSource / "fixtures/spindown")) {
+  for (const auto& f : std::filesystem::directory_iterator(kSourceDir / "fixtures/spindown")) {
     if (f.path().extension() == ".csv") spin.push_back(f.path().string());
   }
   spin.insert(spin.end(), {"--db", db, "--out", "rig.json"});
@@ -157,7 +157,7 @@ TEST(BenchRecordCli, AStoredLotPrintsItsSummaryAgainWithoutTheFiles) {
   const std::string db = (dir / "r.db").string();
   std::vector<std::string> batch{"batch", "--lot", "L7", "--db", db};
   for (const char* f : {"amax22-sim-01.csv", "amax22-sim-02.csv", "amax22-sim-03.csv"}) {
-    std::filesystem::copy_file(kSource / "fixtures/trials" / f, dir / f);
+    std::filesystem::copy_file(kSourceDir / "fixtures/trials" / f, dir / f);
     batch.push_back((dir / f).string());
   }
   const auto printed = runRapid(batch, dir.path());
@@ -183,9 +183,9 @@ namespace {
 TEST(BenchRecordCli, ATorqueOnlyIdentificationIsStoredShownAndRefusedByExportWithItsReason) {
   TempDir dir("record");
   const std::string db = (dir / "t.db").string();
-  const std::string rig = (kSource / "fixtures/rig/rapid-rig.json").string();
-  const auto id = runRapid({"identify", kTrial, "--torque-only", "--k-nm-per-a", "0.361", "--rig",
-                            rig, "--db", db, "--json"},
+  const std::string rig = (kSourceDir / "fixtures/rig/rapid-rig.json").string();
+  const auto id = runRapid({"identify", kFixtureTrial, "--torque-only", "--k-nm-per-a", "0.361",
+                            "--rig", rig, "--db", db, "--json"},
                            dir.path());
   ASSERT_EQ(id.exit_code, 0) << id.err;
   const auto doc = nlohmann::json::parse(id.out);

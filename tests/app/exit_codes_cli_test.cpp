@@ -23,7 +23,7 @@ using ::testing::HasSubstr;
 using ::testing::Not;
 using ::testing::StartsWith;
 
-const std::filesystem::path kSource = RAPID_SOURCE_DIR;
+using rapid::testing::kSourceDir;
 
 class ExitCodes : public ::testing::Test {
  protected:
@@ -77,7 +77,7 @@ TEST_F(ExitCodes, AnUnwritableOutputIsInvalidInputBeforeTheMotorMoves) {
   EXPECT_EQ(r.exit_code, 3) << r.err;
   EXPECT_THAT(r.err, HasSubstr("is a directory"));
   EXPECT_THAT(r.err, Not(HasSubstr("rapid run:    ")));  // no progress: nothing ran
-  const std::string trial = (kSource / "fixtures/trials/amax22-sim-01.csv").string();
+  const std::string trial = (kSourceDir / "fixtures/trials/amax22-sim-01.csv").string();
   r = run({"replay", trial, "--out", (dir_ / "no-such-dir" / "r.csv").string()});
   EXPECT_EQ(r.exit_code, 3) << r.err;
   expectNoTrialFiles();
@@ -91,12 +91,12 @@ TEST_F(ExitCodes, ANameTheTrialHeaderCannotHoldIsRefusedBeforeTheMotorMoves) {
   EXPECT_EQ(r.exit_code, 2) << r.err;
   EXPECT_THAT(r.err, HasSubstr("--serial: expected a name on one line, without control "
                                "characters, got \"A22\\n009\""));
-  r = run({"batch", (kSource / "fixtures/trials").string(), "--lot", "L\t1", "--db",
+  r = run({"batch", (kSourceDir / "fixtures/trials").string(), "--lot", "L\t1", "--db",
            (dir_ / "r.db").string()});
   EXPECT_EQ(r.exit_code, 2) << r.err;
   EXPECT_THAT(r.err, HasSubstr("--lot: expected a name on one line"));
   // A motor file whose model spans two lines: invalid input, named.
-  std::string motor = rapid::base::readFile(kSource / "fixtures/motors/maxon-amax22-64.json");
+  std::string motor = rapid::base::readFile(kSourceDir / "fixtures/motors/maxon-amax22-64.json");
   const std::string model_key = "\"model\": \"";
   const auto at = motor.find(model_key);
   ASSERT_NE(at, std::string::npos);
@@ -125,7 +125,7 @@ TEST_F(ExitCodes, ARefusedIdentificationAfterARunSaysWhereTheTrialIs) {
 }
 
 TEST_F(ExitCodes, EachKindHasItsCode) {
-  const std::string map = (kSource / "electrical/channel-maps/ni-pci-6221.json").string();
+  const std::string map = (kSourceDir / "electrical/channel-maps/ni-pci-6221.json").string();
   // 5: the device cannot be opened.
   auto r = run({"run", "--backend", "comedi", "--device", (dir_ / "comedi9").string(),
                 "--channel-map", map, "--motor", "maxon-amax22-64", "--serial", "s", "--bolts", "0",
@@ -145,11 +145,11 @@ TEST_F(ExitCodes, EachKindHasItsCode) {
   EXPECT_THAT(r.err, HasSubstr("rapid db: "));
   // 3: a malformed input file, with its location; 4: a refused spin-down.
   std::ofstream(dir_ / "bad.json") << "{\"jb_kgm2\": }";
-  r = run({"identify", (kSource / "fixtures/trials/amax22-sim-01.csv").string(), "--rig",
+  r = run({"identify", (kSourceDir / "fixtures/trials/amax22-sim-01.csv").string(), "--rig",
            (dir_ / "bad.json").string()});
   EXPECT_EQ(r.exit_code, 3) << r.err;
   EXPECT_THAT(r.err, HasSubstr("bad.json"));
-  r = run({"spindown", (kSource / "fixtures/spindown/bad/no-spin.csv").string()});
+  r = run({"spindown", (kSourceDir / "fixtures/spindown/bad/no-spin.csv").string()});
   EXPECT_EQ(r.exit_code, 4) << r.err;
   EXPECT_THAT(r.err, HasSubstr("refused"));
 }

@@ -19,9 +19,9 @@ namespace {
 using rapid::testing::runRapid;
 using ::testing::HasSubstr;
 
-const std::filesystem::path kSource = RAPID_SOURCE_DIR;
-const std::string kTrial = (kSource / "fixtures/trials/amax22-sim-01.csv").string();
-const std::string kRig = (kSource / "fixtures/rig/rapid-rig.json").string();
+using rapid::testing::kFixtureRig;
+using rapid::testing::kFixtureTrial;
+using rapid::testing::kSourceDir;
 
 class IdentifyCli : public ::testing::Test {
  protected:
@@ -38,7 +38,7 @@ class IdentifyCli : public ::testing::Test {
 TEST_F(IdentifyCli, JsonHasEveryKeyAndRecoversTheSimulatedMotor) {
   // The fixture was simulated from fixtures/motors/maxon-amax22-64.json on a disc with 4 bolts
   // and the rig of fixtures/rig/rapid-rig.json: J_E = 1.7e-3, c_M = 5.1e-3, r = 3.85, k = 0.361.
-  const auto r = runRapid({"identify", kTrial, "--rig", kRig, "--json"}, dir_);
+  const auto r = runRapid({"identify", kFixtureTrial, "--rig", kFixtureRig, "--json"}, dir_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   for (const char* key :
@@ -59,7 +59,7 @@ TEST_F(IdentifyCli, JsonHasEveryKeyAndRecoversTheSimulatedMotor) {
 }
 
 TEST_F(IdentifyCli, WithoutARigJeAndCmAreNull) {
-  const auto r = runRapid({"identify", kTrial, "--json"}, dir_);
+  const auto r = runRapid({"identify", kFixtureTrial, "--json"}, dir_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_TRUE(j["je_kgm2"].is_null());
@@ -67,12 +67,12 @@ TEST_F(IdentifyCli, WithoutARigJeAndCmAreNull) {
 }
 
 TEST_F(IdentifyCli, TableNamesUnitsAndThePaperMethodDiffers) {
-  const auto table = runRapid({"identify", kTrial}, dir_);
+  const auto table = runRapid({"identify", kFixtureTrial}, dir_);
   ASSERT_EQ(table.exit_code, 0) << table.err;
   EXPECT_THAT(table.out, HasSubstr("ohm"));
   EXPECT_THAT(table.out, HasSubstr("N*m/A"));
   EXPECT_THAT(table.out, HasSubstr("condition number"));
-  const auto paper = runRapid({"identify", kTrial, "--method", "paper", "--json"}, dir_);
+  const auto paper = runRapid({"identify", kFixtureTrial, "--method", "paper", "--json"}, dir_);
   ASSERT_EQ(paper.exit_code, 0) << paper.err;
   const auto j = nlohmann::json::parse(paper.out);
   EXPECT_EQ(j["method"], "paper");
@@ -80,7 +80,7 @@ TEST_F(IdentifyCli, TableNamesUnitsAndThePaperMethodDiffers) {
 }
 
 TEST_F(IdentifyCli, OptionsForKnownKOffsetAndSmoothingInSeconds) {
-  const auto r = runRapid({"identify", kTrial, "--json", "--k-nm-per-a", "0.361", "--offset",
+  const auto r = runRapid({"identify", kFixtureTrial, "--json", "--k-nm-per-a", "0.361", "--offset",
                            "--smoothing-window", "0.21s", "--smoothing-sigma", "0.035s"},
                           dir_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -93,11 +93,11 @@ TEST_F(IdentifyCli, OptionsForKnownKOffsetAndSmoothingInSeconds) {
 
 TEST_F(IdentifyCli, UsageErrorsExitTwo) {
   EXPECT_EQ(runRapid({"identify"}, dir_).exit_code, 2);
-  const auto bad_method = runRapid({"identify", kTrial, "--method", "magic"}, dir_);
+  const auto bad_method = runRapid({"identify", kFixtureTrial, "--method", "magic"}, dir_);
   EXPECT_EQ(bad_method.exit_code, 2);
   EXPECT_THAT(bad_method.err, HasSubstr("magic"));
-  EXPECT_EQ(runRapid({"identify", kTrial, "--smoothing-window", "20"}, dir_).exit_code, 2);
-  EXPECT_EQ(runRapid({"identify", kTrial, "--smoothing-window", "abc"}, dir_).exit_code, 2);
+  EXPECT_EQ(runRapid({"identify", kFixtureTrial, "--smoothing-window", "20"}, dir_).exit_code, 2);
+  EXPECT_EQ(runRapid({"identify", kFixtureTrial, "--smoothing-window", "abc"}, dir_).exit_code, 2);
   const auto help = runRapid({"identify", "--help"}, dir_);
   EXPECT_EQ(help.exit_code, 0);
   EXPECT_THAT(help.out, HasSubstr("Exit codes"));
@@ -111,7 +111,8 @@ TEST_F(IdentifyCli, InvalidInputExitsThreeWithFileLineColumn) {
   const auto r = runRapid({"identify", (dir_ / "bad.csv").string()}, dir_);
   EXPECT_EQ(r.exit_code, 3);
   EXPECT_THAT(r.err, HasSubstr("bad.csv:4:"));
-  const auto bad_rig = runRapid({"identify", kTrial, "--rig", (dir_ / "none.json").string()}, dir_);
+  const auto bad_rig =
+      runRapid({"identify", kFixtureTrial, "--rig", (dir_ / "none.json").string()}, dir_);
   EXPECT_EQ(bad_rig.exit_code, 3);
 }
 
@@ -126,7 +127,7 @@ TEST_F(IdentifyCli, ATrialThatCannotSupportTheFitIsRefusedWithExitFour) {
 }
 
 TEST_F(IdentifyCli, ASpindownTrialIsNotAnIdentificationInput) {
-  rapid::daq::Trial t = rapid::daq::readTrialFile(kTrial);
+  rapid::daq::Trial t = rapid::daq::readTrialFile(kFixtureTrial);
   t.metadata.set("trial_kind", "spindown");
   rapid::daq::writeTrialFile(dir_ / "spin.csv", t);
   const auto r = runRapid({"identify", (dir_ / "spin.csv").string()}, dir_);
@@ -219,8 +220,8 @@ TEST_F(IdentifyCli, ALinearAxisIsIdentifiedInSIUnits) {
 }
 
 TEST_F(IdentifyCli, ValidationOnASecondTrialOfTheSameMotorAndOfAnother) {
-  const std::string other = (kSource / "fixtures/trials/amax22-sim-02.csv").string();
-  const auto r = runRapid({"identify", kTrial, "--validate", other, "--json"}, dir_);
+  const std::string other = (kSourceDir / "fixtures/trials/amax22-sim-02.csv").string();
+  const auto r = runRapid({"identify", kFixtureTrial, "--validate", other, "--json"}, dir_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto v = nlohmann::json::parse(r.out)["validation"];
   ASSERT_TRUE(v.is_object()) << r.out;
@@ -239,12 +240,12 @@ TEST_F(IdentifyCli, ValidationOnASecondTrialOfTheSameMotorAndOfAnother) {
   p.b_nm_s *= 3.0;
   rapid::daq::writeTrialFile(dir_ / "heavy.csv", rapid::ident::testing::simulateSweep(p, 7));
   const auto poor =
-      runRapid({"identify", kTrial, "--validate", (dir_ / "heavy.csv").string()}, dir_);
+      runRapid({"identify", kFixtureTrial, "--validate", (dir_ / "heavy.csv").string()}, dir_);
   ASSERT_EQ(poor.exit_code, 0) << poor.err;
   EXPECT_THAT(poor.out, HasSubstr("POOR VALIDATION"));
-  EXPECT_EQ(
-      runRapid({"identify", kTrial, "--validate", (dir_ / "none.csv").string()}, dir_).exit_code,
-      3);
+  EXPECT_EQ(runRapid({"identify", kFixtureTrial, "--validate", (dir_ / "none.csv").string()}, dir_)
+                .exit_code,
+            3);
 }
 
 TEST_F(IdentifyCli, DefaultSmoothingIsInSecondsAtAnyRate) {

@@ -28,10 +28,10 @@ using rapid::testing::runRapid;
 using ::testing::HasSubstr;
 using Json = nlohmann::json;
 
-const std::filesystem::path kSource = RAPID_SOURCE_DIR;
-const std::string kTrial = (kSource / "fixtures/trials/amax22-sim-01.csv").string();
-const std::string kTrials = (kSource / "fixtures/trials").string();
-const std::string kRig = (kSource / "fixtures/rig/rapid-rig.json").string();
+using rapid::testing::kFixtureTrial;
+using rapid::testing::kSourceDir;
+const std::string kTrials = (kSourceDir / "fixtures/trials").string();
+using rapid::testing::kFixtureRig;
 
 /// The first number after `label` in `text` (e.g. "J_B    = " -> 3.3699e-05); NaN if absent.
 double numberAfter(const std::string& text, const std::string& label) {
@@ -70,12 +70,12 @@ class JsonCli : public ::testing::Test {
 };
 
 TEST_F(JsonCli, IdentifyAgreesWithItsTable) {
-  const auto plain = run({"identify", kTrial, "--rig", kRig});
-  const auto json = run({"identify", kTrial, "--rig", kRig, "--json"});
+  const auto plain = run({"identify", kFixtureTrial, "--rig", kFixtureRig});
+  const auto json = run({"identify", kFixtureTrial, "--rig", kFixtureRig, "--json"});
   ASSERT_EQ(plain.exit_code, 0) << plain.err;
   ASSERT_EQ(json.exit_code, 0) << json.err;
   const Json j = parseDocument(json, "rapid-identify");
-  EXPECT_EQ(j["source"], kTrial);
+  EXPECT_EQ(j["source"], kFixtureTrial);
   expectClose(j["r_ohm"], reportValue(plain.out, "r"), 1e-4, "r");
   expectClose(j["k_nm_per_a"], reportValue(plain.out, "k"), 1e-4, "k");
   expectClose(j["js_kgm2"], reportValue(plain.out, "J_S"), 1e-4, "J_S");
@@ -160,7 +160,7 @@ TEST_F(JsonCli, RecoverAgreesWithItsLine) {
 
 TEST_F(JsonCli, SpindownPrintsTheRigFileItsTableDescribes) {
   std::vector<std::string> args{"spindown"};
-  for (const auto& e : std::filesystem::directory_iterator(kSource / "fixtures/spindown")) {
+  for (const auto& e : std::filesystem::directory_iterator(kSourceDir / "fixtures/spindown")) {
     if (e.path().extension() == ".csv") args.push_back(e.path().string());
   }
   const auto plain = run(args);
@@ -268,22 +268,23 @@ TEST_F(JsonCli, PlatformDesignAndSimAgreeWithTheirText) {
 
 TEST_F(JsonCli, BatchDbAndExportAgreeWithTheirText) {
   const std::string db = path("rapid.db");
-  const auto batch = run({"batch", kTrials, "--lot", "J", "--rig", kRig, "--db", db, "--json"});
+  const auto batch =
+      run({"batch", kTrials, "--lot", "J", "--rig", kFixtureRig, "--db", db, "--json"});
   ASSERT_EQ(batch.exit_code, 0) << batch.err;
   const Json b = parseDocument(batch, "rapid-batch");
   EXPECT_EQ(b["lot"], "J");
   ASSERT_EQ(b["files"].size(), 3u);
   EXPECT_EQ(b["counts"]["stored"], 3);
   // Files in input order (the directory's, sorted), whatever order the workers finished in.
-  EXPECT_EQ(b["files"][0]["file"], (kSource / "fixtures/trials/amax22-sim-01.csv").string());
-  EXPECT_EQ(b["files"][2]["file"], (kSource / "fixtures/trials/amax22-sim-03.csv").string());
+  EXPECT_EQ(b["files"][0]["file"], (kSourceDir / "fixtures/trials/amax22-sim-01.csv").string());
+  EXPECT_EQ(b["files"][2]["file"], (kSourceDir / "fixtures/trials/amax22-sim-03.csv").string());
   EXPECT_TRUE(b["files"][0]["reason"].is_null());
   EXPECT_THAT(batch.err, HasSubstr("3 stored, 0 already stored"));
   ASSERT_TRUE(b["summary"].is_object());
   EXPECT_EQ(b["summary"]["motors"].size(), 3u);
 
   // The same lot again as CSV: the summary's numbers, row for row.
-  const auto csv = run({"batch", kTrials, "--lot", "J", "--rig", kRig, "--db", db, "--csv"});
+  const auto csv = run({"batch", kTrials, "--lot", "J", "--rig", kFixtureRig, "--db", db, "--csv"});
   ASSERT_EQ(csv.exit_code, 0) << csv.err;
   const Json& m0 = b["summary"]["motors"][0];
   const std::string row = "J," + m0["serial"].get<std::string>() + ",k_nm_per_a,";

@@ -19,6 +19,13 @@ extern char** environ;
 
 namespace rapid::testing {
 
+/// The repository (fixtures, parameter files, channel maps), and the fixtures most tests use:
+/// the first simulated AMAX 22 trial and the rig calibration.
+inline const std::filesystem::path kSourceDir = RAPID_SOURCE_DIR;
+inline const std::string kFixtureTrial =
+    (kSourceDir / "fixtures/trials/amax22-sim-01.csv").string();
+inline const std::string kFixtureRig = (kSourceDir / "fixtures/rig/rapid-rig.json").string();
+
 struct ProcessResult {
   int exit_code = -1;
   std::string out, err;

@@ -13,7 +13,7 @@ namespace {
 
 using ::testing::HasSubstr;
 
-std::string errorOf(std::string_view json) {
+std::string rigFileErrorOf(std::string_view json) {
   try {
     parseRigFile(json, "rig.json");
   } catch (const std::runtime_error& e) {
@@ -38,33 +38,34 @@ TEST(RigFile, ParsesTheDocumentedExample) {
 }
 
 TEST(RigFile, NegativeValueNamesFileFieldAndValue) {
-  EXPECT_EQ(errorOf(R"({"jb_kgm2": -1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
+  EXPECT_EQ(rigFileErrorOf(R"({"jb_kgm2": -1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
                         "jnut_kgm2": 0})"),
             "rig.json:1:13: /jb_kgm2: expected a finite number >= 0, got -1");
 }
 
 TEST(RigFile, WrongTypeMissingAndUnknownFieldsAreRefused) {
-  EXPECT_THAT(errorOf(R"({"jb_kgm2": "3e-5", "alpha_nm": 0, "beta_per_s2": 0,
+  EXPECT_THAT(rigFileErrorOf(R"({"jb_kgm2": "3e-5", "alpha_nm": 0, "beta_per_s2": 0,
                           "jbolt_kgm2": 0, "jnut_kgm2": 0})"),
               HasSubstr("rig.json:1:13: /jb_kgm2: expected a finite number >= 0, got \"3e-5\""));
   EXPECT_THAT(
-      errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0})"),
+      rigFileErrorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0})"),
       HasSubstr("rig.json:1:1: /jnut_kgm2: expected a finite number >= 0, got nothing (missing)"));
-  EXPECT_THAT(errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
+  EXPECT_THAT(rigFileErrorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
                           "jnut_kgm2": 0, "jbolts_kgm2": 1})"),
               HasSubstr("rig.json:2:58: /jbolts_kgm2: expected a key among \"jb_kgm2\""));
   EXPECT_THAT(
-      errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
+      rigFileErrorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
                           "jnut_kgm2": 0, "schema": "rapid-motor-params"})"),
       HasSubstr("rig.json:2:53: /schema: expected \"rapid-rig\", got \"rapid-motor-params\""));
-  EXPECT_THAT(errorOf("[1, 2]"), HasSubstr("rig.json:1:1: /: expected a JSON object, got [1,2]"));
-  EXPECT_THAT(errorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
+  EXPECT_THAT(rigFileErrorOf("[1, 2]"),
+              HasSubstr("rig.json:1:1: /: expected a JSON object, got [1,2]"));
+  EXPECT_THAT(rigFileErrorOf(R"({"jb_kgm2": 1, "alpha_nm": 0, "beta_per_s2": 0, "jbolt_kgm2": 0,
                           "jnut_kgm2": 0, "provenance": 3})"),
               HasSubstr("rig.json:2:57: /provenance: expected an object, got 3"));
 }
 
 TEST(RigFile, SyntaxErrorGivesLineAndColumn) {
-  EXPECT_THAT(errorOf("{\n  \"jb_kgm2\": 1,\n  oops\n}"),
+  EXPECT_THAT(rigFileErrorOf("{\n  \"jb_kgm2\": 1,\n  oops\n}"),
               HasSubstr("rig.json:3:3: /: expected a key string, got \"oops\" (invalid literal)"));
 }
 

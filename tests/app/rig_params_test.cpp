@@ -14,7 +14,7 @@ namespace {
 
 using ::testing::HasSubstr;
 
-std::string errorOf(std::string_view text) {
+std::string rigParamsErrorOf(std::string_view text) {
   try {
     parseRigParams(text, "p.scad");
   } catch (const std::runtime_error& e) {
@@ -37,17 +37,21 @@ TEST(RigParams, AcceptsValidLinesWithValuesCommentsAndLines) {
 }
 
 TEST(RigParams, AnythingOutsideTheSubsetIsRefusedWithLineAndColumn) {
-  EXPECT_EQ(errorOf("a = 1; // mm\nb = 2 * a; // mm\n"),
+  EXPECT_EQ(rigParamsErrorOf("a = 1; // mm\nb = 2 * a; // mm\n"),
             "p.scad:2:7: expected ';' after the number, got \"* a; // mm\"");
-  EXPECT_THAT(errorOf("a = 1;\n"), HasSubstr("p.scad:1:7: expected a trailing '// unit"));
-  EXPECT_THAT(errorOf("a = 1; //   \n"), HasSubstr("p.scad:1:10: expected a unit"));
-  EXPECT_THAT(errorOf("include <x.scad>\n"), HasSubstr("p.scad:1:9: expected '=' after 'include'"));
-  EXPECT_THAT(errorOf("\n\n  Disc = 1; // mm\n"), HasSubstr("p.scad:3:3: expected a parameter"));
-  EXPECT_THAT(errorOf("a = .5; // mm\n"), HasSubstr("p.scad:1:5: expected a plain decimal"));
-  EXPECT_THAT(errorOf("a = [1, 2]; // mm\n"), HasSubstr("p.scad:1:5:"));
-  EXPECT_THAT(errorOf("/* block */\n"), HasSubstr("p.scad:1:1:"));
-  EXPECT_THAT(errorOf("a = 1e999; // mm\n"), HasSubstr("p.scad:1:5: expected a finite number"));
-  EXPECT_EQ(errorOf("a = 1; // mm\nb = 1; // mm\n a = 2; // mm\n"),
+  EXPECT_THAT(rigParamsErrorOf("a = 1;\n"), HasSubstr("p.scad:1:7: expected a trailing '// unit"));
+  EXPECT_THAT(rigParamsErrorOf("a = 1; //   \n"), HasSubstr("p.scad:1:10: expected a unit"));
+  EXPECT_THAT(rigParamsErrorOf("include <x.scad>\n"),
+              HasSubstr("p.scad:1:9: expected '=' after 'include'"));
+  EXPECT_THAT(rigParamsErrorOf("\n\n  Disc = 1; // mm\n"),
+              HasSubstr("p.scad:3:3: expected a parameter"));
+  EXPECT_THAT(rigParamsErrorOf("a = .5; // mm\n"),
+              HasSubstr("p.scad:1:5: expected a plain decimal"));
+  EXPECT_THAT(rigParamsErrorOf("a = [1, 2]; // mm\n"), HasSubstr("p.scad:1:5:"));
+  EXPECT_THAT(rigParamsErrorOf("/* block */\n"), HasSubstr("p.scad:1:1:"));
+  EXPECT_THAT(rigParamsErrorOf("a = 1e999; // mm\n"),
+              HasSubstr("p.scad:1:5: expected a finite number"));
+  EXPECT_EQ(rigParamsErrorOf("a = 1; // mm\nb = 1; // mm\n a = 2; // mm\n"),
             "p.scad:3:2: 'a' repeats the parameter of line 1");
   EXPECT_THAT([] { (void)parseRigParams("h = 2.5; // 1\n", "p").getInt("h"); },
               ::testing::ThrowsMessage<std::runtime_error>(HasSubstr("p:1: h = 2.5")));

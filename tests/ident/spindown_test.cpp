@@ -75,8 +75,8 @@ TEST(Spindown, FitsBothDirectionsAndEveryImpulseShape) {
         o.peak_speed_rad_s = 25.0;
         const CoastDownFit f = fitTrial(daq::simulateSpindown(o));
         const double truth = truthSlope(bolts, nuts);
-        SCOPED_TRACE(testing::Message() << "direction " << direction << " shape "
-                                        << static_cast<int>(shape) << " bolts " << bolts);
+        SCOPED_TRACE(::testing::Message() << "direction " << direction << " shape "
+                                          << static_cast<int>(shape) << " bolts " << bolts);
         EXPECT_EQ(f.direction, direction);
         EXPECT_NEAR(f.slope_rad_s2, truth, 0.01 * std::abs(truth));
         EXPECT_GT(f.r2, 0.999);

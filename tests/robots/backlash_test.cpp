@@ -1,6 +1,7 @@
 // Backlash (section 2.6) on the MIP: without a gap the switched plant is the rigid MIP; as the
 // gap grows, the Appendix B controller (designed without backlash) falls into a limit cycle.
 #include "robots/backlash.h"
+#include "base/numeric.h"
 
 #include <gtest/gtest.h>
 
@@ -9,7 +10,7 @@
 namespace rapid::robots {
 namespace {
 
-constexpr double kDeg = 3.14159265358979323846 / 180.0;
+using base::kRadPerDeg;
 
 TEST(Backlash, ZeroGapCoupledPlantIsTheRigidMip) {
   const MipModel model(eyeFlingParameters());
@@ -38,15 +39,15 @@ TEST(Backlash, ALimitCycleAppearsAsTheGapGrows) {
   o.window_s = 6.0;
   o.half_gap_rad = 0.0;
   const MipBacklashResult rigid = simulateMipBacklash(model, c, o);
-  o.half_gap_rad = 0.5 * kDeg;
+  o.half_gap_rad = 0.5 * kRadPerDeg;
   const MipBacklashResult small = simulateMipBacklash(model, c, o);
-  o.half_gap_rad = 1.0 * kDeg;
+  o.half_gap_rad = 1.0 * kRadPerDeg;
   const MipBacklashResult large = simulateMipBacklash(model, c, o);
   ASSERT_FALSE(rigid.fell);
   ASSERT_FALSE(large.fell);
-  EXPECT_LT(rigid.theta_peak_to_peak_rad, 0.01 * kDeg);  // settles
+  EXPECT_LT(rigid.theta_peak_to_peak_rad, 0.01 * kRadPerDeg);  // settles
   EXPECT_EQ(rigid.run.impacts, 0);
-  EXPECT_GT(small.theta_peak_to_peak_rad, 0.3 * kDeg);  // keeps oscillating
+  EXPECT_GT(small.theta_peak_to_peak_rad, 0.3 * kRadPerDeg);  // keeps oscillating
   EXPECT_GT(large.theta_peak_to_peak_rad, small.theta_peak_to_peak_rad);
   EXPECT_GT(large.impacts_per_s, 1.0);  // the gap keeps opening and closing
   EXPECT_GT(large.frequency_hz, 0.5);

@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "robots/mip.h"
+#include "tests/robots/test_params.h"
 
 namespace rapid::robots {
 namespace {
@@ -103,13 +104,12 @@ TEST(Cli, SimMipWritesTrajectoryAndAnimation) {
   std::filesystem::remove_all(dir);
 }
 
-std::string params(const char* name) {
-  return std::string(RAPID_SOURCE_DIR) + "/robots/params/" + name;
-}
+using test::robotParamsPath;
 
 TEST(Cli, RobotEvalPrintsTheIssuesJsonForm) {
-  const CliRun r = run("robot eval switchblade-v --params " + params("switchblade-v.json") +
-                       " --q 0,0,0.3,-0.2 --qd 0,0,1,0 --u 0.1,-0.2 --json");
+  const CliRun r =
+      run("robot eval switchblade-v --params " + robotParamsPath("switchblade-v.json") +
+          " --q 0,0,0.3,-0.2 --qd 0,0,1,0 --u 0.1,-0.2 --json");
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const auto j = nlohmann::json::parse(r.out);
   std::vector<std::string> keys;
@@ -124,7 +124,7 @@ TEST(Cli, RobotEvalPrintsTheIssuesJsonForm) {
   for (const char* contact : {"NS", "T", "C", "TC"}) {
     EXPECT_EQ(
         run(std::string("robot eval switchblade-perch --params ") +
-            params("switchblade-perch.json") +
+            robotParamsPath("switchblade-perch.json") +
             " --q 0.07068583470577035,0,1.5707963267948966,1 --qd 0,0,0,0 --u 0,0 --contact " +
             contact)
             .exit_code,
@@ -134,14 +134,14 @@ TEST(Cli, RobotEvalPrintsTheIssuesJsonForm) {
 }
 
 TEST(Cli, RobotEvalRefusesWrongCountsNamesAndStates) {
-  const std::string v = " --params " + params("switchblade-v.json");
+  const std::string v = " --params " + robotParamsPath("switchblade-v.json");
   EXPECT_EQ(run("robot eval switchblade-v" + v + " --q 0,0,0 --qd 0,0,0,0 --u 0,0").exit_code, 2);
   EXPECT_EQ(run("robot eval switchblade-v" + v + " --q 0,0,0,0 --qd 0,0,0,0 --u 0").exit_code, 2);
   EXPECT_EQ(run("robot eval switchblade-v" + v + " --q 0,0,0,x --qd 0,0,0,0 --u 0,0").exit_code, 2);
   EXPECT_EQ(run("robot eval skysweeper-x" + v + " --q 0 --qd 0 --u 0").exit_code, 2);
   EXPECT_EQ(run("robot eval switchblade-v" + v + " --q 0.1,0,0,0 --qd 0,0,0,0 --u 0,0").exit_code,
             3);  // off x + r phi = 0
-  EXPECT_EQ(run("robot eval switchblade-v --params " + params("switchbot.json") +
+  EXPECT_EQ(run("robot eval switchblade-v --params " + robotParamsPath("switchbot.json") +
                 " --q 0,0,0,0 --qd 0,0,0,0 --u 0,0")
                 .exit_code,
             3);  // unknown and missing symbols

@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "base/numeric.h"
 #include "robots/control.h"
 #include "robots/lagrangian.h"
 #include "robots/switchblade.h"
@@ -12,7 +13,7 @@
 namespace rapid::robots {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using base::kPi;
 
 struct Perch {
   double ms = 0.21, mt = 0.35, mc = 0.9, js = 3e-4, jt = 4e-3, jc = 6e-3, jsm = 2e-4, jtm = 5e-4;

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "base/numeric.h"
 #include "robots/control.h"
 #include "robots/encoder_velocity.h"
 #include "robots/estimation.h"
@@ -18,7 +19,7 @@
 namespace rapid::robots {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using base::kPi;
 
 /// Amplitude of the steady-state response to a sinusoid (least squares on sin and cos).
 double amplitude(const std::vector<double>& y, const std::vector<double>& t, double w) {

@@ -2,6 +2,7 @@
 // perching M(q), F(q, q̇) printed in section 2.4.3; the MIP energies of section 2.3), energy
 // conservation, and agreement of the two constraint methods (null space vs Udwadia-Kalaba).
 #include "robots/lagrangian.h"
+#include "base/numeric.h"
 
 #include <gtest/gtest.h>
 
@@ -15,7 +16,7 @@
 namespace rapid::robots {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using base::kPi;
 
 template <class F>
 Eigen::VectorXd rk4Step(const F& f, const Eigen::VectorXd& x, double h) {

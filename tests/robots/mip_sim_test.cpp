@@ -1,5 +1,6 @@
 // Closed-loop MIP simulation and the section 4.1 estimator.
 #include "robots/mip_sim.h"
+#include "base/numeric.h"
 
 #include <gtest/gtest.h>
 
@@ -10,7 +11,7 @@
 namespace rapid::robots {
 namespace {
 
-constexpr double kDeg = 3.14159265358979323846 / 180.0;
+using base::kRadPerDeg;
 
 struct Fixture {
   MipModel model{eyeFlingParameters()};
@@ -52,9 +53,9 @@ TEST(MipSim, RecoversFromTenDegreeTilt) {
     o.ideal_sensors = ideal;
     const MipSimResult r = simulateMip(fx.model, fx.controller, o);
     EXPECT_FALSE(r.fell);
-    EXPECT_NEAR(r.max_tilt_rad, 10.0 * kDeg, 0.1 * kDeg);  // never worse than the start
+    EXPECT_NEAR(r.max_tilt_rad, 10.0 * kRadPerDeg, 0.1 * kRadPerDeg);  // never worse than the start
     EXPECT_LT(r.settling_time_s, 3.0) << (ideal ? "ideal" : "sensors");
-    EXPECT_LT(std::abs(r.samples.back().x(1)), 1.0 * kDeg);
+    EXPECT_LT(std::abs(r.samples.back().x(1)), 1.0 * kRadPerDeg);
     EXPECT_LT(std::abs(r.final_position_m), 0.05);
     EXPECT_EQ(r.samples.size(), 501u);
   }
@@ -67,8 +68,8 @@ TEST(MipSim, RejectsAPushAndDrivesToAPosition) {
   push.duration_s = 5.0;
   const MipSimResult rp = simulateMip(fx.model, fx.controller, push);
   EXPECT_FALSE(rp.fell);
-  EXPECT_GT(rp.max_tilt_rad, 2.0 * kDeg);  // the push was felt
-  EXPECT_LT(std::abs(rp.samples.back().x(1)), 1.0 * kDeg);
+  EXPECT_GT(rp.max_tilt_rad, 2.0 * kRadPerDeg);  // the push was felt
+  EXPECT_LT(std::abs(rp.samples.back().x(1)), 1.0 * kRadPerDeg);
   EXPECT_LT(std::abs(rp.position_error_m), 0.05);
 
   MipSimOptions drive;

@@ -1,6 +1,8 @@
 // Robot parameter files and the `rapid robot eval` model table: exact symbol sets, errors that
 // name what was wrong, and evaluations against the models and printed forms.
 #include "robots/robot_eval.h"
+#include "base/numeric.h"
+#include "tests/robots/test_params.h"
 
 #include <gtest/gtest.h>
 
@@ -9,11 +11,9 @@
 namespace rapid::robots {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using base::kPi;
 
-std::string paramsFile(const char* name) {
-  return std::string(RAPID_SOURCE_DIR) + "/robots/params/" + name;
-}
+using test::robotParamsPath;
 
 std::string errorOf(const std::function<void()>& f) {
   try {
@@ -27,21 +27,21 @@ std::string errorOf(const std::function<void()>& f) {
 TEST(RobotParams, EveryCommittedNumberHasASourceAndTheModelsTakeExactlyTheirSymbols) {
   for (const char* f : {"mip-eyefling.json", "switchblade-v.json", "switchblade-c.json",
                         "switchblade-perch.json", "switchbot.json"}) {
-    const RobotParameterFile file = readRobotParameterFile(paramsFile(f));
+    const RobotParameterFile file = readRobotParameterFile(robotParamsPath(f));
     for (const auto& [symbol, value] : file.values) {
       EXPECT_TRUE(file.sources.count(symbol) && !file.sources.at(symbol).empty())
           << f << ": " << symbol << " has no source";
     }
   }
+  EXPECT_NO_THROW((void)switchbladeVParametersFrom(
+      readRobotParameterFile(robotParamsPath("switchblade-v.json"))));
   EXPECT_NO_THROW(
-      (void)switchbladeVParametersFrom(readRobotParameterFile(paramsFile("switchblade-v.json"))));
-  EXPECT_NO_THROW(
-      (void)switchbotParametersFrom(readRobotParameterFile(paramsFile("switchbot.json"))));
+      (void)switchbotParametersFrom(readRobotParameterFile(robotParamsPath("switchbot.json"))));
 }
 
 TEST(RobotParams, TheMipFileIsAppendixBsEyeFling) {
   const MipParameters f =
-      mipParametersFrom(readRobotParameterFile(paramsFile("mip-eyefling.json")));
+      mipParametersFrom(readRobotParameterFile(robotParamsPath("mip-eyefling.json")));
   const MipParameters p = eyeFlingParameters();
   EXPECT_NEAR(f.chassis_mass_kg, p.chassis_mass_kg, 1e-12);
   EXPECT_NEAR(f.wheel_radius_m, p.wheel_radius_m, 1e-12);
@@ -61,7 +61,7 @@ TEST(RobotParams, ErrorsNameTheFileThePointerAndTheSymbol) {
             std::string::npos);
   EXPECT_NE(errorOf([] { (void)parseRobotParameters("{", "p.json"); }).find("p.json:1:"),
             std::string::npos);
-  RobotParameterFile v = readRobotParameterFile(paramsFile("switchblade-v.json"));
+  RobotParameterFile v = readRobotParameterFile(robotParamsPath("switchblade-v.json"));
   v.values["J_SM"] = 1e-3;
   EXPECT_NE(errorOf([&] { (void)switchbladeVParametersFrom(v); }).find("unknown parameter 'J_SM'"),
             std::string::npos);
@@ -85,7 +85,7 @@ TEST(RobotEval, EveryModelIsListedWithItsCoordinates) {
 }
 
 TEST(RobotEval, MipMatchesTheModelsReducedDynamics) {
-  const RobotParameterFile f = readRobotParameterFile(paramsFile("mip-eyefling.json"));
+  const RobotParameterFile f = readRobotParameterFile(robotParamsPath("mip-eyefling.json"));
   EvalInput in{Eigen::Vector2d(0.3, 0.1), Eigen::Vector2d(-1.0, 0.5),
                Eigen::VectorXd::Constant(1, 0.2), "", ""};
   const EvalOutput out = evaluateModel(*findEvalModel("mip"), f, in);
@@ -97,7 +97,7 @@ TEST(RobotEval, MipMatchesTheModelsReducedDynamics) {
 }
 
 TEST(RobotEval, PerchingStictionCasesAndConstraintViolations) {
-  const RobotParameterFile f = readRobotParameterFile(paramsFile("switchblade-perch.json"));
+  const RobotParameterFile f = readRobotParameterFile(robotParamsPath("switchblade-perch.json"));
   const EvalModel& m = *findEvalModel("switchblade-perch");
   const SwitchbladePerchModel model(switchbladePerchParametersFrom(f));
   EvalInput in;
@@ -139,7 +139,7 @@ TEST(RobotEval, PerchingStictionCasesAndConstraintViolations) {
 }
 
 TEST(RobotEval, SevenDofRefusesAStateOffTheGround) {
-  const RobotParameterFile f = readRobotParameterFile(paramsFile("switchbot.json"));
+  const RobotParameterFile f = readRobotParameterFile(robotParamsPath("switchbot.json"));
   const EvalModel& m = *findEvalModel("switchbot7");
   EvalInput in{Eigen::VectorXd::Zero(7), Eigen::VectorXd::Zero(7), Eigen::VectorXd::Zero(6), "",
                ""};

@@ -8,13 +8,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include "base/numeric.h"
 #include "robots/robot_eval.h"
 #include "tests/app/rapid_process.h"
 
 namespace rapid::robots {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using base::kPi;
 
 std::string paramsPath() {
   return std::string(RAPID_SOURCE_DIR) + "/robots/params/skysweeper.json";

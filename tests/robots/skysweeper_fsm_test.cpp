@@ -1,6 +1,7 @@
 // The SkySweeper state machines on hand-made sensor traces: each transition fires on what the
 // prototype senses (separation, deflection, grasp, time) and nothing else.
 #include "robots/skysweeper_fsm.h"
+#include "base/numeric.h"
 
 #include <gtest/gtest.h>
 
@@ -10,7 +11,7 @@
 namespace rapid::robots {
 namespace {
 
-constexpr double kDeg = 3.14159265358979323846 / 180.0;
+using base::kRadPerDeg;
 using CS = ClampState;
 
 /// Feeds constant readings for `duration` s at 100 Hz; returns the last action.
@@ -21,8 +22,8 @@ SkyAction hold(SkyStateMachine& m, double& t, double duration, double sep_deg, d
   for (int i = 0; i < n; ++i) {
     SkySensed s;
     s.t_s = t;
-    s.separation_rad = sep_deg * kDeg;
-    s.deflection_rad = defl_deg * kDeg;
+    s.separation_rad = sep_deg * kRadPerDeg;
+    s.deflection_rad = defl_deg * kRadPerDeg;
     s.cable_in_grasp = {grasp1, grasp2};
     a = m.step(s);
     t += 0.01;
@@ -137,7 +138,7 @@ TEST(SkyStateMachine, BackflipPreloadsReleasesAndGraspsOnTheFarSideOnly) {
   const SkyManeuverTuning k;
   SkyStateMachine m = makeManeuverMachine(SkyManeuver::kBackflip, 2, k);
   double t = 0.0;
-  const double pre = k.flip_preload_rad / kDeg;
+  const double pre = k.flip_preload_rad / kRadPerDeg;
   hold(m, t, 0.25, 90, 0, true, true);
   EXPECT_EQ(m.stateName(), "PRELOAD_A");
   SkyAction a = hold(m, t, 0.1, 90, pre + 1, true, true);

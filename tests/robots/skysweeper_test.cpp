@@ -2,6 +2,7 @@
 // same bodies, the Udwadia-Kalaba equation with the constraints differentiated twice, Newton's
 // second law for the clamp force, finite differences of the basis, and energy conservation.
 #include "robots/skysweeper.h"
+#include "base/numeric.h"
 
 #include <gtest/gtest.h>
 
@@ -16,7 +17,7 @@
 namespace rapid::robots {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using base::kPi;
 using CS = ClampState;
 
 SkySweeperModel prototype() {

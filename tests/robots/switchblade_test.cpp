@@ -1,6 +1,7 @@
 // Switchblade (sections 2.4.1-2.4.3, 3.2.1-3.2.3) against the printed closed forms, the
 // equilibrium conditions, energy conservation, and every scenario reaching its end condition.
 #include "robots/switchblade.h"
+#include "base/numeric.h"
 
 #include <gtest/gtest.h>
 
@@ -11,23 +12,22 @@
 #include "robots/robot_eval.h"
 #include "robots/switchblade_sim.h"
 #include "tests/robots/sensing_checks.h"
+#include "tests/robots/test_params.h"
 
 namespace rapid::robots {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using base::kPi;
 
-std::string paramsFile(const char* name) {
-  return std::string(RAPID_SOURCE_DIR) + "/robots/params/" + name;
-}
+using test::robotParamsPath;
 
 struct Files {
   SwitchbladeParameters v =
-      switchbladeVParametersFrom(readRobotParameterFile(paramsFile("switchblade-v.json")));
+      switchbladeVParametersFrom(readRobotParameterFile(robotParamsPath("switchblade-v.json")));
   SwitchbladeParameters c =
-      switchbladeCParametersFrom(readRobotParameterFile(paramsFile("switchblade-c.json")));
-  SwitchbladeParameters perch =
-      switchbladePerchParametersFrom(readRobotParameterFile(paramsFile("switchblade-perch.json")));
+      switchbladeCParametersFrom(readRobotParameterFile(robotParamsPath("switchblade-c.json")));
+  SwitchbladeParameters perch = switchbladePerchParametersFrom(
+      readRobotParameterFile(robotParamsPath("switchblade-perch.json")));
 };
 
 TEST(Switchblade, VModelMatchesThePrintedMassMatrixAndForces) {

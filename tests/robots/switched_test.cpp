@@ -1,6 +1,7 @@
 // Switched constraints (robots/lagrangian_switched.h) on hand-made cases: the momentum-conserving
 // engagement of section 2.6, the coupling and uncoupling rules, stiction breakaway and re-entry,
 // and states sitting exactly on a switching surface (no Zeno loop).
+#include "base/numeric.h"
 #include "robots/lagrangian_switched.h"
 
 #include <gtest/gtest.h>
@@ -16,6 +17,7 @@
 #include "robots/switchblade.h"
 #include "robots/switchbot.h"
 #include "robots/switched_sim.h"
+#include "tests/robots/test_params.h"
 
 namespace rapid::robots {
 namespace {
@@ -206,9 +208,7 @@ TEST(Switched, ConstrainedMotionMatchesNullSpaceProjectionAndBalancesForces) {
 // fixed-size step integrates the projected system S (SᵀMS)⁻¹ Sᵀ r, the generic one the
 // multipliers' (eqs. 2.60-2.61): the same q̈ by two algebras, so the runs agree to rounding and
 // switch modes at the same steps (issue 15).
-std::string robotParams(const char* name) {
-  return std::string(RAPID_SOURCE_DIR) + "/robots/params/" + name;
-}
+using test::robotParamsPath;
 
 void expectGenericAgrees(const SwitchedSystem& plant, const SwitchedState& s0,
                          const ControlLaw& law, double duration_s, const char* what,
@@ -248,10 +248,9 @@ ControlLaw wavingDuty(int inputs, double amplitude) {
 }
 
 TEST(Switched, FixedSizePathAgreesWithTheGenericOne) {
-  constexpr double kPi = 3.14159265358979323846;
   // Switchblade uprighting (Fig. 3.1): the V-balance LQR lifts the tread off the ground.
   const SwitchbladeBalanceModel v(
-      switchbladeVParametersFrom(readRobotParameterFile(robotParams("switchblade-v.json"))),
+      switchbladeVParametersFrom(readRobotParameterFile(robotParamsPath("switchblade-v.json"))),
       BalanceMode::kV);
   const GainPoint g = designVBalance(v).points.front();
   const ControlLaw balance = [g](double, const Measurement& m, Eigen::VectorXd&) {
@@ -259,29 +258,31 @@ TEST(Switched, FixedSizePathAgreesWithTheGenericOne) {
     x << m.q.tail<3>() - g.qr, m.qd.tail<3>();
     return Eigen::VectorXd(g.k * x + g.u);
   };
-  expectGenericAgrees(v.plant(),
-                      v.plant().restState(v.fullPositions({0.0, kPi / 2, -15.0 * kPi / 180}), true),
-                      balance, 3.0, "Switchblade upright", true);
+  expectGenericAgrees(
+      v.plant(),
+      v.plant().restState(v.fullPositions({0.0, base::kPi / 2, -15.0 * base::kPi / 180}), true),
+      balance, 3.0, "Switchblade upright", true);
   // Perching: the two stiction pairs stick and slip under a reversing duty.
   const SwitchbladePerchModel perch(switchbladePerchParametersFrom(
-      readRobotParameterFile(robotParams("switchblade-perch.json"))));
+      readRobotParameterFile(robotParamsPath("switchblade-perch.json"))));
   expectGenericAgrees(perch.plant(),
                       perch.plant().restState(perch.fullPositions({0.3, 2.6, 1.4}), true),
                       wavingDuty(2, 0.5), 0.5, "Switchblade perching", true);
   // Switchbot kneeling (knee contact) and with both legs (Udwadia-Kalaba loop constraint).
   const SwitchbotParameters bot =
-      switchbotParametersFrom(readRobotParameterFile(robotParams("switchbot.json")));
+      switchbotParametersFrom(readRobotParameterFile(robotParamsPath("switchbot.json")));
   const Switchbot4Model four(bot);
-  expectGenericAgrees(four.plant(),
-                      four.plant().restState(
-                          four.fullPositions(Eigen::Vector4d(0.0, kPi / 2, -1.0, -kPi / 2)), true),
-                      wavingDuty(3, 0.6), 1.0, "Switchbot 4-DOF", true);
+  expectGenericAgrees(
+      four.plant(),
+      four.plant().restState(
+          four.fullPositions(Eigen::Vector4d(0.0, base::kPi / 2, -1.0, -base::kPi / 2)), true),
+      wavingDuty(3, 0.6), 1.0, "Switchbot 4-DOF", true);
   const Switchbot7Model seven(bot);
   expectGenericAgrees(seven.plant(), seven.plant().restState(Eigen::VectorXd::Zero(7), false),
                       wavingDuty(6, 0.3), 0.5, "Switchbot 7-DOF", false);
   // The MIP with a 1 degree backlash (section 2.6): the gap closes and opens.
   const MipModel mip(eyeFlingParameters());
-  const SwitchedSystem backlash = mipBacklashPlant(mip, kPi / 180.0);
+  const SwitchedSystem backlash = mipBacklashPlant(mip, base::kPi / 180.0);
   expectGenericAgrees(backlash, backlash.restState(Eigen::Vector4d(0.0, 0.0, 0.0, 0.02), true),
                       wavingDuty(1, 0.5), 0.5, "MIP backlash", true);
 }
