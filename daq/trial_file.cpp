@@ -1,12 +1,18 @@
 #include "daq/trial_file.h"
 
 #include <fast_float/fast_float.h>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <array>
+#include <bit>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <system_error>
 #include <utility>
 
@@ -154,6 +160,43 @@ constexpr std::array<double, 23> kExactPowersOf10 = [] {
   return p;
 }();
 
+/// Appends the decimal digits at `p` to `mantissa`, eight bytes at a time: each load finds how
+/// many of its bytes are digits without a branch per byte (the digit counts of a row's fields
+/// vary, so a loop per digit mispredicts its exit at nearly every field), and fast_float's SWAR
+/// helper reads them. Returns how many digits there were. `mantissa` wraps beyond 19 digits
+/// (the caller refuses those fields).
+[[gnu::always_inline]] inline int scanDigits(const char*& p, const char* end,
+                                             std::uint64_t& mantissa) {
+  static constexpr std::array<std::uint64_t, 8> kPow10u{1,     10,     100,     1000,
+                                                        10000, 100000, 1000000, 10000000};
+  const char* const first = p;
+  while (end - p >= 8) {
+    std::uint64_t word = 0;
+    std::memcpy(&word, p, sizeof word);  // little-endian: the first byte is the lowest
+    // A byte is a digit iff its high nibble is 3 before and after adding 6 (0x30..0x39); a
+    // carry out of a byte >= 0xFA only reaches the bytes after it, past the first non-digit.
+    const std::uint64_t not_digit = ((word & 0xF0F0F0F0F0F0F0F0U) |
+                                     (((word + 0x0606060606060606U) & 0xF0F0F0F0F0F0F0F0U) >> 4U)) ^
+                                    0x3333333333333333U;
+    if (not_digit == 0) {
+      mantissa = mantissa * 100000000U + fast_float::parse_eight_digits_unrolled(word);
+      p += 8;
+      continue;
+    }
+    const auto digits = static_cast<unsigned>(std::countr_zero(not_digit)) / 8U;
+    if (digits > 0) {
+      // The digits moved to the top bytes, '0's below them: the same number in eight digits.
+      const unsigned shift = 8U * (8U - digits);
+      const std::uint64_t padded = (word << shift) | (0x3030303030303030U >> (64U - shift));
+      mantissa = mantissa * kPow10u[digits] + fast_float::parse_eight_digits_unrolled(padded);
+      p += digits;
+    }
+    return static_cast<int>(p - first);
+  }
+  for (; p != end && isDigit(*p); ++p) mantissa = mantissa * 10 + static_cast<unsigned>(*p - '0');
+  return static_cast<int>(p - first);
+}
+
 /// Scans the field at `p` in the grammar of daq/trial_tokens.h: fills `token` and `value` and
 /// returns the end of the field (the first byte after it), or nullptr when the text is outside
 /// that grammar (the caller then reads the field the general way, which decides whether it is
@@ -162,20 +205,6 @@ constexpr std::array<double, 23> kExactPowersOf10 = [] {
 /// exact power of ten up to 10^22 is one correctly rounded IEEE operation in the default
 /// rounding mode, which rapid never changes (Clinger's fast path); otherwise Eisel-Lemire
 /// (fast_float::compute_float).
-/// Appends the decimal digits at `p` to `mantissa` (eight at a time, with fast_float's SWAR
-/// helpers); returns how many there were. `mantissa` wraps beyond 19 digits (the caller refuses
-/// those fields).
-[[gnu::always_inline]] inline int scanDigits(const char*& p, const char* end,
-                                             std::uint64_t& mantissa) {
-  const char* const first = p;
-  while (end - p >= 8 && fast_float::is_made_of_eight_digits_fast(p)) {
-    mantissa = mantissa * 100000000 + fast_float::parse_eight_digits_unrolled(p);
-    p += 8;
-  }
-  for (; p != end && isDigit(*p); ++p) mantissa = mantissa * 10 + static_cast<unsigned>(*p - '0');
-  return static_cast<int>(p - first);
-}
-
 [[gnu::always_inline]] inline const char* scanField(const char* p, const char* end,
                                                     FieldToken& token, double& value) {
   const char* const start = p;
@@ -476,7 +505,12 @@ void Parser::parseRows(Trial& trial) {
     const char* e = lineContentEnd();
     const auto row_bytes = static_cast<std::size_t>(e - line_start_) + 1;
     const auto remaining = static_cast<std::size_t>(end_ - line_start_);
-    const std::size_t rows = remaining / std::max<std::size_t>(row_bytes, 10) * 9 / 8 + 16;
+    // Rounded up to a power of two: a reader that parses one trial after another (rapid batch)
+    // then regrows its buffers a few times per lot, not at every trial longer than all before,
+    // and each regrowth of the tokens (80 bytes a row) page-faults in fresh memory at several
+    // µs a page on this VM. Only what is written is touched, so the rounding costs no memory.
+    const std::size_t rows =
+        std::bit_ceil(remaining / std::max<std::size_t>(row_bytes, 10) * 9 / 8 + 16);
     trial.reserve(rows);
     if (tokens_ != nullptr) {
       tokens_->head.assign(begin_, line_start_);
@@ -666,10 +700,54 @@ Trial readTrialFile(const std::filesystem::path& path) {
   return parseTrial(bytes, path.string());
 }
 
+void TrialFileReader::readBytes(const std::filesystem::path& path) {
+  // As base::readFile, but into a buffer that is neither shrunk nor zero-filled: a std::string
+  // resized to each file's size would clear every byte by which a file outgrows the one before
+  // (about a third of a lot's bytes, and their page faults).
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  const auto fail = [&](const char* action) {
+    const int err = errno;
+    if (fd >= 0) ::close(fd);
+    throw TrialFormatError(path.string(), 0, 0, base::FileError(path, action, err).reason());
+  };
+  if (fd < 0) fail("open for reading");
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) fail("stat");
+  if (S_ISDIR(st.st_mode)) {
+    errno = EISDIR;
+    fail("read");
+  }
+  const std::size_t expected = st.st_size > 0 ? static_cast<std::size_t>(st.st_size) : 0;
+  const auto reserve = [&](std::size_t n) {
+    if (n <= capacity_) return;
+    capacity_ = std::bit_ceil(n);
+    buffer_ = std::make_unique_for_overwrite<char[]>(capacity_);
+  };
+  reserve(expected + 1);  // one spare byte: reaching it means the file grew while read
+  size_ = 0;
+  for (;;) {
+    if (size_ == capacity_) {
+      auto grown = std::make_unique_for_overwrite<char[]>(2 * capacity_);
+      std::memcpy(grown.get(), buffer_.get(), size_);
+      buffer_ = std::move(grown);
+      capacity_ *= 2;
+    }
+    const ssize_t n = ::read(fd, buffer_.get() + size_, capacity_ - size_);
+    if (n == 0) break;
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      fail("read");
+    }
+    size_ += static_cast<std::size_t>(n);
+  }
+  ::close(fd);
+}
+
 const Trial& TrialFileReader::read(const std::filesystem::path& path) {
-  readTrialBytes(path, bytes_);
+  size_ = 0;
+  readBytes(path);
   try {
-    Parser(bytes_, path.string(), &tokens_).run(trial_);
+    Parser(bytes(), path.string(), &tokens_).run(trial_);
   } catch (...) {
     trial_ = Trial{};  // never leave a half-parsed trial behind
     tokens_.clear();

@@ -24,6 +24,7 @@
 
 #include <cstddef>
 #include <filesystem>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -65,12 +66,15 @@ class TrialFileReader {
   /// readTrialFile; after an error the reader holds an empty trial.
   const Trial& read(const std::filesystem::path& path);
   /// The bytes read() last read from its file (those it parsed), valid until the next read().
-  [[nodiscard]] const std::string& bytes() const { return bytes_; }
+  [[nodiscard]] std::string_view bytes() const { return {buffer_.get(), size_}; }
   /// Those bytes as tokens (daq/trial_tokens.h), valid until the next read().
   [[nodiscard]] const TrialTokens& tokens() const { return tokens_; }
 
  private:
-  std::string bytes_;
+  void readBytes(const std::filesystem::path& path);
+
+  std::unique_ptr<char[]> buffer_;  // the file's bytes, then capacity_ − size_ unused ones
+  std::size_t capacity_ = 0, size_ = 0;
   Trial trial_;
   TrialTokens tokens_;
 };

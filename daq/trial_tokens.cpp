@@ -1,6 +1,7 @@
 #include "daq/trial_tokens.h"
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <charconv>
 #include <cstring>
@@ -49,8 +50,15 @@ std::int64_t wrappingSum(std::int64_t a, std::int64_t b) {
   return static_cast<std::int64_t>(static_cast<std::uint64_t>(a) + static_cast<std::uint64_t>(b));
 }
 
+/// Bytes of putVarint(v): 7 bits a byte, from a table by the bit width (no division per value).
+constexpr std::array<std::uint8_t, 65> kVarintBytesByWidth = [] {
+  std::array<std::uint8_t, 65> t{};
+  for (std::size_t w = 0; w < t.size(); ++w)
+    t[w] = static_cast<std::uint8_t>(w <= 7 ? 1 : (w + 6) / 7);
+  return t;
+}();
 std::size_t varintLength(std::uint64_t v) {
-  return static_cast<std::size_t>(70 - std::countl_zero(v | 1U)) / 7;  // 7 bits a byte
+  return kVarintBytesByWidth[static_cast<std::size_t>(std::bit_width(v))];
 }
 
 char* putFixed64(char* p, std::uint64_t v) {
@@ -207,49 +215,58 @@ std::int64_t predicted(const std::vector<std::int64_t>& value, const std::vector
   return extrapolated(previous, aligned(value[r - 2], power[r - 2], power[r]));
 }
 
-/// A column's residuals under each prediction (those of `predicted`, for all rows at once), and
-/// the order whose residuals take the fewest bytes: varints for orders 1 and 2, 8 plain bytes
-/// for order 0 (the ~17 random digits of a double's shortest form, whose differences would
-/// need 9 varint bytes).
-struct Residuals {
-  std::vector<std::uint64_t> order1, order2;  // zigzagged
-  unsigned order = 1;
-
-  void choose(const std::vector<std::int64_t>& value, const std::vector<int>& power) {
-    const std::size_t rows = value.size();
-    order1.resize(rows);
-    order2.resize(rows);
-    std::size_t bytes1 = 0, bytes2 = 0;
-    const auto residual = [&](std::size_t r, std::int64_t previous, std::int64_t before) {
-      order1[r] = zigzag(wrappingDifference(value[r], previous));
-      order2[r] = zigzag(wrappingDifference(value[r], extrapolated(previous, before)));
-      bytes1 += varintLength(order1[r]);
-      bytes2 += varintLength(order2[r]);
-    };
-    if (rows > 0) residual(0, 0, 0);
-    if (rows > 1) {
-      const std::int64_t previous = aligned(value[0], power[0], power[1]);
-      residual(1, previous, previous);
-    }
-    if (std::all_of(power.begin(), power.end(), [&](int q) { return q == power[0]; })) {
-      for (std::size_t r = 2; r < rows; ++r) residual(r, value[r - 1], value[r - 2]);  // aligned
-    } else {
-      for (std::size_t r = 2; r < rows; ++r) {
-        residual(r, aligned(value[r - 1], power[r - 1], power[r]),
-                 aligned(value[r - 2], power[r - 2], power[r]));
-      }
-    }
-    order = 8 * rows < std::min(bytes1, bytes2) ? 0U : bytes2 < bytes1 ? 2U : 1U;
+/// Calls `visit(r, previous, before)` for every row of a column with the values `predicted`
+/// uses (value[r − 1] and value[r − 2] aligned to row r's decimals; 0 before the first row, and
+/// before = previous at row 1), so that a prediction of order 1 is `previous` and of order 2
+/// extrapolated(previous, before). `uniform`: every power is the same (nothing to align).
+template <typename Visit>
+[[gnu::always_inline]] inline void forEachPrediction(const std::int64_t* value, const int* power,
+                                                     std::size_t rows, bool uniform,
+                                                     Visit&& visit) {
+  if (rows > 0) visit(std::size_t{0}, std::int64_t{0}, std::int64_t{0});
+  if (rows > 1) {
+    const std::int64_t previous = uniform ? value[0] : aligned(value[0], power[0], power[1]);
+    visit(std::size_t{1}, previous, previous);
   }
-  char* put(char* p, const std::vector<std::int64_t>& value) const {
-    const std::vector<std::uint64_t>& chosen = order == 2 ? order2 : order1;
-    for (std::size_t r = 0; r < value.size(); ++r) {
-      p = order == 0 ? putFixed64(p, static_cast<std::uint64_t>(value[r]))
-                     : putVarint(p, chosen[r]);
+  if (uniform) {
+    for (std::size_t r = 2; r < rows; ++r) visit(r, value[r - 1], value[r - 2]);
+  } else {
+    for (std::size_t r = 2; r < rows; ++r) {
+      visit(r, aligned(value[r - 1], power[r - 1], power[r]),
+            aligned(value[r - 2], power[r - 2], power[r]));
     }
+  }
+}
+
+/// The order whose residuals take the fewest bytes: varints of the zigzagged residuals for
+/// orders 1 and 2, 8 plain bytes a value for order 0 (the ~17 random digits of a double's
+/// shortest form, whose differences would need 9 varint bytes). Only the byte counts are
+/// computed here; putResiduals computes the chosen residuals again (a subtraction costs less
+/// than storing and reloading both series).
+unsigned chooseOrder(const std::int64_t* value, const int* power, std::size_t rows, bool uniform) {
+  std::size_t bytes1 = 0, bytes2 = 0;
+  forEachPrediction(
+      value, power, rows, uniform, [&](std::size_t r, std::int64_t previous, std::int64_t before) {
+        bytes1 += varintLength(zigzag(wrappingDifference(value[r], previous)));
+        bytes2 +=
+            varintLength(zigzag(wrappingDifference(value[r], extrapolated(previous, before))));
+      });
+  return 8 * rows < std::min(bytes1, bytes2) ? 0U : bytes2 < bytes1 ? 2U : 1U;
+}
+
+char* putResiduals(char* p, const std::int64_t* value, const int* power, std::size_t rows,
+                   bool uniform, unsigned order) {
+  if (order == 0) {
+    for (std::size_t r = 0; r < rows; ++r) p = putFixed64(p, static_cast<std::uint64_t>(value[r]));
     return p;
   }
-};
+  forEachPrediction(
+      value, power, rows, uniform, [&](std::size_t r, std::int64_t previous, std::int64_t before) {
+        const std::int64_t prediction = order == 2 ? extrapolated(previous, before) : previous;
+        p = putVarint(p, zigzag(wrappingDifference(value[r], prediction)));
+      });
+  return p;
+}
 
 /// Reads what Residuals::put wrote, given the powers (decoded before the values).
 bool getResiduals(Reader& in, std::vector<std::int64_t>& value, const std::vector<int>& power,
@@ -306,70 +323,97 @@ std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& out) {
   p += tokens.head.size();
   *p++ = static_cast<char>((tokens.crlf ? 1U : 0U) | (tokens.final_line_end ? 2U : 0U));
   p = putVarint(p, rows);
-  // One column at a time, gathered from the rows once into compact arrays (a row of tokens is
-  // 80 bytes; the passes below would otherwise stride through them again and again).
-  thread_local std::vector<std::int64_t> value;  // the column's integers the residuals are of
-  thread_local std::vector<int> power;           // their decimal exponents
-  thread_local std::vector<std::uint8_t> fraction, form;
-  thread_local std::vector<std::int16_t> exponent;
-  value.resize(rows);
-  power.resize(rows);
-  fraction.resize(rows);
-  form.resize(rows);
-  exponent.resize(rows);
-  for (std::size_t c = 0; c < kTokenColumns; ++c) {
-    int max_fraction = 0;
-    unsigned forms = 0;  // every form bit but the sign of a zero, of any field
+  // The rows gathered once, in one pass, into compact arrays per column (a row of tokens is 80
+  // bytes: a pass per column, as before, read every row's cache lines five times over).
+  // Per-thread, grown and never shrunk, so that encoding one trial after another does not
+  // allocate (and page-fault in) them anew.
+  struct Columns {
+    std::vector<std::int64_t> value;  // the integers the residuals are of, column after column
+    std::vector<int> power;           // their decimal exponents (raw mode)
+    std::vector<std::uint8_t> fraction, form, extra;
+    std::vector<std::int16_t> exponent;
+  };
+  thread_local Columns columns;
+  const std::size_t cells = rows * kTokenColumns;
+  if (columns.value.size() < cells) {
+    columns.value.resize(cells);
+    columns.fraction.resize(cells);
+    columns.form.resize(cells);
+    columns.exponent.resize(cells);
+    columns.power.resize(rows);
+    columns.extra.resize(rows);
+  }
+  std::array<int, kTokenColumns> max_fraction{};
+  std::array<unsigned, kTokenColumns> forms{};  // every form bit but the sign of a zero
+  {
+    std::int64_t* const value = columns.value.data();
+    std::uint8_t* const fraction = columns.fraction.data();
+    std::uint8_t* const form = columns.form.data();
+    std::int16_t* const exponent = columns.exponent.data();
     for (std::size_t r = 0; r < rows; ++r) {
-      const FieldToken& f = tokens.rows[r][c];
-      value[r] = f.mantissa;
-      fraction[r] = f.fraction_digits;
-      form[r] = f.form;
-      exponent[r] = f.exponent;
-      max_fraction = std::max<int>(max_fraction, f.fraction_digits);
-      forms |= f.form & ~unsigned{FieldToken::kFormNegativeZero};
+      const TokenRow& row = tokens.rows[r];
+      for (std::size_t c = 0; c < kTokenColumns; ++c) {
+        const FieldToken& f = row[c];
+        const std::size_t at = c * rows + r;
+        value[at] = f.mantissa;
+        fraction[at] = f.fraction_digits;
+        form[at] = f.form;
+        exponent[at] = f.exponent;
+        max_fraction[c] = std::max<int>(max_fraction[c], f.fraction_digits);
+        forms[c] |= f.form & ~unsigned{FieldToken::kFormNegativeZero};
+      }
     }
+  }
+  for (std::size_t c = 0; c < kTokenColumns; ++c) {
+    std::int64_t* const value = columns.value.data() + c * rows;
+    const std::uint8_t* const fraction = columns.fraction.data() + c * rows;
+    const std::uint8_t* const form = columns.form.data() + c * rows;
+    const std::int16_t* const exponent = columns.exponent.data() + c * rows;
+    const int scale = max_fraction[c];
     // A common scale when every field is plain fixed-point that still fits an int64 scaled.
-    bool scaled = forms == 0 && max_fraction <= kMaxScale;
+    bool scaled = forms[c] == 0 && scale <= kMaxScale;
     for (std::size_t r = 0; scaled && r < rows; ++r) {
-      const std::int64_t limit = kScaleLimit[static_cast<std::size_t>(max_fraction - fraction[r])];
+      const std::int64_t limit = kScaleLimit[static_cast<std::size_t>(scale - fraction[r])];
       scaled = value[r] <= limit && value[r] >= -limit;
     }
+    int* const power = columns.power.data();
+    bool uniform = true;
     if (scaled) {
-      for (std::size_t r = 0; r < rows; ++r) {
-        value[r] *= kPow10[static_cast<std::size_t>(max_fraction - fraction[r])];
-        power[r] = -max_fraction;
-      }
-    } else {
-      for (std::size_t r = 0; r < rows; ++r) power[r] = exponent[r] - fraction[r];
-    }
-    thread_local Residuals residuals;
-    residuals.choose(value, power);
-    *p++ = static_cast<char>((scaled ? kModeScaled : kModeRaw) | (residuals.order << 4U));
-    if (scaled) {
-      *p++ = static_cast<char>(max_fraction);
+      std::uint8_t* const extra = columns.extra.data();
       for (std::size_t r = 0; r < rows; ++r) {
         // Decimals beyond the shortest form (a writer's trailing zeros), and the sign of a zero.
         // That is the decimals minus (scale − trailing zeros of the scaled value), i.e. the
         // printed mantissa's own trailing zeros, at most its decimals: the decoder's
         // trailingZeros(value, scale) gives the same, and for a shortest-form writer the first
         // test below already answers.
-        const std::int64_t m = tokens.rows[r][c].mantissa;
-        const int extra = m % 10 != 0 ? 0 : trailingZeros(m, fraction[r]);
-        *p++ = static_cast<char>((extra << 1U) | (form[r] & FieldToken::kFormNegativeZero));
+        const std::int64_t m = value[r];
+        const int zeros = m % 10 != 0 ? 0 : trailingZeros(m, fraction[r]);
+        extra[r] =
+            static_cast<std::uint8_t>((zeros << 1U) | (form[r] & FieldToken::kFormNegativeZero));
+        value[r] = m * kPow10[static_cast<std::size_t>(scale - fraction[r])];
       }
     } else {
-      std::memcpy(p, fraction.data(), rows);
+      for (std::size_t r = 0; r < rows; ++r) power[r] = exponent[r] - fraction[r];
+      for (std::size_t r = 1; r < rows && uniform; ++r) uniform = power[r] == power[0];
+    }
+    const unsigned order = chooseOrder(value, power, rows, uniform);
+    *p++ = static_cast<char>((scaled ? kModeScaled : kModeRaw) | (order << 4U));
+    if (scaled) {
+      *p++ = static_cast<char>(scale);
+      std::memcpy(p, columns.extra.data(), rows);
       p += rows;
-      std::memcpy(p, form.data(), rows);
+    } else {
+      std::memcpy(p, fraction, rows);
       p += rows;
-      if (forms != 0) {
+      std::memcpy(p, form, rows);
+      p += rows;
+      if (forms[c] != 0) {
         for (std::size_t r = 0; r < rows; ++r) {
           if ((form[r] & FieldToken::kFormExponent) != 0) p = putVarint(p, zigzag(exponent[r]));
         }
       }
     }
-    p = residuals.put(p, value);
+    p = putResiduals(p, value, power, rows, uniform, order);
   }
   return static_cast<std::size_t>(p - out.data());
 }

@@ -569,6 +569,7 @@ TEST_F(TrialFileOnDisk, AReaderReusedAcrossFilesGivesWhatReadTrialFileGives) {
     const Trial& t = reader.read(*path);
     const Trial expected = readTrialFile(*path);
     expectBitExact(expected, t);
+    EXPECT_EQ(reader.bytes(), slurp(*path));  // the buffer is reused, its extent is the file's
     EXPECT_EQ(t.metadata.get("motor"), expected.metadata.get("motor"));
     ASSERT_EQ(t.gaps.size(), expected.gaps.size());
     if (!t.gaps.empty()) {
@@ -577,8 +578,25 @@ TEST_F(TrialFileOnDisk, AReaderReusedAcrossFilesGivesWhatReadTrialFileGives) {
   }
   EXPECT_EQ(readTrialFile(long_path).gaps.size(), 1U);
   EXPECT_THROW((void)reader.read(bad_path), TrialFormatError);
-  EXPECT_THROW((void)reader.read(dir_ / "missing.csv"), TrialFormatError);
+  // An unreadable path: the same error as readTrialFile's (line 0, the OS's reason).
+  for (const auto& unreadable : {dir_ / "missing.csv", dir_}) {
+    std::string expected_message;
+    try {
+      (void)readTrialFile(unreadable);
+    } catch (const TrialFormatError& e) {
+      expected_message = e.what();
+    }
+    EXPECT_FALSE(expected_message.empty());
+    try {
+      (void)reader.read(unreadable);
+      ADD_FAILURE() << "read " << unreadable;
+    } catch (const TrialFormatError& e) {
+      EXPECT_EQ(e.what(), expected_message);
+      EXPECT_EQ(e.line(), 0U);
+    }
+  }
   expectBitExact(readTrialFile(long_path), reader.read(long_path));
+  EXPECT_EQ(reader.bytes(), slurp(long_path));
 }
 
 TEST_F(TrialFileOnDisk, WriteOfAnInvalidTrialLeavesTheOldFile) {
