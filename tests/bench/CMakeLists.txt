@@ -45,3 +45,21 @@ add_test(NAME robots_switchblade_vs_peer_agreement
                  --platform switchblade --duration 2 --runner $<TARGET_FILE:switched_sim_run>)
 set_tests_properties(robots_switchblade_vs_peer_agreement
                      PROPERTIES LABELS "robots;bench" TIMEOUT 120)
+# Switchbot's kneel-to-stand against its peer (switchbot_peer.py): the whole 9 s maneuver (the
+# lower legs' lift-off, the gain schedule along the moving reference, the hold), 1e-6 rad on φ,
+# α, γ, θ and the contact mode equal at every sample.
+add_test(NAME robots_switchbot_vs_peer_agreement
+         COMMAND ${RAPID_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_peer.py --check-only
+                 --platform switchbot --duration 9 --runner $<TARGET_FILE:switched_sim_run>)
+set_tests_properties(robots_switchbot_vs_peer_agreement
+                     PROPERTIES LABELS "robots;bench" TIMEOUT 120)
+# SkySweeper's inchworm against its peer (skysweeper_peer.py): one stroke to its end condition
+# (pivot-rolling, the clamp swaps with their seating and collisions, the mirrored rolling-pivot
+# configuration, rolling resistance), 1e-6 rad on θ, γ, α and the machine's state and clamps
+# equal at every sample.
+add_test(NAME robots_skysweeper_vs_peer_agreement
+         COMMAND ${RAPID_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_peer.py --check-only
+                 --platform skysweeper --scenario inchworm --cycles 1
+                 --runner $<TARGET_FILE:switched_sim_run>)
+set_tests_properties(robots_skysweeper_vs_peer_agreement
+                     PROPERTIES LABELS "robots;bench" TIMEOUT 120)

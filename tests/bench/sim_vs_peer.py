@@ -4,8 +4,10 @@
 
 1. Agreement: both sides simulate the scenario with ideal sensors (the true state fed back) from
    the same setup (parameters, gains, options written by the C++ runner); the platform's angles
-   (MIP: phi, theta; Switchblade: phi, alpha, theta) must agree to --tolerance rad at every
-   100 Hz sample, and a switched platform's contact modes at every sample, else exit 1. For the
+   (MIP: phi, theta; Switchblade: phi, alpha, theta; Switchbot: phi, alpha, gamma, theta;
+   SkySweeper: theta, gamma, alpha) must agree to --tolerance rad at every 100 Hz sample, and a
+   switched platform's modes (contacts; SkySweeper's machine state and clamps) at every sample,
+   else exit 1. For the
    MIP, with the deterministic sensor sequence (quantised encoder, biases, complementary filter,
    no white noise) the difference is printed too (not checked: a quantisation step flips when the
    two trajectories straddle a count boundary; not with --check-only).
@@ -16,8 +18,11 @@
 
 Usage: sim_vs_peer.py --runner build/tests/bench/mip_sim_run [--scenario tilt|push|drive]
                       [--duration S] [--tolerance RAD] [--repeat N] [--check-only]
-       sim_vs_peer.py --platform switchblade --runner build/tests/bench/switched_sim_run
-                      [--scenario upright] [--duration S] ...
+       sim_vs_peer.py --platform switchblade|switchbot|skysweeper
+                      --runner build/tests/bench/switched_sim_run
+                      [--scenario upright|stand|inchworm|swing-roll|backflip|swing-up]
+                      [--cycles N] [--duration S] ...
+   (SkySweeper: --duration caps the maneuver, which otherwise runs to its end condition.)
 """
 
 import argparse
@@ -35,7 +40,15 @@ PLATFORMS = {
     "mip": {"peer": "mip_peer.py", "angles": ["phi_rad", "theta_rad"], "modes": False,
             "scenarios": ["tilt", "push", "drive"], "sensors": ["deterministic", "noisy"]},
     "switchblade": {"peer": "switchblade_peer.py", "angles": ["phi", "alpha", "theta"],
-                    "modes": True, "scenarios": ["upright"], "sensors": None},
+                    "modes": True, "scenarios": ["upright"], "sensors": None,
+                    "contact": ("alpha", "alphad")},
+    "switchbot": {"peer": "switchbot_peer.py", "angles": ["phi", "alpha", "gamma", "theta"],
+                  "modes": True, "scenarios": ["stand"], "sensors": None,
+                  "contact": ("alpha", "alphad")},
+    # SkySweeper's modes: 100 x the state machine's state + 10 x clamp 1 + clamp 2 (holding).
+    "skysweeper": {"peer": "skysweeper_peer.py", "angles": ["theta", "gamma", "alpha"],
+                   "modes": True, "scenarios": ["inchworm", "swing-roll", "backflip", "swing-up"],
+                   "sensors": None},
 }
 
 
@@ -52,14 +65,19 @@ def read(path):
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
-def max_difference(a, b, angles, modes):
-    """Largest |difference| of each angle over the samples (sample counts and times must match)
-    and the first sample time whose contact modes differ (None: none)."""
+def max_difference(a, b, angles, modes, tie=None):
+    """Largest |difference| of each angle over the samples (sample counts and times must match),
+    the first sample time whose modes differ (None: none) and the times of the mode differences
+    that are ties. `tie` = (angle, rate, limit, tolerance): a one-sided contact's coordinate; a
+    sample where both sides sit on the limit at rest (|angle - limit| and |rate| within the
+    tolerance) has zero contact force, so either mode is right there (the release test compares
+    rounding noise) and the difference is a tie, reported, not a failure."""
     if len(a) != len(b):
         sys.stderr.write(f"sim_vs_peer: {len(a)} samples from C++, {len(b)} from the peer\n")
         sys.exit(1)
     worst = {key: 0.0 for key in angles}
     first_mode_difference = None
+    ties = []
     for ra, rb in zip(a, b):
         if abs(ra["t_s"] - rb["t_s"]) > 1e-9:
             sys.stderr.write(f"sim_vs_peer: sample times differ: {ra['t_s']} vs {rb['t_s']}\n")
@@ -67,8 +85,12 @@ def max_difference(a, b, angles, modes):
         for key in worst:
             worst[key] = max(worst[key], abs(ra[key] - rb[key]))
         if modes and first_mode_difference is None and ra["modes"] != rb["modes"]:
-            first_mode_difference = ra["t_s"]
-    return worst, first_mode_difference
+            if tie is not None and all(abs(r[tie[0]] - tie[2]) <= tie[3] and
+                                       abs(r[tie[1]]) <= tie[3] for r in (ra, rb)):
+                ties.append(ra["t_s"])
+            else:
+                first_mode_difference = ra["t_s"]
+    return worst, first_mode_difference, ties
 
 
 def side_by_side(args, tmp, sensors, repeat_cpp, repeat_peer):
@@ -76,14 +98,23 @@ def side_by_side(args, tmp, sensors, repeat_cpp, repeat_peer):
     setup = os.path.join(tmp, f"setup-{sensors}.json")
     cpp_csv, peer_csv = os.path.join(tmp, f"cpp-{sensors}.csv"), os.path.join(tmp, f"peer-{sensors}.csv")
     common = ["--scenario", args.scenario, "--duration", str(args.duration)]
+    if args.platform != "mip":  # the switched runner serves several platforms
+        common += ["--platform", args.platform]
+    if args.platform == "skysweeper":
+        common += ["--cycles", str(args.cycles)]
     if platform["sensors"] is not None:
         common += ["--sensors", sensors]
     cpp = run([args.runner, *common, "--repeat", str(repeat_cpp), "--setup", setup, "--out", cpp_csv])
     peer = run([sys.executable, os.path.join(PEER_DIR, platform["peer"]), setup, "--out", peer_csv,
                 "--repeat", str(repeat_peer)])
-    diff, mode_difference = max_difference(read(cpp_csv), read(peer_csv), platform["angles"],
-                                           platform["modes"])
-    return cpp, peer, diff, mode_difference
+    tie = None
+    if platform.get("contact"):  # the one-sided contact's coordinate, its limit from the setup
+        with open(setup, encoding="utf-8") as f:
+            limit = json.load(f)["contact"]["alpha_limit_rad"]
+        tie = (*platform["contact"], limit, args.tolerance)
+    diff, mode_difference, ties = max_difference(read(cpp_csv), read(peer_csv),
+                                                 platform["angles"], platform["modes"], tie)
+    return cpp, peer, diff, (mode_difference, ties)
 
 
 def describe(diff):
@@ -102,9 +133,13 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--platform", default="mip", choices=sorted(PLATFORMS))
     ap.add_argument("--runner", required=True,
-                    help="the C++ runner: mip_sim_run (mip), switched_sim_run (switchblade)")
-    ap.add_argument("--scenario", help="mip: tilt (default), push, drive; switchblade: upright")
+                    help="the C++ runner: mip_sim_run (mip), switched_sim_run (the others)")
+    ap.add_argument("--scenario",
+                    help="mip: tilt (default), push, drive; switchblade: upright; switchbot: "
+                         "stand; skysweeper: inchworm (default), swing-roll, backflip, swing-up")
     ap.add_argument("--duration", type=float, default=100.0, help="simulated seconds")
+    ap.add_argument("--cycles", type=int, default=1,
+                    help="skysweeper: strokes, rolls or flips of the maneuver")
     ap.add_argument("--tolerance", type=float, default=1e-6, help="rad, on every compared angle")
     ap.add_argument("--repeat", type=int, default=5, help="C++ runs to time (best reported)")
     ap.add_argument("--check-only", action="store_true", help="the agreement check alone")
@@ -117,13 +152,17 @@ def main():
     print(f"{args.platform} {args.scenario}, {args.duration:g} s simulated, RK4 1 kHz (C++) vs "
           f"solve_ivp RK45 rtol 1e-8 per 10 ms tick (peer), controller 100 Hz")
     with tempfile.TemporaryDirectory(prefix="sim_vs_peer.") as tmp:
-        cpp, peer, diff, mode_difference = side_by_side(
+        cpp, peer, diff, (mode_difference, ties) = side_by_side(
             args, tmp, "ideal", 1 if args.check_only else args.repeat, 1)
         ok = max(diff.values()) <= args.tolerance and mode_difference is None
         modes = ""
         if platform["modes"]:
-            modes = (", contact modes equal at every sample" if mode_difference is None else
-                     f", contact modes first differ at {mode_difference:g} s")
+            modes = (", modes equal at every sample" if mode_difference is None else
+                     f", modes first differ at {mode_difference:g} s")
+            if ties and mode_difference is None:
+                modes = (f", modes equal at every sample but {len(ties)} ties ({ties[0]:g}-"
+                         f"{ties[-1]:g} s: the contact on its limit at rest, zero contact force, "
+                         f"either mode right)")
         print(f"ideal sensors: {describe(diff)} (tolerance {args.tolerance:g}){modes}: "
               f"{'ok' if ok else 'FAILED'}")
         if not args.check_only:
