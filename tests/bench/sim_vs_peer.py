@@ -149,7 +149,9 @@ def main():
     if args.scenario not in platform["scenarios"]:
         ap.error(f"--scenario: {args.platform} has {', '.join(platform['scenarios'])}, "
                  f"got '{args.scenario}'")
-    print(f"{args.platform} {args.scenario}, {args.duration:g} s simulated, RK4 1 kHz (C++) vs "
+    length = (f"{args.cycles} cycle(s) to the end condition (at most {args.duration:g} s)"
+              if args.platform == "skysweeper" else f"{args.duration:g} s simulated")
+    print(f"{args.platform} {args.scenario}, {length}, RK4 1 kHz (C++) vs "
           f"solve_ivp RK45 rtol 1e-8 per 10 ms tick (peer), controller 100 Hz")
     with tempfile.TemporaryDirectory(prefix="sim_vs_peer.") as tmp:
         cpp, peer, diff, (mode_difference, ties) = side_by_side(
@@ -163,8 +165,8 @@ def main():
                 modes = (f", modes equal at every sample but {len(ties)} ties ({ties[0]:g}-"
                          f"{ties[-1]:g} s: the contact on its limit at rest, zero contact force, "
                          f"either mode right)")
-        print(f"ideal sensors: {describe(diff)} (tolerance {args.tolerance:g}){modes}: "
-              f"{'ok' if ok else 'FAILED'}")
+        print(f"ideal sensors, {cpp['simulated_s']:g} s simulated: {describe(diff)} (tolerance "
+              f"{args.tolerance:g}){modes}: {'ok' if ok else 'FAILED'}")
         if not args.check_only:
             report("ideal sensors", cpp, peer)
         if not args.check_only and platform["sensors"] is not None:
