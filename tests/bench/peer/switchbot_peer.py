@@ -19,18 +19,18 @@ numpy once (cse=True), solved symbolically as switchblade_peer.py does (LUsolve;
 evaluation cost as lambdifying S^T M S and the right-hand side and calling numpy.linalg.solve,
 about 100 us a call here).
 
-The contact switches as in switchblade_peer.py: kneeling, the legs let go when the free motion
-would accelerate alpha away from the ground (checked at each tick under the new duty, and inside
-a tick by a terminal event on that acceleration); in the air a terminal event on alpha reaching
-pi/2 from below (while alphad > 0) lands them (an inelastic impact onto alphad = 0) and the
-integration restarts in the new mode. Each controller tick restarts solve_ivp (RK45, rtol 1e-8, atol 1e-10) over
+The contact switches as in switchblade_peer.py: kneeling, the legs let go when the free motion would
+accelerate alpha away from the ground (checked at each tick under the new duty, and inside a tick by
+a terminal event on that acceleration); in the air a terminal event on alpha reaching pi/2 from
+below (while alphad > 0) lands them (an inelastic impact onto alphad = 0) and the integration
+restarts in the new mode. Each controller tick restarts solve_ivp (RK45, rtol 1e-8, atol 1e-10) over
 [t, t + h) with the duty held (ZOH). The controller is the scenario's (robots/switchbot_sim.cpp
-`stand`): the reference moves along s = (1 - cos(pi clamp((t - t0)/T, 0, 1)))/2, alpha* =
-pi/2 + s(alpha_end - pi/2), theta* = -pi/2 (1 - s), gamma* of eq. 3.12 (the centre of mass over
-the pulleys), phi* = 0; the gains and u* are the designStand schedule read from the JSON
-`switched_sim_run --platform switchbot --setup` writes, interpolated linearly in s (clamped at
-the ends); u = K (qr - qr*, qr_d) + u*, the true state fed back. The run stops when |theta| or
-|alpha| exceeds the fall angle.
+`stand`): the reference moves along s = (1 - cos(pi clamp((t - t0)/T, 0, 1)))/2, alpha* = pi/2 +
+s(alpha_end - pi/2), theta* = -pi/2 (1 - s), gamma* of eq. 3.12 (the centre of mass over the
+pulleys), phi* = 0; the gains and u* are the designStand schedule read from the JSON
+`switched_sim_run --platform switchbot --setup` writes, interpolated linearly in s (clamped at the
+ends); u = K (qr - qr*, qr_d) + u*, the true state fed back. The run stops when |theta| or |alpha|
+exceeds the fall angle.
 
 Usage: switchbot_peer.py SETUP.json [--out traj.csv] [--repeat N]; prints one JSON line with the
 simulated time, the best wall and CPU time of the repeats (the sympy derivation, done once,
