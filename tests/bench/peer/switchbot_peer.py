@@ -43,9 +43,8 @@ import sys
 
 import numpy as np
 import sympy as sp
-from scipy.integrate import solve_ivp
 
-from sim_peer_common import euler_lagrange, timed_main
+from sim_peer_common import contact_tick, euler_lagrange, timed_main
 
 HEADER = "t_s,x,phi,alpha,gamma,theta,xd,phid,alphad,gammad,thetad,u_P,u_K,u_H,modes"
 
@@ -176,6 +175,8 @@ def simulate(setup, plant):
     y = np.concatenate([pose(0.0), np.zeros(4)])  # at rest, kneeling
     on_ground = True
     steps = int(round(o["duration_s"] / h))
+    contact = {"ground": deriv_ground, "free": deriv_free, "lifts": lifts, "lands": lands,
+               "impact": impact, "limit": limit, "rate": 5}
     rows = []
     for kk in range(steps + 1):
         t = kk * h
@@ -186,26 +187,7 @@ def simulate(setup, plant):
         rows.append((t, -r * y[0], *y[:4], -r * y[4], *y[4:], *u, 1.0 if on_ground else 0.0))
         if abs(y[3]) > fall or abs(y[1]) > fall or kk == steps:
             break
-        # The duty jumps here: the legs let go at once if the new duty lifts them.
-        if on_ground and lifts(t, y, u) < 0.0:
-            on_ground = False
-        elif not on_ground and y[1] >= limit and y[5] > 0.0:
-            y, on_ground = impact(y), True
-        t_from = t
-        while True:
-            sol = solve_ivp(deriv_ground if on_ground else deriv_free, (t_from, t + h), y,
-                            method="RK45", rtol=1e-8, atol=1e-10, args=(u,),
-                            events=lifts if on_ground else lands)
-            if not sol.success:
-                raise RuntimeError(f"solve_ivp failed at t = {t_from}: {sol.message}")
-            if sol.status != 1:  # reached the tick's end
-                y = sol.y[:, -1]
-                break
-            t_from, y = sol.t_events[0][0], sol.y_events[0][0]
-            if on_ground:
-                on_ground = False
-            else:
-                y, on_ground = impact(y), True
+        y, on_ground = contact_tick(t, h, y, u, on_ground, contact)
     return rows
 
 
