@@ -3,7 +3,7 @@
 # Usage: scripts/test.sh [--sanitize | --no-comedi]   (see scripts/build.sh)
 #   --sanitize   the ASan+UBSan pass, in build-asan/: every suite of our C++ code, without the
 #                tests whose subject is not that code (the OpenSCAD renders, the
-#                install-and-consume test, the reports opened in Chromium and the scipy peer's
+#                install-and-consume test, the reports opened in Chromium and the scipy peers'
 #                agreement, all run by the default pass)
 #   --no-comedi  build/ without the comedi backend: checks that nothing built includes
 #                comedilib.h or links libcomedi, then runs the suites except the two that do not
