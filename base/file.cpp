@@ -5,8 +5,10 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <bit>
 #include <cstdio>
 #include <cstring>
+#include <tuple>
 #include <utility>
 
 namespace rapid::base {
@@ -78,18 +80,25 @@ FileError::FileError(std::filesystem::path path, std::string action, int os_errn
       reason_("cannot " + action + ": " + std::strerror(os_errno)),
       errno_(os_errno) {}
 
-void readFile(const std::filesystem::path& path, std::string& bytes) {
+namespace {
+
+/// The read loop of both readers: sized from fstat and read with read(2).
+/// `reserve(n, kept)` makes room for at least n bytes, keeping the first `kept`, and returns the
+/// storage and its size. Returns the file's size.
+template <class Reserve>
+std::size_t readWhole(const std::filesystem::path& path, Reserve&& reserve) {
   const Fd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
   if (fd.get() < 0) failWithErrno(path, "open for reading");
   struct stat st {};
   if (::fstat(fd.get(), &st) != 0) failWithErrno(path, "stat");
   if (S_ISDIR(st.st_mode)) throw FileError(path, "read", EISDIR);
   const std::size_t expected = st.st_size > 0 ? static_cast<std::size_t>(st.st_size) : 0;
-  bytes.resize(expected + 1);  // one spare byte: reaching it means the file grew while read
+  // One spare byte: reaching it means the file grew while read.
+  auto [data, room] = reserve(expected + 1, std::size_t{0});
   std::size_t size = 0;
   for (;;) {
-    if (size == bytes.size()) bytes.resize(2 * bytes.size() + 4096);
-    const ssize_t n = ::read(fd.get(), bytes.data() + size, bytes.size() - size);
+    if (size == room) std::tie(data, room) = reserve(2 * room + 4096, size);
+    const ssize_t n = ::read(fd.get(), data + size, room - size);
     if (n == 0) break;
     if (n < 0) {
       if (errno == EINTR) continue;
@@ -97,7 +106,32 @@ void readFile(const std::filesystem::path& path, std::string& bytes) {
     }
     size += static_cast<std::size_t>(n);
   }
+  return size;
+}
+
+}  // namespace
+
+void readFile(const std::filesystem::path& path, std::string& bytes) {
+  const std::size_t size = readWhole(path, [&](std::size_t n, std::size_t) {
+    bytes.resize(n);
+    return std::pair{bytes.data(), bytes.size()};
+  });
   bytes.resize(size);
+}
+
+std::string_view FileReadBuffer::read(const std::filesystem::path& path) {
+  size_ = 0;
+  size_ = readWhole(path, [&](std::size_t n, std::size_t kept) {
+    if (n > capacity_) {
+      const std::size_t capacity = std::bit_ceil(n);
+      auto grown = std::make_unique_for_overwrite<char[]>(capacity);
+      if (kept > 0) std::memcpy(grown.get(), data_.get(), kept);
+      data_ = std::move(grown);
+      capacity_ = capacity;
+    }
+    return std::pair{data_.get(), capacity_};
+  });
+  return bytes();
 }
 
 std::string readFile(const std::filesystem::path& path) {

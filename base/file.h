@@ -3,7 +3,9 @@
 // POSIX (open/write/fsync/rename): iostreams cannot fsync, and QSaveFile is Qt.
 
 #include <cerrno>
+#include <cstddef>
 #include <filesystem>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -32,6 +34,22 @@ class FileError : public std::runtime_error {
 /// files allocates once). Sized from fstat and read with read(2): a stream buffer grown
 /// geometrically costs more than parsing a trial (docs/benchmarks.md). @throws FileError.
 void readFile(const std::filesystem::path& path, std::string& bytes);
+
+/// Whole files read one after another into one buffer that grows to powers of two and is never
+/// shrunk or zero-filled: unlike a std::string resized to each file, bytes by which a file
+/// outgrows the one before are not cleared first (a third of a batch's bytes, and their page
+/// faults; docs/benchmarks.md, "Issue 15, fourth pass").
+class FileReadBuffer {
+ public:
+  /// The whole file, valid until the next read(). @throws FileError, as readFile.
+  std::string_view read(const std::filesystem::path& path);
+  /// What read() returned last.
+  [[nodiscard]] std::string_view bytes() const { return {data_.get(), size_}; }
+
+ private:
+  std::unique_ptr<char[]> data_;
+  std::size_t capacity_ = 0, size_ = 0;
+};
 
 /// Replaces `path` with `bytes` atomically and durably: writes a temporary file beside it
 /// ("<name>.tmp.<pid>.<n>", created exclusively), fsyncs it, renames it over `path` and fsyncs

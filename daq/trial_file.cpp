@@ -1,18 +1,13 @@
 #include "daq/trial_file.h"
 
 #include <fast_float/fast_float.h>
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <array>
 #include <bit>
-#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstring>
-#include <memory>
 #include <system_error>
 #include <utility>
 
@@ -700,54 +695,15 @@ Trial readTrialFile(const std::filesystem::path& path) {
   return parseTrial(bytes, path.string());
 }
 
-void TrialFileReader::readBytes(const std::filesystem::path& path) {
-  // As base::readFile, but into a buffer that is neither shrunk nor zero-filled: a std::string
-  // resized to each file's size would clear every byte by which a file outgrows the one before
-  // (about a third of a lot's bytes, and their page faults).
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  const auto fail = [&](const char* action) {
-    const int err = errno;
-    if (fd >= 0) ::close(fd);
-    throw TrialFormatError(path.string(), 0, 0, base::FileError(path, action, err).reason());
-  };
-  if (fd < 0) fail("open for reading");
-  struct stat st {};
-  if (::fstat(fd, &st) != 0) fail("stat");
-  if (S_ISDIR(st.st_mode)) {
-    errno = EISDIR;
-    fail("read");
-  }
-  const std::size_t expected = st.st_size > 0 ? static_cast<std::size_t>(st.st_size) : 0;
-  const auto reserve = [&](std::size_t n) {
-    if (n <= capacity_) return;
-    capacity_ = std::bit_ceil(n);
-    buffer_ = std::make_unique_for_overwrite<char[]>(capacity_);
-  };
-  reserve(expected + 1);  // one spare byte: reaching it means the file grew while read
-  size_ = 0;
-  for (;;) {
-    if (size_ == capacity_) {
-      auto grown = std::make_unique_for_overwrite<char[]>(2 * capacity_);
-      std::memcpy(grown.get(), buffer_.get(), size_);
-      buffer_ = std::move(grown);
-      capacity_ *= 2;
-    }
-    const ssize_t n = ::read(fd, buffer_.get() + size_, capacity_ - size_);
-    if (n == 0) break;
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      fail("read");
-    }
-    size_ += static_cast<std::size_t>(n);
-  }
-  ::close(fd);
-}
-
 const Trial& TrialFileReader::read(const std::filesystem::path& path) {
-  size_ = 0;
-  readBytes(path);
   try {
-    Parser(bytes(), path.string(), &tokens_).run(trial_);
+    std::string_view bytes;
+    try {
+      bytes = bytes_.read(path);
+    } catch (const base::FileError& e) {  // as readTrialBytes: the format's error, line 0
+      throw TrialFormatError(path.string(), 0, 0, e.reason());
+    }
+    Parser(bytes, path.string(), &tokens_).run(trial_);
   } catch (...) {
     trial_ = Trial{};  // never leave a half-parsed trial behind
     tokens_.clear();

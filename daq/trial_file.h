@@ -24,7 +24,6 @@
 
 #include <cstddef>
 #include <filesystem>
-#include <memory>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -66,15 +65,12 @@ class TrialFileReader {
   /// readTrialFile; after an error the reader holds an empty trial.
   const Trial& read(const std::filesystem::path& path);
   /// The bytes read() last read from its file (those it parsed), valid until the next read().
-  [[nodiscard]] std::string_view bytes() const { return {buffer_.get(), size_}; }
+  [[nodiscard]] std::string_view bytes() const { return bytes_.bytes(); }
   /// Those bytes as tokens (daq/trial_tokens.h), valid until the next read().
   [[nodiscard]] const TrialTokens& tokens() const { return tokens_; }
 
  private:
-  void readBytes(const std::filesystem::path& path);
-
-  std::unique_ptr<char[]> buffer_;  // the file's bytes, then capacity_ − size_ unused ones
-  std::size_t capacity_ = 0, size_ = 0;
+  base::FileReadBuffer bytes_;
   Trial trial_;
   TrialTokens tokens_;
 };

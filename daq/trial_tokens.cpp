@@ -268,7 +268,7 @@ char* putResiduals(char* p, const std::int64_t* value, const int* power, std::si
   return p;
 }
 
-/// Reads what Residuals::put wrote, given the powers (decoded before the values).
+/// Reads what putResiduals wrote, given the powers (decoded before the values).
 bool getResiduals(Reader& in, std::vector<std::int64_t>& value, const std::vector<int>& power,
                   unsigned order) {
   std::uint64_t u = 0;

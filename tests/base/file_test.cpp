@@ -61,6 +61,23 @@ TEST_F(FileTest, ReadsWholeFilesOfEverySize) {
   }
 }
 
+TEST_F(FileTest, AReusedReadBufferGivesEachFileExactlyWhateverTheOrderOfSizes) {
+  // Growing, shrinking and growing again: the bytes beyond a shorter file are stale, never read.
+  FileReadBuffer buffer;
+  for (const std::size_t n : {std::size_t{5000}, std::size_t{3}, std::size_t{0},
+                              std::size_t{1} << 20, std::size_t{4096}, std::size_t{3} << 19}) {
+    std::string bytes(n, '\0');
+    for (std::size_t i = 0; i < n; ++i) bytes[i] = static_cast<char>((i * 31 + n) & 0xFF);
+    const fs::path p = dir_ / "f.bin";
+    std::ofstream(p, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(n));
+    EXPECT_EQ(buffer.read(p), bytes) << n;
+    EXPECT_EQ(buffer.bytes(), slurp(p)) << n;
+  }
+  EXPECT_THROW((void)buffer.read(dir_ / "absent.json"), FileError);
+  EXPECT_THAT([&] { (void)buffer.read(dir_); },
+              ::testing::ThrowsMessage<FileError>(HasSubstr(": cannot read: Is a directory")));
+}
+
 TEST_F(FileTest, ReadErrorsNameTheFileAndTheOsError) {
   try {
     (void)readFile(dir_ / "absent.json");
