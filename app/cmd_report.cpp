@@ -34,7 +34,7 @@ using plot::escapeHtml;
 using plot::number;
 constexpr double kNoValue = std::numeric_limits<double>::quiet_NaN();
 
-constexpr const char* kDescription =
+constexpr const char* kReportDescription =
     "Write a report a person would rather look at: one self-contained HTML file (inline SVG\n"
     "plots with axes, units and legends; no network, scripts or fonts), or with --format text\n"
     "a compact summary on stdout.\n\n"
@@ -68,7 +68,7 @@ struct ReportOptions {
 
 std::optional<ReportOptions> parseReport(const QStringList& args) {
   QCommandLineParser parser;
-  parser.setApplicationDescription(kDescription);
+  parser.setApplicationDescription(kReportDescription);
   parser.addHelpOption();
   parser.addPositionalArgument("trial", "sweep trial file (or one of the options below)",
                                "[TRIAL.csv]");

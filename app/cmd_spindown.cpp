@@ -25,7 +25,7 @@
 namespace rapid::app {
 namespace {
 
-constexpr const char* kDescription =
+constexpr const char* kSpindownDescription =
     "Calibrate the bare rig from spin-down trials (motor removed; section 2.1).\n\n"
     "Each trial (trial_kind: spindown, disc_bolts, disc_nuts in its metadata) holds rest, a\n"
     "hand spin, a coast-down to rest, rest. Per trial the coast-down is found automatically\n"
@@ -57,7 +57,7 @@ struct SpindownOptions {
 /// nullopt after --help. @throws UsageError.
 std::optional<SpindownOptions> parseSpindown(const QStringList& args) {
   QCommandLineParser parser;
-  parser.setApplicationDescription(kDescription);
+  parser.setApplicationDescription(kSpindownDescription);
   parser.addHelpOption();
   parser.addPositionalArgument("trials", "spin-down trial files (rapid-trial CSV)", "TRIALS...");
   const QCommandLineOption jbolt_opt("jbolt", "inertia one bolt adds (kg*m^2)", "KGM2");

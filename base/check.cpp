@@ -42,6 +42,13 @@ double require(std::string_view field, double value, const Range& range) {
   return value;
 }
 
+double FieldsOf::require(std::string_view field, double value, const Range& range) const {
+  std::string name(owner_);
+  name += '.';
+  name += field;
+  return base::require(name, value, range);
+}
+
 void requireThat(bool ok, std::string_view field, double value, std::string_view constraint) {
   if (!ok) throw InvalidValue(std::string(field), std::string(constraint), shortestDecimal(value));
 }

@@ -73,4 +73,21 @@ T require(std::string_view field, T value, const Range& range) {
 /// "field: expected constraint, got value" unless `ok`.
 void requireThat(bool ok, std::string_view field, double value, std::string_view constraint);
 
+/// `require` for the fields of one options or parameters struct: errors name each field
+/// "<owner>.<field>" (e.g. "MipParameters.m_w: expected > 0, got -1").
+class FieldsOf {
+ public:
+  explicit constexpr FieldsOf(std::string_view owner) : owner_(owner) {}
+  double require(std::string_view field, double value, const Range& range) const;
+  double positive(double value, std::string_view field) const {
+    return require(field, value, Range::positive());
+  }
+  double nonNegative(double value, std::string_view field) const {
+    return require(field, value, Range::nonNegative());
+  }
+
+ private:
+  std::string_view owner_;
+};
+
 }  // namespace rapid::base

@@ -2,6 +2,7 @@
 // Small numerics shared by the libraries.
 
 #include <ctime>
+#include <limits>
 #include <numbers>
 
 namespace rapid::base {
@@ -9,6 +10,9 @@ namespace rapid::base {
 /// π, and the radians in one degree (the seed states many angles in degrees).
 inline constexpr double kPi = std::numbers::pi;
 inline constexpr double kRadPerDeg = kPi / 180.0;
+
+/// The quiet NaN that marks a value the data cannot give.
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 /// -1, 0 or +1 as the sign of `x` (0 for ±0 and NaN).
 [[nodiscard]] constexpr double signOf(double x) {

@@ -40,6 +40,10 @@ endfunction()
 # the repository, so `#include "ident/motor_fit.h"` works in the tree and once installed (for the
 # exported libraries). NOT_BUILT names the folder's sources deliberately left out (a main(), a
 # backend switched off). Every .cpp and .h of the folder must be in one of the lists.
+# Built as a unity build (8 sources per translation unit): most of a source's compile time is
+# parsing Qt's and Eigen's headers and instantiating the same templates, which one unit does
+# once for its 8 (rapid_app: 265 -> 87 CPU-s). A source can opt out with the source property
+# SKIP_UNITY_BUILD_INCLUSION (a compile long enough to be worth running beside the others).
 function(rapid_library name)
   cmake_parse_arguments(PARSE_ARGV 1 ARG "" "" "SOURCES;HEADERS;NOT_BUILT")
   if(ARG_UNPARSED_ARGUMENTS OR NOT ARG_SOURCES)
@@ -49,6 +53,7 @@ function(rapid_library name)
                      ${ARG_NOT_BUILT})
   rapid_check_listed("${name} headers" ${CMAKE_CURRENT_SOURCE_DIR} "*.h" ${ARG_HEADERS})
   add_library(${name} STATIC ${ARG_SOURCES})
+  set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
   if(ARG_HEADERS)
     target_sources(${name} PUBLIC FILE_SET HEADERS BASE_DIRS ${PROJECT_SOURCE_DIR}
                                   FILES ${ARG_HEADERS})

@@ -20,7 +20,7 @@
 namespace rapid::ident::stages {
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+using base::kNaN;
 
 using Vec = std::vector<double>;
 

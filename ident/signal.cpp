@@ -1,6 +1,7 @@
 #include "ident/signal.h"
 
 #include "base/check.h"
+#include "base/numeric.h"
 #include "ident/simd_clones.h"
 
 #include <algorithm>
@@ -12,7 +13,7 @@
 
 namespace rapid::ident {
 namespace {
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+using base::kNaN;
 
 void requireSameSize(std::span<const double> in, std::span<double> out, const char* what) {
   if (in.size() != out.size()) {

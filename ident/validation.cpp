@@ -16,7 +16,7 @@
 namespace rapid::ident {
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+using base::kNaN;
 constexpr int kSubsteps = 16;
 
 double radPerCount(const FitInput& in) {

@@ -48,3 +48,6 @@ rapid_library(rapid_robots
     switched_sim.h
 )
 target_link_libraries(rapid_robots PUBLIC rapid_base Eigen3::Eigen nlohmann_json::nlohmann_json)
+# The longest compile of the tree (the switched kernels of every size): its own unit, so it
+# runs beside the others rather than lengthening one of theirs.
+set_source_files_properties(lagrangian_switched.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)

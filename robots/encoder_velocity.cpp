@@ -7,12 +7,13 @@
 #include <string>
 
 #include "base/check.h"
+#include "base/numeric.h"
 
 namespace rapid::robots {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using base::kPi;
 constexpr double kTwoPi = 2.0 * kPi;
 
 using base::Range;

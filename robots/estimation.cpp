@@ -7,15 +7,9 @@
 
 namespace rapid::robots {
 
-namespace {
-void requirePositive(double v, const char* what) {
-  base::require(what, v, base::Range::positive());
-}
-}  // namespace
-
 ComplementaryFilter::ComplementaryFilter(double crossover_rad_s, double h_s) : h_s_(h_s) {
-  requirePositive(crossover_rad_s, "ComplementaryFilter crossover_rad_s");
-  requirePositive(h_s, "ComplementaryFilter h_s");
+  base::require("ComplementaryFilter crossover_rad_s", crossover_rad_s, base::Range::positive());
+  base::require("ComplementaryFilter h_s", h_s, base::Range::positive());
   const double tau = 1.0 / crossover_rad_s;
   mu_ghp_ = tau / (tau + h_s);
   mu_alp_ = h_s / (tau + h_s);
@@ -33,8 +27,8 @@ double ComplementaryFilter::update(double accel_angle_rad, double gyro_rad_s) {
 }
 
 LowPass::LowPass(double cutoff_rad_s, double h_s) {
-  requirePositive(cutoff_rad_s, "LowPass cutoff_rad_s");
-  requirePositive(h_s, "LowPass h_s");
+  base::require("LowPass cutoff_rad_s", cutoff_rad_s, base::Range::positive());
+  base::require("LowPass h_s", h_s, base::Range::positive());
   mu_ = h_s / (1.0 / cutoff_rad_s + h_s);
 }
 

@@ -18,8 +18,8 @@ int signOf(double v) {
 /// formula behind `constrainedMotion` and every SwitchedKernel. Returns false if AM⁻¹Aᵀ is
 /// singular.
 template <class Llt, class R, class A, class B, class Qdd, class Lambda>
-bool solveConstrained(const Llt& mass, const R& rhs, const A& a, const B& b, Qdd& qdd,
-                      Lambda& lambda) {
+[[gnu::noinline]] bool solveConstrained(const Llt& mass, const R& rhs, const A& a, const B& b,
+                                        Qdd& qdd, Lambda& lambda) {
   qdd = mass.solve(rhs);
   if (a.rows() == 0) {
     lambda.resize(0);
@@ -40,7 +40,7 @@ bool solveConstrained(const Llt& mass, const R& rhs, const A& a, const B& b, Qdd
 
 /// q̇⁺ = q̇⁻ − M⁻¹Aᵀ(AM⁻¹Aᵀ)⁻¹A q̇⁻ (the file comment of the header); false if the rows are redundant.
 template <class Llt, class A, class V>
-bool impact(const Llt& mass, const A& a, V& qd) {
+[[gnu::noinline]] bool impact(const Llt& mass, const A& a, V& qd) {
   if (a.rows() == 0) return true;
   using MinvAt = Eigen::Matrix<double, A::ColsAtCompileTime, Eigen::Dynamic, 0,
                                A::MaxColsAtCompileTime, A::MaxRowsAtCompileTime>;
@@ -74,6 +74,26 @@ Eigen::VectorXd inelasticImpact(const Eigen::LLT<Eigen::MatrixXd>& mass, const E
   return out;
 }
 
+/// The null-space widths D = n − m (free directions of a constant-row mode) that get a
+/// fixed-size projected RK4: the ones the seed's platforms reach, found by logging every
+/// projected step of the robots tests and of every `rapid sim` scenario, sensed and ideal
+/// (2026-12-17): Switchblade (n = 4) D = 1, 2, 3; Switchbot's stand (n = 5) D = 3, 4; the 7-DOF
+/// moonwalk has extra rows and never projects. Each (N, D) instantiation is a projected RK4
+/// with its own LLT, tens of compile-seconds apiece: instantiating all of D = 1 … N for N = 4,
+/// 5, 7 made this file take 290 CPU-s to compile; the others run with a run-time width.
+template <int N>
+struct FixedBasisWidths {
+  using type = std::integer_sequence<int>;
+};
+template <>
+struct FixedBasisWidths<4> {
+  using type = std::integer_sequence<int, 1, 2, 3>;
+};
+template <>
+struct FixedBasisWidths<5> {
+  using type = std::integer_sequence<int, 3, 4>;
+};
+
 /// The switched system's algorithm in the algebra of its size: N coordinates at compile time
 /// (Eigen::Dynamic: any size, with kMaxDof capacity). Every vector and matrix lives on the stack.
 template <int N>
@@ -100,7 +120,7 @@ class SwitchedKernel {
     f = ff;
   }
 
-  static void factor(const Mat& m, Llt& llt) {
+  [[gnu::noinline]] static void factor(const Mat& m, Llt& llt) {
     llt.compute(m);
     if (llt.info() != Eigen::Success) throw std::runtime_error("M(q) is not positive definite");
   }
@@ -160,8 +180,9 @@ class SwitchedKernel {
   }
 
   /// q̈ and λ in the modes `modes`; M and F evaluated once.
-  void motion(const SwitchMode* modes, const Vec& q, const Vec& qd, const VectorView& u,
-              const VectorView& external, Vec& qdd, RowsVec& lambda) const {
+  [[gnu::noinline]] void motion(const SwitchMode* modes, const Vec& q, const Vec& qd,
+                                const VectorView& u, const VectorView& external, Vec& qdd,
+                                RowsVec& lambda) const {
     Mat m;
     Vec f, rhs;
     massAndBias(q, qd, m, f);
@@ -307,8 +328,9 @@ class SwitchedKernel {
   /// the n-square one, the n × m solve and the m-square LDLT. M and F evaluated once. `S` is
   /// n × D, D = n − m fixed where the kernel's size is (Eigen::Dynamic otherwise).
   template <class BasisD>
-  void projectedMotion(const SwitchMode* modes, const BasisD& basis, const Vec& q, const Vec& qd,
-                       const VectorView& u, const VectorView& external, Vec& qdd) const {
+  [[gnu::noinline]] void projectedMotion(const SwitchMode* modes, const BasisD& basis, const Vec& q,
+                                         const Vec& qd, const VectorView& u,
+                                         const VectorView& external, Vec& qdd) const {
     constexpr int kD = BasisD::ColsAtCompileTime;
     using MatD = Eigen::Matrix<double, kD, kD, 0, BasisD::MaxColsAtCompileTime,
                                BasisD::MaxColsAtCompileTime>;
@@ -324,18 +346,21 @@ class SwitchedKernel {
     qdd = basis * llt.solve(rhs_r);
   }
 
-  /// Calls f with the basis in an n × D matrix, D = its column count fixed (1 … N) where N is.
-  template <int D, class F>
+  /// Calls f with the basis in an n × D matrix, D = its column count fixed at compile time where
+  /// (N, D) is one of `FixedBasisWidths`, and with the column count at run time otherwise (the
+  /// same algorithm; only the rounding of the products can differ).
+  template <class F>
   static void withFixedBasis(const Basis& basis, F&& f) {
-    if constexpr (N == Eigen::Dynamic || D == 0) {
+    if constexpr (N == Eigen::Dynamic) {
       f(basis);
     } else {
-      if (basis.cols() == D) {
-        f(Eigen::Matrix<double, N, D>(basis));
-        return;
-      }
-      withFixedBasis<D - 1>(basis, std::forward<F>(f));
+      if (!callFixed(basis, typename FixedBasisWidths<N>::type{}, f)) f(basis);
     }
+  }
+
+  template <int... D, class F>
+  static bool callFixed(const Basis& basis, std::integer_sequence<int, D...>, F& f) {
+    return ((basis.cols() == D && (f(Eigen::Matrix<double, N, D>(basis)), true)) || ...);
   }
 
   /// Classical RK4 of length h on s with the accelerations `accel(q, q̇, q̈)`.
@@ -374,7 +399,7 @@ class SwitchedKernel {
       }
     }
     if (projected) {
-      withFixedBasis<kCap>(basis, [&](const auto& fixed_basis) {
+      withFixedBasis(basis, [&](const auto& fixed_basis) {
         rk4(s, h, [&](const Vec& q, const Vec& qd, Vec& qdd) {
           projectedMotion(modes, fixed_basis, q, qd, u, external, qdd);
         });

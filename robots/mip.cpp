@@ -11,30 +11,25 @@ namespace rapid::robots {
 
 namespace {
 
-void requirePositive(double v, const char* field) {
-  base::require(std::string("MipParameters.") + field, v, base::Range::positive());
-}
-void requireNonNegative(double v, const char* field) {
-  base::require(std::string("MipParameters.") + field, v, base::Range::nonNegative());
-}
+constexpr base::FieldsOf kMipParameterFields{"MipParameters"};
 
 }  // namespace
 
 void MipParameters::validate() const {
-  requirePositive(chassis_mass_kg, "chassis_mass_kg");
-  requireNonNegative(wheel_mass_kg, "wheel_mass_kg");
-  requirePositive(wheel_radius_m, "wheel_radius_m");
-  requirePositive(chassis_com_m, "chassis_com_m");
-  requireNonNegative(wheel_inertia_kgm2, "wheel_inertia_kgm2");
-  requireNonNegative(chassis_inertia_kgm2, "chassis_inertia_kgm2");
-  requireNonNegative(rotor_inertia_kgm2, "rotor_inertia_kgm2");
-  requirePositive(motor.stall_torque_nm, "motor.stall_torque_nm");
-  requireNonNegative(motor.backemf_damping_nm_s, "motor.backemf_damping_nm_s");
-  requireNonNegative(motor.viscous_friction_nm_s, "motor.viscous_friction_nm_s");
-  requireNonNegative(motor.coulomb_friction_nm, "motor.coulomb_friction_nm");
-  requirePositive(supply_v, "supply_v");
-  requirePositive(gravity_mps2, "gravity_mps2");
-  requireNonNegative(encoder_counts_per_rev, "encoder_counts_per_rev");
+  kMipParameterFields.positive(chassis_mass_kg, "chassis_mass_kg");
+  kMipParameterFields.nonNegative(wheel_mass_kg, "wheel_mass_kg");
+  kMipParameterFields.positive(wheel_radius_m, "wheel_radius_m");
+  kMipParameterFields.positive(chassis_com_m, "chassis_com_m");
+  kMipParameterFields.nonNegative(wheel_inertia_kgm2, "wheel_inertia_kgm2");
+  kMipParameterFields.nonNegative(chassis_inertia_kgm2, "chassis_inertia_kgm2");
+  kMipParameterFields.nonNegative(rotor_inertia_kgm2, "rotor_inertia_kgm2");
+  kMipParameterFields.positive(motor.stall_torque_nm, "motor.stall_torque_nm");
+  kMipParameterFields.nonNegative(motor.backemf_damping_nm_s, "motor.backemf_damping_nm_s");
+  kMipParameterFields.nonNegative(motor.viscous_friction_nm_s, "motor.viscous_friction_nm_s");
+  kMipParameterFields.nonNegative(motor.coulomb_friction_nm, "motor.coulomb_friction_nm");
+  kMipParameterFields.positive(supply_v, "supply_v");
+  kMipParameterFields.positive(gravity_mps2, "gravity_mps2");
+  kMipParameterFields.nonNegative(encoder_counts_per_rev, "encoder_counts_per_rev");
   if (motor_count < 1) {
     throw std::invalid_argument("MipParameters::motor_count: expected >= 1, got " +
                                 std::to_string(motor_count));

@@ -9,6 +9,7 @@
 #include <boost/numeric/odeint.hpp>
 
 #include "base/check.h"
+#include "base/numeric.h"
 #include "robots/estimation.h"
 #include "robots/switched_sim.h"
 
@@ -16,11 +17,9 @@ namespace rapid::robots {
 
 namespace {
 
-constexpr double kDeg = 3.14159265358979323846 / 180.0;
+constexpr base::FieldsOf kMipSimOptionFields{"MipSimOptions"};
 
-void requirePositive(double v, const char* field) {
-  base::require(std::string("MipSimOptions.") + field, v, base::Range::positive());
-}
+using base::kRadPerDeg;
 
 using OdeState = std::array<double, 4>;
 
@@ -67,14 +66,14 @@ const char* scenarioName(MipScenario s) {
 }
 
 void MipSimOptions::validate() const {
-  requirePositive(duration_s, "duration_s");
-  requirePositive(rk4_step_s, "rk4_step_s");
-  requirePositive(dopri_abs_tol, "dopri_abs_tol");
-  requirePositive(dopri_rel_tol, "dopri_rel_tol");
-  requirePositive(crossover_rad_s, "crossover_rad_s");
-  requirePositive(gyro_lowpass_rad_s, "gyro_lowpass_rad_s");
-  requirePositive(fall_angle_rad, "fall_angle_rad");
-  requirePositive(drive_ramp_s, "drive_ramp_s");
+  kMipSimOptionFields.positive(duration_s, "duration_s");
+  kMipSimOptionFields.positive(rk4_step_s, "rk4_step_s");
+  kMipSimOptionFields.positive(dopri_abs_tol, "dopri_abs_tol");
+  kMipSimOptionFields.positive(dopri_rel_tol, "dopri_rel_tol");
+  kMipSimOptionFields.positive(crossover_rad_s, "crossover_rad_s");
+  kMipSimOptionFields.positive(gyro_lowpass_rad_s, "gyro_lowpass_rad_s");
+  kMipSimOptionFields.positive(fall_angle_rad, "fall_angle_rad");
+  kMipSimOptionFields.positive(drive_ramp_s, "drive_ramp_s");
   if (push_duration_s < 0.0 || !std::isfinite(push_force_n)) {
     throw std::invalid_argument("MipSimOptions::push: expected a finite force and duration >= 0");
   }
@@ -88,7 +87,7 @@ MipSimResult simulateMip(const MipModel& plant, const MipController& controller,
                          const MipSimOptions& o) {
   o.validate();
   const double h = controller.sample_time_s;
-  requirePositive(h, "controller.sample_time_s");
+  kMipSimOptionFields.positive(h, "controller.sample_time_s");
   const MipParameters& p = plant.parameters();
   const double r = p.wheel_radius_m;
   const auto steps = static_cast<long>(std::llround(o.duration_s / h));
@@ -161,7 +160,7 @@ MipSimResult simulateMip(const MipModel& plant, const MipController& controller,
     res.max_tilt_rad = std::max(res.max_tilt_rad, std::abs(x(1)));
     res.max_abs_duty = std::max(res.max_abs_duty, std::abs(u));
     sum_u2 += u * u;
-    if (std::abs(x(1)) > 1.0 * kDeg) res.settling_time_s = t;
+    if (std::abs(x(1)) > 1.0 * kRadPerDeg) res.settling_time_s = t;
     if (std::abs(x(1)) > o.fall_angle_rad) {
       res.fell = true;
       break;

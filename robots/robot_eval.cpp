@@ -6,13 +6,14 @@
 #include <utility>
 
 #include "base/json.h"
+#include "base/numeric.h"
 #include "robots/lagrangian_switched.h"
 
 namespace rapid::robots {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using base::kPi;
 constexpr double kTolerance = 1e-9;  // the holonomic-constraint tolerance
 
 std::string joined(const std::vector<std::string>& names) {

@@ -7,13 +7,14 @@
 #include <vector>
 
 #include "base/check.h"
+#include "base/numeric.h"
 #include "robots/projected_dynamics.h"
 
 namespace rapid::robots {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using base::kPi;
 
 template <class S>
 using Vec5T = Eigen::Matrix<S, 5, 1>;

@@ -4,11 +4,13 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "base/numeric.h"
+
 namespace rapid::robots {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using base::kPi;
 
 /// Shortest of %.3g; `decimals` >= 0 prints a fixed number of decimals instead.
 std::string number(double v, int decimals = -1) {
@@ -46,10 +48,9 @@ SkyGuard cyclesAtLeast(int n) {
   return {SkySignal::kCycles, SkyCompare::kAtLeast, static_cast<double>(n)};
 }
 
-using CS = ClampState;
-constexpr CS kO = CS::kOpen, kR = CS::kRolling, kP = CS::kPivoting;
+constexpr ClampState kO = ClampState::kOpen, kR = ClampState::kRolling, kP = ClampState::kPivoting;
 
-SkyStateSpec state(std::string name, CS c1, CS c2, MotorProgram motor,
+SkyStateSpec state(std::string name, ClampState c1, ClampState c2, MotorProgram motor,
                    std::vector<SkyTransition> transitions = {}) {
   SkyStateSpec s;
   s.name = std::move(name);
@@ -65,7 +66,7 @@ SkyStateSpec failureState(std::string name, std::string reason) {
   return s;
 }
 
-SkyStateSpec doneState(CS c1, CS c2) {
+SkyStateSpec doneState(ClampState c1, ClampState c2) {
   SkyStateSpec s = state("DONE", c1, c2, MotorProgram::constant(0.0));
   s.terminal = true;
   return s;

@@ -6,13 +6,14 @@
 #include <stdexcept>
 
 #include "base/check.h"
+#include "base/numeric.h"
 #include "robots/projected_dynamics.h"
 
 namespace rapid::robots {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using base::kPi;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 /// A V with both clamps on the cable at separation s: θ = s/2, α = π − θ (section 2.5's

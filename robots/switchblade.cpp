@@ -6,24 +6,16 @@
 #include <stdexcept>
 #include <string>
 
+#include "base/check.h"
+#include "base/numeric.h"
+
 namespace rapid::robots {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr base::FieldsOf kSwitchbladeParameterFields{"SwitchbladeParameters"};
 
-void requirePositive(double v, const char* field) {
-  if (!(v > 0.0) || !std::isfinite(v)) {
-    throw std::invalid_argument(std::string("Switchblade parameter ") + field +
-                                ": expected > 0, got " + std::to_string(v));
-  }
-}
-void requireNonNegative(double v, const char* field) {
-  if (!(v >= 0.0) || !std::isfinite(v)) {
-    throw std::invalid_argument(std::string("Switchblade parameter ") + field +
-                                ": expected >= 0, got " + std::to_string(v));
-  }
-}
+using base::kPi;
 
 double clampedAsin(double s, const char* what) {
   if (std::abs(s) > 1.0 + 1e-12) {
@@ -56,26 +48,26 @@ double maxEigenvalue(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const E
 }  // namespace
 
 void SwitchbladeParameters::validate() const {
-  requirePositive(m_C, "m_C");
-  requirePositive(m_T, "m_T");
-  requireNonNegative(m_S, "m_S");
-  requirePositive(J_S, "J_S");
-  requirePositive(J_C, "J_C");
-  requirePositive(J_T, "J_T");
-  requireNonNegative(J_SM, "J_SM");
-  requireNonNegative(J_TM, "J_TM");
-  requirePositive(L_C, "L_C");
-  requirePositive(L_T, "L_T");
-  requireNonNegative(L_0, "L_0");
-  requirePositive(r, "r");
-  requireNonNegative(rho, "rho");
-  requirePositive(g, "g");
-  requirePositive(sigma_S, "sigma_S");
-  requireNonNegative(zeta_S, "zeta_S");
-  requirePositive(sigma_T, "sigma_T");
-  requireNonNegative(zeta_T, "zeta_T");
-  requireNonNegative(mu_k, "mu_k");
-  requireNonNegative(c_T, "c_T");
+  kSwitchbladeParameterFields.positive(m_C, "m_C");
+  kSwitchbladeParameterFields.positive(m_T, "m_T");
+  kSwitchbladeParameterFields.nonNegative(m_S, "m_S");
+  kSwitchbladeParameterFields.positive(J_S, "J_S");
+  kSwitchbladeParameterFields.positive(J_C, "J_C");
+  kSwitchbladeParameterFields.positive(J_T, "J_T");
+  kSwitchbladeParameterFields.nonNegative(J_SM, "J_SM");
+  kSwitchbladeParameterFields.nonNegative(J_TM, "J_TM");
+  kSwitchbladeParameterFields.positive(L_C, "L_C");
+  kSwitchbladeParameterFields.positive(L_T, "L_T");
+  kSwitchbladeParameterFields.nonNegative(L_0, "L_0");
+  kSwitchbladeParameterFields.positive(r, "r");
+  kSwitchbladeParameterFields.nonNegative(rho, "rho");
+  kSwitchbladeParameterFields.positive(g, "g");
+  kSwitchbladeParameterFields.positive(sigma_S, "sigma_S");
+  kSwitchbladeParameterFields.nonNegative(zeta_S, "zeta_S");
+  kSwitchbladeParameterFields.positive(sigma_T, "sigma_T");
+  kSwitchbladeParameterFields.nonNegative(zeta_T, "zeta_T");
+  kSwitchbladeParameterFields.nonNegative(mu_k, "mu_k");
+  kSwitchbladeParameterFields.nonNegative(c_T, "c_T");
 }
 
 SwitchbladeBalanceModel::SwitchbladeBalanceModel(SwitchbladeParameters p, BalanceMode mode)

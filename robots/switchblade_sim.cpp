@@ -8,18 +8,14 @@
 #include <stdexcept>
 #include <string>
 
+#include "base/numeric.h"
+
 namespace rapid::robots {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = kPi / 180.0;
-
-/// Smooth 0 → 1 over [t0, t0 + T] (cosine ramp: zero velocity at both ends).
-double ramp(double t, double t0, double duration) {
-  const double s = std::clamp((t - t0) / duration, 0.0, 1.0);
-  return 0.5 * (1.0 - std::cos(kPi * s));
-}
+using base::kPi;
+using base::kRadPerDeg;
 
 /// The balancing IMU (ASSUMED, the seed gives no figures for Switchblade's): the MIP's
 /// accelerometer and gyro (robots/mip_sim.h: 0.05 m/s² and 0.005 rad/s white noise per sample,
@@ -87,14 +83,16 @@ ScenarioResult upright(const SwitchbladeParameters& p, const SwitchbladeSimOptio
   auto model = std::make_shared<SwitchbladeBalanceModel>(p, BalanceMode::kV);
   const ScheduledController c = designVBalance(*model);
   const GainPoint& g = c.points.front();
-  const Eigen::Vector4d q0 = model->fullPositions(Eigen::Vector3d(0.0, kPi / 2, -15.0 * kDeg));
+  const Eigen::Vector4d q0 =
+      model->fullPositions(Eigen::Vector3d(0.0, kPi / 2, -15.0 * kRadPerDeg));
   const SwitchedState s0 = model->plant().restState(q0, true);  // the tread lies on the ground
   ControlLaw law = [g](double, const Measurement& m, Eigen::VectorXd& ref) {
     ref = Eigen::Vector4d::Zero();
     return balanceLaw(g.k, g.u, Eigen::Vector3d(g.qr), m);
   };
   StopRule fall = [](double, const SwitchedState& s) -> std::optional<std::string> {
-    if (std::abs(s.q(3)) > 85.0 * kDeg) return std::string("fell: the chassis reached the ground");
+    if (std::abs(s.q(3)) > 85.0 * kRadPerDeg)
+      return std::string("fell: the chassis reached the ground");
     return std::nullopt;
   };
   ClosedLoopOptions lo;
@@ -104,8 +102,8 @@ ScenarioResult upright(const SwitchbladeParameters& p, const SwitchbladeSimOptio
   r.end.description = "V-balanced: |alpha|, |theta| < 2 deg and |alphad|, |thetad| < 0.05 rad/s";
   r.end.hold_s = 1.0;
   r.end.holds = [](const ClosedLoopSample& s) {
-    return std::abs(s.q(2)) < 2 * kDeg && std::abs(s.q(3)) < 2 * kDeg && std::abs(s.qd(2)) < 0.05 &&
-           std::abs(s.qd(3)) < 0.05;
+    return std::abs(s.q(2)) < 2 * kRadPerDeg && std::abs(s.q(3)) < 2 * kRadPerDeg &&
+           std::abs(s.qd(2)) < 0.05 && std::abs(s.qd(3)) < 0.05;
   };
   r.metrics.emplace_back("max_abs_u_S", maxAbsOver(r.run, 0, [](const auto& s) { return s.u(0); }));
   r.metrics.emplace_back("max_abs_u_T", maxAbsOver(r.run, 0, [](const auto& s) { return s.u(1); }));
@@ -128,7 +126,7 @@ ScenarioResult cRotate(const SwitchbladeParameters& p, const SwitchbladeSimOptio
   const SwitchedState s0 = model->plant().restState(Eigen::Vector4d::Zero(), false);
   ControlLaw law = [c, model, target, t0, dur](double t, const Measurement& m,
                                                Eigen::VectorXd& ref) {
-    const double theta_star = target * ramp(t, t0, dur);
+    const double theta_star = target * cosineRamp(t, t0, dur);
     Eigen::VectorXd qr, u;
     Eigen::MatrixXd k;
     c.at(std::abs(theta_star), qr, u, k);  // section 3.2.2: interpolated by |θ*|
@@ -138,7 +136,7 @@ ScenarioResult cRotate(const SwitchbladeParameters& p, const SwitchbladeSimOptio
     return balanceLaw(k, u, qr_star, m);
   };
   StopRule fall = [](double, const SwitchedState& s) -> std::optional<std::string> {
-    if (std::abs(s.q(2)) > 60.0 * kDeg) return std::string("fell: the treads tipped over");
+    if (std::abs(s.q(2)) > 60.0 * kRadPerDeg) return std::string("fell: the treads tipped over");
     return std::nullopt;
   };
   ClosedLoopOptions lo;
@@ -154,8 +152,9 @@ ScenarioResult cRotate(const SwitchbladeParameters& p, const SwitchbladeSimOptio
       "< 0.05 rad/s";
   r.end.hold_s = 1.0;
   r.end.holds = [target, alpha_end](const ClosedLoopSample& s) {
-    return std::abs(s.q(3) - target) < 2 * kDeg && std::abs(s.q(2) - alpha_end) < 2 * kDeg &&
-           std::abs(s.qd(2)) < 0.05 && std::abs(s.qd(3)) < 0.05;
+    return std::abs(s.q(3) - target) < 2 * kRadPerDeg &&
+           std::abs(s.q(2) - alpha_end) < 2 * kRadPerDeg && std::abs(s.qd(2)) < 0.05 &&
+           std::abs(s.qd(3)) < 0.05;
   };
   r.metrics.emplace_back("target_theta_rad", target);
   r.metrics.emplace_back("alpha_star_at_target_rad", alpha_end);
@@ -196,7 +195,7 @@ ScenarioResult perch(const SwitchbladeParameters& p, const SwitchbladeSimOptions
   ControlLaw law = [c, model, hold, alpha_star, phi_start, phi_end, t0, climb, h, xi, opt](
                        double t, const Measurement& m, Eigen::VectorXd& ref) {
     const double phi_star =
-        hold ? phi_start : phi_start + (phi_end - phi_start) * ramp(t, t0, climb);
+        hold ? phi_start : phi_start + (phi_end - phi_start) * cosineRamp(t, t0, climb);
     Eigen::VectorXd qr, u_star;
     Eigen::MatrixXd k;
     c.at(phi_star, qr, u_star, k);
@@ -236,7 +235,7 @@ ScenarioResult perch(const SwitchbladeParameters& p, const SwitchbladeSimOptions
         "|theta - theta*| < 10 deg from t = 1 s to the end";
     r.end.hold_s = lo.duration_s - 1.0;
     r.end.holds = [tread_error, theta_end](const ClosedLoopSample& s) {
-      return std::abs(tread_error(s)) < 0.25 && std::abs(s.q(3) - theta_end) < 10 * kDeg;
+      return std::abs(tread_error(s)) < 0.25 && std::abs(s.q(3) - theta_end) < 10 * kRadPerDeg;
     };
     const double from = 2.0;  // Table 5.3 statistics after the start-up transient
     r.metrics.emplace_back("a_S", o.a_s);
@@ -252,7 +251,7 @@ ScenarioResult perch(const SwitchbladeParameters& p, const SwitchbladeSimOptions
     r.end.description = "at the top of the climb: |w - w_end| < 1 cm and |theta - theta*| < 5 deg";
     r.end.hold_s = 2.0;
     r.end.holds = [w_end, theta_end](const ClosedLoopSample& s) {
-      return std::abs(s.q(0) - w_end) < 0.01 && std::abs(s.q(3) - theta_end) < 5 * kDeg;
+      return std::abs(s.q(0) - w_end) < 0.01 && std::abs(s.q(3) - theta_end) < 5 * kRadPerDeg;
     };
     r.metrics.emplace_back("w_end_m", w_end);
     r.metrics.emplace_back("rms_tread_error_rad", rmsOver(r.run, 0.0, tread_error));
@@ -267,23 +266,19 @@ ScenarioResult perch(const SwitchbladeParameters& p, const SwitchbladeSimOptions
   return r;
 }
 
-Eigen::Vector2d along(const Eigen::Vector2d& from, double length, double angle) {
-  return from + length * Eigen::Vector2d(-std::sin(angle), std::cos(angle));
-}
-
 SkeletonFunction skeletonOf(SwitchbladeScenario s, const SwitchbladeParameters& p,
                             double tread_length) {
   using Lines = std::vector<std::vector<Eigen::Vector2d>>;
   if (s == SwitchbladeScenario::kUpright) {
     return [p](const Eigen::VectorXd& q) {
       const Eigen::Vector2d axle(q(0), p.r);
-      return Lines{{along(axle, 2 * p.L_T, q(2)), axle, along(axle, 2 * p.L_C, q(3))}};
+      return Lines{{alongLink(axle, 2 * p.L_T, q(2)), axle, alongLink(axle, 2 * p.L_C, q(3))}};
     };
   }
   if (s == SwitchbladeScenario::kCRotate) {
     return [p](const Eigen::VectorXd& q) {
-      const Eigen::Vector2d foot(q(0), p.r), axle = along(foot, p.L_0, q(2));
-      return Lines{{foot, axle, along(axle, 2 * p.L_C, q(3))}};
+      const Eigen::Vector2d foot(q(0), p.r), axle = alongLink(foot, p.L_0, q(2));
+      return Lines{{foot, axle, alongLink(axle, 2 * p.L_C, q(3))}};
     };
   }
   return [p, tread_length](const Eigen::VectorXd& q) {
@@ -293,8 +288,8 @@ SkeletonFunction skeletonOf(SwitchbladeScenario s, const SwitchbladeParameters& 
     const Eigen::Vector2d step_top(0.0, p.rho);
     return Lines{{Eigen::Vector2d(-p.rho, -0.3), Eigen::Vector2d(-p.rho, 0.0), step_top,
                   Eigen::Vector2d(0.4, p.rho)},
-                 {axle, along(axle, tread_length, a)},
-                 {axle, along(axle, 2 * p.L_C, q(3))}};
+                 {axle, alongLink(axle, tread_length, a)},
+                 {axle, alongLink(axle, 2 * p.L_C, q(3))}};
   };
 }
 

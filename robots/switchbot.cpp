@@ -5,24 +5,16 @@
 #include <stdexcept>
 #include <string>
 
+#include "base/check.h"
+#include "base/numeric.h"
+
 namespace rapid::robots {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr base::FieldsOf kSwitchbotParameterFields{"SwitchbotParameters"};
 
-void requirePositive(double v, const char* field) {
-  if (!(v > 0.0) || !std::isfinite(v)) {
-    throw std::invalid_argument(std::string("Switchbot parameter ") + field +
-                                ": expected > 0, got " + std::to_string(v));
-  }
-}
-void requireNonNegative(double v, const char* field) {
-  if (!(v >= 0.0) || !std::isfinite(v)) {
-    throw std::invalid_argument(std::string("Switchbot parameter ") + field +
-                                ": expected >= 0, got " + std::to_string(v));
-  }
-}
+using base::kPi;
 
 MotorModel motor(double sigma, double zeta) {
   MotorModel m;
@@ -52,27 +44,27 @@ GainPoint lqrPoint(const ReducedSystem& red, const Eigen::Vector4d& qr, double p
 }  // namespace
 
 void SwitchbotParameters::validate() const {
-  requireNonNegative(m_P, "m_P");
-  requirePositive(m_L, "m_L");
-  requirePositive(m_U, "m_U");
-  requirePositive(m_B, "m_B");
-  requirePositive(J_P, "J_P");
-  requirePositive(J_L, "J_L");
-  requirePositive(J_U, "J_U");
-  requirePositive(J_B, "J_B");
-  requirePositive(L_L, "L_L");
-  requirePositive(L_K, "L_K");
-  requirePositive(L_U, "L_U");
-  requirePositive(L_H, "L_H");
-  requirePositive(L_B, "L_B");
-  requirePositive(r, "r");
-  requirePositive(g, "g");
-  requirePositive(sigma_P, "sigma_P");
-  requireNonNegative(zeta_P, "zeta_P");
-  requirePositive(sigma_K, "sigma_K");
-  requireNonNegative(zeta_K, "zeta_K");
-  requirePositive(sigma_H, "sigma_H");
-  requireNonNegative(zeta_H, "zeta_H");
+  kSwitchbotParameterFields.nonNegative(m_P, "m_P");
+  kSwitchbotParameterFields.positive(m_L, "m_L");
+  kSwitchbotParameterFields.positive(m_U, "m_U");
+  kSwitchbotParameterFields.positive(m_B, "m_B");
+  kSwitchbotParameterFields.positive(J_P, "J_P");
+  kSwitchbotParameterFields.positive(J_L, "J_L");
+  kSwitchbotParameterFields.positive(J_U, "J_U");
+  kSwitchbotParameterFields.positive(J_B, "J_B");
+  kSwitchbotParameterFields.positive(L_L, "L_L");
+  kSwitchbotParameterFields.positive(L_K, "L_K");
+  kSwitchbotParameterFields.positive(L_U, "L_U");
+  kSwitchbotParameterFields.positive(L_H, "L_H");
+  kSwitchbotParameterFields.positive(L_B, "L_B");
+  kSwitchbotParameterFields.positive(r, "r");
+  kSwitchbotParameterFields.positive(g, "g");
+  kSwitchbotParameterFields.positive(sigma_P, "sigma_P");
+  kSwitchbotParameterFields.nonNegative(zeta_P, "zeta_P");
+  kSwitchbotParameterFields.positive(sigma_K, "sigma_K");
+  kSwitchbotParameterFields.nonNegative(zeta_K, "zeta_K");
+  kSwitchbotParameterFields.positive(sigma_H, "sigma_H");
+  kSwitchbotParameterFields.nonNegative(zeta_H, "zeta_H");
 }
 
 Switchbot4Model::Switchbot4Model(SwitchbotParameters p, bool half)

@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "base/numeric.h"
 #include "robots/estimation.h"
 #include "robots/motor_model.h"
 
@@ -17,13 +18,8 @@ namespace rapid::robots {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = kPi / 180.0;
-
-double ramp(double t, double t0, double duration) {
-  const double s = std::clamp((t - t0) / duration, 0.0, 1.0);
-  return 0.5 * (1.0 - std::cos(kPi * s));
-}
+using base::kPi;
+using base::kRadPerDeg;
 
 /// The Switchbot's sensors (SwitchbotSimOptions, section 5.5.5): the like-edge timed pulley
 /// encoder, the knee and hip potentiometers and the IMU's figures, shared by the sensing and the
@@ -34,7 +30,7 @@ struct SwitchbotSensors {
   GyroModel gyro{0.005, 0.002};
   AccelerometerModel accel{0.05, Eigen::Vector2d(0.02, 0.0)};
   SwitchbotSensors() {
-    pot.travel_rad = 300.0 * kDeg;
+    pot.travel_rad = 300.0 * kRadPerDeg;
     pot.adc_bits = 12;
     pot.noise_lsb = 1.0;
   }
@@ -182,7 +178,7 @@ ScenarioResult stand(const SwitchbotParameters& p, const SwitchbotSimOptions& o)
   const double t0 = 1.0, dur = o.stand_s;
   ControlLaw law = [c, model, pose, t0, dur, est](double t, const Measurement& m,
                                                   Eigen::VectorXd& ref) {
-    const double s = ramp(t, t0, dur);
+    const double s = cosineRamp(t, t0, dur);
     Eigen::VectorXd qr, u;
     Eigen::MatrixXd k;
     c.at(s, qr, u, k);
@@ -200,7 +196,7 @@ ScenarioResult stand(const SwitchbotParameters& p, const SwitchbotSimOptions& o)
     return Eigen::VectorXd(duty);
   };
   StopRule fall = [](double, const SwitchedState& s) -> std::optional<std::string> {
-    if (std::abs(s.q(4)) > 100 * kDeg || std::abs(s.q(2)) > 100 * kDeg) {
+    if (std::abs(s.q(4)) > 100 * kRadPerDeg || std::abs(s.q(2)) > 100 * kRadPerDeg) {
       return std::string("fell");
     }
     return std::nullopt;
@@ -224,7 +220,7 @@ ScenarioResult stand(const SwitchbotParameters& p, const SwitchbotSimOptions& o)
       "< 0.05 rad/s";
   r.end.hold_s = 1.0;
   r.end.holds = [end](const ClosedLoopSample& s) {
-    return (s.q.segment<3>(2) - end.tail<3>()).cwiseAbs().maxCoeff() < 2 * kDeg &&
+    return (s.q.segment<3>(2) - end.tail<3>()).cwiseAbs().maxCoeff() < 2 * kRadPerDeg &&
            s.qd.segment<3>(2).cwiseAbs().maxCoeff() < 0.05;
   };
   double lift_off = -1.0;
@@ -303,7 +299,7 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
     return u;
   };
   StopRule fall = [](double, const SwitchedState& s) -> std::optional<std::string> {
-    if (std::abs(s.q(6)) > 60 * kDeg) return std::string("fell");
+    if (std::abs(s.q(6)) > 60 * kRadPerDeg) return std::string("fell");
     return std::nullopt;
   };
   ClosedLoopOptions lo;
@@ -318,8 +314,9 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
   r.end.hold_s = 1.0;
   auto m7 = model;
   r.end.holds = [m7, t_end](const ClosedLoopSample& s) {
-    return s.t_s > t_end && std::abs(s.q(2)) < 2 * kDeg && std::abs(s.q(3)) < 2 * kDeg &&
-           std::abs(s.q(6)) < 2 * kDeg && s.qd.tail<5>().cwiseAbs().maxCoeff() < 0.05 &&
+    return s.t_s > t_end && std::abs(s.q(2)) < 2 * kRadPerDeg &&
+           std::abs(s.q(3)) < 2 * kRadPerDeg && std::abs(s.q(6)) < 2 * kRadPerDeg &&
+           s.qd.tail<5>().cwiseAbs().maxCoeff() < 0.05 &&
            m7->constraintResidual(s.q).cwiseAbs().maxCoeff() < 1e-6;
   };
   r.metrics.emplace_back("max_tracking_error_alpha_R_rad", maxAbsOver(r.run, 0, [](const auto& s) {
@@ -346,24 +343,20 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
   return r;
 }
 
-Eigen::Vector2d along(const Eigen::Vector2d& from, double length, double angle) {
-  return from + length * Eigen::Vector2d(-std::sin(angle), std::cos(angle));
-}
-
 SkeletonFunction skeletonOf(SwitchbotScenario s, const SwitchbotParameters& p) {
   using Lines = std::vector<std::vector<Eigen::Vector2d>>;
   if (s == SwitchbotScenario::kStand) {
     return [p](const Eigen::VectorXd& q) {
-      const Eigen::Vector2d pulley(q(0), p.r), knee = along(pulley, p.L_K, q(2)),
-                                               hip = along(knee, p.L_H, q(3));
-      return Lines{{pulley, knee, hip, along(hip, 2 * p.L_B, q(4))}};
+      const Eigen::Vector2d pulley(q(0), p.r), knee = alongLink(pulley, p.L_K, q(2)),
+                                               hip = alongLink(knee, p.L_H, q(3));
+      return Lines{{pulley, knee, hip, alongLink(hip, 2 * p.L_B, q(4))}};
     };
   }
   return [p](const Eigen::VectorXd& q) {
-    const Eigen::Vector2d pr(-p.r * q(0), p.r), kr = along(pr, p.L_K, q(2)),
-                                                hip = along(kr, p.L_H, q(4));
-    const Eigen::Vector2d kl = along(hip, -p.L_H, q(5)), pl = along(kl, -p.L_K, q(3));
-    return Lines{{pr, kr, hip}, {hip, kl, pl}, {hip, along(hip, 2 * p.L_B, q(6))}};
+    const Eigen::Vector2d pr(-p.r * q(0), p.r), kr = alongLink(pr, p.L_K, q(2)),
+                                                hip = alongLink(kr, p.L_H, q(4));
+    const Eigen::Vector2d kl = alongLink(hip, -p.L_H, q(5)), pl = alongLink(kl, -p.L_K, q(3));
+    return Lines{{pr, kr, hip}, {hip, kl, pl}, {hip, alongLink(hip, 2 * p.L_B, q(6))}};
   };
 }
 

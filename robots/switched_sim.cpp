@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "base/numeric.h"
 #include "robots/encoder_velocity.h"
 #include "robots/estimation.h"
 #include "robots/motor_model.h"
@@ -317,6 +318,15 @@ Sensing jointChainSensing(int n, const JointChainSensing& model, std::uint32_t s
     if (model.derive) model.derive(m);
   };
   return sensing;
+}
+
+Eigen::Vector2d alongLink(const Eigen::Vector2d& from, double length, double angle) {
+  return from + length * Eigen::Vector2d(-std::sin(angle), std::cos(angle));
+}
+
+double cosineRamp(double t, double t0, double duration) {
+  const double s = std::clamp((t - t0) / duration, 0.0, 1.0);
+  return 0.5 * (1.0 - std::cos(base::kPi * s));
 }
 
 }  // namespace rapid::robots

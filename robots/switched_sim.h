@@ -172,6 +172,14 @@ EndConditionReport evaluateEndCondition(const EndCondition& condition,
 using SkeletonFunction =
     std::function<std::vector<std::vector<Eigen::Vector2d>>(const Eigen::VectorXd& q)>;
 
+/// The skeleton's point `length` from `from` along a link at `angle` from the vertical
+/// (positive leaning back, −x): the seed's angle convention for every platform's links.
+Eigen::Vector2d alongLink(const Eigen::Vector2d& from, double length, double angle);
+
+/// Smooth 0 → 1 over [t0, t0 + duration] (cosine ramp: zero velocity at both ends), the
+/// scenarios' references.
+double cosineRamp(double t, double t0, double duration);
+
 /// A named scenario's run with its end condition, verdict and headline numbers, in the form the
 /// CLI reports for every platform.
 struct ScenarioResult {
