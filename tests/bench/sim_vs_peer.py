@@ -1,16 +1,21 @@
 #!/usr/bin/python3
 """A robot simulation against its scipy peer, side by side in one run (issue 15; docs/benchmarks.md,
-"Robot simulation against a scipy peer" and "Switchblade against a scipy peer").
+"Robot simulation against a scipy peer" and the platforms' sections after it).
 
 1. Agreement: both sides simulate the scenario with ideal sensors (the true state fed back) from
    the same setup (parameters, gains, options written by the C++ runner); the platform's angles
-   (MIP: phi, theta; Switchblade: phi, alpha, theta; Switchbot: phi, alpha, gamma, theta;
-   SkySweeper: theta, gamma, alpha) must agree to --tolerance rad at every 100 Hz sample, and a
-   switched platform's modes (contacts; SkySweeper's machine state and clamps) at every sample,
-   else exit 1. For the
-   MIP, with the deterministic sensor sequence (quantised encoder, biases, complementary filter,
-   no white noise) the difference is printed too (not checked: a quantisation step flips when the
-   two trajectories straddle a count boundary; not with --check-only).
+   (MIP: phi, theta; Switchblade: phi, alpha, theta; Switchbot stand: phi, alpha, gamma, theta;
+   moonwalk: both legs' phi, alpha, gamma and theta; SkySweeper: theta, gamma, alpha) must agree
+   to --tolerance rad at every 100 Hz sample, and a switched platform's modes (contacts;
+   SkySweeper's machine state and clamps) at every sample, else exit 1. For the MIP, with the
+   deterministic sensor sequence (quantised encoder, biases, complementary filter, no white
+   noise) the difference is printed too (not checked: a quantisation step flips when the two
+   trajectories straddle a count boundary; not with --check-only).
+   Switchbot's moonwalk is checked with the peer integrating as the C++ does (--fixed-step: the
+   classical RK4 at the runner's substeps, its constraint stabilisation), a check of the model,
+   the constraints and the loop; its solve_ivp run, which the speed is measured on, is printed
+   beside it and not checked (the C++'s 1 kHz step errs by more than the tolerance where the
+   legs pass all vertical, docs/benchmarks.md "fifth step").
 2. Speed (skipped with --check-only): the C++ best of --repeat runs, the peer one run; prints
    simulated seconds per wall second and per CPU second of each and the ratios (on a shared
    machine the CPU figures are the steadier ones). The MIP is timed again with `rapid sim mip`'s
@@ -20,7 +25,7 @@ Usage: sim_vs_peer.py --runner build/tests/bench/mip_sim_run [--scenario tilt|pu
                       [--duration S] [--tolerance RAD] [--repeat N] [--check-only]
        sim_vs_peer.py --platform switchblade|switchbot|skysweeper
                       --runner build/tests/bench/switched_sim_run
-                      [--scenario upright|stand|inchworm|swing-roll|backflip|swing-up]
+                      [--scenario upright|stand|moonwalk|inchworm|swing-roll|backflip|swing-up]
                       [--cycles N] [--duration S] ...
    (SkySweeper: --duration caps the maneuver, which otherwise runs to its end condition.)
 """
@@ -42,14 +47,29 @@ PLATFORMS = {
     "switchblade": {"peer": "switchblade_peer.py", "angles": ["phi", "alpha", "theta"],
                     "modes": True, "scenarios": ["upright"], "sensors": None,
                     "contact": ("alpha", "alphad")},
-    "switchbot": {"peer": "switchbot_peer.py", "angles": ["phi", "alpha", "gamma", "theta"],
-                  "modes": True, "scenarios": ["stand"], "sensors": None,
-                  "contact": ("alpha", "alphad")},
+    # Switchbot's scenarios run different models: stand the 4-DOF one with its kneeling contact,
+    # moonwalk the 7-DOF one (no switched constraint: its modes are 0 on both sides).
+    "switchbot": {"peer": "switchbot_peer.py", "scenarios": ["stand", "moonwalk"],
+                  "angles": {"stand": ["phi", "alpha", "gamma", "theta"],
+                             "moonwalk": ["phi_R", "phi_L", "alpha_R", "alpha_L", "gamma_R",
+                                          "gamma_L", "theta"]},
+                  "modes": True, "sensors": None, "contact": {"stand": ("alpha", "alphad")},
+                  # The moonwalk's checked run: the peer integrating as the C++ does (RK4 1 kHz,
+                  # its stabilisation); the C++'s own step error at the legs' change points
+                  # (docs/benchmarks.md, "fifth step") exceeds the tolerance, so the solve_ivp
+                  # run is printed and timed, not checked.
+                  "fixed_step_check": {"moonwalk": True}},
     # SkySweeper's modes: 100 x the state machine's state + 10 x clamp 1 + clamp 2 (holding).
     "skysweeper": {"peer": "skysweeper_peer.py", "angles": ["theta", "gamma", "alpha"],
                    "modes": True, "scenarios": ["inchworm", "swing-roll", "backflip", "swing-up"],
                    "sensors": None},
 }
+
+
+def per_scenario(entry, scenario):
+    """A PLATFORMS entry that may differ by scenario (a dict keyed by scenario; None where the
+    scenario has none) or not."""
+    return entry.get(scenario) if isinstance(entry, dict) else entry
 
 
 def run(cmd):
@@ -93,7 +113,7 @@ def max_difference(a, b, angles, modes, tie=None):
     return worst, first_mode_difference, ties
 
 
-def side_by_side(args, tmp, sensors, repeat_cpp, repeat_peer):
+def side_by_side(args, tmp, sensors, repeat_cpp, repeat_peer, peer_options=()):
     platform = PLATFORMS[args.platform]
     setup = os.path.join(tmp, f"setup-{sensors}.json")
     cpp_csv, peer_csv = os.path.join(tmp, f"cpp-{sensors}.csv"), os.path.join(tmp, f"peer-{sensors}.csv")
@@ -106,14 +126,16 @@ def side_by_side(args, tmp, sensors, repeat_cpp, repeat_peer):
         common += ["--sensors", sensors]
     cpp = run([args.runner, *common, "--repeat", str(repeat_cpp), "--setup", setup, "--out", cpp_csv])
     peer = run([sys.executable, os.path.join(PEER_DIR, platform["peer"]), setup, "--out", peer_csv,
-                "--repeat", str(repeat_peer)])
+                "--repeat", str(repeat_peer), *peer_options])
     tie = None
-    if platform.get("contact"):  # the one-sided contact's coordinate, its limit from the setup
+    contact = per_scenario(platform.get("contact"), args.scenario)
+    if contact:  # the one-sided contact's coordinate, its limit from the setup
         with open(setup, encoding="utf-8") as f:
             limit = json.load(f)["contact"]["alpha_limit_rad"]
-        tie = (*platform["contact"], limit, args.tolerance)
+        tie = (*contact, limit, args.tolerance)
     diff, mode_difference, ties = max_difference(read(cpp_csv), read(peer_csv),
-                                                 platform["angles"], platform["modes"], tie)
+                                                 per_scenario(platform["angles"], args.scenario),
+                                                 platform["modes"], tie)
     return cpp, peer, diff, (mode_difference, ties)
 
 
@@ -136,7 +158,8 @@ def main():
                     help="the C++ runner: mip_sim_run (mip), switched_sim_run (the others)")
     ap.add_argument("--scenario",
                     help="mip: tilt (default), push, drive; switchblade: upright; switchbot: "
-                         "stand; skysweeper: inchworm (default), swing-roll, backflip, swing-up")
+                         "stand (default), moonwalk; skysweeper: inchworm (default), "
+                         "swing-roll, backflip, swing-up")
     ap.add_argument("--duration", type=float, default=100.0, help="simulated seconds")
     ap.add_argument("--cycles", type=int, default=1,
                     help="skysweeper: strokes, rolls or flips of the maneuver")
@@ -153,9 +176,11 @@ def main():
               if args.platform == "skysweeper" else f"{args.duration:g} s simulated")
     print(f"{args.platform} {args.scenario}, {length}, RK4 1 kHz (C++) vs "
           f"solve_ivp RK45 rtol 1e-8 per 10 ms tick (peer), controller 100 Hz")
+    fixed_step = bool(per_scenario(platform.get("fixed_step_check"), args.scenario))
     with tempfile.TemporaryDirectory(prefix="sim_vs_peer.") as tmp:
         cpp, peer, diff, (mode_difference, ties) = side_by_side(
-            args, tmp, "ideal", 1 if args.check_only else args.repeat, 1)
+            args, tmp, "ideal", 1 if args.check_only or fixed_step else args.repeat, 1,
+            ["--fixed-step"] if fixed_step else [])
         ok = max(diff.values()) <= args.tolerance and mode_difference is None
         modes = ""
         if platform["modes"]:
@@ -165,8 +190,14 @@ def main():
                 modes = (f", modes equal at every sample but {len(ties)} ties ({ties[0]:g}-"
                          f"{ties[-1]:g} s: the contact on its limit at rest, zero contact force, "
                          f"either mode right)")
-        print(f"ideal sensors, {cpp['simulated_s']:g} s simulated: {describe(diff)} (tolerance "
+        what = "ideal sensors" + (", the peer integrating as the C++ (RK4, its substeps and "
+                                  "stabilisation)" if fixed_step else "")
+        print(f"{what}, {cpp['simulated_s']:g} s simulated: {describe(diff)} (tolerance "
               f"{args.tolerance:g}){modes}: {'ok' if ok else 'FAILED'}")
+        if not args.check_only and fixed_step:
+            cpp, peer, diff, _ = side_by_side(args, tmp, "ideal", args.repeat, 1)
+            print(f"ideal sensors, the peer's solve_ivp: {describe(diff)} (not checked: the C++'s "
+                  f"RK4 step error)")
         if not args.check_only:
             report("ideal sensors", cpp, peer)
         if not args.check_only and platform["sensors"] is not None:

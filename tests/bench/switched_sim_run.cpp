@@ -5,7 +5,7 @@
 // platform's peer (tests/bench/peer/switchblade_peer.py, switchbot_peer.py), so both sides
 // simulate the same loop.
 //
-//   switched_sim_run [--platform switchblade|switchbot] [--scenario upright|stand]
+//   switched_sim_run [--platform switchblade|switchbot] [--scenario upright|stand|moonwalk]
 //                    [--duration S] [--repeat N] [--out traj.csv] [--setup setup.json]
 //   switched_sim_run --platform skysweeper [--scenario inchworm|swing-roll|backflip|swing-up]
 //                    [--cycles N] [--duration S] ...
@@ -14,12 +14,14 @@
 // lying on the tread (α = π/2, the one-sided contact engaged) to balanced, the LQR of
 // designVBalance; Switchbot kneel-to-stand (section 3.2.4): from kneeling on the lower legs
 // (α = π/2 engaged, θ = −π/2) to standing, the 6-point gain schedule of designStand along the
-// moving reference of eq. 3.12; SkySweeper's maneuvers on the cable (section 3.3,
-// `simulateSkySweeper`, the engine of `rapid sim skysweeper --ideal-sensors`): the state machine of
-// robots/skysweeper_fsm.h, exported as its table, the clamps' delay, seating, collisions and
-// rolling resistance (--duration caps the run, as max_duration_s does). Prints one JSON line
-// (simulated s, best wall and CPU time of the repeats, simulated s per wall and per CPU second,
-// mode changes). Exit 2 on a bad argument, 3 on a simulation error.
+// moving reference of eq. 3.12; Switchbot moonwalk (section 3.2.4): the 7-DOF model (the left
+// pulley held by Udwadia-Kalaba rows) pivoting its legs alternately, α_R* = −α_L*, under the
+// decentralized 5-point schedule of designMoonwalk on the half model; SkySweeper's maneuvers on the
+// cable (section 3.3, `simulateSkySweeper`, the engine of `rapid sim skysweeper --ideal-sensors`):
+// the state machine of robots/skysweeper_fsm.h, exported as its table, the clamps' delay, seating,
+// collisions and rolling resistance (--duration caps the run, as max_duration_s does). Prints one
+// JSON line (simulated s, best wall and CPU time of the repeats, simulated s per wall and per CPU
+// second, mode changes). Exit 2 on a bad argument, 3 on a simulation error.
 #include <cstdio>
 #include <cstdlib>
 #include <functional>
@@ -99,20 +101,31 @@ nlohmann::json switchbladeUprightSetup(const SwitchbladeParameters& p, double du
   return j;
 }
 
-/// What switchbot_peer.py needs of the stand scenario: the 4-DOF model's parameters (per side:
-/// the model doubles them), the kneeling contact, the whole gain schedule of designStand (the
-/// peer interpolates it as ScheduledController::at does) and the scenario's constants
-/// (robots/switchbot_sim.cpp `stand`: the reference ramp from t0 over stand_s, the end pose).
-nlohmann::json switchbotStandSetup(const SwitchbotParameters& p, const SwitchbotSimOptions& o,
-                                   double duration_s) {
-  const Switchbot4Model model(p);
-  const StandDesignOptions d;
-  const ScheduledController design = designStand(model, d);
-  const SwitchedConstraint& kneel = model.plant().switched().at(0);
+/// A gain schedule as the peers read it: each point's parameter, K (row-major), u* and q_r*.
+nlohmann::json scheduleJson(const ScheduledController& c) {
+  nlohmann::json points = nlohmann::json::array();
+  for (const GainPoint& g : c.points) {
+    points.push_back({{"parameter", g.parameter},
+                      {"k_rows", g.k.rows()},
+                      {"k", values(g.k)},
+                      {"u_star", values(g.u)},
+                      {"qr_star", values(g.qr)}});
+  }
+  return {{"sample_time_s", c.sample_time_s}, {"points", points}};
+}
+
+/// What switchbot_peer.py needs: the parameters (per side: the models double them or take them
+/// once per leg), the whole gain schedule (the peer interpolates it as ScheduledController::at
+/// does) and the scenario's constants (robots/switchbot_sim.cpp). Stand: the 4-DOF model's
+/// kneeling contact, designStand, the reference ramp from t0 over stand_s and the end pose.
+/// Moonwalk: designMoonwalk on the half model (the parameter is α*), the sine α_R* = −α_L* from
+/// t0 over the cycles, the fall angle of θ and the integrator.
+nlohmann::json switchbotSetup(const SwitchbotParameters& p, const SwitchbotSimOptions& o,
+                              double duration_s) {
   constexpr double kPi = 3.14159265358979323846;
   nlohmann::json j;
   j["platform"] = "switchbot";
-  j["scenario"] = "stand";
+  j["scenario"] = scenarioName(o.scenario);
   j["parameters"] = {{"m_P", p.m_P},       {"m_L", p.m_L},
                      {"m_U", p.m_U},       {"m_B", p.m_B},
                      {"J_P", p.J_P},       {"J_L", p.J_L},
@@ -124,21 +137,31 @@ nlohmann::json switchbotStandSetup(const SwitchbotParameters& p, const Switchbot
                      {"zeta_P", p.zeta_P}, {"sigma_K", p.sigma_K},
                      {"zeta_K", p.zeta_K}, {"sigma_H", p.sigma_H},
                      {"zeta_H", p.zeta_H}};
-  j["contact"] = {{"alpha_limit_rad", kneel.limit}};
-  nlohmann::json points = nlohmann::json::array();
-  for (const GainPoint& g : design.points) {
-    points.push_back({{"parameter", g.parameter},
-                      {"k_rows", g.k.rows()},
-                      {"k", values(g.k)},
-                      {"u_star", values(g.u)},
-                      {"qr_star", values(g.qr)}});
+  if (o.scenario == SwitchbotScenario::kStand) {
+    const Switchbot4Model model(p);
+    const StandDesignOptions d;
+    j["contact"] = {{"alpha_limit_rad", model.plant().switched().at(0).limit}};
+    j["controller"] = scheduleJson(designStand(model, d));
+    j["options"] = {{"duration_s", duration_s},
+                    {"ramp_start_s", 1.0},
+                    {"stand_s", o.stand_s},
+                    {"alpha_end_rad", d.alpha_end_rad},
+                    {"fall_rad", 100.0 * kPi / 180.0}};
+  } else {
+    const Switchbot4Model half(p, true);
+    j["controller"] = scheduleJson(designMoonwalk(half));
+    j["options"] = {{"duration_s", duration_s},
+                    {"start_s", 1.0},
+                    {"amplitude_rad", o.moonwalk_amplitude_rad},
+                    {"period_s", o.moonwalk_period_s},
+                    {"cycles", o.moonwalk_cycles},
+                    {"fall_theta_rad", 60.0 * kPi / 180.0}};
+    // How the C++ integrates it, for the peer's --fixed-step model check: classical RK4 at the
+    // loop's substeps per tick and the 7-DOF model's Baumgarte rate (its default, robots/
+    // switchbot.h; stated here because the model keeps it private).
+    j["integrator"] = {{"rk4_substeps", ClosedLoopOptions{}.substeps},
+                       {"stabilisation_rad_s", 10.0}};
   }
-  j["controller"] = {{"sample_time_s", design.sample_time_s}, {"points", points}};
-  j["options"] = {{"duration_s", duration_s},
-                  {"ramp_start_s", 1.0},
-                  {"stand_s", o.stand_s},
-                  {"alpha_end_rad", d.alpha_end_rad},
-                  {"fall_rad", 100.0 * kPi / 180.0}};
   return j;
 }
 
@@ -331,9 +354,12 @@ int main(int argc, char** argv) {
   }
   const std::string scenario =
       args.scenario.value_or(platform == "switchbot" ? "stand" : "upright");
-  const std::string expected = platform == "switchbot" ? "stand" : "upright";
-  if (scenario != expected) {
-    usage("--scenario: " + platform + " has a peer for " + expected + ", got '" + scenario + "'");
+  const bool known = platform == "switchbot" ? scenario == "stand" || scenario == "moonwalk"
+                                             : scenario == "upright";
+  if (!known) {
+    usage("--scenario: " + platform + " has a peer for " +
+          (platform == "switchbot" ? "stand and moonwalk" : "upright") + ", got '" + scenario +
+          "'");
   }
   try {
     const std::string dir = std::string(RAPID_SOURCE_DIR) + "/robots/params/";
@@ -362,7 +388,7 @@ int main(int argc, char** argv) {
       o.validate();
       if (!setup_path.empty()) {
         const double d = duration_s > 0 ? duration_s : o.defaultDuration();
-        rapid::base::writeFileAtomically(setup_path, switchbotStandSetup(p, o, d).dump(2));
+        rapid::base::writeFileAtomically(setup_path, switchbotSetup(p, o, d).dump(2));
       }
       simulate = [p, o] { return simulateSwitchbot(p, o); };
     }

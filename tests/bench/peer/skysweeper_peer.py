@@ -45,7 +45,7 @@ import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from sim_peer_common import euler_lagrange, timed_main
+from sim_peer_common import euler_lagrange, multiplier_accelerations, timed_main
 
 HEADER = "t_s,x,y,theta,gamma,alpha,xd,yd,thetad,gammad,alphad,duty,coast,modes"
 OPEN, ROLLING, PIVOTING = 0, 1, 2  # the clamp codes of the setup JSON
@@ -105,13 +105,6 @@ def simulate(setup, plant):
             return 0.0
         return p["sigma"] * min(1.0, max(-1.0, motor[0])) - p["zeta"] * (v[3] - v[2])
 
-    def kkt(m_mat, a_mat, rhs, rate):
-        n_c = a_mat.shape[0]
-        big = np.zeros((5 + n_c, 5 + n_c))
-        big[:5, :5], big[:5, 5:], big[5:, :5] = m_mat, -a_mat.T, a_mat
-        sol = np.linalg.solve(big, np.concatenate([rhs, -rate]))
-        return sol[:5], sol[5:]
-
     def accelerations(qq, v, clamps, motor):
         m_mat = np.array(mass(qq), dtype=float)
         rhs = b_vec * motor_torque(motor, v) - np.array(bias(qq, v), dtype=float).ravel()
@@ -121,7 +114,7 @@ def simulate(setup, plant):
         all_rows = np.array(rows(qq), dtype=float)
         a_mat = all_rows[idx]
         rate = np.array(rows_rate(qq, v), dtype=float).ravel()[idx]
-        qdd, lam = kkt(m_mat, a_mat, rhs, rate)
+        qdd, lam = multiplier_accelerations(m_mat, a_mat, rhs, rate)
         extra = np.zeros(5)
         for i, c in enumerate(clamps):
             if c == ROLLING and c_rr > 0.0:
@@ -129,7 +122,7 @@ def simulate(setup, plant):
                 normal = lam[idx.index(2 * i)]
                 extra += along * (-c_rr * abs(normal) * math.tanh(along @ v / v_s))
         if extra.any():
-            qdd, _ = kkt(m_mat, a_mat, rhs + extra, rate)
+            qdd, _ = multiplier_accelerations(m_mat, a_mat, rhs + extra, rate)
         return qdd
 
     def deriv(t, yy, clamps, motor):

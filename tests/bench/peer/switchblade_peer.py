@@ -35,7 +35,7 @@ import sys
 import numpy as np
 import sympy as sp
 
-from sim_peer_common import contact_tick, euler_lagrange, timed_main
+from sim_peer_common import contact_tick, euler_lagrange, planar_lagrangian, timed_main
 
 HEADER = "t_s,x,phi,alpha,theta,xd,phid,alphad,thetad,u_S,u_T,modes"
 
@@ -54,14 +54,7 @@ def derive_plant(p):
     bodies = [(ms, js, x, r, phi),
               (mc, jc, x - lc * sp.sin(theta), r + lc * sp.cos(theta), theta),
               (mt, jt, x - lt * sp.sin(alpha), r + lt * sp.cos(alpha), alpha)]
-
-    def vel(e):
-        return (sp.Matrix([e]).jacobian(q) * qd)[0]
-
-    t_kin = sum(sp.Rational(1, 2) * (m * (vel(bx) ** 2 + vel(by) ** 2) + j * vel(b) ** 2)
-                for m, j, bx, by, b in bodies)
-    v_pot = sum(m * g * by for m, _, _, by, _ in bodies)
-    m_mat, f_vec = euler_lagrange(t_kin - v_pot, q, qd)
+    m_mat, f_vec = euler_lagrange(planar_lagrangian(bodies, q, qd, g), q, qd)
     b_tau = sp.Matrix([0, tau_s, tau_t, -tau_s - tau_t])  # eq. 2.30
     values = dict(zip((ms, mc, mt, js, jc, jt, lc, lt, r, g), (p[n] for n in names)))
     m_mat, f_vec = m_mat.subs(values), f_vec.subs(values)
