@@ -27,6 +27,7 @@ Usage: sim_vs_peer.py --runner build/tests/bench/mip_sim_run [--scenario tilt|pu
                       --runner build/tests/bench/switched_sim_run
                       [--scenario upright|stand|moonwalk|inchworm|swing-roll|backflip|swing-up]
                       [--cycles N] [--duration S] ...
+       sim_vs_peer.py --platform P [--scenario S] --compare A.csv B.csv
    (SkySweeper: --duration caps the maneuver, which otherwise runs to its end condition.)
 """
 
@@ -154,8 +155,9 @@ def report(what, cpp, peer):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--platform", default="mip", choices=sorted(PLATFORMS))
-    ap.add_argument("--runner", required=True,
-                    help="the C++ runner: mip_sim_run (mip), switched_sim_run (the others)")
+    ap.add_argument("--runner",
+                    help="the C++ runner: mip_sim_run (mip), switched_sim_run (the others); "
+                         "needed but with --compare")
     ap.add_argument("--scenario",
                     help="mip: tilt (default), push, drive; switchblade: upright; switchbot: "
                          "stand (default), moonwalk; skysweeper: inchworm (default), "
@@ -166,12 +168,22 @@ def main():
     ap.add_argument("--tolerance", type=float, default=1e-6, help="rad, on every compared angle")
     ap.add_argument("--repeat", type=int, default=5, help="C++ runs to time (best reported)")
     ap.add_argument("--check-only", action="store_true", help="the agreement check alone")
+    ap.add_argument("--compare", nargs=2, metavar="CSV",
+                    help="no runs: the largest differences of the platform's angles between two "
+                         "trajectories already written (a runner's or a peer's --out)")
     args = ap.parse_args()
     platform = PLATFORMS[args.platform]
     args.scenario = args.scenario or platform["scenarios"][0]
     if args.scenario not in platform["scenarios"]:
         ap.error(f"--scenario: {args.platform} has {', '.join(platform['scenarios'])}, "
                  f"got '{args.scenario}'")
+    if args.compare:
+        diff, _, _ = max_difference(read(args.compare[0]), read(args.compare[1]),
+                                    per_scenario(platform["angles"], args.scenario), False)
+        print(f"{args.compare[0]} vs {args.compare[1]}: {describe(diff)}")
+        return 0
+    if not args.runner:
+        ap.error("--runner: needed (but with --compare)")
     length = (f"{args.cycles} cycle(s) to the end condition (at most {args.duration:g} s)"
               if args.platform == "skysweeper" else f"{args.duration:g} s simulated")
     print(f"{args.platform} {args.scenario}, {length}, RK4 1 kHz (C++) vs "

@@ -97,9 +97,10 @@ def contact_tick(t, h, y, u, on_ground, contact):
 
 
 def timed_main(description, derive, simulate, header, fixed_step=False):
-    """The peers' command line: SETUP.json [--out CSV] [--repeat N] [--fixed-step] (the last for
-    a peer that offers it, `fixed_step`: simulate(setup, model, fixed_step) then integrates with
-    rk4 at the setup's substeps instead of solve_ivp). `derive(setup)` builds the
+    """The peers' command line: SETUP.json [--out CSV] [--repeat N] [--fixed-step [SUBSTEPS]]
+    (the last for a peer that offers it, `fixed_step`: simulate(setup, model, substeps) then
+    integrates with rk4 at SUBSTEPS per tick, 0 the setup's, None solve_ivp). `derive(setup)`
+    builds the
     model once (not timed: a user derives once and simulates many times), `simulate(setup, model)`
     returns the trajectory rows (time first), `header` names the CSV's columns (or, a function,
     names them for the setup: a peer of several scenarios). Prints one JSON
@@ -111,9 +112,10 @@ def timed_main(description, derive, simulate, header, fixed_step=False):
                                                        " (" + header + ")"))
     ap.add_argument("--repeat", type=int, default=1, help="runs to time (the best is reported)")
     if fixed_step:
-        ap.add_argument("--fixed-step", action="store_true",
+        ap.add_argument("--fixed-step", type=int, nargs="?", const=0, default=None,
+                        metavar="SUBSTEPS",
                         help="integrate as the C++ does (classical RK4 at the setup's substeps "
-                             "per tick) instead of solve_ivp: the model check")
+                             "per tick, or SUBSTEPS) instead of solve_ivp: the model check")
     args = ap.parse_args()
     with open(args.setup, encoding="utf-8") as f:
         setup = json.load(f)

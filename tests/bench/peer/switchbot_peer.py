@@ -56,10 +56,10 @@ leg u = K(alpha*) (phi - phi*, alpha - alpha*, gamma - gamma*, theta, the four r
 with the designMoonwalk schedule (parameter alpha*, that leg's own) interpolated as for stand.
 Nothing switches, so solve_ivp needs no events. The run stops when |theta| exceeds the fall angle.
 
-Usage: switchbot_peer.py SETUP.json [--out traj.csv] [--repeat N] [--fixed-step] (the setup
-names the scenario; --fixed-step, moonwalk only: integrate each tick with the classical RK4 at the
-setup's substeps, as the C++ does, instead of solve_ivp: the model check of sim_vs_peer.py);
-prints one JSON line with the simulated time, the best wall and CPU time of the
+Usage: switchbot_peer.py SETUP.json [--out traj.csv] [--repeat N] [--fixed-step [SUBSTEPS]]
+(the setup names the scenario; --fixed-step, moonwalk only: integrate each tick with the
+classical RK4 at the setup's substeps, as the C++ does, or at SUBSTEPS, instead of solve_ivp: the
+model check of sim_vs_peer.py, and the C++ integrator's convergence); prints one JSON line with the simulated time, the best wall and CPU time of the
 repeats (the sympy derivation, done once, apart) and the simulated seconds per wall and per CPU
 second.
 Needs python3-numpy, python3-scipy, python3-sympy (Debian).
@@ -283,7 +283,7 @@ def simulate_moonwalk(setup, plant, fixed_step):
     amp, period, t0 = o["amplitude_rad"], o["period_s"], o["start_s"]
     t_end = t0 + period * o["cycles"]
     omega = setup["integrator"]["stabilisation_rad_s"]
-    substeps = setup["integrator"]["rk4_substeps"]
+    substeps = fixed_step or setup["integrator"]["rk4_substeps"]
 
     def deriv(t, y, u):
         m_mat, f_vec, a_mat, rate = (np.array(e, dtype=float) for e in terms(y[:7], y[7:]))
@@ -314,7 +314,7 @@ def simulate_moonwalk(setup, plant, fixed_step):
         rows.append((t, *y, *u, 0.0))
         if abs(y[6]) > o["fall_theta_rad"] or kk == steps:
             break
-        if fixed_step:
+        if fixed_step is not None:
             y = rk4(deriv, t, h, y, substeps, (u,))
             continue
         sol = solve_ivp(deriv, (t, t + h), y, method="RK45", rtol=1e-8, atol=1e-10, args=(u,))
@@ -327,7 +327,7 @@ def simulate_moonwalk(setup, plant, fixed_step):
 def simulate(setup, plant, fixed_step):
     if setup["scenario"] != "stand":
         return simulate_moonwalk(setup, plant, fixed_step)
-    if fixed_step:
+    if fixed_step is not None:
         raise SystemExit("switchbot_peer.py: --fixed-step is the moonwalk's model check only")
     return simulate_stand(setup, plant)
 
