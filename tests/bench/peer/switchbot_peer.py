@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Switchbot's kneel-to-stand and moonwalk (section 3.2.4) as a control engineer writes them in
 Python: the peer `rapid sim switchbot --scenario stand|moonwalk --ideal-sensors` is measured
-against (issue 15, docs/benchmarks.md "Switchbot against a scipy peer" and "fifth step").
+against (issue 15, docs/benchmarks.md "Switchbot and SkySweeper against a scipy peer" and
+"Switchbot moonwalk against a scipy peer").
 
 Stand. The plant is derived with sympy as section 2.4.4 states it, both legs together: q = (x,
 phi, alpha, gamma, theta), the pulleys at (x, r), the lower legs' centre at L_L and the knee at
@@ -48,7 +49,7 @@ row vanishes and the least-squares solution is taken). The rows are stabilised a
 (Baumgarte, -Adot qd - 2 w A qd - w^2 c with the peer's own residual c(q) and the setup's w):
 without that, solve_ivp at rtol 1e-8 lets the left pulley drift off the ground as the legs come
 to rest all vertical, and its trajectory is 5e-4 rad off in phi by 13 s (docs/benchmarks.md,
-"fifth step"). The controller is the
+"Switchbot moonwalk against a scipy peer"). The controller is the
 scenario's (robots/switchbot_sim.cpp `moonwalk`): alpha_R* = -alpha_L* = A sin(2 pi (t -
 t0)/P) over the cycles (0 outside), gamma* of eq. 3.12 on the half model (per-side masses once,
 half the body; theta* = 0), the pulleys' phi_R* = 0 and phi_L* of eq. 3.13; decentralized, each
