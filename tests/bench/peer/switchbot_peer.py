@@ -49,9 +49,9 @@ row vanishes and the least-squares solution is taken). The rows are stabilised a
 (Baumgarte, -Adot qd - 2 w A qd - w^2 c with the peer's own residual c(q) and the setup's w):
 without that, solve_ivp at rtol 1e-8 lets the left pulley drift off the ground as the legs come
 to rest all vertical, and its trajectory is 5e-4 rad off in phi by 13 s (docs/benchmarks.md,
-"Switchbot moonwalk against a scipy peer"). The controller is the
-scenario's (robots/switchbot_sim.cpp `moonwalk`): alpha_R* = -alpha_L* = A sin(2 pi (t -
-t0)/P) over the cycles (0 outside), gamma* of eq. 3.12 on the half model (per-side masses once,
+"Switchbot moonwalk against a scipy peer"). The controller is the scenario's
+(robots/switchbot_sim.cpp `moonwalk`): alpha_R* = -alpha_L* = A sin(2 pi (t - t0)/P) over the
+cycles (0 outside), gamma* of eq. 3.12 on the half model (per-side masses once,
 half the body; theta* = 0), the pulleys' phi_R* = 0 and phi_L* of eq. 3.13; decentralized, each
 leg u = K(alpha*) (phi - phi*, alpha - alpha*, gamma - gamma*, theta, the four rates) + u*(alpha*)
 with the designMoonwalk schedule (parameter alpha*, that leg's own) interpolated as for stand.
@@ -60,9 +60,9 @@ Nothing switches, so solve_ivp needs no events. The run stops when |theta| excee
 Usage: switchbot_peer.py SETUP.json [--out traj.csv] [--repeat N] [--fixed-step [SUBSTEPS]]
 (the setup names the scenario; --fixed-step, moonwalk only: integrate each tick with the
 classical RK4 at the setup's substeps, as the C++ does, or at SUBSTEPS, instead of solve_ivp: the
-model check of sim_vs_peer.py, and the C++ integrator's convergence); prints one JSON line with the simulated time, the best wall and CPU time of the
-repeats (the sympy derivation, done once, apart) and the simulated seconds per wall and per CPU
-second.
+model check of sim_vs_peer.py, and the C++ integrator's convergence); prints one JSON line with
+the simulated time, the best wall and CPU time of the repeats (the sympy derivation, done once,
+apart) and the simulated seconds per wall and per CPU second.
 Needs python3-numpy, python3-scipy, python3-sympy (Debian).
 """
 
