@@ -117,6 +117,9 @@ def timed_main(description, derive, simulate, header, fixed_step=False):
                         help="integrate as the C++ does (classical RK4 at the setup's substeps "
                              "per tick, or SUBSTEPS) instead of solve_ivp: the model check")
     args = ap.parse_args()
+    if fixed_step and args.fixed_step is not None and args.fixed_step < 0:
+        ap.error(f"--fixed-step: expected a substep count >= 1 (or none: the setup's), got "
+                 f"{args.fixed_step}")
     with open(args.setup, encoding="utf-8") as f:
         setup = json.load(f)
     t0 = time.perf_counter()
