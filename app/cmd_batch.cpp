@@ -608,7 +608,8 @@ void batch(const BatchOptions& o) {
     const std::unique_ptr<Store> opened = store::openStore(
         o.db_path.empty() ? store::defaultDatabasePath() : std::filesystem::path(o.db_path));
     Store& store = *opened;
-    store.ensureLot(o.lot);  // an empty or all-bad batch still leaves its lot
+    store.ensureLot(o.lot);          // an empty or all-bad batch still leaves its lot
+    store.checkpointInBackground();  // the writer never waits for the disk (docs/benchmarks.md)
     importFiles(store, files, o, inputs, result);
     result.elapsed_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -3,14 +3,18 @@
 #include <SQLiteCpp/SQLiteCpp.h>
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
 #include <ctime>
 #include <limits>
+#include <mutex>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <unordered_map>
 #include <utility>
 
@@ -408,10 +412,135 @@ SQLite::Statement& SqliteStore::reused(std::string_view sql) {
   return *slot;
 }
 
+/// The WAL checkpoints of the writer connection `writer`, run by a thread on a second
+/// connection. Without it, SQLite checkpoints inside the commit that makes the log reach 1,000
+/// pages: the commit then copies 16 MB into the database file and waits for two fsyncs, 60-140 ms
+/// on this VM, and rapid batch's workers, their queue full, wait with it (docs/benchmarks.md,
+/// "fifth pass"). Here a commit only reports the log's length (sqlite3_wal_hook, which also turns
+/// SQLite's own automatic checkpoints off) and a PASSIVE checkpoint copies the log while the
+/// writer goes on appending to it. A PASSIVE checkpoint never blocks the writer, but the log
+/// restarts from its beginning only if every frame in it has been copied when a transaction
+/// begins, which a checkpoint racing the writer rarely achieves; so once the log holds
+/// kBoundFrames, background passes follow each other until at most kCatchUpFrames are left,
+/// and the commit itself copies those, as SQLite's automatic checkpoint would: the log stays
+/// bounded and the writer waits for a few transactions' pages, not 1,000.
+class SqliteStore::BackgroundCheckpointer {
+ public:
+  /// SQLite's default automatic checkpoint, in pages.
+  static constexpr int kCheckpointFrames = 1000;
+  static constexpr int kBoundFrames = 3 * kCheckpointFrames;
+  /// What a commit copies itself at most, to restart a log of kBoundFrames.
+  static constexpr int kCatchUpFrames = 100;
+
+  BackgroundCheckpointer(const std::filesystem::path& path, sqlite3* writer, int busy_timeout_ms)
+      : connection_(path.string(), SQLite::OPEN_READWRITE, busy_timeout_ms), writer_(writer) {
+    // A connection sees the log only once it has read the database; until then its checkpoints
+    // do nothing (and report a log of -1 frames).
+    if (connection_.execAndGet("PRAGMA journal_mode").getString() != "wal") {
+      throw StoreError("cannot checkpoint '" + path.string() +
+                       "' in the background: not in WAL mode");
+    }
+    sqlite3_wal_hook(writer_, &BackgroundCheckpointer::onCommit, this);
+    thread_ = std::thread([this] { run(); });
+  }
+  ~BackgroundCheckpointer() {
+    {
+      std::lock_guard lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_one();
+    thread_.join();
+    // The writer checkpoints by itself again; closing it (the last connection) copies the rest.
+    sqlite3_wal_autocheckpoint(writer_, kCheckpointFrames);
+  }
+  BackgroundCheckpointer(const BackgroundCheckpointer&) = delete;
+  BackgroundCheckpointer& operator=(const BackgroundCheckpointer&) = delete;
+
+  /// @throws DatabaseError with the reason a background checkpoint failed, if one did.
+  void throwIfFailed(const std::filesystem::path& db) {
+    std::lock_guard lock(mutex_);
+    if (failure_) {
+      throw DatabaseError(db.string() + ": background checkpoint: " + *failure_, false);
+    }
+  }
+
+ private:
+  static std::string describe(int rc) {
+    return std::string(sqlite3_errstr(rc)) + " (sqlite code " + std::to_string(rc) + ")";
+  }
+  /// The wal hook: runs on the writer's thread after each commit, `frames` the log's length.
+  static int onCommit(void* self, sqlite3* writer, const char* schema, int frames) {
+    auto& c = *static_cast<BackgroundCheckpointer*>(self);
+    std::unique_lock lock(c.mutex_);
+    if (frames < c.log_frames_) c.copied_frames_ = 0;  // the log restarted from its beginning
+    c.log_frames_ = frames;
+    if (c.busy_ || c.failure_) return SQLITE_OK;
+    const int behind = frames - c.copied_frames_;
+    if (frames >= kBoundFrames && behind <= kCatchUpFrames) {
+      // A long log, nearly all copied by the background: copying the rest here (a few
+      // transactions' pages) lets the next transaction restart the log. SQLITE_BUSY only when
+      // another process checkpoints: the next commit tries again.
+      lock.unlock();
+      int log = 0, copied = 0;
+      const int rc =
+          sqlite3_wal_checkpoint_v2(writer, schema, SQLITE_CHECKPOINT_PASSIVE, &log, &copied);
+      lock.lock();
+      if (rc == SQLITE_OK) c.copied_frames_ = std::max(copied, 0);
+      if (rc != SQLITE_OK && rc != SQLITE_BUSY) c.failure_ = describe(rc);
+    } else if (behind >= (frames >= kBoundFrames ? kCatchUpFrames : kCheckpointFrames)) {
+      c.busy_ = true;
+      lock.unlock();
+      c.wake_.notify_one();
+    }
+    return SQLITE_OK;
+  }
+
+  void run() {
+    std::unique_lock lock(mutex_);
+    for (;;) {
+      wake_.wait(lock, [&] { return stop_ || busy_; });
+      if (stop_) return;
+      lock.unlock();
+      int log = 0, copied = 0;
+      const int rc = sqlite3_wal_checkpoint_v2(connection_.getHandle(), nullptr,
+                                               SQLITE_CHECKPOINT_PASSIVE, &log, &copied);
+      lock.lock();
+      busy_ = false;
+      if (rc == SQLITE_OK) {
+        copied_frames_ = std::max(copied, 0);
+      } else if (rc != SQLITE_BUSY) {
+        failure_ = describe(rc);
+        return;
+      }
+    }
+  }
+
+  SQLite::Database connection_;
+  sqlite3* writer_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  int log_frames_ = 0;     ///< the log's length after the writer's last commit
+  int copied_frames_ = 0;  ///< frames of the log already in the database file
+  bool busy_ = false;      ///< a background pass is due or running
+  bool stop_ = false;
+  std::optional<std::string> failure_;
+  std::thread thread_;
+};
+
+void SqliteStore::checkpointInBackground() {
+  if (checkpointer_ || path_ == ":memory:") return;
+  guarded(path_, "background checkpoint", [&] {
+    checkpointer_ =
+        std::make_unique<BackgroundCheckpointer>(path_, db_->getHandle(), busy_timeout_ms_);
+  });
+}
+
 SqliteStore::SqliteStore(const std::filesystem::path& path) : SqliteStore(path, Options{}) {}
 
 SqliteStore::SqliteStore(const std::filesystem::path& path, const Options& options)
-    : path_(path), statements_(std::make_unique<StatementCache>()) {
+    : path_(path),
+      busy_timeout_ms_(options.busy_timeout_ms),
+      statements_(std::make_unique<StatementCache>()) {
   guarded(path_, "open", [&] {
     if (path != ":memory:" && path.has_parent_path()) {
       std::filesystem::create_directories(path.parent_path());
@@ -438,7 +567,8 @@ SqliteStore::SqliteStore(const std::filesystem::path& path, const Options& optio
 }
 
 SqliteStore::~SqliteStore() {
-  statements_.reset();  // every statement is finalised before its connection closes
+  checkpointer_.reset();  // before the writer closes, so that it closes last and checkpoints
+  statements_.reset();    // every statement is finalised before its connection closes
 }
 
 int SqliteStore::schemaVersion() {
@@ -652,6 +782,7 @@ VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?1
 
 ImportResult SqliteStore::importTrial(const TrialImport& input) {
   if (input.trial == nullptr) throw std::invalid_argument("importTrial: trial is null");
+  if (checkpointer_) checkpointer_->throwIfFailed(path_);
   return guarded(path_, "import " + input.source_name, [&] {
     const daq::Trial& trial = *input.trial;
     const daq::TrialMetadata& md = trial.metadata;

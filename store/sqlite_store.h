@@ -69,6 +69,8 @@ class SqliteStore final : public Store {
   [[nodiscard]] std::string rigSourceBytes(std::int64_t id) override;
   [[nodiscard]] std::optional<std::int64_t> trialIdBySha256(std::string_view sha256) override;
   void checkWritable() override;
+  /// Moves the WAL checkpoints to a thread and connection of the store's own (see Store).
+  void checkpointInBackground() override;
 
   /// The connection itself, for tests that inspect or damage the file on purpose.
   [[nodiscard]] SQLite::Database& database() { return *db_; }
@@ -82,9 +84,12 @@ class SqliteStore final : public Store {
   /// A prepared statement of this connection, kept for the next call (reset it after use).
   SQLite::Statement& reused(std::string_view sql);
   struct StatementCache;
+  class BackgroundCheckpointer;
   std::filesystem::path path_;
+  int busy_timeout_ms_;
   std::unique_ptr<SQLite::Database> db_;
   std::unique_ptr<StatementCache> statements_;
+  std::unique_ptr<BackgroundCheckpointer> checkpointer_;  ///< after checkpointInBackground()
 };
 
 }  // namespace rapid::store

@@ -229,6 +229,12 @@ class Store {
   /// transaction it rolls back. Commands that run a motor call it before the motor moves.
   /// @throws DatabaseError (read-only file or directory, a lock held past the busy timeout).
   virtual void checkWritable() = 0;
+  /// For a long run of imports (rapid batch): the copying of committed transactions from the
+  /// write-ahead log into the database file, and its fsyncs, happen on a thread of the store's
+  /// own from now on, so that an import never waits for the disk. What is durable when does
+  /// not change (a committed trial is in the log either way). A backend without a log ignores
+  /// it. @throws DatabaseError when the second connection cannot be opened.
+  virtual void checkpointInBackground() {}
   /// The exact bytes the trial was imported from. @throws StoreError for an unknown id or bytes
   /// that no longer match their hash.
   [[nodiscard]] virtual std::string trialSourceBytes(std::int64_t id) = 0;
