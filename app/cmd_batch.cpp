@@ -392,57 +392,76 @@ struct BatchResult {
   }
 };
 
-/// Identifies `files` on the workers and stores each on this thread, one transaction per file.
-/// Bad files become outcomes; a database failure stops the batch (whole trials stay stored).
-void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
-                 const BatchOptions& o, const BatchInputs& inputs, BatchResult& result) {
-  BufferPool buffers;
-  ItemQueue queue(2 * std::size_t{o.jobs});
-  std::atomic<std::size_t> next{0};
-  std::vector<std::thread> workers;
-  result.workers =
-      static_cast<unsigned>(std::min<std::size_t>(o.jobs, std::max<std::size_t>(files.size(), 1)));
-  for (unsigned w = 0; w < result.workers; ++w) {
-    workers.emplace_back([&] {
-      for (;;) {
-        const std::size_t i = next.fetch_add(1);
-        if (i >= files.size()) return;
-        Item item;
-        item.index = i;
-        item.path = files[i];
-        item.buffers = buffers.take();
-        try {
-          identifyFile(item, o, inputs.rig);
-          if (item.trial != nullptr) {
-            store::prepareTrialBytes(item.buffers->reader.bytes(), item.buffers->reader.tokens(),
-                                     item.buffers->prepared);
+/// The workers: each takes the next file, reads, parses and identifies it and prepares its
+/// bytes for the store, and queues it for the writer. They start before the database is
+/// opened (its creation and migration are ~50 ms of fsyncs that need not delay the first file);
+/// the destructor closes the queue and joins them on every exit path, including a database
+/// error.
+class Workers {
+ public:
+  Workers(const std::vector<std::filesystem::path>& files, const BatchOptions& o,
+          const BatchInputs& inputs)
+      : queue_(2 * std::size_t{o.jobs}),
+        count_(static_cast<unsigned>(
+            std::min<std::size_t>(o.jobs, std::max<std::size_t>(files.size(), 1)))) {
+    for (unsigned w = 0; w < count_; ++w) {
+      threads_.emplace_back([this, &files, &o, &inputs] {
+        for (;;) {
+          const std::size_t i = next_.fetch_add(1);
+          if (i >= files.size()) return;
+          Item item;
+          item.index = i;
+          item.path = files[i];
+          item.buffers = buffers_.take();
+          try {
+            identifyFile(item, o, inputs.rig);
+            if (item.trial != nullptr) {
+              store::prepareTrialBytes(item.buffers->reader.bytes(), item.buffers->reader.tokens(),
+                                       item.buffers->prepared);
+            }
+          } catch (const std::exception& e) {
+            item.trial = nullptr;
+            item.identification.reset();
+            item.problem = std::string("internal error: ") + e.what();
           }
-        } catch (const std::exception& e) {
-          item.trial = nullptr;
-          item.identification.reset();
-          item.problem = std::string("internal error: ") + e.what();
+          if (!queue_.push(std::move(item))) return;
         }
-        if (!queue.push(std::move(item))) return;
-      }
-    });
-  }
-  // Joins the workers on every exit path, including a database error below.
-  struct Joiner {
-    ItemQueue& q;
-    std::vector<std::thread>& threads;
-    ~Joiner() {
-      q.close();
-      for (auto& t : threads) t.join();
+      });
     }
-  } joiner{queue, workers};
+  }
+  ~Workers() {
+    queue_.close();
+    for (auto& t : threads_) t.join();
+  }
+  Workers(const Workers&) = delete;
+  Workers& operator=(const Workers&) = delete;
 
+  [[nodiscard]] unsigned count() const { return count_; }
+  /// The next finished file (in completion order).
+  Item pop() { return queue_.pop(); }
+  /// Once the writer is done with a file's buffers.
+  void giveBack(std::unique_ptr<FileBuffers> buffers) { buffers_.giveBack(std::move(buffers)); }
+
+ private:
+  BufferPool buffers_;  // declared before the threads, which use it until joined
+  ItemQueue queue_;
+  std::atomic<std::size_t> next_{0};
+  unsigned count_;
+  std::vector<std::thread> threads_;
+};
+
+/// Stores each file the workers finish on this thread, one transaction per file. Bad files
+/// become outcomes; a database failure stops the batch (whole trials stay stored).
+void importFiles(Store& store, Workers& workers, const std::vector<std::filesystem::path>& files,
+                 const BatchOptions& o, const BatchInputs& inputs, BatchResult& result) {
+  result.workers = workers.count();
   Progress progress(files.size());
   std::size_t failed = 0;
   TrialImport in;  // the lot and rig are the same for every file
   in.lot = o.lot;
   std::vector<FileOutcome> in_order(files.size());  // outcomes in input order, not completion
   for (std::size_t done = 0; done < files.size(); ++done) {
-    Item item = queue.pop();
+    Item item = workers.pop();
     FileOutcome out;
     out.file = item.path.string();
     if (item.trial == nullptr) {
@@ -485,7 +504,7 @@ void importFiles(Store& store, const std::vector<std::filesystem::path>& files,
                      out.file.c_str(), static_cast<long long>(r.trial_id), r.duplicate_of.c_str());
       }
     }
-    buffers.giveBack(std::move(item.buffers));
+    workers.giveBack(std::move(item.buffers));
     if (out.outcome == Outcome::kMalformed || out.outcome == Outcome::kNotIdentified) {
       ++failed;
       progress.breakLine();
@@ -605,12 +624,13 @@ void batch(const BatchOptions& o) {
   const auto start = std::chrono::steady_clock::now();
   std::optional<LotSummary> summary;
   try {
+    Workers workers(files, o, inputs);
     const std::unique_ptr<Store> opened = store::openStore(
         o.db_path.empty() ? store::defaultDatabasePath() : std::filesystem::path(o.db_path));
     Store& store = *opened;
     store.ensureLot(o.lot);          // an empty or all-bad batch still leaves its lot
     store.checkpointInBackground();  // the writer never waits for the disk (docs/benchmarks.md)
-    importFiles(store, files, o, inputs, result);
+    importFiles(store, workers, files, o, inputs, result);
     result.elapsed_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (o.validate) result.validations = validateLot(store, result.outcomes, o);
