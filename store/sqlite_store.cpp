@@ -420,20 +420,21 @@ SQLite::Statement& SqliteStore::reused(std::string_view sql) {
 /// SQLite's own automatic checkpoints off) and a PASSIVE checkpoint copies the log while the
 /// writer goes on appending to it. A PASSIVE checkpoint never blocks the writer, but the log
 /// restarts from its beginning only if every frame in it has been copied when a transaction
-/// begins, which a checkpoint racing the writer rarely achieves; so once the log holds
-/// kBoundFrames, background passes follow each other until at most kCatchUpFrames are left,
-/// and the commit itself copies those, as SQLite's automatic checkpoint would: the log stays
-/// bounded and the writer waits for a few transactions' pages, not 1,000.
+/// begins, which a checkpoint racing the writer rarely achieves; so once the log holds 3,000
+/// pages, background passes follow each other until at most 100 are left, and the commit
+/// itself copies those, as SQLite's automatic checkpoint would: the log stays bounded and the
+/// writer waits for a few transactions' pages, not 1,000.
 class SqliteStore::BackgroundCheckpointer {
  public:
-  /// SQLite's default automatic checkpoint, in pages.
-  static constexpr int kCheckpointFrames = 1000;
-  static constexpr int kBoundFrames = 3 * kCheckpointFrames;
-  /// What a commit copies itself at most, to restart a log of kBoundFrames.
-  static constexpr int kCatchUpFrames = 100;
-
-  BackgroundCheckpointer(const std::filesystem::path& path, sqlite3* writer, int busy_timeout_ms)
-      : connection_(path.string(), SQLite::OPEN_READWRITE, busy_timeout_ms), writer_(writer) {
+  /// A pass each `checkpoint_frames` pages of log; a log of 3 times that restarted by the
+  /// commit once at most a tenth of that (16 pages at least: a transaction's) is left to copy.
+  BackgroundCheckpointer(const std::filesystem::path& path, sqlite3* writer, int busy_timeout_ms,
+                         int checkpoint_frames)
+      : connection_(path.string(), SQLite::OPEN_READWRITE, busy_timeout_ms),
+        writer_(writer),
+        checkpoint_frames_(std::max(checkpoint_frames, 1)),
+        bound_frames_(3 * checkpoint_frames_),
+        catch_up_frames_(std::max(checkpoint_frames_ / 10, 16)) {
     // A connection sees the log only once it has read the database; until then its checkpoints
     // do nothing (and report a log of -1 frames).
     if (connection_.execAndGet("PRAGMA journal_mode").getString() != "wal") {
@@ -451,7 +452,7 @@ class SqliteStore::BackgroundCheckpointer {
     wake_.notify_one();
     thread_.join();
     // The writer checkpoints by itself again; closing it (the last connection) copies the rest.
-    sqlite3_wal_autocheckpoint(writer_, kCheckpointFrames);
+    sqlite3_wal_autocheckpoint(writer_, 1000);  // SQLite's default
   }
   BackgroundCheckpointer(const BackgroundCheckpointer&) = delete;
   BackgroundCheckpointer& operator=(const BackgroundCheckpointer&) = delete;
@@ -476,7 +477,7 @@ class SqliteStore::BackgroundCheckpointer {
     c.log_frames_ = frames;
     if (c.busy_ || c.failure_) return SQLITE_OK;
     const int behind = frames - c.copied_frames_;
-    if (frames >= kBoundFrames && behind <= kCatchUpFrames) {
+    if (frames >= c.bound_frames_ && behind <= c.catch_up_frames_) {
       // A long log, nearly all copied by the background: copying the rest here (a few
       // transactions' pages) lets the next transaction restart the log. SQLITE_BUSY only when
       // another process checkpoints: the next commit tries again.
@@ -487,7 +488,7 @@ class SqliteStore::BackgroundCheckpointer {
       lock.lock();
       if (rc == SQLITE_OK) c.copied_frames_ = std::max(copied, 0);
       if (rc != SQLITE_OK && rc != SQLITE_BUSY) c.failure_ = describe(rc);
-    } else if (behind >= (frames >= kBoundFrames ? kCatchUpFrames : kCheckpointFrames)) {
+    } else if (behind >= (frames >= c.bound_frames_ ? c.catch_up_frames_ : c.checkpoint_frames_)) {
       c.busy_ = true;
       lock.unlock();
       c.wake_.notify_one();
@@ -507,7 +508,9 @@ class SqliteStore::BackgroundCheckpointer {
       lock.lock();
       busy_ = false;
       if (rc == SQLITE_OK) {
-        copied_frames_ = std::max(copied, 0);
+        // Copied all, the log may have restarted meanwhile (a commit saw it shorter than `log`):
+        // its frames are then new ones, none copied.
+        copied_frames_ = log_frames_ < log ? 0 : std::max(copied, 0);
       } else if (rc != SQLITE_BUSY) {
         failure_ = describe(rc);
         return;
@@ -517,6 +520,7 @@ class SqliteStore::BackgroundCheckpointer {
 
   SQLite::Database connection_;
   sqlite3* writer_;
+  int checkpoint_frames_, bound_frames_, catch_up_frames_;
   std::mutex mutex_;
   std::condition_variable wake_;
   int log_frames_ = 0;     ///< the log's length after the writer's last commit
@@ -530,8 +534,8 @@ class SqliteStore::BackgroundCheckpointer {
 void SqliteStore::checkpointInBackground() {
   if (checkpointer_ || path_ == ":memory:") return;
   guarded(path_, "background checkpoint", [&] {
-    checkpointer_ =
-        std::make_unique<BackgroundCheckpointer>(path_, db_->getHandle(), busy_timeout_ms_);
+    checkpointer_ = std::make_unique<BackgroundCheckpointer>(path_, db_->getHandle(),
+                                                             busy_timeout_ms_, checkpoint_frames_);
   });
 }
 
@@ -540,6 +544,7 @@ SqliteStore::SqliteStore(const std::filesystem::path& path) : SqliteStore(path, 
 SqliteStore::SqliteStore(const std::filesystem::path& path, const Options& options)
     : path_(path),
       busy_timeout_ms_(options.busy_timeout_ms),
+      checkpoint_frames_(options.checkpoint_frames),
       statements_(std::make_unique<StatementCache>()) {
   guarded(path_, "open", [&] {
     if (path != ":memory:" && path.has_parent_path()) {

@@ -36,6 +36,9 @@ class SqliteStore final : public Store {
     /// Migrate up to this version only (tests build older databases with it).
     int target_version = kSchemaVersion;
     int busy_timeout_ms = 30000;
+    /// checkpointInBackground(): a background pass starts each time the log has grown by this
+    /// many pages (SQLite's own automatic checkpoint interval); tests make it small.
+    int checkpoint_frames = 1000;
   };
 
   /// Opens or creates the database (creating parent directories), sets WAL, foreign keys and
@@ -87,6 +90,7 @@ class SqliteStore final : public Store {
   class BackgroundCheckpointer;
   std::filesystem::path path_;
   int busy_timeout_ms_;
+  int checkpoint_frames_;
   std::unique_ptr<SQLite::Database> db_;
   std::unique_ptr<StatementCache> statements_;
   std::unique_ptr<BackgroundCheckpointer> checkpointer_;  ///< after checkpointInBackground()

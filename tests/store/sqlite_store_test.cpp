@@ -16,6 +16,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "base/file.h"
 #include "daq/trial_file.h"
@@ -534,6 +535,42 @@ TEST(Store, TrialBlobsAreNoLargerThanZstdLevel1) {
   std::printf("columns1 / zstd level 1: %.3f\n",
               static_cast<double>(columns) / static_cast<double>(level1));
   EXPECT_LT(columns, level1 * 3 / 4);
+}
+
+// rapid batch's checkpoints on a thread and connection of the store's own (docs/benchmarks.md,
+// "fifth pass"), with a pass every 32 pages of log instead of 1,000 so that a few dozen imports
+// run through every path: background passes while the writer commits, the commit copying the
+// rest of a long log, the log restarting. Whatever the interleaving, every committed trial is
+// readable by another connection at once and after the store closes, byte for byte, and the
+// file is sound; closing leaves no log behind.
+TEST(Store, CheckpointsInTheBackgroundKeepEveryCommittedTrialWhole) {
+  TempDir dir("store");
+  const auto path = dir / "rapid.db";
+  std::vector<Imported> trials;
+  for (std::uint64_t seed = 1; seed <= 60; ++seed) trials.push_back(simTrial("B1", seed));
+  std::vector<std::int64_t> ids;
+  {
+    SqliteStore::Options options;
+    options.checkpoint_frames = 32;
+    SqliteStore store(path, options);
+    store.checkpointInBackground();
+    SqliteStore reader(path);
+    for (const Imported& t : trials) {
+      const ImportResult r = store.importTrial(importOf(t, "L"));
+      ASSERT_FALSE(r.duplicate);
+      ids.push_back(r.trial_id);
+      EXPECT_EQ(reader.trialSourceBytes(r.trial_id), t.bytes);
+    }
+    EXPECT_EQ(reader.lotTrialIds("L").size(), trials.size());
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "rapid.db-wal"));
+  SqliteStore reopened(path);
+  EXPECT_EQ(reopened.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
+  ASSERT_EQ(reopened.lotTrialIds("L"), ids);
+  for (std::size_t k = 0; k < trials.size(); ++k) {
+    EXPECT_EQ(reopened.trialSourceBytes(ids[k]), trials[k].bytes) << "trial " << k;
+  }
+  EXPECT_EQ(reopened.results({.lot = "L"}).size(), trials.size());
 }
 
 TEST(Store, APreparedImportStoresTheSameAsAPlainOne) {
