@@ -36,6 +36,9 @@ class SqliteStore final : public Store {
     /// Migrate up to this version only (tests build older databases with it).
     int target_version = kSchemaVersion;
     int busy_timeout_ms = 30000;
+    /// checkpointInBackground(): a background pass starts each time the log has grown by this
+    /// many pages (SQLite's own automatic checkpoint interval); tests make it small.
+    int checkpoint_frames = 1000;
   };
 
   /// Opens or creates the database (creating parent directories), sets WAL, foreign keys and
@@ -69,6 +72,8 @@ class SqliteStore final : public Store {
   [[nodiscard]] std::string rigSourceBytes(std::int64_t id) override;
   [[nodiscard]] std::optional<std::int64_t> trialIdBySha256(std::string_view sha256) override;
   void checkWritable() override;
+  /// Moves the WAL checkpoints to a thread and connection of the store's own (see Store).
+  void checkpointInBackground() override;
 
   /// The connection itself, for tests that inspect or damage the file on purpose.
   [[nodiscard]] SQLite::Database& database() { return *db_; }
@@ -82,9 +87,13 @@ class SqliteStore final : public Store {
   /// A prepared statement of this connection, kept for the next call (reset it after use).
   SQLite::Statement& reused(std::string_view sql);
   struct StatementCache;
+  class BackgroundCheckpointer;
   std::filesystem::path path_;
+  int busy_timeout_ms_;
+  int checkpoint_frames_;
   std::unique_ptr<SQLite::Database> db_;
   std::unique_ptr<StatementCache> statements_;
+  std::unique_ptr<BackgroundCheckpointer> checkpointer_;  ///< after checkpointInBackground()
 };
 
 }  // namespace rapid::store
