@@ -18,8 +18,8 @@ int signOf(double v) {
 /// formula behind `constrainedMotion` and every SwitchedKernel. Returns false if AM⁻¹Aᵀ is
 /// singular.
 template <class Llt, class R, class A, class B, class Qdd, class Lambda>
-[[gnu::noinline]] bool solveConstrained(const Llt& mass, const R& rhs, const A& a, const B& b,
-                                        Qdd& qdd, Lambda& lambda) {
+bool solveConstrained(const Llt& mass, const R& rhs, const A& a, const B& b, Qdd& qdd,
+                      Lambda& lambda) {
   qdd = mass.solve(rhs);
   if (a.rows() == 0) {
     lambda.resize(0);
@@ -40,7 +40,7 @@ template <class Llt, class R, class A, class B, class Qdd, class Lambda>
 
 /// q̇⁺ = q̇⁻ − M⁻¹Aᵀ(AM⁻¹Aᵀ)⁻¹A q̇⁻ (the file comment of the header); false if the rows are redundant.
 template <class Llt, class A, class V>
-[[gnu::noinline]] bool impact(const Llt& mass, const A& a, V& qd) {
+bool impact(const Llt& mass, const A& a, V& qd) {
   if (a.rows() == 0) return true;
   using MinvAt = Eigen::Matrix<double, A::ColsAtCompileTime, Eigen::Dynamic, 0,
                                A::MaxColsAtCompileTime, A::MaxRowsAtCompileTime>;
@@ -120,7 +120,7 @@ class SwitchedKernel {
     f = ff;
   }
 
-  [[gnu::noinline]] static void factor(const Mat& m, Llt& llt) {
+  static void factor(const Mat& m, Llt& llt) {
     llt.compute(m);
     if (llt.info() != Eigen::Success) throw std::runtime_error("M(q) is not positive definite");
   }
@@ -180,9 +180,8 @@ class SwitchedKernel {
   }
 
   /// q̈ and λ in the modes `modes`; M and F evaluated once.
-  [[gnu::noinline]] void motion(const SwitchMode* modes, const Vec& q, const Vec& qd,
-                                const VectorView& u, const VectorView& external, Vec& qdd,
-                                RowsVec& lambda) const {
+  void motion(const SwitchMode* modes, const Vec& q, const Vec& qd, const VectorView& u,
+              const VectorView& external, Vec& qdd, RowsVec& lambda) const {
     Mat m;
     Vec f, rhs;
     massAndBias(q, qd, m, f);
@@ -328,9 +327,8 @@ class SwitchedKernel {
   /// the n-square one, the n × m solve and the m-square LDLT. M and F evaluated once. `S` is
   /// n × D, D = n − m fixed where the kernel's size is (Eigen::Dynamic otherwise).
   template <class BasisD>
-  [[gnu::noinline]] void projectedMotion(const SwitchMode* modes, const BasisD& basis, const Vec& q,
-                                         const Vec& qd, const VectorView& u,
-                                         const VectorView& external, Vec& qdd) const {
+  void projectedMotion(const SwitchMode* modes, const BasisD& basis, const Vec& q, const Vec& qd,
+                       const VectorView& u, const VectorView& external, Vec& qdd) const {
     constexpr int kD = BasisD::ColsAtCompileTime;
     using MatD = Eigen::Matrix<double, kD, kD, 0, BasisD::MaxColsAtCompileTime,
                                BasisD::MaxColsAtCompileTime>;
