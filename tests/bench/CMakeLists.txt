@@ -33,44 +33,35 @@ endforeach()
 # peer and the comparison cannot rot. Debian's python3 with numpy, scipy and sympy
 # (scripts/install-deps.sh), not whichever python3 comes first on PATH.
 find_program(RAPID_DEBIAN_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
-add_test(NAME robots_sim_vs_peer_agreement
-         COMMAND ${RAPID_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_peer.py --check-only
-                 --duration 2 --runner $<TARGET_FILE:mip_sim_run>)
-set_tests_properties(robots_sim_vs_peer_agreement PROPERTIES LABELS "robots;bench" TIMEOUT 120)
+# rapid_peer_agreement(<test name> <runner target> <sim_vs_peer.py arguments>...)
+function(rapid_peer_agreement name runner)
+  add_test(NAME ${name}
+           COMMAND ${RAPID_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_peer.py --check-only
+                   ${ARGN} --runner $<TARGET_FILE:${runner}>)
+  set_tests_properties(${name} PROPERTIES LABELS "robots;bench" TIMEOUT 120)
+endfunction()
+
+rapid_peer_agreement(robots_sim_vs_peer_agreement mip_sim_run --duration 2)
 # Switchblade's V-balancing uprighting against its peer (switchblade_peer.py): the same check over
 # 2 s (the tread's lift-off at the first sample and the swing up to balance), 1e-6 rad on φ, α,
 # θ and the contact mode equal at every sample.
-add_test(NAME robots_switchblade_vs_peer_agreement
-         COMMAND ${RAPID_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_peer.py --check-only
-                 --platform switchblade --duration 2 --runner $<TARGET_FILE:switched_sim_run>)
-set_tests_properties(robots_switchblade_vs_peer_agreement
-                     PROPERTIES LABELS "robots;bench" TIMEOUT 120)
+rapid_peer_agreement(robots_switchblade_vs_peer_agreement switched_sim_run
+                     --platform switchblade --duration 2)
 # Switchbot's kneel-to-stand against its peer (switchbot_peer.py): the whole 9 s maneuver (the
 # lower legs' lift-off, the gain schedule along the moving reference, the hold), 1e-6 rad on φ,
 # α, γ, θ and the contact mode equal at every sample.
-add_test(NAME robots_switchbot_vs_peer_agreement
-         COMMAND ${RAPID_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_peer.py --check-only
-                 --platform switchbot --duration 9 --runner $<TARGET_FILE:switched_sim_run>)
-set_tests_properties(robots_switchbot_vs_peer_agreement
-                     PROPERTIES LABELS "robots;bench" TIMEOUT 120)
+rapid_peer_agreement(robots_switchbot_vs_peer_agreement switched_sim_run
+                     --platform switchbot --duration 9)
 # Switchbot's moonwalk against its peer (switchbot_peer.py --fixed-step): the whole 13 s (two
 # cycles of the legs pivoting alternately, the left pulley held by the peer's own multiplier rows,
 # the decentralized schedule, the hold), 1e-6 rad on both legs' φ, α, γ and θ with the peer
 # integrating as the C++ does: the C++'s 1 kHz RK4 errs by more than that against solve_ivp where
 # the legs pass all vertical (docs/benchmarks.md, "fifth step"), so the check is the model's.
-add_test(NAME robots_switchbot_moonwalk_vs_peer_agreement
-         COMMAND ${RAPID_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_peer.py --check-only
-                 --platform switchbot --scenario moonwalk --duration 13
-                 --runner $<TARGET_FILE:switched_sim_run>)
-set_tests_properties(robots_switchbot_moonwalk_vs_peer_agreement
-                     PROPERTIES LABELS "robots;bench" TIMEOUT 120)
+rapid_peer_agreement(robots_switchbot_moonwalk_vs_peer_agreement switched_sim_run
+                     --platform switchbot --scenario moonwalk --duration 13)
 # SkySweeper's inchworm against its peer (skysweeper_peer.py): one stroke to its end condition
 # (pivot-rolling, the clamp swaps with their seating and collisions, the mirrored rolling-pivot
 # configuration, rolling resistance), 1e-6 rad on θ, γ, α and the machine's state and clamps
 # equal at every sample.
-add_test(NAME robots_skysweeper_vs_peer_agreement
-         COMMAND ${RAPID_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_peer.py --check-only
-                 --platform skysweeper --scenario inchworm --cycles 1
-                 --runner $<TARGET_FILE:switched_sim_run>)
-set_tests_properties(robots_skysweeper_vs_peer_agreement
-                     PROPERTIES LABELS "robots;bench" TIMEOUT 120)
+rapid_peer_agreement(robots_skysweeper_vs_peer_agreement switched_sim_run
+                     --platform skysweeper --scenario inchworm --cycles 1)
