@@ -4,7 +4,10 @@
 #   --sanitize   the ASan+UBSan pass, in build-asan/: every suite of our C++ code, without the
 #                tests whose subject is not that code (the OpenSCAD renders, the
 #                install-and-consume test, the reports opened in Chromium and the scipy peers'
-#                agreement, all run by the default pass)
+#                agreement, all run by the default pass), and the peak-memory test of a long
+#                `rapid run` (RunMemory: it measures the resident set, which under ASan is the
+#                sanitizer's allocator, shadow and quarantine; its 1,200 s sweep took 82 s there.
+#                The sanitizer pass runs `rapid run` in the other CLI tests)
 #   --no-comedi  build/ without the comedi backend: checks that nothing built includes
 #                comedilib.h or links libcomedi, then runs the suites except the two that do not
 #                depend on the configuration (the OpenSCAD renders of the CAD parts, the
@@ -36,7 +39,7 @@ if [ "${1:-}" = "--no-comedi" ]; then
   ctest_args=(-LE consumer -E '^(mechanical\.render\.|report\.browser$)')
 fi
 if [ "${1:-}" = "--sanitize" ]; then
-  ctest_args=(-LE '^(consumer|report|bench)$' -E '^mechanical\.render\.')
+  ctest_args=(-LE '^(consumer|report|bench)$' -E '^(mechanical\.render\.|RunMemory\.)')
 fi
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "${ctest_args[@]}"
