@@ -167,9 +167,13 @@ set_source_files_properties(app/batch_cli_test.cpp app/batch_process_test.cpp
 # stay identical, so a compiler cache shares them).
 set_source_files_properties(app/json_cli_test.cpp app/run_cli_test.cpp PROPERTIES
                             COMPILE_DEFINITIONS RAPID_WITH_COMEDI=$<BOOL:${RAPID_WITH_COMEDI}>)
-# End-to-end tests in several suites run the real binary: build it first.
+# End-to-end tests in several suites run the real binary: linking a suite waits for it, so that
+# building a suite alone builds it too. A link dependency, not add_dependencies: that would hold
+# back the compilation of every test file until rapid is linked, which in a 2-core build left one
+# core idle while lagrangian_switched.cpp, the longest compile, finished (Ninja orders a target's
+# objects after all its dependencies).
 foreach(suite daq_tests ident_tests robots_tests store_tests app_tests)
-  add_dependencies(${suite} rapid)
+  set_property(TARGET ${suite} APPEND PROPERTY LINK_DEPENDS $<TARGET_FILE:rapid>)
 endforeach()
 
 # rapid report's pages (trial, refused trial, spin-down, lot) in headless Debian Chromium: the DOM
