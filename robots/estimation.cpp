@@ -7,9 +7,14 @@
 
 namespace rapid::robots {
 
+namespace {
+constexpr base::FieldsOf kComplementaryFilterFields{"ComplementaryFilter"};
+constexpr base::FieldsOf kLowPassFields{"LowPass"};
+}  // namespace
+
 ComplementaryFilter::ComplementaryFilter(double crossover_rad_s, double h_s) : h_s_(h_s) {
-  base::require("ComplementaryFilter crossover_rad_s", crossover_rad_s, base::Range::positive());
-  base::require("ComplementaryFilter h_s", h_s, base::Range::positive());
+  kComplementaryFilterFields.positive(crossover_rad_s, "crossover_rad_s");
+  kComplementaryFilterFields.positive(h_s, "h_s");
   const double tau = 1.0 / crossover_rad_s;
   mu_ghp_ = tau / (tau + h_s);
   mu_alp_ = h_s / (tau + h_s);
@@ -27,8 +32,8 @@ double ComplementaryFilter::update(double accel_angle_rad, double gyro_rad_s) {
 }
 
 LowPass::LowPass(double cutoff_rad_s, double h_s) {
-  base::require("LowPass cutoff_rad_s", cutoff_rad_s, base::Range::positive());
-  base::require("LowPass h_s", h_s, base::Range::positive());
+  kLowPassFields.positive(cutoff_rad_s, "cutoff_rad_s");
+  kLowPassFields.positive(h_s, "h_s");
   mu_ = h_s / (1.0 / cutoff_rad_s + h_s);
 }
 
