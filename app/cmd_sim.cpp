@@ -68,7 +68,10 @@ const std::string kSimDescription =
     "filter on each schedule point's model (docs/estimation.md). --ideal-sensors feeds back\n"
     "the true state instead. --seed N seeds the noise.\n"
     "\nEvery scenario states its end condition; exit 0 only when it is reached, 4 with the\n"
-    "reason otherwise. Output files are written atomically. Prints a summary (or, with --json,\n"
+    "reason otherwise. Poses must hold at every sample of the final stretch; \"at rest\" is\n"
+    "judged by each rate's RMS over it (through the sensors the loop jitters at its noise\n"
+    "floor, whose largest sample is no measure of settling). Output files are written atomically. "
+    "Prints a summary (or, with --json,\n"
     "one object of schema rapid-sim, docs/cli-json.md).";
 
 enum class SimSystem { kMip, kSwitchblade, kSwitchbot };
@@ -238,6 +241,10 @@ void reportScenario(const SimOptions& o, const robots::ScenarioResult& r) {
     std::printf("%s %s: end condition '%s' (held %.1f s): %s\n", r.platform.c_str(),
                 r.scenario.c_str(), r.end.description.c_str(), r.end.hold_s,
                 verdictText(r.verdict).c_str());
+    if (r.end.settling && r.verdict.reached) {
+      std::printf("  settling: largest rate RMS over the final %.1f s = %.3g (below %.3g)\n",
+                  r.end.hold_s, r.verdict.settling_rms, r.end.settling_rms_below);
+    }
     for (const auto& [k, v] : r.metrics) std::printf("  %s = %.6g\n", k.c_str(), v);
     std::printf("  %ld integrator steps, %ld mode changes, %ld impacts\n", r.run.integrator_steps,
                 r.run.mode_changes, r.run.impacts);

@@ -65,6 +65,11 @@ nlohmann::ordered_json scenarioSummary(const robots::ScenarioResult& r) {
                                         : nlohmann::ordered_json(nullptr);
   j["reason"] = r.verdict.reached ? nlohmann::ordered_json(nullptr)
                                   : nlohmann::ordered_json(r.verdict.reason);
+  // The largest rate RMS over the final stretch, beside its bound (null: no such part).
+  j["settling_rms"] = r.end.settling ? nlohmann::ordered_json(r.verdict.settling_rms)
+                                     : nlohmann::ordered_json(nullptr);
+  j["settling_rms_below"] = r.end.settling ? nlohmann::ordered_json(r.end.settling_rms_below)
+                                           : nlohmann::ordered_json(nullptr);
   j["duration_s"] = r.run.samples.empty() ? 0.0 : r.run.samples.back().t_s;
   auto& m = j["metrics"] = nlohmann::ordered_json::object();
   for (const auto& [k, v] : r.metrics) m[k] = v;

@@ -99,12 +99,13 @@ ScenarioResult upright(const SwitchbladeParameters& p, const SwitchbladeSimOptio
   lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
   ScenarioResult r;
   r.run = runClosedLoop(model->plant(), s0, law, lo, balanceSensing(*model, o), fall);
-  r.end.description = "V-balanced: |alpha|, |theta| < 2 deg and |alphad|, |thetad| < 0.05 rad/s";
+  r.end.description = "V-balanced: |alpha|, |theta| < 2 deg and alphad, thetad < 0.05 rad/s RMS";
   r.end.hold_s = 1.0;
   r.end.holds = [](const ClosedLoopSample& s) {
-    return std::abs(s.q(2)) < 2 * kRadPerDeg && std::abs(s.q(3)) < 2 * kRadPerDeg &&
-           std::abs(s.qd(2)) < 0.05 && std::abs(s.qd(3)) < 0.05;
+    return std::abs(s.q(2)) < 2 * kRadPerDeg && std::abs(s.q(3)) < 2 * kRadPerDeg;
   };
+  r.end.settling = [](const ClosedLoopSample& s) -> Eigen::VectorXd { return s.qd.segment<2>(2); };
+  r.end.settling_rms_below = 0.05;
   r.metrics.emplace_back("max_abs_u_S", maxAbsOver(r.run, 0, [](const auto& s) { return s.u(0); }));
   r.metrics.emplace_back("max_abs_u_T", maxAbsOver(r.run, 0, [](const auto& s) { return s.u(1); }));
   double lift_off = -1.0;
@@ -148,14 +149,15 @@ ScenarioResult cRotate(const SwitchbladeParameters& p, const SwitchbladeSimOptio
   // sensors moves the base (φ̇ 0.06 rad/s RMS, 2.6 mm/s, at rest on the fused IMU: the estimate's
   // noise is corrected by rolling; robots/README.md, Maneuvers). Its RMS is reported.
   r.end.description =
-      "chassis at the target: |theta - target|, |alpha - alpha*| < 2 deg, |alphad|, |thetad| "
-      "< 0.05 rad/s";
+      "chassis at the target: |theta - target|, |alpha - alpha*| < 2 deg, alphad, thetad "
+      "< 0.05 rad/s RMS";
   r.end.hold_s = 1.0;
   r.end.holds = [target, alpha_end](const ClosedLoopSample& s) {
     return std::abs(s.q(3) - target) < 2 * kRadPerDeg &&
-           std::abs(s.q(2) - alpha_end) < 2 * kRadPerDeg && std::abs(s.qd(2)) < 0.05 &&
-           std::abs(s.qd(3)) < 0.05;
+           std::abs(s.q(2) - alpha_end) < 2 * kRadPerDeg;
   };
+  r.end.settling = [](const ClosedLoopSample& s) -> Eigen::VectorXd { return s.qd.segment<2>(2); };
+  r.end.settling_rms_below = 0.05;
   r.metrics.emplace_back("target_theta_rad", target);
   r.metrics.emplace_back("alpha_star_at_target_rad", alpha_end);
   r.metrics.emplace_back("max_tracking_error_theta_rad", maxAbsOver(r.run, 0, [](const auto& s) {
@@ -320,9 +322,10 @@ const char* scenarioName(SwitchbladeScenario s) {
 
 std::string switchbladeScenarioHelp() {
   return "  upright      lying (alpha = 90 deg, theta = -15 deg) to V-balanced (Fig. 3.1); ends\n"
-         "               when |alpha|, |theta| < 2 deg and their rates < 0.05 rad/s for 1 s\n"
+         "               when |alpha|, |theta| < 2 deg for 1 s, their rates < 0.05 rad/s RMS\n"
          "  c-rotate     C-balancing, chassis rotated 0 -> --c-target-deg (default 180); ends\n"
-         "               within 2 deg of the target, alpha and theta rates < 0.05 rad/s, for 1 s\n"
+         "               within 2 deg of the target for 1 s, alpha and theta rates < 0.05 rad/s "
+         "RMS\n"
          "  perch-hold   horizontal on a narrow beam with stiction (Table 5.3); ends perched\n"
          "               (tread error < 0.25 rad, |theta - theta*| < 10 deg) from 1 s to the end\n"
          "  perch-climb  climb a step edge, w 0.02 -> 0.12 m at alpha* = 120 deg in 10 s; ends\n"

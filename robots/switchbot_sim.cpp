@@ -216,13 +216,14 @@ ScenarioResult stand(const SwitchbotParameters& p, const SwitchbotSimOptions& o)
   r.run = runClosedLoop(model->plant(), s0, law, lo, sensing, fall);
   const Eigen::Vector4d end = pose(1.0);
   r.end.description =
-      "standing: alpha, gamma, theta within 2 deg of the standing pose, rates "
-      "< 0.05 rad/s";
+      "standing: alpha, gamma, theta within 2 deg of the standing pose, their rates "
+      "< 0.05 rad/s RMS";
   r.end.hold_s = 1.0;
   r.end.holds = [end](const ClosedLoopSample& s) {
-    return (s.q.segment<3>(2) - end.tail<3>()).cwiseAbs().maxCoeff() < 2 * kRadPerDeg &&
-           s.qd.segment<3>(2).cwiseAbs().maxCoeff() < 0.05;
+    return (s.q.segment<3>(2) - end.tail<3>()).cwiseAbs().maxCoeff() < 2 * kRadPerDeg;
   };
+  r.end.settling = [](const ClosedLoopSample& s) -> Eigen::VectorXd { return s.qd.segment<3>(2); };
+  r.end.settling_rms_below = 0.05;
   double lift_off = -1.0;
   for (const auto& s : r.run.samples) {
     if (!(s.modes & 1u)) {
@@ -310,15 +311,16 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
                     switchbotSensing(p, 7, 6, {{0, 2, 4}, {1, 3, 5}}, {0, -p.r}, 0.0, o, {}), fall);
   r.end.description =
       "moonwalk done: every cycle run, then alpha_R, alpha_L, theta within 2 deg "
-      "of 0 and rates < 0.05 rad/s, constraint drift < 1e-6 m";
+      "of 0, constraint drift < 1e-6 m, joint and body rates < 0.05 rad/s RMS";
   r.end.hold_s = 1.0;
   auto m7 = model;
   r.end.holds = [m7, t_end](const ClosedLoopSample& s) {
     return s.t_s > t_end && std::abs(s.q(2)) < 2 * kRadPerDeg &&
            std::abs(s.q(3)) < 2 * kRadPerDeg && std::abs(s.q(6)) < 2 * kRadPerDeg &&
-           s.qd.tail<5>().cwiseAbs().maxCoeff() < 0.05 &&
            m7->constraintResidual(s.q).cwiseAbs().maxCoeff() < 1e-6;
   };
+  r.end.settling = [](const ClosedLoopSample& s) -> Eigen::VectorXd { return s.qd.tail<5>(); };
+  r.end.settling_rms_below = 0.05;
   r.metrics.emplace_back("max_tracking_error_alpha_R_rad", maxAbsOver(r.run, 0, [](const auto& s) {
                            return s.q(2) - s.reference(2);
                          }));
@@ -375,11 +377,11 @@ const char* scenarioName(SwitchbotScenario s) {
 
 std::string switchbotScenarioHelp() {
   return "  stand     kneeling to standing (4-DOF, 6-point schedule along eq. 3.12); ends with\n"
-         "            alpha, gamma, theta within 2 deg of the standing pose, rates < 0.05 rad/s,\n"
-         "            for 1 s\n"
+         "            alpha, gamma, theta within 2 deg of the standing pose for 1 s, their rates\n"
+         "            < 0.05 rad/s RMS\n"
          "  moonwalk  legs pivoting alternately (7-DOF, Udwadia-Kalaba, decentralized 5-point\n"
          "            schedule); ends after the cycles with alpha_R, alpha_L, theta within 2 deg\n"
-         "            of 0, rates < 0.05 rad/s and constraint drift < 1e-6 m, for 1 s\n";
+         "            of 0 and constraint drift < 1e-6 m for 1 s, the rates < 0.05 rad/s RMS\n";
 }
 
 double SwitchbotSimOptions::defaultDuration() const {

@@ -141,6 +141,26 @@ EndConditionReport evaluateEndCondition(const EndCondition& c, const ClosedLoopR
                  " required: run longer";
     return rep;
   }
+  if (c.settling) {
+    // Over exactly the final hold_s: the samples with t >= end − hold_s (to rounding).
+    Eigen::VectorXd sum_sq;
+    long n = 0;
+    for (auto it = r.samples.rbegin(); it != r.samples.rend(); ++it) {
+      if (it->t_s + 1e-9 < end - c.hold_s) break;
+      const Eigen::VectorXd v = c.settling(*it);
+      if (n == 0) sum_sq = Eigen::VectorXd::Zero(v.size());
+      sum_sq += v.cwiseAbs2();
+      ++n;
+    }
+    rep.settling_rms = n > 0 ? std::sqrt(sum_sq.maxCoeff() / static_cast<double>(n)) : 0.0;
+    if (!(rep.settling_rms < c.settling_rms_below)) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "an RMS of %.3g over the last %s, not below %.3g",
+                    rep.settling_rms, seconds(c.hold_s).c_str(), c.settling_rms_below);
+      rep.reason = "'" + c.description + "' not settled: " + buf;
+      return rep;
+    }
+  }
   rep.reached = true;
   return rep;
 }

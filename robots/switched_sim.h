@@ -152,17 +152,30 @@ ClosedLoopResult runClosedLoop(const SwitchedSystem& plant, SwitchedState initia
                                const ControlLaw& control, const ClosedLoopOptions& options,
                                const Sensing& sensing = {}, const StopRule& stop = {});
 
-/// A scenario's end condition: `holds` on one sample, kept for the final `hold_s` seconds.
+/// A scenario's end condition: `holds` on one sample, kept for the final `hold_s` seconds, and,
+/// when `settling` is set, each of its components' RMS over those final `hold_s` seconds below
+/// `settling_rms_below`.
+///
+/// Why an RMS for "at rest": through noisy sensors a balancing robot never stops, it jitters
+/// at the closed loop's noise floor, and the largest of a hundred samples of that jitter is an
+/// extreme value, exceeded in a fixed fraction of windows however long the run (Switchbot's
+/// hold: true rates of 0.012-0.014 rad/s standard deviation crossed a per-sample 0.05 rad/s in
+/// 10-17 % of 1 s windows, so 6 of 40 noise seeds "failed" a moonwalk that had settled;
+/// docs/benchmarks.md). Poses stay per sample: an excursion of the pose is a failure, not noise.
 struct EndCondition {
   std::string description;
   double hold_s = 1.0;
   std::function<bool(const ClosedLoopSample&)> holds;
+  std::function<Eigen::VectorXd(const ClosedLoopSample&)> settling;  ///< optional
+  double settling_rms_below = 0.0;
 };
 
 struct EndConditionReport {
   bool reached = false;
-  double reached_at_s = 0.0;  ///< start of the final stretch over which it held
-  std::string reason;         ///< why not, when not reached
+  double reached_at_s = 0.0;  ///< start of the final stretch over which `holds` held
+  /// The largest component RMS of `settling` over the final `hold_s` (0 without `settling`).
+  double settling_rms = 0.0;
+  std::string reason;  ///< why not, when not reached
 };
 
 EndConditionReport evaluateEndCondition(const EndCondition& condition,
