@@ -308,6 +308,11 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
   };
   ClosedLoopOptions lo;
   lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
+  // RK4 at 4 kHz, not the loop's 1 kHz: where the legs pass all vertical the left pulley's
+  // height row (eq. 2.56) vanishes and its multiplier turns the acceleration within a few ms;
+  // at 1 kHz the step errs by 5e-4 rad in phi against solve_ivp (docs/benchmarks.md, "fifth
+  // step"), at 4 kHz by 9e-7.
+  lo.substeps = 40;
   ScenarioResult r;
   r.run =
       runClosedLoop(model->plant(), s0, law, lo,

@@ -159,8 +159,8 @@ nlohmann::json switchbotSetup(const SwitchbotParameters& p, const SwitchbotSimOp
     // How the C++ integrates it, for the peer's --fixed-step model check: classical RK4 at the
     // loop's substeps per tick and the 7-DOF model's Baumgarte rate (its default, robots/
     // switchbot.h; stated here because the model keeps it private).
-    j["integrator"] = {{"rk4_substeps", ClosedLoopOptions{}.substeps},
-                       {"stabilisation_rad_s", 10.0}};
+    // (rk4_substeps: moonwalk's lo.substeps in robots/switchbot_sim.cpp.)
+    j["integrator"] = {{"rk4_substeps", 40}, {"stabilisation_rad_s", 10.0}};
   }
   return j;
 }
