@@ -308,11 +308,10 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
   };
   ClosedLoopOptions lo;
   lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
-  // RK4 at 4 kHz, not the loop's 1 kHz: where the legs pass all vertical the left pulley's
-  // height row (eq. 2.56) vanishes and its multiplier turns the acceleration within a few ms;
-  // at 1 kHz the step errs by 5e-4 rad in phi against solve_ivp (docs/benchmarks.md, "fifth
-  // step"), at 4 kHz by 9e-7.
-  lo.substeps = 40;
+  // RK4 at 4 kHz (kMoonwalkRk4Substeps: why). The sensed run does not depend on the step's
+  // edge timing: the controller's Kalman filters take the encoders' counts at the samples, not
+  // their like-edge rates (docs/benchmarks.md, "fifth step").
+  lo.substeps = kMoonwalkRk4Substeps;
   ScenarioResult r;
   r.run =
       runClosedLoop(model->plant(), s0, law, lo,

@@ -23,6 +23,12 @@ SwitchbotScenario parseSwitchbotScenario(std::string_view name);
 const char* scenarioName(SwitchbotScenario s);
 std::string switchbotScenarioHelp();
 
+/// RK4 steps per 10 ms control period of the moonwalk (4 kHz, not the loop's default 1 kHz):
+/// where the legs pass all vertical the left pulley's height row (eq. 2.56) vanishes and its
+/// multiplier turns the accelerations within a few ms; at 1 kHz the step errs by 5.2e-4 rad in
+/// φ against solve_ivp, at 4 kHz by 8.8e-7 (docs/benchmarks.md, "fifth step").
+inline constexpr int kMoonwalkRk4Substeps = 40;
+
 struct SwitchbotSimOptions {
   SwitchbotScenario scenario = SwitchbotScenario::kStand;
   double duration_s = 0.0;  ///< 0: the scenario's default

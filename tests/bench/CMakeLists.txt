@@ -53,17 +53,17 @@ add_test(NAME robots_switchbot_vs_peer_agreement
                  --platform switchbot --duration 9 --runner $<TARGET_FILE:switched_sim_run>)
 set_tests_properties(robots_switchbot_vs_peer_agreement
                      PROPERTIES LABELS "robots;bench" TIMEOUT 120)
-# Switchbot's moonwalk against its peer (switchbot_peer.py --fixed-step): the whole 13 s (two
-# cycles of the legs pivoting alternately, the left pulley held by the peer's own multiplier rows,
-# the decentralized schedule, the hold), 1e-6 rad on both legs' φ, α, γ and θ with the peer
-# integrating as the C++ does: the C++'s 1 kHz RK4 errs by more than that against solve_ivp where
-# the legs pass all vertical (docs/benchmarks.md, "fifth step"), so the check is the model's.
+# Switchbot's moonwalk against its peer (switchbot_peer.py): the whole 13 s (two cycles of the
+# legs pivoting alternately, the left pulley held by the peer's own multiplier rows, the
+# decentralized schedule, the hold), 1e-6 rad on both legs' φ, α, γ and θ, twice: with the peer
+# integrating as the C++ does (--fixed-step, the model's check) and against its solve_ivp (the
+# C++'s 4 kHz RK4 meets it; docs/benchmarks.md, "fifth step").
 add_test(NAME robots_switchbot_moonwalk_vs_peer_agreement
          COMMAND ${RAPID_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_peer.py --check-only
                  --platform switchbot --scenario moonwalk --duration 13
                  --runner $<TARGET_FILE:switched_sim_run>)
 set_tests_properties(robots_switchbot_moonwalk_vs_peer_agreement
-                     PROPERTIES LABELS "robots;bench" TIMEOUT 120)
+                     PROPERTIES LABELS "robots;bench" TIMEOUT 300)
 # SkySweeper's inchworm against its peer (skysweeper_peer.py): one stroke to its end condition
 # (pivot-rolling, the clamp swaps with their seating and collisions, the mirrored rolling-pivot
 # configuration, rolling resistance), 1e-6 rad on θ, γ, α and the machine's state and clamps

@@ -11,11 +11,12 @@
    deterministic sensor sequence (quantised encoder, biases, complementary filter, no white
    noise) the difference is printed too (not checked: a quantisation step flips when the two
    trajectories straddle a count boundary; not with --check-only).
-   Switchbot's moonwalk is checked with the peer integrating as the C++ does (--fixed-step: the
-   classical RK4 at the runner's substeps, its constraint stabilisation), a check of the model,
-   the constraints and the loop; its solve_ivp run, which the speed is measured on, is printed
-   beside it and not checked (the C++'s 1 kHz step errs by more than the tolerance where the
-   legs pass all vertical, docs/benchmarks.md "fifth step").
+   Switchbot's moonwalk is checked twice: first with the peer integrating as the C++ does
+   (--fixed-step: the classical RK4 at the runner's substeps, its constraint stabilisation), a
+   check of the model, the constraints and the loop that does not depend on the integrators,
+   then against the peer's solve_ivp as every scenario is (the C++'s moonwalk integrates at
+   4 kHz for that: its 1 kHz step erred by 5e-4 rad where the legs pass all vertical,
+   docs/benchmarks.md "fifth step").
 2. Speed (skipped with --check-only): the C++ best of --repeat runs, the peer one run; prints
    simulated seconds per wall second and per CPU second of each and the ratios (on a shared
    machine the CPU figures are the steadier ones). The MIP is timed again with `rapid sim mip`'s
@@ -55,10 +56,9 @@ PLATFORMS = {
                              "moonwalk": ["phi_R", "phi_L", "alpha_R", "alpha_L", "gamma_R",
                                           "gamma_L", "theta"]},
                   "modes": True, "sensors": None, "contact": {"stand": ("alpha", "alphad")},
-                  # The moonwalk's checked run: the peer integrating as the C++ does (RK4 1 kHz,
-                  # its stabilisation); the C++'s own step error at the legs' change points
-                  # (docs/benchmarks.md, "fifth step") exceeds the tolerance, so the solve_ivp
-                  # run is printed and timed, not checked.
+                  # The moonwalk is also checked with the peer integrating as the C++ does
+                  # (RK4 at its substeps, its stabilisation): the model's check, apart from
+                  # the integrators' (docs/benchmarks.md, "fifth step").
                   "fixed_step_check": {"moonwalk": True}},
     # SkySweeper's modes: 100 x the state machine's state + 10 x clamp 1 + clamp 2 (holding).
     "skysweeper": {"peer": "skysweeper_peer.py", "angles": ["theta", "gamma", "alpha"],
@@ -186,14 +186,12 @@ def main():
         ap.error("--runner: needed (but with --compare)")
     length = (f"{args.cycles} cycle(s) to the end condition (at most {args.duration:g} s)"
               if args.platform == "skysweeper" else f"{args.duration:g} s simulated")
-    print(f"{args.platform} {args.scenario}, {length}, RK4 1 kHz (C++) vs "
+    print(f"{args.platform} {args.scenario}, {length}, RK4 (C++) vs "
           f"solve_ivp RK45 rtol 1e-8 per 10 ms tick (peer), controller 100 Hz")
     fixed_step = bool(per_scenario(platform.get("fixed_step_check"), args.scenario))
-    with tempfile.TemporaryDirectory(prefix="sim_vs_peer.") as tmp:
-        cpp, peer, diff, (mode_difference, ties) = side_by_side(
-            args, tmp, "ideal", 1 if args.check_only or fixed_step else args.repeat, 1,
-            ["--fixed-step"] if fixed_step else [])
-        ok = max(diff.values()) <= args.tolerance and mode_difference is None
+
+    def verdict(diff, mode_difference, ties):
+        good = max(diff.values()) <= args.tolerance and mode_difference is None
         modes = ""
         if platform["modes"]:
             modes = (", modes equal at every sample" if mode_difference is None else
@@ -202,14 +200,22 @@ def main():
                 modes = (f", modes equal at every sample but {len(ties)} ties ({ties[0]:g}-"
                          f"{ties[-1]:g} s: the contact on its limit at rest, zero contact force, "
                          f"either mode right)")
-        what = "ideal sensors" + (", the peer integrating as the C++ (RK4, its substeps and "
-                                  "stabilisation)" if fixed_step else "")
-        print(f"{what}, {cpp['simulated_s']:g} s simulated: {describe(diff)} (tolerance "
-              f"{args.tolerance:g}){modes}: {'ok' if ok else 'FAILED'}")
-        if not args.check_only and fixed_step:
-            cpp, peer, diff, _ = side_by_side(args, tmp, "ideal", args.repeat, 1)
-            print(f"ideal sensors, the peer's solve_ivp: {describe(diff)} (not checked: the C++'s "
-                  f"RK4 step error)")
+        return good, (f"{describe(diff)} (tolerance {args.tolerance:g}){modes}: "
+                      f"{'ok' if good else 'FAILED'}")
+
+    with tempfile.TemporaryDirectory(prefix="sim_vs_peer.") as tmp:
+        ok = True
+        if fixed_step:
+            cpp, _, diff, modes = side_by_side(args, tmp, "ideal", 1, 1, ["--fixed-step"])
+            ok, text = verdict(diff, *modes)
+            print(f"ideal sensors, the peer integrating as the C++ (RK4, its substeps and "
+                  f"stabilisation), {cpp['simulated_s']:g} s simulated: {text}")
+        cpp, peer, diff, modes = side_by_side(args, tmp, "ideal",
+                                              1 if args.check_only else args.repeat, 1)
+        good, text = verdict(diff, *modes)
+        ok = ok and good
+        what = "ideal sensors, the peer's solve_ivp" if fixed_step else "ideal sensors"
+        print(f"{what}, {cpp['simulated_s']:g} s simulated: {text}")
         if not args.check_only:
             report("ideal sensors", cpp, peer)
         if not args.check_only and platform["sensors"] is not None:

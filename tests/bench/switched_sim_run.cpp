@@ -157,10 +157,9 @@ nlohmann::json switchbotSetup(const SwitchbotParameters& p, const SwitchbotSimOp
                     {"cycles", o.moonwalk_cycles},
                     {"fall_theta_rad", 60.0 * kPi / 180.0}};
     // How the C++ integrates it, for the peer's --fixed-step model check: classical RK4 at the
-    // loop's substeps per tick and the 7-DOF model's Baumgarte rate (its default, robots/
-    // switchbot.h; stated here because the model keeps it private).
-    // (rk4_substeps: moonwalk's lo.substeps in robots/switchbot_sim.cpp.)
-    j["integrator"] = {{"rk4_substeps", 40}, {"stabilisation_rad_s", 10.0}};
+    // moonwalk's substeps per tick (robots/switchbot_sim.h) and the 7-DOF model's Baumgarte rate
+    // (its default, robots/switchbot.h; stated here because the model keeps it private).
+    j["integrator"] = {{"rk4_substeps", kMoonwalkRk4Substeps}, {"stabilisation_rad_s", 10.0}};
   }
   return j;
 }
