@@ -305,6 +305,10 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
   };
   ClosedLoopOptions lo;
   lo.duration_s = o.duration_s > 0 ? o.duration_s : o.defaultDuration();
+  // RK4 at 4 kHz (kMoonwalkRk4Substeps: why). The sensed run does not depend on the step's
+  // edge timing: the controller's Kalman filters take the encoders' counts at the samples, not
+  // their like-edge rates (docs/benchmarks.md, "fifth step").
+  lo.substeps = kMoonwalkRk4Substeps;
   ScenarioResult r;
   r.run =
       runClosedLoop(model->plant(), s0, law, lo,
