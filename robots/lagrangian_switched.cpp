@@ -14,9 +14,38 @@ int signOf(double v) {
   return (v > 0.0) - (v < 0.0);
 }
 
-/// λ = (AM⁻¹Aᵀ)⁻¹(b − AM⁻¹r), q̈ = M⁻¹(r + Aᵀλ) (eqs. 2.60-2.61) for any matrix types: the one
-/// formula behind `constrainedMotion` and every SwitchedKernel. Returns false if AM⁻¹Aᵀ is
-/// singular.
+/// x = S⁺y for S = AM⁻¹Aᵀ (symmetric, positive semi-definite). Well-conditioned S (every case
+/// but one below): its LDLT. Ill-conditioned (rcond ≤ 1e-13): the Moore-Penrose solution, the
+/// form eq. 2.60 is stated in (Udwadia-Kalaba), with the eigenvalues below 1e-13 of the largest
+/// taken as zero, as Eigen's LDLT already does for an exactly zero pivot. That case is a row
+/// whose gradient all but vanishes, not a modelling error: Switchbot's height row (eq. 2.56)
+/// where all four legs pass vertical within ~1e-7 rad, which its sensed hold at α* = 0 reaches
+/// in a few runs in a hundred (docs/benchmarks.md, "fifth step"); the LDLT there gave up and
+/// the run stopped. The row's force is dropped for that evaluation and the stabilisation (the
+/// platforms' b) keeps the constraint, which their end conditions check (drift < 1e-6 m).
+/// Returns false only if the result is not finite.
+template <class Small, class Rhs, class Out>
+bool solveGram(const Small& s, const Rhs& y, Out& x) {
+  const Eigen::LDLT<Small> ldlt(s);
+  if (ldlt.info() == Eigen::Success && ldlt.rcond() > 1e-13) {
+    x = ldlt.solve(y);
+  } else {
+    const Eigen::SelfAdjointEigenSolver<Small> eig(s);
+    if (eig.info() != Eigen::Success) return false;
+    const auto& values = eig.eigenvalues();
+    const double largest = values.cwiseAbs().maxCoeff();
+    Rhs coefficients = eig.eigenvectors().transpose() * y;
+    for (Eigen::Index i = 0; i < values.size(); ++i) {
+      coefficients(i) = values(i) > 1e-13 * largest ? coefficients(i) / values(i) : 0.0;
+    }
+    x = eig.eigenvectors() * coefficients;
+  }
+  return x.allFinite();
+}
+
+/// λ = (AM⁻¹Aᵀ)⁺(b − AM⁻¹r), q̈ = M⁻¹(r + Aᵀλ) (eqs. 2.60-2.61) for any matrix types: the one
+/// formula behind `constrainedMotion` and every SwitchedKernel. Returns false if the result is
+/// not finite.
 template <class Llt, class R, class A, class B, class Qdd, class Lambda>
 bool solveConstrained(const Llt& mass, const R& rhs, const A& a, const B& b, Qdd& qdd,
                       Lambda& lambda) {
@@ -29,16 +58,18 @@ bool solveConstrained(const Llt& mass, const R& rhs, const A& a, const B& b, Qdd
                                A::MaxColsAtCompileTime, A::MaxRowsAtCompileTime>;
   using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, A::MaxRowsAtCompileTime,
                               A::MaxRowsAtCompileTime>;
+  using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, A::MaxRowsAtCompileTime, 1>;
   const MinvAt minv_at = mass.solve(a.transpose());
   const Small s = a * minv_at;  // A M⁻¹ Aᵀ
-  const Eigen::LDLT<Small> ldlt(s);
-  if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-13)) return false;
-  lambda = ldlt.solve(b - a * qdd);
+  const SmallVec residual = b - a * qdd;
+  SmallVec l;
+  if (!solveGram(s, residual, l)) return false;
+  lambda = l;
   qdd += minv_at * lambda;  // eq. 2.61
   return true;
 }
 
-/// q̇⁺ = q̇⁻ − M⁻¹Aᵀ(AM⁻¹Aᵀ)⁻¹A q̇⁻ (the file comment of the header); false if the rows are redundant.
+/// q̇⁺ = q̇⁻ − M⁻¹Aᵀ(AM⁻¹Aᵀ)⁺A q̇⁻ (the file comment of the header); false if not finite.
 template <class Llt, class A, class V>
 bool impact(const Llt& mass, const A& a, V& qd) {
   if (a.rows() == 0) return true;
@@ -46,14 +77,17 @@ bool impact(const Llt& mass, const A& a, V& qd) {
                                A::MaxColsAtCompileTime, A::MaxRowsAtCompileTime>;
   using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, A::MaxRowsAtCompileTime,
                               A::MaxRowsAtCompileTime>;
+  using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, A::MaxRowsAtCompileTime, 1>;
   const MinvAt minv_at = mass.solve(a.transpose());
-  const Eigen::LDLT<Small> ldlt(Small(a * minv_at));
-  if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-13)) return false;
-  qd -= minv_at * ldlt.solve(a * qd);
+  const SmallVec velocity = a * qd;
+  SmallVec x;
+  if (!solveGram(Small(a * minv_at), velocity, x)) return false;
+  qd -= minv_at * x;
   return true;
 }
 
-const char* const kRedundant = "A M^-1 A^T is singular: the active constraints are redundant";
+const char* const kRedundant = "more active constraints than coordinates: they are redundant";
+const char* const kNotFinite = "the constrained motion is not finite (A M^-1 A^T, eqs. 2.60-2.61)";
 
 }  // namespace
 
@@ -61,7 +95,7 @@ ConstrainedMotion constrainedMotion(const Eigen::LLT<Eigen::MatrixXd>& mass,
                                     const Eigen::VectorXd& rhs, const Eigen::MatrixXd& a,
                                     const Eigen::VectorXd& b) {
   ConstrainedMotion out;
-  if (!solveConstrained(mass, rhs, a, b, out.qdd, out.lambda)) throw std::runtime_error(kRedundant);
+  if (!solveConstrained(mass, rhs, a, b, out.qdd, out.lambda)) throw std::runtime_error(kNotFinite);
   return out;
 }
 
@@ -69,7 +103,7 @@ Eigen::VectorXd inelasticImpact(const Eigen::LLT<Eigen::MatrixXd>& mass, const E
                                 const Eigen::VectorXd& qd) {
   Eigen::VectorXd out = qd;
   if (!impact(mass, a, out)) {
-    throw std::runtime_error("inelasticImpact: the constraints are redundant");
+    throw std::runtime_error("inelasticImpact: the velocity after the impact is not finite");
   }
   return out;
 }
@@ -176,7 +210,7 @@ class SwitchedKernel {
 
   static void motion(const Llt& llt, const Vec& rhs, const Rows& a, const RowsVec& b, Vec& qdd,
                      RowsVec& lambda) {
-    if (!solveConstrained(llt, rhs, a, b, qdd, lambda)) throw std::runtime_error(kRedundant);
+    if (!solveConstrained(llt, rhs, a, b, qdd, lambda)) throw std::runtime_error(kNotFinite);
   }
 
   /// q̈ and λ in the modes `modes`; M and F evaluated once.
@@ -244,7 +278,7 @@ class SwitchedKernel {
         rows(modes, -1, q, qd, a, b);
         const double t_before = 0.5 * qd.dot(m * qd);
         if (!impact(llt, a, qd)) {
-          throw std::runtime_error("inelasticImpact: the constraints are redundant");
+          throw std::runtime_error("inelasticImpact: the velocity after the impact is not finite");
         }
         rep.energy_lost_j += t_before - 0.5 * qd.dot(m * qd);
         ++rep.impacts;

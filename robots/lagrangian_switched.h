@@ -54,7 +54,8 @@ struct ConstrainedMotion {
 
 /// λ = (AM⁻¹Aᵀ)⁻¹(b − AM⁻¹r), q̈ = M⁻¹(r + Aᵀλ) with r = Q − F (eqs. 2.60-2.61; with b = 0 and
 /// constant A the same q̈ as the null-space projection of eq. 2.17). A may have zero rows.
-/// @throws std::runtime_error if AM⁻¹Aᵀ is singular (redundant rows).
+/// Redundant or all but vanishing rows (AM⁻¹Aᵀ ill-conditioned) get the Moore-Penrose solution,
+/// eq. 2.60's own form. @throws std::runtime_error if the result is not finite.
 ConstrainedMotion constrainedMotion(const Eigen::LLT<Eigen::MatrixXd>& mass,
                                     const Eigen::VectorXd& rhs, const Eigen::MatrixXd& a,
                                     const Eigen::VectorXd& b);

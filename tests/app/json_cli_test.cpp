@@ -259,6 +259,11 @@ TEST_F(JsonCli, PlatformDesignAndSimAgreeWithTheirText) {
   EXPECT_TRUE(s["reason"].is_null());
   // The text names the time in shortest form ("reached at 4.95 s", not "4.950000").
   EXPECT_THAT(sim.out, HasSubstr("reached at " + s["reached_at_s"].dump() + " s"));
+  // "At rest" is the rates' RMS over the final stretch, printed to 3 digits beside its bound.
+  expectClose(s["settling_rms"].get<double>(),
+              numberAfter(sim.out, "largest rate RMS over the final 1.0 s = "), 5e-3,
+              "settling RMS");
+  EXPECT_EQ(s["settling_rms_below"].get<double>(), 0.05);
   ASSERT_FALSE(s["metrics"].empty());
   for (const auto& [name, value] : s["metrics"].get<std::map<std::string, double>>()) {
     expectClose(value, numberAfter(sim.out, "  " + name + " = "), 1e-5, name.c_str());

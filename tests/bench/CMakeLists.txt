@@ -54,9 +54,9 @@ rapid_peer_agreement(robots_switchbot_vs_peer_agreement switched_sim_run
                      --platform switchbot --duration 9)
 # Switchbot's moonwalk against its peer (switchbot_peer.py): the whole 13 s (two cycles of the
 # legs pivoting alternately, the left pulley held by the peer's own multiplier rows, the
-# decentralized schedule, the hold), 1e-6 rad on both legs' φ, α, γ and θ, twice: with the peer
-# integrating as the C++ does (--fixed-step, the model's check) and against its solve_ivp (the
-# C++'s 4 kHz RK4 meets it; docs/benchmarks.md, "fifth step").
+# decentralized schedule, the hold), 1e-6 rad on both legs' φ, α, γ and θ against its solve_ivp
+# (the C++'s 4 kHz RK4 meets it; docs/benchmarks.md, "fifth step"). sim_vs_peer.py without
+# --check-only also checks the peer integrating as the C++ does (--fixed-step, the model's check).
 rapid_peer_agreement(robots_switchbot_moonwalk_vs_peer_agreement switched_sim_run
                      --platform switchbot --scenario moonwalk --duration 13)
 # SkySweeper's inchworm against its peer (skysweeper_peer.py): one stroke to its end condition

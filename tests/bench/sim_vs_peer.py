@@ -16,7 +16,10 @@
    check of the model, the constraints and the loop that does not depend on the integrators,
    then against the peer's solve_ivp as every scenario is (the C++'s moonwalk integrates at
    4 kHz for that: its 1 kHz step erred by 5e-4 rad where the legs pass all vertical,
-   docs/benchmarks.md "fifth step").
+   docs/benchmarks.md "fifth step"). With --check-only (the ctest) only the solve_ivp check
+   runs: it is the stronger one, and the first costs as much again (the peer's RK4 at 4 kHz
+   makes as many evaluations as its solve_ivp); run without it to tell a model error from an
+   integrator's.
 2. Speed (skipped with --check-only): the C++ best of --repeat runs, the peer one run; prints
    simulated seconds per wall second and per CPU second of each and the ratios (on a shared
    machine the CPU figures are the steadier ones). The MIP is timed again with `rapid sim mip`'s
@@ -188,7 +191,8 @@ def main():
               if args.platform == "skysweeper" else f"{args.duration:g} s simulated")
     print(f"{args.platform} {args.scenario}, {length}, RK4 (C++) vs "
           f"solve_ivp RK45 rtol 1e-8 per 10 ms tick (peer), controller 100 Hz")
-    fixed_step = bool(per_scenario(platform.get("fixed_step_check"), args.scenario))
+    has_fixed_step_check = bool(per_scenario(platform.get("fixed_step_check"), args.scenario))
+    fixed_step = has_fixed_step_check and not args.check_only
 
     def verdict(diff, mode_difference, ties):
         good = max(diff.values()) <= args.tolerance and mode_difference is None
@@ -214,7 +218,7 @@ def main():
                                               1 if args.check_only else args.repeat, 1)
         good, text = verdict(diff, *modes)
         ok = ok and good
-        what = "ideal sensors, the peer's solve_ivp" if fixed_step else "ideal sensors"
+        what = "ideal sensors, the peer's solve_ivp" if has_fixed_step_check else "ideal sensors"
         print(f"{what}, {cpp['simulated_s']:g} s simulated: {text}")
         if not args.check_only:
             report("ideal sensors", cpp, peer)

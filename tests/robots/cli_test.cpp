@@ -183,7 +183,9 @@ TEST(Cli, PlatformScenariosEndOnTheirConditionAndAreListedInHelp) {
     ASSERT_EQ(sensed.exit_code, 0) << scenario << ": " << sensed.out;
     ASSERT_EQ(ideal.exit_code, 0) << scenario << ": " << ideal.out;
     const auto js = nlohmann::json::parse(sensed.out), ji = nlohmann::json::parse(ideal.out);
-    EXPECT_NE(js["reached_at_s"].get<double>(), ji["reached_at_s"].get<double>()) << scenario;
+    // Through the sensors the hold jitters at the loop's noise floor; ideally it comes to rest.
+    EXPECT_GT(js["settling_rms"].get<double>(), 10 * ji["settling_rms"].get<double>()) << scenario;
+    EXPECT_LT(js["settling_rms"].get<double>(), js["settling_rms_below"].get<double>()) << scenario;
     EXPECT_FALSE(js["ideal_sensors"].get<bool>()) << scenario;
     EXPECT_EQ(js["seed"].get<int>(), 2) << scenario;
     EXPECT_TRUE(ji["ideal_sensors"].get<bool>()) << scenario;

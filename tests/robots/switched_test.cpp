@@ -287,5 +287,101 @@ TEST(Switched, FixedSizePathAgreesWithTheGenericOne) {
                       wavingDuty(1, 0.5), 0.5, "MIP backlash", true);
 }
 
+/// 5 s of 100 Hz samples: a pose that holds from `settled_s`, and a rate that is white noise of
+/// standard deviation `rate_std` around `rate_mean`.
+ClosedLoopResult noisyHold(double settled_s, double rate_mean, double rate_std,
+                           double pose_spike_at_s = -1.0) {
+  ClosedLoopResult r;
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(rate_mean, rate_std);
+  for (int k = 0; k <= 500; ++k) {
+    ClosedLoopSample s;
+    s.t_s = 0.01 * k;
+    const bool spike = pose_spike_at_s >= 0.0 && std::abs(s.t_s - pose_spike_at_s) < 0.005;
+    s.q = Eigen::VectorXd::Constant(1, s.t_s < settled_s || spike ? 1.0 : 0.0);
+    s.qd = Eigen::VectorXd::Constant(1, noise(rng));
+    r.samples.push_back(s);
+  }
+  return r;
+}
+
+EndCondition atRest() {
+  EndCondition c;
+  c.description = "at rest";
+  c.hold_s = 1.0;
+  c.holds = [](const ClosedLoopSample& s) { return std::abs(s.q(0)) < 0.5; };
+  c.settling = [](const ClosedLoopSample& s) -> Eigen::VectorXd { return s.qd; };
+  c.settling_rms_below = 0.05;
+  return c;
+}
+
+TEST(EndCondition, RatesAtANoiseFloorSettleByTheirRmsThoughTheirLargestSampleExceedsTheBound) {
+  // σ = 0.02: over 101 samples the largest |rate| is about 2.6σ = 0.052, past 0.05, which a
+  // per-sample bound would refuse; the RMS, about 0.02, is well below.
+  const ClosedLoopResult r = noisyHold(2.0, 0.0, 0.02);
+  double largest = 0.0, sum_sq = 0.0;
+  int n = 0;
+  for (const auto& s : r.samples) {
+    if (s.t_s + 1e-9 < 4.0) continue;
+    largest = std::max(largest, std::abs(s.qd(0)));
+    sum_sq += s.qd(0) * s.qd(0);
+    ++n;
+  }
+  ASSERT_EQ(n, 101);  // the final second, both ends included
+  ASSERT_GT(largest, 0.05);
+  const EndConditionReport rep = evaluateEndCondition(atRest(), r);
+  EXPECT_TRUE(rep.reached) << rep.reason;
+  EXPECT_NEAR(rep.reached_at_s, 2.0, 1e-12);  // where the pose began to hold
+  EXPECT_NEAR(rep.settling_rms, std::sqrt(sum_sq / n), 1e-15);
+}
+
+TEST(EndCondition, RatesThatDoNotSettleOrAPoseThatLeavesAreRefusedWithTheReason) {
+  // A steady 0.06 rad/s drift with little noise: its RMS, 0.06, is over the bound.
+  const EndConditionReport drift = evaluateEndCondition(atRest(), noisyHold(2.0, 0.06, 0.001));
+  EXPECT_FALSE(drift.reached);
+  EXPECT_NEAR(drift.settling_rms, 0.06, 0.002);
+  EXPECT_NE(drift.reason.find("not settled: an RMS of 0.06"), std::string::npos) << drift.reason;
+  // One sample off the pose 0.5 s before the end breaks the stretch: poses hold at every sample.
+  const EndConditionReport leave = evaluateEndCondition(atRest(), noisyHold(2.0, 0.0, 0.001, 4.5));
+  EXPECT_FALSE(leave.reached);
+  EXPECT_NE(leave.reason.find("holds only from 4.51 s"), std::string::npos) << leave.reason;
+  // Without a settling part nothing is computed for it.
+  EndCondition pose_only = atRest();
+  pose_only.settling = nullptr;
+  const EndConditionReport pose = evaluateEndCondition(pose_only, noisyHold(2.0, 0.06, 0.001));
+  EXPECT_TRUE(pose.reached);
+  EXPECT_EQ(pose.settling_rms, 0.0);
+}
+
+TEST(ConstrainedMotion, RedundantOrVanishingRowsGetTheMoorePenroseSolutionInsteadOfStoppingTheRun) {
+  // M = I, r = (1, 2, 3). The row q̈₀ = 0.5 twice: the same motion and force as once (how the
+  // force is split between the two copies is not determined).
+  const Eigen::LLT<Eigen::MatrixXd> mass(Eigen::MatrixXd::Identity(3, 3));
+  const Eigen::Vector3d rhs(1.0, 2.0, 3.0);
+  Eigen::MatrixXd twice(2, 3);
+  twice << 1, 0, 0, 1, 0, 0;
+  const ConstrainedMotion dup = constrainedMotion(mass, rhs, twice, Eigen::Vector2d(0.5, 0.5));
+  EXPECT_NEAR((dup.qdd - Eigen::Vector3d(0.5, 2.0, 3.0)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR((twice.transpose() * dup.lambda - Eigen::Vector3d(-0.5, 0.0, 0.0)).norm(), 0.0,
+              1e-12);
+  // A row whose gradient all but vanishes (1e-9: AM⁻¹Aᵀ's eigenvalues 1 and 1e-18), as
+  // Switchbot's height row where the legs pass vertical: that row's force is dropped, the other
+  // row holds exactly. (Its exact multiplier, −2e9, is what made the solve give up before.)
+  Eigen::MatrixXd vanishing(2, 3);
+  vanishing << 1, 0, 0, 0, 1e-9, 0;
+  const ConstrainedMotion v = constrainedMotion(mass, rhs, vanishing, Eigen::Vector2d(0.5, 0.0));
+  EXPECT_NEAR((v.qdd - Eigen::Vector3d(0.5, 2.0, 3.0)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(v.lambda(0), -0.5, 1e-12);
+  EXPECT_EQ(v.lambda(1), 0.0);
+  // Well-conditioned rows are solved as before (eq. 2.60 by LDLT): q̈₁ = 0 costs λ₂ = −2.
+  vanishing(1, 1) = 1.0;
+  const ConstrainedMotion w = constrainedMotion(mass, rhs, vanishing, Eigen::Vector2d(0.5, 0.0));
+  EXPECT_NEAR((w.qdd - Eigen::Vector3d(0.5, 0.0, 3.0)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(w.lambda(1), -2.0, 1e-12);
+  // A non-finite request is still refused.
+  EXPECT_THROW(constrainedMotion(mass, rhs, twice, Eigen::Vector2d(base::kNaN, 0.5)),
+               std::runtime_error);
+}
+
 }  // namespace
 }  // namespace rapid::robots
