@@ -22,7 +22,7 @@ namespace {
 
 using base::kNaN;
 
-using Vec = std::vector<double>;
+using Vec = FitWorkspace::Buffers::Vec;
 
 /// `v` through the five-point companion filter `times` times, in place (`scratch` is reused).
 void companionFilter(Vec& v, int times, Vec& scratch) {
@@ -76,13 +76,13 @@ RAPID_SIMD_CLONES void smoothInterleaved8(const double* x, const double* kernel,
 /// Interleaves the components into C lanes per sample (padding lanes zero) and flags, per
 /// sample, whether any component is NaN, in one pass.
 template <int C>
-void interleave(const std::vector<const Vec*>& raw, Vec& interleaved,
+void interleave(std::span<const std::span<const double>> raw, Vec& interleaved,
                 std::vector<unsigned char>& has_nan) {
-  const std::size_t n = raw.front()->size();
+  const std::size_t n = raw.front().size();
   interleaved.resize(n * C);
   has_nan.resize(n);
   std::array<const double*, C> src{};
-  for (std::size_t c = 0; c < raw.size(); ++c) src[c] = raw[c]->data();
+  for (std::size_t c = 0; c < raw.size(); ++c) src[c] = raw[c].data();
   double* x = interleaved.data();
   unsigned char* flag = has_nan.data();
   for (std::size_t k = 0; k < n; ++k) {
@@ -96,18 +96,74 @@ void interleave(const std::vector<const Vec*>& raw, Vec& interleaved,
   }
 }
 
+/// smoothAtUsableRows on components already interleaved into ws.interleaved (`components`
+/// lanes used of 4 or 8 per sample, ws.has_nan flagging each sample with a NaN lane), e.g. by
+/// a balance that computes its components straight into that layout.
+std::size_t smoothInterleavedAtUsableRows(std::size_t components, std::span<const double> kernel,
+                                          const std::vector<signed char>& motion,
+                                          std::size_t guard_radius, std::size_t stride,
+                                          bool ones_column, FitWorkspace::Buffers& ws,
+                                          std::vector<std::size_t>& rows) {
+  const std::size_t n = motion.size();
+  const std::size_t half = kernel.size() / 2;
+  const std::size_t reach = std::max(half, guard_radius);
+  // "bad": still, or moving opposite to the previous sample.
+  const auto bad = [&](std::size_t k) -> std::size_t {
+    return motion[k] == 0 || (k > 0 && motion[k] != motion[k - 1]) ? 1 : 0;
+  };
+  // Row k needs no NaN in its kernel window [k − half, k + half] and no bad sample in its guard
+  // window [k − guard + 1, k + guard]: both counted as windows sliding with k (one pass, no
+  // per-sample prefix sums).
+  std::size_t nan_in_window = 0, bad_in_guard = 0;
+  if (reach + reach < n) {
+    for (std::size_t k = reach - half; k <= reach + half; ++k) nan_in_window += ws.has_nan[k];
+    if (guard_radius > 0) {
+      for (std::size_t k = reach - guard_radius + 1; k <= reach + guard_radius; ++k) {
+        bad_in_guard += bad(k);
+      }
+    }
+  }
+  std::size_t eligible = 0;
+  rows.clear();
+  // k mod stride, kept as k advances (a division per sample costs more than the rest of the
+  // test).
+  std::size_t phase = stride > 0 ? reach % stride : 0;
+  for (std::size_t k = reach; k + reach < n; k += 1) {
+    if (k > reach) {
+      phase = phase + 1 == stride ? 0 : phase + 1;
+      nan_in_window += ws.has_nan[k + half];
+      nan_in_window -= ws.has_nan[k - half - 1];
+      if (guard_radius > 0) {
+        bad_in_guard += bad(k + guard_radius);
+        bad_in_guard -= bad(k - guard_radius);
+      }
+    }
+    if (motion[k] == 0) continue;
+    if (nan_in_window != 0) continue;
+    if (guard_radius > 0 && (motion[k - guard_radius] != motion[k] || bad_in_guard != 0)) continue;
+    ++eligible;
+    if (phase == 0) rows.push_back(k);
+  }
+  const std::size_t m = rows.size();
+  ws.components.resize(m * (components + (ones_column ? 1 : 0)));
+  (components <= 4 ? smoothInterleaved4 : smoothInterleaved8)(ws.interleaved.data(), kernel.data(),
+                                                              kernel.size(), rows.data(), m,
+                                                              components, ws.components.data());
+  if (ones_column)
+    std::fill(ws.components.end() - static_cast<std::ptrdiff_t>(m), ws.components.end(), 1.0);
+  return eligible;
+}
+
 /// The raw components of one balance smoothed by `kernel`, evaluated only at the rows the
 /// regression uses: every `stride`-th sample whose kernel window holds no NaN in any component
 /// and whose guard window (±guard_radius) moves in one direction. Fills `rows` and
 /// `ws.components` (column-major, rows.size() × (raw.size() + ones_column), the last column all
 /// ones when `ones_column`); returns the number of rows eligible before the stride.
-std::size_t smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<const double> kernel,
+std::size_t smoothAtUsableRows(std::span<const std::span<const double>> raw,
+                               std::span<const double> kernel,
                                const std::vector<signed char>& motion, std::size_t guard_radius,
                                std::size_t stride, bool ones_column, FitWorkspace::Buffers& ws,
                                std::vector<std::size_t>& rows) {
-  const std::size_t n = motion.size();
-  const std::size_t half = kernel.size() / 2;
-  const std::size_t reach = std::max(half, guard_radius);
   if (raw.size() <= 4) {
     interleave<4>(raw, ws.interleaved, ws.has_nan);
   } else if (raw.size() <= 8) {
@@ -115,39 +171,8 @@ std::size_t smoothAtUsableRows(const std::vector<const Vec*>& raw, std::span<con
   } else {
     throw std::logic_error("smoothAtUsableRows: more than 8 components");
   }
-  ws.nan_prefix.resize(n + 1);
-  ws.bad_prefix.resize(n + 1);
-  ws.nan_prefix[0] = 0;
-  ws.bad_prefix[0] = 0;
-  for (std::size_t k = 0; k < n; ++k) {
-    ws.nan_prefix[k + 1] = ws.nan_prefix[k] + ws.has_nan[k];
-    // "bad": still, or moving opposite to the previous sample.
-    const bool bad = motion[k] == 0 || (k > 0 && motion[k] != motion[k - 1]);
-    ws.bad_prefix[k + 1] = ws.bad_prefix[k] + (bad ? 1 : 0);
-  }
-  std::size_t eligible = 0;
-  rows.clear();
-  for (std::size_t k = reach; k + reach < n; k += 1) {
-    if (motion[k] == 0) continue;
-    if (ws.nan_prefix[k + half + 1] - ws.nan_prefix[k - half] != 0) continue;
-    if (guard_radius > 0) {
-      const std::size_t lo = k - guard_radius;
-      if (motion[lo] != motion[k] ||
-          ws.bad_prefix[k + guard_radius + 1] - ws.bad_prefix[lo + 1] != 0) {
-        continue;
-      }
-    }
-    ++eligible;
-    if (k % stride == 0) rows.push_back(k);
-  }
-  const std::size_t m = rows.size();
-  ws.components.resize(m * (raw.size() + (ones_column ? 1 : 0)));
-  (raw.size() <= 4 ? smoothInterleaved4 : smoothInterleaved8)(ws.interleaved.data(), kernel.data(),
-                                                              kernel.size(), rows.data(), m,
-                                                              raw.size(), ws.components.data());
-  if (ones_column)
-    std::fill(ws.components.end() - static_cast<std::ptrdiff_t>(m), ws.components.end(), 1.0);
-  return eligible;
+  return smoothInterleavedAtUsableRows(raw.size(), kernel, motion, guard_radius, stride,
+                                       ones_column, ws, rows);
 }
 
 /// With ws.keep_rows, a copy of the components smoothAtUsableRows left in `ws` for `rows`.
@@ -351,6 +376,14 @@ RAPID_SIMD_CLONES void fiveTapStencil(const std::array<double, 5>& c, const doub
   }
 }
 
+/// out[k] = w·x[k − shift] for k in [0, n): the first tap of a convolution (the sum starts
+/// with it rather than with 0 + it: equal, but for the sign of a zero).
+RAPID_SIMD_CLONES void firstTap(double w, const double* x, std::ptrdiff_t shift, std::size_t n,
+                                double* out) {
+  const double* src = x - shift;
+  for (std::size_t k = 0; k < n; ++k) out[k] = w * src[k];
+}
+
 /// out[k] += w·x[k − shift] for k in [0, n): one tap of a convolution, over all samples at once
 /// so that it vectorises (each output still sums its taps in the same order).
 RAPID_SIMD_CLONES void addTap(double w, const double* x, std::ptrdiff_t shift, std::size_t n,
@@ -359,24 +392,46 @@ RAPID_SIMD_CLONES void addTap(double w, const double* x, std::ptrdiff_t shift, s
   for (std::size_t k = 0; k < n; ++k) out[k] += w * src[k];
 }
 
+/// The steps dv with `reach` zeros on both sides (in `padded`), so that every tap of a kernel
+/// whose shifts lie within ±(reach − 1) reads in bounds; the kernels of one trial share it.
+struct PaddedSteps {
+  const double* x = nullptr;  ///< dv[0]
+  std::size_t n = 0;
+  std::ptrdiff_t reach = 0;
+};
+PaddedSteps padSteps(const Vec& dv, std::ptrdiff_t reach, Vec& padded) {
+  const std::size_t n = dv.size();
+  const auto pad = static_cast<std::size_t>(reach);
+  padded.resize(n + 2 * pad);
+  std::fill(padded.begin(), padded.begin() + reach, 0.0);
+  std::copy(dv.begin(), dv.end(), padded.begin() + reach);
+  std::fill(padded.end() - reach, padded.end(), 0.0);
+  return PaddedSteps{padded.data() + reach, n, reach};
+}
+/// The reach padSteps needs for the shifts lo … lo + size − 1 of a kernel of `size` taps.
+std::ptrdiff_t stepsReach(int lo, std::size_t size) {
+  const auto first = static_cast<std::ptrdiff_t>(lo);
+  return std::max(std::abs(first), std::abs(first + static_cast<std::ptrdiff_t>(size) - 1)) + 1;
+}
+
 /// out[k] = Σ_t kernel[t]·dv[k − lo − t], dv taken as 0 outside [0, size); entries at either
 /// end below `negligible` are skipped (most kernels are a few taps wide once the lags decayed).
-/// `padded` is scratch.
-void convolveSteps(const std::vector<double>& kernel, int lo, double negligible, const Vec& dv,
-                   Vec& out, Vec& padded) {
+void convolveSteps(const std::vector<double>& kernel, int lo, double negligible,
+                   const PaddedSteps& dv, Vec& out) {
   std::ptrdiff_t first = 0, last = static_cast<std::ptrdiff_t>(kernel.size());
   while (first < last && std::abs(kernel[static_cast<std::size_t>(first)]) <= negligible) ++first;
   while (last > first && std::abs(kernel[static_cast<std::size_t>(last - 1)]) <= negligible) --last;
-  const std::size_t n = dv.size();
-  out.assign(n, 0.0);
-  if (first == last) return;
-  // dv with zeros on both sides, so that every tap reads in bounds.
-  const std::ptrdiff_t reach = std::max(std::abs(lo + first), std::abs(lo + last - 1)) + 1;
-  padded.assign(n + 2 * static_cast<std::size_t>(reach), 0.0);
-  std::copy(dv.begin(), dv.end(), padded.begin() + reach);
-  const double* x = padded.data() + reach;
-  for (std::ptrdiff_t t = first; t < last; ++t) {
-    addTap(kernel[static_cast<std::size_t>(t)], x, lo + t, n, out.data());
+  if (first == last) {
+    out.assign(dv.n, 0.0);
+    return;
+  }
+  if (std::max(std::abs(lo + first), std::abs(lo + last - 1)) + 1 > dv.reach) {
+    throw std::logic_error("convolveSteps: the steps are padded too little for the kernel");
+  }
+  out.resize(dv.n);
+  firstTap(kernel[static_cast<std::size_t>(first)], dv.x, lo + first, dv.n, out.data());
+  for (std::ptrdiff_t t = first + 1; t < last; ++t) {
+    addTap(kernel[static_cast<std::size_t>(t)], dv.x, lo + t, dv.n, out.data());
   }
 }
 
@@ -441,10 +496,17 @@ void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corre
   const double h = sig.h_s;
   const bool kinks = correctsKinks(fix);
   Vec& vbar = ws.vbar;
-  vbar.assign(n, kNaN);
+  vbar.resize(n);
   for (std::size_t j = 0; j + 1 < n; ++j) vbar[j] = in.duty[j] * in.supply_v[j + 1];
-  Vec& dv = ws.dv;  // ΔV̄_m = V̄_m − V̄_{m−1}, the step at t_m
-  dv.assign(n, 0.0);
+  if (n > 0) vbar.back() = kNaN;
+  Vec& dv = ws.dv;  // ΔV̄_m = V̄_m − V̄_{m−1}, the step at t_m; with kinks, 1 ≤ m < n − 1 below
+  if (kinks && n > 0) {
+    dv.resize(n);
+    dv.front() = 0.0;
+    dv.back() = 0.0;
+  } else {
+    dv.assign(n, 0.0);
+  }
   if (sig.torque_only) {
     // A current drive: the current held over interval m is read at t_{m+1}; its steps put the
     // kinks in ω (acceleration step (k/J_S)·Δi). No voltage signals.
@@ -457,7 +519,8 @@ void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corre
     ws.kink_e.assign(n, 0.0);
     if (kinks) {
       const KinkKernels kk = kinkKernels(h, 0.0, 0.0);
-      convolveSteps(kk.e, kk.lo, 0.0, dv, ws.kink_e, ws.scratch);
+      const PaddedSteps steps = padSteps(dv, stepsReach(kk.lo, kk.e.size()), ws.scratch);
+      convolveSteps(kk.e, kk.lo, 0.0, steps, ws.kink_e);
     }
     return;
   }
@@ -469,7 +532,7 @@ void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corre
   Vec& p = ws.v_read;
   Vec& pe = ws.ve_read;
   Vec& q = ws.q_mean;
-  p.assign(n, kNaN);
+  p.resize(n);
   if (!fix.align_duty) {
     // The plain pipeline pairs row k's sensors with the duty of the same row.
     for (std::size_t k = 0; k < n; ++k) p[k] = in.duty[k] * in.supply_v[k];
@@ -480,10 +543,12 @@ void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corre
     p[0] = kNaN;  // no interval before the first sample
     pe.resize(n);
     q.resize(n);
+    // Without an electrical lag the chain is the identity and q is V̄ itself (its last entry NaN
+    // as V̄'s).
     LagChain({sig.tau_e_s}).staircase(vbar, h, pe, q);
     pe[0] = kNaN;
-    if (!(sig.tau_e_s > 0.0)) q = vbar;
   } else {
+    if (n > 0) p[0] = kNaN;
     for (std::size_t k = 1; k < n; ++k) p[k] = vbar[k - 1];
     pe = p;
     q = vbar;
@@ -509,8 +574,17 @@ void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corre
   const LagChain electrical({sig.tau_e_s});
   const std::array<double, 5> op_full = laggedSpeedStencil(full, h);
   const std::array<double, 5> op_electrical = laggedSpeedStencil(electrical, h);
-  w_read0.assign(n, kNaN);
-  he0.assign(n, kNaN);
+  // NaN where the five-point stencils leave the samples (the first and last two), filled below.
+  w_read0.resize(n);
+  he0.resize(n);
+  for (Vec* v : {&w_read0, &he0}) {
+    if (n < 5) {
+      std::fill(v->begin(), v->end(), kNaN);
+    } else {
+      std::fill(v->begin(), v->begin() + 2, kNaN);
+      std::fill(v->end() - 2, v->end(), kNaN);
+    }
+  }
   // Supply sag: within each held interval the armature sees V̄ + duty²·R_S·(i_end − i(t)), with
   // i_end − i(t) ≈ i'·(time to the interval's end) and i' = −(k/r)·ω' while the duty is held. So
   // the sample answers to the speed W + duty²·(R_S/r)·c·ω', c = ∫h_H(s)·(s mod h) ds the lags'
@@ -544,10 +618,12 @@ void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corre
       for (double v : *k) largest = std::max(largest, std::abs(v));
     }
     const double negligible = 1e-10 * largest;  // far below any noise
-    convolveSteps(kk.e, kk.lo, negligible, dv, kink_e, ws.scratch);
-    convolveSteps(kk.cw, kk.lo, negligible, dv, w_read1, ws.scratch);
+    // The three kernels have the same taps: dv is padded once for all of them.
+    const PaddedSteps steps = padSteps(dv, stepsReach(kk.lo, kk.e.size()), ws.scratch);
+    convolveSteps(kk.e, kk.lo, negligible, steps, kink_e);
+    convolveSteps(kk.cw, kk.lo, negligible, steps, w_read1);
     if (sig.tau_e_s > 0.0) {
-      convolveSteps(kk.ce, kk.lo, negligible, dv, he1, ws.scratch);
+      convolveSteps(kk.ce, kk.lo, negligible, steps, he1);
     } else {
       // Without an electrical lag, H_e·ω = ω: its kink part is the stencil's misreading undone.
       he1.resize(n);
@@ -566,8 +642,11 @@ namespace {
 
 /// Eq. 4.2 speeds carry the stencil's implicit smoothing; with consistent smoothing the other
 /// signals of a balance get it too (`companions` times) before the common Gaussian.
+bool needsCompanion(const Corrections& fix) {
+  return fix.consistent_smoothing && !fix.point_speed;
+}
 void companionPrep(const Corrections& fix, Vec& v, int companions, Vec& scratch) {
-  if (fix.consistent_smoothing && !fix.point_speed) companionFilter(v, companions, scratch);
+  if (needsCompanion(fix)) companionFilter(v, companions, scratch);
 }
 
 /// The window applied to the balances: the Gaussian with consistent smoothing, else none.
@@ -588,19 +667,24 @@ BalanceComponents voltageBalance(const FitInput& in, const Signals& sig, const F
                                  const Corrections& fix, FitWorkspace::Buffers& ws) {
   const std::size_t n = in.time_s.size();
   BalanceComponents volt;
-  Vec& v = ws.v;
-  Vec& i = ws.i;
-  v = ws.v_read;
-  i.assign(in.current_a.begin(), in.current_a.end());
   // ω5 carries the five-point stencil's implicit smoothing; V̄ and i get the same (companion)
-  // when eq. 4.2 speeds are used, then the same Gaussian goes on all of them.
-  companionPrep(fix, v, 1, ws.scratch);
-  companionPrep(fix, i, 1, ws.scratch);
+  // when eq. 4.2 speeds are used, then the same Gaussian goes on all of them. Without the
+  // companion (point speeds) the components are smoothed where they are, not copied first.
+  std::span<const double> v = ws.v_read;
+  std::span<const double> i = in.current_a;
+  if (needsCompanion(fix)) {
+    ws.v = ws.v_read;
+    ws.i.assign(in.current_a.begin(), in.current_a.end());
+    companionPrep(fix, ws.v, 1, ws.scratch);
+    companionPrep(fix, ws.i, 1, ws.scratch);
+    v = ws.v;
+    i = ws.i;
+  }
   const std::size_t g_half = sig.kernel.size() / 2;
   const std::size_t guard = fix.reversal_guard ? (fix.consistent_smoothing ? g_half + 2 : 2) : 0;
-  volt.eligible =
-      smoothAtUsableRows({&v, &i, &ws.w_read0, &ws.w_read1}, balanceKernel(sig, fix), ws.motion,
-                         guard, balanceRowStride(sig, fix), false, ws, ws.volt_rows);
+  const std::array<std::span<const double>, 4> raw{v, i, ws.w_read0, ws.w_read1};
+  volt.eligible = smoothAtUsableRows(raw, balanceKernel(sig, fix), ws.motion, guard,
+                                     balanceRowStride(sig, fix), false, ws, ws.volt_rows);
   volt.rows = ws.volt_rows.size();
   if (volt.eligible < kMinRowsPerEquation || volt.rows < kMinRowsPerEquation / 8) {
     throw IdentificationRefused(
@@ -629,13 +713,12 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
   Vec& s = ws.s;
   Vec& qp = ws.qp;
   std::vector<signed char>& motion = ws.torque_motion;
-  motion = ws.motion;
+  motion.resize(n);
+  const std::size_t g_half = sig.kernel.size() / 2;
+  const std::size_t guard = fix.reversal_guard ? (fix.consistent_smoothing ? g_half + 3 : 3) : 0;
+  const std::span<const double> kernel = balanceKernel(sig, fix);
+  const std::size_t stride = balanceRowStride(sig, fix);
   if (fix.interval_current) {
-    // Every entry but the last is written below.
-    for (Vec* v : {&i0, &i1, &i2, &a0, &a1, &b, &s, &qp}) v->resize(n);
-    for (Vec* v : {&i0, &a0, &b, &s}) v->back() = kNaN;
-    for (Vec* v : {&i1, &i2, &a1, &qp}) v->back() = 0.0;
-    if (!kinks) a1.assign(n, 0.0);
     // Integrate eq. 2.10 over the hold interval [t_j, t_{j+1}]: J_S·(ω_{j+1} − ω_j)/h =
     // k·ī_j − b·ω̄_j − c_S·sgn, where ω̄_j = (θ_{j+1} − θ_j)/h exactly. The current is read once
     // per interval, at its end, through the lags: ī_j = y_{j+1} + (Q_j − P_{j+1})/r +
@@ -645,12 +728,18 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
     const bool sag =
         sig.supply_r_ohm != 0.0 && std::isfinite(sig.r_quick_ohm) && sig.r_quick_ohm > 0.0;
     const double sag_ratio = sag ? sig.supply_r_ohm / sig.r_quick_ohm : 0.0;
-    for (std::size_t j = 0; j + 1 < n; ++j) {
-      b[j] = (ws.theta[j + 1] - ws.theta[j]) / h;
-      a0[j] = (ws.omega_point[j + 1] - ws.omega_point[j]) / h;
-      if (kinks) a1[j] = -(ws.kink_e[j + 1] - ws.kink_e[j]) / h;
-      i0[j] = in.current_a[j + 1];
-      double m0 = b[j], m1 = 0.0;
+    // The components of interval j < n − 1 in TorqueComponent order [I0, I1, I2, A0, A1, B, S,
+    // QP]; the last sample has no interval (NaN where a value would be needed, 0 elsewhere).
+    using Interval = std::array<double, 8>;
+    const Interval no_interval{kNaN, 0.0, 0.0, kNaN, 0.0, kNaN, kNaN, 0.0};
+    const auto interval = [&](std::size_t j) {
+      Interval c{};
+      const double mean_speed = (ws.theta[j + 1] - ws.theta[j]) / h;
+      c[kB] = mean_speed;
+      c[kA0] = (ws.omega_point[j + 1] - ws.omega_point[j]) / h;
+      c[kA1] = kinks ? -(ws.kink_e[j + 1] - ws.kink_e[j]) / h : 0.0;
+      c[kI0] = in.current_a[j + 1];
+      double m0 = mean_speed, m1 = 0.0;
       if (lag > 0.0) {
         m0 -= lag * (ws.he0[j + 1] - ws.he0[j]);
         m1 = -lag * (ws.he1[j + 1] - ws.he1[j]);
@@ -661,25 +750,55 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
       // i_e(t_{j+1}) does not.
       const double shrink = sag ? 1.0 - 1.0 / (1.0 + in.duty[j] * in.duty[j] * sag_ratio) : 0.0;
       const double he0_end = ws.he0[j + 1], he1_end = ws.he1[j + 1];
-      i1[j] = ws.w_read0[j + 1] - m0 - (shrink != 0.0 ? shrink * (he0_end - m0) : 0.0);
-      i2[j] = ws.w_read1[j + 1] - m1 - (shrink != 0.0 ? shrink * (he1_end - m1) : 0.0);
-      qp[j] = sig.torque_only
-                  ? in.current_a[j + 1] - in.current_a[j]
-                  : ws.q_mean[j] - ws.v_read[j + 1] -
-                        (shrink != 0.0 ? shrink * (ws.q_mean[j] - ws.ve_read[j + 1]) : 0.0);
-      s[j] = base::signOf(b[j]);
+      c[kI1] = ws.w_read0[j + 1] - m0 - (shrink != 0.0 ? shrink * (he0_end - m0) : 0.0);
+      c[kI2] = ws.w_read1[j + 1] - m1 - (shrink != 0.0 ? shrink * (he1_end - m1) : 0.0);
+      c[kQP] = sig.torque_only
+                   ? in.current_a[j + 1] - in.current_a[j]
+                   : ws.q_mean[j] - ws.v_read[j + 1] -
+                         (shrink != 0.0 ? shrink * (ws.q_mean[j] - ws.ve_read[j + 1]) : 0.0);
+      c[kS] = base::signOf(mean_speed);
+      return c;
+    };
+    for (std::size_t j = 0; j + 1 < n; ++j) {
       const bool same = ws.motion[j] != 0 && ws.motion[j] == ws.motion[j + 1];
       motion[j] = same ? ws.motion[j] : static_cast<signed char>(0);
     }
     motion[n - 1] = 0;
-    // acc carries the stencil smoothing of ω5 at both ends (eq. 4.2 speeds): the others get it.
-    companionPrep(fix, i0, 1, ws.scratch);
-    companionPrep(fix, i1, 1, ws.scratch);
-    if (kinks) companionPrep(fix, i2, 1, ws.scratch);
-    companionPrep(fix, b, 1, ws.scratch);
-    companionPrep(fix, s, 1, ws.scratch);
-    companionPrep(fix, qp, 1, ws.scratch);
+    if (!needsCompanion(fix)) {
+      // Point speeds: no companion smoothing, so the components go straight into the layout
+      // smoothAtUsableRows interleaves them into (one pass over the samples, not three).
+      ws.interleaved.resize(n * 8);
+      ws.has_nan.resize(n);
+      double* x = ws.interleaved.data();
+      for (std::size_t j = 0; j < n; ++j) {
+        const Interval c = j + 1 < n ? interval(j) : no_interval;
+        double probe = 0.0;
+        for (std::size_t lane = 0; lane < 8; ++lane) {
+          x[8 * j + lane] = c[lane];
+          probe += c[lane];  // NaN if any lane is NaN, as interleave() flags it
+        }
+        ws.has_nan[j] = std::isnan(probe) ? 1 : 0;
+      }
+      tq.eligible = smoothInterleavedAtUsableRows(8, kernel, motion, guard, stride,
+                                                  options.fit_offset, ws, ws.torque_rows);
+    } else {
+      for (Vec* v : {&i0, &i1, &i2, &a0, &a1, &b, &s, &qp}) v->resize(n);
+      const std::array<Vec*, 8> lanes{&i0, &i1, &i2, &a0, &a1, &b, &s, &qp};
+      for (std::size_t j = 0; j < n; ++j) {
+        const Interval c = j + 1 < n ? interval(j) : no_interval;
+        for (std::size_t lane = 0; lane < 8; ++lane) (*lanes[lane])[j] = c[lane];
+      }
+      // acc carries the stencil smoothing of ω5 at both ends (eq. 4.2 speeds): the others get
+      // it.
+      companionPrep(fix, i0, 1, ws.scratch);
+      companionPrep(fix, i1, 1, ws.scratch);
+      if (kinks) companionPrep(fix, i2, 1, ws.scratch);
+      companionPrep(fix, b, 1, ws.scratch);
+      companionPrep(fix, s, 1, ws.scratch);
+      companionPrep(fix, qp, 1, ws.scratch);
+    }
   } else {
+    motion = ws.motion;
     for (Vec* v : {&i0, &a0, &b, &s}) v->assign(n, kNaN);
     for (Vec* v : {&i1, &i2, &a1, &qp}) v->assign(n, 0.0);
     for (std::size_t k = 0; k < n; ++k) {
@@ -698,11 +817,11 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
       a0 = ws.alpha;  // the seed's dω/dt: eq. 4.2 on the Gaussian-smoothed ω
     }
   }
-  const std::size_t g_half = sig.kernel.size() / 2;
-  const std::size_t guard = fix.reversal_guard ? (fix.consistent_smoothing ? g_half + 3 : 3) : 0;
-  tq.eligible =
-      smoothAtUsableRows({&i0, &i1, &i2, &a0, &a1, &b, &s, &qp}, balanceKernel(sig, fix), motion,
-                         guard, balanceRowStride(sig, fix), options.fit_offset, ws, ws.torque_rows);
+  if (!fix.interval_current || needsCompanion(fix)) {
+    const std::array<std::span<const double>, 8> raw{i0, i1, i2, a0, a1, b, s, qp};
+    tq.eligible = smoothAtUsableRows(raw, kernel, motion, guard, stride, options.fit_offset, ws,
+                                     ws.torque_rows);
+  }
   tq.rows = ws.torque_rows.size();
   if (tq.eligible < kMinRowsPerEquation || tq.rows < kMinRowsPerEquation / 8) {
     throw IdentificationRefused("too few usable samples for the torque balance: " +

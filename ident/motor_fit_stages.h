@@ -29,8 +29,12 @@
 // (acceleration step κ·ΔV̄_m, κ = k/(J_S·r), rising with τ_e).
 
 #include <cstddef>
+#include <memory>
+#include <new>
 #include <optional>
 #include <span>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -40,11 +44,33 @@
 
 namespace rapid::ident {
 
+/// std::allocator, except that growing a vector with resize(n) leaves the new elements
+/// default-initialised (for double: not written) instead of zero-filled. The workspace's buffers
+/// are resized to each trial's length and then written in full, so zero-filling every growth
+/// (each trial longer than the one before) was a pass over memory for nothing.
+template <typename T>
+struct NoFillAllocator : std::allocator<T> {
+  using std::allocator<T>::allocator;
+  template <typename U>
+  struct rebind {
+    using other = NoFillAllocator<U>;
+  };
+  template <typename U>
+  void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <typename U, typename... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+
 /// Every per-sample buffer of identifyMotor, kept between calls so that identifying a lot of
 /// trials allocates nothing once the largest trial has been seen (docs/benchmarks.md,
 /// "Identification": fresh heap pages per trial cost more than the arithmetic).
 struct FitWorkspace::Buffers {
-  using Vec = std::vector<double>;
+  /// Each buffer is written in full before it is read (so resize need not zero-fill it).
+  using Vec = std::vector<double, NoFillAllocator<double>>;
   Vec theta, omega5, smoothed_omega5, alpha;
   Vec omega_point;                  // speed at the sample instants used in the regressors
   std::vector<signed char> motion;  // sgn ω5 where |ω5| ≥ threshold, else 0
@@ -56,7 +82,7 @@ struct FitWorkspace::Buffers {
   std::vector<signed char> torque_motion;
   Vec scratch;
   // smoothAtUsableRows
-  std::vector<std::size_t> nan_prefix, bad_prefix, volt_rows, torque_rows;
+  std::vector<std::size_t> volt_rows, torque_rows;
   std::vector<unsigned char> has_nan;
   Vec interleaved, components;
   /// Keep each balance's smoothed components before their reduction (rows × components, the
