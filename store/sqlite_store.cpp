@@ -176,6 +176,14 @@ CREATE INDEX identifications_by_trial ON identifications(trial_id);
     R"sql(
 -- trials.source_codec gains the value 'columns1'
 )sql",
+    // v7 (issue 15, sixth pass): every column the result and lot queries read from trials, in
+    // one index. A trial's row holds its blob (100-300 KB), and a column stored after the blob
+    // (status, supply_nominal_v) is reached only by walking the blob's overflow pages: the lot
+    // summary of 1,000 trials read 6,011 pages of 16 KiB for it. Read through this index, the
+    // queries never touch a trial's row (docs/benchmarks.md, "sixth pass B").
+    R"sql(
+CREATE INDEX trials_summary ON trials(id, motor_id, status, source_name, supply_nominal_v);
+)sql",
 };
 
 /// Runs `f`, turning SQLiteCpp's exceptions into DatabaseError naming the database and the
@@ -270,7 +278,10 @@ std::optional<std::string> getOptText(SQLite::Statement& st, int column) {
   return c.getString();
 }
 
-// The column list shared by results() and result(); resultFromRow reads it in this order.
+// The column list shared by results() and result(); resultFromRow reads it in this order. Every
+// trials column it and kTrialFilter read is in the index trials_summary (schema v7), named so
+// that SQLite reads it instead of the row: the planner prefers the row by its rowid and cannot
+// know that the row's later columns lie behind the blob's overflow pages.
 constexpr std::string_view kResultSelect = R"sql(
 SELECT i.id, i.trial_id, i.rig_id, m.model, m.serial, i.method, i.software_version, i.created_at,
        t.source_name, m.gear_ratio, t.supply_nominal_v,
@@ -281,7 +292,8 @@ SELECT i.id, i.trial_id, i.rig_id, m.model, m.serial, i.method, i.software_versi
        (SELECT MIN(v.speed_fit_pct) FROM validations v WHERE v.identification_id = i.id),
        (SELECT v.reason FROM validations v WHERE v.identification_id = i.id AND v.poor = 1
         ORDER BY v.id LIMIT 1)
-FROM identifications i JOIN trials t ON t.id = i.trial_id JOIN motors m ON m.id = t.motor_id
+FROM identifications i JOIN trials t INDEXED BY trials_summary ON t.id = i.trial_id
+     JOIN motors m ON m.id = t.motor_id
 )sql";
 
 ResultRow resultFromRow(SQLite::Statement& st) {
@@ -948,7 +960,8 @@ std::vector<LotRow> SqliteStore::lots(const QueryFilter& filter) {
   return guarded(path_, "list lots", [&] {
     SQLite::Statement st = prepare(*db_, R"sql(
 SELECT l.id, l.name, l.created_at, COUNT(lt.trial_id), COUNT(DISTINCT t.motor_id)
-FROM lots l LEFT JOIN lot_trials lt ON lt.lot_id = l.id LEFT JOIN trials t ON t.id = lt.trial_id
+FROM lots l LEFT JOIN lot_trials lt ON lt.lot_id = l.id
+     LEFT JOIN trials t INDEXED BY trials_summary ON t.id = lt.trial_id
 WHERE (?1 = '' OR l.name = ?1)
 GROUP BY l.id ORDER BY l.name)sql");
     st.bind(1, filter.lot);

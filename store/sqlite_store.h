@@ -7,6 +7,9 @@
 //   3  validations
 //   4  trials.source_codec (zstd for new blobs) and trials.content_sha256, the duplicate key
 //      (trialContentHash), filled for the rows already there
+//   5  identifications.r_ohm and the voltage residuals nullable (torque-only fits)
+//   6  trial blobs may be "columns1" (no table change)
+//   7  the index trials_summary, so that the result and lot queries never read a trial's row
 // The connection runs in WAL mode with foreign keys on and a busy timeout, so several `rapid`
 // processes can write one database; each trial and its identification commit in one
 // BEGIN IMMEDIATE transaction (the write lock is taken up front, so two writers queue on the
@@ -30,7 +33,7 @@ namespace rapid::store {
 
 class SqliteStore final : public Store {
  public:
-  static constexpr int kSchemaVersion = 6;
+  static constexpr int kSchemaVersion = 7;
 
   struct Options {
     /// Migrate up to this version only (tests build older databases with it).

@@ -7,6 +7,7 @@
 
 #include <SQLiteCpp/SQLiteCpp.h>
 #include <gtest/gtest.h>
+#include <sqlite3.h>
 #include <zstd.h>
 
 #include <array>
@@ -241,6 +242,77 @@ TEST(Store, MigratesAVersion2DatabaseAndKeepsValidationsBesideTheirIdentificatio
   EXPECT_THROW(v3.addValidation({id + 100, std::nullopt, "d.csv", fakeValidation(99.0, false)}),
                StoreError);
   EXPECT_EQ(count(v3, "validations"), 2);
+}
+
+/// Pages a connection had to read from the file (not its page cache) since the last call.
+int pagesReadSinceLastCall(SqliteStore& s) {
+  int misses = 0, highwater = 0;
+  sqlite3_db_status(s.database().getHandle(), SQLITE_DBSTATUS_CACHE_MISS, &misses, &highwater, 1);
+  return misses;
+}
+
+TEST(Store, MigratesAVersion6DatabaseSoThatResultsNeverReadATrialRow) {
+  // Schema v7 (issue 15, sixth pass): the result and lot queries read what they need of a trial
+  // from the index trials_summary. Reading a column stored after a trial's blob from the row
+  // itself walks the blob's overflow pages: a 60 s trial (about 60 KB of blob) spans several
+  // 16 KiB pages.
+  TempDir dir("store");
+  const auto path = dir / "rapid.db";
+  constexpr int kTrials = 16;
+  std::vector<Imported> trials;
+  for (int i = 0; i < kTrials; ++i) {
+    testing::SimTrialSpec spec;
+    spec.serial = "L" + std::to_string(i % 4);
+    spec.seed = 100 + static_cast<std::uint64_t>(i);
+    spec.duration_s = 60.0;
+    daq::Trial t = testing::simulatedTrial(spec);
+    std::string bytes = daq::formatTrial(t);
+    trials.push_back({daq::parseTrial(bytes, "long.csv"), bytes});
+  }
+  {
+    SqliteStore v6(path, SqliteStore::Options{.target_version = 6});
+    ASSERT_EQ(v6.schemaVersion(), 6);
+    for (const Imported& t : trials) v6.importTrial(importOf(t, "lot-A"));
+    EXPECT_EQ(queryInt(v6, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'trials_summary'"), 0);
+  }
+  SqliteStore v7(path);
+  EXPECT_EQ(v7.schemaVersion(), SqliteStore::kSchemaVersion);
+  EXPECT_EQ(queryInt(v7,
+                     "SELECT COUNT(*) FROM sqlite_master WHERE type = 'index' AND name = "
+                     "'trials_summary'"),
+            1);
+  EXPECT_EQ(v7.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
+
+  // What reading supply_nominal_v from the rows costs, on a cold connection: every blob's
+  // overflow pages.
+  int from_rows = 0;
+  {
+    SqliteStore s(path);
+    (void)pagesReadSinceLastCall(s);
+    EXPECT_GT(queryInt(s, "SELECT COUNT(supply_nominal_v) FROM trials NOT INDEXED"), 0);
+    from_rows = pagesReadSinceLastCall(s);
+  }
+  ASSERT_GT(from_rows, 3 * kTrials) << "the trials are too short to span overflow pages";
+
+  SqliteStore s(path);
+  (void)pagesReadSinceLastCall(s);
+  const std::vector<ResultRow> rows = s.results({.lot = "lot-A"});
+  const int pages = pagesReadSinceLastCall(s);
+  ASSERT_EQ(rows.size(), trials.size());
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    EXPECT_EQ(rows[i].motor_serial, trials[i].trial.metadata.motorSerial());
+    EXPECT_EQ(rows[i].supply_nominal_v, trials[i].trial.metadata.supplyNominalV());
+    EXPECT_EQ(rows[i].trial_name, "trial.csv");
+  }
+  // The identifications, motors, lots and the index: a few pages, not the trials' blobs.
+  EXPECT_LT(pages * 4, from_rows) << pages << " pages read for the results, " << from_rows
+                                  << " for the same column from the rows";
+  (void)pagesReadSinceLastCall(s);
+  const std::vector<LotRow> lots = s.lots({.lot = "lot-A"});
+  ASSERT_EQ(lots.size(), 1u);
+  EXPECT_EQ(lots.front().trials, kTrials);
+  EXPECT_EQ(lots.front().motors, 4);
+  EXPECT_LT(pagesReadSinceLastCall(s), kTrials / 2);
 }
 
 TEST(Store, RefusesADatabaseFromANewerRapid) {
