@@ -1,0 +1,94 @@
+// The batch's parse + encode path on its own (issue 15, sixth pass A): reads the first N trial
+// files of a folder one after another with one daq::TrialFileReader (as a `rapid batch` worker
+// does), encodes each one's tokens with daq::encodeTrialTokens, and prints the thread's CPU time
+// of each stage and one FNV-1a hash of every layout (sizes included), so that a change of the
+// reader or the encoder can be checked to give the same bytes, and counted with callgrind:
+//
+//   build/tests/bench/trial_tokens_run /tmp/lots/lot1000 [N] [ROUNDS]
+//   valgrind --tool=callgrind build/tests/bench/trial_tokens_run /tmp/lots/lot1000 30
+//
+// Files outside the tokens' grammar are counted, and hashed as one marker byte.
+
+#include <time.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "daq/trial_file.h"
+#include "daq/trial_tokens.h"
+
+namespace {
+
+double threadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
+/// FNV-1a, 64 bits: a check that two builds wrote the same bytes, not a cryptographic hash.
+std::uint64_t fnv1a(std::uint64_t h, const char* p, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    h ^= static_cast<unsigned char>(p[i]);
+    h *= 0x100000001b3U;
+  }
+  return h;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2 || argc > 4) {
+    std::fprintf(stderr, "usage: trial_tokens_run DIR [N] [ROUNDS]\n");
+    return 2;
+  }
+  try {
+    std::vector<std::filesystem::path> files;
+    for (const auto& e : std::filesystem::directory_iterator(argv[1])) {
+      if (e.path().extension() == ".csv") files.push_back(e.path());
+    }
+    std::sort(files.begin(), files.end());
+    if (argc >= 3) files.resize(std::min<std::size_t>(files.size(), std::stoul(argv[2])));
+    const int rounds = argc >= 4 ? std::stoi(argv[3]) : 1;
+    rapid::daq::TrialFileReader reader;
+    std::string layout;
+    double parse_s = 0.0, encode_s = 0.0;
+    std::uint64_t hash = 0xcbf29ce484222325U;
+    std::size_t rows = 0, outside = 0, layout_bytes = 0;
+    for (int round = 0; round < rounds; ++round) {
+      for (const auto& path : files) {
+        const double t0 = threadCpuSeconds();
+        const rapid::daq::Trial& trial = reader.read(path);
+        const double t1 = threadCpuSeconds();
+        parse_s += t1 - t0;
+        if (round > 0) continue;
+        rows += trial.size();
+        if (!reader.tokens().valid) {
+          ++outside;
+          hash = fnv1a(hash, "-", 1);
+          continue;
+        }
+        const std::size_t n = rapid::daq::encodeTrialTokens(reader.tokens(), layout);
+        encode_s += threadCpuSeconds() - t1;
+        layout_bytes += n;
+        const std::uint64_t size = n;
+        hash = fnv1a(hash, reinterpret_cast<const char*>(&size), sizeof size);
+        hash = fnv1a(hash, layout.data(), n);
+      }
+    }
+    std::printf("files %zu, rows %zu, outside the grammar %zu, layout bytes %zu\n", files.size(),
+                rows, outside, layout_bytes);
+    std::printf("layout hash %016llx\n", static_cast<unsigned long long>(hash));
+    std::printf("parse CPU %.3f s (%d round%s), encode CPU %.3f s (1 round)\n", parse_s, rounds,
+                rounds == 1 ? "" : "s", encode_s);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "trial_tokens_run: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
