@@ -8,6 +8,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <optional>
 #include <system_error>
 #include <utility>
 
@@ -509,15 +510,22 @@ void Parser::parseRows(Trial& trial) {
     trial.reserve(rows);
     if (tokens_ != nullptr) {
       tokens_->head.assign(begin_, line_start_);
-      tokens_->rows.reserve(rows);
+      tokens_->reserve(rows);
     }
   }
+  // The tokens go straight into their columns (daq/trial_tokens.h); a row that leaves the
+  // grammar half-way leaves the tokens invalid, and they are cleared at the end.
+  std::optional<TrialTokens::Writer> tokens;
+  if (tokens_ != nullptr) tokens.emplace(*tokens_);
   double previous_time_s = 0.0;
   std::size_t previous_line = 0;
   const char* p = line_start_;
   for (;;) {
     line_start_ = p;
-    if (p == end_) return;
+    if (p == end_) {
+      if (tokens && in_grammar_) tokens->commit(trial.time_s.size());
+      return;
+    }
     if (*p == '\n' || *p == '\r') {
       in_grammar_ = false;  // blank lines at the end: kept by the general codec
       checkTrailingBlankLines();
@@ -528,12 +536,15 @@ void Parser::parseRows(Trial& trial) {
     }
     std::array<double, 4> v{};
     std::array<const char*, kNumColumns> field{};
-    TokenRow token;
+    const std::size_t row = trial.time_s.size();
+    if (tokens && in_grammar_) tokens->beginRow(row);
+    FieldToken token;
     for (std::size_t f = 0; f < 4; ++f) {
       field[f] = p;
       if (in_grammar_) {
-        const char* q = scanField(p, end_, token[f], v[f]);
+        const char* q = scanField(p, end_, token, v[f]);
         if (q != nullptr && q != end_ && *q == ',' && std::isfinite(v[f])) {
+          if (tokens) tokens->set(row, f, token);
           p = q + 1;
           continue;
         }
@@ -548,10 +559,11 @@ void Parser::parseRows(Trial& trial) {
     std::int64_t counts = 0;
     field[4] = p;
     double counts_as_double = 0.0;  // scanField reads it; the counts are the integer mantissa
-    const char* q = in_grammar_ ? scanField(p, end_, token[4], counts_as_double) : nullptr;
-    if (q != nullptr && token[4].fraction_digits == 0 &&
-        (token[4].form & FieldToken::kFormExponent) == 0) {
-      counts = token[4].mantissa;
+    const char* q = in_grammar_ ? scanField(p, end_, token, counts_as_double) : nullptr;
+    if (q != nullptr && token.fraction_digits == 0 &&
+        (token.form & FieldToken::kFormExponent) == 0) {
+      counts = token.mantissa;
+      if (tokens) tokens->set(row, 4, token);
       p = q;
     } else {
       in_grammar_ = false;
@@ -592,9 +604,6 @@ void Parser::parseRows(Trial& trial) {
     trial.supply_v.push_back(v[2]);
     trial.current_a.push_back(v[3]);
     trial.encoder_counts.push_back(counts);
-    if (tokens_ != nullptr && in_grammar_) {
-      tokens_->rows.push_back(token);
-    }
     ++line_;
   }
 }

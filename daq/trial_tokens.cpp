@@ -238,11 +238,17 @@ template <typename Visit>
   }
 }
 
+/// The order of chooseOrder from the byte counts of the residuals of orders 1 and 2.
+unsigned orderOf(std::size_t rows, std::size_t bytes1, std::size_t bytes2) {
+  return 8 * rows < std::min(bytes1, bytes2) ? 0U : bytes2 < bytes1 ? 2U : 1U;
+}
+
 /// The order whose residuals take the fewest bytes: varints of the zigzagged residuals for
 /// orders 1 and 2, 8 plain bytes a value for order 0 (the ~17 random digits of a double's
 /// shortest form, whose differences would need 9 varint bytes). Only the byte counts are
-/// computed here; putResiduals computes the chosen residuals again (a subtraction costs less
-/// than storing and reloading both series).
+/// computed here (a subtraction costs less than storing and reloading both series); the
+/// encoder asks it about a column's first rows, to guess which residuals to write while it
+/// counts them all (countAndGuessResiduals).
 unsigned chooseOrder(const std::int64_t* value, const int* power, std::size_t rows, bool uniform) {
   std::size_t bytes1 = 0, bytes2 = 0;
   forEachPrediction(
@@ -251,7 +257,72 @@ unsigned chooseOrder(const std::int64_t* value, const int* power, std::size_t ro
         bytes2 +=
             varintLength(zigzag(wrappingDifference(value[r], extrapolated(previous, before))));
       });
-  return 8 * rows < std::min(bytes1, bytes2) ? 0U : bytes2 < bytes1 ? 2U : 1U;
+  return orderOf(rows, bytes1, bytes2);
+}
+
+/// Rows whose byte counts guess a column's order before the pass that counts all of them.
+constexpr std::size_t kGuessRows = 256;
+
+/// A column's residuals counted for orders 1 and 2 (what chooseOrder counts) and, when `guess`
+/// is 1 or 2, those of that order written at `out` in the same pass: the chosen order into
+/// `order`, the end of the guess's residuals into `end`. When the counts choose the guess (the
+/// order chooseOrder gives on the first kGuessRows rows: nearly always), the column is walked
+/// once instead of twice (chooseOrder, then putResiduals); otherwise the caller writes them
+/// again. The bytes are the same either way.
+void countAndGuessResiduals(const std::int64_t* value, const int* power, std::size_t rows,
+                            bool uniform, unsigned guess, char* out, char*& end, unsigned& order) {
+  std::size_t bytes1 = 0, bytes2 = 0;
+  char* q = out;
+  forEachPrediction(value, power, rows, uniform,
+                    [&](std::size_t r, std::int64_t previous, std::int64_t before) {
+                      const std::uint64_t first = zigzag(wrappingDifference(value[r], previous));
+                      const std::uint64_t second =
+                          zigzag(wrappingDifference(value[r], extrapolated(previous, before)));
+                      bytes1 += varintLength(first);
+                      bytes2 += varintLength(second);
+                      if (guess != 0) q = putVarint(q, guess == 2 ? second : first);
+                    });
+  order = orderOf(rows, bytes1, bytes2);
+  end = q;
+}
+
+/// A plain fixed-point column brought to `scale` decimals, in one pass with
+/// countAndGuessResiduals' (all powers are then the same): the scaled values into `scaled`,
+/// into `extra` each field's decimals beyond the shortest form (a writer's trailing zeros) and
+/// the sign of a zero. False, leaving them unfinished, when a scaled value would not fit an
+/// int64 (the column is then stored raw).
+bool scaleColumn(const std::int64_t* mantissa, const std::uint8_t* fraction,
+                 const std::uint8_t* form, std::size_t rows, int scale, std::int64_t* scaled,
+                 std::uint8_t* extra, unsigned guess, char* out, char*& end, unsigned& order) {
+  std::size_t bytes1 = 0, bytes2 = 0;
+  char* q = out;
+  // The values of the two rows before, as forEachPrediction gives them (0 before the first
+  // row, and before = previous at the second).
+  std::int64_t previous = 0, before = 0;
+  for (std::size_t r = 0; r < rows; ++r) {
+    const std::int64_t m = mantissa[r];
+    const auto shift = static_cast<std::size_t>(scale - fraction[r]);
+    const std::int64_t limit = kScaleLimit[shift];
+    if (m > limit || m < -limit) return false;
+    // The decimals minus (scale − trailing zeros of the scaled value), i.e. the printed
+    // mantissa's own trailing zeros, at most its decimals: the decoder's
+    // trailingZeros(value, scale) gives the same, and for a shortest-form writer the first
+    // test already answers.
+    const int zeros = m % 10 != 0 ? 0 : trailingZeros(m, fraction[r]);
+    extra[r] = static_cast<std::uint8_t>((zeros << 1U) | (form[r] & FieldToken::kFormNegativeZero));
+    const std::int64_t v = m * kPow10[shift];
+    scaled[r] = v;
+    const std::uint64_t first = zigzag(wrappingDifference(v, previous));
+    const std::uint64_t second = zigzag(wrappingDifference(v, extrapolated(previous, before)));
+    bytes1 += varintLength(first);
+    bytes2 += varintLength(second);
+    if (guess != 0) q = putVarint(q, guess == 2 ? second : first);
+    before = r == 0 ? v : previous;
+    previous = v;
+  }
+  order = orderOf(rows, bytes1, bytes2);
+  end = q;
+  return true;
 }
 
 char* putResiduals(char* p, const std::int64_t* value, const int* power, std::size_t rows,
@@ -286,20 +357,76 @@ bool getResiduals(Reader& in, std::vector<std::int64_t>& value, const std::vecto
 
 }  // namespace
 
+TrialTokens::TrialTokens(const TrialTokens& other)
+    : valid(other.valid), head(other.head), crlf(other.crlf), final_line_end(other.final_line_end) {
+  reallocate(other.rows_, 0);
+  rows_ = other.rows_;
+  for (std::size_t c = 0; c < kTokenColumns; ++c) {
+    std::copy_n(other.mantissa(c), rows_, mantissa_ + c * capacity_);
+    std::copy_n(other.exponent(c), rows_, exponent_ + c * capacity_);
+    std::copy_n(other.fractionDigits(c), rows_, fraction_digits_ + c * capacity_);
+    std::copy_n(other.form(c), rows_, form_ + c * capacity_);
+  }
+  max_fraction_digits_ = other.max_fraction_digits_;
+  forms_ = other.forms_;
+}
+
+TrialTokens& TrialTokens::operator=(const TrialTokens& other) {
+  if (this != &other) *this = TrialTokens(other);
+  return *this;
+}
+
+void TrialTokens::clear() {
+  valid = false;
+  head.clear();
+  crlf = false;
+  final_line_end = true;
+  rows_ = 0;
+  max_fraction_digits_ = {};
+  forms_ = {};
+}
+
+void TrialTokens::grow(std::size_t rows) {
+  // Doubled at least, so that a reader growing the tokens row by row moves them a few times.
+  reallocate(std::max(rows, 2 * capacity_), rows_);
+}
+
+void TrialTokens::reallocate(std::size_t capacity, std::size_t keep) {
+  // One block, the widest arrays first so that each stays aligned; new std::byte[] leaves it
+  // uninitialised (no zero-fill: only the rows written are ever touched).
+  const std::size_t cells = kTokenColumns * capacity;
+  auto block = std::make_unique_for_overwrite<std::byte[]>(cells * (8 + 2 + 1 + 1));
+  auto* const mantissa = reinterpret_cast<std::int64_t*>(block.get());
+  auto* const exponent = reinterpret_cast<std::int16_t*>(mantissa + cells);
+  auto* const fraction_digits = reinterpret_cast<std::uint8_t*>(exponent + cells);
+  std::uint8_t* const form = fraction_digits + cells;
+  for (std::size_t c = 0; c < kTokenColumns && keep > 0; ++c) {
+    std::copy_n(mantissa_ + c * capacity_, keep, mantissa + c * capacity);
+    std::copy_n(exponent_ + c * capacity_, keep, exponent + c * capacity);
+    std::copy_n(fraction_digits_ + c * capacity_, keep, fraction_digits + c * capacity);
+    std::copy_n(form_ + c * capacity_, keep, form + c * capacity);
+  }
+  block_ = std::move(block);
+  capacity_ = capacity;
+  mantissa_ = mantissa;
+  exponent_ = exponent;
+  fraction_digits_ = fraction_digits;
+  form_ = form;
+}
+
 std::string formatTrialTokens(const TrialTokens& tokens) {
   std::string out;
   // A field is at most '-', 18 digits, "0.", 60 decimals, 'e', a sign and 4 digits (86 bytes).
   constexpr std::size_t kMaxField = 1 + 18 + 2 + kMaxFractionDigits + 2 + kMaxExponentWidth;
-  out.resize(tokens.head.size() + tokens.rows.size() * (kTokenColumns * (kMaxField + 1) + 1));
+  out.resize(tokens.head.size() + tokens.size() * (kTokenColumns * (kMaxField + 1) + 1));
   char* p = out.data();
   std::memcpy(p, tokens.head.data(), tokens.head.size());
   p += tokens.head.size();
-  const std::size_t rows = tokens.rows.size();
+  const std::size_t rows = tokens.size();
   for (std::size_t r = 0; r < rows; ++r) {
-    const TokenRow& row = tokens.rows[r];
     for (std::size_t c = 0; c < kTokenColumns; ++c) {
       if (c > 0) *p++ = ',';
-      p = formatField(p, row[c]);
+      p = formatField(p, tokens.field(r, c));
     }
     if (r + 1 < rows || tokens.final_line_end) {
       if (tokens.crlf) *p++ = '\r';
@@ -311,7 +438,7 @@ std::string formatTrialTokens(const TrialTokens& tokens) {
 }
 
 std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& out) {
-  const std::size_t rows = tokens.rows.size();
+  const std::size_t rows = tokens.size();
   // Worst case: per field a 10-byte varint, three bytes and an exponent varint (raw mode).
   // Grown, never shrunk: a fresh resize would zero-fill the worst case every trial.
   const std::size_t worst = 1 + 10 + tokens.head.size() + 1 + 10 + kTokenColumns * (2 + rows * 16);
@@ -323,97 +450,68 @@ std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& out) {
   p += tokens.head.size();
   *p++ = static_cast<char>((tokens.crlf ? 1U : 0U) | (tokens.final_line_end ? 2U : 0U));
   p = putVarint(p, rows);
-  // The rows gathered once, in one pass, into compact arrays per column (a row of tokens is 80
-  // bytes: a pass per column, as before, read every row's cache lines five times over).
+  // The reader's columns are read in place; only a scaled column's values and a raw column's
+  // decimal exponents need arrays of their own, one column at a time.
   // Per-thread, grown and never shrunk, so that encoding one trial after another does not
   // allocate (and page-fault in) them anew.
-  struct Columns {
-    std::vector<std::int64_t> value;  // the integers the residuals are of, column after column
-    std::vector<int> power;           // their decimal exponents (raw mode)
-    std::vector<std::uint8_t> fraction, form, extra;
-    std::vector<std::int16_t> exponent;
+  struct Scratch {
+    std::vector<std::int64_t> scaled;
+    std::vector<int> power;
   };
-  thread_local Columns columns;
-  const std::size_t cells = rows * kTokenColumns;
-  if (columns.value.size() < cells) {
-    columns.value.resize(cells);
-    columns.fraction.resize(cells);
-    columns.form.resize(cells);
-    columns.exponent.resize(cells);
-    columns.power.resize(rows);
-    columns.extra.resize(rows);
-  }
-  std::array<int, kTokenColumns> max_fraction{};
-  std::array<unsigned, kTokenColumns> forms{};  // every form bit but the sign of a zero
-  {
-    std::int64_t* const value = columns.value.data();
-    std::uint8_t* const fraction = columns.fraction.data();
-    std::uint8_t* const form = columns.form.data();
-    std::int16_t* const exponent = columns.exponent.data();
-    for (std::size_t r = 0; r < rows; ++r) {
-      const TokenRow& row = tokens.rows[r];
-      for (std::size_t c = 0; c < kTokenColumns; ++c) {
-        const FieldToken& f = row[c];
-        const std::size_t at = c * rows + r;
-        value[at] = f.mantissa;
-        fraction[at] = f.fraction_digits;
-        form[at] = f.form;
-        exponent[at] = f.exponent;
-        max_fraction[c] = std::max<int>(max_fraction[c], f.fraction_digits);
-        forms[c] |= f.form & ~unsigned{FieldToken::kFormNegativeZero};
-      }
-    }
+  thread_local Scratch scratch;
+  if (scratch.scaled.size() < rows) {
+    const std::size_t capacity = std::bit_ceil(rows);
+    scratch.scaled.resize(capacity);
+    scratch.power.resize(capacity);
   }
   for (std::size_t c = 0; c < kTokenColumns; ++c) {
-    std::int64_t* const value = columns.value.data() + c * rows;
-    const std::uint8_t* const fraction = columns.fraction.data() + c * rows;
-    const std::uint8_t* const form = columns.form.data() + c * rows;
-    const std::int16_t* const exponent = columns.exponent.data() + c * rows;
-    const int scale = max_fraction[c];
-    // A common scale when every field is plain fixed-point that still fits an int64 scaled.
-    bool scaled = forms[c] == 0 && scale <= kMaxScale;
-    for (std::size_t r = 0; scaled && r < rows; ++r) {
-      const std::int64_t limit = kScaleLimit[static_cast<std::size_t>(scale - fraction[r])];
-      scaled = value[r] <= limit && value[r] >= -limit;
-    }
-    int* const power = columns.power.data();
+    const std::int64_t* const mantissa = tokens.mantissa(c);
+    const std::uint8_t* const fraction = tokens.fractionDigits(c);
+    const std::uint8_t* const form = tokens.form(c);
+    const std::int16_t* const exponent = tokens.exponent(c);
+    const int scale = tokens.maxFractionDigits(c);
+    const unsigned forms = tokens.forms(c);
+    const std::size_t prefix = std::min(rows, kGuessRows);
+    char* const mode_at = p;
+    // The residuals start after the mode, the scale and the extra bytes (scaled), or after the
+    // mode, the decimals, the forms and the exponents (raw).
+    char* residuals = p + 2 + rows;
+    char* end = nullptr;
+    unsigned guess = 0, order = 0;
+    const std::int64_t* value = scratch.scaled.data();
+    int* const power = scratch.power.data();
     bool uniform = true;
+    // A common scale when every field is plain fixed-point that still fits an int64 scaled.
+    // The order is guessed from the first rows (no residuals written), then chosen on all.
+    auto* const extra = reinterpret_cast<std::uint8_t*>(p + 2);
+    const bool scaled = forms == 0 && scale <= kMaxScale &&
+                        scaleColumn(mantissa, fraction, form, prefix, scale, scratch.scaled.data(),
+                                    extra, 0, residuals, end, guess) &&
+                        scaleColumn(mantissa, fraction, form, rows, scale, scratch.scaled.data(),
+                                    extra, guess, residuals, end, order);
     if (scaled) {
-      std::uint8_t* const extra = columns.extra.data();
-      for (std::size_t r = 0; r < rows; ++r) {
-        // Decimals beyond the shortest form (a writer's trailing zeros), and the sign of a zero.
-        // That is the decimals minus (scale − trailing zeros of the scaled value), i.e. the
-        // printed mantissa's own trailing zeros, at most its decimals: the decoder's
-        // trailingZeros(value, scale) gives the same, and for a shortest-form writer the first
-        // test below already answers.
-        const std::int64_t m = value[r];
-        const int zeros = m % 10 != 0 ? 0 : trailingZeros(m, fraction[r]);
-        extra[r] =
-            static_cast<std::uint8_t>((zeros << 1U) | (form[r] & FieldToken::kFormNegativeZero));
-        value[r] = m * kPow10[static_cast<std::size_t>(scale - fraction[r])];
-      }
+      p[1] = static_cast<char>(scale);
     } else {
-      for (std::size_t r = 0; r < rows; ++r) power[r] = exponent[r] - fraction[r];
-      for (std::size_t r = 1; r < rows && uniform; ++r) uniform = power[r] == power[0];
-    }
-    const unsigned order = chooseOrder(value, power, rows, uniform);
-    *p++ = static_cast<char>((scaled ? kModeScaled : kModeRaw) | (order << 4U));
-    if (scaled) {
-      *p++ = static_cast<char>(scale);
-      std::memcpy(p, columns.extra.data(), rows);
-      p += rows;
-    } else {
+      value = mantissa;
+      p = mode_at + 1;
       std::memcpy(p, fraction, rows);
       p += rows;
       std::memcpy(p, form, rows);
       p += rows;
-      if (forms[c] != 0) {
+      if (forms != 0) {
         for (std::size_t r = 0; r < rows; ++r) {
           if ((form[r] & FieldToken::kFormExponent) != 0) p = putVarint(p, zigzag(exponent[r]));
         }
       }
+      residuals = p;
+      for (std::size_t r = 0; r < rows; ++r) power[r] = exponent[r] - fraction[r];
+      for (std::size_t r = 1; r < rows && uniform; ++r) uniform = power[r] == power[0];
+      guess = chooseOrder(value, power, prefix, uniform);
+      countAndGuessResiduals(value, power, rows, uniform, guess, residuals, end, order);
     }
-    p = putResiduals(p, value, power, rows, uniform, order);
+    *mode_at = static_cast<char>((scaled ? kModeScaled : kModeRaw) | (order << 4U));
+    p = guess != 0 && order == guess ? end
+                                     : putResiduals(residuals, value, power, rows, uniform, order);
   }
   return static_cast<std::size_t>(p - out.data());
 }
@@ -434,62 +532,61 @@ std::optional<TrialTokens> decodeTrialTokens(std::string_view bytes) {
   t.head = head;
   t.crlf = (flags & 1U) != 0;
   t.final_line_end = (flags & 2U) != 0;
-  t.rows.resize(rows);
+  t.resize(rows);
   std::vector<std::int64_t> value(rows);
   std::vector<int> power(rows);
+  std::vector<std::uint8_t> fraction(rows), form(rows);
+  std::vector<std::int16_t> exponent(rows);
   for (std::size_t c = 0; c < kTokenColumns; ++c) {
     std::uint8_t mode = 0;
     if (!in.byte(mode)) return std::nullopt;
     const unsigned order = mode >> 4U;
     mode &= 0x0FU;
     if (order > 2) return std::nullopt;
-    std::uint64_t u = 0;
-    std::uint8_t b = 0;
+    std::fill(exponent.begin(), exponent.end(), std::int16_t{0});
     if (mode == kModeScaled) {
       std::uint8_t scale = 0;
       if (!in.byte(scale) || scale > kMaxScale) return std::nullopt;
       std::fill(power.begin(), power.end(), -int{scale});
-      for (TokenRow& row : t.rows) {
-        if (!in.byte(b)) return std::nullopt;
-        row[c].form = b;  // for now: the decimals beyond the shortest form, and the sign bit
+      for (std::size_t r = 0; r < rows; ++r) {
+        // For now: the decimals beyond the shortest form, and the sign bit.
+        if (!in.byte(form[r])) return std::nullopt;
       }
       if (!getResiduals(in, value, power, order)) return std::nullopt;
       for (std::size_t r = 0; r < rows; ++r) {
-        FieldToken& f = t.rows[r][c];
         const std::int64_t n = value[r];
-        const int fraction = scale - trailingZeros(n, scale) + (f.form >> 1U);
-        if (fraction > scale) return std::nullopt;
-        const std::int64_t unit = kPow10[static_cast<std::size_t>(scale - fraction)];
+        const int digits = scale - trailingZeros(n, scale) + (form[r] >> 1U);
+        if (digits > scale) return std::nullopt;
+        const std::int64_t unit = kPow10[static_cast<std::size_t>(scale - digits)];
         if (n % unit != 0) return std::nullopt;
-        f.mantissa = n / unit;
-        f.fraction_digits = static_cast<std::uint8_t>(fraction);
-        f.form &= FieldToken::kFormNegativeZero;
+        value[r] = n / unit;
+        fraction[r] = static_cast<std::uint8_t>(digits);
+        form[r] &= FieldToken::kFormNegativeZero;
       }
     } else if (mode == kModeRaw) {
-      for (TokenRow& row : t.rows) {
-        if (!in.byte(row[c].fraction_digits)) return std::nullopt;
+      for (std::size_t r = 0; r < rows; ++r) {
+        if (!in.byte(fraction[r])) return std::nullopt;
       }
-      for (TokenRow& row : t.rows) {
-        if (!in.byte(row[c].form)) return std::nullopt;
+      for (std::size_t r = 0; r < rows; ++r) {
+        if (!in.byte(form[r])) return std::nullopt;
       }
-      for (TokenRow& row : t.rows) {
-        FieldToken& f = row[c];
-        if ((f.form & FieldToken::kFormExponent) == 0) continue;
+      for (std::size_t r = 0; r < rows; ++r) {
+        if ((form[r] & FieldToken::kFormExponent) == 0) continue;
+        std::uint64_t u = 0;
         if (!in.varint(u)) return std::nullopt;
         const std::int64_t e = unzigzag(u);
         if (e > 9999 || e < -9999) return std::nullopt;
-        f.exponent = static_cast<std::int16_t>(e);
+        exponent[r] = static_cast<std::int16_t>(e);
       }
-      for (std::size_t r = 0; r < rows; ++r) {
-        power[r] = t.rows[r][c].exponent - t.rows[r][c].fraction_digits;
-      }
+      for (std::size_t r = 0; r < rows; ++r) power[r] = exponent[r] - fraction[r];
       if (!getResiduals(in, value, power, order)) return std::nullopt;
-      for (std::size_t r = 0; r < rows; ++r) t.rows[r][c].mantissa = value[r];
     } else {
       return std::nullopt;
     }
-    for (const TokenRow& row : t.rows) {
-      if (!wellFormed(row[c])) return std::nullopt;
+    for (std::size_t r = 0; r < rows; ++r) {
+      const FieldToken f{value[r], exponent[r], fraction[r], form[r]};
+      if (!wellFormed(f)) return std::nullopt;
+      t.set(r, c, f);
     }
   }
   if (!in.atEnd()) return std::nullopt;

@@ -16,9 +16,11 @@
 // still parses exactly as before; its tokens are just not `valid`, and the store keeps that
 // file's bytes with a general-purpose codec instead.
 
+#include <algorithm>
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -44,22 +46,147 @@ struct FieldToken {
 };
 
 inline constexpr std::size_t kTokenColumns = 5;  ///< time_s, duty, supply_v, current_a, counts
-using TokenRow = std::array<FieldToken, kTokenColumns>;
 
-struct TrialTokens {
+/// The tokens of a file's rows, column by column (issue 15, sixth pass): the reader writes each
+/// field straight into its column's arrays, which are the arrays the encoder reads (before, rows
+/// of 80 bytes were pushed, then gathered into columns again by the encoder). The arrays live in
+/// one block grown to a power of two of rows, kept across clear() and never zero-filled, so that
+/// a reader parsing one trial after another (rapid batch) touches no fresh memory once it has
+/// seen its largest trial: a fresh page costs several µs on this VM (docs/benchmarks.md, fourth
+/// pass).
+class TrialTokens {
+ public:
   bool valid = false;          ///< false: the file is outside the grammar (file comment)
   std::string head;            ///< the bytes before the first data row
   bool crlf = false;           ///< rows end in "\r\n" (else "\n")
   bool final_line_end = true;  ///< the last row has its line end
-  std::vector<TokenRow> rows;  ///< one per data row
 
-  void clear() {
-    valid = false;
-    head.clear();
-    crlf = false;
-    final_line_end = true;
-    rows.clear();
+  TrialTokens() = default;
+  TrialTokens(const TrialTokens& other);
+  TrialTokens& operator=(const TrialTokens& other);
+  TrialTokens(TrialTokens&&) noexcept = default;
+  TrialTokens& operator=(TrialTokens&&) noexcept = default;
+  ~TrialTokens() = default;
+
+  /// Data rows.
+  [[nodiscard]] std::size_t size() const { return rows_; }
+  /// Empties the tokens (not valid, no rows, no head); the arrays keep their capacity.
+  void clear();
+  /// Room for `rows` rows without moving the arrays; the rows held are kept.
+  void reserve(std::size_t rows) {
+    if (rows > capacity_) grow(rows);
   }
+  /// `rows` rows, those held kept, the new ones unset (their values are indeterminate until
+  /// set: the arrays are not zero-filled).
+  void resize(std::size_t rows) {
+    reserve(rows);
+    rows_ = rows;
+  }
+
+  /// Sets field (row, column) and folds it into the column's summaries below.
+  /// Precondition: row < size(), column < kTokenColumns.
+  [[gnu::always_inline]] void set(std::size_t row, std::size_t column, const FieldToken& f) {
+    const std::size_t at = column * capacity_ + row;
+    mantissa_[at] = f.mantissa;
+    exponent_[at] = f.exponent;
+    fraction_digits_[at] = f.fraction_digits;
+    form_[at] = f.form;
+    max_fraction_digits_[column] = std::max(max_fraction_digits_[column], f.fraction_digits);
+    forms_[column] |= static_cast<std::uint8_t>(f.form & ~FieldToken::kFormNegativeZero);
+  }
+  /// Sets fields row after row, as the reader does, with the arrays' addresses and the
+  /// summaries held in the writer: a store through a std::uint8_t* may alias any object, so
+  /// set() on the tokens themselves reloads their members after every field. The tokens must
+  /// not be used while a writer fills them; commit() gives them their rows and summaries.
+  class Writer {
+   public:
+    explicit Writer(TrialTokens& tokens) : tokens_(tokens) { load(); }
+    /// Room for row `row` (moving the arrays when they are full, the rows before it kept).
+    [[gnu::always_inline]] void beginRow(std::size_t row) {
+      if (row >= capacity_) {
+        commit(row);
+        tokens_.grow(row + 1);
+        load();
+      }
+    }
+    /// As TrialTokens::set. Precondition: beginRow(row) was called, column < kTokenColumns.
+    [[gnu::always_inline]] void set(std::size_t row, std::size_t column, const FieldToken& f) {
+      const std::size_t at = column * capacity_ + row;
+      mantissa_[at] = f.mantissa;
+      exponent_[at] = f.exponent;
+      fraction_digits_[at] = f.fraction_digits;
+      form_[at] = f.form;
+      max_fraction_digits_[column] = std::max(max_fraction_digits_[column], f.fraction_digits);
+      forms_[column] |= static_cast<std::uint8_t>(f.form & ~FieldToken::kFormNegativeZero);
+    }
+    /// The tokens hold `rows` rows (each of them set) and the summaries of what was set.
+    void commit(std::size_t rows) {
+      tokens_.rows_ = rows;
+      tokens_.max_fraction_digits_ = max_fraction_digits_;
+      tokens_.forms_ = forms_;
+    }
+
+   private:
+    void load() {
+      capacity_ = tokens_.capacity_;
+      mantissa_ = tokens_.mantissa_;
+      exponent_ = tokens_.exponent_;
+      fraction_digits_ = tokens_.fraction_digits_;
+      form_ = tokens_.form_;
+      max_fraction_digits_ = tokens_.max_fraction_digits_;
+      forms_ = tokens_.forms_;
+    }
+
+    TrialTokens& tokens_;
+    std::size_t capacity_ = 0;
+    std::int64_t* mantissa_ = nullptr;
+    std::int16_t* exponent_ = nullptr;
+    std::uint8_t* fraction_digits_ = nullptr;
+    std::uint8_t* form_ = nullptr;
+    std::array<std::uint8_t, kTokenColumns> max_fraction_digits_{};
+    std::array<std::uint8_t, kTokenColumns> forms_{};
+  };
+
+  /// Field (row, column). Precondition: row < size(), column < kTokenColumns.
+  [[nodiscard]] FieldToken field(std::size_t row, std::size_t column) const {
+    const std::size_t at = column * capacity_ + row;
+    return {mantissa_[at], exponent_[at], fraction_digits_[at], form_[at]};
+  }
+
+  /// A column's arrays, size() entries each; valid until the next reserve() or resize().
+  [[nodiscard]] const std::int64_t* mantissa(std::size_t column) const {
+    return mantissa_ + column * capacity_;
+  }
+  [[nodiscard]] const std::int16_t* exponent(std::size_t column) const {
+    return exponent_ + column * capacity_;
+  }
+  [[nodiscard]] const std::uint8_t* fractionDigits(std::size_t column) const {
+    return fraction_digits_ + column * capacity_;
+  }
+  [[nodiscard]] const std::uint8_t* form(std::size_t column) const {
+    return form_ + column * capacity_;
+  }
+  /// The column's largest number of decimals, as set() accumulated it.
+  [[nodiscard]] int maxFractionDigits(std::size_t column) const {
+    return max_fraction_digits_[column];
+  }
+  /// Every form bit any field of the column has, but the sign of a zero (0: plain fixed-point).
+  [[nodiscard]] unsigned forms(std::size_t column) const { return forms_[column]; }
+
+ private:
+  /// Room for at least `rows` rows (at least twice the capacity), the rows held kept.
+  void grow(std::size_t rows);
+  /// `capacity` rows, the first `keep` of each column copied over.
+  void reallocate(std::size_t capacity, std::size_t keep);
+
+  std::unique_ptr<std::byte[]> block_;  // the four arrays, each kTokenColumns × capacity_
+  std::size_t capacity_ = 0, rows_ = 0;
+  std::int64_t* mantissa_ = nullptr;
+  std::int16_t* exponent_ = nullptr;
+  std::uint8_t* fraction_digits_ = nullptr;
+  std::uint8_t* form_ = nullptr;
+  std::array<std::uint8_t, kTokenColumns> max_fraction_digits_{};
+  std::array<std::uint8_t, kTokenColumns> forms_{};
 };
 
 /// The exact text the tokens stand for (the inverse of the reader's tokenisation).

@@ -40,7 +40,7 @@ bool tokensRoundTrip(const std::string& bytes) {
   TrialTokens tokens;
   const Trial trial = parseTrial(bytes, "t.csv", tokens);
   if (!tokens.valid) return false;
-  EXPECT_EQ(tokens.rows.size(), trial.size());
+  EXPECT_EQ(tokens.size(), trial.size());
   EXPECT_EQ(formatTrialTokens(tokens), bytes);
   std::string layout;
   layout.resize(encodeTrialTokens(tokens, layout));
@@ -147,7 +147,7 @@ TEST(TrialTokens, ARefusedFileLeavesNoTokens) {
   EXPECT_THROW((void)parseTrial(kHead + "0,0.5,9,0,0\n0,0.5,9,0,0\n", "t.csv", tokens),
                TrialFormatError);
   EXPECT_FALSE(tokens.valid);
-  EXPECT_TRUE(tokens.rows.empty());
+  EXPECT_EQ(tokens.size(), 0U);
 }
 
 /// A random field in the grammar: sign, digits, decimals and exponent forms of every kind.
