@@ -195,12 +195,12 @@ constexpr std::array<double, 23> kExactPowersOf10 = [] {
 
 /// Scans the field at `p` in the grammar of daq/trial_tokens.h: fills `token` and `value` and
 /// returns the end of the field (the first byte after it), or nullptr when the text is outside
-/// that grammar (the caller then reads the field the general way, which decides whether it is
-/// valid). `value` is the double fast_float reads from the same text, by fast_float's own two
-/// steps on the mantissa and exponent scanned here: a mantissa up to 2^53 times or divided by an
-/// exact power of ten up to 10^22 is one correctly rounded IEEE operation in the default
-/// rounding mode, which rapid never changes (Clinger's fast path); otherwise Eisel-Lemire
-/// (fast_float::compute_float).
+/// that grammar or its value is not finite (the caller then reads the field the general way,
+/// which decides whether it is valid). `value` is the double fast_float reads from the same text,
+/// by fast_float's own two steps on the mantissa and exponent scanned here: a mantissa up to 2^53
+/// times or divided by an exact power of ten up to 10^22 is one correctly rounded IEEE operation in
+/// the default rounding mode, which rapid never changes (Clinger's fast path); otherwise
+/// Eisel-Lemire (fast_float::compute_float).
 [[gnu::always_inline]] inline const char* scanField(const char* p, const char* end,
                                                     FieldToken& token, double& value) {
   const char* const start = p;
@@ -264,6 +264,9 @@ constexpr std::array<double, 23> kExactPowersOf10 = [] {
       const auto r = fast_float::from_chars(start, p, value);
       if (r.ec != std::errc() || r.ptr != p) return nullptr;
     }
+    // Only this path can overflow (the fast path's |mantissa| <= 2^53 times at most 10^22 is
+    // finite): an infinite value goes to the general reader, which says why it is refused.
+    if (!std::isfinite(value)) return nullptr;
   }
   const auto signed_mantissa = static_cast<std::int64_t>(mantissa);
   token.mantissa = negative ? -signed_mantissa : signed_mantissa;
@@ -314,7 +317,7 @@ class Parser {
   }
   void parseMetadataLine(std::string_view line, TrialMetadata& metadata);
   void parseHeader(std::string_view line);
-  void parseRows(Trial& trial);
+  void parseRows(Trial& trial, double gap_limit_s);
   [[noreturn]] void failField(const char* field_start, std::size_t index);
   void failIfSpreadsheet(const char* line_start, std::string_view line) const;
   void checkTrailingBlankLines();
@@ -400,9 +403,10 @@ void Parser::run(Trial& trial) {
     parseHeader(line);
   }
 
-  const double rate_hz = trial.metadata.sampleRateHz();  // validated where it was read
+  // Gaps are time steps above 1.5 sample periods, found while the rows are read.
+  const double gap_limit_s = 1.5 / trial.metadata.sampleRateHz();  // validated where it was read
   if (nextLine()) {
-    parseRows(trial);
+    parseRows(trial, gap_limit_s);
   } else if (tokens_ != nullptr) {
     tokens_->head.assign(begin_, end_);  // no rows: the whole file is its head
   }
@@ -410,14 +414,6 @@ void Parser::run(Trial& trial) {
     tokens_->crlf = line_end_ == LineEnd::kCrlf;
     tokens_->valid = in_grammar_;
     if (!in_grammar_) tokens_->clear();
-  }
-
-  const double gap_limit_s = 1.5 / rate_hz;
-  // Gaps are found after the fact: the row loop stays free of bookkeeping. Lines are recovered
-  // exactly because every data row is one line (rows start at header line + 1).
-  for (std::size_t i = 1; i < trial.time_s.size(); ++i) {
-    const double dt = trial.time_s[i] - trial.time_s[i - 1];
-    if (dt > gap_limit_s) trial.gaps.push_back({i, header_line_ + 1 + i, dt});
   }
 }
 
@@ -494,7 +490,7 @@ void Parser::parseHeader(std::string_view line) {
   header_line_ = line_;
 }
 
-void Parser::parseRows(Trial& trial) {
+void Parser::parseRows(Trial& trial, double gap_limit_s) {
   // Reserve from the first row's length: rows of one trial are of similar width, and a guess that
   // is short only costs the vectors one regrowth.
   {
@@ -543,7 +539,7 @@ void Parser::parseRows(Trial& trial) {
       field[f] = p;
       if (in_grammar_) {
         const char* q = scanField(p, end_, token, v[f]);
-        if (q != nullptr && q != end_ && *q == ',' && std::isfinite(v[f])) {
+        if (q != nullptr && q != end_ && *q == ',') {  // scanField's values are finite
           if (tokens) tokens->set(row, f, token);
           p = q + 1;
           continue;
@@ -586,13 +582,21 @@ void Parser::parseRows(Trial& trial) {
     } else if (tokens_ != nullptr) {
       tokens_->final_line_end = false;
     }
-    if (!trial.time_s.empty() && !(v[0] > previous_time_s)) {
-      const std::string where = " (line " + std::to_string(previous_line) + " has " +
-                                base::shortestDecimal(previous_time_s) + ")";
-      if (v[0] == previous_time_s) {
-        fail(field[0], "duplicated time_s " + quote(fieldText(field[0])) + where);
+    if (row > 0) {
+      if (!(v[0] > previous_time_s)) {
+        const std::string where = " (line " + std::to_string(previous_line) + " has " +
+                                  base::shortestDecimal(previous_time_s) + ")";
+        if (v[0] == previous_time_s) {
+          fail(field[0], "duplicated time_s " + quote(fieldText(field[0])) + where);
+        }
+        fail(field[0], "time_s goes backwards: " + quote(fieldText(field[0])) + where);
       }
-      fail(field[0], "time_s goes backwards: " + quote(fieldText(field[0])) + where);
+      // In the row loop rather than a pass after it (which re-read the time column). The line
+      // is exact because every data row is one line (rows start at header line + 1).
+      const double dt_s = v[0] - previous_time_s;
+      if (dt_s > gap_limit_s) [[unlikely]] {
+        trial.gaps.push_back({row, header_line_ + 1 + row, dt_s});
+      }
     }
     if (std::abs(v[1]) > 1.0) {
       fail(field[1], "duty " + quote(fieldText(field[1])) + " outside [-1, 1]");
