@@ -14,6 +14,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "daq/trial_file.h"
@@ -226,6 +227,74 @@ TEST(TrialTokens, RandomMutationsEitherComeBackExactlyOrAreNotTokenised) {
     exact += tokensRoundTrip(s) ? 1 : 0;
   }
   EXPECT_GT(exact, 300U);
+}
+
+/// A trial whose columns change character after the first rows the encoder guesses the
+/// residuals' order from (256), so that each way of encoding a column is taken (checked on
+/// the layout by hand when the test was written): duty a ramp (second differences zero: the
+/// guess is order 2), then a random walk (first differences smaller: order 1 on all rows);
+/// supply_v fixed-point until row 1000, an 18-digit value that cannot be scaled to the
+/// column's decimals (raw, after a scaled first 256 rows); current_a 17 random digits (plain
+/// 8 bytes, order 0); the counts alternate small and large steps (order 1).
+std::string columnsThatChangeAfterTheirFirstRows(int rows, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::string bytes = kHead;
+  std::int64_t counts = 0, walk = 400000;
+  for (int r = 0; r < rows; ++r) {
+    bytes += std::to_string(r) + "." + std::to_string(r % 10) + "5,";
+    if (r < 300) {
+      bytes += "0." + std::to_string(100000 + 1000 * r);
+    } else {
+      walk += static_cast<std::int64_t>(rng() % 121) - 60;
+      bytes += "0." + std::to_string(walk);
+    }
+    bytes += r == 1000 ? ",123456789012345678" : ",9." + std::to_string(rng() % 100000000);
+    bytes += ",0." + std::to_string(10000000000000000ULL + rng() % 89999999999999999ULL);
+    counts += r % 2 == 0 ? 1 : static_cast<std::int64_t>(rng() % 100000);
+    bytes += "," + std::to_string(counts) + "\n";
+  }
+  return bytes;
+}
+
+std::string layoutOf(const TrialTokens& tokens) {
+  std::string layout;
+  layout.resize(encodeTrialTokens(tokens, layout));
+  return layout;
+}
+
+TEST(TrialTokens, ColumnsThatChangeAfterTheFirstRowsComeBackExactly) {
+  const std::string bytes = columnsThatChangeAfterTheirFirstRows(2000, 1518);
+  EXPECT_TRUE(tokensRoundTrip(bytes));
+  TrialTokens tokens;
+  expectValuesAsStrtod(bytes, parseTrial(bytes, "t.csv", tokens));
+}
+
+TEST(TrialTokens, ReusedTokensAndScratchGiveTheLayoutOfFreshOnes) {
+  // The reader's tokens and the encoder's per-thread arrays are reused without being cleared:
+  // a short trial after a long one must give exactly the layout it gives on its own, in a
+  // fresh thread (fresh arrays), from a copy of its tokens, and back through the decoder.
+  const std::string long_trial = columnsThatChangeAfterTheirFirstRows(3000, 1519);
+  const std::string short_trial = columnsThatChangeAfterTheirFirstRows(1200, 1520);
+  std::string fresh_layout;
+  std::thread([&] {
+    TrialTokens fresh;
+    (void)parseTrial(short_trial, "t.csv", fresh);
+    fresh_layout = layoutOf(fresh);
+  }).join();
+  TrialTokens reused;
+  (void)parseTrial(long_trial, "t.csv", reused);
+  ASSERT_TRUE(reused.valid);
+  (void)layoutOf(reused);
+  (void)parseTrial(short_trial, "t.csv", reused);
+  ASSERT_TRUE(reused.valid);
+  EXPECT_EQ(reused.size(), 1200U);
+  EXPECT_EQ(layoutOf(reused), fresh_layout);
+  const TrialTokens copy = reused;
+  EXPECT_EQ(layoutOf(copy), fresh_layout);
+  const auto back = decodeTrialTokens(fresh_layout);
+  ASSERT_TRUE(back.has_value());
+  EXPECT_EQ(formatTrialTokens(*back), short_trial);
+  EXPECT_EQ(layoutOf(*back), fresh_layout);  // the decoder's tokens carry the same summaries
 }
 
 TEST(TrialTokens, ADamagedLayoutIsRefusedNeverReadPast) {
