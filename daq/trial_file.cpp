@@ -513,13 +513,18 @@ void Parser::parseRows(Trial& trial, double gap_limit_s) {
   // grammar half-way leaves the tokens invalid, and they are cleared at the end.
   std::optional<TrialTokens::Writer> tokens;
   if (tokens_ != nullptr) tokens.emplace(*tokens_);
+  // The end and the grammar flag in locals: the tokens' byte stores may alias any member, so
+  // the compiler would reload them after each field.
+  const char* const end = end_;
+  bool in_grammar = in_grammar_;
   double previous_time_s = 0.0;
   std::size_t previous_line = 0;
   const char* p = line_start_;
   for (;;) {
     line_start_ = p;
-    if (p == end_) {
-      if (tokens && in_grammar_) tokens->commit(trial.time_s.size());
+    if (p == end) {
+      if (tokens && in_grammar) tokens->commit(trial.time_s.size());
+      in_grammar_ = in_grammar;
       return;
     }
     if (*p == '\n' || *p == '\r') {
@@ -533,21 +538,21 @@ void Parser::parseRows(Trial& trial, double gap_limit_s) {
     std::array<double, 4> v{};
     std::array<const char*, kNumColumns> field{};
     const std::size_t row = trial.time_s.size();
-    if (tokens && in_grammar_) tokens->beginRow(row);
+    if (tokens && in_grammar) tokens->beginRow(row);
     FieldToken token;
     for (std::size_t f = 0; f < 4; ++f) {
       field[f] = p;
-      if (in_grammar_) {
-        const char* q = scanField(p, end_, token, v[f]);
-        if (q != nullptr && q != end_ && *q == ',') {  // scanField's values are finite
+      if (in_grammar) {
+        const char* q = scanField(p, end, token, v[f]);
+        if (q != nullptr && q != end && *q == ',') {  // scanField's values are finite
           if (tokens) tokens->set(row, f, token);
           p = q + 1;
           continue;
         }
-        in_grammar_ = false;  // the general reader decides whether the field is valid
+        in_grammar = false;  // the general reader decides whether the field is valid
       }
-      const auto r = fast_float::from_chars(p, end_, v[f]);
-      if (r.ec != std::errc() || r.ptr == end_ || *r.ptr != ',' || !std::isfinite(v[f])) {
+      const auto r = fast_float::from_chars(p, end, v[f]);
+      if (r.ec != std::errc() || r.ptr == end || *r.ptr != ',' || !std::isfinite(v[f])) {
         failField(p, f);
       }
       p = r.ptr + 1;
@@ -555,27 +560,27 @@ void Parser::parseRows(Trial& trial, double gap_limit_s) {
     std::int64_t counts = 0;
     field[4] = p;
     double counts_as_double = 0.0;  // scanField reads it; the counts are the integer mantissa
-    const char* q = in_grammar_ ? scanField(p, end_, token, counts_as_double) : nullptr;
+    const char* q = in_grammar ? scanField(p, end, token, counts_as_double) : nullptr;
     if (q != nullptr && token.fraction_digits == 0 &&
         (token.form & FieldToken::kFormExponent) == 0) {
       counts = token.mantissa;
       if (tokens) tokens->set(row, 4, token);
       p = q;
     } else {
-      in_grammar_ = false;
-      const auto r = std::from_chars(p, end_, counts);
+      in_grammar = false;
+      const auto r = std::from_chars(p, end, counts);
       if (r.ec != std::errc()) failField(field[4], 4);
       p = r.ptr;
     }
-    if (p != end_) {
+    if (p != end) {
       if (*p == '\n') {
         ++p;
-        in_grammar_ = in_grammar_ && line_end_ != LineEnd::kCrlf;
+        in_grammar = in_grammar && line_end_ != LineEnd::kCrlf;
         line_end_ = LineEnd::kLf;
-      } else if (*p == '\r' && (p + 1 == end_ || p[1] == '\n')) {
-        in_grammar_ = in_grammar_ && p + 1 != end_ && line_end_ != LineEnd::kLf;
+      } else if (*p == '\r' && (p + 1 == end || p[1] == '\n')) {
+        in_grammar = in_grammar && p + 1 != end && line_end_ != LineEnd::kLf;
         line_end_ = LineEnd::kCrlf;
-        p += (p + 1 == end_) ? 1 : 2;
+        p += (p + 1 == end) ? 1 : 2;
       } else {
         failField(field[4], 4);
       }
