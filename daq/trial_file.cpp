@@ -8,7 +8,6 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
-#include <optional>
 #include <system_error>
 #include <utility>
 
@@ -511,8 +510,7 @@ void Parser::parseRows(Trial& trial, double gap_limit_s) {
   }
   // The tokens go straight into their columns (daq/trial_tokens.h); a row that leaves the
   // grammar half-way leaves the tokens invalid, and they are cleared at the end.
-  std::optional<TrialTokens::Writer> tokens;
-  if (tokens_ != nullptr) tokens.emplace(*tokens_);
+  TrialTokens* const tokens = tokens_;  // written row by row: resize(), then set() each field
   // The end and the grammar flag in locals: the tokens' byte stores may alias any member, so
   // the compiler would reload them after each field.
   const char* const end = end_;
@@ -523,7 +521,6 @@ void Parser::parseRows(Trial& trial, double gap_limit_s) {
   for (;;) {
     line_start_ = p;
     if (p == end) {
-      if (tokens && in_grammar) tokens->commit(trial.time_s.size());
       in_grammar_ = in_grammar;
       return;
     }
@@ -538,7 +535,7 @@ void Parser::parseRows(Trial& trial, double gap_limit_s) {
     std::array<double, 4> v{};
     std::array<const char*, kNumColumns> field{};
     const std::size_t row = trial.time_s.size();
-    if (tokens && in_grammar) tokens->beginRow(row);
+    if (tokens && in_grammar) tokens->resize(row + 1);
     FieldToken token;
     for (std::size_t f = 0; f < 4; ++f) {
       field[f] = p;

@@ -94,59 +94,6 @@ class TrialTokens {
     max_fraction_digits_[column] = std::max(max_fraction_digits_[column], f.fraction_digits);
     forms_[column] |= static_cast<std::uint8_t>(f.form & ~FieldToken::kFormNegativeZero);
   }
-  /// Sets fields row after row, as the reader does, with the arrays' addresses and the
-  /// summaries held in the writer: a store through a std::uint8_t* may alias any object, so
-  /// set() on the tokens themselves reloads their members after every field. The tokens must
-  /// not be used while a writer fills them; commit() gives them their rows and summaries.
-  class Writer {
-   public:
-    explicit Writer(TrialTokens& tokens) : tokens_(tokens) { load(); }
-    /// Room for row `row` (moving the arrays when they are full, the rows before it kept).
-    [[gnu::always_inline]] void beginRow(std::size_t row) {
-      if (row >= capacity_) {
-        commit(row);
-        tokens_.grow(row + 1);
-        load();
-      }
-    }
-    /// As TrialTokens::set. Precondition: beginRow(row) was called, column < kTokenColumns.
-    [[gnu::always_inline]] void set(std::size_t row, std::size_t column, const FieldToken& f) {
-      const std::size_t at = column * capacity_ + row;
-      mantissa_[at] = f.mantissa;
-      exponent_[at] = f.exponent;
-      fraction_digits_[at] = f.fraction_digits;
-      form_[at] = f.form;
-      max_fraction_digits_[column] = std::max(max_fraction_digits_[column], f.fraction_digits);
-      forms_[column] |= static_cast<std::uint8_t>(f.form & ~FieldToken::kFormNegativeZero);
-    }
-    /// The tokens hold `rows` rows (each of them set) and the summaries of what was set.
-    void commit(std::size_t rows) {
-      tokens_.rows_ = rows;
-      tokens_.max_fraction_digits_ = max_fraction_digits_;
-      tokens_.forms_ = forms_;
-    }
-
-   private:
-    void load() {
-      capacity_ = tokens_.capacity_;
-      mantissa_ = tokens_.mantissa_;
-      exponent_ = tokens_.exponent_;
-      fraction_digits_ = tokens_.fraction_digits_;
-      form_ = tokens_.form_;
-      max_fraction_digits_ = tokens_.max_fraction_digits_;
-      forms_ = tokens_.forms_;
-    }
-
-    TrialTokens& tokens_;
-    std::size_t capacity_ = 0;
-    std::int64_t* mantissa_ = nullptr;
-    std::int16_t* exponent_ = nullptr;
-    std::uint8_t* fraction_digits_ = nullptr;
-    std::uint8_t* form_ = nullptr;
-    std::array<std::uint8_t, kTokenColumns> max_fraction_digits_{};
-    std::array<std::uint8_t, kTokenColumns> forms_{};
-  };
-
   /// Field (row, column). Precondition: row < size(), column < kTokenColumns.
   [[nodiscard]] FieldToken field(std::size_t row, std::size_t column) const {
     const std::size_t at = column * capacity_ + row;
