@@ -194,12 +194,12 @@ constexpr std::array<double, 23> kExactPowersOf10 = [] {
 
 /// Scans the field at `p` in the grammar of daq/trial_tokens.h: fills `token` and `value` and
 /// returns the end of the field (the first byte after it), or nullptr when the text is outside
-/// that grammar (the caller then reads the field the general way, which decides whether it is
-/// valid). `value` is the double fast_float reads from the same text, by fast_float's own two
-/// steps on the mantissa and exponent scanned here: a mantissa up to 2^53 times or divided by an
-/// exact power of ten up to 10^22 is one correctly rounded IEEE operation in the default
-/// rounding mode, which rapid never changes (Clinger's fast path); otherwise Eisel-Lemire
-/// (fast_float::compute_float).
+/// that grammar or its value is not finite (the caller then reads the field the general way,
+/// which decides whether it is valid). `value` is the double fast_float reads from the same text,
+/// by fast_float's own two steps on the mantissa and exponent scanned here: a mantissa up to 2^53
+/// times or divided by an exact power of ten up to 10^22 is one correctly rounded IEEE operation in
+/// the default rounding mode, which rapid never changes (Clinger's fast path); otherwise
+/// Eisel-Lemire (fast_float::compute_float).
 [[gnu::always_inline]] inline const char* scanField(const char* p, const char* end,
                                                     FieldToken& token, double& value) {
   const char* const start = p;
@@ -263,6 +263,9 @@ constexpr std::array<double, 23> kExactPowersOf10 = [] {
       const auto r = fast_float::from_chars(start, p, value);
       if (r.ec != std::errc() || r.ptr != p) return nullptr;
     }
+    // Only this path can overflow (the fast path's |mantissa| <= 2^53 times at most 10^22 is
+    // finite): an infinite value goes to the general reader, which says why it is refused.
+    if (!std::isfinite(value)) return nullptr;
   }
   const auto signed_mantissa = static_cast<std::int64_t>(mantissa);
   token.mantissa = negative ? -signed_mantissa : signed_mantissa;
@@ -313,7 +316,7 @@ class Parser {
   }
   void parseMetadataLine(std::string_view line, TrialMetadata& metadata);
   void parseHeader(std::string_view line);
-  void parseRows(Trial& trial);
+  void parseRows(Trial& trial, double gap_limit_s);
   [[noreturn]] void failField(const char* field_start, std::size_t index);
   void failIfSpreadsheet(const char* line_start, std::string_view line) const;
   void checkTrailingBlankLines();
@@ -399,9 +402,10 @@ void Parser::run(Trial& trial) {
     parseHeader(line);
   }
 
-  const double rate_hz = trial.metadata.sampleRateHz();  // validated where it was read
+  // Gaps are time steps above 1.5 sample periods, found while the rows are read.
+  const double gap_limit_s = 1.5 / trial.metadata.sampleRateHz();  // validated where it was read
   if (nextLine()) {
-    parseRows(trial);
+    parseRows(trial, gap_limit_s);
   } else if (tokens_ != nullptr) {
     tokens_->head.assign(begin_, end_);  // no rows: the whole file is its head
   }
@@ -409,14 +413,6 @@ void Parser::run(Trial& trial) {
     tokens_->crlf = line_end_ == LineEnd::kCrlf;
     tokens_->valid = in_grammar_;
     if (!in_grammar_) tokens_->clear();
-  }
-
-  const double gap_limit_s = 1.5 / rate_hz;
-  // Gaps are found after the fact: the row loop stays free of bookkeeping. Lines are recovered
-  // exactly because every data row is one line (rows start at header line + 1).
-  for (std::size_t i = 1; i < trial.time_s.size(); ++i) {
-    const double dt = trial.time_s[i] - trial.time_s[i - 1];
-    if (dt > gap_limit_s) trial.gaps.push_back({i, header_line_ + 1 + i, dt});
   }
 }
 
@@ -493,7 +489,7 @@ void Parser::parseHeader(std::string_view line) {
   header_line_ = line_;
 }
 
-void Parser::parseRows(Trial& trial) {
+void Parser::parseRows(Trial& trial, double gap_limit_s) {
   // Reserve from the first row's length: rows of one trial are of similar width, and a guess that
   // is short only costs the vectors one regrowth.
   {
@@ -509,15 +505,25 @@ void Parser::parseRows(Trial& trial) {
     trial.reserve(rows);
     if (tokens_ != nullptr) {
       tokens_->head.assign(begin_, line_start_);
-      tokens_->rows.reserve(rows);
+      tokens_->reserve(rows);
     }
   }
+  // The tokens go straight into their columns (daq/trial_tokens.h); a row that leaves the
+  // grammar half-way leaves the tokens invalid, and they are cleared at the end.
+  TrialTokens* const tokens = tokens_;  // written row by row: resize(), then set() each field
+  // The end and the grammar flag in locals: the tokens' byte stores may alias any member, so
+  // the compiler would reload them after each field.
+  const char* const end = end_;
+  bool in_grammar = in_grammar_;
   double previous_time_s = 0.0;
   std::size_t previous_line = 0;
   const char* p = line_start_;
   for (;;) {
     line_start_ = p;
-    if (p == end_) return;
+    if (p == end) {
+      in_grammar_ = in_grammar;
+      return;
+    }
     if (*p == '\n' || *p == '\r') {
       in_grammar_ = false;  // blank lines at the end: kept by the general codec
       checkTrailingBlankLines();
@@ -528,19 +534,22 @@ void Parser::parseRows(Trial& trial) {
     }
     std::array<double, 4> v{};
     std::array<const char*, kNumColumns> field{};
-    TokenRow token;
+    const std::size_t row = trial.time_s.size();
+    if (tokens && in_grammar) tokens->resize(row + 1);
+    FieldToken token;
     for (std::size_t f = 0; f < 4; ++f) {
       field[f] = p;
-      if (in_grammar_) {
-        const char* q = scanField(p, end_, token[f], v[f]);
-        if (q != nullptr && q != end_ && *q == ',' && std::isfinite(v[f])) {
+      if (in_grammar) {
+        const char* q = scanField(p, end, token, v[f]);
+        if (q != nullptr && q != end && *q == ',') {  // scanField's values are finite
+          if (tokens) tokens->set(row, f, token);
           p = q + 1;
           continue;
         }
-        in_grammar_ = false;  // the general reader decides whether the field is valid
+        in_grammar = false;  // the general reader decides whether the field is valid
       }
-      const auto r = fast_float::from_chars(p, end_, v[f]);
-      if (r.ec != std::errc() || r.ptr == end_ || *r.ptr != ',' || !std::isfinite(v[f])) {
+      const auto r = fast_float::from_chars(p, end, v[f]);
+      if (r.ec != std::errc() || r.ptr == end || *r.ptr != ',' || !std::isfinite(v[f])) {
         failField(p, f);
       }
       p = r.ptr + 1;
@@ -548,39 +557,48 @@ void Parser::parseRows(Trial& trial) {
     std::int64_t counts = 0;
     field[4] = p;
     double counts_as_double = 0.0;  // scanField reads it; the counts are the integer mantissa
-    const char* q = in_grammar_ ? scanField(p, end_, token[4], counts_as_double) : nullptr;
-    if (q != nullptr && token[4].fraction_digits == 0 &&
-        (token[4].form & FieldToken::kFormExponent) == 0) {
-      counts = token[4].mantissa;
+    const char* q = in_grammar ? scanField(p, end, token, counts_as_double) : nullptr;
+    if (q != nullptr && token.fraction_digits == 0 &&
+        (token.form & FieldToken::kFormExponent) == 0) {
+      counts = token.mantissa;
+      if (tokens) tokens->set(row, 4, token);
       p = q;
     } else {
-      in_grammar_ = false;
-      const auto r = std::from_chars(p, end_, counts);
+      in_grammar = false;
+      const auto r = std::from_chars(p, end, counts);
       if (r.ec != std::errc()) failField(field[4], 4);
       p = r.ptr;
     }
-    if (p != end_) {
+    if (p != end) {
       if (*p == '\n') {
         ++p;
-        in_grammar_ = in_grammar_ && line_end_ != LineEnd::kCrlf;
+        in_grammar = in_grammar && line_end_ != LineEnd::kCrlf;
         line_end_ = LineEnd::kLf;
-      } else if (*p == '\r' && (p + 1 == end_ || p[1] == '\n')) {
-        in_grammar_ = in_grammar_ && p + 1 != end_ && line_end_ != LineEnd::kLf;
+      } else if (*p == '\r' && (p + 1 == end || p[1] == '\n')) {
+        in_grammar = in_grammar && p + 1 != end && line_end_ != LineEnd::kLf;
         line_end_ = LineEnd::kCrlf;
-        p += (p + 1 == end_) ? 1 : 2;
+        p += (p + 1 == end) ? 1 : 2;
       } else {
         failField(field[4], 4);
       }
     } else if (tokens_ != nullptr) {
       tokens_->final_line_end = false;
     }
-    if (!trial.time_s.empty() && !(v[0] > previous_time_s)) {
-      const std::string where = " (line " + std::to_string(previous_line) + " has " +
-                                base::shortestDecimal(previous_time_s) + ")";
-      if (v[0] == previous_time_s) {
-        fail(field[0], "duplicated time_s " + quote(fieldText(field[0])) + where);
+    if (row > 0) {
+      if (!(v[0] > previous_time_s)) {
+        const std::string where = " (line " + std::to_string(previous_line) + " has " +
+                                  base::shortestDecimal(previous_time_s) + ")";
+        if (v[0] == previous_time_s) {
+          fail(field[0], "duplicated time_s " + quote(fieldText(field[0])) + where);
+        }
+        fail(field[0], "time_s goes backwards: " + quote(fieldText(field[0])) + where);
       }
-      fail(field[0], "time_s goes backwards: " + quote(fieldText(field[0])) + where);
+      // In the row loop rather than a pass after it (which re-read the time column). The line
+      // is exact because every data row is one line (rows start at header line + 1).
+      const double dt_s = v[0] - previous_time_s;
+      if (dt_s > gap_limit_s) [[unlikely]] {
+        trial.gaps.push_back({row, header_line_ + 1 + row, dt_s});
+      }
     }
     if (std::abs(v[1]) > 1.0) {
       fail(field[1], "duty " + quote(fieldText(field[1])) + " outside [-1, 1]");
@@ -592,9 +610,6 @@ void Parser::parseRows(Trial& trial) {
     trial.supply_v.push_back(v[2]);
     trial.current_a.push_back(v[3]);
     trial.encoder_counts.push_back(counts);
-    if (tokens_ != nullptr && in_grammar_) {
-      tokens_->rows.push_back(token);
-    }
     ++line_;
   }
 }
