@@ -70,9 +70,9 @@ const std::string kSimDescription =
     "\nEvery scenario states its end condition; exit 0 only when it is reached, 4 with the\n"
     "reason otherwise. Poses must hold at every sample of the final stretch; \"at rest\" is\n"
     "judged by each rate's RMS over it (through the sensors the loop jitters at its noise\n"
-    "floor, whose largest sample is no measure of settling). Output files are written atomically. "
-    "Prints a summary (or, with --json,\n"
-    "one object of schema rapid-sim, docs/cli-json.md).";
+    "floor, whose largest sample is no measure of settling). Output files are written\n"
+    "atomically. Prints a summary (or, with --json, one object of schema rapid-sim,\n"
+    "docs/cli-json.md).";
 
 enum class SimSystem { kMip, kSwitchblade, kSwitchbot };
 

@@ -105,7 +105,7 @@ ScenarioResult upright(const SwitchbladeParameters& p, const SwitchbladeSimOptio
     return std::abs(s.q(2)) < 2 * kRadPerDeg && std::abs(s.q(3)) < 2 * kRadPerDeg;
   };
   r.end.settling = [](const ClosedLoopSample& s) -> Eigen::VectorXd { return s.qd.segment<2>(2); };
-  r.end.settling_rms_below = 0.05;
+  r.end.settling_rms_below = kAtRestRateRmsRadS;
   r.metrics.emplace_back("max_abs_u_S", maxAbsOver(r.run, 0, [](const auto& s) { return s.u(0); }));
   r.metrics.emplace_back("max_abs_u_T", maxAbsOver(r.run, 0, [](const auto& s) { return s.u(1); }));
   double lift_off = -1.0;
@@ -157,7 +157,7 @@ ScenarioResult cRotate(const SwitchbladeParameters& p, const SwitchbladeSimOptio
            std::abs(s.q(2) - alpha_end) < 2 * kRadPerDeg;
   };
   r.end.settling = [](const ClosedLoopSample& s) -> Eigen::VectorXd { return s.qd.segment<2>(2); };
-  r.end.settling_rms_below = 0.05;
+  r.end.settling_rms_below = kAtRestRateRmsRadS;
   r.metrics.emplace_back("target_theta_rad", target);
   r.metrics.emplace_back("alpha_star_at_target_rad", alpha_end);
   r.metrics.emplace_back("max_tracking_error_theta_rad", maxAbsOver(r.run, 0, [](const auto& s) {

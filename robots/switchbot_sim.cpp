@@ -223,7 +223,7 @@ ScenarioResult stand(const SwitchbotParameters& p, const SwitchbotSimOptions& o)
     return (s.q.segment<3>(2) - end.tail<3>()).cwiseAbs().maxCoeff() < 2 * kRadPerDeg;
   };
   r.end.settling = [](const ClosedLoopSample& s) -> Eigen::VectorXd { return s.qd.segment<3>(2); };
-  r.end.settling_rms_below = 0.05;
+  r.end.settling_rms_below = kAtRestRateRmsRadS;
   double lift_off = -1.0;
   for (const auto& s : r.run.samples) {
     if (!(s.modes & 1u)) {
@@ -324,7 +324,7 @@ ScenarioResult moonwalk(const SwitchbotParameters& p, const SwitchbotSimOptions&
            m7->constraintResidual(s.q).cwiseAbs().maxCoeff() < 1e-6;
   };
   r.end.settling = [](const ClosedLoopSample& s) -> Eigen::VectorXd { return s.qd.tail<5>(); };
-  r.end.settling_rms_below = 0.05;
+  r.end.settling_rms_below = kAtRestRateRmsRadS;
   r.metrics.emplace_back("max_tracking_error_alpha_R_rad", maxAbsOver(r.run, 0, [](const auto& s) {
                            return s.q(2) - s.reference(2);
                          }));

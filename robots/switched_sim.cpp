@@ -142,17 +142,12 @@ EndConditionReport evaluateEndCondition(const EndCondition& c, const ClosedLoopR
     return rep;
   }
   if (c.settling) {
-    // Over exactly the final hold_s: the samples with t >= end − hold_s (to rounding).
-    Eigen::VectorXd sum_sq;
-    long n = 0;
-    for (auto it = r.samples.rbegin(); it != r.samples.rend(); ++it) {
-      if (it->t_s + 1e-9 < end - c.hold_s) break;
-      const Eigen::VectorXd v = c.settling(*it);
-      if (n == 0) sum_sq = Eigen::VectorXd::Zero(v.size());
-      sum_sq += v.cwiseAbs2();
-      ++n;
+    const Eigen::Index components = c.settling(r.samples.back()).size();
+    for (Eigen::Index i = 0; i < components; ++i) {
+      rep.settling_rms =
+          std::max(rep.settling_rms,
+                   rmsOver(r, end - c.hold_s, [&](const auto& s) { return c.settling(s)(i); }));
     }
-    rep.settling_rms = n > 0 ? std::sqrt(sum_sq.maxCoeff() / static_cast<double>(n)) : 0.0;
     if (!(rep.settling_rms < c.settling_rms_below)) {
       char buf[160];
       std::snprintf(buf, sizeof buf, "an RMS of %.3g over the last %s, not below %.3g",

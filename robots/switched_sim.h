@@ -162,6 +162,9 @@ ClosedLoopResult runClosedLoop(const SwitchedSystem& plant, SwitchedState initia
 /// hold: true rates of 0.012-0.014 rad/s standard deviation crossed a per-sample 0.05 rad/s in
 /// 10-17 % of 1 s windows, so 6 of 40 noise seeds "failed" a moonwalk that had settled;
 /// docs/benchmarks.md). Poses stay per sample: an excursion of the pose is a failure, not noise.
+/// The bound of every scenario's "at rest": each rate's RMS over the held stretch (rad/s).
+inline constexpr double kAtRestRateRmsRadS = 0.05;
+
 struct EndCondition {
   std::string description;
   double hold_s = 1.0;
