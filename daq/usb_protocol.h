@@ -72,7 +72,7 @@ struct Info {
   std::uint16_t pwm_top = 0;  ///< duty steps = pwm_top + 1
   int ring = 0;               ///< duties the device can queue
   std::uint16_t max_trip = 0;
-  [[nodiscard]] std::string firmwareVersion() const;  ///< "1.0.0"
+  [[nodiscard]] std::string firmwareVersion() const;  ///< e.g. "1.0.1"
   [[nodiscard]] std::string mcuName() const;
 };
 struct Ack {

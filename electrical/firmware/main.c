@@ -14,7 +14,7 @@
 
 #define FW_MAJOR 1
 #define FW_MINOR 0
-#define FW_PATCH 0
+#define FW_PATCH 1
 
 #define WATCHDOG_MIN_MS 20u
 #define WATCHDOG_MAX_MS 5000u
@@ -286,6 +286,11 @@ int main(void) {
   set_sleep_mode(SLEEP_MODE_IDLE);
   sei();
   {
+    /* A reset can cut short the frame that was leaving (a watchdog is not timed to the frames):
+       a delimiter first ends that fragment, which the host drops as one bad frame, so BOOT is
+       not read as its tail and lost with it (PROTOCOL.md, "Framing"). */
+    static const uint8_t delimiter = 0;
+    serial_write(&delimiter, 1);
     uint8_t p[1 + RW_BOOT_LEN + 2];
     p[0] = RW_BOOT;
     p[1 + RW_BOOT_PROTOCOL] = RW_PROTOCOL_VERSION;

@@ -113,10 +113,15 @@ Fault parseFault(std::string_view text) {
   Fault f;
   f.at_s = number(rest, "time");
   static const std::pair<std::string_view, FaultKind> kKinds[] = {
-      {"corrupt", FaultKind::kCorruptToHost}, {"corrupt-rx", FaultKind::kCorruptToDevice},
-      {"stall", FaultKind::kStall},           {"reset", FaultKind::kReset},
-      {"unplug", FaultKind::kUnplug},         {"deaf", FaultKind::kDeaf},
-      {"delay", FaultKind::kDelay},           {"overcurrent", FaultKind::kOverCurrent}};
+      {"corrupt", FaultKind::kCorruptToHost},
+      {"corrupt-rx", FaultKind::kCorruptToDevice},
+      {"stall", FaultKind::kStall},
+      {"reset", FaultKind::kReset},
+      {"reset-mid-frame", FaultKind::kResetMidFrame},
+      {"unplug", FaultKind::kUnplug},
+      {"deaf", FaultKind::kDeaf},
+      {"delay", FaultKind::kDelay},
+      {"overcurrent", FaultKind::kOverCurrent}};
   bool known = false;
   for (const auto& [name, k] : kKinds) {
     if (name == kind) {
@@ -127,8 +132,8 @@ Fault parseFault(std::string_view text) {
   if (!known) {
     throw std::invalid_argument("fault '" + std::string(text) + "': unknown kind '" +
                                 std::string(kind) +
-                                "' (corrupt, corrupt-rx, stall, reset, unplug, deaf, delay, "
-                                "overcurrent)");
+                                "' (corrupt, corrupt-rx, stall, reset, reset-mid-frame, unplug, "
+                                "deaf, delay, overcurrent)");
   }
   if (!value_text.empty()) {
     f.value = number(value_text, "value");
@@ -203,6 +208,11 @@ struct HilBench::Impl {
   double extra_current_a = 0.0;
   int corrupt_host_frames = 0;
   int corrupt_device_bytes = 0;
+  // reset-mid-frame: armed when due, requested by the UART once a frame is 3 bytes out, done by
+  // the run loop right after that instruction (a reset from inside simavr's IRQ callback would
+  // pull the core out from under the instruction that raised it).
+  bool reset_mid_frame_armed = false;
+  bool reset_mid_frame_now = false;
 
   // Measurements.
   HilReport r;
@@ -477,6 +487,7 @@ struct HilBench::Impl {
       frame_corrupted = false;
     } else {
       ++host_frame_pos;
+      if (reset_mid_frame_armed && host_frame_pos == 3) reset_mid_frame_now = true;
       // One byte inside the payload of the frame: the host's CRC check must catch it.
       if (corrupt_host_frames > 0 && host_frame_pos == 6) {
         sent = static_cast<std::uint8_t>(b ^ 0x10U);
@@ -690,6 +701,10 @@ struct HilBench::Impl {
           resetMcu();
           what = "MCU reset";
           break;
+        case FaultKind::kResetMidFrame:
+          reset_mid_frame_armed = true;
+          what = "MCU reset armed for the next frame to the host";
+          break;
         case FaultKind::kUnplug:
           unplug();
           what = "unplug";
@@ -815,6 +830,14 @@ struct HilBench::Impl {
               "rapid-hil: the firmware " +
               std::string(state == cpu_Done ? "returned from main" : "crashed") + " at " +
               std::to_string(simS()) + " s");
+        }
+        if (reset_mid_frame_now) {
+          reset_mid_frame_now = reset_mid_frame_armed = false;
+          resetMcu();
+          char at[48];
+          std::snprintf(at, sizeof at, "%.6f s: ", simS() - run_start_s);
+          r.faults_applied.push_back(at + std::string("MCU reset, 3 bytes into a frame"));
+          break;  // the timers restart from the reset: pump the pty, then a fresh chunk
         }
       }
       r.chunk_wall_max_s = std::max(r.chunk_wall_max_s, base::monotonicS() - chunk_start);

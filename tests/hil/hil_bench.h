@@ -17,8 +17,8 @@
 //
 // Faults, at a simulated time into the first run (from its tick 0): corrupt a byte of the next N
 // frames to the host or of the next N bytes to the device, stop answering (the simulation freezes),
-// reset the MCU, unplug (the pty closes), drop every byte from the host, delay the host's bytes,
-// add an over-current.
+// reset the MCU (then, or in the middle of the next frame to the host), unplug (the pty closes),
+// drop every byte from the host, delay the host's bytes, add an over-current.
 
 #include <atomic>
 #include <cstdint>
@@ -38,6 +38,7 @@ enum class FaultKind {
   kCorruptToDevice,  ///< flip a bit in each of the next `value` bytes to the device
   kStall,            ///< the device stops: no more cycles, no bytes either way
   kReset,            ///< MCU reset (as a watchdog or a brown-out would)
+  kResetMidFrame,    ///< MCU reset once the next frame to the host is 3 bytes out: cut short
   kUnplug,           ///< the pty closes and its link disappears
   kDeaf,             ///< the host's bytes are dropped from then on
   kDelay,            ///< the host's bytes arrive `value` seconds late from then on
@@ -50,8 +51,9 @@ struct Fault {
   double value = 1.0;
 };
 
-/// "kind@time[:value]", kinds corrupt (to the host), corrupt-rx, stall, reset, unplug, deaf,
-/// delay, overcurrent; e.g. "corrupt@3.5:2", "delay@4:0.3". @throws std::invalid_argument.
+/// "kind@time[:value]", kinds corrupt (to the host), corrupt-rx, stall, reset, reset-mid-frame,
+/// unplug, deaf, delay, overcurrent; e.g. "corrupt@3.5:2", "delay@4:0.3". @throws
+/// std::invalid_argument.
 Fault parseFault(std::string_view text);
 
 /// The analog front end of the USB bench (electrical/README.md).

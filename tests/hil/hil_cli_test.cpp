@@ -56,7 +56,7 @@ TEST(UsbCli, DevicesListsTheBenchWithItsFirmware) {
   sim.finish();
   EXPECT_EQ(r.exit_code, kExitOk) << r.err;
   EXPECT_THAT(r.out, HasSubstr((dir / "ttyACM0").string() +
-                               ": rapid USB bench, firmware 1.0.0 (protocol 1), ATmega2560, "
+                               ": rapid USB bench, firmware 1.0.1 (protocol 1), ATmega2560, "
                                "board id unset, tick clock 2000000 Hz, 500 duty steps: ready"));
 }
 
@@ -71,7 +71,7 @@ TEST(UsbCli, DevicesJsonListsTheBenchWithItsFirmware) {
   const auto& d = doc["usb_devices"][0];
   EXPECT_EQ(d["path"], (dir / "ttyACM0").string());
   EXPECT_TRUE(d["error"].is_null());
-  EXPECT_EQ(d["firmware"], "1.0.0");
+  EXPECT_EQ(d["firmware"], "1.0.1");
   EXPECT_EQ(d["protocol"], 1);
   EXPECT_EQ(d["mcu"], "ATmega2560");
   EXPECT_TRUE(d["board_id"].is_null());
@@ -156,6 +156,11 @@ TEST(UsbCli, UnplugStopsTheRunWithADeviceFault) {
 
 TEST(UsbCli, ResetStopsTheRunWithADeviceFault) {
   expectDeviceAbort(runFaulted("reset", "reset@1.0"), "the device was reset during the run");
+}
+
+TEST(UsbCli, ResetInTheMiddleOfAFrameIsADeviceFaultNotAStall) {
+  expectDeviceAbort(runFaulted("reset-mid-frame", "reset-mid-frame@1.0"),
+                    "the device was reset during the run");
 }
 
 TEST(UsbCli, StalledStreamStopsTheRunWithADeviceFault) {

@@ -32,10 +32,11 @@ inline std::filesystem::path freshDir(const std::string& name) {
 
 /// The tests' stall timeout (the bench file's frame_timeout_s, 0.25 s shipped). In lockstep a
 /// frame waits for the host's previous answer, and on a loaded machine the pty's round trip
-/// alone has taken 0.19 s; in real time a simulated board rebooting after a reset has gone
-/// silent for more than 2 s (UsbCli.ResetStopsTheRunWithADeviceFault then saw a stall, not the
-/// reset). A real stall is still caught, 5 s after it.
-constexpr double kTestFrameTimeoutS = 5.0;
+/// alone has taken 0.19 s. (It was 5 s for a while: UsbCli.ResetStopsTheRunWithADeviceFault
+/// sometimes saw a stall. That was not slowness: a reset that cut a frame short made the host
+/// read BOOT as the fragment's tail and drop it, until firmware 1.0.1 sent a delimiter first;
+/// the reset-mid-frame tests pin it.)
+constexpr double kTestFrameTimeoutS = 2.0;
 
 /// The shipped bench file with the tests' stall timeout, written as DIR/bench.json.
 inline std::filesystem::path testBenchFile(const std::filesystem::path& dir) {

@@ -46,7 +46,7 @@ TEST(UsbHil, DevicesAnswerTheHandshake) {
   EXPECT_EQ(found[0].path, dir / "ttyACM0");
   EXPECT_TRUE(found[0].error.empty()) << found[0].error;
   ASSERT_TRUE(found[0].info.has_value());
-  EXPECT_EQ(found[0].info->firmwareVersion(), "1.0.0");
+  EXPECT_EQ(found[0].info->firmwareVersion(), "1.0.1");
   EXPECT_EQ(found[0].info->mcuName(), "ATmega2560");
   EXPECT_EQ(found[0].info->tick_clock_hz, 2'000'000U);
   EXPECT_EQ(found[0].info->pwm_top, 499U);
@@ -181,6 +181,22 @@ TEST(UsbHilFault, DeviceResetStopsTheRun) {
   // (seen once under ASan on a loaded machine): the abort above is what must hold every time.
   EXPECT_GE(r.hil.boot_frames, 1U);
   EXPECT_LE(r.hil.boot_frames, 2U);
+}
+
+// A reset that cuts a frame to the host short (a watchdog reset is not timed to the frames):
+// the host must still see the BOOT that follows, not read it as the cut frame's tail, or it
+// waits for frames that never come and reports a stall (the flake of
+// UsbCli.ResetStopsTheRunWithADeviceFault, docs/benchmarks.md "CI passes"). The firmware ends
+// whatever was on the wire with a delimiter before its BOOT frame (PROTOCOL.md, BOOT).
+TEST(UsbHilFault, ResetInTheMiddleOfAFrameIsSeenAsAReset) {
+  const FaultRun r = runWithFault("reset-mid-frame", "reset-mid-frame@1.0");
+  ASSERT_EQ(r.hil.faults_applied.size(), 2U);
+  EXPECT_THAT(r.hil.faults_applied[1], HasSubstr("MCU reset, 3 bytes into a frame"));
+  ASSERT_TRUE(r.report.aborted());
+  EXPECT_EQ(r.report.abort_kind, daq::AbortKind::kDevice);
+  EXPECT_THAT(r.report.abort_reason, HasSubstr("reset"));
+  EXPECT_EQ(r.hil.boot_frames, 2U);  // power-up, then the reset's: both read whole
+  EXPECT_GT(r.trial.size(), 30U);
 }
 
 TEST(UsbHilFault, UnpluggedDeviceStopsTheRun) {

@@ -42,9 +42,10 @@ extern "C" void onSignal(int) {
       "                 [--fault KIND@T[:V]]... [--duration S] [--report FILE]\n"
       "                 [--adc-noise-lsb X] [--rt-priority P]\n"
       "                 [--motor FILE --rig FILE --bolts N [--nuts M] [--supply-v V]]\n"
-      "fault kinds: corrupt, corrupt-rx, stall, reset, unplug, deaf, delay, overcurrent; T is\n"
-      "simulated seconds from tick 0 of the first run. --lockstep: after each tick the device\n"
-      "waits for the host's answer (as the tests run it, with --speed 0).\n",
+      "fault kinds: corrupt, corrupt-rx, stall, reset, reset-mid-frame, unplug, deaf, delay,\n"
+      "overcurrent; T is simulated seconds from tick 0 of the first run (reset-mid-frame: the\n"
+      "reset comes once the next frame to the host is 3 bytes out). --lockstep: after each tick\n"
+      "the device waits for the host's answer (as the tests run it, with --speed 0).\n",
       why.c_str());
   std::exit(2);
 }
