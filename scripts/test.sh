@@ -9,10 +9,13 @@
 #                sanitizer's allocator, shadow and quarantine; its 1,200 s sweep took 82 s there.
 #                The sanitizer pass runs `rapid run` in the other CLI tests)
 #   --no-comedi  build/ without the comedi backend: checks that nothing built includes
-#                comedilib.h or links libcomedi, then runs the suites except the two that do not
-#                depend on the configuration (the OpenSCAD renders of the CAD parts, the
-#                install-and-consume test of the Qt-free libraries and the reports opened in
-#                Chromium, all run by the default pass)
+#                comedilib.h or links libcomedi, then runs the suites whose code the option can
+#                change: every suite that links the daq library (daq, ident, store, app, hil)
+#                and every test that runs the rebuilt `rapid` (robots_tests' Cli.* too). Not
+#                run again: the tests of code that never sees the option (base, plot, robots,
+#                robots_alloc: the reconfiguration recompiles none of their objects or libraries),
+#                the CAD (mechanical), the install-and-consume test of the Qt-free libraries and
+#                the reports opened in Chromium, all run by the default pass
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
@@ -20,6 +23,7 @@ scripts/build.sh "$@"
 build_dir=build
 [ "${1:-}" = "--sanitize" ] && build_dir=build-asan
 ctest_args=()
+more_ctest_args=()  # a second selection, run after the first
 if [ "${1:-}" = "--no-comedi" ]; then
   # The targets of this configuration whose recorded dependencies include comedilib.h (the
   # deps log still remembers objects of the comedi configuration, so only current targets count).
@@ -36,10 +40,14 @@ if [ "${1:-}" = "--no-comedi" ]; then
     exit 1
   fi
   echo "test.sh --no-comedi: no target includes comedilib.h or links libcomedi"
-  ctest_args=(-LE consumer -E '^(mechanical\.render\.|report\.browser$)')
+  ctest_args=(-LE '^(consumer|base|plot|robots|robots_alloc|mechanical)$' -E '^report\.browser$')
+  more_ctest_args=(-L '^robots$' -R '^Cli\.')
 fi
 if [ "${1:-}" = "--sanitize" ]; then
   ctest_args=(-LE '^(consumer|report|bench)$' -E '^(mechanical\.render\.|RunMemory\.)')
 fi
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "${ctest_args[@]}"
+if [ ${#more_ctest_args[@]} -ne 0 ]; then
+  ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "${more_ctest_args[@]}"
+fi
