@@ -12,7 +12,13 @@ namespace rapid::daq {
 
 namespace {
 
-constexpr std::uint8_t kLayoutVersion = 1;
+// Layout 1 ("columns1", issue 15, third pass) is only decoded now; layout 2 ("columns2",
+// seventh pass) is what the encoder writes: the same columns and predictions, but each
+// residual split into low bytes stored as they are (a tail after the rest) and a varint of
+// its high bits, and the per-row bytes that are all zero in a column left out.
+constexpr std::uint8_t kLayoutVersion1 = 1;
+constexpr std::uint8_t kLayoutVersion2 = 2;
+constexpr unsigned kMaxLowBytes = 7;
 constexpr std::uint8_t kModeScaled = 0;  // mantissas at the column's common number of decimals
 constexpr std::uint8_t kModeRaw = 1;     // mantissas as printed, decimals and forms per field
 // The mode byte's high nibble: how the column's integers are predicted (order 0, 1 or 2).
@@ -59,11 +65,6 @@ constexpr std::array<std::uint8_t, 65> kVarintBytesByWidth = [] {
 }();
 std::size_t varintLength(std::uint64_t v) {
   return kVarintBytesByWidth[static_cast<std::size_t>(std::bit_width(v))];
-}
-
-char* putFixed64(char* p, std::uint64_t v) {
-  for (unsigned i = 0; i < 8; ++i) *p++ = static_cast<char>((v >> (8 * i)) & 0xFFU);
-  return p;
 }
 
 char* putVarint(char* p, std::uint64_t v) {
@@ -125,6 +126,19 @@ class Reader {
   const char* p_;
   const char* end_;
 };
+
+/// The length of a layout 2's tail (after its version byte, 8 bytes little-endian); nullopt
+/// for anything else, or a length longer than the layout.
+std::optional<std::size_t> lowTailSize(std::string_view layout) {
+  Reader in(layout);
+  std::uint8_t version = 0;
+  std::uint64_t tail = 0;
+  if (!in.byte(version) || version != kLayoutVersion2 || !in.fixed64(tail) ||
+      tail > layout.size() - 9) {
+    return std::nullopt;
+  }
+  return static_cast<std::size_t>(tail);
+}
 
 /// What a decoded field must satisfy so that it formats to text inside the grammar.
 bool wellFormed(const FieldToken& f) {
@@ -215,90 +229,51 @@ std::int64_t predicted(const std::vector<std::int64_t>& value, const std::vector
   return extrapolated(previous, aligned(value[r - 2], power[r - 2], power[r]));
 }
 
-/// Calls `visit(r, previous, before)` for every row of a column with the values `predicted`
-/// uses (value[r − 1] and value[r − 2] aligned to row r's decimals; 0 before the first row, and
-/// before = previous at row 1), so that a prediction of order 1 is `previous` and of order 2
-/// extrapolated(previous, before). `uniform`: every power is the same (nothing to align).
-template <typename Visit>
-[[gnu::always_inline]] inline void forEachPrediction(const std::int64_t* value, const int* power,
-                                                     std::size_t rows, bool uniform,
-                                                     Visit&& visit) {
-  if (rows > 0) visit(std::size_t{0}, std::int64_t{0}, std::int64_t{0});
-  if (rows > 1) {
-    const std::int64_t previous = uniform ? value[0] : aligned(value[0], power[0], power[1]);
-    visit(std::size_t{1}, previous, previous);
-  }
-  if (uniform) {
-    for (std::size_t r = 2; r < rows; ++r) visit(r, value[r - 1], value[r - 2]);
-  } else {
-    for (std::size_t r = 2; r < rows; ++r) {
-      visit(r, aligned(value[r - 1], power[r - 1], power[r]),
-            aligned(value[r - 2], power[r - 2], power[r]));
-    }
-  }
-}
-
-/// The order of chooseOrder from the byte counts of the residuals of orders 1 and 2.
+/// A column's order from the byte counts of its residuals' varints of orders 1 and 2: 0 (the
+/// values themselves) where both would take more than 8 bytes a value (the ~17 random digits of
+/// a double's shortest form), else the shorter one.
 unsigned orderOf(std::size_t rows, std::size_t bytes1, std::size_t bytes2) {
   return 8 * rows < std::min(bytes1, bytes2) ? 0U : bytes2 < bytes1 ? 2U : 1U;
 }
 
-/// The order whose residuals take the fewest bytes: varints of the zigzagged residuals for
-/// orders 1 and 2, 8 plain bytes a value for order 0 (the ~17 random digits of a double's
-/// shortest form, whose differences would need 9 varint bytes). Only the byte counts are
-/// computed here (a subtraction costs less than storing and reloading both series); the
-/// encoder asks it about a column's first rows, to guess which residuals to write while it
-/// counts them all (countAndGuessResiduals).
-unsigned chooseOrder(const std::int64_t* value, const int* power, std::size_t rows, bool uniform) {
-  std::size_t bytes1 = 0, bytes2 = 0;
-  forEachPrediction(
-      value, power, rows, uniform, [&](std::size_t r, std::int64_t previous, std::int64_t before) {
-        bytes1 += varintLength(zigzag(wrappingDifference(value[r], previous)));
-        bytes2 +=
-            varintLength(zigzag(wrappingDifference(value[r], extrapolated(previous, before))));
-      });
-  return orderOf(rows, bytes1, bytes2);
+/// The encoder's per-column arrays, per thread, grown and never shrunk, so that encoding one
+/// trial after another does not allocate (and page-fault in) them anew.
+struct EncoderScratch {
+  std::vector<std::int64_t> scaled;  // a scaled column's values
+  std::vector<int> power;            // a raw column's decimal exponents
+  std::string low;                   // every column's low residual bytes (the layout's tail)
+};
+
+/// Row r's residual, zigzagged, of the prediction of `Order` (predicted(), with the values
+/// before it brought to row r's decimals unless `Uniform`: every power is the same).
+template <unsigned Order, bool Uniform>
+[[gnu::always_inline]] inline std::uint64_t residualAt(const std::int64_t* value, const int* power,
+                                                       std::size_t r) {
+  if constexpr (Order == 0) {
+    return zigzag(value[r]);
+  } else {
+    if (r == 0) return zigzag(value[0]);
+    const std::int64_t previous =
+        Uniform ? value[r - 1] : aligned(value[r - 1], power[r - 1], power[r]);
+    if constexpr (Order == 1) {
+      return zigzag(wrappingDifference(value[r], previous));
+    } else {
+      const std::int64_t before = r == 1    ? previous
+                                  : Uniform ? value[r - 2]
+                                            : aligned(value[r - 2], power[r - 2], power[r]);
+      return zigzag(wrappingDifference(value[r], extrapolated(previous, before)));
+    }
+  }
 }
 
-/// Rows whose byte counts guess a column's order before the pass that counts all of them.
-constexpr std::size_t kGuessRows = 256;
-
-/// A column's residuals counted for orders 1 and 2 (what chooseOrder counts) and, when `guess`
-/// is 1 or 2, those of that order written at `out` in the same pass: the chosen order into
-/// `order`, the end of the guess's residuals into `end`. When the counts choose the guess (the
-/// order chooseOrder gives on the first kGuessRows rows: nearly always), the column is walked
-/// once instead of twice (chooseOrder, then putResiduals); otherwise the caller writes them
-/// again. The bytes are the same either way.
-void countAndGuessResiduals(const std::int64_t* value, const int* power, std::size_t rows,
-                            bool uniform, unsigned guess, char* out, char*& end, unsigned& order) {
-  std::size_t bytes1 = 0, bytes2 = 0;
-  char* q = out;
-  forEachPrediction(value, power, rows, uniform,
-                    [&](std::size_t r, std::int64_t previous, std::int64_t before) {
-                      const std::uint64_t first = zigzag(wrappingDifference(value[r], previous));
-                      const std::uint64_t second =
-                          zigzag(wrappingDifference(value[r], extrapolated(previous, before)));
-                      bytes1 += varintLength(first);
-                      bytes2 += varintLength(second);
-                      if (guess != 0) q = putVarint(q, guess == 2 ? second : first);
-                    });
-  order = orderOf(rows, bytes1, bytes2);
-  end = q;
-}
-
-/// A plain fixed-point column brought to `scale` decimals, in one pass with
-/// countAndGuessResiduals' (all powers are then the same): the scaled values into `scaled`,
-/// into `extra` each field's decimals beyond the shortest form (a writer's trailing zeros) and
-/// the sign of a zero. False, leaving them unfinished, when a scaled value would not fit an
-/// int64 (the column is then stored raw).
+/// A plain fixed-point column brought to `scale` decimals: the values into `scaled`, into
+/// `extra` each field's decimals beyond the shortest form (a writer's trailing zeros) and the
+/// sign of a zero; returns whether any of those is not 0 in `any_extra`. False, leaving them
+/// unfinished, when a scaled value would not fit an int64 (the column is then stored raw).
 bool scaleColumn(const std::int64_t* mantissa, const std::uint8_t* fraction,
                  const std::uint8_t* form, std::size_t rows, int scale, std::int64_t* scaled,
-                 std::uint8_t* extra, unsigned guess, char* out, char*& end, unsigned& order) {
-  std::size_t bytes1 = 0, bytes2 = 0;
-  char* q = out;
-  // The values of the two rows before, as forEachPrediction gives them (0 before the first
-  // row, and before = previous at the second).
-  std::int64_t previous = 0, before = 0;
+                 std::uint8_t* extra, bool& any_extra) {
+  unsigned extras = 0;
   for (std::size_t r = 0; r < rows; ++r) {
     const std::int64_t m = mantissa[r];
     const auto shift = static_cast<std::size_t>(scale - fraction[r]);
@@ -309,34 +284,111 @@ bool scaleColumn(const std::int64_t* mantissa, const std::uint8_t* fraction,
     // trailingZeros(value, scale) gives the same, and for a shortest-form writer the first
     // test already answers.
     const int zeros = m % 10 != 0 ? 0 : trailingZeros(m, fraction[r]);
-    extra[r] = static_cast<std::uint8_t>((zeros << 1U) | (form[r] & FieldToken::kFormNegativeZero));
-    const std::int64_t v = m * kPow10[shift];
-    scaled[r] = v;
-    const std::uint64_t first = zigzag(wrappingDifference(v, previous));
-    const std::uint64_t second = zigzag(wrappingDifference(v, extrapolated(previous, before)));
-    bytes1 += varintLength(first);
-    bytes2 += varintLength(second);
-    if (guess != 0) q = putVarint(q, guess == 2 ? second : first);
-    before = r == 0 ? v : previous;
-    previous = v;
+    const auto e =
+        static_cast<std::uint8_t>((zeros << 1U) | (form[r] & FieldToken::kFormNegativeZero));
+    extra[r] = e;
+    extras |= e;
+    scaled[r] = m * kPow10[shift];
   }
-  order = orderOf(rows, bytes1, bytes2);
-  end = q;
+  any_extra = extras != 0;
   return true;
 }
 
-char* putResiduals(char* p, const std::int64_t* value, const int* power, std::size_t rows,
-                   bool uniform, unsigned order) {
-  if (order == 0) {
-    for (std::size_t r = 0; r < rows; ++r) p = putFixed64(p, static_cast<std::uint64_t>(value[r]));
+/// Rows sampled for a column's choices below: every row of a short column, about 1,024 spread
+/// over a long one (both choices only weigh the sizes; any choice decodes the same).
+constexpr std::size_t kSampleRows = 1024;
+
+/// How many low bytes of each residual go to the layout's tail, stored as they are: the whole
+/// bytes below the width that nine residuals in ten reach, less one bit. Those bits are close
+/// to uniform (the noise of a measurement, the last digits of a double), so an entropy coder
+/// cannot shrink them and only spends time on them; the rest of each residual, a varint of a
+/// few bits, stays in the part that is entropy-coded (docs/benchmarks.md, "seventh pass B").
+unsigned lowBytesOf(const std::array<std::size_t, 65>& count, std::size_t sampled) {
+  std::size_t seen = 0;
+  int width = 0;
+  for (; width < 64; ++width) {
+    seen += count[static_cast<std::size_t>(width)];
+    if (seen > sampled / 10) break;
+  }
+  return std::min(kMaxLowBytes, static_cast<unsigned>(std::max(0, width - 1)) / 8U);
+}
+
+/// A column's order (orderOf on the residuals' varint lengths of orders 1 and 2) and its low
+/// bytes (lowBytesOf the chosen order's residual widths), from the sampled rows.
+template <bool Uniform>
+void chooseOrderAndLowBytes(const std::int64_t* value, const int* power, std::size_t rows,
+                            unsigned& order, unsigned& low) {
+  const std::size_t stride = std::max<std::size_t>(1, rows / kSampleRows);
+  std::size_t bytes1 = 0, bytes2 = 0, sampled = 0;
+  std::array<std::size_t, 65> width0{}, width1{}, width2{};
+  for (std::size_t r = 0; r < rows; r += stride) {
+    const std::uint64_t u1 = residualAt<1, Uniform>(value, power, r);
+    const std::uint64_t u2 = residualAt<2, Uniform>(value, power, r);
+    bytes1 += varintLength(u1);
+    bytes2 += varintLength(u2);
+    ++width0[static_cast<std::size_t>(std::bit_width(zigzag(value[r])))];
+    ++width1[static_cast<std::size_t>(std::bit_width(u1))];
+    ++width2[static_cast<std::size_t>(std::bit_width(u2))];
+    ++sampled;
+  }
+  order = orderOf(sampled, bytes1, bytes2);
+  low = lowBytesOf(order == 0 ? width0 : order == 1 ? width1 : width2, sampled);
+}
+
+/// Each residual's `low` low bytes (little-endian) at `tail`, the rest as a varint at `p`.
+template <unsigned Order, bool Uniform>
+char* putColumn(char* p, char*& tail, const std::int64_t* value, const int* power, std::size_t rows,
+                unsigned low) {
+  if (low == 0) {
+    for (std::size_t r = 0; r < rows; ++r)
+      p = putVarint(p, residualAt<Order, Uniform>(value, power, r));
     return p;
   }
-  forEachPrediction(
-      value, power, rows, uniform, [&](std::size_t r, std::int64_t previous, std::int64_t before) {
-        const std::int64_t prediction = order == 2 ? extrapolated(previous, before) : previous;
-        p = putVarint(p, zigzag(wrappingDifference(value[r], prediction)));
-      });
+  const unsigned shift = 8 * low;
+  char* t = tail;
+  for (std::size_t r = 0; r < rows; ++r) {
+    const std::uint64_t u = residualAt<Order, Uniform>(value, power, r);
+    if constexpr (std::endian::native == std::endian::little) {
+      std::memcpy(t, &u, 8);  // the tail has 8 bytes of room beyond its end
+    } else {
+      for (unsigned i = 0; i < 8; ++i) t[i] = static_cast<char>((u >> (8 * i)) & 0xFFU);
+    }
+    t += low;
+    p = putVarint(p, u >> shift);
+  }
+  tail = t;
   return p;
+}
+
+/// The column's choices made and its residuals written (putColumn).
+template <bool Uniform>
+char* encodeColumnValues(char* p, char*& tail, const std::int64_t* value, const int* power,
+                         std::size_t rows, unsigned& order) {
+  unsigned low = 0;
+  chooseOrderAndLowBytes<Uniform>(value, power, rows, order, low);
+  *p++ = static_cast<char>(low);
+  if (order == 0) return putColumn<0, Uniform>(p, tail, value, power, rows, low);
+  if (order == 1) return putColumn<1, Uniform>(p, tail, value, power, rows, low);
+  return putColumn<2, Uniform>(p, tail, value, power, rows, low);
+}
+
+/// Reads what putSplitResiduals wrote (`low` bytes of each from `tail`), and undoes the
+/// prediction of `order` given the powers (decoded before the values).
+bool getSplitResiduals(Reader& in, Reader& tail, std::vector<std::int64_t>& value,
+                       const std::vector<int>& power, unsigned order, unsigned low) {
+  std::string_view low_bytes;
+  if (!tail.bytes(value.size() * low, low_bytes)) return false;
+  const unsigned shift = 8 * low;
+  for (std::size_t r = 0; r < value.size(); ++r) {
+    std::uint64_t high = 0;
+    if (!in.varint(high)) return false;
+    std::uint64_t u = low == 0 ? high : high << shift;
+    for (unsigned i = 0; i < low; ++i)
+      u |= std::uint64_t{static_cast<unsigned char>(low_bytes[r * low + i])} << (8 * i);
+    value[r] =
+        order == 0 ? unzigzag(u) : wrappingSum(predicted(value, power, r, order), unzigzag(u));
+  }
+  return true;
 }
 
 /// Reads what putResiduals wrote, given the powers (decoded before the values).
@@ -439,91 +491,116 @@ std::string formatTrialTokens(const TrialTokens& tokens) {
 
 std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& out) {
   const std::size_t rows = tokens.size();
-  // Worst case: per field a 10-byte varint, three bytes and an exponent varint (raw mode).
-  // Grown, never shrunk: a fresh resize would zero-fill the worst case every trial.
-  const std::size_t worst = 1 + 10 + tokens.head.size() + 1 + 10 + kTokenColumns * (2 + rows * 16);
+  // Worst case: per field a 10-byte varint, three bytes and an exponent varint (raw mode), and
+  // up to 7 low bytes in the tail. Grown, never shrunk: a fresh resize would zero-fill the worst
+  // case every trial.
+  const std::size_t worst =
+      1 + 8 + 10 + tokens.head.size() + 1 + 10 + kTokenColumns * (4 + rows * 23);
   if (out.size() < worst) out.resize(worst);
-  char* p = out.data();
-  *p++ = static_cast<char>(kLayoutVersion);
-  p = putVarint(p, tokens.head.size());
-  std::memcpy(p, tokens.head.data(), tokens.head.size());
-  p += tokens.head.size();
-  *p++ = static_cast<char>((tokens.crlf ? 1U : 0U) | (tokens.final_line_end ? 2U : 0U));
-  p = putVarint(p, rows);
-  // The reader's columns are read in place; only a scaled column's values and a raw column's
-  // decimal exponents need arrays of their own, one column at a time.
-  // Per-thread, grown and never shrunk, so that encoding one trial after another does not
-  // allocate (and page-fault in) them anew.
-  struct Scratch {
-    std::vector<std::int64_t> scaled;
-    std::vector<int> power;
-  };
-  thread_local Scratch scratch;
+  thread_local EncoderScratch scratch;
   if (scratch.scaled.size() < rows) {
     const std::size_t capacity = std::bit_ceil(rows);
     scratch.scaled.resize(capacity);
     scratch.power.resize(capacity);
   }
+  // 8 bytes of room beyond the last low byte: each value's are written as one 8-byte store.
+  if (scratch.low.size() < kTokenColumns * kMaxLowBytes * rows + 8) {
+    scratch.low.resize(std::bit_ceil(kTokenColumns * kMaxLowBytes * rows + 8));
+  }
+  char* p = out.data();
+  *p++ = static_cast<char>(kLayoutVersion2);
+  char* const tail_size_at = p;  // the tail's length, 8 bytes little-endian, known at the end
+  p += 8;
+  p = putVarint(p, tokens.head.size());
+  std::memcpy(p, tokens.head.data(), tokens.head.size());
+  p += tokens.head.size();
+  *p++ = static_cast<char>((tokens.crlf ? 1U : 0U) | (tokens.final_line_end ? 2U : 0U));
+  p = putVarint(p, rows);
+  char* tail = scratch.low.data();
   for (std::size_t c = 0; c < kTokenColumns; ++c) {
+    // The reader's columns are read in place; only a scaled column's values and a raw column's
+    // decimal exponents need arrays of their own, one column at a time.
     const std::int64_t* const mantissa = tokens.mantissa(c);
     const std::uint8_t* const fraction = tokens.fractionDigits(c);
     const std::uint8_t* const form = tokens.form(c);
     const std::int16_t* const exponent = tokens.exponent(c);
     const int scale = tokens.maxFractionDigits(c);
     const unsigned forms = tokens.forms(c);
-    const std::size_t prefix = std::min(rows, kGuessRows);
     char* const mode_at = p;
-    // The residuals start after the mode, the scale and the extra bytes (scaled), or after the
-    // mode, the decimals, the forms and the exponents (raw).
-    char* residuals = p + 2 + rows;
-    char* end = nullptr;
-    unsigned guess = 0, order = 0;
-    const std::int64_t* value = scratch.scaled.data();
+    unsigned order = 0;
     int* const power = scratch.power.data();
-    bool uniform = true;
-    // A common scale when every field is plain fixed-point that still fits an int64 scaled.
-    // The order is guessed from the first rows (no residuals written), then chosen on all.
-    auto* const extra = reinterpret_cast<std::uint8_t*>(p + 2);
-    const bool scaled = forms == 0 && scale <= kMaxScale &&
-                        scaleColumn(mantissa, fraction, form, prefix, scale, scratch.scaled.data(),
-                                    extra, 0, residuals, end, guess) &&
-                        scaleColumn(mantissa, fraction, form, rows, scale, scratch.scaled.data(),
-                                    extra, guess, residuals, end, order);
+    // A common scale when every field is plain fixed-point that still fits an int64 scaled:
+    // the mode, the scale, whether the extra bytes follow, then those bytes (written in place
+    // while scaling, left out when all are zero).
+    bool any_extra = false;
+    auto* const extra = reinterpret_cast<std::uint8_t*>(p + 3);
+    const bool scaled =
+        forms == 0 && scale <= kMaxScale &&
+        scaleColumn(mantissa, fraction, form, rows, scale, scratch.scaled.data(), extra, any_extra);
     if (scaled) {
       p[1] = static_cast<char>(scale);
+      p[2] = static_cast<char>(any_extra ? 1 : 0);
+      p += 3 + (any_extra ? rows : 0);
+      p = encodeColumnValues<true>(p, tail, scratch.scaled.data(), power, rows, order);
     } else {
-      value = mantissa;
+      // Raw: the mode, the decimals, whether the forms follow (not when all are 0), the forms,
+      // the exponents of the fields that have one.
       p = mode_at + 1;
       std::memcpy(p, fraction, rows);
       p += rows;
-      std::memcpy(p, form, rows);
-      p += rows;
+      const bool any_form =
+          forms != 0 || std::any_of(form, form + rows, [](std::uint8_t f) { return f != 0; });
+      *p++ = static_cast<char>(any_form ? 1 : 0);
+      if (any_form) {
+        std::memcpy(p, form, rows);
+        p += rows;
+      }
       if (forms != 0) {
         for (std::size_t r = 0; r < rows; ++r) {
           if ((form[r] & FieldToken::kFormExponent) != 0) p = putVarint(p, zigzag(exponent[r]));
         }
       }
-      residuals = p;
       for (std::size_t r = 0; r < rows; ++r) power[r] = exponent[r] - fraction[r];
+      bool uniform = true;
       for (std::size_t r = 1; r < rows && uniform; ++r) uniform = power[r] == power[0];
-      guess = chooseOrder(value, power, prefix, uniform);
-      countAndGuessResiduals(value, power, rows, uniform, guess, residuals, end, order);
+      p = uniform ? encodeColumnValues<true>(p, tail, mantissa, power, rows, order)
+                  : encodeColumnValues<false>(p, tail, mantissa, power, rows, order);
     }
     *mode_at = static_cast<char>((scaled ? kModeScaled : kModeRaw) | (order << 4U));
-    p = guess != 0 && order == guess ? end
-                                     : putResiduals(residuals, value, power, rows, uniform, order);
   }
+  const auto tail_size = static_cast<std::size_t>(tail - scratch.low.data());
+  for (unsigned i = 0; i < 8; ++i) {
+    tail_size_at[i] = static_cast<char>((static_cast<std::uint64_t>(tail_size) >> (8 * i)) & 0xFFU);
+  }
+  std::memcpy(p, scratch.low.data(), tail_size);
+  p += tail_size;
   return static_cast<std::size_t>(p - out.data());
 }
 
+std::size_t trialTokensLowTail(std::string_view layout) {
+  return lowTailSize(layout).value_or(0);
+}
+
 std::optional<TrialTokens> decodeTrialTokens(std::string_view bytes) {
-  Reader in(bytes);
+  const std::uint8_t version = bytes.empty() ? 0 : static_cast<std::uint8_t>(bytes[0]);
+  if (version != kLayoutVersion1 && version != kLayoutVersion2) return std::nullopt;
+  const bool split = version == kLayoutVersion2;
+  // Layout 2: the low bytes' tail at the end, its length after the version.
+  std::string_view tail_bytes;
+  if (split) {
+    const auto tail_size = lowTailSize(bytes);
+    if (!tail_size) return std::nullopt;
+    tail_bytes = bytes.substr(bytes.size() - *tail_size);
+    bytes.remove_suffix(*tail_size);
+  }
+  Reader in(bytes.substr(split ? 9 : 1));
+  Reader tail(tail_bytes);
+  std::uint8_t flags = 0;
   TrialTokens t;
-  std::uint8_t version = 0, flags = 0;
   std::uint64_t head_size = 0, rows = 0;
   std::string_view head;
-  if (!in.byte(version) || version != kLayoutVersion || !in.varint(head_size) ||
-      !in.bytes(head_size, head) || !in.byte(flags) || flags > 3 || !in.varint(rows)) {
+  if (!in.varint(head_size) || !in.bytes(head_size, head) || !in.byte(flags) || flags > 3 ||
+      !in.varint(rows)) {
     return std::nullopt;
   }
   // Every row takes at least one byte per column: a larger count is a damaged blob, refused
@@ -537,6 +614,25 @@ std::optional<TrialTokens> decodeTrialTokens(std::string_view bytes) {
   std::vector<int> power(rows);
   std::vector<std::uint8_t> fraction(rows), form(rows);
   std::vector<std::int16_t> exponent(rows);
+  // Layout 2 leaves a column's per-row bytes out when all are zero: a flag byte says which.
+  const auto readRowBytes = [&](std::vector<std::uint8_t>& out) {
+    std::uint8_t present = 1;
+    if (split && (!in.byte(present) || present > 1)) return false;
+    if (present == 0) {
+      std::fill(out.begin(), out.end(), std::uint8_t{0});
+      return true;
+    }
+    for (std::size_t r = 0; r < rows; ++r) {
+      if (!in.byte(out[r])) return false;
+    }
+    return true;
+  };
+  const auto readValues = [&](unsigned order) {
+    if (!split) return getResiduals(in, value, power, order);
+    std::uint8_t low = 0;
+    return in.byte(low) && low <= kMaxLowBytes &&
+           getSplitResiduals(in, tail, value, power, order, low);
+  };
   for (std::size_t c = 0; c < kTokenColumns; ++c) {
     std::uint8_t mode = 0;
     if (!in.byte(mode)) return std::nullopt;
@@ -548,11 +644,8 @@ std::optional<TrialTokens> decodeTrialTokens(std::string_view bytes) {
       std::uint8_t scale = 0;
       if (!in.byte(scale) || scale > kMaxScale) return std::nullopt;
       std::fill(power.begin(), power.end(), -int{scale});
-      for (std::size_t r = 0; r < rows; ++r) {
-        // For now: the decimals beyond the shortest form, and the sign bit.
-        if (!in.byte(form[r])) return std::nullopt;
-      }
-      if (!getResiduals(in, value, power, order)) return std::nullopt;
+      // For now: the decimals beyond the shortest form, and the sign bit.
+      if (!readRowBytes(form) || !readValues(order)) return std::nullopt;
       for (std::size_t r = 0; r < rows; ++r) {
         const std::int64_t n = value[r];
         const int digits = scale - trailingZeros(n, scale) + (form[r] >> 1U);
@@ -567,9 +660,7 @@ std::optional<TrialTokens> decodeTrialTokens(std::string_view bytes) {
       for (std::size_t r = 0; r < rows; ++r) {
         if (!in.byte(fraction[r])) return std::nullopt;
       }
-      for (std::size_t r = 0; r < rows; ++r) {
-        if (!in.byte(form[r])) return std::nullopt;
-      }
+      if (!readRowBytes(form)) return std::nullopt;
       for (std::size_t r = 0; r < rows; ++r) {
         if ((form[r] & FieldToken::kFormExponent) == 0) continue;
         std::uint64_t u = 0;
@@ -579,7 +670,7 @@ std::optional<TrialTokens> decodeTrialTokens(std::string_view bytes) {
         exponent[r] = static_cast<std::int16_t>(e);
       }
       for (std::size_t r = 0; r < rows; ++r) power[r] = exponent[r] - fraction[r];
-      if (!getResiduals(in, value, power, order)) return std::nullopt;
+      if (!readValues(order)) return std::nullopt;
     } else {
       return std::nullopt;
     }
@@ -589,7 +680,7 @@ std::optional<TrialTokens> decodeTrialTokens(std::string_view bytes) {
       t.set(r, c, f);
     }
   }
-  if (!in.atEnd()) return std::nullopt;
+  if (!in.atEnd() || !tail.atEnd()) return std::nullopt;
   t.valid = true;
   return t;
 }

@@ -140,15 +140,24 @@ class TrialTokens {
 /// Precondition: tokens.valid.
 std::string formatTrialTokens(const TrialTokens& tokens);
 
-/// The tokens in a compact byte layout for the store (before its entropy stage): per column,
-/// the mantissas as zigzag varints of their differences, scaled to the column's largest number
-/// of decimals where that fits (so 0.09, 0.1, 0.11 differ by one), and the forms as bytes that
-/// are almost all zero for a writer that prints the shortest form. Written at the start of
-/// `buffer` (grown as needed, never shrunk, so that a caller encoding one trial after another
-/// does not zero-fill it each time); returns the number of bytes. Precondition: tokens.valid.
+/// The tokens in a compact byte layout for the store (layout 2, "columns2"; issue 15, seventh
+/// pass): per column, the mantissas scaled to the column's largest number of decimals where
+/// that fits (so 0.09, 0.1, 0.11 differ by one), their residuals of a first- or second-order
+/// prediction zigzagged, and how each field was printed (bytes that are almost all zero for a
+/// writer that prints the shortest form, left out when all are). Each residual is split: its low
+/// bytes, close to uniform noise, go to a tail at the end of the layout (trialTokensLowTail
+/// says how long), the varint of the rest before it, for the store's entropy stage. Written at
+/// the start of `buffer` (grown as needed, never shrunk, so that a caller encoding one trial
+/// after another does not zero-fill it each time); returns the number of bytes.
+/// Precondition: tokens.valid.
 std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& buffer);
 
-/// The tokens back from encodeTrialTokens' bytes; nullopt for bytes it did not write (a
+/// How many bytes at the end of an encodeTrialTokens layout are the residuals' low bytes, which
+/// no entropy coder would shrink (0 for anything else).
+std::size_t trialTokensLowTail(std::string_view layout);
+
+/// The tokens back from encodeTrialTokens' bytes, of either layout (1: "columns1", written by
+/// rapid from issue 15's third to its sixth pass, or 2); nullopt for bytes it did not write (a
 /// damaged blob): never reads past `bytes`.
 std::optional<TrialTokens> decodeTrialTokens(std::string_view bytes);
 

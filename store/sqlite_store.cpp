@@ -184,6 +184,12 @@ CREATE INDEX identifications_by_trial ON identifications(trial_id);
     R"sql(
 CREATE INDEX trials_summary ON trials(id, motor_id, status, source_name, supply_nominal_v);
 )sql",
+    // v8 (issue 15, seventh pass): trial blobs may now be "columns2" (trial_codec.h). No table
+    // changes; the version is bumped, as for v6, so that an older rapid refuses the database as
+    // newer than itself instead of calling its trials damaged.
+    R"sql(
+-- trials.source_codec gains the value 'columns2'
+)sql",
 };
 
 /// Runs `f`, turning SQLiteCpp's exceptions into DatabaseError naming the database and the

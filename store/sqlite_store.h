@@ -10,6 +10,7 @@
 //   5  identifications.r_ohm and the voltage residuals nullable (torque-only fits)
 //   6  trial blobs may be "columns1" (no table change)
 //   7  the index trials_summary, so that the result and lot queries never read a trial's row
+//   8  trial blobs may be "columns2" (no table change)
 // The connection runs in WAL mode with foreign keys on and a busy timeout, so several `rapid`
 // processes can write one database; each trial and its identification commit in one
 // BEGIN IMMEDIATE transaction (the write lock is taken up front, so two writers queue on the
@@ -33,7 +34,7 @@ namespace rapid::store {
 
 class SqliteStore final : public Store {
  public:
-  static constexpr int kSchemaVersion = 7;
+  static constexpr int kSchemaVersion = 8;
 
   struct Options {
     /// Migrate up to this version only (tests build older databases with it).

@@ -75,7 +75,7 @@ struct PreparedTrialBytes {
   std::string blob;            ///< the exact bytes, compressed
 };
 /// Tokenises `bytes` with the trial reader (daq::parseTrial) and stores the tokens when they are
-/// valid ("columns1"), else the bytes ("zstd"); bytes the reader refuses are stored as text.
+/// valid ("columns2"), else the bytes ("zstd"); bytes the reader refuses are stored as text.
 PreparedTrialBytes prepareTrialBytes(std::string_view bytes);
 /// The same into `out`, reusing its buffers: a caller that prepares one trial after another
 /// allocates (and page-faults in) the blob's memory once.

@@ -84,10 +84,15 @@ void compressTrialBytes(std::string_view bytes, std::string& out) {
 
 void compressTrialTokens(const daq::TrialTokens& tokens, std::string& out) {
   // The numeric layout is about a third of the text; built in a per-thread buffer that only
-  // grows, then framed.
+  // grows. Its head and high residual bits are framed; its tail of low residual bytes, close to
+  // uniform, follows the frame as it is (zstd's Huffman stage would spend time on it for
+  // nothing: docs/benchmarks.md, "seventh pass B").
   thread_local std::string layout;
   const std::size_t n = daq::encodeTrialTokens(tokens, layout);
-  zstdFrame(std::string_view(layout).substr(0, n), out);
+  const std::string_view encoded = std::string_view(layout).substr(0, n);
+  const std::size_t tail = daq::trialTokensLowTail(encoded);
+  zstdFrame(encoded.substr(0, n - tail), out);
+  out.append(encoded.substr(n - tail));
 }
 
 std::string qcompressTrialBytes(std::string_view bytes, int zlib_level) {
@@ -109,6 +114,17 @@ std::string qcompressTrialBytes(std::string_view bytes, int zlib_level) {
 std::optional<std::string> decompressTrialBytes(std::string_view codec, const void* data,
                                                 std::size_t size) {
   if (codec == kTrialColumnsCodec) {
+    // One zstd frame, then the layout's tail of low residual bytes as it is.
+    const std::size_t frame = ZSTD_findFrameCompressedSize(data, size);
+    if (ZSTD_isError(frame) != 0) return std::nullopt;
+    auto layout = zstdContent(data, frame);
+    if (!layout) return std::nullopt;
+    layout->append(static_cast<const char*>(data) + frame, size - frame);
+    const auto tokens = daq::decodeTrialTokens(*layout);
+    if (!tokens) return std::nullopt;
+    return daq::formatTrialTokens(*tokens);
+  }
+  if (codec == kTrialColumns1Codec) {
     const auto layout = zstdContent(data, size);
     if (!layout) return std::nullopt;
     const auto tokens = daq::decodeTrialTokens(*layout);

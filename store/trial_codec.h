@@ -12,8 +12,14 @@
 //                file's head verbatim, the samples as integer mantissas, delta-coded per
 //                column, and how each field was printed; decoded by daq::formatTrialTokens to
 //                the exact bytes. Written since schema v6 for every file inside that grammar
-//                (every file rapid writes): about half the bytes of "zstd", and no compression
-//                of the text (docs/benchmarks.md, "Issue 15, third pass")
+//                (every file rapid writes) until issue 15's seventh pass: about half the
+//                bytes of "zstd", and no compression of the text (docs/benchmarks.md, "Issue
+//                15, third pass"); still read
+//   "columns2"   layout 2 of daq::encodeTrialTokens: one zstd frame (the same parameters) of
+//                the layout but its tail, then the tail (the residuals' low bytes, close to
+//                uniform) as it is. Written since schema v8 for every file inside the grammar:
+//                about 5 % smaller than "columns1" and about a third less CPU to encode and
+//                compress (docs/benchmarks.md, "seventh pass B")
 
 #include <cstddef>
 #include <optional>
@@ -25,7 +31,9 @@
 namespace rapid::store {
 
 /// The codec new blobs are written with: the tokens' when the file has them, else the bytes'.
-inline constexpr std::string_view kTrialColumnsCodec = "columns1";
+inline constexpr std::string_view kTrialColumnsCodec = "columns2";
+/// The tokens' codec of schema v6-v7 (decoded only).
+inline constexpr std::string_view kTrialColumns1Codec = "columns1";
 inline constexpr std::string_view kTrialCodec = "zstd";
 
 /// `bytes` compressed with kTrialCodec into `out` (its capacity reused). @throws StoreError when

@@ -18,14 +18,15 @@ rapid_check_listed("benchmark programs" ${CMAKE_CURRENT_SOURCE_DIR} "*.cpp" ${be
 # The robots programs need the robots library only (no Qt: quick to build for a before/after
 # comparison of an engine change, docs/benchmarks.md).
 set(robots_only_programs robots_bench robots_traj_dump)
-# The parse + encode driver needs the trial reader only (a before/after build of daq/ is quick).
+# The parse + encode driver needs the trial reader and the store's codec only (a before/after
+# build of daq/ and store/ is quick).
 set(daq_only_programs trial_tokens_run)
 foreach(name ${bench_programs})
   add_executable(${name} ${name}.cpp)
   if(name IN_LIST robots_only_programs)
     target_link_libraries(${name} PRIVATE rapid_robots benchmark::benchmark)
   elseif(name IN_LIST daq_only_programs)
-    target_link_libraries(${name} PRIVATE rapid_daq)
+    target_link_libraries(${name} PRIVATE rapid_daq rapid_store)
   else()
     target_link_libraries(${name} PRIVATE rapid_app benchmark::benchmark)
   endif()

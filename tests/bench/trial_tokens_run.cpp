@@ -1,8 +1,10 @@
-// The batch's parse + encode path on its own (issue 15, sixth pass A): reads the first N trial
-// files of a folder one after another with one daq::TrialFileReader (as a `rapid batch` worker
-// does), encodes each one's tokens with daq::encodeTrialTokens, and prints the thread's CPU time
-// of each stage and one FNV-1a hash of every layout (sizes included), so that a change of the
-// reader or the encoder can be checked to give the same bytes, and counted with callgrind:
+// The batch's parse + encode + compress path on its own (issue 15, sixth pass A; the store's
+// blob since the seventh pass B): reads the first N trial files of a folder one after another
+// with one daq::TrialFileReader (as a `rapid batch` worker does), encodes each one's tokens with
+// daq::encodeTrialTokens, makes the blob the store keeps of them (store::compressTrialTokens:
+// the encoding again, then zstd), and prints the thread's CPU time of each stage, the blobs'
+// bytes, and one FNV-1a hash of every layout (sizes included), so that a change of the reader or
+// the encoder can be checked to give the same bytes, and counted with callgrind:
 //
 //   build/tests/bench/trial_tokens_run /tmp/lots/lot1000 [N] [ROUNDS]
 //   valgrind --tool=callgrind build/tests/bench/trial_tokens_run /tmp/lots/lot1000 30
@@ -22,6 +24,7 @@
 
 #include "daq/trial_file.h"
 #include "daq/trial_tokens.h"
+#include "store/trial_codec.h"
 
 namespace {
 
@@ -56,10 +59,10 @@ int main(int argc, char** argv) {
     if (argc >= 3) files.resize(std::min<std::size_t>(files.size(), std::stoul(argv[2])));
     const int rounds = argc >= 4 ? std::stoi(argv[3]) : 1;
     rapid::daq::TrialFileReader reader;
-    std::string layout;
-    double parse_s = 0.0, encode_s = 0.0;
+    std::string layout, blob;
+    double parse_s = 0.0, encode_s = 0.0, blob_s = 0.0;
     std::uint64_t hash = 0xcbf29ce484222325U;
-    std::size_t rows = 0, outside = 0, layout_bytes = 0;
+    std::size_t rows = 0, outside = 0, layout_bytes = 0, blob_bytes = 0;
     for (int round = 0; round < rounds; ++round) {
       for (const auto& path : files) {
         const double t0 = threadCpuSeconds();
@@ -74,7 +77,11 @@ int main(int argc, char** argv) {
           continue;
         }
         const std::size_t n = rapid::daq::encodeTrialTokens(reader.tokens(), layout);
-        encode_s += threadCpuSeconds() - t1;
+        const double t2 = threadCpuSeconds();
+        encode_s += t2 - t1;
+        rapid::store::compressTrialTokens(reader.tokens(), blob);
+        blob_s += threadCpuSeconds() - t2;
+        blob_bytes += blob.size();
         layout_bytes += n;
         const std::uint64_t size = n;
         hash = fnv1a(hash, reinterpret_cast<const char*>(&size), sizeof size);
@@ -84,8 +91,12 @@ int main(int argc, char** argv) {
     std::printf("files %zu, rows %zu, outside the grammar %zu, layout bytes %zu\n", files.size(),
                 rows, outside, layout_bytes);
     std::printf("layout hash %016llx\n", static_cast<unsigned long long>(hash));
-    std::printf("parse CPU %.3f s (%d round%s), encode CPU %.3f s (1 round)\n", parse_s, rounds,
-                rounds == 1 ? "" : "s", encode_s);
+    std::printf("blob bytes %zu (%.3f a row)\n", blob_bytes,
+                static_cast<double>(blob_bytes) / static_cast<double>(rows));
+    std::printf(
+        "parse CPU %.3f s (%d round%s), encode CPU %.3f s, blob (encode + zstd) CPU %.3f s"
+        " (1 round)\n",
+        parse_s, rounds, rounds == 1 ? "" : "s", encode_s, blob_s);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "trial_tokens_run: %s\n", e.what());
     return 1;

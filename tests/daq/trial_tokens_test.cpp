@@ -319,5 +319,31 @@ TEST(TrialTokens, ADamagedLayoutIsRefusedNeverReadPast) {
   }
 }
 
+TEST(TrialTokens, TheLowResidualBytesAreATailWhoseLengthTheLayoutStates) {
+  // Layout 2: the residuals' low bytes (the noise the store leaves out of zstd) follow the rest,
+  // their length in the 8 bytes after the version; a length off by one is refused.
+  const std::string bytes =
+      slurp(std::string(RAPID_SOURCE_DIR) + "/fixtures/trials/amax22-sim-01.csv");
+  TrialTokens tokens;
+  (void)parseTrial(bytes, "t.csv", tokens);
+  ASSERT_TRUE(tokens.valid);
+  const std::string layout = layoutOf(tokens);
+  const std::size_t tail = trialTokensLowTail(layout);
+  // The noise of supply_v and current_a (a byte each) and the low digits of duty, at least.
+  EXPECT_GE(tail, 3 * tokens.size());
+  EXPECT_LT(tail, layout.size());
+  EXPECT_EQ(layout[0], '\x02');
+  EXPECT_EQ(trialTokensLowTail("x"), 0U);
+  EXPECT_EQ(trialTokensLowTail(std::string_view(layout).substr(0, 8)), 0U);
+  for (const int delta : {-1, 1}) {
+    std::string wrong = layout;
+    wrong[1] = static_cast<char>(static_cast<unsigned char>(wrong[1]) + delta);
+    EXPECT_FALSE(decodeTrialTokens(wrong).has_value()) << delta;
+  }
+  const auto back = decodeTrialTokens(layout);
+  ASSERT_TRUE(back.has_value());
+  EXPECT_EQ(formatTrialTokens(*back), bytes);
+}
+
 }  // namespace
 }  // namespace rapid::daq

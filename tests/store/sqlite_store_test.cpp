@@ -21,6 +21,7 @@
 
 #include "base/file.h"
 #include "daq/trial_file.h"
+#include "daq/trial_tokens.h"
 #include "store/trial_codec.h"
 #include "tests/app/batch_trials_fixture.h"
 
@@ -537,9 +538,9 @@ TEST(Store, ReadsTrialBlobsWrittenByQCompress) {
                 .execAndGet("SELECT hex(substr(source_z, 1, 4)) || source_codec FROM trials")
                 .getString(),
             "0000004Eqcompress");
-  // What this store writes since schema v6 is one zstd frame (its magic number first) of the
-  // trial's tokens, the codec recorded beside it; a file outside the tokens' grammar (here a
-  // leading zero) is one zstd frame of its text, as since schema v4.
+  // What this store writes since schema v8 is one zstd frame (its magic number first) of the
+  // trial's tokens, then their low residual bytes, the codec recorded beside it; a file outside the
+  // tokens' grammar (here a leading zero) is one zstd frame of its text, as since schema v4.
   SqliteStore fresh(":memory:");
   fresh.importTrial(importOf(t));
   const std::string odd = text + "0.01,0.1,09,0.01,0\n";
@@ -548,7 +549,7 @@ TEST(Store, ReadsTrialBlobsWrittenByQCompress) {
                            "SELECT hex(substr(source_z, 1, 4)) || source_codec FROM trials "
                            "ORDER BY id");
   ASSERT_TRUE(codecs.executeStep());
-  EXPECT_EQ(codecs.getColumn(0).getString(), "28B52FFDcolumns1");
+  EXPECT_EQ(codecs.getColumn(0).getString(), "28B52FFDcolumns2");
   ASSERT_TRUE(codecs.executeStep());
   EXPECT_EQ(codecs.getColumn(0).getString(), "28B52FFDzstd");
   EXPECT_EQ(fresh.trialSourceBytes(1), text);
@@ -569,16 +570,19 @@ TEST(Store, ZstdBlobsAreSmallerThanTheZlibLevel1TheyReplace) {
   EXPECT_FALSE(decompressTrialBytes("zstd", zlib1.data(), zlib1.size()));
   // A blob of one codec read as another is refused, never returned as the trial.
   const PreparedTrialBytes p = prepareTrialBytes(t.bytes);
-  ASSERT_EQ(p.codec, "columns1");
-  EXPECT_EQ(decompressTrialBytes("columns1", p.blob.data(), p.blob.size()), t.bytes);
+  ASSERT_EQ(p.codec, "columns2");
+  EXPECT_EQ(decompressTrialBytes("columns2", p.blob.data(), p.blob.size()), t.bytes);
+  EXPECT_FALSE(decompressTrialBytes("columns2", zstd.data(), zstd.size()));
   EXPECT_FALSE(decompressTrialBytes("columns1", zstd.data(), zstd.size()));
+  EXPECT_FALSE(decompressTrialBytes("columns1", p.blob.data(), p.blob.size()));
   EXPECT_NE(decompressTrialBytes("zstd", p.blob.data(), p.blob.size()), t.bytes);
 }
 
 TEST(Store, TrialBlobsAreNoLargerThanZstdLevel1) {
   // Issue 15: the store's faster zstd parameters (level -1, Huffman-coded literals, a small hash
   // table) must not make the database larger than the level 1 blobs of schema v4's first
-  // release; and the tokens (columns1, third pass) make it smaller still. Ten simulated trials
+  // release; and the tokens (columns1 since the third pass, columns2 since the seventh) make it
+  // smaller still. Ten simulated trials
   // of different motors and lengths, compared in total and each.
   std::size_t ours = 0, level1 = 0, columns = 0;
   for (int i = 0; i < 10; ++i) {
@@ -597,14 +601,14 @@ TEST(Store, TrialBlobsAreNoLargerThanZstdLevel1) {
     EXPECT_LE(zstd.size(), one.size() * 1005 / 1000) << "trial " << i;
     EXPECT_EQ(decompressTrialBytes("zstd", zstd.data(), zstd.size()), bytes);
     const PreparedTrialBytes p = prepareTrialBytes(bytes);
-    EXPECT_EQ(p.codec, "columns1");
+    EXPECT_EQ(p.codec, "columns2");
     EXPECT_EQ(decompressTrialBytes(p.codec, p.blob.data(), p.blob.size()), bytes);
     ours += zstd.size();
     level1 += one.size();
     columns += p.blob.size();
   }
   EXPECT_LT(ours, level1);
-  std::printf("columns1 / zstd level 1: %.3f\n",
+  std::printf("columns2 / zstd level 1: %.3f\n",
               static_cast<double>(columns) / static_cast<double>(level1));
   EXPECT_LT(columns, level1 * 3 / 4);
 }
@@ -806,7 +810,8 @@ TEST(Store, OpensADatabaseWrittenAtSchemaV5AndExportsItsZstdBlobsBitExact) {
   // tests/store/fixtures/rapid-v5.db: written by rapid at 8f93b99 (schema v5, every blob one
   // zstd frame of the text), `rapid batch` of four 400-row trials: LF, CRLF, no final line
   // end, and one with a leading zero (README there). Schema v6 changes no table: the old blobs
-  // stay as they are and export bit-exactly; new imports are stored as tokens (columns1).
+  // stay as they are and export bit-exactly; new imports are stored as tokens (columns2 since
+  // schema v8).
   TempDir dir("store");
   const auto path = dir / "old.db";
   std::filesystem::copy_file(RAPID_SOURCE_DIR "/tests/store/fixtures/rapid-v5.db", path);
@@ -837,9 +842,97 @@ TEST(Store, OpensADatabaseWrittenAtSchemaV5AndExportsItsZstdBlobsBitExact) {
   // A new trial goes in as tokens beside the old text blobs, and both export exactly.
   const auto r = store.importTrial(importOf(Imported{daq::parseTrial(full, "full.csv"), full}));
   EXPECT_FALSE(r.duplicate);
-  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'columns1'"), 1);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'columns2'"), 1);
   EXPECT_EQ(store.trialSourceBytes(r.trial_id), full);
   EXPECT_EQ(store.trialSourceBytes(1), lf);
+  EXPECT_EQ(store.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
+}
+
+TEST(Store, OpensADatabaseWrittenAtSchemaV7AndExportsItsColumns1BlobsBitExact) {
+  // tests/store/fixtures/rapid-v7.db: written by rapid at f152817 (schema v7, every trial blob
+  // "columns1": one zstd frame of the tokens' layout 1), `rapid batch` of four trials (README
+  // there): 2,000-row heads of the three fixture trials with LF, CRLF and no final line end, and
+  // a 400-row one with the forms layout 1 keeps per field (a trailing zero, "-0.000",
+  // exponents). Schema v8 changes no table: those blobs export bit-exactly beside new
+  // "columns2" ones, and "columns2" stores the same bytes in no more room than f152817 did.
+  TempDir dir("store");
+  const auto path = dir / "old.db";
+  std::filesystem::copy_file(RAPID_SOURCE_DIR "/tests/store/fixtures/rapid-v7.db", path);
+  {
+    SQLite::Database raw(path.string());
+    ASSERT_EQ(raw.execAndGet("PRAGMA user_version").getInt(), 7);
+  }
+  SqliteStore store(path);
+  EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'columns1'"), 4);
+  // The sources: the first 2,016 lines (16 of head, 2,000 rows) of each fixture trial, the
+  // second with CRLF line ends, the third without its final line end; the fourth's SHA-256 is
+  // sha256sum's of the file the fixture was made from.
+  std::array<std::string, 3> heads;
+  for (std::size_t i = 0; i < heads.size(); ++i) {
+    const std::string full =
+        base::readFile(std::string(RAPID_SOURCE_DIR) + "/fixtures/trials/amax22-sim-0" +
+                       std::to_string(i + 1) + ".csv");
+    std::size_t end = 0;
+    for (int line = 0; line < 2016; ++line) end = full.find('\n', end) + 1;
+    heads[i] = full.substr(0, end);
+  }
+  std::string crlf;
+  for (const char ch : heads[1]) crlf += ch == '\n' ? std::string("\r\n") : std::string(1, ch);
+  heads[1] = crlf;
+  heads[2].pop_back();
+  for (std::int64_t id = 1; id <= 3; ++id) {
+    EXPECT_EQ(store.trialSourceBytes(id), heads[static_cast<std::size_t>(id - 1)]) << id;
+  }
+  const std::string forms = store.trialSourceBytes(4);
+  EXPECT_EQ(sha256Hex(forms), "599cbae9d659a4c9eca9919be2e7503a24ae9ed2a5b61f6a0a543d1df0d23ba8");
+  for (const char* field : {"0.050,", ",-0.000,", ",9.0E+00,", ",8.99990e0,"}) {
+    EXPECT_NE(forms.find(field), std::string::npos) << field;
+  }
+  // Each stored again now: "columns2", back byte for byte, and no larger than f152817's blob.
+  std::int64_t old_total = 0, new_total = 0;
+  for (std::int64_t id = 1; id <= 4; ++id) {
+    const std::string bytes = store.trialSourceBytes(id);
+    SQLite::Statement old_blob(store.database(),
+                               "SELECT source_z FROM trials WHERE id = " + std::to_string(id));
+    ASSERT_TRUE(old_blob.executeStep());
+    const int old_size = old_blob.getColumn(0).getBytes();
+    const PreparedTrialBytes p = prepareTrialBytes(bytes);
+    ASSERT_EQ(p.codec, "columns2") << id;
+    EXPECT_EQ(decompressTrialBytes(p.codec, p.blob.data(), p.blob.size()), bytes) << id;
+    EXPECT_LE(static_cast<int>(p.blob.size()), old_size) << id;
+    old_total += old_size;
+    new_total += static_cast<std::int64_t>(p.blob.size());
+    // Layout 1 itself, out of the old frame: every truncation refused, flipped bits refused
+    // or decoded within bounds (ASan would see a read past the end).
+    const char* z = static_cast<const char*>(old_blob.getColumn(0).getBlob());
+    std::string layout(ZSTD_getFrameContentSize(z, static_cast<std::size_t>(old_size)), '\0');
+    ASSERT_EQ(ZSTD_decompress(layout.data(), layout.size(), z, static_cast<std::size_t>(old_size)),
+              layout.size());
+    ASSERT_EQ(layout[0], '\x01') << "layout 1";
+    const auto tokens = daq::decodeTrialTokens(layout);
+    ASSERT_TRUE(tokens.has_value());
+    EXPECT_EQ(daq::formatTrialTokens(*tokens), bytes);
+    for (std::size_t n = 0; n < layout.size(); n += 1 + n / 16) {
+      EXPECT_FALSE(daq::decodeTrialTokens(std::string_view(layout).substr(0, n)).has_value()) << n;
+    }
+    for (std::size_t i = 0; i < 100; ++i) {
+      std::string damaged = layout;
+      damaged[(i * 7919) % damaged.size()] ^= static_cast<char>(1U << (i % 8));
+      if (const auto back = daq::decodeTrialTokens(damaged)) (void)daq::formatTrialTokens(*back);
+    }
+  }
+  std::printf("columns2 / columns1 (f152817) on the four: %.4f\n",
+              static_cast<double>(new_total) / static_cast<double>(old_total));
+  // A new trial goes in as columns2 beside the old blobs, and both export exactly.
+  const std::string full = base::readFile(RAPID_SOURCE_DIR "/fixtures/trials/amax22-sim-01.csv");
+  EXPECT_TRUE(store.importTrial(importOf(Imported{daq::parseTrial(heads[0], "a.csv"), heads[0]}))
+                  .duplicate);
+  const auto r = store.importTrial(importOf(Imported{daq::parseTrial(full, "full.csv"), full}));
+  EXPECT_FALSE(r.duplicate);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'columns2'"), 1);
+  EXPECT_EQ(store.trialSourceBytes(r.trial_id), full);
+  EXPECT_EQ(store.trialSourceBytes(1), heads[0]);
   EXPECT_EQ(store.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
 }
 
