@@ -67,6 +67,7 @@ rapid_test_suite(daq_tests
     daq/backend_test.cpp
     daq/session_test.cpp
     daq/trial_file_test.cpp
+    daq/trial_reader_values_test.cpp
     daq/trial_tokens_test.cpp
     daq/usb_backend_test.cpp
     daq/usb_protocol_test.cpp
@@ -74,6 +75,8 @@ rapid_test_suite(daq_tests
   NOT_BUILT
     ${daq_tests_not_built}
 )
+# The reader's values against fast_float's own from_chars (tests/daq/trial_reader_values_test.cpp).
+target_include_directories(daq_tests SYSTEM PRIVATE ${FAST_FLOAT_INCLUDE_DIR})
 rapid_test_suite(ident_tests
   LIBS rapid_ident rapid_daq
   SOURCES

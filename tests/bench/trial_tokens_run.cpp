@@ -2,7 +2,10 @@
 // files of a folder one after another with one daq::TrialFileReader (as a `rapid batch` worker
 // does), encodes each one's tokens with daq::encodeTrialTokens, and prints the thread's CPU time
 // of each stage and one FNV-1a hash of every layout (sizes included), so that a change of the
-// reader or the encoder can be checked to give the same bytes, and counted with callgrind:
+// reader or the encoder can be checked to give the same bytes, and counted with callgrind.
+// Each file is also read once more into a buffer of its own just before the reader reads it
+// (timed apart): "parse CPU" less that "read CPU" is the parser's own time, without the
+// read(2) copy of the bytes that both include.
 //
 //   build/tests/bench/trial_tokens_run /tmp/lots/lot1000 [N] [ROUNDS]
 //   valgrind --tool=callgrind build/tests/bench/trial_tokens_run /tmp/lots/lot1000 30
@@ -20,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "base/file.h"
 #include "daq/trial_file.h"
 #include "daq/trial_tokens.h"
 
@@ -56,13 +60,17 @@ int main(int argc, char** argv) {
     if (argc >= 3) files.resize(std::min<std::size_t>(files.size(), std::stoul(argv[2])));
     const int rounds = argc >= 4 ? std::stoi(argv[3]) : 1;
     rapid::daq::TrialFileReader reader;
+    rapid::base::FileReadBuffer read_only;
     std::string layout;
-    double parse_s = 0.0, encode_s = 0.0;
+    double read_s = 0.0, parse_s = 0.0, encode_s = 0.0;
     std::uint64_t hash = 0xcbf29ce484222325U;
     std::size_t rows = 0, outside = 0, layout_bytes = 0;
     for (int round = 0; round < rounds; ++round) {
       for (const auto& path : files) {
+        const double r0 = threadCpuSeconds();
+        (void)read_only.read(path);
         const double t0 = threadCpuSeconds();
+        read_s += t0 - r0;
         const rapid::daq::Trial& trial = reader.read(path);
         const double t1 = threadCpuSeconds();
         parse_s += t1 - t0;
@@ -84,8 +92,10 @@ int main(int argc, char** argv) {
     std::printf("files %zu, rows %zu, outside the grammar %zu, layout bytes %zu\n", files.size(),
                 rows, outside, layout_bytes);
     std::printf("layout hash %016llx\n", static_cast<unsigned long long>(hash));
-    std::printf("parse CPU %.3f s (%d round%s), encode CPU %.3f s (1 round)\n", parse_s, rounds,
-                rounds == 1 ? "" : "s", encode_s);
+    std::printf(
+        "parse CPU %.3f s (%d round%s), of which read(2) about %.3f s: parser %.3f s, "
+        "encode CPU %.3f s (1 round)\n",
+        parse_s, rounds, rounds == 1 ? "" : "s", read_s, parse_s - read_s, encode_s);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "trial_tokens_run: %s\n", e.what());
     return 1;
