@@ -242,6 +242,8 @@ TEST(TrialReaderValues, EveryValueIsFastFloatsAndFromCharsBitForBit) {
   EXPECT_GT(tokenised, 250U);
   EXPECT_GT(general, 250U);
   EXPECT_GT(fields, 80000U);
+  RecordProperty("fields", std::to_string(fields));
+  RecordProperty("files_tokenised", std::to_string(tokenised));
 }
 
 TEST(TrialReaderValues, LongFilesInTheGrammarAreTokenisedAndReadBitForBit) {
@@ -261,6 +263,7 @@ TEST(TrialReaderValues, LongFilesInTheGrammarAreTokenisedAndReadBitForBit) {
     fields += 5 * t.size();
   }
   EXPECT_EQ(fields, 200U * 200U * 5U);
+  RecordProperty("fields", std::to_string(fields));
 }
 
 TEST(TrialReaderValues, AnInfiniteFieldIsRefusedWithItsPosition) {
