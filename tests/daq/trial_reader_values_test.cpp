@@ -11,6 +11,7 @@
 #include <fast_float/fast_float.h>
 #include <gtest/gtest.h>
 
+#include <array>
 #include <bit>
 #include <charconv>
 #include <cmath>
