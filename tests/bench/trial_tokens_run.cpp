@@ -4,7 +4,10 @@
 // daq::encodeTrialTokens, makes the blob the store keeps of them (store::compressTrialTokens:
 // the encoding again, then zstd), and prints the thread's CPU time of each stage, the blobs'
 // bytes, and one FNV-1a hash of every layout (sizes included), so that a change of the reader or
-// the encoder can be checked to give the same bytes, and counted with callgrind:
+// the encoder can be checked to give the same bytes, and counted with callgrind.
+// Each file is also read once more into a buffer of its own just before the reader reads it
+// (timed apart, seventh pass A): "parse CPU" less that "read CPU" is the parser's own time,
+// without the read(2) copy of the bytes that both include.
 //
 //   build/tests/bench/trial_tokens_run /tmp/lots/lot1000 [N] [ROUNDS]
 //   valgrind --tool=callgrind build/tests/bench/trial_tokens_run /tmp/lots/lot1000 30
@@ -22,6 +25,7 @@
 #include <string>
 #include <vector>
 
+#include "base/file.h"
 #include "daq/trial_file.h"
 #include "daq/trial_tokens.h"
 #include "store/trial_codec.h"
@@ -59,13 +63,17 @@ int main(int argc, char** argv) {
     if (argc >= 3) files.resize(std::min<std::size_t>(files.size(), std::stoul(argv[2])));
     const int rounds = argc >= 4 ? std::stoi(argv[3]) : 1;
     rapid::daq::TrialFileReader reader;
+    rapid::base::FileReadBuffer read_only;
     std::string layout, blob;
-    double parse_s = 0.0, encode_s = 0.0, blob_s = 0.0;
+    double read_s = 0.0, parse_s = 0.0, encode_s = 0.0, blob_s = 0.0;
     std::uint64_t hash = 0xcbf29ce484222325U;
     std::size_t rows = 0, outside = 0, layout_bytes = 0, blob_bytes = 0;
     for (int round = 0; round < rounds; ++round) {
       for (const auto& path : files) {
+        const double r0 = threadCpuSeconds();
+        (void)read_only.read(path);
         const double t0 = threadCpuSeconds();
+        read_s += t0 - r0;
         const rapid::daq::Trial& trial = reader.read(path);
         const double t1 = threadCpuSeconds();
         parse_s += t1 - t0;
@@ -94,9 +102,9 @@ int main(int argc, char** argv) {
     std::printf("blob bytes %zu (%.3f a row)\n", blob_bytes,
                 static_cast<double>(blob_bytes) / static_cast<double>(rows));
     std::printf(
-        "parse CPU %.3f s (%d round%s), encode CPU %.3f s, blob (encode + zstd) CPU %.3f s"
-        " (1 round)\n",
-        parse_s, rounds, rounds == 1 ? "" : "s", encode_s, blob_s);
+        "parse CPU %.3f s (%d round%s), of which read(2) about %.3f s: parser %.3f s, "
+        "encode CPU %.3f s, blob (encode + zstd) CPU %.3f s (1 round)\n",
+        parse_s, rounds, rounds == 1 ? "" : "s", read_s, parse_s - read_s, encode_s, blob_s);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "trial_tokens_run: %s\n", e.what());
     return 1;
