@@ -2,8 +2,8 @@
 // Beyond the oracle in fuzz_oracle.h: a trial that parses writes back canonically, and that text
 // reads back to the same text (read→write is a fixed point, as the reader's header promises);
 // a file whose tokens are valid comes back byte for byte from them and from their encoded
-// layout (the store's "columns1" blobs); and the layout decoder, fed the input itself as a
-// damaged blob, refuses it or decodes it without reading past it.
+// layout (what the store's "columns2" blobs hold); and the layout decoder (of both layouts), fed
+// the input itself as a damaged blob, refuses it or decodes it without reading past it.
 
 #include "daq/trial_file.h"
 #include "daq/trial_tokens.h"
