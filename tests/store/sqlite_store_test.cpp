@@ -43,6 +43,18 @@ const std::string kOddTrialBytes =
     "0.01,0.20,8.990,0.0200,3\r\n"
     "0.02,0.30,8.980,0.0300,9";
 
+/// tests/store/fixtures/rapid-v<version>.db (a database an older rapid wrote; README there),
+/// copied to dir/old.db for a test to migrate, and checked to be at that schema version.
+std::filesystem::path copyOfOldDatabase(const TempDir& dir, int version) {
+  const auto path = dir / "old.db";
+  std::filesystem::copy_file(std::string(RAPID_SOURCE_DIR) + "/tests/store/fixtures/rapid-v" +
+                                 std::to_string(version) + ".db",
+                             path);
+  SQLite::Database raw(path.string());
+  EXPECT_EQ(raw.execAndGet("PRAGMA user_version").getInt(), version);
+  return path;
+}
+
 ident::FitReport fakeFit(double r_ohm) {
   ident::FitReport f;
   f.r_ohm = {r_ohm, 0.01};
@@ -164,9 +176,7 @@ TEST(Store, ANewDatabaseHas16KiBPagesAndAnOldOneKeepsItsOwn) {
   }
   SqliteStore reopened(dir / "new.db");
   EXPECT_EQ(queryInt(reopened, "PRAGMA page_size"), 16384);
-  const auto old_path = dir / "old.db";
-  std::filesystem::copy_file(RAPID_SOURCE_DIR "/tests/store/fixtures/rapid-v3.db", old_path);
-  SqliteStore old(old_path);
+  SqliteStore old(copyOfOldDatabase(dir, 3));
   EXPECT_EQ(queryInt(old, "PRAGMA page_size"), 4096);
   const Imported t = simTrial("P2", 13);
   const auto r = old.importTrial(importOf(t));
@@ -705,9 +715,7 @@ TEST(Store, OpensADatabaseWrittenBeforeSchemaV4AndFindsItsCopiesByContent) {
   // `rapid batch` of a 400-row trial as LF, CRLF and BOM copies (then three trials) and one
   // other trial (README there).
   TempDir dir("store");
-  const auto path = dir / "old.db";
-  std::filesystem::copy_file(RAPID_SOURCE_DIR "/tests/store/fixtures/rapid-v3.db", path);
-  SqliteStore store(path);
+  SqliteStore store(copyOfOldDatabase(dir, 3));
   EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
   EXPECT_EQ(count(store, "trials"), 4);
   EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'qcompress'"), 4);
@@ -749,11 +757,9 @@ TEST(Store, OpensADatabaseWrittenAtSchemaV4AndStoresTorqueOnlyFitsBesideItsRows)
   // the other trial (README there). v5 rebuilds the identifications table: every row, the
   // validations that refer to it and the lot must come through.
   TempDir dir("store");
-  const auto path = dir / "old.db";
-  std::filesystem::copy_file(RAPID_SOURCE_DIR "/tests/store/fixtures/rapid-v4.db", path);
+  const auto path = copyOfOldDatabase(dir, 4);
   {
     SQLite::Database raw(path.string());
-    ASSERT_EQ(raw.execAndGet("PRAGMA user_version").getInt(), 4);
     ASSERT_EQ(raw.execAndGet("SELECT \"notnull\" FROM pragma_table_info('identifications') "
                              "WHERE name = 'r_ohm'")
                   .getInt(),
@@ -813,13 +819,7 @@ TEST(Store, OpensADatabaseWrittenAtSchemaV5AndExportsItsZstdBlobsBitExact) {
   // stay as they are and export bit-exactly; new imports are stored as tokens (columns2 since
   // schema v8).
   TempDir dir("store");
-  const auto path = dir / "old.db";
-  std::filesystem::copy_file(RAPID_SOURCE_DIR "/tests/store/fixtures/rapid-v5.db", path);
-  {
-    SQLite::Database raw(path.string());
-    ASSERT_EQ(raw.execAndGet("PRAGMA user_version").getInt(), 5);
-  }
-  SqliteStore store(path);
+  SqliteStore store(copyOfOldDatabase(dir, 5));
   EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
   EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'zstd'"), 4);
   const std::string full = base::readFile(RAPID_SOURCE_DIR "/fixtures/trials/amax22-sim-01.csv");
@@ -856,13 +856,7 @@ TEST(Store, OpensADatabaseWrittenAtSchemaV7AndExportsItsColumns1BlobsBitExact) {
   // exponents). Schema v8 changes no table: those blobs export bit-exactly beside new
   // "columns2" ones, and "columns2" stores the same bytes in no more room than f152817 did.
   TempDir dir("store");
-  const auto path = dir / "old.db";
-  std::filesystem::copy_file(RAPID_SOURCE_DIR "/tests/store/fixtures/rapid-v7.db", path);
-  {
-    SQLite::Database raw(path.string());
-    ASSERT_EQ(raw.execAndGet("PRAGMA user_version").getInt(), 7);
-  }
-  SqliteStore store(path);
+  SqliteStore store(copyOfOldDatabase(dir, 7));
   EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
   EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'columns1'"), 4);
   // The sources: the first 2,016 lines (16 of head, 2,000 rows) of each fixture trial, the
