@@ -457,13 +457,14 @@ class SwitchedKernel {
 template <class F>
 decltype(auto) SwitchedSystem::dispatch(F&& f) const {
   if (evaluation_ == Evaluation::kFixedSize) {
-    switch (system_->dof()) {  // the seed's platforms: Switchblade, MIP (4), Switchbot (5, 7)
+    // The seed's platforms: Switchblade, MIP (4), Switchbot's stand (5). The 7-DOF moonwalk
+    // runs the run-time-size kernel: a fixed-size one made it 12 % faster but cost 108 of this
+    // file's 254 compile-seconds in every build (docs/benchmarks.md, "CI passes").
+    switch (system_->dof()) {
       case 4:
         return f(SwitchedKernel<4>(*this));
       case 5:
         return f(SwitchedKernel<5>(*this));
-      case 7:
-        return f(SwitchedKernel<7>(*this));
       default:
         break;
     }

@@ -147,7 +147,7 @@ class SwitchedSystem {
  private:
   template <int N>
   friend class SwitchedKernel;
-  /// Calls f(kernel) with the kernel of this system's size (fixed for 4, 5, 7 coordinates).
+  /// Calls f(kernel) with the kernel of this system's size (fixed for 4 and 5 coordinates).
   template <class F>
   decltype(auto) dispatch(F&& f) const;
   void checkState(const SwitchedState& s) const;

@@ -277,6 +277,8 @@ TEST(Switched, FixedSizePathAgreesWithTheGenericOne) {
       four.plant().restState(
           four.fullPositions(Eigen::Vector4d(0.0, base::kPi / 2, -1.0, -base::kPi / 2)), true),
       wavingDuty(3, 0.6), 1.0, "Switchbot 4-DOF", true);
+  // The 7-DOF one has no fixed-size switched algebra (robots/lagrangian_switched.cpp,
+  // dispatch): this compares its compiled M and F with the generic ones.
   const Switchbot7Model seven(bot);
   expectGenericAgrees(seven.plant(), seven.plant().restState(Eigen::VectorXd::Zero(7), false),
                       wavingDuty(6, 0.3), 0.5, "Switchbot 7-DOF", false);
