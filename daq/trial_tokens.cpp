@@ -372,7 +372,7 @@ char* encodeColumnValues(char* p, char*& tail, const std::int64_t* value, const 
   return putColumn<2, Uniform>(p, tail, value, power, rows, low);
 }
 
-/// Reads what putSplitResiduals wrote (`low` bytes of each from `tail`), and undoes the
+/// Reads what putColumn wrote in layout 2 (`low` bytes of each from `tail`), and undoes the
 /// prediction of `order` given the powers (decoded before the values).
 bool getSplitResiduals(Reader& in, Reader& tail, std::vector<std::int64_t>& value,
                        const std::vector<int>& power, unsigned order, unsigned low) {
@@ -391,7 +391,8 @@ bool getSplitResiduals(Reader& in, Reader& tail, std::vector<std::int64_t>& valu
   return true;
 }
 
-/// Reads what putResiduals wrote, given the powers (decoded before the values).
+/// Reads layout 1's residuals (written by rapid up to f152817), given the powers (decoded
+/// before the values).
 bool getResiduals(Reader& in, std::vector<std::int64_t>& value, const std::vector<int>& power,
                   unsigned order) {
   std::uint64_t u = 0;
