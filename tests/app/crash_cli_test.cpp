@@ -21,18 +21,14 @@
 
 #include "daq/trial_file.h"
 #include "tests/app/batch_process_helpers.h"
+#include "tests/sanitized_build.h"
 
 namespace rapid::testing {
 namespace {
 
 constexpr std::uint32_t kSeed = 17;
-#if defined(__SANITIZE_ADDRESS__)
-constexpr int kRunKills = 20;
-constexpr int kBatchRounds = 2;
-#else
-constexpr int kRunKills = 60;
-constexpr int kBatchRounds = 6;
-#endif
+constexpr int kRunKills = kSanitizedBuild ? 20 : 60;
+constexpr int kBatchRounds = kSanitizedBuild ? 2 : 6;
 constexpr int kBatchKillsPerRound = 10;
 
 /// What one campaign of kills found.

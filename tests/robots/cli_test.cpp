@@ -17,6 +17,7 @@
 
 #include "robots/mip.h"
 #include "tests/robots/test_params.h"
+#include "tests/sanitized_build.h"
 
 namespace rapid::robots {
 namespace {
@@ -176,8 +177,13 @@ TEST(Cli, PlatformScenariosEndOnTheirConditionAndAreListedInHelp) {
   EXPECT_TRUE(j["ideal_sensors"].is_boolean());
   EXPECT_FALSE(j["ideal_sensors"].get<bool>());
   EXPECT_EQ(j["seed"].get<int>(), 1);
-  for (const std::string scenario : {"switchblade --scenario upright", "switchbot --scenario stand",
-                                     "switchbot --scenario moonwalk"}) {
+  // The moonwalk through the CLI too, but not in the sanitizer pass: there its two 13 s runs
+  // made this test take 41 s, and Switchbot.StandsAndMoonwalksThroughItsSensorsAndIdeally runs
+  // both (seed 2 through the sensors, and ideally) among its four, instrumented, in that pass.
+  std::vector<std::string> scenarios = {"switchblade --scenario upright",
+                                        "switchbot --scenario stand"};
+  if (!testing::kSanitizedBuild) scenarios.emplace_back("switchbot --scenario moonwalk");
+  for (const std::string& scenario : scenarios) {
     const CliRun sensed = run("sim " + scenario + " --seed 2 --json");
     const CliRun ideal = run("sim " + scenario + " --ideal-sensors --json");
     ASSERT_EQ(sensed.exit_code, 0) << scenario << ": " << sensed.out;
