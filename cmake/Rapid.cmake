@@ -35,7 +35,8 @@ function(rapid_check_listed what dir glob)
 endfunction()
 
 # rapid_library(<name> SOURCES <file.cpp>... [HEADERS <file.h>...] [NOT_BUILT <file.cpp>...])
-# A static library from an explicit list of sources and headers (one file per line, sorted, so
+# A static library (shared in the sanitizer build, below) from an explicit list of sources and
+# headers (one file per line, sorted, so
 # that parallel additions merge cleanly). Its headers form the target's HEADERS file set rooted at
 # the repository, so `#include "ident/motor_fit.h"` works in the tree and once installed (for the
 # exported libraries). NOT_BUILT names the folder's sources deliberately left out (a main(), a
@@ -44,6 +45,12 @@ endfunction()
 # parsing Qt's and Eigen's headers and instantiating the same templates, which one unit does
 # once for its 8 (rapid_app: 265 -> 87 CPU-s). A source can opt out with the source property
 # SKIP_UNITY_BUILD_INCLUSION (a compile long enough to be worth running beside the others).
+# In the sanitizer build (RAPID_SANITIZE) every library is shared and linked with
+# -Bsymbolic-functions, so that its calls to the inline functions it instantiates (Eigen's and
+# AutoDiff's operators) bind to its own optimised copies, never to a copy in the program that
+# links it. That is what lets the test suites be compiled at -O0 there (tests/CMakeLists.txt):
+# with static libraries the linker kept the first copy it met, the test objects' (docs/
+# benchmarks.md, "CI passes", ninth session).
 function(rapid_library name)
   cmake_parse_arguments(PARSE_ARGV 1 ARG "" "" "SOURCES;HEADERS;NOT_BUILT")
   if(ARG_UNPARSED_ARGUMENTS OR NOT ARG_SOURCES)
@@ -52,7 +59,12 @@ function(rapid_library name)
   rapid_check_listed("${name} sources" ${CMAKE_CURRENT_SOURCE_DIR} "*.cpp" ${ARG_SOURCES}
                      ${ARG_NOT_BUILT})
   rapid_check_listed("${name} headers" ${CMAKE_CURRENT_SOURCE_DIR} "*.h" ${ARG_HEADERS})
-  add_library(${name} STATIC ${ARG_SOURCES})
+  if(RAPID_SANITIZE)
+    add_library(${name} SHARED ${ARG_SOURCES})
+    target_link_options(${name} PRIVATE LINKER:-Bsymbolic-functions)
+  else()
+    add_library(${name} STATIC ${ARG_SOURCES})
+  endif()
   set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
   if(ARG_HEADERS)
     target_sources(${name} PUBLIC FILE_SET HEADERS BASE_DIRS ${PROJECT_SOURCE_DIR}

@@ -2,7 +2,9 @@
 # Configures and builds rapid. Usage: scripts/build.sh [--sanitize | --no-comedi]
 #   default      Release build in build/ (comedi backend, benchmarks)
 #   --sanitize   ASan+UBSan build in build-asan/, compiled with clang (-O1 -g1: line tables
-#                for stack traces), the test suites only: the benchmarks and study programs are
+#                for stack traces; the test suites' own code at -O0, the libraries shared so
+#                that they keep their -O1 code: cmake/Rapid.cmake), the test suites only: the
+#                benchmarks and study programs are
 #                run by hand from the Release build, and building them again instrumented only
 #                costs CI time. clang because it compiles the instrumented code faster than GCC
 #                (robots/lagrangian_switched.cpp 117.6 -> 77.3 CPU-s) and its UBSan checks more

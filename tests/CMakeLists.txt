@@ -25,13 +25,19 @@ function(rapid_test_suite name)
                                              RAPID_BINARY="$<TARGET_FILE:rapid>")
   rapid_target_defaults(${name})
   # The tests spend their time in the libraries, so the test code itself is compiled for a quick
-  # build: at -O1 in a Release build (after -O3, so it wins; 25-40 % faster per file). Never
-  # lower than -O1: an inline function (an Eigen or AutoDiff operator) that a library calls out of
-  # line is linked from whichever object defines it first, and the test objects come first, so
-  # -O0 test code made the sanitizer build's robot simulations run their inner loops at -O0
+  # build: at -O1 in a Release build (after -O3, so it wins; 25-40 % faster per file), at -O0 in
+  # the sanitizer build (robots_tests' second unit 83 -> 34 CPU-s with clang; the whole pass's
+  # build 1,305 -> 962 CPU-s). -O0 there needs the libraries shared (cmake/Rapid.cmake,
+  # rapid_library): an inline function (an Eigen or AutoDiff operator) that a static library
+  # calls out of line is linked from whichever object defines it first, and the test objects
+  # come first, so -O0 test code once made the robot simulations run their inner loops at -O0
   # (Switchbot.StandsAndMoonwalks... 20.6 s with its own test file alone, 205.7 s in the suite;
-  # docs/benchmarks.md, "CI passes").
+  # docs/benchmarks.md, "CI passes"). A Release build keeps -O1 and static libraries: GCC saves
+  # only 6 % at -O0.
   target_compile_options(${name} PRIVATE $<$<CONFIG:Release>:-O1>)
+  if(RAPID_SANITIZE)
+    target_compile_options(${name} PRIVATE -O0)
+  endif()
   # Unity build: a suite's files compiled a dozen at a time as one translation unit, so the
   # headers (GoogleTest, Eigen, nlohmann) are parsed and their common templates instantiated
   # once per batch rather than once per file: robots_tests' 20 files took 222 CPU-s one by one
