@@ -25,6 +25,7 @@ rapid_library(rapid_daq
     sweep.cpp
     trial.cpp
     trial_file.cpp
+    trial_rows_vector.cpp
     trial_tokens.cpp
     usb_protocol.cpp
     ${daq_built_comedi}
@@ -44,7 +45,9 @@ rapid_library(rapid_daq
     spindown_sim.h
     sweep.h
     trial.h
+    trial_decimal.h
     trial_file.h
+    trial_rows_vector.h
     trial_tokens.h
     usb_protocol.h
   NOT_BUILT
@@ -52,7 +55,7 @@ rapid_library(rapid_daq
 )
 target_link_libraries(rapid_daq PUBLIC rapid_base Eigen3::Eigen nlohmann_json::nlohmann_json)
 # fast_float (header-only, libfast-float-dev): the trial reader's decimal parser, only in
-# daq/trial_file.cpp.
+# daq/trial_file.cpp, daq/trial_rows_vector.cpp and daq/trial_decimal.h.
 find_path(FAST_FLOAT_INCLUDE_DIR fast_float/fast_float.h
           DOC "fast_float headers (Debian: libfast-float-dev; scripts/install-deps.sh)" REQUIRED)
 target_include_directories(rapid_daq SYSTEM PRIVATE ${FAST_FLOAT_INCLUDE_DIR})

@@ -4,9 +4,11 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <bit>
 #include <charconv>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <system_error>
 #include <utility>
@@ -14,6 +16,8 @@
 #include "base/check.h"
 #include "base/file.h"
 #include "base/format.h"
+#include "daq/trial_decimal.h"
+#include "daq/trial_rows_vector.h"
 
 namespace rapid::daq {
 
@@ -136,6 +140,17 @@ void readTrialBytes(const std::filesystem::path& path, std::string& bytes) {
   }
 }
 
+/// The row kernel every reader uses from its next file on (trialRowKernel, setTrialRowKernel).
+std::atomic<TrialRowKernel>& rowKernelSetting() {
+  static std::atomic<TrialRowKernel> kernel = [] {
+    const char* forced = std::getenv("RAPID_TRIAL_ROWS");
+    const bool portable = forced != nullptr && std::string_view(forced) == "portable";
+    return detail::vectorRowsSupported() && !portable ? TrialRowKernel::kVector
+                                                      : TrialRowKernel::kPortable;
+  }();
+  return kernel;
+}
+
 // ---------------------------------------------------------------------------------------------
 // The reader: one pass over the bytes, fields parsed in place: the four real columns with
 // fast_float::from_chars (the algorithm libstdc++'s std::from_chars wraps, but inlined: 17 %
@@ -146,14 +161,6 @@ void readTrialBytes(const std::filesystem::path& path, std::string& bytes) {
 bool isDigit(char c) {
   return c >= '0' && c <= '9';
 }
-
-/// Powers of ten a double holds exactly (10^22 is the largest: 5^22 < 2^53).
-constexpr std::array<double, 23> kExactPowersOf10 = [] {
-  std::array<double, 23> p{};
-  p[0] = 1.0;
-  for (std::size_t i = 1; i < p.size(); ++i) p[i] = p[i - 1] * 10.0;
-  return p;
-}();
 
 /// Appends the decimal digits at `p` to `mantissa`, eight bytes at a time: each load finds how
 /// many of its bytes are digits without a branch per byte (the digit counts of a row's fields
@@ -196,10 +203,7 @@ constexpr std::array<double, 23> kExactPowersOf10 = [] {
 /// returns the end of the field (the first byte after it), or nullptr when the text is outside
 /// that grammar or its value is not finite (the caller then reads the field the general way,
 /// which decides whether it is valid). `value` is the double fast_float reads from the same text,
-/// by fast_float's own two steps on the mantissa and exponent scanned here: a mantissa up to 2^53
-/// times or divided by an exact power of ten up to 10^22 is one correctly rounded IEEE operation in
-/// the default rounding mode, which rapid never changes (Clinger's fast path); otherwise
-/// Eisel-Lemire (fast_float::compute_float).
+/// by fast_float's own steps on the mantissa and exponent scanned here (daq/trial_decimal.h).
 [[gnu::always_inline]] inline const char* scanField(const char* p, const char* end,
                                                     FieldToken& token, double& value) {
   const char* const start = p;
@@ -245,27 +249,12 @@ constexpr std::array<double, 23> kExactPowersOf10 = [] {
     form |= static_cast<std::uint8_t>(width << FieldToken::kFormWidthShift);
     if (exponent_negative) exponent = -exponent;
   }
-  const int power = exponent - fraction;
-  if (mantissa <= (std::uint64_t{1} << 53U) && power >= -22 && power <= 22) {
-    const auto m = static_cast<double>(mantissa);
-    const double magnitude = power < 0 ? m / kExactPowersOf10[static_cast<std::size_t>(-power)]
-                                       : m * kExactPowersOf10[static_cast<std::size_t>(power)];
-    value = negative ? -magnitude : magnitude;
-  } else {
-    // fast_float's next step on the same decimal (its from_chars takes it for any at most
-    // 19-digit mantissa outside the fast path): Eisel-Lemire, correctly rounded, or a refusal
-    // (power2 < 0) after which from_chars does the slow exact comparison.
-    const fast_float::adjusted_mantissa am =
-        fast_float::compute_float<fast_float::binary_format<double>>(power, mantissa);
-    if (am.power2 >= 0) {
-      fast_float::to_float(negative, am, value);
-    } else {
-      const auto r = fast_float::from_chars(start, p, value);
-      if (r.ec != std::errc() || r.ptr != p) return nullptr;
-    }
-    // Only this path can overflow (the fast path's |mantissa| <= 2^53 times at most 10^22 is
-    // finite): an infinite value goes to the general reader, which says why it is refused.
-    if (!std::isfinite(value)) return nullptr;
+  if (!detail::decimalToDouble(negative, mantissa, exponent - fraction, value)) {
+    // Eisel-Lemire refused (fast_float's from_chars then does the slow exact comparison on the
+    // text), or the value is infinite: that goes to the general reader, which says why it is
+    // refused.
+    const auto r = fast_float::from_chars(start, p, value);
+    if (r.ec != std::errc() || r.ptr != p || !std::isfinite(value)) return nullptr;
   }
   const auto signed_mantissa = static_cast<std::int64_t>(mantissa);
   token.mantissa = negative ? -signed_mantissa : signed_mantissa;
@@ -518,7 +507,21 @@ void Parser::parseRows(Trial& trial, double gap_limit_s) {
   double previous_time_s = 0.0;
   std::size_t previous_line = 0;
   const char* p = line_start_;
+  const bool vector_rows = trialRowKernel() == TrialRowKernel::kVector;
   for (;;) {
+    // The vector kernel takes the rows of its form (daq/trial_rows_vector.h) until one is not;
+    // this loop reads that one (and decides whether it is malformed), then hands back.
+    if (vector_rows && in_grammar && line_end_ != LineEnd::kCrlf) {
+      detail::RowLoop loop{trial, tokens, gap_limit_s, header_line_ + 1, previous_time_s};
+      const std::size_t rows_before = trial.time_s.size();
+      p = detail::parseRowsVector(p, end, loop);
+      if (const std::size_t taken = trial.time_s.size() - rows_before; taken > 0) {
+        line_ += taken;
+        previous_line = line_ - 1;
+        previous_time_s = loop.previous_time_s;
+        line_end_ = LineEnd::kLf;
+      }
+    }
     line_start_ = p;
     if (p == end) {
       in_grammar_ = in_grammar;
@@ -686,6 +689,16 @@ void Parser::checkTrailingBlankLines() {
 }
 
 }  // namespace
+
+TrialRowKernel trialRowKernel() {
+  return rowKernelSetting().load(std::memory_order_relaxed);
+}
+
+bool setTrialRowKernel(TrialRowKernel kernel) {
+  if (kernel == TrialRowKernel::kVector && !detail::vectorRowsSupported()) return false;
+  rowKernelSetting().store(kernel, std::memory_order_relaxed);
+  return true;
+}
 
 Trial parseTrial(std::string_view bytes, std::string_view source_name) {
   Trial trial;

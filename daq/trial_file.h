@@ -53,6 +53,19 @@ Trial parseTrial(std::string_view bytes, std::string_view source_name);
 /// outside their grammar, cleared when the file is refused).
 Trial parseTrial(std::string_view bytes, std::string_view source_name, TrialTokens& tokens);
 
+/// The code that reads a trial's data rows (issue 15, ninth session). kVector converts the
+/// digits of a row's five fields at once in AVX-512 registers (daq/trial_rows_vector.h), on an
+/// x86-64 CPU with AVX-512 VBMI2, and leaves every row not of the writer's commonest form to
+/// kPortable, the scalar scan, which reads every row on any other CPU. Both give the same values,
+/// tokens and errors. The default is kVector where the CPU has it, unless the environment
+/// variable RAPID_TRIAL_ROWS is "portable" when a trial is first parsed.
+enum class TrialRowKernel { kPortable, kVector };
+/// The kernel the readers use.
+TrialRowKernel trialRowKernel();
+/// Selects the kernel for every trial parsed from now on, in any thread (tests, benchmarks);
+/// returns false, and changes nothing, for kVector on a CPU without it.
+bool setTrialRowKernel(TrialRowKernel kernel);
+
 /// Reads and parses a file. @throws TrialFormatError (also for an unreadable file, line 0).
 Trial readTrialFile(const std::filesystem::path& path);
 
