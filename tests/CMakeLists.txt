@@ -68,6 +68,7 @@ rapid_test_suite(daq_tests
     daq/session_test.cpp
     daq/trial_file_test.cpp
     daq/trial_reader_values_test.cpp
+    daq/trial_rows_vector_test.cpp
     daq/trial_tokens_test.cpp
     daq/usb_backend_test.cpp
     daq/usb_protocol_test.cpp

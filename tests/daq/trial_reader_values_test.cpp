@@ -125,6 +125,33 @@ std::string randomRealField(std::mt19937_64& rng, bool grammar_only) {
   }
 }
 
+/// A real field in fixed point, as the writer prints most values and the vector rows take them
+/// (daq/trial_rows_vector.h): 1-18 significant digits with the point anywhere, up to 24 digits
+/// with the zeros of "0.000…", mantissas about 2^53, powers of ten beyond ±22.
+std::string randomFixedPointField(std::mt19937_64& rng) {
+  const std::string sign = rng() % 3 == 0 ? "-" : "";
+  switch (rng() % 6) {
+    case 0: {  // mantissas about 2^53 with the point anywhere: Clinger's edge
+      const std::string m = std::to_string(9007199254740992U - 3U + rng() % 7U);
+      const std::size_t at = 1 + rng() % (m.size() - 1);
+      return sign + m.substr(0, at) + "." + m.substr(at);
+    }
+    case 1: {  // 22-24 digits, powers -21..-25 (beyond -22: Eisel-Lemire)
+      const int zeros = 18 + static_cast<int>(rng() % 5);
+      return sign + "0." + std::string(static_cast<std::size_t>(zeros), '0') +
+             digits(rng, 1 + static_cast<int>(rng() % 2), true);
+    }
+    case 2:  // short, as supply_v and current_a
+      return sign + decimal(rng, 1 + static_cast<int>(rng() % 6), static_cast<int>(rng() % 2),
+                            static_cast<int>(rng() % 3));
+    default: {  // 1-18 significant digits, up to 6 zeros after "0."
+      const int significant = 1 + static_cast<int>(rng() % 18);
+      return sign + decimal(rng, significant, static_cast<int>(rng() % 4) - 1,
+                            static_cast<int>(rng() % 7));
+    }
+  }
+}
+
 std::string randomCountsField(std::mt19937_64& rng, bool grammar_only) {
   std::string sign = rng() % 3 == 0 ? "-" : "";
   switch (rng() % (grammar_only ? 3 : 4)) {
@@ -218,7 +245,34 @@ void expectValues(const Trial& trial, const RandomFile& f) {
   }
 }
 
-TEST(TrialReaderValues, EveryValueIsFastFloatsAndFromCharsBitForBit) {
+/// Each test on each row kernel the CPU has (daq/trial_file.h: the scalar rows everywhere, the
+/// vector rows on AVX-512 VBMI2), selected for the test and restored after it.
+class TrialReaderValues : public ::testing::TestWithParam<TrialRowKernel> {
+ protected:
+  void SetUp() override {
+    before_ = trialRowKernel();
+    ASSERT_TRUE(setTrialRowKernel(GetParam()));
+  }
+  void TearDown() override { setTrialRowKernel(before_); }
+
+ private:
+  TrialRowKernel before_ = TrialRowKernel::kPortable;
+};
+
+std::vector<TrialRowKernel> kernelsOfThisCpu() {
+  std::vector<TrialRowKernel> kernels{TrialRowKernel::kPortable};
+  const TrialRowKernel before = trialRowKernel();
+  if (setTrialRowKernel(TrialRowKernel::kVector)) kernels.push_back(TrialRowKernel::kVector);
+  setTrialRowKernel(before);
+  return kernels;
+}
+
+INSTANTIATE_TEST_SUITE_P(RowKernels, TrialReaderValues, ::testing::ValuesIn(kernelsOfThisCpu()),
+                         [](const ::testing::TestParamInfo<TrialRowKernel>& kernel) {
+                           return kernel.param == TrialRowKernel::kVector ? "Vector" : "Portable";
+                         });
+
+TEST_P(TrialReaderValues, EveryValueIsFastFloatsAndFromCharsBitForBit) {
   std::mt19937_64 rng(20261217);
   std::size_t fields = 0, tokenised = 0, general = 0;
   for (int file = 0; file < 600; ++file) {
@@ -247,7 +301,7 @@ TEST(TrialReaderValues, EveryValueIsFastFloatsAndFromCharsBitForBit) {
   RecordProperty("files_tokenised", std::to_string(tokenised));
 }
 
-TEST(TrialReaderValues, LongFilesInTheGrammarAreTokenisedAndReadBitForBit) {
+TEST_P(TrialReaderValues, LongFilesInTheGrammarAreTokenisedAndReadBitForBit) {
   // Grammar forms only, so that every file is tokenised: the grammar's own path over many rows
   // (a field outside it sends the rest of its file the general way).
   std::mt19937_64 rng(15);
@@ -267,7 +321,60 @@ TEST(TrialReaderValues, LongFilesInTheGrammarAreTokenisedAndReadBitForBit) {
   RecordProperty("fields", std::to_string(fields));
 }
 
-TEST(TrialReaderValues, AnInfiniteFieldIsRefusedWithItsPosition) {
+TEST_P(TrialReaderValues, FixedPointRowsAreReadBitForBit) {
+  // Rows the vector kernel takes, most of them (fixed point, short enough for its 64 bytes):
+  // every value against both reference parsers, every file back from its tokens.
+  std::mt19937_64 rng(64);
+  std::size_t fields = 0;
+  for (int file = 0; file < 300; ++file) {
+    std::string bytes = kHeadLf;
+    std::vector<std::array<double, 4>> values;
+    std::vector<std::int64_t> counts;
+    double previous_time_s = -1e12;
+    for (int r = 0; r < 100; ++r) {
+      std::array<std::string, 5> field;
+      std::array<double, 4> v{};
+      for (std::size_t c = 0; c < 4; ++c) {
+        for (int attempt = 0;; ++attempt) {
+          field[c] = randomFixedPointField(rng);
+          if (attempt > 20) {  // a time step in the writer's form, or a duty of 0.5
+            field[c] = c == 0
+                           ? shortest(previous_time_s + 0.01 * static_cast<double>(1 + rng() % 9))
+                           : "0.5";
+          }
+          ASSERT_TRUE(referenceValue(field[c], v[c])) << field[c];
+          if ((c != 0 || v[c] > previous_time_s) && (c != 1 || std::abs(v[c]) <= 1.0)) break;
+        }
+      }
+      previous_time_s = v[0];
+      field[4] = randomCountsField(rng, true);
+      std::int64_t n = 0;
+      ASSERT_EQ(std::from_chars(field[4].data(), field[4].data() + field[4].size(), n).ec,
+                std::errc());
+      bytes += field[0] + "," + field[1] + "," + field[2] + "," + field[3] + "," + field[4] + "\n";
+      values.push_back(v);
+      counts.push_back(n);
+    }
+    TrialTokens tokens;
+    const Trial t = parseTrial(bytes, "f.csv", tokens);
+    ASSERT_EQ(t.size(), values.size());
+    for (std::size_t r = 0; r < t.size(); ++r) {
+      const std::array<double, 4> got{t.time_s[r], t.duty[r], t.supply_v[r], t.current_a[r]};
+      for (std::size_t c = 0; c < 4; ++c) {
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(got[c]), std::bit_cast<std::uint64_t>(values[r][c]))
+            << "row " << r << " column " << c << " of\n"
+            << bytes;
+      }
+      ASSERT_EQ(t.encoder_counts[r], counts[r]);
+    }
+    ASSERT_TRUE(tokens.valid);
+    EXPECT_EQ(formatTrialTokens(tokens), bytes);
+    fields += 5 * t.size();
+  }
+  EXPECT_EQ(fields, 300U * 100U * 5U);
+}
+
+TEST_P(TrialReaderValues, AnInfiniteFieldIsRefusedWithItsPosition) {
   const std::string bytes = kHeadLf + "0,0,1.7976931348623159e308,0,0\n";
   try {
     (void)parseTrial(bytes, "inf.csv");
