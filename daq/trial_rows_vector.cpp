@@ -1,6 +1,7 @@
 #include "daq/trial_rows_vector.h"
 
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 
@@ -16,14 +17,16 @@ namespace rapid::daq::detail {
 
 // GCC 12 reports its own intrinsics' deliberately undefined source vectors (the _mm512_undefined_*
 // of the zero-masking forms) as maybe uninitialized once they are inlined; only in this file.
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 
 // Compiled for these extensions only, and only called when the CPU has them (a Debian package
 // runs on any x86-64): AVX-512 VBMI2 for the byte compressions (vpcompressb), VBMI for the byte
 // permutation (vpermb), DQ for the 64-bit multiply, BMI2 for pext/pdep.
 #define RAPID_VECTOR_ROWS_TARGET \
-  "avx512f,avx512bw,avx512dq,avx512vl,avx512vbmi,avx512vbmi2,bmi,bmi2,popcnt,lzcnt"
+  "avx512f,avx512bw,avx512dq,avx512vl,avx512vbmi,avx512vbmi2,bmi,bmi2,popcnt"
 
 bool vectorRowsSupported() {
   __builtin_cpu_init();
@@ -31,7 +34,7 @@ bool vectorRowsSupported() {
          __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
          __builtin_cpu_supports("avx512vbmi") && __builtin_cpu_supports("avx512vbmi2") &&
          __builtin_cpu_supports("bmi") && __builtin_cpu_supports("bmi2") &&
-         __builtin_cpu_supports("popcnt") && __builtin_cpu_supports("lzcnt");
+         __builtin_cpu_supports("popcnt");
 }
 
 namespace {
@@ -136,7 +139,7 @@ template <class T>
     const std::uint64_t field_end = comma | (std::uint64_t{1} << row_end);  // row_end < 64
     const std::uint64_t events = field_end | point;
     const std::uint64_t points_in_order = _pext_u64(point, events);
-    const unsigned last_comma = 63U - static_cast<unsigned>(_lzcnt_u64(comma | 1U));
+    const auto last_comma = static_cast<unsigned>(std::bit_width(comma | 1U)) - 1U;
     const bool form_ok = (digit | comma | point | minus) == row && _mm_popcnt_u64(comma) == 4 &&
                          (minus & ~field_start) == 0 && (integer_start & ~digit) == 0 &&
                          (((integer_start & zero) << 1U) & digit) == 0 &&
@@ -231,7 +234,9 @@ template <class T>
 }
 
 #undef RAPID_VECTOR_ROWS_TARGET
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop
+#endif
 
 #else  // not x86-64: the scalar reader only
 

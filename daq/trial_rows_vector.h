@@ -28,7 +28,7 @@ struct RowLoop {
 };
 
 /// Whether this CPU runs parseRowsVector: x86-64 with AVX-512 F, BW, DQ, VL, VBMI and VBMI2, and
-/// BMI1/BMI2/POPCNT/LZCNT. False on every other architecture.
+/// BMI1/BMI2/POPCNT. False on every other architecture.
 bool vectorRowsSupported();
 
 /// Parses the rows from `p` (a row start, p <= end) into loop.trial (and loop.tokens, which must

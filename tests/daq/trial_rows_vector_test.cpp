@@ -343,6 +343,7 @@ TEST(TrialRowsVector, TakesTheRowsOfItsFormAndLeavesEveryOther) {
         "1,0.5,9,0,0\r",
         "1,0.5,9,0.1234567890123456789,0",        // 19 significant digits
         "1,0.5,9,0.0000000000000000000000012,0",  // 25 digits
+        "1,0.5,9,10000000000000000000000005,0",   // 26: the first beyond the 24 gathered
         "1,0.5,9,0,1234567890123456789",          // 19-digit counts
         "1,0.5,09,0,0",
         "1,0.5,9,0,0,0",
