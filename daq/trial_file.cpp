@@ -508,10 +508,16 @@ void Parser::parseRows(Trial& trial, double gap_limit_s) {
   std::size_t previous_line = 0;
   const char* p = line_start_;
   const bool vector_rows = trialRowKernel() == TrialRowKernel::kVector;
+  // After the kernel took no row, it is tried again 2, 4, ... 64 rows later: a file whose rows
+  // are none of its form (exponents in every row, say) then costs an attempt per 64 rows, not
+  // one per row (12 % more parse CPU in that case).
+  std::size_t vector_from_row = 0;
+  unsigned vector_misses = 0;
   for (;;) {
     // The vector kernel takes the rows of its form (daq/trial_rows_vector.h) until one is not;
     // this loop reads that one (and decides whether it is malformed), then hands back.
-    if (vector_rows && in_grammar && line_end_ != LineEnd::kCrlf) {
+    if (vector_rows && in_grammar && line_end_ != LineEnd::kCrlf &&
+        trial.time_s.size() >= vector_from_row) {
       detail::RowLoop loop{trial, tokens, gap_limit_s, header_line_ + 1, previous_time_s};
       const std::size_t rows_before = trial.time_s.size();
       p = detail::parseRowsVector(p, end, loop);
@@ -520,6 +526,10 @@ void Parser::parseRows(Trial& trial, double gap_limit_s) {
         previous_line = line_ - 1;
         previous_time_s = loop.previous_time_s;
         line_end_ = LineEnd::kLf;
+        vector_misses = 0;
+      } else {
+        vector_misses = std::min(vector_misses + 1, 6U);
+        vector_from_row = rows_before + (std::size_t{1} << vector_misses);
       }
     }
     line_start_ = p;
