@@ -113,121 +113,150 @@ template <class T>
   const __m512i places_before0 = loadTable(kPlacesBefore0);
   const __m512i places_before1 = loadTable(kPlacesBefore1);
   const __m512i places_before2 = loadTable(kPlacesBefore2);
-  alignas(64) std::uint64_t mantissa[8];
-  alignas(16) std::uint8_t fraction_digits[16];
-  while (p != end) {
-    // The row's bytes: one 64-byte load (masked at the end of the file: no read past it).
-    const auto left = static_cast<std::uint64_t>(end - p);
-    const __m512i bytes =
-        left >= 64 ? _mm512_loadu_si512(p) : _mm512_maskz_loadu_epi8(_bzhi_u64(~0ULL, left), p);
-    const std::uint64_t newlines = _mm512_cmpeq_epi8_mask(bytes, _mm512_set1_epi8('\n'));
-    if (newlines == 0) break;  // a row longer than the load, or the last without its '\n'
-    const auto row_end = static_cast<unsigned>(_tzcnt_u64(newlines));
-    const std::uint64_t row = _bzhi_u64(~0ULL, row_end);
-    // Masks of the row's bytes by kind (bit i = byte i).
-    const __m512i values = _mm512_sub_epi8(bytes, _mm512_set1_epi8('0'));
-    const std::uint64_t digit = _mm512_mask_cmplt_epu8_mask(row, values, _mm512_set1_epi8(10));
-    const std::uint64_t comma = _mm512_mask_cmpeq_epi8_mask(row, bytes, _mm512_set1_epi8(','));
-    const std::uint64_t point = _mm512_mask_cmpeq_epi8_mask(row, bytes, _mm512_set1_epi8('.'));
-    const std::uint64_t minus = _mm512_mask_cmpeq_epi8_mask(row, bytes, _mm512_set1_epi8('-'));
-    const std::uint64_t zero = _mm512_mask_cmpeq_epi8_mask(row, bytes, _mm512_set1_epi8('0'));
-    // The form of the file comment, checked on the masks: only these bytes, four commas; a '-'
-    // only first in a field and a digit after it (or first); no leading zero; a digit either
-    // side of each point; at most one point between two field ends, none in the last field.
-    const std::uint64_t field_start = (comma << 1U) | 1U;
-    const std::uint64_t integer_start = (field_start & ~minus) | (minus << 1U);
-    const std::uint64_t field_end = comma | (std::uint64_t{1} << row_end);  // row_end < 64
-    const std::uint64_t events = field_end | point;
-    const std::uint64_t points_in_order = _pext_u64(point, events);
-    const auto last_comma = static_cast<unsigned>(std::bit_width(comma | 1U)) - 1U;
-    const bool form_ok = (digit | comma | point | minus) == row && _mm_popcnt_u64(comma) == 4 &&
-                         (minus & ~field_start) == 0 && (integer_start & ~digit) == 0 &&
-                         (((integer_start & zero) << 1U) & digit) == 0 &&
-                         (((point << 1U) | (point >> 1U)) & ~digit) == 0 &&
-                         (points_in_order & (points_in_order >> 1U)) == 0 &&
-                         (point >> last_comma) == 0;
-    if (!form_ok) break;
+  // Two passes over blocks of rows: the digits of up to kBlockRows rows, then their values,
+  // tokens and columns. A row's work is longer than the CPU's reorder window, so in one pass per
+  // row the next row hardly starts before this one retires; the digit pass of a row is a third of
+  // it, so there the rows' latencies overlap.
+  constexpr unsigned kBlockRows = 16;
+  struct alignas(64) ScannedRow {
+    std::uint64_t mantissa[8];
+    std::uint8_t fraction_digits[16];
+    unsigned negative;  // bit k: field k is written with '-'
+    unsigned bytes;     // with its '\n'
+  };
+  ScannedRow block[kBlockRows];
+  bool more = true;
+  while (more) {
+    unsigned scanned = 0;
+    const char* q = p;
+    for (; scanned < kBlockRows; ++scanned) {
+      if (q == end) break;
+      // The row's bytes: one 64-byte load (masked at the end of the file: no read past it).
+      const auto left = static_cast<std::uint64_t>(end - q);
+      const __m512i bytes =
+          left >= 64 ? _mm512_loadu_si512(q) : _mm512_maskz_loadu_epi8(_bzhi_u64(~0ULL, left), q);
+      const std::uint64_t newlines = _mm512_cmpeq_epi8_mask(bytes, _mm512_set1_epi8('\n'));
+      if (newlines == 0) break;  // a row longer than the load, or the last without its '\n'
+      const auto row_end = static_cast<unsigned>(_tzcnt_u64(newlines));
+      const std::uint64_t row = _bzhi_u64(~0ULL, row_end);
+      // Masks of the row's bytes by kind (bit i = byte i).
+      const __m512i values = _mm512_sub_epi8(bytes, _mm512_set1_epi8('0'));
+      const std::uint64_t digit = _mm512_mask_cmplt_epu8_mask(row, values, _mm512_set1_epi8(10));
+      const std::uint64_t comma = _mm512_mask_cmpeq_epi8_mask(row, bytes, _mm512_set1_epi8(','));
+      const std::uint64_t point = _mm512_mask_cmpeq_epi8_mask(row, bytes, _mm512_set1_epi8('.'));
+      const std::uint64_t minus = _mm512_mask_cmpeq_epi8_mask(row, bytes, _mm512_set1_epi8('-'));
+      const std::uint64_t zero = _mm512_mask_cmpeq_epi8_mask(row, bytes, _mm512_set1_epi8('0'));
+      // The form of the file comment, checked on the masks: only these bytes, four commas; a '-'
+      // only first in a field and a digit after it (or first); no leading zero; a digit either
+      // side of each point; at most one point between two field ends, none in the last field.
+      const std::uint64_t field_start = (comma << 1U) | 1U;
+      const std::uint64_t integer_start = (field_start & ~minus) | (minus << 1U);
+      const std::uint64_t field_end = comma | (std::uint64_t{1} << row_end);  // row_end < 64
+      const std::uint64_t events = field_end | point;
+      const std::uint64_t points_in_order = _pext_u64(point, events);
+      const auto last_comma = static_cast<unsigned>(std::bit_width(comma | 1U)) - 1U;
+      const bool form_ok = (digit | comma | point | minus) == row && _mm_popcnt_u64(comma) == 4 &&
+                           (minus & ~field_start) == 0 && (integer_start & ~digit) == 0 &&
+                           (((integer_start & zero) << 1U) & digit) == 0 &&
+                           (((point << 1U) | (point >> 1U)) & ~digit) == 0 &&
+                           (points_in_order & (points_in_order >> 1U)) == 0 &&
+                           (point >> last_comma) == 0;
+      if (!form_ok) break;
 
-    // Each field's count of digits, and where they end in the row's digit string (the digits
-    // alone, in order, vpcompressb): in the sequence of the row's digits and field ends, the k-th
-    // field end is at (digits before it) + k.
-    const __m512i digit_string = _mm512_maskz_compress_epi8(digit, values);
-    const std::uint64_t ends_in_sequence = _pext_u64(field_end, digit | field_end);
-    const __m512i digits_end =
-        _mm512_sub_epi8(_mm512_maskz_compress_epi8(ends_in_sequence, iota), iota);
-    const __m512i digit_count = _mm512_sub_epi8(digits_end, _mm512_bslli_epi128(digits_end, 1));
-    if (_mm512_mask_cmpgt_epu8_mask(kFieldLanes, digit_count,
-                                    _mm512_set1_epi8(static_cast<char>(kMaxFieldDigits))) != 0) {
-      break;
-    }
-    // Digits after the point: a field's end less its point's position less one; a field without
-    // a point stands in its last digit for the point (so 0 digits after it).
-    const std::uint64_t ends_after_no_point =
-        _pdep_u64(~(points_in_order | (points_in_order << 1U)), events);
-    const std::uint64_t fraction_start = point | (ends_after_no_point >> 1U);
-    const __m512i fraction =
-        _mm512_sub_epi8(_mm512_sub_epi8(_mm512_maskz_compress_epi8(field_end, iota),
-                                        _mm512_maskz_compress_epi8(fraction_start, iota)),
-                        _mm512_set1_epi8(1));
-
-    // The digits gathered into three vectors (the file's layout above: one vpermb each, the
-    // bytes before a field's first digit zero), then each lane's eight digits → its number.
-    const __m512i end_in_lane = _mm512_permutexvar_epi8(lane_of_byte, digits_end);
-    const __m512i count_in_lane = _mm512_permutexvar_epi8(lane_of_byte, digit_count);
-    const __m512i low =
-        gatherLanes(digit_string, end_in_lane, count_in_lane, digit_offset0, places_before0);
-    const __m512i middle =
-        gatherLanes(digit_string, end_in_lane, count_in_lane, digit_offset1, places_before1);
-    const __m512i high =
-        gatherLanes(digit_string, end_in_lane, count_in_lane, digit_offset2, places_before2);
-    // At most 18 significant digits (the tokens' bound): the top lane below 100, so that the
-    // mantissa high × 10^16 + middle × 10^8 + low < 10^18.
-    if (_mm512_mask_cmpgt_epu64_mask(kFieldLanes, high, _mm512_set1_epi64(99)) != 0) break;
-    const __m512i mantissas = _mm512_add_epi64(
-        _mm512_add_epi64(_mm512_mullo_epi64(high, _mm512_set1_epi64(10000000000000000LL)),
-                         _mm512_mul_epu32(middle, _mm512_set1_epi64(100000000))),
-        low);
-    _mm512_store_si512(mantissa, mantissas);
-    _mm_store_si128(reinterpret_cast<__m128i*>(fraction_digits), _mm512_castsi512_si128(fraction));
-
-    // The values, as the scalar reader converts them (daq/trial_decimal.h), and its row checks.
-    const auto negative = static_cast<unsigned>(_pext_u64(minus, field_start));
-    std::array<double, 4> v{};
-    bool converted = true;
-    for (unsigned k = 0; k < 4; ++k) {
-      converted &= decimalToDouble(((negative >> k) & 1U) != 0, mantissa[k],
-                                   -static_cast<int>(fraction_digits[k]), v[k]);
-    }
-    const std::size_t row_index = trial.time_s.size();
-    if (!converted || (row_index > 0 && !(v[0] > previous_time_s)) || std::abs(v[1]) > 1.0) {
-      break;  // the scalar reader's slow path, or its error message
-    }
-    if (tokens != nullptr) {
-      tokens->resize(row_index + 1);
-      for (unsigned k = 0; k < kFields; ++k) {
-        const bool field_negative = ((negative >> k) & 1U) != 0;
-        const auto magnitude = static_cast<std::int64_t>(mantissa[k]);
-        FieldToken token;
-        token.mantissa = field_negative ? -magnitude : magnitude;
-        token.fraction_digits = fraction_digits[k];
-        token.form = field_negative && magnitude == 0 ? FieldToken::kFormNegativeZero : 0;
-        tokens->set(row_index, k, token);
+      // Each field's count of digits, and where they end in the row's digit string (the digits
+      // alone, in order, vpcompressb): in the sequence of the row's digits and field ends, the k-th
+      // field end is at (digits before it) + k.
+      const __m512i digit_string = _mm512_maskz_compress_epi8(digit, values);
+      const std::uint64_t ends_in_sequence = _pext_u64(field_end, digit | field_end);
+      const __m512i digits_end =
+          _mm512_sub_epi8(_mm512_maskz_compress_epi8(ends_in_sequence, iota), iota);
+      const __m512i digit_count = _mm512_sub_epi8(digits_end, _mm512_bslli_epi128(digits_end, 1));
+      if (_mm512_mask_cmpgt_epu8_mask(kFieldLanes, digit_count,
+                                      _mm512_set1_epi8(static_cast<char>(kMaxFieldDigits))) != 0) {
+        break;
       }
+      // Digits after the point: a field's end less its point's position less one; a field without
+      // a point stands in its last digit for the point (so 0 digits after it).
+      const std::uint64_t ends_after_no_point =
+          _pdep_u64(~(points_in_order | (points_in_order << 1U)), events);
+      const std::uint64_t fraction_start = point | (ends_after_no_point >> 1U);
+      const __m512i fraction =
+          _mm512_sub_epi8(_mm512_sub_epi8(_mm512_maskz_compress_epi8(field_end, iota),
+                                          _mm512_maskz_compress_epi8(fraction_start, iota)),
+                          _mm512_set1_epi8(1));
+
+      // The digits gathered into three vectors (the file's layout above: one vpermb each, the
+      // bytes before a field's first digit zero), then each lane's eight digits → its number.
+      const __m512i end_in_lane = _mm512_permutexvar_epi8(lane_of_byte, digits_end);
+      const __m512i count_in_lane = _mm512_permutexvar_epi8(lane_of_byte, digit_count);
+      const __m512i low =
+          gatherLanes(digit_string, end_in_lane, count_in_lane, digit_offset0, places_before0);
+      const __m512i middle =
+          gatherLanes(digit_string, end_in_lane, count_in_lane, digit_offset1, places_before1);
+      const __m512i high =
+          gatherLanes(digit_string, end_in_lane, count_in_lane, digit_offset2, places_before2);
+      // At most 18 significant digits (the tokens' bound): the top lane below 100, so that the
+      // mantissa high × 10^16 + middle × 10^8 + low < 10^18.
+      if (_mm512_mask_cmpgt_epu64_mask(kFieldLanes, high, _mm512_set1_epi64(99)) != 0) break;
+      const __m512i mantissas = _mm512_add_epi64(
+          _mm512_add_epi64(_mm512_mullo_epi64(high, _mm512_set1_epi64(10000000000000000LL)),
+                           _mm512_mul_epu32(middle, _mm512_set1_epi64(100000000))),
+          low);
+      ScannedRow& scan = block[scanned];
+      _mm512_store_si512(scan.mantissa, mantissas);
+      _mm_store_si128(reinterpret_cast<__m128i*>(scan.fraction_digits),
+                      _mm512_castsi512_si128(fraction));
+      scan.negative = static_cast<unsigned>(_pext_u64(minus, field_start));
+      scan.bytes = row_end + 1;
+      q += row_end + 1;
     }
-    if (row_index > 0) {
-      const double dt_s = v[0] - previous_time_s;
-      if (dt_s > loop.gap_limit_s) [[unlikely]] {
-        trial.gaps.push_back({row_index, loop.first_data_line + row_index, dt_s});
+    // A block cut short: the end of the file, or a row the kernel leaves (after those scanned).
+    more = scanned == kBlockRows;
+
+    for (unsigned r = 0; r < scanned; ++r) {
+      const ScannedRow& scan = block[r];
+      const std::uint64_t* const mantissa = scan.mantissa;
+      const std::uint8_t* const fraction_digits = scan.fraction_digits;
+      const unsigned negative = scan.negative;
+      // The values, as the scalar reader converts them (daq/trial_decimal.h), and its row checks.
+      std::array<double, 4> v{};
+      bool converted = true;
+      for (unsigned k = 0; k < 4; ++k) {
+        converted &= decimalToDouble(((negative >> k) & 1U) != 0, mantissa[k],
+                                     -static_cast<int>(fraction_digits[k]), v[k]);
       }
+      const std::size_t row_index = trial.time_s.size();
+      if (!converted || (row_index > 0 && !(v[0] > previous_time_s)) || std::abs(v[1]) > 1.0) {
+        more = false;  // the scalar reader's slow path, or its error message
+        break;
+      }
+      if (tokens != nullptr) {
+        tokens->resize(row_index + 1);
+        for (unsigned k = 0; k < kFields; ++k) {
+          const bool field_negative = ((negative >> k) & 1U) != 0;
+          const auto magnitude = static_cast<std::int64_t>(mantissa[k]);
+          FieldToken token;
+          token.mantissa = field_negative ? -magnitude : magnitude;
+          token.fraction_digits = fraction_digits[k];
+          token.form = field_negative && magnitude == 0 ? FieldToken::kFormNegativeZero : 0;
+          tokens->set(row_index, k, token);
+        }
+      }
+      if (row_index > 0) {
+        const double dt_s = v[0] - previous_time_s;
+        if (dt_s > loop.gap_limit_s) [[unlikely]] {
+          trial.gaps.push_back({row_index, loop.first_data_line + row_index, dt_s});
+        }
+      }
+      const auto counts = static_cast<std::int64_t>(mantissa[4]);
+      previous_time_s = v[0];
+      trial.time_s.push_back(v[0]);
+      trial.duty.push_back(v[1]);
+      trial.supply_v.push_back(v[2]);
+      trial.current_a.push_back(v[3]);
+      trial.encoder_counts.push_back((negative & 0x10U) != 0 ? -counts : counts);
+      p += scan.bytes;
     }
-    const auto counts = static_cast<std::int64_t>(mantissa[4]);
-    previous_time_s = v[0];
-    trial.time_s.push_back(v[0]);
-    trial.duty.push_back(v[1]);
-    trial.supply_v.push_back(v[2]);
-    trial.current_a.push_back(v[3]);
-    trial.encoder_counts.push_back((negative & 0x10U) != 0 ? -counts : counts);
-    p += row_end + 1;
   }
   loop.previous_time_s = previous_time_s;
   return p;
