@@ -64,6 +64,17 @@ constexpr ByteTable kPlacesBefore0([](unsigned b) { return 7 - (b % 8); });
 constexpr ByteTable kPlacesBefore1([](unsigned b) { return 15 - (b % 8); });
 constexpr ByteTable kPlacesBefore2([](unsigned b) { return 23 - (b % 8); });
 
+/// kExactPowersOf10 (daq/trial_decimal.h) in four vectors of eight, for vpermt2pd (the last nine
+/// entries unused).
+struct alignas(64) PowersOf10Table {
+  double power[32];
+  constexpr PowersOf10Table() : power{} {
+    for (std::size_t i = 0; i < 32; ++i)
+      power[i] = i < kExactPowersOf10.size() ? kExactPowersOf10[i] : 1.0;
+  }
+};
+constexpr PowersOf10Table kPowersOf10;
+
 constexpr unsigned kFields = 5;
 constexpr std::uint64_t kFieldLanes = 0x1F;                 // lanes (or bytes) 0..4
 constexpr std::uint64_t kFieldLaneBytes = 0xFFFFFFFFFFULL;  // the bytes of lanes 0..4
@@ -121,9 +132,15 @@ template <class T>
   struct alignas(64) ScannedRow {
     std::uint64_t mantissa[8];
     std::uint8_t fraction_digits[16];
+    double value[4];    // the real fields' values where Clinger's fast path decides them
+    unsigned fast;      // bit k: value[k] is field k's
     unsigned negative;  // bit k: field k is written with '-'
     unsigned bytes;     // with its '\n'
   };
+  const __m512d powers_0_7 = _mm512_load_pd(kPowersOf10.power);
+  const __m512d powers_8_15 = _mm512_load_pd(kPowersOf10.power + 8);
+  const __m512d powers_16_23 = _mm512_load_pd(kPowersOf10.power + 16);
+  const __m512d powers_24_31 = _mm512_load_pd(kPowersOf10.power + 24);
   ScannedRow block[kBlockRows];
   bool more = true;
   while (more) {
@@ -207,6 +224,23 @@ template <class T>
       _mm_store_si128(reinterpret_cast<__m128i*>(scan.fraction_digits),
                       _mm512_castsi512_si128(fraction));
       scan.negative = static_cast<unsigned>(_pext_u64(minus, field_start));
+      // Clinger's fast path for the four real fields at once, as decimalToDouble's first branch
+      // (daq/trial_decimal.h): a mantissa up to 2^53 over 10^fraction_digits, an exact power up
+      // to 10^22, is one correctly rounded IEEE division per lane; a negative field's sign
+      // flipped after it, as there. The other fields are left to decimalToDouble.
+      const __m512i fraction_lanes = _mm512_cvtepu8_epi64(_mm512_castsi512_si128(fraction));
+      const __mmask8 fast =
+          _mm512_mask_cmple_epu64_mask(0x0F, mantissas, _mm512_set1_epi64(std::int64_t{1} << 53)) &
+          _mm512_cmple_epu64_mask(fraction_lanes, _mm512_set1_epi64(22));
+      const __m512d powers =
+          _mm512_mask_blend_pd(_mm512_cmpge_epu64_mask(fraction_lanes, _mm512_set1_epi64(16)),
+                               _mm512_permutex2var_pd(powers_0_7, fraction_lanes, powers_8_15),
+                               _mm512_permutex2var_pd(powers_16_23, fraction_lanes, powers_24_31));
+      const __m512d magnitude = _mm512_maskz_div_pd(fast, _mm512_cvtepu64_pd(mantissas), powers);
+      const __m512d value = _mm512_mask_xor_pd(magnitude, static_cast<__mmask8>(scan.negative),
+                                               magnitude, _mm512_set1_pd(-0.0));
+      _mm256_store_pd(scan.value, _mm512_castpd512_pd256(value));
+      scan.fast = fast;
       scan.bytes = row_end + 1;
       q += row_end + 1;
     }
@@ -219,9 +253,10 @@ template <class T>
       const std::uint8_t* const fraction_digits = scan.fraction_digits;
       const unsigned negative = scan.negative;
       // The values, as the scalar reader converts them (daq/trial_decimal.h), and its row checks.
-      std::array<double, 4> v{};
+      std::array<double, 4> v{scan.value[0], scan.value[1], scan.value[2], scan.value[3]};
       bool converted = true;
-      for (unsigned k = 0; k < 4; ++k) {
+      for (unsigned slow = ~scan.fast & 0x0FU; slow != 0; slow &= slow - 1) {
+        const auto k = static_cast<unsigned>(std::countr_zero(slow));
         converted &= decimalToDouble(((negative >> k) & 1U) != 0, mantissa[k],
                                      -static_cast<int>(fraction_digits[k]), v[k]);
       }
