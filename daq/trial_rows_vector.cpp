@@ -239,7 +239,7 @@ template <class T>
       const __m512d magnitude = _mm512_maskz_div_pd(fast, _mm512_cvtepu64_pd(mantissas), powers);
       const __m512d value = _mm512_mask_xor_pd(magnitude, static_cast<__mmask8>(scan.negative),
                                                magnitude, _mm512_set1_pd(-0.0));
-      _mm256_store_pd(scan.value, _mm512_castpd512_pd256(value));
+      _mm256_storeu_pd(scan.value, _mm512_castpd512_pd256(value));
       scan.fast = fast;
       scan.bytes = row_end + 1;
       q += row_end + 1;
