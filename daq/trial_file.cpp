@@ -606,23 +606,14 @@ void Parser::parseRows(Trial& trial, double gap_limit_s) {
         }
         fail(field[0], "time_s goes backwards: " + quote(fieldText(field[0])) + where);
       }
-      // In the row loop rather than a pass after it (which re-read the time column). The line
-      // is exact because every data row is one line (rows start at header line + 1).
-      const double dt_s = v[0] - previous_time_s;
-      if (dt_s > gap_limit_s) [[unlikely]] {
-        trial.gaps.push_back({row, header_line_ + 1 + row, dt_s});
-      }
     }
     if (std::abs(v[1]) > 1.0) {
       fail(field[1], "duty " + quote(fieldText(field[1])) + " outside [-1, 1]");
     }
+    // The gaps in the row loop rather than a pass after it (which re-read the time column).
+    detail::appendCheckedRow(trial, row, gap_limit_s, header_line_ + 1, previous_time_s, v, counts);
     previous_time_s = v[0];
     previous_line = line_;
-    trial.time_s.push_back(v[0]);
-    trial.duty.push_back(v[1]);
-    trial.supply_v.push_back(v[2]);
-    trial.current_a.push_back(v[3]);
-    trial.encoder_counts.push_back(counts);
     ++line_;
   }
 }

@@ -277,19 +277,10 @@ template <class T>
           tokens->set(row_index, k, token);
         }
       }
-      if (row_index > 0) {
-        const double dt_s = v[0] - previous_time_s;
-        if (dt_s > loop.gap_limit_s) [[unlikely]] {
-          trial.gaps.push_back({row_index, loop.first_data_line + row_index, dt_s});
-        }
-      }
       const auto counts = static_cast<std::int64_t>(mantissa[4]);
+      appendCheckedRow(trial, row_index, loop.gap_limit_s, loop.first_data_line, previous_time_s, v,
+                       (negative & 0x10U) != 0 ? -counts : counts);
       previous_time_s = v[0];
-      trial.time_s.push_back(v[0]);
-      trial.duty.push_back(v[1]);
-      trial.supply_v.push_back(v[2]);
-      trial.current_a.push_back(v[3]);
-      trial.encoder_counts.push_back((negative & 0x10U) != 0 ? -counts : counts);
       p += scan.bytes;
     }
   }
