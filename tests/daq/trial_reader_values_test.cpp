@@ -21,22 +21,16 @@
 #include <system_error>
 #include <vector>
 
+#include "base/format.h"
 #include "daq/trial_file.h"
 #include "daq/trial_tokens.h"
+#include "tests/daq/random_digits.h"
 
 namespace rapid::daq {
 namespace reader_values_test {
 
 const std::string kHeadLf =
     "# rapid-trial: 1\n# sample_rate_hz: 100\ntime_s,duty,supply_v,current_a,encoder_counts\n";
-
-std::string digits(std::mt19937_64& rng, int n, bool first_nonzero) {
-  std::string s;
-  for (int i = 0; i < n; ++i) {
-    s += static_cast<char>(i == 0 && first_nonzero ? '1' + rng() % 9 : '0' + rng() % 10);
-  }
-  return s;
-}
 
 std::string exponentPart(std::mt19937_64& rng, int value, int width) {
   std::string s(1, rng() % 5 == 0 ? 'E' : 'e');
@@ -53,17 +47,11 @@ std::string exponentPart(std::mt19937_64& rng, int value, int width) {
 /// `significant` digits with the point after `integer` of them (0: "0." first, with `zeros`
 /// zeros after the point), as the grammar writes them.
 std::string decimal(std::mt19937_64& rng, int significant, int integer, int zeros) {
-  const std::string d = digits(rng, significant, true);
+  const std::string d = testing::randomDigits(rng, significant, true);
   if (integer <= 0) return "0." + std::string(static_cast<std::size_t>(zeros), '0') + d;
   if (integer >= significant) return d;
   return d.substr(0, static_cast<std::size_t>(integer)) + "." +
          d.substr(static_cast<std::size_t>(integer));
-}
-
-std::string shortest(double v) {
-  std::array<char, 40> buf{};
-  const auto r = std::to_chars(buf.data(), buf.data() + buf.size(), v);
-  return std::string(buf.data(), r.ptr);
 }
 
 /// A random real field: mostly in the grammar, at its edges, some just outside it (never with
@@ -75,8 +63,9 @@ std::string randomRealField(std::mt19937_64& rng, bool grammar_only) {
   switch (kind) {
     case 0:  // shortest round trip of a random double: 15-17 digits, the writer's form
     case 1: {
-      return sign + shortest(std::ldexp(static_cast<double>(rng() >> 11U) / 9007199254740992.0,
-                                        static_cast<int>(rng() % 80) - 60));
+      return sign + base::shortestDecimal(
+                        std::ldexp(static_cast<double>(rng() >> 11U) / 9007199254740992.0,
+                                   static_cast<int>(rng() % 80) - 60));
     }
     case 2:  // 17 to 19 significant digits (19: outside the grammar), the point anywhere
       return sign + decimal(rng, 17 + static_cast<int>(rng() % (grammar_only ? 2 : 3)),
@@ -139,7 +128,7 @@ std::string randomFixedPointField(std::mt19937_64& rng) {
     case 1: {  // 22-24 digits, powers -21..-25 (beyond -22: Eisel-Lemire)
       const int zeros = 18 + static_cast<int>(rng() % 5);
       return sign + "0." + std::string(static_cast<std::size_t>(zeros), '0') +
-             digits(rng, 1 + static_cast<int>(rng() % 2), true);
+             testing::randomDigits(rng, 1 + static_cast<int>(rng() % 2), true);
     }
     case 2:  // short, as supply_v and current_a
       return sign + decimal(rng, 1 + static_cast<int>(rng() % 6), static_cast<int>(rng() % 2),
@@ -158,11 +147,12 @@ std::string randomCountsField(std::mt19937_64& rng, bool grammar_only) {
     case 0:
       return sign + "0";
     case 1:
-      return sign + digits(rng, 1 + static_cast<int>(rng() % 6), true);
+      return sign + testing::randomDigits(rng, 1 + static_cast<int>(rng() % 6), true);
     case 2:
-      return sign + digits(rng, 18, true);  // the grammar's largest
+      return sign + testing::randomDigits(rng, 18, true);  // the grammar's largest
     default:
-      return sign + "1" + digits(rng, 18, false);  // 19 digits: outside, inside int64
+      return sign + "1" +
+             testing::randomDigits(rng, 18, false);  // 19 digits: outside, inside int64
   }
 }
 
@@ -208,7 +198,8 @@ RandomFile randomFile(std::mt19937_64& rng, int rows, bool crlf, bool final_line
       for (int attempt = 0;; ++attempt) {
         field[c] = randomRealField(rng, grammar_only);
         if (attempt > 20) {  // a time step in the writer's form, or a duty of 0.5
-          field[c] = c == 0 ? shortest(previous_time_s + 0.37 * static_cast<double>(1 + rng() % 9))
+          field[c] = c == 0 ? base::shortestDecimal(previous_time_s +
+                                                    0.37 * static_cast<double>(1 + rng() % 9))
                             : "0.5";
         }
         if (!referenceValue(field[c], v[c])) continue;
@@ -338,9 +329,9 @@ TEST_P(TrialReaderValues, FixedPointRowsAreReadBitForBit) {
         for (int attempt = 0;; ++attempt) {
           field[c] = randomFixedPointField(rng);
           if (attempt > 20) {  // a time step in the writer's form, or a duty of 0.5
-            field[c] = c == 0
-                           ? shortest(previous_time_s + 0.01 * static_cast<double>(1 + rng() % 9))
-                           : "0.5";
+            field[c] = c == 0 ? base::shortestDecimal(previous_time_s +
+                                                      0.01 * static_cast<double>(1 + rng() % 9))
+                              : "0.5";
           }
           ASSERT_TRUE(referenceValue(field[c], v[c])) << field[c];
           if ((c != 0 || v[c] > previous_time_s) && (c != 1 || std::abs(v[c]) <= 1.0)) break;

@@ -12,9 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <array>
 #include <bit>
-#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <optional>
@@ -22,9 +20,11 @@
 #include <string>
 #include <vector>
 
+#include "base/format.h"
 #include "daq/trial_file.h"
 #include "daq/trial_rows_vector.h"
 #include "daq/trial_tokens.h"
+#include "tests/daq/random_digits.h"
 #include "tests/daq/random_edits.h"
 
 namespace rapid::daq {
@@ -117,20 +117,6 @@ bool expectSameOutcome(const std::string& bytes) {
   return parsed;
 }
 
-std::string digits(std::mt19937_64& rng, int n, bool first_nonzero) {
-  std::string s;
-  for (int i = 0; i < n; ++i) {
-    s += static_cast<char>(i == 0 && first_nonzero ? '1' + rng() % 9 : '0' + rng() % 10);
-  }
-  return s;
-}
-
-std::string shortest(double v) {
-  std::array<char, 40> buf{};
-  const auto r = std::to_chars(buf.data(), buf.data() + buf.size(), v);
-  return std::string(buf.data(), r.ptr);
-}
-
 /// A real field mostly of the kernel's form, at its edges (18 and 19 significant digits, 24 and
 /// 25 digits, powers of ten beyond Clinger's ±22, mantissas about 2^53), some just outside.
 std::string randomField(std::mt19937_64& rng) {
@@ -138,12 +124,13 @@ std::string randomField(std::mt19937_64& rng) {
   switch (rng() % 9) {
     case 0:  // the writer's shortest form of a value about the lot's: fixed point mostly
     case 1:
-      return sign + shortest(std::ldexp(static_cast<double>(rng() >> 11U) / 9007199254740992.0,
-                                        static_cast<int>(rng() % 24) - 14));
+      return sign + base::shortestDecimal(
+                        std::ldexp(static_cast<double>(rng() >> 11U) / 9007199254740992.0,
+                                   static_cast<int>(rng() % 24) - 14));
     case 2: {  // 1-19 significant digits, the point anywhere, up to 8 zeros after "0."
       const int significant = 1 + static_cast<int>(rng() % 19);
       const int integer = static_cast<int>(rng() % static_cast<unsigned>(significant + 1));
-      const std::string d = digits(rng, significant, true);
+      const std::string d = testing::randomDigits(rng, significant, true);
       if (integer == 0) {
         return sign + "0." + std::string(rng() % 9, '0') + d;
       }
@@ -159,7 +146,7 @@ std::string randomField(std::mt19937_64& rng) {
       const int zeros = 19 + static_cast<int>(rng() % 4);
       const int tail = 1 + static_cast<int>(rng() % 3);
       return sign + "0." + std::string(static_cast<std::size_t>(zeros), '0') +
-             digits(rng, tail, true);
+             testing::randomDigits(rng, tail, true);
     }
     case 5: {  // mantissas about 2^53, the point anywhere
       const std::string m = std::to_string(9007199254740992U - 3U + rng() % 7U);
@@ -167,7 +154,7 @@ std::string randomField(std::mt19937_64& rng) {
       return sign + m.substr(0, at) + "." + m.substr(at);
     }
     case 6: {  // 17-18 significant digits, as the time column writes them
-      const std::string d = digits(rng, 17 + static_cast<int>(rng() % 2), true);
+      const std::string d = testing::randomDigits(rng, 17 + static_cast<int>(rng() % 2), true);
       const std::size_t at = 1 + rng() % 3;
       return sign + d.substr(0, at) + "." + d.substr(at);
     }
@@ -175,7 +162,7 @@ std::string randomField(std::mt19937_64& rng) {
       return sign + (rng() % 3 == 0 ? "1.5e-06" : rng() % 2 == 0 ? "05.5" : ".5");
     default:  // short fixed point, as supply_v and current_a
       return sign + std::to_string(rng() % 20) + "." +
-             digits(rng, 1 + static_cast<int>(rng() % 5), false);
+             testing::randomDigits(rng, 1 + static_cast<int>(rng() % 5), false);
   }
 }
 
@@ -185,11 +172,13 @@ std::string randomCounts(std::mt19937_64& rng) {
     case 0:
       return sign + "0";
     case 1:
-      return sign + digits(rng, 18, true);  // the most the kernel and the tokens take
+      return sign +
+             testing::randomDigits(rng, 18, true);  // the most the kernel and the tokens take
     case 2:
-      return sign + "1" + digits(rng, 18, false);  // 19 digits: the scalar rows' (int64)
+      return sign + "1" +
+             testing::randomDigits(rng, 18, false);  // 19 digits: the scalar rows' (int64)
     default:
-      return sign + digits(rng, 1 + static_cast<int>(rng() % 6), true);
+      return sign + testing::randomDigits(rng, 1 + static_cast<int>(rng() % 6), true);
   }
 }
 
@@ -199,18 +188,20 @@ std::string randomFile(std::mt19937_64& rng, int rows, bool unruly) {
   double time_s = 0.0;
   for (int r = 0; r < rows; ++r) {
     time_s += rng() % 50 == 0 ? 0.5 : 0.01;  // and now and then a gap
-    const std::string t = unruly && rng() % 8 == 0 ? randomField(rng) : shortest(time_s);
+    const std::string t =
+        unruly && rng() % 8 == 0 ? randomField(rng) : base::shortestDecimal(time_s);
     std::string duty = randomField(rng);
     if (!unruly && (duty.find_first_of("123456789") < duty.find('.') ||
                     duty.find_first_of("eE") != std::string::npos)) {
-      duty = "0." + digits(rng, 1 + static_cast<int>(rng() % 17), false);
+      duty = "0." + testing::randomDigits(rng, 1 + static_cast<int>(rng() % 17), false);
     }
     // supply_v and current_a mostly short, as a bench writes them: so that most rows fit the
     // kernel's 64 bytes
     const auto short_or_random = [&rng] {
-      return rng() % 3 == 0 ? randomField(rng)
-                            : (rng() % 3 == 0 ? "-" : "") + std::to_string(rng() % 10) + "." +
-                                  digits(rng, 1 + static_cast<int>(rng() % 5), false);
+      return rng() % 3 == 0
+                 ? randomField(rng)
+                 : (rng() % 3 == 0 ? "-" : "") + std::to_string(rng() % 10) + "." +
+                       testing::randomDigits(rng, 1 + static_cast<int>(rng() % 5), false);
     };
     s += t + "," + duty + "," + short_or_random() + "," + short_or_random() + "," +
          randomCounts(rng) + "\n";
