@@ -200,8 +200,9 @@ char* formatField(char* p, const FieldToken& f) {
 
 /// `m` × 10^from as a multiple of 10^to, truncated: the previous values of a column brought to
 /// the current field's decimals, to predict it. 0 where it does not fit (a worse prediction,
-/// never a wrong one: encoder and decoder compute the same).
-std::int64_t aligned(std::int64_t m, int from, int to) {
+/// never a wrong one: encoder and decoder compute the same). Inlined: a call per residual of a
+/// raw column cost the encoder 5-13 % (docs/benchmarks.md, "tenth session").
+[[gnu::always_inline]] inline std::int64_t aligned(std::int64_t m, int from, int to) {
   if (from == to) return m;
   if (from > to) {
     const int d = from - to;
