@@ -37,7 +37,9 @@ constexpr const char* kDbDescription =
     "  rapid db results [--serial S] [--model M] [--lot L] [--status ...]   identifications\n"
     "  rapid db lots    [--lot L]\n"
     "  rapid db show ID [--result]     trial ID with its identifications (or result ID)\n"
-    "  rapid db export-trial ID --out FILE   the trial's exact original CSV bytes\n"
+    "  rapid db export-trial ID --out FILE   the trial's exact original CSV bytes (checked\n"
+    "                                  against its XXH3-128: 'xxh128sum FILE' prints the\n"
+    "                                  xxh128 'db show' does)\n"
     "  rapid db lot NAME [--json]      the lot summary again (as 'rapid batch' printed it),\n"
     "                                  from the store alone, newest identification per trial\n\n"
     "k, J, b, c are at the gearbox output shaft (the shaft the encoder measures). J_E and c_M\n"
@@ -202,7 +204,8 @@ Json trialJson(const TrialRow& t) {
   Json j;
   j["id"] = t.id;
   j["file"] = t.source_name;
-  j["sha256"] = t.sha256;
+  j["xxh128"] = t.xxh128.empty() ? Json(nullptr) : Json(t.xxh128);
+  j["sha256"] = t.sha256.empty() ? Json(nullptr) : Json(t.sha256);  // stored before schema v9
   j["motor_model"] = t.motor_model;
   j["motor_serial"] = t.motor_serial;
   j["kind"] = t.kind;
@@ -318,12 +321,14 @@ void showTrial(Store& store, const DbOptions& o) {
   }
   std::printf("trial %" PRId64 ": %s\n  motor: %s, serial %s\n  %s, %s%s, %" PRId64
               " samples at %g Hz, %" PRId64 " bolts, %" PRId64
-              " nuts\n  sha256 %s\n"
+              " nuts\n  xxh128 %s\n%s"
               "  imported %s\n",
               t->id, t->source_name.c_str(), t->motor_model.c_str(), t->motor_serial.c_str(),
               t->kind.c_str(), t->status.c_str(),
               t->aborted_reason ? (" (" + *t->aborted_reason + ")").c_str() : "", t->samples,
-              t->sample_rate_hz, t->disc_bolts, t->disc_nuts, t->sha256.c_str(),
+              t->sample_rate_hz, t->disc_bolts, t->disc_nuts,
+              t->xxh128.empty() ? "none (damaged, see export-trial)" : t->xxh128.c_str(),
+              t->sha256.empty() ? "" : ("  sha256 " + t->sha256 + "\n").c_str(),
               t->imported_at.c_str());
   if (results.empty()) std::printf("  no identification\n");
   for (const auto& r : results) {

@@ -780,15 +780,19 @@ void rigReport(const ReportOptions& o, store::Store& st) {
   }
   TimeChart coast("fig-2-1", "Coast-downs |w|(t) with their fitted lines (Fig. 2.1)",
                   "speed |w| [rad/s]");
-  std::size_t drawn = 0, missing = 0;
+  std::size_t drawn = 0, missing = 0, missing_by_sha256 = 0;
   for (const auto& t : prov.value("trials", Json::array())) {
     const std::pair cfg{t.value("bolts", 0), t.value("nuts", 0)};
     const std::size_t colour = config_colour.emplace(cfg, config_colour.size()).first->second;
     std::optional<std::int64_t> id;
     if (t.contains("trial_id") && t["trial_id"].is_number_integer()) {
       id = t["trial_id"].get<std::int64_t>();
+    } else if (t.contains("xxh128") && t["xxh128"].is_string()) {
+      id = st.trialIdByXxh128(t["xxh128"].get<std::string>());
     } else if (t.contains("sha256") && t["sha256"].is_string()) {
+      // Only the trials stored before schema v9 have a SHA-256 in the store.
       id = st.trialIdBySha256(t["sha256"].get<std::string>());
+      if (!id) ++missing_by_sha256;
     }
     const std::string name = std::to_string(cfg.first) + " bolts, " + std::to_string(cfg.second) +
                              " nuts: " + t.value("file", "");
@@ -820,7 +824,13 @@ void rigReport(const ReportOptions& o, store::Store& st) {
       "Each coast-down in the colour of its disc configuration; the black segment is "
       "its fitted line |w| = |w0| + s*t (eq. 2.1). " +
           std::to_string(drawn) + " trial(s) drawn" +
-          (missing ? ", " + std::to_string(missing) + " not in this store" : "") + ".",
+          (missing ? ", " + std::to_string(missing) + " not in this store" : "") +
+          (missing_by_sha256
+               ? " (" + std::to_string(missing_by_sha256) +
+                     " named by SHA-256 only, which trials stored since schema v9 do not have: "
+                     "name them by \"xxh128\" or \"trial_id\")"
+               : "") +
+          ".",
       "note");
   // Friction per configuration against inertia: c = -J*s with J = J_B + added (eq. 2.1), and the
   // fitted line c = alpha + beta*J (eq. 2.2).

@@ -42,7 +42,8 @@ constexpr const char* kSpindownDescription =
     "slopes and R^2 as provenance; --json prints that rig description (schema rapid-rig).\n"
     "The spin-down trials and the calibration are stored in the rapid store (--db PATH, else\n"
     "$XDG_DATA_HOME/rapid/rapid.db) unless --no-store: the provenance names each trial's store\n"
-    "id and SHA-256, and 'rapid identify --rig-calibration ID' uses the stored calibration.";
+    "id, SHA-256 and XXH3-128 (xxh128sum), and 'rapid identify --rig-calibration ID' uses the\n"
+    "stored calibration.";
 
 struct SpindownOptions {
   std::vector<std::string> trials;
@@ -232,6 +233,9 @@ nlohmann::json provenance(const std::vector<TrialResult>& results, const RigFit&
   for (const auto& r : results) {
     trials_json.push_back({{"file", r.path},
                            {"sha256", store::sha256Hex(r.bytes)},
+                           // the store's key of the trial (schema v9), which names it in
+                           // `rapid report` also when the rig file was made with --no-store
+                           {"xxh128", store::xxh128Hex(r.bytes)},
                            {"bolts", r.bolts},
                            {"nuts", r.nuts},
                            {"direction", r.fit.direction},

@@ -13,7 +13,8 @@ packages=(
   libsqlitecpp-dev         # store/: RAII Database/Statement/Transaction over SQLite (SQLiteCpp)
   libzstd-dev              # store/: trial blobs compressed with zstd (schema v4 on; the token layout, v6)
   zlib1g-dev               # store/: reading the blobs older rapids wrote (zlib, qCompress layout)
-  libssl-dev               # store/: SHA-256 of stored bytes (OpenSSL libcrypto, SHA-NI)
+  libssl-dev               # store/: SHA-256 of rig files and of trials stored before schema v9 (OpenSSL libcrypto, SHA-NI)
+  libxxhash-dev xxhash     # store/: XXH3-128, the trials' keys (schema v9); xxh128sum checks an exported trial
   python3-numpy python3-pandas  # tests/bench/peer/: the Python peer of rapid batch (benchmark)
   libcomedi-dev            # daq/: the comedi backend
   gcc-avr binutils-avr avr-libc  # electrical/firmware/: the USB bench firmware (ATmega2560)

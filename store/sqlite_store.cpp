@@ -127,7 +127,7 @@ CREATE TABLE validations(
 CREATE INDEX validations_by_identification ON validations(identification_id);
 )sql",
     // v4 (issue 15, issue 17): the codec of each trial blob (trial_codec.h; every older blob is
-    // qcompress), and the key duplicates are found by, trialContentHash (store.h): the same
+    // qcompress), and the key duplicates are found by, trialContentSha256 (store.h): the same
     // samples and metadata whatever the line endings or a byte-order mark. sha256 stays the
     // hash of the exact bytes, which exports are checked against. migrate() fills
     // content_sha256 for the rows already there (fillContentHashes).
@@ -189,6 +189,73 @@ CREATE INDEX trials_summary ON trials(id, motor_id, status, source_name, supply_
     // newer than itself instead of calling its trials damaged.
     R"sql(
 -- trials.source_codec gains the value 'columns2'
+)sql",
+    // v9 (issue 15, tenth session): the trials' keys are XXH3-128 (store.h xxh128Hex), not
+    // SHA-256. Why a fast non-cryptographic hash is enough, and in one respect better:
+    //  - content_xxh128 (trialContentXxh128, indexed by trials_by_content) only finds the
+    //    candidates: importTrial calls a trial a duplicate only after a candidate's stored
+    //    bytes, decompressed and in normal form, compare equal to the new file's normal form. A
+    //    collision, accidental (2^-128 for a pair) or crafted, then costs one decompression and
+    //    can never make the store refuse or merge a new trial, so the key is not UNIQUE, and
+    //    "duplicates detected by content" is exact where a SHA-256 key alone was probabilistic.
+    //  - xxh128, of the exact bytes, is what trialSourceBytes checks an export against:
+    //    corruption detection (a damaged page, a swapped blob), which a 128-bit hash of XXH3's
+    //    quality does as well as SHA-256; no attacker forges the store's own blobs. Not UNIQUE
+    //    either (two files with one key are stored both), and not indexed: only a report spec
+    //    names a trial by it (trialIdByXxh128, a scan that reads no blob). Users check an
+    //    exported trial with `xxh128sum`.
+    //  - SHA-256 of every trial was 11 % of rapid batch's CPU at the SHA-NI speed (1.6 GB/s);
+    //    XXH3 hashes several times faster, and a commit now updates one key index where v8 had
+    //    two (sha256's UNIQUE autoindex and trials_by_content): those index pages are part of
+    //    the single writer's cost per trial (docs/benchmarks.md, "tenth session").
+    // The rows stored before keep their sha256 (users may have named them by it; the partial
+    // index trials_by_sha256 serves that lookup and holds no new row), new rows have none, so
+    // the column becomes nullable, by SQLite's documented table rebuild (new table, copy, drop,
+    // rename; foreign keys off, as in v5). content_sha256 is dropped: the migration gives every
+    // old row its XXH3 keys (computeXxh128Keys, run before this SQL: each blob decompressed
+    // once, checked against its sha256 and hashed, into temp.trial_keys), so dedup and lookups
+    // work alike for old and new rows; a row whose blob no longer decodes to its sha256 keeps
+    // NULL keys (damaged: trialSourceBytes reports it). The blob moves to the last column, so
+    // that reading the others never walks a blob's overflow pages.
+    R"sql(
+CREATE TABLE trials_v9(
+  id INTEGER PRIMARY KEY,
+  motor_id INTEGER NOT NULL REFERENCES motors(id),
+  xxh128 TEXT,                     -- XXH3-128 of the exact source bytes: exports are checked
+  content_xxh128 TEXT,             -- trialContentXxh128: finds the duplicate candidates
+  sha256 TEXT,                     -- SHA-256 of the exact bytes: rows stored before v9 only
+  source_name TEXT NOT NULL,
+  source_size INTEGER NOT NULL,
+  source_codec TEXT NOT NULL,      -- how source_z is compressed (trial_codec.h)
+  kind TEXT NOT NULL CHECK(kind IN ('sweep', 'spindown')),
+  status TEXT NOT NULL CHECK(status IN ('complete', 'aborted')),
+  aborted_reason TEXT,
+  samples INTEGER NOT NULL,
+  sample_rate_hz REAL NOT NULL,
+  encoder_cpr INTEGER NOT NULL,
+  disc_bolts INTEGER NOT NULL,
+  disc_nuts INTEGER NOT NULL,
+  supply_nominal_v REAL,
+  metadata_json TEXT NOT NULL,     -- every "# key: value" line as [[key, value], ...]
+  imported_at TEXT NOT NULL,
+  source_z BLOB NOT NULL,          -- the exact source bytes, compressed: exported back verbatim
+  CHECK((xxh128 IS NOT NULL AND content_xxh128 IS NOT NULL) OR sha256 IS NOT NULL));
+INSERT INTO trials_v9(id, motor_id, xxh128, content_xxh128, sha256, source_name, source_size,
+                      source_codec, kind, status, aborted_reason, samples, sample_rate_hz,
+                      encoder_cpr, disc_bolts, disc_nuts, supply_nominal_v, metadata_json,
+                      imported_at, source_z)
+  SELECT t.id, t.motor_id, k.xxh128, k.content_xxh128, t.sha256, t.source_name, t.source_size,
+         t.source_codec, t.kind, t.status, t.aborted_reason, t.samples, t.sample_rate_hz,
+         t.encoder_cpr, t.disc_bolts, t.disc_nuts, t.supply_nominal_v, t.metadata_json,
+         t.imported_at, t.source_z
+  FROM trials t LEFT JOIN temp.trial_keys k ON k.id = t.id;
+DROP TABLE temp.trial_keys;
+DROP TABLE trials;
+ALTER TABLE trials_v9 RENAME TO trials;
+CREATE INDEX trials_by_motor ON trials(motor_id);
+CREATE INDEX trials_by_content ON trials(content_xxh128);
+CREATE INDEX trials_by_sha256 ON trials(sha256) WHERE sha256 IS NOT NULL;
+CREATE INDEX trials_summary ON trials(id, motor_id, status, source_name, supply_nominal_v);
 )sql",
 };
 
@@ -355,7 +422,8 @@ void bindFilter(SQLite::Statement& st, const QueryFilter& f) {
 
 constexpr std::string_view kTrialSelect = R"sql(
 SELECT t.id, t.source_name, t.sha256, m.model, m.serial, t.kind, t.status, t.imported_at,
-       t.aborted_reason, t.samples, t.sample_rate_hz, t.disc_bolts, t.disc_nuts, t.metadata_json
+       t.aborted_reason, t.samples, t.sample_rate_hz, t.disc_bolts, t.disc_nuts, t.metadata_json,
+       t.xxh128
 FROM trials t JOIN motors m ON m.id = t.motor_id
 )sql";
 
@@ -363,7 +431,7 @@ TrialRow trialFromRow(SQLite::Statement& st) {
   TrialRow t;
   t.id = getInt(st, 0);
   t.source_name = getText(st, 1);
-  t.sha256 = getText(st, 2);
+  t.sha256 = getOptText(st, 2).value_or("");  // NULL for the trials stored since v9
   t.motor_model = getText(st, 3);
   t.motor_serial = getText(st, 4);
   t.kind = getText(st, 5);
@@ -375,6 +443,7 @@ TrialRow trialFromRow(SQLite::Statement& st) {
   t.disc_bolts = getInt(st, 11);
   t.disc_nuts = getInt(st, 12);
   t.metadata_json = getText(st, 13);
+  t.xxh128 = getOptText(st, 14).value_or("");  // NULL only where migration v9 found damage
   return t;
 }
 
@@ -391,10 +460,49 @@ void fillContentHashes(SQLite::Database& db) {
     const auto bytes = decompressTrialBytes(getText(rows, 1), blob.getBlob(),
                                             static_cast<std::size_t>(blob.getBytes()));
     set.bind(1, getInt(rows, 0));
-    set.bind(2, bytes ? trialContentHash(*bytes) : getText(rows, 3));
+    set.bind(2, bytes ? trialContentSha256(*bytes) : getText(rows, 3));
     set.exec();
     set.reset();
   }
+}
+
+/// Schema v9's data step, before its SQL: the XXH3 keys of every trial stored before it, into
+/// temp.trial_keys (which the SQL copies into the rebuilt table, then drops). Each blob is
+/// decompressed once and checked against its SHA-256 before it is hashed, so that a key always
+/// stands for the bytes that were imported; a blob that fails the check gets no keys (its row
+/// keeps NULL ones, and trialSourceBytes reports the damage when it is exported).
+void computeXxh128Keys(SQLite::Database& db) {
+  db.exec(
+      "CREATE TEMP TABLE trial_keys(id INTEGER PRIMARY KEY, xxh128 TEXT NOT NULL, "
+      "content_xxh128 TEXT NOT NULL)");
+  SQLite::Statement rows(db, "SELECT id, source_codec, source_z, source_size, sha256 FROM trials");
+  SQLite::Statement set(db,
+                        "INSERT INTO temp.trial_keys(id, xxh128, content_xxh128) "
+                        "VALUES(?1, ?2, ?3)");
+  while (rows.executeStep()) {
+    const SQLite::Column blob = rows.getColumn(2);
+    const auto bytes = decompressTrialBytes(getText(rows, 1), blob.getBlob(),
+                                            static_cast<std::size_t>(blob.getBytes()));
+    if (!bytes || static_cast<std::int64_t>(bytes->size()) != getInt(rows, 3) ||
+        sha256Hex(*bytes) != getText(rows, 4)) {
+      continue;
+    }
+    set.bind(1, getInt(rows, 0));
+    set.bind(2, xxh128Hex(*bytes));
+    set.bind(3, trialContentXxh128(*bytes));
+    set.exec();
+    set.reset();
+  }
+}
+
+/// The bytes of the trial being imported: its source bytes, or, when the caller passed the
+/// prepared form only, those decompressed from its own blob (a duplicate's rare path).
+std::string newSourceBytes(const TrialImport& input, const PreparedTrialBytes& bytes) {
+  if (!input.source_bytes.empty() || bytes.size == 0) return input.source_bytes;
+  auto decoded = decompressTrialBytes(bytes.codec, bytes.blob.data(), bytes.blob.size());
+  if (!decoded)
+    throw StoreError("import " + input.source_name + ": its prepared blob does not decode");
+  return std::move(*decoded);
 }
 
 /// Resets a reused statement when the scope ends, so that no cached statement holds a read
@@ -605,7 +713,7 @@ void SqliteStore::migrate(int target_version) {
                      " requested; this rapid knows versions 0.." + std::to_string(kSchemaVersion));
   }
   guarded(path_, "migrate", [&] {
-    // A migration may rebuild a table (v5): with foreign keys on, dropping the old one would
+    // A migration may rebuild a table (v5, v9): with foreign keys on, dropping the old one would
     // delete the rows that refer to it. The pragma is a no-op inside a transaction, so it is
     // switched here, each migration's references are checked before its commit, and it is
     // switched back whatever happens.
@@ -630,6 +738,7 @@ void SqliteStore::migrate(int target_version) {
                          std::to_string(kSchemaVersion) + "); upgrade rapid");
       }
       if (current >= target_version) return;  // tx rolls back an empty transaction
+      if (current + 1 == 9) computeXxh128Keys(*db_);
       db_->exec(std::string(kMigrations[static_cast<std::size_t>(current)]));
       if (current + 1 == 4) fillContentHashes(*db_);
       if (SQLite::Statement check(*db_, "PRAGMA foreign_key_check"); check.executeStep()) {
@@ -816,31 +925,42 @@ ImportResult SqliteStore::importTrial(const TrialImport& input) {
 
     SQLite::Transaction tx(*db_, SQLite::TransactionBehavior::IMMEDIATE);
     ImportResult out;
+    // The key finds the candidates (none, for all but a duplicate); a candidate is the same
+    // trial only when its stored bytes, decompressed, have the new file's normal form (schema
+    // v9: so that no collision of keys can make a new trial pass for a stored one).
     SQLite::Statement& find = reused(
         "SELECT id, source_name, "
-        "(SELECT COUNT(*) FROM identifications WHERE trial_id = trials.id) "
-        "FROM trials WHERE content_sha256 = ?1 ORDER BY id LIMIT 1");
+        "(SELECT COUNT(*) FROM identifications WHERE trial_id = trials.id), source_codec, "
+        "source_z FROM trials WHERE content_xxh128 = ?1 ORDER BY id");
     const ResetOnExit reset_find(find);
-    find.bind(1, bytes.content_sha256);
+    find.bind(1, bytes.content_xxh128);
+    std::optional<std::string> new_normal_form;  // made when the first candidate turns up
     bool need_identification = input.identification.has_value();
-    if (find.executeStep()) {
+    while (find.executeStep()) {
+      if (!new_normal_form) new_normal_form = trialNormalForm(newSourceBytes(input, bytes));
+      const SQLite::Column blob = find.getColumn(4);
+      const auto stored = decompressTrialBytes(getText(find, 3), blob.getBlob(),
+                                               static_cast<std::size_t>(blob.getBytes()));
+      if (!stored || trialNormalForm(*stored) != *new_normal_form) continue;
       out.trial_id = getInt(find, 0);
       out.duplicate = true;
       out.duplicate_of = getText(find, 1);
       need_identification = need_identification && getInt(find, 2) == 0;
-    } else {
+      break;
+    }
+    if (!out.duplicate) {
       const std::int64_t motor_id = upsertMotor(md);
       nlohmann::json meta = nlohmann::json::array();
       for (const auto& [key, value] : md.entries()) meta.push_back({key, value});
       const auto aborted = md.aborted();
       SQLite::Statement& st = reused(R"sql(
-INSERT INTO trials(motor_id, sha256, source_name, source_size, source_z, kind, status,
+INSERT INTO trials(motor_id, xxh128, source_name, source_size, source_z, kind, status,
                    aborted_reason, samples, sample_rate_hz, encoder_cpr, disc_bolts, disc_nuts,
-                   supply_nominal_v, metadata_json, imported_at, source_codec, content_sha256)
+                   supply_nominal_v, metadata_json, imported_at, source_codec, content_xxh128)
 VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18))sql");
       const ResetOnExit reset(st);
       st.bind(1, motor_id);
-      st.bind(2, bytes.sha256);
+      st.bind(2, bytes.xxh128);
       st.bind(3, input.source_name);
       st.bind(4, bytes.size);
       st.bindNoCopy(5, bytes.blob.data(), static_cast<int>(bytes.blob.size()));
@@ -856,7 +976,7 @@ VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?1
       st.bind(15, meta.dump());
       st.bind(16, nowUtc());
       st.bind(17, bytes.codec);
-      st.bind(18, bytes.content_sha256);
+      st.bind(18, bytes.content_xxh128);
       st.exec();
       out.trial_id = db_->getLastInsertRowid();
     }
@@ -995,17 +1115,23 @@ std::vector<std::int64_t> SqliteStore::lotTrialIds(std::string_view lot) {
 std::string SqliteStore::trialSourceBytes(std::int64_t id) {
   return guarded(path_, "read trial " + std::to_string(id), [&] {
     SQLite::Statement st = prepare(
-        *db_, "SELECT source_z, source_size, sha256, source_codec FROM trials WHERE id = ?1");
+        *db_,
+        "SELECT source_z, source_size, xxh128, sha256, source_codec FROM trials WHERE id = ?1");
     st.bind(1, id);
     if (!st.executeStep()) throw StoreError("no trial with id " + std::to_string(id));
     const SQLite::Column blob = st.getColumn(0);
-    const auto bytes = decompressTrialBytes(getText(st, 3), blob.getBlob(),
+    const auto bytes = decompressTrialBytes(getText(st, 4), blob.getBlob(),
                                             static_cast<std::size_t>(blob.getBytes()));
-    // Verify against the stored hash: a damaged blob must not pass for the original file.
-    if (!bytes || static_cast<std::int64_t>(bytes->size()) != getInt(st, 1) ||
-        sha256Hex(*bytes) != getText(st, 2)) {
-      throw StoreError("trial " + std::to_string(id) +
-                       ": stored bytes do not match their SHA-256; the database is damaged");
+    // Verify against the stored key: a damaged blob must not pass for the original file. Every
+    // row has its XXH3-128 but one migration v9 found damaged already, which has its SHA-256.
+    const auto xxh128 = getOptText(st, 2);
+    const auto sha256 = getOptText(st, 3);
+    const bool intact =
+        bytes && static_cast<std::int64_t>(bytes->size()) == getInt(st, 1) &&
+        (xxh128 ? xxh128Hex(*bytes) == *xxh128 : sha256 && sha256Hex(*bytes) == *sha256);
+    if (!intact) {
+      throw StoreError("trial " + std::to_string(id) + ": stored bytes do not match their " +
+                       (xxh128 ? "XXH3-128" : "SHA-256") + "; the database is damaged");
     }
     return *bytes;
   });
@@ -1053,9 +1179,32 @@ std::string SqliteStore::rigSourceBytes(std::int64_t id) {
   });
 }
 
+std::optional<std::int64_t> SqliteStore::trialIdByXxh128(std::string_view xxh128) {
+  return guarded(path_, "find a trial by its XXH3-128", [&]() -> std::optional<std::int64_t> {
+    // No index: a scan of the rows, which reads only their first pages (the blob is their last
+    // column). trials_by_content would find a file in normal form, but not every other trial
+    // with the same exact key, and an ambiguous name must be refused, not resolved by chance.
+    std::vector<std::int64_t> ids;
+    SQLite::Statement st =
+        prepare(*db_, "SELECT id FROM trials NOT INDEXED WHERE xxh128 = ?1 ORDER BY id");
+    bindText(st, 1, xxh128);
+    while (st.executeStep()) ids.push_back(getInt(st, 0));
+    if (ids.empty()) return std::nullopt;
+    if (ids.size() > 1) {
+      // Different bytes with one key (a crafted collision): both were stored; which one was
+      // meant, only an id says.
+      throw StoreError(std::to_string(ids.size()) + " trials have XXH3-128 " + std::string(xxh128) +
+                       " (trial " + std::to_string(ids[0]) + " and trial " +
+                       std::to_string(ids[1]) + "); name the trial by its id");
+    }
+    return ids[0];
+  });
+}
+
 std::optional<std::int64_t> SqliteStore::trialIdBySha256(std::string_view sha256) {
-  return guarded(path_, "find a trial by hash", [&]() -> std::optional<std::int64_t> {
-    SQLite::Statement st = prepare(*db_, "SELECT id FROM trials WHERE sha256 = ?1");
+  return guarded(path_, "find a trial by its SHA-256", [&]() -> std::optional<std::int64_t> {
+    // trials_by_sha256: the rows stored before schema v9, the only ones with a SHA-256.
+    SQLite::Statement st = prepare(*db_, "SELECT id FROM trials WHERE sha256 = ?1 ORDER BY id");
     bindText(st, 1, sha256);
     if (!st.executeStep()) return std::nullopt;
     return getInt(st, 0);

@@ -6,11 +6,14 @@
 //   2  lots, lot_trials, and the query indices
 //   3  validations
 //   4  trials.source_codec (zstd for new blobs) and trials.content_sha256, the duplicate key
-//      (trialContentHash), filled for the rows already there
+//      (trialContentSha256), filled for the rows already there
 //   5  identifications.r_ohm and the voltage residuals nullable (torque-only fits)
 //   6  trial blobs may be "columns1" (no table change)
 //   7  the index trials_summary, so that the result and lot queries never read a trial's row
 //   8  trial blobs may be "columns2" (no table change)
+//   9  the trials keyed by XXH3-128: trials.xxh128 (exact bytes) and content_xxh128 (the
+//      duplicate candidates), filled for the rows already there; sha256 nullable (old rows
+//      keep it), content_sha256 dropped; one key index (why: the comment of v9 in the .cpp)
 // The connection runs in WAL mode with foreign keys on and a busy timeout, so several `rapid`
 // processes can write one database; each trial and its identification commit in one
 // BEGIN IMMEDIATE transaction (the write lock is taken up front, so two writers queue on the
@@ -34,7 +37,7 @@ namespace rapid::store {
 
 class SqliteStore final : public Store {
  public:
-  static constexpr int kSchemaVersion = 8;
+  static constexpr int kSchemaVersion = 9;
 
   struct Options {
     /// Migrate up to this version only (tests build older databases with it).
@@ -74,6 +77,7 @@ class SqliteStore final : public Store {
   std::int64_t addIdentification(const IdentificationAdd& input) override;
   std::int64_t importRigCalibration(const RigRecord& rig) override;
   [[nodiscard]] std::string rigSourceBytes(std::int64_t id) override;
+  [[nodiscard]] std::optional<std::int64_t> trialIdByXxh128(std::string_view xxh128) override;
   [[nodiscard]] std::optional<std::int64_t> trialIdBySha256(std::string_view sha256) override;
   void checkWritable() override;
   /// Moves the WAL checkpoints to a thread and connection of the store's own (see Store).

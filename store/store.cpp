@@ -1,6 +1,7 @@
 #include "store/store.h"
 
 #include <openssl/evp.h>
+#include <xxhash.h>
 
 #include <array>
 #include <cstdint>
@@ -48,10 +49,64 @@ class Sha256 {
   std::unique_ptr<EVP_MD_CTX, Free> ctx_;
 };
 
-/// True when trialContentHash would hash `bytes` unchanged: no BOM, no CR, a final LF.
-bool isNormalForm(std::string_view bytes) {
-  return !bytes.starts_with(kUtf8Bom) && (bytes.empty() || bytes.back() == '\n') &&
-         bytes.find('\r') == std::string_view::npos;
+/// XXH3-128 over pieces (libxxhash's streaming state: the same hash as one XXH3_128bits call
+/// over the pieces put together).
+class Xxh128 {
+ public:
+  Xxh128() : state_(XXH3_createState()) {
+    if (!state_ || XXH3_128bits_reset(state_.get()) != XXH_OK) {
+      throw StoreError("XXH3-128 could not be set up (libxxhash)");
+    }
+  }
+  void update(std::string_view piece) {
+    if (!piece.empty()) (void)XXH3_128bits_update(state_.get(), piece.data(), piece.size());
+  }
+  std::string hex() const { return canonicalHex(XXH3_128bits_digest(state_.get())); }
+
+  /// The canonical form, high half first, as xxh128sum prints it.
+  static std::string canonicalHex(XXH128_hash_t hash) {
+    XXH128_canonical_t canonical;
+    XXH128_canonicalFromHash(&canonical, hash);
+    static constexpr char kHex[] = "0123456789abcdef";
+    std::string out(2 * sizeof canonical.digest, '\0');
+    for (std::size_t i = 0; i < sizeof canonical.digest; ++i) {
+      out[2 * i] = kHex[canonical.digest[i] >> 4U];
+      out[2 * i + 1] = kHex[canonical.digest[i] & 0xFU];
+    }
+    return out;
+  }
+
+ private:
+  struct Free {
+    void operator()(XXH3_state_t* s) const { XXH3_freeState(s); }
+  };
+  std::unique_ptr<XXH3_state_t, Free> state_;
+};
+
+/// Feeds trialNormalForm(bytes) to `sink` piece by piece, without building it: the BOM dropped,
+/// CRLF -> LF, a CR ending the file -> LF (the trial reader takes both as a line end), any
+/// other CR kept, a final LF added when missing.
+template <typename Sink>
+void forEachNormalFormPiece(std::string_view bytes, Sink&& sink) {
+  std::string_view body = bytes;
+  if (body.starts_with(kUtf8Bom)) body.remove_prefix(kUtf8Bom.size());
+  std::size_t start = 0;
+  for (;;) {
+    const std::size_t cr = body.find('\r', start);
+    if (cr == std::string_view::npos) {
+      sink(body.substr(start));
+      break;
+    }
+    if (cr + 1 == body.size()) {
+      sink(body.substr(start, cr - start));
+      sink("\n");
+      break;
+    }
+    const bool crlf = body[cr + 1] == '\n';
+    sink(body.substr(start, cr - start + (crlf ? 0 : 1)));
+    start = cr + 1;
+  }
+  if (!body.empty() && body.back() != '\n' && body.back() != '\r') sink("\n");
 }
 
 }  // namespace
@@ -75,38 +130,43 @@ std::string sha256Hex(std::string_view bytes) {
   return h.hex();
 }
 
-std::string trialContentHash(std::string_view bytes) {
-  if (isNormalForm(bytes)) return sha256Hex(bytes);
-  std::string_view body = bytes;
-  if (body.starts_with(kUtf8Bom)) body.remove_prefix(kUtf8Bom.size());
-  // The normal form, hashed piece by piece (no copy): CRLF -> LF, a CR ending the file -> LF
-  // (the trial reader takes both as a line end), any other CR kept.
+std::string xxh128Hex(std::string_view bytes) {
+  return Xxh128::canonicalHex(XXH3_128bits(bytes.data(), bytes.size()));
+}
+
+bool isTrialNormalForm(std::string_view bytes) {
+  return !bytes.starts_with(kUtf8Bom) && (bytes.empty() || bytes.back() == '\n') &&
+         bytes.find('\r') == std::string_view::npos;
+}
+
+std::string trialNormalForm(std::string_view bytes) {
+  if (isTrialNormalForm(bytes)) return std::string(bytes);
+  std::string out;
+  out.reserve(bytes.size() + 1);
+  forEachNormalFormPiece(bytes, [&](std::string_view piece) { out += piece; });
+  return out;
+}
+
+std::string trialContentXxh128(std::string_view bytes) {
+  if (isTrialNormalForm(bytes)) return xxh128Hex(bytes);
+  Xxh128 h;
+  forEachNormalFormPiece(bytes, [&](std::string_view piece) { h.update(piece); });
+  return h.hex();
+}
+
+std::string trialContentSha256(std::string_view bytes) {
+  if (isTrialNormalForm(bytes)) return sha256Hex(bytes);
   Sha256 h;
-  std::size_t start = 0;
-  for (;;) {
-    const std::size_t cr = body.find('\r', start);
-    if (cr == std::string_view::npos) {
-      h.update(body.substr(start));
-      break;
-    }
-    if (cr + 1 == body.size()) {
-      h.update(body.substr(start, cr - start));
-      h.update("\n");
-      break;
-    }
-    const bool crlf = body[cr + 1] == '\n';
-    h.update(body.substr(start, cr - start + (crlf ? 0 : 1)));
-    start = cr + 1;
-  }
-  if (!body.empty() && body.back() != '\n' && body.back() != '\r') h.update("\n");
+  forEachNormalFormPiece(bytes, [&](std::string_view piece) { h.update(piece); });
   return h.hex();
 }
 
 void prepareTrialBytes(std::string_view bytes, const daq::TrialTokens& tokens,
                        PreparedTrialBytes& out) {
   out.size = static_cast<std::int64_t>(bytes.size());
-  out.sha256 = sha256Hex(bytes);
-  out.content_sha256 = isNormalForm(bytes) ? out.sha256 : trialContentHash(bytes);
+  out.xxh128 = xxh128Hex(bytes);
+  // One pass for what rapid writes: a file in normal form is its own normal form.
+  out.content_xxh128 = isTrialNormalForm(bytes) ? out.xxh128 : trialContentXxh128(bytes);
   if (tokens.valid) {
     out.codec = std::string(kTrialColumnsCodec);
     compressTrialTokens(tokens, out.blob);

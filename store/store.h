@@ -8,10 +8,11 @@
 //
 // Every backend guarantees: a trial, its motor, rig, identification and lot membership are
 // stored together or not at all; the same trial stored again (the same bytes, or the same
-// samples and metadata with other line endings or a byte-order mark: trialContentHash) is
-// detected and not duplicated; trialSourceBytes() returns exactly the bytes imported (checked
-// against their SHA-256). Failures are StoreError; a failure of the database itself is its
-// subclass DatabaseError.
+// samples and metadata with other line endings or a byte-order mark: trialNormalForm) is
+// detected and not duplicated, exactly: a content key only finds the candidates, and a trial is
+// a duplicate only when a candidate's stored bytes, in normal form, equal the new file's;
+// trialSourceBytes() returns exactly the bytes imported (checked against their XXH3-128).
+// Failures are StoreError; a failure of the database itself is its subclass DatabaseError.
 
 #include <cstdint>
 #include <filesystem>
@@ -54,23 +55,40 @@ class DatabaseError : public StoreError {
 std::filesystem::path defaultDatabasePath();
 
 /// SHA-256 of `bytes`, lower-case hex (OpenSSL's libcrypto: the CPU's SHA instructions where
-/// it has them). The store keeps it to check exported bytes against.
+/// it has them). Rig calibrations are keyed by it, and trials stored before schema v9 keep it.
 std::string sha256Hex(std::string_view bytes);
 
-/// How the store recognises a trial it already holds: the SHA-256 (lower-case hex) of the bytes
-/// with a leading UTF-8 byte-order mark dropped, every CRLF line end read as LF and a missing
-/// final line end added. These are exactly the differences the trial reader ignores, so a CRLF
-/// or BOM copy of a file (what an editor or a Windows share makes of it) has the key of the
-/// original. For a file with none of them the key is sha256Hex(bytes).
-std::string trialContentHash(std::string_view bytes);
+/// XXH3-128 of `bytes` (libxxhash, seed 0), lower-case hex in its canonical (big-endian) form:
+/// exactly what `xxh128sum FILE` prints (Debian package xxhash). The key of a trial's exact
+/// bytes since schema v9, which exports are checked against: corruption detection, not
+/// security, which is all a check of the store's own blobs needs (sqlite_store.cpp, v9).
+std::string xxh128Hex(std::string_view bytes);
 
-/// A trial file's bytes made ready for the store: both hashes and the compressed blob. Costly
+/// The form in which two trial files are the same trial: the bytes with a leading UTF-8
+/// byte-order mark dropped, every CRLF line end read as LF (a CR ending the file too) and a
+/// missing final line end added. These are exactly the differences the trial reader ignores,
+/// so a CRLF or BOM copy of a file (what an editor or a Windows share makes of it) has the
+/// normal form of the original. A file with none of them is its own normal form.
+std::string trialNormalForm(std::string_view bytes);
+/// True when trialNormalForm(bytes) == bytes (no BOM, no CR, a final LF, or empty).
+bool isTrialNormalForm(std::string_view bytes);
+
+/// How the store finds the candidates for a trial it may already hold: xxh128Hex of
+/// trialNormalForm(bytes), hashed piece by piece without the copy. For a file in normal form
+/// (all that rapid writes) it is xxh128Hex(bytes). Equal keys are only candidates: the store
+/// compares the normal forms themselves before it calls a trial a duplicate.
+std::string trialContentXxh128(std::string_view bytes);
+/// The same key by SHA-256, the duplicate key of schema versions 4 to 8 (their migration
+/// fills it; nothing after it reads it).
+std::string trialContentSha256(std::string_view bytes);
+
+/// A trial file's bytes made ready for the store: both keys and the compressed blob. Costly
 /// (hashing and compression are most of an import's CPU), so `rapid batch` prepares them on its
 /// worker threads and the one database writer only inserts.
 struct PreparedTrialBytes {
   std::int64_t size = 0;       ///< of the exact bytes
-  std::string sha256;          ///< sha256Hex of the exact bytes
-  std::string content_sha256;  ///< trialContentHash
+  std::string xxh128;          ///< xxh128Hex of the exact bytes
+  std::string content_xxh128;  ///< trialContentXxh128
   std::string codec;           ///< how `blob` is compressed (store/trial_codec.h)
   std::string blob;            ///< the exact bytes, compressed
 };
@@ -130,8 +148,8 @@ struct IdentificationAdd {
 struct ImportResult {
   std::int64_t trial_id = 0;
   std::optional<std::int64_t> identification_id;
-  /// The trial was already stored (trialContentHash); nothing new but lot membership (and an
-  /// identification if it had none).
+  /// The trial was already stored (its normal form equals a stored trial's); nothing new but
+  /// lot membership (and an identification if it had none).
   bool duplicate = false;
   std::string duplicate_of;  ///< with duplicate: the source name the stored trial came with
 };
@@ -145,7 +163,9 @@ struct MotorRow {
 
 struct TrialRow {
   std::int64_t id = 0;
-  std::string source_name, sha256, motor_model, motor_serial, kind, status, imported_at;
+  std::string source_name, xxh128, motor_model, motor_serial, kind, status, imported_at;
+  /// Trials stored before schema v9 only (users may have named them by it); empty for the others.
+  std::string sha256;
   std::optional<std::string> aborted_reason;
   std::int64_t samples = 0;
   double sample_rate_hz = 0.0;
@@ -197,8 +217,9 @@ class Store {
   virtual ~Store() = default;
 
   /// Stores a trial, its motor, rig, identification and lot membership in ONE transaction. The
-  /// same trial imported again is detected by its trialContentHash: nothing is duplicated, the
-  /// existing trial id is returned (and added to the lot, and identified if it was not).
+  /// same trial imported again (its trialNormalForm equal to a stored trial's, the candidates
+  /// found by trialContentXxh128) is not duplicated: the existing trial id is returned (and
+  /// added to the lot, and identified if it was not).
   /// @throws std::invalid_argument when input.trial is null.
   virtual ImportResult importTrial(const TrialImport& input) = 0;
   /// The id of lot `name`, created if missing.
@@ -223,7 +244,12 @@ class Store {
   virtual std::int64_t importRigCalibration(const RigRecord& rig) = 0;
   /// The exact bytes the rig calibration was stored from. @throws StoreError for an unknown id.
   [[nodiscard]] virtual std::string rigSourceBytes(std::int64_t id) = 0;
-  /// The id of the trial stored from bytes with this SHA-256, if any.
+  /// The id of the trial stored from bytes with this XXH3-128 (xxh128Hex), if any.
+  /// @throws StoreError when two stored trials have it (different bytes with one key: name the
+  /// trial by its id).
+  [[nodiscard]] virtual std::optional<std::int64_t> trialIdByXxh128(std::string_view xxh128) = 0;
+  /// The id of the trial stored from bytes with this SHA-256, if any: only trials stored before
+  /// schema v9 have one.
   [[nodiscard]] virtual std::optional<std::int64_t> trialIdBySha256(std::string_view sha256) = 0;
   /// Fails unless the database can be written now: takes the write lock and writes inside a
   /// transaction it rolls back. Commands that run a motor call it before the motor moves.
@@ -236,7 +262,7 @@ class Store {
   /// it. @throws DatabaseError when the second connection cannot be opened.
   virtual void checkpointInBackground() {}
   /// The exact bytes the trial was imported from. @throws StoreError for an unknown id or bytes
-  /// that no longer match their hash.
+  /// that no longer match their XXH3-128 key.
   [[nodiscard]] virtual std::string trialSourceBytes(std::int64_t id) = 0;
 };
 

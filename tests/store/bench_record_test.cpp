@@ -1,5 +1,5 @@
 // The store functions the bench's record needs (issue 16): re-identifying a stored trial, rig
-// calibrations stored on their own, finding a trial by its hash, and the write check made
+// calibrations stored on their own, finding a trial by its key, and the write check made
 // before a motor moves.
 
 #include <SQLiteCpp/SQLiteCpp.h>
@@ -86,8 +86,10 @@ TEST(BenchRecord, AStoredCalibrationIsUsedByIdAndStoredOncePerFile) {
   in.trial = &t.trial;
   const ImportResult stored = store.importTrial(in);
   EXPECT_FALSE(stored.identification_id);
-  EXPECT_EQ(store.trialIdBySha256(sha256Hex(t.bytes)), stored.trial_id);
-  EXPECT_FALSE(store.trialIdBySha256(sha256Hex("other")));
+  EXPECT_EQ(store.trialIdByXxh128(xxh128Hex(t.bytes)), stored.trial_id);
+  EXPECT_FALSE(store.trialIdByXxh128(xxh128Hex("other")));
+  // Only the trials stored before schema v9 have a SHA-256 (OpensADatabaseWrittenAtSchemaV8...).
+  EXPECT_FALSE(store.trialIdBySha256(sha256Hex(t.bytes)));
 
   store.addIdentification({stored.trial_id, record(3.8, true), std::nullopt, rig});
   const auto rows = store.results({});

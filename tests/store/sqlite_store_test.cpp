@@ -106,23 +106,45 @@ std::int64_t queryInt(SqliteStore& s, const std::string& sql) {
   return s.database().execAndGet(sql).getInt64();
 }
 
-/// What an older rapid wrote for one identified trial (schema v1 columns only; a qcompress blob,
-/// no codec, no content key), with SQL, so a test can migrate it. Returns the identification id.
-std::int64_t importAsBeforeV4(SqliteStore& s, const Imported& t, const std::string& lot = {}) {
+/// What an older rapid wrote for one identified trial, with SQL, so a test can migrate it: below
+/// schema v4 the v1 columns only (a qcompress blob, no codec, no content key); at v4-v8 also a
+/// zstd blob and its content_sha256. The motor is the trial's. Returns the identification id.
+std::int64_t importAsOldRapid(SqliteStore& s, const Imported& t, const std::string& lot,
+                              int version) {
   SQLite::Database& db = s.database();
-  db.exec(
-      "INSERT INTO motors(model, serial, created_at) VALUES('Maxon A-max 22 64:1', 'A7', 'then') "
-      "ON CONFLICT DO NOTHING");
-  SQLite::Statement trial(db, R"sql(
+  const daq::TrialMetadata& md = t.trial.metadata;
+  SQLite::Statement motor(db,
+                          "INSERT INTO motors(model, serial, created_at) VALUES(?1, ?2, 'then') "
+                          "ON CONFLICT DO NOTHING");
+  motor.bind(1, std::string(md.motor()));
+  motor.bind(2, std::string(md.motorSerial()));
+  motor.exec();
+  const bool v4 = version >= 4;
+  SQLite::Statement trial(db, std::string(R"sql(
 INSERT INTO trials(motor_id, sha256, source_name, source_size, source_z, kind, status, samples,
-                   sample_rate_hz, encoder_cpr, disc_bolts, disc_nuts, metadata_json, imported_at)
-VALUES((SELECT id FROM motors WHERE serial = 'A7'), ?1, 'trial.csv', ?2, ?3, 'sweep', 'complete',
-       ?4, 100, 2500, 0, 0, '[]', 'then'))sql");
-  const std::string blob = qcompressTrialBytes(t.bytes, 6);
+                   sample_rate_hz, encoder_cpr, disc_bolts, disc_nuts, supply_nominal_v,
+                   metadata_json, imported_at)sql") +
+                                  (v4 ? ", source_codec, content_sha256" : "") + R"sql()
+VALUES((SELECT id FROM motors WHERE serial = ?5), ?1, 'trial.csv', ?2, ?3, 'sweep', 'complete',
+       ?4, 100, 2500, 0, 0, ?6, '[]', 'then')sql" +
+                                  (v4 ? ", 'zstd', ?7" : "") + ")");
+  std::string blob;
+  if (v4) {
+    compressTrialBytes(t.bytes, blob);
+  } else {
+    blob = qcompressTrialBytes(t.bytes, 6);
+  }
   trial.bind(1, sha256Hex(t.bytes));
   trial.bind(2, static_cast<std::int64_t>(t.bytes.size()));
   trial.bind(3, blob.data(), static_cast<int>(blob.size()));
   trial.bind(4, static_cast<std::int64_t>(t.trial.size()));
+  trial.bind(5, std::string(md.motorSerial()));
+  if (const auto v = md.supplyNominalV()) {
+    trial.bind(6, *v);
+  } else {
+    trial.bind(6);
+  }
+  if (v4) trial.bind(7, trialContentSha256(t.bytes));
   trial.exec();
   const std::int64_t trial_id = db.getLastInsertRowid();
   db.exec(
@@ -193,7 +215,7 @@ TEST(Store, MigratesAVersion1DatabaseKeepingItsRows) {
     ASSERT_EQ(v1.schemaVersion(), 1);
     EXPECT_EQ(
         queryInt(v1, "SELECT COUNT(*) FROM sqlite_master WHERE name IN ('lots', 'lot_trials')"), 0);
-    importAsBeforeV4(v1, t);  // no lot: a v1 database can hold it
+    importAsOldRapid(v1, t, {}, 1);  // no lot: a v1 database can hold it
   }
   SqliteStore v2(path);
   EXPECT_EQ(v2.schemaVersion(), SqliteStore::kSchemaVersion);
@@ -201,7 +223,7 @@ TEST(Store, MigratesAVersion1DatabaseKeepingItsRows) {
   EXPECT_EQ(count(v2, "identifications"), 1);
   EXPECT_EQ(
       queryInt(v2, "SELECT COUNT(*) FROM sqlite_master WHERE type='index' AND name LIKE '%_by_%'"),
-      5);
+      6);  // v2's four, trials_by_content (v4, on content_xxh128 since v9), trials_by_sha256 (v9)
   // The v2 feature works on the migrated data: the old trial can join a lot.
   v2.importTrial(importOf(t, "lot-A"));
   EXPECT_EQ(v2.lotTrialIds("lot-A").size(), 1u);
@@ -228,7 +250,7 @@ TEST(Store, MigratesAVersion2DatabaseAndKeepsValidationsBesideTheirIdentificatio
   std::int64_t id = 0;
   {
     SqliteStore v2(path, SqliteStore::Options{.target_version = 2});
-    id = importAsBeforeV4(v2, t, "lot-A");
+    id = importAsOldRapid(v2, t, "lot-A", 2);
     EXPECT_EQ(queryInt(v2, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'validations'"), 0);
   }
   SqliteStore v3(path);
@@ -283,7 +305,8 @@ TEST(Store, MigratesAVersion6DatabaseSoThatResultsNeverReadATrialRow) {
   {
     SqliteStore v6(path, SqliteStore::Options{.target_version = 6});
     ASSERT_EQ(v6.schemaVersion(), 6);
-    for (const Imported& t : trials) v6.importTrial(importOf(t, "lot-A"));
+    // What rapid 6 wrote, by SQL (this rapid's import writes schema v9's table).
+    for (const Imported& t : trials) importAsOldRapid(v6, t, "lot-A", 6);
     EXPECT_EQ(queryInt(v6, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'trials_summary'"), 0);
   }
   SqliteStore v7(path);
@@ -294,16 +317,23 @@ TEST(Store, MigratesAVersion6DatabaseSoThatResultsNeverReadATrialRow) {
             1);
   EXPECT_EQ(v7.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
 
-  // What reading supply_nominal_v from the rows costs, on a cold connection: every blob's
-  // overflow pages.
+  // What reading the rows in full costs, on a cold connection: every blob's overflow pages.
+  // Up to schema v8 reading supply_nominal_v from the rows cost as much (it came after the
+  // blob); since v9 the blob is the last column, and the row's first page holds the others.
   int from_rows = 0;
   {
     SqliteStore s(path);
     (void)pagesReadSinceLastCall(s);
-    EXPECT_GT(queryInt(s, "SELECT COUNT(supply_nominal_v) FROM trials NOT INDEXED"), 0);
+    EXPECT_EQ(queryInt(s, "SELECT COUNT(substr(source_z, -1)) FROM trials NOT INDEXED"), kTrials);
     from_rows = pagesReadSinceLastCall(s);
   }
   ASSERT_GT(from_rows, 3 * kTrials) << "the trials are too short to span overflow pages";
+  {
+    SqliteStore s(path);
+    (void)pagesReadSinceLastCall(s);
+    EXPECT_GT(queryInt(s, "SELECT COUNT(supply_nominal_v) FROM trials NOT INDEXED"), 0);
+    EXPECT_LE(pagesReadSinceLastCall(s), kTrials + 2) << "a blob's overflow pages were read";
+  }
 
   SqliteStore s(path);
   (void)pagesReadSinceLastCall(s);
@@ -356,7 +386,8 @@ TEST(Store, TrialRoundTripIsBitExact) {
   EXPECT_EQ(row->motor_serial, "A7");
   EXPECT_EQ(row->samples, 3);
   EXPECT_EQ(row->status, "complete");
-  EXPECT_EQ(row->sha256, sha256Hex(kOddTrialBytes));
+  EXPECT_EQ(row->xxh128, xxh128Hex(kOddTrialBytes));
+  EXPECT_EQ(row->sha256, "") << "trials stored since schema v9 have no SHA-256";
 }
 
 TEST(Store, InMemoryDatabaseWorksForTests) {
@@ -671,21 +702,60 @@ TEST(Store, APreparedImportStoresTheSameAsAPlainOne) {
   EXPECT_TRUE(store.importTrial(importOf(t)).duplicate);
 }
 
-TEST(TrialContentHash, IgnoresExactlyWhatTheTrialReaderIgnores) {
+TEST(TrialContentXxh128, IgnoresExactlyWhatTheTrialReaderIgnores) {
   const std::string lf = "# rapid-trial: 1\ntime_s,duty\n0,0.5\n0.01,0.25\n";
-  EXPECT_EQ(trialContentHash(lf), sha256Hex(lf));  // a normal file: its plain SHA-256
-  EXPECT_EQ(trialContentHash("# rapid-trial: 1\r\ntime_s,duty\r\n0,0.5\r\n0.01,0.25\r\n"),
-            sha256Hex(lf));
-  EXPECT_EQ(trialContentHash("\xEF\xBB\xBF" + lf), sha256Hex(lf));
-  EXPECT_EQ(trialContentHash("# rapid-trial: 1\ntime_s,duty\n0,0.5\n0.01,0.25"), sha256Hex(lf));
-  EXPECT_EQ(trialContentHash("# rapid-trial: 1\ntime_s,duty\n0,0.5\n0.01,0.25\r"), sha256Hex(lf));
-  EXPECT_EQ(trialContentHash("\xEF\xBB\xBF# rapid-trial: 1\r\ntime_s,duty\n0,0.5\r\n0.01,0.25"),
-            sha256Hex(lf));
+  EXPECT_EQ(trialContentXxh128(lf), xxh128Hex(lf));  // a normal file: its plain XXH3-128
+  EXPECT_TRUE(isTrialNormalForm(lf));
+  for (const std::string& copy :
+       {std::string("# rapid-trial: 1\r\ntime_s,duty\r\n0,0.5\r\n0.01,0.25\r\n"),
+        "\xEF\xBB\xBF" + lf, std::string("# rapid-trial: 1\ntime_s,duty\n0,0.5\n0.01,0.25"),
+        std::string("# rapid-trial: 1\ntime_s,duty\n0,0.5\n0.01,0.25\r"),
+        std::string("\xEF\xBB\xBF# rapid-trial: 1\r\ntime_s,duty\n0,0.5\r\n0.01,0.25")}) {
+    EXPECT_FALSE(isTrialNormalForm(copy)) << copy;
+    EXPECT_EQ(trialNormalForm(copy), lf) << copy;
+    EXPECT_EQ(trialContentXxh128(copy), xxh128Hex(lf)) << copy;
+    EXPECT_EQ(trialContentSha256(copy), sha256Hex(lf)) << copy;  // the v4-v8 key, alike
+  }
   // A changed sample, a CR inside a line, a BOM not at the start: different trials.
-  EXPECT_NE(trialContentHash("# rapid-trial: 1\ntime_s,duty\n0,0.5\n0.01,0.26\n"), sha256Hex(lf));
-  EXPECT_NE(trialContentHash("# rapid-trial: 1\ntime_s,duty\n0,0.5\r0.01,0.25\n"), sha256Hex(lf));
-  EXPECT_NE(trialContentHash("# rapid-trial: 1\n\xEF\xBB\xBFtime_s,duty\n0,0.5\n0.01,0.25\n"),
-            sha256Hex(lf));
+  for (const std::string& other :
+       {std::string("# rapid-trial: 1\ntime_s,duty\n0,0.5\n0.01,0.26\n"),
+        std::string("# rapid-trial: 1\ntime_s,duty\n0,0.5\r0.01,0.25\n"),
+        std::string("# rapid-trial: 1\n\xEF\xBB\xBFtime_s,duty\n0,0.5\n0.01,0.25\n")}) {
+    EXPECT_NE(trialNormalForm(other), lf) << other;
+    EXPECT_NE(trialContentXxh128(other), xxh128Hex(lf)) << other;
+  }
+  EXPECT_EQ(trialNormalForm("a\rb\r\n"), "a\rb\n") << "a lone CR inside a line is kept";
+  EXPECT_EQ(trialNormalForm(""), "");
+}
+
+TEST(TrialContentXxh128, HashedPieceByPieceIsTheHashOfTheNormalForm) {
+  // XXH3 takes other code paths above 16, 128 and 240 bytes and across its 1,024-byte stripes'
+  // blocks: CRLF files of many sizes, hashed in pieces, against the one-shot hash of the
+  // normal form built by hand (not by trialNormalForm).
+  std::string lf, crlf;
+  for (int row = 0; row < 400; ++row) {
+    const std::string line = std::to_string(row * 0.01) + ",0.5," + std::to_string(row * 7);
+    lf += line + "\n";
+    crlf += line + "\r\n";
+    if (row % 37 == 0) {
+      EXPECT_EQ(trialContentXxh128(crlf), xxh128Hex(lf)) << row;
+      EXPECT_EQ(trialContentXxh128("\xEF\xBB\xBF" + crlf), xxh128Hex(lf)) << row;
+    }
+  }
+  EXPECT_EQ(trialContentXxh128(crlf.substr(0, crlf.size() - 2)), xxh128Hex(lf));
+}
+
+// xxh128sum (Debian package xxhash, 0.8.1) of the same bytes: the key a user checks an exported
+// trial with must be the one the store prints.
+TEST(Xxh128Hex, IsWhatXxh128sumPrints) {
+  EXPECT_EQ(xxh128Hex(""), "99aa06d3014798d86001c324468d497f");  // printf '' | xxh128sum
+  EXPECT_EQ(xxh128Hex("abc"), "06b05ab6733a618578af5f94892f3950");
+  // tests/store/fixtures/rapid-v8.db's first trial: xxh128sum of head -n 416
+  // fixtures/trials/amax22-sim-01.csv (README there), 19 KB: XXH3's long-input path.
+  const std::string full = base::readFile(RAPID_SOURCE_DIR "/fixtures/trials/amax22-sim-01.csv");
+  std::size_t end = 0;
+  for (int line = 0; line < 416; ++line) end = full.find('\n', end) + 1;
+  EXPECT_EQ(xxh128Hex(full.substr(0, end)), "2d431d6eb06c4b665ce721023c6a9bf1");
 }
 
 TEST(Store, CrlfAndBomCopiesOfATrialAreOneTrialAndExportTheirOwnFirstBytes) {
@@ -720,8 +790,9 @@ TEST(Store, OpensADatabaseWrittenBeforeSchemaV4AndFindsItsCopiesByContent) {
   EXPECT_EQ(count(store, "trials"), 4);
   EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'qcompress'"), 4);
   // The three copies now share one content key (they stay three rows: nothing is deleted), and
-  // every old blob still exports bit-exactly (trialSourceBytes checks the SHA-256).
-  EXPECT_EQ(queryInt(store, "SELECT COUNT(DISTINCT content_sha256) FROM trials"), 2);
+  // every old blob still exports bit-exactly (trialSourceBytes checks the XXH3-128 the v9
+  // migration gave it, from bytes it checked against their SHA-256).
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(DISTINCT content_xxh128) FROM trials"), 2);
   const std::string lf = store.trialSourceBytes(3);
   EXPECT_EQ(sha256Hex(lf), "87469b0eaba033d4bc3dbb1365f277bfb872ccba09ead557d0b0acfd70407088");
   EXPECT_EQ(store.trialSourceBytes(1), "\xEF\xBB\xBF" + lf);
@@ -928,6 +999,234 @@ TEST(Store, OpensADatabaseWrittenAtSchemaV7AndExportsItsColumns1BlobsBitExact) {
   EXPECT_EQ(store.trialSourceBytes(r.trial_id), full);
   EXPECT_EQ(store.trialSourceBytes(1), heads[0]);
   EXPECT_EQ(store.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
+}
+
+/// The indices of table trials, by name.
+std::vector<std::string> trialIndices(SqliteStore& s) {
+  SQLite::Statement st(
+      s.database(),
+      "SELECT name FROM sqlite_master WHERE type = 'index' AND tbl_name = 'trials' "
+      "ORDER BY name");
+  std::vector<std::string> names;
+  while (st.executeStep()) names.push_back(st.getColumn(0).getString());
+  return names;
+}
+
+TEST(Store, OneKeyIndexIsWrittenPerTrialAndNoneForTheExactBytes) {
+  // Schema v9: the content key is the one index the import path needs; the exact bytes' key
+  // has none (v8 kept sha256's UNIQUE autoindex beside it), and the old rows' sha256 index is
+  // partial, so that a new row adds nothing to it.
+  SqliteStore store(":memory:");
+  EXPECT_EQ(trialIndices(store), (std::vector<std::string>{"trials_by_content", "trials_by_motor",
+                                                           "trials_by_sha256", "trials_summary"}));
+  for (std::uint64_t seed = 1; seed <= 40; ++seed) store.importTrial(importOf(simTrial("K", seed)));
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE sha256 IS NULL"), 40);
+  // dbstat (Debian's SQLite has it): the partial index holds no cell, the content key 40.
+  EXPECT_EQ(queryInt(store, "SELECT SUM(ncell) FROM dbstat WHERE name = 'trials_by_sha256'"), 0);
+  EXPECT_EQ(queryInt(store, "SELECT SUM(ncell) FROM dbstat WHERE name = 'trials_by_content'"), 40);
+  EXPECT_EQ(
+      queryInt(store, "SELECT \"notnull\" FROM pragma_table_info('trials') WHERE name = 'sha256'"),
+      0);
+  EXPECT_EQ(queryInt(store,
+                     "SELECT COUNT(*) FROM pragma_table_info('trials') WHERE name = "
+                     "'content_sha256'"),
+            0);
+}
+
+TEST(Store, ATrialWithAnotherTrialsContentKeyIsStoredNotCalledADuplicate) {
+  // A collision of content keys, accidental or crafted, made here by giving trial B the key of
+  // trial A: the store compares the stored bytes before it calls B a duplicate, so B is stored,
+  // and a real copy of either is still found, as the trial whose bytes it has.
+  SqliteStore store(":memory:");
+  const Imported a = simTrial("X1", 21);
+  const Imported b = simTrial("X2", 22);
+  ASSERT_NE(trialNormalForm(a.bytes), trialNormalForm(b.bytes));
+  const auto first = store.importTrial(importOf(a, "L"));
+  auto forged = [&](const Imported& t) {
+    TrialImport in = importOf(t, "L");
+    in.prepared = prepareTrialBytes(t.bytes);
+    in.prepared->content_xxh128 = trialContentXxh128(a.bytes);
+    return in;
+  };
+  const auto second = store.importTrial(forged(b));
+  EXPECT_FALSE(second.duplicate) << "a key is only a candidate";
+  EXPECT_NE(second.trial_id, first.trial_id);
+  EXPECT_EQ(count(store, "trials"), 2);
+  EXPECT_EQ(count(store, "identifications"), 2);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(DISTINCT content_xxh128) FROM trials"), 1);
+  EXPECT_EQ(store.trialSourceBytes(first.trial_id), a.bytes);
+  EXPECT_EQ(store.trialSourceBytes(second.trial_id), b.bytes);
+  // Two candidates under one key: a CRLF copy of B (given that key too) is B, not A; the
+  // prepared form alone is enough to compare (no source bytes).
+  std::string crlf;
+  for (const char c : b.bytes) crlf += c == '\n' ? std::string("\r\n") : std::string(1, c);
+  const Imported b_crlf{daq::parseTrial(crlf, "b-crlf.csv"), crlf};
+  TrialImport copy = forged(b_crlf);
+  copy.source_bytes.clear();
+  const auto third = store.importTrial(copy);
+  EXPECT_TRUE(third.duplicate);
+  EXPECT_EQ(third.trial_id, second.trial_id);
+  // And A again, with its own key, is A.
+  const auto fourth = store.importTrial(importOf(a, "L"));
+  EXPECT_TRUE(fourth.duplicate);
+  EXPECT_EQ(fourth.trial_id, first.trial_id);
+  EXPECT_EQ(count(store, "trials"), 2);
+}
+
+TEST(Store, TwoTrialsWithOneExactKeyAreBothStoredAndALookupByItAsksForAnId) {
+  SqliteStore store(":memory:");
+  const Imported a = simTrial("Y1", 31);
+  const Imported b = simTrial("Y2", 32);
+  const auto first = store.importTrial(importOf(a));
+  EXPECT_EQ(store.trialIdByXxh128(xxh128Hex(a.bytes)), first.trial_id);
+  EXPECT_FALSE(store.trialIdByXxh128(xxh128Hex(b.bytes)));
+  TrialImport in = importOf(b);
+  in.prepared = prepareTrialBytes(b.bytes);
+  in.prepared->xxh128 = xxh128Hex(a.bytes);  // a crafted collision of the exact bytes' key
+  const auto second = store.importTrial(in);
+  EXPECT_FALSE(second.duplicate);
+  try {
+    (void)store.trialIdByXxh128(xxh128Hex(a.bytes));
+    ADD_FAILURE() << "an ambiguous key named one trial";
+  } catch (const StoreError& e) {
+    EXPECT_NE(std::string(e.what()).find("name the trial by its id"), std::string::npos)
+        << e.what();
+  }
+  // The key is the check of the exported bytes: B's bytes do not have it, so they are refused.
+  EXPECT_EQ(store.trialSourceBytes(first.trial_id), a.bytes);
+  EXPECT_THROW((void)store.trialSourceBytes(second.trial_id), StoreError);
+}
+
+/// The files tests/store/fixtures/rapid-v8.db was made from (README there): the first 416 lines
+/// of the fixture trials 1-3 (the second with CRLF line ends, the third without its final line
+/// end), the first with serial A22-009 and a leading zero in its second row, and the first with
+/// a byte-order mark (found by rapid 8 as a copy of the first, so not a row).
+std::array<std::string, 5> v8FixtureSources() {
+  std::array<std::string, 5> files;
+  for (std::size_t i = 0; i < 3; ++i) {
+    const std::string full =
+        base::readFile(std::string(RAPID_SOURCE_DIR) + "/fixtures/trials/amax22-sim-0" +
+                       std::to_string(i + 1) + ".csv");
+    std::size_t end = 0;
+    for (int line = 0; line < 416; ++line) end = full.find('\n', end) + 1;
+    files[i] = full.substr(0, end);
+  }
+  std::string crlf;
+  for (const char ch : files[1]) crlf += ch == '\n' ? std::string("\r\n") : std::string(1, ch);
+  files[1] = crlf;
+  files[2].pop_back();
+  std::string odd = files[0];
+  odd.replace(odd.find("A22-001"), 7, "A22-009");
+  const std::size_t row2 = odd.find('\n', odd.find("\n0,0,") + 1) + 1;
+  odd.replace(row2, odd.find('\n', row2) - row2, "0.01,0.5,09,0,0");
+  files[3] = odd;
+  files[4] = "\xEF\xBB\xBF" + files[0];
+  return files;
+}
+
+TEST(Store, OpensADatabaseWrittenAtSchemaV8AndKeysItsTrialsByXxh128) {
+  // tests/store/fixtures/rapid-v8.db: written by rapid at ead64b7 (schema v8, trials keyed by
+  // SHA-256: sha256 NOT NULL UNIQUE and content_sha256), `rapid batch --rig` of five files, one
+  // a BOM copy (README there). v9 rebuilds the trials table: every row, blob, identification,
+  // lot membership and SHA-256 must come through, with the XXH3 keys xxh128sum gives.
+  TempDir dir("store");
+  const auto path = copyOfOldDatabase(dir, 8);
+  {
+    SQLite::Database raw(path.string());
+    ASSERT_EQ(raw.execAndGet("SELECT \"notnull\" FROM pragma_table_info('trials') WHERE name = "
+                             "'sha256'")
+                  .getInt(),
+              1);
+  }
+  const std::array<std::string, 5> files = v8FixtureSources();
+  // sha256sum and xxh128sum of the five files.
+  const std::array<const char*, 4> sha256{
+      "bc4c6c7940cc318b9a7c1d882cf733bb357a5fed23b6e79512fba4e951f9a690",
+      "32a7f0f091af4496146b642dd00e380bb69b8ed428dd671df346e913b2ad61ea",
+      "caa0d5eca52df5fdb573d3b6dde4828d72e4fcb673f8336cd1b0c1c55032799e",
+      "a197578225555407659be1f2cb60b6b890a5ebe7da88844528068b92d9ccc473"};
+  const std::array<const char*, 4> xxh128{
+      "2d431d6eb06c4b665ce721023c6a9bf1", "37f1089f1548b77788a812160e8dc520",
+      "ea30babf80c4bbe8e76598acf4c3010b", "6ed017637aa0ca3b4f1538d136f81c95"};
+  SqliteStore store(path);
+  EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
+  EXPECT_EQ(count(store, "trials"), 4);
+  EXPECT_EQ(count(store, "identifications"), 4);
+  EXPECT_EQ(store.results({.lot = "v8-lot"}).size(), 4u);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'columns2'"), 3);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE source_codec = 'zstd'"), 1);
+  for (std::int64_t id = 1; id <= 4; ++id) {
+    const auto i = static_cast<std::size_t>(id - 1);
+    EXPECT_EQ(store.trialSourceBytes(id), files[i]) << "trial " << id;
+    const auto row = store.trial(id);
+    ASSERT_TRUE(row);
+    EXPECT_EQ(row->sha256, sha256[i]) << "an old row keeps its SHA-256";
+    EXPECT_EQ(row->xxh128, xxh128[i]);
+    EXPECT_EQ(xxh128Hex(files[i]), xxh128[i]);
+    EXPECT_EQ(store.trialIdBySha256(sha256[i]), id);
+    EXPECT_EQ(store.trialIdByXxh128(xxh128[i]), id);  // 2 (CRLF) and 3 by the scan
+  }
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE content_xxh128 = xxh128"), 2)
+      << "the two files in normal form";
+  EXPECT_EQ(trialIndices(store), (std::vector<std::string>{"trials_by_content", "trials_by_motor",
+                                                           "trials_by_sha256", "trials_summary"}));
+  EXPECT_EQ(queryInt(store, "PRAGMA foreign_keys"), 1) << "back on after the rebuild";
+  EXPECT_EQ(store.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM pragma_foreign_key_check"), 0);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM sqlite_temp_master"), 0);
+
+  // Dedup works on the old rows: the BOM copy, and an LF copy of the CRLF trial.
+  const auto bom = store.importTrial(
+      importOf(Imported{daq::parseTrial(files[4], "e-bom.csv"), files[4]}, "v8-lot"));
+  EXPECT_TRUE(bom.duplicate);
+  EXPECT_EQ(bom.trial_id, 1);
+  EXPECT_EQ(bom.duplicate_of, "a-lf.csv");
+  const std::string lf = trialNormalForm(files[1]);
+  const auto copy = store.importTrial(importOf(Imported{daq::parseTrial(lf, "b.csv"), lf}));
+  EXPECT_TRUE(copy.duplicate);
+  EXPECT_EQ(copy.trial_id, 2);
+  // A new trial goes in with its XXH3 keys and no SHA-256, beside the old rows.
+  const Imported fresh = simTrial("N1", 41);
+  const auto r = store.importTrial(importOf(fresh, "v8-lot"));
+  EXPECT_FALSE(r.duplicate);
+  EXPECT_EQ(store.trial(r.trial_id)->sha256, "");
+  EXPECT_EQ(store.trial(r.trial_id)->xxh128, xxh128Hex(fresh.bytes));
+  EXPECT_FALSE(store.trialIdBySha256(sha256Hex(fresh.bytes)));
+  EXPECT_EQ(store.trialSourceBytes(r.trial_id), fresh.bytes);
+  EXPECT_EQ(store.lotTrialIds("v8-lot"), (std::vector<std::int64_t>{1, 2, 3, 4, r.trial_id}));
+  // Deleting a trial still cascades to its identifications.
+  store.database().exec("DELETE FROM trials WHERE id = 4");
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM identifications WHERE trial_id = 4"), 0);
+}
+
+TEST(Store, MigrationV9LeavesADamagedOldTrialWithoutKeysAndItsExportRefused) {
+  // A blob that no longer decodes to its SHA-256's bytes (trial 1 given trial 3's blob, in the
+  // v8 file itself): the migration gives it no XXH3 keys rather than keys of the wrong bytes,
+  // the export still refuses it (by its SHA-256), and it is never anyone's duplicate.
+  TempDir dir("store");
+  const auto path = copyOfOldDatabase(dir, 8);
+  {
+    SQLite::Database raw(path.string(), SQLite::OPEN_READWRITE);
+    raw.exec(
+        "UPDATE trials SET source_z = (SELECT source_z FROM trials WHERE id = 3), "
+        "source_codec = (SELECT source_codec FROM trials WHERE id = 3) WHERE id = 1");
+  }
+  SqliteStore store(path);
+  EXPECT_EQ(store.schemaVersion(), SqliteStore::kSchemaVersion);
+  EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM trials WHERE xxh128 IS NULL"), 1);
+  EXPECT_EQ(store.trial(1)->xxh128, "");
+  try {
+    (void)store.trialSourceBytes(1);
+    ADD_FAILURE() << "a damaged trial was exported";
+  } catch (const StoreError& e) {
+    EXPECT_NE(std::string(e.what()).find("SHA-256"), std::string::npos) << e.what();
+  }
+  const std::array<std::string, 5> files = v8FixtureSources();
+  EXPECT_EQ(store.trialSourceBytes(3), files[2]);
+  const auto again =
+      store.importTrial(importOf(Imported{daq::parseTrial(files[0], "a-lf.csv"), files[0]}));
+  EXPECT_FALSE(again.duplicate) << "the damaged row does not hold these bytes any more";
+  EXPECT_EQ(store.trialSourceBytes(again.trial_id), files[0]);
 }
 
 TEST(Store, ATorqueOnlyIdentificationIsStoredWithTheTrial) {
