@@ -1,7 +1,8 @@
 // End-to-end: the bench's record (issue 16). `rapid run`, `replay`, `identify` and `spindown`
 // store what they measured; the store is checked before the motor moves; a stored trial is
 // re-identified with a calibration given later; a stored lot prints again; `rapid report`
-// answers refused and aborted trials with exit 4 and the report written.
+// answers refused and aborted trials with exit 4 and the report written, and finds a rig
+// calibration's spin-down trials by the keys its rig file names them with.
 
 #include <gtest/gtest.h>
 
@@ -218,6 +219,72 @@ TEST(BenchRecordCli, ATorqueOnlyIdentificationIsStoredShownAndRefusedByExportWit
   EXPECT_NE(exported.err.find("torque-only fits, which have no r"), std::string::npos)
       << exported.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "m.json"));
+}
+
+}  // namespace
+
+namespace {
+
+/// The rig-calibration report's count of the coast-downs it drew (and of those it did not find).
+std::string drawnNote(const std::filesystem::path& html) {
+  const std::string page = rapid::testing::readText(html);
+  const std::size_t at = page.find(" trial(s) drawn");
+  if (at == std::string::npos) return "no note in " + html.string();
+  const std::size_t from = page.rfind(". ", at) + 2;  // after the note's first sentences
+  return page.substr(from, page.find('<', at) - from);
+}
+
+TEST(BenchRecordCli, AReportFindsTheSpindownTrialsOfARigFileMadeWithoutTheStore) {
+  // A rig file made with --no-store names its trials by their keys only (no trial_id). Stored
+  // since, they are found by "xxh128" (schema v9: new trials have no SHA-256 in the store); a
+  // rig file of an older rapid, which named them by "sha256" only, draws none and says why.
+  TempDir dir("record");
+  const std::string db = (dir / "r.db").string();
+  std::vector<std::string> files;
+  for (const auto& f : std::filesystem::directory_iterator(kSourceDir / "fixtures/spindown")) {
+    if (f.path().extension() == ".csv") files.push_back(f.path().string());
+  }
+  ASSERT_EQ(files.size(), 6u);
+  std::vector<std::string> stored{"spindown"}, unstored{"spindown"};
+  stored.insert(stored.end(), files.begin(), files.end());
+  unstored.insert(unstored.end(), files.begin(), files.end());
+  stored.insert(stored.end(), {"--db", db, "--out", "rig-stored.json"});
+  unstored.insert(unstored.end(), {"--no-store", "--out", "rig.json"});
+  ASSERT_EQ(runRapid(stored, dir.path()).exit_code, 0);
+  ASSERT_EQ(runRapid(unstored, dir.path()).exit_code, 0);
+  auto rig = nlohmann::json::parse(rapid::testing::readText(dir / "rig.json"));
+  for (auto& t : rig["provenance"]["trials"]) {
+    EXPECT_FALSE(t.contains("trial_id"));
+    EXPECT_EQ(t["xxh128"].get<std::string>().size(), 32u);
+    EXPECT_EQ(t["sha256"].get<std::string>().size(), 64u);
+  }
+  for (auto& t : rig["provenance"]["trials"]) t.erase("xxh128");
+  rapid::testing::writeText(dir / "rig-old.json", rig.dump(2));
+
+  // Each rig file stored as a calibration by identifying a sweep trial with it.
+  ASSERT_EQ(runRapid({"batch", kFixtureTrial, "--lot", "x", "--db", db}, dir.path()).exit_code, 0);
+  const auto trial = nlohmann::json::parse(
+                         runRapid({"db", "trials", "--db", db, "--json"}, dir.path()).out)["trials"]
+                         .back();
+  for (const char* file : {"rig.json", "rig-old.json"}) {
+    const auto r = runRapid({"identify", "--trial", std::to_string(trial["id"].get<int>()), "--rig",
+                             file, "--db", db, "--json"},
+                            dir.path());
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+  }
+  // Calibrations 1 (from `spindown --db`, trials named by id), 2 and 3.
+  for (int id = 1; id <= 3; ++id) {
+    const auto r = runRapid({"report", "--rig-calibration", std::to_string(id), "--db", db, "--out",
+                             "r" + std::to_string(id) + ".html"},
+                            dir.path());
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+  }
+  EXPECT_EQ(drawnNote(dir / "r1.html"), "6 trial(s) drawn.");
+  EXPECT_EQ(drawnNote(dir / "r2.html"), "6 trial(s) drawn.");
+  EXPECT_EQ(
+      drawnNote(dir / "r3.html"),
+      "0 trial(s) drawn, 6 not in this store (6 named by SHA-256 only, which trials stored "
+      "since schema v9 do not have: name them by &quot;xxh128&quot; or &quot;trial_id&quot;).");
 }
 
 }  // namespace

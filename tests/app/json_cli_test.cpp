@@ -17,7 +17,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "base/file.h"
 #include "rapid_process.h"
+#include "store/store.h"
 #include "tests/app/batch_trials_fixture.h"
 
 namespace {
@@ -271,6 +273,27 @@ TEST_F(JsonCli, PlatformDesignAndSimAgreeWithTheirText) {
   EXPECT_THAT(sim.out, HasSubstr(s["integrator_steps"].dump() + " integrator steps"));
 }
 
+TEST_F(JsonCli, DbShowPrintsBothKeysOfATrialStoredBeforeSchemaV9) {
+  // tests/store/fixtures/rapid-v8.db (README there), migrated on open: its trial 2 (CRLF) keeps
+  // the SHA-256 rapid 8 stored and has the XXH3-128 xxh128sum gives of the same file.
+  std::filesystem::copy_file(kSourceDir / "tests/store/fixtures/rapid-v8.db", path("v8.db"));
+  const auto show = run({"db", "show", "2", "--db", path("v8.db")});
+  ASSERT_EQ(show.exit_code, 0) << show.err;
+  EXPECT_NE(show.out.find("  xxh128 37f1089f1548b77788a812160e8dc520\n  sha256 "
+                          "32a7f0f091af4496146b642dd00e380bb69b8ed428dd671df346e913b2ad61ea\n"),
+            std::string::npos)
+      << show.out;
+  const Json t =
+      parseDocument(run({"db", "show", "2", "--db", path("v8.db"), "--json"}), "rapid-db-trial");
+  EXPECT_EQ(t["xxh128"], "37f1089f1548b77788a812160e8dc520");
+  EXPECT_EQ(t["sha256"], "32a7f0f091af4496146b642dd00e380bb69b8ed428dd671df346e913b2ad61ea");
+  const auto exported =
+      run({"db", "export-trial", "2", "--out", path("b.csv"), "--db", path("v8.db")});
+  ASSERT_EQ(exported.exit_code, 0) << exported.err;
+  EXPECT_EQ(rapid::store::xxh128Hex(rapid::base::readFile(path("b.csv"))),
+            "37f1089f1548b77788a812160e8dc520");
+}
+
 TEST_F(JsonCli, BatchDbAndExportAgreeWithTheirText) {
   const std::string db = path("rapid.db");
   const auto batch =
@@ -333,6 +356,13 @@ TEST_F(JsonCli, BatchDbAndExportAgreeWithTheirText) {
   ASSERT_EQ(exported.exit_code, 0) << exported.err;
   const Json e = parseDocument(exported, "rapid-db-export-trial");
   EXPECT_EQ(e["bytes"].get<std::uintmax_t>(), std::filesystem::file_size(path("t.csv")));
+  // The trial's key is what xxh128sum prints of the exported file (Xxh128Hex.IsWhatXxh128sum-
+  // Prints), in the text and the JSON; a trial stored now has no SHA-256.
+  const std::string key = rapid::store::xxh128Hex(rapid::base::readFile(path("t.csv")));
+  EXPECT_EQ(t["xxh128"], key);
+  EXPECT_TRUE(t["sha256"].is_null());
+  EXPECT_NE(show.out.find("  xxh128 " + key + "\n"), std::string::npos) << show.out;
+  EXPECT_EQ(show.out.find("sha256"), std::string::npos) << show.out;
 
   const std::string serial = first["motor_serial"];
   const auto plain_export =
