@@ -471,7 +471,8 @@ void fillContentHashes(SQLite::Database& db) {
 /// decompressed once and checked against its SHA-256 before it is hashed, so that a key always
 /// stands for the bytes that were imported; a blob that fails the check gets no keys (its row
 /// keeps NULL ones, and trialSourceBytes reports the damage when it is exported).
-void computeXxh128Keys(SQLite::Database& db) {
+/// Returns how many rows it read.
+std::int64_t computeXxh128Keys(SQLite::Database& db) {
   db.exec(
       "CREATE TEMP TABLE trial_keys(id INTEGER PRIMARY KEY, xxh128 TEXT NOT NULL, "
       "content_xxh128 TEXT NOT NULL)");
@@ -479,7 +480,9 @@ void computeXxh128Keys(SQLite::Database& db) {
   SQLite::Statement set(db,
                         "INSERT INTO temp.trial_keys(id, xxh128, content_xxh128) "
                         "VALUES(?1, ?2, ?3)");
+  std::int64_t n = 0;
   while (rows.executeStep()) {
+    ++n;
     const SQLite::Column blob = rows.getColumn(2);
     const auto bytes = decompressTrialBytes(getText(rows, 1), blob.getBlob(),
                                             static_cast<std::size_t>(blob.getBytes()));
@@ -493,6 +496,7 @@ void computeXxh128Keys(SQLite::Database& db) {
     set.exec();
     set.reset();
   }
+  return n;
 }
 
 /// The bytes of the trial being imported: its source bytes, or, when the caller passed the
@@ -728,6 +732,7 @@ void SqliteStore::migrate(int target_version) {
         }
       }
     } const back_on{*db_};
+    bool rebuilt_trials = false;
     for (;;) {
       // Re-read inside the write lock: another process may have migrated meanwhile.
       SQLite::Transaction tx(*db_, SQLite::TransactionBehavior::IMMEDIATE);
@@ -737,8 +742,9 @@ void SqliteStore::migrate(int target_version) {
                          std::to_string(current) + ", newer than this rapid (" +
                          std::to_string(kSchemaVersion) + "); upgrade rapid");
       }
-      if (current >= target_version) return;  // tx rolls back an empty transaction
-      if (current + 1 == 9) computeXxh128Keys(*db_);
+      if (current >= target_version) break;  // tx rolls back an empty transaction
+      // A new database has no rows to copy (nor the space to give back).
+      if (current + 1 == 9) rebuilt_trials = computeXxh128Keys(*db_) > 0;
       db_->exec(std::string(kMigrations[static_cast<std::size_t>(current)]));
       if (current + 1 == 4) fillContentHashes(*db_);
       if (SQLite::Statement check(*db_, "PRAGMA foreign_key_check"); check.executeStep()) {
@@ -748,6 +754,17 @@ void SqliteStore::migrate(int target_version) {
       }
       db_->exec("PRAGMA user_version=" + std::to_string(current + 1));
       tx.commit();
+    }
+    if (rebuilt_trials) {
+      // v9 copied every trial's row into a new table: the old table's pages are free but still
+      // in the file, which doubled. VACUUM gives them back (one more copy of the database,
+      // atomic like any transaction). Best effort: the migration is committed, and should
+      // another connection hold the lock, the free pages are only reused by the next imports
+      // instead of given back.
+      try {
+        db_->exec("VACUUM");
+      } catch (const SQLite::Exception&) {
+      }
     }
   });
 }

@@ -1174,6 +1174,7 @@ TEST(Store, OpensADatabaseWrittenAtSchemaV8AndKeysItsTrialsByXxh128) {
   EXPECT_EQ(store.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
   EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM pragma_foreign_key_check"), 0);
   EXPECT_EQ(queryInt(store, "SELECT COUNT(*) FROM sqlite_temp_master"), 0);
+  EXPECT_EQ(queryInt(store, "PRAGMA freelist_count"), 0) << "the old table's pages given back";
 
   // Dedup works on the old rows: the BOM copy, and an LF copy of the CRLF trial.
   const auto bom = store.importTrial(
