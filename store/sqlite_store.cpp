@@ -787,7 +787,14 @@ RETURNING id)sql");
 }
 
 std::int64_t SqliteStore::upsertRig(const RigRecord& rig) {
-  const std::string hash = sha256Hex(rig.source_bytes);
+  // rapid batch passes the same rig file with every trial: its SHA-256 once, not per import
+  // (libcrypto 20 perf samples of a 1,000-trial batch before, 5 after: docs/benchmarks.md,
+  // "tenth session").
+  if (rig.source_bytes != last_rig_bytes_ || last_rig_sha256_.empty()) {
+    last_rig_sha256_ = sha256Hex(rig.source_bytes);
+    last_rig_bytes_ = rig.source_bytes;
+  }
+  const std::string& hash = last_rig_sha256_;
   SQLite::Statement& find = reused("SELECT id FROM rig_calibrations WHERE sha256 = ?1");
   const ResetOnExit reset(find);
   find.bind(1, hash);

@@ -25,6 +25,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <string>
 
 #include "store/store.h"
 
@@ -102,6 +103,7 @@ class SqliteStore final : public Store {
   std::unique_ptr<SQLite::Database> db_;
   std::unique_ptr<StatementCache> statements_;
   std::unique_ptr<BackgroundCheckpointer> checkpointer_;  ///< after checkpointInBackground()
+  std::string last_rig_bytes_, last_rig_sha256_;          ///< upsertRig's last rig and its hash
 };
 
 }  // namespace rapid::store

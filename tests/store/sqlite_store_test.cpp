@@ -518,6 +518,23 @@ TEST(Store, RigCalibrationIsStoredOnceAndLinked) {
   ASSERT_TRUE(rig_row);
   EXPECT_EQ(rig_row->calibrated_at, "2026-01-02");
   EXPECT_NEAR(rig_row->calibration.beta_per_s2, 1.0, 1e-15);
+  EXPECT_EQ(rig_row->sha256, sha256Hex("{\"rig\": 1}"));
+  // Another rig file after it (the store keeps the last one's hash) is a row of its own, and
+  // the first again is the first row.
+  RigRecord other = rig;
+  other.source_bytes = "{\"rig\": 2}";
+  const Imported c = simTrial("M1", 3), d = simTrial("M1", 4);
+  TrialImport ic = importOf(c), id = importOf(d);
+  ic.rig = other;
+  id.rig = rig;
+  const auto rc = store.importTrial(ic);
+  const auto rd = store.importTrial(id);
+  EXPECT_EQ(count(store, "rig_calibrations"), 2);
+  const auto other_id = store.result(*rc.identification_id)->rig_id;
+  ASSERT_TRUE(other_id);
+  EXPECT_NE(other_id, res_a->rig_id);
+  EXPECT_EQ(store.rig(*other_id)->sha256, sha256Hex("{\"rig\": 2}"));
+  EXPECT_EQ(store.result(*rd.identification_id)->rig_id, res_a->rig_id);
 }
 
 TEST(Store, SqliteFailuresAreDatabaseErrorsNamingFileOperationAndSql) {
