@@ -9,6 +9,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
+#include <cstring>
 #include <ctime>
 #include <limits>
 #include <mutex>
@@ -961,11 +962,19 @@ ImportResult SqliteStore::importTrial(const TrialImport& input) {
     std::optional<std::string> new_normal_form;  // made when the first candidate turns up
     bool need_identification = input.identification.has_value();
     while (find.executeStep()) {
-      if (!new_normal_form) new_normal_form = trialNormalForm(newSourceBytes(input, bytes));
       const SQLite::Column blob = find.getColumn(4);
-      const auto stored = decompressTrialBytes(getText(find, 3), blob.getBlob(),
-                                               static_cast<std::size_t>(blob.getBytes()));
-      if (!stored || trialNormalForm(*stored) != *new_normal_form) continue;
+      const auto blob_size = static_cast<std::size_t>(blob.getBytes());
+      // The same codec and the same blob decode to the same bytes (decoding is a function), so
+      // they are the same trial without decoding either: the common duplicate, a file imported
+      // again (`rapid batch` re-run on a lot that grew). Otherwise (a CRLF or BOM copy, a blob
+      // of an older codec), the normal forms are compared.
+      const bool same_blob = getText(find, 3) == bytes.codec && blob_size == bytes.blob.size() &&
+                             std::memcmp(blob.getBlob(), bytes.blob.data(), blob_size) == 0;
+      if (!same_blob) {
+        if (!new_normal_form) new_normal_form = trialNormalForm(newSourceBytes(input, bytes));
+        const auto stored = decompressTrialBytes(getText(find, 3), blob.getBlob(), blob_size);
+        if (!stored || trialNormalForm(*stored) != *new_normal_form) continue;
+      }
       out.trial_id = getInt(find, 0);
       out.duplicate = true;
       out.duplicate_of = getText(find, 1);
