@@ -96,6 +96,67 @@ void interleave(std::span<const std::span<const double>> raw, Vec& interleaved,
   }
 }
 
+/// out[j] = a[j] | a[j + shift] for j in [0, len).
+RAPID_SIMD_CLONES void orShifted(const unsigned char* __restrict a, std::size_t shift,
+                                 std::size_t len, unsigned char* __restrict out) {
+  for (std::size_t j = 0; j < len; ++j) out[j] = a[j] | a[j + shift];
+}
+
+/// out[j] = flags[j] | … | flags[j + width − 1] for j in [0, n − width] (1 ≤ width ≤ n). A
+/// window is the union of two windows of the largest power of two 2ᵖ ≤ width, and those are
+/// built by doubling, so that every pass is an elementwise OR of two shifted copies (it
+/// vectorises: p + 1 passes over n bytes, where a sliding count tested each sample in turn).
+void windowAny(const unsigned char* flags, std::size_t n, std::size_t width,
+               std::vector<unsigned char>& out, std::vector<unsigned char>& scratch) {
+  out.resize(n);
+  scratch.resize(n);
+  const unsigned char* any = flags;  // any over [j, j + span)
+  unsigned char* dst = out.data();
+  unsigned char* spare = scratch.data();
+  std::size_t span = 1;
+  for (; 2 * span <= width; span *= 2) {
+    orShifted(any, span, n - 2 * span + 1, dst);
+    any = dst;
+    std::swap(dst, spare);
+  }
+  orShifted(any, width - span, n - width + 1, dst);
+  if (dst != out.data()) out.swap(scratch);
+}
+
+/// bad[j] = 1 where sample j is still or moves opposite to sample j − 1, for j in [1, n).
+RAPID_SIMD_CLONES void badSamples(const signed char* __restrict motion, std::size_t n,
+                                  unsigned char* __restrict bad) {
+  for (std::size_t j = 1; j < n; ++j) {
+    bad[j] = static_cast<unsigned char>((motion[j] == 0) | (motion[j] != motion[j - 1]));
+  }
+}
+
+/// ok[k] = 1 where row k passes usableRows's tests (before the stride), for k in [first, last);
+/// returns how many do.
+RAPID_SIMD_CLONES std::size_t rowsOk(const signed char* __restrict motion,
+                                     const unsigned char* __restrict any_nan,
+                                     const unsigned char* __restrict any_bad, std::size_t half,
+                                     std::size_t guard, std::size_t first, std::size_t last,
+                                     unsigned char* __restrict ok) {
+  std::size_t count = 0;
+  if (guard == 0) {
+    for (std::size_t k = first; k < last; ++k) {
+      const auto pass = static_cast<unsigned char>((motion[k] != 0) & (any_nan[k - half] == 0));
+      ok[k] = pass;
+      count += pass;
+    }
+  } else {
+    for (std::size_t k = first; k < last; ++k) {
+      const auto pass = static_cast<unsigned char>((motion[k] != 0) & (any_nan[k - half] == 0) &
+                                                   (motion[k - guard] == motion[k]) &
+                                                   (any_bad[k - guard + 1] == 0));
+      ok[k] = pass;
+      count += pass;
+    }
+  }
+  return count;
+}
+
 /// smoothAtUsableRows on components already interleaved into ws.interleaved (`components`
 /// lanes used of 4 or 8 per sample, ws.has_nan flagging each sample with a NaN lane), e.g. by
 /// a balance that computes its components straight into that layout.
@@ -104,46 +165,8 @@ std::size_t smoothInterleavedAtUsableRows(std::size_t components, std::span<cons
                                           std::size_t guard_radius, std::size_t stride,
                                           bool ones_column, FitWorkspace::Buffers& ws,
                                           std::vector<std::size_t>& rows) {
-  const std::size_t n = motion.size();
-  const std::size_t half = kernel.size() / 2;
-  const std::size_t reach = std::max(half, guard_radius);
-  // "bad": still, or moving opposite to the previous sample.
-  const auto bad = [&](std::size_t k) -> std::size_t {
-    return motion[k] == 0 || (k > 0 && motion[k] != motion[k - 1]) ? 1 : 0;
-  };
-  // Row k needs no NaN in its kernel window [k − half, k + half] and no bad sample in its guard
-  // window [k − guard + 1, k + guard]: both counted as windows sliding with k (one pass, no
-  // per-sample prefix sums).
-  std::size_t nan_in_window = 0, bad_in_guard = 0;
-  if (reach + reach < n) {
-    for (std::size_t k = reach - half; k <= reach + half; ++k) nan_in_window += ws.has_nan[k];
-    if (guard_radius > 0) {
-      for (std::size_t k = reach - guard_radius + 1; k <= reach + guard_radius; ++k) {
-        bad_in_guard += bad(k);
-      }
-    }
-  }
-  std::size_t eligible = 0;
-  rows.clear();
-  // k mod stride, kept as k advances (a division per sample costs more than the rest of the
-  // test).
-  std::size_t phase = stride > 0 ? reach % stride : 0;
-  for (std::size_t k = reach; k + reach < n; k += 1) {
-    if (k > reach) {
-      phase = phase + 1 == stride ? 0 : phase + 1;
-      nan_in_window += ws.has_nan[k + half];
-      nan_in_window -= ws.has_nan[k - half - 1];
-      if (guard_radius > 0) {
-        bad_in_guard += bad(k + guard_radius);
-        bad_in_guard -= bad(k - guard_radius);
-      }
-    }
-    if (motion[k] == 0) continue;
-    if (nan_in_window != 0) continue;
-    if (guard_radius > 0 && (motion[k - guard_radius] != motion[k] || bad_in_guard != 0)) continue;
-    ++eligible;
-    if (phase == 0) rows.push_back(k);
-  }
+  const std::size_t eligible =
+      usableRows(ws.has_nan, motion, kernel.size() / 2, guard_radius, stride, ws.row_flags, rows);
   const std::size_t m = rows.size();
   ws.components.resize(m * (components + (ones_column ? 1 : 0)));
   (components <= 4 ? smoothInterleaved4 : smoothInterleaved8)(ws.interleaved.data(), kernel.data(),
@@ -192,6 +215,35 @@ Eigen::MatrixXd reduceComponents(FitWorkspace::Buffers& ws, std::size_t rows) {
 }
 
 }  // namespace
+
+std::size_t usableRows(std::span<const unsigned char> has_nan, std::span<const signed char> motion,
+                       std::size_t half, std::size_t guard, std::size_t stride,
+                       FitWorkspace::Buffers::RowFlags& flags, std::vector<std::size_t>& rows) {
+  const std::size_t n = motion.size();
+  if (has_nan.size() != n) throw std::logic_error("usableRows: has_nan and motion differ in size");
+  const std::size_t reach = std::max(half, guard);
+  rows.clear();
+  if (reach + reach >= n) return 0;
+  // any_nan[k − half]: a NaN in row k's kernel window; any_bad[k − guard + 1]: a still or
+  // reversing sample in its guard window.
+  windowAny(has_nan.data(), n, 2 * half + 1, flags.any_nan, flags.scratch);
+  if (guard > 0) {
+    flags.bad.resize(n);
+    flags.bad[0] = 1;  // no sample before it (never in a guard window: k − guard + 1 ≥ 1)
+    badSamples(motion.data(), n, flags.bad.data());
+    windowAny(flags.bad.data(), n, 2 * guard, flags.any_bad, flags.scratch);
+  }
+  flags.ok.resize(n);
+  const std::size_t eligible =
+      rowsOk(motion.data(), flags.any_nan.data(), guard > 0 ? flags.any_bad.data() : nullptr, half,
+             guard, reach, n - reach, flags.ok.data());
+  const std::size_t step = std::max<std::size_t>(stride, 1);
+  rows.reserve(eligible / step + 1);
+  for (std::size_t k = (reach + step - 1) / step * step; k + reach < n; k += step) {
+    if (flags.ok[k] != 0) rows.push_back(k);
+  }
+  return eligible;
+}
 
 Layout Layout::make(bool k_given, bool offset, bool torque_only) {
   Layout l;

@@ -84,6 +84,11 @@ struct FitWorkspace::Buffers {
   // smoothAtUsableRows
   std::vector<std::size_t> volt_rows, torque_rows;
   std::vector<unsigned char> has_nan;
+  /// The per-sample flags of stages::usableRows (one byte each).
+  struct RowFlags {
+    std::vector<unsigned char> bad, any_nan, any_bad, ok, scratch;
+  };
+  RowFlags row_flags;
   Vec interleaved, components;
   /// Keep each balance's smoothed components before their reduction (rows × components, the
   /// rows' samples in volt_rows / torque_rows), for FitSeries.
@@ -186,6 +191,17 @@ struct BalanceComponents {
 };
 enum VoltageComponent : Eigen::Index { kP, kY, kW0, kW1 };
 enum TorqueComponent : Eigen::Index { kI0, kI1, kI2, kA0, kA1, kB, kS, kQP, kOne };
+
+/// The rows a balance can use: every `stride`-th sample k (k ≡ 0 mod stride) that moves
+/// (motion[k] ≠ 0), whose kernel window [k − half, k + half] holds no sample flagged in `has_nan`
+/// and, with guard > 0, whose guard window moves in one direction: motion[k − guard] = motion[k]
+/// and no sample j in [k − guard + 1, k + guard] still or moving opposite to sample j − 1. Rows
+/// lie in [max(half, guard), n − max(half, guard)). Fills `rows` (ascending) and returns the
+/// number of samples eligible before the stride. `has_nan` and `motion` have n entries; `flags`
+/// is scratch, kept between calls.
+std::size_t usableRows(std::span<const unsigned char> has_nan, std::span<const signed char> motion,
+                       std::size_t half, std::size_t guard, std::size_t stride,
+                       FitWorkspace::Buffers::RowFlags& flags, std::vector<std::size_t>& rows);
 
 /// The row stride in force: the sampled stride on smoothed balances, 1 on unsmoothed ones.
 [[nodiscard]] std::size_t balanceRowStride(const Signals& sig, const Corrections& fix);

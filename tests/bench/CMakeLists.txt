@@ -5,6 +5,7 @@ find_package(benchmark REQUIRED)
 set(bench_programs
   batch_bench
   identify_bench
+  identify_lot_run
   mip_sim_run
   robots_bench
   robots_traj_dump

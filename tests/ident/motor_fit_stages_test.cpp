@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -249,6 +250,63 @@ TEST(VoltageBalance, AStillMotorIsRefused) {
   const Signals sig = computeSignals(c.input(), options, Corrections{}, ws);
   computeRegressorSignals(c.input(), sig, Corrections{}, ws);
   EXPECT_THROW(voltageBalance(c.input(), sig, options, Corrections{}, ws), IdentificationRefused);
+}
+
+/// usableRows's rule for one sample, written out as the header states it (each window scanned).
+bool usableByDefinition(const std::vector<unsigned char>& has_nan,
+                        const std::vector<signed char>& motion, std::size_t half, std::size_t guard,
+                        std::size_t k) {
+  if (motion[k] == 0) return false;
+  for (std::size_t j = k - half; j <= k + half; ++j) {
+    if (has_nan[j] != 0) return false;
+  }
+  if (guard == 0) return true;
+  if (motion[k - guard] != motion[k]) return false;
+  for (std::size_t j = k - guard + 1; j <= k + guard; ++j) {
+    if (motion[j] == 0 || motion[j] != motion[j - 1]) return false;
+  }
+  return true;
+}
+
+TEST(UsableRows, MatchTheRuleSampleBySampleOnRandomRunsOfMotionAndNaNs) {
+  // Runs of forward, backward and still samples with scattered NaN flags, at the balances'
+  // windows (half 10, guards 12 and 13), no guard, windows of one sample, strides 1 to 5, and
+  // trials shorter than the windows.
+  std::mt19937_64 rng(15);
+  FitWorkspace::Buffers::RowFlags flags;
+  std::vector<std::size_t> rows;
+  std::size_t rows_seen = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const std::size_t n = std::uniform_int_distribution<std::size_t>(1, 700)(rng);
+    const std::size_t run = std::uniform_int_distribution<std::size_t>(1, 80)(rng);
+    const double nan_rate = std::uniform_real_distribution<double>(0.0, 0.02)(rng);
+    std::vector<signed char> motion(n);
+    std::vector<unsigned char> has_nan(n);
+    signed char m = 1;
+    for (std::size_t k = 0; k < n; ++k) {
+      if (std::uniform_int_distribution<std::size_t>(0, run)(rng) == 0) {
+        m = static_cast<signed char>(std::uniform_int_distribution<int>(-1, 1)(rng));
+      }
+      motion[k] = m;
+      has_nan[k] = std::bernoulli_distribution(nan_rate)(rng) ? 1 : 0;
+    }
+    const std::size_t half = std::array<std::size_t, 4>{10, 10, 0, 3}[trial % 4];
+    const std::size_t guard = std::array<std::size_t, 5>{12, 13, 0, 1, 2}[trial % 5];
+    const std::size_t stride = 1 + static_cast<std::size_t>(trial % 5);
+    const std::size_t eligible = usableRows(has_nan, motion, half, guard, stride, flags, rows);
+    std::size_t expected_eligible = 0;
+    std::vector<std::size_t> expected_rows;
+    const std::size_t reach = std::max(half, guard);
+    for (std::size_t k = reach; k + reach < n; ++k) {
+      if (!usableByDefinition(has_nan, motion, half, guard, k)) continue;
+      ++expected_eligible;
+      if (k % stride == 0) expected_rows.push_back(k);
+    }
+    ASSERT_EQ(eligible, expected_eligible) << "trial " << trial << ", n " << n;
+    ASSERT_EQ(rows, expected_rows) << "trial " << trial << ", n " << n;
+    rows_seen += rows.size();
+  }
+  EXPECT_GT(rows_seen, 5000u);  // the runs are long enough that many rows pass
 }
 
 TEST(TorqueBalance, IntervalComponentsSolveToTheTrueParameters) {
