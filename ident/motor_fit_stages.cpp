@@ -9,6 +9,7 @@
 #include <numbers>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "base/format.h"
@@ -750,6 +751,159 @@ BalanceComponents voltageBalance(const FitInput& in, const Signals& sig, const F
   return volt;
 }
 
+namespace {
+
+/// What the interval components of the torque balance are computed from (torqueBalance).
+struct IntervalSignals {
+  const double *theta, *omega_point, *kink_e, *current, *duty;
+  const double *he0, *he1, *w_read0, *w_read1, *q_mean, *v_read, *ve_read;
+  double h = 0.0;          ///< sample period
+  double lag = 0.0;        ///< τ_e/h
+  double sag_ratio = 0.0;  ///< R_S/r
+};
+struct IntervalFlags {
+  bool kinks = false, lag = false, sag = false, torque_only = false;
+};
+constexpr std::array<double, 4> kZeros{};
+
+/// Four doubles, compiled per clone (two SSE2 registers or one AVX2 register). The helpers
+/// below take and give them by reference: GCC warns that passing 32-byte vectors by value
+/// without AVX changes the ABI (-Wpsabi), even where the calls are inlined.
+using Quad = double __attribute__((vector_size(4 * sizeof(double))));
+
+[[gnu::always_inline]] inline void loadLanes(const double* p, double& v) {
+  v = *p;
+}
+[[gnu::always_inline]] inline void loadLanes(const double* p, Quad& v) {
+  std::memcpy(&v, p, sizeof v);
+}
+/// base::signOf, per lane (a vector comparison gives −1 where true).
+[[gnu::always_inline]] inline void signLanes(const double& v, double& sign) {
+  sign = base::signOf(v);
+}
+[[gnu::always_inline]] inline void signLanes(const Quad& v, Quad& sign) {
+  const Quad zero{}, one = zero + 1.0;
+  sign = (v > 0.0 ? one : zero) - (v < 0.0 ? one : zero);  // +0 for ±0 and NaN, as signOf
+}
+
+/// The components of interval j (… j + 3 for a Quad) in TorqueComponent order [I0, I1, I2, A0,
+/// A1, B, S, QP]: one formula for the scalar and the vector loop, so that both perform the same
+/// IEEE operations in the same order.
+template <typename V>
+[[gnu::always_inline]] inline void intervalLanes(const IntervalSignals& in, std::size_t j,
+                                                 const IntervalFlags& f, V (&c)[8]) {
+  V zero;
+  loadLanes(kZeros.data(), zero);
+  // Each signal at the interval's start (…0, sample j) and end (…1, sample j + 1).
+  V theta0, theta1, omega0, omega1, current0, current1;
+  loadLanes(in.theta + j, theta0);
+  loadLanes(in.theta + j + 1, theta1);
+  loadLanes(in.omega_point + j, omega0);
+  loadLanes(in.omega_point + j + 1, omega1);
+  loadLanes(in.current + j, current0);
+  loadLanes(in.current + j + 1, current1);
+  const V mean_speed = (theta1 - theta0) / in.h;
+  c[kB] = mean_speed;
+  c[kA0] = (omega1 - omega0) / in.h;
+  c[kA1] = zero;
+  if (f.kinks) {
+    V kink0, kink1;
+    loadLanes(in.kink_e + j, kink0);
+    loadLanes(in.kink_e + j + 1, kink1);
+    c[kA1] = -(kink1 - kink0) / in.h;
+  }
+  c[kI0] = current1;
+  V he0_start, he0_end, he1_start, he1_end;
+  loadLanes(in.he0 + j, he0_start);
+  loadLanes(in.he0 + j + 1, he0_end);
+  loadLanes(in.he1 + j, he1_start);
+  loadLanes(in.he1 + j + 1, he1_end);
+  V m0 = mean_speed, m1 = zero;
+  if (f.lag) {
+    m0 -= in.lag * (he0_end - he0_start);
+    m1 = -in.lag * (he1_end - he1_start);
+  }
+  // With supply sag the interval's circuit resistance is r + duty²·R_S: the current's
+  // deviation within the interval from its end value, ī_e − i_e(t_{j+1}) = (Q_j − P^e_{j+1})/r
+  // + ρ·((H_e·ω)_{j+1} − M_j), shrinks by f = r/(r + duty²·R_S); the sensor's lag behind
+  // i_e(t_{j+1}) does not.
+  V shrink = zero;
+  if (f.sag) {
+    V duty;
+    loadLanes(in.duty + j, duty);
+    shrink = 1.0 - 1.0 / (1.0 + duty * duty * in.sag_ratio);
+  }
+  V w0_end, w1_end;
+  loadLanes(in.w_read0 + j + 1, w0_end);
+  loadLanes(in.w_read1 + j + 1, w1_end);
+  c[kI1] = w0_end - m0 - (shrink != 0.0 ? shrink * (he0_end - m0) : zero);
+  c[kI2] = w1_end - m1 - (shrink != 0.0 ? shrink * (he1_end - m1) : zero);
+  if (f.torque_only) {
+    c[kQP] = current1 - current0;
+  } else {
+    V q, p_end, pe_end;
+    loadLanes(in.q_mean + j, q);
+    loadLanes(in.v_read + j + 1, p_end);
+    loadLanes(in.ve_read + j + 1, pe_end);
+    c[kQP] = q - p_end - (shrink != 0.0 ? shrink * (q - pe_end) : zero);
+  }
+  signLanes(mean_speed, c[kS]);
+}
+
+/// The components of each interval j < n − 1, eight lanes per sample into `x` (the layout
+/// smoothAtUsableRows reads), and has_nan[j] = 1 where any lane is NaN. The last sample has no
+/// interval (NaN where a value would be needed, 0 elsewhere). Four intervals at a time, each
+/// lane a vector over them, transposed into the layout: scalar, with the lanes of one sample
+/// side by side, this loop took a fifth of identifyMotor's instructions.
+RAPID_SIMD_CLONES void intervalComponents(const IntervalSignals& signals,
+                                          const IntervalFlags& flags, std::size_t n, double* x,
+                                          unsigned char* has_nan) {
+  // Local copies: has_nan's byte stores may alias anything, which would reload every pointer
+  // and flag in every iteration.
+  const IntervalSignals in = signals;
+  const IntervalFlags f = flags;
+  using Index = long long __attribute__((vector_size(4 * sizeof(long long))));
+  const auto storeRow = [&](std::size_t j, const double(&c)[8]) {
+    double probe = 0.0;
+    for (std::size_t lane = 0; lane < 8; ++lane) {
+      x[8 * j + lane] = c[lane];
+      probe += c[lane];  // NaN if any lane is NaN, as interleave() flags it
+    }
+    has_nan[j] = std::isnan(probe) ? 1 : 0;
+  };
+  const auto storeQuad = [&](std::size_t j, std::size_t lane, const Quad& q) {
+    std::memcpy(x + 8 * j + lane, &q, sizeof q);
+  };
+  const std::size_t intervals = n > 0 ? n - 1 : 0;
+  std::size_t j = 0;
+  for (; j + 4 <= intervals; j += 4) {
+    Quad c[8];
+    intervalLanes(in, j, f, c);
+    Quad probe{};
+    for (const Quad& lane : c) probe += lane;  // the scalar probe's sums, lane by lane
+    // Lanes 0-3 and 4-7 of samples j … j + 3: two 4 × 4 transposes.
+    for (std::size_t half = 0; half < 8; half += 4) {
+      const Quad t0 = __builtin_shuffle(c[half], c[half + 1], Index{0, 4, 2, 6});
+      const Quad t1 = __builtin_shuffle(c[half], c[half + 1], Index{1, 5, 3, 7});
+      const Quad t2 = __builtin_shuffle(c[half + 2], c[half + 3], Index{0, 4, 2, 6});
+      const Quad t3 = __builtin_shuffle(c[half + 2], c[half + 3], Index{1, 5, 3, 7});
+      storeQuad(j, half, __builtin_shuffle(t0, t2, Index{0, 1, 4, 5}));
+      storeQuad(j + 1, half, __builtin_shuffle(t1, t3, Index{0, 1, 4, 5}));
+      storeQuad(j + 2, half, __builtin_shuffle(t0, t2, Index{2, 3, 6, 7}));
+      storeQuad(j + 3, half, __builtin_shuffle(t1, t3, Index{2, 3, 6, 7}));
+    }
+    for (std::size_t t = 0; t < 4; ++t) has_nan[j + t] = std::isnan(probe[t]) ? 1 : 0;
+  }
+  for (; j < intervals; ++j) {
+    double c[8];
+    intervalLanes(in, j, f, c);
+    storeRow(j, c);
+  }
+  if (n > 0) storeRow(n - 1, {kNaN, 0.0, 0.0, kNaN, 0.0, kNaN, kNaN, 0.0});
+}
+
+}  // namespace
+
 BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const FitOptions& options,
                                 const Corrections& fix, FitWorkspace::Buffers& ws) {
   const std::size_t n = in.time_s.size();
@@ -776,69 +930,44 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
     // per interval, at its end, through the lags: ī_j = y_{j+1} + (Q_j − P_{j+1})/r +
     // ρ·(W_{j+1} − M_j), M_j = ω̄_j − (τ_e/h)·((H_e·ω)_{j+1} − (H_e·ω)_j) the interval mean of the
     // speed through the electrical lag (exact, from τ_e·z' + z = ω).
-    const double lag = sig.tau_e_s / h;
+    IntervalSignals iv;
+    iv.theta = ws.theta.data();
+    iv.omega_point = ws.omega_point.data();
+    iv.kink_e = ws.kink_e.data();
+    iv.current = in.current_a.data();
+    iv.duty = in.duty.data();
+    iv.he0 = ws.he0.data();
+    iv.he1 = ws.he1.data();
+    iv.w_read0 = ws.w_read0.data();
+    iv.w_read1 = ws.w_read1.data();
+    iv.q_mean = ws.q_mean.data();
+    iv.v_read = ws.v_read.data();
+    iv.ve_read = ws.ve_read.data();
+    iv.h = h;
+    iv.lag = sig.tau_e_s / h;
     const bool sag =
         sig.supply_r_ohm != 0.0 && std::isfinite(sig.r_quick_ohm) && sig.r_quick_ohm > 0.0;
-    const double sag_ratio = sag ? sig.supply_r_ohm / sig.r_quick_ohm : 0.0;
-    // The components of interval j < n − 1 in TorqueComponent order [I0, I1, I2, A0, A1, B, S,
-    // QP]; the last sample has no interval (NaN where a value would be needed, 0 elsewhere).
-    using Interval = std::array<double, 8>;
-    const Interval no_interval{kNaN, 0.0, 0.0, kNaN, 0.0, kNaN, kNaN, 0.0};
-    const auto interval = [&](std::size_t j) {
-      Interval c{};
-      const double mean_speed = (ws.theta[j + 1] - ws.theta[j]) / h;
-      c[kB] = mean_speed;
-      c[kA0] = (ws.omega_point[j + 1] - ws.omega_point[j]) / h;
-      c[kA1] = kinks ? -(ws.kink_e[j + 1] - ws.kink_e[j]) / h : 0.0;
-      c[kI0] = in.current_a[j + 1];
-      double m0 = mean_speed, m1 = 0.0;
-      if (lag > 0.0) {
-        m0 -= lag * (ws.he0[j + 1] - ws.he0[j]);
-        m1 = -lag * (ws.he1[j + 1] - ws.he1[j]);
-      }
-      // With supply sag the interval's circuit resistance is r + duty²·R_S: the current's
-      // deviation within the interval from its end value, ī_e − i_e(t_{j+1}) = (Q_j − P^e_{j+1})/r
-      // + ρ·((H_e·ω)_{j+1} − M_j), shrinks by f = r/(r + duty²·R_S); the sensor's lag behind
-      // i_e(t_{j+1}) does not.
-      const double shrink = sag ? 1.0 - 1.0 / (1.0 + in.duty[j] * in.duty[j] * sag_ratio) : 0.0;
-      const double he0_end = ws.he0[j + 1], he1_end = ws.he1[j + 1];
-      c[kI1] = ws.w_read0[j + 1] - m0 - (shrink != 0.0 ? shrink * (he0_end - m0) : 0.0);
-      c[kI2] = ws.w_read1[j + 1] - m1 - (shrink != 0.0 ? shrink * (he1_end - m1) : 0.0);
-      c[kQP] = sig.torque_only
-                   ? in.current_a[j + 1] - in.current_a[j]
-                   : ws.q_mean[j] - ws.v_read[j + 1] -
-                         (shrink != 0.0 ? shrink * (ws.q_mean[j] - ws.ve_read[j + 1]) : 0.0);
-      c[kS] = base::signOf(mean_speed);
-      return c;
-    };
+    iv.sag_ratio = sag ? sig.supply_r_ohm / sig.r_quick_ohm : 0.0;
     for (std::size_t j = 0; j + 1 < n; ++j) {
       const bool same = ws.motion[j] != 0 && ws.motion[j] == ws.motion[j + 1];
       motion[j] = same ? ws.motion[j] : static_cast<signed char>(0);
     }
     motion[n - 1] = 0;
+    // The components straight into the layout smoothAtUsableRows interleaves them into (one
+    // pass over the samples), by a loop compiled for the corrections in force.
+    ws.interleaved.resize(n * 8);
+    ws.has_nan.resize(n);
+    intervalComponents(iv, IntervalFlags{kinks, iv.lag > 0.0, sag, sig.torque_only}, n,
+                       ws.interleaved.data(), ws.has_nan.data());
     if (!needsCompanion(fix)) {
-      // Point speeds: no companion smoothing, so the components go straight into the layout
-      // smoothAtUsableRows interleaves them into (one pass over the samples, not three).
-      ws.interleaved.resize(n * 8);
-      ws.has_nan.resize(n);
-      double* x = ws.interleaved.data();
-      for (std::size_t j = 0; j < n; ++j) {
-        const Interval c = j + 1 < n ? interval(j) : no_interval;
-        double probe = 0.0;
-        for (std::size_t lane = 0; lane < 8; ++lane) {
-          x[8 * j + lane] = c[lane];
-          probe += c[lane];  // NaN if any lane is NaN, as interleave() flags it
-        }
-        ws.has_nan[j] = std::isnan(probe) ? 1 : 0;
-      }
       tq.eligible = smoothInterleavedAtUsableRows(8, kernel, motion, guard, stride,
                                                   options.fit_offset, ws, ws.torque_rows);
     } else {
       for (Vec* v : {&i0, &i1, &i2, &a0, &a1, &b, &s, &qp}) v->resize(n);
       const std::array<Vec*, 8> lanes{&i0, &i1, &i2, &a0, &a1, &b, &s, &qp};
+      const double* x = ws.interleaved.data();
       for (std::size_t j = 0; j < n; ++j) {
-        const Interval c = j + 1 < n ? interval(j) : no_interval;
-        for (std::size_t lane = 0; lane < 8; ++lane) (*lanes[lane])[j] = c[lane];
+        for (std::size_t lane = 0; lane < 8; ++lane) (*lanes[lane])[j] = x[8 * j + lane];
       }
       // acc carries the stencil smoothing of ω5 at both ends (eq. 4.2 speeds): the others get
       // it.
