@@ -2,12 +2,13 @@
 // trial's metadata, the rig's J_E and c_M), without the store: for before/after comparisons of
 // ident/ (docs/benchmarks.md, "Issue 15, tenth session").
 //
-//   identify_lot_run DIR ROUNDS [DUMP]
+//   identify_lot_run DIR ROUNDS [DUMP] [--method paper|weighted] [--inductance-h L]
 //
 // reads every *.csv of DIR (sorted) once into memory, then identifies all of them ROUNDS times
 // and prints the thread CPU time of the identifications alone. With DUMP, it writes every
 // identified number of the first round with 17 significant digits (one line per trial), for
-// comparing two builds' results (`cmp`, or tests/bench/compare_identifications.py).
+// comparing two builds' results (`cmp`). --method and --inductance-h (the armature's L, which
+// turns on the electrical lag's corrections) change the options for such comparisons.
 
 #include <time.h>
 
@@ -64,13 +65,29 @@ void dump(std::FILE* out, const std::string& name, const IdentifyResult& r) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 3 || argc > 4) {
-    std::fprintf(stderr, "usage: identify_lot_run DIR ROUNDS [DUMP]\n");
+  std::vector<std::string> args(argv + 1, argv + argc);
+  ident::FitOptions base_options;
+  for (std::size_t a = 0; a + 1 < args.size();) {
+    if (args[a] == "--method") {
+      base_options.method = ident::fitMethodFromString(args[a + 1]);
+    } else if (args[a] == "--inductance-h") {
+      base_options.inductance_h = std::stod(args[a + 1]);
+    } else {
+      ++a;
+      continue;
+    }
+    args.erase(args.begin() + static_cast<std::ptrdiff_t>(a),
+               args.begin() + static_cast<std::ptrdiff_t>(a) + 2);
+  }
+  if (args.size() < 2 || args.size() > 3) {
+    std::fprintf(stderr,
+                 "usage: identify_lot_run DIR ROUNDS [DUMP] [--method paper|weighted] "
+                 "[--inductance-h L]\n");
     return 2;
   }
   try {
-    const std::filesystem::path dir = argv[1];
-    const int rounds = std::atoi(argv[2]);
+    const std::filesystem::path dir = args[0];
+    const int rounds = std::stoi(args[1]);
     std::vector<std::filesystem::path> files;
     for (const auto& entry : std::filesystem::directory_iterator(dir)) {
       if (entry.path().extension() == ".csv") files.push_back(entry.path());
@@ -86,14 +103,14 @@ int main(int argc, char** argv) {
     const ident::RigCalibration rig =
         readRigRecord(std::filesystem::path(RAPID_SOURCE_DIR) / "fixtures/rig/rapid-rig.json")
             .calibration;
-    std::FILE* out = argc == 4 ? std::fopen(argv[3], "w") : nullptr;
-    if (argc == 4 && out == nullptr) {
-      std::fprintf(stderr, "identify_lot_run: cannot write %s\n", argv[3]);
+    std::FILE* out = args.size() == 3 ? std::fopen(args[2].c_str(), "w") : nullptr;
+    if (args.size() == 3 && out == nullptr) {
+      std::fprintf(stderr, "identify_lot_run: cannot write %s\n", args[2].c_str());
       return 3;
     }
     std::vector<ident::FitOptions> options;
     for (const daq::Trial& t : trials) {
-      options.push_back(fitOptionsForTrial(t, ident::FitOptions{}, false));
+      options.push_back(fitOptionsForTrial(t, base_options, false));
     }
     for (int round = 0; round < rounds; ++round) {
       std::size_t refused = 0;
