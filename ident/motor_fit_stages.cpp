@@ -294,6 +294,43 @@ double quickResistance(const FitInput& in, const Signals& sig, const FitWorkspac
   return inv_r > 0.0 ? 1.0 / inv_r : kNaN;
 }
 
+/// motion[k] = sgn ω5_k where ω5_k is finite and |ω5_k| ≥ min_speed, else 0; returns how many
+/// are 0. Then, since a time step far from the nominal period (a missed or late tick the reader
+/// reported as a gap) breaks every stencil across it, motion is 0 on both sides of a step
+/// t_k − t_{k−1} more than h/2 off h. One pass, branch-free so that it vectorises.
+RAPID_SIMD_CLONES std::size_t motionFlags(const double* __restrict omega5,
+                                          const double* __restrict time_s, std::size_t n,
+                                          double min_speed, double h,
+                                          signed char* __restrict motion) {
+  const double tolerance = 0.5 * h;
+  // Bitwise & and | throughout: short-circuit tests would be branches, which do not vectorise.
+  const auto offStep = [&](std::size_t k) {  // the step into sample k, 1 ≤ k < n
+    return std::abs(time_s[k] - time_s[k - 1] - h) > tolerance;
+  };
+  const auto moving = [&](std::size_t k) {
+    const double w = omega5[k];
+    const int sign = (w > 0.0) - (w < 0.0);
+    return (std::isfinite(w) & (std::abs(w) >= min_speed)) ? sign : 0;
+  };
+  if (n < 2) {
+    if (n == 1) motion[0] = static_cast<signed char>(moving(0));
+    return n == 1 && motion[0] == 0 ? 1 : 0;
+  }
+  std::size_t still = 0;
+  int m = moving(0);
+  still += m == 0 ? 1 : 0;
+  motion[0] = static_cast<signed char>(offStep(1) ? 0 : m);
+  for (std::size_t k = 1; k + 1 < n; ++k) {
+    m = moving(k);
+    still += m == 0 ? 1 : 0;
+    motion[k] = static_cast<signed char>((offStep(k) | offStep(k + 1)) ? 0 : m);
+  }
+  m = moving(n - 1);
+  still += m == 0 ? 1 : 0;
+  motion[n - 1] = static_cast<signed char>(offStep(n - 1) ? 0 : m);
+  return still;
+}
+
 /// R_S from the supply readings, V_S,k = V_0 − R_S·duty_{k−1}·i_k (least squares with an
 /// intercept; 0 when the duty·current does not vary, e.g. a supply column held constant).
 double supplyResistance(const FitInput& in) {
@@ -351,23 +388,8 @@ Signals computeSignals(const FitInput& in, const FitOptions& options, const Corr
   }
   const double min_speed = options.min_speed_counts_per_sample * sig.rad_per_count / sig.h_s;
   ws.motion.resize(n);
-  for (std::size_t k = 0; k < n; ++k) {
-    const double w = ws.omega5[k];
-    ws.motion[k] = std::isfinite(w) && std::abs(w) >= min_speed
-                       ? static_cast<signed char>(base::signOf(w))
-                       : static_cast<signed char>(0);
-  }
-
-  // A time step far from the nominal period (a missed or late tick the reader reported as a gap)
-  // breaks every stencil across it: treat the samples on both sides as unusable.
-  for (signed char m : ws.motion) sig.still += m == 0 ? 1 : 0;
-  for (std::size_t k = 1; k < n; ++k) {
-    const double dt = in.time_s[k] - in.time_s[k - 1];
-    if (std::abs(dt - sig.h_s) > 0.5 * sig.h_s) {
-      ws.motion[k - 1] = 0;
-      ws.motion[k] = 0;
-    }
-  }
+  sig.still =
+      motionFlags(ws.omega5.data(), in.time_s.data(), n, min_speed, sig.h_s, ws.motion.data());
   // The lags and the sag are modelled with the exact (point-speed) regressors only, and matter
   // only with a voltage balance.
   if (!(fix.point_speed && fix.align_duty) || options.torque_only) return sig;
