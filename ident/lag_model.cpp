@@ -58,6 +58,53 @@ void chainMatrices(const std::vector<double>& taus, Eigen::MatrixXd& a, Eigen::V
   }
 }
 
+/// The coefficients of one or two lags' zero-order-hold recursion (LagChain::staircase).
+struct Recursion {
+  double p00, g0, p10, p11, g1;  ///< Φ and Γ of expm([[A, B], [0, 0]]·h)
+  double mean_factor;            ///< the first lag's interval mean, from x_1(t_j)
+};
+
+/// LagChain::staircase's loop for `kLags` = 1 or 2 lags, with (`kMean`) or without the first
+/// lag's interval means: the state in scalars and the options resolved at compile time (the
+/// general loop, with both tested in every sample, took about 30 instructions a sample).
+template <int kLags, bool kMean>
+[[gnu::noinline]] void staircaseRecursion(const Recursion& r, std::span<const double> u,
+                                          std::span<double> out, std::span<double> first_mean) {
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  const std::size_t count = u.size();
+  // Raw pointers, so that the stores do not make the compiler reload the spans.
+  const double* in = u.data();
+  double* __restrict y = out.data();
+  double* __restrict mean = first_mean.data();
+  double x0 = in[0], x1 = in[0];
+  bool running = std::isfinite(in[0]);
+  y[0] = running ? in[0] : kNaN;
+  for (std::size_t j = 0; j + 1 < count; ++j) {
+    const double input = in[j];
+    if (!std::isfinite(input)) {
+      running = false;
+      y[j + 1] = kNaN;
+      if constexpr (kMean) mean[j] = kNaN;
+      continue;
+    }
+    if (!running) {
+      x0 = x1 = input;  // restart in the steady state of the first finite input
+      running = true;
+    }
+    if constexpr (kMean) mean[j] = input + (x0 - input) * r.mean_factor;
+    if constexpr (kLags == 1) {
+      x0 = r.p00 * x0 + r.g0 * input;
+      y[j + 1] = x0;
+    } else {
+      const double previous = x0;
+      x0 = r.p00 * previous + r.g0 * input;
+      x1 = r.p10 * previous + r.p11 * x1 + r.g1 * input;
+      y[j + 1] = x1;
+    }
+  }
+  if constexpr (kMean) mean[count - 1] = kNaN;
+}
+
 }  // namespace
 
 void LagChain::staircase(std::span<const double> u, double h_s, std::span<double> out,
@@ -101,9 +148,26 @@ void LagChain::staircase(std::span<const double> u, double h_s, std::span<double
   const double mean_factor = -std::expm1(-x) / x;
 
   // One or two lags (the armature and the sensor) in scalar code; more through the matrices.
-  const double p00 = phi(0, 0), g0 = gamma(0);
-  const double p10 = n > 1 ? phi(1, 0) : 0.0, p11 = n > 1 ? phi(1, 1) : 0.0;
-  const double g1 = n > 1 ? gamma(1) : 0.0;
+  if (n <= 2) {
+    const Recursion r{phi(0, 0),
+                      gamma(0),
+                      n > 1 ? phi(1, 0) : 0.0,
+                      n > 1 ? phi(1, 1) : 0.0,
+                      n > 1 ? gamma(1) : 0.0,
+                      mean_factor};
+    if (n == 1) {
+      if (first_mean.empty()) {
+        staircaseRecursion<1, false>(r, u, out, first_mean);
+      } else {
+        staircaseRecursion<1, true>(r, u, out, first_mean);
+      }
+    } else if (first_mean.empty()) {
+      staircaseRecursion<2, false>(r, u, out, first_mean);
+    } else {
+      staircaseRecursion<2, true>(r, u, out, first_mean);
+    }
+    return;
+  }
   SmallVec state = SmallVec::Constant(n, u[0]);
   SmallVec next(n);
   bool running = std::isfinite(u[0]);
@@ -121,16 +185,8 @@ void LagChain::staircase(std::span<const double> u, double h_s, std::span<double
       running = true;
     }
     if (!first_mean.empty()) first_mean[j] = input + (state(0) - input) * mean_factor;
-    if (n == 1) {
-      state(0) = p00 * state(0) + g0 * input;
-    } else if (n == 2) {
-      const double x0 = state(0);
-      state(0) = p00 * x0 + g0 * input;
-      state(1) = p10 * x0 + p11 * state(1) + g1 * input;
-    } else {
-      next.noalias() = phi * state;
-      state = next + gamma * input;
-    }
+    next.noalias() = phi * state;
+    state = next + gamma * input;
     out[j + 1] = state(n - 1);
   }
   if (!first_mean.empty()) first_mean[count - 1] = kNaN;
