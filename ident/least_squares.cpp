@@ -64,8 +64,13 @@ LeastSquaresResult solveLeastSquares(const Eigen::Ref<const Eigen::MatrixXd>& a,
 Eigen::MatrixXd orthogonalReduction(Eigen::Ref<Eigen::MatrixXd> c) {
   const Eigen::Index cols = c.cols();
   if (cols < 1) throw std::invalid_argument("orthogonalReduction: no columns");
-  if (!c.allFinite()) throw std::invalid_argument("orthogonalReduction: non-finite entry");
   Eigen::VectorXd scale = c.colwise().norm().transpose();
+  // A non-finite entry makes its column's norm non-finite, so the entries are checked one by one
+  // only then (a norm can also overflow on finite entries): the same test as c.allFinite(),
+  // without a scalar pass over the matrix when the norms are finite.
+  if (!scale.allFinite() && !c.allFinite()) {
+    throw std::invalid_argument("orthogonalReduction: non-finite entry");
+  }
   for (Eigen::Index j = 0; j < cols; ++j) {
     if (!(scale(j) > 0.0)) scale(j) = 1.0;  // an all-zero column stays zero
   }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 namespace rapid::ident {
@@ -114,6 +115,24 @@ TEST(OrthogonalReduction, PreservesNormsAndTheSolutionOfAnyCombination) {
   EXPECT_EQ(short_r.rows(), 3);
   Eigen::VectorXd y = Eigen::VectorXd::Ones(5);
   EXPECT_NEAR((short_r * y).norm() / (c.topRows(3) * y).norm(), 1.0, 1e-13);
+}
+
+TEST(OrthogonalReduction, RefusesANonFiniteEntryAnywhere) {
+  // A NaN or an infinity in any place, also where the other entries of its column are large; a
+  // matrix whose column norm overflows on finite entries is not refused as non-finite.
+  for (const double bad :
+       {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(),
+        -std::numeric_limits<double>::infinity()}) {
+    for (int row = 0; row < 7; ++row) {
+      for (int col = 0; col < 3; ++col) {
+        Eigen::MatrixXd c = Eigen::MatrixXd::Constant(7, 3, 1e150);
+        c(row, col) = bad;
+        EXPECT_THROW(orthogonalReduction(c), std::invalid_argument) << row << ", " << col;
+      }
+    }
+  }
+  Eigen::MatrixXd huge = Eigen::MatrixXd::Constant(7, 3, 1e200);
+  EXPECT_NO_THROW(orthogonalReduction(huge));
 }
 
 }  // namespace
