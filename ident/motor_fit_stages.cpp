@@ -74,6 +74,57 @@ RAPID_SIMD_CLONES void smoothInterleaved8(const double* x, const double* kernel,
   smoothInterleavedRows<8>(x, kernel, taps, rows, m, used, out);
 }
 
+/// Four doubles, compiled per clone (two SSE2 registers or one AVX2 register). The helpers
+/// below take and give them by reference: GCC warns that passing 32-byte vectors by value
+/// without AVX changes the ABI (-Wpsabi), even where the calls are inlined.
+using Quad = double __attribute__((vector_size(4 * sizeof(double))));
+
+/// Sample t of the four lane vectors q[0..3] (each over samples t = 0 … 3), i.e. [q[0][t],
+/// q[1][t], q[2][t], q[3][t]], stored at x + t·stride: a 4 × 4 transpose.
+[[gnu::always_inline]] inline void storeTransposed(const Quad* q, double* x, std::size_t stride) {
+  using Index = long long __attribute__((vector_size(4 * sizeof(long long))));
+  const Quad t0 = __builtin_shuffle(q[0], q[1], Index{0, 4, 2, 6});
+  const Quad t1 = __builtin_shuffle(q[0], q[1], Index{1, 5, 3, 7});
+  const Quad t2 = __builtin_shuffle(q[2], q[3], Index{0, 4, 2, 6});
+  const Quad t3 = __builtin_shuffle(q[2], q[3], Index{1, 5, 3, 7});
+  const Quad rows[4] = {
+      __builtin_shuffle(t0, t2, Index{0, 1, 4, 5}), __builtin_shuffle(t1, t3, Index{0, 1, 4, 5}),
+      __builtin_shuffle(t0, t2, Index{2, 3, 6, 7}), __builtin_shuffle(t1, t3, Index{2, 3, 6, 7})};
+  std::memcpy(x, &rows[0], sizeof(Quad));
+  std::memcpy(x + stride, &rows[1], sizeof(Quad));
+  std::memcpy(x + 2 * stride, &rows[2], sizeof(Quad));
+  std::memcpy(x + 3 * stride, &rows[3], sizeof(Quad));
+}
+
+/// interleave<4> of exactly four components (the voltage balance), four samples at a time: the
+/// same values and flags (the probe sums the lanes in the same order).
+RAPID_SIMD_CLONES void interleaveFour(const double* __restrict c0, const double* __restrict c1,
+                                      const double* __restrict c2, const double* __restrict c3,
+                                      std::size_t n, double* __restrict x,
+                                      unsigned char* __restrict flag) {
+  std::size_t k = 0;
+  for (; k + 4 <= n; k += 4) {
+    Quad q[4];
+    std::memcpy(&q[0], c0 + k, sizeof(Quad));
+    std::memcpy(&q[1], c1 + k, sizeof(Quad));
+    std::memcpy(&q[2], c2 + k, sizeof(Quad));
+    std::memcpy(&q[3], c3 + k, sizeof(Quad));
+    Quad probe{};
+    for (const Quad& lane : q) probe += lane;  // NaN if any lane is NaN
+    storeTransposed(q, x + 4 * k, 4);
+    for (std::size_t t = 0; t < 4; ++t) flag[k + t] = std::isnan(probe[t]) ? 1 : 0;
+  }
+  for (; k < n; ++k) {
+    const double v[4] = {c0[k], c1[k], c2[k], c3[k]};
+    double probe = 0.0;
+    for (std::size_t c = 0; c < 4; ++c) {
+      x[4 * k + c] = v[c];
+      probe += v[c];
+    }
+    flag[k] = std::isnan(probe) ? 1 : 0;
+  }
+}
+
 /// Interleaves the components into C lanes per sample (padding lanes zero) and flags, per
 /// sample, whether any component is NaN, in one pass.
 template <int C>
@@ -82,6 +133,11 @@ void interleave(std::span<const std::span<const double>> raw, Vec& interleaved,
   const std::size_t n = raw.front().size();
   interleaved.resize(n * C);
   has_nan.resize(n);
+  if (C == 4 && raw.size() == 4) {
+    interleaveFour(raw[0].data(), raw[1].data(), raw[2].data(), raw[3].data(), n,
+                   interleaved.data(), has_nan.data());
+    return;
+  }
   std::array<const double*, C> src{};
   for (std::size_t c = 0; c < raw.size(); ++c) src[c] = raw[c].data();
   double* x = interleaved.data();
@@ -788,11 +844,6 @@ struct IntervalFlags {
 };
 constexpr std::array<double, 4> kZeros{};
 
-/// Four doubles, compiled per clone (two SSE2 registers or one AVX2 register). The helpers
-/// below take and give them by reference: GCC warns that passing 32-byte vectors by value
-/// without AVX changes the ABI (-Wpsabi), even where the calls are inlined.
-using Quad = double __attribute__((vector_size(4 * sizeof(double))));
-
 [[gnu::always_inline]] inline void loadLanes(const double* p, double& v) {
   v = *p;
 }
@@ -884,7 +935,6 @@ RAPID_SIMD_CLONES void intervalComponents(const IntervalSignals& signals,
   // and flag in every iteration.
   const IntervalSignals in = signals;
   const IntervalFlags f = flags;
-  using Index = long long __attribute__((vector_size(4 * sizeof(long long))));
   const auto storeRow = [&](std::size_t j, const double(&c)[8]) {
     double probe = 0.0;
     for (std::size_t lane = 0; lane < 8; ++lane) {
@@ -892,9 +942,6 @@ RAPID_SIMD_CLONES void intervalComponents(const IntervalSignals& signals,
       probe += c[lane];  // NaN if any lane is NaN, as interleave() flags it
     }
     has_nan[j] = std::isnan(probe) ? 1 : 0;
-  };
-  const auto storeQuad = [&](std::size_t j, std::size_t lane, const Quad& q) {
-    std::memcpy(x + 8 * j + lane, &q, sizeof q);
   };
   const std::size_t intervals = n > 0 ? n - 1 : 0;
   std::size_t j = 0;
@@ -904,16 +951,8 @@ RAPID_SIMD_CLONES void intervalComponents(const IntervalSignals& signals,
     Quad probe{};
     for (const Quad& lane : c) probe += lane;  // the scalar probe's sums, lane by lane
     // Lanes 0-3 and 4-7 of samples j … j + 3: two 4 × 4 transposes.
-    for (std::size_t half = 0; half < 8; half += 4) {
-      const Quad t0 = __builtin_shuffle(c[half], c[half + 1], Index{0, 4, 2, 6});
-      const Quad t1 = __builtin_shuffle(c[half], c[half + 1], Index{1, 5, 3, 7});
-      const Quad t2 = __builtin_shuffle(c[half + 2], c[half + 3], Index{0, 4, 2, 6});
-      const Quad t3 = __builtin_shuffle(c[half + 2], c[half + 3], Index{1, 5, 3, 7});
-      storeQuad(j, half, __builtin_shuffle(t0, t2, Index{0, 1, 4, 5}));
-      storeQuad(j + 1, half, __builtin_shuffle(t1, t3, Index{0, 1, 4, 5}));
-      storeQuad(j + 2, half, __builtin_shuffle(t0, t2, Index{2, 3, 6, 7}));
-      storeQuad(j + 3, half, __builtin_shuffle(t1, t3, Index{2, 3, 6, 7}));
-    }
+    storeTransposed(c, x + 8 * j, 8);
+    storeTransposed(c + 4, x + 8 * j + 4, 8);
     for (std::size_t t = 0; t < 4; ++t) has_nan[j + t] = std::isnan(probe[t]) ? 1 : 0;
   }
   for (; j < intervals; ++j) {
