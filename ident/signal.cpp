@@ -26,8 +26,9 @@ void requireSameSize(std::span<const double> in, std::span<double> out, const ch
 namespace {
 
 /// out[k] = scale·Σ_j c_j·in[k−2+j] for the five-tap stencil `c`; NaN where it leaves the signal.
-void fiveTap(std::span<const double> in, std::span<double> out, const double (&c)[5], double scale,
-             const char* what) {
+/// Compiled for baseline x86-64 and AVX2 (ident/simd_clones.h): the same operations either way.
+RAPID_SIMD_CLONES void fiveTap(std::span<const double> in, std::span<double> out,
+                               const double (&c)[5], double scale, const char* what) {
   requireSameSize(in, out, what);
   const std::size_t n = in.size();
   // Edges outside the loop so that it vectorises.
