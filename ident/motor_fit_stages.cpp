@@ -831,6 +831,17 @@ BalanceComponents voltageBalance(const FitInput& in, const Signals& sig, const F
 
 namespace {
 
+/// motion[j] = sample_motion[j] where samples j and j + 1 move the same way, else 0 (the last
+/// sample has no interval: 0).
+RAPID_SIMD_CLONES void intervalMotion(const signed char* __restrict sample_motion, std::size_t n,
+                                      signed char* __restrict motion) {
+  for (std::size_t j = 0; j + 1 < n; ++j) {
+    const signed char m = sample_motion[j];
+    motion[j] = (m != 0) & (m == sample_motion[j + 1]) ? m : static_cast<signed char>(0);
+  }
+  if (n > 0) motion[n - 1] = 0;
+}
+
 /// What the interval components of the torque balance are computed from (torqueBalance).
 struct IntervalSignals {
   const double *theta, *omega_point, *kink_e, *current, *duty;
@@ -1009,11 +1020,7 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
     const bool sag =
         sig.supply_r_ohm != 0.0 && std::isfinite(sig.r_quick_ohm) && sig.r_quick_ohm > 0.0;
     iv.sag_ratio = sag ? sig.supply_r_ohm / sig.r_quick_ohm : 0.0;
-    for (std::size_t j = 0; j + 1 < n; ++j) {
-      const bool same = ws.motion[j] != 0 && ws.motion[j] == ws.motion[j + 1];
-      motion[j] = same ? ws.motion[j] : static_cast<signed char>(0);
-    }
-    motion[n - 1] = 0;
+    intervalMotion(ws.motion.data(), n, motion.data());
     // The components straight into the layout smoothAtUsableRows interleaves them into (one
     // pass over the samples), by a loop compiled for the corrections in force.
     ws.interleaved.resize(n * 8);
