@@ -82,14 +82,14 @@ using Quad = double __attribute__((vector_size(4 * sizeof(double))));
 /// Sample t of the four lane vectors q[0..3] (each over samples t = 0 … 3), i.e. [q[0][t],
 /// q[1][t], q[2][t], q[3][t]], stored at x + t·stride: a 4 × 4 transpose.
 [[gnu::always_inline]] inline void storeTransposed(const Quad* q, double* x, std::size_t stride) {
-  using Index = long long __attribute__((vector_size(4 * sizeof(long long))));
-  const Quad t0 = __builtin_shuffle(q[0], q[1], Index{0, 4, 2, 6});
-  const Quad t1 = __builtin_shuffle(q[0], q[1], Index{1, 5, 3, 7});
-  const Quad t2 = __builtin_shuffle(q[2], q[3], Index{0, 4, 2, 6});
-  const Quad t3 = __builtin_shuffle(q[2], q[3], Index{1, 5, 3, 7});
+  // __builtin_shufflevector: GCC (12 and later) and clang both have it.
+  const Quad t0 = __builtin_shufflevector(q[0], q[1], 0, 4, 2, 6);
+  const Quad t1 = __builtin_shufflevector(q[0], q[1], 1, 5, 3, 7);
+  const Quad t2 = __builtin_shufflevector(q[2], q[3], 0, 4, 2, 6);
+  const Quad t3 = __builtin_shufflevector(q[2], q[3], 1, 5, 3, 7);
   const Quad rows[4] = {
-      __builtin_shuffle(t0, t2, Index{0, 1, 4, 5}), __builtin_shuffle(t1, t3, Index{0, 1, 4, 5}),
-      __builtin_shuffle(t0, t2, Index{2, 3, 6, 7}), __builtin_shuffle(t1, t3, Index{2, 3, 6, 7})};
+      __builtin_shufflevector(t0, t2, 0, 1, 4, 5), __builtin_shufflevector(t1, t3, 0, 1, 4, 5),
+      __builtin_shufflevector(t0, t2, 2, 3, 6, 7), __builtin_shufflevector(t1, t3, 2, 3, 6, 7)};
   std::memcpy(x, &rows[0], sizeof(Quad));
   std::memcpy(x + stride, &rows[1], sizeof(Quad));
   std::memcpy(x + 2 * stride, &rows[2], sizeof(Quad));
@@ -366,7 +366,9 @@ RAPID_SIMD_CLONES std::size_t motionFlags(const double* __restrict omega5,
   const auto moving = [&](std::size_t k) {
     const double w = omega5[k];
     const int sign = (w > 0.0) - (w < 0.0);
-    return (std::isfinite(w) & (std::abs(w) >= min_speed)) ? sign : 0;
+    const int fast =
+        static_cast<int>(std::isfinite(w)) & static_cast<int>(std::abs(w) >= min_speed);
+    return fast != 0 ? sign : 0;
   };
   if (n < 2) {
     if (n == 1) motion[0] = static_cast<signed char>(moving(0));
@@ -379,7 +381,8 @@ RAPID_SIMD_CLONES std::size_t motionFlags(const double* __restrict omega5,
   for (std::size_t k = 1; k + 1 < n; ++k) {
     m = moving(k);
     still += m == 0 ? 1 : 0;
-    motion[k] = static_cast<signed char>((offStep(k) | offStep(k + 1)) ? 0 : m);
+    const int gap = static_cast<int>(offStep(k)) | static_cast<int>(offStep(k + 1));
+    motion[k] = static_cast<signed char>(gap != 0 ? 0 : m);
   }
   m = moving(n - 1);
   still += m == 0 ? 1 : 0;
@@ -837,7 +840,7 @@ RAPID_SIMD_CLONES void intervalMotion(const signed char* __restrict sample_motio
                                       signed char* __restrict motion) {
   for (std::size_t j = 0; j + 1 < n; ++j) {
     const signed char m = sample_motion[j];
-    motion[j] = (m != 0) & (m == sample_motion[j + 1]) ? m : static_cast<signed char>(0);
+    motion[j] = ((m != 0) & (m == sample_motion[j + 1])) ? m : static_cast<signed char>(0);
   }
   if (n > 0) motion[n - 1] = 0;
 }
