@@ -9,6 +9,7 @@
 #include <numbers>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "base/format.h"
@@ -73,6 +74,57 @@ RAPID_SIMD_CLONES void smoothInterleaved8(const double* x, const double* kernel,
   smoothInterleavedRows<8>(x, kernel, taps, rows, m, used, out);
 }
 
+/// Four doubles, compiled per clone (two SSE2 registers or one AVX2 register). The helpers
+/// below take and give them by reference: GCC warns that passing 32-byte vectors by value
+/// without AVX changes the ABI (-Wpsabi), even where the calls are inlined.
+using Quad = double __attribute__((vector_size(4 * sizeof(double))));
+
+/// Sample t of the four lane vectors q[0..3] (each over samples t = 0 … 3), i.e. [q[0][t],
+/// q[1][t], q[2][t], q[3][t]], stored at x + t·stride: a 4 × 4 transpose.
+[[gnu::always_inline]] inline void storeTransposed(const Quad* q, double* x, std::size_t stride) {
+  // __builtin_shufflevector: GCC (12 and later) and clang both have it.
+  const Quad t0 = __builtin_shufflevector(q[0], q[1], 0, 4, 2, 6);
+  const Quad t1 = __builtin_shufflevector(q[0], q[1], 1, 5, 3, 7);
+  const Quad t2 = __builtin_shufflevector(q[2], q[3], 0, 4, 2, 6);
+  const Quad t3 = __builtin_shufflevector(q[2], q[3], 1, 5, 3, 7);
+  const Quad rows[4] = {
+      __builtin_shufflevector(t0, t2, 0, 1, 4, 5), __builtin_shufflevector(t1, t3, 0, 1, 4, 5),
+      __builtin_shufflevector(t0, t2, 2, 3, 6, 7), __builtin_shufflevector(t1, t3, 2, 3, 6, 7)};
+  std::memcpy(x, &rows[0], sizeof(Quad));
+  std::memcpy(x + stride, &rows[1], sizeof(Quad));
+  std::memcpy(x + 2 * stride, &rows[2], sizeof(Quad));
+  std::memcpy(x + 3 * stride, &rows[3], sizeof(Quad));
+}
+
+/// interleave<4> of exactly four components (the voltage balance), four samples at a time: the
+/// same values and flags (the probe sums the lanes in the same order).
+RAPID_SIMD_CLONES void interleaveFour(const double* __restrict c0, const double* __restrict c1,
+                                      const double* __restrict c2, const double* __restrict c3,
+                                      std::size_t n, double* __restrict x,
+                                      unsigned char* __restrict flag) {
+  std::size_t k = 0;
+  for (; k + 4 <= n; k += 4) {
+    Quad q[4];
+    std::memcpy(&q[0], c0 + k, sizeof(Quad));
+    std::memcpy(&q[1], c1 + k, sizeof(Quad));
+    std::memcpy(&q[2], c2 + k, sizeof(Quad));
+    std::memcpy(&q[3], c3 + k, sizeof(Quad));
+    Quad probe{};
+    for (const Quad& lane : q) probe += lane;  // NaN if any lane is NaN
+    storeTransposed(q, x + 4 * k, 4);
+    for (std::size_t t = 0; t < 4; ++t) flag[k + t] = std::isnan(probe[t]) ? 1 : 0;
+  }
+  for (; k < n; ++k) {
+    const double v[4] = {c0[k], c1[k], c2[k], c3[k]};
+    double probe = 0.0;
+    for (std::size_t c = 0; c < 4; ++c) {
+      x[4 * k + c] = v[c];
+      probe += v[c];
+    }
+    flag[k] = std::isnan(probe) ? 1 : 0;
+  }
+}
+
 /// Interleaves the components into C lanes per sample (padding lanes zero) and flags, per
 /// sample, whether any component is NaN, in one pass.
 template <int C>
@@ -81,6 +133,11 @@ void interleave(std::span<const std::span<const double>> raw, Vec& interleaved,
   const std::size_t n = raw.front().size();
   interleaved.resize(n * C);
   has_nan.resize(n);
+  if (C == 4 && raw.size() == 4) {
+    interleaveFour(raw[0].data(), raw[1].data(), raw[2].data(), raw[3].data(), n,
+                   interleaved.data(), has_nan.data());
+    return;
+  }
   std::array<const double*, C> src{};
   for (std::size_t c = 0; c < raw.size(); ++c) src[c] = raw[c].data();
   double* x = interleaved.data();
@@ -96,6 +153,67 @@ void interleave(std::span<const std::span<const double>> raw, Vec& interleaved,
   }
 }
 
+/// out[j] = a[j] | a[j + shift] for j in [0, len).
+RAPID_SIMD_CLONES void orShifted(const unsigned char* __restrict a, std::size_t shift,
+                                 std::size_t len, unsigned char* __restrict out) {
+  for (std::size_t j = 0; j < len; ++j) out[j] = a[j] | a[j + shift];
+}
+
+/// out[j] = flags[j] | … | flags[j + width − 1] for j in [0, n − width] (1 ≤ width ≤ n). A
+/// window is the union of two windows of the largest power of two 2ᵖ ≤ width, and those are
+/// built by doubling, so that every pass is an elementwise OR of two shifted copies (it
+/// vectorises: p + 1 passes over n bytes, where a sliding count tested each sample in turn).
+void windowAny(const unsigned char* flags, std::size_t n, std::size_t width,
+               std::vector<unsigned char>& out, std::vector<unsigned char>& scratch) {
+  out.resize(n);
+  scratch.resize(n);
+  const unsigned char* any = flags;  // any over [j, j + span)
+  unsigned char* dst = out.data();
+  unsigned char* spare = scratch.data();
+  std::size_t span = 1;
+  for (; 2 * span <= width; span *= 2) {
+    orShifted(any, span, n - 2 * span + 1, dst);
+    any = dst;
+    std::swap(dst, spare);
+  }
+  orShifted(any, width - span, n - width + 1, dst);
+  if (dst != out.data()) out.swap(scratch);
+}
+
+/// bad[j] = 1 where sample j is still or moves opposite to sample j − 1, for j in [1, n).
+RAPID_SIMD_CLONES void badSamples(const signed char* __restrict motion, std::size_t n,
+                                  unsigned char* __restrict bad) {
+  for (std::size_t j = 1; j < n; ++j) {
+    bad[j] = static_cast<unsigned char>((motion[j] == 0) | (motion[j] != motion[j - 1]));
+  }
+}
+
+/// ok[k] = 1 where row k passes usableRows's tests (before the stride), for k in [first, last);
+/// returns how many do.
+RAPID_SIMD_CLONES std::size_t rowsOk(const signed char* __restrict motion,
+                                     const unsigned char* __restrict any_nan,
+                                     const unsigned char* __restrict any_bad, std::size_t half,
+                                     std::size_t guard, std::size_t first, std::size_t last,
+                                     unsigned char* __restrict ok) {
+  std::size_t count = 0;
+  if (guard == 0) {
+    for (std::size_t k = first; k < last; ++k) {
+      const auto pass = static_cast<unsigned char>((motion[k] != 0) & (any_nan[k - half] == 0));
+      ok[k] = pass;
+      count += pass;
+    }
+  } else {
+    for (std::size_t k = first; k < last; ++k) {
+      const auto pass = static_cast<unsigned char>((motion[k] != 0) & (any_nan[k - half] == 0) &
+                                                   (motion[k - guard] == motion[k]) &
+                                                   (any_bad[k - guard + 1] == 0));
+      ok[k] = pass;
+      count += pass;
+    }
+  }
+  return count;
+}
+
 /// smoothAtUsableRows on components already interleaved into ws.interleaved (`components`
 /// lanes used of 4 or 8 per sample, ws.has_nan flagging each sample with a NaN lane), e.g. by
 /// a balance that computes its components straight into that layout.
@@ -104,46 +222,8 @@ std::size_t smoothInterleavedAtUsableRows(std::size_t components, std::span<cons
                                           std::size_t guard_radius, std::size_t stride,
                                           bool ones_column, FitWorkspace::Buffers& ws,
                                           std::vector<std::size_t>& rows) {
-  const std::size_t n = motion.size();
-  const std::size_t half = kernel.size() / 2;
-  const std::size_t reach = std::max(half, guard_radius);
-  // "bad": still, or moving opposite to the previous sample.
-  const auto bad = [&](std::size_t k) -> std::size_t {
-    return motion[k] == 0 || (k > 0 && motion[k] != motion[k - 1]) ? 1 : 0;
-  };
-  // Row k needs no NaN in its kernel window [k − half, k + half] and no bad sample in its guard
-  // window [k − guard + 1, k + guard]: both counted as windows sliding with k (one pass, no
-  // per-sample prefix sums).
-  std::size_t nan_in_window = 0, bad_in_guard = 0;
-  if (reach + reach < n) {
-    for (std::size_t k = reach - half; k <= reach + half; ++k) nan_in_window += ws.has_nan[k];
-    if (guard_radius > 0) {
-      for (std::size_t k = reach - guard_radius + 1; k <= reach + guard_radius; ++k) {
-        bad_in_guard += bad(k);
-      }
-    }
-  }
-  std::size_t eligible = 0;
-  rows.clear();
-  // k mod stride, kept as k advances (a division per sample costs more than the rest of the
-  // test).
-  std::size_t phase = stride > 0 ? reach % stride : 0;
-  for (std::size_t k = reach; k + reach < n; k += 1) {
-    if (k > reach) {
-      phase = phase + 1 == stride ? 0 : phase + 1;
-      nan_in_window += ws.has_nan[k + half];
-      nan_in_window -= ws.has_nan[k - half - 1];
-      if (guard_radius > 0) {
-        bad_in_guard += bad(k + guard_radius);
-        bad_in_guard -= bad(k - guard_radius);
-      }
-    }
-    if (motion[k] == 0) continue;
-    if (nan_in_window != 0) continue;
-    if (guard_radius > 0 && (motion[k - guard_radius] != motion[k] || bad_in_guard != 0)) continue;
-    ++eligible;
-    if (phase == 0) rows.push_back(k);
-  }
+  const std::size_t eligible =
+      usableRows(ws.has_nan, motion, kernel.size() / 2, guard_radius, stride, ws.row_flags, rows);
   const std::size_t m = rows.size();
   ws.components.resize(m * (components + (ones_column ? 1 : 0)));
   (components <= 4 ? smoothInterleaved4 : smoothInterleaved8)(ws.interleaved.data(), kernel.data(),
@@ -193,6 +273,35 @@ Eigen::MatrixXd reduceComponents(FitWorkspace::Buffers& ws, std::size_t rows) {
 
 }  // namespace
 
+std::size_t usableRows(std::span<const unsigned char> has_nan, std::span<const signed char> motion,
+                       std::size_t half, std::size_t guard, std::size_t stride,
+                       FitWorkspace::Buffers::RowFlags& flags, std::vector<std::size_t>& rows) {
+  const std::size_t n = motion.size();
+  if (has_nan.size() != n) throw std::logic_error("usableRows: has_nan and motion differ in size");
+  const std::size_t reach = std::max(half, guard);
+  rows.clear();
+  if (reach + reach >= n) return 0;
+  // any_nan[k − half]: a NaN in row k's kernel window; any_bad[k − guard + 1]: a still or
+  // reversing sample in its guard window.
+  windowAny(has_nan.data(), n, 2 * half + 1, flags.any_nan, flags.scratch);
+  if (guard > 0) {
+    flags.bad.resize(n);
+    flags.bad[0] = 1;  // no sample before it (never in a guard window: k − guard + 1 ≥ 1)
+    badSamples(motion.data(), n, flags.bad.data());
+    windowAny(flags.bad.data(), n, 2 * guard, flags.any_bad, flags.scratch);
+  }
+  flags.ok.resize(n);
+  const std::size_t eligible =
+      rowsOk(motion.data(), flags.any_nan.data(), guard > 0 ? flags.any_bad.data() : nullptr, half,
+             guard, reach, n - reach, flags.ok.data());
+  const std::size_t step = std::max<std::size_t>(stride, 1);
+  rows.reserve(eligible / step + 1);
+  for (std::size_t k = (reach + step - 1) / step * step; k + reach < n; k += step) {
+    if (flags.ok[k] != 0) rows.push_back(k);
+  }
+  return eligible;
+}
+
 Layout Layout::make(bool k_given, bool offset, bool torque_only) {
   Layout l;
   l.k_given = k_given || torque_only;
@@ -239,6 +348,46 @@ double quickResistance(const FitInput& in, const Signals& sig, const FitWorkspac
   if (!(det > 0.0)) return kNaN;
   const double inv_r = (vy * ww - wy * vw) / det;
   return inv_r > 0.0 ? 1.0 / inv_r : kNaN;
+}
+
+/// motion[k] = sgn ω5_k where ω5_k is finite and |ω5_k| ≥ min_speed, else 0; returns how many
+/// are 0. Then, since a time step far from the nominal period (a missed or late tick the reader
+/// reported as a gap) breaks every stencil across it, motion is 0 on both sides of a step
+/// t_k − t_{k−1} more than h/2 off h. One pass, branch-free so that it vectorises.
+RAPID_SIMD_CLONES std::size_t motionFlags(const double* __restrict omega5,
+                                          const double* __restrict time_s, std::size_t n,
+                                          double min_speed, double h,
+                                          signed char* __restrict motion) {
+  const double tolerance = 0.5 * h;
+  // Bitwise & and | throughout: short-circuit tests would be branches, which do not vectorise.
+  const auto offStep = [&](std::size_t k) {  // the step into sample k, 1 ≤ k < n
+    return std::abs(time_s[k] - time_s[k - 1] - h) > tolerance;
+  };
+  const auto moving = [&](std::size_t k) {
+    const double w = omega5[k];
+    const int sign = (w > 0.0) - (w < 0.0);
+    const int fast =
+        static_cast<int>(std::isfinite(w)) & static_cast<int>(std::abs(w) >= min_speed);
+    return fast != 0 ? sign : 0;
+  };
+  if (n < 2) {
+    if (n == 1) motion[0] = static_cast<signed char>(moving(0));
+    return n == 1 && motion[0] == 0 ? 1 : 0;
+  }
+  std::size_t still = 0;
+  int m = moving(0);
+  still += m == 0 ? 1 : 0;
+  motion[0] = static_cast<signed char>(offStep(1) ? 0 : m);
+  for (std::size_t k = 1; k + 1 < n; ++k) {
+    m = moving(k);
+    still += m == 0 ? 1 : 0;
+    const int gap = static_cast<int>(offStep(k)) | static_cast<int>(offStep(k + 1));
+    motion[k] = static_cast<signed char>(gap != 0 ? 0 : m);
+  }
+  m = moving(n - 1);
+  still += m == 0 ? 1 : 0;
+  motion[n - 1] = static_cast<signed char>(offStep(n - 1) ? 0 : m);
+  return still;
 }
 
 /// R_S from the supply readings, V_S,k = V_0 − R_S·duty_{k−1}·i_k (least squares with an
@@ -298,23 +447,8 @@ Signals computeSignals(const FitInput& in, const FitOptions& options, const Corr
   }
   const double min_speed = options.min_speed_counts_per_sample * sig.rad_per_count / sig.h_s;
   ws.motion.resize(n);
-  for (std::size_t k = 0; k < n; ++k) {
-    const double w = ws.omega5[k];
-    ws.motion[k] = std::isfinite(w) && std::abs(w) >= min_speed
-                       ? static_cast<signed char>(base::signOf(w))
-                       : static_cast<signed char>(0);
-  }
-
-  // A time step far from the nominal period (a missed or late tick the reader reported as a gap)
-  // breaks every stencil across it: treat the samples on both sides as unusable.
-  for (signed char m : ws.motion) sig.still += m == 0 ? 1 : 0;
-  for (std::size_t k = 1; k < n; ++k) {
-    const double dt = in.time_s[k] - in.time_s[k - 1];
-    if (std::abs(dt - sig.h_s) > 0.5 * sig.h_s) {
-      ws.motion[k - 1] = 0;
-      ws.motion[k] = 0;
-    }
-  }
+  sig.still =
+      motionFlags(ws.omega5.data(), in.time_s.data(), n, min_speed, sig.h_s, ws.motion.data());
   // The lags and the sag are modelled with the exact (point-speed) regressors only, and matter
   // only with a voltage balance.
   if (!(fix.point_speed && fix.align_duty) || options.torque_only) return sig;
@@ -698,6 +832,153 @@ BalanceComponents voltageBalance(const FitInput& in, const Signals& sig, const F
   return volt;
 }
 
+namespace {
+
+/// motion[j] = sample_motion[j] where samples j and j + 1 move the same way, else 0 (the last
+/// sample has no interval: 0).
+RAPID_SIMD_CLONES void intervalMotion(const signed char* __restrict sample_motion, std::size_t n,
+                                      signed char* __restrict motion) {
+  for (std::size_t j = 0; j + 1 < n; ++j) {
+    const signed char m = sample_motion[j];
+    motion[j] = ((m != 0) & (m == sample_motion[j + 1])) ? m : static_cast<signed char>(0);
+  }
+  if (n > 0) motion[n - 1] = 0;
+}
+
+/// What the interval components of the torque balance are computed from (torqueBalance).
+struct IntervalSignals {
+  const double *theta, *omega_point, *kink_e, *current, *duty;
+  const double *he0, *he1, *w_read0, *w_read1, *q_mean, *v_read, *ve_read;
+  double h = 0.0;          ///< sample period
+  double lag = 0.0;        ///< τ_e/h
+  double sag_ratio = 0.0;  ///< R_S/r
+};
+struct IntervalFlags {
+  bool kinks = false, lag = false, sag = false, torque_only = false;
+};
+constexpr std::array<double, 4> kZeros{};
+
+[[gnu::always_inline]] inline void loadLanes(const double* p, double& v) {
+  v = *p;
+}
+[[gnu::always_inline]] inline void loadLanes(const double* p, Quad& v) {
+  std::memcpy(&v, p, sizeof v);
+}
+/// base::signOf, per lane (a vector comparison gives −1 where true).
+[[gnu::always_inline]] inline void signLanes(const double& v, double& sign) {
+  sign = base::signOf(v);
+}
+[[gnu::always_inline]] inline void signLanes(const Quad& v, Quad& sign) {
+  const Quad zero{}, one = zero + 1.0;
+  sign = (v > 0.0 ? one : zero) - (v < 0.0 ? one : zero);  // +0 for ±0 and NaN, as signOf
+}
+
+/// The components of interval j (… j + 3 for a Quad) in TorqueComponent order [I0, I1, I2, A0,
+/// A1, B, S, QP]: one formula for the scalar and the vector loop, so that both perform the same
+/// IEEE operations in the same order.
+template <typename V>
+[[gnu::always_inline]] inline void intervalLanes(const IntervalSignals& in, std::size_t j,
+                                                 const IntervalFlags& f, V (&c)[8]) {
+  V zero;
+  loadLanes(kZeros.data(), zero);
+  // Each signal at the interval's start (…0, sample j) and end (…1, sample j + 1).
+  V theta0, theta1, omega0, omega1, current0, current1;
+  loadLanes(in.theta + j, theta0);
+  loadLanes(in.theta + j + 1, theta1);
+  loadLanes(in.omega_point + j, omega0);
+  loadLanes(in.omega_point + j + 1, omega1);
+  loadLanes(in.current + j, current0);
+  loadLanes(in.current + j + 1, current1);
+  const V mean_speed = (theta1 - theta0) / in.h;
+  c[kB] = mean_speed;
+  c[kA0] = (omega1 - omega0) / in.h;
+  c[kA1] = zero;
+  if (f.kinks) {
+    V kink0, kink1;
+    loadLanes(in.kink_e + j, kink0);
+    loadLanes(in.kink_e + j + 1, kink1);
+    c[kA1] = -(kink1 - kink0) / in.h;
+  }
+  c[kI0] = current1;
+  V he0_start, he0_end, he1_start, he1_end;
+  loadLanes(in.he0 + j, he0_start);
+  loadLanes(in.he0 + j + 1, he0_end);
+  loadLanes(in.he1 + j, he1_start);
+  loadLanes(in.he1 + j + 1, he1_end);
+  V m0 = mean_speed, m1 = zero;
+  if (f.lag) {
+    m0 -= in.lag * (he0_end - he0_start);
+    m1 = -in.lag * (he1_end - he1_start);
+  }
+  // With supply sag the interval's circuit resistance is r + duty²·R_S: the current's
+  // deviation within the interval from its end value, ī_e − i_e(t_{j+1}) = (Q_j − P^e_{j+1})/r
+  // + ρ·((H_e·ω)_{j+1} − M_j), shrinks by f = r/(r + duty²·R_S); the sensor's lag behind
+  // i_e(t_{j+1}) does not.
+  V shrink = zero;
+  if (f.sag) {
+    V duty;
+    loadLanes(in.duty + j, duty);
+    shrink = 1.0 - 1.0 / (1.0 + duty * duty * in.sag_ratio);
+  }
+  V w0_end, w1_end;
+  loadLanes(in.w_read0 + j + 1, w0_end);
+  loadLanes(in.w_read1 + j + 1, w1_end);
+  c[kI1] = w0_end - m0 - (shrink != 0.0 ? shrink * (he0_end - m0) : zero);
+  c[kI2] = w1_end - m1 - (shrink != 0.0 ? shrink * (he1_end - m1) : zero);
+  if (f.torque_only) {
+    c[kQP] = current1 - current0;
+  } else {
+    V q, p_end, pe_end;
+    loadLanes(in.q_mean + j, q);
+    loadLanes(in.v_read + j + 1, p_end);
+    loadLanes(in.ve_read + j + 1, pe_end);
+    c[kQP] = q - p_end - (shrink != 0.0 ? shrink * (q - pe_end) : zero);
+  }
+  signLanes(mean_speed, c[kS]);
+}
+
+/// The components of each interval j < n − 1, eight lanes per sample into `x` (the layout
+/// smoothAtUsableRows reads), and has_nan[j] = 1 where any lane is NaN. The last sample has no
+/// interval (NaN where a value would be needed, 0 elsewhere). Four intervals at a time, each
+/// lane a vector over them, transposed into the layout: scalar, with the lanes of one sample
+/// side by side, this loop took a fifth of identifyMotor's instructions.
+RAPID_SIMD_CLONES void intervalComponents(const IntervalSignals& signals,
+                                          const IntervalFlags& flags, std::size_t n, double* x,
+                                          unsigned char* has_nan) {
+  // Local copies: has_nan's byte stores may alias anything, which would reload every pointer
+  // and flag in every iteration.
+  const IntervalSignals in = signals;
+  const IntervalFlags f = flags;
+  const auto storeRow = [&](std::size_t j, const double(&c)[8]) {
+    double probe = 0.0;
+    for (std::size_t lane = 0; lane < 8; ++lane) {
+      x[8 * j + lane] = c[lane];
+      probe += c[lane];  // NaN if any lane is NaN, as interleave() flags it
+    }
+    has_nan[j] = std::isnan(probe) ? 1 : 0;
+  };
+  const std::size_t intervals = n > 0 ? n - 1 : 0;
+  std::size_t j = 0;
+  for (; j + 4 <= intervals; j += 4) {
+    Quad c[8];
+    intervalLanes(in, j, f, c);
+    Quad probe{};
+    for (const Quad& lane : c) probe += lane;  // the scalar probe's sums, lane by lane
+    // Lanes 0-3 and 4-7 of samples j … j + 3: two 4 × 4 transposes.
+    storeTransposed(c, x + 8 * j, 8);
+    storeTransposed(c + 4, x + 8 * j + 4, 8);
+    for (std::size_t t = 0; t < 4; ++t) has_nan[j + t] = std::isnan(probe[t]) ? 1 : 0;
+  }
+  for (; j < intervals; ++j) {
+    double c[8];
+    intervalLanes(in, j, f, c);
+    storeRow(j, c);
+  }
+  if (n > 0) storeRow(n - 1, {kNaN, 0.0, 0.0, kNaN, 0.0, kNaN, kNaN, 0.0});
+}
+
+}  // namespace
+
 BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const FitOptions& options,
                                 const Corrections& fix, FitWorkspace::Buffers& ws) {
   const std::size_t n = in.time_s.size();
@@ -724,69 +1005,40 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
     // per interval, at its end, through the lags: ī_j = y_{j+1} + (Q_j − P_{j+1})/r +
     // ρ·(W_{j+1} − M_j), M_j = ω̄_j − (τ_e/h)·((H_e·ω)_{j+1} − (H_e·ω)_j) the interval mean of the
     // speed through the electrical lag (exact, from τ_e·z' + z = ω).
-    const double lag = sig.tau_e_s / h;
+    IntervalSignals iv;
+    iv.theta = ws.theta.data();
+    iv.omega_point = ws.omega_point.data();
+    iv.kink_e = ws.kink_e.data();
+    iv.current = in.current_a.data();
+    iv.duty = in.duty.data();
+    iv.he0 = ws.he0.data();
+    iv.he1 = ws.he1.data();
+    iv.w_read0 = ws.w_read0.data();
+    iv.w_read1 = ws.w_read1.data();
+    iv.q_mean = ws.q_mean.data();
+    iv.v_read = ws.v_read.data();
+    iv.ve_read = ws.ve_read.data();
+    iv.h = h;
+    iv.lag = sig.tau_e_s / h;
     const bool sag =
         sig.supply_r_ohm != 0.0 && std::isfinite(sig.r_quick_ohm) && sig.r_quick_ohm > 0.0;
-    const double sag_ratio = sag ? sig.supply_r_ohm / sig.r_quick_ohm : 0.0;
-    // The components of interval j < n − 1 in TorqueComponent order [I0, I1, I2, A0, A1, B, S,
-    // QP]; the last sample has no interval (NaN where a value would be needed, 0 elsewhere).
-    using Interval = std::array<double, 8>;
-    const Interval no_interval{kNaN, 0.0, 0.0, kNaN, 0.0, kNaN, kNaN, 0.0};
-    const auto interval = [&](std::size_t j) {
-      Interval c{};
-      const double mean_speed = (ws.theta[j + 1] - ws.theta[j]) / h;
-      c[kB] = mean_speed;
-      c[kA0] = (ws.omega_point[j + 1] - ws.omega_point[j]) / h;
-      c[kA1] = kinks ? -(ws.kink_e[j + 1] - ws.kink_e[j]) / h : 0.0;
-      c[kI0] = in.current_a[j + 1];
-      double m0 = mean_speed, m1 = 0.0;
-      if (lag > 0.0) {
-        m0 -= lag * (ws.he0[j + 1] - ws.he0[j]);
-        m1 = -lag * (ws.he1[j + 1] - ws.he1[j]);
-      }
-      // With supply sag the interval's circuit resistance is r + duty²·R_S: the current's
-      // deviation within the interval from its end value, ī_e − i_e(t_{j+1}) = (Q_j − P^e_{j+1})/r
-      // + ρ·((H_e·ω)_{j+1} − M_j), shrinks by f = r/(r + duty²·R_S); the sensor's lag behind
-      // i_e(t_{j+1}) does not.
-      const double shrink = sag ? 1.0 - 1.0 / (1.0 + in.duty[j] * in.duty[j] * sag_ratio) : 0.0;
-      const double he0_end = ws.he0[j + 1], he1_end = ws.he1[j + 1];
-      c[kI1] = ws.w_read0[j + 1] - m0 - (shrink != 0.0 ? shrink * (he0_end - m0) : 0.0);
-      c[kI2] = ws.w_read1[j + 1] - m1 - (shrink != 0.0 ? shrink * (he1_end - m1) : 0.0);
-      c[kQP] = sig.torque_only
-                   ? in.current_a[j + 1] - in.current_a[j]
-                   : ws.q_mean[j] - ws.v_read[j + 1] -
-                         (shrink != 0.0 ? shrink * (ws.q_mean[j] - ws.ve_read[j + 1]) : 0.0);
-      c[kS] = base::signOf(mean_speed);
-      return c;
-    };
-    for (std::size_t j = 0; j + 1 < n; ++j) {
-      const bool same = ws.motion[j] != 0 && ws.motion[j] == ws.motion[j + 1];
-      motion[j] = same ? ws.motion[j] : static_cast<signed char>(0);
-    }
-    motion[n - 1] = 0;
+    iv.sag_ratio = sag ? sig.supply_r_ohm / sig.r_quick_ohm : 0.0;
+    intervalMotion(ws.motion.data(), n, motion.data());
+    // The components straight into the layout smoothAtUsableRows interleaves them into (one
+    // pass over the samples), by a loop compiled for the corrections in force.
+    ws.interleaved.resize(n * 8);
+    ws.has_nan.resize(n);
+    intervalComponents(iv, IntervalFlags{kinks, iv.lag > 0.0, sag, sig.torque_only}, n,
+                       ws.interleaved.data(), ws.has_nan.data());
     if (!needsCompanion(fix)) {
-      // Point speeds: no companion smoothing, so the components go straight into the layout
-      // smoothAtUsableRows interleaves them into (one pass over the samples, not three).
-      ws.interleaved.resize(n * 8);
-      ws.has_nan.resize(n);
-      double* x = ws.interleaved.data();
-      for (std::size_t j = 0; j < n; ++j) {
-        const Interval c = j + 1 < n ? interval(j) : no_interval;
-        double probe = 0.0;
-        for (std::size_t lane = 0; lane < 8; ++lane) {
-          x[8 * j + lane] = c[lane];
-          probe += c[lane];  // NaN if any lane is NaN, as interleave() flags it
-        }
-        ws.has_nan[j] = std::isnan(probe) ? 1 : 0;
-      }
       tq.eligible = smoothInterleavedAtUsableRows(8, kernel, motion, guard, stride,
                                                   options.fit_offset, ws, ws.torque_rows);
     } else {
       for (Vec* v : {&i0, &i1, &i2, &a0, &a1, &b, &s, &qp}) v->resize(n);
       const std::array<Vec*, 8> lanes{&i0, &i1, &i2, &a0, &a1, &b, &s, &qp};
+      const double* x = ws.interleaved.data();
       for (std::size_t j = 0; j < n; ++j) {
-        const Interval c = j + 1 < n ? interval(j) : no_interval;
-        for (std::size_t lane = 0; lane < 8; ++lane) (*lanes[lane])[j] = c[lane];
+        for (std::size_t lane = 0; lane < 8; ++lane) (*lanes[lane])[j] = x[8 * j + lane];
       }
       // acc carries the stencil smoothing of ω5 at both ends (eq. 4.2 speeds): the others get
       // it.
