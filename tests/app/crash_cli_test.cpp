@@ -11,6 +11,7 @@
 
 #include <SQLiteCpp/SQLiteCpp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -81,8 +82,12 @@ TEST(Crash, RunKilledAtRandomLeavesAValidOrRecoverableTrialAndRerunsCleanly) {
                                       "--force",
                                       "--out",
                                       out.string()};
-  // Kill moments spread over the whole of a run (and a little past it), measured here.
-  const auto full = timeOf(args, dir.path());
+  // Kill moments spread over the whole of a run (and a little past it), measured here: the
+  // shortest of three runs, so that a first run slowed by other tests' load (ctest -j) does not
+  // spread the kills past the end of the later, faster runs (a quiet machine kills about half
+  // the runs mid-run; the check below wants more than a third).
+  const auto full =
+      std::min({timeOf(args, dir.path()), timeOf(args, dir.path()), timeOf(args, dir.path())});
   std::mt19937 rng(kSeed);
   std::uniform_int_distribution<long> moment(0, full.count() * 6 / 5);
   Tally tally;
