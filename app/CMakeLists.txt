@@ -30,6 +30,7 @@ rapid_library(rapid_app
     rig_params.cpp
     robot_output.cpp
     skysweeper_output.cpp
+    store_open.cpp
   HEADERS
     bench_store.h
     cli.h
@@ -44,6 +45,7 @@ rapid_library(rapid_app
     rig_params.h
     robot_output.h
     skysweeper_output.h
+    store_open.h
   NOT_BUILT
     main.cpp  # the `rapid` executable below
 )

@@ -7,6 +7,7 @@
 
 #include "app/cli.h"
 #include "app/rig_file.h"
+#include "app/store_open.h"
 #include "base/file.h"
 
 namespace rapid::app {
@@ -22,7 +23,7 @@ std::optional<BenchStore> openBenchStore(const StoreSelection& selection) {
   try {
     bench.path = selection.db_path.empty() ? store::defaultDatabasePath()
                                            : std::filesystem::path(selection.db_path);
-    bench.store = store::openStore(bench.path);
+    bench.store = openStoreForCommand(bench.path);
     bench.store->checkWritable();
   } catch (const store::StoreError& e) {
     throw StoreFailure(std::string(e.what()) +

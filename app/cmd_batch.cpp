@@ -35,6 +35,7 @@
 #include "app/identify_report.h"
 #include "app/lot_summary.h"
 #include "app/rig_file.h"
+#include "app/store_open.h"
 #include "base/file.h"
 #include "daq/trial_file.h"
 #include "robots/motor_file.h"
@@ -625,7 +626,7 @@ void batch(const BatchOptions& o) {
   std::optional<LotSummary> summary;
   try {
     Workers workers(files, o, inputs);
-    const std::unique_ptr<Store> opened = store::openStore(
+    const std::unique_ptr<Store> opened = openStoreForCommand(
         o.db_path.empty() ? store::defaultDatabasePath() : std::filesystem::path(o.db_path));
     Store& store = *opened;
     store.ensureLot(o.lot);          // an empty or all-bad batch still leaves its lot

@@ -16,6 +16,7 @@
 #include "app/cli_json.h"
 #include "app/header_export.h"
 #include "app/lot_summary.h"
+#include "app/store_open.h"
 #include "base/file.h"
 #include "store/store.h"
 
@@ -395,7 +396,7 @@ void printLot(Store& store, const DbOptions& o) {
 void db(const DbOptions& o) {
   const std::filesystem::path db_path = existingDatabase(o.db_path);
   try {
-    const std::unique_ptr<Store> opened = store::openStore(db_path);
+    const std::unique_ptr<Store> opened = openStoreForCommand(db_path);
     Store& store = *opened;
     switch (o.action) {
       case DbAction::kMotors:

@@ -13,6 +13,7 @@
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/header_export.h"
+#include "app/store_open.h"
 #include "base/file.h"
 #include "robots/motor_file.h"
 #include "store/store.h"
@@ -181,7 +182,7 @@ ExportSource fromStore(const ExportOptions& o) {
   const std::filesystem::path db_path = existingDatabase(o.db_path);
   ExportSource out;
   try {
-    const std::unique_ptr<Store> opened = store::openStore(db_path);
+    const std::unique_ptr<Store> opened = openStoreForCommand(db_path);
     Store& store = *opened;
     const ExportSelection sel = select(store, o);
     out.what = sel.what;

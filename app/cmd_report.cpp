@@ -20,6 +20,7 @@
 #include "app/identify_report.h"
 #include "app/lot_summary.h"
 #include "app/rig_file.h"
+#include "app/store_open.h"
 #include "base/file.h"
 #include "daq/trial_file.h"
 #include "ident/signal.h"
@@ -1061,7 +1062,7 @@ void report(const ReportOptions& o) {
     return;
   }
   const std::filesystem::path db = existingDatabase(o.db_path);
-  const std::unique_ptr<store::Store> st = store::openStore(db);
+  const std::unique_ptr<store::Store> st = openStoreForCommand(db);
   switch (o.source) {
     case Source::kLot:
       return lotReport(o, *st);

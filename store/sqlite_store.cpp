@@ -675,6 +675,7 @@ SqliteStore::SqliteStore(const std::filesystem::path& path) : SqliteStore(path, 
 SqliteStore::SqliteStore(const std::filesystem::path& path, const Options& options)
     : path_(path),
       busy_timeout_ms_(options.busy_timeout_ms),
+      on_long_migration_(options.on_long_migration),
       checkpoint_frames_(options.checkpoint_frames),
       statements_(std::make_unique<StatementCache>()) {
   guarded(path_, "open", [&] {
@@ -734,6 +735,7 @@ void SqliteStore::migrate(int target_version) {
       }
     } const back_on{*db_};
     bool rebuilt_trials = false;
+    bool announced = false;
     for (;;) {
       // Re-read inside the write lock: another process may have migrated meanwhile.
       SQLite::Transaction tx(*db_, SQLite::TransactionBehavior::IMMEDIATE);
@@ -744,6 +746,12 @@ void SqliteStore::migrate(int target_version) {
                          std::to_string(kSchemaVersion) + "); upgrade rapid");
       }
       if (current >= target_version) break;  // tx rolls back an empty transaction
+      if (const bool reads_every_trial = current + 1 == 4 || current + 1 == 9;
+          reads_every_trial && !announced && on_long_migration_) {
+        announced = true;
+        const std::int64_t trials = db_->execAndGet("SELECT COUNT(*) FROM trials").getInt64();
+        if (trials > 0) on_long_migration_({path_, current, target_version, trials});
+      }
       // A new database has no rows to copy (nor the space to give back).
       if (current + 1 == 9) rebuilt_trials = computeXxh128Keys(*db_) > 0;
       db_->exec(std::string(kMigrations[static_cast<std::size_t>(current)]));

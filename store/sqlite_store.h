@@ -47,6 +47,8 @@ class SqliteStore final : public Store {
     /// checkpointInBackground(): a background pass starts each time the log has grown by this
     /// many pages (SQLite's own automatic checkpoint interval); tests make it small.
     int checkpoint_frames = 1000;
+    /// Called before a migration that reads every stored trial (store.h MigrationNotice).
+    MigrationObserver on_long_migration = {};
   };
 
   /// Opens or creates the database (creating parent directories), sets WAL, foreign keys and
@@ -99,6 +101,7 @@ class SqliteStore final : public Store {
   class BackgroundCheckpointer;
   std::filesystem::path path_;
   int busy_timeout_ms_;
+  MigrationObserver on_long_migration_;
   int checkpoint_frames_;
   std::unique_ptr<SQLite::Database> db_;
   std::unique_ptr<StatementCache> statements_;

@@ -193,8 +193,11 @@ PreparedTrialBytes prepareTrialBytes(std::string_view bytes) {
   return p;
 }
 
-std::unique_ptr<Store> openStore(const std::filesystem::path& location) {
-  return std::make_unique<SqliteStore>(location);
+std::unique_ptr<Store> openStore(const std::filesystem::path& location,
+                                 const MigrationObserver& on_long_migration) {
+  SqliteStore::Options options;
+  options.on_long_migration = on_long_migration;
+  return std::make_unique<SqliteStore>(location, options);
 }
 
 }  // namespace rapid::store

@@ -16,6 +16,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -266,8 +267,20 @@ class Store {
   [[nodiscard]] virtual std::string trialSourceBytes(std::int64_t id) = 0;
 };
 
+/// A schema migration about to read every stored trial once (v4 and v9 do: seconds per
+/// thousand trials, minutes for a large database), announced before it starts so that a command
+/// can say why it is slow. The store itself prints nothing.
+struct MigrationNotice {
+  std::filesystem::path database;
+  int from_version = 0, to_version = 0;
+  std::int64_t trials = 0;
+};
+using MigrationObserver = std::function<void(const MigrationNotice&)>;
+
 /// Opens (creating if missing) the store at `location`. A file path, or ":memory:" for a
-/// throw-away database: the SQLite backend.
-std::unique_ptr<Store> openStore(const std::filesystem::path& location);
+/// throw-away database: the SQLite backend. `on_long_migration`, if set, is called before a
+/// migration that reads every trial (MigrationNotice).
+std::unique_ptr<Store> openStore(const std::filesystem::path& location,
+                                 const MigrationObserver& on_long_migration = {});
 
 }  // namespace rapid::store

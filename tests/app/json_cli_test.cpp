@@ -294,6 +294,23 @@ TEST_F(JsonCli, DbShowPrintsBothKeysOfATrialStoredBeforeSchemaV9) {
             "37f1089f1548b77788a812160e8dc520");
 }
 
+TEST_F(JsonCli, AnOldDatabaseIsSaidToBeUpgradedOnStderrOnce) {
+  // The v9 migration reads every trial: minutes for a large database, so the command says why it
+  // is slow before it starts; stdout stays the command's own (here the lot table).
+  std::filesystem::copy_file(kSourceDir / "tests/store/fixtures/rapid-v8.db", path("v8.db"));
+  const auto first = run({"db", "lots", "--db", path("v8.db")});
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  EXPECT_NE(first.err.find("rapid: upgrading the database " + path("v8.db") +
+                           " from schema v8 to v9: each of its 4 stored trials is read once"),
+            std::string::npos)
+      << first.err;
+  EXPECT_EQ(first.out.find("upgrading"), std::string::npos) << first.out;
+  const auto second = run({"db", "lots", "--db", path("v8.db")});
+  ASSERT_EQ(second.exit_code, 0) << second.err;
+  EXPECT_EQ(second.err.find("upgrading"), std::string::npos) << second.err;
+  EXPECT_EQ(second.out, first.out);
+}
+
 TEST_F(JsonCli, BatchDbAndExportAgreeWithTheirText) {
   const std::string db = path("rapid.db");
   const auto batch =

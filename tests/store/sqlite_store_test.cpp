@@ -1141,6 +1141,33 @@ std::array<std::string, 5> v8FixtureSources() {
   return files;
 }
 
+TEST(Store, AMigrationThatReadsEveryTrialIsAnnouncedOnceBeforeItRuns) {
+  // v9 reads every stored trial: openStore's observer hears of it first, with the versions and
+  // the count of trials (the v8 fixture holds 4 rows), and only then does the migration run.
+  TempDir dir("store");
+  const auto path = copyOfOldDatabase(dir, 8);
+  std::vector<MigrationNotice> notices;
+  int version_when_announced = -1;
+  {
+    const auto opened = openStore(path, [&](const MigrationNotice& n) {
+      notices.push_back(n);
+      SQLite::Database other(path.string(), SQLite::OPEN_READONLY);
+      version_when_announced = other.execAndGet("PRAGMA user_version").getInt();
+    });
+    ASSERT_EQ(notices.size(), 1U);
+    EXPECT_EQ(notices[0].database, path);
+    EXPECT_EQ(notices[0].from_version, 8);
+    EXPECT_EQ(notices[0].to_version, SqliteStore::kSchemaVersion);
+    EXPECT_EQ(notices[0].trials, 4);
+    EXPECT_EQ(version_when_announced, 8);  // announced before, not after
+  }
+  // Migrated already, and a new database (no trial to read): nothing to announce.
+  notices.clear();
+  (void)openStore(path, [&](const MigrationNotice& n) { notices.push_back(n); });
+  (void)openStore(dir / "new.db", [&](const MigrationNotice& n) { notices.push_back(n); });
+  EXPECT_TRUE(notices.empty());
+}
+
 TEST(Store, OpensADatabaseWrittenAtSchemaV8AndKeysItsTrialsByXxh128) {
   // tests/store/fixtures/rapid-v8.db: written by rapid at ead64b7 (schema v8, trials keyed by
   // SHA-256: sha256 NOT NULL UNIQUE and content_sha256), `rapid batch --rig` of five files, one
