@@ -18,6 +18,17 @@ namespace {
 
 constexpr std::string_view kUtf8Bom = "\xEF\xBB\xBF";
 
+/// `n` bytes as lower-case hex, two digits each: how both digests are written.
+std::string lowerHex(const unsigned char* bytes, std::size_t n) {
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string out(2 * n, '\0');
+  for (std::size_t i = 0; i < n; ++i) {
+    out[2 * i] = kHex[bytes[i] >> 4U];
+    out[2 * i + 1] = kHex[bytes[i] & 0xFU];
+  }
+  return out;
+}
+
 /// SHA-256 over pieces, through OpenSSL's EVP interface (SHA-NI or AVX2 code chosen at run time).
 class Sha256 {
  public:
@@ -33,13 +44,7 @@ class Sha256 {
     std::array<unsigned char, EVP_MAX_MD_SIZE> digest{};
     unsigned int n = 0;
     EVP_DigestFinal_ex(ctx_.get(), digest.data(), &n);
-    static constexpr char kHex[] = "0123456789abcdef";
-    std::string out(2 * std::size_t{n}, '\0');
-    for (unsigned int i = 0; i < n; ++i) {
-      out[2 * i] = kHex[digest[i] >> 4U];
-      out[2 * i + 1] = kHex[digest[i] & 0xFU];
-    }
-    return out;
+    return lowerHex(digest.data(), n);
   }
 
  private:
@@ -67,13 +72,7 @@ class Xxh128 {
   static std::string canonicalHex(XXH128_hash_t hash) {
     XXH128_canonical_t canonical;
     XXH128_canonicalFromHash(&canonical, hash);
-    static constexpr char kHex[] = "0123456789abcdef";
-    std::string out(2 * sizeof canonical.digest, '\0');
-    for (std::size_t i = 0; i < sizeof canonical.digest; ++i) {
-      out[2 * i] = kHex[canonical.digest[i] >> 4U];
-      out[2 * i + 1] = kHex[canonical.digest[i] & 0xFU];
-    }
-    return out;
+    return lowerHex(canonical.digest, sizeof canonical.digest);
   }
 
  private:
