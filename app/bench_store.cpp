@@ -57,7 +57,8 @@ StoredTrial storeTrial(BenchStore& bench, const std::string& source_name,
     store::TrialImport in;
     in.source_name = source_name;
     in.source_bytes = source_bytes;
-    in.trial = &trial;
+    in.metadata = &trial.metadata;
+    in.samples = trial.size();
     // A calibration already stored is referred to by id, which importTrial cannot: the trial
     // goes first, its identification after (each whole).
     const bool by_id = rig.stored_id.has_value();

@@ -6,9 +6,13 @@
 // writer, this thread with the only connection, imports each finished trial and its
 // identification in one transaction. SQLite serialises writers anyway; a single writer keeps
 // every lock short and lets several `rapid batch` processes share one database through WAL and
-// the busy timeout. A bounded queue between them caps the memory in flight; each file travels
-// in its own FileBuffers (a daq::TrialFileReader and the store's prepared bytes) taken from a
-// pool, so once every buffer has seen the largest file a lot costs no fresh memory per file.
+// the busy timeout. Each worker keeps its own daq::TrialFileReader (the file's bytes, its trial
+// and tokens: about 40 bytes a sample), reused file after file, so that memory stays in that
+// core's caches; what it queues for the writer is only what the store reads: the prepared bytes
+// (hashes and blob, about a fifth of the file, in buffers taken from a pool and given back), the
+// metadata and the identification. A bounded queue of those caps the memory in flight, and is
+// deep enough to keep the workers busy while the writer waits on a checkpoint's fsync
+// (docs/benchmarks.md, "eleventh session").
 
 #include <QCommandLineParser>
 
@@ -165,41 +169,36 @@ BatchInputs readBatchInputs(const BatchOptions& o) {
 
 enum class Outcome { kStored, kDuplicate, kMalformed, kNotIdentified };
 
-/// One file's memory on its way through the batch: its bytes and trial, and their hashes and
-/// compressed blob for the store.
-struct FileBuffers {
-  daq::TrialFileReader reader;
-  store::PreparedTrialBytes prepared;
-};
-
-/// File buffers shared by the workers and the writer: a worker takes one per file, the writer
-/// gives it back once the file is stored. At most queue capacity + workers exist at a time.
-class BufferPool {
+/// Prepared bytes (hashes and blob) shared by the workers and the writer: a worker takes one per
+/// file, the writer gives it back once the file is stored, so once each has held the largest
+/// blob a lot costs no fresh memory per file. At most queue capacity + workers exist at a time.
+class PreparedPool {
  public:
-  std::unique_ptr<FileBuffers> take() {
+  std::unique_ptr<store::PreparedTrialBytes> take() {
     std::lock_guard lock(mutex_);
-    if (free_.empty()) return std::make_unique<FileBuffers>();
-    auto buffers = std::move(free_.back());
+    if (free_.empty()) return std::make_unique<store::PreparedTrialBytes>();
+    auto prepared = std::move(free_.back());
     free_.pop_back();
-    return buffers;
+    return prepared;
   }
-  void giveBack(std::unique_ptr<FileBuffers> buffers) {
-    if (!buffers) return;
+  void giveBack(std::unique_ptr<store::PreparedTrialBytes> prepared) {
+    if (!prepared) return;
     std::lock_guard lock(mutex_);
-    free_.push_back(std::move(buffers));
+    free_.push_back(std::move(prepared));
   }
 
  private:
   std::mutex mutex_;
-  std::vector<std::unique_ptr<FileBuffers>> free_;
+  std::vector<std::unique_ptr<store::PreparedTrialBytes>> free_;
 };
 
-/// What a worker hands the writer.
+/// What a worker hands the writer: what the store reads of a file, not the file.
 struct Item {
   std::size_t index = 0;
   std::filesystem::path path;
-  std::unique_ptr<FileBuffers> buffers;  ///< the file's bytes, its trial, the prepared blob
-  const daq::Trial* trial = nullptr;     ///< null: malformed
+  std::optional<daq::TrialMetadata> metadata;  ///< empty: malformed (nothing to store)
+  std::size_t samples = 0;
+  std::unique_ptr<store::PreparedTrialBytes> prepared;  ///< the file's hashes and blob
   std::optional<IdentificationRecord> identification;
   std::string problem;  ///< why the file is malformed or not identified
 };
@@ -248,20 +247,22 @@ class ItemQueue {
   bool closed_ = false;
 };
 
-/// Read, parse and identify one file into `item` (worker side; never touches the database).
-void identifyFile(Item& item, const BatchOptions& o,
-                  const std::optional<ident::RigCalibration>& rig) {
+/// Read, parse and identify one file with `reader` into `item` (worker side; never touches the
+/// database). Returns the trial, in `reader`, or null when the file is malformed.
+const daq::Trial* identifyFile(Item& item, daq::TrialFileReader& reader, const BatchOptions& o,
+                               const std::optional<ident::RigCalibration>& rig) {
+  const daq::Trial* read = nullptr;
   try {
-    item.trial = &item.buffers->reader.read(item.path);
+    read = &reader.read(item.path);
   } catch (const daq::TrialFormatError& e) {
     item.problem = e.message();
     if (e.line() > 0) {
       item.problem +=
           " (line " + std::to_string(e.line()) + ", column " + std::to_string(e.column()) + ")";
     }
-    return;
+    return nullptr;
   }
-  const daq::Trial& trial = *item.trial;
+  const daq::Trial& trial = *read;
   try {
     // Metadata that the store needs must parse, else the file is malformed, not refused.
     (void)trial.metadata.sampleRateHz();
@@ -271,16 +272,15 @@ void identifyFile(Item& item, const BatchOptions& o,
     (void)daq::gearRatioOf(trial.metadata);
     if (trial.metadata.trialKind() != daq::TrialKind::kSweep) {
       item.problem = "a spin-down trial (use rapid spindown); stored, not identified";
-      return;
+      return read;
     }
   } catch (const std::invalid_argument& e) {
-    item.trial = nullptr;
     item.problem = std::string("metadata: ") + e.what();
-    return;
+    return nullptr;
   }
   if (const auto reason = trial.metadata.aborted()) {
     item.problem = "the run was aborted (" + *reason + "); stored, not identified";
-    return;
+    return read;
   }
   try {
     const IdentifyResult r = identifyTrial(trial, batchFitOptions(o, trial), rig ? &*rig : nullptr);
@@ -294,6 +294,7 @@ void identifyFile(Item& item, const BatchOptions& o,
   } catch (const std::invalid_argument& e) {
     item.problem = std::string("cannot identify: ") + e.what() + "; stored, not identified";
   }
+  return read;
 }
 
 std::vector<std::filesystem::path> expandInputs(const std::vector<std::string>& inputs,
@@ -402,26 +403,27 @@ class Workers {
  public:
   Workers(const std::vector<std::filesystem::path>& files, const BatchOptions& o,
           const BatchInputs& inputs)
-      : queue_(2 * std::size_t{o.jobs}),
+      : queue_(kQueuedPerWorker * std::size_t{o.jobs}),
         count_(static_cast<unsigned>(
             std::min<std::size_t>(o.jobs, std::max<std::size_t>(files.size(), 1)))) {
     for (unsigned w = 0; w < count_; ++w) {
       threads_.emplace_back([this, &files, &o, &inputs] {
+        daq::TrialFileReader reader;  // this worker's, file after file
         for (;;) {
           const std::size_t i = next_.fetch_add(1);
           if (i >= files.size()) return;
           Item item;
           item.index = i;
           item.path = files[i];
-          item.buffers = buffers_.take();
           try {
-            identifyFile(item, o, inputs.rig);
-            if (item.trial != nullptr) {
-              store::prepareTrialBytes(item.buffers->reader.bytes(), item.buffers->reader.tokens(),
-                                       item.buffers->prepared);
+            if (const daq::Trial* trial = identifyFile(item, reader, o, inputs.rig)) {
+              item.prepared = prepared_.take();
+              store::prepareTrialBytes(reader.bytes(), reader.tokens(), *item.prepared);
+              item.metadata = trial->metadata;
+              item.samples = trial->size();
             }
           } catch (const std::exception& e) {
-            item.trial = nullptr;
+            item.metadata.reset();
             item.identification.reset();
             item.problem = std::string("internal error: ") + e.what();
           }
@@ -440,11 +442,17 @@ class Workers {
   [[nodiscard]] unsigned count() const { return count_; }
   /// The next finished file (in completion order).
   Item pop() { return queue_.pop(); }
-  /// Once the writer is done with a file's buffers.
-  void giveBack(std::unique_ptr<FileBuffers> buffers) { buffers_.giveBack(std::move(buffers)); }
+  /// Once the writer is done with a file's prepared bytes.
+  void giveBack(std::unique_ptr<store::PreparedTrialBytes> prepared) {
+    prepared_.giveBack(std::move(prepared));
+  }
 
  private:
-  BufferPool buffers_;  // declared before the threads, which use it until joined
+  /// Files finished ahead of the writer, per worker. The writer's own checkpoint waits for an
+  /// fsync (20-40 ms here) once every few hundred files; with 8 queued per worker the workers
+  /// go on meanwhile. An item is its blob, ~100 kB: 16 of them are 2 MB (docs/benchmarks.md).
+  static constexpr std::size_t kQueuedPerWorker = 8;
+  PreparedPool prepared_;  // declared before the threads, which use it until joined
   ItemQueue queue_;
   std::atomic<std::size_t> next_{0};
   unsigned count_;
@@ -465,14 +473,15 @@ void importFiles(Store& store, Workers& workers, const std::vector<std::filesyst
     Item item = workers.pop();
     FileOutcome out;
     out.file = item.path.string();
-    if (item.trial == nullptr) {
+    if (!item.metadata) {
       out.outcome = Outcome::kMalformed;
       out.reason = item.problem;
     } else {
       in.source_name = item.path.filename().string();
-      in.prepared = std::move(item.buffers->prepared);  // moved back after the import
-      in.trial = item.trial;
-      out.motor_serial = item.trial->metadata.motorSerial();
+      in.prepared = std::move(*item.prepared);  // moved back after the import
+      in.metadata = &*item.metadata;
+      in.samples = item.samples;
+      out.motor_serial = item.metadata->motorSerial();
       if (item.identification) out.fit = item.identification->fit;
       in.identification = std::move(item.identification);
       in.rig.reset();
@@ -486,10 +495,10 @@ void importFiles(Store& store, Workers& workers, const std::vector<std::filesyst
         progress.breakLine();
         throw;
       }
-      item.buffers->prepared = std::move(*in.prepared);
+      *item.prepared = std::move(*in.prepared);
       out.trial_id = r.trial_id;
       out.result_id = r.identification_id;
-      result.samples += item.trial->size();
+      result.samples += item.samples;
       if (!item.problem.empty()) {
         out.outcome = Outcome::kNotIdentified;
         out.reason = item.problem;
@@ -505,7 +514,7 @@ void importFiles(Store& store, Workers& workers, const std::vector<std::filesyst
                      out.file.c_str(), static_cast<long long>(r.trial_id), r.duplicate_of.c_str());
       }
     }
-    workers.giveBack(std::move(item.buffers));
+    workers.giveBack(std::move(item.prepared));
     if (out.outcome == Outcome::kMalformed || out.outcome == Outcome::kNotIdentified) {
       ++failed;
       progress.breakLine();

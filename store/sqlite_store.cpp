@@ -946,11 +946,10 @@ VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?1
 }
 
 ImportResult SqliteStore::importTrial(const TrialImport& input) {
-  if (input.trial == nullptr) throw std::invalid_argument("importTrial: trial is null");
+  if (input.metadata == nullptr) throw std::invalid_argument("importTrial: metadata is null");
   if (checkpointer_) checkpointer_->throwIfFailed(path_);
   return guarded(path_, "import " + input.source_name, [&] {
-    const daq::Trial& trial = *input.trial;
-    const daq::TrialMetadata& md = trial.metadata;
+    const daq::TrialMetadata& md = *input.metadata;
     // Hashes and blob before the write lock, which is then held for the inserts only.
     std::optional<PreparedTrialBytes> own;
     if (!input.prepared) own = prepareTrialBytes(input.source_bytes);
@@ -1008,7 +1007,7 @@ VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?1
       st.bind(6, kindName(md.trialKind()));
       st.bind(7, aborted ? "aborted" : "complete");
       bindOptional(st, 8, aborted);
-      st.bind(9, static_cast<std::int64_t>(trial.size()));
+      st.bind(9, static_cast<std::int64_t>(input.samples));
       st.bind(10, md.sampleRateHz());
       st.bind(11, md.encoderCpr());
       st.bind(12, md.discBolts());

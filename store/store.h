@@ -119,9 +119,12 @@ struct IdentificationRecord {
 };
 
 struct TrialImport {
-  std::string source_name;            ///< file name (or a label when the trial came from a device)
-  std::string source_bytes;           ///< the exact trial file bytes; exported back verbatim
-  const daq::Trial* trial = nullptr;  ///< parsed form of source_bytes (metadata, sample count)
+  std::string source_name;   ///< file name (or a label when the trial came from a device)
+  std::string source_bytes;  ///< the exact trial file bytes; exported back verbatim
+  /// What the store reads of source_bytes parsed (daq::Trial): its metadata and its row count.
+  /// Not the trial itself, so that rapid batch's workers keep theirs (docs/store.md).
+  const daq::TrialMetadata* metadata = nullptr;
+  std::size_t samples = 0;
   std::optional<IdentificationRecord> identification;
   std::optional<RigRecord> rig;  ///< calibration the identification used
   std::string lot;               ///< lot to add the trial to (empty: none)
@@ -221,7 +224,7 @@ class Store {
   /// same trial imported again (its trialNormalForm equal to a stored trial's, the candidates
   /// found by trialContentXxh128) is not duplicated: the existing trial id is returned (and
   /// added to the lot, and identified if it was not).
-  /// @throws std::invalid_argument when input.trial is null.
+  /// @throws std::invalid_argument when input.metadata is null.
   virtual ImportResult importTrial(const TrialImport& input) = 0;
   /// The id of lot `name`, created if missing.
   virtual std::int64_t ensureLot(std::string_view name) = 0;

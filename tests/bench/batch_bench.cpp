@@ -82,7 +82,8 @@ void BM_StoreImport(benchmark::State& state) {
     rapid::store::TrialImport in;
     in.source_name = "bench.csv";
     in.source_bytes = std::move(b);
-    in.trial = &t;
+    in.metadata = &t.metadata;
+    in.samples = t.size();
     in.lot = "bench";
     benchmark::DoNotOptimize(store.importTrial(in));
   }

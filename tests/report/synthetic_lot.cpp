@@ -55,7 +55,8 @@ int main(int argc, char** argv) {
     rapid::store::TrialImport in;
     in.source_name = std::string(serial) + ".csv";
     in.source_bytes = bytes;
-    in.trial = &trial;
+    in.metadata = &trial.metadata;
+    in.samples = trial.size();
     in.lot = lot;
     in.identification = rapid::store::IdentificationRecord{f, own, "{}"};
     store.importTrial(in);

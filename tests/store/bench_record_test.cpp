@@ -52,7 +52,8 @@ TEST(BenchRecord, ReidentifyingAStoredTrialAddsAnIdentificationBesideTheFirst) {
   TrialImport in;
   in.source_name = "a.csv";
   in.source_bytes = t.bytes;
-  in.trial = &t.trial;
+  in.metadata = &t.trial.metadata;
+  in.samples = t.trial.size();
   in.identification = record(3.9, false);
   const ImportResult first = store.importTrial(in);
   ASSERT_TRUE(first.identification_id);
@@ -83,7 +84,8 @@ TEST(BenchRecord, AStoredCalibrationIsUsedByIdAndStoredOncePerFile) {
   TrialImport in;
   in.source_name = "b.csv";
   in.source_bytes = t.bytes;
-  in.trial = &t.trial;
+  in.metadata = &t.trial.metadata;
+  in.samples = t.trial.size();
   const ImportResult stored = store.importTrial(in);
   EXPECT_FALSE(stored.identification_id);
   EXPECT_EQ(store.trialIdByXxh128(xxh128Hex(t.bytes)), stored.trial_id);

@@ -96,7 +96,8 @@ TrialImport importOf(const Imported& t, const std::string& lot = {},
   TrialImport in;
   in.source_name = "trial.csv";
   in.source_bytes = t.bytes;
-  in.trial = &t.trial;
+  in.metadata = &t.trial.metadata;
+  in.samples = t.trial.size();
   in.lot = lot;
   if (r_ohm) in.identification = IdentificationRecord{fakeFit(*r_ohm), std::nullopt, "{}"};
   return in;
