@@ -59,7 +59,11 @@ std::optional<double> specOf(const robots::MotorParameters& spec, LotQuantity q,
   }
 }
 
-MeanStd meanStd(const std::vector<double>& x) {
+/// Summed in ascending order, so that the same values give the same digits in whatever order
+/// they come: rapid batch stores a lot in the order its workers finish, which changes from run to
+/// run, and a lot's --json summary must not change with it (its last digit did).
+MeanStd meanStd(std::vector<double> x) {
+  std::sort(x.begin(), x.end());
   MeanStd out;
   out.n = x.size();
   double sum = 0.0;

@@ -277,6 +277,32 @@ TEST(LotSummaryText, EveryMotorOverTheThresholdOnAnyPrintedQuantityIsListed) {
   EXPECT_EQ(lotSummaryJson(s)["outliers"].size(), 3u);
 }
 
+// rapid batch stores a lot in the order its workers finish, which changes from run to run; the
+// summary of the same results must be the same to the last digit in any order. Values chosen so
+// that summing them in another order rounds differently (checked below), else the test could
+// not fail.
+TEST(LotSummary, TheSameResultsInAnotherOrderGiveTheSameSummaryToTheLastDigit) {
+  std::vector<ResultRow> rows;
+  const std::vector<double> k{0.1, 0.2, 0.3, 0.7, 0.11, 0.13, 0.17, 0.19, 0.23, 0.29};
+  for (std::size_t i = 0; i < k.size(); ++i) {
+    rows.push_back(row("M1", 3.7 + 0.01 * static_cast<double>(i), k[i], 1.7e-3, 9e-4, 5e-3));
+    rows.push_back(row("M2", 3.9 - 0.01 * static_cast<double>(i), k[i] * 1.01, 1.7e-3, 9e-4, 5e-3));
+  }
+  double forward = 0.0, backward = 0.0;
+  for (const double v : k) forward += v;
+  for (auto v = k.rbegin(); v != k.rend(); ++v) backward += *v;
+  ASSERT_NE(forward, backward) << "the values must round differently by order";
+
+  const std::string json = lotSummaryJson(summarizeLot("L", rows)).dump();
+  std::vector<ResultRow> reversed(rows.rbegin(), rows.rend());
+  EXPECT_EQ(lotSummaryJson(summarizeLot("L", reversed)).dump(), json);
+  std::vector<ResultRow> rotated = rows;
+  std::rotate(rotated.begin(), rotated.begin() + 7, rotated.end());
+  EXPECT_EQ(lotSummaryJson(summarizeLot("L", rotated)).dump(), json);
+  EXPECT_EQ(formatLotSummaryCsv(summarizeLot("L", rotated)),
+            formatLotSummaryCsv(summarizeLot("L", rows)));
+}
+
 TEST(LotSummary, EmptyLotIsAnError) {
   EXPECT_THROW(summarizeLot("L", {}), std::invalid_argument);
 }
