@@ -6,13 +6,13 @@
 // writer, this thread with the only connection, imports each finished trial and its
 // identification in one transaction. SQLite serialises writers anyway; a single writer keeps
 // every lock short and lets several `rapid batch` processes share one database through WAL and
-// the busy timeout. Each worker keeps its own daq::TrialFileReader (the file's bytes, its trial
-// and tokens: about 40 bytes a sample), reused file after file, so that memory stays in that
-// core's caches; what it queues for the writer is only what the store reads: the prepared bytes
-// (hashes and blob, about a fifth of the file, in buffers taken from a pool and given back), the
-// metadata and the identification. A bounded queue of those caps the memory in flight, and is
-// deep enough to keep the workers busy while the writer waits on a checkpoint's fsync
-// (docs/benchmarks.md, "eleventh session").
+// the busy timeout. Each worker keeps its own daq::TrialFileReader (the file's bytes, its columns
+// and its tokens: about 160 bytes a row, 1.4 MB for a trial of 9,000 rows), reused file after
+// file, so that memory stays in that core's caches; what it queues for the writer is only what
+// the store reads: the prepared bytes (hashes and blob, about a sixth of the file, in buffers
+// taken from a pool and given back), the metadata and the identification. A bounded queue of those
+// caps the memory in flight, and is deep enough to keep the workers busy while the writer waits on
+// a checkpoint's fsync (docs/benchmarks.md, "eleventh session").
 
 #include <QCommandLineParser>
 
@@ -450,7 +450,7 @@ class Workers {
  private:
   /// Files finished ahead of the writer, per worker. The writer's own checkpoint waits for an
   /// fsync (20-40 ms here) once every few hundred files; with 8 queued per worker the workers
-  /// go on meanwhile. An item is its blob, ~100 kB: 16 of them are 2 MB (docs/benchmarks.md).
+  /// go on meanwhile. An item is mostly its blob, ~90 kB here: 16 are 1.5 MB (docs/benchmarks.md).
   static constexpr std::size_t kQueuedPerWorker = 8;
   PreparedPool prepared_;  // declared before the threads, which use it until joined
   ItemQueue queue_;
