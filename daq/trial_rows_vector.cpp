@@ -64,6 +64,12 @@ constexpr ByteTable kPlacesBefore0([](unsigned b) { return 7 - (b % 8); });
 constexpr ByteTable kPlacesBefore1([](unsigned b) { return 15 - (b % 8); });
 constexpr ByteTable kPlacesBefore2([](unsigned b) { return 23 - (b % 8); });
 
+/// The fraction digits of a block's rows (8 bytes a row, byte k field k's) by column, for
+/// vpermt2b: byte j of the first vector is field j / 16's of row j % 16, byte j of the second
+/// field 4's of row j % 16.
+constexpr ByteTable kFractionColumns03([](unsigned b) { return (b % 16) * 8 + b / 16; });
+constexpr ByteTable kFractionColumn4([](unsigned b) { return (b % 16) * 8 + 4; });
+
 /// kExactPowersOf10 (daq/trial_decimal.h) in four vectors of eight, for vpermt2pd (the last nine
 /// entries unused).
 struct alignas(64) PowersOf10Table {
@@ -108,6 +114,32 @@ template <class T>
       _mm512_maskz_permutexvar_epi8(present, _mm512_add_epi8(end_in_lane, offset), digit_string));
 }
 
+/// Eight doubles (or int64s) `index` entries apart from `first`: a column of a block's rows.
+[[gnu::target(RAPID_VECTOR_ROWS_TARGET), gnu::always_inline]] inline __m512d gatherColumn(
+    __m256i index, const double* first) {
+  return _mm512_i32gather_pd(index, first, 8);
+}
+[[gnu::target(RAPID_VECTOR_ROWS_TARGET), gnu::always_inline]] inline __m512i gatherColumn(
+    __m256i index, const std::int64_t* first) {
+  return _mm512_i32gather_epi64(index, first, 8);
+}
+
+/// Sixteen rows of one token column: the mantissas, no exponent, the fraction digits, the form
+/// from bit `column` of each row's negative_zero byte.
+[[gnu::target(RAPID_VECTOR_ROWS_TARGET), gnu::always_inline]] inline void storeTokenColumn(
+    const TrialTokens::ColumnArrays& at, unsigned column, __m512i mantissa_0_7,
+    __m512i mantissa_8_15, __m128i fraction_digits, __m128i negative_zero) {
+  _mm512_storeu_si512(at.mantissa, mantissa_0_7);
+  _mm512_storeu_si512(at.mantissa + 8, mantissa_8_15);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(at.exponent), _mm256_setzero_si256());
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(at.fraction_digits), fraction_digits);
+  _mm_storeu_si128(
+      reinterpret_cast<__m128i*>(at.form),
+      _mm_maskz_set1_epi8(
+          _mm_test_epi8_mask(negative_zero, _mm_set1_epi8(static_cast<char>(1U << column))),
+          static_cast<char>(FieldToken::kFormNegativeZero)));
+}
+
 }  // namespace
 
 [[gnu::target(RAPID_VECTOR_ROWS_TARGET)]] const char* parseRowsVector(const char* p,
@@ -124,24 +156,36 @@ template <class T>
   const __m512i places_before0 = loadTable(kPlacesBefore0);
   const __m512i places_before1 = loadTable(kPlacesBefore1);
   const __m512i places_before2 = loadTable(kPlacesBefore2);
+  const __m512i fraction_columns03 = loadTable(kFractionColumns03);
+  const __m512i fraction_column4 = loadTable(kFractionColumn4);
   // Two passes over blocks of rows: the digits of up to kBlockRows rows, then their values,
   // tokens and columns. A row's work is longer than the CPU's reorder window, so in one pass per
   // row the next row hardly starts before this one retires; the digit pass of a row is a third of
-  // it, so there the rows' latencies overlap.
+  // it, so there the rows' latencies overlap. The second pass is by columns (eleventh session):
+  // each column's 16 values, tokens and row checks at once, where five push_backs, five
+  // TrialTokens::set and the checks per row were 200 of the row's 490 instructions.
   constexpr unsigned kBlockRows = 16;
-  struct alignas(64) ScannedRow {
-    std::uint64_t mantissa[8];
-    std::uint8_t fraction_digits[16];
-    double value[4];    // the real fields' values where Clinger's fast path decides them
-    unsigned fast;      // bit k: value[k] is field k's
-    unsigned negative;  // bit k: field k is written with '-'
-    unsigned bytes;     // with its '\n'
+  struct alignas(64) Block {
+    std::int64_t mantissa[kBlockRows][8];       // row r's fields' mantissas, signed, in lanes 0..4
+    double value[kBlockRows][4];                // the real fields' values (fast: Clinger's path's)
+    std::uint64_t fraction_digits[kBlockRows];  // byte k: field k's digits after the point
+    std::uint8_t negative_zero[kBlockRows];     // bit k: field k is "-0", "-0.0", ...
+    std::uint8_t fast[kBlockRows];              // bit k: value[r][k] is field k's
+    std::uint8_t negative[kBlockRows];          // bit k: field k is written with '-'
+    const char* next[kBlockRows];               // the start of the row after row r
   };
   const __m512d powers_0_7 = _mm512_load_pd(kPowersOf10.power);
   const __m512d powers_8_15 = _mm512_load_pd(kPowersOf10.power + 8);
   const __m512d powers_16_23 = _mm512_load_pd(kPowersOf10.power + 16);
   const __m512d powers_24_31 = _mm512_load_pd(kPowersOf10.power + 24);
-  ScannedRow block[kBlockRows];
+  // Gather indices: row r's entry of a column of value[][] (4 doubles a row) and mantissa[][]
+  // (8 a row), rows 0..7 (rows 8..15 from the block's row 8 on).
+  const __m256i value_rows = _mm256_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28);
+  const __m256i mantissa_rows = _mm256_setr_epi32(0, 8, 16, 24, 32, 40, 48, 56);
+  // Bytes 0..4: the largest fraction digits of each column among the rows taken (the tokens'
+  // summaries, folded into them once at the end).
+  __m128i max_fraction_digits = _mm_setzero_si128();
+  Block block;
   bool more = true;
   while (more) {
     unsigned scanned = 0;
@@ -219,11 +263,16 @@ template <class T>
           _mm512_add_epi64(_mm512_mullo_epi64(high, _mm512_set1_epi64(10000000000000000LL)),
                            _mm512_mul_epu32(middle, _mm512_set1_epi64(100000000))),
           low);
-      ScannedRow& scan = block[scanned];
-      _mm512_store_si512(scan.mantissa, mantissas);
-      _mm_store_si128(reinterpret_cast<__m128i*>(scan.fraction_digits),
-                      _mm512_castsi512_si128(fraction));
-      scan.negative = static_cast<unsigned>(_pext_u64(minus, field_start));
+      const auto negative = static_cast<__mmask8>(_pext_u64(minus, field_start));
+      // The tokens' signed mantissas (a token of a negative field is its negated digits).
+      _mm512_store_si512(
+          block.mantissa[scanned],
+          _mm512_mask_sub_epi64(mantissas, negative, _mm512_setzero_si512(), mantissas));
+      block.fraction_digits[scanned] =
+          static_cast<std::uint64_t>(_mm_cvtsi128_si64(_mm512_castsi512_si128(fraction)));
+      block.negative[scanned] = negative;
+      block.negative_zero[scanned] =
+          _mm512_mask_cmpeq_epu64_mask(negative, mantissas, _mm512_setzero_si512());
       // Clinger's fast path for the four real fields at once, as decimalToDouble's first branch
       // (daq/trial_decimal.h): a mantissa up to 2^53 over 10^fraction_digits, an exact power up
       // to 10^22, is one correctly rounded IEEE division per lane; a negative field's sign
@@ -237,52 +286,150 @@ template <class T>
                                _mm512_permutex2var_pd(powers_0_7, fraction_lanes, powers_8_15),
                                _mm512_permutex2var_pd(powers_16_23, fraction_lanes, powers_24_31));
       const __m512d magnitude = _mm512_maskz_div_pd(fast, _mm512_cvtepu64_pd(mantissas), powers);
-      const __m512d value = _mm512_mask_xor_pd(magnitude, static_cast<__mmask8>(scan.negative),
-                                               magnitude, _mm512_set1_pd(-0.0));
-      _mm256_storeu_pd(scan.value, _mm512_castpd512_pd256(value));
-      scan.fast = fast;
-      scan.bytes = row_end + 1;
+      const __m512d value =
+          _mm512_mask_xor_pd(magnitude, negative, magnitude, _mm512_set1_pd(-0.0));
+      _mm256_store_pd(block.value[scanned], _mm512_castpd512_pd256(value));
+      block.fast[scanned] = fast;
       q += row_end + 1;
+      block.next[scanned] = q;
     }
     // A block cut short: the end of the file, or a row the kernel leaves (after those scanned).
     more = scanned == kBlockRows;
+    if (scanned == 0) break;
 
+    // The fields Clinger's path left (this lot's 17-digit times, above 2^53), as the scalar
+    // reader converts them (daq/trial_decimal.h); a row it cannot decide ends the rows taken.
+    std::uint32_t taken = (std::uint32_t{1} << scanned) - 1U;  // bit r: row r may be taken
     for (unsigned r = 0; r < scanned; ++r) {
-      const ScannedRow& scan = block[r];
-      const std::uint64_t* const mantissa = scan.mantissa;
-      const std::uint8_t* const fraction_digits = scan.fraction_digits;
-      const unsigned negative = scan.negative;
-      // The values, as the scalar reader converts them (daq/trial_decimal.h), and its row checks.
-      std::array<double, 4> v{scan.value[0], scan.value[1], scan.value[2], scan.value[3]};
       bool converted = true;
-      for (unsigned slow = ~scan.fast & 0x0FU; slow != 0; slow &= slow - 1) {
+      for (unsigned slow = ~block.fast[r] & 0x0FU; slow != 0; slow &= slow - 1) {
         const auto k = static_cast<unsigned>(std::countr_zero(slow));
-        converted &= decimalToDouble(((negative >> k) & 1U) != 0, mantissa[k],
-                                     -static_cast<int>(fraction_digits[k]), v[k]);
+        const bool field_negative = ((block.negative[r] >> k) & 1U) != 0;
+        const auto token = static_cast<std::uint64_t>(block.mantissa[r][k]);
+        converted &= decimalToDouble(
+            field_negative, field_negative ? 0 - token : token,
+            -static_cast<int>((block.fraction_digits[r] >> (8 * k)) & 0xFF), block.value[r][k]);
       }
-      const std::size_t row_index = trial.time_s.size();
-      if (!converted || (row_index > 0 && !(v[0] > previous_time_s)) || std::abs(v[1]) > 1.0) {
-        more = false;  // the scalar reader's slow path, or its error message
+      if (!converted) {
+        taken = (std::uint32_t{1} << r) - 1U;
         break;
       }
-      if (tokens != nullptr) {
-        tokens->resize(row_index + 1);
-        for (unsigned k = 0; k < kFields; ++k) {
-          const bool field_negative = ((negative >> k) & 1U) != 0;
-          const auto magnitude = static_cast<std::int64_t>(mantissa[k]);
-          FieldToken token;
-          token.mantissa = field_negative ? -magnitude : magnitude;
-          token.fraction_digits = fraction_digits[k];
-          token.form = field_negative && magnitude == 0 ? FieldToken::kFormNegativeZero : 0;
-          tokens->set(row_index, k, token);
-        }
-      }
-      const auto counts = static_cast<std::int64_t>(mantissa[4]);
-      appendCheckedRow(trial, row_index, loop.gap_limit_s, loop.first_data_line, previous_time_s, v,
-                       (negative & 0x10U) != 0 ? -counts : counts);
-      previous_time_s = v[0];
-      p += scan.bytes;
     }
+
+    // The columns of the block's rows (rows past `scanned` hold whatever the stack had: they are
+    // masked off below and never taken).
+    const __m512d time_0_7 = gatherColumn(value_rows, &block.value[0][0]),
+                  time_8_15 = gatherColumn(value_rows, &block.value[8][0]);
+    const __m512d duty_0_7 = gatherColumn(value_rows, &block.value[0][1]),
+                  duty_8_15 = gatherColumn(value_rows, &block.value[8][1]);
+    // The scalar reader's row checks (daq/trial_file.cpp) on all rows at once: each time above
+    // the one before (row 0 of the trial has none before it), |duty| <= 1; the rows taken are
+    // those before the first that fails (that one is the scalar reader's, with its message).
+    const __m512d before_0_7 = _mm512_castsi512_pd(_mm512_alignr_epi64(
+        _mm512_castpd_si512(time_0_7), _mm512_castpd_si512(_mm512_set1_pd(previous_time_s)), 7));
+    const __m512d before_8_15 = _mm512_castsi512_pd(
+        _mm512_alignr_epi64(_mm512_castpd_si512(time_8_15), _mm512_castpd_si512(time_0_7), 7));
+    const std::size_t row_index = trial.time_s.size();
+    const std::uint32_t first_row = row_index == 0 ? 1U : 0U;  // no time before it
+    const std::uint32_t increasing =
+        _mm512_cmp_pd_mask(time_0_7, before_0_7, _CMP_GT_OQ) |
+        (static_cast<std::uint32_t>(_mm512_cmp_pd_mask(time_8_15, before_8_15, _CMP_GT_OQ)) << 8U) |
+        first_row;
+    const __m512d one = _mm512_set1_pd(1.0);
+    const std::uint32_t duty_above_one =
+        _mm512_cmp_pd_mask(_mm512_abs_pd(duty_0_7), one, _CMP_GT_OQ) |
+        (static_cast<std::uint32_t>(_mm512_cmp_pd_mask(_mm512_abs_pd(duty_8_15), one, _CMP_GT_OQ))
+         << 8U);
+    taken &= increasing & ~duty_above_one;
+    const auto rows = static_cast<unsigned>(std::countr_one(taken));
+    if (rows < scanned) more = false;  // the scalar reader's slow path, or its error message
+    if (rows == 0) break;
+    const std::uint32_t taken_rows = (std::uint32_t{1} << rows) - 1U;
+    // Time gaps (appendCheckedRow's): a step above the limit, the same subtraction.
+    const __m512d gap_limit = _mm512_set1_pd(loop.gap_limit_s);
+    const std::uint32_t gaps =
+        (_mm512_cmp_pd_mask(_mm512_sub_pd(time_0_7, before_0_7), gap_limit, _CMP_GT_OQ) |
+         (static_cast<std::uint32_t>(
+              _mm512_cmp_pd_mask(_mm512_sub_pd(time_8_15, before_8_15), gap_limit, _CMP_GT_OQ))
+          << 8U)) &
+        ~first_row & taken_rows;
+    for (std::uint32_t g = gaps; g != 0; g &= g - 1) [[unlikely]] {
+        const auto r = static_cast<unsigned>(std::countr_zero(g));
+        const double before_s = r == 0 ? previous_time_s : block.value[r - 1][0];
+        trial.gaps.push_back(
+            {row_index + r, loop.first_data_line + row_index + r, block.value[r][0] - before_s});
+      }
+    // The trial's columns.
+    alignas(64) double column[4][kBlockRows];
+    _mm512_store_pd(column[0], time_0_7);
+    _mm512_store_pd(column[0] + 8, time_8_15);
+    _mm512_store_pd(column[1], duty_0_7);
+    _mm512_store_pd(column[1] + 8, duty_8_15);
+    for (unsigned k = 2; k < 4; ++k) {
+      _mm512_store_pd(column[k], gatherColumn(value_rows, &block.value[0][k]));
+      _mm512_store_pd(column[k] + 8, gatherColumn(value_rows, &block.value[8][k]));
+    }
+    alignas(64) std::int64_t counts[kBlockRows];
+    _mm512_store_si512(counts, gatherColumn(mantissa_rows, &block.mantissa[0][4]));
+    _mm512_store_si512(counts + 8, gatherColumn(mantissa_rows, &block.mantissa[8][4]));
+    trial.time_s.insert(trial.time_s.end(), column[0], column[0] + rows);
+    trial.duty.insert(trial.duty.end(), column[1], column[1] + rows);
+    trial.supply_v.insert(trial.supply_v.end(), column[2], column[2] + rows);
+    trial.current_a.insert(trial.current_a.end(), column[3], column[3] + rows);
+    trial.encoder_counts.insert(trial.encoder_counts.end(), counts, counts + rows);
+    previous_time_s = column[0][rows - 1];
+    p = block.next[rows - 1];
+
+    if (tokens != nullptr) {
+      // The tokens' columns, all 16 rows stored (the ones past `rows` are beyond the tokens'
+      // size: unset, as resize() allows), then sized to the rows taken. A kernel row's
+      // tokens have no exponent and no form but the sign of a zero.
+      tokens->reserve(row_index + kBlockRows);
+      const __m512i fraction_0_7 = _mm512_load_si512(&block.fraction_digits[0]);
+      const __m512i fraction_8_15 = _mm512_load_si512(&block.fraction_digits[8]);
+      // Byte j: field j / 16's fraction digits of row j % 16 (fields 0..3), and field 4's.
+      const __m512i fraction_columns_0_3 =
+          _mm512_permutex2var_epi8(fraction_0_7, fraction_columns03, fraction_8_15);
+      const __m512i fraction_column_4 =
+          _mm512_permutex2var_epi8(fraction_0_7, fraction_column4, fraction_8_15);
+      const __m128i negative_zero =
+          _mm_load_si128(reinterpret_cast<const __m128i*>(block.negative_zero));
+      storeTokenColumn(tokens->columnArrays(row_index, 0), 0,
+                       gatherColumn(mantissa_rows, &block.mantissa[0][0]),
+                       gatherColumn(mantissa_rows, &block.mantissa[8][0]),
+                       _mm512_extracti32x4_epi32(fraction_columns_0_3, 0), negative_zero);
+      storeTokenColumn(tokens->columnArrays(row_index, 1), 1,
+                       gatherColumn(mantissa_rows, &block.mantissa[0][1]),
+                       gatherColumn(mantissa_rows, &block.mantissa[8][1]),
+                       _mm512_extracti32x4_epi32(fraction_columns_0_3, 1), negative_zero);
+      storeTokenColumn(tokens->columnArrays(row_index, 2), 2,
+                       gatherColumn(mantissa_rows, &block.mantissa[0][2]),
+                       gatherColumn(mantissa_rows, &block.mantissa[8][2]),
+                       _mm512_extracti32x4_epi32(fraction_columns_0_3, 2), negative_zero);
+      storeTokenColumn(tokens->columnArrays(row_index, 3), 3,
+                       gatherColumn(mantissa_rows, &block.mantissa[0][3]),
+                       gatherColumn(mantissa_rows, &block.mantissa[8][3]),
+                       _mm512_extracti32x4_epi32(fraction_columns_0_3, 3), negative_zero);
+      storeTokenColumn(tokens->columnArrays(row_index, 4), 4,
+                       gatherColumn(mantissa_rows, &block.mantissa[0][4]),
+                       gatherColumn(mantissa_rows, &block.mantissa[8][4]),
+                       _mm512_castsi512_si128(fraction_column_4), negative_zero);
+      tokens->resize(row_index + rows);
+      // The summaries' largest fraction digits of each field, over the rows taken.
+      __m512i most = _mm512_max_epu8(
+          _mm512_maskz_mov_epi64(static_cast<__mmask8>(taken_rows), fraction_0_7),
+          _mm512_maskz_mov_epi64(static_cast<__mmask8>(taken_rows >> 8U), fraction_8_15));
+      most = _mm512_max_epu8(most, _mm512_shuffle_i64x2(most, most, _MM_SHUFFLE(1, 0, 3, 2)));
+      most = _mm512_max_epu8(most, _mm512_shuffle_i64x2(most, most, _MM_SHUFFLE(2, 3, 0, 1)));
+      const __m128i most_128 = _mm512_castsi512_si128(most);
+      max_fraction_digits = _mm_max_epu8(
+          max_fraction_digits, _mm_max_epu8(most_128, _mm_unpackhi_epi64(most_128, most_128)));
+    }
+  }
+  if (tokens != nullptr) {
+    alignas(16) std::uint8_t most[16];
+    _mm_store_si128(reinterpret_cast<__m128i*>(most), max_fraction_digits);
+    for (unsigned k = 0; k < kFields; ++k) tokens->foldSummaries(k, most[k], 0);
   }
   loop.previous_time_s = previous_time_s;
   return p;

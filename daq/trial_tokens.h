@@ -94,6 +94,29 @@ class TrialTokens {
     max_fraction_digits_[column] = std::max(max_fraction_digits_[column], f.fraction_digits);
     forms_[column] |= static_cast<std::uint8_t>(f.form & ~FieldToken::kFormNegativeZero);
   }
+  /// The four arrays of a column from row `row` on, for a writer of whole blocks of rows (the
+  /// vector row kernel, issue 15, eleventh session), which stores each column's fields of a block
+  /// at once instead of set() per field. Rows from size() on must be reserved first, become part
+  /// of the tokens with resize(), and are then folded into the summaries with foldSummaries();
+  /// the arrays move at the next reserve() or resize() that grows them.
+  struct ColumnArrays {
+    std::int64_t* mantissa;
+    std::int16_t* exponent;
+    std::uint8_t* fraction_digits;
+    std::uint8_t* form;
+  };
+  /// Precondition: row < capacity, column < kTokenColumns.
+  [[nodiscard]] ColumnArrays columnArrays(std::size_t row, std::size_t column) {
+    const std::size_t at = column * capacity_ + row;
+    return {mantissa_ + at, exponent_ + at, fraction_digits_ + at, form_ + at};
+  }
+  /// What set() folds into column `column`'s summaries, for fields written through
+  /// columnArrays(): the largest of their fraction digits, and the or of their forms.
+  void foldSummaries(std::size_t column, std::uint8_t max_fraction_digits, std::uint8_t forms) {
+    max_fraction_digits_[column] = std::max(max_fraction_digits_[column], max_fraction_digits);
+    forms_[column] |= static_cast<std::uint8_t>(forms & ~FieldToken::kFormNegativeZero);
+  }
+
   /// Field (row, column). Precondition: row < size(), column < kTokenColumns.
   [[nodiscard]] FieldToken field(std::size_t row, std::size_t column) const {
     const std::size_t at = column * capacity_ + row;
