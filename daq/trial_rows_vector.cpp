@@ -24,17 +24,18 @@ namespace rapid::daq::detail {
 
 // Compiled for these extensions only, and only called when the CPU has them (a Debian package
 // runs on any x86-64): AVX-512 VBMI2 for the byte compressions (vpcompressb), VBMI for the byte
-// permutation (vpermb), DQ for the 64-bit multiply, BMI2 for pext/pdep.
+// permutation (vpermb), DQ for the 64-bit multiply, CD for the leading zeros (vplzcntq), BMI2
+// for pext/pdep.
 #define RAPID_VECTOR_ROWS_TARGET \
-  "avx512f,avx512bw,avx512dq,avx512vl,avx512vbmi,avx512vbmi2,bmi,bmi2,popcnt"
+  "avx512f,avx512bw,avx512cd,avx512dq,avx512vl,avx512vbmi,avx512vbmi2,bmi,bmi2,popcnt"
 
 bool vectorRowsSupported() {
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-         __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
-         __builtin_cpu_supports("avx512vbmi") && __builtin_cpu_supports("avx512vbmi2") &&
-         __builtin_cpu_supports("bmi") && __builtin_cpu_supports("bmi2") &&
-         __builtin_cpu_supports("popcnt");
+         __builtin_cpu_supports("avx512cd") && __builtin_cpu_supports("avx512dq") &&
+         __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vbmi") &&
+         __builtin_cpu_supports("avx512vbmi2") && __builtin_cpu_supports("bmi") &&
+         __builtin_cpu_supports("bmi2") && __builtin_cpu_supports("popcnt");
 }
 
 namespace {
@@ -124,6 +125,19 @@ template <class T>
   return _mm512_i32gather_epi64(index, first, 8);
 }
 
+/// Rows per block of the kernel's two passes (parseRowsVector).
+constexpr unsigned kBlockRows = 16;
+/// What the first pass keeps of a block's rows for the second.
+struct alignas(64) Block {
+  std::int64_t mantissa[kBlockRows][8];       // row r's fields' mantissas, signed, in lanes 0..4
+  double value[kBlockRows][4];                // the real fields' values (fast: Clinger's path's)
+  std::uint64_t fraction_digits[kBlockRows];  // byte k: field k's digits after the point
+  std::uint8_t negative_zero[kBlockRows];     // bit k: field k is "-0", "-0.0", ...
+  std::uint8_t fast[kBlockRows];              // bit k: value[r][k] is field k's
+  std::uint8_t negative[kBlockRows];          // bit k: field k is written with '-'
+  const char* next[kBlockRows];               // the start of the row after row r
+};
+
 /// Sixteen rows of one token column: the mantissas, no exponent, the fraction digits, the form
 /// from bit `column` of each row's negative_zero byte.
 [[gnu::target(RAPID_VECTOR_ROWS_TARGET), gnu::always_inline]] inline void storeTokenColumn(
@@ -138,6 +152,105 @@ template <class T>
       _mm_maskz_set1_epi8(
           _mm_test_epi8_mask(negative_zero, _mm_set1_epi8(static_cast<char>(1U << column))),
           static_cast<char>(FieldToken::kFormNegativeZero)));
+}
+
+/// Eisel-Lemire on eight lanes: fast_float::compute_float's (fast_float/decimal_to_binary.h)
+/// double of magnitude × 10^−fraction_digits with the sign of `negative`, as bits, for a
+/// fraction_digits of 0..24. `unsure` gets each lane that this common case does not decide
+/// alone: a zero magnitude, a first product whose low 9 bits of the high word are all ones
+/// (compute_float then needs the second product), a low word <= 1 (where it may round to even),
+/// a result that is not a normal number. The caller converts those with decimalToDouble.
+[[gnu::target(RAPID_VECTOR_ROWS_TARGET), gnu::always_inline]] inline __m512i eiselLemireLanes(
+    __m512i magnitude, __m512i fraction_digits, __mmask8 negative, __mmask8& unsure) {
+  const __m512i low_32 = _mm512_set1_epi64(0xFFFFFFFF);
+  // w << lz, the most significant bit set.
+  const __m512i lz = _mm512_lzcnt_epi64(magnitude);
+  const __m512i w = _mm512_sllv_epi64(magnitude, lz);
+  // power_of_five_128[2 (q − smallest_power_of_five)], q = −fraction_digits.
+  const __m512i index =
+      _mm512_sub_epi64(_mm512_set1_epi64(2 * -fast_float::powers::smallest_power_of_five),
+                       _mm512_add_epi64(fraction_digits, fraction_digits));
+  const __m512i t = _mm512_i64gather_epi64(
+      index, reinterpret_cast<const long long*>(fast_float::powers::power_of_five_128), 8);
+  // full_multiplication(w, t): the 128-bit product from four 32 × 32-bit ones.
+  const __m512i w_high = _mm512_srli_epi64(w, 32);
+  const __m512i t_high = _mm512_srli_epi64(t, 32);
+  const __m512i ll = _mm512_mul_epu32(w, t);
+  const __m512i lh = _mm512_mul_epu32(w, t_high);
+  const __m512i hl = _mm512_mul_epu32(w_high, t);
+  const __m512i hh = _mm512_mul_epu32(w_high, t_high);
+  const __m512i middle = _mm512_add_epi64(
+      _mm512_srli_epi64(ll, 32),
+      _mm512_add_epi64(_mm512_and_si512(lh, low_32), _mm512_and_si512(hl, low_32)));
+  const __m512i low = _mm512_or_si512(_mm512_slli_epi64(middle, 32), _mm512_and_si512(ll, low_32));
+  const __m512i high =
+      _mm512_add_epi64(_mm512_add_epi64(hh, _mm512_srli_epi64(middle, 32)),
+                       _mm512_add_epi64(_mm512_srli_epi64(lh, 32), _mm512_srli_epi64(hl, 32)));
+  // upperbit, the mantissa with its rounding bit, power2 = power(q) + upperbit − lz + 1023.
+  const __m512i upperbit = _mm512_srli_epi64(high, 63);
+  __m512i mantissa = _mm512_srlv_epi64(high, _mm512_add_epi64(upperbit, _mm512_set1_epi64(9)));
+  const __m512i q = _mm512_sub_epi64(_mm512_setzero_si512(), fraction_digits);
+  const __m512i power_q = _mm512_add_epi64(
+      _mm512_srai_epi64(_mm512_mullo_epi64(q, _mm512_set1_epi64(152170 + 65536)), 16),
+      _mm512_set1_epi64(63));
+  __m512i power2 = _mm512_add_epi64(_mm512_sub_epi64(_mm512_add_epi64(power_q, upperbit), lz),
+                                    _mm512_set1_epi64(1023));
+  // Round up, the carry into the exponent, the implicit bit dropped.
+  mantissa = _mm512_srli_epi64(
+      _mm512_add_epi64(mantissa, _mm512_and_si512(mantissa, _mm512_set1_epi64(1))), 1);
+  const __mmask8 carry =
+      _mm512_cmpge_epu64_mask(mantissa, _mm512_set1_epi64(std::int64_t{2} << 52));
+  mantissa = _mm512_mask_mov_epi64(mantissa, carry, _mm512_set1_epi64(std::int64_t{1} << 52));
+  power2 = _mm512_mask_add_epi64(power2, carry, power2, _mm512_set1_epi64(1));
+  mantissa = _mm512_andnot_si512(_mm512_set1_epi64(std::int64_t{1} << 52), mantissa);
+  unsure = _mm512_cmpeq_epi64_mask(magnitude, _mm512_setzero_si512()) |
+           _mm512_cmpeq_epi64_mask(_mm512_and_si512(high, _mm512_set1_epi64(0x1FF)),
+                                   _mm512_set1_epi64(0x1FF)) |
+           _mm512_cmple_epu64_mask(low, _mm512_set1_epi64(1)) |
+           _mm512_cmple_epi64_mask(power2, _mm512_setzero_si512()) |
+           _mm512_cmpge_epi64_mask(power2, _mm512_set1_epi64(0x7FF));
+  const __m512i bits = _mm512_or_si512(mantissa, _mm512_slli_epi64(power2, 52));
+  return _mm512_mask_or_epi64(bits, negative, bits, _mm512_set1_epi64(INT64_MIN));
+}
+
+/// The values of real field `k` of a block's rows into `out` (16 doubles): Clinger's from the
+/// first pass, Eisel-Lemire on the vectors for the rest, decimalToDouble for the lanes that
+/// leaves (daq/trial_decimal.h, as the scalar reader). A row none of them decides (it needs
+/// fast_float's slow path, with the text) and every row after it are dropped from `taken`.
+[[gnu::target(RAPID_VECTOR_ROWS_TARGET), gnu::always_inline]] inline void convertColumn(
+    Block& block, unsigned k, __m128i fraction_digits, __m128i negative_rows, __m128i fast_rows,
+    std::uint32_t scanned_rows, double* out, std::uint32_t& taken) {
+  const __m256i value_rows = _mm256_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28);
+  const __m256i mantissa_rows = _mm256_setr_epi32(0, 8, 16, 24, 32, 40, 48, 56);
+  const __m128i field = _mm_set1_epi8(static_cast<char>(1U << k));
+  const std::uint32_t slow =
+      ~static_cast<std::uint32_t>(_mm_test_epi8_mask(fast_rows, field)) & scanned_rows;
+  const std::uint32_t negative = _mm_test_epi8_mask(negative_rows, field);
+  std::uint32_t unsure = 0;
+  for (unsigned half = 0; half < 2; ++half) {
+    __m512d values = gatherColumn(value_rows, &block.value[8 * half][k]);
+    const auto slow_lanes = static_cast<__mmask8>(slow >> (8 * half));
+    if (slow_lanes != 0) {
+      __mmask8 lanes_unsure = 0;
+      const __m512i bits = eiselLemireLanes(
+          _mm512_abs_epi64(gatherColumn(mantissa_rows, &block.mantissa[8 * half][k])),
+          _mm512_cvtepu8_epi64(half == 0 ? fraction_digits : _mm_srli_si128(fraction_digits, 8)),
+          static_cast<__mmask8>(negative >> (8 * half)), lanes_unsure);
+      values = _mm512_mask_mov_pd(values, slow_lanes, _mm512_castsi512_pd(bits));
+      unsure |= static_cast<std::uint32_t>(lanes_unsure & slow_lanes) << (8 * half);
+    }
+    _mm512_storeu_pd(out + 8 * half, values);
+  }
+  for (; unsure != 0; unsure &= unsure - 1) [[unlikely]] {
+      const auto r = static_cast<unsigned>(std::countr_zero(unsure));
+      const bool field_negative = ((negative >> r) & 1U) != 0;
+      const auto token = static_cast<std::uint64_t>(block.mantissa[r][k]);
+      if (!decimalToDouble(field_negative, field_negative ? 0 - token : token,
+                           -static_cast<int>((block.fraction_digits[r] >> (8 * k)) & 0xFF),
+                           out[r])) {
+        taken &= (std::uint32_t{1} << r) - 1U;
+      }
+    }
 }
 
 }  // namespace
@@ -164,28 +277,18 @@ template <class T>
   // it, so there the rows' latencies overlap. The second pass is by columns (eleventh session):
   // each column's 16 values, tokens and row checks at once, where five push_backs, five
   // TrialTokens::set and the checks per row were 200 of the row's 490 instructions.
-  constexpr unsigned kBlockRows = 16;
-  struct alignas(64) Block {
-    std::int64_t mantissa[kBlockRows][8];       // row r's fields' mantissas, signed, in lanes 0..4
-    double value[kBlockRows][4];                // the real fields' values (fast: Clinger's path's)
-    std::uint64_t fraction_digits[kBlockRows];  // byte k: field k's digits after the point
-    std::uint8_t negative_zero[kBlockRows];     // bit k: field k is "-0", "-0.0", ...
-    std::uint8_t fast[kBlockRows];              // bit k: value[r][k] is field k's
-    std::uint8_t negative[kBlockRows];          // bit k: field k is written with '-'
-    const char* next[kBlockRows];               // the start of the row after row r
-  };
   const __m512d powers_0_7 = _mm512_load_pd(kPowersOf10.power);
   const __m512d powers_8_15 = _mm512_load_pd(kPowersOf10.power + 8);
   const __m512d powers_16_23 = _mm512_load_pd(kPowersOf10.power + 16);
   const __m512d powers_24_31 = _mm512_load_pd(kPowersOf10.power + 24);
-  // Gather indices: row r's entry of a column of value[][] (4 doubles a row) and mantissa[][]
-  // (8 a row), rows 0..7 (rows 8..15 from the block's row 8 on).
-  const __m256i value_rows = _mm256_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28);
+  // Gather indices: row r's entry of a column of mantissa[][] (8 a row), rows 0..7 (rows 8..15
+  // from the block's row 8 on).
   const __m256i mantissa_rows = _mm256_setr_epi32(0, 8, 16, 24, 32, 40, 48, 56);
   // Bytes 0..4: the largest fraction digits of each column among the rows taken (the tokens'
   // summaries, folded into them once at the end).
   __m128i max_fraction_digits = _mm_setzero_si128();
   Block block;
+  alignas(64) double column[4][kBlockRows];  // the trial's real columns of a block's rows
   bool more = true;
   while (more) {
     unsigned scanned = 0;
@@ -297,31 +400,33 @@ template <class T>
     more = scanned == kBlockRows;
     if (scanned == 0) break;
 
-    // The fields Clinger's path left (this lot's 17-digit times, above 2^53), as the scalar
-    // reader converts them (daq/trial_decimal.h); a row it cannot decide ends the rows taken.
-    std::uint32_t taken = (std::uint32_t{1} << scanned) - 1U;  // bit r: row r may be taken
-    for (unsigned r = 0; r < scanned; ++r) {
-      bool converted = true;
-      for (unsigned slow = ~block.fast[r] & 0x0FU; slow != 0; slow &= slow - 1) {
-        const auto k = static_cast<unsigned>(std::countr_zero(slow));
-        const bool field_negative = ((block.negative[r] >> k) & 1U) != 0;
-        const auto token = static_cast<std::uint64_t>(block.mantissa[r][k]);
-        converted &= decimalToDouble(
-            field_negative, field_negative ? 0 - token : token,
-            -static_cast<int>((block.fraction_digits[r] >> (8 * k)) & 0xFF), block.value[r][k]);
-      }
-      if (!converted) {
-        taken = (std::uint32_t{1} << r) - 1U;
-        break;
-      }
+    // The fraction digits by column: byte j is field j / 16's of row j % 16 (fields 0..3), and
+    // field 4's.
+    const __m512i fraction_0_7 = _mm512_load_si512(&block.fraction_digits[0]);
+    const __m512i fraction_8_15 = _mm512_load_si512(&block.fraction_digits[8]);
+    const __m512i fraction_columns_0_3 =
+        _mm512_permutex2var_epi8(fraction_0_7, fraction_columns03, fraction_8_15);
+    const __m512i fraction_column_4 =
+        _mm512_permutex2var_epi8(fraction_0_7, fraction_column4, fraction_8_15);
+    // The trial's columns of the block's rows (rows past `scanned` hold whatever the stack had:
+    // they are masked off below and never taken), the values Clinger's path left converted.
+    const std::uint32_t scanned_rows = (std::uint32_t{1} << scanned) - 1U;
+    std::uint32_t taken = scanned_rows;  // bit r: row r may be taken
+    {
+      const __m128i negative_rows =
+          _mm_load_si128(reinterpret_cast<const __m128i*>(block.negative));
+      const __m128i fast_rows = _mm_load_si128(reinterpret_cast<const __m128i*>(block.fast));
+      convertColumn(block, 0, _mm512_extracti32x4_epi32(fraction_columns_0_3, 0), negative_rows,
+                    fast_rows, scanned_rows, column[0], taken);
+      convertColumn(block, 1, _mm512_extracti32x4_epi32(fraction_columns_0_3, 1), negative_rows,
+                    fast_rows, scanned_rows, column[1], taken);
+      convertColumn(block, 2, _mm512_extracti32x4_epi32(fraction_columns_0_3, 2), negative_rows,
+                    fast_rows, scanned_rows, column[2], taken);
+      convertColumn(block, 3, _mm512_extracti32x4_epi32(fraction_columns_0_3, 3), negative_rows,
+                    fast_rows, scanned_rows, column[3], taken);
     }
-
-    // The columns of the block's rows (rows past `scanned` hold whatever the stack had: they are
-    // masked off below and never taken).
-    const __m512d time_0_7 = gatherColumn(value_rows, &block.value[0][0]),
-                  time_8_15 = gatherColumn(value_rows, &block.value[8][0]);
-    const __m512d duty_0_7 = gatherColumn(value_rows, &block.value[0][1]),
-                  duty_8_15 = gatherColumn(value_rows, &block.value[8][1]);
+    const __m512d time_0_7 = _mm512_load_pd(column[0]), time_8_15 = _mm512_load_pd(column[0] + 8);
+    const __m512d duty_0_7 = _mm512_load_pd(column[1]), duty_8_15 = _mm512_load_pd(column[1] + 8);
     // The scalar reader's row checks (daq/trial_file.cpp) on all rows at once: each time above
     // the one before (row 0 of the trial has none before it), |duty| <= 1; the rows taken are
     // those before the first that fails (that one is the scalar reader's, with its message).
@@ -355,20 +460,10 @@ template <class T>
         ~first_row & taken_rows;
     for (std::uint32_t g = gaps; g != 0; g &= g - 1) [[unlikely]] {
         const auto r = static_cast<unsigned>(std::countr_zero(g));
-        const double before_s = r == 0 ? previous_time_s : block.value[r - 1][0];
+        const double before_s = r == 0 ? previous_time_s : column[0][r - 1];
         trial.gaps.push_back(
-            {row_index + r, loop.first_data_line + row_index + r, block.value[r][0] - before_s});
+            {row_index + r, loop.first_data_line + row_index + r, column[0][r] - before_s});
       }
-    // The trial's columns.
-    alignas(64) double column[4][kBlockRows];
-    _mm512_store_pd(column[0], time_0_7);
-    _mm512_store_pd(column[0] + 8, time_8_15);
-    _mm512_store_pd(column[1], duty_0_7);
-    _mm512_store_pd(column[1] + 8, duty_8_15);
-    for (unsigned k = 2; k < 4; ++k) {
-      _mm512_store_pd(column[k], gatherColumn(value_rows, &block.value[0][k]));
-      _mm512_store_pd(column[k] + 8, gatherColumn(value_rows, &block.value[8][k]));
-    }
     alignas(64) std::int64_t counts[kBlockRows];
     _mm512_store_si512(counts, gatherColumn(mantissa_rows, &block.mantissa[0][4]));
     _mm512_store_si512(counts + 8, gatherColumn(mantissa_rows, &block.mantissa[8][4]));
@@ -385,13 +480,6 @@ template <class T>
       // size: unset, as resize() allows), then sized to the rows taken. A kernel row's
       // tokens have no exponent and no form but the sign of a zero.
       tokens->reserve(row_index + kBlockRows);
-      const __m512i fraction_0_7 = _mm512_load_si512(&block.fraction_digits[0]);
-      const __m512i fraction_8_15 = _mm512_load_si512(&block.fraction_digits[8]);
-      // Byte j: field j / 16's fraction digits of row j % 16 (fields 0..3), and field 4's.
-      const __m512i fraction_columns_0_3 =
-          _mm512_permutex2var_epi8(fraction_0_7, fraction_columns03, fraction_8_15);
-      const __m512i fraction_column_4 =
-          _mm512_permutex2var_epi8(fraction_0_7, fraction_column4, fraction_8_15);
       const __m128i negative_zero =
           _mm_load_si128(reinterpret_cast<const __m128i*>(block.negative_zero));
       storeTokenColumn(tokens->columnArrays(row_index, 0), 0,

@@ -50,8 +50,8 @@ struct RowLoop {
   trial.encoder_counts.push_back(counts);
 }
 
-/// Whether this CPU runs parseRowsVector: x86-64 with AVX-512 F, BW, DQ, VL, VBMI and VBMI2, and
-/// BMI1/BMI2/POPCNT. False on every other architecture.
+/// Whether this CPU runs parseRowsVector: x86-64 with AVX-512 F, BW, CD, DQ, VL, VBMI and VBMI2,
+/// and BMI1/BMI2/POPCNT. False on every other architecture.
 bool vectorRowsSupported();
 
 /// Parses the rows from `p` (a row start, p <= end) into loop.trial (and loop.tokens, which must

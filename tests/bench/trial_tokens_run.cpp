@@ -14,7 +14,9 @@
 //   RAPID_TRIAL_ROWS=portable build/tests/bench/trial_tokens_run ...   (the scalar rows)
 // (valgrind has no AVX-512, so under it the reader always takes the scalar rows.)
 //
-// Files outside the tokens' grammar are counted, and hashed as one marker byte.
+// Files outside the tokens' grammar are counted, and hashed as one marker byte. A second hash,
+// of every trial's columns and gaps (their bytes: the doubles bit for bit), checks that two
+// builds or the two row kernels read the same values (eleventh session).
 
 #include <time.h>
 
@@ -68,7 +70,7 @@ int main(int argc, char** argv) {
     rapid::base::FileReadBuffer read_only;
     std::string layout, blob;
     double read_s = 0.0, parse_s = 0.0, encode_s = 0.0, blob_s = 0.0;
-    std::uint64_t hash = 0xcbf29ce484222325U;
+    std::uint64_t hash = 0xcbf29ce484222325U, values_hash = 0xcbf29ce484222325U;
     std::size_t rows = 0, outside = 0, layout_bytes = 0, blob_bytes = 0;
     for (int round = 0; round < rounds; ++round) {
       for (const auto& path : files) {
@@ -77,10 +79,25 @@ int main(int argc, char** argv) {
         const double t0 = threadCpuSeconds();
         read_s += t0 - r0;
         const rapid::daq::Trial& trial = reader.read(path);
-        const double t1 = threadCpuSeconds();
+        double t1 = threadCpuSeconds();
         parse_s += t1 - t0;
         if (round > 0) continue;
         rows += trial.size();
+        const auto hashColumn = [&values_hash](const auto& column) {
+          values_hash = fnv1a(values_hash, reinterpret_cast<const char*>(column.data()),
+                              column.size() * sizeof column[0]);
+        };
+        hashColumn(trial.time_s);
+        hashColumn(trial.duty);
+        hashColumn(trial.supply_v);
+        hashColumn(trial.current_a);
+        hashColumn(trial.encoder_counts);
+        for (const rapid::daq::TimeGap& gap : trial.gaps) {
+          const std::uint64_t where[2] = {gap.row, gap.line};
+          values_hash = fnv1a(values_hash, reinterpret_cast<const char*>(where), sizeof where);
+          values_hash = fnv1a(values_hash, reinterpret_cast<const char*>(&gap.gap_s), 8);
+        }
+        t1 = threadCpuSeconds();  // the values hash is neither the parse's time nor the encoder's
         if (!reader.tokens().valid) {
           ++outside;
           hash = fnv1a(hash, "-", 1);
@@ -103,7 +120,8 @@ int main(int argc, char** argv) {
                                                                                     : "portable");
     std::printf("files %zu, rows %zu, outside the grammar %zu, layout bytes %zu\n", files.size(),
                 rows, outside, layout_bytes);
-    std::printf("layout hash %016llx\n", static_cast<unsigned long long>(hash));
+    std::printf("layout hash %016llx, values hash %016llx\n", static_cast<unsigned long long>(hash),
+                static_cast<unsigned long long>(values_hash));
     std::printf("blob bytes %zu (%.3f a row)\n", blob_bytes,
                 static_cast<double>(blob_bytes) / static_cast<double>(rows));
     std::printf(

@@ -9,15 +9,20 @@
 // On a CPU without AVX-512 VBMI2 there is no vector kernel: the tests then check that the reader
 // refuses to select it.
 
+#include <fast_float/fast_float.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
+#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <optional>
 #include <random>
 #include <string>
+#include <string_view>
+#include <system_error>
 #include <vector>
 
 #include "base/format.h"
@@ -354,6 +359,86 @@ TEST(TrialRowsVector, TakesTheRowsOfItsFormAndLeavesEveryOther) {
     EXPECT_EQ(rowsTaken(last ? row : row + "\n"), 0U) << row;
     expectSameOutcome(kHead + "0,0,9,0,0\n" + row + (last ? "" : "\n"));
   }
+}
+
+/// A field of 16-18 significant digits (Clinger's path takes none above 2^53: the kernel's
+/// Eisel-Lemire on eight lanes), the point anywhere within 24 digits, or one of the cases where
+/// Eisel-Lemire rounds to even, carries into the exponent or needs its second product.
+std::string longField(std::mt19937_64& rng) {
+  static const std::vector<std::string> kEdges{
+      "9007199254740993",          "9007199254740995",     "18014398509481985",  // halfway: to even
+      "4503599627370497.5",        "0.999999999999999999", "9.99999999999999999",  // carries
+      "0.30000000000000004",       "0.100000000000000005", "123456789012345678",
+      "0.00000012345678901234567", "7.2057594037927933",   "1.7976931348623157"};
+  if (rng() % 8 == 0) return kEdges[rng() % kEdges.size()];
+  const int significant = 16 + static_cast<int>(rng() % 3);
+  const std::string d = testing::randomDigits(rng, significant, true);
+  const int integer = static_cast<int>(rng() % static_cast<unsigned>(significant + 1));
+  if (integer == 0) {
+    const auto zeros = static_cast<std::size_t>(rng() % static_cast<unsigned>(24 - significant));
+    return "0." + std::string(zeros, '0') + d;
+  }
+  if (integer == significant) return d;
+  return d.substr(0, static_cast<std::size_t>(integer)) + "." +
+         d.substr(static_cast<std::size_t>(integer));
+}
+
+TEST(TrialRowsVector, LongFieldsAreFastFloatsAndTheStandardLibrarysDoubles) {
+  if (!detail::vectorRowsSupported()) {
+    EXPECT_FALSE(setTrialRowKernel(TrialRowKernel::kVector));
+    return;
+  }
+  // Rows of the lot's form with every real field of 16-18 digits, mostly above 2^53: the
+  // kernel's vector Eisel-Lemire (and its fallback to the scalar conversion) against both
+  // the scalar rows and two independent correctly rounded readers.
+  std::mt19937_64 rng(20261218);
+  std::size_t rows_taken = 0, values = 0;
+  for (int file = 0; file < 300; ++file) {
+    std::string bytes = kHead;
+    std::vector<std::string> fields;
+    const int rows = 16 + static_cast<int>(rng() % 40);
+    for (int r = 0; r < rows; ++r) {
+      // The time increasing, the duty below 1, the other two anything; fields made short from
+      // the first on while the row is longer than the kernel's one load.
+      std::array<std::string, 4> f{
+          std::to_string(r + 1) + "." +
+              testing::randomDigits(rng, 15 + static_cast<int>(rng() % 2), false),
+          (rng() % 2 == 0 ? "-0." : "0.") +
+              testing::randomDigits(rng, 16 + static_cast<int>(rng() % 2), false),
+          longField(rng), (rng() % 3 == 0 ? "-" : "") + longField(rng)};
+      const std::array<std::string, 4> short_form{std::to_string(r + 1) + ".5", "0.5", "9.5",
+                                                  "0.25"};
+      const auto rowOf = [&f] { return f[0] + "," + f[1] + "," + f[2] + "," + f[3] + ",1\n"; };
+      for (std::size_t k = 0; k < 4 && rowOf().size() > 64; ++k) {
+        if (rng() % 2 == 0 || k >= 2) f[k] = short_form[k];
+      }
+      const std::string row = rowOf();
+      bytes += row;
+      fields.insert(fields.end(), f.begin(), f.end());
+    }
+    rows_taken += rowsTheKernelTakes(bytes);
+    ASSERT_TRUE(expectSameOutcome(bytes)) << bytes;
+    const Outcome vector = readWith(TrialRowKernel::kVector, bytes, false);
+    ASSERT_TRUE(vector.trial.has_value()) << vector.error;
+    const Trial& t = *vector.trial;
+    ASSERT_EQ(t.size(), static_cast<std::size_t>(rows));
+    for (std::size_t r = 0; r < t.size(); ++r) {
+      const std::array<double, 4> got{t.time_s[r], t.duty[r], t.supply_v[r], t.current_a[r]};
+      for (std::size_t k = 0; k < 4; ++k) {
+        const std::string& text = fields[4 * r + k];
+        const char* const last = text.data() + text.size();
+        double ff = 0.0, sd = 0.0;
+        ASSERT_EQ(fast_float::from_chars(text.data(), last, ff).ec, std::errc());
+        ASSERT_EQ(std::from_chars(text.data(), last, sd).ec, std::errc());
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(ff), std::bit_cast<std::uint64_t>(sd)) << text;
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(got[k]), std::bit_cast<std::uint64_t>(ff)) << text;
+        ++values;
+      }
+    }
+  }
+  // Nearly all rows taken by the kernel (its first row of each file has no row before it).
+  EXPECT_GT(rows_taken, values / 4 * 9 / 10);
+  RecordProperty("rows_taken", std::to_string(rows_taken));
 }
 
 }  // namespace rows_vector_test
