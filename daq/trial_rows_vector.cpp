@@ -379,7 +379,8 @@ struct alignas(64) Block {
       // Clinger's fast path for the four real fields at once, as decimalToDouble's first branch
       // (daq/trial_decimal.h): a mantissa up to 2^53 over 10^fraction_digits, an exact power up
       // to 10^22, is one correctly rounded IEEE division per lane; a negative field's sign
-      // flipped after it, as there. The other fields are left to decimalToDouble.
+      // flipped after it, as there. The other fields are left to the second pass
+      // (convertColumn).
       const __m512i fraction_lanes = _mm512_cvtepu8_epi64(_mm512_castsi512_si128(fraction));
       const __mmask8 fast =
           _mm512_mask_cmple_epu64_mask(0x0F, mantissas, _mm512_set1_epi64(std::int64_t{1} << 53)) &

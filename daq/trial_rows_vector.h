@@ -29,9 +29,10 @@ struct RowLoop {
   double previous_time_s = 0.0;  ///< the last row's time (in and out; unused before row 0)
 };
 
-/// Appends data row `row` (trial's next) that passed the row checks, as both row kernels do: its
-/// time step from `previous_time_s` recorded as a gap when above `gap_limit_s` (the line is
-/// exact: every data row is one line, from `first_data_line`), then its five values.
+/// Appends data row `row` (trial's next) that passed the row checks, as the scalar rows do (the
+/// vector rows do the same for 16 rows at once): its time step from `previous_time_s` recorded
+/// as a gap when above `gap_limit_s` (the line is exact: every data row is one line, from
+/// `first_data_line`), then its five values.
 [[gnu::always_inline]] inline void appendCheckedRow(Trial& trial, std::size_t row,
                                                     double gap_limit_s, std::size_t first_data_line,
                                                     double previous_time_s,

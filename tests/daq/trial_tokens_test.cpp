@@ -7,7 +7,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <bit>
+#include <cstdint>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -343,6 +345,59 @@ TEST(TrialTokens, TheLowResidualBytesAreATailWhoseLengthTheLayoutStates) {
   const auto back = decodeTrialTokens(layout);
   ASSERT_TRUE(back.has_value());
   EXPECT_EQ(formatTrialTokens(*back), bytes);
+}
+
+TEST(TrialTokens, ColumnArraysAndFoldSummariesGiveWhatSetGives) {
+  // The vector rows' bulk writes (daq/trial_rows_vector.cpp): the same fields and summaries,
+  // so the same layout, as set() field by field. Forms with an exponent, so that the forms'
+  // summary is not trivially zero.
+  std::mt19937_64 rng(2026121711);
+  const std::size_t rows = 37;
+  TrialTokens by_set, by_column;
+  by_set.valid = by_column.valid = true;
+  by_set.resize(rows);
+  by_column.reserve(rows);
+  std::vector<FieldToken> fields(rows * kTokenColumns);
+  for (FieldToken& f : fields) {
+    f.mantissa = static_cast<std::int64_t>(rng() % 2000000) - 1000000;
+    f.fraction_digits = static_cast<std::uint8_t>(rng() % 9);
+    if (rng() % 7 == 0) {
+      f.exponent = static_cast<std::int16_t>(static_cast<int>(rng() % 20) - 10);
+      f.form = static_cast<std::uint8_t>(FieldToken::kFormExponent |
+                                         (f.exponent < 0 ? FieldToken::kFormExponentMinus : 0) |
+                                         (1U << FieldToken::kFormWidthShift));
+    }
+  }
+  for (std::size_t k = 0; k < kTokenColumns; ++k) {
+    const TrialTokens::ColumnArrays at = by_column.columnArrays(0, k);
+    std::uint8_t most = 0, forms = 0;
+    for (std::size_t r = 0; r < rows; ++r) {
+      const FieldToken& f = fields[r * kTokenColumns + k];
+      by_set.set(r, k, f);
+      at.mantissa[r] = f.mantissa;
+      at.exponent[r] = f.exponent;
+      at.fraction_digits[r] = f.fraction_digits;
+      at.form[r] = f.form;
+      most = std::max(most, f.fraction_digits);
+      forms = static_cast<std::uint8_t>(forms | f.form);
+    }
+    by_column.foldSummaries(k, most, forms);
+  }
+  by_column.resize(rows);
+  for (std::size_t k = 0; k < kTokenColumns; ++k) {
+    EXPECT_EQ(by_column.maxFractionDigits(k), by_set.maxFractionDigits(k));
+    EXPECT_EQ(by_column.forms(k), by_set.forms(k));
+    for (std::size_t r = 0; r < rows; ++r) {
+      EXPECT_EQ(by_column.field(r, k).mantissa, by_set.field(r, k).mantissa);
+      EXPECT_EQ(by_column.field(r, k).exponent, by_set.field(r, k).exponent);
+      EXPECT_EQ(by_column.field(r, k).fraction_digits, by_set.field(r, k).fraction_digits);
+      EXPECT_EQ(by_column.field(r, k).form, by_set.field(r, k).form);
+    }
+  }
+  std::string a, b;
+  a.resize(encodeTrialTokens(by_set, a));
+  b.resize(encodeTrialTokens(by_column, b));
+  EXPECT_EQ(b, a);
 }
 
 }  // namespace
