@@ -55,7 +55,8 @@ Trial parseTrial(std::string_view bytes, std::string_view source_name, TrialToke
 
 /// The code that reads a trial's data rows (issue 15, ninth session). kVector converts the
 /// digits of a row's five fields at once in AVX-512 registers (daq/trial_rows_vector.h), on an
-/// x86-64 CPU with AVX-512 VBMI2, and leaves every row not of the writer's commonest form to
+/// x86-64 CPU with the AVX-512 extensions it needs (vectorRowsSupported: F, BW, CD, DQ, VL,
+/// VBMI, VBMI2), and leaves every row not of the writer's commonest form to
 /// kPortable, the scalar scan, which reads every row on any other CPU. Both give the same values,
 /// tokens and errors. The default is kVector where the CPU has it, unless the environment
 /// variable RAPID_TRIAL_ROWS is "portable" when a trial is first parsed.
