@@ -29,6 +29,28 @@ constexpr std::size_t kNumColumns = kColumns.size();
 
 using base::quote;
 
+/// Appends data row `row` (trial's next) that passed the row checks, with the scalar rows (the
+/// vector rows, daq/trial_rows_vector.cpp, do the same for 16 rows at once): its time step from
+/// `previous_time_s` recorded as a gap when above `gap_limit_s` (the line is exact: every data row
+/// is one line, from `first_data_line`), then its five values.
+[[gnu::always_inline]] inline void appendCheckedRow(Trial& trial, std::size_t row,
+                                                    double gap_limit_s, std::size_t first_data_line,
+                                                    double previous_time_s,
+                                                    const std::array<double, 4>& v,
+                                                    std::int64_t counts) {
+  if (row > 0) {
+    const double dt_s = v[0] - previous_time_s;
+    if (dt_s > gap_limit_s) [[unlikely]] {
+      trial.gaps.push_back({row, first_data_line + row, dt_s});
+    }
+  }
+  trial.time_s.push_back(v[0]);
+  trial.duty.push_back(v[1]);
+  trial.supply_v.push_back(v[2]);
+  trial.current_a.push_back(v[3]);
+  trial.encoder_counts.push_back(counts);
+}
+
 bool isKeyChar(char c) {
   return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
          c == '-' || c == '.';
@@ -611,7 +633,7 @@ void Parser::parseRows(Trial& trial, double gap_limit_s) {
       fail(field[1], "duty " + quote(fieldText(field[1])) + " outside [-1, 1]");
     }
     // The gaps in the row loop rather than a pass after it (which re-read the time column).
-    detail::appendCheckedRow(trial, row, gap_limit_s, header_line_ + 1, previous_time_s, v, counts);
+    appendCheckedRow(trial, row, gap_limit_s, header_line_ + 1, previous_time_s, v, counts);
     previous_time_s = v[0];
     previous_line = line_;
     ++line_;

@@ -451,7 +451,8 @@ struct alignas(64) Block {
     if (rows < scanned) more = false;  // the scalar reader's slow path, or its error message
     if (rows == 0) break;
     const std::uint32_t taken_rows = (std::uint32_t{1} << rows) - 1U;
-    // Time gaps (appendCheckedRow's): a step above the limit, the same subtraction.
+    // Time gaps, as the scalar rows' appendCheckedRow (daq/trial_file.cpp): a step above the
+    // limit, the same subtraction.
     const __m512d gap_limit = _mm512_set1_pd(loop.gap_limit_s);
     const std::uint32_t gaps =
         (_mm512_cmp_pd_mask(_mm512_sub_pd(time_0_7, before_0_7), gap_limit, _CMP_GT_OQ) |

@@ -11,7 +11,6 @@
 // which also decides whether and how it is malformed, so every error message stays the scalar
 // reader's.
 
-#include <array>
 #include <cstddef>
 #include <cstdint>
 
@@ -28,28 +27,6 @@ struct RowLoop {
   std::size_t first_data_line;   ///< the line of row 0
   double previous_time_s = 0.0;  ///< the last row's time (in and out; unused before row 0)
 };
-
-/// Appends data row `row` (trial's next) that passed the row checks, as the scalar rows do (the
-/// vector rows do the same for 16 rows at once): its time step from `previous_time_s` recorded
-/// as a gap when above `gap_limit_s` (the line is exact: every data row is one line, from
-/// `first_data_line`), then its five values.
-[[gnu::always_inline]] inline void appendCheckedRow(Trial& trial, std::size_t row,
-                                                    double gap_limit_s, std::size_t first_data_line,
-                                                    double previous_time_s,
-                                                    const std::array<double, 4>& v,
-                                                    std::int64_t counts) {
-  if (row > 0) {
-    const double dt_s = v[0] - previous_time_s;
-    if (dt_s > gap_limit_s) [[unlikely]] {
-      trial.gaps.push_back({row, first_data_line + row, dt_s});
-    }
-  }
-  trial.time_s.push_back(v[0]);
-  trial.duty.push_back(v[1]);
-  trial.supply_v.push_back(v[2]);
-  trial.current_a.push_back(v[3]);
-  trial.encoder_counts.push_back(counts);
-}
 
 /// Whether this CPU runs parseRowsVector: x86-64 with AVX-512 F, BW, CD, DQ, VL, VBMI and VBMI2,
 /// and BMI1/BMI2/POPCNT. False on every other architecture.

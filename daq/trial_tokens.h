@@ -91,8 +91,7 @@ class TrialTokens {
     exponent_[at] = f.exponent;
     fraction_digits_[at] = f.fraction_digits;
     form_[at] = f.form;
-    max_fraction_digits_[column] = std::max(max_fraction_digits_[column], f.fraction_digits);
-    forms_[column] |= static_cast<std::uint8_t>(f.form & ~FieldToken::kFormNegativeZero);
+    foldSummaries(column, f.fraction_digits, f.form);
   }
   /// The four arrays of a column from row `row` on, for a writer of whole blocks of rows (the
   /// vector row kernel, issue 15, eleventh session), which stores each column's fields of a block
@@ -112,7 +111,8 @@ class TrialTokens {
   }
   /// What set() folds into column `column`'s summaries, for fields written through
   /// columnArrays(): the largest of their fraction digits, and the or of their forms.
-  void foldSummaries(std::size_t column, std::uint8_t max_fraction_digits, std::uint8_t forms) {
+  [[gnu::always_inline]] void foldSummaries(std::size_t column, std::uint8_t max_fraction_digits,
+                                            std::uint8_t forms) {
     max_fraction_digits_[column] = std::max(max_fraction_digits_[column], max_fraction_digits);
     forms_[column] |= static_cast<std::uint8_t>(forms & ~FieldToken::kFormNegativeZero);
   }
