@@ -16,7 +16,9 @@ namespace rapid::base {
 inline constexpr std::size_t kQuoteMaxBytes = 40;
 
 /// `s` in double quotes with JSON escapes (\" \\ \n \t \uXXXX for other control characters),
-/// cut after kQuoteMaxBytes bytes (never inside a UTF-8 sequence) and marked "..." when cut.
+/// a byte that is not part of a well-formed UTF-8 character as \xNN (a binary file's first
+/// line stays readable and valid UTF-8), cut after kQuoteMaxBytes bytes (never inside a UTF-8
+/// sequence) and marked "..." when cut.
 [[nodiscard]] std::string quote(std::string_view s);
 
 /// A 1-based line and column in a text. Columns count characters (UTF-8 code points), so they

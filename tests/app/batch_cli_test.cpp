@@ -268,6 +268,9 @@ TEST_F(BatchCli, AFolderOfManyFilesGoesOnPastTheOnesThatAreNotTrials) {
     ASSERT_NE(end, std::string::npos);
     EXPECT_GT(end - at, std::strlen(bad) + 10) << batch.err.substr(at, end - at);
   }
+  // The binary file's first line is shown escaped (its 0x89 is no UTF-8), so the line stays
+  // valid UTF-8.
+  EXPECT_NE(batch.err.find("got \"\\x89PNG\" (line 1, column 1)"), std::string::npos) << batch.err;
 }
 
 TEST_F(BatchCli, ValidateChecksEachIdentificationOnTheMotorsOtherTrials) {

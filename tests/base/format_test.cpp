@@ -91,6 +91,32 @@ TEST(Quote, NeverCutsInsideAUtf8Character) {
   EXPECT_EQ(quote(s), "\"" + std::string(39, 'a') + "\"...");
 }
 
+TEST(Quote, KeepsUtf8CharactersAndShowsOtherBytesAsHex) {
+  // A PNG's first line (a binary file named .csv): the 0x89 byte is no UTF-8 character.
+  EXPECT_EQ(quote("\x89PNG"), "\"\\x89PNG\"");
+  // Well-formed characters of 2, 3 and 4 bytes pass as they are.
+  EXPECT_EQ(quote("\xC3\xA9 \xE2\x84\xA6 \xF0\x9F\x94\xA7"),
+            "\"\xC3\xA9 \xE2\x84\xA6 \xF0\x9F\x94\xA7\"");
+  // Latin-1 text, a lone continuation byte, a truncated sequence, an overlong form, a
+  // surrogate and a code point past U+10FFFF: each offending byte as \xNN, the rest as it is.
+  EXPECT_EQ(quote("caf\xE9"), "\"caf\\xe9\"");
+  EXPECT_EQ(quote("a\x80"
+                  "b"),
+            "\"a\\x80b\"");
+  EXPECT_EQ(quote("\xE2\x84"), "\"\\xe2\\x84\"");
+  EXPECT_EQ(quote("\xC0\xAF"), "\"\\xc0\\xaf\"");
+  EXPECT_EQ(quote("\xED\xA0\x80"), "\"\\xed\\xa0\\x80\"");
+  EXPECT_EQ(quote("\xF4\x90\x80\x80"), "\"\\xf4\\x90\\x80\\x80\"");
+}
+
+TEST(Quote, BinaryBytesAreCutAtTheSameLengthAsText) {
+  // Continuation bytes that belong to no character must not pull the cut back to nothing.
+  const std::string binary(100, '\x80');
+  std::string shown;
+  for (std::size_t i = 0; i < kQuoteMaxBytes; ++i) shown += "\\x80";
+  EXPECT_EQ(quote(binary), "\"" + shown + "\"...");
+}
+
 TEST(TextPosition, LinesAndColumnsOfHandPlacedOffsets) {
   const std::string text = "ab\ncd\n\nxyz";
   //                        0123 456 7 8
