@@ -13,10 +13,12 @@ rapid_library(rapid_store
     sqlite_store.cpp
     store.cpp
     trial_codec.cpp
+    wal_append_vfs.cpp
   HEADERS
     sqlite_store.h
     store.h
     trial_codec.h
+    wal_append_vfs.h
 )
 target_link_libraries(rapid_store PUBLIC rapid_daq rapid_ident
                                   PRIVATE SQLiteCpp SQLite::SQLite3 ZLIB::ZLIB OpenSSL::Crypto

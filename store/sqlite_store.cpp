@@ -22,6 +22,7 @@
 #include <nlohmann/json.hpp>
 
 #include "store/trial_codec.h"
+#include "store/wal_append_vfs.h"
 
 namespace rapid::store {
 
@@ -561,7 +562,7 @@ class SqliteStore::BackgroundCheckpointer {
   /// commit once at most a tenth of that (16 pages at least: a transaction's) is left to copy.
   BackgroundCheckpointer(const std::filesystem::path& path, sqlite3* writer, int busy_timeout_ms,
                          int checkpoint_frames)
-      : connection_(path.string(), SQLite::OPEN_READWRITE, busy_timeout_ms),
+      : connection_(path.string(), SQLite::OPEN_READWRITE, busy_timeout_ms, walAppendVfsName()),
         writer_(writer),
         checkpoint_frames_(std::max(checkpoint_frames, 1)),
         bound_frames_(3 * checkpoint_frames_),
@@ -682,15 +683,18 @@ SqliteStore::SqliteStore(const std::filesystem::path& path, const Options& optio
     if (path != ":memory:" && path.has_parent_path()) {
       std::filesystem::create_directories(path.parent_path());
     }
-    db_ = std::make_unique<SQLite::Database>(
-        path.string(), SQLite::OPEN_READWRITE | SQLite::OPEN_CREATE, options.busy_timeout_ms);
+    // The log's frames of a transaction in one write (store/wal_append_vfs.h).
+    db_ = std::make_unique<SQLite::Database>(path.string(),
+                                             SQLite::OPEN_READWRITE | SQLite::OPEN_CREATE,
+                                             options.busy_timeout_ms, walAppendVfsName());
     if (path != ":memory:") {
       // 16 KiB pages for a new database (a no-op on an existing one, which keeps its size):
-      // nearly all of it is trial blobs of 100-300 KB, and SQLite writes each page of a blob
+      // nearly all of it is trial blobs of 100-300 KB, and SQLite wrote each page of a blob
       // with two system calls into the WAL and two more at the checkpoint, which on this
       // paravirtualised VM cost more than the copying. 4 KiB pages made 26,000 such calls per
       // 100 trials, 16 KiB 8,100, for 1.8 % more file than 4 KiB (the half-filled last page of
-      // each blob; docs/benchmarks.md, "Batch"). Set before WAL: a WAL database cannot change it.
+      // each blob; docs/benchmarks.md, "Batch"). The WAL's writes are now gathered (above);
+      // the checkpoint's are still one a page. Set before WAL: a WAL database cannot change it.
       db_->exec("PRAGMA page_size=16384");
       // WAL: readers never block the writer and a crash (kill -9) mid-transaction rolls back on
       // the next open. journal_mode answers with the mode actually in effect.

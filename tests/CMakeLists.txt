@@ -144,6 +144,7 @@ rapid_test_suite(store_tests NO_UNITY
   SOURCES
     store/bench_record_test.cpp
     store/sqlite_store_test.cpp
+    store/wal_append_vfs_test.cpp
 )
 target_compile_definitions(store_tests PRIVATE RAPID_VERSION="${PROJECT_VERSION}")
 rapid_test_suite(app_tests

@@ -1,0 +1,39 @@
+#pragma once
+// A SQLite VFS that writes a transaction's WAL frames in a few system calls instead of two a
+// frame (docs/store.md, "The log's writes"; docs/benchmarks.md, "Issue 15, twelfth session").
+//
+// SQLite appends a frame to the write-ahead log as two pwrite calls: its 24-byte header, then
+// its page. On this project's paravirtualised VM a call costs more than copying a 16 KiB page
+// (tests/bench/io_costs.c), and a trial's commit is 10-20 frames. This VFS wraps the default
+// one and, for WAL files only, gathers frames appended one after another in a buffer and
+// passes them on together, up to the default VFS's largest write (seven 16 KiB frames):
+//   - at the end of the commit frame (its header's "database size" field is non-zero), inside
+//     that frame's own xWrite, so a failure is that write's error and the transaction fails as
+//     it would without the buffer; the commit becomes visible to other connections only after
+//     (SQLite publishes it in the wal-index once every frame is written);
+//   - before any other operation on the file (read, sync, truncate, size, lock, file control,
+//     close), before a write that does not append to the buffer, and when the buffer is full.
+// A write that does not start a frame past what was already passed on (SQLite rewriting a
+// frame or a checksum in place, inside a transaction whose frames spilled early) goes through
+// at once, in order. So whenever anything can look at the file (SQLite, another connection,
+// another process, recovery after a crash) it holds exactly what SQLite wrote: a kill
+// mid-transaction loses only frames no committed transaction needs. The database file and the
+// shared-memory index are the default VFS's own files, untouched.
+
+#include <cstdint>
+#include <string>
+
+namespace rapid::store {
+
+/// The VFS's name, registered (once, thread-safe) on first call; pass it to sqlite3_open_v2 or
+/// SQLite::Database. Throws std::runtime_error when SQLite has no default VFS to wrap.
+const char* walAppendVfsName();
+
+/// What the VFS did since the process started (all connections): for tests and benchmarks.
+struct WalAppendCounts {
+  std::uint64_t requested_writes = 0;  ///< WAL writes SQLite asked for (headers, pages, ...)
+  std::uint64_t system_writes = 0;     ///< writes passed on to the default VFS for them
+};
+WalAppendCounts walAppendCounts();
+
+}  // namespace rapid::store

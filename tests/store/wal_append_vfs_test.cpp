@@ -1,0 +1,205 @@
+// The VFS that gathers a transaction's WAL frames into few writes (store/wal_append_vfs.h):
+// what a connection through it leaves in the files must be what SQLite's own VFS leaves, at
+// every moment another reader or a crash can see them.
+
+#include "store/wal_append_vfs.h"
+
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+#include <sys/resource.h>
+
+#include <csignal>
+#include <cstdint>
+#include <filesystem>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "tests/app/batch_trials_fixture.h"
+
+namespace rapid::store {
+namespace {
+
+using rapid::testing::TempDir;
+
+class Connection {
+ public:
+  Connection(const std::filesystem::path& path, const char* vfs) {
+    const int rc =
+        sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, vfs);
+    if (rc != SQLITE_OK) throw std::runtime_error(sqlite3_errstr(rc));
+  }
+  ~Connection() { sqlite3_close(db_); }
+  Connection(const Connection&) = delete;
+  Connection& operator=(const Connection&) = delete;
+
+  /// The result code of `sql`.
+  int exec(const std::string& sql) {
+    return sqlite3_exec(db_, sql.c_str(), nullptr, nullptr, nullptr);
+  }
+  void insert(std::int64_t id, const std::vector<unsigned char>& blob) {
+    sqlite3_stmt* st = nullptr;
+    ASSERT_EQ(
+        sqlite3_prepare_v2(db_, "INSERT OR REPLACE INTO t(id, b) VALUES(?1, ?2)", -1, &st, nullptr),
+        SQLITE_OK);
+    sqlite3_bind_int64(st, 1, id);
+    sqlite3_bind_blob(st, 2, blob.data(), static_cast<int>(blob.size()), SQLITE_STATIC);
+    last_rc_ = sqlite3_step(st);
+    sqlite3_finalize(st);
+  }
+  [[nodiscard]] int lastRc() const { return last_rc_; }
+  std::vector<unsigned char> blob(std::int64_t id) {
+    sqlite3_stmt* st = nullptr;
+    std::vector<unsigned char> out;
+    if (sqlite3_prepare_v2(db_, "SELECT b FROM t WHERE id = ?1", -1, &st, nullptr) != SQLITE_OK) {
+      return out;
+    }
+    sqlite3_bind_int64(st, 1, id);
+    if (sqlite3_step(st) == SQLITE_ROW) {
+      const auto* p = static_cast<const unsigned char*>(sqlite3_column_blob(st, 0));
+      out.assign(p, p + sqlite3_column_bytes(st, 0));
+    }
+    sqlite3_finalize(st);
+    return out;
+  }
+  std::string text(const std::string& sql) {
+    sqlite3_stmt* st = nullptr;
+    std::string out;
+    if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) return "(error)";
+    if (sqlite3_step(st) == SQLITE_ROW) {
+      const unsigned char* t = sqlite3_column_text(st, 0);
+      out = t != nullptr ? reinterpret_cast<const char*>(t) : "";
+    }
+    sqlite3_finalize(st);
+    return out;
+  }
+
+ private:
+  sqlite3* db_ = nullptr;
+  int last_rc_ = SQLITE_OK;
+};
+
+std::vector<unsigned char> randomBlob(std::size_t bytes, std::uint32_t seed) {
+  std::mt19937 random(seed);
+  std::vector<unsigned char> b(bytes);
+  for (auto& c : b) c = static_cast<unsigned char>(random());
+  return b;
+}
+
+/// A database with 16 KiB pages in WAL mode that never checkpoints by itself, so that every
+/// committed transaction stays in the log, where only the VFS put it.
+void makeLoggedTable(Connection& c) {
+  ASSERT_EQ(c.exec("PRAGMA page_size=16384"), SQLITE_OK);
+  ASSERT_EQ(c.text("PRAGMA journal_mode=WAL"), "wal");
+  ASSERT_EQ(c.exec("PRAGMA wal_autocheckpoint=0; PRAGMA synchronous=NORMAL;"), SQLITE_OK);
+  ASSERT_EQ(c.exec("CREATE TABLE t(id INTEGER PRIMARY KEY, b BLOB NOT NULL)"), SQLITE_OK);
+}
+
+/// The database and its log copied as a crash would leave them (no wal-index: whoever opens the
+/// copy rebuilds it from the log's frames and checksums, as after a power cut), while `live`
+/// still has it open.
+std::filesystem::path crashImage(const std::filesystem::path& live, const TempDir& dir) {
+  const auto image = dir / "image.db";
+  std::filesystem::copy_file(live, image);
+  std::filesystem::copy_file(live.string() + "-wal", image.string() + "-wal");
+  return image;
+}
+
+TEST(WalAppendVfs, ACommitIsAFewSystemWritesAndACrashImageHoldsEveryCommittedRow) {
+  TempDir dir("wal-vfs");
+  const auto path = dir / "db.sqlite";
+  Connection c(path, walAppendVfsName());
+  makeLoggedTable(c);
+  const WalAppendCounts before = walAppendCounts();
+  std::vector<std::vector<unsigned char>> blobs;
+  for (std::uint32_t i = 0; i < 20; ++i) {
+    blobs.push_back(randomBlob(60'000 + 7'919 * i, i));  // 4-14 pages of overflow each
+    c.insert(i, blobs.back());
+    ASSERT_EQ(c.lastRc(), SQLITE_DONE) << i;
+  }
+  const WalAppendCounts after = walAppendCounts();
+  const auto requested = after.requested_writes - before.requested_writes;
+  const auto written = after.system_writes - before.system_writes;
+  // Two writes a frame asked for (header, page), at most seven frames a system write.
+  EXPECT_GE(requested, 20U * 2U * 5U);
+  EXPECT_LE(written * 5, requested) << written << " system writes for " << requested;
+
+  const auto image = crashImage(path, dir);
+  Connection recovered(image, nullptr);  // SQLite's own VFS
+  EXPECT_EQ(recovered.text("PRAGMA integrity_check"), "ok");
+  EXPECT_EQ(recovered.text("SELECT COUNT(*) FROM t"), "20");
+  for (std::uint32_t i = 0; i < 20; ++i) EXPECT_EQ(recovered.blob(i), blobs[i]) << i;
+}
+
+TEST(WalAppendVfs, FramesSpilledAndRewrittenInOneTransactionAreInTheLogBeforeItCommits) {
+  // A page cache of a few pages makes SQLite write frames before the commit (a spill) and then
+  // rewrite some of them in place and recompute the log's checksums from there: writes that
+  // are not appends, which the VFS must pass on before the commit is visible.
+  TempDir dir("wal-vfs");
+  const auto path = dir / "db.sqlite";
+  Connection c(path, walAppendVfsName());
+  makeLoggedTable(c);
+  ASSERT_EQ(c.exec("PRAGMA cache_size=4"), SQLITE_OK);
+  std::vector<std::vector<unsigned char>> blobs(12);
+  ASSERT_EQ(c.exec("BEGIN"), SQLITE_OK);
+  for (std::uint32_t round = 0; round < 3; ++round) {
+    for (std::uint32_t i = 0; i < blobs.size(); ++i) {
+      blobs[i] = randomBlob(40'000 + 1'000 * i, 100 * round + i);
+      c.insert(i, blobs[i]);  // rounds 1 and 2 rewrite what round 0 spilled
+      ASSERT_EQ(c.lastRc(), SQLITE_DONE);
+    }
+  }
+  ASSERT_EQ(c.exec("COMMIT"), SQLITE_OK);
+  // At once: the commit's last write is SQLite rewriting checksums, and nothing after it may be
+  // what passes it on.
+  const auto image = crashImage(path, dir);
+  {
+    Connection recovered(image, nullptr);
+    EXPECT_EQ(recovered.text("PRAGMA integrity_check"), "ok");
+    EXPECT_EQ(recovered.text("SELECT COUNT(*) FROM t"), "12");
+    for (std::uint32_t i = 0; i < blobs.size(); ++i) EXPECT_EQ(recovered.blob(i), blobs[i]) << i;
+  }
+  // The live connection reads the same through the VFS, and goes on.
+  for (std::uint32_t i = 0; i < blobs.size(); ++i) EXPECT_EQ(c.blob(i), blobs[i]) << i;
+  ASSERT_EQ(c.exec("INSERT INTO t(id, b) VALUES(100, x'0102')"), SQLITE_OK);
+  EXPECT_EQ(c.text("SELECT COUNT(*) FROM t"), "13");
+}
+
+TEST(WalAppendVfs, AWriteThatFailsFailsItsTransactionAndNoCommittedOne) {
+  TempDir dir("wal-vfs");
+  const auto path = dir / "db.sqlite";
+  Connection c(path, walAppendVfsName());
+  makeLoggedTable(c);
+  const auto kept = randomBlob(50'000, 1);
+  c.insert(1, kept);
+  ASSERT_EQ(c.lastRc(), SQLITE_DONE);
+  // A file-size limit just past the log as it is (SIGXFSZ ignored, so the write fails with
+  // EFBIG): the next transaction's buffered frames cannot all be written.
+  const auto log_bytes = std::filesystem::file_size(path.string() + "-wal");
+  rlimit old_limit{};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old_limit), 0);
+  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  rlimit small = old_limit;
+  small.rlim_cur = static_cast<rlim_t>(log_bytes + 40'000);
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  c.insert(2, randomBlob(200'000, 2));
+  const int failed_rc = c.lastRc();
+  ::setrlimit(RLIMIT_FSIZE, &old_limit);
+  std::signal(SIGXFSZ, old_handler);
+  EXPECT_TRUE(failed_rc == SQLITE_FULL || (failed_rc & 0xFF) == SQLITE_IOERR) << failed_rc;
+
+  // The failed transaction is gone, the committed one stays, and the connection goes on.
+  EXPECT_EQ(c.text("SELECT COUNT(*) FROM t"), "1");
+  const auto next = randomBlob(30'000, 3);
+  c.insert(3, next);
+  ASSERT_EQ(c.lastRc(), SQLITE_DONE);
+  const auto image = crashImage(path, dir);
+  Connection recovered(image, nullptr);
+  EXPECT_EQ(recovered.text("PRAGMA integrity_check"), "ok");
+  EXPECT_EQ(recovered.text("SELECT group_concat(id) FROM t"), "1,3");
+  EXPECT_EQ(recovered.blob(1), kept);
+  EXPECT_EQ(recovered.blob(3), next);
+}
+
+}  // namespace
+}  // namespace rapid::store
