@@ -526,23 +526,14 @@ RAPID_SIMD_CLONES void addTap(double w, const double* x, std::ptrdiff_t shift, s
   for (std::size_t k = 0; k < n; ++k) out[k] += w * src[k];
 }
 
-/// The steps dv with `reach` zeros on both sides (in `padded`), so that every tap of a kernel
-/// whose shifts lie within ±(reach − 1) reads in bounds; the kernels of one trial share it.
+/// The steps ΔV̄ with `reach` zeros on both sides (ws.dv), so that every tap of a kernel whose
+/// shifts lie within ±(reach − 1) reads in bounds; the kernels of one trial share them.
 struct PaddedSteps {
-  const double* x = nullptr;  ///< dv[0]
+  const double* x = nullptr;  ///< ΔV̄_0
   std::size_t n = 0;
   std::ptrdiff_t reach = 0;
 };
-PaddedSteps padSteps(const Vec& dv, std::ptrdiff_t reach, Vec& padded) {
-  const std::size_t n = dv.size();
-  const auto pad = static_cast<std::size_t>(reach);
-  padded.resize(n + 2 * pad);
-  std::fill(padded.begin(), padded.begin() + reach, 0.0);
-  std::copy(dv.begin(), dv.end(), padded.begin() + reach);
-  std::fill(padded.end() - reach, padded.end(), 0.0);
-  return PaddedSteps{padded.data() + reach, n, reach};
-}
-/// The reach padSteps needs for the shifts lo … lo + size − 1 of a kernel of `size` taps.
+/// The reach PaddedSteps needs for the shifts lo … lo + size − 1 of a kernel of `size` taps.
 std::ptrdiff_t stepsReach(int lo, std::size_t size) {
   const auto first = static_cast<std::ptrdiff_t>(lo);
   return std::max(std::abs(first), std::abs(first + static_cast<std::ptrdiff_t>(size) - 1)) + 1;
@@ -633,33 +624,39 @@ void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corre
   vbar.resize(n);
   for (std::size_t j = 0; j + 1 < n; ++j) vbar[j] = in.duty[j] * in.supply_v[j + 1];
   if (n > 0) vbar.back() = kNaN;
-  Vec& dv = ws.dv;  // ΔV̄_m = V̄_m − V̄_{m−1}, the step at t_m; with kinks, 1 ≤ m < n − 1 below
+  // The kink kernels fix how far the convolutions reach, so the steps are written straight into
+  // their padded buffer (was: written, then copied into it).
+  std::optional<KinkKernels> kk;
+  if (kinks)
+    kk = sig.torque_only ? kinkKernels(h, 0.0, 0.0) : kinkKernels(h, sig.tau_e_s, sig.tau_s);
+  // ΔV̄_m = V̄_m − V̄_{m−1}, the step at t_m, at dv[dv_pad + m]; with kinks, 1 ≤ m < n − 1 below.
+  Vec& dv = ws.dv;
+  ws.dv_pad = kk ? static_cast<std::size_t>(stepsReach(kk->lo, kk->e.size())) : 0;
+  const std::size_t pad = ws.dv_pad;
   if (kinks && n > 0) {
-    dv.resize(n);
-    dv.front() = 0.0;
-    dv.back() = 0.0;
+    dv.resize(n + 2 * pad);
+    std::fill(dv.begin(), dv.begin() + static_cast<std::ptrdiff_t>(pad + 1), 0.0);
+    std::fill(dv.end() - static_cast<std::ptrdiff_t>(pad + 1), dv.end(), 0.0);
   } else {
-    dv.assign(n, 0.0);
+    dv.assign(n + 2 * pad, 0.0);
   }
+  double* steps_at = dv.data() + pad;  // ΔV̄_0
+  const PaddedSteps steps{steps_at, n, static_cast<std::ptrdiff_t>(pad)};
   if (sig.torque_only) {
     // A current drive: the current held over interval m is read at t_{m+1}; its steps put the
     // kinks in ω (acceleration step (k/J_S)·Δi). No voltage signals.
     if (kinks) {
-      for (std::size_t m = 1; m + 1 < n; ++m) dv[m] = in.current_a[m + 1] - in.current_a[m];
+      for (std::size_t m = 1; m + 1 < n; ++m) steps_at[m] = in.current_a[m + 1] - in.current_a[m];
     }
     for (Vec* v : {&ws.v_read, &ws.ve_read, &ws.q_mean, &ws.w_read1, &ws.he1}) v->assign(n, 0.0);
     ws.w_read0 = ws.omega_point;
-    ws.he0 = ws.omega_point;
+    ws.he0.clear();  // no electrical lag: H_e·ω is ω_point itself
     ws.kink_e.assign(n, 0.0);
-    if (kinks) {
-      const KinkKernels kk = kinkKernels(h, 0.0, 0.0);
-      const PaddedSteps steps = padSteps(dv, stepsReach(kk.lo, kk.e.size()), ws.scratch);
-      convolveSteps(kk.e, kk.lo, 0.0, steps, ws.kink_e);
-    }
+    if (kinks) convolveSteps(kk->e, kk->lo, 0.0, steps, ws.kink_e);
     return;
   }
   if (kinks) {
-    for (std::size_t m = 1; m + 1 < n; ++m) dv[m] = vbar[m] - vbar[m - 1];
+    for (std::size_t m = 1; m + 1 < n; ++m) steps_at[m] = vbar[m] - vbar[m - 1];
   }
 
   // What the current sample answers to: the held voltage through the lags.
@@ -675,12 +672,17 @@ void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corre
   } else if (fix.point_speed) {
     LagChain({sig.tau_e_s, sig.tau_s}).staircase(vbar, h, p);
     p[0] = kNaN;  // no interval before the first sample
-    pe.resize(n);
-    q.resize(n);
-    // Without an electrical lag the chain is the identity and q is V̄ itself (its last entry NaN
-    // as V̄'s).
-    LagChain({sig.tau_e_s}).staircase(vbar, h, pe, q);
-    pe[0] = kNaN;
+    if (sig.tau_e_s > 0.0) {
+      pe.resize(n);
+      q.resize(n);
+      LagChain({sig.tau_e_s}).staircase(vbar, h, pe, q);
+      pe[0] = kNaN;
+    } else {
+      // Without an electrical lag the chain is the identity: P^e_{j+1} = V̄_j and Q_j = V̄_j
+      // (its last entry NaN as V̄'s), so both are left to V̄ itself (was: two copies of it).
+      pe.clear();
+      q.clear();
+    }
   } else {
     if (n > 0) p[0] = kNaN;
     for (std::size_t k = 1; k < n; ++k) p[k] = vbar[k - 1];
@@ -699,7 +701,7 @@ void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corre
     w_read0.resize(n);
     for (std::size_t k = 0; k < n; ++k) w_read0[k] = ws.omega_point[k] - sig.tau_s * ws.alpha[k];
     w_read1.assign(n, 0.0);
-    he0 = ws.omega_point;
+    he0.clear();  // no electrical lag: H_e·ω is ω_point itself
     he1.assign(n, 0.0);
     kink_e.assign(n, 0.0);
     return;
@@ -708,10 +710,18 @@ void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corre
   const LagChain electrical({sig.tau_e_s});
   const std::array<double, 5> op_full = laggedSpeedStencil(full, h);
   const std::array<double, 5> op_electrical = laggedSpeedStencil(electrical, h);
+  const bool electrical_lag = sig.tau_e_s > 0.0;
   // NaN where the five-point stencils leave the samples (the first and last two), filled below.
+  // Without an electrical lag H_e·ω = ω is the point speed itself (NaN at the same ends), so he0
+  // is left empty and ω_point read in its place (was: a copy of it).
   w_read0.resize(n);
-  he0.resize(n);
+  if (electrical_lag) {
+    he0.resize(n);
+  } else {
+    he0.clear();
+  }
   for (Vec* v : {&w_read0, &he0}) {
+    if (v->empty()) continue;
     if (n < 5) {
       std::fill(v->begin(), v->end(), kNaN);
     } else {
@@ -728,14 +738,11 @@ void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corre
   const double sag_lag = sag ? sig.supply_r_ohm / sig.r_quick_ohm * sawtoothWeight(full, h) : 0.0;
   std::array<double, 5> d2{};
   for (std::size_t i = 0; i < 5; ++i) d2[i] = kD2[i] / (12.0 * h * h);
-  const bool electrical_lag = sig.tau_e_s > 0.0;
   if (n >= 5) {
     const std::size_t inner = n - 4;
     fiveTapStencil(op_full, ws.theta.data() + 2, inner, w_read0.data() + 2);
     if (electrical_lag) {  // else H_e·ω = ω, the point speed
       fiveTapStencil(op_electrical, ws.theta.data() + 2, inner, he0.data() + 2);
-    } else {
-      std::copy(ws.omega_point.begin() + 2, ws.omega_point.end() - 2, he0.begin() + 2);
     }
     if (sag) {
       ws.scratch.resize(n);
@@ -746,18 +753,16 @@ void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corre
     }
   }
   if (kinks) {
-    const KinkKernels kk = kinkKernels(h, sig.tau_e_s, sig.tau_s);
     double largest = 0.0;
-    for (const std::vector<double>* k : {&kk.e, &kk.cw, &kk.ce}) {
+    for (const std::vector<double>* k : {&kk->e, &kk->cw, &kk->ce}) {
       for (double v : *k) largest = std::max(largest, std::abs(v));
     }
     const double negligible = 1e-10 * largest;  // far below any noise
     // The three kernels have the same taps: dv is padded once for all of them.
-    const PaddedSteps steps = padSteps(dv, stepsReach(kk.lo, kk.e.size()), ws.scratch);
-    convolveSteps(kk.e, kk.lo, negligible, steps, kink_e);
-    convolveSteps(kk.cw, kk.lo, negligible, steps, w_read1);
+    convolveSteps(kk->e, kk->lo, negligible, steps, kink_e);
+    convolveSteps(kk->cw, kk->lo, negligible, steps, w_read1);
     if (sig.tau_e_s > 0.0) {
-      convolveSteps(kk.ce, kk.lo, negligible, steps, he1);
+      convolveSteps(kk->ce, kk->lo, negligible, steps, he1);
     } else {
       // Without an electrical lag, H_e·ω = ω: its kink part is the stencil's misreading undone.
       he1.resize(n);
@@ -848,7 +853,8 @@ RAPID_SIMD_CLONES void intervalMotion(const signed char* __restrict sample_motio
 /// What the interval components of the torque balance are computed from (torqueBalance).
 struct IntervalSignals {
   const double *theta, *omega_point, *kink_e, *current, *duty;
-  const double *he0, *he1, *w_read0, *w_read1, *q_mean, *v_read, *ve_read;
+  const double *he0, *he1, *w_read0, *w_read1, *q_mean, *v_read;
+  const double* ve_next;   ///< P^e_{j+1} at index j
   double h = 0.0;          ///< sample period
   double lag = 0.0;        ///< τ_e/h
   double sag_ratio = 0.0;  ///< R_S/r
@@ -931,7 +937,7 @@ template <typename V>
     V q, p_end, pe_end;
     loadLanes(in.q_mean + j, q);
     loadLanes(in.v_read + j + 1, p_end);
-    loadLanes(in.ve_read + j + 1, pe_end);
+    loadLanes(in.ve_next + j, pe_end);
     c[kQP] = q - p_end - (shrink != 0.0 ? shrink * (q - pe_end) : zero);
   }
   signLanes(mean_speed, c[kS]);
@@ -1011,13 +1017,18 @@ BalanceComponents torqueBalance(const FitInput& in, const Signals& sig, const Fi
     iv.kink_e = ws.kink_e.data();
     iv.current = in.current_a.data();
     iv.duty = in.duty.data();
-    iv.he0 = ws.he0.data();
+    // Without an electrical lag (τ_e = 0) H_e·ω is ω_point, P^e_{j+1} = V̄_j and Q_j = V̄_j
+    // (computeRegressorSignals leaves those buffers empty then).
+    const bool electrical_lag = sig.tau_e_s > 0.0 && !sig.torque_only;
+    iv.he0 = electrical_lag ? ws.he0.data() : ws.omega_point.data();
     iv.he1 = ws.he1.data();
     iv.w_read0 = ws.w_read0.data();
     iv.w_read1 = ws.w_read1.data();
-    iv.q_mean = ws.q_mean.data();
+    const bool identity_chain =
+        fix.align_duty && fix.point_speed && !sig.torque_only && !electrical_lag;
+    iv.q_mean = identity_chain ? ws.vbar.data() : ws.q_mean.data();
     iv.v_read = ws.v_read.data();
-    iv.ve_read = ws.ve_read.data();
+    iv.ve_next = identity_chain ? ws.vbar.data() : ws.ve_read.data() + 1;
     iv.h = h;
     iv.lag = sig.tau_e_s / h;
     const bool sag =

@@ -75,7 +75,9 @@ struct FitWorkspace::Buffers {
   Vec omega_point;                  // speed at the sample instants used in the regressors
   std::vector<signed char> motion;  // sgn ω5 where |ω5| ≥ threshold, else 0
   Vec vbar;                         // V̄_j, the voltage held over interval j
-  Vec dv, kink_e, w_read0, w_read1, he0, he1;
+  Vec dv;                           // ΔV̄_m at dv[dv_pad + m], dv_pad zeros on either side
+  std::size_t dv_pad = 0;           // how far the kink convolutions reach beyond the samples
+  Vec kink_e, w_read0, w_read1, he0, he1;
   Vec v_read, ve_read, q_mean;       // P_k, P^e_k (through the electrical lag alone), Q_j
   Vec v, i;                          // voltage balance components before smoothing
   Vec i0, i1, i2, a0, a1, b, s, qp;  // torque balance components before smoothing
@@ -167,12 +169,17 @@ struct KinkKernels {
 /// With `sig.torque_only` only the kinks matter: the current is the drive's, so ΔV̄ is replaced by
 /// the current steps Δi_m = i_{m+1} − i_m (κ = k/J_S) and the voltage signals are zero:
 ///   ws.vbar     V̄_j = duty_j·supply_{j+1} (NaN for the last row)
-///   ws.dv       ΔV̄_m = V̄_m − V̄_{m−1}, the voltage step at t_m (0 without kinks)
+///   ws.dv       ΔV̄_m = V̄_m − V̄_{m−1}, the voltage step at t_m (0 without kinks), at
+///               ws.dv[ws.dv_pad + m], padded with ws.dv_pad zeros on either side for the kink
+///               convolutions
 ///   ws.v_read   P_k = (H·V̄)(t_k), what the current sample at t_k answers to (with
 ///               `align_duty`; else duty_k·supply_k as the plain pipeline pairs them)
-///   ws.q_mean   Q_j, the mean of V̄ through the electrical lag over interval j
+///   ws.q_mean   Q_j, the mean of V̄ through the electrical lag over interval j (ws.ve_read and
+///               ws.q_mean stay empty with `align_duty` and point speeds but no electrical lag:
+///               then P^e_{j+1} = Q_j = V̄_j)
 ///   ws.w_read0, ws.w_read1  W_k = (H·ω)(t_k) = w_read0 + κ·w_read1
-///   ws.he0, ws.he1          (H_e·ω)(t_k), the speed through the electrical lag alone
+///   ws.he0, ws.he1          (H_e·ω)(t_k), the speed through the electrical lag alone (he0
+///                           empty without an electrical lag, sig.tau_e_s = 0: it is ω_point)
 ///   ws.kink_e   Σ e·ΔV̄ (ω(t_k) = ω_point − κ·kink_e)
 void computeRegressorSignals(const FitInput& in, const Signals& sig, const Corrections& fix,
                              FitWorkspace::Buffers& ws);

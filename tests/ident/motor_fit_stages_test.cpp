@@ -102,8 +102,8 @@ TEST(RegressorSignals, KinkErrorIsTheStencilsMisreadingOfAnAccelerationStep) {
   const Signals sig = computeSignals(c.input(), FitOptions{}, Corrections{}, ws);
   computeRegressorSignals(c.input(), sig, Corrections{}, ws);
   const double h = sig.h_s;
-  EXPECT_DOUBLE_EQ(ws.dv[m0], 5.0);
-  EXPECT_DOUBLE_EQ(ws.dv[m0 + 1], 0.0);
+  EXPECT_DOUBLE_EQ(ws.dv[ws.dv_pad + m0], 5.0);
+  EXPECT_DOUBLE_EQ(ws.dv[ws.dv_pad + m0 + 1], 0.0);
   EXPECT_NEAR(ws.kink_e[m0], h / 24.0 * 20.0, 1e-15);
   EXPECT_NEAR(ws.kink_e[m0 - 1], -h / 24.0 * 5.0, 1e-15);
   EXPECT_NEAR(ws.kink_e[m0 + 3], 0.0, 1e-15);
@@ -117,7 +117,7 @@ TEST(RegressorSignals, KinkErrorIsTheStencilsMisreadingOfAnAccelerationStep) {
   fourthOrderDerivative(theta, h, omega4);
   for (std::size_t k = m0 - 4; k <= m0 + 4; ++k) {
     const double omega = delta * std::max(0.0, (static_cast<double>(k) - 100.0) * h);
-    EXPECT_NEAR(omega4[k] - omega, delta * ws.kink_e[k] / ws.dv[m0], 1e-12) << k;
+    EXPECT_NEAR(omega4[k] - omega, delta * ws.kink_e[k] / ws.dv[ws.dv_pad + m0], 1e-12) << k;
   }
   // The sample at t_m0 is read just before the step: through the RC lag it sees the speed of
   // the acceleration before it, so W1 = −(stencil of the lagged speed on Γ) = τ/2 − h/6 − τ²/2h
@@ -131,7 +131,7 @@ TEST(RegressorSignals, KinkErrorIsTheStencilsMisreadingOfAnAccelerationStep) {
   Corrections no_kinks;
   no_kinks.duty_step_kinks = false;
   computeRegressorSignals(c.input(), sig, no_kinks, ws);
-  EXPECT_EQ(ws.dv[m0], 0.0);
+  EXPECT_EQ(ws.dv[ws.dv_pad + m0], 0.0);
   EXPECT_EQ(ws.w_read1[m0], 0.0);
 }
 
