@@ -31,8 +31,11 @@ LeastSquaresResult solveLeastSquares(const Eigen::Ref<const Eigen::MatrixXd>& a,
 /// When the regressors and the right-hand side of a least-squares problem are all linear
 /// combinations of C's columns, A = C·M and b = C·m, the problem min ‖A·x − b‖ is exactly
 /// min ‖R̃·M·x − R̃·m‖: same solution, residual norm, singular values and covariance, at the cost
-/// of one QR of C however often M changes. The QR runs on unit-norm columns (all-zero columns
-/// are allowed and stay zero), so it is as sound as solving on C itself.
+/// of one QR of C however often M changes. Householder QR, whose backward error is columnwise
+/// (each column's relative to its own norm), so however the columns are scaled it is as sound as
+/// solving on C itself; columns are scaled, by powers of two, only where their sums of squares
+/// would overflow or underflow. All-zero columns are allowed and stay zero. Up to 9 columns the
+/// QR is this library's own (vectorised, the column count fixed at compile time); beyond, Eigen's.
 /// `c` is overwritten (the QR runs in its storage, so a caller that reuses that storage allocates
 /// nothing of the size of C). Throws std::invalid_argument on non-finite entries or a matrix
 /// without columns.

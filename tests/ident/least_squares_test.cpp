@@ -3,7 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <random>
 
@@ -115,6 +117,148 @@ TEST(OrthogonalReduction, PreservesNormsAndTheSolutionOfAnyCombination) {
   EXPECT_EQ(short_r.rows(), 3);
   Eigen::VectorXd y = Eigen::VectorXd::Ones(5);
   EXPECT_NEAR((short_r * y).norm() / (c.topRows(3) * y).norm(), 1.0, 1e-13);
+}
+
+using LongMatrix = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
+using LongVector = Eigen::Matrix<long double, Eigen::Dynamic, 1>;
+
+/// A random m × n orthonormal basis (the Q of a Gaussian matrix).
+Eigen::MatrixXd orthonormalColumns(int m, int n, std::mt19937_64& rng) {
+  std::normal_distribution<double> g(0.0, 1.0);
+  Eigen::MatrixXd x(m, n);
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < m; ++i) x(i, j) = g(rng);
+  }
+  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(x);
+  return qr.householderQ() * Eigen::MatrixXd::Identity(m, n);
+}
+
+/// The least-squares solution of min ‖C·x − b‖ from the triangular factor of [C b]
+/// (x = R₁₁⁻¹·r₁₂), as StackedSystem solves on a reduced balance.
+template <typename Matrix>
+auto solutionFromFactor(const Matrix& r) {
+  const Eigen::Index n = r.cols() - 1;
+  return r.topLeftCorner(n, n)
+      .template triangularView<Eigen::Upper>()
+      .solve(r.topRightCorner(n, 1))
+      .eval();
+}
+
+/// 2-norm condition number of `a` with unit-norm columns, in long double.
+long double scaledCondition(const LongMatrix& a) {
+  LongMatrix scaled = a;
+  for (Eigen::Index j = 0; j < a.cols(); ++j) scaled.col(j) /= a.col(j).norm();
+  const Eigen::JacobiSVD<LongMatrix> svd(scaled);
+  const LongVector& sv = svd.singularValues();
+  return sv(0) / sv(sv.size() - 1);
+}
+
+TEST(OrthogonalReduction, IsAsAccurateAsEigensQrOnIllConditionedColumns) {
+  // Tall regressor matrices (2,999 rows, odd so that every vector loop has a scalar tail) of 8
+  // columns with prescribed condition numbers, column scales spread over 1e-3 … 1e3 as the
+  // balances' units spread them, and a right-hand side with a residual: [C b] reduced, the
+  // solution, residual norm and singular values read from the factor. Truth: the same from a
+  // long-double Householder QR of the same (double) matrix. The factor must be as accurate as
+  // Eigen's double QR on unit-norm columns (what orthogonalReduction ran before): within 4× its
+  // error plus a few ulps of the problem's own sensitivity. The normal equations (or a QR
+  // losing orthogonality) fail this from the second case on: their error grows with cond².
+  std::mt19937_64 rng(12);
+  std::normal_distribution<double> g(0.0, 1.0);
+  constexpr int kRows = 2999, kCols = 8;
+  constexpr double kEps = std::numeric_limits<double>::epsilon();
+  for (const double cond : {1e1, 1e4, 1e7, 1e10}) {
+    const Eigen::MatrixXd u = orthonormalColumns(kRows, kCols + 1, rng);
+    const Eigen::MatrixXd v = orthonormalColumns(kCols, kCols, rng);
+    Eigen::VectorXd sigma(kCols);
+    for (int i = 0; i < kCols; ++i)
+      sigma(i) = std::pow(cond, -static_cast<double>(i) / (kCols - 1));
+    Eigen::MatrixXd c(kRows, kCols + 1);
+    c.leftCols(kCols) = u.leftCols(kCols) * sigma.asDiagonal() * v.transpose();
+    for (int j = 0; j < kCols; ++j) c.col(j) *= std::pow(10.0, 3.0 - 6.0 * j / (kCols - 1));
+    Eigen::VectorXd x_true(kCols);
+    for (int j = 0; j < kCols; ++j) x_true(j) = g(rng) / c.col(j).norm();
+    // b = C·x + a residual orthogonal to C of 1e-6 of ‖C·x‖ (a well-fitting balance).
+    const Eigen::VectorXd fitted = c.leftCols(kCols) * x_true;
+    c.col(kCols) = fitted + 1e-6 * fitted.norm() * u.col(kCols);
+
+    const LongMatrix c_long = c.cast<long double>();
+    const Eigen::HouseholderQR<LongMatrix> qr_long(c_long);
+    const LongMatrix r_long = qr_long.matrixQR().topRows(kCols + 1).triangularView<Eigen::Upper>();
+    const LongVector x_ref = solutionFromFactor(r_long);
+    const long double rss_ref = r_long(kCols, kCols) * r_long(kCols, kCols);
+    const Eigen::JacobiSVD<LongMatrix> svd_ref(r_long.topLeftCorner(kCols, kCols));
+    const long double kappa = scaledCondition(c_long.leftCols(kCols));
+
+    // Eigen's double QR on unit-norm columns, as orthogonalReduction ran before.
+    Eigen::VectorXd norms = c.colwise().norm().transpose();
+    const Eigen::MatrixXd unit = c * norms.cwiseInverse().asDiagonal();
+    const Eigen::HouseholderQR<Eigen::MatrixXd> qr_eigen(unit);
+    const Eigen::MatrixXd r_eigen =
+        Eigen::MatrixXd(qr_eigen.matrixQR().topRows(kCols + 1).triangularView<Eigen::Upper>()) *
+        norms.asDiagonal();
+    Eigen::MatrixXd scratch = c;
+    const Eigen::MatrixXd r_new = orthogonalReduction(scratch);
+    ASSERT_EQ(r_new.rows(), kCols + 1);
+    ASSERT_TRUE(r_new.isUpperTriangular());
+
+    const auto solutionError = [&](const Eigen::MatrixXd& r) {
+      const LongVector x = solutionFromFactor(r).cast<long double>();
+      return static_cast<double>((x - x_ref).norm() / x_ref.norm());
+    };
+    const auto rssError = [&](const Eigen::MatrixXd& r) {
+      const long double rss = static_cast<long double>(r(kCols, kCols)) * r(kCols, kCols);
+      return static_cast<double>(std::abs(rss - rss_ref) / rss_ref);
+    };
+    const auto singularError = [&](const Eigen::MatrixXd& r) {
+      const Eigen::JacobiSVD<LongMatrix> svd(
+          r.topLeftCorner(kCols, kCols).cast<long double>().eval());
+      double worst = 0.0;
+      for (int i = 0; i < kCols; ++i) {
+        const long double ref = svd_ref.singularValues()(i);
+        worst = std::max(worst, static_cast<double>(std::abs(svd.singularValues()(i) - ref) /
+                                                    svd_ref.singularValues()(0)));
+      }
+      return worst;
+    };
+    const double k = static_cast<double>(kappa);
+    // Sensitivity of the least-squares solution to a relative perturbation ε of [C b]:
+    // ε·(κ + κ²·‖res‖/‖C·x‖) (Golub & Van Loan, thm 5.3.1), here ‖res‖/‖C·x‖ = 1e-6.
+    const double sensitivity = kEps * (k + k * k * 1e-6);
+    const double x_new = solutionError(r_new), x_eigen = solutionError(r_eigen);
+    const double rss_new = rssError(r_new), rss_eigen = rssError(r_eigen);
+    const double sv_new = singularError(r_new), sv_eigen = singularError(r_eigen);
+    std::printf("cond %.0e (scaled %.2e): x %.2e (Eigen %.2e), RSS %.2e (%.2e), sv %.2e (%.2e)\n",
+                cond, k, x_new, x_eigen, rss_new, rss_eigen, sv_new, sv_eigen);
+    EXPECT_LE(x_new, 4.0 * x_eigen + 16.0 * sensitivity) << cond;
+    // The residual norm is well conditioned: a few ulps of ‖[C b]‖ over the residual.
+    EXPECT_LE(rss_new, 4.0 * rss_eigen + 64.0 * kEps * 1e6) << cond;
+    // Singular values: a backward-stable factor perturbs them by ε·‖C‖ at most.
+    EXPECT_LE(sv_new, 4.0 * sv_eigen + 64.0 * kEps) << cond;
+  }
+}
+
+TEST(OrthogonalReduction, ScalesColumnsThatWouldOverflowOrUnderflow) {
+  // Columns whose sums of squares leave the range of doubles (1e200, 1e-170) are factored as
+  // their well-scaled copies are, times their scale (Eigen's unit-norm scaling gave zeros for
+  // the 1e200 column: its norm overflowed).
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g(0.0, 1.0);
+  Eigen::MatrixXd base(301, 3);
+  for (int i = 0; i < base.rows(); ++i) base.row(i) << g(rng), g(rng) + 1.0, g(rng) - 0.5;
+  Eigen::MatrixXd copy = base;
+  const Eigen::MatrixXd r_base = orthogonalReduction(copy);
+  Eigen::MatrixXd extreme = base;
+  extreme.col(0) *= 1e200;
+  extreme.col(2) *= 1e-170;
+  const Eigen::MatrixXd r = orthogonalReduction(extreme);
+  ASSERT_TRUE(r.allFinite());
+  const double scale[3] = {1e200, 1.0, 1e-170};
+  for (int i = 0; i < 3; ++i) {
+    for (int j = i; j < 3; ++j) {
+      // Row i of R carries the scale of column i's reflector and the column's own.
+      EXPECT_NEAR(r(i, j) / scale[j], r_base(i, j), 1e-13 * r_base.col(j).norm()) << i << j;
+    }
+  }
 }
 
 TEST(OrthogonalReduction, RefusesANonFiniteEntryAnywhere) {
