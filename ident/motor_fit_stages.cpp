@@ -49,6 +49,9 @@ inline void smoothInterleavedRows(const double* x, const double* kernel, std::si
   for (std::size_t r = 0; r < m; ++r) {
     Quad acc[kQuads] = {};
     const double* base = x + (rows[r] - half) * C;
+    // Unrolled: the loop's own counting and branching was a third of its instructions at four
+    // lanes. Each accumulator still adds its taps in order j = 0, 1, …: the same sums.
+#pragma GCC unroll 8
     for (std::size_t j = 0; j < taps; ++j) {
       const double w = kernel[j];
       for (int q = 0; q < kQuads; ++q) {
