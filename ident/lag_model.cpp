@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -64,9 +65,30 @@ struct Recursion {
   double mean_factor;            ///< the first lag's interval mean, from x_1(t_j)
 };
 
+/// The end of the run of finite entries of u starting at `from` (the first index ≥ from whose
+/// entry is not finite, or `to`). Eight entries at a time by a probe that vectorises: x − x is 0
+/// for a finite x and NaN for ±∞ and NaN, so a block's sum of them is NaN exactly when an entry
+/// is not finite; that block is then searched entry by entry.
+std::size_t finiteRunEnd(const double* u, std::size_t from, std::size_t to) {
+  using Quad = double __attribute__((vector_size(4 * sizeof(double))));
+  std::size_t k = from;
+  for (; k + 8 <= to; k += 8) {
+    Quad q0, q1;
+    std::memcpy(&q0, u + k, sizeof q0);
+    std::memcpy(&q1, u + k + 4, sizeof q1);
+    const Quad probe = (q0 - q0) + (q1 - q1);
+    const double sum = (probe[0] + probe[1]) + (probe[2] + probe[3]);
+    if (sum != sum) break;
+  }
+  while (k < to && std::isfinite(u[k])) ++k;
+  return k;
+}
+
 /// LagChain::staircase's loop for `kLags` = 1 or 2 lags, with (`kMean`) or without the first
 /// lag's interval means: the state in scalars and the options resolved at compile time (the
-/// general loop, with both tested in every sample, took about 30 instructions a sample).
+/// general loop, with both tested in every sample, took about 30 instructions a sample). The
+/// inputs are taken run by run of finite entries (finiteRunEnd), so that the recursion's loop
+/// tests nothing but its count: the same operations in the same order as sample by sample.
 template <int kLags, bool kMean>
 [[gnu::noinline]] void staircaseRecursion(const Recursion& r, std::span<const double> u,
                                           std::span<double> out, std::span<double> first_mean) {
@@ -76,30 +98,38 @@ template <int kLags, bool kMean>
   const double* in = u.data();
   double* __restrict y = out.data();
   double* __restrict mean = first_mean.data();
+  const double p00 = r.p00, g0 = r.g0, p10 = r.p10, p11 = r.p11, g1 = r.g1;
+  const double mean_factor = r.mean_factor;
   double x0 = in[0], x1 = in[0];
   bool running = std::isfinite(in[0]);
   y[0] = running ? in[0] : kNaN;
-  for (std::size_t j = 0; j + 1 < count; ++j) {
-    const double input = in[j];
-    if (!std::isfinite(input)) {
+  const std::size_t intervals = count - 1;  // inputs j < count − 1 drive the recursion
+  std::size_t j = 0;
+  while (j < intervals) {
+    const std::size_t end = finiteRunEnd(in, j, intervals);
+    if (end > j && !running) {
+      x0 = x1 = in[j];  // restart in the steady state of the first finite input
+      running = true;
+    }
+#pragma GCC unroll 4
+    for (; j < end; ++j) {
+      const double input = in[j];
+      if constexpr (kMean) mean[j] = input + (x0 - input) * mean_factor;
+      if constexpr (kLags == 1) {
+        x0 = p00 * x0 + g0 * input;
+        y[j + 1] = x0;
+      } else {
+        const double previous = x0;
+        x0 = p00 * previous + g0 * input;
+        x1 = p10 * previous + p11 * x1 + g1 * input;
+        y[j + 1] = x1;
+      }
+    }
+    if (j < intervals) {  // in[j] is not finite
       running = false;
       y[j + 1] = kNaN;
       if constexpr (kMean) mean[j] = kNaN;
-      continue;
-    }
-    if (!running) {
-      x0 = x1 = input;  // restart in the steady state of the first finite input
-      running = true;
-    }
-    if constexpr (kMean) mean[j] = input + (x0 - input) * r.mean_factor;
-    if constexpr (kLags == 1) {
-      x0 = r.p00 * x0 + r.g0 * input;
-      y[j + 1] = x0;
-    } else {
-      const double previous = x0;
-      x0 = r.p00 * previous + r.g0 * input;
-      x1 = r.p10 * previous + r.p11 * x1 + r.g1 * input;
-      y[j + 1] = x1;
+      ++j;
     }
   }
   if constexpr (kMean) mean[count - 1] = kNaN;

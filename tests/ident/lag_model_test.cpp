@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <limits>
+#include <random>
 #include <vector>
 
 namespace rapid::ident {
@@ -91,6 +92,65 @@ TEST(LagChain, NaNInputsRestartTheChain) {
   LagChain({0.001}).staircase(u, 0.01, out);
   EXPECT_TRUE(std::isnan(out[2]));
   EXPECT_DOUBLE_EQ(out[3], 2.0);  // restarted in the steady state of 2
+}
+
+TEST(LagChain, NonFiniteInputsAnywhereRestartTheChainAsAFreshOne) {
+  // The recursion takes the inputs run by run of finite entries (eight at a time for the test):
+  // ±∞ and NaN at random places, alone and in clusters, at every offset within a block. Each
+  // output after a non-finite input must be NaN, and each run of finite inputs must give exactly
+  // what the chain gives on that run alone (restarted in the steady state of its first input),
+  // for one and two lags, with and without the interval means.
+  const double bad_values[3] = {std::numeric_limits<double>::quiet_NaN(),
+                                std::numeric_limits<double>::infinity(),
+                                -std::numeric_limits<double>::infinity()};
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<double> value(-5.0, 5.0);
+  std::uniform_int_distribution<int> pick(0, 2);
+  const double h = 0.01;
+  for (const std::vector<double>& taus :
+       {std::vector<double>{0.004}, std::vector<double>{0.004, 0.0015}}) {
+    const LagChain chain(taus);
+    for (int trial = 0; trial < 40; ++trial) {
+      std::vector<double> u(3 + rng() % 90);
+      for (double& x : u) x = value(rng);
+      const int bad = static_cast<int>(rng() % 6);
+      for (int b = 0; b < bad; ++b) u[rng() % u.size()] = bad_values[pick(rng)];
+      const std::size_t n = u.size();
+      std::vector<double> out(n), mean(n), plain(n);
+      chain.staircase(u, h, out, mean);
+      chain.staircase(u, h, plain);
+      for (std::size_t k = 0; k < n; ++k) {
+        if (std::isnan(out[k])) {
+          EXPECT_TRUE(std::isnan(plain[k])) << trial << ", " << k;
+        } else {
+          EXPECT_EQ(out[k], plain[k]) << trial << ", " << k;
+        }
+      }
+      EXPECT_TRUE(std::isnan(mean[n - 1]));
+      for (std::size_t j = 0; j + 1 < n; ++j) {
+        if (!std::isfinite(u[j])) {
+          EXPECT_TRUE(std::isnan(out[j + 1])) << trial << ", " << j;
+          EXPECT_TRUE(std::isnan(mean[j])) << trial << ", " << j;
+          continue;
+        }
+        if (j > 0 && std::isfinite(u[j - 1])) continue;
+        // A run starts at j: [j, end) finite, then the chain on u[j … end] alone.
+        std::size_t end = j;
+        while (end + 1 < n && std::isfinite(u[end])) ++end;
+        const std::vector<double> run(u.begin() + static_cast<std::ptrdiff_t>(j),
+                                      u.begin() + static_cast<std::ptrdiff_t>(end) + 1);
+        std::vector<double> run_out(run.size()), run_mean(run.size());
+        chain.staircase(run, h, run_out, run_mean);
+        for (std::size_t i = 1; i < run.size(); ++i) {
+          EXPECT_EQ(out[j + i], run_out[i]) << trial << ", " << j + i;
+          EXPECT_EQ(mean[j + i - 1], run_mean[i - 1]) << trial << ", " << j + i - 1;
+        }
+        if (j == 0) {
+          EXPECT_EQ(out[0], u[0]);
+        }
+      }
+    }
+  }
 }
 
 TEST(LagChain, PolynomialResponsesMatchClosedForms) {
