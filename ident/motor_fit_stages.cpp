@@ -393,20 +393,54 @@ RAPID_SIMD_CLONES std::size_t motionFlags(const double* __restrict omega5,
   return still;
 }
 
-/// R_S from the supply readings, V_S,k = V_0 − R_S·duty_{k−1}·i_k (least squares with an
-/// intercept; 0 when the duty·current does not vary, e.g. a supply column held constant).
-double supplyResistance(const FitInput& in) {
-  double n = 0.0, sx = 0.0, sy = 0.0, sxx = 0.0, sxy = 0.0;
-  for (std::size_t k = 1; k < in.supply_v.size(); ++k) {
-    const double x = in.duty[k - 1] * in.current_a[k];
-    const double y = in.supply_v[k];
-    if (!std::isfinite(x) || !std::isfinite(y)) continue;
-    n += 1.0;
+/// The sums of supplyResistance's fit over k = 1 … n − 1, x_k = duty_{k−1}·i_k, y_k = V_S,k, the
+/// pairs with a non-finite x or y left out: [count, Σx, Σy, Σx², Σxy]. Four partial sums each
+/// (lane t takes k ≡ t + 1 mod 4), added (0 + 1) + (2 + 3), then the last samples in order: the
+/// serial sums' five dependency chains a sample were most of computeSignals's instructions.
+/// Compiled per clone with the same operations in the same order, so the sums are the same.
+RAPID_SIMD_CLONES void supplySums(const double* __restrict duty, const double* __restrict current,
+                                  const double* __restrict supply, std::size_t n,
+                                  double* __restrict sums) {
+  const Quad zero{}, one = zero + 1.0;
+  Quad count{}, sx{}, sy{}, sxx{}, sxy{};
+  std::size_t k = 1;
+  for (; k + 4 <= n; k += 4) {
+    Quad d, i, y;
+    std::memcpy(&d, duty + k - 1, sizeof d);
+    std::memcpy(&i, current + k, sizeof i);
+    std::memcpy(&y, supply + k, sizeof y);
+    Quad x = d * i;
+    // x − x is 0 exactly for a finite x (NaN for ±∞ and NaN).
+    const auto ok = ((x - x) == 0.0) & ((y - y) == 0.0);
+    x = ok ? x : zero;
+    y = ok ? y : zero;
+    count += ok ? one : zero;
     sx += x;
     sy += y;
     sxx += x * x;
     sxy += x * y;
   }
+  const auto total = [](const Quad& q) { return (q[0] + q[1]) + (q[2] + q[3]); };
+  double s[5] = {total(count), total(sx), total(sy), total(sxx), total(sxy)};
+  for (; k < n; ++k) {
+    const double x = duty[k - 1] * current[k];
+    const double y = supply[k];
+    if (!std::isfinite(x) || !std::isfinite(y)) continue;
+    s[0] += 1.0;
+    s[1] += x;
+    s[2] += y;
+    s[3] += x * x;
+    s[4] += x * y;
+  }
+  std::memcpy(sums, s, sizeof s);
+}
+
+/// R_S from the supply readings, V_S,k = V_0 − R_S·duty_{k−1}·i_k (least squares with an
+/// intercept; 0 when the duty·current does not vary, e.g. a supply column held constant).
+double supplyResistance(const FitInput& in) {
+  double sums[5] = {};
+  supplySums(in.duty.data(), in.current_a.data(), in.supply_v.data(), in.supply_v.size(), sums);
+  const double n = sums[0], sx = sums[1], sy = sums[2], sxx = sums[3], sxy = sums[4];
   const double var = sxx - sx * sx / std::max(n, 1.0);
   if (!(var > 1e-12 * std::max(sxx, 1e-300))) return 0.0;
   return -(sxy - sx * sy / n) / var;
