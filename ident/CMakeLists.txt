@@ -24,3 +24,9 @@ rapid_library(rapid_ident
     validation.h
 )
 target_link_libraries(rapid_ident PUBLIC rapid_base Eigen3::Eigen)
+# No fused multiply-adds: GCC contracts a·b + c into one FMA wherever the target has it (its
+# default, also in ISO mode for C++), which rounds differently. The baseline and AVX2 clones have
+# no FMA; the AVX-512 clone (ident/simd_clones.h) does, and must give the same results.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" OR CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  target_compile_options(rapid_ident PRIVATE -ffp-contract=off)
+endif()
