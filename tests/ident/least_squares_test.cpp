@@ -239,8 +239,8 @@ TEST(OrthogonalReduction, IsAsAccurateAsEigensQrOnIllConditionedColumns) {
 
 TEST(OrthogonalReduction, ScalesColumnsThatWouldOverflowOrUnderflow) {
   // Columns whose sums of squares leave the range of doubles (1e200, 1e-170) are factored as
-  // their well-scaled copies are, times their scale (Eigen's unit-norm scaling gave zeros for
-  // the 1e200 column: its norm overflowed).
+  // their well-scaled copies are, times their scale (the unit-norm scaling before divided the
+  // 1e200 column by its norm, which overflowed to ∞).
   std::mt19937_64 rng(5);
   std::normal_distribution<double> g(0.0, 1.0);
   Eigen::MatrixXd base(301, 3);
