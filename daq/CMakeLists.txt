@@ -27,6 +27,7 @@ rapid_library(rapid_daq
     trial_file.cpp
     trial_rows_vector.cpp
     trial_tokens.cpp
+    trial_tokens_vector.cpp
     usb_protocol.cpp
     ${daq_built_comedi}
   HEADERS
@@ -49,6 +50,7 @@ rapid_library(rapid_daq
     trial_file.h
     trial_rows_vector.h
     trial_tokens.h
+    trial_tokens_vector.h
     usb_protocol.h
   NOT_BUILT
     ${daq_not_built}

@@ -2,11 +2,15 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <bit>
 #include <charconv>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <vector>
+
+#include "daq/trial_tokens_vector.h"
 
 namespace rapid::daq {
 
@@ -56,16 +60,13 @@ std::int64_t wrappingSum(std::int64_t a, std::int64_t b) {
   return static_cast<std::int64_t>(static_cast<std::uint64_t>(a) + static_cast<std::uint64_t>(b));
 }
 
-/// Bytes of putVarint(v): 7 bits a byte, from a table by the bit width (no division per value).
+/// Bytes of putVarint(v) by the bit width of v: 7 bits a byte (no division per value).
 constexpr std::array<std::uint8_t, 65> kVarintBytesByWidth = [] {
   std::array<std::uint8_t, 65> t{};
   for (std::size_t w = 0; w < t.size(); ++w)
     t[w] = static_cast<std::uint8_t>(w <= 7 ? 1 : (w + 6) / 7);
   return t;
 }();
-std::size_t varintLength(std::uint64_t v) {
-  return kVarintBytesByWidth[static_cast<std::size_t>(std::bit_width(v))];
-}
 
 char* putVarint(char* p, std::uint64_t v) {
   while (v >= 0x80U) {
@@ -271,11 +272,20 @@ template <unsigned Order, bool Uniform>
 /// `extra` each field's decimals beyond the shortest form (a writer's trailing zeros) and the
 /// sign of a zero; returns whether any of those is not 0 in `any_extra`. False, leaving them
 /// unfinished, when a scaled value would not fit an int64 (the column is then stored raw).
+/// With `vector`, the whole blocks of eight rows go through detail::scaleRowsVector (the same
+/// results), the rest through the loop below.
 bool scaleColumn(const std::int64_t* mantissa, const std::uint8_t* fraction,
                  const std::uint8_t* form, std::size_t rows, int scale, std::int64_t* scaled,
-                 std::uint8_t* extra, bool& any_extra) {
+                 std::uint8_t* extra, bool& any_extra, bool vector) {
   unsigned extras = 0;
-  for (std::size_t r = 0; r < rows; ++r) {
+  std::size_t r = 0;
+  if (vector) {
+    const std::size_t blocks = rows & ~std::size_t{7};
+    if (!detail::scaleRowsVector(mantissa, fraction, form, blocks, scale, scaled, extra, extras))
+      return false;
+    r = blocks;
+  }
+  for (; r < rows; ++r) {
     const std::int64_t m = mantissa[r];
     const auto shift = static_cast<std::size_t>(scale - fraction[r]);
     const std::int64_t limit = kScaleLimit[shift];
@@ -315,39 +325,52 @@ unsigned lowBytesOf(const std::array<std::size_t, 65>& count, std::size_t sample
 }
 
 /// A column's order (orderOf on the residuals' varint lengths of orders 1 and 2) and its low
-/// bytes (lowBytesOf the chosen order's residual widths), from the sampled rows.
+/// bytes (lowBytesOf the chosen order's residual widths), from the sampled rows' bit widths
+/// (with `vector`, those from row 2 on in blocks of eight through detail::sampleWidthsVector).
 template <bool Uniform>
 void chooseOrderAndLowBytes(const std::int64_t* value, const int* power, std::size_t rows,
-                            unsigned& order, unsigned& low) {
+                            unsigned& order, unsigned& low, bool vector) {
   const std::size_t stride = std::max<std::size_t>(1, rows / kSampleRows);
-  std::size_t bytes1 = 0, bytes2 = 0, sampled = 0;
+  std::size_t sampled = 0;
   std::array<std::size_t, 65> width0{}, width1{}, width2{};
-  for (std::size_t r = 0; r < rows; r += stride) {
-    const std::uint64_t u1 = residualAt<1, Uniform>(value, power, r);
-    const std::uint64_t u2 = residualAt<2, Uniform>(value, power, r);
-    bytes1 += varintLength(u1);
-    bytes2 += varintLength(u2);
+  const auto sample = [&](std::size_t r) {
     ++width0[static_cast<std::size_t>(std::bit_width(zigzag(value[r])))];
-    ++width1[static_cast<std::size_t>(std::bit_width(u1))];
-    ++width2[static_cast<std::size_t>(std::bit_width(u2))];
+    ++width1[static_cast<std::size_t>(std::bit_width(residualAt<1, Uniform>(value, power, r)))];
+    ++width2[static_cast<std::size_t>(std::bit_width(residualAt<2, Uniform>(value, power, r)))];
     ++sampled;
+  };
+  std::size_t r = 0;
+  for (; r < rows && (!vector || r < 2); r += stride) sample(r);
+  if (vector && r < rows) {
+    const std::size_t next =
+        detail::sampleWidthsVector(value, power, rows, stride, r, Uniform, width0, width1, width2);
+    sampled += (next - r) / stride;
+    r = next;
+  }
+  for (; r < rows; r += stride) sample(r);
+  // The varints' bytes from their widths (varintLength).
+  std::size_t bytes1 = 0, bytes2 = 0;
+  for (std::size_t w = 0; w < width1.size(); ++w) {
+    bytes1 += width1[w] * kVarintBytesByWidth[w];
+    bytes2 += width2[w] * kVarintBytesByWidth[w];
   }
   order = orderOf(sampled, bytes1, bytes2);
   low = lowBytesOf(order == 0 ? width0 : order == 1 ? width1 : width2, sampled);
 }
 
-/// Each residual's `low` low bytes (little-endian) at `tail`, the rest as a varint at `p`.
+/// Rows [from, to)'s residuals: each one's `low` low bytes (little-endian) at `tail`, the rest
+/// as a varint at `p`.
 template <unsigned Order, bool Uniform>
-char* putColumn(char* p, char*& tail, const std::int64_t* value, const int* power, std::size_t rows,
-                unsigned low) {
+char* putRows(char* p, char*& tail, const std::int64_t* value, const int* power, std::size_t from,
+              std::size_t to, unsigned low) {
   if (low == 0) {
-    for (std::size_t r = 0; r < rows; ++r)
+    for (std::size_t r = from; r < to; ++r)
       p = putVarint(p, residualAt<Order, Uniform>(value, power, r));
     return p;
   }
   const unsigned shift = 8 * low;
   char* t = tail;
-  for (std::size_t r = 0; r < rows; ++r) {
+  for (std::size_t r = from; r < to; ++r) {
     const std::uint64_t u = residualAt<Order, Uniform>(value, power, r);
     if constexpr (std::endian::native == std::endian::little) {
       std::memcpy(t, &u, 8);  // the tail has 8 bytes of room beyond its end
@@ -361,16 +384,29 @@ char* putColumn(char* p, char*& tail, const std::int64_t* value, const int* powe
   return p;
 }
 
+/// Every row's residual written (putRows); with `vector`, the whole blocks of eight rows after
+/// the first `Order` through detail::putResidualsVector (the same bytes).
+template <unsigned Order, bool Uniform>
+char* putColumn(char* p, char*& tail, const std::int64_t* value, const int* power, std::size_t rows,
+                unsigned low, bool vector) {
+  if (!vector) return putRows<Order, Uniform>(p, tail, value, power, 0, rows, low);
+  const std::size_t first = std::min<std::size_t>(Order, rows);
+  p = putRows<Order, Uniform>(p, tail, value, power, 0, first, low);
+  const std::size_t blocks_end = first + ((rows - first) & ~std::size_t{7});
+  p = detail::putResidualsVector(p, tail, value, power, first, blocks_end, Order, Uniform, low);
+  return putRows<Order, Uniform>(p, tail, value, power, blocks_end, rows, low);
+}
+
 /// The column's choices made and its residuals written (putColumn).
 template <bool Uniform>
 char* encodeColumnValues(char* p, char*& tail, const std::int64_t* value, const int* power,
-                         std::size_t rows, unsigned& order) {
+                         std::size_t rows, unsigned& order, bool vector) {
   unsigned low = 0;
-  chooseOrderAndLowBytes<Uniform>(value, power, rows, order, low);
+  chooseOrderAndLowBytes<Uniform>(value, power, rows, order, low, vector);
   *p++ = static_cast<char>(low);
-  if (order == 0) return putColumn<0, Uniform>(p, tail, value, power, rows, low);
-  if (order == 1) return putColumn<1, Uniform>(p, tail, value, power, rows, low);
-  return putColumn<2, Uniform>(p, tail, value, power, rows, low);
+  if (order == 0) return putColumn<0, Uniform>(p, tail, value, power, rows, low, vector);
+  if (order == 1) return putColumn<1, Uniform>(p, tail, value, power, rows, low, vector);
+  return putColumn<2, Uniform>(p, tail, value, power, rows, low, vector);
 }
 
 /// Reads what putColumn wrote in layout 2 (`low` bytes of each from `tail`), and undoes the
@@ -407,6 +443,19 @@ bool getResiduals(Reader& in, std::vector<std::int64_t>& value, const std::vecto
     }
   }
   return true;
+}
+
+/// The encoder kernel of every encodeTrialTokens(tokens, buffer) from now on (tokenEncoderKernel,
+/// setTokenEncoderKernel): the vector loops where the CPU has them, unless the environment
+/// variable RAPID_TRIAL_ENCODER is "portable" when the first trial is encoded.
+std::atomic<TokenEncoderKernel>& tokenEncoderSetting() {
+  static std::atomic<TokenEncoderKernel> kernel = [] {
+    const char* forced = std::getenv("RAPID_TRIAL_ENCODER");
+    const bool portable = forced != nullptr && std::string_view(forced) == "portable";
+    return detail::vectorTokensSupported() && !portable ? TokenEncoderKernel::kVector
+                                                        : TokenEncoderKernel::kPortable;
+  }();
+  return kernel;
 }
 
 }  // namespace
@@ -491,7 +540,23 @@ std::string formatTrialTokens(const TrialTokens& tokens) {
   return out;
 }
 
+TokenEncoderKernel tokenEncoderKernel() {
+  return tokenEncoderSetting().load();
+}
+
+bool setTokenEncoderKernel(TokenEncoderKernel kernel) {
+  if (kernel == TokenEncoderKernel::kVector && !detail::vectorTokensSupported()) return false;
+  tokenEncoderSetting().store(kernel);
+  return true;
+}
+
 std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& out) {
+  return encodeTrialTokens(tokens, out, tokenEncoderKernel());
+}
+
+std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& out,
+                              TokenEncoderKernel kernel) {
+  const bool vector = kernel == TokenEncoderKernel::kVector && detail::vectorTokensSupported();
   const std::size_t rows = tokens.size();
   // Worst case: per field a 10-byte varint, three bytes and an exponent varint (raw mode), and
   // up to 7 low bytes in the tail. Grown, never shrunk: a fresh resize would zero-fill the worst
@@ -536,14 +601,14 @@ std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& out) {
     // while scaling, left out when all are zero).
     bool any_extra = false;
     auto* const extra = reinterpret_cast<std::uint8_t*>(p + 3);
-    const bool scaled =
-        forms == 0 && scale <= kMaxScale &&
-        scaleColumn(mantissa, fraction, form, rows, scale, scratch.scaled.data(), extra, any_extra);
+    const bool scaled = forms == 0 && scale <= kMaxScale &&
+                        scaleColumn(mantissa, fraction, form, rows, scale, scratch.scaled.data(),
+                                    extra, any_extra, vector);
     if (scaled) {
       p[1] = static_cast<char>(scale);
       p[2] = static_cast<char>(any_extra ? 1 : 0);
       p += 3 + (any_extra ? rows : 0);
-      p = encodeColumnValues<true>(p, tail, scratch.scaled.data(), power, rows, order);
+      p = encodeColumnValues<true>(p, tail, scratch.scaled.data(), power, rows, order, vector);
     } else {
       // Raw: the mode, the decimals, whether the forms follow (not when all are 0), the forms,
       // the exponents of the fields that have one.
@@ -565,8 +630,8 @@ std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& out) {
       for (std::size_t r = 0; r < rows; ++r) power[r] = exponent[r] - fraction[r];
       bool uniform = true;
       for (std::size_t r = 1; r < rows && uniform; ++r) uniform = power[r] == power[0];
-      p = uniform ? encodeColumnValues<true>(p, tail, mantissa, power, rows, order)
-                  : encodeColumnValues<false>(p, tail, mantissa, power, rows, order);
+      p = uniform ? encodeColumnValues<true>(p, tail, mantissa, power, rows, order, vector)
+                  : encodeColumnValues<false>(p, tail, mantissa, power, rows, order, vector);
     }
     *mode_at = static_cast<char>((scaled ? kModeScaled : kModeRaw) | (order << 4U));
   }

@@ -173,7 +173,22 @@ std::string formatTrialTokens(const TrialTokens& tokens);
 /// the start of `buffer` (grown as needed, never shrunk, so that a caller encoding one trial
 /// after another does not zero-fill it each time); returns the number of bytes.
 /// Precondition: tokens.valid.
+/// With the kernel tokenEncoderKernel() names.
 std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& buffer);
+
+/// How encodeTrialTokens runs its per-row loops (issue 15, twelfth session): eight rows at a time
+/// in AVX-512 registers (daq/trial_tokens_vector.h) or one at a time (any CPU). Both write the
+/// same bytes.
+enum class TokenEncoderKernel { kPortable, kVector };
+/// The kernel encodeTrialTokens(tokens, buffer) uses: kVector where the CPU has the extensions,
+/// unless the environment variable RAPID_TRIAL_ENCODER is "portable" when it is first asked.
+TokenEncoderKernel tokenEncoderKernel();
+/// Selects the kernel for every encoding from now on, in any thread (tests, benchmarks); false,
+/// changing nothing, for kVector on a CPU without the extensions.
+bool setTokenEncoderKernel(TokenEncoderKernel kernel);
+/// encodeTrialTokens with `kernel` (kVector on a CPU without the extensions runs kPortable).
+std::size_t encodeTrialTokens(const TrialTokens& tokens, std::string& buffer,
+                              TokenEncoderKernel kernel);
 
 /// How many bytes at the end of an encodeTrialTokens layout are the residuals' low bytes, which
 /// no entropy coder would shrink (0 for anything else).

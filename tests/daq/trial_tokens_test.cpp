@@ -8,7 +8,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
+#include <charconv>
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
@@ -16,6 +19,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -398,6 +402,237 @@ TEST(TrialTokens, ColumnArraysAndFoldSummariesGiveWhatSetGives) {
   a.resize(encodeTrialTokens(by_set, a));
   b.resize(encodeTrialTokens(by_column, b));
   EXPECT_EQ(b, a);
+}
+
+// The encoder's two kernels (issue 15, twelfth session): the vector loops must write the bytes the
+// portable ones write, whatever the tokens. On a CPU without AVX-512 both calls run the portable
+// loops and this only checks the round trip.
+
+/// The token of a field printed inside the grammar (the reader's tokenisation, for fields made
+/// here with std::to_chars).
+FieldToken tokenOf(std::string_view s) {
+  FieldToken f;
+  std::size_t i = 0;
+  const bool negative = !s.empty() && s[0] == '-';
+  if (negative) ++i;
+  std::int64_t m = 0;
+  for (; i < s.size() && s[i] >= '0' && s[i] <= '9'; ++i) m = 10 * m + (s[i] - '0');
+  if (i < s.size() && s[i] == '.') {
+    for (++i; i < s.size() && s[i] >= '0' && s[i] <= '9'; ++i) {
+      m = 10 * m + (s[i] - '0');
+      ++f.fraction_digits;
+    }
+  }
+  if (i < s.size() && (s[i] == 'e' || s[i] == 'E')) {
+    f.form |= FieldToken::kFormExponent;
+    if (s[i] == 'E') f.form |= FieldToken::kFormUpperE;
+    ++i;
+    bool minus = false;
+    if (s[i] == '+') f.form |= FieldToken::kFormExponentPlus;
+    if (s[i] == '-') {
+      f.form |= FieldToken::kFormExponentMinus;
+      minus = true;
+    }
+    if (s[i] == '+' || s[i] == '-') ++i;
+    const auto width = static_cast<unsigned>(s.size() - i);
+    int e = 0;
+    for (; i < s.size(); ++i) e = 10 * e + (s[i] - '0');
+    f.exponent = static_cast<std::int16_t>(minus ? -e : e);
+    f.form |= static_cast<std::uint8_t>(width << FieldToken::kFormWidthShift);
+  }
+  f.mantissa = negative ? -m : m;
+  if (negative && m == 0) f.form |= FieldToken::kFormNegativeZero;
+  return f;
+}
+
+std::string shortest(double v) {
+  char text[40];
+  const auto r = std::to_chars(text, text + sizeof text, v);
+  return std::string(text, r.ptr);
+}
+
+constexpr std::int64_t kMaxMantissa = 999'999'999'999'999'999;
+
+/// A column of `rows` fields of one awkward kind (each kind a path of the encoder: scaled or
+/// raw, uniform or not, residuals of every width up to all 64 bits, every low-byte count, a
+/// scaling that overflows in the first, a middle or the last rows, trailing zeros, "-0").
+std::vector<FieldToken> awkwardColumn(unsigned kind, std::size_t rows, std::mt19937_64& rng) {
+  std::vector<FieldToken> column(rows);
+  const auto uniformIn = [&rng](std::int64_t lo, std::int64_t hi) {
+    return std::uniform_int_distribution<std::int64_t>(lo, hi)(rng);
+  };
+  const auto clampMantissa = [](std::int64_t m) {
+    return std::clamp<std::int64_t>(m, -kMaxMantissa, kMaxMantissa);
+  };
+  const int width = static_cast<int>(uniformIn(0, 60));  // the noise's bits
+  const auto noise = [&] {
+    return width == 0
+               ? std::int64_t{0}
+               : uniformIn(-(std::int64_t{1} << (width - 1)), (std::int64_t{1} << (width - 1)));
+  };
+  const auto decimals = static_cast<std::uint8_t>(uniformIn(0, 8));
+  std::int64_t m = uniformIn(-1'000'000, 1'000'000);
+  double t = 0.0;
+  const double step = 0.01 * static_cast<double>(uniformIn(1, 3));
+  const std::size_t special =
+      rows == 0 ? 0 : static_cast<std::size_t>(uniformIn(0, static_cast<std::int64_t>(rows) - 1));
+  for (std::size_t r = 0; r < rows; ++r) {
+    FieldToken& f = column[r];
+    switch (kind) {
+      case 0:  // scaled: a walk of `width`-bit steps, some multiples of 10, zeros and "-0"
+      case 1:  // the same with the decimals printed varying (scaled to the largest)
+        m = clampMantissa(m + noise());
+        f.mantissa = m;
+        f.fraction_digits = kind == 0 ? decimals : static_cast<std::uint8_t>(uniformIn(0, 12));
+        if (uniformIn(0, 7) == 0) f.mantissa = f.mantissa / 10 * 10;
+        if (uniformIn(0, 15) == 0) {
+          f.mantissa = 0;
+          if (uniformIn(0, 1) == 0) f.form = FieldToken::kFormNegativeZero;
+        }
+        break;
+      case 2:  // raw: decimals 0..20 and exponents mixed (both ways of aligning, and past 10^18)
+        m = clampMantissa(m + noise());
+        f.mantissa = m;
+        f.fraction_digits = static_cast<std::uint8_t>(uniformIn(0, 20));
+        if (uniformIn(0, 3) == 0) {
+          const auto e = static_cast<std::int16_t>(uniformIn(0, 9) == 0 ? uniformIn(-9999, 9999)
+                                                                        : uniformIn(-30, 30));
+          const int digits = std::abs(e) >= 1000  ? 4
+                             : std::abs(e) >= 100 ? 3
+                             : std::abs(e) >= 10  ? 2
+                                                  : 1;
+          f = tokenOf("1e" +
+                      std::string(e < 0                  ? "-"
+                                  : uniformIn(0, 1) == 0 ? "+"
+                                                         : "") +
+                      std::string(static_cast<std::size_t>(uniformIn(digits, 4) - digits), '0') +
+                      std::to_string(std::abs(e)));
+          f.mantissa = m;
+          f.fraction_digits = static_cast<std::uint8_t>(uniformIn(0, 20));
+          if (uniformIn(0, 1) == 0) f.form |= FieldToken::kFormUpperE;
+        }
+        break;
+      case 3:  // huge mantissas at random decimals: a scaling that overflows, 64-bit residuals
+        f.mantissa = uniformIn(-kMaxMantissa, kMaxMantissa);
+        f.fraction_digits = static_cast<std::uint8_t>(uniformIn(0, 18));
+        break;
+      case 4:  // scaled, but one field (anywhere, the last rows included) overflows the scale
+        m = clampMantissa(m + noise());
+        f.mantissa = m;
+        f.fraction_digits = 18;
+        if (r == special) {
+          f.mantissa = uniformIn(10, kMaxMantissa);
+          f.fraction_digits = 0;
+        }
+        break;
+      case 5:  // a double accumulator's shortest forms (time_s: raw, decimals per row)
+        t += step;
+        f = tokenOf(shortest(t));
+        break;
+      case 6:  // 17 significant digits, sometimes with an exponent (duty: raw)
+        f = tokenOf(shortest(std::ldexp(static_cast<double>(uniformIn(1, 1LL << 52)),
+                                        static_cast<int>(uniformIn(-80, -50)))));
+        break;
+      case 7:  // constant
+        f.mantissa = kind == 7 && r == 0 ? uniformIn(-5, 5) : column[0].mantissa;
+        f.fraction_digits = decimals;
+        break;
+      default:  // order 2 at full width: alternating extremes (wrapping residuals)
+        f.mantissa = (r % 2 == 0 ? 1 : -1) * (kMaxMantissa - uniformIn(0, 1000));
+        f.fraction_digits = static_cast<std::uint8_t>(uniformIn(0, 1) * 18);
+        break;
+    }
+  }
+  return column;
+}
+
+TrialTokens awkwardTokens(std::size_t rows, std::uint64_t seed,
+                          const std::array<unsigned, kTokenColumns>& kinds) {
+  std::mt19937_64 rng(seed);
+  TrialTokens tokens;
+  tokens.valid = true;
+  tokens.head = kHead;
+  tokens.resize(rows);
+  for (std::size_t c = 0; c < kTokenColumns; ++c) {
+    const std::vector<FieldToken> column = awkwardColumn(kinds[c], rows, rng);
+    for (std::size_t r = 0; r < rows; ++r) tokens.set(r, c, column[r]);
+  }
+  return tokens;
+}
+
+std::string layoutWith(const TrialTokens& tokens, TokenEncoderKernel kernel) {
+  std::string layout;
+  layout.resize(encodeTrialTokens(tokens, layout, kernel));
+  return layout;
+}
+
+/// Where two layouts first differ (their common length if one is a prefix of the other), or
+/// npos when they are equal: a readable failure instead of two binary strings.
+std::size_t firstDifference(const std::string& a, const std::string& b) {
+  if (a == b) return std::string::npos;
+  const auto [ia, ib] = std::mismatch(a.begin(), a.end(), b.begin(), b.end());
+  return static_cast<std::size_t>(ia - a.begin());
+}
+
+TEST(TrialTokens, TheVectorAndPortableEncodersWriteTheSameBytes) {
+  constexpr unsigned kKinds = 9;
+  std::size_t cases = 0;
+  for (const std::size_t rows : {0,  1,  2,  3,  7,  8,  9,    10,   15,   16,   17,   18,
+                                 23, 24, 25, 63, 64, 65, 1000, 2047, 2048, 2049, 4100, 9001}) {
+    for (std::uint64_t seed = 0; seed < (rows < 100 ? 40U : 10U); ++seed) {
+      std::mt19937_64 pick(seed * 7919 + rows);
+      std::array<unsigned, kTokenColumns> kinds{};
+      for (unsigned& k : kinds) k = static_cast<unsigned>(pick() % kKinds);
+      if (seed < kKinds) kinds[0] = static_cast<unsigned>(seed);  // every kind in column 0
+      const TrialTokens tokens = awkwardTokens(rows, seed + 1000 * rows, kinds);
+      const std::string portable = layoutWith(tokens, TokenEncoderKernel::kPortable);
+      ASSERT_EQ(firstDifference(layoutWith(tokens, TokenEncoderKernel::kVector), portable),
+                std::string::npos)
+          << rows << " rows, seed " << seed << ", kinds " << kinds[0] << kinds[1] << kinds[2]
+          << kinds[3] << kinds[4];
+      const auto back = decodeTrialTokens(portable);
+      ASSERT_TRUE(back.has_value()) << rows << " rows, seed " << seed;
+      EXPECT_EQ(formatTrialTokens(*back), formatTrialTokens(tokens))
+          << rows << " rows, seed " << seed;
+      ++cases;
+    }
+  }
+  EXPECT_EQ(cases, 18U * 40U + 6U * 10U);
+}
+
+TEST(TrialTokens, TheVectorAndPortableEncodersWriteTheSameBytesForEveryFixtureTrial) {
+  std::size_t files = 0;
+  for (const char* dir : {"fixtures/trials", "fixtures/spindown"}) {
+    for (const auto& e :
+         std::filesystem::directory_iterator(std::string(RAPID_SOURCE_DIR) + "/" + dir)) {
+      if (e.path().extension() != ".csv") continue;
+      TrialTokens tokens;
+      (void)parseTrial(slurp(e.path()), "t.csv", tokens);
+      ASSERT_TRUE(tokens.valid) << e.path();
+      EXPECT_EQ(firstDifference(layoutWith(tokens, TokenEncoderKernel::kVector),
+                                layoutWith(tokens, TokenEncoderKernel::kPortable)),
+                std::string::npos)
+          << e.path();
+      ++files;
+    }
+  }
+  EXPECT_GE(files, 9U);
+}
+
+TEST(TrialTokens, TheEncoderKernelCanBeChosenAndTheDefaultIsThatKernel) {
+  const TokenEncoderKernel before = tokenEncoderKernel();
+  ASSERT_TRUE(setTokenEncoderKernel(TokenEncoderKernel::kPortable));
+  EXPECT_EQ(tokenEncoderKernel(), TokenEncoderKernel::kPortable);
+  const TrialTokens tokens = awkwardTokens(100, 3, {5, 6, 0, 1, 7});
+  std::string layout;
+  layout.resize(encodeTrialTokens(tokens, layout));
+  EXPECT_EQ(layout, layoutWith(tokens, TokenEncoderKernel::kPortable));
+  if (setTokenEncoderKernel(TokenEncoderKernel::kVector)) {
+    EXPECT_EQ(tokenEncoderKernel(), TokenEncoderKernel::kVector);
+  } else {
+    EXPECT_EQ(tokenEncoderKernel(), TokenEncoderKernel::kPortable);  // unchanged
+  }
+  ASSERT_TRUE(setTokenEncoderKernel(before) || before == TokenEncoderKernel::kPortable);
 }
 
 }  // namespace
