@@ -243,17 +243,6 @@ template <unsigned Order, bool Uniform>
   return p;
 }
 
-/// Row r's mantissa's trailing zeros, at most `digits` (trial_tokens.cpp's trailingZeros).
-int trailingZerosScalar(std::int64_t n, int digits) {
-  if (n == 0) return digits;
-  int z = 0;
-  while (z < digits && n % 10 == 0) {
-    n /= 10;
-    ++z;
-  }
-  return z;
-}
-
 template <bool Uniform>
 [[gnu::target(RAPID_VECTOR_TOKENS_TARGET)]] std::size_t sampleWidthsLanes(
     const std::int64_t* value, const int* power, std::size_t rows, std::size_t stride,
@@ -309,6 +298,7 @@ template <bool Uniform>
   // n divisible by 5 <=> n · 5^-1 (mod 2^64) <= (2^64 − 1) / 5, for n >= 0.
   const __m512i inverse5 = _mm512_set1_epi64(static_cast<long long>(0xCCCCCCCCCCCCCCCDULL));
   const __m512i fifth = _mm512_set1_epi64(0x3333333333333333LL);
+  const __m512i one = _mm512_set1_epi64(1);
   __m512i any = zero;
   for (std::size_t r = 0; r < rows; r += 8) {
     const __m512i m = _mm512_loadu_si512(mantissa + r);
@@ -319,21 +309,23 @@ template <bool Uniform>
     if (_mm512_cmpgt_epi64_mask(a, limit) != 0) return false;
     const __m512i power = lookupLanes(kLanePow10, shift);
     _mm512_storeu_si512(scaled + r, _mm512_mullo_epi64(m, power));
-    // The printed mantissa's trailing zeros: none where it is not a multiple of 10 (nearly
-    // every field of a shortest-form writer), all its decimals where it is 0, else counted.
+    // The printed mantissa's trailing zeros (at most its decimals): none where it is not a
+    // multiple of 10 (nearly every field of a shortest-form writer), all its decimals where it is
+    // 0, else counted on the lanes that still divide, each step an exact division by 10
+    // ((n / 2) · 5^-1 mod 2^64 for n a multiple of 10).
     const __mmask8 is_zero = _mm512_cmpeq_epi64_mask(a, zero);
-    const __mmask8 even = _mm512_testn_epi64_mask(a, _mm512_set1_epi64(1));
+    const __mmask8 even = _mm512_testn_epi64_mask(a, one);
     const __mmask8 tens =
         _mm512_mask_cmple_epu64_mask(even, _mm512_mullo_epi64(a, inverse5), fifth);
     __m512i zeros = _mm512_maskz_mov_epi64(is_zero, digits);
-    if ((tens & ~is_zero) != 0) {
-      alignas(64) std::int64_t z[8];
-      _mm512_store_si512(z, zeros);
-      for (unsigned k = 0; k < 8; ++k) {
-        if (((tens & ~is_zero) >> k & 1U) != 0)
-          z[k] = trailingZerosScalar(mantissa[r + k], fraction[r + k]);
-      }
-      zeros = _mm512_load_si512(z);
+    __mmask8 counting = _mm512_mask_cmpgt_epi64_mask(tens & ~is_zero, digits, zero);
+    __m512i n = a;
+    while (counting != 0) {
+      zeros = _mm512_mask_add_epi64(zeros, counting, zeros, one);
+      n = _mm512_mask_mullo_epi64(n, counting, _mm512_srli_epi64(n, 1), inverse5);
+      const __mmask8 still_even = _mm512_mask_testn_epi64_mask(counting, n, one);
+      counting = _mm512_mask_cmple_epu64_mask(still_even, _mm512_mullo_epi64(n, inverse5), fifth) &
+                 _mm512_cmplt_epi64_mask(zeros, digits);
     }
     const __m512i sign =
         _mm512_and_si512(_mm512_cvtepu8_epi64(_mm_loadu_si64(form + r)), _mm512_set1_epi64(1));
