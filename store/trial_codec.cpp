@@ -18,8 +18,18 @@ namespace {
 // "Batch", issue 15). A negative level alone leaves the literals raw (56 % of the bytes), and the
 // literals of a CSV of decimals are most of it; the small hash table misses few matches on rows
 // that repeat little beyond a few digits, and stays in the L1 cache.
+//
+// For the tokens' layouts (compressTrialTokens), matches of at least 7 bytes (the level's own
+// minimum is 5 at this size): the framed part of a layout is mostly one-byte varints of small
+// residuals, whose short matches cost zstd's match finder more than they save. On the 1,000-trial
+// lot the blobs grow by 0.78 % (89,023,982 → 89,722,242 B), and ZSTD_compress2 executes 23 %
+// fewer instructions (callgrind, the lot's first 30 trials: 59.5 → 45.8 M; docs/benchmarks.md,
+// "twelfth session"). Any zstd decoder reads them. The text of a file outside the tokens'
+// grammar keeps zstd's minimum (0: the level's default): there 7 would cost 2-3 % of its bytes.
 constexpr int kZstdLevel = -1;
 constexpr int kZstdHashLog = 11;
+constexpr int kZstdTextMinMatch = 0;
+constexpr int kZstdLayoutMinMatch = 7;
 
 struct CctxFree {
   void operator()(ZSTD_CCtx* c) const { ZSTD_freeCCtx(c); }
@@ -32,16 +42,19 @@ struct DctxFree {
 
 namespace {
 
-/// One zstd frame of `bytes` into `out` (its capacity reused), with the parameters above.
-void zstdFrame(std::string_view bytes, std::string& out) {
-  // One context per thread, kept with its parameters: the batch workers compress one trial
-  // after another, and a fresh context allocates (and page-faults in) its tables each time.
+/// This thread's zstd context with the parameters above and matches of at least `MinMatch`
+/// bytes; nullptr if zstd refused them. One context per thread, kept with its parameters: the
+/// batch workers compress one trial after another, and a fresh context allocates (and
+/// page-faults in) its tables each time.
+template <int MinMatch>
+ZSTD_CCtx* zstdContext() {
   thread_local const std::unique_ptr<ZSTD_CCtx, CctxFree> cctx = [] {
     std::unique_ptr<ZSTD_CCtx, CctxFree> c(ZSTD_createCCtx());
     if (c) {
       const bool ok =
           ZSTD_isError(ZSTD_CCtx_setParameter(c.get(), ZSTD_c_compressionLevel, kZstdLevel)) == 0 &&
           ZSTD_isError(ZSTD_CCtx_setParameter(c.get(), ZSTD_c_hashLog, kZstdHashLog)) == 0 &&
+          ZSTD_isError(ZSTD_CCtx_setParameter(c.get(), ZSTD_c_minMatch, MinMatch)) == 0 &&
           // Experimental in zstd 1.5 (ZSTD_c_experimentalParam5), accepted by the shared library
           // of the same version; frames stay plain zstd frames that any decoder reads.
           ZSTD_isError(
@@ -50,14 +63,20 @@ void zstdFrame(std::string_view bytes, std::string& out) {
     }
     return c;
   }();
-  if (!cctx) throw StoreError("cannot compress the trial bytes: zstd context setup failed");
+  return cctx.get();
+}
+
+/// One zstd frame of `bytes` into `out` (its capacity reused), with `cctx` (zstdContext).
+void zstdFrame(std::string_view bytes, std::string& out, ZSTD_CCtx* cctx) {
+  if (cctx == nullptr)
+    throw StoreError("cannot compress the trial bytes: zstd context setup failed");
   // Compressed into a per-thread scratch buffer that only ever grows, then copied: resizing
   // `out` to the bound would zero-fill about twice what the blob needs, every trial.
   thread_local std::string scratch;
   const std::size_t bound = ZSTD_compressBound(bytes.size());
   if (scratch.size() < bound) scratch.resize(bound);
   const std::size_t n =
-      ZSTD_compress2(cctx.get(), scratch.data(), scratch.size(), bytes.data(), bytes.size());
+      ZSTD_compress2(cctx, scratch.data(), scratch.size(), bytes.data(), bytes.size());
   if (ZSTD_isError(n) != 0) {
     throw StoreError(std::string("cannot compress the trial bytes (zstd: ") + ZSTD_getErrorName(n) +
                      ")");
@@ -79,7 +98,7 @@ std::optional<std::string> zstdContent(const void* data, std::size_t size) {
 }  // namespace
 
 void compressTrialBytes(std::string_view bytes, std::string& out) {
-  zstdFrame(bytes, out);
+  zstdFrame(bytes, out, zstdContext<kZstdTextMinMatch>());
 }
 
 void compressTrialTokens(const daq::TrialTokens& tokens, std::string& out) {
@@ -91,7 +110,7 @@ void compressTrialTokens(const daq::TrialTokens& tokens, std::string& out) {
   const std::size_t n = daq::encodeTrialTokens(tokens, layout);
   const std::string_view encoded = std::string_view(layout).substr(0, n);
   const std::size_t tail = daq::trialTokensLowTail(encoded);
-  zstdFrame(encoded.substr(0, n - tail), out);
+  zstdFrame(encoded.substr(0, n - tail), out, zstdContext<kZstdLayoutMinMatch>());
   out.append(encoded.substr(n - tail));
 }
 
