@@ -12,6 +12,7 @@
 //   build/tests/bench/trial_tokens_run /tmp/lots/lot1000 [N] [ROUNDS]
 //   valgrind --tool=callgrind build/tests/bench/trial_tokens_run /tmp/lots/lot1000 30
 //   RAPID_TRIAL_ROWS=portable build/tests/bench/trial_tokens_run ...   (the scalar rows)
+//   RAPID_TRIAL_ENCODER=portable build/tests/bench/trial_tokens_run ...   (the scalar encoder)
 // (valgrind has no AVX-512, so under it the reader always takes the scalar rows.)
 //
 // Files outside the tokens' grammar are counted, and hashed as one marker byte. A second hash,
@@ -118,6 +119,10 @@ int main(int argc, char** argv) {
     std::printf("row kernel %s (RAPID_TRIAL_ROWS=portable for the scalar rows)\n",
                 rapid::daq::trialRowKernel() == rapid::daq::TrialRowKernel::kVector ? "vector"
                                                                                     : "portable");
+    std::printf("encoder %s (RAPID_TRIAL_ENCODER=portable for the scalar loops)\n",
+                rapid::daq::tokenEncoderKernel() == rapid::daq::TokenEncoderKernel::kVector
+                    ? "vector"
+                    : "portable");
     std::printf("files %zu, rows %zu, outside the grammar %zu, layout bytes %zu\n", files.size(),
                 rows, outside, layout_bytes);
     std::printf("layout hash %016llx, values hash %016llx\n", static_cast<unsigned long long>(hash),
