@@ -448,10 +448,14 @@ class Workers {
   }
 
  private:
-  /// Files finished ahead of the writer, per worker. The writer's own checkpoint waits for an
-  /// fsync (20-40 ms here) once every few hundred files; with 8 queued per worker the workers
-  /// go on meanwhile. An item is mostly its blob, ~90 kB here: 16 are 1.5 MB (docs/benchmarks.md).
-  static constexpr std::size_t kQueuedPerWorker = 8;
+  /// Files finished ahead of the writer, per worker. The writer's own checkpoint (the catch-up
+  /// that lets the log restart) waits for two fsyncs, 20-40 ms here, and since the WAL's writes
+  /// were gathered (store/wal_append_vfs.h) the background passes let it run every few hundred
+  /// files: with 8 queued per worker (about 8 ms of both workers' output) both cores then went
+  /// idle for 30 ms at a time; with 32 they go on (wall -6 %, 4 alternated rounds of 8/32/64;
+  /// docs/benchmarks.md, "twelfth session"). An item is mostly its blob, ~90 kB here: 64 are
+  /// about 6 MB.
+  static constexpr std::size_t kQueuedPerWorker = 32;
   PreparedPool prepared_;  // declared before the threads, which use it until joined
   ItemQueue queue_;
   std::atomic<std::size_t> next_{0};
