@@ -206,7 +206,8 @@ TEST(OrthogonalReduction, IsAsAccurateAsEigensQrOnIllConditionedColumns) {
       return static_cast<double>((x - x_ref).norm() / x_ref.norm());
     };
     const auto rssError = [&](const Eigen::MatrixXd& r) {
-      const long double rss = static_cast<long double>(r(kCols, kCols)) * r(kCols, kCols);
+      const auto r_last = static_cast<long double>(r(kCols, kCols));
+      const long double rss = r_last * r_last;
       return static_cast<double>(std::abs(rss - rss_ref) / rss_ref);
     };
     const auto singularError = [&](const Eigen::MatrixXd& r) {
