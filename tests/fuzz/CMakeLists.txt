@@ -41,7 +41,7 @@ function(rapid_fuzz_target name)
 endfunction()
 
 rapid_fuzz_target(trial_file daq/trial.cpp daq/trial_file.cpp daq/trial_rows_vector.cpp
-                  daq/trial_tokens.cpp)
+                  daq/trial_tokens.cpp daq/trial_tokens_vector.cpp)
 rapid_fuzz_target(motor_file robots/motor_file.cpp)
 rapid_fuzz_target(rig_file app/rig_file.cpp)
 # rig_params.cpp names its default file in the data directory (app/data_dir.h); only the
