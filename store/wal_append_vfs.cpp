@@ -73,12 +73,6 @@ int walClose(sqlite3_file* f) {
   return flushed != SQLITE_OK ? flushed : closed;
 }
 
-int walRead(sqlite3_file* f, void* out, int amount, sqlite3_int64 offset) {
-  WalFile& w = self(f);
-  if (const int rc = flush(w); rc != SQLITE_OK) return rc;
-  return real(w).xRead(w.real, out, amount, offset);
-}
-
 bool isCommitFrameHeader(const void* data, int amount) {
   if (amount != kFrameHeaderBytes) return false;
   const auto* b = static_cast<const unsigned char*>(data);
@@ -125,40 +119,13 @@ int walTruncate(sqlite3_file* f, sqlite3_int64 size) {
   return real(w).xTruncate(w.real, size);
 }
 
-int walSync(sqlite3_file* f, int flags) {
+/// The default VFS's `Method` on the log, once the buffered frames are passed on: every method
+/// but the writes, the close, the truncation and the two that only describe the device.
+template <auto Method, typename... Args>
+int afterFlush(sqlite3_file* f, Args... args) {
   WalFile& w = self(f);
   if (const int rc = flush(w); rc != SQLITE_OK) return rc;
-  return real(w).xSync(w.real, flags);
-}
-
-int walFileSize(sqlite3_file* f, sqlite3_int64* size) {
-  WalFile& w = self(f);
-  if (const int rc = flush(w); rc != SQLITE_OK) return rc;
-  return real(w).xFileSize(w.real, size);
-}
-
-int walLock(sqlite3_file* f, int level) {
-  WalFile& w = self(f);
-  if (const int rc = flush(w); rc != SQLITE_OK) return rc;
-  return real(w).xLock(w.real, level);
-}
-
-int walUnlock(sqlite3_file* f, int level) {
-  WalFile& w = self(f);
-  if (const int rc = flush(w); rc != SQLITE_OK) return rc;
-  return real(w).xUnlock(w.real, level);
-}
-
-int walCheckReservedLock(sqlite3_file* f, int* out) {
-  WalFile& w = self(f);
-  if (const int rc = flush(w); rc != SQLITE_OK) return rc;
-  return real(w).xCheckReservedLock(w.real, out);
-}
-
-int walFileControl(sqlite3_file* f, int op, void* arg) {
-  WalFile& w = self(f);
-  if (const int rc = flush(w); rc != SQLITE_OK) return rc;
-  return real(w).xFileControl(w.real, op, arg);
+  return (real(w).*Method)(w.real, args...);
 }
 
 int walSectorSize(sqlite3_file* f) {
@@ -171,25 +138,26 @@ int walDeviceCharacteristics(sqlite3_file* f) {
 
 // A log file has no shared memory and no memory map of its own (SQLite asks those of the
 // database file), so its methods stop at version 1.
-constexpr sqlite3_io_methods kWalMethods = {1,
-                                            walClose,
-                                            walRead,
-                                            walWrite,
-                                            walTruncate,
-                                            walSync,
-                                            walFileSize,
-                                            walLock,
-                                            walUnlock,
-                                            walCheckReservedLock,
-                                            walFileControl,
-                                            walSectorSize,
-                                            walDeviceCharacteristics,
-                                            nullptr,
-                                            nullptr,
-                                            nullptr,
-                                            nullptr,
-                                            nullptr,
-                                            nullptr};
+constexpr sqlite3_io_methods kWalMethods = {
+    1,
+    walClose,
+    afterFlush<&sqlite3_io_methods::xRead, void*, int, sqlite3_int64>,
+    walWrite,
+    walTruncate,
+    afterFlush<&sqlite3_io_methods::xSync, int>,
+    afterFlush<&sqlite3_io_methods::xFileSize, sqlite3_int64*>,
+    afterFlush<&sqlite3_io_methods::xLock, int>,
+    afterFlush<&sqlite3_io_methods::xUnlock, int>,
+    afterFlush<&sqlite3_io_methods::xCheckReservedLock, int*>,
+    afterFlush<&sqlite3_io_methods::xFileControl, int, void*>,
+    walSectorSize,
+    walDeviceCharacteristics,
+    nullptr,
+    nullptr,
+    nullptr,
+    nullptr,
+    nullptr,
+    nullptr};
 
 int walAppendOpen(sqlite3_vfs* /*vfs*/, sqlite3_filename name, sqlite3_file* file, int flags,
                   int* out_flags) {
