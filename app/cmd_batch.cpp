@@ -406,12 +406,15 @@ class Workers {
       : queue_(kQueuedPerWorker * std::size_t{o.jobs}),
         count_(static_cast<unsigned>(
             std::min<std::size_t>(o.jobs, std::max<std::size_t>(files.size(), 1)))) {
+    const std::size_t ahead = kPrefetchedPerWorker * count_;
+    for (std::size_t i = 0; i < std::min(ahead, files.size()); ++i) base::prefetchFile(files[i]);
     for (unsigned w = 0; w < count_; ++w) {
-      threads_.emplace_back([this, &files, &o, &inputs] {
+      threads_.emplace_back([this, &files, &o, &inputs, ahead] {
         daq::TrialFileReader reader;  // this worker's, file after file
         for (;;) {
           const std::size_t i = next_.fetch_add(1);
           if (i >= files.size()) return;
+          if (i + ahead < files.size()) base::prefetchFile(files[i + ahead]);
           Item item;
           item.index = i;
           item.path = files[i];
@@ -456,6 +459,11 @@ class Workers {
   /// docs/benchmarks.md, "twelfth session"). An item is mostly its blob, ~90 kB here: 64 are
   /// about 6 MB.
   static constexpr std::size_t kQueuedPerWorker = 32;
+  /// Files whose reading is started ahead of the workers, per worker (base::prefetchFile): a
+  /// file not in the page cache then arrives while the workers parse the ones before it instead
+  /// of stopping a worker in read(2). A file takes a worker about 1.5 ms here and the disk
+  /// 3-4 ms (docs/benchmarks.md, "thirteenth session").
+  static constexpr std::size_t kPrefetchedPerWorker = 8;
   PreparedPool prepared_;  // declared before the threads, which use it until joined
   ItemQueue queue_;
   std::atomic<std::size_t> next_{0};

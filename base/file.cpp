@@ -134,6 +134,15 @@ std::string_view FileReadBuffer::read(const std::filesystem::path& path) {
   return bytes();
 }
 
+void prefetchFile(const std::filesystem::path& path) noexcept {
+  // O_NONBLOCK: a FIFO named on the command line must not stall the caller here.
+  const Fd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK));
+  if (fd.get() < 0) return;
+  // Length 0: to the end of the file. The readahead is queued, not waited for; the result is
+  // ignored because a failed hint only means the reader waits as it would have anyway.
+  (void)::posix_fadvise(fd.get(), 0, 0, POSIX_FADV_WILLNEED);
+}
+
 std::string readFile(const std::filesystem::path& path) {
   std::string bytes;
   readFile(path, bytes);

@@ -35,6 +35,12 @@ class FileError : public std::runtime_error {
 /// geometrically costs more than parsing a trial (docs/benchmarks.md). @throws FileError.
 void readFile(const std::filesystem::path& path, std::string& bytes);
 
+/// Asks the kernel to start reading `path` into the page cache (posix_fadvise WILLNEED) and
+/// returns without waiting: a reader that gets to the file later then finds it in memory
+/// instead of waiting for the disk. Only a hint: a file that cannot be opened is passed over
+/// here, and its reader reports it.
+void prefetchFile(const std::filesystem::path& path) noexcept;
+
 /// Whole files read one after another into one buffer that grows to powers of two and is never
 /// shrunk or zero-filled: unlike a std::string resized to each file, bytes by which a file
 /// outgrows the one before are not cleared first (a third of a batch's bytes, and their page

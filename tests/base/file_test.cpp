@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <csignal>
@@ -90,6 +91,24 @@ TEST_F(FileTest, ReadErrorsNameTheFileAndTheOsError) {
   }
   EXPECT_THAT([&] { (void)readFile(dir_); },
               ::testing::ThrowsMessage<FileError>(HasSubstr(": cannot read: Is a directory")));
+}
+
+// prefetchFile is a hint: it must return at once whatever the path names, and leave nothing
+// behind. A FIFO would block an open(2) without O_NONBLOCK until a writer came: the test would
+// hang there.
+TEST_F(FileTest, APrefetchHintReturnsForAnyPathAndChangesNoFile) {
+  const fs::path file = dir_ / "f.bin";
+  const std::string bytes(100000, 'x');
+  std::ofstream(file, std::ios::binary)
+      .write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  prefetchFile(file);
+  EXPECT_EQ(readFile(file), bytes);
+  const fs::path fifo = dir_ / "pipe.csv";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  prefetchFile(fifo);
+  prefetchFile(dir_ / "absent.csv");
+  prefetchFile(dir_);
+  EXPECT_THAT(names(), ::testing::ElementsAre("f.bin", "pipe.csv"));
 }
 
 TEST_F(FileTest, AtomicWriteCreatesAndReplacesLeavingNoTemporaryFile) {
