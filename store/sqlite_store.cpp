@@ -552,21 +552,23 @@ SQLite::Statement& SqliteStore::reused(std::string_view sql) {
 /// SQLite's own automatic checkpoints off) and a PASSIVE checkpoint copies the log while the
 /// writer goes on appending to it. A PASSIVE checkpoint never blocks the writer, but the log
 /// restarts from its beginning only if every frame in it has been copied when a transaction
-/// begins, which a checkpoint racing the writer rarely achieves; so once the log holds 3,000
-/// pages, background passes follow each other until at most 100 are left, and the commit
-/// itself copies those, as SQLite's automatic checkpoint would: the log stays bounded and the
-/// writer waits for a few transactions' pages, not 1,000.
+/// begins, which a checkpoint racing the writer never achieves: the writer appends faster than
+/// a pass copies. So once the log holds twice the pass interval, the commit copies the rest
+/// itself (what was appended during the last pass), and the next transaction restarts the
+/// log. The log's file then stays at about that length, is rewritten in place rather than
+/// grown, and deleting it at the close is quick; letting it grow (to 92-165 MB over a
+/// 1,000-trial lot) made the close's syncs and the deletion take about 0.1 s longer
+/// (docs/benchmarks.md, "thirteenth session").
 class SqliteStore::BackgroundCheckpointer {
  public:
-  /// A pass each `checkpoint_frames` pages of log; a log of 3 times that restarted by the
-  /// commit once at most a tenth of that (16 pages at least: a transaction's) is left to copy.
+  /// A background pass each `checkpoint_frames` pages of log; a log of twice that restarted
+  /// by the commit.
   BackgroundCheckpointer(const std::filesystem::path& path, sqlite3* writer, int busy_timeout_ms,
                          int checkpoint_frames)
       : connection_(path.string(), SQLite::OPEN_READWRITE, busy_timeout_ms, walAppendVfsName()),
         writer_(writer),
         checkpoint_frames_(std::max(checkpoint_frames, 1)),
-        bound_frames_(3 * checkpoint_frames_),
-        catch_up_frames_(std::max(checkpoint_frames_ / 10, 16)) {
+        bound_frames_(2 * checkpoint_frames_) {
     // A connection sees the log only once it has read the database; until then its checkpoints
     // do nothing (and report a log of -1 frames).
     if (connection_.execAndGet("PRAGMA journal_mode").getString() != "wal") {
@@ -608,11 +610,10 @@ class SqliteStore::BackgroundCheckpointer {
     if (frames < c.log_frames_) c.copied_frames_ = 0;  // the log restarted from its beginning
     c.log_frames_ = frames;
     if (c.busy_ || c.failure_) return SQLITE_OK;
-    const int behind = frames - c.copied_frames_;
-    if (frames >= c.bound_frames_ && behind <= c.catch_up_frames_) {
-      // A long log, nearly all copied by the background: copying the rest here (a few
-      // transactions' pages) lets the next transaction restart the log. SQLITE_BUSY only when
-      // another process checkpoints: the next commit tries again.
+    if (frames >= c.bound_frames_) {
+      // A long log, and no background pass running: copying the rest here (what the writer
+      // appended during the last pass) lets the next transaction restart the log. SQLITE_BUSY
+      // only when another process checkpoints: the next commit tries again.
       lock.unlock();
       int log = 0, copied = 0;
       const int rc =
@@ -620,7 +621,7 @@ class SqliteStore::BackgroundCheckpointer {
       lock.lock();
       if (rc == SQLITE_OK) c.copied_frames_ = std::max(copied, 0);
       if (rc != SQLITE_OK && rc != SQLITE_BUSY) c.failure_ = describe(rc);
-    } else if (behind >= (frames >= c.bound_frames_ ? c.catch_up_frames_ : c.checkpoint_frames_)) {
+    } else if (frames - c.copied_frames_ >= c.checkpoint_frames_) {
       c.busy_ = true;
       lock.unlock();
       c.wake_.notify_one();
@@ -652,7 +653,7 @@ class SqliteStore::BackgroundCheckpointer {
 
   SQLite::Database connection_;
   sqlite3* writer_;
-  int checkpoint_frames_, bound_frames_, catch_up_frames_;
+  int checkpoint_frames_, bound_frames_;
   std::mutex mutex_;
   std::condition_variable wake_;
   int log_frames_ = 0;     ///< the log's length after the writer's last commit

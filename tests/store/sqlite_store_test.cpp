@@ -14,6 +14,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -706,6 +707,43 @@ TEST(Store, CheckpointsInTheBackgroundKeepEveryCommittedTrialWhole) {
     EXPECT_EQ(reopened.trialSourceBytes(ids[k]), trials[k].bytes) << "trial " << k;
   }
   EXPECT_EQ(reopened.results({.lot = "L"}).size(), trials.size());
+}
+
+// The log restarts instead of growing (docs/benchmarks.md, "thirteenth session"): once it holds
+// twice the pass interval, a commit copies the rest and the next transaction writes the log from
+// its beginning again. 200 imports append some 1,700 pages; a log never restarted would end that
+// long, and deleting it at the close and writing into its new blocks cost a batch ~0.1 s.
+TEST(Store, TheBackgroundCheckpointsKeepTheLogShort) {
+  TempDir dir("store");
+  const auto path = dir / "rapid.db";
+  const auto wal = dir / "rapid.db-wal";
+  std::vector<Imported> trials;
+  for (std::uint64_t seed = 1; seed <= 200; ++seed) trials.push_back(simTrial("W1", seed));
+  SqliteStore::Options options;
+  options.checkpoint_frames = 32;
+  SqliteStore store(path, options);
+  store.checkpointInBackground();
+  const std::uintmax_t frame_bytes = 16384 + 24;  // a 16 KiB page and its frame header
+  std::uintmax_t longest = 0;
+  std::size_t restarts = 0;
+  std::uintmax_t previous = 0;
+  for (const Imported& t : trials) {
+    ASSERT_FALSE(store.importTrial(importOf(t, "L")).duplicate);
+    // The file does not shrink when the log restarts; its first frame's salt changes. Count the
+    // restarts from the header's checkpoint sequence number (bytes 12-15, big-endian).
+    std::string header(32, '\0');
+    std::ifstream(wal, std::ios::binary).read(header.data(), 32);
+    const std::uintmax_t sequence = (std::uintmax_t{static_cast<unsigned char>(header[12])} << 24) |
+                                    (std::uintmax_t{static_cast<unsigned char>(header[13])} << 16) |
+                                    (std::uintmax_t{static_cast<unsigned char>(header[14])} << 8) |
+                                    std::uintmax_t{static_cast<unsigned char>(header[15])};
+    if (sequence != previous) ++restarts;
+    previous = sequence;
+    longest = std::max(longest, std::filesystem::file_size(wal));
+  }
+  std::printf("log: %zu restarts, longest %ju frames\n", restarts, (longest - 32) / frame_bytes);
+  EXPECT_GE(restarts, 5U);
+  EXPECT_LT(longest, 600 * frame_bytes) << "the log grew instead of restarting";
 }
 
 TEST(Store, APreparedImportStoresTheSameAsAPlainOne) {
