@@ -461,8 +461,8 @@ class Workers {
   static constexpr std::size_t kQueuedPerWorker = 32;
   /// Files whose reading is started ahead of the workers, per worker (base::prefetchFile): a
   /// file not in the page cache then arrives while the workers parse the ones before it instead
-  /// of stopping a worker in read(2). A file takes a worker about 1.5 ms here and the disk
-  /// 3-4 ms (docs/benchmarks.md, "thirteenth session").
+  /// of stopping a worker in read(2). A file takes a worker about 1.5 ms here, a wait for the
+  /// disk 3-5 ms (docs/benchmarks.md, "thirteenth session").
   static constexpr std::size_t kPrefetchedPerWorker = 8;
   PreparedPool prepared_;  // declared before the threads, which use it until joined
   ItemQueue queue_;

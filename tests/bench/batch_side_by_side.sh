@@ -3,8 +3,8 @@
 # of build A and of build B alternated (A B, then B A, ...), a fresh database each run, and the
 # Python peer (tests/bench/peer/batch_peer.py) after every second pair; then each build's mean
 # wall and CPU, samples/s, and the ratio of each peer run to the mean of the two runs of B just
-# before it. The machine's speed drifts by the minute, so only alternated runs are compared,
-# and the load average is printed with each run.
+# before it, and the ratio of the peer's mean to each build's. The machine's speed drifts by the
+# minute, so only alternated runs are compared, and the load average is printed with each run.
 #
 # Usage: tests/bench/batch_side_by_side.sh LOT_DIR RAPID_A RAPID_B [PAIRS=8] [JOBS=2]
 #   RAPID_A, RAPID_B  two `rapid` binaries (e.g. main's build and a branch's); the same path
@@ -82,7 +82,7 @@ awk -v samples="$samples" '
     bytes[$1] = $5
   }
   $1 == "peer" { np++; ratio = $2 / $3; if (np == 1 || ratio < rmin) rmin = ratio
-                 if (np == 1 || ratio > rmax) rmax = ratio }
+                 if (np == 1 || ratio > rmax) rmax = ratio; peer_wall += $2 }
   END {
     for (b = 0; b < 2; b++) {
       k = b == 0 ? "A" : "B"
@@ -91,5 +91,13 @@ awk -v samples="$samples" '
         k, wall[k] / n[k], cpu[k] / n[k], samples / (wall[k] / n[k]) / 1e6, samples / best[k] / 1e6,
         bytes[k] / samples
     }
-    if (np > 0) printf "peer / B: %.1f-%.1fx over %d peer runs\n", rmin, rmax, np
+    if (np > 0) {
+      printf "peer / B: %.1f-%.1fx over %d peer runs\n", rmin, rmax, np
+      # The ratio of the means: each run of either side is one sample of how fast the machine ran
+      # in those minutes, and the mean over all of them moves less than any one pair.
+      for (b = 0; b < 2; b++) {
+        k = b == 0 ? "A" : "B"
+        if (k in n) printf "mean peer / mean %s: %.1fx\n", k, (peer_wall / np) / (wall[k] / n[k])
+      }
+    }
   }' "$results"
