@@ -553,22 +553,23 @@ SQLite::Statement& SqliteStore::reused(std::string_view sql) {
 /// writer goes on appending to it. A PASSIVE checkpoint never blocks the writer, but the log
 /// restarts from its beginning only if every frame in it has been copied when a transaction
 /// begins, which a checkpoint racing the writer never achieves: the writer appends faster than
-/// a pass copies. So once the log holds twice the pass interval, the commit copies the rest
-/// itself (what was appended during the last pass), and the next transaction restarts the
-/// log. The log's file then stays at about that length, is rewritten in place rather than
-/// grown, and deleting it at the close is quick; letting it grow (to 92-165 MB over a
-/// 1,000-trial lot) made the close's syncs and the deletion take about 0.1 s longer
-/// (docs/benchmarks.md, "thirteenth session").
+/// a pass copies. So once the log holds four times the pass interval, the commit copies the
+/// rest itself (what was appended during the last pass), and the next transaction restarts
+/// the log. (At twice the interval, the commits copied two thirds of all the pages, on the
+/// writer's thread, which is the bottleneck when the trials are short.) The log's file then stays
+/// at about that length, is rewritten in place rather than grown, and deleting it at the close is
+/// quick; letting it grow (to 92-165 MB over a 1,000-trial lot) made the close's syncs and the
+/// deletion take about 0.1 s longer (docs/benchmarks.md, "thirteenth session").
 class SqliteStore::BackgroundCheckpointer {
  public:
-  /// A background pass each `checkpoint_frames` pages of log; a log of twice that restarted
-  /// by the commit.
+  /// A background pass each `checkpoint_frames` pages of log; a log of four times that
+  /// restarted by the commit.
   BackgroundCheckpointer(const std::filesystem::path& path, sqlite3* writer, int busy_timeout_ms,
                          int checkpoint_frames)
       : connection_(path.string(), SQLite::OPEN_READWRITE, busy_timeout_ms, walAppendVfsName()),
         writer_(writer),
         checkpoint_frames_(std::max(checkpoint_frames, 1)),
-        bound_frames_(2 * checkpoint_frames_) {
+        bound_frames_(4 * checkpoint_frames_) {
     // A connection sees the log only once it has read the database; until then its checkpoints
     // do nothing (and report a log of -1 frames).
     if (connection_.execAndGet("PRAGMA journal_mode").getString() != "wal") {

@@ -45,10 +45,10 @@ class SqliteStore final : public Store {
     int target_version = kSchemaVersion;
     int busy_timeout_ms = 30000;
     /// checkpointInBackground(): a background pass starts each time the log has grown by this
-    /// many pages, and the commit that finds twice as many copies the rest itself so that the
-    /// log restarts (8 and 16 MB at 16 KiB pages; docs/benchmarks.md, "thirteenth session").
-    /// Tests make it small.
-    int checkpoint_frames = 500;
+    /// many pages, and the commit that finds four times as many copies the rest itself so that
+    /// the log restarts (4 and 16 MB at 16 KiB pages; docs/benchmarks.md, "thirteenth
+    /// session"). Tests make it small.
+    int checkpoint_frames = 250;
     /// Called before a migration that reads every stored trial (store.h MigrationNotice).
     MigrationObserver on_long_migration = {};
   };

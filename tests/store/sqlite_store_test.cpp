@@ -710,9 +710,9 @@ TEST(Store, CheckpointsInTheBackgroundKeepEveryCommittedTrialWhole) {
 }
 
 // The log restarts instead of growing (docs/benchmarks.md, "thirteenth session"): once it holds
-// twice the pass interval, a commit copies the rest and the next transaction writes the log from
-// its beginning again. 200 imports append some 1,700 pages; a log never restarted would end that
-// long, and deleting it at the close and writing into its new blocks cost a batch ~0.1 s.
+// four times the pass interval, a commit copies the rest and the next transaction writes the log
+// from its beginning again. 200 imports append some 1,700 pages; a log never restarted would end
+// that long, and deleting it at the close and writing into its new blocks cost a batch ~0.1 s.
 TEST(Store, TheBackgroundCheckpointsKeepTheLogShort) {
   TempDir dir("store");
   const auto path = dir / "rapid.db";
@@ -742,7 +742,7 @@ TEST(Store, TheBackgroundCheckpointsKeepTheLogShort) {
     longest = std::max(longest, std::filesystem::file_size(wal));
   }
   std::printf("log: %zu restarts, longest %ju frames\n", restarts, (longest - 32) / frame_bytes);
-  EXPECT_GE(restarts, 5U);
+  EXPECT_GE(restarts, 2U);
   EXPECT_LT(longest, 600 * frame_bytes) << "the log grew instead of restarting";
 }
 
