@@ -451,13 +451,13 @@ class Workers {
   }
 
  private:
-  /// Files finished ahead of the writer, per worker. The writer's own checkpoint (the catch-up
-  /// that lets the log restart) waits for two fsyncs, 20-40 ms here, and since the WAL's writes
-  /// were gathered (store/wal_append_vfs.h) the background passes let it run every few hundred
-  /// files: with 8 queued per worker (about 8 ms of both workers' output) both cores then went
-  /// idle for 30 ms at a time; with 32 they go on (wall -6 %, 4 alternated rounds of 8/32/64;
-  /// docs/benchmarks.md, "twelfth session"). An item is mostly its blob, ~90 kB here: 64 are
-  /// about 6 MB.
+  /// Files finished ahead of the writer, per worker. The writer's own checkpoint (the copy that
+  /// lets the log restart) waits for two fsyncs, 20-40 ms here, and runs every 60 or so files
+  /// since the log restarts at 1,000 pages (store/sqlite_store.cpp): with 8 queued per worker
+  /// (about 8 ms of both workers' output) both cores went idle for 30 ms at a time; with 32 they
+  /// go on (wall -6 %, 4 alternated rounds of 8/32/64, docs/benchmarks.md "twelfth session"; 64
+  /// no better, "thirteenth session"). An item is mostly its blob, ~90 kB here: 64 are about
+  /// 6 MB.
   static constexpr std::size_t kQueuedPerWorker = 32;
   /// Files whose reading is started ahead of the workers, per worker (base::prefetchFile): a
   /// file not in the page cache then arrives while the workers parse the ones before it instead
@@ -651,7 +651,7 @@ void batch(const BatchOptions& o) {
         o.db_path.empty() ? store::defaultDatabasePath() : std::filesystem::path(o.db_path));
     Store& store = *opened;
     store.ensureLot(o.lot);          // an empty or all-bad batch still leaves its lot
-    store.checkpointInBackground();  // the writer never waits for the disk (docs/benchmarks.md)
+    store.checkpointInBackground();  // the writer waits for the disk only to restart the log
     importFiles(store, workers, files, o, inputs, result);
     result.elapsed_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
