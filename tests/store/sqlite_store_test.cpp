@@ -12,10 +12,12 @@
 
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -726,18 +728,18 @@ TEST(Store, TheBackgroundCheckpointsKeepTheLogShort) {
   const std::uintmax_t frame_bytes = 16384 + 24;  // a 16 KiB page and its frame header
   std::uintmax_t longest = 0;
   std::size_t restarts = 0;
-  std::uintmax_t previous = 0;
+  std::optional<std::uint32_t> previous;  // the sequence number after the last import
   for (const Imported& t : trials) {
     ASSERT_FALSE(store.importTrial(importOf(t, "L")).duplicate);
-    // The file does not shrink when the log restarts; its first frame's salt changes. Count the
-    // restarts from the header's checkpoint sequence number (bytes 12-15, big-endian).
+    // The file does not shrink when the log restarts: SQLite writes a new header, whose
+    // checkpoint sequence number (bytes 12-15, big-endian) goes up by one each restart.
     std::string header(32, '\0');
     std::ifstream(wal, std::ios::binary).read(header.data(), 32);
-    const std::uintmax_t sequence = (std::uintmax_t{static_cast<unsigned char>(header[12])} << 24) |
-                                    (std::uintmax_t{static_cast<unsigned char>(header[13])} << 16) |
-                                    (std::uintmax_t{static_cast<unsigned char>(header[14])} << 8) |
-                                    std::uintmax_t{static_cast<unsigned char>(header[15])};
-    if (sequence != previous) ++restarts;
+    std::uint32_t sequence = 0;
+    for (std::size_t b = 12; b < 16; ++b) {
+      sequence = (sequence << 8U) | static_cast<unsigned char>(header[b]);
+    }
+    if (previous && sequence != *previous) ++restarts;
     previous = sequence;
     longest = std::max(longest, std::filesystem::file_size(wal));
   }
