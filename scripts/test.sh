@@ -47,7 +47,17 @@ if [ "${1:-}" = "--sanitize" ]; then
   ctest_args=(-LE '^(consumer|report|bench)$' -E '^(mechanical\.render\.|RunMemory\.)')
 fi
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "${ctest_args[@]}"
+# The suites' temporary files go to a directory of this run's own, which must be empty at the
+# end: a test that leaves a file behind fails the run (each run left 24 directories in /tmp
+# until the USB bench tests got tests/temp_dir.h).
+scratch=$(mktemp -d "${TMPDIR:-/tmp}/rapid-test.XXXXXX")
+trap 'rm -rf "$scratch"' EXIT
+TMPDIR=$scratch ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "${ctest_args[@]}"
 if [ ${#more_ctest_args[@]} -ne 0 ]; then
-  ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "${more_ctest_args[@]}"
+  TMPDIR=$scratch ctest --test-dir "$build_dir" --output-on-failure -j"$(nproc)" "${more_ctest_args[@]}"
+fi
+if [ -n "$(ls -A "$scratch")" ]; then
+  echo "test.sh: the tests left these in their temporary directory:" >&2
+  (cd "$scratch" && find . -mindepth 1 -maxdepth 2 | sort | head -40) >&2
+  exit 1
 fi

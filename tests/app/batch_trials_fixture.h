@@ -7,13 +7,12 @@
 #include <fstream>
 #include <string>
 
-#include <unistd.h>
-
 #include "daq/bench_model.h"
 #include "daq/sweep.h"
 #include "daq/trial.h"
 #include "daq/trial_file.h"
 #include "ident/rig.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::testing {
 
@@ -88,31 +87,5 @@ inline std::string readText(const std::filesystem::path& path) {
   in.read(text.data(), static_cast<std::streamsize>(text.size()));
   return text;
 }
-
-/// A fresh empty directory under the system temp dir, removed by the destructor.
-class TempDir {
- public:
-  explicit TempDir(const std::string& tag) {
-    path_ = std::filesystem::temp_directory_path() /
-            ("rapid-" + tag + "-" + std::to_string(::getpid()) + "-" + std::to_string(counter()++));
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  [[nodiscard]] const std::filesystem::path& path() const { return path_; }
-  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
-
- private:
-  static int& counter() {
-    static int n = 0;
-    return n;
-  }
-  std::filesystem::path path_;
-};
 
 }  // namespace rapid::testing

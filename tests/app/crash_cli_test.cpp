@@ -47,6 +47,18 @@ struct Tally {
   }
 };
 
+/// The environment of the processes the tests kill: their temporary directory inside the test's
+/// own, so that what a killed process leaves there goes with it. SQLite spills a statement
+/// journal past 64 KiB (four of rapid's 16 KiB pages) to a file, etilqs_*, which it unlinks
+/// right after creating it; a kill between the two leaves the file behind (one was left in the
+/// first five suite runs with a temporary directory of their own, which scripts/test.sh now
+/// checks is empty at the end).
+std::vector<std::string> killedProcessEnv(const TempDir& dir) {
+  const auto tmp = dir / "tmp";
+  std::filesystem::create_directories(tmp);
+  return {"TMPDIR=" + tmp.string(), "SQLITE_TMPDIR=" + tmp.string()};
+}
+
 /// Kills `p` after `delay`; true if it was still running then.
 bool killAfter(RapidProcess& p, std::chrono::microseconds delay) {
   std::this_thread::sleep_for(delay);
@@ -97,7 +109,7 @@ TEST(Crash, RunKilledAtRandomLeavesAValidOrRecoverableTrialAndRerunsCleanly) {
     ++tally.tried;
     bool ok = true;
     {
-      RapidProcess p(args, dir.path(), "kill");
+      RapidProcess p(args, dir.path(), "kill", killedProcessEnv(dir));
       tally.killed_mid_run += killAfter(p, std::chrono::microseconds(moment(rng))) ? 1 : 0;
     }
     if (std::filesystem::exists(out)) {
@@ -182,7 +194,7 @@ TEST(Crash, BatchKilledAtRandomLeavesOnlyWholeTrialsAndResumes) {
     for (int k = 0; k < kBatchKillsPerRound; ++k) {
       ++tally.tried;
       {
-        RapidProcess p(argsFor(db), dir.path(), "kill");
+        RapidProcess p(argsFor(db), dir.path(), "kill", killedProcessEnv(dir));
         tally.killed_mid_run += killAfter(p, std::chrono::microseconds(moment(rng))) ? 1 : 0;
       }
       bool ok = true;

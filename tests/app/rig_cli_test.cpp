@@ -17,11 +17,13 @@
 #include "app/rig_file.h"
 #include "daq/spindown_sim.h"
 #include "daq/trial_file.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::app {
 namespace {
 
 namespace fs = std::filesystem;
+using rapid::testing::TempDir;
 using ::testing::HasSubstr;
 
 const fs::path kSource = RAPID_SOURCE_DIR;
@@ -80,7 +82,31 @@ std::string readAll(const fs::path& p) {
   return s.str();
 }
 
-TEST(RigCli, FixturesAreTheSimulatorsOutput) {
+struct CliRun {
+  int code = -1;
+  std::string out, err;
+};
+
+/// Each test's own scratch directory (ctest runs the tests of this file in parallel processes),
+/// removed after it.
+class RigCli : public ::testing::Test {
+ protected:
+  /// `rapid ARGS`, its output and errors captured in the test's directory.
+  CliRun rapid(const std::vector<std::string>& args) const {
+    std::string cmd = RAPID_BINARY;
+    for (const auto& a : args) cmd += " '" + a + "'";
+    cmd += " >" + (dir_ / "out").string() + " 2>" + (dir_ / "err").string();
+    const int status = std::system(cmd.c_str());
+    CliRun r;
+    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    r.out = readAll(dir_ / "out");
+    r.err = readAll(dir_ / "err");
+    return r;
+  }
+  const TempDir dir_{"rig-cli"};
+};
+
+TEST_F(RigCli, FixturesAreTheSimulatorsOutput) {
   const bool regenerate = std::getenv("RAPID_REGENERATE_FIXTURES") != nullptr;
   for (const Fixture& f : kSet) {
     const std::string text = daq::formatTrial(makeFixture(f));
@@ -91,37 +117,14 @@ TEST(RigCli, FixturesAreTheSimulatorsOutput) {
   EXPECT_EQ(readAll(kFixtures / "bad" / "no-spin.csv"), daq::formatTrial(makeNoSpin()));
 }
 
-struct CliRun {
-  int code = -1;
-  std::string out, err;
-};
-
-CliRun rapid(const std::vector<std::string>& args) {
-  // One directory per test: ctest runs the tests of this file in parallel processes.
-  const fs::path dir =
-      fs::path(::testing::TempDir()) /
-      ("rig_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-  fs::create_directories(dir);
-  std::string cmd = RAPID_BINARY;
-  for (const auto& a : args) cmd += " '" + a + "'";
-  cmd += " >" + (dir / "out").string() + " 2>" + (dir / "err").string();
-  const int status = std::system(cmd.c_str());
-  CliRun r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = readAll(dir / "out");
-  r.err = readAll(dir / "err");
-  return r;
-}
-
 std::vector<std::string> fixtureArgs() {
   std::vector<std::string> args{"spindown"};
   for (const Fixture& f : kSet) args.push_back((kFixtures / f.name).string());
   return args;
 }
 
-TEST(RigCli, SpindownCalibratesTheFixtureRigAndWritesTheRigFile) {
-  const fs::path out = fs::path(::testing::TempDir()) / "rig_cli_rig.json";
-  fs::remove(out);
+TEST_F(RigCli, SpindownCalibratesTheFixtureRigAndWritesTheRigFile) {
+  const fs::path out = dir_ / "rig.json";
   auto args = fixtureArgs();
   args.insert(args.end(), {"--json", "--out", out.string()});
   const CliRun r = rapid(args);
@@ -142,7 +145,7 @@ TEST(RigCli, SpindownCalibratesTheFixtureRigAndWritesTheRigFile) {
   EXPECT_DOUBLE_EQ(printed.at("jb_kgm2").get<double>(), rig.rig.jb_kgm2);
 }
 
-TEST(RigCli, SpindownFlagsOverrideTheParameterFile) {
+TEST_F(RigCli, SpindownFlagsOverrideTheParameterFile) {
   auto args = fixtureArgs();
   args.insert(args.end(), {"--jbolt", "9e-5", "--jnut", "2.5e-5", "--json"});
   const CliRun r = rapid(args);
@@ -153,9 +156,8 @@ TEST(RigCli, SpindownFlagsOverrideTheParameterFile) {
   EXPECT_EQ(rig.provenance.at("jbolt_jnut_source"), "command line");
 }
 
-TEST(RigCli, SpindownRefusesBadInputSayingWhich) {
-  const fs::path out = fs::path(::testing::TempDir()) / "rig_cli_refused.json";
-  fs::remove(out);
+TEST_F(RigCli, SpindownRefusesBadInputSayingWhich) {
+  const fs::path out = dir_ / "refused.json";
   // Two configurations only.
   CliRun r = rapid({"spindown", (kFixtures / kSet[0].name).string(),
                     (kFixtures / kSet[5].name).string(), "--out", out.string()});
@@ -170,7 +172,7 @@ TEST(RigCli, SpindownRefusesBadInputSayingWhich) {
   EXPECT_EQ(r.code, 4);
   EXPECT_THAT(r.err, HasSubstr(bad + ": refused: no detectable coast-down"));
   // A sweep trial is not a spin-down.
-  const fs::path sweep = fs::path(::testing::TempDir()) / "rig_cli_sweep.csv";
+  const fs::path sweep = dir_ / "sweep.csv";
   daq::Trial t = makeNoSpin();
   t.metadata.set("trial_kind", "sweep");
   daq::writeTrialFile(sweep, t);
@@ -183,7 +185,7 @@ TEST(RigCli, SpindownRefusesBadInputSayingWhich) {
   EXPECT_EQ(rapid({"spindown"}).code, 2);
 }
 
-TEST(RigCli, LoadsListsThirtyFiveAndRecommendsFourBoltsForTheSeedsMotor) {
+TEST_F(RigCli, LoadsListsThirtyFiveAndRecommendsFourBoltsForTheSeedsMotor) {
   CliRun r = rapid(
       {"rig", "loads", "--json", "--rig", (kSource / "fixtures/rig/rapid-rig.json").string()});
   ASSERT_EQ(r.code, 0) << r.err;
@@ -209,8 +211,8 @@ TEST(RigCli, LoadsListsThirtyFiveAndRecommendsFourBoltsForTheSeedsMotor) {
   EXPECT_EQ(rapid({"rig", "params", "--help"}).code, 0);
 }
 
-TEST(RigCli, BadParameterFileIsReportedWithLineAndColumn) {
-  const fs::path bad = fs::path(::testing::TempDir()) / "rig_cli_bad.scad";
+TEST_F(RigCli, BadParameterFileIsReportedWithLineAndColumn) {
+  const fs::path bad = dir_ / "bad.scad";
   std::ofstream(bad) << "disc_radius_mm = 26.25; // mm\nhole_count = 4 * 2; // 1\n";
   const CliRun r = rapid({"rig", "params", "--params", bad.string()});
   EXPECT_EQ(r.code, 3);

@@ -8,9 +8,12 @@
 #include <stdexcept>
 #include <string>
 
+#include "tests/temp_dir.h"
+
 namespace rapid::app {
 namespace {
 
+using rapid::testing::TempDir;
 using ::testing::HasSubstr;
 
 std::string rigFileErrorOf(std::string_view json) {
@@ -70,8 +73,8 @@ TEST(RigFile, SyntaxErrorGivesLineAndColumn) {
 }
 
 TEST(RigFile, WriteThenReadRoundTripsExactly) {
-  const auto dir = std::filesystem::path(::testing::TempDir()) / "rig_file_test";
-  std::filesystem::create_directories(dir);
+  const TempDir scratch("rig-file");
+  const std::filesystem::path& dir = scratch.path();
   const auto path = dir / "rig.json";
   ident::RigCalibration rig{3.3712345678901e-5, 1.72e-3, 2.68, 4.1e-5, 1.23456789e-5};
   writeRigFile(path, rig, {{"date", "2026-12-12"}});
@@ -83,10 +86,9 @@ TEST(RigFile, WriteThenReadRoundTripsExactly) {
 }
 
 TEST(RigFile, WriterRefusesInvalidValuesAndLeavesNoFile) {
-  const auto dir = std::filesystem::path(::testing::TempDir()) / "rig_file_test_bad";
-  std::filesystem::create_directories(dir);
+  const TempDir scratch("rig-file");
+  const std::filesystem::path& dir = scratch.path();
   const auto path = dir / "rig.json";
-  std::filesystem::remove(path);
   ident::RigCalibration rig{-1.0, 0, 0, 0, 0};
   EXPECT_THROW(writeRigFile(path, rig), std::invalid_argument);
   EXPECT_FALSE(std::filesystem::exists(path));

@@ -7,7 +7,6 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <time.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -28,10 +27,12 @@
 #include "daq/comedi_api.h"
 #include "daq/session.h"
 #include "daq/trial_file.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::daq {
 namespace {
 
+using rapid::testing::TempDir;
 using ::testing::HasSubstr;
 
 struct FakeBoard {
@@ -397,25 +398,6 @@ std::size_t lastLogIndex(const std::string& entry) {
                                   : static_cast<std::size_t>(g_board.log.rend() - it) - 1;
 }
 
-/// A per-test output directory, removed at the end.
-class TempDir {
- public:
-  TempDir()
-      : path_(std::filesystem::temp_directory_path() /
-              ("rapid_comedi_" + std::to_string(::getpid()) + "_" +
-               ::testing::UnitTest::GetInstance()->current_test_info()->name())) {
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() { std::filesystem::remove_all(path_); }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  [[nodiscard]] const std::filesystem::path& path() const { return path_; }
-
- private:
-  std::filesystem::path path_;
-};
-
 TEST_F(ComediTest, ConvertsRawCodesWithTheSensorConstants) {
   ComediBackend b("/dev/comedi0", map_, fakeApi());
   b.configure({100.0});
@@ -462,7 +444,7 @@ TEST_F(ComediTest, ACounterThatWrapsMidRunGivesContinuousCountsAndSpeed) {
       g_board.counter_maxdata = maxdata;
       g_board.counter = maxdata - 250;
       g_board.counter_step = 13;
-      const TempDir dir;
+      const TempDir dir("comedi");
       const auto out = dir.path() / "trial.csv";
       ComediBackend b("/dev/comedi0", map_, fakeApi());
       SessionOptions o;
@@ -569,9 +551,7 @@ TEST_F(ComediTest, UnpoweredCurrentSensorIsRefusedAtStart) {
 }
 
 TEST_F(ComediTest, ReadErrorMidRunStopsTheMotorAndSavesTheTrial) {
-  const auto dir =
-      std::filesystem::temp_directory_path() / ("rapid_comedi_test_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
+  const TempDir dir("comedi");
   const auto out = dir / "trial.csv";
   ComediBackend b("/dev/comedi0", map_, fakeApi());
   // start() reads 50 zero samples + 1 counter; then 3 reads per tick: fail in tick 10.
@@ -591,13 +571,11 @@ TEST_F(ComediTest, ReadErrorMidRunStopsTheMotorAndSavesTheTrial) {
   EXPECT_EQ(t.metadata.get("backend"), "comedi");
   EXPECT_EQ(t.metadata.get("board"), "pci-6221");
   EXPECT_TRUE(t.metadata.aborted().has_value());
-  std::filesystem::remove_all(dir);
 }
 
 TEST_F(ComediTest, ListsDevicesAndChecksThemAgainstTheMap) {
-  const auto dir =
-      std::filesystem::temp_directory_path() / ("rapid_comedi_dev_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
+  const TempDir scratch("comedi-dev");
+  const std::filesystem::path& dir = scratch.path();
   for (const char* n : {"comedi10", "comedi2", "comedi_x", "ttyS0"}) std::ofstream(dir / n) << "";
   auto devices = listComediDevices(fakeApi(), map_, dir);
   ASSERT_EQ(devices.size(), 2U);
@@ -617,7 +595,7 @@ TEST_F(ComediTest, ListsDevicesAndChecksThemAgainstTheMap) {
 TEST_F(ComediTest, HardwarePacedRunStampsTheBoardClockAndIsReportedAsSuch) {
   realisticPci6221();
   g_board.realtime_clock = true;  // scans arrive every 10 ms as on the board
-  const TempDir dir;
+  const TempDir dir("comedi");
   const auto out = dir.path() / "trial.csv";
   ComediBackend b("/dev/comedi0", map_, fakeApi());
   std::vector<double> duties(30, 0.2);
@@ -744,7 +722,7 @@ TEST_F(ComediTest, SoftwarePacingWhenTheMapAsksForIt) {
 /// A hardware-paced run whose scan stream fails at scan 10: aborted, 10 rows, the command
 /// cancelled before the outputs go to "motor off".
 void expectAbortedWithCommandCancelledFirst(const ChannelMap& map, const std::string& reason) {
-  const TempDir dir;
+  const TempDir dir("comedi");
   const auto out = dir.path() / "trial.csv";
   ComediBackend b("/dev/comedi0", map, fakeApi());
   std::vector<double> duties(40, 0.3);
@@ -865,7 +843,7 @@ TEST_F(ComediTest, SoftCalibrationFromTheBoardsFileIsApplied) {
 TEST_F(ComediTest, AMissingCalibrationFileIsRefusedBeforeTheMotorMoves) {
   realisticPci6221();
   g_board.cal_file_exists = false;
-  const TempDir dir;
+  const TempDir dir("comedi");
   ComediBackend b("/dev/comedi0", map_, fakeApi());
   EXPECT_THAT(
       [&] { (void)runSession(b, std::vector<double>(10, 0.3), {}, dir.path() / "t.csv", {}); },
@@ -880,7 +858,7 @@ TEST_F(ComediTest, AMissingCalibrationFileIsRefusedBeforeTheMotorMoves) {
 }
 
 TEST_F(ComediTest, DevicesListingSaysHowARunWouldBePaced) {
-  const TempDir dir;
+  const TempDir dir("comedi");
   std::ofstream(dir.path() / "comedi0") << "";
   realisticPci6221();
   auto devices = listComediDevices(fakeApi(), map_, dir.path());

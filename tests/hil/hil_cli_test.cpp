@@ -50,7 +50,8 @@ ProcessResult rapidRun(const std::filesystem::path& dir, const std::string& dura
 }
 
 TEST(UsbCli, DevicesListsTheBenchWithItsFirmware) {
-  const auto dir = freshDir("cli-devices");
+  const TempDir scratch("hil-cli-devices");
+  const std::filesystem::path& dir = scratch.path();
   HilThread sim(hilOptions(dir));
   const ProcessResult r = runRapid({"devices", "--dev-dir", dir.string()}, dir);
   sim.finish();
@@ -61,7 +62,8 @@ TEST(UsbCli, DevicesListsTheBenchWithItsFirmware) {
 }
 
 TEST(UsbCli, DevicesJsonListsTheBenchWithItsFirmware) {
-  const auto dir = freshDir("cli-devices-json");
+  const TempDir scratch("hil-cli-devices-json");
+  const std::filesystem::path& dir = scratch.path();
   HilThread sim(hilOptions(dir));
   const ProcessResult r = runRapid({"devices", "--dev-dir", dir.string(), "--json"}, dir);
   sim.finish();
@@ -81,7 +83,8 @@ TEST(UsbCli, DevicesJsonListsTheBenchWithItsFirmware) {
 }
 
 TEST(UsbCli, RunJsonCarriesTheLink) {
-  const auto dir = freshDir("cli-sweep-json");
+  const TempDir scratch("hil-cli-sweep-json");
+  const std::filesystem::path& dir = scratch.path();
   HilThread sim(hilOptions(dir));
   const ProcessResult r = rapidRun(dir, "2", {"--json", "--no-identify"});
   sim.finish();
@@ -100,7 +103,8 @@ TEST(UsbCli, ASweepThroughTheFirmwareIdentifiesTheSimulatedMotor) {
   // The harness's plant is `rapid run --motor maxon-amax22-64 --bolts 4`'s simulated bench; the
   // 10-bit ADC costs accuracy against the sim backend's 16 bits (docs/acquisition.md, "USB
   // bench": what a 10 s sweep reaches over seeds, and the 60 s figures).
-  const auto dir = freshDir("cli-sweep");
+  const TempDir scratch("hil-cli-sweep");
+  const std::filesystem::path& dir = scratch.path();
   HilThread sim(hilOptions(dir));
   const ProcessResult r = rapidRun(dir, "10");
   const HilReport hil = sim.finish();
@@ -132,7 +136,8 @@ struct Faulted {
 };
 
 Faulted runFaulted(const std::string& name, const std::string& fault) {
-  const auto dir = freshDir("cli-" + name);
+  const TempDir scratch("hil-cli-" + name);
+  const std::filesystem::path& dir = scratch.path();
   HilThread sim(hilOptions(dir, {parseFault(fault)}));
   Faulted f;
   f.rapid = rapidRun(dir, "3", {"--no-identify"});
@@ -188,7 +193,8 @@ TEST(UsbCli, CorruptFramesLeaveGapsAndTheRunCompletes) {
 }
 
 TEST(UsbCli, AnotherProtocolVersionIsRefusedBeforeTheMotorMoves) {
-  const auto dir = freshDir("cli-version");
+  const TempDir scratch("hil-cli-version");
+  const std::filesystem::path& dir = scratch.path();
   daq::testing::ScriptedDevice dev(daq::testing::firmwareLike(64 * 512, 2));
   std::filesystem::create_symlink(dev.path(), dir / "ttyACM0");
   const ProcessResult r = rapidRun(dir, "3");

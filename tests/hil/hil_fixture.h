@@ -1,9 +1,9 @@
 #pragma once
 // The USB bench simulator in a thread of the test: the firmware ELF the build made
 // (RAPID_FIRMWARE_ELF), the bench plant of a fixture motor with 4 bolts on the disc, its pty
-// behind DIR/ttyACM0 for whatever the test runs against it (the backend, or `rapid run`).
+// behind DIR/ttyACM0 for whatever the test runs against it (the backend, or `rapid run`), DIR a
+// TempDir of the test.
 
-#include <unistd.h>
 #include <atomic>
 #include <exception>
 #include <filesystem>
@@ -15,19 +15,14 @@
 
 #include "tests/hil/hil_bench.h"
 #include "tests/hil/hil_plant.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::hil::testing {
 
+using rapid::testing::TempDir;
+
 inline std::filesystem::path sourcePath(const std::string& relative) {
   return std::filesystem::path(RAPID_SOURCE_DIR) / relative;
-}
-
-inline std::filesystem::path freshDir(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("rapid-hil-" + name + "-" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
-  return dir;
 }
 
 /// The tests' stall timeout (the bench file's frame_timeout_s, 0.25 s shipped). In lockstep a

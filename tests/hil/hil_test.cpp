@@ -39,7 +39,8 @@ daq::TrialMetadata sweepMetadata() {
 }
 
 TEST(UsbHil, DevicesAnswerTheHandshake) {
-  const auto dir = freshDir("devices");
+  const TempDir scratch("hil-devices");
+  const std::filesystem::path& dir = scratch.path();
   HilThread sim(hilOptions(dir));
   const auto found = daq::listUsbDevices(dir, 3.0);
   ASSERT_EQ(found.size(), 1U);
@@ -55,7 +56,8 @@ TEST(UsbHil, DevicesAnswerTheHandshake) {
 }
 
 TEST(UsbHil, ShortSweepThroughTheSession) {
-  const auto dir = freshDir("session");
+  const TempDir scratch("hil-session");
+  const std::filesystem::path& dir = scratch.path();
   HilThread sim(hilOptions(dir));
   daq::UsbBackend backend((dir / "ttyACM0").string(), usbOptions());
   const auto duties = sweepDuties(3.0);
@@ -84,7 +86,8 @@ TEST(UsbHil, AClosedLoopCallerDrivesTheDeviceTickByTick) {
   // loop (feedforward V = k·ω plus a proportional term) holds the disc at 10 rad/s, within the
   // default 3 ticks of lateness (the simulated device waits for the host after each tick, so a
   // loaded machine does not make the duties late).
-  const auto dir = freshDir("closed-loop");
+  const TempDir scratch("hil-closed-loop");
+  const std::filesystem::path& dir = scratch.path();
   HilThread sim(hilOptions(dir));
   daq::UsbBackend backend((dir / "ttyACM0").string(), usbOptions());
   constexpr double kRateHz = 40.0;
@@ -123,7 +126,8 @@ struct FaultRun {
 /// A `duration_s` sweep through the session with `fault` applied by the simulator.
 FaultRun runWithFault(const std::string& name, const std::string& fault, double duration_s = 3.0,
                       daq::UsbBackendOptions usb = usbOptions()) {
-  const auto dir = freshDir(name);
+  const TempDir scratch("hil-" + name);
+  const std::filesystem::path& dir = scratch.path();
   HilThread sim(hilOptions(dir, {parseFault(fault)}));
   daq::UsbBackend backend((dir / "ttyACM0").string(), usb);
   FaultRun r;

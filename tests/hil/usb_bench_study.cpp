@@ -30,10 +30,10 @@
 namespace {
 
 using namespace rapid;
-using hil::testing::freshDir;
 using hil::testing::hilOptions;
 using hil::testing::HilThread;
 using hil::testing::sourcePath;
+using hil::testing::TempDir;
 
 constexpr double kUsPerCycle = 1e6 / 16e6;
 
@@ -46,7 +46,8 @@ struct Run {
 
 Run run(const std::string& name, hil::HilOptions options, const std::vector<double>& duties,
         bool realtime = true) {
-  const auto dir = freshDir(name);
+  const TempDir scratch("hil-" + name);
+  const std::filesystem::path& dir = scratch.path();
   options.link = dir / "ttyACM0";
   if (realtime) {
     // A device in real time, as the hardware is (the tests run in lockstep instead): the
@@ -119,7 +120,7 @@ void line(const char* name, double truth, const ident::ParameterEstimate& e, con
 }
 
 int sweep(double duration_s, std::uint64_t seed) {
-  hil::HilOptions o = hilOptions(freshDir("study-options"));
+  hil::HilOptions o = hilOptions({});  // run() puts the link in a directory of its own
   o.seed = seed;
   daq::SweepOptions so;
   so.duration_s = duration_s;
@@ -163,7 +164,7 @@ double rms(const std::vector<double>& v, double about) {
 }
 
 int noise(double seconds, double adc_noise_lsb) {
-  hil::HilOptions o = hilOptions(freshDir("study-options"));
+  hil::HilOptions o = hilOptions({});  // run() puts the link in a directory of its own
   o.sensors.adc_noise_lsb = adc_noise_lsb;
   o.plant.current_noise_a = 0.0;  // the converter's resolution alone
   o.plant.supply_noise_v = 0.0;
@@ -192,7 +193,7 @@ int accuracy(double duration_s, int seeds) {
       duration_s);
   std::vector<double> worst(5, 0.0);
   for (int seed = 1; seed <= seeds; ++seed) {
-    hil::HilOptions o = hilOptions(freshDir("study-options"));
+    hil::HilOptions o = hilOptions({});  // run() puts the link in a directory of its own
     o.seed = static_cast<std::uint64_t>(seed);
     so.supply_nominal_v = o.plant.supply_nominal_v;
     const Run r = run("study-accuracy", o, daq::Sweep(so).duties(), false);
@@ -218,7 +219,7 @@ int accuracy(double duration_s, int seeds) {
 }
 
 int topSpeed(double duty, double k) {
-  hil::HilOptions o = hilOptions(freshDir("study-options"));
+  hil::HilOptions o = hilOptions({});  // run() puts the link in a directory of its own
   o.plant.k_nm_per_a = k;
   const Run r = run("study-top", o, std::vector<double>(301, duty));
   std::printf("constant duty %.2f for 3 s, k = %.4g N*m/A:\n", duty, k);
