@@ -8,7 +8,6 @@
 // stalled stream). Prints the tally the README's fault table quotes.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
@@ -23,12 +22,14 @@
 #include "app/cmd_run_common.h"
 #include "base/file.h"
 #include "daq/trial_file.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::app {
 namespace {
 
 using daq::AbortKind;
 using daq::fakes::FakeBackend;
+using rapid::testing::TempDir;
 using ::testing::HasSubstr;
 
 struct DeviceFaultCase {
@@ -116,10 +117,8 @@ TEST(DeviceFaults, EveryFaultStopsTheMotorWithinOneTickStoresTheAbortedTrialAndS
        },
        AbortKind::kDevice, "fake0: read error (EIO)", 90, kExitDevice},
   };
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("rapid_device_fault_test_" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const TempDir scratch("device-fault");
+  const std::filesystem::path& dir = scratch.path();
   int tried = 0, survived = 0;
   for (const DeviceFaultCase& c : faults) {
     SCOPED_TRACE(c.name);
@@ -165,7 +164,6 @@ TEST(DeviceFaults, EveryFaultStopsTheMotorWithinOneTickStoresTheAbortedTrialAndS
   std::printf("fault table: device faults: tried %d, survived %d, lost %d\n", tried, survived,
               tried - survived);
   EXPECT_EQ(survived, tried);
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -13,10 +13,12 @@
 #include "daq/bench_model.h"
 #include "daq/trial_file.h"
 #include "rapid_process.h"
+#include "tests/temp_dir.h"
 
 namespace {
 
 using rapid::testing::runRapid;
+using rapid::testing::TempDir;
 using ::testing::HasSubstr;
 
 using rapid::testing::kFixtureRig;
@@ -25,14 +27,8 @@ using rapid::testing::kSourceDir;
 
 class IdentifyCli : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("rapid-identify-cli-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  std::filesystem::path dir_;
+  const TempDir scratch_{"identify-cli"};
+  const std::filesystem::path& dir_ = scratch_.path();
 };
 
 TEST_F(IdentifyCli, JsonHasEveryKeyAndRecoversTheSimulatedMotor) {

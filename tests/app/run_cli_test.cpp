@@ -5,7 +5,6 @@
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
-#include <unistd.h>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -21,6 +20,7 @@
 
 #include "daq/trial_file.h"
 #include "rapid_process.h"
+#include "tests/temp_dir.h"
 
 extern char** environ;
 
@@ -28,6 +28,7 @@ namespace {
 
 using rapid::testing::readWhole;
 using rapid::testing::reportValue;
+using rapid::testing::TempDir;
 using ::testing::HasSubstr;
 
 struct Result {
@@ -83,15 +84,7 @@ class Rapid {
 
 class RunCli : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("rapid_run_cli_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  Result run(std::vector<std::string> args) { return Rapid(std::move(args), dir_).wait(); }
+  Result run(std::vector<std::string> args) { return Rapid(std::move(args), dir_.path()).wait(); }
   std::vector<std::string> simRun(const std::string& out, const std::string& duration = "20") {
     return {"run",
             "--motor",
@@ -108,7 +101,7 @@ class RunCli : public ::testing::Test {
             (dir_ / out).string()};
   }
   static std::string afterFirstLine(const std::string& s) { return s.substr(s.find('\n') + 1); }
-  std::filesystem::path dir_;
+  const TempDir dir_{"run-cli"};
 };
 
 TEST_F(RunCli, SimRunWritesIdentifiesAndReplayAgrees) {
@@ -161,7 +154,7 @@ TEST_F(RunCli, CurrentLimitAbortsWithASavedTrial) {
 TEST_F(RunCli, SigintStopsARealtimeRunAndSavesIt) {
   auto args = simRun("t.csv", "30");
   args.insert(args.end(), {"--realtime", "--no-identify"});
-  Rapid p(args, dir_);
+  Rapid p(args, dir_.path());
   // Wait until acquisition is streaming (the .partial exists), then interrupt.
   for (int i = 0; i < 500 && !std::filesystem::exists(dir_ / "t.csv.partial"); ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -213,7 +206,7 @@ TEST_F(RunCli, ComediDeviceThatCannotBeOpenedIsADeviceError) {
 }
 
 TEST_F(RunCli, DevicesSaysPlainlyWhenThereAreNone) {
-  const Result r = run({"devices", "--dev-dir", dir_.string()});
+  const Result r = run({"devices", "--dev-dir", dir_.path().string()});
 #if RAPID_WITH_COMEDI
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_THAT(r.out, HasSubstr("no comedi devices found"));
@@ -230,7 +223,8 @@ TEST_F(RunCli, DevicesSaysPlainlyWhenThereAreNone) {
   EXPECT_THAT(bad.err, HasSubstr("(known: "));
   EXPECT_THAT(bad.err, HasSubstr("ni-pci-6221"));
   // A shipped channel map by name: read and checked against (here no) boards.
-  const Result named = run({"devices", "--dev-dir", dir_.string(), "--channel-map", "ni-pci-6221"});
+  const Result named =
+      run({"devices", "--dev-dir", dir_.path().string(), "--channel-map", "ni-pci-6221"});
   EXPECT_EQ(named.exit_code, 0) << named.err;
 }
 

@@ -5,7 +5,6 @@
 
 #include <sys/resource.h>
 #include <sys/stat.h>
-#include <unistd.h>
 
 #include <csignal>
 #include <filesystem>
@@ -14,23 +13,17 @@
 #include <string>
 #include <vector>
 
+#include "tests/temp_dir.h"
+
 namespace rapid::base {
 namespace {
 
 namespace fs = std::filesystem;
+using rapid::testing::TempDir;
 using ::testing::HasSubstr;
 
 class FileTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("rapid_base_file_test_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
   /// Read with iostreams: a second reader, independent of the one under test.
   static std::string slurp(const fs::path& p) {
     std::ifstream in(p, std::ios::binary);
@@ -45,7 +38,8 @@ class FileTest : public ::testing::Test {
     return out;
   }
 
-  fs::path dir_;
+  const TempDir scratch_{"base-file"};
+  const fs::path& dir_ = scratch_.path();
 };
 
 TEST_F(FileTest, ReadsWholeFilesOfEverySize) {

@@ -2,7 +2,6 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <bit>
@@ -20,25 +19,21 @@
 #include "daq/sweep.h"
 #include "daq/trial_file.h"
 #include "fake_backend.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::daq {
 namespace {
 
 using fakes::FakeBackend;
+using rapid::testing::TempDir;
 using ::testing::HasSubstr;
 
 class SessionTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("rapid_session_test_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
     out_ = dir_ / "trial.csv";
     fake_.watch_out = out_;
   }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
 
   static std::vector<double> ramp(std::size_t n) {
     std::vector<double> d(n);
@@ -75,7 +70,9 @@ class SessionTest : public ::testing::Test {
     return t;
   }
 
-  std::filesystem::path dir_, out_;
+  const TempDir scratch_{"session"};
+  const std::filesystem::path& dir_ = scratch_.path();
+  std::filesystem::path out_;
   FakeBackend fake_;
 };
 

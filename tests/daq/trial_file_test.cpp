@@ -2,7 +2,6 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <bit>
@@ -16,10 +15,12 @@
 #include <string>
 
 #include "tests/daq/random_edits.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::daq {
 namespace {
 
+using rapid::testing::TempDir;
 using ::testing::HasSubstr;
 
 constexpr std::string_view kHeaderLine = "time_s,duty,supply_v,current_a,encoder_counts\n";
@@ -511,14 +512,6 @@ TEST(TrialFileReader, RandomCorruptionEitherParsesOrIsATrialFormatError) {
 
 class TrialFileOnDisk : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("rapid_trial_test_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
   static std::string slurp(const std::filesystem::path& p) {
     std::ifstream in(p, std::ios::binary);
     std::ostringstream ss;
@@ -534,7 +527,8 @@ class TrialFileOnDisk : public ::testing::Test {
     }
     return t;
   }
-  std::filesystem::path dir_;
+  const TempDir scratch_{"trial-file"};
+  const std::filesystem::path& dir_ = scratch_.path();
 };
 
 TEST_F(TrialFileOnDisk, WriteThenReadLeavesNoTemporary) {

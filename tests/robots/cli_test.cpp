@@ -1,6 +1,5 @@
 // End-to-end: the real `rapid design mip` and `rapid sim mip` binaries.
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <sys/wait.h>
 
@@ -18,9 +17,12 @@
 #include "robots/mip.h"
 #include "tests/robots/test_params.h"
 #include "tests/sanitized_build.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::robots {
 namespace {
+
+using rapid::testing::TempDir;
 
 struct CliRun {
   int exit_code = -1;
@@ -73,10 +75,8 @@ TEST(Cli, DesignRejectsBadInput) {
 }
 
 TEST(Cli, SimMipWritesTrajectoryAndAnimation) {
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("rapid_robots_cli_test_" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const TempDir scratch("robots-cli");
+  const std::filesystem::path& dir = scratch.path();
   const auto csv = dir / "traj.csv";
   const auto html = dir / "mip.html";
   const CliRun r =
@@ -102,7 +102,6 @@ TEST(Cli, SimMipWritesTrajectoryAndAnimation) {
   std::size_t files = 0;
   for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir)) ++files;
   EXPECT_EQ(files, 2u);  // no temporaries left behind
-  std::filesystem::remove_all(dir);
 }
 
 using test::robotParamsPath;
@@ -156,10 +155,8 @@ TEST(Cli, PlatformScenariosEndOnTheirConditionAndAreListedInHelp) {
   for (const char* s : {"upright", "c-rotate", "perch-hold", "perch-climb", "stand", "moonwalk"}) {
     EXPECT_NE(help.out.find(s), std::string::npos) << s;
   }
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("rapid_robots_cli_platforms_" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const TempDir scratch("robots-cli-platforms");
+  const std::filesystem::path& dir = scratch.path();
   const CliRun ok =
       run("sim switchbot --scenario stand --json --animate " + (dir / "s.html").string());
   ASSERT_EQ(ok.exit_code, 0) << ok.out;
@@ -201,7 +198,6 @@ TEST(Cli, PlatformScenariosEndOnTheirConditionAndAreListedInHelp) {
   EXPECT_EQ(mip["seed"].get<int>(), 4);
   EXPECT_EQ(run("sim switchbot --scenario stand --sensors").exit_code, 2);
   EXPECT_EQ(run("sim mip --sensors").exit_code, 2);
-  std::filesystem::remove_all(dir);
 }
 
 TEST(Cli, MipDriveDefaultDurationReachesItsEndCondition) {

@@ -9,8 +9,12 @@
 #include <sstream>
 #include <string>
 
+#include "tests/temp_dir.h"
+
 namespace rapid::robots {
 namespace {
+
+using rapid::testing::TempDir;
 
 const std::filesystem::path kFixture =
     std::filesystem::path(RAPID_SOURCE_DIR) / "fixtures/motors/maxon-amax22-64.json";
@@ -164,9 +168,8 @@ TEST(MotorFile, RejectsInconsistentDerivedValues) {
 }
 
 TEST(MotorFile, WriteIsAtomicAndLeavesNoTemporary) {
-  const auto dir = std::filesystem::temp_directory_path() / "rapid_motor_file_test";
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const TempDir scratch("motor-file");
+  const std::filesystem::path& dir = scratch.path();
   const auto path = dir / "m.json";
   writeMotorFile(path, readMotorFile(kFixture));
   EXPECT_EQ(readMotorFile(path).k_nm_per_a.value, 0.361);
@@ -176,7 +179,6 @@ TEST(MotorFile, WriteIsAtomicAndLeavesNoTemporary) {
   EXPECT_THROW(writeMotorFile(dir / "no-such-dir" / "m.json", readMotorFile(kFixture)),
                std::runtime_error);
   EXPECT_THROW((void)readMotorFile(dir / "absent.json"), std::runtime_error);
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/app/rapid_process.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::robots {
 namespace {
@@ -16,15 +17,12 @@ namespace {
 namespace fs = std::filesystem;
 using rapid::testing::readWhole;
 using rapid::testing::runRapid;
+using rapid::testing::TempDir;
 
 class SkySweeperCli : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("rapid-sky-cli-" + std::to_string(::getpid()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
+  const TempDir scratch_{"sky-cli"};
+  const fs::path& dir_ = scratch_.path();
 };
 
 TEST_F(SkySweeperCli, ManeuverReachesItsEndConditionAndWritesEverything) {

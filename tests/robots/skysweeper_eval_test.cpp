@@ -11,11 +11,13 @@
 #include "base/numeric.h"
 #include "robots/robot_eval.h"
 #include "tests/app/rapid_process.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::robots {
 namespace {
 
 using base::kPi;
+using rapid::testing::TempDir;
 
 std::string paramsPath() {
   return std::string(RAPID_SOURCE_DIR) + "/robots/params/skysweeper.json";
@@ -110,8 +112,8 @@ TEST(SkySweeperEval, RefusesWhatIsWrongByName) {
 
 TEST(SkySweeperEval, TheBinaryPrintsLambdaAndMapsErrorsToExitCodes) {
   namespace fs = std::filesystem;
-  const fs::path dir = fs::temp_directory_path() / ("rapid-sky-eval-" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  const TempDir scratch("sky-eval");
+  const fs::path& dir = scratch.path();
   const std::vector<std::string> base{
       "robot",           "eval", "skysweeper", "--params", paramsPath(), "--q",
       "0,0,0.3,0.1,0.2", "--qd", "0,0,1,0,-1", "--u",      "0.5"};
@@ -130,7 +132,6 @@ TEST(SkySweeperEval, TheBinaryPrintsLambdaAndMapsErrorsToExitCodes) {
   EXPECT_EQ(with({}).exit_code, 2);                   // --config missing
   EXPECT_EQ(with({"--config", "PRX"}).exit_code, 2);  // not two letters
   EXPECT_EQ(with({"--config", "PR"}).exit_code, 3);   // clamp 2 is not on the cable
-  fs::remove_all(dir);
 }
 
 }  // namespace
