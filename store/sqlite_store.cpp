@@ -690,14 +690,17 @@ SqliteStore::SqliteStore(const std::filesystem::path& path, const Options& optio
                                              SQLite::OPEN_READWRITE | SQLite::OPEN_CREATE,
                                              options.busy_timeout_ms, walAppendVfsName());
     if (path != ":memory:") {
-      // 16 KiB pages for a new database (a no-op on an existing one, which keeps its size):
-      // nearly all of it is trial blobs of 100-300 KB, and SQLite wrote each page of a blob
-      // with two system calls into the WAL and two more at the checkpoint, which on this
-      // paravirtualised VM cost more than the copying. 4 KiB pages made 26,000 such calls per
-      // 100 trials, 16 KiB 8,100, for 1.8 % more file than 4 KiB (the half-filled last page of
-      // each blob; docs/benchmarks.md, "Batch"). The WAL's writes are now gathered (above);
-      // the checkpoint's are still one a page. Set before WAL: a WAL database cannot change it.
-      db_->exec("PRAGMA page_size=16384");
+      // 8 KiB pages for a new database (a no-op on an existing one, which keeps its size).
+      // Each commit rewrites some 11 table and index pages whole besides the blob's own (page
+      // 1, the trials and identifications leaves, their indices, lot_trials, motors), whatever
+      // the trial's size: with 16 KiB pages about 176 KB of log a trial, twice a long trial's
+      // blob and nearly all of a short one's log, every byte of it written to the disk. Against
+      // 16 KiB (docs/benchmarks.md, "fourteenth session"): 10,000 trials of 1,000 samples -16 %
+      // wall and -23 % file, the 1,000 long trials -2.5 % wall and -1.4 % file. 4 KiB were
+      // another 4 % faster on the short trials but 3 % slower on the long ones, where SQLite's
+      // checkpoint copies each page with a read and a write call of its own (the log's writes
+      // are gathered: store/wal_append_vfs.h). Set before WAL: a WAL database cannot change it.
+      db_->exec("PRAGMA page_size=8192");
       // WAL: readers never block the writer and a crash (kill -9) mid-transaction rolls back on
       // the next open. journal_mode answers with the mode actually in effect.
       if (db_->execAndGet("PRAGMA journal_mode=WAL").getString() != "wal") {

@@ -17,7 +17,7 @@ namespace {
 
 // The most the default VFS writes in one call: its unixWrite passes a length of at most
 // 0x1ffff bytes to pwrite (os_unix.c, seekAndWriteFd: "nBuf &= 0x1ffff"), SQLite's own writes
-// being a page at most (64 KiB). Seven frames of 16 KiB pages.
+// being a page at most (64 KiB). Fifteen frames of 8 KiB pages, seven of 16 KiB.
 constexpr std::size_t kBufferBytes = 0x1ffff;
 constexpr int kFrameHeaderBytes = 24;  // a WAL frame's header (sqlite's wal.c, "WAL FORMAT")
 constexpr int kWalHeaderBytes = 32;    // the log's own header, at offset 0

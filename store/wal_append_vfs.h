@@ -4,9 +4,10 @@
 //
 // SQLite appends a frame to the write-ahead log as two pwrite calls: its 24-byte header, then
 // its page. On this project's paravirtualised VM a call costs more than copying a 16 KiB page
-// (tests/bench/io_costs.c), and a trial's commit is 10-20 frames. This VFS wraps the default
+// (tests/bench/io_costs.c), and a trial's commit is 10-25 frames. This VFS wraps the default
 // one and, for WAL files only, gathers frames appended one after another in a buffer and
-// passes them on together, up to the default VFS's largest write (seven 16 KiB frames):
+// passes them on together, up to the default VFS's largest write (0x1ffff bytes: fifteen
+// frames of 8 KiB pages, seven of 16 KiB):
 //   - at the end of the commit frame (its header's "database size" field is non-zero), inside
 //     that frame's own xWrite, so a failure is that write's error and the transaction fails as
 //     it would without the buffer; the commit becomes visible to other connections only after

@@ -49,7 +49,7 @@ struct Tally {
 
 /// The environment of the processes the tests kill: their temporary directory inside the test's
 /// own, so that what a killed process leaves there goes with it. SQLite spills a statement
-/// journal past 64 KiB (four of rapid's 16 KiB pages) to a file, etilqs_*, which it unlinks
+/// journal past 64 KiB (eight of rapid's 8 KiB pages) to a file, etilqs_*, which it unlinks
 /// right after creating it; a kill between the two leaves the file behind (one was left in the
 /// first five suite runs with a temporary directory of their own, which scripts/test.sh now
 /// checks is empty at the end).

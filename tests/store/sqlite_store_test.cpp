@@ -189,19 +189,20 @@ TEST(Store, FreshDatabaseIsAtLatestVersionWithWalAndForeignKeys) {
   }
 }
 
-TEST(Store, ANewDatabaseHas16KiBPagesAndAnOldOneKeepsItsOwn) {
-  // 16 KiB pages make a third of the WAL and checkpoint system calls of 4 KiB for the trial
-  // blobs (docs/benchmarks.md, "Batch"); a database that exists keeps the page size it has.
+TEST(Store, ANewDatabaseHas8KiBPagesAndAnOldOneKeepsItsOwn) {
+  // 8 KiB pages halve the log each commit writes for the table and index pages it rewrites,
+  // against 16 KiB (docs/benchmarks.md, "fourteenth session"); a database that exists keeps the
+  // page size it has (16 KiB from the second to the thirteenth session, 4 KiB before).
   TempDir dir("store");
   {
     SqliteStore store(dir / "new.db");
-    EXPECT_EQ(queryInt(store, "PRAGMA page_size"), 16384);
+    EXPECT_EQ(queryInt(store, "PRAGMA page_size"), 8192);
     const Imported t = simTrial("P1", 12);
     const auto r = store.importTrial(importOf(t));
     EXPECT_EQ(store.trialSourceBytes(r.trial_id), t.bytes);
   }
   SqliteStore reopened(dir / "new.db");
-  EXPECT_EQ(queryInt(reopened, "PRAGMA page_size"), 16384);
+  EXPECT_EQ(queryInt(reopened, "PRAGMA page_size"), 8192);
   SqliteStore old(copyOfOldDatabase(dir, 3));
   EXPECT_EQ(queryInt(old, "PRAGMA page_size"), 4096);
   const Imported t = simTrial("P2", 13);
@@ -292,7 +293,7 @@ TEST(Store, MigratesAVersion6DatabaseSoThatResultsNeverReadATrialRow) {
   // Schema v7 (issue 15, sixth pass): the result and lot queries read what they need of a trial
   // from the index trials_summary. Reading a column stored after a trial's blob from the row
   // itself walks the blob's overflow pages: a 60 s trial (about 60 KB of blob) spans several
-  // 16 KiB pages.
+  // pages.
   TempDir dir("store");
   const auto path = dir / "rapid.db";
   constexpr int kTrials = 16;
@@ -725,7 +726,8 @@ TEST(Store, TheBackgroundCheckpointsKeepTheLogShort) {
   options.checkpoint_frames = 32;
   SqliteStore store(path, options);
   store.checkpointInBackground();
-  const std::uintmax_t frame_bytes = 16384 + 24;  // a 16 KiB page and its frame header
+  // A page and its frame header.
+  const auto frame_bytes = static_cast<std::uintmax_t>(queryInt(store, "PRAGMA page_size")) + 24;
   std::uintmax_t longest = 0;
   std::size_t restarts = 0;
   std::optional<std::uint32_t> previous;  // the sequence number after the last import
