@@ -579,6 +579,7 @@ class SqliteStore::BackgroundCheckpointer {
     sqlite3_wal_hook(writer_, &BackgroundCheckpointer::onCommit, this);
     thread_ = std::thread([this] { run(); });
   }
+  [[nodiscard]] int passFrames() const { return checkpoint_frames_; }
   ~BackgroundCheckpointer() {
     {
       std::lock_guard lock(mutex_);
@@ -668,9 +669,17 @@ class SqliteStore::BackgroundCheckpointer {
 void SqliteStore::checkpointInBackground() {
   if (checkpointer_ || path_ == ":memory:") return;
   guarded(path_, "background checkpoint", [&] {
-    checkpointer_ = std::make_unique<BackgroundCheckpointer>(path_, db_->getHandle(),
-                                                             busy_timeout_ms_, checkpoint_frames_);
+    const int frames =
+        checkpoint_frames_ > 0
+            ? checkpoint_frames_
+            : static_cast<int>(kCheckpointBytes / db_->execAndGet("PRAGMA page_size").getInt64());
+    checkpointer_ =
+        std::make_unique<BackgroundCheckpointer>(path_, db_->getHandle(), busy_timeout_ms_, frames);
   });
+}
+
+int SqliteStore::backgroundCheckpointFrames() const {
+  return checkpointer_ ? checkpointer_->passFrames() : 0;
 }
 
 SqliteStore::SqliteStore(const std::filesystem::path& path) : SqliteStore(path, Options{}) {}

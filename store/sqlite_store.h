@@ -23,6 +23,7 @@
 // Transaction. Its exceptions become DatabaseError at this class's boundary, so no caller
 // depends on SQLite.
 
+#include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -39,6 +40,10 @@ namespace rapid::store {
 class SqliteStore final : public Store {
  public:
   static constexpr int kSchemaVersion = 9;
+  /// The log a background pass waits for, 8 MiB; the commit copies the rest at four times that
+  /// (docs/benchmarks.md, "fourteenth session": 10,000 short trials 7-13 % faster than a pass
+  /// every 2-4 MiB at 8 or 16 KiB pages, the 1,000 long trials within the noise).
+  static constexpr std::int64_t kCheckpointBytes = std::int64_t{8} << 20;
 
   struct Options {
     /// Migrate up to this version only (tests build older databases with it).
@@ -46,9 +51,9 @@ class SqliteStore final : public Store {
     int busy_timeout_ms = 30000;
     /// checkpointInBackground(): a background pass starts each time the log has grown by this
     /// many pages, and the commit that finds four times as many copies the rest itself so that
-    /// the log restarts (4 and 16 MB at 16 KiB pages; docs/benchmarks.md, "thirteenth
-    /// session"). Tests make it small.
-    int checkpoint_frames = 250;
+    /// the log restarts. 0 (the default): the pages of kCheckpointBytes, whatever the
+    /// database's page size (1,024 of 8 KiB, 512 of 16 KiB). Tests make it small.
+    int checkpoint_frames = 0;
     /// Called before a migration that reads every stored trial (store.h MigrationNotice).
     MigrationObserver on_long_migration = {};
   };
@@ -87,6 +92,9 @@ class SqliteStore final : public Store {
   void checkWritable() override;
   /// Moves the WAL checkpoints to a thread and connection of the store's own (see Store).
   void checkpointInBackground() override;
+  /// The pages of log between two background passes (Options::checkpoint_frames, or the pages
+  /// of kCheckpointBytes); 0 before checkpointInBackground().
+  [[nodiscard]] int backgroundCheckpointFrames() const;
 
   /// The connection itself, for tests that inspect or damage the file on purpose.
   [[nodiscard]] SQLite::Database& database() { return *db_; }

@@ -750,6 +750,24 @@ TEST(Store, TheBackgroundCheckpointsKeepTheLogShort) {
   EXPECT_LT(longest, 600 * frame_bytes) << "the log grew instead of restarting";
 }
 
+// The background passes come every 8 MiB of log whatever the page size (docs/benchmarks.md,
+// "fourteenth session"), unless the options say how many pages.
+TEST(Store, TheBackgroundPassIntervalIsEightMiBOfPages) {
+  TempDir dir("store");
+  SqliteStore fresh(dir / "new.db");
+  EXPECT_EQ(fresh.backgroundCheckpointFrames(), 0);
+  fresh.checkpointInBackground();
+  EXPECT_EQ(fresh.backgroundCheckpointFrames(), 1024);  // 8 KiB pages
+  SqliteStore old(copyOfOldDatabase(dir, 3));           // 4 KiB pages
+  old.checkpointInBackground();
+  EXPECT_EQ(old.backgroundCheckpointFrames(), 2048);
+  SqliteStore::Options options;
+  options.checkpoint_frames = 32;
+  SqliteStore small(dir / "small.db", options);
+  small.checkpointInBackground();
+  EXPECT_EQ(small.backgroundCheckpointFrames(), 32);
+}
+
 TEST(Store, APreparedImportStoresTheSameAsAPlainOne) {
   const Imported t = oddTrial();
   SqliteStore store(":memory:");
