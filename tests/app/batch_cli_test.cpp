@@ -23,6 +23,7 @@
 #include "robots/motor_file.h"
 #include "tests/app/batch_process_helpers.h"
 #include "tests/app/batch_trials_fixture.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::testing {
 namespace {

@@ -25,6 +25,7 @@
 #include "store/sqlite_store.h"
 #include "tests/app/batch_process_helpers.h"
 #include "tests/app/batch_trials_fixture.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::testing {
 namespace {

@@ -12,7 +12,6 @@
 #include "daq/trial.h"
 #include "daq/trial_file.h"
 #include "ident/rig.h"
-#include "tests/temp_dir.h"
 
 namespace rapid::testing {
 

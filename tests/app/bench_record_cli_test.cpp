@@ -15,6 +15,7 @@
 
 #include "batch_trials_fixture.h"
 #include "rapid_process.h"
+#include "tests/temp_dir.h"
 
 namespace {
 

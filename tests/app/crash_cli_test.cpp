@@ -23,6 +23,7 @@
 #include "daq/trial_file.h"
 #include "tests/app/batch_process_helpers.h"
 #include "tests/sanitized_build.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::testing {
 namespace {

@@ -13,6 +13,7 @@
 #include "base/file.h"
 #include "rapid_process.h"
 #include "tests/app/batch_trials_fixture.h"
+#include "tests/temp_dir.h"
 
 namespace {
 

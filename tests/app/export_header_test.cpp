@@ -13,6 +13,7 @@
 
 #include "robots/motor_file.h"
 #include "tests/app/batch_trials_fixture.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::app {
 namespace {

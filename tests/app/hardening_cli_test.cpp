@@ -17,6 +17,7 @@
 #include "app/rig_file.h"
 #include "daq/trial_file.h"
 #include "tests/app/batch_process_helpers.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::testing {
 namespace {

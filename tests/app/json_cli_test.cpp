@@ -21,6 +21,7 @@
 #include "rapid_process.h"
 #include "store/store.h"
 #include "tests/app/batch_trials_fixture.h"
+#include "tests/temp_dir.h"
 
 namespace {
 

@@ -16,12 +16,14 @@
 #include "tests/app/rapid_process.h"
 #include "tests/daq/scripted_usb_device.h"
 #include "tests/hil/hil_fixture.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::hil::testing {
 namespace {
 
 using rapid::testing::ProcessResult;
 using rapid::testing::runRapid;
+using rapid::testing::TempDir;
 using ::testing::HasSubstr;
 
 constexpr int kExitOk = 0, kExitDevice = 5;

@@ -2,7 +2,7 @@
 // The USB bench simulator in a thread of the test: the firmware ELF the build made
 // (RAPID_FIRMWARE_ELF), the bench plant of a fixture motor with 4 bolts on the disc, its pty
 // behind DIR/ttyACM0 for whatever the test runs against it (the backend, or `rapid run`), DIR a
-// TempDir of the test.
+// TempDir (tests/temp_dir.h) of the test.
 
 #include <atomic>
 #include <exception>
@@ -15,11 +15,8 @@
 
 #include "tests/hil/hil_bench.h"
 #include "tests/hil/hil_plant.h"
-#include "tests/temp_dir.h"
 
 namespace rapid::hil::testing {
-
-using rapid::testing::TempDir;
 
 inline std::filesystem::path sourcePath(const std::string& relative) {
   return std::filesystem::path(RAPID_SOURCE_DIR) / relative;

@@ -14,9 +14,12 @@
 #include "daq/sweep.h"
 #include "daq/trial_file.h"
 #include "tests/hil/hil_fixture.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::hil::testing {
 namespace {
+
+using rapid::testing::TempDir;
 
 daq::UsbBackendOptions usbOptions() {
   daq::UsbBackendOptions o;

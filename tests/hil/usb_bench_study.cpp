@@ -26,6 +26,7 @@
 #include "daq/sweep.h"
 #include "daq/trial_file.h"
 #include "tests/hil/hil_fixture.h"
+#include "tests/temp_dir.h"
 
 namespace {
 
@@ -33,7 +34,7 @@ using namespace rapid;
 using hil::testing::hilOptions;
 using hil::testing::HilThread;
 using hil::testing::sourcePath;
-using hil::testing::TempDir;
+using rapid::testing::TempDir;
 
 constexpr double kUsPerCycle = 1e6 / 16e6;
 

@@ -10,6 +10,7 @@
 #include "daq/trial_file.h"
 #include "store/sqlite_store.h"
 #include "tests/app/batch_trials_fixture.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::store {
 namespace {

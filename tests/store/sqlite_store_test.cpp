@@ -27,6 +27,7 @@
 #include "daq/trial_tokens.h"
 #include "store/trial_codec.h"
 #include "tests/app/batch_trials_fixture.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::store {
 namespace {

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "tests/app/batch_trials_fixture.h"
+#include "tests/temp_dir.h"
 
 namespace rapid::store {
 namespace {
