@@ -452,7 +452,7 @@ class Workers {
 
  private:
   /// Files finished ahead of the writer, per worker. The writer's own checkpoint (the copy that
-  /// lets the log restart) waits for two fsyncs, 20-40 ms here, and runs every 150 or so files
+  /// lets the log restart) waits for two fsyncs, 20-40 ms here, and runs about every 125 files
   /// since the log restarts at 32 MiB (store/sqlite_store.h): with 8 queued per worker
   /// (about 8 ms of both workers' output) both cores went idle for 30 ms at a time; with 32 they
   /// go on (wall -6 %, 4 alternated rounds of 8/32/64, docs/benchmarks.md "twelfth session"; 64
