@@ -11,19 +11,14 @@
 #   RIG=FILE   the rig calibration (default fixtures/rig/rapid-rig.json)
 # Example: tests/bench/batch_alternate.sh /tmp/lots/lot1000 main=/tmp/rapid-main new=build/app/rapid
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-if [ $# -lt 2 ]; then
-  sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//' >&2
-  exit 2
-fi
+source "$(dirname "$0")/lot_script.sh"
+lot_script_args 2 "$@"
 lot=$1
 shift
 rounds=${ROUNDS:-4}
 jobs=${JOBS:-2}
-rig=${RIG:-fixtures/rig/rapid-rig.json}
-[ -d "$lot" ] || { echo "not a folder: $lot" >&2; exit 2; }
-work=$(mktemp -d "${TMPDIR:-/tmp}/rapid-alternate.XXXXXX")
-trap 'rm -rf "$work"' EXIT
+lot_script_lot "$lot"
+lot_script_workdir alternate
 cat "$lot"/* >/dev/null  # into the page cache
 : >"$work/results"
 for _ in $(seq 1 "$rounds"); do

@@ -13,23 +13,17 @@
 #   RIG=FILE          the rig calibration (default fixtures/rig/rapid-rig.json)
 # Prints one line per run, then the summary. Exit 1 if a run fails.
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-if [ $# -lt 3 ]; then
-  sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//' >&2
-  exit 2
-fi
+source "$(dirname "$0")/lot_script.sh"
+lot_script_args 3 "$@"
 lot=$1
 rapid_a=$2
 rapid_b=$3
 pairs=${4:-8}
 jobs=${5:-2}
-rig=${RIG:-fixtures/rig/rapid-rig.json}
-for bin in "$rapid_a" "$rapid_b"; do
-  [ -x "$bin" ] || { echo "not an executable: $bin" >&2; exit 2; }
-done
-[ -d "$lot" ] || { echo "not a folder: $lot" >&2; exit 2; }
-work=$(mktemp -d "${TMPDIR:-/tmp}/rapid-side-by-side.XXXXXX")
-trap 'rm -rf "$work"' EXIT
+lot_script_binary "$rapid_a"
+lot_script_binary "$rapid_b"
+lot_script_lot "$lot"
+lot_script_workdir side-by-side
 
 samples=$(cat "$lot"/*.csv | grep -cv '^#\|^time_s')  # also brings the lot into the page cache
 echo "lot $lot: $samples samples; A $rapid_a; B $rapid_b; $pairs pairs, --jobs $jobs"

@@ -6,19 +6,14 @@
 #   RIG=FILE   the rig calibration (default fixtures/rig/rapid-rig.json)
 # Prints one line per run: the peak in bytes, and the batch's exit code.
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-if [ $# -lt 2 ]; then
-  sed -n '2,7p' "$0" | sed 's/^# \{0,1\}//' >&2
-  exit 2
-fi
+source "$(dirname "$0")/lot_script.sh"
+lot_script_args 2 "$@"
 lot=$1
 rapid=$2
 runs=${3:-2}
-rig=${RIG:-fixtures/rig/rapid-rig.json}
-[ -d "$lot" ] || { echo "not a folder: $lot" >&2; exit 2; }
-[ -x "$rapid" ] || { echo "not an executable: $rapid" >&2; exit 2; }
-work=$(mktemp -d "${TMPDIR:-/tmp}/rapid-wal-peak.XXXXXX")
-trap 'rm -rf "$work"' EXIT
+lot_script_lot "$lot"
+lot_script_binary "$rapid"
+lot_script_workdir wal-peak
 for run in $(seq 1 "$runs"); do
   rm -f "$work"/w.db*
   "$rapid" batch "$lot" --lot peak --rig "$rig" --db "$work/w.db" --jobs 2 >/dev/null 2>&1 &
