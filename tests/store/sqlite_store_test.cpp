@@ -748,7 +748,11 @@ TEST(Store, TheBackgroundCheckpointsKeepTheLogShort) {
   }
   std::printf("log: %zu restarts, longest %ju frames\n", restarts, (longest - 32) / frame_bytes);
   EXPECT_GE(restarts, 2U);
-  EXPECT_LT(longest, 600 * frame_bytes) << "the log grew instead of restarting";
+  // With the commit's own copy disabled the log never restarts and ends 1,723 frames long. How
+  // long it gets before a restart depends on how much CPU the background pass gets: 218-563
+  // frames alone, 236-841 with two runs of this test at once on two cores (2026-12-18), so the
+  // bound is well above those and well below the log that never restarts.
+  EXPECT_LT(longest, 1'200 * frame_bytes) << "the log grew instead of restarting";
 }
 
 // The background passes come every 8 MiB of log whatever the page size (docs/benchmarks.md,
