@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cstddef>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <mutex>
 #include <new>
@@ -24,6 +26,17 @@ constexpr int kWalHeaderBytes = 32;    // the log's own header, at offset 0
 
 std::atomic<std::uint64_t> requested_writes{0};
 std::atomic<std::uint64_t> system_writes{0};
+std::atomic<std::uint64_t> copy_reads{0};
+std::atomic<std::uint64_t> copy_system_reads{0};
+std::atomic<std::uint64_t> copy_writes{0};
+std::atomic<std::uint64_t> copy_system_writes{0};
+
+/// The checkpoint copy pass running on this thread, 0 when none: a number of its own for each
+/// pass, set by SQLITE_FCNTL_CKPT_START on the database file and cleared by
+/// SQLITE_FCNTL_CKPT_DONE (DbFile). SQLite runs a pass on one thread, and between those two
+/// calls that thread does nothing but the pass (wal.c, walCheckpoint).
+thread_local std::uint64_t t_copy_pass = 0;
+std::atomic<std::uint64_t> copy_passes{0};
 
 sqlite3_vfs* real_vfs = nullptr;  // the default VFS, wrapped
 sqlite3_vfs wal_append_vfs{};
@@ -38,9 +51,28 @@ struct WalFile {
   sqlite3_int64 written_end;  ///< past the last run passed on (and any write made through)
   std::size_t page_bytes;     ///< the size of the last page written (0: none yet)
   bool commit_frame_open;     ///< the last write was a commit frame's header: flush after its page
+  /// A copy pass's read-ahead (walRead): the log's bytes [ahead_start, ahead_start + size),
+  /// read during pass `ahead_pass`, when the file was `ahead_limit` bytes long; `ahead_next`
+  /// is where the page of the frame after the last one read starts.
+  std::vector<unsigned char>* ahead;
+  sqlite3_int64 ahead_start;
+  sqlite3_int64 ahead_limit;
+  sqlite3_int64 ahead_next;
+  std::uint64_t ahead_pass;
 };
 
-constexpr std::size_t kRealOffset = (sizeof(WalFile) + 15) / 16 * 16;
+/// A database file: SQLite's handle, the default VFS's file it wraps (right after it, as for
+/// WalFile), and a copy pass's pages not yet passed on (dbWrite).
+struct DbFile {
+  sqlite3_file base;
+  sqlite3_file* real;
+  std::vector<unsigned char>* pending;  ///< pages for offsets [start, start + size)
+  sqlite3_int64 start;
+  bool in_pass;            ///< between SQLITE_FCNTL_CKPT_START and SQLITE_FCNTL_CKPT_DONE
+  sqlite3_int64 grows_to;  ///< > 0: the pass grows the file to this size, and its writes gather
+};
+
+constexpr std::size_t kRealOffset = (std::max(sizeof(WalFile), sizeof(DbFile)) + 15) / 16 * 16;
 
 WalFile& self(sqlite3_file* f) {
   return *reinterpret_cast<WalFile*>(f);
@@ -70,6 +102,8 @@ int walClose(sqlite3_file* f) {
   const int closed = real(w).xClose(w.real);
   delete w.pending;
   w.pending = nullptr;
+  delete w.ahead;
+  w.ahead = nullptr;
   return flushed != SQLITE_OK ? flushed : closed;
 }
 
@@ -112,6 +146,59 @@ int walWrite(sqlite3_file* f, const void* data, int amount, sqlite3_int64 offset
   return SQLITE_OK;
 }
 
+bool holds(const WalFile& w, sqlite3_int64 offset, int amount) {
+  return offset >= w.ahead_start &&
+         offset + amount <= w.ahead_start + static_cast<sqlite3_int64>(w.ahead->size());
+}
+
+/// A read of the log. In a copy pass SQLite reads one page a call, each page's latest frame in
+/// page order, which for the pages a lot appends is the log's own order: from the second of
+/// two frames read one after the other, the file is read ahead, up to kBufferBytes a call
+/// (fifteen 8 KiB frames), and later reads of the same pass are served from what was read. A
+/// page whose frame does not follow the last one read is read alone: a short trial's commit is
+/// mostly pages rewritten far apart, and reading ahead at each of those took the batch of
+/// 10,000 short trials 3.58 CPU-s against 3.45 (docs/benchmarks.md, "fifteenth session"). What is
+/// read ahead is the file's content: a pass reads only frames committed before it began, which
+/// nothing rewrites until the pass is over (the log restarts only once every frame is in the
+/// database), and bytes read ahead past those are never served. A new pass starts with nothing read
+/// ahead. Any other read goes to the file.
+int walRead(sqlite3_file* f, void* data, int amount, sqlite3_int64 offset) {
+  WalFile& w = self(f);
+  if (const int rc = flush(w); rc != SQLITE_OK) return rc;
+  if (t_copy_pass != 0 && amount > 0) {
+    copy_reads.fetch_add(1, std::memory_order_relaxed);
+    if (w.ahead_pass != t_copy_pass) {
+      w.ahead->clear();
+      w.ahead_pass = t_copy_pass;
+      w.ahead_next = -1;
+      if (real(w).xFileSize(w.real, &w.ahead_limit) != SQLITE_OK) w.ahead_limit = 0;
+    }
+    const bool follows = offset == w.ahead_next;
+    w.ahead_next = offset + amount + kFrameHeaderBytes;
+    if (follows && !holds(w, offset, amount)) {
+      w.ahead->clear();
+      const sqlite3_int64 length =
+          std::min(static_cast<sqlite3_int64>(kBufferBytes), w.ahead_limit - offset);
+      if (length >= amount) {
+        w.ahead->resize(static_cast<std::size_t>(length));
+        copy_system_reads.fetch_add(1, std::memory_order_relaxed);
+        if (real(w).xRead(w.real, w.ahead->data(), static_cast<int>(length), offset) == SQLITE_OK) {
+          w.ahead_start = offset;
+        } else {
+          w.ahead->clear();  // the read below reports the error, if it is one
+        }
+      }
+    }
+    if (!w.ahead->empty() && holds(w, offset, amount)) {
+      std::memcpy(data, w.ahead->data() + (offset - w.ahead_start),
+                  static_cast<std::size_t>(amount));
+      return SQLITE_OK;
+    }
+    copy_system_reads.fetch_add(1, std::memory_order_relaxed);
+  }
+  return real(w).xRead(w.real, data, amount, offset);
+}
+
 int walTruncate(sqlite3_file* f, sqlite3_int64 size) {
   WalFile& w = self(f);
   if (const int rc = flush(w); rc != SQLITE_OK) return rc;
@@ -141,7 +228,7 @@ int walDeviceCharacteristics(sqlite3_file* f) {
 constexpr sqlite3_io_methods kWalMethods = {
     1,
     walClose,
-    afterFlush<&sqlite3_io_methods::xRead, void*, int, sqlite3_int64>,
+    walRead,
     walWrite,
     walTruncate,
     afterFlush<&sqlite3_io_methods::xSync, int>,
@@ -159,10 +246,164 @@ constexpr sqlite3_io_methods kWalMethods = {
     nullptr,
     nullptr};
 
+DbFile& db(sqlite3_file* f) {
+  return *reinterpret_cast<DbFile*>(f);
+}
+const sqlite3_io_methods& real(const DbFile& d) {
+  return *d.real->pMethods;
+}
+
+int flush(DbFile& d) {
+  if (d.pending->empty()) return SQLITE_OK;
+  const auto size = static_cast<int>(d.pending->size());
+  copy_system_writes.fetch_add(1, std::memory_order_relaxed);
+  const int rc = real(d).xWrite(d.real, d.pending->data(), size, d.start);
+  d.pending->clear();
+  return rc;
+}
+
+int dbClose(sqlite3_file* f) {
+  DbFile& d = db(f);
+  const int flushed = flush(d);
+  const int closed = real(d).xClose(d.real);
+  delete d.pending;
+  d.pending = nullptr;
+  return flushed != SQLITE_OK ? flushed : closed;
+}
+
+/// A write to the database. In a copy pass that grows the file (SQLite then hints the size it
+/// grows to, SQLITE_FCNTL_SIZE_HINT) SQLite writes one page a call in page order, and the pages
+/// a lot appends are contiguous: they are gathered, up to kBufferBytes, and passed on when the
+/// next write does not follow them, when the buffer is full, before any other operation on
+/// the file, and at once with the page that ends the file. A failure is thus always the result
+/// of a write call of the pass (this one, or the one that ends the file), and SQLite then stops
+/// the pass and records nothing of it as copied. The one exception is a pass that does not
+/// write the file's last page (it copies only part of the log, because a reader still uses
+/// older frames): its last pages go out at SQLITE_FCNTL_CKPT_DONE (dbFileControl).
+int dbWrite(sqlite3_file* f, const void* data, int amount, sqlite3_int64 offset) {
+  DbFile& d = db(f);
+  const auto bytes = static_cast<std::size_t>(amount);
+  if (d.grows_to == 0 || bytes > kBufferBytes) {
+    if (const int rc = flush(d); rc != SQLITE_OK) return rc;
+    return real(d).xWrite(d.real, data, amount, offset);
+  }
+  copy_writes.fetch_add(1, std::memory_order_relaxed);
+  const bool follows = !d.pending->empty() &&
+                       offset == d.start + static_cast<sqlite3_int64>(d.pending->size()) &&
+                       d.pending->size() + bytes <= kBufferBytes;
+  if (!follows) {
+    if (const int rc = flush(d); rc != SQLITE_OK) return rc;
+    d.start = offset;
+  }
+  const auto* p = static_cast<const unsigned char*>(data);
+  d.pending->insert(d.pending->end(), p, p + amount);
+  if (offset + amount >= d.grows_to) return flush(d);  // the file's last page: the pass is done
+  return SQLITE_OK;
+}
+
+int dbFileControl(sqlite3_file* f, int op, void* arg) {
+  DbFile& d = db(f);
+  const int flushed = flush(d);
+  switch (op) {
+    case SQLITE_FCNTL_CKPT_START:
+      d.in_pass = true;
+      d.grows_to = 0;
+      t_copy_pass = copy_passes.fetch_add(1, std::memory_order_relaxed) + 1;
+      break;
+    case SQLITE_FCNTL_SIZE_HINT:
+      if (d.in_pass && flushed == SQLITE_OK) d.grows_to = *static_cast<sqlite3_int64*>(arg);
+      break;
+    case SQLITE_FCNTL_CKPT_DONE:
+      d.in_pass = false;
+      d.grows_to = 0;
+      t_copy_pass = 0;
+      if (flushed != SQLITE_OK) {
+        // SQLite ignores this call's result and next records the pass as copied, though its
+        // last pages are not in the file: going on would lose them once the log restarts.
+        // Stopping here leaves the database and its log as they were before the pass, which
+        // the next open (or the next pass) copies again.
+        std::fprintf(stderr,
+                     "rapid: cannot write the database file in a checkpoint (%s); stopped "
+                     "before SQLite recorded it, the database and its log are intact\n",
+                     sqlite3_errstr(flushed));
+        std::abort();
+      }
+      break;
+    default:
+      break;
+  }
+  if (flushed != SQLITE_OK) return flushed;
+  return real(d).xFileControl(d.real, op, arg);
+}
+
+/// The default VFS's `Method` on the database file, once the gathered pages are passed on.
+template <auto Method, typename... Args>
+int dbAfterFlush(sqlite3_file* f, Args... args) {
+  DbFile& d = db(f);
+  if (const int rc = flush(d); rc != SQLITE_OK) return rc;
+  return (real(d).*Method)(d.real, args...);
+}
+
+/// The default VFS's `Method` on the database file, as it is (nothing to pass on first).
+template <auto Method, typename Result, typename... Args>
+Result dbForward(sqlite3_file* f, Args... args) {
+  DbFile& d = db(f);
+  return (real(d).*Method)(d.real, args...);
+}
+
+constexpr sqlite3_io_methods kDbMethods = {
+    3,
+    dbClose,
+    dbAfterFlush<&sqlite3_io_methods::xRead, void*, int, sqlite3_int64>,
+    dbWrite,
+    dbAfterFlush<&sqlite3_io_methods::xTruncate, sqlite3_int64>,
+    dbAfterFlush<&sqlite3_io_methods::xSync, int>,
+    dbAfterFlush<&sqlite3_io_methods::xFileSize, sqlite3_int64*>,
+    dbAfterFlush<&sqlite3_io_methods::xLock, int>,
+    dbAfterFlush<&sqlite3_io_methods::xUnlock, int>,
+    dbAfterFlush<&sqlite3_io_methods::xCheckReservedLock, int*>,
+    dbFileControl,
+    dbForward<&sqlite3_io_methods::xSectorSize, int>,
+    dbForward<&sqlite3_io_methods::xDeviceCharacteristics, int>,
+    dbAfterFlush<&sqlite3_io_methods::xShmMap, int, int, int, void volatile**>,
+    dbAfterFlush<&sqlite3_io_methods::xShmLock, int, int, int>,
+    dbForward<&sqlite3_io_methods::xShmBarrier, void>,
+    dbAfterFlush<&sqlite3_io_methods::xShmUnmap, int>,
+    dbAfterFlush<&sqlite3_io_methods::xFetch, sqlite3_int64, int, void**>,
+    dbForward<&sqlite3_io_methods::xUnfetch, int, sqlite3_int64, void*>};
+
+int openDb(sqlite3_filename name, sqlite3_file* file, int flags, int* out_flags) {
+  auto& d = *new (file) DbFile{};
+  d.base.pMethods = nullptr;  // until the whole handle is ready: SQLite then never closes it
+  d.real = reinterpret_cast<sqlite3_file*>(reinterpret_cast<char*>(file) + kRealOffset);
+  d.real->pMethods = nullptr;
+  const int rc = real_vfs->xOpen(real_vfs, name, d.real, flags, out_flags);
+  if (rc != SQLITE_OK) {
+    if (d.real->pMethods != nullptr) d.real->pMethods->xClose(d.real);
+    return rc;
+  }
+  if (d.real->pMethods->iVersion < 3) {  // the methods above forward all of version 3
+    d.real->pMethods->xClose(d.real);
+    return SQLITE_CANTOPEN;
+  }
+  d.pending = new (std::nothrow) std::vector<unsigned char>();
+  if (d.pending == nullptr) {
+    d.real->pMethods->xClose(d.real);
+    return SQLITE_NOMEM;
+  }
+  d.start = 0;
+  d.in_pass = false;
+  d.grows_to = 0;
+  d.base.pMethods = &kDbMethods;
+  return SQLITE_OK;
+}
+
 int walAppendOpen(sqlite3_vfs* /*vfs*/, sqlite3_filename name, sqlite3_file* file, int flags,
                   int* out_flags) {
+  if ((flags & SQLITE_OPEN_MAIN_DB) != 0) return openDb(name, file, flags, out_flags);
   if ((flags & SQLITE_OPEN_WAL) == 0) {
-    // Everything but a log is the default VFS's own file, in the same memory: no indirection.
+    // Everything but a database and its log is the default VFS's own file, in the same memory:
+    // no indirection.
     return real_vfs->xOpen(real_vfs, name, file, flags, out_flags);
   }
   // The handle begins its life here, in the memory SQLite allocated for it (szOsFile bytes).
@@ -181,6 +422,16 @@ int walAppendOpen(sqlite3_vfs* /*vfs*/, sqlite3_filename name, sqlite3_file* fil
     return SQLITE_NOMEM;
   }
   w.pending->reserve(kBufferBytes);
+  w.ahead = new (std::nothrow) std::vector<unsigned char>();
+  if (w.ahead == nullptr) {
+    delete w.pending;
+    w.real->pMethods->xClose(w.real);
+    return SQLITE_NOMEM;
+  }
+  w.ahead_start = 0;
+  w.ahead_limit = 0;
+  w.ahead_next = -1;
+  w.ahead_pass = 0;
   w.start = 0;
   w.written_end = 0;
   w.page_bytes = 0;
@@ -210,7 +461,11 @@ const char* walAppendVfsName() {
 
 WalAppendCounts walAppendCounts() {
   return {requested_writes.load(std::memory_order_relaxed),
-          system_writes.load(std::memory_order_relaxed)};
+          system_writes.load(std::memory_order_relaxed),
+          copy_reads.load(std::memory_order_relaxed),
+          copy_system_reads.load(std::memory_order_relaxed),
+          copy_writes.load(std::memory_order_relaxed),
+          copy_system_writes.load(std::memory_order_relaxed)};
 }
 
 }  // namespace rapid::store

@@ -1,6 +1,7 @@
 #pragma once
 // A SQLite VFS that writes a transaction's WAL frames in a few system calls instead of two a
-// frame (docs/store.md, "The log's writes"; docs/benchmarks.md, "Issue 15, twelfth session").
+// frame, and a checkpoint's copies in a few calls instead of two a page (docs/store.md, "The
+// log's writes"; docs/benchmarks.md, "Issue 15, twelfth session" and "fifteenth session").
 //
 // SQLite appends a frame to the write-ahead log as two pwrite calls: its 24-byte header, then
 // its page. On this project's paravirtualised VM a call costs more than copying a 16 KiB page
@@ -18,8 +19,20 @@
 // frame or a checksum in place, inside a transaction whose frames spilled early) goes through
 // at once, in order. So whenever anything can look at the file (SQLite, another connection,
 // another process, recovery after a crash) it holds exactly what SQLite wrote: a kill
-// mid-transaction loses only frames no committed transaction needs. The database file and the
-// shared-memory index are the default VFS's own files, untouched.
+// mid-transaction loses only frames no committed transaction needs.
+//
+// A checkpoint copies each page's latest frame from the log to the database with one 8 KiB
+// read and one write call a page, in page order, between SQLITE_FCNTL_CKPT_START and
+// SQLITE_FCNTL_CKPT_DONE on the database file (wal.c, walCheckpoint). For the pages a lot
+// appends that is the log's order and the database's: the VFS reads the log ahead during such
+// a pass (up to the same 0x1ffff bytes a call; what a pass reads nothing rewrites before it
+// ends) and, in a pass that grows the database, gathers contiguous page writes and passes them
+// on together, at the latest with the page that ends the file, so that a failure is a write
+// call's error and SQLite records nothing of the pass. A pass that does not reach the file's
+// end (a reader still uses older frames) passes its last pages on at CKPT_DONE, whose result
+// SQLite ignores before recording the pass: if that write fails the process stops there
+// (abort, with a message), leaving the database and its log as before the pass. The
+// shared-memory index and every other file are the default VFS's own, untouched.
 
 #include <cstdint>
 #include <string>
@@ -32,8 +45,12 @@ const char* walAppendVfsName();
 
 /// What the VFS did since the process started (all connections): for tests and benchmarks.
 struct WalAppendCounts {
-  std::uint64_t requested_writes = 0;  ///< WAL writes SQLite asked for (headers, pages, ...)
-  std::uint64_t system_writes = 0;     ///< writes passed on to the default VFS for them
+  std::uint64_t requested_writes = 0;    ///< WAL writes SQLite asked for (headers, pages, ...)
+  std::uint64_t system_writes = 0;       ///< writes passed on to the default VFS for them
+  std::uint64_t copy_reads = 0;          ///< log reads of checkpoint copy passes asked for
+  std::uint64_t copy_system_reads = 0;   ///< reads passed on to the default VFS for them
+  std::uint64_t copy_writes = 0;         ///< database writes of copy passes that grow it, asked for
+  std::uint64_t copy_system_writes = 0;  ///< writes passed on to the default VFS for them
 };
 WalAppendCounts walAppendCounts();
 
