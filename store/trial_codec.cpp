@@ -66,8 +66,9 @@ ZSTD_CCtx* zstdContext() {
   return cctx.get();
 }
 
-/// One zstd frame of `bytes` into `out` (its capacity reused), with `cctx` (zstdContext).
-void zstdFrame(std::string_view bytes, std::string& out, ZSTD_CCtx* cctx) {
+/// One zstd frame of `bytes` into `out` (its capacity reused, and at least `then` bytes more
+/// for what the caller appends), with `cctx` (zstdContext).
+void zstdFrame(std::string_view bytes, std::string& out, ZSTD_CCtx* cctx, std::size_t then = 0) {
   if (cctx == nullptr)
     throw StoreError("cannot compress the trial bytes: zstd context setup failed");
   // Compressed into a per-thread scratch buffer that only ever grows, then copied: resizing
@@ -81,6 +82,10 @@ void zstdFrame(std::string_view bytes, std::string& out, ZSTD_CCtx* cctx) {
     throw StoreError(std::string("cannot compress the trial bytes (zstd: ") + ZSTD_getErrorName(n) +
                      ")");
   }
+  // Reserved before the copy: a blob grown by the append after it is copied again into fresh
+  // memory, page-faulted in again (the 1,000-trial batch: 9,680-9,906 faults, 9,181-9,259 with
+  // the reserve, ~6.7 us each on this VM; docs/benchmarks.md, "fifteenth session").
+  out.reserve(n + then);
   out.assign(scratch.data(), n);
 }
 
@@ -110,7 +115,7 @@ void compressTrialTokens(const daq::TrialTokens& tokens, std::string& out) {
   const std::size_t n = daq::encodeTrialTokens(tokens, layout);
   const std::string_view encoded = std::string_view(layout).substr(0, n);
   const std::size_t tail = daq::trialTokensLowTail(encoded);
-  zstdFrame(encoded.substr(0, n - tail), out, zstdContext<kZstdLayoutMinMatch>());
+  zstdFrame(encoded.substr(0, n - tail), out, zstdContext<kZstdLayoutMinMatch>(), tail);
   out.append(encoded.substr(n - tail));
 }
 
