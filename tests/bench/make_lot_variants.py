@@ -10,6 +10,9 @@ content keys differ) with the same samples, and identification does the same wor
       the same with only the first ROWS samples of each trial (a folder of many short trials);
       with --bad, one more file named .csv that is not a trial (a PNG's first bytes), which
       `rapid batch` must report on one line and go on past
+  make_lot_variants.py serials SRC DST MOTORS K
+      the first MOTORS x K trials of SRC as they are but for their `# motor_serial:` line: K
+      trials each of motors QA-000 ... (a lot of many motors, for the lot summary's table)
 
 SRC is a folder of trial CSVs such as `batch_bench generate` writes (a lot made by
 tests/bench/batch_bench.sh). DST must not exist. Prints what it wrote.
@@ -54,7 +57,47 @@ def with_seed(head, copy, path):
     return out
 
 
+def with_serial(head, serial, path):
+    out = [b"# motor_serial: %s\n" % serial if line.startswith(b"# motor_serial:") else line
+           for line in head]
+    if out == head:
+        die(f"{path}: no '# motor_serial:' line to relabel")
+    return out
+
+
+def serials(src, dst, motors, trials):
+    sources = sorted(f for f in os.listdir(src) if f.endswith(".csv"))
+    if len(sources) < motors * trials:
+        die(f"{src}: {len(sources)} trials, fewer than {motors} x {trials}")
+    partial = dst.rstrip("/") + ".partial"
+    os.makedirs(partial)
+    samples = 0
+    for i, name in enumerate(sources[: motors * trials]):
+        path = os.path.join(src, name)
+        head, body = split_trial(path)
+        with open(os.path.join(partial, name), "wb") as f:
+            f.writelines(with_serial(head, b"QA-%03d" % (i // trials), path))
+            f.writelines(body)
+        samples += len(body)
+    os.rename(partial, dst)
+    print(f"{dst}: {motors * trials} files of {motors} motors, {samples} samples")
+    return 0
+
+
 def main(argv):
+    if len(argv) == 5 and argv[0] == "serials":
+        src, dst = argv[1], argv[2]
+        try:
+            motors, trials = int(argv[3]), int(argv[4])
+        except ValueError as e:
+            die(f"not a number: {e}")
+        if motors < 1 or trials < 1:
+            die("MOTORS and K must be at least 1")
+        if not os.path.isdir(src):
+            die(f"{src}: not a folder")
+        if os.path.exists(dst):
+            die(f"{dst}: exists already (choose a new folder)")
+        return serials(src, dst, motors, trials)
     if len(argv) < 4 or argv[0] not in ("copies", "short"):
         print(__doc__, file=sys.stderr)
         return 2
