@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <memory>
 #include <mutex>
 #include <new>
 #include <stdexcept>
@@ -51,10 +52,12 @@ struct WalFile {
   sqlite3_int64 written_end;  ///< past the last run passed on (and any write made through)
   std::size_t page_bytes;     ///< the size of the last page written (0: none yet)
   bool commit_frame_open;     ///< the last write was a commit frame's header: flush after its page
-  /// A copy pass's read-ahead (walRead): the log's bytes [ahead_start, ahead_start + size),
-  /// read during pass `ahead_pass`, when the file was `ahead_limit` bytes long; `ahead_next`
-  /// is where the page of the frame after the last one read starts.
+  /// A copy pass's read-ahead (walRead): the log's bytes [ahead_start, ahead_start +
+  /// ahead_bytes) in `ahead` (kBufferBytes long), read during pass `ahead_pass`, when the file
+  /// was `ahead_limit` bytes long; `ahead_next` is where the page of the frame after the last
+  /// one read starts.
   std::vector<unsigned char>* ahead;
+  std::size_t ahead_bytes;
   sqlite3_int64 ahead_start;
   sqlite3_int64 ahead_limit;
   sqlite3_int64 ahead_next;
@@ -73,6 +76,22 @@ struct DbFile {
 };
 
 constexpr std::size_t kRealOffset = (std::max(sizeof(WalFile), sizeof(DbFile)) + 15) / 16 * 16;
+
+/// A buffer of `bytes` capacity (and size, if `sized`), or nullptr when memory is short: the VFS
+/// runs inside SQLite's C calls, through which no exception may pass.
+std::vector<unsigned char>* bufferOf(std::size_t bytes, bool sized) {
+  try {
+    auto buffer = std::make_unique<std::vector<unsigned char>>();
+    if (sized) {
+      buffer->resize(bytes);
+    } else {
+      buffer->reserve(bytes);
+    }
+    return buffer.release();
+  } catch (const std::bad_alloc&) {
+    return nullptr;
+  }
+}
 
 WalFile& self(sqlite3_file* f) {
   return *reinterpret_cast<WalFile*>(f);
@@ -147,8 +166,8 @@ int walWrite(sqlite3_file* f, const void* data, int amount, sqlite3_int64 offset
 }
 
 bool holds(const WalFile& w, sqlite3_int64 offset, int amount) {
-  return offset >= w.ahead_start &&
-         offset + amount <= w.ahead_start + static_cast<sqlite3_int64>(w.ahead->size());
+  return w.ahead_bytes > 0 && offset >= w.ahead_start &&
+         offset + amount <= w.ahead_start + static_cast<sqlite3_int64>(w.ahead_bytes);
 }
 
 /// A read of the log. In a copy pass SQLite reads one page a call, each page's latest frame in
@@ -168,7 +187,7 @@ int walRead(sqlite3_file* f, void* data, int amount, sqlite3_int64 offset) {
   if (t_copy_pass != 0 && amount > 0) {
     copy_reads.fetch_add(1, std::memory_order_relaxed);
     if (w.ahead_pass != t_copy_pass) {
-      w.ahead->clear();
+      w.ahead_bytes = 0;
       w.ahead_pass = t_copy_pass;
       w.ahead_next = -1;
       if (real(w).xFileSize(w.real, &w.ahead_limit) != SQLITE_OK) w.ahead_limit = 0;
@@ -176,20 +195,19 @@ int walRead(sqlite3_file* f, void* data, int amount, sqlite3_int64 offset) {
     const bool follows = offset == w.ahead_next;
     w.ahead_next = offset + amount + kFrameHeaderBytes;
     if (follows && !holds(w, offset, amount)) {
-      w.ahead->clear();
+      w.ahead_bytes = 0;
       const sqlite3_int64 length =
           std::min(static_cast<sqlite3_int64>(kBufferBytes), w.ahead_limit - offset);
       if (length >= amount) {
-        w.ahead->resize(static_cast<std::size_t>(length));
         copy_system_reads.fetch_add(1, std::memory_order_relaxed);
+        // On failure nothing is kept: the read below reports the error, if it is one.
         if (real(w).xRead(w.real, w.ahead->data(), static_cast<int>(length), offset) == SQLITE_OK) {
           w.ahead_start = offset;
-        } else {
-          w.ahead->clear();  // the read below reports the error, if it is one
+          w.ahead_bytes = static_cast<std::size_t>(length);
         }
       }
     }
-    if (!w.ahead->empty() && holds(w, offset, amount)) {
+    if (holds(w, offset, amount)) {
       std::memcpy(data, w.ahead->data() + (offset - w.ahead_start),
                   static_cast<std::size_t>(amount));
       return SQLITE_OK;
@@ -386,7 +404,9 @@ int openDb(sqlite3_filename name, sqlite3_file* file, int flags, int* out_flags)
     d.real->pMethods->xClose(d.real);
     return SQLITE_CANTOPEN;
   }
-  d.pending = new (std::nothrow) std::vector<unsigned char>();
+  // Room for a whole gathered write from the start, so that no write allocates (nothing may
+  // throw through SQLite's C frames).
+  d.pending = bufferOf(kBufferBytes, false);
   if (d.pending == nullptr) {
     d.real->pMethods->xClose(d.real);
     return SQLITE_NOMEM;
@@ -416,18 +436,15 @@ int walAppendOpen(sqlite3_vfs* /*vfs*/, sqlite3_filename name, sqlite3_file* fil
     if (w.real->pMethods != nullptr) w.real->pMethods->xClose(w.real);
     return rc;
   }
-  w.pending = new (std::nothrow) std::vector<unsigned char>();
-  if (w.pending == nullptr) {
-    w.real->pMethods->xClose(w.real);
-    return SQLITE_NOMEM;
-  }
-  w.pending->reserve(kBufferBytes);
-  w.ahead = new (std::nothrow) std::vector<unsigned char>();
-  if (w.ahead == nullptr) {
+  w.pending = bufferOf(kBufferBytes, false);
+  w.ahead = bufferOf(kBufferBytes, true);
+  if (w.pending == nullptr || w.ahead == nullptr) {
     delete w.pending;
+    delete w.ahead;
     w.real->pMethods->xClose(w.real);
     return SQLITE_NOMEM;
   }
+  w.ahead_bytes = 0;
   w.ahead_start = 0;
   w.ahead_limit = 0;
   w.ahead_next = -1;
