@@ -102,17 +102,24 @@ const sqlite3_io_methods& real(const WalFile& w) {
 
 /// Passes the buffered frames on in one write. On failure they are dropped: the transaction
 /// they belong to fails with the error, and SQLite never reads frames past its last commit.
+/// `pending`, the bytes for offsets from `start`, passed on to `real` in one write (counted in
+/// `calls`), then emptied whatever the result.
+int passOn(sqlite3_file* real, std::vector<unsigned char>& pending, sqlite3_int64 start,
+           std::atomic<std::uint64_t>& calls) {
+  calls.fetch_add(1, std::memory_order_relaxed);
+  const int rc =
+      real->pMethods->xWrite(real, pending.data(), static_cast<int>(pending.size()), start);
+  pending.clear();
+  return rc;
+}
+
 int flush(WalFile& w) {
   w.commit_frame_open = false;
   if (w.pending->empty()) return SQLITE_OK;
-  const auto size = static_cast<int>(w.pending->size());
-  system_writes.fetch_add(1, std::memory_order_relaxed);
-  const int rc = real(w).xWrite(w.real, w.pending->data(), size, w.start);
   // The run's end, even below an earlier one: after the log restarted, its frames are the
   // file's new content.
-  w.written_end = w.start + size;
-  w.pending->clear();
-  return rc;
+  w.written_end = w.start + static_cast<sqlite3_int64>(w.pending->size());
+  return passOn(w.real, *w.pending, w.start, system_writes);
 }
 
 int walClose(sqlite3_file* f) {
@@ -272,12 +279,7 @@ const sqlite3_io_methods& real(const DbFile& d) {
 }
 
 int flush(DbFile& d) {
-  if (d.pending->empty()) return SQLITE_OK;
-  const auto size = static_cast<int>(d.pending->size());
-  copy_system_writes.fetch_add(1, std::memory_order_relaxed);
-  const int rc = real(d).xWrite(d.real, d.pending->data(), size, d.start);
-  d.pending->clear();
-  return rc;
+  return d.pending->empty() ? SQLITE_OK : passOn(d.real, *d.pending, d.start, copy_system_writes);
 }
 
 int dbClose(sqlite3_file* f) {
@@ -390,16 +392,29 @@ constexpr sqlite3_io_methods kDbMethods = {
     dbAfterFlush<&sqlite3_io_methods::xFetch, sqlite3_int64, int, void**>,
     dbForward<&sqlite3_io_methods::xUnfetch, int, sqlite3_int64, void*>};
 
-int openDb(sqlite3_filename name, sqlite3_file* file, int flags, int* out_flags) {
-  auto& d = *new (file) DbFile{};
-  d.base.pMethods = nullptr;  // until the whole handle is ready: SQLite then never closes it
-  d.real = reinterpret_cast<sqlite3_file*>(reinterpret_cast<char*>(file) + kRealOffset);
-  d.real->pMethods = nullptr;
-  const int rc = real_vfs->xOpen(real_vfs, name, d.real, flags, out_flags);
+/// The handle begins its life in the memory SQLite allocated for it (szOsFile bytes): the
+/// wrapper `Handle`, then the default VFS's file for `name`, opened here. Its methods stay unset
+/// until the caller has it ready (SQLite never closes a handle without methods). nullptr, with
+/// the default VFS's result in `rc`, when that open fails.
+template <class Handle>
+Handle* openWrapped(sqlite3_filename name, sqlite3_file* file, int flags, int* out_flags, int& rc) {
+  auto& h = *new (file) Handle{};
+  h.base.pMethods = nullptr;
+  h.real = reinterpret_cast<sqlite3_file*>(reinterpret_cast<char*>(file) + kRealOffset);
+  h.real->pMethods = nullptr;
+  rc = real_vfs->xOpen(real_vfs, name, h.real, flags, out_flags);
   if (rc != SQLITE_OK) {
-    if (d.real->pMethods != nullptr) d.real->pMethods->xClose(d.real);
-    return rc;
+    if (h.real->pMethods != nullptr) h.real->pMethods->xClose(h.real);
+    return nullptr;
   }
+  return &h;
+}
+
+int openDb(sqlite3_filename name, sqlite3_file* file, int flags, int* out_flags) {
+  int rc = SQLITE_OK;
+  auto* opened = openWrapped<DbFile>(name, file, flags, out_flags, rc);
+  if (opened == nullptr) return rc;
+  DbFile& d = *opened;
   if (d.real->pMethods->iVersion < 3) {  // the methods above forward all of version 3
     d.real->pMethods->xClose(d.real);
     return SQLITE_CANTOPEN;
@@ -426,16 +441,10 @@ int walAppendOpen(sqlite3_vfs* /*vfs*/, sqlite3_filename name, sqlite3_file* fil
     // no indirection.
     return real_vfs->xOpen(real_vfs, name, file, flags, out_flags);
   }
-  // The handle begins its life here, in the memory SQLite allocated for it (szOsFile bytes).
-  auto& w = *new (file) WalFile{};
-  w.base.pMethods = nullptr;  // until the whole handle is ready: SQLite then never closes it
-  w.real = reinterpret_cast<sqlite3_file*>(reinterpret_cast<char*>(file) + kRealOffset);
-  w.real->pMethods = nullptr;
-  const int rc = real_vfs->xOpen(real_vfs, name, w.real, flags, out_flags);
-  if (rc != SQLITE_OK) {
-    if (w.real->pMethods != nullptr) w.real->pMethods->xClose(w.real);
-    return rc;
-  }
+  int rc = SQLITE_OK;
+  auto* opened = openWrapped<WalFile>(name, file, flags, out_flags, rc);
+  if (opened == nullptr) return rc;
+  WalFile& w = *opened;
   w.pending = bufferOf(kBufferBytes, false);
   w.ahead = bufferOf(kBufferBytes, true);
   if (w.pending == nullptr || w.ahead == nullptr) {
