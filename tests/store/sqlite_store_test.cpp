@@ -755,6 +755,55 @@ TEST(Store, TheBackgroundCheckpointsKeepTheLogShort) {
   EXPECT_LT(longest, 1'200 * frame_bytes) << "the log grew instead of restarting";
 }
 
+// A reader that holds its snapshot while the background passes run makes them copy only the
+// frames before it: their last gathered pages go out at the pass's end (store/wal_append_vfs.h,
+// the one case where a copy is written after SQLite's last write call). Every trial must still
+// read back whole, while the store is open and after it closed and removed the log.
+TEST(Store, AReaderHoldingItsSnapshotsDuringTheBackgroundPassesLosesNothing) {
+  TempDir dir("store");
+  const auto path = dir / "rapid.db";
+  std::vector<Imported> trials;
+  for (std::uint64_t seed = 1; seed <= 40; ++seed) {
+    testing::SimTrialSpec spec;
+    spec.serial = "R" + std::to_string(seed % 3);
+    spec.seed = seed;
+    spec.duration_s = 10.0;  // 1,000 samples: blobs of a few pages, appended one after another
+    const std::string bytes = daq::formatTrial(testing::simulatedTrial(spec));
+    trials.push_back({daq::parseTrial(bytes, "sim.csv"), bytes});
+  }
+  std::vector<std::int64_t> ids;
+  {
+    SqliteStore::Options options;
+    options.checkpoint_frames = 16;
+    SqliteStore store(path, options);
+    store.checkpointInBackground();
+    sqlite3* reader = nullptr;
+    ASSERT_EQ(sqlite3_open_v2(path.c_str(), &reader, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+    for (std::size_t i = 0; i < trials.size(); ++i) {
+      if (i % 4 == 0) {  // a new snapshot, held over the next four imports
+        if (i > 0) {
+          ASSERT_EQ(sqlite3_exec(reader, "COMMIT", nullptr, nullptr, nullptr), SQLITE_OK);
+        }
+        ASSERT_EQ(
+            sqlite3_exec(reader, "BEGIN; SELECT COUNT(*) FROM trials", nullptr, nullptr, nullptr),
+            SQLITE_OK);
+      }
+      ids.push_back(store.importTrial(importOf(trials[i], "L")).trial_id);
+    }
+    ASSERT_EQ(sqlite3_exec(reader, "COMMIT", nullptr, nullptr, nullptr), SQLITE_OK);
+    sqlite3_close(reader);
+    for (std::size_t i = 0; i < trials.size(); ++i) {
+      EXPECT_EQ(store.trialSourceBytes(ids[i]), trials[i].bytes) << i;
+    }
+  }
+  EXPECT_FALSE(std::filesystem::exists(path.string() + "-wal"));
+  SqliteStore reopened(path);
+  EXPECT_EQ(reopened.database().execAndGet("PRAGMA integrity_check").getString(), "ok");
+  for (std::size_t i = 0; i < trials.size(); ++i) {
+    EXPECT_EQ(reopened.trialSourceBytes(ids[i]), trials[i].bytes) << i;
+  }
+}
+
 // The background passes come every 8 MiB of log whatever the page size (docs/benchmarks.md,
 // "fourteenth session"), unless the options say how many pages.
 TEST(Store, TheBackgroundPassIntervalIsEightMiBOfPages) {
