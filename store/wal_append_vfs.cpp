@@ -93,15 +93,17 @@ std::vector<unsigned char>* bufferOf(std::size_t bytes, bool sized) {
   }
 }
 
-WalFile& self(sqlite3_file* f) {
-  return *reinterpret_cast<WalFile*>(f);
+/// The wrapper (WalFile or DbFile) SQLite's handle `f` is.
+template <class Handle>
+Handle& as(sqlite3_file* f) {
+  return *reinterpret_cast<Handle*>(f);
 }
-const sqlite3_io_methods& real(const WalFile& w) {
-  return *w.real->pMethods;
+/// The default VFS's methods for the file a wrapper wraps.
+template <class Handle>
+const sqlite3_io_methods& real(const Handle& h) {
+  return *h.real->pMethods;
 }
 
-/// Passes the buffered frames on in one write. On failure they are dropped: the transaction
-/// they belong to fails with the error, and SQLite never reads frames past its last commit.
 /// `pending`, the bytes for offsets from `start`, passed on to `real` in one write (counted in
 /// `calls`), then emptied whatever the result.
 int passOn(sqlite3_file* real, std::vector<unsigned char>& pending, sqlite3_int64 start,
@@ -113,6 +115,8 @@ int passOn(sqlite3_file* real, std::vector<unsigned char>& pending, sqlite3_int6
   return rc;
 }
 
+/// Passes the buffered frames on in one write. On failure they are dropped: the transaction
+/// they belong to fails with the error, and SQLite never reads frames past its last commit.
 int flush(WalFile& w) {
   w.commit_frame_open = false;
   if (w.pending->empty()) return SQLITE_OK;
@@ -122,15 +126,36 @@ int flush(WalFile& w) {
   return passOn(w.real, *w.pending, w.start, system_writes);
 }
 
-int walClose(sqlite3_file* f) {
-  WalFile& w = self(f);
-  const int flushed = flush(w);
-  const int closed = real(w).xClose(w.real);
-  delete w.pending;
-  w.pending = nullptr;
-  delete w.ahead;
-  w.ahead = nullptr;
+/// The close of either wrapper: what it gathered passed on, the file closed, its buffers freed;
+/// the first failure is the result.
+template <class Handle>
+int closeWrapped(sqlite3_file* f) {
+  Handle& h = as<Handle>(f);
+  const int flushed = flush(h);
+  const int closed = real(h).xClose(h.real);
+  delete h.pending;
+  h.pending = nullptr;
+  if constexpr (requires { h.ahead; }) {
+    delete h.ahead;
+    h.ahead = nullptr;
+  }
   return flushed != SQLITE_OK ? flushed : closed;
+}
+
+/// The default VFS's `Method` on the file of either wrapper, once what it gathered is passed on.
+template <class Handle, auto Method, typename... Args>
+int afterFlush(sqlite3_file* f, Args... args) {
+  Handle& h = as<Handle>(f);
+  if (const int rc = flush(h); rc != SQLITE_OK) return rc;
+  return (real(h).*Method)(h.real, args...);
+}
+
+/// The default VFS's `Method` as it is, for the methods that only describe the file or device
+/// (or, for the database, touch only its shared memory).
+template <class Handle, auto Method, typename Result, typename... Args>
+Result forward(sqlite3_file* f, Args... args) {
+  Handle& h = as<Handle>(f);
+  return (real(h).*Method)(h.real, args...);
 }
 
 bool isCommitFrameHeader(const void* data, int amount) {
@@ -140,7 +165,7 @@ bool isCommitFrameHeader(const void* data, int amount) {
 }
 
 int walWrite(sqlite3_file* f, const void* data, int amount, sqlite3_int64 offset) {
-  WalFile& w = self(f);
+  WalFile& w = as<WalFile>(f);
   requested_writes.fetch_add(1, std::memory_order_relaxed);
   const auto bytes = static_cast<std::size_t>(amount);
   // A frame's header is buffered only with room for its page after it (the last page size
@@ -189,7 +214,7 @@ bool holds(const WalFile& w, sqlite3_int64 offset, int amount) {
 /// database), and bytes read ahead past those are never served. A new pass starts with nothing read
 /// ahead. Any other read goes to the file.
 int walRead(sqlite3_file* f, void* data, int amount, sqlite3_int64 offset) {
-  WalFile& w = self(f);
+  WalFile& w = as<WalFile>(f);
   if (const int rc = flush(w); rc != SQLITE_OK) return rc;
   if (t_copy_pass != 0 && amount > 0) {
     copy_reads.fetch_add(1, std::memory_order_relaxed);
@@ -225,45 +250,28 @@ int walRead(sqlite3_file* f, void* data, int amount, sqlite3_int64 offset) {
 }
 
 int walTruncate(sqlite3_file* f, sqlite3_int64 size) {
-  WalFile& w = self(f);
+  WalFile& w = as<WalFile>(f);
   if (const int rc = flush(w); rc != SQLITE_OK) return rc;
   w.written_end = std::min(w.written_end, size);
   return real(w).xTruncate(w.real, size);
-}
-
-/// The default VFS's `Method` on the log, once the buffered frames are passed on: every method
-/// but the writes, the close, the truncation and the two that only describe the device.
-template <auto Method, typename... Args>
-int afterFlush(sqlite3_file* f, Args... args) {
-  WalFile& w = self(f);
-  if (const int rc = flush(w); rc != SQLITE_OK) return rc;
-  return (real(w).*Method)(w.real, args...);
-}
-
-int walSectorSize(sqlite3_file* f) {
-  return real(self(f)).xSectorSize(self(f).real);
-}
-
-int walDeviceCharacteristics(sqlite3_file* f) {
-  return real(self(f)).xDeviceCharacteristics(self(f).real);
 }
 
 // A log file has no shared memory and no memory map of its own (SQLite asks those of the
 // database file), so its methods stop at version 1.
 constexpr sqlite3_io_methods kWalMethods = {
     1,
-    walClose,
+    closeWrapped<WalFile>,
     walRead,
     walWrite,
     walTruncate,
-    afterFlush<&sqlite3_io_methods::xSync, int>,
-    afterFlush<&sqlite3_io_methods::xFileSize, sqlite3_int64*>,
-    afterFlush<&sqlite3_io_methods::xLock, int>,
-    afterFlush<&sqlite3_io_methods::xUnlock, int>,
-    afterFlush<&sqlite3_io_methods::xCheckReservedLock, int*>,
-    afterFlush<&sqlite3_io_methods::xFileControl, int, void*>,
-    walSectorSize,
-    walDeviceCharacteristics,
+    afterFlush<WalFile, &sqlite3_io_methods::xSync, int>,
+    afterFlush<WalFile, &sqlite3_io_methods::xFileSize, sqlite3_int64*>,
+    afterFlush<WalFile, &sqlite3_io_methods::xLock, int>,
+    afterFlush<WalFile, &sqlite3_io_methods::xUnlock, int>,
+    afterFlush<WalFile, &sqlite3_io_methods::xCheckReservedLock, int*>,
+    afterFlush<WalFile, &sqlite3_io_methods::xFileControl, int, void*>,
+    forward<WalFile, &sqlite3_io_methods::xSectorSize, int>,
+    forward<WalFile, &sqlite3_io_methods::xDeviceCharacteristics, int>,
     nullptr,
     nullptr,
     nullptr,
@@ -271,24 +279,8 @@ constexpr sqlite3_io_methods kWalMethods = {
     nullptr,
     nullptr};
 
-DbFile& db(sqlite3_file* f) {
-  return *reinterpret_cast<DbFile*>(f);
-}
-const sqlite3_io_methods& real(const DbFile& d) {
-  return *d.real->pMethods;
-}
-
 int flush(DbFile& d) {
   return d.pending->empty() ? SQLITE_OK : passOn(d.real, *d.pending, d.start, copy_system_writes);
-}
-
-int dbClose(sqlite3_file* f) {
-  DbFile& d = db(f);
-  const int flushed = flush(d);
-  const int closed = real(d).xClose(d.real);
-  delete d.pending;
-  d.pending = nullptr;
-  return flushed != SQLITE_OK ? flushed : closed;
 }
 
 /// A write to the database. In a copy pass that grows the file (SQLite then hints the size it
@@ -301,7 +293,7 @@ int dbClose(sqlite3_file* f) {
 /// write the file's last page (it copies only part of the log, because a reader still uses
 /// older frames): its last pages go out at SQLITE_FCNTL_CKPT_DONE (dbFileControl).
 int dbWrite(sqlite3_file* f, const void* data, int amount, sqlite3_int64 offset) {
-  DbFile& d = db(f);
+  DbFile& d = as<DbFile>(f);
   const auto bytes = static_cast<std::size_t>(amount);
   if (d.grows_to == 0 || bytes > kBufferBytes) {
     if (const int rc = flush(d); rc != SQLITE_OK) return rc;
@@ -322,7 +314,7 @@ int dbWrite(sqlite3_file* f, const void* data, int amount, sqlite3_int64 offset)
 }
 
 int dbFileControl(sqlite3_file* f, int op, void* arg) {
-  DbFile& d = db(f);
+  DbFile& d = as<DbFile>(f);
   const int flushed = flush(d);
   switch (op) {
     case SQLITE_FCNTL_CKPT_START:
@@ -356,41 +348,26 @@ int dbFileControl(sqlite3_file* f, int op, void* arg) {
   return real(d).xFileControl(d.real, op, arg);
 }
 
-/// The default VFS's `Method` on the database file, once the gathered pages are passed on.
-template <auto Method, typename... Args>
-int dbAfterFlush(sqlite3_file* f, Args... args) {
-  DbFile& d = db(f);
-  if (const int rc = flush(d); rc != SQLITE_OK) return rc;
-  return (real(d).*Method)(d.real, args...);
-}
-
-/// The default VFS's `Method` on the database file, as it is (nothing to pass on first).
-template <auto Method, typename Result, typename... Args>
-Result dbForward(sqlite3_file* f, Args... args) {
-  DbFile& d = db(f);
-  return (real(d).*Method)(d.real, args...);
-}
-
 constexpr sqlite3_io_methods kDbMethods = {
     3,
-    dbClose,
-    dbAfterFlush<&sqlite3_io_methods::xRead, void*, int, sqlite3_int64>,
+    closeWrapped<DbFile>,
+    afterFlush<DbFile, &sqlite3_io_methods::xRead, void*, int, sqlite3_int64>,
     dbWrite,
-    dbAfterFlush<&sqlite3_io_methods::xTruncate, sqlite3_int64>,
-    dbAfterFlush<&sqlite3_io_methods::xSync, int>,
-    dbAfterFlush<&sqlite3_io_methods::xFileSize, sqlite3_int64*>,
-    dbAfterFlush<&sqlite3_io_methods::xLock, int>,
-    dbAfterFlush<&sqlite3_io_methods::xUnlock, int>,
-    dbAfterFlush<&sqlite3_io_methods::xCheckReservedLock, int*>,
+    afterFlush<DbFile, &sqlite3_io_methods::xTruncate, sqlite3_int64>,
+    afterFlush<DbFile, &sqlite3_io_methods::xSync, int>,
+    afterFlush<DbFile, &sqlite3_io_methods::xFileSize, sqlite3_int64*>,
+    afterFlush<DbFile, &sqlite3_io_methods::xLock, int>,
+    afterFlush<DbFile, &sqlite3_io_methods::xUnlock, int>,
+    afterFlush<DbFile, &sqlite3_io_methods::xCheckReservedLock, int*>,
     dbFileControl,
-    dbForward<&sqlite3_io_methods::xSectorSize, int>,
-    dbForward<&sqlite3_io_methods::xDeviceCharacteristics, int>,
-    dbAfterFlush<&sqlite3_io_methods::xShmMap, int, int, int, void volatile**>,
-    dbAfterFlush<&sqlite3_io_methods::xShmLock, int, int, int>,
-    dbForward<&sqlite3_io_methods::xShmBarrier, void>,
-    dbAfterFlush<&sqlite3_io_methods::xShmUnmap, int>,
-    dbAfterFlush<&sqlite3_io_methods::xFetch, sqlite3_int64, int, void**>,
-    dbForward<&sqlite3_io_methods::xUnfetch, int, sqlite3_int64, void*>};
+    forward<DbFile, &sqlite3_io_methods::xSectorSize, int>,
+    forward<DbFile, &sqlite3_io_methods::xDeviceCharacteristics, int>,
+    afterFlush<DbFile, &sqlite3_io_methods::xShmMap, int, int, int, void volatile**>,
+    afterFlush<DbFile, &sqlite3_io_methods::xShmLock, int, int, int>,
+    forward<DbFile, &sqlite3_io_methods::xShmBarrier, void>,
+    afterFlush<DbFile, &sqlite3_io_methods::xShmUnmap, int>,
+    afterFlush<DbFile, &sqlite3_io_methods::xFetch, sqlite3_int64, int, void**>,
+    forward<DbFile, &sqlite3_io_methods::xUnfetch, int, sqlite3_int64, void*>};
 
 /// The handle begins its life in the memory SQLite allocated for it (szOsFile bytes): the
 /// wrapper `Handle`, then the default VFS's file for `name`, opened here. Its methods stay unset
