@@ -111,6 +111,32 @@ std::filesystem::path crashImage(const std::filesystem::path& live, const TempDi
   return image;
 }
 
+/// The file-size limit of the process set to `bytes` (SIGXFSZ ignored, so that a write past it
+/// fails with EFBIG) until destroyed.
+class FileSizeLimit {
+ public:
+  explicit FileSizeLimit(std::uintmax_t bytes) {
+    const bool got = ::getrlimit(RLIMIT_FSIZE, &old_) == 0;
+    handler_ = std::signal(SIGXFSZ, SIG_IGN);
+    rlimit small = old_;
+    small.rlim_cur = static_cast<rlim_t>(bytes);
+    ok_ = got && ::setrlimit(RLIMIT_FSIZE, &small) == 0;
+  }
+  ~FileSizeLimit() {
+    ::setrlimit(RLIMIT_FSIZE, &old_);
+    std::signal(SIGXFSZ, handler_);
+  }
+  FileSizeLimit(const FileSizeLimit&) = delete;
+  FileSizeLimit& operator=(const FileSizeLimit&) = delete;
+  /// Whether the limit was read and set.
+  [[nodiscard]] bool ok() const { return ok_; }
+
+ private:
+  rlimit old_{};
+  void (*handler_)(int) = nullptr;
+  bool ok_ = false;
+};
+
 TEST(WalAppendVfs, ACommitIsAFewSystemWritesAndACrashImageHoldsEveryCommittedRow) {
   TempDir dir("wal-vfs");
   const auto path = dir / "db.sqlite";
@@ -179,19 +205,16 @@ TEST(WalAppendVfs, AWriteThatFailsFailsItsTransactionAndNoCommittedOne) {
   const auto kept = randomBlob(50'000, 1);
   c.insert(1, kept);
   ASSERT_EQ(c.lastRc(), SQLITE_DONE);
-  // A file-size limit just past the log as it is (SIGXFSZ ignored, so the write fails with
-  // EFBIG): the next transaction's buffered frames cannot all be written.
+  // A file-size limit just past the log as it is: the next transaction's buffered frames cannot
+  // all be written.
   const auto log_bytes = std::filesystem::file_size(path.string() + "-wal");
-  rlimit old_limit{};
-  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old_limit), 0);
-  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
-  rlimit small = old_limit;
-  small.rlim_cur = static_cast<rlim_t>(log_bytes + 40'000);
-  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
-  c.insert(2, randomBlob(200'000, 2));
-  const int failed_rc = c.lastRc();
-  ::setrlimit(RLIMIT_FSIZE, &old_limit);
-  std::signal(SIGXFSZ, old_handler);
+  int failed_rc = SQLITE_OK;
+  {
+    const FileSizeLimit limit(log_bytes + 40'000);
+    ASSERT_TRUE(limit.ok());
+    c.insert(2, randomBlob(200'000, 2));
+    failed_rc = c.lastRc();
+  }
   EXPECT_TRUE(failed_rc == SQLITE_FULL || (failed_rc & 0xFF) == SQLITE_IOERR) << failed_rc;
 
   // The failed transaction is gone, the committed one stays, and the connection goes on.
@@ -289,31 +312,6 @@ TEST(WalAppendVfs, APassAfterTheLogRestartedReadsTheNewFramesNotWhatWasReadAhead
   EXPECT_EQ(check.text("SELECT COUNT(*) FROM t"), "4");
   for (std::uint32_t i = 0; i < blobs.size(); ++i) EXPECT_EQ(check.blob(i), blobs[i]) << i;
 }
-
-/// The file-size limit of the process set to `bytes` (SIGXFSZ ignored, so that a write past it
-/// fails with EFBIG) until destroyed.
-class FileSizeLimit {
- public:
-  explicit FileSizeLimit(std::uintmax_t bytes) {
-    ::getrlimit(RLIMIT_FSIZE, &old_);
-    handler_ = std::signal(SIGXFSZ, SIG_IGN);
-    rlimit small = old_;
-    small.rlim_cur = static_cast<rlim_t>(bytes);
-    ok_ = ::setrlimit(RLIMIT_FSIZE, &small) == 0;
-  }
-  ~FileSizeLimit() {
-    ::setrlimit(RLIMIT_FSIZE, &old_);
-    std::signal(SIGXFSZ, handler_);
-  }
-  FileSizeLimit(const FileSizeLimit&) = delete;
-  FileSizeLimit& operator=(const FileSizeLimit&) = delete;
-  [[nodiscard]] bool ok() const { return ok_; }
-
- private:
-  rlimit old_{};
-  void (*handler_)(int) = nullptr;
-  bool ok_ = false;
-};
 
 /// A copy pass that cannot write every page, with the limit `room` bytes past the database's
 /// size as it is, or, with `room` 0, one byte short of its size after the pass (only the last
