@@ -65,10 +65,23 @@ def with_serial(head, serial, path):
     return out
 
 
-def serials(src, dst, motors, trials):
+def lot_files(src, dst):
+    """SRC's trial files, sorted, once SRC is a folder with some and DST does not exist yet."""
+    if not os.path.isdir(src):
+        die(f"{src}: not a folder")
+    if os.path.exists(dst):
+        die(f"{dst}: exists already (choose a new folder)")
     sources = sorted(f for f in os.listdir(src) if f.endswith(".csv"))
+    if not sources:
+        die(f"{src}: no .csv files")
+    return sources
+
+
+def serials(src, dst, motors, trials):
+    sources = lot_files(src, dst)
     if len(sources) < motors * trials:
         die(f"{src}: {len(sources)} trials, fewer than {motors} x {trials}")
+    # Written into a temporary folder renamed at the end, as below.
     partial = dst.rstrip("/") + ".partial"
     os.makedirs(partial)
     samples = 0
@@ -93,10 +106,6 @@ def main(argv):
             die(f"not a number: {e}")
         if motors < 1 or trials < 1:
             die("MOTORS and K must be at least 1")
-        if not os.path.isdir(src):
-            die(f"{src}: not a folder")
-        if os.path.exists(dst):
-            die(f"{dst}: exists already (choose a new folder)")
         return serials(src, dst, motors, trials)
     if len(argv) < 4 or argv[0] not in ("copies", "short"):
         print(__doc__, file=sys.stderr)
@@ -115,13 +124,7 @@ def main(argv):
         die(f"not a number: {e}")
     if copies < 1 or (rows is not None and rows < 1):
         die("K and ROWS must be at least 1")
-    if not os.path.isdir(src):
-        die(f"{src}: not a folder")
-    if os.path.exists(dst):
-        die(f"{dst}: exists already (choose a new folder)")
-    sources = sorted(f for f in os.listdir(src) if f.endswith(".csv"))
-    if not sources:
-        die(f"{src}: no .csv files")
+    sources = lot_files(src, dst)
     # Written into a temporary folder renamed at the end: an interrupted run leaves no half lot
     # under DST.
     partial = dst.rstrip("/") + ".partial"
