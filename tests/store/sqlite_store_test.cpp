@@ -85,11 +85,11 @@ Imported oddTrial() {
   return {daq::parseTrial(kOddTrialBytes, "odd.csv"), kOddTrialBytes};
 }
 
-Imported simTrial(const std::string& serial, std::uint64_t seed) {
+Imported simTrial(const std::string& serial, std::uint64_t seed, double duration_s = 2.0) {
   testing::SimTrialSpec spec;
   spec.serial = serial;
   spec.seed = seed;
-  spec.duration_s = 2.0;
+  spec.duration_s = duration_s;
   daq::Trial t = testing::simulatedTrial(spec);
   std::string bytes = daq::formatTrial(t);
   return {daq::parseTrial(bytes, "sim.csv"), bytes};
@@ -764,12 +764,8 @@ TEST(Store, AReaderHoldingItsSnapshotsDuringTheBackgroundPassesLosesNothing) {
   const auto path = dir / "rapid.db";
   std::vector<Imported> trials;
   for (std::uint64_t seed = 1; seed <= 40; ++seed) {
-    testing::SimTrialSpec spec;
-    spec.serial = "R" + std::to_string(seed % 3);
-    spec.seed = seed;
-    spec.duration_s = 10.0;  // 1,000 samples: blobs of a few pages, appended one after another
-    const std::string bytes = daq::formatTrial(testing::simulatedTrial(spec));
-    trials.push_back({daq::parseTrial(bytes, "sim.csv"), bytes});
+    // 1,000 samples: blobs of a few pages, appended one after another.
+    trials.push_back(simTrial("R" + std::to_string(seed % 3), seed, 10.0));
   }
   std::vector<std::int64_t> ids;
   {
