@@ -1084,9 +1084,11 @@ void report(const ReportOptions& o) {
                          " is a spin-down trial: report its calibration with --rig-calibration");
       }
       if (!result) {
-        for (auto& r : st->results({.motor_serial = row->motor_serial})) {
-          if (r.trial_id == trial_id) result = std::move(r);  // the newest last
+        std::optional<std::int64_t> newest;  // the list is in id order: the newest last
+        for (const auto& r : st->results({.motor_serial = row->motor_serial})) {
+          if (r.trial_id == trial_id) newest = r.id;
         }
+        if (newest) result = st->result(*newest);  // with its report (the list has none)
       }
       const std::string label = "trial " + std::to_string(trial_id) + " (" + row->source_name + ")";
       const daq::Trial trial = daq::parseTrial(st->trialSourceBytes(trial_id), label);

@@ -356,13 +356,15 @@ std::optional<std::string> getOptText(SQLite::Statement& st, int column) {
 // The column list shared by results() and result(); resultFromRow reads it in this order. Every
 // trials column it and kTrialFilter read is in the index trials_summary (schema v7), named so
 // that SQLite reads it instead of the row: the planner prefers the row by its rowid and cannot
-// know that the row's later columns lie behind the blob's overflow pages.
-constexpr std::string_view kResultSelect = R"sql(
+// know that the row's later columns lie behind the blob's overflow pages. The report goes
+// between the two halves: result() reads it, results() a NULL (resultSelect).
+constexpr std::string_view kResultColumns = R"sql(
 SELECT i.id, i.trial_id, i.rig_id, m.model, m.serial, i.method, i.software_version, i.created_at,
        t.source_name, m.gear_ratio, t.supply_nominal_v,
        i.r_ohm, i.r_ohm_se, i.k_nm_per_a, i.k_nm_per_a_se, i.js_kgm2, i.js_kgm2_se,
        i.b_nm_s, i.b_nm_s_se, i.cs_nm, i.cs_nm_se, i.je_kgm2, i.je_kgm2_se, i.cm_nm, i.cm_nm_se,
-       i.mse_v2, i.rmse_v, i.mse_nm2, i.rmse_nm, i.r2, i.condition_number, i.n_used, i.report_json,
+       i.mse_v2, i.rmse_v, i.mse_nm2, i.rmse_nm, i.r2, i.condition_number, i.n_used,)sql";
+constexpr std::string_view kResultColumnsAfterReport = R"sql(
        (SELECT COUNT(*) FROM validations v WHERE v.identification_id = i.id),
        (SELECT MIN(v.speed_fit_pct) FROM validations v WHERE v.identification_id = i.id),
        (SELECT v.reason FROM validations v WHERE v.identification_id = i.id AND v.poor = 1
@@ -370,6 +372,14 @@ SELECT i.id, i.trial_id, i.rig_id, m.model, m.serial, i.method, i.software_versi
 FROM identifications i JOIN trials t INDEXED BY trials_summary ON t.id = i.trial_id
      JOIN motors m ON m.id = t.motor_id
 )sql";
+
+/// The results' SELECT, with each one's report (`with_report`) or without: the list queries
+/// leave it out, a thousand bytes a result that a lot's summary or table never reads (a batch of
+/// 20,000 trials held 22 MB of them for its summary; docs/benchmarks.md, "sixteenth session").
+std::string resultSelect(bool with_report) {
+  return std::string(kResultColumns) + (with_report ? " i.report_json," : " NULL,") +
+         std::string(kResultColumnsAfterReport);
+}
 
 ResultRow resultFromRow(SQLite::Statement& st) {
   ResultRow r;
@@ -400,7 +410,7 @@ ResultRow resultFromRow(SQLite::Statement& st) {
   r.r2 = getDouble(st, 29);
   r.condition_number = getDouble(st, 30);
   r.n_used = getInt(st, 31);
-  r.report_json = getText(st, 32);
+  r.report_json = getOptText(st, 32).value_or("");
   r.validations = getInt(st, 33);
   r.worst_validation_speed_fit_pct = getOptDouble(st, 34);
   r.poor_validation_reason = getOptText(st, 35).value_or("");
@@ -1103,8 +1113,8 @@ std::optional<TrialRow> SqliteStore::trial(std::int64_t id) {
 
 std::vector<ResultRow> SqliteStore::results(const QueryFilter& filter) {
   return guarded(path_, "list results", [&] {
-    SQLite::Statement st = prepare(*db_, std::string(kResultSelect) + " WHERE " +
-                                             std::string(kTrialFilter) + " ORDER BY i.id");
+    SQLite::Statement st = prepare(
+        *db_, resultSelect(false) + " WHERE " + std::string(kTrialFilter) + " ORDER BY i.id");
     bindFilter(st, filter);
     std::vector<ResultRow> out;
     while (st.executeStep()) out.push_back(resultFromRow(st));
@@ -1114,7 +1124,7 @@ std::vector<ResultRow> SqliteStore::results(const QueryFilter& filter) {
 
 std::optional<ResultRow> SqliteStore::result(std::int64_t id) {
   return guarded(path_, "read result " + std::to_string(id), [&]() -> std::optional<ResultRow> {
-    SQLite::Statement st = prepare(*db_, std::string(kResultSelect) + " WHERE i.id = ?1");
+    SQLite::Statement st = prepare(*db_, resultSelect(true) + " WHERE i.id = ?1");
     st.bind(1, id);
     if (!st.executeStep()) return std::nullopt;
     return resultFromRow(st);

@@ -186,7 +186,7 @@ struct ResultRow {
   std::optional<ident::ParameterEstimate> je_kgm2, cm_nm;
   double mse_v2 = 0, rmse_v = 0, mse_nm2 = 0, rmse_nm = 0, r2 = 0, condition_number = 0;
   std::int64_t n_used = 0;
-  std::string report_json;
+  std::string report_json;  ///< the stored report (JSON); read by Store::result() only
   /// Its validations on other trials (addValidation): how many, the worst speed fit, and the
   /// reason of the first poor one (empty when none is poor).
   std::int64_t validations = 0;
@@ -234,9 +234,12 @@ class Store {
 
   [[nodiscard]] virtual std::vector<MotorRow> motors(const QueryFilter& filter) = 0;
   [[nodiscard]] virtual std::vector<TrialRow> trials(const QueryFilter& filter) = 0;
+  /// The identifications that match, in id order, without their reports (report_json empty:
+  /// a list is a lot's summary or table, which never reads them; result() has each one's).
   [[nodiscard]] virtual std::vector<ResultRow> results(const QueryFilter& filter) = 0;
   [[nodiscard]] virtual std::vector<LotRow> lots(const QueryFilter& filter) = 0;
   [[nodiscard]] virtual std::optional<TrialRow> trial(std::int64_t id) = 0;
+  /// One identification, with its report.
   [[nodiscard]] virtual std::optional<ResultRow> result(std::int64_t id) = 0;
   [[nodiscard]] virtual std::optional<RigRow> rig(std::int64_t id) = 0;
   /// Trial ids of a lot (empty when there is no such lot).

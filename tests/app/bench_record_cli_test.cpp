@@ -154,6 +154,30 @@ TEST(BenchRecordCli, AStoredTrialGainsJeAndCmFromACalibrationGivenLater) {
       rig_id);
 }
 
+TEST(BenchRecordCli, AStoredTrialsReportCountsTheExclusionsItsStoredFitMade) {
+  // The counts are in the stored identification's report, which only a single result carries
+  // (Store::results lists them without it).
+  TempDir dir("record");
+  const std::string db = (dir / "r.db").string();
+  const auto identified = runRapid({"identify", kFixtureTrial, "--db", db, "--json"}, dir.path());
+  ASSERT_EQ(identified.exit_code, 0) << identified.err;
+  const auto doc = nlohmann::json::parse(identified.out);
+  const std::string trial_id = std::to_string(doc["stored"]["trial_id"].get<int>());
+  const auto still = doc["n_still"].get<std::size_t>(), edge = doc["n_edge"].get<std::size_t>();
+  ASSERT_GT(still, 0u);
+  ASSERT_GT(edge, 0u);
+  const auto report =
+      runRapid({"report", "--trial", trial_id, "--db", db, "--out", "t.html"}, dir.path());
+  ASSERT_EQ(report.exit_code, 0) << report.err;
+  const std::string html = rapid::testing::readWhole(dir / "t.html");
+  EXPECT_NE(
+      html.find("excluded by the fit: not moving [-]</td><td>" + std::to_string(still) + "</td>"),
+      std::string::npos);
+  EXPECT_NE(html.find("excluded by the fit: stencil edges, reversals [-]</td><td>" +
+                      std::to_string(edge) + "</td>"),
+            std::string::npos);
+}
+
 TEST(BenchRecordCli, AStoredLotPrintsItsSummaryAgainWithoutTheFiles) {
   TempDir dir("record");
   const std::string db = (dir / "r.db").string();

@@ -501,6 +501,25 @@ TEST(Store, QueriesFilterByMotorLotAndStatus) {
   EXPECT_THROW((void)store.trialSourceBytes(999), StoreError);
 }
 
+TEST(Store, AListOfResultsLeavesTheirReportsToTheSingleResult) {
+  TempDir dir("store");
+  SqliteStore store(dir / "rapid.db");
+  const Imported t = simTrial("M1", 1);
+  TrialImport in = importOf(t, "lot-A");
+  in.identification->report_json = R"({"n_still": 12, "warnings": []})";
+  const std::int64_t id = *store.importTrial(in).identification_id;
+  const auto listed = store.results({.lot = "lot-A"});
+  ASSERT_EQ(listed.size(), 1u);
+  EXPECT_EQ(listed.front().id, id);
+  EXPECT_NEAR(listed.front().r_ohm.value, 3.9, 1e-12);  // every other column is read
+  EXPECT_EQ(listed.front().report_json, "");
+  const auto one = store.result(id);
+  ASSERT_TRUE(one);
+  EXPECT_EQ(one->report_json, in.identification->report_json);
+  EXPECT_NEAR(one->r_ohm.value, 3.9, 1e-12);
+  EXPECT_EQ(one->validations, listed.front().validations);
+}
+
 TEST(Store, RigCalibrationIsStoredOnceAndLinked) {
   TempDir dir("store");
   SqliteStore store(dir / "rapid.db");
