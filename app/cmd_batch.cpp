@@ -208,8 +208,10 @@ struct FileOutcome {
   Outcome outcome = Outcome::kStored;
   std::string reason;
   std::optional<std::int64_t> trial_id{}, result_id{};
-  std::string motor_serial{};             ///< of a stored trial
-  std::optional<ident::FitReport> fit{};  ///< the identification this batch stored
+  std::string motor_serial{};  ///< of a stored trial
+  /// The identification this batch stored, kept for --validate only (behind a pointer, so
+  /// that a lot's outcomes hold no fit otherwise: docs/benchmarks.md, "sixteenth session").
+  std::unique_ptr<const ident::FitReport> fit{};
 };
 
 /// Bounded multi-producer, single-consumer queue.
@@ -480,7 +482,9 @@ void importFiles(Store& store, Workers& workers, const std::vector<std::filesyst
   std::size_t failed = 0;
   TrialImport in;  // the lot and rig are the same for every file
   in.lot = o.lot;
-  std::vector<FileOutcome> in_order(files.size());  // outcomes in input order, not completion
+  // Outcomes in input order, not completion, after those of the missing inputs.
+  const std::size_t first = result.outcomes.size();
+  result.outcomes.resize(first + files.size());
   for (std::size_t done = 0; done < files.size(); ++done) {
     Item item = workers.pop();
     FileOutcome out;
@@ -494,7 +498,9 @@ void importFiles(Store& store, Workers& workers, const std::vector<std::filesyst
       in.metadata = &*item.metadata;
       in.samples = item.samples;
       out.motor_serial = item.metadata->motorSerial();
-      if (item.identification) out.fit = item.identification->fit;
+      if (item.identification && o.validate) {
+        out.fit = std::make_unique<const ident::FitReport>(item.identification->fit);
+      }
       in.identification = std::move(item.identification);
       in.rig.reset();
       if (in.identification && inputs.rig_record && in.identification->own) {
@@ -532,12 +538,10 @@ void importFiles(Store& store, Workers& workers, const std::vector<std::filesyst
       progress.breakLine();
       std::fprintf(stderr, "rapid batch: %s: %s\n", out.file.c_str(), out.reason.c_str());
     }
-    in_order[item.index] = std::move(out);
+    result.outcomes[first + item.index] = std::move(out);
     progress.update(done + 1, failed, done + 1 == files.size());
   }
   progress.breakLine();
-  result.outcomes.insert(result.outcomes.end(), std::make_move_iterator(in_order.begin()),
-                         std::make_move_iterator(in_order.end()));
 }
 
 /// rapid batch --validate: every identification this batch stored is checked on every other
@@ -554,7 +558,7 @@ ValidationCounts validateLot(Store& store, const std::vector<FileOutcome>& outco
   ValidationCounts counts;
   for (const auto& [serial, members] : by_serial) {
     const bool any_fit = std::any_of(members.begin(), members.end(),
-                                     [&](std::size_t i) { return outcomes[i].fit.has_value(); });
+                                     [&](std::size_t i) { return outcomes[i].fit != nullptr; });
     if (members.size() < 2 || !any_fit) continue;
     std::vector<std::optional<daq::Trial>> trials(members.size());
     for (std::size_t a = 0; a < members.size(); ++a) {
