@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """How busy each thread of a run was, in time bins (docs/benchmarks.md, "thirteenth session"),
 from `perf sched timehist`: each line's run time is spread over the bins it covers, and each
-bin prints every thread's share of one CPU and their total (two cores: at most 200 %).
+bin prints every thread's share of one CPU and their total (two cores: at most 200 %). The last
+line sums the cores' idle time (docs/benchmarks.md, "sixteenth session") in three parts: the
+start (the bins before the first one at three quarters of all cores or more), the end (the bins
+after the last such one) and the middle.
 
 Usage:
   perf sched record -o sched.data -- BUILD/app/rapid batch LOT --lot s \\
@@ -10,6 +13,7 @@ Usage:
   tests/bench/sched_timeline.py timehist.txt [BIN_S=0.05] [COMMAND=rapid]
 """
 import collections
+import os
 import sys
 
 
@@ -52,6 +56,18 @@ def main():
               "   total %4.0f %%" % sum(shares))
     for k in threads:
         print("%s: %.3f s on a CPU" % (k, sum(busy[k])))
+    cores = os.cpu_count() or 1
+    total = [sum(busy[k][b] for k in threads) for b in range(bins)]
+    full = [b for b in range(bins) if total[b] >= 0.75 * cores * bin_s]
+    if full:
+        def idle(part):
+            return sum(cores * bin_s - total[b] for b in part)
+        head, tail = range(full[0]), range(full[-1] + 1, bins)
+        middle = range(full[0], full[-1] + 1)
+        print("idle of %d cores: start %.3f s long, %.3f core-s; middle %.3f s, %.3f core-s; "
+              "end %.3f s, %.3f core-s" % (cores, len(head) * bin_s, idle(head),
+                                           len(middle) * bin_s, idle(middle),
+                                           len(tail) * bin_s, idle(tail)))
     return 0
 
 
