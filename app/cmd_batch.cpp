@@ -660,7 +660,9 @@ void batch(const BatchOptions& o) {
     result.elapsed_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (o.validate) result.validations = validateLot(store, result.outcomes, o);
-    const auto results = store.results({.lot = o.lot});
+    // The newest identification of each trial, as `rapid db lot` prints the lot: a trial
+    // re-identified with `identify --trial` counts once.
+    const auto results = lotResults(store, o.lot);
     if (!results.empty()) {
       summary = summarizeLot(o.lot, results, inputs.spec ? &*inputs.spec : nullptr, o.spec_path);
     }

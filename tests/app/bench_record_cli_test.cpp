@@ -200,6 +200,27 @@ TEST(BenchRecordCli, AStoredLotPrintsItsSummaryAgainWithoutTheFiles) {
   EXPECT_EQ(runRapid({"db", "lot", "nope", "--db", db}, dir.path()).exit_code, 3);
 }
 
+TEST(BenchRecordCli, ABatchAgainCountsATrialReidentifiedMeanwhileOnceAsTheStoredLotDoes) {
+  TempDir dir("record");
+  const std::string db = (dir / "r.db").string();
+  std::vector<std::string> batch{"batch", "--lot", "L8", "--db", db};
+  for (const char* f : {"amax22-sim-01.csv", "amax22-sim-02.csv", "amax22-sim-03.csv"}) {
+    batch.push_back((kSourceDir / "fixtures/trials" / f).string());
+  }
+  ASSERT_EQ(runRapid(batch, dir.path()).exit_code, 0);
+  // The first trial identified again (now with the rig): it has two identifications.
+  const auto again = runRapid(
+      {"identify", "--trial", "1", "--rig", rapid::testing::kFixtureRig, "--db", db, "--json"},
+      dir.path());
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  const auto rerun = runRapid(batch, dir.path());  // every file already stored
+  ASSERT_EQ(rerun.exit_code, 0) << rerun.err;
+  EXPECT_NE(rerun.out.find("3 identified trial(s)"), std::string::npos) << rerun.out;
+  const auto stored = runRapid({"db", "lot", "L8", "--db", db}, dir.path());
+  ASSERT_EQ(stored.exit_code, 0) << stored.err;
+  EXPECT_EQ(rerun.out, stored.out);
+}
+
 }  // namespace
 
 namespace {
