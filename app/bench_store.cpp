@@ -1,7 +1,6 @@
 #include "app/bench_store.h"
 
 #include <cstdio>
-#include <map>
 #include <string>
 #include <utility>
 
@@ -81,16 +80,12 @@ StoredTrial storeTrial(BenchStore& bench, const std::string& source_name,
   });
 }
 
+store::QueryFilter lotFilter(std::string_view lot) {
+  return {.lot = std::string(lot), .newest_per_trial = true};
+}
+
 std::vector<store::ResultRow> lotResults(store::Store& store, std::string_view lot) {
-  std::vector<store::ResultRow> all = store.results({.lot = std::string(lot)});
-  // results() is in id order: the last of each trial is its newest.
-  std::map<std::int64_t, std::size_t> newest;
-  for (std::size_t i = 0; i < all.size(); ++i) newest[all[i].trial_id] = i;
-  std::vector<store::ResultRow> out;
-  for (std::size_t i = 0; i < all.size(); ++i) {
-    if (newest[all[i].trial_id] == i) out.push_back(std::move(all[i]));
-  }
-  return out;
+  return store.results(lotFilter(lot));
 }
 
 Json storedJson(const BenchStore& bench, const StoredTrial& stored) {

@@ -378,12 +378,13 @@ void exportTrial(Store& store, const DbOptions& o) {
 }
 
 void printLot(Store& store, const DbOptions& o) {
-  const auto results = lotResults(store, o.lot);
+  LotSummarizer results;  // streamed, as rapid batch summarises the lot
+  store.forEachResult(lotFilter(o.lot), [&](const ResultRow& r) { results.add(r); });
   if (results.empty()) {
     throw InvalidInput("lot: no identified trial in lot '" + o.lot +
                        "' (rapid db lots lists them)");
   }
-  const LotSummary summary = summarizeLot(o.lot, results);
+  const LotSummary summary = results.finish(o.lot);
   if (o.json) {
     Json doc = jsonDocument("db-lot");
     doc["summary"] = lotSummaryJson(summary);

@@ -127,43 +127,57 @@ QuantityInfo quantityInfo(LotQuantity q, bool motor_own) {
   throw std::logic_error("quantityInfo: bad quantity");
 }
 
-LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& results,
-                        const robots::MotorParameters* spec, std::string_view spec_source) {
-  if (results.empty()) {
+void LotSummarizer::add(const ResultRow& r) {
+  ++trials_;
+  const bool own = r.je_kgm2 && r.cm_nm;
+  motor_own_ = motor_own_ && own;
+  if (r.validations > 0) {
+    ++validated_;
+    if (!r.poor_validation_reason.empty()) {
+      poor_validations_.push_back({r.motor_serial, r.trial_name,
+                                   r.worst_validation_speed_fit_pct.value_or(kNaN),
+                                   r.poor_validation_reason});
+    }
+  }
+  auto [it, first] = motors_.try_emplace(r.motor_serial);
+  Motor& m = it->second;
+  if (first) m.model = r.motor_model;
+  for (std::size_t q = 0; q < kLotQuantities; ++q) {
+    m.values[q].push_back(lotQuantityValue(r, LotQuantity(q), true));
+  }
+  // The system's J and c too: whether the lot is motor-own throughout is known at the end.
+  m.js_kgm2.push_back(r.js_kgm2.value);
+  m.cs_nm.push_back(r.cs_nm.value);
+}
+
+LotSummary LotSummarizer::finish(std::string_view lot, const robots::MotorParameters* spec,
+                                 std::string_view spec_source) const {
+  if (trials_ == 0) {
     throw std::invalid_argument("lot '" + std::string(lot) + "' has no identification results");
   }
   LotSummary s;
   s.name = lot;
-  s.trials = results.size();
-  s.motor_own = std::all_of(results.begin(), results.end(),
-                            [](const ResultRow& r) { return r.je_kgm2 && r.cm_nm; });
+  s.trials = trials_;
+  s.motor_own = motor_own_;
   if (spec != nullptr) s.spec_source = std::string(spec_source);
-
-  for (const auto& r : results) {
-    if (r.validations == 0) continue;
-    ++s.validated;
-    if (!r.poor_validation_reason.empty()) {
-      s.poor_validations.push_back({r.motor_serial, r.trial_name,
-                                    r.worst_validation_speed_fit_pct.value_or(kNaN),
-                                    r.poor_validation_reason});
-    }
-  }
-
-  std::map<std::string, std::vector<const ResultRow*>> by_serial;
-  for (const auto& r : results) by_serial[r.motor_serial].push_back(&r);
-  for (const auto& [serial, rows] : by_serial) {
+  s.validated = validated_;
+  s.poor_validations = poor_validations_;
+  for (const auto& [serial, motor] : motors_) {
     MotorSummary m;
     m.serial = serial;
-    m.model = rows.front()->motor_model;
-    m.trials = rows.size();
+    m.model = motor.model;
+    m.trials = motor.values[0].size();
     for (std::size_t q = 0; q < kLotQuantities; ++q) {
-      std::vector<double> x;
-      x.reserve(rows.size());
-      for (const ResultRow* r : rows)
-        x.push_back(lotQuantityValue(*r, LotQuantity(q), s.motor_own));
+      const auto quantity = static_cast<LotQuantity>(q);
+      // J and c are the system's in a lot that is not motor-own throughout.
+      const bool system_jc =
+          !s.motor_own && (quantity == LotQuantity::kJ || quantity == LotQuantity::kC);
+      const std::vector<double>& x = !system_jc                    ? motor.values[q]
+                                     : quantity == LotQuantity::kJ ? motor.js_kgm2
+                                                                   : motor.cs_nm;
       m.stats[q] = meanStd(x);
       if (spec != nullptr) {
-        if (const auto ref = specOf(*spec, LotQuantity(q), s.motor_own); ref && *ref != 0.0) {
+        if (const auto ref = specOf(*spec, quantity, s.motor_own); ref && *ref != 0.0) {
           m.spec_deviation_pct[q] = 100.0 * (m.stats[q].mean - *ref) / *ref;
         }
       }
@@ -199,6 +213,13 @@ LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& resu
     }
   }
   return s;
+}
+
+LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& results,
+                        const robots::MotorParameters* spec, std::string_view spec_source) {
+  LotSummarizer summarizer;
+  for (const ResultRow& r : results) summarizer.add(r);
+  return summarizer.finish(lot, spec, spec_source);
 }
 
 namespace {

@@ -17,6 +17,7 @@
 
 #include <array>
 #include <cstddef>
+#include <map>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -91,8 +92,36 @@ struct LotSummary {
   std::vector<PoorValidation> poor_validations;
 };
 
-/// Summarises identification results (e.g. store::Store::results({.lot = name})). Throws
-/// std::invalid_argument when `results` is empty.
+/// A lot summary built from identification results given one at a time, as a store query
+/// steps through them (store::Store::forEachResult), so that a lot of any size is summarised
+/// without its rows: of each result it keeps the quantities' values, and the validation of a
+/// poor one.
+class LotSummarizer {
+ public:
+  void add(const store::ResultRow& r);
+  [[nodiscard]] bool empty() const { return trials_ == 0; }
+  /// Throws std::invalid_argument when no result was added.
+  [[nodiscard]] LotSummary finish(std::string_view lot,
+                                  const robots::MotorParameters* spec = nullptr,
+                                  std::string_view spec_source = {}) const;
+
+ private:
+  struct Motor {
+    std::string model;  ///< of its first result
+    /// Each quantity's values in the order added: J and c the motor's own where the result
+    /// has them, and the system's J_S and c_S for a lot in which not every result has them.
+    std::array<std::vector<double>, kLotQuantities> values;
+    std::vector<double> js_kgm2, cs_nm;
+  };
+  std::map<std::string, Motor> motors_;  ///< by serial
+  std::size_t trials_ = 0;
+  bool motor_own_ = true;  ///< every result so far has J_E and c_M
+  std::size_t validated_ = 0;
+  std::vector<PoorValidation> poor_validations_;
+};
+
+/// Summarises identification results (e.g. store::Store::results({.lot = name})): a
+/// LotSummarizer given each. Throws std::invalid_argument when `results` is empty.
 LotSummary summarizeLot(std::string_view lot, const std::vector<store::ResultRow>& results,
                         const robots::MotorParameters* spec = nullptr,
                         std::string_view spec_source = {});

@@ -1112,13 +1112,22 @@ std::optional<TrialRow> SqliteStore::trial(std::int64_t id) {
 }
 
 std::vector<ResultRow> SqliteStore::results(const QueryFilter& filter) {
-  return guarded(path_, "list results", [&] {
-    SQLite::Statement st = prepare(
-        *db_, resultSelect(false) + " WHERE " + std::string(kTrialFilter) + " ORDER BY i.id");
+  std::vector<ResultRow> out;
+  forEachResult(filter, [&](const ResultRow& r) { out.push_back(r); });
+  return out;
+}
+
+void SqliteStore::forEachResult(const QueryFilter& filter,
+                                const std::function<void(const ResultRow&)>& row) {
+  guarded(path_, "list results", [&] {
+    // ?5: the newest of each trial only, found through identifications_by_trial.
+    SQLite::Statement st =
+        prepare(*db_, resultSelect(false) + " WHERE " + std::string(kTrialFilter) +
+                          " AND (?5 = 0 OR i.id = (SELECT MAX(n.id) FROM identifications n"
+                          " WHERE n.trial_id = i.trial_id)) ORDER BY i.id");
     bindFilter(st, filter);
-    std::vector<ResultRow> out;
-    while (st.executeStep()) out.push_back(resultFromRow(st));
-    return out;
+    st.bind(5, filter.newest_per_trial ? 1 : 0);
+    while (st.executeStep()) row(resultFromRow(st));
   });
 }
 

@@ -78,6 +78,8 @@ class SqliteStore final : public Store {
   [[nodiscard]] std::vector<MotorRow> motors(const QueryFilter& filter) override;
   [[nodiscard]] std::vector<TrialRow> trials(const QueryFilter& filter) override;
   [[nodiscard]] std::vector<ResultRow> results(const QueryFilter& filter) override;
+  void forEachResult(const QueryFilter& filter,
+                     const std::function<void(const ResultRow&)>& row) override;
   [[nodiscard]] std::vector<LotRow> lots(const QueryFilter& filter) override;
   [[nodiscard]] std::optional<TrialRow> trial(std::int64_t id) override;
   [[nodiscard]] std::optional<ResultRow> result(std::int64_t id) override;

@@ -212,6 +212,9 @@ struct QueryFilter {
   std::string model{};  ///< substring match
   std::string lot{};
   std::string status{};  ///< "complete" or "aborted"
+  /// Results only: the newest identification of each trial (a trial re-identified with
+  /// `rapid identify --trial` counts once, with its latest result).
+  bool newest_per_trial = false;
 };
 
 /// What every store backend provides. Methods throw StoreError (DatabaseError for the
@@ -237,6 +240,10 @@ class Store {
   /// The identifications that match, in id order, without their reports (report_json empty:
   /// a list is a lot's summary or table, which never reads them; result() has each one's).
   [[nodiscard]] virtual std::vector<ResultRow> results(const QueryFilter& filter) = 0;
+  /// The same rows handed to `row` one at a time as the query steps, none kept: a summary of a
+  /// lot of any size holds what it needs of each, not the rows.
+  virtual void forEachResult(const QueryFilter& filter,
+                             const std::function<void(const ResultRow&)>& row) = 0;
   [[nodiscard]] virtual std::vector<LotRow> lots(const QueryFilter& filter) = 0;
   [[nodiscard]] virtual std::optional<TrialRow> trial(std::int64_t id) = 0;
   /// One identification, with its report.

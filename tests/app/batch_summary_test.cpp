@@ -119,6 +119,10 @@ TEST(LotSummary, SystemInertiaWhenAnyResultLacksARig) {
   EXPECT_FALSE(s.motor_own);
   EXPECT_EQ(quantityInfo(LotQuantity::kJ, s.motor_own).name, "J_S");
   EXPECT_NEAR(s.motors[0].stats[q(LotQuantity::kJ)].mean, 1.7e-3 + 3.7e-4, 1e-15);
+  // Also for the motors whose results came after the one without a rig (the summarizer learns
+  // that the lot is not motor-own only then).
+  EXPECT_NEAR(s.motors[4].stats[q(LotQuantity::kJ)].mean, 1.7e-3 + 3.7e-4, 1e-15);
+  EXPECT_NEAR(s.motors[4].stats[q(LotQuantity::kC)].mean, 5.5e-3 + 2.7e-3, 1e-15);
 }
 
 TEST(LotSummary, DeviationFromSpecInPercent) {

@@ -520,6 +520,39 @@ TEST(Store, AListOfResultsLeavesTheirReportsToTheSingleResult) {
   EXPECT_EQ(one->validations, listed.front().validations);
 }
 
+TEST(Store, ResultsStreamInIdOrderAndTheNewestOfEachTrialOnRequest) {
+  TempDir dir("store");
+  SqliteStore store(dir / "rapid.db");
+  const std::int64_t a = store.importTrial(importOf(simTrial("M1", 1), "lot-A", 3.8)).trial_id;
+  const std::int64_t b = store.importTrial(importOf(simTrial("M1", 2), "lot-A", 3.9)).trial_id;
+  // Trial a identified again, twice: its newest identification is the last one.
+  for (const double r : {4.0, 4.1}) {
+    store.addIdentification({.trial_id = a,
+                             .identification = IdentificationRecord{fakeFit(r), std::nullopt, "{}"},
+                             .rig = std::nullopt,
+                             .rig_id = std::nullopt});
+  }
+  const auto all = store.results({.lot = "lot-A"});
+  ASSERT_EQ(all.size(), 4u);
+  std::vector<ResultRow> streamed;
+  store.forEachResult({.lot = "lot-A"}, [&](const ResultRow& r) { streamed.push_back(r); });
+  ASSERT_EQ(streamed.size(), all.size());
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    EXPECT_EQ(streamed[i].id, all[i].id);
+    EXPECT_EQ(streamed[i].r_ohm.value, all[i].r_ohm.value);
+    if (i > 0) {
+      EXPECT_GT(all[i].id, all[i - 1].id);
+    }
+  }
+  const auto newest = store.results({.lot = "lot-A", .newest_per_trial = true});
+  ASSERT_EQ(newest.size(), 2u);
+  EXPECT_EQ(newest[0].trial_id, b);
+  EXPECT_NEAR(newest[0].r_ohm.value, 3.9, 1e-12);
+  EXPECT_EQ(newest[1].trial_id, a);
+  EXPECT_NEAR(newest[1].r_ohm.value, 4.1, 1e-12);
+  EXPECT_EQ(store.results({.motor_serial = "M2", .newest_per_trial = true}).size(), 0u);
+}
+
 TEST(Store, RigCalibrationIsStoredOnceAndLinked) {
   TempDir dir("store");
   SqliteStore store(dir / "rapid.db");
