@@ -10,6 +10,7 @@
 #include <set>
 #include <string>
 
+#include "app/bench_store.h"
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/header_export.h"
@@ -31,9 +32,10 @@ constexpr const char* kExportDescription =
     "  rapid export --from-json motor.json --format header --out FILE   (no database)\n\n"
     "A bare argument is a motor serial if such a motor is stored, else a result id; use\n"
     "--serial or --result when both would match.\n"
-    "A motor or lot export is the mean over its identifications, with se = sample std/sqrt(N);\n"
-    "a single result keeps its own standard errors. Only identifications made with a rig\n"
-    "calibration count (J_E and c_M need it, eqs. 2.9 and 2.11).\n\n"
+    "A motor or lot export is the mean over the newest identification of each of its trials\n"
+    "(a trial identified again counts once), with se = sample std/sqrt(N); a single result\n"
+    "keeps its own standard errors. Only identifications made with a rig calibration count\n"
+    "(J_E and c_M need it, eqs. 2.9 and 2.11).\n\n"
     "Every value is at the gearbox OUTPUT shaft (the shaft the encoder measures, gear included).\n"
     "Gear ratio: trial metadata key gear_ratio, else 'N:1' in the motor model name, else unknown;\n"
     "when known, motor-side equivalents (k/g, J/g^2, b/g^2, c/g) are written too.\n"
@@ -143,14 +145,17 @@ ExportSelection select(Store& store, const ExportOptions& o) {
     if (is_motor) serial = o.target;
     if (is_result) result_id = *id;
   }
+  // A lot or a motor: the newest identification of each of its trials, as the lot summary
+  // counts them (a trial re-identified with a later rig calibration or other options is one
+  // trial, not two).
   if (!o.lot.empty()) {
     if (store.lots({.lot = o.lot}).empty()) throw InvalidInput("no lot named '" + o.lot + "'");
     sel.what = "lot '" + o.lot + "'";
     sel.lot = o.lot;
-    sel.results = store.results({.lot = o.lot});
+    sel.results = store.results(lotFilter(o.lot));
   } else if (!serial.empty()) {
     sel.what = "motor '" + serial + "'";
-    sel.results = store.results({.motor_serial = serial});
+    sel.results = store.results({.motor_serial = serial, .newest_per_trial = true});
     if (store.motors({.motor_serial = serial}).empty()) {
       throw InvalidInput("no motor with serial '" + serial + "'");
     }

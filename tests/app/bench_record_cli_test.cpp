@@ -178,6 +178,46 @@ TEST(BenchRecordCli, AStoredTrialsReportCountsTheExclusionsItsStoredFitMade) {
             std::string::npos);
 }
 
+TEST(BenchRecordCli, AnExportCountsATrialIdentifiedTwiceOnceWithItsNewestIdentification) {
+  // Averaging both identifications of one trial would count it twice, and their equal values
+  // would give a standard error of 0.
+  TempDir dir("record");
+  const std::string db = (dir / "r.db").string();
+  const auto first = runRapid(
+      {"identify", kFixtureTrial, "--rig", rapid::testing::kFixtureRig, "--db", db, "--json"},
+      dir.path());
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  const auto stored = nlohmann::json::parse(first.out)["stored"];
+  const std::string trial_id = std::to_string(stored["trial_id"].get<int>());
+  const auto again = runRapid(
+      {"identify", "--trial", trial_id, "--rig", rapid::testing::kFixtureRig, "--db", db, "--json"},
+      dir.path());
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  const auto newest = nlohmann::json::parse(again.out)["stored"]["identification_id"];
+  const auto motors = nlohmann::json::parse(
+      runRapid({"db", "motors", "--db", db, "--json"}, dir.path()).out)["motors"];
+  ASSERT_EQ(motors.size(), 1u);
+  for (const std::vector<std::string>& selection :
+       {std::vector<std::string>{motors[0]["serial"].get<std::string>()},
+        std::vector<std::string>{"--lot", "L9"}}) {
+    if (selection[0] == "--lot") {
+      // The same trial in a lot: batch stores it once more (a duplicate) and adds it to L9.
+      ASSERT_EQ(runRapid({"batch", kFixtureTrial, "--lot", "L9", "--db", db}, dir.path()).exit_code,
+                0);
+    }
+    std::vector<std::string> args{"export"};
+    args.insert(args.end(), selection.begin(), selection.end());
+    args.insert(args.end(), {"--db", db, "--format", "json", "--out", "m.json"});
+    const auto exported = runRapid(args, dir.path());
+    ASSERT_EQ(exported.exit_code, 0) << selection[0] << ": " << exported.err;
+    const auto file = nlohmann::json::parse(rapid::testing::readWhole(dir / "m.json"));
+    const auto& trials = file["provenance"]["trials"];
+    ASSERT_EQ(trials.size(), 1u) << selection[0] << ": " << file["provenance"].dump();
+    EXPECT_EQ(trials[0]["result_id"], newest) << selection[0];
+    EXPECT_GT(file["k_nm_per_a"]["se"].get<double>(), 0.0) << selection[0];
+  }
+}
+
 TEST(BenchRecordCli, AStoredLotPrintsItsSummaryAgainWithoutTheFiles) {
   TempDir dir("record");
   const std::string db = (dir / "r.db").string();
