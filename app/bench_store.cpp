@@ -80,14 +80,6 @@ StoredTrial storeTrial(BenchStore& bench, const std::string& source_name,
   });
 }
 
-store::QueryFilter lotFilter(std::string_view lot) {
-  return {.lot = std::string(lot), .newest_per_trial = true};
-}
-
-std::vector<store::ResultRow> lotResults(store::Store& store, std::string_view lot) {
-  return store.results(lotFilter(lot));
-}
-
 Json storedJson(const BenchStore& bench, const StoredTrial& stored) {
   return {{"db", bench.path.string()},
           {"trial_id", stored.trial_id},

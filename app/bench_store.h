@@ -82,12 +82,6 @@ Json storedJson(const BenchStore& bench, const StoredTrial& stored);
 /// "stored in DB: trial 3, identification 7 (rig calibration 1)".
 std::string storedLine(const BenchStore& bench, const StoredTrial& stored);
 
-/// The identifications of a lot's trials, the newest of each trial (a trial re-identified with
-/// `identify --trial` counts once, with its latest result), as store::Store::results orders them:
-/// the filter, and the rows.
-store::QueryFilter lotFilter(std::string_view lot);
-std::vector<store::ResultRow> lotResults(store::Store& store, std::string_view lot);
-
 /// Runs `f` on the store; a store failure becomes StoreFailure naming `what`.
 template <class F>
 auto storing(const BenchStore& bench, std::string_view what, F&& f) -> decltype(f()) {

@@ -660,11 +660,9 @@ void batch(const BatchOptions& o) {
     result.elapsed_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (o.validate) result.validations = validateLot(store, result.outcomes, o);
-    // The newest identification of each trial, as `rapid db lot` prints the lot (a trial
-    // re-identified with `identify --trial` counts once), streamed: the summary keeps the
-    // values of each, not the rows.
-    LotSummarizer lot_results;
-    store.forEachResult(lotFilter(o.lot), [&](const store::ResultRow& r) { lot_results.add(r); });
+    // The newest identification of each trial, as `rapid db lot` prints the lot, streamed:
+    // the summary keeps the values of each, not the rows.
+    const LotSummarizer lot_results = storedLotSummarizer(store, o.lot);
     if (!lot_results.empty()) {
       summary = lot_results.finish(o.lot, inputs.spec ? &*inputs.spec : nullptr, o.spec_path);
     }

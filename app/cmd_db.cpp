@@ -378,8 +378,7 @@ void exportTrial(Store& store, const DbOptions& o) {
 }
 
 void printLot(Store& store, const DbOptions& o) {
-  LotSummarizer results;  // streamed, as rapid batch summarises the lot
-  store.forEachResult(lotFilter(o.lot), [&](const ResultRow& r) { results.add(r); });
+  const LotSummarizer results = storedLotSummarizer(store, o.lot);  // as rapid batch does
   if (results.empty()) {
     throw InvalidInput("lot: no identified trial in lot '" + o.lot +
                        "' (rapid db lots lists them)");

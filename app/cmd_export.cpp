@@ -10,10 +10,10 @@
 #include <set>
 #include <string>
 
-#include "app/bench_store.h"
 #include "app/cli.h"
 #include "app/cli_json.h"
 #include "app/header_export.h"
+#include "app/lot_summary.h"
 #include "app/store_open.h"
 #include "base/file.h"
 #include "robots/motor_file.h"

@@ -215,6 +215,20 @@ LotSummary LotSummarizer::finish(std::string_view lot, const robots::MotorParame
   return s;
 }
 
+store::QueryFilter lotFilter(std::string_view lot) {
+  return {.lot = std::string(lot), .newest_per_trial = true};
+}
+
+std::vector<ResultRow> lotResults(store::Store& store, std::string_view lot) {
+  return store.results(lotFilter(lot));
+}
+
+LotSummarizer storedLotSummarizer(store::Store& store, std::string_view lot) {
+  LotSummarizer summarizer;
+  store.forEachResult(lotFilter(lot), [&](const ResultRow& r) { summarizer.add(r); });
+  return summarizer;
+}
+
 LotSummary summarizeLot(std::string_view lot, const std::vector<ResultRow>& results,
                         const robots::MotorParameters* spec, std::string_view spec_source) {
   LotSummarizer summarizer;

@@ -120,8 +120,16 @@ class LotSummarizer {
   std::vector<PoorValidation> poor_validations_;
 };
 
-/// Summarises identification results (e.g. store::Store::results({.lot = name})): a
-/// LotSummarizer given each. Throws std::invalid_argument when `results` is empty.
+/// The identifications of a lot's trials, the newest of each trial (a trial re-identified with
+/// `identify --trial` counts once, with its latest result), as store::Store::results orders them:
+/// the filter, the rows, and the summarizer given them as the query steps (empty when the lot
+/// has no identified trial).
+store::QueryFilter lotFilter(std::string_view lot);
+std::vector<store::ResultRow> lotResults(store::Store& store, std::string_view lot);
+LotSummarizer storedLotSummarizer(store::Store& store, std::string_view lot);
+
+/// Summarises identification results (e.g. lotResults): a LotSummarizer given each. Throws
+/// std::invalid_argument when `results` is empty.
 LotSummary summarizeLot(std::string_view lot, const std::vector<store::ResultRow>& results,
                         const robots::MotorParameters* spec = nullptr,
                         std::string_view spec_source = {});
