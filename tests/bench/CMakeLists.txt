@@ -15,7 +15,12 @@ set(bench_programs
   trial_tokens_run
 )
 list(TRANSFORM bench_programs APPEND .cpp OUTPUT_VARIABLE bench_sources)
-rapid_check_listed("benchmark programs" ${CMAKE_CURRENT_SOURCE_DIR} "*.cpp" ${bench_sources})
+# Stand-alone programs built by hand with the command in their first lines (like the .c ones).
+set(bench_by_hand
+  qt_start.cpp
+)
+rapid_check_listed("benchmark programs" ${CMAKE_CURRENT_SOURCE_DIR} "*.cpp" ${bench_sources}
+                   ${bench_by_hand})
 # The robots programs need the robots library only (no Qt: quick to build for a before/after
 # comparison of an engine change, docs/benchmarks.md).
 set(robots_only_programs robots_bench robots_traj_dump)
